@@ -1,0 +1,1 @@
+"""Subcommands of the ``gearnet`` CLI, one module each (see :mod:`gearnet.cli`)."""
