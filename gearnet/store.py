@@ -1,0 +1,318 @@
+"""The HDF5 signal store: one file per dataset, written by the generator and the importers.
+
+Layout (see ``docs/store.md``)::
+
+    /signals       float32 [N, channels, samples], chunked along N
+    /label         int64   [N]   class index into attrs["class_names"]
+    /fault         str     [N]   fault name (e.g. "healthy", "broken")
+    /severity      str     [N]   JSON object of the fault's severity parameters (SI units)
+    /run_id        int64   [N]   realisation (simulated run or recording block); splits group on it
+    /speed_rpm     float64 [N]
+    /load_nm       float64 [N]
+    /start_sample  int64   [N]   first sample of the segment within its run/recording
+    /source        str     [N]   where the segment came from (run tag or recording file name)
+    attrs: fs_hz, class_names (JSON), channel_names (JSON), segment_samples, gearnet_version,
+           seed, config_yaml (the fully resolved generator/import config), kind ("simulated"/"recorded")
+
+Writing is atomic: :class:`SignalStoreWriter` writes ``<path>.tmp-<pid>`` and renames it to the
+final name only when closed without error, so an interrupted or failed write (Ctrl-C included)
+never leaves a partial file under the final name.  :class:`SignalStore` opens the file lazily
+and reopens it in each process, so it is safe to hand to DataLoader worker processes.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import pathlib
+from collections.abc import Sequence
+from typing import Any
+
+import h5py
+import numpy as np
+
+from gearnet import __version__
+
+_STR = h5py.string_dtype(encoding="utf-8")
+META_FIELDS: dict[str, Any] = {
+    "label": np.int64,
+    "fault": _STR,
+    "severity": _STR,
+    "run_id": np.int64,
+    "speed_rpm": np.float64,
+    "load_nm": np.float64,
+    "start_sample": np.int64,
+    "source": _STR,
+}
+REQUIRED_ATTRS = ("fs_hz", "class_names", "channel_names", "segment_samples")
+
+
+class SignalStoreWriter:
+    """Streams segments into a new store; use as a context manager.
+
+    Parameters
+    ----------
+    path : destination ``.h5`` file.
+    fs_hz : sampling rate of the stored signals in Hz.
+    class_names : names of the label indices, in order.
+    channel_names : one name per channel.
+    segment_samples : samples per segment.
+    attrs : extra file attributes (``seed``, ``config_yaml``, ``kind``, ...).
+    overwrite : replace an existing file (only once the new one is complete).
+    """
+
+    def __init__(
+        self,
+        path: str | os.PathLike,
+        *,
+        fs_hz: float,
+        class_names: Sequence[str],
+        channel_names: Sequence[str],
+        segment_samples: int,
+        attrs: dict[str, Any] | None = None,
+        overwrite: bool = False,
+        chunk_segments: int = 64,
+    ) -> None:
+        self.path = pathlib.Path(path)
+        if self.path.exists() and not overwrite:
+            raise FileExistsError(
+                f"{self.path} already exists; pass overwrite=True (CLI: --overwrite) to replace it"
+            )
+        if not np.isfinite(fs_hz) or fs_hz <= 0:
+            raise ValueError(f"fs_hz must be a positive finite number, got {fs_hz!r}")
+        if int(segment_samples) < 1:
+            raise ValueError(f"segment_samples must be >= 1, got {segment_samples!r}")
+        if not class_names:
+            raise ValueError("class_names must not be empty")
+        if not channel_names:
+            raise ValueError("channel_names must not be empty")
+        parent = self.path.parent
+        if not parent.exists():
+            parent.mkdir(parents=True, exist_ok=True)
+        if not os.access(parent, os.W_OK):
+            raise PermissionError(f"output folder {parent} is not writable")
+        self.tmp_path = self.path.with_name(f"{self.path.name}.tmp-{os.getpid()}")
+        self.n_channels = len(channel_names)
+        self.segment_samples = int(segment_samples)
+        self.n_classes = len(class_names)
+        self._file = h5py.File(self.tmp_path, "w")
+        f = self._file
+        f.attrs["fs_hz"] = float(fs_hz)
+        f.attrs["class_names"] = json.dumps(list(class_names))
+        f.attrs["channel_names"] = json.dumps(list(channel_names))
+        f.attrs["segment_samples"] = self.segment_samples
+        f.attrs["gearnet_version"] = __version__
+        for key, value in (attrs or {}).items():
+            f.attrs[key] = value if isinstance(value, (int, float, str, np.number)) else json.dumps(value)
+        chunk = (max(1, int(chunk_segments)), self.n_channels, self.segment_samples)
+        f.create_dataset(
+            "signals",
+            shape=(0, self.n_channels, self.segment_samples),
+            maxshape=(None, self.n_channels, self.segment_samples),
+            dtype=np.float32,
+            chunks=chunk,
+        )
+        for name, dtype in META_FIELDS.items():
+            f.create_dataset(name, shape=(0,), maxshape=(None,), dtype=dtype, chunks=(4096,))
+        self.n_segments = 0
+        self._closed = False
+
+    def append(
+        self,
+        signals: np.ndarray,
+        *,
+        label: int | np.ndarray,
+        fault: str | Sequence[str],
+        severity: dict | str | Sequence[str] = "{}",
+        run_id: int | np.ndarray,
+        speed_rpm: float | np.ndarray = float("nan"),
+        load_nm: float | np.ndarray = float("nan"),
+        start_sample: int | np.ndarray | None = None,
+        source: str | Sequence[str] = "",
+    ) -> None:
+        """Append ``signals`` [n, channels, samples]; scalar metadata is broadcast to all n."""
+        x = np.asarray(signals)
+        if x.ndim != 3 or x.shape[1:] != (self.n_channels, self.segment_samples):
+            raise ValueError(
+                f"signals must have shape [n, {self.n_channels}, {self.segment_samples}], got {x.shape}"
+            )
+        n = x.shape[0]
+        if n == 0:
+            return
+        if isinstance(severity, dict):
+            severity = json.dumps(severity, sort_keys=True)
+        if start_sample is None:
+            start_sample = np.arange(n) * self.segment_samples
+        columns = {
+            "label": label,
+            "fault": fault,
+            "severity": severity,
+            "run_id": run_id,
+            "speed_rpm": speed_rpm,
+            "load_nm": load_nm,
+            "start_sample": start_sample,
+            "source": source,
+        }
+        labels = np.broadcast_to(np.asarray(label), (n,))
+        if labels.min() < 0 or labels.max() >= self.n_classes:
+            raise ValueError(f"label must be in [0, {self.n_classes - 1}], got {np.unique(labels)}")
+        f = self._file
+        start = self.n_segments
+        f["signals"].resize(start + n, axis=0)
+        f["signals"][start:] = x.astype(np.float32, copy=False)
+        for name, value in columns.items():
+            arr = np.asarray(value, dtype=object if META_FIELDS[name] is _STR else META_FIELDS[name])
+            arr = np.broadcast_to(arr, (n,))
+            f[name].resize(start + n, axis=0)
+            f[name][start:] = arr
+        self.n_segments += n
+
+    def close(self) -> pathlib.Path:
+        """Finish the file and rename it to its final name."""
+        if self._closed:
+            return self.path
+        self._file.attrs["n_segments"] = self.n_segments
+        self._file.close()
+        os.replace(self.tmp_path, self.path)
+        self._closed = True
+        return self.path
+
+    def abort(self) -> None:
+        """Discard the partial file (the final name is never touched)."""
+        if self._closed:
+            return
+        try:
+            self._file.close()
+        finally:
+            self._closed = True
+            self.tmp_path.unlink(missing_ok=True)
+
+    def __enter__(self) -> SignalStoreWriter:
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is None:
+            self.close()
+        else:  # any error, KeyboardInterrupt included
+            self.abort()
+
+
+class SignalStore:
+    """Lazy, process-safe reader of a signal store.
+
+    The HDF5 handle is opened on first access in the current process (and reopened after a
+    fork or pickling), so one instance can be shared with DataLoader workers.
+    """
+
+    def __init__(self, path: str | os.PathLike) -> None:
+        self.path = pathlib.Path(path)
+        if not self.path.exists():
+            raise FileNotFoundError(f"signal store {self.path} does not exist")
+        self._file: h5py.File | None = None
+        self._pid: int | None = None
+        f = self._open()
+        missing = [a for a in REQUIRED_ATTRS if a not in f.attrs] + [
+            d for d in ("signals", "label", "run_id") if d not in f
+        ]
+        if missing:
+            raise ValueError(f"{self.path} is not a gearnet signal store: missing {missing}")
+        self.attrs: dict[str, Any] = {k: _decode(v) for k, v in f.attrs.items()}
+        self.fs_hz = float(self.attrs["fs_hz"])
+        self.class_names: list[str] = json.loads(self.attrs["class_names"])
+        self.channel_names: list[str] = json.loads(self.attrs["channel_names"])
+        self.segment_samples = int(self.attrs["segment_samples"])
+        self.n_segments = int(f["signals"].shape[0])
+        self._meta_cache: dict[str, np.ndarray] = {}
+
+    # -- file handle -------------------------------------------------------------------------
+    def _open(self) -> h5py.File:
+        pid = os.getpid()
+        if self._file is None or self._pid != pid:
+            self._file = h5py.File(self.path, "r")
+            self._pid = pid
+        return self._file
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        state["_file"] = None
+        state["_pid"] = None
+        return state
+
+    def close(self) -> None:
+        if self._file is not None and self._pid == os.getpid():
+            self._file.close()
+        self._file = None
+
+    def __enter__(self) -> SignalStore:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # -- data --------------------------------------------------------------------------------
+    def __len__(self) -> int:
+        return self.n_segments
+
+    @property
+    def n_channels(self) -> int:
+        return len(self.channel_names)
+
+    def read(self, index: int | slice | Sequence[int] | np.ndarray) -> np.ndarray:
+        """Signals for ``index`` as float32: [channels, samples] for an int, else [n, C, S]."""
+        ds = self._open()["signals"]
+        if isinstance(index, (int, np.integer)):
+            i = int(index)
+            if not -self.n_segments <= i < self.n_segments:
+                raise IndexError(f"segment {i} out of range for {self.path} ({self.n_segments} segments)")
+            return ds[i]
+        if isinstance(index, slice):
+            return ds[index]
+        idx = np.asarray(index, dtype=np.int64)
+        if idx.size == 0:
+            return np.empty((0, self.n_channels, self.segment_samples), np.float32)
+        if idx.min() < 0 or idx.max() >= self.n_segments:
+            raise IndexError(f"segment indices out of range for {self.path} ({self.n_segments} segments)")
+        # h5py fancy indexing needs increasing indices: read sorted unique, then reorder.
+        uniq, inverse = np.unique(idx, return_inverse=True)
+        if uniq.size > 0 and uniq[-1] - uniq[0] + 1 == uniq.size:
+            block = ds[int(uniq[0]) : int(uniq[-1]) + 1]
+        else:
+            block = ds[uniq]
+        return block[inverse]
+
+    def meta(self, name: str) -> np.ndarray:
+        """One per-segment metadata column (cached): label, fault, severity, run_id, ..."""
+        if name not in META_FIELDS:
+            raise KeyError(f"unknown metadata field {name!r}; valid: {sorted(META_FIELDS)}")
+        if name not in self._meta_cache:
+            f = self._open()
+            if name not in f:
+                raise KeyError(f"{self.path} has no per-segment field {name!r}")
+            arr = f[name][:]
+            if arr.dtype == object:
+                arr = np.array([v.decode() if isinstance(v, bytes) else v for v in arr], dtype=object)
+            self._meta_cache[name] = arr
+        return self._meta_cache[name]
+
+    @property
+    def labels(self) -> np.ndarray:
+        return self.meta("label")
+
+    @property
+    def run_ids(self) -> np.ndarray:
+        return self.meta("run_id")
+
+    def __repr__(self) -> str:
+        return (
+            f"SignalStore({str(self.path)!r}, segments={self.n_segments}, "
+            f"channels={self.channel_names}, samples={self.segment_samples}, fs_hz={self.fs_hz:g}, "
+            f"classes={self.class_names})"
+        )
+
+
+def _decode(value: Any) -> Any:
+    if isinstance(value, bytes):
+        return value.decode()
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
