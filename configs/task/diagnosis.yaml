@@ -1,0 +1,3 @@
+# Six-class diagnosis: every class of the dataset is its own class.
+name: diagnosis
+merge: null          # no merging: class names are the dataset's
