@@ -9,6 +9,7 @@ Layout (see ``docs/store.md``)::
     /run_id        int64   [N]   realisation (simulated run or recording block); splits group on it
     /speed_rpm     float64 [N]
     /load_nm       float64 [N]
+    /load_pct      float64 [N]   load in percent of a rig's range (recordings), NaN where unknown
     /start_sample  int64   [N]   first sample of the segment within its run/recording
     /source        str     [N]   where the segment came from (run tag or recording file name)
     attrs: fs_hz, class_names (JSON), channel_names (JSON), segment_samples, gearnet_version,
@@ -41,6 +42,7 @@ META_FIELDS: dict[str, Any] = {
     "run_id": np.int64,
     "speed_rpm": np.float64,
     "load_nm": np.float64,
+    "load_pct": np.float64,
     "start_sample": np.int64,
     "source": _STR,
 }
@@ -127,6 +129,7 @@ class SignalStoreWriter:
         run_id: int | np.ndarray,
         speed_rpm: float | np.ndarray = float("nan"),
         load_nm: float | np.ndarray = float("nan"),
+        load_pct: float | np.ndarray = float("nan"),
         start_sample: int | np.ndarray | None = None,
         source: str | Sequence[str] = "",
     ) -> None:
@@ -150,6 +153,7 @@ class SignalStoreWriter:
             "run_id": run_id,
             "speed_rpm": speed_rpm,
             "load_nm": load_nm,
+            "load_pct": load_pct,
             "start_sample": start_sample,
             "source": source,
         }
