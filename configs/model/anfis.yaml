@@ -1,0 +1,13 @@
+# First-order Sugeno ANFIS (gearnet.models). Paper: 2 Gaussian MFs per input, grid partition,
+# hybrid learning (least squares + gradient), 200 epochs (trainer.max_epochs).
+name: anfis
+kind: anfis
+n_mfs: 2
+rules: grid                  # grid (m^n rules) | cluster (one rule per k-means cluster)
+n_rules: null                # for rules=cluster
+learning: hybrid             # hybrid | gradient
+step_rule: matlab            # matlab (Jang's step-size rule, initial 0.01) | adam
+initial_step: 0.01
+lr: 0.01                     # for step_rule=adam / learning=gradient
+ridge: 1.0e-8
+batch_size: 64               # for learning=gradient (hybrid is full-batch)

@@ -1,0 +1,9 @@
+# Lightning Trainer settings (ANFIS). The paper trains for 200 epochs.
+max_epochs: 200
+accelerator: cpu
+devices: 1
+deterministic: true
+enable_progress_bar: true
+log_every_n_steps: 1
+enable_model_summary: false
+num_threads: 1               # torch.set_num_threads for the run (small full-batch problems)

@@ -1,0 +1,148 @@
+"""Train/test splits grouped by run (or recording block), for the evaluation protocols.
+
+Every protocol keeps all segments of one group (``run_id``: a simulated run, or a recording
+block) on one side of the split, so neighbouring or overlapping windows never leak from training
+into testing.
+
+Protocols
+---------
+``stratified``
+    The paper's 80/20 split, done per class over *groups*: in each class, a seeded permutation of
+    the class's groups is walked and groups go to the test side until it holds
+    ``test_fraction`` of that class's segments (nearest count), at least one group per side.
+``leave_loads_out``
+    Segments whose load is in ``test_loads`` form the test set, the rest train.
+``train_low_test_high``
+    Loads ``<= load_threshold`` train, loads above it test.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+PROTOCOLS = ("stratified", "leave_loads_out", "train_low_test_high")
+
+
+@dataclass(frozen=True)
+class Split:
+    """Segment indices of each side; ``protocol`` names how they were drawn."""
+
+    train: np.ndarray
+    test: np.ndarray
+    protocol: str
+
+    def as_dict(self) -> dict:
+        return {"protocol": self.protocol, "train": self.train.tolist(), "test": self.test.tolist()}
+
+
+def stratified_group_split(
+    labels: np.ndarray, groups: np.ndarray, test_fraction: float = 0.2, seed: int = 0
+) -> Split:
+    """Per-class grouped split with ``test_fraction`` of each class's segments on the test side."""
+    labels = np.asarray(labels)
+    groups = np.asarray(groups)
+    if labels.shape != groups.shape:
+        raise ValueError(f"labels {labels.shape} and groups {groups.shape} differ in shape")
+    if not 0.0 < test_fraction < 1.0:
+        raise ValueError(f"test_fraction must be in (0, 1), got {test_fraction!r}")
+    rng = np.random.default_rng(seed)
+    test_mask = np.zeros(labels.shape[0], dtype=bool)
+    for cls in np.unique(labels):
+        in_class = labels == cls
+        cls_groups, counts = np.unique(groups[in_class], return_counts=True)
+        # A group that spans several classes would be split by class here: refuse it.
+        for g in cls_groups:
+            if np.unique(labels[groups == g]).size > 1:
+                raise ValueError(f"group (run_id) {g} holds segments of several classes")
+        if cls_groups.size < 2:
+            raise ValueError(
+                f"class {cls} has only {cls_groups.size} run(s)/block(s); a grouped split needs "
+                "at least 2 per class (generate more runs or import with smaller blocks)"
+            )
+        order = rng.permutation(cls_groups.size)
+        target = test_fraction * in_class.sum()
+        taken, chosen = 0, []
+        for i in order:
+            if chosen and abs(taken + counts[i] - target) >= abs(taken - target):
+                break
+            chosen.append(cls_groups[i])
+            taken += counts[i]
+            if len(chosen) == cls_groups.size - 1:
+                break
+        test_mask |= in_class & np.isin(groups, chosen)
+    idx = np.arange(labels.shape[0])
+    return Split(idx[~test_mask], idx[test_mask], "stratified")
+
+
+def load_split(loads: np.ndarray, *, test_loads=None, load_threshold=None, protocol: str) -> Split:
+    """Split by operating load (leave-loads-out or train-low/test-high)."""
+    loads = np.asarray(loads, dtype=float)
+    if np.isnan(loads).any():
+        raise ValueError(f"protocol {protocol!r} needs a load for every segment; the store has NaN loads")
+    available = sorted(np.unique(loads).tolist())
+    if protocol == "leave_loads_out":
+        if not test_loads:
+            raise ValueError(f"data.test_loads must list the held-out loads; available: {available}")
+        unknown = [t for t in test_loads if not np.isclose(loads, float(t)).any()]
+        if unknown:
+            raise ValueError(f"data.test_loads {unknown} not in the data; available loads: {available}")
+        test_mask = np.isin(np.round(loads, 9), np.round(np.asarray(test_loads, float), 9))
+    elif protocol == "train_low_test_high":
+        if load_threshold is None:
+            raise ValueError(f"data.load_threshold is required for train_low_test_high; loads: {available}")
+        test_mask = loads > float(load_threshold)
+    else:
+        raise ValueError(f"unknown protocol {protocol!r}; valid: {PROTOCOLS}")
+    idx = np.arange(loads.shape[0])
+    if test_mask.all() or not test_mask.any():
+        raise ValueError(f"protocol {protocol!r} leaves one side empty (loads available: {available})")
+    return Split(idx[~test_mask], idx[test_mask], protocol)
+
+
+def make_split(
+    protocol: str,
+    labels: np.ndarray,
+    groups: np.ndarray,
+    loads: np.ndarray | None = None,
+    *,
+    test_fraction: float = 0.2,
+    seed: int = 0,
+    test_loads=None,
+    load_threshold=None,
+) -> Split:
+    """Dispatch on ``protocol`` (one of :data:`PROTOCOLS`) and check no class is empty."""
+    if protocol == "stratified":
+        split = stratified_group_split(labels, groups, test_fraction, seed)
+    elif protocol in ("leave_loads_out", "train_low_test_high"):
+        if loads is None:
+            raise ValueError(f"protocol {protocol!r} needs per-segment loads")
+        split = load_split(loads, test_loads=test_loads, load_threshold=load_threshold, protocol=protocol)
+    else:
+        raise ValueError(f"unknown data.protocol {protocol!r}; valid: {list(PROTOCOLS)}")
+    for side in ("train", "test"):
+        present = np.unique(np.asarray(labels)[getattr(split, side)])
+        missing = sorted(set(np.unique(labels).tolist()) - set(present.tolist()))
+        if missing:
+            raise ValueError(f"the {side} split of protocol {protocol!r} has no segment of class(es) {missing}")
+    overlap = np.intersect1d(np.asarray(groups)[split.train], np.asarray(groups)[split.test])
+    if overlap.size and protocol == "stratified":
+        raise AssertionError(f"groups {overlap[:5]} on both sides")  # guarded by construction
+    return split
+
+
+def validation_split(labels: np.ndarray, groups: np.ndarray, train_idx: np.ndarray, fraction: float, seed: int):
+    """Carve a grouped validation set out of the training indices (for checkpoint selection).
+
+    Returns ``(fit_idx, val_idx)``; ``val_idx`` is empty when ``fraction`` is 0 or a class has
+    fewer than two groups in training.
+    """
+    train_idx = np.asarray(train_idx)
+    if fraction <= 0:
+        return train_idx, train_idx[:0]
+    try:
+        inner = stratified_group_split(labels[train_idx], groups[train_idx], fraction, seed + 1)
+    except ValueError:
+        return train_idx, train_idx[:0]
+    return train_idx[inner.train], train_idx[inner.test]
