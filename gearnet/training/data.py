@@ -1,0 +1,208 @@
+"""Data side of an experiment: the store, the task's labels, the split and the selected features.
+
+Order of operations (nothing sees the test split before the model is fitted):
+
+1. the signal store named by ``data.path`` (generated or imported first if missing, never
+   replaced by something else silently);
+2. the task's label view (detection merges every fault class into "faulty");
+3. a split grouped by run / recording block (``data.protocol``), saved as ``split.json``;
+4. the 13 indicators per segment and channel (batched torch path);
+5. the Fisher ranking on the **training** split only, saved as ``fisher_ranking.csv``, and the
+   top ``features.k`` (or ``features.names``);
+6. standardisation fitted on the training split.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import pathlib
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from omegaconf import DictConfig, OmegaConf
+
+from gearnet.store import SignalStore
+from gearnet.training.splits import Split, make_split, validation_split
+from gearnet.training.tasks import task_labels
+
+log = logging.getLogger("gearnet.train")
+
+
+@dataclass
+class PreparedData:
+    store_path: pathlib.Path
+    class_names: list[str]
+    split: Split
+    fit_idx: np.ndarray
+    val_idx: np.ndarray
+    X_train: np.ndarray          # standardised selected features of the whole training split
+    y_train: np.ndarray
+    X_fit: np.ndarray            # training minus the validation carve-out (ANFIS fit)
+    y_fit: np.ndarray
+    X_val: np.ndarray
+    y_val: np.ndarray
+    X_test: np.ndarray
+    y_test: np.ndarray
+    channels: list[str]
+    segment_samples: int
+    fs_hz: float
+    selected_names: list[str]
+    selected_j: list[float]
+    selected_jn: list[float]
+    metadata: dict[str, Any]     # everything inference needs (stored in checkpoints)
+    ranking_figure: Any = None
+    n_dropped: int = 0
+
+
+def ensure_store(cfg: DictConfig) -> pathlib.Path:
+    """Path of the store for ``cfg.data``, generating/importing it first when it is missing."""
+    kind = cfg.data.get("kind", "simulated")
+    if kind == "simulated":
+        path = pathlib.Path(cfg.data.path)
+        if path.exists():
+            return path
+        if not cfg.data.get("generate_if_missing", True):
+            raise FileNotFoundError(
+                f"data.path {path} does not exist; generate it with:\n"
+                f"  gearnet simulate --out {path}" + "".join(f" {o}" for o in _data_overrides(cfg))
+            )
+        from gearnet.physics.generator import generate_dataset
+
+        log.info("data.path %s does not exist: generating it", path)
+        print(f"[gearnet] {path} does not exist: generating the simulated dataset "
+              f"(same as `gearnet simulate --out {path}`)")
+        generate_dataset(cfg, path, progress=True)
+        return path
+    if kind == "spectraquest":
+        from gearnet.io.spectraquest import ensure_store as sq_ensure
+
+        return pathlib.Path(sq_ensure(cfg.data))
+    if kind == "store":
+        path = pathlib.Path(cfg.data.path)
+        if not path.exists():
+            raise FileNotFoundError(f"data.path {path} does not exist (data.kind=store never generates)")
+        return path
+    raise ValueError(f"data.kind {kind!r} is not supported; valid: ['simulated', 'spectraquest', 'store']")
+
+
+def _data_overrides(cfg: DictConfig) -> list[str]:
+    try:
+        from hydra.core.hydra_config import HydraConfig
+
+        return [o for o in HydraConfig.get().overrides.task if o.startswith(("data.", "physics.", "seed="))]
+    except Exception:
+        return []
+
+
+def _loads(store: SignalStore) -> np.ndarray | None:
+    for name in ("load_pct", "load_nm"):
+        try:
+            values = store.meta(name).astype(float)
+        except KeyError:
+            continue
+        if np.isfinite(values).all():
+            return values
+    return None
+
+
+def prepare_data(cfg: DictConfig, out: pathlib.Path) -> PreparedData:
+    from gearnet.features import IndicatorSettings, compute_split_features
+    from gearnet.features.fisher import plot_ranking, rank_features
+    from gearnet.features.selection import resolve_channels, select_features
+    from gearnet.features.standardize import Standardizer
+
+    store_path = ensure_store(cfg)
+    store = SignalStore(store_path)
+    y_all, class_names = task_labels(
+        cfg.task.name, store.class_names, store.labels,
+        healthy_class=cfg.task.get("healthy_class"),
+        expected_classes=cfg.task.get("expected_classes"),
+        source=str(store_path),
+    )
+    feat_cfg = cfg.features
+    settings = IndicatorSettings(**OmegaConf.to_container(feat_cfg.get("variants", {}) or {}, resolve=True))
+    channel_idx = resolve_channels(feat_cfg.get("channels"), store.channel_names)
+    channels = [store.channel_names[i] for i in channel_idx]
+
+    # Invalid (NaN/inf) segments are found before splitting, so both sides see the same policy.
+    all_idx = np.arange(len(store))
+    F_all, keep = compute_split_features(
+        store, all_idx, settings, channels=channel_idx,
+        on_invalid=feat_cfg.get("on_invalid", "raise"), return_valid=True,
+    )
+    n_dropped = int((~keep).sum())
+    if n_dropped:
+        log.warning("dropped %d segment(s) with NaN/inf samples (features.on_invalid=drop)", n_dropped)
+    valid_idx = all_idx[keep]
+    F_all = F_all[keep]
+    y_valid = y_all[keep]
+
+    protocol = cfg.data.get("protocol", "stratified")
+    loads = _loads(store)
+    split_local = make_split(
+        protocol, y_valid, store.run_ids[keep], None if loads is None else loads[keep],
+        test_fraction=float(cfg.data.get("test_fraction", 0.2)), seed=int(cfg.seed),
+        test_loads=OmegaConf.to_container(cfg.data.test_loads) if cfg.data.get("test_loads") else None,
+        load_threshold=cfg.data.get("load_threshold"),
+    )
+    fit_local, val_local = validation_split(
+        y_valid, store.run_ids[keep], split_local.train, float(cfg.data.get("val_fraction", 0.0)), int(cfg.seed)
+    )
+    split = Split(valid_idx[split_local.train], valid_idx[split_local.test], split_local.protocol)
+    split_json = {**split.as_dict(), "validation": valid_idx[val_local].tolist(),
+                  "group_field": "run_id", "seed": int(cfg.seed)}
+    (out / "split.json").write_text(json.dumps(split_json))
+
+    F_train = F_all[split_local.train]
+    y_train = y_valid[split_local.train]
+    ranking = rank_features(F_train, y_train, channels=channels, criterion=feat_cfg.get("criterion", "pairwise"))
+    ranking.to_csv(out / "fisher_ranking.csv")
+    selected = select_features(ranking, k=feat_cfg.get("k"), names=feat_cfg.get("names"))
+    # selected: list of (channel_position, indicator_index) in model-input order
+    def take(F):
+        return np.stack([F[:, c, i] for c, i in selected], axis=1)
+
+    scaler = Standardizer().fit(take(F_train))
+    X = {name: scaler.transform(take(F_all[idx])) for name, idx in
+         (("train", split_local.train), ("fit", fit_local), ("val", val_local), ("test", split_local.test))}
+    sel_rows = [ranking.row(c, i) for c, i in selected]
+    selected_names = [r["feature"] for r in sel_rows]
+    metadata = {
+        "task": cfg.task.name,
+        "class_names": class_names,
+        "feature_names": selected_names,
+        "channels": channels,
+        "channel_indices": [int(i) for i in channel_idx],
+        "store_channels": list(store.channel_names),
+        "indicator_settings": settings.to_dict(),
+        "mask": [[int(c), int(i)] for c, i in selected],
+        "feature_mean": scaler.mean_.tolist(),
+        "feature_scale": scaler.scale_.tolist(),
+        "fs_hz": float(store.fs_hz),
+        "segment_samples": int(store.segment_samples),
+        "output_mode": cfg.task.get("output_mode", "classification") if cfg.model.kind == "anfis" else "classification",
+        "class_codes": (OmegaConf.to_container(cfg.task.class_codes) if cfg.task.get("class_codes") else None),
+        "protocol": split.protocol,
+    }
+    return PreparedData(
+        store_path=store_path,
+        class_names=class_names,
+        split=split,
+        fit_idx=valid_idx[fit_local],
+        val_idx=valid_idx[val_local],
+        X_train=X["train"], y_train=y_train,
+        X_fit=X["fit"], y_fit=y_valid[fit_local],
+        X_val=X["val"], y_val=y_valid[val_local],
+        X_test=X["test"], y_test=y_valid[split_local.test],
+        channels=channels,
+        segment_samples=int(store.segment_samples),
+        fs_hz=float(store.fs_hz),
+        selected_names=selected_names,
+        selected_j=[float(r["J"]) for r in sel_rows],
+        selected_jn=[float(r["JN_percent"]) for r in sel_rows],
+        metadata=metadata,
+        ranking_figure=plot_ranking(ranking),
+        n_dropped=n_dropped,
+    )
