@@ -1,0 +1,34 @@
+"""``gearnet rules CHECKPOINT``: print an ANFIS checkpoint's rules in words."""
+
+from __future__ import annotations
+
+import pathlib
+
+
+def add_parser(subparsers) -> None:
+    p = subparsers.add_parser(
+        "rules",
+        help="print the fuzzy rules of a trained ANFIS checkpoint",
+        description="Print the rules of an ANFIS checkpoint (a Lightning .ckpt written by "
+        "gearnet's training) in words, with MF centres/widths in the features' units and the "
+        "consequent coefficients.",
+    )
+    p.add_argument("checkpoint", help="path to the .ckpt file")
+    p.add_argument("--max-rules", type=int, default=None, help="print at most this many rules")
+
+
+def run(args) -> int:
+    import torch
+
+    from gearnet.models.rules_text import format_rules
+
+    path = pathlib.Path(args.checkpoint)
+    if not path.is_file():
+        raise FileNotFoundError(f"checkpoint: {path} does not exist")
+    ckpt = torch.load(path, map_location="cpu", weights_only=False)
+    if not isinstance(ckpt, dict) or "gearnet" not in ckpt:
+        raise ValueError(f"checkpoint: {path} has no 'gearnet' entry (not a gearnet ANFIS checkpoint)")
+    if args.max_rules is not None and args.max_rules < 1:
+        raise ValueError(f"--max-rules: got {args.max_rules}; expected >= 1")
+    print(format_rules(ckpt["gearnet"], max_rules=args.max_rules))
+    return 0

@@ -1,0 +1,354 @@
+"""Training of :class:`~gearnet.models.anfis.ANFISLayer`: Jang's hybrid learning and pure gradient.
+
+One objective for both hybrid steps: the mean squared error between the layer outputs and the
+targets ``Y`` (for classification, one-hot targets with one output per class; for the paper's
+regression mode, the numeric class code).  Each hybrid step
+
+1. (from the second step on) moves the premise parameters (MF centres and log-widths) by one
+   gradient step on that squared error, with the consequents held at their least-squares values;
+2. recomputes the forward pass and solves the consequents of every rule and output by linear
+   least squares in float64 (normal equations with a small ridge term and a Cholesky solve;
+   ``torch.linalg.lstsq(driver="gelsd")``, rank-revealing, when the ridge is 0 or Cholesky fails).
+
+So after every step the consequents are the exact least-squares optimum for the current premises,
+and the training error recorded for the step is the RMSE at that point -- the quantity MATLAB's
+``anfis`` prints per epoch.  ``epochs`` steps perform ``epochs`` least-squares solves and
+``epochs - 1`` premise updates, which is MATLAB's sequence up to where it stops.
+
+Step-size rule ``"matlab"`` (Jang 1993, MATLAB ``anfisOptions`` defaults): the premise update is
+``-k g / ||g||`` (``k`` is the length of the step in (centre, log-width) space, initially 0.01);
+``k`` grows by 1.1 after four consecutive error decreases and shrinks by 0.9 after two consecutive
+increase/decrease pairs, judged on a window of the last five errors which restarts after a change.
+``"adam"`` applies Adam (``torch.optim.Adam``'s update rule and default betas, written out on one
+flat premise vector to avoid optimizer overhead) to the same gradient instead.
+
+The premise gradient is computed in closed form (no autograd graph), which keeps an epoch to a few
+dozen tensor operations; ``tests/test_anfis.py`` checks it against autograd.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import torch
+import torch.nn.functional as F
+
+from gearnet.models.anfis import ANFISLayer
+
+DEFAULT_RIDGE = 1e-10  # lambda_j = ridge * (Phi^T Phi)_jj
+
+
+@dataclass
+class MatlabStepSize:
+    """Jang's / MATLAB's adaptive step size for the normalised premise gradient."""
+
+    step: float = 0.01
+    increase: float = 1.1
+    decrease: float = 0.9
+    window: list[float] = field(default_factory=list)
+
+    def update(self, error: float) -> float:
+        """Record this epoch's training error; adapt and return the step for the next update."""
+        self.window.append(float(error))
+        if len(self.window) > 5:
+            self.window.pop(0)
+        if len(self.window) == 5:
+            d = [b - a for a, b in zip(self.window[:-1], self.window[1:], strict=True)]
+            if all(x < 0 for x in d):
+                self.step *= self.increase
+                self.window = self.window[-1:]
+            elif d[0] > 0 and d[1] < 0 and d[2] > 0 and d[3] < 0:
+                self.step *= self.decrease
+                self.window = self.window[-1:]
+        return self.step
+
+
+def _check_finite(name: str, t: torch.Tensor) -> None:
+    if not bool(torch.isfinite(t).all()):
+        raise ValueError(f"{name}: contains NaN or inf; expected finite values")
+
+
+class HybridTrainer:
+    """Full-batch hybrid learning (LSE consequents + one premise gradient step per epoch).
+
+    Parameters
+    ----------
+    layer: the :class:`ANFISLayer` to train (its MFs should be initialised from data first).
+    step_rule: ``"matlab"`` (normalised gradient, adaptive step) or ``"adam"``.
+    step_size: MATLAB initial step size (0.01).
+    lr: Adam learning rate (used when ``step_rule="adam"``).
+    ridge: relative ridge of the least-squares step, ``lambda_j = ridge * (Phi^T Phi)_jj`` (a
+        plain ridge on unit-norm regressor columns).  ``None`` (default) uses 1e-10 and refuses under-determined problems; ``0`` solves with
+        rank-revealing ``gelsd`` and also refuses them; a positive value is used as given and
+        allows fewer samples than consequent parameters.
+    keep_best: remember the state of lowest training RMSE (MATLAB returns that FIS).
+    """
+
+    def __init__(
+        self,
+        layer: ANFISLayer,
+        step_rule: str = "matlab",
+        step_size: float = 0.01,
+        lr: float = 0.01,
+        ridge: float | None = None,
+        keep_best: bool = True,
+        default_ridge: float = DEFAULT_RIDGE,
+    ) -> None:
+        if step_rule not in ("matlab", "adam"):
+            raise ValueError(f"step_rule: got {step_rule!r}; expected 'matlab' or 'adam'")
+        if not (step_size > 0):
+            raise ValueError(f"step_size: got {step_size!r}; expected > 0")
+        if not (lr > 0):
+            raise ValueError(f"lr: got {lr!r}; expected > 0")
+        if ridge is not None and not (ridge >= 0 and math.isfinite(ridge)):
+            raise ValueError(f"ridge: got {ridge!r}; expected None or a finite value >= 0")
+        self.layer = layer
+        self.step_rule = step_rule
+        self.ridge = ridge
+        self.default_ridge = float(default_ridge)
+        self.keep_best = keep_best
+        self.rule = MatlabStepSize(step=step_size)
+        self.lr = float(lr)
+        self._adam_m: torch.Tensor | None = None
+        self._adam_v: torch.Tensor | None = None
+        self._adam_t = 0
+        self.history: list[float] = []
+        self.step_sizes: list[float] = []
+        self.best_rmse = math.inf
+        self.best_state: dict[str, torch.Tensor] | None = None
+        self._cache: tuple | None = None
+        self.lstsq_driver_used = ""
+
+    # --------------------------------------------------------------------------------------
+    def _parts(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """z [B, n, M], wbar [B, R], xt [B, n+1] for the current premises (no graph)."""
+        L = self.layer
+        inv_s = torch.exp(-L.log_sigma.detach())
+        z = (x.unsqueeze(-1) - L.centres.detach()) * inv_s
+        logw = (z * z).reshape(x.shape[0], -1) @ L.selection
+        wbar = torch.softmax(logw.mul_(-0.5), dim=-1)
+        xt = torch.cat([x, torch.ones_like(x[:, :1])], dim=1)
+        return z, wbar, xt
+
+    def _solve(self, phi: torch.Tensor, Y: torch.Tensor) -> torch.Tensor:
+        n, p = phi.shape
+        ridge = self.default_ridge if self.ridge is None else float(self.ridge)
+        if n < p and not (self.ridge is not None and self.ridge > 0):
+            raise ValueError(
+                f"least squares is under-determined: {n} training samples for {p} consequent "
+                f"parameters per output ({self.layer.n_rules} rules x {self.layer.n_inputs + 1}); "
+                f"pass ridge > 0 (e.g. ridge=1e-3) or use fewer rules (fewer MFs, or "
+                f"rules='cluster' with a smaller n_rules)"
+            )
+        if ridge > 0:
+            # Jacobi-scaled ridge: lambda_j = ridge * G_jj, i.e. a plain ridge on unit-norm
+            # columns, so rules that fire weakly are not swamped by the regulariser.
+            G = phi.T @ phi
+            d = G.diagonal().clamp_min(torch.finfo(G.dtype).tiny)
+            lam = ridge * d
+            G.diagonal().add_(lam)
+            Lc, info = torch.linalg.cholesky_ex(G)
+            if int(info) == 0:
+                self.lstsq_driver_used = "cholesky"
+                return torch.cholesky_solve(phi.T @ Y, Lc)
+            # augmented system [phi; diag(sqrt(lam))] theta = [Y; 0], rank-revealing
+            aug = torch.cat([phi, torch.diag(torch.sqrt(lam))], dim=0)
+            rhs = torch.cat([Y, torch.zeros(p, Y.shape[1], dtype=Y.dtype)], dim=0)
+            self.lstsq_driver_used = "gelsd"
+            return torch.linalg.lstsq(aug, rhs, driver="gelsd").solution
+        self.lstsq_driver_used = "gelsd"
+        return torch.linalg.lstsq(phi, Y, driver="gelsd").solution
+
+    def solve_consequents(self, X: torch.Tensor, Y: torch.Tensor) -> float:
+        """Least-squares consequents for fixed premises; returns the training RMSE."""
+        with torch.no_grad():
+            return self._solve_consequents(X, Y)
+
+    def _solve_consequents(self, X: torch.Tensor, Y: torch.Tensor) -> float:
+        L = self.layer
+        z, wbar, xt = self._parts(X)
+        B = X.shape[0]
+        phi = (wbar.unsqueeze(-1) * xt.unsqueeze(1)).reshape(B, -1)
+        theta = self._solve(phi, Y)  # [P, O]
+        y = phi @ theta
+        err = y - Y
+        rmse = float(torch.sqrt((err * err).mean()))
+        if not math.isfinite(rmse) and self.lstsq_driver_used == "cholesky":
+            # Cholesky succeeded on a numerically singular system: redo it rank-revealing
+            theta = torch.linalg.lstsq(phi, Y, driver="gelsd").solution
+            self.lstsq_driver_used = "gelsd"
+            y = phi @ theta
+            err = y - Y
+            rmse = float(torch.sqrt((err * err).mean()))
+        L.consequents.copy_(theta.T.reshape(L.n_outputs, L.n_rules, L.n_inputs + 1))
+        self._cache = (X, Y, z, wbar, xt, y, err)
+        return rmse
+
+    def premise_gradient(
+        self, X: torch.Tensor, Y: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """d MSE / d centres and d MSE / d log_sigma at the current state (closed form)."""
+        with torch.no_grad():
+            return self._premise_gradient(X, Y)
+
+    def _premise_gradient(self, X, Y):
+        L = self.layer
+        c = self._cache
+        if c is not None and c[0] is X and c[1] is Y:
+            _, _, z, wbar, xt, y, err = c
+        else:
+            z, wbar, xt = self._parts(X)
+            y = L.forward(X)
+            err = y - Y
+        B, n_out = err.shape
+        dy = err * (2.0 / (B * n_out))  # dE/dy
+        # f[b, o, r] = consequents[o, r] . xt[b];  g[b, r] = sum_o dy[b, o] f[b, o, r]
+        f = (xt @ L.consequents.detach().reshape(-1, L.n_inputs + 1).T).reshape(B, n_out, L.n_rules)
+        g = torch.bmm(dy.unsqueeze(1), f).squeeze(1)
+        dlogw = wbar * (g - (dy * y).sum(1, keepdim=True))
+        dlogmu = (dlogw @ L.selection.T).reshape(z.shape)  # [B, n, M]
+        inv_s = torch.exp(-L.log_sigma.detach())
+        dz = dlogmu * z  # d/dz of -0.5 z^2 is -z; with dz/dc = -1/s -> dlogmu * z / s
+        grad_c = dz.sum(0) * inv_s
+        grad_ls = (dz * z).sum(0)
+        return grad_c, grad_ls
+
+    def _premise_step(self, X: torch.Tensor, Y: torch.Tensor) -> None:
+        L = self.layer
+        grad_c, grad_ls = self._premise_gradient(X, Y)
+        g = torch.cat([grad_c.reshape(-1), grad_ls.reshape(-1)])
+        if self.step_rule == "matlab":
+            norm = float(torch.linalg.vector_norm(g))
+            if not (norm > 0 and math.isfinite(norm)):
+                self._cache = None
+                return
+            upd = g.mul_(self.rule.step / norm)
+        else:
+            upd = self._adam(g)
+        k = grad_c.numel()
+        L.centres.data.sub_(upd[:k].view_as(grad_c))
+        L.log_sigma.data.sub_(upd[k:].view_as(grad_ls))
+        self._cache = None
+
+    def _adam(self, g: torch.Tensor) -> torch.Tensor:
+        """Adam (Kingma & Ba; torch.optim.Adam defaults betas (0.9, 0.999), eps 1e-8)."""
+        b1, b2, eps = 0.9, 0.999, 1e-8
+        if self._adam_m is None:
+            self._adam_m = torch.zeros_like(g)
+            self._adam_v = torch.zeros_like(g)
+        self._adam_t += 1
+        t = self._adam_t
+        self._adam_m.lerp_(g, 1.0 - b1)
+        self._adam_v.mul_(b2).addcmul_(g, g, value=1.0 - b2)
+        denom = (self._adam_v / (1.0 - b2**t)).sqrt_().add_(eps)
+        return (self._adam_m * (self.lr / (1.0 - b1**t))).div_(denom)
+
+    def step(self, X: torch.Tensor, Y: torch.Tensor) -> float:
+        """One hybrid epoch on the full batch ``X`` [B, n], ``Y`` [B, n_outputs] (float64).
+
+        Returns the training RMSE after the least-squares step.
+        """
+        with torch.no_grad():
+            if self.history:
+                self._premise_step(X, Y)
+            rmse = self._solve_consequents(X, Y)
+        self.history.append(rmse)
+        self.step_sizes.append(self.rule.step if self.step_rule == "matlab" else self.lr)
+        if self.step_rule == "matlab":
+            self.rule.update(rmse)
+        if self.keep_best and rmse < self.best_rmse:
+            self.best_rmse = rmse
+            L = self.layer
+            if self.best_state is None:
+                self.best_state = {
+                    "centres": L.centres.detach().clone(),
+                    "log_sigma": L.log_sigma.detach().clone(),
+                    "consequents": L.consequents.detach().clone(),
+                }
+            else:
+                self.best_state["centres"].copy_(L.centres.detach())
+                self.best_state["log_sigma"].copy_(L.log_sigma.detach())
+                self.best_state["consequents"].copy_(L.consequents.detach())
+        return rmse
+
+    @torch.no_grad()
+    def restore_best(self) -> None:
+        """Load the lowest-training-error state seen (no-op without ``keep_best``)."""
+        if self.best_state is None:
+            return
+        L = self.layer
+        L.centres.copy_(self.best_state["centres"])
+        L.log_sigma.copy_(self.best_state["log_sigma"])
+        L.consequents.copy_(self.best_state["consequents"])
+        self._cache = None
+
+    def fit(self, X: torch.Tensor, Y: torch.Tensor, epochs: int) -> list[float]:
+        """Run ``epochs`` hybrid steps (then restore the best state); returns the RMSE history."""
+        _check_finite("X", X)
+        _check_finite("Y", Y)
+        for _ in range(int(epochs)):
+            self.step(X, Y)
+        if self.keep_best:
+            self.restore_best()
+        return self.history
+
+
+# ------------------------------------------------------------------------------------------
+def gradient_loss(layer: ANFISLayer, x: torch.Tensor, target: torch.Tensor, objective: str):
+    """Objective of pure-gradient training.
+
+    ``"mse"``: mean squared error against float targets [B, O] (regression / class codes).
+    ``"cross_entropy"``: the outputs are logits, ``target`` holds class indices [B].
+    Returns ``(loss, outputs)``.
+    """
+    out = layer(x)
+    if objective == "mse":
+        return F.mse_loss(out, target.to(out.dtype)), out
+    if objective == "cross_entropy":
+        return F.cross_entropy(out, target.long()), out
+    raise ValueError(f"objective: got {objective!r}; expected 'mse' or 'cross_entropy'")
+
+
+class GradientTrainer:
+    """Mini-batch Adam on every parameter (premises and consequents)."""
+
+    def __init__(
+        self,
+        layer: ANFISLayer,
+        objective: str = "mse",
+        lr: float = 0.01,
+        batch_size: int | None = 32,
+        seed: int | None = 0,
+    ) -> None:
+        if objective not in ("mse", "cross_entropy"):
+            raise ValueError(f"objective: got {objective!r}; expected 'mse' or 'cross_entropy'")
+        if batch_size is not None and int(batch_size) < 1:
+            raise ValueError(f"batch_size: got {batch_size!r}; expected None or >= 1")
+        self.layer = layer
+        self.objective = objective
+        self.batch_size = batch_size
+        self.optimizer = torch.optim.Adam(layer.parameters(), lr=lr)
+        self.generator = torch.Generator().manual_seed(0 if seed is None else int(seed))
+        self.history: list[float] = []
+
+    def epoch(self, X: torch.Tensor, T: torch.Tensor) -> float:
+        n = X.shape[0]
+        bs = n if self.batch_size is None else min(int(self.batch_size), n)
+        order = torch.randperm(n, generator=self.generator)
+        total = 0.0
+        for start in range(0, n, bs):
+            idx = order[start : start + bs]
+            self.optimizer.zero_grad(set_to_none=True)
+            loss, _ = gradient_loss(self.layer, X[idx], T[idx], self.objective)
+            loss.backward()
+            self.optimizer.step()
+            total += float(loss.detach()) * idx.numel()
+        self.history.append(total / n)
+        return self.history[-1]
+
+    def fit(self, X: torch.Tensor, T: torch.Tensor, epochs: int) -> list[float]:
+        _check_finite("X", X)
+        for _ in range(int(epochs)):
+            self.epoch(X, T)
+        return self.history

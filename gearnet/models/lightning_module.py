@@ -1,0 +1,264 @@
+"""LightningModule around :class:`ANFISLayer` (hybrid or pure-gradient training).
+
+Hybrid learning is full batch: the training dataloader must yield the whole training split as one
+batch (``batch_size=len(train)``), because the least-squares step is global; every
+``training_step`` is one :meth:`HybridTrainer.step` (``automatic_optimization = False``).  Pure
+gradient learning uses mini-batches and Adam on every parameter via ``manual_backward``.
+
+Batches are ``(x [B, n_inputs], y [B] class indices)``.  Metrics (torchmetrics): accuracy, macro
+F1 and the confusion matrix; logged keys ``train/loss``, ``train/acc``, ``val/loss``, ``val/acc``,
+``val/f1``, ``test/loss``, ``test/acc``, ``test/f1``.  The loss is the training objective: mean
+squared error on the targets (one-hot or class code) for hybrid and for gradient/regression,
+cross-entropy on the outputs for gradient/classification.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pytorch_lightning as pl
+import torch
+import torch.nn.functional as F
+from torchmetrics.classification import (
+    MulticlassAccuracy,
+    MulticlassConfusionMatrix,
+    MulticlassF1Score,
+)
+
+from gearnet.models import targets as tgt
+from gearnet.models.anfis import DEFAULT_MAX_RULES, ANFISLayer
+from gearnet.models.estimators import CLASSIFIER_RIDGE
+from gearnet.models.hybrid import HybridTrainer
+
+
+def _tensorboard(logger) -> Any | None:
+    """The SummaryWriter of a TensorBoardLogger, else None."""
+    try:
+        from pytorch_lightning.loggers import TensorBoardLogger
+    except ImportError:  # pragma: no cover
+        return None
+    if isinstance(logger, TensorBoardLogger):
+        return logger.experiment
+    return None
+
+
+class ANFISModule(pl.LightningModule):
+    """ANFIS classifier for Lightning.
+
+    Parameters
+    ----------
+    n_inputs, n_classes: input width and class count.
+    output_mode: ``"classification"`` (one output per class) or ``"regression"`` (one output
+        regressing ``class_codes``; default 2/10 for two classes, else 1..M).
+    learning: ``"hybrid"`` or ``"gradient"``.  epochs: informational (the Trainer's max_epochs
+        runs it); stored in hparams.
+    step_rule, step_size, lr, ridge: as :class:`HybridTrainer` (ridge None = 1e-3).
+    n_mfs, rules, n_rules, cluster_method, max_rules: as :class:`ANFISLayer`.
+    metadata: dict stored in checkpoints under ``checkpoint["gearnet"]`` next to the layer
+        (feature_names, feature_mean, feature_scale, class_names, fs_hz, ...).
+    """
+
+    def __init__(
+        self,
+        n_inputs: int,
+        n_classes: int,
+        output_mode: str = "classification",
+        class_codes: list[float] | None = None,
+        learning: str = "hybrid",
+        epochs: int = 200,
+        step_rule: str = "adam",
+        step_size: float = 0.01,
+        lr: float = 0.1,
+        ridge: float | None = None,
+        n_mfs: int | list[int] = 2,
+        rules: str = "grid",
+        n_rules: int | None = None,
+        cluster_method: str = "kmeans",
+        max_rules: int = DEFAULT_MAX_RULES,
+        random_state: int | None = 0,
+        metadata: dict | None = None,
+    ) -> None:
+        super().__init__()
+        if learning not in ("hybrid", "gradient"):
+            raise ValueError(f"learning: got {learning!r}; expected 'hybrid' or 'gradient'")
+        if int(n_classes) < 2:
+            raise ValueError(f"n_classes: got {n_classes!r}; expected >= 2")
+        self.save_hyperparameters(ignore=["metadata"])
+        self.automatic_optimization = False
+        self.n_classes = int(n_classes)
+        self.output_mode = output_mode
+        n_out = tgt.n_outputs_for(output_mode, self.n_classes)
+        self.class_codes = (
+            tgt.check_codes(class_codes, self.n_classes) if output_mode == "regression" else None
+        )
+        self.learning = learning
+        self.metadata = dict(metadata or {})
+        self.layer = ANFISLayer(
+            n_inputs, n_out, n_mfs=n_mfs, rules=rules, n_rules=n_rules,
+            cluster_method=cluster_method, max_rules=max_rules, random_state=random_state,
+        )
+        self._hybrid: HybridTrainer | None = None
+        self.train_acc = MulticlassAccuracy(self.n_classes, average="micro")
+        self.val_acc = MulticlassAccuracy(self.n_classes, average="micro")
+        self.val_f1 = MulticlassF1Score(self.n_classes, average="macro")
+        self.test_acc = MulticlassAccuracy(self.n_classes, average="micro")
+        self.test_f1 = MulticlassF1Score(self.n_classes, average="macro")
+        self.test_cm = MulticlassConfusionMatrix(self.n_classes)
+        #: test confusion matrix [true, predicted] as a NumPy int array, set after ``test``
+        self.test_confusion_matrix: np.ndarray | None = None
+        self.test_metrics: dict[str, float] = {}
+
+    # ------------------------------------------------------------------------------------
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.layer(x)
+
+    def predict_classes(self, x: torch.Tensor) -> torch.Tensor:
+        return tgt.decode(self.layer(x), self.output_mode, self.class_codes)
+
+    def predict_proba(self, x: torch.Tensor) -> torch.Tensor:
+        return tgt.probabilities(self.layer(x), self.output_mode, self.class_codes)
+
+    def init_from_data(self, X) -> ANFISModule:
+        self.layer.init_from_data(X)
+        return self
+
+    def _targets(self, y: torch.Tensor) -> torch.Tensor:
+        return tgt.encode(y, self.output_mode, self.n_classes, self.class_codes,
+                          dtype=self.layer.centres.dtype)
+
+    def _loss(self, out: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
+        if self.learning == "gradient" and self.output_mode == "classification":
+            return F.cross_entropy(out, y.long())
+        return F.mse_loss(out, self._targets(y))
+
+    # ------------------------------------------------------------------------------------
+    def on_train_start(self) -> None:
+        if not bool(self.layer.initialised):
+            xs = [b[0] for b in self.trainer.train_dataloader]
+            self.layer.init_from_data(torch.cat(xs).detach().cpu().numpy())
+        if self.learning == "hybrid":
+            hp = self.hparams
+            self._hybrid = HybridTrainer(
+                self.layer, step_rule=hp.step_rule, step_size=hp.step_size, lr=hp.lr,
+                ridge=hp.ridge, keep_best=False, default_ridge=CLASSIFIER_RIDGE,
+            )
+        self._log_figures("before")
+
+    def on_train_end(self) -> None:
+        self._log_figures("after")
+        writer = _tensorboard(self.logger)
+        if writer is not None:
+            from gearnet.models.rules_text import format_rules
+
+            text = format_rules(self.checkpoint_payload())
+            writer.add_text("anfis/rules", "```\n" + text + "\n```", self.current_epoch)
+
+    def _log_figures(self, tag: str) -> None:
+        writer = _tensorboard(self.logger)
+        if writer is None:
+            return
+        from gearnet.models.plots import plot_membership_functions
+
+        fig = plot_membership_functions(
+            self.layer, feature_names=self.metadata.get("feature_names"),
+            feature_mean=self.metadata.get("feature_mean"),
+            feature_scale=self.metadata.get("feature_scale"),
+            title=f"membership functions {tag} training",
+        )
+        writer.add_figure(f"anfis/membership_functions_{tag}", fig, self.current_epoch)
+
+    def training_step(self, batch, batch_idx):
+        x, y = batch
+        x = x.to(self.layer.centres.dtype)
+        if self.learning == "hybrid":
+            if batch_idx > 0:
+                raise ValueError(
+                    "hybrid learning is full batch: the training dataloader yielded more than one "
+                    "batch; set its batch_size to the size of the training split"
+                )
+            Y = self._targets(y)
+            self._hybrid.step(x, Y)
+            with torch.no_grad():
+                out = self.layer(x)
+                loss = F.mse_loss(out, Y)
+        else:
+            opt = self.optimizers()
+            opt.zero_grad()
+            out = self.layer(x)
+            loss = self._loss(out, y)
+            self.manual_backward(loss)
+            opt.step()
+            out = out.detach()
+        preds = tgt.decode(out, self.output_mode, self.class_codes)
+        self.train_acc(preds, y)
+        self.log("train/loss", loss.detach(), on_step=False, on_epoch=True, prog_bar=True,
+                 batch_size=x.shape[0])
+        self.log("train/acc", self.train_acc, on_step=False, on_epoch=True, prog_bar=True)
+        return loss.detach()
+
+    def _shared_eval(self, batch, stage: str) -> torch.Tensor:
+        x, y = batch
+        out = self.layer(x.to(self.layer.centres.dtype))
+        loss = self._loss(out, y)
+        preds = tgt.decode(out, self.output_mode, self.class_codes)
+        bs = x.shape[0]
+        self.log(f"{stage}/loss", loss, on_step=False, on_epoch=True, prog_bar=True,
+                 batch_size=bs)
+        acc, f1 = (self.val_acc, self.val_f1) if stage == "val" else (self.test_acc, self.test_f1)
+        acc(preds, y)
+        f1(preds, y)
+        self.log(f"{stage}/acc", acc, on_step=False, on_epoch=True, prog_bar=True)
+        self.log(f"{stage}/f1", f1, on_step=False, on_epoch=True)
+        if stage == "test":
+            self.test_cm.update(preds, y)
+        return loss
+
+    def validation_step(self, batch, batch_idx):
+        return self._shared_eval(batch, "val")
+
+    def test_step(self, batch, batch_idx):
+        return self._shared_eval(batch, "test")
+
+    def on_test_epoch_start(self) -> None:
+        self.test_cm.reset()
+
+    def on_test_epoch_end(self) -> None:
+        cm = self.test_cm.compute().cpu().numpy().astype(np.int64)
+        self.test_confusion_matrix = cm
+        total = cm.sum()
+        acc = float(np.trace(cm) / total) if total else float("nan")
+        self.test_metrics = {"test/acc": acc}
+        writer = _tensorboard(self.logger)
+        if writer is not None:
+            from gearnet.models.plots import plot_confusion_matrix
+
+            fig = plot_confusion_matrix(cm, self.metadata.get("class_names"))
+            writer.add_figure("anfis/confusion_matrix", fig, self.current_epoch)
+            hp = {k: (v if isinstance(v, (int, float, str, bool)) else str(v))
+                  for k, v in self.hparams.items()}
+            self.logger.log_hyperparams(hp, {"hp/test_acc": acc})
+
+    def configure_optimizers(self):
+        if self.learning == "gradient":
+            return torch.optim.Adam(self.layer.parameters(), lr=self.hparams.lr)
+        return None  # hybrid: HybridTrainer updates the parameters itself
+
+    # ------------------------------------------------------------------------------------
+    def checkpoint_payload(self) -> dict[str, Any]:
+        """What ``checkpoint["gearnet"]`` holds: the layer plus the training script's metadata."""
+        return {
+            "anfis": self.layer.to_dict(),
+            "output_mode": self.output_mode,
+            "class_codes": self.class_codes,
+            **self.metadata,
+        }
+
+    def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
+        checkpoint["gearnet"] = self.checkpoint_payload()
+
+    def on_load_checkpoint(self, checkpoint: dict[str, Any]) -> None:
+        payload = checkpoint.get("gearnet")
+        if payload:
+            self.metadata = {k: v for k, v in payload.items()
+                             if k not in ("anfis", "output_mode", "class_codes")}

@@ -1,0 +1,60 @@
+"""Figures: membership functions per input and the confusion matrix (matplotlib, no pyplot)."""
+
+from __future__ import annotations
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from gearnet.models.rules_text import mf_labels
+
+
+def plot_membership_functions(layer, feature_names=None, feature_mean=None, feature_scale=None,
+                              title: str | None = None, n_points: int = 400) -> Figure:
+    """One panel per input with every Gaussian MF of that input, in the features' units when
+    ``feature_mean``/``feature_scale`` are given."""
+    n = layer.n_inputs
+    c = layer.centres.detach().cpu().double().numpy()
+    s = np.exp(layer.log_sigma.detach().cpu().double().numpy())
+    mean = np.zeros(n) if feature_mean is None else np.asarray(feature_mean, float).reshape(-1)
+    scale = np.ones(n) if feature_scale is None else np.asarray(feature_scale, float).reshape(-1)
+    names = list(feature_names) if feature_names is not None else [f"x{i + 1}" for i in range(n)]
+    cols = min(n, 4)
+    rows = int(np.ceil(n / cols))
+    fig = Figure(figsize=(3.2 * cols, 2.4 * rows), layout="constrained")
+    for i in range(n):
+        ax = fig.add_subplot(rows, cols, i + 1)
+        m = layer.n_mfs[i]
+        ci, si = c[i, :m], s[i, :m]
+        lo, hi = (ci - 3 * si).min(), (ci + 3 * si).max()
+        grid = np.linspace(lo, hi, n_points)
+        labels = mf_labels(ci) if layer.rules == "grid" else [f"R{j + 1}" for j in range(m)]
+        for j in range(m):
+            mu = np.exp(-0.5 * ((grid - ci[j]) / si[j]) ** 2)
+            ax.plot(grid * scale[i] + mean[i], mu, label=labels[j])
+        ax.set_xlabel(names[i])
+        ax.set_ylim(0, 1.05)
+        if i % cols == 0:
+            ax.set_ylabel("membership")
+        if m <= 7:
+            ax.legend(fontsize=7)
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def plot_confusion_matrix(cm, class_names=None) -> Figure:
+    cm = np.asarray(cm)
+    k = cm.shape[0]
+    names = list(class_names) if class_names is not None else [str(i) for i in range(k)]
+    fig = Figure(figsize=(1.0 + 0.6 * k, 0.8 + 0.6 * k), layout="constrained")
+    ax = fig.add_subplot(1, 1, 1)
+    ax.imshow(cm, cmap="Blues")
+    for i in range(k):
+        for j in range(k):
+            ax.text(j, i, str(int(cm[i, j])), ha="center", va="center",
+                    color="white" if cm[i, j] > cm.max() / 2 else "black")
+    ax.set_xticks(range(k), names, rotation=45, ha="right")
+    ax.set_yticks(range(k), names)
+    ax.set_xlabel("predicted")
+    ax.set_ylabel("true")
+    return fig
