@@ -1,0 +1,332 @@
+"""Readers for recorded vibration signals.
+
+Every reader returns a :class:`Recording` ``(signals, channel_names, fs_hz)``:
+
+* ``signals`` -- float64 array ``[samples, channels]`` (columns are channels);
+* ``channel_names`` -- one name per column (a CSV header, a MATLAB variable name, or ``ch0``,
+  ``ch1``, ... where the file names none);
+* ``fs_hz`` -- the sampling rate stored in the file (WAV, or a MATLAB variable named with
+  ``fs_variable``), or ``None`` where the format carries none (CSV, ``.npy``, plain ``.mat``).
+  A missing sampling rate is never guessed: the importer requires it from the user.
+
+Supported formats (chosen from the file name): ``.csv``/``.txt`` and their gzipped forms
+(``.csv.gz``), MATLAB ``.mat`` (v4/v5 through :func:`scipy.io.loadmat`, v7.3 through h5py),
+``.npy`` and ``.wav``.  Every error names the file, and for text files the line.
+"""
+
+from __future__ import annotations
+
+import gzip
+import io
+import os
+import pathlib
+import re
+import zlib
+from typing import NamedTuple
+
+import numpy as np
+
+FORMATS = ("csv", "mat", "npy", "wav")
+_NUMBER = re.compile(r"^[+-]?(\d+\.?\d*([eE][+-]?\d+)?|\.\d+([eE][+-]?\d+)?|nan|inf|infinity)$", re.I)
+
+
+class Recording(NamedTuple):
+    """A recording as read from disk: ``signals [samples, channels]``, names, rate (or None)."""
+
+    signals: np.ndarray
+    channel_names: list[str]
+    fs_hz: float | None
+
+
+def detect_format(path: str | os.PathLike) -> str:
+    """The reader for ``path`` from its suffix: ``csv``, ``mat``, ``npy`` or ``wav``."""
+    name = pathlib.Path(path).name.lower()
+    if name.endswith(".gz"):
+        name = name[:-3]
+    for suffix, fmt in ((".csv", "csv"), (".txt", "csv"), (".mat", "mat"), (".npy", "npy"), (".wav", "wav")):
+        if name.endswith(suffix):
+            return fmt
+    raise ValueError(
+        f"{path}: unknown recording format (expected a file ending in .csv, .csv.gz, .txt, .mat, "
+        ".npy or .wav)"
+    )
+
+
+def read_recording(
+    path: str | os.PathLike,
+    *,
+    variable: str | None = None,
+    fs_variable: str | None = None,
+    delimiter: str | None = None,
+) -> Recording:
+    """Read one recording in any supported format (see the module docstring).
+
+    ``variable`` selects the MATLAB variable (required when a ``.mat`` file holds several
+    numeric arrays); ``fs_variable`` names a scalar MATLAB variable holding the sampling rate in
+    Hz; ``delimiter`` overrides the CSV delimiter detection.
+    """
+    path = pathlib.Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"recording {path} does not exist")
+    if path.is_dir():
+        raise ValueError(f"recording {path} is a folder, expected a file")
+    if path.stat().st_size == 0:
+        raise ValueError(f"{path}: file is empty (0 bytes)")
+    fmt = detect_format(path)
+    if fmt == "csv":
+        rec = read_csv(path, delimiter=delimiter)
+    elif fmt == "mat":
+        rec = read_mat(path, variable=variable, fs_variable=fs_variable)
+    elif fmt == "npy":
+        rec = read_npy(path)
+    else:
+        rec = read_wav(path)
+    if rec.signals.shape[0] == 0:
+        raise ValueError(f"{path}: recording holds no samples")
+    return rec
+
+
+# -- CSV ------------------------------------------------------------------------------------------
+def _open_text(path: pathlib.Path) -> str:
+    """The whole text of a (possibly gzipped) file; truncated or corrupt archives raise."""
+    try:
+        if path.name.lower().endswith(".gz"):
+            with gzip.open(path, "rb") as fh:
+                raw = fh.read()
+        else:
+            raw = path.read_bytes()
+    except EOFError as exc:
+        raise ValueError(f"{path}: truncated gzip file ({exc})") from exc
+    except (gzip.BadGzipFile, zlib.error, OSError) as exc:
+        raise ValueError(f"{path}: unreadable file ({exc})") from exc
+    try:
+        return raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"{path}: not a text file ({exc})") from exc
+
+
+def _sniff_delimiter(line: str) -> str | None:
+    for d in (",", ";", "\t"):
+        if d in line:
+            return d
+    return None  # whitespace
+
+
+def _split(line: str, delimiter: str | None) -> list[str]:
+    return [t.strip() for t in (line.split(delimiter) if delimiter else line.split())]
+
+
+def read_csv(path: str | os.PathLike, *, delimiter: str | None = None) -> Recording:
+    """Delimited text (optionally gzipped): one column per channel, an optional header row.
+
+    The header is recognised as a first non-empty line with a non-numeric field.  The delimiter
+    is ``,``, ``;``, tab or whitespace, detected from the first line unless given.
+    """
+    path = pathlib.Path(path)
+    text = _open_text(path)
+    lines = text.splitlines()
+    first = next((i for i, ln in enumerate(lines) if ln.strip()), None)
+    if first is None:
+        raise ValueError(f"{path}: file is empty (no text lines)")
+    if delimiter is None:
+        delimiter = _sniff_delimiter(lines[first])
+    tokens = _split(lines[first], delimiter)
+    has_header = not all(_NUMBER.match(t) for t in tokens)
+    n_cols = len(tokens)
+    if has_header:
+        names = tokens
+        if any(not t for t in names):
+            raise ValueError(f"{path}: line {first + 1}: empty column name in header {names}")
+        data_start = first + 1
+    else:
+        names = [f"ch{i}" for i in range(n_cols)]
+        data_start = first
+    body = "\n".join(lines[data_start:])
+    if not body.strip():
+        raise ValueError(f"{path}: no data rows after the header (line {first + 1})")
+    try:
+        data = np.loadtxt(io.StringIO(body), delimiter=delimiter, ndmin=2, dtype=np.float64)
+    except ValueError:
+        _raise_csv_error(path, lines, data_start, delimiter, n_cols)
+        raise  # pragma: no cover - _raise_csv_error always raises
+    if data.shape[1] != n_cols:
+        raise ValueError(
+            f"{path}: data rows have {data.shape[1]} columns but line {first + 1} has {n_cols}"
+        )
+    return Recording(data, list(names), None)
+
+
+def _raise_csv_error(path, lines, data_start, delimiter, n_cols) -> None:
+    """Locate the first bad line of a CSV and raise a message naming it."""
+    for i in range(data_start, len(lines)):
+        line = lines[i]
+        if not line.strip():
+            continue
+        tokens = _split(line, delimiter)
+        if len(tokens) != n_cols:
+            raise ValueError(
+                f"{path}: line {i + 1} has {len(tokens)} columns, expected {n_cols} "
+                f"(a truncated or malformed row?): {line[:80]!r}"
+            )
+        for j, t in enumerate(tokens):
+            if not _NUMBER.match(t):
+                raise ValueError(
+                    f"{path}: line {i + 1}, column {j + 1}: {t!r} is not a number"
+                )
+    raise ValueError(f"{path}: could not parse the numeric data")
+
+
+# -- MATLAB ---------------------------------------------------------------------------------------
+def _as_2d(arr: np.ndarray, path, what: str) -> np.ndarray:
+    arr = np.asarray(arr)
+    if arr.dtype.kind not in "fiub":
+        raise ValueError(f"{path}: {what} has non-numeric dtype {arr.dtype}")
+    arr = np.squeeze(arr) if arr.ndim > 2 else arr
+    if arr.ndim == 1:
+        arr = arr[:, None]
+    if arr.ndim != 2:
+        raise ValueError(f"{path}: {what} has shape {arr.shape}, expected [samples] or [samples, channels]")
+    if arr.shape[0] == 1 and arr.shape[1] > 1:  # a MATLAB row vector: one channel
+        arr = arr.T
+    return arr.astype(np.float64)
+
+
+def read_mat(
+    path: str | os.PathLike, *, variable: str | None = None, fs_variable: str | None = None
+) -> Recording:
+    """A MATLAB file; the array's columns are channels (MATLAB's usual ``[samples, channels]``)."""
+    import scipy.io
+
+    path = pathlib.Path(path)
+    try:
+        contents = scipy.io.loadmat(path)
+        v73 = False
+    except NotImplementedError:  # MATLAB v7.3 = HDF5
+        v73 = True
+    except Exception as exc:  # scipy raises ValueError/TypeError/OSError on damaged files
+        raise ValueError(f"{path}: unreadable MATLAB file ({exc})") from exc
+    if v73:
+        contents = _read_mat73(path)
+    arrays = {
+        k: v
+        for k, v in contents.items()
+        if not k.startswith("__") and isinstance(v, np.ndarray) and v.dtype.kind in "fiu" and v.size > 1
+    }
+    if variable is None:
+        if len(arrays) != 1:
+            raise ValueError(
+                f"{path}: holds {len(arrays)} numeric arrays {sorted(arrays)}; choose one with "
+                "variable=... (CLI: --variable)"
+            )
+        variable = next(iter(arrays))
+    if variable not in contents:
+        names = sorted(k for k in contents if not k.startswith("__"))
+        raise ValueError(f"{path}: no variable {variable!r}; variables: {names}")
+    data = _as_2d(contents[variable], path, f"variable {variable!r}")
+    fs_hz = None
+    if fs_variable is not None:
+        if fs_variable not in contents:
+            raise ValueError(f"{path}: no sampling-rate variable {fs_variable!r}")
+        fs = np.asarray(contents[fs_variable], dtype=np.float64).ravel()
+        if fs.size != 1 or not np.isfinite(fs[0]) or fs[0] <= 0:
+            raise ValueError(f"{path}: {fs_variable!r} is not a positive scalar sampling rate")
+        fs_hz = float(fs[0])
+    if data.shape[1] == 1:
+        names = [variable]
+    else:
+        names = [f"{variable}[{i}]" for i in range(data.shape[1])]
+    return Recording(data, names, fs_hz)
+
+
+def _read_mat73(path: pathlib.Path) -> dict[str, np.ndarray]:
+    import h5py
+
+    out: dict[str, np.ndarray] = {}
+    try:
+        with h5py.File(path, "r") as f:
+            for k, ds in f.items():
+                if isinstance(ds, h5py.Dataset) and ds.dtype.kind in "fiu":
+                    # h5py sees MATLAB's column-major arrays transposed
+                    out[k] = np.asarray(ds[()]).T
+    except OSError as exc:
+        raise ValueError(f"{path}: unreadable MATLAB v7.3 (HDF5) file ({exc})") from exc
+    return out
+
+
+# -- NumPy / WAV ----------------------------------------------------------------------------------
+def read_npy(path: str | os.PathLike) -> Recording:
+    """A ``.npy`` array ``[samples]`` or ``[samples, channels]`` (no pickles)."""
+    path = pathlib.Path(path)
+    try:
+        arr = np.load(path, allow_pickle=False)
+    except (ValueError, OSError, EOFError) as exc:
+        raise ValueError(f"{path}: unreadable .npy file ({exc})") from exc
+    data = _as_2d(arr, path, "array")
+    return Recording(data, [f"ch{i}" for i in range(data.shape[1])], None)
+
+
+def read_wav(path: str | os.PathLike) -> Recording:
+    """A WAV file; integer PCM is scaled to [-1, 1) (divided by 2^(bits-1)), the rate is the file's."""
+    import scipy.io.wavfile
+
+    path = pathlib.Path(path)
+    try:
+        rate, data = scipy.io.wavfile.read(path)
+    except (ValueError, OSError, EOFError) as exc:
+        raise ValueError(f"{path}: unreadable WAV file ({exc})") from exc
+    if data.dtype.kind == "i":
+        data = data.astype(np.float64) / float(2 ** (8 * data.dtype.itemsize - 1))
+    elif data.dtype == np.uint8:
+        data = (data.astype(np.float64) - 128.0) / 128.0
+    data = _as_2d(data, path, "audio data")
+    return Recording(data, [f"ch{i}" for i in range(data.shape[1])], float(rate))
+
+
+# -- checks shared by import and predict -------------------------------------------------------------
+def check_finite(signals: np.ndarray, channel_names, path) -> None:
+    """Raise naming the file, channel and sample range of the first run of NaN/inf values."""
+    bad = ~np.isfinite(signals)
+    if not bad.any():
+        return
+    rows, cols = np.nonzero(bad)
+    first = int(rows.min())
+    col = int(cols[rows == first][0])
+    column = bad[:, col]
+    end = first
+    while end + 1 < column.size and column[end + 1]:
+        end += 1
+    total = int(bad.any(axis=1).sum())
+    raise ValueError(
+        f"{path}: non-finite values (NaN/inf) in channel {channel_names[col]!r} at samples "
+        f"{first}..{end} ({end - first + 1} samples); {total} samples with NaN/inf in total"
+    )
+
+
+def select_channels(
+    rec: Recording, channels, path
+) -> tuple[np.ndarray, list[str]]:
+    """Columns of ``rec`` picked by name (or by 0-based index); ``None`` keeps all of them."""
+    if channels is None:
+        return rec.signals, list(rec.channel_names)
+    if isinstance(channels, str):
+        channels = [c.strip() for c in channels.split(",") if c.strip()]
+    idx = []
+    for c in channels:
+        if isinstance(c, str) and c in rec.channel_names:
+            idx.append(rec.channel_names.index(c))
+        elif isinstance(c, (int, np.integer)) or (isinstance(c, str) and c.isdigit()):
+            i = int(c)
+            if not 0 <= i < len(rec.channel_names):
+                raise ValueError(
+                    f"{path}: channel index {i} out of range; the file has "
+                    f"{len(rec.channel_names)} columns {rec.channel_names}"
+                )
+            idx.append(i)
+        else:
+            raise ValueError(
+                f"{path}: no channel {c!r}; the file has {len(rec.channel_names)} columns "
+                f"{rec.channel_names} (channels are picked by name or 0-based index)"
+            )
+    if len(set(idx)) != len(idx):
+        raise ValueError(f"channels: {list(channels)} names a column twice")
+    return rec.signals[:, idx], [rec.channel_names[i] for i in idx]
