@@ -170,8 +170,8 @@ class ANFISClassifier(ClassifierMixin, _ANFISBase):
         self.classes_, y_idx = np.unique(y, return_inverse=True)
         if self.classes_.size < 2:
             raise ValueError(
-                f"y: got a single class {self.classes_.tolist()}; a classifier needs at least 2 "
-                f"classes"
+                f"y: got a single class {self.classes_.tolist()} (1 class); a classifier needs "
+                f"at least 2 classes"
             )
         n_classes = self.classes_.size
         n_out = tgt.n_outputs_for(self.output, n_classes)
