@@ -152,6 +152,68 @@ def test_crack_tooth_integrals_match_paper_equations_by_quad():
         assert tp.k_a_pinion[0] == tp_ok.k_a_pinion[0]  # reading: k_a healthy
 
 
+@pytest.mark.parametrize("dh", [0.2e-3, 1.0e-3])
+def test_wear_tooth_integrals_match_eqs_28_31_by_quad(dh):
+    E, nu, L = PAIR.youngs_modulus_pa, PAIR.poisson_ratio, PAIR.face_width_m
+    rb, a2 = PAIR.base_radius_pinion_m, PAIR.half_base_angle_rad("pinion")
+    for frac in (0.02, 0.5, 1.0):
+        phi = PAIR.roll_start_rad + frac * PAIR.engagement_span_rad
+        a1 = phi - a2
+        g = math.atan(math.tan(a1) + dh / rb)  # Eq. (27), dimensionless reading
+
+        def den(a):
+            return math.sin(a) + (a2 - a) * math.cos(a) - dh / rb
+
+        def D(a, a1=a1, g=g):  # Eq. (31) with signs restored (PHYSICS_FACTS 7.8)
+            return (math.cos(g) * ((a1 + a2) * math.sin(a1) + math.cos(a1) + (a2 - a) * math.sin(a)
+                                   - math.cos(a))
+                    + math.sin(g) * (dh / rb + math.sin(a1) - (a1 + a2) * math.cos(a1)))
+
+        kw = dict(epsabs=0, epsrel=1e-12, limit=400)
+        cb = quad(lambda a: 3 * D(a) ** 2 * (a2 - a) * math.cos(a) / (2 * E * L * den(a) ** 3),
+                  -a1, a2, **kw)[0]
+        cs = quad(lambda a, g=g: 1.2 * (1 + nu) * math.cos(g) ** 2 * (a2 - a) * math.cos(a) / (E * L * den(a)),
+                  -a1, a2, **kw)[0]
+        ca = quad(lambda a, g=g: math.sin(g) ** 2 * (a2 - a) * math.cos(a) / (2 * E * L * den(a)),
+                  -a1, a2, **kw)[0]
+        tp = tooth_pair_stiffness(SurfaceWear(depth_m=dh), PAIR, [phi])
+        assert 1 / tp.k_b_pinion[0] == pytest.approx(cb, rel=1e-9)
+        assert 1 / tp.k_s_pinion[0] == pytest.approx(cs, rel=1e-9)
+        assert 1 / tp.k_a_pinion[0] == pytest.approx(ca, rel=1e-9)
+        ok = tooth_pair_stiffness("healthy", PAIR, [phi])
+        assert tp.k_b_gear[0] == ok.k_b_gear[0] and tp.k_h[0] == ok.k_h[0]
+
+
+def test_pitted_tooth_bending_matches_quad_over_section():
+    pit = Pitting(count=6)
+    E, L = PAIR.youngs_modulus_pa, PAIR.face_width_m
+    rb, a2 = PAIR.base_radius_pinion_m, PAIR.half_base_angle_rad("pinion")
+    phi = PAIR.roll_start_rad + 0.7 * PAIR.engagement_span_rad
+    a1 = phi - a2
+
+    def integrand(a):
+        h = rb * (math.sin(a) + (a2 - a) * math.cos(a))
+        x = rb * (math.cos(a) - (a2 - a) * math.sin(a) - math.cos(a2))
+        w = 6 * 2 * math.sqrt(max(1e-6 - (x - 0.7e-3) ** 2, 0.0))
+        # second moment about the shifted centroid, from first principles
+        area = 2 * h * L - w * 1e-3
+        first = -w * 1e-3 * (h - 0.5e-3)
+        inertia0 = 2 * h**3 * L / 3 - (w * 1e-9 / 12 + w * 1e-3 * (h - 0.5e-3) ** 2)
+        inertia = inertia0 - first**2 / area
+        m = rb * (1 + math.cos(a1) * ((a2 - a) * math.sin(a) - math.cos(a)))
+        return m * m / (E * inertia) * rb * (a2 - a) * math.cos(a)
+
+    from gearnet.physics.geometry import alpha_at_height
+
+    edges = sorted({-a1, a2, *(alpha_at_height(hh, a2, rb, -(PAIR.roll_end_rad - a2))
+                               for hh in (0.0, 0.7e-3, 1.7e-3)) })
+    edges = [e for e in edges if -a1 <= e <= a2]
+    ref = sum(quad(integrand, lo, hi, epsabs=0, epsrel=1e-11, limit=400)[0]
+              for lo, hi in zip(edges, edges[1:], strict=False))
+    got = 1 / tooth_pair_stiffness(pit, PAIR, [phi]).k_b_pinion[0]
+    assert got == pytest.approx(ref, rel=1e-7)
+
+
 def test_mid_single_contact_breakdown_matches_reference():
     # PHYSICS_FACTS section 3: breakdown at mid single contact (k = 6.312e8 N/m).
     eps, T = PAIR.contact_ratio, PAIR.mesh_period_rad

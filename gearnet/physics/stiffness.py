@@ -59,7 +59,8 @@ __all__ = [
 ]
 
 #: Gauss-Legendre points per integration sub-interval (integrands are smooth inside each; the
-#: pit-edge square roots converge slower, so pitted sub-intervals get ``4 * GAUSS_POINTS``).
+#: pit-edge square roots and the thin worn tip converge slower, so pitted and worn teeth get
+#: ``4 * GAUSS_POINTS``).
 GAUSS_POINTS = 24
 
 #: Sainsot, Velex & Duverger (2004) Table: rows L*, M*, P*, Q*; columns A_i ... F_i of
@@ -124,7 +125,7 @@ def _tooth(pair: GearPair, which: str, alpha1: np.ndarray, fault: Fault, foundat
     a_tip = -(pair.tip_roll_rad(which) - a2)
 
     breaks = np.array([alpha_at_height(hgt, a2, rb, a_tip) for hgt in fault.height_breaks(pair)])
-    n = GAUSS_POINTS * (4 if breaks.size > 1 else 1)
+    n = GAUSS_POINTS * (4 if breaks.size > 1 or wear > 0.0 else 1)
     alpha, weight = _gauss_grid(-alpha1, a2, breaks, n)
 
     h = section_half_thickness(alpha, a2, rb) - wear
