@@ -312,7 +312,9 @@ def test_bad_inputs_raise_clear_errors():
 def test_sklearn_check_estimator():
     """scikit-learn's own estimator checks.  Configured with a clustered rule base of 2 rules and
     an explicit ridge so that the checks' tiny data sets (down to a handful of samples with up to
-    10 features) are not under-determined; no check is skipped."""
+    10 features) are not under-determined.  We skip no check ourselves; scikit-learn itself skips
+    ``check_array_api_input`` (needs SCIPY_ARRAY_API=1) and ``check_*_data_not_an_array`` (needs
+    pandas, not a gearnet dependency)."""
     from sklearn.utils.estimator_checks import check_estimator
 
     check_estimator(ANFISClassifier(rules="cluster", n_rules=2, epochs=15, ridge=1e-3))

@@ -179,6 +179,7 @@ class ANFISModule(pl.LightningModule):
                 )
             Y = self._targets(y)
             self._hybrid.step(x, Y)
+            self.optimizers().step()  # no-op; advances global_step
             with torch.no_grad():
                 out = self.layer(x)
                 loss = F.mse_loss(out, Y)
@@ -242,7 +243,10 @@ class ANFISModule(pl.LightningModule):
     def configure_optimizers(self):
         if self.learning == "gradient":
             return torch.optim.Adam(self.layer.parameters(), lr=self.hparams.lr)
-        return None  # hybrid: HybridTrainer updates the parameters itself
+        # hybrid: HybridTrainer updates the parameters itself.  A no-op optimizer (no gradients
+        # are ever set, lr 0) is stepped once per epoch so that Lightning's global_step advances
+        # (ModelCheckpoint and step-based logging rely on it).
+        return torch.optim.SGD(self.layer.parameters(), lr=0.0)
 
     # ------------------------------------------------------------------------------------
     def checkpoint_payload(self) -> dict[str, Any]:
