@@ -1,0 +1,351 @@
+"""The 13 time-domain indicators of Habbouche et al. (2025), computed in torch on batches.
+
+The paper names the indicators but gives no formula; the definitions below are the ones
+recommended in ``METHOD_FACTS.md`` §1.2 (see ``docs/features.md`` for the sources and the
+readings of FJ, S_r and S_alpha).  Window ``x[0..N-1]``, ``mu = mean(x)``, central moments
+``m_k = (1/N) sum (x - mu)^k``, ``P = max|x|``, ``A = (1/N) sum |x|``, ``RMS = sqrt((1/N) sum x^2)``:
+
+====  ================  ==========================================================  =============
+ #    name              formula (default variant)                                   constant window
+====  ================  ==========================================================  =============
+ 1    mean              mu                                                          c
+ 2    std               sqrt(N m_2 / (N - ddof)), ddof = 1                          0
+ 3    skewness          m_3 / m_2^(3/2) (biased)                                    0
+ 4    rms               sqrt((1/N) sum x^2)                                         |c|
+ 5    kurtosis          m_4 / m_2^2 (biased, non-excess: Gaussian = 3)              0 (-3 excess)
+ 6    crest_factor      P / RMS                                                     1
+ 7    entropy           -sum p_n ln p_n, p_n = x_n^2 / sum x^2 (energy entropy)     ln N
+ 8    shape_factor      RMS / A                                                     1
+ 9    operator_energy   kurtosis of TKEO psi_n = x_n^2 - x_{n-1} x_{n+1}, n=1..N-2   0
+ 10   clearance_factor  P / S_r                                                     1
+ 11   impulse_factor    P / A                                                       1
+ 12   sr                S_r = ((1/N) sum sqrt|x|)^2 (square-root amplitude)         |c|
+ 13   s_alpha           A (mean absolute amplitude)                                 |c|
+====  ================  ==========================================================  =============
+
+Degenerate windows (documented policy, never NaN for finite input): a window whose spread
+``sqrt(m_2)`` is at most ``CONSTANT_RTOL * max|x|`` counts as constant, and its standardised
+moments (skewness, kurtosis ratio m_4/m_2^2) are 0; the same rule applies to the TKEO sequence
+(spread at most ``CONSTANT_RTOL * max|x|^2``), so EOP = 0 when psi is constant -- which is the
+case for a pure sine, whose TKEO is the constant A^2 sin^2(Omega).  Amplitude ratios with a zero
+denominator (only possible for the all-zero window, where the numerator is 0 as well) are 1, the
+value every non-zero constant window has.  The energy entropy of the all-zero window is ln N (the
+uniform distribution, again the constant-window value); the histogram entropy of any constant
+window is 0 and ``wentropy`` of the all-zero window is 0 (0 ln 0 := 0).
+
+Inputs containing NaN or inf give NaN/inf indicators for that (segment, channel); the dataset layer
+(:mod:`gearnet.features.dataset`) detects them and raises or drops.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+import torch
+
+log = logging.getLogger(__name__)
+
+INDICATORS: tuple[str, ...] = (
+    "mean",
+    "std",
+    "skewness",
+    "rms",
+    "kurtosis",
+    "crest_factor",
+    "entropy",
+    "shape_factor",
+    "operator_energy",
+    "clearance_factor",
+    "impulse_factor",
+    "sr",
+    "s_alpha",
+)
+N_INDICATORS = len(INDICATORS)
+#: Relative spread below which a window (or its TKEO) counts as constant (see module docstring).
+CONSTANT_RTOL = 1e-10
+MIN_SAMPLES = 4  # TKEO needs 3 samples, the bias-corrected kurtosis needs N > 3
+
+ENTROPY_VARIANTS = ("energy", "histogram", "wentropy")
+EOP_VARIANTS = ("kurtosis", "mean")
+PEAK_VARIANTS = ("abs", "max")
+BACKENDS = ("eager", "compiled")
+
+
+@dataclasses.dataclass(frozen=True)
+class IndicatorSettings:
+    """Variant choices of the indicators (frozen and hashable: usable in cache keys/checkpoints).
+
+    Parameters
+    ----------
+    entropy : ``"energy"`` (default) normalised-energy Shannon entropy ``-sum p ln p``,
+        ``p_n = x_n^2 / sum x^2``; ``"histogram"`` Shannon entropy (nats) of the amplitude
+        histogram with ``entropy_bins`` equal bins over ``[min x, max x]``; ``"wentropy"`` legacy
+        MATLAB ``wentropy(x, 'shannon') = -sum x^2 ln x^2`` (amplitude-dependent).
+    entropy_bins : number of histogram bins (``entropy="histogram"`` only).
+    std_ddof : divisor ``N - std_ddof`` of the standard deviation; 1 (MATLAB ``std``) or 0.
+    bias_corrected : skewness and kurtosis with the sample-size correction (scipy ``bias=False``,
+        MATLAB flag 0) instead of the biased moment ratios.
+    kurtosis_excess : subtract 3 from the kurtosis (Gaussian = 0); the default is non-excess.
+        Does not affect ``operator_energy`` (always non-excess kurtosis of the TKEO).
+    eop : ``"kurtosis"`` (default) non-excess kurtosis of the TKEO sequence, or ``"mean"`` its mean.
+    peak : peak ``P`` used by CF, FJ and IF: ``"abs"`` = max|x| (default) or ``"max"`` = max x.
+    """
+
+    entropy: str = "energy"
+    entropy_bins: int = 64
+    std_ddof: int = 1
+    bias_corrected: bool = False
+    kurtosis_excess: bool = False
+    eop: str = "kurtosis"
+    peak: str = "abs"
+
+    def __post_init__(self) -> None:
+        _check_choice("entropy", self.entropy, ENTROPY_VARIANTS)
+        _check_choice("eop", self.eop, EOP_VARIANTS)
+        _check_choice("peak", self.peak, PEAK_VARIANTS)
+        if isinstance(self.std_ddof, bool) or self.std_ddof not in (0, 1):
+            raise ValueError(f"std_ddof must be 0 or 1, got {self.std_ddof!r}")
+        if isinstance(self.entropy_bins, bool) or not isinstance(self.entropy_bins, (int, np.integer)) or self.entropy_bins < 2:
+            raise ValueError(f"entropy_bins must be an integer >= 2, got {self.entropy_bins!r}")
+        for name in ("bias_corrected", "kurtosis_excess"):
+            if not isinstance(getattr(self, name), (bool, np.bool_)):
+                raise ValueError(f"{name} must be true or false, got {getattr(self, name)!r}")
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any] | None) -> IndicatorSettings:
+        """Build from a config mapping (e.g. ``cfg.features.variants``); unknown keys are errors."""
+        if values is None:
+            return cls()
+        values = dict(values)
+        valid = [f.name for f in dataclasses.fields(cls)]
+        unknown = sorted(set(values) - set(valid))
+        if unknown:
+            raise ValueError(f"unknown indicator variant(s) {unknown}; valid: {valid}")
+        return cls(**values)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    def replace(self, **changes: Any) -> IndicatorSettings:
+        return self.from_mapping({**self.to_dict(), **changes})
+
+
+def _check_choice(name: str, value: Any, valid: tuple[str, ...]) -> None:
+    if value not in valid:
+        raise ValueError(f"{name} must be one of {list(valid)}, got {value!r}")
+
+
+# ------------------------------------------------------------------------------------------------
+# Fused reductions.  Everything below works on rows: x is [R, N] (R = batch * channels).
+# The sums are taken around a shift c (the mean of a strided subsample, a cheap estimate of mu) so
+# that central moments follow from one pass without cancellation: with d = x - c, delta = mean(d),
+# m_2 = <d^2> - delta^2, m_3 = <d^3> - 3 delta <d^2> + 2 delta^3, m_4 = ... (binomial expansion).
+# ------------------------------------------------------------------------------------------------
+
+# column layout of the sum table returned by _row_sums
+_C, _S1, _S2, _S3, _S4, _SA, _SR, _PA, _PX, _W, _CP, _T1, _T2, _T3, _T4 = range(15)
+_N_SUMS = 15
+
+
+def _row_sums(x: torch.Tensor, need_max: bool, need_w: bool, eop_kurtosis: bool) -> torch.Tensor:
+    """All per-row reductions in (ideally) one pass: returns float64 [R, 15] (see layout above)."""
+    n = x.shape[-1]
+    stride = max(1, n // 32)
+    x64 = x.to(torch.float64)
+    c = x64[:, ::stride].mean(-1, keepdim=True)
+    d = x64 - c
+    d2 = d * d
+    a = x64.abs()
+    q = x64 * x64
+    zeros = torch.zeros_like(c[:, 0])
+    cols = [c[:, 0], d.sum(-1), d2.sum(-1), (d2 * d).sum(-1), (d2 * d2).sum(-1), a.sum(-1),
+            a.sqrt().sum(-1), a.amax(-1), x64.amax(-1) if need_max else zeros,
+            torch.special.xlogy(q, q).sum(-1) if need_w else zeros]
+    psi = q[:, 1:-1] - x64[:, :-2] * x64[:, 2:]
+    if eop_kurtosis:
+        cp = psi[:, ::stride].mean(-1, keepdim=True)
+        e = psi - cp
+        e2 = e * e
+        cols += [cp[:, 0], e.sum(-1), e2.sum(-1), (e2 * e).sum(-1), (e2 * e2).sum(-1)]
+    else:
+        cols += [zeros, psi.sum(-1), zeros, zeros, zeros]
+    return torch.stack(cols, -1)
+
+
+_COMPILED: dict[tuple, Any] = {}
+
+
+def _compiled_row_sums(need_max: bool, need_w: bool, eop_kurtosis: bool):
+    """torch.compile'd (inductor, fused C++/Triton kernel) version of :func:`_row_sums`."""
+    key = (need_max, need_w, eop_kurtosis)
+    if key not in _COMPILED:
+        def fn(x):
+            return _row_sums(x, need_max, need_w, eop_kurtosis)
+        _COMPILED[key] = torch.compile(fn, dynamic=True)
+    return _COMPILED[key]
+
+
+def _central(s1, s2, s3, s4, n):
+    """Central moments m2, m3, m4 from sums of powers of the shifted values d = x - c."""
+    delta = s1 / n
+    e2, e3, e4 = s2 / n, s3 / n, s4 / n
+    d2 = delta * delta
+    m2 = e2 - d2
+    m3 = e3 - 3.0 * delta * e2 + 2.0 * delta * d2
+    m4 = e4 - 4.0 * delta * e3 + 6.0 * d2 * e2 - 3.0 * d2 * d2
+    return delta, m2.clamp_min(0.0), m3, m4.clamp_min(0.0)
+
+
+def _ratio_or(num: torch.Tensor, den: torch.Tensor, value: float) -> torch.Tensor:
+    """num / den, with ``value`` where den == 0."""
+    safe = torch.where(den == 0, torch.ones_like(den), den)
+    return torch.where(den == 0, torch.full_like(num, value), num / safe)
+
+
+def _finalize(s: torch.Tensor, n: int, st: IndicatorSettings, hist_entropy: torch.Tensor | None) -> torch.Tensor:
+    """Indicators [R, 13] from the sum table [R, 15] (float64)."""
+    delta, m2, m3, m4 = _central(s[:, _S1], s[:, _S2], s[:, _S3], s[:, _S4], n)
+    mu = s[:, _C] + delta
+    p_abs = s[:, _PA]
+    constant = m2 <= (CONSTANT_RTOL * p_abs) ** 2
+    safe_m2 = torch.where(constant, torch.ones_like(m2), m2)
+    skew = torch.where(constant, torch.zeros_like(m2), m3 / safe_m2.pow(1.5))
+    kurt = torch.where(constant, torch.zeros_like(m2), m4 / (safe_m2 * safe_m2))
+    if st.bias_corrected:
+        skew = skew * math.sqrt(n * (n - 1.0)) / (n - 2.0)
+        corrected = ((n + 1.0) * (kurt - 3.0) + 6.0) * (n - 1.0) / ((n - 2.0) * (n - 3.0)) + 3.0
+        kurt = torch.where(constant, kurt, corrected)
+    if st.kurtosis_excess:
+        kurt = kurt - 3.0
+    std = torch.sqrt(m2 * (n / (n - st.std_ddof)))
+    ms = m2 + mu * mu
+    rms = torch.sqrt(ms)
+    a = s[:, _SA] / n
+    sr = (s[:, _SR] / n) ** 2
+    peak = p_abs if st.peak == "abs" else s[:, _PX]
+    cf = _ratio_or(peak, rms, 1.0)
+    sf = _ratio_or(rms, a, 1.0)
+    fj = _ratio_or(peak, sr, 1.0)
+    imp = _ratio_or(peak, a, 1.0)
+    if st.entropy == "energy":
+        energy = ms * n  # sum x^2 = N (m_2 + mu^2)
+        safe_e = torch.where(energy == 0, torch.ones_like(energy), energy)
+        ent = torch.where(energy == 0, torch.full_like(energy, math.log(n)),
+                          torch.log(safe_e) - s[:, _W] / safe_e)
+    elif st.entropy == "wentropy":
+        ent = -s[:, _W]
+    else:
+        ent = hist_entropy
+    m = n - 2
+    if st.eop == "kurtosis":
+        _, pm2, _, pm4 = _central(s[:, _T1], s[:, _T2], s[:, _T3], s[:, _T4], m)
+        pconst = pm2 <= (CONSTANT_RTOL * p_abs * p_abs) ** 2
+        safe_p = torch.where(pconst, torch.ones_like(pm2), pm2)
+        eop = torch.where(pconst, torch.zeros_like(pm2), pm4 / (safe_p * safe_p))
+    else:
+        eop = s[:, _T1] / m
+    return torch.stack([mu, std, skew, rms, kurt, cf, ent, sf, eop, fj, imp, sr, a], -1)
+
+
+def _histogram_entropy(x: torch.Tensor, bins: int) -> torch.Tensor:
+    """Shannon entropy (nats) of the equal-width amplitude histogram of each row of x [R, N].
+
+    Bin index as ``numpy.histogram``: ``floor((x - lo) * bins / (hi - lo))``, the maximum in the
+    last bin; a constant row puts everything in one bin (entropy 0).
+    """
+    x64 = x.to(torch.float64)
+    lo = x64.amin(-1, keepdim=True)
+    hi = x64.amax(-1, keepdim=True)
+    span = hi - lo
+    norm = bins / torch.where(span > 0, span, torch.ones_like(span))
+    idx = ((x64 - lo) * norm).floor().clamp_(0, bins - 1).to(torch.int64)
+    counts = torch.zeros(x.shape[0], bins, dtype=torch.float64, device=x.device)
+    counts.scatter_add_(1, idx, torch.ones_like(x64))
+    p = counts / x.shape[-1]
+    return -torch.special.xlogy(p, p).sum(-1)
+
+
+def compute_indicators(
+    x: torch.Tensor | np.ndarray,
+    settings: IndicatorSettings | None = None,
+    *,
+    backend: str = "eager",
+    chunk_size: int = 256,
+    **variants: Any,
+) -> torch.Tensor | np.ndarray:
+    """The 13 indicators of every (segment, channel): ``[batch, channels, samples] -> [batch, channels, 13]``.
+
+    Parameters
+    ----------
+    x : signals, any real float dtype, on CPU or GPU (a numpy array is accepted too).
+    settings : variant choices (default :class:`IndicatorSettings()`); keyword ``variants``
+        (e.g. ``entropy="histogram"``) override single fields.
+    backend : ``"eager"`` (plain torch ops, default) or ``"compiled"`` (the reductions fused by
+        ``torch.compile`` into one kernel: several times faster on CPU for large batches, with a
+        one-off compile of a few seconds; falls back to eager with a warning if compiling fails).
+    chunk_size : rows (segment x channel) processed at a time, to keep intermediates in cache.
+
+    Returns
+    -------
+    float64 tensor ``[batch, channels, 13]`` on ``x``'s device, columns in the order of
+    :data:`INDICATORS` (float64 whatever the input dtype: all reductions run in float64, so float32
+    input of long windows keeps full accuracy).  A numpy input gives a numpy float64 array.
+    """
+    as_numpy = isinstance(x, np.ndarray)
+    if as_numpy:
+        x = torch.from_numpy(x)
+    if not isinstance(x, torch.Tensor):
+        raise ValueError(f"x must be a torch tensor or numpy array, got {type(x).__name__}")
+    if x.ndim != 3:
+        raise ValueError(f"x must have shape [batch, channels, samples], got shape {tuple(x.shape)}")
+    if not (x.dtype.is_floating_point):
+        x = x.to(torch.float64)
+    n = x.shape[-1]
+    if n < MIN_SAMPLES:
+        raise ValueError(f"segments need at least {MIN_SAMPLES} samples, got {n}")
+    st = settings if settings is not None else IndicatorSettings()
+    if not isinstance(st, IndicatorSettings):
+        raise ValueError(f"settings must be an IndicatorSettings, got {type(st).__name__}")
+    if variants:
+        st = st.replace(**variants)
+    _check_choice("backend", backend, BACKENDS)
+    if int(chunk_size) < 1:
+        raise ValueError(f"chunk_size must be >= 1, got {chunk_size!r}")
+    b, ch = x.shape[0], x.shape[1]
+    rows = x.reshape(b * ch, n)
+    out = torch.empty(b * ch, N_INDICATORS, dtype=torch.float64, device=x.device)
+    flags = (st.peak == "max", st.entropy != "histogram", st.eop == "kurtosis")
+    sums_fn = _row_sums_fn(backend, flags)
+    step = max(1, int(chunk_size))
+    sums = torch.empty(b * ch, _N_SUMS, dtype=torch.float64, device=x.device)
+    hist = torch.empty(b * ch, dtype=torch.float64, device=x.device) if st.entropy == "histogram" else None
+    for i in range(0, b * ch, step):
+        chunk = rows[i : i + step]
+        sums[i : i + step] = sums_fn(chunk)
+        if hist is not None:
+            hist[i : i + step] = _histogram_entropy(chunk, st.entropy_bins)
+    if b * ch:
+        out[:] = _finalize(sums, n, st, hist)
+    out = out.reshape(b, ch, N_INDICATORS)
+    return out.numpy() if as_numpy else out
+
+
+def _row_sums_fn(backend: str, flags: tuple[bool, bool, bool]):
+    if backend == "eager":
+        return lambda chunk: _row_sums(chunk, *flags)
+    _compiled_row_sums(*flags)
+
+    def run(chunk):
+        try:
+            return _COMPILED[flags](chunk)
+        except Exception as exc:  # no compiler / unsupported platform: stay correct, just slower
+            log.warning("torch.compile of the indicator kernel failed (%s); using eager torch", exc)
+            _COMPILED[flags] = lambda c: _row_sums(c, *flags)
+            return _row_sums(chunk, *flags)
+
+    return run
