@@ -1,0 +1,45 @@
+"""``gearnet export``: a checkpoint's whole pipeline as one TorchScript or ONNX artefact."""
+
+from __future__ import annotations
+
+import argparse
+
+DESCRIPTION = """\
+Write raw window -> 13 indicators -> Fisher mask -> standardisation -> ANFIS -> class
+probabilities as one deployable file. Input: float64 [batch, channels, segment_samples] raw
+windows (the checkpoint's channels, in order); output: float64 [batch, classes] probabilities.
+The class names, channels, window length and sampling rate are stored in the file
+(TorchScript: extra file gearnet.json; ONNX: metadata_props "gearnet").
+
+example: gearnet export --checkpoint logs/run/checkpoints/best.ckpt --format onnx --out model.onnx
+"""
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    p = subparsers.add_parser(
+        "export", help="export the inference pipeline (TorchScript or ONNX)",
+        description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--checkpoint", required=True, help="training checkpoint (.ckpt)")
+    p.add_argument("--format", choices=["torchscript", "onnx"], default="torchscript")
+    p.add_argument("--out", required=True, help="output file (.pt for TorchScript, .onnx for ONNX)")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing output file")
+    return p
+
+
+def run(args) -> int:
+    import pathlib
+
+    from gearnet.inference import GearnetPipeline, export_pipeline
+
+    out = pathlib.Path(args.out)
+    if out.exists() and not args.overwrite:
+        raise FileExistsError(f"{out} already exists; pass --overwrite to replace it")
+    pipeline = GearnetPipeline.from_checkpoint(args.checkpoint)
+    export_pipeline(pipeline, out, args.format)
+    print(
+        f"wrote {out} ({args.format}): input [batch, {len(pipeline.channels)}, "
+        f"{pipeline.segment_samples}] channels {pipeline.channels}, output probabilities of "
+        f"{pipeline.class_names}"
+    )
+    return 0

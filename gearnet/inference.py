@@ -1,0 +1,257 @@
+"""Raw windows -> class probabilities: the one inference path shared by predict and export.
+
+:class:`GearnetPipeline` is an ``nn.Module`` built from a training checkpoint.  Its forward pass
+takes raw windows ``x [batch, channels, segment_samples]`` -- the checkpoint's ``channels`` in
+that order -- and returns class probabilities ``[batch, n_classes]`` (columns in ``class_names``
+order):
+
+1. the 13 time-domain indicators per channel (``gearnet.features.compute_indicators``, float64,
+   with the checkpoint's ``indicator_settings``) -> ``[B, C, 13]``;
+2. the Fisher mask: the ``(channel, indicator)`` pairs of ``mask``, in model-input order;
+3. standardisation ``(f - feature_mean) / feature_scale`` (fitted on the training split);
+4. the ANFIS layer;
+5. probabilities: softmax of the outputs (``output_mode = "classification"``), or, for the
+   paper's regression on class codes, softmax of ``-(y - code)^2 / (2 s^2)`` with ``s`` half the
+   smallest code spacing (as :func:`gearnet.models.targets.probabilities`).
+
+Checkpoints are Lightning ``.ckpt`` files (or plain ``torch.save`` dicts) holding
+``checkpoint["gearnet"] = {"anfis": layer.to_dict(), **metadata}``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import pathlib
+import pickle
+import warnings
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+EAGER_CHUNK = 256  # indicator rows (window x channel) per pass in eager use
+TRACE_CHUNK = 2**62  # one pass for tracing: a traced Python loop would freeze the batch size
+
+REQUIRED_KEYS = (
+    "anfis",
+    "channels",
+    "mask",
+    "feature_mean",
+    "feature_scale",
+    "class_names",
+    "fs_hz",
+    "segment_samples",
+)
+
+
+def load_checkpoint_payload(path: str | os.PathLike) -> dict[str, Any]:
+    """The ``checkpoint["gearnet"]`` dict of a checkpoint file, checked for the keys inference needs.
+
+    The file is read with ``torch.load(weights_only=True)`` first; Lightning checkpoints that hold
+    other Python objects fall back to a full unpickle -- load only checkpoints you trust.
+    """
+    path = pathlib.Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"checkpoint {path} does not exist")
+    try:
+        ckpt = torch.load(path, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError:
+        ckpt = torch.load(path, map_location="cpu", weights_only=False)
+    except (RuntimeError, EOFError, OSError) as exc:
+        raise ValueError(f"checkpoint {path}: unreadable ({exc})") from exc
+    if not isinstance(ckpt, dict) or "gearnet" not in ckpt:
+        raise ValueError(
+            f"checkpoint {path} has no 'gearnet' entry (expected an ANFIS checkpoint written by train.py)"
+        )
+    payload = dict(ckpt["gearnet"])
+    missing = [k for k in REQUIRED_KEYS if k not in payload]
+    if missing:
+        raise ValueError(f"checkpoint {path}: 'gearnet' entry lacks {missing}")
+    return payload
+
+
+class GearnetPipeline(nn.Module):
+    """Raw windows ``[B, len(channels), segment_samples]`` -> probabilities ``[B, n_classes]``."""
+
+    def __init__(self, payload: dict[str, Any]) -> None:
+        super().__init__()
+        from gearnet.features.indicators import IndicatorSettings
+        from gearnet.models.anfis import ANFISLayer
+        from gearnet.models.targets import check_codes
+
+        missing = [k for k in REQUIRED_KEYS if k not in payload]
+        if missing:
+            raise ValueError(f"checkpoint payload lacks {missing}")
+        self.layer = ANFISLayer.from_dict(payload["anfis"])
+        self.layer.eval()
+        self.chunk_size = EAGER_CHUNK
+        self.channels: list[str] = list(payload["channels"])
+        self.store_channels: list[str] | None = (
+            list(payload["store_channels"]) if payload.get("store_channels") else None
+        )
+        self.channel_indices: list[int] | None = (
+            [int(i) for i in payload["channel_indices"]] if payload.get("channel_indices") is not None else None
+        )
+        self.class_names: list[str] = list(payload["class_names"])
+        self.fs_hz = float(payload["fs_hz"])
+        self.segment_samples = int(payload["segment_samples"])
+        self.output_mode = str(payload.get("output_mode") or "classification")
+        self.feature_names = list(payload.get("feature_names") or [])
+        self.settings = IndicatorSettings(**(payload.get("indicator_settings") or {}))
+        self.indicator_settings = dict(payload.get("indicator_settings") or {})
+        mask = np.asarray(payload["mask"], dtype=np.int64).reshape(-1, 2)
+        n_in = mask.shape[0]
+        if n_in != self.layer.n_inputs:
+            raise ValueError(f"checkpoint: mask has {n_in} features but the ANFIS layer takes {self.layer.n_inputs}")
+        if mask[:, 0].min() < 0 or mask[:, 0].max() >= len(self.channels):
+            raise ValueError(f"checkpoint: mask channel index out of range for channels {self.channels}")
+        mean = np.asarray(payload["feature_mean"], dtype=np.float64)
+        scale = np.asarray(payload["feature_scale"], dtype=np.float64)
+        if mean.shape != (n_in,) or scale.shape != (n_in,):
+            raise ValueError(f"checkpoint: feature_mean/feature_scale must have {n_in} values")
+        dtype = self.layer.centres.dtype
+        self.register_buffer("mask_channel", torch.as_tensor(mask[:, 0]))
+        self.register_buffer("mask_indicator", torch.as_tensor(mask[:, 1]))
+        self.register_buffer("feature_mean", torch.as_tensor(mean, dtype=dtype))
+        self.register_buffer("feature_scale", torch.as_tensor(scale, dtype=dtype))
+        if self.output_mode == "regression":
+            codes = check_codes(payload.get("class_codes"), len(self.class_names))
+            srt = np.sort(codes)
+            s = 0.5 * float(np.min(np.diff(srt))) if len(codes) > 1 else 1.0
+            self.register_buffer("class_codes", torch.as_tensor(codes, dtype=dtype))
+            self.code_inv_2s2 = 1.0 / (2.0 * s * s)
+        elif self.output_mode == "classification":
+            if self.layer.n_outputs != len(self.class_names):
+                raise ValueError(
+                    f"checkpoint: {self.layer.n_outputs} ANFIS outputs for {len(self.class_names)} classes"
+                )
+            self.register_buffer("class_codes", torch.zeros(0, dtype=dtype))
+            self.code_inv_2s2 = 0.0
+        else:
+            raise ValueError(f"checkpoint: output_mode {self.output_mode!r}; expected 'classification' or 'regression'")
+        self._regression = self.output_mode == "regression"
+        self.metadata = {
+            "class_names": self.class_names,
+            "channels": self.channels,
+            "store_channels": self.store_channels,
+            "channel_indices": self.channel_indices,
+            "segment_samples": self.segment_samples,
+            "fs_hz": self.fs_hz,
+            "output_mode": self.output_mode,
+            "feature_names": self.feature_names,
+            "indicator_settings": self.indicator_settings,
+            "input": f"float [batch, {len(self.channels)}, {self.segment_samples}] raw windows, channels {self.channels}",
+            "output": f"float64 [batch, {len(self.class_names)}] class probabilities, columns {self.class_names}",
+        }
+
+    @classmethod
+    def from_checkpoint(cls, path: str | os.PathLike) -> GearnetPipeline:
+        return cls(load_checkpoint_payload(path))
+
+    def features(self, x: torch.Tensor) -> torch.Tensor:
+        """Standardised model inputs ``[B, n_features]`` for raw windows ``x``."""
+        from gearnet.features.indicators import compute_indicators
+
+        # chunk_size: rows per pass in eager use; one pass (no Python loop) when traced for export
+        F = compute_indicators(x.to(torch.float64), self.settings, chunk_size=self.chunk_size)
+        f = F[:, self.mask_channel, self.mask_indicator].to(self.feature_mean.dtype)
+        return (f - self.feature_mean) / self.feature_scale
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        out = self.layer(self.features(x))
+        if self._regression:
+            return torch.softmax(-((out - self.class_codes) ** 2) * self.code_inv_2s2, dim=1)
+        return torch.softmax(out, dim=1)
+
+    def check_windows(self, x: torch.Tensor | np.ndarray) -> None:
+        """Raise unless ``x`` is ``[B, len(channels), segment_samples]``."""
+        shape = tuple(x.shape)
+        if len(shape) != 3 or shape[1:] != (len(self.channels), self.segment_samples):
+            raise ValueError(
+                f"windows must be [batch, {len(self.channels)}, {self.segment_samples}] "
+                f"(channels {self.channels}), got {list(shape)}"
+            )
+
+    @torch.no_grad()
+    def predict_proba(self, x: np.ndarray | torch.Tensor, batch_size: int = 1024) -> np.ndarray:
+        """Probabilities for windows ``x`` as a NumPy array, evaluated in batches."""
+        self.check_windows(x)
+        x = torch.as_tensor(np.asarray(x) if not torch.is_tensor(x) else x)
+        out = [self(x[i : i + batch_size]) for i in range(0, x.shape[0], batch_size)]
+        return torch.cat(out).cpu().numpy() if out else np.empty((0, len(self.class_names)))
+
+    def metadata_json(self) -> str:
+        return json.dumps(self.metadata)
+
+
+# -- export -----------------------------------------------------------------------------------------
+EXPORT_FORMATS = ("torchscript", "onnx")
+
+
+def export_pipeline(
+    pipeline: GearnetPipeline, out: str | os.PathLike, fmt: str = "torchscript", *, opset: int = 17
+) -> pathlib.Path:
+    """Write ``pipeline`` as one deployable artefact (input/output as :class:`GearnetPipeline`).
+
+    ``torchscript``: a traced module (``torch.jit.load``), metadata in the extra file
+    ``gearnet.json``.  ``onnx``: an ONNX graph (legacy TorchScript-based exporter, dynamic batch
+    axis, input ``windows``, output ``probabilities``), metadata in the model's
+    ``metadata_props["gearnet"]``.  Both are float64 inside and accept any batch size.
+    """
+    if fmt not in EXPORT_FORMATS:
+        raise ValueError(f"format must be one of {list(EXPORT_FORMATS)}, got {fmt!r}")
+    out = pathlib.Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    pipeline = pipeline.eval()
+    example = torch.randn(
+        2, len(pipeline.channels), pipeline.segment_samples, dtype=torch.float64,
+        generator=torch.Generator().manual_seed(0),
+    )
+    tmp = out.with_name(f"{out.name}.tmp-{os.getpid()}")
+    pipeline.chunk_size = TRACE_CHUNK
+    try:
+        with warnings.catch_warnings():
+            # Expected and benign here: tracer notes on the window length (fixed per checkpoint)
+            # and on input-shape checks, torch.jit / legacy ONNX exporter deprecation notices.
+            warnings.simplefilter("ignore", torch.jit.TracerWarning)
+            warnings.simplefilter("ignore", DeprecationWarning)
+            warnings.filterwarnings("ignore", message="Exporting aten::index operator")
+            if fmt == "torchscript":
+                with torch.no_grad():
+                    traced = torch.jit.trace(pipeline, (example,), check_trace=False)
+                torch.jit.save(traced, str(tmp), _extra_files={"gearnet.json": pipeline.metadata_json()})
+            else:
+                _export_onnx(pipeline, example, tmp, opset)
+        os.replace(tmp, out)
+    finally:
+        pipeline.chunk_size = EAGER_CHUNK
+        tmp.unlink(missing_ok=True)
+    return out
+
+
+def _export_onnx(pipeline: GearnetPipeline, example: torch.Tensor, path: pathlib.Path, opset: int) -> None:
+    import onnx
+
+    _register_onnx_symbolics(opset)
+    torch.onnx.export(
+        pipeline, (example,), str(path), dynamo=False, opset_version=opset,
+        input_names=["windows"], output_names=["probabilities"],
+        dynamic_axes={"windows": {0: "batch"}, "probabilities": {0: "batch"}},
+    )
+    model = onnx.load(str(path))
+    entry = model.metadata_props.add()
+    entry.key, entry.value = "gearnet", pipeline.metadata_json()
+    onnx.save(model, str(path))
+
+
+def _xlogy_symbolic(g, x, y):
+    """ONNX has no xlogy: x * log(y), with 0 where x == 0 (torch.special.xlogy's convention)."""
+    zero = g.op("Constant", value_t=torch.tensor(0.0, dtype=torch.float64))
+    return g.op("Where", g.op("Equal", x, zero), zero, g.op("Mul", x, g.op("Log", y)))
+
+
+def _register_onnx_symbolics(opset: int) -> None:
+    # the pipeline is float64 throughout, so the float64 zero constant matches x's type
+    torch.onnx.register_custom_op_symbolic("aten::xlogy", _xlogy_symbolic, opset)

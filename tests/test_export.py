@@ -1,0 +1,77 @@
+"""Exported pipelines (TorchScript, ONNX) agree with the eager GearnetPipeline."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+from test_predict import S, synth, windows_of, write_checkpoint
+
+from gearnet.cli import main
+
+
+@pytest.fixture(scope="module")
+def pipe_and_ckpt(tmp_path_factory):
+    from gearnet.inference import GearnetPipeline
+
+    ckpt = write_checkpoint(tmp_path_factory.mktemp("exp") / "best.ckpt")
+    return GearnetPipeline.from_checkpoint(ckpt), ckpt
+
+
+def _windows(n_h: int, n_b: int) -> np.ndarray:
+    W = np.concatenate([windows_of(synth(n_h * S, False, 21)), windows_of(synth(n_b * S, True, 22))])
+    W[0] = 0.0  # a constant (dead-sensor) window goes through the same guarded formulas
+    return W
+
+
+@pytest.mark.filterwarnings("ignore:`torch.jit.load` is deprecated:DeprecationWarning")
+@pytest.mark.parametrize("mode", ["classification", "regression"])
+def test_torchscript_matches_eager(tmp_path, mode):
+    from gearnet.inference import GearnetPipeline, export_pipeline
+
+    pipe = GearnetPipeline.from_checkpoint(write_checkpoint(tmp_path / "c.ckpt", mode))
+    path = export_pipeline(pipe, tmp_path / "m.pt", "torchscript")
+    extra = {"gearnet.json": ""}
+    loaded = torch.jit.load(str(path), _extra_files=extra)
+    meta = json.loads(extra["gearnet.json"])
+    assert meta["class_names"] == ["healthy", "broken"] and meta["segment_samples"] == S
+    assert meta["channels"] == ["a1", "a2"]
+    for n_h, n_b in ((5, 2), (1, 0), (40, 33)):  # batch sizes other than the trace's
+        W = _windows(n_h, n_b) if n_h + n_b > 1 else windows_of(synth(S, False, 1))
+        with torch.no_grad():
+            got = loaded(torch.as_tensor(W)).numpy()
+        np.testing.assert_allclose(got, pipe.predict_proba(W), rtol=0, atol=1e-6)
+        assert got.shape == (W.shape[0], 2)
+        np.testing.assert_allclose(got.sum(1), 1.0, atol=1e-12)
+
+
+def test_onnx_matches_eager(tmp_path, pipe_and_ckpt):
+    pytest.importorskip("onnx")
+    ort = pytest.importorskip("onnxruntime")
+    from gearnet.inference import export_pipeline
+
+    pipe, _ = pipe_and_ckpt
+    path = export_pipeline(pipe, tmp_path / "m.onnx", "onnx")
+    import onnx
+
+    meta = {p.key: p.value for p in onnx.load(str(path)).metadata_props}
+    assert json.loads(meta["gearnet"])["class_names"] == ["healthy", "broken"]
+    sess = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    W = _windows(9, 6)
+    got = sess.run(["probabilities"], {"windows": W.astype(np.float64)})[0]
+    np.testing.assert_allclose(got, pipe.predict_proba(W), rtol=0, atol=1e-6)
+    assert pipe.chunk_size == 256  # export restored the eager setting
+
+
+def test_export_cli(tmp_path, pipe_and_ckpt, capsys):
+    _, ckpt = pipe_and_ckpt
+    out = tmp_path / "model.pt"
+    args = ["export", "--checkpoint", str(ckpt), "--format", "torchscript", "--out", str(out)]
+    assert main(args) == 0 and out.exists()
+    assert "input [batch, 2, 256]" in capsys.readouterr().out
+    assert main(args) == 2
+    assert "already exists" in capsys.readouterr().err
+    assert main(["export", "--checkpoint", str(tmp_path / "none.ckpt"), "--out", str(tmp_path / "x.pt")]) == 2
+    assert "does not exist" in capsys.readouterr().err
