@@ -237,6 +237,7 @@ def _finalize(s: torch.Tensor, n: int, st: IndicatorSettings, hist_entropy: torc
         safe_e = torch.where(energy == 0, torch.ones_like(energy), energy)
         ent = torch.where(energy == 0, torch.full_like(energy, math.log(n)),
                           torch.log(safe_e) - s[:, _W] / safe_e)
+        ent = ent.clamp(0.0, math.log(n))  # exact range; removes rounding residue at the ends
     elif st.entropy == "wentropy":
         ent = -s[:, _W]
     else:

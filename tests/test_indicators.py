@@ -1,0 +1,258 @@
+"""The 13 indicators against independent numpy/scipy.stats computations and closed forms."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import scipy.stats
+import torch
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from gearnet.features import INDICATORS, IndicatorSettings, compute_indicators
+
+COL = {name: i for i, name in enumerate(INDICATORS)}
+
+
+def reference(x: np.ndarray, s: IndicatorSettings = IndicatorSettings()) -> np.ndarray:
+    """Independent per-window computation with numpy / scipy.stats (float64)."""
+    x = np.asarray(x, dtype=np.float64)
+    n = x.size
+    rms = np.sqrt(np.mean(x**2))
+    a = np.mean(np.abs(x))
+    p = np.max(np.abs(x)) if s.peak == "abs" else np.max(x)
+    sr = np.mean(np.sqrt(np.abs(x))) ** 2
+    psi = x[1:-1] ** 2 - x[:-2] * x[2:]
+    if s.entropy == "energy":
+        ep = scipy.stats.entropy(x**2)  # normalises p = x^2 / sum x^2, natural log
+    elif s.entropy == "wentropy":
+        nz = x[x != 0]
+        ep = -np.sum(nz**2 * np.log(nz**2))
+    else:
+        counts, _ = np.histogram(x, bins=s.entropy_bins)
+        ep = scipy.stats.entropy(counts)
+    kt = scipy.stats.kurtosis(x, fisher=s.kurtosis_excess, bias=not s.bias_corrected)
+    eop = scipy.stats.kurtosis(psi, fisher=False) if s.eop == "kurtosis" else np.mean(psi)
+    return np.array([
+        np.mean(x), np.std(x, ddof=s.std_ddof), scipy.stats.skew(x, bias=not s.bias_corrected),
+        rms, kt, p / rms, ep, rms / a, eop, p / sr, p / a, sr, a,
+    ])
+
+
+def _signal(kind: str, n: int, seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    t = np.arange(n)
+    if kind == "normal":
+        x = rng.standard_normal(n)
+    elif kind == "offset_normal":
+        x = 5.0 + 0.3 * rng.standard_normal(n)
+    elif kind == "uniform":
+        x = rng.uniform(-2.0, 3.0, n)
+    elif kind == "impulsive":
+        x = 0.1 * rng.standard_normal(n)
+        hits = rng.choice(n, size=max(1, n // 200), replace=False)
+        x[hits] += rng.choice([-1, 1], hits.size) * rng.uniform(5, 20, hits.size)
+    elif kind == "sine":  # non-integer number of periods, phase offset (TKEO not constant in float32)
+        x = 1.7 * np.sin(2 * np.pi * 0.0137 * t + 0.3) + 0.01 * rng.standard_normal(n)
+    else:
+        raise AssertionError(kind)
+    return x.astype(np.float32)  # the store holds float32
+
+
+KINDS = ["normal", "offset_normal", "uniform", "impulsive", "sine"]
+LENGTHS = [16, 2560, 31250]
+
+
+def _assert_close(got: np.ndarray, ref: np.ndarray, x: np.ndarray, rtol=1e-6):
+    scale = np.max(np.abs(x))
+    # values that are ~0 by symmetry (mean, skewness) get an absolute floor far below their sampling error
+    atol = np.full(ref.shape, 1e-9)
+    atol[COL["mean"]] = 1e-9 * scale
+    for i, name in enumerate(INDICATORS):
+        np.testing.assert_allclose(got[i], ref[i], rtol=rtol, atol=atol[i], err_msg=name)
+
+
+@pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.parametrize("n", LENGTHS)
+def test_matches_numpy_scipy_reference(kind, n):
+    x = np.stack([_signal(kind, n, seed) for seed in range(3)])[:, None, :]  # [3, 1, n]
+    for dtype in (torch.float32, torch.float64):  # float32 input: float64 internally
+        got = compute_indicators(torch.from_numpy(x).to(dtype))
+        assert got.dtype == torch.float64 and got.shape == (3, 1, 13)
+        for b in range(3):
+            _assert_close(got[b, 0].numpy(), reference(x[b, 0]), x[b, 0])
+
+
+VARIANTS = [
+    IndicatorSettings(std_ddof=0),
+    IndicatorSettings(bias_corrected=True),
+    IndicatorSettings(kurtosis_excess=True),
+    IndicatorSettings(kurtosis_excess=True, bias_corrected=True),
+    IndicatorSettings(eop="mean"),
+    IndicatorSettings(peak="max"),
+    IndicatorSettings(entropy="wentropy"),
+    IndicatorSettings(entropy="histogram", entropy_bins=32),
+    IndicatorSettings(entropy="histogram", entropy_bins=64),
+]
+
+
+@pytest.mark.parametrize("variant", VARIANTS, ids=repr)
+@pytest.mark.parametrize("kind", ["normal", "impulsive", "uniform"])
+def test_variants_match_reference(variant, kind):
+    x = np.stack([_signal(kind, 2000, s) for s in range(2)])[:, None, :]
+    got = compute_indicators(x, variant)  # numpy in -> numpy out
+    assert isinstance(got, np.ndarray)
+    for b in range(2):
+        _assert_close(got[b, 0], reference(x[b, 0], variant), x[b, 0])
+
+
+def test_keyword_variants_and_multichannel_layout():
+    rng = np.random.default_rng(3)
+    x = rng.standard_normal((4, 3, 500)).astype(np.float32)
+    got = compute_indicators(torch.from_numpy(x), entropy="wentropy", chunk_size=5)
+    for b in range(4):
+        for c in range(3):
+            _assert_close(got[b, c].numpy(), reference(x[b, c], IndicatorSettings(entropy="wentropy")), x[b, c])
+
+
+def test_sine_closed_forms():
+    """Integer number of periods, crest sampled: CF = sqrt 2, SF = pi/(2 sqrt 2), KT = 1.5;
+    TKEO of A sin(W n) is the constant A^2 sin^2 W, so EOP (kurtosis) = 0 by the constant rule and
+    the mean TKEO = A^2 sin^2 W."""
+    amp, period, periods = 2.5, 4000, 5
+    n = np.arange(period * periods)
+    x = amp * np.sin(2 * np.pi * n / period)
+    f = compute_indicators(torch.from_numpy(x)[None, None])[0, 0].numpy()
+    assert f[COL["crest_factor"]] == pytest.approx(math.sqrt(2), rel=1e-12)
+    assert f[COL["rms"]] == pytest.approx(amp / math.sqrt(2), rel=1e-12)
+    assert f[COL["kurtosis"]] == pytest.approx(1.5, rel=1e-10)
+    assert f[COL["skewness"]] == pytest.approx(0.0, abs=1e-10)
+    # the discrete mean |sin| differs from 2/pi by O(1/period^2)
+    assert f[COL["shape_factor"]] == pytest.approx(math.pi / (2 * math.sqrt(2)), rel=1e-6)
+    assert f[COL["impulse_factor"]] == pytest.approx(math.pi / 2, rel=1e-6)
+    assert f[COL["operator_energy"]] == 0.0
+    w = 2 * np.pi / period
+    f_mean = compute_indicators(torch.from_numpy(x)[None, None], eop="mean")[0, 0].numpy()
+    assert f_mean[COL["operator_energy"]] == pytest.approx(amp**2 * np.sin(w) ** 2, rel=1e-9)
+
+
+def test_gaussian_kurtosis_and_skewness_within_sampling_error():
+    n = 200_000
+    x = np.random.default_rng(11).standard_normal((4, 1, n)).astype(np.float32)
+    f = compute_indicators(torch.from_numpy(x)).numpy()[:, 0]
+    se_skew, se_kurt = math.sqrt(6 / n), math.sqrt(24 / n)  # asymptotic standard errors
+    assert np.all(np.abs(f[:, COL["skewness"]]) < 4 * se_skew)
+    assert np.all(np.abs(f[:, COL["kurtosis"]] - 3) < 4 * se_kurt)
+    assert np.all(np.abs(f[:, COL["crest_factor"]] - f[:, COL["impulse_factor"]] / f[:, COL["shape_factor"]]) < 1e-12)
+    # energy entropy of white noise approaches ln N - (ln 2 + gamma - 1)/... : just the range [0, ln N]
+    assert np.all((f[:, COL["entropy"]] > 0) & (f[:, COL["entropy"]] <= math.log(n)))
+
+
+def test_float32_long_window_keeps_accuracy():
+    """A large offset makes a float32 moment computation lose digits; float64 internally does not."""
+    n = 500_000
+    rng = np.random.default_rng(5)
+    x = (100.0 + rng.standard_normal(n) + 0.3 * rng.standard_normal(n) ** 3).astype(np.float32)
+    got = compute_indicators(torch.from_numpy(x)[None, None])[0, 0].numpy()
+    ref = reference(x)
+    _assert_close(got, ref, x)
+    # a one-pass float32 variance (raw moments) is far off here (so the test can fail)
+    xt = torch.from_numpy(x)
+    naive_var = ((xt * xt).mean() - xt.mean() ** 2).item()
+    assert abs(naive_var - ref[COL["std"]] ** 2) > 1e-4 * ref[COL["std"]] ** 2
+
+
+def test_constant_and_zero_segments_give_documented_values():
+    n = 64
+    x = np.stack([np.zeros(n), np.full(n, 0.1), np.full(n, -3.0)])[:, None, :]
+    f = compute_indicators(torch.from_numpy(x))[:, 0].numpy()
+    assert np.isfinite(f).all()
+    for row, c in zip(f, (0.0, 0.1, -3.0)):
+        expected = {"mean": c, "std": 0.0, "skewness": 0.0, "rms": abs(c), "kurtosis": 0.0,
+                    "crest_factor": 1.0, "entropy": math.log(n), "shape_factor": 1.0,
+                    "operator_energy": 0.0, "clearance_factor": 1.0, "impulse_factor": 1.0,
+                    "sr": abs(c), "s_alpha": abs(c)}
+        for name, v in expected.items():
+            assert row[COL[name]] == pytest.approx(v, rel=1e-12, abs=1e-300), name
+    z = torch.zeros(1, 1, n)
+    assert compute_indicators(z, kurtosis_excess=True)[0, 0, COL["kurtosis"]] == -3.0
+    assert compute_indicators(z, bias_corrected=True)[0, 0, COL["kurtosis"]] == 0.0
+    assert compute_indicators(z, entropy="histogram")[0, 0, COL["entropy"]] == 0.0
+    assert compute_indicators(z, entropy="wentropy")[0, 0, COL["entropy"]] == 0.0
+    assert compute_indicators(z, eop="mean")[0, 0, COL["operator_energy"]] == 0.0
+    assert compute_indicators(z, peak="max")[0, 0, COL["crest_factor"]] == 1.0
+
+
+def test_nan_input_propagates_per_segment_only():
+    x = torch.randn(3, 2, 100, generator=torch.Generator().manual_seed(0))
+    x[1, 0, 7] = float("nan")
+    x[2, 1, 0] = float("inf")
+    f = compute_indicators(x)
+    finite = torch.isfinite(f).all(-1)
+    assert finite.tolist() == [[True, True], [False, True], [True, False]]
+
+
+finite_floats = st.floats(min_value=-1e3, max_value=1e3, allow_nan=False, allow_infinity=False, width=32)
+
+
+@settings(max_examples=60, deadline=None)
+@given(arrays(np.float32, st.integers(4, 300), elements=finite_floats))
+def test_cross_identities(x):
+    """IF = CF * SF, FJ = IF * A / S_r and S_r <= A <= RMS <= P (power-mean inequality)."""
+    f = compute_indicators(torch.from_numpy(x)[None, None].double())[0, 0].numpy()
+    assert np.isfinite(f).all()
+    cf, sf, imp, fj = (f[COL[k]] for k in ("crest_factor", "shape_factor", "impulse_factor", "clearance_factor"))
+    rms, a, sr = f[COL["rms"]], f[COL["s_alpha"]], f[COL["sr"]]
+    p = np.max(np.abs(x.astype(np.float64)))
+    if a > 0:
+        assert imp == pytest.approx(cf * sf, rel=1e-9)
+        assert fj == pytest.approx(imp * a / sr, rel=1e-9)
+    tol = 1e-9 * max(p, 1e-300)
+    assert sr <= a + tol and a <= rms + tol and rms <= p + tol
+    assert cf >= 1 - 1e-9 and sf >= 1 - 1e-9 and imp >= 1 - 1e-9 and fj >= 1 - 1e-9
+    assert 0 <= f[COL["entropy"]] <= math.log(x.size) + 1e-9
+
+
+def test_bad_input_errors():
+    with pytest.raises(ValueError, match=r"shape \[batch, channels, samples\]"):
+        compute_indicators(torch.zeros(10))
+    with pytest.raises(ValueError, match="at least 4 samples"):
+        compute_indicators(torch.zeros(1, 1, 3))
+    with pytest.raises(ValueError, match=r"entropy must be one of \['energy', 'histogram', 'wentropy'\]"):
+        compute_indicators(torch.zeros(1, 1, 8), entropy="spectral")
+    with pytest.raises(ValueError, match="unknown indicator variant"):
+        IndicatorSettings.from_mapping({"entropyy": "energy"})
+    with pytest.raises(ValueError, match="std_ddof must be 0 or 1"):
+        IndicatorSettings(std_ddof=2)
+    with pytest.raises(ValueError, match=r"eop must be one of \['kurtosis', 'mean'\]"):
+        IndicatorSettings(eop="max")
+    with pytest.raises(ValueError, match=r"backend must be one of"):
+        compute_indicators(torch.zeros(1, 1, 8), backend="numba")
+
+
+def test_settings_hashable_and_round_trip():
+    s = IndicatorSettings(entropy="histogram", kurtosis_excess=True)
+    assert hash(s) == hash(IndicatorSettings.from_mapping(s.to_dict()))
+    assert {s: 1}[IndicatorSettings.from_mapping(s.to_dict())] == 1
+    assert s != IndicatorSettings()
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
+def test_gpu_matches_cpu():
+    x = torch.from_numpy(np.stack([_signal(k, 2560, 0) for k in KINDS])[:, None])
+    cpu = compute_indicators(x)
+    gpu = compute_indicators(x.cuda())
+    assert gpu.device.type == "cuda"
+    torch.testing.assert_close(gpu.cpu(), cpu, rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.slow
+def test_compiled_backend_matches_eager():
+    x = torch.from_numpy(np.stack([_signal(k, 2560, s) for k in KINDS for s in range(3)])[:, None])
+    for variant in (IndicatorSettings(), IndicatorSettings(peak="max", eop="mean", entropy="wentropy")):
+        eager = compute_indicators(x, variant)
+        compiled = compute_indicators(x, variant, backend="compiled", chunk_size=7)
+        torch.testing.assert_close(compiled, eager, rtol=1e-9, atol=1e-12)
