@@ -15,11 +15,14 @@ if not OmegaConf.has_resolver("gearnet_root"):
     OmegaConf.register_new_resolver("gearnet_root", lambda: str(PROJECT_ROOT))
 
 
-def compose(overrides: Sequence[str] = (), config_name: str = "train") -> DictConfig:
+def compose(
+    overrides: Sequence[str] = (), config_name: str = "train", return_hydra_config: bool = False
+) -> DictConfig:
     """Compose ``configs/<config_name>.yaml`` with Hydra overrides (outside ``@hydra.main``).
 
     ``hydra:`` interpolations are not available here (no Hydra run); ``paths.output_dir`` is
-    therefore left unresolved and must not be used by callers of this function.
+    therefore left unresolved and must not be used by callers of this function, unless they
+    ask for ``return_hydra_config`` and fill ``hydra.runtime.output_dir`` themselves (tests).
     """
     from hydra import compose as hydra_compose
     from hydra import initialize_config_dir
@@ -29,4 +32,6 @@ def compose(overrides: Sequence[str] = (), config_name: str = "train") -> DictCo
         raise FileNotFoundError(f"gearnet config folder {CONFIG_DIR} not found")
     GlobalHydra.instance().clear()
     with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base=VERSION_BASE):
-        return hydra_compose(config_name=config_name, overrides=list(overrides))
+        return hydra_compose(
+            config_name=config_name, overrides=list(overrides), return_hydra_config=return_hydra_config
+        )

@@ -108,10 +108,9 @@ def _loads(store: SignalStore) -> np.ndarray | None:
 
 
 def prepare_data(cfg: DictConfig, out: pathlib.Path) -> PreparedData:
-    from gearnet.features import IndicatorSettings, compute_split_features
-    from gearnet.features.fisher import plot_ranking, rank_features
-    from gearnet.features.selection import resolve_channels, select_features
-    from gearnet.features.standardize import Standardizer
+    from gearnet.features import IndicatorSettings, Standardizer, compute_split_features
+    from gearnet.features import plot_ranking, rank_features, select_features
+    from gearnet.features.selection import _resolve_channels
 
     store_path = ensure_store(cfg)
     store = SignalStore(store_path)
@@ -122,53 +121,65 @@ def prepare_data(cfg: DictConfig, out: pathlib.Path) -> PreparedData:
         source=str(store_path),
     )
     feat_cfg = cfg.features
-    settings = IndicatorSettings(**OmegaConf.to_container(feat_cfg.get("variants", {}) or {}, resolve=True))
-    channel_idx = resolve_channels(feat_cfg.get("channels"), store.channel_names)
-    channels = [store.channel_names[i] for i in channel_idx]
-
-    # Invalid (NaN/inf) segments are found before splitting, so both sides see the same policy.
-    all_idx = np.arange(len(store))
-    F_all, keep = compute_split_features(
-        store, all_idx, settings, channels=channel_idx,
-        on_invalid=feat_cfg.get("on_invalid", "raise"), return_valid=True,
+    variants = OmegaConf.to_container(feat_cfg.get("variants"), resolve=True) if feat_cfg.get("variants") else {}
+    settings = IndicatorSettings.from_mapping(variants)
+    channel_idx = _resolve_channels(
+        OmegaConf.to_container(feat_cfg.channels) if OmegaConf.is_list(feat_cfg.get("channels")) else feat_cfg.get("channels"),
+        store.channel_names,
     )
-    n_dropped = int((~keep).sum())
-    if n_dropped:
-        log.warning("dropped %d segment(s) with NaN/inf samples (features.on_invalid=drop)", n_dropped)
-    valid_idx = all_idx[keep]
-    F_all = F_all[keep]
-    y_valid = y_all[keep]
+    channels = [store.channel_names[i] for i in channel_idx]
+    n_candidates = len(channels) * 13
+    k = feat_cfg.get("k")
+    if feat_cfg.get("names") is None and (k is None or not 1 <= int(k) <= n_candidates):
+        raise ValueError(
+            f"features.k={k!r} is out of range: {len(channels)} channel(s) x 13 indicators give "
+            f"{n_candidates} candidates, so k must be in [1, {n_candidates}]"
+        )
+
+    # Indicators of every segment (each segment's own window only; nothing is fitted here).
+    # Invalid (NaN/inf) segments are found before splitting, so both sides see the same policy.
+    F_all, kept = compute_split_features(
+        store, None, settings, batch_size=int(feat_cfg.get("batch_size", 256)),
+        backend=feat_cfg.get("backend", "eager"), on_invalid=feat_cfg.get("on_invalid", "raise"),
+        cache=bool(feat_cfg.get("cache", True)), return_kept=True,
+    )
+    F_all = F_all[:, channel_idx, :]
+    n_dropped = len(store) - kept.size
+    y_valid = y_all[kept]
+    runs = store.run_ids[kept]
 
     protocol = cfg.data.get("protocol", "stratified")
     loads = _loads(store)
     split_local = make_split(
-        protocol, y_valid, store.run_ids[keep], None if loads is None else loads[keep],
+        protocol, y_valid, runs, None if loads is None else loads[kept],
         test_fraction=float(cfg.data.get("test_fraction", 0.2)), seed=int(cfg.seed),
         test_loads=OmegaConf.to_container(cfg.data.test_loads) if cfg.data.get("test_loads") else None,
         load_threshold=cfg.data.get("load_threshold"),
     )
     fit_local, val_local = validation_split(
-        y_valid, store.run_ids[keep], split_local.train, float(cfg.data.get("val_fraction", 0.0)), int(cfg.seed)
+        y_valid, runs, split_local.train, float(cfg.data.get("val_fraction", 0.0)), int(cfg.seed)
     )
-    split = Split(valid_idx[split_local.train], valid_idx[split_local.test], split_local.protocol)
-    split_json = {**split.as_dict(), "validation": valid_idx[val_local].tolist(),
-                  "group_field": "run_id", "seed": int(cfg.seed)}
+    split = Split(kept[split_local.train], kept[split_local.test], split_local.protocol)
+    split_json = {**split.as_dict(), "validation": kept[val_local].tolist(),
+                  "group_field": "run_id", "seed": int(cfg.seed), "store": str(store_path)}
     (out / "split.json").write_text(json.dumps(split_json))
 
+    # Fisher ranking and selection on the training split only.
     F_train = F_all[split_local.train]
     y_train = y_valid[split_local.train]
     ranking = rank_features(F_train, y_train, channels=channels, criterion=feat_cfg.get("criterion", "pairwise"))
     ranking.to_csv(out / "fisher_ranking.csv")
-    selected = select_features(ranking, k=feat_cfg.get("k"), names=feat_cfg.get("names"))
-    # selected: list of (channel_position, indicator_index) in model-input order
-    def take(F):
-        return np.stack([F[:, c, i] for c, i in selected], axis=1)
-
-    scaler = Standardizer().fit(take(F_train))
-    X = {name: scaler.transform(take(F_all[idx])) for name, idx in
+    names = feat_cfg.get("names")
+    selection = select_features(
+        ranking, k=None if names is not None else int(k),
+        names=OmegaConf.to_container(names) if OmegaConf.is_list(names) else names,
+    )
+    scaler = Standardizer().fit(selection.apply(F_train))
+    X = {side: scaler.transform(selection.apply(F_all[idx])) for side, idx in
          (("train", split_local.train), ("fit", fit_local), ("val", val_local), ("test", split_local.test))}
-    sel_rows = [ranking.row(c, i) for c, i in selected]
-    selected_names = [r["feature"] for r in sel_rows]
+    flat = selection.indices
+    mask = [[int(i // 13), int(i % 13)] for i in flat]
+    selected_names = selection.labels
     metadata = {
         "task": cfg.task.name,
         "class_names": class_names,
@@ -177,7 +188,7 @@ def prepare_data(cfg: DictConfig, out: pathlib.Path) -> PreparedData:
         "channel_indices": [int(i) for i in channel_idx],
         "store_channels": list(store.channel_names),
         "indicator_settings": settings.to_dict(),
-        "mask": [[int(c), int(i)] for c, i in selected],
+        "mask": mask,
         "feature_mean": scaler.mean_.tolist(),
         "feature_scale": scaler.scale_.tolist(),
         "fs_hz": float(store.fs_hz),
@@ -190,8 +201,8 @@ def prepare_data(cfg: DictConfig, out: pathlib.Path) -> PreparedData:
         store_path=store_path,
         class_names=class_names,
         split=split,
-        fit_idx=valid_idx[fit_local],
-        val_idx=valid_idx[val_local],
+        fit_idx=kept[fit_local],
+        val_idx=kept[val_local],
         X_train=X["train"], y_train=y_train,
         X_fit=X["fit"], y_fit=y_valid[fit_local],
         X_val=X["val"], y_val=y_valid[val_local],
@@ -200,8 +211,8 @@ def prepare_data(cfg: DictConfig, out: pathlib.Path) -> PreparedData:
         segment_samples=int(store.segment_samples),
         fs_hz=float(store.fs_hz),
         selected_names=selected_names,
-        selected_j=[float(r["J"]) for r in sel_rows],
-        selected_jn=[float(r["JN_percent"]) for r in sel_rows],
+        selected_j=[float(ranking.scores[i]) for i in flat],
+        selected_jn=[float(ranking.jn_percent[i]) for i in flat],
         metadata=metadata,
         ranking_figure=plot_ranking(ranking),
         n_dropped=n_dropped,

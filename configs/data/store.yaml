@@ -1,0 +1,10 @@
+# Any existing gearnet signal store (from `gearnet simulate` or `gearnet import`), used as is.
+# Usage: python train.py data=store data.path=/path/to/file.h5
+kind: store
+name: store
+path: ???                 # required: the .h5 file
+protocol: stratified      # stratified | leave_loads_out | train_low_test_high
+test_fraction: 0.2
+val_fraction: 0.1         # grouped carve-out of the training split for checkpoint selection
+test_loads: []
+load_threshold: null

@@ -1,0 +1,90 @@
+"""ANFIS under Lightning for one experiment: full-batch hybrid (or mini-batch gradient) training,
+best checkpoint kept, test on the best checkpoint."""
+
+from __future__ import annotations
+
+import pathlib
+import time
+
+import numpy as np
+import torch
+from omegaconf import DictConfig, OmegaConf
+from torch.utils.data import DataLoader, TensorDataset
+
+from gearnet.training.data import PreparedData
+from gearnet.training.experiment import FitResult
+
+
+def _loader(X: np.ndarray, y: np.ndarray, batch_size: int, shuffle: bool = False, seed: int = 0):
+    ds = TensorDataset(torch.as_tensor(X, dtype=torch.float64), torch.as_tensor(y, dtype=torch.long))
+    gen = torch.Generator().manual_seed(seed) if shuffle else None
+    return DataLoader(ds, batch_size=max(1, int(batch_size)), shuffle=shuffle, generator=gen)
+
+
+def build_module(cfg: DictConfig, data: PreparedData):
+    from gearnet.models import ANFISModule
+
+    m = cfg.model
+    codes = cfg.task.get("class_codes")
+    return ANFISModule(
+        n_inputs=data.X_fit.shape[1],
+        n_classes=len(data.class_names),
+        output_mode=cfg.task.get("output_mode", "classification"),
+        class_codes=OmegaConf.to_container(codes) if codes is not None else None,
+        learning=m.learning,
+        epochs=int(cfg.trainer.max_epochs),
+        step_rule=m.step_rule,
+        step_size=float(m.initial_step),
+        lr=float(m.lr),
+        ridge=None if m.get("ridge") is None else float(m.ridge),
+        n_mfs=OmegaConf.to_container(m.n_mfs) if OmegaConf.is_list(m.n_mfs) else int(m.n_mfs),
+        rules=m.rules,
+        n_rules=m.get("n_rules"),
+        random_state=int(cfg.seed),
+        metadata=data.metadata,
+    )
+
+
+def fit_anfis(cfg: DictConfig, data: PreparedData, out: pathlib.Path, logger) -> FitResult:
+    import pytorch_lightning as pl
+    from pytorch_lightning.callbacks import ModelCheckpoint
+
+    module = build_module(cfg, data)  # errors (rule limit, codes, ...) before any training
+    module.init_from_data(data.X_fit)
+    hybrid = cfg.model.learning == "hybrid"
+    train_loader = _loader(data.X_fit, data.y_fit,
+                           batch_size=len(data.y_fit) if hybrid else cfg.model.batch_size,
+                           shuffle=not hybrid, seed=int(cfg.seed))
+    has_val = data.X_val.shape[0] > 0
+    val_loader = _loader(data.X_val, data.y_val, batch_size=max(1, len(data.y_val))) if has_val else None
+    monitor = "val/loss" if has_val else "train/loss"
+    checkpoint = ModelCheckpoint(dirpath=str(out / "checkpoints"), filename="best", monitor=monitor,
+                                 mode="min", save_top_k=1, save_last=False, auto_insert_metric_name=False)
+    t = cfg.trainer
+    trainer = pl.Trainer(
+        max_epochs=int(t.max_epochs),
+        accelerator=t.get("accelerator", "cpu"),
+        devices=t.get("devices", 1),
+        deterministic=bool(t.get("deterministic", True)),
+        enable_progress_bar=bool(t.get("enable_progress_bar", True)),
+        enable_model_summary=bool(t.get("enable_model_summary", False)),
+        log_every_n_steps=int(t.get("log_every_n_steps", 1)),
+        logger=logger if logger is not None else False,
+        callbacks=[checkpoint],
+        default_root_dir=str(out),
+        num_sanity_val_steps=0,
+    )
+    t0 = time.perf_counter()
+    trainer.fit(module, train_dataloaders=train_loader, val_dataloaders=val_loader)
+    train_time = time.perf_counter() - t0
+    best = checkpoint.best_model_path
+    test_loader = _loader(data.X_test, data.y_test, batch_size=max(1, len(data.y_test)))
+    trainer.test(module, dataloaders=test_loader, ckpt_path=best or None, verbose=False)
+    with torch.no_grad():
+        y_pred = module.predict_classes(torch.as_tensor(data.X_test, dtype=torch.float64)).cpu().numpy()
+    return FitResult(
+        y_pred=y_pred,
+        train_time_s=train_time,
+        extra={"best_checkpoint": str(pathlib.Path(best).relative_to(out)) if best else None,
+               "epochs_run": int(trainer.current_epoch)},
+    )

@@ -1,0 +1,130 @@
+"""train.py end to end on the real configs, shrunk (lightning-hydra-template style)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import open_dict
+
+from gearnet.config import compose
+from gearnet.store import SignalStoreWriter
+from gearnet.training.experiment import run
+
+CLASSES = ["healthy", "broken", "crack", "chipped", "pitting", "wear"]
+
+
+@pytest.fixture(scope="module")
+def synthetic_store(tmp_path_factory):
+    """Six classes whose amplitude, impulsiveness and noise differ; 6 runs x 5 segments each."""
+    path = tmp_path_factory.mktemp("store") / "syn.h5"
+    rng = np.random.default_rng(0)
+    t = np.arange(512) / 25600.0
+    with SignalStoreWriter(path, fs_hz=25600.0, class_names=CLASSES, channel_names=["y1"],
+                           segment_samples=512) as w:
+        for c in range(6):
+            for run_i in range(6):
+                x = (1 + 0.15 * c) * np.sin(2 * np.pi * 380 * t)[None, None, :]
+                x = x + rng.standard_normal((5, 1, 512)) * 0.05 * (1 + c)
+                if c == 1:
+                    x[:, :, ::128] += 4.0
+                w.append(x, label=c, fault=CLASSES[c], run_id=c * 6 + run_i, speed_rpm=1200.0,
+                         load_nm=11.0 + run_i % 3)
+    return path
+
+
+def _cfg(tmp_path, overrides):
+    cfg = compose(["debug=fast", *overrides], return_hydra_config=True)
+    with open_dict(cfg):
+        cfg.paths.output_dir = str(tmp_path)
+        cfg.hydra.runtime.output_dir = str(tmp_path)
+    HydraConfig.instance().set_config(cfg)
+    return cfg
+
+
+@pytest.mark.parametrize("task", ["detection", "diagnosis"])
+@pytest.mark.parametrize("model", ["anfis", "svm", "knn", "rf"])
+def test_every_task_and_model_runs_and_writes_its_run_directory(tmp_path, synthetic_store, task, model):
+    cfg = _cfg(tmp_path, [f"task={task}", f"model={model}", "data=store", f"data.path={synthetic_store}"])
+    metrics = run(cfg, tmp_path)
+    for name in ("config_resolved.yaml", "metrics.json", "fisher_ranking.csv", "confusion_matrix.csv",
+                 "confusion_matrix.png", "split.json"):
+        assert (tmp_path / name).is_file(), name
+    assert list((tmp_path / "tensorboard").glob("events.out.tfevents.*"))
+    saved = json.loads((tmp_path / "metrics.json").read_text())
+    assert saved == json.loads(json.dumps(metrics))
+    n_classes = 2 if task == "detection" else 6
+    cm = np.array(saved["test"]["confusion_matrix"])
+    assert cm.shape == (n_classes, n_classes) and cm.sum() == saved["n_test"]
+    assert saved["test"]["accuracy"] == pytest.approx(np.trace(cm) / cm.sum())
+    assert len(saved["selected_features"]) == 3
+    # The split is grouped by run and saved.
+    split = json.loads((tmp_path / "split.json").read_text())
+    from gearnet.store import SignalStore
+
+    runs = SignalStore(synthetic_store).run_ids
+    assert not set(runs[split["train"]]) & set(runs[split["test"]])
+    if model == "anfis":
+        import torch
+
+        ckpt = torch.load(tmp_path / "checkpoints" / "best.ckpt", weights_only=False)
+        meta = ckpt["gearnet"]
+        for key in ("feature_names", "channels", "mask", "feature_mean", "feature_scale", "class_names",
+                    "fs_hz", "segment_samples", "indicator_settings", "anfis"):
+            assert key in meta, key
+        assert meta["class_names"] == saved["class_names"]
+
+
+def test_features_k_out_of_range_fails_before_training(tmp_path, synthetic_store):
+    cfg = _cfg(tmp_path, ["data=store", f"data.path={synthetic_store}", "features.k=14"])
+    with pytest.raises(ValueError, match=r"features.k=14 is out of range.*\[1, 13\]"):
+        run(cfg, tmp_path)
+    assert not (tmp_path / "metrics.json").exists()
+
+
+def test_detection_needs_a_healthy_class(tmp_path, synthetic_store):
+    cfg = _cfg(tmp_path, ["task=detection", "task.healthy_class=normal", "data=store", f"data.path={synthetic_store}"])
+    with pytest.raises(ValueError, match="needs the healthy class"):
+        run(cfg, tmp_path)
+
+
+def test_grid_rule_explosion_is_reported_before_training(tmp_path, synthetic_store):
+    cfg = _cfg(tmp_path, ["data=store", f"data.path={synthetic_store}", "features.k=13", "model.n_mfs=3"])
+    with pytest.raises(ValueError, match="rules='cluster'"):
+        run(cfg, tmp_path)
+    assert not (tmp_path / "metrics.json").exists()
+
+
+def test_cli_sweep_and_report(tmp_path, synthetic_store, repo_root):
+    sweep = tmp_path / "sweep"
+    cmd = [sys.executable, str(repo_root / "train.py"), "-m", "debug=fast", "data=store",
+           f"data.path={synthetic_store}", "model=anfis,knn", "features.k=1,2", f"hydra.sweep.dir={sweep}",
+           "trainer.max_epochs=2"]
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr[-3000:]
+    runs = sorted(sweep.glob("*/metrics.json"))
+    assert len(runs) == 4
+    rep = subprocess.run([sys.executable, "-m", "gearnet.cli", "report", str(sweep)], capture_output=True,
+                         text=True, timeout=300)
+    assert rep.returncode == 0, rep.stderr
+    lines = [ln for ln in (sweep / "report.md").read_text().splitlines() if ln.startswith("| ") and "---" not in ln]
+    assert len(lines) == 1 + 4  # header + model x k
+    assert (sweep / "report.png").stat().st_size > 0
+    import csv
+
+    rows = list(csv.DictReader(open(sweep / "report.csv")))
+    accs = {(r["model"], int(r["k"])): float(r["accuracy"]) for r in rows}
+    for path in runs:
+        m = json.loads(path.read_text())
+        assert accs[(m["model"], len(m["selected_features"]))] == pytest.approx(m["test"]["accuracy"])
+
+
+def test_unknown_group_option_is_hydras_error(repo_root):
+    res = subprocess.run([sys.executable, str(repo_root / "train.py"), "task=diagnosys"],
+                         capture_output=True, text=True, timeout=120)
+    assert res.returncode != 0
+    assert "diagnosys" in res.stderr and "diagnosis" in res.stderr
