@@ -17,10 +17,10 @@ from gearnet.features import INDICATORS, IndicatorSettings, compute_indicators
 COL = {name: i for i, name in enumerate(INDICATORS)}
 
 
-def reference(x: np.ndarray, s: IndicatorSettings = IndicatorSettings()) -> np.ndarray:
+def reference(x: np.ndarray, s: IndicatorSettings | None = None) -> np.ndarray:
     """Independent per-window computation with numpy / scipy.stats (float64)."""
+    s = IndicatorSettings() if s is None else s
     x = np.asarray(x, dtype=np.float64)
-    n = x.size
     rms = np.sqrt(np.mean(x**2))
     a = np.mean(np.abs(x))
     p = np.max(np.abs(x)) if s.peak == "abs" else np.max(x)
@@ -170,7 +170,7 @@ def test_constant_and_zero_segments_give_documented_values():
     x = np.stack([np.zeros(n), np.full(n, 0.1), np.full(n, -3.0)])[:, None, :]
     f = compute_indicators(torch.from_numpy(x))[:, 0].numpy()
     assert np.isfinite(f).all()
-    for row, c in zip(f, (0.0, 0.1, -3.0)):
+    for row, c in zip(f, (0.0, 0.1, -3.0), strict=True):
         expected = {"mean": c, "std": 0.0, "skewness": 0.0, "rms": abs(c), "kurtosis": 0.0,
                     "crest_factor": 1.0, "entropy": math.log(n), "shape_factor": 1.0,
                     "operator_energy": 0.0, "clearance_factor": 1.0, "impulse_factor": 1.0,

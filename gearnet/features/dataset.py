@@ -132,7 +132,7 @@ def compute_split_features(
     if int(batch_size) < 1:
         raise ValueError(f"batch_size must be >= 1, got {batch_size!r}")
     idx = _check_indices(store, indices)
-    cache_obj = DEFAULT_CACHE if cache is True else (cache or None)
+    cache_obj = cache if isinstance(cache, FeatureCache) else (DEFAULT_CACHE if cache else None)
     key = None
     if cache_obj is not None:
         digest = hashlib.sha1(idx.tobytes()).hexdigest()

@@ -196,7 +196,7 @@ def plot_ranking(ranking: FisherRanking, top: int | None = None):
     fig = Figure(figsize=(max(4.0, 0.45 * len(rows) + 1.5), 3.5), layout="constrained")
     ax = fig.add_subplot()
     bars = ax.bar(range(len(rows)), [r.JN for r in rows], color="tab:blue")
-    for bar, r in zip(bars, rows):
+    for bar, r in zip(bars, rows, strict=True):
         if np.isinf(r.J):
             bar.set_color("tab:red")
     ax.set_xticks(range(len(rows)), labels, rotation=60, ha="right", fontsize=8)

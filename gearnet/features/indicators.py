@@ -214,7 +214,7 @@ def _finalize(s: torch.Tensor, n: int, st: IndicatorSettings, hist_entropy: torc
     p_abs = s[:, _PA]
     constant = m2 <= (CONSTANT_RTOL * p_abs) ** 2
     safe_m2 = torch.where(constant, torch.ones_like(m2), m2)
-    skew = torch.where(constant, torch.zeros_like(m2), m3 / safe_m2.pow(1.5))
+    skew = torch.where(constant, torch.zeros_like(m2), m3 / (safe_m2 * torch.sqrt(safe_m2)))
     kurt = torch.where(constant, torch.zeros_like(m2), m4 / (safe_m2 * safe_m2))
     if st.bias_corrected:
         skew = skew * math.sqrt(n * (n - 1.0)) / (n - 2.0)
