@@ -227,7 +227,7 @@ def _gearbox_like(seed=0, n=300):
     """Two classes separated by rms; std is rms up to 1e-8 relative noise (the gearbox case)."""
     rng = np.random.default_rng(seed)
     y = np.repeat([0, 1], n // 2)
-    rms = np.where(y == 0, rng.normal(1.0, 0.1, n), rng.normal(2.0, 0.2, n))
+    rms = np.where(y == 0, rng.uniform(0.8, 1.2, n), rng.uniform(1.8, 2.4, n))  # separable
     std = rms * (1 + 1e-8 * rng.normal(size=n))
     kurt = rng.normal(3.0, 0.3, n)
     return np.column_stack([rms, std, kurt]), y

@@ -9,7 +9,7 @@
   and sampled at integer t; pairs for t = 118..1117 with inputs x(t-18), x(t-12), x(t-6), x(t) and
   target x(t+6); the first 500 pairs train, the last 500 test.
 * :func:`gearbox_windows` -- the SpectraQuest gear-fault CSVs (channel a1, non-overlapping
-  2048-sample windows, features rms, std, kurtosis), when that folder is present.
+  2048-sample windows, features rms, std, kurtosis, crest factor), when that folder is present.
 """
 
 from __future__ import annotations
@@ -87,7 +87,8 @@ GEARBOX_DIR = pathlib.Path(__file__).resolve().parents[2].parent / "shared" / "d
 def gearbox_windows(
     folder: str | pathlib.Path = GEARBOX_DIR, window: int = 2048, channel: str = "a1"
 ) -> tuple[np.ndarray, np.ndarray, list[str]]:
-    """Features [n_windows, 3] (rms, std, kurtosis) and labels (0 healthy, 1 broken tooth).
+    """Features [n_windows, 4] (rms, std, kurtosis (Pearson, not excess), crest factor) and labels
+    (0 healthy, 1 broken tooth).
 
     Raises ``FileNotFoundError`` when ``folder`` holds no ``h30hz*.csv.gz`` / ``b30hz*.csv.gz``.
     """
@@ -108,6 +109,8 @@ def gearbox_windows(
         n_win = data.size // window
         w = data[: n_win * window].reshape(n_win, window)
         rms = np.sqrt((w * w).mean(axis=1))
-        feats.append(np.column_stack([rms, w.std(axis=1), kurtosis(w, axis=1, fisher=False)]))
+        crest = np.abs(w).max(axis=1) / rms
+        feats.append(np.column_stack([rms, w.std(axis=1), kurtosis(w, axis=1, fisher=False),
+                                      crest]))
         labels.append(np.full(n_win, 0 if path.name.startswith("h") else 1))
-    return np.vstack(feats), np.concatenate(labels), ["rms", "std", "kurtosis"]
+    return np.vstack(feats), np.concatenate(labels), ["rms", "std", "kurtosis", "crest_factor"]

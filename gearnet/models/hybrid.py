@@ -31,8 +31,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import numpy as np
 import torch
 import torch.nn.functional as F
+from scipy.linalg.blas import dsyrk as _dsyrk
+from scipy.linalg.lapack import dposv as _dposv
 
 from gearnet.models.anfis import ANFISLayer
 
@@ -62,6 +65,16 @@ class MatlabStepSize:
                 self.step *= self.decrease
                 self.window = self.window[-1:]
         return self.step
+
+
+class _OneSlot:
+    """Remembers one value for one tensor object (identity, not equality)."""
+
+    def __init__(self, key, value) -> None:
+        self.key, self.value = key, value
+
+    def get(self, key):
+        return self.value if key is self.key and key is not None else None
 
 
 def _check_finite(name: str, t: torch.Tensor) -> None:
@@ -118,6 +131,7 @@ class HybridTrainer:
         self.best_rmse = math.inf
         self.best_state: dict[str, torch.Tensor] | None = None
         self._cache: tuple | None = None
+        self._xt = _OneSlot(None, None)
         self.lstsq_driver_used = ""
 
     # --------------------------------------------------------------------------------------
@@ -125,10 +139,15 @@ class HybridTrainer:
         """z [B, n, M], wbar [B, R], xt [B, n+1] for the current premises (no graph)."""
         L = self.layer
         inv_s = torch.exp(-L.log_sigma.detach())
-        z = (x.unsqueeze(-1) - L.centres.detach()) * inv_s
-        logw = (z * z).reshape(x.shape[0], -1) @ L.selection
-        wbar = torch.softmax(logw.mul_(-0.5), dim=-1)
-        xt = torch.cat([x, torch.ones_like(x[:, :1])], dim=1)
+        z = (x.unsqueeze(-1) - L.centres.detach()).mul_(inv_s)
+        logw = (z * z).reshape(x.shape[0], -1) @ L.selection  # = -2 log w
+        # softmax of -logw/2 written out (torch.softmax is slow on [B, R] float64 with small R)
+        e = torch.exp((logw.amin(dim=1, keepdim=True) - logw).mul_(0.5))
+        wbar = e.div_(e.sum(dim=1, keepdim=True))
+        xt = self._xt.get(x)
+        if xt is None:
+            xt = torch.cat([x, torch.ones_like(x[:, :1])], dim=1)
+            self._xt = _OneSlot(x, xt)
         return z, wbar, xt
 
     def _solve(self, phi: torch.Tensor, Y: torch.Tensor) -> torch.Tensor:
@@ -141,18 +160,33 @@ class HybridTrainer:
                 f"pass ridge > 0 (e.g. ridge=1e-3) or use fewer rules (fewer MFs, or "
                 f"rules='cluster' with a smaller n_rules)"
             )
-        if ridge > 0:
-            # Jacobi-scaled ridge: lambda_j = ridge * G_jj, i.e. a plain ridge on unit-norm
-            # columns, so rules that fire weakly are not swamped by the regulariser.
+        if ridge > 0 and phi.dtype == torch.float64 and phi.device.type == "cpu":
+            # Normal equations G = Phi^T Phi by BLAS syrk (half the flops of a matmul; Phi^T is
+            # Fortran-ordered, so no copy), Jacobi-scaled ridge lambda_j = ridge * G_jj (a plain
+            # ridge on unit-norm columns, so weakly firing rules are not swamped), then LAPACK
+            # dposv (Cholesky factor + solve in one call).
+            G = _dsyrk(1.0, phi.numpy().T, trans=0, lower=0)
+            d = G.ravel(order="F")[:: p + 1]  # a view: G is Fortran-ordered
+            if not np.shares_memory(d, G):  # pragma: no cover - defensive
+                raise RuntimeError("internal error: diagonal view of G is a copy")
+            d *= 1.0 + ridge
+            d += 1e-300  # a rule that never fires: zero column, zero pivot
+            rhs = (phi.T @ Y).numpy()
+            _, theta, info = _dposv(G, rhs, lower=0, overwrite_a=1)
+            if info == 0:
+                self.lstsq_driver_used = "cholesky"
+                return torch.from_numpy(theta)
+        elif ridge > 0:
             G = phi.T @ phi
-            d = G.diagonal().clamp_min(torch.finfo(G.dtype).tiny)
-            lam = ridge * d
-            G.diagonal().add_(lam)
+            G.diagonal().mul_(1.0 + ridge).add_(1e-300)
             Lc, info = torch.linalg.cholesky_ex(G)
             if int(info) == 0:
                 self.lstsq_driver_used = "cholesky"
                 return torch.cholesky_solve(phi.T @ Y, Lc)
-            # augmented system [phi; diag(sqrt(lam))] theta = [Y; 0], rank-revealing
+        if ridge > 0:
+            # Cholesky failed: augmented system [Phi; diag(sqrt(lambda))] theta = [Y; 0],
+            # solved rank-revealing
+            lam = ridge * (phi * phi).sum(0)
             aug = torch.cat([phi, torch.diag(torch.sqrt(lam))], dim=0)
             rhs = torch.cat([Y, torch.zeros(p, Y.shape[1], dtype=Y.dtype)], dim=0)
             self.lstsq_driver_used = "gelsd"
@@ -205,7 +239,7 @@ class HybridTrainer:
         dy = err * (2.0 / (B * n_out))  # dE/dy
         # f[b, o, r] = consequents[o, r] . xt[b];  g[b, r] = sum_o dy[b, o] f[b, o, r]
         f = (xt @ L.consequents.detach().reshape(-1, L.n_inputs + 1).T).reshape(B, n_out, L.n_rules)
-        g = torch.bmm(dy.unsqueeze(1), f).squeeze(1)
+        g = f[:, 0, :] * dy[:, :1] if n_out == 1 else (f * dy.unsqueeze(-1)).sum(1)
         dlogw = wbar * (g - (dy * y).sum(1, keepdim=True))
         dlogmu = (dlogw @ L.selection.T).reshape(z.shape)  # [B, n, M]
         inv_s = torch.exp(-L.log_sigma.detach())

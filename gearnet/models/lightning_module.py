@@ -53,7 +53,8 @@ class ANFISModule(pl.LightningModule):
         regressing ``class_codes``; default 2/10 for two classes, else 1..M).
     learning: ``"hybrid"`` or ``"gradient"``.  epochs: informational (the Trainer's max_epochs
         runs it); stored in hparams.
-    step_rule, step_size, lr, ridge: as :class:`HybridTrainer` (ridge None = 1e-3).
+    step_rule, step_size, lr, ridge: as :class:`HybridTrainer` (ridge None = 0.1, the
+        classifiers' default ``CLASSIFIER_RIDGE``).
     n_mfs, rules, n_rules, cluster_method, max_rules: as :class:`ANFISLayer`.
     metadata: dict stored in checkpoints under ``checkpoint["gearnet"]`` next to the layer
         (feature_names, feature_mean, feature_scale, class_names, fs_hz, ...).
