@@ -104,8 +104,8 @@ class SignalStoreWriter:
         f.attrs["channel_names"] = json.dumps(list(channel_names))
         f.attrs["segment_samples"] = self.segment_samples
         f.attrs["gearnet_version"] = __version__
-        for key, value in (attrs or {}).items():
-            f.attrs[key] = value if isinstance(value, (int, float, str, np.number)) else json.dumps(value)
+        self._closed = False
+        self.set_attrs(**(attrs or {}))
         chunk = (max(1, int(chunk_segments)), self.n_channels, self.segment_samples)
         f.create_dataset(
             "signals",
@@ -117,7 +117,15 @@ class SignalStoreWriter:
         for name, dtype in META_FIELDS.items():
             f.create_dataset(name, shape=(0,), maxshape=(None,), dtype=dtype, chunks=(4096,))
         self.n_segments = 0
-        self._closed = False
+
+    def set_attrs(self, **attrs: Any) -> None:
+        """Set file attributes (numbers and strings as they are, anything else as JSON)."""
+        if self._closed:
+            raise ValueError(f"{self.path}: the writer is closed")
+        for key, value in attrs.items():
+            self._file.attrs[key] = (
+                value if isinstance(value, (int, float, str, np.number)) else json.dumps(value)
+            )
 
     def append(
         self,

@@ -386,11 +386,13 @@ def import_recordings(
                 + ")"
             )
         settings["skipped_files"] = skipped
-        writer._file.attrs["config_yaml"] = yaml.safe_dump(settings, sort_keys=False)
-        writer._file.attrs["skipped_files"] = json.dumps(skipped)
-        writer._file.attrs["block_samples"] = block
-        writer._file.attrs["hop_samples"] = hop
-        writer._file.attrs["overlap"] = float(overlap)
+        writer.set_attrs(
+            config_yaml=yaml.safe_dump(settings, sort_keys=False),
+            skipped_files=json.dumps(skipped),
+            block_samples=block,
+            hop_samples=hop,
+            overlap=float(overlap),
+        )
     except BaseException:
         if writer is not None:
             writer.abort()
