@@ -1,0 +1,41 @@
+# Simulated dataset of the paper (section 3.7): 6 classes x 533 segments of 0.1 s from the 6-DOF
+# gearbox model (`gearnet simulate`, docs/physics.md).  All values SI.
+kind: simulated
+name: default
+# Default store location (`gearnet simulate` writes here unless --out is given).
+path: ${paths.data_dir}/simulated/${data.name}.h5
+# Classes in label order: fault name -> severity overrides of gearnet.physics.make_fault
+# ({} = the paper's Table 1 severities: crack 2.34 mm at 45 deg, chip 2.5 x 8 mm, one 1 mm pit,
+# 0.2 mm wear, broken = missing tooth).
+classes:
+  healthy: {}
+  broken: {}
+  crack: {}
+  chipped: {}
+  pitting: {}
+  wear: {}
+segments_per_class: 533
+# Segment length (s): 0.1 s = 2 pinion revolutions at 1200 rpm (PHYSICS_FACTS section 6.3).
+segment_s: 0.1
+# Recorded length of one run (s) after the start-up transient; cut into floor(run_s/segment_s)
+# contiguous segments.  Each run is one realisation (own phase, jitter, noise seed).
+run_s: 1.3
+# Output sampling rate (Hz); must be >= 2.56 x the highest natural frequency of the model.
+fs_hz: 25600
+# Internal rate = oversample x fs_hz; the acceleration is FIR low-passed and decimated to fs_hz.
+oversample: 4
+# Operating point: pinion (input) speed and motor torque M1 on the pinion shaft; the load torque
+# is M2 = M1 R_b2 / R_b1 (torque balance holds the mean speed).
+speed_rpm: 1200.0
+load_nm: 11.0
+# Uniform jitter between runs, as a fraction: speed x (1 + speed_jitter U(-1, 1)), same for load.
+# Runs with different speeds cannot share the lock-step solver: speed jitter costs ~10x time.
+speed_jitter: 0.0
+load_jitter: 0.0
+# Additive white measurement noise at this SNR (dB, per run) or null (off, as in the paper).
+noise_snr_db: null
+# Discard settle_time_constants x the slowest decay time of the model before recording.
+settle_time_constants: 7.0
+# Worker processes (-1 = all cores) and the largest lock-step batch of runs.
+n_jobs: 2
+batch_runs: 64

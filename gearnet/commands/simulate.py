@@ -1,0 +1,115 @@
+"""``gearnet simulate``: generate the simulated dataset (6-DOF gearbox model) into a signal store."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import pathlib
+import sys
+import time
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    p = subparsers.add_parser(
+        "simulate",
+        help="simulate the gearbox and write a segmented signal store (HDF5)",
+        description=(
+            "Simulate classes x runs x segments of the 6-DOF gearbox model and write them to an "
+            "HDF5 signal store.  Settings come from configs/data/simulated.yaml and "
+            "configs/physics/*.yaml; override them Hydra-style, e.g. "
+            "`gearnet simulate --out /tmp/x.h5 data.segments_per_class=20 seed=1` or "
+            "`physics=recalled`.  See docs/physics.md."
+        ),
+    )
+    p.add_argument("--out", type=pathlib.Path, default=None,
+                   help="output file (default: data.path, datasets/simulated/<data.name>.h5)")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing output file")
+    p.add_argument("--plot", type=pathlib.Path, default=None, metavar="FILE.png",
+                   help="also draw one segment per class and its spectrum (paper Fig. 14)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("overrides", nargs="*", help="Hydra overrides (key=value, group=option)")
+    return p
+
+
+def run(args) -> int:
+    from omegaconf import OmegaConf
+
+    from gearnet.config import compose
+    from gearnet.physics.generator import GeneratorConfig, generate
+
+    try:
+        cfg = compose(list(args.overrides))
+    except Exception as exc:  # Hydra override/compose errors -> one-line message
+        if exc.__class__.__module__.startswith(("hydra", "omegaconf")):
+            raise ValueError(f"bad override(s) {list(args.overrides)}: {exc}") from None
+        raise
+    data = OmegaConf.to_container(cfg.data, resolve=True)
+    physics = OmegaConf.to_container(cfg.physics, resolve=True)
+    if data.get("kind") != "simulated":
+        raise ValueError(f"data.kind = {data.get('kind')!r}: gearnet simulate needs data=simulated")
+    gen = GeneratorConfig.from_config(data, physics, cfg.seed)
+    out = pathlib.Path(args.out if args.out is not None else data["path"])
+    if out.exists() and not args.overwrite:
+        raise FileExistsError(f"{out} already exists; pass --overwrite to replace it")
+    if out.exists() and out.is_dir():
+        raise ValueError(f"--out {out} is a directory: expected a .h5 file path")
+    parent = out.parent
+    probe = parent
+    while not probe.exists():
+        probe = probe.parent
+    if not os.access(probe, os.W_OK):
+        raise ValueError(f"--out {out}: folder {probe} is not writable")
+    config_yaml = OmegaConf.to_yaml(OmegaConf.create({"data": data, "physics": physics,
+                                                      "seed": cfg.seed, "generator": gen.resolved()}))
+    t0 = time.perf_counter()
+    generate(gen, out, overwrite=args.overwrite, progress=not args.no_progress,
+             config_yaml=config_yaml)
+    wall = time.perf_counter() - t0
+    from gearnet.store import SignalStore
+
+    with SignalStore(out) as store:
+        n = len(store)
+        print(f"wrote {out}: {n} segments x {store.segment_samples} samples at "
+              f"{store.fs_hz:g} Hz, classes {store.class_names} "
+              f"({wall:.1f} s, {n / wall:.0f} segments/s)", file=sys.stderr)
+        if args.plot is not None:
+            plot_classes(store, args.plot)
+            print(f"wrote {args.plot}", file=sys.stderr)
+    return 0
+
+
+def plot_classes(store, path: pathlib.Path) -> None:
+    """One segment per class (time signal) and its amplitude spectrum, as the paper's Fig. 14."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    labels = store.labels
+    names = store.class_names
+    fs = store.fs_hz
+    fig, axes = plt.subplots(len(names), 2, figsize=(11, 1.9 * len(names)), squeeze=False)
+    for c, name in enumerate(names):
+        idx = np.flatnonzero(labels == c)
+        ax_t, ax_f = axes[c]
+        if idx.size == 0:
+            ax_t.set_title(f"{name}: no segments")
+            continue
+        x = store.read(int(idx[0]))[0].astype(np.float64)
+        t = np.arange(x.size) / fs
+        ax_t.plot(t * 1e3, x, lw=0.5)
+        ax_t.set_ylabel(f"{name}\nm/s²")
+        spec = np.abs(np.fft.rfft(x * np.hanning(x.size))) * 2 / np.sum(np.hanning(x.size))
+        f = np.fft.rfftfreq(x.size, 1 / fs)
+        ax_f.semilogy(f / 1e3, spec + 1e-12, lw=0.5)
+        ax_f.set_xlim(0, fs / 2e3)
+        ax_f.set_ylabel("m/s²")
+    axes[-1, 0].set_xlabel("time (ms)")
+    axes[-1, 1].set_xlabel("frequency (kHz)")
+    axes[0, 0].set_title("pinion vertical acceleration, one segment per class")
+    axes[0, 1].set_title("amplitude spectrum (Hann)")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

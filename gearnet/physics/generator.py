@@ -1,0 +1,388 @@
+"""The physics dataset generator: classes x runs x segments, streamed into a signal store.
+
+A dataset is a list of runs (:func:`build_plan`).  Each run is one realisation of one class: its
+own initial pinion angle, speed/load jitter and noise seed, all drawn from ``seed`` through
+``numpy.random.SeedSequence`` (one child per class, one grandchild per run), so the same seed
+gives bit-identical signals whatever ``n_jobs`` is.  A run is simulated from its static
+equilibrium, its start-up transient (``settle_time_constants`` x the slowest decay time of the
+linearised model) is discarded, and the rest is cut into contiguous, non-overlapping segments.
+
+Runs that share class and speed are integrated in lock-step by :class:`FastSolver` (tasks of at
+most ``batch_runs`` runs, fixed by the plan, so results do not depend on ``n_jobs``); tasks run in
+``n_jobs`` processes and their segments are written to the store in plan order as they arrive, so
+memory does not grow with the dataset.  See ``docs/physics.md``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import multiprocessing
+import os
+import pathlib
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .dynamics import (
+    ANALYSER_FACTOR,
+    FastSolver,
+    GearboxModel,
+    GearboxParams,
+    StiffnessTable,
+    antialias_decimate,
+    design_antialias_fir,
+)
+from .faults import FAULT_NAMES, make_fault
+from .geometry import GearPair
+from .stiffness import mesh_stiffness
+
+__all__ = ["GeneratorConfig", "RunSpec", "build_plan", "generate", "simulate_runs",
+           "CHANNEL_NAMES"]
+
+CHANNEL_NAMES = ("pinion_accel_y_m_per_s2",)
+_PHYSICS_EXTRA = ("name", "gear", "stiffness_points_per_rev", "substeps")
+
+
+def _num(section: str, key: str, value: Any, *, lo: float | None = None, lo_open: bool = False,
+         hi: float | None = None, hi_open: bool = False, integer: bool = False) -> float:
+    ok = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
+    ok = ok and math.isfinite(float(value))
+    if ok and integer:
+        ok = float(value) == int(value)
+    if ok and lo is not None:
+        ok = value > lo if lo_open else value >= lo
+    if ok and hi is not None:
+        ok = value < hi if hi_open else value <= hi
+    if not ok:
+        rng = []
+        if lo is not None:
+            rng.append(f"{'>' if lo_open else '>='} {lo:g}")
+        if hi is not None:
+            rng.append(f"{'<' if hi_open else '<='} {hi:g}")
+        kind = "an integer" if integer else "a finite number"
+        raise ValueError(f"{section}.{key} = {value!r}: expected {kind}" +
+                         (f" {' and '.join(rng)}" if rng else ""))
+    return int(value) if integer else float(value)
+
+
+@dataclass(frozen=True)
+class GeneratorConfig:
+    """Validated generator settings (SI units).  Build with :meth:`from_config`."""
+
+    class_names: tuple[str, ...]
+    class_params: tuple[dict, ...]
+    segments_per_class: int
+    segment_s: float
+    run_s: float
+    fs_hz: float
+    oversample: int
+    speed_rpm: float
+    load_nm: float
+    speed_jitter: float
+    load_jitter: float
+    noise_snr_db: float | None
+    settle_time_constants: float
+    n_jobs: int
+    batch_runs: int
+    physics: GearboxParams
+    gear: dict
+    stiffness_points_per_rev: int
+    substeps: int
+    seed: int
+
+    @classmethod
+    def from_config(cls, data: Mapping, physics: Mapping, seed: Any) -> GeneratorConfig:
+        d = dict(data)
+        classes = d.get("classes")
+        if not isinstance(classes, Mapping) or not classes:
+            raise ValueError(f"data.classes = {classes!r}: expected a mapping fault name -> "
+                             f"severity overrides, names from {', '.join(FAULT_NAMES)}")
+        names, params = [], []
+        for name, over in classes.items():
+            over = {} if over is None else dict(over)
+            if name not in FAULT_NAMES:
+                raise ValueError(f"data.classes: unknown fault {name!r}: expected one of "
+                                 f"{', '.join(FAULT_NAMES)}")
+            names.append(str(name))
+            params.append({k: (float(v) if isinstance(v, float) else v) for k, v in over.items()})
+        spc = _num("data", "segments_per_class", d.get("segments_per_class"), lo=1, integer=True)
+        seg = _num("data", "segment_s", d.get("segment_s"), lo=0, lo_open=True)
+        run = _num("data", "run_s", d.get("run_s"), lo=0, lo_open=True)
+        if seg > run:
+            raise ValueError(f"data.segment_s = {seg:g} s is longer than a run (data.run_s = "
+                             f"{run:g} s): expected segment_s <= run_s")
+        fs = _num("data", "fs_hz", d.get("fs_hz"), lo=0, lo_open=True)
+        ovs = _num("data", "oversample", d.get("oversample"), lo=1, integer=True)
+        speed = _num("data", "speed_rpm", d.get("speed_rpm"), lo=0, lo_open=True)
+        load = _num("data", "load_nm", d.get("load_nm"), lo=0, lo_open=True)
+        sj = _num("data", "speed_jitter", d.get("speed_jitter", 0.0), lo=0, hi=1, hi_open=True)
+        lj = _num("data", "load_jitter", d.get("load_jitter", 0.0), lo=0, hi=1, hi_open=True)
+        snr = d.get("noise_snr_db")
+        if snr is not None:
+            snr = _num("data", "noise_snr_db", snr)
+        settle = _num("data", "settle_time_constants", d.get("settle_time_constants", 7.0),
+                      lo=0, lo_open=True)
+        n_jobs = _num("data", "n_jobs", d.get("n_jobs", 1), lo=-1, integer=True)
+        if n_jobs == 0:
+            raise ValueError("data.n_jobs = 0: expected >= 1 (or -1 for all CPU cores)")
+        if n_jobs == -1:
+            n_jobs = os.cpu_count() or 1
+        batch = _num("data", "batch_runs", d.get("batch_runs", 64), lo=1, integer=True)
+        p = dict(physics)
+        known = {f.name for f in dataclasses.fields(GearboxParams)} | set(_PHYSICS_EXTRA)
+        unknown = sorted(set(p) - known)
+        if unknown:
+            raise ValueError(f"physics: unknown parameter(s) {unknown}: expected "
+                             f"{sorted(known)}")
+        gparams = GearboxParams(**{k: v for k, v in p.items() if k not in _PHYSICS_EXTRA})
+        gear = dict(p.get("gear") or {})
+        ppr = _num("physics", "stiffness_points_per_rev", p.get("stiffness_points_per_rev", 7600),
+                   lo=19, integer=True)
+        subs = _num("physics", "substeps", p.get("substeps", 1), lo=1, integer=True)
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+            raise ValueError(f"seed = {seed!r}: expected an integer >= 0")
+        cfg = cls(tuple(names), tuple(params), spc, seg, run, fs, ovs, speed, load, sj, lj, snr,
+                  settle, n_jobs, batch, gparams, gear, ppr, subs, int(seed))
+        cfg.check_physics()
+        return cfg
+
+    # -- derived -------------------------------------------------------------------------------
+    @property
+    def segment_samples(self) -> int:
+        return max(1, int(round(self.segment_s * self.fs_hz)))
+
+    @property
+    def segments_per_run(self) -> int:
+        return max(1, int(math.floor(self.run_s / self.segment_s + 1e-9)))
+
+    @property
+    def fs_internal_hz(self) -> float:
+        return self.fs_hz * self.oversample
+
+    def pair(self) -> GearPair:
+        try:
+            return GearPair(**self.gear)
+        except TypeError as exc:
+            raise ValueError(f"physics.gear = {self.gear!r}: {exc}") from None
+
+    def faults(self):
+        pair = self.pair()
+        out = []
+        for name, over in zip(self.class_names, self.class_params, strict=True):
+            try:
+                out.append(make_fault(name, pair=pair, **over))
+            except ValueError as exc:
+                raise ValueError(f"data.classes.{name}: {exc}") from None
+        return out
+
+    def tables(self) -> list[StiffnessTable]:
+        pair = self.pair()
+        return [StiffnessTable.from_curve(mesh_stiffness(f, pair=pair,
+                                                         points_per_rev=self.stiffness_points_per_rev))
+                for f in self.faults()]
+
+    def model(self) -> GearboxModel:
+        return GearboxModel(self.physics, self.pair())
+
+    def check_physics(self) -> None:
+        """Refuse an output rate that cannot resolve the model's highest natural frequency."""
+        tables = self.tables()
+        model = self.model()
+        k_mean = max(t.k_mean for t in tables)
+        f_max = float(model.natural_frequencies_hz(k_mean)[-1])
+        need = ANALYSER_FACTOR * f_max
+        if self.fs_hz < need:
+            raise ValueError(
+                f"data.fs_hz = {self.fs_hz:g} Hz cannot resolve the model's highest natural "
+                f"frequency {f_max:.1f} Hz (linearised at mean k_t = {k_mean:.4g} N/m): expected "
+                f"fs_hz >= {need:.0f} Hz ({ANALYSER_FACTOR} x f_max, pass band fs/2.56)")
+
+    def settle_s(self, tables: list[StiffnessTable] | None = None) -> float:
+        tables = self.tables() if tables is None else tables
+        model = self.model()
+        return max(model.settling_time_s(t.k_mean, self.settle_time_constants) for t in tables)
+
+    def resolved(self) -> dict:
+        """The fully resolved settings (for the store's ``config_yaml``)."""
+        out = dataclasses.asdict(self)
+        out["physics"] = dataclasses.asdict(self.physics)
+        out["class_params"] = [f.severity() for f in self.faults()]
+        out["class_names"] = list(self.class_names)
+        out["segment_samples"] = self.segment_samples
+        out["segments_per_run"] = self.segments_per_run
+        out["fs_internal_hz"] = self.fs_internal_hz
+        out["settle_s"] = self.settle_s()
+        return out
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One realisation: class, operating point, initial angle, noise seed, segment count."""
+
+    run_id: int
+    label: int
+    speed_rpm: float
+    load_nm: float
+    phase_rad: float
+    noise_seed: int
+    n_segments: int
+
+
+def build_plan(cfg: GeneratorConfig) -> list[RunSpec]:
+    """Runs in class order; each class gets ``ceil(segments_per_class / segments_per_run)``."""
+    spr = cfg.segments_per_run
+    per_class = -(-cfg.segments_per_class // spr)
+    root = np.random.SeedSequence(cfg.seed)
+    runs = []
+    for label, class_ss in enumerate(root.spawn(len(cfg.class_names))):
+        left = cfg.segments_per_class
+        for run_ss in class_ss.spawn(per_class):
+            rng = np.random.default_rng(run_ss)
+            phase = float(rng.uniform(0.0, 2 * np.pi))
+            speed = cfg.speed_rpm * (1.0 + cfg.speed_jitter * float(rng.uniform(-1.0, 1.0)))
+            load = cfg.load_nm * (1.0 + cfg.load_jitter * float(rng.uniform(-1.0, 1.0)))
+            noise_seed = int(rng.integers(0, 2**63 - 1))
+            n = min(spr, left)
+            left -= n
+            runs.append(RunSpec(len(runs), label, speed, load, phase, noise_seed, n))
+    return runs
+
+
+def _tasks(cfg: GeneratorConfig, plan: list[RunSpec]) -> list[list[RunSpec]]:
+    """Consecutive runs sharing class and speed, in chunks of at most ``batch_runs``."""
+    tasks: list[list[RunSpec]] = []
+    for run in plan:
+        last = tasks[-1] if tasks else None
+        if (last and last[0].label == run.label and last[0].speed_rpm == run.speed_rpm
+                and len(last) < cfg.batch_runs):
+            last.append(run)
+        else:
+            tasks.append([run])
+    return tasks
+
+
+_WORKER_CACHE: dict = {}
+
+
+def _context(cfg: GeneratorConfig):
+    key = (cfg.physics, tuple(sorted(cfg.gear.items())), cfg.class_names,
+           tuple(json.dumps(p, sort_keys=True) for p in cfg.class_params),
+           cfg.stiffness_points_per_rev, cfg.fs_internal_hz, cfg.substeps,
+           cfg.settle_time_constants)
+    if key not in _WORKER_CACHE:
+        tables = cfg.tables()
+        model = cfg.model()
+        k_max = 1.05 * max(t.k_max for t in tables)
+        solver = FastSolver(model, cfg.fs_internal_hz * cfg.substeps, k_max)
+        _WORKER_CACHE.clear()
+        _WORKER_CACHE[key] = (tables, solver, cfg.settle_s(tables),
+                              design_antialias_fir(cfg.oversample))
+    return _WORKER_CACHE[key]
+
+
+def simulate_runs(cfg: GeneratorConfig, runs: list[RunSpec]) -> list[np.ndarray]:
+    """Segments of runs that share class and speed: one float32 array [n_seg, 1, samples] each."""
+    tables, solver, settle_s, taps = _context(cfg)
+    q = cfg.oversample
+    seg = cfg.segment_samples
+    pad = -(-len(taps) // q) * q  # FIR support on each side, whole output samples
+    n_settle = max(pad, -(-int(math.ceil(settle_s * cfg.fs_internal_hz)) // q) * q)
+    n_seg = max(r.n_segments for r in runs)
+    n_rec = n_seg * seg * q
+    n_steps = n_settle + n_rec + pad
+    subs = cfg.substeps
+    out = solver.simulate(tables[runs[0].label], speed_rpm=runs[0].speed_rpm,
+                          load_nm=[r.load_nm for r in runs], phase_rad=[r.phase_rad for r in runs],
+                          n_steps=n_steps * subs, record_from=(n_settle - pad) * subs)
+    accel = out["accel"][:, ::subs]
+    dec = antialias_decimate(accel, q, taps)[:, pad // q: pad // q + n_seg * seg]
+    result = []
+    for i, run in enumerate(runs):
+        sig = dec[i, : run.n_segments * seg].copy()
+        if cfg.noise_snr_db is not None:
+            rng = np.random.default_rng(run.noise_seed)
+            power = float(np.mean(sig**2))
+            sigma = math.sqrt(power / 10.0 ** (cfg.noise_snr_db / 10.0))
+            sig = sig + rng.normal(0.0, sigma, sig.shape)
+        result.append(sig.reshape(run.n_segments, 1, seg).astype(np.float32))
+    return result
+
+
+def _worker_init() -> None:
+    os.environ["OMP_NUM_THREADS"] = "1"
+    try:
+        from threadpoolctl import threadpool_limits
+
+        threadpool_limits(1)
+    except ImportError:  # pragma: no cover
+        pass
+
+
+def _worker(args):
+    cfg, runs = args
+    return simulate_runs(cfg, runs)
+
+
+def generate(cfg: GeneratorConfig, out_path: str | os.PathLike, *, overwrite: bool = False,
+             progress: bool = True, config_yaml: str | None = None) -> pathlib.Path:
+    """Simulate the dataset ``cfg`` and write it to ``out_path`` (atomic; see docs/store.md)."""
+    import yaml
+    from tqdm import tqdm
+
+    from gearnet.store import SignalStoreWriter
+
+    out_path = pathlib.Path(out_path)
+    plan = build_plan(cfg)
+    tasks = _tasks(cfg, plan)
+    faults = cfg.faults()
+    severities = [json.dumps(f.severity(), sort_keys=True) for f in faults]
+    resolved = cfg.resolved()
+    attrs = {
+        "seed": cfg.seed,
+        "kind": "simulated",
+        "config_yaml": config_yaml if config_yaml is not None else yaml.safe_dump(resolved, sort_keys=False),
+        "generator_yaml": yaml.safe_dump(resolved, sort_keys=False),
+        "fs_internal_hz": cfg.fs_internal_hz,
+        "settle_s": resolved["settle_s"],
+    }
+    total = sum(r.n_segments for r in plan)
+    with SignalStoreWriter(out_path, fs_hz=cfg.fs_hz, class_names=cfg.class_names,
+                           channel_names=CHANNEL_NAMES, segment_samples=cfg.segment_samples,
+                           attrs=attrs, overwrite=overwrite) as writer, \
+            tqdm(total=total, unit="seg", desc="simulate", disable=not progress) as bar:
+        if cfg.n_jobs > 1 and len(tasks) > 1:
+            ctx = multiprocessing.get_context("spawn")
+            with ctx.Pool(min(cfg.n_jobs, len(tasks)), initializer=_worker_init) as pool:
+                for runs, sigs in zip(tasks, pool.imap(_worker, [(cfg, t) for t in tasks]),
+                                      strict=True):
+                    _write(writer, cfg, runs, sigs, faults, severities)
+                    bar.update(sum(r.n_segments for r in runs))
+        else:
+            try:
+                from threadpoolctl import threadpool_limits
+            except ImportError:  # pragma: no cover
+                threadpool_limits = None
+            limit = threadpool_limits(1) if threadpool_limits else None
+            try:
+                for runs in tasks:
+                    _write(writer, cfg, runs, simulate_runs(cfg, runs), faults, severities)
+                    bar.update(sum(r.n_segments for r in runs))
+            finally:
+                if limit is not None:
+                    limit.unregister()
+    return out_path
+
+
+def _write(writer, cfg, runs, sigs, faults, severities) -> None:
+    seg = cfg.segment_samples
+    for run, sig in zip(runs, sigs, strict=True):
+        n = sig.shape[0]
+        writer.append(sig, label=run.label, fault=faults[run.label].name,
+                      severity=severities[run.label], run_id=run.run_id,
+                      speed_rpm=run.speed_rpm, load_nm=run.load_nm,
+                      start_sample=np.arange(n) * seg,
+                      source=f"{cfg.class_names[run.label]}/run{run.run_id:05d}")
