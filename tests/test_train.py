@@ -43,6 +43,8 @@ def _cfg(tmp_path, overrides):
         cfg.paths.output_dir = str(tmp_path)
         cfg.hydra.runtime.output_dir = str(tmp_path)
     HydraConfig.instance().set_config(cfg)
+    with open_dict(cfg):  # as in a real run, the task function sees no `hydra` node
+        del cfg["hydra"]
     return cfg
 
 

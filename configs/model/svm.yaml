@@ -6,4 +6,3 @@ estimator:
   C: 1.0
   kernel: rbf
   gamma: scale
-  probability: false
