@@ -255,4 +255,7 @@ def test_compiled_backend_matches_eager():
     for variant in (IndicatorSettings(), IndicatorSettings(peak="max", eop="mean", entropy="wentropy")):
         eager = compute_indicators(x, variant)
         compiled = compute_indicators(x, variant, backend="compiled", chunk_size=7)
-        torch.testing.assert_close(compiled, eager, rtol=1e-9, atol=1e-12)
+        # float32 sqrt/log may round differently in the fused kernel: ~1e-9 relative after averaging
+        torch.testing.assert_close(compiled, eager, rtol=1e-7, atol=1e-12)
+        for b in range(0, x.shape[0], 4):
+            _assert_close(compiled[b, 0].numpy(), reference(x[b, 0].numpy(), variant), x[b, 0].numpy())

@@ -148,27 +148,60 @@ def _check_choice(name: str, value: Any, valid: tuple[str, ...]) -> None:
 # ------------------------------------------------------------------------------------------------
 
 # column layout of the sum table returned by _row_sums
-_C, _S1, _S2, _S3, _S4, _SA, _SR, _PA, _PX, _W, _CP, _T1, _T2, _T3, _T4 = range(15)
-_N_SUMS = 15
+_C, _S1, _S2, _S3, _S4, _SA, _SR, _PA, _PX, _W, _LS, _CP, _T1, _T2, _T3, _T4 = range(16)
+_N_SUMS = 16
+
+
+def _terms(x64, xl, c, p, need_max: bool, need_w: bool):
+    """Per-row sums of the per-sample terms over a slice of the rows (see :func:`_row_sums`)."""
+    d = x64 - c
+    d2 = d * d
+    a = xl.abs()
+    out = [d.sum(-1), d2.sum(-1), (d2 * d).sum(-1), (d2 * d2).sum(-1),
+           a.sum(-1, dtype=torch.float64), a.sqrt().sum(-1, dtype=torch.float64)]
+    out.append(xl.amax(-1).to(torch.float64) if need_max else None)
+    if need_w:  # sum x^2 ln(|x|/P), P = max|x|, log in the input precision
+        lg = torch.where(a > 0, torch.log(a / p), torch.zeros_like(a))
+        out.append((lg.to(torch.float64) * (x64 * x64)).sum(-1))
+    else:
+        out.append(None)
+    return out
 
 
 def _row_sums(x: torch.Tensor, need_max: bool, need_w: bool, eop_kurtosis: bool) -> torch.Tensor:
-    """All per-row reductions in (ideally) one pass: returns float64 [R, 15] (see layout above)."""
+    """All per-row reductions, fused by ``torch.compile`` into one main loop: float64 [R, 16].
+
+    Moment sums run in float64 around a shift c (mean of a strided subsample), the TKEO in
+    float64 (its products of float32 samples are exact).  |x|, sqrt|x|, max and the entropy log
+    run in the input precision (float32 for the store: |x| and max exact, sqrt and log of
+    ``|x|/max|x|`` rounded to ~6e-8 absolute, so the energy entropy keeps ~1e-7 relative accuracy
+    even when one sample holds almost all the energy) and accumulate in float64.  The interior
+    samples 1..N-2 are reduced together with the TKEO (same index range: one loop); the two end
+    samples are added separately.
+    """
     n = x.shape[-1]
-    stride = max(1, n // 32)
+    xl = x if x.dtype in (torch.float32, torch.float64) else x.to(torch.float32)
+    stride = max(1, (n - 2) // 32)
     x64 = x.to(torch.float64)
-    c = x64[:, ::stride].mean(-1, keepdim=True)
-    d = x64 - c
-    d2 = d * d
-    a = x64.abs()
-    q = x64 * x64
+    mid64 = x64[:, 1:-1]
+    sub = mid64[:, ::stride]
+    c = sub.mean(-1, keepdim=True)  # shift: mean of a strided subsample
+    p = xl.abs().amax(-1, keepdim=True)
+    p_safe = torch.where(p > 0, p, torch.ones_like(p))
+    mid = _terms(mid64, xl[:, 1:-1], c, p_safe, need_max, need_w)
+    ends = _terms(x64[:, :: n - 1], xl[:, :: n - 1], c, p_safe, need_max, need_w)
     zeros = torch.zeros_like(c[:, 0])
-    cols = [c[:, 0], d.sum(-1), d2.sum(-1), (d2 * d).sum(-1), (d2 * d2).sum(-1), a.sum(-1),
-            a.sqrt().sum(-1), a.amax(-1), x64.amax(-1) if need_max else zeros,
-            torch.special.xlogy(q, q).sum(-1) if need_w else zeros]
-    psi = q[:, 1:-1] - x64[:, :-2] * x64[:, 2:]
+    cols = [c[:, 0]]
+    for i, (u, v) in enumerate(zip(mid, ends, strict=True)):
+        if i == 6:  # the peak columns: max|x|, then max x
+            cols.append(p[:, 0].to(torch.float64))
+            cols.append(torch.maximum(u, v) if u is not None else zeros)
+        else:
+            cols.append(zeros if u is None else u + v)
+    cols.append(torch.log(p_safe[:, 0].to(torch.float64)))
+    psi = mid64 * mid64 - x64[:, :-2] * x64[:, 2:]
     if eop_kurtosis:
-        cp = psi[:, ::stride].mean(-1, keepdim=True)
+        cp = (sub * sub - x64[:, 0:-2:stride] * x64[:, 2::stride]).mean(-1, keepdim=True)
         e = psi - cp
         e2 = e * e
         cols += [cp[:, 0], e.sum(-1), e2.sum(-1), (e2 * e).sum(-1), (e2 * e2).sum(-1)]
@@ -186,7 +219,8 @@ def _compiled_row_sums(need_max: bool, need_w: bool, eop_kurtosis: bool):
     if key not in _COMPILED:
         def fn(x):
             return _row_sums(x, need_max, need_w, eop_kurtosis)
-        _COMPILED[key] = torch.compile(fn, dynamic=True)
+        # static window length (constant index arithmetic in the loop), dynamic row count
+        _COMPILED[key] = torch.compile(fn, dynamic=False)
     return _COMPILED[key]
 
 
@@ -233,13 +267,14 @@ def _finalize(s: torch.Tensor, n: int, st: IndicatorSettings, hist_entropy: torc
     fj = _ratio_or(peak, sr, 1.0)
     imp = _ratio_or(peak, a, 1.0)
     if st.entropy == "energy":
+        # EP = ln E - (1/E) sum x^2 ln x^2 = ln(E/s^2) - (2/E) sum x^2 ln(|x|/s)
         energy = ms * n  # sum x^2 = N (m_2 + mu^2)
         safe_e = torch.where(energy == 0, torch.ones_like(energy), energy)
         ent = torch.where(energy == 0, torch.full_like(energy, math.log(n)),
-                          torch.log(safe_e) - s[:, _W] / safe_e)
+                          torch.log(safe_e) - 2.0 * s[:, _LS] - 2.0 * s[:, _W] / safe_e)
         ent = ent.clamp(0.0, math.log(n))  # exact range; removes rounding residue at the ends
     elif st.entropy == "wentropy":
-        ent = -s[:, _W]
+        ent = -(2.0 * s[:, _W] + 2.0 * s[:, _LS] * ms * n)
     else:
         ent = hist_entropy
     m = n - 2
@@ -343,6 +378,7 @@ def _row_sums_fn(backend: str, flags: tuple[bool, bool, bool]):
 
     def run(chunk):
         try:
+            torch._dynamo.maybe_mark_dynamic(chunk, 0)
             return _COMPILED[flags](chunk)
         except Exception as exc:  # no compiler / unsupported platform: stay correct, just slower
             log.warning("torch.compile of the indicator kernel failed (%s); using eager torch", exc)

@@ -1,0 +1,105 @@
+"""Throughput of the 13 indicators (``make bench BENCH=features``).
+
+Synthetic float32 segments of 2560 samples (noise + impulses + a tone), generated chunk by chunk
+so memory stays bounded.  Default 20 000 segments (``GEARNET_BENCH_FULL=1`` or ``--full``: the
+100 000 of the issue; ``GEARNET_BENCH_SEGMENTS=n`` any count); torch on ``GEARNET_BENCH_THREADS``
+threads (default 1).  Printed, all measured in this run:
+
+- the compiled fused kernel (``backend="compiled"``; compile time reported apart) and plain eager
+  torch, in segments/s and ns/sample;
+- a per-segment numpy/scipy.stats loop on a subset, scaled to the full count -> speed-up ratio
+  (target >= 20x);
+- one plain pass over the same chunks, ``x.square().sum(-1)`` -> rate ratio (target >= 0.5).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+
+import numpy as np
+import scipy.stats
+import torch
+
+from gearnet.features import compute_indicators
+
+SAMPLES = 2560
+CHUNK = 4096
+
+
+def _chunk(i: int, n: int) -> torch.Tensor:
+    g = torch.Generator().manual_seed(1000 + i)
+    x = torch.randn(n, 1, SAMPLES, generator=g)
+    t = torch.arange(SAMPLES, dtype=torch.float32)
+    x += 2.0 * torch.sin(2 * torch.pi * 0.0213 * t)
+    hits = torch.rand(n, 1, SAMPLES, generator=g) < 0.002
+    x = torch.where(hits, x * 15, x)
+    return x.contiguous()
+
+
+def _numpy_loop(x: np.ndarray) -> np.ndarray:
+    out = np.empty((x.shape[0], 13))
+    for i, s in enumerate(x[:, 0].astype(np.float64)):
+        rms = np.sqrt(np.mean(s * s))
+        a = np.mean(np.abs(s))
+        p = np.max(np.abs(s))
+        sr = np.mean(np.sqrt(np.abs(s))) ** 2
+        psi = s[1:-1] ** 2 - s[:-2] * s[2:]
+        out[i] = (np.mean(s), np.std(s, ddof=1), scipy.stats.skew(s), rms,
+                  scipy.stats.kurtosis(s, fisher=False), p / rms, scipy.stats.entropy(s * s), rms / a,
+                  scipy.stats.kurtosis(psi, fisher=False), p / sr, p / a, sr, a)
+    return out
+
+
+def main() -> None:
+    full = "--full" in sys.argv or os.environ.get("GEARNET_BENCH_FULL") == "1"
+    n_seg = int(os.environ.get("GEARNET_BENCH_SEGMENTS", 100_000 if full else 20_000))
+    threads = int(os.environ.get("GEARNET_BENCH_THREADS", "1"))
+    torch.set_num_threads(threads)
+    print(f"{n_seg} segments x {SAMPLES} samples, float32, torch threads = {threads}"
+          + ("" if full else "  (set GEARNET_BENCH_FULL=1 for 100 000)"))
+    sizes = [min(CHUNK, n_seg - i) for i in range(0, n_seg, CHUNK)]
+
+    t0 = time.perf_counter()
+    warm = compute_indicators(_chunk(0, 8), backend="compiled")
+    compile_s = time.perf_counter() - t0
+    compute_indicators(_chunk(0, 3), backend="compiled")  # dynamic shapes: no recompile
+
+    t_plain = t_comp = t_eager = 0.0
+    eager_segments = 0
+    check = None
+    for i, n in enumerate(sizes):
+        x = _chunk(i, n)
+        t = time.perf_counter()
+        x.square().sum(-1)
+        t_plain += time.perf_counter() - t
+        t = time.perf_counter()
+        f = compute_indicators(x, backend="compiled")
+        t_comp += time.perf_counter() - t
+        if i == 0:
+            check = (x[:200].numpy(), f[:200, 0].numpy())
+        if eager_segments < 4096:  # eager on a part only (slower)
+            t = time.perf_counter()
+            compute_indicators(x[:1024], backend="eager")
+            t_eager += time.perf_counter() - t
+            eager_segments += 1024
+    n_loop = 200
+    t = time.perf_counter()
+    ref = _numpy_loop(check[0][:n_loop])
+    t_loop = (time.perf_counter() - t) * n_seg / n_loop
+    err = np.max(np.abs(check[1][:n_loop] - ref) / np.maximum(np.abs(ref), 1e-12))
+    t_eager *= n_seg / eager_segments
+
+    ns = n_seg * SAMPLES
+    print(f"compile (one-off, warm cache is faster): {compile_s:.1f} s; warm-up output finite: {bool(torch.isfinite(warm).all())}")
+    for name, tt in (("plain pass x.square().sum(-1)", t_plain), ("indicators, compiled", t_comp),
+                     ("indicators, eager (scaled)", t_eager), ("numpy/scipy loop (scaled)", t_loop)):
+        print(f"  {name:34s} {tt:9.2f} s  {n_seg / tt:12.0f} segments/s  {tt / ns * 1e9:7.2f} ns/sample")
+    print(f"max relative deviation compiled vs numpy/scipy loop: {err:.2e}")
+    print(f"RATIO speed-up vs per-segment numpy/scipy loop: {t_loop / t_comp:.1f}x (target >= 20x); eager: {t_loop / t_eager:.1f}x")
+    print(f"RATIO rate vs one plain pass: {t_plain / t_comp:.2f} (target >= 0.50); eager: {t_plain / t_eager:.2f}")
+
+
+if __name__ == "__main__":
+    main()
