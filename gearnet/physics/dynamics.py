@@ -21,15 +21,13 @@ The speed is held by torque balance: with ``M2 = M1 R_b2/R_b1`` the rigid-body m
 ``[0, 0, 1, R_b1/R_b2, 1, R_b1/R_b2]`` receives no net torque and no internal force, so its angular
 momentum is conserved exactly; starting at the nominal speeds, the mean speeds stay nominal.
 
-* :func:`simulate_reference` - ``scipy.integrate.solve_ivp`` (LSODA/BDF/Radau) on the true model
-  (``k_t`` looked up at the true angle ``theta1``), the accuracy reference.
-* :class:`FastSolver` - the production path: ``k_t`` is taken at the nominal angle
-  ``Omega t + phase`` (the deviation ``u1`` ~ 1e-6 rad is ~1e-3 of a table cell) and averaged
-  exactly over each internal step; the step is then the exact affine map
-  ``x <- Phi(k) x + g(k)`` with ``Phi = expm(A(k) h)``.  ``Phi(k)`` is a Chebyshev polynomial in
-  ``k`` fitted once to exact ``scipy.linalg.expm`` values (to ~1e-13), so the per-step work is one
-  13x13 matrix (from a short polynomial) applied to all runs of a batch at once (a GEMM).  Exact
-  for piecewise-constant stiffness, unconditionally stable (also for the stiff "recalled" damping).
+The mesh stiffness is looked up at the nominal pinion angle ``phase + Omega t`` (time-varying
+mesh stiffness ``k_t(t)``, parametric excitation), which makes the model linear in the state.
+
+* :func:`simulate_reference` - ``scipy.integrate.solve_ivp`` (LSODA/BDF/Radau) at tight
+  tolerance, the accuracy reference (optionally with the true angle ``theta1 = Omega t + u1``).
+* :class:`FastSolver` - the production path: an exponential (Magnus) integrator whose step
+  matrices are shared by all runs of a batch, so each step is one [R, 13] x [13, 13] product.
 
 See ``docs/physics.md``.
 """
@@ -38,7 +36,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -295,17 +293,22 @@ def quantize_phase(phase_rad, speed_rpm, fs_internal_hz):
 def simulate_reference(model: GearboxModel, table: StiffnessTable, *, speed_rpm: float,
                        load_nm: float, phase_rad: float, n_samples: int, fs_internal_hz: float,
                        method: str = "LSODA", rtol: float = 1e-9, atol=None, jac: bool = True,
-                       nominal_angle: bool = False, x0: np.ndarray | None = None,
+                       angle: str = "nominal", x0: np.ndarray | None = None,
                        return_states: bool = False):
     """Integrate the model with ``solve_ivp`` and sample ``y1''`` at ``n / fs_internal_hz``.
 
-    ``k_t`` is looked up at the true angle ``theta1 = phase + Omega t + u1`` (``nominal_angle``
-    drops ``u1``).  Starts from the static equilibrium at ``k_t(phase)`` with nominal speeds
+    The model (as in :class:`FastSolver`) looks ``k_t`` up at the nominal pinion angle
+    ``phase + Omega t`` (time-varying mesh stiffness k_t(t), the usual parametric excitation);
+    ``angle="true"`` uses the true angle ``phase + Omega t + u1`` instead (docs/physics.md reports
+    how much that changes).  Starts from the static equilibrium at ``k_t(phase)`` with nominal speeds
     unless ``x0`` is given.  ``atol`` default: 1e-15 m, 1e-13 rad, 1e-11 m/s, 1e-9 rad/s scaled
     to the load.  ``jac=False, rtol=1e-3, atol=1e-6, method="BDF"`` is the naive baseline.
     """
     import scipy.integrate
 
+    if angle not in ("nominal", "true"):
+        raise ValueError(f"angle = {angle!r}: expected 'nominal' or 'true'")
+    nominal_angle = angle == "nominal"
     omega = 2 * np.pi * speed_rpm / 60.0
     if x0 is None:
         x0 = model.static_state(float(table.at(phase_rad)), load_nm)
@@ -401,12 +404,14 @@ class FastSolver:
         t = self._balance
         xs = (self._a0 + k[:, None, None] * self._d) * self.h * (1.0 / t)[:, None] * t[None, :]
         cs = self._comm * (1.0 / t)[:, None] * t[None, :]
-        e = np.empty_like(xs)
         f = np.empty_like(xs)
         for i in range(k.size):
-            e[i], f[i] = scipy.linalg.expm_frechet(xs[i], cs)
+            f[i] = scipy.linalg.expm_frechet(xs[i], cs, compute_expm=False)
         back = t[:, None] * (1.0 / t)[None, :]
-        return e * back, f * back
+        # expm itself without balancing: scipy's expm is the more accurate one here (checked
+        # against a one-step DOP853/Radau solve at rtol 1e-13, tests/test_dynamics.py)
+        e = scipy.linalg.expm((self._a0 + k[:, None, None] * self._d) * self.h)
+        return e, f * back
 
     def _fit(self, tol: float, terms: int):
         nodes = 2 * terms

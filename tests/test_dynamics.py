@@ -1,0 +1,222 @@
+"""6-DOF dynamics: model matrices, stiffness table integrals, fast solver vs solve_ivp, FIR."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.integrate
+import scipy.linalg
+import scipy.signal
+
+from gearnet.physics import FAULT_NAMES, GearPair, mesh_stiffness
+from gearnet.physics.dynamics import (
+    FastSolver,
+    GearboxModel,
+    GearboxParams,
+    StiffnessTable,
+    antialias_decimate,
+    design_antialias_fir,
+    quantize_phase,
+    simulate_reference,
+)
+
+FS_INT = 102400.0
+RECALLED = GearboxParams(bearing_damping_n_s_per_m=1.8e5, coupling_damping_n_m_s_per_rad=5e5)
+
+
+def rel_rms(a, b):
+    return float(np.sqrt(np.mean((a - b) ** 2)) / np.sqrt(np.mean(b**2)))
+
+
+@pytest.fixture(scope="module")
+def model():
+    return GearboxModel()
+
+
+@pytest.fixture(scope="module")
+def solver(model):
+    return FastSolver(model, FS_INT, 1.2e9)
+
+
+@pytest.fixture(scope="module")
+def tables():
+    return {f: StiffnessTable.from_curve(mesh_stiffness(f, points_per_rev=7600)) for f in FAULT_NAMES}
+
+
+def test_natural_frequencies_match_reference_table(model):
+    # PHYSICS_FACTS section 4 (independent implementation), k_t = mean 8.860e8 N/m
+    f = model.natural_frequencies_hz(8.860e8)
+    assert f[0] == pytest.approx(0.0, abs=1e-3)
+    np.testing.assert_allclose(f[1:], [376.0, 1043.0, 2303.2, 3590.4, 9699.5], rtol=2e-4)
+
+
+def test_light_damping_eigenvalues_match_reference(model):
+    lam = model.eigenvalues(8.860e8)
+    osc = np.sort(np.abs(lam.imag[lam.imag > 1.0]) / (2 * np.pi))
+    np.testing.assert_allclose(osc, [375.9, 1041.9, 2301.1, 3586.1, 9532.3], rtol=5e-4)
+
+
+def test_energy_consistent_and_stable(model):
+    for k in (0.0, 5e8, 1.1e9):
+        kk = model.stiffness_matrix(k)
+        np.testing.assert_allclose(kk, kk.T)
+        # rigid-body rotation: no stiffness, damping or net torque
+        np.testing.assert_allclose(kk @ model.rigid_mode, 0.0, atol=1e-6)
+        np.testing.assert_allclose(model.damping_matrix(k) @ model.rigid_mode, 0.0, atol=1e-9)
+        assert model.force_vector(11.0) @ model.rigid_mode == pytest.approx(0.0, abs=1e-12)
+        assert np.max(model.eigenvalues(k).real) < 1e-3  # (double) rigid-body zeros at k = 0
+    # the other sign reading of the y-equations (m1: -F, m2: +F) is unstable (section 4, 7.9):
+    # Re lambda = +3.16e3 1/s at 3671 Hz with the recalled damping
+    rec = GearboxModel(RECALLED)
+    k = 8.860e8
+    flip = np.diag([-1.0, -1.0, 1.0, 1.0, 1.0, 1.0])
+    kk = rec.k0 + k * flip @ rec.ww
+    cc = rec.c0 + RECALLED.mesh_damping_s * k * flip @ rec.ww
+    minv = np.linalg.inv(rec.mass)
+    a = np.block([[np.zeros((6, 6)), np.eye(6)], [-minv @ kk, -minv @ cc]])
+    lam = scipy.linalg.eigvals(a)
+    top = lam[np.argmax(lam.real)]
+    assert top.real == pytest.approx(3.16e3, rel=0.02)
+    assert abs(top.imag) / (2 * np.pi) == pytest.approx(3671.0, rel=0.01)
+
+
+def test_static_state_closed_form(model):
+    k, torque = 8.0e8, 11.0
+    x = model.static_state(k, torque)
+    q = x[:6]
+    delta = q @ model.w
+    r1 = GearPair().base_radius_pinion_m
+    assert k * delta == pytest.approx(torque / r1, rel=1e-10)  # mesh force carries M1
+    assert q[4] - q[2] == pytest.approx(torque / 4.4e4, rel=1e-10)  # motor coupling twist
+    assert q[0] == pytest.approx(torque / r1 / 6.56e8, rel=1e-10)  # bearing deflection
+    assert q[2] == pytest.approx(0.0, abs=1e-15)  # pinion at its nominal angle
+
+
+def test_stiffness_table_integrals_vs_quad(tables):
+    t = tables["broken"]
+    f = lambda s: np.interp(np.mod(s, 2 * np.pi), t.angle, t.k)  # noqa: E731
+    rng = np.random.default_rng(0)
+    a = rng.uniform(0, 2 * np.pi, 6)
+    a[0] = 2 * np.pi - 4e-4  # wraps
+    d = 1.23e-3
+    kbar, j2 = t.step_stats(a, d)
+    for ai, kb, jj in zip(a, kbar, j2, strict=True):
+        pts = np.sort(np.concatenate([t.angle[(t.angle > ai) & (t.angle < ai + d)],
+                                      t.angle[(t.angle + 2 * np.pi > ai) & (t.angle + 2 * np.pi < ai + d)] + 2 * np.pi]))
+        ref = scipy.integrate.quad(f, ai, ai + d, points=pts if pts.size else None, epsabs=0, epsrel=1e-12)[0] / d
+        assert kb == pytest.approx(ref, rel=1e-9)
+        # j2 = 1/2 int int_{s2 < s1} (k(s2) - k(s1))
+        inner = lambda s1: scipy.integrate.quad(lambda s2: f(s2) - f(s1), ai, s1, limit=200)[0]  # noqa: E731
+        ref2 = 0.5 * scipy.integrate.quad(inner, ai, ai + d, limit=200)[0]
+        assert jj == pytest.approx(ref2, rel=2e-3, abs=1e-3 * abs(kb) * d**2)
+    assert t.mean_over(np.array([0.3]), 2 * np.pi - 1e-9)[0] == pytest.approx(t.k_mean, rel=1e-8)
+
+
+@pytest.mark.parametrize("params", [GearboxParams(), RECALLED], ids=["light", "recalled"])
+def test_step_matrix_polynomial_matches_one_step_ode(params):
+    """Phi(k) x from the polynomial vs solve_ivp over one step h (constant k) at tight tolerance."""
+    m = GearboxModel(params)
+    s = FastSolver(m, FS_INT, 1.2e9)
+    rng = np.random.default_rng(2)
+    method = "DOP853" if params.coupling_damping_n_m_s_per_rad < 10 else "Radau"
+    for ki in (0.0, 3.3e8, 8.9e8, 1.19e9):
+        x = np.concatenate([m.static_state(max(ki, 1e8), 1.0)[:6], rng.normal(0, 1, 6) * 6e-5])
+        a, b = m.state_matrix(ki), m.input_vector(1.0)
+        ref = scipy.integrate.solve_ivp(lambda t, y: a @ y + b, (0, s.h), x, method=method,
+                                        rtol=1e-13, atol=1e-22, jac=lambda t, y: a).y[:, -1]
+        got = (s.step_matrix(ki)[0] @ np.concatenate([x, [1.0]]))[:12]
+        for blk in (slice(0, 6), slice(6, 12)):
+            assert np.linalg.norm(got[blk] - ref[blk]) < 1e-4 * np.linalg.norm(ref[blk])
+
+
+def _compare(model, solver, table, phase, dur_s, rtol=1e-10):
+    ph = quantize_phase(phase, 1200.0, FS_INT)
+    n = int(dur_s * FS_INT)
+    fast = solver.simulate(table, speed_rpm=1200.0, load_nm=11.0, phase_rad=[ph], n_steps=n)["accel"][0]
+    ref = simulate_reference(model, table, speed_rpm=1200.0, load_nm=11.0, phase_rad=ph,
+                             n_samples=n, fs_internal_hz=FS_INT, rtol=rtol)
+    e = slice(40, -40)
+    return rel_rms(antialias_decimate(fast, 4)[e], antialias_decimate(ref, 4)[e]), rel_rms(fast, ref)
+
+
+@pytest.mark.parametrize("fault", ["healthy", "broken"])
+def test_fast_matches_reference_short(model, solver, tables, fault):
+    # broken tooth enters mesh at angle 0: start 0.25 rad before it so the span contains it
+    err_dec, err_int = _compare(model, solver, tables[fault], 2 * np.pi - 0.25, 0.02)
+    assert err_dec < 1e-3
+    assert err_int < 1e-3
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("fault", ["healthy", "broken"])
+def test_fast_matches_reference_0p1s(model, solver, tables, fault):
+    err_dec, _ = _compare(model, solver, tables[fault], 2 * np.pi - 0.25, 0.1)
+    assert err_dec < 1e-3
+
+
+def test_lockstep_batch_equals_single_runs(solver, tables):
+    t = tables["crack"]
+    phases = [0.1, 2.0, 5.5]
+    loads = [11.0, 5.0, 20.0]
+    batch = solver.simulate(t, speed_rpm=1200.0, load_nm=loads, phase_rad=phases, n_steps=3000,
+                            record_from=100, outputs=("accel", "deflection"))
+    for i, (p, ld) in enumerate(zip(phases, loads, strict=True)):
+        one = solver.simulate(t, speed_rpm=1200.0, load_nm=ld, phase_rad=[p], n_steps=3000,
+                              record_from=100, outputs=("accel", "deflection"))
+        np.testing.assert_allclose(batch["accel"][i], one["accel"][0], rtol=1e-10, atol=1e-9)
+        np.testing.assert_allclose(batch["deflection"][i], one["deflection"][0], rtol=1e-10)
+
+
+def test_steady_state_speed_and_static_deflection(model, solver, tables):
+    t = tables["healthy"]
+    settle = model.settling_time_s(t.k_mean)
+    n_rev = int(FS_INT / 20)
+    rec0 = int(np.ceil(settle * FS_INT / n_rev)) * n_rev
+    out = solver.simulate(t, speed_rpm=1200.0, load_nm=11.0, phase_rad=[0.0], n_steps=rec0 + 2 * n_rev,
+                          record_from=rec0, outputs=("accel", "deflection", "states"))
+    a = out["accel"][0]
+    # steady state: the second revolution repeats the first
+    assert rel_rms(a[n_rev:], a[:n_rev]) < 1e-4
+    # the mean speeds stay nominal: pinion speed deviation averages to ~0 over a revolution
+    omega = 2 * np.pi * 20
+    assert abs(np.mean(out["states"][0, :n_rev, 8])) < 1e-7 * omega
+    # mean dynamic mesh deflection vs static deflection load / (R_b1 mean k_t)
+    force = 11.0 / GearPair().base_radius_pinion_m
+    static = force / t.k_mean
+    mean_delta = np.mean(out["deflection"][0])
+    # quasi-static prediction: delta(t) = F / k_t(t), so its mean is F mean(1/k_t) (Jensen)
+    assert mean_delta == pytest.approx(force * np.mean(1.0 / t.k[:-1]), rel=0.01)
+    # against load / (R_b1 mean k_t) the difference is that Jensen gap, 5.6 % for this k_t
+    assert mean_delta == pytest.approx(static, rel=0.06)
+
+
+def test_antialias_fir_meets_spec():
+    taps = design_antialias_fir(4)
+    assert taps.size % 2 == 1
+    w, h = scipy.signal.freqz(taps, worN=8192, fs=FS_INT)
+    mag = np.abs(h)
+    assert np.all(np.abs(mag[w <= 10000.0] - 1) < 1e-3)  # pass band to 10 kHz (= fs/2.56)
+    assert np.all(mag[w >= 25600.0 - 10000.0] < 10 ** (-85 / 20))  # folds into the pass band
+    # decimation keeps a 5 kHz tone exactly, aligned with the input samples
+    n = np.arange(8192)
+    x = np.sin(2 * np.pi * 5000.0 * n / FS_INT)
+    y = antialias_decimate(x, 4, taps)
+    np.testing.assert_allclose(y[100:-100], x[::4][100:-100], atol=1e-3)
+
+
+def test_params_reject_non_finite_and_negative():
+    with pytest.raises(ValueError, match="bearing_stiffness_n_per_m"):
+        GearboxParams(bearing_stiffness_n_per_m=float("nan"))
+    with pytest.raises(ValueError, match="mass_pinion_kg"):
+        GearboxParams(mass_pinion_kg=-1.0)
+    with pytest.raises(ValueError, match="coupling_damping"):
+        GearboxParams(coupling_damping_n_m_s_per_rad=float("inf"))
+    assert GearboxParams(bearing_damping_n_s_per_m=0.0).bearing_damping_n_s_per_m == 0.0
+
+
+def test_settling_time_from_slowest_mode(model):
+    # slowest decaying mode of the light set: 375.9 Hz, zeta 0.026 -> |Re| ~ 62 1/s (section 4)
+    t = model.settling_time_s(8.86e8, time_constants=1.0)
+    assert 1 / t == pytest.approx(61.5, rel=0.05)
+    rec = GearboxModel(RECALLED)
+    assert rec.settling_time_s(8.86e8, 1.0) < 1e-3  # recalled set settles in < 1 ms
