@@ -42,8 +42,9 @@ def plot_accuracy_vs(table: Sequence[dict], x: str, series: str, y: str = "accur
     ax.set_xlabel(x)
     ax.set_ylabel(y)
     ax.grid(alpha=0.3)
-    ax.legend(title=series)
+    ax.legend(title=series, fontsize="small", loc="center left", bbox_to_anchor=(1.02, 0.5))
     if title:
         ax.set_title(title)
-    fig.tight_layout()
+    fig.set_size_inches(6 + 0.04 * max(len(str(k)) for k in keys), 4)
+    fig.subplots_adjust(right=0.6)
     return fig

@@ -18,6 +18,19 @@ KEY_FIELDS = ("task", "model", "k", "protocol", "data", "segment_samples", "chan
 VALUE_FIELDS = ("accuracy", "macro_f1", "train_time_s")
 
 
+def _sort_key(values) -> tuple:
+    """Numbers sort numerically, everything else as text (None first)."""
+    out = []
+    for v in values:
+        if v is None:
+            out.append((0, 0.0, ""))
+        elif isinstance(v, (int, float)):
+            out.append((1, float(v), ""))
+        else:
+            out.append((2, 0.0, str(v)))
+    return tuple(out)
+
+
 def collect_runs(sweep_dir: str | pathlib.Path) -> list[dict]:
     """Every ``metrics.json`` under ``sweep_dir`` (any depth), flattened to one record per run."""
     sweep_dir = pathlib.Path(sweep_dir)
@@ -56,7 +69,7 @@ def summarise(records: list[dict]) -> tuple[list[str], list[dict]]:
     for r in records:
         groups[tuple(r[f] for f in keys)].append(r)
     rows = []
-    for key, members in sorted(groups.items(), key=lambda kv: tuple(str(v) for v in kv[0])):
+    for key, members in sorted(groups.items(), key=lambda kv: _sort_key(kv[0])):
         row = dict(zip(keys, key))
         for f in VALUE_FIELDS:
             vals = np.array([m[f] for m in members], dtype=float)
@@ -88,6 +101,40 @@ def to_markdown(keys: list[str], rows: list[dict]) -> str:
     return head + "\n".join(lines) + "\n"
 
 
+def pivot_by_model(keys: list[str], rows: list[dict], value: str = "accuracy") -> tuple[list[str], list[dict]]:
+    """One row per setting (every key but ``model``), one ``value`` column per model, plus the
+    best baseline (every model but ANFIS) and ANFIS minus that best, where both are present."""
+    setting_keys = [k for k in keys if k != "model"]
+    models = sorted({r["model"] for r in rows}, key=lambda m: (m != "anfis", str(m)))
+    table: dict[tuple, dict] = {}
+    for r in rows:
+        key = tuple(r[k] for k in setting_keys)
+        table.setdefault(key, dict(zip(setting_keys, key)))[str(r["model"])] = r[value]
+    out = []
+    for key in sorted(table, key=_sort_key):
+        row = table[key]
+        baselines = [row[m] for m in models if m != "anfis" and m in row]
+        if "anfis" in row and baselines:
+            row["best_baseline"] = max(baselines)
+            row["anfis_minus_best"] = row["anfis"] - row["best_baseline"]
+        out.append(row)
+    cols = setting_keys + [str(m) for m in models]
+    if any("best_baseline" in r for r in out):
+        cols += ["best_baseline", "anfis_minus_best"]
+    return cols, out
+
+
+def _markdown_grid(cols: list[str], rows: list[dict]) -> str:
+    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    for r in rows:
+        cells = []
+        for c in cols:
+            v = r.get(c, "")
+            cells.append(f"{v:+.4f}" if c == "anfis_minus_best" else f"{v:.4f}" if isinstance(v, float) else str(v))
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def write_report(sweep_dir: str | pathlib.Path, out_dir: str | pathlib.Path | None = None) -> dict:
     """Write ``report.md``, ``report.csv`` and ``report.png`` (accuracy vs k per model)."""
     from gearnet.training.plots import plot_accuracy_vs
@@ -98,6 +145,10 @@ def write_report(sweep_dir: str | pathlib.Path, out_dir: str | pathlib.Path | No
     records = collect_runs(sweep_dir)
     keys, rows = summarise(records)
     md = to_markdown(keys, rows)
+    if len({r["model"] for r in rows}) > 1:
+        pcols, prow = pivot_by_model(keys, rows)
+        md = ("Test accuracy by model:\n\n" + _markdown_grid(pcols, prow)
+              + "\nAll runs:\n\n" + md)
     (out_dir / "report.md").write_text(md)
     cols = list(rows[0].keys())
     for r in rows[1:]:
