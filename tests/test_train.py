@@ -113,7 +113,11 @@ def test_cli_sweep_and_report(tmp_path, synthetic_store, repo_root):
     rep = subprocess.run([sys.executable, "-m", "gearnet.cli", "report", str(sweep)], capture_output=True,
                          text=True, timeout=300)
     assert rep.returncode == 0, rep.stderr
-    lines = [ln for ln in (sweep / "report.md").read_text().splitlines() if ln.startswith("| ") and "---" not in ln]
+    pivot_md, runs_md = (sweep / "report.md").read_text().split("All runs:")
+    pivot = [ln for ln in pivot_md.splitlines() if ln.startswith("| ")]
+    assert pivot[0].startswith("| k | anfis | knn | best_baseline | anfis_minus_best |")
+    assert len(pivot) == 1 + 2  # header + one row per k
+    lines = [ln for ln in runs_md.splitlines() if ln.startswith("| ")]
     assert len(lines) == 1 + 4  # header + model x k
     assert (sweep / "report.png").stat().st_size > 0
     import csv
