@@ -3,7 +3,7 @@
 Synthetic float32 segments of 2560 samples (noise + impulses + a tone), generated chunk by chunk
 so memory stays bounded.  Default 20 000 segments (``GEARNET_BENCH_FULL=1`` or ``--full``: the
 100 000 of the issue; ``GEARNET_BENCH_SEGMENTS=n`` any count); torch on ``GEARNET_BENCH_THREADS``
-threads (default 1).  Printed, all measured in this run:
+threads (default 1), on ``GEARNET_BENCH_DEVICE`` (default ``cpu``; e.g. ``cuda``).  Printed, all measured in this run:
 
 - the compiled fused kernel (``backend="compiled"``; compile time reported apart) and plain eager
   torch, in segments/s and ns/sample;
@@ -28,14 +28,19 @@ SAMPLES = 2560
 CHUNK = 4096
 
 
-def _chunk(i: int, n: int) -> torch.Tensor:
+def _chunk(i: int, n: int, device: str = "cpu") -> torch.Tensor:
     g = torch.Generator().manual_seed(1000 + i)
     x = torch.randn(n, 1, SAMPLES, generator=g)
     t = torch.arange(SAMPLES, dtype=torch.float32)
     x += 2.0 * torch.sin(2 * torch.pi * 0.0213 * t)
     hits = torch.rand(n, 1, SAMPLES, generator=g) < 0.002
     x = torch.where(hits, x * 15, x)
-    return x.contiguous()
+    return x.contiguous().to(device)
+
+
+def _sync(device: str) -> None:
+    if device.startswith("cuda"):
+        torch.cuda.synchronize()
 
 
 def _numpy_loop(x: np.ndarray) -> np.ndarray:
@@ -56,34 +61,42 @@ def main() -> None:
     full = "--full" in sys.argv or os.environ.get("GEARNET_BENCH_FULL") == "1"
     n_seg = int(os.environ.get("GEARNET_BENCH_SEGMENTS", 100_000 if full else 20_000))
     threads = int(os.environ.get("GEARNET_BENCH_THREADS", "1"))
+    device = os.environ.get("GEARNET_BENCH_DEVICE", "cpu")
     torch.set_num_threads(threads)
-    print(f"{n_seg} segments x {SAMPLES} samples, float32, torch threads = {threads}"
+    print(f"{n_seg} segments x {SAMPLES} samples, float32, device {device}, torch threads = {threads}"
           + ("" if full else "  (set GEARNET_BENCH_FULL=1 for 100 000)"))
     sizes = [min(CHUNK, n_seg - i) for i in range(0, n_seg, CHUNK)]
 
     t0 = time.perf_counter()
-    warm = compute_indicators(_chunk(0, 8), backend="compiled")
+    warm = compute_indicators(_chunk(0, 8, device), backend="compiled")
+    _sync(device)
     compile_s = time.perf_counter() - t0
-    compute_indicators(_chunk(0, 3), backend="compiled")  # dynamic shapes: no recompile
+    compute_indicators(_chunk(0, 300, device), backend="compiled")  # dynamic row count
+    compute_indicators(_chunk(0, 300, device), backend="eager")
+    _sync(device)
 
     t_plain = t_comp = t_eager = 0.0
     eager_segments = 0
     check = None
     for i, n in enumerate(sizes):
-        x = _chunk(i, n)
+        x = _chunk(i, n, device)
+        _sync(device)
         t = time.perf_counter()
         x.square().sum(-1)
+        _sync(device)
         t_plain += time.perf_counter() - t
         t = time.perf_counter()
         f = compute_indicators(x, backend="compiled")
+        _sync(device)
         t_comp += time.perf_counter() - t
         if i == 0:
-            check = (x[:200].numpy(), f[:200, 0].numpy())
+            check = (x[:200].cpu().numpy(), f[:200, 0].cpu().numpy())
         if eager_segments < 4096:  # eager on a part only (slower)
             t = time.perf_counter()
             compute_indicators(x[:1024], backend="eager")
+            _sync(device)
             t_eager += time.perf_counter() - t
-            eager_segments += 1024
+            eager_segments += min(1024, n)
     n_loop = 200
     t = time.perf_counter()
     ref = _numpy_loop(check[0][:n_loop])
