@@ -134,3 +134,60 @@ def test_unknown_group_option_is_hydras_error(repo_root):
                          capture_output=True, text=True, timeout=120)
     assert res.returncode != 0
     assert "diagnosys" in res.stderr and "diagnosis" in res.stderr
+
+
+def _sq_folder(tmp_path_factory):
+    """The real SpectraQuest folder where it exists (CI, sessions), else a small file set in its format."""
+    from tests_support import SQ_REAL
+
+    if SQ_REAL.is_dir():
+        return SQ_REAL
+    import gzip
+
+    root = tmp_path_factory.mktemp("sq")
+    rng = np.random.default_rng(2)
+    for prefix in ("h", "b"):
+        for load in (0, 50, 90):
+            x = rng.normal(size=(8 * 2048, 4)) * (1.0 + 0.01 * load)
+            if prefix == "b":  # one impact per 512 samples on a1
+                x[::512, 0] += 8.0
+            with gzip.open(root / f"{prefix}30hz{load}.csv.gz", "wt") as fh:
+                fh.write("a1,a2,a3,a4\n")
+                np.savetxt(fh, x, delimiter=",", fmt="%.5g")
+    return root
+
+
+@pytest.fixture(scope="module")
+def sq_root(tmp_path_factory):
+    return _sq_folder(tmp_path_factory)
+
+
+@pytest.mark.parametrize(
+    "protocol, extra",
+    [("stratified", []), ("leave_loads_out", ["data.test_loads=[50]"]),
+     ("train_low_test_high", ["data.load_threshold=50"])],
+)
+@pytest.mark.parametrize("model", ["anfis", "knn"])
+def test_spectraquest_detection_protocols(tmp_path, sq_root, protocol, extra, model):
+    cfg = _cfg(tmp_path, ["task=detection", "data=spectraquest", f"data.root={sq_root}", f"model={model}",
+                          "data.channels=[a1,a2]", f"data.cache_dir={tmp_path / 'cache'}",
+                          f"data.protocol={protocol}", *extra])
+    metrics = run(cfg, tmp_path)
+    assert metrics["protocol"] == protocol
+    assert metrics["class_names"] == ["healthy", "faulty"]
+    assert metrics["channels"] == ["a1", "a2"]
+    # two channels give channel x indicator candidates
+    import csv
+
+    rows = list(csv.DictReader(open(tmp_path / "fisher_ranking.csv")))
+    assert len(rows) == 26 and {r["channel"] for r in rows} == {"a1", "a2"}
+    from gearnet.store import SignalStore
+
+    store = SignalStore(metrics["store"])
+    split = json.loads((tmp_path / "split.json").read_text())
+    loads = store.meta("load_pct")
+    if protocol == "leave_loads_out":
+        assert set(loads[split["test"]]) == {50.0} and 50.0 not in set(loads[split["train"]])
+    if protocol == "train_low_test_high":
+        assert loads[split["train"]].max() <= 50 < loads[split["test"]].min()
+    assert not set(store.run_ids[split["train"]]) & set(store.run_ids[split["test"]])
