@@ -147,8 +147,10 @@ def test_gaussian_kurtosis_and_skewness_within_sampling_error():
     assert np.all(np.abs(f[:, COL["skewness"]]) < 4 * se_skew)
     assert np.all(np.abs(f[:, COL["kurtosis"]] - 3) < 4 * se_kurt)
     assert np.all(np.abs(f[:, COL["crest_factor"]] - f[:, COL["impulse_factor"]] / f[:, COL["shape_factor"]]) < 1e-12)
-    # energy entropy of white noise approaches ln N - (ln 2 + gamma - 1)/... : just the range [0, ln N]
-    assert np.all((f[:, COL["entropy"]] > 0) & (f[:, COL["entropy"]] <= math.log(n)))
+    # energy entropy of white Gaussian noise -> ln N - E[X ln X] / E[X], X = z^2 ~ chi2(1):
+    # E[X ln X] = digamma(3/2) + ln 2 = 2 - gamma - ln 2, E[X] = 1
+    expected = math.log(n) - (2 - np.euler_gamma - math.log(2))
+    assert np.all(np.abs(f[:, COL["entropy"]] - expected) < 0.01)
 
 
 def test_float32_long_window_keeps_accuracy():
@@ -184,6 +186,9 @@ def test_constant_and_zero_segments_give_documented_values():
     assert compute_indicators(z, entropy="wentropy")[0, 0, COL["entropy"]] == 0.0
     assert compute_indicators(z, eop="mean")[0, 0, COL["operator_energy"]] == 0.0
     assert compute_indicators(z, peak="max")[0, 0, COL["crest_factor"]] == 1.0
+    c = torch.full((1, 1, n), -3.0, dtype=torch.float64)
+    assert compute_indicators(c, entropy="wentropy")[0, 0, COL["entropy"]] == pytest.approx(-n * 9 * math.log(9), rel=1e-12)
+    assert compute_indicators(c, entropy="histogram")[0, 0, COL["entropy"]] == 0.0
 
 
 def test_nan_input_propagates_per_segment_only():
