@@ -69,9 +69,9 @@ def main(baseline_s: float = 0.03) -> None:
         err = np.sqrt(np.mean((da - dr) ** 2) / np.mean(dr**2))
         print(f"accuracy {fault}: relative RMS error {err:.2e} (25.6 kHz output, vs LSODA rtol 1e-10)")
     # -- paper-size dataset --------------------------------------------------------------------
-    from gearnet.config import compose
     from omegaconf import OmegaConf
 
+    from gearnet.config import compose
     from gearnet.physics.generator import GeneratorConfig, generate
 
     cfg = compose(["data.n_jobs=2"])
