@@ -59,7 +59,7 @@ def main(argv: list[str] | None = None) -> int:
     name = args.command
     try:
         return int(modules[name].run(args) or 0)
-    except (ValueError, FileNotFoundError, FileExistsError, KeyError) as exc:
+    except (ValueError, KeyError, OSError) as exc:  # OSError: missing, existing, unwritable files
         # Bad input: a clear one-line message, no traceback.
         print(f"gearnet {name}: error: {exc}", file=sys.stderr)
         return 2
