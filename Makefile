@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 DATA ?= datasets/simulated/default.h5
 
-.PHONY: setup train test test-full bench data tensorboard lint clean
+.PHONY: setup train test test-full bench data results tensorboard lint clean
 
 setup: $(STAMP)
 
@@ -32,6 +32,9 @@ test-full: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) benchmarks/run.py $(BENCH)
+
+results: $(STAMP)
+	bash scripts/results.sh
 
 tensorboard: $(STAMP)
 	$(VENV)/bin/tensorboard --logdir logs

@@ -39,3 +39,10 @@ settle_time_constants: 7.0
 # Worker processes (-1 = all cores) and the largest lock-step batch of runs.
 n_jobs: 2
 batch_runs: 64
+# Evaluation: the paper's stratified 80/20 split per class, grouped by run (no run on both sides),
+# and a grouped validation carve-out of the training split for ANFIS checkpoint selection.
+protocol: stratified
+test_fraction: 0.2
+val_fraction: 0.1
+# Generate the dataset when data.path is missing (train.py); false: stop and print the command.
+generate_if_missing: true

@@ -96,7 +96,7 @@ def _data_overrides(cfg: DictConfig) -> list[str]:
     try:
         from hydra.core.hydra_config import HydraConfig
 
-        return [o for o in HydraConfig.get().overrides.task if o.startswith(("data.", "physics.", "seed="))]
+        return [o for o in HydraConfig.get().overrides.task if o.startswith(("data.", "data=", "physics.", "physics=", "seed="))]
     except Exception:
         return []
 
