@@ -28,6 +28,7 @@ dozen tensor operations; ``tests/test_anfis.py`` checks it against autograd.
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field
 
@@ -82,6 +83,324 @@ def _check_finite(name: str, t: torch.Tensor) -> None:
         raise ValueError(f"{name}: contains NaN or inf; expected finite values")
 
 
+class _FastEpoch:
+    """One hybrid epoch on float64 CPU tensors in NumPy, with the BLAS/LAPACK calls on
+    preallocated buffers.  Built once per (layer storage, X, Y) and reused every epoch.
+
+    Arrays are stored batch-last (``z[i, j, b]``, ``wbar[r, b]``) so that every elementwise
+    NumPy operation runs over long contiguous rows.  The regressors
+    ``Phi[b, r (n+1) + i] = wbar[b, r] xt[b, i]`` (``xt = [x, 1]``) are never formed for a grid
+    rule base:
+
+    * ``Phi^T Y = wbar^T (xt (x) Y)``: one ``[R, B] x [B, (n+1) O]`` product (``xt (x) Y`` is
+      precomputed);
+    * outputs ``y[o, b] = sum_r wbar[r, b] F[o, r, b]`` with ``F = consequents @ xt^T``
+      (``F`` is reused by the next premise gradient);
+    * the Gram matrix.  With the product t-norm on a full grid the normalised firing strength
+      factorises into per-input normalised memberships, ``wbar_b = mubar_b1 (x) ... (x)
+      mubar_bn`` (a softmax over rules of a sum of per-input log-memberships is the product of
+      the per-input softmaxes).  Hence ``Phi^T Phi = sum_b (mubar_b1 mubar_b1^T) (x) ... (x)
+      (mubar_bn mubar_bn^T) (x) (xt_b xt_b^T)``, whose distinct entries are indexed by one
+      unordered MF pair per input and one unordered pair of ``xt`` columns.  They are one
+      matrix product ``H = Q U^T`` (``Q[., b]``: Kronecker product over inputs of the pair
+      products ``mubar_a mubar_a'``, ``a <= a'``; ``U[., b] = xt_i xt_j``, ``i <= j``),
+      scattered into ``Phi^T Phi`` by a precomputed index map.  Gearbox (628 x 108):
+      216 * 10 * 628 = 1.4 M multiply-adds, against 3.7 M for ``syrk``.
+
+    Other rule bases (clusters) form ``Phi`` and its Gram matrix by one matrix product.
+    Products whose inner dimension is the batch and the Cholesky factorisation go through
+    torch (MKL: 2-4x faster than OpenBLAS at these sizes); the rest is NumPy.
+    """
+
+    def __init__(self, layer: ANFISLayer, X: torch.Tensor, Y: torch.Tensor, ridge: float):
+        L = layer
+        self.layer = layer
+        Xn = np.array(X.numpy(), dtype=np.float64, order="C")
+        Yn = np.array(Y.numpy(), dtype=np.float64, order="C")
+        B, n = Xn.shape
+        O = Yn.shape[1]
+        R, M, n1 = L.n_rules, L.m_max, L.n_inputs + 1
+        P = R * n1
+        self.B, self.n, self.O, self.R, self.M, self.n1, self.P = B, n, O, R, M, n1, P
+        self.ridge = float(ridge)
+        self.X_src, self.X_ver, self.Y_src, self.Y_ver = X, X._version, Y, Y._version
+        self.Xc, self.Yc = Xn, Yn
+        self.XT = np.ascontiguousarray(Xn.T)[:, None, :]  # [n, 1, B]
+        self.YT = np.ascontiguousarray(Yn.T)  # [O, B]
+        xtT = np.ones((n1, B))
+        xtT[:n] = Xn.T
+        self.xtT = xtT
+        self.XY = torch.from_numpy((Xn_ := np.ascontiguousarray(xtT.T))[:, :, None]
+                                   * Yn[:, None, :]).reshape(B, n1 * O)
+        del Xn_
+        self.ptrs = self._ptrs(L)
+        self.params = (L.centres, L.log_sigma, L.consequents)
+        self.c = L.centres.detach().numpy()
+        self.ls = L.log_sigma.detach().numpy()
+        self.cons = L.consequents.detach().numpy()
+        self.consT = self.cons.reshape(O, P).T  # [P, O] view: theta is written through it
+        # consequents as [O, n1, R] and [R, O, n1] (copies, refreshed after every solve)
+        self.cons_oir = np.empty((O, n1, R))
+        self.cons_roi = np.empty((R, O, n1))
+        self.sel = np.ascontiguousarray(L.selection.numpy())  # [n M, R]
+        self.selT = np.ascontiguousarray(self.sel.T)  # [R, n M]
+        # buffers
+        self.z = np.empty((n, M, B))
+        self.T = np.empty((O, n1, B))  # T[o, i, b] = sum_r cons[o, r, i] wbar[r, b]
+        self.DX = np.empty((O, n1, B))  # DX[o, i, b] = dE/dy[o, b] xt[i, b]
+        self.y = np.empty((O, B))
+        self.err = np.empty((O, B))
+        self.dy = np.empty((O, B))
+        self.gbuf = np.empty((R, B))
+        self.sbuf = np.empty(B)
+        self.dlm = np.empty((n * M, B))
+        self.dz = np.empty((n, M, B))
+        self.grad = np.empty(2 * n * M)
+        self.grad_c = self.grad[: n * M].reshape(n, M)
+        self.grad_ls = self.grad[n * M :].reshape(n, M)
+        self.G = np.empty((P, P))
+        self.G_t = torch.from_numpy(self.G)
+        self.Gdiag = self.G.reshape(-1)[:: P + 1]
+        self.b = np.empty((R, n1 * O))
+        self.b_t = torch.from_numpy(self.b)
+        self.b2_t = self.b_t.view(P, O)
+        mfs = [int(m) for m in L.n_mfs]
+        self.grid = L.rules == "grid" and np.array_equal(
+            L.rule_mf.numpy(),
+            np.array(list(itertools.product(*[range(m) for m in mfs])), dtype=np.int64).reshape(R, n),
+        )
+        self.valid = False  # True while the cached forward state matches the parameters
+        if self.grid:
+            self._setup_grid(mfs)
+        else:
+            self.W = np.empty((R, B))
+            self.wmin = np.empty(B)
+            self.wsum = np.empty(B)
+            self.Phi = np.empty((R, n1, B))
+            self.Phi_t = torch.from_numpy(self.Phi.reshape(P, B))
+        self.W_t = torch.from_numpy(self.W)
+
+    def same_params(self, L: ANFISLayer) -> bool:
+        """Whether ``L`` is this workspace's layer with its parameters in the same storage."""
+        c, s, q = self.params
+        return (L is self.layer and L.centres is c and L.log_sigma is s and L.consequents is q
+                and c.data_ptr() == self.ptrs[0] and s.data_ptr() == self.ptrs[1]
+                and q.data_ptr() == self.ptrs[2])
+
+    @staticmethod
+    def _ptrs(L: ANFISLayer) -> tuple:
+        return tuple(p.data_ptr() for p in (L.centres, L.log_sigma, L.consequents)) + (
+            L.centres.dtype, tuple(L.consequents.shape))
+
+    def _setup_grid(self, mfs: list[int]) -> None:
+        B, n, M, R, n1 = self.B, self.n, self.M, self.R, self.n1
+        self.mfs = mfs
+        self.pad = None
+        if any(m < M for m in mfs):
+            self.pad = np.where(self.layer.mf_valid.numpy(), 0.0, np.inf)[:, :, None]
+        self.e = np.empty((n, M, B))
+        self.emin = np.empty((n, B))
+        self.esum = np.empty((n, B))
+        # W = mubar_1 (x) ... (x) mubar_n, built in stages (the last stage is W itself)
+        self.wstages, size = [], mfs[0]
+        for k in range(1, n):
+            self.wstages.append(np.empty((size, mfs[k], B)))
+            size *= mfs[k]
+        self.W = np.empty((mfs[0], B)) if n == 1 else self.wstages[-1].reshape(R, B)
+        # unordered MF pairs (a <= a') per input, as rows of e.reshape(n M, B)
+        pair_tab, ia, ja, npairs = [], [], [], []
+        for k, m in enumerate(mfs):
+            tab = np.full((M, M), -1, dtype=np.int64)
+            cnt = 0
+            for a in range(m):
+                for a2 in range(a, m):
+                    tab[a, a2] = tab[a2, a] = cnt
+                    ia.append(k * M + a)
+                    ja.append(k * M + a2)
+                    cnt += 1
+            pair_tab.append(tab)
+            npairs.append(cnt)
+        self.ia, self.ja = np.array(ia), np.array(ja)
+        self.Sa = np.empty((len(ia), B))
+        self.S = np.empty((len(ia), B))
+        self.pair_off = off = np.cumsum([0, *npairs])
+        iq, jq = np.triu_indices(n1)
+        nq = iq.size
+        U = self.xtT[iq] * self.xtT[jq]  # [nq, B]
+        # H[(p_1..p_n), q] = sum_b prod_k S_k[p_k, b] U[q, b] as one product of a left factor
+        # (Kronecker product of the pair rows of inputs < split) and a right factor (those of
+        # inputs >= split, times U); the split that materialises the fewest rows is used.
+        rows = [math.prod(npairs[:s]) + math.prod(npairs[s:]) * nq for s in range(1, n + 1)]
+        self.split = split = 1 + int(np.argmin(rows))
+        self.left = []  # stages of the left Kronecker product (the last one is the factor)
+        size = npairs[0]
+        for k in range(1, split):
+            self.left.append(np.empty((size, npairs[k], B)))
+            size *= npairs[k]
+        self.QL = self.S[: off[1]] if split == 1 else self.left[-1].reshape(size, B)
+        self.right = []
+        size = npairs[split] if split < n else 1
+        for k in range(split + 1, n):
+            self.right.append(np.empty((size, npairs[k], B)))
+            size *= npairs[k]
+        self.U = U
+        self.QL_t = torch.from_numpy(self.QL)
+        if split == n:  # the right factor is U itself, a constant
+            self.QR_t = torch.from_numpy(U)
+        else:
+            self.right_U = np.empty((size, nq, B))
+            self.QR_t = torch.from_numpy(self.right_U.reshape(size * nq, B))
+        nQ = math.prod(npairs)
+        qtab = np.empty((n1, n1), dtype=np.int64)
+        qtab[iq, jq] = qtab[jq, iq] = np.arange(nq)
+        rule_mf = self.layer.rule_mf.numpy()
+        strides = np.cumprod([1, *npairs[::-1]])[:-1][::-1]  # C order over the inputs
+        pidx = np.zeros((R, R), dtype=np.int64)
+        for k in range(n):
+            pidx += strides[k] * pair_tab[k][rule_mf[:, k][:, None], rule_mf[:, k][None, :]]
+        idx = pidx[:, None, :, None] * nq + qtab[None, :, None, :]
+        self.gidx = np.ascontiguousarray(idx.reshape(self.P, self.P))
+        self.H = np.empty(nQ * nq)  # C order over (p_1..p_n, q) = (left rows, right rows)
+        self.H_t = torch.from_numpy(self.H).view(self.QL.shape[0], -1)
+
+    # ------------------------------------------------------------------------------------
+    def matches(self, L: ANFISLayer, X: torch.Tensor, Y: torch.Tensor) -> bool:
+        """Whether this workspace serves ``(L, X, Y)``: same layer storage and same data (by
+        identity and version counter, else by value)."""
+        if L is not self.layer or self._ptrs(L) != self.ptrs:
+            return False
+        for src, ref_src, ver, ref in ((X, self.X_src, self.X_ver, self.Xc),
+                                       (Y, self.Y_src, self.Y_ver, self.Yc)):
+            if src is ref_src and src._version == ver:
+                continue
+            if tuple(src.shape) != ref.shape or not np.array_equal(src.detach().numpy(), ref):
+                return False
+        return True
+
+    @staticmethod
+    def _reduce(a: np.ndarray, op, out: np.ndarray) -> np.ndarray:
+        """Reduce ``a[:, j, :]`` over ``j`` with ``op`` into ``out`` (short middle axis)."""
+        np.copyto(out, a[:, 0, :])
+        for j in range(1, a.shape[1]):
+            op(out, a[:, j, :], out=out)
+        return out
+
+    def forward(self) -> None:
+        """z, memberships and normalised firing strengths ``W`` for the current premises."""
+        self.inv_s = inv_s = np.exp(-self.ls)[:, :, None]
+        z = np.subtract(self.XT, self.c[:, :, None], out=self.z)
+        z *= inv_s
+        if self.grid:
+            e = np.multiply(z, z, out=self.e)  # -2 log mu
+            if self.pad is not None:
+                e += self.pad  # padded MF slots: mu = 0
+            self._reduce(e, np.minimum, self.emin)
+            np.subtract(e, self.emin[:, None, :], out=e)
+            e *= -0.5
+            np.exp(e, out=e)
+            e /= self._reduce(e, np.add, self.esum)[:, None, :]  # per-input mubar [n, M, B]
+            mfs = self.mfs
+            if self.n == 1:
+                self.W[...] = e[0, : mfs[0]]
+            else:
+                prev = e[0, : mfs[0]]
+                for k, buf in enumerate(self.wstages, start=1):
+                    np.multiply(prev[:, None, :], e[k, : mfs[k]][None, :, :], out=buf)
+                    prev = buf.reshape(-1, self.B)
+        else:
+            q = self.selT @ (z * z).reshape(-1, self.B)  # -2 log w [R, B]
+            W = self.W
+            np.min(q, axis=0, out=self.wmin)
+            np.subtract(self.wmin, q, out=W)
+            W *= 0.5
+            np.exp(W, out=W)
+            W /= np.sum(W, axis=0, out=self.wsum)
+
+    def gram(self) -> np.ndarray:
+        """``Phi^T Phi`` into ``self.G`` (after :meth:`forward`)."""
+        if self.grid:
+            e2 = self.e.reshape(-1, self.B)
+            np.take(e2, self.ia, axis=0, out=self.Sa)
+            np.take(e2, self.ja, axis=0, out=self.S)
+            self.S *= self.Sa
+            off, B, S = self.pair_off, self.B, self.S
+            prev = S[off[0] : off[1]]
+            for k, buf in enumerate(self.left, start=1):
+                np.multiply(prev[:, None, :], S[None, off[k] : off[k + 1]], out=buf)
+                prev = buf.reshape(-1, B)
+            s = self.split
+            if s < self.n:
+                prev = S[off[s] : off[s + 1]]
+                for k, buf in enumerate(self.right, start=s + 1):
+                    np.multiply(prev[:, None, :], S[None, off[k] : off[k + 1]], out=buf)
+                    prev = buf.reshape(-1, B)
+                np.multiply(prev[:, None, :], self.U[None], out=self.right_U)
+            torch.mm(self.QL_t, self.QR_t.T, out=self.H_t)
+            np.take(self.H, self.gidx, out=self.G)
+        else:
+            np.multiply(self.W[:, None, :], self.xtT[None, :, :], out=self.Phi)
+            torch.mm(self.Phi_t, self.Phi_t.T, out=self.G_t)
+        return self.G
+
+    def solve(self) -> float | None:
+        """Least-squares consequents for the current premises (after :meth:`forward`),
+        written into the layer.  Returns the training RMSE, or None when Cholesky fails or
+        the fit is not finite (the caller then solves rank-revealing)."""
+        self.valid = False
+        self.gram()
+        d = self.Gdiag
+        d *= 1.0 + self.ridge
+        d += 1e-300  # a rule that never fires: zero column, zero pivot
+        torch.mm(self.W_t, self.XY, out=self.b_t)  # Phi^T Y as [R, (n+1) O] = [P, O]
+        Lc, info = torch.linalg.cholesky_ex(self.G_t)
+        if int(info) != 0:
+            return None
+        self.consT[...] = torch.cholesky_solve(self.b2_t, Lc).numpy()
+        rmse = self.outputs(refresh=False)
+        if not math.isfinite(rmse):
+            return None
+        self.valid = True
+        return rmse
+
+    def outputs(self, refresh: bool = True) -> float:
+        """Outputs ``y`` and residual ``err`` for the current consequents (after
+        :meth:`forward`); returns the RMSE.  ``y[o, b] = sum_i xt[i, b] T[o, i, b]`` with
+        ``T = cons[o, :, i] @ wbar`` (no ``[O, R, B]`` array)."""
+        cons = self.cons  # [O, R, n1]
+        np.copyto(self.cons_oir, cons.transpose(0, 2, 1))
+        np.copyto(self.cons_roi, cons.transpose(1, 0, 2))
+        T = self.T
+        np.matmul(self.cons_oir, self.W, out=T)  # [O, n1, R] @ [R, B]
+        T *= self.xtT
+        np.sum(T, axis=1, out=self.y)
+        err = np.subtract(self.y, self.YT, out=self.err)
+        flat = err.reshape(-1)
+        return math.sqrt(float(np.dot(flat, flat)) / flat.size)
+
+    def gradient(self) -> np.ndarray:
+        """``[d MSE / d centres, d MSE / d log_sigma]`` (flat; a view of a buffer), in closed
+        form, for the state left by :meth:`forward` and :meth:`outputs`."""
+        B, O = self.B, self.O
+        dy = np.multiply(self.err, 2.0 / (B * O), out=self.dy)
+        g, s = self.gbuf, self.sbuf
+        # g[r, b] = dE/dwbar = sum_{o, i} cons[o, r, i] dy[o, b] xt[i, b]
+        DX = np.multiply(dy[:, None, :], self.xtT, out=self.DX)
+        np.matmul(self.cons_roi.reshape(self.R, -1), DX.reshape(-1, B), out=g)
+        if O == 1:
+            np.multiply(dy[0], self.y[0], out=s)
+        else:
+            np.einsum("ob,ob->b", dy, self.y, out=s)
+        g -= s
+        g *= self.W  # dE / d log w
+        np.matmul(self.sel, g, out=self.dlm)  # dE / d log mu [n M, B]
+        dz = np.multiply(self.dlm.reshape(self.z.shape), self.z, out=self.dz)
+        np.sum(dz, axis=2, out=self.grad_c)
+        self.grad_c *= self.inv_s[:, :, 0]
+        dz *= self.z
+        np.sum(dz, axis=2, out=self.grad_ls)
+        return self.grad
+
+
 class HybridTrainer:
     """Full-batch hybrid learning (LSE consequents + one premise gradient step per epoch).
 
@@ -132,7 +451,105 @@ class HybridTrainer:
         self.best_state: dict[str, torch.Tensor] | None = None
         self._cache: tuple | None = None
         self._xt = _OneSlot(None, None)
+        self._ws: _FastEpoch | None = None
+        self._ws_versions: tuple = ()
+        self._upd: np.ndarray | None = None
         self.lstsq_driver_used = ""
+
+    # --------------------------------------------------------------------------------------
+    def _effective_ridge(self) -> float:
+        return self.default_ridge if self.ridge is None else float(self.ridge)
+
+    def _check_determined(self, n: int, p: int) -> None:
+        if n < p and not (self.ridge is not None and self.ridge > 0):
+            raise ValueError(
+                f"least squares is under-determined: {n} training samples for {p} consequent "
+                f"parameters per output ({self.layer.n_rules} rules x {self.layer.n_inputs + 1}); "
+                f"pass ridge > 0 (e.g. ridge=1e-3) or use fewer rules (fewer MFs, or "
+                f"rules='cluster' with a smaller n_rules)"
+            )
+
+    def _versions(self) -> tuple:
+        L = self.layer
+        return (L.centres._version, L.log_sigma._version, L.consequents._version)
+
+    def _fast_for(self, X: torch.Tensor, Y: torch.Tensor) -> _FastEpoch | None:
+        """The NumPy workspace for ``(X, Y)``, or None where the torch path is needed (not
+        float64 on the CPU, or ridge 0, which is solved rank-revealing)."""
+        L = self.layer
+        ws = self._ws
+        if (ws is not None and X is ws.X_src and Y is ws.Y_src and X._version == ws.X_ver
+                and Y._version == ws.Y_ver and ws.same_params(L)):
+            return ws  # the common case: the same tensors every epoch
+        f64 = torch.float64
+        if not (X.dtype == f64 and Y.dtype == f64 and L.centres.dtype == f64
+                and L.consequents.dtype == f64 and X.device.type == "cpu"
+                and Y.device.type == "cpu" and L.centres.device.type == "cpu"
+                and X.ndim == 2 and Y.ndim == 2 and Y.shape[1] == L.n_outputs
+                and X.shape[1] == L.n_inputs and X.shape[0] == Y.shape[0]):
+            return None
+        if not self._effective_ridge() > 0:
+            return None
+        if ws is not None and ws.matches(L, X, Y):
+            ws.X_src, ws.X_ver, ws.Y_src, ws.Y_ver = X, X._version, Y, Y._version
+            return ws
+        self._ws = ws = _FastEpoch(L, X.detach(), Y.detach(), self._effective_ridge())
+        ws.valid = False
+        return ws
+
+    def _fast_solve(self, ws: _FastEpoch, X: torch.Tensor, Y: torch.Tensor) -> float:
+        self._check_determined(ws.B, ws.P)
+        ws.forward()
+        rmse = ws.solve()
+        if rmse is None:  # Cholesky failed or gave a non-finite fit: the rank-revealing path
+            rmse = self._solve_consequents(X, Y)
+            ws.valid = False
+        else:
+            self.lstsq_driver_used = "cholesky"
+        self._ws_versions = self._versions()
+        return rmse
+
+    def _fast_gradient(self, ws: _FastEpoch) -> np.ndarray:
+        if not (ws.valid and self._ws_versions == self._versions()):
+            ws.forward()  # premises or consequents were changed from outside since the solve
+            ws.outputs()
+            ws.valid = True
+            self._ws_versions = self._versions()
+        return ws.gradient()
+
+    def _fast_update(self, ws: _FastEpoch, g: np.ndarray) -> None:
+        """Premise step from the flat gradient ``g`` (NumPy, in place on the parameters)."""
+        if self._upd is None or self._upd.shape != g.shape:
+            self._upd = np.empty_like(g)
+        upd = self._upd
+        if self.step_rule == "matlab":
+            norm = math.sqrt(float(np.dot(g, g)))
+            if not (norm > 0 and math.isfinite(norm)):
+                return
+            np.multiply(g, self.rule.step / norm, out=upd)
+        else:
+            b1, b2, eps = 0.9, 0.999, 1e-8
+            if self._adam_m is None or self._adam_m.device.type != "cpu":
+                self._adam_m = torch.zeros(g.shape, dtype=torch.float64)
+                self._adam_v = torch.zeros(g.shape, dtype=torch.float64)
+            self._adam_t += 1
+            t = self._adam_t
+            m, v = self._adam_m.numpy(), self._adam_v.numpy()
+            m *= b1
+            m += np.multiply(g, 1.0 - b1, out=upd)
+            v *= b2
+            np.multiply(g, g, out=upd)
+            upd *= 1.0 - b2
+            v += upd
+            np.multiply(v, 1.0 / (1.0 - b2**t), out=upd)
+            np.sqrt(upd, out=upd)
+            upd += eps
+            np.divide(m, upd, out=upd)
+            upd *= self.lr / (1.0 - b1**t)
+        k = ws.c.size
+        ws.c.reshape(-1)[:] -= upd[:k]
+        ws.ls.reshape(-1)[:] -= upd[k:]
+        ws.valid = False
 
     # --------------------------------------------------------------------------------------
     def _parts(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -152,14 +569,8 @@ class HybridTrainer:
 
     def _solve(self, phi: torch.Tensor, Y: torch.Tensor) -> torch.Tensor:
         n, p = phi.shape
-        ridge = self.default_ridge if self.ridge is None else float(self.ridge)
-        if n < p and not (self.ridge is not None and self.ridge > 0):
-            raise ValueError(
-                f"least squares is under-determined: {n} training samples for {p} consequent "
-                f"parameters per output ({self.layer.n_rules} rules x {self.layer.n_inputs + 1}); "
-                f"pass ridge > 0 (e.g. ridge=1e-3) or use fewer rules (fewer MFs, or "
-                f"rules='cluster' with a smaller n_rules)"
-            )
+        ridge = self._effective_ridge()
+        self._check_determined(n, p)
         if ridge > 0 and phi.dtype == torch.float64 and phi.device.type == "cpu":
             # Normal equations G = Phi^T Phi by BLAS syrk (half the flops of a matmul; Phi^T is
             # Fortran-ordered, so no copy), Jacobi-scaled ridge lambda_j = ridge * G_jj (a plain
@@ -197,6 +608,9 @@ class HybridTrainer:
     def solve_consequents(self, X: torch.Tensor, Y: torch.Tensor) -> float:
         """Least-squares consequents for fixed premises; returns the training RMSE."""
         with torch.no_grad():
+            ws = self._fast_for(X, Y)
+            if ws is not None:
+                return self._fast_solve(ws, X, Y)
             return self._solve_consequents(X, Y)
 
     def _solve_consequents(self, X: torch.Tensor, Y: torch.Tensor) -> float:
@@ -224,6 +638,12 @@ class HybridTrainer:
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """d MSE / d centres and d MSE / d log_sigma at the current state (closed form)."""
         with torch.no_grad():
+            ws = self._fast_for(X, Y)
+            if ws is not None:
+                g = self._fast_gradient(ws).copy()
+                k = ws.c.size
+                return (torch.from_numpy(g[:k].reshape(ws.c.shape)),
+                        torch.from_numpy(g[k:].reshape(ws.ls.shape)))
             return self._premise_gradient(X, Y)
 
     def _premise_gradient(self, X, Y):
@@ -284,9 +704,15 @@ class HybridTrainer:
         Returns the training RMSE after the least-squares step.
         """
         with torch.no_grad():
-            if self.history:
-                self._premise_step(X, Y)
-            rmse = self._solve_consequents(X, Y)
+            ws = self._fast_for(X, Y)
+            if ws is not None:
+                if self.history:
+                    self._fast_update(ws, self._fast_gradient(ws))
+                rmse = self._fast_solve(ws, X, Y)
+            else:
+                if self.history:
+                    self._premise_step(X, Y)
+                rmse = self._solve_consequents(X, Y)
         self.history.append(rmse)
         self.step_sizes.append(self.rule.step if self.step_rule == "matlab" else self.lr)
         if self.step_rule == "matlab":
@@ -300,6 +726,14 @@ class HybridTrainer:
                     "log_sigma": L.log_sigma.detach().clone(),
                     "consequents": L.consequents.detach().clone(),
                 }
+                self._best_np = (
+                    [t.numpy() for t in self.best_state.values()]
+                    if all(t.device.type == "cpu" for t in self.best_state.values()) else None
+                )
+            elif ws is not None and self._best_np is not None:
+                np.copyto(self._best_np[0], ws.c)
+                np.copyto(self._best_np[1], ws.ls)
+                np.copyto(self._best_np[2], ws.cons)
             else:
                 self.best_state["centres"].copy_(L.centres.detach())
                 self.best_state["log_sigma"].copy_(L.log_sigma.detach())
