@@ -113,8 +113,14 @@ def _loads(store: SignalStore) -> np.ndarray | None:
 
 
 def prepare_data(cfg: DictConfig, out: pathlib.Path) -> PreparedData:
-    from gearnet.features import IndicatorSettings, Standardizer, compute_split_features
-    from gearnet.features import plot_ranking, rank_features, select_features
+    from gearnet.features import (
+        IndicatorSettings,
+        Standardizer,
+        compute_split_features,
+        plot_ranking,
+        rank_features,
+        select_features,
+    )
     from gearnet.features.selection import _resolve_channels
 
     store_path = ensure_store(cfg)

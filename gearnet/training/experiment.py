@@ -98,7 +98,7 @@ def evaluate(cfg: DictConfig, data: PreparedData, result: FitResult) -> dict:
         "segment_samples": data.segment_samples,
         "fs_hz": data.fs_hz,
         "selected_features": [
-            {"name": n, "jn_percent": jn, "j": j} for n, jn, j in zip(data.selected_names, data.selected_jn, data.selected_j)
+            {"name": n, "jn_percent": jn, "j": j} for n, jn, j in zip(data.selected_names, data.selected_jn, data.selected_j, strict=True)
         ],
         "n_train": int(data.y_train.shape[0]),
         "n_test": int(data.y_test.shape[0]),
@@ -132,7 +132,7 @@ def write_outputs(cfg, data: PreparedData, result: FitResult, metrics: dict, out
 
     cm = np.asarray(metrics["test"]["confusion_matrix"])
     header = ",".join(["true\\pred"] + data.class_names)
-    rows = [",".join([name] + [str(v) for v in row]) for name, row in zip(data.class_names, cm)]
+    rows = [",".join([name] + [str(v) for v in row]) for name, row in zip(data.class_names, cm, strict=True)]
     (out / "confusion_matrix.csv").write_text("\n".join([header, *rows]) + "\n")
     fig_cm = plot_confusion(cm, data.class_names, title=f"{cfg.model.name} · {cfg.task.name} (test)")
     fig_cm.savefig(out / "confusion_matrix.png")

@@ -70,7 +70,7 @@ def summarise(records: list[dict]) -> tuple[list[str], list[dict]]:
         groups[tuple(r[f] for f in keys)].append(r)
     rows = []
     for key, members in sorted(groups.items(), key=lambda kv: _sort_key(kv[0])):
-        row = dict(zip(keys, key))
+        row = dict(zip(keys, key, strict=True))
         for f in VALUE_FIELDS:
             vals = np.array([m[f] for m in members], dtype=float)
             row[f] = float(np.nanmean(vals))
@@ -109,7 +109,7 @@ def pivot_by_model(keys: list[str], rows: list[dict], value: str = "accuracy") -
     table: dict[tuple, dict] = {}
     for r in rows:
         key = tuple(r[k] for k in setting_keys)
-        table.setdefault(key, dict(zip(setting_keys, key)))[str(r["model"])] = r[value]
+        table.setdefault(key, dict(zip(setting_keys, key, strict=True)))[str(r["model"])] = r[value]
     out = []
     for key in sorted(table, key=_sort_key):
         row = table[key]
