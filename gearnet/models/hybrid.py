@@ -37,6 +37,8 @@ import torch
 import torch.nn.functional as F
 from scipy.linalg.blas import dsyrk as _dsyrk
 from scipy.linalg.lapack import dposv as _dposv
+from scipy.linalg.lapack import dpotrf as _dpotrf
+from scipy.linalg.lapack import dpotrs as _dpotrs
 
 from gearnet.models.anfis import ANFISLayer
 
@@ -83,6 +85,20 @@ def _check_finite(name: str, t: torch.Tensor) -> None:
         raise ValueError(f"{name}: contains NaN or inf; expected finite values")
 
 
+def _kron_plan(first: np.ndarray, factors: list[np.ndarray]) -> tuple[list, np.ndarray]:
+    """Row-wise Kronecker (Khatri-Rao) product ``first (x) f_1 (x) ... `` of ``[rows, B]``
+    arrays as a list of ``torch.mul(a, b, out=out)`` stages on preallocated buffers (torch
+    views of the NumPy arrays, so the stages see the arrays' current values).  Returns the
+    stages and the result ``[prod(rows), B]`` (``first`` itself when there are no factors)."""
+    plan, prev = [], first
+    for f in factors:
+        out = np.empty((prev.shape[0], f.shape[0], f.shape[1]))
+        plan.append((torch.from_numpy(prev)[:, None, :], torch.from_numpy(f)[None, :, :],
+                     torch.from_numpy(out)))
+        prev = out.reshape(-1, f.shape[1])
+    return plan, prev
+
+
 class _FastEpoch:
     """One hybrid epoch on float64 CPU tensors in NumPy, with the BLAS/LAPACK calls on
     preallocated buffers.  Built once per (layer storage, X, Y) and reused every epoch.
@@ -92,7 +108,7 @@ class _FastEpoch:
     ``Phi[b, r (n+1) + i] = wbar[b, r] xt[b, i]`` (``xt = [x, 1]``) are never formed for a grid
     rule base:
 
-    * ``Phi^T Y = wbar^T (xt (x) Y)``: one ``[R, B] x [B, (n+1) O]`` product (``xt (x) Y`` is
+    * ``Phi^T Y = wbar^T (xt (x) Y)``: one ``[R, B] x [B, (n+1) n_out]`` product (``xt (x) Y`` is
       precomputed);
     * outputs ``y[o, b] = sum_r wbar[r, b] F[o, r, b]`` with ``F = consequents @ xt^T``
       (``F`` is reused by the next premise gradient);
@@ -118,39 +134,39 @@ class _FastEpoch:
         Xn = np.array(X.numpy(), dtype=np.float64, order="C")
         Yn = np.array(Y.numpy(), dtype=np.float64, order="C")
         B, n = Xn.shape
-        O = Yn.shape[1]
+        n_out = Yn.shape[1]
         R, M, n1 = L.n_rules, L.m_max, L.n_inputs + 1
         P = R * n1
-        self.B, self.n, self.O, self.R, self.M, self.n1, self.P = B, n, O, R, M, n1, P
+        self.B, self.n, self.n_out, self.R, self.M, self.n1, self.P = B, n, n_out, R, M, n1, P
         self.ridge = float(ridge)
         self.X_src, self.X_ver, self.Y_src, self.Y_ver = X, X._version, Y, Y._version
         self.Xc, self.Yc = Xn, Yn
         self.XT = np.ascontiguousarray(Xn.T)[:, None, :]  # [n, 1, B]
-        self.YT = np.ascontiguousarray(Yn.T)  # [O, B]
+        self.YT = np.ascontiguousarray(Yn.T)  # [n_out, B]
         xtT = np.ones((n1, B))
         xtT[:n] = Xn.T
         self.xtT = xtT
         self.XY = torch.from_numpy((Xn_ := np.ascontiguousarray(xtT.T))[:, :, None]
-                                   * Yn[:, None, :]).reshape(B, n1 * O)
+                                   * Yn[:, None, :]).reshape(B, n1 * n_out)
         del Xn_
         self.ptrs = self._ptrs(L)
         self.params = (L.centres, L.log_sigma, L.consequents)
         self.c = L.centres.detach().numpy()
         self.ls = L.log_sigma.detach().numpy()
         self.cons = L.consequents.detach().numpy()
-        self.consT = self.cons.reshape(O, P).T  # [P, O] view: theta is written through it
-        # consequents as [O, n1, R] and [R, O, n1] (copies, refreshed after every solve)
-        self.cons_oir = np.empty((O, n1, R))
-        self.cons_roi = np.empty((R, O, n1))
+        self.consT = self.cons.reshape(n_out, P).T  # [P, n_out] view: theta is written through it
+        # consequents as [n_out, n1, R] and [R, n_out, n1] (copies, refreshed after every solve)
+        self.cons_oir = np.empty((n_out, n1, R))
+        self.cons_roi = np.empty((R, n_out, n1))
         self.sel = np.ascontiguousarray(L.selection.numpy())  # [n M, R]
         self.selT = np.ascontiguousarray(self.sel.T)  # [R, n M]
         # buffers
         self.z = np.empty((n, M, B))
-        self.T = np.empty((O, n1, B))  # T[o, i, b] = sum_r cons[o, r, i] wbar[r, b]
-        self.DX = np.empty((O, n1, B))  # DX[o, i, b] = dE/dy[o, b] xt[i, b]
-        self.y = np.empty((O, B))
-        self.err = np.empty((O, B))
-        self.dy = np.empty((O, B))
+        self.T = np.empty((n_out, n1, B))  # T[o, i, b] = sum_r cons[o, r, i] wbar[r, b]
+        self.DX = np.empty((n_out, n1, B))  # DX[o, i, b] = dE/dy[o, b] xt[i, b]
+        self.y = np.empty((n_out, B))
+        self.err = np.empty((n_out, B))
+        self.dy = np.empty((n_out, B))
         self.gbuf = np.empty((R, B))
         self.sbuf = np.empty(B)
         self.dlm = np.empty((n * M, B))
@@ -161,9 +177,9 @@ class _FastEpoch:
         self.G = np.empty((P, P))
         self.G_t = torch.from_numpy(self.G)
         self.Gdiag = self.G.reshape(-1)[:: P + 1]
-        self.b = np.empty((R, n1 * O))
+        self.GF = self.G.T  # Fortran-ordered view of the same buffer
+        self.b = np.empty((R, n1 * n_out))
         self.b_t = torch.from_numpy(self.b)
-        self.b2_t = self.b_t.view(P, O)
         mfs = [int(m) for m in L.n_mfs]
         self.grid = L.rules == "grid" and np.array_equal(
             L.rule_mf.numpy(),
@@ -201,12 +217,9 @@ class _FastEpoch:
         self.e = np.empty((n, M, B))
         self.emin = np.empty((n, B))
         self.esum = np.empty((n, B))
-        # W = mubar_1 (x) ... (x) mubar_n, built in stages (the last stage is W itself)
-        self.wstages, size = [], mfs[0]
-        for k in range(1, n):
-            self.wstages.append(np.empty((size, mfs[k], B)))
-            size *= mfs[k]
-        self.W = np.empty((mfs[0], B)) if n == 1 else self.wstages[-1].reshape(R, B)
+        # W = mubar_1 (x) ... (x) mubar_n (row-wise Kronecker products, in stages)
+        self.w_plan, W = _kron_plan(self.e[0, : mfs[0]], [self.e[k, : mfs[k]] for k in range(1, n)])
+        self.W = np.empty((mfs[0], B)) if n == 1 else W
         # unordered MF pairs (a <= a') per input, as rows of e.reshape(n M, B)
         pair_tab, ia, ja, npairs = [], [], [], []
         for k, m in enumerate(mfs):
@@ -220,9 +233,14 @@ class _FastEpoch:
                     cnt += 1
             pair_tab.append(tab)
             npairs.append(cnt)
-        self.ia, self.ja = np.array(ia), np.array(ja)
-        self.Sa = np.empty((len(ia), B))
         self.S = np.empty((len(ia), B))
+        # S rows of input k, first MF a: mubar[k, a] * mubar[k, a:m_k] (contiguous rows)
+        self.pair_plan, row = [], 0
+        e_t, S_t = torch.from_numpy(self.e), torch.from_numpy(self.S)
+        for k, m in enumerate(mfs):
+            for a in range(m):
+                self.pair_plan.append((e_t[k, a][None, :], e_t[k, a:m], S_t[row : row + m - a]))
+                row += m - a
         self.pair_off = off = np.cumsum([0, *npairs])
         iq, jq = np.triu_indices(n1)
         nq = iq.size
@@ -232,24 +250,19 @@ class _FastEpoch:
         # inputs >= split, times U); the split that materialises the fewest rows is used.
         rows = [math.prod(npairs[:s]) + math.prod(npairs[s:]) * nq for s in range(1, n + 1)]
         self.split = split = 1 + int(np.argmin(rows))
-        self.left = []  # stages of the left Kronecker product (the last one is the factor)
-        size = npairs[0]
-        for k in range(1, split):
-            self.left.append(np.empty((size, npairs[k], B)))
-            size *= npairs[k]
-        self.QL = self.S[: off[1]] if split == 1 else self.left[-1].reshape(size, B)
-        self.right = []
-        size = npairs[split] if split < n else 1
-        for k in range(split + 1, n):
-            self.right.append(np.empty((size, npairs[k], B)))
-            size *= npairs[k]
+        S = self.S
+        self.left_plan, self.QL = _kron_plan(
+            S[off[0] : off[1]], [S[off[k] : off[k + 1]] for k in range(1, split)])
         self.U = U
         self.QL_t = torch.from_numpy(self.QL)
         if split == n:  # the right factor is U itself, a constant
+            self.right_plan = []
             self.QR_t = torch.from_numpy(U)
         else:
-            self.right_U = np.empty((size, nq, B))
-            self.QR_t = torch.from_numpy(self.right_U.reshape(size * nq, B))
+            self.right_plan, right = _kron_plan(
+                S[off[split] : off[split + 1]],
+                [S[off[k] : off[k + 1]] for k in range(split + 1, n)] + [U])
+            self.QR_t = torch.from_numpy(right)
         nQ = math.prod(npairs)
         qtab = np.empty((n1, n1), dtype=np.int64)
         qtab[iq, jq] = qtab[jq, iq] = np.arange(nq)
@@ -259,7 +272,7 @@ class _FastEpoch:
         for k in range(n):
             pidx += strides[k] * pair_tab[k][rule_mf[:, k][:, None], rule_mf[:, k][None, :]]
         idx = pidx[:, None, :, None] * nq + qtab[None, :, None, :]
-        self.gidx = np.ascontiguousarray(idx.reshape(self.P, self.P))
+        self.gidx_t = torch.from_numpy(np.ascontiguousarray(idx.reshape(-1)))
         self.H = np.empty(nQ * nq)  # C order over (p_1..p_n, q) = (left rows, right rows)
         self.H_t = torch.from_numpy(self.H).view(self.QL.shape[0], -1)
 
@@ -299,14 +312,10 @@ class _FastEpoch:
             e *= -0.5
             np.exp(e, out=e)
             e /= self._reduce(e, np.add, self.esum)[:, None, :]  # per-input mubar [n, M, B]
-            mfs = self.mfs
             if self.n == 1:
-                self.W[...] = e[0, : mfs[0]]
-            else:
-                prev = e[0, : mfs[0]]
-                for k, buf in enumerate(self.wstages, start=1):
-                    np.multiply(prev[:, None, :], e[k, : mfs[k]][None, :, :], out=buf)
-                    prev = buf.reshape(-1, self.B)
+                self.W[...] = e[0, : self.mfs[0]]
+            for a, b, out in self.w_plan:
+                torch.mul(a, b, out=out)
         else:
             q = self.selT @ (z * z).reshape(-1, self.B)  # -2 log w [R, B]
             W = self.W
@@ -319,24 +328,14 @@ class _FastEpoch:
     def gram(self) -> np.ndarray:
         """``Phi^T Phi`` into ``self.G`` (after :meth:`forward`)."""
         if self.grid:
-            e2 = self.e.reshape(-1, self.B)
-            np.take(e2, self.ia, axis=0, out=self.Sa)
-            np.take(e2, self.ja, axis=0, out=self.S)
-            self.S *= self.Sa
-            off, B, S = self.pair_off, self.B, self.S
-            prev = S[off[0] : off[1]]
-            for k, buf in enumerate(self.left, start=1):
-                np.multiply(prev[:, None, :], S[None, off[k] : off[k + 1]], out=buf)
-                prev = buf.reshape(-1, B)
-            s = self.split
-            if s < self.n:
-                prev = S[off[s] : off[s + 1]]
-                for k, buf in enumerate(self.right, start=s + 1):
-                    np.multiply(prev[:, None, :], S[None, off[k] : off[k + 1]], out=buf)
-                    prev = buf.reshape(-1, B)
-                np.multiply(prev[:, None, :], self.U[None], out=self.right_U)
+            for a, b, out in self.pair_plan:
+                torch.mul(a, b, out=out)
+            for a, b, out in self.left_plan:
+                torch.mul(a, b, out=out)
+            for a, b, out in self.right_plan:
+                torch.mul(a, b, out=out)
             torch.mm(self.QL_t, self.QR_t.T, out=self.H_t)
-            np.take(self.H, self.gidx, out=self.G)
+            torch.index_select(self.H_t.view(-1), 0, self.gidx_t, out=self.G_t.view(-1))
         else:
             np.multiply(self.W[:, None, :], self.xtT[None, :, :], out=self.Phi)
             torch.mm(self.Phi_t, self.Phi_t.T, out=self.G_t)
@@ -351,11 +350,16 @@ class _FastEpoch:
         d = self.Gdiag
         d *= 1.0 + self.ridge
         d += 1e-300  # a rule that never fires: zero column, zero pivot
-        torch.mm(self.W_t, self.XY, out=self.b_t)  # Phi^T Y as [R, (n+1) O] = [P, O]
-        Lc, info = torch.linalg.cholesky_ex(self.G_t)
-        if int(info) != 0:
+        torch.mm(self.W_t, self.XY, out=self.b_t)  # Phi^T Y as [R, (n+1) n_out] = [P, n_out]
+        # LAPACK dpotrf in place on G (symmetric, so its C-ordered buffer is a valid
+        # Fortran-ordered matrix: no copy), then dpotrs
+        factor, info = _dpotrf(self.GF, lower=1, clean=0, overwrite_a=1)
+        if info != 0:
             return None
-        self.consT[...] = torch.cholesky_solve(self.b2_t, Lc).numpy()
+        theta, info = _dpotrs(factor, self.b.reshape(self.P, self.n_out), lower=1)
+        if info != 0:  # pragma: no cover - dpotrs only fails on bad arguments
+            return None
+        self.consT[...] = theta
         rmse = self.outputs(refresh=False)
         if not math.isfinite(rmse):
             return None
@@ -365,12 +369,12 @@ class _FastEpoch:
     def outputs(self, refresh: bool = True) -> float:
         """Outputs ``y`` and residual ``err`` for the current consequents (after
         :meth:`forward`); returns the RMSE.  ``y[o, b] = sum_i xt[i, b] T[o, i, b]`` with
-        ``T = cons[o, :, i] @ wbar`` (no ``[O, R, B]`` array)."""
-        cons = self.cons  # [O, R, n1]
+        ``T = cons[o, :, i] @ wbar`` (no ``[n_out, R, B]`` array)."""
+        cons = self.cons  # [n_out, R, n1]
         np.copyto(self.cons_oir, cons.transpose(0, 2, 1))
         np.copyto(self.cons_roi, cons.transpose(1, 0, 2))
         T = self.T
-        np.matmul(self.cons_oir, self.W, out=T)  # [O, n1, R] @ [R, B]
+        np.matmul(self.cons_oir, self.W, out=T)  # [n_out, n1, R] @ [R, B]
         T *= self.xtT
         np.sum(T, axis=1, out=self.y)
         err = np.subtract(self.y, self.YT, out=self.err)
@@ -380,13 +384,13 @@ class _FastEpoch:
     def gradient(self) -> np.ndarray:
         """``[d MSE / d centres, d MSE / d log_sigma]`` (flat; a view of a buffer), in closed
         form, for the state left by :meth:`forward` and :meth:`outputs`."""
-        B, O = self.B, self.O
-        dy = np.multiply(self.err, 2.0 / (B * O), out=self.dy)
+        B, n_out = self.B, self.n_out
+        dy = np.multiply(self.err, 2.0 / (B * n_out), out=self.dy)
         g, s = self.gbuf, self.sbuf
         # g[r, b] = dE/dwbar = sum_{o, i} cons[o, r, i] dy[o, b] xt[i, b]
         DX = np.multiply(dy[:, None, :], self.xtT, out=self.DX)
         np.matmul(self.cons_roi.reshape(self.R, -1), DX.reshape(-1, B), out=g)
-        if O == 1:
+        if n_out == 1:
             np.multiply(dy[0], self.y[0], out=s)
         else:
             np.einsum("ob,ob->b", dy, self.y, out=s)
@@ -416,6 +420,10 @@ class HybridTrainer:
         allows fewer samples than consequent parameters.
     keep_best: remember the state of lowest training RMSE (MATLAB returns that FIS).
     """
+
+    #: use the NumPy epoch (:class:`_FastEpoch`) where it applies; the tests switch it off to
+    #: compare against the torch implementation
+    _fast_enabled = True
 
     def __init__(
         self,
@@ -476,6 +484,8 @@ class HybridTrainer:
     def _fast_for(self, X: torch.Tensor, Y: torch.Tensor) -> _FastEpoch | None:
         """The NumPy workspace for ``(X, Y)``, or None where the torch path is needed (not
         float64 on the CPU, or ridge 0, which is solved rank-revealing)."""
+        if not self._fast_enabled:
+            return None
         L = self.layer
         ws = self._ws
         if (ws is not None and X is ws.X_src and Y is ws.Y_src and X._version == ws.X_ver
