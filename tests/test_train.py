@@ -191,3 +191,19 @@ def test_spectraquest_detection_protocols(tmp_path, sq_root, protocol, extra, mo
     if protocol == "train_low_test_high":
         assert loads[split["train"]].max() <= 50 < loads[split["test"]].min()
     assert not set(store.run_ids[split["train"]]) & set(store.run_ids[split["test"]])
+
+
+def test_model_that_cannot_train_on_the_task_fails_before_training(tmp_path, synthetic_store):
+    # The paper's regression encoding with two codes cannot represent six classes.
+    cfg = _cfg(tmp_path, ["task=diagnosis", "task.output_mode=regression", "task.class_codes=[2,10]",
+                          "data=store", f"data.path={synthetic_store}"])
+    with pytest.raises(ValueError, match="class_codes"):
+        run(cfg, tmp_path)
+    assert not (tmp_path / "metrics.json").exists()
+
+
+def test_missing_dataset_without_generation_prints_the_command(tmp_path):
+    missing = tmp_path / "none.h5"
+    cfg = _cfg(tmp_path, [f"data.path={missing}", "data.generate_if_missing=false"])
+    with pytest.raises(FileNotFoundError, match=r"gearnet simulate --out .*none\.h5"):
+        run(cfg, tmp_path)

@@ -1,0 +1,59 @@
+"""Every config group combination the README mentions composes and resolves."""
+
+from __future__ import annotations
+
+import itertools
+
+import pytest
+from omegaconf import OmegaConf, open_dict
+
+from gearnet.config import CONFIG_DIR, compose
+
+GROUPS = {
+    "task": ["detection", "diagnosis"],
+    "data": ["simulated", "simulated_noisy", "spectraquest", "store"],
+    "physics": ["default", "recalled"],
+    "model": ["anfis", "svm", "knn", "rf"],
+}
+
+
+def test_every_readme_group_option_exists():
+    for group, options in GROUPS.items():
+        assert sorted(p.stem for p in (CONFIG_DIR / group).glob("*.yaml")) == sorted(options), group
+
+
+@pytest.mark.parametrize("debug", [None, "fast"])
+def test_all_combinations_compose_and_resolve(tmp_path, debug):
+    for combo in itertools.product(*GROUPS.values()):
+        overrides = [f"{g}={o}" for g, o in zip(GROUPS, combo, strict=True)]
+        if debug:
+            overrides.append(f"debug={debug}")
+        if "data=spectraquest" in overrides:
+            overrides.append(f"data.root={tmp_path}")
+        if "data=store" in overrides:
+            overrides.append(f"data.path={tmp_path / 'x.h5'}")
+        cfg = compose(overrides, return_hydra_config=True)
+        with open_dict(cfg):
+            cfg.hydra.runtime.output_dir = str(tmp_path)
+            del cfg["hydra"]
+            cfg.paths.output_dir = str(tmp_path)
+        resolved = OmegaConf.to_container(cfg, resolve=True, throw_on_missing=True)
+        assert resolved["task"]["name"] == combo[0]
+        assert resolved["model"]["name"] == combo[3]
+        assert resolved["features"]["k"] == 3  # the paper's setup is the default
+        if combo[3] == "anfis":
+            assert resolved["model"]["n_mfs"] == 2 and resolved["model"]["learning"] == "hybrid"
+        if debug is None:
+            assert resolved["trainer"]["max_epochs"] == 200
+
+
+def test_paper_defaults():
+    cfg = compose([])
+    assert cfg.task.name == "diagnosis" and cfg.model.name == "anfis" and cfg.data.kind == "simulated"
+    assert cfg.data.segments_per_class == 533 and len(cfg.data.classes) == 6
+    assert cfg.data.test_fraction == 0.2 and cfg.data.protocol == "stratified"
+    det = compose(["task=detection"])
+    assert list(det.task.class_codes) == [2, 10]  # paper: 2 = healthy, 10 = faulty
+    # paths never depend on the working directory
+    assert OmegaConf.to_container(cfg.paths, resolve=False)["root_dir"] == "${gearnet_root:}"
+    assert cfg.paths.root_dir == str(CONFIG_DIR.parent)
