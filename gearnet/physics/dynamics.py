@@ -50,6 +50,8 @@ __all__ = [
     "GearboxModel",
     "StiffnessTable",
     "FastSolver",
+    "prefix_products",
+    "triangle_average",
     "simulate_reference",
     "quantize_phase",
     "design_antialias_fir",
@@ -61,6 +63,9 @@ __all__ = [
 ANALYSER_FACTOR = 2.56
 N_DOF = 6
 N_STATE = 2 * N_DOF
+# A stiffness-table breakpoint is a kink (tooth-pair entry/exit) where its second difference
+# exceeds this fraction of k_max.
+KINK_REL = 1e-2
 
 
 @dataclass(frozen=True)
@@ -180,6 +185,9 @@ class GearboxModel:
     def static_state(self, k_n_per_m: float, torque_nm: float = 1.0) -> np.ndarray:
         """Static equilibrium ``[q, 0]`` at stiffness ``k`` with the pinion at its nominal angle
         (``u1 = 0``; the rigid-body coordinate is free, the mesh and coupling deflections are not)."""
+        if not (math.isfinite(k_n_per_m) and k_n_per_m > 0):
+            raise ValueError(f"k_n_per_m = {k_n_per_m!r}: a static equilibrium needs a mesh "
+                             f"stiffness > 0 (the mesh carries the torque)")
         kk = self.stiffness_matrix(k_n_per_m)
         e1 = np.zeros(N_DOF)
         e1[2] = 1.0
@@ -238,10 +246,28 @@ class StiffnessTable:
         self.total = float(self.cum[-1])  # integral over one revolution (N rad/m)
         self.k_min, self.k_max = float(k.min()), float(k.max())
         self.k_mean = self.total / (2 * np.pi)
+        # kinks: breakpoints where the slope changes by more than 1 % of k_max over a cell (the
+        # tooth-pair entries and exits; the smooth parts change by ~1e-5 there)
+        slope = np.diff(self.k) / seg
+        jump = np.abs(slope - np.roll(slope, 1)) * np.minimum(seg, np.roll(seg, 1))
+        self.kink_angle = self.angle[:-1][jump > KINK_REL * max(self.k_max, 1e-300)]
+
+    def kinks_in(self, theta0_rad: np.ndarray, dtheta_rad: float) -> np.ndarray:
+        """Number of kinks (:attr:`kink_angle`) inside each step ``[theta0, theta0 + dtheta)``."""
+        a = np.mod(np.asarray(theta0_rad, dtype=float), 2 * np.pi)
+        ext = np.concatenate([self.kink_angle, self.kink_angle + 2 * np.pi])
+        return np.searchsorted(ext, a + dtheta_rad, side="left") - np.searchsorted(ext, a, side="left")
 
     @classmethod
     def from_curve(cls, curve) -> StiffnessTable:
         return cls(curve.angle_rad, curve.k_n_per_m)
+
+    def start_stiffness(self, theta_rad: float) -> float:
+        """Stiffness of the static equilibrium a run starts from at pinion angle ``theta_rad``:
+        ``k_t(theta)``, or the revolution mean where the mesh carries (almost) no load there
+        (``k_t < 1 %`` of the mean: a missing tooth in single contact has no static equilibrium)."""
+        k = float(self.at(theta_rad))
+        return k if k >= 1e-2 * self.k_mean else self.k_mean
 
     def at(self, theta_rad) -> np.ndarray:
         """k_t at pinion angles (any real values; wrapped to one revolution)."""
@@ -311,7 +337,7 @@ def simulate_reference(model: GearboxModel, table: StiffnessTable, *, speed_rpm:
     nominal_angle = angle == "nominal"
     omega = 2 * np.pi * speed_rpm / 60.0
     if x0 is None:
-        x0 = model.static_state(float(table.at(phase_rad)), load_nm)
+        x0 = model.static_state(table.start_stiffness(phase_rad), load_nm)
     b = model.input_vector(load_nm)
     a0 = model.state_matrix(0.0)
     da = model.state_matrix(1.0) - a0  # A(k) = a0 + k da
@@ -369,11 +395,16 @@ class FastSolver:
     """
 
     def __init__(self, model: GearboxModel, fs_internal_hz: float, k_max_n_per_m: float,
-                 tol: float = 1e-11, terms_per_piece: int = 24) -> None:
+                 tol: float = 1e-11, terms_per_piece: int = 24, kink_substeps: int = 8) -> None:
         if not (math.isfinite(k_max_n_per_m) and k_max_n_per_m > 0):
             raise ValueError(f"k_max_n_per_m = {k_max_n_per_m!r}: expected a finite value > 0")
         if not (math.isfinite(fs_internal_hz) and fs_internal_hz > 0):
             raise ValueError(f"fs_internal_hz = {fs_internal_hz!r}: expected a finite value > 0")
+        if isinstance(kink_substeps, bool) or int(kink_substeps) != kink_substeps or kink_substeps < 1:
+            raise ValueError(f"kink_substeps = {kink_substeps!r}: expected an integer >= 1")
+        self.kink_substeps = int(kink_substeps)
+        self._sub: FastSolver | None = None
+        self._tol, self._terms = tol, terms_per_piece
         self.model = model
         self.fs_internal_hz = float(fs_internal_hz)
         self.h = 1.0 / self.fs_internal_hz
@@ -470,8 +501,85 @@ class FastSolver:
         return out.reshape(kbar.size, n, n)
 
     # -- simulation ----------------------------------------------------------------------------
+    def step_matrices(self, table: StiffnessTable, theta0_rad: np.ndarray, dtheta_rad: float,
+                      omega_rad_s: float) -> np.ndarray:
+        """Augmented step matrices ``Phi_n`` (``x_{n+1} = Phi_n x_n``) for the steps starting at
+        nominal pinion angles ``theta0_rad`` (one step = ``dtheta_rad`` = ``Omega h``).
+
+        A step that contains a kink of k_t (tooth-pair entry or exit, :meth:`StiffnessTable.kinks_in`)
+        is the product of ``kink_substeps`` Magnus steps of ``h / kink_substeps``: the Magnus
+        truncation error of a step across a kink depends on where in the step the kink falls,
+        which differs from tooth to tooth when the mesh period is not a whole number of steps.
+        """
+        theta0 = np.asarray(theta0_rad, dtype=float)
+        kbar, j2 = table.step_stats(theta0, dtheta_rad)
+        phis = self.step_matrix(kbar, j2 / omega_rad_s**2)
+        s = self.kink_substeps
+        if s > 1:
+            sel = np.flatnonzero(table.kinks_in(theta0, dtheta_rad) > 0)
+            if sel.size:
+                sub = self._sub_solver()
+                th = theta0[sel][:, None] + (dtheta_rad / s) * np.arange(s)
+                kb, jj = table.step_stats(th.ravel(), dtheta_rad / s)
+                m = sub.step_matrix(kb, jj / omega_rad_s**2).reshape(sel.size, s, N_STATE + 1,
+                                                                     N_STATE + 1)
+                prod = m[:, 0]
+                for i in range(1, s):
+                    prod = m[:, i] @ prod
+                phis[sel] = prod
+        return phis
+
+    def _sub_solver(self) -> FastSolver:
+        if self._sub is None:
+            self._sub = FastSolver(self.model, self.fs_internal_hz * self.kink_substeps,
+                                   self.k_hi, tol=self._tol, terms_per_piece=self._terms,
+                                   kink_substeps=1)
+        return self._sub
+
+    def output_rows(self, outputs) -> tuple[np.ndarray, np.ndarray, dict[str, slice]]:
+        """Linear read-outs of the augmented state: output ``= (R0 + k_t R1) x`` at unit torque.
+
+        ``accel`` = ``y1''`` (needs the point stiffness k_t), ``deflection`` = mesh deflection,
+        ``pinion_y`` = ``y1``, ``states`` = the 12 states.  Returns ``R0, R1 [n_rows, 13]`` and
+        the row slice of each output.
+        """
+        p = self.model.params
+        n = N_STATE + 1
+        r0, r1, where = [], [], {}
+        for name in outputs:
+            if name in where:
+                continue
+            lo = len(r0)
+            if name == "accel":
+                a0 = np.zeros(n)
+                a0[0] = -p.bearing_stiffness_n_per_m / p.mass_pinion_kg
+                a0[N_DOF] = -p.bearing_damping_n_s_per_m / p.mass_pinion_kg
+                a1 = np.zeros(n)
+                a1[:N_DOF] = self.model.w / p.mass_pinion_kg
+                a1[N_DOF:N_STATE] = p.mesh_damping_s * self.model.w / p.mass_pinion_kg
+                r0.append(a0)
+                r1.append(a1)
+            elif name == "deflection":
+                row = np.zeros(n)
+                row[:N_DOF] = self.model.w
+                r0.append(row)
+                r1.append(np.zeros(n))
+            elif name == "pinion_y":
+                row = np.zeros(n)
+                row[0] = 1.0
+                r0.append(row)
+                r1.append(np.zeros(n))
+            elif name == "states":
+                r0.extend(np.eye(n)[:N_STATE])
+                r1.extend(np.zeros((N_STATE, n)))
+            else:
+                raise ValueError(f"unknown output {name!r}: expected accel, deflection, "
+                                 f"pinion_y or states")
+            where[name] = slice(lo, len(r0))
+        return np.array(r0), np.array(r1), where
+
     def simulate(self, table: StiffnessTable, *, speed_rpm: float, load_nm, phase_rad,
-                 n_steps: int, record_from: int = 0, outputs=("accel",),
+                 n_steps: int, record_from: int = 0, outputs=("accel",), method: str = "auto",
                  block_steps: int = 1024, dtype=np.float64) -> dict[str, np.ndarray]:
         """Simulate R runs that share ``table`` and ``speed_rpm`` for ``n_steps`` steps each.
 
@@ -479,9 +587,17 @@ class FastSolver:
         ``phase_rad[r]`` (rounded to whole steps, :func:`quantize_phase`) with nominal speeds;
         the response is linear in the torque, so runs are computed for 1 N m and scaled by
         ``load_nm[r]``.  Run r starts at global step ``phase_r / (Omega h)`` so that all runs see
-        the same stiffness at every global step.  Returns ``{"accel": [R, n]}`` (``y1''`` in
+        the same step matrix at every global step.  Returns ``{"accel": [R, n]}`` (``y1''`` in
         m/s^2 at ``t = (record_from + i) h``) and on request ``"deflection"`` (mesh deflection,
-        m) and ``"states"`` ([R, n, 12]), ``n = n_steps - record_from``.
+        m), ``"pinion_y"`` (``y1``, m) and ``"states"`` ([R, n, 12]), ``n = n_steps - record_from``.
+
+        ``method``: ``"periodic"`` needs a whole number P of steps per revolution
+        (``fs_internal_hz * 60 / speed_rpm``); the step matrices then repeat every P steps and the
+        runs are advanced a revolution at a time with the composed one-revolution map, the samples
+        inside the revolutions being linear read-outs of the revolution-start states (see
+        docs/physics.md).  ``"lockstep"`` steps all runs together, one [R, 13] x [13, 13] product
+        per step (any speed).  ``"auto"`` (default) takes ``"periodic"`` where it applies.  Both
+        give the same result to rounding.
         """
         phase = np.atleast_1d(np.asarray(phase_rad, dtype=float))
         n_runs = phase.size
@@ -490,31 +606,56 @@ class FastSolver:
             raise ValueError(f"speed_rpm = {speed_rpm!r}: expected a finite value > 0")
         if not 0 <= record_from < n_steps:
             raise ValueError(f"record_from = {record_from}: expected 0 <= record_from < n_steps = {n_steps}")
-        for name in outputs:
-            if name not in ("accel", "deflection", "states"):
-                raise ValueError(f"unknown output {name!r}: expected accel, deflection or states")
+        if method not in ("auto", "periodic", "lockstep"):
+            raise ValueError(f"method = {method!r}: expected 'auto', 'periodic' or 'lockstep'")
+        r0, r1, where = self.output_rows(outputs)
         omega = 2 * np.pi * speed_rpm / 60.0
         dtheta = omega * self.h
+        steps_per_rev = self.fs_internal_hz * 60.0 / speed_rpm
+        period = int(round(steps_per_rev))
+        periodic_ok = abs(steps_per_rev - period) <= 1e-9 * steps_per_rev
+        if method == "periodic" and not periodic_ok:
+            raise ValueError(f"method = 'periodic' needs a whole number of steps per revolution: "
+                             f"fs_internal_hz * 60 / speed_rpm = {steps_per_rev!r}")
+        if periodic_ok:  # exactly P steps per revolution: theta_n = (n mod P) * 2 pi / P
+            dtheta = 2 * np.pi / period
         start = np.rint(np.mod(phase, 2 * np.pi) / dtheta).astype(np.int64)
-        phase_q = start * dtheta
-        n_out = n_steps - record_from
-        res = {name: np.empty((n_runs, n_out) + ((N_STATE,) if name == "states" else ()), dtype)
-               for name in outputs}
-        order = np.argsort(start, kind="stable")
+        if periodic_ok:
+            start = np.mod(start, period)
         x0 = np.zeros((n_runs, N_STATE + 1))
         for r in range(n_runs):
-            x0[r, :N_STATE] = self.model.static_state(float(table.at(phase_q[r])), 1.0)
+            x0[r, :N_STATE] = self.model.static_state(table.start_stiffness(start[r] * dtheta), 1.0)
             x0[r, N_STATE] = 1.0
+        if periodic_ok and method != "lockstep":
+            vals = self._periodic(table, omega, dtheta, period, start, x0, n_steps, record_from,
+                                  r0, r1, block_steps)
+        else:
+            vals = self._lockstep(table, omega, dtheta, start, x0, n_steps, record_from, r0, r1,
+                                  start.max() + n_steps, block_steps)[0]
+        vals *= load[:, None, None]
+        res = {}
+        for name in outputs:
+            v = vals[:, :, where[name]]
+            res[name] = (v if name == "states" else v[:, :, 0]).astype(dtype, copy=False)
+        return res
+
+    def _lockstep(self, table, omega, dtheta, start, x0, n_steps, record_from, r0, r1, g_end,
+                  block_steps, phis_of=None):
+        """Step all runs together over global steps ``[0, g_end)``; returns the read-outs of the
+        recorded steps that fall in that range ``[R, n_out, rows]`` and the states at ``g_end``."""
+        n_runs = start.size
+        n_out = n_steps - record_from
+        vals = np.zeros((n_runs, n_out, r0.shape[0]))
+        order = np.argsort(start, kind="stable")
         x = np.zeros((n_runs, N_STATE + 1))
-        total = int(start.max()) + n_steps
         hist = np.empty((block_steps, n_runs, N_STATE + 1))
         ptr = 0
-        for g0 in range(0, total, block_steps):
-            g = np.arange(g0, min(g0 + block_steps, total))
+        for g0 in range(0, g_end, block_steps):
+            g = np.arange(g0, min(g0 + block_steps, g_end))
             theta = g * dtheta
-            kbar, j2 = table.step_stats(theta, dtheta)
-            phis_t = np.ascontiguousarray(
-                np.swapaxes(self.step_matrix(kbar, j2 / omega**2), 1, 2))
+            phis = (self.step_matrices(table, theta, dtheta, omega) if phis_of is None
+                    else phis_of(g0, g0 + g.size))
+            phis_t = np.ascontiguousarray(np.swapaxes(phis, 1, 2))
             for i in range(g.size):
                 while ptr < n_runs and start[order[ptr]] == g[i]:
                     x[order[ptr]] = x0[order[ptr]]
@@ -526,48 +667,129 @@ class FastSolver:
                 lo = max(g0, start[r] + record_from)
                 hi = min(g0 + g.size, start[r] + n_steps)
                 if lo < hi:
-                    self._emit(res, r, lo - start[r] - record_from, hist[lo - g0:hi - g0, r],
-                               k_point[lo - g0:hi - g0], load[r])
-        return res
+                    h = hist[lo - g0:hi - g0, r]
+                    c0 = lo - start[r] - record_from
+                    vals[r, c0:c0 + hi - lo] = h @ r0.T + k_point[lo - g0:hi - g0, None] * (h @ r1.T)
+        while ptr < n_runs and start[order[ptr]] == g_end:  # runs that start at g_end
+            x[order[ptr]] = x0[order[ptr]]
+            ptr += 1
+        return vals, x
 
-    def _emit(self, res, r, c0, hist_r, k_point_r, load_r):
-        n = hist_r.shape[0]
-        for name, arr in res.items():
-            if name == "accel":
-                arr[r, c0:c0 + n] = self.model.pinion_accel(hist_r[:, :N_STATE], k_point_r) * load_r
-            elif name == "deflection":
-                arr[r, c0:c0 + n] = hist_r[:, :N_DOF] @ self.model.w * load_r
-            else:
-                arr[r, c0:c0 + n] = hist_r[:, :N_STATE] * load_r
+    def _periodic(self, table, omega, dtheta, period, start, x0, n_steps, record_from, r0, r1,
+                  block_steps):
+        """The periodic path: P = ``period`` steps per revolution, step matrices ``Phi_p``."""
+        n_runs = start.size
+        phis = self.step_matrices(table, np.arange(period) * dtheta, dtheta, omega)  # [P, 13, 13]
+        # 1) first revolution (global steps [0, P)) in lock-step: runs start inside it
+        vals, x = self._lockstep(table, omega, dtheta, start, x0, n_steps, record_from, r0, r1,
+                                 period, block_steps, phis_of=lambda a, b: phis[a:b])
+        g_end = int(start.max()) + n_steps
+        n_rev = -(-g_end // period)  # revolutions j = 0 .. n_rev-1 cover [0, n_rev P)
+        if n_rev <= 1:
+            return vals
+        # 2) one-revolution maps from the revolution start: Q_p = Phi_{p-1} ... Phi_0
+        q = prefix_products(phis)  # [P + 1, 13, 13], q[P] = one-revolution map M
+        # 3) revolution-start states x(jP), j = 1 .. n_rev - 1: x_{j+1} = M x_j
+        m_t = q[period].T
+        xs = np.empty((n_runs, n_rev - 1, N_STATE + 1))
+        xs[:, 0] = x
+        for j in range(1, n_rev - 1):
+            xs[:, j] = xs[:, j - 1] @ m_t
+        # 4) read-outs inside the revolutions: value(jP + p) = (R0 + k_p R1) Q_p x_j
+        k_point = table.at(np.arange(period) * dtheta)
+        g_rows = (np.einsum("fs,pst->pft", r0, q[:period])
+                  + k_point[:, None, None] * np.einsum("fs,pst->pft", r1, q[:period]))
+        n_rows = r0.shape[0]
+        g_flat = g_rows.reshape(period * n_rows, N_STATE + 1).T  # [13, P * rows]
+        chunk = max(1, int(2**24 // (period * n_rows * max(1, n_rev - 1))))
+        for c in range(0, n_runs, chunk):
+            sel = slice(c, min(c + chunk, n_runs))
+            block = (xs[sel].reshape(-1, N_STATE + 1) @ g_flat).reshape(
+                xs[sel].shape[0], (n_rev - 1) * period, n_rows)  # global steps [P, n_rev P)
+            for i, r in enumerate(range(sel.start, sel.stop)):
+                lo = max(period, start[r] + record_from)
+                hi = start[r] + n_steps
+                if lo < hi:
+                    c0 = lo - start[r] - record_from
+                    vals[r, c0:c0 + hi - lo] = block[i, lo - period:hi - period]
+        return vals
+
+
+def prefix_products(mats: np.ndarray, block: int | None = None) -> np.ndarray:
+    """Prefix products ``Q_0 = I, Q_{p+1} = A_p Q_p`` of a stack ``mats [P, n, n]`` ->
+    ``[P + 1, n, n]``, by a blocked scan: prefixes inside ~sqrt(P) blocks for all blocks at once
+    (batched matmul), then the block-start products, then one batched product."""
+    mats = np.asarray(mats)
+    n_p, n = mats.shape[0], mats.shape[-1]
+    blk = max(1, int(math.ceil(math.sqrt(n_p)))) if block is None else int(block)
+    n_blk = -(-n_p // blk)
+    pad = np.broadcast_to(np.eye(n), (n_blk * blk - n_p, n, n))
+    a = np.concatenate([mats, pad]).reshape(n_blk, blk, n, n)
+    inner = np.empty((n_blk, blk + 1, n, n))
+    inner[:, 0] = np.eye(n)
+    for i in range(blk):
+        inner[:, i + 1] = a[:, i] @ inner[:, i]
+    heads = np.empty((n_blk + 1, n, n))
+    heads[0] = np.eye(n)
+    for b in range(n_blk):
+        heads[b + 1] = inner[b, blk] @ heads[b]
+    out = (inner[:, :blk] @ heads[:n_blk, None]).reshape(n_blk * blk, n, n)
+    return np.concatenate([out[:n_p], heads[n_blk][None]])  # the identity padding leaves Q_P
 
 
 # ------------------------------------------------------------------------------------------
 # Anti-alias decimation
 # ------------------------------------------------------------------------------------------
+def triangle_average(y: np.ndarray, h_s: float) -> np.ndarray:
+    """Triangle-weighted mean of ``y''`` around each inner sample, from samples of ``y``.
+
+    ``(y[n+1] - 2 y[n] + y[n-1]) / h^2 = int tri(t - t_n) y''(t) dt`` exactly, with the triangle
+    ``tri(s) = (h - |s|) / h^2`` of width ``2 h`` (a second-order B-spline).  As a pre-filter
+    before sampling ``y''`` it has double zeros at every multiple of ``1 / h``, which is where
+    the components that fold onto low frequencies sit; its pass-band droop ``sinc^2(f h)`` is
+    undone by :func:`design_antialias_fir` with ``triangle=True``.  Returns the ``n - 2`` inner
+    samples (last axis).
+    """
+    y = np.asarray(y, dtype=float)
+    return (y[..., 2:] - 2.0 * y[..., 1:-1] + y[..., :-2]) / (h_s * h_s)
+
+
 def design_antialias_fir(factor: int, pass_frac: float = 1.0 / ANALYSER_FACTOR * 2,
-                         atten_db: float = 90.0) -> np.ndarray:
+                         atten_db: float = 90.0, triangle: bool = False) -> np.ndarray:
     """Kaiser-window low-pass FIR for decimating by ``factor`` (normalised to the input rate).
 
     Pass band up to ``pass_frac`` x the output Nyquist frequency (default 2/2.56 = 0.78125: the
     analyser's usable band fs/2.56); stop band from ``fs_out - f_pass``, so nothing that folds
     into the pass band survives with more than ``-atten_db``.  Odd length (linear phase).
+
+    ``triangle=True``: the input is a :func:`triangle_average` (response ``sinc^2(f/fs_in)``);
+    the taps are then convolved with the 3-tap symmetric FIR that best undoes ``sinc^2`` over the
+    pass band (least squares; residual < 4e-4 at factor 4), so pre-filter x FIR is flat.
     """
     if factor < 1 or int(factor) != factor:
         raise ValueError(f"decimation factor = {factor!r}: expected an integer >= 1")
     factor = int(factor)
-    if factor == 1:
-        return np.array([1.0])
     f_pass = pass_frac * 0.5 / factor  # in units of the input rate
-    f_stop = 1.0 / factor - f_pass
-    numtaps, beta = scipy.signal.kaiserord(atten_db, (f_stop - f_pass) * 2.0)
-    numtaps |= 1
-    return scipy.signal.firwin(numtaps, 0.5 * (f_pass + f_stop), window=("kaiser", beta), fs=1.0)
+    if factor == 1:
+        taps = np.array([1.0])
+    else:
+        f_stop = 1.0 / factor - f_pass
+        numtaps, beta = scipy.signal.kaiserord(atten_db, (f_stop - f_pass) * 2.0)
+        numtaps |= 1
+        taps = scipy.signal.firwin(numtaps, 0.5 * (f_pass + f_stop), window=("kaiser", beta), fs=1.0)
+    if triangle:
+        f = np.linspace(0.0, f_pass, 512)
+        s2 = np.sinc(f) ** 2
+        basis = np.stack([np.ones_like(f), 2 * np.cos(2 * np.pi * f)], axis=1) * s2[:, None]
+        c0, c1 = np.linalg.lstsq(basis, np.ones_like(f), rcond=None)[0]
+        taps = np.convolve(taps, [c1, c0, c1])
+    return taps
 
 
 def antialias_decimate(x: np.ndarray, factor: int, taps: np.ndarray | None = None) -> np.ndarray:
     """Low-pass with :func:`design_antialias_fir` and keep every ``factor``-th sample (zero phase,
     ``scipy.signal.resample_poly``); output sample m is input sample ``factor * m``."""
-    if factor == 1:
-        return np.asarray(x)
     taps = design_antialias_fir(factor) if taps is None else taps
+    if factor == 1 and taps.size == 1:
+        return np.asarray(x) * taps[0]
     return scipy.signal.resample_poly(x, 1, factor, axis=-1, window=taps)

@@ -35,6 +35,7 @@ from .dynamics import (
     StiffnessTable,
     antialias_decimate,
     design_antialias_fir,
+    triangle_average,
 )
 from .faults import FAULT_NAMES, make_fault
 from .geometry import GearPair
@@ -280,7 +281,7 @@ def _context(cfg: GeneratorConfig):
         solver = FastSolver(model, cfg.fs_internal_hz * cfg.substeps, k_max)
         _WORKER_CACHE.clear()
         _WORKER_CACHE[key] = (tables, solver, cfg.settle_s(tables),
-                              design_antialias_fir(cfg.oversample))
+                              design_antialias_fir(cfg.oversample, triangle=True))
     return _WORKER_CACHE[key]
 
 
@@ -290,15 +291,18 @@ def simulate_runs(cfg: GeneratorConfig, runs: list[RunSpec]) -> list[np.ndarray]
     q = cfg.oversample
     seg = cfg.segment_samples
     pad = -(-len(taps) // q) * q  # FIR support on each side, whole output samples
-    n_settle = max(pad, -(-int(math.ceil(settle_s * cfg.fs_internal_hz)) // q) * q)
+    n_settle = max(pad + q, -(-int(math.ceil(settle_s * cfg.fs_internal_hz)) // q) * q)
     n_seg = max(r.n_segments for r in runs)
     n_rec = n_seg * seg * q
     n_steps = n_settle + n_rec + pad
     subs = cfg.substeps
+    # y1 one internal sample beyond each end: the output is the triangle-weighted mean of y1''
+    # around each internal sample (anti-aliased, docs/physics.md), from y1 itself
     out = solver.simulate(tables[runs[0].label], speed_rpm=runs[0].speed_rpm,
                           load_nm=[r.load_nm for r in runs], phase_rad=[r.phase_rad for r in runs],
-                          n_steps=n_steps * subs, record_from=(n_settle - pad) * subs)
-    accel = out["accel"][:, ::subs]
+                          n_steps=(n_steps + 1) * subs, record_from=(n_settle - pad - 1) * subs,
+                          outputs=("pinion_y",))
+    accel = triangle_average(out["pinion_y"][:, ::subs], subs / solver.fs_internal_hz)
     dec = antialias_decimate(accel, q, taps)[:, pad // q: pad // q + n_seg * seg]
     result = []
     for i, run in enumerate(runs):
