@@ -125,6 +125,35 @@ def test_broken_envelope_shows_shaft_frequency(small_store):
     # harmonics there, < 1 % of its envelope spectrum, docs/physics.md)
     assert sh[i20] < 0.01 * sh.max()
     assert sb[i20] > 1000 * sh[i20]
+    # noise-free, the healthy shaft line is a numerical trace only: measured 8e-6 of the
+    # strongest envelope line (point-sampled y1'' before the triangle-averaged output: 4e-3)
+    assert sh[i20] < 1e-4 * sh.max()
+
+
+def test_envelope_at_shaft_frequency_vs_noise_floor():
+    """Issue: the broken case's envelope spectrum shows f_shaft, the healthy case does not rise
+    above its noise floor there.  White measurement noise at 60 dB SNR (far cleaner than an
+    accelerometer); envelope spectra of 16 runs x 0.2 s averaged; floor = median of the bins
+    between shaft harmonics within 300 Hz."""
+    import scipy.signal
+
+    cfg = make({"classes": {"healthy": {}, "broken": {}}, "segments_per_class": 32,
+                "noise_snr_db": 60.0}, seed=11)
+    plan = build_plan(cfg)
+    level = {}
+    for label in (0, 1):
+        sigs = gen.simulate_runs(cfg, [r for r in plan if r.label == label])
+        x = np.stack([s.reshape(-1) for s in sigs]).astype(np.float64)  # [16, 5120]
+        e = np.abs(scipy.signal.hilbert(x, axis=-1))
+        e -= e.mean(axis=-1, keepdims=True)
+        spec = np.abs(np.fft.rfft(e * np.hanning(e.shape[-1]), axis=-1)).mean(axis=0)
+        f = np.fft.rfftfreq(x.shape[-1], 1 / cfg.fs_hz)
+        off = (np.abs(f - 20.0) <= 300.0) & (np.abs(f / 20.0 - np.round(f / 20.0)) > 0.3)
+        level[label] = 20 * np.log10(spec[np.argmin(np.abs(f - 20.0))] / np.median(spec[off]))
+    # measured: healthy -0.5 ... +0.3 dB (seeds 3-5, 8 runs; +37 dB with the point-sampled
+    # output), broken +78 dB
+    assert abs(level[0]) < 6.0
+    assert level[1] > 40.0
 
 
 def test_faults_depart_only_around_faulty_tooth():
