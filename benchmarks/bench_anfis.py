@@ -9,7 +9,8 @@ Tasks: (a) Jang's sinc (16 rules, 250 epochs, training RMSE); (b) Mackey-Glass (
 data folder is absent) and (c2') the de-duplicated features rms/kurtosis/crest factor.
 Everything runs on one thread (torch and BLAS).
 
-gearnet is timed at the full budget (median of 3 fits).  Peers run in the separate environment
+gearnet is timed at the full budget (median of 3 fits, fixed set-up cost included) and, for
+the same protocol as the peers, by the 20/80-epoch difference (median of 3 fits each).  Peers run in the separate environment
 ``.venv-bench`` (``benchmarks/peers/setup_env.sh``) through ``benchmarks/peers/harness.py``; their
 epochs/s is measured as (E2 - E1) / (t(E2) - t(E1)) from two short fits (E1 = 20, E2 = 80) after a
 discarded 3-epoch warm-up fit, which removes fixed set-up cost; with ``--full`` they also run the full budget once for their accuracy.
@@ -93,7 +94,7 @@ def build_tasks() -> dict:
     return tasks
 
 
-def run_gearnet(task: dict, repeats: int = 3, **kw) -> dict:
+def run_gearnet(task: dict, repeats: int = 3, spans: bool = False, **kw) -> dict:
     if task["kind"] == "regression":
         make = lambda: ANFISRegressor(n_mfs=task["nmfs"], epochs=task["epochs"],  # noqa: E731
                                       standardize=False, **kw)
@@ -108,6 +109,20 @@ def run_gearnet(task: dict, repeats: int = 3, **kw) -> dict:
         times.append(time.perf_counter() - t0)
     dt = float(np.median(times))
     res = {"fit_s": dt, "epochs_per_s": task["epochs"] / dt}
+    if spans:
+        # the peers' protocol: (E2 - E1) / (t(E2) - t(E1)), median of `repeats` fits per span
+        t_span = {}
+        for e in SPANS:
+            ts = []
+            for _ in range(repeats):
+                est_e = make()
+                est_e.set_params(epochs=e)
+                t0 = time.perf_counter()
+                est_e.fit(task["Xtr"], task["ytr"])
+                ts.append(time.perf_counter() - t0)
+            t_span[e] = float(np.median(ts))
+        e1, e2 = SPANS
+        res["span_epochs_per_s"] = (e2 - e1) / (t_span[e2] - t_span[e1])
     if task["kind"] == "regression":
         res["train_rmse"] = float(np.sqrt(np.mean((est.predict(task["Xtr"]) - task["ytr"]) ** 2)))
         res["test_rmse"] = float(np.sqrt(np.mean((est.predict(task["Xte"]) - task["yte"]) ** 2)))
@@ -188,7 +203,7 @@ def main(argv: list[str] | None = None) -> None:
     tasks = build_tasks()
     results = {}
     for name, t in tasks.items():
-        results[name] = {"adam": run_gearnet(t), "matlab": run_gearnet(t, repeats=1,
+        results[name] = {"adam": run_gearnet(t, spans=True), "matlab": run_gearnet(t, repeats=1,
                                                                         step_rule="matlab")}
     peers = run_peers(tasks, full)
     print()
@@ -197,6 +212,8 @@ def main(argv: list[str] | None = None) -> None:
         print(f"--- {name}{feats}: {t['epochs']} epochs")
         g = results[name]["adam"]
         print(f"  gearnet hybrid (adam lr 0.1)  {g['epochs_per_s']:9.1f} epochs/s  {_metric(t, g)}")
+        print(f"    same, peers' protocol ({SPANS[1]}-{SPANS[0]} epoch difference) "
+              f"{g['span_epochs_per_s']:9.1f} epochs/s")
         gm = results[name]["matlab"]
         print(f"  gearnet hybrid (MATLAB rule)  {gm['epochs_per_s']:9.1f} epochs/s  {_metric(t, gm)}")
         fastest = None
@@ -210,7 +227,8 @@ def main(argv: list[str] | None = None) -> None:
                 fastest = (peer, eps)
         if fastest is not None:
             print(f"  ratio gearnet / fastest peer ({fastest[0]}, same run): "
-                  f"{g['epochs_per_s'] / fastest[1]:.1f}x  (target >= 10x)")
+                  f"{g['epochs_per_s'] / fastest[1]:.1f}x full fits, "
+                  f"{g['span_epochs_per_s'] / fastest[1]:.1f}x peers' protocol  (target >= 10x)")
         elif name in REFERENCE_FASTEST:
             p, eps = REFERENCE_FASTEST[name]
             print(f"  ratio vs ANFIS_PEERS.md figure for {p} ({eps} epochs/s, other machine): "

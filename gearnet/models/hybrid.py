@@ -7,8 +7,9 @@ regression mode, the numeric class code).  Each hybrid step
 1. (from the second step on) moves the premise parameters (MF centres and log-widths) by one
    gradient step on that squared error, with the consequents held at their least-squares values;
 2. recomputes the forward pass and solves the consequents of every rule and output by linear
-   least squares in float64 (normal equations with a small ridge term and a Cholesky solve;
-   ``torch.linalg.lstsq(driver="gelsd")``, rank-revealing, when the ridge is 0 or Cholesky fails).
+   least squares in float64 (normal equations with a small ridge term, factorised directly by
+   Cholesky every epoch; ``torch.linalg.lstsq(driver="gelsd")``, rank-revealing, when the ridge
+   is 0 or Cholesky fails).
 
 So after every step the consequents are the exact least-squares optimum for the current premises,
 and the training error recorded for the step is the RMSE at that point -- the quantity MATLAB's
@@ -22,8 +23,11 @@ increase/decrease pairs, judged on a window of the last five errors which restar
 ``"adam"`` applies Adam (``torch.optim.Adam``'s update rule and default betas, written out on one
 flat premise vector to avoid optimizer overhead) to the same gradient instead.
 
-The premise gradient is computed in closed form (no autograd graph), which keeps an epoch to a few
-dozen tensor operations; ``tests/test_anfis.py`` checks it against autograd.
+The premise gradient is computed in closed form (no autograd graph); ``tests/test_anfis.py``
+checks it against autograd.  For float64 CPU tensors the epoch runs in NumPy on reused buffers
+(:class:`_FastEpoch`, with a Kronecker-factored Gram matrix for grid rule bases); other dtypes
+and devices use the torch implementation below, which ``tests/test_anfis_fast.py`` checks it
+against.
 """
 
 from __future__ import annotations
@@ -124,8 +128,11 @@ class _FastEpoch:
       216 * 10 * 628 = 1.4 M multiply-adds, against 3.7 M for ``syrk``.
 
     Other rule bases (clusters) form ``Phi`` and its Gram matrix by one matrix product.
-    Products whose inner dimension is the batch and the Cholesky factorisation go through
-    torch (MKL: 2-4x faster than OpenBLAS at these sizes); the rest is NumPy.
+    Products whose inner dimension is the batch go through torch (MKL: 2-4x faster than
+    OpenBLAS at these shapes); the Cholesky factorisation is LAPACK ``dpotrf`` in place on the
+    Gram buffer; the rest is NumPy.  The solve is direct every epoch (no iterative or
+    warm-started approximation): the consequents are the ridge least-squares optimum to the
+    accuracy of a backward-stable Cholesky solve.
     """
 
     def __init__(self, layer: ANFISLayer, X: torch.Tensor, Y: torch.Tensor, ridge: float):

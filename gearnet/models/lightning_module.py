@@ -53,8 +53,15 @@ class ANFISModule(pl.LightningModule):
         regressing ``class_codes``; default 2/10 for two classes, else 1..M).
     learning: ``"hybrid"`` or ``"gradient"``.  epochs: informational (the Trainer's max_epochs
         runs it); stored in hparams.
-    step_rule, step_size, lr, ridge: as :class:`HybridTrainer` (ridge None = 0.1, the
-        classifiers' default ``CLASSIFIER_RIDGE``).
+    step_rule: premise step of hybrid learning, ``"adam"`` (default) or ``"matlab"``
+        (Jang's normalised gradient with adaptive step; see :class:`HybridTrainer`).  Note that
+        the defaults differ from :class:`HybridTrainer`'s (``"matlab"``, lr 0.01, ridge 1e-10).
+    step_size: initial MATLAB step size (default 0.01), used with ``step_rule="matlab"``.
+    lr: Adam learning rate, default **0.1**: the premise step with ``step_rule="adam"`` in
+        hybrid learning, and the optimiser of all parameters for ``learning="gradient"``.
+    ridge: relative ridge of the least-squares step (``lambda_j = ridge * (Phi^T Phi)_jj``);
+        default None, which means **0.1** (``CLASSIFIER_RIDGE``, the classifiers' tuned
+        default), not HybridTrainer's 1e-10.
     n_mfs, rules, n_rules, cluster_method, max_rules: as :class:`ANFISLayer`.
     metadata: dict stored in checkpoints under ``checkpoint["gearnet"]`` next to the layer
         (feature_names, feature_mean, feature_scale, class_names, fs_hz, ...).
