@@ -189,7 +189,8 @@ def test_prefix_products_match_loop():
         np.testing.assert_allclose(q[n_p], ref, rtol=1e-12, atol=1e-12)
 
 
-@pytest.mark.parametrize(("n_steps", "record_from"), [(3000, 100), (23000, 11000), (6000, 0)])
+@pytest.mark.parametrize(("n_steps", "record_from"), [(3000, 100), (23000, 11000), (6000, 0),
+                                                    (14 * 5120, 64000)])
 def test_periodic_path_equals_lockstep(solver, tables, n_steps, record_from):
     """One-revolution maps + read-outs (5120 steps per revolution at 1200 rpm) vs stepping."""
     t = tables["broken"]

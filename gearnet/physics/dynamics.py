@@ -253,10 +253,14 @@ class StiffnessTable:
         self.kink_angle = self.angle[:-1][jump > KINK_REL * max(self.k_max, 1e-300)]
 
     def kinks_in(self, theta0_rad: np.ndarray, dtheta_rad: float) -> np.ndarray:
-        """Number of kinks (:attr:`kink_angle`) inside each step ``[theta0, theta0 + dtheta)``."""
-        a = np.mod(np.asarray(theta0_rad, dtype=float), 2 * np.pi)
-        ext = np.concatenate([self.kink_angle, self.kink_angle + 2 * np.pi])
-        return np.searchsorted(ext, a + dtheta_rad, side="left") - np.searchsorted(ext, a, side="left")
+        """Number of kinks (:attr:`kink_angle`) in each step ``[theta0, theta0 + dtheta]``, ends
+        widened by 1e-9 ``dtheta`` so that rounding of ``theta0`` cannot change the count."""
+        tol = 1e-9 * dtheta_rad
+        a = np.mod(np.asarray(theta0_rad, dtype=float) + tol, 2 * np.pi) - tol
+        ext = np.concatenate([self.kink_angle - 2 * np.pi, self.kink_angle,
+                              self.kink_angle + 2 * np.pi])
+        return (np.searchsorted(ext, a + dtheta_rad + tol, side="right")
+                - np.searchsorted(ext, a - tol, side="left"))
 
     @classmethod
     def from_curve(cls, curve) -> StiffnessTable:
@@ -631,7 +635,8 @@ class FastSolver:
                                   r0, r1, block_steps)
         else:
             vals = self._lockstep(table, omega, dtheta, start, x0, n_steps, record_from, r0, r1,
-                                  start.max() + n_steps, block_steps)[0]
+                                  start.max() + n_steps, block_steps,
+                                  period=period if periodic_ok else None)[0]
         vals *= load[:, None, None]
         res = {}
         for name in outputs:
@@ -640,7 +645,7 @@ class FastSolver:
         return res
 
     def _lockstep(self, table, omega, dtheta, start, x0, n_steps, record_from, r0, r1, g_end,
-                  block_steps, phis_of=None):
+                  block_steps, phis_of=None, period=None):
         """Step all runs together over global steps ``[0, g_end)``; returns the read-outs of the
         recorded steps that fall in that range ``[R, n_out, rows]`` and the states at ``g_end``."""
         n_runs = start.size
@@ -652,7 +657,7 @@ class FastSolver:
         ptr = 0
         for g0 in range(0, g_end, block_steps):
             g = np.arange(g0, min(g0 + block_steps, g_end))
-            theta = g * dtheta
+            theta = (g if period is None else g % period) * dtheta
             phis = (self.step_matrices(table, theta, dtheta, omega) if phis_of is None
                     else phis_of(g0, g0 + g.size))
             phis_t = np.ascontiguousarray(np.swapaxes(phis, 1, 2))

@@ -7,8 +7,12 @@ gives bit-identical signals whatever ``n_jobs`` is.  A run is simulated from its
 equilibrium, its start-up transient (``settle_time_constants`` x the slowest decay time of the
 linearised model) is discarded, and the rest is cut into contiguous, non-overlapping segments.
 
-Runs that share class and speed are integrated in lock-step by :class:`FastSolver` (tasks of at
-most ``batch_runs`` runs, fixed by the plan, so results do not depend on ``n_jobs``); tasks run in
+Runs that share class and speed share the step matrices of :class:`FastSolver` (its periodic
+one-revolution-map path, or lock-step stepping where the speed gives no whole number of internal
+steps per revolution); tasks of at most ``batch_runs`` runs are fixed by the plan, so results do
+not depend on ``n_jobs``.  The recorded signal is the triangle-weighted mean of ``y1''`` around each
+internal sample (:func:`~gearnet.physics.dynamics.triangle_average`, anti-aliased), low-passed and
+decimated to ``fs_hz``.  Tasks run in
 ``n_jobs`` processes and their segments are written to the store in plan order as they arrive, so
 memory does not grow with the dataset.  See ``docs/physics.md``.
 """
