@@ -116,6 +116,9 @@ class ANFISModule(pl.LightningModule):
         #: test confusion matrix [true, predicted] as a NumPy int array, set after ``test``
         self.test_confusion_matrix: np.ndarray | None = None
         self.test_metrics: dict[str, float] = {}
+        #: log the module's hyperparameters with hp/test_acc after test (False when the training
+        #: script logs a run-level hparams entry itself, as train.py does)
+        self.log_hparams_at_test = True
 
     # ------------------------------------------------------------------------------------
     def forward(self, x: torch.Tensor) -> torch.Tensor:
@@ -246,7 +249,8 @@ class ANFISModule(pl.LightningModule):
             writer.add_figure("anfis/confusion_matrix", fig, self.current_epoch)
             hp = {k: (v if isinstance(v, (int, float, str, bool)) else str(v))
                   for k, v in self.hparams.items()}
-            self.logger.log_hyperparams(hp, {"hp/test_acc": acc})
+            if self.log_hparams_at_test:
+                self.logger.log_hyperparams(hp, {"hp/test_acc": acc})
 
     def configure_optimizers(self):
         if self.learning == "gradient":

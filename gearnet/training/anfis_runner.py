@@ -51,6 +51,7 @@ def fit_anfis(cfg: DictConfig, data: PreparedData, out: pathlib.Path, logger) ->
 
     module = build_module(cfg, data)  # errors (rule limit, codes, ...) before any training
     module.init_from_data(data.X_fit)
+    module.log_hparams_at_test = False  # experiment.write_outputs logs one run-level hparams entry
     hybrid = cfg.model.learning == "hybrid"
     train_loader = _loader(data.X_fit, data.y_fit,
                            batch_size=len(data.y_fit) if hybrid else cfg.model.batch_size,
