@@ -21,7 +21,9 @@ sweep() {  # name, overrides...
 sweep simulated task=detection,diagnosis model=anfis,svm,knn,rf
 # 2. Feature-count sweep (paper: k = 3).
 sweep simulated_k task=diagnosis model=anfis,svm,knn,rf features.k=1,2,3,4,5,6
-# 3. ANFIS with a clustered rule base (one rule per k-means cluster) instead of the 2-MF grid.
+# 3a. ANFIS premises moved by Adam (lr 0.1) instead of MATLAB's step-size rule (initial step 0.01).
+sweep simulated_adam task=detection,diagnosis model=anfis model.step_rule=adam model.lr=0.1
+# 3b. ANFIS with a clustered rule base (one rule per k-means cluster) instead of the 2-MF grid.
 sweep simulated_cluster task=detection,diagnosis model=anfis model.rules=cluster model.n_rules=12
 # 4. Beyond the paper: measurement noise (20 dB SNR) and +-10 % load variation between runs.
 sweep simulated_noisy data=simulated_noisy task=detection,diagnosis model=anfis,svm,knn,rf
