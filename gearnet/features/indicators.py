@@ -145,72 +145,164 @@ def _check_choice(name: str, value: Any, valid: tuple[str, ...]) -> None:
 # The sums are taken around a shift c (the mean of a strided subsample, a cheap estimate of mu) so
 # that central moments follow from one pass without cancellation: with d = x - c, delta = mean(d),
 # m_2 = <d^2> - delta^2, m_3 = <d^3> - 3 delta <d^2> + 2 delta^3, m_4 = ... (binomial expansion).
+# The per-sample terms are computed in the working precision (float32 for float32/half input,
+# float64 for float64 input) and summed in that precision over blocks of BLOCK samples only; the
+# block sums are then combined in float64.  See :func:`_row_sums` for the error budget.
 # ------------------------------------------------------------------------------------------------
 
-# column layout of the sum table returned by _row_sums
-_C, _S1, _S2, _S3, _S4, _SA, _SR, _PA, _PX, _W, _LS, _CP, _T1, _T2, _T3, _T4 = range(16)
-_N_SUMS = 16
+# column layout of the sum table returned by _row_sums (all sums of the scaled row x * 2^k)
+_C, _S1, _S2, _S3, _S4, _SA, _SR, _PA, _PX, _W, _LS, _CP, _T1, _T2, _T3, _T4, _SC = range(17)
+_N_SUMS = 17
+#: Group layout of the interior samples: ``LANES`` consecutive samples side by side, ``GROUP_DEPTH``
+#: of those rows summed one after the other in the working precision (see :func:`_row_sums`).
+LANES = 16
+GROUP_DEPTH = 8
+# sign applied to each sum column when combining (the TKEO terms are summed as -psi, below)
+_TERM_SIGNS = (1, 1, 1, 1, 1, 1, 0, 1, -1, 1, -1, 1)
+# largest |exponent| of the power-of-two row scale per working dtype (the scale stays normal)
+_MAX_EXP = {torch.float32: 126, torch.float64: 1022}
 
 
-def _terms(x64, xl, c, p, need_max: bool, need_w: bool):
-    """Per-row sums of the per-sample terms over a slice of the rows (see :func:`_row_sums`)."""
-    d = x64 - c
+def _terms(xm, xl, xr, c, p, cp, need_max: bool, need_w: bool, eop_kurtosis: bool):
+    """Per-sample terms of the scaled samples ``xm`` (any shape ending in the sample axes).
+
+    ``xl``/``xr`` are the left/right neighbours of ``xm`` (None: no TKEO terms), ``c`` the float64
+    shift, ``p`` the (scaled) peak max|x|, ``cp`` the TKEO shift, all broadcastable.  The powers of
+    ``d = x - c`` are formed in float64 (the skewness of a near-symmetric window needs ~1e-10
+    absolute); ``|x|``, ``sqrt|x|``, ``x^2 ln(|x|/P)`` and the TKEO in the working precision
+    (sign-definite terms, or shifted ones).  The TKEO is formed as ``q = x (dl + dr) + dl dr =
+    -psi`` with ``dl = x[n-1] - x[n]``, ``dr = x[n+1] - x[n]``: algebraically ``x_l x_r - x^2``, but
+    with rounding errors proportional to ``|x||dl + dr| + |dl dr|`` instead of ``x^2`` (a smooth
+    signal has a small TKEO that ``x^2 - x_l x_r`` would lose to cancellation in float32).  Returns
+    12 entries (None where not needed), in the order d, d^2, d^3, d^4, |x|, sqrt|x|, x (for the
+    max), x^2 ln(|x|/P), e, e^2, e^3, e^4 with ``e = q + cp``.
+    """
+    d = xm.to(torch.float64) - c
     d2 = d * d
-    a = xl.abs()
-    out = [d.sum(-1), d2.sum(-1), (d2 * d).sum(-1), (d2 * d2).sum(-1),
-           a.sum(-1, dtype=torch.float64), a.sqrt().sum(-1, dtype=torch.float64)]
-    out.append(xl.amax(-1).to(torch.float64) if need_max else None)
-    if need_w:  # sum x^2 ln(|x|/P), P = max|x|, log in the input precision
-        lg = torch.where(a > 0, torch.log(a / p), torch.zeros_like(a))
-        out.append((lg.to(torch.float64) * (x64 * x64)).sum(-1))
+    a = xm.abs()
+    out = [d, d2, d2 * d, d2 * d2, a, a.sqrt(), xm if need_max else None]
+    if need_w:  # x^2 ln(|x|/P): exactly 0 at the peak; the clamp maps x = 0 to a finite log (times 0)
+        out.append(a * a * torch.log((a / p).clamp_min(torch.finfo(xm.dtype).tiny)))
     else:
         out.append(None)
-    return out
+    if xl is None:
+        return out + [None] * 4
+    dl = xl - xm
+    dr = xr - xm
+    q = xm * (dl + dr) + dl * dr  # = -psi
+    if not eop_kurtosis:
+        return out + [q, None, None, None]
+    e = q + cp  # = -(psi - cp)
+    e2 = e * e
+    return out + [e, e2, e2 * e, e2 * e2]
 
 
-def _row_sums(x: torch.Tensor, need_max: bool, need_w: bool, eop_kurtosis: bool) -> torch.Tensor:
-    """All per-row reductions, fused by ``torch.compile`` into one main loop: float64 [R, 16].
+def _group_partials(terms: list, per_slice_terms: list | None = None) -> list:
+    """Partial sums over dim -2 (the ``GROUP_DEPTH`` rows of a group) strictly in index order.
 
-    Moment sums run in float64 around a shift c (mean of a strided subsample), the TKEO in
-    float64 (its products of float32 samples are exact).  |x|, sqrt|x|, max and the entropy log
-    run in the input precision (float32 for the store: |x| and max exact, sqrt and log of
-    ``|x|/max|x|`` rounded to ~6e-8 absolute, so the energy entropy keeps ~1e-7 relative accuracy
-    even when one sample holds almost all the energy) and accumulate in float64.  The interior
-    samples 1..N-2 are reduced together with the TKEO (same index range: one loop); the two end
-    samples are added separately.
+    Either from the terms of the whole grouped view (``terms``, eager: few large ops) or from the
+    terms computed slice by slice (``per_slice_terms``, compiled: every term has one consumer, so
+    inductor keeps all of them in one loop); both give the same rounding.  Entry 6 (x, for the
+    max) is reduced by maximum instead.
     """
-    n = x.shape[-1]
-    xl = x if x.dtype in (torch.float32, torch.float64) else x.to(torch.float32)
-    stride = max(1, (n - 2) // 32)
-    x64 = x.to(torch.float64)
-    mid64 = x64[:, 1:-1]
-    sub = mid64[:, ::stride]
-    c = sub.mean(-1, keepdim=True)  # shift: mean of a strided subsample
-    p = xl.abs().amax(-1, keepdim=True)
+    if per_slice_terms is None:
+        per_slice_terms = [[None if t is None else t[..., k, :] for t in terms] for k in range(GROUP_DEPTH)]
+    acc = list(per_slice_terms[0])
+    for row in per_slice_terms[1:]:
+        acc = [None if u is None else (torch.maximum(u, v) if i == 6 else u + v)
+               for i, (u, v) in enumerate(zip(acc, row, strict=True))]
+    return acc
+
+
+def _row_sums(x: torch.Tensor, need_max: bool, need_w: bool, eop_kurtosis: bool,
+              per_slice: bool = False) -> torch.Tensor:
+    """All per-row reductions, fused by ``torch.compile`` into one main loop: float64 [R, 17].
+
+    The row is first scaled by an exact power of two ``2^k`` that brings ``P = max|x|`` into
+    [0.5, 2) (no overflow/underflow of the fourth powers in float32, in any physical unit); all
+    sums are of the scaled row (the scale is the last column; :func:`_finalize` undoes it).
+
+    Summation: the interior samples 1..N-2 (the index range of the TKEO) are laid out as groups of
+    ``GROUP_DEPTH x LANES`` samples (a view, no copy); each working-precision term is summed over
+    the ``GROUP_DEPTH`` rows of a group one after the other (``LANES`` vector lanes side by side,
+    no horizontal reduction), and these partial sums of 8 terms are added in float64.  The
+    float64 terms, the leftover tail (< 128 samples) and the two end samples are summed in
+    float64.  So the float32 rounding is confined to 8-term partial sums (relative error ~3u,
+    u = 6e-8, per partial, averaging down over the row), the result does not depend on how a
+    backend orders a reduction (eager and compiled agree to float64 rounding), and the input is
+    read once.  ``P`` is exact and ``ln(|x|/P)`` exactly 0 at the peak (a division, not a
+    reciprocal), which keeps the energy entropy of a window dominated by one sample accurate.
+    float64 input runs in float64 throughout.
+    """
+    r, n = x.shape
+    x = x if x.dtype in (torch.float32, torch.float64) else x.to(torch.float32)
+    f64 = torch.float64
+    p = x.abs().amax(-1, keepdim=True)
+    p_safe = torch.where(p > 0, p, torch.ones_like(p)).to(f64)
+    lim = _MAX_EXP[x.dtype]
+    k = torch.floor(torch.log2(p_safe)).clamp(-lim, lim)
+    scale = torch.pow(2.0, -k)  # exact power of two (float64); any power of two would do
+    x = x * scale.to(x.dtype)  # exact
+    p = p * scale.to(p.dtype)
+    m = n - 2
+    stride = max(1, m // 32)
+    sub = x[:, 1:-1:stride]
+    c = sub.to(f64).mean(-1, keepdim=True)  # shift: mean of a strided subsample
     p_safe = torch.where(p > 0, p, torch.ones_like(p))
-    mid = _terms(mid64, xl[:, 1:-1], c, p_safe, need_max, need_w)
-    ends = _terms(x64[:, :: n - 1], xl[:, :: n - 1], c, p_safe, need_max, need_w)
-    zeros = torch.zeros_like(c[:, 0])
-    cols = [c[:, 0]]
-    for i, (u, v) in enumerate(zip(mid, ends, strict=True)):
-        if i == 6:  # the peak columns: max|x|, then max x
-            cols.append(p[:, 0].to(torch.float64))
-            cols.append(torch.maximum(u, v) if u is not None else zeros)
+    cp = (sub * sub - x[:, 0:-2:stride] * x[:, 2::stride]).mean(-1, keepdim=True) if eop_kurtosis else None
+    flags = (need_max, need_w, eop_kurtosis)
+    group = GROUP_DEPTH * LANES
+    ng = m // group
+    full = ng * group
+    sums: list[list[torch.Tensor]] = [[] for _ in _TERM_SIGNS]
+
+    def add(terms):
+        for i, t in enumerate(terms):
+            if t is None:
+                continue
+            if i == 6:  # max x
+                sums[i].append(t.reshape(r, -1).amax(-1).to(f64))
+            else:
+                sums[i].append(t.to(f64).reshape(r, -1).sum(-1))
+
+    if ng:
+        def groups(o):
+            return x[:, o : o + full].reshape(r, ng, GROUP_DEPTH, LANES)
+        shifts = [c.view(r, 1, 1), p_safe.view(r, 1, 1), cp.view(r, 1, 1) if cp is not None else None]
+        xm, xl, xr = groups(1), groups(0), groups(2)
+        if per_slice:
+            add(_group_partials([], [_terms(xm[..., j, :], xl[..., j, :], xr[..., j, :], *shifts, *flags)
+                                     for j in range(GROUP_DEPTH)]))
         else:
-            cols.append(zeros if u is None else u + v)
-    cols.append(torch.log(p_safe[:, 0].to(torch.float64)))
-    psi = mid64 * mid64 - x64[:, :-2] * x64[:, 2:]
-    if eop_kurtosis:
-        cp = (sub * sub - x64[:, 0:-2:stride] * x64[:, 2::stride]).mean(-1, keepdim=True)
-        e = psi - cp
-        e2 = e * e
-        cols += [cp[:, 0], e.sum(-1), e2.sum(-1), (e2 * e).sum(-1), (e2 * e2).sum(-1)]
-    else:
-        cols += [zeros, psi.sum(-1), zeros, zeros, zeros]
+            add(_group_partials(_terms(xm, xl, xr, *(None if t is None else t[..., None] for t in shifts), *flags)))
+    if full < m:
+        def tail(o):
+            return x[:, o + full : o + m]
+        add(_terms(tail(1), tail(0), tail(2), c, p_safe, cp, *flags))
+    add(_terms(x[:, :: n - 1], None, None, c, p_safe, cp, *flags))
+    zeros = torch.zeros(r, dtype=f64, device=x.device)
+    cols = [c[:, 0]]
+    for i, sign in enumerate(_TERM_SIGNS):
+        vals = sums[i]
+        if i == 6:  # the peak columns: max|x|, then max x
+            cols.append(p[:, 0].to(f64))
+            cols.append(torch.stack(vals, -1).amax(-1) if vals else zeros)
+            continue
+        total = sum(vals) if vals else zeros
+        cols.append(-total if sign < 0 else total)
+        if i == 7:  # after the entropy sum: ln P and the TKEO shift
+            cols.append(torch.log(p_safe[:, 0].to(f64)))
+            cols.append(cp[:, 0].to(f64) if eop_kurtosis else zeros)
+    cols.append(scale[:, 0])
     return torch.stack(cols, -1)
 
 
 _COMPILED: dict[tuple, Any] = {}
+# inline every per-sample term into the one loop over the groups (inductor would otherwise store
+# the TKEO and log terms, read 8x per group, in buffers and loop over the row several times)
+_INDUCTOR_OPTIONS = {"realize_reads_threshold": 1000, "realize_opcount_threshold": 100_000,
+                     "realize_cpu_opcount_threshold": 100_000, "realize_acc_reads_threshold": 100_000,
+                     "realize_cpu_acc_reads_threshold": 100_000}
 
 
 def _compiled_row_sums(need_max: bool, need_w: bool, eop_kurtosis: bool):
@@ -218,9 +310,9 @@ def _compiled_row_sums(need_max: bool, need_w: bool, eop_kurtosis: bool):
     key = (need_max, need_w, eop_kurtosis)
     if key not in _COMPILED:
         def fn(x):
-            return _row_sums(x, need_max, need_w, eop_kurtosis)
+            return _row_sums(x, need_max, need_w, eop_kurtosis, per_slice=True)
         # static window length (constant index arithmetic in the loop), dynamic row count
-        _COMPILED[key] = torch.compile(fn, dynamic=False)
+        _COMPILED[key] = torch.compile(fn, dynamic=False, options=_INDUCTOR_OPTIONS)
     return _COMPILED[key]
 
 
@@ -242,7 +334,8 @@ def _ratio_or(num: torch.Tensor, den: torch.Tensor, value: float) -> torch.Tenso
 
 
 def _finalize(s: torch.Tensor, n: int, st: IndicatorSettings, hist_entropy: torch.Tensor | None) -> torch.Tensor:
-    """Indicators [R, 13] from the sum table [R, 15] (float64)."""
+    """Indicators [R, 13] from the sum table [R, 17] (float64, sums of the scaled rows x * s)."""
+    scale = s[:, _SC]
     delta, m2, m3, m4 = _central(s[:, _S1], s[:, _S2], s[:, _S3], s[:, _S4], n)
     mu = s[:, _C] + delta
     p_abs = s[:, _PA]
@@ -256,12 +349,12 @@ def _finalize(s: torch.Tensor, n: int, st: IndicatorSettings, hist_entropy: torc
         kurt = torch.where(constant, kurt, corrected)
     if st.kurtosis_excess:
         kurt = kurt - 3.0
-    std = torch.sqrt(m2 * (n / (n - st.std_ddof)))
+    std = torch.sqrt(m2 * (n / (n - st.std_ddof))) / scale
     ms = m2 + mu * mu
     rms = torch.sqrt(ms)
     a = s[:, _SA] / n
     sr = (s[:, _SR] / n) ** 2
-    peak = p_abs if st.peak == "abs" else s[:, _PX]
+    peak = p_abs if st.peak == "abs" else s[:, _PX]  # ratios below are scale-free
     cf = _ratio_or(peak, rms, 1.0)
     sf = _ratio_or(rms, a, 1.0)
     fj = _ratio_or(peak, sr, 1.0)
@@ -274,7 +367,8 @@ def _finalize(s: torch.Tensor, n: int, st: IndicatorSettings, hist_entropy: torc
                           torch.log(safe_e) - 2.0 * s[:, _LS] - 2.0 * s[:, _W] / safe_e)
         ent = ent.clamp(0.0, math.log(n))  # exact range; removes rounding residue at the ends
     elif st.entropy == "wentropy":
-        ent = -(2.0 * s[:, _W] + 2.0 * s[:, _LS] * ms * n)
+        # -sum x^2 ln x^2 with x = x_s / s: -(2 / s^2) (W_s + (ln P_s - ln s) E_s)
+        ent = -2.0 * (s[:, _W] + (s[:, _LS] - torch.log(scale)) * ms * n) / (scale * scale)
     else:
         ent = hist_entropy
     m = n - 2
@@ -284,8 +378,9 @@ def _finalize(s: torch.Tensor, n: int, st: IndicatorSettings, hist_entropy: torc
         safe_p = torch.where(pconst, torch.ones_like(pm2), pm2)
         eop = torch.where(pconst, torch.zeros_like(pm2), pm4 / (safe_p * safe_p))
     else:
-        eop = s[:, _T1] / m
-    return torch.stack([mu, std, skew, rms, kurt, cf, ent, sf, eop, fj, imp, sr, a], -1)
+        eop = s[:, _T1] / m / (scale * scale)
+    return torch.stack([mu / scale, std, skew, rms / scale, kurt, cf, ent, sf, eop, fj, imp,
+                        sr / scale, a / scale], -1)
 
 
 def _histogram_entropy(x: torch.Tensor, bins: int) -> torch.Tensor:
