@@ -219,3 +219,31 @@ def test_no_partial_file_on_interrupt(tmp_path, monkeypatch):
     with pytest.raises(FileExistsError):
         generate(make(), path, progress=False)
     assert path.read_bytes() == b"old"
+
+
+def test_jittered_speeds_snap_to_whole_steps_per_revolution():
+    cfg = make({"segments_per_class": 6, "speed_jitter": 0.05})
+    plan = build_plan(cfg)
+    # the same draws, by hand: class child, run grandchild, phase then speed
+    raw = []
+    for class_ss in np.random.SeedSequence(3).spawn(6):
+        for run_ss in class_ss.spawn(3):
+            rng = np.random.default_rng(run_ss)
+            rng.uniform(0.0, 2 * np.pi)
+            raw.append(1200.0 * (1.0 + 0.05 * rng.uniform(-1.0, 1.0)))
+    speeds = np.array([r.speed_rpm for r in plan])
+    steps = 102400.0 * 60.0 / speeds
+    np.testing.assert_allclose(steps, np.round(steps), rtol=0, atol=1e-6)
+    assert np.all(np.abs(speeds / np.array(raw) - 1) <= 0.5 / steps + 1e-12)
+    assert np.abs(speeds / np.array(raw) - 1).max() > 0  # it did move them
+    # the nominal speed is not snapped (1100 rpm: 5585.45 steps per revolution)
+    assert {r.speed_rpm for r in build_plan(make({"speed_rpm": 1100.0}))} == {1100.0}
+    # and the snapped runs take the periodic path: same signal as forced lock-step
+    from gearnet.physics.dynamics import FastSolver
+
+    run = plan[0]
+    solver = FastSolver(cfg.model(), cfg.fs_internal_hz, 1.2e9)
+    kw = dict(speed_rpm=run.speed_rpm, load_nm=11.0, phase_rad=[run.phase_rad], n_steps=12000)
+    a = solver.simulate(cfg.tables()[0], method="periodic", **kw)["accel"]
+    b = solver.simulate(cfg.tables()[0], method="lockstep", **kw)["accel"]
+    assert np.abs(a - b).max() < 1e-9 * np.abs(b).max()

@@ -27,7 +27,10 @@ mesh stiffness ``k_t(t)``, parametric excitation), which makes the model linear 
 * :func:`simulate_reference` - ``scipy.integrate.solve_ivp`` (LSODA/BDF/Radau) at tight
   tolerance, the accuracy reference (optionally with the true angle ``theta1 = Omega t + u1``).
 * :class:`FastSolver` - the production path: an exponential (Magnus) integrator whose step
-  matrices are shared by all runs of a batch, so each step is one [R, 13] x [13, 13] product.
+  matrices depend only on time and class, so all runs of a batch share them.  With a whole
+  number of steps per revolution the runs advance a revolution at a time with the composed
+  one-revolution map and every sample is a linear read-out of the revolution-start states (one
+  matrix product for all runs and revolutions); otherwise all runs step together in lock-step.
 
 See ``docs/physics.md``.
 """
@@ -396,6 +399,8 @@ class FastSolver:
     fs_internal_hz : internal rate; step ``h = 1/fs_internal_hz``.
     k_max_n_per_m : upper end of the stiffness range covered (``[0, k_max]``).
     tol : truncation tolerance of the series, relative to each matrix entry's scale.
+    kink_substeps : a step that contains a kink of k_t (tooth-pair entry/exit) is the product of
+        this many Magnus steps of ``h / kink_substeps`` (1: no sub-stepping).
     """
 
     def __init__(self, model: GearboxModel, fs_internal_hz: float, k_max_n_per_m: float,

@@ -46,7 +46,7 @@ from .geometry import GearPair
 from .stiffness import mesh_stiffness
 
 __all__ = ["GeneratorConfig", "RunSpec", "build_plan", "generate", "simulate_runs",
-           "CHANNEL_NAMES"]
+           "snap_speed_rpm", "CHANNEL_NAMES"]
 
 CHANNEL_NAMES = ("pinion_accel_y_m_per_s2",)
 _PHYSICS_EXTRA = ("name", "gear", "stiffness_points_per_rev", "substeps")
@@ -237,8 +237,19 @@ class RunSpec:
     n_segments: int
 
 
+def snap_speed_rpm(speed_rpm: float, fs_solver_hz: float) -> float:
+    """The speed nearest ``speed_rpm`` at which a revolution is a whole number of solver steps
+    (``fs_solver_hz * 60 / speed`` an integer), so that :class:`FastSolver` can use its periodic
+    path.  Moves the speed by at most half a step per revolution (1e-4 of it at 1200 rpm)."""
+    steps = max(1, round(fs_solver_hz * 60.0 / speed_rpm))
+    return fs_solver_hz * 60.0 / steps
+
+
 def build_plan(cfg: GeneratorConfig) -> list[RunSpec]:
-    """Runs in class order; each class gets ``ceil(segments_per_class / segments_per_run)``."""
+    """Runs in class order; each class gets ``ceil(segments_per_class / segments_per_run)``.
+
+    Jittered speeds are snapped to a whole number of solver steps per revolution
+    (:func:`snap_speed_rpm`, <= 1e-4 of the speed at the defaults); the nominal speed is kept."""
     spr = cfg.segments_per_run
     per_class = -(-cfg.segments_per_class // spr)
     root = np.random.SeedSequence(cfg.seed)
@@ -249,6 +260,8 @@ def build_plan(cfg: GeneratorConfig) -> list[RunSpec]:
             rng = np.random.default_rng(run_ss)
             phase = float(rng.uniform(0.0, 2 * np.pi))
             speed = cfg.speed_rpm * (1.0 + cfg.speed_jitter * float(rng.uniform(-1.0, 1.0)))
+            if cfg.speed_jitter > 0:
+                speed = snap_speed_rpm(speed, cfg.fs_internal_hz * cfg.substeps)
             load = cfg.load_nm * (1.0 + cfg.load_jitter * float(rng.uniform(-1.0, 1.0)))
             noise_seed = int(rng.integers(0, 2**63 - 1))
             n = min(spr, left)
