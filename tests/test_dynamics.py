@@ -124,9 +124,9 @@ def test_step_matrix_polynomial_matches_one_step_ode(params):
     for ki in (0.0, 3.3e8, 8.9e8, 1.19e9):
         x = np.concatenate([m.static_state(max(ki, 1e8), 1.0)[:6], rng.normal(0, 1, 6) * 6e-5])
         a, b = m.state_matrix(ki), m.input_vector(1.0)
+        jac = {"jac": lambda t, y, a=a: a} if method == "Radau" else {}
         ref = scipy.integrate.solve_ivp(lambda t, y, a=a, b=b: a @ y + b, (0, s.h), x,
-                                        method=method, rtol=1e-13, atol=1e-22,
-                                        jac=lambda t, y, a=a: a).y[:, -1]
+                                        method=method, rtol=1e-13, atol=1e-22, **jac).y[:, -1]
         got = (s.step_matrix(ki)[0] @ np.concatenate([x, [1.0]]))[:12]
         for blk in (slice(0, 6), slice(6, 12)):
             assert np.linalg.norm(got[blk] - ref[blk]) < 1e-4 * np.linalg.norm(ref[blk])
