@@ -711,7 +711,7 @@ class FastSolver:
                   + k_point[:, None, None] * np.einsum("fs,pst->pft", r1, q[:period]))
         n_rows = r0.shape[0]
         g_flat = g_rows.reshape(period * n_rows, N_STATE + 1).T  # [13, P * rows]
-        chunk = max(1, int(2**24 // (period * n_rows * max(1, n_rev - 1))))
+        chunk = max(1, int(2**22 // (period * n_rows * max(1, n_rev - 1))))  # ~32 MiB blocks
         for c in range(0, n_runs, chunk):
             sel = slice(c, min(c + chunk, n_runs))
             block = (xs[sel].reshape(-1, N_STATE + 1) @ g_flat).reshape(
