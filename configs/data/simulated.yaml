@@ -29,7 +29,9 @@ oversample: 4
 speed_rpm: 1200.0
 load_nm: 11.0
 # Uniform jitter between runs, as a fraction: speed x (1 + speed_jitter U(-1, 1)), same for load.
-# Runs with different speeds cannot share the lock-step solver: speed jitter costs ~10x time.
+# Jittered speeds are snapped to the nearest speed with a whole number of solver steps per
+# revolution (at most 1e-4 relative; the stored speed_rpm is the snapped value), so they keep
+# the fast periodic solver.
 speed_jitter: 0.0
 load_jitter: 0.0
 # Additive white measurement noise at this SNR (dB, per run) or null (off, as in the paper).
