@@ -32,10 +32,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def run(args) -> int:
-    from omegaconf import OmegaConf
 
     from gearnet.config import compose
-    from gearnet.physics.generator import GeneratorConfig, generate
+    from gearnet.physics.generator import generate_from_config
 
     try:
         cfg = compose(list(args.overrides))
@@ -43,27 +42,20 @@ def run(args) -> int:
         if exc.__class__.__module__.startswith(("hydra", "omegaconf")):
             raise ValueError(f"bad override(s) {list(args.overrides)}: {exc}") from None
         raise
-    data = OmegaConf.to_container(cfg.data, resolve=True)
-    physics = OmegaConf.to_container(cfg.physics, resolve=True)
-    if data.get("kind") != "simulated":
-        raise ValueError(f"data.kind = {data.get('kind')!r}: gearnet simulate needs data=simulated")
-    gen = GeneratorConfig.from_config(data, physics, cfg.seed)
-    out = pathlib.Path(args.out if args.out is not None else data["path"])
+    if cfg.data.get("kind") != "simulated":
+        raise ValueError(f"data.kind = {cfg.data.get('kind')!r}: gearnet simulate needs data=simulated")
+    out = pathlib.Path(args.out if args.out is not None else cfg.data.path)
     if out.exists() and not args.overwrite:
         raise FileExistsError(f"{out} already exists; pass --overwrite to replace it")
     if out.exists() and out.is_dir():
         raise ValueError(f"--out {out} is a directory: expected a .h5 file path")
-    parent = out.parent
-    probe = parent
+    probe = out.parent
     while not probe.exists():
         probe = probe.parent
     if not os.access(probe, os.W_OK):
         raise ValueError(f"--out {out}: folder {probe} is not writable")
-    config_yaml = OmegaConf.to_yaml(OmegaConf.create({"data": data, "physics": physics,
-                                                      "seed": cfg.seed, "generator": gen.resolved()}))
     t0 = time.perf_counter()
-    generate(gen, out, overwrite=args.overwrite, progress=not args.no_progress,
-             config_yaml=config_yaml)
+    generate_from_config(cfg, out, overwrite=args.overwrite, progress=not args.no_progress)
     wall = time.perf_counter() - t0
     from gearnet.store import SignalStore
 

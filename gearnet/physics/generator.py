@@ -348,6 +348,23 @@ def _worker(args):
     return simulate_runs(cfg, runs)
 
 
+def generate_from_config(cfg, out_path: str | os.PathLike, *, overwrite: bool = False,
+                         progress: bool = True) -> pathlib.Path:
+    """Generate the dataset described by a composed Hydra config (``cfg.data``, ``cfg.physics``,
+    ``cfg.seed``); the store's ``config_yaml`` attribute holds all three, resolved, plus the
+    generator's own resolved settings.  Used by ``gearnet simulate`` and ``train.py``."""
+    from omegaconf import OmegaConf
+
+    data = OmegaConf.to_container(cfg.data, resolve=True)
+    physics = OmegaConf.to_container(cfg.physics, resolve=True)
+    if data.get("kind") != "simulated":
+        raise ValueError(f"data.kind = {data.get('kind')!r}: simulation needs data=simulated")
+    gen = GeneratorConfig.from_config(data, physics, cfg.seed)
+    config_yaml = OmegaConf.to_yaml(OmegaConf.create(
+        {"data": data, "physics": physics, "seed": cfg.seed, "generator": gen.resolved()}))
+    return generate(gen, out_path, overwrite=overwrite, progress=progress, config_yaml=config_yaml)
+
+
 def generate(cfg: GeneratorConfig, out_path: str | os.PathLike, *, overwrite: bool = False,
              progress: bool = True, config_yaml: str | None = None) -> pathlib.Path:
     """Simulate the dataset ``cfg`` and write it to ``out_path`` (atomic; see docs/store.md)."""

@@ -68,17 +68,12 @@ def ensure_store(cfg: DictConfig) -> pathlib.Path:
                 f"data.path {path} does not exist; generate it with:\n"
                 f"  gearnet simulate --out {path}" + "".join(f" {o}" for o in _data_overrides(cfg))
             )
-        from gearnet.physics.generator import GeneratorConfig, generate
+        from gearnet.physics.generator import generate_from_config
 
         log.info("data.path %s does not exist: generating it", path)
         print(f"[gearnet] {path} does not exist: generating the simulated dataset "
               f"(same as `gearnet simulate --out {path}" + "".join(f" {o}" for o in _data_overrides(cfg)) + "`)")
-        data = OmegaConf.to_container(cfg.data, resolve=True)
-        physics = OmegaConf.to_container(cfg.physics, resolve=True)
-        gen = GeneratorConfig.from_config(data, physics, cfg.seed)
-        config_yaml = OmegaConf.to_yaml(OmegaConf.create(
-            {"data": data, "physics": physics, "seed": cfg.seed, "generator": gen.resolved()}))
-        generate(gen, path, progress=True, config_yaml=config_yaml)
+        generate_from_config(cfg, path, progress=True)
         return path
     if kind == "spectraquest":
         from gearnet.io.spectraquest import ensure_store as sq_ensure
