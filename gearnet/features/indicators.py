@@ -74,6 +74,8 @@ ENTROPY_VARIANTS = ("energy", "histogram", "wentropy")
 EOP_VARIANTS = ("kurtosis", "mean")
 PEAK_VARIANTS = ("abs", "max")
 BACKENDS = ("eager", "compiled")
+EAGER_CHUNK = 256  # default rows per chunk, eager backend
+COMPILED_CHUNK = 8192  # default rows per chunk, compiled backend
 
 
 @dataclasses.dataclass(frozen=True)
@@ -197,7 +199,7 @@ def _terms(xm, xl, xr, c, p, cp, need_max: bool, need_w: bool, eop_kurtosis: boo
     return out + [e, e2, e2 * e, e2 * e2]
 
 
-def _group_partials(terms: list, per_slice_terms: list | None = None) -> list:
+def _group_partials(terms: list, per_slice_terms: list | None = None, depth: int = 0) -> list:
     """Partial sums over dim -2 (the ``GROUP_DEPTH`` rows of a group) strictly in index order.
 
     Either from the terms of the whole grouped view (``terms``, eager: few large ops) or from the
@@ -206,7 +208,7 @@ def _group_partials(terms: list, per_slice_terms: list | None = None) -> list:
     max) is reduced by maximum instead.
     """
     if per_slice_terms is None:
-        per_slice_terms = [[None if t is None else t[..., k, :] for t in terms] for k in range(GROUP_DEPTH)]
+        per_slice_terms = [[None if t is None else t[..., k, :] for t in terms] for k in range(depth)]
     acc = list(per_slice_terms[0])
     for row in per_slice_terms[1:]:
         acc = [None if u is None else (torch.maximum(u, v) if i == 6 else u + v)
@@ -265,19 +267,25 @@ def _row_sums(x: torch.Tensor, need_max: bool, need_w: bool, eop_kurtosis: bool,
             else:
                 sums[i].append(t.to(f64).reshape(r, -1).sum(-1))
 
-    if ng:
-        def groups(o):
-            return x[:, o : o + full].reshape(r, ng, GROUP_DEPTH, LANES)
-        shifts = [c.view(r, 1, 1), p_safe.view(r, 1, 1), cp.view(r, 1, 1) if cp is not None else None]
+    shifts = [c.view(r, 1, 1), p_safe.view(r, 1, 1), cp.view(r, 1, 1) if cp is not None else None]
+    # full groups, then one shallower group of the whole lanes left, then the last < LANES samples
+    tail_rows = (m - full) // LANES
+    for start, count, depth in ((0, ng, GROUP_DEPTH), (full, 1 if tail_rows else 0, tail_rows)):
+        if not count:
+            continue
+        def groups(o, start=start, count=count, depth=depth):
+            return x[:, o + start : o + start + count * depth * LANES].reshape(r, count, depth, LANES)
         xm, xl, xr = groups(1), groups(0), groups(2)
         if per_slice:
             add(_group_partials([], [_terms(xm[..., j, :], xl[..., j, :], xr[..., j, :], *shifts, *flags)
-                                     for j in range(GROUP_DEPTH)]))
+                                     for j in range(depth)]))
         else:
-            add(_group_partials(_terms(xm, xl, xr, *(None if t is None else t[..., None] for t in shifts), *flags)))
-    if full < m:
+            add(_group_partials(_terms(xm, xl, xr, *(None if t is None else t[..., None] for t in shifts), *flags),
+                                depth=depth))
+    rest = full + tail_rows * LANES
+    if rest < m:
         def tail(o):
-            return x[:, o + full : o + m]
+            return x[:, o + rest : o + m]
         add(_terms(tail(1), tail(0), tail(2), c, p_safe, cp, *flags))
     add(_terms(x[:, :: n - 1], None, None, c, p_safe, cp, *flags))
     zeros = torch.zeros(r, dtype=f64, device=x.device)
@@ -297,7 +305,7 @@ def _row_sums(x: torch.Tensor, need_max: bool, need_w: bool, eop_kurtosis: bool,
     return torch.stack(cols, -1)
 
 
-_COMPILED: dict[tuple, Any] = {}
+_COMPILED: dict[IndicatorSettings, Any] = {}
 # inline every per-sample term into the one loop over the groups (inductor would otherwise store
 # the TKEO and log terms, read 8x per group, in buffers and loop over the row several times)
 _INDUCTOR_OPTIONS = {"realize_reads_threshold": 1000, "realize_opcount_threshold": 100_000,
@@ -305,15 +313,21 @@ _INDUCTOR_OPTIONS = {"realize_reads_threshold": 1000, "realize_opcount_threshold
                      "realize_cpu_acc_reads_threshold": 100_000}
 
 
-def _compiled_row_sums(need_max: bool, need_w: bool, eop_kurtosis: bool):
-    """torch.compile'd (inductor, fused C++/Triton kernel) version of :func:`_row_sums`."""
-    key = (need_max, need_w, eop_kurtosis)
-    if key not in _COMPILED:
+def _compiled_indicators(st: IndicatorSettings):
+    """torch.compile'd (inductor: fused C++/Triton kernel) rows [R, N] -> indicators [R, 13]."""
+    if st not in _COMPILED:
+        flags = _flags(st)
+
         def fn(x):
-            return _row_sums(x, need_max, need_w, eop_kurtosis, per_slice=True)
+            hist = _histogram_entropy(x, st.entropy_bins) if st.entropy == "histogram" else None
+            return _finalize(_row_sums(x, *flags, per_slice=True), x.shape[-1], st, hist)
         # static window length (constant index arithmetic in the loop), dynamic row count
-        _COMPILED[key] = torch.compile(fn, dynamic=False, options=_INDUCTOR_OPTIONS)
-    return _COMPILED[key]
+        _COMPILED[st] = torch.compile(fn, dynamic=False, options=_INDUCTOR_OPTIONS)
+    return _COMPILED[st]
+
+
+def _flags(st: IndicatorSettings) -> tuple[bool, bool, bool]:
+    return st.peak == "max", st.entropy != "histogram", st.eop == "kurtosis"
 
 
 def _central(s1, s2, s3, s4, n):
@@ -406,7 +420,7 @@ def compute_indicators(
     settings: IndicatorSettings | None = None,
     *,
     backend: str = "eager",
-    chunk_size: int = 256,
+    chunk_size: int | None = None,
     **variants: Any,
 ) -> torch.Tensor | np.ndarray:
     """The 13 indicators of every (segment, channel): ``[batch, channels, samples] -> [batch, channels, 13]``.
@@ -416,10 +430,14 @@ def compute_indicators(
     x : signals, any real float dtype, on CPU or GPU (a numpy array is accepted too).
     settings : variant choices (default :class:`IndicatorSettings()`); keyword ``variants``
         (e.g. ``entropy="histogram"``) override single fields.
-    backend : ``"eager"`` (plain torch ops, default) or ``"compiled"`` (the reductions fused by
-        ``torch.compile`` into one kernel: several times faster on CPU for large batches, with a
-        one-off compile of a few seconds; falls back to eager with a warning if compiling fails).
-    chunk_size : rows (segment x channel) processed at a time, to keep intermediates in cache.
+    backend : ``"eager"`` (plain torch ops, default) or ``"compiled"`` (sums and indicators fused
+        by ``torch.compile`` into one kernel that reads each window once: ~10x faster on CPU for
+        large batches, with a one-off compile of a few seconds per settings and window length;
+        falls back to eager with a warning if compiling fails).  Both give the same values to
+        ~1e-12 relative (float32 partial sums in a fixed order, see :func:`_row_sums`).
+    chunk_size : rows (segment x channel) processed at a time; default :data:`EAGER_CHUNK` (keeps
+        the eager intermediates in cache) or :data:`COMPILED_CHUNK` (the compiled kernel keeps
+        nothing per sample, larger chunks only save per-call overhead).
 
     Returns
     -------
@@ -445,39 +463,46 @@ def compute_indicators(
     if variants:
         st = st.replace(**variants)
     _check_choice("backend", backend, BACKENDS)
-    if int(chunk_size) < 1:
-        raise ValueError(f"chunk_size must be >= 1, got {chunk_size!r}")
     b, ch = x.shape[0], x.shape[1]
     rows = x.reshape(b * ch, n)
-    out = torch.empty(b * ch, N_INDICATORS, dtype=torch.float64, device=x.device)
-    flags = (st.peak == "max", st.entropy != "histogram", st.eop == "kurtosis")
-    sums_fn = _row_sums_fn(backend, flags)
-    step = max(1, int(chunk_size))
-    sums = torch.empty(b * ch, _N_SUMS, dtype=torch.float64, device=x.device)
-    hist = torch.empty(b * ch, dtype=torch.float64, device=x.device) if st.entropy == "histogram" else None
-    for i in range(0, b * ch, step):
-        chunk = rows[i : i + step]
-        sums[i : i + step] = sums_fn(chunk)
-        if hist is not None:
-            hist[i : i + step] = _histogram_entropy(chunk, st.entropy_bins)
-    if b * ch:
-        out[:] = _finalize(sums, n, st, hist)
+    if chunk_size is None:
+        chunk_size = EAGER_CHUNK if backend == "eager" else COMPILED_CHUNK
+    if int(chunk_size) < 1:
+        raise ValueError(f"chunk_size must be >= 1, got {chunk_size!r}")
+    step = int(chunk_size)
+    if backend == "compiled" and b * ch:
+        out = _run_compiled(rows, st, step)
+    else:
+        out = _run_eager(rows, st, step)
     out = out.reshape(b, ch, N_INDICATORS)
     return out.numpy() if as_numpy else out
 
 
-def _row_sums_fn(backend: str, flags: tuple[bool, bool, bool]):
-    if backend == "eager":
-        return lambda chunk: _row_sums(chunk, *flags)
-    _compiled_row_sums(*flags)
+def _run_eager(rows: torch.Tensor, st: IndicatorSettings, step: int) -> torch.Tensor:
+    n = rows.shape[-1]
+    flags = _flags(st)
+    sums = torch.empty(rows.shape[0], _N_SUMS, dtype=torch.float64, device=rows.device)
+    hist = torch.empty(rows.shape[0], dtype=torch.float64, device=rows.device) if st.entropy == "histogram" else None
+    for i in range(0, rows.shape[0], step):
+        chunk = rows[i : i + step]
+        sums[i : i + step] = _row_sums(chunk, *flags)
+        if hist is not None:
+            hist[i : i + step] = _histogram_entropy(chunk, st.entropy_bins)
+    return _finalize(sums, n, st, hist)
 
-    def run(chunk):
-        try:
+
+def _run_compiled(rows: torch.Tensor, st: IndicatorSettings, step: int) -> torch.Tensor:
+    fn = _compiled_indicators(st)
+    if fn is None:  # compiling failed before
+        return _run_eager(rows, st, EAGER_CHUNK)
+    out = torch.empty(rows.shape[0], N_INDICATORS, dtype=torch.float64, device=rows.device)
+    try:
+        for i in range(0, rows.shape[0], step):
+            chunk = rows[i : i + step]
             torch._dynamo.maybe_mark_dynamic(chunk, 0)
-            return _COMPILED[flags](chunk)
-        except Exception as exc:  # no compiler / unsupported platform: stay correct, just slower
-            log.warning("torch.compile of the indicator kernel failed (%s); using eager torch", exc)
-            _COMPILED[flags] = lambda c: _row_sums(c, *flags)
-            return _row_sums(chunk, *flags)
-
-    return run
+            out[i : i + step] = fn(chunk)
+    except Exception as exc:  # no compiler / unsupported platform: stay correct, just slower
+        log.warning("torch.compile of the indicator kernel failed (%s); using eager torch", exc)
+        _COMPILED[st] = None
+        return _run_eager(rows, st, EAGER_CHUNK)
+    return out
