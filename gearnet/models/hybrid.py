@@ -46,6 +46,11 @@ from scipy.linalg.lapack import dpotrs as _dpotrs
 
 from gearnet.models.anfis import ANFISLayer
 
+try:  # compiled kernels of the grid epoch (numba); without numba the NumPy epoch runs
+    from gearnet.models import _kernels as _nbk
+except ImportError:  # pragma: no cover - numba is a dependency, but stay usable without it
+    _nbk = None
+
 DEFAULT_RIDGE = 1e-10  # lambda_j = ridge * (Phi^T Phi)_jj
 
 
@@ -412,6 +417,143 @@ class _FastEpoch:
         return self.grad
 
 
+class _NumbaGridEpoch(_FastEpoch):
+    """The epoch of :class:`_FastEpoch` on a grid rule base with the elementwise work fused into
+    compiled passes over the samples (:mod:`gearnet.models._kernels`):
+
+    1. premise update (Adam or MATLAB's normalised step) on the flat premise vector;
+    2. ``z``, the softmax arguments of the per-input memberships (one kernel), ``exp`` (NumPy's
+       SIMD loop), then one kernel that normalises them and builds, as products of rows of one
+       work array ``A``, the firing strengths ``W`` and the Kronecker factors ``QL``, ``QR``;
+    3. ``H = QL QR^T`` and ``Phi^T Y = W (xt (x) Y)`` (torch/MKL), ``H`` scattered into
+       ``Phi^T Phi`` with the ridge on the diagonal (kernel), LAPACK ``dpotrf``/``dpotrs``;
+    4. one kernel for the consequents, outputs, residual, RMSE and the closed-form premise
+       gradient at the new optimum (used by the next epoch's update).
+
+    The solve is the same direct Cholesky solve as :class:`_FastEpoch`.
+    """
+
+    def __init__(self, layer: ANFISLayer, X: torch.Tensor, Y: torch.Tensor, ridge: float):
+        super().__init__(layer, X, Y, ridge)
+        if not self.grid:
+            raise ValueError("rules: _NumbaGridEpoch needs a full grid rule base")
+        n, M, R, B = self.n, self.M, self.R, self.B
+        mfs = self.mfs
+        self.mfs_a = np.asarray(mfs, dtype=np.int64)
+        self.rule_mf = np.ascontiguousarray(self.layer.rule_mf.numpy(), dtype=np.int64)
+        off = self.pair_off
+        npairs = [int(off[k + 1] - off[k]) for k in range(n)]
+        nS = int(off[-1])
+        nq = self.U.shape[0]
+        split = self.split
+        left = list(itertools.product(*[range(npairs[k]) for k in range(split)]))
+        right = list(itertools.product(*[range(npairs[k]) for k in range(split, n)]))
+        nL = len(left)
+        nR = len(right) * nq if split < n else nq
+        # rows of A: mubar [n M] | S pairs [nS] | partial Kronecker products of mubar
+        # [nV] | W [R] | QL [nL] | QR [nR] | U [nq]
+        o_S = n * M
+        o_V = o_S + nS
+        stages = [math.prod(mfs[: k + 1]) for k in range(1, n - 1)]  # mubar_0 (x) .. (x) mubar_k
+        o_W = o_V + sum(stages)
+        o_L = o_W + R
+        o_R = o_L + nL
+        o_U = o_R + (nR if split < n else 0)
+        self.A = A = np.zeros((o_U + nq, B))
+        A[o_U:] = self.U
+        prog = []
+        for k, m in enumerate(mfs):  # S rows: mubar[k, a] mubar[k, a2], a <= a2
+            for a in range(m):
+                for a2 in range(a, m):
+                    prog.append([o_S + len(prog), k * M + a, k * M + a2])
+        # W = mubar_0 (x) mubar_1 (x) ... in stages (C order: the last input runs fastest)
+        prev = [k0 for k0 in range(mfs[0])]  # rows of the current stage
+        row = o_V
+        for k in range(1, n):
+            dst0 = o_W if k == n - 1 else row
+            cur = []
+            for p in prev:
+                for a in range(mfs[k]):
+                    prog.append([dst0 + len(cur), p, k * M + a])
+                    cur.append(dst0 + len(cur))
+            if k < n - 1:
+                row += len(cur)
+            prev = cur
+        if n == 1:
+            for a in range(mfs[0]):
+                prog.append([o_W + a, a])
+        for li, ps in enumerate(left):
+            prog.append([o_L + li] + [o_S + int(off[k]) + p for k, p in enumerate(ps)])
+        if split < n:
+            for ri, ps in enumerate(right):
+                srcs = [o_S + int(off[split + k]) + p for k, p in enumerate(ps)]
+                for q in range(nq):
+                    prog.append([o_R + ri * nq + q] + srcs + [o_U + q])
+        width = max(len(p) for p in prog)
+        self.prog = np.array([p + [-1] * (width - len(p)) for p in prog], dtype=np.int64)
+        self.mu = A[:o_S].reshape(n, M, B)
+        self.W = A[o_W : o_W + R]
+        self.W_t = torch.from_numpy(self.W)
+        self.QL_t = torch.from_numpy(A[o_L : o_L + nL])
+        self.QR_t = torch.from_numpy(A[o_R : o_R + nR] if split < n else A[o_U:])
+        self.H = np.empty((nL, nR))
+        self.H_t = torch.from_numpy(self.H)
+        self.gidx = np.ascontiguousarray(self.gidx_t.numpy(), dtype=np.int64)
+        self.z = np.zeros((n, M, B))
+        self.e = np.full((n, M, B), -np.inf)  # padded MF slots stay -inf: mubar = 0
+        self.inv_s2 = np.ones((n, M))
+        self.no_theta = np.empty((0, self.n_out))
+        self.XT2 = np.ascontiguousarray(self.XT[:, 0, :])
+        self.grad = np.zeros(2 * n * M)
+        self.grad_valid = False
+
+    def forward(self) -> None:
+        _nbk.membership_args(self.XT2, self.c, self.ls, self.mfs_a, self.inv_s2, self.z,
+                             self.e)
+        self.inv_s = self.inv_s2[:, :, None]
+        np.exp(self.e, out=self.mu)
+        _nbk.row_products(self.mu, self.mfs_a, self.A, self.prog)
+        self.grad_valid = False
+
+    def gram(self) -> np.ndarray:
+        torch.mm(self.QL_t, self.QR_t.T, out=self.H_t)
+        _nbk.assemble_gram(self.H, self.gidx, self.G, 1.0, 0.0, True)
+        return self.G
+
+    def solve(self) -> float | None:
+        self.valid = False
+        torch.mm(self.QL_t, self.QR_t.T, out=self.H_t)
+        # upper triangle of the C-ordered G = lower triangle of its Fortran view, which
+        # LAPACK reads
+        _nbk.assemble_gram(self.H, self.gidx, self.G, 1.0 + self.ridge, 1e-300, False)
+        torch.mm(self.W_t, self.XY, out=self.b_t)  # Phi^T Y as [R, (n+1) n_out] = [P, n_out]
+        # Cholesky factorisation and solve in one LAPACK call (dposv), in place on G
+        _, theta, info = _dposv(self.GF, self.b.reshape(self.P, self.n_out), lower=1,
+                                overwrite_a=1)
+        if info != 0:
+            return None
+        sse = _nbk.outputs_and_gradient(
+            np.ascontiguousarray(theta), self.cons, self.W, self.xtT, self.YT, self.z,
+            self.inv_s2, self.rule_mf, self.mfs_a, self.y, self.err, self.grad, True)
+        rmse = math.sqrt(sse / self.err.size)
+        if not math.isfinite(rmse):
+            return None
+        self.grad_valid = self.valid = True
+        return rmse
+
+    def outputs(self, refresh: bool = True) -> float:
+        sse = _nbk.outputs_and_gradient(
+            self.no_theta, self.cons, self.W, self.xtT, self.YT, self.z, self.inv_s2,
+            self.rule_mf, self.mfs_a, self.y, self.err, self.grad, True)
+        self.grad_valid = True
+        return math.sqrt(sse / self.err.size)
+
+    def gradient(self) -> np.ndarray:
+        if not self.grad_valid:
+            self.outputs()
+        return self.grad
+
+
 class HybridTrainer:
     """Full-batch hybrid learning (LSE consequents + one premise gradient step per epoch).
 
@@ -431,6 +573,9 @@ class HybridTrainer:
     #: use the NumPy epoch (:class:`_FastEpoch`) where it applies; the tests switch it off to
     #: compare against the torch implementation
     _fast_enabled = True
+    #: run the grid epoch through the compiled kernels (:class:`_NumbaGridEpoch`) when numba is
+    #: importable; the tests switch it off to compare against the NumPy epoch
+    _numba_enabled = True
 
     def __init__(
         self,
@@ -469,6 +614,7 @@ class HybridTrainer:
         self._ws: _FastEpoch | None = None
         self._ws_versions: tuple = ()
         self._upd: np.ndarray | None = None
+        self._adam_views: tuple | None = None
         self.lstsq_driver_used = ""
 
     # --------------------------------------------------------------------------------------
@@ -510,8 +656,14 @@ class HybridTrainer:
         if ws is not None and ws.matches(L, X, Y):
             ws.X_src, ws.X_ver, ws.Y_src, ws.Y_ver = X, X._version, Y, Y._version
             return ws
-        self._ws = ws = _FastEpoch(L, X.detach(), Y.detach(), self._effective_ridge())
+        self._ws = ws = self._new_workspace(L, X.detach(), Y.detach())
         ws.valid = False
+        return ws
+
+    def _new_workspace(self, L: ANFISLayer, X: torch.Tensor, Y: torch.Tensor) -> _FastEpoch:
+        ws = _FastEpoch(L, X, Y, self._effective_ridge())
+        if ws.grid and self._numba_enabled and _nbk is not None:
+            ws = _NumbaGridEpoch(L, X, Y, self._effective_ridge())
         return ws
 
     def _fast_solve(self, ws: _FastEpoch, X: torch.Tensor, Y: torch.Tensor) -> float:
@@ -536,6 +688,17 @@ class HybridTrainer:
 
     def _fast_update(self, ws: _FastEpoch, g: np.ndarray) -> None:
         """Premise step from the flat gradient ``g`` (NumPy, in place on the parameters)."""
+        if isinstance(ws, _NumbaGridEpoch):
+            if self.step_rule == "matlab":
+                _nbk.premise_update_normalised(ws.c, ws.ls, g, self.rule.step)
+            else:
+                m, v = self._adam_np(g)
+                self._adam_t += 1
+                t = self._adam_t
+                _nbk.premise_update_adam(ws.c, ws.ls, g, m, v, self.lr, 0.9, 0.999, 1e-8,
+                                         1.0 - 0.9**t, 1.0 - 0.999**t)
+            ws.valid = False
+            return
         if self._upd is None or self._upd.shape != g.shape:
             self._upd = np.empty_like(g)
         upd = self._upd
@@ -567,6 +730,16 @@ class HybridTrainer:
         ws.c.reshape(-1)[:] -= upd[:k]
         ws.ls.reshape(-1)[:] -= upd[k:]
         ws.valid = False
+
+    def _adam_np(self, g: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """NumPy views of the Adam moments (CPU float64 tensors, created on first use)."""
+        if self._adam_m is None or self._adam_m.device.type != "cpu":
+            self._adam_m = torch.zeros(g.shape, dtype=torch.float64)
+            self._adam_v = torch.zeros(g.shape, dtype=torch.float64)
+            self._adam_views = None
+        if self._adam_views is None or self._adam_views[0] is not self._adam_m:
+            self._adam_views = (self._adam_m, self._adam_m.numpy(), self._adam_v.numpy())
+        return self._adam_views[1], self._adam_views[2]
 
     # --------------------------------------------------------------------------------------
     def _parts(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
