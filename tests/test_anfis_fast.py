@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from gearnet.models import ANFISLayer, HybridTrainer
+from gearnet.models import ANFISLayer, HybridTrainer, hybrid
 
 
 def _layer(n_inputs, n_outputs, seed, jitter=0.2, **kw):
@@ -178,3 +178,91 @@ def test_float32_and_ridge_zero_use_the_torch_path():
     tr = HybridTrainer(layer32)
     assert tr._fast_for(X.float(), Y.float()) is None
     assert np.isfinite(tr.step(X.float(), Y.float()))
+
+
+# --- the compiled (numba) grid epoch -------------------------------------------------------
+GRIDS = [s for s in STRUCTURES if s.get("rules", "grid") == "grid"]
+
+
+def _fit_path(kw, rule, numba, monkeypatch, epochs=25, n_out=2, ridge=1e-4):
+    kw = dict(kw)
+    monkeypatch.setattr(HybridTrainer, "_numba_enabled", numba)
+    layer, X, Y = _layer(kw.pop("n_inputs"), n_out, seed=7, **kw)
+    tr = HybridTrainer(layer, step_rule=rule, lr=0.05, ridge=ridge)
+    tr.fit(X, Y, epochs)
+    return tr, layer
+
+
+@pytest.mark.skipif(hybrid._nbk is None, reason="numba not installed")
+@pytest.mark.parametrize("rule", ["adam", "matlab"])
+@pytest.mark.parametrize("kw", GRIDS)
+def test_numba_epoch_follows_the_numpy_epoch(kw, rule, monkeypatch):
+    """Same training trajectory (RMSE per epoch, premises, consequents) as the NumPy epoch,
+    which test_numpy_epoch_follows_the_torch_implementation ties to the torch code."""
+    tr_nb, l_nb = _fit_path(kw, rule, True, monkeypatch)
+    tr_np, l_np = _fit_path(kw, rule, False, monkeypatch)
+    assert type(tr_nb._ws) is hybrid._NumbaGridEpoch
+    assert type(tr_np._ws) is hybrid._FastEpoch
+    np.testing.assert_allclose(tr_nb.history, tr_np.history, rtol=1e-8)
+    for name in ("centres", "log_sigma"):
+        np.testing.assert_allclose(getattr(l_nb, name).detach().numpy(),
+                                   getattr(l_np, name).detach().numpy(), rtol=0, atol=1e-8)
+    # consequents: compare the fitted outputs (the consequents of a weakly firing rule are
+    # themselves ill-determined)
+    X = torch.tensor(np.random.default_rng(7).normal(size=(150, l_nb.n_inputs)))
+    with torch.no_grad():
+        np.testing.assert_allclose(l_nb(X).numpy(), l_np(X).numpy(), rtol=0, atol=1e-8)
+
+
+@pytest.mark.skipif(hybrid._nbk is None, reason="numba not installed")
+@pytest.mark.parametrize("kw", GRIDS)
+def test_numba_gradient_matches_autograd(kw):
+    kw = dict(kw)
+    layer, X, Y = _layer(kw.pop("n_inputs"), 2, seed=8, **kw)
+    tr = HybridTrainer(layer, step_rule="adam", lr=0.1, ridge=1e-3)
+    for _ in range(4):
+        tr.step(X, Y)
+    assert type(tr._ws) is hybrid._NumbaGridEpoch
+    gc, gl = tr.premise_gradient(X, Y)
+    rc, rl = _autograd_premise_gradient(layer, X, Y)
+    np.testing.assert_allclose(gc.numpy(), rc, rtol=1e-9, atol=1e-13)
+    np.testing.assert_allclose(gl.numpy(), rl, rtol=1e-9, atol=1e-13)
+
+
+@pytest.mark.skipif(hybrid._nbk is None, reason="numba not installed")
+def test_numba_epoch_is_bit_reproducible_and_one_step_matches_hand_written_adam():
+    """Two fits give bit-identical histories; one premise step equals Adam's first step
+    written out here (m = (1-b1) g, v = (1-b2) g^2, step = lr m_hat / (sqrt(v_hat) + eps))."""
+    kw = dict(n_mfs=[2, 3, 2])
+    runs = []
+    for _ in range(2):
+        layer, X, Y = _layer(3, 2, seed=9, **kw)
+        tr = HybridTrainer(layer, step_rule="adam", lr=0.1, ridge=1e-3)
+        tr.fit(X, Y, 15)
+        runs.append(np.array(tr.history))
+    np.testing.assert_array_equal(runs[0], runs[1])
+    layer, X, Y = _layer(3, 2, seed=9, **kw)
+    tr = HybridTrainer(layer, step_rule="adam", lr=0.1, ridge=1e-3, keep_best=False)
+    tr.step(X, Y)
+    gc, gl = _autograd_premise_gradient(layer, X, Y)
+    c0, s0 = layer.centres.detach().numpy().copy(), layer.log_sigma.detach().numpy().copy()
+    tr.step(X, Y)
+    for g, p0, p1 in ((gc, c0, layer.centres), (gl, s0, layer.log_sigma)):
+        m_hat = (1 - 0.9) * g / (1 - 0.9)
+        v_hat = (1 - 0.999) * g * g / (1 - 0.999)
+        np.testing.assert_allclose(p1.detach().numpy(), p0 - 0.1 * m_hat / (np.sqrt(v_hat) + 1e-8),
+                                   rtol=0, atol=1e-12)
+
+
+def test_numpy_epoch_runs_when_numba_is_unavailable(monkeypatch):
+    """Without the compiled kernels (numba not importable) grid rule bases use the NumPy
+    epoch, which still gives the least-squares optimum."""
+    monkeypatch.setattr(hybrid, "_nbk", None)
+    layer, X, Y = _layer(3, 2, seed=10, n_mfs=2)
+    tr = HybridTrainer(layer, step_rule="adam", lr=0.1, ridge=1e-3)
+    for _ in range(3):
+        tr.step(X, Y)
+    assert type(tr._ws) is hybrid._FastEpoch and tr._ws.grid
+    phi, theta_ref = _ridge_lstsq_reference(layer, X, Y, 1e-3)
+    theta = layer.consequents.detach().reshape(2, -1).T
+    assert float((phi @ theta - phi @ theta_ref).abs().max()) <= 1e-9
