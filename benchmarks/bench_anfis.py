@@ -9,8 +9,10 @@ Tasks: (a) Jang's sinc (16 rules, 250 epochs, training RMSE); (b) Mackey-Glass (
 data folder is absent) and (c2') the de-duplicated features rms/kurtosis/crest factor.
 Everything runs on one thread (torch and BLAS).
 
-gearnet is timed at the full budget (median of 3 fits, fixed set-up cost included) and, for
-the same protocol as the peers, by the 20/80-epoch difference (median of 3 fits each).  Peers run in the separate environment
+gearnet is timed at the full budget (median of 5 fits, fixed set-up cost included) and, for
+the same protocol as the peers, by the 20/80-epoch difference (median of 5 fits each).  Before
+the first task, one short fit loads (or, on a machine without numba's on-disk cache, compiles)
+the compiled kernels of the grid epoch; its time is printed and kept out of the figures.  Peers run in the separate environment
 ``.venv-bench`` (``benchmarks/peers/setup_env.sh``) through ``benchmarks/peers/harness.py``; their
 epochs/s is measured as (E2 - E1) / (t(E2) - t(E1)) from two short fits (E1 = 20, E2 = 80) after a
 discarded 3-epoch warm-up fit, which removes fixed set-up cost; with ``--full`` they also run the full budget once for their accuracy.
@@ -94,7 +96,22 @@ def build_tasks() -> dict:
     return tasks
 
 
-def run_gearnet(task: dict, repeats: int = 3, spans: bool = False, **kw) -> dict:
+def warm_up_kernels() -> None:
+    """One short fit: loads numba's cached kernels (or compiles them) before any timing."""
+    from gearnet.models import hybrid
+
+    if hybrid._nbk is None:
+        print("numba not installed: the NumPy epoch runs")
+        return
+    rng = np.random.default_rng(0)
+    X = rng.normal(size=(40, 2))
+    t0 = time.perf_counter()
+    ANFISRegressor(n_mfs=2, epochs=2, standardize=False).fit(X, np.sin(X.sum(1)))
+    print(f"compiled kernels (numba) ready after the first fit: {time.perf_counter() - t0:.2f} s "
+          f"(loaded from numba's cache; about 3 s to compile where there is none)")
+
+
+def run_gearnet(task: dict, repeats: int = 5, spans: bool = False, **kw) -> dict:
     if task["kind"] == "regression":
         make = lambda: ANFISRegressor(n_mfs=task["nmfs"], epochs=task["epochs"],  # noqa: E731
                                       standardize=False, **kw)
@@ -200,6 +217,7 @@ def main(argv: list[str] | None = None) -> None:
     full = "--full" in argv
     limits = _limit_threads()
     print(f"threads: torch {torch.get_num_threads()}, BLAS 1; torch {torch.__version__}")
+    warm_up_kernels()
     tasks = build_tasks()
     results = {}
     for name, t in tasks.items():
@@ -207,6 +225,7 @@ def main(argv: list[str] | None = None) -> None:
                                                                         step_rule="matlab")}
     peers = run_peers(tasks, full)
     print()
+    ratios: dict = {}
     for name, t in tasks.items():
         feats = f" ({', '.join(t['features'])})" if "features" in t else ""
         print(f"--- {name}{feats}: {t['epochs']} epochs")
@@ -226,6 +245,7 @@ def main(argv: list[str] | None = None) -> None:
             if "error" not in r and (fastest is None or eps > fastest[1]):
                 fastest = (peer, eps)
         if fastest is not None:
+            ratios[name] = g["epochs_per_s"] / fastest[1]
             print(f"  ratio gearnet / fastest peer ({fastest[0]}, same run): "
                   f"{g['epochs_per_s'] / fastest[1]:.1f}x full fits, "
                   f"{g['span_epochs_per_s'] / fastest[1]:.1f}x peers' protocol  (target >= 10x)")
@@ -235,6 +255,9 @@ def main(argv: list[str] | None = None) -> None:
                   f"{g['epochs_per_s'] / eps:.1f}x")
         if name in REFERENCE_BEST:
             print(f"  best peer accuracy in ANFIS_PEERS.md: {REFERENCE_BEST[name]}")
+    if ratios:
+        print("\nratios gearnet (full fits) / fastest peer, this run: "
+              + ", ".join(f"{k} {v:.1f}x" for k, v in ratios.items()) + "  (target >= 10x)")
     if not full and peers:
         print("\n(peer accuracies at the full budget: run with --full)")
     del limits

@@ -166,11 +166,12 @@ def assemble_gram(H, gidx, G, diag_factor, diag_add, full):
 
 @njit(cache=True, fastmath=_REDUCE)
 def outputs_and_gradient(theta, cons, W, xtT, YT, z, inv_s, rule_mf, mfs, y, err, grad,
-                         want_grad):
+                         want_grad, C_oi, C_ro, T, g, s, dlm):
     """Consequents ``cons[o, r, i] = theta[r (n+1) + i, o]`` (skipped for an empty ``theta``),
     outputs ``y``, residual ``err = y - Y`` and, when ``want_grad``, the closed-form premise
     gradient ``grad = [dE/dc, dE/dlog_sigma]`` of ``E = mean((y - Y)^2)``.  Returns the sum of
-    squared residuals.
+    squared residuals.  ``C_oi`` [n_out (n+1), R], ``C_ro`` (its transpose), ``T``
+    [n_out (n+1), B], ``g`` [R, B], ``s`` [B] and ``dlm`` [n, M, B] are work buffers.
 
     ``y[o] = sum_i xt_i T[o, i]`` with ``T[o, i] = sum_r cons[o, r, i] W_r`` (one matrix
     product); ``dy = 2 err / (B n_out)``; ``g_r = sum_{o, i} cons[o, r, i] dy_o xt_i`` (one
@@ -186,12 +187,11 @@ def outputs_and_gradient(theta, cons, W, xtT, YT, z, inv_s, rule_mf, mfs, y, err
             for r in range(R):
                 for i in range(n1):
                     cons[o, r, i] = theta[r * n1 + i, o]
-    C_oi = np.empty((n_out * n1, R))
     for o in range(n_out):
         for r in range(R):
             for i in range(n1):
                 C_oi[o * n1 + i, r] = cons[o, r, i]
-    T = np.empty((n_out * n1, B))
+                C_ro[r, o * n1 + i] = cons[o, r, i]
     np.dot(C_oi, W, T)
     sse = 0.0
     for o in range(n_out):
@@ -213,7 +213,7 @@ def outputs_and_gradient(theta, cons, W, xtT, YT, z, inv_s, rule_mf, mfs, y, err
     if not want_grad:
         return sse
     scale = 2.0 / (B * n_out)
-    s = np.zeros(B)
+    s[:] = 0.0
     DX = T  # reused: DX[o, i] = dy_o xt_i
     for o in range(n_out):
         er = err[o]
@@ -225,10 +225,8 @@ def outputs_and_gradient(theta, cons, W, xtT, YT, z, inv_s, rule_mf, mfs, y, err
             xr = xtT[i]
             for b in range(B):
                 dr[b] = (er[b] * scale) * xr[b]
-    C_ro = np.ascontiguousarray(C_oi.T)
-    g = np.empty((R, B))
     np.dot(C_ro, DX, g)
-    dlm = np.zeros((n, M, B))
+    dlm[:] = 0.0
     for r in range(R):
         gr = g[r]
         wr = W[r]

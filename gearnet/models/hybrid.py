@@ -108,6 +108,16 @@ def _kron_plan(first: np.ndarray, factors: list[np.ndarray]) -> tuple[list, np.n
     return plan, prev
 
 
+def _is_full_grid(L: ANFISLayer) -> bool:
+    """Whether the rule base is the full grid over ``L.n_mfs`` in C order (the Kronecker
+    structure the grid epochs rely on)."""
+    mfs = [int(m) for m in L.n_mfs]
+    return L.rules == "grid" and np.array_equal(
+        L.rule_mf.numpy(),
+        np.array(list(itertools.product(*[range(m) for m in mfs])),
+                 dtype=np.int64).reshape(L.n_rules, L.n_inputs))
+
+
 class _FastEpoch:
     """One hybrid epoch on float64 CPU tensors in NumPy, with the BLAS/LAPACK calls on
     preallocated buffers.  Built once per (layer storage, X, Y) and reused every epoch.
@@ -193,10 +203,7 @@ class _FastEpoch:
         self.b = np.empty((R, n1 * n_out))
         self.b_t = torch.from_numpy(self.b)
         mfs = [int(m) for m in L.n_mfs]
-        self.grid = L.rules == "grid" and np.array_equal(
-            L.rule_mf.numpy(),
-            np.array(list(itertools.product(*[range(m) for m in mfs])), dtype=np.int64).reshape(R, n),
-        )
+        self.grid = _is_full_grid(L)
         self.valid = False  # True while the cached forward state matches the parameters
         if self.grid:
             self._setup_grid(mfs)
@@ -506,6 +513,9 @@ class _NumbaGridEpoch(_FastEpoch):
         self.XT2 = np.ascontiguousarray(self.XT[:, 0, :])
         self.grad = np.zeros(2 * n * M)
         self.grad_valid = False
+        no, n1 = self.n_out, self.n1
+        self.work = (np.empty((no * n1, R)), np.empty((R, no * n1)), np.empty((no * n1, B)),
+                     np.empty((R, B)), np.empty(B), np.empty((n, M, B)))
 
     def forward(self) -> None:
         _nbk.membership_args(self.XT2, self.c, self.ls, self.mfs_a, self.inv_s2, self.z,
@@ -534,7 +544,7 @@ class _NumbaGridEpoch(_FastEpoch):
             return None
         sse = _nbk.outputs_and_gradient(
             np.ascontiguousarray(theta), self.cons, self.W, self.xtT, self.YT, self.z,
-            self.inv_s2, self.rule_mf, self.mfs_a, self.y, self.err, self.grad, True)
+            self.inv_s2, self.rule_mf, self.mfs_a, self.y, self.err, self.grad, True, *self.work)
         rmse = math.sqrt(sse / self.err.size)
         if not math.isfinite(rmse):
             return None
@@ -544,7 +554,7 @@ class _NumbaGridEpoch(_FastEpoch):
     def outputs(self, refresh: bool = True) -> float:
         sse = _nbk.outputs_and_gradient(
             self.no_theta, self.cons, self.W, self.xtT, self.YT, self.z, self.inv_s2,
-            self.rule_mf, self.mfs_a, self.y, self.err, self.grad, True)
+            self.rule_mf, self.mfs_a, self.y, self.err, self.grad, True, *self.work)
         self.grad_valid = True
         return math.sqrt(sse / self.err.size)
 
@@ -661,10 +671,9 @@ class HybridTrainer:
         return ws
 
     def _new_workspace(self, L: ANFISLayer, X: torch.Tensor, Y: torch.Tensor) -> _FastEpoch:
-        ws = _FastEpoch(L, X, Y, self._effective_ridge())
-        if ws.grid and self._numba_enabled and _nbk is not None:
-            ws = _NumbaGridEpoch(L, X, Y, self._effective_ridge())
-        return ws
+        if self._numba_enabled and _nbk is not None and _is_full_grid(L):
+            return _NumbaGridEpoch(L, X, Y, self._effective_ridge())
+        return _FastEpoch(L, X, Y, self._effective_ridge())
 
     def _fast_solve(self, ws: _FastEpoch, X: torch.Tensor, Y: torch.Tensor) -> float:
         self._check_determined(ws.B, ws.P)
