@@ -199,21 +199,39 @@ def _terms(xm, xl, xr, c, p, cp, need_max: bool, need_w: bool, eop_kurtosis: boo
     return out + [e, e2, e2 * e, e2 * e2]
 
 
-def _group_partials(terms: list, per_slice_terms: list | None = None, depth: int = 0) -> list:
-    """Partial sums over dim -2 (the ``GROUP_DEPTH`` rows of a group) strictly in index order.
+def _group_partials(per_slice_terms: list) -> list:
+    """Partial sums over the rows of a group strictly in row order, from the terms of each row.
 
-    Either from the terms of the whole grouped view (``terms``, eager: few large ops) or from the
-    terms computed slice by slice (``per_slice_terms``, compiled: every term has one consumer, so
-    inductor keeps all of them in one loop); both give the same rounding.  Entry 6 (x, for the
-    max) is reduced by maximum instead.
+    Computing every term slice by slice gives each term one consumer, so inductor keeps them all
+    in one loop (compiled backend).  Entry 6 (x, for the max) is reduced by maximum instead.
     """
-    if per_slice_terms is None:
-        per_slice_terms = [[None if t is None else t[..., k, :] for t in terms] for k in range(depth)]
     acc = list(per_slice_terms[0])
     for row in per_slice_terms[1:]:
         acc = [None if u is None else (torch.maximum(u, v) if i == 6 else u + v)
                for i, (u, v) in enumerate(zip(acc, row, strict=True))]
     return acc
+
+
+def _group_partials_eager(terms: list) -> list:
+    """:func:`_group_partials` from the terms of the whole grouped view [..., depth, LANES].
+
+    Same float32 rounding (the same adds in the same order), with few large ops: the float32
+    terms are stacked so that each of the ``depth - 1`` additions covers all of them.  The
+    float64 terms (order-insensitive) and the max are reduced directly.
+    """
+    out: list = [None] * len(terms)
+    f32 = [i for i, t in enumerate(terms) if t is not None and i != 6 and t.dtype != torch.float64]
+    for i, t in enumerate(terms):
+        if t is not None and i not in f32:
+            out[i] = t.amax(-2) if i == 6 else t.sum(-2)
+    if f32:
+        stacked = torch.stack([terms[i] for i in f32])
+        acc = stacked[..., 0, :].clone()
+        for k in range(1, stacked.shape[-2]):
+            acc += stacked[..., k, :]
+        for j, i in enumerate(f32):
+            out[i] = acc[j]
+    return out
 
 
 def _row_sums(x: torch.Tensor, need_max: bool, need_w: bool, eop_kurtosis: bool,
@@ -251,7 +269,10 @@ def _row_sums(x: torch.Tensor, need_max: bool, need_w: bool, eop_kurtosis: bool,
     sub = x[:, 1:-1:stride]
     c = sub.to(f64).mean(-1, keepdim=True)  # shift: mean of a strided subsample
     p_safe = torch.where(p > 0, p, torch.ones_like(p))
-    cp = (sub * sub - x[:, 0:-2:stride] * x[:, 2::stride]).mean(-1, keepdim=True) if eop_kurtosis else None
+    cp = None
+    if eop_kurtosis:  # TKEO shift: subsample mean of psi, in float64 so that every backend rounds it alike
+        s64, l64, r64 = sub.to(f64), x[:, 0:-2:stride].to(f64), x[:, 2::stride].to(f64)
+        cp = (s64 * s64 - l64 * r64).mean(-1, keepdim=True).to(x.dtype)
     flags = (need_max, need_w, eop_kurtosis)
     group = GROUP_DEPTH * LANES
     ng = m // group
@@ -277,11 +298,11 @@ def _row_sums(x: torch.Tensor, need_max: bool, need_w: bool, eop_kurtosis: bool,
             return x[:, o + start : o + start + count * depth * LANES].reshape(r, count, depth, LANES)
         xm, xl, xr = groups(1), groups(0), groups(2)
         if per_slice:
-            add(_group_partials([], [_terms(xm[..., j, :], xl[..., j, :], xr[..., j, :], *shifts, *flags)
-                                     for j in range(depth)]))
+            add(_group_partials([_terms(xm[..., j, :], xl[..., j, :], xr[..., j, :], *shifts, *flags)
+                                 for j in range(depth)]))
         else:
-            add(_group_partials(_terms(xm, xl, xr, *(None if t is None else t[..., None] for t in shifts), *flags),
-                                depth=depth))
+            add(_group_partials_eager(_terms(xm, xl, xr, *(None if t is None else t[..., None] for t in shifts),
+                                             *flags)))
     rest = full + tail_rows * LANES
     if rest < m:
         def tail(o):
