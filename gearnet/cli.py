@@ -59,6 +59,9 @@ def main(argv: list[str] | None = None) -> int:
     name = args.command
     try:
         return int(modules[name].run(args) or 0)
+    except BrokenPipeError:  # e.g. `gearnet predict ... | head`: the reader went away
+        sys.stderr.close()
+        return 0
     except (ValueError, KeyError, OSError) as exc:  # OSError: missing, existing, unwritable files
         # Bad input: a clear one-line message, no traceback.
         print(f"gearnet {name}: error: {exc}", file=sys.stderr)
