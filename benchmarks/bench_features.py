@@ -6,7 +6,8 @@ so memory stays bounded.  Default 20 000 segments (``GEARNET_BENCH_FULL=1`` or `
 threads (default 1), on ``GEARNET_BENCH_DEVICE`` (default ``cpu``; e.g. ``cuda``).  Printed, all measured in this run:
 
 - the compiled fused kernel (``backend="compiled"``; compile time reported apart) and plain eager
-  torch, in segments/s and ns/sample;
+  torch, in segments/s and ns/sample (compiled and plain pass: median of ``REPEATS`` interleaved
+  runs per chunk, summed over the chunks);
 - a per-segment numpy/scipy.stats loop on a subset, scaled to the full count -> speed-up ratio
   (target >= 20x);
 - one plain pass over the same chunks, ``x.square().sum(-1)`` -> rate ratio (target >= 0.5).
@@ -26,6 +27,7 @@ from gearnet.features import compute_indicators
 
 SAMPLES = 2560
 CHUNK = 4096
+REPEATS = 3
 
 
 def _chunk(i: int, n: int, device: str = "cpu") -> torch.Tensor:
@@ -75,20 +77,28 @@ def main() -> None:
     compute_indicators(_chunk(0, 300, device), backend="eager")
     _sync(device)
 
+    # per chunk: the plain pass and the compiled kernel REPEATS times, interleaved on the same
+    # tensor (the machine is shared: medians per chunk, and the ratio of each interleaved pair)
     t_plain = t_comp = t_eager = 0.0
+    pair_ratios = []
     eager_segments = 0
     check = None
     for i, n in enumerate(sizes):
         x = _chunk(i, n, device)
         _sync(device)
-        t = time.perf_counter()
-        x.square().sum(-1)
-        _sync(device)
-        t_plain += time.perf_counter() - t
-        t = time.perf_counter()
-        f = compute_indicators(x, backend="compiled")
-        _sync(device)
-        t_comp += time.perf_counter() - t
+        tp, tc = [], []
+        for _ in range(REPEATS):
+            t = time.perf_counter()
+            x.square().sum(-1)
+            _sync(device)
+            tp.append(time.perf_counter() - t)
+            t = time.perf_counter()
+            f = compute_indicators(x, backend="compiled")
+            _sync(device)
+            tc.append(time.perf_counter() - t)
+            pair_ratios.append(tp[-1] / tc[-1])
+        t_plain += float(np.median(tp))
+        t_comp += float(np.median(tc))
         if i == 0:
             check = (x[:200].cpu().numpy(), f[:200, 0].cpu().numpy())
         if eager_segments < 4096:  # eager on a part only (slower)
@@ -111,7 +121,9 @@ def main() -> None:
         print(f"  {name:34s} {tt:9.2f} s  {n_seg / tt:12.0f} segments/s  {tt / ns * 1e9:7.2f} ns/sample")
     print(f"max relative deviation compiled vs numpy/scipy loop: {err:.2e}")
     print(f"RATIO speed-up vs per-segment numpy/scipy loop: {t_loop / t_comp:.1f}x (target >= 20x); eager: {t_loop / t_eager:.1f}x")
-    print(f"RATIO rate vs one plain pass: {t_plain / t_comp:.2f} (target >= 0.50); eager: {t_plain / t_eager:.2f}")
+    print(f"RATIO rate vs one plain pass: {t_plain / t_comp:.2f} (target >= 0.50; median of the "
+          f"{len(pair_ratios)} interleaved pairs {np.median(pair_ratios):.2f}, range "
+          f"{min(pair_ratios):.2f}-{max(pair_ratios):.2f}); eager: {t_plain / t_eager:.2f}")
 
 
 if __name__ == "__main__":

@@ -167,6 +167,50 @@ def test_float32_long_window_keeps_accuracy():
     assert abs(naive_var - ref[COL["std"]] ** 2) > 1e-4 * ref[COL["std"]] ** 2
 
 
+@pytest.mark.parametrize("seed", range(4))
+def test_float32_spiky_windows_keep_accuracy(seed):
+    """Few dominant spikes (some with a large neighbour): the TKEO kurtosis and the energy entropy
+    are then dominated by a handful of samples, where float32 per-sample terms matter most."""
+    rng = np.random.default_rng(100 + seed)
+    rows = []
+    for _ in range(6):
+        x = 0.1 * rng.standard_normal(2560)
+        pos = rng.choice(2560, rng.integers(1, 5), replace=False)
+        x[pos] += rng.choice([-1, 1], pos.size) * 10 ** rng.uniform(0, 3, pos.size)
+        x[max(pos[0] - 1, 0)] += 0.5 * x[pos[0]]
+        rows.append(x)
+    x = np.stack(rows).astype(np.float32)[:, None, :]
+    for backend in ("eager", "compiled"):
+        got = compute_indicators(x, backend=backend)
+        for b in range(x.shape[0]):
+            _assert_close(got[b, 0], reference(x[b, 0]), x[b, 0])
+
+
+@pytest.mark.parametrize("amplitude", [1e-30, 1e-6, 1e6, 1e30])
+def test_float32_any_amplitude(amplitude):
+    """Windows are scaled by a power of two internally: no over/underflow of x^4 or psi^2 in
+    float32, ratios unchanged, amplitudes scale linearly (reference in float64)."""
+    x = np.stack([_signal(k, 2560, 7) for k in KINDS]).astype(np.float64) * amplitude
+    x = x.astype(np.float32)[:, None, :]
+    got = compute_indicators(torch.from_numpy(x)).numpy()
+    for b in range(x.shape[0]):
+        ref = reference(x[b, 0])
+        atol = np.full(13, 1e-9)
+        atol[[COL["mean"], COL["std"], COL["rms"], COL["sr"], COL["s_alpha"]]] = 1e-9 * np.abs(x[b, 0]).max()
+        for i, name in enumerate(INDICATORS):
+            np.testing.assert_allclose(got[b, 0, i], ref[i], rtol=1e-6, atol=atol[i], err_msg=name)
+
+
+def test_energy_entropy_of_one_dominant_sample():
+    """EP -> 0 when one sample holds nearly all the energy; its float32 log term must vanish exactly."""
+    x = np.full(64, 1e-3, dtype=np.float32)
+    x[17] = 3.0
+    got = compute_indicators(x[None, None])[0, 0, COL["entropy"]]
+    ref = scipy.stats.entropy(x.astype(np.float64) ** 2)
+    assert ref < 2e-4
+    assert got == pytest.approx(ref, rel=1e-6)
+
+
 def test_constant_and_zero_segments_give_documented_values():
     n = 64
     x = np.stack([np.zeros(n), np.full(n, 0.1), np.full(n, -3.0)])[:, None, :]

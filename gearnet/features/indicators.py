@@ -74,7 +74,7 @@ ENTROPY_VARIANTS = ("energy", "histogram", "wentropy")
 EOP_VARIANTS = ("kurtosis", "mean")
 PEAK_VARIANTS = ("abs", "max")
 BACKENDS = ("eager", "compiled")
-EAGER_CHUNK = 256  # default rows per chunk, eager backend
+EAGER_CHUNK = 64  # default rows per chunk, eager backend (intermediates stay in L2)
 COMPILED_CHUNK = 8192  # default rows per chunk, compiled backend
 
 
