@@ -25,9 +25,10 @@ flat premise vector to avoid optimizer overhead) to the same gradient instead.
 
 The premise gradient is computed in closed form (no autograd graph); ``tests/test_anfis.py``
 checks it against autograd.  For float64 CPU tensors the epoch runs in NumPy on reused buffers
-(:class:`_FastEpoch`, with a Kronecker-factored Gram matrix for grid rule bases); other dtypes
-and devices use the torch implementation below, which ``tests/test_anfis_fast.py`` checks it
-against.
+(:class:`_FastEpoch`, with a Kronecker-factored Gram matrix for grid rule bases), and for grid
+rule bases through compiled numba kernels (:class:`_NumbaGridEpoch`, ``_kernels.py``) when
+numba imports; other dtypes and devices use the torch implementation below.
+``tests/test_anfis_fast.py`` checks the three against each other.
 """
 
 from __future__ import annotations
