@@ -147,9 +147,9 @@ def _check_choice(name: str, value: Any, valid: tuple[str, ...]) -> None:
 # The sums are taken around a shift c (the mean of a strided subsample, a cheap estimate of mu) so
 # that central moments follow from one pass without cancellation: with d = x - c, delta = mean(d),
 # m_2 = <d^2> - delta^2, m_3 = <d^3> - 3 delta <d^2> + 2 delta^3, m_4 = ... (binomial expansion).
-# The per-sample terms are computed in the working precision (float32 for float32/half input,
-# float64 for float64 input) and summed in that precision over blocks of BLOCK samples only; the
-# block sums are then combined in float64.  See :func:`_row_sums` for the error budget.
+# The powers of d are formed in float64; the other per-sample terms in the working precision
+# (float32 for float32/half input, float64 for float64 input), summed in that precision over 8
+# samples only, in a fixed order, then in float64.  See :func:`_row_sums` for the error budget.
 # ------------------------------------------------------------------------------------------------
 
 # column layout of the sum table returned by _row_sums (all sums of the scaled row x * 2^k)
@@ -165,7 +165,7 @@ _TERM_SIGNS = (1, 1, 1, 1, 1, 1, 0, 1, -1, 1, -1, 1)
 _MAX_EXP = {torch.float32: 126, torch.float64: 1022}
 
 
-def _terms(xm, xl, xr, c, p, cp, need_max: bool, need_w: bool, eop_kurtosis: bool):
+def _terms(xm, xl, xr, c, p, cp, need_max: bool, need_w: bool, eop_kurtosis: bool, exact_unary: bool = True):
     """Per-sample terms of the scaled samples ``xm`` (any shape ending in the sample axes).
 
     ``xl``/``xr`` are the left/right neighbours of ``xm`` (None: no TKEO terms), ``c`` the float64
@@ -182,9 +182,15 @@ def _terms(xm, xl, xr, c, p, cp, need_max: bool, need_w: bool, eop_kurtosis: boo
     d = xm.to(torch.float64) - c
     d2 = d * d
     a = xm.abs()
-    out = [d, d2, d2 * d, d2 * d2, a, a.sqrt(), xm if need_max else None]
+    # exact_unary (eager): sqrt and log correctly rounded on every device (float64, rounded once;
+    # library float32 kernels -- MKL, CUDA -- may be an ulp off), so CPU and GPU eager add the same
+    # float32 numbers; the compiled CPU kernel's sqrt is IEEE already, its log may be an ulp off.
+    sq = a.to(torch.float64).sqrt().to(a.dtype) if exact_unary else a.sqrt()
+    out = [d, d2, d2 * d, d2 * d2, a, sq, xm if need_max else None]
     if need_w:  # x^2 ln(|x|/P): exactly 0 at the peak; the clamp maps x = 0 to a finite log (times 0)
-        out.append(a * a * torch.log((a / p).clamp_min(torch.finfo(xm.dtype).tiny)))
+        ratio = (a / p).clamp_min(torch.finfo(xm.dtype).tiny)
+        lg = torch.log(ratio.to(torch.float64)).to(a.dtype) if exact_unary else torch.log(ratio)
+        out.append(a * a * lg)
     else:
         out.append(None)
     if xl is None:
@@ -298,8 +304,8 @@ def _row_sums(x: torch.Tensor, need_max: bool, need_w: bool, eop_kurtosis: bool,
             return x[:, o + start : o + start + count * depth * LANES].reshape(r, count, depth, LANES)
         xm, xl, xr = groups(1), groups(0), groups(2)
         if per_slice:
-            add(_group_partials([_terms(xm[..., j, :], xl[..., j, :], xr[..., j, :], *shifts, *flags)
-                                 for j in range(depth)]))
+            add(_group_partials([_terms(xm[..., j, :], xl[..., j, :], xr[..., j, :], *shifts, *flags,
+                                        exact_unary=False) for j in range(depth)]))
         else:
             add(_group_partials_eager(_terms(xm, xl, xr, *(None if t is None else t[..., None] for t in shifts),
                                              *flags)))
@@ -307,8 +313,8 @@ def _row_sums(x: torch.Tensor, need_max: bool, need_w: bool, eop_kurtosis: bool,
     if rest < m:
         def tail(o):
             return x[:, o + rest : o + m]
-        add(_terms(tail(1), tail(0), tail(2), c, p_safe, cp, *flags))
-    add(_terms(x[:, :: n - 1], None, None, c, p_safe, cp, *flags))
+        add(_terms(tail(1), tail(0), tail(2), c, p_safe, cp, *flags, exact_unary=not per_slice))
+    add(_terms(x[:, :: n - 1], None, None, c, p_safe, cp, *flags, exact_unary=not per_slice))
     zeros = torch.zeros(r, dtype=f64, device=x.device)
     cols = [c[:, 0]]
     for i, sign in enumerate(_TERM_SIGNS):
@@ -395,7 +401,7 @@ def _finalize(s: torch.Tensor, n: int, st: IndicatorSettings, hist_entropy: torc
     fj = _ratio_or(peak, sr, 1.0)
     imp = _ratio_or(peak, a, 1.0)
     if st.entropy == "energy":
-        # EP = ln E - (1/E) sum x^2 ln x^2 = ln(E/s^2) - (2/E) sum x^2 ln(|x|/s)
+        # EP = ln E - (1/E) sum x^2 ln x^2 = ln(E/P^2) - (2/E) sum x^2 ln(|x|/P), scale-free
         energy = ms * n  # sum x^2 = N (m_2 + mu^2)
         safe_e = torch.where(energy == 0, torch.ones_like(energy), energy)
         ent = torch.where(energy == 0, torch.full_like(energy, math.log(n)),
@@ -463,8 +469,9 @@ def compute_indicators(
     Returns
     -------
     float64 tensor ``[batch, channels, 13]`` on ``x``'s device, columns in the order of
-    :data:`INDICATORS` (float64 whatever the input dtype: all reductions run in float64, so float32
-    input of long windows keeps full accuracy).  A numpy input gives a numpy float64 array.
+    :data:`INDICATORS` (float64 whatever the input dtype; the moments run in float64 and every
+    other sum in float64 over float32 partial sums of 8 samples, so float32 input of long windows
+    keeps ~1e-7 relative accuracy or better).  A numpy input gives a numpy float64 array.
     """
     as_numpy = isinstance(x, np.ndarray)
     if as_numpy:
