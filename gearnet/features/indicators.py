@@ -255,8 +255,9 @@ def _row_sums(x: torch.Tensor, need_max: bool, need_w: bool, eop_kurtosis: bool,
     float64 terms, the leftover tail (< 128 samples) and the two end samples are summed in
     float64.  So the float32 rounding is confined to 8-term partial sums (relative error ~3u,
     u = 6e-8, per partial, averaging down over the row), the result does not depend on how a
-    backend orders a reduction (eager and compiled agree to float64 rounding), and the input is
-    read once.  ``P`` is exact and ``ln(|x|/P)`` exactly 0 at the peak (a division, not a
+    backend orders a reduction (eager and compiled add the same float32 numbers in the same order;
+    they differ only where a float32 log is an ulp apart, ~1e-8 relative in the entropy), and the
+    compiled kernel reads the input once.  ``P`` is exact and ``ln(|x|/P)`` exactly 0 at the peak (a division, not a
     reciprocal), which keeps the energy entropy of a window dominated by one sample accurate.
     float64 input runs in float64 throughout.
     """
