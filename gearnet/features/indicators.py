@@ -251,14 +251,15 @@ def _row_sums(x: torch.Tensor, need_max: bool, need_w: bool, eop_kurtosis: bool,
     Summation: the interior samples 1..N-2 (the index range of the TKEO) are laid out as groups of
     ``GROUP_DEPTH x LANES`` samples (a view, no copy); each working-precision term is summed over
     the ``GROUP_DEPTH`` rows of a group one after the other (``LANES`` vector lanes side by side,
-    no horizontal reduction), and these partial sums of 8 terms are added in float64.  The
-    float64 terms, the leftover tail (< 128 samples) and the two end samples are summed in
-    float64.  So the float32 rounding is confined to 8-term partial sums (relative error ~3u,
+    no horizontal reduction), and these partial sums of 8 terms are added in float64; the lanes
+    left after the last full group form one shallower group.  The float64 terms, the last < 16
+    samples and the two end samples are summed in float64.  So the float32 rounding is confined to 8-term partial sums (relative error ~3u,
     u = 6e-8, per partial, averaging down over the row), the result does not depend on how a
     backend orders a reduction (eager and compiled add the same float32 numbers in the same order;
     they differ only where a float32 log is an ulp apart, ~1e-8 relative in the entropy), and the
-    compiled kernel reads the input once.  ``P`` is exact and ``ln(|x|/P)`` exactly 0 at the peak (a division, not a
-    reciprocal), which keeps the energy entropy of a window dominated by one sample accurate.
+    compiled kernel reads the input once.  ``P`` is exact and ``ln(|x|/P)`` exactly 0 at the
+    peak (a division, not a reciprocal), which keeps the energy entropy of a window dominated by
+    one sample accurate.
     float64 input runs in float64 throughout.
     """
     r, n = x.shape
