@@ -40,7 +40,7 @@ tensorboard: $(STAMP)
 	$(VENV)/bin/tensorboard --logdir logs
 
 lint: $(STAMP)
-	$(VENV)/bin/ruff check gearnet tests train.py
+	$(VENV)/bin/ruff check gearnet tests train.py benchmarks
 
 clean:
 	rm -rf $(VENV) .pytest_cache
