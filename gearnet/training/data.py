@@ -63,16 +63,13 @@ def ensure_store(cfg: DictConfig) -> pathlib.Path:
         path = pathlib.Path(cfg.data.path)
         if path.exists():
             return path
+        command = f"gearnet simulate --out {path}" + "".join(f" {o}" for o in _data_overrides(cfg))
         if not cfg.data.get("generate_if_missing", True):
-            raise FileNotFoundError(
-                f"data.path {path} does not exist; generate it with:\n"
-                f"  gearnet simulate --out {path}" + "".join(f" {o}" for o in _data_overrides(cfg))
-            )
+            raise FileNotFoundError(f"data.path {path} does not exist; generate it with:\n  {command}")
         from gearnet.physics.generator import generate_from_config
 
         log.info("data.path %s does not exist: generating it", path)
-        print(f"[gearnet] {path} does not exist: generating the simulated dataset "
-              f"(same as `gearnet simulate --out {path}" + "".join(f" {o}" for o in _data_overrides(cfg)) + "`)")
+        print(f"[gearnet] {path} does not exist: generating the simulated dataset (same as `{command}`)")
         generate_from_config(cfg, path, progress=True)
         return path
     if kind == "spectraquest":
