@@ -207,3 +207,16 @@ def test_missing_dataset_without_generation_prints_the_command(tmp_path):
     cfg = _cfg(tmp_path, [f"data.path={missing}", "data.generate_if_missing=false"])
     with pytest.raises(FileNotFoundError, match=r"gearnet simulate --out .*none\.h5"):
         run(cfg, tmp_path)
+
+
+def test_simulated_store_made_with_other_settings_is_refused(tmp_path):
+    path = tmp_path / "sim.h5"
+    cfg = _cfg(tmp_path, [f"data.path={path}"])  # debug=fast: 26 segments per class, generated here
+    metrics = run(cfg, tmp_path / "run1")
+    assert metrics["n_train"] + metrics["n_test"] == 6 * 26
+    other = _cfg(tmp_path, [f"data.path={path}", "data.segments_per_class=39"])
+    with pytest.raises(ValueError, match=r"segments_per_class: file 26, config 39"):
+        run(other, tmp_path / "run2")
+    reseeded = _cfg(tmp_path, [f"data.path={path}", "seed=7"])
+    with pytest.raises(ValueError, match=r"seed: file 42, config 7"):
+        run(reseeded, tmp_path / "run3")

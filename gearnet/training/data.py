@@ -62,6 +62,7 @@ def ensure_store(cfg: DictConfig) -> pathlib.Path:
     if kind == "simulated":
         path = pathlib.Path(cfg.data.path)
         if path.exists():
+            _check_simulated_store_matches(cfg, path)
             return path
         command = f"gearnet simulate --out {path}" + "".join(f" {o}" for o in _data_overrides(cfg))
         if not cfg.data.get("generate_if_missing", True):
@@ -82,6 +83,35 @@ def ensure_store(cfg: DictConfig) -> pathlib.Path:
             raise FileNotFoundError(f"data.path {path} does not exist (data.kind=store never generates)")
         return path
     raise ValueError(f"data.kind {kind!r} is not supported; valid: ['simulated', 'spectraquest', 'store']")
+
+
+# Generator settings that do not change the signals (same seed => bit-identical for any n_jobs).
+_NOT_SIGNAL_SETTINGS = ("n_jobs", "batch_runs")
+
+
+def _check_simulated_store_matches(cfg: DictConfig, path: pathlib.Path) -> None:
+    """Refuse an existing simulated store made with other settings than ``cfg`` asks for."""
+    import yaml
+
+    from gearnet.physics.generator import GeneratorConfig
+
+    data = OmegaConf.to_container(cfg.data, resolve=True)
+    physics = OmegaConf.to_container(cfg.physics, resolve=True)
+    wanted = yaml.safe_load(yaml.safe_dump(GeneratorConfig.from_config(data, physics, cfg.seed).resolved()))
+    attrs = SignalStore(path).attrs
+    stored = (yaml.safe_load(attrs.get("config_yaml", "")) or {}).get("generator")
+    if stored is None:
+        raise ValueError(f"data.path {path} holds no generator settings (config_yaml); it was not "
+                         "written by gearnet simulate: use data=store data.path=... to train on it as is")
+    differ = sorted(k for k in set(wanted) | set(stored)
+                    if k not in _NOT_SIGNAL_SETTINGS and wanted.get(k) != stored.get(k))
+    if differ:
+        details = "; ".join(f"{k}: file {stored.get(k)!r}, config {wanted.get(k)!r}" for k in differ[:6])
+        raise ValueError(
+            f"data.path {path} was generated with other settings than this run asks for ({details}); "
+            f"choose another file (e.g. data.name=...), regenerate it with `gearnet simulate --overwrite "
+            f"--out {path} ...`, or train on it as is with data=store data.path={path}"
+        )
 
 
 def _data_overrides(cfg: DictConfig) -> list[str]:
