@@ -29,6 +29,40 @@ from numba import njit
 _REDUCE = {"reassoc", "contract"}
 
 
+def _find_dgemm():
+    """A Fortran ``dgemm`` callable from the kernels: ``(function pointer, BLAS integer dtype,
+    MKL_Set_Num_Threads_Local or None)``.  MKL's ``dgemm_64_`` (64-bit integers) exported by
+    torch's ``libtorch_cpu`` where present (2-4x faster than OpenBLAS at these shapes, like
+    ``torch.mm``), else SciPy's BLAS (``scipy.linalg.cython_blas``, 32-bit integers)."""
+    import ctypes
+    import os
+
+    sig = ctypes.CFUNCTYPE(None, *([ctypes.c_int64] * 13))
+    try:
+        import torch
+
+        lib = ctypes.CDLL(os.path.join(os.path.dirname(torch.__file__), "lib",
+                                       "libtorch_cpu.so"))
+        fn = sig(ctypes.cast(lib.dgemm_64_, ctypes.c_void_p).value)
+        local = lib.MKL_Set_Num_Threads_Local  # C interface (int by value)
+        local.argtypes, local.restype = [ctypes.c_int], ctypes.c_int
+        return fn, np.int64, local
+    except (OSError, AttributeError, ImportError):
+        from scipy.linalg import cython_blas
+
+        cap = cython_blas.__pyx_capi__["dgemm"]
+        api = ctypes.pythonapi
+        api.PyCapsule_GetName.restype = ctypes.c_char_p
+        api.PyCapsule_GetName.argtypes = [ctypes.py_object]
+        api.PyCapsule_GetPointer.restype = ctypes.c_void_p
+        api.PyCapsule_GetPointer.argtypes = [ctypes.py_object, ctypes.c_char_p]
+        addr = api.PyCapsule_GetPointer(cap, api.PyCapsule_GetName(cap))
+        return sig(addr), np.int32, None
+
+
+DGEMM, BLAS_INT, MKL_SET_LOCAL_THREADS = _find_dgemm()
+
+
 @njit(cache=True)
 def premise_update_adam(c, ls, g, m, v, lr, b1, b2, eps, bc1, bc2):
     """Adam step (torch.optim.Adam's formula, in the operation order of the NumPy epoch) on the
@@ -102,52 +136,99 @@ def membership_args(XT, c, ls, mfs, inv_s, z, e):
                 er[b] = (er[b] - emin[b]) * -0.5
 
 
-_BLOCK = 128  # samples per block of the row program (its source rows stay in L1)
+_BLOCK = 64  # samples per block of the row program: its work rows stay in L1/L2
 
 
 @njit(cache=True)
-def row_products(mu, mfs, A, prog):
-    """Normalise the memberships ``mu[k, :mfs[k], b]`` (``exp`` of :func:`membership_args`) to
-    sum 1 over ``j``, then run the row program: ``A[prog[t, 0]] = prod_f A[prog[t, f]]`` over
-    the sources ``f >= 1`` that are ``>= 0``, in order (``mu`` is the first rows of ``A``).
-    Runs over blocks of samples so that the rows a block reads are still in cache."""
-    n, M, B = mu.shape
+def grid_forward(e, mfs, W, S, prog, o_W, o_L, nL, o_R, nR, o_U, U, H, G, gidx, diag_factor,
+                 diag_add, XY, b, dgemm, ints, chars, ab):
+    """Normalised firing strengths, Gram matrix and ``Phi^T Y`` of a grid rule base, in one
+    pass over blocks of ``_BLOCK`` samples.
+
+    ``e[k, j, b]`` holds the unnormalised memberships (``exp`` of :func:`membership_args`;
+    only the real slots ``j < mfs[k]`` are read).  Per block, the normalised memberships and
+    the constant rows ``U`` are written into the block scratch ``S`` [rows, _BLOCK], then the
+    row program runs on it: ``S[prog[t, 0]] = prod_f S[prog[t, f]]`` over the sources
+    ``f >= 1`` that are ``>= 0`` (the MF pair products, the staged Kronecker products, the
+    firing strengths ``W`` at rows ``o_W..``, the Kronecker factors ``QL`` at ``o_L..`` and
+    ``QR`` at ``o_R..``); ``W`` is copied out to the full-length ``W`` [R, B] and
+    ``H += QL QR^T`` is accumulated by BLAS ``dgemm`` (``dgemm`` is a Fortran ``dgemm``
+    function pointer; ``ints`` its integer arguments' storage, in the BLAS integer width;
+    ``chars`` = ``b"TNN"``; ``ab`` = ``[1, beta]``).  The scratch never leaves cache, and no
+    full-length Kronecker rows are formed.  Then ``H`` is scattered into the upper triangle of
+    ``G`` (see :func:`assemble_gram`, with ``diag_factor``, ``diag_add``) and
+    ``b = W XY`` (``Phi^T Y`` as [R, (n+1) n_out]) by ``dgemm``."""
+    n, M, B = e.shape
+    R = W.shape[0]
     nf = prog.shape[1]
+    nq = U.shape[0]
     ssum = np.empty(_BLOCK)
+    pS = S.ctypes.data
+    rowb = S.shape[1] * 8  # bytes per scratch row
     for b0 in range(0, B, _BLOCK):
-        b1 = min(B, b0 + _BLOCK)
-        nb = b1 - b0
+        nb = min(B, b0 + _BLOCK) - b0
         for k in range(n):
             mk = mfs[k]
-            r = mu[k, 0, b0:b1]
-            for b in range(nb):
-                ssum[b] = r[b]
+            for bb in range(nb):
+                ssum[bb] = e[k, 0, b0 + bb]
             for j in range(1, mk):
-                r = mu[k, j, b0:b1]
-                for b in range(nb):
-                    ssum[b] += r[b]
-            for b in range(nb):
-                ssum[b] = 1.0 / ssum[b]
+                for bb in range(nb):
+                    ssum[bb] += e[k, j, b0 + bb]
+            for bb in range(nb):
+                ssum[bb] = 1.0 / ssum[bb]
             for j in range(mk):
-                r = mu[k, j, b0:b1]
-                for b in range(nb):
-                    r[b] *= ssum[b]
+                for bb in range(nb):
+                    S[k * M + j, bb] = e[k, j, b0 + bb] * ssum[bb]
+        for q in range(nq):
+            for bb in range(nb):
+                S[o_U + q, bb] = U[q, b0 + bb]
         for t in range(prog.shape[0]):
-            dst = A[prog[t, 0], b0:b1]
-            s0 = A[prog[t, 1], b0:b1]
+            d = prog[t, 0]
+            s0 = prog[t, 1]
             if nf > 2 and prog[t, 2] >= 0:
-                s1 = A[prog[t, 2], b0:b1]
-                for b in range(nb):
-                    dst[b] = s0[b] * s1[b]
+                s1 = prog[t, 2]
+                for bb in range(_BLOCK):
+                    S[d, bb] = S[s0, bb] * S[s1, bb]
                 for f in range(3, nf):
-                    if prog[t, f] < 0:
+                    sf = prog[t, f]
+                    if sf < 0:
                         break
-                    sf = A[prog[t, f], b0:b1]
-                    for b in range(nb):
-                        dst[b] *= sf[b]
+                    for bb in range(_BLOCK):
+                        S[d, bb] *= S[sf, bb]
             else:
-                for b in range(nb):
-                    dst[b] = s0[b]
+                for bb in range(_BLOCK):
+                    S[d, bb] = S[s0, bb]
+        for r in range(R):
+            for bb in range(nb):
+                W[r, b0 + bb] = S[o_W + r, bb]
+        # H (C, [nL, nR]) += QL QR^T: in Fortran terms H^T = QR^T-as-stored^T ... i.e.
+        # C[nR, nL] = op_T(QR as F [_BLOCK, nR]) op_N(QL as F [_BLOCK, nL])
+        ints[0] = nR
+        ints[1] = nL
+        ints[2] = nb
+        ints[3] = S.shape[1]
+        ab[1] = 0.0 if b0 == 0 else 1.0
+        dgemm(chars.ctypes.data, chars[1:].ctypes.data, ints.ctypes.data, ints[1:].ctypes.data,
+              ints[2:].ctypes.data, ab.ctypes.data, pS + o_R * rowb, ints[3:].ctypes.data,
+              pS + o_L * rowb, ints[3:].ctypes.data, ab[1:].ctypes.data, H.ctypes.data,
+              ints.ctypes.data)
+    P = G.shape[0]
+    Hf = H.reshape(-1)
+    for i in range(P):
+        for j in range(i, P):
+            G[i, j] = Hf[gidx[i * P + j]]
+    for j in range(P):
+        G[j, j] = G[j, j] * diag_factor + diag_add
+    # b (C, [R, m]) = W XY: in Fortran terms b^T[m, R] = XY^T[m, B] W^T[B, R]
+    m = XY.shape[1]
+    ints[4] = m
+    ints[5] = R
+    ints[6] = B
+    ab[1] = 0.0
+    dgemm(chars[1:].ctypes.data, chars[2:].ctypes.data, ints[4:].ctypes.data,
+          ints[5:].ctypes.data, ints[6:].ctypes.data, ab.ctypes.data, XY.ctypes.data,
+          ints[4:].ctypes.data, W.ctypes.data, ints[6:].ctypes.data, ab[1:].ctypes.data,
+          b.ctypes.data, ints[4:].ctypes.data)
 
 
 @njit(cache=True)

@@ -467,8 +467,8 @@ class _NumbaGridEpoch(_FastEpoch):
         o_L = o_W + R
         o_R = o_L + nL
         o_U = o_R + (nR if split < n else 0)
-        self.A = A = np.zeros((o_U + nq, B))
-        A[o_U:] = self.U
+        # block scratch of the row program (rows as listed above, _BLOCK samples)
+        self.S_blk = np.zeros((o_U + nq, _nbk._BLOCK))
         prog = []
         for k, m in enumerate(mfs):  # S rows: mubar[k, a] mubar[k, a2], a <= a2
             for a in range(m):
@@ -499,13 +499,18 @@ class _NumbaGridEpoch(_FastEpoch):
                     prog.append([o_R + ri * nq + q] + srcs + [o_U + q])
         width = max(len(p) for p in prog)
         self.prog = np.array([p + [-1] * (width - len(p)) for p in prog], dtype=np.int64)
-        self.mu = A[:o_S].reshape(n, M, B)
-        self.W = A[o_W : o_W + R]
+        self.W = np.empty((R, B))
         self.W_t = torch.from_numpy(self.W)
-        self.QL_t = torch.from_numpy(A[o_L : o_L + nL])
-        self.QR_t = torch.from_numpy(A[o_R : o_R + nR] if split < n else A[o_U:])
+        self.U = np.ascontiguousarray(self.U)
+        self.fwd_rows = (o_W, o_L, nL, o_R if split < n else o_U, nR)
+        self.o_U = o_U
         self.H = np.empty((nL, nR))
         self.H_t = torch.from_numpy(self.H)
+        self.b = np.empty((R, self.n1 * self.n_out))
+        self.b_t = torch.from_numpy(self.b)
+        self.XYn = np.ascontiguousarray(self.XY.numpy())
+        self.blas = (_nbk.DGEMM, np.zeros(8, dtype=_nbk.BLAS_INT),
+                     np.frombuffer(b"TNN", dtype=np.uint8).copy(), np.array([1.0, 0.0]))
         self.gidx = np.ascontiguousarray(self.gidx_t.numpy(), dtype=np.int64)
         self.z = np.zeros((n, M, B))
         self.e = np.full((n, M, B), -np.inf)  # padded MF slots stay -inf: mubar = 0
@@ -522,22 +527,27 @@ class _NumbaGridEpoch(_FastEpoch):
         _nbk.membership_args(self.XT2, self.c, self.ls, self.mfs_a, self.inv_s2, self.z,
                              self.e)
         self.inv_s = self.inv_s2[:, :, None]
-        np.exp(self.e, out=self.mu)
-        _nbk.row_products(self.mu, self.mfs_a, self.A, self.prog)
+        np.exp(self.e, out=self.e)
+        o_W, o_L, nL, o_R, nR = self.fwd_rows
+        local = _nbk.MKL_SET_LOCAL_THREADS
+        prev = local(1) if local is not None else None  # BLAS single-threaded: results
+        try:  # independent of the thread count
+            _nbk.grid_forward(self.e, self.mfs_a, self.W, self.S_blk, self.prog, o_W, o_L, nL,
+                              o_R, nR, self.o_U, self.U, self.H, self.G, self.gidx,
+                              1.0 + self.ridge, 1e-300, self.XYn, self.b, *self.blas)
+        finally:
+            if local is not None:
+                local(prev)
         self.grad_valid = False
 
     def gram(self) -> np.ndarray:
-        torch.mm(self.QL_t, self.QR_t.T, out=self.H_t)
         _nbk.assemble_gram(self.H, self.gidx, self.G, 1.0, 0.0, True)
         return self.G
 
     def solve(self) -> float | None:
         self.valid = False
-        torch.mm(self.QL_t, self.QR_t.T, out=self.H_t)
-        # upper triangle of the C-ordered G = lower triangle of its Fortran view, which
-        # LAPACK reads
-        _nbk.assemble_gram(self.H, self.gidx, self.G, 1.0 + self.ridge, 1e-300, False)
-        torch.mm(self.W_t, self.XY, out=self.b_t)  # Phi^T Y as [R, (n+1) n_out] = [P, n_out]
+        # forward() left the upper triangle of the C-ordered G (= the lower triangle of its
+        # Fortran view, which LAPACK reads) with the ridge on the diagonal, and b = Phi^T Y
         # Cholesky factorisation and solve in one LAPACK call (dposv), in place on G
         _, theta, info = _dposv(self.GF, self.b.reshape(self.P, self.n_out), lower=1,
                                 overwrite_a=1)
