@@ -136,7 +136,7 @@ def membership_args(XT, c, ls, mfs, inv_s, z, e):
                 er[b] = (er[b] - emin[b]) * -0.5
 
 
-_BLOCK = 64  # samples per block of the row program: its work rows stay in L1/L2
+_BLOCK = 128  # samples per block of the row program: its work rows stay in L1/L2
 
 
 @njit(cache=True)
