@@ -50,17 +50,37 @@ def _find_dgemm():
     except (OSError, AttributeError, ImportError):
         from scipy.linalg import cython_blas
 
-        cap = cython_blas.__pyx_capi__["dgemm"]
-        api = ctypes.pythonapi
-        api.PyCapsule_GetName.restype = ctypes.c_char_p
-        api.PyCapsule_GetName.argtypes = [ctypes.py_object]
-        api.PyCapsule_GetPointer.restype = ctypes.c_void_p
-        api.PyCapsule_GetPointer.argtypes = [ctypes.py_object, ctypes.c_char_p]
-        addr = api.PyCapsule_GetPointer(cap, api.PyCapsule_GetName(cap))
-        return sig(addr), np.int32, None
+        return sig(_capsule_address(cython_blas, "dgemm")), np.int32, None
+
+
+def _capsule_address(module, name: str) -> int:
+    """Address of the C function ``name`` exported by a Cython module's ``__pyx_capi__``."""
+    import ctypes
+
+    cap = module.__pyx_capi__[name]
+    api = ctypes.pythonapi
+    api.PyCapsule_GetName.restype = ctypes.c_char_p
+    api.PyCapsule_GetName.argtypes = [ctypes.py_object]
+    api.PyCapsule_GetPointer.restype = ctypes.c_void_p
+    api.PyCapsule_GetPointer.argtypes = [ctypes.py_object, ctypes.c_char_p]
+    return api.PyCapsule_GetPointer(cap, api.PyCapsule_GetName(cap))
 
 
 DGEMM, BLAS_INT, MKL_SET_LOCAL_THREADS = _find_dgemm()
+
+
+def _find_dposv():
+    """LAPACK ``dposv`` of SciPy (``scipy.linalg.cython_lapack``: the routine that
+    ``scipy.linalg.lapack.dposv`` wraps) as a function pointer, and its integer dtype."""
+    import ctypes
+
+    from scipy.linalg import cython_lapack
+
+    sig = ctypes.CFUNCTYPE(None, *([ctypes.c_int64] * 8))
+    return sig(_capsule_address(cython_lapack, "dposv")), np.int32
+
+
+DPOSV, LAPACK_INT = _find_dposv()
 
 
 @njit(cache=True)
@@ -247,12 +267,14 @@ def assemble_gram(H, gidx, G, diag_factor, diag_add, full):
 
 @njit(cache=True, fastmath=_REDUCE)
 def outputs_and_gradient(theta, cons, W, xtT, YT, z, inv_s, rule_mf, mfs, y, err, grad,
-                         want_grad, C_oi, C_ro, T, g, s, dlm):
+                         want_grad, C_oi, C_ro, T, g, s, dlm, dgemm, ints, chars, ab):
     """Consequents ``cons[o, r, i] = theta[r (n+1) + i, o]`` (skipped for an empty ``theta``),
     outputs ``y``, residual ``err = y - Y`` and, when ``want_grad``, the closed-form premise
     gradient ``grad = [dE/dc, dE/dlog_sigma]`` of ``E = mean((y - Y)^2)``.  Returns the sum of
     squared residuals.  ``C_oi`` [n_out (n+1), R], ``C_ro`` (its transpose), ``T``
-    [n_out (n+1), B], ``g`` [R, B], ``s`` [B] and ``dlm`` [n, M, B] are work buffers.
+    [n_out (n+1), B], ``g`` [R, B], ``s`` [B] and ``dlm`` [n, M, B] are work buffers; the two
+    matrix products go through the Fortran ``dgemm`` pointer (see :func:`grid_forward`;
+    ``ints`` is work storage of the BLAS integer width).
 
     ``y[o] = sum_i xt_i T[o, i]`` with ``T[o, i] = sum_r cons[o, r, i] W_r`` (one matrix
     product); ``dy = 2 err / (B n_out)``; ``g_r = sum_{o, i} cons[o, r, i] dy_o xt_i`` (one
@@ -273,7 +295,15 @@ def outputs_and_gradient(theta, cons, W, xtT, YT, z, inv_s, rule_mf, mfs, y, err
             for i in range(n1):
                 C_oi[o * n1 + i, r] = cons[o, r, i]
                 C_ro[r, o * n1 + i] = cons[o, r, i]
-    np.dot(C_oi, W, T)
+    # T = C_oi W; Fortran terms: T^T [B, m] = W^T [B, R] C_oi^T [R, m]
+    ints[0] = B
+    ints[1] = n_out * n1
+    ints[2] = R
+    ab[1] = 0.0
+    dgemm(chars[1:].ctypes.data, chars[2:].ctypes.data, ints.ctypes.data, ints[1:].ctypes.data,
+          ints[2:].ctypes.data, ab.ctypes.data, W.ctypes.data, ints.ctypes.data,
+          C_oi.ctypes.data, ints[2:].ctypes.data, ab[1:].ctypes.data, T.ctypes.data,
+          ints.ctypes.data)
     sse = 0.0
     for o in range(n_out):
         yr = y[o]
@@ -306,7 +336,11 @@ def outputs_and_gradient(theta, cons, W, xtT, YT, z, inv_s, rule_mf, mfs, y, err
             xr = xtT[i]
             for b in range(B):
                 dr[b] = (er[b] * scale) * xr[b]
-    np.dot(C_ro, DX, g)
+    # g = C_ro DX; Fortran terms: g^T [B, R] = DX^T [B, m] C_ro^T [m, R]
+    dgemm(chars[1:].ctypes.data, chars[2:].ctypes.data, ints.ctypes.data, ints[2:].ctypes.data,
+          ints[1:].ctypes.data, ab.ctypes.data, DX.ctypes.data, ints.ctypes.data,
+          C_ro.ctypes.data, ints[1:].ctypes.data, ab[1:].ctypes.data, g.ctypes.data,
+          ints.ctypes.data)
     dlm[:] = 0.0
     for r in range(R):
         gr = g[r]
@@ -335,3 +369,34 @@ def outputs_and_gradient(theta, cons, W, xtT, YT, z, inv_s, rule_mf, mfs, y, err
             grad[k * M + j] = sc * inv_s[k, j]
             grad[nM + k * M + j] = sl
     return sse
+
+
+@njit(cache=True)
+def solve_and_outputs(dposv, lints, lchar, G, b, no_theta, cons, W, xtT, YT, z, inv_s, rule_mf, mfs, y,
+                      err, grad, C_oi, C_ro, T, g, s, dlm, dgemm, ints, chars, ab):
+    """The least-squares step after :func:`grid_forward`: ``cons[o, r, i] = b[r, i n_out + o]``
+    (``Phi^T Y`` in the layout of the consequents, which is LAPACK's column-major
+    ``[P, n_out]``), LAPACK ``dposv`` (Cholesky factor and solve in one call; ``dposv`` is a
+    function pointer, ``lints`` work storage of the LAPACK integer width, ``lchar`` = ``b"L"``)
+    in place on ``G`` (its upper triangle in C order is the lower triangle LAPACK reads) and
+    ``cons``, then :func:`outputs_and_gradient` at the new consequents (``no_theta``: an empty
+    ``[0, n_out]`` array, as consequents are already in place).  Returns
+    ``(info, sse)``; ``info != 0``: the factorisation failed (``sse`` is then 0 and the
+    outputs are not computed)."""
+    n_out, R, n1 = cons.shape
+    for r in range(R):
+        for i in range(n1):
+            for o in range(n_out):
+                cons[o, r, i] = b[r, i * n_out + o]
+    P = G.shape[0]
+    lints[0] = P
+    lints[1] = n_out
+    lints[2] = 0
+    dposv(lchar.ctypes.data, lints.ctypes.data, lints[1:].ctypes.data, G.ctypes.data,
+          lints.ctypes.data, cons.ctypes.data, lints.ctypes.data, lints[2:].ctypes.data)
+    info = int(lints[2])
+    if info != 0:
+        return info, 0.0
+    sse = outputs_and_gradient(no_theta, cons, W, xtT, YT, z, inv_s, rule_mf, mfs, y, err, grad, True, C_oi,
+                               C_ro, T, g, s, dlm, dgemm, ints, chars, ab)
+    return info, sse

@@ -511,6 +511,10 @@ class _NumbaGridEpoch(_FastEpoch):
         self.XYn = np.ascontiguousarray(self.XY.numpy())
         self.blas = (_nbk.DGEMM, np.zeros(8, dtype=_nbk.BLAS_INT),
                      np.frombuffer(b"TNN", dtype=np.uint8).copy(), np.array([1.0, 0.0]))
+        self.oblas = (_nbk.DGEMM, np.zeros(8, dtype=_nbk.BLAS_INT),
+                      np.frombuffer(b"TNN", dtype=np.uint8).copy(), np.array([1.0, 0.0]))
+        self.lints = np.zeros(4, dtype=_nbk.LAPACK_INT)
+        self.lchar = np.frombuffer(b"L", dtype=np.uint8).copy()
         self.gidx = np.ascontiguousarray(self.gidx_t.numpy(), dtype=np.int64)
         self.z = np.zeros((n, M, B))
         self.e = np.full((n, M, B), -np.inf)  # padded MF slots stay -inf: mubar = 0
@@ -547,15 +551,21 @@ class _NumbaGridEpoch(_FastEpoch):
     def solve(self) -> float | None:
         self.valid = False
         # forward() left the upper triangle of the C-ordered G (= the lower triangle of its
-        # Fortran view, which LAPACK reads) with the ridge on the diagonal, and b = Phi^T Y
-        # Cholesky factorisation and solve in one LAPACK call (dposv), in place on G
-        _, theta, info = _dposv(self.GF, self.b.reshape(self.P, self.n_out), lower=1,
-                                overwrite_a=1)
+        # Fortran view, which LAPACK reads) with the ridge on the diagonal, and b = Phi^T Y;
+        # one kernel: LAPACK dposv (Cholesky factor and solve in one call, in place on G and
+        # on the consequents), outputs, residual and the premise gradient
+        local = _nbk.MKL_SET_LOCAL_THREADS
+        prev = local(1) if local is not None else None
+        try:
+            info, sse = _nbk.solve_and_outputs(
+                _nbk.DPOSV, self.lints, self.lchar, self.G, self.b, self.no_theta, self.cons,
+                self.W, self.xtT, self.YT, self.z, self.inv_s2, self.rule_mf, self.mfs_a,
+                self.y, self.err, self.grad, *self.work, *self.oblas)
+        finally:
+            if local is not None:
+                local(prev)
         if info != 0:
             return None
-        sse = _nbk.outputs_and_gradient(
-            np.ascontiguousarray(theta), self.cons, self.W, self.xtT, self.YT, self.z,
-            self.inv_s2, self.rule_mf, self.mfs_a, self.y, self.err, self.grad, True, *self.work)
         rmse = math.sqrt(sse / self.err.size)
         if not math.isfinite(rmse):
             return None
@@ -563,9 +573,16 @@ class _NumbaGridEpoch(_FastEpoch):
         return rmse
 
     def outputs(self, refresh: bool = True) -> float:
-        sse = _nbk.outputs_and_gradient(
-            self.no_theta, self.cons, self.W, self.xtT, self.YT, self.z, self.inv_s2,
-            self.rule_mf, self.mfs_a, self.y, self.err, self.grad, True, *self.work)
+        local = _nbk.MKL_SET_LOCAL_THREADS
+        prev = local(1) if local is not None else None
+        try:
+            sse = _nbk.outputs_and_gradient(
+                self.no_theta, self.cons, self.W, self.xtT, self.YT, self.z, self.inv_s2,
+                self.rule_mf, self.mfs_a, self.y, self.err, self.grad, True, *self.work,
+                *self.oblas)
+        finally:
+            if local is not None:
+                local(prev)
         self.grad_valid = True
         return math.sqrt(sse / self.err.size)
 
