@@ -187,21 +187,28 @@ def grid_forward(e, mfs, W, S, prog, o_W, o_L, nL, o_R, nR, o_U, U, H, G, gidx, 
     rowb = S.shape[1] * 8  # bytes per scratch row
     for b0 in range(0, B, _BLOCK):
         nb = min(B, b0 + _BLOCK) - b0
+        b1 = b0 + nb
         for k in range(n):
             mk = mfs[k]
+            er = e[k, 0, b0:b1]
             for bb in range(nb):
-                ssum[bb] = e[k, 0, b0 + bb]
+                ssum[bb] = er[bb]
             for j in range(1, mk):
+                er = e[k, j, b0:b1]
                 for bb in range(nb):
-                    ssum[bb] += e[k, j, b0 + bb]
+                    ssum[bb] += er[bb]
             for bb in range(nb):
                 ssum[bb] = 1.0 / ssum[bb]
             for j in range(mk):
+                er = e[k, j, b0:b1]
+                sr = S[k * M + j]
                 for bb in range(nb):
-                    S[k * M + j, bb] = e[k, j, b0 + bb] * ssum[bb]
+                    sr[bb] = er[bb] * ssum[bb]
         for q in range(nq):
+            ur = U[q, b0:b1]
+            sr = S[o_U + q]
             for bb in range(nb):
-                S[o_U + q, bb] = U[q, b0 + bb]
+                sr[bb] = ur[bb]
         for t in range(prog.shape[0]):
             d = prog[t, 0]
             s0 = prog[t, 1]
@@ -219,8 +226,10 @@ def grid_forward(e, mfs, W, S, prog, o_W, o_L, nL, o_R, nR, o_U, U, H, G, gidx, 
                 for bb in range(_BLOCK):
                     S[d, bb] = S[s0, bb]
         for r in range(R):
+            wr = W[r, b0:b1]
+            sr = S[o_W + r]
             for bb in range(nb):
-                W[r, b0 + bb] = S[o_W + r, bb]
+                wr[bb] = sr[bb]
         # H (C, [nL, nR]) += QL QR^T: in Fortran terms H^T = QR^T-as-stored^T ... i.e.
         # C[nR, nL] = op_T(QR as F [_BLOCK, nR]) op_N(QL as F [_BLOCK, nL])
         ints[0] = nR
