@@ -219,9 +219,10 @@ class _FastEpoch:
     def same_params(self, L: ANFISLayer) -> bool:
         """Whether ``L`` is this workspace's layer with its parameters in the same storage."""
         c, s, q = self.params
-        return (L is self.layer and L.centres is c and L.log_sigma is s and L.consequents is q
-                and c.data_ptr() == self.ptrs[0] and s.data_ptr() == self.ptrs[1]
-                and q.data_ptr() == self.ptrs[2])
+        p = L._parameters  # not L.centres etc.: nn.Module.__getattr__ is slow per epoch
+        return (L is self.layer and p.get("centres") is c and p.get("log_sigma") is s
+                and p.get("consequents") is q and c.data_ptr() == self.ptrs[0]
+                and s.data_ptr() == self.ptrs[1] and q.data_ptr() == self.ptrs[2])
 
     @staticmethod
     def _ptrs(L: ANFISLayer) -> tuple:
@@ -386,6 +387,11 @@ class _FastEpoch:
         self.valid = True
         return rmse
 
+    def forward_solve(self) -> float | None:
+        """:meth:`forward` then :meth:`solve` (one epoch's least-squares step)."""
+        self.forward()
+        return self.solve()
+
     def outputs(self, refresh: bool = True) -> float:
         """Outputs ``y`` and residual ``err`` for the current consequents (after
         :meth:`forward`); returns the RMSE.  ``y[o, b] = sum_i xt[i, b] T[o, i, b]`` with
@@ -514,6 +520,7 @@ class _NumbaGridEpoch(_FastEpoch):
         self.oblas = (_nbk.DGEMM, np.zeros(8, dtype=_nbk.BLAS_INT),
                       np.frombuffer(b"TNN", dtype=np.uint8).copy(), np.array([1.0, 0.0]))
         self.lints = np.zeros(4, dtype=_nbk.LAPACK_INT)
+        self.diag_factor = 1.0 + self.ridge
         self.lchar = np.frombuffer(b"L", dtype=np.uint8).copy()
         self.gidx = np.ascontiguousarray(self.gidx_t.numpy(), dtype=np.int64)
         self.z = np.zeros((n, M, B))
@@ -527,43 +534,26 @@ class _NumbaGridEpoch(_FastEpoch):
         self.work = (np.empty((no * n1, R)), np.empty((R, no * n1)), np.empty((no * n1, B)),
                      np.empty((R, B)), np.empty(B), np.empty((n, M, B)))
 
-    def forward(self) -> None:
+    def _forward(self) -> None:
         _nbk.membership_args(self.XT2, self.c, self.ls, self.mfs_a, self.inv_s2, self.z,
                              self.e)
-        self.inv_s = self.inv_s2[:, :, None]
         np.exp(self.e, out=self.e)
         o_W, o_L, nL, o_R, nR = self.fwd_rows
-        local = _nbk.MKL_SET_LOCAL_THREADS
-        prev = local(1) if local is not None else None  # BLAS single-threaded: results
-        try:  # independent of the thread count
-            _nbk.grid_forward(self.e, self.mfs_a, self.W, self.S_blk, self.prog, o_W, o_L, nL,
-                              o_R, nR, self.o_U, self.U, self.H, self.G, self.gidx,
-                              1.0 + self.ridge, 1e-300, self.XYn, self.b, *self.blas)
-        finally:
-            if local is not None:
-                local(prev)
+        _nbk.grid_forward(self.e, self.mfs_a, self.W, self.S_blk, self.prog, o_W, o_L, nL, o_R,
+                          nR, self.o_U, self.U, self.H, self.G, self.gidx, self.diag_factor,
+                          1e-300, self.XYn, self.b, *self.blas)
         self.grad_valid = False
 
-    def gram(self) -> np.ndarray:
-        _nbk.assemble_gram(self.H, self.gidx, self.G, 1.0, 0.0, True)
-        return self.G
-
-    def solve(self) -> float | None:
+    def _solve(self) -> float | None:
         self.valid = False
-        # forward() left the upper triangle of the C-ordered G (= the lower triangle of its
+        # _forward() left the upper triangle of the C-ordered G (= the lower triangle of its
         # Fortran view, which LAPACK reads) with the ridge on the diagonal, and b = Phi^T Y;
         # one kernel: LAPACK dposv (Cholesky factor and solve in one call, in place on G and
         # on the consequents), outputs, residual and the premise gradient
-        local = _nbk.MKL_SET_LOCAL_THREADS
-        prev = local(1) if local is not None else None
-        try:
-            info, sse = _nbk.solve_and_outputs(
-                _nbk.DPOSV, self.lints, self.lchar, self.G, self.b, self.no_theta, self.cons,
-                self.W, self.xtT, self.YT, self.z, self.inv_s2, self.rule_mf, self.mfs_a,
-                self.y, self.err, self.grad, *self.work, *self.oblas)
-        finally:
-            if local is not None:
-                local(prev)
+        info, sse = _nbk.solve_and_outputs(
+            _nbk.DPOSV, self.lints, self.lchar, self.G, self.b, self.no_theta, self.cons,
+            self.W, self.xtT, self.YT, self.z, self.inv_s2, self.rule_mf, self.mfs_a, self.y,
+            self.err, self.grad, *self.work, *self.oblas)
         if info != 0:
             return None
         rmse = math.sqrt(sse / self.err.size)
@@ -571,6 +561,40 @@ class _NumbaGridEpoch(_FastEpoch):
             return None
         self.grad_valid = self.valid = True
         return rmse
+
+    # MKL runs single-threaded inside the kernels, so that results do not depend on the
+    # thread count (a thread-local setting, restored afterwards)
+    def forward(self) -> None:
+        local = _nbk.MKL_SET_LOCAL_THREADS
+        prev = local(1) if local is not None else None
+        try:
+            self._forward()
+        finally:
+            if local is not None:
+                local(prev)
+
+    def solve(self) -> float | None:
+        local = _nbk.MKL_SET_LOCAL_THREADS
+        prev = local(1) if local is not None else None
+        try:
+            return self._solve()
+        finally:
+            if local is not None:
+                local(prev)
+
+    def forward_solve(self) -> float | None:
+        local = _nbk.MKL_SET_LOCAL_THREADS
+        prev = local(1) if local is not None else None
+        try:
+            self._forward()
+            return self._solve()
+        finally:
+            if local is not None:
+                local(prev)
+
+    def gram(self) -> np.ndarray:
+        _nbk.assemble_gram(self.H, self.gidx, self.G, 1.0, 0.0, True)
+        return self.G
 
     def outputs(self, refresh: bool = True) -> float:
         local = _nbk.MKL_SET_LOCAL_THREADS
@@ -669,8 +693,8 @@ class HybridTrainer:
             )
 
     def _versions(self) -> tuple:
-        L = self.layer
-        return (L.centres._version, L.log_sigma._version, L.consequents._version)
+        p = self.layer._parameters
+        return (p["centres"]._version, p["log_sigma"]._version, p["consequents"]._version)
 
     def _fast_for(self, X: torch.Tensor, Y: torch.Tensor) -> _FastEpoch | None:
         """The NumPy workspace for ``(X, Y)``, or None where the torch path is needed (not
@@ -705,10 +729,10 @@ class HybridTrainer:
 
     def _fast_solve(self, ws: _FastEpoch, X: torch.Tensor, Y: torch.Tensor) -> float:
         self._check_determined(ws.B, ws.P)
-        ws.forward()
-        rmse = ws.solve()
+        rmse = ws.forward_solve()
         if rmse is None:  # Cholesky failed or gave a non-finite fit: the rank-revealing path
-            rmse = self._solve_consequents(X, Y)
+            with torch.no_grad():
+                rmse = self._solve_consequents(X, Y)
             ws.valid = False
         else:
             self.lstsq_driver_used = "cholesky"
@@ -930,13 +954,15 @@ class HybridTrainer:
 
         Returns the training RMSE after the least-squares step.
         """
-        with torch.no_grad():
-            ws = self._fast_for(X, Y)
-            if ws is not None:
-                if self.history:
-                    self._fast_update(ws, self._fast_gradient(ws))
-                rmse = self._fast_solve(ws, X, Y)
-            else:
+        # the NumPy / compiled epoch runs no torch operation (it writes the parameters'
+        # storage through NumPy views), so it needs no torch.no_grad context
+        ws = self._fast_for(X, Y)
+        if ws is not None:
+            if self.history:
+                self._fast_update(ws, self._fast_gradient(ws))
+            rmse = self._fast_solve(ws, X, Y)
+        else:
+            with torch.no_grad():
                 if self.history:
                     self._premise_step(X, Y)
                 rmse = self._solve_consequents(X, Y)
