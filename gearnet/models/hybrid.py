@@ -33,6 +33,7 @@ numba imports; other dtypes and devices use the torch implementation below.
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 from dataclasses import dataclass, field
@@ -151,6 +152,10 @@ class _FastEpoch:
     accuracy of a backward-stable Cholesky solve.
     """
 
+    #: build the torch views that run this class's grid epoch (subclasses with their own
+    #: kernels switch it off)
+    _torch_plans = True
+
     def __init__(self, layer: ANFISLayer, X: torch.Tensor, Y: torch.Tensor, ridge: float):
         L = layer
         self.layer = layer
@@ -214,7 +219,8 @@ class _FastEpoch:
             self.wsum = np.empty(B)
             self.Phi = np.empty((R, n1, B))
             self.Phi_t = torch.from_numpy(self.Phi.reshape(P, B))
-        self.W_t = torch.from_numpy(self.W)
+        if self._torch_plans or not self.grid:
+            self.W_t = torch.from_numpy(self.W)
 
     def same_params(self, L: ANFISLayer) -> bool:
         """Whether ``L`` is this workspace's layer with its parameters in the same storage."""
@@ -238,9 +244,12 @@ class _FastEpoch:
         self.e = np.empty((n, M, B))
         self.emin = np.empty((n, B))
         self.esum = np.empty((n, B))
-        # W = mubar_1 (x) ... (x) mubar_n (row-wise Kronecker products, in stages)
-        self.w_plan, W = _kron_plan(self.e[0, : mfs[0]], [self.e[k, : mfs[k]] for k in range(1, n)])
-        self.W = np.empty((mfs[0], B)) if n == 1 else W
+        plans = self._torch_plans
+        if plans:
+            # W = mubar_1 (x) ... (x) mubar_n (row-wise Kronecker products, in stages)
+            self.w_plan, W = _kron_plan(self.e[0, : mfs[0]],
+                                        [self.e[k, : mfs[k]] for k in range(1, n)])
+            self.W = np.empty((mfs[0], B)) if n == 1 else W
         # unordered MF pairs (a <= a') per input, as rows of e.reshape(n M, B)
         pair_tab, ia, ja, npairs = [], [], [], []
         for k, m in enumerate(mfs):
@@ -254,14 +263,16 @@ class _FastEpoch:
                     cnt += 1
             pair_tab.append(tab)
             npairs.append(cnt)
-        self.S = np.empty((len(ia), B))
-        # S rows of input k, first MF a: mubar[k, a] * mubar[k, a:m_k] (contiguous rows)
-        self.pair_plan, row = [], 0
-        e_t, S_t = torch.from_numpy(self.e), torch.from_numpy(self.S)
-        for k, m in enumerate(mfs):
-            for a in range(m):
-                self.pair_plan.append((e_t[k, a][None, :], e_t[k, a:m], S_t[row : row + m - a]))
-                row += m - a
+        if plans:
+            self.S = np.empty((len(ia), B))
+            # S rows of input k, first MF a: mubar[k, a] * mubar[k, a:m_k] (contiguous rows)
+            self.pair_plan, row = [], 0
+            e_t, S_t = torch.from_numpy(self.e), torch.from_numpy(self.S)
+            for k, m in enumerate(mfs):
+                for a in range(m):
+                    self.pair_plan.append((e_t[k, a][None, :], e_t[k, a:m],
+                                           S_t[row : row + m - a]))
+                    row += m - a
         self.pair_off = off = np.cumsum([0, *npairs])
         iq, jq = np.triu_indices(n1)
         nq = iq.size
@@ -271,19 +282,20 @@ class _FastEpoch:
         # inputs >= split, times U); the split that materialises the fewest rows is used.
         rows = [math.prod(npairs[:s]) + math.prod(npairs[s:]) * nq for s in range(1, n + 1)]
         self.split = split = 1 + int(np.argmin(rows))
-        S = self.S
-        self.left_plan, self.QL = _kron_plan(
-            S[off[0] : off[1]], [S[off[k] : off[k + 1]] for k in range(1, split)])
         self.U = U
-        self.QL_t = torch.from_numpy(self.QL)
-        if split == n:  # the right factor is U itself, a constant
-            self.right_plan = []
-            self.QR_t = torch.from_numpy(U)
-        else:
-            self.right_plan, right = _kron_plan(
-                S[off[split] : off[split + 1]],
-                [S[off[k] : off[k + 1]] for k in range(split + 1, n)] + [U])
-            self.QR_t = torch.from_numpy(right)
+        if plans:
+            S = self.S
+            self.left_plan, self.QL = _kron_plan(
+                S[off[0] : off[1]], [S[off[k] : off[k + 1]] for k in range(1, split)])
+            self.QL_t = torch.from_numpy(self.QL)
+            if split == n:  # the right factor is U itself, a constant
+                self.right_plan = []
+                self.QR_t = torch.from_numpy(U)
+            else:
+                self.right_plan, right = _kron_plan(
+                    S[off[split] : off[split + 1]],
+                    [S[off[k] : off[k + 1]] for k in range(split + 1, n)] + [U])
+                self.QR_t = torch.from_numpy(right)
         nQ = math.prod(npairs)
         qtab = np.empty((n1, n1), dtype=np.int64)
         qtab[iq, jq] = qtab[jq, iq] = np.arange(nq)
@@ -294,8 +306,9 @@ class _FastEpoch:
             pidx += strides[k] * pair_tab[k][rule_mf[:, k][:, None], rule_mf[:, k][None, :]]
         idx = pidx[:, None, :, None] * nq + qtab[None, :, None, :]
         self.gidx_t = torch.from_numpy(np.ascontiguousarray(idx.reshape(-1)))
-        self.H = np.empty(nQ * nq)  # C order over (p_1..p_n, q) = (left rows, right rows)
-        self.H_t = torch.from_numpy(self.H).view(self.QL.shape[0], -1)
+        if plans:
+            self.H = np.empty(nQ * nq)  # C order over (p_1..p_n, q) = (left rows, right rows)
+            self.H_t = torch.from_numpy(self.H).view(self.QL.shape[0], -1)
 
     # ------------------------------------------------------------------------------------
     def matches(self, L: ANFISLayer, X: torch.Tensor, Y: torch.Tensor) -> bool:
@@ -431,6 +444,62 @@ class _FastEpoch:
         return self.grad
 
 
+@functools.lru_cache(maxsize=64)
+def _numba_program(mfs: tuple, M: int, nq: int, off: tuple, split: int):
+    """The row program of :func:`gearnet.models._kernels.grid_forward` for a full grid with
+    ``mfs`` MFs per input (a pure function of the shape, so cached): ``(prog, (o_W, o_L, nL,
+    o_R, nR, o_U))``, ``prog`` read-only."""
+    n = len(mfs)
+    R = math.prod(mfs)
+    npairs = [int(off[k + 1] - off[k]) for k in range(n)]
+    nS = int(off[-1])
+    left = list(itertools.product(*[range(npairs[k]) for k in range(split)]))
+    right = list(itertools.product(*[range(npairs[k]) for k in range(split, n)]))
+    nL = len(left)
+    nR = len(right) * nq if split < n else nq
+    # rows of A: mubar [n M] | S pairs [nS] | partial Kronecker products of mubar
+    # [nV] | W [R] | QL [nL] | QR [nR] | U [nq]
+    o_S = n * M
+    o_V = o_S + nS
+    stages = [math.prod(mfs[: k + 1]) for k in range(1, n - 1)]  # mubar_0 (x) .. (x) mubar_k
+    o_W = o_V + sum(stages)
+    o_L = o_W + R
+    o_R = o_L + nL
+    o_U = o_R + (nR if split < n else 0)
+    prog = []
+    for k, m in enumerate(mfs):  # S rows: mubar[k, a] mubar[k, a2], a <= a2
+        for a in range(m):
+            for a2 in range(a, m):
+                prog.append([o_S + len(prog), k * M + a, k * M + a2])
+    # W = mubar_0 (x) mubar_1 (x) ... in stages (C order: the last input runs fastest)
+    prev = [k0 for k0 in range(mfs[0])]  # rows of the current stage
+    row = o_V
+    for k in range(1, n):
+        dst0 = o_W if k == n - 1 else row
+        cur = []
+        for p in prev:
+            for a in range(mfs[k]):
+                prog.append([dst0 + len(cur), p, k * M + a])
+                cur.append(dst0 + len(cur))
+        if k < n - 1:
+            row += len(cur)
+        prev = cur
+    if n == 1:
+        for a in range(mfs[0]):
+            prog.append([o_W + a, a])
+    for li, ps in enumerate(left):
+        prog.append([o_L + li] + [o_S + int(off[k]) + p for k, p in enumerate(ps)])
+    if split < n:
+        for ri, ps in enumerate(right):
+            srcs = [o_S + int(off[split + k]) + p for k, p in enumerate(ps)]
+            for q in range(nq):
+                prog.append([o_R + ri * nq + q] + srcs + [o_U + q])
+    width = max(len(p) for p in prog)
+    prog = np.array([p + [-1] * (width - len(p)) for p in prog], dtype=np.int64)
+    prog.setflags(write=False)
+    return prog, (o_W, o_L, nL, o_R if split < n else o_U, nR, o_U)
+
+
 class _NumbaGridEpoch(_FastEpoch):
     """The epoch of :class:`_FastEpoch` on a grid rule base with the elementwise work fused into
     compiled passes over the samples (:mod:`gearnet.models._kernels`):
@@ -447,6 +516,8 @@ class _NumbaGridEpoch(_FastEpoch):
     The solve is the same direct Cholesky solve as :class:`_FastEpoch`.
     """
 
+    _torch_plans = False
+
     def __init__(self, layer: ANFISLayer, X: torch.Tensor, Y: torch.Tensor, ridge: float):
         super().__init__(layer, X, Y, ridge)
         if not self.grid:
@@ -455,60 +526,15 @@ class _NumbaGridEpoch(_FastEpoch):
         mfs = self.mfs
         self.mfs_a = np.asarray(mfs, dtype=np.int64)
         self.rule_mf = np.ascontiguousarray(self.layer.rule_mf.numpy(), dtype=np.int64)
-        off = self.pair_off
-        npairs = [int(off[k + 1] - off[k]) for k in range(n)]
-        nS = int(off[-1])
         nq = self.U.shape[0]
-        split = self.split
-        left = list(itertools.product(*[range(npairs[k]) for k in range(split)]))
-        right = list(itertools.product(*[range(npairs[k]) for k in range(split, n)]))
-        nL = len(left)
-        nR = len(right) * nq if split < n else nq
-        # rows of A: mubar [n M] | S pairs [nS] | partial Kronecker products of mubar
-        # [nV] | W [R] | QL [nL] | QR [nR] | U [nq]
-        o_S = n * M
-        o_V = o_S + nS
-        stages = [math.prod(mfs[: k + 1]) for k in range(1, n - 1)]  # mubar_0 (x) .. (x) mubar_k
-        o_W = o_V + sum(stages)
-        o_L = o_W + R
-        o_R = o_L + nL
-        o_U = o_R + (nR if split < n else 0)
-        # block scratch of the row program (rows as listed above, _BLOCK samples)
+        self.prog, (o_W, o_L, nL, o_R, nR, o_U) = _numba_program(
+            tuple(mfs), M, nq, tuple(int(v) for v in self.pair_off), self.split)
+        # block scratch of the row program (rows as in _numba_program, _BLOCK samples)
         self.S_blk = np.zeros((o_U + nq, _nbk._BLOCK))
-        prog = []
-        for k, m in enumerate(mfs):  # S rows: mubar[k, a] mubar[k, a2], a <= a2
-            for a in range(m):
-                for a2 in range(a, m):
-                    prog.append([o_S + len(prog), k * M + a, k * M + a2])
-        # W = mubar_0 (x) mubar_1 (x) ... in stages (C order: the last input runs fastest)
-        prev = [k0 for k0 in range(mfs[0])]  # rows of the current stage
-        row = o_V
-        for k in range(1, n):
-            dst0 = o_W if k == n - 1 else row
-            cur = []
-            for p in prev:
-                for a in range(mfs[k]):
-                    prog.append([dst0 + len(cur), p, k * M + a])
-                    cur.append(dst0 + len(cur))
-            if k < n - 1:
-                row += len(cur)
-            prev = cur
-        if n == 1:
-            for a in range(mfs[0]):
-                prog.append([o_W + a, a])
-        for li, ps in enumerate(left):
-            prog.append([o_L + li] + [o_S + int(off[k]) + p for k, p in enumerate(ps)])
-        if split < n:
-            for ri, ps in enumerate(right):
-                srcs = [o_S + int(off[split + k]) + p for k, p in enumerate(ps)]
-                for q in range(nq):
-                    prog.append([o_R + ri * nq + q] + srcs + [o_U + q])
-        width = max(len(p) for p in prog)
-        self.prog = np.array([p + [-1] * (width - len(p)) for p in prog], dtype=np.int64)
         self.W = np.empty((R, B))
         self.W_t = torch.from_numpy(self.W)
         self.U = np.ascontiguousarray(self.U)
-        self.fwd_rows = (o_W, o_L, nL, o_R if split < n else o_U, nR)
+        self.fwd_rows = (o_W, o_L, nL, o_R, nR)
         self.o_U = o_U
         self.H = np.empty((nL, nR))
         self.H_t = torch.from_numpy(self.H)
