@@ -14,9 +14,14 @@ fast-math flag is used: NaN/inf semantics, division and ``exp`` are IEEE.
 ``exp`` itself is left to NumPy between two kernels: numba calls the scalar libm ``exp``, which
 is about 5x slower here than NumPy's SIMD loop.
 
-The row program (:func:`row_products`) computes rows of one work array ``A`` as products of
-earlier rows: the normalised firing strengths ``W[r] = prod_k mubar[k, j(r, k)]`` and the two
-Kronecker factors ``QL``, ``QR`` of the Gram matrix (see :class:`~gearnet.models.hybrid._FastEpoch`).
+The row program (:func:`grid_forward`) computes rows of a small block scratch ``S`` (128
+samples, so it stays in L1/L2) as products of earlier rows: the normalised firing strengths
+``W[r] = prod_k mubar[k, j(r, k)]`` and the two Kronecker factors ``QL``, ``QR`` of the Gram
+matrix (see :class:`~gearnet.models.hybrid._FastEpoch`), whose product is accumulated block by
+block by BLAS ``dgemm``.  BLAS and LAPACK are called from inside the kernels through function
+pointers (:func:`_find_dgemm`, :func:`_find_dposv`): MKL's ``dgemm`` as exported by torch's
+``libtorch_cpu`` (SciPy's BLAS where it is not), SciPy's LAPACK ``dposv``.  The pointers are
+arguments of the kernels, not compiled-in constants, so numba's on-disk cache stays valid.
 """
 
 from __future__ import annotations
@@ -176,7 +181,8 @@ def grid_forward(e, mfs, W, S, prog, o_W, o_L, nL, o_R, nR, o_U, U, H, G, gidx, 
     function pointer; ``ints`` its integer arguments' storage, in the BLAS integer width;
     ``chars`` = ``b"TNN"``; ``ab`` = ``[1, beta]``).  The scratch never leaves cache, and no
     full-length Kronecker rows are formed.  Then ``H`` is scattered into the upper triangle of
-    ``G`` (see :func:`assemble_gram`, with ``diag_factor``, ``diag_add``) and
+    ``G`` (``gidx``: the entries of :func:`assemble_gram`'s map on the upper triangle, row by
+    row; then ``G_jj = G_jj * diag_factor + diag_add``) and
     ``b = W XY`` (``Phi^T Y`` as [R, (n+1) n_out]) by ``dgemm``."""
     n, M, B = e.shape
     R = W.shape[0]
@@ -243,9 +249,11 @@ def grid_forward(e, mfs, W, S, prog, o_W, o_L, nL, o_R, nR, o_U, U, H, G, gidx, 
               ints.ctypes.data)
     P = G.shape[0]
     Hf = H.reshape(-1)
-    for i in range(P):
+    t = 0
+    for i in range(P):  # gidx: the upper triangle only, row by row (int32)
         for j in range(i, P):
-            G[i, j] = Hf[gidx[i * P + j]]
+            G[i, j] = Hf[gidx[t]]
+            t += 1
     for j in range(P):
         G[j, j] = G[j, j] * diag_factor + diag_add
     # b (C, [R, m]) = W XY: in Fortran terms b^T[m, R] = XY^T[m, B] W^T[B, R]
@@ -381,8 +389,8 @@ def outputs_and_gradient(theta, cons, W, xtT, YT, z, inv_s, rule_mf, mfs, y, err
 
 
 @njit(cache=True)
-def solve_and_outputs(dposv, lints, lchar, G, b, no_theta, cons, W, xtT, YT, z, inv_s, rule_mf, mfs, y,
-                      err, grad, C_oi, C_ro, T, g, s, dlm, dgemm, ints, chars, ab):
+def solve_and_outputs(dposv, lints, lchar, G, b, no_theta, cons, W, xtT, YT, z, inv_s, rule_mf,
+                      mfs, y, err, grad, C_oi, C_ro, T, g, s, dlm, dgemm, ints, chars, ab):
     """The least-squares step after :func:`grid_forward`: ``cons[o, r, i] = b[r, i n_out + o]``
     (``Phi^T Y`` in the layout of the consequents, which is LAPACK's column-major
     ``[P, n_out]``), LAPACK ``dposv`` (Cholesky factor and solve in one call; ``dposv`` is a
@@ -406,6 +414,6 @@ def solve_and_outputs(dposv, lints, lchar, G, b, no_theta, cons, W, xtT, YT, z, 
     info = int(lints[2])
     if info != 0:
         return info, 0.0
-    sse = outputs_and_gradient(no_theta, cons, W, xtT, YT, z, inv_s, rule_mf, mfs, y, err, grad, True, C_oi,
-                               C_ro, T, g, s, dlm, dgemm, ints, chars, ab)
+    sse = outputs_and_gradient(no_theta, cons, W, xtT, YT, z, inv_s, rule_mf, mfs, y, err, grad,
+                               True, C_oi, C_ro, T, g, s, dlm, dgemm, ints, chars, ab)
     return info, sse

@@ -549,6 +549,9 @@ class _NumbaGridEpoch(_FastEpoch):
         self.diag_factor = 1.0 + self.ridge
         self.lchar = np.frombuffer(b"L", dtype=np.uint8).copy()
         self.gidx = np.ascontiguousarray(self.gidx_t.numpy(), dtype=np.int64)
+        iu, ju = np.triu_indices(self.P)
+        self.gidx_up = np.ascontiguousarray(self.gidx.reshape(self.P, self.P)[iu, ju],
+                                            dtype=np.int32)
         self.z = np.zeros((n, M, B))
         self.e = np.full((n, M, B), -np.inf)  # padded MF slots stay -inf: mubar = 0
         self.inv_s2 = np.ones((n, M))
@@ -566,7 +569,7 @@ class _NumbaGridEpoch(_FastEpoch):
         np.exp(self.e, out=self.e)
         o_W, o_L, nL, o_R, nR = self.fwd_rows
         _nbk.grid_forward(self.e, self.mfs_a, self.W, self.S_blk, self.prog, o_W, o_L, nL, o_R,
-                          nR, self.o_U, self.U, self.H, self.G, self.gidx, self.diag_factor,
+                          nR, self.o_U, self.U, self.H, self.G, self.gidx_up, self.diag_factor,
                           1e-300, self.XYn, self.b, *self.blas)
         self.grad_valid = False
 
