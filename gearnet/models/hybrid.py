@@ -506,14 +506,17 @@ class _NumbaGridEpoch(_FastEpoch):
 
     1. premise update (Adam or MATLAB's normalised step) on the flat premise vector;
     2. ``z``, the softmax arguments of the per-input memberships (one kernel), ``exp`` (NumPy's
-       SIMD loop), then one kernel that normalises them and builds, as products of rows of one
-       work array ``A``, the firing strengths ``W`` and the Kronecker factors ``QL``, ``QR``;
-    3. ``H = QL QR^T`` and ``Phi^T Y = W (xt (x) Y)`` (torch/MKL), ``H`` scattered into
-       ``Phi^T Phi`` with the ridge on the diagonal (kernel), LAPACK ``dpotrf``/``dpotrs``;
-    4. one kernel for the consequents, outputs, residual, RMSE and the closed-form premise
-       gradient at the new optimum (used by the next epoch's update).
+       SIMD loop);
+    3. one kernel over blocks of ``_kernels._BLOCK`` samples: normalised memberships, the row
+       program on a block scratch (MF pair products, firing strengths ``W``, Kronecker factors
+       ``QL``, ``QR``), ``H += QL QR^T`` per block by MKL ``dgemm``; then ``H`` scattered into
+       ``Phi^T Phi`` with the ridge on the diagonal and ``Phi^T Y = W (xt (x) Y)``;
+    4. one kernel: LAPACK ``dposv`` in place on ``Phi^T Phi`` and the consequents, then the
+       outputs, residual, RMSE and the closed-form premise gradient at the new optimum (used by
+       the next epoch's update).
 
-    The solve is the same direct Cholesky solve as :class:`_FastEpoch`.
+    BLAS/LAPACK run single-threaded inside (MKL's thread-local setting), so the results do not
+    depend on the thread count.  The solve is the same direct Cholesky solve as :class:`_FastEpoch`.
     """
 
     _torch_plans = False
