@@ -215,6 +215,30 @@ def test_numba_epoch_follows_the_numpy_epoch(kw, rule, monkeypatch):
 
 
 @pytest.mark.skipif(hybrid._nbk is None, reason="numba not installed")
+def test_numba_epoch_with_scipy_blas_follows_the_numpy_epoch(monkeypatch):
+    """Without MKL (torch builds that do not export it), the kernels call SciPy's BLAS with
+    32-bit integers: same trajectory as the NumPy epoch."""
+    nbk = hybrid._nbk
+    fn, int_type, local = nbk._find_dgemm(prefer_mkl=False)
+    assert int_type is np.int32 and local is None
+    kw = dict(n_inputs=3, n_mfs=[2, 3, 2])
+    tr_np, l_np = _fit_path(kw, "adam", False, monkeypatch)
+    monkeypatch.setattr(nbk, "DGEMM", fn)
+    monkeypatch.setattr(nbk, "BLAS_INT", int_type)
+    monkeypatch.setattr(nbk, "MKL_SET_LOCAL_THREADS", local)
+    tr_nb, l_nb = _fit_path(kw, "adam", True, monkeypatch)
+    assert type(tr_nb._ws) is hybrid._NumbaGridEpoch
+    assert tr_nb._ws.blas[1].dtype == np.int32
+    np.testing.assert_allclose(tr_nb.history, tr_np.history, rtol=1e-8)
+    for name in ("centres", "log_sigma"):
+        np.testing.assert_allclose(getattr(l_nb, name).detach().numpy(),
+                                   getattr(l_np, name).detach().numpy(), rtol=0, atol=1e-8)
+    X = torch.tensor(np.random.default_rng(7).normal(size=(150, l_nb.n_inputs)))
+    with torch.no_grad():
+        np.testing.assert_allclose(l_nb(X).numpy(), l_np(X).numpy(), rtol=0, atol=1e-8)
+
+
+@pytest.mark.skipif(hybrid._nbk is None, reason="numba not installed")
 @pytest.mark.parametrize("kw", GRIDS)
 def test_numba_gradient_matches_autograd(kw):
     kw = dict(kw)

@@ -34,16 +34,19 @@ from numba import njit
 _REDUCE = {"reassoc", "contract"}
 
 
-def _find_dgemm():
+def _find_dgemm(prefer_mkl: bool = True):
     """A Fortran ``dgemm`` callable from the kernels: ``(function pointer, BLAS integer dtype,
     MKL_Set_Num_Threads_Local or None)``.  MKL's ``dgemm_64_`` (64-bit integers) exported by
     torch's ``libtorch_cpu`` where present (2-4x faster than OpenBLAS at these shapes, like
-    ``torch.mm``), else SciPy's BLAS (``scipy.linalg.cython_blas``, 32-bit integers)."""
+    ``torch.mm``) and ``prefer_mkl``, else SciPy's BLAS (``scipy.linalg.cython_blas``, 32-bit
+    integers)."""
     import ctypes
     import os
 
     sig = ctypes.CFUNCTYPE(None, *([ctypes.c_int64] * 13))
     try:
+        if not prefer_mkl:
+            raise ImportError("SciPy's BLAS requested")
         import torch
 
         lib = ctypes.CDLL(os.path.join(os.path.dirname(torch.__file__), "lib",

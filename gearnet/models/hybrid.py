@@ -557,6 +557,7 @@ class _NumbaGridEpoch(_FastEpoch):
                                             dtype=np.int32)
         self.z = np.zeros((n, M, B))
         self.e = np.full((n, M, B), -np.inf)  # padded MF slots stay -inf: mubar = 0
+        self.mu = np.zeros((n, M, B))
         self.inv_s2 = np.ones((n, M))
         self.no_theta = np.empty((0, self.n_out))
         self.XT2 = np.ascontiguousarray(self.XT[:, 0, :])
@@ -569,9 +570,9 @@ class _NumbaGridEpoch(_FastEpoch):
     def _forward(self) -> None:
         _nbk.membership_args(self.XT2, self.c, self.ls, self.mfs_a, self.inv_s2, self.z,
                              self.e)
-        np.exp(self.e, out=self.e)
+        np.exp(self.e, out=self.mu)  # not in place: the padded slots of e stay -inf
         o_W, o_L, nL, o_R, nR = self.fwd_rows
-        _nbk.grid_forward(self.e, self.mfs_a, self.W, self.S_blk, self.prog, o_W, o_L, nL, o_R,
+        _nbk.grid_forward(self.mu, self.mfs_a, self.W, self.S_blk, self.prog, o_W, o_L, nL, o_R,
                           nR, self.o_U, self.U, self.H, self.G, self.gidx_up, self.diag_factor,
                           1e-300, self.XYn, self.b, *self.blas)
         self.grad_valid = False
