@@ -64,7 +64,8 @@ class FeatureSelection:
                 "indices": self.indices.tolist()}
 
 
-def _resolve_channels(channels, channel_names: Sequence[str]) -> list[int]:
+def resolve_channels(channels, channel_names: Sequence[str]) -> list[int]:
+    """Channel names or positions -> sorted store channel indices (None = all); errors list the valid ones."""
     if channels is None:
         return list(range(len(channel_names)))
     if isinstance(channels, (str, int)):
@@ -106,7 +107,7 @@ def select_features(
         channel_names = tuple(channel_names)
         indicator_names = tuple(INDICATORS if indicator_names is None else indicator_names)
     n_ind = len(indicator_names)
-    allowed_ch = _resolve_channels(channels, channel_names)
+    allowed_ch = resolve_channels(channels, channel_names)
     mask = np.zeros((len(channel_names), n_ind), dtype=bool)
     if names is not None:
         if isinstance(names, str):

@@ -143,7 +143,7 @@ def prepare_data(cfg: DictConfig, out: pathlib.Path) -> PreparedData:
         rank_features,
         select_features,
     )
-    from gearnet.features.selection import _resolve_channels
+    from gearnet.features.selection import resolve_channels
 
     store_path = ensure_store(cfg)
     store = SignalStore(store_path)
@@ -156,7 +156,7 @@ def prepare_data(cfg: DictConfig, out: pathlib.Path) -> PreparedData:
     feat_cfg = cfg.features
     variants = OmegaConf.to_container(feat_cfg.get("variants"), resolve=True) if feat_cfg.get("variants") else {}
     settings = IndicatorSettings.from_mapping(variants)
-    channel_idx = _resolve_channels(
+    channel_idx = resolve_channels(
         OmegaConf.to_container(feat_cfg.channels) if OmegaConf.is_list(feat_cfg.get("channels")) else feat_cfg.get("channels"),
         store.channel_names,
     )
