@@ -72,6 +72,15 @@ def load_checkpoint_payload(path: str | os.PathLike) -> dict[str, Any]:
     return payload
 
 
+def rate_known(payload: dict[str, Any]) -> bool:
+    """Whether a checkpoint's ``fs_hz`` is a real rate: its ``fs_hz_known`` flag (copied from the
+    training store's attribute), or for checkpoints written before the flag, any rate but the
+    placeholder 1.0 Hz that gearnet stores for an unknown rate (``gearnet.io.spectraquest``)."""
+    if payload.get("fs_hz_known") is not None:
+        return bool(payload["fs_hz_known"])
+    return float(payload["fs_hz"]) != 1.0
+
+
 class GearnetPipeline(nn.Module):
     """Raw windows ``[B, len(channels), segment_samples]`` -> probabilities ``[B, n_classes]``."""
 
@@ -96,6 +105,7 @@ class GearnetPipeline(nn.Module):
         )
         self.class_names: list[str] = list(payload["class_names"])
         self.fs_hz = float(payload["fs_hz"])
+        self.fs_hz_known = rate_known(payload)
         self.segment_samples = int(payload["segment_samples"])
         self.output_mode = str(payload.get("output_mode") or "classification")
         self.feature_names = list(payload.get("feature_names") or [])
@@ -139,6 +149,7 @@ class GearnetPipeline(nn.Module):
             "channel_indices": self.channel_indices,
             "segment_samples": self.segment_samples,
             "fs_hz": self.fs_hz,
+            "fs_hz_known": self.fs_hz_known,
             "output_mode": self.output_mode,
             "feature_names": self.feature_names,
             "indicator_settings": self.indicator_settings,

@@ -15,15 +15,27 @@ Layout (see ``docs/store.md``)::
     attrs: fs_hz, class_names (JSON), channel_names (JSON), segment_samples, gearnet_version,
            seed, config_yaml (the fully resolved generator/import config), kind ("simulated"/"recorded")
 
-Writing is atomic: :class:`SignalStoreWriter` writes ``<path>.tmp-<pid>`` and renames it to the
-final name only when closed without error, so an interrupted or failed write (Ctrl-C included)
-never leaves a partial file under the final name.  :class:`SignalStore` opens the file lazily
-and reopens it in each process, so it is safe to hand to DataLoader worker processes.
+Writing is atomic (:mod:`gearnet.atomic`): :class:`SignalStoreWriter` writes
+``<path>.tmp-<pid>`` and renames it to the final name only when closed without error, so an
+interrupted or failed write (Ctrl-C included) never leaves a partial file under the final name.
+:class:`SignalStore` opens the file lazily and reopens it in each process, so it is safe to hand
+to DataLoader worker processes.
+
+Integrity: every numeric dataset is written with HDF5's Fletcher-32 checksum filter (a damaged
+chunk fails to read), and the attribute ``content_sha256`` holds the SHA-256 of each dataset's
+content as written (JSON ``{dataset: hex}``).  The variable-length string columns cannot carry
+an HDF5 filter ("not suitable for filters"); they, and a chunk zeroed together with its own
+checksum (Fletcher-32 of zeros is zero), are caught by the content hash.  The reader checks the
+metadata hashes on every open and the ``signals`` hash on open up to :data:`VERIFY_ON_OPEN_BYTES`
+(above it, on request: ``SignalStore(path, verify=True)`` or :meth:`SignalStore.verify`).
+Stores written before these checks existed have no ``content_sha256`` and are read unchecked.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
+import logging
 import os
 import pathlib
 from collections.abc import Sequence
@@ -33,6 +45,10 @@ import h5py
 import numpy as np
 
 from gearnet import __version__
+from gearnet.atomic import check_output, commit, remove_stale_temporaries, temporary_path
+from gearnet.interrupts import raise_if_terminated
+
+log = logging.getLogger("gearnet.store")
 
 _STR = h5py.string_dtype(encoding="utf-8")
 META_FIELDS: dict[str, Any] = {
@@ -47,6 +63,26 @@ META_FIELDS: dict[str, Any] = {
     "source": _STR,
 }
 REQUIRED_ATTRS = ("fs_hz", "class_names", "channel_names", "segment_samples")
+HASH_ATTR = "content_sha256"
+#: Up to this many bytes of ``signals``, opening a store verifies their content hash (about
+#: 0.2 s per 100 MB here); larger stores verify on request (``verify=True``).
+VERIFY_ON_OPEN_BYTES = 512 * 2**20
+_HASH_BLOCK_BYTES = 32 * 2**20
+
+
+class StoreError(ValueError):
+    """A store file that cannot be used: not HDF5, truncated, or damaged since it was written."""
+
+
+def _hash_update(h, values: np.ndarray, dtype) -> None:
+    """Feed one block of a dataset's values to a hash, in a layout independent of h5py's."""
+    if dtype is _STR:
+        for v in values:
+            b = v if isinstance(v, bytes) else str(v).encode("utf-8")
+            h.update(len(b).to_bytes(8, "little"))
+            h.update(b)
+    else:
+        h.update(np.ascontiguousarray(values, dtype=np.dtype(dtype).newbyteorder("<")).tobytes())
 
 
 class SignalStoreWriter:
@@ -75,11 +111,7 @@ class SignalStoreWriter:
         overwrite: bool = False,
         chunk_segments: int = 64,
     ) -> None:
-        self.path = pathlib.Path(path)
-        if self.path.exists() and not overwrite:
-            raise FileExistsError(
-                f"{self.path} already exists; pass overwrite=True (CLI: --overwrite) to replace it"
-            )
+        self.path = check_output(path, overwrite=overwrite, what="signal store")
         if not np.isfinite(fs_hz) or fs_hz <= 0:
             raise ValueError(f"fs_hz must be a positive finite number, got {fs_hz!r}")
         if int(segment_samples) < 1:
@@ -88,23 +120,27 @@ class SignalStoreWriter:
             raise ValueError("class_names must not be empty")
         if not channel_names:
             raise ValueError("channel_names must not be empty")
-        parent = self.path.parent
-        if not parent.exists():
-            parent.mkdir(parents=True, exist_ok=True)
-        if not os.access(parent, os.W_OK):
-            raise PermissionError(f"output folder {parent} is not writable")
-        self.tmp_path = self.path.with_name(f"{self.path.name}.tmp-{os.getpid()}")
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        remove_stale_temporaries(self.path)
+        self.tmp_path = temporary_path(self.path)
         self.n_channels = len(channel_names)
         self.segment_samples = int(segment_samples)
         self.n_classes = len(class_names)
         self._file = h5py.File(self.tmp_path, "w")
+        self._closed = False
+        try:
+            self._init_layout(fs_hz, class_names, channel_names, attrs, chunk_segments)
+        except BaseException:
+            self.abort()
+            raise
+
+    def _init_layout(self, fs_hz, class_names, channel_names, attrs, chunk_segments) -> None:
         f = self._file
         f.attrs["fs_hz"] = float(fs_hz)
         f.attrs["class_names"] = json.dumps(list(class_names))
         f.attrs["channel_names"] = json.dumps(list(channel_names))
         f.attrs["segment_samples"] = self.segment_samples
         f.attrs["gearnet_version"] = __version__
-        self._closed = False
         self.set_attrs(**(attrs or {}))
         chunk = (max(1, int(chunk_segments)), self.n_channels, self.segment_samples)
         f.create_dataset(
@@ -113,9 +149,13 @@ class SignalStoreWriter:
             maxshape=(None, self.n_channels, self.segment_samples),
             dtype=np.float32,
             chunks=chunk,
+            fletcher32=True,
         )
         for name, dtype in META_FIELDS.items():
-            f.create_dataset(name, shape=(0,), maxshape=(None,), dtype=dtype, chunks=(4096,))
+            # HDF5 refuses filters on variable-length strings; the content hash covers them
+            f.create_dataset(name, shape=(0,), maxshape=(None,), dtype=dtype, chunks=(4096,),
+                             fletcher32=dtype is not _STR)
+        self._hashes = {name: hashlib.sha256() for name in ("signals", *META_FIELDS)}
         self.n_segments = 0
 
     def set_attrs(self, **attrs: Any) -> None:
@@ -142,6 +182,7 @@ class SignalStoreWriter:
         source: str | Sequence[str] = "",
     ) -> None:
         """Append ``signals`` [n, channels, samples]; scalar metadata is broadcast to all n."""
+        raise_if_terminated()
         x = np.asarray(signals)
         if x.ndim != 3 or x.shape[1:] != (self.n_channels, self.segment_samples):
             raise ValueError(
@@ -170,23 +211,38 @@ class SignalStoreWriter:
             raise ValueError(f"label must be in [0, {self.n_classes - 1}], got {np.unique(labels)}")
         f = self._file
         start = self.n_segments
+        x32 = x.astype(np.float32, copy=False)
         f["signals"].resize(start + n, axis=0)
-        f["signals"][start:] = x.astype(np.float32, copy=False)
+        f["signals"][start:] = x32
+        self._hashes["signals"].update(np.ascontiguousarray(x32, dtype="<f4").tobytes())
         for name, value in columns.items():
-            arr = np.asarray(value, dtype=object if META_FIELDS[name] is _STR else META_FIELDS[name])
+            dtype = META_FIELDS[name]
+            arr = np.asarray(value, dtype=object if dtype is _STR else dtype)
             arr = np.broadcast_to(arr, (n,))
             f[name].resize(start + n, axis=0)
             f[name][start:] = arr
+            _hash_update(self._hashes[name], arr, dtype)
         self.n_segments += n
 
     def close(self) -> pathlib.Path:
         """Finish the file and rename it to its final name."""
         if self._closed:
             return self.path
+        try:
+            raise_if_terminated()
+        except BaseException:
+            self.abort()
+            raise
         self._file.attrs["n_segments"] = self.n_segments
-        self._file.close()
-        os.replace(self.tmp_path, self.path)
+        self._file.attrs[HASH_ATTR] = json.dumps({k: h.hexdigest() for k, h in self._hashes.items()})
+        try:
+            self._file.close()
+        except BaseException:
+            self.tmp_path.unlink(missing_ok=True)
+            self._closed = True
+            raise
         self._closed = True
+        commit(self.tmp_path, self.path)  # removes the temporary file if the rename fails
         return self.path
 
     def abort(self) -> None:
@@ -216,10 +272,14 @@ class SignalStore:
     fork or pickling), so one instance can be shared with DataLoader workers.
     """
 
-    def __init__(self, path: str | os.PathLike) -> None:
+    def __init__(self, path: str | os.PathLike, *, verify: bool | None = None) -> None:
+        """``verify``: check the content hash of ``signals`` on open (None: only up to
+        :data:`VERIFY_ON_OPEN_BYTES`; the metadata hashes are always checked)."""
         self.path = pathlib.Path(path)
         if not self.path.exists():
             raise FileNotFoundError(f"signal store {self.path} does not exist")
+        if self.path.is_dir():
+            raise IsADirectoryError(f"signal store {self.path} is a folder, expected an .h5 file")
         self._file: h5py.File | None = None
         self._pid: int | None = None
         f = self._open()
@@ -235,12 +295,67 @@ class SignalStore:
         self.segment_samples = int(self.attrs["segment_samples"])
         self.n_segments = int(f["signals"].shape[0])
         self._meta_cache: dict[str, np.ndarray] = {}
+        if self.attrs.get("n_segments") is not None and int(self.attrs["n_segments"]) != self.n_segments:
+            raise StoreError(f"signal store {self.path} is damaged: {self.n_segments} segments, but "
+                             f"{self.attrs['n_segments']} were written")
+        big = f["signals"].size * 4 > VERIFY_ON_OPEN_BYTES
+        self.verify(signals=not big if verify is None else bool(verify))
+
+    # -- integrity ---------------------------------------------------------------------------
+    def verify(self, signals: bool = True) -> bool:
+        """Check the datasets against the ``content_sha256`` attribute written with them.
+
+        Raises :class:`StoreError` naming the first dataset that differs; returns False for a
+        store that has no hashes (written before they existed), True when everything matches.
+        ``signals=False`` checks only the metadata columns (fast).
+        """
+        stored = self.attrs.get(HASH_ATTR)
+        if stored is None:
+            return False
+        expected = json.loads(stored)
+        f = self._open()
+        for name, digest in expected.items():
+            if name == "signals" and not signals:
+                continue
+            if name not in f:
+                raise StoreError(f"signal store {self.path} is damaged: dataset {name!r} is missing")
+            if self._digest(name) != digest:
+                raise StoreError(
+                    f"signal store {self.path} is damaged: dataset {name!r} differs from the content "
+                    "it was written with (content_sha256 mismatch); regenerate or re-import the file"
+                )
+        return True
+
+    def _digest(self, name: str) -> str:
+        ds = self._open()[name]
+        dtype = _STR if name in META_FIELDS and META_FIELDS[name] is _STR else ds.dtype
+        row_bytes = max(1, int(np.prod(ds.shape[1:], dtype=np.int64)) * ds.dtype.itemsize)
+        step = max(1, _HASH_BLOCK_BYTES // row_bytes)
+        h = hashlib.sha256()
+        for start in range(0, ds.shape[0], step):
+            _hash_update(h, self._checked_read(ds, slice(start, start + step)), dtype)
+        return h.hexdigest()
+
+    def _checked_read(self, ds, index):
+        """``ds[index]``, with HDF5 checksum failures turned into a :class:`StoreError`."""
+        try:
+            return ds[index]
+        except OSError as exc:
+            raise StoreError(f"signal store {self.path} is damaged: reading {ds.name.lstrip('/')!r} "
+                             f"failed ({exc}); regenerate or re-import the file") from None
 
     # -- file handle -------------------------------------------------------------------------
     def _open(self) -> h5py.File:
         pid = os.getpid()
         if self._file is None or self._pid != pid:
-            self._file = h5py.File(self.path, "r")
+            try:
+                self._file = h5py.File(self.path, "r")
+            except OSError as exc:
+                size = self.path.stat().st_size if self.path.exists() else 0
+                raise StoreError(
+                    f"signal store {self.path} ({size} bytes) is not a readable HDF5 file "
+                    f"(truncated, still being written, or another format): {_h5_reason(exc)}"
+                ) from None
             self._pid = pid
         return self._file
 
@@ -276,9 +391,9 @@ class SignalStore:
             i = int(index)
             if not -self.n_segments <= i < self.n_segments:
                 raise IndexError(f"segment {i} out of range for {self.path} ({self.n_segments} segments)")
-            return ds[i]
+            return self._checked_read(ds, i)
         if isinstance(index, slice):
-            return ds[index]
+            return self._checked_read(ds, index)
         idx = np.asarray(index, dtype=np.int64)
         if idx.size == 0:
             return np.empty((0, self.n_channels, self.segment_samples), np.float32)
@@ -287,9 +402,9 @@ class SignalStore:
         # h5py fancy indexing needs increasing indices: read sorted unique, then reorder.
         uniq, inverse = np.unique(idx, return_inverse=True)
         if uniq.size > 0 and uniq[-1] - uniq[0] + 1 == uniq.size:
-            block = ds[int(uniq[0]) : int(uniq[-1]) + 1]
+            block = self._checked_read(ds, slice(int(uniq[0]), int(uniq[-1]) + 1))
         else:
-            block = ds[uniq]
+            block = self._checked_read(ds, uniq)
         return block[inverse]
 
     def meta(self, name: str) -> np.ndarray:
@@ -300,7 +415,7 @@ class SignalStore:
             f = self._open()
             if name not in f:
                 raise KeyError(f"{self.path} has no per-segment field {name!r}")
-            arr = f[name][:]
+            arr = self._checked_read(f[name], slice(None))
             if arr.dtype == object:
                 arr = np.array([v.decode() if isinstance(v, bytes) else v for v in arr], dtype=object)
             self._meta_cache[name] = arr
@@ -320,6 +435,14 @@ class SignalStore:
             f"channels={self.channel_names}, samples={self.segment_samples}, fs_hz={self.fs_hz:g}, "
             f"classes={self.class_names})"
         )
+
+
+def _h5_reason(exc: OSError) -> str:
+    """h5py's message without its boilerplate, e.g. 'truncated file: eof = 1000, ...'."""
+    text = str(exc)
+    if "(" in text and text.endswith(")"):
+        text = text[text.index("(") + 1 : -1]
+    return text
 
 
 def _decode(value: Any) -> Any:

@@ -96,8 +96,8 @@ def make_payload(output_mode: str = "classification") -> dict:
     }
 
 
-def write_checkpoint(path: pathlib.Path, output_mode: str = "classification") -> pathlib.Path:
-    torch.save({"state_dict": {}, "gearnet": make_payload(output_mode)}, path)
+def write_checkpoint(path: pathlib.Path, output_mode: str = "classification", **payload) -> pathlib.Path:
+    torch.save({"state_dict": {}, "gearnet": {**make_payload(output_mode), **payload}}, path)
     return path
 
 
@@ -111,7 +111,14 @@ def write_csv_gz(path: pathlib.Path, x: np.ndarray, header: list[str] | None = S
 
 @pytest.fixture(scope="module")
 def ckpt(tmp_path_factory) -> pathlib.Path:
+    """fs_hz 1.0 without fs_hz_known: an unknown rate, as in checkpoints trained on data=spectraquest."""
     return write_checkpoint(tmp_path_factory.mktemp("ckpt") / "best.ckpt")
+
+
+@pytest.fixture(scope="module")
+def rate_ckpt(tmp_path_factory) -> pathlib.Path:
+    """The same model, trained at a known rate of 1000 Hz."""
+    return write_checkpoint(tmp_path_factory.mktemp("ckpt") / "rate.ckpt", fs_hz=1000.0, fs_hz_known=True)
 
 
 @pytest.mark.parametrize("mode", ["classification", "regression"])
@@ -161,14 +168,15 @@ def test_predict_cli_lines_and_summary(tmp_path, ckpt, capsys):
     assert lines[10]["summary"]["majority"] == "healthy" and lines[-1]["summary"]["majority"] == "broken"
 
 
-def test_predict_refuses_misfits(tmp_path, ckpt, capsys):
+def test_predict_refuses_misfits(tmp_path, ckpt, rate_ckpt, capsys):
     x = synth(4 * S, False, seed=7)
     f = write_csv_gz(tmp_path / "r.csv.gz", x)
+    at_rate = lambda *a: main(["predict", "--checkpoint", str(rate_ckpt), *map(str, a)])  # noqa: E731
+    assert at_rate(f) == 2
+    assert "stores no sampling rate; give it with --fs-hz (the checkpoint was trained at 1000 Hz)" in capsys.readouterr().err
+    assert at_rate("--fs-hz", "2000", f) == 2
+    assert "sampling rate 2000 Hz does not fit the checkpoint, trained at 1000 Hz" in capsys.readouterr().err
     run = lambda *a: main(["predict", "--checkpoint", str(ckpt), *map(str, a)])  # noqa: E731
-    assert run(f) == 2
-    assert "stores no sampling rate; give it with --fs-hz (the checkpoint was trained at 1 Hz)" in capsys.readouterr().err
-    assert run("--fs-hz", "2000", f) == 2
-    assert "sampling rate 2000 Hz does not fit the checkpoint, trained at 1 Hz" in capsys.readouterr().err
     short = write_csv_gz(tmp_path / "short.csv.gz", x[: S - 1])
     assert run("--fs-hz", "1", short) == 2
     assert "short.csv.gz: 255 samples, shorter than one window of the checkpoint (256 samples)" in capsys.readouterr().err
@@ -180,10 +188,10 @@ def test_predict_refuses_misfits(tmp_path, ckpt, capsys):
     nan = write_csv_gz(tmp_path / "nan.csv.gz", xn)
     assert run("--fs-hz", "1", nan) == 2
     assert "nan.csv.gz: non-finite values (NaN/inf) in channel 'a2' at samples 300..300" in capsys.readouterr().err
-    # a bad file among good ones: skipped only when asked, and reported
-    assert run("--fs-hz", "1", "--skip-bad", f, nan) == 0
+    # a bad file among good ones: skipped only when asked, reported, and exit status 3 (issue 13 item 11)
+    assert run("--fs-hz", "1", "--skip-bad", f, nan) == 3
     cap = capsys.readouterr()
-    assert "skipped" in cap.err and "nan.csv.gz" in cap.err
+    assert "skipped" in cap.err and "nan.csv.gz" in cap.err and "1 of 2 file(s) skipped" in cap.err
     assert len(cap.out.splitlines()) == 4 + 1
 
 
@@ -201,11 +209,11 @@ def test_headerless_files_match_channels_by_position(tmp_path, ckpt, capsys):
     assert len(out[0]) == 3
 
 
-def test_wav_rate_must_fit(tmp_path, ckpt, capsys):
+def test_wav_rate_must_fit(tmp_path, rate_ckpt, capsys):
     import scipy.io.wavfile
 
     scipy.io.wavfile.write(tmp_path / "r.wav", 8000, (synth(2 * S, False, 9)[:, :2] * 1000).astype(np.int16))
-    assert main(["predict", "--checkpoint", str(ckpt), str(tmp_path / "r.wav")]) == 2
+    assert main(["predict", "--checkpoint", str(rate_ckpt), str(tmp_path / "r.wav")]) == 2
     assert "r.wav: sampling rate 8000 Hz does not fit the checkpoint" in capsys.readouterr().err
 
 

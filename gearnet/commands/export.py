@@ -30,11 +30,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 def run(args) -> int:
     import pathlib
 
+    from gearnet.atomic import check_output
     from gearnet.inference import GearnetPipeline, export_pipeline
 
-    out = pathlib.Path(args.out)
-    if out.exists() and not args.overwrite:
-        raise FileExistsError(f"{out} already exists; pass --overwrite to replace it")
+    out = check_output(pathlib.Path(args.out), inputs=[args.checkpoint], overwrite=args.overwrite, what="--out")
     pipeline = GearnetPipeline.from_checkpoint(args.checkpoint)
     export_pipeline(pipeline, out, args.format)
     print(

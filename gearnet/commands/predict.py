@@ -19,9 +19,18 @@ length (non-overlapping by default) and write one JSON line per window
 then one summary line per file
   {"file", "summary": {"windows", "majority", "share", "counts"}}.
 Channels are matched by name (CSV header) or, for files without names, by position. A recording
-whose sampling rate, channel count or length does not fit the checkpoint is refused.
+whose sampling rate, channel count or length does not fit the checkpoint is refused. --out is
+written to a temporary file and renamed at the end: an output that is one of the inputs, or
+exists without --overwrite, is refused, and a failed run leaves nothing behind.
 
-example: gearnet predict --checkpoint best.ckpt --fs-hz 1 new/h30hz70.csv.gz
+exit status: 0 all files predicted; 2 error (nothing usable, bad option, unreadable checkpoint);
+3 with --skip-bad, some files were skipped (the others were predicted and written).
+
+--fs-hz is needed for files that store no rate, unless the checkpoint's own rate is unknown
+(trained on a store with fs_hz_known = 0, e.g. data=spectraquest): then windows are counted in
+samples and no rate is checked.
+
+example: gearnet predict --checkpoint best.ckpt --fs-hz 25600 new/h30hz70.csv.gz
 """
 
 
@@ -38,7 +47,11 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--variable", default=None, help="MATLAB variable holding the signals")
     p.add_argument("--skip-bad", action="store_true", help="report and skip files that cannot be used")
     p.add_argument("--out", default=None, help="write the JSON lines to this file instead of stdout")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing --out file")
     return p
+
+
+EXIT_SKIPPED = 3  # --skip-bad skipped at least one file (the others were predicted)
 
 
 def match_channels(signals: np.ndarray, names: list[str], pipeline, path) -> np.ndarray:
@@ -70,12 +83,14 @@ def predict_recording(pipeline, path, *, fs_hz: float | None = None, overlap: fl
     if rec.fs_hz is not None and fs_hz is not None and not math.isclose(rec.fs_hz, fs_hz, rel_tol=1e-9):
         raise ValueError(f"{path}: the file's sampling rate is {rec.fs_hz:g} Hz but --fs-hz {fs_hz:g} was given")
     fs = rec.fs_hz if rec.fs_hz is not None else fs_hz
-    if fs is None:
+    rate_known = getattr(pipeline, "fs_hz_known", True)
+    if fs is None and rate_known:
         raise ValueError(
             f"{path}: the file stores no sampling rate; give it with --fs-hz (the checkpoint was "
             f"trained at {pipeline.fs_hz:g} Hz)"
         )
-    if not math.isclose(fs, pipeline.fs_hz, rel_tol=1e-9):
+    # a checkpoint trained on a store of unknown rate: windows are counted in samples, any rate fits
+    if rate_known and not math.isclose(fs, pipeline.fs_hz, rel_tol=1e-9):
         raise ValueError(
             f"{path}: sampling rate {fs:g} Hz does not fit the checkpoint, trained at {pipeline.fs_hz:g} Hz "
             f"(windows of {pipeline.segment_samples} samples); resample the recording first"
@@ -114,12 +129,15 @@ def predict_recording(pipeline, path, *, fs_hz: float | None = None, overlap: fl
 
 
 def run(args) -> int:
+    from gearnet.atomic import check_output, output_stream
     from gearnet.inference import GearnetPipeline
 
+    inputs = [*args.files, args.checkpoint]
+    if args.out:  # refuse a bad --out before any work
+        check_output(args.out, inputs=inputs, overwrite=args.overwrite, what="--out")
     pipeline = GearnetPipeline.from_checkpoint(args.checkpoint)
-    out = open(args.out, "w") if args.out else sys.stdout  # noqa: SIM115
     n_ok, skipped = 0, []
-    try:
+    with output_stream(args.out, inputs=inputs, overwrite=args.overwrite, default=sys.stdout) as out:
         for f in args.files:
             try:
                 records, summary = predict_recording(
@@ -135,9 +153,10 @@ def run(args) -> int:
                 out.write(json.dumps(r) + "\n")
             out.write(json.dumps(summary) + "\n")
             n_ok += 1
-    finally:
-        if args.out:
-            out.close()
-    if n_ok == 0:
-        raise ValueError(f"no recording could be used ({len(skipped)} skipped)")
+        if n_ok == 0:  # inside the block: a failed run writes no --out file
+            raise ValueError(f"no recording could be used ({len(skipped)} skipped)")
+    if skipped:
+        print(f"gearnet predict: {len(skipped)} of {len(args.files)} file(s) skipped "
+              f"(exit status {EXIT_SKIPPED})", file=sys.stderr)
+        return EXIT_SKIPPED
     return 0

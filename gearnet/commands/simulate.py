@@ -54,8 +54,16 @@ def run(args) -> int:
         probe = probe.parent
     if not os.access(probe, os.W_OK):
         raise ValueError(f"--out {out}: folder {probe} is not writable")
+    from gearnet.interrupts import Terminated, exit_on_termination
+
     t0 = time.perf_counter()
-    generate_from_config(cfg, out, overwrite=args.overwrite, progress=not args.no_progress)
+    try:
+        with exit_on_termination():  # SIGTERM unwinds: temporary file removed, workers stopped
+            generate_from_config(cfg, out, overwrite=args.overwrite, progress=not args.no_progress)
+    except (KeyboardInterrupt, Terminated) as exc:
+        why = exc.signal_name if isinstance(exc, Terminated) else "Ctrl-C"
+        print(f"gearnet simulate: stopped by {why}; nothing written to {out}", file=sys.stderr)
+        return exc.code if isinstance(exc, Terminated) else 130
     wall = time.perf_counter() - t0
     from gearnet.store import SignalStore
 

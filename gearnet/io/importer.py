@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import hashlib
 import json
 import math
 import os
@@ -39,6 +40,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from gearnet.atomic import check_output
 from gearnet.io.readers import check_finite, detect_format, read_recording, select_channels
 from gearnet.io.windowing import block_windows, extract_windows, hop_samples, resolve_block_samples
 from gearnet.store import SignalStoreWriter
@@ -114,6 +116,13 @@ def read_manifest(manifest: str | os.PathLike) -> list[FileSpec]:
             specs.append(spec)
     if not specs:
         raise ValueError(f"manifest {manifest} lists no files")
+    seen: dict[str, FileSpec] = {}
+    for spec in specs:
+        first = seen.setdefault(os.path.realpath(spec.path), spec)
+        if first is not spec:
+            conflict = f" with conflicting labels {first.label!r} and {spec.label!r}" if first.label != spec.label else ""
+            raise ValueError(f"manifest {manifest}: {spec.path} is listed twice{conflict} "
+                             f"({first.where} and {spec.where}); list each recording once")
     return specs
 
 
@@ -197,6 +206,69 @@ def _class_names(specs: list[FileSpec], class_names: Sequence[str] | None) -> li
         found.remove("healthy")
         found.insert(0, "healthy")
     return found
+
+
+def file_sha256(path: pathlib.Path) -> str:
+    """SHA-256 of a file's bytes."""
+    with open(path, "rb") as fh:
+        return hashlib.file_digest(fh, "sha256").hexdigest()
+
+
+def refuse_duplicates(planned: Sequence[FileSpec | tuple[pathlib.Path, Exception]]) -> dict[str, str]:
+    """Refuse a recording given twice: the same resolved path, or identical contents.
+
+    The same windows would otherwise be stored twice (possibly under two labels) and could land
+    on both sides of a split.  Returns ``{str(path): sha256}`` of the files that could be read
+    (unreadable ones are left to the import's own error or skip report).
+    """
+    by_real: dict[str, FileSpec] = {}
+    by_hash: dict[str, FileSpec] = {}
+    hashes: dict[str, str] = {}
+    for spec in planned:
+        if not isinstance(spec, FileSpec):
+            continue
+        real = os.path.realpath(spec.path)
+        first = by_real.get(real)
+        if first is not None:
+            labels = (f" with conflicting labels {first.label!r} and {spec.label!r}"
+                      if first.label != spec.label else "")
+            raise ValueError(
+                f"{spec.path} is listed twice{labels} (as {_describe(first)} and as {_describe(spec)}); "
+                "each recording may be imported once"
+            )
+        by_real[real] = spec
+        try:
+            digest = file_sha256(spec.path)
+        except OSError:
+            continue
+        hashes[str(spec.path)] = digest
+        first = by_hash.get(digest)
+        if first is not None:
+            labels = (f", labelled {first.label!r} and {spec.label!r}" if first.label != spec.label else "")
+            raise ValueError(
+                f"{spec.path} and {first.path} have identical contents (SHA-256 {digest[:12]}...{labels}); "
+                "each recording may be imported once"
+            )
+        by_hash[digest] = spec
+    return hashes
+
+
+def _describe(spec: FileSpec) -> str:
+    return f"{spec.path}" + (f" in {spec.where}" if spec.where.startswith("manifest") else "")
+
+
+def _refuse_emptied_classes(specs: Sequence[FileSpec], skipped: Sequence[dict[str, str]],
+                            names: Sequence[str]) -> None:
+    """With skip_bad: refuse an import whose skips removed every file of a class."""
+    skipped_files = {s["file"] for s in skipped}
+    for name in names:
+        of_class = [str(s.path) for s in specs if s.label == name]
+        if of_class and all(f in skipped_files for f in of_class):
+            raise ValueError(
+                f"class {name!r}: every one of its {len(of_class)} file(s) was skipped as bad "
+                f"({', '.join(of_class)}); the store would hold no {name!r} windows. Fix or remove "
+                "those files (or drop the class)"
+            )
 
 
 # -- reading one file -----------------------------------------------------------------------------
@@ -287,8 +359,8 @@ def import_recordings(
     if out is None:
         raise ValueError("out: the destination store path is required")
     out = pathlib.Path(out)
-    if out.exists() and not overwrite:
-        raise FileExistsError(f"{out} already exists; pass overwrite=True (CLI: --overwrite) to replace it")
+    listed = [pathlib.Path(f) for f in (files or [])] + ([pathlib.Path(manifest)] if manifest is not None else [])
+    check_output(out, inputs=listed, overwrite=overwrite, what="out")
     hop = hop_samples(segment_samples, overlap)
     block = resolve_block_samples(segment_samples, overlap, block_samples)
     if isinstance(channels, str):
@@ -306,6 +378,9 @@ def import_recordings(
         on_skip(path, exc)
 
     planned = _plan(files, manifest, label_pattern, label_map, label)
+    check_output(out, inputs=[p.path if isinstance(p, FileSpec) else p[0] for p in planned],
+                 overwrite=overwrite, what="out")
+    file_sha256 = refuse_duplicates(planned)
     specs: list[FileSpec] = []
     for item in planned:
         if isinstance(item, tuple):
@@ -315,6 +390,7 @@ def import_recordings(
     names = _class_names(specs, class_names)
     settings = {
         "files": [str(s.path) for s in specs],
+        "file_sha256": {str(s.path): file_sha256[str(s.path)] for s in specs if str(s.path) in file_sha256},
         "segment_samples": int(segment_samples),
         "fs_hz": fs_hz,
         "channels": list(channels) if channels is not None else None,
@@ -379,6 +455,7 @@ def import_recordings(
                 source=spec.path.name,
             )
             next_run += int(blocks.max()) + 1
+        _refuse_emptied_classes(specs, skipped, names)
         if writer is None:
             raise ValueError(
                 f"no recording could be imported ({len(skipped)} skipped: "

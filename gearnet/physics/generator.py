@@ -334,6 +334,9 @@ def simulate_runs(cfg: GeneratorConfig, runs: list[RunSpec]) -> list[np.ndarray]
 
 
 def _worker_init() -> None:
+    from gearnet.interrupts import quiet_worker
+
+    quiet_worker()  # Ctrl-C/SIGTERM: the parent stops the pool, no worker tracebacks
     os.environ["OMP_NUM_THREADS"] = "1"
     try:
         from threadpoolctl import threadpool_limits

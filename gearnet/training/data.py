@@ -225,6 +225,7 @@ def prepare_data(cfg: DictConfig, out: pathlib.Path) -> PreparedData:
         "feature_mean": scaler.mean_.tolist(),
         "feature_scale": scaler.scale_.tolist(),
         "fs_hz": float(store.fs_hz),
+        "fs_hz_known": bool(store.attrs.get("fs_hz_known", True)),  # False: placeholder rate
         "segment_samples": int(store.segment_samples),
         "output_mode": cfg.task.get("output_mode", "classification") if cfg.model.kind == "anfis" else "classification",
         "class_codes": (OmegaConf.to_container(cfg.task.class_codes) if cfg.task.get("class_codes") else None),
