@@ -213,6 +213,13 @@ def read_mat(
         if not k.startswith("__") and isinstance(v, np.ndarray) and v.dtype.kind in "fiu" and v.size > 1
     }
     if variable is None:
+        complex_arrays = sorted(k for k, v in contents.items() if not k.startswith("__")
+                                and isinstance(v, np.ndarray) and v.dtype.kind == "c")
+        if not arrays and complex_arrays:
+            raise ValueError(
+                f"{path}: no real-valued signal array; complex arrays {complex_arrays} are not "
+                "accelerometer signals (store their real part or magnitude, e.g. real(z) in MATLAB)"
+            )
         if len(arrays) != 1:
             raise ValueError(
                 f"{path}: holds {len(arrays)} numeric arrays {sorted(arrays)}; choose one with "
