@@ -183,6 +183,7 @@ def test_import_refuses_the_same_recording_twice(tmp_path):
     other = write_csv_gz(tmp_path / "b.csv.gz", synth(4 * S, True, seed=6))
     path = import_recordings([rec, other], tmp_path / "a.h5", label="healthy", **kw)
     import hashlib
+
     import yaml
 
     hashes = yaml.safe_load(SignalStore(path).attrs["config_yaml"])["file_sha256"]
