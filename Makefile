@@ -9,14 +9,25 @@ DATA ?= datasets/simulated/default.h5
 
 setup: $(STAMP)
 
+# One line per step; pip's own output goes to $(SETUP_LOG) and is shown (without the
+# "Location ... is ignored" notes of this machine's pip config) only if a step fails.
+SETUP_LOG := $(VENV)/setup.log
+define pip_step
+	@echo "[setup $(1)] $(2)"
+	@$(PY) -m pip install -q $(3) >>$(SETUP_LOG) 2>&1 || { grep -v "is ignored: it is neither a file nor a directory" $(SETUP_LOG) | tail -n 40; echo "error: setup step '$(2)' failed; full log: $(SETUP_LOG)"; exit 1; }
+endef
+
 # torch==2.13.0 first: on these machines it is a CPU wheel on local disk; a bare `torch` pulls several GB of CUDA.
 $(STAMP): pyproject.toml
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "error: $(PYTHON) not found (set PYTHON=...)"; exit 1; }
-	test -x $(PY) || $(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q torch==2.13.0
-	$(PY) -m pip install -q -e '.[dev]'
-	touch $(STAMP)
+	@echo "[setup 1/4] virtual environment $(VENV) ($(PYTHON))"
+	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	@: > $(SETUP_LOG)
+	$(call pip_step,2/4,pip (upgrade),--upgrade pip)
+	$(call pip_step,3/4,torch==2.13.0 (CPU build; takes a minute),torch==2.13.0)
+	$(call pip_step,4/4,gearnet and its dev tools (editable install),-e '.[dev]')
+	@touch $(STAMP)
+	@echo "[setup] done: $(VENV) (pip log: $(SETUP_LOG))"
 
 data: $(STAMP)
 	@if [ -f $(DATA) ]; then echo "$(DATA) exists"; else $(VENV)/bin/gearnet simulate --out $(DATA); fi

@@ -282,3 +282,12 @@ def test_mat_with_only_complex_data_says_so(tmp_path):
     with pytest.raises(ValueError, match=r"c\.mat: no real-valued signal array; complex arrays \['z'\]"):
         read_recording(tmp_path / "c.mat")
 
+
+
+def test_every_data_option_carves_out_the_same_validation_fraction():
+    """Item 15: val_fraction was 0.1 for stores and (by omission) 0 for data=spectraquest."""
+    from gearnet.config import compose
+
+    fractions = {d: compose([f"data={d}"]).data.get("val_fraction")
+                 for d in ("simulated", "simulated_noisy", "spectraquest", "store")}
+    assert fractions == dict.fromkeys(fractions, 0.1)

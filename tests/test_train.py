@@ -209,14 +209,28 @@ def test_missing_dataset_without_generation_prints_the_command(tmp_path):
         run(cfg, tmp_path)
 
 
-def test_simulated_store_made_with_other_settings_is_refused(tmp_path):
-    path = tmp_path / "sim.h5"
-    cfg = _cfg(tmp_path, [f"data.path={path}"])  # debug=fast: 26 segments per class, generated here
-    metrics = run(cfg, tmp_path / "run1")
-    assert metrics["n_train"] + metrics["n_test"] == 6 * 26
-    other = _cfg(tmp_path, [f"data.path={path}", "data.segments_per_class=39"])
+def test_simulated_store_made_with_other_settings(tmp_path):
+    """Issue 13 item 13: a store at the path derived from data.name that was made with other
+    settings is refused (the run was about to generate that file); a store named with
+    data.path=X is used as it is, and its own settings are recorded in the run folder."""
+    derived = [f"paths.data_dir={tmp_path / 'datasets'}", "data.name=sim"]
+    path = tmp_path / "datasets" / "simulated" / "sim.h5"
+    metrics = run(_cfg(tmp_path, derived), tmp_path / "run1")  # debug=fast: 26 per class, generated
+    assert path.exists() and metrics["n_train"] + metrics["n_test"] == 6 * 26
+    other = _cfg(tmp_path, [*derived, "data.segments_per_class=39"])
     with pytest.raises(ValueError, match=r"segments_per_class: file 26, config 39"):
         run(other, tmp_path / "run2")
-    reseeded = _cfg(tmp_path, [f"data.path={path}", "seed=7"])
+    reseeded = _cfg(tmp_path, [*derived, "seed=7"])
     with pytest.raises(ValueError, match=r"seed: file 42, config 7"):
         run(reseeded, tmp_path / "run3")
+    named = _cfg(tmp_path, [f"data.path={path}", "data.segments_per_class=39"])
+    metrics = run(named, tmp_path / "run4")
+    assert metrics["n_train"] + metrics["n_test"] == 6 * 26  # the file's 26 per class, not 39
+    assert "segments_per_class: 26" in (tmp_path / "run4" / "store_config.yaml").read_text()
+
+def test_unknown_model_name_is_refused(tmp_path, synthetic_store):
+    """Issue 13 item 11: model.name=foo trained ANFIS and labelled the run "foo"."""
+    cfg = _cfg(tmp_path, ["model.name=foo", "data=store", f"data.path={synthetic_store}"])
+    with pytest.raises(ValueError, match=r"model.name 'foo' is not a model option of kind 'anfis'; valid: \['anfis'\]"):
+        run(cfg, tmp_path)
+    assert not (tmp_path / "metrics.json").exists()

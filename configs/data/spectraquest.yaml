@@ -5,7 +5,8 @@
 kind: spectraquest
 # Folder holding h30hzL.csv.gz / b30hzL.csv.gz (required).
 root: null
-# Window length in samples (the study uses 256, 512, 1024 and 2048).
+# Window length in samples (the study uses 256, 512, 1024 and 2048); part of the derived store's
+# name. Only this data option has it: simulated/store files fix their window when written.
 window_samples: 2048
 # Accelerometers fed to the indicators (channel x indicator candidates for Fisher ranking).
 channels: [a1, a2, a3, a4]
@@ -23,6 +24,8 @@ fs_hz: null
 #   train_low_test_high - train on loads <= load_threshold, test on loads above it
 protocol: stratified
 test_fraction: 0.2
+# Grouped carve-out of the training split for ANFIS checkpoint selection (as data=simulated/store).
+val_fraction: 0.1
 test_loads: []
 load_threshold: 50.0
 # Folder of cached stores; the file name encodes the settings and a hash of them and of the files.

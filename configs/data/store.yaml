@@ -1,5 +1,8 @@
 # Any existing gearnet signal store (from `gearnet simulate` or `gearnet import`), used as is.
 # Usage: python train.py data=store data.path=/path/to/file.h5
+# The window is fixed when the store is written (gearnet import --segment-samples N,
+# gearnet simulate data.segment_s=...): every segment of the file is one window, so there is no
+# data.window_samples here (only data=spectraquest has it: train.py builds that store itself).
 kind: store
 name: store
 path: ???                 # required: the .h5 file

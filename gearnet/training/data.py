@@ -62,7 +62,7 @@ def ensure_store(cfg: DictConfig) -> pathlib.Path:
     if kind == "simulated":
         path = pathlib.Path(cfg.data.path)
         if path.exists():
-            _check_simulated_store_matches(cfg, path)
+            _check_simulated_store_matches(cfg, path, named=_path_named(cfg))
             return path
         command = f"gearnet simulate --out {path}" + "".join(f" {o}" for o in _data_overrides(cfg))
         if not cfg.data.get("generate_if_missing", True):
@@ -89,8 +89,19 @@ def ensure_store(cfg: DictConfig) -> pathlib.Path:
 _NOT_SIGNAL_SETTINGS = ("n_jobs", "batch_runs")
 
 
-def _check_simulated_store_matches(cfg: DictConfig, path: pathlib.Path) -> None:
-    """Refuse an existing simulated store made with other settings than ``cfg`` asks for."""
+def _path_named(cfg: DictConfig) -> bool:
+    """Whether ``data.path`` names a file (an override) rather than deriving it from ``data.name``."""
+    raw = OmegaConf.to_container(cfg.data, resolve=False).get("path")
+    return not (isinstance(raw, str) and "${data.name}" in raw)
+
+
+def _check_simulated_store_matches(cfg: DictConfig, path: pathlib.Path, named: bool = False) -> None:
+    """Refuse an existing simulated store made with other settings than ``cfg`` asks for.
+
+    ``named``: the user named the file (``data.path=X``), so it is used as it is, with a warning;
+    its own settings are recorded in the run folder (``store_config.yaml``, see prepare_data).
+    Refused only when the path was derived from the config, i.e. the file was about to be generated.
+    """
     import yaml
 
     from gearnet.physics.generator import GeneratorConfig
@@ -98,8 +109,10 @@ def _check_simulated_store_matches(cfg: DictConfig, path: pathlib.Path) -> None:
     data = OmegaConf.to_container(cfg.data, resolve=True)
     physics = OmegaConf.to_container(cfg.physics, resolve=True)
     wanted = yaml.safe_load(yaml.safe_dump(GeneratorConfig.from_config(data, physics, cfg.seed).resolved()))
-    attrs = SignalStore(path).attrs
+    attrs = SignalStore(path, verify=False).attrs  # attributes only; prepare_data verifies
     stored = (yaml.safe_load(attrs.get("config_yaml", "")) or {}).get("generator")
+    if stored is None and named:
+        return
     if stored is None:
         raise ValueError(f"data.path {path} holds no generator settings (config_yaml); it was not "
                          "written by gearnet simulate: use data=store data.path=... to train on it as is")
@@ -107,6 +120,12 @@ def _check_simulated_store_matches(cfg: DictConfig, path: pathlib.Path) -> None:
                     if k not in _NOT_SIGNAL_SETTINGS and wanted.get(k) != stored.get(k))
     if differ:
         details = "; ".join(f"{k}: file {stored.get(k)!r}, config {wanted.get(k)!r}" for k in differ[:6])
+        if named:
+            log.warning("data.path %s was generated with other settings (%s): training on it as it is; "
+                        "its settings are in store_config.yaml", path, details)
+            print(f"[gearnet] data.path {path} was generated with other settings than this run's config "
+                  f"({details}); training on it as it is (its settings: store_config.yaml in the run folder)")
+            return
         raise ValueError(
             f"data.path {path} was generated with other settings than this run asks for ({details}); "
             f"choose another file (e.g. data.name=...), regenerate it with `gearnet simulate --overwrite "
@@ -147,6 +166,8 @@ def prepare_data(cfg: DictConfig, out: pathlib.Path) -> PreparedData:
 
     store_path = ensure_store(cfg)
     store = SignalStore(store_path)
+    if store.attrs.get("config_yaml"):  # what the data really is (issue 13: a named store is used as is)
+        (out / "store_config.yaml").write_text(store.attrs["config_yaml"])
     y_all, class_names = task_labels(
         cfg.task.name, store.class_names, store.labels,
         healthy_class=cfg.task.get("healthy_class"),

@@ -36,6 +36,15 @@ def _check_model_config(cfg: DictConfig) -> None:
     kind = cfg.model.get("kind")
     if kind not in MODEL_KINDS:
         raise ValueError(f"model.kind {kind!r} is not supported; valid: {list(MODEL_KINDS)}")
+    # model.name labels the run (metrics, reports): it must be a model option of that kind
+    from gearnet.config import CONFIG_DIR
+
+    options = {p.stem: OmegaConf.load(p).get("kind") for p in sorted((CONFIG_DIR / "model").glob("*.yaml"))}
+    name = cfg.model.get("name")
+    if options.get(name) != kind:
+        valid = sorted(n for n, k in options.items() if k == kind)
+        raise ValueError(f"model.name {name!r} is not a model option of kind {kind!r}; valid: {valid} "
+                         f"(switch models with model=NAME, e.g. model=svm)")
     if kind == "anfis":
         mode = cfg.task.get("output_mode", "classification")
         if mode not in ("classification", "regression"):
