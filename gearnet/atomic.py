@@ -164,10 +164,11 @@ def atomic_text(
     overwrite: bool = False,
     what: str = "output",
     encoding: str = "utf-8",
+    newline: str | None = None,
 ) -> Iterator[IO[str]]:
     """A text file handle on the temporary file; renamed to ``path`` when the block ends cleanly."""
     with atomic_path(path, inputs=inputs, overwrite=overwrite, what=what) as tmp, \
-            open(tmp, "w", encoding=encoding) as fh:
+            open(tmp, "w", encoding=encoding, newline=newline) as fh:
         yield fh
 
 
@@ -186,3 +187,19 @@ def output_stream(
         return
     with atomic_text(path, inputs=inputs, overwrite=overwrite, what=what) as fh:
         yield fh
+
+
+def save_figure(fig, path: str | os.PathLike, **savefig_kwargs) -> pathlib.Path:
+    """``fig.savefig`` through a temporary file (format from the suffix); replaces an existing figure."""
+    path = pathlib.Path(path)
+    fmt = savefig_kwargs.pop("format", None) or (path.suffix.lstrip(".").lower() or "png")
+    with atomic_path(path, overwrite=True, what="figure") as tmp:
+        fig.savefig(tmp, format=fmt, **savefig_kwargs)
+    return path
+
+
+def write_text(path: str | os.PathLike, text: str, *, overwrite: bool = True, encoding: str = "utf-8") -> pathlib.Path:
+    """Write ``text`` through a temporary file in the target folder (see :func:`atomic_text`)."""
+    with atomic_text(path, overwrite=overwrite, encoding=encoding) as fh:
+        fh.write(text)
+    return pathlib.Path(path)

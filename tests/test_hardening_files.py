@@ -90,6 +90,19 @@ def test_import_out_equal_to_an_input_is_refused(tmp_path, capsys):
     assert rec.read_bytes() == before
 
 
+# -- item 12: checkpoints of unknown sampling rate ------------------------------------------------
+def test_checkpoint_of_unknown_rate_accepts_recordings_without_one(tmp_path, ckpt, capsys):
+    """Item 12: without --fs-hz predict said the checkpoint "was trained at 1 Hz" (a placeholder)."""
+    rec = write_csv_gz(tmp_path / "r.csv.gz", synth(2 * S, False, seed=11))
+    flagged = write_checkpoint(tmp_path / "u.ckpt", fs_hz=1.0, fs_hz_known=False)
+    for c in (ckpt, flagged):  # placeholder rate of an older checkpoint, and the explicit flag
+        assert main(["predict", "--checkpoint", str(c), str(rec)]) == 0
+        assert len(capsys.readouterr().out.splitlines()) == 2 + 1
+    known = write_checkpoint(tmp_path / "k.ckpt", fs_hz=25600.0)  # a real rate, no flag: known
+    assert main(["predict", "--checkpoint", str(known), str(rec)]) == 2
+    assert "give it with --fs-hz (the checkpoint was trained at 25600 Hz)" in capsys.readouterr().err
+
+
 # -- item 4: store integrity ------------------------------------------------------------------------
 def test_store_datasets_carry_fletcher32_and_a_content_hash(tmp_path):
     """Item 4: the store had no integrity check; every numeric dataset now has the checksum filter."""

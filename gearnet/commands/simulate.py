@@ -110,6 +110,7 @@ def plot_classes(store, path: pathlib.Path) -> None:
     axes[0, 0].set_title("pinion vertical acceleration, one segment per class")
     axes[0, 1].set_title("amplitude spectrum (Hann)")
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    from gearnet.atomic import save_figure
+
+    save_figure(fig, path, dpi=110)
     plt.close(fig)

@@ -149,11 +149,13 @@ def write_report(sweep_dir: str | pathlib.Path, out_dir: str | pathlib.Path | No
         pcols, prow = pivot_by_model(keys, rows)
         md = ("Test accuracy by model:\n\n" + _markdown_grid(pcols, prow)
               + "\nAll runs:\n\n" + md)
-    (out_dir / "report.md").write_text(md)
+    from gearnet.atomic import atomic_text, save_figure, write_text
+
+    write_text(out_dir / "report.md", md)
     cols = list(rows[0].keys())
     for r in rows[1:]:
         cols += [c for c in r if c not in cols]
-    with open(out_dir / "report.csv", "w", newline="") as fh:
+    with atomic_text(out_dir / "report.csv", overwrite=True, newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=cols)
         writer.writeheader()
         writer.writerows(rows)
@@ -161,7 +163,7 @@ def write_report(sweep_dir: str | pathlib.Path, out_dir: str | pathlib.Path | No
     for r in rows:
         r["series"] = " / ".join(str(r[k]) for k in series_keys)
     fig = plot_accuracy_vs(rows, x="k", series="series", title=str(sweep_dir.name))
-    fig.savefig(out_dir / "report.png")
+    save_figure(fig, out_dir / "report.png")
     import matplotlib.pyplot as plt
 
     plt.close(fig)
