@@ -23,7 +23,6 @@ from __future__ import annotations
 import json
 import os
 import pathlib
-import pickle
 import warnings
 from typing import Any
 
@@ -49,18 +48,13 @@ REQUIRED_KEYS = (
 def load_checkpoint_payload(path: str | os.PathLike) -> dict[str, Any]:
     """The ``checkpoint["gearnet"]`` dict of a checkpoint file, checked for the keys inference needs.
 
-    The file is read with ``torch.load(weights_only=True)`` first; Lightning checkpoints that hold
-    other Python objects fall back to a full unpickle -- load only checkpoints you trust.
+    The file is read by :func:`gearnet.checkpoint_io.safe_load_checkpoint` (``torch.load`` with
+    ``weights_only=True`` and a fixed allow-list; never a full unpickle).
     """
+    from gearnet.checkpoint_io import safe_load_checkpoint
+
     path = pathlib.Path(path)
-    if not path.exists():
-        raise FileNotFoundError(f"checkpoint {path} does not exist")
-    try:
-        ckpt = torch.load(path, map_location="cpu", weights_only=True)
-    except pickle.UnpicklingError:
-        ckpt = torch.load(path, map_location="cpu", weights_only=False)
-    except (RuntimeError, EOFError, OSError) as exc:
-        raise ValueError(f"checkpoint {path}: unreadable ({exc})") from exc
+    ckpt = safe_load_checkpoint(path)
     if not isinstance(ckpt, dict) or "gearnet" not in ckpt:
         raise ValueError(
             f"checkpoint {path} has no 'gearnet' entry (expected an ANFIS checkpoint written by train.py)"

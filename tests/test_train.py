@@ -71,9 +71,10 @@ def test_every_task_and_model_runs_and_writes_its_run_directory(tmp_path, synthe
     runs = SignalStore(synthetic_store).run_ids
     assert not set(runs[split["train"]]) & set(runs[split["test"]])
     if model == "anfis":
-        import torch
+        from gearnet.checkpoint_io import safe_load_checkpoint
 
-        ckpt = torch.load(tmp_path / "checkpoints" / "best.ckpt", weights_only=False)
+        # what Lightning writes passes the restricted loader's allow-list
+        ckpt = safe_load_checkpoint(tmp_path / "checkpoints" / "best.ckpt")
         meta = ckpt["gearnet"]
         for key in ("feature_names", "channels", "mask", "feature_mean", "feature_scale", "class_names",
                     "fs_hz", "segment_samples", "indicator_settings", "anfis"):

@@ -18,14 +18,11 @@ def add_parser(subparsers) -> None:
 
 
 def run(args) -> int:
-    import torch
-
+    from gearnet.checkpoint_io import safe_load_checkpoint
     from gearnet.models.rules_text import format_rules
 
     path = pathlib.Path(args.checkpoint)
-    if not path.is_file():
-        raise FileNotFoundError(f"checkpoint: {path} does not exist")
-    ckpt = torch.load(path, map_location="cpu", weights_only=False)
+    ckpt = safe_load_checkpoint(path)  # weights_only with an allow-list: never runs code from the file
     if not isinstance(ckpt, dict) or "gearnet" not in ckpt:
         raise ValueError(f"checkpoint: {path} has no 'gearnet' entry (not a gearnet ANFIS checkpoint)")
     if args.max_rules is not None and args.max_rules < 1:
