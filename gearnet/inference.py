@@ -93,6 +93,7 @@ class GearnetPipeline(nn.Module):
         self.segment_samples = int(payload["segment_samples"])
         self.output_mode = str(payload.get("output_mode") or "classification")
         self.feature_names = list(payload.get("feature_names") or [])
+        self.feature_stats = payload.get("feature_stats")  # training range for gearnet.domain_guard
         self.settings = IndicatorSettings(**(payload.get("indicator_settings") or {}))
         self.indicator_settings = dict(payload.get("indicator_settings") or {})
         mask = np.asarray(payload["mask"], dtype=np.int64).reshape(-1, 2)

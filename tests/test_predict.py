@@ -157,7 +157,8 @@ def test_predict_cli_lines_and_summary(tmp_path, ckpt, capsys):
         counts = {c: sum(r["prediction"] == c for r in rows) for c in ("healthy", "broken")}
         major = max(counts, key=counts.get)
         assert summary == {"file": str(f), "summary": {"windows": n, "majority": major,
-                                                       "share": counts[major] / n, "counts": counts}}
+                                                       "share": counts[major] / n, "counts": counts,
+                                                       "out_of_range": 0, "sensor_fault": 0}}
     assert lines[10]["summary"]["majority"] == "healthy" and lines[-1]["summary"]["majority"] == "broken"
 
 

@@ -15,9 +15,15 @@ import numpy as np
 DESCRIPTION = """\
 Read recordings (CSV, gzipped CSV, .mat, .npy, WAV), cut them into windows of the checkpoint's
 length (non-overlapping by default) and write one JSON line per window
-  {"file", "window", "start_sample", "prediction", "probabilities": {class: p}}
+  {"file", "window", "start_sample", "prediction", "probabilities": {class: p},
+   "out_of_range", "sensor_fault"}
 then one summary line per file
-  {"file", "summary": {"windows", "majority", "share", "counts"}}.
+  {"file", "summary": {"windows", "majority", "share", "counts", "out_of_range", "sensor_fault"}}.
+A window whose features lie outside the training distribution stored in the checkpoint (z-scores
+beyond the training range +- 3 training standard deviations) has "out_of_range": true and
+"out_of_range_features": {feature: z}; one with a constant channel has "sensor_fault": true and
+"flat_channels". Such windows are counted in the summary and warned about on stderr; --strict
+refuses the file instead.
 Channels are matched by name (CSV header) or, for files without names, by position. A recording
 whose sampling rate, channel count or length does not fit the checkpoint is refused.
 
@@ -37,6 +43,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--overlap", type=float, default=0.0, help="window overlap fraction in [0, 1) (default 0)")
     p.add_argument("--variable", default=None, help="MATLAB variable holding the signals")
     p.add_argument("--skip-bad", action="store_true", help="report and skip files that cannot be used")
+    p.add_argument("--strict", action="store_true",
+                   help="refuse a file with windows outside the training distribution or with a flat (dead) channel")
     p.add_argument("--out", default=None, help="write the JSON lines to this file instead of stdout")
     return p
 
@@ -60,8 +68,10 @@ def match_channels(signals: np.ndarray, names: list[str], pipeline, path) -> np.
 
 
 def predict_recording(pipeline, path, *, fs_hz: float | None = None, overlap: float = 0.0,
-                      variable: str | None = None) -> tuple[list[dict[str, Any]], dict[str, Any]]:
-    """Per-window records and the per-file summary for one recording."""
+                      variable: str | None = None, strict: bool = False) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+    """Per-window records and the per-file summary for one recording (``strict``: refuse windows
+    the domain guard flags, see :mod:`gearnet.domain_guard`)."""
+    from gearnet.domain_guard import DomainGuard, problems, summary_counts
     from gearnet.io.readers import check_finite, read_recording
     from gearnet.io.windowing import extract_windows, window_starts
 
@@ -86,7 +96,14 @@ def predict_recording(pipeline, path, *, fs_hz: float | None = None, overlap: fl
     if x.shape[0] < S:
         raise ValueError(f"{path}: {x.shape[0]} samples, shorter than one window of the checkpoint ({S} samples)")
     starts = window_starts(x.shape[0], S, overlap)
-    proba = pipeline.predict_proba(extract_windows(x, starts, S).astype(np.float64))
+    windows = extract_windows(x, starts, S).astype(np.float64)
+    proba = pipeline.predict_proba(windows)
+    guard = DomainGuard.for_pipeline(pipeline)
+    checks = guard.check_pipeline_windows(pipeline, windows)
+    for message in problems(path, checks, guard):
+        if strict:
+            raise ValueError(f"{message}; --strict refuses such windows")
+        print(f"gearnet predict: warning: {message}", file=sys.stderr)
     classes = pipeline.class_names
     pred = proba.argmax(axis=1)
     records = [
@@ -96,6 +113,7 @@ def predict_recording(pipeline, path, *, fs_hz: float | None = None, overlap: fl
             "start_sample": int(s),
             "prediction": classes[int(pred[k])],
             "probabilities": {c: float(proba[k, j]) for j, c in enumerate(classes)},
+            **checks[k].as_json(),
         }
         for k, s in enumerate(starts)
     ]
@@ -108,6 +126,7 @@ def predict_recording(pipeline, path, *, fs_hz: float | None = None, overlap: fl
             "majority": majority,
             "share": n_major / len(records),
             "counts": {c: counts.get(c, 0) for c in classes},
+            **summary_counts(checks),
         },
     }
     return records, summary
@@ -123,7 +142,8 @@ def run(args) -> int:
         for f in args.files:
             try:
                 records, summary = predict_recording(
-                    pipeline, f, fs_hz=args.fs_hz, overlap=args.overlap, variable=args.variable
+                    pipeline, f, fs_hz=args.fs_hz, overlap=args.overlap, variable=args.variable,
+                    strict=args.strict,
                 )
             except (ValueError, FileNotFoundError, OSError) as exc:
                 if not args.skip_bad:

@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
+from gearnet.domain_guard import training_feature_stats
 from gearnet.store import SignalStore
 from gearnet.training.splits import Split, make_split, validation_split
 from gearnet.training.tasks import task_labels
@@ -224,6 +225,7 @@ def prepare_data(cfg: DictConfig, out: pathlib.Path) -> PreparedData:
         "mask": mask,
         "feature_mean": scaler.mean_.tolist(),
         "feature_scale": scaler.scale_.tolist(),
+        "feature_stats": training_feature_stats(X["train"]),  # for predict's domain guard
         "fs_hz": float(store.fs_hz),
         "segment_samples": int(store.segment_samples),
         "output_mode": cfg.task.get("output_mode", "classification") if cfg.model.kind == "anfis" else "classification",

@@ -1,0 +1,153 @@
+"""Domain guard for predictions: is a window like the data the model was trained on?
+
+A classifier answers for any input, also for one it has never seen the like of: a recording in
+other units (g instead of m/s^2: every amplitude feature x 9.81, z-scores of 25-30) or a dead
+sensor gets a confident class.  This module flags such windows instead of trusting them:
+
+* **out of range**: a window whose model input (the standardised feature, a z-score against the
+  training split's mean and standard deviation) lies outside the training range widened by
+  ``margin`` training standard deviations on each side, ``[min - margin*std, max + margin*std]``
+  (default margin :data:`Z_MARGIN` = 3).  The training range comes from the checkpoint's
+  ``feature_stats`` (:func:`training_feature_stats`, written by ``train.py``); a checkpoint
+  without them falls back to ``|z| <= FALLBACK_Z_LIMIT`` (6).  Non-finite features are out of
+  range too.
+* **sensor fault**: a window in which a model channel is flat (constant: peak-to-peak at most
+  :data:`FLAT_REL_TOL` times its largest absolute value, e.g. all zeros or a stuck value).
+
+The checks never change a prediction; ``gearnet predict`` reports them per window and per file,
+and refuses flagged windows with ``--strict``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+#: out-of-range margin beyond the training extremes, in training standard deviations
+Z_MARGIN = 3.0
+#: |z| limit for checkpoints that carry no training statistics (standardised training data sit
+#: within about +-3; + Z_MARGIN)
+FALLBACK_Z_LIMIT = 6.0
+#: a channel is flat when peak-to-peak <= FLAT_REL_TOL * max |x| (0 for an all-zero window)
+FLAT_REL_TOL = 1e-9
+
+
+def training_feature_stats(X_train: np.ndarray) -> dict[str, list[float]]:
+    """Per-feature ``min``, ``max``, ``mean`` and ``std`` (population) of the standardised
+    training features ``X_train [n_samples, n_features]``, as plain lists (checkpoint metadata)."""
+    X = np.asarray(X_train, dtype=np.float64)
+    if X.ndim != 2 or X.shape[0] == 0:
+        raise ValueError(f"training features must be [n_samples >= 1, n_features], got {list(X.shape)}")
+    return {
+        "min": X.min(axis=0).tolist(),
+        "max": X.max(axis=0).tolist(),
+        "mean": X.mean(axis=0).tolist(),
+        "std": X.std(axis=0).tolist(),
+    }
+
+
+@dataclass(frozen=True)
+class WindowCheck:
+    """The guard's verdict on one window."""
+
+    #: feature name -> z-score (None where not finite), only the out-of-range features
+    out_of_range: dict[str, float | None] = field(default_factory=dict)
+    #: model channels whose signal is constant in this window
+    flat_channels: list[str] = field(default_factory=list)
+
+    def as_json(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"out_of_range": bool(self.out_of_range)}
+        if self.out_of_range:
+            out["out_of_range_features"] = dict(self.out_of_range)
+        out["sensor_fault"] = bool(self.flat_channels)
+        if self.flat_channels:
+            out["flat_channels"] = list(self.flat_channels)
+        return out
+
+
+class DomainGuard:
+    """Checks windows against a checkpoint's training distribution (see the module docstring)."""
+
+    def __init__(self, feature_names: list[str], stats: dict[str, Any] | None, margin: float = Z_MARGIN):
+        self.feature_names = list(feature_names)
+        n = len(self.feature_names)
+        if not margin >= 0:
+            raise ValueError(f"margin: got {margin!r}; expected >= 0 (training standard deviations)")
+        if stats:
+            lo, hi, std = (np.asarray(stats[k], dtype=np.float64) for k in ("min", "max", "std"))
+            if not lo.shape == hi.shape == std.shape == (n,):
+                raise ValueError(f"checkpoint: feature_stats must hold {n} values per statistic")
+            self.low, self.high = lo - margin * std, hi + margin * std
+            self.basis = f"training range +- {margin:g} training std"
+        else:
+            self.low, self.high = np.full(n, -FALLBACK_Z_LIMIT), np.full(n, FALLBACK_Z_LIMIT)
+            self.basis = f"|z| <= {FALLBACK_Z_LIMIT:g} (the checkpoint stores no training range)"
+
+    @classmethod
+    def for_pipeline(cls, pipeline, margin: float = Z_MARGIN) -> DomainGuard:
+        n = int(pipeline.feature_mean.shape[0])
+        names = list(pipeline.feature_names) if len(pipeline.feature_names) == n else [f"feature {i}" for i in range(n)]
+        return cls(names, getattr(pipeline, "feature_stats", None), margin)
+
+    def check(self, z: np.ndarray, windows: np.ndarray, channels: list[str]) -> list[WindowCheck]:
+        """Verdicts for standardised features ``z [B, n_features]`` of raw ``windows [B, C, S]``."""
+        z = np.asarray(z, dtype=np.float64)
+        bad = ~((z >= self.low) & (z <= self.high))  # NaN compares False: out of range
+        flat = flat_channels(windows)
+        checks = []
+        for b in range(z.shape[0]):
+            oor = {self.feature_names[j]: (float(z[b, j]) if np.isfinite(z[b, j]) else None)
+                   for j in np.flatnonzero(bad[b])}
+            checks.append(WindowCheck(oor, [channels[c] for c in np.flatnonzero(flat[b])]))
+        return checks
+
+    def check_pipeline_windows(self, pipeline, windows: np.ndarray, batch_size: int = 1024) -> list[WindowCheck]:
+        """:meth:`check` with the z-scores computed by ``pipeline.features``."""
+        import torch
+
+        x = torch.as_tensor(np.asarray(windows, dtype=np.float64))
+        with torch.no_grad():
+            parts = [pipeline.features(x[i : i + batch_size]).cpu().numpy() for i in range(0, x.shape[0], batch_size)]
+        z = np.concatenate(parts) if parts else np.empty((0, len(self.feature_names)))
+        return self.check(z, windows, list(pipeline.channels))
+
+    def describe(self, j: int) -> str:
+        return f"[{self.low[j]:.3g}, {self.high[j]:.3g}]"
+
+
+def flat_channels(windows: np.ndarray) -> np.ndarray:
+    """``[B, C]`` bool: the channel is constant within the window (see :data:`FLAT_REL_TOL`)."""
+    w = np.asarray(windows, dtype=np.float64)
+    ptp = w.max(axis=-1) - w.min(axis=-1)
+    return ptp <= FLAT_REL_TOL * np.abs(w).max(axis=-1)
+
+
+def summary_counts(checks: list[WindowCheck]) -> dict[str, int]:
+    """Per-file counts for the summary line."""
+    return {"out_of_range": sum(bool(c.out_of_range) for c in checks),
+            "sensor_fault": sum(bool(c.flat_channels) for c in checks)}
+
+
+def problems(path, checks: list[WindowCheck], guard: DomainGuard) -> list[str]:
+    """One-line descriptions of the flagged windows of one file (empty when none is flagged)."""
+    n = len(checks)
+    out = []
+    oor = [(k, c) for k, c in enumerate(checks) if c.out_of_range]
+    if oor:
+        names = sorted({f for _, c in oor for f in c.out_of_range})
+        k, c = oor[0]
+        name, z = next(iter(c.out_of_range.items()))
+        zs = "not finite" if z is None else f"z = {z:+.3g}"
+        out.append(
+            f"{path}: {len(oor)} of {n} windows outside the training distribution (feature(s) "
+            f"{names}; e.g. window {k}: {name} {zs}, accepted {guard.describe(guard.feature_names.index(name))}, "
+            f"{guard.basis}); wrong units or another machine?"
+        )
+    flat = [(k, c) for k, c in enumerate(checks) if c.flat_channels]
+    if flat:
+        chans = sorted({ch for _, c in flat for ch in c.flat_channels})
+        out.append(f"{path}: {len(flat)} of {n} windows with a flat (constant) signal on channel(s) "
+                   f"{chans}: sensor fault?")
+    return out
