@@ -18,6 +18,7 @@ import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
 
+from gearnet.training.config_checks import check_config
 from gearnet.training.data import PreparedData, prepare_data
 
 log = logging.getLogger("gearnet.train")
@@ -47,6 +48,7 @@ def run(cfg: DictConfig, output_dir: str | pathlib.Path) -> dict:
     out = pathlib.Path(output_dir)
     out.mkdir(parents=True, exist_ok=True)
     (out / "config_resolved.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
+    check_config(cfg)  # types and ranges of the settings, naming the key
     _check_model_config(cfg)
     torch.set_num_threads(int(cfg.trainer.get("num_threads", 1)))
 
