@@ -291,8 +291,10 @@ def test_bad_inputs_raise_clear_errors():
     with pytest.raises(ValueError, match="single class"):
         ANFISClassifier(epochs=2).fit(X, np.zeros(len(y)))
     with pytest.raises(ValueError, match=r"under-determined.*ridge"):
-        ANFISClassifier(n_mfs=3, epochs=2).fit(X[:20], y[:20] * 0 + np.arange(20) % 2)
-    # an explicit ridge makes it solvable
+        ANFISClassifier(n_mfs=3, epochs=2, ridge=0.0).fit(X[:20], y[:20] * 0 + np.arange(20) % 2)
+    with pytest.raises(ValueError, match=r"under-determined.*ridge"):  # the numerical 1e-10 default
+        ANFISRegressor(n_mfs=3, epochs=2).fit(X[:20], np.arange(20.0))
+    # an explicit ridge makes it solvable (the classifier's default 0.1 too: test_anfis_ridge.py)
     ANFISClassifier(n_mfs=3, epochs=2, ridge=1e-2).fit(X[:20], np.arange(20) % 2)
     with pytest.raises(ValueError, match=r"8192 rules.*rules='cluster'"):
         ANFISLayer(13, 1, n_mfs=2)

@@ -122,7 +122,9 @@ class ANFISClassifier(ClassifierMixin, _ANFISBase):
     step_rule: ``"matlab"`` (normalised gradient, adaptive step) or ``"adam"``.
     step_size: MATLAB initial step size.  lr: Adam learning rate.
     ridge: least-squares ridge (see :class:`HybridTrainer`); None = 0.1 (``CLASSIFIER_RIDGE``)
-        for the classifier, 1e-10 for the regressor, and under-determined fits are refused.
+        for the classifier, 1e-10 for the regressor.  With a ridge > 0 (the classifier's default
+        included) fits with fewer samples than consequent parameters are solved; the regressor's
+        numerical 1e-10 and ``ridge=0`` refuse them as under-determined.
     batch_size: mini-batch size for ``learning="gradient"`` (None: full batch).
     standardize: z-score inputs on the training data.
     max_rules: refuse grid partitions with more rules.

@@ -659,9 +659,11 @@ class HybridTrainer:
     step_size: MATLAB initial step size (0.01).
     lr: Adam learning rate (used when ``step_rule="adam"``).
     ridge: relative ridge of the least-squares step, ``lambda_j = ridge * (Phi^T Phi)_jj`` (a
-        plain ridge on unit-norm regressor columns).  ``None`` (default) uses 1e-10 and refuses under-determined problems; ``0`` solves with
-        rank-revealing ``gelsd`` and also refuses them; a positive value is used as given and
-        allows fewer samples than consequent parameters.
+        plain ridge on unit-norm regressor columns).  ``None`` (default) uses ``default_ridge``:
+        the numerical 1e-10 refuses under-determined problems, a regularising default (the
+        classifiers' 0.1) solves them; ``0`` solves with rank-revealing ``gelsd`` and also refuses
+        them; a positive value is used as given and allows fewer samples than consequent
+        parameters.
     keep_best: remember the state of lowest training RMSE (MATLAB returns that FIS).
     """
 
@@ -716,8 +718,16 @@ class HybridTrainer:
     def _effective_ridge(self) -> float:
         return self.default_ridge if self.ridge is None else float(self.ridge)
 
+    def _regularised(self) -> bool:
+        """The least-squares step is a ridge problem, well posed for any sample count: an explicit
+        ``ridge > 0``, or ``ridge=None`` with a regularising default (the classifiers' 0.1), not
+        the numerical 1e-10 jitter of :data:`DEFAULT_RIDGE`."""
+        if self.ridge is not None:
+            return self.ridge > 0
+        return self.default_ridge > DEFAULT_RIDGE
+
     def _check_determined(self, n: int, p: int) -> None:
-        if n < p and not (self.ridge is not None and self.ridge > 0):
+        if n < p and not self._regularised():
             raise ValueError(
                 f"least squares is under-determined: {n} training samples for {p} consequent "
                 f"parameters per output ({self.layer.n_rules} rules x {self.layer.n_inputs + 1}); "
