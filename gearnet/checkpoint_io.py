@@ -76,12 +76,9 @@ def _what_it_looks_like(path: pathlib.Path) -> str | None:
     return "it is a text file"
 
 
-def safe_load_checkpoint(path: str | os.PathLike) -> Any:
-    """The object stored in checkpoint ``path``, loaded without running any code from the file.
-
-    Raises ``FileNotFoundError`` for a missing file and ``ValueError`` (one line, naming the file
-    and what was expected) for anything that is not a checkpoint of plain content.
-    """
+def check_checkpoint_file(path: str | os.PathLike) -> pathlib.Path:
+    """Refuse a missing file, a folder, or a file that is evidently no checkpoint (empty, HDF5,
+    text), from its first bytes and without importing torch (fast errors in the CLI)."""
     path = pathlib.Path(path)
     if not path.exists():
         raise FileNotFoundError(f"checkpoint {path} does not exist")
@@ -90,6 +87,16 @@ def safe_load_checkpoint(path: str | os.PathLike) -> Any:
     looks = _what_it_looks_like(path)
     if looks is not None:
         raise ValueError(f"checkpoint {path}: not a checkpoint ({looks}); {EXPECTED}")
+    return path
+
+
+def safe_load_checkpoint(path: str | os.PathLike) -> Any:
+    """The object stored in checkpoint ``path``, loaded without running any code from the file.
+
+    Raises ``FileNotFoundError`` for a missing file and ``ValueError`` (one line, naming the file
+    and what was expected) for anything that is not a checkpoint of plain content.
+    """
+    path = check_checkpoint_file(path)
 
     import pickle
     import warnings

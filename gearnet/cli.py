@@ -1,9 +1,10 @@
 """The ``gearnet`` command line.
 
 Each subcommand lives in its own module under :mod:`gearnet.commands` and exposes
-``add_parser(subparsers)`` (registers its arguments) and ``run(args) -> int``.  Modules are
-imported lazily so that ``gearnet --help`` stays fast and one broken subcommand cannot take the
-others down.
+``add_parser(subparsers)`` (registers its arguments) and ``run(args) -> int``.  Only the module of
+the subcommand being run is imported: ``gearnet --version``, ``gearnet --help`` and argument
+errors import no subcommand module (and so neither torch, Lightning nor Hydra), and one broken
+subcommand cannot take the others down.  Modules import their heavy dependencies inside ``run``.
 """
 
 from __future__ import annotations
@@ -12,46 +13,60 @@ import argparse
 import importlib
 import sys
 
-# name -> module under gearnet.commands
-SUBCOMMANDS: dict[str, str] = {
-    "stiffness": "stiffness",
-    "simulate": "simulate",
-    "report": "report",
-    "rules": "rules",
-    "import": "import_recordings",
-    "predict": "predict",
-    "export": "export",
+# name -> (module under gearnet.commands, one-line help for `gearnet --help`); a plain module
+# name (no help) works too.  Registering a subcommand is one entry here.
+SUBCOMMANDS: dict[str, tuple[str, str] | str] = {
+    "stiffness": ("stiffness", "mesh stiffness k_t over one pinion revolution (healthy + five faults)"),
+    "simulate": ("simulate", "simulate the gearbox and write a segmented signal store (HDF5)"),
+    "report": ("report", "summarise a sweep: table (markdown, CSV) and accuracy-vs-k plot"),
+    "rules": ("rules", "print the fuzzy rules of a trained ANFIS checkpoint"),
+    "import": ("import_recordings", "import recordings into a signal store"),
+    "predict": ("predict", "predict classes of new recordings with a checkpoint"),
+    "export": ("export", "export the inference pipeline (TorchScript or ONNX)"),
 }
 
 
-def _available() -> dict[str, object]:
-    modules = {}
-    for name, module_name in SUBCOMMANDS.items():
-        try:
-            modules[name] = importlib.import_module(f"gearnet.commands.{module_name}")
-        except ModuleNotFoundError as exc:  # subcommand not built yet
-            if exc.name != f"gearnet.commands.{module_name}":
-                raise
-    return modules
+def _entry(name: str) -> tuple[str, str]:
+    entry = SUBCOMMANDS[name]
+    return (entry, "") if isinstance(entry, str) else entry
 
 
-def build_parser() -> tuple[argparse.ArgumentParser, dict[str, object]]:
+def _chosen(argv: list[str]) -> str | None:
+    """The subcommand named on the command line (the first non-option word), if any."""
+    for word in argv:
+        if not word.startswith("-"):
+            return word if word in SUBCOMMANDS else None
+    return None
+
+
+def build_parser(argv: list[str] | None = None) -> tuple[argparse.ArgumentParser, dict[str, object]]:
+    """The parser for ``argv``: the full parser of the subcommand it names, one-line entries for
+    the others; returns it with ``{name: module}`` of the imported subcommand module."""
+    from gearnet import __version__
+
+    argv = sys.argv[1:] if argv is None else argv
     parser = argparse.ArgumentParser(
         prog="gearnet",
         description="Gearbox fault detection and diagnosis from vibration.",
     )
-    from gearnet import __version__
-
     parser.add_argument("--version", action="version", version=f"gearnet {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    modules = _available()
-    for module in modules.values():
-        module.add_parser(sub)
+    chosen = _chosen(argv)
+    modules: dict[str, object] = {}
+    for name in SUBCOMMANDS:
+        module_name, help_text = _entry(name)
+        if name == chosen:
+            module = importlib.import_module(f"gearnet.commands.{module_name}")
+            module.add_parser(sub)
+            modules[name] = module
+        else:
+            sub.add_parser(name, help=help_text, add_help=False)
     return parser, modules
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser, modules = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser, modules = build_parser(argv)
     args = parser.parse_args(argv)
     if args.command is None:
         parser.print_help()

@@ -30,6 +30,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 def run(args) -> int:
     import pathlib
 
+    from gearnet.checkpoint_io import check_checkpoint_file
+
+    check_checkpoint_file(args.checkpoint)  # before torch is imported: a wrong path fails at once
     from gearnet.inference import GearnetPipeline, export_pipeline
 
     out = pathlib.Path(args.out)

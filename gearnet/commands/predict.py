@@ -133,6 +133,9 @@ def predict_recording(pipeline, path, *, fs_hz: float | None = None, overlap: fl
 
 
 def run(args) -> int:
+    from gearnet.checkpoint_io import check_checkpoint_file
+
+    check_checkpoint_file(args.checkpoint)  # before torch is imported: a wrong path fails at once
     from gearnet.inference import GearnetPipeline
 
     pipeline = GearnetPipeline.from_checkpoint(args.checkpoint)
