@@ -3,7 +3,7 @@ max_epochs: 200
 accelerator: cpu
 devices: 1
 deterministic: true
-enable_progress_bar: true
+enable_progress_bar: null      # null: on only when stdout is a terminal (no carriage returns in logs)
 log_every_n_steps: 1
 enable_model_summary: false
 num_threads: 1               # torch.set_num_threads for the run (small full-batch problems)

@@ -13,6 +13,7 @@ from torch.utils.data import DataLoader, TensorDataset
 
 from gearnet.training.data import PreparedData
 from gearnet.training.experiment import FitResult
+from gearnet.training.log_noise import progress_bar_enabled
 
 
 def _loader(X: np.ndarray, y: np.ndarray, batch_size: int, shuffle: bool = False, seed: int = 0):
@@ -67,7 +68,7 @@ def fit_anfis(cfg: DictConfig, data: PreparedData, out: pathlib.Path, logger) ->
         accelerator=t.get("accelerator", "cpu"),
         devices=t.get("devices", 1),
         deterministic=bool(t.get("deterministic", True)),
-        enable_progress_bar=bool(t.get("enable_progress_bar", True)),
+        enable_progress_bar=progress_bar_enabled(t.get("enable_progress_bar")),  # null: only on a terminal
         enable_model_summary=bool(t.get("enable_model_summary", False)),
         log_every_n_steps=int(t.get("log_every_n_steps", 1)),
         logger=logger if logger is not None else False,

@@ -61,8 +61,10 @@ def run(cfg: DictConfig, output_dir: str | pathlib.Path) -> dict:
 
     if cfg.model.kind == "anfis":
         from gearnet.training.anfis_runner import fit_anfis
+        from gearnet.training.log_noise import quiet_lightning
 
-        result = fit_anfis(cfg, data, out, logger)
+        with quiet_lightning():  # Lightning's advert and two notices that are not the user's business
+            result = fit_anfis(cfg, data, out, logger)
     else:
         result = fit_sklearn(cfg, data)
 
