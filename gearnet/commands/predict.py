@@ -24,6 +24,10 @@ beyond the training range +- 3 training standard deviations) has "out_of_range":
 "out_of_range_features": {feature: z}; one with a constant channel has "sensor_fault": true and
 "flat_channels". Such windows are counted in the summary and warned about on stderr; --strict
 refuses the file instead.
+With --labels MANIFEST (a CSV "file,label", as for gearnet import) each summary also holds the
+file's "label" and "accuracy", and a last line {"labels", "score": {"files", "windows",
+"accuracy", "macro_f1", "class_names", "confusion_matrix"}} scores all windows (rows: true class,
+columns: predicted). For a detection checkpoint every label other than "healthy" is "faulty".
 Channels are matched by name (CSV header) or, for files without names, by position. A recording
 whose sampling rate, channel count or length does not fit the checkpoint is refused.
 
@@ -36,13 +40,15 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         "predict", help="predict classes of new recordings with a checkpoint",
         description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("files", nargs="+", metavar="FILE", help="recordings")
+    p.add_argument("files", nargs="*", metavar="FILE", help="recordings (with --labels and no FILE: every file the manifest lists)")
     p.add_argument("--checkpoint", required=True, help="training checkpoint (.ckpt)")
     p.add_argument("--fs-hz", type=float, default=None,
                    help="sampling rate of the recordings in Hz (required unless a file stores it); must equal the checkpoint's")
     p.add_argument("--overlap", type=float, default=0.0, help="window overlap fraction in [0, 1) (default 0)")
     p.add_argument("--variable", default=None, help="MATLAB variable holding the signals")
     p.add_argument("--skip-bad", action="store_true", help="report and skip files that cannot be used")
+    p.add_argument("--labels", default=None, metavar="MANIFEST",
+                   help="CSV with columns file,label (as for gearnet import): score the predictions (accuracy, confusion matrix)")
     p.add_argument("--strict", action="store_true",
                    help="refuse a file with windows outside the training distribution or with a flat (dead) channel")
     p.add_argument("--out", default=None, help="write the JSON lines to this file instead of stdout")
@@ -135,14 +141,21 @@ def predict_recording(pipeline, path, *, fs_hz: float | None = None, overlap: fl
 def run(args) -> int:
     from gearnet.checkpoint_io import check_checkpoint_file
 
+    if not args.files and not args.labels:
+        raise ValueError("no recordings given: name them (FILE ...) or give --labels MANIFEST to use its files")
     check_checkpoint_file(args.checkpoint)  # before torch is imported: a wrong path fails at once
     from gearnet.inference import GearnetPipeline
+    from gearnet.prediction_scoring import LabelScorer
 
     pipeline = GearnetPipeline.from_checkpoint(args.checkpoint)
+    scorer = LabelScorer.from_manifest(args.labels, pipeline.class_names) if args.labels else None
+    files = args.files or scorer.files
+    for f in files if scorer is not None else ():
+        scorer.label_of(f)  # every file has a label, checked before anything is written
     out = open(args.out, "w") if args.out else sys.stdout  # noqa: SIM115
     n_ok, skipped = 0, []
     try:
-        for f in args.files:
+        for f in files:
             try:
                 records, summary = predict_recording(
                     pipeline, f, fs_hz=args.fs_hz, overlap=args.overlap, variable=args.variable,
@@ -156,8 +169,15 @@ def run(args) -> int:
                 continue
             for r in records:
                 out.write(json.dumps(r) + "\n")
+            if scorer is not None:
+                scorer.add(f, records, summary)
             out.write(json.dumps(summary) + "\n")
             n_ok += 1
+        if scorer is not None and n_ok:
+            score = scorer.result()
+            out.write(json.dumps(score) + "\n")
+            print(f"gearnet predict: accuracy {score['score']['accuracy']:.4f} over {score['score']['windows']} "
+                  f"windows of {score['score']['files']} file(s) labelled in {args.labels}", file=sys.stderr)
     finally:
         if args.out:
             out.close()
