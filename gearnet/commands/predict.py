@@ -15,9 +15,19 @@ import numpy as np
 DESCRIPTION = """\
 Read recordings (CSV, gzipped CSV, .mat, .npy, WAV), cut them into windows of the checkpoint's
 length (non-overlapping by default) and write one JSON line per window
-  {"file", "window", "start_sample", "prediction", "probabilities": {class: p}}
+  {"file", "window", "start_sample", "prediction", "probabilities": {class: p},
+   "out_of_range", "sensor_fault"}
 then one summary line per file
-  {"file", "summary": {"windows", "majority", "share", "counts"}}.
+  {"file", "summary": {"windows", "majority", "share", "counts", "out_of_range", "sensor_fault"}}.
+A window whose features lie outside the training distribution stored in the checkpoint (z-scores
+beyond the training range +- 3 training standard deviations) has "out_of_range": true and
+"out_of_range_features": {feature: z}; one with a constant channel has "sensor_fault": true and
+"flat_channels". Such windows are counted in the summary and warned about on stderr; --strict
+refuses the file instead.
+With --labels MANIFEST (a CSV "file,label", as for gearnet import) each summary also holds the
+file's "label" and "accuracy", and a last line {"labels", "score": {"files", "windows",
+"accuracy", "macro_f1", "class_names", "confusion_matrix"}} scores all windows (rows: true class,
+columns: predicted). For a detection checkpoint every label other than "healthy" is "faulty".
 Channels are matched by name (CSV header) or, for files without names, by position. A recording
 whose sampling rate, channel count or length does not fit the checkpoint is refused. --out is
 written to a temporary file and renamed at the end: an output that is one of the inputs, or
@@ -39,13 +49,17 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         "predict", help="predict classes of new recordings with a checkpoint",
         description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("files", nargs="+", metavar="FILE", help="recordings")
+    p.add_argument("files", nargs="*", metavar="FILE", help="recordings (with --labels and no FILE: every file the manifest lists)")
     p.add_argument("--checkpoint", required=True, help="training checkpoint (.ckpt)")
     p.add_argument("--fs-hz", type=float, default=None,
                    help="sampling rate of the recordings in Hz (required unless a file stores it); must equal the checkpoint's")
     p.add_argument("--overlap", type=float, default=0.0, help="window overlap fraction in [0, 1) (default 0)")
     p.add_argument("--variable", default=None, help="MATLAB variable holding the signals")
     p.add_argument("--skip-bad", action="store_true", help="report and skip files that cannot be used")
+    p.add_argument("--labels", default=None, metavar="MANIFEST",
+                   help="CSV with columns file,label (as for gearnet import): score the predictions (accuracy, confusion matrix)")
+    p.add_argument("--strict", action="store_true",
+                   help="refuse a file with windows outside the training distribution or with a flat (dead) channel")
     p.add_argument("--out", default=None, help="write the JSON lines to this file instead of stdout")
     p.add_argument("--overwrite", action="store_true", help="replace an existing --out file")
     return p
@@ -73,8 +87,10 @@ def match_channels(signals: np.ndarray, names: list[str], pipeline, path) -> np.
 
 
 def predict_recording(pipeline, path, *, fs_hz: float | None = None, overlap: float = 0.0,
-                      variable: str | None = None) -> tuple[list[dict[str, Any]], dict[str, Any]]:
-    """Per-window records and the per-file summary for one recording."""
+                      variable: str | None = None, strict: bool = False) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+    """Per-window records and the per-file summary for one recording (``strict``: refuse windows
+    the domain guard flags, see :mod:`gearnet.domain_guard`)."""
+    from gearnet.domain_guard import DomainGuard, problems, summary_counts
     from gearnet.io.readers import check_finite, read_recording
     from gearnet.io.windowing import extract_windows, window_starts
 
@@ -101,7 +117,14 @@ def predict_recording(pipeline, path, *, fs_hz: float | None = None, overlap: fl
     if x.shape[0] < S:
         raise ValueError(f"{path}: {x.shape[0]} samples, shorter than one window of the checkpoint ({S} samples)")
     starts = window_starts(x.shape[0], S, overlap)
-    proba = pipeline.predict_proba(extract_windows(x, starts, S).astype(np.float64))
+    windows = extract_windows(x, starts, S).astype(np.float64)
+    proba = pipeline.predict_proba(windows)
+    guard = DomainGuard.for_pipeline(pipeline)
+    checks = guard.check_pipeline_windows(pipeline, windows)
+    for message in problems(path, checks, guard):
+        if strict:
+            raise ValueError(f"{message}; --strict refuses such windows")
+        print(f"gearnet predict: warning: {message}", file=sys.stderr)
     classes = pipeline.class_names
     pred = proba.argmax(axis=1)
     records = [
@@ -111,6 +134,7 @@ def predict_recording(pipeline, path, *, fs_hz: float | None = None, overlap: fl
             "start_sample": int(s),
             "prediction": classes[int(pred[k])],
             "probabilities": {c: float(proba[k, j]) for j, c in enumerate(classes)},
+            **checks[k].as_json(),
         }
         for k, s in enumerate(starts)
     ]
@@ -123,6 +147,7 @@ def predict_recording(pipeline, path, *, fs_hz: float | None = None, overlap: fl
             "majority": majority,
             "share": n_major / len(records),
             "counts": {c: counts.get(c, 0) for c in classes},
+            **summary_counts(checks),
         },
     }
     return records, summary
@@ -130,18 +155,29 @@ def predict_recording(pipeline, path, *, fs_hz: float | None = None, overlap: fl
 
 def run(args) -> int:
     from gearnet.atomic import check_output, output_stream
-    from gearnet.inference import GearnetPipeline
+    from gearnet.checkpoint_io import check_checkpoint_file
 
-    inputs = [*args.files, args.checkpoint]
+    if not args.files and not args.labels:
+        raise ValueError("no recordings given: name them (FILE ...) or give --labels MANIFEST to use its files")
+    check_checkpoint_file(args.checkpoint)  # before torch is imported: a wrong path fails at once
+    from gearnet.inference import GearnetPipeline
+    from gearnet.prediction_scoring import LabelScorer
+
+    inputs = [*args.files, args.checkpoint] + ([args.labels] if args.labels else [])
     if args.out:  # refuse a bad --out before any work
         check_output(args.out, inputs=inputs, overwrite=args.overwrite, what="--out")
     pipeline = GearnetPipeline.from_checkpoint(args.checkpoint)
+    scorer = LabelScorer.from_manifest(args.labels, pipeline.class_names) if args.labels else None
+    files = args.files or scorer.files
+    for f in files if scorer is not None else ():
+        scorer.label_of(f)  # every file has a label, checked before anything is written
     n_ok, skipped = 0, []
-    with output_stream(args.out, inputs=inputs, overwrite=args.overwrite, default=sys.stdout) as out:
-        for f in args.files:
+    with output_stream(args.out, inputs=[*files, *inputs], overwrite=args.overwrite, default=sys.stdout) as out:
+        for f in files:
             try:
                 records, summary = predict_recording(
-                    pipeline, f, fs_hz=args.fs_hz, overlap=args.overlap, variable=args.variable
+                    pipeline, f, fs_hz=args.fs_hz, overlap=args.overlap, variable=args.variable,
+                    strict=args.strict,
                 )
             except (ValueError, FileNotFoundError, OSError) as exc:
                 if not args.skip_bad:
@@ -151,12 +187,19 @@ def run(args) -> int:
                 continue
             for r in records:
                 out.write(json.dumps(r) + "\n")
+            if scorer is not None:
+                scorer.add(f, records, summary)
             out.write(json.dumps(summary) + "\n")
             n_ok += 1
         if n_ok == 0:  # inside the block: a failed run writes no --out file
             raise ValueError(f"no recording could be used ({len(skipped)} skipped)")
+        if scorer is not None:
+            score = scorer.result()
+            out.write(json.dumps(score) + "\n")
+            print(f"gearnet predict: accuracy {score['score']['accuracy']:.4f} over {score['score']['windows']} "
+                  f"windows of {score['score']['files']} file(s) labelled in {args.labels}", file=sys.stderr)
     if skipped:
-        print(f"gearnet predict: {len(skipped)} of {len(args.files)} file(s) skipped "
+        print(f"gearnet predict: {len(skipped)} of {len(files)} file(s) skipped "
               f"(exit status {EXIT_SKIPPED})", file=sys.stderr)
         return EXIT_SKIPPED
     return 0

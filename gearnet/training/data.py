@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
+from gearnet.domain_guard import training_feature_stats
 from gearnet.store import SignalStore
 from gearnet.training.splits import Split, make_split, validation_split
 from gearnet.training.tasks import task_labels
@@ -245,6 +246,7 @@ def prepare_data(cfg: DictConfig, out: pathlib.Path) -> PreparedData:
         "mask": mask,
         "feature_mean": scaler.mean_.tolist(),
         "feature_scale": scaler.scale_.tolist(),
+        "feature_stats": training_feature_stats(X["train"]),  # for predict's domain guard
         "fs_hz": float(store.fs_hz),
         "fs_hz_known": bool(store.attrs.get("fs_hz_known", True)),  # False: placeholder rate
         "segment_samples": int(store.segment_samples),
