@@ -7,6 +7,7 @@ defaults:
   - physics: default
   - features: default
   - model: anfis
+  - evaluation: default
   - trainer: default
   - logger: tensorboard
   - paths: default

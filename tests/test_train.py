@@ -114,8 +114,8 @@ def test_cli_sweep_and_report(tmp_path, synthetic_store, repo_root):
                          text=True, timeout=300)
     assert rep.returncode == 0, rep.stderr
     pivot_md, runs_md = (sweep / "report.md").read_text().split("All runs:")
-    pivot = [ln for ln in pivot_md.splitlines() if ln.startswith("| ")]
-    assert pivot[0].startswith("| k | anfis | knn | best_baseline | anfis_minus_best |")
+    pivot = [ln for ln in pivot_md.split("ANFIS minus")[0].splitlines() if ln.startswith("| ")]
+    assert pivot[0].startswith("| k | anfis | knn |")
     assert len(pivot) == 1 + 2  # header + one row per k
     lines = [ln for ln in runs_md.splitlines() if ln.startswith("| ")]
     assert len(lines) == 1 + 4  # header + model x k

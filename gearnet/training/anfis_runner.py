@@ -40,7 +40,7 @@ def build_module(cfg: DictConfig, data: PreparedData):
         n_mfs=OmegaConf.to_container(m.n_mfs) if OmegaConf.is_list(m.n_mfs) else int(m.n_mfs),
         rules=m.rules,
         n_rules=m.get("n_rules"),
-        random_state=int(cfg.seed),
+        random_state=int(data.seed),
         metadata=data.metadata,
     )
 
@@ -55,7 +55,7 @@ def fit_anfis(cfg: DictConfig, data: PreparedData, out: pathlib.Path, logger) ->
     hybrid = cfg.model.learning == "hybrid"
     train_loader = _loader(data.X_fit, data.y_fit,
                            batch_size=len(data.y_fit) if hybrid else cfg.model.batch_size,
-                           shuffle=not hybrid, seed=int(cfg.seed))
+                           shuffle=not hybrid, seed=int(data.seed))
     has_val = data.X_val.shape[0] > 0
     val_loader = _loader(data.X_val, data.y_val, batch_size=max(1, len(data.y_val))) if has_val else None
     monitor = "val/loss" if has_val else "train/loss"

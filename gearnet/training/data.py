@@ -54,6 +54,8 @@ class PreparedData:
     metadata: dict[str, Any]     # everything inference needs (stored in checkpoints)
     ranking_figure: Any = None
     n_dropped: int = 0
+    seed: int = 0                # seed of this repeat's split and model
+    groups_train: np.ndarray | None = None  # run_id of every training segment (inner CV groups)
 
 
 def ensure_store(cfg: DictConfig) -> pathlib.Path:
@@ -134,7 +136,13 @@ def _loads(store: SignalStore) -> np.ndarray | None:
     return None
 
 
-def prepare_data(cfg: DictConfig, out: pathlib.Path) -> PreparedData:
+def prepare_data(cfg: DictConfig, out: pathlib.Path, seed: int | None = None) -> PreparedData:
+    """Store -> labels -> split -> indicators -> Fisher selection -> scaling, for one repeat.
+
+    ``seed`` draws the split and the validation carve-out (default ``cfg.seed``); the outer
+    repeats of :mod:`gearnet.training.experiment` pass ``cfg.seed + repeat``.  ``split.json``
+    and ``fisher_ranking.csv`` are written into ``out``.
+    """
     from gearnet.features import (
         IndicatorSettings,
         Standardizer,
@@ -145,6 +153,8 @@ def prepare_data(cfg: DictConfig, out: pathlib.Path) -> PreparedData:
     )
     from gearnet.features.selection import resolve_channels
 
+    seed = int(cfg.seed) if seed is None else int(seed)
+    out.mkdir(parents=True, exist_ok=True)
     store_path = ensure_store(cfg)
     store = SignalStore(store_path)
     y_all, class_names = task_labels(
@@ -185,16 +195,16 @@ def prepare_data(cfg: DictConfig, out: pathlib.Path) -> PreparedData:
     loads = _loads(store)
     split_local = make_split(
         protocol, y_valid, runs, None if loads is None else loads[kept],
-        test_fraction=float(cfg.data.get("test_fraction", 0.2)), seed=int(cfg.seed),
+        test_fraction=float(cfg.data.get("test_fraction", 0.2)), seed=seed,
         test_loads=OmegaConf.to_container(cfg.data.test_loads) if cfg.data.get("test_loads") else None,
         load_threshold=cfg.data.get("load_threshold"),
     )
     fit_local, val_local = validation_split(
-        y_valid, runs, split_local.train, float(cfg.data.get("val_fraction", 0.0)), int(cfg.seed)
+        y_valid, runs, split_local.train, float(cfg.data.get("val_fraction", 0.0)), seed
     )
     split = Split(kept[split_local.train], kept[split_local.test], split_local.protocol)
     split_json = {**split.as_dict(), "validation": kept[val_local].tolist(),
-                  "group_field": "run_id", "seed": int(cfg.seed), "store": str(store_path)}
+                  "group_field": "run_id", "seed": seed, "store": str(store_path)}
     (out / "split.json").write_text(json.dumps(split_json))
 
     # Fisher ranking and selection on the training split only.
@@ -211,25 +221,11 @@ def prepare_data(cfg: DictConfig, out: pathlib.Path) -> PreparedData:
     X = {side: scaler.transform(selection.apply(F_all[idx])) for side, idx in
          (("train", split_local.train), ("fit", fit_local), ("val", val_local), ("test", split_local.test))}
     flat = selection.indices
-    mask = [[int(i // 13), int(i % 13)] for i in flat]
     selected_names = selection.labels
-    metadata = {
-        "task": cfg.task.name,
-        "class_names": class_names,
-        "feature_names": selected_names,
-        "channels": channels,
-        "channel_indices": [int(i) for i in channel_idx],
-        "store_channels": list(store.channel_names),
-        "indicator_settings": settings.to_dict(),
-        "mask": mask,
-        "feature_mean": scaler.mean_.tolist(),
-        "feature_scale": scaler.scale_.tolist(),
-        "fs_hz": float(store.fs_hz),
-        "segment_samples": int(store.segment_samples),
-        "output_mode": cfg.task.get("output_mode", "classification") if cfg.model.kind == "anfis" else "classification",
-        "class_codes": (OmegaConf.to_container(cfg.task.class_codes) if cfg.task.get("class_codes") else None),
-        "protocol": split.protocol,
-    }
+    metadata = inference_metadata(
+        cfg, store, class_names=class_names, channels=channels, channel_idx=channel_idx,
+        settings=settings, selection=selection, scaler=scaler, protocol=split.protocol,
+    )
     return PreparedData(
         store_path=store_path,
         class_names=class_names,
@@ -249,4 +245,34 @@ def prepare_data(cfg: DictConfig, out: pathlib.Path) -> PreparedData:
         metadata=metadata,
         ranking_figure=plot_ranking(ranking),
         n_dropped=n_dropped,
+        seed=seed,
+        groups_train=runs[split_local.train],
     )
+
+
+def inference_metadata(cfg: DictConfig, store: SignalStore, *, class_names, channels, channel_idx,
+                       settings, selection, scaler, protocol: str) -> dict[str, Any]:
+    """Everything inference needs, stored in the checkpoint of every model (ANFIS and the
+    scikit-learn baselines alike): one place, so a new key reaches all four models.
+
+    Only plain values (str, int, float, bool, None, lists, dicts): checkpoints load with
+    ``torch.load(weights_only=True)``.
+    """
+    mask = [[int(i // 13), int(i % 13)] for i in selection.indices]
+    return {
+        "task": cfg.task.name,
+        "class_names": list(class_names),
+        "feature_names": selection.labels,
+        "channels": list(channels),
+        "channel_indices": [int(i) for i in channel_idx],
+        "store_channels": list(store.channel_names),
+        "indicator_settings": settings.to_dict(),
+        "mask": mask,
+        "feature_mean": scaler.mean_.tolist(),
+        "feature_scale": scaler.scale_.tolist(),
+        "fs_hz": float(store.fs_hz),
+        "segment_samples": int(store.segment_samples),
+        "output_mode": cfg.task.get("output_mode", "classification") if cfg.model.kind == "anfis" else "classification",
+        "class_codes": (OmegaConf.to_container(cfg.task.class_codes) if cfg.task.get("class_codes") else None),
+        "protocol": protocol,
+    }

@@ -43,30 +43,81 @@ def _check_model_config(cfg: DictConfig) -> None:
 
 
 def run(cfg: DictConfig, output_dir: str | pathlib.Path) -> dict:
-    """Run the experiment described by ``cfg``; returns the metrics written to ``metrics.json``."""
+    """Run the experiment described by ``cfg``; returns the metrics written to ``metrics.json``.
+
+    With ``evaluation.repeats = R > 1`` the whole chain (split, Fisher ranking, scaling, tuning,
+    model) runs R times on splits drawn with seeds ``seed + r``; repeat 0 writes the run
+    directory's files (checkpoint included), repeat ``r > 0`` its ``split.json`` and
+    ``fisher_ranking.csv`` under ``repeats/<r>/``.  ``metrics.json`` keeps repeat 0's fields at
+    the top level, every repeat's test metrics under ``repeats`` and their ``summary``.
+    """
+    from gearnet.training.summary import summarise_repeats
+
     out = pathlib.Path(output_dir)
     out.mkdir(parents=True, exist_ok=True)
     (out / "config_resolved.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
     _check_model_config(cfg)
+    evaluation = cfg.get("evaluation") or {}
+    n_repeats = int(evaluation.get("repeats", 1))
+    if n_repeats < 1:
+        raise ValueError(f"evaluation.repeats must be an integer >= 1, got {evaluation.get('repeats')!r}")
     torch.set_num_threads(int(cfg.trainer.get("num_threads", 1)))
 
     import pytorch_lightning as pl
 
-    pl.seed_everything(int(cfg.seed), workers=True, verbose=False)
+    metrics: dict = {}
+    repeats: list[dict] = []
+    logger = None
+    first: tuple[PreparedData, FitResult] | None = None
+    for r in range(n_repeats):
+        seed = int(cfg.seed) + r
+        pl.seed_everything(seed, workers=True, verbose=False)
+        rep_out = out if r == 0 else out / "repeats" / str(r)
+        data = prepare_data(cfg, rep_out, seed=seed)  # validates task/data/features before any training
+        if r == 0:
+            logger = _make_logger(cfg, out)
+        result = fit_model(cfg, data, rep_out, logger if r == 0 else None)
+        rep_metrics = evaluate(cfg, data, result)
+        repeats.append(repeat_record(r, data, rep_metrics))
+        if r == 0:
+            metrics, first = rep_metrics, (data, result)
+        log.info("repeat %d/%d (seed %d): test accuracy %.4f", r + 1, n_repeats, seed,
+                 rep_metrics["test"]["accuracy"])
+    metrics["repeats"] = repeats
+    metrics["summary"] = summarise_repeats(repeats, float(evaluation.get("ci_level", 0.95)))
+    write_outputs(cfg, first[0], first[1], metrics, out, logger)
+    return metrics
 
-    data = prepare_data(cfg, out)  # validates task/data/features before any training
-    logger = _make_logger(cfg, out)
 
+def fit_model(cfg: DictConfig, data: PreparedData, out: pathlib.Path, logger) -> FitResult:
+    """Fit the configured model on one repeat's data (ANFIS under Lightning, or scikit-learn)."""
     if cfg.model.kind == "anfis":
         from gearnet.training.anfis_runner import fit_anfis
 
-        result = fit_anfis(cfg, data, out, logger)
-    else:
-        result = fit_sklearn(cfg, data)
+        return fit_anfis(cfg, data, out, logger)
+    return fit_sklearn(cfg, data)
 
-    metrics = evaluate(cfg, data, result)
-    write_outputs(cfg, data, result, metrics, out, logger)
-    return metrics
+
+def repeat_record(r: int, data: PreparedData, metrics: dict) -> dict:
+    """One entry of ``metrics["repeats"]``: the repeat's seed, a fingerprint of its test split (so
+    reports pair models only on identical splits) and its test metrics."""
+    import hashlib
+
+    test = metrics["test"]
+    record = {
+        "repeat": r,
+        "seed": int(data.seed),
+        "test_split_sha1": hashlib.sha1(np.asarray(data.split.test, dtype=np.int64).tobytes()).hexdigest(),
+        "n_test": int(data.y_test.shape[0]),
+        "accuracy": test["accuracy"],
+        "balanced_accuracy": test["balanced_accuracy"],
+        "macro_f1": test["macro_f1"],
+        "confusion_matrix": test["confusion_matrix"],
+        "selected_features": list(data.selected_names),
+    }
+    if "best_params" in metrics:
+        record["best_params"] = metrics["best_params"]
+    return record
 
 
 def fit_sklearn(cfg: DictConfig, data: PreparedData) -> FitResult:
@@ -74,16 +125,18 @@ def fit_sklearn(cfg: DictConfig, data: PreparedData) -> FitResult:
     from hydra.utils import instantiate
 
     estimator = instantiate(cfg.model.estimator)
+    if "random_state" in estimator.get_params():
+        estimator.set_params(random_state=int(data.seed))
     t0 = time.perf_counter()
     estimator.fit(data.X_train, data.y_train)
     train_time = time.perf_counter() - t0
     return FitResult(y_pred=np.asarray(estimator.predict(data.X_test)), train_time_s=train_time,
-                     extra={"estimator": repr(estimator)})
+                     extra={"estimator": repr(estimator), "estimator_object": estimator})
 
 
 def evaluate(cfg: DictConfig, data: PreparedData, result: FitResult) -> dict:
     """Test metrics (scikit-learn) and the run's summary as written to ``metrics.json``."""
-    from sklearn.metrics import accuracy_score, confusion_matrix, f1_score
+    from sklearn.metrics import accuracy_score, balanced_accuracy_score, confusion_matrix, f1_score
 
     labels = list(range(len(data.class_names)))
     cm = confusion_matrix(data.y_test, result.y_pred, labels=labels)
@@ -105,12 +158,18 @@ def evaluate(cfg: DictConfig, data: PreparedData, result: FitResult) -> dict:
         "n_dropped_invalid": int(data.n_dropped),
         "test": {
             "accuracy": float(accuracy_score(data.y_test, result.y_pred)),
+            "balanced_accuracy": float(balanced_accuracy_score(data.y_test, result.y_pred)),
             "macro_f1": float(f1_score(data.y_test, result.y_pred, labels=labels, average="macro", zero_division=0)),
+            "majority_rate": float(np.bincount(data.y_test, minlength=len(labels)).max() / max(1, data.y_test.shape[0])),
             "confusion_matrix": cm.tolist(),
         },
         "train_time_s": float(result.train_time_s),
         "seed": int(cfg.seed),
-        **{k: v for k, v in result.extra.items() if k in ("best_checkpoint", "epochs_run", "val")},
+        "repeat_seed": int(data.seed),
+        "scaling": str(cfg.features.get("scaling", "standard")),
+        "tuned": bool(cfg.model.get("tune", False)),
+        "class_weight": cfg.model.get("class_weight"),
+        **{k: v for k, v in result.extra.items() if k in ("best_checkpoint", "epochs_run", "val", "best_params", "tuning")},
     }
 
 
@@ -168,3 +227,10 @@ def write_outputs(cfg, data: PreparedData, result: FitResult, metrics: dict, out
              metrics["test"]["accuracy"], metrics["test"]["macro_f1"], out)
     print(f"[gearnet] {cfg.task.name}/{cfg.model.name}: test accuracy {metrics['test']['accuracy']:.4f}, "
           f"macro-F1 {metrics['test']['macro_f1']:.4f}, features {data.selected_names} -> {out}")
+    summary = metrics.get("summary") or {}
+    tag = f"ci{round(summary.get('ci_level', 0.95) * 100):d}"
+    if summary.get(f"accuracy_{tag}"):
+        lo, hi = summary[f"accuracy_{tag}"]
+        print(f"[gearnet] {summary['repeats']} repeats: accuracy {summary['accuracy_mean']:.4f} "
+              f"({tag[2:]} % CI {lo:.4f}..{hi:.4f}), balanced accuracy {summary['balanced_accuracy_mean']:.4f}, "
+              f"macro-F1 {summary['macro_f1_mean']:.4f}")

@@ -1,8 +1,16 @@
-"""Turn a sweep (a Hydra multirun folder of runs, each with ``metrics.json``) into one table and plot.
+"""Turn a sweep (a Hydra multirun folder of runs, each with ``metrics.json``) into tables and a plot.
 
 The rows are keyed by ``model`` and ``k`` plus every other setting that varies across the runs
-(read from each run's metrics: ``overrides`` and the fields listed in :data:`KEY_FIELDS`); runs
-with the same key (e.g. several seeds) are averaged and counted.
+(the fields listed in :data:`KEY_FIELDS`).  Each run contributes its outer repeats
+(``metrics["repeats"]``; a run without them counts as one repeat); the repeats of all runs with
+the same key are pooled, and every cell shows ``mean ± half-width`` of the Student-t confidence
+interval of the mean (:mod:`gearnet.training.summary`), with the repeat count.
+
+For a sweep over models, :func:`pivot_by_model` gives one row per setting and one column per
+model, and :func:`paired_by_model` the paired comparison of ANFIS with each baseline: the
+per-repeat difference (ANFIS minus baseline) on identical test splits (same seed and same test
+indices, checked by the split fingerprint of each repeat), its mean and CI, and **tie** where
+the CI contains 0.
 """
 
 from __future__ import annotations
@@ -14,8 +22,11 @@ from collections import defaultdict
 
 import numpy as np
 
-KEY_FIELDS = ("task", "model", "k", "protocol", "data", "segment_samples", "channels")
-VALUE_FIELDS = ("accuracy", "macro_f1", "train_time_s")
+from gearnet.training.summary import mean_ci, paired_difference
+
+KEY_FIELDS = ("task", "model", "k", "protocol", "data", "segment_samples", "channels", "scaling",
+              "tuned", "class_weight")
+VALUE_FIELDS = ("accuracy", "balanced_accuracy", "macro_f1")
 
 
 def _sort_key(values) -> tuple:
@@ -31,6 +42,16 @@ def _sort_key(values) -> tuple:
     return tuple(out)
 
 
+def _repeats_of(m: dict) -> list[dict]:
+    """Per-repeat test metrics of one run (a run written before repeats existed: one repeat)."""
+    reps = m.get("repeats")
+    if reps:
+        return [{"seed": r.get("seed"), "split": r.get("test_split_sha1"),
+                 **{f: r.get(f) for f in VALUE_FIELDS}} for r in reps]
+    t = m["test"]
+    return [{"seed": m.get("seed"), "split": None, **{f: t.get(f) for f in VALUE_FIELDS}}]
+
+
 def collect_runs(sweep_dir: str | pathlib.Path) -> list[dict]:
     """Every ``metrics.json`` under ``sweep_dir`` (any depth), flattened to one record per run."""
     sweep_dir = pathlib.Path(sweep_dir)
@@ -42,6 +63,8 @@ def collect_runs(sweep_dir: str | pathlib.Path) -> list[dict]:
             m = json.loads(path.read_text())
         except json.JSONDecodeError as exc:
             raise ValueError(f"{path} is not valid JSON: {exc}") from exc
+        if "test" not in m:
+            raise ValueError(f"{path} has no 'test' entry: not a gearnet run's metrics.json")
         rec = {
             "run": str(path.parent.relative_to(sweep_dir)) or ".",
             "task": m.get("task"),
@@ -51,19 +74,23 @@ def collect_runs(sweep_dir: str | pathlib.Path) -> list[dict]:
             "data": m.get("data"),
             "segment_samples": m.get("segment_samples"),
             "channels": ",".join(m.get("channels", [])),
-            "accuracy": m["test"]["accuracy"],
-            "macro_f1": m["test"]["macro_f1"],
+            "scaling": m.get("scaling", "standard"),
+            "tuned": bool(m.get("tuned", False)),
+            "class_weight": str(m.get("class_weight")),
             "train_time_s": m.get("train_time_s", float("nan")),
             "features": " ".join(f["name"] for f in m.get("selected_features", [])),
+            "repeats": _repeats_of(m),
         }
+        for f in VALUE_FIELDS:
+            rec[f] = m["test"].get(f)
         records.append(rec)
     if not records:
         raise ValueError(f"no metrics.json found under {sweep_dir}: is it a gearnet multirun folder?")
     return records
 
 
-def summarise(records: list[dict]) -> tuple[list[str], list[dict]]:
-    """Group by the key fields that vary (model and k always); mean of the values per group."""
+def summarise(records: list[dict], level: float = 0.95) -> tuple[list[str], list[dict]]:
+    """Group by the key fields that vary (model and k always); pool the repeats of each group."""
     keys = [f for f in KEY_FIELDS if f in ("model", "k") or len({str(r[f]) for r in records}) > 1]
     groups: dict[tuple, list[dict]] = defaultdict(list)
     for r in records:
@@ -71,57 +98,106 @@ def summarise(records: list[dict]) -> tuple[list[str], list[dict]]:
     rows = []
     for key, members in sorted(groups.items(), key=lambda kv: _sort_key(kv[0])):
         row = dict(zip(keys, key, strict=True))
+        reps = [rep for m in members for rep in m["repeats"]]
         for f in VALUE_FIELDS:
-            vals = np.array([m[f] for m in members], dtype=float)
-            row[f] = float(np.nanmean(vals))
-            if len(members) > 1:
-                row[f + "_std"] = float(np.nanstd(vals))
+            vals = [rep[f] for rep in reps if rep.get(f) is not None]
+            if not vals:
+                continue
+            s = mean_ci(vals, level)
+            row[f] = s["mean"]
+            row[f + "_std"] = s["std"]
+            row[f + "_ci_low"], row[f + "_ci_high"] = s["ci"] if s["ci"] else (None, None)
+        row["repeats"] = len(reps)
         row["runs"] = len(members)
+        row["train_time_s"] = float(np.nanmean([m["train_time_s"] for m in members]))
         feats = {m["features"] for m in members}
         row["features"] = members[0]["features"] if len(feats) == 1 else "(varies)"
+        row["_reps"] = reps
         rows.append(row)
     return keys, rows
 
 
+def format_cell(row: dict, value: str = "accuracy") -> str:
+    """``mean ± half-width`` (CI of the mean), or the bare mean for a single repeat."""
+    mean = row.get(value)
+    if mean is None:
+        return ""
+    lo, hi = row.get(value + "_ci_low"), row.get(value + "_ci_high")
+    if lo is None:
+        return f"{mean:.3f}"
+    return f"{mean:.3f} ± {(hi - lo) / 2:.3f}"
+
+
+def format_difference(d: dict) -> str:
+    """``+0.012 [-0.010, +0.034] tie`` (paired mean difference, its CI, tie if the CI holds 0)."""
+    if d["ci"] is None:
+        return f"{d['mean']:+.3f} (1 pair, no CI)"
+    verdict = "tie" if d["tie"] else ("ANFIS better" if d["mean"] > 0 else "ANFIS worse")
+    return f"{d['mean']:+.3f} [{d['ci'][0]:+.3f}, {d['ci'][1]:+.3f}] {verdict}"
+
+
 def to_markdown(keys: list[str], rows: list[dict]) -> str:
-    cols = keys + ["accuracy", "macro_f1", "train_time_s", "runs", "features"]
+    cols = keys + ["accuracy", "balanced_accuracy", "macro_f1", "repeats", "train_time_s", "features"]
     head = "| " + " | ".join(cols) + " |\n|" + "---|" * len(cols) + "\n"
     lines = []
     for r in rows:
         cells = []
         for c in cols:
-            v = r[c]
-            if c in ("accuracy", "macro_f1"):
-                cells.append(f"{v:.4f}" + (f" ± {r[c + '_std']:.4f}" if c + "_std" in r else ""))
+            if c in VALUE_FIELDS:
+                cells.append(format_cell(r, c))
             elif c == "train_time_s":
-                cells.append(f"{v:.2f}")
+                cells.append(f"{r[c]:.2f}")
             else:
-                cells.append(str(v))
+                cells.append(str(r[c]))
         lines.append("| " + " | ".join(cells) + " |")
     return head + "\n".join(lines) + "\n"
 
 
+def _models(rows: list[dict]) -> list[str]:
+    return sorted({str(r["model"]) for r in rows}, key=lambda m: (m != "anfis", m))
+
+
 def pivot_by_model(keys: list[str], rows: list[dict], value: str = "accuracy") -> tuple[list[str], list[dict]]:
-    """One row per setting (every key but ``model``), one ``value`` column per model, plus the
-    best baseline (every model but ANFIS) and ANFIS minus that best, where both are present."""
+    """One row per setting (every key but ``model``), one cell ``mean ± CI`` per model."""
     setting_keys = [k for k in keys if k != "model"]
-    models = sorted({r["model"] for r in rows}, key=lambda m: (m != "anfis", str(m)))
     table: dict[tuple, dict] = {}
     for r in rows:
         key = tuple(r[k] for k in setting_keys)
-        table.setdefault(key, dict(zip(setting_keys, key, strict=True)))[str(r["model"])] = r[value]
+        entry = table.setdefault(key, dict(zip(setting_keys, key, strict=True)))
+        entry[str(r["model"])] = format_cell(r, value)
+        entry["_" + str(r["model"])] = r
+    out = [table[k] for k in sorted(table, key=_sort_key)]
+    return setting_keys + _models(rows), out
+
+
+def paired_by_model(keys: list[str], rows: list[dict], value: str = "accuracy",
+                    level: float = 0.95) -> tuple[list[str], list[dict]]:
+    """Per setting, ANFIS minus each baseline, paired over repeats with identical test splits.
+
+    Each cell holds the result dict of :func:`paired_difference` (``mean``, ``ci``, ``tie``,
+    ``n`` pairs) or is missing where no repeat pairs up.
+    """
+    cols, pivot = pivot_by_model(keys, rows, value)
+    setting_keys = [k for k in keys if k != "model"]
+    baselines = [m for m in _models(rows) if m != "anfis"]
     out = []
-    for key in sorted(table, key=_sort_key):
-        row = table[key]
-        baselines = [row[m] for m in models if m != "anfis" and m in row]
-        if "anfis" in row and baselines:
-            row["best_baseline"] = max(baselines)
-            row["anfis_minus_best"] = row["anfis"] - row["best_baseline"]
+    for entry in pivot:
+        anfis = entry.get("_anfis")
+        if anfis is None:
+            continue
+        row = {k: entry[k] for k in setting_keys}
+        a_by_split = {(rep["seed"], rep["split"]): rep[value] for rep in anfis["_reps"]}
+        for b in baselines:
+            base = entry.get("_" + b)
+            if base is None:
+                continue
+            pairs = [(a_by_split[(rep["seed"], rep["split"])], rep[value]) for rep in base["_reps"]
+                     if (rep["seed"], rep["split"]) in a_by_split and rep["split"] is not None]
+            if pairs:
+                a, bb = zip(*pairs, strict=True)
+                row[b] = paired_difference(a, bb, level)
         out.append(row)
-    cols = setting_keys + [str(m) for m in models]
-    if any("best_baseline" in r for r in out):
-        cols += ["best_baseline", "anfis_minus_best"]
-    return cols, out
+    return setting_keys + baselines, out
 
 
 def _markdown_grid(cols: list[str], rows: list[dict]) -> str:
@@ -130,33 +206,49 @@ def _markdown_grid(cols: list[str], rows: list[dict]) -> str:
         cells = []
         for c in cols:
             v = r.get(c, "")
-            cells.append(f"{v:+.4f}" if c == "anfis_minus_best" else f"{v:.4f}" if isinstance(v, float) else str(v))
+            cells.append(format_difference(v) if isinstance(v, dict) else f"{v:.4f}" if isinstance(v, float) else str(v))
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 
-def write_report(sweep_dir: str | pathlib.Path, out_dir: str | pathlib.Path | None = None) -> dict:
-    """Write ``report.md``, ``report.csv`` and ``report.png`` (accuracy vs k per model)."""
+def _csv_rows(rows: list[dict]) -> list[dict]:
+    return [{k: v for k, v in r.items() if not k.startswith("_")} for r in rows]
+
+
+def write_report(sweep_dir: str | pathlib.Path, out_dir: str | pathlib.Path | None = None,
+                 level: float = 0.95) -> dict:
+    """Write ``report.md`` (tables ready for the README), ``report.csv`` (one row per setting and
+    model, numeric) and ``report.png`` (accuracy vs k per model)."""
     from gearnet.training.plots import plot_accuracy_vs
 
     sweep_dir = pathlib.Path(sweep_dir)
     out_dir = pathlib.Path(out_dir) if out_dir else sweep_dir
     out_dir.mkdir(parents=True, exist_ok=True)
     records = collect_runs(sweep_dir)
-    keys, rows = summarise(records)
+    keys, rows = summarise(records, level)
+    pct = f"{round(level * 100):d} %"
     md = to_markdown(keys, rows)
     if len({r["model"] for r in rows}) > 1:
-        pcols, prow = pivot_by_model(keys, rows)
-        md = ("Test accuracy by model:\n\n" + _markdown_grid(pcols, prow)
-              + "\nAll runs:\n\n" + md)
+        parts = []
+        for value in ("accuracy", "balanced_accuracy"):
+            pcols, prows = pivot_by_model(keys, rows, value)
+            parts.append(f"Test {value.replace('_', ' ')} by model (mean ± half-width of the {pct} CI over repeats):\n\n"
+                         + _markdown_grid(pcols, prows))
+            dcols, drows = paired_by_model(keys, rows, value, level)
+            if drows and any(isinstance(r.get(c), dict) for r in drows for c in dcols):
+                parts.append(f"ANFIS minus each baseline, {value.replace('_', ' ')}, paired over repeats on identical "
+                             f"test splits (mean [{pct} CI]; tie where the CI contains 0):\n\n"
+                             + _markdown_grid(dcols, drows))
+        md = "\n".join(parts) + "\nAll runs:\n\n" + md
     (out_dir / "report.md").write_text(md)
-    cols = list(rows[0].keys())
-    for r in rows[1:]:
+    flat = _csv_rows(rows)
+    cols = list(flat[0].keys())
+    for r in flat[1:]:
         cols += [c for c in r if c not in cols]
     with open(out_dir / "report.csv", "w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=cols)
         writer.writeheader()
-        writer.writerows(rows)
+        writer.writerows(flat)
     series_keys = [k for k in keys if k != "k"]
     for r in rows:
         r["series"] = " / ".join(str(r[k]) for k in series_keys)
