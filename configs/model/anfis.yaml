@@ -11,3 +11,16 @@ initial_step: 0.01
 lr: 0.01                     # for step_rule=adam / learning=gradient
 ridge: 1.0e-8
 batch_size: 64               # for learning=gradient (hybrid is full-batch)
+# model.tune=true: grid searched by inner grouped CV on the training split (docs/evaluation.md),
+# through gearnet.models.ANFISClassifier with the same epochs and output encoding; the final model
+# is then trained under Lightning with the chosen values. 8 + 8 = 16 candidates.
+tune: false
+tune_grid:
+  - rules: [grid]
+    n_mfs: [2, 3]
+    step_rule: [matlab, adam]
+    ridge: [1.0e-3, 1.0e-1]
+  - rules: [cluster]
+    n_rules: [8, 16]
+    step_rule: [matlab, adam]
+    ridge: [1.0e-3, 1.0e-1]

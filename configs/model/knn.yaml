@@ -5,3 +5,9 @@ estimator:
   _target_: sklearn.neighbors.KNeighborsClassifier
   n_neighbors: 5
   weights: uniform
+# model.tune=true: grid searched by inner grouped CV on the training split (docs/evaluation.md).
+# 8 x 2 = 16 candidates.
+tune: false
+tune_grid:
+  n_neighbors: [1, 3, 5, 7, 9, 15, 25, 41]
+  weights: [uniform, distance]

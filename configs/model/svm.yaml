@@ -6,3 +6,9 @@ estimator:
   C: 1.0
   kernel: rbf
   gamma: scale
+# model.tune=true: grid searched by inner grouped CV on the training split (docs/evaluation.md).
+# Log grids, 5 x 4 = 20 candidates.
+tune: false
+tune_grid:
+  C: [0.1, 1.0, 10.0, 100.0, 1000.0]
+  gamma: [0.01, 0.1, 1.0, 10.0]

@@ -90,12 +90,39 @@ def run(cfg: DictConfig, output_dir: str | pathlib.Path) -> dict:
 
 
 def fit_model(cfg: DictConfig, data: PreparedData, out: pathlib.Path, logger) -> FitResult:
-    """Fit the configured model on one repeat's data (ANFIS under Lightning, or scikit-learn)."""
+    """Fit the configured model on one repeat's data (ANFIS under Lightning, or scikit-learn),
+    after tuning it on the training split when ``model.tune`` is true."""
+    from gearnet.training import tuning
+
+    record = None
     if cfg.model.kind == "anfis":
         from gearnet.training.anfis_runner import fit_anfis
 
-        return fit_anfis(cfg, data, out, logger)
-    return fit_sklearn(cfg, data)
+        if cfg.model.get("tune"):
+            record = tuning.tune(cfg, tuning.anfis_estimator(cfg, data.seed), data.X_train, data.y_train,
+                                 data.groups_train, data.seed)
+            cfg = tuning.with_params(cfg, record["best_params"])
+        result = fit_anfis(cfg, data, out, logger)
+    else:
+        estimator = make_estimator(cfg, data.seed)
+        if cfg.model.get("tune"):
+            record = tuning.tune(cfg, estimator, data.X_train, data.y_train, data.groups_train, data.seed)
+            estimator.set_params(**record["best_params"])
+        result = fit_sklearn(estimator, data)
+    if record is not None:
+        result.extra["best_params"] = record["best_params"]
+        result.extra["tuning"] = {k: v for k, v in record.items() if k != "best_params"}
+    return result
+
+
+def make_estimator(cfg: DictConfig, seed: int):
+    """The scikit-learn estimator of ``cfg.model`` with this repeat's seed."""
+    from hydra.utils import instantiate
+
+    estimator = instantiate(cfg.model.estimator)
+    if "random_state" in estimator.get_params():
+        estimator.set_params(random_state=int(seed))
+    return estimator
 
 
 def repeat_record(r: int, data: PreparedData, metrics: dict) -> dict:
@@ -120,13 +147,8 @@ def repeat_record(r: int, data: PreparedData, metrics: dict) -> dict:
     return record
 
 
-def fit_sklearn(cfg: DictConfig, data: PreparedData) -> FitResult:
-    """Fit a scikit-learn baseline on exactly the selected, standardised training features."""
-    from hydra.utils import instantiate
-
-    estimator = instantiate(cfg.model.estimator)
-    if "random_state" in estimator.get_params():
-        estimator.set_params(random_state=int(data.seed))
+def fit_sklearn(estimator, data: PreparedData) -> FitResult:
+    """Fit a scikit-learn baseline on exactly the selected, scaled training features."""
     t0 = time.perf_counter()
     estimator.fit(data.X_train, data.y_train)
     train_time = time.perf_counter() - t0
