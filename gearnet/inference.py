@@ -8,14 +8,20 @@ order):
 1. the 13 time-domain indicators per channel (``gearnet.features.compute_indicators``, float64,
    with the checkpoint's ``indicator_settings``) -> ``[B, C, 13]``;
 2. the Fisher mask: the ``(channel, indicator)`` pairs of ``mask``, in model-input order;
-3. standardisation ``(f - feature_mean) / feature_scale`` (fitted on the training split);
-4. the ANFIS layer;
+3. the scaling fitted on the training split (``scaling``: an optional log of the amplitude
+   features or an empirical-CDF map, then ``(g - feature_mean) / feature_scale``;
+   :class:`gearnet.features.standardize.ScalingModule`; checkpoints without ``scaling`` are z-scored);
+4. the model: the ANFIS layer, or a scikit-learn SVM / k-NN / random forest (``sklearn``, stored
+   with skops, :mod:`gearnet.models.persist`);
 5. probabilities: softmax of the outputs (``output_mode = "classification"``), or, for the
    paper's regression on class codes, softmax of ``-(y - code)^2 / (2 s^2)`` with ``s`` half the
-   smallest code spacing (as :func:`gearnet.models.targets.probabilities`).
+   smallest code spacing (as :func:`gearnet.models.targets.probabilities`); for scikit-learn
+   models ``predict_proba``, or, for an SVM without ``probability=True``, the one-hot of its
+   ``predict`` (so the predicted class always equals the estimator's own ``predict``).
 
 Checkpoints are Lightning ``.ckpt`` files (or plain ``torch.save`` dicts) holding
-``checkpoint["gearnet"] = {"anfis": layer.to_dict(), **metadata}``.
+``checkpoint["gearnet"] = {"anfis": layer.to_dict(), **metadata}`` (ANFIS) or
+``{"sklearn": persist.dump_sklearn(estimator), **metadata}`` (the baselines).
 """
 
 from __future__ import annotations
@@ -34,8 +40,7 @@ from torch import nn
 EAGER_CHUNK = 256  # indicator rows (window x channel) per pass in eager use
 TRACE_CHUNK = 2**62  # one pass for tracing: a traced Python loop would freeze the batch size
 
-REQUIRED_KEYS = (
-    "anfis",
+REQUIRED_KEYS = (  # plus one model entry of MODEL_KEYS
     "channels",
     "mask",
     "feature_mean",
@@ -44,6 +49,8 @@ REQUIRED_KEYS = (
     "fs_hz",
     "segment_samples",
 )
+#: the model entry of a payload: an ANFIS layer dict, or a skops-serialised scikit-learn model
+MODEL_KEYS = ("anfis", "sklearn")
 
 
 def load_checkpoint_payload(path: str | os.PathLike) -> dict[str, Any]:
@@ -75,17 +82,31 @@ def load_checkpoint_payload(path: str | os.PathLike) -> dict[str, Any]:
 class GearnetPipeline(nn.Module):
     """Raw windows ``[B, len(channels), segment_samples]`` -> probabilities ``[B, n_classes]``."""
 
-    def __init__(self, payload: dict[str, Any]) -> None:
+    def __init__(self, payload: dict[str, Any], source: str = "checkpoint") -> None:
         super().__init__()
         from gearnet.features.indicators import IndicatorSettings
+        from gearnet.features.standardize import ScalingModule
         from gearnet.models.anfis import ANFISLayer
         from gearnet.models.targets import check_codes
 
         missing = [k for k in REQUIRED_KEYS if k not in payload]
         if missing:
             raise ValueError(f"checkpoint payload lacks {missing}")
-        self.layer = ANFISLayer.from_dict(payload["anfis"])
-        self.layer.eval()
+        self.layer: ANFISLayer | None = None
+        self.sklearn_model = None
+        if "anfis" in payload:
+            self.layer = ANFISLayer.from_dict(payload["anfis"])
+            self.layer.eval()
+            self.model_name = "anfis"
+            n_model_inputs, dtype = self.layer.n_inputs, self.layer.centres.dtype
+        elif "sklearn" in payload:
+            from gearnet.models.persist import load_sklearn
+
+            self.sklearn_model = load_sklearn(payload["sklearn"], source)
+            self.model_name = str(payload["sklearn"].get("class", "scikit-learn model"))
+            n_model_inputs, dtype = int(getattr(self.sklearn_model, "n_features_in_", -1)), torch.float64
+        else:
+            raise ValueError(f"{source}: the payload holds no model (one of {list(MODEL_KEYS)})")
         self.chunk_size = EAGER_CHUNK
         self.channels: list[str] = list(payload["channels"])
         self.store_channels: list[str] | None = (
@@ -103,19 +124,29 @@ class GearnetPipeline(nn.Module):
         self.indicator_settings = dict(payload.get("indicator_settings") or {})
         mask = np.asarray(payload["mask"], dtype=np.int64).reshape(-1, 2)
         n_in = mask.shape[0]
-        if n_in != self.layer.n_inputs:
-            raise ValueError(f"checkpoint: mask has {n_in} features but the ANFIS layer takes {self.layer.n_inputs}")
+        if n_in != n_model_inputs:
+            raise ValueError(f"checkpoint: mask has {n_in} features but the model ({self.model_name}) takes {n_model_inputs}")
         if mask[:, 0].min() < 0 or mask[:, 0].max() >= len(self.channels):
             raise ValueError(f"checkpoint: mask channel index out of range for channels {self.channels}")
         mean = np.asarray(payload["feature_mean"], dtype=np.float64)
         scale = np.asarray(payload["feature_scale"], dtype=np.float64)
         if mean.shape != (n_in,) or scale.shape != (n_in,):
             raise ValueError(f"checkpoint: feature_mean/feature_scale must have {n_in} values")
-        dtype = self.layer.centres.dtype
         self.register_buffer("mask_channel", torch.as_tensor(mask[:, 0]))
         self.register_buffer("mask_indicator", torch.as_tensor(mask[:, 1]))
         self.register_buffer("feature_mean", torch.as_tensor(mean, dtype=dtype))
         self.register_buffer("feature_scale", torch.as_tensor(scale, dtype=dtype))
+        scaling = payload.get("scaling") or {"kind": "standard", "center": mean.tolist(), "scale": scale.tolist()}
+        self.scaling = ScalingModule(scaling, dtype=dtype)
+        self.scaling_kind = self.scaling.kind
+        if self.sklearn_model is not None:
+            classes = np.asarray(getattr(self.sklearn_model, "classes_", []))
+            if classes.ndim != 1 or not np.isin(classes, np.arange(len(payload["class_names"]))).all():
+                raise ValueError(f"{source}: the {self.model_name} model's classes {classes.tolist()} are not "
+                                 f"indices of class_names {list(payload['class_names'])}")
+            self.sklearn_classes = classes.astype(np.int64)
+            self.sklearn_has_proba = hasattr(self.sklearn_model, "predict_proba") and (
+                not hasattr(self.sklearn_model, "probability") or bool(self.sklearn_model.probability))
         if self.output_mode == "regression":
             codes = check_codes(payload.get("class_codes"), len(self.class_names))
             srt = np.sort(codes)
@@ -123,7 +154,7 @@ class GearnetPipeline(nn.Module):
             self.register_buffer("class_codes", torch.as_tensor(codes, dtype=dtype))
             self.code_inv_2s2 = 1.0 / (2.0 * s * s)
         elif self.output_mode == "classification":
-            if self.layer.n_outputs != len(self.class_names):
+            if self.layer is not None and self.layer.n_outputs != len(self.class_names):
                 raise ValueError(
                     f"checkpoint: {self.layer.n_outputs} ANFIS outputs for {len(self.class_names)} classes"
                 )
@@ -140,6 +171,8 @@ class GearnetPipeline(nn.Module):
             "segment_samples": self.segment_samples,
             "fs_hz": self.fs_hz,
             "output_mode": self.output_mode,
+            "model": self.model_name,
+            "scaling": self.scaling_kind,
             "feature_names": self.feature_names,
             "indicator_settings": self.indicator_settings,
             "input": f"float [batch, {len(self.channels)}, {self.segment_samples}] raw windows, channels {self.channels}",
@@ -148,7 +181,7 @@ class GearnetPipeline(nn.Module):
 
     @classmethod
     def from_checkpoint(cls, path: str | os.PathLike) -> GearnetPipeline:
-        return cls(load_checkpoint_payload(path))
+        return cls(load_checkpoint_payload(path), source=f"checkpoint {path}")
 
     def features(self, x: torch.Tensor) -> torch.Tensor:
         """Standardised model inputs ``[B, n_features]`` for raw windows ``x``."""
@@ -157,9 +190,23 @@ class GearnetPipeline(nn.Module):
         # chunk_size: rows per pass in eager use; one pass (no Python loop) when traced for export
         F = compute_indicators(x.to(torch.float64), self.settings, chunk_size=self.chunk_size)
         f = F[:, self.mask_channel, self.mask_indicator].to(self.feature_mean.dtype)
-        return (f - self.feature_mean) / self.feature_scale
+        return self.scaling(f)
+
+    def sklearn_proba(self, z: torch.Tensor) -> torch.Tensor:
+        """Probabilities [B, n_classes] of the scikit-learn model for scaled features ``z``."""
+        Z = z.detach().cpu().numpy()
+        out = np.zeros((Z.shape[0], len(self.class_names)))
+        if Z.shape[0] == 0:
+            return torch.as_tensor(out)
+        if self.sklearn_has_proba:
+            out[:, self.sklearn_classes] = self.sklearn_model.predict_proba(Z)
+        else:  # hard decisions (an SVM without probability=True): one-hot of predict
+            out[np.arange(Z.shape[0]), np.asarray(self.sklearn_model.predict(Z), dtype=np.int64)] = 1.0
+        return torch.as_tensor(out, dtype=torch.float64)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if self.sklearn_model is not None:
+            return self.sklearn_proba(self.features(x))
         out = self.layer(self.features(x))
         if self._regression:
             return torch.softmax(-((out - self.class_codes) ** 2) * self.code_inv_2s2, dim=1)

@@ -3,6 +3,11 @@
 k: 3
 # pairwise = paper Eq. 48 summed over class pairs i<j; fisher_score = between/within scatter.
 criterion: pairwise
+# Scaling of the selected features, fitted on the training split and stored in every checkpoint
+# (gearnet.features.standardize.FeatureScaler; docs/evaluation.md gives the evidence for the default):
+# standard (z-score) | robust (median / IQR) | quantile (empirical CDF, then z) | log (log of the
+# amplitude indicators std, rms, sr, s_alpha, then z).
+scaling: standard
 # Explicit list overriding k, e.g. [rms, crest_factor, sr] or ["a1:rms"]; null = use k.
 names: null
 # Channels whose indicators are candidates (names from the store); null = all.

@@ -73,3 +73,158 @@ class Standardizer:
         if s.mean_.shape != s.scale_.shape or not (s.scale_ > 0).all():
             raise ValueError("Standardizer state: mean and scale must have equal shapes and scale > 0")
         return s
+
+
+# -- scaling options (features.scaling) ------------------------------------------------------------
+SCALINGS = ("standard", "robust", "quantile", "log")
+
+#: indicators in signal amplitude units (m/s^2 for an accelerometer), always > 0 for a non-silent
+#: window, spanning orders of magnitude between faults (the broken tooth's RMS is ~70x healthy):
+#: the ones ``scaling=log`` takes the logarithm of.
+AMPLITUDE_INDICATORS = ("std", "rms", "sr", "s_alpha")
+
+#: floor of the logarithm's argument at inference (a dead-sensor window has RMS 0)
+LOG_FLOOR = 1e-300
+
+
+class FeatureScaler:
+    """Scaling of the selected features, fitted on the training split: an optional non-linear
+    map, then ``(g - center) / scale``.
+
+    ``kind``:
+
+    - ``standard``: z-score (mean, population std), as :class:`Standardizer`;
+    - ``robust``: ``(f - median) / IQR`` (25-75 % interquartile range; scikit-learn
+      ``RobustScaler`` defaults), insensitive to one far-out class;
+    - ``quantile``: each feature mapped to its training-split empirical CDF in [0, 1]
+      (piecewise linear between ``min(1000, n)`` quantiles, clipped outside them; scikit-learn
+      ``QuantileTransformer`` with uniform output), then z-scored;
+    - ``log``: natural log of the amplitude-like features (:data:`AMPLITUDE_INDICATORS`, when
+      every training value is > 0; ``log_features`` says which), then z-scored.
+
+    Constant features (zero spread on the training split) get scale 1.
+    """
+
+    def __init__(self, kind: str = "standard", n_quantiles: int = 1000) -> None:
+        if kind not in SCALINGS:
+            raise ValueError(f"features.scaling {kind!r} is not supported; valid: {list(SCALINGS)}")
+        self.kind = kind
+        self.n_quantiles = int(n_quantiles)
+        self.log_features: list[bool] | None = None
+        self.quantiles_: np.ndarray | None = None  # [K, n] per-feature training quantiles
+        self.center_: np.ndarray | None = None
+        self.scale_: np.ndarray | None = None
+
+    # numpy reference path ------------------------------------------------------------------------
+    def _premap(self, F: np.ndarray) -> np.ndarray:
+        G = np.array(F, dtype=np.float64, copy=True)
+        if self.kind == "log":
+            cols = np.flatnonzero(self.log_features)
+            G[:, cols] = np.log(np.maximum(G[:, cols], LOG_FLOOR))
+        elif self.kind == "quantile":
+            refs = np.linspace(0.0, 1.0, self.quantiles_.shape[0])
+            for j in range(G.shape[1]):
+                G[:, j] = np.interp(G[:, j], self.quantiles_[:, j], refs)
+        return G
+
+    def fit(self, F: np.ndarray, feature_names: list[str] | None = None) -> FeatureScaler:
+        F = np.asarray(F, dtype=np.float64)
+        if F.ndim != 2 or F.shape[0] < 1:
+            raise ValueError(f"FeatureScaler.fit needs features [n >= 1, k], got shape {F.shape}")
+        if not np.isfinite(F).all():
+            bad = np.flatnonzero(~np.isfinite(F).all(axis=0))
+            raise ValueError(f"FeatureScaler.fit: features contain NaN or inf (column(s) {bad.tolist()})")
+        names = list(feature_names) if feature_names is not None else [""] * F.shape[1]
+        if len(names) != F.shape[1]:
+            raise ValueError(f"FeatureScaler.fit: {len(names)} feature names for {F.shape[1]} columns")
+        self.log_features = [
+            self.kind == "log" and n.split(":")[-1] in AMPLITUDE_INDICATORS and bool((F[:, j] > 0).all())
+            for j, n in enumerate(names)
+        ]
+        if self.kind == "quantile":
+            k = max(2, min(self.n_quantiles, F.shape[0]))
+            self.quantiles_ = np.maximum.accumulate(np.quantile(F, np.linspace(0.0, 1.0, k), axis=0), axis=0)
+        G = self._premap(F)
+        if self.kind == "robust":
+            q25, med, q75 = np.quantile(G, [0.25, 0.5, 0.75], axis=0)
+            center, spread = med, q75 - q25
+        else:
+            center, spread = G.mean(axis=0), G.std(axis=0)
+        self.center_ = center
+        self.scale_ = np.where((spread > 0) & (np.ptp(G, axis=0) > 0), spread, 1.0)
+        return self
+
+    def transform(self, F: np.ndarray) -> np.ndarray:
+        if self.center_ is None:
+            raise ValueError("FeatureScaler is not fitted; call fit(training_features) first")
+        F = np.asarray(F, dtype=np.float64)
+        if F.ndim != 2 or F.shape[1] != self.center_.size:
+            raise ValueError(f"features have shape {F.shape}; the scaler was fitted on {self.center_.size} columns")
+        return (self._premap(F) - self.center_) / self.scale_
+
+    def fit_transform(self, F, feature_names=None) -> np.ndarray:
+        return self.fit(F, feature_names).transform(F)
+
+    # persistence (plain lists: checkpoints load with weights_only=True) ---------------------------
+    @property
+    def mean_(self) -> np.ndarray:  # the affine part, under the names checkpoints use
+        return self.center_
+
+    def state_dict(self) -> dict[str, Any]:
+        if self.center_ is None:
+            raise ValueError("FeatureScaler is not fitted")
+        return {"kind": self.kind, "log_features": list(self.log_features),
+                "quantiles": None if self.quantiles_ is None else self.quantiles_.tolist(),
+                "center": self.center_.tolist(), "scale": self.scale_.tolist()}
+
+    @classmethod
+    def from_state_dict(cls, state: dict[str, Any]) -> FeatureScaler:
+        s = cls(str(state.get("kind", "standard")))
+        s.center_ = np.asarray(state["center"], dtype=np.float64)
+        s.scale_ = np.asarray(state["scale"], dtype=np.float64)
+        n = s.center_.size
+        s.log_features = [bool(v) for v in (state.get("log_features") or [False] * n)]
+        if state.get("quantiles") is not None:
+            s.quantiles_ = np.asarray(state["quantiles"], dtype=np.float64)
+        if s.scale_.shape != (n,) or not (s.scale_ > 0).all() or len(s.log_features) != n:
+            raise ValueError(f"scaling state: center, scale and log_features need {n} values each, scale > 0")
+        if s.kind == "quantile" and (s.quantiles_ is None or s.quantiles_.ndim != 2 or s.quantiles_.shape[1] != n):
+            raise ValueError(f"scaling state: kind 'quantile' needs quantiles [K, {n}]")
+        return s
+
+
+class ScalingModule(torch.nn.Module):
+    """The torch (and exportable) path of :class:`FeatureScaler.transform`, features ``[B, n]``.
+
+    The quantile map finds each value's interval by counting the quantiles at or below it (a
+    comparison and a sum, which trace and export to ONNX), then interpolates linearly; the numpy
+    reference uses ``np.interp``.  The two agree wherever the training quantiles are distinct.
+    """
+
+    def __init__(self, state: dict[str, Any], dtype: torch.dtype = torch.float64) -> None:
+        super().__init__()
+        s = FeatureScaler.from_state_dict(state)
+        self.kind = s.kind
+        self.register_buffer("center", torch.as_tensor(s.center_, dtype=dtype))
+        self.register_buffer("scale", torch.as_tensor(s.scale_, dtype=dtype))
+        self.register_buffer("log_mask", torch.as_tensor(s.log_features, dtype=torch.bool))
+        q = s.quantiles_ if s.quantiles_ is not None else np.zeros((2, s.center_.size))
+        self.register_buffer("quantiles", torch.as_tensor(q, dtype=dtype))  # [K, n]
+
+    def forward(self, f: torch.Tensor) -> torch.Tensor:
+        if self.kind == "log":
+            f = torch.where(self.log_mask, torch.log(torch.clamp(f, min=LOG_FLOOR)), f)
+        elif self.kind == "quantile":
+            q = self.quantiles
+            k = q.shape[0]
+            below = (f.unsqueeze(1) >= q.unsqueeze(0)).sum(dim=1)  # [B, n] quantiles <= f
+            idx = torch.clamp(below - 1, 0, k - 2)
+            qt = q.t().unsqueeze(0).expand(f.shape[0], -1, -1)  # [B, n, K]
+            lo = torch.gather(qt, 2, idx.unsqueeze(2)).squeeze(2)
+            hi = torch.gather(qt, 2, (idx + 1).unsqueeze(2)).squeeze(2)
+            width = hi - lo
+            t = torch.where(width > 0, (f - lo) / torch.where(width > 0, width, torch.ones_like(width)),
+                            torch.zeros_like(f))
+            u = (idx.to(f.dtype) + torch.clamp(t, 0.0, 1.0)) / (k - 1)
+            f = torch.where(below == 0, torch.zeros_like(u), torch.where(below >= k, torch.ones_like(u), u))
+        return (f - self.center) / self.scale

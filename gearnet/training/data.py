@@ -9,7 +9,7 @@ Order of operations (nothing sees the test split before the model is fitted):
 4. the 13 indicators per segment and channel (batched torch path);
 5. the Fisher ranking on the **training** split only, saved as ``fisher_ranking.csv``, and the
    top ``features.k`` (or ``features.names``);
-6. standardisation fitted on the training split.
+6. scaling (``features.scaling``: standard, robust, quantile or log) fitted on the training split.
 """
 
 from __future__ import annotations
@@ -145,7 +145,6 @@ def prepare_data(cfg: DictConfig, out: pathlib.Path, seed: int | None = None) ->
     """
     from gearnet.features import (
         IndicatorSettings,
-        Standardizer,
         compute_split_features,
         plot_ranking,
         rank_features,
@@ -217,7 +216,9 @@ def prepare_data(cfg: DictConfig, out: pathlib.Path, seed: int | None = None) ->
         ranking, k=None if names is not None else int(k),
         names=OmegaConf.to_container(names) if OmegaConf.is_list(names) else names,
     )
-    scaler = Standardizer().fit(selection.apply(F_train))
+    from gearnet.features.standardize import FeatureScaler
+
+    scaler = FeatureScaler(str(feat_cfg.get("scaling", "standard"))).fit(selection.apply(F_train), selection.labels)
     X = {side: scaler.transform(selection.apply(F_all[idx])) for side, idx in
          (("train", split_local.train), ("fit", fit_local), ("val", val_local), ("test", split_local.test))}
     flat = selection.indices
@@ -268,8 +269,9 @@ def inference_metadata(cfg: DictConfig, store: SignalStore, *, class_names, chan
         "store_channels": list(store.channel_names),
         "indicator_settings": settings.to_dict(),
         "mask": mask,
-        "feature_mean": scaler.mean_.tolist(),
+        "feature_mean": scaler.center_.tolist(),
         "feature_scale": scaler.scale_.tolist(),
+        "scaling": scaler.state_dict(),
         "fs_hz": float(store.fs_hz),
         "segment_samples": int(store.segment_samples),
         "output_mode": cfg.task.get("output_mode", "classification") if cfg.model.kind == "anfis" else "classification",

@@ -85,6 +85,12 @@ def run(cfg: DictConfig, output_dir: str | pathlib.Path) -> dict:
                  rep_metrics["test"]["accuracy"])
     metrics["repeats"] = repeats
     metrics["summary"] = summarise_repeats(repeats, float(evaluation.get("ci_level", 0.95)))
+    estimator = first[1].extra.get("estimator_object")
+    if estimator is not None:  # the baselines' checkpoint: same inference metadata as ANFIS's
+        from gearnet.models.persist import write_sklearn_checkpoint
+
+        write_sklearn_checkpoint(out / "checkpoints" / "best.ckpt", estimator, first[0].metadata)
+        metrics["best_checkpoint"] = "checkpoints/best.ckpt"
     write_outputs(cfg, first[0], first[1], metrics, out, logger)
     return metrics
 
