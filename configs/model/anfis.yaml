@@ -24,3 +24,5 @@ tune_grid:
     n_rules: [8, 16]
     step_rule: [matlab, adam]
     ridge: [1.0e-3, 1.0e-1]
+# Class weights are not supported by this model; model.class_weight=balanced is refused.
+class_weight: null

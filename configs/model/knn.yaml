@@ -11,3 +11,5 @@ tune: false
 tune_grid:
   n_neighbors: [1, 3, 5, 7, 9, 15, 25, 41]
   weights: [uniform, distance]
+# Class weights are not supported by this model; model.class_weight=balanced is refused.
+class_weight: null

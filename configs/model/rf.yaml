@@ -13,3 +13,5 @@ tune_grid:
   n_estimators: [100, 300]
   max_depth: [null, 4, 12]
   max_features: [sqrt, 1.0]
+# null | balanced: weight classes inversely to their training frequency (detection is 1:5).
+class_weight: null

@@ -12,3 +12,5 @@ tune: false
 tune_grid:
   C: [0.1, 1.0, 10.0, 100.0, 1000.0]
   gamma: [0.01, 0.1, 1.0, 10.0]
+# null | balanced: weight classes inversely to their training frequency (detection is 1:5).
+class_weight: null

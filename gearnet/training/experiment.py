@@ -36,6 +36,9 @@ def _check_model_config(cfg: DictConfig) -> None:
     kind = cfg.model.get("kind")
     if kind not in MODEL_KINDS:
         raise ValueError(f"model.kind {kind!r} is not supported; valid: {list(MODEL_KINDS)}")
+    if kind == "anfis" and cfg.model.get("class_weight") is not None:
+        raise ValueError(f"model.class_weight={cfg.model.class_weight!r}: ANFIS takes no class weights "
+                         "(its least-squares step is unweighted); svm and rf do")
     if kind == "anfis":
         mode = cfg.task.get("output_mode", "classification")
         if mode not in ("classification", "regression"):
@@ -126,8 +129,15 @@ def make_estimator(cfg: DictConfig, seed: int):
     from hydra.utils import instantiate
 
     estimator = instantiate(cfg.model.estimator)
-    if "random_state" in estimator.get_params():
+    params = estimator.get_params()
+    if "random_state" in params:
         estimator.set_params(random_state=int(seed))
+    class_weight = cfg.model.get("class_weight")
+    if class_weight is not None:
+        if "class_weight" not in params:
+            raise ValueError(f"model.class_weight={class_weight!r}: model {cfg.model.name!r} "
+                             f"({type(estimator).__name__}) takes no class weights; svm and rf do")
+        estimator.set_params(class_weight=class_weight)
     return estimator
 
 
