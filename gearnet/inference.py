@@ -249,6 +249,9 @@ def export_pipeline(
     """
     if fmt not in EXPORT_FORMATS:
         raise ValueError(f"format must be one of {list(EXPORT_FORMATS)}, got {fmt!r}")
+    if pipeline.sklearn_model is not None and fmt == "torchscript":
+        raise ValueError(f"the checkpoint holds a scikit-learn model ({pipeline.model_name}); TorchScript "
+                         "export covers ANFIS only: use --format onnx (skl2onnx)")
     out = pathlib.Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     pipeline = pipeline.eval()
@@ -269,6 +272,10 @@ def export_pipeline(
                 with torch.no_grad():
                     traced = torch.jit.trace(pipeline, (example,), check_trace=False)
                 torch.jit.save(traced, str(tmp), _extra_files={"gearnet.json": pipeline.metadata_json()})
+            elif pipeline.sklearn_model is not None:
+                from gearnet.export_sklearn import export_sklearn_onnx
+
+                export_sklearn_onnx(pipeline, example, tmp, opset)
             else:
                 _export_onnx(pipeline, example, tmp, opset)
         os.replace(tmp, out)

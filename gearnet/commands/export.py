@@ -5,8 +5,9 @@ from __future__ import annotations
 import argparse
 
 DESCRIPTION = """\
-Write raw window -> 13 indicators -> Fisher mask -> standardisation -> ANFIS -> class
-probabilities as one deployable file. Input: float64 [batch, channels, segment_samples] raw
+Write raw window -> 13 indicators -> Fisher mask -> scaling -> model -> class probabilities
+as one deployable file. ANFIS checkpoints export to TorchScript or ONNX; SVM, k-NN and random
+forest checkpoints to ONNX only (the estimator converted by skl2onnx; TorchScript is refused). Input: float64 [batch, channels, segment_samples] raw
 windows (the checkpoint's channels, in order); output: float64 [batch, classes] probabilities.
 The class names, channels, window length and sampling rate are stored in the file
 (TorchScript: extra file gearnet.json; ONNX: metadata_props "gearnet").
