@@ -5,8 +5,10 @@ takes raw windows ``x [batch, channels, segment_samples]`` -- the checkpoint's `
 that order -- and returns class probabilities ``[batch, n_classes]`` (columns in ``class_names``
 order):
 
-1. the 13 time-domain indicators per channel (``gearnet.features.compute_indicators``, float64,
-   with the checkpoint's ``indicator_settings``) -> ``[B, C, 13]``;
+1. the features of the checkpoint's ``feature_set`` per channel (:meth:`GearnetPipeline.set_features`):
+   the 13 time-domain indicators (``gearnet.features.compute_indicators``, float64, with the
+   checkpoint's ``indicator_settings``), the 8 TSA gear metrics at the checkpoint's ``shaft_hz``
+   (or ``--shaft-hz``), or both -> ``[B, C, m]``;
 2. the Fisher mask: the ``(channel, indicator)`` pairs of ``mask``, in model-input order;
 3. standardisation ``(f - feature_mean) / feature_scale`` (fitted on the training split);
 4. the ANFIS layer;
@@ -21,6 +23,7 @@ Checkpoints are Lightning ``.ckpt`` files (or plain ``torch.save`` dicts) holdin
 from __future__ import annotations
 
 import json
+import math
 import os
 import pathlib
 import pickle
@@ -101,6 +104,7 @@ class GearnetPipeline(nn.Module):
         self.feature_names = list(payload.get("feature_names") or [])
         self.settings = IndicatorSettings(**(payload.get("indicator_settings") or {}))
         self.indicator_settings = dict(payload.get("indicator_settings") or {})
+        self._init_feature_set(payload)
         mask = np.asarray(payload["mask"], dtype=np.int64).reshape(-1, 2)
         n_in = mask.shape[0]
         if n_in != self.layer.n_inputs:
@@ -142,6 +146,9 @@ class GearnetPipeline(nn.Module):
             "output_mode": self.output_mode,
             "feature_names": self.feature_names,
             "indicator_settings": self.indicator_settings,
+            "feature_set": self.feature_set,
+            "gear_settings": self.gear_settings.to_dict(),
+            "shaft_hz": self.shaft_hz,
             "input": f"float [batch, {len(self.channels)}, {self.segment_samples}] raw windows, channels {self.channels}",
             "output": f"float64 [batch, {len(self.class_names)}] class probabilities, columns {self.class_names}",
         }
@@ -152,12 +159,44 @@ class GearnetPipeline(nn.Module):
 
     def features(self, x: torch.Tensor) -> torch.Tensor:
         """Standardised model inputs ``[B, n_features]`` for raw windows ``x``."""
-        from gearnet.features.indicators import compute_indicators
-
-        # chunk_size: rows per pass in eager use; one pass (no Python loop) when traced for export
-        F = compute_indicators(x.to(torch.float64), self.settings, chunk_size=self.chunk_size)
+        F = self.set_features(x.to(torch.float64))
         f = F[:, self.mask_channel, self.mask_indicator].to(self.feature_mean.dtype)
         return (f - self.feature_mean) / self.feature_scale
+
+    # -- feature set (issue 12): paper = 13 indicators, gear = 8 TSA metrics, all = both ----------
+    def _init_feature_set(self, payload: dict[str, Any]) -> None:
+        from gearnet.features.feature_sets import check_feature_set
+        from gearnet.features.gear_metrics import GearSettings
+
+        self.feature_set = check_feature_set(str(payload.get("feature_set") or "paper"))
+        self.gear_settings = GearSettings.from_mapping(payload.get("gear_settings"))
+        hz = payload.get("shaft_hz")
+        self.shaft_hz: float | None = None if hz is None else float(hz)
+
+    def set_shaft_hz(self, shaft_hz: float | None) -> None:
+        """Shaft speed (Hz) the gear metrics use (``gearnet predict --shaft-hz``); None keeps the checkpoint's."""
+        if shaft_hz is not None:
+            if not (float(shaft_hz) > 0 and math.isfinite(float(shaft_hz))):
+                raise ValueError(f"--shaft-hz must be a positive number of Hz, got {shaft_hz!r}")
+            self.shaft_hz = float(shaft_hz)
+            if hasattr(self, "metadata"):
+                self.metadata["shaft_hz"] = self.shaft_hz
+
+    def set_features(self, x: torch.Tensor) -> torch.Tensor:
+        """All candidates of the checkpoint's feature set ``[B, C, m]`` (float64) for raw windows."""
+        from gearnet.features.gear_metrics import gear_metrics_one_speed
+        from gearnet.features.indicators import compute_indicators
+
+        parts = []
+        if self.feature_set in ("paper", "all"):
+            # chunk_size: rows per pass in eager use; one pass (no Python loop) when traced for export
+            parts.append(compute_indicators(x, self.settings, chunk_size=self.chunk_size))
+        if self.feature_set in ("gear", "all"):
+            if self.shaft_hz is None:
+                raise ValueError(f"this checkpoint uses features.set={self.feature_set}, which needs the shaft "
+                                 "speed: give it with --shaft-hz (Hz)")
+            parts.append(gear_metrics_one_speed(x, self.fs_hz, self.shaft_hz, self.gear_settings))
+        return parts[0] if len(parts) == 1 else torch.cat(parts, dim=-1)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         out = self.layer(self.features(x))
@@ -202,6 +241,12 @@ def export_pipeline(
     """
     if fmt not in EXPORT_FORMATS:
         raise ValueError(f"format must be one of {list(EXPORT_FORMATS)}, got {fmt!r}")
+    if fmt == "onnx" and getattr(pipeline, "feature_set", "paper") != "paper":
+        raise ValueError(
+            f"ONNX export of a features.set={pipeline.feature_set} checkpoint is not supported: the TSA gear "
+            "metrics use FFTs (aten::fft_rfft), which the ONNX exporter gearnet uses cannot write; export it "
+            "with --format torchscript"
+        )
     out = pathlib.Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     pipeline = pipeline.eval()

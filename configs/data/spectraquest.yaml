@@ -17,6 +17,10 @@ block_samples: null
 # Sampling rate in Hz. The publisher does not state it: null = unknown, stored as 1.0
 # (time in samples). The time-domain indicators do not need it.
 fs_hz: null
+# Shaft speed (Hz) of the shaft carrying the monitored gear, for features.set=gear|all (the
+# TSA gear metrics); null = the store's speed_rpm / 60 (here the rig's 30 Hz motor speed from the
+# file names), which needs a known fs_hz as well.  Also set features.gear.teeth for this rig.
+shaft_hz: null
 # Evaluation protocol:
 #   stratified          - stratified split by blocks (run_id), test_fraction of the blocks (paper's 80/20)
 #   leave_loads_out     - test on the loads in test_loads, train on the others

@@ -8,3 +8,4 @@ test_fraction: 0.2
 val_fraction: 0.1         # grouped carve-out of the training split for checkpoint selection
 test_loads: []
 load_threshold: null
+shaft_hz: null            # shaft speed (Hz) for features.set=gear|all; null = the store's speed field

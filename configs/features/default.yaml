@@ -23,3 +23,24 @@ cache: true
 # Segments per vectorised chunk; eager (plain torch) or compiled (torch.compile, faster on big CPU runs).
 batch_size: 256
 backend: eager
+# Feature set (docs/features.md): paper = the 13 indicators (the paper's pipeline, default),
+# gear = the 8 TSA gear metrics (FM0, FM4, NA4, NB4, M6A, M8A, ER, SLF), all = the 13 then the 8.
+# gear/all need the sampling rate and the shaft speed of each segment: the store's speed_rpm
+# (simulated data), data.shaft_hz (recordings), or the spectrum estimate below.
+set: paper
+# Angle-domain settings of the gear metrics (gearnet.features.GearSettings).
+gear:
+  teeth: 19               # teeth of the monitored gear on that shaft (19: the simulated pinion)
+  samples_per_rev: 1024   # angle samples per revolution of the time-synchronous average
+  min_revolutions: 2      # windows with fewer whole revolutions are refused (0.1 s at 1200 rpm = 2)
+  shaft_harmonics: 2      # shaft orders 1..n counted as regular (removed from the residual)
+  sidebands: 1            # sideband orders +-1..+-n about each mesh harmonic removed from the difference signal
+  envelope_half_band: null  # NB4 band about the mesh order, +- orders; null = floor((teeth - 1) / 2)
+# Shaft speed from the spectrum when neither the store nor data.shaft_hz gives one
+# (per recording: the mesh harmonics teeth x f summed over a grid of f in [min_hz, max_hz]).
+speed_estimate:
+  enabled: false
+  min_hz: null
+  max_hz: null
+  n_harmonics: 3
+  channel: 0

@@ -34,6 +34,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--checkpoint", required=True, help="training checkpoint (.ckpt)")
     p.add_argument("--fs-hz", type=float, default=None,
                    help="sampling rate of the recordings in Hz (required unless a file stores it); must equal the checkpoint's")
+    p.add_argument("--shaft-hz", type=float, default=None,
+                   help="shaft speed in Hz for checkpoints with features.set=gear|all (default: the checkpoint's training speed)")
     p.add_argument("--overlap", type=float, default=0.0, help="window overlap fraction in [0, 1) (default 0)")
     p.add_argument("--variable", default=None, help="MATLAB variable holding the signals")
     p.add_argument("--skip-bad", action="store_true", help="report and skip files that cannot be used")
@@ -117,6 +119,7 @@ def run(args) -> int:
     from gearnet.inference import GearnetPipeline
 
     pipeline = GearnetPipeline.from_checkpoint(args.checkpoint)
+    pipeline.set_shaft_hz(args.shaft_hz)
     out = open(args.out, "w") if args.out else sys.stdout  # noqa: SIM115
     n_ok, skipped = 0, []
     try:

@@ -1,8 +1,10 @@
 """Indicators over the signal store: a batched split pass and a ``torch.utils.data.Dataset``.
 
-- :func:`compute_split_features` computes ``[n, channels, 13]`` for a whole split in chunks (one
+- :func:`compute_split_features` computes ``[n, channels, m]`` for a whole split in chunks (one
   vectorised pass per chunk), with an optional in-memory cache keyed on the store file (resolved
-  path, mtime, size), the :class:`IndicatorSettings`, the index list and the invalid-segment policy.
+  path, mtime, size), the feature set and its settings, the shaft speeds, the index list and the
+  invalid-segment policy.  ``m`` is 13 for ``feature_set="paper"`` (the default), 8 for ``"gear"``
+  and 21 for ``"all"`` (:mod:`gearnet.features.feature_sets`).
 - :class:`IndicatorDataset` computes one segment's indicators on the fly in ``__getitem__``,
   applies the standardiser (fitted on the training split) and the selection mask, and returns
   ``(features float32 [d], label int64)``.  It pickles cleanly, so multi-worker DataLoaders work
@@ -24,7 +26,16 @@ from collections.abc import Sequence
 import numpy as np
 import torch
 
-from gearnet.features.indicators import IndicatorSettings, compute_indicators
+from gearnet.features.feature_sets import (
+    check_feature_set,
+    check_rate_known,
+    compute_feature_set,
+    feature_names,
+    needs_speed,
+    segment_shaft_hz,
+)
+from gearnet.features.gear_metrics import GearSettings
+from gearnet.features.indicators import IndicatorSettings
 from gearnet.features.selection import FeatureSelection
 from gearnet.features.standardize import Standardizer
 from gearnet.store import SignalStore
@@ -108,6 +119,23 @@ def _check_on_invalid(on_invalid: str) -> None:
         raise ValueError(f"on_invalid must be one of {list(ON_INVALID)}, got {on_invalid!r}")
 
 
+def _shaft_per_segment(store: SignalStore, feature_set: str, shaft_hz, gear: GearSettings) -> np.ndarray | None:
+    """Shaft speed of every store segment for the angle-domain sets (None for ``paper``)."""
+    if not needs_speed(feature_set):
+        return None
+    check_rate_known(store, feature_set)
+    if shaft_hz is None:
+        return segment_shaft_hz(store, teeth=gear.teeth)
+    hz = np.asarray(shaft_hz, dtype=np.float64)
+    if hz.ndim == 0:
+        return segment_shaft_hz(store, shaft_hz=float(hz))
+    if hz.shape != (store.n_segments,):
+        raise ValueError(f"shaft_hz must be one value or one per store segment ({store.n_segments}), got shape {hz.shape}")
+    if not (np.isfinite(hz).all() and (hz > 0).all()):
+        raise ValueError("shaft_hz must be positive finite numbers of Hz")
+    return hz
+
+
 def compute_split_features(
     store: SignalStore | str | os.PathLike,
     indices: Sequence[int] | np.ndarray | None = None,
@@ -119,36 +147,49 @@ def compute_split_features(
     on_invalid: str = "raise",
     cache: bool | FeatureCache = True,
     return_kept: bool = False,
+    feature_set: str = "paper",
+    gear: GearSettings | None = None,
+    shaft_hz: float | np.ndarray | None = None,
 ):
-    """Indicators of the segments ``indices`` (default: all) of ``store``: float64 ``[n, C, 13]``.
+    """Features of the segments ``indices`` (default: all) of ``store``: float64 ``[n, C, m]``.
 
     ``batch_size`` segments are read and computed at a time.  With ``on_invalid="drop"`` the
     result has one row per *kept* segment; pass ``return_kept=True`` to also get the kept store
-    indices (``(features, kept)``), to align labels.
+    indices (``(features, kept)``), to align labels.  ``feature_set`` is ``"paper"`` (the 13
+    indicators), ``"gear"`` or ``"all"``; the latter two use ``gear`` and the shaft speed:
+    ``shaft_hz`` one value, or one per **store** segment (length ``store.n_segments``), or
+    ``None`` = the store's speed field (:func:`~gearnet.features.feature_sets.segment_shaft_hz`).
     """
     store = _open(store)
     settings = IndicatorSettings() if settings is None else settings
+    check_feature_set(feature_set)
+    gear = GearSettings() if gear is None else gear
     _check_on_invalid(on_invalid)
     if int(batch_size) < 1:
         raise ValueError(f"batch_size must be >= 1, got {batch_size!r}")
     idx = _check_indices(store, indices)
+    hz_all = _shaft_per_segment(store, feature_set, shaft_hz, gear)
     cache_obj = cache if isinstance(cache, FeatureCache) else (DEFAULT_CACHE if cache else None)
     key = None
     if cache_obj is not None:
         digest = hashlib.sha1(idx.tobytes()).hexdigest()
-        key = (_store_key(store), settings, digest, idx.size, on_invalid)
+        speed = None if hz_all is None else hashlib.sha1(np.ascontiguousarray(hz_all).tobytes()).hexdigest()
+        key = (_store_key(store), settings, digest, idx.size, on_invalid,
+               *(() if feature_set == "paper" else (feature_set, gear, speed)))
         hit = cache_obj.get(key)
         if hit is not None:
             feats, kept = hit
             return (feats.copy(), kept.copy()) if return_kept else feats.copy()
     n_ch = store.n_channels
-    out = np.empty((idx.size, n_ch, 13), dtype=np.float64)
+    out = np.empty((idx.size, n_ch, len(feature_names(feature_set))), dtype=np.float64)
     ok = np.ones(idx.size, dtype=bool)
     bs = int(batch_size)
     for start in range(0, idx.size, bs):
         part = idx[start : start + bs]
         block = store.read(part)
-        feats = compute_indicators(torch.from_numpy(block).to(device), settings, backend=backend)
+        feats = compute_feature_set(torch.from_numpy(block).to(device), feature_set, settings, gear,
+                                    fs_hz=store.fs_hz, shaft_hz=None if hz_all is None else hz_all[part],
+                                    backend=backend)
         feats = feats.cpu().numpy()
         bad = ~np.isfinite(feats).all(-1)  # [b, C]
         if bad.any():
@@ -176,15 +217,17 @@ class IndicatorDataset(torch.utils.data.Dataset):
     store : a :class:`SignalStore` or its path.
     indices : store indices of this split (default all).
     settings : indicator variants.
-    mask : a :class:`FeatureSelection` or a bool array [channels, 13]; ``None`` keeps all
-        ``channels * 13`` candidates (channel-major).
-    scaler : a fitted :class:`Standardizer`, fitted either on all candidates (``channels * 13``
+    mask : a :class:`FeatureSelection` or a bool array [channels, m] (``m`` features per channel
+        in the set: 13, 8 or 21); ``None`` keeps all ``channels * m`` candidates (channel-major).
+    scaler : a fitted :class:`Standardizer`, fitted either on all candidates (``channels * m``
         features; applied before the mask) or on the selected ones (applied after).
     labels : labels for every store segment (length ``store.n_segments``) overriding
         ``store.labels``, e.g. the detection merge healthy/faulty.
     on_invalid : ``"raise"`` (error when a bad segment is read) or ``"drop"`` (the split is
         scanned once at construction and segments with NaN/inf are left out; count logged).
-    backend : indicator backend (see :func:`compute_indicators`).
+    backend : indicator backend (see :func:`~gearnet.features.indicators.compute_indicators`).
+    feature_set, gear, shaft_hz : the feature set and the angle-domain settings, as in
+        :func:`compute_split_features` (the shaft speeds are resolved once, at construction).
     """
 
     def __init__(
@@ -199,19 +242,27 @@ class IndicatorDataset(torch.utils.data.Dataset):
         on_invalid: str = "raise",
         backend: str = "eager",
         scan_batch_size: int = 256,
+        feature_set: str = "paper",
+        gear: GearSettings | None = None,
+        shaft_hz: float | np.ndarray | None = None,
     ) -> None:
         self.store = _open(store)
         self.settings = IndicatorSettings() if settings is None else settings
         _check_on_invalid(on_invalid)
         self.on_invalid = on_invalid
         self.backend = backend
-        n_cand = self.store.n_channels * 13
+        self.feature_set = check_feature_set(feature_set)
+        self.gear = GearSettings() if gear is None else gear
+        self.shaft_hz = _shaft_per_segment(self.store, feature_set, shaft_hz, self.gear)
+        n_per = len(feature_names(feature_set))
+        n_cand = self.store.n_channels * n_per
         if mask is None:
             self.select = np.arange(n_cand)
         else:
             m = mask.mask if isinstance(mask, FeatureSelection) else np.asarray(mask, dtype=bool)
-            if m.shape != (self.store.n_channels, 13):
-                raise ValueError(f"mask must have shape [{self.store.n_channels}, 13] (channels x indicators), got {m.shape}")
+            if m.shape != (self.store.n_channels, n_per):
+                raise ValueError(f"mask must have shape [{self.store.n_channels}, {n_per}] (channels x features of "
+                                 f"set {feature_set!r}), got {m.shape}")
             self.select = np.flatnonzero(m.reshape(-1))
             if self.select.size == 0:
                 raise ValueError("mask selects no feature")
@@ -252,7 +303,7 @@ class IndicatorDataset(torch.utils.data.Dataset):
         return int(self.indices.size)
 
     def transform(self, F: np.ndarray) -> np.ndarray:
-        """Scaler + mask on indicator arrays ``[n, channels, 13]`` -> float64 ``[n, d]``."""
+        """Scaler + mask on feature arrays ``[n, channels, m]`` -> float64 ``[n, d]``."""
         flat = np.asarray(F, dtype=np.float64).reshape(F.shape[0], -1)
         if self.scaler is not None and self._scale_before:
             flat = self.scaler.transform(flat)
@@ -264,7 +315,10 @@ class IndicatorDataset(torch.utils.data.Dataset):
     def __getitem__(self, i: int):
         seg = int(self.indices[i])
         x = self.store.read(seg)
-        F = compute_indicators(torch.from_numpy(x)[None], self.settings, backend=self.backend).numpy()
+        F = compute_feature_set(torch.from_numpy(x)[None], self.feature_set, self.settings, self.gear,
+                                fs_hz=self.store.fs_hz,
+                                shaft_hz=None if self.shaft_hz is None else self.shaft_hz[seg : seg + 1],
+                                backend=self.backend).numpy()
         bad = ~np.isfinite(F[0]).all(-1)
         if bad.any():
             c = int(np.flatnonzero(bad)[0])
@@ -275,6 +329,7 @@ class IndicatorDataset(torch.utils.data.Dataset):
     def full_batch(self, batch_size: int = 256, cache: bool | FeatureCache = True):
         """The whole split at once through :func:`compute_split_features`: ``(X float32 [n, d], y int64 [n])``."""
         F = compute_split_features(self.store, self.indices, self.settings, batch_size=batch_size,
-                                   backend=self.backend, on_invalid="raise", cache=cache)
+                                   backend=self.backend, on_invalid="raise", cache=cache,
+                                   feature_set=self.feature_set, gear=self.gear, shaft_hz=self.shaft_hz)
         X = torch.from_numpy(self.transform(F).astype(np.float32))
         return X, torch.from_numpy(self.labels[self.indices].copy())

@@ -6,7 +6,8 @@ Order of operations (nothing sees the test split before the model is fitted):
    replaced by something else silently);
 2. the task's label view (detection merges every fault class into "faulty");
 3. a split grouped by run / recording block (``data.protocol``), saved as ``split.json``;
-4. the 13 indicators per segment and channel (batched torch path);
+4. the features of ``features.set`` per segment and channel (batched torch path): the 13
+   indicators (``paper``), the 8 TSA gear metrics (``gear``) or both (``all``);
 5. the Fisher ranking on the **training** split only, saved as ``fisher_ranking.csv``, and the
    top ``features.k`` (or ``features.names``);
 6. standardisation fitted on the training split.
@@ -161,12 +162,17 @@ def prepare_data(cfg: DictConfig, out: pathlib.Path) -> PreparedData:
         store.channel_names,
     )
     channels = [store.channel_names[i] for i in channel_idx]
-    n_candidates = len(channels) * 13
+    from gearnet.features import feature_sets
+
+    feature_set, gear, shaft_hz = feature_sets.from_config(feat_cfg, store, cfg.data.get("shaft_hz"))
+    set_names = feature_sets.feature_names(feature_set)
+    n_per = len(set_names)
+    n_candidates = len(channels) * n_per
     k = feat_cfg.get("k")
     if feat_cfg.get("names") is None and (k is None or not 1 <= int(k) <= n_candidates):
         raise ValueError(
-            f"features.k={k!r} is out of range: {len(channels)} channel(s) x 13 indicators give "
-            f"{n_candidates} candidates, so k must be in [1, {n_candidates}]"
+            f"features.k={k!r} is out of range: {len(channels)} channel(s) x {n_per} features "
+            f"(features.set={feature_set}) give {n_candidates} candidates, so k must be in [1, {n_candidates}]"
         )
 
     # Indicators of every segment (each segment's own window only; nothing is fitted here).
@@ -175,6 +181,7 @@ def prepare_data(cfg: DictConfig, out: pathlib.Path) -> PreparedData:
         store, None, settings, batch_size=int(feat_cfg.get("batch_size", 256)),
         backend=feat_cfg.get("backend", "eager"), on_invalid=feat_cfg.get("on_invalid", "raise"),
         cache=bool(feat_cfg.get("cache", True)), return_kept=True,
+        feature_set=feature_set, gear=gear, shaft_hz=shaft_hz,
     )
     F_all = F_all[:, channel_idx, :]
     n_dropped = len(store) - kept.size
@@ -200,7 +207,8 @@ def prepare_data(cfg: DictConfig, out: pathlib.Path) -> PreparedData:
     # Fisher ranking and selection on the training split only.
     F_train = F_all[split_local.train]
     y_train = y_valid[split_local.train]
-    ranking = rank_features(F_train, y_train, channels=channels, criterion=feat_cfg.get("criterion", "pairwise"))
+    ranking = rank_features(F_train, y_train, names=set_names, channels=channels,
+                            criterion=feat_cfg.get("criterion", "pairwise"))
     ranking.to_csv(out / "fisher_ranking.csv")
     names = feat_cfg.get("names")
     selection = select_features(
@@ -211,7 +219,7 @@ def prepare_data(cfg: DictConfig, out: pathlib.Path) -> PreparedData:
     X = {side: scaler.transform(selection.apply(F_all[idx])) for side, idx in
          (("train", split_local.train), ("fit", fit_local), ("val", val_local), ("test", split_local.test))}
     flat = selection.indices
-    mask = [[int(i // 13), int(i % 13)] for i in flat]
+    mask = [[int(i // n_per), int(i % n_per)] for i in flat]
     selected_names = selection.labels
     metadata = {
         "task": cfg.task.name,
@@ -229,6 +237,7 @@ def prepare_data(cfg: DictConfig, out: pathlib.Path) -> PreparedData:
         "output_mode": cfg.task.get("output_mode", "classification") if cfg.model.kind == "anfis" else "classification",
         "class_codes": (OmegaConf.to_container(cfg.task.class_codes) if cfg.task.get("class_codes") else None),
         "protocol": split.protocol,
+        **feature_sets.checkpoint_entries(feature_set, gear, shaft_hz, kept[split_local.train]),
     }
     return PreparedData(
         store_path=store_path,

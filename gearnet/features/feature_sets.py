@@ -1,0 +1,187 @@
+"""Feature sets (``features.set``) and the shaft speed the angle-domain metrics need.
+
+- ``paper``: the 13 time-domain indicators of the paper (:data:`~gearnet.features.indicators.INDICATORS`);
+- ``gear``: the 8 TSA-based gear metrics (:data:`~gearnet.features.gear_metrics.GEAR_METRICS`);
+- ``all``: the 13 followed by the 8 (21 per channel).
+
+Candidates are channel x feature pairs, channel-major, in the order of :func:`feature_names`.
+
+Shaft speed of each segment (:func:`segment_shaft_hz`), first that applies:
+
+1. a given speed (``data.shaft_hz``, ``gearnet predict --shaft-hz``), the same for every segment;
+2. the store's per-segment speed: ``shaft_hz`` (Hz) if the store has that field, else
+   ``speed_rpm / 60`` (the simulated pinion speed; recordings store the rig speed when known);
+3. with ``features.speed_estimate.enabled=true``, the spectrum estimate
+   (:func:`~gearnet.features.angle.estimate_shaft_hz`) over the segments of each recording
+   (store field ``source``), searched in ``[min_hz, max_hz]``.
+
+A store whose sampling rate is unknown (``fs_hz_known = 0``, e.g. the SpectraQuest recording
+imported without ``data.fs_hz``) is refused for the ``gear``/``all`` sets with a message that says
+which settings are missing.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+import torch
+
+from gearnet.features.angle import estimate_shaft_hz
+from gearnet.features.gear_metrics import GEAR_METRICS, GearSettings, compute_gear_metrics
+from gearnet.features.indicators import INDICATORS, IndicatorSettings, compute_indicators
+
+FEATURE_SETS: tuple[str, ...] = ("paper", "gear", "all")
+
+
+def check_feature_set(feature_set: str) -> str:
+    if feature_set not in FEATURE_SETS:
+        raise ValueError(f"features.set must be one of {list(FEATURE_SETS)}, got {feature_set!r}")
+    return feature_set
+
+
+def feature_names(feature_set: str = "paper") -> tuple[str, ...]:
+    """Per-channel feature names of a set, in candidate order."""
+    check_feature_set(feature_set)
+    if feature_set == "paper":
+        return INDICATORS
+    if feature_set == "gear":
+        return GEAR_METRICS
+    return INDICATORS + GEAR_METRICS
+
+
+def needs_speed(feature_set: str) -> bool:
+    """Whether the set contains angle-domain metrics (needs ``fs_hz`` and the shaft speed)."""
+    return check_feature_set(feature_set) != "paper"
+
+
+def compute_feature_set(
+    x: torch.Tensor | np.ndarray,
+    feature_set: str = "paper",
+    settings: IndicatorSettings | None = None,
+    gear: GearSettings | None = None,
+    *,
+    fs_hz: float | None = None,
+    shaft_hz: float | np.ndarray | None = None,
+    backend: str = "eager",
+) -> torch.Tensor | np.ndarray:
+    """Features of the set for windows ``[B, C, N]`` -> float64 ``[B, C, len(feature_names(set))]``."""
+    check_feature_set(feature_set)
+    parts = []
+    if feature_set in ("paper", "all"):
+        parts.append(compute_indicators(x, settings, backend=backend))
+    if feature_set in ("gear", "all"):
+        if fs_hz is None or shaft_hz is None:
+            raise ValueError(f"features.set={feature_set} needs the sampling rate and the shaft speed "
+                             f"(got fs_hz={fs_hz!r}, shaft_hz={shaft_hz!r})")
+        parts.append(compute_gear_metrics(x, fs_hz, shaft_hz, gear))
+    if len(parts) == 1:
+        return parts[0]
+    if isinstance(parts[0], np.ndarray):
+        return np.concatenate(parts, axis=-1)
+    return torch.cat(parts, dim=-1)
+
+
+def _speed_field(store) -> tuple[str, np.ndarray] | None:
+    """The store's per-segment shaft speed in Hz and the field it came from (None if absent)."""
+    for name, to_hz in (("shaft_hz", 1.0), ("speed_rpm", 1.0 / 60.0)):
+        try:
+            values = np.asarray(store.meta(name), dtype=np.float64)
+        except KeyError:
+            continue
+        return name, values * to_hz
+    return None
+
+
+def check_rate_known(store, feature_set: str) -> None:
+    """Refuse a store with an unknown sampling rate for the angle-domain sets."""
+    if needs_speed(feature_set) and int(store.attrs.get("fs_hz_known", 1)) == 0:
+        raise ValueError(
+            f"{store.path}: the sampling rate of this store is unknown (fs_hz_known = 0; fs_hz = "
+            f"{store.fs_hz:g} is a placeholder), and features.set={feature_set} needs it and the shaft "
+            f"speed: give the rate (data.fs_hz=... when importing) and the shaft speed (data.shaft_hz=..., "
+            f"or features.speed_estimate.enabled=true), or use features.set=paper"
+        )
+
+
+def segment_shaft_hz(
+    store,
+    indices: np.ndarray | None = None,
+    *,
+    shaft_hz: float | None = None,
+    estimate: Mapping[str, Any] | None = None,
+    teeth: int = 19,
+) -> np.ndarray:
+    """Shaft speed (Hz) of each segment ``indices`` of ``store`` (see the module docstring)."""
+    idx = np.arange(store.n_segments) if indices is None else np.asarray(indices, dtype=np.int64)
+    if shaft_hz is not None:
+        hz = float(shaft_hz)
+        if not (math.isfinite(hz) and hz > 0):
+            raise ValueError(f"data.shaft_hz must be a positive number of Hz, got {shaft_hz!r}")
+        return np.full(idx.size, hz)
+    est = dict(estimate or {})
+    found = _speed_field(store)
+    if found is not None:
+        name, values = found
+        v = values[idx]
+        if np.isfinite(v).all() and (v > 0).all():
+            return v
+    if est.get("enabled"):
+        return _estimate_per_source(store, idx, teeth, est)
+    where = "has no speed field (shaft_hz or speed_rpm)" if found is None else (
+        f"has no valid {found[0]} for segment {int(idx[~(np.isfinite(found[1][idx]) & (found[1][idx] > 0))][0])}")
+    raise ValueError(
+        f"{store.path} {where}; the angle-domain features need the shaft speed: give data.shaft_hz=... "
+        f"(Hz of the shaft carrying the monitored gear) or set features.speed_estimate.enabled=true"
+    )
+
+
+def _estimate_per_source(store, idx: np.ndarray, teeth: int, est: Mapping[str, Any]) -> np.ndarray:
+    lo, hi = est.get("min_hz"), est.get("max_hz")
+    if lo is None or hi is None:
+        raise ValueError("features.speed_estimate needs min_hz and max_hz (the search range of the shaft speed, Hz)")
+    try:
+        sources = np.asarray(store.meta("source")).astype(str)
+    except KeyError:
+        sources = np.asarray([str(r) for r in store.run_ids])
+    try:
+        starts = np.asarray(store.meta("start_sample"), dtype=np.int64)
+    except KeyError:
+        starts = np.arange(store.n_segments)
+    channel = int(est.get("channel", 0))
+    out = np.empty(idx.size)
+    for src in np.unique(sources[idx]):
+        members = np.flatnonzero(sources == src)
+        members = members[np.argsort(starts[members], kind="stable")][: int(est.get("max_segments", 64))]
+        signal = store.read(members)[:, channel, :].reshape(-1)
+        hz = estimate_shaft_hz(signal, store.fs_hz, teeth, min_hz=float(lo), max_hz=float(hi),
+                               n_harmonics=int(est.get("n_harmonics", 3)))
+        out[sources[idx] == src] = hz
+    return out
+
+
+def from_config(features_cfg: Mapping[str, Any], store, data_shaft_hz: float | None = None):
+    """``(feature_set, GearSettings, shaft_hz per store segment or None)`` from ``cfg.features``
+    (keys ``set``, ``gear``, ``speed_estimate``) and ``data.shaft_hz``, checked against ``store``."""
+    feature_set = check_feature_set(str(features_cfg.get("set", "paper") or "paper"))
+    gear = GearSettings.from_mapping(features_cfg.get("gear"))
+    if not needs_speed(feature_set):
+        return feature_set, gear, None
+    check_rate_known(store, feature_set)
+    hz = segment_shaft_hz(store, shaft_hz=data_shaft_hz, estimate=features_cfg.get("speed_estimate"),
+                          teeth=gear.teeth)
+    return feature_set, gear, hz
+
+
+def checkpoint_entries(feature_set: str, gear: GearSettings, shaft_hz: np.ndarray | None,
+                       train_idx: np.ndarray) -> dict[str, Any]:
+    """What inference needs to recompute the set (plain numbers, strings, dicts: ``weights_only`` safe).
+
+    ``shaft_hz``: the median training-segment speed (Hz), the default speed for ``gearnet predict``
+    (``--shaft-hz`` overrides it); ``None`` for the ``paper`` set."""
+    out: dict[str, Any] = {"feature_set": feature_set, "gear_settings": gear.to_dict(), "shaft_hz": None}
+    if shaft_hz is not None and len(train_idx):
+        out["shaft_hz"] = float(np.median(np.asarray(shaft_hz)[np.asarray(train_idx)]))
+    return out

@@ -1,0 +1,335 @@
+"""The classic gear-diagnostic metrics on the time-synchronous average, batched in torch.
+
+Pipeline per (window, channel): resample to the shaft angle and average over the window's whole
+revolutions (:mod:`gearnet.features.angle`) -> TSA ``t[0..L-1]`` (``L = samples_per_rev``, one
+revolution) -> its order spectrum ``T[k] = rfft(t)`` (order ``k`` = ``k`` cycles per revolution)
+-> the signals of Stewart (1977), Zakrajsek, Townsend & Decker (NASA TM-105950, 1993) and Lebold
+et al. (MFPT 54, 2000), with ``z`` = teeth of the gear on this shaft:
+
+- *regular* ``r``: the orders removed as "regular meshing": mesh harmonics ``h z`` (``h >= 1``)
+  and the shaft orders ``1..shaft_harmonics``;
+- *residual* ``e = t - mean(t) - r``;
+- *difference* ``d``: the residual without the first ``sidebands`` sideband orders ``h z +- s``;
+- *envelope* ``b = |analytic(band-pass of t over orders z - w .. z + w)|`` (``w = envelope_half_band``,
+  default ``floor((z - 1) / 2)``), the amplitude envelope of the primary mesh region.
+
+Metrics (``GEAR_METRICS``; ``kurt(s) = N sum (s - s_bar)^4 / (sum (s - s_bar)^2)^2``, ``A_k`` the
+one-sided amplitude ``2 |T[k]| / L`` of order ``k``):
+
+====  =======================================================  ========================
+fm0   ``(max t - min t) / sum_h A_{h z}``                       Stewart 1977
+fm4   ``kurt(d)``                                              Stewart 1977
+na4   ``kurt(e)`` (one record: M = 1 in Zakrajsek's NA4)         Zakrajsek et al. 1993
+nb4   ``kurt(b)`` (one record: M = 1)                           Zakrajsek et al. 1993
+m6a   ``N^2 sum (d - d_bar)^6 / (sum (d - d_bar)^2)^3``          Martin 1989 (Lebold 2000)
+m8a   ``N^3 sum (d - d_bar)^8 / (sum (d - d_bar)^2)^4``          Martin 1989 (Lebold 2000)
+er    ``RMS(d) / RMS(r)``                                       Swansson 1980 (Lebold 2000)
+slf   ``(A_{z-1} + A_{z+1}) / std(t)``                          Lebold et al. 2000
+====  =======================================================  ========================
+
+Degenerate windows (finite, documented values; never NaN for finite input): with the window's
+scale ``P = max|t|``, a moment ratio whose signal has spread ``sqrt(m_2) <= CONSTANT_RTOL * P``
+is 0 (as the kurtosis of the 13 indicators), and a ratio whose denominator is at most
+``CONSTANT_RTOL * P`` is 0 (FM0 of a window without mesh harmonics, ER without regular part, SLF
+of a constant window).  A constant window therefore gives 0 for every metric.
+
+:func:`compute_gear_metrics` is the batched torch path; :func:`gear_metrics_reference` computes the
+same definitions for one window with numpy/scipy (``np.interp``, ``np.fft``,
+``scipy.signal.hilbert``, ``scipy.stats``); the tests hold them to each other.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+import torch
+
+from gearnet.features.angle import (
+    check_revolutions,
+    resample_to_angle,
+    revolutions_in_window,
+    synchronous_average,
+)
+
+GEAR_METRICS: tuple[str, ...] = ("fm0", "fm4", "na4", "nb4", "m6a", "m8a", "er", "slf")
+N_GEAR_METRICS = len(GEAR_METRICS)
+CONSTANT_RTOL = 1e-10
+CHUNK_ROWS = 128  # (window x channel) rows per pass: keeps the [rows, 3, L] intermediates small
+
+
+@dataclasses.dataclass(frozen=True)
+class GearSettings:
+    """Parameters of the angle-domain metrics (frozen, hashable: usable in cache keys).
+
+    Parameters
+    ----------
+    teeth : teeth of the monitored gear on the shaft whose speed is given (19: the simulated pinion).
+    samples_per_rev : angle samples per revolution of the TSA (even, >= 4 * teeth so that the
+        first mesh harmonic and its sidebands are resolved).
+    min_revolutions : whole revolutions a window must hold (the TSA averages them); shorter
+        windows are refused, naming this number.
+    shaft_harmonics : shaft orders ``1..shaft_harmonics`` counted as regular (removed from the
+        residual).
+    sidebands : sideband orders ``+-1..+-sidebands`` about every mesh harmonic removed from the
+        difference signal (1 = the first-order sidebands, as in FM4's definition).
+    envelope_half_band : half width (orders) of the band about the mesh order whose envelope
+        gives NB4; ``None`` = ``floor((teeth - 1) / 2)``.
+    """
+
+    teeth: int = 19
+    samples_per_rev: int = 1024
+    min_revolutions: int = 2
+    shaft_harmonics: int = 2
+    sidebands: int = 1
+    envelope_half_band: int | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("teeth", "samples_per_rev", "min_revolutions"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
+                raise ValueError(f"features.gear.{name} must be an integer >= 1, got {v!r}")
+        for name in ("shaft_harmonics", "sidebands"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0:
+                raise ValueError(f"features.gear.{name} must be an integer >= 0, got {v!r}")
+        if self.samples_per_rev % 2 or self.samples_per_rev < 4 * self.teeth:
+            raise ValueError(f"features.gear.samples_per_rev must be even and >= 4 x teeth = {4 * self.teeth}, "
+                             f"got {self.samples_per_rev!r}")
+        if self.sidebands >= self.teeth / 2:
+            raise ValueError(f"features.gear.sidebands must be < teeth / 2 = {self.teeth / 2:g}, got {self.sidebands!r}")
+        w = self.half_band
+        if isinstance(w, bool) or not isinstance(w, (int, np.integer)) or not 0 <= w < self.teeth:
+            raise ValueError(f"features.gear.envelope_half_band must be an integer in [0, teeth - 1 = {self.teeth - 1}] "
+                             f"or null, got {self.envelope_half_band!r}")
+
+    @property
+    def half_band(self) -> int:
+        return (self.teeth - 1) // 2 if self.envelope_half_band is None else self.envelope_half_band
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any] | None) -> GearSettings:
+        """Build from a config mapping (``cfg.features.gear``); unknown keys are errors."""
+        if values is None:
+            return cls()
+        values = dict(values)
+        valid = [f.name for f in dataclasses.fields(cls)]
+        unknown = sorted(set(values) - set(valid))
+        if unknown:
+            raise ValueError(f"unknown features.gear key(s) {unknown}; valid: {valid}")
+        return cls(**values)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    # -- order sets (positive orders 1..L/2) ------------------------------------------------------
+    def mesh_orders(self) -> list[int]:
+        top = self.samples_per_rev // 2
+        return list(range(self.teeth, top + 1, self.teeth))
+
+    def regular_orders(self) -> list[int]:
+        top = self.samples_per_rev // 2
+        shaft = [k for k in range(1, self.shaft_harmonics + 1) if k <= top]
+        return sorted(set(self.mesh_orders()) | set(shaft))
+
+    def sideband_orders(self) -> list[int]:
+        top = self.samples_per_rev // 2
+        out = set()
+        for m in self.mesh_orders():
+            for s in range(1, self.sidebands + 1):
+                out.update(k for k in (m - s, m + s) if 1 <= k <= top)
+        return sorted(out - set(self.regular_orders()))
+
+    def envelope_orders(self) -> list[int]:
+        return list(range(self.teeth - self.half_band, self.teeth + self.half_band + 1))
+
+
+def _masks(st: GearSettings, dtype, device) -> torch.Tensor:
+    """Real masks ``[4, L/2+1, 2]`` over ``view_as_real(rfft(t))`` giving, after ``irfft``: the
+    regular, residual and difference signals, and the Hilbert transform of the mesh band (whose
+    plain band-pass is the 4th row's ``-i`` rotated back: see :func:`metrics_from_tsa`)."""
+    n_bins = st.samples_per_rev // 2 + 1
+    regular = torch.zeros(n_bins, dtype=dtype, device=device)
+    regular[st.regular_orders()] = 1.0
+    residual = 1.0 - regular
+    residual[0] = 0.0
+    difference = residual.clone()
+    difference[st.sideband_orders()] = 0.0
+    band = torch.zeros(n_bins, dtype=dtype, device=device)
+    band[st.envelope_orders()] = 1.0
+    # real-valued masks on (re, im): identity for the first four, multiplication by -i for the
+    # Hilbert transform of the band: (re, im) -> (im, -re)
+    ident = torch.stack([regular, residual, difference, band])[:, :, None].expand(4, n_bins, 2)
+    return ident.contiguous(), band
+
+
+def _moment_ratios(s: torch.Tensor, powers: tuple[int, ...], floor: torch.Tensor) -> list[torch.Tensor]:
+    """``m_{2p} / m_2^p`` along the last axis for each ``p`` in ``powers``; 0 where the spread
+    ``sqrt(m_2)`` is at most ``floor`` (broadcast over the leading axes)."""
+    d = s - s.mean(-1, keepdim=True)
+    d2 = d * d
+    m2 = d2.mean(-1)
+    flat = m2.sqrt() <= floor
+    m2 = torch.where(flat, torch.ones_like(m2), m2)
+    out, term, have = [], d2, 1
+    for p in powers:
+        while have < p:
+            term = term * d2
+            have += 1
+        out.append(torch.where(flat, torch.zeros_like(m2), term.mean(-1) / m2**p))
+    return out
+
+
+def _ratio_or_zero(num: torch.Tensor, den: torch.Tensor, floor: torch.Tensor) -> torch.Tensor:
+    bad = den <= floor
+    return torch.where(bad, torch.zeros_like(num), num / torch.where(bad, torch.ones_like(den), den))
+
+
+def metrics_from_tsa(tsa: torch.Tensor, settings: GearSettings) -> torch.Tensor:
+    """The 8 metrics of TSA rows ``[R, L]`` (float64) -> ``[R, 8]`` in :data:`GEAR_METRICS` order."""
+    st = settings
+    L = st.samples_per_rev
+    if tsa.shape[-1] != L:
+        raise ValueError(f"TSA rows have {tsa.shape[-1]} samples, expected samples_per_rev = {L}")
+    masks, band = _masks(st, tsa.dtype, tsa.device)
+    floor = CONSTANT_RTOL * tsa.abs().amax(-1)
+    T = torch.view_as_real(torch.fft.rfft(tsa, dim=-1))  # [R, L/2+1, 2]
+    hilb = torch.stack([T[..., 1], -T[..., 0]], -1) * band[:, None]  # -i * T on the band
+    spec = torch.cat([T[:, None] * masks, hilb[:, None]], 1)  # [R, 5, L/2+1, 2]
+    sig = torch.fft.irfft(torch.view_as_complex(spec), n=L, dim=-1)  # [R, 5, L]
+    regular, residual, difference = sig[:, 0], sig[:, 1], sig[:, 2]
+    envelope = torch.hypot(sig[:, 3], sig[:, 4])  # |band-pass + i Hilbert(band-pass)|
+    orders = torch.as_tensor(st.mesh_orders(), device=tsa.device)
+    scale = torch.full((orders.numel(),), 2.0 / L, dtype=tsa.dtype, device=tsa.device)
+    if st.mesh_orders()[-1] == L // 2:
+        scale[-1] = 1.0 / L  # the Nyquist bin is not doubled
+    mesh_amp = (torch.linalg.vector_norm(T[:, orders], dim=-1) * scale).sum(-1)
+    fm0 = _ratio_or_zero(tsa.amax(-1) - tsa.amin(-1), mesh_amp, floor)
+    fm4, m6a, m8a = _moment_ratios(difference, (2, 3, 4), floor)
+    na4, nb4 = _moment_ratios(torch.stack([residual, envelope], 1), (2,), floor[:, None])[0].unbind(1)
+    rms_d = difference.square().mean(-1).sqrt()
+    rms_r = regular.square().mean(-1).sqrt()
+    er = _ratio_or_zero(rms_d, rms_r, floor)
+    z = st.teeth
+    sb = torch.linalg.vector_norm(T[:, [z - 1, z + 1]], dim=-1).sum(-1) * (2.0 / L)
+    slf = _ratio_or_zero(sb, (tsa - tsa.mean(-1, keepdim=True)).square().mean(-1).sqrt(), floor)
+    return torch.stack([fm0, fm4, na4, nb4, m6a, m8a, er, slf], dim=-1)
+
+
+def compute_gear_metrics(
+    x: torch.Tensor | np.ndarray,
+    fs_hz: float,
+    shaft_hz: float | np.ndarray | torch.Tensor,
+    settings: GearSettings | None = None,
+    *,
+    chunk_rows: int = CHUNK_ROWS,
+) -> torch.Tensor | np.ndarray:
+    """The 8 gear metrics of every (window, channel): ``[B, C, N] -> [B, C, 8]`` (float64).
+
+    ``shaft_hz`` is the speed of the shaft carrying the monitored gear: one value, or one per
+    window.  Each window is resampled over the ``R`` whole revolutions it holds (windows with
+    the same ``R`` are batched together, so a window's metrics never depend on the batch it
+    came in); windows with fewer than ``settings.min_revolutions`` are refused.  A numpy
+    input gives a numpy output."""
+    as_numpy = isinstance(x, np.ndarray)
+    xt = torch.from_numpy(x) if as_numpy else x
+    if not torch.is_tensor(xt) or xt.ndim != 3:
+        raise ValueError(f"x must be a tensor/array [batch, channels, samples], got {getattr(xt, 'shape', type(xt))}")
+    st = settings if settings is not None else GearSettings()
+    xt = xt.to(torch.float64)
+    b, c, n = xt.shape
+    hz = np.broadcast_to(np.asarray(shaft_hz.detach().cpu() if torch.is_tensor(shaft_hz) else shaft_hz,
+                                    dtype=np.float64).reshape(-1), (b,)) if b else np.zeros(0)
+    out = torch.empty(b, c, N_GEAR_METRICS, dtype=torch.float64, device=xt.device)
+    if b == 0:
+        return out.numpy() if as_numpy else out
+    check_revolutions(n, fs_hz, hz, st.min_revolutions)
+    revs = revolutions_in_window(n, fs_hz, hz)  # per window: the result does not depend on the batch
+    step = max(1, int(chunk_rows) // max(c, 1))
+    for r in np.unique(revs):
+        rows = np.flatnonzero(revs == r)
+        for s in range(0, rows.size, step):
+            part = rows[s : s + step]
+            if part[-1] - part[0] == part.size - 1:  # contiguous rows: slice, no copy
+                sel = slice(int(part[0]), int(part[-1]) + 1)
+            else:
+                sel = torch.as_tensor(part, device=xt.device)
+            xa = resample_to_angle(xt[sel], fs_hz, torch.as_tensor(hz[part], device=xt.device), st.samples_per_rev, int(r))
+            tsa = synchronous_average(xa, st.samples_per_rev)
+            out[sel] = metrics_from_tsa(tsa.reshape(-1, st.samples_per_rev), st).reshape(-1, c, N_GEAR_METRICS)
+    return out.numpy() if as_numpy else out
+
+
+def gear_metrics_one_speed(x: torch.Tensor, fs_hz: float, shaft_hz: float, settings: GearSettings | None = None) -> torch.Tensor:
+    """:func:`compute_gear_metrics` for one speed shared by every window, in one pass with no
+    Python loop over the batch (traceable: the batch size stays dynamic in TorchScript/ONNX)."""
+    st = settings if settings is not None else GearSettings()
+    b, c, n = x.shape
+    revs = check_revolutions(int(n), fs_hz, float(shaft_hz), st.min_revolutions)
+    xa = resample_to_angle(x.to(torch.float64), fs_hz, float(shaft_hz), st.samples_per_rev, revs)
+    tsa = synchronous_average(xa, st.samples_per_rev)
+    return metrics_from_tsa(tsa.reshape(-1, st.samples_per_rev), st).reshape(b, c, N_GEAR_METRICS)
+
+
+# -- numpy/scipy reference (one window at a time) ------------------------------------------------
+def _ref_ratio(num: float, den: float, floor: float) -> float:
+    return 0.0 if den <= floor else float(num / den)
+
+
+def _ref_moment(s: np.ndarray, power: int, floor: float) -> float:
+    from scipy import stats
+
+    if np.std(s) <= floor:
+        return 0.0
+    if power == 2:
+        return float(stats.kurtosis(s, fisher=False, bias=True))
+    return float(stats.moment(s, 2 * power) / stats.moment(s, 2) ** power)
+
+
+def tsa_reference(window: np.ndarray, fs_hz: float, shaft_hz: float, settings: GearSettings, n_revs: int) -> np.ndarray:
+    """numpy TSA of one 1-D window: ``np.interp`` at the angle samples, mean over revolutions."""
+    L = settings.samples_per_rev
+    t = np.arange(window.size) / fs_hz
+    t_angle = np.arange(n_revs * L) / (L * shaft_hz)
+    return np.interp(t_angle, t, window).reshape(n_revs, L).mean(0)
+
+
+def gear_metrics_reference(window: np.ndarray, fs_hz: float, shaft_hz: float, settings: GearSettings | None = None) -> np.ndarray:
+    """The 8 metrics of one 1-D window with numpy/scipy (reference of :func:`compute_gear_metrics`)."""
+    from scipy.signal import hilbert
+
+    st = settings if settings is not None else GearSettings()
+    w = np.asarray(window, dtype=np.float64)
+    n_revs = check_revolutions(w.size, fs_hz, shaft_hz, st.min_revolutions)
+    t = tsa_reference(w, fs_hz, shaft_hz, st, n_revs)
+    L = st.samples_per_rev
+    floor = CONSTANT_RTOL * np.max(np.abs(t))
+    T = np.fft.rfft(t)
+    keep_reg = np.zeros(T.size, bool)
+    keep_reg[st.regular_orders()] = True
+    regular = np.fft.irfft(np.where(keep_reg, T, 0), n=L)
+    residual = t - t.mean() - regular
+    drop = keep_reg.copy()
+    drop[0] = True
+    drop[st.sideband_orders()] = True
+    difference = np.fft.irfft(np.where(drop, 0, T), n=L)
+    band = np.zeros(T.size, bool)
+    band[st.envelope_orders()] = True
+    envelope = np.abs(hilbert(np.fft.irfft(np.where(band, T, 0), n=L)))
+    amp = 2.0 * np.abs(T) / L
+    amp[-1] /= 2.0
+    mesh_amp = sum(amp[k] for k in st.mesh_orders())
+    z = st.teeth
+    rms = lambda s: float(np.sqrt(np.mean(s**2)))  # noqa: E731
+    return np.array([
+        _ref_ratio(np.ptp(t), mesh_amp, floor),
+        _ref_moment(difference, 2, floor),
+        _ref_moment(residual, 2, floor),
+        _ref_moment(envelope, 2, floor),
+        _ref_moment(difference, 3, floor),
+        _ref_moment(difference, 4, floor),
+        _ref_ratio(rms(difference), rms(regular), floor),
+        _ref_ratio(amp[z - 1] + amp[z + 1], np.std(t), floor),
+    ])
