@@ -150,13 +150,14 @@ def test_degenerate_windows_give_the_documented_values():
     zero = np.zeros((1, 1, n))
     F = compute_gear_metrics(np.concatenate([const, zero]), FS, 20.0, st)
     np.testing.assert_array_equal(F, 0.0)  # every metric of a constant window is 0
-    # a tone at a non-mesh order: no regular part -> FM0 and ER are the documented 0, all finite
-    t = np.arange(n) / FS
-    tone = np.sin(2 * np.pi * 7 * 20.0 * t)[None, None]
-    G = compute_gear_metrics(tone, FS, 20.0, st)[0, 0]
+    # a TSA holding one tone at a non-mesh order: no regular part -> FM0 and ER are the documented 0
+    st_ = GearSettings()
+    k = np.arange(st_.samples_per_rev)
+    tone = np.sin(2 * np.pi * 7 * k / st_.samples_per_rev)[None]
+    G = metrics_from_tsa(torch.from_numpy(tone), st_).numpy()[0]
     assert np.isfinite(G).all()
     assert G[COL["fm0"]] == 0.0 and G[COL["er"]] == 0.0
-    assert G[COL["fm4"]] == pytest.approx(1.5, rel=1e-6)  # kurtosis of a sine
+    assert G[COL["fm4"]] == pytest.approx(1.5, rel=1e-9)  # kurtosis of a sine
 
 
 # -- revolutions -----------------------------------------------------------------------------------
@@ -172,17 +173,21 @@ def test_short_windows_are_refused_naming_the_revolutions_needed():
 
 
 # -- resampling and TSA ------------------------------------------------------------------------------
-def test_resampling_puts_a_shaft_order_tone_on_the_angle_grid():
-    hz, L, order = 17.3, 512, 5  # 1479.8 samples per revolution: not an integer
+@pytest.mark.parametrize("order", [5, 400])  # 86.5 Hz and 6.9 kHz (0.27 fs)
+def test_resampling_puts_a_shaft_order_tone_on_the_angle_grid(order):
+    hz, L = 17.3, 1024  # 1479.8 samples per revolution: not an integer
     n = 4000
     t = np.arange(n) / FS
     x = torch.from_numpy(np.cos(2 * np.pi * order * hz * t + 0.4)[None, None])
-    xa = resample_to_angle(x, FS, hz, L, 2)
+    xa = resample_to_angle(x, FS, hz, L, 2).numpy()[0, 0]
     want = np.cos(2 * np.pi * order * np.arange(2 * L) / L + 0.4)
-    # linear interpolation error of a tone at 86.5 Hz sampled at 25.6 kHz: <= (pi f / fs)^2 / 2
-    assert np.abs(xa.numpy()[0, 0] - want).max() < 0.5 * (math.pi * order * hz / FS) ** 2 + 1e-12
-    tsa = synchronous_average(xa, L)
-    assert tsa.shape == (1, 1, L)
+    err = np.abs(xa - want)
+    # 16-tap Kaiser sinc: <= 2e-4 of the amplitude up to 0.3 fs away from the window's ends
+    # (a linear interpolation would be off by (pi f / fs)^2 / 2 = 18 % at 0.27 fs)
+    inner = slice(8, 2 * L - 8)
+    assert err[inner].max() < 2e-4
+    assert err.max() < 0.1  # the mirrored ends
+    assert synchronous_average(torch.from_numpy(xa[None, None]), L).shape == (1, 1, L)
 
 
 def test_tsa_reduces_asynchronous_noise_by_the_number_of_revolutions():

@@ -22,6 +22,7 @@ to the mesh harmonics.  See ``docs/features.md``.
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 import torch
@@ -67,19 +68,40 @@ def check_revolutions(n_samples: int, fs_hz: float, shaft_hz, min_revolutions: i
     return int(revs)
 
 
+#: Half length of the interpolation kernel (taps per side) and its Kaiser window shape.
+SINC_HALF_TAPS = 8
+KAISER_BETA = 8.0
+
+
+def sinc_weights(d: torch.Tensor) -> torch.Tensor:
+    """Kaiser-windowed sinc kernel at offsets ``d`` (samples), zero for ``|d| >= SINC_HALF_TAPS``."""
+    a = float(SINC_HALF_TAPS)
+    arg = (1.0 - (d / a) ** 2).clamp(min=0.0).sqrt()
+    w = torch.sinc(d) * torch.special.i0(KAISER_BETA * arg) / float(np.i0(KAISER_BETA))
+    return torch.where(d.abs() < a, w, torch.zeros_like(w))
+
+
 def resample_to_angle(
     x: torch.Tensor, fs_hz: float, shaft_hz: torch.Tensor | float, samples_per_rev: int, n_revs: int
 ) -> torch.Tensor:
     """``x [B, C, N]`` -> ``[B, C, n_revs * samples_per_rev]`` at equally spaced shaft angles.
 
     Sample ``k`` of the output is ``x`` at time ``k / (samples_per_rev * shaft_hz[b])`` (angle
-    ``2 pi k / samples_per_rev`` from the window's first sample), by linear interpolation between
-    the two neighbouring samples.  ``shaft_hz`` is one speed for all windows or one per window."""
+    ``2 pi k / samples_per_rev`` from the window's first sample), band-limited interpolation with
+    a 16-tap Kaiser-windowed sinc (beta = 8; error <= 2e-4 of the amplitude up to 0.3 fs, 0.15 % at
+    0.35 fs; the simulated signals are anti-aliased to fs / 2.56 = 0.39 fs), its weights
+    normalised to sum 1 (unit DC gain).  The window is
+    mirrored at its ends for the kernel (the first and last 8 samples are approximate).  A linear
+    interpolation would be wrong by 18 % of the amplitude at 0.2 fs, which the residual and
+    difference signals would read as damage.  ``shaft_hz`` is one speed for all windows or one
+    per window."""
     if x.ndim != 3:
         raise ValueError(f"x must have shape [batch, channels, samples], got {tuple(x.shape)}")
     b, ch, n = x.shape
+    a = SINC_HALF_TAPS
+    if n <= a:
+        raise ValueError(f"windows need more than {a} samples to resample, got {n}")
     m = int(n_revs) * int(samples_per_rev)
-    k = torch.arange(m, dtype=torch.float64, device=x.device)
     if not torch.is_tensor(shaft_hz) and np.ndim(shaft_hz) == 0:
         # one Python speed: no tensor op depends on the batch size (traceable for export)
         speeds = torch.tensor([float(shaft_hz)], dtype=torch.float64, device=x.device)
@@ -90,24 +112,43 @@ def resample_to_angle(
             hz = hz.expand(b)
         if hz.numel() != b:
             raise ValueError(f"shaft_hz must be one value or one per window ({b}), got {hz.numel()}")
-        # positions per distinct speed only (windows of one run or one recording share theirs)
+        # kernels per distinct speed only (windows of one run or one recording share theirs)
         speeds, which = torch.unique(hz, return_inverse=True)
-    pos = k[None, :] * (float(fs_hz) / (float(samples_per_rev) * speeds[:, None]))  # sample positions
-    pos = pos.clamp(0.0, max(n - 1.0, 0.0))
-    lo = pos.to(torch.int64).clamp(max=max(n - 2, 0))  # floor (pos >= 0); lo + 1 <= n - 1
-    frac = (pos - lo.to(torch.float64)).to(x.dtype)
-    if speeds.numel() == 1:  # one index pattern for every row
-        rows = x.reshape(-1, n)  # 2-D index_select is much faster than along dim 2 of a 3-D tensor
-        x0 = rows.index_select(1, lo[0])
-        x1 = rows.index_select(1, (lo[0] + 1).clamp(max=n - 1))
-        return torch.lerp(x0, x1, frac[0]).reshape(b, ch, m)
-    # flat indices into x viewed as rows [B * C, N]
-    base = (torch.arange(b * ch, device=x.device) * n).reshape(b, ch, 1)
-    idx = (base + lo[which][:, None, :]).reshape(-1)
-    flat = x.reshape(-1)
-    x0 = flat[idx].reshape(b, ch, m)
-    x1 = flat[(idx + 1).clamp(max=flat.numel() - 1)].reshape(b, ch, m)
-    return torch.lerp(x0, x1, frac[which][:, None, :])
+    out = None
+    for s_i in range(speeds.numel()):
+        op = _interpolation_operator(n, float(fs_hz), speeds[s_i], int(samples_per_rev), m, x.dtype)
+        if which is None or speeds.numel() == 1:
+            return _apply_operator(op, x, m)
+        if out is None:
+            out = torch.empty(b, ch, m, dtype=x.dtype, device=x.device)
+        sel = (which == s_i).nonzero().reshape(-1)
+        out[sel] = _apply_operator(op, x[sel], m)
+    return out
+
+
+def _interpolation_operator(n: int, fs_hz: float, speed: torch.Tensor, samples_per_rev: int, m: int, dtype) -> torch.Tensor:
+    """Sparse CSR ``[m, n + 2a]``: row ``k`` holds the 2a kernel weights of output sample ``k`` over
+    the window padded by ``a`` mirrored samples at each end (unit DC gain)."""
+    a = SINC_HALF_TAPS
+    device = speed.device
+    k = torch.arange(m, dtype=torch.float64, device=device)
+    pos = (k * (fs_hz / (samples_per_rev * speed))).clamp(0.0, n - 1.0)  # sample positions
+    base = pos.floor()
+    taps = torch.arange(-a + 1, a + 1, dtype=torch.float64, device=device)  # 2a taps
+    w = sinc_weights(pos[:, None] - (base[:, None] + taps))  # [m, 2a]
+    w = (w / w.sum(-1, keepdim=True)).to(dtype)
+    cols = (base.to(torch.int64)[:, None] + torch.arange(1, 2 * a + 1, device=device)).reshape(-1)
+    crow = torch.arange(0, 2 * a * m + 1, 2 * a, device=device)
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="Sparse CSR tensor support is in beta")
+        return torch.sparse_csr_tensor(crow, cols, w.reshape(-1), (m, n + 2 * a), check_invariants=False)
+
+
+def _apply_operator(op: torch.Tensor, x: torch.Tensor, m: int) -> torch.Tensor:
+    a = SINC_HALF_TAPS
+    b, ch, n = x.shape
+    padded = torch.nn.functional.pad(x.reshape(-1, 1, n), (a, a), mode="reflect").reshape(-1, n + 2 * a)
+    return (op @ padded.T.contiguous()).T.reshape(b, ch, m)
 
 
 def synchronous_average(x_angle: torch.Tensor, samples_per_rev: int) -> torch.Tensor:

@@ -34,7 +34,7 @@ is 0 (as the kurtosis of the 13 indicators), and a ratio whose denominator is at
 of a constant window).  A constant window therefore gives 0 for every metric.
 
 :func:`compute_gear_metrics` is the batched torch path; :func:`gear_metrics_reference` computes the
-same definitions for one window with numpy/scipy (``np.interp``, ``np.fft``,
+same definitions for one window with numpy/scipy (``np.sinc`` interpolation, ``np.fft``,
 ``scipy.signal.hilbert``, ``scipy.stats``); the tests hold them to each other.
 """
 
@@ -289,11 +289,23 @@ def _ref_moment(s: np.ndarray, power: int, floor: float) -> float:
 
 
 def tsa_reference(window: np.ndarray, fs_hz: float, shaft_hz: float, settings: GearSettings, n_revs: int) -> np.ndarray:
-    """numpy TSA of one 1-D window: ``np.interp`` at the angle samples, mean over revolutions."""
+    """numpy TSA of one 1-D window: Kaiser-windowed sinc interpolation at the angle samples
+    (``np.sinc``, ``np.i0``, mirrored ends as ``np.pad(mode="reflect")``), mean over revolutions."""
+    from gearnet.features.angle import KAISER_BETA, SINC_HALF_TAPS
+
+    a = SINC_HALF_TAPS
     L = settings.samples_per_rev
-    t = np.arange(window.size) / fs_hz
-    t_angle = np.arange(n_revs * L) / (L * shaft_hz)
-    return np.interp(t_angle, t, window).reshape(n_revs, L).mean(0)
+    n = window.size
+    pos = np.clip(np.arange(n_revs * L) * fs_hz / (L * shaft_hz), 0.0, n - 1.0)
+    base = np.floor(pos)
+    idx = base[:, None] + np.arange(-a + 1, a + 1)[None, :]
+    d = pos[:, None] - idx
+    w = np.sinc(d) * np.i0(KAISER_BETA * np.sqrt(np.clip(1 - (d / a) ** 2, 0, None))) / np.i0(KAISER_BETA)
+    w[np.abs(d) >= a] = 0.0
+    w /= w.sum(1, keepdims=True)
+    padded = np.pad(window, a, mode="reflect")
+    values = (padded[idx.astype(np.int64) + a] * w).sum(1)
+    return values.reshape(n_revs, L).mean(0)
 
 
 def gear_metrics_reference(window: np.ndarray, fs_hz: float, shaft_hz: float, settings: GearSettings | None = None) -> np.ndarray:

@@ -1,0 +1,74 @@
+# Fault-size detectability study (`gearnet detectability`, docs/features.md "Detectability study").
+# For every fault a severity grid, crossed with SNR levels and feature sets: healthy vs that fault
+# at that size, accuracy as mean +- t-based 95 % CI over repeated grouped splits (by run).
+# Plus six-class diagnosis at one SNR with two feature sets on the same splits.
+# Overrides on the command line: `gearnet detectability study.repeats=3 data.segments_per_class=20`.
+defaults:
+  - data: simulated
+  - physics: default
+  - paths: default
+  - _self_
+
+seed: 42
+# No Hydra run here (the command composes the config itself): outputs go to study.out_dir.
+paths:
+  output_dir: ${study.out_dir}
+
+# Simulated data of every cell (the rest of configs/data/simulated.yaml applies): 0.2 s segments
+# (4 pinion revolutions at 1200 rpm, so the TSA averages 4 and a -2 % speed still holds 3),
+# runs of 1 s (5 segments), +-10 % load and +-2 % speed between runs so classes have spread.
+data:
+  name: detectability
+  segments_per_class: 40
+  segment_s: 0.2
+  run_s: 1.0
+  load_jitter: 0.1
+  speed_jitter: 0.02
+  noise_snr_db: null   # noise is added by the study, per run, at each study.snr_db level
+  n_jobs: 1
+
+study:
+  # Output folder; a timestamped subfolder is created unless study.overwrite_dir=true.
+  out_dir: ${paths.log_dir}/detectability
+  # SNR levels in dB; null = noise-free (infinite SNR).  White noise per run, sigma^2 = P / 10^(SNR/10)
+  # with P the run's mean square (as the generator's data.noise_snr_db).
+  snr_db: [null, 30, 20, 10]
+  feature_sets: [paper, gear]
+  # Fisher top-k of each set (fitted on the training split of each repeat), then the classifier.
+  k: 3
+  classifier:
+    _target_: sklearn.ensemble.RandomForestClassifier
+    n_estimators: 60
+    max_depth: 8
+    n_jobs: 1
+  # Repeated grouped splits: StratifiedGroupKFold(n_folds, shuffle) by run, first fold as test,
+  # one shuffle seed per repeat (the same splits for every SNR and feature set of a cell).
+  repeats: 5
+  n_folds: 4
+  # A severity counts as detected when the mean accuracy reaches this.
+  detect_threshold: 0.9
+  # Severity grids: make_fault(<fault>, <param>=value, **fixed).  `param` is plotted on the x axis
+  # (values in SI units; lengths shown in mm).  broken.loss_fraction (1.0 = missing tooth) needs the
+  # partial-breakage physics; without it only loss_fraction = 1.0 (the missing tooth) is run.
+  faults:
+    crack:   {param: depth_m, values: [0.5e-3, 1.17e-3, 2.34e-3, 3.5e-3], fixed: {}}
+    chipped: {param: height_m, values: [1.0e-3, 2.0e-3, 3.0e-3, 4.0e-3], fixed: {width_m: 8.0e-3}}
+    pitting: {param: count, values: [1, 2, 4, 8], fixed: {}}
+    wear:    {param: depth_m, values: [0.05e-3, 0.1e-3, 0.2e-3, 0.4e-3], fixed: {}}
+    broken:  {param: loss_fraction, values: [0.25, 0.5, 0.75, 1.0], fixed: {}}
+  # Six-class diagnosis (data.classes of configs/data/simulated.yaml) at one SNR, two sets.
+  diagnosis:
+    enabled: true
+    snr_db: 20
+    feature_sets: [paper, all]
+    k: 6
+    segments_per_class: 40
+  # Angle-domain settings of the gear metrics (as features.gear of train.py).
+  gear:
+    teeth: 19
+    samples_per_rev: 1024
+    min_revolutions: 2
+    shaft_harmonics: 2
+    sidebands: 1
+    envelope_half_band: null
+  progress: true

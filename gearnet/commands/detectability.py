@@ -1,0 +1,56 @@
+"""``gearnet detectability``: the fault-size detectability study (configs/detectability.yaml)."""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import pathlib
+
+DESCRIPTION = """\
+For every fault a severity grid (configs/detectability.yaml, study.faults) crossed with SNR levels
+(study.snr_db) and feature sets (study.feature_sets: paper = the 13 indicators, gear = the 8 TSA
+gear metrics): detection of healthy vs that fault at that size, as mean and t-based 95 % CI over
+repeated grouped splits; plus six-class diagnosis at one SNR with two sets on the same splits.
+Writes a table (md + csv), the smallest severity detected at >= 90 %, one plot per fault and the
+resolved config into study.out_dir/<date_time>/ (or --out).
+
+examples:
+  gearnet detectability                                  # the default study (~10 min on 2 cores)
+  gearnet detectability study.repeats=3 'study.snr_db=[null,20]' data.segments_per_class=20
+"""
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    p = subparsers.add_parser(
+        "detectability", help="fault-size detectability curves (severity x SNR x feature set)",
+        description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--out", type=pathlib.Path, default=None, help="output folder (default: study.out_dir/<date_time>)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("overrides", nargs="*", help="Hydra overrides of configs/detectability.yaml (key=value)")
+    return p
+
+
+def run(args) -> int:
+    from omegaconf import open_dict
+
+    from gearnet.config import compose
+    from gearnet.studies.detectability import run_study
+
+    try:
+        cfg = compose(list(args.overrides), config_name="detectability")
+    except Exception as exc:  # Hydra override/compose errors -> one-line message
+        if exc.__class__.__module__.startswith(("hydra", "omegaconf")):
+            raise ValueError(f"bad override(s) {list(args.overrides)}: {exc}") from None
+        raise
+    if args.no_progress:
+        with open_dict(cfg):
+            cfg.study.progress = False
+    out = args.out
+    if out is None:
+        stamp = datetime.datetime.now().strftime("%Y-%m-%d_%H-%M-%S")
+        out = pathlib.Path(cfg.study.out_dir) / stamp
+    if out.exists() and any(out.iterdir()):
+        raise FileExistsError(f"{out} exists and is not empty; choose another --out")
+    run_study(cfg, out)
+    return 0

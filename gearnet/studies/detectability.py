@@ -1,0 +1,379 @@
+"""Fault-size detectability: accuracy of healthy-vs-fault detection against severity, SNR and feature set.
+
+For every fault of ``study.faults`` and every severity of its grid, one noise-free simulated
+store (classes healthy + that fault, ``data`` settings) is generated; then, for every SNR of
+``study.snr_db``, white noise is added per run (``sigma^2 = P / 10^(SNR/10)``, ``P`` the run's
+mean square, as the generator's ``data.noise_snr_db``), the features of every set are computed,
+and ``study.repeats`` grouped splits (scikit-learn ``StratifiedGroupKFold`` by run, one shuffle
+seed per repeat, first fold as test; the same splits for every SNR and set) give the test
+accuracy of: Fisher top-``k`` of the set on the training split -> standardisation -> classifier.
+Each cell reports the mean and the t-based 95 % confidence interval of the mean over repeats.
+
+Outputs (``study.out_dir``): ``detectability.csv`` / ``.md`` (every cell), ``min_severity.csv`` /
+``.md`` (smallest severity whose mean accuracy reaches ``detect_threshold``, per fault, SNR and
+set), one ``<fault>.png`` per fault, ``diagnosis.csv`` / ``.md`` (six-class diagnosis, paired
+sets), ``config.yaml`` (the resolved config; the study is reproducible from it) and
+``summary.json``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+import math
+import os
+import pathlib
+import tempfile
+import time
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+from omegaconf import DictConfig, OmegaConf
+
+log = logging.getLogger("gearnet.detectability")
+
+CI_LEVEL = 0.95
+
+
+# -- statistics ----------------------------------------------------------------------------------
+def mean_ci(values: Sequence[float], level: float = CI_LEVEL) -> tuple[float, float, float]:
+    """Mean and the two-sided t confidence interval of the mean (``(mean, low, high)``);
+    one value gives a zero-width interval."""
+    from scipy import stats
+
+    v = np.asarray(values, dtype=np.float64)
+    m = float(v.mean())
+    if v.size < 2 or float(v.std(ddof=1)) == 0.0:
+        return m, m, m
+    half = float(stats.t.ppf(0.5 + level / 2, v.size - 1) * v.std(ddof=1) / math.sqrt(v.size))
+    return m, m - half, m + half
+
+
+def grouped_splits(y: np.ndarray, groups: np.ndarray, repeats: int, n_folds: int, seed: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    """``repeats`` (train, test) index pairs: the first fold of a shuffled StratifiedGroupKFold each."""
+    from sklearn.model_selection import StratifiedGroupKFold
+
+    n_groups = min(np.unique(groups[y == c]).size for c in np.unique(y))
+    if n_groups < n_folds:
+        raise ValueError(f"study.n_folds = {n_folds} needs at least {n_folds} runs per class, got {n_groups}: "
+                         "raise data.segments_per_class or lower study.n_folds")
+    out = []
+    for r in range(int(repeats)):
+        cv = StratifiedGroupKFold(n_splits=int(n_folds), shuffle=True, random_state=int(seed) + r)
+        out.append(next(iter(cv.split(np.zeros(y.size), y, groups))))
+    return out
+
+
+def add_noise_per_run(x: np.ndarray, runs: np.ndarray, snr_db: float | None, seed: int) -> np.ndarray:
+    """``x [n, C, N]`` plus white noise at ``snr_db`` relative to each run's mean square (None: unchanged)."""
+    if snr_db is None:
+        return x
+    out = x.astype(np.float64, copy=True)
+    rng = np.random.default_rng(seed)
+    for r in np.unique(runs):
+        sel = runs == r
+        power = float(np.mean(out[sel] ** 2))
+        sigma = math.sqrt(power / 10.0 ** (float(snr_db) / 10.0))
+        out[sel] += rng.normal(0.0, sigma, out[sel].shape)
+    return out
+
+
+def fit_score(F: np.ndarray, y: np.ndarray, train: np.ndarray, test: np.ndarray, names: Sequence[str],
+              k: int, classifier: Mapping[str, Any]) -> float:
+    """Fisher top-k on the training rows -> standardisation -> classifier; test accuracy."""
+    from hydra.utils import instantiate
+
+    from gearnet.features import Standardizer, rank_features, select_features
+
+    ranking = rank_features(F[train], y[train], names=names, channels=["y"])
+    sel = select_features(ranking, k=min(int(k), len(names)))
+    scaler = Standardizer().fit(sel.apply(F[train]))
+    model = instantiate(dict(classifier))
+    model.fit(scaler.transform(sel.apply(F[train])), y[train])
+    pred = model.predict(scaler.transform(sel.apply(F[test])))
+    return float(np.mean(pred == y[test]))
+
+
+# -- simulation ------------------------------------------------------------------------------------
+def severity_params(fault: str, spec: Mapping[str, Any], value) -> dict | None:
+    """``make_fault`` parameters of one grid point (checked against the physics); None when the
+    physics' fault has no such parameter -- ``broken.loss_fraction`` before partial breakage
+    exists, where only 1.0 (the missing tooth, the default) maps to ``{}``."""
+    from gearnet.physics.faults import make_fault
+
+    param = str(spec["param"])
+    params = {**dict(spec.get("fixed") or {}), param: value}
+    try:
+        make_fault(fault, **params)
+    except ValueError as exc:
+        if "has no parameter" not in str(exc):
+            raise ValueError(f"study.faults.{fault}: {param}={value!r}: {exc}") from None
+        if fault == "broken" and param == "loss_fraction" and float(value) == 1.0:
+            return dict(spec.get("fixed") or {})
+        return None
+    return params
+
+
+def simulate_cell(cfg: DictConfig, classes: Mapping[str, dict], segments_per_class: int, workdir: pathlib.Path):
+    """Noise-free signals of ``classes`` (``data`` settings): ``(x, y, runs, shaft_hz)``."""
+    from gearnet.features.feature_sets import segment_shaft_hz
+    from gearnet.physics.generator import generate_from_config
+    from gearnet.store import SignalStore
+
+    cell = OmegaConf.create({"data": OmegaConf.to_container(cfg.data, resolve=True),
+                             "physics": OmegaConf.to_container(cfg.physics, resolve=True), "seed": int(cfg.seed)})
+    cell.data.classes = {k: dict(v) for k, v in classes.items()}
+    cell.data.segments_per_class = int(segments_per_class)
+    cell.data.noise_snr_db = None
+    fd, name = tempfile.mkstemp(suffix=".h5", dir=workdir)
+    os.close(fd)
+    path = pathlib.Path(name)
+    try:
+        generate_from_config(cell, path, overwrite=True, progress=False)
+        store = SignalStore(path)
+        x = store.read(np.arange(store.n_segments)).astype(np.float64)
+        y = np.asarray(store.labels, dtype=np.int64)
+        runs = np.asarray(store.run_ids, dtype=np.int64)
+        hz = segment_shaft_hz(store)
+        store.close()
+    finally:
+        path.unlink(missing_ok=True)
+    return x, y, runs, hz
+
+
+def features_all(x: np.ndarray, fs_hz: float, shaft_hz: np.ndarray, gear) -> np.ndarray:
+    """The ``all`` set (13 indicators then 8 gear metrics) of ``x [n, 1, N]`` -> ``[n, 21]``."""
+    from gearnet.features.feature_sets import compute_feature_set
+
+    return compute_feature_set(x, "all", None, gear, fs_hz=fs_hz, shaft_hz=shaft_hz)[:, 0, :]
+
+
+def set_columns(feature_set: str) -> tuple[list[int], tuple[str, ...]]:
+    from gearnet.features.feature_sets import feature_names
+
+    names = feature_names(feature_set)
+    everything = feature_names("all")
+    return [everything.index(n) for n in names], names
+
+
+# -- the study -------------------------------------------------------------------------------------
+@dataclasses.dataclass
+class CellResult:
+    fault: str
+    param: str
+    value: float
+    snr_db: float | None
+    feature_set: str
+    accuracies: list[float]
+
+    @property
+    def summary(self) -> tuple[float, float, float]:
+        return mean_ci(self.accuracies)
+
+
+def _snr_label(snr) -> str:
+    return "inf" if snr is None else f"{float(snr):g}"
+
+
+def _display(param: str, value: float) -> str:
+    return f"{value * 1e3:g} mm" if param.endswith("_m") else f"{value:g}"
+
+
+def run_study(cfg: DictConfig, out_dir: pathlib.Path) -> dict:
+    """Run the whole study described by ``cfg`` (``configs/detectability.yaml``); write its outputs."""
+    from tqdm import tqdm
+
+    from gearnet.features.feature_sets import check_feature_set
+    from gearnet.features.gear_metrics import GearSettings
+
+    st = cfg.study
+    out_dir = pathlib.Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    _atomic_write(out_dir / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
+    gear = GearSettings.from_mapping(OmegaConf.to_container(st.gear, resolve=True))
+    snrs = [None if s is None else float(s) for s in st.snr_db]
+    sets = [check_feature_set(s) for s in st.feature_sets]
+    faults = OmegaConf.to_container(st.faults, resolve=True)
+    classifier = OmegaConf.to_container(st.classifier, resolve=True)
+    seed = int(cfg.seed)
+    fs = float(cfg.data.fs_hz)
+    plan, skipped = [], []
+    for fault, spec in faults.items():
+        if fault == "healthy":
+            raise ValueError("study.faults: 'healthy' is the reference class, not a fault to grade")
+        for value in spec["values"]:
+            params = severity_params(fault, spec, value)
+            if params is None:
+                skipped.append(f"{fault}.{spec['param']}={value}")
+            else:
+                plan.append((fault, spec, value, params))
+    if skipped:
+        print(f"[gearnet] detectability: the physics has no {', '.join(sorted({s.split('=')[0] for s in skipped}))}; "
+              f"skipped {skipped} (only the missing tooth, loss_fraction=1.0, is run)")
+    t0 = time.perf_counter()
+    results: list[CellResult] = []
+    with tempfile.TemporaryDirectory(dir=out_dir, prefix=".sim-") as tmp:
+        bar = tqdm(plan, desc="detectability", unit="severity", disable=not bool(st.get("progress", True)))
+        for fault, spec, value, params in bar:
+            bar.set_postfix_str(f"{fault} {spec['param']}={value:g}")
+            x, y, runs, hz = simulate_cell(cfg, {"healthy": {}, fault: params}, int(cfg.data.segments_per_class),
+                                           pathlib.Path(tmp))
+            splits = grouped_splits(y, runs, int(st.repeats), int(st.n_folds), seed)
+            for j, snr in enumerate(snrs):
+                xn = add_noise_per_run(x, runs, snr, seed=seed * 1000 + j)
+                F_all = features_all(xn, fs, hz, gear)
+                for fset in sets:
+                    cols, names = set_columns(fset)
+                    F = F_all[:, cols]
+                    accs = [fit_score(F, y, tr, te, names, int(st.k), classifier) for tr, te in splits]
+                    results.append(CellResult(fault, str(spec["param"]), float(value), snr, fset, accs))
+        diagnosis = _diagnosis(cfg, classifier, gear, pathlib.Path(tmp)) if st.diagnosis.get("enabled", True) else []
+    wall = time.perf_counter() - t0
+    minimal = min_severity(results, float(st.detect_threshold))
+    write_outputs(out_dir, results, minimal, diagnosis, faults, snrs, sets, float(st.detect_threshold))
+    summary = {"wall_s": wall, "cells": len(results), "skipped": skipped, "out_dir": str(out_dir),
+               "min_severity": minimal, "diagnosis": [dataclasses.asdict(d) for d in diagnosis]}
+    _atomic_write(out_dir / "summary.json", json.dumps(summary, indent=2, default=float))
+    print(f"[gearnet] detectability: {len(results)} cells in {wall:.0f} s -> {out_dir}")
+    return summary
+
+
+@dataclasses.dataclass
+class DiagnosisResult:
+    feature_set: str
+    snr_db: float | None
+    accuracies: list[float]
+    mean: float
+    ci_low: float
+    ci_high: float
+
+
+def _diagnosis(cfg: DictConfig, classifier, gear, workdir: pathlib.Path) -> list[DiagnosisResult]:
+    """Six-class diagnosis at ``study.diagnosis.snr_db``, every set on the same splits and noise."""
+    d = cfg.study.diagnosis
+    classes = OmegaConf.to_container(cfg.data.classes, resolve=True)
+    x, y, runs, hz = simulate_cell(cfg, {k: dict(v or {}) for k, v in classes.items()},
+                                   int(d.segments_per_class), workdir)
+    snr = None if d.snr_db is None else float(d.snr_db)
+    xn = add_noise_per_run(x, runs, snr, seed=int(cfg.seed) * 1000 + 999)
+    F_all = features_all(xn, float(cfg.data.fs_hz), hz, gear)
+    splits = grouped_splits(y, runs, int(cfg.study.repeats), int(cfg.study.n_folds), int(cfg.seed))
+    out = []
+    for fset in d.feature_sets:
+        cols, names = set_columns(str(fset))
+        accs = [fit_score(F_all[:, cols], y, tr, te, names, int(d.k), classifier) for tr, te in splits]
+        m, lo, hi = mean_ci(accs)
+        out.append(DiagnosisResult(str(fset), snr, accs, m, lo, hi))
+    return out
+
+
+def min_severity(results: Sequence[CellResult], threshold: float) -> list[dict]:
+    """Smallest grid severity whose mean accuracy reaches ``threshold``, per fault, SNR and set
+    (``None`` where no severity of the grid does)."""
+    keys = []
+    for r in results:
+        key = (r.fault, r.snr_db, r.feature_set)
+        if key not in keys:
+            keys.append(key)
+    out = []
+    for fault, snr, fset in keys:
+        cells = sorted((r for r in results if (r.fault, r.snr_db, r.feature_set) == (fault, snr, fset)),
+                       key=lambda r: r.value)
+        hit = next((r for r in cells if r.summary[0] >= threshold), None)
+        out.append({"fault": fault, "param": cells[0].param, "snr_db": snr, "feature_set": fset,
+                    "min_severity": None if hit is None else hit.value,
+                    "accuracy": None if hit is None else hit.summary[0]})
+    return out
+
+
+# -- outputs ---------------------------------------------------------------------------------------
+def _atomic_write(path: pathlib.Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    tmp.write_text(text)
+    tmp.replace(path)
+
+
+def _atomic_savefig(fig, path: pathlib.Path) -> None:
+    tmp = path.with_name(f".{path.stem}.tmp-{os.getpid()}{path.suffix}")
+    fig.savefig(tmp, dpi=110)
+    tmp.replace(path)
+
+
+def write_outputs(out_dir, results, minimal, diagnosis, faults, snrs, sets, threshold) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    rows = ["fault,param,value,snr_db,feature_set,mean_accuracy,ci95_low,ci95_high,repeats"]
+    md = ["| fault | severity | SNR (dB) | set | accuracy (mean, 95 % CI) |", "|---|---|---|---|---|"]
+    for r in results:
+        m, lo, hi = r.summary
+        rows.append(f"{r.fault},{r.param},{r.value:g},{_snr_label(r.snr_db)},{r.feature_set},{m:.4f},{lo:.4f},{hi:.4f},{len(r.accuracies)}")
+        md.append(f"| {r.fault} | {r.param} = {_display(r.param, r.value)} | {_snr_label(r.snr_db)} | {r.feature_set} | "
+                  f"{m:.3f} [{lo:.3f}, {hi:.3f}] |")
+    _atomic_write(out_dir / "detectability.csv", "\n".join(rows) + "\n")
+    _atomic_write(out_dir / "detectability.md", "\n".join(md) + "\n")
+
+    rows = ["fault,param,snr_db,feature_set,min_severity,accuracy"]
+    fault_names = list(dict.fromkeys(m["fault"] for m in minimal))
+    header = "| fault (severity) | SNR (dB) | " + " | ".join(sets) + " |"
+    md = [f"Smallest severity detected at >= {threshold:.0%} mean accuracy (— = none of the grid):", "",
+          header, "|---|---|" + "---|" * len(sets)]
+    for m in minimal:
+        rows.append(f"{m['fault']},{m['param']},{_snr_label(m['snr_db'])},{m['feature_set']},"
+                    f"{'' if m['min_severity'] is None else format(m['min_severity'], 'g')},"
+                    f"{'' if m['accuracy'] is None else format(m['accuracy'], '.4f')}")
+    for fault in fault_names:
+        for snr in snrs:
+            cells = {m["feature_set"]: m for m in minimal if m["fault"] == fault and m["snr_db"] == snr}
+            if not cells:
+                continue
+            param = next(iter(cells.values()))["param"]
+            vals = [("—" if cells[s]["min_severity"] is None else _display(param, cells[s]["min_severity"]))
+                    if s in cells else "" for s in sets]
+            md.append(f"| {fault} ({param}) | {_snr_label(snr)} | " + " | ".join(vals) + " |")
+    _atomic_write(out_dir / "min_severity.csv", "\n".join(rows) + "\n")
+    _atomic_write(out_dir / "min_severity.md", "\n".join(md) + "\n")
+
+    if diagnosis:
+        rows = ["feature_set,snr_db,mean_accuracy,ci95_low,ci95_high,accuracies"]
+        md = ["| set | SNR (dB) | six-class accuracy (mean, 95 % CI) | per split |", "|---|---|---|---|"]
+        for d in diagnosis:
+            rows.append(f"{d.feature_set},{_snr_label(d.snr_db)},{d.mean:.4f},{d.ci_low:.4f},{d.ci_high:.4f},"
+                        + " ".join(f"{a:.4f}" for a in d.accuracies))
+            md.append(f"| {d.feature_set} | {_snr_label(d.snr_db)} | {d.mean:.3f} [{d.ci_low:.3f}, {d.ci_high:.3f}] | "
+                      + ", ".join(f"{a:.3f}" for a in d.accuracies) + " |")
+        _atomic_write(out_dir / "diagnosis.csv", "\n".join(rows) + "\n")
+        _atomic_write(out_dir / "diagnosis.md", "\n".join(md) + "\n")
+
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    styles = ["-", "--", ":", "-."]
+    for fault in fault_names:
+        fig, ax = plt.subplots(figsize=(6.4, 4.2))
+        param = None
+        for i, snr in enumerate(snrs):
+            for j, fset in enumerate(sets):
+                cells = sorted((r for r in results if r.fault == fault and r.snr_db == snr and r.feature_set == fset),
+                               key=lambda r: r.value)
+                if not cells:
+                    continue
+                param = cells[0].param
+                scale = 1e3 if param.endswith("_m") else 1.0
+                xs = [c.value * scale for c in cells]
+                s = np.array([c.summary for c in cells])
+                ax.errorbar(xs, s[:, 0], yerr=[s[:, 0] - s[:, 1], s[:, 2] - s[:, 0]], color=colors[i % len(colors)],
+                            linestyle=styles[j % len(styles)], marker="o", ms=3, capsize=2,
+                            label=f"SNR {_snr_label(snr)} dB, {fset}")
+        ax.axhline(threshold, color="grey", lw=0.8)
+        unit = " (mm)" if param and param.endswith("_m") else ""
+        ax.set_xlabel(f"{fault}: {param}{unit}")
+        ax.set_ylabel("detection accuracy (healthy vs fault)")
+        ax.set_ylim(0.4, 1.02)
+        ax.set_title(f"{fault}: mean and 95 % CI over repeated grouped splits")
+        ax.legend(fontsize=7, ncol=2)
+        fig.tight_layout()
+        _atomic_savefig(fig, out_dir / f"{fault}.png")
+        plt.close(fig)
