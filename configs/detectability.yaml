@@ -41,6 +41,7 @@ study:
     n_estimators: 60
     max_depth: 8
     n_jobs: 1
+    random_state: ${seed}
   # Repeated grouped splits: StratifiedGroupKFold(n_folds, shuffle) by run, first fold as test,
   # one shuffle seed per repeat (the same splits for every SNR and feature set of a cell).
   repeats: 5
@@ -66,7 +67,7 @@ study:
   # Angle-domain settings of the gear metrics (as features.gear of train.py).
   gear:
     teeth: 19
-    samples_per_rev: 1024
+    samples_per_rev: 2048
     min_revolutions: 2
     shaft_harmonics: 2
     sidebands: 1

@@ -175,7 +175,7 @@ def test_short_windows_are_refused_naming_the_revolutions_needed():
 # -- resampling and TSA ------------------------------------------------------------------------------
 @pytest.mark.parametrize("order", [5, 400])  # 86.5 Hz and 6.9 kHz (0.27 fs)
 def test_resampling_puts_a_shaft_order_tone_on_the_angle_grid(order):
-    hz, L = 17.3, 1024  # 1479.8 samples per revolution: not an integer
+    hz, L = 17.3, 2048  # 1479.8 samples per revolution: not an integer
     n = 4000
     t = np.arange(n) / FS
     x = torch.from_numpy(np.cos(2 * np.pi * order * hz * t + 0.4)[None, None])
@@ -184,7 +184,7 @@ def test_resampling_puts_a_shaft_order_tone_on_the_angle_grid(order):
     err = np.abs(xa - want)
     # 16-tap Kaiser sinc: <= 2e-4 of the amplitude up to 0.3 fs away from the window's ends
     # (a linear interpolation would be off by (pi f / fs)^2 / 2 = 18 % at 0.27 fs)
-    inner = slice(8, 2 * L - 8)
+    inner = slice(16, 2 * L - 16)  # 16 outputs = 11.6 input samples, past the 8-tap half kernel
     assert err[inner].max() < 2e-4
     assert err.max() < 0.1  # the mirrored ends
     assert synchronous_average(torch.from_numpy(xa[None, None]), L).shape == (1, 1, L)
@@ -218,3 +218,8 @@ def test_gear_settings_reject_bad_values():
         GearSettings(samples_per_rev=50)
     with pytest.raises(ValueError, match="unknown features.gear key"):
         GearSettings.from_mapping({"teth": 19})
+
+
+def test_an_angle_grid_coarser_than_the_time_grid_is_refused():
+    with pytest.raises(ValueError, match=r"samples_per_rev = 1024 is below the 1280.0 samples of one revolution.*>= 1280"):
+        compute_gear_metrics(np.zeros((1, 1, 2560)), FS, 20.0, GearSettings(samples_per_rev=1024))

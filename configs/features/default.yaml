@@ -31,7 +31,7 @@ set: paper
 # Angle-domain settings of the gear metrics (gearnet.features.GearSettings).
 gear:
   teeth: 19               # teeth of the monitored gear on that shaft (19: the simulated pinion)
-  samples_per_rev: 1024   # angle samples per revolution of the time-synchronous average
+  samples_per_rev: 2048   # angle samples per revolution of the TSA; >= fs / shaft_hz (1280 at 1200 rpm), else refused
   min_revolutions: 2      # windows with fewer whole revolutions are refused (0.1 s at 1200 rpm = 2)
   shaft_harmonics: 2      # shaft orders 1..n counted as regular (removed from the residual)
   sidebands: 1            # sideband orders +-1..+-n about each mesh harmonic removed from the difference signal

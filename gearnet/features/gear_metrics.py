@@ -41,6 +41,7 @@ same definitions for one window with numpy/scipy (``np.sinc`` interpolation, ``n
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Mapping
 from typing import Any
 
@@ -68,7 +69,9 @@ class GearSettings:
     ----------
     teeth : teeth of the monitored gear on the shaft whose speed is given (19: the simulated pinion).
     samples_per_rev : angle samples per revolution of the TSA (even, >= 4 * teeth so that the
-        first mesh harmonic and its sidebands are resolved).
+        first mesh harmonic and its sidebands are resolved, and at least the ``fs / shaft_hz``
+        time samples of a revolution: a coarser angle grid would alias the signal's upper band
+        onto non-mesh orders, which the residual and difference signals read as damage).
     min_revolutions : whole revolutions a window must hold (the TSA averages them); shorter
         windows are refused, naming this number.
     shaft_harmonics : shaft orders ``1..shaft_harmonics`` counted as regular (removed from the
@@ -80,7 +83,7 @@ class GearSettings:
     """
 
     teeth: int = 19
-    samples_per_rev: int = 1024
+    samples_per_rev: int = 2048
     min_revolutions: int = 2
     shaft_harmonics: int = 2
     sidebands: int = 1
@@ -144,6 +147,19 @@ class GearSettings:
 
     def envelope_orders(self) -> list[int]:
         return list(range(self.teeth - self.half_band, self.teeth + self.half_band + 1))
+
+
+def check_angle_grid(fs_hz: float, shaft_hz, settings: GearSettings) -> None:
+    """Refuse an angle grid coarser than the time grid (it would alias; see :class:`GearSettings`)."""
+    slowest = float(np.min(np.asarray(shaft_hz, dtype=np.float64)))
+    per_rev = float(fs_hz) / slowest
+    if settings.samples_per_rev < per_rev * (1 - 1e-9):
+        need = 1 << int(math.ceil(math.log2(per_rev)))
+        raise ValueError(
+            f"features.gear.samples_per_rev = {settings.samples_per_rev} is below the {per_rev:.1f} samples of one "
+            f"revolution ({fs_hz:g} Hz / {slowest:g} Hz): the angle grid would alias the signal; set "
+            f"features.gear.samples_per_rev >= {int(math.ceil(per_rev))} (e.g. {need + need % 2})"
+        )
 
 
 def _masks(st: GearSettings, dtype, device) -> torch.Tensor:
@@ -246,6 +262,7 @@ def compute_gear_metrics(
     if b == 0:
         return out.numpy() if as_numpy else out
     check_revolutions(n, fs_hz, hz, st.min_revolutions)
+    check_angle_grid(fs_hz, hz, st)
     revs = revolutions_in_window(n, fs_hz, hz)  # per window: the result does not depend on the batch
     step = max(1, int(chunk_rows) // max(c, 1))
     for r in np.unique(revs):
@@ -268,6 +285,7 @@ def gear_metrics_one_speed(x: torch.Tensor, fs_hz: float, shaft_hz: float, setti
     st = settings if settings is not None else GearSettings()
     b, c, n = x.shape
     revs = check_revolutions(int(n), fs_hz, float(shaft_hz), st.min_revolutions)
+    check_angle_grid(fs_hz, float(shaft_hz), st)
     xa = resample_to_angle(x.to(torch.float64), fs_hz, float(shaft_hz), st.samples_per_rev, revs)
     tsa = synchronous_average(xa, st.samples_per_rev)
     return metrics_from_tsa(tsa.reshape(-1, st.samples_per_rev), st).reshape(b, c, N_GEAR_METRICS)
@@ -315,6 +333,7 @@ def gear_metrics_reference(window: np.ndarray, fs_hz: float, shaft_hz: float, se
     st = settings if settings is not None else GearSettings()
     w = np.asarray(window, dtype=np.float64)
     n_revs = check_revolutions(w.size, fs_hz, shaft_hz, st.min_revolutions)
+    check_angle_grid(fs_hz, shaft_hz, st)
     t = tsa_reference(w, fs_hz, shaft_hz, st, n_revs)
     L = st.samples_per_rev
     floor = CONSTANT_RTOL * np.max(np.abs(t))
