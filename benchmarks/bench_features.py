@@ -10,7 +10,13 @@ threads (default 1), on ``GEARNET_BENCH_DEVICE`` (default ``cpu``; e.g. ``cuda``
   runs per chunk, summed over the chunks);
 - a per-segment numpy/scipy.stats loop on a subset, scaled to the full count -> speed-up ratio
   (target >= 20x);
-- one plain pass over the same chunks, ``x.square().sum(-1)`` -> rate ratio (target >= 0.5).
+- one plain pass over the same chunks, ``x.square().sum(-1)`` -> rate ratio (target >= 0.5);
+- the 8 TSA gear metrics (``features.set=gear``, :func:`gearnet.features.compute_gear_metrics`) on
+  ``GEARNET_BENCH_GEAR_SEGMENTS`` (default 4000) windows of 0.1 s at 25.6 kHz, once at one shaft
+  speed (20 Hz) and once with 16 runs of different speeds (20 to 20.8 Hz), against the per-window
+  numpy/scipy reference (:func:`gearnet.features.gear_metrics.gear_metrics_reference`: numpy sinc
+  interpolation, ``np.fft``, ``scipy.signal.hilbert``, ``scipy.stats``) on a subset, scaled ->
+  speed-up ratio (target >= 20x).
 """
 
 from __future__ import annotations
@@ -124,6 +130,40 @@ def main() -> None:
     print(f"RATIO rate vs one plain pass: {t_plain / t_comp:.2f} (target >= 0.50; median of the "
           f"{len(pair_ratios)} interleaved pairs {np.median(pair_ratios):.2f}, range "
           f"{min(pair_ratios):.2f}-{max(pair_ratios):.2f}); eager: {t_plain / t_eager:.2f}")
+    gear_main()
+
+
+def gear_main() -> None:
+    """The gear set against the per-window numpy loop, in the same run."""
+    from gearnet.features.gear_metrics import GearSettings, compute_gear_metrics, gear_metrics_reference
+
+    n_seg = int(os.environ.get("GEARNET_BENCH_GEAR_SEGMENTS", 4000))
+    fs, st = 25600.0, GearSettings()
+    g = torch.Generator().manual_seed(7)
+    t = torch.arange(SAMPLES, dtype=torch.float64) / fs
+    x = torch.randn(n_seg, 1, SAMPLES, generator=g, dtype=torch.float64) * 0.3
+    x += torch.sin(2 * torch.pi * 380.0 * t) + 0.4 * torch.sin(2 * torch.pi * 760.0 * t)
+    x[:, :, ::1280] += 3.0
+    speeds = {"one speed (20 Hz)": np.full(n_seg, 20.0),
+              "16 runs at 20 to 20.8 Hz": np.repeat(20.0 * (1 + 0.04 * np.linspace(0, 1, 16)), -(-n_seg // 16))[:n_seg]}
+    print(f"gear set: {n_seg} windows x {SAMPLES} samples (float64), {st.samples_per_rev} angle samples per revolution")
+    for name, hz in speeds.items():
+        compute_gear_metrics(x[:64], fs, hz[:64], st)  # warm-up
+        times = []
+        for _ in range(REPEATS):
+            t0 = time.perf_counter()
+            F = compute_gear_metrics(x, fs, hz, st)
+            times.append(time.perf_counter() - t0)
+        t_torch = float(np.median(times))
+        n_loop = 100
+        idx = np.linspace(0, n_seg - 1, n_loop).astype(int)
+        t0 = time.perf_counter()
+        ref = np.stack([gear_metrics_reference(x[i, 0].numpy(), fs, hz[i], st) for i in idx])
+        t_loop = (time.perf_counter() - t0) * n_seg / n_loop
+        err = np.max(np.abs(F[idx, 0].numpy() - ref) / np.maximum(np.abs(ref), 1e-12))
+        print(f"  {name:30s} torch batched {t_torch:7.2f} s ({n_seg / t_torch:8.0f} windows/s, median of {REPEATS}); "
+              f"numpy loop (scaled) {t_loop:7.2f} s ({n_seg / t_loop:6.0f} windows/s); max rel. deviation {err:.1e}")
+        print(f"RATIO gear set, {name}: {t_loop / t_torch:.1f}x vs the per-window numpy loop (target >= 20x)")
 
 
 if __name__ == "__main__":

@@ -82,7 +82,8 @@ def sinc_weights(d: torch.Tensor) -> torch.Tensor:
 
 
 def resample_to_angle(
-    x: torch.Tensor, fs_hz: float, shaft_hz: torch.Tensor | float, samples_per_rev: int, n_revs: int
+    x: torch.Tensor, fs_hz: float, shaft_hz: torch.Tensor | float, samples_per_rev: int, n_revs: int,
+    *, operators: dict | None = None,
 ) -> torch.Tensor:
     """``x [B, C, N]`` -> ``[B, C, n_revs * samples_per_rev]`` at equally spaced shaft angles.
 
@@ -94,7 +95,8 @@ def resample_to_angle(
     mirrored at its ends for the kernel (the first and last 8 samples are approximate).  A linear
     interpolation would be wrong by 18 % of the amplitude at 0.2 fs, which the residual and
     difference signals would read as damage.  ``shaft_hz`` is one speed for all windows or one
-    per window."""
+    per window.  ``operators``: an optional dict the caller owns, reused across calls to keep the
+    sparse interpolation operator of each (length, rate, speed, grid) instead of rebuilding it."""
     if x.ndim != 3:
         raise ValueError(f"x must have shape [batch, channels, samples], got {tuple(x.shape)}")
     b, ch, n = x.shape
@@ -116,7 +118,12 @@ def resample_to_angle(
         speeds, which = torch.unique(hz, return_inverse=True)
     out = None
     for s_i in range(speeds.numel()):
-        op = _interpolation_operator(n, float(fs_hz), speeds[s_i], int(samples_per_rev), m, x.dtype)
+        key = (n, float(fs_hz), float(speeds[s_i]), int(samples_per_rev), m, x.dtype, str(x.device))
+        op = None if operators is None or torch.jit.is_tracing() else operators.get(key)
+        if op is None:
+            op = _interpolation_operator(n, float(fs_hz), speeds[s_i], int(samples_per_rev), m, x.dtype)
+            if operators is not None and not torch.jit.is_tracing():
+                operators[key] = op
         if which is None or speeds.numel() == 1:
             return _apply_operator(op, x, m)
         if out is None:

@@ -58,7 +58,7 @@ from gearnet.features.angle import (
 GEAR_METRICS: tuple[str, ...] = ("fm0", "fm4", "na4", "nb4", "m6a", "m8a", "er", "slf")
 N_GEAR_METRICS = len(GEAR_METRICS)
 CONSTANT_RTOL = 1e-10
-CHUNK_ROWS = 128  # (window x channel) rows per pass: keeps the [rows, 3, L] intermediates small
+CHUNK_ROWS = 256  # (window x channel) rows per pass: keeps the [rows, 3, L] intermediates small
 
 
 @dataclasses.dataclass(frozen=True)
@@ -265,6 +265,7 @@ def compute_gear_metrics(
     check_angle_grid(fs_hz, hz, st)
     revs = revolutions_in_window(n, fs_hz, hz)  # per window: the result does not depend on the batch
     step = max(1, int(chunk_rows) // max(c, 1))
+    operators: dict = {}  # interpolation operator per distinct speed, shared by the chunks of this call
     for r in np.unique(revs):
         rows = np.flatnonzero(revs == r)
         for s in range(0, rows.size, step):
@@ -273,7 +274,8 @@ def compute_gear_metrics(
                 sel = slice(int(part[0]), int(part[-1]) + 1)
             else:
                 sel = torch.as_tensor(part, device=xt.device)
-            xa = resample_to_angle(xt[sel], fs_hz, torch.as_tensor(hz[part], device=xt.device), st.samples_per_rev, int(r))
+            xa = resample_to_angle(xt[sel], fs_hz, torch.as_tensor(hz[part], device=xt.device), st.samples_per_rev,
+                                   int(r), operators=operators)
             tsa = synchronous_average(xa, st.samples_per_rev)
             out[sel] = metrics_from_tsa(tsa.reshape(-1, st.samples_per_rev), st).reshape(-1, c, N_GEAR_METRICS)
     return out.numpy() if as_numpy else out
