@@ -135,7 +135,11 @@ def main() -> None:
 
 def gear_main() -> None:
     """The gear set against the per-window numpy loop, in the same run."""
-    from gearnet.features.gear_metrics import GearSettings, compute_gear_metrics, gear_metrics_reference
+    from gearnet.features.gear_metrics import (
+        GearSettings,
+        compute_gear_metrics,
+        gear_metrics_reference,
+    )
 
     n_seg = int(os.environ.get("GEARNET_BENCH_GEAR_SEGMENTS", 4000))
     fs, st = 25600.0, GearSettings()
