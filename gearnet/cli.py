@@ -23,6 +23,7 @@ SUBCOMMANDS: dict[str, tuple[str, str] | str] = {
     "import": ("import_recordings", "import recordings into a signal store"),
     "predict": ("predict", "predict classes of new recordings with a checkpoint"),
     "export": ("export", "export the inference pipeline (TorchScript or ONNX)"),
+    "detectability": ("detectability", "fault-size detectability study: accuracy vs severity per SNR and feature set"),
 }
 
 

@@ -53,6 +53,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--checkpoint", required=True, help="training checkpoint (.ckpt)")
     p.add_argument("--fs-hz", type=float, default=None,
                    help="sampling rate of the recordings in Hz (required unless a file stores it); must equal the checkpoint's")
+    p.add_argument("--shaft-hz", type=float, default=None,
+                   help="shaft speed in Hz for checkpoints with features.set=gear|all (default: the checkpoint's training speed)")
     p.add_argument("--overlap", type=float, default=0.0, help="window overlap fraction in [0, 1) (default 0)")
     p.add_argument("--variable", default=None, help="MATLAB variable holding the signals")
     p.add_argument("--skip-bad", action="store_true", help="report and skip files that cannot be used")
@@ -171,6 +173,7 @@ def run(args) -> int:
     files = args.files or scorer.files
     for f in files if scorer is not None else ():
         scorer.label_of(f)  # every file has a label, checked before anything is written
+    pipeline.set_shaft_hz(args.shaft_hz)
     n_ok, skipped = 0, []
     with output_stream(args.out, inputs=[*files, *inputs], overwrite=args.overwrite, default=sys.stdout) as out:
         for f in files:

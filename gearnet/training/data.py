@@ -6,7 +6,8 @@ Order of operations (nothing sees the test split before the model is fitted):
    replaced by something else silently);
 2. the task's label view (detection merges every fault class into "faulty");
 3. a split grouped by run / recording block (``data.protocol``), saved as ``split.json``;
-4. the 13 indicators per segment and channel (batched torch path);
+4. the features of ``features.set`` per segment and channel (batched torch path): the 13
+   indicators (``paper``), the 8 TSA gear metrics (``gear``) or both (``all``);
 5. the Fisher ranking on the **training** split only, saved as ``fisher_ranking.csv``, and the
    top ``features.k`` (or ``features.names``);
 6. scaling (``features.scaling``: standard, robust, quantile or log) fitted on the training split.
@@ -192,12 +193,17 @@ def prepare_data(cfg: DictConfig, out: pathlib.Path, seed: int | None = None) ->
         store.channel_names,
     )
     channels = [store.channel_names[i] for i in channel_idx]
-    n_candidates = len(channels) * 13
+    from gearnet.features import feature_sets
+
+    feature_set, gear, shaft_hz = feature_sets.from_config(feat_cfg, store, cfg.data.get("shaft_hz"))
+    set_names = feature_sets.feature_names(feature_set)
+    n_per = len(set_names)
+    n_candidates = len(channels) * n_per
     k = feat_cfg.get("k")
     if feat_cfg.get("names") is None and (k is None or not 1 <= int(k) <= n_candidates):
         raise ValueError(
-            f"features.k={k!r} is out of range: {len(channels)} channel(s) x 13 indicators give "
-            f"{n_candidates} candidates, so k must be in [1, {n_candidates}]"
+            f"features.k={k!r} is out of range: {len(channels)} channel(s) x {n_per} features "
+            f"(features.set={feature_set}) give {n_candidates} candidates, so k must be in [1, {n_candidates}]"
         )
 
     # Indicators of every segment (each segment's own window only; nothing is fitted here).
@@ -206,6 +212,7 @@ def prepare_data(cfg: DictConfig, out: pathlib.Path, seed: int | None = None) ->
         store, None, settings, batch_size=int(feat_cfg.get("batch_size", 256)),
         backend=feat_cfg.get("backend", "eager"), on_invalid=feat_cfg.get("on_invalid", "raise"),
         cache=bool(feat_cfg.get("cache", True)), return_kept=True,
+        feature_set=feature_set, gear=gear, shaft_hz=shaft_hz,
     )
     F_all = F_all[:, channel_idx, :]
     n_dropped = len(store) - kept.size
@@ -231,7 +238,8 @@ def prepare_data(cfg: DictConfig, out: pathlib.Path, seed: int | None = None) ->
     # Fisher ranking and selection on the training split only.
     F_train = F_all[split_local.train]
     y_train = y_valid[split_local.train]
-    ranking = rank_features(F_train, y_train, channels=channels, criterion=feat_cfg.get("criterion", "pairwise"))
+    ranking = rank_features(F_train, y_train, names=set_names, channels=channels,
+                            criterion=feat_cfg.get("criterion", "pairwise"))
     ranking.to_csv(out / "fisher_ranking.csv")
     names = feat_cfg.get("names")
     selection = select_features(
@@ -247,8 +255,9 @@ def prepare_data(cfg: DictConfig, out: pathlib.Path, seed: int | None = None) ->
     selected_names = selection.labels
     metadata = inference_metadata(
         cfg, store, class_names=class_names, channels=channels, channel_idx=channel_idx,
-        settings=settings, selection=selection, scaler=scaler, protocol=split.protocol,
+        settings=settings, selection=selection, scaler=scaler, protocol=split.protocol, n_per=n_per,
     )
+    metadata.update(feature_sets.checkpoint_entries(feature_set, gear, shaft_hz, kept[split_local.train]))
     metadata["feature_stats"] = training_feature_stats(X["train"])  # for predict's domain guard
     return PreparedData(
         store_path=store_path,
@@ -275,14 +284,15 @@ def prepare_data(cfg: DictConfig, out: pathlib.Path, seed: int | None = None) ->
 
 
 def inference_metadata(cfg: DictConfig, store: SignalStore, *, class_names, channels, channel_idx,
-                       settings, selection, scaler, protocol: str) -> dict[str, Any]:
+                       settings, selection, scaler, protocol: str, n_per: int = 13) -> dict[str, Any]:
     """Everything inference needs, stored in the checkpoint of every model (ANFIS and the
     scikit-learn baselines alike): one place, so a new key reaches all four models.
 
     Only plain values (str, int, float, bool, None, lists, dicts): checkpoints load with
     ``torch.load(weights_only=True)``.
     """
-    mask = [[int(i // 13), int(i % 13)] for i in selection.indices]
+    # (channel, feature) pairs; n_per = candidates per channel (13 paper, 8 gear, 21 all)
+    mask = [[int(i // n_per), int(i % n_per)] for i in selection.indices]
     return {
         "task": cfg.task.name,
         "class_names": list(class_names),
