@@ -64,6 +64,24 @@ def raise_if_terminated() -> None:
         raise Terminated(_received[0])
 
 
+def quiet_pool(context, processes: int, **kwargs):
+    """``context.Pool(processes, **kwargs)`` whose workers start with SIGINT ignored.
+
+    A process started by ``spawn`` runs a fresh interpreter, which installs Python's own SIGINT
+    handler, so a Ctrl-C while the workers still import (before any initializer runs) would
+    print a ``KeyboardInterrupt`` traceback from each.  An ignored signal stays ignored across
+    exec: the pool is therefore created with SIGINT ignored, then the caller's handler is
+    restored.  Use the pool as a context manager, as usual.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        return context.Pool(processes, **kwargs)
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        return context.Pool(processes, **kwargs)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
 def quiet_worker() -> None:
     """Signal dispositions for a worker process: ignore SIGINT, default (silent death) on SIGTERM."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)

@@ -258,14 +258,21 @@ def test_failed_rename_onto_a_folder_leaves_nothing(tmp_path, capsys):
     assert late.is_dir() and not any(late.iterdir()) and _leftovers(tmp_path) == []
 
 
-def test_sigterm_during_simulate_removes_the_temporary_quietly(tmp_path):
-    """Item 10: SIGTERM during `simulate` gave worker tracebacks and left the temporary file."""
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "Ctrl-C"])
+def test_sigterm_during_simulate_removes_the_temporary_quietly(tmp_path, signum):
+    """Item 10: SIGTERM during `simulate` gave worker tracebacks and left the temporary file.
+
+    SIGTERM goes to the main process only (as `kill PID` does); Ctrl-C (SIGINT) to the whole
+    process group, workers included, as a terminal sends it.
+    """
     out = tmp_path / "x.h5"
     env = {**os.environ, "PYTHONPATH": str(ROOT), "OMP_NUM_THREADS": "1"}
     proc = subprocess.Popen(
         [sys.executable, "-m", "gearnet.cli", "simulate", "--out", str(out), "--no-progress",
          "data.segments_per_class=4000", "data.n_jobs=2", "seed=3"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=tmp_path,
+        start_new_session=True,  # its own process group, with SIGINT at its default action
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     try:
         deadline = time.monotonic() + 120
@@ -274,14 +281,17 @@ def test_sigterm_during_simulate_removes_the_temporary_quietly(tmp_path):
         assert _leftovers(tmp_path), "simulate never started writing"
         time.sleep(3.0)  # the worker pool is running by now
         assert proc.poll() is None, "the simulation finished before it could be interrupted"
-        proc.send_signal(signal.SIGTERM)
+        if signum == signal.SIGINT:
+            os.killpg(proc.pid, signum)
+        else:
+            proc.send_signal(signum)
         _, err = proc.communicate(timeout=120)  # EOF only once the workers are gone too
     finally:
         if proc.poll() is None:
             proc.kill()
             proc.wait()
-    assert proc.returncode == 128 + signal.SIGTERM
-    assert "Traceback" not in err and "stopped by SIGTERM" in err
+    assert proc.returncode == 128 + signum
+    assert "Traceback" not in err and ("stopped by SIGTERM" if signum == signal.SIGTERM else "stopped by Ctrl-C") in err
     assert not out.exists() and _leftovers(tmp_path) == []
 
 

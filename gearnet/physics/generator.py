@@ -336,7 +336,7 @@ def simulate_runs(cfg: GeneratorConfig, runs: list[RunSpec]) -> list[np.ndarray]
 def _worker_init() -> None:
     from gearnet.interrupts import quiet_worker
 
-    quiet_worker()  # Ctrl-C/SIGTERM: the parent stops the pool, no worker tracebacks
+    quiet_worker()
     os.environ["OMP_NUM_THREADS"] = "1"
     try:
         from threadpoolctl import threadpool_limits
@@ -397,7 +397,9 @@ def generate(cfg: GeneratorConfig, out_path: str | os.PathLike, *, overwrite: bo
             tqdm(total=total, unit="seg", desc="simulate", disable=not progress) as bar:
         if cfg.n_jobs > 1 and len(tasks) > 1:
             ctx = multiprocessing.get_context("spawn")
-            with ctx.Pool(min(cfg.n_jobs, len(tasks)), initializer=_worker_init) as pool:
+            from gearnet.interrupts import quiet_pool  # Ctrl-C/SIGTERM: no worker tracebacks
+
+            with quiet_pool(ctx, min(cfg.n_jobs, len(tasks)), initializer=_worker_init) as pool:
                 for runs, sigs in zip(tasks, pool.imap(_worker, [(cfg, t) for t in tasks]),
                                       strict=True):
                     _write(writer, cfg, runs, sigs, faults, severities)
