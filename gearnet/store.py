@@ -64,8 +64,9 @@ META_FIELDS: dict[str, Any] = {
 }
 REQUIRED_ATTRS = ("fs_hz", "class_names", "channel_names", "segment_samples")
 HASH_ATTR = "content_sha256"
-#: Up to this many bytes of ``signals``, opening a store verifies their content hash (about
-#: 0.2 s per 100 MB here); larger stores verify on request (``verify=True``).
+#: Up to this many bytes of ``signals``, opening a store verifies their content hash (33 MB:
+#: 0.17 s instead of 0.015 s on the 2-core development machine); larger stores verify on
+#: request (``verify=True``).
 VERIFY_ON_OPEN_BYTES = 512 * 2**20
 _HASH_BLOCK_BYTES = 32 * 2**20
 
