@@ -30,10 +30,11 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 def run(args) -> int:
     import pathlib
 
-    from gearnet.atomic import check_output
+    from gearnet.atomic import check_output, remove_stale_temporaries
     from gearnet.inference import GearnetPipeline, export_pipeline
 
     out = check_output(pathlib.Path(args.out), inputs=[args.checkpoint], overwrite=args.overwrite, what="--out")
+    remove_stale_temporaries(out)
     pipeline = GearnetPipeline.from_checkpoint(args.checkpoint)
     export_pipeline(pipeline, out, args.format)
     print(
