@@ -21,6 +21,7 @@ SUBCOMMANDS: dict[str, str] = {
     "import": "import_recordings",
     "predict": "predict",
     "export": "export",
+    "verify": "verify",
 }
 
 

@@ -144,6 +144,26 @@ def test_a_zeroed_chunk_of_signals_is_detected(tmp_path, with_checksum):
             store.read(slice(16, 24))
 
 
+def test_verify_command_checks_large_stores_on_request(tmp_path, monkeypatch, capsys):
+    """Item 4: above the size checked on open, `gearnet verify` (or verify=True) finds the damage."""
+    import gearnet.store
+
+    path = tmp_path / "s.h5"
+    _write_store(path)
+    assert main(["verify", str(path)]) == 0 and "ok (40 segments" in capsys.readouterr().out
+    with h5py.File(path, "r+") as f:
+        f["signals"][3] = 0.0  # rewritten in place: the chunk's checksum is updated, the hash is not
+    monkeypatch.setattr(gearnet.store, "VERIFY_ON_OPEN_BYTES", 100)  # "a large store"
+    SignalStore(path)  # opening no longer reads the signals
+    assert main(["verify", str(path)]) == 2
+    assert "dataset 'signals' differs" in capsys.readouterr().err
+    with pytest.raises(StoreError, match="'signals' differs"):
+        SignalStore(path, verify=True)
+    with h5py.File(path, "r+") as f:  # as a store written before the hashes existed
+        del f.attrs["content_sha256"]
+    assert main(["verify", str(path)]) == 3 and "no content hashes" in capsys.readouterr().err
+
+
 def test_a_changed_metadata_column_is_detected(tmp_path):
     """Item 4: labels rewritten after the import (here: in place with h5py) are caught on open."""
     path = tmp_path / "s.h5"
