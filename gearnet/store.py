@@ -35,7 +35,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import logging
 import os
 import pathlib
 from collections.abc import Sequence
@@ -47,8 +46,6 @@ import numpy as np
 from gearnet import __version__
 from gearnet.atomic import check_output, commit, remove_stale_temporaries, temporary_path
 from gearnet.interrupts import raise_if_terminated
-
-log = logging.getLogger("gearnet.store")
 
 _STR = h5py.string_dtype(encoding="utf-8")
 META_FIELDS: dict[str, Any] = {
@@ -296,11 +293,15 @@ class SignalStore:
         self.segment_samples = int(self.attrs["segment_samples"])
         self.n_segments = int(f["signals"].shape[0])
         self._meta_cache: dict[str, np.ndarray] = {}
-        if self.attrs.get("n_segments") is not None and int(self.attrs["n_segments"]) != self.n_segments:
-            raise StoreError(f"signal store {self.path} is damaged: {self.n_segments} segments, but "
-                             f"{self.attrs['n_segments']} were written")
         big = f["signals"].size * 4 > VERIFY_ON_OPEN_BYTES
-        self.verify(signals=not big if verify is None else bool(verify))
+        try:
+            if self.attrs.get("n_segments") is not None and int(self.attrs["n_segments"]) != self.n_segments:
+                raise StoreError(f"signal store {self.path} is damaged: {self.n_segments} segments, but "
+                                 f"{self.attrs['n_segments']} were written")
+            self.verify(signals=not big if verify is None else bool(verify))
+        except StoreError:
+            self.close()
+            raise
 
     # -- integrity ---------------------------------------------------------------------------
     def verify(self, signals: bool = True) -> bool:
