@@ -71,7 +71,10 @@ def ensure_store(cfg: DictConfig) -> pathlib.Path:
 
         log.info("data.path %s does not exist: generating it", path)
         print(f"[gearnet] {path} does not exist: generating the simulated dataset (same as `{command}`)")
-        generate_from_config(cfg, path, progress=True)
+        from gearnet.interrupts import exit_on_termination
+
+        with exit_on_termination():  # SIGTERM: the partial file is removed, workers stopped
+            generate_from_config(cfg, path, progress=True)
         return path
     if kind == "spectraquest":
         from gearnet.io.spectraquest import ensure_store as sq_ensure
