@@ -24,6 +24,7 @@ SUBCOMMANDS: dict[str, tuple[str, str] | str] = {
     "predict": ("predict", "predict classes of new recordings with a checkpoint"),
     "export": ("export", "export the inference pipeline (TorchScript or ONNX)"),
     "detectability": ("detectability", "fault-size detectability study: accuracy vs severity per SNR and feature set"),
+    "verify": ("verify", "check a signal store's checksums and content hashes"),
 }
 
 

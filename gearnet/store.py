@@ -35,7 +35,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import logging
 import os
 import pathlib
 from collections.abc import Sequence
@@ -47,8 +46,6 @@ import numpy as np
 from gearnet import __version__
 from gearnet.atomic import check_output, commit, remove_stale_temporaries, temporary_path
 from gearnet.interrupts import raise_if_terminated
-
-log = logging.getLogger("gearnet.store")
 
 _STR = h5py.string_dtype(encoding="utf-8")
 META_FIELDS: dict[str, Any] = {
@@ -64,8 +61,9 @@ META_FIELDS: dict[str, Any] = {
 }
 REQUIRED_ATTRS = ("fs_hz", "class_names", "channel_names", "segment_samples")
 HASH_ATTR = "content_sha256"
-#: Up to this many bytes of ``signals``, opening a store verifies their content hash (about
-#: 0.2 s per 100 MB here); larger stores verify on request (``verify=True``).
+#: Up to this many bytes of ``signals``, opening a store verifies their content hash (33 MB:
+#: 0.17 s instead of 0.015 s on the 2-core development machine); larger stores verify on
+#: request (``verify=True``).
 VERIFY_ON_OPEN_BYTES = 512 * 2**20
 _HASH_BLOCK_BYTES = 32 * 2**20
 
@@ -295,11 +293,15 @@ class SignalStore:
         self.segment_samples = int(self.attrs["segment_samples"])
         self.n_segments = int(f["signals"].shape[0])
         self._meta_cache: dict[str, np.ndarray] = {}
-        if self.attrs.get("n_segments") is not None and int(self.attrs["n_segments"]) != self.n_segments:
-            raise StoreError(f"signal store {self.path} is damaged: {self.n_segments} segments, but "
-                             f"{self.attrs['n_segments']} were written")
         big = f["signals"].size * 4 > VERIFY_ON_OPEN_BYTES
-        self.verify(signals=not big if verify is None else bool(verify))
+        try:
+            if self.attrs.get("n_segments") is not None and int(self.attrs["n_segments"]) != self.n_segments:
+                raise StoreError(f"signal store {self.path} is damaged: {self.n_segments} segments, but "
+                                 f"{self.attrs['n_segments']} were written")
+            self.verify(signals=not big if verify is None else bool(verify))
+        except StoreError:
+            self.close()
+            raise
 
     # -- integrity ---------------------------------------------------------------------------
     def verify(self, signals: bool = True) -> bool:

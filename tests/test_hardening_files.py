@@ -144,6 +144,26 @@ def test_a_zeroed_chunk_of_signals_is_detected(tmp_path, with_checksum):
             store.read(slice(16, 24))
 
 
+def test_verify_command_checks_large_stores_on_request(tmp_path, monkeypatch, capsys):
+    """Item 4: above the size checked on open, `gearnet verify` (or verify=True) finds the damage."""
+    import gearnet.store
+
+    path = tmp_path / "s.h5"
+    _write_store(path)
+    assert main(["verify", str(path)]) == 0 and "ok (40 segments" in capsys.readouterr().out
+    with h5py.File(path, "r+") as f:
+        f["signals"][3] = 0.0  # rewritten in place: the chunk's checksum is updated, the hash is not
+    monkeypatch.setattr(gearnet.store, "VERIFY_ON_OPEN_BYTES", 100)  # "a large store"
+    SignalStore(path)  # opening no longer reads the signals
+    assert main(["verify", str(path)]) == 2
+    assert "dataset 'signals' differs" in capsys.readouterr().err
+    with pytest.raises(StoreError, match="'signals' differs"):
+        SignalStore(path, verify=True)
+    with h5py.File(path, "r+") as f:  # as a store written before the hashes existed
+        del f.attrs["content_sha256"]
+    assert main(["verify", str(path)]) == 3 and "no content hashes" in capsys.readouterr().err
+
+
 def test_a_changed_metadata_column_is_detected(tmp_path):
     """Item 4: labels rewritten after the import (here: in place with h5py) are caught on open."""
     path = tmp_path / "s.h5"
@@ -258,14 +278,21 @@ def test_failed_rename_onto_a_folder_leaves_nothing(tmp_path, capsys):
     assert late.is_dir() and not any(late.iterdir()) and _leftovers(tmp_path) == []
 
 
-def test_sigterm_during_simulate_removes_the_temporary_quietly(tmp_path):
-    """Item 10: SIGTERM during `simulate` gave worker tracebacks and left the temporary file."""
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "Ctrl-C"])
+def test_sigterm_during_simulate_removes_the_temporary_quietly(tmp_path, signum):
+    """Item 10: SIGTERM during `simulate` gave worker tracebacks and left the temporary file.
+
+    SIGTERM goes to the main process only (as `kill PID` does); Ctrl-C (SIGINT) to the whole
+    process group, workers included, as a terminal sends it.
+    """
     out = tmp_path / "x.h5"
     env = {**os.environ, "PYTHONPATH": str(ROOT), "OMP_NUM_THREADS": "1"}
     proc = subprocess.Popen(
         [sys.executable, "-m", "gearnet.cli", "simulate", "--out", str(out), "--no-progress",
          "data.segments_per_class=4000", "data.n_jobs=2", "seed=3"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=tmp_path,
+        start_new_session=True,  # its own process group, with SIGINT at its default action
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     try:
         deadline = time.monotonic() + 120
@@ -274,14 +301,17 @@ def test_sigterm_during_simulate_removes_the_temporary_quietly(tmp_path):
         assert _leftovers(tmp_path), "simulate never started writing"
         time.sleep(3.0)  # the worker pool is running by now
         assert proc.poll() is None, "the simulation finished before it could be interrupted"
-        proc.send_signal(signal.SIGTERM)
+        if signum == signal.SIGINT:
+            os.killpg(proc.pid, signum)
+        else:
+            proc.send_signal(signum)
         _, err = proc.communicate(timeout=120)  # EOF only once the workers are gone too
     finally:
         if proc.poll() is None:
             proc.kill()
             proc.wait()
-    assert proc.returncode == 128 + signal.SIGTERM
-    assert "Traceback" not in err and "stopped by SIGTERM" in err
+    assert proc.returncode == 128 + signum
+    assert "Traceback" not in err and ("stopped by SIGTERM" if signum == signal.SIGTERM else "stopped by Ctrl-C") in err
     assert not out.exists() and _leftovers(tmp_path) == []
 
 

@@ -31,13 +31,14 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 def run(args) -> int:
     import pathlib
 
-    from gearnet.atomic import check_output
+    from gearnet.atomic import check_output, remove_stale_temporaries
     from gearnet.checkpoint_io import check_checkpoint_file
 
     check_checkpoint_file(args.checkpoint)  # before torch is imported: a wrong path fails at once
     from gearnet.inference import GearnetPipeline, export_pipeline
 
     out = check_output(pathlib.Path(args.out), inputs=[args.checkpoint], overwrite=args.overwrite, what="--out")
+    remove_stale_temporaries(out)
     pipeline = GearnetPipeline.from_checkpoint(args.checkpoint)
     export_pipeline(pipeline, out, args.format)
     print(
