@@ -104,7 +104,8 @@ def test_non_checkpoint_files_give_one_line(tmp_path, capsys, kind, says, comman
     assert "expected a PyTorch checkpoint (.ckpt)" in lines[0]
 
 
-def test_plain_payloads_load(tmp_path):
+@pytest.mark.parametrize("zipfile", [True, False])
+def test_plain_payloads_load(tmp_path, zipfile):
     """What model checkpoints hold (tensors, skops bytes, numpy arrays/scalars, str arrays, nested
     dicts/lists/tuples, numbers, None) passes the allow-list unchanged."""
     content = {
@@ -118,7 +119,7 @@ def test_plain_payloads_load(tmp_path):
         },
     }
     path = tmp_path / "plain.ckpt"
-    torch.save(content, path)
+    torch.save(content, path, _use_new_zipfile_serialization=zipfile)
     got = safe_load_checkpoint(path)
     g, ref = got["gearnet"], content["gearnet"]
     assert g["model_bytes"] == ref["model_bytes"] and g["nested"] == ref["nested"]
