@@ -20,6 +20,8 @@ and refuses flagged windows with ``--strict``.
 
 from __future__ import annotations
 
+import sys
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -151,3 +153,20 @@ def problems(path, checks: list[WindowCheck], guard: DomainGuard) -> list[str]:
         out.append(f"{path}: {len(flat)} of {n} windows with a flat (constant) signal on channel(s) "
                    f"{chans}: sensor fault?")
     return out
+
+
+def _to_stderr(message: str) -> None:
+    print(f"gearnet predict: warning: {message}", file=sys.stderr)
+
+
+def guard_recording(pipeline, windows: np.ndarray, path, *, strict: bool = False,
+                    warn: Callable[[str], None] = _to_stderr) -> list[WindowCheck]:
+    """Check one recording's windows; each problem is passed to ``warn`` (one line per kind), or,
+    with ``strict``, raised as a ValueError naming the file."""
+    guard = DomainGuard.for_pipeline(pipeline)
+    checks = guard.check_pipeline_windows(pipeline, windows)
+    for message in problems(path, checks, guard):
+        if strict:
+            raise ValueError(f"{message}; --strict refuses such windows")
+        warn(message)
+    return checks

@@ -77,7 +77,7 @@ def predict_recording(pipeline, path, *, fs_hz: float | None = None, overlap: fl
                       variable: str | None = None, strict: bool = False) -> tuple[list[dict[str, Any]], dict[str, Any]]:
     """Per-window records and the per-file summary for one recording (``strict``: refuse windows
     the domain guard flags, see :mod:`gearnet.domain_guard`)."""
-    from gearnet.domain_guard import DomainGuard, problems, summary_counts
+    from gearnet.domain_guard import guard_recording, summary_counts
     from gearnet.io.readers import check_finite, read_recording
     from gearnet.io.windowing import extract_windows, window_starts
 
@@ -104,12 +104,7 @@ def predict_recording(pipeline, path, *, fs_hz: float | None = None, overlap: fl
     starts = window_starts(x.shape[0], S, overlap)
     windows = extract_windows(x, starts, S).astype(np.float64)
     proba = pipeline.predict_proba(windows)
-    guard = DomainGuard.for_pipeline(pipeline)
-    checks = guard.check_pipeline_windows(pipeline, windows)
-    for message in problems(path, checks, guard):
-        if strict:
-            raise ValueError(f"{message}; --strict refuses such windows")
-        print(f"gearnet predict: warning: {message}", file=sys.stderr)
+    checks = guard_recording(pipeline, windows, path, strict=strict)  # out-of-range / flat windows
     classes = pipeline.class_names
     pred = proba.argmax(axis=1)
     records = [
