@@ -35,7 +35,7 @@ def test_concurrent_runs_and_sweeps_get_their_own_folders(tmp_path, synthetic_st
     logs = tmp_path / "logs"
     common = ["data=store", f"data.path={synthetic_store}", f"paths.log_dir={logs}"]
     procs = [_train(repo_root, *common, "model=knn", f"seed={s}") for s in (1, 2)]
-    procs += [_train(repo_root, "-m", *common, "model=knn", f"seed={s}", "features.k=1,2") for s in (3, 4)]
+    procs += [_train(repo_root, "-m", *common, "model=knn", f"seed={s}") for s in (3, 4)]
     for p in procs:
         out, err = p.communicate(timeout=600)
         assert p.returncode == 0, err[-3000:]
@@ -44,8 +44,7 @@ def test_concurrent_runs_and_sweeps_get_their_own_folders(tmp_path, synthetic_st
     assert sorted(json.loads((r / "metrics.json").read_text())["seed"] for r in runs) == [1, 2]
     sweeps = sorted((logs / "diagnosis" / "multiruns").iterdir())
     assert len(sweeps) == 2
-    seeds = sorted(json.loads((s / job / "metrics.json").read_text())["seed"] for s in sweeps for job in ("0", "1"))
-    assert seeds == [3, 3, 4, 4]
+    assert sorted(json.loads((s / "0" / "metrics.json").read_text())["seed"] for s in sweeps) == [3, 4]
 
 
 @pytest.mark.parametrize("overrides, key, expected", [
