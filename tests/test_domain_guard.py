@@ -52,7 +52,8 @@ def test_training_feature_stats_are_numpys():
 
 @pytest.mark.parametrize("with_stats", [True, False])
 def test_recording_in_other_units_is_flagged(tmp_path, capsys, with_stats):
-    """The broken-gear recording x 9.81: every window out of range on the amplitude feature."""
+    """Defect 3: the broken-gear recording x 9.81 got a confident class and no warning; now every
+    window is out of range on the amplitude feature (and only there), counted, and --strict refuses."""
     ckpt, payload = _checkpoint(tmp_path / "c.ckpt", with_stats)
     x = synth(12 * S, True, seed=6)
     ok = write_csv_gz(tmp_path / "b.csv.gz", x)
@@ -86,6 +87,7 @@ def test_recording_in_other_units_is_flagged(tmp_path, capsys, with_stats):
 
 
 def test_flat_sensor_is_a_sensor_fault(tmp_path, capsys):
+    """Defect 3: a flat (dead or stuck) sensor was called "faulty" with p ~ 1; now a sensor fault."""
     ckpt, _ = _checkpoint(tmp_path / "c.ckpt")
     x = synth(6 * S, False, seed=7)
     x[2 * S : 4 * S, 0] = 0.0       # windows 2, 3: a1 dead (all zeros)
