@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 import torch
 from test_predict import S, make_payload, ref_features, synth, windows_of, write_csv_gz
+from test_train import synthetic_store  # noqa: F401  (module-scoped fixture)
 from tests_support import SQ_REAL
 
 from gearnet.cli import main
@@ -139,3 +140,20 @@ def test_real_broken_gear_recording_times_9_81(tmp_path, capsys):
     assert not any("a2:rms" in r.get("out_of_range_features", {}) for r in rows_ok)
     assert all("a2:rms" in r.get("out_of_range_features", {}) for r in rows_g)
     assert lines[-1]["summary"]["out_of_range"] == n
+
+
+def test_training_writes_the_feature_range_into_the_metadata(tmp_path, synthetic_store):  # noqa: F811
+    """train.py's metadata (what checkpoints hold) carries the training range of the model inputs:
+    the standardised training features, so mean 0 and std 1 by construction (population std)."""
+    from test_train import _cfg
+
+    from gearnet.training.data import prepare_data
+
+    cfg = _cfg(tmp_path, ["data=store", f"data.path={synthetic_store}", "model=knn"])
+    data = prepare_data(cfg, tmp_path)
+    st = data.metadata["feature_stats"]
+    X = data.X_train
+    np.testing.assert_allclose(st["min"], X.min(0), rtol=0, atol=0)
+    np.testing.assert_allclose(st["max"], X.max(0), rtol=0, atol=0)
+    np.testing.assert_allclose(st["mean"], 0.0, atol=1e-12)
+    np.testing.assert_allclose(st["std"], 1.0, atol=1e-12)
