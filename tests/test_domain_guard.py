@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 import torch
 from test_predict import S, make_payload, ref_features, synth, windows_of, write_csv_gz
+from test_train import synthetic_store  # noqa: F401  (module-scoped fixture)
 from tests_support import SQ_REAL
 
 from gearnet.cli import main
@@ -52,7 +53,8 @@ def test_training_feature_stats_are_numpys():
 
 @pytest.mark.parametrize("with_stats", [True, False])
 def test_recording_in_other_units_is_flagged(tmp_path, capsys, with_stats):
-    """The broken-gear recording x 9.81: every window out of range on the amplitude feature."""
+    """Defect 3: the broken-gear recording x 9.81 got a confident class and no warning; now every
+    window is out of range on the amplitude feature (and only there), counted, and --strict refuses."""
     ckpt, payload = _checkpoint(tmp_path / "c.ckpt", with_stats)
     x = synth(12 * S, True, seed=6)
     ok = write_csv_gz(tmp_path / "b.csv.gz", x)
@@ -86,6 +88,7 @@ def test_recording_in_other_units_is_flagged(tmp_path, capsys, with_stats):
 
 
 def test_flat_sensor_is_a_sensor_fault(tmp_path, capsys):
+    """Defect 3: a flat (dead or stuck) sensor was called "faulty" with p ~ 1; now a sensor fault."""
     ckpt, _ = _checkpoint(tmp_path / "c.ckpt")
     x = synth(6 * S, False, seed=7)
     x[2 * S : 4 * S, 0] = 0.0       # windows 2, 3: a1 dead (all zeros)
@@ -137,3 +140,20 @@ def test_real_broken_gear_recording_times_9_81(tmp_path, capsys):
     assert not any("a2:rms" in r.get("out_of_range_features", {}) for r in rows_ok)
     assert all("a2:rms" in r.get("out_of_range_features", {}) for r in rows_g)
     assert lines[-1]["summary"]["out_of_range"] == n
+
+
+def test_training_writes_the_feature_range_into_the_metadata(tmp_path, synthetic_store):  # noqa: F811
+    """train.py's metadata (what checkpoints hold) carries the training range of the model inputs:
+    the standardised training features, so mean 0 and std 1 by construction (population std)."""
+    from test_train import _cfg
+
+    from gearnet.training.data import prepare_data
+
+    cfg = _cfg(tmp_path, ["data=store", f"data.path={synthetic_store}", "model=knn"])
+    data = prepare_data(cfg, tmp_path)
+    st = data.metadata["feature_stats"]
+    X = data.X_train
+    np.testing.assert_allclose(st["min"], X.min(0), rtol=0, atol=0)
+    np.testing.assert_allclose(st["max"], X.max(0), rtol=0, atol=0)
+    np.testing.assert_allclose(st["mean"], 0.0, atol=1e-12)
+    np.testing.assert_allclose(st["std"], 1.0, atol=1e-12)
