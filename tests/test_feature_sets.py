@@ -163,3 +163,36 @@ def test_training_checkpoint_predict_and_export_with_the_all_set(tmp_path, store
     lines = [json.loads(s) for s in out.read_text().splitlines()]
     assert lines[-1]["summary"]["windows"] == 2
     assert main(["predict", "--checkpoint", str(ckpt), "--fs-hz", str(FS), "--shaft-hz", "-3", str(rec)]) == 2
+
+
+def _sq_folder(root):
+    """SpectraQuest-format stand-in (h/b30hzL.csv.gz, a1..a4) at 6 kHz: mesh tone of a 19-tooth gear
+    on the 30 Hz shaft; the broken files add one impulse per revolution on a1."""
+    import gzip
+
+    root.mkdir()
+    rng = np.random.default_rng(2)
+    t = np.arange(4000) / 6000.0
+    for prefix in ("h", "b"):
+        for load in (0, 50):
+            x = rng.normal(size=(4000, 4)) * 0.2 + np.sin(2 * np.pi * 570.0 * t)[:, None]
+            if prefix == "b":
+                x[::200, 0] += 3.0
+            with gzip.open(root / f"{prefix}30hz{load}.csv.gz", "wt") as fh:
+                fh.write("a1,a2,a3,a4\n")
+                fh.writelines(",".join(f"{v:.6g}" for v in row) + "\n" for row in x)
+    return root
+
+
+def test_recording_without_rate_is_refused_and_runs_once_rate_and_speed_are_given(tmp_path):
+    from gearnet.training.experiment import run
+
+    root = _sq_folder(tmp_path / "sq")
+    base = ["task=detection", "model=knn", "data=spectraquest", f"data.root={root}", "data.window_samples=512",
+            "data.channels=[a1]", "features.set=gear", f"data.cache_dir={tmp_path / 'cache'}"]
+    with pytest.raises(ValueError, match="sampling rate of this store is unknown.*data.fs_hz"):
+        run(_cfg(tmp_path / "a", base), tmp_path / "a")
+    metrics = run(_cfg(tmp_path / "b", [*base, "data.fs_hz=6000", "data.shaft_hz=30",
+                                        "features.gear.samples_per_rev=256"]), tmp_path / "b")
+    assert {f["name"] for f in metrics["selected_features"]} <= set(GEAR_METRICS)
+    assert metrics["test"]["accuracy"] == 1.0  # one impulse per revolution: FM4 separates at once

@@ -1,0 +1,106 @@
+"""The detectability study: its statistics against scipy/hand-worked values, and one tiny end-to-end run."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from gearnet.studies.detectability import (
+    CellResult,
+    add_noise_per_run,
+    grouped_splits,
+    mean_ci,
+    min_severity,
+    severity_params,
+)
+
+
+def test_mean_ci_is_the_t_interval_of_the_mean():
+    v = [0.8, 0.9, 0.85, 1.0, 0.75]
+    m, lo, hi = mean_ci(v)
+    ref = stats.t.interval(0.95, len(v) - 1, loc=np.mean(v), scale=stats.sem(v))
+    assert m == pytest.approx(np.mean(v))
+    assert (lo, hi) == pytest.approx(ref, rel=1e-12)
+    assert mean_ci([0.7]) == (0.7, 0.7, 0.7)
+    assert mean_ci([1.0, 1.0, 1.0]) == (1.0, 1.0, 1.0)
+
+
+def test_grouped_splits_never_share_a_run_and_keep_both_classes():
+    y = np.repeat([0, 1], 20)
+    runs = np.repeat(np.arange(8), 5)
+    splits = grouped_splits(y, runs, repeats=4, n_folds=4, seed=3)
+    assert len(splits) == 4
+    for tr, te in splits:
+        assert not set(runs[tr]) & set(runs[te])
+        assert set(y[te]) == {0, 1}
+    assert any(not np.array_equal(splits[0][1], s[1]) for s in splits[1:])  # repeats differ
+    with pytest.raises(ValueError, match="at least 5 runs per class"):
+        grouped_splits(y, runs, repeats=1, n_folds=5, seed=0)
+
+
+def test_noise_per_run_has_the_requested_snr():
+    rng = np.random.default_rng(0)
+    x = np.concatenate([rng.normal(size=(4, 1, 5000)) * 3.0, rng.normal(size=(4, 1, 5000))])
+    runs = np.repeat([0, 1], 4)
+    noisy = add_noise_per_run(x, runs, 10.0, seed=1)
+    for r in (0, 1):
+        p_signal = np.mean(x[runs == r] ** 2)
+        p_noise = np.mean((noisy - x)[runs == r] ** 2)
+        assert 10 * np.log10(p_signal / p_noise) == pytest.approx(10.0, abs=0.1)
+    assert add_noise_per_run(x, runs, None, seed=1) is x
+
+
+def test_min_severity_takes_the_smallest_grid_value_reaching_the_threshold():
+    cells = [CellResult("crack", "depth_m", v, 20.0, "gear", accs) for v, accs in
+             ((3e-3, [0.95, 0.97]), (1e-3, [0.6, 0.7]), (2e-3, [0.9, 0.92]))]
+    cells.append(CellResult("crack", "depth_m", 3e-3, 20.0, "paper", [0.5, 0.6]))
+    out = {m["feature_set"]: m for m in min_severity(cells, 0.9)}
+    assert out["gear"]["min_severity"] == 2e-3 and out["gear"]["accuracy"] == pytest.approx(0.91)
+    assert out["paper"]["min_severity"] is None
+
+
+def test_severity_grid_points_are_checked_against_the_physics():
+    assert severity_params("crack", {"param": "depth_m", "fixed": {}}, 1e-3) == {"depth_m": 1e-3}
+    assert severity_params("chipped", {"param": "height_m", "fixed": {"width_m": 4e-3}}, 1e-3) == {
+        "width_m": 4e-3, "height_m": 1e-3}
+    with pytest.raises(ValueError, match="study.faults.crack"):
+        severity_params("crack", {"param": "depth_m"}, 1.0)  # deeper than the tooth
+    from gearnet.physics.faults import make_fault
+
+    try:
+        make_fault("broken", loss_fraction=0.5)
+        has_partial = True
+    except ValueError:
+        has_partial = False
+    got = severity_params("broken", {"param": "loss_fraction"}, 0.5)
+    assert got == ({"loss_fraction": 0.5} if has_partial else None)
+    assert severity_params("broken", {"param": "loss_fraction"}, 1.0) in ({}, {"loss_fraction": 1.0})
+
+
+def test_tiny_study_end_to_end(tmp_path):
+    from gearnet.cli import main
+
+    out = tmp_path / "study"
+    rc = main(["detectability", "--no-progress", "--out", str(out), "study.repeats=2", "study.n_folds=2",
+               "data.segments_per_class=10", "data.run_s=0.4", "study.snr_db=[null,10]",
+               "~study.faults.chipped", "~study.faults.pitting", "~study.faults.wear", "~study.faults.broken",
+               "study.faults.crack.values=[3.5e-3]", "study.diagnosis.segments_per_class=10",
+               "study.classifier.n_estimators=10"])
+    assert rc == 0
+    for name in ("detectability.csv", "detectability.md", "min_severity.csv", "min_severity.md", "crack.png",
+                 "diagnosis.csv", "diagnosis.md", "config.yaml", "summary.json"):
+        assert (out / name).is_file(), name
+    rows = list(csv.DictReader((out / "detectability.csv").open()))
+    assert {(r["snr_db"], r["feature_set"]) for r in rows} == {("inf", "paper"), ("inf", "gear"), ("10", "paper"), ("10", "gear")}
+    for r in rows:
+        assert 0.0 <= float(r["mean_accuracy"]) <= 1.0 and int(r["repeats"]) == 2
+    diag = list(csv.DictReader((out / "diagnosis.csv").open()))
+    assert [d["feature_set"] for d in diag] == ["paper", "all"]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["cells"] == 4
+    # the output folder is never overwritten
+    assert main(["detectability", "--no-progress", "--out", str(out)]) == 2
