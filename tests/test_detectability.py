@@ -26,6 +26,7 @@ def test_mean_ci_is_the_t_interval_of_the_mean():
     assert m == pytest.approx(np.mean(v))
     assert (lo, hi) == pytest.approx(ref, rel=1e-12)
     assert mean_ci([0.7]) == (0.7, 0.7, 0.7)
+    assert mean_ci([0.9, 1.0, 1.0], bounds=(0.0, 1.0))[2] == 1.0  # clipped
     assert mean_ci([1.0, 1.0, 1.0]) == (1.0, 1.0, 1.0)
 
 

@@ -7,7 +7,8 @@ mean square, as the generator's ``data.noise_snr_db``), the features of every se
 and ``study.repeats`` grouped splits (scikit-learn ``StratifiedGroupKFold`` by run, one shuffle
 seed per repeat, first fold as test; the same splits for every SNR and set) give the test
 accuracy of: Fisher top-``k`` of the set on the training split -> standardisation -> classifier.
-Each cell reports the mean and the t-based 95 % confidence interval of the mean over repeats.
+Each cell reports the mean and the t-based 95 % confidence interval of the mean over repeats
+(clipped to [0, 1]).
 
 Outputs (``study.out_dir``): ``detectability.csv`` / ``.md`` (every cell), ``min_severity.csv`` /
 ``.md`` (smallest severity whose mean accuracy reaches ``detect_threshold``, per fault, SNR and
@@ -38,9 +39,10 @@ CI_LEVEL = 0.95
 
 
 # -- statistics ----------------------------------------------------------------------------------
-def mean_ci(values: Sequence[float], level: float = CI_LEVEL) -> tuple[float, float, float]:
+def mean_ci(values: Sequence[float], level: float = CI_LEVEL,
+            bounds: tuple[float, float] | None = None) -> tuple[float, float, float]:
     """Mean and the two-sided t confidence interval of the mean (``(mean, low, high)``);
-    one value gives a zero-width interval."""
+    one value gives a zero-width interval.  ``bounds`` clips the interval (accuracies: (0, 1))."""
     from scipy import stats
 
     v = np.asarray(values, dtype=np.float64)
@@ -48,7 +50,10 @@ def mean_ci(values: Sequence[float], level: float = CI_LEVEL) -> tuple[float, fl
     if v.size < 2 or float(v.std(ddof=1)) == 0.0:
         return m, m, m
     half = float(stats.t.ppf(0.5 + level / 2, v.size - 1) * v.std(ddof=1) / math.sqrt(v.size))
-    return m, m - half, m + half
+    lo, hi = m - half, m + half
+    if bounds is not None:
+        lo, hi = max(lo, bounds[0]), min(hi, bounds[1])
+    return m, lo, hi
 
 
 def grouped_splits(y: np.ndarray, groups: np.ndarray, repeats: int, n_folds: int, seed: int) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -170,7 +175,7 @@ class CellResult:
 
     @property
     def summary(self) -> tuple[float, float, float]:
-        return mean_ci(self.accuracies)
+        return mean_ci(self.accuracies, bounds=(0.0, 1.0))
 
 
 def _snr_label(snr) -> str:
@@ -264,7 +269,7 @@ def _diagnosis(cfg: DictConfig, classifier, gear, workdir: pathlib.Path) -> list
     for fset in d.feature_sets:
         cols, names = set_columns(str(fset))
         accs = [fit_score(F_all[:, cols], y, tr, te, names, int(d.k), classifier) for tr, te in splits]
-        m, lo, hi = mean_ci(accs)
+        m, lo, hi = mean_ci(accs, bounds=(0.0, 1.0))
         out.append(DiagnosisResult(str(fset), snr, accs, m, lo, hi))
     return out
 
