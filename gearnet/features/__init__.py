@@ -14,6 +14,10 @@ Typical use (what ``train.py`` does)::
     scaler = Standardizer().fit(sel.apply(F_train))
     X_train, X_test = scaler.transform(sel.apply(F_train)), scaler.transform(sel.apply(F_test))
 
+``features.set=gear|all`` adds the TSA gear metrics (``GEAR_METRICS``, :mod:`gearnet.features.angle`,
+:mod:`gearnet.features.gear_metrics`, :mod:`gearnet.features.feature_sets`): pass
+``feature_set=..., gear=GearSettings(...), shaft_hz=...`` to :func:`compute_split_features`.
+
 See ``docs/features.md`` for every formula and policy.
 """
 
@@ -23,7 +27,9 @@ from gearnet.features.dataset import (
     InvalidSegmentError,
     compute_split_features,
 )
+from gearnet.features.feature_sets import FEATURE_SETS, compute_feature_set, feature_names
 from gearnet.features.fisher import FisherRanking, fisher_scores, plot_ranking, rank_features
+from gearnet.features.gear_metrics import GEAR_METRICS, GearSettings, compute_gear_metrics
 from gearnet.features.indicators import (
     INDICATORS,
     IndicatorSettings,
@@ -33,7 +39,13 @@ from gearnet.features.selection import FeatureSelection, select_features
 from gearnet.features.standardize import Standardizer
 
 __all__ = [
+    "FEATURE_SETS",
+    "GEAR_METRICS",
     "INDICATORS",
+    "GearSettings",
+    "compute_feature_set",
+    "compute_gear_metrics",
+    "feature_names",
     "FeatureCache",
     "FeatureSelection",
     "FisherRanking",
