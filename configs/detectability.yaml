@@ -44,7 +44,7 @@ study:
     random_state: ${seed}
   # Repeated grouped splits: StratifiedGroupKFold(n_folds, shuffle) by run, first fold as test,
   # one shuffle seed per repeat (the same splits for every SNR and feature set of a cell).
-  repeats: 5
+  repeats: 8
   n_folds: 4
   # A severity counts as detected when the mean accuracy reaches this.
   detect_threshold: 0.9

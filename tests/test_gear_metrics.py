@@ -169,6 +169,8 @@ def test_short_windows_are_refused_naming_the_revolutions_needed():
     with pytest.raises(ValueError, match="at least 2 whole revolutions"):
         gear_metrics_reference(np.zeros(2000), FS, 20.0)
     assert revolutions_in_window(2560, FS, 20.0) == 2
+    with pytest.raises(ValueError, match=r"one value or one per window \(2\), got 3"):
+        compute_gear_metrics(np.zeros((2, 1, 2560)), FS, [20.0, 20.0, 20.0])
     np.testing.assert_array_equal(revolutions_in_window(2560, FS, np.array([19.9, 30.1])), [1, 3])
 
 

@@ -256,8 +256,10 @@ def compute_gear_metrics(
     st = settings if settings is not None else GearSettings()
     xt = xt.to(torch.float64)
     b, c, n = xt.shape
-    hz = np.broadcast_to(np.asarray(shaft_hz.detach().cpu() if torch.is_tensor(shaft_hz) else shaft_hz,
-                                    dtype=np.float64).reshape(-1), (b,)) if b else np.zeros(0)
+    hz = np.asarray(shaft_hz.detach().cpu() if torch.is_tensor(shaft_hz) else shaft_hz, dtype=np.float64).reshape(-1)
+    if hz.size not in (1, b):
+        raise ValueError(f"shaft_hz must be one value or one per window ({b}), got {hz.size}")
+    hz = np.broadcast_to(hz, (b,))
     out = torch.empty(b, c, N_GEAR_METRICS, dtype=torch.float64, device=xt.device)
     if b == 0:
         return out.numpy() if as_numpy else out
