@@ -241,6 +241,9 @@ def run_study(cfg: DictConfig, out_dir: pathlib.Path) -> dict:
     summary = {"wall_s": wall, "cells": len(results), "skipped": skipped, "out_dir": str(out_dir),
                "min_severity": minimal, "diagnosis": [dataclasses.asdict(d) for d in diagnosis]}
     _atomic_write(out_dir / "summary.json", json.dumps(summary, indent=2, default=float))
+    print((out_dir / "min_severity.md").read_text())
+    if diagnosis:
+        print((out_dir / "diagnosis.md").read_text())
     print(f"[gearnet] detectability: {len(results)} cells in {wall:.0f} s -> {out_dir}")
     return summary
 
