@@ -1,38 +1,82 @@
 #!/usr/bin/env bash
-# Reproduce the README's results section: each block is one Hydra sweep and one `gearnet report`.
-# Usage: make results  (or: bash scripts/results.sh [OUT_DIR]); takes ~15-25 min on 2 cores.
+# Reproduce the README's "Results" section: each block is one Hydra sweep and one `gearnet report`
+# (logs/results/<block>/report.md: mean ± 95 % CI over the outer repeats in every cell, and the
+# paired ANFIS-minus-baseline differences with ties).
+# Usage: make results  (or: bash scripts/results.sh [OUT_DIR]).
+# Budget: about 20-25 min on 2 cores; blocks run in two lanes (one core each) and each prints the
+# time it took.  Set LANES=1 to run them one after another.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+
+# --- switches for the lead --------------------------------------------------------------------
+# Data config of the paper-comparison blocks: `simulated_ideal` once the issue-10 branch (which
+# adds it) is merged; `simulated` (the default dataset) until then.
+PAPER_DATA=${PAPER_DATA:-simulated}
+# Outer repeats (grouped splits, seeds 42..42+R-1) of every run.
+REPEATS=${REPEATS:-5}
+LANES=${LANES:-2}
+# ----------------------------------------------------------------------------------------------
+
 PY=${PY:-.venv/bin/python}
 OUT=${1:-logs/results}
 SQ_ROOT=${SQ_ROOT:-../shared/data/spectraquest-gfd}
 mkdir -p "$OUT"
-common=(trainer.enable_progress_bar=false)
+export OMP_NUM_THREADS=1
+common=(trainer.enable_progress_bar=false "evaluation.repeats=$REPEATS" "~logger")
 
 sweep() {  # name, overrides...
   local name=$1; shift
-  rm -rf "$OUT/$name"
-  "$PY" train.py -m "$@" "${common[@]}" hydra.sweep.dir="$OUT/$name" > "$OUT/$name.log" 2>&1
+  local t0=$SECONDS
+  rm -rf "${OUT:?}/$name"
+  if ! "$PY" train.py -m "$@" "${common[@]}" hydra.sweep.dir="$OUT/$name" > "$OUT/$name.log" 2>&1; then
+    echo "== $name FAILED after $((SECONDS - t0)) s: see $OUT/$name.log"; return 1
+  fi
   "$PY" -m gearnet.cli report "$OUT/$name" > /dev/null
-  echo "== $name: $OUT/$name/report.md"
+  echo "== $name: $((SECONDS - t0)) s -> $OUT/$name/report.md"
 }
 
-# 1. The paper's setups on the default (noise-free) simulated dataset, ANFIS vs baselines.
-sweep simulated task=detection,diagnosis model=anfis,svm,knn,rf
-# 2. Feature-count sweep (paper: k = 3).
-sweep simulated_k task=diagnosis model=anfis,svm,knn,rf features.k=1,2,3,4,5,6
-# 3a. ANFIS premises moved by Adam (lr 0.1) instead of MATLAB's step-size rule (initial step 0.01).
-sweep simulated_adam task=detection,diagnosis model=anfis model.step_rule=adam model.lr=0.1
-# 3b. ANFIS with a clustered rule base (one rule per k-means cluster) instead of the 2-MF grid.
-sweep simulated_cluster task=detection,diagnosis model=anfis model.rules=cluster model.n_rules=12
-# 4. Beyond the paper: measurement noise (20 dB SNR) and +-10 % load variation between runs.
-sweep simulated_noisy data=simulated_noisy task=detection,diagnosis model=anfis,svm,knn,rf
-# 5. The SpectraQuest test-bench recording (healthy vs broken tooth): windows x channels x protocols.
-if [ -d "$SQ_ROOT" ]; then
-  sweep spectraquest task=detection data=spectraquest data.root="$SQ_ROOT" \
-    data.window_samples=256,512,1024,2048 'data.channels=[a1],[a1,a2,a3,a4]' \
-    data.protocol=stratified,leave_loads_out,train_low_test_high 'data.test_loads=[20,60]' \
-    data.load_threshold=50 model=anfis,svm,knn,rf
+lane1() {
+  # 1. The paper's setup, every model tuned on its training split (inner grouped CV).
+  sweep paper "data=$PAPER_DATA" task=detection,diagnosis model=anfis,svm,knn,rf model.tune=true
+  # 2. Beyond the paper: 20 dB SNR noise and +-10 % load variation between runs, tuned.
+  sweep noisy data=simulated_noisy task=detection,diagnosis model=anfis,svm,knn,rf model.tune=true
+}
+
+lane2() {
+  # 1b. The same with every model at its default hyperparameters (ANFIS = the paper's setup), so
+  #     the effect of tuning is visible.
+  sweep paper_untuned "data=$PAPER_DATA" task=detection,diagnosis model=anfis,svm,knn,rf
+  # 1c. Scaling of the selected features (docs/evaluation.md), untuned, diagnosis and detection.
+  sweep scaling "data=$PAPER_DATA" task=detection,diagnosis model=anfis,svm,knn \
+    features.scaling=standard,robust,log
+  # 3. Feature count, diagnosis, tuned baselines (ANFIS at the paper's setup: k >= 4 with 2 MFs
+  #    per input is 16+ rules; its tuning grid covers that at k = 3 in block 1).
+  sweep features_k "data=$PAPER_DATA" task=diagnosis model=svm,knn,rf model.tune=true features.k=1,2,4,6
+  # 4. The SpectraQuest test-bench recording (healthy vs broken tooth), channel a1, tuned.
+  if [ -d "$SQ_ROOT" ]; then
+    sweep spectraquest task=detection data=spectraquest data.root="$SQ_ROOT" \
+      data.window_samples=512,2048 'data.channels=[a1]' \
+      data.protocol=stratified,leave_loads_out,train_low_test_high 'data.test_loads=[20,60]' \
+      data.load_threshold=50 model=anfis,svm,knn,rf model.tune=true
+  else
+    echo "skipping the SpectraQuest sweep: $SQ_ROOT not found (set SQ_ROOT=...)"
+  fi
+}
+
+t_all=$SECONDS
+# the default dataset once, before the lanes (both would otherwise try to generate it)
+"$PY" train.py "data=$PAPER_DATA" "${common[@]}" model=knn evaluation.repeats=1 \
+  hydra.run.dir="$OUT/_dataset_check" > "$OUT/_dataset_check.log" 2>&1
+"$PY" train.py data=simulated_noisy "${common[@]}" model=knn evaluation.repeats=1 \
+  hydra.run.dir="$OUT/_dataset_check_noisy" > "$OUT/_dataset_check_noisy.log" 2>&1
+if [ "$LANES" -ge 2 ]; then
+  lane1 & pid1=$!
+  lane2 & pid2=$!
+  status=0
+  wait "$pid1" || status=1
+  wait "$pid2" || status=1
 else
-  echo "skipping the SpectraQuest sweep: $SQ_ROOT not found (set SQ_ROOT=...)"
+  lane1; lane2; status=0
 fi
+echo "== all blocks: $((SECONDS - t_all)) s"
+exit $status

@@ -7,7 +7,7 @@ criterion: pairwise
 # (gearnet.features.standardize.FeatureScaler; docs/evaluation.md gives the evidence for the default):
 # standard (z-score) | robust (median / IQR) | quantile (empirical CDF, then z) | log (log of the
 # amplitude indicators std, rms, sr, s_alpha, then z).
-scaling: standard
+scaling: quantile
 # Explicit list overriding k, e.g. [rms, crest_factor, sr] or ["a1:rms"]; null = use k.
 names: null
 # Channels whose indicators are candidates (names from the store); null = all.

@@ -13,7 +13,7 @@ ridge: 1.0e-8
 batch_size: 64               # for learning=gradient (hybrid is full-batch)
 # model.tune=true: grid searched by inner grouped CV on the training split (docs/evaluation.md),
 # through gearnet.models.ANFISClassifier with the same epochs and output encoding; the final model
-# is then trained under Lightning with the chosen values. 8 + 8 = 16 candidates.
+# is then trained under Lightning with the chosen values. 8 + 2 = 10 candidates.
 tune: false
 tune_grid:
   - rules: [grid]
@@ -21,8 +21,8 @@ tune_grid:
     step_rule: [matlab, adam]
     ridge: [1.0e-3, 1.0e-1]
   - rules: [cluster]
-    n_rules: [8, 16]
-    step_rule: [matlab, adam]
+    n_rules: [12]
+    step_rule: [matlab]
     ridge: [1.0e-3, 1.0e-1]
 # Class weights are not supported by this model; model.class_weight=balanced is refused.
 class_weight: null

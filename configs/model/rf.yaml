@@ -7,11 +7,11 @@ estimator:
   random_state: ${seed}
   n_jobs: 1
 # model.tune=true: grid searched by inner grouped CV on the training split (docs/evaluation.md).
-# 2 x 3 x 2 = 12 candidates (max_features 1.0 = all features, sqrt = the classic forest).
+# 2 x 2 x 2 = 8 candidates (max_features 1.0 = all features, sqrt = the classic forest).
 tune: false
 tune_grid:
-  n_estimators: [100, 300]
-  max_depth: [null, 4, 12]
+  n_estimators: [50, 200]
+  max_depth: [null, 8]
   max_features: [sqrt, 1.0]
 # null | balanced: weight classes inversely to their training frequency (detection is 1:5).
 class_weight: null

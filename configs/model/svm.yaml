@@ -7,10 +7,10 @@ estimator:
   kernel: rbf
   gamma: scale
 # model.tune=true: grid searched by inner grouped CV on the training split (docs/evaluation.md).
-# Log grids, 5 x 4 = 20 candidates.
+# Log grids, 4 x 4 = 16 candidates.
 tune: false
 tune_grid:
-  C: [0.1, 1.0, 10.0, 100.0, 1000.0]
+  C: [0.1, 1.0, 10.0, 100.0]
   gamma: [0.01, 0.1, 1.0, 10.0]
 # null | balanced: weight classes inversely to their training frequency (detection is 1:5).
 class_weight: null
