@@ -15,6 +15,12 @@ PAPER_DATA=${PAPER_DATA:-simulated}
 # Outer repeats (grouped splits, seeds 42..42+R-1) of every run.
 REPEATS=${REPEATS:-5}
 LANES=${LANES:-2}
+K_VALUES=${K_VALUES:-1,2,4}          # feature counts of block 3 (k = 3 is block 1)
+SQ_WINDOWS=${SQ_WINDOWS:-1024,2048}  # SpectraQuest window lengths (samples)
+# SpectraQuest scalings: the default quantile map clips beyond the training range, which costs
+# the SVM 0.15 when testing on loads above the training loads; robust scaling does not clip
+# (docs/evaluation.md, "Scaling").
+SQ_SCALINGS=${SQ_SCALINGS:-quantile,robust}
 # ----------------------------------------------------------------------------------------------
 
 PY=${PY:-.venv/bin/python}
@@ -40,24 +46,22 @@ lane1() {
   sweep paper "data=$PAPER_DATA" task=detection,diagnosis model=anfis,svm,knn,rf model.tune=true
   # 2. Beyond the paper: 20 dB SNR noise and +-10 % load variation between runs, tuned.
   sweep noisy data=simulated_noisy task=detection,diagnosis model=anfis,svm,knn,rf model.tune=true
+  # 3. Feature count, diagnosis, tuned (k = 3 is block 1).
+  sweep features_k "data=$PAPER_DATA" task=diagnosis model=anfis,svm,knn,rf model.tune=true \
+    "features.k=$K_VALUES"
 }
 
 lane2() {
-  # 1b. The same with every model at its default hyperparameters (ANFIS = the paper's setup), so
-  #     the effect of tuning is visible.
-  sweep paper_untuned "data=$PAPER_DATA" task=detection,diagnosis model=anfis,svm,knn,rf
-  # 1c. Scaling of the selected features (docs/evaluation.md), untuned, diagnosis and detection.
-  sweep scaling "data=$PAPER_DATA" task=detection,diagnosis model=anfis,svm,knn \
-    features.scaling=standard,robust,log
-  # 3. Feature count, diagnosis, tuned baselines (ANFIS at the paper's setup: k >= 4 with 2 MFs
-  #    per input is 16+ rules; its tuning grid covers that at k = 3 in block 1).
-  sweep features_k "data=$PAPER_DATA" task=diagnosis model=svm,knn,rf model.tune=true features.k=1,2,4,6
+  # 1b. Every model at its default hyperparameters (ANFIS = the paper's 2-MF, 8-rule setup), with
+  #     plain z-scoring and with the default quantile scaling: the effect of tuning and of scaling.
+  sweep paper_untuned "data=$PAPER_DATA" task=detection,diagnosis model=anfis,svm,knn,rf \
+    features.scaling=standard,quantile
   # 4. The SpectraQuest test-bench recording (healthy vs broken tooth), channel a1, tuned.
   if [ -d "$SQ_ROOT" ]; then
     sweep spectraquest task=detection data=spectraquest data.root="$SQ_ROOT" \
-      data.window_samples=512,2048 'data.channels=[a1]' \
+      "data.window_samples=$SQ_WINDOWS" 'data.channels=[a1]' \
       data.protocol=stratified,leave_loads_out,train_low_test_high 'data.test_loads=[20,60]' \
-      data.load_threshold=50 model=anfis,svm,knn,rf model.tune=true
+      data.load_threshold=50 "features.scaling=$SQ_SCALINGS" model=anfis,svm,knn,rf model.tune=true
   else
     echo "skipping the SpectraQuest sweep: $SQ_ROOT not found (set SQ_ROOT=...)"
   fi
