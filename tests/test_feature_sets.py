@@ -130,7 +130,7 @@ def test_training_checkpoint_predict_and_export_with_the_all_set(tmp_path, store
     from gearnet.training.experiment import run
 
     cfg = _cfg(tmp_path, ["task=detection", "model=anfis", "data=store", f"data.path={store_path}",
-                          "features=all", "features.k=2"])
+                          "features=all", "features.k=2", "features.scaling=standard"])  # z-score reference below
     metrics = run(cfg, tmp_path)
     assert len(metrics["selected_features"]) == 2
     ckpt = tmp_path / "checkpoints" / "best.ckpt"
