@@ -3,8 +3,8 @@
 defaults:
   - _self_
   - task: diagnosis
-  - data: simulated
   - physics: default
+  - data: simulated
   - features: default
   - model: anfis
   - trainer: default

@@ -11,8 +11,8 @@ from gearnet.config import CONFIG_DIR, compose
 
 GROUPS = {
     "task": ["detection", "diagnosis"],
-    "data": ["simulated", "simulated_noisy", "spectraquest", "store"],
-    "physics": ["default", "recalled"],
+    "data": ["simulated", "simulated_ideal", "simulated_noisy", "spectraquest", "store"],
+    "physics": ["default", "paper", "recalled"],
     "model": ["anfis", "svm", "knn", "rf"],
 }
 

@@ -17,7 +17,9 @@ DATA = {
     "speed_rpm": 1200.0, "load_nm": 11.0, "speed_jitter": 0.0, "load_jitter": 0.0,
     "noise_snr_db": None, "settle_time_constants": 7.0, "n_jobs": 1, "batch_runs": 64,
 }
-PHYS = {"name": "light", "stiffness_points_per_rev": 7600, "substeps": 1, "gear": {}}
+# the linear mesh (the paper's model, data=simulated_ideal); the contact model: tests/test_contact.py
+PHYS = {"name": "light", "stiffness_points_per_rev": 7600, "substeps": 1, "gear": {}, "mesh": "linear",
+        "tip_relief_kind": "none"}
 
 
 def make(data=None, physics=None, seed=3):
@@ -204,11 +206,11 @@ def test_no_partial_file_on_interrupt(tmp_path, monkeypatch):
     calls = {"n": 0}
     real = gen.simulate_runs
 
-    def boom(cfg, runs):
+    def boom(cfg, runs, *rest):
         calls["n"] += 1
         if calls["n"] == 2:
             raise KeyboardInterrupt
-        return real(cfg, runs)
+        return real(cfg, runs, *rest)
 
     monkeypatch.setattr(gen, "simulate_runs", boom)
     with pytest.raises(KeyboardInterrupt):

@@ -1,15 +1,21 @@
-# Simulated dataset of the paper (section 3.7): 6 classes x 533 segments of 0.1 s from the 6-DOF
-# gearbox model (`gearnet simulate`, docs/physics.md).  All values SI.
+# Simulated dataset (default): the paper's 6 classes x 533 segments of 0.1 s from the 6-DOF gearbox
+# model with one-way tooth contact (physics.mesh=contact), and the run-to-run variability a real
+# rig has: speed and load jitter, random start angle (segments are not a whole number of
+# revolutions), eccentricity per ISO 1328 grade 6, and measurement noise of one absolute level
+# for the whole dataset.  data=simulated_ideal is the paper's noise-free, jitter-free setup.
+# `gearnet simulate`, docs/physics.md.  All values SI.
 kind: simulated
 name: default
 # Default store location (`gearnet simulate` writes here unless --out is given).
 path: ${paths.data_dir}/simulated/${data.name}.h5
 # Classes in label order: fault name -> severity overrides of gearnet.physics.make_fault
 # ({} = the paper's Table 1 severities: crack 2.34 mm at 45 deg, chip 2.5 x 8 mm, one 1 mm pit,
-# 0.2 mm wear, broken = missing tooth).
+# 0.2 mm wear).  broken: a partial breakage, 10 % of the tooth depth (0.72 mm) lost from the tip
+# (docs/physics.md explains the choice); loss_fraction: 1.0 is the paper's
+# missing tooth.
 classes:
   healthy: {}
-  broken: {}
+  broken: {loss_fraction: 0.1, loss_mode: height}
   crack: {}
   chipped: {}
   pitting: {}
@@ -29,13 +35,20 @@ oversample: 4
 speed_rpm: 1200.0
 load_nm: 11.0
 # Uniform jitter between runs, as a fraction: speed x (1 + speed_jitter U(-1, 1)), same for load.
-# Jittered speeds are snapped to the nearest speed with a whole number of solver steps per
-# revolution (at most 1e-4 relative; the stored speed_rpm is the snapped value), so they keep
-# the fast periodic solver.
-speed_jitter: 0.0
-load_jitter: 0.0
-# Additive white measurement noise at this SNR (dB, per run) or null (off, as in the paper).
-noise_snr_db: null
+# Both act through the nonlinear contact dynamics.  The stored per-segment speed_rpm is the run's
+# pinion speed.  (physics.mesh=linear snaps jittered speeds to a whole number of solver steps
+# per revolution, <= 1e-4 relative, for its periodic solver.)
+speed_jitter: 0.02
+load_jitter: 0.1
+# Eccentricity/runout of pinion and gear: per run, amplitude U(0, F_r/2) and phase U(0, 2 pi),
+# F_r of ISO 1328-2 at this grade (6: 21 µm pinion, 28 µm gear); null = off.
+runout_iso_grade: 6
+# Additive white measurement noise: one absolute level (m/s^2) for the whole dataset, identical
+# for every class, set from the RMS of the first noise_reference_runs healthy runs at this SNR (dB);
+# null = off (as in the paper).  noise_rms_m_per_s2 sets the level directly instead.
+noise_snr_db: 20.0
+noise_rms_m_per_s2: null
+noise_reference_runs: 4
 # Discard settle_time_constants x the slowest decay time of the model before recording.
 settle_time_constants: 7.0
 # Worker processes (-1 = all cores) and the largest lock-step batch of runs.

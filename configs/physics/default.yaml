@@ -21,3 +21,21 @@ stiffness_points_per_rev: 7600
 substeps: 1
 # GearPair overrides (gearnet.physics.GearPair fields, SI); {} = the paper's 19/48 pair.
 gear: {}
+# ---- tooth contact (gearnet.physics.contact, docs/physics.md) ----
+# contact: one-way pair-by-pair contact at the true angles, extended/corner contact, backlash
+# (default); linear: the paper's linear parametric mesh k_t(theta_nominal) (delta + mu delta').
+mesh: contact
+# Normal backlash j_bn (µm): ISO/TR 10064-2 minimum (2/3)(0.06 + 0.0005 a + 0.03 m) mm = 0.14 mm.
+backlash_um: 140.0
+# Tip relief on both members: none | linear | parabolic; amount at the tip (µm); length as a
+# fraction of the active profile (0.39 = "long" relief, tip to the HPSTC/LPSTC, (eps-1)/eps).
+# 5 µm long linear relief: the classic design (amount = single-pair deflection at the design load,
+# Walker 1938 / Sigg 1965), here for a ~100 N m rating (optimum 5.2 µm, CONTACT_FACTS §3); the rig
+# runs at 11 % of it.  It is also the size of the ISO grade-6 profile form tolerance (8.5 µm).
+# docs/physics.md explains the choice; tip_relief_kind: none is the ideal involute.
+tip_relief_kind: linear
+tip_relief_um: 5.0
+tip_relief_length: 0.39
+# RK4 steps of the compiled contact solver per internal sample (plus 16x sub-stepping of every
+# step where a pair touches, separates or unloads).
+contact_substeps: 2

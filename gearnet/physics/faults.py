@@ -105,15 +105,63 @@ class Healthy(Fault):
 
 @dataclass(frozen=True)
 class BrokenTooth(Fault):
-    """Missing pinion tooth (paper Eq. 7, section 3.2).
+    """Broken pinion tooth: a fraction ``loss_fraction`` of it lost (paper Eq. 7 at 1.0).
 
-    Reading: the broken tooth's pair contributes nothing, so k_t = 0 while that tooth would be the
-    only one in mesh ((2 - eps) of a mesh period per revolution) and k_t equals the other pair's
-    stiffness while it would share the load (PHYSICS_FACTS section 7.3).
+    ``loss_fraction`` f in (0, 1]; 1.0 (default) is the paper's missing tooth: the tooth's pair
+    contributes nothing, so k_t = 0 while it would be the only one in mesh and k_t equals the other
+    pair's stiffness while it would share the load (PHYSICS_FACTS section 7.3).  ``loss_mode``:
+
+    * ``"height"`` - the tooth is broken off from the tip down by ``f`` x the whole depth
+      ``(addendum + dedendum) m`` (2.25 m = 7.2 mm for the default pair).  While contact lasts
+      the pair's stiffness is unchanged, but contact ends where the line of action meets the
+      reduced tip circle ``r_a1 - dh`` (CONTACT_FACTS section 4).  Up to 38.5 % only
+      double-contact share is lost; from 68.8 % the whole active flank is gone (same as 1.0).
+    * ``"width"`` - ``f`` of the face width is lost: every term of the potential-energy pair
+      stiffness is proportional to the width, so ``k = (1 - f) k_healthy`` exactly.
     """
 
     name: ClassVar[str] = "broken"
-    missing: ClassVar[bool] = True
+    loss_fraction: float = 1.0
+    loss_mode: str = "height"
+
+    def __post_init__(self) -> None:
+        _check_number("BrokenTooth", "loss_fraction", self.loss_fraction, 0.0, 1.0, "(fraction)",
+                      lo_open=True)
+        if self.loss_mode not in ("height", "width"):
+            raise ValueError(f"BrokenTooth.loss_mode = {self.loss_mode!r}: expected 'height' "
+                             f"(from the tip) or 'width' (face width)")
+
+    @property
+    def missing(self) -> bool:  # type: ignore[override]
+        """True when the tooth carries no load at all (the paper's missing tooth)."""
+        return self.loss_fraction >= 1.0
+
+    def height_loss_m(self, pair: GearPair) -> float:
+        """Radial height lost from the tip (m); 0 in ``width`` mode."""
+        if self.loss_mode != "height":
+            return 0.0
+        return self.loss_fraction * (pair.addendum_coef + pair.dedendum_coef) * pair.module_m
+
+    def contact_end_roll_rad(self, pair: GearPair) -> float:
+        """Pinion roll angle where the broken tooth's contact ends (the reduced tip circle meets
+        the line of action); ``-inf`` when no active flank is left."""
+        ra = pair.tip_radius_pinion_m - self.height_loss_m(pair)
+        rb = pair.base_radius_pinion_m
+        if self.missing or ra <= rb:
+            return -math.inf
+        end = math.sqrt(ra * ra - rb * rb) / rb
+        return end if end > pair.roll_start_rad else -math.inf
+
+    def _width_factor(self) -> float:
+        return 1.0 - self.loss_fraction if self.loss_mode == "width" else 1.0
+
+    def section(self, pair: GearPair, x, h):
+        i_sec, a_s, a_a = super().section(pair, x, h)
+        f = self._width_factor()
+        return i_sec * f, a_s * f, a_a * f
+
+    def contact_width(self, pair: GearPair, d):
+        return super().contact_width(pair, d) * self._width_factor()
 
 
 @dataclass(frozen=True)

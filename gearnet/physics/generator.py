@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from .contact import ContactModel, ContactSettings, contact_tables, iso1328_runout_um
 from .dynamics import (
     ANALYSER_FACTOR,
     FastSolver,
@@ -49,7 +50,7 @@ __all__ = ["GeneratorConfig", "RunSpec", "build_plan", "generate", "simulate_run
            "snap_speed_rpm", "CHANNEL_NAMES"]
 
 CHANNEL_NAMES = ("pinion_accel_y_m_per_s2",)
-_PHYSICS_EXTRA = ("name", "gear", "stiffness_points_per_rev", "substeps")
+_PHYSICS_EXTRA = ("name", "gear", "stiffness_points_per_rev", "substeps") + ContactSettings.KEYS
 
 
 def _num(section: str, key: str, value: Any, *, lo: float | None = None, lo_open: bool = False,
@@ -90,6 +91,9 @@ class GeneratorConfig:
     speed_jitter: float
     load_jitter: float
     noise_snr_db: float | None
+    noise_rms_m_per_s2: float | None
+    noise_reference_runs: int
+    runout_iso_grade: int | None
     settle_time_constants: float
     n_jobs: int
     batch_runs: int
@@ -98,6 +102,7 @@ class GeneratorConfig:
     stiffness_points_per_rev: int
     substeps: int
     seed: int
+    contact: ContactSettings = ContactSettings()
 
     @classmethod
     def from_config(cls, data: Mapping, physics: Mapping, seed: Any) -> GeneratorConfig:
@@ -129,6 +134,19 @@ class GeneratorConfig:
         snr = d.get("noise_snr_db")
         if snr is not None:
             snr = _num("data", "noise_snr_db", snr)
+        noise_rms = d.get("noise_rms_m_per_s2")
+        if noise_rms is not None:
+            noise_rms = _num("data", "noise_rms_m_per_s2", noise_rms, lo=0)
+        n_ref = _num("data", "noise_reference_runs", d.get("noise_reference_runs", 4), lo=1,
+                     integer=True)
+        if snr is not None and noise_rms is None and "healthy" not in classes:
+            raise ValueError(f"data.noise_snr_db = {snr!r} needs a healthy reference: the noise level "
+                             f"is set once per dataset from the healthy RMS, but data.classes "
+                             f"({', '.join(map(str, classes))}) has no 'healthy'; add it or give the "
+                             f"absolute level as data.noise_rms_m_per_s2")
+        grade = d.get("runout_iso_grade")
+        if grade is not None:
+            grade = _num("data", "runout_iso_grade", grade, lo=0, hi=12, integer=True)
         settle = _num("data", "settle_time_constants", d.get("settle_time_constants", 7.0),
                       lo=0, lo_open=True)
         n_jobs = _num("data", "n_jobs", d.get("n_jobs", 1), lo=-1, integer=True)
@@ -148,10 +166,12 @@ class GeneratorConfig:
         ppr = _num("physics", "stiffness_points_per_rev", p.get("stiffness_points_per_rev", 7600),
                    lo=19, integer=True)
         subs = _num("physics", "substeps", p.get("substeps", 1), lo=1, integer=True)
+        contact = ContactSettings.from_mapping(p)
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
             raise ValueError(f"seed = {seed!r}: expected an integer >= 0")
         cfg = cls(tuple(names), tuple(params), spc, seg, run, fs, ovs, speed, load, sj, lj, snr,
-                  settle, n_jobs, batch, gparams, gear, ppr, subs, int(seed))
+                  noise_rms, n_ref, grade, settle, n_jobs, batch, gparams, gear, ppr, subs,
+                  int(seed), contact)
         cfg.check_physics()
         return cfg
 
@@ -193,6 +213,20 @@ class GeneratorConfig:
     def model(self) -> GearboxModel:
         return GearboxModel(self.physics, self.pair())
 
+    def contact_models(self) -> list[ContactModel]:
+        """One contact model per class (``physics.mesh=contact``)."""
+        pair, model = self.pair(), self.model()
+        return [ContactModel(model, contact_tables(f, pair, self.contact)) for f in self.faults()]
+
+    def runout_amplitudes_m(self) -> tuple[float, float]:
+        """Largest eccentricity (m) of pinion and gear, F_r / 2 of ISO 1328 at
+        ``data.runout_iso_grade`` (0, 0 when off)."""
+        if self.runout_iso_grade is None:
+            return 0.0, 0.0
+        pair = self.pair()
+        return tuple(0.5e-6 * iso1328_runout_um(pair.module_m, 2 * r, self.runout_iso_grade)
+                     for r in (pair.pitch_radius_pinion_m, pair.pitch_radius_gear_m))
+
     def check_physics(self) -> None:
         """Refuse an output rate that cannot resolve the model's highest natural frequency."""
         tables = self.tables()
@@ -221,12 +255,15 @@ class GeneratorConfig:
         out["segments_per_run"] = self.segments_per_run
         out["fs_internal_hz"] = self.fs_internal_hz
         out["settle_s"] = self.settle_s()
+        out["contact"] = dataclasses.asdict(self.contact)
+        out["runout_amplitudes_m"] = list(self.runout_amplitudes_m())
         return out
 
 
 @dataclass(frozen=True)
 class RunSpec:
-    """One realisation: class, operating point, initial angle, noise seed, segment count."""
+    """One realisation: class, operating point, initial angle, noise seed, segment count and
+    eccentricity (amplitude m, phase rad) of pinion and gear."""
 
     run_id: int
     label: int
@@ -235,6 +272,7 @@ class RunSpec:
     phase_rad: float
     noise_seed: int
     n_segments: int
+    ecc: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
 
 
 def snap_speed_rpm(speed_rpm: float, fs_solver_hz: float) -> float:
@@ -252,6 +290,7 @@ def build_plan(cfg: GeneratorConfig) -> list[RunSpec]:
     (:func:`snap_speed_rpm`, <= 1e-4 of the speed at the defaults); the nominal speed is kept."""
     spr = cfg.segments_per_run
     per_class = -(-cfg.segments_per_class // spr)
+    e_p, e_g = cfg.runout_amplitudes_m()
     root = np.random.SeedSequence(cfg.seed)
     runs = []
     for label, class_ss in enumerate(root.spawn(len(cfg.class_names))):
@@ -260,13 +299,18 @@ def build_plan(cfg: GeneratorConfig) -> list[RunSpec]:
             rng = np.random.default_rng(run_ss)
             phase = float(rng.uniform(0.0, 2 * np.pi))
             speed = cfg.speed_rpm * (1.0 + cfg.speed_jitter * float(rng.uniform(-1.0, 1.0)))
-            if cfg.speed_jitter > 0:
+            if cfg.speed_jitter > 0 and cfg.contact.mesh == "linear":
                 speed = snap_speed_rpm(speed, cfg.fs_internal_hz * cfg.substeps)
             load = cfg.load_nm * (1.0 + cfg.load_jitter * float(rng.uniform(-1.0, 1.0)))
             noise_seed = int(rng.integers(0, 2**63 - 1))
+            ecc = (0.0, 0.0, 0.0, 0.0)
+            if cfg.runout_iso_grade is not None:  # amplitude U(0, F_r/2), phase U(0, 2 pi)
+                u = rng.uniform(0.0, 1.0, 4)
+                ecc = (float(e_p * u[0]), float(2 * np.pi * u[1]), float(e_g * u[2]),
+                       float(2 * np.pi * u[3]))
             n = min(spr, left)
             left -= n
-            runs.append(RunSpec(len(runs), label, speed, load, phase, noise_seed, n))
+            runs.append(RunSpec(len(runs), label, speed, load, phase, noise_seed, n, ecc))
     return runs
 
 
@@ -275,8 +319,8 @@ def _tasks(cfg: GeneratorConfig, plan: list[RunSpec]) -> list[list[RunSpec]]:
     tasks: list[list[RunSpec]] = []
     for run in plan:
         last = tasks[-1] if tasks else None
-        if (last and last[0].label == run.label and last[0].speed_rpm == run.speed_rpm
-                and len(last) < cfg.batch_runs):
+        same_speed = cfg.contact.mesh == "contact" or (last and last[0].speed_rpm == run.speed_rpm)
+        if (last and last[0].label == run.label and same_speed and len(last) < cfg.batch_runs):
             last.append(run)
         else:
             tasks.append([run])
@@ -290,20 +334,27 @@ def _context(cfg: GeneratorConfig):
     key = (cfg.physics, tuple(sorted(cfg.gear.items())), cfg.class_names,
            tuple(json.dumps(p, sort_keys=True) for p in cfg.class_params),
            cfg.stiffness_points_per_rev, cfg.fs_internal_hz, cfg.substeps,
-           cfg.settle_time_constants)
+           cfg.settle_time_constants, cfg.contact)
     if key not in _WORKER_CACHE:
         tables = cfg.tables()
-        model = cfg.model()
-        k_max = 1.05 * max(t.k_max for t in tables)
-        solver = FastSolver(model, cfg.fs_internal_hz * cfg.substeps, k_max)
+        if cfg.contact.mesh == "linear":
+            model = cfg.model()
+            k_max = 1.05 * max(t.k_max for t in tables)
+            solver = FastSolver(model, cfg.fs_internal_hz * cfg.substeps, k_max)
+        else:
+            solver = cfg.contact_models()
         _WORKER_CACHE.clear()
         _WORKER_CACHE[key] = (tables, solver, cfg.settle_s(tables),
                               design_antialias_fir(cfg.oversample, triangle=True))
     return _WORKER_CACHE[key]
 
 
-def simulate_runs(cfg: GeneratorConfig, runs: list[RunSpec]) -> list[np.ndarray]:
-    """Segments of runs that share class and speed: one float32 array [n_seg, 1, samples] each."""
+def simulate_runs(cfg: GeneratorConfig, runs: list[RunSpec],
+                  noise_rms_m_per_s2: float | None = None) -> list[np.ndarray]:
+    """Segments of runs of one class (and, for the linear mesh, one speed): one float32 array
+    [n_seg, 1, samples] each.  ``noise_rms_m_per_s2``: white measurement noise of this absolute
+    level (the dataset's, see :func:`noise_level`); ``None``: ``data.noise_rms_m_per_s2``, or, for
+    the linear mesh with ``data.noise_snr_db``, the old per-run SNR (only where neither is known)."""
     tables, solver, settle_s, taps = _context(cfg)
     q = cfg.oversample
     seg = cfg.segment_samples
@@ -315,19 +366,36 @@ def simulate_runs(cfg: GeneratorConfig, runs: list[RunSpec]) -> list[np.ndarray]
     subs = cfg.substeps
     # y1 one internal sample beyond each end: the output is the triangle-weighted mean of y1''
     # around each internal sample (anti-aliased, docs/physics.md), from y1 itself
-    out = solver.simulate(tables[runs[0].label], speed_rpm=runs[0].speed_rpm,
-                          load_nm=[r.load_nm for r in runs], phase_rad=[r.phase_rad for r in runs],
-                          n_steps=(n_steps + 1) * subs, record_from=(n_settle - pad - 1) * subs,
-                          outputs=("pinion_y",))
-    accel = triangle_average(out["pinion_y"][:, ::subs], subs / solver.fs_internal_hz)
+    if cfg.contact.mesh == "linear":
+        out = solver.simulate(tables[runs[0].label], speed_rpm=runs[0].speed_rpm,
+                              load_nm=[r.load_nm for r in runs],
+                              phase_rad=[r.phase_rad for r in runs],
+                              n_steps=(n_steps + 1) * subs, record_from=(n_settle - pad - 1) * subs,
+                              outputs=("pinion_y",))
+        y1 = out["pinion_y"][:, ::subs]
+    else:
+        from .contact_fast import simulate_contact_batch
+
+        out = simulate_contact_batch(solver[runs[0].label], speed_rpm=[r.speed_rpm for r in runs],
+                                     load_nm=[r.load_nm for r in runs],
+                                     phase_rad=[r.phase_rad for r in runs],
+                                     fs_hz=cfg.fs_internal_hz, n_steps=n_steps + 1,
+                                     record_from=n_settle - pad - 1,
+                                     substeps=cfg.contact.contact_substeps,
+                                     ecc=[r.ecc for r in runs])
+        y1 = out["pinion_y"]
+    accel = triangle_average(y1, 1.0 / cfg.fs_internal_hz)
     dec = antialias_decimate(accel, q, taps)[:, pad // q: pad // q + n_seg * seg]
+    if noise_rms_m_per_s2 is None:
+        noise_rms_m_per_s2 = cfg.noise_rms_m_per_s2
     result = []
     for i, run in enumerate(runs):
         sig = dec[i, : run.n_segments * seg].copy()
-        if cfg.noise_snr_db is not None:
+        sigma = noise_rms_m_per_s2
+        if sigma is None and cfg.noise_snr_db is not None:  # no dataset level given: per run
+            sigma = math.sqrt(float(np.mean(sig**2)) / 10.0 ** (cfg.noise_snr_db / 10.0))
+        if sigma:
             rng = np.random.default_rng(run.noise_seed)
-            power = float(np.mean(sig**2))
-            sigma = math.sqrt(power / 10.0 ** (cfg.noise_snr_db / 10.0))
             sig = sig + rng.normal(0.0, sigma, sig.shape)
         result.append(sig.reshape(run.n_segments, 1, seg).astype(np.float32))
     return result
@@ -344,8 +412,25 @@ def _worker_init() -> None:
 
 
 def _worker(args):
-    cfg, runs = args
-    return simulate_runs(cfg, runs)
+    cfg, runs, noise = args
+    return simulate_runs(cfg, runs, noise)
+
+
+def noise_level(cfg: GeneratorConfig, plan: list[RunSpec]) -> tuple[float | None, float | None]:
+    """The dataset's absolute noise level ``(noise rms m/s^2, healthy reference rms m/s^2)``.
+
+    ``data.noise_rms_m_per_s2`` if given; else, with ``data.noise_snr_db``, the RMS of the
+    first ``data.noise_reference_runs`` healthy runs of the plan (simulated noise-free) over
+    ``10^(snr/20)``; the same level for every class.  ``(None, None)`` without noise."""
+    if cfg.noise_rms_m_per_s2 is not None:
+        return cfg.noise_rms_m_per_s2, None
+    if cfg.noise_snr_db is None:
+        return None, None
+    label = cfg.class_names.index("healthy")
+    ref = [r for r in plan if r.label == label][: cfg.noise_reference_runs]
+    sigs = simulate_runs(cfg, ref, 0.0)
+    rms = math.sqrt(float(np.mean(np.concatenate([s.ravel() for s in sigs]).astype(float) ** 2)))
+    return rms / 10.0 ** (cfg.noise_snr_db / 20.0), rms
 
 
 def generate_from_config(cfg, out_path: str | os.PathLike, *, overwrite: bool = False,
@@ -379,6 +464,7 @@ def generate(cfg: GeneratorConfig, out_path: str | os.PathLike, *, overwrite: bo
     faults = cfg.faults()
     severities = [json.dumps(f.severity(), sort_keys=True) for f in faults]
     resolved = cfg.resolved()
+    noise, noise_ref = noise_level(cfg, plan)
     attrs = {
         "seed": cfg.seed,
         "kind": "simulated",
@@ -386,7 +472,12 @@ def generate(cfg: GeneratorConfig, out_path: str | os.PathLike, *, overwrite: bo
         "generator_yaml": yaml.safe_dump(resolved, sort_keys=False),
         "fs_internal_hz": cfg.fs_internal_hz,
         "settle_s": resolved["settle_s"],
+        "mesh": cfg.contact.mesh,
     }
+    if noise is not None:
+        attrs["noise_rms_m_per_s2"] = float(noise)
+    if noise_ref is not None:
+        attrs["noise_reference_rms_m_per_s2"] = float(noise_ref)
     total = sum(r.n_segments for r in plan)
     with SignalStoreWriter(out_path, fs_hz=cfg.fs_hz, class_names=cfg.class_names,
                            channel_names=CHANNEL_NAMES, segment_samples=cfg.segment_samples,
@@ -395,7 +486,7 @@ def generate(cfg: GeneratorConfig, out_path: str | os.PathLike, *, overwrite: bo
         if cfg.n_jobs > 1 and len(tasks) > 1:
             ctx = multiprocessing.get_context("spawn")
             with ctx.Pool(min(cfg.n_jobs, len(tasks)), initializer=_worker_init) as pool:
-                for runs, sigs in zip(tasks, pool.imap(_worker, [(cfg, t) for t in tasks]),
+                for runs, sigs in zip(tasks, pool.imap(_worker, [(cfg, t, noise) for t in tasks]),
                                       strict=True):
                     _write(writer, cfg, runs, sigs, faults, severities)
                     bar.update(sum(r.n_segments for r in runs))
@@ -407,7 +498,7 @@ def generate(cfg: GeneratorConfig, out_path: str | os.PathLike, *, overwrite: bo
             limit = threadpool_limits(1) if threadpool_limits else None
             try:
                 for runs in tasks:
-                    _write(writer, cfg, runs, simulate_runs(cfg, runs), faults, severities)
+                    _write(writer, cfg, runs, simulate_runs(cfg, runs, noise), faults, severities)
                     bar.update(sum(r.n_segments for r in runs))
             finally:
                 if limit is not None:

@@ -1,0 +1,517 @@
+"""One-way, pair-by-pair tooth contact at the true angles (the default ``physics.mesh=contact``).
+
+Every pinion tooth j forms a pair with the gear tooth it meets.  With the true angles
+``theta1 = phase + Omega t + u1`` (pinion) and ``theta_g = phase + Omega t + u2 / ratio`` (gear,
+in pinion-angle units) the pair's rotation since its nominal start is ``psi1_j = theta1 - j p``
+(pinion side) and ``psig_j = theta_g - j p`` (gear side), ``p = 2 pi / z1``.  The penetration
+along the line of action is::
+
+    d_j = delta - gp_j(psi1_j) - gg(psig_j) - e(theta1, theta2),
+    delta = R_b1 u1 - R_b2 u2 - y1 + y2
+
+* ``gp_j`` (pinion side): 0 inside the nominal zone, the sharp-corner gap of the pinion tip corner
+  against the gear flank after the end of the zone (CONTACT_FACTS section 1), plus the pinion
+  tip relief; a tooth broken from the tip ends its zone at the reduced tip circle.
+* ``gg`` (gear side): the gap of the gear tip corner against the pinion flank before the start,
+  plus the gear tip relief.  Writing each gap as a function of the angle of the member that owns
+  the corner gives the lever arms of CONTACT_FACTS section 1: the struck member keeps ``R_b``,
+  the corner owner's arm shrinks (``R_b1 - gp'`` on the pinion, ``R_b2 + gg' / ratio`` on the gear).
+* ``e`` (eccentricity/runout): ``e1 sin(theta1 + phi1) + e2 sin(theta2 + phi2)``.
+
+Pair force ``F_j = max(0, k_j d_j + c_j d_j')`` while ``d_j > 0`` (never tensile), with
+``k_j(psi1_j)`` the potential-energy single-pair stiffness (frozen at its boundary values outside
+the nominal zone) and ``c_j = mesh_damping_s k_j``.  The generalised forces are those of the
+strain energy ``U = 1/2 sum k_j d_j^2`` (Lagrange) plus the damping part ``(F_j - k_j d_j)``
+along ``grad d_j``, so the energy balance holds exactly (tests/test_contact.py).  The back flank
+touches across the backlash ``b`` when ``delta - e < -b`` (dead zone, Kahraman & Singh 1990),
+with the mean pair stiffness.  See docs/physics.md.
+
+* :class:`ContactSettings` - validated settings (mesh kind, backlash, tip relief, table size).
+* :func:`contact_tables` - per-tooth tables of ``k``, ``gp`` and ``gg`` over the pair angle.
+* :class:`ContactModel` - the model: the Python right-hand side (the reference), the
+  independent static solution, energies; :func:`simulate_contact_reference` runs ``solve_ivp``.
+* :mod:`gearnet.physics.contact_fast` - the compiled, batched fast path of the same model.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from .dynamics import N_DOF, N_STATE, GearboxModel
+from .faults import BrokenTooth, Fault, Healthy
+from .geometry import GearPair
+from .stiffness import tooth_pair_stiffness
+
+__all__ = ["ContactSettings", "ContactTables", "ContactModel", "contact_tables", "corner_gaps_m",
+           "simulate_contact_reference", "iso1328_runout_um", "RELIEF_KINDS", "MESH_KINDS"]
+
+RELIEF_KINDS = ("none", "linear", "parabolic")
+GAP_CAP_M = 1e-3  # gaps beyond any deflection are capped here (tables stay finite and smooth)
+MESH_KINDS = ("contact", "linear")
+
+
+def _finite(key: str, value, lo: float | None = None, lo_open: bool = False,
+            hi: float | None = None, what: str = "") -> float:
+    ok = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
+    ok = ok and math.isfinite(float(value))
+    if ok and lo is not None:
+        ok = float(value) > lo if lo_open else float(value) >= lo
+    if ok and hi is not None:
+        ok = float(value) <= hi
+    if not ok:
+        rng = []
+        if lo is not None:
+            rng.append(f"{'>' if lo_open else '>='} {lo:g}")
+        if hi is not None:
+            rng.append(f"<= {hi:g}")
+        raise ValueError(f"physics.{key} = {value!r}: expected a finite number "
+                         f"{' and '.join(rng)}{what}")
+    return float(value)
+
+
+@dataclass(frozen=True)
+class ContactSettings:
+    """Contact-model settings (the ``physics`` keys of the same names).
+
+    ``backlash_um``: normal backlash j_bn (µm, >= 0); default 140 µm, the ISO/TR 10064-2 minimum
+    ``(2/3)(0.06 + 0.0005 a + 0.03 m)`` mm for the 19/48 pair.  ``tip_relief_kind`` (``none``,
+    ``linear``, ``parabolic``), ``tip_relief_um`` (amount at the tip, µm, >= 0) and
+    ``tip_relief_length`` (fraction of the active profile, in (0, 1]) apply to the tips of both
+    members; the default is long linear relief of 5 µm over 0.39 of the profile (docs/physics.md).
+    ``contact_substeps``: RK4 steps of the fast path per internal sample.  ``table_points``:
+    samples of each pair table over ``[-extension_deg, Psi + extension_deg]``.
+    """
+
+    mesh: str = "contact"
+    backlash_um: float = 140.0
+    tip_relief_kind: str = "linear"
+    tip_relief_um: float = 5.0
+    tip_relief_length: float = 0.39
+    contact_substeps: int = 2
+    extension_deg: float = 6.0
+    table_points: int = 4096
+
+    KEYS = ("mesh", "backlash_um", "tip_relief_kind", "tip_relief_um", "tip_relief_length",
+            "contact_substeps", "extension_deg", "table_points")
+
+    def __post_init__(self) -> None:
+        if self.mesh not in MESH_KINDS:
+            raise ValueError(f"physics.mesh = {self.mesh!r}: expected one of {', '.join(MESH_KINDS)}")
+        _finite("backlash_um", self.backlash_um, lo=0.0, what=" (µm, the normal backlash)")
+        if self.tip_relief_kind not in RELIEF_KINDS:
+            raise ValueError(f"physics.tip_relief_kind = {self.tip_relief_kind!r}: expected one of "
+                             f"{', '.join(RELIEF_KINDS)}")
+        _finite("tip_relief_um", self.tip_relief_um, lo=0.0, what=" (µm of material removed at the tip)")
+        _finite("tip_relief_length", self.tip_relief_length, lo=0.0, lo_open=True, hi=1.0,
+                what=" (fraction of the active profile; longer than the profile is impossible)")
+        for key in ("contact_substeps", "table_points"):
+            v = getattr(self, key)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < (1 if key == "contact_substeps" else 64):
+                raise ValueError(f"physics.{key} = {v!r}: expected an integer >= "
+                                 f"{1 if key == 'contact_substeps' else 64}")
+        _finite("extension_deg", self.extension_deg, lo=0.5, hi=9.0)
+
+    @classmethod
+    def from_mapping(cls, cfg: Mapping) -> ContactSettings:
+        kw = {k: cfg[k] for k in cls.KEYS if k in cfg and cfg[k] is not None}
+        return cls(**kw)
+
+    @property
+    def relief_m(self) -> float:
+        return 0.0 if self.tip_relief_kind == "none" else self.tip_relief_um * 1e-6
+
+
+def iso1328_runout_um(module_m: float, diameter_m: float, grade: int) -> float:
+    """Radial runout tolerance F_r (µm) of ISO 1328-2:1997 Annex B: ``F_r = 0.8 F_p`` with
+    ``F_p = 0.3 m + 1.25 sqrt(d) + 7`` at grade 5 (m, d in mm, geometric means of the standard
+    intervals), times sqrt(2) per grade (CONTACT_FACTS section 5)."""
+    if isinstance(grade, bool) or not isinstance(grade, (int, np.integer)) or not 0 <= grade <= 12:
+        raise ValueError(f"data.runout_iso_grade = {grade!r}: expected an integer 0..12 or null")
+    m_mm, d_mm = module_m * 1e3, diameter_m * 1e3
+
+    def gmean(x, edges):
+        for lo, hi in zip(edges[:-1], edges[1:], strict=True):
+            if lo < x <= hi:
+                return math.sqrt(lo * hi)
+        raise ValueError(f"ISO 1328 interval: {x:g} mm outside {edges[0]}..{edges[-1]} mm")
+
+    m_g = gmean(m_mm, (0.5, 2.0, 3.5, 6.0, 10.0, 16.0, 25.0, 40.0, 70.0))
+    d_g = gmean(d_mm, (5.0, 20.0, 50.0, 125.0, 280.0, 560.0, 1000.0, 1600.0, 2500.0, 4000.0,
+                       6000.0, 8000.0, 10000.0))
+    f_p5 = 0.3 * m_g + 1.25 * math.sqrt(d_g) + 7.0
+    return 0.8 * f_p5 * math.sqrt(2.0) ** (grade - 5)
+
+
+# ------------------------------------------------------------------------------------------
+# Geometry of extended (corner) contact
+# ------------------------------------------------------------------------------------------
+def _beta(q: np.ndarray, centre: np.ndarray, rb: float) -> np.ndarray:
+    """Involute-family parameter of points ``q [..., 2]``: polar angle + inv(arccos(rb/|q|))."""
+    v = q - centre
+    r = np.hypot(v[..., 0], v[..., 1])
+    a = np.arccos(np.clip(rb / r, -1.0, 1.0))
+    return np.arctan2(v[..., 1], v[..., 0]) + np.tan(a) - a
+
+
+def _rotate(q: np.ndarray, centre: np.ndarray, angle) -> np.ndarray:
+    angle = np.asarray(angle, dtype=float)
+    c, s = np.cos(angle), np.sin(angle)
+    v = q - centre
+    return centre + np.stack([c * v[0] - s * v[1], s * v[0] + c * v[1]], axis=-1)
+
+
+def corner_gaps_m(pair: GearPair, before_rad, after_rad, tip_radius_pinion_m: float | None = None):
+    """Sharp-corner gaps (m) along the line of action outside the nominal zone.
+
+    ``before_rad`` (>= 0): pinion rotation before the nominal start; the gear tip corner C meets
+    the pinion flank, ``g = R_b1 [beta1(C) - beta1(A) - psi]`` with A = gear tip circle on the
+    line of action and C = A turned about O2 by the gear angle that matches ``psi = -before``.
+    ``after_rad`` (>= 0): pinion rotation after the end of contact; the pinion tip corner
+    (radius ``tip_radius_pinion_m``, default the full tip) meets the gear flank, the same formula
+    in the gear's involute family with ``R_b2``.  Returns ``(g_before, g_after)``.
+    Reproduces CONTACT_FACTS section 1 (0.84 / 12.36 / 126.5 µm at 0.25 / 1 / 3.36 deg before,
+    0.33 / 5.32 / 62.9 µm after; tests/test_contact.py).
+    """
+    a, alpha = pair.center_distance_m, pair.pressure_angle_rad
+    rb1, rb2 = pair.base_radius_pinion_m, pair.base_radius_gear_m
+    ratio = rb1 / rb2
+    o1, o2 = np.zeros(2), np.array([a, 0.0])
+    t1 = rb1 * np.array([math.cos(alpha), -math.sin(alpha)])  # pinion turns counter-clockwise
+    lo = np.array([math.sin(alpha), math.cos(alpha)])  # line-of-action direction
+    pt_a = t1 + rb1 * pair.roll_start_rad * lo
+    ra1 = pair.tip_radius_pinion_m if tip_radius_pinion_m is None else float(tip_radius_pinion_m)
+    pt_e = t1 + math.sqrt(ra1 * ra1 - rb1 * rb1) * lo
+    psi_b = -np.asarray(before_rad, dtype=float)
+    c = _rotate(pt_a, o2, -ratio * psi_b)
+    g_before = rb1 * (_beta(c, o1, rb1) - _beta(pt_a, o1, rb1) - psi_b)
+    da = np.asarray(after_rad, dtype=float)
+    e1 = _rotate(pt_e, o1, da)
+    g_after = rb2 * (_beta(e1, o2, rb2) - (_beta(pt_e, o2, rb2) - ratio * da))
+    return g_before, g_after
+
+
+# ------------------------------------------------------------------------------------------
+# Pair tables
+# ------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class ContactTables:
+    """Tables over the pair angle ``psi = psi0 + i dpsi``, i < n (rad).
+
+    ``k [rows, n]`` pair stiffness (N/m) and ``gp [rows, n]`` pinion-side gap (m) of each distinct
+    tooth, ``row_of_tooth [z1]`` which row each pinion tooth uses, ``gg [n]`` the gear-side gap
+    (all gear teeth alike), ``k_back`` the back-flank stiffness (N/m), ``backlash_m``.
+    """
+
+    psi0: float
+    dpsi: float
+    k: np.ndarray
+    gp: np.ndarray
+    gg: np.ndarray
+    row_of_tooth: np.ndarray
+    k_back: float
+    backlash_m: float
+    span_rad: float
+    z1: int
+    dk: np.ndarray = None  # slopes d/dpsi of k, gp, gg (np.gradient) for the C1 interpolant
+    dgp: np.ndarray = None
+    dgg: np.ndarray = None
+
+    def __post_init__(self) -> None:
+        for name, src in (("dk", self.k), ("dgp", self.gp), ("dgg", self.gg)):
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, np.ascontiguousarray(
+                    np.gradient(src, self.dpsi, axis=-1)))
+
+    @property
+    def psi(self) -> np.ndarray:
+        return self.psi0 + self.dpsi * np.arange(self.k.shape[1])
+
+    @property
+    def psi_end(self) -> float:
+        return self.psi0 + self.dpsi * (self.k.shape[1] - 1)
+
+
+def _relief_profile(x: np.ndarray, amount: float, length: float, kind: str) -> np.ndarray:
+    """Relief (m) at distance ``x`` into the relieved band (>= 0), ``length`` the band length."""
+    if kind == "none" or amount == 0.0:
+        return np.zeros_like(x)
+    u = np.clip(x / length, 0.0, None)
+    return amount * (u if kind == "linear" else u * u)
+
+
+def contact_tables(fault: Fault, pair: GearPair, settings: ContactSettings) -> ContactTables:
+    """Pair stiffness and gap tables of a class (the fault changes only its own tooth's pairs;
+    wear changes every pinion tooth)."""
+    span = pair.engagement_span_rad
+    ext = math.radians(settings.extension_deg)
+    n = int(settings.table_points)
+    psi = np.linspace(-ext, span + ext, n)
+    dpsi = float(psi[1] - psi[0])
+    relief, kind = settings.relief_m, settings.tip_relief_kind
+    length = settings.tip_relief_length * span
+
+    # gear side (healthy gear teeth): corner gap before the start + gear tip relief
+    before = np.clip(-psi, 0.0, None)
+    g_b, _ = corner_gaps_m(pair, before, np.zeros_like(psi))
+    g_b = np.minimum(np.maximum.accumulate(np.where(psi < 0.0, g_b, 0.0)[::-1])[::-1], GAP_CAP_M)
+    gg = g_b + _relief_profile(length - psi, relief, length, kind)
+
+    def rows_for(tooth: Fault):
+        end_roll = pair.roll_end_rad
+        full_tip = True
+        if isinstance(tooth, BrokenTooth):
+            end_roll = tooth.contact_end_roll_rad(pair)
+            full_tip = tooth.height_loss_m(pair) == 0.0
+            if tooth.missing or not math.isfinite(end_roll):
+                return np.zeros(n), np.full(n, GAP_CAP_M)
+        psi_end = end_roll - pair.roll_start_rad
+        roll = pair.roll_start_rad + np.clip(psi, 0.0, psi_end)
+        k = tooth_pair_stiffness(tooth, pair, roll).k_pair
+        ra = pair.base_radius_pinion_m * math.sqrt(1.0 + end_roll**2)
+        _, g_a = corner_gaps_m(pair, np.zeros_like(psi), np.clip(psi - psi_end, 0.0, None),
+                               tip_radius_pinion_m=ra)
+        # far past the end the corner formula leaves its domain; the gap is beyond any
+        # deflection there (> 1 mm): keep it monotone and cap it at 1 mm
+        gp = np.minimum(np.maximum.accumulate(np.where(psi > psi_end, g_a, 0.0)), GAP_CAP_M)
+        if full_tip:  # a tooth broken from the tip has lost its relieved band
+            gp = gp + _relief_profile(psi - (psi_end - length), relief, length, kind)
+        return k, gp
+
+    healthy = rows_for(Healthy())
+    z1 = pair.teeth_pinion
+    if isinstance(fault, Healthy) and type(fault) is Healthy:
+        k, gp, row = healthy[0][None], healthy[1][None], np.zeros(z1, dtype=np.int64)
+    elif fault.all_teeth:
+        kf, gpf = rows_for(fault)
+        k, gp, row = kf[None], gpf[None], np.zeros(z1, dtype=np.int64)
+    else:
+        kf, gpf = rows_for(fault)
+        k, gp = np.stack([healthy[0], kf]), np.stack([healthy[1], gpf])
+        row = np.zeros(z1, dtype=np.int64)
+        row[0] = 1
+    k_back = float(np.mean(healthy[0][(psi >= 0) & (psi <= span)])) * pair.contact_ratio
+    # a tooth that never touches: stiffness 0 and the capped gap
+    gp = np.where(np.isfinite(gp), gp, GAP_CAP_M)
+    return ContactTables(float(psi[0]), dpsi, np.ascontiguousarray(k), np.ascontiguousarray(gp),
+                         np.ascontiguousarray(gg), row, k_back, settings.backlash_um * 1e-6, span, z1)
+
+
+def _hermite(y0, y1, m0, m1, t, h):
+    """Cubic Hermite interpolant on a cell of width ``h`` (C1 across cells) and its slope."""
+    t2, t3 = t * t, t * t * t
+    val = (2 * t3 - 3 * t2 + 1) * y0 + (t3 - 2 * t2 + t) * h * m0 + (-2 * t3 + 3 * t2) * y1 \
+        + (t3 - t2) * h * m1
+    der = (6 * t2 - 6 * t) * (y0 - y1) / h + (3 * t2 - 4 * t + 1) * m0 + (3 * t2 - 2 * t) * m1
+    return val, der
+
+
+def _rows_lookup(table, slope, rows, psi0: float, dpsi: float, psi):
+    """Per tooth j: C1 cubic Hermite interpolation of ``table[rows[j]]`` at ``psi[j]`` (clamped
+    to the table) and its derivative."""
+    n = table.shape[-1]
+    u = (np.clip(psi, psi0, psi0 + dpsi * (n - 1)) - psi0) / dpsi
+    i = np.clip(np.floor(u).astype(np.int64), 0, n - 2)
+    t = u - i
+    if rows is None:
+        return _hermite(table[i], table[i + 1], slope[i], slope[i + 1], t, dpsi)
+    return _hermite(table[rows, i], table[rows, i + 1], slope[rows, i], slope[rows, i + 1], t, dpsi)
+
+
+# ------------------------------------------------------------------------------------------
+# The model (Python reference implementation)
+# ------------------------------------------------------------------------------------------
+class ContactModel:
+    """The 6-DOF gearbox with one-way pair contact; the Python (reference) implementation.
+
+    ``run`` parameters: ``omega`` (nominal pinion speed, rad/s), ``torque`` (M1, N m), ``phase``
+    (initial pinion angle, rad; 0 = tooth 0 at its nominal start), ``ecc`` = (e1 m, phi1 rad,
+    e2 m, phi2 rad).
+    """
+
+    def __init__(self, model: GearboxModel, tables: ContactTables) -> None:
+        self.model = model
+        self.tables = tables
+        p = model.params
+        self.rb1, self.rb2, self.ratio = model.r_b1_m, model.r_b2_m, model.ratio
+        self.pitch = 2.0 * math.pi / tables.z1
+        self.mu = p.mesh_damping_s
+        self.minv = 1.0 / np.diag(model.mass)
+
+    # -- pair kinematics -----------------------------------------------------------------------
+    def pairs(self, t: float, x: np.ndarray, omega: float, phase: float, ecc=(0.0, 0.0, 0.0, 0.0)):
+        """Per pinion tooth j: penetration d, its rate, stiffness k, dk/dpsi and the gradient of
+        d along (u1, u2); entries of teeth outside the table are d = -inf."""
+        tb = self.tables
+        q, v = x[:N_DOF], x[N_DOF:]
+        th1 = phase + omega * t + q[2]
+        thg = phase + omega * t + q[3] / self.ratio
+        th2 = self.ratio * (phase + omega * t) + q[3]
+        j = np.arange(tb.z1)
+        psi1 = np.mod(th1 - j * self.pitch - tb.psi0, 2 * math.pi) + tb.psi0
+        psig = psi1 + (thg - th1)
+        inside = (psi1 < tb.psi_end) & (psig < tb.psi_end) & (psig > tb.psi0)
+        rows = tb.row_of_tooth
+        k, dk = _rows_lookup(tb.k, tb.dk, rows, tb.psi0, tb.dpsi, psi1)
+        gp, dgp = _rows_lookup(tb.gp, tb.dgp, rows, tb.psi0, tb.dpsi, psi1)
+        gg, dgg = _rows_lookup(tb.gg, tb.dgg, None, tb.psi0, tb.dpsi, psig)
+        e1, p1, e2, p2 = ecc
+        ecc_d = e1 * math.sin(th1 + p1) + e2 * math.sin(th2 + p2)
+        de1, de2 = e1 * math.cos(th1 + p1), e2 * math.cos(th2 + p2)
+        delta = self.rb1 * q[2] - self.rb2 * q[3] - q[0] + q[1]
+        ddelta = self.rb1 * v[2] - self.rb2 * v[3] - v[0] + v[1]
+        w1 = omega + v[2]
+        wg = omega + v[3] / self.ratio
+        d = delta - gp - gg - ecc_d
+        dd = ddelta - dgp * w1 - dgg * wg - de1 * w1 - de2 * (self.ratio * omega + v[3])
+        d = np.where(inside, d, -np.inf)
+        arm1 = self.rb1 - dgp - de1  # d(d)/d(u1)
+        arm2 = -self.rb2 - dgg / self.ratio - de2  # d(d)/d(u2)
+        return {"d": d, "dd": dd, "k": k, "dk": dk, "arm1": arm1, "arm2": arm2, "psi1": psi1,
+                "delta_e": delta - ecc_d, "ddelta": ddelta}
+
+    def pair_forces(self, t, x, omega, phase, ecc=(0.0, 0.0, 0.0, 0.0)):
+        """``F_j`` (N, >= 0) of every pinion tooth's pair and the back-flank force (N, >= 0)."""
+        pr = self.pairs(t, x, omega, phase, ecc)
+        pos = pr["d"] > 0
+        f = np.where(pos, pr["k"] * np.where(pos, pr["d"], 0.0) + self.mu * pr["k"] * pr["dd"], 0.0)
+        f = np.maximum(f, 0.0)
+        tb = self.tables
+        db = -pr["delta_e"] - tb.backlash_m
+        fb = max(0.0, tb.k_back * db - self.mu * tb.k_back * pr["ddelta"]) if db > 0 else 0.0
+        return f, fb, pr
+
+    def generalized_force(self, t, x, omega, torque, phase, ecc=(0.0, 0.0, 0.0, 0.0)):
+        m = self.model
+        q, v = x[:N_DOF], x[N_DOF:]
+        f, fb, pr = self.pair_forces(t, x, omega, phase, ecc)
+        pos = pr["d"] > 0
+        dsafe = np.where(pos, pr["d"], 0.0)
+        gen = -(m.k0 @ q) - (m.c0 @ v) + m.force_vector(torque)
+        ftot = float(np.sum(f))
+        gen[0] += ftot - fb
+        gen[1] -= ftot - fb
+        gen[2] -= float(np.sum(f * pr["arm1"] + 0.5 * pr["dk"] * dsafe**2)) - fb * self.rb1
+        gen[3] -= float(np.sum(f * pr["arm2"])) + fb * self.rb2
+        return gen, f, fb
+
+    def rhs(self, t, x, omega, torque, phase, ecc=(0.0, 0.0, 0.0, 0.0)):
+        gen, _, _ = self.generalized_force(t, x, omega, torque, phase, ecc)
+        return np.concatenate([x[N_DOF:], gen * self.minv])
+
+    def pinion_accel(self, t, x, omega, torque, phase, ecc=(0.0, 0.0, 0.0, 0.0)) -> float:
+        gen, _, _ = self.generalized_force(t, x, omega, torque, phase, ecc)
+        return float(gen[0] * self.minv[0])
+
+    # -- energies ------------------------------------------------------------------------------
+    def energy_terms(self, t, x, omega, torque, phase, ecc=(0.0, 0.0, 0.0, 0.0)):
+        """Mechanical energy (J, absolute speeds), and the powers (W): input by the motor and
+        load torques, dissipated by bearings, couplings and the mesh."""
+        m = self.model
+        p = m.params
+        q, v = x[:N_DOF], x[N_DOF:]
+        speeds = np.array([0.0, 0.0, omega, self.ratio * omega, omega, self.ratio * omega]) + v
+        kin = 0.5 * float(np.sum(np.diag(m.mass) * speeds**2))
+        f, fb, pr = self.pair_forces(t, x, omega, phase, ecc)
+        pos = pr["d"] > 0
+        dsafe = np.where(pos, pr["d"], 0.0)
+        u_mesh = 0.5 * float(np.sum(np.where(pos, pr["k"] * dsafe**2, 0.0)))
+        tb = self.tables
+        db = -pr["delta_e"] - tb.backlash_m
+        u_back = 0.5 * tb.k_back * db * db if db > 0 else 0.0
+        u_struct = 0.5 * float(q @ m.k0 @ q)
+        p_in = torque * speeds[4] - torque / self.ratio * speeds[5]
+        p_struct = float(v @ m.c0 @ v)
+        damp = np.where(pos, f - pr["k"] * dsafe, 0.0)
+        p_mesh = float(np.sum(damp * pr["dd"]))
+        if db > 0:
+            p_mesh += (fb - tb.k_back * db) * (-pr["ddelta"])
+        return {"energy": kin + u_mesh + u_back + u_struct, "p_in": p_in,
+                "p_diss": p_struct + p_mesh, "p_mesh_diss": p_mesh}
+
+    # -- statics -------------------------------------------------------------------------------
+    def static_deflection(self, theta1_rad: float, torque_nm: float) -> float:
+        """Mesh deflection ``delta`` (m) of the static equilibrium with the pinion at ``theta1``.
+
+        Independent of the dynamics: with ``s = R_b1 u1 - R_b2 u2`` (the rotational part, which
+        sets the gear angle ``theta_g = theta1 - s / R_b1``) the bearings give
+        ``delta = s - 2 F / k_r`` with ``F = sum_j k_j max(0, delta - g_j)`` (inner
+        ``scipy.optimize.brentq``), and ``s`` is the root of the pinion torque balance
+        ``sum_j F_j arm1_j + 1/2 k_j' d_j^2 = M1`` (outer ``brentq``).
+        """
+        from scipy.optimize import brentq
+
+        kr = self.model.params.bearing_stiffness_n_per_m
+        x = np.zeros(N_STATE)
+
+        def pairs_at(s_rot, delta):
+            # u2 = 0, u1 = s / R_b1 (theta1 fixed through the phase), y1 = -y2 = (s - delta) / 2
+            x[2] = s_rot / self.rb1
+            x[0] = 0.5 * (s_rot - delta)
+            x[1] = -x[0]
+            return self.pairs(0.0, x, 0.0, theta1_rad - x[2])
+
+        def delta_of(s_rot):
+            def res(delta):
+                pr = pairs_at(s_rot, delta)
+                ds = np.where(pr["d"] > 0, pr["d"], 0.0)
+                return s_rot - delta - 2.0 * float(np.sum(pr["k"] * ds)) / kr
+            return brentq(res, s_rot - 1e-2, s_rot, xtol=1e-18, rtol=1e-15)
+
+        def torque_of(s_rot):
+            delta = delta_of(s_rot)
+            pr = pairs_at(s_rot, delta)
+            ds = np.where(pr["d"] > 0, pr["d"], 0.0)
+            return float(np.sum(pr["k"] * ds * pr["arm1"] + 0.5 * pr["dk"] * ds**2)) - torque_nm
+
+        hi = 1e-6
+        while torque_of(hi) < 0:
+            hi *= 2.0
+            if hi > 1e-2:
+                raise RuntimeError("static_deflection: no equilibrium within 10 mm")
+        return delta_of(brentq(torque_of, 0.0, hi, xtol=1e-18, rtol=1e-14))
+
+    def static_state(self, theta1_rad: float, torque_nm: float) -> np.ndarray:
+        """A static state ``[q, 0]`` with the pinion at ``theta1_rad`` (``u1 = 0``): the contact
+        model's static deflection, bearings and couplings in equilibrium with ``M1 / R_b1``."""
+        delta = self.static_deflection(theta1_rad, torque_nm)
+        k_eff = torque_nm / self.rb1 / max(delta, 1e-15)
+        return self.model.static_state(k_eff, torque_nm)
+
+
+def simulate_contact_reference(cm: ContactModel, *, speed_rpm: float, load_nm: float,
+                               phase_rad: float, n_samples: int, fs_hz: float,
+                               ecc=(0.0, 0.0, 0.0, 0.0), method: str = "Radau",
+                               rtol: float = 1e-9, atol=None, max_step: float | None = None,
+                               x0: np.ndarray | None = None, naive: bool = False):
+    """Integrate the contact model with ``scipy.integrate.solve_ivp`` (Python right-hand side)
+    and return the states at ``t = n / fs_hz`` ``[n_samples, 12]``.
+
+    Tight reference: ``method="Radau"``, ``rtol=1e-9``, ``atol`` 1e-14 m / 1e-12 rad and the
+    velocities 1e-9, ``max_step`` a quarter of a sample.  ``naive=True``: BDF at scipy's
+    default tolerances, no max_step (the speed baseline of the benchmark).
+    """
+    import scipy.integrate
+
+    omega = 2 * math.pi * speed_rpm / 60.0
+    if x0 is None:
+        x0 = cm.static_state(phase_rad, load_nm)
+    t_eval = np.arange(n_samples) / fs_hz
+
+    def f(t, x):
+        return cm.rhs(t, x, omega, load_nm, phase_rad, ecc)
+
+    if naive:
+        sol = scipy.integrate.solve_ivp(f, (0.0, t_eval[-1]), x0, method="BDF", t_eval=t_eval)
+    else:
+        if atol is None:
+            atol = np.array([1e-14] * 2 + [1e-12] * 4 + [1e-9] * 2 + [1e-7] * 4)
+        sol = scipy.integrate.solve_ivp(f, (0.0, t_eval[-1]), x0, method=method, t_eval=t_eval,
+                                        rtol=rtol, atol=atol,
+                                        max_step=max_step if max_step else 0.25 / fs_hz)
+    if not sol.success:
+        raise RuntimeError(f"solve_ivp ({method}) failed: {sol.message}")
+    return sol.y.T
