@@ -411,7 +411,6 @@ class ContactModel:
         """Mechanical energy (J, absolute speeds), and the powers (W): input by the motor and
         load torques, dissipated by bearings, couplings and the mesh."""
         m = self.model
-        p = m.params
         q, v = x[:N_DOF], x[N_DOF:]
         speeds = np.array([0.0, 0.0, omega, self.ratio * omega, omega, self.ratio * omega]) + v
         kin = 0.5 * float(np.sum(np.diag(m.mass) * speeds**2))

@@ -152,16 +152,11 @@ class BrokenTooth(Fault):
         end = math.sqrt(ra * ra - rb * rb) / rb
         return end if end > pair.roll_start_rad else -math.inf
 
-    def _width_factor(self) -> float:
+    @property
+    def pair_stiffness_factor(self) -> float:
+        """Factor on the whole pair stiffness: ``1 - f`` in ``width`` mode (the pair's contact
+        line, hence every compliance term of both teeth, spans the remaining width), else 1."""
         return 1.0 - self.loss_fraction if self.loss_mode == "width" else 1.0
-
-    def section(self, pair: GearPair, x, h):
-        i_sec, a_s, a_a = super().section(pair, x, h)
-        f = self._width_factor()
-        return i_sec * f, a_s * f, a_a * f
-
-    def contact_width(self, pair: GearPair, d):
-        return super().contact_width(pair, d) * self._width_factor()
 
 
 @dataclass(frozen=True)

@@ -192,7 +192,7 @@ def tooth_pair_stiffness(fault: Fault | str = "healthy", pair: GearPair | None =
     total = c_h + sum(cp) + sum(cg)
     with np.errstate(divide="ignore"):
         inv = [1.0 / c for c in (c_h, *cp[:3], cp[3], *cg[:3], cg[3])]
-    k_pair = 1.0 / total
+    k_pair = getattr(fault, "pair_stiffness_factor", 1.0) / total
     end = getattr(fault, "contact_end_roll_rad", None)
     if end is not None:  # a tooth broken from the tip: no contact beyond the reduced tip circle
         k_pair = np.where(phi1 <= end(pair), k_pair, 0.0)

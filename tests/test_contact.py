@@ -1,0 +1,176 @@
+"""One-way pair contact (gearnet.physics.contact, contact_fast): geometry against CONTACT_FACTS,
+no tensile force, statics, energy balance, extended contact of a missing tooth's neighbours,
+fast path against solve_ivp, determinism, bad input."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from gearnet.physics.contact import (
+    ContactModel,
+    ContactSettings,
+    contact_tables,
+    corner_gaps_m,
+    iso1328_runout_um,
+    simulate_contact_reference,
+)
+from gearnet.physics.contact_fast import simulate_contact_batch
+from gearnet.physics.dynamics import GearboxModel
+from gearnet.physics.faults import make_fault
+from gearnet.physics.geometry import GearPair
+from gearnet.physics.stiffness import tooth_pair_stiffness
+
+PAIR = GearPair()
+FS = 102400.0
+
+
+def _model(fault="healthy", **settings) -> ContactModel:
+    f = make_fault(fault) if isinstance(fault, str) else fault
+    return ContactModel(GearboxModel(), contact_tables(f, PAIR, ContactSettings(**settings)))
+
+
+@pytest.fixture(scope="module")
+def missing():
+    return _model("broken")
+
+
+def test_corner_gaps_match_contact_facts_table():
+    # CONTACT_FACTS section 1 (independent implementation, brute-force distance to 1 nm)
+    dpsi = np.radians([0.25, 0.5, 1, 2, 3, 3.36])
+    before, after = corner_gaps_m(PAIR, dpsi, dpsi)
+    np.testing.assert_allclose(before * 1e6, [0.84, 3.24, 12.36, 46.7, 101.7, 126.5], rtol=6e-3)
+    np.testing.assert_allclose(after * 1e6, [0.33, 1.32, 5.32, 21.7, 49.8, 62.9], rtol=1.5e-2)
+
+
+def test_iso1328_runout_matches_table():
+    # CONTACT_FACTS section 5: F_r of the pinion (d 60.8 mm) and gear (d 153.6 mm), grades 5-8
+    for grade, fr_p, fr_g in ((5, 15, 20), (6, 21, 28), (7, 30, 40), (8, 43, 56)):
+        assert iso1328_runout_um(3.2e-3, 0.0608, grade) == pytest.approx(fr_p, abs=0.6)
+        assert iso1328_runout_um(3.2e-3, 0.1536, grade) == pytest.approx(fr_g, abs=0.6)
+
+
+def test_static_transmission_error_matches_contact_facts():
+    # CONTACT_FACTS section 2 (ideal involute, 11 N m, extended contact): single contact
+    # 0.587-0.658 µm, double contact 0.365-0.405 µm
+    cm = _model(tip_relief_kind="none")
+    theta = np.radians(np.linspace(0.0, 18.947, 80, endpoint=False))
+    ste = np.array([cm.static_deflection(t, 11.0) for t in theta]) * 1e6
+    single = (theta > np.radians(12.9)) & (theta < np.radians(18.3))
+    double = (theta < np.radians(11.5))
+    assert 0.58 < ste[single].min() and ste[single].max() < 0.67
+    assert 0.36 < ste[double].min() and ste[double].max() < 0.41
+
+
+def test_partial_breakage_stiffness():
+    roll = np.linspace(PAIR.roll_start_rad, PAIR.roll_end_rad, 50)
+    k_h = tooth_pair_stiffness("healthy", PAIR, roll).k_pair
+    width = tooth_pair_stiffness(make_fault("broken", loss_fraction=0.25, loss_mode="width"), PAIR, roll)
+    np.testing.assert_allclose(width.k_pair, 0.75 * k_h, rtol=1e-12)  # every term is ∝ width
+    tip = make_fault("broken", loss_fraction=0.1, loss_mode="height")  # 0.72 mm off the tip
+    lost = math.degrees(PAIR.roll_end_rad - tip.contact_end_roll_rad(PAIR))
+    assert lost == pytest.approx(2.8, abs=0.1)  # CONTACT_FACTS section 4 table
+    k_tip = tooth_pair_stiffness(tip, PAIR, roll).k_pair
+    alive = roll <= tip.contact_end_roll_rad(PAIR)
+    np.testing.assert_array_equal(k_tip[alive], k_h[alive])
+    assert np.all(k_tip[~alive] == 0)
+    assert make_fault("broken", loss_fraction=0.7).contact_end_roll_rad(PAIR) == -math.inf
+    assert make_fault("broken").missing and not tip.missing
+
+
+def test_no_tensile_force_and_neighbour_touches_early(missing):
+    """Instrumented run with a missing tooth: no pair force is ever negative, the mesh loses
+    contact, and tooth 1 carries load before its nominal start (extended contact)."""
+    n = int(0.12 * FS)
+    out = simulate_contact_batch(missing, speed_rpm=1200.0, load_nm=11.0, phase_rad=[0.05],
+                                 fs_hz=FS, n_steps=n, states=True, forces=True)
+    f = out["pair_forces"][0]
+    assert f.min() >= 0.0
+    assert f.sum(axis=1).max() > 385.0  # the impact exceeds the tooth load
+    assert f[:, 0].max() == 0.0  # the missing tooth never touches
+    t = np.arange(n) / FS
+    theta1 = 0.05 + 2 * np.pi * 20.0 * t + out["states"][0][:, 2]
+    psi_1 = np.mod(theta1 - 2 * np.pi / 19, 2 * np.pi)  # tooth 1 since its nominal start
+    early = (psi_1 > 2 * np.pi - np.radians(6.0))
+    assert f[early, 1].max() > 0.05 * 385.0  # loaded before its nominal start
+    # a pair that touches early never touches more than ~3.4 deg early (mid single zone)
+    touching = early & (f[:, 1] > 0)
+    assert np.degrees(2 * np.pi - psi_1[touching]).max() < 3.5
+
+
+def test_low_speed_te_equals_static_solution():
+    """At 10 rpm the dynamic mesh deflection follows the independent static solution."""
+    cm = _model()
+    fs, speed, phase = 20000.0, 10.0, 0.3
+    n = int(0.9 * fs)
+    out = simulate_contact_batch(cm, speed_rpm=speed, load_nm=11.0, phase_rad=[phase], fs_hz=fs,
+                                 n_steps=n, states=True, substeps=2)
+    x = out["states"][0]
+    w = cm.model.w
+    t = np.arange(n) / fs
+    idx = np.linspace(int(0.5 * fs), n - 1, 25).astype(int)
+    dyn = x[idx, :6] @ w
+    theta1 = phase + 2 * np.pi * speed / 60 * t[idx] + x[idx, 2]
+    stat = np.array([cm.static_deflection(th, 11.0) for th in theta1])
+    np.testing.assert_allclose(dyn, stat, rtol=5e-3, atol=2e-3 * stat.mean())
+
+
+def test_energy_balance(missing):
+    """E(t) - E(0) = work of the motor and load torques - dissipation, over an impact."""
+    fs, n = 4 * FS, int(0.03 * 4 * FS)
+    out = simulate_contact_batch(missing, speed_rpm=1200.0, load_nm=11.0, phase_rad=[0.05],
+                                 fs_hz=fs, n_steps=n, states=True, substeps=1)
+    x = out["states"][0]
+    t = np.arange(n) / fs
+    terms = [missing.energy_terms(ti, xi, 2 * np.pi * 20.0, 11.0, 0.05) for ti, xi in zip(t, x, strict=True)]
+    e = np.array([d["energy"] for d in terms])
+    p_net = np.array([d["p_in"] - d["p_diss"] for d in terms])
+    work = np.concatenate([[0.0], np.cumsum(0.5 * (p_net[1:] + p_net[:-1]) / fs)])
+    diss = np.sum(0.5 * (np.array([d["p_diss"] for d in terms])[1:] +
+                         np.array([d["p_diss"] for d in terms])[:-1]) / fs)
+    resid = (e - e[0]) - work
+    assert diss > 0
+    assert np.abs(resid).max() < 1e-2 * diss
+
+
+@pytest.mark.parametrize("fault", ["healthy", "broken"])
+def test_fast_path_matches_solve_ivp(fault):
+    cm = _model(fault if fault == "healthy" else make_fault("broken", loss_fraction=0.1))
+    n = int(0.008 * FS)
+    ref = simulate_contact_reference(cm, speed_rpm=1200.0, load_nm=11.0, phase_rad=0.2,
+                                     n_samples=n, fs_hz=FS, method="LSODA", rtol=1e-10)
+    fast = simulate_contact_batch(cm, speed_rpm=1200.0, load_nm=11.0, phase_rad=[0.2], fs_hz=FS,
+                                  n_steps=n, substeps=2, states=True)["states"][0]
+    scale = np.abs(ref[:, :6]).max(axis=0)
+    assert np.all(np.abs(fast[:, :6] - ref[:, :6]).max(axis=0) <= 2e-3 * scale)
+    acc_f, acc_r = (np.diff(s[:, 0], 2) * FS**2 for s in (fast, ref))
+    assert np.sqrt(np.mean((acc_f - acc_r) ** 2) / np.mean(acc_r**2)) < 5e-3
+
+
+def test_batch_is_bit_identical_to_single_runs():
+    cm = _model()
+    args = dict(fs_hz=FS, n_steps=2000, substeps=2)
+    both = simulate_contact_batch(cm, speed_rpm=[1200.0, 1180.0], load_nm=[11.0, 10.0],
+                                  phase_rad=[0.1, 2.0], ecc=[(1e-5, 0.3, 0, 0), (0, 0, 1e-5, 1.0)],
+                                  **args)["pinion_y"]
+    one = simulate_contact_batch(cm, speed_rpm=1180.0, load_nm=10.0, phase_rad=[2.0],
+                                 ecc=[(0, 0, 1e-5, 1.0)], **args)["pinion_y"]
+    np.testing.assert_array_equal(both[1], one[0])
+    assert not np.array_equal(both[0], both[1])
+
+
+@pytest.mark.parametrize(("call", "match"), [
+    (lambda: make_fault("broken", loss_fraction=0.0), "loss_fraction"),
+    (lambda: make_fault("broken", loss_fraction=1.5), "loss_fraction"),
+    (lambda: make_fault("broken", loss_mode="depth"), "loss_mode"),
+    (lambda: ContactSettings(tip_relief_um=-1.0), "tip_relief_um"),
+    (lambda: ContactSettings(tip_relief_length=1.2), "tip_relief_length.*longer than the profile"),
+    (lambda: ContactSettings(backlash_um=-5.0), "backlash_um"),
+    (lambda: ContactSettings(mesh="spring"), "physics.mesh"),
+    (lambda: ContactSettings(tip_relief_kind="cubic"), "tip_relief_kind"),
+])
+def test_bad_contact_parameters(call, match):
+    with pytest.raises(ValueError, match=match):
+        call()
