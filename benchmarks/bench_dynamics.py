@@ -1,12 +1,18 @@
-"""Dynamics benchmark: naive solve_ivp baseline vs the lock-step fast path, and the paper-size
-dataset (6 classes x 533 segments x 0.1 s) through `generate` with 2 processes.
+"""Dynamics benchmark of the default one-way contact model (``physics.mesh=contact``).
 
-Fast path: the periodic one-revolution-map path (the default at 1200 rpm) and the lock-step
-fallback (any speed), both on one class of the default dataset (41 runs x 1.3 s).
+In one run (``make bench BENCH=dynamics``):
 
-Baseline (PHYSICS_FACTS section 6): solve_ivp BDF at scipy's default tolerances (rtol 1e-3,
-atol 1e-6, the ode15s defaults), one signal at a time, Python right-hand side, no Jacobian,
-run on a short span and scaled to CPU seconds per simulated second.
+1. accuracy: for every class of the default dataset, the generator's output (triangle-averaged
+   ``y1''``, FIR-decimated to 25.6 kHz) from the compiled fast path against the same read-out of
+   ``solve_ivp`` LSODA at rtol 1e-10 with max_step a quarter sample (the tight reference), 20 ms;
+2. speed: the fast path (41 runs x 1.3 s of one class, as the generator batches them) against
+   the naive baseline, ``solve_ivp`` BDF at scipy's default tolerances, Python right-hand side,
+   one signal, on the same nonlinear model (a short span, scaled to CPU seconds per simulated
+   second);
+3. the paper-size dataset (6 classes x 533 segments x 0.1 s, the default ``data=simulated``)
+   through ``generate`` with 2 processes;
+4. opt-in (``GEARNET_BENCH_STREAM=1``): 100 000 segments streamed to disk, peak memory beside a
+   10 000-segment run (flat memory: the two peaks are alike).
 """
 
 from __future__ import annotations
@@ -14,6 +20,8 @@ from __future__ import annotations
 import os
 import pathlib
 import resource
+import subprocess
+import sys
 import tempfile
 import time
 
@@ -21,109 +29,137 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
-from gearnet.physics import mesh_stiffness  # noqa: E402
+from gearnet.physics.contact import simulate_contact_reference  # noqa: E402
+from gearnet.physics.contact_fast import simulate_contact_batch  # noqa: E402
 from gearnet.physics.dynamics import (  # noqa: E402
-    FastSolver,
-    GearboxModel,
-    StiffnessTable,
     antialias_decimate,
     design_antialias_fir,
-    quantize_phase,
-    simulate_reference,
     triangle_average,
 )
 
 FS_INT = 102400.0
+REPO = pathlib.Path(__file__).resolve().parents[1]
 
 
-def _timed(fn, repeats: int) -> tuple[float, float]:
-    """Median CPU and wall seconds of ``repeats`` calls."""
-    cpu, wall = [], []
-    for _ in range(repeats):
-        c0, w0 = time.process_time(), time.perf_counter()
-        fn()
-        cpu.append(time.process_time() - c0)
-        wall.append(time.perf_counter() - w0)
-    return float(np.median(cpu)), float(np.median(wall))
-
-
-def main(baseline_s: float = 0.03, repeats: int = 5) -> None:
-    model = GearboxModel()
-    table = StiffnessTable.from_curve(mesh_stiffness("healthy", points_per_rev=7600))
-    ph = quantize_phase(1.0, 1200.0, FS_INT)
-    # -- naive baseline -----------------------------------------------------------------------
-    n = int(baseline_s * FS_INT)
-    base_cpu, base_wall = _timed(lambda: simulate_reference(
-        model, table, speed_rpm=1200.0, load_nm=11.0, phase_rad=ph, n_samples=n,
-        fs_internal_hz=FS_INT, method="BDF", rtol=1e-3, atol=1e-6, jac=False), 3)
-    base_cpu, base_wall = base_cpu / baseline_s, base_wall / baseline_s
-    print(f"naive baseline (BDF defaults, {baseline_s} s span, median of 3): {base_cpu:.1f} CPU s / "
-          f"{base_wall:.1f} wall s per simulated second")
-    # -- fast path: 41 runs of 1.3 s (+ 0.12 s settling) of one class, as the generator does ----
-    solver = FastSolver(model, FS_INT, 1.2e9)
-    n_runs, dur = 41, 1.3
-    phases = np.random.default_rng(0).uniform(0, 2 * np.pi, n_runs)
-    n_steps = int(dur * FS_INT)
-    sim_s = n_runs * dur
-    res = {}
-    for method, reps in (("periodic", repeats), ("lockstep", 3)):
-        def run(method=method):
-            return solver.simulate(table, speed_rpm=1200.0, load_nm=11.0, phase_rad=phases,
-                                   n_steps=n_steps, method=method, outputs=("pinion_y",))
-        run()  # warm-up
-        cpu, wall = _timed(run, reps)
-        res[method] = (cpu / sim_s, wall / sim_s)
-        print(f"fast path, {method} ({n_runs} runs x {dur} s, median of {reps}): "
-              f"{cpu / sim_s * 1e3:.3f} CPU ms / {wall / sim_s * 1e3:.3f} wall ms per simulated second")
-    for method, (cpu, wall) in res.items():
-        print(f"speed-up vs naive, {method}: {base_cpu / cpu:.0f}x CPU, {base_wall / wall:.0f}x wall")
-    p = solver.simulate(table, speed_rpm=1200.0, load_nm=11.0, phase_rad=phases[:4], n_steps=n_steps,
-                        method="periodic")["accel"]
-    s = solver.simulate(table, speed_rpm=1200.0, load_nm=11.0, phase_rad=phases[:4], n_steps=n_steps,
-                        method="lockstep")["accel"]
-    print(f"periodic vs lockstep (4 runs x 1.3 s): max |difference| / max |accel| = "
-          f"{np.abs(p - s).max() / np.abs(s).max():.1e}")
-    # -- accuracy vs tight reference (0.05 s, healthy and broken) ------------------------------
-    taps = design_antialias_fir(4, triangle=True)
-    for fault in ("healthy", "broken"):
-        t = StiffnessTable.from_curve(mesh_stiffness(fault, points_per_rev=7600))
-        p = quantize_phase(2 * np.pi - 0.25, 1200.0, FS_INT)
-        m = int(0.05 * FS_INT)
-        o = solver.simulate(t, speed_rpm=1200.0, load_nm=11.0, phase_rad=[p], n_steps=m + 1,
-                            outputs=("accel", "pinion_y"))
-        r, xr = simulate_reference(model, t, speed_rpm=1200.0, load_nm=11.0, phase_rad=p,
-                                   n_samples=m + 1, fs_internal_hz=FS_INT, rtol=1e-10,
-                                   return_states=True)
-        e = slice(40, -40)
-        da, dr = antialias_decimate(o["accel"][0], 4)[e], antialias_decimate(r, 4)[e]
-        ta = antialias_decimate(triangle_average(o["pinion_y"][0], 1 / FS_INT), 4, taps)[e]
-        tr = antialias_decimate(triangle_average(xr[:, 0], 1 / FS_INT), 4, taps)[e]
-        err = np.sqrt(np.mean((da - dr) ** 2) / np.mean(dr**2))
-        err_t = np.sqrt(np.mean((ta - tr) ** 2) / np.mean(tr**2))
-        print(f"accuracy {fault}: relative RMS error {err:.2e} (point y1'') / {err_t:.2e} "
-              f"(triangle-averaged y1'', the generator's output), 25.6 kHz, vs LSODA rtol 1e-10")
-    # -- paper-size dataset --------------------------------------------------------------------
+def _generator_config(overrides=()):
     from omegaconf import OmegaConf
 
     from gearnet.config import compose
-    from gearnet.physics.generator import GeneratorConfig, generate
+    from gearnet.physics.generator import GeneratorConfig
 
-    cfg = compose(["data.n_jobs=2"])
-    gen = GeneratorConfig.from_config(OmegaConf.to_container(cfg.data, resolve=True),
-                                      OmegaConf.to_container(cfg.physics, resolve=True), cfg.seed)
+    cfg = compose(list(overrides))
+    return GeneratorConfig.from_config(OmegaConf.to_container(cfg.data, resolve=True),
+                                       OmegaConf.to_container(cfg.physics, resolve=True), cfg.seed)
+
+
+def _readout(y1: np.ndarray, taps: np.ndarray) -> np.ndarray:
+    return antialias_decimate(triangle_average(y1, 1.0 / FS_INT), 4, taps)[..., 40:-40]
+
+
+def accuracy(gen, span_s: float = 0.02) -> float:
+    taps = design_antialias_fir(4, triangle=True)
+    worst = 0.0
+    for name, cm in zip(gen.class_names, gen.contact_models(), strict=True):
+        n = int(span_s * FS_INT)
+        phase = 6.0  # tooth 0 (the faulty one) meshes inside the window
+        x0 = cm.static_state(phase, 11.0)
+        fast = simulate_contact_batch(cm, speed_rpm=1200.0, load_nm=11.0, phase_rad=[phase],
+                                      fs_hz=FS_INT, n_steps=n, x0=x0[None],
+                                      substeps=gen.contact.contact_substeps)["pinion_y"][0]
+        ref = simulate_contact_reference(cm, speed_rpm=1200.0, load_nm=11.0, phase_rad=phase,
+                                         n_samples=n, fs_hz=FS_INT, method="LSODA", rtol=1e-10,
+                                         x0=x0)[:, 0]
+        a, r = _readout(fast, taps), _readout(ref, taps)
+        err = float(np.sqrt(np.mean((a - r) ** 2) / np.mean(r**2)))
+        worst = max(worst, err)
+        print(f"accuracy {name:8s}: relative RMS error {err:.2e} (25.6 kHz output, {span_s * 1e3:.0f} ms, "
+              f"vs LSODA rtol 1e-10)", flush=True)
+    print(f"accuracy, worst class: {worst:.2e} (target <= 1e-3: {'met' if worst <= 1e-3 else 'NOT met'})")
+    return worst
+
+
+def speed(gen, baseline_s: float = 0.004) -> None:
+    cm = gen.contact_models()[1]  # broken: the hardest for the naive baseline too
+    phase = 6.0
+    x0 = cm.static_state(phase, 11.0)
+    n = int(baseline_s * FS_INT)
+    c0 = time.process_time()
+    simulate_contact_reference(cm, speed_rpm=1200.0, load_nm=11.0, phase_rad=phase, n_samples=n,
+                               fs_hz=FS_INT, naive=True, x0=x0)
+    base = (time.process_time() - c0) / baseline_s
+    print(f"naive baseline (solve_ivp BDF, default tolerances, Python RHS, one signal, "
+          f"{baseline_s * 1e3:.0f} ms span): {base:.1f} CPU s per simulated second", flush=True)
+    n_runs, dur = 41, 1.3
+    rng = np.random.default_rng(0)
+    phases = rng.uniform(0, 2 * np.pi, n_runs)
+    x0s = np.stack([cm.static_state(p, 11.0) for p in phases])
+    kw = dict(speed_rpm=1200.0 * (1 + 0.02 * rng.uniform(-1, 1, n_runs)), load_nm=11.0,
+              phase_rad=phases, fs_hz=FS_INT, x0=x0s, substeps=gen.contact.contact_substeps)
+    simulate_contact_batch(cm, n_steps=100, **kw)  # compile / load the cache
+    cpu = []
+    for _ in range(3):
+        c0 = time.process_time()
+        simulate_contact_batch(cm, n_steps=int(dur * FS_INT), **kw)
+        cpu.append(time.process_time() - c0)
+    fast = float(np.median(cpu)) / (n_runs * dur)
+    print(f"fast path ({n_runs} runs x {dur} s, median of 3): {fast * 1e3:.1f} CPU ms per simulated second")
+    ratio = base / fast
+    print(f"speed-up vs naive: {ratio:.0f}x CPU (target >= 1000x: {'met' if ratio >= 1000 else 'NOT met'})")
+
+
+def paper_size(gen_overrides=("data.n_jobs=2",)) -> None:
+    from gearnet.physics.generator import generate
+
+    gen = _generator_config(gen_overrides)
     with tempfile.TemporaryDirectory() as d:
         out = pathlib.Path(d) / "paper.h5"
         w0 = time.perf_counter()
         generate(gen, out, progress=False)
         wall = time.perf_counter() - w0
-        n_seg = 6 * gen.segments_per_class
         size = out.stat().st_size
-    peak_self = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    peak_child = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
-    print(f"paper-size dataset ({n_seg} segments, n_jobs=2): {wall:.1f} s wall, "
-          f"{n_seg / wall:.0f} segments/s, {size / 1e6:.0f} MB; peak RSS main {peak_self:.0f} MiB, "
-          f"largest worker {peak_child:.0f} MiB")
-    print(f"naive estimate for the same signal: {base_cpu * n_seg * 0.1 / 3600:.2f} CPU hours")
+    n_seg = len(gen.class_names) * gen.segments_per_class
+    print(f"paper-size default dataset ({n_seg} segments x {gen.segment_s} s, n_jobs=2): {wall:.1f} s "
+          f"wall, {n_seg / wall:.0f} segments/s, {size / 1e6:.0f} MB (target <= 60 s: "
+          f"{'met' if wall <= 60 else 'NOT met'})")
+
+
+def stream(n_segments: int) -> tuple[float, float]:
+    """Generate ``n_segments`` with ``gearnet simulate`` in a child process; wall s, peak MiB."""
+    per_class = -(-n_segments // 6)
+    with tempfile.TemporaryDirectory() as d:
+        out = pathlib.Path(d) / "big.h5"
+        code = ("import resource, sys; from gearnet.cli import main; "
+                "rc = main(sys.argv[1:]); "
+                "print('PEAK', resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, "
+                "resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss); sys.exit(rc)")
+        w0 = time.perf_counter()
+        res = subprocess.run([sys.executable, "-c", code, "simulate", "--out", str(out),
+                              f"data.segments_per_class={per_class}", "data.n_jobs=2"],
+                             capture_output=True, text=True, cwd=REPO,
+                             env={**os.environ, "PYTHONPATH": str(REPO)})
+        wall = time.perf_counter() - w0
+        if res.returncode != 0:
+            raise RuntimeError(res.stderr[-2000:])
+        peak = [line for line in res.stdout.splitlines() if line.startswith("PEAK")][-1].split()
+        size = out.stat().st_size
+    print(f"streamed {6 * per_class} segments: {wall:.1f} s wall, {size / 1e9:.2f} GB, peak RSS "
+          f"main {int(peak[1]) / 1024:.0f} MiB, largest worker {int(peak[2]) / 1024:.0f} MiB", flush=True)
+    return wall, max(int(peak[1]), int(peak[2])) / 1024
+
+
+def main() -> None:
+    gen = _generator_config()
+    accuracy(gen)
+    speed(gen)
+    paper_size()
+    if os.environ.get("GEARNET_BENCH_STREAM") == "1":
+        _, small = stream(10_000)
+        _, big = stream(100_000)
+        print(f"memory 100 000 vs 10 000 segments: {big:.0f} vs {small:.0f} MiB peak "
+              f"({'flat' if big <= 1.2 * small else 'NOT flat'})")
+    else:
+        print("100 000-segment streaming run: opt-in, GEARNET_BENCH_STREAM=1 make bench BENCH=dynamics")
+    print(f"peak RSS of this process: {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB")
 
 
 if __name__ == "__main__":

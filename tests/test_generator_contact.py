@@ -1,0 +1,91 @@
+"""The generator on the default contact physics with run-to-run variability: determinism,
+per-run speed in the store, one absolute noise level for all classes, bad input."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.stats
+
+from gearnet.physics import generator as gen
+from gearnet.physics.generator import GeneratorConfig, build_plan, generate
+from gearnet.store import SignalStore
+
+DATA = {
+    "kind": "simulated", "classes": {"healthy": {}, "broken": {"loss_fraction": 0.1}},
+    "segments_per_class": 4, "segment_s": 0.05, "run_s": 0.1, "fs_hz": 25600, "oversample": 4,
+    "speed_rpm": 1200.0, "load_nm": 11.0, "speed_jitter": 0.02, "load_jitter": 0.1,
+    "runout_iso_grade": 6, "noise_snr_db": 20.0, "noise_reference_runs": 2,
+    "settle_time_constants": 3.0, "n_jobs": 1, "batch_runs": 64,
+}
+PHYS = {"name": "light", "stiffness_points_per_rev": 7600, "gear": {}, "mesh": "contact"}
+
+
+def make(data=None, physics=None, seed=5):
+    return GeneratorConfig.from_config({**DATA, **(data or {})}, {**PHYS, **(physics or {})}, seed)
+
+
+@pytest.fixture(scope="module")
+def store(tmp_path_factory):
+    path = tmp_path_factory.mktemp("genc") / "c.h5"
+    generate(make(), path, progress=False)
+    return SignalStore(path)
+
+
+def test_same_seed_bit_identical_any_n_jobs(tmp_path, store):
+    a = tmp_path / "a.h5"
+    generate(make({"n_jobs": 2}), a, progress=False)
+    np.testing.assert_array_equal(SignalStore(a).read(slice(0, 8)), store.read(slice(0, 8)))
+
+
+def test_variability_and_stored_speed(store):
+    plan = build_plan(make())
+    speeds = store.meta("speed_rpm")
+    # the store's speed_rpm is each run's pinion speed, per segment (2 segments per run)
+    np.testing.assert_array_equal(speeds, np.repeat([r.speed_rpm for r in plan], 2))
+    assert len(set(speeds)) == 4 and np.all(np.abs(speeds / 1200 - 1) <= 0.02)
+    # segments are not a whole number of revolutions
+    revs = speeds / 60 * 0.05
+    assert np.all(np.abs(revs - np.round(revs)) > 1e-4)
+    ecc = np.array([r.ecc for r in plan])
+    assert np.all(ecc[:, 0] <= 0.5 * 21.4e-6) and np.all(ecc[:, 2] <= 0.5 * 28.1e-6)
+    assert len(set(ecc[:, 0])) == 4
+    x = store.read(slice(0, 8))[:, 0].astype(float)
+    rms = np.sqrt(np.mean(x**2, axis=1))
+    kurt = scipy.stats.kurtosis(x, axis=1, fisher=False)
+    for lab in (0, 1):
+        m = store.labels == lab
+        assert rms[m].std() > 0 and kurt[m].std() > 0
+
+
+def test_noise_one_absolute_level_from_healthy(store):
+    cfg = make()
+    plan = build_plan(cfg)
+    level = store.attrs["noise_rms_m_per_s2"]
+    ref = store.attrs["noise_reference_rms_m_per_s2"]
+    assert level == pytest.approx(ref / 10.0, rel=1e-12)  # 20 dB
+    clean = gen.simulate_runs(cfg, plan[:2], 0.0)
+    assert ref == pytest.approx(np.sqrt(np.mean(np.concatenate(clean).astype(float) ** 2)), rel=1e-6)
+    # every class gets noise of that level: stored - clean for a broken run
+    noisy = store.read(np.flatnonzero(store.labels == 1)[:2])
+    clean_b = gen.simulate_runs(cfg, [plan[2]], 0.0)[0]
+    resid = (noisy - clean_b).astype(float)
+    assert np.sqrt(np.mean(resid**2)) == pytest.approx(level, rel=0.05)
+
+
+@pytest.mark.parametrize(("data", "physics", "match"), [
+    ({"classes": {"broken": {}}}, None, "noise_snr_db.*healthy reference"),
+    ({"classes": {"broken": {"loss_fraction": 2.0}}, "noise_snr_db": None}, None, "loss_fraction"),
+    (None, {"backlash_um": -1.0}, "physics.backlash_um"),
+    (None, {"tip_relief_um": -0.5}, "physics.tip_relief_um"),
+    (None, {"tip_relief_length": 1.5}, "physics.tip_relief_length"),
+    ({"runout_iso_grade": 20}, None, "runout_iso_grade"),
+])
+def test_bad_input_names_the_key(data, physics, match):
+    with pytest.raises(ValueError, match=match):
+        make(data, physics)
+
+
+def test_noise_level_given_without_healthy():
+    cfg = make({"classes": {"broken": {}}, "noise_rms_m_per_s2": 0.5})
+    assert gen.noise_level(cfg, build_plan(cfg)) == (0.5, None)
