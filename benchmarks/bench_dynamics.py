@@ -56,8 +56,10 @@ def _readout(y1: np.ndarray, taps: np.ndarray) -> np.ndarray:
     return antialias_decimate(triangle_average(y1, 1.0 / FS_INT), 4, taps)[..., 40:-40]
 
 
-def accuracy(gen, span_s: float = 0.02) -> float:
+def accuracy(gen, span_s: float = 0.02, substeps: int | None = None) -> float:
     taps = design_antialias_fir(4, triangle=True)
+    substeps = gen.contact.contact_substeps if substeps is None else substeps
+    print(f"-- accuracy with physics.contact_substeps={substeps}")
     worst = 0.0
     for name, cm in zip(gen.class_names, gen.contact_models(), strict=True):
         n = int(span_s * FS_INT)
@@ -65,7 +67,7 @@ def accuracy(gen, span_s: float = 0.02) -> float:
         x0 = cm.static_state(phase, 11.0)
         fast = simulate_contact_batch(cm, speed_rpm=1200.0, load_nm=11.0, phase_rad=[phase],
                                       fs_hz=FS_INT, n_steps=n, x0=x0[None],
-                                      substeps=gen.contact.contact_substeps)["pinion_y"][0]
+                                      substeps=substeps)["pinion_y"][0]
         ref = simulate_contact_reference(cm, speed_rpm=1200.0, load_nm=11.0, phase_rad=phase,
                                          n_samples=n, fs_hz=FS_INT, method="LSODA", rtol=1e-10,
                                          x0=x0)[:, 0]
@@ -78,7 +80,7 @@ def accuracy(gen, span_s: float = 0.02) -> float:
     return worst
 
 
-def speed(gen, baseline_s: float = 0.004) -> None:
+def speed(gen, baseline_s: float = 0.004, substeps: int | None = None) -> None:
     cm = gen.contact_models()[1]  # broken: the hardest for the naive baseline too
     phase = 6.0
     x0 = cm.static_state(phase, 11.0)
@@ -93,18 +95,20 @@ def speed(gen, baseline_s: float = 0.004) -> None:
     rng = np.random.default_rng(0)
     phases = rng.uniform(0, 2 * np.pi, n_runs)
     x0s = np.stack([cm.static_state(p, 11.0) for p in phases])
-    kw = dict(speed_rpm=1200.0 * (1 + 0.02 * rng.uniform(-1, 1, n_runs)), load_nm=11.0,
-              phase_rad=phases, fs_hz=FS_INT, x0=x0s, substeps=gen.contact.contact_substeps)
-    simulate_contact_batch(cm, n_steps=100, **kw)  # compile / load the cache
-    cpu = []
-    for _ in range(3):
-        c0 = time.process_time()
-        simulate_contact_batch(cm, n_steps=int(dur * FS_INT), **kw)
-        cpu.append(time.process_time() - c0)
-    fast = float(np.median(cpu)) / (n_runs * dur)
-    print(f"fast path ({n_runs} runs x {dur} s, median of 3): {fast * 1e3:.1f} CPU ms per simulated second")
-    ratio = base / fast
-    print(f"speed-up vs naive: {ratio:.0f}x CPU (target >= 1000x: {'met' if ratio >= 1000 else 'NOT met'})")
+    for subs in (gen.contact.contact_substeps if substeps is None else substeps, 4):
+        kw = dict(speed_rpm=1200.0 * (1 + 0.02 * rng.uniform(-1, 1, n_runs)), load_nm=11.0,
+                  phase_rad=phases, fs_hz=FS_INT, x0=x0s, substeps=subs)
+        simulate_contact_batch(cm, n_steps=100, **kw)  # compile / load the cache
+        cpu = []
+        for _ in range(3):
+            c0 = time.process_time()
+            simulate_contact_batch(cm, n_steps=int(dur * FS_INT), **kw)
+            cpu.append(time.process_time() - c0)
+        fast = float(np.median(cpu)) / (n_runs * dur)
+        ratio = base / fast
+        print(f"fast path, contact_substeps={subs} ({n_runs} runs x {dur} s, median of 3): "
+              f"{fast * 1e3:.1f} CPU ms per simulated second; speed-up vs naive {ratio:.0f}x CPU "
+              f"(target >= 1000x: {'met' if ratio >= 1000 else 'NOT met'})", flush=True)
 
 
 def paper_size(gen_overrides=("data.n_jobs=2",)) -> None:
@@ -150,6 +154,7 @@ def stream(n_segments: int) -> tuple[float, float]:
 def main() -> None:
     gen = _generator_config()
     accuracy(gen)
+    accuracy(gen, substeps=4)  # the accuracy setting: twice the cost of the default
     speed(gen)
     paper_size()
     if os.environ.get("GEARNET_BENCH_STREAM") == "1":

@@ -1,5 +1,5 @@
-# The default simulated dataset made less trivial (beyond the paper): measurement noise at a
-# fixed SNR and +-10 % load variation between runs, so that classes have within-class spread.
+# The default simulated dataset (contact physics, run-to-run variability) at a chosen noise level:
+# one absolute noise level for the whole dataset, set from the healthy RMS at noise_snr_db.
 # Usage: python train.py data=simulated_noisy [data.noise_snr_db=...]
 defaults:
   - simulated

@@ -216,15 +216,14 @@ class ContactTables:
     backlash_m: float
     span_rad: float
     z1: int
-    dk: np.ndarray = None  # slopes d/dpsi of k, gp, gg (np.gradient) for the C1 interpolant
-    dgp: np.ndarray = None
-    dgg: np.ndarray = None
+    kc: np.ndarray = None  # C2 cubic-spline coefficients [rows, n-1, 4] of k, gp, gg
+    gpc: np.ndarray = None
+    ggc: np.ndarray = None
 
     def __post_init__(self) -> None:
-        for name, src in (("dk", self.k), ("dgp", self.gp), ("dgg", self.gg)):
+        for name, src in (("kc", self.k), ("gpc", self.gp), ("ggc", self.gg[None, :])):
             if getattr(self, name) is None:
-                object.__setattr__(self, name, np.ascontiguousarray(
-                    np.gradient(src, self.dpsi, axis=-1)))
+                object.__setattr__(self, name, spline_coefficients(src, self.dpsi))
 
     @property
     def psi(self) -> np.ndarray:
@@ -300,25 +299,26 @@ def contact_tables(fault: Fault, pair: GearPair, settings: ContactSettings) -> C
                          np.ascontiguousarray(gg), row, k_back, settings.backlash_um * 1e-6, span, z1)
 
 
-def _hermite(y0, y1, m0, m1, t, h):
-    """Cubic Hermite interpolant on a cell of width ``h`` (C1 across cells) and its slope."""
-    t2, t3 = t * t, t * t * t
-    val = (2 * t3 - 3 * t2 + 1) * y0 + (t3 - 2 * t2 + t) * h * m0 + (-2 * t3 + 3 * t2) * y1 \
-        + (t3 - t2) * h * m1
-    der = (6 * t2 - 6 * t) * (y0 - y1) / h + (3 * t2 - 4 * t + 1) * m0 + (3 * t2 - 2 * t) * m1
-    return val, der
+def spline_coefficients(y: np.ndarray, h: float) -> np.ndarray:
+    """Per row of ``y [rows, n]`` on a uniform grid of step ``h``: the not-a-knot C2 cubic spline
+    (``scipy.interpolate.CubicSpline``) as coefficients ``[rows, n-1, 4]``, highest power first
+    in the local coordinate ``x = psi - psi_i``."""
+    from scipy.interpolate import CubicSpline
+
+    x = h * np.arange(y.shape[-1])
+    return np.ascontiguousarray(np.stack([CubicSpline(x, row).c.T for row in np.atleast_2d(y)]))
 
 
-def _rows_lookup(table, slope, rows, psi0: float, dpsi: float, psi):
-    """Per tooth j: C1 cubic Hermite interpolation of ``table[rows[j]]`` at ``psi[j]`` (clamped
-    to the table) and its derivative."""
-    n = table.shape[-1]
+def _spline(coef: np.ndarray, rows, psi0: float, dpsi: float, psi):
+    """Value and derivative of the spline rows ``coef[rows]`` at ``psi`` (clamped to the table)."""
+    n = coef.shape[1] + 1
     u = (np.clip(psi, psi0, psi0 + dpsi * (n - 1)) - psi0) / dpsi
     i = np.clip(np.floor(u).astype(np.int64), 0, n - 2)
-    t = u - i
-    if rows is None:
-        return _hermite(table[i], table[i + 1], slope[i], slope[i + 1], t, dpsi)
-    return _hermite(table[rows, i], table[rows, i + 1], slope[rows, i], slope[rows, i + 1], t, dpsi)
+    x = (u - i) * dpsi
+    c = coef[rows, i] if rows is not None else coef[0, i]
+    val = ((c[..., 0] * x + c[..., 1]) * x + c[..., 2]) * x + c[..., 3]
+    der = (3.0 * c[..., 0] * x + 2.0 * c[..., 1]) * x + c[..., 2]
+    return val, der
 
 
 # ------------------------------------------------------------------------------------------
@@ -355,9 +355,9 @@ class ContactModel:
         psig = psi1 + (thg - th1)
         inside = (psi1 < tb.psi_end) & (psig < tb.psi_end) & (psig > tb.psi0)
         rows = tb.row_of_tooth
-        k, dk = _rows_lookup(tb.k, tb.dk, rows, tb.psi0, tb.dpsi, psi1)
-        gp, dgp = _rows_lookup(tb.gp, tb.dgp, rows, tb.psi0, tb.dpsi, psi1)
-        gg, dgg = _rows_lookup(tb.gg, tb.dgg, None, tb.psi0, tb.dpsi, psig)
+        k, dk = _spline(tb.kc, rows, tb.psi0, tb.dpsi, psi1)
+        gp, dgp = _spline(tb.gpc, rows, tb.psi0, tb.dpsi, psi1)
+        gg, dgg = _spline(tb.ggc, None, tb.psi0, tb.dpsi, psig)
         e1, p1, e2, p2 = ecc
         ecc_d = e1 * math.sin(th1 + p1) + e2 * math.sin(th2 + p2)
         de1, de2 = e1 * math.cos(th1 + p1), e2 * math.cos(th2 + p2)

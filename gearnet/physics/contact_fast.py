@@ -26,14 +26,9 @@ __all__ = ["simulate_contact_batch"]
 
 
 @njit(cache=True, inline="always")
-def _herm(tab, slope, r, i, t, h):
-    y0, y1, m0, m1 = tab[r, i], tab[r, i + 1], slope[r, i], slope[r, i + 1]
-    t2 = t * t
-    t3 = t2 * t
-    val = (2 * t3 - 3 * t2 + 1) * y0 + (t3 - 2 * t2 + t) * h * m0 + (-2 * t3 + 3 * t2) * y1 \
-        + (t3 - t2) * h * m1
-    der = (6 * t2 - 6 * t) * (y0 - y1) / h + (3 * t2 - 4 * t + 1) * m0 + (3 * t2 - 2 * t) * m1
-    return val, der
+def _spl(coef, r, i, x):
+    c0, c1, c2, c3 = coef[r, i, 0], coef[r, i, 1], coef[r, i, 2], coef[r, i, 3]
+    return ((c0 * x + c1) * x + c2) * x + c3, (3.0 * c0 * x + 2.0 * c1) * x + c2
 
 
 @njit(cache=True, fastmath=False)
@@ -87,17 +82,17 @@ def _rhs(t, x, out, fpair, omega, torque, phase, e1, p1, e2, p2, k_tab, gp_tab, 
             i = n_tab - 2
         if i < 0:
             i = 0
-        f = u - i
-        k, dk = _herm(k_tab, dk_tab, r, i, f, dpsi)
-        gp, dgp = _herm(gp_tab, dgp_tab, r, i, f, dpsi)
+        f = (u - i) * dpsi
+        k, dk = _spl(dk_tab, r, i, f)
+        gp, dgp = _spl(dgp_tab, r, i, f)
         ug = (psig - psi0) / dpsi
         ig = int(math.floor(ug))
         if ig > n_tab - 2:
             ig = n_tab - 2
         if ig < 0:
             ig = 0
-        fg = ug - ig
-        gg, dgg = _herm(gg_tab, dgg_tab, 0, ig, fg, dpsi)
+        fg = (ug - ig) * dpsi
+        gg, dgg = _spl(dgg_tab, 0, ig, fg)
         d = delta - gp - gg - ecc
         if d > 0.0:
             dd = ddelta - dgp * w1 - dgg * wg - de1 * w1 - de2 * (ratio * omega + w2r)
@@ -271,8 +266,8 @@ def simulate_contact_batch(cm: ContactModel, *, speed_rpm, load_nm, phase_rad, f
     omega = 2 * np.pi * speed / 60.0
     _integrate(x0, omega, load, phase, ecc, tb.k, tb.gp, tb.gg[None, :], tb.row_of_tooth.astype(np.int64),
                tb.psi0, tb.dpsi, tb.k_back, tb.backlash_m, _params(cm), 1.0 / fs_hz, int(substeps),
-               int(n_steps), int(record_from), out_y1, out_states, out_forces, tb.dk, tb.dgp,
-               tb.dgg[None, :], int(event_substeps))
+               int(n_steps), int(record_from), out_y1, out_states, out_forces, tb.kc, tb.gpc,
+               tb.ggc, int(event_substeps))
     res = {"pinion_y": out_y1}
     if states:
         res["states"] = out_states
