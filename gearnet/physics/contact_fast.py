@@ -83,7 +83,6 @@ def _rhs(t, x, out, fpair, omega, torque, phase, e1, p1, e2, p2, k_tab, gp_tab, 
         if i < 0:
             i = 0
         f = (u - i) * dpsi
-        k, dk = _spl(dk_tab, r, i, f)
         gp, dgp = _spl(dgp_tab, r, i, f)
         ug = (psig - psi0) / dpsi
         ig = int(math.floor(ug))
@@ -94,7 +93,8 @@ def _rhs(t, x, out, fpair, omega, torque, phase, e1, p1, e2, p2, k_tab, gp_tab, 
         fg = (ug - ig) * dpsi
         gg, dgg = _spl(dgg_tab, 0, ig, fg)
         d = delta - gp - gg - ecc
-        if d > 0.0:
+        if d > 0.0:  # the stiffness only where the pair touches (gaps first: cheaper)
+            k, dk = _spl(dk_tab, r, i, f)
             dd = ddelta - dgp * w1 - dgg * wg - de1 * w1 - de2 * (ratio * omega + w2r)
             fj = k * d + mu * k * dd
             if fj < 0.0:
