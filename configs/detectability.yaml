@@ -24,14 +24,14 @@ data:
   run_s: 1.0
   load_jitter: 0.1
   speed_jitter: 0.02
-  noise_snr_db: null   # noise is added by the study, per run, at each study.snr_db level
+  noise_snr_db: null   # noise is added by the study at each study.snr_db level
   n_jobs: 1
 
 study:
   # Output folder; a timestamped subfolder is created unless study.overwrite_dir=true.
   out_dir: ${paths.log_dir}/detectability
-  # SNR levels in dB; null = noise-free (infinite SNR).  White noise per run, sigma^2 = P / 10^(SNR/10)
-  # with P the run's mean square (as the generator's data.noise_snr_db).
+  # SNR levels in dB; null = noise-free (infinite SNR).  White noise of one absolute level for both
+  # classes, sigma^2 = P_healthy / 10^(SNR/10) (as the generator's dataset-level data.noise_snr_db).
   snr_db: [null, 30, 20, 10]
   feature_sets: [paper, gear]
   # Fisher top-k of each set (fitted on the training split of each repeat), then the classifier.
@@ -56,7 +56,7 @@ study:
     chipped: {param: height_m, values: [1.0e-3, 2.0e-3, 3.0e-3, 4.0e-3], fixed: {width_m: 8.0e-3}}
     pitting: {param: count, values: [1, 2, 4, 8], fixed: {}}
     wear:    {param: depth_m, values: [0.05e-3, 0.1e-3, 0.2e-3, 0.4e-3], fixed: {}}
-    broken:  {param: loss_fraction, values: [0.25, 0.5, 0.75, 1.0], fixed: {}}
+    broken:  {param: loss_fraction, values: [0.05, 0.1, 0.25, 1.0], fixed: {loss_mode: height}}
   # Six-class diagnosis (data.classes of configs/data/simulated.yaml) at one SNR, two sets.
   diagnosis:
     enabled: true

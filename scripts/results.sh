@@ -9,9 +9,8 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 # --- switches for the lead --------------------------------------------------------------------
-# Data config of the paper-comparison blocks: `simulated_ideal` once the issue-10 branch (which
-# adds it) is merged; `simulated` (the default dataset) until then.
-PAPER_DATA=${PAPER_DATA:-simulated}
+# Data config of the paper-comparison blocks: the paper's noise-free, jitter-free linear-mesh setup.
+PAPER_DATA=${PAPER_DATA:-simulated_ideal}
 # Outer repeats (grouped splits, seeds 42..42+R-1) of every run.
 REPEATS=${REPEATS:-5}
 LANES=${LANES:-2}
@@ -44,8 +43,9 @@ sweep() {  # name, overrides...
 lane1() {
   # 1. The paper's setup, every model tuned on its training split (inner grouped CV).
   sweep paper "data=$PAPER_DATA" task=detection,diagnosis model=anfis,svm,knn,rf model.tune=true
-  # 2. Beyond the paper: 20 dB SNR noise and +-10 % load variation between runs, tuned.
-  sweep noisy data=simulated_noisy task=detection,diagnosis model=anfis,svm,knn,rf model.tune=true
+  # 2. The default dataset: one-way contact physics, 0.72 mm tip breakage, run-to-run variability
+  #    (speed, load, start angle, eccentricity) and 20 dB measurement noise, tuned.
+  sweep default data=simulated task=detection,diagnosis model=anfis,svm,knn,rf model.tune=true
   # 3. Feature count, diagnosis, tuned (k = 3 is block 1).
   sweep features_k "data=$PAPER_DATA" task=diagnosis model=anfis,svm,knn,rf model.tune=true \
     "features.k=$K_VALUES"
@@ -65,14 +65,22 @@ lane2() {
   else
     echo "skipping the SpectraQuest sweep: $SQ_ROOT not found (set SQ_ROOT=...)"
   fi
+  # 5. Fault-size detectability (TSA gear metrics vs the paper's 13) and six-class diagnosis at
+  #    20 dB, paper vs all, on the same splits (configs/detectability.yaml).
+  local t0=$SECONDS
+  rm -rf "${OUT:?}/detectability"
+  if ! "$PY" -m gearnet.cli detectability --out "$OUT/detectability" > "$OUT/detectability.log" 2>&1; then
+    echo "== detectability FAILED after $((SECONDS - t0)) s: see $OUT/detectability.log"; return 1
+  fi
+  echo "== detectability: $((SECONDS - t0)) s -> $OUT/detectability/"
 }
 
 t_all=$SECONDS
 # the default dataset once, before the lanes (both would otherwise try to generate it)
 "$PY" train.py "data=$PAPER_DATA" "${common[@]}" model=knn evaluation.repeats=1 \
   hydra.run.dir="$OUT/_dataset_check" > "$OUT/_dataset_check.log" 2>&1
-"$PY" train.py data=simulated_noisy "${common[@]}" model=knn evaluation.repeats=1 \
-  hydra.run.dir="$OUT/_dataset_check_noisy" > "$OUT/_dataset_check_noisy.log" 2>&1
+"$PY" train.py data=simulated "${common[@]}" model=knn evaluation.repeats=1 \
+  hydra.run.dir="$OUT/_dataset_check_default" > "$OUT/_dataset_check_default.log" 2>&1
 if [ "$LANES" -ge 2 ]; then
   lane1 & pid1=$!
   lane2 & pid2=$!

@@ -11,7 +11,7 @@ from scipy import stats
 
 from gearnet.studies.detectability import (
     CellResult,
-    add_noise_per_run,
+    add_measurement_noise,
     grouped_splits,
     mean_ci,
     min_severity,
@@ -43,16 +43,17 @@ def test_grouped_splits_never_share_a_run_and_keep_both_classes():
         grouped_splits(y, runs, repeats=1, n_folds=5, seed=0)
 
 
-def test_noise_per_run_has_the_requested_snr():
+def test_noise_has_one_absolute_level_set_from_the_healthy_reference():
     rng = np.random.default_rng(0)
     x = np.concatenate([rng.normal(size=(4, 1, 5000)) * 3.0, rng.normal(size=(4, 1, 5000))])
-    runs = np.repeat([0, 1], 4)
-    noisy = add_noise_per_run(x, runs, 10.0, seed=1)
-    for r in (0, 1):
-        p_signal = np.mean(x[runs == r] ** 2)
-        p_noise = np.mean((noisy - x)[runs == r] ** 2)
-        assert 10 * np.log10(p_signal / p_noise) == pytest.approx(10.0, abs=0.1)
-    assert add_noise_per_run(x, runs, None, seed=1) is x
+    healthy = np.repeat([False, True], 4)  # the quiet half is the reference
+    noisy = add_measurement_noise(x, healthy, 10.0, seed=1)
+    p_ref = np.mean(x[healthy] ** 2)
+    for sel in (healthy, ~healthy):  # the same noise power in both classes: P_ref / 10
+        assert np.mean((noisy - x)[sel] ** 2) == pytest.approx(p_ref / 10.0, rel=0.03)
+    assert add_measurement_noise(x, healthy, None, seed=1) is x
+    with pytest.raises(ValueError, match="no reference"):
+        add_measurement_noise(x, np.zeros(8, bool), 10.0, seed=1)
 
 
 def test_min_severity_takes_the_smallest_grid_value_reaching_the_threshold():

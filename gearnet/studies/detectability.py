@@ -2,8 +2,9 @@
 
 For every fault of ``study.faults`` and every severity of its grid, one noise-free simulated
 store (classes healthy + that fault, ``data`` settings) is generated; then, for every SNR of
-``study.snr_db``, white noise is added per run (``sigma^2 = P / 10^(SNR/10)``, ``P`` the run's
-mean square, as the generator's ``data.noise_snr_db``), the features of every set are computed,
+``study.snr_db``, white noise of one absolute level is added to every segment (``sigma^2 =
+P / 10^(SNR/10)``, ``P`` the mean square of the cell's healthy segments, as the generator's
+dataset-level ``data.noise_snr_db``), the features of every set are computed,
 and ``study.repeats`` grouped splits (scikit-learn ``StratifiedGroupKFold`` by run, one shuffle
 seed per repeat, first fold as test; the same splits for every SNR and set) give the test
 accuracy of: Fisher top-``k`` of the set on the training split -> standardisation -> classifier.
@@ -71,17 +72,22 @@ def grouped_splits(y: np.ndarray, groups: np.ndarray, repeats: int, n_folds: int
     return out
 
 
-def add_noise_per_run(x: np.ndarray, runs: np.ndarray, snr_db: float | None, seed: int) -> np.ndarray:
-    """``x [n, C, N]`` plus white noise at ``snr_db`` relative to each run's mean square (None: unchanged)."""
+def add_measurement_noise(x: np.ndarray, reference: np.ndarray, snr_db: float | None, seed: int) -> np.ndarray:
+    """``x [n, C, N]`` plus white noise of ONE absolute level for every segment (None: unchanged).
+
+    ``sigma^2 = P_ref / 10^(SNR/10)`` with ``P_ref`` the mean square of the reference (healthy)
+    segments ``x[reference]``: a sensor's noise floor does not grow with the fault's loudness, so
+    every class gets the same noise (as the generator's dataset-level ``data.noise_snr_db``).
+    """
     if snr_db is None:
         return x
+    reference = np.asarray(reference, dtype=bool)
+    if not reference.any():
+        raise ValueError("add_measurement_noise: no reference (healthy) segment to set the noise level from")
     out = x.astype(np.float64, copy=True)
-    rng = np.random.default_rng(seed)
-    for r in np.unique(runs):
-        sel = runs == r
-        power = float(np.mean(out[sel] ** 2))
-        sigma = math.sqrt(power / 10.0 ** (float(snr_db) / 10.0))
-        out[sel] += rng.normal(0.0, sigma, out[sel].shape)
+    power = float(np.mean(out[reference] ** 2))
+    sigma = math.sqrt(power / 10.0 ** (float(snr_db) / 10.0))
+    out += np.random.default_rng(seed).normal(0.0, sigma, out.shape)
     return out
 
 
@@ -227,7 +233,7 @@ def run_study(cfg: DictConfig, out_dir: pathlib.Path) -> dict:
                                            pathlib.Path(tmp))
             splits = grouped_splits(y, runs, int(st.repeats), int(st.n_folds), seed)
             for j, snr in enumerate(snrs):
-                xn = add_noise_per_run(x, runs, snr, seed=seed * 1000 + j)
+                xn = add_measurement_noise(x, y == 0, snr, seed=seed * 1000 + j)
                 F_all = features_all(xn, fs, hz, gear)
                 for fset in sets:
                     cols, names = set_columns(fset)
@@ -265,7 +271,7 @@ def _diagnosis(cfg: DictConfig, classifier, gear, workdir: pathlib.Path) -> list
     x, y, runs, hz = simulate_cell(cfg, {k: dict(v or {}) for k, v in classes.items()},
                                    int(d.segments_per_class), workdir)
     snr = None if d.snr_db is None else float(d.snr_db)
-    xn = add_noise_per_run(x, runs, snr, seed=int(cfg.seed) * 1000 + 999)
+    xn = add_measurement_noise(x, y == 0, snr, seed=int(cfg.seed) * 1000 + 999)
     F_all = features_all(xn, float(cfg.data.fs_hz), hz, gear)
     splits = grouped_splits(y, runs, int(cfg.study.repeats), int(cfg.study.n_folds), int(cfg.seed))
     out = []
