@@ -16,7 +16,13 @@ from gearnet.training.experiment import FitResult
 
 
 def _loader(X: np.ndarray, y: np.ndarray, batch_size: int, shuffle: bool = False, seed: int = 0):
-    ds = TensorDataset(torch.as_tensor(X, dtype=torch.float64), torch.as_tensor(y, dtype=torch.long))
+    """Batches of ``(X, y)``; a full batch (hybrid training, validation, test) is built once and
+    yielded as is each epoch, instead of being re-indexed sample by sample and re-collated (which
+    took half of a 200-epoch fit)."""
+    Xt, yt = torch.as_tensor(X, dtype=torch.float64), torch.as_tensor(y, dtype=torch.long)
+    if not shuffle and int(batch_size) >= len(yt):
+        return DataLoader([(Xt, yt)], batch_size=None)
+    ds = TensorDataset(Xt, yt)
     gen = torch.Generator().manual_seed(seed) if shuffle else None
     return DataLoader(ds, batch_size=max(1, int(batch_size)), shuffle=shuffle, generator=gen)
 
