@@ -4,7 +4,8 @@ k: 3
 # pairwise = paper Eq. 48 summed over class pairs i<j; fisher_score = between/within scatter.
 criterion: pairwise
 # Scaling of the selected features, fitted on the training split and stored in every checkpoint
-# (gearnet.features.standardize.FeatureScaler; docs/evaluation.md gives the evidence for the default):
+# (gearnet.features.standardize.FeatureScaler; docs/evaluation.md gives the evidence for the default;
+# use robust when the test data lie beyond the training range, e.g. train_low_test_high):
 # standard (z-score) | robust (median / IQR) | quantile (empirical CDF, then z) | log (log of the
 # amplitude indicators std, rms, sr, s_alpha, then z).
 scaling: quantile
