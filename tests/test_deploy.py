@@ -117,3 +117,9 @@ def test_onnx_export_of_sklearn_checkpoints_matches_the_eager_pipeline(tmp_path,
     assert main(["export", "--checkpoint", str(ckpt), "--format", "torchscript", "--out", str(tmp_path / "m.pt")]) == 2
     err = capsys.readouterr().err
     assert "holds a scikit-learn model (sklearn." in err and "use --format onnx" in err
+
+
+def test_rules_of_a_baseline_checkpoint_is_a_clear_error(svm_run, capsys):
+    _, out = svm_run
+    assert main(["rules", str(out / "checkpoints" / "best.ckpt")]) == 2
+    assert "holds a sklearn.svm._classes.SVC model; rules exist for ANFIS checkpoints only" in capsys.readouterr().err

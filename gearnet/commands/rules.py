@@ -28,6 +28,9 @@ def run(args) -> int:
     ckpt = torch.load(path, map_location="cpu", weights_only=False)
     if not isinstance(ckpt, dict) or "gearnet" not in ckpt:
         raise ValueError(f"checkpoint: {path} has no 'gearnet' entry (not a gearnet ANFIS checkpoint)")
+    if "anfis" not in ckpt["gearnet"]:
+        model = (ckpt["gearnet"].get("sklearn") or {}).get("class", "non-ANFIS")
+        raise ValueError(f"checkpoint: {path} holds a {model} model; rules exist for ANFIS checkpoints only")
     if args.max_rules is not None and args.max_rules < 1:
         raise ValueError(f"--max-rules: got {args.max_rules}; expected >= 1")
     print(format_rules(ckpt["gearnet"], max_rules=args.max_rules))
