@@ -90,3 +90,17 @@ def test_tuned_run_with_repeats_writes_best_params_and_ci(tmp_path, small_store,
     for rep in [saved, *saved["repeats"]]:
         assert set(rep["best_params"]) == set(grid)
         assert all(rep["best_params"][k] in v for k, v in grid.items())
+
+
+def test_report_lists_the_most_chosen_params(tmp_path, small_store):  # noqa: F811
+    from collections import Counter
+
+    from gearnet.training.report import write_report
+
+    cfg = _cfg(tmp_path / "run", ["model=knn", "model.tune=true", "evaluation.repeats=3", "data=store",
+                                  f"data.path={small_store}", "model.tune_grid={n_neighbors:[1,5],weights:[uniform]}"])
+    run(cfg, tmp_path / "run")
+    reps = json.loads((tmp_path / "run" / "metrics.json").read_text())["repeats"]
+    (k, n), = Counter(r["best_params"]["n_neighbors"] for r in reps).most_common(1)
+    md = write_report(tmp_path)["markdown"]
+    assert f"n_neighbors={k}, weights=uniform ({n}/3)" in md

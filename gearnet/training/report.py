@@ -46,10 +46,23 @@ def _repeats_of(m: dict) -> list[dict]:
     """Per-repeat test metrics of one run (a run written before repeats existed: one repeat)."""
     reps = m.get("repeats")
     if reps:
-        return [{"seed": r.get("seed"), "split": r.get("test_split_sha1"),
+        return [{"seed": r.get("seed"), "split": r.get("test_split_sha1"), "best_params": r.get("best_params"),
                  **{f: r.get(f) for f in VALUE_FIELDS}} for r in reps]
     t = m["test"]
-    return [{"seed": m.get("seed"), "split": None, **{f: t.get(f) for f in VALUE_FIELDS}}]
+    return [{"seed": m.get("seed"), "split": None, "best_params": m.get("best_params"),
+             **{f: t.get(f) for f in VALUE_FIELDS}}]
+
+
+def _most_common_params(reps: list[dict]) -> str:
+    """The tuned values chosen most often over the repeats, e.g. ``C=10, gamma=1 (4/5)``."""
+    from collections import Counter
+
+    chosen = [json.dumps(r["best_params"], sort_keys=True) for r in reps if r.get("best_params")]
+    if not chosen:
+        return ""
+    text, count = Counter(chosen).most_common(1)[0]
+    params = ", ".join(f"{k}={v}" for k, v in json.loads(text).items())
+    return f"{params} ({count}/{len(reps)})"
 
 
 def collect_runs(sweep_dir: str | pathlib.Path) -> list[dict]:
@@ -109,6 +122,7 @@ def summarise(records: list[dict], level: float = 0.95) -> tuple[list[str], list
             row[f + "_ci_low"], row[f + "_ci_high"] = s["ci"] if s["ci"] else (None, None)
         row["repeats"] = len(reps)
         row["runs"] = len(members)
+        row["best_params"] = _most_common_params(reps)
         row["train_time_s"] = float(np.nanmean([m["train_time_s"] for m in members]))
         feats = {m["features"] for m in members}
         row["features"] = members[0]["features"] if len(feats) == 1 else "(varies)"
@@ -138,6 +152,8 @@ def format_difference(d: dict) -> str:
 
 def to_markdown(keys: list[str], rows: list[dict]) -> str:
     cols = keys + ["accuracy", "balanced_accuracy", "macro_f1", "repeats", "train_time_s", "features"]
+    if any(r.get("best_params") for r in rows):
+        cols.append("best_params")
     head = "| " + " | ".join(cols) + " |\n|" + "---|" * len(cols) + "\n"
     lines = []
     for r in rows:
