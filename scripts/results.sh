@@ -18,8 +18,8 @@ LANES=${LANES:-2}
 K_VALUES=${K_VALUES:-1,2,4}          # feature counts of block 3 (k = 3 is block 1)
 SQ_WINDOWS=${SQ_WINDOWS:-1024,2048}  # SpectraQuest window lengths (samples)
 # SpectraQuest scalings: the default quantile map clips beyond the training range, which costs
-# the SVM 0.15 when testing on loads above the training loads; robust scaling does not clip
-# (docs/evaluation.md, "Scaling").
+# the untuned SVM 0.15 when testing on loads above the training loads; robust scaling does not
+# clip (docs/evaluation.md, "Scaling").
 SQ_SCALINGS=${SQ_SCALINGS:-quantile,robust}
 # ----------------------------------------------------------------------------------------------
 

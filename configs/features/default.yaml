@@ -5,7 +5,7 @@ k: 3
 criterion: pairwise
 # Scaling of the selected features, fitted on the training split and stored in every checkpoint
 # (gearnet.features.standardize.FeatureScaler; docs/evaluation.md gives the evidence for the default;
-# use robust when the test data lie beyond the training range, e.g. train_low_test_high):
+# untuned models testing beyond the training range, e.g. train_low_test_high, do better with robust):
 # standard (z-score) | robust (median / IQR) | quantile (empirical CDF, then z) | log (log of the
 # amplitude indicators std, rms, sr, s_alpha, then z).
 scaling: quantile
