@@ -26,6 +26,8 @@ PY=${PY:-.venv/bin/python}
 OUT=${1:-logs/results}
 SQ_ROOT=${SQ_ROOT:-../shared/data/spectraquest-gfd}
 mkdir -p "$OUT"
+PAPER_STORE="$OUT/_data/paper.h5"      # data=$PAPER_DATA
+DEFAULT_STORE="$OUT/_data/default.h5"  # data=simulated
 export OMP_NUM_THREADS=1
 common=(trainer.enable_progress_bar=false "evaluation.repeats=$REPEATS" "~logger")
 
@@ -42,19 +44,22 @@ sweep() {  # name, overrides...
 
 lane1() {
   # 1. The paper's setup, every model tuned on its training split (inner grouped CV).
-  sweep paper "data=$PAPER_DATA" task=detection,diagnosis model=anfis,svm,knn,rf model.tune=true
+  sweep paper "data=$PAPER_DATA" "data.path=$PAPER_STORE" task=detection,diagnosis model=anfis,svm,knn,rf model.tune=true
   # 2. The default dataset: one-way contact physics, 0.72 mm tip breakage, run-to-run variability
   #    (speed, load, start angle, eccentricity) and 20 dB measurement noise, tuned.
-  sweep default data=simulated task=detection,diagnosis model=anfis,svm,knn,rf model.tune=true
+  sweep default data=simulated "data.path=$DEFAULT_STORE" task=detection,diagnosis model=anfis,svm,knn,rf model.tune=true
   # 3. Feature count, diagnosis, tuned (k = 3 is block 1).
-  sweep features_k "data=$PAPER_DATA" task=diagnosis model=anfis,svm,knn,rf model.tune=true \
+  sweep features_k "data=$PAPER_DATA" "data.path=$PAPER_STORE" task=diagnosis model=anfis,svm,knn,rf model.tune=true \
     "features.k=$K_VALUES"
+  # 5b. The same study on perfect gears (no ISO runout): how much the run-to-run eccentricity
+  #     hides the mild faults.
+  study detectability_no_runout data.runout_iso_grade=null
 }
 
 lane2() {
   # 1b. Every model at its default hyperparameters (ANFIS = the paper's 2-MF, 8-rule setup), with
   #     plain z-scoring and with the default quantile scaling: the effect of tuning and of scaling.
-  sweep paper_untuned "data=$PAPER_DATA" task=detection,diagnosis model=anfis,svm,knn,rf \
+  sweep paper_untuned "data=$PAPER_DATA" "data.path=$PAPER_STORE" task=detection,diagnosis model=anfis,svm,knn,rf \
     features.scaling=standard,quantile
   # 4. The SpectraQuest test-bench recording (healthy vs broken tooth), channel a1, tuned.
   if [ -d "$SQ_ROOT" ]; then
@@ -67,19 +72,26 @@ lane2() {
   fi
   # 5. Fault-size detectability (TSA gear metrics vs the paper's 13) and six-class diagnosis at
   #    20 dB, paper vs all, on the same splits (configs/detectability.yaml).
+  study detectability
+}
+
+study() {  # name, overrides of configs/detectability.yaml...
+  local name=$1; shift
   local t0=$SECONDS
-  rm -rf "${OUT:?}/detectability"
-  if ! "$PY" -m gearnet.cli detectability --out "$OUT/detectability" > "$OUT/detectability.log" 2>&1; then
-    echo "== detectability FAILED after $((SECONDS - t0)) s: see $OUT/detectability.log"; return 1
+  rm -rf "${OUT:?}/$name"
+  if ! "$PY" -m gearnet.cli detectability --no-progress --out "$OUT/$name" "$@" > "$OUT/$name.log" 2>&1; then
+    echo "== $name FAILED after $((SECONDS - t0)) s: see $OUT/$name.log"; return 1
   fi
-  echo "== detectability: $((SECONDS - t0)) s -> $OUT/detectability/"
+  echo "== $name: $((SECONDS - t0)) s -> $OUT/$name/"
 }
 
 t_all=$SECONDS
-# the default dataset once, before the lanes (both would otherwise try to generate it)
-"$PY" train.py "data=$PAPER_DATA" "${common[@]}" model=knn evaluation.repeats=1 \
+# the two simulated datasets, generated afresh on the current physics, once, before the lanes
+# (both would otherwise try to generate them)
+rm -rf "${OUT:?}/_data"
+"$PY" train.py "data=$PAPER_DATA" "data.path=$PAPER_STORE" "${common[@]}" model=knn evaluation.repeats=1 \
   hydra.run.dir="$OUT/_dataset_check" > "$OUT/_dataset_check.log" 2>&1
-"$PY" train.py data=simulated "${common[@]}" model=knn evaluation.repeats=1 \
+"$PY" train.py data=simulated "data.path=$DEFAULT_STORE" "${common[@]}" model=knn evaluation.repeats=1 \
   hydra.run.dir="$OUT/_dataset_check_default" > "$OUT/_dataset_check_default.log" 2>&1
 if [ "$LANES" -ge 2 ]; then
   lane1 & pid1=$!
