@@ -46,6 +46,7 @@ bench: $(STAMP)
 
 results: $(STAMP)
 	bash scripts/results.sh
+	$(PY) scripts/readme_results.py logs/results README.md
 
 tensorboard: $(STAMP)
 	$(VENV)/bin/tensorboard --logdir logs
