@@ -1,12 +1,15 @@
 """Compiled, batched fast path of the one-way contact model (:mod:`gearnet.physics.contact`).
 
 Classic fixed-step RK4 (``contact_substeps`` steps per internal sample) of the same equations
-as :meth:`ContactModel.rhs`, compiled with numba and run over a batch of runs that share a
-class (tables) but each have their own speed, load, start angle and eccentricity.  The pair
-tables are piecewise linear in the pair angle, so the right-hand side is continuous in the
-state except where a pair touches or separates; the step is small against those events
-(1/409 600 s at the defaults: 0.018 deg of pinion rotation), which keeps the error below 1e-3
-relative RMS against ``solve_ivp`` Radau at rtol 1e-9 (``make bench BENCH=dynamics``).
+as :meth:`ContactModel.rhs`, on the same C2 spline coefficients, compiled with numba and run
+over a batch of runs that share a class (tables) but each have their own speed, load, start
+angle and eccentricity.  The right-hand side is smooth in the state except where a pair touches,
+separates or its force clamps at 0 (and where the back flank touches): a step across which that
+contact status changes is redone in ``event_substeps`` steps.  The right-hand side is one inlined
+function with the reciprocals (masses, inertias, table step, ratio) precomputed, the gap splines
+of a pair first and its stiffness spline only where it touches.  At the defaults (2 RK4 steps per
+1/102 400 s sample, 16 at a contact change, 1024-point tables) the error is below 1e-3 relative
+RMS against ``solve_ivp`` LSODA at rtol 1e-10 for every class (``make bench BENCH=dynamics``).
 
 Outputs per run: ``y1`` at every internal sample (the generator's anti-aliased read-out takes
 its triangle-weighted second difference), optionally the 12 states and every pinion tooth's
@@ -25,26 +28,26 @@ from .contact import ContactModel
 __all__ = ["simulate_contact_batch"]
 
 
-@njit(cache=True, inline="always")
-def _spl(coef, r, i, x):
-    c0, c1, c2, c3 = coef[r, i, 0], coef[r, i, 1], coef[r, i, 2], coef[r, i, 3]
-    return ((c0 * x + c1) * x + c2) * x + c3, (3.0 * c0 * x + 2.0 * c1) * x + c2
+# parameter vector P (float64): see _params
+_RB1, _RB2, _RATIO, _MU, _IM1, _IM2, _II1, _II2, _IIM, _IIB, _KR, _CR, _KC, _CC = range(14)
+_PSI0, _PSIEND, _IDPSI, _DPSI, _PITCH, _IRATIO, _KBACK, _BACKLASH, _NJ = range(14, 23)
 
 
-@njit(cache=True, fastmath=False)
-def _rhs(t, x, out, fpair, omega, torque, phase, e1, p1, e2, p2, k_tab, gp_tab, gg_tab, rows,
-         psi0, dpsi, n_tab, k_back, backlash, par, dk_tab, dgp_tab, dgg_tab):
-    rb1, rb2, ratio, mu = par[0], par[1], par[2], par[3]
-    m1, m2, i1, i2, im, ib = par[4], par[5], par[6], par[7], par[8], par[9]
-    kr, cr, kc, cc = par[10], par[11], par[12], par[13]
+@njit(cache=True, fastmath=False, error_model="numpy", inline="always")
+def _rhs(t, x, lx, out, lo, fpair, omega, torque, phase, e1, p1, e2, p2, rows, P, tp, tg):
+    """Right-hand side of :meth:`ContactModel.rhs` (same operations on the same spline
+    coefficients) at the state ``x[lx]``, written to ``out[lo]``; returns the contact signature
+    (which pairs touch, clamp, back flank)."""
+    rb1, rb2, ratio, mu = P[_RB1], P[_RB2], P[_RATIO], P[_MU]
+    psi0, psi_end, idpsi, dpsi = P[_PSI0], P[_PSIEND], P[_IDPSI], P[_DPSI]
+    pitch = P[_PITCH]
+    n_last = tg.shape[0] - 1  # last spline piece
     z1 = rows.shape[0]
-    pitch = 2.0 * math.pi / z1
-    psi_end = psi0 + dpsi * (n_tab - 1)
-    y1, y2, u1, u2, um, ub = x[0], x[1], x[2], x[3], x[4], x[5]
-    v1, v2, w1r, w2r, wm, wb = x[6], x[7], x[8], x[9], x[10], x[11]
-    th1 = phase + omega * t + u1
-    thg = phase + omega * t + u2 / ratio
-    th2 = ratio * (phase + omega * t) + u2
+    y1, y2, u1, u2, um, ub = x[lx, 0], x[lx, 1], x[lx, 2], x[lx, 3], x[lx, 4], x[lx, 5]
+    v1, v2, w1r, w2r, wm, wb = x[lx, 6], x[lx, 7], x[lx, 8], x[lx, 9], x[lx, 10], x[lx, 11]
+    ot = phase + omega * t
+    th1 = ot + u1
+    dth = u2 * P[_IRATIO] - u1  # theta_g - theta_1
     ecc = 0.0
     de1 = 0.0
     de2 = 0.0
@@ -52,50 +55,50 @@ def _rhs(t, x, out, fpair, omega, torque, phase, e1, p1, e2, p2, k_tab, gp_tab, 
         ecc += e1 * math.sin(th1 + p1)
         de1 = e1 * math.cos(th1 + p1)
     if e2 != 0.0:
+        th2 = ratio * ot + u2
         ecc += e2 * math.sin(th2 + p2)
         de2 = e2 * math.cos(th2 + p2)
     delta = rb1 * u1 - rb2 * u2 - y1 + y2
     ddelta = rb1 * w1r - rb2 * w2r - v1 + v2
     w1 = omega + w1r
-    wg = omega + w2r / ratio
+    wg = omega + w2r * P[_IRATIO]
+    dd0 = ddelta - de1 * w1 - de2 * (ratio * omega + w2r)
+    base = delta - ecc
     ftot = 0.0
     tq1 = 0.0
     tq2 = 0.0
     sig = 0
     # candidate teeth: psi1_j = theta1 - j p in [psi0, psi_end)
-    base = th1 - psi0
-    jmax = math.floor(base / pitch)  # largest j with psi1_j >= psi0 (unwrapped)
-    nj = int(math.ceil((psi_end - psi0) / pitch)) + 1
-    for c in range(nj):
+    jmax = int(math.floor((th1 - psi0) / pitch))  # largest j with psi1_j >= psi0 (unwrapped)
+    for c in range(int(P[_NJ])):
         jj = jmax - c
         psi1 = th1 - jj * pitch
         if psi1 >= psi_end:
             break
-        tooth = jj % z1
-        psig = psi1 + (thg - th1)
+        psig = psi1 + dth
         if psig <= psi0 or psig >= psi_end:
             continue
+        tooth = jj % z1
         r = rows[tooth]
-        u = (psi1 - psi0) / dpsi
-        i = int(math.floor(u))
-        if i > n_tab - 2:
-            i = n_tab - 2
-        if i < 0:
-            i = 0
+        u = (psi1 - psi0) * idpsi
+        i = int(u)  # u >= 0 here
+        if i > n_last:
+            i = n_last
         f = (u - i) * dpsi
-        gp, dgp = _spl(dgp_tab, r, i, f)
-        ug = (psig - psi0) / dpsi
-        ig = int(math.floor(ug))
-        if ig > n_tab - 2:
-            ig = n_tab - 2
-        if ig < 0:
-            ig = 0
+        gp = ((tp[r, i, 0] * f + tp[r, i, 1]) * f + tp[r, i, 2]) * f + tp[r, i, 3]
+        ug = (psig - psi0) * idpsi
+        ig = int(ug)
+        if ig > n_last:
+            ig = n_last
         fg = (ug - ig) * dpsi
-        gg, dgg = _spl(dgg_tab, 0, ig, fg)
-        d = delta - gp - gg - ecc
+        gg = ((tg[ig, 0] * fg + tg[ig, 1]) * fg + tg[ig, 2]) * fg + tg[ig, 3]
+        d = base - gp - gg
         if d > 0.0:  # the stiffness only where the pair touches (gaps first: cheaper)
-            k, dk = _spl(dk_tab, r, i, f)
-            dd = ddelta - dgp * w1 - dgg * wg - de1 * w1 - de2 * (ratio * omega + w2r)
+            dgp = (3.0 * tp[r, i, 0] * f + 2.0 * tp[r, i, 1]) * f + tp[r, i, 2]
+            dgg = (3.0 * tg[ig, 0] * fg + 2.0 * tg[ig, 1]) * fg + tg[ig, 2]
+            k = ((tp[r, i, 4] * f + tp[r, i, 5]) * f + tp[r, i, 6]) * f + tp[r, i, 7]
+            dk = (3.0 * tp[r, i, 4] * f + 2.0 * tp[r, i, 5]) * f + tp[r, i, 6]
+            dd = dd0 - dgp * w1 - dgg * wg
             fj = k * d + mu * k * dd
             if fj < 0.0:
                 fj = 0.0
@@ -104,140 +107,174 @@ def _rhs(t, x, out, fpair, omega, torque, phase, e1, p1, e2, p2, k_tab, gp_tab, 
                 sig += tooth + 1
             ftot += fj
             tq1 += fj * (rb1 - dgp - de1) + 0.5 * dk * d * d
-            tq2 += fj * (-rb2 - dgg / ratio - de2)
+            tq2 += fj * (-rb2 - dgg * P[_IRATIO] - de2)
             if fpair.shape[0] > 0:
                 fpair[tooth] += fj
     fb = 0.0
-    db = -(delta - ecc) - backlash
+    db = -base - P[_BACKLASH]
     if db > 0.0:
-        fb = k_back * db - mu * k_back * ddelta
+        kb = P[_KBACK]
+        fb = kb * db - mu * kb * ddelta
         sig += 1000000
         if fb < 0.0:
             fb = 0.0
             sig += 1000000
-    out[0] = v1
-    out[1] = v2
-    out[2] = w1r
-    out[3] = w2r
-    out[4] = wm
-    out[5] = wb
-    out[6] = (ftot - fb - kr * y1 - cr * v1) / m1
-    out[7] = (-(ftot - fb) - kr * y2 - cr * v2) / m2
-    out[8] = (-tq1 + fb * rb1 - kc * (u1 - um) - cc * (w1r - wm)) / i1
-    out[9] = (-tq2 - fb * rb2 - kc * (u2 - ub) - cc * (w2r - wb)) / i2
-    out[10] = (torque - kc * (um - u1) - cc * (wm - w1r)) / im
-    out[11] = (-torque / ratio - kc * (ub - u2) - cc * (wb - w2r)) / ib
+    kr, cr, kc, cc = P[_KR], P[_CR], P[_KC], P[_CC]
+    fm = ftot - fb
+    out[lo, 0] = v1
+    out[lo, 1] = v2
+    out[lo, 2] = w1r
+    out[lo, 3] = w2r
+    out[lo, 4] = wm
+    out[lo, 5] = wb
+    out[lo, 6] = (fm - kr * y1 - cr * v1) * P[_IM1]
+    out[lo, 7] = (-fm - kr * y2 - cr * v2) * P[_IM2]
+    out[lo, 8] = (-tq1 + fb * rb1 - kc * (u1 - um) - cc * (w1r - wm)) * P[_II1]
+    out[lo, 9] = (-tq2 - fb * rb2 - kc * (u2 - ub) - cc * (w2r - wb)) * P[_II2]
+    out[lo, 10] = (torque - kc * (um - u1) - cc * (wm - w1r)) * P[_IIM]
+    out[lo, 11] = (-torque * P[_IRATIO] - kc * (ub - u2) - cc * (wb - w2r)) * P[_IIB]
     return sig
 
 
-@njit(cache=True)
-def _rk4(t, x, k1, hs, xt, k2, k3, k4, nofp, om, tq, ph, e1, p1, e2, p2, k_tab, gp_tab, gg_tab, rows,
-         psi0, dpsi, n_tab, k_back, backlash, par, dk_tab, dgp_tab, dgg_tab):
-    """One classic RK4 step of ``hs`` from ``x`` (``k1`` = rhs at ``(t, x)`` given), in place."""
-    for a in range(12):
-        xt[a] = x[a] + 0.5 * hs * k1[a]
-    _rhs(t + 0.5 * hs, xt, k2, nofp, om, tq, ph, e1, p1, e2, p2, k_tab, gp_tab, gg_tab, rows,
-         psi0, dpsi, n_tab, k_back, backlash, par, dk_tab, dgp_tab, dgg_tab)
-    for a in range(12):
-        xt[a] = x[a] + 0.5 * hs * k2[a]
-    _rhs(t + 0.5 * hs, xt, k3, nofp, om, tq, ph, e1, p1, e2, p2, k_tab, gp_tab, gg_tab, rows,
-         psi0, dpsi, n_tab, k_back, backlash, par, dk_tab, dgp_tab, dgg_tab)
-    for a in range(12):
-        xt[a] = x[a] + hs * k3[a]
-    _rhs(t + hs, xt, k4, nofp, om, tq, ph, e1, p1, e2, p2, k_tab, gp_tab, gg_tab, rows,
-         psi0, dpsi, n_tab, k_back, backlash, par, dk_tab, dgp_tab, dgg_tab)
-    for a in range(12):
-        x[a] += hs / 6.0 * (k1[a] + 2.0 * k2[a] + 2.0 * k3[a] + k4[a])
-
-
-@njit(cache=True, fastmath=False)
-def _integrate(x0, omega, torque, phase, ecc, k_tab, gp_tab, gg_tab, rows, psi0, dpsi, k_back,
-               backlash, par, h, n_sub, n_steps, record_from, out_y1, out_states, out_forces,
-               dk_tab, dgp_tab, dgg_tab, n_event):
-    """RK4 of every run; a step across which the contact status changes (a pair touches,
-    separates or its force clamps at 0, or the back flank touches) is redone as ``n_event``
-    steps of ``hs / n_event`` (sub-stepping at contact changes)."""
+@njit(cache=True, fastmath=False, error_model="numpy")
+def _integrate(x0, omega, torque, phase, ecc, rows, P, tp, tg, h, n_sub, n_steps, record_from,
+               out_y1, out_states, out_forces, n_event, n_lanes):
+    """RK4 of every run, ``n_lanes`` runs side by side (independent dependency chains that the
+    CPU overlaps; each run's arithmetic is the same whatever its lane or batch).  A step across
+    which a run's contact status changes (a pair touches, separates or its force clamps at 0,
+    or the back flank touches) is redone for that run as ``n_event`` steps of ``hs / n_event``
+    (sub-stepping at contact changes)."""
     n_runs = x0.shape[0]
-    n_tab = k_tab.shape[1]
     z1 = rows.shape[0]
-    x = np.empty(12)
-    xs = np.empty(12)
-    xt = np.empty(12)
-    k1 = np.empty(12)
-    k1s = np.empty(12)
-    k2 = np.empty(12)
-    k3 = np.empty(12)
-    k4 = np.empty(12)
+    L = n_lanes
+    x = np.empty((L, 12))
+    xs = np.empty((L, 12))
+    xt = np.empty((L, 12))
+    k1 = np.empty((L, 12))
+    k1s = np.empty((L, 12))
+    k2 = np.empty((L, 12))
+    k3 = np.empty((L, 12))
+    k4 = np.empty((L, 12))
+    sig0 = np.empty(L, dtype=np.int64)
     nofp = np.empty(0)
     fp = np.empty(z1)
     want_states = out_states.shape[1] > 0
     want_forces = out_forces.shape[1] > 0
     hs = h / n_sub
+    hh = 0.5 * hs
+    h6 = hs / 6.0
     hm = hs / n_event
-    for r in range(n_runs):
-        om, tq, ph = omega[r], torque[r], phase[r]
-        e1, p1, e2, p2 = ecc[r, 0], ecc[r, 1], ecc[r, 2], ecc[r, 3]
-        for a in range(12):
-            x[a] = x0[r, a]
-        sig0 = _rhs(0.0, x, k1, nofp, om, tq, ph, e1, p1, e2, p2, k_tab, gp_tab, gg_tab, rows,
-                    psi0, dpsi, n_tab, k_back, backlash, par, dk_tab, dgp_tab, dgg_tab)
+    hmh = 0.5 * hm
+    hm6 = hm / 6.0
+    for r0 in range(0, n_runs, L):
+        nl = min(L, n_runs - r0)
+        for ln in range(nl):
+            r = r0 + ln
+            for a in range(12):
+                x[ln, a] = x0[r, a]
+            sig0[ln] = _rhs(0.0, x, ln, k1, ln, nofp, omega[r], torque[r], phase[r], ecc[r, 0],
+                           ecc[r, 1], ecc[r, 2], ecc[r, 3], rows, P, tp, tg)
         for n in range(n_steps):
             t0 = n * h
             if n >= record_from:
                 o = n - record_from
-                out_y1[r, o] = x[0]
-                if want_states:
-                    for a in range(12):
-                        out_states[r, o, a] = x[a]
-                if want_forces:
-                    for a in range(z1):
-                        fp[a] = 0.0
-                    _rhs(t0, x, k2, fp, om, tq, ph, e1, p1, e2, p2, k_tab, gp_tab, gg_tab, rows,
-                         psi0, dpsi, n_tab, k_back, backlash, par, dk_tab, dgp_tab, dgg_tab)
-                    for a in range(z1):
-                        out_forces[r, o, a] = fp[a]
+                for ln in range(nl):
+                    r = r0 + ln
+                    out_y1[r, o] = x[ln, 0]
+                    if want_states:
+                        for a in range(12):
+                            out_states[r, o, a] = x[ln, a]
+                    if want_forces:
+                        for a in range(z1):
+                            fp[a] = 0.0
+                        _rhs(t0, x, ln, k2, ln, fp, omega[r], torque[r], phase[r], ecc[r, 0],
+                             ecc[r, 1], ecc[r, 2], ecc[r, 3], rows, P, tp, tg)
+                        for a in range(z1):
+                            out_forces[r, o, a] = fp[a]
             for s in range(n_sub):
                 t = t0 + s * hs
-                for a in range(12):
-                    xs[a] = x[a]
-                    k1s[a] = k1[a]
-                _rk4(t, x, k1, hs, xt, k2, k3, k4, nofp, om, tq, ph, e1, p1, e2, p2, k_tab, gp_tab,
-                     gg_tab, rows, psi0, dpsi, n_tab, k_back, backlash, par, dk_tab, dgp_tab,
-                     dgg_tab)
-                sig1 = _rhs(t + hs, x, k1, nofp, om, tq, ph, e1, p1, e2, p2, k_tab, gp_tab,
-                            gg_tab, rows, psi0, dpsi, n_tab, k_back, backlash, par, dk_tab,
-                            dgp_tab, dgg_tab)
-                if sig1 != sig0 and n_event > 1:
+                # classic RK4 stages, lane by lane (k1 = rhs at (t, x) is known)
+                for ln in range(nl):
                     for a in range(12):
-                        x[a] = xs[a]
-                        k1[a] = k1s[a]
-                    for m in range(n_event):
-                        tm = t + m * hm
-                        if m > 0:
-                            _rhs(tm, x, k1, nofp, om, tq, ph, e1, p1, e2, p2, k_tab, gp_tab,
-                                 gg_tab, rows, psi0, dpsi, n_tab, k_back, backlash, par, dk_tab,
-                                 dgp_tab, dgg_tab)
-                        _rk4(tm, x, k1, hm, xt, k2, k3, k4, nofp, om, tq, ph, e1, p1, e2, p2,
-                             k_tab, gp_tab, gg_tab, rows, psi0, dpsi, n_tab, k_back, backlash,
-                             par, dk_tab, dgp_tab, dgg_tab)
-                    sig1 = _rhs(t + hs, x, k1, nofp, om, tq, ph, e1, p1, e2, p2, k_tab, gp_tab,
-                                gg_tab, rows, psi0, dpsi, n_tab, k_back, backlash, par, dk_tab,
-                                dgp_tab, dgg_tab)
-                sig0 = sig1
+                        xs[ln, a] = x[ln, a]
+                        k1s[ln, a] = k1[ln, a]
+                        xt[ln, a] = x[ln, a] + hh * k1[ln, a]
+                for ln in range(nl):
+                    r = r0 + ln
+                    _rhs(t + hh, xt, ln, k2, ln, nofp, omega[r], torque[r], phase[r], ecc[r, 0],
+                         ecc[r, 1], ecc[r, 2], ecc[r, 3], rows, P, tp, tg)
+                for ln in range(nl):
+                    for a in range(12):
+                        xt[ln, a] = x[ln, a] + hh * k2[ln, a]
+                for ln in range(nl):
+                    r = r0 + ln
+                    _rhs(t + hh, xt, ln, k3, ln, nofp, omega[r], torque[r], phase[r], ecc[r, 0],
+                         ecc[r, 1], ecc[r, 2], ecc[r, 3], rows, P, tp, tg)
+                for ln in range(nl):
+                    for a in range(12):
+                        xt[ln, a] = x[ln, a] + hs * k3[ln, a]
+                for ln in range(nl):
+                    r = r0 + ln
+                    _rhs(t + hs, xt, ln, k4, ln, nofp, omega[r], torque[r], phase[r], ecc[r, 0],
+                         ecc[r, 1], ecc[r, 2], ecc[r, 3], rows, P, tp, tg)
+                for ln in range(nl):
+                    for a in range(12):
+                        x[ln, a] += h6 * (k1[ln, a] + 2.0 * k2[ln, a] + 2.0 * k3[ln, a] + k4[ln, a])
+                for ln in range(nl):
+                    r = r0 + ln
+                    om, tq, ph = omega[r], torque[r], phase[r]
+                    e1, p1, e2, p2 = ecc[r, 0], ecc[r, 1], ecc[r, 2], ecc[r, 3]
+                    sig1 = _rhs(t + hs, x, ln, k1, ln, nofp, om, tq, ph, e1, p1, e2, p2, rows, P,
+                                tp, tg)
+                    if sig1 != sig0[ln] and n_event > 1:
+                        # the contact status changed inside the step: redo it in n_event steps
+                        for a in range(12):
+                            x[ln, a] = xs[ln, a]
+                            k1[ln, a] = k1s[ln, a]
+                        for m in range(n_event):
+                            tm = t + m * hm
+                            if m > 0:
+                                _rhs(tm, x, ln, k1, ln, nofp, om, tq, ph, e1, p1, e2, p2, rows, P,
+                                     tp, tg)
+                            for a in range(12):
+                                xt[ln, a] = x[ln, a] + hmh * k1[ln, a]
+                            _rhs(tm + hmh, xt, ln, k2, ln, nofp, om, tq, ph, e1, p1, e2, p2, rows,
+                                 P, tp, tg)
+                            for a in range(12):
+                                xt[ln, a] = x[ln, a] + hmh * k2[ln, a]
+                            _rhs(tm + hmh, xt, ln, k3, ln, nofp, om, tq, ph, e1, p1, e2, p2, rows,
+                                 P, tp, tg)
+                            for a in range(12):
+                                xt[ln, a] = x[ln, a] + hm * k3[ln, a]
+                            _rhs(tm + hm, xt, ln, k4, ln, nofp, om, tq, ph, e1, p1, e2, p2, rows,
+                                 P, tp, tg)
+                            for a in range(12):
+                                x[ln, a] += hm6 * (k1[ln, a] + 2.0 * k2[ln, a] + 2.0 * k3[ln, a]
+                                                  + k4[ln, a])
+                        sig1 = _rhs(t + hs, x, ln, k1, ln, nofp, om, tq, ph, e1, p1, e2, p2, rows,
+                                    P, tp, tg)
+                    sig0[ln] = sig1
 
 
 def _params(cm: ContactModel) -> np.ndarray:
-    p = cm.model.params
-    return np.array([cm.rb1, cm.rb2, cm.ratio, p.mesh_damping_s, p.mass_pinion_kg, p.mass_gear_kg,
-                     p.inertia_pinion_kg_m2, p.inertia_gear_kg_m2, p.inertia_motor_kg_m2,
-                     p.inertia_load_kg_m2, p.bearing_stiffness_n_per_m, p.bearing_damping_n_s_per_m,
-                     p.coupling_stiffness_n_m_per_rad, p.coupling_damping_n_m_s_per_rad])
+    """The kernel's parameter vector (indices ``_RB1`` ...): geometry, reciprocal masses and
+    inertias (1/kg, 1/(kg m^2)), structural stiffness/damping, table grid (rad), back flank."""
+    p, tb = cm.model.params, cm.tables
+    pitch = 2.0 * math.pi / tb.z1
+    return np.array([cm.rb1, cm.rb2, cm.ratio, p.mesh_damping_s, 1.0 / p.mass_pinion_kg,
+                     1.0 / p.mass_gear_kg, 1.0 / p.inertia_pinion_kg_m2, 1.0 / p.inertia_gear_kg_m2,
+                     1.0 / p.inertia_motor_kg_m2, 1.0 / p.inertia_load_kg_m2,
+                     p.bearing_stiffness_n_per_m, p.bearing_damping_n_s_per_m,
+                     p.coupling_stiffness_n_m_per_rad, p.coupling_damping_n_m_s_per_rad,
+                     tb.psi0, tb.psi_end, 1.0 / tb.dpsi, tb.dpsi, pitch, 1.0 / cm.ratio, tb.k_back,
+                     tb.backlash_m, float(math.ceil((tb.psi_end - tb.psi0) / pitch) + 1)])
 
 
 def simulate_contact_batch(cm: ContactModel, *, speed_rpm, load_nm, phase_rad, fs_hz: float,
                            n_steps: int, record_from: int = 0, substeps: int = 2, ecc=None,
                            x0: np.ndarray | None = None, states: bool = False,
-                           forces: bool = False, event_substeps: int = 16) -> dict[str, np.ndarray]:
+                           forces: bool = False, event_substeps: int = 16,
+                           lanes: int = 4) -> dict[str, np.ndarray]:
     """Simulate R runs of one class for ``n_steps`` samples at ``fs_hz`` (RK4, ``substeps`` per
     sample); each run from its own static state unless ``x0 [R, 12]`` is given.
 
@@ -264,10 +301,11 @@ def simulate_contact_batch(cm: ContactModel, *, speed_rpm, load_nm, phase_rad, f
     out_states = np.empty((n_runs, n_out if states else 0, 12))
     out_forces = np.empty((n_runs, n_out if forces else 0, tb.z1))
     omega = 2 * np.pi * speed / 60.0
-    _integrate(x0, omega, load, phase, ecc, tb.k, tb.gp, tb.gg[None, :], tb.row_of_tooth.astype(np.int64),
-               tb.psi0, tb.dpsi, tb.k_back, tb.backlash_m, _params(cm), 1.0 / fs_hz, int(substeps),
-               int(n_steps), int(record_from), out_y1, out_states, out_forces, tb.kc, tb.gpc,
-               tb.ggc, int(event_substeps))
+    tp = np.ascontiguousarray(np.concatenate([tb.gpc, tb.kc], axis=2))  # [rows, n-1, 8]: gp, k
+    tg = np.ascontiguousarray(tb.ggc[0])
+    _integrate(x0, omega, load, phase, ecc, np.ascontiguousarray(tb.row_of_tooth, dtype=np.int64),
+               _params(cm), tp, tg, 1.0 / fs_hz, int(substeps), int(n_steps), int(record_from),
+               out_y1, out_states, out_forces, int(event_substeps), int(lanes))
     res = {"pinion_y": out_y1}
     if states:
         res["states"] = out_states
