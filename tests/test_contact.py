@@ -45,6 +45,28 @@ def test_corner_gaps_match_contact_facts_table():
     np.testing.assert_allclose(after * 1e6, [0.33, 1.32, 5.32, 21.7, 49.8, 62.9], rtol=1.5e-2)
 
 
+def test_corner_gap_of_a_low_break_is_continuous_and_never_negative():
+    """A tooth broken at half height: its corner crosses the line of centres, where the gear's
+    involute parameter wraps by 2 pi.  The gap must grow continuously (no 2 pi R_b2 jump, whose
+    C2 spline would ring ~100 µm below zero: a spurious deep penetration) and its spline must
+    stay >= 0 everywhere."""
+    from gearnet.physics.contact import GAP_CAP_M, _spline
+
+    for loss in (0.5, 0.6):
+        tb = contact_tables(make_fault("broken", loss_fraction=loss), PAIR, ContactSettings())
+        gp = tb.gp[1]
+        below = gp < GAP_CAP_M
+        assert np.all(np.diff(gp) >= 0.0)
+        assert np.diff(gp)[below[1:]].max() < 2e-5  # < 20 µm per 0.04 deg step below the cap
+        psi = np.linspace(tb.psi0, tb.psi_end, 100001)
+        val, _ = _spline(tb.gpc, np.ones(psi.size, dtype=np.int64), tb.psi0, tb.dpsi, psi)
+        assert val.min() > -1e-9
+    # the wrap leaves the small-angle gaps alone: the 2 deg gap after the end is the
+    # closed-form-matched CONTACT_FACTS value for the full tooth (21.7 µm)
+    _, after = corner_gaps_m(PAIR, 0.0, math.radians(2.0))
+    assert float(after) * 1e6 == pytest.approx(21.7, rel=1.5e-2)
+
+
 def test_iso1328_runout_matches_table():
     # CONTACT_FACTS section 5: F_r of the pinion (d 60.8 mm) and gear (d 153.6 mm), grades 5-8
     for grade, fr_p, fr_g in ((5, 15, 20), (6, 21, 28), (7, 30, 40), (8, 43, 56)):

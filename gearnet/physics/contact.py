@@ -189,11 +189,18 @@ def corner_gaps_m(pair: GearPair, before_rad, after_rad, tip_radius_pinion_m: fl
     pt_e = t1 + math.sqrt(ra1 * ra1 - rb1 * rb1) * lo
     psi_b = -np.asarray(before_rad, dtype=float)
     c = _rotate(pt_a, o2, -ratio * psi_b)
-    g_before = rb1 * (_beta(c, o1, rb1) - _beta(pt_a, o1, rb1) - psi_b)
+    g_before = rb1 * (_wrap(_beta(c, o1, rb1) - _beta(pt_a, o1, rb1)) - psi_b)
     da = np.asarray(after_rad, dtype=float)
     e1 = _rotate(pt_e, o1, da)
-    g_after = rb2 * (_beta(e1, o2, rb2) - (_beta(pt_e, o2, rb2) - ratio * da))
+    # seen from O2 the mesh lies at a polar angle near pi: a corner that crosses the line of
+    # centres (a tooth broken low) would jump by 2 pi (2 pi R_b2 = 453 mm of "gap") without the wrap
+    g_after = rb2 * (_wrap(_beta(e1, o2, rb2) - _beta(pt_e, o2, rb2)) + ratio * da)
     return g_before, g_after
+
+
+def _wrap(angle):
+    """Angle difference (rad) into [-pi, pi): the involute parameter is defined modulo 2 pi."""
+    return np.mod(np.asarray(angle) + math.pi, 2.0 * math.pi) - math.pi
 
 
 # ------------------------------------------------------------------------------------------
