@@ -139,8 +139,9 @@ def _rhs(t, x, lx, out, lo, fpair, omega, torque, phase, e1, p1, e2, p2, rows, P
 @njit(cache=True, fastmath=False, error_model="numpy")
 def _integrate(x0, omega, torque, phase, ecc, rows, P, tp, tg, h, n_sub, n_steps, record_from,
                out_y1, out_states, out_forces, n_event, n_lanes):
-    """RK4 of every run, ``n_lanes`` runs side by side (independent dependency chains that the
-    CPU overlaps; each run's arithmetic is the same whatever its lane or batch).  A step across
+    """RK4 of every run, ``n_lanes`` runs side by side (independent dependency chains for the
+    CPU to overlap; each run's arithmetic is the same whatever its lane or batch.  Measured
+    neutral on the 2-core development machine: 93 ms per simulated second with 1 or 4 lanes).  A step across
     which a run's contact status changes (a pair touches, separates or its force clamps at 0,
     or the back flank touches) is redone for that run as ``n_event`` steps of ``hs / n_event``
     (sub-stepping at contact changes)."""
