@@ -196,3 +196,14 @@ def test_batch_is_bit_identical_to_single_runs():
 def test_bad_contact_parameters(call, match):
     with pytest.raises(ValueError, match=match):
         call()
+
+
+def test_fast_path_lanes_do_not_change_the_result():
+    cm = _model()
+    args = dict(speed_rpm=[1200.0, 1190.0, 1180.0], load_nm=11.0, phase_rad=[0.1, 1.0, 2.0],
+                fs_hz=FS, n_steps=1500, ecc=[(1e-5, 0.3, 0, 0), (0, 0, 0, 0), (0, 0, 1e-5, 1.0)])
+    ref = simulate_contact_batch(cm, lanes=1, **args)["pinion_y"]
+    for lanes in (2, 4):
+        np.testing.assert_array_equal(simulate_contact_batch(cm, lanes=lanes, **args)["pinion_y"], ref)
+    with pytest.raises(ValueError, match="lanes"):
+        simulate_contact_batch(cm, lanes=0, **args)

@@ -282,7 +282,12 @@ def simulate_contact_batch(cm: ContactModel, *, speed_rpm, load_nm, phase_rad, f
     ``speed_rpm``, ``load_nm``, ``phase_rad``: per run (broadcast); ``ecc [R, 4]`` = (e1 m,
     phi1, e2 m, phi2).  Returns ``{"pinion_y": [R, n]}`` (m, ``n = n_steps - record_from``) and
     on request ``"states"`` [R, n, 12] and ``"pair_forces"`` [R, n, z1] (N, per pinion tooth).
+    ``event_substeps``: RK4 steps that replace a step across which the contact status changes;
+    ``lanes``: runs integrated side by side (the result does not depend on it).
     """
+    for key, v in (("substeps", substeps), ("event_substeps", event_substeps), ("lanes", lanes)):
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
+            raise ValueError(f"{key} = {v!r}: expected an integer >= 1")
     phase = np.atleast_1d(np.asarray(phase_rad, dtype=float))
     n_runs = phase.size
     speed = np.broadcast_to(np.asarray(speed_rpm, dtype=float), (n_runs,)).copy()
