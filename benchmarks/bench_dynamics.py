@@ -56,10 +56,14 @@ def _readout(y1: np.ndarray, taps: np.ndarray) -> np.ndarray:
     return antialias_decimate(triangle_average(y1, 1.0 / FS_INT), 4, taps)[..., 40:-40]
 
 
-def accuracy(gen, span_s: float = 0.02, substeps: int | None = None) -> float:
+ECC = (7.5e-6, 0.4, 1.0e-5, 2.1)  # (e1 m, phi1, e2 m, phi2): ISO 1328 grade 6 runout, within U(0, F_r/2)
+
+
+def accuracy(gen, span_s: float = 0.02, substeps: int | None = None,
+             ecc=(0.0, 0.0, 0.0, 0.0)) -> float:
     taps = design_antialias_fir(4, triangle=True)
     substeps = gen.contact.contact_substeps if substeps is None else substeps
-    print(f"-- accuracy with physics.contact_substeps={substeps}")
+    print(f"-- accuracy with physics.contact_substeps={substeps}, eccentricity {ecc}")
     worst = 0.0
     for name, cm in zip(gen.class_names, gen.contact_models(), strict=True):
         n = int(span_s * FS_INT)
@@ -67,10 +71,10 @@ def accuracy(gen, span_s: float = 0.02, substeps: int | None = None) -> float:
         x0 = cm.static_state(phase, 11.0)
         fast = simulate_contact_batch(cm, speed_rpm=1200.0, load_nm=11.0, phase_rad=[phase],
                                       fs_hz=FS_INT, n_steps=n, x0=x0[None],
-                                      substeps=substeps)["pinion_y"][0]
+                                      substeps=substeps, ecc=[ecc])["pinion_y"][0]
         ref = simulate_contact_reference(cm, speed_rpm=1200.0, load_nm=11.0, phase_rad=phase,
                                          n_samples=n, fs_hz=FS_INT, method="LSODA", rtol=1e-10,
-                                         x0=x0)[:, 0]
+                                         x0=x0, ecc=ecc)[:, 0]
         a, r = _readout(fast, taps), _readout(ref, taps)
         err = float(np.sqrt(np.mean((a - r) ** 2) / np.mean(r**2)))
         worst = max(worst, err)
@@ -154,6 +158,7 @@ def stream(n_segments: int) -> tuple[float, float]:
 def main() -> None:
     gen = _generator_config()
     accuracy(gen)
+    accuracy(gen, ecc=ECC)  # the default dataset has runout: the hardest case found for events
     accuracy(gen, substeps=4)  # the accuracy setting: twice the cost of the default
     speed(gen)
     paper_size()

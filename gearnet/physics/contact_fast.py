@@ -8,7 +8,7 @@ separates or its force clamps at 0 (and where the back flank touches): a step ac
 contact status changes is redone in ``event_substeps`` steps.  The right-hand side is one inlined
 function with the reciprocals (masses, inertias, table step, ratio) precomputed, the gap splines
 of a pair first and its stiffness spline only where it touches.  At the defaults (2 RK4 steps per
-1/102 400 s sample, 16 at a contact change, 1024-point tables) the error is below 1e-3 relative
+1/102 400 s sample, 64 at a contact change, 1024-point tables) the error is below 1e-3 relative
 RMS against ``solve_ivp`` LSODA at rtol 1e-10 for every class (``make bench BENCH=dynamics``).
 
 Outputs per run: ``y1`` at every internal sample (the generator's anti-aliased read-out takes
@@ -274,7 +274,7 @@ def _params(cm: ContactModel) -> np.ndarray:
 def simulate_contact_batch(cm: ContactModel, *, speed_rpm, load_nm, phase_rad, fs_hz: float,
                            n_steps: int, record_from: int = 0, substeps: int = 2, ecc=None,
                            x0: np.ndarray | None = None, states: bool = False,
-                           forces: bool = False, event_substeps: int = 16,
+                           forces: bool = False, event_substeps: int = 64,
                            lanes: int = 4) -> dict[str, np.ndarray]:
     """Simulate R runs of one class for ``n_steps`` samples at ``fs_hz`` (RK4, ``substeps`` per
     sample); each run from its own static state unless ``x0 [R, 12]`` is given.
