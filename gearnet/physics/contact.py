@@ -83,7 +83,9 @@ class ContactSettings:
     ``tip_relief_length`` (fraction of the active profile, in (0, 1]) apply to the tips of both
     members; the default is long linear relief of 5 µm over 0.39 of the profile (docs/physics.md).
     ``contact_substeps``: RK4 steps of the fast path per internal sample.  ``table_points``:
-    samples of each pair table over ``[-extension_deg, Psi + extension_deg]``.
+    samples of each pair table over ``[-extension_deg, Psi + extension_deg]``; 1024 (0.041 deg)
+    changes the output by 4e-4 relative RMS against 4096, whereas finer tables make the fixed-step
+    fast path less accurate (the splines' third derivative jumps at every knot; docs/physics.md).
     """
 
     mesh: str = "contact"
@@ -93,7 +95,7 @@ class ContactSettings:
     tip_relief_length: float = 0.39
     contact_substeps: int = 2
     extension_deg: float = 6.0
-    table_points: int = 4096
+    table_points: int = 1024
 
     KEYS = ("mesh", "backlash_um", "tip_relief_kind", "tip_relief_um", "tip_relief_length",
             "contact_substeps", "extension_deg", "table_points")
@@ -187,11 +189,18 @@ def corner_gaps_m(pair: GearPair, before_rad, after_rad, tip_radius_pinion_m: fl
     pt_e = t1 + math.sqrt(ra1 * ra1 - rb1 * rb1) * lo
     psi_b = -np.asarray(before_rad, dtype=float)
     c = _rotate(pt_a, o2, -ratio * psi_b)
-    g_before = rb1 * (_beta(c, o1, rb1) - _beta(pt_a, o1, rb1) - psi_b)
+    g_before = rb1 * (_wrap(_beta(c, o1, rb1) - _beta(pt_a, o1, rb1)) - psi_b)
     da = np.asarray(after_rad, dtype=float)
     e1 = _rotate(pt_e, o1, da)
-    g_after = rb2 * (_beta(e1, o2, rb2) - (_beta(pt_e, o2, rb2) - ratio * da))
+    # seen from O2 the mesh lies at a polar angle near pi: a corner that crosses the line of
+    # centres (a tooth broken low) would jump by 2 pi (2 pi R_b2 = 453 mm of "gap") without the wrap
+    g_after = rb2 * (_wrap(_beta(e1, o2, rb2) - _beta(pt_e, o2, rb2)) + ratio * da)
     return g_before, g_after
+
+
+def _wrap(angle):
+    """Angle difference (rad) into [-pi, pi): the involute parameter is defined modulo 2 pi."""
+    return np.mod(np.asarray(angle) + math.pi, 2.0 * math.pi) - math.pi
 
 
 # ------------------------------------------------------------------------------------------
