@@ -41,6 +41,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .checks import check_number
 from .dynamics import N_DOF, N_STATE, GearboxModel
 from .faults import BrokenTooth, Fault, Healthy
 from .geometry import GearPair
@@ -56,21 +57,7 @@ MESH_KINDS = ("contact", "linear")
 
 def _finite(key: str, value, lo: float | None = None, lo_open: bool = False,
             hi: float | None = None, what: str = "") -> float:
-    ok = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
-    ok = ok and math.isfinite(float(value))
-    if ok and lo is not None:
-        ok = float(value) > lo if lo_open else float(value) >= lo
-    if ok and hi is not None:
-        ok = float(value) <= hi
-    if not ok:
-        rng = []
-        if lo is not None:
-            rng.append(f"{'>' if lo_open else '>='} {lo:g}")
-        if hi is not None:
-            rng.append(f"<= {hi:g}")
-        raise ValueError(f"physics.{key} = {value!r}: expected a finite number "
-                         f"{' and '.join(rng)}{what}")
-    return float(value)
+    return check_number("physics", key, value, lo=lo, lo_open=lo_open, hi=hi, what=what)
 
 
 @dataclass(frozen=True)

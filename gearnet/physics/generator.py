@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from .checks import check_number as _num
 from .contact import ContactModel, ContactSettings, contact_tables, iso1328_runout_um
 from .dynamics import (
     ANALYSER_FACTOR,
@@ -51,28 +52,6 @@ __all__ = ["GeneratorConfig", "RunSpec", "build_plan", "generate", "simulate_run
 
 CHANNEL_NAMES = ("pinion_accel_y_m_per_s2",)
 _PHYSICS_EXTRA = ("name", "gear", "stiffness_points_per_rev", "substeps") + ContactSettings.KEYS
-
-
-def _num(section: str, key: str, value: Any, *, lo: float | None = None, lo_open: bool = False,
-         hi: float | None = None, hi_open: bool = False, integer: bool = False) -> float:
-    ok = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
-    ok = ok and math.isfinite(float(value))
-    if ok and integer:
-        ok = float(value) == int(value)
-    if ok and lo is not None:
-        ok = value > lo if lo_open else value >= lo
-    if ok and hi is not None:
-        ok = value < hi if hi_open else value <= hi
-    if not ok:
-        rng = []
-        if lo is not None:
-            rng.append(f"{'>' if lo_open else '>='} {lo:g}")
-        if hi is not None:
-            rng.append(f"{'<' if hi_open else '<='} {hi:g}")
-        kind = "an integer" if integer else "a finite number"
-        raise ValueError(f"{section}.{key} = {value!r}: expected {kind}" +
-                         (f" {' and '.join(rng)}" if rng else ""))
-    return int(value) if integer else float(value)
 
 
 @dataclass(frozen=True)
