@@ -105,16 +105,6 @@ class DomainGuard:
             checks.append(WindowCheck(oor, [channels[c] for c in np.flatnonzero(flat[b])]))
         return checks
 
-    def check_pipeline_windows(self, pipeline, windows: np.ndarray, batch_size: int = 1024) -> list[WindowCheck]:
-        """:meth:`check` with the z-scores computed by ``pipeline.features``."""
-        import torch
-
-        x = torch.as_tensor(np.asarray(windows, dtype=np.float64))
-        with torch.no_grad():
-            parts = [pipeline.features(x[i : i + batch_size]).cpu().numpy() for i in range(0, x.shape[0], batch_size)]
-        z = np.concatenate(parts) if parts else np.empty((0, len(self.feature_names)))
-        return self.check(z, windows, list(pipeline.channels))
-
     def describe(self, j: int) -> str:
         return f"[{self.low[j]:.3g}, {self.high[j]:.3g}]"
 
@@ -159,12 +149,13 @@ def _to_stderr(message: str) -> None:
     print(f"gearnet predict: warning: {message}", file=sys.stderr)
 
 
-def guard_recording(pipeline, windows: np.ndarray, path, *, strict: bool = False,
+def guard_recording(pipeline, windows: np.ndarray, z: np.ndarray, path, *, strict: bool = False,
                     warn: Callable[[str], None] = _to_stderr) -> list[WindowCheck]:
-    """Check one recording's windows; each problem is passed to ``warn`` (one line per kind), or,
-    with ``strict``, raised as a ValueError naming the file."""
+    """Check one recording's windows and their scaled model inputs ``z`` (from
+    :meth:`GearnetPipeline.predict_with_features`); each problem is passed to ``warn`` (one line
+    per kind), or, with ``strict``, raised as a ValueError naming the file."""
     guard = DomainGuard.for_pipeline(pipeline)
-    checks = guard.check_pipeline_windows(pipeline, windows)
+    checks = guard.check(z, windows, list(pipeline.channels))
     for message in problems(path, checks, guard):
         if strict:
             raise ValueError(f"{message}; --strict refuses such windows")

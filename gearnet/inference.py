@@ -250,9 +250,13 @@ class GearnetPipeline(nn.Module):
         return parts[0] if len(parts) == 1 else torch.cat(parts, dim=-1)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.head(self.features(x))
+
+    def head(self, z: torch.Tensor) -> torch.Tensor:
+        """Probabilities ``[B, n_classes]`` for scaled model inputs ``z`` (the output of :meth:`features`)."""
         if self.sklearn_model is not None:
-            return self.sklearn_proba(self.features(x))
-        out = self.layer(self.features(x))
+            return self.sklearn_proba(z)
+        out = self.layer(z)
         if self._regression:
             return torch.softmax(-((out - self.class_codes) ** 2) * self.code_inv_2s2, dim=1)
         return torch.softmax(out, dim=1)
@@ -269,10 +273,23 @@ class GearnetPipeline(nn.Module):
     @torch.no_grad()
     def predict_proba(self, x: np.ndarray | torch.Tensor, batch_size: int = 1024) -> np.ndarray:
         """Probabilities for windows ``x`` as a NumPy array, evaluated in batches."""
+        return self.predict_with_features(x, batch_size)[0]
+
+    @torch.no_grad()
+    def predict_with_features(self, x: np.ndarray | torch.Tensor,
+                              batch_size: int = 1024) -> tuple[np.ndarray, np.ndarray]:
+        """``(probabilities [B, n_classes], scaled model inputs [B, n_features])`` for windows ``x``,
+        the features computed once (``gearnet predict`` checks them with its domain guard)."""
         self.check_windows(x)
         x = torch.as_tensor(np.asarray(x) if not torch.is_tensor(x) else x)
-        out = [self(x[i : i + batch_size]) for i in range(0, x.shape[0], batch_size)]
-        return torch.cat(out).cpu().numpy() if out else np.empty((0, len(self.class_names)))
+        probs, feats = [], []
+        for i in range(0, x.shape[0], batch_size):
+            z = self.features(x[i : i + batch_size])
+            feats.append(z.cpu().numpy())
+            probs.append(self.head(z).cpu().numpy())
+        if not probs:
+            return np.empty((0, len(self.class_names))), np.empty((0, len(self.feature_names)))
+        return np.concatenate(probs), np.concatenate(feats)
 
     def metadata_json(self) -> str:
         return json.dumps(self.metadata)

@@ -120,8 +120,8 @@ def predict_recording(pipeline, path, *, fs_hz: float | None = None, overlap: fl
         raise ValueError(f"{path}: {x.shape[0]} samples, shorter than one window of the checkpoint ({S} samples)")
     starts = window_starts(x.shape[0], S, overlap)
     windows = extract_windows(x, starts, S).astype(np.float64)
-    proba = pipeline.predict_proba(windows)
-    checks = guard_recording(pipeline, windows, path, strict=strict)  # out-of-range / flat windows
+    proba, z = pipeline.predict_with_features(windows)  # features once, for the model and the guard
+    checks = guard_recording(pipeline, windows, z, path, strict=strict)  # out-of-range / flat windows
     classes = pipeline.class_names
     pred = proba.argmax(axis=1)
     records = [
