@@ -54,6 +54,7 @@ from gearnet.features.angle import (
     revolutions_in_window,
     synchronous_average,
 )
+from gearnet.features.indicators import settings_from_mapping
 
 GEAR_METRICS: tuple[str, ...] = ("fm0", "fm4", "na4", "nb4", "m6a", "m8a", "er", "slf")
 N_GEAR_METRICS = len(GEAR_METRICS)
@@ -115,14 +116,7 @@ class GearSettings:
     @classmethod
     def from_mapping(cls, values: Mapping[str, Any] | None) -> GearSettings:
         """Build from a config mapping (``cfg.features.gear``); unknown keys are errors."""
-        if values is None:
-            return cls()
-        values = dict(values)
-        valid = [f.name for f in dataclasses.fields(cls)]
-        unknown = sorted(set(values) - set(valid))
-        if unknown:
-            raise ValueError(f"unknown features.gear key(s) {unknown}; valid: {valid}")
-        return cls(**values)
+        return settings_from_mapping(cls, values, "features.gear key(s)")
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)

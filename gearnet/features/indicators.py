@@ -78,6 +78,20 @@ EAGER_CHUNK = 64  # default rows per chunk, eager backend (intermediates stay in
 COMPILED_CHUNK = 8192  # default rows per chunk, compiled backend
 
 
+
+def settings_from_mapping(cls, values: Mapping[str, Any] | None, what: str):
+    """``cls(**values)`` for a settings dataclass, ``cls()`` for None; unknown keys are a
+    ValueError naming them (as ``what``) and the valid ones."""
+    if values is None:
+        return cls()
+    values = dict(values)
+    valid = [f.name for f in dataclasses.fields(cls)]
+    unknown = sorted(set(values) - set(valid))
+    if unknown:
+        raise ValueError(f"unknown {what} {unknown}; valid: {valid}")
+    return cls(**values)
+
+
 @dataclasses.dataclass(frozen=True)
 class IndicatorSettings:
     """Variant choices of the indicators (frozen and hashable: usable in cache keys/checkpoints).
@@ -121,14 +135,7 @@ class IndicatorSettings:
     @classmethod
     def from_mapping(cls, values: Mapping[str, Any] | None) -> IndicatorSettings:
         """Build from a config mapping (e.g. ``cfg.features.variants``); unknown keys are errors."""
-        if values is None:
-            return cls()
-        values = dict(values)
-        valid = [f.name for f in dataclasses.fields(cls)]
-        unknown = sorted(set(values) - set(valid))
-        if unknown:
-            raise ValueError(f"unknown indicator variant(s) {unknown}; valid: {valid}")
-        return cls(**values)
+        return settings_from_mapping(cls, values, "indicator variant(s)")
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
