@@ -311,14 +311,19 @@ def export_pipeline(
     """
     if fmt not in EXPORT_FORMATS:
         raise ValueError(f"format must be one of {list(EXPORT_FORMATS)}, got {fmt!r}")
+    gear_set = getattr(pipeline, "feature_set", "paper") != "paper"
     if pipeline.sklearn_model is not None and fmt == "torchscript":
+        hint = ("and ONNX cannot write this checkpoint's TSA gear metrics: use it through gearnet predict"
+                if gear_set else "use --format onnx (skl2onnx)")
         raise ValueError(f"the checkpoint holds a scikit-learn model ({pipeline.model_name}); TorchScript "
-                         "export covers ANFIS only: use --format onnx (skl2onnx)")
-    if fmt == "onnx" and getattr(pipeline, "feature_set", "paper") != "paper":
+                         f"export covers ANFIS only, {hint}")
+    if fmt == "onnx" and gear_set:
+        alternative = ("a scikit-learn model on this feature set cannot be exported (TorchScript covers "
+                       "ANFIS only); use it through gearnet predict" if pipeline.sklearn_model is not None
+                       else "export it with --format torchscript")
         raise ValueError(
             f"ONNX export of a features.set={pipeline.feature_set} checkpoint is not supported: the TSA gear "
-            "metrics use FFTs (aten::fft_rfft), which the ONNX exporter gearnet uses cannot write; export it "
-            "with --format torchscript"
+            f"metrics use FFTs (aten::fft_rfft), which the ONNX exporter gearnet uses cannot write; {alternative}"
         )
     out = pathlib.Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
