@@ -5,14 +5,17 @@ In one run (``make bench BENCH=dynamics``):
 1. accuracy: for every class of the default dataset, the generator's output (triangle-averaged
    ``y1''``, FIR-decimated to 25.6 kHz) from the compiled fast path against the same read-out of
    ``solve_ivp`` LSODA at rtol 1e-10 with max_step a quarter sample (the tight reference), 20 ms;
-2. speed: the fast path (41 runs x 1.3 s of one class, as the generator batches them) against
-   the naive baseline, ``solve_ivp`` BDF at scipy's default tolerances, Python right-hand side,
+2. speed: the fast path (41 runs x 1.3 s of one class, as the generator batches them; without
+   runout, as the baseline, and with the default dataset's grade-6 runout) against the naive
+   baseline, ``solve_ivp`` BDF at scipy's default tolerances, Python right-hand side,
    one signal, on the same nonlinear model (a short span, scaled to CPU seconds per simulated
    second);
 3. the paper-size dataset (6 classes x 533 segments x 0.1 s, the default ``data=simulated``)
    through ``generate`` with 2 processes;
 4. opt-in (``GEARNET_BENCH_STREAM=1``): 100 000 segments streamed to disk, peak memory beside a
-   10 000-segment run (flat memory: the two peaks are alike).
+   10 000-segment run (flat memory: the two peaks are alike);
+5. opt-in (``GEARNET_BENCH_ABLATION=1``): the fast path one run at a time and without the halving
+   at contact changes (41 runs x 0.3 s each).
 """
 
 from __future__ import annotations
@@ -99,9 +102,11 @@ def speed(gen, baseline_s: float = 0.004, substeps: int | None = None) -> None:
     rng = np.random.default_rng(0)
     phases = rng.uniform(0, 2 * np.pi, n_runs)
     x0s = np.stack([cm.static_state(p, 11.0) for p in phases])
-    for subs in (gen.contact.contact_substeps if substeps is None else substeps, 4):
+    default = gen.contact.contact_substeps if substeps is None else substeps
+    for subs, ecc in ((default, None), (2, None), (default, ECC)):
         kw = dict(speed_rpm=1200.0 * (1 + 0.02 * rng.uniform(-1, 1, n_runs)), load_nm=11.0,
-                  phase_rad=phases, fs_hz=FS_INT, x0=x0s, substeps=subs)
+                  phase_rad=phases, fs_hz=FS_INT, x0=x0s, substeps=subs,
+                  ecc=None if ecc is None else [ecc])
         simulate_contact_batch(cm, n_steps=100, **kw)  # compile / load the cache
         cpu = []
         for _ in range(3):
@@ -110,9 +115,22 @@ def speed(gen, baseline_s: float = 0.004, substeps: int | None = None) -> None:
             cpu.append(time.process_time() - c0)
         fast = float(np.median(cpu)) / (n_runs * dur)
         ratio = base / fast
-        print(f"fast path, contact_substeps={subs} ({n_runs} runs x {dur} s, median of 3): "
+        what = "no runout" if ecc is None else f"grade-6 runout {ecc}, as the default dataset"
+        verdict = (f"target >= 1000x: {'met' if ratio >= 1000 else 'NOT met'}" if subs == default
+                   else "the accuracy setting, not the default")
+        print(f"fast path, contact_substeps={subs}, {what} ({n_runs} runs x {dur} s, median of 3): "
               f"{fast * 1e3:.1f} CPU ms per simulated second; speed-up vs naive {ratio:.0f}x CPU "
-              f"(target >= 1000x: {'met' if ratio >= 1000 else 'NOT met'})", flush=True)
+              f"({verdict})", flush=True)
+    if os.environ.get("GEARNET_BENCH_ABLATION") == "1":  # what the lanes and the halving give
+        for label, extra in (("one run at a time (lanes=1)", {"lanes": 1}),
+                             ("no halving at contact changes (event_depth=0)", {"event_depth": 0}),
+                             ("both", {"lanes": 1, "event_depth": 0})):
+            kw = dict(speed_rpm=1200.0, load_nm=11.0, phase_rad=phases, fs_hz=FS_INT, x0=x0s,
+                      n_steps=int(0.3 * FS_INT), **extra)
+            c0 = time.process_time()
+            simulate_contact_batch(cm, **kw)
+            cpu = (time.process_time() - c0) / (n_runs * 0.3)
+            print(f"ablation, {label}: {cpu * 1e3:.1f} CPU ms per simulated second", flush=True)
 
 
 def paper_size(gen_overrides=("data.n_jobs=2",)) -> None:
@@ -159,7 +177,7 @@ def main() -> None:
     gen = _generator_config()
     accuracy(gen)
     accuracy(gen, ecc=ECC)  # the default dataset has runout: the hardest case found for events
-    accuracy(gen, substeps=4)  # the accuracy setting: twice the cost of the default
+    accuracy(gen, substeps=2)  # the accuracy setting: twice the cost of the default
     speed(gen)
     paper_size()
     if os.environ.get("GEARNET_BENCH_STREAM") == "1":

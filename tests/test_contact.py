@@ -17,7 +17,7 @@ from gearnet.physics.contact import (
     iso1328_runout_um,
     simulate_contact_reference,
 )
-from gearnet.physics.contact_fast import simulate_contact_batch
+from gearnet.physics.contact_fast import _piece_minima, simulate_contact_batch
 from gearnet.physics.dynamics import GearboxModel
 from gearnet.physics.faults import make_fault
 from gearnet.physics.geometry import GearPair
@@ -171,6 +171,47 @@ def test_fast_path_matches_solve_ivp(fault):
     assert np.sqrt(np.mean((acc_f - acc_r) ** 2) / np.mean(acc_r**2)) < 5e-3
 
 
+def _accel_error(fast_y, ref_y):
+    acc_f, acc_r = (np.diff(y, 2) * FS**2 for y in (fast_y, ref_y))
+    return float(np.sqrt(np.mean((acc_f - acc_r) ** 2) / np.mean(acc_r**2)))
+
+
+def test_fast_path_with_runout_and_halving_at_contact_changes():
+    """With grade-6 runout the fast path follows solve_ivp within 1e-3 (25.6 kHz read-out needs
+    less), and redoing a step by halving where the contact status changes is what gets it there
+    (no halving: tens of times the error)."""
+    cm = _model(make_fault("broken", loss_fraction=0.1))
+    ecc = (7.5e-6, 0.4, 1.0e-5, 2.1)
+    n, phase = int(0.01 * FS), 6.0
+    x0 = cm.static_state(phase, 11.0)
+    ref = simulate_contact_reference(cm, speed_rpm=1200.0, load_nm=11.0, phase_rad=phase,
+                                     n_samples=n, fs_hz=FS, method="LSODA", rtol=1e-10, x0=x0,
+                                     ecc=ecc)[:, 0]
+    err = {}
+    for depth in (0, 8):
+        y = simulate_contact_batch(cm, speed_rpm=1200.0, load_nm=11.0, phase_rad=[phase],
+                                   fs_hz=FS, n_steps=n, x0=x0[None], ecc=[ecc],
+                                   event_depth=depth)["pinion_y"][0]
+        err[depth] = _accel_error(y, ref)
+    assert err[8] < 1e-3
+    assert err[0] > 10.0 * err[8]
+
+
+def test_piece_minima_bound_every_cubic_piece():
+    """The kernel's skip test uses a lower bound of each spline piece: the hand-worked minimum of
+    x^3 - x on [0, 1] (at 1/sqrt(3)), and no piece of a real table dips below its bound."""
+    c = np.array([[1.0, 0.0, -1.0, 0.0], [0.0, 0.0, 2.0, 1.0], [0.0, -1.0, 0.0, 0.0]])
+    np.testing.assert_allclose(_piece_minima(c, 1.0), [-2.0 / (3.0 * math.sqrt(3.0)), 1.0, -1.0],
+                               atol=2e-15)
+    tb = _model("chipped").tables
+    x = np.linspace(0.0, tb.dpsi, 65)
+    for coef in (tb.gpc, tb.ggc):
+        v = ((coef[..., 0, None] * x + coef[..., 1, None]) * x + coef[..., 2, None]) * x + coef[..., 3, None]
+        bound = _piece_minima(coef, tb.dpsi)
+        assert np.all(v.min(axis=-1) >= bound)
+        assert np.all(v.min(axis=-1) - bound < 1e-12 + 1e-9 * np.abs(v).max(axis=-1))
+
+
 def test_batch_is_bit_identical_to_single_runs():
     cm = _model()
     args = dict(fs_hz=FS, n_steps=2000, substeps=2)
@@ -203,7 +244,9 @@ def test_fast_path_lanes_do_not_change_the_result():
     args = dict(speed_rpm=[1200.0, 1190.0, 1180.0], load_nm=11.0, phase_rad=[0.1, 1.0, 2.0],
                 fs_hz=FS, n_steps=1500, ecc=[(1e-5, 0.3, 0, 0), (0, 0, 0, 0), (0, 0, 1e-5, 1.0)])
     ref = simulate_contact_batch(cm, lanes=1, **args)["pinion_y"]
-    for lanes in (2, 4):
+    for lanes in (2, 3, 8):
         np.testing.assert_array_equal(simulate_contact_batch(cm, lanes=lanes, **args)["pinion_y"], ref)
     with pytest.raises(ValueError, match="lanes"):
         simulate_contact_batch(cm, lanes=0, **args)
+    with pytest.raises(ValueError, match="event_depth"):
+        simulate_contact_batch(cm, event_depth=-1, **args)

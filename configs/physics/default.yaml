@@ -36,6 +36,6 @@ backlash_um: 140.0
 tip_relief_kind: linear
 tip_relief_um: 5.0
 tip_relief_length: 0.39
-# RK4 steps of the compiled contact solver per internal sample (plus 64x sub-stepping of every
-# step where a pair touches, separates or unloads).
-contact_substeps: 2
+# Dormand-Prince 5 steps of the compiled contact solver per internal sample (a step across which
+# a pair touches or unloads is redone by halving, down to 1/256 of the step).
+contact_substeps: 1

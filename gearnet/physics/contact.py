@@ -69,7 +69,8 @@ class ContactSettings:
     ``linear``, ``parabolic``), ``tip_relief_um`` (amount at the tip, µm, >= 0) and
     ``tip_relief_length`` (fraction of the active profile, in (0, 1]) apply to the tips of both
     members; the default is long linear relief of 5 µm over 0.39 of the profile (docs/physics.md).
-    ``contact_substeps``: RK4 steps of the fast path per internal sample.  ``table_points``:
+    ``contact_substeps``: Dormand-Prince steps of the fast path per internal sample (default 1:
+    below 3e-4 relative RMS error against the reference for every class).  ``table_points``:
     samples of each pair table over ``[-extension_deg, Psi + extension_deg]``; 1024 (0.041 deg)
     changes the output by 4e-4 relative RMS against 4096, whereas finer tables make the fixed-step
     fast path less accurate (the splines' third derivative jumps at every knot; docs/physics.md).
@@ -80,7 +81,7 @@ class ContactSettings:
     tip_relief_kind: str = "linear"
     tip_relief_um: float = 5.0
     tip_relief_length: float = 0.39
-    contact_substeps: int = 2
+    contact_substeps: int = 1
     extension_deg: float = 6.0
     table_points: int = 1024
 

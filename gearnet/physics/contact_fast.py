@@ -1,15 +1,34 @@
 """Compiled, batched fast path of the one-way contact model (:mod:`gearnet.physics.contact`).
 
-Classic fixed-step RK4 (``contact_substeps`` steps per internal sample) of the same equations
-as :meth:`ContactModel.rhs`, on the same C2 spline coefficients, compiled with numba and run
-over a batch of runs that share a class (tables) but each have their own speed, load, start
-angle and eccentricity.  The right-hand side is smooth in the state except where a pair touches,
-separates or its force clamps at 0 (and where the back flank touches): a step across which that
-contact status changes is redone in ``event_substeps`` steps.  The right-hand side is one inlined
-function with the reciprocals (masses, inertias, table step, ratio) precomputed, the gap splines
-of a pair first and its stiffness spline only where it touches.  At the defaults (2 RK4 steps per
-1/102 400 s sample, 64 at a contact change, 1024-point tables) the error is below 1e-3 relative
-RMS against ``solve_ivp`` LSODA at rtol 1e-10 for every class (``make bench BENCH=dynamics``).
+The same equations as :meth:`ContactModel.rhs`, on the same C2 spline coefficients, integrated
+with the fixed-step Dormand-Prince 5(4) pair (its fifth-order solution, first stage same as last:
+6 right-hand sides per step), ``contact_substeps`` steps per internal sample, compiled with numba.
+
+* **Lanes.**  A batch of runs of one class (same tables; each run its own speed, load, start
+  angle and eccentricity) is integrated in groups of ``lanes`` runs side by side: each phase of
+  the right-hand side (kinematics, candidate pairs, forces) is one loop over the lanes, whose
+  iterations are independent, so the CPU overlaps the runs' dependency chains (one run at a time
+  is 2.0x slower here).  Each lane does exactly the arithmetic a lone run does, so the result of
+  a run does not depend on its lane, its group or the batch (bit-identical; tests/test_contact.py).
+* **Pairs that cannot touch.**  A candidate pair is skipped before its gap splines are evaluated
+  when the mesh deflection is below the sum of lower bounds of the two gap pieces (the minimum of
+  each cubic piece, from its ends and the roots of its derivative): exact, and most candidates
+  (those in the extension zones) end there.
+* **Contact changes.**  The right-hand side is smooth in the state except where a pair touches,
+  separates or its force clamps at 0 (or the back flank touches).  A step across which a run's
+  contact status changes is redone for that run alone by halving: each half whose end status
+  differs from its start is halved again, down to ``event_depth`` halvings (1/256 of the step at
+  the default 8), so the change is passed in a step of that size while the rest of the step keeps
+  long sub-steps (about 2 x depth sub-steps per change instead of 2^depth).
+* **Runout.**  ``e1 sin(theta1 + phi1) + e2 sin(theta2 + phi2)`` with
+  ``theta = phase + Omega t + u``:
+  the sine and cosine of the nominal part are carried per run by exact rotations (re-synchronised
+  with ``math.sin``/``math.cos`` every 64 steps and at every contact-change sub-step), the small
+  angle u (~1e-5 rad) by its Taylor series to u^7 (exact in double precision for |u| < 0.05).
+
+At the defaults (1 step per 1/102 400 s sample, depth 8, 1024-point tables) the error is below
+1e-3 relative RMS against ``solve_ivp`` LSODA at rtol 1e-10 for every class, with and without
+runout (``make bench BENCH=dynamics``).
 
 Outputs per run: ``y1`` at every internal sample (the generator's anti-aliased read-out takes
 its triangle-weighted second difference), optionally the 12 states and every pinion tooth's
@@ -30,231 +49,317 @@ __all__ = ["simulate_contact_batch"]
 
 # parameter vector P (float64): see _params
 _RB1, _RB2, _RATIO, _MU, _IM1, _IM2, _II1, _II2, _IIM, _IIB, _KR, _CR, _KC, _CC = range(14)
-_PSI0, _PSIEND, _IDPSI, _DPSI, _PITCH, _IRATIO, _KBACK, _BACKLASH, _NJ = range(14, 23)
+_PSI0, _PSIEND, _IDPSI, _DPSI, _PITCH, _IRATIO, _KBACK, _BACKLASH, _NJ, _IPITCH = range(14, 24)
+
+# Dormand & Prince (1980) 5(4): nodes, stages, fifth-order weights (b2 = 0, b7 = 0: FSAL)
+_C2, _C3, _C4, _C5 = 1.0 / 5.0, 3.0 / 10.0, 4.0 / 5.0, 8.0 / 9.0
+_A21 = 1.0 / 5.0
+_A31, _A32 = 3.0 / 40.0, 9.0 / 40.0
+_A41, _A42, _A43 = 44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0
+_A51, _A52, _A53, _A54 = 19372.0 / 6561.0, -25360.0 / 2187.0, 64448.0 / 6561.0, -212.0 / 729.0
+_A61, _A62, _A63, _A64, _A65 = (9017.0 / 3168.0, -355.0 / 33.0, 46732.0 / 5247.0, 49.0 / 176.0,
+                                -5103.0 / 18656.0)
+_B1, _B3, _B4, _B5, _B6 = 35.0 / 384.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784.0, 11.0 / 84.0
+_NODES = np.array([0.0, _C2, _C3, _C4, _C5, 1.0])  # the 6 distinct stage times (stage 7 = t + H)
+
+# per-lane work rows of W (float) in the right-hand side
+(_W_TH1, _W_DTH, _W_BASE, _W_DD0, _W_W1, _W_WG, _W_DE1, _W_DE2, _W_JM, _W_T0, _W_FT, _W_TQ1,
+ _W_TQ2) = range(13)
+_N_W = 13
+_RESYNC = 64  # steps between exact re-synchronisations of the runout rotations
 
 
 @njit(cache=True, fastmath=False, error_model="numpy", inline="always")
-def _rhs(t, x, lx, out, lo, fpair, omega, torque, phase, e1, p1, e2, p2, rows, P, tp, tg):
-    """Right-hand side of :meth:`ContactModel.rhs` (same operations on the same spline
-    coefficients) at the state ``x[lx]``, written to ``out[lo]``; returns the contact signature
-    (which pairs touch, clamp, back flank)."""
+def _rhs(t, X, OUT, SIG, FC, TC, rec, lo, hi, omega, torque, phase, ecc, SC, W, rows, P, tp, tg):
+    """Right-hand side of :meth:`ContactModel.rhs` for lanes ``lo..hi-1`` at time ``t``.
+
+    ``X``, ``OUT`` [12, L]: states in, derivatives out.  ``SC`` [4, L]: sine and cosine of
+    ``phase + omega t + phi1`` and of ``ratio (phase + omega t) + phi2``.  ``SIG`` [L] (int):
+    the contact status, one bit per pinion tooth whose pair carries force (bit 62: back flank).
+    ``FC``, ``TC`` [NJ, L]: each candidate pair's force (N) and pinion tooth (written when
+    ``rec``).  ``W`` [_N_W, L]: work space.
+    """
     rb1, rb2, ratio, mu = P[_RB1], P[_RB2], P[_RATIO], P[_MU]
     psi0, psi_end, idpsi, dpsi = P[_PSI0], P[_PSIEND], P[_IDPSI], P[_DPSI]
-    pitch = P[_PITCH]
+    pitch, iratio, ipitch = P[_PITCH], P[_IRATIO], P[_IPITCH]
     n_last = tg.shape[0] - 1  # last spline piece
     z1 = rows.shape[0]
-    y1, y2, u1, u2, um, ub = x[lx, 0], x[lx, 1], x[lx, 2], x[lx, 3], x[lx, 4], x[lx, 5]
-    v1, v2, w1r, w2r, wm, wb = x[lx, 6], x[lx, 7], x[lx, 8], x[lx, 9], x[lx, 10], x[lx, 11]
-    ot = phase + omega * t
-    th1 = ot + u1
-    dth = u2 * P[_IRATIO] - u1  # theta_g - theta_1
-    ecc = 0.0
-    de1 = 0.0
-    de2 = 0.0
-    if e1 != 0.0:
-        ecc += e1 * math.sin(th1 + p1)
-        de1 = e1 * math.cos(th1 + p1)
-    if e2 != 0.0:
-        th2 = ratio * ot + u2
-        ecc += e2 * math.sin(th2 + p2)
-        de2 = e2 * math.cos(th2 + p2)
-    delta = rb1 * u1 - rb2 * u2 - y1 + y2
-    ddelta = rb1 * w1r - rb2 * w2r - v1 + v2
-    w1 = omega + w1r
-    wg = omega + w2r * P[_IRATIO]
-    dd0 = ddelta - de1 * w1 - de2 * (ratio * omega + w2r)
-    base = delta - ecc
-    ftot = 0.0
-    tq1 = 0.0
-    tq2 = 0.0
-    sig = 0
-    # candidate teeth: psi1_j = theta1 - j p in [psi0, psi_end)
-    jmax = int(math.floor((th1 - psi0) / pitch))  # largest j with psi1_j >= psi0 (unwrapped)
-    for c in range(int(P[_NJ])):
-        jj = jmax - c
-        psi1 = th1 - jj * pitch
-        if psi1 >= psi_end:
-            break
-        psig = psi1 + dth
-        if psig <= psi0 or psig >= psi_end:
-            continue
-        tooth = jj % z1
-        r = rows[tooth]
-        u = (psi1 - psi0) * idpsi
-        i = int(u)  # u >= 0 here
-        if i > n_last:
-            i = n_last
-        f = (u - i) * dpsi
-        gp = ((tp[r, i, 0] * f + tp[r, i, 1]) * f + tp[r, i, 2]) * f + tp[r, i, 3]
-        ug = (psig - psi0) * idpsi
-        ig = int(ug)
-        if ig > n_last:
-            ig = n_last
-        fg = (ug - ig) * dpsi
-        gg = ((tg[ig, 0] * fg + tg[ig, 1]) * fg + tg[ig, 2]) * fg + tg[ig, 3]
-        d = base - gp - gg
-        if d > 0.0:  # the stiffness only where the pair touches (gaps first: cheaper)
-            dgp = (3.0 * tp[r, i, 0] * f + 2.0 * tp[r, i, 1]) * f + tp[r, i, 2]
-            dgg = (3.0 * tg[ig, 0] * fg + 2.0 * tg[ig, 1]) * fg + tg[ig, 2]
-            k = ((tp[r, i, 4] * f + tp[r, i, 5]) * f + tp[r, i, 6]) * f + tp[r, i, 7]
-            dk = (3.0 * tp[r, i, 4] * f + 2.0 * tp[r, i, 5]) * f + tp[r, i, 6]
-            dd = dd0 - dgp * w1 - dgg * wg
-            fj = k * d + mu * k * dd
-            if fj < 0.0:
-                fj = 0.0
-                sig += 1000 * (tooth + 1)
-            else:
-                sig += tooth + 1
-            ftot += fj
-            tq1 += fj * (rb1 - dgp - de1) + 0.5 * dk * d * d
-            tq2 += fj * (-rb2 - dgg * P[_IRATIO] - de2)
-            if fpair.shape[0] > 0:
-                fpair[tooth] += fj
-    fb = 0.0
-    db = -base - P[_BACKLASH]
-    if db > 0.0:
-        kb = P[_KBACK]
-        fb = kb * db - mu * kb * ddelta
-        sig += 1000000
-        if fb < 0.0:
-            fb = 0.0
-            sig += 1000000
+    nj = int(P[_NJ])
+    for ln in range(lo, hi):  # kinematics of the mesh
+        u1, u2 = X[2, ln], X[3, ln]
+        ot = phase[ln] + omega[ln] * t
+        th1 = ot + u1
+        # sin/cos of (nominal + u) from those of the nominal angle and the series of the small u
+        q1 = u1 * u1
+        su1 = u1 * (1.0 - q1 * (1.0 / 6.0 - q1 * (1.0 / 120.0 - q1 * (1.0 / 5040.0))))
+        cu1 = 1.0 - q1 * (0.5 - q1 * (1.0 / 24.0 - q1 * (1.0 / 720.0)))
+        q2 = u2 * u2
+        su2 = u2 * (1.0 - q2 * (1.0 / 6.0 - q2 * (1.0 / 120.0 - q2 * (1.0 / 5040.0))))
+        cu2 = 1.0 - q2 * (0.5 - q2 * (1.0 / 24.0 - q2 * (1.0 / 720.0)))
+        e1, e2 = ecc[0, ln], ecc[2, ln]
+        s1, c1, s2, c2 = SC[0, ln], SC[1, ln], SC[2, ln], SC[3, ln]
+        ecc_d = e1 * (s1 * cu1 + c1 * su1) + e2 * (s2 * cu2 + c2 * su2)
+        de1 = e1 * (c1 * cu1 - s1 * su1)
+        de2 = e2 * (c2 * cu2 - s2 * su2)
+        delta = rb1 * u1 - rb2 * u2 - X[0, ln] + X[1, ln]
+        ddelta = rb1 * X[8, ln] - rb2 * X[9, ln] - X[6, ln] + X[7, ln]
+        w1 = omega[ln] + X[8, ln]
+        W[_W_TH1, ln] = th1
+        W[_W_DTH, ln] = u2 * iratio - u1  # theta_g - theta_1
+        W[_W_BASE, ln] = delta - ecc_d
+        W[_W_DD0, ln] = ddelta - de1 * w1 - de2 * (ratio * omega[ln] + X[9, ln])
+        W[_W_W1, ln] = w1
+        W[_W_WG, ln] = omega[ln] + X[9, ln] * iratio
+        W[_W_DE1, ln] = de1
+        W[_W_DE2, ln] = de2
+        jm = math.floor((th1 - psi0) * ipitch)  # largest j with psi1_j >= psi0 (unwrapped)
+        W[_W_JM, ln] = jm
+        W[_W_T0, ln] = jm - z1 * math.floor(jm / z1)  # its tooth (exact: jm is an integer < 2^53)
+        W[_W_FT, ln] = 0.0
+        W[_W_TQ1, ln] = 0.0
+        W[_W_TQ2, ln] = 0.0
+        SIG[ln] = 0
+    for c in range(nj):  # candidate pairs j = jm - c, lane by lane
+        for ln in range(lo, hi):
+            psi1 = W[_W_TH1, ln] - (W[_W_JM, ln] - c) * pitch
+            psig = psi1 + W[_W_DTH, ln]
+            tooth = int(W[_W_T0, ln]) - c
+            if tooth < 0:
+                tooth += z1
+            if rec:
+                FC[c, ln] = 0.0
+                TC[c, ln] = tooth
+            if psi1 >= psi_end or psig <= psi0 or psig >= psi_end:
+                continue
+            r = rows[tooth]
+            u = (psi1 - psi0) * idpsi
+            i = min(int(u), n_last)  # u >= 0 here
+            f = (u - i) * dpsi
+            ug = (psig - psi0) * idpsi
+            ig = min(int(ug), n_last)
+            fg = (ug - ig) * dpsi
+            if W[_W_BASE, ln] <= tp[r, i, 8] + tg[ig, 4]:
+                continue  # below the pieces' lower bounds: cannot touch (exact)
+            gp = ((tp[r, i, 0] * f + tp[r, i, 1]) * f + tp[r, i, 2]) * f + tp[r, i, 3]
+            gg = ((tg[ig, 0] * fg + tg[ig, 1]) * fg + tg[ig, 2]) * fg + tg[ig, 3]
+            d = W[_W_BASE, ln] - gp - gg
+            if d > 0.0:  # the stiffness only where the pair touches (gaps first: cheaper)
+                dgp = (3.0 * tp[r, i, 0] * f + 2.0 * tp[r, i, 1]) * f + tp[r, i, 2]
+                dgg = (3.0 * tg[ig, 0] * fg + 2.0 * tg[ig, 1]) * fg + tg[ig, 2]
+                k = ((tp[r, i, 4] * f + tp[r, i, 5]) * f + tp[r, i, 6]) * f + tp[r, i, 7]
+                dk = (3.0 * tp[r, i, 4] * f + 2.0 * tp[r, i, 5]) * f + tp[r, i, 6]
+                dd = W[_W_DD0, ln] - dgp * W[_W_W1, ln] - dgg * W[_W_WG, ln]
+                fj = k * d + mu * k * dd
+                if fj > 0.0:
+                    SIG[ln] |= 1 << tooth
+                else:
+                    fj = 0.0
+                W[_W_FT, ln] += fj
+                W[_W_TQ1, ln] += fj * (rb1 - dgp - W[_W_DE1, ln]) + 0.5 * dk * d * d
+                W[_W_TQ2, ln] += fj * (-rb2 - dgg * iratio - W[_W_DE2, ln])
+                if rec:
+                    FC[c, ln] = fj
+    kb, backlash = P[_KBACK], P[_BACKLASH]
     kr, cr, kc, cc = P[_KR], P[_CR], P[_KC], P[_CC]
-    fm = ftot - fb
-    out[lo, 0] = v1
-    out[lo, 1] = v2
-    out[lo, 2] = w1r
-    out[lo, 3] = w2r
-    out[lo, 4] = wm
-    out[lo, 5] = wb
-    out[lo, 6] = (fm - kr * y1 - cr * v1) * P[_IM1]
-    out[lo, 7] = (-fm - kr * y2 - cr * v2) * P[_IM2]
-    out[lo, 8] = (-tq1 + fb * rb1 - kc * (u1 - um) - cc * (w1r - wm)) * P[_II1]
-    out[lo, 9] = (-tq2 - fb * rb2 - kc * (u2 - ub) - cc * (w2r - wb)) * P[_II2]
-    out[lo, 10] = (torque - kc * (um - u1) - cc * (wm - w1r)) * P[_IIM]
-    out[lo, 11] = (-torque * P[_IRATIO] - kc * (ub - u2) - cc * (wb - w2r)) * P[_IIB]
-    return sig
+    for ln in range(lo, hi):  # back flank, structure, output
+        y1, y2, u1, u2, um, ub = X[0, ln], X[1, ln], X[2, ln], X[3, ln], X[4, ln], X[5, ln]
+        v1, v2, w1r, w2r, wm, wb = X[6, ln], X[7, ln], X[8, ln], X[9, ln], X[10, ln], X[11, ln]
+        ddelta = rb1 * w1r - rb2 * w2r - v1 + v2
+        db = -W[_W_BASE, ln] - backlash
+        back = db > 0.0
+        fbr = kb * db - mu * kb * ddelta
+        fb = fbr if back & (fbr >= 0.0) else 0.0
+        if fb > 0.0:
+            SIG[ln] |= 1 << 62
+        fm = W[_W_FT, ln] - fb
+        OUT[0, ln] = v1
+        OUT[1, ln] = v2
+        OUT[2, ln] = w1r
+        OUT[3, ln] = w2r
+        OUT[4, ln] = wm
+        OUT[5, ln] = wb
+        OUT[6, ln] = (fm - kr * y1 - cr * v1) * P[_IM1]
+        OUT[7, ln] = (-fm - kr * y2 - cr * v2) * P[_IM2]
+        OUT[8, ln] = (-W[_W_TQ1, ln] + fb * rb1 - kc * (u1 - um) - cc * (w1r - wm)) * P[_II1]
+        OUT[9, ln] = (-W[_W_TQ2, ln] - fb * rb2 - kc * (u2 - ub) - cc * (w2r - wb)) * P[_II2]
+        OUT[10, ln] = (torque[ln] - kc * (um - u1) - cc * (wm - w1r)) * P[_IIM]
+        OUT[11, ln] = (-torque[ln] * iratio - kc * (ub - u2) - cc * (wb - w2r)) * P[_IIB]
+
+
+@njit(cache=True, fastmath=False, error_model="numpy", inline="always")
+def _dp5_step(t, H, X, K, XT, XO, SIG, FC, TC, lo, hi, omega, torque, phase, ecc, SCS, W, rows, P,
+              tp, tg):
+    """One Dormand-Prince step of lanes ``lo..hi-1`` from ``(t, X)`` with ``K[0] = f(t, X)``:
+    ``XO`` the fifth-order solution at ``t + H``, ``K[6] = f(t + H, XO)``, ``SIG`` its signature.
+    ``SCS`` [6, 4, L]: the runout sines/cosines at the 6 stage times."""
+    for a in range(12):
+        for ln in range(lo, hi):
+            XT[a, ln] = X[a, ln] + H * (_A21 * K[0, a, ln])
+    _rhs(t + _C2 * H, XT, K[1], SIG, FC, TC, False, lo, hi, omega, torque, phase, ecc,
+         SCS[1], W, rows, P, tp, tg)
+    for a in range(12):
+        for ln in range(lo, hi):
+            XT[a, ln] = X[a, ln] + H * (_A31 * K[0, a, ln] + _A32 * K[1, a, ln])
+    _rhs(t + _C3 * H, XT, K[2], SIG, FC, TC, False, lo, hi, omega, torque, phase, ecc,
+         SCS[2], W, rows, P, tp, tg)
+    for a in range(12):
+        for ln in range(lo, hi):
+            XT[a, ln] = X[a, ln] + H * (_A41 * K[0, a, ln] + _A42 * K[1, a, ln]
+                                        + _A43 * K[2, a, ln])
+    _rhs(t + _C4 * H, XT, K[3], SIG, FC, TC, False, lo, hi, omega, torque, phase, ecc,
+         SCS[3], W, rows, P, tp, tg)
+    for a in range(12):
+        for ln in range(lo, hi):
+            XT[a, ln] = X[a, ln] + H * (_A51 * K[0, a, ln] + _A52 * K[1, a, ln] + _A53 * K[2, a, ln]
+                                        + _A54 * K[3, a, ln])
+    _rhs(t + _C5 * H, XT, K[4], SIG, FC, TC, False, lo, hi, omega, torque, phase, ecc,
+         SCS[4], W, rows, P, tp, tg)
+    for a in range(12):
+        for ln in range(lo, hi):
+            XT[a, ln] = X[a, ln] + H * (_A61 * K[0, a, ln] + _A62 * K[1, a, ln] + _A63 * K[2, a, ln]
+                                        + _A64 * K[3, a, ln] + _A65 * K[4, a, ln])
+    _rhs(t + H, XT, K[5], SIG, FC, TC, False, lo, hi, omega, torque, phase, ecc,
+         SCS[5], W, rows, P, tp, tg)
+    for a in range(12):
+        for ln in range(lo, hi):
+            XO[a, ln] = X[a, ln] + H * (_B1 * K[0, a, ln] + _B3 * K[2, a, ln] + _B4 * K[3, a, ln]
+                                        + _B5 * K[4, a, ln] + _B6 * K[5, a, ln])
+    _rhs(t + H, XO, K[6], SIG, FC, TC, False, lo, hi, omega, torque, phase, ecc,
+         SCS[5], W, rows, P, tp, tg)
+
+
+@njit(cache=True, fastmath=False, error_model="numpy", inline="always")
+def _exact_sc(t, ln, SC, omega, phase, ecc, ratio):
+    """Runout sines/cosines of lane ``ln`` at time ``t`` (``SC`` [4, L])."""
+    ot = phase[ln] + omega[ln] * t
+    SC[0, ln] = math.sin(ot + ecc[1, ln])
+    SC[1, ln] = math.cos(ot + ecc[1, ln])
+    SC[2, ln] = math.sin(ratio * ot + ecc[3, ln])
+    SC[3, ln] = math.cos(ratio * ot + ecc[3, ln])
+
+
+@njit(cache=True, fastmath=False, error_model="numpy", inline="always")
+def _rotate_sc(base, ln, rot, out):
+    """``out[:, ln]`` = the angles of ``base[:, ln]`` advanced by the rotation ``rot[:, ln]``
+    (cos, sin of the pinion and of the gear advance)."""
+    s1, c1, s2, c2 = base[0, ln], base[1, ln], base[2, ln], base[3, ln]
+    out[0, ln] = s1 * rot[0, ln] + c1 * rot[1, ln]
+    out[1, ln] = c1 * rot[0, ln] - s1 * rot[1, ln]
+    out[2, ln] = s2 * rot[2, ln] + c2 * rot[3, ln]
+    out[3, ln] = c2 * rot[2, ln] - s2 * rot[3, ln]
 
 
 @njit(cache=True, fastmath=False, error_model="numpy")
 def _integrate(x0, omega, torque, phase, ecc, rows, P, tp, tg, h, n_sub, n_steps, record_from,
-               out_y1, out_states, out_forces, n_event, n_lanes):
-    """RK4 of every run, ``n_lanes`` runs side by side (independent dependency chains for the
-    CPU to overlap; each run's arithmetic is the same whatever its lane or batch.  Measured
-    neutral on the 2-core development machine: 93 ms per simulated second with 1 or 4 lanes).  A step across
-    which a run's contact status changes (a pair touches, separates or its force clamps at 0,
-    or the back flank touches) is redone for that run as ``n_event`` steps of ``hs / n_event``
-    (sub-stepping at contact changes)."""
+               out_y1, out_states, out_forces, depth, n_lanes):
+    """Integrate every run, ``n_lanes`` runs side by side; a run whose contact status changes
+    across a step redoes that step alone by halving (``depth`` levels at most)."""
     n_runs = x0.shape[0]
     z1 = rows.shape[0]
+    nj = int(P[_NJ])
+    ratio = P[_RATIO]
     L = n_lanes
-    x = np.empty((L, 12))
-    xs = np.empty((L, 12))
-    xt = np.empty((L, 12))
-    k1 = np.empty((L, 12))
-    k1s = np.empty((L, 12))
-    k2 = np.empty((L, 12))
-    k3 = np.empty((L, 12))
-    k4 = np.empty((L, 12))
-    sig0 = np.empty(L, dtype=np.int64)
-    nofp = np.empty(0)
-    fp = np.empty(z1)
+    X = np.zeros((12, L))
+    XT = np.zeros((12, L))
+    XO = np.zeros((12, L))
+    K = np.zeros((7, 12, L))
+    KF = np.zeros((12, L))
+    SIG = np.zeros(L, dtype=np.int64)
+    SIG0 = np.zeros(L, dtype=np.int64)
+    FC = np.zeros((nj, L))
+    TC = np.zeros((nj, L), dtype=np.int64)
+    W = np.zeros((_N_W, L))
+    ECC = np.zeros((4, L))
+    OM = np.zeros(L)
+    TQ = np.zeros(L)
+    PH = np.zeros(L)
+    BASE = np.zeros((4, L))  # runout sin/cos at the step start
+    SCS = np.zeros((6, 4, L))  # at the 6 stage times
+    ROT = np.zeros((depth + 1, 6, 4, L))  # advance of each stage time, per halving level
+    st_t = np.empty(depth + 1)
+    st_h = np.empty(depth + 1)
+    st_l = np.empty(depth + 1, dtype=np.int64)
     want_states = out_states.shape[1] > 0
     want_forces = out_forces.shape[1] > 0
-    hs = h / n_sub
-    hh = 0.5 * hs
-    h6 = hs / 6.0
-    hm = hs / n_event
-    hmh = 0.5 * hm
-    hm6 = hm / 6.0
+    H = h / n_sub
     for r0 in range(0, n_runs, L):
         nl = min(L, n_runs - r0)
         for ln in range(nl):
             r = r0 + ln
             for a in range(12):
-                x[ln, a] = x0[r, a]
-            sig0[ln] = _rhs(0.0, x, ln, k1, ln, nofp, omega[r], torque[r], phase[r], ecc[r, 0],
-                           ecc[r, 1], ecc[r, 2], ecc[r, 3], rows, P, tp, tg)
+                X[a, ln] = x0[r, a]
+            for a in range(4):
+                ECC[a, ln] = ecc[r, a]
+            OM[ln], TQ[ln], PH[ln] = omega[r], torque[r], phase[r]
+            for lv in range(depth + 1):
+                for s in range(6):
+                    adv = OM[ln] * _NODES[s] * H / 2.0**lv
+                    ROT[lv, s, 0, ln] = math.cos(adv)
+                    ROT[lv, s, 1, ln] = math.sin(adv)
+                    ROT[lv, s, 2, ln] = math.cos(ratio * adv)
+                    ROT[lv, s, 3, ln] = math.sin(ratio * adv)
+            _exact_sc(0.0, ln, BASE, OM, PH, ECC, ratio)
+        _rhs(0.0, X, K[0], SIG0, FC, TC, False, 0, nl, OM, TQ, PH, ECC, BASE, W, rows, P, tp, tg)
         for n in range(n_steps):
-            t0 = n * h
             if n >= record_from:
                 o = n - record_from
                 for ln in range(nl):
-                    r = r0 + ln
-                    out_y1[r, o] = x[ln, 0]
+                    out_y1[r0 + ln, o] = X[0, ln]
                     if want_states:
                         for a in range(12):
-                            out_states[r, o, a] = x[ln, a]
-                    if want_forces:
+                            out_states[r0 + ln, o, a] = X[a, ln]
+                if want_forces:
+                    _rhs(n * h, X, KF, SIG, FC, TC, True, 0, nl, OM, TQ, PH, ECC, BASE, W, rows, P,
+                         tp, tg)
+                    for ln in range(nl):
                         for a in range(z1):
-                            fp[a] = 0.0
-                        _rhs(t0, x, ln, k2, ln, fp, omega[r], torque[r], phase[r], ecc[r, 0],
-                             ecc[r, 1], ecc[r, 2], ecc[r, 3], rows, P, tp, tg)
-                        for a in range(z1):
-                            out_forces[r, o, a] = fp[a]
+                            out_forces[r0 + ln, o, a] = 0.0
+                        for c in range(nj):
+                            out_forces[r0 + ln, o, TC[c, ln]] += FC[c, ln]
             for s in range(n_sub):
-                t = t0 + s * hs
-                # classic RK4 stages, lane by lane (k1 = rhs at (t, x) is known)
+                t = n * h + s * H
+                if (n * n_sub + s) % _RESYNC == 0:
+                    for ln in range(nl):
+                        _exact_sc(t, ln, BASE, OM, PH, ECC, ratio)
                 for ln in range(nl):
-                    for a in range(12):
-                        xs[ln, a] = x[ln, a]
-                        k1s[ln, a] = k1[ln, a]
-                        xt[ln, a] = x[ln, a] + hh * k1[ln, a]
-                for ln in range(nl):
-                    r = r0 + ln
-                    _rhs(t + hh, xt, ln, k2, ln, nofp, omega[r], torque[r], phase[r], ecc[r, 0],
-                         ecc[r, 1], ecc[r, 2], ecc[r, 3], rows, P, tp, tg)
-                for ln in range(nl):
-                    for a in range(12):
-                        xt[ln, a] = x[ln, a] + hh * k2[ln, a]
-                for ln in range(nl):
-                    r = r0 + ln
-                    _rhs(t + hh, xt, ln, k3, ln, nofp, omega[r], torque[r], phase[r], ecc[r, 0],
-                         ecc[r, 1], ecc[r, 2], ecc[r, 3], rows, P, tp, tg)
-                for ln in range(nl):
-                    for a in range(12):
-                        xt[ln, a] = x[ln, a] + hs * k3[ln, a]
-                for ln in range(nl):
-                    r = r0 + ln
-                    _rhs(t + hs, xt, ln, k4, ln, nofp, omega[r], torque[r], phase[r], ecc[r, 0],
-                         ecc[r, 1], ecc[r, 2], ecc[r, 3], rows, P, tp, tg)
-                for ln in range(nl):
-                    for a in range(12):
-                        x[ln, a] += h6 * (k1[ln, a] + 2.0 * k2[ln, a] + 2.0 * k3[ln, a] + k4[ln, a])
-                for ln in range(nl):
-                    r = r0 + ln
-                    om, tq, ph = omega[r], torque[r], phase[r]
-                    e1, p1, e2, p2 = ecc[r, 0], ecc[r, 1], ecc[r, 2], ecc[r, 3]
-                    sig1 = _rhs(t + hs, x, ln, k1, ln, nofp, om, tq, ph, e1, p1, e2, p2, rows, P,
-                                tp, tg)
-                    if sig1 != sig0[ln] and n_event > 1:
-                        # the contact status changed inside the step: redo it in n_event steps
+                    for q in range(6):
+                        _rotate_sc(BASE, ln, ROT[0, q], SCS[q])
+                _dp5_step(t, H, X, K, XT, XO, SIG, FC, TC, 0, nl, OM, TQ, PH, ECC, SCS, W, rows, P,
+                          tp, tg)
+                for ln in range(nl):  # accept the step where the contact status is unchanged
+                    if SIG[ln] == SIG0[ln] or depth == 0:
                         for a in range(12):
-                            x[ln, a] = xs[ln, a]
-                            k1[ln, a] = k1s[ln, a]
-                        for m in range(n_event):
-                            tm = t + m * hm
-                            if m > 0:
-                                _rhs(tm, x, ln, k1, ln, nofp, om, tq, ph, e1, p1, e2, p2, rows, P,
-                                     tp, tg)
+                            X[a, ln] = XO[a, ln]
+                            K[0, a, ln] = K[6, a, ln]
+                        SIG0[ln] = SIG[ln]
+                        SIG[ln] = -1  # done
+                for ln in range(nl):
+                    if SIG[ln] == -1:
+                        continue
+                    # the contact status changed inside the step: redo it for this run by halving
+                    top = 1
+                    st_t[0], st_h[0], st_l[0] = t + 0.5 * H, 0.5 * H, 1
+                    st_t[1], st_h[1], st_l[1] = t, 0.5 * H, 1
+                    while top >= 0:
+                        ta, ha, lv = st_t[top], st_h[top], st_l[top]
+                        top -= 1
+                        _exact_sc(ta, ln, SCS[0], OM, PH, ECC, ratio)
+                        for q in range(1, 6):
+                            _rotate_sc(SCS[0], ln, ROT[lv, q], SCS[q])
+                        _dp5_step(ta, ha, X, K, XT, XO, SIG, FC, TC, ln, ln + 1, OM, TQ, PH, ECC,
+                                  SCS, W, rows, P, tp, tg)
+                        if SIG[ln] == SIG0[ln] or lv >= depth:
                             for a in range(12):
-                                xt[ln, a] = x[ln, a] + hmh * k1[ln, a]
-                            _rhs(tm + hmh, xt, ln, k2, ln, nofp, om, tq, ph, e1, p1, e2, p2, rows,
-                                 P, tp, tg)
-                            for a in range(12):
-                                xt[ln, a] = x[ln, a] + hmh * k2[ln, a]
-                            _rhs(tm + hmh, xt, ln, k3, ln, nofp, om, tq, ph, e1, p1, e2, p2, rows,
-                                 P, tp, tg)
-                            for a in range(12):
-                                xt[ln, a] = x[ln, a] + hm * k3[ln, a]
-                            _rhs(tm + hm, xt, ln, k4, ln, nofp, om, tq, ph, e1, p1, e2, p2, rows,
-                                 P, tp, tg)
-                            for a in range(12):
-                                x[ln, a] += hm6 * (k1[ln, a] + 2.0 * k2[ln, a] + 2.0 * k3[ln, a]
-                                                  + k4[ln, a])
-                        sig1 = _rhs(t + hs, x, ln, k1, ln, nofp, om, tq, ph, e1, p1, e2, p2, rows,
-                                    P, tp, tg)
-                    sig0[ln] = sig1
+                                X[a, ln] = XO[a, ln]
+                                K[0, a, ln] = K[6, a, ln]
+                            SIG0[ln] = SIG[ln]
+                        else:  # halve: the second half is done after the first
+                            top += 1
+                            st_t[top], st_h[top], st_l[top] = ta + 0.5 * ha, 0.5 * ha, lv + 1
+                            top += 1
+                            st_t[top], st_h[top], st_l[top] = ta, 0.5 * ha, lv + 1
+                for ln in range(nl):
+                    _rotate_sc(BASE, ln, ROT[0, 5], BASE)
 
 
 def _params(cm: ContactModel) -> np.ndarray:
@@ -268,26 +373,55 @@ def _params(cm: ContactModel) -> np.ndarray:
                      p.bearing_stiffness_n_per_m, p.bearing_damping_n_s_per_m,
                      p.coupling_stiffness_n_m_per_rad, p.coupling_damping_n_m_s_per_rad,
                      tb.psi0, tb.psi_end, 1.0 / tb.dpsi, tb.dpsi, pitch, 1.0 / cm.ratio, tb.k_back,
-                     tb.backlash_m, float(math.ceil((tb.psi_end - tb.psi0) / pitch) + 1)])
+                     tb.backlash_m, float(math.ceil((tb.psi_end - tb.psi0) / pitch)),
+                     1.0 / pitch])
+
+
+def _piece_minima(c: np.ndarray, h: float) -> np.ndarray:
+    """Lower bound (m) of each cubic piece ``c [..., 4]`` (highest power first) over ``[0, h]``:
+    its minimum at the ends and at the roots of its derivative, less 1e-15 m."""
+    x = [np.zeros(c.shape[:-1]), np.full(c.shape[:-1], h)]
+    a, b, cc = 3.0 * c[..., 0], 2.0 * c[..., 1], c[..., 2]
+    disc = np.sqrt(np.maximum(b * b - 4.0 * a * cc, 0.0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for root in ((-b + disc) / (2.0 * a), (-b - disc) / (2.0 * a), -cc / b):
+            x.append(np.where(np.isfinite(root), np.clip(root, 0.0, h), 0.0))
+    vals = [((c[..., 0] * xi + c[..., 1]) * xi + c[..., 2]) * xi + c[..., 3] for xi in x]
+    return np.min(vals, axis=0) - 1e-15
+
+
+def _kernel_tables(tb) -> tuple[np.ndarray, np.ndarray]:
+    """The spline pieces as the kernel reads them: ``tp [rows, n-1, 9]`` = gp, k (pinion side,
+    per tooth row) and a lower bound of gp over the piece, ``tg [n-1, 5]`` = gg and its bound."""
+    tp = np.concatenate([tb.gpc, tb.kc, _piece_minima(tb.gpc, tb.dpsi)[..., None]], axis=2)
+    g = tb.ggc[0]
+    tg = np.concatenate([g, _piece_minima(g, tb.dpsi)[:, None]], axis=1)
+    return np.ascontiguousarray(tp), np.ascontiguousarray(tg)
 
 
 def simulate_contact_batch(cm: ContactModel, *, speed_rpm, load_nm, phase_rad, fs_hz: float,
-                           n_steps: int, record_from: int = 0, substeps: int = 2, ecc=None,
+                           n_steps: int, record_from: int = 0, substeps: int = 1, ecc=None,
                            x0: np.ndarray | None = None, states: bool = False,
-                           forces: bool = False, event_substeps: int = 64,
-                           lanes: int = 4) -> dict[str, np.ndarray]:
-    """Simulate R runs of one class for ``n_steps`` samples at ``fs_hz`` (RK4, ``substeps`` per
-    sample); each run from its own static state unless ``x0 [R, 12]`` is given.
+                           forces: bool = False, event_depth: int = 8,
+                           lanes: int = 8) -> dict[str, np.ndarray]:
+    """Simulate R runs of one class for ``n_steps`` samples at ``fs_hz`` (Dormand-Prince,
+    ``substeps`` steps per sample); each run from its own static state unless ``x0 [R, 12]`` is
+    given.
 
     ``speed_rpm``, ``load_nm``, ``phase_rad``: per run (broadcast); ``ecc [R, 4]`` = (e1 m,
     phi1, e2 m, phi2).  Returns ``{"pinion_y": [R, n]}`` (m, ``n = n_steps - record_from``) and
     on request ``"states"`` [R, n, 12] and ``"pair_forces"`` [R, n, z1] (N, per pinion tooth).
-    ``event_substeps``: RK4 steps that replace a step across which the contact status changes;
+    ``event_depth``: halvings of a step across which the contact status changes (0: none);
     ``lanes``: runs integrated side by side (the result does not depend on it).
     """
-    for key, v in (("substeps", substeps), ("event_substeps", event_substeps), ("lanes", lanes)):
-        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
-            raise ValueError(f"{key} = {v!r}: expected an integer >= 1")
+    for key, v, lo in (("substeps", substeps, 1), ("event_depth", event_depth, 0),
+                       ("lanes", lanes, 1)):
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
+            raise ValueError(f"{key} = {v!r}: expected an integer >= {lo}")
+    if cm.tables.z1 > 62:
+        raise ValueError(f"pinion teeth = {cm.tables.z1}: the fast path takes at most 62")
+    if event_depth > 30:
+        raise ValueError(f"event_depth = {event_depth}: expected at most 30 halvings")
     phase = np.atleast_1d(np.asarray(phase_rad, dtype=float))
     n_runs = phase.size
     speed = np.broadcast_to(np.asarray(speed_rpm, dtype=float), (n_runs,)).copy()
@@ -295,11 +429,13 @@ def simulate_contact_batch(cm: ContactModel, *, speed_rpm, load_nm, phase_rad, f
     if not np.all(np.isfinite(speed) & (speed > 0)):
         raise ValueError(f"speed_rpm = {speed_rpm!r}: expected finite values > 0")
     if not 0 <= record_from < n_steps:
-        raise ValueError(f"record_from = {record_from}: expected 0 <= record_from < n_steps = {n_steps}")
+        raise ValueError(f"record_from = {record_from}: expected 0 <= record_from < n_steps = "
+                         f"{n_steps}")
     ecc = np.zeros((n_runs, 4)) if ecc is None else np.ascontiguousarray(
         np.broadcast_to(np.asarray(ecc, dtype=float), (n_runs, 4)))
     if x0 is None:
-        x0 = np.stack([cm.static_state(float(ph), float(ld)) for ph, ld in zip(phase, load, strict=True)])
+        x0 = np.stack([cm.static_state(float(ph), float(ld))
+                       for ph, ld in zip(phase, load, strict=True)])
     x0 = np.ascontiguousarray(np.asarray(x0, dtype=float).reshape(n_runs, 12))
     n_out = n_steps - record_from
     tb = cm.tables
@@ -307,11 +443,10 @@ def simulate_contact_batch(cm: ContactModel, *, speed_rpm, load_nm, phase_rad, f
     out_states = np.empty((n_runs, n_out if states else 0, 12))
     out_forces = np.empty((n_runs, n_out if forces else 0, tb.z1))
     omega = 2 * np.pi * speed / 60.0
-    tp = np.ascontiguousarray(np.concatenate([tb.gpc, tb.kc], axis=2))  # [rows, n-1, 8]: gp, k
-    tg = np.ascontiguousarray(tb.ggc[0])
+    tp, tg = _kernel_tables(tb)
     _integrate(x0, omega, load, phase, ecc, np.ascontiguousarray(tb.row_of_tooth, dtype=np.int64),
                _params(cm), tp, tg, 1.0 / fs_hz, int(substeps), int(n_steps), int(record_from),
-               out_y1, out_states, out_forces, int(event_substeps), int(lanes))
+               out_y1, out_states, out_forces, int(event_depth), int(lanes))
     res = {"pinion_y": out_y1}
     if states:
         res["states"] = out_states
