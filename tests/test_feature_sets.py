@@ -7,10 +7,8 @@ import json
 import numpy as np
 import pytest
 import torch
-from hydra.core.hydra_config import HydraConfig
-from omegaconf import open_dict
+from test_train import _cfg
 
-from gearnet.config import compose
 from gearnet.features import compute_split_features
 from gearnet.features.dataset import IndicatorDataset
 from gearnet.features.feature_sets import feature_names, from_config, segment_shaft_hz
@@ -111,17 +109,6 @@ def test_speed_estimated_per_recording_from_the_spectrum(tmp_path):
     feature_set, gear, hz2 = from_config({"set": "gear", "speed_estimate": est}, store)
     assert feature_set == "gear" and gear == GearSettings()
     np.testing.assert_array_equal(hz2, hz)
-
-
-def _cfg(tmp_path, overrides):
-    cfg = compose(["debug=fast", *overrides], return_hydra_config=True)
-    with open_dict(cfg):
-        cfg.paths.output_dir = str(tmp_path)
-        cfg.hydra.runtime.output_dir = str(tmp_path)
-    HydraConfig.instance().set_config(cfg)
-    with open_dict(cfg):
-        del cfg["hydra"]
-    return cfg
 
 
 def test_training_checkpoint_predict_and_export_with_the_all_set(tmp_path, store_path):
