@@ -15,7 +15,8 @@ In one run (``make bench BENCH=dynamics``):
 4. opt-in (``GEARNET_BENCH_STREAM=1``): 100 000 segments streamed to disk, peak memory beside a
    10 000-segment run (flat memory: the two peaks are alike);
 5. opt-in (``GEARNET_BENCH_ABLATION=1``): the fast path one run at a time and without the halving
-   at contact changes (41 runs x 0.3 s each).
+   at contact changes (41 runs x 0.3 s each), the accuracy against the number of halvings and
+   against the table size, and the compile time of a fresh install (empty numba cache).
 """
 
 from __future__ import annotations
@@ -173,12 +174,68 @@ def stream(n_segments: int) -> tuple[float, float]:
     return wall, max(int(peak[1]), int(peak[2])) / 1024
 
 
+def ablation_accuracy_and_compile(gen) -> None:
+    """What the halving and the table size do to the accuracy, and the first-call compile time."""
+    from gearnet.physics.contact import ContactModel, ContactSettings, contact_tables
+    from gearnet.physics.dynamics import GearboxModel
+    from gearnet.physics.faults import make_fault
+    from gearnet.physics.geometry import GearPair
+
+    taps = design_antialias_fir(4, triangle=True)
+    phase = 6.0
+
+    def error(cm, n, ecc=(0.0, 0.0, 0.0, 0.0), **kw):
+        x0 = cm.static_state(phase, 11.0)
+        ref = simulate_contact_reference(cm, speed_rpm=1200.0, load_nm=11.0, phase_rad=phase,
+                                         n_samples=n, fs_hz=FS_INT, method="LSODA", rtol=1e-10,
+                                         x0=x0, ecc=ecc)[:, 0]
+        out = []
+        for extra in kw.pop("variants"):
+            y = simulate_contact_batch(cm, speed_rpm=1200.0, load_nm=11.0, phase_rad=[phase],
+                                       fs_hz=FS_INT, n_steps=n, x0=x0[None], ecc=[ecc],
+                                       **extra)["pinion_y"][0]
+            a, r = _readout(y, taps), _readout(ref, taps)
+            out.append(float(np.sqrt(np.mean((a - r) ** 2) / np.mean(r**2))))
+        return out
+
+    depths = (0, 2, 4, 8)
+    errs = error(gen.contact_models()[1], int(0.01 * FS_INT), ECC,
+                 variants=[{"event_depth": d} for d in depths])
+    print("ablation, broken with grade-6 runout, 10 ms: relative RMS error at "
+          + ", ".join(f"{d} halvings {e:.1e}" for d, e in zip(depths, errs, strict=True)), flush=True)
+    for points in (1024, 4096, 16384):
+        cm = ContactModel(GearboxModel(), contact_tables(make_fault("healthy"), GearPair(),
+                                                         ContactSettings(table_points=points)))
+        e1, e2 = error(cm, int(0.02 * FS_INT), variants=[{"substeps": 1}, {"substeps": 2}])
+        print(f"ablation, healthy, 20 ms, {points}-point tables (reference on the same tables): "
+              f"{e1:.2e} / {e2:.2e} at 1 / 2 steps per sample", flush=True)
+    code = ("import resource; from gearnet.physics.contact import ContactModel, ContactSettings, "
+            "contact_tables; from gearnet.physics.contact_fast import simulate_contact_batch; "
+            "from gearnet.physics.dynamics import GearboxModel; from gearnet.physics.faults import "
+            "make_fault; from gearnet.physics.geometry import GearPair; "
+            "cm = ContactModel(GearboxModel(), contact_tables(make_fault('healthy'), GearPair(), "
+            "ContactSettings())); r0 = resource.getrusage(resource.RUSAGE_SELF).ru_utime; "
+            "simulate_contact_batch(cm, speed_rpm=1200.0, load_nm=11.0, phase_rad=[1.0], "
+            "fs_hz=102400.0, n_steps=10); "
+            "print(resource.getrusage(resource.RUSAGE_SELF).ru_utime - r0)")
+    with tempfile.TemporaryDirectory() as d:
+        res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                             cwd=REPO, env={**os.environ, "PYTHONPATH": str(REPO),
+                                            "NUMBA_CACHE_DIR": d})
+    if res.returncode != 0:
+        raise RuntimeError(res.stderr[-2000:])
+    print(f"first call with an empty numba cache (a fresh install): "
+          f"{float(res.stdout.split()[-1]):.1f} CPU s to compile", flush=True)
+
+
 def main() -> None:
     gen = _generator_config()
     accuracy(gen)
     accuracy(gen, ecc=ECC)  # the default dataset has runout: the hardest case found for events
     accuracy(gen, substeps=2)  # the accuracy setting: twice the cost of the default
     speed(gen)
+    if os.environ.get("GEARNET_BENCH_ABLATION") == "1":
+        ablation_accuracy_and_compile(gen)
     paper_size()
     if os.environ.get("GEARNET_BENCH_STREAM") == "1":
         _, small = stream(10_000)
