@@ -33,13 +33,13 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
-from gearnet.physics.contact import simulate_contact_reference  # noqa: E402
-from gearnet.physics.contact_fast import simulate_contact_batch  # noqa: E402
-from gearnet.physics.dynamics import (  # noqa: E402
+from gearnet.physics.acquisition import (  # noqa: E402
     antialias_decimate,
     design_antialias_fir,
     triangle_average,
 )
+from gearnet.physics.contact import simulate_contact_reference  # noqa: E402
+from gearnet.physics.contact_fast import simulate_contact_batch  # noqa: E402
 
 FS_INT = 102400.0
 REPO = pathlib.Path(__file__).resolve().parents[1]

@@ -91,7 +91,8 @@ def _rate(fn, n_windows: int, min_time: float = 1.0) -> float:
 
 
 def main() -> None:
-    from gearnet.inference import GearnetPipeline, export_pipeline
+    from gearnet.deploy.export import export_pipeline
+    from gearnet.deploy.pipeline import GearnetPipeline
 
     torch.set_num_threads(1)
     payload = _payload()

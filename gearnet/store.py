@@ -15,7 +15,7 @@ Layout (see ``docs/store.md``)::
     attrs: fs_hz, class_names (JSON), channel_names (JSON), segment_samples, gearnet_version,
            seed, config_yaml (the fully resolved generator/import config), kind ("simulated"/"recorded")
 
-Writing is atomic (:mod:`gearnet.atomic`): :class:`SignalStoreWriter` writes
+Writing is atomic (:mod:`gearnet.utils.atomic`): :class:`SignalStoreWriter` writes
 ``<path>.tmp-<pid>`` and renames it to the final name only when closed without error, so an
 interrupted or failed write (Ctrl-C included) never leaves a partial file under the final name.
 :class:`SignalStore` opens the file lazily and reopens it in each process, so it is safe to hand
@@ -44,8 +44,8 @@ import h5py
 import numpy as np
 
 from gearnet import __version__
-from gearnet.atomic import check_output, commit, remove_stale_temporaries, temporary_path
-from gearnet.interrupts import raise_if_terminated
+from gearnet.utils.atomic import check_output, commit, remove_stale_temporaries, temporary_path
+from gearnet.utils.interrupts import raise_if_terminated
 
 _STR = h5py.string_dtype(encoding="utf-8")
 META_FIELDS: dict[str, Any] = {

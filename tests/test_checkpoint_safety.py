@@ -14,8 +14,8 @@ import pytest
 import torch
 from test_predict import make_payload, write_checkpoint
 
-from gearnet.checkpoint_io import safe_load_checkpoint
 from gearnet.cli import main
+from gearnet.deploy.checkpoints import safe_load_checkpoint
 
 
 class _RunsCode:
@@ -131,7 +131,7 @@ def test_plain_payloads_load(tmp_path, zipfile):
 
 
 def test_test_checkpoint_still_predicts(tmp_path):
-    from gearnet.inference import load_checkpoint_payload
+    from gearnet.deploy.checkpoints import load_checkpoint_payload
 
     payload = load_checkpoint_payload(write_checkpoint(tmp_path / "ok.ckpt"))
     assert payload["class_names"] == ["healthy", "broken"]

@@ -59,7 +59,7 @@ def test_predict_from_svm_checkpoint_equals_the_in_process_svm(tmp_path, svm_run
 
 @pytest.mark.parametrize("model", ["knn", "rf"])
 def test_knn_and_rf_checkpoints_predict_like_their_estimator(tmp_path, small_store, model):  # noqa: F811
-    from gearnet.inference import GearnetPipeline
+    from gearnet.deploy.pipeline import GearnetPipeline
 
     cfg = _cfg(tmp_path, [f"model={model}", "data=store", f"data.path={small_store}", "features.scaling=log"])
     run(cfg, tmp_path)
@@ -99,7 +99,7 @@ def test_unreadable_sklearn_model_is_a_one_line_error(tmp_path, svm_run, capsys)
 def test_onnx_export_of_sklearn_checkpoints_matches_the_eager_pipeline(tmp_path, small_store, model, capsys):  # noqa: F811
     pytest.importorskip("skl2onnx")
     ort = pytest.importorskip("onnxruntime")
-    from gearnet.inference import GearnetPipeline
+    from gearnet.deploy.pipeline import GearnetPipeline
 
     cfg = _cfg(tmp_path, [f"model={model}", "data=store", f"data.path={small_store}", "features.scaling=robust"])
     run(cfg, tmp_path)

@@ -18,7 +18,8 @@ from test_train import synthetic_store  # noqa: F401  (module-scoped fixture)
 from tests_support import SQ_REAL
 
 from gearnet.cli import main
-from gearnet.domain_guard import FALLBACK_Z_LIMIT, Z_MARGIN, training_feature_stats
+from gearnet.deploy.domain_guard import FALLBACK_Z_LIMIT, Z_MARGIN
+from gearnet.features.standardize import training_feature_stats
 
 FEATURES = ["a1:kurtosis", "a1:crest_factor", "a2:rms"]
 

@@ -9,18 +9,15 @@ import scipy.linalg
 import scipy.signal
 
 from gearnet.physics import FAULT_NAMES, GearPair, mesh_stiffness
+from gearnet.physics.acquisition import antialias_decimate, design_antialias_fir, triangle_average
 from gearnet.physics.dynamics import (
-    FastSolver,
     GearboxModel,
     GearboxParams,
     StiffnessTable,
-    antialias_decimate,
-    design_antialias_fir,
-    prefix_products,
     quantize_phase,
     simulate_reference,
-    triangle_average,
 )
+from gearnet.physics.dynamics_fast import FastSolver, prefix_products
 
 FS_INT = 102400.0
 RECALLED = GearboxParams(bearing_damping_n_s_per_m=1.8e5, coupling_damping_n_m_s_per_rad=5e5)

@@ -14,7 +14,7 @@ from gearnet.cli import main
 
 @pytest.fixture(scope="module")
 def pipe_and_ckpt(tmp_path_factory):
-    from gearnet.inference import GearnetPipeline
+    from gearnet.deploy.pipeline import GearnetPipeline
 
     ckpt = write_checkpoint(tmp_path_factory.mktemp("exp") / "best.ckpt")
     return GearnetPipeline.from_checkpoint(ckpt), ckpt
@@ -29,7 +29,8 @@ def _windows(n_h: int, n_b: int) -> np.ndarray:
 @pytest.mark.filterwarnings("ignore:`torch.jit.load` is deprecated:DeprecationWarning")
 @pytest.mark.parametrize("mode", ["classification", "regression"])
 def test_torchscript_matches_eager(tmp_path, mode):
-    from gearnet.inference import GearnetPipeline, export_pipeline
+    from gearnet.deploy.export import export_pipeline
+    from gearnet.deploy.pipeline import GearnetPipeline
 
     pipe = GearnetPipeline.from_checkpoint(write_checkpoint(tmp_path / "c.ckpt", mode))
     path = export_pipeline(pipe, tmp_path / "m.pt", "torchscript")
@@ -50,7 +51,7 @@ def test_torchscript_matches_eager(tmp_path, mode):
 def test_onnx_matches_eager(tmp_path, pipe_and_ckpt):
     pytest.importorskip("onnx")
     ort = pytest.importorskip("onnxruntime")
-    from gearnet.inference import export_pipeline
+    from gearnet.deploy.export import export_pipeline
 
     pipe, _ = pipe_and_ckpt
     path = export_pipeline(pipe, tmp_path / "m.onnx", "onnx")

@@ -113,7 +113,8 @@ def test_speed_estimated_per_recording_from_the_spectrum(tmp_path):
 
 def test_training_checkpoint_predict_and_export_with_the_all_set(tmp_path, store_path):
     from gearnet.cli import main
-    from gearnet.inference import GearnetPipeline, export_pipeline
+    from gearnet.deploy.export import export_pipeline
+    from gearnet.deploy.pipeline import GearnetPipeline
     from gearnet.training.experiment import run
 
     cfg = _cfg(tmp_path, ["task=detection", "model=anfis", "data=store", f"data.path={store_path}",

@@ -160,7 +160,8 @@ def test_envelope_at_shaft_frequency_vs_noise_floor():
 
 def test_faults_depart_only_around_faulty_tooth():
     from gearnet.physics import FAULT_NAMES, mesh_stiffness
-    from gearnet.physics.dynamics import FastSolver, GearboxModel, StiffnessTable
+    from gearnet.physics.dynamics import GearboxModel, StiffnessTable
+    from gearnet.physics.dynamics_fast import FastSolver
 
     model = GearboxModel()
     fs_int = 102400.0
@@ -241,7 +242,7 @@ def test_jittered_speeds_snap_to_whole_steps_per_revolution():
     # the nominal speed is not snapped (1100 rpm: 5585.45 steps per revolution)
     assert {r.speed_rpm for r in build_plan(make({"speed_rpm": 1100.0}))} == {1100.0}
     # and the snapped runs take the periodic path: same signal as forced lock-step
-    from gearnet.physics.dynamics import FastSolver
+    from gearnet.physics.dynamics_fast import FastSolver
 
     run = plan[0]
     solver = FastSolver(cfg.model(), cfg.fs_internal_hz, 1.2e9)

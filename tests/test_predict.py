@@ -123,7 +123,7 @@ def rate_ckpt(tmp_path_factory) -> pathlib.Path:
 
 @pytest.mark.parametrize("mode", ["classification", "regression"])
 def test_pipeline_matches_numpy_reference(tmp_path, mode):
-    from gearnet.inference import GearnetPipeline
+    from gearnet.deploy.pipeline import GearnetPipeline
 
     pipe = GearnetPipeline.from_checkpoint(write_checkpoint(tmp_path / "c.ckpt", mode))
     payload = make_payload(mode)
@@ -144,7 +144,7 @@ def test_pipeline_matches_numpy_reference(tmp_path, mode):
 
 
 def test_predict_cli_lines_and_summary(tmp_path, ckpt, capsys):
-    from gearnet.inference import GearnetPipeline
+    from gearnet.deploy.pipeline import GearnetPipeline
 
     xh, xb = synth(10 * S + 17, False, seed=5), synth(9 * S, True, seed=6)
     fh = write_csv_gz(tmp_path / "h30hz70.csv.gz", xh)
@@ -219,7 +219,7 @@ def test_wav_rate_must_fit(tmp_path, rate_ckpt, capsys):
 
 
 def test_bad_checkpoint(tmp_path):
-    from gearnet.inference import load_checkpoint_payload
+    from gearnet.deploy.checkpoints import load_checkpoint_payload
 
     torch.save({"state_dict": {}}, tmp_path / "x.ckpt")
     with pytest.raises(ValueError, match="no 'gearnet' entry"):

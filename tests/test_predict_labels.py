@@ -24,7 +24,7 @@ def _setup(tmp_path, class_names=("healthy", "broken")):
 
 def _reference(ckpt, xs, labels, class_names):
     """Confusion matrix counted by hand from the pipeline's own per-window argmax."""
-    from gearnet.inference import GearnetPipeline
+    from gearnet.deploy.pipeline import GearnetPipeline
 
     pipe = GearnetPipeline.from_checkpoint(ckpt)
     cm = np.zeros((2, 2), int)

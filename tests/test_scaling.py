@@ -70,7 +70,8 @@ def test_exported_onnx_pipeline_keeps_the_scaling(tmp_path, kind):
     ort = pytest.importorskip("onnxruntime")
     from test_predict import S, make_payload, ref_features, synth, windows_of
 
-    from gearnet.inference import GearnetPipeline, export_pipeline
+    from gearnet.deploy.export import export_pipeline
+    from gearnet.deploy.pipeline import GearnetPipeline
 
     payload = make_payload()
     W = np.concatenate([windows_of(synth(30 * S, b, seed=30 + b)) for b in (0, 1)])

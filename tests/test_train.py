@@ -71,7 +71,7 @@ def test_every_task_and_model_runs_and_writes_its_run_directory(tmp_path, synthe
     runs = SignalStore(synthetic_store).run_ids
     assert not set(runs[split["train"]]) & set(runs[split["test"]])
     if model == "anfis":
-        from gearnet.checkpoint_io import safe_load_checkpoint
+        from gearnet.deploy.checkpoints import safe_load_checkpoint
 
         # what Lightning writes passes the restricted loader's allow-list
         ckpt = safe_load_checkpoint(tmp_path / "checkpoints" / "best.ckpt")

@@ -31,11 +31,12 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 def run(args) -> int:
     import pathlib
 
-    from gearnet.atomic import check_output, remove_stale_temporaries
-    from gearnet.checkpoint_io import check_checkpoint_file
+    from gearnet.deploy.checkpoints import check_checkpoint_file
+    from gearnet.utils.atomic import check_output, remove_stale_temporaries
 
     check_checkpoint_file(args.checkpoint)  # before torch is imported: a wrong path fails at once
-    from gearnet.inference import GearnetPipeline, export_pipeline
+    from gearnet.deploy.export import export_pipeline
+    from gearnet.deploy.pipeline import GearnetPipeline
 
     out = check_output(pathlib.Path(args.out), inputs=[args.checkpoint], overwrite=args.overwrite, what="--out")
     remove_stale_temporaries(out)

@@ -91,8 +91,8 @@ def match_channels(signals: np.ndarray, names: list[str], pipeline, path) -> np.
 def predict_recording(pipeline, path, *, fs_hz: float | None = None, overlap: float = 0.0,
                       variable: str | None = None, strict: bool = False) -> tuple[list[dict[str, Any]], dict[str, Any]]:
     """Per-window records and the per-file summary for one recording (``strict``: refuse windows
-    the domain guard flags, see :mod:`gearnet.domain_guard`)."""
-    from gearnet.domain_guard import guard_recording, summary_counts
+    the domain guard flags, see :mod:`gearnet.deploy.domain_guard`)."""
+    from gearnet.deploy.domain_guard import guard_recording, summary_counts
     from gearnet.io.readers import check_finite, read_recording
     from gearnet.io.windowing import extract_windows, window_starts
 
@@ -151,14 +151,14 @@ def predict_recording(pipeline, path, *, fs_hz: float | None = None, overlap: fl
 
 
 def run(args) -> int:
-    from gearnet.atomic import check_output, output_stream
-    from gearnet.checkpoint_io import check_checkpoint_file
+    from gearnet.deploy.checkpoints import check_checkpoint_file
+    from gearnet.utils.atomic import check_output, output_stream
 
     if not args.files and not args.labels:
         raise ValueError("no recordings given: name them (FILE ...) or give --labels MANIFEST to use its files")
     check_checkpoint_file(args.checkpoint)  # before torch is imported: a wrong path fails at once
-    from gearnet.inference import GearnetPipeline
-    from gearnet.prediction_scoring import LabelScorer
+    from gearnet.deploy.pipeline import GearnetPipeline
+    from gearnet.deploy.scoring import LabelScorer
 
     inputs = [*args.files, args.checkpoint] + ([args.labels] if args.labels else [])
     if args.out:  # refuse a bad --out before any work

@@ -18,7 +18,7 @@ def add_parser(subparsers) -> None:
 
 
 def run(args) -> int:
-    from gearnet.checkpoint_io import safe_load_checkpoint
+    from gearnet.deploy.checkpoints import safe_load_checkpoint
     from gearnet.models.rules_text import format_rules
 
     path = pathlib.Path(args.checkpoint)

@@ -54,7 +54,7 @@ def run(args) -> int:
         probe = probe.parent
     if not os.access(probe, os.W_OK):
         raise ValueError(f"--out {out}: folder {probe} is not writable")
-    from gearnet.interrupts import Terminated, exit_on_termination
+    from gearnet.utils.interrupts import Terminated, exit_on_termination
 
     t0 = time.perf_counter()
     try:
@@ -110,7 +110,7 @@ def plot_classes(store, path: pathlib.Path) -> None:
     axes[0, 0].set_title("pinion vertical acceleration, one segment per class")
     axes[0, 1].set_title("amplitude spectrum (Hann)")
     fig.tight_layout()
-    from gearnet.atomic import save_figure
+    from gearnet.utils.atomic import save_figure
 
     save_figure(fig, path, dpi=110)
     plt.close(fig)

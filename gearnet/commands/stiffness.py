@@ -93,7 +93,7 @@ def plot(curves: dict, path: pathlib.Path) -> None:
         title += " (with Sainsot fillet foundation)"
     fig.suptitle(f"{title}; faulty tooth in mesh for θ₁ ∈ [0°, {span:.1f}°]")
     fig.tight_layout()
-    from gearnet.atomic import save_figure
+    from gearnet.utils.atomic import save_figure
 
     save_figure(fig, path, dpi=120)
     plt.close(fig)

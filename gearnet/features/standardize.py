@@ -228,3 +228,18 @@ class ScalingModule(torch.nn.Module):
             u = (idx.to(f.dtype) + torch.clamp(t, 0.0, 1.0)) / (k - 1)
             f = torch.where(below == 0, torch.zeros_like(u), torch.where(below >= k, torch.ones_like(u), u))
         return (f - self.center) / self.scale
+
+
+def training_feature_stats(X_train: np.ndarray) -> dict[str, list[float]]:
+    """The training range of the model inputs, kept in a checkpoint for predict's domain guard
+    (:mod:`gearnet.deploy.domain_guard`): per-feature ``min``, ``max``, ``mean`` and ``std`` (population) of the standardised
+    training features ``X_train [n_samples, n_features]``, as plain lists (checkpoint metadata)."""
+    X = np.asarray(X_train, dtype=np.float64)
+    if X.ndim != 2 or X.shape[0] == 0:
+        raise ValueError(f"training features must be [n_samples >= 1, n_features], got {list(X.shape)}")
+    return {
+        "min": X.min(axis=0).tolist(),
+        "max": X.max(axis=0).tolist(),
+        "mean": X.mean(axis=0).tolist(),
+        "std": X.std(axis=0).tolist(),
+    }

@@ -40,10 +40,10 @@ from typing import Any
 import numpy as np
 import yaml
 
-from gearnet.atomic import check_output
 from gearnet.io.readers import check_finite, detect_format, read_recording, select_channels
 from gearnet.io.windowing import block_windows, extract_windows, hop_samples, resolve_block_samples
 from gearnet.store import SignalStoreWriter
+from gearnet.utils.atomic import check_output
 
 MANIFEST_COLUMNS = {
     "file": "file",

@@ -11,7 +11,7 @@ Runs that share class and speed share the step matrices of :class:`FastSolver` (
 one-revolution-map path, or lock-step stepping where the speed gives no whole number of internal
 steps per revolution); tasks of at most ``batch_runs`` runs are fixed by the plan, so results do
 not depend on ``n_jobs``.  The recorded signal is the triangle-weighted mean of ``y1''`` around each
-internal sample (:func:`~gearnet.physics.dynamics.triangle_average`, anti-aliased), low-passed and
+internal sample (:func:`~gearnet.physics.acquisition.triangle_average`, anti-aliased), low-passed and
 decimated to ``fs_hz``.  Tasks run in
 ``n_jobs`` processes and their segments are written to the store in plan order as they arrive, so
 memory does not grow with the dataset.  See ``docs/physics.md``.
@@ -31,18 +31,16 @@ from typing import Any
 
 import numpy as np
 
+from .acquisition import (
+    ANALYSER_FACTOR,
+    add_measurement_noise,
+    design_antialias_fir,
+    record_acceleration,
+)
 from .checks import check_number as _num
 from .contact import ContactModel, ContactSettings, contact_tables, iso1328_runout_um
-from .dynamics import (
-    ANALYSER_FACTOR,
-    FastSolver,
-    GearboxModel,
-    GearboxParams,
-    StiffnessTable,
-    antialias_decimate,
-    design_antialias_fir,
-    triangle_average,
-)
+from .dynamics import GearboxModel, GearboxParams, StiffnessTable
+from .dynamics_fast import FastSolver
 from .faults import FAULT_NAMES, make_fault
 from .geometry import GearPair
 from .stiffness import mesh_stiffness
@@ -363,8 +361,7 @@ def simulate_runs(cfg: GeneratorConfig, runs: list[RunSpec],
                                      substeps=cfg.contact.contact_substeps,
                                      ecc=[r.ecc for r in runs])
         y1 = out["pinion_y"]
-    accel = triangle_average(y1, 1.0 / cfg.fs_internal_hz)
-    dec = antialias_decimate(accel, q, taps)[:, pad // q: pad // q + n_seg * seg]
+    dec = record_acceleration(y1, cfg.fs_internal_hz, q, taps, pad // q, n_seg * seg)
     if noise_rms_m_per_s2 is None:
         noise_rms_m_per_s2 = cfg.noise_rms_m_per_s2
     result = []
@@ -373,15 +370,13 @@ def simulate_runs(cfg: GeneratorConfig, runs: list[RunSpec],
         sigma = noise_rms_m_per_s2
         if sigma is None and cfg.noise_snr_db is not None:  # no dataset level given: per run
             sigma = math.sqrt(float(np.mean(sig**2)) / 10.0 ** (cfg.noise_snr_db / 10.0))
-        if sigma:
-            rng = np.random.default_rng(run.noise_seed)
-            sig = sig + rng.normal(0.0, sigma, sig.shape)
+        sig = add_measurement_noise(sig, sigma, run.noise_seed)
         result.append(sig.reshape(run.n_segments, 1, seg).astype(np.float32))
     return result
 
 
 def _worker_init() -> None:
-    from gearnet.interrupts import quiet_worker
+    from gearnet.utils.interrupts import quiet_worker
 
     quiet_worker()
     os.environ["OMP_NUM_THREADS"] = "1"
@@ -467,7 +462,7 @@ def generate(cfg: GeneratorConfig, out_path: str | os.PathLike, *, overwrite: bo
             tqdm(total=total, unit="seg", desc="simulate", disable=not progress) as bar:
         if cfg.n_jobs > 1 and len(tasks) > 1:
             ctx = multiprocessing.get_context("spawn")
-            from gearnet.interrupts import quiet_pool  # Ctrl-C/SIGTERM: no worker tracebacks
+            from gearnet.utils.interrupts import quiet_pool  # Ctrl-C/SIGTERM: no worker tracebacks
 
             with quiet_pool(ctx, min(cfg.n_jobs, len(tasks)), initializer=_worker_init) as pool:
                 for runs, sigs in zip(tasks, pool.imap(_worker, [(cfg, t, noise) for t in tasks]),

@@ -12,7 +12,7 @@ from omegaconf import DictConfig, OmegaConf
 from torch.utils.data import DataLoader, TensorDataset
 
 from gearnet.training.data import PreparedData
-from gearnet.training.experiment import FitResult
+from gearnet.training.fit_result import FitResult
 from gearnet.training.log_noise import progress_bar_enabled
 
 

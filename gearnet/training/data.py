@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
-from gearnet.domain_guard import training_feature_stats
+from gearnet.features.standardize import training_feature_stats
 from gearnet.store import SignalStore
 from gearnet.training.splits import Split, make_split, validation_split
 from gearnet.training.tasks import task_labels
@@ -75,7 +75,7 @@ def ensure_store(cfg: DictConfig) -> pathlib.Path:
 
         log.info("data.path %s does not exist: generating it", path)
         print(f"[gearnet] {path} does not exist: generating the simulated dataset (same as `{command}`)")
-        from gearnet.interrupts import exit_on_termination
+        from gearnet.utils.interrupts import exit_on_termination
 
         with exit_on_termination():  # SIGTERM: the partial file is removed, workers stopped
             generate_from_config(cfg, path, progress=True)

@@ -12,7 +12,6 @@ import json
 import logging
 import pathlib
 import time
-from dataclasses import dataclass, field
 
 import numpy as np
 import torch
@@ -20,17 +19,11 @@ from omegaconf import DictConfig, OmegaConf
 
 from gearnet.training.config_checks import check_config
 from gearnet.training.data import PreparedData, prepare_data
+from gearnet.training.fit_result import FitResult
 
 log = logging.getLogger("gearnet.train")
 
 MODEL_KINDS = ("anfis", "sklearn")
-
-
-@dataclass
-class FitResult:
-    y_pred: np.ndarray
-    train_time_s: float
-    extra: dict = field(default_factory=dict)
 
 
 def _check_model_config(cfg: DictConfig) -> None:

@@ -256,7 +256,7 @@ def write_report(sweep_dir: str | pathlib.Path, out_dir: str | pathlib.Path | No
                              f"test splits (mean [{pct} CI]; tie where the CI contains 0):\n\n"
                              + _markdown_grid(dcols, drows))
         md = "\n".join(parts) + "\nAll runs:\n\n" + md
-    from gearnet.atomic import atomic_text, save_figure, write_text
+    from gearnet.utils.atomic import atomic_text, save_figure, write_text
 
     write_text(out_dir / "report.md", md)
     flat = _csv_rows(rows)

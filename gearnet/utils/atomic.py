@@ -9,7 +9,7 @@ written, :func:`check_output` refuses
 * an output path that is a folder, or whose folder cannot be written.
 
 On success the temporary file replaces the target; on any error (Ctrl-C and SIGTERM included,
-see :mod:`gearnet.interrupts`) it is removed and the old target, if any, is left as it was.
+see :mod:`gearnet.utils.interrupts`) it is removed and the old target, if any, is left as it was.
 
 Temporary files of processes that were killed outright (SIGKILL, power loss) cannot remove
 themselves.  :func:`remove_stale_temporaries` deletes ``<name>.tmp-<pid>`` files whose process

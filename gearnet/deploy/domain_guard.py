@@ -8,7 +8,7 @@ sensor gets a confident class.  This module flags such windows instead of trusti
   training split's mean and standard deviation) lies outside the training range widened by
   ``margin`` training standard deviations on each side, ``[min - margin*std, max + margin*std]``
   (default margin :data:`Z_MARGIN` = 3).  The training range comes from the checkpoint's
-  ``feature_stats`` (:func:`training_feature_stats`, written by ``train.py``); a checkpoint
+  ``feature_stats`` (:func:`gearnet.features.standardize.training_feature_stats`, written by ``train.py``); a checkpoint
   without them falls back to ``|z| <= FALLBACK_Z_LIMIT`` (6).  Non-finite features are out of
   range too.
 * **sensor fault**: a window in which a model channel is flat (constant: peak-to-peak at most
@@ -34,20 +34,6 @@ Z_MARGIN = 3.0
 FALLBACK_Z_LIMIT = 6.0
 #: a channel is flat when peak-to-peak <= FLAT_REL_TOL * max |x| (0 for an all-zero window)
 FLAT_REL_TOL = 1e-9
-
-
-def training_feature_stats(X_train: np.ndarray) -> dict[str, list[float]]:
-    """Per-feature ``min``, ``max``, ``mean`` and ``std`` (population) of the standardised
-    training features ``X_train [n_samples, n_features]``, as plain lists (checkpoint metadata)."""
-    X = np.asarray(X_train, dtype=np.float64)
-    if X.ndim != 2 or X.shape[0] == 0:
-        raise ValueError(f"training features must be [n_samples >= 1, n_features], got {list(X.shape)}")
-    return {
-        "min": X.min(axis=0).tolist(),
-        "max": X.max(axis=0).tolist(),
-        "mean": X.mean(axis=0).tolist(),
-        "std": X.std(axis=0).tolist(),
-    }
 
 
 @dataclass(frozen=True)

@@ -141,3 +141,45 @@ def _reason(exc: BaseException) -> str:
         return f"not a pickle the restricted loader can read: {detail[:160] or 'no detail'}"
     first = text.splitlines()[0] if text else ""
     return f"{type(exc).__name__}: {first[:160]}" if first else type(exc).__name__
+
+
+# -- the gearnet payload of a checkpoint ------------------------------------------------------
+REQUIRED_KEYS = (  # plus one model entry of MODEL_KEYS
+    "channels",
+    "mask",
+    "feature_mean",
+    "feature_scale",
+    "class_names",
+    "fs_hz",
+    "segment_samples",
+)
+#: the model entry of a payload: an ANFIS layer dict, or a skops-serialised scikit-learn model
+MODEL_KEYS = ("anfis", "sklearn")
+
+
+def load_checkpoint_payload(path: str | os.PathLike) -> dict[str, Any]:
+    """The ``checkpoint["gearnet"]`` dict of a checkpoint file, checked for the keys inference needs.
+
+    The file is read by :func:`safe_load_checkpoint` (``torch.load`` with
+    ``weights_only=True`` and a fixed allow-list; never a full unpickle).
+    """
+    path = pathlib.Path(path)
+    ckpt = safe_load_checkpoint(path)
+    if not isinstance(ckpt, dict) or "gearnet" not in ckpt:
+        raise ValueError(
+            f"checkpoint {path} has no 'gearnet' entry (expected an ANFIS checkpoint written by train.py)"
+        )
+    payload = dict(ckpt["gearnet"])
+    missing = [k for k in REQUIRED_KEYS if k not in payload]
+    if missing:
+        raise ValueError(f"checkpoint {path}: 'gearnet' entry lacks {missing}")
+    return payload
+
+
+def rate_known(payload: dict[str, Any]) -> bool:
+    """Whether a checkpoint's ``fs_hz`` is a real rate: its ``fs_hz_known`` flag (copied from the
+    training store's attribute), or for checkpoints written before the flag, any rate but the
+    placeholder 1.0 Hz that gearnet stores for an unknown rate (``gearnet.io.spectraquest``)."""
+    if payload.get("fs_hz_known") is not None:
+        return bool(payload["fs_hz_known"])
+    return float(payload["fs_hz"]) != 1.0

@@ -31,59 +31,21 @@ from __future__ import annotations
 import json
 import math
 import os
-import pathlib
-import warnings
 from typing import Any
 
 import numpy as np
 import torch
 from torch import nn
 
+from gearnet.deploy.checkpoints import (
+    MODEL_KEYS,
+    REQUIRED_KEYS,
+    load_checkpoint_payload,
+    rate_known,
+)
+
 EAGER_CHUNK = 256  # indicator rows (window x channel) per pass in eager use
 TRACE_CHUNK = 2**62  # one pass for tracing: a traced Python loop would freeze the batch size
-
-REQUIRED_KEYS = (  # plus one model entry of MODEL_KEYS
-    "channels",
-    "mask",
-    "feature_mean",
-    "feature_scale",
-    "class_names",
-    "fs_hz",
-    "segment_samples",
-)
-#: the model entry of a payload: an ANFIS layer dict, or a skops-serialised scikit-learn model
-MODEL_KEYS = ("anfis", "sklearn")
-
-
-def load_checkpoint_payload(path: str | os.PathLike) -> dict[str, Any]:
-    """The ``checkpoint["gearnet"]`` dict of a checkpoint file, checked for the keys inference needs.
-
-    The file is read by :func:`gearnet.checkpoint_io.safe_load_checkpoint` (``torch.load`` with
-    ``weights_only=True`` and a fixed allow-list; never a full unpickle).
-    """
-    from gearnet.checkpoint_io import safe_load_checkpoint
-
-    path = pathlib.Path(path)
-    ckpt = safe_load_checkpoint(path)
-    if not isinstance(ckpt, dict) or "gearnet" not in ckpt:
-        raise ValueError(
-            f"checkpoint {path} has no 'gearnet' entry (expected an ANFIS checkpoint written by train.py)"
-        )
-    payload = dict(ckpt["gearnet"])
-    missing = [k for k in REQUIRED_KEYS if k not in payload]
-    if missing:
-        raise ValueError(f"checkpoint {path}: 'gearnet' entry lacks {missing}")
-    return payload
-
-
-def rate_known(payload: dict[str, Any]) -> bool:
-    """Whether a checkpoint's ``fs_hz`` is a real rate: its ``fs_hz_known`` flag (copied from the
-    training store's attribute), or for checkpoints written before the flag, any rate but the
-    placeholder 1.0 Hz that gearnet stores for an unknown rate (``gearnet.io.spectraquest``)."""
-    if payload.get("fs_hz_known") is not None:
-        return bool(payload["fs_hz_known"])
-    return float(payload["fs_hz"]) != 1.0
-
 
 class GearnetPipeline(nn.Module):
     """Raw windows ``[B, len(channels), segment_samples]`` -> probabilities ``[B, n_classes]``."""
@@ -127,7 +89,7 @@ class GearnetPipeline(nn.Module):
         self.segment_samples = int(payload["segment_samples"])
         self.output_mode = str(payload.get("output_mode") or "classification")
         self.feature_names = list(payload.get("feature_names") or [])
-        self.feature_stats = payload.get("feature_stats")  # training range for gearnet.domain_guard
+        self.feature_stats = payload.get("feature_stats")  # training range for gearnet.deploy.domain_guard
         self.settings = IndicatorSettings(**(payload.get("indicator_settings") or {}))
         self.indicator_settings = dict(payload.get("indicator_settings") or {})
         self._init_feature_set(payload)
@@ -293,92 +255,3 @@ class GearnetPipeline(nn.Module):
 
     def metadata_json(self) -> str:
         return json.dumps(self.metadata)
-
-
-# -- export -----------------------------------------------------------------------------------------
-EXPORT_FORMATS = ("torchscript", "onnx")
-
-
-def export_pipeline(
-    pipeline: GearnetPipeline, out: str | os.PathLike, fmt: str = "torchscript", *, opset: int = 17
-) -> pathlib.Path:
-    """Write ``pipeline`` as one deployable artefact (input/output as :class:`GearnetPipeline`).
-
-    ``torchscript``: a traced module (``torch.jit.load``), metadata in the extra file
-    ``gearnet.json``.  ``onnx``: an ONNX graph (legacy TorchScript-based exporter, dynamic batch
-    axis, input ``windows``, output ``probabilities``), metadata in the model's
-    ``metadata_props["gearnet"]``.  Both are float64 inside and accept any batch size.
-    """
-    if fmt not in EXPORT_FORMATS:
-        raise ValueError(f"format must be one of {list(EXPORT_FORMATS)}, got {fmt!r}")
-    gear_set = getattr(pipeline, "feature_set", "paper") != "paper"
-    if pipeline.sklearn_model is not None and fmt == "torchscript":
-        hint = ("and ONNX cannot write this checkpoint's TSA gear metrics: use it through gearnet predict"
-                if gear_set else "use --format onnx (skl2onnx)")
-        raise ValueError(f"the checkpoint holds a scikit-learn model ({pipeline.model_name}); TorchScript "
-                         f"export covers ANFIS only, {hint}")
-    if fmt == "onnx" and gear_set:
-        alternative = ("a scikit-learn model on this feature set cannot be exported (TorchScript covers "
-                       "ANFIS only); use it through gearnet predict" if pipeline.sklearn_model is not None
-                       else "export it with --format torchscript")
-        raise ValueError(
-            f"ONNX export of a features.set={pipeline.feature_set} checkpoint is not supported: the TSA gear "
-            f"metrics use FFTs (aten::fft_rfft), which the ONNX exporter gearnet uses cannot write; {alternative}"
-        )
-    out = pathlib.Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    pipeline = pipeline.eval()
-    example = torch.randn(
-        2, len(pipeline.channels), pipeline.segment_samples, dtype=torch.float64,
-        generator=torch.Generator().manual_seed(0),
-    )
-    tmp = out.with_name(f"{out.name}.tmp-{os.getpid()}")
-    pipeline.chunk_size = TRACE_CHUNK
-    try:
-        with warnings.catch_warnings():
-            # Expected and benign here: tracer notes on the window length (fixed per checkpoint)
-            # and on input-shape checks, torch.jit / legacy ONNX exporter deprecation notices.
-            warnings.simplefilter("ignore", torch.jit.TracerWarning)
-            warnings.simplefilter("ignore", DeprecationWarning)
-            warnings.filterwarnings("ignore", message="Exporting aten::index operator")
-            if fmt == "torchscript":
-                with torch.no_grad():
-                    traced = torch.jit.trace(pipeline, (example,), check_trace=False)
-                torch.jit.save(traced, str(tmp), _extra_files={"gearnet.json": pipeline.metadata_json()})
-            elif pipeline.sklearn_model is not None:
-                from gearnet.export_sklearn import export_sklearn_onnx
-
-                export_sklearn_onnx(pipeline, example, tmp, opset)
-            else:
-                _export_onnx(pipeline, example, tmp, opset)
-        os.replace(tmp, out)
-    finally:
-        pipeline.chunk_size = EAGER_CHUNK
-        tmp.unlink(missing_ok=True)
-    return out
-
-
-def _export_onnx(pipeline: GearnetPipeline, example: torch.Tensor, path: pathlib.Path, opset: int) -> None:
-    import onnx
-
-    _register_onnx_symbolics(opset)
-    torch.onnx.export(
-        pipeline, (example,), str(path), dynamo=False, opset_version=opset,
-        input_names=["windows"], output_names=["probabilities"],
-        dynamic_axes={"windows": {0: "batch"}, "probabilities": {0: "batch"}},
-    )
-    model = onnx.load(str(path))
-    entry = model.metadata_props.add()
-    entry.key, entry.value = "gearnet", pipeline.metadata_json()
-    onnx.save(model, str(path))
-
-
-def _xlogy_symbolic(g, x, y):
-    """ONNX has no xlogy: x * log(y), with 0 where x == 0 (torch.special.xlogy's convention)."""
-    zero = g.op("Constant", value_t=torch.tensor(0.0, dtype=torch.float64))
-    return g.op("Where", g.op("Equal", x, zero), zero, g.op("Mul", x, g.op("Log", y)))
-
-
-def _register_onnx_symbolics(opset: int) -> None:
-    # the pipeline is float64 throughout, so the float64 zero constant matches x's type
-    torch.onnx.register_custom_op_symbolic("aten::xlogy", _xlogy_symbolic, opset)

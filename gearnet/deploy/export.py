@@ -1,0 +1,188 @@
+"""Export of a :class:`~gearnet.deploy.pipeline.GearnetPipeline` as one deployable artefact.
+
+:func:`export_pipeline` writes TorchScript (a traced module, ANFIS only) or ONNX.  For ANFIS the
+ONNX graph is the traced pipeline itself; for a scikit-learn SVM, k-NN or random forest
+(:func:`export_sklearn_onnx`) it is two graphs joined into one (``onnx.compose.merge_models``):
+
+1. the feature part of the pipeline (raw windows -> indicators -> Fisher mask -> scaling),
+   exported from torch as for ANFIS, output ``features`` float64;
+2. the estimator, converted by `skl2onnx <https://onnx.ai/sklearn-onnx/>`_ (the maintained
+   scikit-learn converter) with a float64 input, prefixed ``model_``;
+
+and a head that gives the pipeline's ``probabilities`` [batch, n_classes] float64: the
+converter's ``probabilities`` cast to float64 (k-NN, RF; the random forest's tree ensemble
+computes in float32, so its probabilities agree with scikit-learn's to ~1e-7), or the one-hot
+of its ``label`` for an SVM without ``probability=True`` (as the eager pipeline).  Input and
+metadata are those of the ANFIS export (``windows``; ``metadata_props["gearnet"]``).
+"""
+
+from __future__ import annotations
+
+import os
+import pathlib
+import warnings
+
+import numpy as np
+import torch
+from torch import nn
+
+from gearnet.deploy.pipeline import EAGER_CHUNK, TRACE_CHUNK, GearnetPipeline
+
+EXPORT_FORMATS = ("torchscript", "onnx")
+
+
+def export_pipeline(
+    pipeline: GearnetPipeline, out: str | os.PathLike, fmt: str = "torchscript", *, opset: int = 17
+) -> pathlib.Path:
+    """Write ``pipeline`` as one deployable artefact (input/output as :class:`GearnetPipeline`).
+
+    ``torchscript``: a traced module (``torch.jit.load``), metadata in the extra file
+    ``gearnet.json``.  ``onnx``: an ONNX graph (legacy TorchScript-based exporter, dynamic batch
+    axis, input ``windows``, output ``probabilities``), metadata in the model's
+    ``metadata_props["gearnet"]``.  Both are float64 inside and accept any batch size.
+    """
+    if fmt not in EXPORT_FORMATS:
+        raise ValueError(f"format must be one of {list(EXPORT_FORMATS)}, got {fmt!r}")
+    gear_set = getattr(pipeline, "feature_set", "paper") != "paper"
+    if pipeline.sklearn_model is not None and fmt == "torchscript":
+        hint = ("and ONNX cannot write this checkpoint's TSA gear metrics: use it through gearnet predict"
+                if gear_set else "use --format onnx (skl2onnx)")
+        raise ValueError(f"the checkpoint holds a scikit-learn model ({pipeline.model_name}); TorchScript "
+                         f"export covers ANFIS only, {hint}")
+    if fmt == "onnx" and gear_set:
+        alternative = ("a scikit-learn model on this feature set cannot be exported (TorchScript covers "
+                       "ANFIS only); use it through gearnet predict" if pipeline.sklearn_model is not None
+                       else "export it with --format torchscript")
+        raise ValueError(
+            f"ONNX export of a features.set={pipeline.feature_set} checkpoint is not supported: the TSA gear "
+            f"metrics use FFTs (aten::fft_rfft), which the ONNX exporter gearnet uses cannot write; {alternative}"
+        )
+    out = pathlib.Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    pipeline = pipeline.eval()
+    example = torch.randn(
+        2, len(pipeline.channels), pipeline.segment_samples, dtype=torch.float64,
+        generator=torch.Generator().manual_seed(0),
+    )
+    tmp = out.with_name(f"{out.name}.tmp-{os.getpid()}")
+    pipeline.chunk_size = TRACE_CHUNK
+    try:
+        with warnings.catch_warnings():
+            # Expected and benign here: tracer notes on the window length (fixed per checkpoint)
+            # and on input-shape checks, torch.jit / legacy ONNX exporter deprecation notices.
+            warnings.simplefilter("ignore", torch.jit.TracerWarning)
+            warnings.simplefilter("ignore", DeprecationWarning)
+            warnings.filterwarnings("ignore", message="Exporting aten::index operator")
+            if fmt == "torchscript":
+                with torch.no_grad():
+                    traced = torch.jit.trace(pipeline, (example,), check_trace=False)
+                torch.jit.save(traced, str(tmp), _extra_files={"gearnet.json": pipeline.metadata_json()})
+            elif pipeline.sklearn_model is not None:
+                export_sklearn_onnx(pipeline, example, tmp, opset)
+            else:
+                _export_onnx(pipeline, example, tmp, opset)
+        os.replace(tmp, out)
+    finally:
+        pipeline.chunk_size = EAGER_CHUNK
+        tmp.unlink(missing_ok=True)
+    return out
+
+
+def _export_onnx(pipeline: GearnetPipeline, example: torch.Tensor, path: pathlib.Path, opset: int) -> None:
+    import onnx
+
+    _register_onnx_symbolics(opset)
+    torch.onnx.export(
+        pipeline, (example,), str(path), dynamo=False, opset_version=opset,
+        input_names=["windows"], output_names=["probabilities"],
+        dynamic_axes={"windows": {0: "batch"}, "probabilities": {0: "batch"}},
+    )
+    model = onnx.load(str(path))
+    entry = model.metadata_props.add()
+    entry.key, entry.value = "gearnet", pipeline.metadata_json()
+    onnx.save(model, str(path))
+
+
+def _xlogy_symbolic(g, x, y):
+    """ONNX has no xlogy: x * log(y), with 0 where x == 0 (torch.special.xlogy's convention)."""
+    zero = g.op("Constant", value_t=torch.tensor(0.0, dtype=torch.float64))
+    return g.op("Where", g.op("Equal", x, zero), zero, g.op("Mul", x, g.op("Log", y)))
+
+
+def _register_onnx_symbolics(opset: int) -> None:
+    # the pipeline is float64 throughout, so the float64 zero constant matches x's type
+    torch.onnx.register_custom_op_symbolic("aten::xlogy", _xlogy_symbolic, opset)
+
+
+# -- scikit-learn models ---------------------------------------------------------------------------
+class _FeatureGraph(nn.Module):
+    def __init__(self, pipeline) -> None:
+        super().__init__()
+        self.pipeline = pipeline
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.pipeline.features(x)
+
+
+def export_sklearn_onnx(pipeline, example: torch.Tensor, path: pathlib.Path, opset: int) -> None:
+    """Write the whole pipeline of a scikit-learn checkpoint as one ONNX graph at ``path``."""
+    import onnx
+    from onnx import TensorProto, compose, helper
+
+    n_classes = len(pipeline.class_names)
+    if not np.array_equal(pipeline.sklearn_classes, np.arange(n_classes)):
+        raise ValueError(f"ONNX export of {pipeline.model_name}: the model was fitted on classes "
+                         f"{pipeline.sklearn_classes.tolist()}, not on all of {pipeline.class_names}")
+    try:
+        from skl2onnx import convert_sklearn
+        from skl2onnx.common.data_types import DoubleTensorType
+    except ImportError as exc:  # pragma: no cover - skl2onnx is a dependency
+        raise ValueError(f"ONNX export of {pipeline.model_name} needs skl2onnx ({exc})") from None
+    est = pipeline.sklearn_model
+    n_inputs = int(pipeline.mask_channel.numel())
+    try:
+        model = convert_sklearn(est, initial_types=[("features", DoubleTensorType([None, n_inputs]))],
+                                options={id(est): {"zipmap": False}},
+                                target_opset={"": opset, "ai.onnx.ml": 3})
+    except Exception as exc:
+        first = (str(exc).strip().splitlines() or [""])[0]
+        raise ValueError(f"skl2onnx cannot convert the {pipeline.model_name} model ({type(exc).__name__}: {first})") from None
+
+    _register_onnx_symbolics(opset)
+    torch.onnx.export(
+        _FeatureGraph(pipeline), (example,), str(path), dynamo=False, opset_version=opset,
+        input_names=["windows"], output_names=["features"],
+        dynamic_axes={"windows": {0: "batch"}, "features": {0: "batch"}},
+    )
+    features = onnx.load(str(path))
+    model = compose.add_prefix(model, "model_")
+    # one opset per domain: the default domain at the features graph's version (skl2onnx picks
+    # the lowest version its operators need, which the later version still defines)
+    versions = {imp.domain: imp.version for imp in model.opset_import}
+    versions[""] = opset
+    del model.opset_import[:]
+    model.opset_import.extend(helper.make_opsetid(d, v) for d, v in versions.items())
+    ir = min(features.ir_version, model.ir_version)
+    features.ir_version = model.ir_version = ir
+    merged = compose.merge_models(features, model, io_map=[("features", "model_features")],
+                                  outputs=["model_label", "model_probabilities"])
+    graph = merged.graph
+    if pipeline.sklearn_has_proba:
+        head = [helper.make_node("Cast", ["model_probabilities"], ["probabilities"], to=TensorProto.DOUBLE)]
+    else:
+        graph.initializer.extend([
+            helper.make_tensor("onehot_axes", TensorProto.INT64, [1], [1]),
+            helper.make_tensor("onehot_classes", TensorProto.INT64, [n_classes], list(range(n_classes))),
+        ])
+        head = [  # probabilities[b, c] = (label[b] == c)
+            helper.make_node("Unsqueeze", ["model_label", "onehot_axes"], ["onehot_label"]),
+            helper.make_node("Equal", ["onehot_label", "onehot_classes"], ["onehot_bool"]),
+            helper.make_node("Cast", ["onehot_bool"], ["probabilities"], to=TensorProto.DOUBLE),
+        ]
+    graph.node.extend(head)
+    del graph.output[:]
+    graph.output.append(helper.make_tensor_value_info("probabilities", TensorProto.DOUBLE, ["batch", n_classes]))
+    entry = merged.metadata_props.add()
+    entry.key, entry.value = "gearnet", pipeline.metadata_json()
+    onnx.checker.check_model(merged)
+    onnx.save(merged, str(path))
