@@ -1,6 +1,7 @@
-"""The NumPy hybrid epoch of HybridTrainer (gearnet.models.hybrid._FastEpoch) against direct
-references: the Gram matrix of the explicit design matrix, rank-revealing least squares (gelsd)
-after every epoch, autograd for the premise gradient, and the torch implementation."""
+"""The fast path of HybridTrainer (gearnet.models.hybrid_fast): the NumPy workspace (FastEpoch,
+any rule base) and the compiled grid epoch (NumbaGridEpoch), each against direct references: the
+Gram matrix of the explicit design matrix, rank-revealing least squares (gelsd) after every
+epoch, autograd for the premise gradient, and the torch implementation of HybridTrainer."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ import pytest
 import torch
 
 from gearnet.models import ANFISLayer, HybridTrainer, hybrid
+from gearnet.models.hybrid_fast import FastEpoch, NumbaGridEpoch
 
 
 def _layer(n_inputs, n_outputs, seed, jitter=0.2, **kw):
@@ -35,16 +37,20 @@ STRUCTURES = [
 ]
 
 
+@pytest.mark.parametrize("numba", [True, False])
 @pytest.mark.parametrize("kw", STRUCTURES)
-def test_gram_matches_explicit_design_matrix(kw):
-    """The Kronecker-factored Gram matrix (grid) and the formed one (clusters) equal
-    Phi^T Phi of ANFISLayer.design_matrix, and the firing strengths equal layer.firing."""
+def test_gram_matches_explicit_design_matrix(kw, numba, monkeypatch):
+    """The Kronecker-factored Gram matrix (numba, grids) and the formed one (NumPy, any rule
+    base) equal Phi^T Phi of ANFISLayer.design_matrix, and the firing strengths equal
+    layer.firing."""
     kw = dict(kw)
+    monkeypatch.setattr(HybridTrainer, "_numba_enabled", numba)
     layer, X, Y = _layer(kw.pop("n_inputs"), 2, seed=1, **kw)
     tr = HybridTrainer(layer)
     ws = tr._fast_for(X, Y)
-    assert ws is not None
-    assert ws.grid == (layer.rules == "grid")
+    kron = numba and hybrid._nbk is not None and layer.rules == "grid"
+    assert type(ws) is (NumbaGridEpoch if kron else FastEpoch)
+    assert ws.grid == kron
     ws.forward()
     G = ws.gram().copy()
     phi = layer.design_matrix(X).detach().numpy()
@@ -102,11 +108,13 @@ def test_consequents_after_every_epoch_are_the_least_squares_optimum(kw, ridge, 
 
 
 @pytest.mark.parametrize("rule", ["adam", "matlab"])
-@pytest.mark.parametrize("kw", [dict(n_inputs=3, n_mfs=[2, 3, 2]),
-                                dict(n_inputs=2, rules="cluster", n_rules=4)])
+@pytest.mark.parametrize("kw", STRUCTURES)
 def test_numpy_epoch_follows_the_torch_implementation(kw, rule, monkeypatch):
+    """The NumPy workspace (grids with numba switched off, and clusters) gives the training
+    trajectory of the torch implementation."""
     kw = dict(kw)
     n = kw.pop("n_inputs")
+    monkeypatch.setattr(HybridTrainer, "_numba_enabled", False)
     runs = []
     for fast in (True, False):
         monkeypatch.setattr(HybridTrainer, "_fast_enabled", fast)
@@ -116,7 +124,7 @@ def test_numpy_epoch_follows_the_torch_implementation(kw, rule, monkeypatch):
         runs.append((np.array(tr.history), layer.centres.detach().clone(),
                      layer.log_sigma.detach().clone(), tr._ws))
     (h_fast, c_fast, s_fast, ws_fast), (h_torch, c_torch, s_torch, ws_torch) = runs
-    assert ws_fast is not None and ws_torch is None
+    assert type(ws_fast) is FastEpoch and ws_torch is None
     np.testing.assert_allclose(h_fast, h_torch, rtol=1e-8)
     np.testing.assert_allclose(c_fast.numpy(), c_torch.numpy(), rtol=0, atol=1e-8)
     np.testing.assert_allclose(s_fast.numpy(), s_torch.numpy(), rtol=0, atol=1e-8)
@@ -184,58 +192,55 @@ def test_float32_and_ridge_zero_use_the_torch_path():
 GRIDS = [s for s in STRUCTURES if s.get("rules", "grid") == "grid"]
 
 
-def _fit_path(kw, rule, numba, monkeypatch, epochs=25, n_out=2, ridge=1e-4):
+def _fit_path(kw, rule, impl, monkeypatch, epochs=25, n_out=2, ridge=1e-4):
+    """A fit on ``impl``: "numba" (compiled grid epoch) or "torch" (the reference)."""
     kw = dict(kw)
-    monkeypatch.setattr(HybridTrainer, "_numba_enabled", numba)
+    monkeypatch.setattr(HybridTrainer, "_fast_enabled", impl != "torch")
     layer, X, Y = _layer(kw.pop("n_inputs"), n_out, seed=7, **kw)
     tr = HybridTrainer(layer, step_rule=rule, lr=0.05, ridge=ridge)
     tr.fit(X, Y, epochs)
+    assert (type(tr._ws) is NumbaGridEpoch) if impl == "numba" else (tr._ws is None)
     return tr, layer
+
+
+def _assert_same_fit(tr_a, l_a, tr_b, l_b):
+    """Same training trajectory: RMSE per epoch, premises and fitted outputs (the consequents
+    of a weakly firing rule are themselves ill-determined, so they are compared through the
+    outputs)."""
+    np.testing.assert_allclose(tr_a.history, tr_b.history, rtol=1e-8)
+    for name in ("centres", "log_sigma"):
+        np.testing.assert_allclose(getattr(l_a, name).detach().numpy(),
+                                   getattr(l_b, name).detach().numpy(), rtol=0, atol=1e-8)
+    X = torch.tensor(np.random.default_rng(7).normal(size=(150, l_a.n_inputs)))
+    with torch.no_grad():
+        np.testing.assert_allclose(l_a(X).numpy(), l_b(X).numpy(), rtol=0, atol=1e-8)
 
 
 @pytest.mark.skipif(hybrid._nbk is None, reason="numba not installed")
 @pytest.mark.parametrize("rule", ["adam", "matlab"])
 @pytest.mark.parametrize("kw", GRIDS)
-def test_numba_epoch_follows_the_numpy_epoch(kw, rule, monkeypatch):
-    """Same training trajectory (RMSE per epoch, premises, consequents) as the NumPy epoch,
-    which test_numpy_epoch_follows_the_torch_implementation ties to the torch code."""
-    tr_nb, l_nb = _fit_path(kw, rule, True, monkeypatch)
-    tr_np, l_np = _fit_path(kw, rule, False, monkeypatch)
-    assert type(tr_nb._ws) is hybrid._NumbaGridEpoch
-    assert type(tr_np._ws) is hybrid._FastEpoch
-    np.testing.assert_allclose(tr_nb.history, tr_np.history, rtol=1e-8)
-    for name in ("centres", "log_sigma"):
-        np.testing.assert_allclose(getattr(l_nb, name).detach().numpy(),
-                                   getattr(l_np, name).detach().numpy(), rtol=0, atol=1e-8)
-    # consequents: compare the fitted outputs (the consequents of a weakly firing rule are
-    # themselves ill-determined)
-    X = torch.tensor(np.random.default_rng(7).normal(size=(150, l_nb.n_inputs)))
-    with torch.no_grad():
-        np.testing.assert_allclose(l_nb(X).numpy(), l_np(X).numpy(), rtol=0, atol=1e-8)
+def test_numba_epoch_follows_the_torch_implementation(kw, rule, monkeypatch):
+    """Same training trajectory (RMSE per epoch, premises, outputs) as the torch code."""
+    tr_nb, l_nb = _fit_path(kw, rule, "numba", monkeypatch)
+    tr_t, l_t = _fit_path(kw, rule, "torch", monkeypatch)
+    _assert_same_fit(tr_nb, l_nb, tr_t, l_t)
 
 
 @pytest.mark.skipif(hybrid._nbk is None, reason="numba not installed")
-def test_numba_epoch_with_scipy_blas_follows_the_numpy_epoch(monkeypatch):
+def test_numba_epoch_with_scipy_blas_follows_the_torch_implementation(monkeypatch):
     """Without MKL (torch builds that do not export it), the kernels call SciPy's BLAS with
-    32-bit integers: same trajectory as the NumPy epoch."""
+    32-bit integers: same trajectory as the torch code."""
     nbk = hybrid._nbk
     fn, int_type, local = nbk._find_dgemm(prefer_mkl=False)
     assert int_type is np.int32 and local is None
     kw = dict(n_inputs=3, n_mfs=[2, 3, 2])
-    tr_np, l_np = _fit_path(kw, "adam", False, monkeypatch)
+    tr_t, l_t = _fit_path(kw, "adam", "torch", monkeypatch)
     monkeypatch.setattr(nbk, "DGEMM", fn)
     monkeypatch.setattr(nbk, "BLAS_INT", int_type)
     monkeypatch.setattr(nbk, "MKL_SET_LOCAL_THREADS", local)
-    tr_nb, l_nb = _fit_path(kw, "adam", True, monkeypatch)
-    assert type(tr_nb._ws) is hybrid._NumbaGridEpoch
+    tr_nb, l_nb = _fit_path(kw, "adam", "numba", monkeypatch)
     assert tr_nb._ws.blas[1].dtype == np.int32
-    np.testing.assert_allclose(tr_nb.history, tr_np.history, rtol=1e-8)
-    for name in ("centres", "log_sigma"):
-        np.testing.assert_allclose(getattr(l_nb, name).detach().numpy(),
-                                   getattr(l_np, name).detach().numpy(), rtol=0, atol=1e-8)
-    X = torch.tensor(np.random.default_rng(7).normal(size=(150, l_nb.n_inputs)))
-    with torch.no_grad():
-        np.testing.assert_allclose(l_nb(X).numpy(), l_np(X).numpy(), rtol=0, atol=1e-8)
+    _assert_same_fit(tr_nb, l_nb, tr_t, l_t)
 
 
 @pytest.mark.skipif(hybrid._nbk is None, reason="numba not installed")
@@ -246,7 +251,7 @@ def test_numba_gradient_matches_autograd(kw):
     tr = HybridTrainer(layer, step_rule="adam", lr=0.1, ridge=1e-3)
     for _ in range(4):
         tr.step(X, Y)
-    assert type(tr._ws) is hybrid._NumbaGridEpoch
+    assert type(tr._ws) is NumbaGridEpoch
     gc, gl = tr.premise_gradient(X, Y)
     rc, rl = _autograd_premise_gradient(layer, X, Y)
     np.testing.assert_allclose(gc.numpy(), rc, rtol=1e-9, atol=1e-13)
@@ -279,14 +284,14 @@ def test_numba_epoch_is_bit_reproducible_and_one_step_matches_hand_written_adam(
 
 
 def test_numpy_epoch_runs_when_numba_is_unavailable(monkeypatch):
-    """Without the compiled kernels (numba not importable) grid rule bases use the NumPy
-    epoch, which still gives the least-squares optimum."""
+    """Without the compiled kernels (numba not importable) grid rule bases use the general
+    NumPy workspace, which still gives the least-squares optimum."""
     monkeypatch.setattr(hybrid, "_nbk", None)
     layer, X, Y = _layer(3, 2, seed=10, n_mfs=2)
     tr = HybridTrainer(layer, step_rule="adam", lr=0.1, ridge=1e-3)
     for _ in range(3):
         tr.step(X, Y)
-    assert type(tr._ws) is hybrid._FastEpoch and tr._ws.grid
+    assert type(tr._ws) is FastEpoch and not tr._ws.grid
     phi, theta_ref = _ridge_lstsq_reference(layer, X, Y, 1e-3)
     theta = layer.consequents.detach().reshape(2, -1).T
     assert float((phi @ theta - phi @ theta_ref).abs().max()) <= 1e-9

@@ -1,7 +1,8 @@
 """Compiled (numba) kernels of the hybrid ANFIS epoch on a grid rule base.
 
-Used by :class:`gearnet.models.hybrid._NumbaGridEpoch`; importing this module fails with
-``ImportError`` when numba is not installed, and the trainer then runs the NumPy epoch.
+Used by :class:`gearnet.models.hybrid_fast.NumbaGridEpoch`; importing this module fails with
+``ImportError`` when numba is not installed, and the trainer then runs grid rule bases on the
+general NumPy workspace (:class:`gearnet.models.hybrid_fast.FastEpoch`).
 
 Layout: everything is batch-last (``[..., B]``, C-contiguous), so each inner loop runs over the
 samples and vectorises.  All arithmetic is float64.  The kernels are single-threaded (no
@@ -17,8 +18,8 @@ is about 5x slower here than NumPy's SIMD loop.
 The row program (:func:`grid_forward`) computes rows of a small block scratch ``S`` (128
 samples, so it stays in L1/L2) as products of earlier rows: the normalised firing strengths
 ``W[r] = prod_k mubar[k, j(r, k)]`` and the two Kronecker factors ``QL``, ``QR`` of the Gram
-matrix (see :class:`~gearnet.models.hybrid._FastEpoch`), whose product is accumulated block by
-block by BLAS ``dgemm``.  BLAS and LAPACK are called from inside the kernels through function
+matrix (see :class:`~gearnet.models.hybrid_fast.NumbaGridEpoch`), whose product is accumulated
+block by block by BLAS ``dgemm``.  BLAS and LAPACK are called from inside the kernels through function
 pointers (:func:`_find_dgemm`, :func:`_find_dposv`): MKL's ``dgemm`` as exported by torch's
 ``libtorch_cpu`` (SciPy's BLAS where it is not), SciPy's LAPACK ``dposv``.  The pointers are
 arguments of the kernels, not compiled-in constants, so numba's on-disk cache stays valid.
@@ -93,7 +94,7 @@ DPOSV, LAPACK_INT = _find_dposv()
 
 @njit(cache=True)
 def premise_update_adam(c, ls, g, m, v, lr, b1, b2, eps, bc1, bc2):
-    """Adam step (torch.optim.Adam's formula, in the operation order of the NumPy epoch) on the
+    """Adam step (torch.optim.Adam's formula, in the operation order of the NumPy workspace) on the
     flat premise vector ``[c, ls]`` in place; ``bc1 = 1 - b1**t``, ``bc2 = 1 - b2**t``."""
     k = c.size
     cf = c.reshape(-1)

@@ -24,17 +24,17 @@ increase/decrease pairs, judged on a window of the last five errors which restar
 flat premise vector to avoid optimizer overhead) to the same gradient instead.
 
 The premise gradient is computed in closed form (no autograd graph); ``tests/test_anfis.py``
-checks it against autograd.  For float64 CPU tensors the epoch runs in NumPy on reused buffers
-(:class:`_FastEpoch`, with a Kronecker-factored Gram matrix for grid rule bases), and for grid
-rule bases through compiled numba kernels (:class:`_NumbaGridEpoch`, ``_kernels.py``) when
-numba imports; other dtypes and devices use the torch implementation below.
-``tests/test_anfis_fast.py`` checks the three against each other.
+checks it against autograd.  The torch code of :class:`HybridTrainer` is the reference
+implementation.  For float64 CPU tensors with ``ridge > 0`` the trainer runs the same epoch on
+the fast path of :mod:`gearnet.models.hybrid_fast` instead: compiled numba kernels
+(:class:`~gearnet.models.hybrid_fast.NumbaGridEpoch`) for full grid rule bases when numba
+imports, else the NumPy/LAPACK workspace (:class:`~gearnet.models.hybrid_fast.FastEpoch`,
+``Phi`` and its Gram matrix formed by one product).  Other dtypes, devices and ``ridge=0`` use
+the torch implementation.  ``tests/test_anfis_fast.py`` checks each fast path against it.
 """
 
 from __future__ import annotations
 
-import functools
-import itertools
 import math
 from dataclasses import dataclass, field
 
@@ -43,15 +43,12 @@ import torch
 import torch.nn.functional as F
 from scipy.linalg.blas import dsyrk as _dsyrk
 from scipy.linalg.lapack import dposv as _dposv
-from scipy.linalg.lapack import dpotrf as _dpotrf
-from scipy.linalg.lapack import dpotrs as _dpotrs
 
 from gearnet.models.anfis import ANFISLayer
 
-try:  # compiled kernels of the grid epoch (numba); without numba the NumPy epoch runs
-    from gearnet.models import _kernels as _nbk
-except ImportError:  # pragma: no cover - numba is a dependency, but stay usable without it
-    _nbk = None
+# _nbk: the compiled kernels (gearnet.models._kernels), None where numba does not import; the
+# workspace is picked by its value here (tests and benchmarks read or patch hybrid._nbk)
+from gearnet.models.hybrid_fast import FastEpoch, NumbaGridEpoch, _is_full_grid, _nbk
 
 DEFAULT_RIDGE = 1e-10  # lambda_j = ridge * (Phi^T Phi)_jj
 
@@ -96,559 +93,6 @@ def _check_finite(name: str, t: torch.Tensor) -> None:
         raise ValueError(f"{name}: contains NaN or inf; expected finite values")
 
 
-def _kron_plan(first: np.ndarray, factors: list[np.ndarray]) -> tuple[list, np.ndarray]:
-    """Row-wise Kronecker (Khatri-Rao) product ``first (x) f_1 (x) ... `` of ``[rows, B]``
-    arrays as a list of ``torch.mul(a, b, out=out)`` stages on preallocated buffers (torch
-    views of the NumPy arrays, so the stages see the arrays' current values).  Returns the
-    stages and the result ``[prod(rows), B]`` (``first`` itself when there are no factors)."""
-    plan, prev = [], first
-    for f in factors:
-        out = np.empty((prev.shape[0], f.shape[0], f.shape[1]))
-        plan.append((torch.from_numpy(prev)[:, None, :], torch.from_numpy(f)[None, :, :],
-                     torch.from_numpy(out)))
-        prev = out.reshape(-1, f.shape[1])
-    return plan, prev
-
-
-def _is_full_grid(L: ANFISLayer) -> bool:
-    """Whether the rule base is the full grid over ``L.n_mfs`` in C order (the Kronecker
-    structure the grid epochs rely on)."""
-    mfs = [int(m) for m in L.n_mfs]
-    return L.rules == "grid" and np.array_equal(
-        L.rule_mf.numpy(),
-        np.array(list(itertools.product(*[range(m) for m in mfs])),
-                 dtype=np.int64).reshape(L.n_rules, L.n_inputs))
-
-
-class _FastEpoch:
-    """One hybrid epoch on float64 CPU tensors in NumPy, with the BLAS/LAPACK calls on
-    preallocated buffers.  Built once per (layer storage, X, Y) and reused every epoch.
-
-    Arrays are stored batch-last (``z[i, j, b]``, ``wbar[r, b]``) so that every elementwise
-    NumPy operation runs over long contiguous rows.  The regressors
-    ``Phi[b, r (n+1) + i] = wbar[b, r] xt[b, i]`` (``xt = [x, 1]``) are never formed for a grid
-    rule base:
-
-    * ``Phi^T Y = wbar^T (xt (x) Y)``: one ``[R, B] x [B, (n+1) n_out]`` product (``xt (x) Y`` is
-      precomputed);
-    * outputs ``y[o, b] = sum_r wbar[r, b] F[o, r, b]`` with ``F = consequents @ xt^T``
-      (``F`` is reused by the next premise gradient);
-    * the Gram matrix.  With the product t-norm on a full grid the normalised firing strength
-      factorises into per-input normalised memberships, ``wbar_b = mubar_b1 (x) ... (x)
-      mubar_bn`` (a softmax over rules of a sum of per-input log-memberships is the product of
-      the per-input softmaxes).  Hence ``Phi^T Phi = sum_b (mubar_b1 mubar_b1^T) (x) ... (x)
-      (mubar_bn mubar_bn^T) (x) (xt_b xt_b^T)``, whose distinct entries are indexed by one
-      unordered MF pair per input and one unordered pair of ``xt`` columns.  They are one
-      matrix product ``H = Q U^T`` (``Q[., b]``: Kronecker product over inputs of the pair
-      products ``mubar_a mubar_a'``, ``a <= a'``; ``U[., b] = xt_i xt_j``, ``i <= j``),
-      scattered into ``Phi^T Phi`` by a precomputed index map.  Gearbox (628 x 108):
-      216 * 10 * 628 = 1.4 M multiply-adds, against 3.7 M for ``syrk``.
-
-    Other rule bases (clusters) form ``Phi`` and its Gram matrix by one matrix product.
-    Products whose inner dimension is the batch go through torch (MKL: 2-4x faster than
-    OpenBLAS at these shapes); the Cholesky factorisation is LAPACK ``dpotrf`` in place on the
-    Gram buffer; the rest is NumPy.  The solve is direct every epoch (no iterative or
-    warm-started approximation): the consequents are the ridge least-squares optimum to the
-    accuracy of a backward-stable Cholesky solve.
-    """
-
-    #: build the torch views that run this class's grid epoch (subclasses with their own
-    #: kernels switch it off)
-    _torch_plans = True
-
-    def __init__(self, layer: ANFISLayer, X: torch.Tensor, Y: torch.Tensor, ridge: float):
-        L = layer
-        self.layer = layer
-        Xn = np.array(X.numpy(), dtype=np.float64, order="C")
-        Yn = np.array(Y.numpy(), dtype=np.float64, order="C")
-        B, n = Xn.shape
-        n_out = Yn.shape[1]
-        R, M, n1 = L.n_rules, L.m_max, L.n_inputs + 1
-        P = R * n1
-        self.B, self.n, self.n_out, self.R, self.M, self.n1, self.P = B, n, n_out, R, M, n1, P
-        self.ridge = float(ridge)
-        self.X_src, self.X_ver, self.Y_src, self.Y_ver = X, X._version, Y, Y._version
-        self.Xc, self.Yc = Xn, Yn
-        self.XT = np.ascontiguousarray(Xn.T)[:, None, :]  # [n, 1, B]
-        self.YT = np.ascontiguousarray(Yn.T)  # [n_out, B]
-        xtT = np.ones((n1, B))
-        xtT[:n] = Xn.T
-        self.xtT = xtT
-        self.XY = torch.from_numpy((Xn_ := np.ascontiguousarray(xtT.T))[:, :, None]
-                                   * Yn[:, None, :]).reshape(B, n1 * n_out)
-        del Xn_
-        self.ptrs = self._ptrs(L)
-        self.params = (L.centres, L.log_sigma, L.consequents)
-        self.c = L.centres.detach().numpy()
-        self.ls = L.log_sigma.detach().numpy()
-        self.cons = L.consequents.detach().numpy()
-        self.consT = self.cons.reshape(n_out, P).T  # [P, n_out] view: theta is written through it
-        # consequents as [n_out, n1, R] and [R, n_out, n1] (copies, refreshed after every solve)
-        self.cons_oir = np.empty((n_out, n1, R))
-        self.cons_roi = np.empty((R, n_out, n1))
-        self.sel = np.ascontiguousarray(L.selection.numpy())  # [n M, R]
-        self.selT = np.ascontiguousarray(self.sel.T)  # [R, n M]
-        # buffers
-        self.z = np.empty((n, M, B))
-        self.T = np.empty((n_out, n1, B))  # T[o, i, b] = sum_r cons[o, r, i] wbar[r, b]
-        self.DX = np.empty((n_out, n1, B))  # DX[o, i, b] = dE/dy[o, b] xt[i, b]
-        self.y = np.empty((n_out, B))
-        self.err = np.empty((n_out, B))
-        self.dy = np.empty((n_out, B))
-        self.gbuf = np.empty((R, B))
-        self.sbuf = np.empty(B)
-        self.dlm = np.empty((n * M, B))
-        self.dz = np.empty((n, M, B))
-        self.grad = np.empty(2 * n * M)
-        self.grad_c = self.grad[: n * M].reshape(n, M)
-        self.grad_ls = self.grad[n * M :].reshape(n, M)
-        self.G = np.empty((P, P))
-        self.G_t = torch.from_numpy(self.G)
-        self.Gdiag = self.G.reshape(-1)[:: P + 1]
-        self.GF = self.G.T  # Fortran-ordered view of the same buffer
-        self.b = np.empty((R, n1 * n_out))
-        self.b_t = torch.from_numpy(self.b)
-        mfs = [int(m) for m in L.n_mfs]
-        self.grid = _is_full_grid(L)
-        self.valid = False  # True while the cached forward state matches the parameters
-        if self.grid:
-            self._setup_grid(mfs)
-        else:
-            self.W = np.empty((R, B))
-            self.wmin = np.empty(B)
-            self.wsum = np.empty(B)
-            self.Phi = np.empty((R, n1, B))
-            self.Phi_t = torch.from_numpy(self.Phi.reshape(P, B))
-        if self._torch_plans or not self.grid:
-            self.W_t = torch.from_numpy(self.W)
-
-    def same_params(self, L: ANFISLayer) -> bool:
-        """Whether ``L`` is this workspace's layer with its parameters in the same storage."""
-        c, s, q = self.params
-        p = L._parameters  # not L.centres etc.: nn.Module.__getattr__ is slow per epoch
-        return (L is self.layer and p.get("centres") is c and p.get("log_sigma") is s
-                and p.get("consequents") is q and c.data_ptr() == self.ptrs[0]
-                and s.data_ptr() == self.ptrs[1] and q.data_ptr() == self.ptrs[2])
-
-    @staticmethod
-    def _ptrs(L: ANFISLayer) -> tuple:
-        return tuple(p.data_ptr() for p in (L.centres, L.log_sigma, L.consequents)) + (
-            L.centres.dtype, tuple(L.consequents.shape))
-
-    def _setup_grid(self, mfs: list[int]) -> None:
-        B, n, M, R, n1 = self.B, self.n, self.M, self.R, self.n1
-        self.mfs = mfs
-        self.pad = None
-        if any(m < M for m in mfs):
-            self.pad = np.where(self.layer.mf_valid.numpy(), 0.0, np.inf)[:, :, None]
-        self.e = np.empty((n, M, B))
-        self.emin = np.empty((n, B))
-        self.esum = np.empty((n, B))
-        plans = self._torch_plans
-        if plans:
-            # W = mubar_1 (x) ... (x) mubar_n (row-wise Kronecker products, in stages)
-            self.w_plan, W = _kron_plan(self.e[0, : mfs[0]],
-                                        [self.e[k, : mfs[k]] for k in range(1, n)])
-            self.W = np.empty((mfs[0], B)) if n == 1 else W
-        # unordered MF pairs (a <= a') per input, as rows of e.reshape(n M, B)
-        pair_tab, ia, ja, npairs = [], [], [], []
-        for k, m in enumerate(mfs):
-            tab = np.full((M, M), -1, dtype=np.int64)
-            cnt = 0
-            for a in range(m):
-                for a2 in range(a, m):
-                    tab[a, a2] = tab[a2, a] = cnt
-                    ia.append(k * M + a)
-                    ja.append(k * M + a2)
-                    cnt += 1
-            pair_tab.append(tab)
-            npairs.append(cnt)
-        if plans:
-            self.S = np.empty((len(ia), B))
-            # S rows of input k, first MF a: mubar[k, a] * mubar[k, a:m_k] (contiguous rows)
-            self.pair_plan, row = [], 0
-            e_t, S_t = torch.from_numpy(self.e), torch.from_numpy(self.S)
-            for k, m in enumerate(mfs):
-                for a in range(m):
-                    self.pair_plan.append((e_t[k, a][None, :], e_t[k, a:m],
-                                           S_t[row : row + m - a]))
-                    row += m - a
-        self.pair_off = off = np.cumsum([0, *npairs])
-        iq, jq = np.triu_indices(n1)
-        nq = iq.size
-        U = self.xtT[iq] * self.xtT[jq]  # [nq, B]
-        # H[(p_1..p_n), q] = sum_b prod_k S_k[p_k, b] U[q, b] as one product of a left factor
-        # (Kronecker product of the pair rows of inputs < split) and a right factor (those of
-        # inputs >= split, times U); the split that materialises the fewest rows is used.
-        rows = [math.prod(npairs[:s]) + math.prod(npairs[s:]) * nq for s in range(1, n + 1)]
-        self.split = split = 1 + int(np.argmin(rows))
-        self.U = U
-        if plans:
-            S = self.S
-            self.left_plan, self.QL = _kron_plan(
-                S[off[0] : off[1]], [S[off[k] : off[k + 1]] for k in range(1, split)])
-            self.QL_t = torch.from_numpy(self.QL)
-            if split == n:  # the right factor is U itself, a constant
-                self.right_plan = []
-                self.QR_t = torch.from_numpy(U)
-            else:
-                self.right_plan, right = _kron_plan(
-                    S[off[split] : off[split + 1]],
-                    [S[off[k] : off[k + 1]] for k in range(split + 1, n)] + [U])
-                self.QR_t = torch.from_numpy(right)
-        nQ = math.prod(npairs)
-        qtab = np.empty((n1, n1), dtype=np.int64)
-        qtab[iq, jq] = qtab[jq, iq] = np.arange(nq)
-        rule_mf = self.layer.rule_mf.numpy()
-        strides = np.cumprod([1, *npairs[::-1]])[:-1][::-1]  # C order over the inputs
-        pidx = np.zeros((R, R), dtype=np.int64)
-        for k in range(n):
-            pidx += strides[k] * pair_tab[k][rule_mf[:, k][:, None], rule_mf[:, k][None, :]]
-        idx = pidx[:, None, :, None] * nq + qtab[None, :, None, :]
-        self.gidx_t = torch.from_numpy(np.ascontiguousarray(idx.reshape(-1)))
-        if plans:
-            self.H = np.empty(nQ * nq)  # C order over (p_1..p_n, q) = (left rows, right rows)
-            self.H_t = torch.from_numpy(self.H).view(self.QL.shape[0], -1)
-
-    # ------------------------------------------------------------------------------------
-    def matches(self, L: ANFISLayer, X: torch.Tensor, Y: torch.Tensor) -> bool:
-        """Whether this workspace serves ``(L, X, Y)``: same layer storage and same data (by
-        identity and version counter, else by value)."""
-        if L is not self.layer or self._ptrs(L) != self.ptrs:
-            return False
-        for src, ref_src, ver, ref in ((X, self.X_src, self.X_ver, self.Xc),
-                                       (Y, self.Y_src, self.Y_ver, self.Yc)):
-            if src is ref_src and src._version == ver:
-                continue
-            if tuple(src.shape) != ref.shape or not np.array_equal(src.detach().numpy(), ref):
-                return False
-        return True
-
-    @staticmethod
-    def _reduce(a: np.ndarray, op, out: np.ndarray) -> np.ndarray:
-        """Reduce ``a[:, j, :]`` over ``j`` with ``op`` into ``out`` (short middle axis)."""
-        np.copyto(out, a[:, 0, :])
-        for j in range(1, a.shape[1]):
-            op(out, a[:, j, :], out=out)
-        return out
-
-    def forward(self) -> None:
-        """z, memberships and normalised firing strengths ``W`` for the current premises."""
-        self.inv_s = inv_s = np.exp(-self.ls)[:, :, None]
-        z = np.subtract(self.XT, self.c[:, :, None], out=self.z)
-        z *= inv_s
-        if self.grid:
-            e = np.multiply(z, z, out=self.e)  # -2 log mu
-            if self.pad is not None:
-                e += self.pad  # padded MF slots: mu = 0
-            self._reduce(e, np.minimum, self.emin)
-            np.subtract(e, self.emin[:, None, :], out=e)
-            e *= -0.5
-            np.exp(e, out=e)
-            e /= self._reduce(e, np.add, self.esum)[:, None, :]  # per-input mubar [n, M, B]
-            if self.n == 1:
-                self.W[...] = e[0, : self.mfs[0]]
-            for a, b, out in self.w_plan:
-                torch.mul(a, b, out=out)
-        else:
-            q = self.selT @ (z * z).reshape(-1, self.B)  # -2 log w [R, B]
-            W = self.W
-            np.min(q, axis=0, out=self.wmin)
-            np.subtract(self.wmin, q, out=W)
-            W *= 0.5
-            np.exp(W, out=W)
-            W /= np.sum(W, axis=0, out=self.wsum)
-
-    def gram(self) -> np.ndarray:
-        """``Phi^T Phi`` into ``self.G`` (after :meth:`forward`)."""
-        if self.grid:
-            for a, b, out in self.pair_plan:
-                torch.mul(a, b, out=out)
-            for a, b, out in self.left_plan:
-                torch.mul(a, b, out=out)
-            for a, b, out in self.right_plan:
-                torch.mul(a, b, out=out)
-            torch.mm(self.QL_t, self.QR_t.T, out=self.H_t)
-            torch.index_select(self.H_t.view(-1), 0, self.gidx_t, out=self.G_t.view(-1))
-        else:
-            np.multiply(self.W[:, None, :], self.xtT[None, :, :], out=self.Phi)
-            torch.mm(self.Phi_t, self.Phi_t.T, out=self.G_t)
-        return self.G
-
-    def solve(self) -> float | None:
-        """Least-squares consequents for the current premises (after :meth:`forward`),
-        written into the layer.  Returns the training RMSE, or None when Cholesky fails or
-        the fit is not finite (the caller then solves rank-revealing)."""
-        self.valid = False
-        self.gram()
-        d = self.Gdiag
-        d *= 1.0 + self.ridge
-        d += 1e-300  # a rule that never fires: zero column, zero pivot
-        torch.mm(self.W_t, self.XY, out=self.b_t)  # Phi^T Y as [R, (n+1) n_out] = [P, n_out]
-        # LAPACK dpotrf in place on G (symmetric, so its C-ordered buffer is a valid
-        # Fortran-ordered matrix: no copy), then dpotrs
-        factor, info = _dpotrf(self.GF, lower=1, clean=0, overwrite_a=1)
-        if info != 0:
-            return None
-        theta, info = _dpotrs(factor, self.b.reshape(self.P, self.n_out), lower=1)
-        if info != 0:  # pragma: no cover - dpotrs only fails on bad arguments
-            return None
-        self.consT[...] = theta
-        rmse = self.outputs(refresh=False)
-        if not math.isfinite(rmse):
-            return None
-        self.valid = True
-        return rmse
-
-    def forward_solve(self) -> float | None:
-        """:meth:`forward` then :meth:`solve` (one epoch's least-squares step)."""
-        self.forward()
-        return self.solve()
-
-    def outputs(self, refresh: bool = True) -> float:
-        """Outputs ``y`` and residual ``err`` for the current consequents (after
-        :meth:`forward`); returns the RMSE.  ``y[o, b] = sum_i xt[i, b] T[o, i, b]`` with
-        ``T = cons[o, :, i] @ wbar`` (no ``[n_out, R, B]`` array)."""
-        cons = self.cons  # [n_out, R, n1]
-        np.copyto(self.cons_oir, cons.transpose(0, 2, 1))
-        np.copyto(self.cons_roi, cons.transpose(1, 0, 2))
-        T = self.T
-        np.matmul(self.cons_oir, self.W, out=T)  # [n_out, n1, R] @ [R, B]
-        T *= self.xtT
-        np.sum(T, axis=1, out=self.y)
-        err = np.subtract(self.y, self.YT, out=self.err)
-        flat = err.reshape(-1)
-        return math.sqrt(float(np.dot(flat, flat)) / flat.size)
-
-    def gradient(self) -> np.ndarray:
-        """``[d MSE / d centres, d MSE / d log_sigma]`` (flat; a view of a buffer), in closed
-        form, for the state left by :meth:`forward` and :meth:`outputs`."""
-        B, n_out = self.B, self.n_out
-        dy = np.multiply(self.err, 2.0 / (B * n_out), out=self.dy)
-        g, s = self.gbuf, self.sbuf
-        # g[r, b] = dE/dwbar = sum_{o, i} cons[o, r, i] dy[o, b] xt[i, b]
-        DX = np.multiply(dy[:, None, :], self.xtT, out=self.DX)
-        np.matmul(self.cons_roi.reshape(self.R, -1), DX.reshape(-1, B), out=g)
-        if n_out == 1:
-            np.multiply(dy[0], self.y[0], out=s)
-        else:
-            np.einsum("ob,ob->b", dy, self.y, out=s)
-        g -= s
-        g *= self.W  # dE / d log w
-        np.matmul(self.sel, g, out=self.dlm)  # dE / d log mu [n M, B]
-        dz = np.multiply(self.dlm.reshape(self.z.shape), self.z, out=self.dz)
-        np.sum(dz, axis=2, out=self.grad_c)
-        self.grad_c *= self.inv_s[:, :, 0]
-        dz *= self.z
-        np.sum(dz, axis=2, out=self.grad_ls)
-        return self.grad
-
-
-@functools.lru_cache(maxsize=64)
-def _numba_program(mfs: tuple, M: int, nq: int, off: tuple, split: int):
-    """The row program of :func:`gearnet.models._kernels.grid_forward` for a full grid with
-    ``mfs`` MFs per input (a pure function of the shape, so cached): ``(prog, (o_W, o_L, nL,
-    o_R, nR, o_U))``, ``prog`` read-only."""
-    n = len(mfs)
-    R = math.prod(mfs)
-    npairs = [int(off[k + 1] - off[k]) for k in range(n)]
-    nS = int(off[-1])
-    left = list(itertools.product(*[range(npairs[k]) for k in range(split)]))
-    right = list(itertools.product(*[range(npairs[k]) for k in range(split, n)]))
-    nL = len(left)
-    nR = len(right) * nq if split < n else nq
-    # rows of A: mubar [n M] | S pairs [nS] | partial Kronecker products of mubar
-    # [nV] | W [R] | QL [nL] | QR [nR] | U [nq]
-    o_S = n * M
-    o_V = o_S + nS
-    stages = [math.prod(mfs[: k + 1]) for k in range(1, n - 1)]  # mubar_0 (x) .. (x) mubar_k
-    o_W = o_V + sum(stages)
-    o_L = o_W + R
-    o_R = o_L + nL
-    o_U = o_R + (nR if split < n else 0)
-    prog = []
-    for k, m in enumerate(mfs):  # S rows: mubar[k, a] mubar[k, a2], a <= a2
-        for a in range(m):
-            for a2 in range(a, m):
-                prog.append([o_S + len(prog), k * M + a, k * M + a2])
-    # W = mubar_0 (x) mubar_1 (x) ... in stages (C order: the last input runs fastest)
-    prev = [k0 for k0 in range(mfs[0])]  # rows of the current stage
-    row = o_V
-    for k in range(1, n):
-        dst0 = o_W if k == n - 1 else row
-        cur = []
-        for p in prev:
-            for a in range(mfs[k]):
-                prog.append([dst0 + len(cur), p, k * M + a])
-                cur.append(dst0 + len(cur))
-        if k < n - 1:
-            row += len(cur)
-        prev = cur
-    if n == 1:
-        for a in range(mfs[0]):
-            prog.append([o_W + a, a])
-    for li, ps in enumerate(left):
-        prog.append([o_L + li] + [o_S + int(off[k]) + p for k, p in enumerate(ps)])
-    if split < n:
-        for ri, ps in enumerate(right):
-            srcs = [o_S + int(off[split + k]) + p for k, p in enumerate(ps)]
-            for q in range(nq):
-                prog.append([o_R + ri * nq + q] + srcs + [o_U + q])
-    width = max(len(p) for p in prog)
-    prog = np.array([p + [-1] * (width - len(p)) for p in prog], dtype=np.int64)
-    prog.setflags(write=False)
-    return prog, (o_W, o_L, nL, o_R if split < n else o_U, nR, o_U)
-
-
-class _NumbaGridEpoch(_FastEpoch):
-    """The epoch of :class:`_FastEpoch` on a grid rule base with the elementwise work fused into
-    compiled passes over the samples (:mod:`gearnet.models._kernels`):
-
-    1. premise update (Adam or MATLAB's normalised step) on the flat premise vector;
-    2. ``z``, the softmax arguments of the per-input memberships (one kernel), ``exp`` (NumPy's
-       SIMD loop);
-    3. one kernel over blocks of ``_kernels._BLOCK`` samples: normalised memberships, the row
-       program on a block scratch (MF pair products, firing strengths ``W``, Kronecker factors
-       ``QL``, ``QR``), ``H += QL QR^T`` per block by MKL ``dgemm``; then ``H`` scattered into
-       ``Phi^T Phi`` with the ridge on the diagonal and ``Phi^T Y = W (xt (x) Y)``;
-    4. one kernel: LAPACK ``dposv`` in place on ``Phi^T Phi`` and the consequents, then the
-       outputs, residual, RMSE and the closed-form premise gradient at the new optimum (used by
-       the next epoch's update).
-
-    BLAS/LAPACK run single-threaded inside (MKL's thread-local setting), so the results do not
-    depend on the thread count.  The solve is the same direct Cholesky solve as :class:`_FastEpoch`.
-    """
-
-    _torch_plans = False
-
-    def __init__(self, layer: ANFISLayer, X: torch.Tensor, Y: torch.Tensor, ridge: float):
-        super().__init__(layer, X, Y, ridge)
-        if not self.grid:
-            raise ValueError("rules: _NumbaGridEpoch needs a full grid rule base")
-        n, M, R, B = self.n, self.M, self.R, self.B
-        mfs = self.mfs
-        self.mfs_a = np.asarray(mfs, dtype=np.int64)
-        self.rule_mf = np.ascontiguousarray(self.layer.rule_mf.numpy(), dtype=np.int64)
-        nq = self.U.shape[0]
-        self.prog, (o_W, o_L, nL, o_R, nR, o_U) = _numba_program(
-            tuple(mfs), M, nq, tuple(int(v) for v in self.pair_off), self.split)
-        # block scratch of the row program (rows as in _numba_program, _BLOCK samples)
-        self.S_blk = np.zeros((o_U + nq, _nbk._BLOCK))
-        self.W = np.empty((R, B))
-        self.W_t = torch.from_numpy(self.W)
-        self.U = np.ascontiguousarray(self.U)
-        self.fwd_rows = (o_W, o_L, nL, o_R, nR)
-        self.o_U = o_U
-        self.H = np.empty((nL, nR))
-        self.H_t = torch.from_numpy(self.H)
-        self.b = np.empty((R, self.n1 * self.n_out))
-        self.b_t = torch.from_numpy(self.b)
-        self.XYn = np.ascontiguousarray(self.XY.numpy())
-        self.blas = (_nbk.DGEMM, np.zeros(8, dtype=_nbk.BLAS_INT),
-                     np.frombuffer(b"TNN", dtype=np.uint8).copy(), np.array([1.0, 0.0]))
-        self.oblas = (_nbk.DGEMM, np.zeros(8, dtype=_nbk.BLAS_INT),
-                      np.frombuffer(b"TNN", dtype=np.uint8).copy(), np.array([1.0, 0.0]))
-        self.lints = np.zeros(4, dtype=_nbk.LAPACK_INT)
-        self.diag_factor = 1.0 + self.ridge
-        self.lchar = np.frombuffer(b"L", dtype=np.uint8).copy()
-        self.gidx = np.ascontiguousarray(self.gidx_t.numpy(), dtype=np.int64)
-        iu, ju = np.triu_indices(self.P)
-        self.gidx_up = np.ascontiguousarray(self.gidx.reshape(self.P, self.P)[iu, ju],
-                                            dtype=np.int32)
-        self.z = np.zeros((n, M, B))
-        self.e = np.full((n, M, B), -np.inf)  # padded MF slots stay -inf: mubar = 0
-        self.mu = np.zeros((n, M, B))
-        self.inv_s2 = np.ones((n, M))
-        self.no_theta = np.empty((0, self.n_out))
-        self.XT2 = np.ascontiguousarray(self.XT[:, 0, :])
-        self.grad = np.zeros(2 * n * M)
-        self.grad_valid = False
-        no, n1 = self.n_out, self.n1
-        self.work = (np.empty((no * n1, R)), np.empty((R, no * n1)), np.empty((no * n1, B)),
-                     np.empty((R, B)), np.empty(B), np.empty((n, M, B)))
-
-    def _forward(self) -> None:
-        _nbk.membership_args(self.XT2, self.c, self.ls, self.mfs_a, self.inv_s2, self.z,
-                             self.e)
-        np.exp(self.e, out=self.mu)  # not in place: the padded slots of e stay -inf
-        o_W, o_L, nL, o_R, nR = self.fwd_rows
-        _nbk.grid_forward(self.mu, self.mfs_a, self.W, self.S_blk, self.prog, o_W, o_L, nL, o_R,
-                          nR, self.o_U, self.U, self.H, self.G, self.gidx_up, self.diag_factor,
-                          1e-300, self.XYn, self.b, *self.blas)
-        self.grad_valid = False
-
-    def _solve(self) -> float | None:
-        self.valid = False
-        # _forward() left the upper triangle of the C-ordered G (= the lower triangle of its
-        # Fortran view, which LAPACK reads) with the ridge on the diagonal, and b = Phi^T Y;
-        # one kernel: LAPACK dposv (Cholesky factor and solve in one call, in place on G and
-        # on the consequents), outputs, residual and the premise gradient
-        info, sse = _nbk.solve_and_outputs(
-            _nbk.DPOSV, self.lints, self.lchar, self.G, self.b, self.no_theta, self.cons,
-            self.W, self.xtT, self.YT, self.z, self.inv_s2, self.rule_mf, self.mfs_a, self.y,
-            self.err, self.grad, *self.work, *self.oblas)
-        if info != 0:
-            return None
-        rmse = math.sqrt(sse / self.err.size)
-        if not math.isfinite(rmse):
-            return None
-        self.grad_valid = self.valid = True
-        return rmse
-
-    # MKL runs single-threaded inside the kernels, so that results do not depend on the
-    # thread count (a thread-local setting, restored afterwards)
-    def forward(self) -> None:
-        local = _nbk.MKL_SET_LOCAL_THREADS
-        prev = local(1) if local is not None else None
-        try:
-            self._forward()
-        finally:
-            if local is not None:
-                local(prev)
-
-    def solve(self) -> float | None:
-        local = _nbk.MKL_SET_LOCAL_THREADS
-        prev = local(1) if local is not None else None
-        try:
-            return self._solve()
-        finally:
-            if local is not None:
-                local(prev)
-
-    def forward_solve(self) -> float | None:
-        local = _nbk.MKL_SET_LOCAL_THREADS
-        prev = local(1) if local is not None else None
-        try:
-            self._forward()
-            return self._solve()
-        finally:
-            if local is not None:
-                local(prev)
-
-    def gram(self) -> np.ndarray:
-        _nbk.assemble_gram(self.H, self.gidx, self.G, 1.0, 0.0, True)
-        return self.G
-
-    def outputs(self, refresh: bool = True) -> float:
-        local = _nbk.MKL_SET_LOCAL_THREADS
-        prev = local(1) if local is not None else None
-        try:
-            sse = _nbk.outputs_and_gradient(
-                self.no_theta, self.cons, self.W, self.xtT, self.YT, self.z, self.inv_s2,
-                self.rule_mf, self.mfs_a, self.y, self.err, self.grad, True, *self.work,
-                *self.oblas)
-        finally:
-            if local is not None:
-                local(prev)
-        self.grad_valid = True
-        return math.sqrt(sse / self.err.size)
-
-    def gradient(self) -> np.ndarray:
-        if not self.grad_valid:
-            self.outputs()
-        return self.grad
-
-
 class HybridTrainer:
     """Full-batch hybrid learning (LSE consequents + one premise gradient step per epoch).
 
@@ -667,11 +111,11 @@ class HybridTrainer:
     keep_best: remember the state of lowest training RMSE (MATLAB returns that FIS).
     """
 
-    #: use the NumPy epoch (:class:`_FastEpoch`) where it applies; the tests switch it off to
-    #: compare against the torch implementation
+    #: use the fast path (:mod:`gearnet.models.hybrid_fast`) where it applies; the tests switch
+    #: it off to run the torch reference
     _fast_enabled = True
-    #: run the grid epoch through the compiled kernels (:class:`_NumbaGridEpoch`) when numba is
-    #: importable; the tests switch it off to compare against the NumPy epoch
+    #: run full grid rule bases through the compiled kernels (:class:`NumbaGridEpoch`) when numba
+    #: is importable; switched off, they run the general NumPy workspace (:class:`FastEpoch`)
     _numba_enabled = True
 
     def __init__(
@@ -708,7 +152,7 @@ class HybridTrainer:
         self.best_state: dict[str, torch.Tensor] | None = None
         self._cache: tuple | None = None
         self._xt = _OneSlot(None, None)
-        self._ws: _FastEpoch | None = None
+        self._ws: FastEpoch | None = None
         self._ws_versions: tuple = ()
         self._upd: np.ndarray | None = None
         self._adam_views: tuple | None = None
@@ -739,8 +183,8 @@ class HybridTrainer:
         p = self.layer._parameters
         return (p["centres"]._version, p["log_sigma"]._version, p["consequents"]._version)
 
-    def _fast_for(self, X: torch.Tensor, Y: torch.Tensor) -> _FastEpoch | None:
-        """The NumPy workspace for ``(X, Y)``, or None where the torch path is needed (not
+    def _fast_for(self, X: torch.Tensor, Y: torch.Tensor) -> FastEpoch | None:
+        """The fast workspace for ``(X, Y)``, or None where the torch path is needed (not
         float64 on the CPU, or ridge 0, which is solved rank-revealing)."""
         if not self._fast_enabled:
             return None
@@ -765,12 +209,12 @@ class HybridTrainer:
         ws.valid = False
         return ws
 
-    def _new_workspace(self, L: ANFISLayer, X: torch.Tensor, Y: torch.Tensor) -> _FastEpoch:
+    def _new_workspace(self, L: ANFISLayer, X: torch.Tensor, Y: torch.Tensor) -> FastEpoch:
         if self._numba_enabled and _nbk is not None and _is_full_grid(L):
-            return _NumbaGridEpoch(L, X, Y, self._effective_ridge())
-        return _FastEpoch(L, X, Y, self._effective_ridge())
+            return NumbaGridEpoch(L, X, Y, self._effective_ridge())
+        return FastEpoch(L, X, Y, self._effective_ridge())
 
-    def _fast_solve(self, ws: _FastEpoch, X: torch.Tensor, Y: torch.Tensor) -> float:
+    def _fast_solve(self, ws: FastEpoch, X: torch.Tensor, Y: torch.Tensor) -> float:
         self._check_determined(ws.B, ws.P)
         rmse = ws.forward_solve()
         if rmse is None:  # Cholesky failed or gave a non-finite fit: the rank-revealing path
@@ -782,7 +226,7 @@ class HybridTrainer:
         self._ws_versions = self._versions()
         return rmse
 
-    def _fast_gradient(self, ws: _FastEpoch) -> np.ndarray:
+    def _fast_gradient(self, ws: FastEpoch) -> np.ndarray:
         if not (ws.valid and self._ws_versions == self._versions()):
             ws.forward()  # premises or consequents were changed from outside since the solve
             ws.outputs()
@@ -790,18 +234,15 @@ class HybridTrainer:
             self._ws_versions = self._versions()
         return ws.gradient()
 
-    def _fast_update(self, ws: _FastEpoch, g: np.ndarray) -> None:
+    def _fast_update(self, ws: FastEpoch, g: np.ndarray) -> None:
         """Premise step from the flat gradient ``g`` (NumPy, in place on the parameters)."""
-        if isinstance(ws, _NumbaGridEpoch):
+        if isinstance(ws, NumbaGridEpoch):
             if self.step_rule == "matlab":
-                _nbk.premise_update_normalised(ws.c, ws.ls, g, self.rule.step)
+                ws.premise_update_normalised(g, self.rule.step)
             else:
                 m, v = self._adam_np(g)
                 self._adam_t += 1
-                t = self._adam_t
-                _nbk.premise_update_adam(ws.c, ws.ls, g, m, v, self.lr, 0.9, 0.999, 1e-8,
-                                         1.0 - 0.9**t, 1.0 - 0.999**t)
-            ws.valid = False
+                ws.premise_update_adam(g, m, v, self.lr, self._adam_t)
             return
         if self._upd is None or self._upd.shape != g.shape:
             self._upd = np.empty_like(g)
