@@ -28,13 +28,25 @@ an HDF5 filter ("not suitable for filters"); they, and a chunk zeroed together w
 checksum (Fletcher-32 of zeros is zero), are caught by the content hash.  The reader checks the
 metadata hashes on every open and the ``signals`` hash on open up to :data:`VERIFY_ON_OPEN_BYTES`
 (above it, on request: ``SignalStore(path, verify=True)`` or :meth:`SignalStore.verify`).
-Stores written before these checks existed have no ``content_sha256`` and are read unchecked.
+The attributes are covered too: ``attrs_sha256`` holds the SHA-256 of every other attribute
+(JSON ``{attribute: hex}``), checked on every open, so an edited ``fs_hz``, ``class_names`` or
+``segment_samples`` is refused naming the attribute.  On open the attributes are also checked
+against the data (:meth:`SignalStore._check_consistency`): one class name per label, one channel
+name per channel, ``segment_samples`` equal to the segment length, every column as long as
+``signals``.  Stores written before these checks existed have no ``content_sha256`` (or no
+``attrs_sha256``) and are read without that hash.
+
+A full disk (or a file-size limit) while writing gives one line naming the store: the writer
+checks the free space before each block (:func:`gearnet.utils.atomic.check_free_space`), and if
+HDF5 still fails, the temporary file is discarded without letting HDF5 flush into the full disk
+(its descriptor is pointed at ``/dev/null`` first; a plain close crashed the interpreter).
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
+import math
 import os
 import pathlib
 from collections.abc import Sequence
@@ -44,7 +56,16 @@ import h5py
 import numpy as np
 
 from gearnet import __version__
-from gearnet.utils.atomic import check_output, commit, remove_stale_temporaries, temporary_path
+from gearnet.utils.atomic import (
+    OutOfSpaceError,
+    check_free_space,
+    check_output,
+    commit,
+    discard_h5,
+    remove_stale_temporaries,
+    temporary_path,
+    write_failure,
+)
 from gearnet.utils.interrupts import raise_if_terminated
 
 _STR = h5py.string_dtype(encoding="utf-8")
@@ -61,6 +82,7 @@ META_FIELDS: dict[str, Any] = {
 }
 REQUIRED_ATTRS = ("fs_hz", "class_names", "channel_names", "segment_samples")
 HASH_ATTR = "content_sha256"
+ATTRS_HASH_ATTR = "attrs_sha256"
 #: Up to this many bytes of ``signals``, opening a store verifies their content hash (33 MB:
 #: 0.17 s instead of 0.015 s on the 2-core development machine); larger stores verify on
 #: request (``verify=True``).
@@ -70,6 +92,21 @@ _HASH_BLOCK_BYTES = 32 * 2**20
 
 class StoreError(ValueError):
     """A store file that cannot be used: not HDF5, truncated, or damaged since it was written."""
+
+
+def _attr_digests(attrs) -> dict[str, str]:
+    """``{name: sha256}`` of every attribute but the two hash attributes, from the values as read
+    back by h5py (type and value, so 2560 and 2560.0 differ)."""
+    out = {}
+    for key in sorted(attrs):
+        if key in (HASH_ATTR, ATTRS_HASH_ATTR):
+            continue
+        v = _decode(attrs[key])
+        if isinstance(v, np.ndarray):
+            v = v.tolist()
+        text = json.dumps([type(v).__name__, float.hex(v) if isinstance(v, float) else v], default=str)
+        out[key] = hashlib.sha256(text.encode("utf-8")).hexdigest()
+    return out
 
 
 def _hash_update(h, values: np.ndarray, dtype) -> None:
@@ -110,6 +147,7 @@ class SignalStoreWriter:
         chunk_segments: int = 64,
     ) -> None:
         self.path = check_output(path, overwrite=overwrite, what="signal store")
+        self.overwrite = bool(overwrite)
         if not np.isfinite(fs_hz) or fs_hz <= 0:
             raise ValueError(f"fs_hz must be a positive finite number, got {fs_hz!r}")
         if int(segment_samples) < 1:
@@ -141,7 +179,10 @@ class SignalStoreWriter:
         f.attrs["gearnet_version"] = __version__
         self.set_attrs(**(attrs or {}))
         chunk = (max(1, int(chunk_segments)), self.n_channels, self.segment_samples)
-        f.create_dataset(
+        # the handles stay open while writing: a handle freed after each block flushed its chunk
+        # cache in a finaliser, where a full disk's error is printed and lost instead of raised
+        self._ds = {}
+        self._ds["signals"] = f.create_dataset(
             "signals",
             shape=(0, self.n_channels, self.segment_samples),
             maxshape=(None, self.n_channels, self.segment_samples),
@@ -151,8 +192,8 @@ class SignalStoreWriter:
         )
         for name, dtype in META_FIELDS.items():
             # HDF5 refuses filters on variable-length strings; the content hash covers them
-            f.create_dataset(name, shape=(0,), maxshape=(None,), dtype=dtype, chunks=(4096,),
-                             fletcher32=dtype is not _STR)
+            self._ds[name] = f.create_dataset(name, shape=(0,), maxshape=(None,), dtype=dtype,
+                                              chunks=(4096,), fletcher32=dtype is not _STR)
         self._hashes = {name: hashlib.sha256() for name in ("signals", *META_FIELDS)}
         self.n_segments = 0
 
@@ -207,20 +248,35 @@ class SignalStoreWriter:
         labels = np.broadcast_to(np.asarray(label), (n,))
         if labels.min() < 0 or labels.max() >= self.n_classes:
             raise ValueError(f"label must be in [0, {self.n_classes - 1}], got {np.unique(labels)}")
-        f = self._file
+        ds = self._ds
         start = self.n_segments
         x32 = x.astype(np.float32, copy=False)
-        f["signals"].resize(start + n, axis=0)
-        f["signals"][start:] = x32
-        self._hashes["signals"].update(np.ascontiguousarray(x32, dtype="<f4").tobytes())
-        for name, value in columns.items():
-            dtype = META_FIELDS[name]
-            arr = np.asarray(value, dtype=object if dtype is _STR else dtype)
-            arr = np.broadcast_to(arr, (n,))
-            f[name].resize(start + n, axis=0)
-            f[name][start:] = arr
-            _hash_update(self._hashes[name], arr, dtype)
+        # a block that cannot fit: refused before HDF5 meets the full disk (metadata ~100 B/segment)
+        self._check_space(x32.nbytes + 128 * n)
+        try:
+            ds["signals"].resize(start + n, axis=0)
+            ds["signals"][start:] = x32
+            self._hashes["signals"].update(np.ascontiguousarray(x32, dtype="<f4").tobytes())
+            for name, value in columns.items():
+                dtype = META_FIELDS[name]
+                arr = np.asarray(value, dtype=object if dtype is _STR else dtype)
+                arr = np.broadcast_to(arr, (n,))
+                ds[name].resize(start + n, axis=0)
+                ds[name][start:] = arr
+                _hash_update(self._hashes[name], arr, dtype)
+        except (OSError, RuntimeError) as exc:  # h5py raises either for a failed write
+            self.abort()
+            raise write_failure(f"signal store {self.path}", exc, f"{start} segments") from None
         self.n_segments += n
+
+    def _check_space(self, n_bytes: int) -> None:
+        """Refuse a block that does not fit the free space (the temporary file is discarded)."""
+        try:
+            check_free_space(self.path, 1.05 * n_bytes + 2**20, what="signal store",
+                             written=self.tmp_path.stat().st_size)
+        except OutOfSpaceError:
+            self.abort()
+            raise
 
     def close(self) -> pathlib.Path:
         """Finish the file and rename it to its final name."""
@@ -231,27 +287,30 @@ class SignalStoreWriter:
         except BaseException:
             self.abort()
             raise
-        self._file.attrs["n_segments"] = self.n_segments
-        self._file.attrs[HASH_ATTR] = json.dumps({k: h.hexdigest() for k, h in self._hashes.items()})
         try:
+            self._file.attrs["n_segments"] = self.n_segments
+            self._file.attrs[HASH_ATTR] = json.dumps({k: h.hexdigest() for k, h in self._hashes.items()})
+            self._file.attrs[ATTRS_HASH_ATTR] = json.dumps(_attr_digests(self._file.attrs))
+            self._file.flush()  # a full disk fails here, while the file can still be discarded
+            self._ds = {}
             self._file.close()
+        except (OSError, RuntimeError) as exc:
+            self.abort()
+            raise write_failure(f"signal store {self.path}", exc, f"{self.n_segments} segments") from None
         except BaseException:
-            self.tmp_path.unlink(missing_ok=True)
-            self._closed = True
+            self.abort()
             raise
         self._closed = True
-        commit(self.tmp_path, self.path)  # removes the temporary file if the rename fails
+        # exclusive without overwrite: of two writers of one new store, one wins, the other is told
+        commit(self.tmp_path, self.path, overwrite=self.overwrite, what="signal store")
         return self.path
 
     def abort(self) -> None:
-        """Discard the partial file (the final name is never touched)."""
+        """Discard the partial file (the final name is never touched; see :func:`discard_h5`)."""
         if self._closed:
             return
-        try:
-            self._file.close()
-        finally:
-            self._closed = True
-            self.tmp_path.unlink(missing_ok=True)
+        self._closed = True
+        discard_h5(self._file, self.tmp_path, self.__dict__.pop("_ds", None))
 
     def __enter__(self) -> SignalStoreWriter:
         return self
@@ -287,21 +346,86 @@ class SignalStore:
         if missing:
             raise ValueError(f"{self.path} is not a gearnet signal store: missing {missing}")
         self.attrs: dict[str, Any] = {k: _decode(v) for k, v in f.attrs.items()}
-        self.fs_hz = float(self.attrs["fs_hz"])
-        self.class_names: list[str] = json.loads(self.attrs["class_names"])
-        self.channel_names: list[str] = json.loads(self.attrs["channel_names"])
-        self.segment_samples = int(self.attrs["segment_samples"])
-        self.n_segments = int(f["signals"].shape[0])
         self._meta_cache: dict[str, np.ndarray] = {}
-        big = f["signals"].size * 4 > VERIFY_ON_OPEN_BYTES
         try:
+            self._check_attrs(f)
+            self.fs_hz = _positive(self.attrs["fs_hz"], f"signal store {self.path}: attribute fs_hz",
+                                   "a sampling rate in Hz")
+            self.class_names: list[str] = self._names("class_names")
+            self.channel_names: list[str] = self._names("channel_names")
+            self.segment_samples = int(_positive(self.attrs["segment_samples"], f"signal store {self.path}: "
+                                                 "attribute segment_samples", "a whole number of samples",
+                                                 integer=True))
+            self.n_segments = int(f["signals"].shape[0])
+            big = f["signals"].size * 4 > VERIFY_ON_OPEN_BYTES
             if self.attrs.get("n_segments") is not None and int(self.attrs["n_segments"]) != self.n_segments:
                 raise StoreError(f"signal store {self.path} is damaged: {self.n_segments} segments, but "
                                  f"{self.attrs['n_segments']} were written")
             self.verify(signals=not big if verify is None else bool(verify))
+            self._check_consistency(f)
         except StoreError:
             self.close()
             raise
+
+    def _check_attrs(self, f) -> None:
+        """The attributes against their hashes (``attrs_sha256``), naming the first that differs."""
+        stored = self.attrs.get(ATTRS_HASH_ATTR)
+        if stored is None:
+            return
+        expected = self._json(ATTRS_HASH_ATTR, dict)
+        actual = _attr_digests(f.attrs)
+        for name in sorted(set(expected) | set(actual)):
+            if expected.get(name) != actual.get(name):
+                what = ("was removed" if name not in actual else "was added" if name not in expected
+                        else f"differs from the value it was written with (now {self.attrs[name]!r})")
+                raise StoreError(f"signal store {self.path} is damaged or was edited: attribute {name!r} "
+                                 f"{what} ({ATTRS_HASH_ATTR} mismatch); regenerate or re-import the file")
+
+    def _json(self, name: str, kind: type):
+        """Attribute ``name`` parsed as JSON of type ``kind``; a StoreError naming it otherwise."""
+        text = self.attrs.get(name)
+        try:
+            value = json.loads(text) if isinstance(text, str) else text
+        except json.JSONDecodeError as exc:
+            raise StoreError(f"signal store {self.path}: attribute {name} is not valid JSON ({exc.msg} at "
+                             f"character {exc.pos}): {str(text)[:60]!r}") from None
+        if not isinstance(value, kind):
+            raise StoreError(f"signal store {self.path}: attribute {name} holds {type(value).__name__} "
+                             f"{str(value)[:60]!r}; expected a JSON {kind.__name__}")
+        return value
+
+    def _names(self, name: str) -> list[str]:
+        names = self._json(name, list)
+        if not names or not all(isinstance(n, str) and n for n in names):
+            raise StoreError(f"signal store {self.path}: attribute {name} = {names!r}; expected a list "
+                             "of non-empty strings")
+        twice = sorted({n for n in names if names.count(n) > 1})
+        if twice:
+            raise StoreError(f"signal store {self.path}: attribute {name} names {twice} more than once "
+                             f"({names}); every name must be distinct")
+        return names
+
+    def _check_consistency(self, f) -> None:
+        """Shapes and names against each other: one name per channel and per label, one length."""
+        shape = f["signals"].shape
+        where = f"signal store {self.path}"
+        if len(shape) != 3:
+            raise StoreError(f"{where}: signals have shape {list(shape)}; expected [segments, channels, samples]")
+        if shape[1] != len(self.channel_names):
+            raise StoreError(f"{where}: {shape[1]} channel(s) in signals but channel_names lists "
+                             f"{len(self.channel_names)} ({self.channel_names})")
+        if shape[2] != self.segment_samples:
+            raise StoreError(f"{where}: segments of {shape[2]} samples, but attribute segment_samples "
+                             f"says {self.segment_samples}")
+        for name in META_FIELDS:
+            if name in f and f[name].shape != (shape[0],):
+                raise StoreError(f"{where}: column {name!r} has shape {list(f[name].shape)}; expected "
+                                 f"[{shape[0]}] (one value per segment)")
+        labels = self.meta("label")
+        if labels.size and (labels.min() < 0 or labels.max() >= len(self.class_names)):
+            bad = sorted(set(np.unique(labels).tolist()) - set(range(len(self.class_names))))
+            raise StoreError(f"{where}: labels {bad} have no class name: class_names lists "
+                             f"{len(self.class_names)} ({self.class_names}) for labels 0..{len(self.class_names) - 1}")
 
     # -- integrity ---------------------------------------------------------------------------
     def verify(self, signals: bool = True) -> bool:
@@ -314,7 +438,7 @@ class SignalStore:
         stored = self.attrs.get(HASH_ATTR)
         if stored is None:
             return False
-        expected = json.loads(stored)
+        expected = self._json(HASH_ATTR, dict)
         f = self._open()
         for name, digest in expected.items():
             if name == "signals" and not signals:
@@ -445,6 +569,17 @@ def _h5_reason(exc: OSError) -> str:
     if "(" in text and text.endswith(")"):
         text = text[text.index("(") + 1 : -1]
     return text
+
+
+def _positive(value: Any, what: str, expected: str, integer: bool = False) -> float:
+    """``value`` as a positive finite number (a whole one with ``integer``), else a StoreError."""
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        number = math.nan
+    if not (math.isfinite(number) and number > 0) or (integer and number != int(number)):
+        raise StoreError(f"{what} = {value!r}; expected a positive number ({expected})")
+    return number
 
 
 def _decode(value: Any) -> Any:

@@ -66,6 +66,9 @@ def run(args) -> int:
     def on_skip(path, exc):
         print(f"gearnet import: skipped {path}: {exc}", file=sys.stderr)
 
+    def on_warning(message):
+        print(f"gearnet import: warning: {message}", file=sys.stderr)
+
     path = import_recordings(
         args.files,
         args.out,
@@ -84,6 +87,7 @@ def run(args) -> int:
         skip_bad=args.skip_bad,
         overwrite=args.overwrite,
         on_skip=on_skip,
+        on_warning=on_warning,
     )
     with SignalStore(path) as store:
         n_files = len(set(store.meta("source")))

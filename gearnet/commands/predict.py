@@ -82,10 +82,14 @@ def match_channels(signals: np.ndarray, names: list[str], pipeline, path) -> np.
             return signals
         if pipeline.channel_indices is not None and len(names) == len(store):
             return signals[:, pipeline.channel_indices]
+    from gearnet.io.readers import transposed_hint
+
     expect = f"{len(want)} channels {want}"
     if store != want:
         expect += f" (or {len(store)} columns {store} as in the training store)"
-    raise ValueError(f"{path}: {len(names)} columns {names}; the checkpoint expects {expect}")
+    shown = names if len(names) <= 8 else [*names[:6], f"... {len(names) - 6} more"]
+    raise ValueError(f"{path}: {len(names)} columns {shown}; the checkpoint expects {expect}"
+                     + transposed_hint(signals))
 
 
 def predict_recording(pipeline, path, *, fs_hz: float | None = None, overlap: float = 0.0,

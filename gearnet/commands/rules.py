@@ -18,17 +18,17 @@ def add_parser(subparsers) -> None:
 
 
 def run(args) -> int:
-    from gearnet.deploy.checkpoints import safe_load_checkpoint
+    from gearnet.deploy.checkpoints import RULES_KEYS, load_checkpoint_payload
     from gearnet.models.rules_text import format_rules
 
-    path = pathlib.Path(args.checkpoint)
-    ckpt = safe_load_checkpoint(path)  # weights_only with an allow-list: never runs code from the file
-    if not isinstance(ckpt, dict) or "gearnet" not in ckpt:
-        raise ValueError(f"checkpoint: {path} has no 'gearnet' entry (not a gearnet ANFIS checkpoint)")
-    if "anfis" not in ckpt["gearnet"]:
-        model = (ckpt["gearnet"].get("sklearn") or {}).get("class", "non-ANFIS")
-        raise ValueError(f"checkpoint: {path} holds a {model} model; rules exist for ANFIS checkpoints only")
     if args.max_rules is not None and args.max_rules < 1:
         raise ValueError(f"--max-rules: got {args.max_rules}; expected >= 1")
-    print(format_rules(ckpt["gearnet"], max_rules=args.max_rules))
+    path = pathlib.Path(args.checkpoint)
+    # weights_only with an allow-list (never runs code from the file), then the metadata checked
+    # as for predict and export
+    payload = load_checkpoint_payload(path, RULES_KEYS)
+    if "anfis" not in payload:
+        model = (payload.get("sklearn") or {}).get("class", "non-ANFIS")
+        raise ValueError(f"checkpoint: {path} holds a {model} model; rules exist for ANFIS checkpoints only")
+    print(format_rules(payload, max_rules=args.max_rules))
     return 0

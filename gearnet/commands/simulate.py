@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import os
 import pathlib
 import sys
 import time
@@ -44,17 +43,13 @@ def run(args) -> int:
         raise
     if cfg.data.get("kind") != "simulated":
         raise ValueError(f"data.kind = {cfg.data.get('kind')!r}: gearnet simulate needs data=simulated")
-    out = pathlib.Path(args.out if args.out is not None else cfg.data.path)
-    if out.exists() and not args.overwrite:
-        raise FileExistsError(f"{out} already exists; pass --overwrite to replace it")
-    if out.exists() and out.is_dir():
-        raise ValueError(f"--out {out} is a directory: expected a .h5 file path")
-    probe = out.parent
-    while not probe.exists():
-        probe = probe.parent
-    if not os.access(probe, os.W_OK):
-        raise ValueError(f"--out {out}: folder {probe} is not writable")
+    from gearnet.utils.atomic import check_output
     from gearnet.utils.interrupts import Terminated, exit_on_termination
+
+    # exists (without --overwrite), a folder, unwritable: refused before any work; the store is
+    # committed exclusively at the end, so a second writer started meanwhile cannot replace it
+    out = check_output(args.out if args.out is not None else cfg.data.path, overwrite=args.overwrite,
+                       what="--out")
 
     t0 = time.perf_counter()
     try:
@@ -71,11 +66,18 @@ def run(args) -> int:
         n = len(store)
         print(f"wrote {out}: {n} segments x {store.segment_samples} samples at "
               f"{store.fs_hz:g} Hz, classes {store.class_names} "
-              f"({wall:.1f} s, {n / wall:.0f} segments/s)", file=sys.stderr)
+              f"({rate_text(n, wall)})", file=sys.stderr)
         if args.plot is not None:
             plot_classes(store, args.plot)
             print(f"wrote {args.plot}", file=sys.stderr)
     return 0
+
+
+def rate_text(n_segments: int, wall_s: float) -> str:
+    """``"339.7 s, 0.353 segments/s"``: three significant digits, so a slow first run (the solver
+    compiled once) does not read "0 segments/s"."""
+    rate = n_segments / wall_s if wall_s > 0 else float("inf")
+    return f"{wall_s:.1f} s, {rate:.3g} segments/s"
 
 
 def plot_classes(store, path: pathlib.Path) -> None:

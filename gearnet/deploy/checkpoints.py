@@ -17,10 +17,13 @@ was expected.
 
 from __future__ import annotations
 
+import math
 import os
 import pathlib
 import re
 from typing import Any
+
+import numpy as np
 
 EXPECTED = "expected a PyTorch checkpoint (.ckpt) written by gearnet's train.py"
 
@@ -133,14 +136,29 @@ def _unsafe_globals(path: pathlib.Path) -> list[str]:
 
 
 def _reason(exc: BaseException) -> str:
-    """One line out of torch's (often multi-paragraph) load error."""
+    """One line out of torch's (often multi-paragraph) load error: the error itself, in whole
+    sentences, without torch's advice to allow-list globals or to load with ``weights_only=False``
+    (which would run code from the file)."""
     text = str(exc).strip()
     marker = "WeightsUnpickler error:"
     if marker in text:  # the useful part follows this marker, after a paragraph of advice
         detail = " ".join(text.split(marker, 1)[1].strip().split("\n\n")[0].split())
-        return f"not a pickle the restricted loader can read: {detail[:160] or 'no detail'}"
-    first = text.splitlines()[0] if text else ""
-    return f"{type(exc).__name__}: {first[:160]}" if first else type(exc).__name__
+        return f"not a pickle the restricted loader can read: {_sentences(detail) or 'no detail'}"
+    first = " ".join(text.split("\n\n")[0].split()) if text else ""
+    return f"{type(exc).__name__}: {_sentences(first)}" if first else type(exc).__name__
+
+
+_ADVICE = ("add_safe_globals", "safe_globals(", "weights_only", "allowlist", "trusted source",
+           "Re-running", "Please file an issue", "Check the documentation")
+
+
+def _sentences(text: str, limit: int = 400) -> str:
+    """``text`` without torch's advice sentences, at most ``limit`` characters, cut between words."""
+    parts = [p for p in re.split(r"(?<=[.!?])\s+", text) if p and not any(a in p for a in _ADVICE)]
+    out = " ".join(parts) if parts else text
+    if len(out) > limit:
+        out = out[:limit].rsplit(" ", 1)[0] + " ..."
+    return out
 
 
 # -- the gearnet payload of a checkpoint ------------------------------------------------------
@@ -155,10 +173,13 @@ REQUIRED_KEYS = (  # plus one model entry of MODEL_KEYS
 )
 #: the model entry of a payload: an ANFIS layer dict, or a skops-serialised scikit-learn model
 MODEL_KEYS = ("anfis", "sklearn")
+#: what ``gearnet rules`` needs: the layer (names, scaling and classes are used where present)
+RULES_KEYS: tuple[str, ...] = ()
 
 
-def load_checkpoint_payload(path: str | os.PathLike) -> dict[str, Any]:
-    """The ``checkpoint["gearnet"]`` dict of a checkpoint file, checked for the keys inference needs.
+def load_checkpoint_payload(path: str | os.PathLike, required: tuple[str, ...] = REQUIRED_KEYS) -> dict[str, Any]:
+    """The ``checkpoint["gearnet"]`` dict of a checkpoint file, checked by :func:`validate_payload`
+    (``required``: the keys it must hold; predict and export need all of :data:`REQUIRED_KEYS`).
 
     The file is read by :func:`safe_load_checkpoint` (``torch.load`` with
     ``weights_only=True`` and a fixed allow-list; never a full unpickle).
@@ -169,11 +190,228 @@ def load_checkpoint_payload(path: str | os.PathLike) -> dict[str, Any]:
         raise ValueError(
             f"checkpoint {path} has no 'gearnet' entry (expected an ANFIS checkpoint written by train.py)"
         )
-    payload = dict(ckpt["gearnet"])
-    missing = [k for k in REQUIRED_KEYS if k not in payload]
+    return validate_payload(ckpt["gearnet"], f"checkpoint {path}", required)
+
+
+# -- validation: every field inference reads, checked once, here (predict, export, rules) -----------
+def _fail(source: str, key: str, value: Any, expected: str) -> ValueError:
+    text = repr(value)
+    return ValueError(f"{source}: '{key}' = {text[:80] + ('...' if len(text) > 80 else '')}; expected {expected}")
+
+
+def _names(source: str, payload: dict, key: str, min_len: int = 1) -> list[str]:
+    value = payload.get(key)
+    if (not isinstance(value, (list, tuple)) or len(value) < min_len
+            or not all(isinstance(v, str) and v for v in value)):
+        raise _fail(source, key, value, f"a list of at least {min_len} non-empty strings")
+    twice = sorted({v for v in value if list(value).count(v) > 1})
+    if twice:
+        raise _fail(source, key, value, f"distinct names ({twice} appear more than once)")
+    return list(value)
+
+
+def _number(source: str, payload: dict, key: str, *, integer: bool = False, optional: bool = False):
+    value = payload.get(key)
+    if value is None and optional:
+        return None
+    ok = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
+    if ok and integer:
+        ok = isinstance(value, (int, np.integer))
+    if not ok or not math.isfinite(float(value)) or float(value) <= 0:
+        raise _fail(source, key, value, "a positive whole number" if integer else "a positive finite number")
+    return int(value) if integer else float(value)
+
+
+def _vector(source: str, payload: dict, key: str, n: int, *, positive: bool = False) -> np.ndarray:
+    value = payload.get(key)
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise _fail(source, key, value, f"{n} numbers") from None
+    if arr.shape != (n,) or not np.isfinite(arr).all() or (positive and not (arr > 0).all()):
+        raise _fail(source, key, value, f"{n} finite numbers" + (" > 0" if positive else ""))
+    return arr
+
+
+def _mask(source: str, payload: dict, n_channels: int, n_per: int, feature_set: str) -> list[list[int]]:
+    """The (channel, feature) pairs: integers (a 5.7 was truncated to 5), in range (a -1 wrapped
+    to the last feature), distinct."""
+    value = payload.get("mask")
+    rows = list(value) if isinstance(value, (list, tuple)) else None
+    if not rows or not all(isinstance(r, (list, tuple)) and len(r) == 2 for r in rows):
+        raise _fail(source, "mask", value, "a non-empty list of [channel, feature] index pairs")
+    for r in rows:
+        if not all(isinstance(v, (int, np.integer)) and not isinstance(v, bool) for v in r):
+            raise _fail(source, "mask", value, f"integer indices (found {list(r)!r})")
+        c, j = int(r[0]), int(r[1])
+        if not (0 <= c < n_channels and 0 <= j < n_per):
+            raise _fail(source, "mask", value, f"channel indices in [0, {n_channels - 1}] and feature indices in "
+                        f"[0, {n_per - 1}] (features.set={feature_set}); found [{c}, {j}]")
+    pairs = [(int(c), int(j)) for c, j in rows]
+    if len(set(pairs)) != len(pairs):
+        raise _fail(source, "mask", value, "each [channel, feature] pair once")
+    return [list(p) for p in pairs]
+
+
+def _finite_state(source: str, entry: str, state: dict) -> None:
+    import torch
+
+    for name, t in state.items():
+        if torch.is_tensor(t) and t.is_floating_point() and not bool(torch.isfinite(t).all()):
+            n_bad = int((~torch.isfinite(t)).sum())
+            raise ValueError(f"{source}: the {entry} parameter {name!r} holds {n_bad} non-finite value(s) "
+                             "(NaN/inf): the model cannot predict; retrain or use another checkpoint")
+
+
+def validate_payload(payload: Any, source: str = "checkpoint",
+                     required: tuple[str, ...] = REQUIRED_KEYS) -> dict[str, Any]:
+    """Check the ``"gearnet"`` entry of a checkpoint against itself before anything uses it.
+
+    Types, ranges and lengths of every field inference reads (channels and class names distinct,
+    mask indices integer and in range, feature names matching the mask, finite scaling, training
+    statistics and model parameters, known indicator settings, a shaft speed the recording can
+    resolve, ...).  ``required``: the keys that must be there (``gearnet rules`` needs fewer than
+    predict and export); the others are checked where present.  Raises one ``ValueError`` naming
+    ``source`` and the key; returns a copy.
+    """
+    from gearnet.features.feature_sets import FEATURE_SETS, feature_names
+
+    if not isinstance(payload, dict):
+        raise ValueError(f"{source}: the 'gearnet' entry is a {type(payload).__name__}; expected a dict of "
+                         "inference metadata written by train.py")
+    payload = dict(payload)
+    missing = [k for k in required if k not in payload]
     if missing:
-        raise ValueError(f"checkpoint {path}: 'gearnet' entry lacks {missing}")
+        raise ValueError(f"{source}: 'gearnet' entry lacks {missing}")
+    models = [k for k in MODEL_KEYS if k in payload]
+    if len(models) != 1:
+        raise ValueError(f"{source}: the payload holds {len(models)} model entries {models}; expected one of "
+                         f"{list(MODEL_KEYS)}")
+    has = payload.__contains__
+    channels = _names(source, payload, "channels") if has("channels") else None
+    classes = _names(source, payload, "class_names", min_len=2) if has("class_names") else None
+    fs_hz = _number(source, payload, "fs_hz") if has("fs_hz") else None
+    if has("segment_samples"):
+        _number(source, payload, "segment_samples", integer=True)
+    feature_set = payload.get("feature_set") or "paper"
+    if feature_set not in FEATURE_SETS:
+        raise _fail(source, "feature_set", feature_set, f"one of {list(FEATURE_SETS)}")
+    mode = payload.get("output_mode") or "classification"
+    if mode not in ("classification", "regression"):
+        raise _fail(source, "output_mode", mode, "'classification' or 'regression'")
+    n_in = None
+    if has("mask"):
+        if channels is None:
+            raise ValueError(f"{source}: 'gearnet' entry has a mask but no 'channels'")
+        per = feature_names(feature_set)
+        mask = _mask(source, payload, len(channels), len(per), feature_set)
+        n_in = len(mask)
+        want = [f"{channels[c]}:{per[j]}" if len(channels) > 1 else per[j] for c, j in mask]
+        names = payload.get("feature_names")
+        if names and list(names) != want:  # an empty list: names unknown (older checkpoints)
+            raise _fail(source, "feature_names", names, f"the {n_in} names of the mask's features {want}")
+    if "anfis" in payload:
+        n_out = None if classes is None else len(classes) if mode == "classification" else 1
+        n_in = _check_anfis(source, payload["anfis"], n_in, n_out)
+    _check_features(source, payload, n_in)
+    _check_settings(source, payload, feature_set, fs_hz)
+    if mode == "regression" and classes is not None:
+        from gearnet.models.targets import check_codes
+
+        try:
+            check_codes(payload.get("class_codes"), len(classes))
+        except (TypeError, ValueError) as exc:
+            raise _fail(source, "class_codes", payload.get("class_codes"), f"one code per class ({exc})") from None
+    indices, stored = payload.get("channel_indices"), payload.get("store_channels")
+    if stored:
+        stored = _names(source, payload, "store_channels")
+    if indices is not None and channels is not None:
+        n_cols = len(stored) if stored else None
+        if (not isinstance(indices, (list, tuple)) or len(indices) != len(channels)
+                or not all(isinstance(i, (int, np.integer)) and not isinstance(i, bool) and i >= 0
+                           and (n_cols is None or i < n_cols) for i in indices)):
+            raise _fail(source, "channel_indices", indices, f"{len(channels)} column indices "
+                        + (f"in [0, {n_cols - 1}]" if n_cols else ">= 0"))
     return payload
+
+
+def _check_features(source: str, payload: dict, n_in: int | None) -> None:
+    """Names, scaling and training statistics of the ``n_in`` model inputs."""
+    from gearnet.features.standardize import FeatureScaler
+
+    names = payload.get("feature_names")
+    if names and n_in is not None and (len(names) != n_in or not all(isinstance(v, str) for v in names)):
+        raise _fail(source, "feature_names", names, f"{n_in} names, one per model input")
+    if n_in is None:
+        return
+    mean = _vector(source, payload, "feature_mean", n_in) if "feature_mean" in payload else None
+    if "feature_scale" in payload:
+        _vector(source, payload, "feature_scale", n_in, positive=True)
+    scaling = payload.get("scaling")
+    if scaling is not None:
+        try:
+            scaler = FeatureScaler.from_state_dict(scaling)
+        except (TypeError, KeyError, ValueError, AttributeError) as exc:
+            raise _fail(source, "scaling", scaling, f"a feature scaling state ({exc})") from None
+        arrays = [scaler.center_, scaler.scale_] + ([scaler.quantiles_] if scaler.quantiles_ is not None else [])
+        if scaler.center_.shape != (n_in,) or not all(np.isfinite(a).all() for a in arrays) or (
+                mean is not None and mean.shape != scaler.center_.shape):
+            raise _fail(source, "scaling", {k: scaling.get(k) for k in ("kind", "center")},
+                        f"{n_in} finite centres, scales (and quantiles)")
+    stats = payload.get("feature_stats")
+    if stats is not None:
+        if not isinstance(stats, dict):
+            raise _fail(source, "feature_stats", stats, "a dict with the training 'min', 'max' and 'std'")
+        for k in ("min", "max", "std"):
+            if k not in stats:
+                raise _fail(source, "feature_stats", sorted(stats), f"the training statistics 'min', 'max' and "
+                            f"'std' ('{k}' is missing)")
+            _vector(source, stats, k, n_in)
+
+
+def _check_settings(source: str, payload: dict, feature_set: str, fs_hz: float | None) -> None:
+    """Indicator variants, gear settings and the shaft speed the gear metrics use."""
+    from gearnet.features.gear_metrics import GearSettings, check_angle_grid
+    from gearnet.features.indicators import IndicatorSettings
+
+    settings = payload.get("indicator_settings")
+    try:
+        IndicatorSettings.from_mapping(settings if settings else None)
+    except (TypeError, ValueError, AttributeError) as exc:
+        raise _fail(source, "indicator_settings", settings, f"known indicator variants ({exc})") from None
+    try:
+        gear = GearSettings.from_mapping(payload.get("gear_settings"))
+    except (TypeError, ValueError, AttributeError) as exc:
+        raise _fail(source, "gear_settings", payload.get("gear_settings"), f"gear metric settings ({exc})") from None
+    shaft = _number(source, payload, "shaft_hz", optional=True)
+    if shaft is not None and feature_set != "paper" and fs_hz is not None:
+        check_angle_grid(fs_hz, shaft, gear)
+
+
+def _check_anfis(source: str, entry: Any, n_in: int | None, n_out: int | None) -> int:
+    """The ANFIS entry rebuilds into a layer of the right size with finite parameters; returns
+    its input count."""
+    from gearnet.models.anfis import ANFISLayer
+
+    if not isinstance(entry, dict) or not isinstance(entry.get("config"), dict) or not isinstance(entry.get("state"), dict):
+        raise ValueError(f"{source}: the 'anfis' entry is not a layer written by ANFISLayer.to_dict() (expected "
+                         "a dict with 'config' and 'state')")
+    needed = ("centres", "log_sigma", "consequents", "rule_mf")
+    lacking = [k for k in needed if k not in entry["state"]]
+    if lacking:
+        raise ValueError(f"{source}: the 'anfis' state lacks {lacking} (expected the layer's parameters "
+                         f"{list(needed)})")
+    _finite_state(source, "ANFIS", entry["state"])
+    try:
+        layer = ANFISLayer.from_dict(entry)
+    except (TypeError, ValueError, KeyError, RuntimeError, AttributeError) as exc:
+        first = (str(exc).strip().splitlines() or [""])[0]
+        raise ValueError(f"{source}: the 'anfis' entry does not rebuild into a layer ({type(exc).__name__}: "
+                         f"{first[:200]})") from None
+    if (n_in is not None and layer.n_inputs != n_in) or (n_out is not None and layer.n_outputs != n_out):
+        raise ValueError(f"{source}: the ANFIS layer takes {layer.n_inputs} inputs and gives {layer.n_outputs} "
+                         f"outputs, but the metadata has {n_in} features (mask) for {n_out} output(s) (classes)")
+    return layer.n_inputs
 
 
 def rate_known(payload: dict[str, Any]) -> bool:

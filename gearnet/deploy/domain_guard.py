@@ -27,13 +27,13 @@ from typing import Any
 
 import numpy as np
 
+from gearnet.io.readers import FLAT_REL_TOL, flat_channels  # noqa: F401 - shared with import
+
 #: out-of-range margin beyond the training extremes, in training standard deviations
 Z_MARGIN = 3.0
 #: |z| limit for checkpoints that carry no training statistics (standardised training data sit
 #: within about +-3; + Z_MARGIN)
 FALLBACK_Z_LIMIT = 6.0
-#: a channel is flat when peak-to-peak <= FLAT_REL_TOL * max |x| (0 for an all-zero window)
-FLAT_REL_TOL = 1e-9
 
 
 @dataclass(frozen=True)
@@ -93,13 +93,6 @@ class DomainGuard:
 
     def describe(self, j: int) -> str:
         return f"[{self.low[j]:.3g}, {self.high[j]:.3g}]"
-
-
-def flat_channels(windows: np.ndarray) -> np.ndarray:
-    """``[B, C]`` bool: the channel is constant within the window (see :data:`FLAT_REL_TOL`)."""
-    w = np.asarray(windows, dtype=np.float64)
-    ptp = w.max(axis=-1) - w.min(axis=-1)
-    return ptp <= FLAT_REL_TOL * np.abs(w).max(axis=-1)
 
 
 def summary_counts(checks: list[WindowCheck]) -> dict[str, int]:

@@ -39,9 +39,9 @@ from torch import nn
 
 from gearnet.deploy.checkpoints import (
     MODEL_KEYS,
-    REQUIRED_KEYS,
     load_checkpoint_payload,
     rate_known,
+    validate_payload,
 )
 
 EAGER_CHUNK = 256  # indicator rows (window x channel) per pass in eager use
@@ -57,9 +57,8 @@ class GearnetPipeline(nn.Module):
         from gearnet.models.anfis import ANFISLayer
         from gearnet.models.targets import check_codes
 
-        missing = [k for k in REQUIRED_KEYS if k not in payload]
-        if missing:
-            raise ValueError(f"checkpoint payload lacks {missing}")
+        payload = validate_payload(payload, source)  # types, ranges, lengths: deploy/checkpoints.py
+        self.source = source
         self.layer: ANFISLayer | None = None
         self.sklearn_model = None
         if "anfis" in payload:
@@ -191,6 +190,10 @@ class GearnetPipeline(nn.Module):
         if shaft_hz is not None:
             if not (float(shaft_hz) > 0 and math.isfinite(float(shaft_hz))):
                 raise ValueError(f"--shaft-hz must be a positive number of Hz, got {shaft_hz!r}")
+            if self.feature_set != "paper":  # the mesh must be resolved at this speed
+                from gearnet.features.gear_metrics import check_angle_grid
+
+                check_angle_grid(self.fs_hz, float(shaft_hz), self.gear_settings)
             self.shaft_hz = float(shaft_hz)
             if hasattr(self, "metadata"):
                 self.metadata["shaft_hz"] = self.shaft_hz
@@ -251,7 +254,15 @@ class GearnetPipeline(nn.Module):
             probs.append(self.head(z).cpu().numpy())
         if not probs:
             return np.empty((0, len(self.class_names))), np.empty((0, len(self.feature_names)))
-        return np.concatenate(probs), np.concatenate(feats)
+        probs, feats = np.concatenate(probs), np.concatenate(feats)
+        bad = ~np.isfinite(probs).all(axis=1)
+        if bad.any():  # never a NaN prediction: a finite checkpoint on finite features gives none
+            k = int(np.flatnonzero(bad)[0])
+            cause = ("its features are not finite" if not np.isfinite(feats[k]).all()
+                     else f"the {self.model_name} model gave non-finite outputs")
+            raise ValueError(f"{self.source}: {int(bad.sum())} of {len(bad)} windows got non-finite "
+                             f"probabilities (first: window {k}: {cause}); no prediction is made from them")
+        return probs, feats
 
     def metadata_json(self) -> str:
         return json.dumps(self.metadata)

@@ -144,8 +144,21 @@ class GearSettings:
 
 
 def check_angle_grid(fs_hz: float, shaft_hz, settings: GearSettings) -> None:
-    """Refuse an angle grid coarser than the time grid (it would alias; see :class:`GearSettings`)."""
-    slowest = float(np.min(np.asarray(shaft_hz, dtype=np.float64)))
+    """Refuse an angle grid coarser than the time grid (it would alias; see :class:`GearSettings`),
+    and a shaft speed at which the recording cannot hold the gear mesh: the mesh order ``teeth``
+    and its ``sidebands`` must lie below the Nyquist frequency, i.e. more than
+    ``2 (teeth + sidebands)`` time samples per revolution."""
+    hz = np.asarray(shaft_hz, dtype=np.float64)
+    fastest = float(np.max(hz))
+    top = settings.teeth + settings.sidebands
+    if not fastest * top < float(fs_hz) / 2:
+        raise ValueError(
+            f"shaft speed {fastest:g} Hz at {fs_hz:g} Hz gives {float(fs_hz) / fastest:.3g} samples per "
+            f"revolution: the gear mesh (order {settings.teeth}, sidebands +-{settings.sidebands}) would lie "
+            f"above the Nyquist frequency, and the gear metrics would read aliases; expected a shaft speed "
+            f"below {float(fs_hz) / (2 * top):.4g} Hz (more than {2 * top} samples per revolution)"
+        )
+    slowest = float(np.min(hz))
     per_rev = float(fs_hz) / slowest
     if settings.samples_per_rev < per_rev * (1 - 1e-9):
         need = 1 << int(math.ceil(math.log2(per_rev)))

@@ -40,10 +40,18 @@ from typing import Any
 import numpy as np
 import yaml
 
-from gearnet.io.readers import check_finite, detect_format, read_recording, select_channels
+from gearnet.io.readers import (
+    check_finite,
+    detect_format,
+    flat_channels,
+    read_recording,
+    select_channels,
+    transposed_hint,
+)
 from gearnet.io.windowing import block_windows, extract_windows, hop_samples, resolve_block_samples
 from gearnet.store import SignalStoreWriter
 from gearnet.utils.atomic import check_output
+from gearnet.utils.inputs import check_input_file
 
 MANIFEST_COLUMNS = {
     "file": "file",
@@ -73,9 +81,7 @@ class FileSpec:
 # -- labelling ------------------------------------------------------------------------------------
 def read_manifest(manifest: str | os.PathLike) -> list[FileSpec]:
     """Parse a manifest CSV (see the module docstring); errors name the manifest line."""
-    manifest = pathlib.Path(manifest)
-    if not manifest.exists():
-        raise FileNotFoundError(f"manifest {manifest} does not exist")
+    manifest = check_input_file(manifest, "manifest")
     with open(manifest, newline="", encoding="utf-8-sig") as fh:
         reader = csv.reader(fh)
         try:
@@ -271,6 +277,16 @@ def _refuse_emptied_classes(specs: Sequence[FileSpec], skipped: Sequence[dict[st
             )
 
 
+def _warn_flat(path, windows: np.ndarray, names: Sequence[str], warn: Callable[[str], None]) -> None:
+    """Report channels that are constant in some windows (what predict flags as a sensor fault)."""
+    flat = flat_channels(windows)
+    for c in np.flatnonzero(flat.any(axis=0)):
+        k, n = int(flat[:, c].sum()), flat.shape[0]
+        where = "the whole recording" if k == n else f"{k} of {n} windows"
+        warn(f"{path}: channel {names[c]!r} is constant (flat) in {where}: a dead or disconnected "
+             "sensor? Imported as it is; gearnet predict flags such windows as sensor faults")
+
+
 # -- reading one file -----------------------------------------------------------------------------
 def load_signals(
     path: pathlib.Path,
@@ -310,6 +326,7 @@ def load_signals(
     if signals.shape[0] < min_samples:
         raise ValueError(
             f"{path}: {signals.shape[0]} samples, shorter than one window ({min_samples} samples)"
+            + transposed_hint(rec.signals)
         )
     return signals, names, float(fs)
 
@@ -334,6 +351,7 @@ def import_recordings(
     skip_bad: bool = False,
     overwrite: bool = False,
     on_skip: Callable[[pathlib.Path, Exception], None] | None = None,
+    on_warning: Callable[[str], None] | None = None,
     extra_config: Mapping[str, Any] | None = None,
     extra_attrs: Mapping[str, Any] | None = None,
 ) -> pathlib.Path:
@@ -354,6 +372,8 @@ def import_recordings(
     skip_bad : report and skip unreadable or invalid files instead of stopping.
     overwrite : replace an existing store.
     on_skip : called with (path, error) for each skipped file (default: a UserWarning).
+    on_warning : called with a one-line message for each file imported with a doubt (a channel
+        that is constant in some windows: a dead sensor?); default: a UserWarning.
     extra_config, extra_attrs : added to the stored ``config_yaml`` / to the file attributes.
     """
     if out is None:
@@ -368,6 +388,10 @@ def import_recordings(
     if on_skip is None:
         def on_skip(path, exc):
             warnings.warn(f"skipped {path}: {exc}", UserWarning, stacklevel=3)
+
+    if on_warning is None:
+        def on_warning(message):
+            warnings.warn(message, UserWarning, stacklevel=3)
 
     skipped: list[dict[str, str]] = []
 
@@ -443,6 +467,7 @@ def import_recordings(
                 )
             starts, blocks = block_windows(signals.shape[0], segment_samples, overlap, block)
             windows = extract_windows(signals, starts, int(segment_samples))
+            _warn_flat(spec.path, windows, ch_names, on_warning)
             writer.append(
                 windows,
                 label=names.index(spec.label),

@@ -16,8 +16,10 @@ Supported formats (chosen from the file name): ``.csv``/``.txt`` and their gzipp
 
 from __future__ import annotations
 
+import codecs
 import gzip
 import io
+import math
 import os
 import pathlib
 import re
@@ -25,6 +27,8 @@ import zlib
 from typing import NamedTuple
 
 import numpy as np
+
+from gearnet.utils.inputs import check_input_file
 
 FORMATS = ("csv", "mat", "npy", "wav")
 _NUMBER = re.compile(r"^[+-]?(\d+\.?\d*([eE][+-]?\d+)?|\.\d+([eE][+-]?\d+)?|nan|inf|infinity)$", re.I)
@@ -65,11 +69,7 @@ def read_recording(
     numeric arrays); ``fs_variable`` names a scalar MATLAB variable holding the sampling rate in
     Hz; ``delimiter`` overrides the CSV delimiter detection.
     """
-    path = pathlib.Path(path)
-    if not path.exists():
-        raise FileNotFoundError(f"recording {path} does not exist")
-    if path.is_dir():
-        raise ValueError(f"recording {path} is a folder, expected a file")
+    path = check_input_file(path, "recording")  # missing, link loop, folder, pipe: named as such
     if path.stat().st_size == 0:
         raise ValueError(f"{path}: file is empty (0 bytes)")
     fmt = detect_format(path)
@@ -99,10 +99,18 @@ def _open_text(path: pathlib.Path) -> str:
         raise ValueError(f"{path}: truncated gzip file ({exc})") from exc
     except (gzip.BadGzipFile, zlib.error, OSError) as exc:
         raise ValueError(f"{path}: unreadable file ({exc})") from exc
+    if raw.startswith((codecs.BOM_UTF16_LE, codecs.BOM_UTF16_BE)):  # "Unicode text" of spreadsheets
+        try:
+            return raw.decode("utf-16")
+        except UnicodeDecodeError as exc:
+            raise ValueError(f"{path}: a UTF-16 text file (byte-order mark) that does not decode ({exc})") from exc
     try:
         return raw.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
-        raise ValueError(f"{path}: not a text file ({exc})") from exc
+        nul = raw[:4096].count(0)
+        hint = ("; it holds NUL bytes, as UTF-16/UTF-32 text without a byte-order mark or a binary "
+                "file does: save it as UTF-8 (or ASCII) text" if nul else "; save it as UTF-8 text")
+        raise ValueError(f"{path}: not UTF-8 text ({exc}){hint}") from exc
 
 
 def _sniff_delimiter(line: str) -> str | None:
@@ -137,10 +145,15 @@ def read_csv(path: str | os.PathLike, *, delimiter: str | None = None) -> Record
         names = tokens
         if any(not t for t in names):
             raise ValueError(f"{path}: line {first + 1}: empty column name in header {names}")
+        twice = sorted({t for t in names if names.count(t) > 1})
+        if twice:  # a channel picked by name would silently be the first of them
+            raise ValueError(f"{path}: line {first + 1}: column name(s) {twice} appear more than once "
+                             f"in the header {names[:12]}; give every channel its own name")
         data_start = first + 1
     else:
         names = [f"ch{i}" for i in range(n_cols)]
         data_start = first
+    _refuse_gaps(path, lines, data_start)
     body = "\n".join(lines[data_start:])
     if not body.strip():
         raise ValueError(f"{path}: no data rows after the header (line {first + 1})")
@@ -154,6 +167,21 @@ def read_csv(path: str | os.PathLike, *, delimiter: str | None = None) -> Record
             f"{path}: data rows have {data.shape[1]} columns but line {first + 1} has {n_cols}"
         )
     return Recording(data, list(names), None)
+
+
+def _refuse_gaps(path, lines: list[str], data_start: int) -> None:
+    """Refuse a blank line between data rows: dropping it would join the samples on either side
+    as if they were contiguous (trailing blank lines are fine)."""
+    end = len(lines)
+    while end > data_start and not lines[end - 1].strip():
+        end -= 1
+    for i in range(data_start, end):
+        if not lines[i].strip():
+            raise ValueError(
+                f"{path}: line {i + 1} is blank, between data rows {i} and {i + 2}: a gap in the recording? "
+                "Its samples would be joined across it; remove the blank line if the recording is "
+                "continuous, or split the file there"
+            )
 
 
 def _raise_csv_error(path, lines, data_start, delimiter, n_cols) -> None:
@@ -264,12 +292,51 @@ def _read_mat73(path: pathlib.Path) -> dict[str, np.ndarray]:
 def read_npy(path: str | os.PathLike) -> Recording:
     """A ``.npy`` array ``[samples]`` or ``[samples, channels]`` (no pickles)."""
     path = pathlib.Path(path)
+    _check_npy_header(path)
     try:
         arr = np.load(path, allow_pickle=False)
     except (ValueError, OSError, EOFError) as exc:
         raise ValueError(f"{path}: unreadable .npy file ({exc})") from exc
+    except MemoryError:
+        raise ValueError(f"{path}: the .npy array does not fit in memory ({path.stat().st_size} bytes on "
+                         "disk)") from None
     data = _as_2d(arr, path, "array")
     return Recording(data, [f"ch{i}" for i in range(data.shape[1])], None)
+
+
+def _check_npy_header(path: pathlib.Path) -> None:
+    """Refuse a ``.npy`` whose header claims more data than the file holds (before allocating it)."""
+    fmt = np.lib.format
+    try:
+        with open(path, "rb") as fh:
+            version = fmt.read_magic(fh)
+            if version == (1, 0):
+                shape, _, dtype = fmt.read_array_header_1_0(fh)
+            elif version == (2, 0):
+                shape, _, dtype = fmt.read_array_header_2_0(fh)
+            else:
+                return  # a newer header version: np.load below checks it
+            offset = fh.tell()
+    except (ValueError, OSError, EOFError) as exc:
+        raise ValueError(f"{path}: unreadable .npy file ({exc})") from exc
+    if dtype.hasobject:
+        raise ValueError(f"{path}: the .npy array holds Python objects ({dtype}); expected numbers "
+                         "(pickled objects are never loaded)")
+    need = math.prod(shape) * dtype.itemsize
+    have = path.stat().st_size - offset
+    if need > have:
+        raise ValueError(f"{path}: the .npy header claims shape {list(shape)} of {dtype} ({need} bytes), "
+                         f"but the file holds {have} bytes of data: truncated or damaged")
+
+
+def transposed_hint(signals: np.ndarray) -> str:
+    """A hint for an array that looks stored as [channels, samples] (fewer rows than columns)."""
+    rows, cols = signals.shape[:2]
+    if rows < cols:
+        return (f"; the array looks transposed: {rows} row(s) x {cols} column(s) read as {rows} samples of "
+                f"{cols} channels; recordings are [samples, channels], so save it transposed (e.g. "
+                "numpy: np.save(path, x.T))")
+    return ""
 
 
 def read_wav(path: str | os.PathLike) -> Recording:
@@ -307,6 +374,17 @@ def check_finite(signals: np.ndarray, channel_names, path) -> None:
         f"{path}: non-finite values (NaN/inf) in channel {channel_names[col]!r} at samples "
         f"{first}..{end} ({end - first + 1} samples); {total} samples with NaN/inf in total"
     )
+
+
+#: a channel is flat when peak-to-peak <= FLAT_REL_TOL * max |x| (0 for an all-zero window)
+FLAT_REL_TOL = 1e-9
+
+
+def flat_channels(windows: np.ndarray) -> np.ndarray:
+    """``[B, C]`` bool: the channel is constant within the window (see :data:`FLAT_REL_TOL`)."""
+    w = np.asarray(windows, dtype=np.float64)
+    ptp = w.max(axis=-1) - w.min(axis=-1)
+    return ptp <= FLAT_REL_TOL * np.abs(w).max(axis=-1)
 
 
 def select_channels(

@@ -62,9 +62,33 @@ def load_sklearn(entry: Any, source: str = "checkpoint"):
     if refused:
         raise ValueError(f"{source}: the {name} model holds types outside gearnet's allow-list: {refused}")
     try:
-        return sio.loads(entry["data"], trusted=list(untrusted))
+        estimator = sio.loads(entry["data"], trusted=list(untrusted))
     except Exception as exc:
         raise ValueError(f"{source}: the {name} model cannot be read ({_one_line(exc)})") from None
+    return _check_loaded(estimator, name, source)
+
+
+def _check_loaded(estimator, name: str, source: str):
+    """The loaded estimator is the type the entry names and predicts: a model whose stored type
+    was swapped for another trusted one loads, then fails on first use (AttributeError)."""
+    import numpy as np
+
+    got = class_path(estimator)
+    if got != name:
+        raise ValueError(f"{source}: the model is stored as a {got}, but the checkpoint says {name}: the "
+                         "entry was altered; retrain or use another checkpoint")
+    n = getattr(estimator, "n_features_in_", None)
+    if not isinstance(n, (int, np.integer)) or isinstance(n, bool) or n < 1:
+        raise ValueError(f"{source}: the {name} model is not fitted (no n_features_in_)")
+    probe = np.zeros((1, int(n)))
+    try:
+        estimator.predict(probe)
+        if hasattr(estimator, "predict_proba") and getattr(estimator, "probability", True):
+            estimator.predict_proba(probe)
+    except Exception as exc:  # noqa: BLE001 - any failure of a damaged model: one line
+        raise ValueError(f"{source}: the {name} model does not work as stored ({_one_line(exc)}); retrain "
+                         "or use another checkpoint") from None
+    return estimator
 
 
 def write_sklearn_checkpoint(path, estimator, metadata: dict[str, Any]) -> None:

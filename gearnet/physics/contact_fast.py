@@ -44,7 +44,7 @@ from numba import njit
 
 from .contact import ContactModel
 
-__all__ = ["simulate_contact_batch"]
+__all__ = ["simulate_contact_batch", "solver_is_compiled"]
 
 
 # parameter vector P (float64): see _params
@@ -397,6 +397,15 @@ def _kernel_tables(tb) -> tuple[np.ndarray, np.ndarray]:
     g = tb.ggc[0]
     tg = np.concatenate([g, _piece_minima(g, tb.dpsi)[:, None]], axis=1)
     return np.ascontiguousarray(tp), np.ascontiguousarray(tg)
+
+
+def solver_is_compiled() -> bool:
+    """Whether the solver kernel is compiled in this process or in numba's on-disk cache for this
+    source (so the next simulation starts at once); best effort: True when it cannot be told."""
+    try:
+        return bool(_integrate.signatures) or bool(_integrate._cache._cache_file._load_index())
+    except Exception:  # noqa: BLE001 - numba internals of another version: say nothing
+        return True
 
 
 def simulate_contact_batch(cm: ContactModel, *, speed_rpm, load_nm, phase_rad, fs_hz: float,

@@ -25,6 +25,7 @@ import math
 import multiprocessing
 import os
 import pathlib
+import sys
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -410,6 +411,21 @@ def noise_level(cfg: GeneratorConfig, plan: list[RunSpec]) -> tuple[float | None
     return rms / 10.0 ** (cfg.noise_snr_db / 20.0), rms
 
 
+#: store bytes per segment beyond its float32 samples (metadata columns, chunk indices)
+_META_BYTES_PER_SEGMENT = 160
+
+
+def check_store_size(cfg: GeneratorConfig, out_path: str | os.PathLike) -> None:
+    """Refuse a dataset whose store would not fit the free space at ``out_path`` (one line)."""
+    from gearnet.utils.atomic import check_free_space
+
+    n = cfg.segments_per_class * len(cfg.class_names)
+    per = len(CHANNEL_NAMES) * cfg.segment_samples * 4
+    check_free_space(out_path, n * (per + _META_BYTES_PER_SEGMENT), what="signal store",
+                     detail=f"data.segments_per_class={cfg.segments_per_class} x {len(cfg.class_names)} classes "
+                            f"x {cfg.segment_samples} samples x 4 bytes")
+
+
 def generate_from_config(cfg, out_path: str | os.PathLike, *, overwrite: bool = False,
                          progress: bool = True) -> pathlib.Path:
     """Generate the dataset described by a composed Hydra config (``cfg.data``, ``cfg.physics``,
@@ -436,11 +452,18 @@ def generate(cfg: GeneratorConfig, out_path: str | os.PathLike, *, overwrite: bo
     from gearnet.store import SignalStoreWriter
 
     out_path = pathlib.Path(out_path)
+    check_store_size(cfg, out_path)  # before any work: a plan of 10^9 segments takes hours to draw
     plan = build_plan(cfg)
     tasks = _tasks(cfg, plan)
     faults = cfg.faults()
     severities = [json.dumps(f.severity(), sort_keys=True) for f in faults]
     resolved = cfg.resolved()
+    if cfg.contact.mesh == "contact":
+        from .contact_fast import solver_is_compiled
+
+        if not solver_is_compiled():  # the first simulation compiles it here, in this process
+            print("[gearnet] compiling the contact solver once, about a minute (6 on a busy machine); "
+                  "later runs reuse it", file=sys.stderr, flush=True)
     noise, noise_ref = noise_level(cfg, plan)
     attrs = {
         "seed": cfg.seed,
