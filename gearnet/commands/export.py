@@ -41,7 +41,7 @@ def run(args) -> int:
     out = check_output(pathlib.Path(args.out), inputs=[args.checkpoint], overwrite=args.overwrite, what="--out")
     remove_stale_temporaries(out)
     pipeline = GearnetPipeline.from_checkpoint(args.checkpoint)
-    export_pipeline(pipeline, out, args.format)
+    export_pipeline(pipeline, out, args.format, overwrite=args.overwrite)
     print(
         f"wrote {out} ({args.format}): input [batch, {len(pipeline.channels)}, "
         f"{pipeline.segment_samples}] channels {pipeline.channels}, output probabilities of "

@@ -111,16 +111,16 @@ def safe_load_checkpoint(path: str | os.PathLike) -> Any:
             # random bytes can look like a pickle of an unknown protocol: the error below says it
             warnings.filterwarnings("ignore", message="Detected pickle protocol", category=UserWarning)
             return torch.load(path, map_location="cpu", weights_only=True)
-    except pickle.UnpicklingError as exc:
-        unsafe = _unsafe_globals(path) or re.findall(r"Unsupported global: GLOBAL (\S+)", str(exc))
+    except Exception as exc:  # noqa: BLE001 - torch raises many types for a file that is not a checkpoint
+        unsafe = re.findall(r"Unsupported global: GLOBAL (\S+)", str(exc))
+        if isinstance(exc, pickle.UnpicklingError):
+            unsafe = _unsafe_globals(path) or unsafe
         if unsafe:
             raise ValueError(
                 f"checkpoint {path} refers to Python objects outside gearnet's allow-list "
                 f"({', '.join(unsafe[:5])}); refused, because loading it would run code from the "
                 f"file; {EXPECTED}"
             ) from None
-        raise ValueError(f"checkpoint {path}: unreadable ({_reason(exc)}); {EXPECTED}") from None
-    except Exception as exc:  # noqa: BLE001 - torch raises many types for a file that is not a checkpoint
         raise ValueError(f"checkpoint {path}: unreadable ({_reason(exc)}); {EXPECTED}") from None
 
 
@@ -385,7 +385,10 @@ def _check_settings(source: str, payload: dict, feature_set: str, fs_hz: float |
         raise _fail(source, "gear_settings", payload.get("gear_settings"), f"gear metric settings ({exc})") from None
     shaft = _number(source, payload, "shaft_hz", optional=True)
     if shaft is not None and feature_set != "paper" and fs_hz is not None:
-        check_angle_grid(fs_hz, shaft, gear)
+        try:
+            check_angle_grid(fs_hz, shaft, gear)
+        except ValueError as exc:
+            raise ValueError(f"{source}: 'shaft_hz' = {shaft:g}: {exc}") from None
 
 
 def _check_anfis(source: str, entry: Any, n_in: int | None, n_out: int | None) -> int:

@@ -27,12 +27,14 @@ import torch
 from torch import nn
 
 from gearnet.deploy.pipeline import EAGER_CHUNK, TRACE_CHUNK, GearnetPipeline
+from gearnet.utils.atomic import atomic_path
 
 EXPORT_FORMATS = ("torchscript", "onnx")
 
 
 def export_pipeline(
-    pipeline: GearnetPipeline, out: str | os.PathLike, fmt: str = "torchscript", *, opset: int = 17
+    pipeline: GearnetPipeline, out: str | os.PathLike, fmt: str = "torchscript", *, opset: int = 17,
+    overwrite: bool = True,
 ) -> pathlib.Path:
     """Write ``pipeline`` as one deployable artefact (input/output as :class:`GearnetPipeline`).
 
@@ -40,6 +42,8 @@ def export_pipeline(
     ``gearnet.json``.  ``onnx``: an ONNX graph (legacy TorchScript-based exporter, dynamic batch
     axis, input ``windows``, output ``probabilities``), metadata in the model's
     ``metadata_props["gearnet"]``.  Both are float64 inside and accept any batch size.
+    The file is written through :func:`gearnet.utils.atomic.atomic_path`; without ``overwrite``
+    an output that exists by the end (another writer) is kept and this one refused.
     """
     if fmt not in EXPORT_FORMATS:
         raise ValueError(f"format must be one of {list(EXPORT_FORMATS)}, got {fmt!r}")
@@ -64,10 +68,9 @@ def export_pipeline(
         2, len(pipeline.channels), pipeline.segment_samples, dtype=torch.float64,
         generator=torch.Generator().manual_seed(0),
     )
-    tmp = out.with_name(f"{out.name}.tmp-{os.getpid()}")
     pipeline.chunk_size = TRACE_CHUNK
     try:
-        with warnings.catch_warnings():
+        with atomic_path(out, overwrite=overwrite, what="export") as tmp, warnings.catch_warnings():
             # Expected and benign here: tracer notes on the window length (fixed per checkpoint)
             # and on input-shape checks, torch.jit / legacy ONNX exporter deprecation notices.
             warnings.simplefilter("ignore", torch.jit.TracerWarning)
@@ -81,10 +84,8 @@ def export_pipeline(
                 export_sklearn_onnx(pipeline, example, tmp, opset)
             else:
                 _export_onnx(pipeline, example, tmp, opset)
-        os.replace(tmp, out)
     finally:
         pipeline.chunk_size = EAGER_CHUNK
-        tmp.unlink(missing_ok=True)
     return out
 
 

@@ -94,18 +94,12 @@ def _check_loaded(estimator, name: str, source: str):
 def write_sklearn_checkpoint(path, estimator, metadata: dict[str, Any]) -> None:
     """``torch.save({"gearnet": {"sklearn": ..., **metadata}})`` to ``path``, via a temporary file in
     the same folder (an existing checkpoint is replaced only by a complete one)."""
-    import os
-    import pathlib
-
     import torch
 
-    path = pathlib.Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    from gearnet.utils.atomic import atomic_path
+
     payload = {"sklearn": dump_sklearn(estimator), **metadata, "output_mode": "classification",
                "class_codes": None}
-    tmp = path.with_name(f"{path.name}.tmp-{os.getpid()}")
-    try:
+    # the run folder's own checkpoint: replaced only by a complete one
+    with atomic_path(path, overwrite=True, what="checkpoint") as tmp:
         torch.save({"gearnet": payload, "gearnet_format": 1}, tmp)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)

@@ -15,7 +15,6 @@ the recording only the simulated part is printed.  ``--write FILE`` replaces the
 from __future__ import annotations
 
 import argparse
-import os
 import pathlib
 import sys
 import tempfile
@@ -127,10 +126,9 @@ def write_between_markers(path: pathlib.Path, text: str) -> None:
     head, rest = doc.split(START, 1)
     _, tail = rest.split(END, 1)
     new = f"{head}{START}\n{text}\n{END}{tail}"
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".tmp-")
-    with os.fdopen(fd, "w") as fh:
-        fh.write(new)
-    os.replace(tmp, path)
+    from gearnet.utils.atomic import write_text
+
+    write_text(path, new, overwrite=True)  # the document is rewritten in place, on purpose
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -304,15 +304,15 @@ def min_severity(results: Sequence[CellResult], threshold: float) -> list[dict]:
 
 # -- outputs ---------------------------------------------------------------------------------------
 def _atomic_write(path: pathlib.Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    tmp.write_text(text)
-    tmp.replace(path)
+    from gearnet.utils.atomic import write_text
+
+    write_text(path, text, overwrite=True)  # the study's own output folder: rewritten each run
 
 
 def _atomic_savefig(fig, path: pathlib.Path) -> None:
-    tmp = path.with_name(f".{path.stem}.tmp-{os.getpid()}{path.suffix}")
-    fig.savefig(tmp, dpi=110)
-    tmp.replace(path)
+    from gearnet.utils.atomic import save_figure
+
+    save_figure(fig, path, dpi=110)
 
 
 def write_outputs(out_dir, results, minimal, diagnosis, faults, snrs, sets, threshold) -> None:
