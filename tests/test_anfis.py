@@ -292,9 +292,9 @@ def test_bad_inputs_raise_clear_errors():
         ANFISClassifier(epochs=2).fit(X, np.zeros(len(y)))
     with pytest.raises(ValueError, match=r"under-determined.*ridge"):
         ANFISClassifier(n_mfs=3, epochs=2, ridge=0.0).fit(X[:20], y[:20] * 0 + np.arange(20) % 2)
-    with pytest.raises(ValueError, match=r"under-determined.*ridge"):  # the numerical 1e-10 default
-        ANFISRegressor(n_mfs=3, epochs=2).fit(X[:20], np.arange(20.0))
-    # an explicit ridge makes it solvable (the classifier's default 0.1 too: test_anfis_ridge.py)
+    with pytest.raises(ValueError, match=r"under-determined.*ridge"):  # ridge=0: refused, as asked
+        ANFISRegressor(n_mfs=3, epochs=2, ridge=0.0).fit(X[:20], np.arange(20.0))
+    # an explicit ridge makes it solvable (the defaults too: test_anfis_ridge.py)
     ANFISClassifier(n_mfs=3, epochs=2, ridge=1e-2).fit(X[:20], np.arange(20) % 2)
     with pytest.raises(ValueError, match=r"8192 rules.*rules='cluster'"):
         ANFISLayer(13, 1, n_mfs=2)
@@ -311,13 +311,36 @@ def test_bad_inputs_raise_clear_errors():
         ANFISClassifier(learning="sgd").fit(X, y)
 
 
-def test_sklearn_check_estimator():
-    """scikit-learn's own estimator checks.  Configured with a clustered rule base of 2 rules and
-    an explicit ridge so that the checks' tiny data sets (down to a handful of samples with up to
-    10 features) are not under-determined.  We skip no check ourselves; scikit-learn itself skips
+def test_sklearn_check_estimator_on_the_defaults():
+    """scikit-learn's own estimator checks on the estimators as a user creates them (issue 23
+    item 20: ``ANFISRegressor()`` failed 23 of 53 checks, ``ANFISClassifier()`` 1 of 55: the
+    regressor refused the checks' 10-30 samples as under-determined, and 10 inputs x 2 MFs made
+    a 1024-rule grid over ``max_rules``).  We skip no check ourselves; scikit-learn itself skips
     ``check_array_api_input`` (needs SCIPY_ARRAY_API=1) and ``check_*_data_not_an_array`` (needs
     pandas, not a gearnet dependency)."""
     from sklearn.utils.estimator_checks import check_estimator
 
-    check_estimator(ANFISClassifier(rules="cluster", n_rules=2, epochs=15, ridge=1e-3))
-    check_estimator(ANFISRegressor(rules="cluster", n_rules=2, epochs=15, ridge=1e-3))
+    check_estimator(ANFISClassifier())
+    check_estimator(ANFISRegressor())
+
+
+def test_auto_rules_take_the_grid_while_it_fits_and_clusters_beyond():
+    """Issue 23 item 20: ``rules="auto"`` (the default) is the grid partition up to ``max_rules``
+    rules and one rule per k-means cluster beyond, as MATLAB's genfis does for many inputs."""
+    from gearnet.models.estimators import default_cluster_rules, resolve_rules
+
+    assert resolve_rules("auto", 2, 9, 512) == "grid"      # 2^9 = 512 rules: fits
+    assert resolve_rules("auto", 2, 10, 512) == "cluster"  # 2^10 = 1024: over the limit
+    assert resolve_rules("auto", [3, 3, 2], 3, 17) == "cluster" and resolve_rules("auto", [3, 3, 2], 3, 18) == "grid"
+    assert resolve_rules("grid", 2, 10, 512) == "grid"  # an explicit choice is kept (and refused later)
+    with pytest.raises(ValueError, match="rules"):
+        resolve_rules("random", 2, 3, 512)
+    rng = np.random.default_rng(0)
+    X = rng.normal(size=(120, 10))
+    y = (X[:, 0] + X[:, 1] > 0).astype(int)
+    clf = ANFISClassifier(epochs=3).fit(X, y)
+    assert clf.rules_ == "cluster" and clf.layer_.n_rules == default_cluster_rules(120, 10) == 5
+    small = ANFISClassifier(epochs=3).fit(X[:, :3], y)
+    assert small.rules_ == "grid" and small.layer_.n_rules == 8
+    with pytest.raises(ValueError, match="over the limit max_rules=512"):
+        ANFISClassifier(rules="grid", epochs=3).fit(X, y)

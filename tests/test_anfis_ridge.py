@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 from sklearn.datasets import load_iris
 
-from gearnet.models import ANFISClassifier
+from gearnet.models import ANFISClassifier, ANFISRegressor
 
 
 def _numpy_design(layer, Xs: np.ndarray) -> np.ndarray:
@@ -43,3 +43,26 @@ def test_default_ridge_solves_iris_half_like_numpy_ridge():
     np.testing.assert_allclose(got, ref, rtol=0, atol=1e-8 * np.abs(ref).max())
     # and it is a usable classifier on the other half
     assert (clf.predict(iris.data[1::2]) == iris.target[1::2]).mean() > 0.85
+
+
+def _consequents_vs_numpy_ridge(reg, X, y, ridge):
+    phi = _numpy_design(reg.layer_, (X - reg.mean_) / reg.scale_)
+    G = phi.T @ phi
+    theta = np.linalg.solve(G + np.diag(ridge * np.diag(G)), phi.T @ y[:, None])  # lambda_j = ridge G_jj
+    got = reg.layer_.consequents.detach().numpy().reshape(-1)
+    np.testing.assert_allclose(got, theta.ravel(), rtol=0, atol=1e-6 * np.abs(theta).max())
+
+
+def test_regressor_default_solves_small_data_with_a_small_ridge_and_leaves_determined_fits_exact():
+    """Issue 23 item 20: ``ANFISRegressor()`` refused fits with fewer samples than consequent
+    parameters (its default ridge was the numerical 1e-10).  Now such a fit is the ridge solution
+    with lambda_j = 1e-3 G_jj (numpy reference), while a determined fit keeps Jang's plain least
+    squares (ridge 1e-10), on which the regression benchmarks rest."""
+    rng = np.random.default_rng(3)
+    X = rng.normal(size=(60, 3))
+    y = np.sin(X[:, 0]) + 0.5 * X[:, 1]
+    small = ANFISRegressor(n_mfs=2, epochs=3).fit(X[:20], y[:20])  # 8 rules x 4 = 32 parameters > 20
+    assert small.layer_.n_consequent_params == 32
+    _consequents_vs_numpy_ridge(small, X[:20], y[:20], 1e-3)
+    determined = ANFISRegressor(n_mfs=2, epochs=3).fit(X, y)  # 60 samples >= 32
+    _consequents_vs_numpy_ridge(determined, X, y, 1e-10)

@@ -8,6 +8,8 @@ the MATLAB step size and the rule printout work in comparable units.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import torch
 from sklearn.base import BaseEstimator, ClassifierMixin, RegressorMixin
@@ -34,6 +36,29 @@ except ImportError:  # pragma: no cover - older scikit-learn
         return est._validate_data(X, y, reset=reset, **kw)
 
 
+#: ridge of the regressor with ``ridge=None`` where the samples do not determine the consequents
+#: (fewer samples than consequent parameters): a small ridge makes that fit a ridge problem
+#: instead of a refusal.  Where they do determine them, ``ridge=None`` stays Jang's least squares
+#: with the numerical 1e-10 (``DEFAULT_RIDGE``): the regression benchmarks depend on it (sinc
+#: training RMSE 0.0010 at 1e-10, 0.029 at 1e-9 and above: the near-exact fit of a badly
+#: conditioned design matrix), so a fixed ridge for every fit would change them.
+REGRESSOR_RIDGE = 1e-3
+
+RULE_BASES = ("auto", "grid", "cluster")
+
+
+def resolve_rules(rules: str, n_mfs, n_inputs: int, max_rules: int) -> str:
+    """The rule base ``rules="auto"`` stands for: the grid partition while its ``prod(n_mfs)``
+    rules fit under ``max_rules``, one rule per cluster beyond (as MATLAB's ``genfis`` switches
+    from grid partitioning to subtractive clustering for many inputs)."""
+    if rules not in RULE_BASES:
+        raise ValueError(f"rules: got {rules!r}; expected one of {list(RULE_BASES)}")
+    if rules != "auto":
+        return rules
+    mfs = [int(n_mfs)] * n_inputs if isinstance(n_mfs, (int, np.integer)) else [int(m) for m in n_mfs]
+    return "grid" if len(mfs) == n_inputs and math.prod(mfs) <= int(max_rules) else "cluster"
+
+
 def default_cluster_rules(n_samples: int, n_inputs: int) -> int:
     """Rule count for ``rules="cluster"`` when ``n_rules`` is None: enough samples per
     consequent parameter (at least 2 per parameter), between 2 and 16 rules."""
@@ -48,14 +73,15 @@ class _ANFISBase(BaseEstimator):
             raise ValueError(f"epochs: got {self.epochs!r}; expected an integer >= 1")
 
     def _build(self, Xs: np.ndarray, n_outputs: int) -> ANFISLayer:
+        self.rules_ = resolve_rules(self.rules, self.n_mfs, Xs.shape[1], self.max_rules)
         n_rules = self.n_rules
-        if self.rules == "cluster" and n_rules is None:
+        if self.rules_ == "cluster" and n_rules is None:
             n_rules = default_cluster_rules(Xs.shape[0], Xs.shape[1])
         layer = ANFISLayer(
             Xs.shape[1],
             n_outputs,
             n_mfs=self.n_mfs,
-            rules=self.rules,
+            rules=self.rules_,
             n_rules=n_rules,
             cluster_method=self.cluster_method,
             max_rules=self.max_rules,
@@ -77,9 +103,12 @@ class _ANFISBase(BaseEstimator):
                objective: str) -> None:
         Xt = torch.as_tensor(Xs, dtype=torch.float64)
         if self.learning == "hybrid":
+            default = self._default_ridge
+            if Xs.shape[0] < self.layer_.n_consequent_params:  # under-determined: a regularising ridge
+                default = self._small_data_ridge
             trainer = HybridTrainer(
                 self.layer_, step_rule=self.step_rule, step_size=self.step_size, lr=self.lr,
-                ridge=self.ridge, default_ridge=self._default_ridge,
+                ridge=self.ridge, default_ridge=default,
             )
             trainer.fit(Xt, Y, self.epochs)
         else:
@@ -110,7 +139,9 @@ class ANFISClassifier(ClassifierMixin, _ANFISBase):
     Parameters
     ----------
     n_mfs: MFs per input (grid partition); an int or one int per input.
-    rules: ``"grid"`` or ``"cluster"`` (one rule per k-means / FCM cluster).
+    rules: ``"auto"`` (default: the grid while ``prod(n_mfs) <= max_rules``, else clustering;
+        :func:`resolve_rules`; the fitted choice is ``rules_``), ``"grid"`` or ``"cluster"`` (one
+        rule per k-means / FCM cluster).
     n_rules: rule count for ``"cluster"`` (None: :func:`default_cluster_rules`).
     cluster_method: ``"kmeans"`` or ``"fcm"``.
     epochs: training epochs (the paper: 200).
@@ -122,9 +153,10 @@ class ANFISClassifier(ClassifierMixin, _ANFISBase):
     step_rule: ``"matlab"`` (normalised gradient, adaptive step) or ``"adam"``.
     step_size: MATLAB initial step size.  lr: Adam learning rate.
     ridge: least-squares ridge (see :class:`HybridTrainer`); None = 0.1 (``CLASSIFIER_RIDGE``)
-        for the classifier, 1e-10 for the regressor.  With a ridge > 0 (the classifier's default
-        included) fits with fewer samples than consequent parameters are solved; the regressor's
-        numerical 1e-10 and ``ridge=0`` refuse them as under-determined.
+        for the classifier; for the regressor the numerical 1e-10 where the samples determine the
+        consequents and 1e-3 (``REGRESSOR_RIDGE``) where there are fewer samples than consequent
+        parameters.  So with the defaults every fit is solved; ``ridge=0`` refuses an
+        under-determined one.
     batch_size: mini-batch size for ``learning="gradient"`` (None: full batch).
     standardize: z-score inputs on the training data.
     max_rules: refuse grid partitions with more rules.
@@ -132,11 +164,12 @@ class ANFISClassifier(ClassifierMixin, _ANFISBase):
     """
 
     _default_ridge = CLASSIFIER_RIDGE
+    _small_data_ridge = CLASSIFIER_RIDGE
 
     def __init__(
         self,
         n_mfs=2,
-        rules="grid",
+        rules="auto",
         n_rules=None,
         cluster_method="kmeans",
         epochs=200,
@@ -209,11 +242,12 @@ class ANFISRegressor(RegressorMixin, _ANFISBase):
     (without ``output``/``class_codes``).  Targets are not rescaled."""
 
     _default_ridge = DEFAULT_RIDGE
+    _small_data_ridge = REGRESSOR_RIDGE
 
     def __init__(
         self,
         n_mfs=2,
-        rules="grid",
+        rules="auto",
         n_rules=None,
         cluster_method="kmeans",
         epochs=200,
