@@ -36,3 +36,41 @@ def test_cli_default_path_is_under_project(repo_root):
     cfg = compose([])
     assert cfg.data.path == str(repo_root / "datasets" / "simulated" / "default.h5")
     assert cfg.data.segments_per_class == 533 and cfg.data.segment_s == 0.1
+
+
+def test_first_use_says_that_the_contact_solver_compiles(tmp_path, monkeypatch, capsys):
+    """Issue 23 item 16: after "generating the simulated dataset" nothing was printed for about a
+    minute (six on a loaded machine) while numba compiled the contact solver."""
+    import os
+    import subprocess
+    import sys
+
+    import pytest
+
+    # a fresh cache folder: nothing compiled there yet
+    from tests_support import ROOT
+
+    from gearnet.config import compose
+    from gearnet.physics import contact_fast, generator
+
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba"), "PYTHONPATH": str(ROOT)}
+    probe = subprocess.run([sys.executable, "-c", "from gearnet.physics.contact_fast import solver_is_compiled; "
+                            "print(solver_is_compiled())"], env=env, capture_output=True, text=True, timeout=120)
+    assert probe.stdout.strip() == "False", probe.stderr
+
+    class Stop(Exception):
+        pass
+
+    def stop(*args, **kwargs):
+        raise Stop
+
+    monkeypatch.setattr(contact_fast, "solver_is_compiled", lambda: False)
+    monkeypatch.setattr(generator, "noise_level", stop)  # the first simulation: stop right there
+    cfg = compose(["data.segments_per_class=2", "data.n_jobs=1"])
+    with pytest.raises(Stop):
+        generator.generate_from_config(cfg, tmp_path / "x.h5", progress=False)
+    assert "[gearnet] compiling the contact solver once, about a minute" in capsys.readouterr().err
+    monkeypatch.setattr(contact_fast, "solver_is_compiled", lambda: True)
+    with pytest.raises(Stop):
+        generator.generate_from_config(cfg, tmp_path / "x.h5", progress=False)
+    assert "compiling" not in capsys.readouterr().err

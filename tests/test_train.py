@@ -235,3 +235,47 @@ def test_unknown_model_name_is_refused(tmp_path, synthetic_store):
     with pytest.raises(ValueError, match=r"model.name 'foo' is not a model option of kind 'anfis'; valid: \['anfis'\]"):
         run(cfg, tmp_path)
     assert not (tmp_path / "metrics.json").exists()
+
+
+def test_console_block_shows_the_baselines_and_warns_at_the_majority_rate():
+    """Issue 23 item 15: `python train.py task=detection` printed `test accuracy 0.8336`, below the
+    majority rate 0.8367, with not one healthy gear recognised (confusion [[0,104],[2,531]])."""
+    from gearnet.training.console import result_block
+
+    cm = np.array([[0, 104], [2, 531]])
+    test = {"accuracy": 531 / 637, "balanced_accuracy": (0 + 531 / 533) / 2, "macro_f1": 0.4545}
+    lines = result_block("detection/anfis", test, ["healthy", "faulty"], cm)
+    text = "\n".join(lines)
+    assert "accuracy 0.8336 | balanced accuracy 0.4981 | macro-F1 0.4545" in text
+    assert 'majority rate 0.8367 (always "faulty") | chance level 0.5000 (1/2)' in text
+    assert "recall per class: healthy 0.000 (0/104), faulty 0.996 (531/533)" in text
+    assert 'warning: the model is no better than always answering "faulty"' in text
+    assert "class(es) ['healthy'] never recognised" in text
+    # a model above the majority rate that recognises every class: no warning
+    good = result_block("diagnosis/svm", {"accuracy": 0.9, "balanced_accuracy": 0.9, "macro_f1": 0.9},
+                        ["a", "b"], np.array([[45, 5], [5, 45]]))
+    assert not any("warning" in line for line in good) and len(good) == 4
+
+
+def test_a_run_prints_balanced_accuracy_majority_rate_and_recalls(tmp_path, synthetic_store, capsys):
+    """Issue 23 item 15 (what it must show): a detection run prints the balanced accuracy and the
+    majority rate next to the accuracy, and metrics.json holds the chance level and recalls."""
+    cfg = _cfg(tmp_path, ["task=detection", "model=knn", "data=store", f"data.path={synthetic_store}"])
+    metrics = run(cfg, tmp_path)
+    out = capsys.readouterr().out
+    assert "balanced accuracy" in out and "majority rate" in out and "chance level 0.5000" in out
+    assert "recall per class: healthy" in out
+    t = metrics["test"]
+    cm = np.array(t["confusion_matrix"])
+    assert t["chance_level"] == 0.5 and t["majority_class"] == "faulty"
+    assert t["recall"]["healthy"] == pytest.approx(cm[0, 0] / cm[0].sum())
+    assert t["majority_rate"] == pytest.approx(cm[1].sum() / cm.sum())
+
+
+def test_a_test_split_of_one_run_per_class_is_reported(tmp_path, synthetic_store, capsys):
+    """Issue 23 item 18: a split that leaves one run per class in the test set went unmentioned."""
+    cfg = _cfg(tmp_path, ["model=knn", "data=store", f"data.path={synthetic_store}", "data.test_fraction=0.1"])
+    run(cfg, tmp_path)
+    out = capsys.readouterr().out
+    assert "warning: the test split holds one run of class(es) ['healthy', 'broken', 'crack'" in out
+    assert "runs per class: {'healthy': 1," in out

@@ -234,6 +234,11 @@ def prepare_data(cfg: DictConfig, out: pathlib.Path, seed: int | None = None) ->
         y_valid, runs, split_local.train, float(cfg.data.get("val_fraction", 0.0)), seed
     )
     split = Split(kept[split_local.train], kept[split_local.test], split_local.protocol)
+    from gearnet.training.console import thin_test_split
+
+    thin = thin_test_split(y_valid, runs, split_local.test, class_names)
+    if thin:
+        print(thin)
     split_json = {**split.as_dict(), "validation": kept[val_local].tolist(),
                   "group_field": "run_id", "seed": seed, "store": str(store_path)}
     (out / "split.json").write_text(json.dumps(split_json))

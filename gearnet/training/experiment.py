@@ -182,8 +182,11 @@ def evaluate(cfg: DictConfig, data: PreparedData, result: FitResult) -> dict:
     """Test metrics (scikit-learn) and the run's summary as written to ``metrics.json``."""
     from sklearn.metrics import accuracy_score, balanced_accuracy_score, confusion_matrix, f1_score
 
+    from gearnet.training.console import summarise_test
+
     labels = list(range(len(data.class_names)))
     cm = confusion_matrix(data.y_test, result.y_pred, labels=labels)
+    baseline = summarise_test(cm, data.class_names)
     return {
         "task": cfg.task.name,
         "model": cfg.model.name,
@@ -205,6 +208,9 @@ def evaluate(cfg: DictConfig, data: PreparedData, result: FitResult) -> dict:
             "balanced_accuracy": float(balanced_accuracy_score(data.y_test, result.y_pred)),
             "macro_f1": float(f1_score(data.y_test, result.y_pred, labels=labels, average="macro", zero_division=0)),
             "majority_rate": float(np.bincount(data.y_test, minlength=len(labels)).max() / max(1, data.y_test.shape[0])),
+            "majority_class": baseline["majority_class"],
+            "chance_level": baseline["chance_level"],
+            "recall": baseline["recall"],
             "confusion_matrix": cm.tolist(),
         },
         "train_time_s": float(result.train_time_s),
@@ -269,8 +275,11 @@ def write_outputs(cfg, data: PreparedData, result: FitResult, metrics: dict, out
     plt.close("all")
     log.info("test accuracy %.4f, macro-F1 %.4f; run directory %s",
              metrics["test"]["accuracy"], metrics["test"]["macro_f1"], out)
-    print(f"[gearnet] {cfg.task.name}/{cfg.model.name}: test accuracy {metrics['test']['accuracy']:.4f}, "
-          f"macro-F1 {metrics['test']['macro_f1']:.4f}, features {data.selected_names} -> {out}")
+    from gearnet.training.console import result_block
+
+    title = f"{cfg.task.name}/{cfg.model.name}, features {data.selected_names} -> {out}"
+    for line in result_block(title, metrics["test"], data.class_names, cm):
+        print(line)
     summary = metrics.get("summary") or {}
     tag = f"ci{round(summary.get('ci_level', 0.95) * 100):d}"
     if summary.get(f"accuracy_{tag}"):
