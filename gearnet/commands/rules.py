@@ -10,8 +10,9 @@ def add_parser(subparsers) -> None:
         "rules",
         help="print the fuzzy rules of a trained ANFIS checkpoint",
         description="Print the rules of an ANFIS checkpoint (a Lightning .ckpt written by "
-        "gearnet's training) in words, with MF centres/widths in the features' units and the "
-        "consequent coefficients.",
+        "gearnet's training) in words, with MF centres/widths in the features' own units (mapped back "
+        "through the checkpoint's feature scaling), each feature's training range and the consequent "
+        "coefficients.",
     )
     p.add_argument("checkpoint", help="path to the .ckpt file")
     p.add_argument("--max-rules", type=int, default=None, help="print at most this many rules")
@@ -30,5 +31,8 @@ def run(args) -> int:
     if "anfis" not in payload:
         model = (payload.get("sklearn") or {}).get("class", "non-ANFIS")
         raise ValueError(f"checkpoint: {path} holds a {model} model; rules exist for ANFIS checkpoints only")
-    print(format_rules(payload, max_rules=args.max_rules))
+    from gearnet.features.standardize import feature_units
+
+    to_units, train_range = feature_units(payload)  # MFs in the features' own units
+    print(format_rules(payload, max_rules=args.max_rules, to_units=to_units, train_range=train_range))
     return 0

@@ -165,6 +165,34 @@ class FeatureScaler:
     def fit_transform(self, F, feature_names=None) -> np.ndarray:
         return self.fit(F, feature_names).transform(F)
 
+    @property
+    def affine(self) -> bool:
+        """Whether the scaling is ``(f - center) / scale`` alone (standard, robust)."""
+        return self.kind in ("standard", "robust") or (self.kind == "log" and not any(self.log_features))
+
+    def inverse_transform(self, Z: np.ndarray) -> np.ndarray:
+        """Model inputs ``Z [n, k]`` back in the features' own units (every map is monotone).
+
+        The quantile map is inverted within the training range only: ``z`` beyond it (a CDF value
+        outside [0, 1]) maps to the training extreme.  ``inverse_transform(transform(F)) == F``
+        for standard, robust and log, and for quantile wherever the training quantiles are
+        distinct and ``F`` lies inside their range.
+        """
+        if self.center_ is None:
+            raise ValueError("FeatureScaler is not fitted; call fit(training_features) first")
+        Z = np.asarray(Z, dtype=np.float64)
+        if Z.ndim != 2 or Z.shape[1] != self.center_.size:
+            raise ValueError(f"inputs have shape {Z.shape}; the scaler was fitted on {self.center_.size} columns")
+        F = Z * self.scale_ + self.center_
+        if self.kind == "log":
+            cols = np.flatnonzero(self.log_features)
+            F[:, cols] = np.exp(F[:, cols])
+        elif self.kind == "quantile":
+            refs = np.linspace(0.0, 1.0, self.quantiles_.shape[0])
+            for j in range(F.shape[1]):
+                F[:, j] = np.interp(np.clip(F[:, j], 0.0, 1.0), refs, self.quantiles_[:, j])
+        return F
+
     # persistence (plain lists: checkpoints load with weights_only=True) ---------------------------
     @property
     def mean_(self) -> np.ndarray:  # the affine part, under the names checkpoints use
@@ -243,3 +271,23 @@ def training_feature_stats(X_train: np.ndarray) -> dict[str, list[float]]:
         "mean": X.mean(axis=0).tolist(),
         "std": X.std(axis=0).tolist(),
     }
+
+
+def feature_units(payload: dict[str, Any]):
+    """``(to_units, train_range)`` for a checkpoint payload: the inverse of its scaling (model
+    inputs ``z [n, k]`` -> the features' own units; ``scaling``, or else the z-score of
+    ``feature_mean``/``feature_scale``) and the training minimum and maximum of each feature in
+    those units (from ``feature_stats``; None without them).  ``(None, None)`` when the payload
+    holds no scaling at all."""
+    state = payload.get("scaling")
+    if state is None and payload.get("feature_scale") is not None:
+        state = {"kind": "standard", "center": payload.get("feature_mean"), "scale": payload["feature_scale"]}
+    if state is None:
+        return None, None
+    scaler = FeatureScaler.from_state_dict(state)
+    stats = payload.get("feature_stats")
+    train_range = None
+    if stats and stats.get("min") is not None and stats.get("max") is not None:
+        lo, hi = scaler.inverse_transform(np.asarray([stats["min"], stats["max"]], dtype=np.float64))
+        train_range = (lo, hi)
+    return scaler.inverse_transform, train_range

@@ -119,6 +119,16 @@ class ANFISModule(pl.LightningModule):
         #: log the module's hyperparameters with hp/test_acc after test (False when the training
         #: script logs a run-level hparams entry itself, as train.py does)
         self.log_hparams_at_test = True
+        #: the inverse of the feature scaling (model inputs [n, k] -> the features' units) and the
+        #: training (min, max) per feature in those units, for the figures and rules (set by the
+        #: training script: the scaling lives in gearnet.features)
+        self.to_units = None
+        self.train_range = None
+        #: True when the training script logs the "after training" figure and rules itself, from
+        #: the checkpoint it keeps (:meth:`log_final`), instead of from the last epoch
+        self.final_from_checkpoint = False
+        #: epoch of the last checkpoint written (with save_top_k=1: the best one)
+        self.saved_epoch: int | None = None
 
     # ------------------------------------------------------------------------------------
     def forward(self, x: torch.Tensor) -> torch.Tensor:
@@ -157,15 +167,21 @@ class ANFISModule(pl.LightningModule):
         self._log_figures("before")
 
     def on_train_end(self) -> None:
-        self._log_figures("after")
+        if not self.final_from_checkpoint:
+            self.log_final(self.current_epoch, "last epoch")
+
+    def log_final(self, epoch: int, which: str) -> None:
+        """The "after training" MF figure and rule text of the layer as it is now (the training
+        script calls this once the best checkpoint is loaded back), at TensorBoard step ``epoch``."""
+        self._log_figures("after", epoch, f"membership functions after training ({which})")
         writer = _tensorboard(self.logger)
         if writer is not None:
             from gearnet.models.rules_text import format_rules
 
-            text = format_rules(self.checkpoint_payload())
-            writer.add_text("anfis/rules", "```\n" + text + "\n```", self.current_epoch)
+            text = format_rules(self.checkpoint_payload(), to_units=self.to_units, train_range=self.train_range)
+            writer.add_text("anfis/rules", f"{which}\n\n```\n" + text + "\n```", epoch)
 
-    def _log_figures(self, tag: str) -> None:
+    def _log_figures(self, tag: str, step: int | None = None, title: str | None = None) -> None:
         writer = _tensorboard(self.logger)
         if writer is None:
             return
@@ -175,9 +191,10 @@ class ANFISModule(pl.LightningModule):
             self.layer, feature_names=self.metadata.get("feature_names"),
             feature_mean=self.metadata.get("feature_mean"),
             feature_scale=self.metadata.get("feature_scale"),
-            title=f"membership functions {tag} training",
+            title=title or f"membership functions {tag} training", to_units=self.to_units,
+            train_range=self.train_range,
         )
-        writer.add_figure(f"anfis/membership_functions_{tag}", fig, self.current_epoch)
+        writer.add_figure(f"anfis/membership_functions_{tag}", fig, self.current_epoch if step is None else step)
 
     def training_step(self, batch, batch_idx):
         x, y = batch
@@ -272,6 +289,7 @@ class ANFISModule(pl.LightningModule):
 
     def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
         checkpoint["gearnet"] = self.checkpoint_payload()
+        self.saved_epoch = int(checkpoint.get("epoch", self.current_epoch))
 
     def on_load_checkpoint(self, checkpoint: dict[str, Any]) -> None:
         payload = checkpoint.get("gearnet")

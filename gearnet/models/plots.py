@@ -9,9 +9,13 @@ from gearnet.models.rules_text import mf_labels
 
 
 def plot_membership_functions(layer, feature_names=None, feature_mean=None, feature_scale=None,
-                              title: str | None = None, n_points: int = 400) -> Figure:
-    """One panel per input with every Gaussian MF of that input, in the features' units when
-    ``feature_mean``/``feature_scale`` are given."""
+                              title: str | None = None, n_points: int = 400, to_units=None,
+                              train_range=None) -> Figure:
+    """One panel per input with every Gaussian MF of that input, drawn in the features' own units:
+    through ``to_units`` (the inverse of the feature scaling, model inputs ``[n, k]`` -> units;
+    monotone, so a Gaussian of a non-linear scaling is drawn as the curve it really is), or else
+    the affine ``feature_mean``/``feature_scale``.  ``train_range = (min, max)`` per input (in its
+    units) is shaded, so the MFs can be read against the training data."""
     n = layer.n_inputs
     c = layer.centres.detach().cpu().double().numpy()
     s = np.exp(layer.log_sigma.detach().cpu().double().numpy())
@@ -27,10 +31,19 @@ def plot_membership_functions(layer, feature_names=None, feature_mean=None, feat
         ci, si = c[i, :m], s[i, :m]
         lo, hi = (ci - 3 * si).min(), (ci + 3 * si).max()
         grid = np.linspace(lo, hi, n_points)
+        if to_units is not None:
+            Z = np.zeros((n_points, n))
+            Z[:, i] = grid
+            x = np.asarray(to_units(Z), dtype=np.float64)[:, i]
+        else:
+            x = grid * scale[i] + mean[i]
         labels = mf_labels(ci) if layer.rules == "grid" else [f"R{j + 1}" for j in range(m)]
+        if train_range is not None:
+            ax.axvspan(float(train_range[0][i]), float(train_range[1][i]), color="0.85", zorder=0,
+                       label="training range")
         for j in range(m):
             mu = np.exp(-0.5 * ((grid - ci[j]) / si[j]) ** 2)
-            ax.plot(grid * scale[i] + mean[i], mu, label=labels[j])
+            ax.plot(x, mu, label=labels[j])
         ax.set_xlabel(names[i])
         ax.set_ylim(0, 1.05)
         if i % cols == 0:

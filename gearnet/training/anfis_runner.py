@@ -56,9 +56,15 @@ def fit_anfis(cfg: DictConfig, data: PreparedData, out: pathlib.Path, logger) ->
     import pytorch_lightning as pl
     from pytorch_lightning.callbacks import ModelCheckpoint
 
+    from gearnet.features.standardize import feature_units
+
     module = build_module(cfg, data)  # errors (rule limit, codes, ...) before any training
     module.init_from_data(data.X_fit)
     module.log_hparams_at_test = False  # experiment.write_outputs logs one run-level hparams entry
+    # figures and rules in the features' own units (the scaling's inverse), training range drawn;
+    # the "after training" ones from the checkpoint that is kept, logged below
+    module.to_units, module.train_range = feature_units(data.metadata)
+    module.final_from_checkpoint = True
     hybrid = cfg.model.learning == "hybrid"
     train_loader = _loader(data.X_fit, data.y_fit,
                            batch_size=len(data.y_fit) if hybrid else cfg.model.batch_size,
@@ -88,6 +94,11 @@ def fit_anfis(cfg: DictConfig, data: PreparedData, out: pathlib.Path, logger) ->
     best = checkpoint.best_model_path
     test_loader = _loader(data.X_test, data.y_test, batch_size=max(1, len(data.y_test)))
     trainer.test(module, dataloaders=test_loader, ckpt_path=best or None, verbose=False)
+    # the module now holds the best checkpoint's weights (or the last epoch's without one)
+    epoch = module.saved_epoch if best and module.saved_epoch is not None else int(trainer.current_epoch)
+    which = (f"best checkpoint {pathlib.Path(best).name}, epoch {epoch + 1} of {int(cfg.trainer.max_epochs)}"
+             if best else "last epoch")
+    module.log_final(epoch, which)
     with torch.no_grad():
         y_pred = module.predict_classes(torch.as_tensor(data.X_test, dtype=torch.float64)).cpu().numpy()
     return FitResult(
