@@ -3,7 +3,6 @@ PYTHON ?= python3.11
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
-DATA ?= datasets/simulated/default.h5
 
 .PHONY: setup train test test-full bench data results tensorboard lint clean
 
@@ -29,8 +28,10 @@ $(STAMP): pyproject.toml
 	@touch $(STAMP)
 	@echo "[setup] done: $(VENV) (pip log: $(SETUP_LOG))"
 
+# The default store's name carries a hash of its settings (configs/data/simulated.yaml).
 data: $(STAMP)
-	@if [ -f $(DATA) ]; then echo "$(DATA) exists"; else $(VENV)/bin/gearnet simulate --out $(DATA); fi
+	@DATA=$$($(PY) -c 'from gearnet.config import compose; print(compose([]).data.path)'); \
+	if [ -f "$$DATA" ]; then echo "$$DATA exists"; else $(VENV)/bin/gearnet simulate --out "$$DATA"; fi
 
 train: $(STAMP)
 	$(PY) train.py

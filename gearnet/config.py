@@ -11,8 +11,35 @@ PROJECT_ROOT = pathlib.Path(__file__).resolve().parents[1]
 CONFIG_DIR = PROJECT_ROOT / "configs"
 VERSION_BASE = "1.3"
 
+#: ``data`` settings that do not change the simulated signals: names, the split, parallelism
+NOT_SIGNAL_KEYS = frozenset({"name", "path", "kind", "n_jobs", "batch_runs", "generate_if_missing",
+                             "protocol", "test_fraction", "val_fraction", "test_loads", "load_threshold",
+                             "shaft_hz"})
+
+
+def settings_tag(*, _root_) -> str:
+    """8 hex digits of the SHA-256 of the settings that make a simulated store (every ``data``
+    key but :data:`NOT_SIGNAL_KEYS`, the whole ``physics`` group, ``seed``): the default store is
+    ``datasets/simulated/<data.name>-<tag>.h5``, so a changed setting gets its own file instead of
+    a refusal to reuse one made otherwise.  Used as ``${gearnet_settings_tag:}`` in data.path."""
+    import hashlib
+    import json
+
+    data = {}
+    for key in _root_.data:
+        if key in NOT_SIGNAL_KEYS:
+            continue
+        value = _root_.data[key]
+        data[key] = OmegaConf.to_container(value, resolve=True) if OmegaConf.is_config(value) else value
+    physics = OmegaConf.to_container(_root_.physics, resolve=True) if "physics" in _root_ else {}
+    text = json.dumps({"data": data, "physics": physics, "seed": _root_.get("seed")}, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()[:8]
+
+
 if not OmegaConf.has_resolver("gearnet_root"):
     OmegaConf.register_new_resolver("gearnet_root", lambda: str(PROJECT_ROOT))
+if not OmegaConf.has_resolver("gearnet_settings_tag"):
+    OmegaConf.register_new_resolver("gearnet_settings_tag", settings_tag)
 
 
 def compose(

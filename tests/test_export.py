@@ -71,7 +71,7 @@ def test_export_cli(tmp_path, pipe_and_ckpt, capsys):
     out = tmp_path / "model.pt"
     args = ["export", "--checkpoint", str(ckpt), "--format", "torchscript", "--out", str(out)]
     assert main(args) == 0 and out.exists()
-    assert "input [batch, 2, 256]" in capsys.readouterr().out
+    assert "input 'windows' float (float64 inside) [batch, 2, 256]" in capsys.readouterr().out
     assert main(args) == 2
     assert "already exists" in capsys.readouterr().err
     assert main(["export", "--checkpoint", str(tmp_path / "none.ckpt"), "--out", str(tmp_path / "x.pt")]) == 2

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import pathlib
+import re
+
 import numpy as np
 
 from gearnet.cli import main
@@ -34,8 +37,28 @@ def test_cli_default_path_is_under_project(repo_root):
     from gearnet.config import compose
 
     cfg = compose([])
-    assert cfg.data.path == str(repo_root / "datasets" / "simulated" / "default.h5")
+    path = pathlib.Path(cfg.data.path)
+    assert path.parent == repo_root / "datasets" / "simulated"
+    assert re.fullmatch(r"default-[0-9a-f]{8}\.h5", path.name), path.name
     assert cfg.data.segments_per_class == 533 and cfg.data.segment_s == 0.1
+
+
+def test_the_default_store_name_follows_the_settings_that_make_it():
+    """Issue 23 item 18: `python train.py -m features.k=1,2 data.segments_per_class=20` was refused
+    until data.name=... was added, because the default store's name ignored its settings."""
+    from gearnet.config import compose
+
+    def path(*o):
+        return compose(list(o)).data.path
+
+    base = path()
+    assert path("data.segments_per_class=20") != base
+    for changed in ("seed=1", "physics.backlash_um=5", "data.noise_snr_db=10", "data.classes.broken.loss_fraction=0.2"):
+        assert path(changed) != base, changed
+    for same in ("data.n_jobs=1", "data.batch_runs=8", "data.test_fraction=0.3", "data.val_fraction=0.2",
+                 "data.generate_if_missing=false", "features.k=2", "model=svm"):
+        assert path(same) == base, same  # split, parallelism and the model do not change the signals
+    assert path("data.segments_per_class=20", "features.k=1") == path("data.segments_per_class=20", "features.k=2")
 
 
 def test_first_use_says_that_the_contact_solver_compiles(tmp_path, monkeypatch, capsys):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import pathlib
 import subprocess
 import sys
 
@@ -214,16 +215,22 @@ def test_simulated_store_made_with_other_settings(tmp_path):
     """Issue 13 item 13: a store at the path derived from data.name that was made with other
     settings is refused (the run was about to generate that file); a store named with
     data.path=X is used as it is, and its own settings are recorded in the run folder."""
+    import shutil
+
     derived = [f"paths.data_dir={tmp_path / 'datasets'}", "data.name=sim"]
-    path = tmp_path / "datasets" / "simulated" / "sim.h5"
-    metrics = run(_cfg(tmp_path, derived), tmp_path / "run1")  # debug=fast: 26 per class, generated
+    first = _cfg(tmp_path, derived)
+    path = pathlib.Path(first.data.path)
+    metrics = run(first, tmp_path / "run1")  # debug=fast: 26 per class, generated
     assert path.exists() and metrics["n_train"] + metrics["n_test"] == 6 * 26
-    other = _cfg(tmp_path, [*derived, "data.segments_per_class=39"])
-    with pytest.raises(ValueError, match=r"segments_per_class: file 26, config 39"):
-        run(other, tmp_path / "run2")
-    reseeded = _cfg(tmp_path, [*derived, "seed=7"])
-    with pytest.raises(ValueError, match=r"seed: file 42, config 7"):
-        run(reseeded, tmp_path / "run3")
+    # other settings derive another file name (issue 23 item 18); a file put at that name by
+    # hand, made with other settings, is still refused
+    for override, message in (("data.segments_per_class=39", r"segments_per_class: file 26, config 39"),
+                              ("seed=7", r"seed: file 42, config 7")):
+        other = _cfg(tmp_path, [*derived, override])
+        assert other.data.path != str(path)
+        shutil.copy(path, other.data.path)
+        with pytest.raises(ValueError, match=message):
+            run(other, tmp_path / f"run-{override}")
     named = _cfg(tmp_path, [f"data.path={path}", "data.segments_per_class=39"])
     metrics = run(named, tmp_path / "run4")
     assert metrics["n_train"] + metrics["n_test"] == 6 * 26  # the file's 26 per class, not 39

@@ -6,8 +6,11 @@
 # `gearnet simulate`, docs/physics.md.  All values SI.
 kind: simulated
 name: default
-# Default store location (`gearnet simulate` writes here unless --out is given).
-path: ${paths.data_dir}/simulated/${data.name}.h5
+# Default store location (`gearnet simulate` writes here unless --out is given): the name and 8 hex
+# digits of a hash of every setting that changes the signals (data.* but the split and file
+# names, physics.*, seed), so `data.segments_per_class=20` gets its own file, e.g.
+# datasets/simulated/default-1a2b3c4d.h5 (gearnet.config.settings_tag).
+path: ${paths.data_dir}/simulated/${data.name}-${gearnet_settings_tag:}.h5
 # Classes in label order: fault name -> severity overrides of gearnet.physics.make_fault
 # ({} = the paper's Table 1 severities: crack 2.34 mm at 45 deg, chip 2.5 x 8 mm, one 1 mm pit,
 # 0.2 mm wear).  broken: a partial breakage, 10 % of the tooth depth (0.72 mm) lost from the tip

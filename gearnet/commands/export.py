@@ -42,9 +42,12 @@ def run(args) -> int:
     remove_stale_temporaries(out)
     pipeline = GearnetPipeline.from_checkpoint(args.checkpoint)
     export_pipeline(pipeline, out, args.format, overwrite=args.overwrite)
+    # ONNX graphs take float64 only (onnxruntime refuses float32 for a double input); the traced
+    # module converts any float tensor to float64 itself
+    dtype = "float64 (required: the graph refuses float32)" if args.format == "onnx" else "float (float64 inside)"
     print(
-        f"wrote {out} ({args.format}): input [batch, {len(pipeline.channels)}, "
-        f"{pipeline.segment_samples}] channels {pipeline.channels}, output probabilities of "
-        f"{pipeline.class_names}"
+        f"wrote {out} ({args.format}): input 'windows' {dtype} [batch, {len(pipeline.channels)}, "
+        f"{pipeline.segment_samples}] raw windows, channels {pipeline.channels} in that order; output "
+        f"float64 probabilities [batch, {len(pipeline.class_names)}] of {pipeline.class_names}"
     )
     return 0

@@ -154,6 +154,18 @@ def predict_recording(pipeline, path, *, fs_hz: float | None = None, overlap: fl
     return records, summary
 
 
+def _in_training(path, trained_on: set[str]) -> bool:
+    """Whether the recording's bytes are those of one the checkpoint was trained on."""
+    if not trained_on:
+        return False
+    from gearnet.io.importer import file_sha256
+
+    try:
+        return file_sha256(pathlib.Path(path)) in trained_on
+    except OSError:
+        return False
+
+
 def run(args) -> int:
     from gearnet.deploy.checkpoints import check_checkpoint_file
     from gearnet.utils.atomic import check_output, output_stream
@@ -173,6 +185,7 @@ def run(args) -> int:
     for f in files if scorer is not None else ():
         scorer.label_of(f)  # every file has a label, checked before anything is written
     pipeline.set_shaft_hz(args.shaft_hz)
+    trained_on = set(getattr(pipeline, "training_sha256", None) or [])
     n_ok, skipped = 0, []
     with output_stream(args.out, inputs=[*files, *inputs], overwrite=args.overwrite, default=sys.stdout) as out:
         for f in files:
@@ -191,6 +204,10 @@ def run(args) -> int:
                 out.write(json.dumps(r) + "\n")
             if scorer is not None:
                 scorer.add(f, records, summary)
+                if _in_training(f, trained_on):  # a score on training data is no test score
+                    summary["summary"]["in_training_data"] = True
+                    print(f"gearnet predict: warning: {f} is one of the recordings this checkpoint was "
+                          "trained on (same SHA-256): its accuracy is not a test accuracy", file=sys.stderr)
             out.write(json.dumps(summary) + "\n")
             n_ok += 1
         if n_ok == 0:  # inside the block: a failed run writes no --out file

@@ -21,7 +21,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         ),
     )
     p.add_argument("--out", type=pathlib.Path, default=None,
-                   help="output file (default: data.path, datasets/simulated/<data.name>.h5)")
+                   help="output file (default: data.path, datasets/simulated/<data.name>-<settings hash>.h5)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing output file")
     p.add_argument("--plot", type=pathlib.Path, default=None, metavar="FILE.png",
                    help="also draw one segment per class and its spectrum (paper Fig. 14)")

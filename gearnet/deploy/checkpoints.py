@@ -322,6 +322,10 @@ def validate_payload(payload: Any, source: str = "checkpoint",
             check_codes(payload.get("class_codes"), len(classes))
         except (TypeError, ValueError) as exc:
             raise _fail(source, "class_codes", payload.get("class_codes"), f"one code per class ({exc})") from None
+    hashes = payload.get("training_sha256")
+    if hashes is not None and (not isinstance(hashes, (list, tuple)) or not all(
+            isinstance(h, str) and re.fullmatch(r"[0-9a-f]{64}", h) for h in hashes)):
+        raise _fail(source, "training_sha256", hashes, "a list of SHA-256 hex digests of the training recordings")
     indices, stored = payload.get("channel_indices"), payload.get("store_channels")
     if stored:
         stored = _names(source, payload, "store_channels")

@@ -142,9 +142,13 @@ def export_sklearn_onnx(pipeline, example: torch.Tensor, path: pathlib.Path, ops
     est = pipeline.sklearn_model
     n_inputs = int(pipeline.mask_channel.numel())
     try:
-        model = convert_sklearn(est, initial_types=[("features", DoubleTensorType([None, n_inputs]))],
-                                options={id(est): {"zipmap": False}},
-                                target_opset={"": opset, "ai.onnx.ml": 3})
+        with warnings.catch_warnings():
+            # skl2onnx reads SVC.probA_/probB_, which scikit-learn >= 1.9 marks deprecated: two
+            # FutureWarnings about the converter's internals, nothing the user can act on
+            warnings.filterwarnings("ignore", message=r"Attribute `prob[AB]_` was deprecated", category=FutureWarning)
+            model = convert_sklearn(est, initial_types=[("features", DoubleTensorType([None, n_inputs]))],
+                                    options={id(est): {"zipmap": False}},
+                                    target_opset={"": opset, "ai.onnx.ml": 3})
     except Exception as exc:
         first = (str(exc).strip().splitlines() or [""])[0]
         raise ValueError(f"skl2onnx cannot convert the {pipeline.model_name} model ({type(exc).__name__}: {first})") from None

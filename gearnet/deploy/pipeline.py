@@ -89,6 +89,7 @@ class GearnetPipeline(nn.Module):
         self.output_mode = str(payload.get("output_mode") or "classification")
         self.feature_names = list(payload.get("feature_names") or [])
         self.feature_stats = payload.get("feature_stats")  # training range for gearnet.deploy.domain_guard
+        self.training_sha256 = list(payload.get("training_sha256") or [])  # the training recordings
         self.settings = IndicatorSettings(**(payload.get("indicator_settings") or {}))
         self.indicator_settings = dict(payload.get("indicator_settings") or {})
         self._init_feature_set(payload)

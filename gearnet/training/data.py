@@ -267,6 +267,9 @@ def prepare_data(cfg: DictConfig, out: pathlib.Path, seed: int | None = None) ->
     )
     metadata.update(feature_sets.checkpoint_entries(feature_set, gear, shaft_hz, kept[split_local.train]))
     metadata["feature_stats"] = training_feature_stats(X["train"])  # for predict's domain guard
+    # content hashes of the recordings behind the training split: predict --labels warns when it
+    # is given one of them (its score would not be a test score)
+    metadata["training_sha256"] = training_recordings_sha256(store, kept[split_local.train])
     return PreparedData(
         store_path=store_path,
         class_names=class_names,
@@ -289,6 +292,23 @@ def prepare_data(cfg: DictConfig, out: pathlib.Path, seed: int | None = None) ->
         seed=seed,
         groups_train=runs[split_local.train],
     )
+
+
+def training_recordings_sha256(store: SignalStore, train_idx: np.ndarray) -> list[str]:
+    """SHA-256 of every recording with a segment in ``train_idx``, from the store's import record
+    (``config_yaml``'s ``file_sha256``, keyed by path; segments name their file in ``source``);
+    empty for simulated stores and stores imported before the hashes were recorded."""
+    import yaml
+
+    try:
+        recorded = (yaml.safe_load(store.attrs.get("config_yaml") or "") or {}).get("file_sha256") or {}
+    except yaml.YAMLError:
+        return []
+    by_name = {pathlib.Path(str(k)).name: str(v) for k, v in recorded.items()}
+    if not by_name or len(train_idx) == 0:
+        return []
+    sources = set(store.meta("source")[np.asarray(train_idx)].tolist())
+    return sorted({by_name[s] for s in sources if s in by_name})
 
 
 def inference_metadata(cfg: DictConfig, store: SignalStore, *, class_names, channels, channel_idx,

@@ -33,18 +33,31 @@ def plot_confusion(cm: np.ndarray, class_names: Sequence[str], title: str = "Con
 
 
 def plot_accuracy_vs(table: Sequence[dict], x: str, series: str, y: str = "accuracy", title: str = ""):
-    """Lines of ``y`` against ``x``, one per value of ``series`` (e.g. accuracy vs k per model)."""
+    """Lines of ``y`` against ``x``, one per value of ``series`` (e.g. accuracy vs k per model),
+    with the confidence interval as error bars where the rows hold ``{y}_ci_low``/``_ci_high``;
+    integer ``x`` values (k, a feature count) get integer ticks only."""
+    from matplotlib.ticker import MaxNLocator
+
     fig, ax = plt.subplots(figsize=(6, 4), dpi=100)
     keys = sorted({row[series] for row in table}, key=str)
     for key in keys:
         rows = sorted((r for r in table if r[series] == key), key=lambda r: r[x])
-        ax.plot([r[x] for r in rows], [r[y] for r in rows], marker="o", label=str(key))
+        xs, ys = [r[x] for r in rows], [r[y] for r in rows]
+        lo = [r.get(f"{y}_ci_low") for r in rows]
+        hi = [r.get(f"{y}_ci_high") for r in rows]
+        if all(v is not None for v in lo + hi):
+            err = [[v - a for v, a in zip(ys, lo, strict=True)], [b - v for v, b in zip(ys, hi, strict=True)]]
+            ax.errorbar(xs, ys, yerr=err, marker="o", capsize=3, label=str(key))
+        else:
+            ax.plot(xs, ys, marker="o", label=str(key))
+    if all(float(r[x]).is_integer() for r in table):
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_xlabel(x)
-    ax.set_ylabel(y)
+    ax.set_ylabel(f"test {y.replace('_', ' ')}")
     ax.grid(alpha=0.3)
     ax.legend(title=series, fontsize="small", loc="center left", bbox_to_anchor=(1.02, 0.5))
     if title:
-        ax.set_title(title)
+        ax.set_title(title, fontsize="medium")
     fig.set_size_inches(6 + 0.04 * max(len(str(k)) for k in keys), 4)
     fig.subplots_adjust(right=0.6)
     return fig

@@ -227,6 +227,18 @@ def _markdown_grid(cols: list[str], rows: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def plot_title(records: list[dict], rows: list[dict], sweep_dir: pathlib.Path, pct: str) -> str:
+    """What the report plot shows: task(s), data, repeats and the sweep folder's name."""
+    def one(field: str) -> str:
+        values = sorted({str(r.get(field)) for r in records})
+        return values[0] if len(values) == 1 else "/".join(values)
+
+    reps = sorted({r["repeats"] for r in rows})
+    spread = (f"mean ± {pct} CI over {reps[0]} repeats" if reps == [reps[0]] and reps[0] > 1
+              else "one split" if reps == [1] else f"{reps[0]}-{reps[-1]} repeats")
+    return f"test accuracy vs k: {one('task')} on {one('data')}, {spread}\n(sweep {sweep_dir.name})"
+
+
 def _csv_rows(rows: list[dict]) -> list[dict]:
     return [{k: v for k, v in r.items() if not k.startswith("_")} for r in rows]
 
@@ -270,7 +282,7 @@ def write_report(sweep_dir: str | pathlib.Path, out_dir: str | pathlib.Path | No
     series_keys = [k for k in keys if k != "k"]
     for r in rows:
         r["series"] = " / ".join(str(r[k]) for k in series_keys)
-    fig = plot_accuracy_vs(rows, x="k", series="series", title=str(sweep_dir.name))
+    fig = plot_accuracy_vs(rows, x="k", series="series", title=plot_title(records, rows, sweep_dir, pct))
     save_figure(fig, out_dir / "report.png")
     import matplotlib.pyplot as plt
 
