@@ -66,6 +66,7 @@ from gearnet.utils.atomic import (
     temporary_path,
     write_failure,
 )
+from gearnet.utils.inputs import check_input_file
 from gearnet.utils.interrupts import raise_if_terminated
 
 _STR = h5py.string_dtype(encoding="utf-8")
@@ -333,10 +334,9 @@ class SignalStore:
         """``verify``: check the content hash of ``signals`` on open (None: only up to
         :data:`VERIFY_ON_OPEN_BYTES`; the metadata hashes are always checked)."""
         self.path = pathlib.Path(path)
-        if not self.path.exists():
-            raise FileNotFoundError(f"signal store {self.path} does not exist")
         if self.path.is_dir():
             raise IsADirectoryError(f"signal store {self.path} is a folder, expected an .h5 file")
+        check_input_file(self.path, "signal store")  # missing, a broken link or a link loop: named
         self._file: h5py.File | None = None
         self._pid: int | None = None
         f = self._open()

@@ -344,3 +344,16 @@ def test_simulate_prints_a_rate_below_one_segment_per_second():
 
     assert rate_text(120, 339.7) == "339.7 s, 0.353 segments/s"
     assert rate_text(3198, 40.0) == "40.0 s, 80 segments/s"
+
+
+def test_a_link_loop_given_as_checkpoint_or_store_is_named(tmp_path, capsys):
+    """Item 14: a symlink loop was reported as "does not exist" (checkpoints and stores too)."""
+    loop = tmp_path / "loop.ckpt"
+    os.symlink(loop, loop)
+    rec = write_csv_gz(tmp_path / "r.csv.gz", synth(2 * S, False, seed=1))
+    assert main(["predict", "--checkpoint", str(loop), str(rec)]) == 2
+    assert "loop.ckpt is a symbolic link loop" in capsys.readouterr().err
+    store = tmp_path / "loop.h5"
+    os.symlink(store, store)
+    assert main(["verify", str(store)]) == 2
+    assert "loop.h5 is a symbolic link loop" in capsys.readouterr().err

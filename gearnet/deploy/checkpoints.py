@@ -25,6 +25,8 @@ from typing import Any
 
 import numpy as np
 
+from gearnet.utils.inputs import check_input_file
+
 EXPECTED = "expected a PyTorch checkpoint (.ckpt) written by gearnet's train.py"
 
 _HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
@@ -83,10 +85,9 @@ def check_checkpoint_file(path: str | os.PathLike) -> pathlib.Path:
     """Refuse a missing file, a folder, or a file that is evidently no checkpoint (empty, HDF5,
     text), from its first bytes and without importing torch (fast errors in the CLI)."""
     path = pathlib.Path(path)
-    if not path.exists():
-        raise FileNotFoundError(f"checkpoint {path} does not exist")
     if path.is_dir():
         raise ValueError(f"checkpoint {path} is a folder; {EXPECTED}")
+    check_input_file(path, "checkpoint")  # missing, a broken link or a link loop, a pipe: named
     looks = _what_it_looks_like(path)
     if looks is not None:
         raise ValueError(f"checkpoint {path}: not a checkpoint ({looks}); {EXPECTED}")
