@@ -283,6 +283,6 @@ def test_a_test_split_of_one_run_per_class_is_reported(tmp_path, synthetic_store
     """Issue 23 item 18: a split that leaves one run per class in the test set went unmentioned."""
     cfg = _cfg(tmp_path, ["model=knn", "data=store", f"data.path={synthetic_store}", "data.test_fraction=0.1"])
     run(cfg, tmp_path)
-    out = capsys.readouterr().out
-    assert "warning: the test split holds one run of class(es) ['healthy', 'broken', 'crack'" in out
-    assert "runs per class: {'healthy': 1," in out
+    err = capsys.readouterr().err
+    assert "warning: the test split holds one run of class(es) ['healthy', 'broken', 'crack'" in err
+    assert "runs per class: {'healthy': 1," in err

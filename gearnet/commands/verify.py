@@ -13,7 +13,7 @@ store checks this by itself only up to 512 MiB of signals; use this command for 
 exit status: 0 every store verified; 2 a store is damaged, unreadable or not a signal store;
 3 a store has no content hashes (written before gearnet recorded them) and was not checked.
 
-example: gearnet verify datasets/simulated/default.h5
+example: gearnet verify datasets/simulated/default-b46db6f9.h5
 """
 
 

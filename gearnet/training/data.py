@@ -238,7 +238,9 @@ def prepare_data(cfg: DictConfig, out: pathlib.Path, seed: int | None = None) ->
 
     thin = thin_test_split(y_valid, runs, split_local.test, class_names)
     if thin:
-        print(thin)
+        import sys
+
+        print(thin, file=sys.stderr)
     split_json = {**split.as_dict(), "validation": kept[val_local].tolist(),
                   "group_field": "run_id", "seed": seed, "store": str(store_path)}
     (out / "split.json").write_text(json.dumps(split_json))
