@@ -16,8 +16,9 @@ Layout (see ``docs/store.md``)::
            seed, config_yaml (the fully resolved generator/import config), kind ("simulated"/"recorded")
 
 Writing is atomic (:mod:`gearnet.utils.atomic`): :class:`SignalStoreWriter` writes
-``<path>.tmp-<pid>`` and renames it to the final name only when closed without error, so an
-interrupted or failed write (Ctrl-C included) never leaves a partial file under the final name.
+``<path>.tmp-<pid>`` and commits it to the final name only when closed without error (created
+exclusively unless ``overwrite``: of two writers of one new store, one wins), so an interrupted
+or failed write (Ctrl-C included) never leaves a partial file under the final name.
 :class:`SignalStore` opens the file lazily and reopens it in each process, so it is safe to hand
 to DataLoader worker processes.
 
@@ -280,7 +281,7 @@ class SignalStoreWriter:
             raise
 
     def close(self) -> pathlib.Path:
-        """Finish the file and rename it to its final name."""
+        """Finish the file and commit it to its final name (:func:`gearnet.utils.atomic.commit`)."""
         if self._closed:
             return self.path
         try:

@@ -245,9 +245,9 @@ def write_outputs(cfg, data: PreparedData, result: FitResult, metrics: dict, out
     (out / "confusion_matrix.csv").write_text("\n".join([header, *rows]) + "\n")
     fig_cm = plot_confusion(cm, data.class_names, title=f"{cfg.model.name} · {cfg.task.name} (test)")
     fig_cm.savefig(out / "confusion_matrix.png")
-    tmp = out / "metrics.json.tmp"
-    tmp.write_text(json.dumps(metrics, indent=2))
-    tmp.replace(out / "metrics.json")
+    from gearnet.utils.atomic import write_text
+
+    write_text(out / "metrics.json", json.dumps(metrics, indent=2))  # the run folder's own file
 
     if logger is not None:
         writer = logger.experiment
