@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import pathlib
+import re
+
 import numpy as np
 
 from gearnet.cli import main
@@ -34,5 +37,63 @@ def test_cli_default_path_is_under_project(repo_root):
     from gearnet.config import compose
 
     cfg = compose([])
-    assert cfg.data.path == str(repo_root / "datasets" / "simulated" / "default.h5")
+    path = pathlib.Path(cfg.data.path)
+    assert path.parent == repo_root / "datasets" / "simulated"
+    assert re.fullmatch(r"default-[0-9a-f]{8}\.h5", path.name), path.name
     assert cfg.data.segments_per_class == 533 and cfg.data.segment_s == 0.1
+
+
+def test_the_default_store_name_follows_the_settings_that_make_it():
+    """Issue 23 item 18: `python train.py -m features.k=1,2 data.segments_per_class=20` was refused
+    until data.name=... was added, because the default store's name ignored its settings."""
+    from gearnet.config import compose
+
+    def path(*o):
+        return compose(list(o)).data.path
+
+    base = path()
+    assert path("data.segments_per_class=20") != base
+    for changed in ("seed=1", "physics.backlash_um=5", "data.noise_snr_db=10", "data.classes.broken.loss_fraction=0.2"):
+        assert path(changed) != base, changed
+    for same in ("data.n_jobs=1", "data.batch_runs=8", "data.test_fraction=0.3", "data.val_fraction=0.2",
+                 "data.generate_if_missing=false", "features.k=2", "model=svm"):
+        assert path(same) == base, same  # split, parallelism and the model do not change the signals
+    assert path("data.segments_per_class=20", "features.k=1") == path("data.segments_per_class=20", "features.k=2")
+
+
+def test_first_use_says_that_the_contact_solver_compiles(tmp_path, monkeypatch, capsys):
+    """Issue 23 item 16: after "generating the simulated dataset" nothing was printed for about a
+    minute (six on a loaded machine) while numba compiled the contact solver."""
+    import os
+    import subprocess
+    import sys
+
+    import pytest
+
+    # a fresh cache folder: nothing compiled there yet
+    from tests_support import ROOT
+
+    from gearnet.config import compose
+    from gearnet.physics import contact_fast, generator
+
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba"), "PYTHONPATH": str(ROOT)}
+    probe = subprocess.run([sys.executable, "-c", "from gearnet.physics.contact_fast import solver_is_compiled; "
+                            "print(solver_is_compiled())"], env=env, capture_output=True, text=True, timeout=120)
+    assert probe.stdout.strip() == "False", probe.stderr
+
+    class Stop(Exception):
+        pass
+
+    def stop(*args, **kwargs):
+        raise Stop
+
+    monkeypatch.setattr(contact_fast, "solver_is_compiled", lambda: False)
+    monkeypatch.setattr(generator, "noise_level", stop)  # the first simulation: stop right there
+    cfg = compose(["data.segments_per_class=2", "data.n_jobs=1"])
+    with pytest.raises(Stop):
+        generator.generate_from_config(cfg, tmp_path / "x.h5", progress=False)
+    assert "[gearnet] compiling the contact solver once, about a minute" in capsys.readouterr().err
+    monkeypatch.setattr(contact_fast, "solver_is_compiled", lambda: True)
+    with pytest.raises(Stop):
+        generator.generate_from_config(cfg, tmp_path / "x.h5", progress=False)
+    assert "compiling" not in capsys.readouterr().err

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import pathlib
 import subprocess
 import sys
 
@@ -214,16 +215,22 @@ def test_simulated_store_made_with_other_settings(tmp_path):
     """Issue 13 item 13: a store at the path derived from data.name that was made with other
     settings is refused (the run was about to generate that file); a store named with
     data.path=X is used as it is, and its own settings are recorded in the run folder."""
+    import shutil
+
     derived = [f"paths.data_dir={tmp_path / 'datasets'}", "data.name=sim"]
-    path = tmp_path / "datasets" / "simulated" / "sim.h5"
-    metrics = run(_cfg(tmp_path, derived), tmp_path / "run1")  # debug=fast: 26 per class, generated
+    first = _cfg(tmp_path, derived)
+    path = pathlib.Path(first.data.path)
+    metrics = run(first, tmp_path / "run1")  # debug=fast: 26 per class, generated
     assert path.exists() and metrics["n_train"] + metrics["n_test"] == 6 * 26
-    other = _cfg(tmp_path, [*derived, "data.segments_per_class=39"])
-    with pytest.raises(ValueError, match=r"segments_per_class: file 26, config 39"):
-        run(other, tmp_path / "run2")
-    reseeded = _cfg(tmp_path, [*derived, "seed=7"])
-    with pytest.raises(ValueError, match=r"seed: file 42, config 7"):
-        run(reseeded, tmp_path / "run3")
+    # other settings derive another file name (issue 23 item 18); a file put at that name by
+    # hand, made with other settings, is still refused
+    for override, message in (("data.segments_per_class=39", r"segments_per_class: file 26, config 39"),
+                              ("seed=7", r"seed: file 42, config 7")):
+        other = _cfg(tmp_path, [*derived, override])
+        assert other.data.path != str(path)
+        shutil.copy(path, other.data.path)
+        with pytest.raises(ValueError, match=message):
+            run(other, tmp_path / f"run-{override}")
     named = _cfg(tmp_path, [f"data.path={path}", "data.segments_per_class=39"])
     metrics = run(named, tmp_path / "run4")
     assert metrics["n_train"] + metrics["n_test"] == 6 * 26  # the file's 26 per class, not 39
@@ -235,3 +242,47 @@ def test_unknown_model_name_is_refused(tmp_path, synthetic_store):
     with pytest.raises(ValueError, match=r"model.name 'foo' is not a model option of kind 'anfis'; valid: \['anfis'\]"):
         run(cfg, tmp_path)
     assert not (tmp_path / "metrics.json").exists()
+
+
+def test_console_block_shows_the_baselines_and_warns_at_the_majority_rate():
+    """Issue 23 item 15: `python train.py task=detection` printed `test accuracy 0.8336`, below the
+    majority rate 0.8367, with not one healthy gear recognised (confusion [[0,104],[2,531]])."""
+    from gearnet.training.console import result_block
+
+    cm = np.array([[0, 104], [2, 531]])
+    test = {"accuracy": 531 / 637, "balanced_accuracy": (0 + 531 / 533) / 2, "macro_f1": 0.4545}
+    lines = result_block("detection/anfis", test, ["healthy", "faulty"], cm)
+    text = "\n".join(lines)
+    assert "accuracy 0.8336 | balanced accuracy 0.4981 | macro-F1 0.4545" in text
+    assert 'majority rate 0.8367 (always "faulty") | chance level 0.5000 (1/2)' in text
+    assert "recall per class: healthy 0.000 (0/104), faulty 0.996 (531/533)" in text
+    assert 'warning: the model is no better than always answering "faulty"' in text
+    assert "class(es) ['healthy'] never recognised" in text
+    # a model above the majority rate that recognises every class: no warning
+    good = result_block("diagnosis/svm", {"accuracy": 0.9, "balanced_accuracy": 0.9, "macro_f1": 0.9},
+                        ["a", "b"], np.array([[45, 5], [5, 45]]))
+    assert not any("warning" in line for line in good) and len(good) == 4
+
+
+def test_a_run_prints_balanced_accuracy_majority_rate_and_recalls(tmp_path, synthetic_store, capsys):
+    """Issue 23 item 15 (what it must show): a detection run prints the balanced accuracy and the
+    majority rate next to the accuracy, and metrics.json holds the chance level and recalls."""
+    cfg = _cfg(tmp_path, ["task=detection", "model=knn", "data=store", f"data.path={synthetic_store}"])
+    metrics = run(cfg, tmp_path)
+    out = capsys.readouterr().out
+    assert "balanced accuracy" in out and "majority rate" in out and "chance level 0.5000" in out
+    assert "recall per class: healthy" in out
+    t = metrics["test"]
+    cm = np.array(t["confusion_matrix"])
+    assert t["chance_level"] == 0.5 and t["majority_class"] == "faulty"
+    assert t["recall"]["healthy"] == pytest.approx(cm[0, 0] / cm[0].sum())
+    assert t["majority_rate"] == pytest.approx(cm[1].sum() / cm.sum())
+
+
+def test_a_test_split_of_one_run_per_class_is_reported(tmp_path, synthetic_store, capsys):
+    """Issue 23 item 18: a split that leaves one run per class in the test set went unmentioned."""
+    cfg = _cfg(tmp_path, ["model=knn", "data=store", f"data.path={synthetic_store}", "data.test_fraction=0.1"])
+    run(cfg, tmp_path)
+    err = capsys.readouterr().err
+    assert "warning: the test split holds one run of class(es) ['healthy', 'broken', 'crack'" in err
+    assert "runs per class: {'healthy': 1," in err
