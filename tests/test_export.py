@@ -28,15 +28,19 @@ def _windows(n_h: int, n_b: int) -> np.ndarray:
 
 @pytest.mark.filterwarnings("ignore:`torch.jit.load` is deprecated:DeprecationWarning")
 @pytest.mark.parametrize("mode", ["classification", "regression"])
-def test_torchscript_matches_eager(tmp_path, mode):
-    from gearnet.deploy.export import export_pipeline
+def test_torchscript_matches_eager(tmp_path, mode, monkeypatch):
+    import gearnet.deploy.export as export
     from gearnet.deploy.pipeline import GearnetPipeline
 
+    # slices of 7 windows: the batches below run through the graph's own loop, the last slice short
+    monkeypatch.setattr(export, "EXPORT_CHUNK_SAMPLES", 7 * 2 * S)
     pipe = GearnetPipeline.from_checkpoint(write_checkpoint(tmp_path / "c.ckpt", mode))
-    path = export_pipeline(pipe, tmp_path / "m.pt", "torchscript")
+    assert export.export_chunk(pipe) == 7
+    path = export.export_pipeline(pipe, tmp_path / "m.pt", "torchscript")
     extra = {"gearnet.json": ""}
     loaded = torch.jit.load(str(path), _extra_files=extra)
     meta = json.loads(extra["gearnet.json"])
+    assert "prim::Loop" in str(loaded.graph)  # the slicing is part of the exported graph
     assert meta["class_names"] == ["healthy", "broken"] and meta["segment_samples"] == S
     assert meta["channels"] == ["a1", "a2"]
     for n_h, n_b in ((5, 2), (1, 0), (40, 33)):  # batch sizes other than the trace's
@@ -48,22 +52,35 @@ def test_torchscript_matches_eager(tmp_path, mode):
         np.testing.assert_allclose(got.sum(1), 1.0, atol=1e-12)
 
 
-def test_onnx_matches_eager(tmp_path, pipe_and_ckpt):
+def _op_types(graph) -> set[str]:
+    """Operator types of an ONNX graph and of its subgraphs (If branches, Loop bodies)."""
+    out = set()
+    for node in graph.node:
+        out.add(node.op_type)
+        for attr in node.attribute:
+            if attr.g is not None and attr.g.node:
+                out |= _op_types(attr.g)
+    return out
+
+
+def test_onnx_matches_eager(tmp_path, pipe_and_ckpt, monkeypatch):
     pytest.importorskip("onnx")
     ort = pytest.importorskip("onnxruntime")
-    from gearnet.deploy.export import export_pipeline
+    import gearnet.deploy.export as export
 
+    monkeypatch.setattr(export, "EXPORT_CHUNK_SAMPLES", 4 * 2 * S)  # slices of 4 windows
     pipe, _ = pipe_and_ckpt
-    path = export_pipeline(pipe, tmp_path / "m.onnx", "onnx")
+    path = export.export_pipeline(pipe, tmp_path / "m.onnx", "onnx")
     import onnx
 
-    meta = {p.key: p.value for p in onnx.load(str(path)).metadata_props}
+    model = onnx.load(str(path))
+    meta = {p.key: p.value for p in model.metadata_props}
     assert json.loads(meta["gearnet"])["class_names"] == ["healthy", "broken"]
+    assert "Loop" in _op_types(model.graph)  # the slicing is part of the graph (inside an If)
     sess = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
-    W = _windows(9, 6)
-    got = sess.run(["probabilities"], {"windows": W.astype(np.float64)})[0]
-    np.testing.assert_allclose(got, pipe.predict_proba(W), rtol=0, atol=1e-6)
-    assert pipe.chunk_size == 256  # export restored the eager setting
+    for W in (_windows(9, 6), _windows(2, 1), windows_of(synth(S, True, 3))):  # 15, 3 and 1 windows
+        got = sess.run(["probabilities"], {"windows": W.astype(np.float64)})[0]
+        np.testing.assert_allclose(got, pipe.predict_proba(W), rtol=0, atol=1e-6)
 
 
 def test_export_cli(tmp_path, pipe_and_ckpt, capsys):

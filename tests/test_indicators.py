@@ -180,10 +180,9 @@ def test_float32_spiky_windows_keep_accuracy(seed):
         x[max(pos[0] - 1, 0)] += 0.5 * x[pos[0]]
         rows.append(x)
     x = np.stack(rows).astype(np.float32)[:, None, :]
-    for backend in ("eager", "compiled"):
-        got = compute_indicators(x, backend=backend)
-        for b in range(x.shape[0]):
-            _assert_close(got[b, 0], reference(x[b, 0]), x[b, 0])
+    got = compute_indicators(x)
+    for b in range(x.shape[0]):
+        _assert_close(got[b, 0], reference(x[b, 0]), x[b, 0])
 
 
 @pytest.mark.parametrize("amplitude", [1e-30, 1e-6, 1e6, 1e30])
@@ -278,8 +277,10 @@ def test_bad_input_errors():
         IndicatorSettings(std_ddof=2)
     with pytest.raises(ValueError, match=r"eop must be one of \['kurtosis', 'mean'\]"):
         IndicatorSettings(eop="max")
-    with pytest.raises(ValueError, match=r"backend must be one of"):
-        compute_indicators(torch.zeros(1, 1, 8), backend="numba")
+    with pytest.raises(ValueError, match=r"unknown indicator variant\(s\) \['backend'\]"):
+        compute_indicators(torch.zeros(1, 1, 8), backend="compiled")  # one path: no backends
+    with pytest.raises(ValueError, match=r"indicators must be a non-empty list of \['mean'"):
+        compute_indicators(torch.zeros(1, 1, 8), indicators=["rms", "peak"])
 
 
 def test_settings_hashable_and_round_trip():
@@ -298,13 +299,44 @@ def test_gpu_matches_cpu():
     torch.testing.assert_close(gpu.cpu(), cpu, rtol=1e-9, atol=1e-12)
 
 
-@pytest.mark.slow
-def test_compiled_backend_matches_eager():
-    x = torch.from_numpy(np.stack([_signal(k, 2560, s) for k in KINDS for s in range(3)])[:, None])
-    for variant in (IndicatorSettings(), IndicatorSettings(peak="max", eop="mean", entropy="wentropy")):
-        eager = compute_indicators(x, variant)
-        compiled = compute_indicators(x, variant, backend="compiled", chunk_size=7)
-        # float32 sqrt/log may round differently in the fused kernel: ~1e-9 relative after averaging
-        torch.testing.assert_close(compiled, eager, rtol=1e-7, atol=1e-12)
-        for b in range(0, x.shape[0], 4):
-            _assert_close(compiled[b, 0].numpy(), reference(x[b, 0].numpy(), variant), x[b, 0].numpy())
+VARIANT_SETS = [IndicatorSettings(), IndicatorSettings(peak="max", eop="mean", entropy="wentropy"),
+                IndicatorSettings(entropy="histogram", bias_corrected=True, kurtosis_excess=True)]
+
+
+@pytest.mark.parametrize("variant", VARIANT_SETS, ids=repr)
+def test_any_subset_gives_the_columns_of_the_full_set(variant):
+    """``indicators=`` computes only the terms the named columns need, with the same values."""
+    x = torch.from_numpy(np.stack([_signal(k, 2560, s) for k in KINDS for s in range(2)])[:, None])
+    full = compute_indicators(x, variant)
+    for names in (["kurtosis", "crest_factor"], ["rms", "skewness"], ["std"], ["impulse_factor"],
+                  ["mean"], ["sr", "entropy"], ["operator_energy", "s_alpha", "shape_factor"],
+                  ["clearance_factor"], list(reversed(INDICATORS))):
+        part = compute_indicators(x, variant, indicators=names)
+        assert part.shape == (x.shape[0], 1, len(names))
+        torch.testing.assert_close(part, full[..., [COL[nm] for nm in names]], rtol=0, atol=0)
+
+
+def test_chunks_and_a_reused_workspace_give_the_same_values():
+    from gearnet.features.indicators import IndicatorWorkspace
+
+    rng = np.random.default_rng(9)
+    x = torch.from_numpy(rng.standard_normal((7, 3, 700)).astype(np.float32))
+    one = compute_indicators(x, chunk_size=10**6)
+    ws = IndicatorWorkspace()
+    for chunk in (1, 4, 5, 21):
+        torch.testing.assert_close(compute_indicators(x, chunk_size=chunk, workspace=ws), one, rtol=0, atol=0)
+    small = compute_indicators(x[:2, :, :100], workspace=ws)  # a smaller call reuses the larger buffers
+    torch.testing.assert_close(small, compute_indicators(x[:2, :, :100]), rtol=0, atol=0)
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_traced_graph_matches_eager(dtype):
+    """The export traces the same operations as plain torch ops (torch's sqrt/log instead of
+    NumPy's: the same IEEE sqrt, a log that may differ in the last bit).  float64 agrees to
+    rounding; float32 amplitude terms are summed by torch's float32 cascade sum, whose last bits
+    depend on how many rows one pass reduces (~1e-7 relative)."""
+    x = torch.from_numpy(np.stack([_signal(k, 2560, s) for k in KINDS for s in range(2)])[:, None]).to(dtype)
+    for variant in VARIANT_SETS[:2]:
+        traced = torch.jit.trace(lambda t, v=variant: compute_indicators(t, v), (x[:2],), check_trace=False)
+        rtol = 1e-12 if dtype == torch.float64 else 1e-6
+        torch.testing.assert_close(traced(x), compute_indicators(x, variant), rtol=rtol, atol=1e-300)

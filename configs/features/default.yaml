@@ -26,9 +26,8 @@ variants:
 on_invalid: raise
 # Keep computed split features in memory (keyed on store file, variants and indices).
 cache: true
-# Segments per vectorised chunk; eager (plain torch) or compiled (torch.compile, faster on big CPU runs).
+# Segments read from the store and computed per batch (one indicator path: no backend to choose).
 batch_size: 256
-backend: eager
 # Feature set (docs/features.md): paper = the 13 indicators (the paper's pipeline, default),
 # gear = the 8 TSA gear metrics (FM0, FM4, NA4, NB4, M6A, M8A, ER, SLF), all = the 13 then the 8.
 # gear/all need the sampling rate and the shaft speed of each segment: the store's speed_rpm

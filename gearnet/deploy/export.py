@@ -26,9 +26,44 @@ import numpy as np
 import torch
 from torch import nn
 
-from gearnet.deploy.pipeline import EAGER_CHUNK, TRACE_CHUNK, GearnetPipeline
+from gearnet.deploy.pipeline import GearnetPipeline
 
 EXPORT_FORMATS = ("torchscript", "onnx")
+#: the exported graph runs the batch in slices of about this many samples (windows x channels x
+#: window length): its intermediates then stay in cache whatever the batch size, so a large
+#: batch is no slower per window than a small one
+EXPORT_CHUNK_SAMPLES = 1 << 18
+
+
+class BatchChunks(nn.Module):
+    """Runs a traced graph on consecutive slices of ``chunk`` windows of the batch and
+    concatenates the outputs (scripted, so the loop is part of the exported graph: a TorchScript
+    loop, an ONNX ``Loop``)."""
+
+    def __init__(self, inner: nn.Module, chunk: int) -> None:
+        super().__init__()
+        self.inner = inner
+        self.chunk = int(chunk)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if x.shape[0] <= self.chunk:
+            return self.inner(x)
+        outs: list[torch.Tensor] = []
+        for i in range(0, x.shape[0], self.chunk):
+            outs.append(self.inner(x[i : i + self.chunk]))
+        return torch.cat(outs, 0)
+
+
+def export_chunk(pipeline: GearnetPipeline) -> int:
+    """Windows per slice of the exported graph (:data:`EXPORT_CHUNK_SAMPLES`)."""
+    return max(1, EXPORT_CHUNK_SAMPLES // (len(pipeline.channels) * pipeline.segment_samples))
+
+
+def chunked_graph(module: nn.Module, example: torch.Tensor, chunk: int) -> torch.jit.ScriptModule:
+    """``module`` traced on ``example``, inside a scripted :class:`BatchChunks` loop."""
+    with torch.no_grad():
+        traced = torch.jit.trace(module, (example,), check_trace=False)
+    return torch.jit.script(BatchChunks(traced, chunk))
 
 
 def export_pipeline(
@@ -39,7 +74,8 @@ def export_pipeline(
     ``torchscript``: a traced module (``torch.jit.load``), metadata in the extra file
     ``gearnet.json``.  ``onnx``: an ONNX graph (legacy TorchScript-based exporter, dynamic batch
     axis, input ``windows``, output ``probabilities``), metadata in the model's
-    ``metadata_props["gearnet"]``.  Both are float64 inside and accept any batch size.
+    ``metadata_props["gearnet"]``.  Both are float64 inside and accept any batch size; both run
+    it in slices of :func:`export_chunk` windows (:class:`BatchChunks`).
     """
     if fmt not in EXPORT_FORMATS:
         raise ValueError(f"format must be one of {list(EXPORT_FORMATS)}, got {fmt!r}")
@@ -65,7 +101,6 @@ def export_pipeline(
         generator=torch.Generator().manual_seed(0),
     )
     tmp = out.with_name(f"{out.name}.tmp-{os.getpid()}")
-    pipeline.chunk_size = TRACE_CHUNK
     try:
         with warnings.catch_warnings():
             # Expected and benign here: tracer notes on the window length (fixed per checkpoint)
@@ -74,16 +109,14 @@ def export_pipeline(
             warnings.simplefilter("ignore", DeprecationWarning)
             warnings.filterwarnings("ignore", message="Exporting aten::index operator")
             if fmt == "torchscript":
-                with torch.no_grad():
-                    traced = torch.jit.trace(pipeline, (example,), check_trace=False)
-                torch.jit.save(traced, str(tmp), _extra_files={"gearnet.json": pipeline.metadata_json()})
+                graph = chunked_graph(pipeline, example, export_chunk(pipeline))
+                torch.jit.save(graph, str(tmp), _extra_files={"gearnet.json": pipeline.metadata_json()})
             elif pipeline.sklearn_model is not None:
                 export_sklearn_onnx(pipeline, example, tmp, opset)
             else:
                 _export_onnx(pipeline, example, tmp, opset)
         os.replace(tmp, out)
     finally:
-        pipeline.chunk_size = EAGER_CHUNK
         tmp.unlink(missing_ok=True)
     return out
 
@@ -93,7 +126,7 @@ def _export_onnx(pipeline: GearnetPipeline, example: torch.Tensor, path: pathlib
 
     _register_onnx_symbolics(opset)
     torch.onnx.export(
-        pipeline, (example,), str(path), dynamo=False, opset_version=opset,
+        chunked_graph(pipeline, example, export_chunk(pipeline)), (example,), str(path), dynamo=False, opset_version=opset,
         input_names=["windows"], output_names=["probabilities"],
         dynamic_axes={"windows": {0: "batch"}, "probabilities": {0: "batch"}},
     )
@@ -150,7 +183,8 @@ def export_sklearn_onnx(pipeline, example: torch.Tensor, path: pathlib.Path, ops
 
     _register_onnx_symbolics(opset)
     torch.onnx.export(
-        _FeatureGraph(pipeline), (example,), str(path), dynamo=False, opset_version=opset,
+        chunked_graph(_FeatureGraph(pipeline), example, export_chunk(pipeline)), (example,), str(path),
+        dynamo=False, opset_version=opset,
         input_names=["windows"], output_names=["features"],
         dynamic_axes={"windows": {0: "batch"}, "features": {0: "batch"}},
     )

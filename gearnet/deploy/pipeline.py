@@ -5,11 +5,14 @@ takes raw windows ``x [batch, channels, segment_samples]`` -- the checkpoint's `
 that order -- and returns class probabilities ``[batch, n_classes]`` (columns in ``class_names``
 order):
 
-1. the features of the checkpoint's ``feature_set`` per channel (:meth:`GearnetPipeline.set_features`):
-   the 13 time-domain indicators (``gearnet.features.compute_indicators``, float64, with the
-   checkpoint's ``indicator_settings``), the 8 TSA gear metrics at the checkpoint's ``shaft_hz``
-   (or ``--shaft-hz``), or both -> ``[B, C, m]``;
-2. the Fisher mask: the ``(channel, indicator)`` pairs of ``mask``, in model-input order;
+1. the model inputs: the ``(channel, feature)`` pairs of the Fisher ``mask``, in model-input
+   order.  For ``feature_set = "paper"`` only these are computed: the channels that need the same
+   indicators form one group, and :func:`gearnet.features.compute_indicators` forms just the terms
+   those indicators need (float64, the checkpoint's ``indicator_settings``; the same values as the
+   full set of 13).  For ``gear`` and ``all`` every candidate of the set is computed
+   (:meth:`GearnetPipeline.set_features`: the 13 indicators, the 8 TSA gear metrics at the
+   checkpoint's ``shaft_hz`` or ``--shaft-hz``, or both -> ``[B, C, m]``) and the mask picks the
+   inputs;
 3. the scaling fitted on the training split (``scaling``: an optional log of the amplitude
    features or an empirical-CDF map, then ``(g - feature_mean) / feature_scale``;
    :class:`gearnet.features.standardize.ScalingModule`; checkpoints without ``scaling`` are z-scored);
@@ -44,8 +47,6 @@ from gearnet.deploy.checkpoints import (
     rate_known,
 )
 
-EAGER_CHUNK = 256  # indicator rows (window x channel) per pass in eager use
-TRACE_CHUNK = 2**62  # one pass for tracing: a traced Python loop would freeze the batch size
 
 class GearnetPipeline(nn.Module):
     """Raw windows ``[B, len(channels), segment_samples]`` -> probabilities ``[B, n_classes]``."""
@@ -75,7 +76,6 @@ class GearnetPipeline(nn.Module):
             n_model_inputs, dtype = int(getattr(self.sklearn_model, "n_features_in_", -1)), torch.float64
         else:
             raise ValueError(f"{source}: the payload holds no model (one of {list(MODEL_KEYS)})")
-        self.chunk_size = EAGER_CHUNK
         self.channels: list[str] = list(payload["channels"])
         self.store_channels: list[str] | None = (
             list(payload["store_channels"]) if payload.get("store_channels") else None
@@ -105,6 +105,7 @@ class GearnetPipeline(nn.Module):
             raise ValueError(f"checkpoint: feature_mean/feature_scale must have {n_in} values")
         self.register_buffer("mask_channel", torch.as_tensor(mask[:, 0]))
         self.register_buffer("mask_indicator", torch.as_tensor(mask[:, 1]))
+        self._init_input_groups(mask)
         self.register_buffer("feature_mean", torch.as_tensor(mean, dtype=dtype))
         self.register_buffer("feature_scale", torch.as_tensor(scale, dtype=dtype))
         scaling = payload.get("scaling") or {"kind": "standard", "center": mean.tolist(), "scale": scale.tolist()}
@@ -158,11 +159,48 @@ class GearnetPipeline(nn.Module):
     def from_checkpoint(cls, path: str | os.PathLike) -> GearnetPipeline:
         return cls(load_checkpoint_payload(path), source=f"checkpoint {path}")
 
+    def _init_input_groups(self, mask: np.ndarray) -> None:
+        """Channel groups of the model inputs (``feature_set = "paper"``): ``(first, stop,
+        indicator names)`` for runs of consecutive channels that need the same indicators, and the
+        column of each model input in the concatenated group outputs (``input_index``)."""
+        from gearnet.features.indicators import INDICATORS, N_INDICATORS, IndicatorWorkspace
+
+        self.workspace = IndicatorWorkspace()  # eager: scratch buffers reused call after call
+        self.input_groups: list[tuple[int, int, tuple[str, ...]]] | None = None
+        if self.feature_set != "paper":
+            return
+        if mask[:, 1].min() < 0 or mask[:, 1].max() >= N_INDICATORS:
+            raise ValueError(f"checkpoint: mask indicator index out of range [0, {N_INDICATORS})")
+        need = {int(c): sorted({int(i) for cc, i in mask if cc == c}) for c in np.unique(mask[:, 0])}
+        groups, position, col = [], {}, 0
+        for c in sorted(need):
+            names = tuple(INDICATORS[i] for i in need[c])
+            if groups and groups[-1][1] == c and groups[-1][2] == names:
+                groups[-1] = (groups[-1][0], c + 1, names)
+            else:
+                groups.append((c, c + 1, names))
+        for first, stop, names in groups:
+            for c in range(first, stop):
+                for i in need[c]:
+                    position[(c, i)] = col + (c - first) * len(names) + names.index(INDICATORS[i])
+            col += (stop - first) * len(names)
+        self.input_groups = groups
+        self.register_buffer("input_index", torch.as_tensor([position[(int(c), int(i))] for c, i in mask]))
+
     def features(self, x: torch.Tensor) -> torch.Tensor:
         """Standardised model inputs ``[B, n_features]`` for raw windows ``x``."""
-        F = self.set_features(x.to(torch.float64))
-        f = F[:, self.mask_channel, self.mask_indicator].to(self.feature_mean.dtype)
-        return self.scaling(f)
+        x = x.to(torch.float64)
+        if self.input_groups is None:
+            F = self.set_features(x)
+            f = F[:, self.mask_channel, self.mask_indicator]
+        else:
+            from gearnet.features.indicators import compute_indicators
+
+            parts = [compute_indicators(x[:, first:stop], self.settings, indicators=names,
+                                        workspace=self.workspace).reshape(x.shape[0], -1)
+                     for first, stop, names in self.input_groups]
+            f = (parts[0] if len(parts) == 1 else torch.cat(parts, 1))[:, self.input_index]
+        return self.scaling(f.to(self.feature_mean.dtype))
 
     def sklearn_proba(self, z: torch.Tensor) -> torch.Tensor:
         """Probabilities [B, n_classes] of the scikit-learn model for scaled features ``z``."""
@@ -202,8 +240,7 @@ class GearnetPipeline(nn.Module):
 
         parts = []
         if self.feature_set in ("paper", "all"):
-            # chunk_size: rows per pass in eager use; one pass (no Python loop) when traced for export
-            parts.append(compute_indicators(x, self.settings, chunk_size=self.chunk_size))
+            parts.append(compute_indicators(x, self.settings, workspace=self.workspace))
         if self.feature_set in ("gear", "all"):
             if self.shaft_hz is None:
                 raise ValueError(f"this checkpoint uses features.set={self.feature_set}, which needs the shaft "

@@ -35,7 +35,7 @@ from gearnet.features.feature_sets import (
     segment_shaft_hz,
 )
 from gearnet.features.gear_metrics import GearSettings
-from gearnet.features.indicators import IndicatorSettings
+from gearnet.features.indicators import IndicatorSettings, IndicatorWorkspace
 from gearnet.features.selection import FeatureSelection
 from gearnet.features.standardize import Standardizer
 from gearnet.store import SignalStore
@@ -142,7 +142,6 @@ def compute_split_features(
     settings: IndicatorSettings | None = None,
     *,
     batch_size: int = 256,
-    backend: str = "eager",
     device: str | torch.device = "cpu",
     on_invalid: str = "raise",
     cache: bool | FeatureCache = True,
@@ -184,12 +183,13 @@ def compute_split_features(
     out = np.empty((idx.size, n_ch, len(feature_names(feature_set))), dtype=np.float64)
     ok = np.ones(idx.size, dtype=bool)
     bs = int(batch_size)
+    workspace = IndicatorWorkspace()  # scratch buffers reused batch after batch
     for start in range(0, idx.size, bs):
         part = idx[start : start + bs]
         block = store.read(part)
         feats = compute_feature_set(torch.from_numpy(block).to(device), feature_set, settings, gear,
                                     fs_hz=store.fs_hz, shaft_hz=None if hz_all is None else hz_all[part],
-                                    backend=backend)
+                                    workspace=workspace)
         feats = feats.cpu().numpy()
         bad = ~np.isfinite(feats).all(-1)  # [b, C]
         if bad.any():
@@ -225,7 +225,6 @@ class IndicatorDataset(torch.utils.data.Dataset):
         ``store.labels``, e.g. the detection merge healthy/faulty.
     on_invalid : ``"raise"`` (error when a bad segment is read) or ``"drop"`` (the split is
         scanned once at construction and segments with NaN/inf are left out; count logged).
-    backend : indicator backend (see :func:`~gearnet.features.indicators.compute_indicators`).
     feature_set, gear, shaft_hz : the feature set and the angle-domain settings, as in
         :func:`compute_split_features` (the shaft speeds are resolved once, at construction).
     """
@@ -240,7 +239,6 @@ class IndicatorDataset(torch.utils.data.Dataset):
         *,
         labels: Sequence[int] | np.ndarray | None = None,
         on_invalid: str = "raise",
-        backend: str = "eager",
         scan_batch_size: int = 256,
         feature_set: str = "paper",
         gear: GearSettings | None = None,
@@ -250,7 +248,6 @@ class IndicatorDataset(torch.utils.data.Dataset):
         self.settings = IndicatorSettings() if settings is None else settings
         _check_on_invalid(on_invalid)
         self.on_invalid = on_invalid
-        self.backend = backend
         self.feature_set = check_feature_set(feature_set)
         self.gear = GearSettings() if gear is None else gear
         self.shaft_hz = _shaft_per_segment(self.store, feature_set, shaft_hz, self.gear)
@@ -317,8 +314,7 @@ class IndicatorDataset(torch.utils.data.Dataset):
         x = self.store.read(seg)
         F = compute_feature_set(torch.from_numpy(x)[None], self.feature_set, self.settings, self.gear,
                                 fs_hz=self.store.fs_hz,
-                                shaft_hz=None if self.shaft_hz is None else self.shaft_hz[seg : seg + 1],
-                                backend=self.backend).numpy()
+                                shaft_hz=None if self.shaft_hz is None else self.shaft_hz[seg : seg + 1]).numpy()
         bad = ~np.isfinite(F[0]).all(-1)
         if bad.any():
             c = int(np.flatnonzero(bad)[0])
@@ -329,7 +325,7 @@ class IndicatorDataset(torch.utils.data.Dataset):
     def full_batch(self, batch_size: int = 256, cache: bool | FeatureCache = True):
         """The whole split at once through :func:`compute_split_features`: ``(X float32 [n, d], y int64 [n])``."""
         F = compute_split_features(self.store, self.indices, self.settings, batch_size=batch_size,
-                                   backend=self.backend, on_invalid="raise", cache=cache,
+                                   on_invalid="raise", cache=cache,
                                    feature_set=self.feature_set, gear=self.gear, shaft_hz=self.shaft_hz)
         X = torch.from_numpy(self.transform(F).astype(np.float32))
         return X, torch.from_numpy(self.labels[self.indices].copy())

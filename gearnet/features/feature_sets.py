@@ -31,7 +31,12 @@ import torch
 
 from gearnet.features.angle import estimate_shaft_hz
 from gearnet.features.gear_metrics import GEAR_METRICS, GearSettings, compute_gear_metrics
-from gearnet.features.indicators import INDICATORS, IndicatorSettings, compute_indicators
+from gearnet.features.indicators import (
+    INDICATORS,
+    IndicatorSettings,
+    IndicatorWorkspace,
+    compute_indicators,
+)
 
 FEATURE_SETS: tuple[str, ...] = ("paper", "gear", "all")
 
@@ -65,13 +70,14 @@ def compute_feature_set(
     *,
     fs_hz: float | None = None,
     shaft_hz: float | np.ndarray | None = None,
-    backend: str = "eager",
+    workspace: IndicatorWorkspace | None = None,
 ) -> torch.Tensor | np.ndarray:
-    """Features of the set for windows ``[B, C, N]`` -> float64 ``[B, C, len(feature_names(set))]``."""
+    """Features of the set for windows ``[B, C, N]`` -> float64 ``[B, C, len(feature_names(set))]``
+    (``workspace``: the indicators' scratch buffers, to reuse batch after batch)."""
     check_feature_set(feature_set)
     parts = []
     if feature_set in ("paper", "all"):
-        parts.append(compute_indicators(x, settings, backend=backend))
+        parts.append(compute_indicators(x, settings, workspace=workspace))
     if feature_set in ("gear", "all"):
         if fs_hz is None or shaft_hz is None:
             raise ValueError(f"features.set={feature_set} needs the sampling rate and the shaft speed "

@@ -40,15 +40,12 @@ Inputs containing NaN or inf give NaN/inf indicators for that (segment, channel)
 from __future__ import annotations
 
 import dataclasses
-import logging
 import math
 from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 import torch
-
-log = logging.getLogger(__name__)
 
 INDICATORS: tuple[str, ...] = (
     "mean",
@@ -73,9 +70,6 @@ MIN_SAMPLES = 4  # TKEO needs 3 samples, the bias-corrected kurtosis needs N > 3
 ENTROPY_VARIANTS = ("energy", "histogram", "wentropy")
 EOP_VARIANTS = ("kurtosis", "mean")
 PEAK_VARIANTS = ("abs", "max")
-BACKENDS = ("eager", "compiled")
-EAGER_CHUNK = 64  # default rows per chunk, eager backend (intermediates stay in L2)
-COMPILED_CHUNK = 8192  # default rows per chunk, compiled backend
 
 
 
@@ -150,231 +144,180 @@ def _check_choice(name: str, value: Any, valid: tuple[str, ...]) -> None:
 
 
 # ------------------------------------------------------------------------------------------------
-# Fused reductions.  Everything below works on rows: x is [R, N] (R = batch * channels).
-# The sums are taken around a shift c (the mean of a strided subsample, a cheap estimate of mu) so
-# that central moments follow from one pass without cancellation: with d = x - c, delta = mean(d),
-# m_2 = <d^2> - delta^2, m_3 = <d^3> - 3 delta <d^2> + 2 delta^3, m_4 = ... (binomial expansion).
-# The powers of d are formed in float64; the other per-sample terms in the working precision
-# (float32 for float32/half input, float64 for float64 input), summed in that precision over 8
-# samples only, in a fixed order, then in float64.  See :func:`_row_sums` for the error budget.
+# The kernel.  Everything below works on rows: x is [R, N] (R = batch * channels), in chunks of
+# rows.  Each row is scaled by an exact power of two 2^-k that brings P = max|x| into [1, 2) (no
+# overflow or underflow of x^4 or psi^2 in any unit; undone at the end).  The moments and the TKEO
+# are formed in float64 from the scaled row (float32 samples, their squares and their products are
+# exact in float64) by two passes (mean, then the powers of x - mean: no cancellation); |x|,
+# sqrt|x| and x^2 ln(|x|/P) are formed in the input's precision and summed by torch's cascade sum.
+# In eager use every operation writes into scratch buffers that live for the whole call (fresh
+# pages for each intermediate cost more than the arithmetic), and sqrt and log run through NumPy's
+# SIMD kernels on CPU; traced for export, the same sequence of operations is recorded as plain
+# allocating torch ops.  There is no compiled variant: nothing to wait for on first use.
 # ------------------------------------------------------------------------------------------------
 
-# column layout of the sum table returned by _row_sums (all sums of the scaled row x * 2^k)
-_C, _S1, _S2, _S3, _S4, _SA, _SR, _PA, _PX, _W, _LS, _CP, _T1, _T2, _T3, _T4, _SC = range(17)
-_N_SUMS = 17
-#: Group layout of the interior samples: ``LANES`` consecutive samples side by side, ``GROUP_DEPTH``
-#: of those rows summed one after the other in the working precision (see :func:`_row_sums`).
-LANES = 16
-GROUP_DEPTH = 8
-# sign applied to each sum column when combining (the TKEO terms are summed as -psi, below)
-_TERM_SIGNS = (1, 1, 1, 1, 1, 1, 0, 1, -1, 1, -1, 1)
+#: central-moment order each indicator needs (1: mean, 2: variance, 3: third, 4: fourth)
+_MOMENT_ORDER = {"mean": 1, "std": 2, "skewness": 3, "rms": 2, "kurtosis": 4, "crest_factor": 2,
+                 "shape_factor": 2}
+_ABS = frozenset({"shape_factor", "impulse_factor", "s_alpha"})
+_SQRT = frozenset({"clearance_factor", "sr"})
 # largest |exponent| of the power-of-two row scale per working dtype (the scale stays normal)
 _MAX_EXP = {torch.float32: 126, torch.float64: 1022}
+#: default chunk: about this many samples per scratch buffer (they stay in L2/L3)
+CHUNK_SAMPLES = 1 << 16
 
 
-def _terms(xm, xl, xr, c, p, cp, need_max: bool, need_w: bool, eop_kurtosis: bool, exact_unary: bool = True):
-    """Per-sample terms of the scaled samples ``xm`` (any shape ending in the sample axes).
+@dataclasses.dataclass(frozen=True)
+class _Plan:
+    """What a call computes: the moment order, the amplitude and TKEO terms, the columns."""
 
-    ``xl``/``xr`` are the left/right neighbours of ``xm`` (None: no TKEO terms), ``c`` the float64
-    shift, ``p`` the (scaled) peak max|x|, ``cp`` the TKEO shift, all broadcastable.  The powers of
-    ``d = x - c`` are formed in float64 (the skewness of a near-symmetric window needs ~1e-10
-    absolute); ``|x|``, ``sqrt|x|``, ``x^2 ln(|x|/P)`` and the TKEO in the working precision
-    (sign-definite terms, or shifted ones).  The TKEO is formed as ``q = x (dl + dr) + dl dr =
-    -psi`` with ``dl = x[n-1] - x[n]``, ``dr = x[n+1] - x[n]``: algebraically ``x_l x_r - x^2``, but
-    with rounding errors proportional to ``|x||dl + dr| + |dl dr|`` instead of ``x^2`` (a smooth
-    signal has a small TKEO that ``x^2 - x_l x_r`` would lose to cancellation in float32).  Returns
-    12 entries (None where not needed), in the order d, d^2, d^3, d^4, |x|, sqrt|x|, x (for the
-    max), x^2 ln(|x|/P), e, e^2, e^3, e^4 with ``e = q + cp``.
-    """
-    d = xm.to(torch.float64) - c
-    d2 = d * d
-    a = xm.abs()
-    # exact_unary (eager): sqrt and log correctly rounded on every device (float64, rounded once;
-    # library float32 kernels -- MKL, CUDA -- may be an ulp off), so CPU and GPU eager add the same
-    # float32 numbers; the compiled CPU kernel's sqrt is IEEE already, its log may be an ulp off.
-    sq = a.to(torch.float64).sqrt().to(a.dtype) if exact_unary else a.sqrt()
-    out = [d, d2, d2 * d, d2 * d2, a, sq, xm if need_max else None]
-    if need_w:  # x^2 ln(|x|/P): exactly 0 at the peak; the clamp maps x = 0 to a finite log (times 0)
-        ratio = (a / p).clamp_min(torch.finfo(xm.dtype).tiny)
-        lg = torch.log(ratio.to(torch.float64)).to(a.dtype) if exact_unary else torch.log(ratio)
-        out.append(a * a * lg)
-    else:
-        out.append(None)
-    if xl is None:
-        return out + [None] * 4
-    dl = xl - xm
-    dr = xr - xm
-    q = xm * (dl + dr) + dl * dr  # = -psi
-    if not eop_kurtosis:
-        return out + [q, None, None, None]
-    e = q + cp  # = -(psi - cp)
-    e2 = e * e
-    return out + [e, e2, e2 * e, e2 * e2]
+    names: tuple[str, ...]
+    order: int
+    need_abs: bool
+    need_sqrt: bool
+    need_log: bool
+    need_hist: bool
+    need_tkeo: bool
+
+    @classmethod
+    def of(cls, names: tuple[str, ...], st: IndicatorSettings) -> _Plan:
+        ent = "entropy" in names
+        log_ent = ent and st.entropy != "histogram"  # energy and wentropy need sum x^2 (order 2)
+        order = max([_MOMENT_ORDER.get(nm, 0) for nm in names] + [2 if log_ent else 0])
+        return cls(names, order, bool(_ABS.intersection(names)), bool(_SQRT.intersection(names)),
+                   log_ent, ent and st.entropy == "histogram", "operator_energy" in names)
 
 
-def _group_partials(per_slice_terms: list) -> list:
-    """Partial sums over the rows of a group strictly in row order, from the terms of each row.
+class IndicatorWorkspace:
+    """Scratch buffers of :func:`compute_indicators`, reused across the chunks of a call and, when
+    the caller passes the same workspace again, across calls (a split computed batch by batch,
+    ``gearnet predict``).  Without one each call allocates its own.  Not for concurrent threads."""
 
-    Computing every term slice by slice gives each term one consumer, so inductor keeps them all
-    in one loop (compiled backend).  Entry 6 (x, for the max) is reduced by maximum instead.
-    """
-    acc = list(per_slice_terms[0])
-    for row in per_slice_terms[1:]:
-        acc = [None if u is None else (torch.maximum(u, v) if i == 6 else u + v)
-               for i, (u, v) in enumerate(zip(acc, row, strict=True))]
-    return acc
+    def __init__(self) -> None:
+        self._bufs: dict[tuple, torch.Tensor] = {}
 
-
-def _group_partials_eager(terms: list) -> list:
-    """:func:`_group_partials` from the terms of the whole grouped view [..., depth, LANES].
-
-    Same float32 rounding (the same adds in the same order), with few large ops: the float32
-    terms are stacked so that each of the ``depth - 1`` additions covers all of them.  The
-    float64 terms (order-insensitive) and the max are reduced directly.
-    """
-    out: list = [None] * len(terms)
-    f32 = [i for i, t in enumerate(terms) if t is not None and i != 6 and t.dtype != torch.float64]
-    for i, t in enumerate(terms):
-        if t is not None and i not in f32:
-            out[i] = t.amax(-2) if i == 6 else t.sum(-2)
-    if f32:
-        stacked = torch.stack([terms[i] for i in f32])
-        acc = stacked[..., 0, :].clone()
-        for k in range(1, stacked.shape[-2]):
-            acc += stacked[..., k, :]
-        for j, i in enumerate(f32):
-            out[i] = acc[j]
-    return out
+    def buffer(self, name: str, rows: int, cols: int, dtype: torch.dtype, device: torch.device) -> torch.Tensor:
+        key = (name, dtype, device)
+        buf = self._bufs.get(key)
+        if buf is None or buf.shape[0] < rows or buf.shape[1] < cols:
+            buf = torch.empty(max(rows, 0 if buf is None else buf.shape[0]), max(cols, 0 if buf is None else buf.shape[1]),
+                              dtype=dtype, device=device)
+            self._bufs[key] = buf
+        return buf[:rows, :cols]
 
 
-def _row_sums(x: torch.Tensor, need_max: bool, need_w: bool, eop_kurtosis: bool,
-              per_slice: bool = False) -> torch.Tensor:
-    """All per-row reductions, fused by ``torch.compile`` into one main loop: float64 [R, 17].
+class _Scratch:
+    """Named output buffers of the chunks of one size (eager; the views are made once), or
+    ``None`` for each (traced: allocating ops)."""
 
-    The row is first scaled by an exact power of two ``2^k`` that brings ``P = max|x|`` into
-    [0.5, 2) (no overflow/underflow of the fourth powers in float32, in any physical unit); all
-    sums are of the scaled row (the scale is the last column; :func:`_finalize` undoes it).
+    def __init__(self, ws: IndicatorWorkspace | None, rows: int, work: torch.dtype, device: torch.device) -> None:
+        self.ws, self.rows, self.work, self.device = ws, rows, work, device
+        self._views: dict[tuple, torch.Tensor] = {}
 
-    Summation: the interior samples 1..N-2 (the index range of the TKEO) are laid out as groups of
-    ``GROUP_DEPTH x LANES`` samples (a view, no copy); each working-precision term is summed over
-    the ``GROUP_DEPTH`` rows of a group one after the other (``LANES`` vector lanes side by side,
-    no horizontal reduction), and these partial sums of 8 terms are added in float64; the lanes
-    left after the last full group form one shallower group.  The float64 terms, the last < 16
-    samples and the two end samples are summed in float64.  So the float32 rounding is confined to 8-term partial sums (relative error ~3u,
-    u = 6e-8, per partial, averaging down over the row), the result does not depend on how a
-    backend orders a reduction (eager and compiled add the same float32 numbers in the same order;
-    they differ only where a float32 log is an ulp apart, ~1e-8 relative in the entropy), and the
-    compiled kernel reads the input once.  ``P`` is exact and ``ln(|x|/P)`` exactly 0 at the
-    peak (a division, not a reciprocal), which keeps the energy entropy of a window dominated by
-    one sample accurate.
-    float64 input runs in float64 throughout.
-    """
-    r, n = x.shape
-    x = x if x.dtype in (torch.float32, torch.float64) else x.to(torch.float32)
+    def __call__(self, name: str, cols: int, f64: bool = False) -> torch.Tensor | None:
+        if self.ws is None:
+            return None
+        key = (name, cols, f64)
+        view = self._views.get(key)
+        if view is None:
+            view = self.ws.buffer(name, self.rows, cols, torch.float64 if f64 else self.work, self.device)
+            self._views[key] = view
+        return view
+
+
+def _op(fn, *args, out: torch.Tensor | None, **kw) -> torch.Tensor:
+    """``fn(*args)`` written into ``out`` (eager; ``out`` may be one of the inputs) or returned as
+    a new tensor (``out is None``: traced)."""
+    return fn(*args, **kw) if out is None else fn(*args, out=out, **kw)
+
+
+def _unary(name: str, t: torch.Tensor, out: torch.Tensor | None) -> torch.Tensor:
+    """``sqrt`` or ``log`` of ``t``: NumPy's SIMD kernels on CPU in eager use (several times faster
+    than torch's CPU kernels for these two), torch's own op when traced or on another device."""
+    if out is not None and t.device.type == "cpu":
+        getattr(np, name)(t.numpy(), out=out.numpy())
+        return out
+    return _op(getattr(torch, name), t, out=out)
+
+
+def _row_scale(x: torch.Tensor) -> dict[str, torch.Tensor]:
+    """Peak and power-of-two scale of every row of ``x [R, n]``: float64 ``[R]`` each."""
     f64 = torch.float64
-    p = x.abs().amax(-1, keepdim=True)
-    p_safe = torch.where(p > 0, p, torch.ones_like(p)).to(f64)
+    hi = x.amax(-1)
+    p = torch.maximum(hi, -x.amin(-1)).to(f64)  # max|x|, exact; NaN propagates
     lim = _MAX_EXP[x.dtype]
-    k = torch.floor(torch.log2(p_safe)).clamp(-lim, lim)
-    scale = torch.pow(2.0, -k)  # exact power of two (float64); any power of two would do
-    x = x * scale.to(x.dtype)  # exact
-    p = p * scale.to(p.dtype)
-    m = n - 2
-    stride = max(1, m // 32)
-    sub = x[:, 1:-1:stride]
-    c = sub.to(f64).mean(-1, keepdim=True)  # shift: mean of a strided subsample
-    p_safe = torch.where(p > 0, p, torch.ones_like(p))
-    cp = None
-    if eop_kurtosis:  # TKEO shift: subsample mean of psi, in float64 so that every backend rounds it alike
-        s64, l64, r64 = sub.to(f64), x[:, 0:-2:stride].to(f64), x[:, 2::stride].to(f64)
-        cp = (s64 * s64 - l64 * r64).mean(-1, keepdim=True).to(x.dtype)
-    flags = (need_max, need_w, eop_kurtosis)
-    group = GROUP_DEPTH * LANES
-    ng = m // group
-    full = ng * group
-    sums: list[list[torch.Tensor]] = [[] for _ in _TERM_SIGNS]
+    k = torch.floor(torch.log2(torch.where(p > 0, p, torch.ones_like(p)))).clamp(-lim, lim)
+    scale = torch.pow(2.0, -k)  # an exact power of two (exp2 has no ONNX operator)
+    ps = p * scale  # max|x_s|: in [1, 2), or 0
+    tiny = torch.full((1, 1), torch.finfo(x.dtype).tiny, dtype=x.dtype, device=x.device)
+    return {"scale": scale, "ps": ps, "hi": hi.to(f64) * scale, "tiny": tiny}
 
-    def add(terms):
-        for i, t in enumerate(terms):
-            if t is None:
-                continue
-            if i == 6:  # max x
-                sums[i].append(t.reshape(r, -1).amax(-1).to(f64))
-            else:
-                sums[i].append(t.to(f64).reshape(r, -1).sum(-1))
 
-    shifts = [c.view(r, 1, 1), p_safe.view(r, 1, 1), cp.view(r, 1, 1) if cp is not None else None]
-    # full groups, then one shallower group of the whole lanes left, then the last < LANES samples
-    tail_rows = (m - full) // LANES
-    for start, count, depth in ((0, ng, GROUP_DEPTH), (full, 1 if tail_rows else 0, tail_rows)):
-        if not count:
-            continue
-        def groups(o, start=start, count=count, depth=depth):
-            return x[:, o + start : o + start + count * depth * LANES].reshape(r, count, depth, LANES)
-        xm, xl, xr = groups(1), groups(0), groups(2)
-        if per_slice:
-            add(_group_partials([_terms(xm[..., j, :], xl[..., j, :], xr[..., j, :], *shifts, *flags,
-                                        exact_unary=False) for j in range(depth)]))
+_WORK_SUMS = ("abs", "sqrt", "w")  # the sums formed in the input precision
+
+
+def _sum_keys(plan: _Plan, st: IndicatorSettings) -> list[str]:
+    """The keys :func:`_row_sums` fills for ``plan``."""
+    keys = [k for k, on in (("abs", plan.need_abs), ("sqrt", plan.need_sqrt), ("w", plan.need_log)) if on]
+    if plan.need_tkeo:
+        keys += ["t2", "t4"] if st.eop == "kurtosis" else ["t1"]
+    return keys + ["mu", "m2", "m3", "m4"][: plan.order]
+
+
+def _row_sums(x: torch.Tensor, rs: dict[str, torch.Tensor], plan: _Plan, st: IndicatorSettings, s: _Scratch,
+              sums: dict[str, torch.Tensor] | None) -> dict[str, torch.Tensor]:
+    """Row sums of rows ``x [r, n]`` (float32 or float64) scaled by ``rs["scale"]`` (its rows):
+    into the rows of ``sums`` (eager) or as new tensors (traced).  See :func:`_finalize`."""
+    n = int(x.shape[-1])
+    f64 = torch.float64
+    eager = s.ws is not None
+    out: dict[str, torch.Tensor] = {}
+
+    def total(name: str, t: torch.Tensor) -> None:  # row sums of t, in t's precision
+        out[name] = t.sum(-1) if sums is None else torch.sum(t, -1, out=sums[name])
+
+    xs = _op(torch.mul, x, rs["scale"].to(x.dtype)[:, None], out=s("xs", n))  # exact
+    if plan.need_abs or plan.need_sqrt or plan.need_log:
+        a = _op(torch.abs, xs, out=s("a", n))
+        if plan.need_abs:
+            total("abs", a)
+        if plan.need_sqrt:
+            total("sqrt", _unary("sqrt", a, s("t", n)))
+        if plan.need_log:  # sum x_s^2 ln(|x_s|/P_s): the division makes the peak's term exactly 0
+            ps = rs["ps"]
+            ps_safe = torch.where(ps > 0, ps, torch.ones_like(ps)).to(x.dtype)[:, None]
+            # tiny + |x|/P: 0 ln 0 -> 0; unchanged for every sample above ~1e-31 P (whose terms
+            # are below float32 resolution of the sum anyway)
+            t = _op(torch.addcdiv, rs["tiny"], a, ps_safe, out=s("t", n))
+            t = _unary("log", t, t if eager else None)
+            a2 = _op(torch.mul, a, a, out=a if eager else None)
+            total("w", _op(torch.mul, t, a2, out=t if eager else None))
+    if plan.order == 0 and not plan.need_tkeo:
+        return out
+    d = xs if xs.dtype == f64 else (xs.to(f64) if not eager else s("d", n, True).copy_(xs))
+    if plan.need_tkeo:  # psi_n = x_n^2 - x_{n-1} x_{n+1}, n = 1..N-2 (exact products for float32 input)
+        mid = d[:, 1:-1]
+        psi = _op(torch.mul, mid, mid, out=s("e", n - 2, True))
+        psi = _op(torch.addcmul, psi, d[:, :-2], d[:, 2:], value=-1.0, out=psi if eager else None)
+        if st.eop == "kurtosis":
+            e = _op(torch.sub, psi, psi.mean(-1, keepdim=True), out=psi if eager else None)
+            e2 = _op(torch.mul, e, e, out=s("g", n - 2, True))
+            total("t2", e2)
+            total("t4", _op(torch.mul, e2, e2, out=e2 if eager else None))
         else:
-            add(_group_partials_eager(_terms(xm, xl, xr, *(None if t is None else t[..., None] for t in shifts),
-                                             *flags)))
-    rest = full + tail_rows * LANES
-    if rest < m:
-        def tail(o):
-            return x[:, o + rest : o + m]
-        add(_terms(tail(1), tail(0), tail(2), c, p_safe, cp, *flags, exact_unary=not per_slice))
-    add(_terms(x[:, :: n - 1], None, None, c, p_safe, cp, *flags, exact_unary=not per_slice))
-    zeros = torch.zeros(r, dtype=f64, device=x.device)
-    cols = [c[:, 0]]
-    for i, sign in enumerate(_TERM_SIGNS):
-        vals = sums[i]
-        if i == 6:  # the peak columns: max|x|, then max x
-            cols.append(p[:, 0].to(f64))
-            cols.append(torch.stack(vals, -1).amax(-1) if vals else zeros)
-            continue
-        total = sum(vals) if vals else zeros
-        cols.append(-total if sign < 0 else total)
-        if i == 7:  # after the entropy sum: ln P and the TKEO shift
-            cols.append(torch.log(p_safe[:, 0].to(f64)))
-            cols.append(cp[:, 0].to(f64) if eop_kurtosis else zeros)
-    cols.append(scale[:, 0])
-    return torch.stack(cols, -1)
-
-
-_COMPILED: dict[IndicatorSettings, Any] = {}
-# inline every per-sample term into the one loop over the groups (inductor would otherwise store
-# the TKEO and log terms, read 8x per group, in buffers and loop over the row several times)
-_INDUCTOR_OPTIONS = {"realize_reads_threshold": 1000, "realize_opcount_threshold": 100_000,
-                     "realize_cpu_opcount_threshold": 100_000, "realize_acc_reads_threshold": 100_000,
-                     "realize_cpu_acc_reads_threshold": 100_000}
-
-
-def _compiled_indicators(st: IndicatorSettings):
-    """torch.compile'd (inductor: fused C++/Triton kernel) rows [R, N] -> indicators [R, 13]."""
-    if st not in _COMPILED:
-        flags = _flags(st)
-
-        def fn(x):
-            hist = _histogram_entropy(x, st.entropy_bins) if st.entropy == "histogram" else None
-            return _finalize(_row_sums(x, *flags, per_slice=True), x.shape[-1], st, hist)
-        # static window length (constant index arithmetic in the loop), dynamic row count
-        _COMPILED[st] = torch.compile(fn, dynamic=False, options=_INDUCTOR_OPTIONS)
-    return _COMPILED[st]
-
-
-def _flags(st: IndicatorSettings) -> tuple[bool, bool, bool]:
-    return st.peak == "max", st.entropy != "histogram", st.eop == "kurtosis"
-
-
-def _central(s1, s2, s3, s4, n):
-    """Central moments m2, m3, m4 from sums of powers of the shifted values d = x - c."""
-    delta = s1 / n
-    e2, e3, e4 = s2 / n, s3 / n, s4 / n
-    d2 = delta * delta
-    m2 = e2 - d2
-    m3 = e3 - 3.0 * delta * e2 + 2.0 * delta * d2
-    m4 = e4 - 4.0 * delta * e3 + 6.0 * d2 * e2 - 3.0 * d2 * d2
-    return delta, m2.clamp_min(0.0), m3, m4.clamp_min(0.0)
+            total("t1", psi)
+    if plan.order:
+        c = d.mean(-1, keepdim=True)
+        out["mu"] = c[:, 0] if sums is None else sums["mu"].copy_(c[:, 0])
+        if plan.order >= 2:  # central moments from x - mean (the mean is exact to float64 rounding)
+            dev = _op(torch.sub, d, c, out=d if eager else None)
+            d2 = _op(torch.mul, dev, dev, out=s("g", n, True))
+            total("m2", d2)
+            if plan.order >= 3:
+                total("m3", _op(torch.mul, d2, dev, out=s("e", n, True)))
+            if plan.order >= 4:
+                total("m4", _op(torch.mul, d2, d2, out=d2 if eager else None))
+    return out
 
 
 def _ratio_or(num: torch.Tensor, den: torch.Tensor, value: float) -> torch.Tensor:
@@ -383,54 +326,71 @@ def _ratio_or(num: torch.Tensor, den: torch.Tensor, value: float) -> torch.Tenso
     return torch.where(den == 0, torch.full_like(num, value), num / safe)
 
 
-def _finalize(s: torch.Tensor, n: int, st: IndicatorSettings, hist_entropy: torch.Tensor | None) -> torch.Tensor:
-    """Indicators [R, 13] from the sum table [R, 17] (float64, sums of the scaled rows x * s)."""
-    scale = s[:, _SC]
-    delta, m2, m3, m4 = _central(s[:, _S1], s[:, _S2], s[:, _S3], s[:, _S4], n)
-    mu = s[:, _C] + delta
-    p_abs = s[:, _PA]
-    constant = m2 <= (CONSTANT_RTOL * p_abs) ** 2
-    safe_m2 = torch.where(constant, torch.ones_like(m2), m2)
-    skew = torch.where(constant, torch.zeros_like(m2), m3 / (safe_m2 * torch.sqrt(safe_m2)))
-    kurt = torch.where(constant, torch.zeros_like(m2), m4 / (safe_m2 * safe_m2))
-    if st.bias_corrected:
-        skew = skew * math.sqrt(n * (n - 1.0)) / (n - 2.0)
-        corrected = ((n + 1.0) * (kurt - 3.0) + 6.0) * (n - 1.0) / ((n - 2.0) * (n - 3.0)) + 3.0
-        kurt = torch.where(constant, kurt, corrected)
-    if st.kurtosis_excess:
-        kurt = kurt - 3.0
-    std = torch.sqrt(m2 * (n / (n - st.std_ddof))) / scale
-    ms = m2 + mu * mu
-    rms = torch.sqrt(ms)
-    a = s[:, _SA] / n
-    sr = (s[:, _SR] / n) ** 2
-    peak = p_abs if st.peak == "abs" else s[:, _PX]  # ratios below are scale-free
-    cf = _ratio_or(peak, rms, 1.0)
-    sf = _ratio_or(rms, a, 1.0)
-    fj = _ratio_or(peak, sr, 1.0)
-    imp = _ratio_or(peak, a, 1.0)
-    if st.entropy == "energy":
-        # EP = ln E - (1/E) sum x^2 ln x^2 = ln(E/P^2) - (2/E) sum x^2 ln(|x|/P), scale-free
-        energy = ms * n  # sum x^2 = N (m_2 + mu^2)
-        safe_e = torch.where(energy == 0, torch.ones_like(energy), energy)
-        ent = torch.where(energy == 0, torch.full_like(energy, math.log(n)),
-                          torch.log(safe_e) - 2.0 * s[:, _LS] - 2.0 * s[:, _W] / safe_e)
-        ent = ent.clamp(0.0, math.log(n))  # exact range; removes rounding residue at the ends
-    elif st.entropy == "wentropy":
-        # -sum x^2 ln x^2 with x = x_s / s: -(2 / s^2) (W_s + (ln P_s - ln s) E_s)
-        ent = -2.0 * (s[:, _W] + (s[:, _LS] - torch.log(scale)) * ms * n) / (scale * scale)
-    else:
-        ent = hist_entropy
+def _finalize(v: dict[str, torch.Tensor], n: int, st: IndicatorSettings, plan: _Plan,
+              hist_entropy: torch.Tensor | None) -> torch.Tensor:
+    """The requested indicators ``[r, len(plan.names)]`` from the row scale (:func:`_row_scale`) and
+    the row sums (:func:`_row_sums`) in ``v``."""
+    v = {k: t.to(torch.float64) for k, t in v.items()}
+    scale, ps = v["scale"], v["ps"]
     m = n - 2
-    if st.eop == "kurtosis":
-        _, pm2, _, pm4 = _central(s[:, _T1], s[:, _T2], s[:, _T3], s[:, _T4], m)
-        pconst = pm2 <= (CONSTANT_RTOL * p_abs * p_abs) ** 2
-        safe_p = torch.where(pconst, torch.ones_like(pm2), pm2)
-        eop = torch.where(pconst, torch.zeros_like(pm2), pm4 / (safe_p * safe_p))
-    else:
-        eop = s[:, _T1] / m / (scale * scale)
-    return torch.stack([mu / scale, std, skew, rms / scale, kurt, cf, ent, sf, eop, fj, imp,
-                        sr / scale, a / scale], -1)
+    cols: dict[str, torch.Tensor] = {}
+    need = set(plan.names)
+    if plan.order:
+        mu = v["mu"]
+        cols["mean"] = mu / scale
+    if plan.order >= 2:
+        m2 = v["m2"] / n
+        constant = m2 <= (CONSTANT_RTOL * ps) ** 2
+        safe_m2 = torch.where(constant, torch.ones_like(m2), m2)
+        ms = m2 + mu * mu
+        rms = torch.sqrt(ms)
+        cols["std"] = torch.sqrt(m2 * (n / (n - st.std_ddof))) / scale
+        cols["rms"] = rms / scale
+    if plan.order >= 3:
+        skew = torch.where(constant, torch.zeros_like(m2), (v["m3"] / n) / (safe_m2 * torch.sqrt(safe_m2)))
+        if st.bias_corrected:
+            skew = skew * math.sqrt(n * (n - 1.0)) / (n - 2.0)
+        cols["skewness"] = skew
+    if plan.order >= 4:
+        kurt = torch.where(constant, torch.zeros_like(m2), (v["m4"] / n) / (safe_m2 * safe_m2))
+        if st.bias_corrected:
+            corrected = ((n + 1.0) * (kurt - 3.0) + 6.0) * (n - 1.0) / ((n - 2.0) * (n - 3.0)) + 3.0
+            kurt = torch.where(constant, kurt, corrected)
+        cols["kurtosis"] = kurt - 3.0 if st.kurtosis_excess else kurt
+    peak = ps if st.peak == "abs" else v["hi"]  # the ratios below are scale-free
+    if "crest_factor" in need:
+        cols["crest_factor"] = _ratio_or(peak, rms, 1.0)
+    if plan.need_abs:
+        a = v["abs"] / n
+        cols["s_alpha"] = a / scale
+        cols["impulse_factor"] = _ratio_or(peak, a, 1.0)
+        if "shape_factor" in need:
+            cols["shape_factor"] = _ratio_or(rms, a, 1.0)
+    if plan.need_sqrt:
+        sr = (v["sqrt"] / n) ** 2
+        cols["sr"] = sr / scale
+        cols["clearance_factor"] = _ratio_or(peak, sr, 1.0)
+    if plan.need_log:
+        energy = ms * n  # sum x_s^2 = N (m_2 + mu^2)
+        safe_e = torch.where(energy == 0, torch.ones_like(energy), energy)
+        safe_p = torch.where(ps > 0, ps, torch.ones_like(ps))
+        if st.entropy == "energy":  # EP = ln(E / P^2) - (2/E) sum x^2 ln(|x|/P), scale-free
+            ent = torch.log(safe_e) - 2.0 * torch.log(safe_p) - 2.0 * v["w"] / safe_e
+            ent = torch.where(energy == 0, torch.full_like(energy, math.log(n)), ent).clamp(0.0, math.log(n))
+        else:  # -sum x^2 ln x^2 with x = x_s / s: -(2 / s^2) (W + (ln P_s - ln s) E_s)
+            ent = -2.0 * (v["w"] + (torch.log(safe_p) - torch.log(scale)) * energy) / (scale * scale)
+        cols["entropy"] = ent
+    elif plan.need_hist:
+        cols["entropy"] = hist_entropy
+    if plan.need_tkeo:
+        if st.eop == "kurtosis":
+            pm2 = v["t2"] / m
+            pconst = pm2 <= (CONSTANT_RTOL * ps * ps) ** 2
+            safe = torch.where(pconst, torch.ones_like(pm2), pm2)
+            cols["operator_energy"] = torch.where(pconst, torch.zeros_like(pm2), (v["t4"] / m) / (safe * safe))
+        else:
+            cols["operator_energy"] = v["t1"] / m / (scale * scale)
+    return torch.stack([cols[nm] for nm in plan.names], -1)
 
 
 def _histogram_entropy(x: torch.Tensor, bins: int) -> torch.Tensor:
@@ -451,12 +411,26 @@ def _histogram_entropy(x: torch.Tensor, bins: int) -> torch.Tensor:
     return -torch.special.xlogy(p, p).sum(-1)
 
 
+def check_indicator_names(names) -> tuple[str, ...]:
+    """``names`` as a tuple of known indicator names (a ValueError names any unknown one)."""
+    out = tuple(str(nm) for nm in names)
+    unknown = [nm for nm in out if nm not in INDICATORS]
+    if unknown or not out:
+        raise ValueError(f"indicators must be a non-empty list of {list(INDICATORS)}, got {list(out)}")
+    return out
+
+
+def _tracing() -> bool:
+    return torch.jit.is_tracing() or torch.jit.is_scripting() or torch.onnx.is_in_onnx_export()
+
+
 def compute_indicators(
     x: torch.Tensor | np.ndarray,
     settings: IndicatorSettings | None = None,
     *,
-    backend: str = "eager",
+    indicators: tuple[str, ...] | list[str] | None = None,
     chunk_size: int | None = None,
+    workspace: IndicatorWorkspace | None = None,
     **variants: Any,
 ) -> torch.Tensor | np.ndarray:
     """The 13 indicators of every (segment, channel): ``[batch, channels, samples] -> [batch, channels, 13]``.
@@ -466,21 +440,20 @@ def compute_indicators(
     x : signals, any real float dtype, on CPU or GPU (a numpy array is accepted too).
     settings : variant choices (default :class:`IndicatorSettings()`); keyword ``variants``
         (e.g. ``entropy="histogram"``) override single fields.
-    backend : ``"eager"`` (plain torch ops, default) or ``"compiled"`` (sums and indicators fused
-        by ``torch.compile`` into one kernel that reads each window once: ~10x faster on CPU for
-        large batches, with a one-off compile of a few seconds per settings and window length;
-        falls back to eager with a warning if compiling fails).  Both give the same values to
-        ~1e-12 relative (float32 partial sums in a fixed order, see :func:`_row_sums`).
-    chunk_size : rows (segment x channel) processed at a time; default :data:`EAGER_CHUNK` (keeps
-        the eager intermediates in cache) or :data:`COMPILED_CHUNK` (the compiled kernel keeps
-        nothing per sample, larger chunks only save per-call overhead).
+    indicators : names (of :data:`INDICATORS`) to compute, in the order of the output columns;
+        default all 13.  Only the terms these need are formed (``gearnet predict`` and the exported
+        pipeline compute just the model's inputs), with the same values as in the full set.
+    chunk_size : rows (segment x channel) processed at a time; default about
+        :data:`CHUNK_SAMPLES` samples per chunk (the scratch buffers stay in cache).  Ignored while
+        traced for export (one pass over the batch; the exported pipeline chunks the batch itself).
+    workspace : :class:`IndicatorWorkspace` to reuse between calls (default: one per call).
 
     Returns
     -------
-    float64 tensor ``[batch, channels, 13]`` on ``x``'s device, columns in the order of
-    :data:`INDICATORS` (float64 whatever the input dtype; the moments run in float64 and every
-    other sum in float64 over float32 partial sums of 8 samples, so float32 input of long windows
-    keeps ~1e-7 relative accuracy or better).  A numpy input gives a numpy float64 array.
+    float64 tensor ``[batch, channels, len(indicators)]`` on ``x``'s device, columns in the order
+    of ``indicators`` (float64 whatever the input dtype: the moments and the TKEO are formed in
+    float64; the amplitude terms of float32 input in float32, summed by a cascade sum, ~1e-7
+    relative).  A numpy input gives a numpy float64 array.
     """
     as_numpy = isinstance(x, np.ndarray)
     if as_numpy:
@@ -489,9 +462,9 @@ def compute_indicators(
         raise ValueError(f"x must be a torch tensor or numpy array, got {type(x).__name__}")
     if x.ndim != 3:
         raise ValueError(f"x must have shape [batch, channels, samples], got shape {tuple(x.shape)}")
-    if not (x.dtype.is_floating_point):
-        x = x.to(torch.float64)
-    n = x.shape[-1]
+    if x.dtype not in (torch.float32, torch.float64):
+        x = x.to(torch.float64 if not x.dtype.is_floating_point else torch.float32)
+    n = int(x.shape[-1])  # a constant when traced: the window length is fixed per checkpoint
     if n < MIN_SAMPLES:
         raise ValueError(f"segments need at least {MIN_SAMPLES} samples, got {n}")
     st = settings if settings is not None else IndicatorSettings()
@@ -499,47 +472,42 @@ def compute_indicators(
         raise ValueError(f"settings must be an IndicatorSettings, got {type(st).__name__}")
     if variants:
         st = st.replace(**variants)
-    _check_choice("backend", backend, BACKENDS)
+    plan = _Plan.of(INDICATORS if indicators is None else check_indicator_names(indicators), st)
+    if chunk_size is not None and int(chunk_size) < 1:
+        raise ValueError(f"chunk_size must be >= 1, got {chunk_size!r}")
     b, ch = x.shape[0], x.shape[1]
     rows = x.reshape(b * ch, n)
-    if chunk_size is None:
-        chunk_size = EAGER_CHUNK if backend == "eager" else COMPILED_CHUNK
-    if int(chunk_size) < 1:
-        raise ValueError(f"chunk_size must be >= 1, got {chunk_size!r}")
-    step = int(chunk_size)
-    if backend == "compiled" and b * ch:
-        out = _run_compiled(rows, st, step)
+    if _tracing():  # one pass over the batch, recorded as plain allocating ops
+        rs = _row_scale(rows)
+        hist = _histogram_entropy(rows, st.entropy_bins) if plan.need_hist else None
+        out = _finalize({**rs, **_row_sums(rows, rs, plan, st, _Scratch(None, 0, rows.dtype, rows.device), None)},
+                        n, st, plan, hist)
     else:
-        out = _run_eager(rows, st, step)
-    out = out.reshape(b, ch, N_INDICATORS)
+        with torch.no_grad():
+            out = _run(rows, plan, st, chunk_size, workspace)
+    out = out.reshape(b, ch, len(plan.names))
     return out.numpy() if as_numpy else out
 
 
-def _run_eager(rows: torch.Tensor, st: IndicatorSettings, step: int) -> torch.Tensor:
-    n = rows.shape[-1]
-    flags = _flags(st)
-    sums = torch.empty(rows.shape[0], _N_SUMS, dtype=torch.float64, device=rows.device)
-    hist = torch.empty(rows.shape[0], dtype=torch.float64, device=rows.device) if st.entropy == "histogram" else None
-    for i in range(0, rows.shape[0], step):
+def _run(rows: torch.Tensor, plan: _Plan, st: IndicatorSettings, chunk_size: int | None,
+         workspace: IndicatorWorkspace | None) -> torch.Tensor:
+    """Eager: the scale of every row at once, the sums chunk by chunk into one table, then the
+    indicators of every row at once (the per-row arithmetic is a few small ops per call, not per chunk)."""
+    r_all, n = rows.shape
+    ws = workspace if workspace is not None else IndicatorWorkspace()
+    rs = _row_scale(rows)
+    sums = {k: torch.empty(r_all, dtype=rows.dtype if k in _WORK_SUMS else torch.float64, device=rows.device)
+            for k in _sum_keys(plan, st)}
+    hist = torch.empty(r_all, dtype=torch.float64, device=rows.device) if plan.need_hist else None
+    step = int(chunk_size) if chunk_size is not None else max(1, CHUNK_SAMPLES // n)
+    scratch: dict[int, _Scratch] = {}
+    for i in range(0, r_all, step):
         chunk = rows[i : i + step]
-        sums[i : i + step] = _row_sums(chunk, *flags)
+        r = chunk.shape[0]
+        if r not in scratch:
+            scratch[r] = _Scratch(ws, r, rows.dtype, rows.device)
+        part = {"scale": rs["scale"][i : i + r], "ps": rs["ps"][i : i + r], "tiny": rs["tiny"]}
+        _row_sums(chunk, part, plan, st, scratch[r], {k: t[i : i + r] for k, t in sums.items()})
         if hist is not None:
             hist[i : i + step] = _histogram_entropy(chunk, st.entropy_bins)
-    return _finalize(sums, n, st, hist)
-
-
-def _run_compiled(rows: torch.Tensor, st: IndicatorSettings, step: int) -> torch.Tensor:
-    fn = _compiled_indicators(st)
-    if fn is None:  # compiling failed before
-        return _run_eager(rows, st, EAGER_CHUNK)
-    out = torch.empty(rows.shape[0], N_INDICATORS, dtype=torch.float64, device=rows.device)
-    try:
-        for i in range(0, rows.shape[0], step):
-            chunk = rows[i : i + step]
-            torch._dynamo.maybe_mark_dynamic(chunk, 0)
-            out[i : i + step] = fn(chunk)
-    except Exception as exc:  # no compiler / unsupported platform: stay correct, just slower
-        log.warning("torch.compile of the indicator kernel failed (%s); using eager torch", exc)
-        _COMPILED[st] = None
-        return _run_eager(rows, st, EAGER_CHUNK)
-    return out
+    return _finalize({**rs, **sums}, n, st, plan, hist)

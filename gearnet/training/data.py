@@ -213,7 +213,7 @@ def prepare_data(cfg: DictConfig, out: pathlib.Path, seed: int | None = None) ->
     # Invalid (NaN/inf) segments are found before splitting, so both sides see the same policy.
     F_all, kept = compute_split_features(
         store, None, settings, batch_size=int(feat_cfg.get("batch_size", 256)),
-        backend=feat_cfg.get("backend", "eager"), on_invalid=feat_cfg.get("on_invalid", "raise"),
+        on_invalid=feat_cfg.get("on_invalid", "raise"),
         cache=bool(feat_cfg.get("cache", True)), return_kept=True,
         feature_set=feature_set, gear=gear, shaft_hz=shaft_hz,
     )
