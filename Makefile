@@ -20,12 +20,14 @@ endef
 # torch==2.13.0 first: on these machines it is a CPU wheel on local disk; a bare `torch` pulls several GB of CUDA.
 $(STAMP): pyproject.toml
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "error: $(PYTHON) not found (set PYTHON=...)"; exit 1; }
-	@echo "[setup 1/4] virtual environment $(VENV) ($(PYTHON))"
+	@echo "[setup 1/5] virtual environment $(VENV) ($(PYTHON))"
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	@: > $(SETUP_LOG)
-	$(call pip_step,2/4,pip (upgrade),--upgrade pip)
-	$(call pip_step,3/4,torch==2.13.0 (CPU build; takes a minute),torch==2.13.0)
-	$(call pip_step,4/4,gearnet and its dev tools (editable install),-e '.[dev]')
+	$(call pip_step,2/5,pip (upgrade),--upgrade pip)
+	$(call pip_step,3/5,torch==2.13.0 (CPU build; takes a minute),torch==2.13.0)
+	$(call pip_step,4/5,gearnet and its dev tools (editable install),-e '.[dev]')
+	@echo "[setup 5/5] compiling the contact solver and the ANFIS kernels once (numba cache; about a minute)"
+	@$(VENV)/bin/gearnet warmup >>$(SETUP_LOG) 2>&1 || { tail -n 40 $(SETUP_LOG); echo "error: setup step 'gearnet warmup' failed; full log: $(SETUP_LOG)"; exit 1; }
 	@touch $(STAMP)
 	@echo "[setup] done: $(VENV) (pip log: $(SETUP_LOG))"
 

@@ -25,6 +25,7 @@ SUBCOMMANDS: dict[str, tuple[str, str] | str] = {
     "export": ("export", "export the inference pipeline (TorchScript or ONNX)"),
     "detectability": ("detectability", "fault-size detectability study: accuracy vs severity per SNR and feature set"),
     "verify": ("verify", "check a signal store's checksums and content hashes"),
+    "warmup": ("warmup", "compile the numba kernels once (contact solver, ANFIS epoch) and cache them"),
 }
 
 

@@ -89,15 +89,20 @@ def match_channels(signals: np.ndarray, names: list[str], pipeline, path) -> np.
 
 
 def predict_recording(pipeline, path, *, fs_hz: float | None = None, overlap: float = 0.0,
-                      variable: str | None = None, strict: bool = False) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+                      variable: str | None = None, strict: bool = False,
+                      timer=None) -> tuple[list[dict[str, Any]], dict[str, Any]]:
     """Per-window records and the per-file summary for one recording (``strict``: refuse windows
-    the domain guard flags, see :mod:`gearnet.deploy.domain_guard`)."""
+    the domain guard flags, see :mod:`gearnet.deploy.domain_guard`).  ``timer``: a
+    :class:`gearnet.utils.timing.StageTimer` that gets the seconds of each stage (read, windowing,
+    indicators, scaling, model, flat check, guard, records)."""
     from gearnet.deploy.domain_guard import guard_recording, summary_counts
     from gearnet.io.readers import check_finite, read_recording
     from gearnet.io.windowing import extract_windows, window_starts
+    from gearnet.utils.timing import stage
 
     path = pathlib.Path(path)
-    rec = read_recording(path, variable=variable)
+    with stage(timer, "read"):
+        rec = read_recording(path, variable=variable)
     if rec.fs_hz is not None and fs_hz is not None and not math.isclose(rec.fs_hz, fs_hz, rel_tol=1e-9):
         raise ValueError(f"{path}: the file's sampling rate is {rec.fs_hz:g} Hz but --fs-hz {fs_hz:g} was given")
     fs = rec.fs_hz if rec.fs_hz is not None else fs_hz
@@ -113,28 +118,35 @@ def predict_recording(pipeline, path, *, fs_hz: float | None = None, overlap: fl
             f"{path}: sampling rate {fs:g} Hz does not fit the checkpoint, trained at {pipeline.fs_hz:g} Hz "
             f"(windows of {pipeline.segment_samples} samples); resample the recording first"
         )
-    x = match_channels(rec.signals, list(rec.channel_names), pipeline, path)
-    check_finite(x, pipeline.channels, path)
-    S = pipeline.segment_samples
-    if x.shape[0] < S:
-        raise ValueError(f"{path}: {x.shape[0]} samples, shorter than one window of the checkpoint ({S} samples)")
-    starts = window_starts(x.shape[0], S, overlap)
-    windows = extract_windows(x, starts, S).astype(np.float64)
-    proba, z = pipeline.predict_with_features(windows)  # features once, for the model and the guard
-    checks = guard_recording(pipeline, windows, z, path, strict=strict)  # out-of-range / flat windows
-    classes = pipeline.class_names
-    pred = proba.argmax(axis=1)
-    records = [
-        {
-            "file": str(path),
-            "window": k,
-            "start_sample": int(s),
-            "prediction": classes[int(pred[k])],
-            "probabilities": {c: float(proba[k, j]) for j, c in enumerate(classes)},
-            **checks[k].as_json(),
-        }
-        for k, s in enumerate(starts)
-    ]
+    with stage(timer, "windowing"):
+        x = match_channels(rec.signals, list(rec.channel_names), pipeline, path)
+        check_finite(x, pipeline.channels, path)
+        S = pipeline.segment_samples
+        if x.shape[0] < S:
+            raise ValueError(f"{path}: {x.shape[0]} samples, shorter than one window of the checkpoint ({S} samples)")
+        starts = window_starts(x.shape[0], S, overlap)
+        windows = extract_windows(x, starts, S).astype(np.float64)
+    # features once, for the model and the guard (with each channel's flat flag)
+    out = pipeline.predict_windows(windows, timer=timer)
+    proba = out.proba
+    with stage(timer, "guard"):  # out-of-range / flat windows
+        checks = guard_recording(pipeline, None, out.inputs, path, strict=strict, flat=out.flat)
+    with stage(timer, "records"):
+        classes = pipeline.class_names
+        pred = proba.argmax(axis=1).tolist()
+        rows = proba.tolist()
+        name = str(path)
+        records = [
+            {
+                "file": name,
+                "window": k,
+                "start_sample": s,
+                "prediction": classes[pred[k]],
+                "probabilities": dict(zip(classes, rows[k], strict=True)),
+                **checks[k].as_json(),
+            }
+            for k, s in enumerate(starts.tolist())
+        ]
     counts = Counter(classes[int(i)] for i in pred)
     majority, n_major = max(counts.items(), key=lambda kv: (kv[1], -classes.index(kv[0])))
     summary = {
@@ -150,9 +162,12 @@ def predict_recording(pipeline, path, *, fs_hz: float | None = None, overlap: fl
     return records, summary
 
 
-def run(args) -> int:
+def run(args, timer=None) -> int:
+    """The command; ``timer`` (a :class:`gearnet.utils.timing.StageTimer`, used by ``make bench``)
+    gets the seconds of each stage of :func:`predict_recording` and of ``output`` (JSON lines out)."""
     from gearnet.deploy.checkpoints import check_checkpoint_file
     from gearnet.utils.atomic import check_output, output_stream
+    from gearnet.utils.timing import stage
 
     if not args.files and not args.labels:
         raise ValueError("no recordings given: name them (FILE ...) or give --labels MANIFEST to use its files")
@@ -175,7 +190,7 @@ def run(args) -> int:
             try:
                 records, summary = predict_recording(
                     pipeline, f, fs_hz=args.fs_hz, overlap=args.overlap, variable=args.variable,
-                    strict=args.strict,
+                    strict=args.strict, timer=timer,
                 )
             except (ValueError, FileNotFoundError, OSError) as exc:
                 if not args.skip_bad:
@@ -183,8 +198,8 @@ def run(args) -> int:
                 skipped.append(f)
                 print(f"gearnet predict: skipped {f}: {exc}", file=sys.stderr)
                 continue
-            for r in records:
-                out.write(json.dumps(r) + "\n")
+            with stage(timer, "output"):
+                out.write("".join(json.dumps(r) + "\n" for r in records))
             if scorer is not None:
                 scorer.add(f, records, summary)
             out.write(json.dumps(summary) + "\n")

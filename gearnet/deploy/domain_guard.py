@@ -79,16 +79,19 @@ class DomainGuard:
         names = list(pipeline.feature_names) if len(pipeline.feature_names) == n else [f"feature {i}" for i in range(n)]
         return cls(names, getattr(pipeline, "feature_stats", None), margin)
 
-    def check(self, z: np.ndarray, windows: np.ndarray, channels: list[str]) -> list[WindowCheck]:
-        """Verdicts for standardised features ``z [B, n_features]`` of raw ``windows [B, C, S]``."""
+    def check(self, z: np.ndarray, windows: np.ndarray | None, channels: list[str],
+              flat: np.ndarray | None = None) -> list[WindowCheck]:
+        """Verdicts for standardised features ``z [B, n_features]`` of raw ``windows [B, C, S]``
+        (or, instead of the windows, their flat-channel flags ``flat [B, C]``, as
+        :meth:`GearnetPipeline.predict_windows` gives them)."""
         z = np.asarray(z, dtype=np.float64)
         bad = ~((z >= self.low) & (z <= self.high))  # NaN compares False: out of range
-        flat = flat_channels(windows)
-        checks = []
-        for b in range(z.shape[0]):
+        flat = flat_channels(windows) if flat is None else np.asarray(flat, dtype=bool)
+        checks = [_CLEAN] * z.shape[0]  # one shared verdict for the (usual) clean window
+        for b in np.flatnonzero(bad.any(axis=1) | flat.any(axis=1)):
             oor = {self.feature_names[j]: (float(z[b, j]) if np.isfinite(z[b, j]) else None)
                    for j in np.flatnonzero(bad[b])}
-            checks.append(WindowCheck(oor, [channels[c] for c in np.flatnonzero(flat[b])]))
+            checks[b] = WindowCheck(oor, [channels[c] for c in np.flatnonzero(flat[b])])
         return checks
 
     def describe(self, j: int) -> str:
@@ -98,8 +101,17 @@ class DomainGuard:
 def flat_channels(windows: np.ndarray) -> np.ndarray:
     """``[B, C]`` bool: the channel is constant within the window (see :data:`FLAT_REL_TOL`)."""
     w = np.asarray(windows, dtype=np.float64)
-    ptp = w.max(axis=-1) - w.min(axis=-1)
-    return ptp <= FLAT_REL_TOL * np.abs(w).max(axis=-1)
+    return flat_from_range(w.max(axis=-1), w.min(axis=-1))
+
+
+def flat_from_range(hi: np.ndarray, lo: np.ndarray) -> np.ndarray:
+    """:func:`flat_channels` from each channel's largest and smallest sample ``[B, C]``
+    (max |x| = max(hi, -lo): no pass over the samples beyond the two reductions)."""
+    hi, lo = np.asarray(hi, dtype=np.float64), np.asarray(lo, dtype=np.float64)
+    return hi - lo <= FLAT_REL_TOL * np.maximum(hi, -lo)
+
+
+_CLEAN = WindowCheck()
 
 
 def summary_counts(checks: list[WindowCheck]) -> dict[str, int]:
@@ -135,13 +147,14 @@ def _to_stderr(message: str) -> None:
     print(f"gearnet predict: warning: {message}", file=sys.stderr)
 
 
-def guard_recording(pipeline, windows: np.ndarray, z: np.ndarray, path, *, strict: bool = False,
-                    warn: Callable[[str], None] = _to_stderr) -> list[WindowCheck]:
+def guard_recording(pipeline, windows: np.ndarray | None, z: np.ndarray, path, *, strict: bool = False,
+                    warn: Callable[[str], None] = _to_stderr, flat: np.ndarray | None = None) -> list[WindowCheck]:
     """Check one recording's windows and their scaled model inputs ``z`` (from
-    :meth:`GearnetPipeline.predict_with_features`); each problem is passed to ``warn`` (one line
+    :meth:`GearnetPipeline.predict_windows`, with its ``flat`` flags or the windows themselves);
+    each problem is passed to ``warn`` (one line
     per kind), or, with ``strict``, raised as a ValueError naming the file."""
     guard = DomainGuard.for_pipeline(pipeline)
-    checks = guard.check(z, windows, list(pipeline.channels))
+    checks = guard.check(z, windows, list(pipeline.channels), flat)
     for message in problems(path, checks, guard):
         if strict:
             raise ValueError(f"{message}; --strict refuses such windows")

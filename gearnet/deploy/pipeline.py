@@ -34,7 +34,7 @@ from __future__ import annotations
 import json
 import math
 import os
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import torch
@@ -46,6 +46,18 @@ from gearnet.deploy.checkpoints import (
     load_checkpoint_payload,
     rate_known,
 )
+from gearnet.utils.timing import StageTimer, stage
+
+#: windows per batch of :meth:`GearnetPipeline.predict_windows`
+PREDICT_BATCH = 256
+
+
+class WindowPredictions(NamedTuple):
+    """What :meth:`GearnetPipeline.predict_windows` returns for ``B`` windows."""
+
+    proba: np.ndarray  #: [B, n_classes] class probabilities
+    inputs: np.ndarray  #: [B, n_features] scaled model inputs (for the domain guard)
+    flat: np.ndarray  #: [B, channels] bool: the channel is constant in the window (sensor fault)
 
 
 class GearnetPipeline(nn.Module):
@@ -189,6 +201,10 @@ class GearnetPipeline(nn.Module):
 
     def features(self, x: torch.Tensor) -> torch.Tensor:
         """Standardised model inputs ``[B, n_features]`` for raw windows ``x``."""
+        return self.scaling(self.raw_inputs(x))
+
+    def raw_inputs(self, x: torch.Tensor) -> torch.Tensor:
+        """The model inputs before scaling ``[B, n_features]`` for raw windows ``x``."""
         x = x.to(torch.float64)
         if self.input_groups is None:
             F = self.set_features(x)
@@ -200,7 +216,7 @@ class GearnetPipeline(nn.Module):
                                         workspace=self.workspace).reshape(x.shape[0], -1)
                      for first, stop, names in self.input_groups]
             f = (parts[0] if len(parts) == 1 else torch.cat(parts, 1))[:, self.input_index]
-        return self.scaling(f.to(self.feature_mean.dtype))
+        return f.to(self.feature_mean.dtype)
 
     def sklearn_proba(self, z: torch.Tensor) -> torch.Tensor:
         """Probabilities [B, n_classes] of the scikit-learn model for scaled features ``z``."""
@@ -270,25 +286,44 @@ class GearnetPipeline(nn.Module):
             )
 
     @torch.no_grad()
-    def predict_proba(self, x: np.ndarray | torch.Tensor, batch_size: int = 1024) -> np.ndarray:
+    def predict_proba(self, x: np.ndarray | torch.Tensor, batch_size: int = PREDICT_BATCH) -> np.ndarray:
         """Probabilities for windows ``x`` as a NumPy array, evaluated in batches."""
-        return self.predict_with_features(x, batch_size)[0]
+        return self.predict_windows(x, batch_size).proba
 
     @torch.no_grad()
     def predict_with_features(self, x: np.ndarray | torch.Tensor,
-                              batch_size: int = 1024) -> tuple[np.ndarray, np.ndarray]:
-        """``(probabilities [B, n_classes], scaled model inputs [B, n_features])`` for windows ``x``,
-        the features computed once (``gearnet predict`` checks them with its domain guard)."""
+                              batch_size: int = PREDICT_BATCH) -> tuple[np.ndarray, np.ndarray]:
+        """``(probabilities [B, n_classes], scaled model inputs [B, n_features])`` for windows ``x``."""
+        out = self.predict_windows(x, batch_size)
+        return out.proba, out.inputs
+
+    @torch.no_grad()
+    def predict_windows(self, x: np.ndarray | torch.Tensor, batch_size: int = PREDICT_BATCH,
+                        timer: StageTimer | None = None) -> WindowPredictions:
+        """Probabilities, scaled model inputs and flat-channel flags of windows ``x``, batch by batch,
+        the features computed once (``gearnet predict`` checks them with its domain guard).
+        ``timer`` (a :class:`~gearnet.utils.timing.StageTimer`) gets the seconds of the stages
+        ``indicators``, ``scaling``, ``model`` and ``flat check``."""
+        from gearnet.deploy.domain_guard import flat_from_range
+
         self.check_windows(x)
         x = torch.as_tensor(np.asarray(x) if not torch.is_tensor(x) else x)
-        probs, feats = [], []
-        for i in range(0, x.shape[0], batch_size):
-            z = self.features(x[i : i + batch_size])
-            feats.append(z.cpu().numpy())
-            probs.append(self.head(z).cpu().numpy())
-        if not probs:
-            return np.empty((0, len(self.class_names))), np.empty((0, len(self.feature_names)))
-        return np.concatenate(probs), np.concatenate(feats)
+        n = x.shape[0]
+        proba = np.empty((n, len(self.class_names)))
+        inputs = np.empty((n, int(self.feature_mean.shape[0])))
+        flat = np.empty((n, len(self.channels)), dtype=bool)
+        for i in range(0, n, int(batch_size)):
+            xb = x[i : i + int(batch_size)]
+            with stage(timer, "indicators"):
+                f = self.raw_inputs(xb)
+            with stage(timer, "scaling"):
+                z = self.scaling(f)
+            with stage(timer, "model"):
+                proba[i : i + xb.shape[0]] = self.head(z).cpu().numpy()
+            inputs[i : i + xb.shape[0]] = z.cpu().numpy()
+            with stage(timer, "flat check"):
+                flat[i : i + xb.shape[0]] = flat_from_range(xb.amax(-1).cpu().numpy(), xb.amin(-1).cpu().numpy())
+        return WindowPredictions(proba, inputs, flat)
 
     def metadata_json(self) -> str:
         return json.dumps(self.metadata)
