@@ -1,25 +1,48 @@
-"""Inference throughput: raw windows -> class probabilities, features included, on one core.
+"""Inference throughput: raw windows -> class probabilities, and ``gearnet predict`` end to end.
 
-Pipeline of a SpectraQuest-sized checkpoint: 4 channels x 2048-sample windows, 13 indicators per
-channel, 6 Fisher-selected features, standardisation, ANFIS (grid, 2 MFs per input = 64 rules).
-Measured with one thread (``torch.set_num_threads(1)``, ONNX Runtime ``intra_op_num_threads=1``),
-so the figures are windows per second per core.  Target: >= 1000 windows/s/core for the exported
-pipeline.  Baselines from the same run: a per-window NumPy loop computing the same six features
-and the same ANFIS (checked to agree), and the eager pipeline called one window at a time.
+Pipeline of a SpectraQuest-sized checkpoint as ``train.py`` writes it: 4 channels x 2048-sample
+windows, 6 Fisher-selected indicators (kurtosis and crest factor of a1, RMS and skewness of a2,
+std of a3, impulse factor of a4), the default quantile scaling, the training range for the domain
+guard, ANFIS (grid, 2 MFs per input = 64 rules).  Everything on one thread
+(``torch.set_num_threads(1)``, ONNX Runtime ``intra_op_num_threads=1``, ``OMP_NUM_THREADS=1``
+for the ``gearnet predict`` process), so the figures are windows per second per core.
+
+Printed, all measured in this run (modes interleaved round by round, median of the rounds: the
+machine is shared):
+
+- the bound: one plain read of the windows, ``x.square().sum(-1)``;
+- a per-window NumPy loop computing the same six features, the same quantile map
+  (``FeatureScaler.transform``) and the same ANFIS (the baseline; checked to agree);
+- the eager pipeline and the exported TorchScript and ONNX graphs at batch 1, 32 and 256
+  (targets: exported >= 10 000 windows/s/core at its best batch and no slower at 256 than at 32;
+  eager >= 5000);
+- the stages of the exported graphs (indicators; + scaling; + model), from graphs exported up
+  to each stage, at batch 256;
+- ``gearnet predict`` end to end on a CSV recording of ``GEARNET_BENCH_PREDICT_MB`` MB (default
+  100): the whole command (process start, torch import, files in, JSON lines out) in windows/s/core,
+  and its stages in process (read, windowing, indicators, scaling, model, flat check, guard,
+  records, output); target: predicting takes no longer than reading and parsing the file.
 """
 
 from __future__ import annotations
 
+import argparse
 import os
 import pathlib
+import subprocess
+import sys
 import tempfile
 import time
+import warnings
 
 import numpy as np
 import torch
 
-C, S, BATCH = 4, 2048, 256
-MASK = [[0, 4], [0, 5], [1, 3], [2, 1], [3, 10], [1, 2]]  # kurt a1, CF a1, RMS a2, std a3, IF a4, skew a2
+C, S = 4, 2048
+BATCHES = (1, 32, 256)
+MASK = [[0, 4], [0, 5], [1, 3], [1, 2], [2, 1], [3, 10]]  # kurt a1, CF a1, RMS a2, skew a2, std a3, IF a4
+ROUNDS = 5
+ROUND_S = 0.25
 
 
 def _signals(n: int, broken: bool, seed: int) -> np.ndarray:
@@ -33,15 +56,17 @@ def _signals(n: int, broken: bool, seed: int) -> np.ndarray:
 
 
 def _payload() -> dict:
-    from gearnet.features.indicators import compute_indicators
+    from gearnet.features.indicators import INDICATORS, compute_indicators
+    from gearnet.features.standardize import FeatureScaler, training_feature_stats
     from gearnet.models.anfis import ANFISLayer
 
     W = np.concatenate([_signals(200, False, 1), _signals(200, True, 2)])
     y = np.repeat([0, 1], 200)
     F = compute_indicators(W)
     Fm = np.stack([F[:, c, i] for c, i in MASK], 1)
-    mean, scale = Fm.mean(0), Fm.std(0)
-    X = torch.as_tensor((Fm - mean) / scale)
+    names = [f"a{c + 1}:{INDICATORS[i]}" for c, i in MASK]
+    scaler = FeatureScaler("quantile").fit(Fm, names)
+    X = torch.as_tensor(scaler.transform(Fm))
     layer = ANFISLayer(len(MASK), 2, n_mfs=2).init_from_data(X)
     T = torch.nn.functional.one_hot(torch.as_tensor(y), 2).double()
     theta = torch.linalg.lstsq(layer.design_matrix(X), T, driver="gelsd").solution
@@ -49,9 +74,11 @@ def _payload() -> dict:
         layer.consequents.copy_(theta.T.reshape(2, layer.n_rules, len(MASK) + 1))
     return {
         "anfis": layer.to_dict(), "channels": ["a1", "a2", "a3", "a4"], "channel_indices": [0, 1, 2, 3],
-        "indicator_settings": {}, "mask": MASK, "feature_mean": mean.tolist(),
-        "feature_scale": scale.tolist(), "class_names": ["healthy", "broken"], "fs_hz": 1.0,
-        "segment_samples": S, "output_mode": "classification", "class_codes": None, "task": "detection",
+        "store_channels": ["a1", "a2", "a3", "a4"], "indicator_settings": {}, "mask": MASK,
+        "feature_names": names, "feature_mean": scaler.center_.tolist(), "feature_scale": scaler.scale_.tolist(),
+        "scaling": scaler.state_dict(), "feature_stats": training_feature_stats(X.numpy()),
+        "class_names": ["healthy", "broken"], "fs_hz": 1.0, "segment_samples": S,
+        "output_mode": "classification", "class_codes": None, "task": "detection",
     }
 
 
@@ -59,17 +86,16 @@ def _numpy_window(x: np.ndarray, p: dict) -> np.ndarray:
     """Baseline: one window [C, S] -> probabilities, plain NumPy, the six features directly."""
     a1, a2, a3, a4 = x
     d1 = a1 - a1.mean()
-    rms1 = np.sqrt(np.mean(a1 * a1))
     d2 = a2 - a2.mean()
-    f = np.array([
+    f = np.array([[
         np.mean(d1**4) / np.mean(d1**2) ** 2,
-        np.abs(a1).max() / rms1,
+        np.abs(a1).max() / np.sqrt(np.mean(a1 * a1)),
         np.sqrt(np.mean(a2 * a2)),
+        np.mean(d2**3) / np.mean(d2**2) ** 1.5,
         np.std(a3, ddof=1),
         np.abs(a4).max() / np.mean(np.abs(a4)),
-        np.mean(d2**3) / np.mean(d2**2) ** 1.5,
-    ])
-    z = (f - p["mean"]) / p["scale"]
+    ]])
+    z = p["scaler"].transform(f)[0]
     logmu = -0.5 * ((z[:, None] - p["c"]) / p["sig"]) ** 2  # [n, M]
     logw = logmu[np.arange(z.size)[:, None], p["rule_mf"]].sum(0)  # rule_mf [n, R] -> [R]
     w = np.exp(logw - logw.max())
@@ -79,74 +105,223 @@ def _numpy_window(x: np.ndarray, p: dict) -> np.ndarray:
     return e / e.sum()
 
 
-def _rate(fn, n_windows: int, min_time: float = 1.0) -> float:
-    fn()  # warm-up
-    reps, t0 = 0, time.perf_counter()
-    while True:
-        fn()
-        reps += 1
-        dt = time.perf_counter() - t0
-        if dt >= min_time:
-            return reps * n_windows / dt
+def _interleaved(fns: dict, rounds: int = ROUNDS, round_s: float = ROUND_S) -> dict[str, float]:
+    """Windows per second of each ``name -> (fn, windows per call)``: every mode runs for
+    ``round_s`` in each of ``rounds`` rounds (modes interleaved), median over the rounds."""
+    for fn, _ in fns.values():
+        fn()  # warm-up
+    rates: dict[str, list[float]] = {k: [] for k in fns}
+    for _ in range(rounds):
+        for name, (fn, n) in fns.items():
+            reps, t0 = 0, time.perf_counter()
+            while True:
+                fn()
+                reps += 1
+                dt = time.perf_counter() - t0
+                if dt >= round_s:
+                    break
+            rates[name].append(reps * n / dt)
+    return {k: float(np.median(v)) for k, v in rates.items()}
+
+
+def _chunks(W, bs: int):
+    """The batch as calls of ``bs`` windows, at least 64 windows in all."""
+    parts = [W[i : i + bs] for i in range(0, len(W), bs)][: max(1, 64 // bs)]
+    return parts, sum(len(p) for p in parts)
+
+
+def _ort_session(path):
+    import onnxruntime as ort
+
+    so = ort.SessionOptions()
+    so.intra_op_num_threads = 1
+    so.inter_op_num_threads = 1
+    return ort.InferenceSession(str(path), so, providers=["CPUExecutionProvider"])
+
+
+class _Upto(torch.nn.Module):
+    """The pipeline up to a stage: ``indicators`` (raw model inputs), ``scaling``, or all."""
+
+    def __init__(self, pipe, upto: str) -> None:
+        super().__init__()
+        self.pipe, self.upto = pipe, upto
+
+    def forward(self, x):
+        f = self.pipe.raw_inputs(x)
+        if self.upto == "indicators":
+            return f
+        z = self.pipe.scaling(f)
+        return z if self.upto == "scaling" else self.pipe.head(z)
+
+
+def _exported_stages(pipe, W, tmp: pathlib.Path) -> dict[str, dict[str, float]]:
+    """Windows/s of the TorchScript and ONNX graphs exported up to each stage (batch of W)."""
+    from gearnet.deploy.export import _register_onnx_symbolics, chunked_graph, export_chunk
+
+    example = torch.as_tensor(W[:2])
+    Wt = torch.as_tensor(W)
+    fns, out = {}, {"TorchScript": {}, "ONNX": {}}
+    for upto in ("indicators", "scaling", "model"):
+        graph = chunked_graph(_Upto(pipe, upto), example, export_chunk(pipe))
+        fns[("TorchScript", upto)] = (lambda g=graph: g(Wt), len(W))
+        try:
+            _register_onnx_symbolics(17)
+            path = tmp / f"upto_{upto}.onnx"
+            torch.onnx.export(graph, (example,), str(path), dynamo=False, opset_version=17,
+                              input_names=["windows"], output_names=["out"],
+                              dynamic_axes={"windows": {0: "batch"}, "out": {0: "batch"}})
+            sess = _ort_session(path)
+            fns[("ONNX", upto)] = (lambda s=sess: s.run(None, {"windows": W}), len(W))
+        except ImportError:
+            pass
+    with torch.no_grad():
+        rates = _interleaved(fns, rounds=3)
+    for (fmt, upto), r in rates.items():
+        out[fmt][upto] = r
+    return out
+
+
+def _write_csv(path: pathlib.Path, megabytes: float) -> int:
+    """A 4-channel CSV recording of about ``megabytes`` MB (header a1..a4); returns its windows."""
+    rows_per_mb = 1e6 / 40.0  # "%.6g" x 4 columns, ~40 bytes a row
+    n = int(megabytes * rows_per_mb)
+    rng = np.random.default_rng(5)
+    t = np.arange(n)
+    x = rng.normal(size=(n, C)) + np.sin(2 * np.pi * t / 37.0)[:, None]
+    x[::61, 0] += 6.0 * (t[::61] // (20 * S) % 2)  # broken-tooth stretches
+    with open(path, "w") as fh:
+        fh.write("a1,a2,a3,a4\n")
+        np.savetxt(fh, x, delimiter=",", fmt="%.6g")
+    return n // S
+
+
+def _predict_args(ckpt, csv, out):
+    from gearnet.commands import predict
+
+    parser = argparse.ArgumentParser()
+    predict.add_parser(parser.add_subparsers(dest="command"))
+    return parser.parse_args(["predict", "--checkpoint", str(ckpt), str(csv), "--out", str(out), "--overwrite"])
+
+
+def predict_main(payload: dict, tmp: pathlib.Path) -> None:
+    """``gearnet predict`` on a large CSV: the whole command, then its stages in process."""
+    from gearnet.commands import predict
+    from gearnet.utils.timing import StageTimer
+
+    mb = float(os.environ.get("GEARNET_BENCH_PREDICT_MB", "100"))
+    ckpt, csv, out = tmp / "bench.ckpt", tmp / "recording.csv", tmp / "predictions.jsonl"
+    torch.save({"state_dict": {}, "gearnet": payload}, ckpt)
+    t0 = time.perf_counter()
+    n_win = _write_csv(csv, mb)
+    size_mb = csv.stat().st_size / 1e6
+    print(f"\ngearnet predict end to end: {size_mb:.0f} MB CSV, {n_win} windows of 4 x {S} "
+          f"(written in {time.perf_counter() - t0:.1f} s)")
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+    cmd = [sys.executable, "-m", "gearnet.cli", "predict", "--checkpoint", str(ckpt), str(csv),
+           "--out", str(out), "--overwrite"]
+    walls = []
+    for _ in range(2):
+        t0 = time.perf_counter()
+        subprocess.run(cmd, check=True, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        walls.append(time.perf_counter() - t0)
+    wall = min(walls)
+    lines = sum(1 for _ in open(out))
+    print(f"  whole command (process start, imports, read, predict, {lines} JSON lines): {wall:.2f} s "
+          f"= {n_win / wall:.0f} windows/s/core")
+    timers = []
+    for _ in range(2):
+        timer = StageTimer()
+        predict.run(_predict_args(ckpt, csv, out), timer=timer)
+        timers.append(timer)
+    best = min(timers, key=StageTimer.total)
+    total = best.total()
+    print(f"  in process, stage by stage ({n_win} windows; best of 2):")
+    print(f"    {'stage':12s} {'s':>8s} {'us/window':>10s} {'share':>7s}")
+    for name, sec in best.seconds.items():
+        print(f"    {name:12s} {sec:8.3f} {sec / n_win * 1e6:10.1f} {sec / total:7.1%}")
+    read = best.seconds.get("read", 0.0)
+    rest = total - read
+    print(f"    {'all':12s} {total:8.3f} {total / n_win * 1e6:10.1f}")
+    print(f"  predict after reading: {rest:.2f} s, {n_win / rest:.0f} windows/s/core; read and parse: {read:.2f} s "
+          f"(RATIO predict / read {rest / read:.2f}, target <= 1: {'met' if rest <= read else 'NOT met'})")
 
 
 def main() -> None:
     from gearnet.deploy.export import export_pipeline
     from gearnet.deploy.pipeline import GearnetPipeline
+    from gearnet.features.standardize import FeatureScaler
 
+    warnings.simplefilter("ignore", DeprecationWarning)
     torch.set_num_threads(1)
     payload = _payload()
     pipe = GearnetPipeline(payload).eval()
-    W = np.concatenate([_signals(BATCH // 2, False, 3), _signals(BATCH // 2, True, 4)])
+    B = max(BATCHES)
+    W = np.concatenate([_signals(B // 2, False, 3), _signals(B // 2, True, 4)])
     Wt = torch.as_tensor(W)
     ref = pipe.predict_proba(W)
     L = pipe.layer
     nparams = {
-        "mean": np.asarray(payload["feature_mean"]), "scale": np.asarray(payload["feature_scale"]),
+        "scaler": FeatureScaler.from_state_dict(payload["scaling"]),
         "c": L.centres.detach().numpy(), "sig": np.exp(L.log_sigma.detach().numpy()),
         "rule_mf": L.rule_mf.numpy().T, "cons": L.consequents.detach().numpy(),
     }
     n_base = 64
     base = np.stack([_numpy_window(w, nparams) for w in W[:n_base]])
-    print(f"pipeline: {C} channels x {S} samples, {len(MASK)} features, {L.n_rules} rules; batch {BATCH}; 1 thread")
+    print(f"pipeline: {C} channels x {S} samples, {len(MASK)} features, quantile scaling, {L.n_rules} rules; 1 thread")
     print(f"numpy baseline vs pipeline: max |dp| = {np.abs(base - ref[:n_base]).max():.1e}")
 
-    rates = {}
-    rates["numpy per-window loop (baseline)"] = _rate(lambda: [_numpy_window(w, nparams) for w in W[:n_base]], n_base)
-    with torch.no_grad():
-        rates["eager pipeline, one window per call"] = _rate(lambda: [pipe(Wt[i : i + 1]) for i in range(n_base)], n_base)
-        rates[f"eager pipeline, batch {BATCH}"] = _rate(lambda: pipe(Wt), BATCH)
-    with tempfile.TemporaryDirectory() as tmp:
-        ts = torch.jit.load(str(export_pipeline(pipe, pathlib.Path(tmp) / "m.pt", "torchscript")))
+    fns = {"bound: one plain read x.square().sum(-1)": (lambda: Wt.square().sum(-1), B),
+           "numpy per-window loop (baseline)": (lambda: [_numpy_window(w, nparams) for w in W[:n_base]], n_base)}
+    for bs in BATCHES:
+        parts, n = _chunks(Wt, bs)
+        fns[f"eager pipeline, batch {bs}"] = (lambda p=parts: [pipe(c) for c in p], n)
+    with tempfile.TemporaryDirectory() as tmpdir:
+        tmp = pathlib.Path(tmpdir)
+        ts = torch.jit.load(str(export_pipeline(pipe, tmp / "m.pt", "torchscript")))
         with torch.no_grad():
             diff_ts = (ts(Wt) - torch.as_tensor(ref)).abs().max().item()
-            for bs in (1, 32, BATCH):
-                chunks = [Wt[i : i + bs] for i in range(0, BATCH, bs)][: max(1, 64 // bs)]
-                n = sum(c.shape[0] for c in chunks)
-                rates[f"exported TorchScript, batch {bs}"] = _rate(lambda ch=chunks: [ts(c) for c in ch], n)
+        for bs in BATCHES:
+            parts, n = _chunks(Wt, bs)
+            fns[f"exported TorchScript, batch {bs}"] = (lambda p=parts: [ts(c) for c in p], n)
+        diff_onnx = None
         try:
-            import onnxruntime as ort
-
-            so = ort.SessionOptions()
-            so.intra_op_num_threads = 1
-            so.inter_op_num_threads = 1
-            path = export_pipeline(pipe, pathlib.Path(tmp) / "m.onnx", "onnx")
-            sess = ort.InferenceSession(str(path), so, providers=["CPUExecutionProvider"])
+            sess = _ort_session(export_pipeline(pipe, tmp / "m.onnx", "onnx"))
             diff_onnx = np.abs(sess.run(None, {"windows": W})[0] - ref).max()
-            for bs in (1, 32, BATCH):
-                chunks = [W[i : i + bs] for i in range(0, BATCH, bs)][: max(1, 64 // bs)]
-                n = sum(c.shape[0] for c in chunks)
-                rates[f"exported ONNX (onnxruntime), batch {bs}"] = _rate(
-                    lambda ch=chunks: [sess.run(None, {"windows": c}) for c in ch], n)
+            for bs in BATCHES:
+                parts, n = _chunks(W, bs)
+                fns[f"exported ONNX (onnxruntime), batch {bs}"] = (
+                    lambda p=parts: [sess.run(None, {"windows": c}) for c in p], n)
         except ImportError:
-            diff_onnx = None
-    print(f"exported vs eager: TorchScript max |dp| = {diff_ts:.1e}"
-          + (f", ONNX max |dp| = {diff_onnx:.1e}" if diff_onnx is not None else " (onnxruntime not installed)"))
-    b = rates["numpy per-window loop (baseline)"]
-    for name, r in rates.items():
-        print(f"  {name:42s} {r:10.0f} windows/s/core   x{r / b:6.1f} vs baseline")
-    best = max(v for k, v in rates.items() if k.startswith("exported"))
-    print(f"exported pipeline: {best:.0f} windows/s/core (target >= 1000: {'met' if best >= 1000 else 'NOT met'})")
+            pass
+        print(f"exported vs eager: TorchScript max |dp| = {diff_ts:.1e}"
+              + (f", ONNX max |dp| = {diff_onnx:.1e}" if diff_onnx is not None else " (onnxruntime not installed)"))
+        with torch.no_grad():
+            rates = _interleaved(fns)
+        bound = rates["bound: one plain read x.square().sum(-1)"]
+        b = rates["numpy per-window loop (baseline)"]
+        for name, r in rates.items():
+            print(f"  {name:44s} {r:9.0f} windows/s/core   x{r / b:6.1f} vs baseline   {r / bound:5.2f} of the bound")
+        for fmt in ("TorchScript", "ONNX (onnxruntime)"):
+            got = {bs: rates.get(f"exported {fmt}, batch {bs}") for bs in BATCHES}
+            if None in got.values():
+                continue
+            best = max(got.values())
+            print(f"RATIO exported {fmt}: best {best:.0f} windows/s/core = {best / bound:.2f} of the bound "
+                  f"(target >= 10000: {'met' if best >= 10_000 else 'NOT met'}); batch 256 / batch 32 = "
+                  f"{got[256] / got[32]:.2f} (target >= 1: {'met' if got[256] >= got[32] else 'NOT met'})")
+        eager = max(rates[f"eager pipeline, batch {bs}"] for bs in BATCHES)
+        print(f"RATIO eager pipeline: best {eager:.0f} windows/s/core (target >= 5000: "
+              f"{'met' if eager >= 5000 else 'NOT met'})")
+
+        stages = _exported_stages(pipe, W, tmp)
+        print(f"\nexported graphs up to each stage, batch {B} (us per window; a stage = the difference):")
+        for fmt, r in stages.items():
+            if not r:
+                continue
+            us = {k: 1e6 / v for k, v in r.items()}
+            print(f"  {fmt:12s} indicators {us['indicators']:6.1f}   scaling {us['scaling'] - us['indicators']:+6.1f}"
+                  f"   model {us['model'] - us['scaling']:+6.1f}   all {us['model']:6.1f}")
+        predict_main(payload, tmp)
 
 
 if __name__ == "__main__":

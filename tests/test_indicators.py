@@ -327,6 +327,8 @@ def test_chunks_and_a_reused_workspace_give_the_same_values():
         torch.testing.assert_close(compute_indicators(x, chunk_size=chunk, workspace=ws), one, rtol=0, atol=0)
     small = compute_indicators(x[:2, :, :100], workspace=ws)  # a smaller call reuses the larger buffers
     torch.testing.assert_close(small, compute_indicators(x[:2, :, :100]), rtol=0, atol=0)
+    given = compute_indicators(x, extremes=(x.amax(-1), x.amin(-1)))  # max/min known to the caller
+    torch.testing.assert_close(given, one, rtol=0, atol=0)
 
 
 @pytest.mark.parametrize("dtype", [torch.float32, torch.float64])

@@ -81,3 +81,20 @@ def test_exported_onnx_pipeline_keeps_the_scaling(tmp_path, kind):
     sess = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
     got = sess.run(["probabilities"], {"windows": W[:17]})[0]
     np.testing.assert_allclose(got, pipe.predict_proba(W[:17]), atol=1e-9)
+
+
+@pytest.mark.parametrize("n_train", [2, 3, 17, 400, 1500])
+def test_quantile_search_finds_every_interval(n_train):
+    """The two-step interval search of ScalingModule (every G-th quantile, then one block) gives
+    np.interp's map for any quantile count (K = min(1000, n): a partial last block, G = 1 or 2),
+    for values exactly on a quantile, below, above and between them, and for repeated training
+    values (tied quantiles, where np.interp's plateau and the count agree)."""
+    rng = np.random.default_rng(n_train)
+    train = rng.gamma(2.0, size=(n_train, 2))
+    train[: n_train // 3, 1] = 1.5  # a third of the training values tied
+    s = FeatureScaler("quantile").fit(train)
+    q = s.quantiles_
+    test = np.concatenate([q, q[:-1] + 0.5 * np.diff(q, axis=0), [q.min(0) - 1.0, q.max(0) + 2.0],
+                           rng.gamma(2.0, size=(50, 2))])
+    got = ScalingModule(s.state_dict())(torch.as_tensor(test)).numpy()
+    np.testing.assert_allclose(got, s.transform(test), rtol=0, atol=1e-12)

@@ -6,10 +6,10 @@ that order -- and returns class probabilities ``[batch, n_classes]`` (columns in
 order):
 
 1. the model inputs: the ``(channel, feature)`` pairs of the Fisher ``mask``, in model-input
-   order.  For ``feature_set = "paper"`` only these are computed: the channels that need the same
-   indicators form one group, and :func:`gearnet.features.compute_indicators` forms just the terms
-   those indicators need (float64, the checkpoint's ``indicator_settings``; the same values as the
-   full set of 13).  For ``gear`` and ``all`` every candidate of the set is computed
+   order.  For ``feature_set = "paper"`` only what they need is computed: one pass of
+   :func:`gearnet.features.compute_indicators` over the channels the mask reads, for the
+   indicators it names, forming just the terms those need (float64, the checkpoint's
+   ``indicator_settings``; the same values as in the full set of 13).  For ``gear`` and ``all`` every candidate of the set is computed
    (:meth:`GearnetPipeline.set_features`: the 13 indicators, the 8 TSA gear metrics at the
    checkpoint's ``shaft_hz`` or ``--shaft-hz``, or both -> ``[B, C, m]``) and the mask picks the
    inputs;
@@ -117,7 +117,7 @@ class GearnetPipeline(nn.Module):
             raise ValueError(f"checkpoint: feature_mean/feature_scale must have {n_in} values")
         self.register_buffer("mask_channel", torch.as_tensor(mask[:, 0]))
         self.register_buffer("mask_indicator", torch.as_tensor(mask[:, 1]))
-        self._init_input_groups(mask)
+        self._init_model_inputs(mask)
         self.register_buffer("feature_mean", torch.as_tensor(mean, dtype=dtype))
         self.register_buffer("feature_scale", torch.as_tensor(scale, dtype=dtype))
         scaling = payload.get("scaling") or {"kind": "standard", "center": mean.tolist(), "scale": scale.tolist()}
@@ -171,33 +171,28 @@ class GearnetPipeline(nn.Module):
     def from_checkpoint(cls, path: str | os.PathLike) -> GearnetPipeline:
         return cls(load_checkpoint_payload(path), source=f"checkpoint {path}")
 
-    def _init_input_groups(self, mask: np.ndarray) -> None:
-        """Channel groups of the model inputs (``feature_set = "paper"``): ``(first, stop,
-        indicator names)`` for runs of consecutive channels that need the same indicators, and the
-        column of each model input in the concatenated group outputs (``input_index``)."""
+    def _init_model_inputs(self, mask: np.ndarray) -> None:
+        """The indicators to compute (``feature_set = "paper"``): one pass over the channels the
+        model reads (``input_channels``), computing the indicators any of them needs
+        (``input_names``: fewer, larger operations than one pass per channel, which is what
+        counts at these sizes), and the column of each model input in its output (``input_index``)."""
         from gearnet.features.indicators import INDICATORS, N_INDICATORS, IndicatorWorkspace
 
         self.workspace = IndicatorWorkspace()  # eager: scratch buffers reused call after call
-        self.input_groups: list[tuple[int, int, tuple[str, ...]]] | None = None
+        self.input_names: tuple[str, ...] | None = None
         if self.feature_set != "paper":
             return
         if mask[:, 1].min() < 0 or mask[:, 1].max() >= N_INDICATORS:
             raise ValueError(f"checkpoint: mask indicator index out of range [0, {N_INDICATORS})")
-        need = {int(c): sorted({int(i) for cc, i in mask if cc == c}) for c in np.unique(mask[:, 0])}
-        groups, position, col = [], {}, 0
-        for c in sorted(need):
-            names = tuple(INDICATORS[i] for i in need[c])
-            if groups and groups[-1][1] == c and groups[-1][2] == names:
-                groups[-1] = (groups[-1][0], c + 1, names)
-            else:
-                groups.append((c, c + 1, names))
-        for first, stop, names in groups:
-            for c in range(first, stop):
-                for i in need[c]:
-                    position[(c, i)] = col + (c - first) * len(names) + names.index(INDICATORS[i])
-            col += (stop - first) * len(names)
-        self.input_groups = groups
-        self.register_buffer("input_index", torch.as_tensor([position[(int(c), int(i))] for c, i in mask]))
+        chans = sorted({int(c) for c in mask[:, 0]})
+        inds = sorted({int(i) for i in mask[:, 1]})
+        self.input_names = tuple(INDICATORS[i] for i in inds)
+        self.input_channels = chans
+        # a contiguous run of channels is a view of the window; others are gathered
+        self.input_slice = (chans[0], chans[-1] + 1) if chans == list(range(chans[0], chans[-1] + 1)) else None
+        self.register_buffer("input_channel_index", torch.as_tensor(chans))
+        self.register_buffer("input_index", torch.as_tensor(
+            [chans.index(int(c)) * len(inds) + inds.index(int(i)) for c, i in mask]))
 
     def features(self, x: torch.Tensor) -> torch.Tensor:
         """Standardised model inputs ``[B, n_features]`` for raw windows ``x``."""
@@ -205,18 +200,29 @@ class GearnetPipeline(nn.Module):
 
     def raw_inputs(self, x: torch.Tensor) -> torch.Tensor:
         """The model inputs before scaling ``[B, n_features]`` for raw windows ``x``."""
+        return self._inputs_and_extremes(x)[0]
+
+    def _inputs_and_extremes(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """``(raw model inputs [B, n], max [B, C], min [B, C])`` of windows ``x``: the largest and
+        smallest sample of every channel, found once for the indicators' peak and the flat check."""
         x = x.to(torch.float64)
-        if self.input_groups is None:
+        hi, lo = x.amax(-1), x.amin(-1)
+        if self.input_names is None:
             F = self.set_features(x)
             f = F[:, self.mask_channel, self.mask_indicator]
         else:
             from gearnet.features.indicators import compute_indicators
 
-            parts = [compute_indicators(x[:, first:stop], self.settings, indicators=names,
-                                        workspace=self.workspace).reshape(x.shape[0], -1)
-                     for first, stop, names in self.input_groups]
-            f = (parts[0] if len(parts) == 1 else torch.cat(parts, 1))[:, self.input_index]
-        return f.to(self.feature_mean.dtype)
+            if self.input_slice is not None:
+                a, b = self.input_slice
+                xs, ext = x[:, a:b], (hi[:, a:b], lo[:, a:b])
+            else:
+                idx = self.input_channel_index
+                xs, ext = x.index_select(1, idx), (hi.index_select(1, idx), lo.index_select(1, idx))
+            F = compute_indicators(xs, self.settings, indicators=self.input_names, workspace=self.workspace,
+                                   extremes=ext)
+            f = F.reshape(x.shape[0], -1)[:, self.input_index]
+        return f.to(self.feature_mean.dtype), hi, lo
 
     def sklearn_proba(self, z: torch.Tensor) -> torch.Tensor:
         """Probabilities [B, n_classes] of the scikit-learn model for scaled features ``z``."""
@@ -303,7 +309,7 @@ class GearnetPipeline(nn.Module):
         """Probabilities, scaled model inputs and flat-channel flags of windows ``x``, batch by batch,
         the features computed once (``gearnet predict`` checks them with its domain guard).
         ``timer`` (a :class:`~gearnet.utils.timing.StageTimer`) gets the seconds of the stages
-        ``indicators``, ``scaling``, ``model`` and ``flat check``."""
+        ``indicators`` (with each channel's max and min), ``scaling``, ``model`` and ``flat check``."""
         from gearnet.deploy.domain_guard import flat_from_range
 
         self.check_windows(x)
@@ -315,14 +321,14 @@ class GearnetPipeline(nn.Module):
         for i in range(0, n, int(batch_size)):
             xb = x[i : i + int(batch_size)]
             with stage(timer, "indicators"):
-                f = self.raw_inputs(xb)
+                f, hi, lo = self._inputs_and_extremes(xb)
             with stage(timer, "scaling"):
                 z = self.scaling(f)
             with stage(timer, "model"):
                 proba[i : i + xb.shape[0]] = self.head(z).cpu().numpy()
             inputs[i : i + xb.shape[0]] = z.cpu().numpy()
-            with stage(timer, "flat check"):
-                flat[i : i + xb.shape[0]] = flat_from_range(xb.amax(-1).cpu().numpy(), xb.amin(-1).cpu().numpy())
+            with stage(timer, "flat check"):  # from the extremes the indicators used
+                flat[i : i + xb.shape[0]] = flat_from_range(hi.cpu().numpy(), lo.cpu().numpy())
         return WindowPredictions(proba, inputs, flat)
 
     def metadata_json(self) -> str:

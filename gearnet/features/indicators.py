@@ -240,11 +240,12 @@ def _unary(name: str, t: torch.Tensor, out: torch.Tensor | None) -> torch.Tensor
     return _op(getattr(torch, name), t, out=out)
 
 
-def _row_scale(x: torch.Tensor) -> dict[str, torch.Tensor]:
-    """Peak and power-of-two scale of every row of ``x [R, n]``: float64 ``[R]`` each."""
+def _row_scale(x: torch.Tensor, extremes: tuple[torch.Tensor, torch.Tensor] | None = None) -> dict[str, torch.Tensor]:
+    """Peak and power-of-two scale of every row of ``x [R, n]``: float64 ``[R]`` each
+    (``extremes``: each row's max and min, if the caller has them)."""
     f64 = torch.float64
-    hi = x.amax(-1)
-    p = torch.maximum(hi, -x.amin(-1)).to(f64)  # max|x|, exact; NaN propagates
+    hi, lo = (x.amax(-1), x.amin(-1)) if extremes is None else (extremes[0].to(x.dtype), extremes[1].to(x.dtype))
+    p = torch.maximum(hi, -lo).to(f64)  # max|x|, exact; NaN propagates
     lim = _MAX_EXP[x.dtype]
     k = torch.floor(torch.log2(torch.where(p > 0, p, torch.ones_like(p)))).clamp(-lim, lim)
     scale = torch.pow(2.0, -k)  # an exact power of two (exp2 has no ONNX operator)
@@ -431,6 +432,7 @@ def compute_indicators(
     indicators: tuple[str, ...] | list[str] | None = None,
     chunk_size: int | None = None,
     workspace: IndicatorWorkspace | None = None,
+    extremes: tuple[torch.Tensor, torch.Tensor] | None = None,
     **variants: Any,
 ) -> torch.Tensor | np.ndarray:
     """The 13 indicators of every (segment, channel): ``[batch, channels, samples] -> [batch, channels, 13]``.
@@ -447,6 +449,8 @@ def compute_indicators(
         :data:`CHUNK_SAMPLES` samples per chunk (the scratch buffers stay in cache).  Ignored while
         traced for export (one pass over the batch; the exported pipeline chunks the batch itself).
     workspace : :class:`IndicatorWorkspace` to reuse between calls (default: one per call).
+    extremes : ``(max, min)`` of every window and channel ``[batch, channels]``, when the caller
+        has them already (``gearnet predict`` finds them once for the peak and its flat check).
 
     Returns
     -------
@@ -477,25 +481,26 @@ def compute_indicators(
         raise ValueError(f"chunk_size must be >= 1, got {chunk_size!r}")
     b, ch = x.shape[0], x.shape[1]
     rows = x.reshape(b * ch, n)
+    ext = None if extremes is None else tuple(torch.as_tensor(e).reshape(b * ch) for e in extremes)
     if _tracing():  # one pass over the batch, recorded as plain allocating ops
-        rs = _row_scale(rows)
+        rs = _row_scale(rows, ext)
         hist = _histogram_entropy(rows, st.entropy_bins) if plan.need_hist else None
         out = _finalize({**rs, **_row_sums(rows, rs, plan, st, _Scratch(None, 0, rows.dtype, rows.device), None)},
                         n, st, plan, hist)
     else:
         with torch.no_grad():
-            out = _run(rows, plan, st, chunk_size, workspace)
+            out = _run(rows, plan, st, chunk_size, workspace, ext)
     out = out.reshape(b, ch, len(plan.names))
     return out.numpy() if as_numpy else out
 
 
 def _run(rows: torch.Tensor, plan: _Plan, st: IndicatorSettings, chunk_size: int | None,
-         workspace: IndicatorWorkspace | None) -> torch.Tensor:
+         workspace: IndicatorWorkspace | None, extremes: tuple[torch.Tensor, torch.Tensor] | None) -> torch.Tensor:
     """Eager: the scale of every row at once, the sums chunk by chunk into one table, then the
     indicators of every row at once (the per-row arithmetic is a few small ops per call, not per chunk)."""
     r_all, n = rows.shape
     ws = workspace if workspace is not None else IndicatorWorkspace()
-    rs = _row_scale(rows)
+    rs = _row_scale(rows, extremes)
     sums = {k: torch.empty(r_all, dtype=rows.dtype if k in _WORK_SUMS else torch.float64, device=rows.device)
             for k in _sum_keys(plan, st)}
     hist = torch.empty(r_all, dtype=torch.float64, device=rows.device) if plan.need_hist else None

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -196,9 +197,13 @@ class FeatureScaler:
 class ScalingModule(torch.nn.Module):
     """The torch (and exportable) path of :class:`FeatureScaler.transform`, features ``[B, n]``.
 
-    The quantile map finds each value's interval by counting the quantiles at or below it (a
-    comparison and a sum, which trace and export to ONNX), then interpolates linearly; the numpy
-    reference uses ``np.interp``.  The two agree wherever the training quantiles are distinct.
+    The quantile map finds each value's interval by counting the training quantiles at or below
+    it, in two steps: against every ``G``-th quantile (``G = ceil(sqrt(K))``, 32 for the default
+    1000), then against the ``G`` quantiles of the block that count points to (one gather), so
+    ``2 sqrt(K)`` comparisons per value instead of ``K`` -- the same count, since the quantiles are
+    sorted.  Comparisons, sums and gathers trace and export to ONNX.  It then interpolates linearly
+    as ``np.interp`` does in the numpy reference; the two agree wherever the training quantiles
+    are distinct.
     """
 
     def __init__(self, state: dict[str, Any], dtype: torch.dtype = torch.float64) -> None:
@@ -209,22 +214,35 @@ class ScalingModule(torch.nn.Module):
         self.register_buffer("scale", torch.as_tensor(s.scale_, dtype=dtype))
         self.register_buffer("log_mask", torch.as_tensor(s.log_features, dtype=torch.bool))
         q = s.quantiles_ if s.quantiles_ is not None else np.zeros((2, s.center_.size))
+        k, n = q.shape
+        g = max(1, math.ceil(math.sqrt(k)))
+        nb = -(-k // g)
+        padded = np.full((nb * g, n), np.inf)
+        padded[:k] = q
+        self.k, self.g = k, g
         self.register_buffer("quantiles", torch.as_tensor(q, dtype=dtype))  # [K, n]
+        self.register_buffer("q_coarse", torch.as_tensor(q[::g], dtype=dtype))  # [nb, n]: q[0], q[G], ...
+        # feature j's quantiles one after the other: block b of feature j at j*nb*G + b*G
+        self.register_buffer("q_flat", torch.as_tensor(padded.T.reshape(-1), dtype=dtype))
+        self.register_buffer("feature_base", torch.arange(n) * (nb * g))
+        self.register_buffer("lane", torch.arange(g))
 
     def forward(self, f: torch.Tensor) -> torch.Tensor:
         if self.kind == "log":
             f = torch.where(self.log_mask, torch.log(torch.clamp(f, min=LOG_FLOOR)), f)
         elif self.kind == "quantile":
-            q = self.quantiles
-            k = q.shape[0]
-            below = (f.unsqueeze(1) >= q.unsqueeze(0)).sum(dim=1)  # [B, n] quantiles <= f
+            k, g = self.k, self.g
+            coarse = (f.unsqueeze(1) >= self.q_coarse.unsqueeze(0)).sum(dim=1)  # [B, n] in 0..nb
+            block = torch.clamp(coarse - 1, min=0)
+            start = self.feature_base + block * g  # [B, n] first quantile of the block
+            fine = (f.unsqueeze(-1) >= self.q_flat[start.unsqueeze(-1) + self.lane]).sum(dim=-1)
+            below = torch.where(coarse == 0, torch.zeros_like(fine), block * g + fine)  # [B, n] quantiles <= f
             idx = torch.clamp(below - 1, 0, k - 2)
-            qt = q.t().unsqueeze(0).expand(f.shape[0], -1, -1)  # [B, n, K]
-            lo = torch.gather(qt, 2, idx.unsqueeze(2)).squeeze(2)
-            hi = torch.gather(qt, 2, (idx + 1).unsqueeze(2)).squeeze(2)
+            lo = self.q_flat[self.feature_base + idx]
+            hi = self.q_flat[self.feature_base + idx + 1]
             width = hi - lo
-            t = torch.where(width > 0, (f - lo) / torch.where(width > 0, width, torch.ones_like(width)),
-                            torch.zeros_like(f))
+            pos = width > 0.0
+            t = torch.where(pos, (f - lo) / torch.where(pos, width, torch.ones_like(width)), torch.zeros_like(f))
             u = (idx.to(f.dtype) + torch.clamp(t, 0.0, 1.0)) / (k - 1)
             f = torch.where(below == 0, torch.zeros_like(u), torch.where(below >= k, torch.ones_like(u), u))
         return (f - self.center) / self.scale
