@@ -5,12 +5,14 @@ so memory stays bounded.  Default 20 000 segments (``GEARNET_BENCH_FULL=1`` or `
 100 000 of the issue; ``GEARNET_BENCH_SEGMENTS=n`` any count); torch on ``GEARNET_BENCH_THREADS``
 threads (default 1), on ``GEARNET_BENCH_DEVICE`` (default ``cpu``; e.g. ``cuda``).  Printed, all measured in this run:
 
-- the compiled fused kernel (``backend="compiled"``; compile time reported apart) and plain eager
-  torch, in segments/s and ns/sample (compiled and plain pass: median of ``REPEATS`` interleaved
-  runs per chunk, summed over the chunks);
+- first use: a fresh process with empty numba and torch-inductor caches imports gearnet.features
+  and computes the indicators of 8 segments (there is nothing to compile; target < 10 s);
+- the default path, :func:`gearnet.features.compute_indicators` (the one training, predict and
+  export use), and one plain pass over the same chunks, ``x.square().sum(-1)``, interleaved
+  ``REPEATS`` times per chunk (medians per chunk, summed over the chunks) -> rate ratio (target
+  >= 0.5);
 - a per-segment numpy/scipy.stats loop on a subset, scaled to the full count -> speed-up ratio
   (target >= 20x);
-- one plain pass over the same chunks, ``x.square().sum(-1)`` -> rate ratio (target >= 0.5);
 - the 8 TSA gear metrics (``features.set=gear``, :func:`gearnet.features.compute_gear_metrics`) on
   ``GEARNET_BENCH_GEAR_SEGMENTS`` (default 4000) windows of 0.1 s at 25.6 kHz, once at one shaft
   speed (20 Hz) and once with 16 runs of different speeds (20 to 20.8 Hz), against the per-window
@@ -22,7 +24,9 @@ threads (default 1), on ``GEARNET_BENCH_DEVICE`` (default ``cpu``; e.g. ``cuda``
 from __future__ import annotations
 
 import os
+import subprocess
 import sys
+import tempfile
 import time
 
 import numpy as np
@@ -30,6 +34,7 @@ import scipy.stats
 import torch
 
 from gearnet.features import compute_indicators
+from gearnet.features.indicators import IndicatorWorkspace
 
 SAMPLES = 2560
 CHUNK = 4096
@@ -65,6 +70,30 @@ def _numpy_loop(x: np.ndarray) -> np.ndarray:
     return out
 
 
+_FIRST_USE = """
+import time
+t0 = time.perf_counter()
+import torch
+from gearnet.features import compute_indicators
+from gearnet.features.indicators import IndicatorWorkspace
+t1 = time.perf_counter()
+x = torch.randn(8, 1, 2560)
+f = compute_indicators(x)
+t2 = time.perf_counter()
+print(f"{t1 - t0:.3f} {t2 - t1:.3f} {bool(torch.isfinite(f).all())}")
+"""
+
+
+def first_use() -> tuple[float, float, bool]:
+    """(import s, first call s, finite) in a fresh process whose numba and inductor caches are empty."""
+    with tempfile.TemporaryDirectory() as tmp:
+        env = {**os.environ, "NUMBA_CACHE_DIR": os.path.join(tmp, "numba"),
+               "TORCHINDUCTOR_CACHE_DIR": os.path.join(tmp, "inductor"), "OMP_NUM_THREADS": "1"}
+        out = subprocess.run([sys.executable, "-c", _FIRST_USE], env=env, check=True, capture_output=True,
+                             text=True).stdout.split()
+    return float(out[0]), float(out[1]), out[2] == "True"
+
+
 def main() -> None:
     full = "--full" in sys.argv or os.environ.get("GEARNET_BENCH_FULL") == "1"
     n_seg = int(os.environ.get("GEARNET_BENCH_SEGMENTS", 100_000 if full else 20_000))
@@ -75,19 +104,18 @@ def main() -> None:
           + ("" if full else "  (set GEARNET_BENCH_FULL=1 for 100 000)"))
     sizes = [min(CHUNK, n_seg - i) for i in range(0, n_seg, CHUNK)]
 
-    t0 = time.perf_counter()
-    warm = compute_indicators(_chunk(0, 8, device), backend="compiled")
-    _sync(device)
-    compile_s = time.perf_counter() - t0
-    compute_indicators(_chunk(0, 300, device), backend="compiled")  # dynamic row count
-    compute_indicators(_chunk(0, 300, device), backend="eager")
+    t_import, t_first, finite = first_use()
+    print(f"first use in a fresh process, empty numba/inductor caches: import {t_import:.1f} s, first call "
+          f"{t_first:.2f} s (nothing to compile; target < 10 s: {'met' if t_first < 10 else 'NOT met'}); "
+          f"output finite: {finite}")
+    workspace = IndicatorWorkspace()  # as compute_split_features: buffers kept from chunk to chunk
+    compute_indicators(_chunk(0, 300, device), workspace=workspace)
     _sync(device)
 
-    # per chunk: the plain pass and the compiled kernel REPEATS times, interleaved on the same
+    # per chunk: the plain pass and the default path REPEATS times, interleaved on the same
     # tensor (the machine is shared: medians per chunk, and the ratio of each interleaved pair)
-    t_plain = t_comp = t_eager = 0.0
+    t_plain = t_ind = 0.0
     pair_ratios = []
-    eager_segments = 0
     check = None
     for i, n in enumerate(sizes):
         x = _chunk(i, n, device)
@@ -99,37 +127,29 @@ def main() -> None:
             _sync(device)
             tp.append(time.perf_counter() - t)
             t = time.perf_counter()
-            f = compute_indicators(x, backend="compiled")
+            f = compute_indicators(x, workspace=workspace)
             _sync(device)
             tc.append(time.perf_counter() - t)
             pair_ratios.append(tp[-1] / tc[-1])
         t_plain += float(np.median(tp))
-        t_comp += float(np.median(tc))
+        t_ind += float(np.median(tc))
         if i == 0:
             check = (x[:200].cpu().numpy(), f[:200, 0].cpu().numpy())
-        if eager_segments < 4096:  # eager on a part only (slower)
-            t = time.perf_counter()
-            compute_indicators(x[:1024], backend="eager")
-            _sync(device)
-            t_eager += time.perf_counter() - t
-            eager_segments += min(1024, n)
     n_loop = 200
     t = time.perf_counter()
     ref = _numpy_loop(check[0][:n_loop])
     t_loop = (time.perf_counter() - t) * n_seg / n_loop
     err = np.max(np.abs(check[1][:n_loop] - ref) / np.maximum(np.abs(ref), 1e-12))
-    t_eager *= n_seg / eager_segments
 
     ns = n_seg * SAMPLES
-    print(f"compile (one-off, warm cache is faster): {compile_s:.1f} s; warm-up output finite: {bool(torch.isfinite(warm).all())}")
-    for name, tt in (("plain pass x.square().sum(-1)", t_plain), ("indicators, compiled", t_comp),
-                     ("indicators, eager (scaled)", t_eager), ("numpy/scipy loop (scaled)", t_loop)):
+    for name, tt in (("plain pass x.square().sum(-1)", t_plain), ("indicators (the default path)", t_ind),
+                     ("numpy/scipy loop (scaled)", t_loop)):
         print(f"  {name:34s} {tt:9.2f} s  {n_seg / tt:12.0f} segments/s  {tt / ns * 1e9:7.2f} ns/sample")
-    print(f"max relative deviation compiled vs numpy/scipy loop: {err:.2e}")
-    print(f"RATIO speed-up vs per-segment numpy/scipy loop: {t_loop / t_comp:.1f}x (target >= 20x); eager: {t_loop / t_eager:.1f}x")
-    print(f"RATIO rate vs one plain pass: {t_plain / t_comp:.2f} (target >= 0.50; median of the "
+    print(f"max relative deviation of the default path from the numpy/scipy loop: {err:.2e}")
+    print(f"RATIO speed-up vs per-segment numpy/scipy loop: {t_loop / t_ind:.1f}x (target >= 20x)")
+    print(f"RATIO rate vs one plain pass: {t_plain / t_ind:.2f} (target >= 0.50; median of the "
           f"{len(pair_ratios)} interleaved pairs {np.median(pair_ratios):.2f}, range "
-          f"{min(pair_ratios):.2f}-{max(pair_ratios):.2f}); eager: {t_plain / t_eager:.2f}")
+          f"{min(pair_ratios):.2f}-{max(pair_ratios):.2f})")
     gear_main()
 
 

@@ -250,8 +250,7 @@ def _row_scale(x: torch.Tensor, extremes: tuple[torch.Tensor, torch.Tensor] | No
     k = torch.floor(torch.log2(torch.where(p > 0, p, torch.ones_like(p)))).clamp(-lim, lim)
     scale = torch.pow(2.0, -k)  # an exact power of two (exp2 has no ONNX operator)
     ps = p * scale  # max|x_s|: in [1, 2), or 0
-    tiny = torch.full((1, 1), torch.finfo(x.dtype).tiny, dtype=x.dtype, device=x.device)
-    return {"scale": scale, "ps": ps, "hi": hi.to(f64) * scale, "tiny": tiny}
+    return {"scale": scale, "ps": ps, "hi": hi.to(f64) * scale}
 
 
 _WORK_SUMS = ("abs", "sqrt", "w")  # the sums formed in the input precision
@@ -287,9 +286,8 @@ def _row_sums(x: torch.Tensor, rs: dict[str, torch.Tensor], plan: _Plan, st: Ind
         if plan.need_log:  # sum x_s^2 ln(|x_s|/P_s): the division makes the peak's term exactly 0
             ps = rs["ps"]
             ps_safe = torch.where(ps > 0, ps, torch.ones_like(ps)).to(x.dtype)[:, None]
-            # tiny + |x|/P: 0 ln 0 -> 0; unchanged for every sample above ~1e-31 P (whose terms
-            # are below float32 resolution of the sum anyway)
-            t = _op(torch.addcdiv, rs["tiny"], a, ps_safe, out=s("t", n))
+            t = _op(torch.div, a, ps_safe, out=s("t", n))
+            t = _op(torch.clamp_min, t, torch.finfo(x.dtype).tiny, out=t if eager else None)  # 0 ln 0 -> 0
             t = _unary("log", t, t if eager else None)
             a2 = _op(torch.mul, a, a, out=a if eager else None)
             total("w", _op(torch.mul, t, a2, out=t if eager else None))
@@ -511,7 +509,7 @@ def _run(rows: torch.Tensor, plan: _Plan, st: IndicatorSettings, chunk_size: int
         r = chunk.shape[0]
         if r not in scratch:
             scratch[r] = _Scratch(ws, r, rows.dtype, rows.device)
-        part = {"scale": rs["scale"][i : i + r], "ps": rs["ps"][i : i + r], "tiny": rs["tiny"]}
+        part = {"scale": rs["scale"][i : i + r], "ps": rs["ps"][i : i + r]}
         _row_sums(chunk, part, plan, st, scratch[r], {k: t[i : i + r] for k, t in sums.items()})
         if hist is not None:
             hist[i : i + step] = _histogram_entropy(chunk, st.entropy_bins)
