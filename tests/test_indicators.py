@@ -200,6 +200,27 @@ def test_float32_any_amplitude(amplitude):
             np.testing.assert_allclose(got[b, 0, i], ref[i], rtol=1e-6, atol=atol[i], err_msg=name)
 
 
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_power_of_two_units_scale_the_sums_exactly(dtype):
+    """Rows far outside the safe range are scaled by an exact power of two before the sums: the
+    moment ratios come out bit for bit as for the row in ordinary units, the amplitudes exactly
+    2^k times; sqrt|x| (of an odd power of two) and the entropy's log(E) only round differently."""
+    x = np.stack([_signal(k, 2560, 4) for k in KINDS]).astype(dtype)[:, None, :]
+    base = compute_indicators(x)
+    exact = [COL[k] for k in ("skewness", "kurtosis", "crest_factor", "shape_factor", "operator_energy",
+                              "impulse_factor")]
+    amplitude = [COL[k] for k in ("mean", "std", "rms", "s_alpha")]
+    rounded = [COL[k] for k in ("entropy", "sr", "clearance_factor")]
+    for k in (-100, 70):
+        got = compute_indicators((x * dtype(2.0**k)).astype(dtype))
+        np.testing.assert_array_equal(got[..., exact], base[..., exact])
+        np.testing.assert_array_equal(got[..., amplitude], base[..., amplitude] * 2.0**k)
+        scale = np.ones(len(rounded))
+        scale[1] = 2.0**k
+        np.testing.assert_allclose(got[..., rounded], base[..., rounded] * scale,
+                                   rtol=1e-7 if dtype == np.float32 else 1e-15)
+
+
 def test_energy_entropy_of_one_dominant_sample():
     """EP -> 0 when one sample holds nearly all the energy; its float32 log term must vanish exactly."""
     x = np.full(64, 1e-3, dtype=np.float32)

@@ -145,8 +145,10 @@ def _check_choice(name: str, value: Any, valid: tuple[str, ...]) -> None:
 
 # ------------------------------------------------------------------------------------------------
 # The kernel.  Everything below works on rows: x is [R, N] (R = batch * channels), in chunks of
-# rows.  Each row is scaled by an exact power of two 2^-k that brings P = max|x| into [1, 2) (no
-# overflow or underflow of x^4 or psi^2 in any unit; undone at the end).  The moments and the TKEO
+# rows.  A row whose peak P = max|x| lies outside [2^-30, 2^30] (float32; [2^-64, 2^64] float64) is
+# scaled by an exact power of two 2^-k that brings P into [1, 2) (no overflow or underflow of x^4
+# or psi^2 in any unit; undone at the end; the sums scale exactly, the results change only where
+# a sqrt of an odd power of two or the log of the energy rounds differently).  The moments and the TKEO
 # are formed in float64 from the scaled row (float32 samples, their squares and their products are
 # exact in float64) by two passes (mean, then the powers of x - mean: no cancellation); |x|,
 # sqrt|x| and x^2 ln(|x|/P) are formed in the input's precision and summed by torch's cascade sum.
@@ -163,6 +165,9 @@ _ABS = frozenset({"shape_factor", "impulse_factor", "s_alpha"})
 _SQRT = frozenset({"clearance_factor", "sr"})
 # largest |exponent| of the power-of-two row scale per working dtype (the scale stays normal)
 _MAX_EXP = {torch.float32: 126, torch.float64: 1022}
+#: a row whose peak lies in [2^-e, 2^e] is used as it is (e per working dtype): x^2 stays normal in
+#: float32 down to 2^-24 of the peak, and x^8 (psi^4) in float64 down to 2^-53 of the peak
+SAFE_EXP = {torch.float32: 30, torch.float64: 64}
 #: default chunk: about this many samples per scratch buffer (they stay in L2/L3)
 CHUNK_SAMPLES = 1 << 16
 
@@ -247,9 +252,11 @@ def _row_scale(x: torch.Tensor, extremes: tuple[torch.Tensor, torch.Tensor] | No
     hi, lo = (x.amax(-1), x.amin(-1)) if extremes is None else (extremes[0].to(x.dtype), extremes[1].to(x.dtype))
     p = torch.maximum(hi, -lo).to(f64)  # max|x|, exact; NaN propagates
     lim = _MAX_EXP[x.dtype]
-    k = torch.floor(torch.log2(torch.where(p > 0, p, torch.ones_like(p)))).clamp(-lim, lim)
+    k = torch.floor(torch.log2(torch.where(p > 0.0, p, torch.ones_like(p)))).clamp(-lim, lim)
+    # rows whose peak is within 2^+-SAFE_EXP are left as they are (no pass over them in eager use)
+    k = torch.where(k.abs() <= SAFE_EXP[x.dtype], torch.zeros_like(k), k)
     scale = torch.pow(2.0, -k)  # an exact power of two (exp2 has no ONNX operator)
-    ps = p * scale  # max|x_s|: in [1, 2), or 0
+    ps = p * scale  # max|x_s|: in [1, 2), or within 2^+-SAFE_EXP, or 0
     return {"scale": scale, "ps": ps, "hi": hi.to(f64) * scale}
 
 
@@ -276,7 +283,10 @@ def _row_sums(x: torch.Tensor, rs: dict[str, torch.Tensor], plan: _Plan, st: Ind
     def total(name: str, t: torch.Tensor) -> None:  # row sums of t, in t's precision
         out[name] = t.sum(-1) if sums is None else torch.sum(t, -1, out=sums[name])
 
-    xs = _op(torch.mul, x, rs["scale"].to(x.dtype)[:, None], out=s("xs", n))  # exact
+    if rs.get("unscaled", False):  # eager, every row in the safe range: no scaling pass
+        xs = x
+    else:
+        xs = _op(torch.mul, x, rs["scale"].to(x.dtype)[:, None], out=s("xs", n))  # exact
     if plan.need_abs or plan.need_sqrt or plan.need_log:
         a = _op(torch.abs, xs, out=s("a", n))
         if plan.need_abs:
@@ -294,6 +304,7 @@ def _row_sums(x: torch.Tensor, rs: dict[str, torch.Tensor], plan: _Plan, st: Ind
     if plan.order == 0 and not plan.need_tkeo:
         return out
     d = xs if xs.dtype == f64 else (xs.to(f64) if not eager else s("d", n, True).copy_(xs))
+    own = eager and d is not x  # d is a scratch buffer: the moments may overwrite it
     if plan.need_tkeo:  # psi_n = x_n^2 - x_{n-1} x_{n+1}, n = 1..N-2 (exact products for float32 input)
         mid = d[:, 1:-1]
         psi = _op(torch.mul, mid, mid, out=s("e", n - 2, True))
@@ -309,7 +320,7 @@ def _row_sums(x: torch.Tensor, rs: dict[str, torch.Tensor], plan: _Plan, st: Ind
         c = d.mean(-1, keepdim=True)
         out["mu"] = c[:, 0] if sums is None else sums["mu"].copy_(c[:, 0])
         if plan.order >= 2:  # central moments from x - mean (the mean is exact to float64 rounding)
-            dev = _op(torch.sub, d, c, out=d if eager else None)
+            dev = _op(torch.sub, d, c, out=(d if own else s("dev", n, True)) if eager else None)
             d2 = _op(torch.mul, dev, dev, out=s("g", n, True))
             total("m2", d2)
             if plan.order >= 3:
@@ -499,6 +510,7 @@ def _run(rows: torch.Tensor, plan: _Plan, st: IndicatorSettings, chunk_size: int
     r_all, n = rows.shape
     ws = workspace if workspace is not None else IndicatorWorkspace()
     rs = _row_scale(rows, extremes)
+    unscaled = bool((rs["scale"] == 1.0).all())
     sums = {k: torch.empty(r_all, dtype=rows.dtype if k in _WORK_SUMS else torch.float64, device=rows.device)
             for k in _sum_keys(plan, st)}
     hist = torch.empty(r_all, dtype=torch.float64, device=rows.device) if plan.need_hist else None
@@ -509,7 +521,7 @@ def _run(rows: torch.Tensor, plan: _Plan, st: IndicatorSettings, chunk_size: int
         r = chunk.shape[0]
         if r not in scratch:
             scratch[r] = _Scratch(ws, r, rows.dtype, rows.device)
-        part = {"scale": rs["scale"][i : i + r], "ps": rs["ps"][i : i + r]}
+        part = {"scale": rs["scale"][i : i + r], "ps": rs["ps"][i : i + r], "unscaled": unscaled}
         _row_sums(chunk, part, plan, st, scratch[r], {k: t[i : i + r] for k, t in sums.items()})
         if hist is not None:
             hist[i : i + step] = _histogram_entropy(chunk, st.entropy_bins)
