@@ -169,7 +169,7 @@ _MAX_EXP = {torch.float32: 126, torch.float64: 1022}
 #: float32 down to 2^-24 of the peak, and x^8 (psi^4) in float64 down to 2^-53 of the peak
 SAFE_EXP = {torch.float32: 30, torch.float64: 64}
 #: default chunk: about this many samples per scratch buffer (they stay in L2/L3)
-CHUNK_SAMPLES = 1 << 16
+CHUNK_SAMPLES = 1 << 18
 
 
 @dataclasses.dataclass(frozen=True)
@@ -455,7 +455,7 @@ def compute_indicators(
         default all 13.  Only the terms these need are formed (``gearnet predict`` and the exported
         pipeline compute just the model's inputs), with the same values as in the full set.
     chunk_size : rows (segment x channel) processed at a time; default about
-        :data:`CHUNK_SAMPLES` samples per chunk (the scratch buffers stay in cache).  Ignored while
+        :data:`CHUNK_SAMPLES` samples per chunk (the scratch buffers stay in the L2/L3 cache).  Ignored while
         traced for export (one pass over the batch; the exported pipeline chunks the batch itself).
     workspace : :class:`IndicatorWorkspace` to reuse between calls (default: one per call).
     extremes : ``(max, min)`` of every window and channel ``[batch, channels]``, when the caller
