@@ -107,3 +107,25 @@ def test_pipeline_probabilities_equal_the_numpy_chain(data, case):
     np.testing.assert_allclose(out.inputs[1:], Z, rtol=0, atol=1e-6)
     assert np.isfinite(out.proba[0]).all()
     assert out.flat[0].tolist() == [False, True, False, False] and not out.flat[1:].any()
+
+
+@pytest.mark.filterwarnings("ignore::DeprecationWarning")
+@pytest.mark.parametrize("case", [CASES[0], CASES[1], CASES[5]], ids=["all13-quantile", "all13-variants", "gapped"])
+def test_exported_graphs_of_every_indicator_match_eager(tmp_path, data, case, monkeypatch):
+    """TorchScript and ONNX of pipelines reading all 13 indicators (and two variant sets, and a
+    channel gather), through the graphs' own slicing loop."""
+    import gearnet.deploy.export as export
+    from gearnet.deploy.pipeline import GearnetPipeline
+
+    monkeypatch.setattr(export, "EXPORT_CHUNK_SAMPLES", 4 * 4 * S)  # slices of 4 windows
+    mask_name, scaling, st, model = case
+    train, y, test = data
+    pipe = GearnetPipeline(_payload(train, y, MASKS[mask_name], scaling, st, model)[0]).eval()
+    want = pipe.predict_proba(test)
+    ts = torch.jit.load(str(export.export_pipeline(pipe, tmp_path / "m.pt", "torchscript")))
+    with torch.no_grad():
+        np.testing.assert_allclose(ts(torch.as_tensor(test)).numpy(), want, rtol=0, atol=1e-9)
+    ort = pytest.importorskip("onnxruntime")
+    sess = ort.InferenceSession(str(export.export_pipeline(pipe, tmp_path / "m.onnx", "onnx")),
+                                providers=["CPUExecutionProvider"])
+    np.testing.assert_allclose(sess.run(None, {"windows": test})[0], want, rtol=0, atol=1e-9)

@@ -295,7 +295,7 @@ def _row_sums(x: torch.Tensor, rs: dict[str, torch.Tensor], plan: _Plan, st: Ind
             total("sqrt", _unary("sqrt", a, s("t", n)))
         if plan.need_log:  # sum x_s^2 ln(|x_s|/P_s): the division makes the peak's term exactly 0
             ps = rs["ps"]
-            ps_safe = torch.where(ps > 0, ps, torch.ones_like(ps)).to(x.dtype)[:, None]
+            ps_safe = torch.where(ps > 0.0, ps, torch.ones_like(ps)).to(x.dtype)[:, None]
             t = _op(torch.div, a, ps_safe, out=s("t", n))
             t = _op(torch.clamp_min, t, torch.finfo(x.dtype).tiny, out=t if eager else None)  # 0 ln 0 -> 0
             t = _unary("log", t, t if eager else None)
@@ -332,8 +332,8 @@ def _row_sums(x: torch.Tensor, rs: dict[str, torch.Tensor], plan: _Plan, st: Ind
 
 def _ratio_or(num: torch.Tensor, den: torch.Tensor, value: float) -> torch.Tensor:
     """num / den, with ``value`` where den == 0."""
-    safe = torch.where(den == 0, torch.ones_like(den), den)
-    return torch.where(den == 0, torch.full_like(num, value), num / safe)
+    safe = torch.where(den == 0.0, torch.ones_like(den), den)
+    return torch.where(den == 0.0, torch.full_like(num, value), num / safe)
 
 
 def _finalize(v: dict[str, torch.Tensor], n: int, st: IndicatorSettings, plan: _Plan,
@@ -382,11 +382,11 @@ def _finalize(v: dict[str, torch.Tensor], n: int, st: IndicatorSettings, plan: _
         cols["clearance_factor"] = _ratio_or(peak, sr, 1.0)
     if plan.need_log:
         energy = ms * n  # sum x_s^2 = N (m_2 + mu^2)
-        safe_e = torch.where(energy == 0, torch.ones_like(energy), energy)
-        safe_p = torch.where(ps > 0, ps, torch.ones_like(ps))
+        safe_e = torch.where(energy == 0.0, torch.ones_like(energy), energy)
+        safe_p = torch.where(ps > 0.0, ps, torch.ones_like(ps))
         if st.entropy == "energy":  # EP = ln(E / P^2) - (2/E) sum x^2 ln(|x|/P), scale-free
             ent = torch.log(safe_e) - 2.0 * torch.log(safe_p) - 2.0 * v["w"] / safe_e
-            ent = torch.where(energy == 0, torch.full_like(energy, math.log(n)), ent).clamp(0.0, math.log(n))
+            ent = torch.where(energy == 0.0, torch.full_like(energy, math.log(n)), ent).clamp(0.0, math.log(n))
         else:  # -sum x^2 ln x^2 with x = x_s / s: -(2 / s^2) (W + (ln P_s - ln s) E_s)
             ent = -2.0 * (v["w"] + (torch.log(safe_p) - torch.log(scale)) * energy) / (scale * scale)
         cols["entropy"] = ent
@@ -413,7 +413,7 @@ def _histogram_entropy(x: torch.Tensor, bins: int) -> torch.Tensor:
     lo = x64.amin(-1, keepdim=True)
     hi = x64.amax(-1, keepdim=True)
     span = hi - lo
-    norm = bins / torch.where(span > 0, span, torch.ones_like(span))
+    norm = bins / torch.where(span > 0.0, span, torch.ones_like(span))
     idx = ((x64 - lo) * norm).floor().clamp_(0, bins - 1).to(torch.int64)
     counts = torch.zeros(x.shape[0], bins, dtype=torch.float64, device=x.device)
     counts.scatter_add_(1, idx, torch.ones_like(x64))
