@@ -236,6 +236,13 @@ def _op(fn, *args, out: torch.Tensor | None, **kw) -> torch.Tensor:
     return fn(*args, **kw) if out is None else fn(*args, out=out, **kw)
 
 
+def _inplace(fn, t: torch.Tensor, *args, eager: bool, **kw) -> torch.Tensor:
+    """``fn(t, *args)`` written over ``t`` (a tensor of the kernel's own, never an input): into
+    ``t`` with ``out=`` in eager use, as torch's in-place method when traced (TorchScript runs it
+    in place; the ONNX exporter turns it into a plain operation)."""
+    return fn(t, *args, out=t, **kw) if eager else getattr(t, fn.__name__ + "_")(*args, **kw)
+
+
 def _unary(name: str, t: torch.Tensor, out: torch.Tensor | None) -> torch.Tensor:
     """``sqrt`` or ``log`` of ``t``: NumPy's SIMD kernels on CPU in eager use (several times faster
     than torch's CPU kernels for these two), torch's own op when traced or on another device."""
@@ -297,10 +304,10 @@ def _row_sums(x: torch.Tensor, rs: dict[str, torch.Tensor], plan: _Plan, st: Ind
             ps = rs["ps"]
             ps_safe = torch.where(ps > 0.0, ps, torch.ones_like(ps)).to(x.dtype)[:, None]
             t = _op(torch.div, a, ps_safe, out=s("t", n))
-            t = _op(torch.clamp_min, t, torch.finfo(x.dtype).tiny, out=t if eager else None)  # 0 ln 0 -> 0
-            t = _unary("log", t, t if eager else None)
-            a2 = _op(torch.mul, a, a, out=a if eager else None)
-            total("w", _op(torch.mul, t, a2, out=t if eager else None))
+            t = _inplace(torch.clamp_min, t, torch.finfo(x.dtype).tiny, eager=eager)  # 0 ln 0 -> 0
+            t = _unary("log", t, t) if eager else t.log_()
+            a2 = _inplace(torch.mul, a, a, eager=eager)
+            total("w", _inplace(torch.mul, t, a2, eager=eager))
     if plan.order == 0 and not plan.need_tkeo:
         return out
     d = xs if xs.dtype == f64 else (xs.to(f64) if not eager else s("d", n, True).copy_(xs))
@@ -308,25 +315,28 @@ def _row_sums(x: torch.Tensor, rs: dict[str, torch.Tensor], plan: _Plan, st: Ind
     if plan.need_tkeo:  # psi_n = x_n^2 - x_{n-1} x_{n+1}, n = 1..N-2 (exact products for float32 input)
         mid = d[:, 1:-1]
         psi = _op(torch.mul, mid, mid, out=s("e", n - 2, True))
-        psi = _op(torch.addcmul, psi, d[:, :-2], d[:, 2:], value=-1.0, out=psi if eager else None)
+        psi = _inplace(torch.addcmul, psi, d[:, :-2], d[:, 2:], value=-1.0, eager=eager)
         if st.eop == "kurtosis":
-            e = _op(torch.sub, psi, psi.mean(-1, keepdim=True), out=psi if eager else None)
+            e = _inplace(torch.sub, psi, psi.mean(-1, keepdim=True), eager=eager)
             e2 = _op(torch.mul, e, e, out=s("g", n - 2, True))
             total("t2", e2)
-            total("t4", _op(torch.mul, e2, e2, out=e2 if eager else None))
+            total("t4", _inplace(torch.mul, e2, e2, eager=eager))
         else:
             total("t1", psi)
     if plan.order:
         c = d.mean(-1, keepdim=True)
         out["mu"] = c[:, 0] if sums is None else sums["mu"].copy_(c[:, 0])
         if plan.order >= 2:  # central moments from x - mean (the mean is exact to float64 rounding)
-            dev = _op(torch.sub, d, c, out=(d if own else s("dev", n, True)) if eager else None)
+            if eager:
+                dev = torch.sub(d, c, out=d if own else s("dev", n, True))
+            else:  # traced: d is the kernel's own tensor unless the input needed no scaling pass
+                dev = d.sub_(c) if d is not x else d - c
             d2 = _op(torch.mul, dev, dev, out=s("g", n, True))
             total("m2", d2)
             if plan.order >= 3:
                 total("m3", _op(torch.mul, d2, dev, out=s("e", n, True)))
             if plan.order >= 4:
-                total("m4", _op(torch.mul, d2, d2, out=d2 if eager else None))
+                total("m4", _inplace(torch.mul, d2, d2, eager=eager))
     return out
 
 
