@@ -5,11 +5,14 @@ takes raw windows ``x [batch, channels, segment_samples]`` -- the checkpoint's `
 that order -- and returns class probabilities ``[batch, n_classes]`` (columns in ``class_names``
 order):
 
-1. the features of the checkpoint's ``feature_set`` per channel (:meth:`GearnetPipeline.set_features`):
-   the 13 time-domain indicators (``gearnet.features.compute_indicators``, float64, with the
-   checkpoint's ``indicator_settings``), the 8 TSA gear metrics at the checkpoint's ``shaft_hz``
-   (or ``--shaft-hz``), or both -> ``[B, C, m]``;
-2. the Fisher mask: the ``(channel, indicator)`` pairs of ``mask``, in model-input order;
+1. the model inputs: the ``(channel, feature)`` pairs of the Fisher ``mask``, in model-input
+   order.  For ``feature_set = "paper"`` only what they need is computed: one pass of
+   :func:`gearnet.features.compute_indicators` over the channels the mask reads, for the
+   indicators it names, forming just the terms those need (float64, the checkpoint's
+   ``indicator_settings``; the same values as in the full set of 13).  For ``gear`` and ``all`` every candidate of the set is computed
+   (:meth:`GearnetPipeline.set_features`: the 13 indicators, the 8 TSA gear metrics at the
+   checkpoint's ``shaft_hz`` or ``--shaft-hz``, or both -> ``[B, C, m]``) and the mask picks the
+   inputs;
 3. the scaling fitted on the training split (``scaling``: an optional log of the amplitude
    features or an empirical-CDF map, then ``(g - feature_mean) / feature_scale``;
    :class:`gearnet.features.standardize.ScalingModule`; checkpoints without ``scaling`` are z-scored);
@@ -31,7 +34,7 @@ from __future__ import annotations
 import json
 import math
 import os
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import torch
@@ -43,9 +46,19 @@ from gearnet.deploy.checkpoints import (
     rate_known,
     validate_payload,
 )
+from gearnet.utils.timing import StageTimer, stage
 
-EAGER_CHUNK = 256  # indicator rows (window x channel) per pass in eager use
-TRACE_CHUNK = 2**62  # one pass for tracing: a traced Python loop would freeze the batch size
+#: windows per batch of :meth:`GearnetPipeline.predict_windows`
+PREDICT_BATCH = 256
+
+
+class WindowPredictions(NamedTuple):
+    """What :meth:`GearnetPipeline.predict_windows` returns for ``B`` windows."""
+
+    proba: np.ndarray  #: [B, n_classes] class probabilities
+    inputs: np.ndarray  #: [B, n_features] scaled model inputs (for the domain guard)
+    flat: np.ndarray  #: [B, channels] bool: the channel is constant in the window (sensor fault)
+
 
 class GearnetPipeline(nn.Module):
     """Raw windows ``[B, len(channels), segment_samples]`` -> probabilities ``[B, n_classes]``."""
@@ -74,7 +87,6 @@ class GearnetPipeline(nn.Module):
             n_model_inputs, dtype = int(getattr(self.sklearn_model, "n_features_in_", -1)), torch.float64
         else:
             raise ValueError(f"{source}: the payload holds no model (one of {list(MODEL_KEYS)})")
-        self.chunk_size = EAGER_CHUNK
         self.channels: list[str] = list(payload["channels"])
         self.store_channels: list[str] | None = (
             list(payload["store_channels"]) if payload.get("store_channels") else None
@@ -105,6 +117,7 @@ class GearnetPipeline(nn.Module):
             raise ValueError(f"checkpoint: feature_mean/feature_scale must have {n_in} values")
         self.register_buffer("mask_channel", torch.as_tensor(mask[:, 0]))
         self.register_buffer("mask_indicator", torch.as_tensor(mask[:, 1]))
+        self._init_model_inputs(mask)
         self.register_buffer("feature_mean", torch.as_tensor(mean, dtype=dtype))
         self.register_buffer("feature_scale", torch.as_tensor(scale, dtype=dtype))
         scaling = payload.get("scaling") or {"kind": "standard", "center": mean.tolist(), "scale": scale.tolist()}
@@ -158,11 +171,58 @@ class GearnetPipeline(nn.Module):
     def from_checkpoint(cls, path: str | os.PathLike) -> GearnetPipeline:
         return cls(load_checkpoint_payload(path), source=f"checkpoint {path}")
 
+    def _init_model_inputs(self, mask: np.ndarray) -> None:
+        """The indicators to compute (``feature_set = "paper"``): one pass over the channels the
+        model reads (``input_channels``), computing the indicators any of them needs
+        (``input_names``: fewer, larger operations than one pass per channel, which is what
+        counts at these sizes), and the column of each model input in its output (``input_index``)."""
+        from gearnet.features.indicators import INDICATORS, N_INDICATORS, IndicatorWorkspace
+
+        self.workspace = IndicatorWorkspace()  # eager: scratch buffers reused call after call
+        self.input_names: tuple[str, ...] | None = None
+        if self.feature_set != "paper":
+            return
+        if mask[:, 1].min() < 0 or mask[:, 1].max() >= N_INDICATORS:
+            raise ValueError(f"checkpoint: mask indicator index out of range [0, {N_INDICATORS})")
+        chans = sorted({int(c) for c in mask[:, 0]})
+        inds = sorted({int(i) for i in mask[:, 1]})
+        self.input_names = tuple(INDICATORS[i] for i in inds)
+        self.input_channels = chans
+        # a contiguous run of channels is a view of the window; others are gathered
+        self.input_slice = (chans[0], chans[-1] + 1) if chans == list(range(chans[0], chans[-1] + 1)) else None
+        self.register_buffer("input_channel_index", torch.as_tensor(chans))
+        self.register_buffer("input_index", torch.as_tensor(
+            [chans.index(int(c)) * len(inds) + inds.index(int(i)) for c, i in mask]))
+
     def features(self, x: torch.Tensor) -> torch.Tensor:
         """Standardised model inputs ``[B, n_features]`` for raw windows ``x``."""
-        F = self.set_features(x.to(torch.float64))
-        f = F[:, self.mask_channel, self.mask_indicator].to(self.feature_mean.dtype)
-        return self.scaling(f)
+        return self.scaling(self.raw_inputs(x))
+
+    def raw_inputs(self, x: torch.Tensor) -> torch.Tensor:
+        """The model inputs before scaling ``[B, n_features]`` for raw windows ``x``."""
+        return self._inputs_and_extremes(x)[0]
+
+    def _inputs_and_extremes(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """``(raw model inputs [B, n], max [B, C], min [B, C])`` of windows ``x``: the largest and
+        smallest sample of every channel, found once for the indicators' peak and the flat check."""
+        x = x.to(torch.float64)
+        hi, lo = x.amax(-1), x.amin(-1)
+        if self.input_names is None:
+            F = self.set_features(x)
+            f = F[:, self.mask_channel, self.mask_indicator]
+        else:
+            from gearnet.features.indicators import compute_indicators
+
+            if self.input_slice is not None:
+                a, b = self.input_slice
+                xs, ext = x[:, a:b], (hi[:, a:b], lo[:, a:b])
+            else:
+                idx = self.input_channel_index
+                xs, ext = x.index_select(1, idx), (hi.index_select(1, idx), lo.index_select(1, idx))
+            F = compute_indicators(xs, self.settings, indicators=self.input_names, workspace=self.workspace,
+                                   extremes=ext)
+            f = F.reshape(x.shape[0], -1)[:, self.input_index]
+        return f.to(self.feature_mean.dtype), hi, lo
 
     def sklearn_proba(self, z: torch.Tensor) -> torch.Tensor:
         """Probabilities [B, n_classes] of the scikit-learn model for scaled features ``z``."""
@@ -206,8 +266,7 @@ class GearnetPipeline(nn.Module):
 
         parts = []
         if self.feature_set in ("paper", "all"):
-            # chunk_size: rows per pass in eager use; one pass (no Python loop) when traced for export
-            parts.append(compute_indicators(x, self.settings, chunk_size=self.chunk_size))
+            parts.append(compute_indicators(x, self.settings, workspace=self.workspace))
         if self.feature_set in ("gear", "all"):
             if self.shaft_hz is None:
                 raise ValueError(f"this checkpoint uses features.set={self.feature_set}, which needs the shaft "
@@ -237,33 +296,51 @@ class GearnetPipeline(nn.Module):
             )
 
     @torch.no_grad()
-    def predict_proba(self, x: np.ndarray | torch.Tensor, batch_size: int = 1024) -> np.ndarray:
+    def predict_proba(self, x: np.ndarray | torch.Tensor, batch_size: int = PREDICT_BATCH) -> np.ndarray:
         """Probabilities for windows ``x`` as a NumPy array, evaluated in batches."""
-        return self.predict_with_features(x, batch_size)[0]
+        return self.predict_windows(x, batch_size).proba
 
     @torch.no_grad()
     def predict_with_features(self, x: np.ndarray | torch.Tensor,
-                              batch_size: int = 1024) -> tuple[np.ndarray, np.ndarray]:
-        """``(probabilities [B, n_classes], scaled model inputs [B, n_features])`` for windows ``x``,
-        the features computed once (``gearnet predict`` checks them with its domain guard)."""
+                              batch_size: int = PREDICT_BATCH) -> tuple[np.ndarray, np.ndarray]:
+        """``(probabilities [B, n_classes], scaled model inputs [B, n_features])`` for windows ``x``."""
+        out = self.predict_windows(x, batch_size)
+        return out.proba, out.inputs
+
+    @torch.no_grad()
+    def predict_windows(self, x: np.ndarray | torch.Tensor, batch_size: int = PREDICT_BATCH,
+                        timer: StageTimer | None = None) -> WindowPredictions:
+        """Probabilities, scaled model inputs and flat-channel flags of windows ``x``, batch by batch,
+        the features computed once (``gearnet predict`` checks them with its domain guard).
+        ``timer`` (a :class:`~gearnet.utils.timing.StageTimer`) gets the seconds of the stages
+        ``indicators`` (with each channel's max and min), ``scaling``, ``model`` and ``flat check``."""
+        from gearnet.deploy.domain_guard import flat_from_range
+
         self.check_windows(x)
         x = torch.as_tensor(np.asarray(x) if not torch.is_tensor(x) else x)
-        probs, feats = [], []
-        for i in range(0, x.shape[0], batch_size):
-            z = self.features(x[i : i + batch_size])
-            feats.append(z.cpu().numpy())
-            probs.append(self.head(z).cpu().numpy())
-        if not probs:
-            return np.empty((0, len(self.class_names))), np.empty((0, len(self.feature_names)))
-        probs, feats = np.concatenate(probs), np.concatenate(feats)
-        bad = ~np.isfinite(probs).all(axis=1)
+        n = x.shape[0]
+        proba = np.empty((n, len(self.class_names)))
+        inputs = np.empty((n, int(self.feature_mean.shape[0])))
+        flat = np.empty((n, len(self.channels)), dtype=bool)
+        for i in range(0, n, int(batch_size)):
+            xb = x[i : i + int(batch_size)]
+            with stage(timer, "indicators"):
+                f, hi, lo = self._inputs_and_extremes(xb)
+            with stage(timer, "scaling"):
+                z = self.scaling(f)
+            with stage(timer, "model"):
+                proba[i : i + xb.shape[0]] = self.head(z).cpu().numpy()
+            inputs[i : i + xb.shape[0]] = z.cpu().numpy()
+            with stage(timer, "flat check"):  # from the extremes the indicators used
+                flat[i : i + xb.shape[0]] = flat_from_range(hi.cpu().numpy(), lo.cpu().numpy())
+        bad = ~np.isfinite(proba).all(axis=1)
         if bad.any():  # never a NaN prediction: a finite checkpoint on finite features gives none
             k = int(np.flatnonzero(bad)[0])
-            cause = ("its features are not finite" if not np.isfinite(feats[k]).all()
+            cause = ("its features are not finite" if not np.isfinite(inputs[k]).all()
                      else f"the {self.model_name} model gave non-finite outputs")
             raise ValueError(f"{self.source}: {int(bad.sum())} of {len(bad)} windows got non-finite "
                              f"probabilities (first: window {k}: {cause}); no prediction is made from them")
-        return probs, feats
+        return WindowPredictions(proba, inputs, flat)
 
     def metadata_json(self) -> str:
         return json.dumps(self.metadata)

@@ -383,8 +383,14 @@ FLAT_REL_TOL = 1e-9
 def flat_channels(windows: np.ndarray) -> np.ndarray:
     """``[B, C]`` bool: the channel is constant within the window (see :data:`FLAT_REL_TOL`)."""
     w = np.asarray(windows, dtype=np.float64)
-    ptp = w.max(axis=-1) - w.min(axis=-1)
-    return ptp <= FLAT_REL_TOL * np.abs(w).max(axis=-1)
+    return flat_from_range(w.max(axis=-1), w.min(axis=-1))
+
+
+def flat_from_range(hi: np.ndarray, lo: np.ndarray) -> np.ndarray:
+    """:func:`flat_channels` from each channel's largest and smallest sample ``[B, C]``
+    (max |x| = max(hi, -lo): no pass over the samples beyond the two reductions)."""
+    hi, lo = np.asarray(hi, dtype=np.float64), np.asarray(lo, dtype=np.float64)
+    return hi - lo <= FLAT_REL_TOL * np.maximum(hi, -lo)
 
 
 def select_channels(
