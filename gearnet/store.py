@@ -12,6 +12,10 @@ Layout (see ``docs/store.md``)::
     /load_pct      float64 [N]   load in percent of a rig's range (recordings), NaN where unknown
     /start_sample  int64   [N]   first sample of the segment within its run/recording
     /source        str     [N]   where the segment came from (run tag or recording file name)
+    /tacho_s       float64 [N][] optional (RAGGED_FIELDS): tachometer pulse times (s from the
+                                 segment's first sample) of the monitored shaft, the pulses in the
+                                 segment and the nearest one on either side; /tacho_gear_s the
+                                 gear shaft's (simulated stores); attrs tacho_pulses_per_rev, ...
     attrs: fs_hz, class_names (JSON), channel_names (JSON), segment_samples, gearnet_version,
            seed, config_yaml (the fully resolved generator/import config), kind ("simulated"/"recorded")
 
@@ -59,6 +63,10 @@ META_FIELDS: dict[str, Any] = {
     "start_sample": np.int64,
     "source": _STR,
 }
+#: Optional per-segment columns of any length (HDF5 variable-length float64): tachometer pulse
+#: times, s from the segment's first sample (docs/store.md, "Tachometer").
+RAGGED_FIELDS = ("tacho_s", "tacho_gear_s")
+_RAGGED = h5py.vlen_dtype(np.float64)
 REQUIRED_ATTRS = ("fs_hz", "class_names", "channel_names", "segment_samples")
 HASH_ATTR = "content_sha256"
 #: Up to this many bytes of ``signals``, opening a store verifies their content hash (33 MB:
@@ -74,7 +82,12 @@ class StoreError(ValueError):
 
 def _hash_update(h, values: np.ndarray, dtype) -> None:
     """Feed one block of a dataset's values to a hash, in a layout independent of h5py's."""
-    if dtype is _STR:
+    if dtype is _RAGGED:  # per row: its length, then its values (float64, little-endian)
+        for v in values:
+            row = np.ascontiguousarray(v, dtype="<f8")
+            h.update(row.size.to_bytes(8, "little"))
+            h.update(row.tobytes())
+    elif dtype is _STR:
         for v in values:
             b = v if isinstance(v, bytes) else str(v).encode("utf-8")
             h.update(len(b).to_bytes(8, "little"))
@@ -95,6 +108,8 @@ class SignalStoreWriter:
     segment_samples : samples per segment.
     attrs : extra file attributes (``seed``, ``config_yaml``, ``kind``, ...).
     overwrite : replace an existing file (only once the new one is complete).
+    ragged_fields : optional per-segment columns of :data:`RAGGED_FIELDS` this store has (every
+        :meth:`append` then gives them, one float64 array per segment).
     """
 
     def __init__(
@@ -108,7 +123,12 @@ class SignalStoreWriter:
         attrs: dict[str, Any] | None = None,
         overwrite: bool = False,
         chunk_segments: int = 64,
+        ragged_fields: Sequence[str] = (),
     ) -> None:
+        unknown = sorted(set(ragged_fields) - set(RAGGED_FIELDS))
+        if unknown:
+            raise ValueError(f"ragged_fields {unknown}: expected a subset of {list(RAGGED_FIELDS)}")
+        self.ragged_fields = tuple(ragged_fields)
         self.path = check_output(path, overwrite=overwrite, what="signal store")
         if not np.isfinite(fs_hz) or fs_hz <= 0:
             raise ValueError(f"fs_hz must be a positive finite number, got {fs_hz!r}")
@@ -153,7 +173,10 @@ class SignalStoreWriter:
             # HDF5 refuses filters on variable-length strings; the content hash covers them
             f.create_dataset(name, shape=(0,), maxshape=(None,), dtype=dtype, chunks=(4096,),
                              fletcher32=dtype is not _STR)
-        self._hashes = {name: hashlib.sha256() for name in ("signals", *META_FIELDS)}
+        for name in self.ragged_fields:  # variable length: no filter either; the hash covers them
+            f.create_dataset(name, shape=(0,), maxshape=(None,), dtype=_RAGGED, chunks=(1024,))
+        self._hashes = {name: hashlib.sha256()
+                        for name in ("signals", *META_FIELDS, *self.ragged_fields)}
         self.n_segments = 0
 
     def set_attrs(self, **attrs: Any) -> None:
@@ -178,8 +201,10 @@ class SignalStoreWriter:
         load_pct: float | np.ndarray = float("nan"),
         start_sample: int | np.ndarray | None = None,
         source: str | Sequence[str] = "",
+        **ragged: Sequence[np.ndarray],
     ) -> None:
-        """Append ``signals`` [n, channels, samples]; scalar metadata is broadcast to all n."""
+        """Append ``signals`` [n, channels, samples]; scalar metadata is broadcast to all n; the
+        store's ``ragged_fields`` (keyword arguments) give one float64 array per segment."""
         raise_if_terminated()
         x = np.asarray(signals)
         if x.ndim != 3 or x.shape[1:] != (self.n_channels, self.segment_samples):
@@ -204,6 +229,14 @@ class SignalStoreWriter:
             "start_sample": start_sample,
             "source": source,
         }
+        if set(ragged) != set(self.ragged_fields):
+            raise ValueError(f"{self.path}: append needs exactly the store's ragged fields "
+                             f"{list(self.ragged_fields)}, got {sorted(ragged)}")
+        rows = {}
+        for name, values in ragged.items():
+            if len(values) != n:
+                raise ValueError(f"{name}: expected one array per segment ({n}), got {len(values)}")
+            rows[name] = [np.asarray(v, dtype=np.float64).reshape(-1) for v in values]
         labels = np.broadcast_to(np.asarray(label), (n,))
         if labels.min() < 0 or labels.max() >= self.n_classes:
             raise ValueError(f"label must be in [0, {self.n_classes - 1}], got {np.unique(labels)}")
@@ -220,6 +253,11 @@ class SignalStoreWriter:
             f[name].resize(start + n, axis=0)
             f[name][start:] = arr
             _hash_update(self._hashes[name], arr, dtype)
+        for name, values in rows.items():
+            f[name].resize(start + n, axis=0)
+            for k, v in enumerate(values):  # row by row: h5py makes equal-length rows 2-D
+                f[name][start + k] = v
+            _hash_update(self._hashes[name], values, _RAGGED)
         self.n_segments += n
 
     def close(self) -> pathlib.Path:
@@ -331,6 +369,8 @@ class SignalStore:
     def _digest(self, name: str) -> str:
         ds = self._open()[name]
         dtype = _STR if name in META_FIELDS and META_FIELDS[name] is _STR else ds.dtype
+        if name in RAGGED_FIELDS:
+            dtype = _RAGGED
         row_bytes = max(1, int(np.prod(ds.shape[1:], dtype=np.int64)) * ds.dtype.itemsize)
         step = max(1, _HASH_BLOCK_BYTES // row_bytes)
         h = hashlib.sha256()
@@ -422,6 +462,24 @@ class SignalStore:
                 arr = np.array([v.decode() if isinstance(v, bytes) else v for v in arr], dtype=object)
             self._meta_cache[name] = arr
         return self._meta_cache[name]
+
+    def has_field(self, name: str) -> bool:
+        """Whether the store has the per-segment dataset ``name`` (e.g. ``tacho_s``)."""
+        return name in self._open()
+
+    def ragged(self, name: str, indices: Sequence[int] | np.ndarray | None = None) -> list[np.ndarray]:
+        """One optional ragged column (:data:`RAGGED_FIELDS`, cached): a float64 array per
+        segment ``indices`` (default all)."""
+        if name not in RAGGED_FIELDS:
+            raise KeyError(f"unknown ragged field {name!r}; valid: {list(RAGGED_FIELDS)}")
+        if name not in self._meta_cache:
+            f = self._open()
+            if name not in f:
+                raise KeyError(f"{self.path} has no per-segment field {name!r}")
+            arr = self._checked_read(f[name], slice(None))
+            self._meta_cache[name] = [np.asarray(v, dtype=np.float64) for v in arr]
+        rows = self._meta_cache[name]
+        return list(rows) if indices is None else [rows[int(i)] for i in np.asarray(indices).reshape(-1)]
 
     @property
     def labels(self) -> np.ndarray:

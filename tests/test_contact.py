@@ -102,6 +102,39 @@ def test_partial_breakage_stiffness():
     assert make_fault("broken").missing and not tip.missing
 
 
+def test_tip_relief_is_kept_below_a_break():
+    """A tooth broken from the tip keeps the relief of the flank that is left: its gap equals the
+    healthy tooth's at every roll angle below the break line.  Hand-worked at the break line of a
+    10 % height loss (5 µm linear relief over 0.39 of the 31.18 deg path, 12.16 deg; the break
+    takes the last 2.83 deg, CONTACT_FACTS section 4): 5 * (12.16 - 2.83) / 12.16 = 3.84 µm, and
+    past it the sharp break corner's gap rises from that value."""
+    settings = ContactSettings()
+    tip = make_fault("broken", loss_fraction=0.1, loss_mode="height")
+    tb = contact_tables(tip, PAIR, settings)
+    healthy, broken = tb.gp[0], tb.gp[1]
+    span = PAIR.engagement_span_rad
+    psi_break = tip.contact_end_roll_rad(PAIR) - PAIR.roll_start_rad
+    below = tb.psi <= psi_break
+    np.testing.assert_array_equal(broken[below], healthy[below])
+    band = 0.39 * span
+    lost = span - psi_break
+    assert math.degrees(band) == pytest.approx(12.16, abs=0.01)
+    assert math.degrees(lost) == pytest.approx(2.83, abs=0.02)
+    at_break = 5e-6 * (band - lost) / band
+    assert at_break * 1e6 == pytest.approx(3.84, abs=0.01)
+    i = int(np.flatnonzero(below)[-1])
+    assert healthy[i] == pytest.approx(5e-6 * (band - (span - tb.psi[i])) / band, rel=1e-12)
+    after = tb.psi > psi_break
+    _, g_corner = corner_gaps_m(PAIR, 0.0, tb.psi[after] - psi_break,
+                                tip_radius_pinion_m=PAIR.tip_radius_pinion_m - tip.height_loss_m(PAIR))
+    np.testing.assert_allclose(broken[after][:40], at_break + g_corner[:40], rtol=1e-9, atol=1e-15)
+    # below the break the relief is what carries the load at 11 N m (static deflection ~0.6 µm
+    # against 3.84 µm of relief at the break line): the broken tooth's static TE is the healthy one's
+    cm_h, cm_b = _model("healthy"), ContactModel(GearboxModel(), tb)
+    for theta in np.radians([2.0, 8.0, 15.0, 29.5]):
+        assert cm_b.static_deflection(theta, 11.0) == pytest.approx(cm_h.static_deflection(theta, 11.0), rel=1e-6)
+
+
 def test_no_tensile_force_and_neighbour_touches_early(missing):
     """Instrumented run with a missing tooth: no pair force is ever negative, the mesh loses
     contact, and tooth 1 carries load before its nominal start (extended contact)."""

@@ -38,12 +38,46 @@ def test_same_seed_bit_identical_any_n_jobs(tmp_path, store):
     np.testing.assert_array_equal(SignalStore(a).read(slice(0, 8)), store.read(slice(0, 8)))
 
 
+def test_stored_speed_and_tachometer_are_the_simulated_rotation(store):
+    """Per segment the store keeps the realised mean pinion speed over that segment and the
+    pinion's once-per-revolution pulse times, both from the simulated angle: re-derived here from
+    the states of the same run at the internal rate (``u1`` at every step)."""
+    from gearnet.physics.contact_fast import simulate_contact_batch
+
+    cfg = make()
+    plan = build_plan(cfg)
+    run = plan[2]  # a broken run
+    n_settle, pad = gen._timing(cfg)
+    q, seg = cfg.oversample, cfg.segment_samples
+    n = n_settle + 2 * q * seg + 6000
+    x = simulate_contact_batch(cfg.contact_models()[run.label], speed_rpm=run.speed_rpm,
+                               load_nm=run.load_nm, phase_rad=[run.phase_rad], fs_hz=cfg.fs_internal_hz,
+                               n_steps=n, ecc=[run.ecc], states=True)["states"][0]
+    t = np.arange(n) / cfg.fs_internal_hz
+    theta = run.phase_rad + 2 * np.pi * run.speed_rpm / 60 * t + x[:, 2]
+    rows = np.flatnonzero(store.meta("run_id") == run.run_id)
+    dur = seg / cfg.fs_hz
+    for j, row in enumerate(rows):
+        a, b = n_settle + j * q * seg, n_settle + (j + 1) * q * seg
+        realised = (theta[b] - theta[a]) / dur * 60 / (2 * np.pi)
+        assert store.meta("speed_rpm")[row] == pytest.approx(realised, rel=1e-12)
+        crossings = np.flatnonzero(np.diff(np.floor(theta / (2 * np.pi))) > 0)
+        times = t[crossings] + (2 * np.pi * np.floor(theta[crossings + 1] / (2 * np.pi)) - theta[crossings]) / (
+            theta[crossings + 1] - theta[crossings]) / cfg.fs_internal_hz - t[a]
+        pulses = store.ragged("tacho_s", [row])[0]
+        inside = times[(times >= 0) & (times < dur)]
+        np.testing.assert_allclose(pulses[1:-1], inside, atol=1e-9)  # the pulses in the segment
+        assert pulses[0] < 0 <= pulses[1] and pulses[-2] < dur <= pulses[-1]  # and one either side
+    assert store.attrs["tacho_pulses_per_rev"] == 1 and store.attrs["tacho_shaft"] == "pinion"
+
+
 def test_variability_and_stored_speed(store):
     plan = build_plan(make())
     speeds = store.meta("speed_rpm")
-    # the store's speed_rpm is each run's pinion speed, per segment (2 segments per run)
-    np.testing.assert_array_equal(speeds, np.repeat([r.speed_rpm for r in plan], 2))
-    assert len(set(speeds)) == 4 and np.all(np.abs(speeds / 1200 - 1) <= 0.02)
+    # the store's speed_rpm is the realised pinion speed of each segment (2 segments per run):
+    # the run's set speed, held by the drive, up to the within-run fluctuation (runout at 1x)
+    np.testing.assert_allclose(speeds, np.repeat([r.speed_rpm for r in plan], 2), rtol=1e-4)
+    assert len(set(speeds)) == 8 and np.all(np.abs(speeds / 1200 - 1) <= 0.0201)
     # segments are not a whole number of revolutions
     revs = speeds / 60 * 0.05
     assert np.all(np.abs(revs - np.round(revs)) > 1e-4)

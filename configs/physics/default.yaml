@@ -39,3 +39,15 @@ tip_relief_length: 0.39
 # Dormand-Prince 5 steps of the compiled contact solver per internal sample (a step across which
 # a pair touches or unloads is redone by halving, down to 1/256 of the step).
 contact_substeps: 1
+# ---- the drive (gearnet.physics.drive, docs/physics.md "The drive"): contact mesh only ----
+# speed_pi: a speed-controlled DC/servo drive, PI speed loop tuned by the symmetric optimum
+# around a first-order torque loop, with a torque limit; the brake holds the load torque
+# M2 = M1 R_b2 / R_b1.  constant_torque: the former balanced constant torques (the gearbox then
+# coasts down, -0.14 %/s, paying the mesh and bearing losses from its kinetic energy).
+# The linear mesh conserves the rigid-body momentum exactly and has no drive states.
+drive: speed_pi
+# Speed-loop crossover (Hz): an industrial DC or vector drive with encoder feedback; far below the
+# first torsional mode (376 Hz).  Torque-loop time constant 1 / (2 x 2 pi x bandwidth) = 4 ms.
+drive_bandwidth_hz: 20.0
+# Torque limit of the motor (N m): a 5.5 kW four-pole motor (35 N m rated) at 150 % current.
+drive_torque_limit_nm: 50.0

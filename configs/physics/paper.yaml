@@ -6,3 +6,5 @@ defaults:
 name: paper
 mesh: linear
 tip_relief_kind: none
+# the paper's torque balance (the linear mesh uses no drive states whatever this says)
+drive: constant_torque

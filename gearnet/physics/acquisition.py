@@ -13,6 +13,11 @@ analyser would record:
 3. :func:`add_measurement_noise` - white measurement noise of a given RMS, from a seeded
    generator.
 
+The tachometer (a once-per-revolution mark on a shaft, as the rig's encoders give it):
+:func:`tachometer_pulses` turns a sampled shaft angle into pulse times, and
+:func:`segment_pulses` keeps, for each recorded segment, its pulses and the nearest one on
+either side (so the shaft angle is known at every sample of the segment).
+
 The transmission path from the gear body to a housing sensor belongs here too (see
 ``docs/architecture.md``); the solvers in :mod:`gearnet.physics.dynamics`,
 :mod:`gearnet.physics.dynamics_fast` and :mod:`gearnet.physics.contact_fast` only produce motion.
@@ -24,7 +29,7 @@ import numpy as np
 import scipy.signal
 
 __all__ = ["ANALYSER_FACTOR", "triangle_average", "design_antialias_fir", "antialias_decimate",
-           "record_acceleration", "add_measurement_noise"]
+           "record_acceleration", "add_measurement_noise", "tachometer_pulses", "segment_pulses"]
 
 # Analyser convention: usable band = fs / 2.56 (PHYSICS_FACTS §5).
 ANALYSER_FACTOR = 2.56
@@ -102,3 +107,38 @@ def add_measurement_noise(signal: np.ndarray, rms: float | None, seed: int) -> n
         return signal
     rng = np.random.default_rng(seed)
     return signal + rng.normal(0.0, rms, signal.shape)
+
+
+def tachometer_pulses(angle_rad: np.ndarray, t0_s: float, dt_s: float,
+                      pulses_per_rev: int = 1) -> np.ndarray:
+    """Times (s) at which a shaft passes its ``pulses_per_rev`` evenly spaced marks (one at angle
+    0), from its angle ``angle_rad [n]`` (rad, increasing) sampled at ``t0_s + i dt_s``.
+
+    Each crossing of ``2 pi m / pulses_per_rev`` is located by linear interpolation of the angle
+    between the two samples around it (the angle is smooth: at 25.6 kHz and 1200 rpm the error
+    is below 1e-11 s).  The samples must be dense enough that the shaft passes at most one mark
+    between two of them."""
+    a = np.asarray(angle_rad, dtype=float)
+    if a.ndim != 1 or a.size < 2:
+        raise ValueError(f"angle_rad must be 1-D with >= 2 samples, got shape {a.shape}")
+    per = 2.0 * np.pi / int(pulses_per_rev)
+    mark = np.floor(a / per)
+    step = np.diff(mark)
+    if step.min() < 0 or step.max() > 1:
+        raise ValueError("tachometer_pulses: the angle must increase by less than one mark spacing "
+                         "per sample")
+    i = np.flatnonzero(step > 0)
+    frac = ((mark[i] + 1.0) * per - a[i]) / (a[i + 1] - a[i])
+    return t0_s + (i + frac) * dt_s
+
+
+def segment_pulses(pulse_times_s: np.ndarray, starts_s: np.ndarray, duration_s: float) -> list[np.ndarray]:
+    """Per segment ``[start, start + duration)``: the pulse times inside it and the last one
+    before and the first one after it (where there is one), in s from the segment's start."""
+    t = np.asarray(pulse_times_s, dtype=float)
+    out = []
+    for start in np.asarray(starts_s, dtype=float):
+        lo = max(int(np.searchsorted(t, start, side="left")) - 1, 0)
+        hi = min(int(np.searchsorted(t, start + duration_s, side="left")) + 1, t.size)
+        out.append(t[lo:hi] - start)
+    return out

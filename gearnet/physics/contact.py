@@ -42,6 +42,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from .checks import check_number
+from .drive import (
+    N_STATE_DRIVE,
+    TM,
+    DriveGains,
+    DriveSettings,
+    drive_derivatives,
+    drive_gains,
+    drive_initial_states,
+)
 from .dynamics import N_DOF, N_STATE, GearboxModel
 from .faults import BrokenTooth, Fault, Healthy
 from .geometry import GearPair
@@ -273,9 +282,12 @@ def contact_tables(fault: Fault, pair: GearPair, settings: ContactSettings) -> C
         # far past the end the corner formula leaves its domain; the gap is beyond any
         # deflection there (> 1 mm): keep it monotone and cap it at 1 mm
         gp = np.minimum(np.maximum.accumulate(np.where(psi > psi_end, g_a, 0.0)), GAP_CAP_M)
-        if full_tip:  # a tooth broken from the tip has lost its relieved band
-            gp = gp + _relief_profile(psi - (psi_end - length), relief, length, kind)
-        return k, gp
+        # the relief is the healthy profile's (band measured from the full tip, psi_tip): a tooth
+        # broken from the tip keeps it below the break line, and its sharp break corner sits
+        # on the relieved flank (the relief at the break line, held past the shortened zone)
+        psi_tip = pair.roll_end_rad - pair.roll_start_rad
+        at = psi if full_tip else np.minimum(psi, psi_end)
+        return k, gp + _relief_profile(at - (psi_tip - length), relief, length, kind)
 
     healthy = rows_for(Healthy())
     z1 = pair.teeth_pinion
@@ -324,14 +336,19 @@ def _spline(coef: np.ndarray, rows, psi0: float, dpsi: float, psi):
 class ContactModel:
     """The 6-DOF gearbox with one-way pair contact; the Python (reference) implementation.
 
-    ``run`` parameters: ``omega`` (nominal pinion speed, rad/s), ``torque`` (M1, N m), ``phase``
-    (initial pinion angle, rad; 0 = tooth 0 at its nominal start), ``ecc`` = (e1 m, phi1 rad,
-    e2 m, phi2 rad).
+    ``run`` parameters: ``omega`` (the set pinion speed, rad/s), ``torque`` (M1, N m: the brake
+    holds ``M1 R_b2 / R_b1``), ``phase`` (initial pinion angle, rad; 0 = tooth 0 at its nominal
+    start), ``ecc`` = (e1 m, phi1 rad, e2 m, phi2 rad).  The state has 14 entries: the 12
+    mechanical ones and the drive's integrator and motor torque (:mod:`gearnet.physics.drive`;
+    ``drive`` settings or gains, default the speed-controlled drive).
     """
 
-    def __init__(self, model: GearboxModel, tables: ContactTables) -> None:
+    def __init__(self, model: GearboxModel, tables: ContactTables,
+                 drive: DriveSettings | DriveGains | None = None) -> None:
         self.model = model
         self.tables = tables
+        drive = DriveSettings() if drive is None else drive
+        self.drive = drive if isinstance(drive, DriveGains) else drive_gains(drive, model)
         p = model.params
         self.rb1, self.rb2, self.ratio = model.r_b1_m, model.r_b2_m, model.ratio
         self.pitch = 2.0 * math.pi / tables.z1
@@ -343,7 +360,7 @@ class ContactModel:
         """Per pinion tooth j: penetration d, its rate, stiffness k, dk/dpsi and the gradient of
         d along (u1, u2); entries of teeth outside the table are d = -inf."""
         tb = self.tables
-        q, v = x[:N_DOF], x[N_DOF:]
+        q, v = x[:N_DOF], x[N_DOF:N_STATE]
         th1 = phase + omega * t + q[2]
         thg = phase + omega * t + q[3] / self.ratio
         th2 = self.ratio * (phase + omega * t) + q[3]
@@ -383,11 +400,13 @@ class ContactModel:
 
     def generalized_force(self, t, x, omega, torque, phase, ecc=(0.0, 0.0, 0.0, 0.0)):
         m = self.model
-        q, v = x[:N_DOF], x[N_DOF:]
+        q, v = x[:N_DOF], x[N_DOF:N_STATE]
         f, fb, pr = self.pair_forces(t, x, omega, phase, ecc)
         pos = pr["d"] > 0
         dsafe = np.where(pos, pr["d"], 0.0)
-        gen = -(m.k0 @ q) - (m.c0 @ v) + m.force_vector(torque)
+        load = m.force_vector(torque)  # the brake's torque on the load shaft
+        load[4] = x[TM]  # the motor's torque: a state of the drive
+        gen = -(m.k0 @ q) - (m.c0 @ v) + load
         ftot = float(np.sum(f))
         gen[0] += ftot - fb
         gen[1] -= ftot - fb
@@ -397,7 +416,8 @@ class ContactModel:
 
     def rhs(self, t, x, omega, torque, phase, ecc=(0.0, 0.0, 0.0, 0.0)):
         gen, _, _ = self.generalized_force(t, x, omega, torque, phase, ecc)
-        return np.concatenate([x[N_DOF:], gen * self.minv])
+        dz, dtm, _ = drive_derivatives(self.drive, x)
+        return np.concatenate([x[N_DOF:N_STATE], gen * self.minv, [dz, dtm]])
 
     def pinion_accel(self, t, x, omega, torque, phase, ecc=(0.0, 0.0, 0.0, 0.0)) -> float:
         gen, _, _ = self.generalized_force(t, x, omega, torque, phase, ecc)
@@ -405,10 +425,10 @@ class ContactModel:
 
     # -- energies ------------------------------------------------------------------------------
     def energy_terms(self, t, x, omega, torque, phase, ecc=(0.0, 0.0, 0.0, 0.0)):
-        """Mechanical energy (J, absolute speeds), and the powers (W): input by the motor and
-        load torques, dissipated by bearings, couplings and the mesh."""
+        """Mechanical energy (J, absolute speeds), and the powers (W): input by the motor (its
+        torque is the drive's state) and the brake, dissipated by bearings, couplings and mesh."""
         m = self.model
-        q, v = x[:N_DOF], x[N_DOF:]
+        q, v = x[:N_DOF], x[N_DOF:N_STATE]
         speeds = np.array([0.0, 0.0, omega, self.ratio * omega, omega, self.ratio * omega]) + v
         kin = 0.5 * float(np.sum(np.diag(m.mass) * speeds**2))
         f, fb, pr = self.pair_forces(t, x, omega, phase, ecc)
@@ -419,7 +439,7 @@ class ContactModel:
         db = -pr["delta_e"] - tb.backlash_m
         u_back = 0.5 * tb.k_back * db * db if db > 0 else 0.0
         u_struct = 0.5 * float(q @ m.k0 @ q)
-        p_in = torque * speeds[4] - torque / self.ratio * speeds[5]
+        p_in = float(x[TM]) * speeds[4] - torque / self.ratio * speeds[5]
         p_struct = float(v @ m.c0 @ v)
         damp = np.where(pos, f - pr["k"] * dsafe, 0.0)
         p_mesh = float(np.sum(damp * pr["dd"]))
@@ -441,7 +461,7 @@ class ContactModel:
         from scipy.optimize import brentq
 
         kr = self.model.params.bearing_stiffness_n_per_m
-        x = np.zeros(N_STATE)
+        x = np.zeros(N_STATE_DRIVE)
 
         def pairs_at(s_rot, delta):
             # u2 = 0, u1 = s / R_b1 (theta1 fixed through the phase), y1 = -y2 = (s - delta) / 2
@@ -471,11 +491,13 @@ class ContactModel:
         return delta_of(brentq(torque_of, 0.0, hi, xtol=1e-18, rtol=1e-14))
 
     def static_state(self, theta1_rad: float, torque_nm: float) -> np.ndarray:
-        """A static state ``[q, 0]`` with the pinion at ``theta1_rad`` (``u1 = 0``): the contact
-        model's static deflection, bearings and couplings in equilibrium with ``M1 / R_b1``."""
+        """A static state ``[q, 0, z, T_m]`` (14) with the pinion at ``theta1_rad`` (``u1 = 0``):
+        the contact model's static deflection, bearings and couplings in equilibrium with
+        ``M1 / R_b1``, the drive in equilibrium at ``T_m = M1``."""
         delta = self.static_deflection(theta1_rad, torque_nm)
         k_eff = torque_nm / self.rb1 / max(delta, 1e-15)
-        return self.model.static_state(k_eff, torque_nm)
+        return np.concatenate([self.model.static_state(k_eff, torque_nm),
+                               drive_initial_states(self.drive, torque_nm)])
 
 
 def simulate_contact_reference(cm: ContactModel, *, speed_rpm: float, load_nm: float,
@@ -484,7 +506,7 @@ def simulate_contact_reference(cm: ContactModel, *, speed_rpm: float, load_nm: f
                                rtol: float = 1e-9, atol=None, max_step: float | None = None,
                                x0: np.ndarray | None = None, naive: bool = False):
     """Integrate the contact model with ``scipy.integrate.solve_ivp`` (Python right-hand side)
-    and return the states at ``t = n / fs_hz`` ``[n_samples, 12]``.
+    and return the states at ``t = n / fs_hz`` ``[n_samples, 14]`` (mechanical, then drive).
 
     Tight reference: ``method="Radau"``, ``rtol=1e-9``, ``atol`` 1e-14 m / 1e-12 rad and the
     velocities 1e-9, ``max_step`` a quarter of a sample.  ``naive=True``: BDF at scipy's
@@ -495,6 +517,9 @@ def simulate_contact_reference(cm: ContactModel, *, speed_rpm: float, load_nm: f
     omega = 2 * math.pi * speed_rpm / 60.0
     if x0 is None:
         x0 = cm.static_state(phase_rad, load_nm)
+    x0 = np.asarray(x0, dtype=float).reshape(-1)
+    if x0.size == N_STATE:  # mechanical states only: the drive starts in equilibrium
+        x0 = np.concatenate([x0, drive_initial_states(cm.drive, load_nm)])
     t_eval = np.arange(n_samples) / fs_hz
 
     def f(t, x):
@@ -504,7 +529,7 @@ def simulate_contact_reference(cm: ContactModel, *, speed_rpm: float, load_nm: f
         sol = scipy.integrate.solve_ivp(f, (0.0, t_eval[-1]), x0, method="BDF", t_eval=t_eval)
     else:
         if atol is None:
-            atol = np.array([1e-14] * 2 + [1e-12] * 4 + [1e-9] * 2 + [1e-7] * 4)
+            atol = np.array([1e-14] * 2 + [1e-12] * 4 + [1e-9] * 2 + [1e-7] * 4 + [1e-12, 1e-9])
         sol = scipy.integrate.solve_ivp(f, (0.0, t_eval[-1]), x0, method=method, t_eval=t_eval,
                                         rtol=rtol, atol=atol,
                                         max_step=max_step if max_step else 0.25 / fs_hz)

@@ -30,9 +30,14 @@ At the defaults (1 step per 1/102 400 s sample, depth 8, 1024-point tables) the 
 1e-3 relative RMS against ``solve_ivp`` LSODA at rtol 1e-10 for every class, with and without
 runout (``make bench BENCH=dynamics``).
 
+The state has 14 entries: the 12 mechanical ones and the drive's integrator and motor torque
+(:mod:`gearnet.physics.drive`; bit 61 of the contact status marks the torque limit, so a step
+across which the drive saturates is halved like a contact change).
+
 Outputs per run: ``y1`` at every internal sample (the generator's anti-aliased read-out takes
-its triangle-weighted second difference), optionally the 12 states and every pinion tooth's
-pair force at the samples (instrumented runs, tests).
+its triangle-weighted second difference), optionally ``u1, u2`` every few samples (the
+tachometer and the realised speed), the 14 states and every pinion tooth's pair force at the
+samples (instrumented runs, tests).
 """
 
 from __future__ import annotations
@@ -50,6 +55,8 @@ __all__ = ["simulate_contact_batch"]
 # parameter vector P (float64): see _params
 _RB1, _RB2, _RATIO, _MU, _IM1, _IM2, _II1, _II2, _IIM, _IIB, _KR, _CR, _KC, _CC = range(14)
 _PSI0, _PSIEND, _IDPSI, _DPSI, _PITCH, _IRATIO, _KBACK, _BACKLASH, _NJ, _IPITCH = range(14, 24)
+_DKP, _DKI, _DITAU, _DLIM, _DINT = range(24, 29)  # the drive (gearnet.physics.drive)
+_NS = 14  # states: 12 mechanical, the drive's integrator and motor torque
 
 # Dormand & Prince (1980) 5(4): nodes, stages, fifth-order weights (b2 = 0, b7 = 0: FSAL)
 _C2, _C3, _C4, _C5 = 1.0 / 5.0, 3.0 / 10.0, 4.0 / 5.0, 8.0 / 9.0
@@ -73,9 +80,10 @@ _RESYNC = 64  # steps between exact re-synchronisations of the runout rotations
 def _rhs(t, X, OUT, SIG, FC, TC, rec, lo, hi, omega, torque, phase, ecc, SC, W, rows, P, tp, tg):
     """Right-hand side of :meth:`ContactModel.rhs` for lanes ``lo..hi-1`` at time ``t``.
 
-    ``X``, ``OUT`` [12, L]: states in, derivatives out.  ``SC`` [4, L]: sine and cosine of
+    ``X``, ``OUT`` [14, L]: states in, derivatives out.  ``SC`` [4, L]: sine and cosine of
     ``phase + omega t + phi1`` and of ``ratio (phase + omega t) + phi2``.  ``SIG`` [L] (int):
-    the contact status, one bit per pinion tooth whose pair carries force (bit 62: back flank).
+    the contact status, one bit per pinion tooth whose pair carries force (bit 62: back flank,
+    bit 61: the drive at its torque limit).  ``torque`` is M1: the brake holds M1 / ratio.
     ``FC``, ``TC`` [NJ, L]: each candidate pair's force (N) and pinion tooth (written when
     ``rec``).  ``W`` [_N_W, L]: work space.
     """
@@ -161,6 +169,7 @@ def _rhs(t, X, OUT, SIG, FC, TC, rec, lo, hi, omega, torque, phase, ecc, SC, W, 
                     FC[c, ln] = fj
     kb, backlash = P[_KBACK], P[_BACKLASH]
     kr, cr, kc, cc = P[_KR], P[_CR], P[_KC], P[_CC]
+    dkp, dki, ditau, dlim, dint = P[_DKP], P[_DKI], P[_DITAU], P[_DLIM], P[_DINT]
     for ln in range(lo, hi):  # back flank, structure, output
         y1, y2, u1, u2, um, ub = X[0, ln], X[1, ln], X[2, ln], X[3, ln], X[4, ln], X[5, ln]
         v1, v2, w1r, w2r, wm, wb = X[6, ln], X[7, ln], X[8, ln], X[9, ln], X[10, ln], X[11, ln]
@@ -182,8 +191,20 @@ def _rhs(t, X, OUT, SIG, FC, TC, rec, lo, hi, omega, torque, phase, ecc, SC, W, 
         OUT[7, ln] = (-fm - kr * y2 - cr * v2) * P[_IM2]
         OUT[8, ln] = (-W[_W_TQ1, ln] + fb * rb1 - kc * (u1 - um) - cc * (w1r - wm)) * P[_II1]
         OUT[9, ln] = (-W[_W_TQ2, ln] - fb * rb2 - kc * (u2 - ub) - cc * (w2r - wb)) * P[_II2]
-        OUT[10, ln] = (torque[ln] - kc * (um - u1) - cc * (wm - w1r)) * P[_IIM]
+        OUT[10, ln] = (X[13, ln] - kc * (um - u1) - cc * (wm - w1r)) * P[_IIM]
         OUT[11, ln] = (-torque[ln] * iratio - kc * (ub - u2) - cc * (wb - w2r)) * P[_IIB]
+        # the drive: PI on the speed error -wm, torque limit with conditional integration,
+        # first-order torque loop (gearnet.physics.drive.drive_derivatives)
+        err = -wm
+        cmd = dkp * err + dki * X[12, ln]
+        dz = dint * err
+        if cmd > dlim or cmd < -dlim:
+            cmd = dlim if cmd > 0.0 else -dlim
+            SIG[ln] |= 1 << 61
+            if err * cmd > 0.0:
+                dz = 0.0
+        OUT[12, ln] = dz
+        OUT[13, ln] = (cmd - X[13, ln]) * ditau
 
 
 @njit(cache=True, fastmath=False, error_model="numpy", inline="always")
@@ -192,35 +213,35 @@ def _dp5_step(t, H, X, K, XT, XO, SIG, FC, TC, lo, hi, omega, torque, phase, ecc
     """One Dormand-Prince step of lanes ``lo..hi-1`` from ``(t, X)`` with ``K[0] = f(t, X)``:
     ``XO`` the fifth-order solution at ``t + H``, ``K[6] = f(t + H, XO)``, ``SIG`` its signature.
     ``SCS`` [6, 4, L]: the runout sines/cosines at the 6 stage times."""
-    for a in range(12):
+    for a in range(_NS):
         for ln in range(lo, hi):
             XT[a, ln] = X[a, ln] + H * (_A21 * K[0, a, ln])
     _rhs(t + _C2 * H, XT, K[1], SIG, FC, TC, False, lo, hi, omega, torque, phase, ecc,
          SCS[1], W, rows, P, tp, tg)
-    for a in range(12):
+    for a in range(_NS):
         for ln in range(lo, hi):
             XT[a, ln] = X[a, ln] + H * (_A31 * K[0, a, ln] + _A32 * K[1, a, ln])
     _rhs(t + _C3 * H, XT, K[2], SIG, FC, TC, False, lo, hi, omega, torque, phase, ecc,
          SCS[2], W, rows, P, tp, tg)
-    for a in range(12):
+    for a in range(_NS):
         for ln in range(lo, hi):
             XT[a, ln] = X[a, ln] + H * (_A41 * K[0, a, ln] + _A42 * K[1, a, ln]
                                         + _A43 * K[2, a, ln])
     _rhs(t + _C4 * H, XT, K[3], SIG, FC, TC, False, lo, hi, omega, torque, phase, ecc,
          SCS[3], W, rows, P, tp, tg)
-    for a in range(12):
+    for a in range(_NS):
         for ln in range(lo, hi):
             XT[a, ln] = X[a, ln] + H * (_A51 * K[0, a, ln] + _A52 * K[1, a, ln] + _A53 * K[2, a, ln]
                                         + _A54 * K[3, a, ln])
     _rhs(t + _C5 * H, XT, K[4], SIG, FC, TC, False, lo, hi, omega, torque, phase, ecc,
          SCS[4], W, rows, P, tp, tg)
-    for a in range(12):
+    for a in range(_NS):
         for ln in range(lo, hi):
             XT[a, ln] = X[a, ln] + H * (_A61 * K[0, a, ln] + _A62 * K[1, a, ln] + _A63 * K[2, a, ln]
                                         + _A64 * K[3, a, ln] + _A65 * K[4, a, ln])
     _rhs(t + H, XT, K[5], SIG, FC, TC, False, lo, hi, omega, torque, phase, ecc,
          SCS[5], W, rows, P, tp, tg)
-    for a in range(12):
+    for a in range(_NS):
         for ln in range(lo, hi):
             XO[a, ln] = X[a, ln] + H * (_B1 * K[0, a, ln] + _B3 * K[2, a, ln] + _B4 * K[3, a, ln]
                                         + _B5 * K[4, a, ln] + _B6 * K[5, a, ln])
@@ -251,19 +272,20 @@ def _rotate_sc(base, ln, rot, out):
 
 @njit(cache=True, fastmath=False, error_model="numpy")
 def _integrate(x0, omega, torque, phase, ecc, rows, P, tp, tg, h, n_sub, n_steps, record_from,
-               out_y1, out_states, out_forces, depth, n_lanes):
+               out_y1, out_states, out_forces, depth, n_lanes, angle_from, angle_every, out_angles):
     """Integrate every run, ``n_lanes`` runs side by side; a run whose contact status changes
-    across a step redoes that step alone by halving (``depth`` levels at most)."""
+    across a step redoes that step alone by halving (``depth`` levels at most).  ``out_angles``
+    [R, m, 2]: ``u1, u2`` at steps ``angle_from + i angle_every``."""
     n_runs = x0.shape[0]
     z1 = rows.shape[0]
     nj = int(P[_NJ])
     ratio = P[_RATIO]
     L = n_lanes
-    X = np.zeros((12, L))
-    XT = np.zeros((12, L))
-    XO = np.zeros((12, L))
-    K = np.zeros((7, 12, L))
-    KF = np.zeros((12, L))
+    X = np.zeros((_NS, L))
+    XT = np.zeros((_NS, L))
+    XO = np.zeros((_NS, L))
+    K = np.zeros((7, _NS, L))
+    KF = np.zeros((_NS, L))
     SIG = np.zeros(L, dtype=np.int64)
     SIG0 = np.zeros(L, dtype=np.int64)
     FC = np.zeros((nj, L))
@@ -281,12 +303,13 @@ def _integrate(x0, omega, torque, phase, ecc, rows, P, tp, tg, h, n_sub, n_steps
     st_l = np.empty(depth + 1, dtype=np.int64)
     want_states = out_states.shape[1] > 0
     want_forces = out_forces.shape[1] > 0
+    n_angles = out_angles.shape[1]
     H = h / n_sub
     for r0 in range(0, n_runs, L):
         nl = min(L, n_runs - r0)
         for ln in range(nl):
             r = r0 + ln
-            for a in range(12):
+            for a in range(_NS):
                 X[a, ln] = x0[r, a]
             for a in range(4):
                 ECC[a, ln] = ecc[r, a]
@@ -301,12 +324,18 @@ def _integrate(x0, omega, torque, phase, ecc, rows, P, tp, tg, h, n_sub, n_steps
             _exact_sc(0.0, ln, BASE, OM, PH, ECC, ratio)
         _rhs(0.0, X, K[0], SIG0, FC, TC, False, 0, nl, OM, TQ, PH, ECC, BASE, W, rows, P, tp, tg)
         for n in range(n_steps):
+            if n >= angle_from and (n - angle_from) % angle_every == 0:
+                i_a = (n - angle_from) // angle_every
+                if i_a < n_angles:
+                    for ln in range(nl):
+                        out_angles[r0 + ln, i_a, 0] = X[2, ln]
+                        out_angles[r0 + ln, i_a, 1] = X[3, ln]
             if n >= record_from:
                 o = n - record_from
                 for ln in range(nl):
                     out_y1[r0 + ln, o] = X[0, ln]
                     if want_states:
-                        for a in range(12):
+                        for a in range(_NS):
                             out_states[r0 + ln, o, a] = X[a, ln]
                 if want_forces:
                     _rhs(n * h, X, KF, SIG, FC, TC, True, 0, nl, OM, TQ, PH, ECC, BASE, W, rows, P,
@@ -328,7 +357,7 @@ def _integrate(x0, omega, torque, phase, ecc, rows, P, tp, tg, h, n_sub, n_steps
                           tp, tg)
                 for ln in range(nl):  # accept the step where the contact status is unchanged
                     if SIG[ln] == SIG0[ln] or depth == 0:
-                        for a in range(12):
+                        for a in range(_NS):
                             X[a, ln] = XO[a, ln]
                             K[0, a, ln] = K[6, a, ln]
                         SIG0[ln] = SIG[ln]
@@ -349,7 +378,7 @@ def _integrate(x0, omega, torque, phase, ecc, rows, P, tp, tg, h, n_sub, n_steps
                         _dp5_step(ta, ha, X, K, XT, XO, SIG, FC, TC, ln, ln + 1, OM, TQ, PH, ECC,
                                   SCS, W, rows, P, tp, tg)
                         if SIG[ln] == SIG0[ln] or lv >= depth:
-                            for a in range(12):
+                            for a in range(_NS):
                                 X[a, ln] = XO[a, ln]
                                 K[0, a, ln] = K[6, a, ln]
                             SIG0[ln] = SIG[ln]
@@ -374,7 +403,7 @@ def _params(cm: ContactModel) -> np.ndarray:
                      p.coupling_stiffness_n_m_per_rad, p.coupling_damping_n_m_s_per_rad,
                      tb.psi0, tb.psi_end, 1.0 / tb.dpsi, tb.dpsi, pitch, 1.0 / cm.ratio, tb.k_back,
                      tb.backlash_m, float(math.ceil((tb.psi_end - tb.psi0) / pitch)),
-                     1.0 / pitch])
+                     1.0 / pitch, *cm.drive.as_array()])
 
 
 def _piece_minima(c: np.ndarray, h: float) -> np.ndarray:
@@ -402,15 +431,18 @@ def _kernel_tables(tb) -> tuple[np.ndarray, np.ndarray]:
 def simulate_contact_batch(cm: ContactModel, *, speed_rpm, load_nm, phase_rad, fs_hz: float,
                            n_steps: int, record_from: int = 0, substeps: int = 1, ecc=None,
                            x0: np.ndarray | None = None, states: bool = False,
-                           forces: bool = False, event_depth: int = 8,
-                           lanes: int = 8) -> dict[str, np.ndarray]:
+                           forces: bool = False, event_depth: int = 8, lanes: int = 8,
+                           angles: tuple[int, int, int] | None = None) -> dict[str, np.ndarray]:
     """Simulate R runs of one class for ``n_steps`` samples at ``fs_hz`` (Dormand-Prince,
-    ``substeps`` steps per sample); each run from its own static state unless ``x0 [R, 12]`` is
-    given.
+    ``substeps`` steps per sample); each run from its own static state unless ``x0 [R, 14]`` is
+    given (``[R, 12]``: mechanical states, the drive starting in equilibrium at ``load_nm``).
 
-    ``speed_rpm``, ``load_nm``, ``phase_rad``: per run (broadcast); ``ecc [R, 4]`` = (e1 m,
-    phi1, e2 m, phi2).  Returns ``{"pinion_y": [R, n]}`` (m, ``n = n_steps - record_from``) and
-    on request ``"states"`` [R, n, 12] and ``"pair_forces"`` [R, n, z1] (N, per pinion tooth).
+    ``speed_rpm`` (the drive's set speed), ``load_nm`` (M1), ``phase_rad``: per run (broadcast);
+    ``ecc [R, 4]`` = (e1 m, phi1, e2 m, phi2).  Returns ``{"pinion_y": [R, n]}`` (m,
+    ``n = n_steps - record_from``) and on request ``"states"`` [R, n, 14], ``"pair_forces"``
+    [R, n, z1] (N, per pinion tooth) and, with ``angles = (first, every, count)``,
+    ``"angles"`` [R, count, 2]: ``u1, u2`` (rad, from the nominal rotation) at steps
+    ``first + i every`` (the tachometer and the realised speed).
     ``event_depth``: halvings of a step across which the contact status changes (0: none);
     ``lanes``: runs integrated side by side (the result does not depend on it).
     """
@@ -418,8 +450,8 @@ def simulate_contact_batch(cm: ContactModel, *, speed_rpm, load_nm, phase_rad, f
                        ("lanes", lanes, 1)):
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
             raise ValueError(f"{key} = {v!r}: expected an integer >= {lo}")
-    if cm.tables.z1 > 62:
-        raise ValueError(f"pinion teeth = {cm.tables.z1}: the fast path takes at most 62")
+    if cm.tables.z1 > 61:
+        raise ValueError(f"pinion teeth = {cm.tables.z1}: the fast path takes at most 61")
     if event_depth > 30:
         raise ValueError(f"event_depth = {event_depth}: expected at most 30 halvings")
     phase = np.atleast_1d(np.asarray(phase_rad, dtype=float))
@@ -436,20 +468,40 @@ def simulate_contact_batch(cm: ContactModel, *, speed_rpm, load_nm, phase_rad, f
     if x0 is None:
         x0 = np.stack([cm.static_state(float(ph), float(ld))
                        for ph, ld in zip(phase, load, strict=True)])
-    x0 = np.ascontiguousarray(np.asarray(x0, dtype=float).reshape(n_runs, 12))
+    x0 = full_state(cm, x0, load)
+    a_first, a_every, a_count = (0, 1, 0) if angles is None else (int(v) for v in angles)
+    if a_first < 0 or a_every < 1 or a_count < 0:
+        raise ValueError(f"angles = {angles!r}: expected (first >= 0, every >= 1, count >= 0)")
     n_out = n_steps - record_from
     tb = cm.tables
     out_y1 = np.empty((n_runs, n_out))
-    out_states = np.empty((n_runs, n_out if states else 0, 12))
+    out_states = np.empty((n_runs, n_out if states else 0, _NS))
     out_forces = np.empty((n_runs, n_out if forces else 0, tb.z1))
+    out_angles = np.full((n_runs, a_count, 2), np.nan)
     omega = 2 * np.pi * speed / 60.0
     tp, tg = _kernel_tables(tb)
     _integrate(x0, omega, load, phase, ecc, np.ascontiguousarray(tb.row_of_tooth, dtype=np.int64),
                _params(cm), tp, tg, 1.0 / fs_hz, int(substeps), int(n_steps), int(record_from),
-               out_y1, out_states, out_forces, int(event_depth), int(lanes))
+               out_y1, out_states, out_forces, int(event_depth), int(lanes), a_first, a_every,
+               out_angles)
     res = {"pinion_y": out_y1}
     if states:
         res["states"] = out_states
     if forces:
         res["pair_forces"] = out_forces
+    if angles is not None:
+        res["angles"] = out_angles
     return res
+
+
+def full_state(cm: ContactModel, x0, load_nm) -> np.ndarray:
+    """``x0 [R, 14]`` as given, or ``[R, 12]`` with the drive in equilibrium at ``load_nm``."""
+    from .drive import drive_initial_states
+
+    x = np.atleast_2d(np.asarray(x0, dtype=float))
+    if x.shape[-1] == 12:
+        load = np.broadcast_to(np.asarray(load_nm, dtype=float), (x.shape[0],))
+        x = np.concatenate([x, np.stack([drive_initial_states(cm.drive, ld) for ld in load])], axis=1)
+    if x.shape[-1] != _NS:
+        raise ValueError(f"x0 has {x.shape[-1]} states per run: expected 14 (or 12 mechanical)")
+    return np.ascontiguousarray(x)

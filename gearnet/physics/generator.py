@@ -36,20 +36,24 @@ from .acquisition import (
     add_measurement_noise,
     design_antialias_fir,
     record_acceleration,
+    segment_pulses,
+    tachometer_pulses,
 )
 from .checks import check_number as _num
 from .contact import ContactModel, ContactSettings, contact_tables, iso1328_runout_um
-from .dynamics import GearboxModel, GearboxParams, StiffnessTable
+from .drive import DriveSettings, drive_gains, settling_time_s
+from .dynamics import GearboxModel, GearboxParams, StiffnessTable, quantize_phase
 from .dynamics_fast import FastSolver
 from .faults import FAULT_NAMES, make_fault
 from .geometry import GearPair
 from .stiffness import mesh_stiffness
 
-__all__ = ["GeneratorConfig", "RunSpec", "build_plan", "generate", "simulate_runs",
+__all__ = ["GeneratorConfig", "RunSpec", "RunRecord", "build_plan", "generate", "simulate_runs",
            "snap_speed_rpm", "CHANNEL_NAMES"]
 
 CHANNEL_NAMES = ("pinion_accel_y_m_per_s2",)
-_PHYSICS_EXTRA = ("name", "gear", "stiffness_points_per_rev", "substeps") + ContactSettings.KEYS
+_PHYSICS_EXTRA = (("name", "gear", "stiffness_points_per_rev", "substeps") + ContactSettings.KEYS
+                  + DriveSettings.KEYS)
 
 
 @dataclass(frozen=True)
@@ -80,6 +84,7 @@ class GeneratorConfig:
     substeps: int
     seed: int
     contact: ContactSettings = ContactSettings()
+    drive: DriveSettings = DriveSettings()
 
     @classmethod
     def from_config(cls, data: Mapping, physics: Mapping, seed: Any) -> GeneratorConfig:
@@ -144,11 +149,12 @@ class GeneratorConfig:
                    lo=19, integer=True)
         subs = _num("physics", "substeps", p.get("substeps", 1), lo=1, integer=True)
         contact = ContactSettings.from_mapping(p)
+        drive = DriveSettings.from_mapping(p)
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
             raise ValueError(f"seed = {seed!r}: expected an integer >= 0")
         cfg = cls(tuple(names), tuple(params), spc, seg, run, fs, ovs, speed, load, sj, lj, snr,
                   noise_rms, n_ref, grade, settle, n_jobs, batch, gparams, gear, ppr, subs,
-                  int(seed), contact)
+                  int(seed), contact, drive)
         cfg.check_physics()
         return cfg
 
@@ -191,9 +197,10 @@ class GeneratorConfig:
         return GearboxModel(self.physics, self.pair())
 
     def contact_models(self) -> list[ContactModel]:
-        """One contact model per class (``physics.mesh=contact``)."""
+        """One contact model per class (``physics.mesh=contact``), turned by ``physics.drive``."""
         pair, model = self.pair(), self.model()
-        return [ContactModel(model, contact_tables(f, pair, self.contact)) for f in self.faults()]
+        return [ContactModel(model, contact_tables(f, pair, self.contact), self.drive)
+                for f in self.faults()]
 
     def runout_amplitudes_m(self) -> tuple[float, float]:
         """Largest eccentricity (m) of pinion and gear, F_r / 2 of ISO 1328 at
@@ -218,9 +225,14 @@ class GeneratorConfig:
                 f"fs_hz >= {need:.0f} Hz ({ANALYSER_FACTOR} x f_max, pass band fs/2.56)")
 
     def settle_s(self, tables: list[StiffnessTable] | None = None) -> float:
+        """Discarded start-up time: ``settle_time_constants`` x the slowest decay time of the
+        linearised model at each class's mean k_t (the contact mesh: with its drive)."""
         tables = self.tables() if tables is None else tables
         model = self.model()
-        return max(model.settling_time_s(t.k_mean, self.settle_time_constants) for t in tables)
+        if self.contact.mesh == "linear":
+            return max(model.settling_time_s(t.k_mean, self.settle_time_constants) for t in tables)
+        gains = drive_gains(self.drive, model)
+        return max(settling_time_s(model, t.k_mean, gains, self.settle_time_constants) for t in tables)
 
     def resolved(self) -> dict:
         """The fully resolved settings (for the store's ``config_yaml``)."""
@@ -233,6 +245,7 @@ class GeneratorConfig:
         out["fs_internal_hz"] = self.fs_internal_hz
         out["settle_s"] = self.settle_s()
         out["contact"] = dataclasses.asdict(self.contact)
+        out["drive"] = dataclasses.asdict(self.drive)
         out["runout_amplitudes_m"] = list(self.runout_amplitudes_m())
         return out
 
@@ -326,21 +339,37 @@ def _context(cfg: GeneratorConfig):
     return _WORKER_CACHE[key]
 
 
+@dataclass
+class RunRecord:
+    """One simulated run as the store keeps it: ``signals [n_seg, 1, samples]`` (float32),
+    ``speed_rpm [n_seg]`` (the realised mean pinion speed over each segment, from the simulated
+    angle) and, per segment, the tachometer pulse times (s from the segment's first sample; the
+    pulses inside it and the nearest one on either side) of the pinion (``tacho_s``) and of the
+    gear (``tacho_gear_s``), one mark per revolution at the shaft's angle 0."""
+
+    signals: np.ndarray
+    speed_rpm: np.ndarray
+    tacho_s: list
+    tacho_gear_s: list
+
+
 def simulate_runs(cfg: GeneratorConfig, runs: list[RunSpec],
-                  noise_rms_m_per_s2: float | None = None) -> list[np.ndarray]:
+                  noise_rms_m_per_s2: float | None = None, records: bool = False) -> list:
     """Segments of runs of one class (and, for the linear mesh, one speed): one float32 array
-    [n_seg, 1, samples] each.  ``noise_rms_m_per_s2``: white measurement noise of this absolute
-    level (the dataset's, see :func:`noise_level`); ``None``: ``data.noise_rms_m_per_s2``, or, for
-    the linear mesh with ``data.noise_snr_db``, the old per-run SNR (only where neither is known)."""
+    [n_seg, 1, samples] each, or with ``records=True`` one :class:`RunRecord` each.
+    ``noise_rms_m_per_s2``: white measurement noise of this absolute level (the dataset's, see
+    :func:`noise_level`); ``None``: ``data.noise_rms_m_per_s2``, or, for the linear mesh with
+    ``data.noise_snr_db``, the old per-run SNR (only where neither is known)."""
     tables, solver, settle_s, taps = _context(cfg)
     q = cfg.oversample
     seg = cfg.segment_samples
-    pad = -(-len(taps) // q) * q  # FIR support on each side, whole output samples
-    n_settle = max(pad + q, -(-int(math.ceil(settle_s * cfg.fs_internal_hz)) // q) * q)
+    n_settle, pad = _timing(cfg)
     n_seg = max(r.n_segments for r in runs)
     n_rec = n_seg * seg * q
     n_steps = n_settle + n_rec + pad
     subs = cfg.substeps
+    fs_int = cfg.fs_internal_hz
+    t_out = None  # contact mesh: (u1, u2) at the output-rate grid from step a_first
     # y1 one internal sample beyond each end: the output is the triangle-weighted mean of y1''
     # around each internal sample (anti-aliased, docs/physics.md), from y1 itself
     if cfg.contact.mesh == "linear":
@@ -353,15 +382,21 @@ def simulate_runs(cfg: GeneratorConfig, runs: list[RunSpec],
     else:
         from .contact_fast import simulate_contact_batch
 
+        # one revolution beyond the last segment, so that its tachometer pulse after the end exists
+        rev = int(math.ceil(1.05 * fs_int * 60.0 / min(r.speed_rpm for r in runs)))
+        n_total = n_settle + n_rec + max(pad, rev) + 1
+        a_first = n_settle % q
         out = simulate_contact_batch(solver[runs[0].label], speed_rpm=[r.speed_rpm for r in runs],
                                      load_nm=[r.load_nm for r in runs],
                                      phase_rad=[r.phase_rad for r in runs],
-                                     fs_hz=cfg.fs_internal_hz, n_steps=n_steps + 1,
+                                     fs_hz=fs_int, n_steps=n_total,
                                      record_from=n_settle - pad - 1,
                                      substeps=cfg.contact.contact_substeps,
-                                     ecc=[r.ecc for r in runs])
-        y1 = out["pinion_y"]
-    dec = record_acceleration(y1, cfg.fs_internal_hz, q, taps, pad // q, n_seg * seg)
+                                     ecc=[r.ecc for r in runs],
+                                     angles=(a_first, q, (n_total - 1 - a_first) // q + 1))
+        y1 = out["pinion_y"][:, : n_rec + 2 * pad + 2]
+        t_out = (a_first, out["angles"])
+    dec = record_acceleration(y1, fs_int, q, taps, pad // q, n_seg * seg)
     if noise_rms_m_per_s2 is None:
         noise_rms_m_per_s2 = cfg.noise_rms_m_per_s2
     result = []
@@ -371,8 +406,51 @@ def simulate_runs(cfg: GeneratorConfig, runs: list[RunSpec],
         if sigma is None and cfg.noise_snr_db is not None:  # no dataset level given: per run
             sigma = math.sqrt(float(np.mean(sig**2)) / 10.0 ** (cfg.noise_snr_db / 10.0))
         sig = add_measurement_noise(sig, sigma, run.noise_seed)
-        result.append(sig.reshape(run.n_segments, 1, seg).astype(np.float32))
+        sig = sig.reshape(run.n_segments, 1, seg).astype(np.float32)
+        result.append(_record(cfg, run, sig, n_settle, t_out, i) if records else sig)
     return result
+
+
+def _timing(cfg: GeneratorConfig) -> tuple[int, int]:
+    """``(n_settle, pad)`` in internal steps: segment j of a run starts at step
+    ``n_settle + oversample * segment_samples * j`` (time 0 = the run's static start); ``pad``
+    is the FIR support simulated on each side."""
+    _, _, settle_s, taps = _context(cfg)
+    q = cfg.oversample
+    pad = -(-len(taps) // q) * q  # FIR support on each side, whole output samples
+    return max(pad + q, -(-int(math.ceil(settle_s * cfg.fs_internal_hz)) // q) * q), pad
+
+
+def _record(cfg: GeneratorConfig, run: RunSpec, sig: np.ndarray, n_settle: int, t_out, i: int) -> RunRecord:
+    """The run's realised segment speeds and tachometer pulses (module docstring of RunRecord).
+
+    Contact mesh: from the simulated ``u1, u2`` at the output-rate grid.  Linear mesh: its own
+    angle is the nominal one (it looks k_t up there, and it conserves the rigid-body momentum
+    exactly), ``quantize_phase(phase) + Omega t`` as :class:`FastSolver` runs it."""
+    fs_int, q = cfg.fs_internal_hz, cfg.oversample
+    seg = cfg.segment_samples
+    omega = 2.0 * math.pi * run.speed_rpm / 60.0
+    ratio = GearboxModel(cfg.physics, cfg.pair()).ratio
+    starts = (n_settle + q * seg * np.arange(run.n_segments)) / fs_int  # s from the simulation start
+    dur = seg / cfg.fs_hz
+    if t_out is None:
+        phase = float(quantize_phase(run.phase_rad, run.speed_rpm, fs_int * cfg.substeps))
+        t_end = starts[-1] + dur + 1.05 * 60.0 / run.speed_rpm  # one pulse beyond the last segment
+        t = np.arange(0, int(math.ceil(t_end * fs_int)), q) / fs_int
+        th1 = phase + omega * t
+        th2 = ratio * th1
+        speed = np.full(run.n_segments, float(run.speed_rpm))
+    else:
+        a_first, angles = t_out
+        t = (a_first + q * np.arange(angles.shape[1])) / fs_int
+        th1 = run.phase_rad + omega * t + angles[i, :, 0]
+        th2 = ratio * (run.phase_rad + omega * t) + angles[i, :, 1]
+        j0 = (n_settle - a_first) // q + seg * np.arange(run.n_segments)
+        speed = (th1[j0 + seg] - th1[j0]) / dur * 60.0 / (2.0 * math.pi)
+    dt = q / fs_int
+    pin = segment_pulses(tachometer_pulses(th1, t[0], dt), starts, dur)
+    gear = segment_pulses(tachometer_pulses(th2, t[0], dt), starts, dur)
+    return RunRecord(sig, speed, pin, gear)
 
 
 def _worker_init() -> None:
@@ -390,7 +468,7 @@ def _worker_init() -> None:
 
 def _worker(args):
     cfg, runs, noise = args
-    return simulate_runs(cfg, runs, noise)
+    return simulate_runs(cfg, runs, noise, True)
 
 
 def noise_level(cfg: GeneratorConfig, plan: list[RunSpec]) -> tuple[float | None, float | None]:
@@ -450,6 +528,10 @@ def generate(cfg: GeneratorConfig, out_path: str | os.PathLike, *, overwrite: bo
         "fs_internal_hz": cfg.fs_internal_hz,
         "settle_s": resolved["settle_s"],
         "mesh": cfg.contact.mesh,
+        "drive": cfg.drive.drive if cfg.contact.mesh == "contact" else "torque_balance",
+        "tacho_pulses_per_rev": 1,
+        "tacho_shaft": "pinion",
+        "tacho_gear_pulses_per_rev": 1,
     }
     if noise is not None:
         attrs["noise_rms_m_per_s2"] = float(noise)
@@ -458,7 +540,8 @@ def generate(cfg: GeneratorConfig, out_path: str | os.PathLike, *, overwrite: bo
     total = sum(r.n_segments for r in plan)
     with SignalStoreWriter(out_path, fs_hz=cfg.fs_hz, class_names=cfg.class_names,
                            channel_names=CHANNEL_NAMES, segment_samples=cfg.segment_samples,
-                           attrs=attrs, overwrite=overwrite) as writer, \
+                           attrs=attrs, overwrite=overwrite,
+                           ragged_fields=("tacho_s", "tacho_gear_s")) as writer, \
             tqdm(total=total, unit="seg", desc="simulate", disable=not progress) as bar:
         if cfg.n_jobs > 1 and len(tasks) > 1:
             ctx = multiprocessing.get_context("spawn")
@@ -477,7 +560,7 @@ def generate(cfg: GeneratorConfig, out_path: str | os.PathLike, *, overwrite: bo
             limit = threadpool_limits(1) if threadpool_limits else None
             try:
                 for runs in tasks:
-                    _write(writer, cfg, runs, simulate_runs(cfg, runs, noise), faults, severities)
+                    _write(writer, cfg, runs, simulate_runs(cfg, runs, noise, True), faults, severities)
                     bar.update(sum(r.n_segments for r in runs))
             finally:
                 if limit is not None:
@@ -485,12 +568,13 @@ def generate(cfg: GeneratorConfig, out_path: str | os.PathLike, *, overwrite: bo
     return out_path
 
 
-def _write(writer, cfg, runs, sigs, faults, severities) -> None:
+def _write(writer, cfg, runs, records, faults, severities) -> None:
     seg = cfg.segment_samples
-    for run, sig in zip(runs, sigs, strict=True):
-        n = sig.shape[0]
-        writer.append(sig, label=run.label, fault=faults[run.label].name,
+    for run, rec in zip(runs, records, strict=True):
+        n = rec.signals.shape[0]
+        writer.append(rec.signals, label=run.label, fault=faults[run.label].name,
                       severity=severities[run.label], run_id=run.run_id,
-                      speed_rpm=run.speed_rpm, load_nm=run.load_nm,
+                      speed_rpm=rec.speed_rpm, load_nm=run.load_nm,
                       start_sample=np.arange(n) * seg,
-                      source=f"{cfg.class_names[run.label]}/run{run.run_id:05d}")
+                      source=f"{cfg.class_names[run.label]}/run{run.run_id:05d}",
+                      tacho_s=rec.tacho_s, tacho_gear_s=rec.tacho_gear_s)
