@@ -188,7 +188,7 @@ def test_faults_depart_only_around_faulty_tooth():
 
 @pytest.mark.parametrize(("data", "physics", "match"), [
     ({"classes": {"healthy": {}, "spalled": {}}}, None, "spalled.*healthy, broken, crack"),
-    ({"fs_hz": 12800}, None, "fs_hz = 12800 Hz.*fs_hz >= 2483"),
+    ({"fs_hz": 12800}, None, "oversample = 4 gives an internal rate of 51200 Hz.*oversample >= 8"),
     ({"segment_s": 0.5, "run_s": 0.2}, None, "segment_s = 0.5 s is longer than a run"),
     ({"speed_rpm": -1200.0}, None, "speed_rpm = -1200"),
     ({"load_nm": -1.0}, None, "load_nm = -1"),

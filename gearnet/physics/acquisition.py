@@ -143,7 +143,7 @@ def _floats(name: str, value, shape: tuple[int, ...]) -> tuple:
     if a.shape != shape or not np.all(np.isfinite(a)):
         raise ValueError(f"StructuralPath.{name}: expected finite values of shape {shape}, got "
                          f"{np.shape(value)}")
-    return tuple(map(tuple, a)) if a.ndim == 2 else tuple(float(v) for v in a)
+    return tuple(tuple(float(v) for v in row) for row in a) if a.ndim == 2 else tuple(float(v) for v in a)
 
 
 @dataclass(frozen=True)

@@ -272,10 +272,12 @@ def _rotate_sc(base, ln, rot, out):
 
 @njit(cache=True, fastmath=False, error_model="numpy")
 def _integrate(x0, omega, torque, phase, ecc, rows, P, tp, tg, h, n_sub, n_steps, record_from,
-               out_y1, out_states, out_forces, depth, n_lanes, angle_from, angle_every, out_angles):
+               out_y1, out_states, out_forces, depth, n_lanes, angle_from, angle_every, out_angles,
+               dofs, out_dofs):
     """Integrate every run, ``n_lanes`` runs side by side; a run whose contact status changes
     across a step redoes that step alone by halving (``depth`` levels at most).  ``out_angles``
-    [R, m, 2]: ``u1, u2`` at steps ``angle_from + i angle_every``."""
+    [R, m, 2]: ``u1, u2`` at steps ``angle_from + i angle_every``; ``out_dofs [R, n, S]``: the
+    states ``dofs [S]`` at every recorded step."""
     n_runs = x0.shape[0]
     z1 = rows.shape[0]
     nj = int(P[_NJ])
@@ -302,6 +304,7 @@ def _integrate(x0, omega, torque, phase, ecc, rows, P, tp, tg, h, n_sub, n_steps
     st_h = np.empty(depth + 1)
     st_l = np.empty(depth + 1, dtype=np.int64)
     want_states = out_states.shape[1] > 0
+    n_dofs = dofs.shape[0] if out_dofs.shape[1] > 0 else 0
     want_forces = out_forces.shape[1] > 0
     n_angles = out_angles.shape[1]
     H = h / n_sub
@@ -334,6 +337,8 @@ def _integrate(x0, omega, torque, phase, ecc, rows, P, tp, tg, h, n_sub, n_steps
                 o = n - record_from
                 for ln in range(nl):
                     out_y1[r0 + ln, o] = X[0, ln]
+                    for a in range(n_dofs):
+                        out_dofs[r0 + ln, o, a] = X[dofs[a], ln]
                     if want_states:
                         for a in range(_NS):
                             out_states[r0 + ln, o, a] = X[a, ln]
@@ -432,7 +437,8 @@ def simulate_contact_batch(cm: ContactModel, *, speed_rpm, load_nm, phase_rad, f
                            n_steps: int, record_from: int = 0, substeps: int = 1, ecc=None,
                            x0: np.ndarray | None = None, states: bool = False,
                            forces: bool = False, event_depth: int = 8, lanes: int = 8,
-                           angles: tuple[int, int, int] | None = None) -> dict[str, np.ndarray]:
+                           angles: tuple[int, int, int] | None = None,
+                           dofs: tuple[int, ...] = ()) -> dict[str, np.ndarray]:
     """Simulate R runs of one class for ``n_steps`` samples at ``fs_hz`` (Dormand-Prince,
     ``substeps`` steps per sample); each run from its own static state unless ``x0 [R, 14]`` is
     given (``[R, 12]``: mechanical states, the drive starting in equilibrium at ``load_nm``).
@@ -442,7 +448,9 @@ def simulate_contact_batch(cm: ContactModel, *, speed_rpm, load_nm, phase_rad, f
     ``n = n_steps - record_from``) and on request ``"states"`` [R, n, 14], ``"pair_forces"``
     [R, n, z1] (N, per pinion tooth) and, with ``angles = (first, every, count)``,
     ``"angles"`` [R, count, 2]: ``u1, u2`` (rad, from the nominal rotation) at steps
-    ``first + i every`` (the tachometer and the realised speed).
+    ``first + i every`` (the tachometer and the realised speed); with ``dofs`` (state indices),
+    ``"dofs"`` [R, n, len(dofs)]: those states at every recorded step (e.g. ``(0, 1, 6, 7)``,
+    the bearing deflections and their rates, which give the forces on the housing).
     ``event_depth``: halvings of a step across which the contact status changes (0: none);
     ``lanes``: runs integrated side by side (the result does not depend on it).
     """
@@ -478,12 +486,16 @@ def simulate_contact_batch(cm: ContactModel, *, speed_rpm, load_nm, phase_rad, f
     out_states = np.empty((n_runs, n_out if states else 0, _NS))
     out_forces = np.empty((n_runs, n_out if forces else 0, tb.z1))
     out_angles = np.full((n_runs, a_count, 2), np.nan)
+    dof_idx = np.asarray(dofs, dtype=np.int64).reshape(-1)
+    if dof_idx.size and (dof_idx.min() < 0 or dof_idx.max() >= _NS):
+        raise ValueError(f"dofs = {dofs!r}: expected state indices in 0..{_NS - 1}")
+    out_dofs = np.empty((n_runs, n_out if dof_idx.size else 0, max(dof_idx.size, 1)))
     omega = 2 * np.pi * speed / 60.0
     tp, tg = _kernel_tables(tb)
     _integrate(x0, omega, load, phase, ecc, np.ascontiguousarray(tb.row_of_tooth, dtype=np.int64),
                _params(cm), tp, tg, 1.0 / fs_hz, int(substeps), int(n_steps), int(record_from),
                out_y1, out_states, out_forces, int(event_depth), int(lanes), a_first, a_every,
-               out_angles)
+               out_angles, dof_idx if dof_idx.size else np.zeros(1, np.int64), out_dofs)
     res = {"pinion_y": out_y1}
     if states:
         res["states"] = out_states
@@ -491,6 +503,8 @@ def simulate_contact_batch(cm: ContactModel, *, speed_rpm, load_nm, phase_rad, f
         res["pair_forces"] = out_forces
     if angles is not None:
         res["angles"] = out_angles
+    if dof_idx.size:
+        res["dofs"] = out_dofs
     return res
 
 

@@ -188,7 +188,8 @@ class FastSolver:
         """Linear read-outs of the augmented state: output ``= (R0 + k_t R1) x`` at unit torque.
 
         ``accel`` = ``y1''`` (needs the point stiffness k_t), ``deflection`` = mesh deflection,
-        ``pinion_y`` = ``y1``, ``states`` = the 12 states.  Returns ``R0, R1 [n_rows, 13]`` and
+        ``pinion_y`` = ``y1``, ``states`` = the 12 states, ``bearing_states`` = ``y1, y2, y1',
+        y2'``.  Returns ``R0, R1 [n_rows, 13]`` and
         the row slice of each output.
         """
         p = self.model.params
@@ -220,9 +221,12 @@ class FastSolver:
             elif name == "states":
                 r0.extend(np.eye(n)[:N_STATE])
                 r1.extend(np.zeros((N_STATE, n)))
+            elif name == "bearing_states":  # y1, y2, y1', y2': the bearings' forces on the housing
+                r0.extend(np.eye(n)[[0, 1, N_DOF, N_DOF + 1]])
+                r1.extend(np.zeros((4, n)))
             else:
                 raise ValueError(f"unknown output {name!r}: expected accel, deflection, "
-                                 f"pinion_y or states")
+                                 f"pinion_y, states or bearing_states")
             where[name] = slice(lo, len(r0))
         return np.array(r0), np.array(r1), where
 
@@ -285,7 +289,7 @@ class FastSolver:
         res = {}
         for name in outputs:
             v = vals[:, :, where[name]]
-            res[name] = (v if name == "states" else v[:, :, 0]).astype(dtype, copy=False)
+            res[name] = (v if name in ("states", "bearing_states") else v[:, :, 0]).astype(dtype, copy=False)
         return res
 
     def _lockstep(self, table, omega, dtheta, start, x0, n_steps, record_from, r0, r1, g_end,

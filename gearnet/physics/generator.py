@@ -32,9 +32,10 @@ from typing import Any
 import numpy as np
 
 from .acquisition import (
-    ANALYSER_FACTOR,
+    MIN_INTERNAL_RATE_HZ,
     add_measurement_noise,
     design_antialias_fir,
+    internal_factor,
     record_acceleration,
     segment_pulses,
     tachometer_pulses,
@@ -45,15 +46,31 @@ from .drive import DriveSettings, drive_gains, settling_time_s
 from .dynamics import GearboxModel, GearboxParams, StiffnessTable, quantize_phase
 from .dynamics_fast import FastSolver
 from .faults import FAULT_NAMES, make_fault
-from .geometry import GearPair
+from .geometry import STEEL_DENSITY_KG_PER_M3, GearPair
+from .sensors import (
+    BEARING_DOFS,
+    SensorLevels,
+    SensorSettings,
+    bearing_forces,
+    reference_levels,
+    sensor_signals,
+)
 from .stiffness import mesh_stiffness
 
 __all__ = ["GeneratorConfig", "RunSpec", "RunRecord", "build_plan", "generate", "simulate_runs",
            "snap_speed_rpm", "CHANNEL_NAMES"]
 
 CHANNEL_NAMES = ("pinion_accel_y_m_per_s2",)
-_PHYSICS_EXTRA = (("name", "gear", "stiffness_points_per_rev", "substeps") + ContactSettings.KEYS
-                  + DriveSettings.KEYS)
+_PHYSICS_EXTRA = (("name", "gear", "stiffness_points_per_rev", "substeps", "density_kg_per_m3")
+                  + ContactSettings.KEYS + DriveSettings.KEYS)
+#: pinion and gear masses and inertias that ``null`` derives from the geometry (solid steel discs)
+_DERIVED = {"mass_pinion_kg": ("pinion", "disc_mass_kg"), "mass_gear_kg": ("gear", "disc_mass_kg"),
+            "inertia_pinion_kg_m2": ("pinion", "disc_inertia_kg_m2"),
+            "inertia_gear_kg_m2": ("gear", "disc_inertia_kg_m2")}
+#: the internal rate must hold this many samples per period of the model's highest natural
+#: frequency (the default 102.4 kHz holds 10.6 of the 9.7 kHz mode, where the fast path's
+#: accuracy is measured)
+SAMPLES_PER_MODE = 10.0
 
 
 @dataclass(frozen=True)
@@ -85,6 +102,7 @@ class GeneratorConfig:
     seed: int
     contact: ContactSettings = ContactSettings()
     drive: DriveSettings = DriveSettings()
+    sensors: SensorSettings | None = None
 
     @classmethod
     def from_config(cls, data: Mapping, physics: Mapping, seed: Any) -> GeneratorConfig:
@@ -108,7 +126,12 @@ class GeneratorConfig:
             raise ValueError(f"data.segment_s = {seg:g} s is longer than a run (data.run_s = "
                              f"{run:g} s): expected segment_s <= run_s")
         fs = _num("data", "fs_hz", d.get("fs_hz"), lo=0, lo_open=True)
-        ovs = _num("data", "oversample", d.get("oversample"), lo=1, integer=True)
+        # oversample null: the smallest whole factor that gives an internal rate >= 102.4 kHz and
+        # >= SAMPLES_PER_MODE x the model's highest natural frequency (set below), so that any
+        # output rate works (data.fs_hz is then only the analyser's rate)
+        auto_ovs = d.get("oversample") is None
+        ovs = internal_factor(fs) if auto_ovs else _num("data", "oversample", d.get("oversample"),
+                                                         lo=1, integer=True)
         speed = _num("data", "speed_rpm", d.get("speed_rpm"), lo=0, lo_open=True)
         load = _num("data", "load_nm", d.get("load_nm"), lo=0, lo_open=True)
         sj = _num("data", "speed_jitter", d.get("speed_jitter", 0.0), lo=0, hi=1, hi_open=True)
@@ -143,8 +166,9 @@ class GeneratorConfig:
         if unknown:
             raise ValueError(f"physics: unknown parameter(s) {unknown}: expected "
                              f"{sorted(known)}")
-        gparams = GearboxParams(**{k: v for k, v in p.items() if k not in _PHYSICS_EXTRA})
         gear = dict(p.get("gear") or {})
+        p = _derive_masses(p, gear)
+        gparams = GearboxParams(**{k: v for k, v in p.items() if k not in _PHYSICS_EXTRA})
         ppr = _num("physics", "stiffness_points_per_rev", p.get("stiffness_points_per_rev", 7600),
                    lo=19, integer=True)
         subs = _num("physics", "substeps", p.get("substeps", 1), lo=1, integer=True)
@@ -152,9 +176,13 @@ class GeneratorConfig:
         drive = DriveSettings.from_mapping(p)
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
             raise ValueError(f"seed = {seed!r}: expected an integer >= 0")
+        sensors = SensorSettings.from_mapping(d.get("sensors"))
         cfg = cls(tuple(names), tuple(params), spc, seg, run, fs, ovs, speed, load, sj, lj, snr,
                   noise_rms, n_ref, grade, settle, n_jobs, batch, gparams, gear, ppr, subs,
-                  int(seed), contact, drive)
+                  int(seed), contact, drive, sensors)
+        if auto_ovs:
+            need = max(MIN_INTERNAL_RATE_HZ, SAMPLES_PER_MODE * cfg.highest_mode_hz())
+            cfg = dataclasses.replace(cfg, oversample=internal_factor(fs, need))
         cfg.check_physics()
         return cfg
 
@@ -170,6 +198,15 @@ class GeneratorConfig:
     @property
     def fs_internal_hz(self) -> float:
         return self.fs_hz * self.oversample
+
+    @property
+    def channel_names(self) -> tuple[str, ...]:
+        """The store's channels: the pinion acceleration, or ``data.sensors``' channels."""
+        return CHANNEL_NAMES if self.sensors is None else self.sensors.channel_names
+
+    def installation(self):
+        """The housing path of this dataset's installation (``data.sensors``), or None."""
+        return None if self.sensors is None else self.sensors.installation(self.seed)
 
     def pair(self) -> GearPair:
         try:
@@ -211,22 +248,51 @@ class GeneratorConfig:
         return tuple(0.5e-6 * iso1328_runout_um(pair.module_m, 2 * r, self.runout_iso_grade)
                      for r in (pair.pitch_radius_pinion_m, pair.pitch_radius_gear_m))
 
+    def highest_mode_hz(self) -> float:
+        """The model's highest undamped natural frequency, linearised at the largest class-mean
+        mesh stiffness (Hz)."""
+        k_mean = max(t.k_mean for t in self.tables())
+        return float(self.model().natural_frequencies_hz(k_mean)[-1])
+
     def check_physics(self) -> None:
-        """Refuse an output rate that cannot resolve the model's highest natural frequency."""
-        tables = self.tables()
-        model = self.model()
-        k_mean = max(t.k_mean for t in tables)
-        f_max = float(model.natural_frequencies_hz(k_mean)[-1])
-        need = ANALYSER_FACTOR * f_max
-        if self.fs_hz < need:
+        """Refuse an internal rate that cannot resolve the model's highest natural frequency
+        (:data:`SAMPLES_PER_MODE` samples per period).  The output rate itself may be any: it is
+        the analyser's, whose anti-alias filter keeps ``fs / 2.56`` of whatever the dynamics and
+        the transmission path produce."""
+        k_mean = max(t.k_mean for t in self.tables())
+        f_max = self.highest_mode_hz()
+        need = SAMPLES_PER_MODE * f_max
+        if self.fs_internal_hz < need:
+            q_need = int(math.ceil(need / self.fs_hz))
             raise ValueError(
-                f"data.fs_hz = {self.fs_hz:g} Hz cannot resolve the model's highest natural "
+                f"data.oversample = {self.oversample} gives an internal rate of "
+                f"{self.fs_internal_hz:g} Hz, which cannot resolve the model's highest natural "
                 f"frequency {f_max:.1f} Hz (linearised at mean k_t = {k_mean:.4g} N/m): expected "
-                f"fs_hz >= {need:.0f} Hz ({ANALYSER_FACTOR} x f_max, pass band fs/2.56)")
+                f"oversample >= {q_need} (internal rate >= {need:.0f} Hz = {SAMPLES_PER_MODE:g} x "
+                f"f_max), or data.oversample: null (chosen from data.fs_hz)")
+        if self.sensors is not None:
+            path = self.installation()
+            top = max(path.freq_hz + path.sensor_freq_hz)
+            if top >= 0.5 * self.fs_internal_hz:
+                raise ValueError(f"data.sensors: a mode or sensor resonance at {top:g} Hz lies above "
+                                 f"the internal Nyquist frequency {0.5 * self.fs_internal_hz:g} Hz: "
+                                 f"expected frequencies below it (raise data.oversample)")
+            bg = self.sensors.background
+            if (bg.lines or bg.broadband_rms) and self.sensors.relative and "healthy" not in self.class_names:
+                raise ValueError("data.sensors.background.relative: true needs a healthy class in "
+                                 "data.classes (the levels are multiples of the healthy gear "
+                                 "signal's RMS at each sensor)")
 
     def settle_s(self, tables: list[StiffnessTable] | None = None) -> float:
         """Discarded start-up time: ``settle_time_constants`` x the slowest decay time of the
-        linearised model at each class's mean k_t (the contact mesh: with its drive)."""
+        linearised model at each class's mean k_t (the contact mesh: with its drive), and of the
+        housing path's modes and sensors where there are (``data.sensors``)."""
+        mech = self._settle_mechanics_s(tables)
+        if self.sensors is None:
+            return mech
+        return max(mech, self.sensors.settle_s(self.seed, self.settle_time_constants))
+
+    def _settle_mechanics_s(self, tables: list[StiffnessTable] | None = None) -> float:
         tables = self.tables() if tables is None else tables
         model = self.model()
         if self.contact.mesh == "linear":
@@ -247,6 +313,8 @@ class GeneratorConfig:
         out["contact"] = dataclasses.asdict(self.contact)
         out["drive"] = dataclasses.asdict(self.drive)
         out["runout_amplitudes_m"] = list(self.runout_amplitudes_m())
+        out["sensors"] = None if self.sensors is None else self.sensors.to_dict(self.seed)
+        out["oversample"] = self.oversample
         return out
 
 
@@ -263,6 +331,26 @@ class RunSpec:
     noise_seed: int
     n_segments: int
     ecc: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+
+
+def _derive_masses(physics: dict, gear: dict) -> dict:
+    """``physics`` with every ``null`` pinion/gear mass and inertia derived from the gear
+    geometry: solid discs of the pitch radius and face width, density ``physics.density_kg_per_m3``
+    (default steel, 7850 kg/m^3; :meth:`GearPair.disc_mass_kg`)."""
+    missing = [k for k in _DERIVED if k in physics and physics[k] is None]
+    if not missing:
+        return physics
+    rho = _num("physics", "density_kg_per_m3", physics.get("density_kg_per_m3", STEEL_DENSITY_KG_PER_M3),
+               lo=0, lo_open=True)
+    try:
+        pair = GearPair(**gear)
+    except TypeError as exc:
+        raise ValueError(f"physics.gear = {gear!r}: {exc}") from None
+    out = dict(physics)
+    for k in missing:
+        which, method = _DERIVED[k]
+        out[k] = getattr(pair, method)(which, rho)
+    return out
 
 
 def snap_speed_rpm(speed_rpm: float, fs_solver_hz: float) -> float:
@@ -324,7 +412,7 @@ def _context(cfg: GeneratorConfig):
     key = (cfg.physics, tuple(sorted(cfg.gear.items())), cfg.class_names,
            tuple(json.dumps(p, sort_keys=True) for p in cfg.class_params),
            cfg.stiffness_points_per_rev, cfg.fs_internal_hz, cfg.substeps,
-           cfg.settle_time_constants, cfg.contact)
+           cfg.settle_time_constants, cfg.contact, cfg.drive, cfg.sensors, cfg.oversample)
     if key not in _WORKER_CACHE:
         tables = cfg.tables()
         if cfg.contact.mesh == "linear":
@@ -359,7 +447,12 @@ def simulate_runs(cfg: GeneratorConfig, runs: list[RunSpec],
     [n_seg, 1, samples] each, or with ``records=True`` one :class:`RunRecord` each.
     ``noise_rms_m_per_s2``: white measurement noise of this absolute level (the dataset's, see
     :func:`noise_level`); ``None``: ``data.noise_rms_m_per_s2``, or, for the linear mesh with
-    ``data.noise_snr_db``, the old per-run SNR (only where neither is known)."""
+    ``data.noise_snr_db``, the old per-run SNR (only where neither is known).  With
+    ``data.sensors`` (:func:`_simulate_sensor_runs`) it is the dataset's :class:`SensorLevels`
+    (None: the gear signal alone, no background and no noise) and the arrays are
+    [n_seg, channels, samples]."""
+    if cfg.sensors is not None:
+        return _simulate_sensor_runs(cfg, runs, noise_rms_m_per_s2, records)
     tables, solver, settle_s, taps = _context(cfg)
     q = cfg.oversample
     seg = cfg.segment_samples
@@ -409,6 +502,94 @@ def simulate_runs(cfg: GeneratorConfig, runs: list[RunSpec],
         sig = sig.reshape(run.n_segments, 1, seg).astype(np.float32)
         result.append(_record(cfg, run, sig, n_settle, t_out, i) if records else sig)
     return result
+
+
+#: runs simulated together when the housing path needs their states at every internal sample
+#: (bounds the memory of a task: 16 runs x 1.5 s x 103 kHz x 4 states = 80 MB)
+SENSOR_CHUNK_RUNS = 16
+
+
+def _simulate_sensor_runs(cfg: GeneratorConfig, runs: list[RunSpec], levels: SensorLevels | None,
+                          records: bool) -> list:
+    """:func:`simulate_runs` with ``data.sensors``: the pinion channel (if kept) as without
+    sensors, and every housing channel from the bearings' forces on the housing through the
+    installation's path (remounted per run), the background and the measurement noise per
+    channel (``levels``; None: none of them).  Every run is simulated from its static start, so
+    the path settles with the mechanics (:meth:`GeneratorConfig.settle_s`)."""
+    tables, solver, _, taps = _context(cfg)
+    st = cfg.sensors
+    path = cfg.installation()
+    taps_plain = _plain_taps(cfg.oversample)
+    q, seg, fs_int = cfg.oversample, cfg.segment_samples, cfg.fs_internal_hz
+    n_settle, pad = _timing(cfg)
+    n_seg = max(r.n_segments for r in runs)
+    n_out = n_seg * seg
+    n_rec = n_out * q
+    p = cfg.physics
+    result = []
+    for c0 in range(0, len(runs), SENSOR_CHUNK_RUNS):
+        chunk = runs[c0:c0 + SENSOR_CHUNK_RUNS]
+        t_out = None
+        if cfg.contact.mesh == "linear":
+            n_steps = n_settle + n_rec + pad + 1
+            sim = solver.simulate(tables[chunk[0].label], speed_rpm=chunk[0].speed_rpm,
+                                  load_nm=[r.load_nm for r in chunk],
+                                  phase_rad=[r.phase_rad for r in chunk],
+                                  n_steps=n_steps * cfg.substeps, record_from=0,
+                                  outputs=("pinion_y", "bearing_states"))
+            y1_all = sim["pinion_y"][:, ::cfg.substeps]
+            dofs = sim["bearing_states"][:, ::cfg.substeps]
+        else:
+            from .contact_fast import simulate_contact_batch
+
+            rev = int(math.ceil(1.05 * fs_int * 60.0 / min(r.speed_rpm for r in chunk)))
+            n_total = n_settle + n_rec + max(pad, rev) + 1
+            sim = simulate_contact_batch(solver[chunk[0].label], speed_rpm=[r.speed_rpm for r in chunk],
+                                         load_nm=[r.load_nm for r in chunk],
+                                         phase_rad=[r.phase_rad for r in chunk],
+                                         fs_hz=fs_int, n_steps=n_total, record_from=0,
+                                         substeps=cfg.contact.contact_substeps,
+                                         ecc=[r.ecc for r in chunk],
+                                         angles=(0, q, (n_total - 1) // q + 1), dofs=BEARING_DOFS)
+            y1_all, dofs = sim["pinion_y"], sim["dofs"]
+            t_out = (0, sim["angles"])
+        y1 = y1_all[:, n_settle - pad - 1: n_settle + n_rec + pad + 1]
+        pinion = record_acceleration(y1, fs_int, q, taps, pad // q, n_out)
+        forces = bearing_forces(dofs, p.bearing_stiffness_n_per_m, p.bearing_damping_n_s_per_m)
+        for i, run in enumerate(chunk):
+            rng = np.random.default_rng(np.random.SeedSequence([run.noise_seed, 0x5E4503]))
+            theta = _shaft_angles(cfg, run, t_out, i, n_settle, n_out)
+            housing = sensor_signals(st, levels, path, forces[i], fs_int, q, taps_plain, n_settle,
+                                     n_out, theta, rng, background=levels is not None)
+            sig = np.concatenate([pinion[i:i + 1], housing]) if st.keep_pinion else housing
+            sig = sig[:, : run.n_segments * seg]
+            if levels is not None and any(levels.noise_rms):
+                noise = np.random.default_rng(run.noise_seed).standard_normal(sig.shape)
+                sig = sig + noise * np.asarray(levels.noise_rms)[:, None]
+            sig = sig.reshape(sig.shape[0], run.n_segments, seg).transpose(1, 0, 2)
+            sig = np.ascontiguousarray(sig, dtype=np.float32)
+            result.append(_record(cfg, run, sig, n_settle, t_out, i) if records else sig)
+    return result
+
+
+def _plain_taps(factor: int) -> np.ndarray:
+    return design_antialias_fir(factor)
+
+
+def _shaft_angles(cfg: GeneratorConfig, run: RunSpec, t_out, i: int, n_settle: int,
+                  n_out: int) -> dict[str, np.ndarray]:
+    """Pinion and gear angles (rad) at the run's output samples ``j`` (internal step
+    ``n_settle + q j``): the simulated ones (contact mesh), or the nominal rotation."""
+    q, fs_int = cfg.oversample, cfg.fs_internal_hz
+    omega = 2.0 * math.pi * run.speed_rpm / 60.0
+    ratio = cfg.model().ratio
+    t = (n_settle + q * np.arange(n_out)) / fs_int
+    if t_out is None:  # the linear mesh's own (nominal) angle, as FastSolver runs it
+        nominal = float(quantize_phase(run.phase_rad, run.speed_rpm, fs_int * cfg.substeps)) + omega * t
+        return {"pinion": nominal, "gear": ratio * nominal}
+    nominal = run.phase_rad + omega * t
+    u = t_out[1][i, n_settle // q: n_settle // q + n_out]
+    return {"pinion": nominal + u[:, 0], "gear": ratio * nominal + u[:, 1]}
 
 
 def _timing(cfg: GeneratorConfig) -> tuple[int, int]:
@@ -476,7 +657,8 @@ def noise_level(cfg: GeneratorConfig, plan: list[RunSpec]) -> tuple[float | None
 
     ``data.noise_rms_m_per_s2`` if given; else, with ``data.noise_snr_db``, the RMS of the
     first ``data.noise_reference_runs`` healthy runs of the plan (simulated noise-free) over
-    ``10^(snr/20)``; the same level for every class.  ``(None, None)`` without noise."""
+    ``10^(snr/20)``; the same level for every class.  ``(None, None)`` without noise.
+    With ``data.sensors`` see :func:`sensor_levels` (per channel)."""
     if cfg.noise_rms_m_per_s2 is not None:
         return cfg.noise_rms_m_per_s2, None
     if cfg.noise_snr_db is None:
@@ -486,6 +668,39 @@ def noise_level(cfg: GeneratorConfig, plan: list[RunSpec]) -> tuple[float | None
     sigs = simulate_runs(cfg, ref, 0.0)
     rms = math.sqrt(float(np.mean(np.concatenate([s.ravel() for s in sigs]).astype(float) ** 2)))
     return rms / 10.0 ** (cfg.noise_snr_db / 20.0), rms
+
+
+def sensor_levels(cfg: GeneratorConfig, plan: list[RunSpec]) -> tuple[SensorLevels, np.ndarray | None]:
+    """``data.sensors``' absolute levels and the healthy reference RMS per channel (m/s^2,
+    before ``data.sensors.gain``; None where no reference was needed).
+
+    The reference is the gear signal alone (no background, no noise) of the first
+    ``data.noise_reference_runs`` healthy runs; relative background levels multiply it at each
+    sensor, and ``data.noise_snr_db`` sets each channel's noise from it (the pinion channel's as
+    without sensors).  ``data.noise_rms_m_per_s2`` is one level for every channel."""
+    st = cfg.sensors
+    n_ch = len(st.channel_names)
+    needs_ref = (cfg.noise_snr_db is not None and cfg.noise_rms_m_per_s2 is None) or (
+        st.relative and (st.background.lines or st.background.broadband_rms))
+    ref = None
+    if needs_ref:
+        label = cfg.class_names.index("healthy")
+        runs = [r for r in plan if r.label == label][: cfg.noise_reference_runs]
+        sigs = simulate_runs(cfg, runs, None)
+        x = np.concatenate([s.transpose(1, 0, 2).reshape(n_ch, -1) for s in sigs], axis=1)
+        gain = np.concatenate([[1.0] if st.keep_pinion else [], np.asarray(st.gain)])
+        ref = np.sqrt(np.mean(x.astype(float) ** 2, axis=1)) / gain
+    if cfg.noise_rms_m_per_s2 is not None:
+        noise = (cfg.noise_rms_m_per_s2,) * n_ch
+    elif cfg.noise_snr_db is not None:
+        noise = tuple(float(v) for v in ref / 10.0 ** (cfg.noise_snr_db / 20.0))
+    else:
+        noise = (0.0,) * n_ch
+    housing_ref = None if ref is None else ref[1:] if st.keep_pinion else ref
+    bb, lines = reference_levels(st, housing_ref if housing_ref is not None else np.ones(len(st.names)))
+    # the noise applies to the recorded signal, which carries the sensors' gain
+    gain_all = np.concatenate([[1.0] if st.keep_pinion else [], np.asarray(st.gain)])
+    return SensorLevels(tuple(float(v) for v in np.asarray(noise) * gain_all), bb, lines), ref
 
 
 def generate_from_config(cfg, out_path: str | os.PathLike, *, overwrite: bool = False,
@@ -519,7 +734,11 @@ def generate(cfg: GeneratorConfig, out_path: str | os.PathLike, *, overwrite: bo
     faults = cfg.faults()
     severities = [json.dumps(f.severity(), sort_keys=True) for f in faults]
     resolved = cfg.resolved()
-    noise, noise_ref = noise_level(cfg, plan)
+    if cfg.sensors is None:
+        noise, noise_ref = noise_level(cfg, plan)
+    else:  # per channel: SensorLevels travels to the workers as the "noise" of a task
+        noise, sensor_ref = sensor_levels(cfg, plan)
+        noise_ref = None
     attrs = {
         "seed": cfg.seed,
         "kind": "simulated",
@@ -533,13 +752,18 @@ def generate(cfg: GeneratorConfig, out_path: str | os.PathLike, *, overwrite: bo
         "tacho_shaft": "pinion",
         "tacho_gear_pulses_per_rev": 1,
     }
-    if noise is not None:
+    if cfg.sensors is not None:
+        attrs["sensor_levels_yaml"] = yaml.safe_dump(noise.to_dict(), sort_keys=False)
+        attrs["units"] = cfg.sensors.units
+        if sensor_ref is not None:
+            attrs["sensor_reference_rms_m_per_s2"] = [float(v) for v in sensor_ref]
+    elif noise is not None:
         attrs["noise_rms_m_per_s2"] = float(noise)
     if noise_ref is not None:
         attrs["noise_reference_rms_m_per_s2"] = float(noise_ref)
     total = sum(r.n_segments for r in plan)
     with SignalStoreWriter(out_path, fs_hz=cfg.fs_hz, class_names=cfg.class_names,
-                           channel_names=CHANNEL_NAMES, segment_samples=cfg.segment_samples,
+                           channel_names=cfg.channel_names, segment_samples=cfg.segment_samples,
                            attrs=attrs, overwrite=overwrite,
                            ragged_fields=("tacho_s", "tacho_gear_s")) as writer, \
             tqdm(total=total, unit="seg", desc="simulate", disable=not progress) as bar:

@@ -35,7 +35,11 @@ __all__ = [
     "contact_height",
     "contact_half_thickness",
     "alpha_at_height",
+    "STEEL_DENSITY_KG_PER_M3",
 ]
+
+#: Density of steel (kg/m^3): the solid-disc masses and inertias of :meth:`GearPair.disc_mass_kg`.
+STEEL_DENSITY_KG_PER_M3 = 7850.0
 
 
 def involute(angle_rad: float) -> float:
@@ -214,6 +218,19 @@ class GearPair:
     def tip_half_thickness_m(self, which: str) -> float:
         a2 = self.half_base_angle_rad(which)
         return float(contact_half_thickness(self.tip_roll_rad(which) - a2, a2, self.base_radius_m(which)))
+
+    def disc_mass_kg(self, which: str, density_kg_per_m3: float = STEEL_DENSITY_KG_PER_M3) -> float:
+        """Mass of the gear taken as a solid steel disc of its pitch radius and the face width,
+        ``rho pi r^2 b`` (the teeth above the pitch circle about fill the spaces below it); the
+        19/48 pair gives 0.365 / 2.33 kg against the paper's 0.96 / 2.88 kg, which carry shafts
+        and hubs as well (docs/physics.md, "Any gear pair, speed and rate")."""
+        r = self._pick(which, self.pitch_radius_pinion_m, self.pitch_radius_gear_m)
+        return float(density_kg_per_m3 * math.pi * r * r * self.face_width_m)
+
+    def disc_inertia_kg_m2(self, which: str, density_kg_per_m3: float = STEEL_DENSITY_KG_PER_M3) -> float:
+        """Polar moment of inertia of the same solid disc, ``m r^2 / 2``."""
+        r = self._pick(which, self.pitch_radius_pinion_m, self.pitch_radius_gear_m)
+        return 0.5 * self.disc_mass_kg(which, density_kg_per_m3) * r * r
 
     def tooth_height_m(self, which: str) -> float:
         """Height of the tip corner above the base-circle line (5.151 mm for the default pinion)."""
