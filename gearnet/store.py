@@ -7,6 +7,8 @@ Layout (see ``docs/store.md``)::
     /fault         str     [N]   fault name (e.g. "healthy", "broken")
     /severity      str     [N]   JSON object of the fault's severity parameters (SI units)
     /run_id        int64   [N]   realisation (simulated run or recording block); splits group on it
+    /unit_id       int64   [N]   physical gear set (simulated: one pinion + gear with its own
+                                 manufacturing deviations, used over several runs); -1 unknown
     /speed_rpm     float64 [N]
     /load_nm       float64 [N]
     /load_pct      float64 [N]   load in percent of a rig's range (recordings), NaN where unknown
@@ -53,6 +55,7 @@ META_FIELDS: dict[str, Any] = {
     "fault": _STR,
     "severity": _STR,
     "run_id": np.int64,
+    "unit_id": np.int64,
     "speed_rpm": np.float64,
     "load_nm": np.float64,
     "load_pct": np.float64,
@@ -173,6 +176,7 @@ class SignalStoreWriter:
         fault: str | Sequence[str],
         severity: dict | str | Sequence[str] = "{}",
         run_id: int | np.ndarray,
+        unit_id: int | np.ndarray = -1,
         speed_rpm: float | np.ndarray = float("nan"),
         load_nm: float | np.ndarray = float("nan"),
         load_pct: float | np.ndarray = float("nan"),
@@ -198,6 +202,7 @@ class SignalStoreWriter:
             "fault": fault,
             "severity": severity,
             "run_id": run_id,
+            "unit_id": unit_id,
             "speed_rpm": speed_rpm,
             "load_nm": load_nm,
             "load_pct": load_pct,

@@ -84,3 +84,69 @@ def test_task_labels():
         task_labels("detection", ["good", "bad"], y[:2], healthy_class="healthy")
     with pytest.raises(ValueError, match="expects"):
         task_labels("diagnosis", names, y, expected_classes=["healthy", "broken"])
+
+
+def _units_design(n_classes=3, units_per_class=4, runs_per_unit=3, per_run=5):
+    """Classes x units x runs x segments, unit and run ids unique over the whole store."""
+    n_runs = n_classes * units_per_class * runs_per_unit
+    labels = np.repeat(np.arange(n_classes), units_per_class * runs_per_unit * per_run)
+    groups = np.repeat(np.arange(n_runs), per_run)
+    units = np.repeat(np.arange(n_classes * units_per_class), runs_per_unit * per_run)
+    return labels, groups, units
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_unit_protocol_never_puts_a_unit_on_both_sides(seed):
+    labels, groups, units = _units_design()
+    s = make_split("unit", labels, groups, units=units, test_fraction=0.2, seed=seed)
+    assert s.protocol == "unit"
+    assert np.intersect1d(units[s.train], units[s.test]).size == 0
+    assert np.union1d(s.train, s.test).size == labels.size
+    for c in range(3):  # 4 units of 15 segments: one unit (25 %) is nearest to 20 %
+        test_units = np.unique(units[s.test][labels[s.test] == c])
+        assert test_units.size == 1
+    # the stratified-by-run protocol on the same data does mix units (what unit protocol avoids)
+    r = make_split("stratified", labels, groups, test_fraction=0.2, seed=seed)
+    assert np.intersect1d(units[r.train], units[r.test]).size > 0
+
+
+def test_unit_protocol_needs_two_units_per_class():
+    labels, groups, units = _units_design(units_per_class=1)
+    with pytest.raises(ValueError, match=r"only 1 unit\(s\).*data.units_per_class >= 2"):
+        make_split("unit", labels, groups, units=units)
+    with pytest.raises(ValueError, match="unit_id"):
+        make_split("unit", labels, groups, units=None)
+    with pytest.raises(ValueError, match="unknown unit"):
+        make_split("unit", labels, groups, units=np.full(labels.shape, -1))
+
+
+def test_run_protocol_uses_one_unit_per_class_split_by_run():
+    labels, groups, units = _units_design(runs_per_unit=5)
+    seen = set()
+    for seed in range(8):
+        s = make_split("run", labels, groups, units=units, test_fraction=0.2, seed=seed)
+        assert s.protocol == "run"
+        used = np.concatenate([s.train, s.test])
+        for c in range(3):
+            in_c = used[labels[used] == c]
+            assert np.unique(units[in_c]).size == 1  # one gear per class
+            seen.add(int(units[in_c][0]))
+            # the unit's 5 runs of 5: one run (20 %) tests, the gear is seen on both sides
+            assert np.unique(groups[s.test][labels[s.test] == c]).size == 1
+            assert np.unique(units[s.test][labels[s.test] == c]) == np.unique(units[in_c])
+        assert np.intersect1d(groups[s.train], groups[s.test]).size == 0
+    assert len(seen) > 3  # the seed draws the unit of each class
+    # without units (recordings) it is the grouped-by-run split of everything
+    s = make_split("run", labels, groups, units=None, test_fraction=0.2, seed=1)
+    assert np.union1d(s.train, s.test).size == labels.size
+
+
+def test_validation_and_tuning_groups_follow_the_protocol():
+    from gearnet.training.splits import split_groups
+
+    labels, groups, units = _units_design()
+    s = make_split("unit", labels, groups, units=units, seed=0)
+    g = split_groups("unit", groups, units)
+    fit, val = validation_split(labels, g, s.train, 0.1, seed=0)
+    assert val.size and np.intersect1d(units[fit], units[val]).size == 0
+    np.testing.assert_array_equal(split_groups("run", groups, units), groups)

@@ -26,7 +26,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from gearnet.features.standardize import training_feature_stats
 from gearnet.store import SignalStore
-from gearnet.training.splits import Split, make_split, validation_split
+from gearnet.training.splits import GROUP_FIELD, Split, make_split, split_groups, validation_split
 from gearnet.training.tasks import task_labels
 
 log = logging.getLogger("gearnet.train")
@@ -57,7 +57,7 @@ class PreparedData:
     ranking_figure: Any = None
     n_dropped: int = 0
     seed: int = 0                # seed of this repeat's split and model
-    groups_train: np.ndarray | None = None  # run_id of every training segment (inner CV groups)
+    groups_train: np.ndarray | None = None  # group of every training segment (inner CV): unit_id under protocol=unit, else run_id
 
 
 def ensure_store(cfg: DictConfig) -> pathlib.Path:
@@ -160,6 +160,15 @@ def _loads(store: SignalStore) -> np.ndarray | None:
     return None
 
 
+def _units(store: SignalStore) -> np.ndarray | None:
+    """The store's ``unit_id`` column, or None where it has none (or none is known)."""
+    try:
+        units = store.meta("unit_id").astype(np.int64)
+    except KeyError:
+        return None
+    return None if units.size and (units < 0).all() else units
+
+
 def prepare_data(cfg: DictConfig, out: pathlib.Path, seed: int | None = None) -> PreparedData:
     """Store -> labels -> split -> indicators -> Fisher selection -> scaling, for one repeat.
 
@@ -224,18 +233,25 @@ def prepare_data(cfg: DictConfig, out: pathlib.Path, seed: int | None = None) ->
 
     protocol = cfg.data.get("protocol", "stratified")
     loads = _loads(store)
+    units = _units(store)
+    units = None if units is None else units[kept]
     split_local = make_split(
         protocol, y_valid, runs, None if loads is None else loads[kept],
         test_fraction=float(cfg.data.get("test_fraction", 0.2)), seed=seed,
         test_loads=OmegaConf.to_container(cfg.data.test_loads) if cfg.data.get("test_loads") else None,
-        load_threshold=cfg.data.get("load_threshold"),
+        load_threshold=cfg.data.get("load_threshold"), units=units,
     )
+    groups = split_groups(protocol, runs, units)  # validation carve-out and tuning folds
     fit_local, val_local = validation_split(
-        y_valid, runs, split_local.train, float(cfg.data.get("val_fraction", 0.0)), seed
+        y_valid, groups, split_local.train, float(cfg.data.get("val_fraction", 0.0)), seed
     )
     split = Split(kept[split_local.train], kept[split_local.test], split_local.protocol)
     split_json = {**split.as_dict(), "validation": kept[val_local].tolist(),
-                  "group_field": "run_id", "seed": seed, "store": str(store_path)}
+                  "group_field": GROUP_FIELD.get(protocol, "run_id"), "seed": seed,
+                  "store": str(store_path)}
+    if units is not None:
+        split_json["units"] = {side: sorted({int(u) for u in units[getattr(split_local, side)]})
+                               for side in ("train", "test")}
     (out / "split.json").write_text(json.dumps(split_json))
 
     # Fisher ranking and selection on the training split only.
@@ -282,7 +298,7 @@ def prepare_data(cfg: DictConfig, out: pathlib.Path, seed: int | None = None) ->
         ranking_figure=plot_ranking(ranking),
         n_dropped=n_dropped,
         seed=seed,
-        groups_train=runs[split_local.train],
+        groups_train=groups[split_local.train],
     )
 
 

@@ -1,4 +1,4 @@
-"""Train/test splits grouped by run (or recording block), for the evaluation protocols.
+"""Train/test splits grouped by physical gear set or by run, for the evaluation protocols.
 
 Every protocol keeps all segments of one group (``run_id``: a simulated run, or a recording
 block) on one side of the split, so neighbouring or overlapping windows never leak from training
@@ -6,6 +6,15 @@ into testing.
 
 Protocols
 ---------
+``unit`` (the default for simulated data)
+    New gears: the split is drawn per class over *units* (``unit_id``: one physical pinion and
+    gear with their own manufacturing deviations, used over several runs) as ``stratified`` draws
+    over runs, so the gears of the test side are never seen in training.  Needs at least two
+    units per class (``data.units_per_class``).
+``run``
+    The paper's rig, one gear per class: in each class one unit is drawn (seeded; every unit when
+    the store knows none), and its runs are split as ``stratified`` does.  Segments of the other
+    units are left out of that repeat.
 ``stratified``
     The paper's 80/20 split, done per class over *groups*: in each class, a seeded permutation of
     the class's groups is walked and groups go to the test side until it holds
@@ -22,7 +31,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-PROTOCOLS = ("stratified", "leave_loads_out", "train_low_test_high")
+PROTOCOLS = ("unit", "run", "stratified", "leave_loads_out", "train_low_test_high")
+#: the per-segment field each protocol groups on
+GROUP_FIELD = {"unit": "unit_id"}
 
 
 @dataclass(frozen=True)
@@ -38,9 +49,12 @@ class Split:
 
 
 def stratified_group_split(
-    labels: np.ndarray, groups: np.ndarray, test_fraction: float = 0.2, seed: int = 0
+    labels: np.ndarray, groups: np.ndarray, test_fraction: float = 0.2, seed: int = 0,
+    *, what: str = "run(s)/block(s)", fix: str = "generate more runs or import with smaller blocks",
+    protocol: str = "stratified",
 ) -> Split:
-    """Per-class grouped split with ``test_fraction`` of each class's segments on the test side."""
+    """Per-class grouped split with ``test_fraction`` of each class's segments on the test side
+    (``what`` names the groups in errors, ``fix`` says how to get more)."""
     labels = np.asarray(labels)
     groups = np.asarray(groups)
     if labels.shape != groups.shape:
@@ -55,11 +69,11 @@ def stratified_group_split(
         # A group that spans several classes would be split by class here: refuse it.
         for g in cls_groups:
             if np.unique(labels[groups == g]).size > 1:
-                raise ValueError(f"group (run_id) {g} holds segments of several classes")
+                raise ValueError(f"group {g} ({what}) holds segments of several classes")
         if cls_groups.size < 2:
             raise ValueError(
-                f"class {cls} has only {cls_groups.size} run(s)/block(s); a grouped split needs "
-                "at least 2 per class (generate more runs or import with smaller blocks)"
+                f"class {cls} has only {cls_groups.size} {what}; a grouped split needs "
+                f"at least 2 per class ({fix})"
             )
         order = rng.permutation(cls_groups.size)
         target = test_fraction * in_class.sum()
@@ -73,7 +87,40 @@ def stratified_group_split(
                 break
         test_mask |= in_class & np.isin(groups, chosen)
     idx = np.arange(labels.shape[0])
-    return Split(idx[~test_mask], idx[test_mask], "stratified")
+    return Split(idx[~test_mask], idx[test_mask], protocol)
+
+
+def unit_split(labels: np.ndarray, units: np.ndarray, test_fraction: float = 0.2,
+               seed: int = 0) -> Split:
+    """Protocol ``unit``: per class, whole units (physical gear sets) to the test side until it
+    holds ``test_fraction`` of the class's segments (at least one unit per side)."""
+    units = np.asarray(units)
+    if units.size and (units < 0).any():
+        raise ValueError("data.protocol=unit needs the unit_id of every segment, and this store "
+                         "has segments of unknown unit (-1: recordings, one gear per class); use "
+                         "data.protocol=run or stratified")
+    return stratified_group_split(labels, units, test_fraction, seed, what="unit(s)",
+                                  fix="data.units_per_class >= 2 physical gear sets per class",
+                                  protocol="unit")
+
+
+def run_split(labels: np.ndarray, groups: np.ndarray, units: np.ndarray | None,
+              test_fraction: float = 0.2, seed: int = 0) -> Split:
+    """Protocol ``run``: one unit per class (drawn with ``seed``), its runs split as
+    :func:`stratified_group_split` does; the other units' segments are on neither side."""
+    labels, groups = np.asarray(labels), np.asarray(groups)
+    idx = np.arange(labels.shape[0])
+    if units is None:
+        units = np.full(labels.shape, -1)
+    units = np.asarray(units)
+    rng = np.random.default_rng([int(seed), 0x52554E])  # its own stream: "RUN"
+    keep = np.zeros(labels.shape[0], dtype=bool)
+    for cls in np.unique(labels):
+        in_class = labels == cls
+        choices = np.unique(units[in_class])
+        keep |= in_class & (units == choices[rng.integers(choices.size)])
+    inner = stratified_group_split(labels[keep], groups[keep], test_fraction, seed, protocol="run")
+    return Split(idx[keep][inner.train], idx[keep][inner.test], "run")
 
 
 def load_split(loads: np.ndarray, *, test_loads=None, load_threshold=None, protocol: str) -> Split:
@@ -111,10 +158,20 @@ def make_split(
     seed: int = 0,
     test_loads=None,
     load_threshold=None,
+    units: np.ndarray | None = None,
 ) -> Split:
-    """Dispatch on ``protocol`` (one of :data:`PROTOCOLS`) and check no class is empty."""
+    """Dispatch on ``protocol`` (one of :data:`PROTOCOLS`) and check no class is empty.
+    ``groups``: the run of every segment; ``units``: its unit (protocols ``unit``, ``run``)."""
     if protocol == "stratified":
         split = stratified_group_split(labels, groups, test_fraction, seed)
+    elif protocol == "unit":
+        if units is None:
+            raise ValueError("data.protocol=unit needs the unit_id of every segment, and this "
+                             "store has none (written before units existed, or a recording); "
+                             "regenerate it or use data.protocol=run or stratified")
+        split = unit_split(labels, units, test_fraction, seed)
+    elif protocol == "run":
+        split = run_split(labels, groups, units, test_fraction, seed)
     elif protocol in ("leave_loads_out", "train_low_test_high"):
         if loads is None:
             raise ValueError(f"protocol {protocol!r} needs per-segment loads")
@@ -127,9 +184,22 @@ def make_split(
         if missing:
             raise ValueError(f"the {side} split of protocol {protocol!r} has no segment of class(es) {missing}")
     overlap = np.intersect1d(np.asarray(groups)[split.train], np.asarray(groups)[split.test])
-    if overlap.size and protocol == "stratified":
+    if overlap.size and protocol in ("stratified", "unit", "run"):
         raise AssertionError(f"groups {overlap[:5]} on both sides")  # guarded by construction
+    if protocol == "unit":
+        shared = np.intersect1d(np.asarray(units)[split.train], np.asarray(units)[split.test])
+        if shared.size:
+            raise AssertionError(f"units {shared[:5]} on both sides")  # guarded by construction
     return split
+
+
+def split_groups(protocol: str, runs: np.ndarray, units: np.ndarray | None) -> np.ndarray:
+    """The groups that the validation carve-out and the inner tuning folds of ``protocol`` keep
+    whole: the units under ``unit`` (model selection on gears it was not fitted on), else the
+    runs."""
+    if protocol == "unit" and units is not None:
+        return np.asarray(units)
+    return np.asarray(runs)
 
 
 def validation_split(labels: np.ndarray, groups: np.ndarray, train_idx: np.ndarray, fraction: float, seed: int):
