@@ -42,6 +42,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .checks import check_number
+from .deviations import iso1328_tolerances
 from .dynamics import N_DOF, N_STATE, GearboxModel
 from .faults import BrokenTooth, Fault, Healthy
 from .geometry import GearPair
@@ -118,22 +119,9 @@ class ContactSettings:
 def iso1328_runout_um(module_m: float, diameter_m: float, grade: int) -> float:
     """Radial runout tolerance F_r (µm) of ISO 1328-2:1997 Annex B: ``F_r = 0.8 F_p`` with
     ``F_p = 0.3 m + 1.25 sqrt(d) + 7`` at grade 5 (m, d in mm, geometric means of the standard
-    intervals), times sqrt(2) per grade (CONTACT_FACTS section 5)."""
-    if isinstance(grade, bool) or not isinstance(grade, (int, np.integer)) or not 0 <= grade <= 12:
-        raise ValueError(f"data.runout_iso_grade = {grade!r}: expected an integer 0..12 or null")
-    m_mm, d_mm = module_m * 1e3, diameter_m * 1e3
-
-    def gmean(x, edges):
-        for lo, hi in zip(edges[:-1], edges[1:], strict=True):
-            if lo < x <= hi:
-                return math.sqrt(lo * hi)
-        raise ValueError(f"ISO 1328 interval: {x:g} mm outside {edges[0]}..{edges[-1]} mm")
-
-    m_g = gmean(m_mm, (0.5, 2.0, 3.5, 6.0, 10.0, 16.0, 25.0, 40.0, 70.0))
-    d_g = gmean(d_mm, (5.0, 20.0, 50.0, 125.0, 280.0, 560.0, 1000.0, 1600.0, 2500.0, 4000.0,
-                       6000.0, 8000.0, 10000.0))
-    f_p5 = 0.3 * m_g + 1.25 * math.sqrt(d_g) + 7.0
-    return 0.8 * f_p5 * math.sqrt(2.0) ** (grade - 5)
+    intervals), times sqrt(2) per grade (CONTACT_FACTS section 5;
+    :func:`gearnet.physics.deviations.iso1328_tolerances`)."""
+    return iso1328_tolerances(module_m, diameter_m, grade).runout_um
 
 
 # ------------------------------------------------------------------------------------------

@@ -1,0 +1,112 @@
+"""ISO 1328 manufacturing deviations per physical gear (gearnet.physics.deviations): the
+tolerances against CONTACT_FACTS section 5 and the standard's formulas, every draw within its
+grade, the documented distributions, closure of the pitches, reproducibility, bad grades."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from gearnet.physics.contact import iso1328_runout_um
+from gearnet.physics.deviations import (
+    MemberDeviations,
+    draw_member_deviations,
+    draw_unit_deviations,
+    iso1328_tolerances,
+)
+from gearnet.physics.geometry import GearPair
+
+PAIR = GearPair()
+COS_A = math.cos(PAIR.pressure_angle_rad)
+
+
+def test_tolerances_match_contact_facts_table():
+    # CONTACT_FACTS section 5 (ISO 1328 tables, rounded to 0.5 µm below 10, 1 µm above):
+    # f_pt / F_r / f_fa of the pinion (d 60.8 mm) and the gear (d 153.6 mm), grades 5-8
+    table = {5: ((6, 15, 6), (6.5, 20, 7)), 6: ((8.5, 21, 8.5), (9, 28, 9.5)),
+             7: ((12, 30, 12), (13, 40, 14)), 8: ((17, 43, 17), (18, 56, 19))}
+    for grade, rows in table.items():
+        for d, (f_pt, f_r, f_fa) in zip((0.0608, 0.1536), rows, strict=True):
+            tol = iso1328_tolerances(3.2e-3, d, grade)
+            assert tol.single_pitch_um == pytest.approx(f_pt, abs=0.5)
+            assert tol.runout_um == pytest.approx(f_r, abs=0.6)
+            assert tol.profile_form_um == pytest.approx(f_fa, abs=0.5)
+            assert tol.runout_um == pytest.approx(iso1328_runout_um(3.2e-3, d, grade), rel=1e-12)
+
+
+def test_profile_slope_tolerance_by_hand():
+    # f_Ha = 2 sqrt(m) + 0.14 sqrt(d) + 0.5 at grade 5, m = sqrt(2 x 3.5) (interval 2-3.5 mm),
+    # d = sqrt(50 x 125) (interval 50-125 mm): 4.998 µm; grade 6 x sqrt(2) = 7.07 µm
+    m, d = math.sqrt(7.0), math.sqrt(50.0 * 125.0)
+    q5 = 2 * math.sqrt(m) + 0.14 * math.sqrt(d) + 0.5
+    assert q5 == pytest.approx(4.998, abs=1e-3)
+    assert iso1328_tolerances(3.2e-3, 0.0608, 6).profile_slope_um == pytest.approx(q5 * math.sqrt(2), rel=1e-12)
+    assert iso1328_tolerances(3.2e-3, 0.0608, 6).total_pitch_um == pytest.approx(21.4 / 0.8, abs=0.1)
+
+
+@pytest.mark.parametrize("member", ["pinion", "gear"])
+@pytest.mark.parametrize("grade", [3, 6, 9])
+def test_every_draw_is_within_its_grade(member, grade):
+    d = 2 * (PAIR.pitch_radius_pinion_m if member == "pinion" else PAIR.pitch_radius_gear_m)
+    tol = iso1328_tolerances(PAIR.module_m, d, grade)
+    rng = np.random.default_rng(7)
+    x = np.linspace(0.0, 1.0, 501)
+    for _ in range(300):
+        dev = draw_member_deviations(PAIR, member, grade, rng)
+        assert dev.teeth == PAIR.teeth(member)
+        assert abs(dev.pitch_m.sum()) < 1e-18  # the pitches of a gear close the revolution
+        assert np.abs(dev.pitch_m).max() <= tol.single_pitch_um * 1e-6 * COS_A * (1 + 1e-12)
+        cum = np.cumsum(dev.pitch_m)
+        assert cum.max() - cum.min() <= tol.total_pitch_um * 1e-6 * COS_A * (1 + 1e-12)
+        # the position is the running sum: f_pt,i = P_i - P_(i-1), around the gear
+        np.testing.assert_allclose(np.diff(dev.position_m, prepend=dev.position_m[-1]), dev.pitch_m,
+                                   atol=1e-18)
+        assert np.abs(dev.slope_m).max() <= tol.profile_slope_um * 1e-6
+        prof = dev.profile_m(x)
+        form = prof - dev.slope_m[:, None] * (x - 0.5)
+        assert np.all(np.ptp(form, axis=1) <= tol.profile_form_um * 1e-6 * (1 + 1e-3))
+        np.testing.assert_allclose(np.ptp(form, axis=1), dev.form_m, rtol=2e-3, atol=1e-15)
+        assert 0.0 <= dev.runout_m <= 0.5 * tol.runout_um * 1e-6
+        assert 0.0 <= dev.runout_phase_rad < 2 * math.pi
+
+
+def test_distributions_are_the_documented_ones():
+    """sd tol/3, truncated at 3 sd: the sample sd of the slopes (and of the single pitches, before
+    their closure shrinks them by sqrt((z - 1) / z)) over many gears matches 0.9866 tol / 3."""
+    tol = iso1328_tolerances(PAIR.module_m, 2 * PAIR.pitch_radius_pinion_m, 6)
+    rng = np.random.default_rng(11)
+    devs = [draw_member_deviations(PAIR, "pinion", 6, rng) for _ in range(1500)]
+    trunc = math.sqrt(1.0 - 6.0 * math.exp(-4.5) / math.sqrt(2 * math.pi) / math.erf(3 / math.sqrt(2)))
+    slope = np.concatenate([d.slope_m for d in devs])
+    assert slope.std() == pytest.approx(trunc * tol.profile_slope_um * 1e-6 / 3, rel=0.03)
+    assert abs(slope.mean()) < 0.05 * slope.std()
+    pitch = np.concatenate([d.pitch_m for d in devs])
+    z = PAIR.teeth_pinion
+    assert pitch.std() == pytest.approx(trunc * tol.single_pitch_um * 1e-6 * COS_A / 3 * math.sqrt((z - 1) / z),
+                                        rel=0.03)
+    # form amplitude: half-normal, mean sd sqrt(2/pi); runout: half-normal of F_r / 6
+    form = np.concatenate([d.form_m for d in devs])
+    assert form.mean() == pytest.approx(math.sqrt(2 / math.pi) * tol.profile_form_um * 1e-6 / 3, rel=0.04)
+    runout = np.array([d.runout_m for d in devs])
+    assert runout.mean() == pytest.approx(math.sqrt(2 / math.pi) * tol.runout_um * 1e-6 / 6, rel=0.08)
+
+
+def test_a_gear_is_its_generator_state_and_perfect_is_zero():
+    a = draw_unit_deviations(PAIR, 6, np.random.default_rng(3))
+    b = draw_unit_deviations(PAIR, 6, np.random.default_rng(3))
+    c = draw_unit_deviations(PAIR, 6, np.random.default_rng(4))
+    for m in ("pinion", "gear"):
+        np.testing.assert_array_equal(getattr(a, m).pitch_m, getattr(b, m).pitch_m)
+        assert not np.array_equal(getattr(a, m).pitch_m, getattr(c, m).pitch_m)
+    assert a.gear.teeth == 48 and not a.is_perfect
+    p = draw_unit_deviations(PAIR, None, np.random.default_rng(3))
+    assert p.is_perfect and not p.pinion.gap_m(np.linspace(0, 1, 5)).any()
+    assert MemberDeviations.perfect("gear", 48).is_perfect
+
+
+@pytest.mark.parametrize("grade", [-1, 13, 6.5, "6", True])
+def test_bad_grade_names_the_key_and_the_range(grade):
+    with pytest.raises(ValueError, match=r"data.iso_grade = .*integer 0..12.*or null"):
+        draw_member_deviations(PAIR, "pinion", grade, np.random.default_rng(0))
