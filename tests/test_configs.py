@@ -51,7 +51,11 @@ def test_paper_defaults():
     cfg = compose([])
     assert cfg.task.name == "diagnosis" and cfg.model.name == "anfis" and cfg.data.kind == "simulated"
     assert cfg.data.segments_per_class == 533 and len(cfg.data.classes) == 6
-    assert cfg.data.test_fraction == 0.2 and cfg.data.protocol == "stratified"
+    # simulated data: test gears never seen in training, 4 gear sets per class of ISO grade 6
+    assert cfg.data.test_fraction == 0.2 and cfg.data.protocol == "unit"
+    assert cfg.data.units_per_class == 4 and cfg.data.iso_grade == 6
+    ideal = compose(["data=simulated_ideal"])  # the paper's setup: perfect gears, split by run
+    assert ideal.data.protocol == "stratified" and ideal.data.iso_grade is None
     det = compose(["task=detection"])
     assert list(det.task.class_codes) == [2, 10]  # paper: 2 = healthy, 10 = faulty
     # paths never depend on the working directory

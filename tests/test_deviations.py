@@ -73,24 +73,26 @@ def test_every_draw_is_within_its_grade(member, grade):
 
 
 def test_distributions_are_the_documented_ones():
-    """sd tol/3, truncated at 3 sd: the sample sd of the slopes (and of the single pitches, before
-    their closure shrinks them by sqrt((z - 1) / z)) over many gears matches 0.9866 tol / 3."""
+    """sd tol/4 (Cp 4/3), truncated at 4 sd: the sample sd of the slopes (and of the single
+    pitches, whose closure shrinks them by sqrt((z - 1) / z)) over many gears matches
+    0.99946 tol / 4."""
     tol = iso1328_tolerances(PAIR.module_m, 2 * PAIR.pitch_radius_pinion_m, 6)
     rng = np.random.default_rng(11)
     devs = [draw_member_deviations(PAIR, "pinion", 6, rng) for _ in range(1500)]
-    trunc = math.sqrt(1.0 - 6.0 * math.exp(-4.5) / math.sqrt(2 * math.pi) / math.erf(3 / math.sqrt(2)))
+    # variance of N(0, 1) truncated at +-c: 1 - 2 c phi(c) / erf(c / sqrt 2), c = 4
+    trunc = math.sqrt(1.0 - 8.0 * math.exp(-8.0) / math.sqrt(2 * math.pi) / math.erf(4 / math.sqrt(2)))
     slope = np.concatenate([d.slope_m for d in devs])
-    assert slope.std() == pytest.approx(trunc * tol.profile_slope_um * 1e-6 / 3, rel=0.03)
+    assert slope.std() == pytest.approx(trunc * tol.profile_slope_um * 1e-6 / 4, rel=0.03)
     assert abs(slope.mean()) < 0.05 * slope.std()
     pitch = np.concatenate([d.pitch_m for d in devs])
     z = PAIR.teeth_pinion
-    assert pitch.std() == pytest.approx(trunc * tol.single_pitch_um * 1e-6 * COS_A / 3 * math.sqrt((z - 1) / z),
+    assert pitch.std() == pytest.approx(trunc * tol.single_pitch_um * 1e-6 * COS_A / 4 * math.sqrt((z - 1) / z),
                                         rel=0.03)
-    # form amplitude: half-normal, mean sd sqrt(2/pi); runout: half-normal of F_r / 6
+    # form amplitude: half-normal, mean sd sqrt(2/pi); runout: half-normal of F_r / 8
     form = np.concatenate([d.form_m for d in devs])
-    assert form.mean() == pytest.approx(math.sqrt(2 / math.pi) * tol.profile_form_um * 1e-6 / 3, rel=0.04)
+    assert form.mean() == pytest.approx(math.sqrt(2 / math.pi) * tol.profile_form_um * 1e-6 / 4, rel=0.04)
     runout = np.array([d.runout_m for d in devs])
-    assert runout.mean() == pytest.approx(math.sqrt(2 / math.pi) * tol.runout_um * 1e-6 / 6, rel=0.08)
+    assert runout.mean() == pytest.approx(math.sqrt(2 / math.pi) * tol.runout_um * 1e-6 / 8, rel=0.08)
 
 
 def test_a_gear_is_its_generator_state_and_perfect_is_zero():

@@ -15,7 +15,7 @@ DATA = {
     "kind": "simulated", "classes": {"healthy": {}, "broken": {"loss_fraction": 0.1}},
     "segments_per_class": 4, "segment_s": 0.05, "run_s": 0.1, "fs_hz": 25600, "oversample": 4,
     "speed_rpm": 1200.0, "load_nm": 11.0, "speed_jitter": 0.02, "load_jitter": 0.1,
-    "runout_iso_grade": 6, "noise_snr_db": 20.0, "noise_reference_runs": 2,
+    "iso_grade": 6, "units_per_class": 2, "noise_snr_db": 20.0, "noise_reference_runs": 2,
     "settle_time_constants": 3.0, "n_jobs": 1, "batch_runs": 64,
 }
 PHYS = {"name": "light", "stiffness_points_per_rev": 7600, "gear": {}, "mesh": "contact"}
@@ -79,7 +79,17 @@ def test_noise_one_absolute_level_from_healthy(store):
     (None, {"backlash_um": -1.0}, "physics.backlash_um"),
     (None, {"tip_relief_um": -0.5}, "physics.tip_relief_um"),
     (None, {"tip_relief_length": 1.5}, "physics.tip_relief_length"),
-    ({"runout_iso_grade": 20}, None, "runout_iso_grade"),
+    ({"iso_grade": 20}, None, r"data.iso_grade = 20: expected an ISO 1328-1 accuracy grade, an integer 0..12"),
+    ({"runout_iso_grade": 6}, None, "data.runout_iso_grade = 6: replaced by data.iso_grade"),
+    ({"units_per_class": 3}, None, r"data.units_per_class = 3: a class has only 2 run\(s\)"),
+    ({"units_per_class": 1, "protocol": "unit"}, None,
+     "data.units_per_class = 1 with data.protocol=unit.*expected data.units_per_class >= 2"),
+    ({"units_per_class": 0}, None, "data.units_per_class = 0: expected an integer >= 1"),
+    (None, {"mesh": "linear", "tip_relief_kind": "none"}, "data.iso_grade = 6 needs physics.mesh=contact"),
+    ({"classes": {"healthy": {}, "wear": {"depth_m": 0.6e-3}}}, None,
+     r"data.classes.wear.depth_m = 0.0006 m is deeper than the pinion's hardened case \(physics.case_depth_m = 0.00048 m\)"),
+    ({"classes": {"healthy": {}, "chipped": {"height_m": 6e-3}}}, None,
+     r"data.classes.chipped: ChippedTooth.height_m = 0.006 m: expected a value in \[0, 0.00515"),
 ])
 def test_bad_input_names_the_key(data, physics, match):
     with pytest.raises(ValueError, match=match):

@@ -40,9 +40,14 @@ load_nm: 11.0
 # per revolution, <= 1e-4 relative, for its periodic solver.)
 speed_jitter: 0.02
 load_jitter: 0.1
-# Eccentricity/runout of pinion and gear: per run, amplitude U(0, F_r/2) and phase U(0, 2 pi),
-# F_r of ISO 1328-2 at this grade (6: 21 µm pinion, 28 µm gear); null = off.
-runout_iso_grade: 6
+# Manufacturing deviations of real gears, ISO 1328-1 accuracy grade (0 finest .. 12; null =
+# perfect gears): per tooth of pinion and gear the single pitch, profile slope and profile form
+# deviation, per gear its runout, drawn once per physical gear within the grade's tolerances
+# (grade 6: f_pt 8.3/9.1 µm, f_fa 8.6/9.7 µm, f_Ha 7.1/8.0 µm, F_r 21/28 µm pinion/gear;
+# docs/physics.md, gearnet/physics/deviations.py).  Replaces runout_iso_grade.
+iso_grade: 6
+# Physical gear sets (units) per class, each with its own deviations, sharing the class's runs.
+units_per_class: 4
 # Additive white measurement noise: one absolute level (m/s^2) for the whole dataset, identical
 # for every class, set from the RMS of the first noise_reference_runs healthy runs at this SNR (dB);
 # null = off (as in the paper).  noise_rms_m_per_s2 sets the level directly instead.
@@ -54,9 +59,11 @@ settle_time_constants: 7.0
 # Worker processes (-1 = all cores) and the largest lock-step batch of runs.
 n_jobs: 2
 batch_runs: 64
-# Evaluation: the paper's stratified 80/20 split per class, grouped by run (no run on both sides),
-# and a grouped validation carve-out of the training split for ANFIS checkpoint selection.
-protocol: stratified
+# Evaluation: protocol unit tests on gears never seen in training (per class, whole units to the
+# test side, about test_fraction of the segments); run = one gear per class split by run (the
+# paper's rig); stratified = every gear, split by run.  The validation carve-out of the training
+# split (ANFIS checkpoint selection) is grouped as the protocol groups.
+protocol: unit
 test_fraction: 0.2
 val_fraction: 0.1
 # Generate the dataset when data.path is missing (train.py); false: stop and print the command.

@@ -19,5 +19,7 @@ data:
     wear: {}
   speed_jitter: 0.0
   load_jitter: 0.0
-  runout_iso_grade: null
+  iso_grade: null
+  units_per_class: 1
+  protocol: stratified
   noise_snr_db: null

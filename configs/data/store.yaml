@@ -6,7 +6,7 @@
 kind: store
 name: store
 path: ???                 # required: the .h5 file
-protocol: stratified      # stratified | leave_loads_out | train_low_test_high
+protocol: stratified      # stratified | unit | run | leave_loads_out | train_low_test_high
 test_fraction: 0.2
 val_fraction: 0.1         # grouped carve-out of the training split for checkpoint selection
 test_loads: []

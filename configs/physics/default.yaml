@@ -29,12 +29,14 @@ mesh: contact
 backlash_um: 140.0
 # Tip relief on both members: none | linear | parabolic; amount at the tip (µm); length as a
 # fraction of the active profile (0.39 = "long" relief, tip to the HPSTC/LPSTC, (eps-1)/eps).
-# 5 µm long linear relief: the classic design (amount = single-pair deflection at the design load,
-# Walker 1938 / Sigg 1965), here for a ~100 N m rating (optimum 5.2 µm, CONTACT_FACTS §3); the rig
-# runs at 11 % of it.  It is also the size of the ISO grade-6 profile form tolerance (8.5 µm).
+# 13 µm long linear relief: the classic design (amount = single-pair deflection at the design load,
+# Walker 1938 / Sigg 1965: 5.2 µm for a ~100 N m rating, CONTACT_FACTS §3; the rig runs at 11 % of
+# it) plus the base pitch deviation the gears are made to (f_pe ~ f_pt cos(alpha) = 8 µm at ISO
+# grade 6), so that a tooth that is "high" by its pitch error still enters on the relieved flank,
+# not on its corner (the relief rule with manufacturing errors, C_a = delta + f_pe).
 # docs/physics.md explains the choice; tip_relief_kind: none is the ideal involute.
 tip_relief_kind: linear
-tip_relief_um: 5.0
+tip_relief_um: 13.0
 tip_relief_length: 0.39
 # Dormand-Prince 5 steps of the compiled contact solver per internal sample (a step across which
 # a pair touches or unloads is redone by halving, down to 1/256 of the step).

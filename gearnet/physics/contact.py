@@ -17,6 +17,15 @@ along the line of action is::
   the corner gives the lever arms of CONTACT_FACTS section 1: the struck member keeps ``R_b``,
   the corner owner's arm shrinks (``R_b1 - gp'`` on the pinion, ``R_b2 + gg' / ratio`` on the gear).
 * ``e`` (eccentricity/runout): ``e1 sin(theta1 + phi1) + e2 sin(theta2 + phi2)``.
+* Manufacturing deviations (:mod:`gearnet.physics.deviations`, one physical gear set per table
+  set): each pinion tooth j and each gear tooth k adds its position (cumulative pitch), profile
+  slope and profile form deviation to its own gap row.  Pair j meets gear tooth
+  ``(J + gear_offset) mod z2``, ``J`` the unwrapped mesh count (``psi1_j = theta1 - J p``) and
+  ``gear_offset`` the run's gear tooth at mesh 0 (19 and 48 are coprime: every pinion tooth
+  meets every gear tooth once in 912 meshes).
+* Faults as geometry: a worn tooth's gap grows by the wear depth at the contact point
+  (``SurfaceWear.wear_at_roll``); a chip or pits take contact width from the pair, whose lost
+  share carries no load (``tooth_pair_stiffness(loaded_width=True)``).
 
 Pair force ``F_j = max(0, k_j d_j + c_j d_j')`` while ``d_j > 0`` (never tensile), with
 ``k_j(psi1_j)`` the potential-energy single-pair stiffness (frozen at its boundary values outside
@@ -42,13 +51,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from .checks import check_number
-from .deviations import iso1328_tolerances
+from .deviations import UnitDeviations, iso1328_tolerances
 from .dynamics import N_DOF, N_STATE, GearboxModel
 from .faults import BrokenTooth, Fault, Healthy
 from .geometry import GearPair
 from .stiffness import tooth_pair_stiffness
 
-__all__ = ["ContactSettings", "ContactTables", "ContactModel", "contact_tables", "corner_gaps_m",
+__all__ = ["ContactSettings", "ContactTables", "ContactModel", "contact_tables", "with_deviations",
+           "corner_gaps_m",
            "simulate_contact_reference", "iso1328_runout_um", "RELIEF_KINDS", "MESH_KINDS"]
 
 RELIEF_KINDS = ("none", "linear", "parabolic")
@@ -187,8 +197,9 @@ class ContactTables:
     """Tables over the pair angle ``psi = psi0 + i dpsi``, i < n (rad).
 
     ``k [rows, n]`` pair stiffness (N/m) and ``gp [rows, n]`` pinion-side gap (m) of each distinct
-    tooth, ``row_of_tooth [z1]`` which row each pinion tooth uses, ``gg [n]`` the gear-side gap
-    (all gear teeth alike), ``k_back`` the back-flank stiffness (N/m), ``backlash_m``.
+    tooth, ``row_of_tooth [z1]`` which row each pinion tooth uses, ``gg [grows, n]`` the gear-side
+    gap of each distinct gear tooth (one row on perfect gears), ``row_of_gear_tooth [z2]`` which
+    row each gear tooth uses, ``k_back`` the back-flank stiffness (N/m), ``backlash_m``.
     """
 
     psi0: float
@@ -201,14 +212,24 @@ class ContactTables:
     backlash_m: float
     span_rad: float
     z1: int
+    row_of_gear_tooth: np.ndarray = None  # default: every gear tooth on row 0
     kc: np.ndarray = None  # C2 cubic-spline coefficients [rows, n-1, 4] of k, gp, gg
     gpc: np.ndarray = None
     ggc: np.ndarray = None
 
     def __post_init__(self) -> None:
-        for name, src in (("kc", self.k), ("gpc", self.gp), ("ggc", self.gg[None, :])):
+        if self.gg.ndim == 1:
+            object.__setattr__(self, "gg", self.gg[None, :])
+        if self.row_of_gear_tooth is None:
+            object.__setattr__(self, "row_of_gear_tooth", np.zeros(1, dtype=np.int64))
+        for name, src in (("kc", self.k), ("gpc", self.gp), ("ggc", self.gg)):
             if getattr(self, name) is None:
                 object.__setattr__(self, name, spline_coefficients(src, self.dpsi))
+
+    @property
+    def z2(self) -> int:
+        """Gear teeth the gear-side rows tell apart (1 where all are alike)."""
+        return int(self.row_of_gear_tooth.size)
 
     @property
     def psi(self) -> np.ndarray:
@@ -227,9 +248,12 @@ def _relief_profile(x: np.ndarray, amount: float, length: float, kind: str) -> n
     return amount * (u if kind == "linear" else u * u)
 
 
-def contact_tables(fault: Fault, pair: GearPair, settings: ContactSettings) -> ContactTables:
+def contact_tables(fault: Fault, pair: GearPair, settings: ContactSettings,
+                   deviations: UnitDeviations | None = None) -> ContactTables:
     """Pair stiffness and gap tables of a class (the fault changes only its own tooth's pairs;
-    wear changes every pinion tooth)."""
+    wear changes every pinion tooth) on one physical gear set: ``deviations`` adds each pinion
+    and gear tooth's manufacturing deviation to its own row (None or perfect: one row per
+    distinct tooth, as for ideal gears)."""
     span = pair.engagement_span_rad
     ext = math.radians(settings.extension_deg)
     n = int(settings.table_points)
@@ -254,13 +278,16 @@ def contact_tables(fault: Fault, pair: GearPair, settings: ContactSettings) -> C
                 return np.zeros(n), np.full(n, GAP_CAP_M)
         psi_end = end_roll - pair.roll_start_rad
         roll = pair.roll_start_rad + np.clip(psi, 0.0, psi_end)
-        k = tooth_pair_stiffness(tooth, pair, roll).k_pair
+        wear = tooth.wear_at_roll(pair, roll)  # 0 but for wear (its depth along the profile)
+        # a chip or pits: the lost contact width carries no load (loaded_width); wear: the
+        # flank lies back by its depth at the contact point
+        k = tooth_pair_stiffness(tooth, pair, roll, loaded_width=True).k_pair
         ra = pair.base_radius_pinion_m * math.sqrt(1.0 + end_roll**2)
         _, g_a = corner_gaps_m(pair, np.zeros_like(psi), np.clip(psi - psi_end, 0.0, None),
                                tip_radius_pinion_m=ra)
         # far past the end the corner formula leaves its domain; the gap is beyond any
         # deflection there (> 1 mm): keep it monotone and cap it at 1 mm
-        gp = np.minimum(np.maximum.accumulate(np.where(psi > psi_end, g_a, 0.0)), GAP_CAP_M)
+        gp = np.minimum(np.maximum.accumulate(np.where(psi > psi_end, g_a, 0.0)), GAP_CAP_M) + wear
         if full_tip:  # a tooth broken from the tip has lost its relieved band
             gp = gp + _relief_profile(psi - (psi_end - length), relief, length, kind)
         return k, gp
@@ -280,8 +307,32 @@ def contact_tables(fault: Fault, pair: GearPair, settings: ContactSettings) -> C
     k_back = float(np.mean(healthy[0][(psi >= 0) & (psi <= span)])) * pair.contact_ratio
     # a tooth that never touches: stiffness 0 and the capped gap
     gp = np.where(np.isfinite(gp), gp, GAP_CAP_M)
-    return ContactTables(float(psi[0]), dpsi, np.ascontiguousarray(k), np.ascontiguousarray(gp),
-                         np.ascontiguousarray(gg), row, k_back, settings.backlash_um * 1e-6, span, z1)
+    tables = ContactTables(float(psi[0]), dpsi, np.ascontiguousarray(k), np.ascontiguousarray(gp),
+                           np.ascontiguousarray(gg), row, k_back, settings.backlash_um * 1e-6, span, z1)
+    return tables if deviations is None else with_deviations(tables, deviations)
+
+
+def with_deviations(tables: ContactTables, deviations: UnitDeviations) -> ContactTables:
+    """The tables of one physical gear set: every pinion and gear tooth its own row, its class row
+    plus its manufacturing deviation along the active profile (pinion: 0 at the start of contact,
+    1 at its tip; gear: 1 at its tip, where contact starts; the profile's end values hold beyond
+    it).  Perfect gears: the tables as they are."""
+    tb = tables
+    if deviations.is_perfect:
+        return tb
+    z2 = deviations.gear.teeth
+    if deviations.pinion.teeth != tb.z1 or tb.z2 != 1:
+        raise ValueError(f"deviations of a {deviations.pinion.teeth}/{z2} pair for tables of "
+                         f"{tb.z1} pinion teeth and {tb.z2} gear rows: expected the tables of perfect "
+                         f"gears of the same pair")
+    x = np.clip(tb.psi / tb.span_rad, 0.0, 1.0)
+    gp = tb.gp[tb.row_of_tooth]
+    gp = np.where(gp >= GAP_CAP_M, GAP_CAP_M, gp + deviations.pinion.gap_m(x))  # never touches: stays
+    gg = tb.gg[0][None, :] + deviations.gear.gap_m(1.0 - x)
+    return ContactTables(tb.psi0, tb.dpsi, np.ascontiguousarray(tb.k[tb.row_of_tooth]),
+                         np.ascontiguousarray(gp), np.ascontiguousarray(gg),
+                         np.arange(tb.z1, dtype=np.int64), tb.k_back, tb.backlash_m, tb.span_rad,
+                         tb.z1, np.arange(z2, dtype=np.int64))
 
 
 def spline_coefficients(y: np.ndarray, h: float) -> np.ndarray:
@@ -314,7 +365,8 @@ class ContactModel:
 
     ``run`` parameters: ``omega`` (nominal pinion speed, rad/s), ``torque`` (M1, N m), ``phase``
     (initial pinion angle, rad; 0 = tooth 0 at its nominal start), ``ecc`` = (e1 m, phi1 rad,
-    e2 m, phi2 rad).
+    e2 m, phi2 rad), ``gear_offset`` (the gear tooth that meets pinion tooth 0 at mesh 0; it
+    matters only where the gear teeth differ, i.e. with manufacturing deviations).
     """
 
     def __init__(self, model: GearboxModel, tables: ContactTables) -> None:
@@ -323,13 +375,17 @@ class ContactModel:
         p = model.params
         self.rb1, self.rb2, self.ratio = model.r_b1_m, model.r_b2_m, model.ratio
         self.pitch = 2.0 * math.pi / tables.z1
+        self.z2 = int(model.pair.teeth_gear)
         self.mu = p.mesh_damping_s
         self.minv = 1.0 / np.diag(model.mass)
 
     # -- pair kinematics -----------------------------------------------------------------------
-    def pairs(self, t: float, x: np.ndarray, omega: float, phase: float, ecc=(0.0, 0.0, 0.0, 0.0)):
+    def pairs(self, t: float, x: np.ndarray, omega: float, phase: float, ecc=(0.0, 0.0, 0.0, 0.0),
+              gear_offset: int = 0):
         """Per pinion tooth j: penetration d, its rate, stiffness k, dk/dpsi and the gradient of
-        d along (u1, u2); entries of teeth outside the table are d = -inf."""
+        d along (u1, u2); entries of teeth outside the table are d = -inf.  ``gear_tooth``: the
+        gear tooth each pinion tooth meets, ``(J + gear_offset) mod z2`` with ``J`` the unwrapped
+        mesh count of the pair."""
         tb = self.tables
         q, v = x[:N_DOF], x[N_DOF:]
         th1 = phase + omega * t + q[2]
@@ -342,7 +398,10 @@ class ContactModel:
         rows = tb.row_of_tooth
         k, dk = _spline(tb.kc, rows, tb.psi0, tb.dpsi, psi1)
         gp, dgp = _spline(tb.gpc, rows, tb.psi0, tb.dpsi, psi1)
-        gg, dgg = _spline(tb.ggc, None, tb.psi0, tb.dpsi, psig)
+        mesh = np.rint((th1 - psi1) / self.pitch).astype(np.int64)  # J: psi1 = theta1 - J p
+        gear_tooth = np.mod(mesh + int(gear_offset), self.z2)
+        gg, dgg = _spline(tb.ggc, tb.row_of_gear_tooth[np.mod(gear_tooth, tb.z2)], tb.psi0,
+                          tb.dpsi, psig)
         e1, p1, e2, p2 = ecc
         ecc_d = e1 * math.sin(th1 + p1) + e2 * math.sin(th2 + p2)
         de1, de2 = e1 * math.cos(th1 + p1), e2 * math.cos(th2 + p2)
@@ -356,11 +415,11 @@ class ContactModel:
         arm1 = self.rb1 - dgp - de1  # d(d)/d(u1)
         arm2 = -self.rb2 - dgg / self.ratio - de2  # d(d)/d(u2)
         return {"d": d, "dd": dd, "k": k, "dk": dk, "arm1": arm1, "arm2": arm2, "psi1": psi1,
-                "delta_e": delta - ecc_d, "ddelta": ddelta}
+                "delta_e": delta - ecc_d, "ddelta": ddelta, "gear_tooth": gear_tooth}
 
-    def pair_forces(self, t, x, omega, phase, ecc=(0.0, 0.0, 0.0, 0.0)):
+    def pair_forces(self, t, x, omega, phase, ecc=(0.0, 0.0, 0.0, 0.0), gear_offset: int = 0):
         """``F_j`` (N, >= 0) of every pinion tooth's pair and the back-flank force (N, >= 0)."""
-        pr = self.pairs(t, x, omega, phase, ecc)
+        pr = self.pairs(t, x, omega, phase, ecc, gear_offset)
         pos = pr["d"] > 0
         f = np.where(pos, pr["k"] * np.where(pos, pr["d"], 0.0) + self.mu * pr["k"] * pr["dd"], 0.0)
         f = np.maximum(f, 0.0)
@@ -369,10 +428,11 @@ class ContactModel:
         fb = max(0.0, tb.k_back * db - self.mu * tb.k_back * pr["ddelta"]) if db > 0 else 0.0
         return f, fb, pr
 
-    def generalized_force(self, t, x, omega, torque, phase, ecc=(0.0, 0.0, 0.0, 0.0)):
+    def generalized_force(self, t, x, omega, torque, phase, ecc=(0.0, 0.0, 0.0, 0.0),
+                          gear_offset: int = 0):
         m = self.model
         q, v = x[:N_DOF], x[N_DOF:]
-        f, fb, pr = self.pair_forces(t, x, omega, phase, ecc)
+        f, fb, pr = self.pair_forces(t, x, omega, phase, ecc, gear_offset)
         pos = pr["d"] > 0
         dsafe = np.where(pos, pr["d"], 0.0)
         gen = -(m.k0 @ q) - (m.c0 @ v) + m.force_vector(torque)
@@ -383,23 +443,25 @@ class ContactModel:
         gen[3] -= float(np.sum(f * pr["arm2"])) + fb * self.rb2
         return gen, f, fb
 
-    def rhs(self, t, x, omega, torque, phase, ecc=(0.0, 0.0, 0.0, 0.0)):
-        gen, _, _ = self.generalized_force(t, x, omega, torque, phase, ecc)
+    def rhs(self, t, x, omega, torque, phase, ecc=(0.0, 0.0, 0.0, 0.0), gear_offset: int = 0):
+        gen, _, _ = self.generalized_force(t, x, omega, torque, phase, ecc, gear_offset)
         return np.concatenate([x[N_DOF:], gen * self.minv])
 
-    def pinion_accel(self, t, x, omega, torque, phase, ecc=(0.0, 0.0, 0.0, 0.0)) -> float:
-        gen, _, _ = self.generalized_force(t, x, omega, torque, phase, ecc)
+    def pinion_accel(self, t, x, omega, torque, phase, ecc=(0.0, 0.0, 0.0, 0.0),
+                     gear_offset: int = 0) -> float:
+        gen, _, _ = self.generalized_force(t, x, omega, torque, phase, ecc, gear_offset)
         return float(gen[0] * self.minv[0])
 
     # -- energies ------------------------------------------------------------------------------
-    def energy_terms(self, t, x, omega, torque, phase, ecc=(0.0, 0.0, 0.0, 0.0)):
+    def energy_terms(self, t, x, omega, torque, phase, ecc=(0.0, 0.0, 0.0, 0.0),
+                     gear_offset: int = 0):
         """Mechanical energy (J, absolute speeds), and the powers (W): input by the motor and
         load torques, dissipated by bearings, couplings and the mesh."""
         m = self.model
         q, v = x[:N_DOF], x[N_DOF:]
         speeds = np.array([0.0, 0.0, omega, self.ratio * omega, omega, self.ratio * omega]) + v
         kin = 0.5 * float(np.sum(np.diag(m.mass) * speeds**2))
-        f, fb, pr = self.pair_forces(t, x, omega, phase, ecc)
+        f, fb, pr = self.pair_forces(t, x, omega, phase, ecc, gear_offset)
         pos = pr["d"] > 0
         dsafe = np.where(pos, pr["d"], 0.0)
         u_mesh = 0.5 * float(np.sum(np.where(pos, pr["k"] * dsafe**2, 0.0)))
@@ -417,7 +479,7 @@ class ContactModel:
                 "p_diss": p_struct + p_mesh, "p_mesh_diss": p_mesh}
 
     # -- statics -------------------------------------------------------------------------------
-    def static_deflection(self, theta1_rad: float, torque_nm: float) -> float:
+    def static_deflection(self, theta1_rad: float, torque_nm: float, gear_offset: int = 0) -> float:
         """Mesh deflection ``delta`` (m) of the static equilibrium with the pinion at ``theta1``.
 
         Independent of the dynamics: with ``s = R_b1 u1 - R_b2 u2`` (the rotational part, which
@@ -436,7 +498,7 @@ class ContactModel:
             x[2] = s_rot / self.rb1
             x[0] = 0.5 * (s_rot - delta)
             x[1] = -x[0]
-            return self.pairs(0.0, x, 0.0, theta1_rad - x[2])
+            return self.pairs(0.0, x, 0.0, theta1_rad - x[2], gear_offset=gear_offset)
 
         def delta_of(s_rot):
             def res(delta):
@@ -456,12 +518,17 @@ class ContactModel:
             hi *= 2.0
             if hi > 1e-2:
                 raise RuntimeError("static_deflection: no equilibrium within 10 mm")
-        return delta_of(brentq(torque_of, 0.0, hi, xtol=1e-18, rtol=1e-14))
+        lo = 0.0
+        while torque_of(lo) >= 0:  # gaps below 0 (manufacturing deviations): contact at s = 0
+            lo = 2.0 * lo - 1e-6
+            if lo < -1e-2:
+                raise RuntimeError("static_deflection: no equilibrium within 10 mm")
+        return delta_of(brentq(torque_of, lo, hi, xtol=1e-18, rtol=1e-14))
 
-    def static_state(self, theta1_rad: float, torque_nm: float) -> np.ndarray:
+    def static_state(self, theta1_rad: float, torque_nm: float, gear_offset: int = 0) -> np.ndarray:
         """A static state ``[q, 0]`` with the pinion at ``theta1_rad`` (``u1 = 0``): the contact
         model's static deflection, bearings and couplings in equilibrium with ``M1 / R_b1``."""
-        delta = self.static_deflection(theta1_rad, torque_nm)
+        delta = self.static_deflection(theta1_rad, torque_nm, gear_offset)
         k_eff = torque_nm / self.rb1 / max(delta, 1e-15)
         return self.model.static_state(k_eff, torque_nm)
 
@@ -470,7 +537,8 @@ def simulate_contact_reference(cm: ContactModel, *, speed_rpm: float, load_nm: f
                                phase_rad: float, n_samples: int, fs_hz: float,
                                ecc=(0.0, 0.0, 0.0, 0.0), method: str = "Radau",
                                rtol: float = 1e-9, atol=None, max_step: float | None = None,
-                               x0: np.ndarray | None = None, naive: bool = False):
+                               x0: np.ndarray | None = None, naive: bool = False,
+                               gear_offset: int = 0):
     """Integrate the contact model with ``scipy.integrate.solve_ivp`` (Python right-hand side)
     and return the states at ``t = n / fs_hz`` ``[n_samples, 12]``.
 
@@ -482,11 +550,11 @@ def simulate_contact_reference(cm: ContactModel, *, speed_rpm: float, load_nm: f
 
     omega = 2 * math.pi * speed_rpm / 60.0
     if x0 is None:
-        x0 = cm.static_state(phase_rad, load_nm)
+        x0 = cm.static_state(phase_rad, load_nm, gear_offset)
     t_eval = np.arange(n_samples) / fs_hz
 
     def f(t, x):
-        return cm.rhs(t, x, omega, load_nm, phase_rad, ecc)
+        return cm.rhs(t, x, omega, load_nm, phase_rad, ecc, gear_offset)
 
     if naive:
         sol = scipy.integrate.solve_ivp(f, (0.0, t_eval[-1]), x0, method="BDF", t_eval=t_eval)

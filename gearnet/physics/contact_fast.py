@@ -50,6 +50,7 @@ __all__ = ["simulate_contact_batch"]
 # parameter vector P (float64): see _params
 _RB1, _RB2, _RATIO, _MU, _IM1, _IM2, _II1, _II2, _IIM, _IIB, _KR, _CR, _KC, _CC = range(14)
 _PSI0, _PSIEND, _IDPSI, _DPSI, _PITCH, _IRATIO, _KBACK, _BACKLASH, _NJ, _IPITCH = range(14, 24)
+_Z1, _Z2 = 24, 25  # pinion and gear teeth (``rows`` holds z1 pinion rows, then z2 gear rows)
 
 # Dormand & Prince (1980) 5(4): nodes, stages, fifth-order weights (b2 = 0, b7 = 0: FSAL)
 _C2, _C3, _C4, _C5 = 1.0 / 5.0, 3.0 / 10.0, 4.0 / 5.0, 8.0 / 9.0
@@ -64,8 +65,8 @@ _NODES = np.array([0.0, _C2, _C3, _C4, _C5, 1.0])  # the 6 distinct stage times 
 
 # per-lane work rows of W (float) in the right-hand side
 (_W_TH1, _W_DTH, _W_BASE, _W_DD0, _W_W1, _W_WG, _W_DE1, _W_DE2, _W_JM, _W_T0, _W_FT, _W_TQ1,
- _W_TQ2) = range(13)
-_N_W = 13
+ _W_TQ2, _W_G0) = range(14)
+_N_W = 14
 _RESYNC = 64  # steps between exact re-synchronisations of the runout rotations
 
 
@@ -74,7 +75,9 @@ def _rhs(t, X, OUT, SIG, FC, TC, rec, lo, hi, omega, torque, phase, ecc, SC, W, 
     """Right-hand side of :meth:`ContactModel.rhs` for lanes ``lo..hi-1`` at time ``t``.
 
     ``X``, ``OUT`` [12, L]: states in, derivatives out.  ``SC`` [4, L]: sine and cosine of
-    ``phase + omega t + phi1`` and of ``ratio (phase + omega t) + phi2``.  ``SIG`` [L] (int):
+    ``phase + omega t + phi1`` and of ``ratio (phase + omega t) + phi2``.  ``ecc`` [5, L]: the
+    runout and (row 4) the gear tooth at mesh 0.  ``rows``: the table row of each pinion tooth,
+    then of each gear tooth; ``tg`` [gear rows, n-1, 5].  ``SIG`` [L] (int):
     the contact status, one bit per pinion tooth whose pair carries force (bit 62: back flank).
     ``FC``, ``TC`` [NJ, L]: each candidate pair's force (N) and pinion tooth (written when
     ``rec``).  ``W`` [_N_W, L]: work space.
@@ -82,8 +85,8 @@ def _rhs(t, X, OUT, SIG, FC, TC, rec, lo, hi, omega, torque, phase, ecc, SC, W, 
     rb1, rb2, ratio, mu = P[_RB1], P[_RB2], P[_RATIO], P[_MU]
     psi0, psi_end, idpsi, dpsi = P[_PSI0], P[_PSIEND], P[_IDPSI], P[_DPSI]
     pitch, iratio, ipitch = P[_PITCH], P[_IRATIO], P[_IPITCH]
-    n_last = tg.shape[0] - 1  # last spline piece
-    z1 = rows.shape[0]
+    n_last = tg.shape[1] - 1  # last spline piece
+    z1, z2 = int(P[_Z1]), int(P[_Z2])
     nj = int(P[_NJ])
     for ln in range(lo, hi):  # kinematics of the mesh
         u1, u2 = X[2, ln], X[3, ln]
@@ -115,6 +118,8 @@ def _rhs(t, X, OUT, SIG, FC, TC, rec, lo, hi, omega, torque, phase, ecc, SC, W, 
         jm = math.floor((th1 - psi0) * ipitch)  # largest j with psi1_j >= psi0 (unwrapped)
         W[_W_JM, ln] = jm
         W[_W_T0, ln] = jm - z1 * math.floor(jm / z1)  # its tooth (exact: jm is an integer < 2^53)
+        jg = jm + ecc[4, ln]
+        W[_W_G0, ln] = jg - z2 * math.floor(jg / z2)  # the gear tooth it meets
         W[_W_FT, ln] = 0.0
         W[_W_TQ1, ln] = 0.0
         W[_W_TQ2, ln] = 0.0
@@ -126,26 +131,30 @@ def _rhs(t, X, OUT, SIG, FC, TC, rec, lo, hi, omega, torque, phase, ecc, SC, W, 
             tooth = int(W[_W_T0, ln]) - c
             if tooth < 0:
                 tooth += z1
+            gtooth = int(W[_W_G0, ln]) - c
+            if gtooth < 0:
+                gtooth += z2
             if rec:
                 FC[c, ln] = 0.0
                 TC[c, ln] = tooth
             if psi1 >= psi_end or psig <= psi0 or psig >= psi_end:
                 continue
             r = rows[tooth]
+            rg = rows[z1 + gtooth]
             u = (psi1 - psi0) * idpsi
             i = min(int(u), n_last)  # u >= 0 here
             f = (u - i) * dpsi
             ug = (psig - psi0) * idpsi
             ig = min(int(ug), n_last)
             fg = (ug - ig) * dpsi
-            if W[_W_BASE, ln] <= tp[r, i, 8] + tg[ig, 4]:
+            if W[_W_BASE, ln] <= tp[r, i, 8] + tg[rg, ig, 4]:
                 continue  # below the pieces' lower bounds: cannot touch (exact)
             gp = ((tp[r, i, 0] * f + tp[r, i, 1]) * f + tp[r, i, 2]) * f + tp[r, i, 3]
-            gg = ((tg[ig, 0] * fg + tg[ig, 1]) * fg + tg[ig, 2]) * fg + tg[ig, 3]
+            gg = ((tg[rg, ig, 0] * fg + tg[rg, ig, 1]) * fg + tg[rg, ig, 2]) * fg + tg[rg, ig, 3]
             d = W[_W_BASE, ln] - gp - gg
             if d > 0.0:  # the stiffness only where the pair touches (gaps first: cheaper)
                 dgp = (3.0 * tp[r, i, 0] * f + 2.0 * tp[r, i, 1]) * f + tp[r, i, 2]
-                dgg = (3.0 * tg[ig, 0] * fg + 2.0 * tg[ig, 1]) * fg + tg[ig, 2]
+                dgg = (3.0 * tg[rg, ig, 0] * fg + 2.0 * tg[rg, ig, 1]) * fg + tg[rg, ig, 2]
                 k = ((tp[r, i, 4] * f + tp[r, i, 5]) * f + tp[r, i, 6]) * f + tp[r, i, 7]
                 dk = (3.0 * tp[r, i, 4] * f + 2.0 * tp[r, i, 5]) * f + tp[r, i, 6]
                 dd = W[_W_DD0, ln] - dgp * W[_W_W1, ln] - dgg * W[_W_WG, ln]
@@ -255,7 +264,7 @@ def _integrate(x0, omega, torque, phase, ecc, rows, P, tp, tg, h, n_sub, n_steps
     """Integrate every run, ``n_lanes`` runs side by side; a run whose contact status changes
     across a step redoes that step alone by halving (``depth`` levels at most)."""
     n_runs = x0.shape[0]
-    z1 = rows.shape[0]
+    z1 = int(P[_Z1])
     nj = int(P[_NJ])
     ratio = P[_RATIO]
     L = n_lanes
@@ -269,7 +278,7 @@ def _integrate(x0, omega, torque, phase, ecc, rows, P, tp, tg, h, n_sub, n_steps
     FC = np.zeros((nj, L))
     TC = np.zeros((nj, L), dtype=np.int64)
     W = np.zeros((_N_W, L))
-    ECC = np.zeros((4, L))
+    ECC = np.zeros((5, L))
     OM = np.zeros(L)
     TQ = np.zeros(L)
     PH = np.zeros(L)
@@ -288,7 +297,7 @@ def _integrate(x0, omega, torque, phase, ecc, rows, P, tp, tg, h, n_sub, n_steps
             r = r0 + ln
             for a in range(12):
                 X[a, ln] = x0[r, a]
-            for a in range(4):
+            for a in range(5):
                 ECC[a, ln] = ecc[r, a]
             OM[ln], TQ[ln], PH[ln] = omega[r], torque[r], phase[r]
             for lv in range(depth + 1):
@@ -374,7 +383,7 @@ def _params(cm: ContactModel) -> np.ndarray:
                      p.coupling_stiffness_n_m_per_rad, p.coupling_damping_n_m_s_per_rad,
                      tb.psi0, tb.psi_end, 1.0 / tb.dpsi, tb.dpsi, pitch, 1.0 / cm.ratio, tb.k_back,
                      tb.backlash_m, float(math.ceil((tb.psi_end - tb.psi0) / pitch)),
-                     1.0 / pitch])
+                     1.0 / pitch, float(tb.z1), float(cm.z2)])
 
 
 def _piece_minima(c: np.ndarray, h: float) -> np.ndarray:
@@ -392,24 +401,32 @@ def _piece_minima(c: np.ndarray, h: float) -> np.ndarray:
 
 def _kernel_tables(tb) -> tuple[np.ndarray, np.ndarray]:
     """The spline pieces as the kernel reads them: ``tp [rows, n-1, 9]`` = gp, k (pinion side,
-    per tooth row) and a lower bound of gp over the piece, ``tg [n-1, 5]`` = gg and its bound."""
+    per tooth row) and a lower bound of gp over the piece, ``tg [gear rows, n-1, 5]`` = gg and
+    its bound."""
     tp = np.concatenate([tb.gpc, tb.kc, _piece_minima(tb.gpc, tb.dpsi)[..., None]], axis=2)
-    g = tb.ggc[0]
-    tg = np.concatenate([g, _piece_minima(g, tb.dpsi)[:, None]], axis=1)
+    tg = np.concatenate([tb.ggc, _piece_minima(tb.ggc, tb.dpsi)[..., None]], axis=2)
     return np.ascontiguousarray(tp), np.ascontiguousarray(tg)
+
+
+def _kernel_rows(cm: ContactModel) -> np.ndarray:
+    """The row of each pinion tooth, then of each gear tooth (int64, ``z1 + z2``)."""
+    tb = cm.tables
+    gear = tb.row_of_gear_tooth[np.arange(cm.z2) % tb.z2]
+    return np.ascontiguousarray(np.concatenate([tb.row_of_tooth, gear]), dtype=np.int64)
 
 
 def simulate_contact_batch(cm: ContactModel, *, speed_rpm, load_nm, phase_rad, fs_hz: float,
                            n_steps: int, record_from: int = 0, substeps: int = 1, ecc=None,
                            x0: np.ndarray | None = None, states: bool = False,
                            forces: bool = False, event_depth: int = 8,
-                           lanes: int = 8) -> dict[str, np.ndarray]:
+                           lanes: int = 8, gear_offset=0) -> dict[str, np.ndarray]:
     """Simulate R runs of one class for ``n_steps`` samples at ``fs_hz`` (Dormand-Prince,
     ``substeps`` steps per sample); each run from its own static state unless ``x0 [R, 12]`` is
     given.
 
     ``speed_rpm``, ``load_nm``, ``phase_rad``: per run (broadcast); ``ecc [R, 4]`` = (e1 m,
-    phi1, e2 m, phi2).  Returns ``{"pinion_y": [R, n]}`` (m, ``n = n_steps - record_from``) and
+    phi1, e2 m, phi2); ``gear_offset`` (per run, broadcast): the gear tooth that meets pinion
+    tooth 0 at mesh 0 (:class:`ContactModel`).  Returns ``{"pinion_y": [R, n]}`` (m, ``n = n_steps - record_from``) and
     on request ``"states"`` [R, n, 12] and ``"pair_forces"`` [R, n, z1] (N, per pinion tooth).
     ``event_depth``: halvings of a step across which the contact status changes (0: none);
     ``lanes``: runs integrated side by side (the result does not depend on it).
@@ -420,6 +437,8 @@ def simulate_contact_batch(cm: ContactModel, *, speed_rpm, load_nm, phase_rad, f
             raise ValueError(f"{key} = {v!r}: expected an integer >= {lo}")
     if cm.tables.z1 > 62:
         raise ValueError(f"pinion teeth = {cm.tables.z1}: the fast path takes at most 62")
+    if cm.tables.z2 not in (1, cm.z2):
+        raise ValueError(f"gear rows for {cm.tables.z2} teeth: expected 1 or the gear's {cm.z2}")
     if event_depth > 30:
         raise ValueError(f"event_depth = {event_depth}: expected at most 30 halvings")
     phase = np.atleast_1d(np.asarray(phase_rad, dtype=float))
@@ -431,11 +450,16 @@ def simulate_contact_batch(cm: ContactModel, *, speed_rpm, load_nm, phase_rad, f
     if not 0 <= record_from < n_steps:
         raise ValueError(f"record_from = {record_from}: expected 0 <= record_from < n_steps = "
                          f"{n_steps}")
-    ecc = np.zeros((n_runs, 4)) if ecc is None else np.ascontiguousarray(
-        np.broadcast_to(np.asarray(ecc, dtype=float), (n_runs, 4)))
+    ecc = np.zeros((n_runs, 4)) if ecc is None else np.broadcast_to(np.asarray(ecc, dtype=float),
+                                                                     (n_runs, 4))
+    goff = np.broadcast_to(np.asarray(gear_offset), (n_runs,))
+    if not np.issubdtype(goff.dtype, np.integer):
+        raise ValueError(f"gear_offset = {gear_offset!r}: expected integers (gear teeth)")
+    goff = np.mod(goff, cm.z2)
+    ecc = np.ascontiguousarray(np.concatenate([ecc, goff[:, None].astype(float)], axis=1))
     if x0 is None:
-        x0 = np.stack([cm.static_state(float(ph), float(ld))
-                       for ph, ld in zip(phase, load, strict=True)])
+        x0 = np.stack([cm.static_state(float(ph), float(ld), int(g))
+                       for ph, ld, g in zip(phase, load, goff, strict=True)])
     x0 = np.ascontiguousarray(np.asarray(x0, dtype=float).reshape(n_runs, 12))
     n_out = n_steps - record_from
     tb = cm.tables
@@ -444,8 +468,7 @@ def simulate_contact_batch(cm: ContactModel, *, speed_rpm, load_nm, phase_rad, f
     out_forces = np.empty((n_runs, n_out if forces else 0, tb.z1))
     omega = 2 * np.pi * speed / 60.0
     tp, tg = _kernel_tables(tb)
-    _integrate(x0, omega, load, phase, ecc, np.ascontiguousarray(tb.row_of_tooth, dtype=np.int64),
-               _params(cm), tp, tg, 1.0 / fs_hz, int(substeps), int(n_steps), int(record_from),
+    _integrate(x0, omega, load, phase, ecc, _kernel_rows(cm), _params(cm), tp, tg, 1.0 / fs_hz, int(substeps), int(n_steps), int(record_from),
                out_y1, out_states, out_forces, int(event_depth), int(lanes))
     res = {"pinion_y": out_y1}
     if states:

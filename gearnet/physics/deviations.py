@@ -20,12 +20,13 @@ material is missing from the loaded flank (the pair's gap grows, the transmissio
 
 * per tooth i, the single pitch deviation ``f_pt,i`` (pitch measured on the reference circle,
   times ``cos(alpha)`` along the LOA): drawn from a normal distribution of standard deviation
-  ``f_pt / 3`` truncated at ``+-f_pt`` (a process of capability Cp = 1: 99.7 % of teeth inside
-  the tolerance, none outside), then closed (their mean removed: the pitches of a whole gear add
+  ``f_pt / 4`` truncated at ``+-f_pt`` (a capable process, Cp = 4/3 = :data:`CAPABILITY`, the
+  usual minimum required of a production process: 99.994 % of the teeth inside the tolerance,
+  and none outside), then closed (their mean removed: the pitches of a whole gear add
   up to a revolution) and, if the closure pushed one over ``f_pt`` or the cumulative pitch range
   over ``F_p``, scaled down to fit.  The tooth's position deviation is the running sum
   (cumulative pitch deviation) less its mean (a common rotation of all teeth is no deviation);
-* per tooth, the profile slope deviation ``f_Ha,i``: normal, sd ``f_Ha / 3``, truncated at
+* per tooth, the profile slope deviation ``f_Ha,i``: normal, sd ``f_Ha / 4``, truncated at
   ``+-f_Ha``; it adds ``f_Ha,i (x - 1/2)`` at the profile position ``x`` (0 at the start of the
   active profile, 1 at its end), i.e. a straight mean profile line tilted by ``f_Ha,i`` over the
   active profile.  (ISO counts the slope positive when material is *added* toward the tip: our
@@ -33,8 +34,8 @@ material is missing from the loaded flank (the pair's gap grows, the transmissio
 * per tooth, the profile form deviation: a random smooth shape, ``sum_n c_n P_n(2x - 1)`` over the
   Legendre polynomials of degree 2 to 4 (orthogonal to the mean profile line, as ISO's form
   deviation is the profile less its mean line) with ``c_n`` standard normal, scaled to the
-  peak-to-valley amplitude ``|N(0, f_fa / 3)|`` truncated at ``f_fa``;
-* per gear, the runout: an eccentricity of amplitude ``|N(0, F_r / 6)|`` truncated at ``F_r / 2``
+  peak-to-valley amplitude ``|N(0, f_fa / 4)|`` truncated at ``f_fa``;
+* per gear, the runout: an eccentricity of amplitude ``|N(0, F_r / 8)|`` truncated at ``F_r / 2``
   (the radial runout reading of an eccentric gear is twice its eccentricity) at a phase U(0, 2 pi)
   from tooth 0; it enters the model as ``e sin(theta + phi)`` along the LOA.
 
@@ -64,6 +65,9 @@ _MODULE_EDGES_MM = (0.5, 2.0, 3.5, 6.0, 10.0, 16.0, 25.0, 40.0, 70.0)
 _DIAMETER_EDGES_MM = (5.0, 20.0, 50.0, 125.0, 280.0, 560.0, 1000.0, 1600.0, 2500.0, 4000.0,
                       6000.0, 8000.0, 10000.0)
 _FORM_DEGREES = (2, 3, 4)
+#: process capability of the manufacturing: sd = tolerance / (3 Cp); 4/3 is the usual minimum a
+#: gear maker's process must show (Cp >= 1.33), so 99.994 % of the values lie inside the grade
+CAPABILITY = 4.0 / 3.0
 
 
 def check_iso_grade(grade, key: str = "data.iso_grade") -> int | None:
@@ -202,14 +206,15 @@ class UnitDeviations:
                    MemberDeviations.perfect("gear", pair.teeth_gear))
 
 
-def _truncated_normal(rng: np.random.Generator, sd: float, size: int) -> np.ndarray:
-    """Normal(0, sd) truncated at +-3 sd (rejection: redraw what falls outside)."""
+def _truncated_normal(rng: np.random.Generator, tol: float, size: int) -> np.ndarray:
+    """Normal(0, tol / (3 Cp)) truncated at +-tol (rejection: redraw what falls outside)."""
+    lim = 3.0 * CAPABILITY
     x = rng.standard_normal(size)
-    bad = np.abs(x) > 3.0
+    bad = np.abs(x) > lim
     while bad.any():
         x[bad] = rng.standard_normal(int(bad.sum()))
-        bad = np.abs(x) > 3.0
-    return sd * x
+        bad = np.abs(x) > lim
+    return tol / lim * x
 
 
 def draw_member_deviations(pair: GearPair, member: str, grade: int | None,
@@ -226,20 +231,20 @@ def draw_member_deviations(pair: GearPair, member: str, grade: int | None,
     cos_a = math.cos(pair.pressure_angle_rad)
     t_pt = tol.single_pitch_um * 1e-6 * cos_a
     t_p = tol.total_pitch_um * 1e-6 * cos_a
-    pitch = _truncated_normal(rng, t_pt / 3.0, z)
+    pitch = _truncated_normal(rng, t_pt, z)
     pitch -= pitch.mean()
     cum = np.cumsum(pitch)
     scale = min(1.0, t_pt / max(np.abs(pitch).max(), 1e-300),
                 t_p / max(float(cum.max() - cum.min()), 1e-300))
     pitch *= scale
     t_ha = tol.profile_slope_um * 1e-6
-    slope = _truncated_normal(rng, t_ha / 3.0, z)
+    slope = _truncated_normal(rng, t_ha, z)
     t_fa = tol.profile_form_um * 1e-6
-    form = np.abs(_truncated_normal(rng, t_fa / 3.0, z))
+    form = np.abs(_truncated_normal(rng, t_fa, z))
     coef = rng.standard_normal((z, len(_FORM_DEGREES)))
     shape = coef @ _FORM_GRID_BASIS
     coef = coef / np.maximum(shape.max(axis=1) - shape.min(axis=1), 1e-300)[:, None]
-    runout = float(np.abs(_truncated_normal(rng, 0.5 * tol.runout_um * 1e-6 / 3.0, 1))[0])
+    runout = float(np.abs(_truncated_normal(rng, 0.5 * tol.runout_um * 1e-6, 1))[0])
     phase = float(rng.uniform(0.0, 2.0 * math.pi))
     return MemberDeviations(member, pitch, slope, form, coef, runout, phase, grade)
 

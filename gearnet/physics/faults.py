@@ -10,7 +10,8 @@ for wear) through four hooks that :mod:`gearnet.physics.stiffness` calls:
   section at height ``x`` whose (possibly worn) half thickness is ``h``;
 * ``contact_width(pair, d)`` - face width (m) that carries the Hertzian contact at contact height
   ``d``;
-* ``wear_m`` - uniform material loss per flank (m); only :class:`SurfaceWear` sets it.
+* ``wear_m`` - the largest material loss per flank (m), and ``wear_at_height(pair, x)`` /
+  ``wear_at_roll(pair, phi1)`` its depth along the profile; only :class:`SurfaceWear` sets them.
 
 Heights are measured along the tooth centreline from the base-circle line (the chord of the base
 circle at the tooth root), where the paper's cantilever starts.  ``validate(pair)`` checks the
@@ -27,7 +28,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from .geometry import GearPair, alpha_at_height, section_half_thickness
+from .geometry import GearPair, alpha_at_height, contact_height, section_half_thickness
 
 __all__ = [
     "FAULT_NAMES",
@@ -39,6 +40,8 @@ __all__ = [
     "Pitting",
     "SurfaceWear",
     "make_fault",
+    "WEAR_DISTRIBUTIONS",
+    "archard_sliding_factor",
 ]
 
 FAULT_NAMES: tuple[str, ...] = ("healthy", "broken", "crack", "chipped", "pitting", "wear")
@@ -90,6 +93,15 @@ class Fault:
 
     def contact_width(self, pair: GearPair, d):
         return np.full(np.shape(d), pair.face_width_m)
+
+    def wear_at_height(self, pair: GearPair, x):
+        """Wear depth (m) per flank at section height ``x``: ``wear_m`` everywhere unless a
+        fault distributes it (:class:`SurfaceWear`)."""
+        return np.full(np.shape(x), self.wear_m)
+
+    def wear_at_roll(self, pair: GearPair, pinion_roll_rad):
+        """Wear depth (m) of the flank point of pinion roll ``phi1`` (the contact model's gap)."""
+        return np.full(np.shape(pinion_roll_rad), self.wear_m)
 
     def severity(self) -> dict[str, float]:
         """The fault's parameters as a plain dict (for reports)."""
@@ -372,9 +384,29 @@ class Pitting(Fault):
         return pair.face_width_m - self._lost_width(pair, d)
 
 
+WEAR_DISTRIBUTIONS = ("uniform", "archard")
+
+
+def archard_sliding_factor(pair: GearPair, pinion_roll_rad) -> np.ndarray:
+    """Archard's wear per mesh at the pinion-flank point of roll ``phi1`` (relative, >= 0).
+
+    Archard: wear depth = k_w p s, ``p`` the contact pressure and ``s`` the sliding distance.  A
+    flank point in a contact band of half-width ``a`` slides ``s = 2a |v1 - v2| / v1`` against the
+    mate (v the rolling speeds of the two surfaces), and ``p 2a = F / L``, so per mesh the depth is
+    ``k_w (F / L) |v1 - v2| / v1`` (Flodin & Andersson 1997): the Hertz half-width cancels.  With
+    ``rho1 = R_b1 phi1`` and ``rho2 = a sin(alpha) - rho1`` the distances of the contact point
+    from the base-circle tangent points, ``v1 = w1 rho1``, ``v2 = w2 rho2`` and ``w2 = w1 z1 / z2``:
+    ``|v1 - v2| / v1 = |1 - (z1 / z2) rho2 / rho1|``, zero at the pitch point.  Returned for a
+    constant load ``F`` (the load sharing between pairs is left out: it adds steps at the single-
+    contact limits that running-in smooths out)."""
+    rho1 = pair.base_radius_pinion_m * np.asarray(pinion_roll_rad, dtype=float)
+    rho2 = pair.line_of_action_length_m - rho1
+    return np.abs(1.0 - (pair.teeth_pinion / pair.teeth_gear) * rho2 / rho1)
+
+
 @dataclass(frozen=True)
 class SurfaceWear(Fault):
-    """Uniform wear of depth ``d_h`` (``depth_m``) on both flanks of every pinion tooth.
+    """Wear of every pinion tooth, at most ``d_h`` (``depth_m``) deep, on both flanks.
 
     Paper Eqs. (26)-(31); Table 1 default d_h = 0.2 mm (section 3.6 also plots 0.5 and 1 mm).
     Readings implemented (PHYSICS_FACTS sections 7.7, 7.8): ``d_h`` is the loss per flank, so the
@@ -385,22 +417,75 @@ class SurfaceWear(Fault):
     (Eq. 31); the shear coefficient is the healthy 1.2 (Eq. 30 prints 2.4, which belongs to the
     cracked half-section of Eq. 14).  The Hertzian stiffness is unchanged and the gear teeth are
     healthy.  Valid while ``d_h`` is below the tip half thickness (1.10 mm for the default pinion).
+
+    ``distribution`` is how deep the wear is along the profile:
+
+    * ``"uniform"`` (default, the paper's): ``d_h`` everywhere on the flank;
+    * ``"archard"``: Archard's law with the sliding of the mesh (:func:`archard_sliding_factor`),
+      ``d_h`` times the sliding factor over its largest value on the active profile: zero at the
+      pitch point, deepest at the start of the pinion's active profile (its root side, where the
+      pinion flank slides fastest against the gear; 9x the depth at its tip for the default
+      pair).  The flank below the first contact point is not worn (no contact there), so the
+      stiffness sections there keep their thickness; in the contact model the gap there holds
+      the value of the first contact point (the wear step that forms at that point is not
+      modelled).
+
+    The depth at a section or contact height enters the section thickness, the contact point's
+    half thickness and the force angle above (:meth:`wear_at_height`), and the contact model's
+    gaps (:meth:`wear_at_roll`).
     """
 
     name: ClassVar[str] = "wear"
     all_teeth: ClassVar[bool] = True
     depth_m: float = 0.2e-3
+    distribution: str = "uniform"
 
     def __post_init__(self) -> None:
         _check_number("SurfaceWear", "depth_m", self.depth_m, 0.0, math.inf, "m", hi_open=True)
+        if self.distribution not in WEAR_DISTRIBUTIONS:
+            raise ValueError(f"SurfaceWear.distribution = {self.distribution!r}: expected one of "
+                             f"{', '.join(WEAR_DISTRIBUTIONS)}")
 
     @property
     def wear_m(self) -> float:
+        """The largest wear depth (m), ``depth_m``."""
         return float(self.depth_m)
 
     def validate(self, pair: GearPair) -> None:
         _check_number("SurfaceWear", "depth_m", self.depth_m, 0.0, pair.tip_half_thickness_m("pinion"),
                       "m", hi_open=True)
+
+    def wear_at_roll(self, pair: GearPair, pinion_roll_rad) -> np.ndarray:
+        """Wear depth (m) of the flank point of pinion roll angle ``phi1`` (clamped to the active
+        profile)."""
+        roll = np.clip(np.asarray(pinion_roll_rad, dtype=float), pair.roll_start_rad, pair.roll_end_rad)
+        if self.distribution == "uniform" or self.depth_m == 0.0:
+            return np.full(roll.shape, float(self.depth_m))
+        ends = archard_sliding_factor(pair, np.array([pair.roll_start_rad, pair.roll_end_rad]))
+        return self.depth_m * archard_sliding_factor(pair, roll) / float(ends.max())
+
+    def first_contact_height_m(self, pair: GearPair) -> float:
+        """Height above the base-circle line of the first contact point (start of the active
+        profile), where the ``archard`` wear starts."""
+        a2 = pair.half_base_angle_rad("pinion")
+        return float(contact_height(pair.roll_start_rad - a2, a2, pair.base_radius_pinion_m))
+
+    def height_breaks(self, pair: GearPair) -> tuple[float, ...]:
+        if self.distribution == "uniform":
+            return ()
+        return (self.first_contact_height_m(pair),)
+
+    def wear_at_height(self, pair: GearPair, x) -> np.ndarray:
+        """Wear depth (m) of the flank at height ``x`` above the base-circle line (0 below the
+        first contact point for ``archard``)."""
+        x = np.asarray(x, dtype=float)
+        if self.distribution == "uniform":
+            return np.full(x.shape, float(self.depth_m))
+        a2, rb = pair.half_base_angle_rad("pinion"), pair.base_radius_pinion_m
+        roll = np.linspace(pair.roll_start_rad, pair.roll_end_rad, 2049)
+        heights = contact_height(roll - a2, a2, rb)  # increasing along the roll
+        w = np.interp(x, heights, self.wear_at_roll(pair, roll))
+        return np.where(x < heights[0], 0.0, w)
 
 
 _CLASSES: dict[str, type[Fault]] = {

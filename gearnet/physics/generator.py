@@ -1,9 +1,13 @@
 """The physics dataset generator: classes x runs x segments, streamed into a signal store.
 
 A dataset is a list of runs (:func:`build_plan`).  Each run is one realisation of one class: its
-own initial pinion angle, speed/load jitter and noise seed, all drawn from ``seed`` through
-``numpy.random.SeedSequence`` (one child per class, one grandchild per run), so the same seed
-gives bit-identical signals whatever ``n_jobs`` is.  A run is simulated from its static
+own initial pinion angle, speed/load jitter, noise seed and gear tooth at mesh 0, all drawn from
+``seed`` through ``numpy.random.SeedSequence`` (one child per class, one grandchild per run), so
+the same seed gives bit-identical signals whatever ``n_jobs`` is.  A class holds
+``data.units_per_class`` physical gear sets (units), each with its own ISO 1328 manufacturing
+deviations at ``data.iso_grade`` (:mod:`gearnet.physics.deviations`, drawn from
+``SeedSequence(seed, spawn_key=(UNIT_KEY, class, unit))``, independent of the run count); the
+class's runs are shared out among its units in consecutive blocks.  A run is simulated from its static
 equilibrium, its start-up transient (``settle_time_constants`` x the slowest decay time of the
 linearised model) is discarded, and the rest is cut into contiguous, non-overlapping segments.
 
@@ -38,7 +42,8 @@ from .acquisition import (
     record_acceleration,
 )
 from .checks import check_number as _num
-from .contact import ContactModel, ContactSettings, contact_tables, iso1328_runout_um
+from .contact import ContactModel, ContactSettings, contact_tables, with_deviations
+from .deviations import UnitDeviations, check_iso_grade, draw_unit_deviations, iso1328_tolerances
 from .dynamics import GearboxModel, GearboxParams, StiffnessTable
 from .dynamics_fast import FastSolver
 from .faults import FAULT_NAMES, make_fault
@@ -46,10 +51,16 @@ from .geometry import GearPair
 from .stiffness import mesh_stiffness
 
 __all__ = ["GeneratorConfig", "RunSpec", "build_plan", "generate", "simulate_runs",
-           "snap_speed_rpm", "CHANNEL_NAMES"]
+           "snap_speed_rpm", "CHANNEL_NAMES", "UNIT_KEY"]
 
 CHANNEL_NAMES = ("pinion_accel_y_m_per_s2",)
-_PHYSICS_EXTRA = ("name", "gear", "stiffness_points_per_rev", "substeps") + ContactSettings.KEYS
+_PHYSICS_EXTRA = ("name", "gear", "stiffness_points_per_rev", "substeps",
+                  "case_depth_m") + ContactSettings.KEYS
+#: first spawn key of the units' seed sequences (never produced by ``SeedSequence.spawn``)
+UNIT_KEY = 0x554E4954
+#: effective case depth of the case-hardened pinion (m) when physics.case_depth_m is not given:
+#: 0.15 m_n, the middle of the 0.1-0.2 m_n commonly recommended for case-carburised gears
+CASE_DEPTH_PER_MODULE = 0.15
 
 
 @dataclass(frozen=True)
@@ -70,7 +81,7 @@ class GeneratorConfig:
     noise_snr_db: float | None
     noise_rms_m_per_s2: float | None
     noise_reference_runs: int
-    runout_iso_grade: int | None
+    iso_grade: int | None
     settle_time_constants: float
     n_jobs: int
     batch_runs: int
@@ -80,6 +91,8 @@ class GeneratorConfig:
     substeps: int
     seed: int
     contact: ContactSettings = ContactSettings()
+    units_per_class: int = 1
+    case_depth_m: float | None = None
 
     @classmethod
     def from_config(cls, data: Mapping, physics: Mapping, seed: Any) -> GeneratorConfig:
@@ -121,9 +134,17 @@ class GeneratorConfig:
                              f"is set once per dataset from the healthy RMS, but data.classes "
                              f"({', '.join(map(str, classes))}) has no 'healthy'; add it or give the "
                              f"absolute level as data.noise_rms_m_per_s2")
-        grade = d.get("runout_iso_grade")
-        if grade is not None:
-            grade = _num("data", "runout_iso_grade", grade, lo=0, hi=12, integer=True)
+        if "runout_iso_grade" in d:
+            raise ValueError(f"data.runout_iso_grade = {d['runout_iso_grade']!r}: replaced by "
+                             f"data.iso_grade (ISO 1328 grade of the gears' pitch, profile and "
+                             f"runout deviations, 0..12, or null for perfect gears)")
+        grade = check_iso_grade(d.get("iso_grade"), "data.iso_grade")
+        units = _num("data", "units_per_class", d.get("units_per_class", 1), lo=1, integer=True,
+                     what=" (physical gear sets per class)")
+        if units < 2 and d.get("protocol") == "unit":
+            raise ValueError(f"data.units_per_class = {units} with data.protocol=unit: testing on "
+                             f"gears never seen in training needs at least 2 units per class; "
+                             f"expected data.units_per_class >= 2, or data.protocol=run")
         settle = _num("data", "settle_time_constants", d.get("settle_time_constants", 7.0),
                       lo=0, lo_open=True)
         n_jobs = _num("data", "n_jobs", d.get("n_jobs", 1), lo=-1, integer=True)
@@ -144,11 +165,25 @@ class GeneratorConfig:
                    lo=19, integer=True)
         subs = _num("physics", "substeps", p.get("substeps", 1), lo=1, integer=True)
         contact = ContactSettings.from_mapping(p)
+        if grade is not None and contact.mesh != "contact":
+            raise ValueError(f"data.iso_grade = {grade!r} needs physics.mesh=contact: the linear "
+                             f"mesh has no tooth pairs to carry manufacturing deviations; expected "
+                             f"data.iso_grade=null with physics.mesh={contact.mesh}")
+        case = p.get("case_depth_m")
+        if case is not None:
+            case = _num("physics", "case_depth_m", case, lo=0, lo_open=True,
+                        what=" (m, the effective case depth of the hardened pinion)")
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
             raise ValueError(f"seed = {seed!r}: expected an integer >= 0")
         cfg = cls(tuple(names), tuple(params), spc, seg, run, fs, ovs, speed, load, sj, lj, snr,
                   noise_rms, n_ref, grade, settle, n_jobs, batch, gparams, gear, ppr, subs,
-                  int(seed), contact)
+                  int(seed), contact, units, case)
+        runs_per_class = -(-spc // cfg.segments_per_run)
+        if units > runs_per_class:
+            raise ValueError(f"data.units_per_class = {units}: a class has only {runs_per_class} "
+                             f"run(s) (data.segments_per_class = {spc} in runs of "
+                             f"{cfg.segments_per_run} segment(s)), and each unit needs one; "
+                             f"expected units_per_class <= {runs_per_class}, or more segments")
         cfg.check_physics()
         return cfg
 
@@ -171,14 +206,27 @@ class GeneratorConfig:
         except TypeError as exc:
             raise ValueError(f"physics.gear = {self.gear!r}: {exc}") from None
 
+    @property
+    def case_depth(self) -> float:
+        """Effective case depth (m) of the pinion: ``physics.case_depth_m`` or 0.15 m_n."""
+        if self.case_depth_m is not None:
+            return self.case_depth_m
+        return CASE_DEPTH_PER_MODULE * self.pair().module_m
+
     def faults(self):
         pair = self.pair()
         out = []
         for name, over in zip(self.class_names, self.class_params, strict=True):
             try:
-                out.append(make_fault(name, pair=pair, **over))
+                fault = make_fault(name, pair=pair, **over)
             except ValueError as exc:
                 raise ValueError(f"data.classes.{name}: {exc}") from None
+            if fault.wear_m > self.case_depth:  # worn through the hardened case: not mild wear
+                raise ValueError(f"data.classes.{name}.depth_m = {fault.wear_m:g} m is deeper than "
+                                 f"the pinion's hardened case (physics.case_depth_m = "
+                                 f"{self.case_depth:g} m): expected 0 <= depth_m <= "
+                                 f"{self.case_depth:g} m")
+            out.append(fault)
         return out
 
     def tables(self) -> list[StiffnessTable]:
@@ -191,18 +239,23 @@ class GeneratorConfig:
         return GearboxModel(self.physics, self.pair())
 
     def contact_models(self) -> list[ContactModel]:
-        """One contact model per class (``physics.mesh=contact``)."""
+        """One contact model per class (``physics.mesh=contact``) on perfect gears."""
         pair, model = self.pair(), self.model()
         return [ContactModel(model, contact_tables(f, pair, self.contact)) for f in self.faults()]
 
-    def runout_amplitudes_m(self) -> tuple[float, float]:
-        """Largest eccentricity (m) of pinion and gear, F_r / 2 of ISO 1328 at
-        ``data.runout_iso_grade`` (0, 0 when off)."""
-        if self.runout_iso_grade is None:
-            return 0.0, 0.0
+    def unit_deviations(self, label: int, unit: int) -> UnitDeviations:
+        """The manufacturing deviations of unit ``unit`` of class ``label`` (perfect gears when
+        ``data.iso_grade`` is null)."""
+        ss = np.random.SeedSequence(self.seed, spawn_key=(UNIT_KEY, int(label), int(unit)))
+        return draw_unit_deviations(self.pair(), self.iso_grade, np.random.default_rng(ss))
+
+    def iso_tolerances_um(self) -> dict | None:
+        """ISO 1328 tolerances (µm) of pinion and gear at ``data.iso_grade`` (None when off)."""
+        if self.iso_grade is None:
+            return None
         pair = self.pair()
-        return tuple(0.5e-6 * iso1328_runout_um(pair.module_m, 2 * r, self.runout_iso_grade)
-                     for r in (pair.pitch_radius_pinion_m, pair.pitch_radius_gear_m))
+        return {m: dataclasses.asdict(iso1328_tolerances(pair.module_m, 2 * r, self.iso_grade))
+                for m, r in (("pinion", pair.pitch_radius_pinion_m), ("gear", pair.pitch_radius_gear_m))}
 
     def check_physics(self) -> None:
         """Refuse an output rate that cannot resolve the model's highest natural frequency."""
@@ -233,14 +286,16 @@ class GeneratorConfig:
         out["fs_internal_hz"] = self.fs_internal_hz
         out["settle_s"] = self.settle_s()
         out["contact"] = dataclasses.asdict(self.contact)
-        out["runout_amplitudes_m"] = list(self.runout_amplitudes_m())
+        out["iso_tolerances_um"] = self.iso_tolerances_um()
+        out["case_depth"] = self.case_depth
         return out
 
 
 @dataclass(frozen=True)
 class RunSpec:
-    """One realisation: class, operating point, initial angle, noise seed, segment count and
-    eccentricity (amplitude m, phase rad) of pinion and gear."""
+    """One realisation: class, operating point, initial angle, noise seed, segment count,
+    eccentricity (amplitude m, phase rad) of pinion and gear, its unit (index within the class,
+    and ``unit_id`` over the dataset) and the gear tooth that meets pinion tooth 0 at mesh 0."""
 
     run_id: int
     label: int
@@ -250,6 +305,9 @@ class RunSpec:
     noise_seed: int
     n_segments: int
     ecc: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    unit: int = 0
+    unit_id: int = 0
+    gear_offset: int = 0
 
 
 def snap_speed_rpm(speed_rpm: float, fs_solver_hz: float) -> float:
@@ -261,18 +319,24 @@ def snap_speed_rpm(speed_rpm: float, fs_solver_hz: float) -> float:
 
 
 def build_plan(cfg: GeneratorConfig) -> list[RunSpec]:
-    """Runs in class order; each class gets ``ceil(segments_per_class / segments_per_run)``.
+    """Runs in class order; each class gets ``ceil(segments_per_class / segments_per_run)``,
+    shared out among its ``units_per_class`` units in consecutive blocks (sizes differing by at
+    most one).  A run's eccentricities are its unit's runout (fixed per gear); the gear's phase
+    moves with the run's gear tooth at mesh 0 (U{0..z2-1}, so the pinion tooth / gear tooth
+    alignment differs from run to run, as on a rig that is stopped and started).
 
     Jittered speeds are snapped to a whole number of solver steps per revolution
     (:func:`snap_speed_rpm`, <= 1e-4 of the speed at the defaults); the nominal speed is kept."""
     spr = cfg.segments_per_run
     per_class = -(-cfg.segments_per_class // spr)
-    e_p, e_g = cfg.runout_amplitudes_m()
+    units = cfg.units_per_class
+    z2 = cfg.pair().teeth_gear
     root = np.random.SeedSequence(cfg.seed)
     runs = []
     for label, class_ss in enumerate(root.spawn(len(cfg.class_names))):
         left = cfg.segments_per_class
-        for run_ss in class_ss.spawn(per_class):
+        devs = [cfg.unit_deviations(label, u) for u in range(units)]
+        for i, run_ss in enumerate(class_ss.spawn(per_class)):
             rng = np.random.default_rng(run_ss)
             phase = float(rng.uniform(0.0, 2 * np.pi))
             speed = cfg.speed_rpm * (1.0 + cfg.speed_jitter * float(rng.uniform(-1.0, 1.0)))
@@ -280,24 +344,27 @@ def build_plan(cfg: GeneratorConfig) -> list[RunSpec]:
                 speed = snap_speed_rpm(speed, cfg.fs_internal_hz * cfg.substeps)
             load = cfg.load_nm * (1.0 + cfg.load_jitter * float(rng.uniform(-1.0, 1.0)))
             noise_seed = int(rng.integers(0, 2**63 - 1))
-            ecc = (0.0, 0.0, 0.0, 0.0)
-            if cfg.runout_iso_grade is not None:  # amplitude U(0, F_r/2), phase U(0, 2 pi)
-                u = rng.uniform(0.0, 1.0, 4)
-                ecc = (float(e_p * u[0]), float(2 * np.pi * u[1]), float(e_g * u[2]),
-                       float(2 * np.pi * u[3]))
+            gear_offset = int(rng.integers(0, z2))
+            unit = i * units // per_class
+            dv = devs[unit]
+            ecc = (dv.pinion.runout_m, dv.pinion.runout_phase_rad, dv.gear.runout_m,
+                   float(np.mod(dv.gear.runout_phase_rad + 2 * np.pi * gear_offset / z2, 2 * np.pi)))
             n = min(spr, left)
             left -= n
-            runs.append(RunSpec(len(runs), label, speed, load, phase, noise_seed, n, ecc))
+            runs.append(RunSpec(len(runs), label, speed, load, phase, noise_seed, n, ecc, unit,
+                                label * units + unit, gear_offset))
     return runs
 
 
 def _tasks(cfg: GeneratorConfig, plan: list[RunSpec]) -> list[list[RunSpec]]:
-    """Consecutive runs sharing class and speed, in chunks of at most ``batch_runs``."""
+    """Consecutive runs sharing class, unit and (linear mesh) speed, in chunks of at most
+    ``batch_runs``."""
     tasks: list[list[RunSpec]] = []
     for run in plan:
         last = tasks[-1] if tasks else None
         same_speed = cfg.contact.mesh == "contact" or (last and last[0].speed_rpm == run.speed_rpm)
-        if (last and last[0].label == run.label and same_speed and len(last) < cfg.batch_runs):
+        if (last and last[0].label == run.label and last[0].unit == run.unit and same_speed
+                and len(last) < cfg.batch_runs):
             last.append(run)
         else:
             tasks.append([run])
@@ -311,7 +378,7 @@ def _context(cfg: GeneratorConfig):
     key = (cfg.physics, tuple(sorted(cfg.gear.items())), cfg.class_names,
            tuple(json.dumps(p, sort_keys=True) for p in cfg.class_params),
            cfg.stiffness_points_per_rev, cfg.fs_internal_hz, cfg.substeps,
-           cfg.settle_time_constants, cfg.contact)
+           cfg.settle_time_constants, cfg.contact, cfg.seed, cfg.iso_grade, cfg.units_per_class)
     if key not in _WORKER_CACHE:
         tables = cfg.tables()
         if cfg.contact.mesh == "linear":
@@ -319,17 +386,54 @@ def _context(cfg: GeneratorConfig):
             k_max = 1.05 * max(t.k_max for t in tables)
             solver = FastSolver(model, cfg.fs_internal_hz * cfg.substeps, k_max)
         else:
-            solver = cfg.contact_models()
+            solver = _UnitModels(cfg, cfg.contact_models())
         _WORKER_CACHE.clear()
         _WORKER_CACHE[key] = (tables, solver, cfg.settle_s(tables),
                               design_antialias_fir(cfg.oversample, triangle=True))
     return _WORKER_CACHE[key]
 
 
+class _UnitModels:
+    """The contact model of each (class, unit): the class's tables on perfect gears, with the
+    unit's deviations added when first asked for (a few kept)."""
+
+    def __init__(self, cfg: GeneratorConfig, perfect: list[ContactModel]) -> None:
+        self.cfg, self.perfect, self.cache = cfg, perfect, {}
+
+    def __call__(self, label: int, unit: int) -> ContactModel:
+        base = self.perfect[label]
+        if self.cfg.iso_grade is None:
+            return base
+        key = (label, unit)
+        if key not in self.cache:
+            if len(self.cache) >= 8:
+                self.cache.pop(next(iter(self.cache)))
+            tables = with_deviations(base.tables, self.cfg.unit_deviations(label, unit))
+            self.cache[key] = ContactModel(base.model, tables)
+        return self.cache[key]
+
+
 def simulate_runs(cfg: GeneratorConfig, runs: list[RunSpec],
                   noise_rms_m_per_s2: float | None = None) -> list[np.ndarray]:
-    """Segments of runs of one class (and, for the linear mesh, one speed): one float32 array
-    [n_seg, 1, samples] each.  ``noise_rms_m_per_s2``: white measurement noise of this absolute
+    """Segments of runs (any classes and units; the linear mesh: one speed per class): one
+    float32 array [n_seg, 1, samples] each, in the order of ``runs``."""
+    groups: dict = {}
+    for i, r in enumerate(runs):
+        groups.setdefault((r.label, r.unit), []).append(i)
+    if len(groups) > 1:
+        out: list = [None] * len(runs)
+        for idx in groups.values():
+            for i, sig in zip(idx, simulate_runs(cfg, [runs[i] for i in idx], noise_rms_m_per_s2),
+                              strict=True):
+                out[i] = sig
+        return out
+    return _simulate_group(cfg, runs, noise_rms_m_per_s2)
+
+
+def _simulate_group(cfg: GeneratorConfig, runs: list[RunSpec],
+                    noise_rms_m_per_s2: float | None = None) -> list[np.ndarray]:
+    """Segments of runs of one class and unit (and, for the linear mesh, one speed): one
+    float32 array [n_seg, 1, samples] each.  ``noise_rms_m_per_s2``: white measurement noise of this absolute
     level (the dataset's, see :func:`noise_level`); ``None``: ``data.noise_rms_m_per_s2``, or, for
     the linear mesh with ``data.noise_snr_db``, the old per-run SNR (only where neither is known)."""
     tables, solver, settle_s, taps = _context(cfg)
@@ -353,13 +457,15 @@ def simulate_runs(cfg: GeneratorConfig, runs: list[RunSpec],
     else:
         from .contact_fast import simulate_contact_batch
 
-        out = simulate_contact_batch(solver[runs[0].label], speed_rpm=[r.speed_rpm for r in runs],
+        out = simulate_contact_batch(solver(runs[0].label, runs[0].unit),
+                                     speed_rpm=[r.speed_rpm for r in runs],
                                      load_nm=[r.load_nm for r in runs],
                                      phase_rad=[r.phase_rad for r in runs],
                                      fs_hz=cfg.fs_internal_hz, n_steps=n_steps + 1,
                                      record_from=n_settle - pad - 1,
                                      substeps=cfg.contact.contact_substeps,
-                                     ecc=[r.ecc for r in runs])
+                                     ecc=[r.ecc for r in runs],
+                                     gear_offset=[r.gear_offset for r in runs])
         y1 = out["pinion_y"]
     dec = record_acceleration(y1, cfg.fs_internal_hz, q, taps, pad // q, n_seg * seg)
     if noise_rms_m_per_s2 is None:
@@ -404,7 +510,11 @@ def noise_level(cfg: GeneratorConfig, plan: list[RunSpec]) -> tuple[float | None
     if cfg.noise_snr_db is None:
         return None, None
     label = cfg.class_names.index("healthy")
-    ref = [r for r in plan if r.label == label][: cfg.noise_reference_runs]
+    healthy = [r for r in plan if r.label == label]
+    # the first runs of every unit in turn: the level does not hang on one gear set
+    order = sorted(range(len(healthy)), key=lambda i: (sum(r.unit == healthy[i].unit
+                                                           for r in healthy[:i]), healthy[i].unit))
+    ref = [healthy[i] for i in order][: cfg.noise_reference_runs]
     sigs = simulate_runs(cfg, ref, 0.0)
     rms = math.sqrt(float(np.mean(np.concatenate([s.ravel() for s in sigs]).astype(float) ** 2)))
     return rms / 10.0 ** (cfg.noise_snr_db / 20.0), rms
@@ -490,7 +600,7 @@ def _write(writer, cfg, runs, sigs, faults, severities) -> None:
     for run, sig in zip(runs, sigs, strict=True):
         n = sig.shape[0]
         writer.append(sig, label=run.label, fault=faults[run.label].name,
-                      severity=severities[run.label], run_id=run.run_id,
+                      severity=severities[run.label], run_id=run.run_id, unit_id=run.unit_id,
                       speed_rpm=run.speed_rpm, load_nm=run.load_nm,
                       start_sample=np.arange(n) * seg,
                       source=f"{cfg.class_names[run.label]}/run{run.run_id:05d}")

@@ -121,21 +121,23 @@ def _tooth(pair: GearPair, which: str, alpha1: np.ndarray, fault: Fault, foundat
     a2 = pair.half_base_angle_rad(which)
     E, nu, L = pair.youngs_modulus_pa, pair.poisson_ratio, pair.face_width_m
     G = E / (2.0 * (1.0 + nu))
-    wear = fault.wear_m
+    worn = fault.wear_m > 0.0
     a_tip = -(pair.tip_roll_rad(which) - a2)
 
     breaks = np.array([alpha_at_height(hgt, a2, rb, a_tip) for hgt in fault.height_breaks(pair)])
-    n = GAUSS_POINTS * (4 if breaks.size > 1 or wear > 0.0 else 1)
+    n = GAUSS_POINTS * (4 if breaks.size > 1 or worn else 1)
     alpha, weight = _gauss_grid(-alpha1, a2, breaks, n)
 
-    h = section_half_thickness(alpha, a2, rb) - wear
     x = section_height(alpha, a2, rb)
+    h = section_half_thickness(alpha, a2, rb) - (fault.wear_at_height(pair, x) if worn else 0.0)
     jac = rb * (a2 - alpha) * np.cos(alpha)
     i_sec, a_shear, a_axial = fault.section(pair, x, h)
 
-    d = contact_height(alpha1, a2, rb)[:, None, None]
+    d0 = contact_height(alpha1, a2, rb)
+    d = d0[:, None, None]
+    wear = fault.wear_at_height(pair, d0) if worn else 0.0  # at the contact point
     h1 = contact_half_thickness(alpha1, a2, rb) - wear
-    beta = alpha1 if wear == 0.0 else np.arctan(np.tan(alpha1) + wear / rb)
+    beta = np.arctan(np.tan(alpha1) + wear / rb) if worn else alpha1
     cb, sb = np.cos(beta), np.sin(beta)
     moment = cb[:, None, None] * (d - x) - (sb * h1)[:, None, None]
 
@@ -147,7 +149,7 @@ def _tooth(pair: GearPair, which: str, alpha1: np.ndarray, fault: Fault, foundat
     if foundation:
         rf = pair.root_radius_m(which)
         theta_f = pair.root_half_angle_rad(which)
-        s_f = 2.0 * rf * theta_f - 2.0 * wear
+        s_f = 2.0 * rf * theta_f - 2.0 * (float(fault.wear_at_height(pair, 0.0)) if worn else 0.0)
         h_f = rf / pair.bore_radius_m(which)
         terms = np.array([1.0 / theta_f**2, h_f**2, h_f / theta_f, 1.0 / theta_f, h_f, 1.0])
         l_s, m_s, p_s, q_s = SAINSOT_COEFFICIENTS @ terms
@@ -160,13 +162,23 @@ def _tooth(pair: GearPair, which: str, alpha1: np.ndarray, fault: Fault, foundat
 
 
 def tooth_pair_stiffness(fault: Fault | str = "healthy", pair: GearPair | None = None,
-                         pinion_roll_rad=None, foundation: bool = False) -> ToothPairStiffness:
+                         pinion_roll_rad=None, foundation: bool = False,
+                         loaded_width: bool = False) -> ToothPairStiffness:
     """Stiffness components of one pinion-tooth / gear-tooth pair at given contact positions.
 
     ``pinion_roll_rad`` is the involute roll angle of the contact point on the pinion (between
     ``pair.roll_start_rad`` and ``pair.roll_end_rad``; default: 201 points over the engagement).
     The fault applies to the pinion tooth; the gear tooth is healthy.  A broken tooth has no
     stiffness (all components 0).
+
+    ``loaded_width`` (the contact model's reading of a fault that removes contact width, a chip
+    or pits): the face width the fault takes from the contact line (``contact_width`` < L) carries
+    no load, so, as for a tooth that has lost part of its face width (every potential-energy term
+    is proportional to the width the load spans), the tooth-body compliances of *both* teeth
+    (bending, shear, axial, foundation) are those of the loaded width: each is multiplied by
+    ``L / contact_width``.  The Hertzian term uses ``contact_width`` already.  A chip (whose
+    sections are healthy) then gives exactly ``k = (L_c / L) k_healthy``.  Off (the paper's
+    model), only the Hertzian term sees the lost width.
     """
     pair = GearPair() if pair is None else pair
     fault = make_fault(fault, pair=pair) if isinstance(fault, str) else fault
@@ -186,9 +198,13 @@ def tooth_pair_stiffness(fault: Fault | str = "healthy", pair: GearPair | None =
     a1_g = pair.gear_roll_rad(phi1) - pair.half_base_angle_rad("gear")
     E, nu = pair.youngs_modulus_pa, pair.poisson_ratio
     d_p = contact_height(a1_p, pair.half_base_angle_rad("pinion"), pair.base_radius_pinion_m)
-    c_h = 4.0 * (1.0 - nu**2) / (math.pi * E * fault.contact_width(pair, d_p))
+    width = fault.contact_width(pair, d_p)
+    c_h = 4.0 * (1.0 - nu**2) / (math.pi * E * width)
     cp = _tooth(pair, "pinion", a1_p, fault, foundation)
     cg = _tooth(pair, "gear", a1_g, _HEALTHY, foundation)
+    if loaded_width:
+        share = pair.face_width_m / width
+        cp, cg = tuple(c * share for c in cp), tuple(c * share for c in cg)
     total = c_h + sum(cp) + sum(cg)
     with np.errstate(divide="ignore"):
         inv = [1.0 / c for c in (c_h, *cp[:3], cp[3], *cg[:3], cg[3])]
