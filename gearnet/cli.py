@@ -25,6 +25,7 @@ SUBCOMMANDS: dict[str, tuple[str, str] | str] = {
     "export": ("export", "export the inference pipeline (TorchScript or ONNX)"),
     "detectability": ("detectability", "fault-size detectability study: accuracy vs severity per SNR and feature set"),
     "verify": ("verify", "check a signal store's checksums and content hashes"),
+    "twin": ("twin", "a simulated twin of a gearbox from its healthy recordings (twin calibrate)"),
 }
 
 

@@ -35,3 +35,31 @@ def compose(
         return hydra_compose(
             config_name=config_name, overrides=list(overrides), return_hydra_config=return_hydra_config
         )
+
+
+def compose_with_file(path, overrides: Sequence[str] = ()) -> DictConfig:
+    """Compose a config from a settings file over its ``base`` composition, as
+    ``gearnet twin calibrate`` writes one: ``{base: [group=option, ...], data: {...},
+    physics: {...}}``.  The file's ``data`` and ``physics`` are merged over ``base`` plus the
+    group overrides (``group=option``); the key overrides (``a.b=value``) come last and win."""
+    import pathlib
+
+    p = pathlib.Path(path)
+    if not p.is_file():
+        raise FileNotFoundError(f"--config {p}: no such file")
+    try:
+        doc = OmegaConf.load(p)
+    except Exception as exc:  # YAML errors
+        raise ValueError(f"--config {p}: not a YAML settings file ({exc})") from None
+    if not isinstance(doc, DictConfig) or not ({"data", "physics"} & set(doc.keys())):
+        raise ValueError(f"--config {p}: expected a mapping with 'base', 'data' and/or 'physics' "
+                         f"(as gearnet twin calibrate writes)")
+    base = [str(b) for b in (doc.get("base") or [])]
+    keys = [o for o in overrides if "." in o.split("=", 1)[0].lstrip("+~")]
+    groups = [o for o in overrides if o not in keys]
+    cfg = compose(base + groups)
+    OmegaConf.set_struct(cfg, False)
+    cfg = OmegaConf.merge(cfg, {k: doc[k] for k in ("data", "physics") if k in doc})
+    if keys:
+        cfg = OmegaConf.merge(cfg, OmegaConf.from_dotlist([k.lstrip("+") for k in keys]))
+    return cfg

@@ -176,6 +176,23 @@ def test_broadband_level_set_and_measured_and_its_spectrum_is_the_paths():
     assert shape.shape == (2, 2049) and shape[:, 0].max() == 0.0
 
 
+def test_impact_broadband_has_the_shot_noise_kurtosis_and_the_level_set():
+    from gearnet.physics.background import shot_noise_kurtosis
+
+    path = draw_path(np.random.default_rng(7), PathRanges(n_modes=4, freq_hz=(1500.0, 5000.0)), 2)
+    fs, n = 12_906.0, 1 << 21
+    for rate in (50.0, 400.0):
+        x = broadband(path, fs, n, [1.0, 3.0], np.random.default_rng(11), impact_rate_hz=rate)
+        np.testing.assert_allclose(np.sqrt(np.mean(x**2, axis=1)), [1.0, 3.0], rtol=0.05)
+        k = np.mean(x**4, axis=1) / np.mean(x**2, axis=1) ** 2
+        want = shot_noise_kurtosis(path, fs, rate)
+        assert np.all(want > 3.2)
+        np.testing.assert_allclose(k, want, rtol=0.1)
+    # many impacts: Gaussian
+    g = broadband(path, fs, 1 << 18, [1.0, 1.0], np.random.default_rng(1), impact_rate_hz=fs)
+    assert np.all(np.abs(np.mean(g**4, axis=1) / np.mean(g**2, axis=1) ** 2 - 3.0) < 0.1)
+
+
 def test_shaft_lines_level_set_and_measured():
     fs, n = 12_906.0, 1 << 16
     t = np.arange(n) / fs

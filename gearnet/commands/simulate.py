@@ -27,17 +27,21 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--plot", type=pathlib.Path, default=None, metavar="FILE.png",
                    help="also draw one segment per class and its spectrum (paper Fig. 14)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--config", type=pathlib.Path, default=None, metavar="FILE.yaml",
+                   help="a settings file over its base composition (gearnet twin calibrate writes "
+                        "one); overrides still apply on top")
     p.add_argument("overrides", nargs="*", help="Hydra overrides (key=value, group=option)")
     return p
 
 
 def run(args) -> int:
 
-    from gearnet.config import compose
+    from gearnet.config import compose, compose_with_file
     from gearnet.physics.generator import generate_from_config
 
     try:
-        cfg = compose(list(args.overrides))
+        cfg = (compose(list(args.overrides)) if getattr(args, "config", None) is None
+               else compose_with_file(args.config, list(args.overrides)))
     except Exception as exc:  # Hydra override/compose errors -> one-line message
         if exc.__class__.__module__.startswith(("hydra", "omegaconf")):
             raise ValueError(f"bad override(s) {list(args.overrides)}: {exc}") from None

@@ -9,12 +9,15 @@ background, of two kinds (docs/physics.md, "Background"):
   and whatever other orders a calibration finds), ``sqrt(2) A cos(n theta(t) + phi)`` with ``A``
   the line's RMS at the sensor and ``phi`` drawn per run;
 * **broadband structure-borne vibration** (:func:`broadband`): forces of no fixed period
-  (rolling bearings, friction, the motor, the brake) put on the housing at its bearings, taken
-  white and independent at each input, so that each sensor reads them through its own path: a
-  Gaussian noise of power spectral density ``G(f) = sum_i |H_ci(f)|^2`` (the path's
-  accelerance, :func:`~gearnet.physics.acquisition.path_accelerance`), scaled to a given RMS.
-  It is realised by shaping white noise in the frequency domain at the output rate (exact
-  spectrum, one FFT per channel).
+  (rolling bearings, friction, rattle, the motor, the brake) put on the housing at its
+  bearings, white and independent at each input, so that each sensor reads them through its own
+  path: power spectral density ``G(f) = sum_i |H_ci(f)|^2`` (the path's accelerance,
+  :func:`~gearnet.physics.acquisition.path_accelerance`), scaled to a given RMS.  The forces
+  are Gaussian, or (``impact_rate_hz``) random impacts: a Poisson train of Gaussian-amplitude
+  impulses at that rate per input, whose response is a shot noise of kurtosis
+  ``3 + 3 sum_i int h_ci^4 / (lambda (sum_i int h_ci^2)^2)`` - the rig's healthy residual
+  (its signal less the synchronous average) has kurtosis 3.6-7.1, not 3.  Realised at the
+  output rate in the frequency domain (the exact complex path, one FFT per input and sensor).
 
 The white measurement noise of the sensor and the analyser stays in
 :func:`~gearnet.physics.acquisition.add_measurement_noise`.  Levels are per installation
@@ -34,7 +37,7 @@ from .acquisition import StructuralPath, path_accelerance
 from .checks import check_number
 
 __all__ = ["ShaftLine", "BackgroundSettings", "shaft_lines", "broadband", "broadband_shape",
-           "spectral_power", "SHAFTS"]
+           "spectral_power", "shot_noise_kurtosis", "SHAFTS"]
 
 SHAFTS = ("pinion", "gear")
 
@@ -75,11 +78,14 @@ class BackgroundSettings:
     structure-borne vibration at each sensor (signal units).  ``jitter_db``: per run, every
     level is multiplied by ``10^(U(-j, j) / 20)`` (a remounted sensor, another session: the rig's
     healthy a1 carries 2-2.4x the power of its broken-gear session at every load).
+    ``impact_rate_hz``: the broadband forces are impacts at this mean rate per input (None:
+    Gaussian); one value, or one per sensor (each sensor then reads its own train).
     """
 
     lines: tuple = ()
     broadband_rms: tuple = ()
     jitter_db: float = 0.0
+    impact_rate_hz: float | None = None
 
     def __post_init__(self) -> None:
         lines = tuple(v if isinstance(v, ShaftLine) else ShaftLine.from_mapping(v) for v in self.lines)
@@ -89,8 +95,18 @@ class BackgroundSettings:
         object.__setattr__(self, "broadband_rms", bb)
         object.__setattr__(self, "jitter_db", check_number("data.sensors.background", "jitter_db",
                                                            self.jitter_db, lo=0, hi=40))
+        if self.impact_rate_hz is not None:
+            rates = tuple(check_number(
+                "data.sensors.background", "impact_rate_hz", v, lo=0, lo_open=True,
+                what=" (impacts per second at each bearing; null: Gaussian broadband)")
+                for v in np.atleast_1d(self.impact_rate_hz))
+            object.__setattr__(self, "impact_rate_hz", rates[0] if len(rates) == 1 else rates)
 
     def check_channels(self, n_channels: int) -> None:
+        rates = () if self.impact_rate_hz is None else np.atleast_1d(self.impact_rate_hz)
+        if len(rates) > 1 and len(rates) != n_channels:
+            raise ValueError(f"data.sensors.background.impact_rate_hz: {len(rates)} values for "
+                             f"{n_channels} sensor(s): expected one, or one per sensor")
         for what, values in [("broadband_rms", self.broadband_rms)] + [
                 (f"lines[{i}].rms", ln.rms) for i, ln in enumerate(self.lines)]:
             if values and len(values) != n_channels:
@@ -131,13 +147,41 @@ def broadband_shape(path: StructuralPath, fs_hz: float, n: int) -> np.ndarray:
 
 
 def broadband(path: StructuralPath, fs_hz: float, n: int, rms: Sequence[float],
-              rng: np.random.Generator, shape: np.ndarray | None = None) -> np.ndarray:
-    """Broadband structure-borne vibration ``[C, n]`` at ``fs_hz``: white Gaussian noise shaped
-    to each sensor's ``G(f)`` (:func:`broadband_shape`) with expected RMS ``rms[c]``."""
-    shape = broadband_shape(path, fs_hz, n) if shape is None else shape
-    white = rng.standard_normal((shape.shape[0], n))
-    x = np.fft.irfft(np.fft.rfft(white, axis=-1) * shape, n=n, axis=-1)
-    return x * np.asarray(rms, dtype=float)[:, None]
+              rng: np.random.Generator, impact_rate_hz=None,
+              response: np.ndarray | None = None) -> np.ndarray:
+    """Broadband structure-borne vibration ``[C, n]`` at ``fs_hz`` with expected RMS ``rms[c]``:
+    unit-variance white forces at each of the path's inputs - Gaussian, or impacts (a sample is
+    an impulse with probability ``impact_rate_hz / fs_hz``, Gaussian amplitude; one rate, or one
+    per sensor, each then with its own inputs) - through the path's complex accelerance
+    (circular convolution over the ``n`` samples) and, if given, an extra real
+    ``response [n // 2 + 1]`` (the analyser's anti-alias filter)."""
+    f = np.fft.rfftfreq(n, 1.0 / fs_hz)
+    h = path_accelerance(path, f)  # [C, I, F]
+    h[:, :, 0] = 0.0
+    if response is not None:
+        h = h * np.asarray(response, dtype=float)[None, None, :]
+    w = np.full(f.size, 2.0)
+    w[0] = 1.0
+    if n % 2 == 0:
+        w[-1] = 1.0
+    power = np.einsum("f,cif->c", w, np.abs(h) ** 2) / n  # expected power for unit white inputs
+    n_in = h.shape[1]
+
+    def inputs(rate):
+        if rate is None:
+            return rng.standard_normal((n_in, n))
+        p_imp = min(1.0, float(rate) / fs_hz)
+        return (rng.random((n_in, n)) < p_imp) * rng.standard_normal((n_in, n)) / math.sqrt(p_imp)
+
+    rates = None if impact_rate_hz is None else np.atleast_1d(impact_rate_hz)
+    if rates is None or rates.size == 1:
+        u = np.fft.rfft(inputs(None if rates is None else rates[0]), axis=-1)
+        x = np.fft.irfft(np.einsum("cif,if->cf", h, u), n=n, axis=-1)
+    else:  # one train per sensor
+        x = np.stack([np.fft.irfft(np.einsum("if,if->f", h[ch], np.fft.rfft(inputs(rates[ch]), axis=-1)),
+                                   n=n) for ch in range(h.shape[0])])
+    scale = np.asarray(rms, dtype=float) / np.sqrt(np.where(power > 0, power, 1.0))
+    return x * scale[:, None]
 
 
 def spectral_power(x: np.ndarray, fs_hz: float, bands_hz: Sequence[tuple[float, float]] | None = None,
@@ -157,3 +201,19 @@ def spectral_power(x: np.ndarray, fs_hz: float, bands_hz: Sequence[tuple[float, 
         shares.append(p[..., m].sum(axis=-1) / np.where(total > 0, total, 1.0))
     power = np.mean((x - x.mean(axis=-1, keepdims=True)) ** 2, axis=-1)
     return power, (np.stack(shares, axis=-1) if shares else np.zeros(x.shape[:-1] + (0,)))
+
+
+def shot_noise_kurtosis(path: StructuralPath, fs_hz: float, impact_rate_hz: float,
+                        n: int = 1 << 15) -> np.ndarray:
+    """Kurtosis of the impact broadband at each sensor, from its impulse responses ``h_ci``
+    (inverse FFT of the accelerance): ``3 + 3 sum_i sum h_ci^4 / (p (sum_i sum h_ci^2)^2)`` with
+    ``p = impact_rate_hz / fs_hz`` impulses per sample (the fourth cumulant of a Poisson train
+    of Gaussian impulses over the square of its variance) -> ``[C]``."""
+    f = np.fft.rfftfreq(n, 1.0 / fs_hz)
+    h = path_accelerance(path, f)
+    h[:, :, 0] = 0.0
+    imp = np.fft.irfft(h, n=n, axis=-1)  # [C, I, n]
+    p_imp = min(1.0, impact_rate_hz / fs_hz)
+    s2 = np.sum(imp**2, axis=(1, 2))
+    s4 = np.sum(imp**4, axis=(1, 2))
+    return 3.0 + 3.0 * (1.0 - p_imp) * s4 / (p_imp * s2 * s2)

@@ -111,13 +111,14 @@ class SensorSettings:
         relative = bg.pop("relative", True)
         if not isinstance(relative, bool):
             raise ValueError(f"data.sensors.background.relative = {relative!r}: expected true or false")
-        unknown = sorted(set(bg) - {"lines", "broadband_rms", "jitter_db"})
+        unknown = sorted(set(bg) - {"lines", "broadband_rms", "jitter_db", "impact_rate_hz"})
         if unknown:
             raise ValueError(f"data.sensors.background: unknown key(s) {unknown}: expected relative, "
-                             f"lines, broadband_rms, jitter_db")
+                             f"lines, broadband_rms, jitter_db, impact_rate_hz")
         background = BackgroundSettings(lines=tuple(bg.get("lines") or ()),
                                         broadband_rms=tuple(bg.get("broadband_rms") or ()),
-                                        jitter_db=bg.get("jitter_db", 0.0))
+                                        jitter_db=bg.get("jitter_db", 0.0),
+                                        impact_rate_hz=bg.get("impact_rate_hz"))
         background.check_channels(len(names))
         gain = m.get("gain")
         gain = (1.0,) * len(names) if gain is None else tuple(
@@ -147,6 +148,8 @@ class SensorSettings:
                 "installation_seed": self.installation_seed,
                 "remount": dataclasses.asdict(self.remount),
                 "background": {"relative": self.relative, "jitter_db": bg.jitter_db,
+                               "impact_rate_hz": (list(bg.impact_rate_hz) if isinstance(bg.impact_rate_hz, tuple)
+                                                  else bg.impact_rate_hz),
                                "broadband_rms": list(bg.broadband_rms),
                                "lines": [{"shaft": ln.shaft, "order": ln.order, "rms": list(ln.rms)}
                                          for ln in bg.lines]},
@@ -171,7 +174,7 @@ class SensorSettings:
         f, z, _, _, fs_, zs = self.installation(dataset_seed).arrays()
         lo = (1.0 - self.remount.freq) * (1.0 - self.remount.damping)
         rate = min(np.min(z * 2 * np.pi * f), np.min(zs * 2 * np.pi * fs_)) * lo
-        return time_constants / rate
+        return float(time_constants / rate)
 
 
 def _mapping(key: str, value, cls) -> dict:
@@ -242,8 +245,13 @@ def sensor_signals(st: SensorSettings, levels: SensorLevels | None, path: Struct
                      zip(st.background.lines, levels.line_rms, strict=True)]
             out = out + shaft_lines(lines, theta, c, rng, gains[:n_lines])
         if any(v > 0 for v in levels.broadband_rms):
+            import scipy.signal
+
             fs_out = fs_internal_hz / factor
-            out = out + broadband(run_path, fs_out, n, np.asarray(levels.broadband_rms) * gains[-1], rng)
+            f = np.fft.rfftfreq(n, 1.0 / fs_out)
+            aa = np.abs(scipy.signal.freqz(taps, worN=f, fs=fs_internal_hz)[1])  # the analyser's filter
+            out = out + broadband(run_path, fs_out, n, np.asarray(levels.broadband_rms) * gains[-1], rng,
+                                  impact_rate_hz=st.background.impact_rate_hz, response=aa)
     return out * (remount_gain * np.asarray(st.gain))[:, None]
 
 

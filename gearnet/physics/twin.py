@@ -290,3 +290,243 @@ def solve_levels(total_power: float, line_power: float, share: float, sim_share:
     if not 0 < x <= rest:
         return (rest, 0.0, False) if x > rest else (1e-6 * rest, rest * (1 - 1e-6), False)
     return x, rest - x, True
+
+
+# ------------------------------------------------------------------------------------------
+# The calibration
+# ------------------------------------------------------------------------------------------
+#: the calibration's own figures (the rig's windows, the envelope, the lines)
+WINDOW = 2048
+ENVELOPE_NPERSEG = 1024
+SENSOR_RESONANCE = (25_000.0, 0.02)  # not seen below fs / 2.56: a stud-mounted IEPE's (assumed)
+
+
+@dataclass
+class RecordingStats:
+    """What :func:`calibrate` measures on one healthy recording ``x [C, N]``."""
+
+    name: str
+    period_samples: float
+    mesh_order: int
+    mate_teeth: int | None
+    power: np.ndarray       # [C] mean square (recording units^2)
+    mesh_share: np.ndarray  # [C]
+    kurtosis: np.ndarray    # [C] window means
+    crest: np.ndarray       # [C]
+    line_rms: np.ndarray    # [L, C]
+
+
+def _line_orders(z: int, z2: int) -> list[tuple[str, float, float]]:
+    """(shaft, order on its shaft, order on the monitored shaft) of the lines the twin carries:
+    orders 1..z/4 of the monitored shaft, 1..3 of the mate's (where not on the first's)."""
+    out = [("pinion", float(k), float(k)) for k in range(1, max(2, z // 4) + 1)]
+    for m in (1, 2, 3):
+        o = m * z / z2
+        if abs(o - round(o)) > 0.05:
+            out.append(("gear", float(m), o))
+    return out
+
+
+def measure_recording(name: str, x: np.ndarray, teeth: int | None, z2: int | None = None) -> RecordingStats:
+    """Speed, mesh order and the healthy statistics of one recording (rate in samples)."""
+    from .healthy_stats import mesh_share, window_indicators
+
+    x = np.atleast_2d(np.asarray(x, dtype=float))
+    x = x - x.mean(axis=-1, keepdims=True)
+    est = estimate_speed(x, mesh_order=teeth)
+    z = est.mesh_order
+    ind = window_indicators(x, WINDOW)
+    share = mesh_share(x, 1.0, 1.0 / est.period_samples, z, WINDOW)
+    lines = np.zeros((0, x.shape[0]))
+    if z2 is not None:
+        orders = [o for _, _, o in _line_orders(z, z2)]
+        lines = line_levels(x, est.period_samples, orders)
+    return RecordingStats(name, est.period_samples, z, est.mate_teeth, np.mean(x**2, axis=-1),
+                          share, ind["kurtosis"].mean(axis=-1), ind["crest"].mean(axis=-1), lines)
+
+
+def _impact_rate(path, fs_hz: float, target_kurtosis: float, channel: int, seed: int) -> float | None:
+    """Impacts per second at which the broadband of ``path``'s sensor ``channel`` has the window
+    kurtosis ``target_kurtosis`` (bisection on the synthesised broadband, window means of
+    :data:`WINDOW` samples); None (Gaussian) for a target at or below 3.05."""
+    from .background import broadband
+    from .healthy_stats import window_indicators
+
+    if target_kurtosis <= 3.05:
+        return None
+    n = 64 * WINDOW
+
+    def kurt(rate):
+        x = broadband(path, fs_hz, n, np.ones(path.n_channels), np.random.default_rng(seed),
+                      impact_rate_hz=rate)[channel]
+        return float(np.mean(window_indicators(x, WINDOW)["kurtosis"]))
+
+    lo, hi = math.log(1.0), math.log(fs_hz)
+    if kurt(math.exp(lo)) < target_kurtosis:
+        return math.exp(lo)
+    for _ in range(24):
+        mid = 0.5 * (lo + hi)
+        if kurt(math.exp(mid)) > target_kurtosis:
+            lo = mid
+        else:
+            hi = mid
+    return float(math.exp(0.5 * (lo + hi)))
+
+
+def calibrate(recordings: Sequence[tuple[str, np.ndarray]], channel_names: Sequence[str], *,
+              shaft_hz: float | None = None, fs_hz: float | None = None, teeth: int | None = None,
+              mate_teeth: int | None = None, n_modes: int = 8, base: Sequence[str] = ("data=spectraquest_twin",),
+              seed: int = 0, reference_runs: int = 4) -> dict:
+    """A twin's ``data`` and ``physics`` settings from healthy recordings ``[(name, x [C, N])]``.
+
+    Exactly one of ``shaft_hz`` (the monitored shaft's speed at the lightest load, e.g. from the
+    file names: the rate follows from the shortest shaft period) and ``fs_hz`` (the speed
+    follows) must be given.  ``base``: the Hydra composition the twin sits on (geometry beyond
+    the teeth, physics, classes).  Returns ``{"base", "data", "physics", "calibration"}``; the
+    last holds every estimate and the recording's statistics (docs/physics.md, "Twin of a real
+    rig")."""
+    import scipy.signal
+    from omegaconf import OmegaConf
+
+    from gearnet.config import compose
+
+    from .acquisition import StructuralPath
+    from .background import broadband
+    from .generator import GeneratorConfig, build_plan, simulate_runs
+    from .healthy_stats import mesh_share, window_indicators
+
+    if (shaft_hz is None) == (fs_hz is None):
+        raise ValueError("twin calibrate: give exactly one of --shaft-hz (the rate follows from the "
+                         "shaft period) and --fs-hz (the speed follows)")
+    if not recordings:
+        raise ValueError("twin calibrate: no healthy recording given")
+    c = len(channel_names)
+    first = [measure_recording(n, x, teeth) for n, x in recordings]
+    orders = sorted({s.mesh_order for s in first})
+    if len(orders) > 1:
+        raise ValueError(f"twin calibrate: the recordings disagree on the mesh order ({orders}); "
+                         f"give the monitored gear's teeth with --teeth")
+    z = orders[0]
+    mates = [s.mate_teeth for s in first if s.mate_teeth is not None]
+    z2 = mate_teeth if mate_teeth is not None else (max(set(mates), key=mates.count) if mates else None)
+    if z2 is None:
+        raise ValueError("twin calibrate: no hunting period and mate line found in the recordings; "
+                         "give the mate's teeth with --mate-teeth")
+    stats = [measure_recording(n, x, z, z2) for n, x in recordings]
+    periods = np.array([s.period_samples for s in stats])
+    if fs_hz is None:
+        fs_hz = float(shaft_hz * periods.min())  # the lightest-loaded (fastest) recording
+    speeds_hz = fs_hz / periods
+    # the transfer-path envelope per channel: the mean Welch spectrum, mesh and shaft lines out
+    f, psd = None, []
+    for _, x in recordings:
+        f, p = scipy.signal.welch(np.asarray(x, float) - np.mean(x, axis=-1, keepdims=True), fs=fs_hz,
+                                  nperseg=ENVELOPE_NPERSEG, axis=-1)
+        psd.append(p)
+    psd = np.mean(psd, axis=0)
+    f_shaft = float(np.mean(speeds_hz))
+    keep = f > 4 * f_shaft
+    for h in range(1, int(f[-1] / (z * f_shaft)) + 2):
+        keep &= np.abs(f - h * z * f_shaft) > 2.5 * (f[1] - f[0])
+    band = (4 * f_shaft, fs_hz / 2.56)
+    fits = [fit_envelope(f[keep], psd[ch][keep], n_modes, band, damping_range=(0.01, 0.3))
+            for ch in range(c)]
+    rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0x7417]))
+    freq, damp, part, shapes = [], [], [], np.zeros((c, c * n_modes))
+    for ch, fit in enumerate(fits):
+        a = np.asarray(fit["amplitude"])
+        a = a / a.sum()  # the level is the gain's: participations of a 1 kg effective mass line
+        for k in range(n_modes):
+            sign = 1.0 if rng.random() < 0.5 else -1.0
+            freq.append(fit["freq_hz"][k])
+            damp.append(fit["damping"][k])
+            part.append([math.sqrt(a[k] / 2.0), sign * math.sqrt(a[k] / 2.0)])
+            shapes[ch, ch * n_modes + k] = 1.0
+    path = StructuralPath(freq, damp, part, shapes, [SENSOR_RESONANCE[0]] * c, [SENSOR_RESONANCE[1]] * c)
+    # the twin without background: its gear signal at each sensor, in m/s^2
+    seg_s = WINDOW / fs_hz
+    data_over = {
+        "fs_hz": fs_hz, "speed_rpm": 60.0 * float(speeds_hz.max()),
+        "speed_jitter": float((speeds_hz.max() - speeds_hz.min()) / (speeds_hz.max() + speeds_hz.min())),
+        "segment_s": seg_s, "run_s": 8 * seg_s,
+    }
+    physics_over = {"gear": {"teeth_pinion": int(z), "teeth_gear": int(z2)}}
+    cfg = compose(list(base))
+    data = OmegaConf.to_container(cfg.data, resolve=True)
+    physics = OmegaConf.to_container(cfg.physics, resolve=True)
+    data.update(data_over)
+    physics["gear"] = {**(physics.get("gear") or {}), **physics_over["gear"]}
+    sensors = dict(data.get("sensors") or {})
+    sensors.update({"names": list(channel_names), "path": path.to_dict(), "gain": None,
+                    "background": {"relative": True, "broadband_rms": [0.0] * c, "lines": []}})
+    data["sensors"] = sensors
+    data["classes"] = {"healthy": {}}
+    data["noise_snr_db"] = None
+    data["segments_per_class"] = 8 * reference_runs
+    data["units_per_class"] = min(int(data.get("units_per_class") or 1), reference_runs)
+    gen = GeneratorConfig.from_config(data, physics, seed)
+    plan = build_plan(gen)[:reference_runs]
+    sigs = simulate_runs(gen, plan, None)
+    first_h = 1 if gen.sensors.keep_pinion else 0
+    xs = np.concatenate([s.transpose(1, 0, 2).reshape(s.shape[1], -1) for s in sigs], axis=1)[first_h:]
+    ref = np.sqrt(np.mean(xs**2, axis=1))
+    sim_share = np.array([np.mean([mesh_share(s[:, first_h + ch].reshape(-1), fs_hz, r.speed_rpm / 60.0, z,
+                                              WINDOW) for s, r in zip(sigs, plan, strict=True)])
+                          for ch in range(c)])
+    sim_kurt = np.array([np.mean(window_indicators(xs[ch], WINDOW)["kurtosis"]) for ch in range(c)])
+    # broadband's own share of the mesh bands (its spectrum is the path's)
+    bb = broadband(path, fs_hz, 64 * WINDOW, np.ones(c), np.random.default_rng(seed))
+    bb_share = mesh_share(bb, fs_hz, f_shaft, z, WINDOW)
+    # levels per channel, from the recordings' means
+    power = np.mean([s.power for s in stats], axis=0)
+    share = np.mean([s.mesh_share for s in stats], axis=0)
+    kurt = np.mean([s.kurtosis for s in stats], axis=0)
+    line_ms = np.mean([s.line_rms**2 for s in stats], axis=0)  # [L, C]
+    share_min = np.min([s.mesh_share for s in stats], axis=0)
+    gain, bb_rel, line_rel, rates, feasible = [], [], [], [], []
+    for ch in range(c):
+        args = (float(power[ch]), float(line_ms[:, ch].sum()))
+        xg, yb, ok = solve_levels(*args, float(share[ch]), float(sim_share[ch]), float(bb_share[ch]))
+        target = "mean"
+        if not ok:  # the twin's gear signal alone is less tonal than the recordings on average:
+            # as much broadband as keeps the share at the least tonal recording's
+            xg, yb, ok = solve_levels(*args, float(share_min[ch]), float(sim_share[ch]),
+                                      float(bb_share[ch]))
+            target = "lowest" if ok else "none"
+        feasible.append(target)
+        gain.append(math.sqrt(xg) / ref[ch])
+        bb_rel.append(math.sqrt(yb / xg))
+        line_rel.append(np.sqrt(line_ms[:, ch] / xg))
+        # the broadband's kurtosis that makes the mixture's that of the recording
+        ex = ((kurt[ch] - 3.0) * power[ch] ** 2 - (sim_kurt[ch] - 3.0) * xg**2 + 1.5 * float(
+            np.sum(line_ms[:, ch] ** 2))) / max(yb, 1e-30) ** 2
+        rates.append(_impact_rate(path, fs_hz, 3.0 + ex, ch, seed) if yb > 0 else None)
+    lines = [{"shaft": shaft, "order": o, "rms": [float(line_rel[ch][i]) for ch in range(c)]}
+             for i, (shaft, o, _) in enumerate(_line_orders(z, z2))]
+    rates_hz = [r if r is not None else float(fs_hz) for r in rates]
+    sensors.update({"gain": [float(g) for g in gain], "units": "recording units",
+                    "background": {"relative": True, "broadband_rms": [float(v) for v in bb_rel],
+                                   "impact_rate_hz": rates_hz,
+                                   "jitter_db": float(sensors.get("background", {}).get("jitter_db", 2.0))
+                                   if isinstance(sensors.get("background"), dict) else 2.0,
+                                   "lines": lines}})
+    out_data = {**data_over, "sensors": sensors}
+    calib = {
+        "recordings": [{"name": s.name, "period_samples": float(s.period_samples),
+                        "shaft_hz": float(fs_hz / s.period_samples), "mesh_order": int(s.mesh_order),
+                        "mate_teeth": s.mate_teeth,
+                        "rms": [float(v) for v in np.sqrt(s.power)],
+                        "mesh_share": [float(v) for v in s.mesh_share],
+                        "kurtosis": [float(v) for v in s.kurtosis],
+                        "crest": [float(v) for v in s.crest]} for s in stats],
+        "fs_hz": float(fs_hz), "mesh_order": int(z), "mate_teeth": int(z2),
+        "rate_from": "shaft_hz x shortest period" if shaft_hz is not None else "given",
+        "envelope_fit_rms_db": [float(fit["fit_rms_db"]) for fit in fits],
+        "twin_gear_signal": {"rms_m_per_s2": [float(v) for v in ref],
+                             "mesh_share": [float(v) for v in sim_share],
+                             "kurtosis": [float(v) for v in sim_kurt]},
+        "broadband_mesh_share": [float(v) for v in bb_share],
+        "mesh_share_target": feasible,  # mean: the recordings' mean share; lowest: their
+        # lowest (the twin's gear signal is less tonal than their mean); none: no broadband
+    }
+    return {"base": list(base), "data": out_data, "physics": physics_over, "calibration": calib}

@@ -1,0 +1,98 @@
+"""``gearnet twin calibrate``: a simulated twin of a gearbox from its healthy recordings."""
+
+from __future__ import annotations
+
+import argparse
+import pathlib
+import sys
+
+DESCRIPTION = """\
+Calibrate a simulated twin of a gearbox from healthy recordings only (the usual case in
+industry): the shaft period and the mesh order from the recordings' tonal comb (the sampling
+rate from --shaft-hz, or the speed from --fs-hz), the mate from the hunting period, the
+transfer-path envelope of every channel (housing modes fitted to its spectrum), the shaft-order
+lines, the mesh-harmonic share, the kurtosis and the levels. The file written is a settings
+file over --base that `gearnet simulate --config FILE` takes, so its faults can be simulated.
+
+example: gearnet twin calibrate ../shared/data/spectraquest-gfd/h30hz*.csv.gz --shaft-hz 30 \\
+           --out twin.yaml && gearnet simulate --config twin.yaml --out twin.h5
+"""
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    p = subparsers.add_parser("twin", help="a simulated twin of a gearbox from its healthy recordings",
+                              description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = p.add_subparsers(dest="twin_command", metavar="ACTION", required=True)
+    c = sub.add_parser("calibrate", help="estimate a twin's settings from healthy recordings",
+                       description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter)
+    c.add_argument("files", nargs="+", metavar="HEALTHY_FILE", help="healthy recordings (CSV, gz, MAT, NPY, WAV)")
+    c.add_argument("--out", required=True, type=pathlib.Path, help="the twin's settings file (.yaml)")
+    speed = c.add_mutually_exclusive_group(required=True)
+    speed.add_argument("--shaft-hz", type=float, default=None,
+                       help="speed of the monitored shaft at the lightest load (Hz): the rate follows")
+    speed.add_argument("--fs-hz", type=float, default=None, help="sampling rate (Hz): the speed follows")
+    c.add_argument("--channels", default=None, help="comma-separated channel names (default: all)")
+    c.add_argument("--teeth", type=int, default=None, help="teeth of the monitored gear (default: estimated)")
+    c.add_argument("--mate-teeth", type=int, default=None, help="teeth of its mate (default: estimated)")
+    c.add_argument("--modes", type=int, default=8, help="housing modes fitted per channel (default 8)")
+    c.add_argument("--base", action="append", default=None, metavar="GROUP=OPTION",
+                   help="the composition the twin sits on (default data=spectraquest_twin; repeatable)")
+    c.add_argument("--name", default=None, help="data.name of the twin (default: the file's stem)")
+    c.add_argument("--seed", type=int, default=0, help="seed of the reference runs (default 0)")
+    c.add_argument("--overwrite", action="store_true", help="replace an existing file")
+    return p
+
+
+def _positive(name, value):
+    if value is not None and not value > 0:
+        raise ValueError(f"{name} = {value!r}: expected a number > 0")
+
+
+def run(args) -> int:
+    import numpy as np
+    import yaml
+
+    from gearnet.io.readers import read_recording, select_channels
+    from gearnet.physics.twin import calibrate
+    from gearnet.utils.atomic import write_text
+
+    _positive("--shaft-hz", args.shaft_hz)
+    _positive("--fs-hz", args.fs_hz)
+    for key in ("teeth", "mate_teeth"):
+        v = getattr(args, key)
+        if v is not None and v < 5:
+            raise ValueError(f"--{key.replace('_', '-')} = {v}: expected an integer >= 5")
+    if args.modes < 1:
+        raise ValueError(f"--modes = {args.modes}: expected an integer >= 1")
+    if args.out.exists() and not args.overwrite:
+        raise FileExistsError(f"{args.out} already exists; pass --overwrite to replace it")
+    channels = [c.strip() for c in args.channels.split(",")] if args.channels else None
+    recs, names = [], None
+    for f in args.files:
+        sig, chans = select_channels(read_recording(f), channels, f)
+        if names is None:
+            names = list(chans)
+        elif list(chans) != names:
+            raise ValueError(f"{f}: channels {list(chans)} differ from the first file's {names}")
+        recs.append((pathlib.Path(f).name, np.asarray(sig, dtype=float).T))
+        print(f"[twin] read {f}: {recs[-1][1].shape[1]} samples x {len(names)} channel(s)", file=sys.stderr)
+    base = args.base or ["data=spectraquest_twin"]
+    out = calibrate(recs, names, shaft_hz=args.shaft_hz, fs_hz=args.fs_hz, teeth=args.teeth,
+                    mate_teeth=args.mate_teeth, n_modes=args.modes, base=base, seed=args.seed)
+    out["data"]["name"] = args.name or args.out.stem
+    cal = out["calibration"]
+    head = [
+        "# A gearbox twin calibrated by `gearnet twin calibrate` from healthy recordings:",
+        "#   " + " ".join(pathlib.Path(f).name for f in args.files),
+        f"# shaft period {min(r['period_samples'] for r in cal['recordings']):.2f}-"
+        f"{max(r['period_samples'] for r in cal['recordings']):.2f} samples, mesh order "
+        f"{cal['mesh_order']}, mate {cal['mate_teeth']} teeth, rate {cal['fs_hz']:.1f} Hz "
+        f"({'from --shaft-hz x the shortest period' if args.fs_hz is None else 'given'}).",
+        "# Simulate it: gearnet simulate --config THIS_FILE (base, then data/physics here, then overrides).",
+        "# 'calibration' is what was measured; gearnet simulate does not read it.",
+    ]
+    text = "\n".join(head) + "\n" + yaml.safe_dump(out, sort_keys=False)
+    write_text(args.out, text)
+    print(f"[twin] rate {cal['fs_hz']:.2f} Hz, mesh order {cal['mesh_order']}, mate {cal['mate_teeth']} "
+          f"teeth; wrote {args.out}", file=sys.stderr)
+    return 0
