@@ -26,6 +26,7 @@ SUBCOMMANDS: dict[str, tuple[str, str] | str] = {
     "detectability": ("detectability", "fault-size detectability study: accuracy vs severity per SNR and feature set"),
     "verify": ("verify", "check a signal store's checksums and content hashes"),
     "twin": ("twin", "a simulated twin of a gearbox from its healthy recordings (twin calibrate)"),
+    "transfer": ("transfer", "train on a simulated store only, test on real recordings"),
 }
 
 

@@ -1,0 +1,72 @@
+"""``gearnet transfer``: train on a simulated store only, test on real recordings."""
+
+from __future__ import annotations
+
+import argparse
+import pathlib
+import sys
+
+DESCRIPTION = """\
+Sim-to-real evaluation. A detector is trained on a simulated store only (--sim, or simulated
+first from a settings file --config such as `gearnet twin calibrate` writes) and tested on every
+load of the real recordings in --real (named like the SpectraQuest set: h30hzL / b30hzL). Per
+load, model and channel: accuracy, balanced accuracy, confusion matrix and the majority rate of
+the test windows; beside it the same chain trained on the recording's other loads (leave one
+load out). Writes metrics.json, transfer.md and transfer.csv into --out.
+
+example: gearnet transfer --config twin.yaml --sim datasets/twin.h5 \\
+           --real ../shared/data/spectraquest-gfd --out logs/transfer --features gear
+"""
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    p = subparsers.add_parser("transfer", help="train on a simulated store only, test on real recordings",
+                              description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--sim", required=True, type=pathlib.Path,
+                   help="the simulated store to train on (written first from --config when missing)")
+    p.add_argument("--config", type=pathlib.Path, default=None, metavar="FILE.yaml",
+                   help="settings file to simulate --sim from when it does not exist")
+    p.add_argument("--real", required=True, type=pathlib.Path, help="folder of the real recordings")
+    p.add_argument("--out", required=True, type=pathlib.Path, help="output folder")
+    p.add_argument("--features", default="paper", help="feature set: paper, gear or all (default paper)")
+    p.add_argument("--k", type=int, default=3, help="Fisher top k per channel (default 3)")
+    p.add_argument("--scaling", default="quantile", help="standard, robust, quantile (default) or log")
+    p.add_argument("--models", default="anfis,knn,rf,svm", help="comma-separated (default all four)")
+    p.add_argument("--channels", default=None, help="comma-separated channels (default: all in both)")
+    p.add_argument("--teeth", type=int, default=None, help="teeth of the monitored gear (default: the store's)")
+    p.add_argument("--seed", type=int, default=42, help="model seed (default 42)")
+    p.add_argument("--no-real-trained", action="store_true", help="skip the leave-one-load-out ceiling")
+    p.add_argument("overrides", nargs="*", help="overrides of --config's composition when simulating")
+    return p
+
+
+def run(args) -> int:
+    import logging
+
+    from gearnet.studies.transfer import run_transfer
+
+    logging.basicConfig(level=logging.INFO, format="[transfer] %(message)s", stream=sys.stderr)
+    if args.k < 1:
+        raise ValueError(f"--k = {args.k}: expected an integer >= 1")
+    if not args.sim.exists():
+        if args.config is None:
+            raise FileNotFoundError(f"--sim {args.sim} does not exist; give --config to simulate it")
+        from gearnet.config import compose_with_file
+        from gearnet.physics.generator import generate_from_config
+
+        cfg = compose_with_file(args.config, list(args.overrides))
+        args.sim.parent.mkdir(parents=True, exist_ok=True)
+        print(f"[transfer] simulating {args.sim} from {args.config}", file=sys.stderr)
+        generate_from_config(cfg, args.sim, progress=False)
+    elif args.overrides:
+        raise ValueError(f"overrides {args.overrides} apply only when --sim is simulated from --config")
+    models = [m.strip() for m in args.models.split(",") if m.strip()]
+    channels = [c.strip() for c in args.channels.split(",")] if args.channels else None
+    res = run_transfer(args.sim, args.real, args.out, feature_set=args.features, k=args.k,
+                       scaling=args.scaling, models=models, channels=channels, teeth=args.teeth,
+                       seed=args.seed, real_trained=not args.no_real_trained)
+    print((args.out / "transfer.md").read_text())
+    best = max(res["twin"].items(), key=lambda kv: kv[1]["mean_balanced_accuracy"])
+    print(f"[transfer] best twin-trained: {best[0]} mean balanced accuracy "
+          f"{best[1]['mean_balanced_accuracy']:.3f}; wrote {args.out}", file=sys.stderr)
+    return 0

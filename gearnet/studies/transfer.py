@@ -1,0 +1,264 @@
+"""Sim-to-real evaluation: detectors trained on a simulated store only, tested on real recordings.
+
+``gearnet transfer`` (:mod:`gearnet.commands.transfer`) runs :func:`run_transfer`:
+
+1. **Test set**: every recording of a folder laid out as the SpectraQuest set (``h30hzL`` healthy,
+   ``b30hzL`` broken, ``L`` the load in %), cut into non-overlapping windows of the simulated
+   store's segment length, each window's mean removed; its shaft speed per recording from the
+   recording itself (:func:`gearnet.physics.twin.estimate_speed`, the rate being the simulated
+   store's, i.e. the calibrated twin's).  Nothing of the recording is used for training.
+2. **Twin-trained**: per channel (the simulated store's channel of the same name) and model, the
+   project's own chain on the simulated store only: the features of ``feature_set`` -> the Fisher
+   top ``k`` -> scaling (``scaling``) -> the model (``anfis``, ``svm``, ``knn``, ``rf`` as
+   configured in ``configs/model``, untuned), then tested on every load of the recording.
+3. **Real-trained** (the ceiling): the same chain trained on the recording's other loads
+   (leave one load out) and tested on that load.
+
+Per load, model and channel: accuracy, balanced accuracy, the confusion matrix and the
+majority rate of the test windows (the share of their largest class: what a detector that calls
+every window one class scores in accuracy; its balanced accuracy is 0.5).  Outputs in ``out``:
+``metrics.json`` (everything), ``transfer.md`` (balanced accuracy per load and its mean, twin-
+against real-trained, every model), ``transfer.csv``.
+
+On this recording part of the healthy/broken difference is the session or the mounting, not the
+tooth: the healthy a1 carries 2-2.4x the power of the broken at every load, a2 the other way
+round (docs/physics.md, "Twin of a real rig"); the tables say so.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import pathlib
+import re
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+log = logging.getLogger("gearnet.transfer")
+
+FILE_PATTERN = re.compile(r"^(?P<label>[hb])(?P<speed>\d+(?:\.\d+)?)hz(?P<load>\d+(?:\.\d+)?)\.csv(?:\.gz)?$")
+LABELS = {"h": "healthy", "b": "broken"}
+MODELS = ("anfis", "knn", "rf", "svm")
+SESSION_NOTE = ("On this recording part of the healthy/broken difference is the recording session "
+                "or the mounting, not the tooth: healthy a1 carries 2-2.4x the power of broken at "
+                "every load, a2 the other way round.")
+
+
+@dataclass
+class WindowSet:
+    """Windows ``x [n, C, W]``, labels (class names), loads (%), the recording of each window
+    (index into ``files``) and its shaft speed (Hz) at rate ``fs_hz``."""
+
+    x: np.ndarray
+    labels: np.ndarray
+    loads: np.ndarray
+    file_idx: np.ndarray
+    shaft_hz: np.ndarray
+    files: list[str]
+    channels: list[str]
+    fs_hz: float
+
+
+def load_recordings(root: str | pathlib.Path, window: int, fs_hz: float, teeth: int,
+                    channels: Sequence[str] | None = None) -> WindowSet:
+    """The windows of every SpectraQuest-named recording in ``root`` (module docstring)."""
+    from gearnet.io.readers import read_recording, select_channels
+    from gearnet.physics.twin import estimate_speed
+
+    root = pathlib.Path(root)
+    if not root.is_dir():
+        raise FileNotFoundError(f"--real {root}: not a folder")
+    files = sorted(p for p in root.iterdir() if FILE_PATTERN.match(p.name))
+    if not files:
+        raise FileNotFoundError(f"--real {root}: no recordings named like h30hz0.csv.gz / b30hz90.csv.gz")
+    xs, labels, loads, fidx, shaft = [], [], [], [], []
+    names = None
+    for i, f in enumerate(files):
+        m = FILE_PATTERN.match(f.name)
+        sig, chans = select_channels(read_recording(f), list(channels) if channels else None, f)
+        names = list(chans) if names is None else names
+        x = np.asarray(sig, dtype=float).T
+        period = estimate_speed(x, mesh_order=teeth).period_samples
+        n = x.shape[1] // window
+        w = x[:, : n * window].reshape(x.shape[0], n, window).transpose(1, 0, 2)
+        xs.append(w - w.mean(axis=-1, keepdims=True))
+        labels += [LABELS[m["label"]]] * n
+        loads += [float(m["load"])] * n
+        fidx += [i] * n
+        shaft += [fs_hz / period] * n
+    return WindowSet(np.concatenate(xs), np.array(labels), np.array(loads), np.array(fidx),
+                     np.array(shaft), [f.name for f in files], names, float(fs_hz))
+
+
+def features_of(x: np.ndarray, feature_set: str, fs_hz: float, shaft_hz: np.ndarray,
+                gear) -> np.ndarray:
+    """``[n, C, F]`` features of windows ``x [n, C, W]`` (batched, float64)."""
+    import torch
+
+    from gearnet.features.feature_sets import compute_feature_set
+
+    out = []
+    for i in range(0, x.shape[0], 256):
+        f = compute_feature_set(torch.as_tensor(x[i:i + 256]), feature_set, None, gear, fs_hz=fs_hz,
+                                shaft_hz=shaft_hz[i:i + 256])
+        out.append(np.asarray(f, dtype=np.float64))
+    return np.concatenate(out)
+
+
+def make_model(name: str, seed: int):
+    """An untuned model as ``configs/model/NAME.yaml`` sets it (ANFIS: its scikit-learn form)."""
+    from hydra.utils import instantiate
+
+    from gearnet.config import compose
+
+    cfg = compose([f"model={name}"])
+    m = cfg.model
+    if m.kind == "anfis":
+        from gearnet.models import ANFISClassifier
+
+        return ANFISClassifier(n_mfs=int(m.n_mfs), rules=m.rules, n_rules=m.get("n_rules"),
+                               epochs=int(cfg.trainer.max_epochs), learning=m.learning,
+                               step_rule=m.step_rule, step_size=float(m.initial_step),
+                               lr=float(m.lr), ridge=None if m.get("ridge") is None else float(m.ridge),
+                               batch_size=int(m.batch_size), standardize=False, random_state=int(seed))
+    est = instantiate(m.estimator)
+    if "random_state" in est.get_params():
+        est.set_params(random_state=int(seed))
+    return est
+
+
+def fit_predict(F_train: np.ndarray, y_train: np.ndarray, F_test: np.ndarray, names: Sequence[str],
+                channel: str, k: int, scaling: str, model: str, seed: int) -> tuple[np.ndarray, list[str]]:
+    """Fisher top ``k`` of one channel's features on the training rows -> scaling -> model;
+    the test predictions and the selected features."""
+    from gearnet.features import rank_features, select_features
+    from gearnet.features.standardize import FeatureScaler
+
+    ranking = rank_features(F_train[:, None, :], y_train, names=list(names), channels=[channel])
+    sel = select_features(ranking, k=min(int(k), len(names)))
+    scaler = FeatureScaler(scaling).fit(sel.apply(F_train[:, None, :]), sel.labels)
+    est = make_model(model, seed)
+    est.fit(scaler.transform(sel.apply(F_train[:, None, :])), y_train)
+    return np.asarray(est.predict(scaler.transform(sel.apply(F_test[:, None, :])))), list(sel.labels)
+
+
+def scores(y_true: np.ndarray, y_pred: np.ndarray, n_classes: int) -> dict:
+    from sklearn.metrics import accuracy_score, balanced_accuracy_score, confusion_matrix
+
+    return {"accuracy": float(accuracy_score(y_true, y_pred)),
+            "balanced_accuracy": float(balanced_accuracy_score(y_true, y_pred)),
+            "majority_rate": float(np.bincount(y_true, minlength=n_classes).max() / y_true.size),
+            "confusion_matrix": confusion_matrix(y_true, y_pred, labels=list(range(n_classes))).tolist(),
+            "n": int(y_true.size)}
+
+
+def run_transfer(sim_store: str | pathlib.Path, real_root: str | pathlib.Path, out: str | pathlib.Path, *,
+                 feature_set: str = "paper", k: int = 3, scaling: str = "quantile",
+                 models: Sequence[str] = MODELS, channels: Sequence[str] | None = None,
+                 teeth: int | None = None, seed: int = 42, real_trained: bool = True) -> dict:
+    """The whole evaluation (module docstring); writes ``out`` and returns the metrics."""
+    from gearnet.features.feature_sets import check_feature_set, feature_names, segment_shaft_hz
+    from gearnet.features.gear_metrics import GearSettings
+    from gearnet.store import SignalStore
+    from gearnet.utils.atomic import write_text
+
+    check_feature_set(feature_set)
+    for m in models:
+        if m not in MODELS:
+            raise ValueError(f"--models: {m!r} is not one of {', '.join(MODELS)}")
+    out = pathlib.Path(out)
+    sim = SignalStore(sim_store)
+    if sim.attrs.get("kind") != "simulated":
+        raise ValueError(f"--sim {sim_store}: not a simulated store (kind = {sim.attrs.get('kind')!r})")
+    classes = list(sim.class_names)
+    if sorted(classes) != ["broken", "healthy"]:
+        raise ValueError(f"--sim {sim_store}: classes {classes}; expected healthy and broken (detection)")
+    import yaml
+
+    gen = (yaml.safe_load(sim.attrs.get("generator_yaml", "")) or {})
+    z = int(teeth or (gen.get("gear") or {}).get("teeth_pinion") or 19)
+    common = [c for c in sim.channel_names if channels is None or c in channels]
+    real = load_recordings(real_root, sim.segment_samples, sim.fs_hz, z)
+    common = [c for c in common if c in real.channels]
+    if not common:
+        raise ValueError(f"no channel in both the simulated store {sim.channel_names} and the "
+                         f"recordings {real.channels}" + (f" among --channels {list(channels)}" if channels else ""))
+    names = feature_names(feature_set)
+    spr = 1 << int(np.ceil(np.log2(max(4 * z, sim.fs_hz / min(real.shaft_hz.min(), 1e9)))))
+    gear = GearSettings(teeth=z, samples_per_rev=max(spr, 4 * z + (4 * z) % 2))
+    xs = sim.read(np.arange(len(sim))).astype(np.float64)
+    xs -= xs.mean(axis=-1, keepdims=True)
+    sim_shaft = np.asarray(segment_shaft_hz(sim) if feature_set != "paper" else np.ones(len(sim)), dtype=float)
+    ci = [sim.channel_names.index(c) for c in common]
+    ri = [real.channels.index(c) for c in common]
+    F_sim = features_of(xs[:, ci], feature_set, sim.fs_hz, sim_shaft, gear)
+    F_real = features_of(real.x[:, ri], feature_set, real.fs_hz, real.shaft_hz, gear)
+    y_sim = np.asarray(sim.labels)
+    y_real = np.array([classes.index(v) for v in real.labels])
+    loads = sorted(set(real.loads.tolist()))
+    result = {"sim_store": str(sim_store), "real_root": str(real_root), "feature_set": feature_set,
+              "k": int(k), "scaling": scaling, "seed": int(seed), "class_names": classes,
+              "channels": common, "loads": loads, "fs_hz": real.fs_hz, "teeth": z,
+              "window": int(sim.segment_samples), "n_sim": int(len(sim)), "n_real": int(y_real.size),
+              "real_shaft_hz": {f: float(real.shaft_hz[real.file_idx == i][0])
+                                for i, f in enumerate(real.files)},
+              "note": SESSION_NOTE, "twin": {}, "real": {}}
+    for ch_i, ch in enumerate(common):
+        for model in models:
+            pred, sel = fit_predict(F_sim[:, ch_i], y_sim, F_real[:, ch_i], names, ch, k, scaling, model, seed)
+            per = {f"{L:g}": scores(y_real[real.loads == L], pred[real.loads == L], len(classes)) for L in loads}
+            result["twin"][f"{model}/{ch}"] = {"selected": sel, "per_load": per,
+                                               "all": scores(y_real, pred, len(classes)),
+                                               "mean_balanced_accuracy": float(np.mean(
+                                                   [v["balanced_accuracy"] for v in per.values()]))}
+            log.info("twin-trained %s on %s: mean balanced accuracy %.3f", model, ch,
+                     result["twin"][f"{model}/{ch}"]["mean_balanced_accuracy"])
+            if not real_trained:
+                continue
+            per_r, sels = {}, {}
+            for L in loads:
+                tr, te = real.loads != L, real.loads == L
+                p_r, s_r = fit_predict(F_real[tr, ch_i], y_real[tr], F_real[te, ch_i], names, ch, k,
+                                       scaling, model, seed)
+                per_r[f"{L:g}"] = scores(y_real[te], p_r, len(classes))
+                sels[f"{L:g}"] = s_r
+            result["real"][f"{model}/{ch}"] = {"selected": sels, "per_load": per_r,
+                                               "mean_balanced_accuracy": float(np.mean(
+                                                   [v["balanced_accuracy"] for v in per_r.values()]))}
+    out.mkdir(parents=True, exist_ok=True)
+    write_text(out / "metrics.json", json.dumps(result, indent=2))
+    md, csv = format_tables(result)
+    write_text(out / "transfer.md", md)
+    write_text(out / "transfer.csv", csv)
+    return result
+
+
+def format_tables(result: dict) -> tuple[str, str]:
+    """``(markdown, csv)``: balanced accuracy per load and mean, twin- and real-trained."""
+    loads = [f"{v:g}" for v in result["loads"]]
+    head = "| trained on | model | channel | features (twin) | " + " | ".join(f"{L} %" for L in loads) + " | mean |"
+    lines = [f"Balanced accuracy per load (features.set={result['feature_set']}, Fisher top "
+             f"{result['k']}, {result['scaling']} scaling, untuned): twin = trained on the simulated "
+             f"store only; real = trained on the recording's other loads (leave one load out).",
+             "", head, "|" + "---|" * (5 + len(loads))]
+    rows = ["trained_on,model,channel," + ",".join(f"ba_{L}" for L in loads) + ",mean"]
+    for key in sorted(result["twin"]):
+        model, ch = key.split("/")
+        for side in ("twin", "real"):
+            if key not in result[side]:
+                continue
+            r = result[side][key]
+            vals = [r["per_load"][L]["balanced_accuracy"] for L in loads]
+            sel = " ".join(result["twin"][key]["selected"]) if side == "twin" else ""
+            lines.append(f"| {side} | {model} | {ch} | {sel} | " + " | ".join(f"{v:.3f}" for v in vals)
+                         + f" | {r['mean_balanced_accuracy']:.3f} |")
+            rows.append(f"{side},{model},{ch}," + ",".join(f"{v:.4f}" for v in vals)
+                        + f",{r['mean_balanced_accuracy']:.4f}")
+    any_key = next(iter(result["twin"]))
+    maj = [result["twin"][any_key]["per_load"][L]["majority_rate"] for L in loads]
+    lines.append("| majority rate (accuracy of one class for all) | | | | "
+                 + " | ".join(f"{v:.3f}" for v in maj) + " | |")
+    lines += ["", result["note"]]
+    return "\n".join(lines) + "\n", "\n".join(rows) + "\n"
