@@ -123,3 +123,63 @@ def test_bad_input_names_the_key(data, physics, match):
 def test_noise_level_given_without_healthy():
     cfg = make({"classes": {"broken": {}}, "noise_rms_m_per_s2": 0.5})
     assert gen.noise_level(cfg, build_plan(cfg)) == (0.5, None)
+
+
+def _kept_share(x_angle: np.ndarray, samples_per_rev: int) -> float:
+    rev = x_angle.reshape(-1, samples_per_rev)
+    return float(1.0 - (rev - rev.mean(0)).var() / rev.var())
+
+
+@pytest.mark.parametrize("jitter", [False, True])
+def test_a_2s_healthy_run_is_periodic_at_its_stored_speed_and_pulses(tmp_path, jitter):
+    """Noise-free, perfect gears (no runout), 2 s healthy run: the synchronous average keeps
+    >= 98 % of the variance at the stored speed (the constant-torque model, which coasts down,
+    kept ~1 %); with speed and load jitter on, the same with the tachometer pulses."""
+    import torch
+
+    from gearnet.features.angle import resample_to_angle
+    from gearnet.features.tacho import (
+        pulse_angle_positions,
+        resample_at_positions,
+        window_revolutions,
+    )
+
+    data = {"classes": {"healthy": {}}, "segments_per_class": 1, "segment_s": 2.0, "run_s": 2.0,
+            "runout_iso_grade": None, "noise_snr_db": None, "settle_time_constants": 7.0}
+    if not jitter:
+        data.update(speed_jitter=0.0, load_jitter=0.0)
+    path = tmp_path / "p.h5"
+    generate(make(data), path, progress=False)
+    s = SignalStore(path)
+    x = torch.from_numpy(s.read([0]).astype(np.float64))
+    n = x.shape[-1]
+    if not jitter:
+        hz = float(s.meta("speed_rpm")[0]) / 60
+        assert hz * 60 == pytest.approx(1200.0, rel=1e-5)
+        revs = int(n * hz / s.fs_hz)
+        xa = resample_to_angle(x, s.fs_hz, hz, 2048, revs).numpy().reshape(-1)
+    else:
+        pulses = s.ragged("tacho_s", [0])[0]
+        revs = window_revolutions(pulses, n, s.fs_hz)
+        pos = torch.from_numpy(pulse_angle_positions(pulses, s.fs_hz, 1, 2048, revs))[None]
+        xa = resample_at_positions(x, pos).numpy().reshape(-1)
+        assert abs(s.meta("speed_rpm")[0] / 1200 - 1) > 1e-3  # a jittered speed
+    assert revs >= 39
+    assert _kept_share(xa, 2048) >= 0.98
+
+
+def test_a_break_inside_the_relieved_band_is_invisible_at_the_test_load(tmp_path):
+    """11 N m, 5 µm long linear relief: a 10 % height loss removes only relieved flank that
+    carries no load (relief at the break line 3.84 µm against ~0.6 µm of deflection), so broken
+    over healthy RMS and kurtosis lie in 0.8-1.25 (the relief lost over the whole flank gave
+    kurtosis 10x and RMS 1.26x)."""
+    data = {"classes": {"healthy": {}, "broken": {"loss_fraction": 0.1, "loss_mode": "height"}},
+            "segments_per_class": 1, "segment_s": 0.25, "run_s": 0.25, "speed_jitter": 0.0,
+            "load_jitter": 0.0, "runout_iso_grade": None, "noise_snr_db": None}
+    path = tmp_path / "b.h5"
+    generate(make(data), path, progress=False)
+    x = SignalStore(path).read([0, 1])[:, 0].astype(float)
+    rms = np.sqrt(np.mean(x**2, axis=1))
+    kurt = scipy.stats.kurtosis(x, axis=1, fisher=False)
+    assert 0.8 <= rms[1] / rms[0] <= 1.25
+    assert 0.8 <= kurt[1] / kurt[0] <= 1.25

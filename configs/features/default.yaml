@@ -38,10 +38,18 @@ set: paper
 gear:
   teeth: 19               # teeth of the monitored gear on that shaft (19: the simulated pinion)
   samples_per_rev: 2048   # angle samples per revolution of the TSA; >= fs / shaft_hz (1280 at 1200 rpm), else refused
-  min_revolutions: 2      # windows with fewer whole revolutions are refused (0.1 s at 1200 rpm = 2)
+  # windows with fewer whole revolutions are refused.  1: the paper's 0.1 s segments hold 1.96-2.04
+  # revolutions at 1200 rpm +- 2 % (the TSA then averages 1 or 2); longer segments (>= 10
+  # revolutions, data.segment_s=0.5) are what a TSA is made for (docs/features.md)
+  min_revolutions: 1
   shaft_harmonics: 2      # shaft orders 1..n counted as regular (removed from the residual)
   sidebands: 1            # sideband orders +-1..+-n about each mesh harmonic removed from the difference signal
   envelope_half_band: null  # NB4 band about the mesh order, +- orders; null = floor((teeth - 1) / 2)
+# Tachometer TSA: where the store has tachometer pulses (simulated stores; recordings imported with
+# --tacho-column), each revolution is resampled between its pulses (MATLAB tsa(x, fs, tPulse));
+# false: use the speed (data.shaft_hz, the store's speed, or the estimate below).  metrics.json
+# says which was used (speed_source).
+tacho: true
 # Shaft speed from the spectrum when neither the store nor data.shaft_hz gives one
 # (per recording: the mesh harmonics teeth x f summed over a grid of f in [min_hz, max_hz]).
 speed_estimate:

@@ -119,11 +119,35 @@ def _check_on_invalid(on_invalid: str) -> None:
         raise ValueError(f"on_invalid must be one of {list(ON_INVALID)}, got {on_invalid!r}")
 
 
-def _shaft_per_segment(store: SignalStore, feature_set: str, shaft_hz, gear: GearSettings) -> np.ndarray | None:
-    """Shaft speed of every store segment for the angle-domain sets (None for ``paper``)."""
+def _pulses_per_segment(store: SignalStore, feature_set: str, pulses) -> list | None:
+    """Tachometer pulses of every store segment (a list of ``store.n_segments``), or None."""
+    if pulses is None or not needs_speed(feature_set):
+        return None
+    if len(pulses) != store.n_segments:
+        raise ValueError(f"pulses must be one entry per store segment ({store.n_segments}), got {len(pulses)}")
+    return list(pulses)
+
+
+def _pulse_key(pulses: list | None):
+    if pulses is None:
+        return None
+    h = hashlib.sha1()
+    for p in pulses:
+        a = np.zeros(0) if p is None else np.ascontiguousarray(p, dtype=np.float64)
+        h.update(np.int64(a.size).tobytes())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def _shaft_per_segment(store: SignalStore, feature_set: str, shaft_hz, gear: GearSettings,
+                       pulses: list | None = None) -> np.ndarray | None:
+    """Shaft speed of every store segment for the angle-domain sets (None for ``paper``, and
+    where every segment has tachometer pulses and no speed is given)."""
     if not needs_speed(feature_set):
         return None
     check_rate_known(store, feature_set)
+    if shaft_hz is None and pulses is not None and all(p is not None for p in pulses):
+        return None
     if shaft_hz is None:
         return segment_shaft_hz(store, teeth=gear.teeth)
     hz = np.asarray(shaft_hz, dtype=np.float64)
@@ -150,6 +174,8 @@ def compute_split_features(
     feature_set: str = "paper",
     gear: GearSettings | None = None,
     shaft_hz: float | np.ndarray | None = None,
+    pulses: Sequence[np.ndarray | None] | None = None,
+    pulses_per_rev: int = 1,
 ):
     """Features of the segments ``indices`` (default: all) of ``store``: float64 ``[n, C, m]``.
 
@@ -158,7 +184,9 @@ def compute_split_features(
     indices (``(features, kept)``), to align labels.  ``feature_set`` is ``"paper"`` (the 13
     indicators), ``"gear"`` or ``"all"``; the latter two use ``gear`` and the shaft speed:
     ``shaft_hz`` one value, or one per **store** segment (length ``store.n_segments``), or
-    ``None`` = the store's speed field (:func:`~gearnet.features.feature_sets.segment_shaft_hz`).
+    ``None`` = the store's speed field (:func:`~gearnet.features.feature_sets.segment_shaft_hz`);
+    ``pulses``: tachometer pulse times per **store** segment (``store.ragged("tacho_s")``;
+    ``pulses_per_rev`` per revolution), which the TSA of those segments uses instead of a speed.
     """
     store = _open(store)
     settings = IndicatorSettings() if settings is None else settings
@@ -168,14 +196,16 @@ def compute_split_features(
     if int(batch_size) < 1:
         raise ValueError(f"batch_size must be >= 1, got {batch_size!r}")
     idx = _check_indices(store, indices)
-    hz_all = _shaft_per_segment(store, feature_set, shaft_hz, gear)
+    pulses = _pulses_per_segment(store, feature_set, pulses)
+    hz_all = _shaft_per_segment(store, feature_set, shaft_hz, gear, pulses)
     cache_obj = cache if isinstance(cache, FeatureCache) else (DEFAULT_CACHE if cache else None)
     key = None
     if cache_obj is not None:
         digest = hashlib.sha1(idx.tobytes()).hexdigest()
         speed = None if hz_all is None else hashlib.sha1(np.ascontiguousarray(hz_all).tobytes()).hexdigest()
         key = (_store_key(store), settings, digest, idx.size, on_invalid,
-               *(() if feature_set == "paper" else (feature_set, gear, speed)))
+               *(() if feature_set == "paper" else (feature_set, gear, speed, _pulse_key(pulses),
+                                                     int(pulses_per_rev))))
         hit = cache_obj.get(key)
         if hit is not None:
             feats, kept = hit
@@ -189,7 +219,9 @@ def compute_split_features(
         block = store.read(part)
         feats = compute_feature_set(torch.from_numpy(block).to(device), feature_set, settings, gear,
                                     fs_hz=store.fs_hz, shaft_hz=None if hz_all is None else hz_all[part],
-                                    backend=backend)
+                                    backend=backend,
+                                    pulses=None if pulses is None else [pulses[i] for i in part],
+                                    pulses_per_rev=pulses_per_rev)
         feats = feats.cpu().numpy()
         bad = ~np.isfinite(feats).all(-1)  # [b, C]
         if bad.any():
@@ -226,8 +258,8 @@ class IndicatorDataset(torch.utils.data.Dataset):
     on_invalid : ``"raise"`` (error when a bad segment is read) or ``"drop"`` (the split is
         scanned once at construction and segments with NaN/inf are left out; count logged).
     backend : indicator backend (see :func:`~gearnet.features.indicators.compute_indicators`).
-    feature_set, gear, shaft_hz : the feature set and the angle-domain settings, as in
-        :func:`compute_split_features` (the shaft speeds are resolved once, at construction).
+    feature_set, gear, shaft_hz, pulses, pulses_per_rev : the feature set and the angle-domain
+        settings, as in :func:`compute_split_features` (resolved once, at construction).
     """
 
     def __init__(
@@ -245,6 +277,8 @@ class IndicatorDataset(torch.utils.data.Dataset):
         feature_set: str = "paper",
         gear: GearSettings | None = None,
         shaft_hz: float | np.ndarray | None = None,
+        pulses: Sequence[np.ndarray | None] | None = None,
+        pulses_per_rev: int = 1,
     ) -> None:
         self.store = _open(store)
         self.settings = IndicatorSettings() if settings is None else settings
@@ -253,7 +287,9 @@ class IndicatorDataset(torch.utils.data.Dataset):
         self.backend = backend
         self.feature_set = check_feature_set(feature_set)
         self.gear = GearSettings() if gear is None else gear
-        self.shaft_hz = _shaft_per_segment(self.store, feature_set, shaft_hz, self.gear)
+        self.pulses = _pulses_per_segment(self.store, feature_set, pulses)
+        self.pulses_per_rev = int(pulses_per_rev)
+        self.shaft_hz = _shaft_per_segment(self.store, feature_set, shaft_hz, self.gear, self.pulses)
         n_per = len(feature_names(feature_set))
         n_cand = self.store.n_channels * n_per
         if mask is None:
@@ -318,7 +354,9 @@ class IndicatorDataset(torch.utils.data.Dataset):
         F = compute_feature_set(torch.from_numpy(x)[None], self.feature_set, self.settings, self.gear,
                                 fs_hz=self.store.fs_hz,
                                 shaft_hz=None if self.shaft_hz is None else self.shaft_hz[seg : seg + 1],
-                                backend=self.backend).numpy()
+                                backend=self.backend,
+                                pulses=None if self.pulses is None else self.pulses[seg : seg + 1],
+                                pulses_per_rev=self.pulses_per_rev).numpy()
         bad = ~np.isfinite(F[0]).all(-1)
         if bad.any():
             c = int(np.flatnonzero(bad)[0])
@@ -330,6 +368,7 @@ class IndicatorDataset(torch.utils.data.Dataset):
         """The whole split at once through :func:`compute_split_features`: ``(X float32 [n, d], y int64 [n])``."""
         F = compute_split_features(self.store, self.indices, self.settings, batch_size=batch_size,
                                    backend=self.backend, on_invalid="raise", cache=cache,
-                                   feature_set=self.feature_set, gear=self.gear, shaft_hz=self.shaft_hz)
+                                   feature_set=self.feature_set, gear=self.gear, shaft_hz=self.shaft_hz,
+                                   pulses=self.pulses, pulses_per_rev=self.pulses_per_rev)
         X = torch.from_numpy(self.transform(F).astype(np.float32))
         return X, torch.from_numpy(self.labels[self.indices].copy())

@@ -6,14 +6,24 @@
 
 Candidates are channel x feature pairs, channel-major, in the order of :func:`feature_names`.
 
-Shaft speed of each segment (:func:`segment_shaft_hz`), first that applies:
+The angle reference of the TSA (:func:`angle_reference`), first that applies; its name is the
+``speed_source`` that ``metrics.json`` and the checkpoint record:
 
-1. a given speed (``data.shaft_hz``, ``gearnet predict --shaft-hz``), the same for every segment;
-2. the store's per-segment speed: ``shaft_hz`` (Hz) if the store has that field, else
-   ``speed_rpm / 60`` (the simulated pinion speed; recordings store the rig speed when known);
-3. with ``features.speed_estimate.enabled=true``, the spectrum estimate
+0. ``tachometer``: the store's tachometer pulses (field ``tacho_s``: simulated stores, and
+   recordings imported with ``--tacho-column``), each revolution resampled between its pulses
+   (MATLAB ``tsa(x, fs, tPulse)``); ``features.tacho=false`` skips them;
+1. ``given``: a given speed (``data.shaft_hz``, ``gearnet predict --shaft-hz``), the same for
+   every segment;
+2. ``stored_speed``: the store's per-segment speed: ``shaft_hz`` (Hz) if the store has that
+   field, else ``speed_rpm / 60`` (the simulated pinion speed, the realised mean over the
+   segment; recordings store the rig speed when known);
+3. ``spectrum_estimate``: with ``features.speed_estimate.enabled=true``, the spectrum estimate
    (:func:`~gearnet.features.angle.estimate_shaft_hz`) over the segments of each recording
    (store field ``source``), searched in ``[min_hz, max_hz]``.
+
+The tachometer and the stored speed are those of the pinion in simulated stores (the monitored
+gear of ``features.gear.teeth = 19``); an imported pulse channel is taken to be on the shaft of
+the monitored gear.
 
 A store whose sampling rate is unknown (``fs_hz_known = 0``, e.g. the SpectraQuest recording
 imported without ``data.fs_hz``) is refused for the ``gear``/``all`` sets with a message that says
@@ -22,6 +32,7 @@ which settings are missing.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping
 from typing import Any
@@ -34,6 +45,7 @@ from gearnet.features.gear_metrics import GEAR_METRICS, GearSettings, compute_ge
 from gearnet.features.indicators import INDICATORS, IndicatorSettings, compute_indicators
 
 FEATURE_SETS: tuple[str, ...] = ("paper", "gear", "all")
+SPEED_SOURCES: tuple[str, ...] = ("tachometer", "given", "stored_speed", "spectrum_estimate")
 
 
 def check_feature_set(feature_set: str) -> str:
@@ -66,17 +78,21 @@ def compute_feature_set(
     fs_hz: float | None = None,
     shaft_hz: float | np.ndarray | None = None,
     backend: str = "eager",
+    pulses=None,
+    pulses_per_rev: int = 1,
 ) -> torch.Tensor | np.ndarray:
-    """Features of the set for windows ``[B, C, N]`` -> float64 ``[B, C, len(feature_names(set))]``."""
+    """Features of the set for windows ``[B, C, N]`` -> float64 ``[B, C, len(feature_names(set))]``;
+    the gear metrics use each window's tachometer ``pulses`` where given, else ``shaft_hz``."""
     check_feature_set(feature_set)
     parts = []
     if feature_set in ("paper", "all"):
         parts.append(compute_indicators(x, settings, backend=backend))
     if feature_set in ("gear", "all"):
-        if fs_hz is None or shaft_hz is None:
+        if fs_hz is None or (shaft_hz is None and pulses is None):
             raise ValueError(f"features.set={feature_set} needs the sampling rate and the shaft speed "
-                             f"(got fs_hz={fs_hz!r}, shaft_hz={shaft_hz!r})")
-        parts.append(compute_gear_metrics(x, fs_hz, shaft_hz, gear))
+                             f"or tachometer pulses (got fs_hz={fs_hz!r}, shaft_hz={shaft_hz!r})")
+        parts.append(compute_gear_metrics(x, fs_hz, shaft_hz, gear, pulses=pulses,
+                                          pulses_per_rev=pulses_per_rev))
     if len(parts) == 1:
         return parts[0]
     if isinstance(parts[0], np.ndarray):
@@ -162,26 +178,76 @@ def _estimate_per_source(store, idx: np.ndarray, teeth: int, est: Mapping[str, A
     return out
 
 
+@dataclasses.dataclass
+class AngleReference:
+    """What locates the shaft angle of every store segment: ``source`` (:data:`SPEED_SOURCES`),
+    ``shaft_hz`` per segment (the mean speed; from the pulses with the tachometer) and, with the
+    tachometer, ``pulses`` per segment (s from its first sample) and ``pulses_per_rev``."""
+
+    source: str
+    shaft_hz: np.ndarray
+    pulses: list | None = None
+    pulses_per_rev: int = 1
+
+
+def angle_reference(store, *, shaft_hz: float | None = None, estimate: Mapping[str, Any] | None = None,
+                    teeth: int = 19, tacho: bool = True, max_jump: float | None = None) -> AngleReference:
+    """The angle reference of every segment of ``store`` (module docstring, first that applies).
+    Tachometer pulses are checked (:func:`~gearnet.features.tacho.check_pulses`): fewer than two
+    around a segment, or an interval jump beyond ``max_jump``, is an error naming the store and
+    the segment."""
+    from gearnet.features.tacho import MAX_PULSE_JUMP, check_pulses, pulse_speed_hz
+
+    if tacho and store.has_field("tacho_s"):
+        ppr = int(store.attrs.get("tacho_pulses_per_rev", 1))
+        pulses = store.ragged("tacho_s")
+        sources = _sources(store)
+        jump = MAX_PULSE_JUMP if max_jump is None else float(max_jump)
+        for i, p in enumerate(pulses):
+            check_pulses(p, max_jump=jump, where=f"{store.path}: segment {i} ({sources[i]})")
+        return AngleReference("tachometer", np.array([pulse_speed_hz(p, ppr) for p in pulses]), pulses, ppr)
+    if shaft_hz is not None:
+        return AngleReference("given", segment_shaft_hz(store, shaft_hz=shaft_hz))
+    found = _speed_field(store)
+    hz = segment_shaft_hz(store, estimate=estimate, teeth=teeth)
+    valid = found is not None and np.isfinite(found[1]).all() and (found[1] > 0).all()
+    return AngleReference("stored_speed" if valid else "spectrum_estimate", hz)
+
+
+def _sources(store) -> np.ndarray:
+    try:
+        return np.asarray(store.meta("source")).astype(str)
+    except KeyError:
+        return np.asarray([f"run {r}" for r in store.run_ids])
+
+
 def from_config(features_cfg: Mapping[str, Any], store, data_shaft_hz: float | None = None):
-    """``(feature_set, GearSettings, shaft_hz per store segment or None)`` from ``cfg.features``
-    (keys ``set``, ``gear``, ``speed_estimate``) and ``data.shaft_hz``, checked against ``store``."""
+    """``(feature_set, GearSettings, AngleReference or None)`` from ``cfg.features`` (keys ``set``,
+    ``gear``, ``tacho``, ``speed_estimate``) and ``data.shaft_hz``, checked against ``store``
+    (``None`` for the ``paper`` set, which needs no angle)."""
     feature_set = check_feature_set(str(features_cfg.get("set", "paper") or "paper"))
     gear = GearSettings.from_mapping(features_cfg.get("gear"))
     if not needs_speed(feature_set):
         return feature_set, gear, None
     check_rate_known(store, feature_set)
-    hz = segment_shaft_hz(store, shaft_hz=data_shaft_hz, estimate=features_cfg.get("speed_estimate"),
-                          teeth=gear.teeth)
-    return feature_set, gear, hz
+    ref = angle_reference(store, shaft_hz=data_shaft_hz, estimate=features_cfg.get("speed_estimate"),
+                          teeth=gear.teeth, tacho=bool(features_cfg.get("tacho", True)))
+    return feature_set, gear, ref
 
 
-def checkpoint_entries(feature_set: str, gear: GearSettings, shaft_hz: np.ndarray | None,
+def checkpoint_entries(feature_set: str, gear: GearSettings, ref: AngleReference | np.ndarray | None,
                        train_idx: np.ndarray) -> dict[str, Any]:
     """What inference needs to recompute the set (plain numbers, strings, dicts: ``weights_only`` safe).
 
     ``shaft_hz``: the median training-segment speed (Hz), the default speed for ``gearnet predict``
-    (``--shaft-hz`` overrides it); ``None`` for the ``paper`` set."""
-    out: dict[str, Any] = {"feature_set": feature_set, "gear_settings": gear.to_dict(), "shaft_hz": None}
-    if shaft_hz is not None and len(train_idx):
-        out["shaft_hz"] = float(np.median(np.asarray(shaft_hz)[np.asarray(train_idx)]))
+    (``--shaft-hz`` or a tachometer channel override it); ``None`` for the ``paper`` set.
+    ``speed_source``: what located the shaft angle in training (:data:`SPEED_SOURCES`)."""
+    out: dict[str, Any] = {"feature_set": feature_set, "gear_settings": gear.to_dict(), "shaft_hz": None,
+                           "speed_source": None}
+    if isinstance(ref, AngleReference):
+        out["speed_source"] = ref.source
+        out["tacho_pulses_per_rev"] = int(ref.pulses_per_rev) if ref.pulses is not None else None
+        ref = ref.shaft_hz
+    if ref is not None and len(train_idx):
+        out["shaft_hz"] = float(np.median(np.asarray(ref)[np.asarray(train_idx)]))
     return out

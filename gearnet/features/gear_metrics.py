@@ -42,7 +42,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -231,18 +231,25 @@ def metrics_from_tsa(tsa: torch.Tensor, settings: GearSettings) -> torch.Tensor:
 def compute_gear_metrics(
     x: torch.Tensor | np.ndarray,
     fs_hz: float,
-    shaft_hz: float | np.ndarray | torch.Tensor,
+    shaft_hz: float | np.ndarray | torch.Tensor | None,
     settings: GearSettings | None = None,
     *,
     chunk_rows: int = CHUNK_ROWS,
+    pulses: Sequence[np.ndarray | None] | None = None,
+    pulses_per_rev: int = 1,
 ) -> torch.Tensor | np.ndarray:
     """The 8 gear metrics of every (window, channel): ``[B, C, N] -> [B, C, 8]`` (float64).
 
     ``shaft_hz`` is the speed of the shaft carrying the monitored gear: one value, or one per
-    window.  Each window is resampled over the ``R`` whole revolutions it holds (windows with
-    the same ``R`` are batched together, so a window's metrics never depend on the batch it
-    came in); windows with fewer than ``settings.min_revolutions`` are refused.  A numpy
-    input gives a numpy output."""
+    window.  ``pulses``: optionally, per window, the tachometer pulse times of that shaft (s from
+    the window's first sample, ``pulses_per_rev`` per revolution; ``None`` for a window without):
+    those windows are resampled between their pulses (:mod:`gearnet.features.tacho`, as MATLAB's
+    ``tsa(x, fs, tPulse)``) and need no speed.  Each window is resampled over the ``R`` whole
+    revolutions it holds (windows with the same ``R`` are batched together, so a window's
+    metrics never depend on the batch it came in); windows with fewer than
+    ``settings.min_revolutions`` are refused.  A numpy input gives a numpy output."""
+    from gearnet.features.tacho import pulse_speed_hz, pulse_tsa, window_revolutions
+
     as_numpy = isinstance(x, np.ndarray)
     xt = torch.from_numpy(x) if as_numpy else x
     if not torch.is_tensor(xt) or xt.ndim != 3:
@@ -250,30 +257,50 @@ def compute_gear_metrics(
     st = settings if settings is not None else GearSettings()
     xt = xt.to(torch.float64)
     b, c, n = xt.shape
-    hz = np.asarray(shaft_hz.detach().cpu() if torch.is_tensor(shaft_hz) else shaft_hz, dtype=np.float64).reshape(-1)
-    if hz.size not in (1, b):
-        raise ValueError(f"shaft_hz must be one value or one per window ({b}), got {hz.size}")
-    hz = np.broadcast_to(hz, (b,))
+    if pulses is not None and len(pulses) != b:
+        raise ValueError(f"pulses must be one entry per window ({b}), got {len(pulses)}")
+    tach = np.array([pulses is not None and pulses[i] is not None for i in range(b)], dtype=bool)
     out = torch.empty(b, c, N_GEAR_METRICS, dtype=torch.float64, device=xt.device)
     if b == 0:
         return out.numpy() if as_numpy else out
-    check_revolutions(n, fs_hz, hz, st.min_revolutions)
+    hz = np.full(b, np.nan)
+    if not tach.all():
+        if shaft_hz is None:
+            raise ValueError("compute_gear_metrics: windows without tachometer pulses need shaft_hz")
+        given = np.asarray(shaft_hz.detach().cpu() if torch.is_tensor(shaft_hz) else shaft_hz, dtype=np.float64).reshape(-1)
+        if given.size not in (1, b):
+            raise ValueError(f"shaft_hz must be one value or one per window ({b}), got {given.size}")
+        hz = np.broadcast_to(given, (b,)).copy()
+        check_revolutions(n, fs_hz, hz[~tach], st.min_revolutions)
+    revs = np.zeros(b, dtype=np.int64)
+    revs[~tach] = revolutions_in_window(n, fs_hz, hz[~tach])  # per window: independent of the batch
+    for i in np.flatnonzero(tach):
+        hz[i] = pulse_speed_hz(pulses[i], pulses_per_rev)
+        revs[i] = window_revolutions(pulses[i], n, fs_hz, pulses_per_rev)
+        if revs[i] < st.min_revolutions:
+            raise ValueError(f"window {i}: its tachometer pulses give {revs[i]} whole revolutions in "
+                             f"{n} samples; the gear metrics need at least {st.min_revolutions} (use longer "
+                             "windows or lower features.gear.min_revolutions)")
     check_angle_grid(fs_hz, hz, st)
-    revs = revolutions_in_window(n, fs_hz, hz)  # per window: the result does not depend on the batch
     step = max(1, int(chunk_rows) // max(c, 1))
     operators: dict = {}  # interpolation operator per distinct speed, shared by the chunks of this call
-    for r in np.unique(revs):
-        rows = np.flatnonzero(revs == r)
-        for s in range(0, rows.size, step):
-            part = rows[s : s + step]
-            if part[-1] - part[0] == part.size - 1:  # contiguous rows: slice, no copy
-                sel = slice(int(part[0]), int(part[-1]) + 1)
-            else:
-                sel = torch.as_tensor(part, device=xt.device)
-            xa = resample_to_angle(xt[sel], fs_hz, torch.as_tensor(hz[part], device=xt.device), st.samples_per_rev,
-                                   int(r), operators=operators)
-            tsa = synchronous_average(xa, st.samples_per_rev)
-            out[sel] = metrics_from_tsa(tsa.reshape(-1, st.samples_per_rev), st).reshape(-1, c, N_GEAR_METRICS)
+    for with_pulses in (False, True):
+        for r in np.unique(revs[tach == with_pulses]):
+            rows = np.flatnonzero((revs == r) & (tach == with_pulses))
+            for s in range(0, rows.size, step):
+                part = rows[s : s + step]
+                if part[-1] - part[0] == part.size - 1:  # contiguous rows: slice, no copy
+                    sel = slice(int(part[0]), int(part[-1]) + 1)
+                else:
+                    sel = torch.as_tensor(part, device=xt.device)
+                if with_pulses:
+                    tsa = pulse_tsa(xt[sel], fs_hz, [pulses[i] for i in part], pulses_per_rev,
+                                    st.samples_per_rev, int(r))
+                else:
+                    xa = resample_to_angle(xt[sel], fs_hz, torch.as_tensor(hz[part], device=xt.device),
+                                           st.samples_per_rev, int(r), operators=operators)
+                    tsa = synchronous_average(xa, st.samples_per_rev)
+                out[sel] = metrics_from_tsa(tsa.reshape(-1, st.samples_per_rev), st).reshape(-1, c, N_GEAR_METRICS)
     return out.numpy() if as_numpy else out
 
 

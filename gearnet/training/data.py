@@ -198,7 +198,7 @@ def prepare_data(cfg: DictConfig, out: pathlib.Path, seed: int | None = None) ->
     channels = [store.channel_names[i] for i in channel_idx]
     from gearnet.features import feature_sets
 
-    feature_set, gear, shaft_hz = feature_sets.from_config(feat_cfg, store, cfg.data.get("shaft_hz"))
+    feature_set, gear, angle_ref = feature_sets.from_config(feat_cfg, store, cfg.data.get("shaft_hz"))
     set_names = feature_sets.feature_names(feature_set)
     n_per = len(set_names)
     n_candidates = len(channels) * n_per
@@ -215,7 +215,10 @@ def prepare_data(cfg: DictConfig, out: pathlib.Path, seed: int | None = None) ->
         store, None, settings, batch_size=int(feat_cfg.get("batch_size", 256)),
         backend=feat_cfg.get("backend", "eager"), on_invalid=feat_cfg.get("on_invalid", "raise"),
         cache=bool(feat_cfg.get("cache", True)), return_kept=True,
-        feature_set=feature_set, gear=gear, shaft_hz=shaft_hz,
+        feature_set=feature_set, gear=gear,
+        shaft_hz=None if angle_ref is None or angle_ref.pulses is not None else angle_ref.shaft_hz,
+        pulses=None if angle_ref is None else angle_ref.pulses,
+        pulses_per_rev=1 if angle_ref is None else angle_ref.pulses_per_rev,
     )
     F_all = F_all[:, channel_idx, :]
     n_dropped = len(store) - kept.size
@@ -260,7 +263,7 @@ def prepare_data(cfg: DictConfig, out: pathlib.Path, seed: int | None = None) ->
         cfg, store, class_names=class_names, channels=channels, channel_idx=channel_idx,
         settings=settings, selection=selection, scaler=scaler, protocol=split.protocol, n_per=n_per,
     )
-    metadata.update(feature_sets.checkpoint_entries(feature_set, gear, shaft_hz, kept[split_local.train]))
+    metadata.update(feature_sets.checkpoint_entries(feature_set, gear, angle_ref, kept[split_local.train]))
     metadata["feature_stats"] = training_feature_stats(X["train"])  # for predict's domain guard
     return PreparedData(
         store_path=store_path,

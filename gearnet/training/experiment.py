@@ -194,6 +194,10 @@ def evaluate(cfg: DictConfig, data: PreparedData, result: FitResult) -> dict:
         "channels": data.channels,
         "segment_samples": data.segment_samples,
         "fs_hz": data.fs_hz,
+        "feature_set": data.metadata.get("feature_set", "paper"),
+        # what located the shaft angle of the TSA (gear/all sets): tachometer, given, stored_speed,
+        # spectrum_estimate; null for the paper set
+        "speed_source": data.metadata.get("speed_source"),
         "selected_features": [
             {"name": n, "jn_percent": jn, "j": j} for n, jn, j in zip(data.selected_names, data.selected_jn, data.selected_j, strict=True)
         ],

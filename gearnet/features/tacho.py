@@ -1,0 +1,168 @@
+"""Tachometer pulses: from a pulse channel to pulse times, their checks, and the TSA they drive.
+
+A tachometer (or an encoder's once-per-revolution index) gives the times at which the shaft
+passes its marks; the angle between two pulses is ``2 pi / pulses_per_rev``.  The field's own
+TSA uses them (MATLAB ``tsa(x, fs, tPulse)``): each revolution is resampled between its
+pulses, so the speed may change from one revolution to the next.
+
+- :func:`pulses_from_signal` -- pulse times of a recorded pulse channel (rising crossings of a
+  threshold, with hysteresis, located between samples).
+- :func:`check_pulses` -- at least two pulses, and no interval that jumps by more than
+  :data:`MAX_PULSE_JUMP` against its neighbour (a lost or a spurious pulse); the error names the
+  file and window.
+- :func:`pulse_angle_positions` -- the sample positions of a window at equally spaced shaft
+  angles from its pulses: the angle is piecewise linear in time between pulses (constant speed
+  within each pulse interval, as MATLAB's ``tsa``), extended past the first and last pulse at
+  their interval's speed; ``R`` whole revolutions from the window's first sample.
+- :func:`resample_at_positions` -- batched band-limited interpolation of windows at arbitrary
+  positions (the 16-tap Kaiser-windowed sinc of :func:`~gearnet.features.angle.resample_to_angle`,
+  so that pulses of a constant speed give the stored-speed TSA exactly).
+
+Pulse times are in seconds from the window's first sample; the store keeps, per segment, the
+pulses in it and the nearest one on either side (docs/store.md, "Tachometer").
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+import torch
+
+from gearnet.features.angle import SINC_HALF_TAPS, sinc_weights
+
+#: Largest ratio between consecutive pulse intervals a pulse channel may show: a revolution
+#: taking 1.5x (or 1/1.5 of) the one before is a lost or spurious pulse, not a rig's speed change.
+MAX_PULSE_JUMP = 1.5
+_SLACK = 1e-9
+_GATHER_ELEMENTS = 1 << 23  # elements of one interpolation gather (x 8 bytes)
+
+
+def pulses_from_signal(signal: np.ndarray, fs_hz: float, *, threshold: float | None = None,
+                       hysteresis: float | None = None) -> np.ndarray:
+    """Times (s from the first sample) of the rising crossings of ``threshold`` in a pulse
+    channel ``signal [n]``.
+
+    ``threshold`` default: midway between the 1st and 99th percentiles of the channel;
+    ``hysteresis`` default: a quarter of that spread (the signal must fall below
+    ``threshold - hysteresis`` before the next pulse counts, so noise on an edge is one pulse).
+    Each crossing is located by linear interpolation between the two samples around it."""
+    x = np.asarray(signal, dtype=np.float64).reshape(-1)
+    if x.size < 2 or not np.isfinite(x).all():
+        raise ValueError("the pulse channel must hold at least 2 finite samples")
+    lo, hi = np.percentile(x, [1.0, 99.0])
+    thr = 0.5 * (lo + hi) if threshold is None else float(threshold)
+    hys = 0.25 * (hi - lo) if hysteresis is None else float(hysteresis)
+    above = x >= thr
+    low = np.flatnonzero(x < thr - hys)  # samples that re-arm the detector
+    times, last = [], -1
+    for i in np.flatnonzero(above[1:] & ~above[:-1]) + 1:  # rising crossings of the threshold
+        k = int(np.searchsorted(low, last + 1))
+        if k < low.size and low[k] < i:  # the signal fell below thr - hys since the last pulse
+            frac = (thr - x[i - 1]) / (x[i] - x[i - 1])
+            times.append((i - 1 + frac) / fs_hz)
+            last = i
+    return np.asarray(times, dtype=np.float64)
+
+
+def check_pulses(times_s: np.ndarray, *, max_jump: float = MAX_PULSE_JUMP, where: str = "a window") -> np.ndarray:
+    """``times_s`` (increasing, finite) with at least 2 pulses and no interval ratio beyond
+    ``max_jump``; else a ``ValueError`` naming ``where`` (file and window)."""
+    t = np.asarray(times_s, dtype=np.float64).reshape(-1)
+    if t.size < 2:
+        raise ValueError(f"{where}: the tachometer channel has {t.size} pulse(s) in and around it; the "
+                         "TSA needs at least 2 (a longer window, or check the pulse threshold and "
+                         "--pulses-per-rev)")
+    d = np.diff(t)
+    if not (np.isfinite(t).all() and (d > 0).all()):
+        raise ValueError(f"{where}: tachometer pulse times must be finite and increasing")
+    if d.size >= 2:
+        ratio = np.maximum(d[1:] / d[:-1], d[:-1] / d[1:])
+        i = int(np.argmax(ratio))
+        if ratio[i] > max_jump:
+            raise ValueError(
+                f"{where}: tachometer pulse interval {i + 1} is {d[i + 1]:.6g} s after {d[i]:.6g} s "
+                f"(ratio {ratio[i]:.3g} > {max_jump:g}): a lost or spurious pulse; check the pulse "
+                "threshold and --pulses-per-rev")
+    return t
+
+
+def pulse_speed_hz(times_s: np.ndarray, pulses_per_rev: int = 1) -> float:
+    """Mean shaft speed (Hz) over the pulses: ``(P - 1) / (pulses_per_rev (t_last - t_first))``."""
+    t = np.asarray(times_s, dtype=np.float64)
+    return float((t.size - 1) / (pulses_per_rev * (t[-1] - t[0])))
+
+
+def _angle(times: np.ndarray, per: float, t: np.ndarray) -> np.ndarray:
+    """Shaft angle (rad, 0 at the first pulse) at times ``t``, piecewise linear through the
+    pulses and extended at the end intervals' speeds."""
+    phi = per * np.arange(times.size)
+    out = np.interp(t, times, phi)
+    lo, hi = t < times[0], t > times[-1]
+    out[lo] = (t[lo] - times[0]) * per / (times[1] - times[0])
+    out[hi] = phi[-1] + (t[hi] - times[-1]) * per / (times[-1] - times[-2])
+    return out
+
+
+def _time(times: np.ndarray, per: float, phi: np.ndarray) -> np.ndarray:
+    """Inverse of :func:`_angle`: times (s) at shaft angles ``phi``."""
+    ang = per * np.arange(times.size)
+    out = np.interp(phi, ang, times)
+    lo, hi = phi < 0.0, phi > ang[-1]
+    out[lo] = times[0] + phi[lo] * (times[1] - times[0]) / per
+    out[hi] = times[-1] + (phi[hi] - ang[-1]) * (times[-1] - times[-2]) / per
+    return out
+
+
+def window_revolutions(times_s: np.ndarray, n_samples: int, fs_hz: float, pulses_per_rev: int = 1) -> int:
+    """Whole revolutions between the window's first sample and ``n_samples / fs_hz`` (as
+    :func:`~gearnet.features.angle.revolutions_in_window` does with a constant speed)."""
+    t = np.asarray(times_s, dtype=np.float64)
+    span = _angle(t, 2 * math.pi / pulses_per_rev, np.array([0.0, n_samples / fs_hz]))
+    return int(math.floor((span[1] - span[0]) / (2 * math.pi) + _SLACK))
+
+
+def pulse_angle_positions(times_s: np.ndarray, fs_hz: float, pulses_per_rev: int, samples_per_rev: int,
+                          n_revs: int) -> np.ndarray:
+    """Sample positions (fractional, from the window's first sample) of ``n_revs`` revolutions
+    at ``samples_per_rev`` equally spaced angles, starting at the angle of the first sample."""
+    t = np.asarray(times_s, dtype=np.float64)
+    per = 2 * math.pi / pulses_per_rev
+    phi0 = _angle(t, per, np.array([0.0]))[0]
+    phi = phi0 + 2 * math.pi * np.arange(int(n_revs) * int(samples_per_rev)) / samples_per_rev
+    return _time(t, per, phi) * fs_hz
+
+
+def resample_at_positions(x: torch.Tensor, positions: torch.Tensor) -> torch.Tensor:
+    """``x [B, C, N]`` at fractional sample ``positions [B, M]`` -> ``[B, C, M]``: the Kaiser
+    sinc kernel of :func:`~gearnet.features.angle.resample_to_angle` (16 taps, unit DC gain,
+    window mirrored at its ends, positions clamped to ``[0, N - 1]``), in chunks of windows."""
+    a = SINC_HALF_TAPS
+    b, ch, n = x.shape
+    m = positions.shape[-1]
+    out = torch.empty(b, ch, m, dtype=x.dtype, device=x.device)
+    step = max(1, _GATHER_ELEMENTS // max(1, ch * m * 2 * a))
+    taps = torch.arange(-a + 1, a + 1, dtype=torch.float64, device=x.device)
+    for s in range(0, b, step):
+        pos = positions[s : s + step].to(torch.float64).clamp(0.0, n - 1.0)
+        base = pos.floor()
+        w = sinc_weights(pos[..., None] - (base[..., None] + taps))
+        w = (w / w.sum(-1, keepdim=True)).to(x.dtype)  # [b, M, 2a]
+        idx = base.to(torch.int64)[..., None] + torch.arange(1, 2 * a + 1, device=x.device)
+        xs = x[s : s + step]
+        bb = xs.shape[0]
+        padded = torch.nn.functional.pad(xs.reshape(-1, 1, n), (a, a), mode="reflect").reshape(bb, ch, n + 2 * a)
+        g = padded.gather(2, idx.reshape(bb, 1, m * 2 * a).expand(bb, ch, m * 2 * a)).reshape(bb, ch, m, 2 * a)
+        out[s : s + step] = (g * w[:, None]).sum(-1)
+    return out
+
+
+def pulse_tsa(x: torch.Tensor, fs_hz: float, pulses: Sequence[np.ndarray], pulses_per_rev: int,
+              samples_per_rev: int, n_revs: int) -> torch.Tensor:
+    """TSA of windows ``x [B, C, N]`` over ``n_revs`` revolutions located by each window's
+    ``pulses`` -> ``[B, C, samples_per_rev]``."""
+    pos = np.stack([pulse_angle_positions(p, fs_hz, pulses_per_rev, samples_per_rev, n_revs) for p in pulses])
+    xa = resample_at_positions(x, torch.from_numpy(pos).to(x.device))
+    b, c, _ = xa.shape
+    return xa.reshape(b, c, int(n_revs), int(samples_per_rev)).mean(2)
