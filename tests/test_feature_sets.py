@@ -106,9 +106,10 @@ def test_speed_estimated_per_recording_from_the_spectrum(tmp_path):
     hz = segment_shaft_hz(store, estimate=est)
     # 3 segments of 0.1 s per recording: resolution fs / (3 N teeth) = 0.18 Hz
     np.testing.assert_allclose(hz, 20.0, atol=0.1)
-    feature_set, gear, hz2 = from_config({"set": "gear", "speed_estimate": est}, store)
+    feature_set, gear, ref = from_config({"set": "gear", "speed_estimate": est}, store)
     assert feature_set == "gear" and gear == GearSettings()
-    np.testing.assert_array_equal(hz2, hz)
+    assert ref.source == "spectrum_estimate" and ref.pulses is None
+    np.testing.assert_array_equal(ref.shaft_hz, hz)
 
 
 def test_training_checkpoint_predict_and_export_with_the_all_set(tmp_path, store_path):
