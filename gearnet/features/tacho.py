@@ -5,11 +5,9 @@ passes its marks; the angle between two pulses is ``2 pi / pulses_per_rev``.  Th
 TSA uses them (MATLAB ``tsa(x, fs, tPulse)``): each revolution is resampled between its
 pulses, so the speed may change from one revolution to the next.
 
-- :func:`pulses_from_signal` -- pulse times of a recorded pulse channel (rising crossings of a
-  threshold, with hysteresis, located between samples).
-- :func:`check_pulses` -- at least two pulses, and no interval that jumps by more than
-  :data:`MAX_PULSE_JUMP` against its neighbour (a lost or a spurious pulse); the error names the
-  file and window.
+- :func:`pulses_from_signal`, :func:`check_pulses` (from :mod:`gearnet.utils.pulses`) -- pulse
+  times of a recorded pulse channel, and their checks (at least two pulses; no interval jumping
+  by more than :data:`MAX_PULSE_JUMP`); the errors name the file and window.
 - :func:`pulse_angle_positions` -- the sample positions of a window at equally spaced shaft
   angles from its pulses: the angle is piecewise linear in time between pulses (constant speed
   within each pulse interval, as MATLAB's ``tsa``), extended past the first and last pulse at
@@ -31,67 +29,13 @@ import numpy as np
 import torch
 
 from gearnet.features.angle import SINC_HALF_TAPS, sinc_weights
+from gearnet.utils.pulses import MAX_PULSE_JUMP, check_pulses, pulse_speed_hz, pulses_from_signal
 
-#: Largest ratio between consecutive pulse intervals a pulse channel may show: a revolution
-#: taking 1.5x (or 1/1.5 of) the one before is a lost or spurious pulse, not a rig's speed change.
-MAX_PULSE_JUMP = 1.5
+__all__ = ["MAX_PULSE_JUMP", "check_pulses", "pulse_speed_hz", "pulses_from_signal", "window_revolutions",
+           "pulse_angle_positions", "resample_at_positions", "pulse_tsa"]
+
 _SLACK = 1e-9
 _GATHER_ELEMENTS = 1 << 23  # elements of one interpolation gather (x 8 bytes)
-
-
-def pulses_from_signal(signal: np.ndarray, fs_hz: float, *, threshold: float | None = None,
-                       hysteresis: float | None = None) -> np.ndarray:
-    """Times (s from the first sample) of the rising crossings of ``threshold`` in a pulse
-    channel ``signal [n]``.
-
-    ``threshold`` default: midway between the 1st and 99th percentiles of the channel;
-    ``hysteresis`` default: a quarter of that spread (the signal must fall below
-    ``threshold - hysteresis`` before the next pulse counts, so noise on an edge is one pulse).
-    Each crossing is located by linear interpolation between the two samples around it."""
-    x = np.asarray(signal, dtype=np.float64).reshape(-1)
-    if x.size < 2 or not np.isfinite(x).all():
-        raise ValueError("the pulse channel must hold at least 2 finite samples")
-    lo, hi = np.percentile(x, [1.0, 99.0])
-    thr = 0.5 * (lo + hi) if threshold is None else float(threshold)
-    hys = 0.25 * (hi - lo) if hysteresis is None else float(hysteresis)
-    above = x >= thr
-    low = np.flatnonzero(x < thr - hys)  # samples that re-arm the detector
-    times, last = [], -1
-    for i in np.flatnonzero(above[1:] & ~above[:-1]) + 1:  # rising crossings of the threshold
-        k = int(np.searchsorted(low, last + 1))
-        if k < low.size and low[k] < i:  # the signal fell below thr - hys since the last pulse
-            frac = (thr - x[i - 1]) / (x[i] - x[i - 1])
-            times.append((i - 1 + frac) / fs_hz)
-            last = i
-    return np.asarray(times, dtype=np.float64)
-
-
-def check_pulses(times_s: np.ndarray, *, max_jump: float = MAX_PULSE_JUMP, where: str = "a window") -> np.ndarray:
-    """``times_s`` (increasing, finite) with at least 2 pulses and no interval ratio beyond
-    ``max_jump``; else a ``ValueError`` naming ``where`` (file and window)."""
-    t = np.asarray(times_s, dtype=np.float64).reshape(-1)
-    if t.size < 2:
-        raise ValueError(f"{where}: the tachometer channel has {t.size} pulse(s) in and around it; the "
-                         "TSA needs at least 2 (a longer window, or check the pulse threshold and "
-                         "--pulses-per-rev)")
-    d = np.diff(t)
-    if not (np.isfinite(t).all() and (d > 0).all()):
-        raise ValueError(f"{where}: tachometer pulse times must be finite and increasing")
-    if d.size >= 2:
-        ratio = np.maximum(d[1:] / d[:-1], d[:-1] / d[1:])
-        i = int(np.argmax(ratio))
-        if ratio[i] > max_jump:
-            raise ValueError(
-                f"{where}: tachometer pulse interval {i + 1} is {d[i + 1]:.6g} s after {d[i]:.6g} s "
-                f"(ratio {ratio[i]:.3g} > {max_jump:g}): a lost or spurious pulse; check the pulse "
-                "threshold and --pulses-per-rev")
-    return t
-
-
-def pulse_speed_hz(times_s: np.ndarray, pulses_per_rev: int = 1) -> float:
-    """Mean shaft speed (Hz) over the pulses: ``(P - 1) / (pulses_per_rev (t_last - t_first))``."""
-    t = np.asarray(times_s, dtype=np.float64)
-    return float((t.size - 1) / (pulses_per_rev * (t[-1] - t[0])))
 
 
 def _angle(times: np.ndarray, per: float, t: np.ndarray) -> np.ndarray:

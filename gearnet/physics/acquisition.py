@@ -14,9 +14,9 @@ analyser would record:
    generator.
 
 The tachometer (a once-per-revolution mark on a shaft, as the rig's encoders give it):
-:func:`tachometer_pulses` turns a sampled shaft angle into pulse times, and
-:func:`segment_pulses` keeps, for each recorded segment, its pulses and the nearest one on
-either side (so the shaft angle is known at every sample of the segment).
+:func:`tachometer_pulses` turns a sampled shaft angle into pulse times
+(:func:`gearnet.utils.pulses.window_pulses` then keeps, for each recorded segment, its pulses and
+the nearest one on either side, so the shaft angle is known at every sample of the segment).
 
 The transmission path from the gear body to a housing sensor belongs here too (see
 ``docs/architecture.md``); the solvers in :mod:`gearnet.physics.dynamics`,
@@ -29,7 +29,7 @@ import numpy as np
 import scipy.signal
 
 __all__ = ["ANALYSER_FACTOR", "triangle_average", "design_antialias_fir", "antialias_decimate",
-           "record_acceleration", "add_measurement_noise", "tachometer_pulses", "segment_pulses"]
+           "record_acceleration", "add_measurement_noise", "tachometer_pulses"]
 
 # Analyser convention: usable band = fs / 2.56 (PHYSICS_FACTS §5).
 ANALYSER_FACTOR = 2.56
@@ -130,15 +130,3 @@ def tachometer_pulses(angle_rad: np.ndarray, t0_s: float, dt_s: float,
     i = np.flatnonzero(step > 0)
     frac = ((mark[i] + 1.0) * per - a[i]) / (a[i + 1] - a[i])
     return t0_s + (i + frac) * dt_s
-
-
-def segment_pulses(pulse_times_s: np.ndarray, starts_s: np.ndarray, duration_s: float) -> list[np.ndarray]:
-    """Per segment ``[start, start + duration)``: the pulse times inside it and the last one
-    before and the first one after it (where there is one), in s from the segment's start."""
-    t = np.asarray(pulse_times_s, dtype=float)
-    out = []
-    for start in np.asarray(starts_s, dtype=float):
-        lo = max(int(np.searchsorted(t, start, side="left")) - 1, 0)
-        hi = min(int(np.searchsorted(t, start + duration_s, side="left")) + 1, t.size)
-        out.append(t[lo:hi] - start)
-    return out

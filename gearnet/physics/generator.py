@@ -31,12 +31,13 @@ from typing import Any
 
 import numpy as np
 
+from gearnet.utils.pulses import window_pulses
+
 from .acquisition import (
     ANALYSER_FACTOR,
     add_measurement_noise,
     design_antialias_fir,
     record_acceleration,
-    segment_pulses,
     tachometer_pulses,
 )
 from .checks import check_number as _num
@@ -448,8 +449,8 @@ def _record(cfg: GeneratorConfig, run: RunSpec, sig: np.ndarray, n_settle: int, 
         j0 = (n_settle - a_first) // q + seg * np.arange(run.n_segments)
         speed = (th1[j0 + seg] - th1[j0]) / dur * 60.0 / (2.0 * math.pi)
     dt = q / fs_int
-    pin = segment_pulses(tachometer_pulses(th1, t[0], dt), starts, dur)
-    gear = segment_pulses(tachometer_pulses(th2, t[0], dt), starts, dur)
+    pin = window_pulses(tachometer_pulses(th1, t[0], dt), starts, dur)
+    gear = window_pulses(tachometer_pulses(th2, t[0], dt), starts, dur)
     return RunRecord(sig, speed, pin, gear)
 
 
