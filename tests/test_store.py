@@ -104,3 +104,34 @@ def test_pickles_and_works_with_worker_processes(tmp_path):
     loader = torch.utils.data.DataLoader(_Segments(s), batch_size=5, num_workers=2)
     got = torch.cat(list(loader)).numpy()
     np.testing.assert_array_equal(got, x)
+
+
+def test_ragged_tachometer_columns_round_trip_and_are_hashed(tmp_path):
+    """Optional ragged columns (tachometer pulse times of any count per segment): read back as
+    written, covered by the content hash, and required on every append once declared."""
+    import h5py
+
+    from gearnet.store import StoreError
+
+    path = tmp_path / "t.h5"
+    rows = [np.array([-0.01, 0.04, 0.09]), np.array([0.03]), np.array([-0.02, 0.03, 0.08, 0.13])]
+    with SignalStoreWriter(path, fs_hz=1000.0, class_names=["healthy"], channel_names=["a1"], segment_samples=8,
+                           ragged_fields=("tacho_s",)) as w:
+        w.append(np.zeros((2, 1, 8)), label=0, fault="healthy", run_id=0, tacho_s=rows[:2])
+        w.append(np.zeros((1, 1, 8)), label=0, fault="healthy", run_id=1, tacho_s=rows[2:])
+        with pytest.raises(ValueError, match="ragged fields"):
+            w.append(np.zeros((1, 1, 8)), label=0, fault="healthy", run_id=2)
+    s = SignalStore(path)
+    assert s.has_field("tacho_s") and not s.has_field("tacho_gear_s")
+    for got, want in zip(s.ragged("tacho_s"), rows, strict=True):
+        np.testing.assert_array_equal(got, want)
+    np.testing.assert_array_equal(s.ragged("tacho_s", [2])[0], rows[2])
+    assert s.verify()
+    s.close()
+    with h5py.File(path, "r+") as f:
+        f["tacho_s"][1] = np.array([0.031])
+    with pytest.raises(StoreError, match="'tacho_s' differs"):
+        SignalStore(path)
+    with pytest.raises(ValueError, match="ragged_fields"):
+        SignalStoreWriter(tmp_path / "u.h5", fs_hz=1.0, class_names=["a"], channel_names=["x"], segment_samples=2,
+                          ragged_fields=("pulses",))

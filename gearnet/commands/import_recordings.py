@@ -42,6 +42,15 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--class-names", default=None, help="comma-separated class order; other labels are errors")
     p.add_argument("--variable", default=None, help="MATLAB variable holding the signals")
     p.add_argument("--fs-variable", default=None, help="MATLAB scalar variable holding the sampling rate in Hz")
+    p.add_argument("--tacho-column", default=None, metavar="NAME",
+                   help="a tachometer (pulse) channel, name or 0-based index: removed from the signals and stored as "
+                        "pulse times per window, which the TSA of features.set=gear|all then uses")
+    p.add_argument("--pulses-per-rev", type=int, default=1, help="tachometer marks per revolution (default 1)")
+    p.add_argument("--tacho-threshold", type=float, default=None,
+                   help="pulse threshold (default: midway between the channel's 1st and 99th percentiles)")
+    p.add_argument("--max-pulse-jump", type=float, default=None,
+                   help="largest ratio of consecutive pulse intervals (default 1.5): beyond it a window is an error "
+                        "(a lost or spurious pulse)")
     p.add_argument("--skip-bad", action="store_true", help="report and skip bad files instead of stopping")
     p.add_argument("--overwrite", action="store_true", help="replace an existing store")
     return p
@@ -84,6 +93,10 @@ def run(args) -> int:
         skip_bad=args.skip_bad,
         overwrite=args.overwrite,
         on_skip=on_skip,
+        tacho_column=args.tacho_column,
+        pulses_per_rev=args.pulses_per_rev,
+        tacho_threshold=args.tacho_threshold,
+        max_pulse_jump=args.max_pulse_jump,
     )
     with SignalStore(path) as store:
         n_files = len(set(store.meta("source")))

@@ -36,6 +36,12 @@ exists without --overwrite, is refused, and a failed run leaves nothing behind.
 exit status: 0 all files predicted; 2 error (nothing usable, bad option, unreadable checkpoint);
 3 with --skip-bad, some files were skipped (the others were predicted and written).
 
+--tacho-column NAME names a tachometer (pulse) column of the recordings, as for gearnet import:
+it is not a model channel; the TSA of a features.set=gear|all checkpoint then resamples each
+revolution between its pulses (--pulses-per-rev, default the checkpoint's or 1), and a window with
+fewer than two pulses in and around it, or a pulse interval that jumps by more than
+--max-pulse-jump (1.5) against its neighbour, is an error naming the file and window.
+
 --fs-hz is needed for files that store no rate, unless the checkpoint's own rate is unknown
 (trained on a store with fs_hz_known = 0, e.g. data=spectraquest): then windows are counted in
 samples and no rate is checked.
@@ -55,6 +61,14 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="sampling rate of the recordings in Hz (required unless a file stores it); must equal the checkpoint's")
     p.add_argument("--shaft-hz", type=float, default=None,
                    help="shaft speed in Hz for checkpoints with features.set=gear|all (default: the checkpoint's training speed)")
+    p.add_argument("--tacho-column", default=None, metavar="NAME",
+                   help="tachometer (pulse) column, name or 0-based index: the gear metrics' TSA uses its pulses")
+    p.add_argument("--pulses-per-rev", type=int, default=None,
+                   help="tachometer marks per revolution (default: the checkpoint's, else 1)")
+    p.add_argument("--tacho-threshold", type=float, default=None,
+                   help="pulse threshold (default: midway between the channel's 1st and 99th percentiles)")
+    p.add_argument("--max-pulse-jump", type=float, default=None,
+                   help="largest ratio of consecutive pulse intervals (default 1.5)")
     p.add_argument("--overlap", type=float, default=0.0, help="window overlap fraction in [0, 1) (default 0)")
     p.add_argument("--variable", default=None, help="MATLAB variable holding the signals")
     p.add_argument("--skip-bad", action="store_true", help="report and skip files that cannot be used")
@@ -89,9 +103,11 @@ def match_channels(signals: np.ndarray, names: list[str], pipeline, path) -> np.
 
 
 def predict_recording(pipeline, path, *, fs_hz: float | None = None, overlap: float = 0.0,
-                      variable: str | None = None, strict: bool = False) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+                      variable: str | None = None, strict: bool = False,
+                      tacho: dict[str, Any] | None = None) -> tuple[list[dict[str, Any]], dict[str, Any]]:
     """Per-window records and the per-file summary for one recording (``strict``: refuse windows
-    the domain guard flags, see :mod:`gearnet.deploy.domain_guard`)."""
+    the domain guard flags, see :mod:`gearnet.deploy.domain_guard`; ``tacho``: ``column``,
+    ``pulses_per_rev``, ``threshold``, ``max_jump`` of a tachometer column)."""
     from gearnet.deploy.domain_guard import guard_recording, summary_counts
     from gearnet.io.readers import check_finite, read_recording
     from gearnet.io.windowing import extract_windows, window_starts
@@ -113,6 +129,15 @@ def predict_recording(pipeline, path, *, fs_hz: float | None = None, overlap: fl
             f"{path}: sampling rate {fs:g} Hz does not fit the checkpoint, trained at {pipeline.fs_hz:g} Hz "
             f"(windows of {pipeline.segment_samples} samples); resample the recording first"
         )
+    tacho_signal = None
+    if tacho is not None:
+        from gearnet.io.tacho import tacho_index
+
+        names = list(rec.channel_names)
+        i = tacho_index(names, tacho["column"], path)
+        tacho_signal = np.asarray(rec.signals[:, i], dtype=np.float64)
+        keep = [j for j in range(len(names)) if j != i]
+        rec = rec._replace(signals=rec.signals[:, keep], channel_names=[names[j] for j in keep])
     x = match_channels(rec.signals, list(rec.channel_names), pipeline, path)
     check_finite(x, pipeline.channels, path)
     S = pipeline.segment_samples
@@ -120,7 +145,17 @@ def predict_recording(pipeline, path, *, fs_hz: float | None = None, overlap: fl
         raise ValueError(f"{path}: {x.shape[0]} samples, shorter than one window of the checkpoint ({S} samples)")
     starts = window_starts(x.shape[0], S, overlap)
     windows = extract_windows(x, starts, S).astype(np.float64)
-    proba, z = pipeline.predict_with_features(windows)  # features once, for the model and the guard
+    pulses = None
+    if tacho_signal is not None:
+        from gearnet.io.tacho import window_tacho_pulses
+        from gearnet.utils.pulses import MAX_PULSE_JUMP
+
+        check_finite(tacho_signal[:, None], [str(tacho["column"])], path)
+        jump = MAX_PULSE_JUMP if tacho.get("max_jump") is None else float(tacho["max_jump"])
+        pulses = window_tacho_pulses(tacho_signal, float(fs if fs is not None else pipeline.fs_hz), starts, S, path,
+                                     threshold=tacho.get("threshold"), max_jump=jump)
+    proba, z = pipeline.predict_with_features(  # features once, for the model and the guard
+        windows, pulses=pulses, pulses_per_rev=int((tacho or {}).get("pulses_per_rev") or 1))
     checks = guard_recording(pipeline, windows, z, path, strict=strict)  # out-of-range / flat windows
     classes = pipeline.class_names
     pred = proba.argmax(axis=1)
@@ -169,13 +204,23 @@ def run(args) -> int:
     for f in files if scorer is not None else ():
         scorer.label_of(f)  # every file has a label, checked before anything is written
     pipeline.set_shaft_hz(args.shaft_hz)
+    tacho = None
+    if args.tacho_column is not None:
+        ppr = args.pulses_per_rev or pipeline.tacho_pulses_per_rev or 1
+        if int(ppr) < 1:
+            raise ValueError(f"--pulses-per-rev must be an integer >= 1, got {ppr!r}")
+        tacho = {"column": args.tacho_column, "pulses_per_rev": int(ppr), "threshold": args.tacho_threshold,
+                 "max_jump": args.max_pulse_jump}
+    elif pipeline.speed_source == "tachometer" and pipeline.feature_set != "paper":
+        print(f"gearnet predict: this checkpoint's TSA was trained on tachometer pulses; without --tacho-column "
+              f"the gear metrics use the shaft speed {pipeline.shaft_hz:g} Hz", file=sys.stderr)
     n_ok, skipped = 0, []
     with output_stream(args.out, inputs=[*files, *inputs], overwrite=args.overwrite, default=sys.stdout) as out:
         for f in files:
             try:
                 records, summary = predict_recording(
                     pipeline, f, fs_hz=args.fs_hz, overlap=args.overlap, variable=args.variable,
-                    strict=args.strict,
+                    strict=args.strict, tacho=tacho,
                 )
             except (ValueError, FileNotFoundError, OSError) as exc:
                 if not args.skip_bad:

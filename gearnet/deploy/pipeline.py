@@ -150,6 +150,7 @@ class GearnetPipeline(nn.Module):
             "feature_set": self.feature_set,
             "gear_settings": self.gear_settings.to_dict(),
             "shaft_hz": self.shaft_hz,
+            "speed_source": self.speed_source,
             "input": f"float [batch, {len(self.channels)}, {self.segment_samples}] raw windows, channels {self.channels}",
             "output": f"float64 [batch, {len(self.class_names)}] class probabilities, columns {self.class_names}",
         }
@@ -158,9 +159,10 @@ class GearnetPipeline(nn.Module):
     def from_checkpoint(cls, path: str | os.PathLike) -> GearnetPipeline:
         return cls(load_checkpoint_payload(path), source=f"checkpoint {path}")
 
-    def features(self, x: torch.Tensor) -> torch.Tensor:
-        """Standardised model inputs ``[B, n_features]`` for raw windows ``x``."""
-        F = self.set_features(x.to(torch.float64))
+    def features(self, x: torch.Tensor, pulses=None) -> torch.Tensor:
+        """Standardised model inputs ``[B, n_features]`` for raw windows ``x`` (``pulses``: see
+        :meth:`set_features`)."""
+        F = self.set_features(x.to(torch.float64), pulses)
         f = F[:, self.mask_channel, self.mask_indicator].to(self.feature_mean.dtype)
         return self.scaling(f)
 
@@ -185,6 +187,8 @@ class GearnetPipeline(nn.Module):
         self.gear_settings = GearSettings.from_mapping(payload.get("gear_settings"))
         hz = payload.get("shaft_hz")
         self.shaft_hz: float | None = None if hz is None else float(hz)
+        self.speed_source = payload.get("speed_source")  # what located the TSA's angle in training
+        self.tacho_pulses_per_rev = payload.get("tacho_pulses_per_rev")
 
     def set_shaft_hz(self, shaft_hz: float | None) -> None:
         """Shaft speed (Hz) the gear metrics use (``gearnet predict --shaft-hz``); None keeps the checkpoint's."""
@@ -195,8 +199,10 @@ class GearnetPipeline(nn.Module):
             if hasattr(self, "metadata"):
                 self.metadata["shaft_hz"] = self.shaft_hz
 
-    def set_features(self, x: torch.Tensor) -> torch.Tensor:
-        """All candidates of the checkpoint's feature set ``[B, C, m]`` (float64) for raw windows."""
+    def set_features(self, x: torch.Tensor, pulses=None) -> torch.Tensor:
+        """All candidates of the checkpoint's feature set ``[B, C, m]`` (float64) for raw windows.
+        ``pulses``: ``(per-window tachometer pulse times, pulses_per_rev)`` for the TSA of the
+        gear metrics (eager use, ``gearnet predict --tacho-column``); None: the shaft speed."""
         from gearnet.features.gear_metrics import gear_metrics_one_speed
         from gearnet.features.indicators import compute_indicators
 
@@ -204,7 +210,12 @@ class GearnetPipeline(nn.Module):
         if self.feature_set in ("paper", "all"):
             # chunk_size: rows per pass in eager use; one pass (no Python loop) when traced for export
             parts.append(compute_indicators(x, self.settings, chunk_size=self.chunk_size))
-        if self.feature_set in ("gear", "all"):
+        if self.feature_set in ("gear", "all") and pulses is not None:
+            from gearnet.features.gear_metrics import compute_gear_metrics
+
+            parts.append(compute_gear_metrics(x, self.fs_hz, None, self.gear_settings, pulses=list(pulses[0]),
+                                              pulses_per_rev=int(pulses[1])))
+        elif self.feature_set in ("gear", "all"):
             if self.shaft_hz is None:
                 raise ValueError(f"this checkpoint uses features.set={self.feature_set}, which needs the shaft "
                                  "speed: give it with --shaft-hz (Hz)")
@@ -238,15 +249,17 @@ class GearnetPipeline(nn.Module):
         return self.predict_with_features(x, batch_size)[0]
 
     @torch.no_grad()
-    def predict_with_features(self, x: np.ndarray | torch.Tensor,
-                              batch_size: int = 1024) -> tuple[np.ndarray, np.ndarray]:
+    def predict_with_features(self, x: np.ndarray | torch.Tensor, batch_size: int = 1024, *,
+                              pulses=None, pulses_per_rev: int = 1) -> tuple[np.ndarray, np.ndarray]:
         """``(probabilities [B, n_classes], scaled model inputs [B, n_features])`` for windows ``x``,
-        the features computed once (``gearnet predict`` checks them with its domain guard)."""
+        the features computed once (``gearnet predict`` checks them with its domain guard);
+        ``pulses``: per-window tachometer pulse times for the gear metrics' TSA."""
         self.check_windows(x)
         x = torch.as_tensor(np.asarray(x) if not torch.is_tensor(x) else x)
         probs, feats = [], []
         for i in range(0, x.shape[0], batch_size):
-            z = self.features(x[i : i + batch_size])
+            z = self.features(x[i : i + batch_size],
+                              None if pulses is None else (pulses[i : i + batch_size], pulses_per_rev))
             feats.append(z.cpu().numpy())
             probs.append(self.head(z).cpu().numpy())
         if not probs:

@@ -18,6 +18,10 @@ Labels come from one of
   tokens (e.g. ``{"h": "healthy"}``);
 * a constant ``label`` for every file.
 
+A tachometer channel (``tacho_column``, CLI ``--tacho-column``) is taken out of the signals and
+stored as pulse times beside them (store field ``tacho_s``, attributes ``tacho_pulses_per_rev``,
+``tacho_column``; :mod:`gearnet.io.tacho`).
+
 A bad file stops the import with an error naming it, unless ``skip_bad=True``: then it is
 reported through ``on_skip`` (default: a :class:`UserWarning`) and listed in the store attribute
 ``skipped_files``; never skipped silently.
@@ -281,13 +285,25 @@ def load_signals(
     variable: str | None = None,
     fs_variable: str | None = None,
     expect_channels: Sequence[str] | None = None,
-) -> tuple[np.ndarray, list[str], float]:
+    tacho_column: str | int | None = None,
+):
     """Read, select channels, check rate/columns/finite values/length; ``[samples, C]``, names, fs.
 
     ``expect_channels``: the channel names every file must yield (the first file's), so a file
     with a different column count or layout is refused with a message naming it.
+    ``tacho_column``: a tachometer channel, taken out of the columns (``channels`` then pick among
+    the others); the result is then ``(signals, names, fs, tacho [samples])``.
     """
     rec = read_recording(path, variable=variable, fs_variable=fs_variable)
+    tacho = None
+    if tacho_column is not None:
+        from gearnet.io.tacho import tacho_index
+
+        i = tacho_index(list(rec.channel_names), tacho_column, path)
+        tacho = np.asarray(rec.signals[:, i], dtype=np.float64)
+        check_finite(tacho[:, None], [rec.channel_names[i]], path)
+        keep = [j for j in range(len(rec.channel_names)) if j != i]
+        rec = rec._replace(signals=rec.signals[:, keep], channel_names=[rec.channel_names[j] for j in keep])
     if channels is None and expect_channels is not None and len(rec.channel_names) != len(expect_channels):
         raise ValueError(
             f"{path}: {len(rec.channel_names)} columns {rec.channel_names}, expected "
@@ -311,7 +327,7 @@ def load_signals(
         raise ValueError(
             f"{path}: {signals.shape[0]} samples, shorter than one window ({min_samples} samples)"
         )
-    return signals, names, float(fs)
+    return (signals, names, float(fs)) if tacho is None else (signals, names, float(fs), tacho)
 
 
 # -- the import -----------------------------------------------------------------------------------
@@ -336,6 +352,10 @@ def import_recordings(
     on_skip: Callable[[pathlib.Path, Exception], None] | None = None,
     extra_config: Mapping[str, Any] | None = None,
     extra_attrs: Mapping[str, Any] | None = None,
+    tacho_column: str | int | None = None,
+    pulses_per_rev: int = 1,
+    tacho_threshold: float | None = None,
+    max_pulse_jump: float | None = None,
 ) -> pathlib.Path:
     """Import recordings into the signal store ``out``; returns its path.
 
@@ -355,6 +375,10 @@ def import_recordings(
     overwrite : replace an existing store.
     on_skip : called with (path, error) for each skipped file (default: a UserWarning).
     extra_config, extra_attrs : added to the stored ``config_yaml`` / to the file attributes.
+    tacho_column : a tachometer channel of every file (name or index), stored as pulse times per
+        window (``tacho_s``) with ``pulses_per_rev`` marks per revolution, found at
+        ``tacho_threshold`` (default: mid-range), checked against ``max_pulse_jump``
+        (:mod:`gearnet.io.tacho`).
     """
     if out is None:
         raise ValueError("out: the destination store path is required")
@@ -406,6 +430,16 @@ def import_recordings(
         "fs_variable": fs_variable,
         "skip_bad": bool(skip_bad),
     }
+    if tacho_column is not None:
+        from gearnet.utils.pulses import MAX_PULSE_JUMP
+
+        if isinstance(pulses_per_rev, bool) or not isinstance(pulses_per_rev, (int, np.integer)) or pulses_per_rev < 1:
+            raise ValueError(f"pulses_per_rev (--pulses-per-rev) = {pulses_per_rev!r}: expected an integer >= 1")
+        max_pulse_jump = MAX_PULSE_JUMP if max_pulse_jump is None else float(max_pulse_jump)
+        if not max_pulse_jump > 1.0:
+            raise ValueError(f"max_pulse_jump (--max-pulse-jump) = {max_pulse_jump!r}: expected a ratio > 1")
+        settings.update(tacho_column=tacho_column, pulses_per_rev=int(pulses_per_rev),
+                        tacho_threshold=tacho_threshold, max_pulse_jump=max_pulse_jump)
     if extra_config:
         settings.update(extra_config)
 
@@ -416,7 +450,7 @@ def import_recordings(
     try:
         for spec in specs:
             try:
-                signals, ch_names, fs = load_signals(
+                loaded = load_signals(
                     spec.path,
                     channels=channels,
                     fs_hz=fs_hz if fs_hz is not None else store_fs,
@@ -424,7 +458,16 @@ def import_recordings(
                     variable=variable,
                     fs_variable=fs_variable,
                     expect_channels=store_channels,
+                    tacho_column=tacho_column,
                 )
+                signals, ch_names, fs = loaded[:3]
+                starts, blocks = block_windows(signals.shape[0], segment_samples, overlap, block)
+                tacho = {}
+                if tacho_column is not None:
+                    from gearnet.io.tacho import window_tacho_pulses
+
+                    tacho["tacho_s"] = window_tacho_pulses(loaded[3], fs, starts, int(segment_samples), spec.path,
+                                                           threshold=tacho_threshold, max_jump=max_pulse_jump)
             except (ValueError, OSError) as exc:
                 bad(spec.path, exc)
                 continue
@@ -439,9 +482,12 @@ def import_recordings(
                     channel_names=ch_names,
                     segment_samples=int(segment_samples),
                     overwrite=overwrite,
-                    attrs={"kind": "recorded", **dict(extra_attrs or {})},
+                    attrs={"kind": "recorded", **dict(extra_attrs or {}),
+                           **({} if tacho_column is None else {
+                               "tacho_pulses_per_rev": int(pulses_per_rev), "tacho_column": str(tacho_column),
+                               "tacho_shaft": "the monitored gear's"})},
+                    ragged_fields=tuple(tacho),
                 )
-            starts, blocks = block_windows(signals.shape[0], segment_samples, overlap, block)
             windows = extract_windows(signals, starts, int(segment_samples))
             writer.append(
                 windows,
@@ -453,6 +499,7 @@ def import_recordings(
                 speed_rpm=spec.speed_rpm,
                 start_sample=starts,
                 source=spec.path.name,
+                **tacho,
             )
             next_run += int(blocks.max()) + 1
         _refuse_emptied_classes(specs, skipped, names)
