@@ -1,6 +1,7 @@
 # Fault-size detectability study (`gearnet detectability`, docs/features.md "Detectability study").
 # For every fault a severity grid, crossed with SNR levels and feature sets: healthy vs that fault
-# at that size, accuracy as mean +- t-based 95 % CI over repeated grouped splits (by run).
+# at that size, accuracy as mean +- t-based 95 % CI over repeated grouped splits (by unit under
+# data.protocol=unit, the default: test gears never seen in training; by run otherwise).
 # Plus six-class diagnosis at one SNR with two feature sets on the same splits.
 # Overrides on the command line: `gearnet detectability study.repeats=3 data.segments_per_class=20`.
 defaults:
@@ -55,7 +56,7 @@ study:
     crack:   {param: depth_m, values: [0.5e-3, 1.17e-3, 2.34e-3, 3.5e-3], fixed: {}}
     chipped: {param: height_m, values: [1.0e-3, 2.0e-3, 3.0e-3, 4.0e-3], fixed: {width_m: 8.0e-3}}
     pitting: {param: count, values: [1, 2, 4, 8], fixed: {}}
-    wear:    {param: depth_m, values: [0.05e-3, 0.1e-3, 0.2e-3, 0.4e-3], fixed: {}}
+    wear:    {param: depth_m, values: [0.01e-3, 0.02e-3, 0.05e-3, 0.2e-3], fixed: {distribution: archard}}
     broken:  {param: loss_fraction, values: [0.05, 0.1, 0.25, 1.0], fixed: {loss_mode: height}}
   # Six-class diagnosis (data.classes of configs/data/simulated.yaml) at one SNR, two sets.
   diagnosis:

@@ -10,7 +10,8 @@ name: default
 path: ${paths.data_dir}/simulated/${data.name}.h5
 # Classes in label order: fault name -> severity overrides of gearnet.physics.make_fault
 # ({} = the paper's Table 1 severities: crack 2.34 mm at 45 deg, chip 2.5 x 8 mm, one 1 mm pit,
-# 0.2 mm wear).  broken: a partial breakage, 10 % of the tooth depth (0.72 mm) lost from the tip
+# 0.2 mm wear).  wear: Archard's depth along the profile (sliding, zero at the pitch point), 0.2 mm
+# at its deepest, instead of the paper's uniform thinning (docs/physics.md "Faults as geometry").  broken: a partial breakage, 10 % of the tooth depth (0.72 mm) lost from the tip
 # (docs/physics.md explains the choice); loss_fraction: 1.0 is the paper's
 # missing tooth.
 classes:
@@ -19,7 +20,7 @@ classes:
   crack: {}
   chipped: {}
   pitting: {}
-  wear: {}
+  wear: {distribution: archard}
 segments_per_class: 533
 # Segment length (s): 0.1 s = 2 pinion revolutions at 1200 rpm (PHYSICS_FACTS section 6.3).
 segment_s: 0.1

@@ -7,8 +7,11 @@ a temporary file; ``--store`` reads an existing store instead): RMS, kurtosis an
 each segment, relative to the healthy class mean, as class mean ± within-class standard
 deviation, and the absolute kurtosis.  Beside them the SpectraQuest GFD broken/healthy ratios
 (``--sq-root``, default ``../shared/data/spectraquest-gfd`` next to the repository): the same
-indicators on 2048-sample windows of every load x channel, the range over the 32 cases.  Without
-the recording only the simulated part is printed.  ``--write FILE`` replaces the text between
+indicators on 2048-sample windows of every load x channel, the range over the 32 cases.  Then the
+healthy class's own kurtosis and crest factor (a real gearbox's healthy statistics): the
+simulated segments' mean, 5-95 % range and extremes beside the rig's healthy windows (the range
+of the 16 load x channel means and the 5-95 % range of every window).  Without the recording
+only the simulated part is printed.  ``--write FILE`` replaces the text between
 ``<!-- physics-table:start -->`` and ``<!-- physics-table:end -->`` in FILE (atomic).
 """
 
@@ -54,6 +57,8 @@ def simulated_table(store_path) -> tuple[list[dict], dict]:
             row[key] = (float(rel.mean()), float(rel.std(ddof=1)) if m.sum() > 1 else 0.0)
         row["kurtosis_abs"] = (float(ind["kurtosis"][m].mean()), float(ind["kurtosis"][m].std(ddof=1)))
         row["rms_abs"] = float(ind["rms"][m].mean())
+        if name == "healthy":
+            row["values"] = {k: ind[k][m] for k in ("kurtosis", "crest")}
         rows.append(row)
     return rows, dict(s.attrs)
 
@@ -67,6 +72,7 @@ def spectraquest_ratios(root: pathlib.Path) -> dict | None:
         return None
     ratios = {"rms": [], "kurtosis": [], "crest": []}
     kurt = {"healthy": [], "broken": []}
+    healthy = {"kurtosis": [], "crest": [], "kurtosis_means": [], "crest_means": []}
     for hf in sorted(root.glob("h30hz*.csv.gz")):
         bf = root / ("b" + hf.name[1:])
         if not bf.exists():
@@ -78,8 +84,13 @@ def spectraquest_ratios(root: pathlib.Path) -> dict | None:
             n = sig.shape[-1] // SQ_WINDOW
             win = sig[:, : n * SQ_WINDOW].reshape(sig.shape[0], n, SQ_WINDOW)
             win = win - win.mean(axis=-1, keepdims=True)
-            means[tag] = {k: v.mean(axis=-1) for k, v in indicators(win).items()}
+            ind = indicators(win)
+            means[tag] = {k: v.mean(axis=-1) for k, v in ind.items()}
             kurt[tag].extend(means[tag]["kurtosis"].tolist())
+            if tag == "healthy":
+                for k in ("kurtosis", "crest"):
+                    healthy[k].extend(ind[k].ravel().tolist())
+                    healthy[k + "_means"].extend(means[tag][k].tolist())
         for k in ratios:
             ratios[k].extend((means["broken"][k] / means["healthy"][k]).tolist())
     if not ratios["rms"]:
@@ -87,7 +98,27 @@ def spectraquest_ratios(root: pathlib.Path) -> dict | None:
     out = {k: (float(np.min(v)), float(np.max(v))) for k, v in ratios.items()}
     out["kurtosis_abs"] = {k: (float(np.min(v)), float(np.max(v))) for k, v in kurt.items()}
     out["cases"] = len(ratios["rms"])
+    out["healthy"] = {k: {"means": (float(np.min(healthy[k + "_means"])), float(np.max(healthy[k + "_means"]))),
+                          "p5_p95": tuple(float(q) for q in np.percentile(healthy[k], [5, 95])),
+                          "windows": len(healthy[k])} for k in ("kurtosis", "crest")}
     return out
+
+
+def healthy_table(values: dict, sq: dict | None) -> list[str]:
+    """The healthy class's kurtosis and crest factor beside the rig's healthy windows."""
+    lines = ["Healthy statistics (absolute): the simulated healthy segments against the rig's healthy "
+             "windows.", "",
+             "| healthy indicator | simulated mean | simulated 5-95 % | simulated min-max | "
+             "rig: load x channel means | rig: windows 5-95 % |", "|---|---|---|---|---|---|"]
+    for key, name in (("kurtosis", "kurtosis"), ("crest", "crest factor")):
+        v = np.asarray(values[key], dtype=float)
+        p5, p95 = np.percentile(v, [5, 95])
+        rig = ("", "") if sq is None else (
+            f"{sq['healthy'][key]['means'][0]:.2f}-{sq['healthy'][key]['means'][1]:.2f}",
+            f"{sq['healthy'][key]['p5_p95'][0]:.2f}-{sq['healthy'][key]['p5_p95'][1]:.2f}")
+        lines.append(f"| {name} | {v.mean():.2f} | {p5:.2f}-{p95:.2f} | {v.min():.2f}-{v.max():.2f} | "
+                     f"{rig[0]} | {rig[1]} |")
+    return lines
 
 
 def format_table(rows: list[dict], attrs: dict, sq: dict | None, command: str) -> str:
@@ -116,6 +147,8 @@ def format_table(rows: list[dict], attrs: dict, sq: dict | None, command: str) -
                   f"{sq['kurtosis_abs']['healthy'][0]:.2f}-{sq['kurtosis_abs']['healthy'][1]:.2f} | "
                   f"{sq['kurtosis_abs']['broken'][0]:.2f}-{sq['kurtosis_abs']['broken'][1]:.2f} |",
                   f"| crest factor | {sq['crest'][0]:.2f}-{sq['crest'][1]:.2f} | | |"]
+    if "values" in h:
+        lines += [""] + healthy_table(h["values"], sq)
     return "\n".join(lines)
 
 

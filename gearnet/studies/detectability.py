@@ -5,11 +5,13 @@ store (classes healthy + that fault, ``data`` settings) is generated; then, for 
 ``study.snr_db``, white noise of one absolute level is added to every segment (``sigma^2 =
 P / 10^(SNR/10)``, ``P`` the mean square of the cell's healthy segments, as the generator's
 dataset-level ``data.noise_snr_db``), the features of every set are computed,
-and ``study.repeats`` grouped splits (scikit-learn ``StratifiedGroupKFold`` by run, one shuffle
-seed per repeat, first fold as test; the same splits for every SNR and set) give the test
+and ``study.repeats`` grouped splits (scikit-learn ``StratifiedGroupKFold``, one shuffle seed per
+repeat, first fold as test; the same splits for every SNR and set) give the test
 accuracy of: Fisher top-``k`` of the set on the training split -> standardisation -> classifier.
 Each cell reports the mean and the t-based 95 % confidence interval of the mean over repeats
-(clipped to [0, 1]).
+(clipped to [0, 1]).  The folds group by ``unit_id`` under ``data.protocol=unit`` (the default:
+the test gears, each class's physical gear sets with their own manufacturing deviations, are
+never seen in training), else by run.
 
 Outputs (``study.out_dir``): ``detectability.csv`` / ``.md`` (every cell), ``min_severity.csv`` /
 ``.md`` (smallest severity whose mean accuracy reaches ``detect_threshold``, per fault, SNR and
@@ -57,14 +59,17 @@ def mean_ci(values: Sequence[float], level: float = CI_LEVEL,
     return m, lo, hi
 
 
-def grouped_splits(y: np.ndarray, groups: np.ndarray, repeats: int, n_folds: int, seed: int) -> list[tuple[np.ndarray, np.ndarray]]:
-    """``repeats`` (train, test) index pairs: the first fold of a shuffled StratifiedGroupKFold each."""
+def grouped_splits(y: np.ndarray, groups: np.ndarray, repeats: int, n_folds: int, seed: int,
+                   what: str = "runs") -> list[tuple[np.ndarray, np.ndarray]]:
+    """``repeats`` (train, test) index pairs: the first fold of a shuffled StratifiedGroupKFold each
+    (``what`` names the groups in the error)."""
     from sklearn.model_selection import StratifiedGroupKFold
 
     n_groups = min(np.unique(groups[y == c]).size for c in np.unique(y))
     if n_groups < n_folds:
-        raise ValueError(f"study.n_folds = {n_folds} needs at least {n_folds} runs per class, got {n_groups}: "
-                         "raise data.segments_per_class or lower study.n_folds")
+        fix = ("raise data.units_per_class" if what == "units" else "raise data.segments_per_class")
+        raise ValueError(f"study.n_folds = {n_folds} needs at least {n_folds} {what} per class, got "
+                         f"{n_groups}: {fix} or lower study.n_folds")
     out = []
     for r in range(int(repeats)):
         cv = StratifiedGroupKFold(n_splits=int(n_folds), shuffle=True, random_state=int(seed) + r)
@@ -127,8 +132,15 @@ def severity_params(fault: str, spec: Mapping[str, Any], value) -> dict | None:
     return params
 
 
+def split_groups(cfg: DictConfig, runs: np.ndarray, units: np.ndarray) -> tuple[np.ndarray, str]:
+    """The groups the study's folds keep whole: units under ``data.protocol=unit``, else runs."""
+    if cfg.data.get("protocol") == "unit":
+        return units, "units"
+    return runs, "runs"
+
+
 def simulate_cell(cfg: DictConfig, classes: Mapping[str, dict], segments_per_class: int, workdir: pathlib.Path):
-    """Noise-free signals of ``classes`` (``data`` settings): ``(x, y, runs, shaft_hz)``."""
+    """Noise-free signals of ``classes`` (``data`` settings): ``(x, y, runs, units, shaft_hz)``."""
     from gearnet.features.feature_sets import segment_shaft_hz
     from gearnet.physics.generator import generate_from_config
     from gearnet.store import SignalStore
@@ -147,11 +159,12 @@ def simulate_cell(cfg: DictConfig, classes: Mapping[str, dict], segments_per_cla
         x = store.read(np.arange(store.n_segments)).astype(np.float64)
         y = np.asarray(store.labels, dtype=np.int64)
         runs = np.asarray(store.run_ids, dtype=np.int64)
+        units = np.asarray(store.meta("unit_id"), dtype=np.int64)
         hz = segment_shaft_hz(store)
         store.close()
     finally:
         path.unlink(missing_ok=True)
-    return x, y, runs, hz
+    return x, y, runs, units, hz
 
 
 def features_all(x: np.ndarray, fs_hz: float, shaft_hz: np.ndarray, gear) -> np.ndarray:
@@ -229,9 +242,10 @@ def run_study(cfg: DictConfig, out_dir: pathlib.Path) -> dict:
         bar = tqdm(plan, desc="detectability", unit="severity", disable=not bool(st.get("progress", True)))
         for fault, spec, value, params in bar:
             bar.set_postfix_str(f"{fault} {spec['param']}={value:g}")
-            x, y, runs, hz = simulate_cell(cfg, {"healthy": {}, fault: params}, int(cfg.data.segments_per_class),
-                                           pathlib.Path(tmp))
-            splits = grouped_splits(y, runs, int(st.repeats), int(st.n_folds), seed)
+            x, y, runs, units, hz = simulate_cell(cfg, {"healthy": {}, fault: params},
+                                                  int(cfg.data.segments_per_class), pathlib.Path(tmp))
+            groups, what = split_groups(cfg, runs, units)
+            splits = grouped_splits(y, groups, int(st.repeats), int(st.n_folds), seed, what)
             for j, snr in enumerate(snrs):
                 xn = add_measurement_noise(x, y == 0, snr, seed=seed * 1000 + j)
                 F_all = features_all(xn, fs, hz, gear)
@@ -268,12 +282,13 @@ def _diagnosis(cfg: DictConfig, classifier, gear, workdir: pathlib.Path) -> list
     """Six-class diagnosis at ``study.diagnosis.snr_db``, every set on the same splits and noise."""
     d = cfg.study.diagnosis
     classes = OmegaConf.to_container(cfg.data.classes, resolve=True)
-    x, y, runs, hz = simulate_cell(cfg, {k: dict(v or {}) for k, v in classes.items()},
-                                   int(d.segments_per_class), workdir)
+    x, y, runs, units, hz = simulate_cell(cfg, {k: dict(v or {}) for k, v in classes.items()},
+                                          int(d.segments_per_class), workdir)
     snr = None if d.snr_db is None else float(d.snr_db)
     xn = add_measurement_noise(x, y == 0, snr, seed=int(cfg.seed) * 1000 + 999)
     F_all = features_all(xn, float(cfg.data.fs_hz), hz, gear)
-    splits = grouped_splits(y, runs, int(cfg.study.repeats), int(cfg.study.n_folds), int(cfg.seed))
+    groups, what = split_groups(cfg, runs, units)
+    splits = grouped_splits(y, groups, int(cfg.study.repeats), int(cfg.study.n_folds), int(cfg.seed), what)
     out = []
     for fset in d.feature_sets:
         cols, names = set_columns(str(fset))
