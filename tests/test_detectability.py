@@ -14,9 +14,9 @@ from gearnet.studies.detectability import (
     add_measurement_noise,
     grouped_splits,
     mean_ci,
-    split_groups,
     min_severity,
     severity_params,
+    split_groups,
 )
 
 
