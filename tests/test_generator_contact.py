@@ -50,11 +50,11 @@ def test_stored_speed_and_tachometer_are_the_simulated_rotation(store):
     n_settle, pad = gen._timing(cfg)
     q, seg = cfg.oversample, cfg.segment_samples
     n = n_settle + 2 * q * seg + 6000
-    unit_model = gen._UnitModels(cfg, cfg.contact_models())(run.label, run.unit)  # its own gears
-    x = simulate_contact_batch(unit_model, speed_rpm=run.speed_rpm,
+    model = gen._context(cfg)[1](run.label, run.unit)  # the class on this run's gear set
+    x = simulate_contact_batch(model, speed_rpm=run.speed_rpm,
                                load_nm=run.load_nm, phase_rad=[run.phase_rad], fs_hz=cfg.fs_internal_hz,
-                               n_steps=n, ecc=[run.ecc], states=True,
-                               gear_offset=[run.gear_offset])["states"][0]
+                               n_steps=n, ecc=[run.ecc], gear_offset=[run.gear_offset],
+                               states=True)["states"][0]
     t = np.arange(n) / cfg.fs_internal_hz
     theta = run.phase_rad + 2 * np.pi * run.speed_rpm / 60 * t + x[:, 2]
     rows = np.flatnonzero(store.meta("run_id") == run.run_id)
@@ -68,7 +68,9 @@ def test_stored_speed_and_tachometer_are_the_simulated_rotation(store):
             theta[crossings + 1] - theta[crossings]) / cfg.fs_internal_hz - t[a]
         pulses = store.ragged("tacho_s", [row])[0]
         inside = times[(times >= 0) & (times < dur)]
-        np.testing.assert_allclose(pulses[1:-1], inside, atol=1e-9)  # the pulses in the segment
+        # the pulses in the segment (the store interpolates the angle between output-rate samples,
+        # every 4th step: a few ns with the mesh-rate motion of grade-6 deviations, 1e-6 rad)
+        np.testing.assert_allclose(pulses[1:-1], inside, atol=1e-8)
         assert pulses[0] < 0 <= pulses[1] and pulses[-2] < dur <= pulses[-1]  # and one either side
     assert store.attrs["tacho_pulses_per_rev"] == 1 and store.attrs["tacho_shaft"] == "pinion"
 
@@ -135,3 +137,64 @@ def test_bad_input_names_the_key(data, physics, match):
 def test_noise_level_given_without_healthy():
     cfg = make({"classes": {"broken": {}}, "noise_rms_m_per_s2": 0.5})
     assert gen.noise_level(cfg, build_plan(cfg)) == (0.5, None)
+
+
+def _kept_share(x_angle: np.ndarray, samples_per_rev: int) -> float:
+    rev = x_angle.reshape(-1, samples_per_rev)
+    return float(1.0 - (rev - rev.mean(0)).var() / rev.var())
+
+
+@pytest.mark.parametrize("jitter", [False, True])
+def test_a_2s_healthy_run_is_periodic_at_its_stored_speed_and_pulses(tmp_path, jitter):
+    """Noise-free, perfect gears (no runout), 2 s healthy run: the synchronous average keeps
+    >= 98 % of the variance at the stored speed (the constant-torque model, which coasts down,
+    kept ~1 %); with speed and load jitter on, the same with the tachometer pulses."""
+    import torch
+
+    from gearnet.features.angle import resample_to_angle
+    from gearnet.features.tacho import (
+        pulse_angle_positions,
+        resample_at_positions,
+        window_revolutions,
+    )
+
+    data = {"classes": {"healthy": {}}, "segments_per_class": 1, "segment_s": 2.0, "run_s": 2.0,
+            "iso_grade": None, "units_per_class": 1, "noise_snr_db": None,
+            "settle_time_constants": 7.0}
+    if not jitter:
+        data.update(speed_jitter=0.0, load_jitter=0.0)
+    path = tmp_path / "p.h5"
+    generate(make(data), path, progress=False)
+    s = SignalStore(path)
+    x = torch.from_numpy(s.read([0]).astype(np.float64))
+    n = x.shape[-1]
+    if not jitter:
+        hz = float(s.meta("speed_rpm")[0]) / 60
+        assert hz * 60 == pytest.approx(1200.0, rel=1e-5)
+        revs = int(n * hz / s.fs_hz)
+        xa = resample_to_angle(x, s.fs_hz, hz, 2048, revs).numpy().reshape(-1)
+    else:
+        pulses = s.ragged("tacho_s", [0])[0]
+        revs = window_revolutions(pulses, n, s.fs_hz)
+        pos = torch.from_numpy(pulse_angle_positions(pulses, s.fs_hz, 1, 2048, revs))[None]
+        xa = resample_at_positions(x, pos).numpy().reshape(-1)
+        assert abs(s.meta("speed_rpm")[0] / 1200 - 1) > 1e-3  # a jittered speed
+    assert revs >= 39
+    assert _kept_share(xa, 2048) >= 0.98
+
+
+def test_a_break_inside_the_relieved_band_is_invisible_at_the_test_load(tmp_path):
+    """11 N m, 5 µm long linear relief: a 10 % height loss removes only relieved flank that
+    carries no load (relief at the break line 3.84 µm against ~0.6 µm of deflection), so broken
+    over healthy RMS and kurtosis lie in 0.8-1.25 (the relief lost over the whole flank gave
+    kurtosis 10x and RMS 1.26x)."""
+    data = {"classes": {"healthy": {}, "broken": {"loss_fraction": 0.1, "loss_mode": "height"}},
+            "segments_per_class": 1, "segment_s": 0.25, "run_s": 0.25, "speed_jitter": 0.0,
+            "load_jitter": 0.0, "iso_grade": None, "units_per_class": 1, "noise_snr_db": None}
+    path = tmp_path / "b.h5"
+    generate(make(data, {"tip_relief_um": 5.0}), path, progress=False)
+    x = SignalStore(path).read([0, 1])[:, 0].astype(float)
+    rms = np.sqrt(np.mean(x**2, axis=1))
+    kurt = scipy.stats.kurtosis(x, axis=1, fisher=False)
+    assert 0.8 <= rms[1] / rms[0] <= 1.25
+    assert 0.8 <= kurt[1] / kurt[0] <= 1.25

@@ -88,7 +88,9 @@ class ContactSettings:
     ``(2/3)(0.06 + 0.0005 a + 0.03 m)`` mm for the 19/48 pair.  ``tip_relief_kind`` (``none``,
     ``linear``, ``parabolic``), ``tip_relief_um`` (amount at the tip, µm, >= 0) and
     ``tip_relief_length`` (fraction of the active profile, in (0, 1]) apply to the tips of both
-    members; the default is long linear relief of 5 µm over 0.39 of the profile (docs/physics.md).
+    members; the default is long linear relief of 13 µm over 0.39 of the profile: the
+    single-pair deflection at a ~100 N m design load (5 µm) plus the grade-6 base pitch deviation
+    (8 µm), docs/physics.md.
     ``contact_substeps``: Dormand-Prince steps of the fast path per internal sample (default 1:
     below 3e-4 relative RMS error against the reference for every class).  ``table_points``:
     samples of each pair table over ``[-extension_deg, Psi + extension_deg]``; 1024 (0.041 deg)
@@ -99,7 +101,7 @@ class ContactSettings:
     mesh: str = "contact"
     backlash_um: float = 140.0
     tip_relief_kind: str = "linear"
-    tip_relief_um: float = 5.0
+    tip_relief_um: float = 13.0
     tip_relief_length: float = 0.39
     contact_substeps: int = 1
     extension_deg: float = 6.0
@@ -379,9 +381,9 @@ class ContactModel:
     holds ``M1 R_b2 / R_b1``), ``phase`` (initial pinion angle, rad; 0 = tooth 0 at its nominal
     start), ``ecc`` = (e1 m, phi1 rad, e2 m, phi2 rad), ``gear_offset`` (the gear tooth that
     meets pinion tooth 0 at mesh 0; it matters only where the gear teeth differ, i.e. with
-    manufacturing deviations).  The state has 14 entries: the 12 mechanical ones and the drive's
-    integrator and motor torque (:mod:`gearnet.physics.drive`; ``drive`` settings or gains,
-    default the speed-controlled drive).
+    manufacturing deviations).  The state has 14 entries: the 12
+    mechanical ones and the drive's integrator and motor torque (:mod:`gearnet.physics.drive`;
+    ``drive`` settings or gains, default the speed-controlled drive).
     """
 
     def __init__(self, model: GearboxModel, tables: ContactTables,

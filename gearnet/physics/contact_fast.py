@@ -463,12 +463,12 @@ def simulate_contact_batch(cm: ContactModel, *, speed_rpm, load_nm, phase_rad, f
     ``ecc [R, 4]`` = (e1 m, phi1, e2 m, phi2); ``gear_offset`` (per run, broadcast): the gear
     tooth that meets pinion tooth 0 at mesh 0 (:class:`ContactModel`).  Returns
     ``{"pinion_y": [R, n]}`` (m, ``n = n_steps - record_from``) and on request ``"states"``
-    [R, n, 14], ``"pair_forces"`` [R, n, z1] (N, per pinion tooth) and, with
-    ``angles = (first, every, count)``, ``"angles"`` [R, count, 2]: ``u1, u2`` (rad, from the
-    nominal rotation) at steps ``first + i every`` (the tachometer and the realised speed); with
-    ``dofs`` (state indices), ``"dofs"`` [R, n, len(dofs)]: those states at every recorded step
-    (e.g. ``(0, 1, 6, 7)``, the bearing deflections and their rates, which give the forces on
-    the housing).
+    [R, n, 14], ``"pair_forces"`` [R, n, z1] (N, per pinion tooth) and, with ``angles = (first,
+    every, count)``, ``"angles"`` [R, count, 2]: ``u1, u2`` (rad, from the nominal rotation) at
+    steps ``first + i every`` (the tachometer and the realised speed); with ``dofs`` (state
+    indices), ``"dofs"`` [R, n, len(dofs)]: those states at every recorded step (e.g.
+    ``(0, 1, 6, 7)``, the bearing deflections and their rates, which give the forces on the
+    housing).
     ``event_depth``: halvings of a step across which the contact status changes (0: none);
     ``lanes``: runs integrated side by side (the result does not depend on it).
     """

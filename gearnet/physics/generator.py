@@ -35,13 +35,14 @@ from typing import Any
 
 import numpy as np
 
+from gearnet.utils.pulses import window_pulses
+
 from .acquisition import (
     MIN_INTERNAL_RATE_HZ,
     add_measurement_noise,
     design_antialias_fir,
     internal_factor,
     record_acceleration,
-    segment_pulses,
     tachometer_pulses,
 )
 from .checks import check_number as _num
@@ -479,8 +480,8 @@ def _context(cfg: GeneratorConfig):
     key = (cfg.physics, tuple(sorted(cfg.gear.items())), cfg.class_names,
            tuple(json.dumps(p, sort_keys=True) for p in cfg.class_params),
            cfg.stiffness_points_per_rev, cfg.fs_internal_hz, cfg.substeps,
-           cfg.settle_time_constants, cfg.contact, cfg.seed, cfg.iso_grade, cfg.units_per_class,
-           cfg.drive, cfg.sensors, cfg.oversample)
+           cfg.settle_time_constants, cfg.contact, cfg.drive, cfg.seed, cfg.iso_grade,
+           cfg.units_per_class, cfg.sensors, cfg.oversample)
     if key not in _WORKER_CACHE:
         tables = cfg.tables()
         if cfg.contact.mesh == "linear":
@@ -493,21 +494,6 @@ def _context(cfg: GeneratorConfig):
         _WORKER_CACHE[key] = (tables, solver, cfg.settle_s(tables),
                               design_antialias_fir(cfg.oversample, triangle=True))
     return _WORKER_CACHE[key]
-
-
-@dataclass
-class RunRecord:
-    """One simulated run as the store keeps it: ``signals [n_seg, channels, samples]``
-    (float32), ``speed_rpm [n_seg]`` (the realised mean pinion speed over each segment, from the
-    simulated angle) and, per segment, the tachometer pulse times (s from the segment's first
-    sample; the pulses inside it and the nearest one on either side) of the pinion
-    (``tacho_s``) and of the gear (``tacho_gear_s``), one mark per revolution at the shaft's
-    angle 0."""
-
-    signals: np.ndarray
-    speed_rpm: np.ndarray
-    tacho_s: list
-    tacho_gear_s: list
 
 
 class _UnitModels:
@@ -530,34 +516,48 @@ class _UnitModels:
         return self.cache[key]
 
 
+@dataclass
+class RunRecord:
+    """One simulated run as the store keeps it: ``signals [n_seg, 1, samples]`` (float32),
+    ``speed_rpm [n_seg]`` (the realised mean pinion speed over each segment, from the simulated
+    angle) and, per segment, the tachometer pulse times (s from the segment's first sample; the
+    pulses inside it and the nearest one on either side) of the pinion (``tacho_s``) and of the
+    gear (``tacho_gear_s``), one mark per revolution at the shaft's angle 0 (the gear's: its
+    tooth 0, which meets pinion tooth 0 at mesh ``-gear_offset``)."""
+
+    signals: np.ndarray
+    speed_rpm: np.ndarray
+    tacho_s: list
+    tacho_gear_s: list
+
+
 def simulate_runs(cfg: GeneratorConfig, runs: list[RunSpec],
                   noise_rms_m_per_s2: float | None = None, records: bool = False) -> list:
     """Segments of runs (any classes and units; the linear mesh: one speed per class): one
-    float32 array [n_seg, channels, samples] each, or with ``records=True`` one
-    :class:`RunRecord` each, in the order of ``runs``."""
+    float32 array [n_seg, channels, samples] each (one channel without ``data.sensors``), or
+    with ``records=True`` one :class:`RunRecord` each, in the order of ``runs``.
+    ``noise_rms_m_per_s2``: white measurement noise of this absolute level (the dataset's, see
+    :func:`noise_level`); ``None``: ``data.noise_rms_m_per_s2``, or, for the linear mesh with
+    ``data.noise_snr_db``, the old per-run SNR (only where neither is known).  With
+    ``data.sensors`` it is the dataset's :class:`SensorLevels` (:func:`sensor_levels`; None: the
+    gear signal alone, no background and no noise)."""
     groups: dict = {}
     for i, r in enumerate(runs):
         groups.setdefault((r.label, r.unit), []).append(i)
     if len(groups) > 1:
         out: list = [None] * len(runs)
         for idx in groups.values():
-            for i, sig in zip(idx, simulate_runs(cfg, [runs[i] for i in idx], noise_rms_m_per_s2,
-                                                 records), strict=True):
-                out[i] = sig
+            for i, res in zip(idx, _simulate_group(cfg, [runs[i] for i in idx], noise_rms_m_per_s2,
+                                                   records), strict=True):
+                out[i] = res
         return out
     return _simulate_group(cfg, runs, noise_rms_m_per_s2, records)
 
 
 def _simulate_group(cfg: GeneratorConfig, runs: list[RunSpec],
                     noise_rms_m_per_s2: float | None = None, records: bool = False) -> list:
-    """Segments of runs of one class and unit (and, for the linear mesh, one speed): one
-    float32 array [n_seg, 1, samples] each, or with ``records=True`` one :class:`RunRecord`
-    each.  ``noise_rms_m_per_s2``: white measurement noise of this absolute level (the
-    dataset's, see :func:`noise_level`); ``None``: ``data.noise_rms_m_per_s2``, or, for the
-    linear mesh with ``data.noise_snr_db``, the old per-run SNR (only where neither is known).
-    With ``data.sensors`` (:func:`_simulate_sensor_runs`) it is the dataset's
-    :class:`SensorLevels` (None: the gear signal alone, no background and no noise) and the
-    arrays are [n_seg, channels, samples]."""
+    """:func:`simulate_runs` for runs of one class and unit (and, for the linear mesh, one
+    speed); with ``data.sensors``, :func:`_simulate_sensor_runs`."""
     if cfg.sensors is not None:
         return _simulate_sensor_runs(cfg, runs, noise_rms_m_per_s2, records)
     tables, solver, settle_s, taps = _context(cfg)
@@ -740,8 +740,9 @@ def _record(cfg: GeneratorConfig, run: RunSpec, sig: np.ndarray, n_settle: int, 
         j0 = (n_settle - a_first) // q + seg * np.arange(run.n_segments)
         speed = (th1[j0 + seg] - th1[j0]) / dur * 60.0 / (2.0 * math.pi)
     dt = q / fs_int
-    pin = segment_pulses(tachometer_pulses(th1, t[0], dt), starts, dur)
-    gear = segment_pulses(tachometer_pulses(th2, t[0], dt), starts, dur)
+    th2 = th2 + 2.0 * math.pi * run.gear_offset / cfg.pair().teeth_gear  # the gear's tooth 0
+    pin = window_pulses(tachometer_pulses(th1, t[0], dt), starts, dur)
+    gear = window_pulses(tachometer_pulses(th2, t[0], dt), starts, dur)
     return RunRecord(sig, speed, pin, gear)
 
 
