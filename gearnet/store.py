@@ -254,9 +254,12 @@ class SignalStoreWriter:
             f[name][start:] = arr
             _hash_update(self._hashes[name], arr, dtype)
         for name, values in rows.items():
+            arr = np.empty(n, dtype=_RAGGED)
+            for k, v in enumerate(values):
+                arr[k] = v
             f[name].resize(start + n, axis=0)
-            for k, v in enumerate(values):  # row by row: h5py makes equal-length rows 2-D
-                f[name][start + k] = v
+            # write_direct: slice assignment would turn equal-length rows into a 2-D array
+            f[name].write_direct(arr, dest_sel=np.s_[start : start + n])
             _hash_update(self._hashes[name], values, _RAGGED)
         self.n_segments += n
 
