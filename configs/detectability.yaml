@@ -14,14 +14,16 @@ seed: 42
 paths:
   output_dir: ${study.out_dir}
 
-# Simulated data of every cell (the rest of configs/data/simulated.yaml applies): 0.2 s segments
-# (4 pinion revolutions at 1200 rpm, so the TSA averages 4 and a -2 % speed still holds 3),
-# runs of 1 s (5 segments), +-10 % load and +-2 % speed between runs so classes have spread.
+# Simulated data of every cell (the rest of configs/data/simulated.yaml applies): the paper's
+# 0.1 s segments (2 pinion revolutions at 1200 rpm: the TSA averages 1 or 2 under +-2 % speed),
+# runs of 0.5 s (5 segments: 8 runs per class), +-10 % load and +-2 % speed between runs so
+# classes have spread.  A TSA is made for longer windows: data.segment_s=0.5 data.run_s=1.0
+# (10 revolutions per segment, 20 runs per class; `make results` runs both).
 data:
   name: detectability
   segments_per_class: 40
-  segment_s: 0.2
-  run_s: 1.0
+  segment_s: 0.1
+  run_s: 0.5
   load_jitter: 0.1
   speed_jitter: 0.02
   noise_snr_db: null   # noise is added by the study at each study.snr_db level
@@ -34,6 +36,9 @@ study:
   # classes, sigma^2 = P_healthy / 10^(SNR/10) (as the generator's dataset-level data.noise_snr_db).
   snr_db: [null, 30, 20, 10]
   feature_sets: [paper, gear]
+  # TSA angle reference: true = the simulated tachometer (each revolution between its pulses, as a
+  # rig's encoder gives it); false = the stored speed (the realised mean speed of each segment).
+  tacho: true
   # Fisher top-k of each set (fitted on the training split of each repeat), then the classifier.
   k: 3
   classifier:
@@ -68,7 +73,7 @@ study:
   gear:
     teeth: 19
     samples_per_rev: 2048
-    min_revolutions: 2
+    min_revolutions: 1
     shaft_harmonics: 2
     sidebands: 1
     envelope_half_band: null

@@ -104,5 +104,6 @@ def test_tiny_study_end_to_end(tmp_path):
     assert [d["feature_set"] for d in diag] == ["paper", "all"]
     summary = json.loads((out / "summary.json").read_text())
     assert summary["cells"] == 4
+    assert summary["speed_source"] == ["tachometer"]  # the TSA follows the simulated tachometer
     # the output folder is never overwritten
     assert main(["detectability", "--no-progress", "--out", str(out)]) == 2

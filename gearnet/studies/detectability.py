@@ -128,8 +128,10 @@ def severity_params(fault: str, spec: Mapping[str, Any], value) -> dict | None:
 
 
 def simulate_cell(cfg: DictConfig, classes: Mapping[str, dict], segments_per_class: int, workdir: pathlib.Path):
-    """Noise-free signals of ``classes`` (``data`` settings): ``(x, y, runs, shaft_hz)``."""
-    from gearnet.features.feature_sets import segment_shaft_hz
+    """Noise-free signals of ``classes`` (``data`` settings): ``(x, y, runs, angle)``, ``angle`` the
+    :class:`~gearnet.features.feature_sets.AngleReference` of the segments: the simulated
+    tachometer with ``study.tacho`` (default), else the stored (realised) speed."""
+    from gearnet.features.feature_sets import angle_reference
     from gearnet.physics.generator import generate_from_config
     from gearnet.store import SignalStore
 
@@ -147,18 +149,25 @@ def simulate_cell(cfg: DictConfig, classes: Mapping[str, dict], segments_per_cla
         x = store.read(np.arange(store.n_segments)).astype(np.float64)
         y = np.asarray(store.labels, dtype=np.int64)
         runs = np.asarray(store.run_ids, dtype=np.int64)
-        hz = segment_shaft_hz(store)
+        angle = angle_reference(store, tacho=bool(cfg.study.get("tacho", True)))
         store.close()
     finally:
         path.unlink(missing_ok=True)
-    return x, y, runs, hz
+    return x, y, runs, angle
 
 
-def features_all(x: np.ndarray, fs_hz: float, shaft_hz: np.ndarray, gear) -> np.ndarray:
-    """The ``all`` set (13 indicators then 8 gear metrics) of ``x [n, 1, N]`` -> ``[n, 21]``."""
-    from gearnet.features.feature_sets import compute_feature_set
+def features_all(x: np.ndarray, fs_hz: float, angle, gear) -> np.ndarray:
+    """The ``all`` set (13 indicators then 8 gear metrics) of ``x [n, 1, N]`` -> ``[n, 21]``;
+    ``angle``: an :class:`~gearnet.features.feature_sets.AngleReference` (its tachometer pulses
+    where it has them) or the shaft speeds (Hz)."""
+    from gearnet.features.feature_sets import AngleReference, compute_feature_set
 
-    return compute_feature_set(x, "all", None, gear, fs_hz=fs_hz, shaft_hz=shaft_hz)[:, 0, :]
+    if isinstance(angle, AngleReference):
+        if angle.pulses is not None:
+            return compute_feature_set(x, "all", None, gear, fs_hz=fs_hz, pulses=angle.pulses,
+                                       pulses_per_rev=angle.pulses_per_rev)[:, 0, :]
+        angle = angle.shaft_hz
+    return compute_feature_set(x, "all", None, gear, fs_hz=fs_hz, shaft_hz=angle)[:, 0, :]
 
 
 def set_columns(feature_set: str) -> tuple[list[int], tuple[str, ...]]:
@@ -225,16 +234,18 @@ def run_study(cfg: DictConfig, out_dir: pathlib.Path) -> dict:
               f"skipped {skipped} (only the missing tooth, loss_fraction=1.0, is run)")
     t0 = time.perf_counter()
     results: list[CellResult] = []
+    sources: set[str] = set()  # what located the TSA's angle (tachometer, stored_speed)
     with tempfile.TemporaryDirectory(dir=out_dir, prefix=".sim-") as tmp:
         bar = tqdm(plan, desc="detectability", unit="severity", disable=not bool(st.get("progress", True)))
         for fault, spec, value, params in bar:
             bar.set_postfix_str(f"{fault} {spec['param']}={value:g}")
-            x, y, runs, hz = simulate_cell(cfg, {"healthy": {}, fault: params}, int(cfg.data.segments_per_class),
+            x, y, runs, angle = simulate_cell(cfg, {"healthy": {}, fault: params}, int(cfg.data.segments_per_class),
                                            pathlib.Path(tmp))
+            sources.add(angle.source)
             splits = grouped_splits(y, runs, int(st.repeats), int(st.n_folds), seed)
             for j, snr in enumerate(snrs):
                 xn = add_measurement_noise(x, y == 0, snr, seed=seed * 1000 + j)
-                F_all = features_all(xn, fs, hz, gear)
+                F_all = features_all(xn, fs, angle, gear)
                 for fset in sets:
                     cols, names = set_columns(fset)
                     F = F_all[:, cols]
@@ -245,6 +256,7 @@ def run_study(cfg: DictConfig, out_dir: pathlib.Path) -> dict:
     minimal = min_severity(results, float(st.detect_threshold))
     write_outputs(out_dir, results, minimal, diagnosis, faults, snrs, sets, float(st.detect_threshold))
     summary = {"wall_s": wall, "cells": len(results), "skipped": skipped, "out_dir": str(out_dir),
+               "speed_source": sorted(sources), "segment_s": float(cfg.data.segment_s),
                "min_severity": minimal, "diagnosis": [dataclasses.asdict(d) for d in diagnosis]}
     _atomic_write(out_dir / "summary.json", json.dumps(summary, indent=2, default=float))
     print((out_dir / "min_severity.md").read_text())
@@ -268,11 +280,11 @@ def _diagnosis(cfg: DictConfig, classifier, gear, workdir: pathlib.Path) -> list
     """Six-class diagnosis at ``study.diagnosis.snr_db``, every set on the same splits and noise."""
     d = cfg.study.diagnosis
     classes = OmegaConf.to_container(cfg.data.classes, resolve=True)
-    x, y, runs, hz = simulate_cell(cfg, {k: dict(v or {}) for k, v in classes.items()},
+    x, y, runs, angle = simulate_cell(cfg, {k: dict(v or {}) for k, v in classes.items()},
                                    int(d.segments_per_class), workdir)
     snr = None if d.snr_db is None else float(d.snr_db)
     xn = add_measurement_noise(x, y == 0, snr, seed=int(cfg.seed) * 1000 + 999)
-    F_all = features_all(xn, float(cfg.data.fs_hz), hz, gear)
+    F_all = features_all(xn, float(cfg.data.fs_hz), angle, gear)
     splits = grouped_splits(y, runs, int(cfg.study.repeats), int(cfg.study.n_folds), int(cfg.seed))
     out = []
     for fset in d.feature_sets:
