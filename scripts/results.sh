@@ -45,15 +45,17 @@ sweep() {  # name, overrides...
 lane1() {
   # 1. The paper's setup, every model tuned on its training split (inner grouped CV).
   sweep paper "data=$PAPER_DATA" "data.path=$PAPER_STORE" task=detection,diagnosis model=anfis,svm,knn,rf model.tune=true
-  # 2. The default dataset: one-way contact physics, 0.72 mm tip breakage, run-to-run variability
-  #    (speed, load, start angle, eccentricity) and 20 dB measurement noise, tuned.
-  sweep default data=simulated "data.path=$DEFAULT_STORE" task=detection,diagnosis model=anfis,svm,knn,rf model.tune=true
+  # 2. The default dataset: one-way contact physics turned by a speed-controlled drive, 1.44 mm tip
+  #    breakage, run-to-run variability (speed, load, start angle, eccentricity) and 20 dB
+  #    measurement noise, tuned; the paper's 13 and the 13 + 8 TSA gear metrics (tachometer TSA).
+  sweep default data=simulated "data.path=$DEFAULT_STORE" task=detection,diagnosis model=anfis,svm,knn,rf model.tune=true \
+    features.set=paper,all
   # 3. Feature count, diagnosis, tuned (k = 3 is block 1).
   sweep features_k "data=$PAPER_DATA" "data.path=$PAPER_STORE" task=diagnosis model=anfis,svm,knn,rf model.tune=true \
     "features.k=$K_VALUES"
-  # 5b. The same study on perfect gears (no ISO runout): how much the run-to-run eccentricity
-  #     hides the mild faults.
-  study detectability_no_runout data.runout_iso_grade=null
+  # 5c. The 10-revolution study on perfect gears (no ISO runout): how much the run-to-run
+  #     eccentricity hides the mild faults.
+  study detectability_no_runout data.runout_iso_grade=null data.segment_s=0.5 data.run_s=1.0
 }
 
 lane2() {
@@ -70,9 +72,11 @@ lane2() {
   else
     echo "skipping the SpectraQuest sweep: $SQ_ROOT not found (set SQ_ROOT=...)"
   fi
-  # 5. Fault-size detectability (TSA gear metrics vs the paper's 13) and six-class diagnosis at
-  #    20 dB, paper vs all, on the same splits (configs/detectability.yaml).
+  # 5. Fault-size detectability (tachometer-TSA gear metrics vs the paper's 13) and six-class
+  #    diagnosis at 20 dB, paper vs all, on the same splits (configs/detectability.yaml): the
+  #    paper's 0.1 s segments (2 revolutions), then 0.5 s (10 revolutions, what a TSA is made for).
   study detectability
+  study detectability_10rev data.segment_s=0.5 data.run_s=1.0
 }
 
 study() {  # name, overrides of configs/detectability.yaml...

@@ -192,7 +192,7 @@ def test_energy_balance(missing):
 
 @pytest.mark.parametrize("fault", ["healthy", "broken"])
 def test_fast_path_matches_solve_ivp(fault):
-    cm = _model(fault if fault == "healthy" else make_fault("broken", loss_fraction=0.1))
+    cm = _model(fault if fault == "healthy" else make_fault("broken", loss_fraction=0.25))
     n = int(0.008 * FS)
     ref = simulate_contact_reference(cm, speed_rpm=1200.0, load_nm=11.0, phase_rad=0.2,
                                      n_samples=n, fs_hz=FS, method="LSODA", rtol=1e-10)
@@ -213,7 +213,7 @@ def test_fast_path_with_runout_and_halving_at_contact_changes():
     """With grade-6 runout the fast path follows solve_ivp within 1e-3 (25.6 kHz read-out needs
     less), and redoing a step by halving where the contact status changes is what gets it there
     (no halving: tens of times the error)."""
-    cm = _model(make_fault("broken", loss_fraction=0.1))
+    cm = _model(make_fault("broken", loss_fraction=0.25))
     ecc = (7.5e-6, 0.4, 1.0e-5, 2.1)
     n, phase = int(0.01 * FS), 6.0
     x0 = cm.static_state(phase, 11.0)

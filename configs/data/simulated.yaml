@@ -10,18 +10,20 @@ name: default
 path: ${paths.data_dir}/simulated/${data.name}.h5
 # Classes in label order: fault name -> severity overrides of gearnet.physics.make_fault
 # ({} = the paper's Table 1 severities: crack 2.34 mm at 45 deg, chip 2.5 x 8 mm, one 1 mm pit,
-# 0.2 mm wear).  broken: a partial breakage, 10 % of the tooth depth (0.72 mm) lost from the tip
-# (docs/physics.md explains the choice); loss_fraction: 1.0 is the paper's
-# missing tooth.
+# 0.2 mm wear).  broken: a partial breakage, 20 % of the tooth depth (1.44 mm) lost from the tip:
+# the smallest break that reaches the loaded flank at 11 N m (up to 17.5 % it removes only relieved
+# flank that carries no load: invisible); docs/physics.md explains the choice.  loss_fraction: 1.0
+# is the paper's missing tooth.
 classes:
   healthy: {}
-  broken: {loss_fraction: 0.1, loss_mode: height}
+  broken: {loss_fraction: 0.2, loss_mode: height}
   crack: {}
   chipped: {}
   pitting: {}
   wear: {}
 segments_per_class: 533
-# Segment length (s): 0.1 s = 2 pinion revolutions at 1200 rpm (PHYSICS_FACTS section 6.3).
+# Segment length (s): 0.1 s = 2 pinion revolutions at 1200 rpm (PHYSICS_FACTS section 6.3); a TSA
+# wants >= 10 (0.5 s).
 segment_s: 0.1
 # Recorded length of one run (s) after the start-up transient; cut into floor(run_s/segment_s)
 # contiguous segments.  Each run is one realisation (own phase, jitter, noise seed).
@@ -30,14 +32,16 @@ run_s: 1.3
 fs_hz: 25600
 # Internal rate = oversample x fs_hz; the acceleration is FIR low-passed and decimated to fs_hz.
 oversample: 4
-# Operating point: pinion (input) speed and motor torque M1 on the pinion shaft; the load torque
-# is M2 = M1 R_b2 / R_b1 (torque balance holds the mean speed).
+# Operating point: pinion (input) speed, held by the drive (physics.drive), and the torque M1 on
+# the pinion shaft; the brake holds the load torque M2 = M1 R_b2 / R_b1.
 speed_rpm: 1200.0
 load_nm: 11.0
 # Uniform jitter between runs, as a fraction: speed x (1 + speed_jitter U(-1, 1)), same for load.
-# Both act through the nonlinear contact dynamics.  The stored per-segment speed_rpm is the run's
-# pinion speed.  (physics.mesh=linear snaps jittered speeds to a whole number of solver steps
-# per revolution, <= 1e-4 relative, for its periodic solver.)
+# Both act through the drive (the set speed of the speed-controlled motor, the brake's torque)
+# and the nonlinear contact dynamics.  The stored per-segment speed_rpm is the realised mean
+# pinion speed over the segment, and tacho_s its tachometer pulses.  (physics.mesh=linear snaps
+# jittered speeds to a whole number of solver steps per revolution, <= 1e-4 relative, for its
+# periodic solver.)
 speed_jitter: 0.02
 load_jitter: 0.1
 # Eccentricity/runout of pinion and gear: per run, amplitude U(0, F_r/2) and phase U(0, 2 pi),
