@@ -183,3 +183,15 @@ def test_a_break_inside_the_relieved_band_is_invisible_at_the_test_load(tmp_path
     kurt = scipy.stats.kurtosis(x, axis=1, fisher=False)
     assert 0.8 <= rms[1] / rms[0] <= 1.25
     assert 0.8 <= kurt[1] / kurt[0] <= 1.25
+
+
+def test_the_drive_setting_reaches_the_simulation():
+    """Two configurations that differ only in physics.drive give different runs in one process
+    (the per-process model cache is keyed on the drive too)."""
+    data = {"classes": {"healthy": {}}, "segments_per_class": 1, "segment_s": 0.05, "run_s": 0.05,
+            "noise_snr_db": None}
+    a, b = make(data), make(data, {"drive": "constant_torque"})
+    ra = gen.simulate_runs(a, build_plan(a)[:1], 0.0, True)[0]
+    rb = gen.simulate_runs(b, build_plan(b)[:1], 0.0, True)[0]
+    assert not np.array_equal(ra.signals, rb.signals)
+    assert ra.speed_rpm[0] != rb.speed_rpm[0]

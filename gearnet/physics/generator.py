@@ -325,7 +325,7 @@ def _context(cfg: GeneratorConfig):
     key = (cfg.physics, tuple(sorted(cfg.gear.items())), cfg.class_names,
            tuple(json.dumps(p, sort_keys=True) for p in cfg.class_params),
            cfg.stiffness_points_per_rev, cfg.fs_internal_hz, cfg.substeps,
-           cfg.settle_time_constants, cfg.contact)
+           cfg.settle_time_constants, cfg.contact, cfg.drive)
     if key not in _WORKER_CACHE:
         tables = cfg.tables()
         if cfg.contact.mesh == "linear":
