@@ -72,7 +72,7 @@ def speed(extra: list[str]) -> str:
     from gearnet.config import compose
     from gearnet.physics.generator import GeneratorConfig, build_plan
 
-    base = ["data.classes={healthy:{}}", "data.segments_per_class=1", "data.segment_s=2.0", "data.run_s=2.0"]
+    base = ["~data.classes", "+data.classes={healthy:{}}", "data.segments_per_class=1", "data.segment_s=2.0", "data.run_s=2.0"]
     lines = ["| drive | jitter | set speed (rpm) | mean speed in successive 0.5 s, relative to it | stored speed (rpm) | "
              "TSA keeps, at the stored speed | TSA keeps, with the tachometer |", "|---|---|---|---|---|---|---|"]
     with tempfile.TemporaryDirectory() as tmp:
@@ -105,7 +105,7 @@ def broken(fractions: list[float], extra: list[str]) -> str:
     with tempfile.TemporaryDirectory() as tmp:
         for f in [None, *fractions]:
             cls = "{healthy:{}}" if f is None else f"{{broken:{{loss_fraction:{f},loss_mode:height}}}}"
-            s = _simulate([*base, f"data.classes={cls}"], tmp, f"b{f}")
+            s = _simulate([*base, "~data.classes", f"+data.classes={cls}"], tmp, f"b{f}")
             x = s.read(0)[0].astype(np.float64)
             rms = float(np.sqrt(np.mean(x**2)))
             rows[f] = (rms, float(scipy.stats.kurtosis(x, fisher=False)), float(np.abs(x).max()) / rms)
