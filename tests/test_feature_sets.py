@@ -185,3 +185,16 @@ def test_recording_without_rate_is_refused_and_runs_once_rate_and_speed_are_give
                                         "features.gear.samples_per_rev=256"]), tmp_path / "b")
     assert {f["name"] for f in metrics["selected_features"]} <= set(GEAR_METRICS)
     assert metrics["test"]["accuracy"] == 1.0  # one impulse per revolution: FM4 separates at once
+
+
+def test_readme_gear_and_all_commands_run_on_the_default_simulated_data(tmp_path):
+    """README: `python train.py features=gear` and `features=all` on the default simulated data
+    (0.1 s segments, +-2 % speed: 1.96-2.04 revolutions per segment; they used to stop at the
+    first segment below the nominal speed).  The TSA follows the simulated tachometer."""
+    from gearnet.training.experiment import run
+
+    store = tmp_path / "fast.h5"  # debug=fast: the default data settings, 26 segments per class
+    for fset in ("gear", "all"):
+        metrics = run(_cfg(tmp_path / fset, [f"features={fset}", f"data.path={store}", "model=knn"]), tmp_path / fset)
+        assert metrics["feature_set"] == fset and metrics["speed_source"] == "tachometer"
+        assert metrics["n_train"] + metrics["n_test"] == 6 * 26
