@@ -106,7 +106,7 @@ def test_tiny_study_end_to_end(tmp_path):
 
     out = tmp_path / "study"
     rc = main(["detectability", "--no-progress", "--out", str(out), "study.repeats=2", "study.n_folds=2",
-               "data.segments_per_class=10", "data.run_s=0.4", "study.snr_db=[null,10]",
+               "data.segments_per_class=10", "data.run_s=0.4", "data.units_per_class=2", "study.snr_db=[null,10]",
                "~study.faults.chipped", "~study.faults.pitting", "~study.faults.wear", "~study.faults.broken",
                "study.faults.crack.values=[3.5e-3]", "study.diagnosis.segments_per_class=10",
                "study.classifier.n_estimators=10"])

@@ -204,7 +204,7 @@ def test_the_drive_setting_reaches_the_simulation():
     """Two configurations that differ only in physics.drive give different runs in one process
     (the per-process model cache is keyed on the drive too)."""
     data = {"classes": {"healthy": {}}, "segments_per_class": 1, "segment_s": 0.05, "run_s": 0.05,
-            "noise_snr_db": None}
+            "noise_snr_db": None, "units_per_class": 1, "protocol": "run"}
     a, b = make(data), make(data, {"drive": "constant_torque"})
     ra = gen.simulate_runs(a, build_plan(a)[:1], 0.0, True)[0]
     rb = gen.simulate_runs(b, build_plan(b)[:1], 0.0, True)[0]
