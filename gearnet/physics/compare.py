@@ -171,9 +171,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--store", help="read this simulated store instead of generating the dataset")
     ap.add_argument("--sq-root", default=str(SQ_DEFAULT), help="SpectraQuest GFD folder")
     ap.add_argument("--write", help="Markdown file whose marked table block is replaced")
+    ap.add_argument("--twin", help="a twin store (e.g. gearnet simulate --config twin.yaml): its "
+                                   "healthy statistics per channel beside the rig's, instead of "
+                                   "the class table (gearnet.physics.compare_twin; markers "
+                                   "<!-- twin-table:start/end -->)")
     ap.add_argument("overrides", nargs="*", help="Hydra overrides of the dataset (e.g. data=simulated_ideal)")
     args = ap.parse_args(argv)
     command = "python -m gearnet.physics.compare" + "".join(f" {o}" for o in args.overrides)
+    if args.twin:
+        return _twin_main(args, command + f" --twin {args.twin}")
     if args.write:
         command += f" --write {args.write}"
     with tempfile.TemporaryDirectory() as tmp:
@@ -190,6 +196,22 @@ def main(argv: list[str] | None = None) -> int:
     text = format_table(rows, attrs, sq, command)
     print(text)
     if args.write:
+        write_between_markers(pathlib.Path(args.write), text)
+    return 0
+
+
+def _twin_main(args, command: str) -> int:
+    from gearnet.physics import compare_twin as ct
+
+    if args.write:
+        command += f" --write {args.write}"
+    twin, facts = ct.twin_stats(args.twin)
+    rig = ct.rig_stats(pathlib.Path(args.sq_root), facts["fs_hz"], facts["teeth"])
+    text = ct.format_twin_table(twin, facts, rig, command)
+    print(text)
+    if args.write:
+        global START, END
+        START, END = ct.TWIN_START, ct.TWIN_END
         write_between_markers(pathlib.Path(args.write), text)
     return 0
 

@@ -345,26 +345,30 @@ def measure_recording(name: str, x: np.ndarray, teeth: int | None, z2: int | Non
                           share, ind["kurtosis"].mean(axis=-1), ind["crest"].mean(axis=-1), lines)
 
 
-def _impact_rate(path, fs_hz: float, target_kurtosis: float, channel: int, seed: int) -> float | None:
-    """Impacts per second at which the broadband of ``path``'s sensor ``channel`` has the window
-    kurtosis ``target_kurtosis`` (bisection on the synthesised broadband, window means of
-    :data:`WINDOW` samples); None (Gaussian) for a target at or below 3.05."""
+def _impact_rate(path, fs_hz: float, gear: np.ndarray, bb_rms: float, target_kurtosis: float,
+                 channel: int, seed: int) -> float | None:
+    """Impacts per second at which the gear signal ``gear`` (the twin's, at sensor ``channel``,
+    in the recording's units) plus the broadband of RMS ``bb_rms`` through ``path`` has the window
+    kurtosis ``target_kurtosis`` (the recordings' mean): bisection on the rate, the mixture
+    synthesised (window means of :data:`WINDOW` samples).  None (Gaussian) when even a Gaussian
+    broadband gives at least the target."""
     from .background import broadband
     from .healthy_stats import window_indicators
 
-    if target_kurtosis <= 3.05:
-        return None
-    n = 64 * WINDOW
+    n = gear.size
+    rms = np.zeros(path.n_channels)
+    rms[channel] = bb_rms
 
     def kurt(rate):
-        x = broadband(path, fs_hz, n, np.ones(path.n_channels), np.random.default_rng(seed),
-                      impact_rate_hz=rate)[channel]
-        return float(np.mean(window_indicators(x, WINDOW)["kurtosis"]))
+        b = broadband(path, fs_hz, n, rms, np.random.default_rng(seed), impact_rate_hz=rate)[channel]
+        return float(np.mean(window_indicators(gear + b, WINDOW)["kurtosis"]))
 
+    if kurt(None) >= target_kurtosis:
+        return None
     lo, hi = math.log(1.0), math.log(fs_hz)
     if kurt(math.exp(lo)) < target_kurtosis:
         return math.exp(lo)
-    for _ in range(24):
+    for _ in range(20):
         mid = 0.5 * (lo + hi)
         if kurt(math.exp(mid)) > target_kurtosis:
             lo = mid
@@ -425,10 +429,10 @@ def calibrate(recordings: Sequence[tuple[str, np.ndarray]], channel_names: Seque
         psd.append(p)
     psd = np.mean(psd, axis=0)
     f_shaft = float(np.mean(speeds_hz))
-    keep = f > 4 * f_shaft
+    keep = f > 10 * f_shaft  # below: the shaft-order lines, a few % of the power
     for h in range(1, int(f[-1] / (z * f_shaft)) + 2):
         keep &= np.abs(f - h * z * f_shaft) > 2.5 * (f[1] - f[0])
-    band = (4 * f_shaft, fs_hz / 2.56)
+    band = (10 * f_shaft, fs_hz / 2.56)
     fits = [fit_envelope(f[keep], psd[ch][keep], n_modes, band, damping_range=(0.01, 0.3))
             for ch in range(c)]
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0x7417]))
@@ -497,10 +501,9 @@ def calibrate(recordings: Sequence[tuple[str, np.ndarray]], channel_names: Seque
         gain.append(math.sqrt(xg) / ref[ch])
         bb_rel.append(math.sqrt(yb / xg))
         line_rel.append(np.sqrt(line_ms[:, ch] / xg))
-        # the broadband's kurtosis that makes the mixture's that of the recording
-        ex = ((kurt[ch] - 3.0) * power[ch] ** 2 - (sim_kurt[ch] - 3.0) * xg**2 + 1.5 * float(
-            np.sum(line_ms[:, ch] ** 2))) / max(yb, 1e-30) ** 2
-        rates.append(_impact_rate(path, fs_hz, 3.0 + ex, ch, seed) if yb > 0 else None)
+        # the impacts that give the mixture the recordings' mean kurtosis
+        rates.append(_impact_rate(path, fs_hz, xs[ch] * gain[-1], math.sqrt(yb), float(kurt[ch]), ch,
+                                  seed) if yb > 0 else None)
     lines = [{"shaft": shaft, "order": o, "rms": [float(line_rel[ch][i]) for ch in range(c)]}
              for i, (shaft, o, _) in enumerate(_line_orders(z, z2))]
     rates_hz = [r if r is not None else float(fs_hz) for r in rates]
