@@ -39,6 +39,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="the composition the twin sits on (default data=spectraquest_twin; repeatable)")
     c.add_argument("--name", default=None, help="data.name of the twin (default: the file's stem)")
     c.add_argument("--seed", type=int, default=0, help="seed of the reference runs (default 0)")
+    c.add_argument("--reference-runs", type=int, default=4,
+                   help="healthy runs of the twin simulated to set the levels (default 4)")
     c.add_argument("--overwrite", action="store_true", help="replace an existing file")
     return p
 
@@ -64,6 +66,8 @@ def run(args) -> int:
             raise ValueError(f"--{key.replace('_', '-')} = {v}: expected an integer >= 5")
     if args.modes < 1:
         raise ValueError(f"--modes = {args.modes}: expected an integer >= 1")
+    if args.reference_runs < 1:
+        raise ValueError(f"--reference-runs = {args.reference_runs}: expected an integer >= 1")
     if args.out.exists() and not args.overwrite:
         raise FileExistsError(f"{args.out} already exists; pass --overwrite to replace it")
     channels = [c.strip() for c in args.channels.split(",")] if args.channels else None
@@ -78,7 +82,8 @@ def run(args) -> int:
         print(f"[twin] read {f}: {recs[-1][1].shape[1]} samples x {len(names)} channel(s)", file=sys.stderr)
     base = args.base or ["data=spectraquest_twin"]
     out = calibrate(recs, names, shaft_hz=args.shaft_hz, fs_hz=args.fs_hz, teeth=args.teeth,
-                    mate_teeth=args.mate_teeth, n_modes=args.modes, base=base, seed=args.seed)
+                    mate_teeth=args.mate_teeth, n_modes=args.modes, base=base, seed=args.seed,
+                    reference_runs=args.reference_runs)
     out["data"]["name"] = args.name or args.out.stem
     cal = out["calibration"]
     head = [

@@ -45,6 +45,8 @@ MIN_MESH_ORDER = 8
 MESH_HARMONICS = 4     # harmonics that define the mesh comb (all inside fs / 2.56)
 TEETH_SHARE = 0.8      # z: the largest whose shaft lines reach this share of the best mean dB
 WELCH_SAMPLES = 8192   # segment of the comb search
+WELCH_FINE = 32768     # segment of the teeth search (at most a third of the record)
+REPEAT_GAIN = 0.01     # a repeat over several revolutions must keep 1 % of what one leaves
 
 
 @dataclass(frozen=True)
@@ -138,16 +140,22 @@ def estimate_speed(x: np.ndarray, mesh_order: int | None = None,
     f_mesh = float(cands[int(np.argmax([comb(c) for c in cands]))])
     # 2. the teeth: the largest z whose shaft harmonics f_mesh k / z (k < MESH_HARMONICS z) are
     #    lines as strongly, on average, as the best z's (a subharmonic of the shaft misses most)
-    tmax = np.clip(ton, 0.0, 40.0)
-    base = float(np.median(tmax[(f > 0) & (f < top_f)]))  # what a bin without a line reads
+    # on a finer spectrum (a wrong z puts its orders k z_true / z within a fraction of an order
+    # of the true ones), lines within +-1 bin
+    nfine = min(WELCH_FINE, 1 << int(math.floor(math.log2(max(x.shape[-1] // 3, 16)))))
+    ff, pf = _welch_spectrum(x, nfine)
+    dff = ff[1] - ff[0]
+    tmax = np.clip(_tonality(pf, 81, peak_bins=1), 0.0, 40.0)
+    base = float(np.median(tmax[(ff > 0) & (ff < top_f)]))  # what a bin without a line reads
+    f_mesh = _peak_frequency(ff, pf, f_mesh, 2 * dff)[0]
 
     def mean_db(z):
         k = np.arange(1, z)  # the shaft orders below the mesh order
-        return float(np.mean(tmax[np.round(f_mesh * k / z / df).astype(int)])) - base
+        return float(np.mean(tmax[np.round(f_mesh * k / z / dff).astype(int)])) - base
 
     if mesh_order is None:
         zs = np.arange(MIN_MESH_ORDER, max_order + 1)
-        zs = zs[f_mesh / zs > 6 * df]  # resolvable shaft lines
+        zs = zs[f_mesh / zs > 6 * dff]  # resolvable shaft lines
         md = np.array([mean_db(int(z)) for z in zs])
         z = int(zs[md >= TEETH_SHARE * md.max()].max())
     else:
@@ -174,7 +182,9 @@ def repeat_revolutions(x: np.ndarray, period_samples: float, max_revs: int = 12,
                        samples_per_rev: int = 512) -> tuple[int, np.ndarray]:
     """The signal's repeat in revolutions of the shaft: the smallest ``n <= max_revs`` whose
     ``n``-revolution synchronous average keeps, net of the noise it keeps by chance
-    (``n / revolutions``), at least 0.9 of the largest such share.  Returns ``(n, kept [max_revs])``
+    (``n / revolutions``), at least 0.8 of the largest gain over one revolution's average
+    (gain: the share of what one revolution leaves that ``n`` revolutions keep); 1 when no gain
+    reaches :data:`REPEAT_GAIN`.  Returns ``(n, kept [max_revs])``
     (the share for ``n = 1..max_revs``, channels pooled).  Two meshing gears of ``z1`` and ``z2``
     teeth repeat after ``z2 / gcd(z1, z2)`` revolutions of the first (the hunting period)."""
     x = np.atleast_2d(np.asarray(x, dtype=float))
@@ -189,15 +199,17 @@ def repeat_revolutions(x: np.ndarray, period_samples: float, max_revs: int = 12,
         blocks = xa[:, : b * n * samples_per_rev].reshape(x.shape[0], b, n * samples_per_rev)
         share = float(np.sum(blocks.mean(axis=1) ** 2) * b) / total
         kept[n - 1] = (share - 1.0 / b) / (1.0 - 1.0 / b)
-    n_rep = int(np.flatnonzero(kept >= 0.9 * kept.max())[0]) + 1
-    return n_rep, kept
+    gain = (kept - kept[0]) / max(1.0 - kept[0], 1e-12)  # of what one revolution leaves
+    if gain.max() < REPEAT_GAIN:
+        return 1, kept
+    return int(np.flatnonzero(gain >= 0.8 * gain.max())[0]) + 1, kept
 
 
 def mate_from_repeat(x: np.ndarray, period_samples: float, z: int, n_rep: int,
                      max_ratio: int = 8) -> int | None:
     """Teeth of the mate: among ``z2`` in ``(z, max_ratio z]`` with ``z2 / gcd(z, z2) = n_rep``,
-    the one whose shaft line (order ``z / z2``) stands highest above the spectrum's floor;
-    None when the signal repeats every revolution (no hunting period seen)."""
+    the fewest whose shaft line (order ``z / z2``) stands within 3 dB of the highest above the
+    spectrum's floor; None when the signal repeats every revolution (no hunting period seen)."""
     if n_rep <= 1:
         return None
     f, p = _power_spectrum(x)
@@ -207,7 +219,11 @@ def mate_from_repeat(x: np.ndarray, period_samples: float, z: int, n_rep: int,
     if not cands:
         return None
     f0 = 1.0 / period_samples
-    return max(cands, key=lambda z2: ton[int(round(f0 * z / z2 / df))])
+    level = {z2: float(ton[int(round(f0 * z / z2 / df))]) for z2 in cands}
+    best = max(level.values())
+    # a subharmonic mate (2 z2, 4 z2, ...) shows the same repeat: the fewest teeth whose line
+    # stands within 3 dB of the best
+    return min(z2 for z2, v in level.items() if v >= best - 3.0)
 
 
 # ------------------------------------------------------------------------------------------
@@ -468,6 +484,7 @@ def calibrate(recordings: Sequence[tuple[str, np.ndarray]], channel_names: Seque
     data["noise_snr_db"] = None
     data["segments_per_class"] = 8 * reference_runs
     data["units_per_class"] = min(int(data.get("units_per_class") or 1), reference_runs)
+    data["protocol"] = "run"  # the reference runs are never split
     gen = GeneratorConfig.from_config(data, physics, seed)
     plan = build_plan(gen)[:reference_runs]
     sigs = simulate_runs(gen, plan, None)
