@@ -190,6 +190,9 @@ def repeat_revolutions(x: np.ndarray, period_samples: float, max_revs: int = 12,
     x = np.atleast_2d(np.asarray(x, dtype=float))
     x = x - x.mean(axis=-1, keepdims=True)
     revs = int(x.shape[-1] // period_samples) - 1
+    max_revs = min(int(max_revs), revs // 2)  # at least two blocks per average
+    if max_revs < 2:
+        return 1, np.zeros(max(max_revs, 0))
     pos = np.arange(revs * samples_per_rev) * (period_samples / samples_per_rev)
     xa = np.stack([np.interp(pos, np.arange(x.shape[-1]), c) for c in x])
     total = float(np.sum(xa**2))

@@ -1,0 +1,113 @@
+"""`gearnet transfer` (train on a simulated store only, test on recordings) and the per-channel
+twin-vs-rig table of `python -m gearnet.physics.compare --twin`, on tiny made-up data.
+
+A fake "simulated" store and a fake recording folder (SpectraQuest names) are built from the same
+two signal families, healthy = a tone, broken = the tone plus one impulse per revolution: the
+twin-trained detector must then score 1.0 on every load, and a store whose classes are swapped
+must score 0.0 (so the score is the recording's, not a constant); per-load majority rates and
+confusion matrices are checked by hand.
+"""
+
+from __future__ import annotations
+
+import gzip
+import json
+
+import numpy as np
+import pytest
+
+from gearnet.store import SignalStoreWriter
+
+FS, W, SHAFT = 12_800.0, 1024, 25.0
+
+
+def signal(kind: str, n: int, rng) -> np.ndarray:
+    t = np.arange(n) / FS
+    x = np.sin(2 * np.pi * 32 * SHAFT * t) + 0.3 * rng.standard_normal(n)
+    if kind == "broken":
+        x[(np.arange(n) % int(FS / SHAFT)) == 7] += 12.0  # an impact per revolution
+    return x
+
+
+def make_store(path, swap=False, seed=0):
+    rng = np.random.default_rng(seed)
+    attrs = {"kind": "simulated", "generator_yaml": "gear: {teeth_pinion: 32}\n"}
+    with SignalStoreWriter(path, fs_hz=FS, class_names=["healthy", "broken"], channel_names=["a1", "a2"],
+                           segment_samples=W, attrs=attrs, overwrite=True) as w:
+        for run in range(8):
+            label = run % 2
+            kind = ["healthy", "broken"][label ^ int(swap)]
+            x = np.stack([signal(kind, 4 * W, rng), signal(kind, 4 * W, rng)]).reshape(2, 4, W)
+            w.append(x.transpose(1, 0, 2).astype(np.float32), label=label, fault=kind, severity="{}",
+                     run_id=run, speed_rpm=np.full(4, SHAFT * 60), load_nm=1.0,
+                     start_sample=np.arange(4) * W, source=f"run{run}")
+
+
+def make_recordings(root, seed=1):
+    rng = np.random.default_rng(seed)
+    root.mkdir()
+    for tag, kind in (("h", "healthy"), ("b", "broken")):
+        for load, n_win in ((0, 6), (50, 9)):
+            x = np.stack([signal(kind, n_win * W, rng), signal(kind, n_win * W, rng)])
+            with gzip.open(root / f"{tag}30hz{load}.csv.gz", "wt") as fh:
+                fh.write("a1,a2\n")
+                np.savetxt(fh, x.T, fmt="%.5g", delimiter=",")
+
+
+@pytest.fixture(scope="module")
+def data(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("transfer")
+    make_store(tmp / "sim.h5")
+    make_store(tmp / "swapped.h5", swap=True)
+    make_recordings(tmp / "real")
+    return tmp
+
+
+def test_transfer_scores_every_load_per_model_and_channel(data):
+    from gearnet.cli import main
+
+    out = data / "out"
+    assert main(["transfer", "--sim", str(data / "sim.h5"), "--real", str(data / "real"), "--out", str(out),
+                 "--models", "svm,knn", "--k", "2"]) == 0
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["loads"] == [0.0, 50.0] and m["channels"] == ["a1", "a2"]
+    for key in ("svm/a1", "svm/a2", "knn/a1", "knn/a2"):
+        twin = m["twin"][key]
+        assert twin["mean_balanced_accuracy"] == 1.0
+        assert twin["per_load"]["50"]["confusion_matrix"] == [[9, 0], [0, 9]]
+        assert m["real"][key]["mean_balanced_accuracy"] >= 0.8  # trained on the other load (12-18 windows)
+    # majority rate per load: 6 + 6 windows at 0 %, both classes alike
+    assert m["twin"]["svm/a1"]["per_load"]["0"]["majority_rate"] == 0.5
+    md = (out / "transfer.md").read_text()
+    assert "| twin | svm | a1 |" in md and "majority rate" in md and "session" in md
+    # the same chain on a store whose classes are swapped calls every window the wrong class
+    out2 = data / "out2"
+    assert main(["transfer", "--sim", str(data / "swapped.h5"), "--real", str(data / "real"),
+                 "--out", str(out2), "--models", "knn", "--no-real-trained"]) == 0
+    m2 = json.loads((out2 / "metrics.json").read_text())
+    assert m2["twin"]["knn/a1"]["mean_balanced_accuracy"] == 0.0 and m2["real"] == {}
+
+
+def test_transfer_refuses_bad_input(data, tmp_path):
+    from gearnet.cli import main
+
+    base = ["transfer", "--real", str(data / "real"), "--out", str(tmp_path / "o")]
+    assert main(base + ["--sim", str(tmp_path / "missing.h5")]) == 2  # no --config to simulate it
+    assert main(base + ["--sim", str(data / "sim.h5"), "--models", "xgboost"]) == 2
+    assert main(base + ["--sim", str(data / "sim.h5"), "--channels", "a7"]) == 2
+    assert main(["transfer", "--sim", str(data / "sim.h5"), "--real", str(tmp_path), "--out",
+                 str(tmp_path / "o")]) == 2  # no recordings there
+
+
+def test_twin_table_per_channel_against_the_rig(data, capsys):
+    from gearnet.physics import compare_twin as ct
+
+    twin, facts = ct.twin_stats(data / "sim.h5")
+    assert set(twin) == {"a1", "a2"} and facts["teeth"] == 32 and facts["runs"] == 4
+    rig = {"a1": {k: [v, v + 1.0] for k, v in ((k, float(np.mean(twin["a1"][k]))) for k, _, _ in ct.STATS)}}
+    text = ct.format_twin_table(twin, facts, rig, "cmd")
+    line = next(ln for ln in text.splitlines() if ln.startswith("| a1 | kurtosis |"))
+    assert line.endswith("| yes |")  # the twin's mean is the rig range's lower end
+    assert "| a2 | kurtosis |" in text
+    # the healthy runs are tones in noise: kurtosis near that of a sine plus noise (< 3)
+    assert np.mean(twin["a1"]["kurtosis"]) < 3.0 and np.mean(twin["a1"]["mesh_share"]) > 0.5
