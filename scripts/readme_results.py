@@ -12,7 +12,8 @@ optionally cut to the named columns; with a file name instead (``BLOCK | min_sev
 that whole file (the detectability study's tables).  Everything outside the markers, the reading
 of the figures included, is left as it is.
 
-Usage: ``python scripts/readme_results.py [RESULTS_DIR] [README]`` (``make results`` runs it).
+Usage: ``python scripts/readme_results.py [RESULTS_DIR] [README] [--only BLOCK]`` (``make results``
+runs it; ``--only`` pastes one block's tables, after that block was rerun on its own).
 """
 
 from __future__ import annotations
@@ -76,12 +77,15 @@ def render(spec: str, results: pathlib.Path) -> str:
     return "\n".join(table) + "\n"
 
 
-def update(readme: pathlib.Path, results: pathlib.Path) -> int:
+def update(readme: pathlib.Path, results: pathlib.Path, only: str | None = None) -> int:
+    """Paste every marked table (``only``: those of one block) from ``results`` into ``readme``."""
     text = readme.read_text()
     n = 0
 
     def fill(m: re.Match) -> str:
         nonlocal n
+        if only is not None and m["spec"].split("|")[0].strip() != only:
+            return m.group(0)
         n += 1
         return f"<!-- results: {m['spec']} -->\n{render(m['spec'], results)}<!-- /results -->"
 
@@ -93,9 +97,14 @@ def update(readme: pathlib.Path, results: pathlib.Path) -> int:
 
 
 def main(argv: list[str]) -> int:
+    only = None
+    if "--only" in argv:  # --only BLOCK: paste one block's tables (a block rerun on its own)
+        i = argv.index("--only")
+        only = argv[i + 1]
+        argv = argv[:i] + argv[i + 2:]
     results = pathlib.Path(argv[1] if len(argv) > 1 else "logs/results")
     readme = pathlib.Path(argv[2] if len(argv) > 2 else "README.md")
-    n = update(readme, results)
+    n = update(readme, results, only)
     print(f"{readme}: {n} result tables pasted from {results}")
     return 0
 

@@ -77,6 +77,9 @@ lane2() {
   #    paper's 0.1 s segments (2 revolutions), then 0.5 s (10 revolutions, what a TSA is made for).
   study detectability
   study detectability_10rev data.segment_s=0.5 data.run_s=1.0
+  # 6. Sim-to-real: a twin calibrated from the recording's healthy files, detectors trained on it
+  #    alone tested on every real load (scripts/results_transfer.sh).
+  PY="$PY" bash scripts/results_transfer.sh "$OUT"
 }
 
 study() {  # name, overrides of configs/detectability.yaml...

@@ -1,8 +1,8 @@
 # @package _global_
 # A twin of the SpectraQuest Gearbox Fault Diagnostics Simulator recording in ../shared/data
 # (NREL/OpenEI 623): the contact model at the rig's geometry, speed, rate, loads and channels,
-# seen through a housing path with the background a real gearbox has (docs/physics.md, "Twin of
-# a real rig").  Usage: gearnet simulate data=spectraquest_twin, or a calibrated twin:
+# seen through a housing path with the background a real gearbox has (docs/twin.md).
+# Usage: gearnet simulate data=spectraquest_twin, or a calibrated twin:
 # gearnet twin calibrate ../shared/data/spectraquest-gfd/h30hz*.csv.gz --shaft-hz 30 --out twin.yaml
 # then gearnet simulate --config twin.yaml (this file's values where the calibration is silent).
 #
@@ -84,7 +84,7 @@ physics:
     teeth_gear: 80
     module_m: 1.5e-3
     face_width_m: 0.0127
-  # solid steel discs of the gears' pitch radius and face width (docs/physics.md)
+  # solid steel discs of the gears' pitch radius and face width (docs/twin.md)
   mass_pinion_kg: null
   mass_gear_kg: null
   inertia_pinion_kg_m2: null

@@ -18,8 +18,8 @@ The tachometer (a once-per-revolution mark on a shaft, as the rig's encoders giv
 (:func:`gearnet.utils.pulses.window_pulses` then keeps, for each recorded segment, its pulses and
 the nearest one on either side, so the shaft angle is known at every sample of the segment).
 
-The transmission path from the gear body to a housing sensor (docs/physics.md, "The sensor's
-view"): :class:`StructuralPath` is a modal model of the housing; the forces the bearings put on
+The transmission path from the gear body to a housing sensor (docs/twin.md, "The transmission
+path"): :class:`StructuralPath` is a modal model of the housing; the forces the bearings put on
 it excite its modes (modal frequency, damping, participation of each bearing), every sensor reads
 the modes through its own mode shape and its own mounted resonance:
 
@@ -218,7 +218,7 @@ class StructuralPath:
 
 @dataclass(frozen=True)
 class PathRanges:
-    """Ranges an installation's path is drawn from (:func:`draw_path`; docs/physics.md gives
+    """Ranges an installation's path is drawn from (:func:`draw_path`; docs/twin.md gives
     the sources): ``n_modes`` housing modes, log-uniform in ``freq_hz``, damping uniform in
     ``damping``, modal mass log-uniform in ``modal_mass_kg`` (participation of each bearing =
     ``U(-1, 1)`` / modal mass), mode shapes ``U(-1, 1)`` at each sensor, mounted resonance

@@ -2,7 +2,7 @@
 
 A housing accelerometer on a healthy gearbox reads far more than the gear mesh: the rig in
 ``../shared/data`` carries only 8-19 % of its healthy power on the mesh harmonics.  The rest is
-background, of two kinds (docs/physics.md, "Background"):
+background, of two kinds (docs/twin.md, "Background"):
 
 * **shaft-order lines** (:class:`ShaftLine`, :func:`shaft_lines`): sinusoids locked to a shaft's
   angle, at its order ``n`` (unbalance 1x, misalignment 2x, of the pinion and of the gear shaft,

@@ -223,7 +223,7 @@ class GearPair:
         """Mass of the gear taken as a solid steel disc of its pitch radius and the face width,
         ``rho pi r^2 b`` (the teeth above the pitch circle about fill the spaces below it); the
         19/48 pair gives 0.365 / 2.33 kg against the paper's 0.96 / 2.88 kg, which carry shafts
-        and hubs as well (docs/physics.md, "Any gear pair, speed and rate")."""
+        and hubs as well (docs/twin.md, "Any gear pair, speed and rate")."""
         r = self._pick(which, self.pitch_radius_pinion_m, self.pitch_radius_gear_m)
         return float(density_kg_per_m3 * math.pi * r * r * self.face_width_m)
 

@@ -1,7 +1,7 @@
 """The sensors of a simulated installation: which channels a store holds and how each is read.
 
 ``data.sensors`` (``null``: the store holds the pinion's vertical acceleration alone, as before)
-describes housing accelerometers, as a test rig has them (docs/physics.md, "The sensor's view"):
+describes housing accelerometers, as a test rig has them (docs/twin.md, "The transmission path"):
 
 * ``names``: the housing channels (e.g. ``[a1, a2, a3, a4]``); ``keep_pinion``: the pinion's
   acceleration stays channel 0 (``pinion_accel_y_m_per_s2``);

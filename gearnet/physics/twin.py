@@ -1,7 +1,7 @@
 """A gearbox's twin calibrated from its healthy recordings (``gearnet twin calibrate``).
 
 From recordings of a healthy gearbox (the usual case in industry: no faulty data), the settings
-of a simulated dataset of the same gearbox (docs/physics.md, "Twin of a real rig"):
+of a simulated dataset of the same gearbox (docs/twin.md):
 
 1. **Speed and mesh order** (:func:`estimate_speed`): the shaft period in samples, as the
    fundamental of the recording's tonal comb: every candidate ``f0 = f_peak / k`` of the
@@ -406,8 +406,7 @@ def calibrate(recordings: Sequence[tuple[str, np.ndarray]], channel_names: Seque
     file names: the rate follows from the shortest shaft period) and ``fs_hz`` (the speed
     follows) must be given.  ``base``: the Hydra composition the twin sits on (geometry beyond
     the teeth, physics, classes).  Returns ``{"base", "data", "physics", "calibration"}``; the
-    last holds every estimate and the recording's statistics (docs/physics.md, "Twin of a real
-    rig")."""
+    last holds every estimate and the recording's statistics (docs/twin.md)."""
     import scipy.signal
     from omegaconf import OmegaConf
 

@@ -22,7 +22,7 @@ against real-trained, every model), ``transfer.csv``.
 
 On this recording part of the healthy/broken difference is the session or the mounting, not the
 tooth: the healthy a1 carries 2-2.4x the power of the broken at every load, a2 the other way
-round (docs/physics.md, "Twin of a real rig"); the tables say so.
+round (docs/twin.md); the tables say so.
 """
 
 from __future__ import annotations
