@@ -78,6 +78,10 @@ def test_transfer_scores_every_load_per_model_and_channel(data):
         assert m["real"][key]["mean_balanced_accuracy"] >= 0.8  # trained on the other load (12-18 windows)
     # majority rate per load: 6 + 6 windows at 0 %, both classes alike
     assert m["twin"]["svm/a1"]["per_load"]["0"]["majority_rate"] == 0.5
+    d = m["directions"]["a1"]
+    i = m["feature_names"].index("crest_factor")
+    assert d["twin"][i] > 2 and d["real"][i] > 2  # an impact raises the crest factor on both
+    assert "same" in (out / "directions.md").read_text()
     md = (out / "transfer.md").read_text()
     assert "| twin | svm | a1 |" in md and "majority rate" in md and "session" in md
     # the same chain on a store whose classes are swapped calls every window the wrong class

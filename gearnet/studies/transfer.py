@@ -18,7 +18,8 @@ Per load, model and channel: accuracy, balanced accuracy, the confusion matrix a
 majority rate of the test windows (the share of their largest class: what a detector that calls
 every window one class scores in accuracy; its balanced accuracy is 0.5).  Outputs in ``out``:
 ``metrics.json`` (everything), ``transfer.md`` (balanced accuracy per load and its mean, twin-
-against real-trained, every model), ``transfer.csv``.
+against real-trained, every model), ``transfer.csv`` and ``directions.md`` (how every feature
+moves from healthy to broken on the twin and on the recording, Cohen's d).
 
 On this recording part of the healthy/broken difference is the session or the mounting, not the
 tooth: the healthy a1 carries 2-2.4x the power of the broken at every load, a2 the other way
@@ -227,12 +228,41 @@ def run_transfer(sim_store: str | pathlib.Path, real_root: str | pathlib.Path, o
             result["real"][f"{model}/{ch}"] = {"selected": sels, "per_load": per_r,
                                                "mean_balanced_accuracy": float(np.mean(
                                                    [v["balanced_accuracy"] for v in per_r.values()]))}
+    result["directions"] = {ch: {"twin": _cohen_d(F_sim[:, i], y_sim).tolist(),
+                                 "real": _cohen_d(F_real[:, i], y_real).tolist()}
+                            for i, ch in enumerate(common)}
+    result["feature_names"] = list(names)
     out.mkdir(parents=True, exist_ok=True)
     write_text(out / "metrics.json", json.dumps(result, indent=2))
+    write_text(out / "directions.md", format_directions(result))
     md, csv = format_tables(result)
     write_text(out / "transfer.md", md)
     write_text(out / "transfer.csv", csv)
     return result
+
+
+def _cohen_d(F: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Broken minus healthy mean of each feature over their pooled standard deviation."""
+    a, b = F[y == 0], F[y == 1]
+    pooled = np.sqrt(0.5 * (a.var(axis=0) + b.var(axis=0)))
+    return (b.mean(axis=0) - a.mean(axis=0)) / np.where(pooled > 0, pooled, 1.0)
+
+
+def format_directions(result: dict) -> str:
+    """How each feature moves from healthy to broken, twin against recording (Cohen's d over
+    all loads): a detector trained on the twin can only transfer on features that move the
+    same way on both."""
+    names = result["feature_names"]
+    lines = ["Broken minus healthy, in pooled standard deviations (Cohen's d, all loads), twin / "
+             "recording; `same` where both move the same way by more than 0.5.", "",
+             "| channel | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
+    for ch, d in result["directions"].items():
+        cells = []
+        for t, r in zip(d["twin"], d["real"], strict=True):
+            same = " same" if abs(t) > 0.5 and abs(r) > 0.5 and t * r > 0 else ""
+            cells.append(f"{t:+.1f} / {r:+.1f}{same}")
+        lines.append(f"| {ch} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n\n" + result["note"] + "\n"
 
 
 def format_tables(result: dict) -> tuple[str, str]:
