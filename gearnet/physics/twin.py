@@ -333,6 +333,8 @@ class RecordingStats:
     kurtosis: np.ndarray    # [C] window means
     crest: np.ndarray       # [C]
     line_rms: np.ndarray    # [L, C]
+    synchronous_share: np.ndarray | None = None  # [C] variance kept by the 1-revolution average
+    residual_kurtosis: np.ndarray | None = None  # [C] window kurtosis of the signal less it
 
 
 def _line_orders(z: int, z2: int) -> list[tuple[str, float, float]]:
@@ -360,8 +362,26 @@ def measure_recording(name: str, x: np.ndarray, teeth: int | None, z2: int | Non
     if z2 is not None:
         orders = [o for _, _, o in _line_orders(z, z2)]
         lines = line_levels(x, est.period_samples, orders)
+    sync, resid = synchronous_residual(x, est.period_samples)
     return RecordingStats(name, est.period_samples, z, est.mate_teeth, np.mean(x**2, axis=-1),
-                          share, ind["kurtosis"].mean(axis=-1), ind["crest"].mean(axis=-1), lines)
+                          share, ind["kurtosis"].mean(axis=-1), ind["crest"].mean(axis=-1), lines,
+                          sync, window_indicators(resid, WINDOW)["kurtosis"].mean(axis=-1))
+
+
+def synchronous_residual(x: np.ndarray, period_samples: float,
+                         samples_per_rev: int = 512) -> tuple[np.ndarray, np.ndarray]:
+    """``(share [C], residual [C, M])``: the share of each channel's variance that its
+    one-revolution synchronous average keeps, and the signal less that average, on the angle
+    grid (``samples_per_rev`` per revolution; linear interpolation)."""
+    x = np.atleast_2d(np.asarray(x, dtype=float))
+    x = x - x.mean(axis=-1, keepdims=True)
+    revs = int(x.shape[-1] // period_samples) - 1
+    pos = np.arange(revs * samples_per_rev) * (period_samples / samples_per_rev)
+    xa = np.stack([np.interp(pos, np.arange(x.shape[-1]), c) for c in x])
+    blocks = xa.reshape(x.shape[0], revs, samples_per_rev)
+    avg = blocks.mean(axis=1, keepdims=True)
+    resid = (blocks - avg).reshape(x.shape[0], -1)
+    return 1.0 - resid.var(axis=-1) / xa.var(axis=-1), resid
 
 
 def _impact_rate(path, fs_hz: float, gear: np.ndarray, bb_rms: float, target_kurtosis: float,
@@ -540,6 +560,8 @@ def calibrate(recordings: Sequence[tuple[str, np.ndarray]], channel_names: Seque
                         "rms": [float(v) for v in np.sqrt(s.power)],
                         "mesh_share": [float(v) for v in s.mesh_share],
                         "kurtosis": [float(v) for v in s.kurtosis],
+                        "residual_kurtosis": [float(v) for v in s.residual_kurtosis],
+                        "synchronous_share": [float(v) for v in s.synchronous_share],
                         "crest": [float(v) for v in s.crest]} for s in stats],
         "fs_hz": float(fs_hz), "mesh_order": int(z), "mate_teeth": int(z2),
         "rate_from": "shaft_hz x shortest period" if shaft_hz is not None else "given",
