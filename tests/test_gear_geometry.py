@@ -193,7 +193,7 @@ def test_fast_path_matches_solve_ivp_with_deviations_and_fault_geometry():
     for fault in (make_fault("healthy"), make_fault("wear", depth_m=0.05e-3, distribution="archard"),
                   make_fault("chipped")):
         cm = _model(fault, dev)
-        x0 = cm.static_state(phase, TORQUE, 17)
+        x0 = cm.static_state(phase, TORQUE, 17, ecc)  # equilibrium with the runout too
         ref = simulate_contact_reference(cm, speed_rpm=1200.0, load_nm=TORQUE, phase_rad=phase,
                                          n_samples=n, fs_hz=fs, method="LSODA", rtol=1e-10, x0=x0,
                                          ecc=ecc, gear_offset=17)[:, 0]
@@ -207,3 +207,22 @@ def test_fast_path_matches_solve_ivp_with_deviations_and_fault_geometry():
                                        fs_hz=fs, n_steps=n, x0=x0[None], ecc=[ecc],
                                        gear_offset=18)["pinion_y"][0]
         assert np.abs(other - fast).max() > 1e-3 * np.abs(fast).max()  # another gear tooth meets
+
+
+def test_static_state_of_a_tooth_standing_proud():
+    """Tooth 0 stands 5 µm proud (material added): the static mesh deflection is negative
+    (-5 µm + F/k), and the state built for it is an equilibrium (forces and torques balance to
+    1e-4: the built state carries M1 / R_b1, the contact model's torque balance adds the
+    1/2 k' d^2 term, 1.6e-5 here), where the former k_eff = F / delta construction failed."""
+    pitch = np.zeros(19)
+    pitch[0], pitch[1] = -5e-6, 5e-6
+    cm = _model(deviations=_unit(pinion={"pitch_m": pitch}))
+    theta = math.radians(15.0)
+    x0 = cm.static_state(theta, TORQUE)
+    delta = float(x0[:6] @ cm.model.w)
+    assert delta == pytest.approx(cm.static_deflection(theta, TORQUE), rel=1e-12)
+    assert delta < -4e-6
+    gen, f, _ = cm.generalized_force(0.0, x0, 0.0, TORQUE, theta)
+    load = TORQUE / PAIR.base_radius_pinion_m
+    assert float(f.sum()) == pytest.approx(load, rel=1e-4)
+    assert np.abs(gen[:2]).max() < 1e-4 * load and np.abs(gen[2:4]).max() < 1e-4 * TORQUE

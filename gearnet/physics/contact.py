@@ -502,7 +502,8 @@ class ContactModel:
                 "p_diss": p_struct + p_mesh, "p_mesh_diss": p_mesh}
 
     # -- statics -------------------------------------------------------------------------------
-    def static_deflection(self, theta1_rad: float, torque_nm: float, gear_offset: int = 0) -> float:
+    def static_deflection(self, theta1_rad: float, torque_nm: float, gear_offset: int = 0,
+                          ecc=(0.0, 0.0, 0.0, 0.0)) -> float:
         """Mesh deflection ``delta`` (m) of the static equilibrium with the pinion at ``theta1``.
 
         Independent of the dynamics: with ``s = R_b1 u1 - R_b2 u2`` (the rotational part, which
@@ -521,7 +522,7 @@ class ContactModel:
             x[2] = s_rot / self.rb1
             x[0] = 0.5 * (s_rot - delta)
             x[1] = -x[0]
-            return self.pairs(0.0, x, 0.0, theta1_rad - x[2], gear_offset=gear_offset)
+            return self.pairs(0.0, x, 0.0, theta1_rad - x[2], ecc, gear_offset)
 
         def delta_of(s_rot):
             def res(delta):
@@ -548,13 +549,21 @@ class ContactModel:
                 raise RuntimeError("static_deflection: no equilibrium within 10 mm")
         return delta_of(brentq(torque_of, lo, hi, xtol=1e-18, rtol=1e-14))
 
-    def static_state(self, theta1_rad: float, torque_nm: float, gear_offset: int = 0) -> np.ndarray:
+    def static_state(self, theta1_rad: float, torque_nm: float, gear_offset: int = 0,
+                     ecc=(0.0, 0.0, 0.0, 0.0)) -> np.ndarray:
         """A static state ``[q, 0, z, T_m]`` (14) with the pinion at ``theta1_rad`` (``u1 = 0``):
         the contact model's static deflection, bearings and couplings in equilibrium with
         ``M1 / R_b1``, the drive in equilibrium at ``T_m = M1``."""
-        delta = self.static_deflection(theta1_rad, torque_nm, gear_offset)
-        k_eff = torque_nm / self.rb1 / max(delta, 1e-15)
-        return np.concatenate([self.model.static_state(k_eff, torque_nm),
+        delta = self.static_deflection(theta1_rad, torque_nm, gear_offset, ecc)
+        # the linear model's equilibrium carries the same mesh force M1 / R_b1; the gear and the
+        # load shaft then turn together (couplings unchanged) until the mesh deflection is the
+        # contact model's (which may be < 0: a tooth that stands proud by its deviation)
+        k = 1e9
+        x = self.model.static_state(k, torque_nm)
+        shift = (delta - float(x[:N_DOF] @ self.model.w)) / self.rb2
+        x[3] -= shift
+        x[5] -= shift
+        return np.concatenate([x,
                                drive_initial_states(self.drive, torque_nm)])
 
 
@@ -575,7 +584,7 @@ def simulate_contact_reference(cm: ContactModel, *, speed_rpm: float, load_nm: f
 
     omega = 2 * math.pi * speed_rpm / 60.0
     if x0 is None:
-        x0 = cm.static_state(phase_rad, load_nm, gear_offset)
+        x0 = cm.static_state(phase_rad, load_nm, gear_offset, ecc)
     x0 = np.asarray(x0, dtype=float).reshape(-1)
     if x0.size == N_STATE:  # mechanical states only: the drive starts in equilibrium
         x0 = np.concatenate([x0, drive_initial_states(cm.drive, load_nm)])
