@@ -5,8 +5,11 @@ In one run (``make bench BENCH=dynamics``):
 1. accuracy: for every class of the default dataset, the generator's output (triangle-averaged
    ``y1''``, FIR-decimated to 25.6 kHz) from the compiled fast path against the same read-out of
    ``solve_ivp`` LSODA at rtol 1e-10 with max_step a quarter sample (the tight reference), 20 ms;
+   on perfect gears, with grade-6 runout, and on a gear set of the default dataset (its ISO
+   grade-6 pitch, profile and runout deviations, the gear tooth that meets tooth 0 given);
 2. speed: the fast path (41 runs x 1.3 s of one class, as the generator batches them; without
-   runout, as the baseline, and with the default dataset's grade-6 runout) against the naive
+   runout, as the baseline, with the default dataset's grade-6 runout, and on a grade-6 gear set
+   with its deviations, each run its own gear tooth alignment) against the naive
    baseline, ``solve_ivp`` BDF at scipy's default tolerances, Python right-hand side,
    one signal, on the same nonlinear model (a short span, scaled to CPU seconds per simulated
    second);
@@ -63,22 +66,43 @@ def _readout(y1: np.ndarray, taps: np.ndarray) -> np.ndarray:
 ECC = (7.5e-6, 0.4, 1.0e-5, 2.1)  # (e1 m, phi1, e2 m, phi2): ISO 1328 grade 6 runout, within U(0, F_r/2)
 
 
+GEAR_OFFSET = 17  # the gear tooth that meets pinion tooth 0 at mesh 0 (deviations cases)
+
+
+def unit_model(gen, label: int, unit: int = 0):
+    """Class ``label`` on gear set ``unit`` of the default dataset: its contact model and the
+    runout of the run whose gear tooth ``GEAR_OFFSET`` meets pinion tooth 0 (as build_plan)."""
+    from gearnet.physics.contact import ContactModel, with_deviations
+
+    cm = gen.contact_models()[label]
+    dev = gen.unit_deviations(label, unit)
+    ecc = (dev.pinion.runout_m, dev.pinion.runout_phase_rad, dev.gear.runout_m,
+           float(np.mod(dev.gear.runout_phase_rad + 2 * np.pi * GEAR_OFFSET / dev.gear.teeth, 2 * np.pi)))
+    return ContactModel(cm.model, with_deviations(cm.tables, dev), cm.drive), ecc
+
+
 def accuracy(gen, span_s: float = 0.02, substeps: int | None = None,
-             ecc=(0.0, 0.0, 0.0, 0.0)) -> float:
+             ecc=(0.0, 0.0, 0.0, 0.0), deviations: bool = False) -> float:
     taps = design_antialias_fir(4, triangle=True)
     substeps = gen.contact.contact_substeps if substeps is None else substeps
-    print(f"-- accuracy with physics.contact_substeps={substeps}, eccentricity {ecc}")
+    what = (f"grade-{gen.iso_grade} deviations of each class's gear set 0, gear tooth {GEAR_OFFSET} at mesh 0"
+            if deviations else f"perfect gears, eccentricity {ecc}")
+    print(f"-- accuracy with physics.contact_substeps={substeps}, {what}")
     worst = 0.0
-    for name, cm in zip(gen.class_names, gen.contact_models(), strict=True):
+    for label, (name, cm) in enumerate(zip(gen.class_names, gen.contact_models(), strict=True)):
+        offset = 0
+        if deviations:
+            cm, ecc = unit_model(gen, label)
+            offset = GEAR_OFFSET
         n = int(span_s * FS_INT)
         phase = 6.0  # tooth 0 (the faulty one) meshes inside the window
-        x0 = cm.static_state(phase, 11.0)
+        x0 = cm.static_state(phase, 11.0, offset, ecc)
         fast = simulate_contact_batch(cm, speed_rpm=1200.0, load_nm=11.0, phase_rad=[phase],
-                                      fs_hz=FS_INT, n_steps=n, x0=x0[None],
+                                      fs_hz=FS_INT, n_steps=n, x0=x0[None], gear_offset=offset,
                                       substeps=substeps, ecc=[ecc])["pinion_y"][0]
         ref = simulate_contact_reference(cm, speed_rpm=1200.0, load_nm=11.0, phase_rad=phase,
                                          n_samples=n, fs_hz=FS_INT, method="LSODA", rtol=1e-10,
-                                         x0=x0, ecc=ecc)[:, 0]
+                                         x0=x0, ecc=ecc, gear_offset=offset)[:, 0]
         a, r = _readout(fast, taps), _readout(ref, taps)
         err = float(np.sqrt(np.mean((a - r) ** 2) / np.mean(r**2)))
         worst = max(worst, err)
@@ -132,6 +156,34 @@ def speed(gen, baseline_s: float = 0.004, substeps: int | None = None) -> None:
             simulate_contact_batch(cm, **kw)
             cpu = (time.process_time() - c0) / (n_runs * 0.3)
             print(f"ablation, {label}: {cpu * 1e3:.1f} CPU ms per simulated second", flush=True)
+    # a grade-6 gear set of the default dataset: the naive baseline on the same model, then the
+    # fast path over 41 runs of that set, each its own gear tooth alignment and the set's runout
+    cm, ecc = unit_model(gen, 1)
+    x0 = cm.static_state(phase, 11.0, GEAR_OFFSET, ecc)
+    c0 = time.process_time()
+    simulate_contact_reference(cm, speed_rpm=1200.0, load_nm=11.0, phase_rad=phase, n_samples=n,
+                               fs_hz=FS_INT, naive=True, x0=x0, ecc=ecc, gear_offset=GEAR_OFFSET)
+    base_dev = (time.process_time() - c0) / baseline_s
+    offsets = rng.integers(0, 48, n_runs)
+    eccs = [(ecc[0], ecc[1], ecc[2], float(np.mod(ecc[3] + 2 * np.pi * (g - GEAR_OFFSET) / 48, 2 * np.pi)))
+            for g in offsets]
+    x0s = np.stack([cm.static_state(p, 11.0, int(g), e) for p, g, e in zip(phases, offsets, eccs, strict=True)])
+    kw = dict(speed_rpm=1200.0 * (1 + 0.02 * rng.uniform(-1, 1, n_runs)), load_nm=11.0,
+              phase_rad=phases, fs_hz=FS_INT, x0=x0s, substeps=default, ecc=eccs, gear_offset=offsets)
+    simulate_contact_batch(cm, n_steps=100, **kw)
+    cpu = []
+    for _ in range(3):
+        c0 = time.process_time()
+        simulate_contact_batch(cm, n_steps=int(dur * FS_INT), **kw)
+        cpu.append(time.process_time() - c0)
+    fast = float(np.median(cpu)) / (n_runs * dur)
+    ratio = base_dev / fast
+    print(f"naive baseline on a grade-{gen.iso_grade} gear set (broken, set 0): {base_dev:.1f} CPU s per "
+          f"simulated second", flush=True)
+    print(f"fast path, contact_substeps={default}, grade-{gen.iso_grade} gear set with its deviations "
+          f"({n_runs} runs x {dur} s, median of 3): {fast * 1e3:.1f} CPU ms per simulated second; "
+          f"speed-up vs naive on the same gears {ratio:.0f}x CPU (target >= 1000x: "
+          f"{'met' if ratio >= 1000 else 'NOT met'})", flush=True)
 
 
 def paper_size(gen_overrides=("data.n_jobs=2",)) -> None:
@@ -232,6 +284,7 @@ def main() -> None:
     gen = _generator_config()
     accuracy(gen)
     accuracy(gen, ecc=ECC)  # the default dataset has runout: the hardest case found for events
+    accuracy(gen, deviations=True)  # the default dataset's gear sets: pitch, profile and runout
     accuracy(gen, substeps=2)  # the accuracy setting: twice the cost of the default
     speed(gen)
     if os.environ.get("GEARNET_BENCH_ABLATION") == "1":
