@@ -24,7 +24,7 @@ import tempfile
 
 import numpy as np
 
-_QUIET = ["data.iso_grade=null", "data.noise_snr_db=null", "data.speed_jitter=0.0", "data.load_jitter=0.0",
+_QUIET = ["data.iso_grade=null", "data.units_per_class=1", "data.protocol=run", "data.noise_snr_db=null", "data.speed_jitter=0.0", "data.load_jitter=0.0",
           "data.n_jobs=1"]
 
 
