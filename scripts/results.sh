@@ -48,14 +48,16 @@ lane1() {
   # 2. The default dataset: one-way contact physics turned by a speed-controlled drive, 1.44 mm tip
   #    breakage, run-to-run variability (speed, load, start angle, eccentricity) and 20 dB
   #    measurement noise, tuned; the paper's 13 and the 13 + 8 TSA gear metrics (tachometer TSA).
+  #    Under protocol unit the test gear sets are never seen in training; under run, one gear set
+  #    per class is split by run (the paper's rig): side by side for every model.
   sweep default data=simulated "data.path=$DEFAULT_STORE" task=detection,diagnosis model=anfis,svm,knn,rf model.tune=true \
-    features.set=paper,all
+    features.set=paper,all data.protocol=unit,run
   # 3. Feature count, diagnosis, tuned (k = 3 is block 1).
   sweep features_k "data=$PAPER_DATA" "data.path=$PAPER_STORE" task=diagnosis model=anfis,svm,knn,rf model.tune=true \
     "features.k=$K_VALUES"
-  # 5c. The 10-revolution study on perfect gears (no ISO runout): how much the run-to-run
-  #     eccentricity hides the mild faults.
-  study detectability_no_runout data.iso_grade=null data.segment_s=0.5 data.run_s=1.0
+  # 5c. The 10-revolution study on perfect gears (data.iso_grade=null: no pitch, profile or runout
+  #     deviation): how much real gears hide the mild faults (beside 5b, the same with them).
+  study detectability_perfect data.iso_grade=null data.segment_s=0.5 data.run_s=1.0
 }
 
 lane2() {
