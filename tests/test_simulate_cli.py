@@ -12,7 +12,8 @@ def test_cli_small_run_plot_and_refusals(tmp_path, capsys):
     out = tmp_path / "x.h5"
     png = tmp_path / "fig.png"
     args = ["simulate", "--out", str(out), "--no-progress", "--plot", str(png),
-            "data.segments_per_class=2", "data.run_s=0.2", "data.n_jobs=1", "seed=1"]
+            "data.segments_per_class=2", "data.run_s=0.2", "data.n_jobs=1", "data.units_per_class=1",
+            "data.protocol=run", "seed=1"]
     assert main(args) == 0
     s = SignalStore(out)
     assert len(s) == 12 and s.attrs["seed"] == 1
@@ -20,7 +21,7 @@ def test_cli_small_run_plot_and_refusals(tmp_path, capsys):
     assert png.stat().st_size > 10_000
     assert np.isfinite(s.read(slice(0, 12))).all()
     # existing output refused without --overwrite, accepted with it
-    assert main(args[:-4] + ["data.segments_per_class=2", "data.run_s=0.2", "data.n_jobs=1", "seed=1"]) == 2
+    assert main(args) == 2
     assert "already exists" in capsys.readouterr().err
     # bad value: one-line error, exit 2, nothing written
     bad = tmp_path / "bad.h5"

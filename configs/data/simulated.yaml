@@ -52,6 +52,8 @@ load_jitter: 0.1
 # (grade 6: f_pt 8.3/9.1 µm, f_fa 8.6/9.7 µm, f_Ha 7.1/8.0 µm, F_r 21/28 µm pinion/gear;
 # docs/physics.md, gearnet/physics/deviations.py).  Replaces runout_iso_grade.
 iso_grade: 6
+# The former key (runout only), kept so that setting it names its replacement: non-null is an error.
+runout_iso_grade: null
 # Physical gear sets (units) per class, each with its own deviations, sharing the class's runs.
 units_per_class: 4
 # Additive white measurement noise: one absolute level (m/s^2) for the whole dataset, identical

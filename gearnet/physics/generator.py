@@ -139,7 +139,7 @@ class GeneratorConfig:
                              f"is set once per dataset from the healthy RMS, but data.classes "
                              f"({', '.join(map(str, classes))}) has no 'healthy'; add it or give the "
                              f"absolute level as data.noise_rms_m_per_s2")
-        if "runout_iso_grade" in d:
+        if d.get("runout_iso_grade") is not None:
             raise ValueError(f"data.runout_iso_grade = {d['runout_iso_grade']!r}: replaced by "
                              f"data.iso_grade (ISO 1328 grade of the gears' pitch, profile and "
                              f"runout deviations, 0..12, or null for perfect gears)")
