@@ -124,3 +124,22 @@ def test_report_pairs_repeats_by_split(tmp_path, small_store):
     s = mean_ci(accs)
     cell = f"{s['mean']:.3f} ± {(s['ci'][1] - s['ci'][0]) / 2:.3f}"
     assert cell in md
+
+
+def test_report_keeps_feature_sets_and_protocols_apart(tmp_path):
+    """Runs that differ in features.set or data.protocol are rows of their own, not pooled
+    (the default results block sweeps both, and protocol unit beside run is the point)."""
+    from gearnet.training.report import collect_runs, summarise
+
+    accs = {("paper", "unit"): 0.5, ("all", "unit"): 0.7, ("paper", "run"): 0.9, ("all", "run"): 1.0}
+    for i, ((fset, protocol), acc) in enumerate(accs.items()):
+        d = tmp_path / str(i)
+        d.mkdir()
+        (d / "metrics.json").write_text(json.dumps({
+            "task": "diagnosis", "model": "knn", "feature_set": fset, "protocol": protocol,
+            "selected_features": [{"name": "rms"}], "test": {"accuracy": acc, "balanced_accuracy": acc,
+                                                             "macro_f1": acc}}))
+    keys, rows = summarise(collect_runs(tmp_path))
+    assert "feature_set" in keys and "protocol" in keys
+    got = {(r["feature_set"], r["protocol"]): r["accuracy"] for r in rows}
+    assert got == pytest.approx(accs)
