@@ -110,7 +110,8 @@ def test_store_datasets_carry_fletcher32_and_a_content_hash(tmp_path):
     _write_store(path)
     with h5py.File(path) as f:
         numeric = [k for k in f if f[k].dtype.kind in "iuf"]
-        assert sorted(numeric) == ["label", "load_nm", "load_pct", "run_id", "signals", "speed_rpm", "start_sample"]
+        assert sorted(numeric) == ["label", "load_nm", "load_pct", "run_id", "signals", "speed_rpm", "start_sample",
+                                   "unit_id"]
         assert all(f[k].fletcher32 for k in numeric)
         assert "content_sha256" in f.attrs
     assert SignalStore(path, verify=True).verify() is True

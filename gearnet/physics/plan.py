@@ -13,14 +13,15 @@ physical gear set (unit) of its class, and the tasks that batch them.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import Any
 
 import numpy as np
 
 from .contact import ContactModel, with_deviations
 
-if TYPE_CHECKING:  # the config is built in generator.py, which imports this module
-    from .generator import GeneratorConfig
+#: the generator's validated settings (:class:`gearnet.physics.generator.GeneratorConfig`; not
+#: imported here: generator.py imports this module)
+GeneratorConfig = Any
 
 __all__ = ["RunSpec", "UnitModels", "build_plan", "snap_speed_rpm"]
 
