@@ -11,7 +11,8 @@ along the line of action is::
 
 * ``gp_j`` (pinion side): 0 inside the nominal zone, the sharp-corner gap of the pinion tip corner
   against the gear flank after the end of the zone (CONTACT_FACTS section 1), plus the pinion
-  tip relief; a tooth broken from the tip ends its zone at the reduced tip circle.
+  tip relief; a tooth broken from the tip ends its zone at the reduced tip circle and keeps the
+  relief below its break line.
 * ``gg`` (gear side): the gap of the gear tip corner against the pinion flank before the start,
   plus the gear tip relief.  Writing each gap as a function of the angle of the member that owns
   the corner gives the lever arms of CONTACT_FACTS section 1: the struck member keeps ``R_b``,
@@ -24,7 +25,9 @@ the nominal zone) and ``c_j = mesh_damping_s k_j``.  The generalised forces are 
 strain energy ``U = 1/2 sum k_j d_j^2`` (Lagrange) plus the damping part ``(F_j - k_j d_j)``
 along ``grad d_j``, so the energy balance holds exactly (tests/test_contact.py).  The back flank
 touches across the backlash ``b`` when ``delta - e < -b`` (dead zone, Kahraman & Singh 1990),
-with the mean pair stiffness.  See docs/physics.md.
+with the mean pair stiffness.  The motor torque is a state of the drive
+(:mod:`gearnet.physics.drive`: a speed-controlled motor against a constant-torque brake; the state
+has 14 entries).  See docs/physics.md.
 
 * :class:`ContactSettings` - validated settings (mesh kind, backlash, tip relief, table size).
 * :func:`contact_tables` - per-tooth tables of ``k``, ``gp`` and ``gg`` over the pair angle.
