@@ -13,9 +13,9 @@ path: ${paths.data_dir}/simulated/${data.name}.h5
 # 0.2 mm wear).  wear: Archard's depth along the profile (sliding, zero at the pitch point), 0.2 mm
 # at its deepest, instead of the paper's uniform thinning (docs/physics.md "Faults as geometry").
 # broken: a partial breakage, 20 % of the tooth depth (1.44 mm) lost from the tip:
-# the smallest break that reaches the loaded flank at 11 N m (up to 17.5 % it removes only relieved
-# flank that carries no load: invisible); docs/physics.md explains the choice.  loss_fraction: 1.0
-# is the paper's missing tooth.
+# the smallest break that reaches the loaded flank at 11 N m with 5 µm of relief and perfect gears
+# (up to 17.5 % it removes only relieved flank that carries no load: invisible); docs/physics.md
+# explains the choice.  loss_fraction: 1.0 is the paper's missing tooth.
 classes:
   healthy: {}
   broken: {loss_fraction: 0.2, loss_mode: height}
@@ -52,6 +52,8 @@ load_jitter: 0.1
 # (grade 6: f_pt 8.3/9.1 µm, f_fa 8.6/9.7 µm, f_Ha 7.1/8.0 µm, F_r 21/28 µm pinion/gear;
 # docs/physics.md, gearnet/physics/deviations.py).  Replaces runout_iso_grade.
 iso_grade: 6
+# The former key (runout only), kept so that setting it names its replacement: non-null is an error.
+runout_iso_grade: null
 # Physical gear sets (units) per class, each with its own deviations, sharing the class's runs.
 units_per_class: 4
 # Additive white measurement noise: one absolute level (m/s^2) for the whole dataset, identical

@@ -11,7 +11,8 @@ along the line of action is::
 
 * ``gp_j`` (pinion side): 0 inside the nominal zone, the sharp-corner gap of the pinion tip corner
   against the gear flank after the end of the zone (CONTACT_FACTS section 1), plus the pinion
-  tip relief; a tooth broken from the tip ends its zone at the reduced tip circle.
+  tip relief; a tooth broken from the tip ends its zone at the reduced tip circle and keeps the
+  relief below its break line.
 * ``gg`` (gear side): the gap of the gear tip corner against the pinion flank before the start,
   plus the gear tip relief.  Writing each gap as a function of the angle of the member that owns
   the corner gives the lever arms of CONTACT_FACTS section 1: the struck member keeps ``R_b``,
@@ -33,7 +34,9 @@ the nominal zone) and ``c_j = mesh_damping_s k_j``.  The generalised forces are 
 strain energy ``U = 1/2 sum k_j d_j^2`` (Lagrange) plus the damping part ``(F_j - k_j d_j)``
 along ``grad d_j``, so the energy balance holds exactly (tests/test_contact.py).  The back flank
 touches across the backlash ``b`` when ``delta - e < -b`` (dead zone, Kahraman & Singh 1990),
-with the mean pair stiffness.  See docs/physics.md.
+with the mean pair stiffness.  The motor torque is a state of the drive
+(:mod:`gearnet.physics.drive`: a speed-controlled motor against a constant-torque brake; the state
+has 14 entries).  See docs/physics.md.
 
 * :class:`ContactSettings` - validated settings (mesh kind, backlash, tip relief, table size).
 * :func:`contact_tables` - per-tooth tables of ``k``, ``gp`` and ``gg`` over the pair angle.
@@ -51,6 +54,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .checks import check_number
+from .contact_geometry import corner_gaps_m
 from .deviations import UnitDeviations, iso1328_tolerances
 from .drive import (
     N_STATE_DRIVE,
@@ -143,61 +147,6 @@ def iso1328_runout_um(module_m: float, diameter_m: float, grade: int) -> float:
     intervals), times sqrt(2) per grade (CONTACT_FACTS section 5;
     :func:`gearnet.physics.deviations.iso1328_tolerances`)."""
     return iso1328_tolerances(module_m, diameter_m, grade).runout_um
-
-
-# ------------------------------------------------------------------------------------------
-# Geometry of extended (corner) contact
-# ------------------------------------------------------------------------------------------
-def _beta(q: np.ndarray, centre: np.ndarray, rb: float) -> np.ndarray:
-    """Involute-family parameter of points ``q [..., 2]``: polar angle + inv(arccos(rb/|q|))."""
-    v = q - centre
-    r = np.hypot(v[..., 0], v[..., 1])
-    a = np.arccos(np.clip(rb / r, -1.0, 1.0))
-    return np.arctan2(v[..., 1], v[..., 0]) + np.tan(a) - a
-
-
-def _rotate(q: np.ndarray, centre: np.ndarray, angle) -> np.ndarray:
-    angle = np.asarray(angle, dtype=float)
-    c, s = np.cos(angle), np.sin(angle)
-    v = q - centre
-    return centre + np.stack([c * v[0] - s * v[1], s * v[0] + c * v[1]], axis=-1)
-
-
-def corner_gaps_m(pair: GearPair, before_rad, after_rad, tip_radius_pinion_m: float | None = None):
-    """Sharp-corner gaps (m) along the line of action outside the nominal zone.
-
-    ``before_rad`` (>= 0): pinion rotation before the nominal start; the gear tip corner C meets
-    the pinion flank, ``g = R_b1 [beta1(C) - beta1(A) - psi]`` with A = gear tip circle on the
-    line of action and C = A turned about O2 by the gear angle that matches ``psi = -before``.
-    ``after_rad`` (>= 0): pinion rotation after the end of contact; the pinion tip corner
-    (radius ``tip_radius_pinion_m``, default the full tip) meets the gear flank, the same formula
-    in the gear's involute family with ``R_b2``.  Returns ``(g_before, g_after)``.
-    Reproduces CONTACT_FACTS section 1 (0.84 / 12.36 / 126.5 µm at 0.25 / 1 / 3.36 deg before,
-    0.33 / 5.32 / 62.9 µm after; tests/test_contact.py).
-    """
-    a, alpha = pair.center_distance_m, pair.pressure_angle_rad
-    rb1, rb2 = pair.base_radius_pinion_m, pair.base_radius_gear_m
-    ratio = rb1 / rb2
-    o1, o2 = np.zeros(2), np.array([a, 0.0])
-    t1 = rb1 * np.array([math.cos(alpha), -math.sin(alpha)])  # pinion turns counter-clockwise
-    lo = np.array([math.sin(alpha), math.cos(alpha)])  # line-of-action direction
-    pt_a = t1 + rb1 * pair.roll_start_rad * lo
-    ra1 = pair.tip_radius_pinion_m if tip_radius_pinion_m is None else float(tip_radius_pinion_m)
-    pt_e = t1 + math.sqrt(ra1 * ra1 - rb1 * rb1) * lo
-    psi_b = -np.asarray(before_rad, dtype=float)
-    c = _rotate(pt_a, o2, -ratio * psi_b)
-    g_before = rb1 * (_wrap(_beta(c, o1, rb1) - _beta(pt_a, o1, rb1)) - psi_b)
-    da = np.asarray(after_rad, dtype=float)
-    e1 = _rotate(pt_e, o1, da)
-    # seen from O2 the mesh lies at a polar angle near pi: a corner that crosses the line of
-    # centres (a tooth broken low) would jump by 2 pi (2 pi R_b2 = 453 mm of "gap") without the wrap
-    g_after = rb2 * (_wrap(_beta(e1, o2, rb2) - _beta(pt_e, o2, rb2)) + ratio * da)
-    return g_before, g_after
-
-
-def _wrap(angle):
-    """Angle difference (rad) into [-pi, pi): the involute parameter is defined modulo 2 pi."""
-    return np.mod(np.asarray(angle) + math.pi, 2.0 * math.pi) - math.pi
 
 
 # ------------------------------------------------------------------------------------------
@@ -502,7 +451,8 @@ class ContactModel:
                 "p_diss": p_struct + p_mesh, "p_mesh_diss": p_mesh}
 
     # -- statics -------------------------------------------------------------------------------
-    def static_deflection(self, theta1_rad: float, torque_nm: float, gear_offset: int = 0) -> float:
+    def static_deflection(self, theta1_rad: float, torque_nm: float, gear_offset: int = 0,
+                          ecc=(0.0, 0.0, 0.0, 0.0)) -> float:
         """Mesh deflection ``delta`` (m) of the static equilibrium with the pinion at ``theta1``.
 
         Independent of the dynamics: with ``s = R_b1 u1 - R_b2 u2`` (the rotational part, which
@@ -521,7 +471,7 @@ class ContactModel:
             x[2] = s_rot / self.rb1
             x[0] = 0.5 * (s_rot - delta)
             x[1] = -x[0]
-            return self.pairs(0.0, x, 0.0, theta1_rad - x[2], gear_offset=gear_offset)
+            return self.pairs(0.0, x, 0.0, theta1_rad - x[2], ecc, gear_offset)
 
         def delta_of(s_rot):
             def res(delta):
@@ -548,13 +498,21 @@ class ContactModel:
                 raise RuntimeError("static_deflection: no equilibrium within 10 mm")
         return delta_of(brentq(torque_of, lo, hi, xtol=1e-18, rtol=1e-14))
 
-    def static_state(self, theta1_rad: float, torque_nm: float, gear_offset: int = 0) -> np.ndarray:
+    def static_state(self, theta1_rad: float, torque_nm: float, gear_offset: int = 0,
+                     ecc=(0.0, 0.0, 0.0, 0.0)) -> np.ndarray:
         """A static state ``[q, 0, z, T_m]`` (14) with the pinion at ``theta1_rad`` (``u1 = 0``):
         the contact model's static deflection, bearings and couplings in equilibrium with
         ``M1 / R_b1``, the drive in equilibrium at ``T_m = M1``."""
-        delta = self.static_deflection(theta1_rad, torque_nm, gear_offset)
-        k_eff = torque_nm / self.rb1 / max(delta, 1e-15)
-        return np.concatenate([self.model.static_state(k_eff, torque_nm),
+        delta = self.static_deflection(theta1_rad, torque_nm, gear_offset, ecc)
+        # the linear model's equilibrium carries the same mesh force M1 / R_b1; the gear and the
+        # load shaft then turn together (couplings unchanged) until the mesh deflection is the
+        # contact model's (which may be < 0: a tooth that stands proud by its deviation)
+        k = 1e9
+        x = self.model.static_state(k, torque_nm)
+        shift = (delta - float(x[:N_DOF] @ self.model.w)) / self.rb2
+        x[3] -= shift
+        x[5] -= shift
+        return np.concatenate([x,
                                drive_initial_states(self.drive, torque_nm)])
 
 
@@ -575,7 +533,7 @@ def simulate_contact_reference(cm: ContactModel, *, speed_rpm: float, load_nm: f
 
     omega = 2 * math.pi * speed_rpm / 60.0
     if x0 is None:
-        x0 = cm.static_state(phase_rad, load_nm, gear_offset)
+        x0 = cm.static_state(phase_rad, load_nm, gear_offset, ecc)
     x0 = np.asarray(x0, dtype=float).reshape(-1)
     if x0.size == N_STATE:  # mechanical states only: the drive starts in equilibrium
         x0 = np.concatenate([x0, drive_initial_states(cm.drive, load_nm)])

@@ -497,10 +497,10 @@ def simulate_contact_batch(cm: ContactModel, *, speed_rpm, load_nm, phase_rad, f
     if not np.issubdtype(goff.dtype, np.integer):
         raise ValueError(f"gear_offset = {gear_offset!r}: expected integers (gear teeth)")
     goff = np.mod(goff, cm.z2)
-    ecc = np.ascontiguousarray(np.concatenate([ecc, goff[:, None].astype(float)], axis=1))
     if x0 is None:
-        x0 = np.stack([cm.static_state(float(ph), float(ld), int(g))
-                       for ph, ld, g in zip(phase, load, goff, strict=True)])
+        x0 = np.stack([cm.static_state(float(ph), float(ld), int(g), tuple(e))
+                       for ph, ld, g, e in zip(phase, load, goff, ecc, strict=True)])
+    ecc = np.ascontiguousarray(np.concatenate([ecc, goff[:, None].astype(float)], axis=1))
     x0 = full_state(cm, x0, load)
     a_first, a_every, a_count = (0, 1, 0) if angles is None else (int(v) for v in angles)
     if a_first < 0 or a_every < 1 or a_count < 0:

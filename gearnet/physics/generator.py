@@ -40,19 +40,12 @@ from .acquisition import (
     record_acceleration,
     tachometer_pulses,
 )
-from .contact import ContactModel, with_deviations
 from .dynamics import GearboxModel, quantize_phase
 from .dynamics_fast import FastSolver
-from .plan import (  # noqa: F401  (re-exported: the generator's settings and plan)
-    CHANNEL_NAMES,
-    SAMPLES_PER_MODE,
-    UNIT_KEY,
-    GeneratorConfig,
-    RunSpec,
-    _tasks,
-    build_plan,
-    snap_speed_rpm,
-)
+
+# the plan (runs, their units, tasks) lives in plan.py, the settings in settings.py; both
+# re-exported here, where they always were
+from .plan import RunSpec, UnitModels, _tasks, build_plan, snap_speed_rpm  # noqa: F401
 from .sensors import (
     BEARING_DOFS,
     SensorLevels,
@@ -60,6 +53,7 @@ from .sensors import (
     reference_levels,
     sensor_signals,
 )
+from .settings import CHANNEL_NAMES, SAMPLES_PER_MODE, UNIT_KEY, GeneratorConfig  # noqa: F401
 
 __all__ = ["GeneratorConfig", "RunSpec", "RunRecord", "build_plan", "generate", "simulate_runs",
            "snap_speed_rpm", "CHANNEL_NAMES", "UNIT_KEY"]
@@ -82,31 +76,11 @@ def _context(cfg: GeneratorConfig):
             k_max = 1.05 * max(t.k_max for t in tables)
             solver = FastSolver(model, cfg.fs_internal_hz * cfg.substeps, k_max)
         else:
-            solver = _UnitModels(cfg, cfg.contact_models())
+            solver = UnitModels(cfg, cfg.contact_models())
         _WORKER_CACHE.clear()
         _WORKER_CACHE[key] = (tables, solver, cfg.settle_s(tables),
                               design_antialias_fir(cfg.oversample, triangle=True))
     return _WORKER_CACHE[key]
-
-
-class _UnitModels:
-    """The contact model of each (class, unit): the class's tables on perfect gears, with the
-    unit's deviations added when first asked for (a few kept)."""
-
-    def __init__(self, cfg: GeneratorConfig, perfect: list[ContactModel]) -> None:
-        self.cfg, self.perfect, self.cache = cfg, perfect, {}
-
-    def __call__(self, label: int, unit: int) -> ContactModel:
-        base = self.perfect[label]
-        if self.cfg.iso_grade is None:
-            return base
-        key = (label, unit)
-        if key not in self.cache:
-            if len(self.cache) >= 8:
-                self.cache.pop(next(iter(self.cache)))
-            tables = with_deviations(base.tables, self.cfg.unit_deviations(label, unit))
-            self.cache[key] = ContactModel(base.model, tables, base.drive)
-        return self.cache[key]
 
 
 @dataclass
