@@ -150,3 +150,18 @@ def test_validation_and_tuning_groups_follow_the_protocol():
     fit, val = validation_split(labels, g, s.train, 0.1, seed=0)
     assert val.size and np.intersect1d(units[fit], units[val]).size == 0
     np.testing.assert_array_equal(split_groups("run", groups, units), groups)
+
+
+def test_gear_protocols_draw_gears_per_fault_class_in_detection():
+    """Detection merges five fault classes into "faulty": protocol run still keeps one gear set
+    per fault class (not one faulty gear set), and unit tests a gear set of every fault."""
+    store_labels, groups, units = _units_design(n_classes=6, runs_per_unit=5)
+    detection = (store_labels > 0).astype(int)
+    for seed in range(4):
+        s = make_split("run", detection, groups, units=units, strata=store_labels, seed=seed)
+        used = np.concatenate([s.train, s.test])
+        assert [np.unique(units[used][store_labels[used] == c]).size for c in range(6)] == [1] * 6
+        assert set(store_labels[s.test]) == set(range(6))  # every fault class is tested
+        u = make_split("unit", detection, groups, units=units, strata=store_labels, seed=seed)
+        assert set(store_labels[u.test]) == set(range(6))
+        assert np.intersect1d(units[u.train], units[u.test]).size == 0

@@ -243,6 +243,7 @@ def prepare_data(cfg: DictConfig, out: pathlib.Path, seed: int | None = None) ->
         test_fraction=float(cfg.data.get("test_fraction", 0.2)), seed=seed,
         test_loads=OmegaConf.to_container(cfg.data.test_loads) if cfg.data.get("test_loads") else None,
         load_threshold=cfg.data.get("load_threshold"), units=units,
+        strata=np.asarray(store.labels)[kept],  # the store's classes: a gear set per fault
     )
     groups = split_groups(protocol, runs, units)  # validation carve-out and tuning folds
     fit_local, val_local = validation_split(

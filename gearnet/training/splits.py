@@ -93,7 +93,9 @@ def stratified_group_split(
 def unit_split(labels: np.ndarray, units: np.ndarray, test_fraction: float = 0.2,
                seed: int = 0) -> Split:
     """Protocol ``unit``: per class, whole units (physical gear sets) to the test side until it
-    holds ``test_fraction`` of the class's segments (at least one unit per side)."""
+    holds ``test_fraction`` of the class's segments (at least one unit per side).  ``labels``
+    are the store's classes (a detection task's "faulty" holds five of them, and each gets its
+    test gear)."""
     units = np.asarray(units)
     if units.size and (units < 0).any():
         raise ValueError("data.protocol=unit needs the unit_id of every segment, and this store "
@@ -107,7 +109,8 @@ def unit_split(labels: np.ndarray, units: np.ndarray, test_fraction: float = 0.2
 def run_split(labels: np.ndarray, groups: np.ndarray, units: np.ndarray | None,
               test_fraction: float = 0.2, seed: int = 0) -> Split:
     """Protocol ``run``: one unit per class (drawn with ``seed``), its runs split as
-    :func:`stratified_group_split` does; the other units' segments are on neither side."""
+    :func:`stratified_group_split` does; the other units' segments are on neither side.
+    ``labels`` are the store's classes: one gear per fault class, whatever the task."""
     labels, groups = np.asarray(labels), np.asarray(groups)
     idx = np.arange(labels.shape[0])
     if units is None:
@@ -159,9 +162,14 @@ def make_split(
     test_loads=None,
     load_threshold=None,
     units: np.ndarray | None = None,
+    strata: np.ndarray | None = None,
 ) -> Split:
     """Dispatch on ``protocol`` (one of :data:`PROTOCOLS`) and check no class is empty.
-    ``groups``: the run of every segment; ``units``: its unit (protocols ``unit``, ``run``)."""
+    ``groups``: the run of every segment; ``units``: its unit (protocols ``unit``, ``run``);
+    ``strata``: its class in the store (default ``labels``), over which ``unit`` and ``run``
+    draw their gears, so that a detection task (healthy / faulty) still tests a gear of every
+    fault and ``run`` keeps one gear per fault class."""
+    strata = np.asarray(labels) if strata is None else np.asarray(strata)
     if protocol == "stratified":
         split = stratified_group_split(labels, groups, test_fraction, seed)
     elif protocol == "unit":
@@ -169,9 +177,9 @@ def make_split(
             raise ValueError("data.protocol=unit needs the unit_id of every segment, and this "
                              "store has none (written before units existed, or a recording); "
                              "regenerate it or use data.protocol=run or stratified")
-        split = unit_split(labels, units, test_fraction, seed)
+        split = unit_split(strata, units, test_fraction, seed)
     elif protocol == "run":
-        split = run_split(labels, groups, units, test_fraction, seed)
+        split = run_split(strata, groups, units, test_fraction, seed)
     elif protocol in ("leave_loads_out", "train_low_test_high"):
         if loads is None:
             raise ValueError(f"protocol {protocol!r} needs per-segment loads")
