@@ -1,6 +1,7 @@
 # Fault-size detectability study (`gearnet detectability`, docs/features.md "Detectability study").
 # For every fault a severity grid, crossed with SNR levels and feature sets: healthy vs that fault
-# at that size, accuracy as mean +- t-based 95 % CI over repeated grouped splits (by run).
+# at that size, accuracy as mean +- t-based 95 % CI over repeated grouped splits (by unit under
+# data.protocol=unit, the default: test gears never seen in training; by run otherwise).
 # Plus six-class diagnosis at one SNR with two feature sets on the same splits.
 # Overrides on the command line: `gearnet detectability study.repeats=3 data.segments_per_class=20`.
 defaults:
@@ -14,14 +15,16 @@ seed: 42
 paths:
   output_dir: ${study.out_dir}
 
-# Simulated data of every cell (the rest of configs/data/simulated.yaml applies): 0.2 s segments
-# (4 pinion revolutions at 1200 rpm, so the TSA averages 4 and a -2 % speed still holds 3),
-# runs of 1 s (5 segments), +-10 % load and +-2 % speed between runs so classes have spread.
+# Simulated data of every cell (the rest of configs/data/simulated.yaml applies): the paper's
+# 0.1 s segments (2 pinion revolutions at 1200 rpm: the TSA averages 1 or 2 under +-2 % speed),
+# runs of 0.5 s (5 segments: 8 runs per class), +-10 % load and +-2 % speed between runs so
+# classes have spread.  A TSA is made for longer windows: data.segment_s=0.5 data.run_s=1.0
+# (10 revolutions per segment, 20 runs per class; `make results` runs both).
 data:
   name: detectability
   segments_per_class: 40
-  segment_s: 0.2
-  run_s: 1.0
+  segment_s: 0.1
+  run_s: 0.5
   load_jitter: 0.1
   speed_jitter: 0.02
   noise_snr_db: null   # noise is added by the study at each study.snr_db level
@@ -34,6 +37,9 @@ study:
   # classes, sigma^2 = P_healthy / 10^(SNR/10) (as the generator's dataset-level data.noise_snr_db).
   snr_db: [null, 30, 20, 10]
   feature_sets: [paper, gear]
+  # TSA angle reference: true = the simulated tachometer (each revolution between its pulses, as a
+  # rig's encoder gives it); false = the stored speed (the realised mean speed of each segment).
+  tacho: true
   # Fisher top-k of each set (fitted on the training split of each repeat), then the classifier.
   k: 3
   classifier:
@@ -55,7 +61,7 @@ study:
     crack:   {param: depth_m, values: [0.5e-3, 1.17e-3, 2.34e-3, 3.5e-3], fixed: {}}
     chipped: {param: height_m, values: [1.0e-3, 2.0e-3, 3.0e-3, 4.0e-3], fixed: {width_m: 8.0e-3}}
     pitting: {param: count, values: [1, 2, 4, 8], fixed: {}}
-    wear:    {param: depth_m, values: [0.05e-3, 0.1e-3, 0.2e-3, 0.4e-3], fixed: {}}
+    wear:    {param: depth_m, values: [0.01e-3, 0.02e-3, 0.05e-3, 0.2e-3], fixed: {distribution: archard}}
     broken:  {param: loss_fraction, values: [0.05, 0.1, 0.25, 1.0], fixed: {loss_mode: height}}
   # Six-class diagnosis (data.classes of configs/data/simulated.yaml) at one SNR, two sets.
   diagnosis:
@@ -68,7 +74,7 @@ study:
   gear:
     teeth: 19
     samples_per_rev: 2048
-    min_revolutions: 2
+    min_revolutions: 1
     shaft_harmonics: 2
     sidebands: 1
     envelope_half_band: null

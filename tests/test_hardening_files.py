@@ -110,7 +110,8 @@ def test_store_datasets_carry_fletcher32_and_a_content_hash(tmp_path):
     _write_store(path)
     with h5py.File(path) as f:
         numeric = [k for k in f if f[k].dtype.kind in "iuf"]
-        assert sorted(numeric) == ["label", "load_nm", "load_pct", "run_id", "signals", "speed_rpm", "start_sample"]
+        assert sorted(numeric) == ["label", "load_nm", "load_pct", "run_id", "signals", "speed_rpm", "start_sample",
+                                   "unit_id"]
         assert all(f[k].fletcher32 for k in numeric)
         assert "content_sha256" in f.attrs
     assert SignalStore(path, verify=True).verify() is True
@@ -146,14 +147,14 @@ def test_a_zeroed_chunk_of_signals_is_detected(tmp_path, with_checksum):
 
 def test_verify_command_checks_large_stores_on_request(tmp_path, monkeypatch, capsys):
     """Item 4: above the size checked on open, `gearnet verify` (or verify=True) finds the damage."""
-    import gearnet.store
+    import gearnet.store.reader
 
     path = tmp_path / "s.h5"
     _write_store(path)
     assert main(["verify", str(path)]) == 0 and "ok (40 segments" in capsys.readouterr().out
     with h5py.File(path, "r+") as f:
         f["signals"][3] = 0.0  # rewritten in place: the chunk's checksum is updated, the hash is not
-    monkeypatch.setattr(gearnet.store, "VERIFY_ON_OPEN_BYTES", 100)  # "a large store"
+    monkeypatch.setattr(gearnet.store.reader, "VERIFY_ON_OPEN_BYTES", 100)  # "a large store"
     SignalStore(path)  # opening no longer reads the signals
     assert main(["verify", str(path)]) == 2
     assert "dataset 'signals' differs" in capsys.readouterr().err

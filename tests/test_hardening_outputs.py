@@ -43,12 +43,12 @@ def _leftovers(folder: pathlib.Path) -> list[str]:
 def test_second_writer_of_a_new_store_loses_and_the_first_result_is_kept(tmp_path, monkeypatch):
     """Item 1: both writers passed the existence check at the start and the later os.replace
     silently replaced the other's store."""
-    import gearnet.store
+    import gearnet.store.writer
 
     out = tmp_path / "x.h5"
     first = SignalStoreWriter(out, fs_hz=1.0, class_names=["a"], channel_names=["c"], segment_samples=4)
     # the second writer as if in another (live) process: its own temporary file
-    monkeypatch.setattr(gearnet.store, "temporary_path", lambda p: atomic.temporary_path(p, os.getppid()))
+    monkeypatch.setattr(gearnet.store.writer, "temporary_path", lambda p: atomic.temporary_path(p, os.getppid()))
     second = SignalStoreWriter(out, fs_hz=1.0, class_names=["a"], channel_names=["c"], segment_samples=4)
     monkeypatch.undo()
     first.append(np.ones((2, 1, 4)), label=0, fault="a", run_id=0)
@@ -229,8 +229,8 @@ _LIMITED = """
 import resource, sys
 resource.setrlimit(resource.RLIMIT_FSIZE, (200 * 1024, resource.getrlimit(resource.RLIMIT_FSIZE)[1]))
 if sys.argv[1] == "no-precheck":  # the writer's own space check off: HDF5 itself meets the limit
-    import gearnet.store
-    gearnet.store.check_free_space = lambda *a, **k: None
+    import gearnet.store.writer
+    gearnet.store.writer.check_free_space = lambda *a, **k: None
 from gearnet.cli import main
 sys.exit(main(sys.argv[2:]))
 """

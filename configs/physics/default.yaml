@@ -29,13 +29,27 @@ mesh: contact
 backlash_um: 140.0
 # Tip relief on both members: none | linear | parabolic; amount at the tip (µm); length as a
 # fraction of the active profile (0.39 = "long" relief, tip to the HPSTC/LPSTC, (eps-1)/eps).
-# 5 µm long linear relief: the classic design (amount = single-pair deflection at the design load,
-# Walker 1938 / Sigg 1965), here for a ~100 N m rating (optimum 5.2 µm, CONTACT_FACTS §3); the rig
-# runs at 11 % of it.  It is also the size of the ISO grade-6 profile form tolerance (8.5 µm).
+# 13 µm long linear relief: the classic design (amount = single-pair deflection at the design load,
+# Walker 1938 / Sigg 1965: 5.2 µm for a ~100 N m rating, CONTACT_FACTS §3; the rig runs at 11 % of
+# it) plus the base pitch deviation the gears are made to (f_pe ~ f_pt cos(alpha) = 8 µm at ISO
+# grade 6), so that a tooth that is "high" by its pitch error still enters on the relieved flank,
+# not on its corner (the relief rule with manufacturing errors, C_a = delta + f_pe).
 # docs/physics.md explains the choice; tip_relief_kind: none is the ideal involute.
 tip_relief_kind: linear
-tip_relief_um: 5.0
+tip_relief_um: 13.0
 tip_relief_length: 0.39
 # Dormand-Prince 5 steps of the compiled contact solver per internal sample (a step across which
 # a pair touches or unloads is redone by halving, down to 1/256 of the step).
 contact_substeps: 1
+# ---- the drive (gearnet.physics.drive, docs/physics.md "The drive"): contact mesh only ----
+# speed_pi: a speed-controlled DC/servo drive, PI speed loop tuned by the symmetric optimum
+# around a first-order torque loop, with a torque limit; the brake holds the load torque
+# M2 = M1 R_b2 / R_b1.  constant_torque: the former balanced constant torques (the gearbox then
+# coasts down, -0.14 %/s, paying the mesh and bearing losses from its kinetic energy).
+# The linear mesh conserves the rigid-body momentum exactly and has no drive states.
+drive: speed_pi
+# Speed-loop crossover (Hz): an industrial DC or vector drive with encoder feedback; far below the
+# first torsional mode (376 Hz).  Torque-loop time constant 1 / (2 x 2 pi x bandwidth) = 4 ms.
+drive_bandwidth_hz: 20.0
+# Torque limit of the motor (N m): a 5.5 kW four-pole motor (35 N m rated) at 150 % current.
+drive_torque_limit_nm: 50.0

@@ -163,6 +163,7 @@ class GearnetPipeline(nn.Module):
             "feature_set": self.feature_set,
             "gear_settings": self.gear_settings.to_dict(),
             "shaft_hz": self.shaft_hz,
+            "speed_source": self.speed_source,
             "input": f"float [batch, {len(self.channels)}, {self.segment_samples}] raw windows, channels {self.channels}",
             "output": f"float64 [batch, {len(self.class_names)}] class probabilities, columns {self.class_names}",
         }
@@ -194,21 +195,23 @@ class GearnetPipeline(nn.Module):
         self.register_buffer("input_index", torch.as_tensor(
             [chans.index(int(c)) * len(inds) + inds.index(int(i)) for c, i in mask]))
 
-    def features(self, x: torch.Tensor) -> torch.Tensor:
-        """Standardised model inputs ``[B, n_features]`` for raw windows ``x``."""
-        return self.scaling(self.raw_inputs(x))
+    def features(self, x: torch.Tensor, pulses=None) -> torch.Tensor:
+        """Standardised model inputs ``[B, n_features]`` for raw windows ``x`` (``pulses``: see
+        :meth:`set_features`)."""
+        return self.scaling(self.raw_inputs(x, pulses))
 
-    def raw_inputs(self, x: torch.Tensor) -> torch.Tensor:
+    def raw_inputs(self, x: torch.Tensor, pulses=None) -> torch.Tensor:
         """The model inputs before scaling ``[B, n_features]`` for raw windows ``x``."""
-        return self._inputs_and_extremes(x)[0]
+        return self._inputs_and_extremes(x, pulses)[0]
 
-    def _inputs_and_extremes(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    def _inputs_and_extremes(self, x: torch.Tensor, pulses=None) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """``(raw model inputs [B, n], max [B, C], min [B, C])`` of windows ``x``: the largest and
-        smallest sample of every channel, found once for the indicators' peak and the flat check."""
+        smallest sample of every channel, found once for the indicators' peak and the flat check
+        (``pulses``: see :meth:`set_features`)."""
         x = x.to(torch.float64)
         hi, lo = x.amax(-1), x.amin(-1)
         if self.input_names is None:
-            F = self.set_features(x)
+            F = self.set_features(x, pulses)
             f = F[:, self.mask_channel, self.mask_indicator]
         else:
             from gearnet.features.indicators import compute_indicators
@@ -245,6 +248,8 @@ class GearnetPipeline(nn.Module):
         self.gear_settings = GearSettings.from_mapping(payload.get("gear_settings"))
         hz = payload.get("shaft_hz")
         self.shaft_hz: float | None = None if hz is None else float(hz)
+        self.speed_source = payload.get("speed_source")  # what located the TSA's angle in training
+        self.tacho_pulses_per_rev = payload.get("tacho_pulses_per_rev")
 
     def set_shaft_hz(self, shaft_hz: float | None) -> None:
         """Shaft speed (Hz) the gear metrics use (``gearnet predict --shaft-hz``); None keeps the checkpoint's."""
@@ -259,15 +264,22 @@ class GearnetPipeline(nn.Module):
             if hasattr(self, "metadata"):
                 self.metadata["shaft_hz"] = self.shaft_hz
 
-    def set_features(self, x: torch.Tensor) -> torch.Tensor:
-        """All candidates of the checkpoint's feature set ``[B, C, m]`` (float64) for raw windows."""
+    def set_features(self, x: torch.Tensor, pulses=None) -> torch.Tensor:
+        """All candidates of the checkpoint's feature set ``[B, C, m]`` (float64) for raw windows.
+        ``pulses``: ``(per-window tachometer pulse times, pulses_per_rev)`` for the TSA of the
+        gear metrics (eager use, ``gearnet predict --tacho-column``); None: the shaft speed."""
         from gearnet.features.gear_metrics import gear_metrics_one_speed
         from gearnet.features.indicators import compute_indicators
 
         parts = []
         if self.feature_set in ("paper", "all"):
             parts.append(compute_indicators(x, self.settings, workspace=self.workspace))
-        if self.feature_set in ("gear", "all"):
+        if self.feature_set in ("gear", "all") and pulses is not None:
+            from gearnet.features.gear_metrics import compute_gear_metrics
+
+            parts.append(compute_gear_metrics(x, self.fs_hz, None, self.gear_settings, pulses=list(pulses[0]),
+                                              pulses_per_rev=int(pulses[1])))
+        elif self.feature_set in ("gear", "all"):
             if self.shaft_hz is None:
                 raise ValueError(f"this checkpoint uses features.set={self.feature_set}, which needs the shaft "
                                  "speed: give it with --shaft-hz (Hz)")
@@ -301,19 +313,23 @@ class GearnetPipeline(nn.Module):
         return self.predict_windows(x, batch_size).proba
 
     @torch.no_grad()
-    def predict_with_features(self, x: np.ndarray | torch.Tensor,
-                              batch_size: int = PREDICT_BATCH) -> tuple[np.ndarray, np.ndarray]:
-        """``(probabilities [B, n_classes], scaled model inputs [B, n_features])`` for windows ``x``."""
-        out = self.predict_windows(x, batch_size)
+    def predict_with_features(self, x: np.ndarray | torch.Tensor, batch_size: int = PREDICT_BATCH, *,
+                              pulses=None, pulses_per_rev: int = 1) -> tuple[np.ndarray, np.ndarray]:
+        """``(probabilities [B, n_classes], scaled model inputs [B, n_features])`` for windows ``x``
+        (``pulses``: per-window tachometer pulse times for the gear metrics' TSA)."""
+        out = self.predict_windows(x, batch_size, pulses=pulses, pulses_per_rev=pulses_per_rev)
         return out.proba, out.inputs
 
     @torch.no_grad()
     def predict_windows(self, x: np.ndarray | torch.Tensor, batch_size: int = PREDICT_BATCH,
-                        timer: StageTimer | None = None) -> WindowPredictions:
+                        timer: StageTimer | None = None, *, pulses=None,
+                        pulses_per_rev: int = 1) -> WindowPredictions:
         """Probabilities, scaled model inputs and flat-channel flags of windows ``x``, batch by batch,
         the features computed once (``gearnet predict`` checks them with its domain guard).
         ``timer`` (a :class:`~gearnet.utils.timing.StageTimer`) gets the seconds of the stages
-        ``indicators`` (with each channel's max and min), ``scaling``, ``model`` and ``flat check``."""
+        ``indicators`` (with each channel's max and min), ``scaling``, ``model`` and ``flat check``.
+        ``pulses``: per-window tachometer pulse times (``pulses_per_rev`` a revolution) for the TSA
+        of the gear metrics; None: the checkpoint's shaft speed."""
         from gearnet.deploy.domain_guard import flat_from_range
 
         self.check_windows(x)
@@ -325,7 +341,8 @@ class GearnetPipeline(nn.Module):
         for i in range(0, n, int(batch_size)):
             xb = x[i : i + int(batch_size)]
             with stage(timer, "indicators"):
-                f, hi, lo = self._inputs_and_extremes(xb)
+                pb = None if pulses is None else (pulses[i : i + xb.shape[0]], pulses_per_rev)
+                f, hi, lo = self._inputs_and_extremes(xb, pb)
             with stage(timer, "scaling"):
                 z = self.scaling(f)
             with stage(timer, "model"):

@@ -1,9 +1,13 @@
 """The physics dataset generator: classes x runs x segments, streamed into a signal store.
 
 A dataset is a list of runs (:func:`build_plan`).  Each run is one realisation of one class: its
-own initial pinion angle, speed/load jitter and noise seed, all drawn from ``seed`` through
-``numpy.random.SeedSequence`` (one child per class, one grandchild per run), so the same seed
-gives bit-identical signals whatever ``n_jobs`` is.  A run is simulated from its static
+own initial pinion angle, speed/load jitter, noise seed and gear tooth at mesh 0, all drawn from
+``seed`` through ``numpy.random.SeedSequence`` (one child per class, one grandchild per run), so
+the same seed gives bit-identical signals whatever ``n_jobs`` is.  A class holds
+``data.units_per_class`` physical gear sets (units), each with its own ISO 1328 manufacturing
+deviations at ``data.iso_grade`` (:mod:`gearnet.physics.deviations`, drawn from
+``SeedSequence(seed, spawn_key=(UNIT_KEY, class, unit))``, independent of the run count); the
+class's runs are shared out among its units in consecutive blocks.  A run is simulated from its static
 equilibrium, its start-up transient (``settle_time_constants`` x the slowest decay time of the
 linearised model) is discarded, and the rest is cut into contiguous, non-overlapping segments.
 
@@ -19,290 +23,42 @@ memory does not grow with the dataset.  See ``docs/physics.md``.
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 import multiprocessing
 import os
 import pathlib
 import sys
-from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
+from gearnet.utils.pulses import window_pulses
+
 from .acquisition import (
-    ANALYSER_FACTOR,
     add_measurement_noise,
     design_antialias_fir,
     record_acceleration,
+    tachometer_pulses,
 )
-from .checks import check_number as _num
-from .contact import ContactModel, ContactSettings, contact_tables, iso1328_runout_um
-from .dynamics import GearboxModel, GearboxParams, StiffnessTable
+from .dynamics import GearboxModel, quantize_phase
 from .dynamics_fast import FastSolver
-from .faults import FAULT_NAMES, make_fault
-from .geometry import GearPair
-from .stiffness import mesh_stiffness
 
-__all__ = ["GeneratorConfig", "RunSpec", "build_plan", "generate", "simulate_runs",
-           "snap_speed_rpm", "CHANNEL_NAMES"]
+# the plan (runs, their units, tasks) lives in plan.py, the settings in settings.py; both
+# re-exported here, where they always were
+from .plan import RunSpec, UnitModels, _tasks, build_plan, snap_speed_rpm  # noqa: F401
+from .sensors import (
+    BEARING_DOFS,
+    SensorLevels,
+    bearing_forces,
+    reference_levels,
+    sensor_signals,
+)
+from .settings import CHANNEL_NAMES, SAMPLES_PER_MODE, UNIT_KEY, GeneratorConfig  # noqa: F401
 
-CHANNEL_NAMES = ("pinion_accel_y_m_per_s2",)
-_PHYSICS_EXTRA = ("name", "gear", "stiffness_points_per_rev", "substeps") + ContactSettings.KEYS
+__all__ = ["GeneratorConfig", "RunSpec", "RunRecord", "build_plan", "generate", "simulate_runs",
+           "snap_speed_rpm", "CHANNEL_NAMES", "UNIT_KEY"]
 
-
-@dataclass(frozen=True)
-class GeneratorConfig:
-    """Validated generator settings (SI units).  Build with :meth:`from_config`."""
-
-    class_names: tuple[str, ...]
-    class_params: tuple[dict, ...]
-    segments_per_class: int
-    segment_s: float
-    run_s: float
-    fs_hz: float
-    oversample: int
-    speed_rpm: float
-    load_nm: float
-    speed_jitter: float
-    load_jitter: float
-    noise_snr_db: float | None
-    noise_rms_m_per_s2: float | None
-    noise_reference_runs: int
-    runout_iso_grade: int | None
-    settle_time_constants: float
-    n_jobs: int
-    batch_runs: int
-    physics: GearboxParams
-    gear: dict
-    stiffness_points_per_rev: int
-    substeps: int
-    seed: int
-    contact: ContactSettings = ContactSettings()
-
-    @classmethod
-    def from_config(cls, data: Mapping, physics: Mapping, seed: Any) -> GeneratorConfig:
-        d = dict(data)
-        classes = d.get("classes")
-        if not isinstance(classes, Mapping) or not classes:
-            raise ValueError(f"data.classes = {classes!r}: expected a mapping fault name -> "
-                             f"severity overrides, names from {', '.join(FAULT_NAMES)}")
-        names, params = [], []
-        for name, over in classes.items():
-            over = {} if over is None else dict(over)
-            if name not in FAULT_NAMES:
-                raise ValueError(f"data.classes: unknown fault {name!r}: expected one of "
-                                 f"{', '.join(FAULT_NAMES)}")
-            names.append(str(name))
-            params.append({k: (float(v) if isinstance(v, float) else v) for k, v in over.items()})
-        spc = _num("data", "segments_per_class", d.get("segments_per_class"), lo=1, integer=True)
-        seg = _num("data", "segment_s", d.get("segment_s"), lo=0, lo_open=True)
-        run = _num("data", "run_s", d.get("run_s"), lo=0, lo_open=True)
-        if seg > run:
-            raise ValueError(f"data.segment_s = {seg:g} s is longer than a run (data.run_s = "
-                             f"{run:g} s): expected segment_s <= run_s")
-        fs = _num("data", "fs_hz", d.get("fs_hz"), lo=0, lo_open=True)
-        ovs = _num("data", "oversample", d.get("oversample"), lo=1, integer=True)
-        speed = _num("data", "speed_rpm", d.get("speed_rpm"), lo=0, lo_open=True)
-        load = _num("data", "load_nm", d.get("load_nm"), lo=0, lo_open=True)
-        sj = _num("data", "speed_jitter", d.get("speed_jitter", 0.0), lo=0, hi=1, hi_open=True)
-        lj = _num("data", "load_jitter", d.get("load_jitter", 0.0), lo=0, hi=1, hi_open=True)
-        snr = d.get("noise_snr_db")
-        if snr is not None:
-            snr = _num("data", "noise_snr_db", snr)
-        noise_rms = d.get("noise_rms_m_per_s2")
-        if noise_rms is not None:
-            noise_rms = _num("data", "noise_rms_m_per_s2", noise_rms, lo=0)
-        n_ref = _num("data", "noise_reference_runs", d.get("noise_reference_runs", 4), lo=1,
-                     integer=True)
-        if snr is not None and noise_rms is None and "healthy" not in classes:
-            raise ValueError(f"data.noise_snr_db = {snr!r} needs a healthy reference: the noise level "
-                             f"is set once per dataset from the healthy RMS, but data.classes "
-                             f"({', '.join(map(str, classes))}) has no 'healthy'; add it or give the "
-                             f"absolute level as data.noise_rms_m_per_s2")
-        grade = d.get("runout_iso_grade")
-        if grade is not None:
-            grade = _num("data", "runout_iso_grade", grade, lo=0, hi=12, integer=True)
-        settle = _num("data", "settle_time_constants", d.get("settle_time_constants", 7.0),
-                      lo=0, lo_open=True)
-        n_jobs = _num("data", "n_jobs", d.get("n_jobs", 1), lo=-1, integer=True)
-        if n_jobs == 0:
-            raise ValueError("data.n_jobs = 0: expected >= 1 (or -1 for all CPU cores)")
-        if n_jobs == -1:
-            n_jobs = os.cpu_count() or 1
-        batch = _num("data", "batch_runs", d.get("batch_runs", 64), lo=1, integer=True)
-        p = dict(physics)
-        known = {f.name for f in dataclasses.fields(GearboxParams)} | set(_PHYSICS_EXTRA)
-        unknown = sorted(set(p) - known)
-        if unknown:
-            raise ValueError(f"physics: unknown parameter(s) {unknown}: expected "
-                             f"{sorted(known)}")
-        gparams = GearboxParams(**{k: v for k, v in p.items() if k not in _PHYSICS_EXTRA})
-        gear = dict(p.get("gear") or {})
-        ppr = _num("physics", "stiffness_points_per_rev", p.get("stiffness_points_per_rev", 7600),
-                   lo=19, integer=True)
-        subs = _num("physics", "substeps", p.get("substeps", 1), lo=1, integer=True)
-        contact = ContactSettings.from_mapping(p)
-        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-            raise ValueError(f"seed = {seed!r}: expected an integer >= 0")
-        cfg = cls(tuple(names), tuple(params), spc, seg, run, fs, ovs, speed, load, sj, lj, snr,
-                  noise_rms, n_ref, grade, settle, n_jobs, batch, gparams, gear, ppr, subs,
-                  int(seed), contact)
-        cfg.check_physics()
-        return cfg
-
-    # -- derived -------------------------------------------------------------------------------
-    @property
-    def segment_samples(self) -> int:
-        return max(1, int(round(self.segment_s * self.fs_hz)))
-
-    @property
-    def segments_per_run(self) -> int:
-        return max(1, int(math.floor(self.run_s / self.segment_s + 1e-9)))
-
-    @property
-    def fs_internal_hz(self) -> float:
-        return self.fs_hz * self.oversample
-
-    def pair(self) -> GearPair:
-        try:
-            return GearPair(**self.gear)
-        except TypeError as exc:
-            raise ValueError(f"physics.gear = {self.gear!r}: {exc}") from None
-
-    def faults(self):
-        pair = self.pair()
-        out = []
-        for name, over in zip(self.class_names, self.class_params, strict=True):
-            try:
-                out.append(make_fault(name, pair=pair, **over))
-            except ValueError as exc:
-                raise ValueError(f"data.classes.{name}: {exc}") from None
-        return out
-
-    def tables(self) -> list[StiffnessTable]:
-        pair = self.pair()
-        return [StiffnessTable.from_curve(mesh_stiffness(f, pair=pair,
-                                                         points_per_rev=self.stiffness_points_per_rev))
-                for f in self.faults()]
-
-    def model(self) -> GearboxModel:
-        return GearboxModel(self.physics, self.pair())
-
-    def contact_models(self) -> list[ContactModel]:
-        """One contact model per class (``physics.mesh=contact``)."""
-        pair, model = self.pair(), self.model()
-        return [ContactModel(model, contact_tables(f, pair, self.contact)) for f in self.faults()]
-
-    def runout_amplitudes_m(self) -> tuple[float, float]:
-        """Largest eccentricity (m) of pinion and gear, F_r / 2 of ISO 1328 at
-        ``data.runout_iso_grade`` (0, 0 when off)."""
-        if self.runout_iso_grade is None:
-            return 0.0, 0.0
-        pair = self.pair()
-        return tuple(0.5e-6 * iso1328_runout_um(pair.module_m, 2 * r, self.runout_iso_grade)
-                     for r in (pair.pitch_radius_pinion_m, pair.pitch_radius_gear_m))
-
-    def check_physics(self) -> None:
-        """Refuse an output rate that cannot resolve the model's highest natural frequency."""
-        tables = self.tables()
-        model = self.model()
-        k_mean = max(t.k_mean for t in tables)
-        f_max = float(model.natural_frequencies_hz(k_mean)[-1])
-        need = ANALYSER_FACTOR * f_max
-        if self.fs_hz < need:
-            raise ValueError(
-                f"data.fs_hz = {self.fs_hz:g} Hz cannot resolve the model's highest natural "
-                f"frequency {f_max:.1f} Hz (linearised at mean k_t = {k_mean:.4g} N/m): expected "
-                f"fs_hz >= {need:.0f} Hz ({ANALYSER_FACTOR} x f_max, pass band fs/2.56)")
-
-    def settle_s(self, tables: list[StiffnessTable] | None = None) -> float:
-        tables = self.tables() if tables is None else tables
-        model = self.model()
-        return max(model.settling_time_s(t.k_mean, self.settle_time_constants) for t in tables)
-
-    def resolved(self) -> dict:
-        """The fully resolved settings (for the store's ``config_yaml``)."""
-        out = dataclasses.asdict(self)
-        out["physics"] = dataclasses.asdict(self.physics)
-        out["class_params"] = [f.severity() for f in self.faults()]
-        out["class_names"] = list(self.class_names)
-        out["segment_samples"] = self.segment_samples
-        out["segments_per_run"] = self.segments_per_run
-        out["fs_internal_hz"] = self.fs_internal_hz
-        out["settle_s"] = self.settle_s()
-        out["contact"] = dataclasses.asdict(self.contact)
-        out["runout_amplitudes_m"] = list(self.runout_amplitudes_m())
-        return out
-
-
-@dataclass(frozen=True)
-class RunSpec:
-    """One realisation: class, operating point, initial angle, noise seed, segment count and
-    eccentricity (amplitude m, phase rad) of pinion and gear."""
-
-    run_id: int
-    label: int
-    speed_rpm: float
-    load_nm: float
-    phase_rad: float
-    noise_seed: int
-    n_segments: int
-    ecc: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
-
-
-def snap_speed_rpm(speed_rpm: float, fs_solver_hz: float) -> float:
-    """The speed nearest ``speed_rpm`` at which a revolution is a whole number of solver steps
-    (``fs_solver_hz * 60 / speed`` an integer), so that :class:`FastSolver` can use its periodic
-    path.  Moves the speed by at most half a step per revolution (1e-4 of it at 1200 rpm)."""
-    steps = max(1, round(fs_solver_hz * 60.0 / speed_rpm))
-    return fs_solver_hz * 60.0 / steps
-
-
-def build_plan(cfg: GeneratorConfig) -> list[RunSpec]:
-    """Runs in class order; each class gets ``ceil(segments_per_class / segments_per_run)``.
-
-    Jittered speeds are snapped to a whole number of solver steps per revolution
-    (:func:`snap_speed_rpm`, <= 1e-4 of the speed at the defaults); the nominal speed is kept."""
-    spr = cfg.segments_per_run
-    per_class = -(-cfg.segments_per_class // spr)
-    e_p, e_g = cfg.runout_amplitudes_m()
-    root = np.random.SeedSequence(cfg.seed)
-    runs = []
-    for label, class_ss in enumerate(root.spawn(len(cfg.class_names))):
-        left = cfg.segments_per_class
-        for run_ss in class_ss.spawn(per_class):
-            rng = np.random.default_rng(run_ss)
-            phase = float(rng.uniform(0.0, 2 * np.pi))
-            speed = cfg.speed_rpm * (1.0 + cfg.speed_jitter * float(rng.uniform(-1.0, 1.0)))
-            if cfg.speed_jitter > 0 and cfg.contact.mesh == "linear":
-                speed = snap_speed_rpm(speed, cfg.fs_internal_hz * cfg.substeps)
-            load = cfg.load_nm * (1.0 + cfg.load_jitter * float(rng.uniform(-1.0, 1.0)))
-            noise_seed = int(rng.integers(0, 2**63 - 1))
-            ecc = (0.0, 0.0, 0.0, 0.0)
-            if cfg.runout_iso_grade is not None:  # amplitude U(0, F_r/2), phase U(0, 2 pi)
-                u = rng.uniform(0.0, 1.0, 4)
-                ecc = (float(e_p * u[0]), float(2 * np.pi * u[1]), float(e_g * u[2]),
-                       float(2 * np.pi * u[3]))
-            n = min(spr, left)
-            left -= n
-            runs.append(RunSpec(len(runs), label, speed, load, phase, noise_seed, n, ecc))
-    return runs
-
-
-def _tasks(cfg: GeneratorConfig, plan: list[RunSpec]) -> list[list[RunSpec]]:
-    """Consecutive runs sharing class and speed, in chunks of at most ``batch_runs``."""
-    tasks: list[list[RunSpec]] = []
-    for run in plan:
-        last = tasks[-1] if tasks else None
-        same_speed = cfg.contact.mesh == "contact" or (last and last[0].speed_rpm == run.speed_rpm)
-        if (last and last[0].label == run.label and same_speed and len(last) < cfg.batch_runs):
-            last.append(run)
-        else:
-            tasks.append([run])
-    return tasks
 
 
 _WORKER_CACHE: dict = {}
@@ -312,7 +68,8 @@ def _context(cfg: GeneratorConfig):
     key = (cfg.physics, tuple(sorted(cfg.gear.items())), cfg.class_names,
            tuple(json.dumps(p, sort_keys=True) for p in cfg.class_params),
            cfg.stiffness_points_per_rev, cfg.fs_internal_hz, cfg.substeps,
-           cfg.settle_time_constants, cfg.contact)
+           cfg.settle_time_constants, cfg.contact, cfg.drive, cfg.seed, cfg.iso_grade,
+           cfg.units_per_class, cfg.sensors, cfg.oversample)
     if key not in _WORKER_CACHE:
         tables = cfg.tables()
         if cfg.contact.mesh == "linear":
@@ -320,28 +77,67 @@ def _context(cfg: GeneratorConfig):
             k_max = 1.05 * max(t.k_max for t in tables)
             solver = FastSolver(model, cfg.fs_internal_hz * cfg.substeps, k_max)
         else:
-            solver = cfg.contact_models()
+            solver = UnitModels(cfg, cfg.contact_models())
         _WORKER_CACHE.clear()
         _WORKER_CACHE[key] = (tables, solver, cfg.settle_s(tables),
                               design_antialias_fir(cfg.oversample, triangle=True))
     return _WORKER_CACHE[key]
 
 
+@dataclass
+class RunRecord:
+    """One simulated run as the store keeps it: ``signals [n_seg, 1, samples]`` (float32),
+    ``speed_rpm [n_seg]`` (the realised mean pinion speed over each segment, from the simulated
+    angle) and, per segment, the tachometer pulse times (s from the segment's first sample; the
+    pulses inside it and the nearest one on either side) of the pinion (``tacho_s``) and of the
+    gear (``tacho_gear_s``), one mark per revolution at the shaft's angle 0 (the gear's: its
+    tooth 0, which meets pinion tooth 0 at mesh ``-gear_offset``)."""
+
+    signals: np.ndarray
+    speed_rpm: np.ndarray
+    tacho_s: list
+    tacho_gear_s: list
+
+
 def simulate_runs(cfg: GeneratorConfig, runs: list[RunSpec],
-                  noise_rms_m_per_s2: float | None = None) -> list[np.ndarray]:
-    """Segments of runs of one class (and, for the linear mesh, one speed): one float32 array
-    [n_seg, 1, samples] each.  ``noise_rms_m_per_s2``: white measurement noise of this absolute
-    level (the dataset's, see :func:`noise_level`); ``None``: ``data.noise_rms_m_per_s2``, or, for
-    the linear mesh with ``data.noise_snr_db``, the old per-run SNR (only where neither is known)."""
+                  noise_rms_m_per_s2: float | None = None, records: bool = False) -> list:
+    """Segments of runs (any classes and units; the linear mesh: one speed per class): one
+    float32 array [n_seg, channels, samples] each (one channel without ``data.sensors``), or
+    with ``records=True`` one :class:`RunRecord` each, in the order of ``runs``.
+    ``noise_rms_m_per_s2``: white measurement noise of this absolute level (the dataset's, see
+    :func:`noise_level`); ``None``: ``data.noise_rms_m_per_s2``, or, for the linear mesh with
+    ``data.noise_snr_db``, the old per-run SNR (only where neither is known).  With
+    ``data.sensors`` it is the dataset's :class:`SensorLevels` (:func:`sensor_levels`; None: the
+    gear signal alone, no background and no noise)."""
+    groups: dict = {}
+    for i, r in enumerate(runs):
+        groups.setdefault((r.label, r.unit), []).append(i)
+    if len(groups) > 1:
+        out: list = [None] * len(runs)
+        for idx in groups.values():
+            for i, res in zip(idx, _simulate_group(cfg, [runs[i] for i in idx], noise_rms_m_per_s2,
+                                                   records), strict=True):
+                out[i] = res
+        return out
+    return _simulate_group(cfg, runs, noise_rms_m_per_s2, records)
+
+
+def _simulate_group(cfg: GeneratorConfig, runs: list[RunSpec],
+                    noise_rms_m_per_s2: float | None = None, records: bool = False) -> list:
+    """:func:`simulate_runs` for runs of one class and unit (and, for the linear mesh, one
+    speed); with ``data.sensors``, :func:`_simulate_sensor_runs`."""
+    if cfg.sensors is not None:
+        return _simulate_sensor_runs(cfg, runs, noise_rms_m_per_s2, records)
     tables, solver, settle_s, taps = _context(cfg)
     q = cfg.oversample
     seg = cfg.segment_samples
-    pad = -(-len(taps) // q) * q  # FIR support on each side, whole output samples
-    n_settle = max(pad + q, -(-int(math.ceil(settle_s * cfg.fs_internal_hz)) // q) * q)
+    n_settle, pad = _timing(cfg)
     n_seg = max(r.n_segments for r in runs)
     n_rec = n_seg * seg * q
     n_steps = n_settle + n_rec + pad
     subs = cfg.substeps
+    fs_int = cfg.fs_internal_hz
+    t_out = None  # contact mesh: (u1, u2) at the output-rate grid from step a_first
     # y1 one internal sample beyond each end: the output is the triangle-weighted mean of y1''
     # around each internal sample (anti-aliased, docs/physics.md), from y1 itself
     if cfg.contact.mesh == "linear":
@@ -354,15 +150,23 @@ def simulate_runs(cfg: GeneratorConfig, runs: list[RunSpec],
     else:
         from .contact_fast import simulate_contact_batch
 
-        out = simulate_contact_batch(solver[runs[0].label], speed_rpm=[r.speed_rpm for r in runs],
+        # one revolution beyond the last segment, so that its tachometer pulse after the end exists
+        rev = int(math.ceil(1.05 * fs_int * 60.0 / min(r.speed_rpm for r in runs)))
+        n_total = n_settle + n_rec + max(pad, rev) + 1
+        a_first = n_settle % q
+        out = simulate_contact_batch(solver(runs[0].label, runs[0].unit),
+                                     speed_rpm=[r.speed_rpm for r in runs],
                                      load_nm=[r.load_nm for r in runs],
                                      phase_rad=[r.phase_rad for r in runs],
-                                     fs_hz=cfg.fs_internal_hz, n_steps=n_steps + 1,
+                                     fs_hz=fs_int, n_steps=n_total,
                                      record_from=n_settle - pad - 1,
                                      substeps=cfg.contact.contact_substeps,
-                                     ecc=[r.ecc for r in runs])
-        y1 = out["pinion_y"]
-    dec = record_acceleration(y1, cfg.fs_internal_hz, q, taps, pad // q, n_seg * seg)
+                                     ecc=[r.ecc for r in runs],
+                                     angles=(a_first, q, (n_total - 1 - a_first) // q + 1),
+                                     gear_offset=[r.gear_offset for r in runs])
+        y1 = out["pinion_y"][:, : n_rec + 2 * pad + 2]
+        t_out = (a_first, out["angles"])
+    dec = record_acceleration(y1, fs_int, q, taps, pad // q, n_seg * seg)
     if noise_rms_m_per_s2 is None:
         noise_rms_m_per_s2 = cfg.noise_rms_m_per_s2
     result = []
@@ -372,8 +176,142 @@ def simulate_runs(cfg: GeneratorConfig, runs: list[RunSpec],
         if sigma is None and cfg.noise_snr_db is not None:  # no dataset level given: per run
             sigma = math.sqrt(float(np.mean(sig**2)) / 10.0 ** (cfg.noise_snr_db / 10.0))
         sig = add_measurement_noise(sig, sigma, run.noise_seed)
-        result.append(sig.reshape(run.n_segments, 1, seg).astype(np.float32))
+        sig = sig.reshape(run.n_segments, 1, seg).astype(np.float32)
+        result.append(_record(cfg, run, sig, n_settle, t_out, i) if records else sig)
     return result
+
+
+#: runs simulated together when the housing path needs their states at every internal sample
+#: (bounds the memory of a task: 16 runs x 1.5 s x 103 kHz x 4 states = 80 MB)
+SENSOR_CHUNK_RUNS = 16
+
+
+def _simulate_sensor_runs(cfg: GeneratorConfig, runs: list[RunSpec], levels: SensorLevels | None,
+                          records: bool) -> list:
+    """:func:`simulate_runs` with ``data.sensors``: the pinion channel (if kept) as without
+    sensors, and every housing channel from the bearings' forces on the housing through the
+    installation's path (remounted per run), the background and the measurement noise per
+    channel (``levels``; None: none of them).  Every run is simulated from its static start, so
+    the path settles with the mechanics (:meth:`GeneratorConfig.settle_s`)."""
+    tables, solver, _, taps = _context(cfg)
+    st = cfg.sensors
+    path = cfg.installation()
+    taps_plain = _plain_taps(cfg.oversample)
+    q, seg, fs_int = cfg.oversample, cfg.segment_samples, cfg.fs_internal_hz
+    n_settle, pad = _timing(cfg)
+    n_seg = max(r.n_segments for r in runs)
+    n_out = n_seg * seg
+    n_rec = n_out * q
+    p = cfg.physics
+    result = []
+    for c0 in range(0, len(runs), SENSOR_CHUNK_RUNS):
+        chunk = runs[c0:c0 + SENSOR_CHUNK_RUNS]
+        t_out = None
+        if cfg.contact.mesh == "linear":
+            n_steps = n_settle + n_rec + pad + 1
+            sim = solver.simulate(tables[chunk[0].label], speed_rpm=chunk[0].speed_rpm,
+                                  load_nm=[r.load_nm for r in chunk],
+                                  phase_rad=[r.phase_rad for r in chunk],
+                                  n_steps=n_steps * cfg.substeps, record_from=0,
+                                  outputs=("pinion_y", "bearing_states"))
+            y1_all = sim["pinion_y"][:, ::cfg.substeps]
+            dofs = sim["bearing_states"][:, ::cfg.substeps]
+        else:
+            from .contact_fast import simulate_contact_batch
+
+            rev = int(math.ceil(1.05 * fs_int * 60.0 / min(r.speed_rpm for r in chunk)))
+            n_total = n_settle + n_rec + max(pad, rev) + 1
+            sim = simulate_contact_batch(solver(chunk[0].label, chunk[0].unit),
+                                         speed_rpm=[r.speed_rpm for r in chunk],
+                                         load_nm=[r.load_nm for r in chunk],
+                                         phase_rad=[r.phase_rad for r in chunk],
+                                         fs_hz=fs_int, n_steps=n_total, record_from=0,
+                                         substeps=cfg.contact.contact_substeps,
+                                         ecc=[r.ecc for r in chunk],
+                                         angles=(0, q, (n_total - 1) // q + 1), dofs=BEARING_DOFS,
+                                         gear_offset=[r.gear_offset for r in chunk])
+            y1_all, dofs = sim["pinion_y"], sim["dofs"]
+            t_out = (0, sim["angles"])
+        y1 = y1_all[:, n_settle - pad - 1: n_settle + n_rec + pad + 1]
+        pinion = record_acceleration(y1, fs_int, q, taps, pad // q, n_out)
+        forces = bearing_forces(dofs, p.bearing_stiffness_n_per_m, p.bearing_damping_n_s_per_m)
+        for i, run in enumerate(chunk):
+            rng = np.random.default_rng(np.random.SeedSequence([run.noise_seed, 0x5E4503]))
+            theta = _shaft_angles(cfg, run, t_out, i, n_settle, n_out)
+            housing = sensor_signals(st, levels, path, forces[i], fs_int, q, taps_plain, n_settle,
+                                     n_out, theta, rng, background=levels is not None)
+            sig = np.concatenate([pinion[i:i + 1], housing]) if st.keep_pinion else housing
+            sig = sig[:, : run.n_segments * seg]
+            if levels is not None and any(levels.noise_rms):
+                noise = np.random.default_rng(run.noise_seed).standard_normal(sig.shape)
+                sig = sig + noise * np.asarray(levels.noise_rms)[:, None]
+            sig = sig.reshape(sig.shape[0], run.n_segments, seg).transpose(1, 0, 2)
+            sig = np.ascontiguousarray(sig, dtype=np.float32)
+            result.append(_record(cfg, run, sig, n_settle, t_out, i) if records else sig)
+    return result
+
+
+def _plain_taps(factor: int) -> np.ndarray:
+    return design_antialias_fir(factor)
+
+
+def _shaft_angles(cfg: GeneratorConfig, run: RunSpec, t_out, i: int, n_settle: int,
+                  n_out: int) -> dict[str, np.ndarray]:
+    """Pinion and gear angles (rad) at the run's output samples ``j`` (internal step
+    ``n_settle + q j``): the simulated ones (contact mesh), or the nominal rotation."""
+    q, fs_int = cfg.oversample, cfg.fs_internal_hz
+    omega = 2.0 * math.pi * run.speed_rpm / 60.0
+    ratio = cfg.model().ratio
+    t = (n_settle + q * np.arange(n_out)) / fs_int
+    if t_out is None:  # the linear mesh's own (nominal) angle, as FastSolver runs it
+        nominal = float(quantize_phase(run.phase_rad, run.speed_rpm, fs_int * cfg.substeps)) + omega * t
+        return {"pinion": nominal, "gear": ratio * nominal}
+    nominal = run.phase_rad + omega * t
+    u = t_out[1][i, n_settle // q: n_settle // q + n_out]
+    return {"pinion": nominal + u[:, 0], "gear": ratio * nominal + u[:, 1]}
+
+
+def _timing(cfg: GeneratorConfig) -> tuple[int, int]:
+    """``(n_settle, pad)`` in internal steps: segment j of a run starts at step
+    ``n_settle + oversample * segment_samples * j`` (time 0 = the run's static start); ``pad``
+    is the FIR support simulated on each side."""
+    _, _, settle_s, taps = _context(cfg)
+    q = cfg.oversample
+    pad = -(-len(taps) // q) * q  # FIR support on each side, whole output samples
+    return max(pad + q, -(-int(math.ceil(settle_s * cfg.fs_internal_hz)) // q) * q), pad
+
+
+def _record(cfg: GeneratorConfig, run: RunSpec, sig: np.ndarray, n_settle: int, t_out, i: int) -> RunRecord:
+    """The run's realised segment speeds and tachometer pulses (module docstring of RunRecord).
+
+    Contact mesh: from the simulated ``u1, u2`` at the output-rate grid.  Linear mesh: its own
+    angle is the nominal one (it looks k_t up there, and it conserves the rigid-body momentum
+    exactly), ``quantize_phase(phase) + Omega t`` as :class:`FastSolver` runs it."""
+    fs_int, q = cfg.fs_internal_hz, cfg.oversample
+    seg = cfg.segment_samples
+    omega = 2.0 * math.pi * run.speed_rpm / 60.0
+    ratio = GearboxModel(cfg.physics, cfg.pair()).ratio
+    starts = (n_settle + q * seg * np.arange(run.n_segments)) / fs_int  # s from the simulation start
+    dur = seg / cfg.fs_hz
+    if t_out is None:
+        phase = float(quantize_phase(run.phase_rad, run.speed_rpm, fs_int * cfg.substeps))
+        t_end = starts[-1] + dur + 1.05 * 60.0 / run.speed_rpm  # one pulse beyond the last segment
+        t = np.arange(0, int(math.ceil(t_end * fs_int)), q) / fs_int
+        th1 = phase + omega * t
+        th2 = ratio * th1
+        speed = np.full(run.n_segments, float(run.speed_rpm))
+    else:
+        a_first, angles = t_out
+        t = (a_first + q * np.arange(angles.shape[1])) / fs_int
+        th1 = run.phase_rad + omega * t + angles[i, :, 0]
+        th2 = ratio * (run.phase_rad + omega * t) + angles[i, :, 1]
+        j0 = (n_settle - a_first) // q + seg * np.arange(run.n_segments)
+        speed = (th1[j0 + seg] - th1[j0]) / dur * 60.0 / (2.0 * math.pi)
+    dt = q / fs_int
+    th2 = th2 + 2.0 * math.pi * run.gear_offset / cfg.pair().teeth_gear  # the gear's tooth 0
+    pin = window_pulses(tachometer_pulses(th1, t[0], dt), starts, dur)
+    gear = window_pulses(tachometer_pulses(th2, t[0], dt), starts, dur)
+    return RunRecord(sig, speed, pin, gear)
 
 
 def _worker_init() -> None:
@@ -391,7 +329,7 @@ def _worker_init() -> None:
 
 def _worker(args):
     cfg, runs, noise = args
-    return simulate_runs(cfg, runs, noise)
+    return simulate_runs(cfg, runs, noise, True)
 
 
 def noise_level(cfg: GeneratorConfig, plan: list[RunSpec]) -> tuple[float | None, float | None]:
@@ -399,13 +337,18 @@ def noise_level(cfg: GeneratorConfig, plan: list[RunSpec]) -> tuple[float | None
 
     ``data.noise_rms_m_per_s2`` if given; else, with ``data.noise_snr_db``, the RMS of the
     first ``data.noise_reference_runs`` healthy runs of the plan (simulated noise-free) over
-    ``10^(snr/20)``; the same level for every class.  ``(None, None)`` without noise."""
+    ``10^(snr/20)``; the same level for every class.  ``(None, None)`` without noise.
+    With ``data.sensors`` see :func:`sensor_levels` (per channel)."""
     if cfg.noise_rms_m_per_s2 is not None:
         return cfg.noise_rms_m_per_s2, None
     if cfg.noise_snr_db is None:
         return None, None
     label = cfg.class_names.index("healthy")
-    ref = [r for r in plan if r.label == label][: cfg.noise_reference_runs]
+    healthy = [r for r in plan if r.label == label]
+    # the first runs of every unit in turn: the level does not hang on one gear set
+    order = sorted(range(len(healthy)), key=lambda i: (sum(r.unit == healthy[i].unit
+                                                           for r in healthy[:i]), healthy[i].unit))
+    ref = [healthy[i] for i in order][: cfg.noise_reference_runs]
     sigs = simulate_runs(cfg, ref, 0.0)
     rms = math.sqrt(float(np.mean(np.concatenate([s.ravel() for s in sigs]).astype(float) ** 2)))
     return rms / 10.0 ** (cfg.noise_snr_db / 20.0), rms
@@ -424,6 +367,39 @@ def check_store_size(cfg: GeneratorConfig, out_path: str | os.PathLike) -> None:
     check_free_space(out_path, n * (per + _META_BYTES_PER_SEGMENT), what="signal store",
                      detail=f"data.segments_per_class={cfg.segments_per_class} x {len(cfg.class_names)} classes "
                             f"x {cfg.segment_samples} samples x 4 bytes")
+
+
+def sensor_levels(cfg: GeneratorConfig, plan: list[RunSpec]) -> tuple[SensorLevels, np.ndarray | None]:
+    """``data.sensors``' absolute levels and the healthy reference RMS per channel (m/s^2,
+    before ``data.sensors.gain``; None where no reference was needed).
+
+    The reference is the gear signal alone (no background, no noise) of the first
+    ``data.noise_reference_runs`` healthy runs; relative background levels multiply it at each
+    sensor, and ``data.noise_snr_db`` sets each channel's noise from it (the pinion channel's as
+    without sensors).  ``data.noise_rms_m_per_s2`` is one level for every channel."""
+    st = cfg.sensors
+    n_ch = len(st.channel_names)
+    needs_ref = (cfg.noise_snr_db is not None and cfg.noise_rms_m_per_s2 is None) or (
+        st.relative and (st.background.lines or st.background.broadband_rms))
+    ref = None
+    if needs_ref:
+        label = cfg.class_names.index("healthy")
+        runs = [r for r in plan if r.label == label][: cfg.noise_reference_runs]
+        sigs = simulate_runs(cfg, runs, None)
+        x = np.concatenate([s.transpose(1, 0, 2).reshape(n_ch, -1) for s in sigs], axis=1)
+        gain = np.concatenate([[1.0] if st.keep_pinion else [], np.asarray(st.gain)])
+        ref = np.sqrt(np.mean(x.astype(float) ** 2, axis=1)) / gain
+    if cfg.noise_rms_m_per_s2 is not None:
+        noise = (cfg.noise_rms_m_per_s2,) * n_ch
+    elif cfg.noise_snr_db is not None:
+        noise = tuple(float(v) for v in ref / 10.0 ** (cfg.noise_snr_db / 20.0))
+    else:
+        noise = (0.0,) * n_ch
+    housing_ref = None if ref is None else ref[1:] if st.keep_pinion else ref
+    bb, lines = reference_levels(st, housing_ref if housing_ref is not None else np.ones(len(st.names)))
+    # the noise applies to the recorded signal, which carries the sensors' gain
+    gain_all = np.concatenate([[1.0] if st.keep_pinion else [], np.asarray(st.gain)])
+    return SensorLevels(tuple(float(v) for v in np.asarray(noise) * gain_all), bb, lines), ref
 
 
 def generate_from_config(cfg, out_path: str | os.PathLike, *, overwrite: bool = False,
@@ -464,7 +440,11 @@ def generate(cfg: GeneratorConfig, out_path: str | os.PathLike, *, overwrite: bo
         if not solver_is_compiled():  # the first simulation compiles it here, in this process
             print("[gearnet] compiling the contact solver once, about a minute (6 on a busy machine); "
                   "later runs reuse it", file=sys.stderr, flush=True)
-    noise, noise_ref = noise_level(cfg, plan)
+    if cfg.sensors is None:
+        noise, noise_ref = noise_level(cfg, plan)
+    else:  # per channel: SensorLevels travels to the workers as the "noise" of a task
+        noise, sensor_ref = sensor_levels(cfg, plan)
+        noise_ref = None
     attrs = {
         "seed": cfg.seed,
         "kind": "simulated",
@@ -473,15 +453,25 @@ def generate(cfg: GeneratorConfig, out_path: str | os.PathLike, *, overwrite: bo
         "fs_internal_hz": cfg.fs_internal_hz,
         "settle_s": resolved["settle_s"],
         "mesh": cfg.contact.mesh,
+        "drive": cfg.drive.drive if cfg.contact.mesh == "contact" else "torque_balance",
+        "tacho_pulses_per_rev": 1,
+        "tacho_shaft": "pinion",
+        "tacho_gear_pulses_per_rev": 1,
     }
-    if noise is not None:
+    if cfg.sensors is not None:
+        attrs["sensor_levels_yaml"] = yaml.safe_dump(noise.to_dict(), sort_keys=False)
+        attrs["units"] = cfg.sensors.units
+        if sensor_ref is not None:
+            attrs["sensor_reference_rms_m_per_s2"] = [float(v) for v in sensor_ref]
+    elif noise is not None:
         attrs["noise_rms_m_per_s2"] = float(noise)
     if noise_ref is not None:
         attrs["noise_reference_rms_m_per_s2"] = float(noise_ref)
     total = sum(r.n_segments for r in plan)
     with SignalStoreWriter(out_path, fs_hz=cfg.fs_hz, class_names=cfg.class_names,
-                           channel_names=CHANNEL_NAMES, segment_samples=cfg.segment_samples,
-                           attrs=attrs, overwrite=overwrite) as writer, \
+                           channel_names=cfg.channel_names, segment_samples=cfg.segment_samples,
+                           attrs=attrs, overwrite=overwrite,
+                           ragged_fields=("tacho_s", "tacho_gear_s")) as writer, \
             tqdm(total=total, unit="seg", desc="simulate", disable=not progress) as bar:
         if cfg.n_jobs > 1 and len(tasks) > 1:
             ctx = multiprocessing.get_context("spawn")
@@ -500,7 +490,7 @@ def generate(cfg: GeneratorConfig, out_path: str | os.PathLike, *, overwrite: bo
             limit = threadpool_limits(1) if threadpool_limits else None
             try:
                 for runs in tasks:
-                    _write(writer, cfg, runs, simulate_runs(cfg, runs, noise), faults, severities)
+                    _write(writer, cfg, runs, simulate_runs(cfg, runs, noise, True), faults, severities)
                     bar.update(sum(r.n_segments for r in runs))
             finally:
                 if limit is not None:
@@ -508,12 +498,13 @@ def generate(cfg: GeneratorConfig, out_path: str | os.PathLike, *, overwrite: bo
     return out_path
 
 
-def _write(writer, cfg, runs, sigs, faults, severities) -> None:
+def _write(writer, cfg, runs, records, faults, severities) -> None:
     seg = cfg.segment_samples
-    for run, sig in zip(runs, sigs, strict=True):
-        n = sig.shape[0]
-        writer.append(sig, label=run.label, fault=faults[run.label].name,
-                      severity=severities[run.label], run_id=run.run_id,
-                      speed_rpm=run.speed_rpm, load_nm=run.load_nm,
+    for run, rec in zip(runs, records, strict=True):
+        n = rec.signals.shape[0]
+        writer.append(rec.signals, label=run.label, fault=faults[run.label].name,
+                      severity=severities[run.label], run_id=run.run_id, unit_id=run.unit_id,
+                      speed_rpm=rec.speed_rpm, load_nm=run.load_nm,
                       start_sample=np.arange(n) * seg,
-                      source=f"{cfg.class_names[run.label]}/run{run.run_id:05d}")
+                      source=f"{cfg.class_names[run.label]}/run{run.run_id:05d}",
+                      tacho_s=rec.tacho_s, tacho_gear_s=rec.tacho_gear_s)

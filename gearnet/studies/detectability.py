@@ -5,11 +5,13 @@ store (classes healthy + that fault, ``data`` settings) is generated; then, for 
 ``study.snr_db``, white noise of one absolute level is added to every segment (``sigma^2 =
 P / 10^(SNR/10)``, ``P`` the mean square of the cell's healthy segments, as the generator's
 dataset-level ``data.noise_snr_db``), the features of every set are computed,
-and ``study.repeats`` grouped splits (scikit-learn ``StratifiedGroupKFold`` by run, one shuffle
-seed per repeat, first fold as test; the same splits for every SNR and set) give the test
+and ``study.repeats`` grouped splits (scikit-learn ``StratifiedGroupKFold``, one shuffle seed per
+repeat, first fold as test; the same splits for every SNR and set) give the test
 accuracy of: Fisher top-``k`` of the set on the training split -> standardisation -> classifier.
 Each cell reports the mean and the t-based 95 % confidence interval of the mean over repeats
-(clipped to [0, 1]).
+(clipped to [0, 1]).  The folds group by ``unit_id`` under ``data.protocol=unit`` (the default:
+the test gears, each class's physical gear sets with their own manufacturing deviations, are
+never seen in training), else by run.
 
 Outputs (``study.out_dir``): ``detectability.csv`` / ``.md`` (every cell), ``min_severity.csv`` /
 ``.md`` (smallest severity whose mean accuracy reaches ``detect_threshold``, per fault, SNR and
@@ -57,14 +59,17 @@ def mean_ci(values: Sequence[float], level: float = CI_LEVEL,
     return m, lo, hi
 
 
-def grouped_splits(y: np.ndarray, groups: np.ndarray, repeats: int, n_folds: int, seed: int) -> list[tuple[np.ndarray, np.ndarray]]:
-    """``repeats`` (train, test) index pairs: the first fold of a shuffled StratifiedGroupKFold each."""
+def grouped_splits(y: np.ndarray, groups: np.ndarray, repeats: int, n_folds: int, seed: int,
+                   what: str = "runs") -> list[tuple[np.ndarray, np.ndarray]]:
+    """``repeats`` (train, test) index pairs: the first fold of a shuffled StratifiedGroupKFold each
+    (``what`` names the groups in the error)."""
     from sklearn.model_selection import StratifiedGroupKFold
 
     n_groups = min(np.unique(groups[y == c]).size for c in np.unique(y))
     if n_groups < n_folds:
-        raise ValueError(f"study.n_folds = {n_folds} needs at least {n_folds} runs per class, got {n_groups}: "
-                         "raise data.segments_per_class or lower study.n_folds")
+        fix = ("raise data.units_per_class" if what == "units" else "raise data.segments_per_class")
+        raise ValueError(f"study.n_folds = {n_folds} needs at least {n_folds} {what} per class, got "
+                         f"{n_groups}: {fix} or lower study.n_folds")
     out = []
     for r in range(int(repeats)):
         cv = StratifiedGroupKFold(n_splits=int(n_folds), shuffle=True, random_state=int(seed) + r)
@@ -127,9 +132,18 @@ def severity_params(fault: str, spec: Mapping[str, Any], value) -> dict | None:
     return params
 
 
+def split_groups(cfg: DictConfig, runs: np.ndarray, units: np.ndarray) -> tuple[np.ndarray, str]:
+    """The groups the study's folds keep whole: units under ``data.protocol=unit``, else runs."""
+    if cfg.data.get("protocol") == "unit":
+        return units, "units"
+    return runs, "runs"
+
+
 def simulate_cell(cfg: DictConfig, classes: Mapping[str, dict], segments_per_class: int, workdir: pathlib.Path):
-    """Noise-free signals of ``classes`` (``data`` settings): ``(x, y, runs, shaft_hz)``."""
-    from gearnet.features.feature_sets import segment_shaft_hz
+    """Noise-free signals of ``classes`` (``data`` settings): ``(x, y, runs, units, angle)``,
+    ``angle`` the :class:`~gearnet.features.feature_sets.AngleReference` of the segments: the
+    simulated tachometer with ``study.tacho`` (default), else the stored (realised) speed."""
+    from gearnet.features.feature_sets import angle_reference
     from gearnet.physics.generator import generate_from_config
     from gearnet.store import SignalStore
 
@@ -147,18 +161,26 @@ def simulate_cell(cfg: DictConfig, classes: Mapping[str, dict], segments_per_cla
         x = store.read(np.arange(store.n_segments)).astype(np.float64)
         y = np.asarray(store.labels, dtype=np.int64)
         runs = np.asarray(store.run_ids, dtype=np.int64)
-        hz = segment_shaft_hz(store)
+        units = np.asarray(store.meta("unit_id"), dtype=np.int64)
+        angle = angle_reference(store, tacho=bool(cfg.study.get("tacho", True)))
         store.close()
     finally:
         path.unlink(missing_ok=True)
-    return x, y, runs, hz
+    return x, y, runs, units, angle
 
 
-def features_all(x: np.ndarray, fs_hz: float, shaft_hz: np.ndarray, gear) -> np.ndarray:
-    """The ``all`` set (13 indicators then 8 gear metrics) of ``x [n, 1, N]`` -> ``[n, 21]``."""
-    from gearnet.features.feature_sets import compute_feature_set
+def features_all(x: np.ndarray, fs_hz: float, angle, gear) -> np.ndarray:
+    """The ``all`` set (13 indicators then 8 gear metrics) of ``x [n, 1, N]`` -> ``[n, 21]``;
+    ``angle``: an :class:`~gearnet.features.feature_sets.AngleReference` (its tachometer pulses
+    where it has them) or the shaft speeds (Hz)."""
+    from gearnet.features.feature_sets import AngleReference, compute_feature_set
 
-    return compute_feature_set(x, "all", None, gear, fs_hz=fs_hz, shaft_hz=shaft_hz)[:, 0, :]
+    if isinstance(angle, AngleReference):
+        if angle.pulses is not None:
+            return compute_feature_set(x, "all", None, gear, fs_hz=fs_hz, pulses=angle.pulses,
+                                       pulses_per_rev=angle.pulses_per_rev)[:, 0, :]
+        angle = angle.shaft_hz
+    return compute_feature_set(x, "all", None, gear, fs_hz=fs_hz, shaft_hz=angle)[:, 0, :]
 
 
 def set_columns(feature_set: str) -> tuple[list[int], tuple[str, ...]]:
@@ -225,16 +247,19 @@ def run_study(cfg: DictConfig, out_dir: pathlib.Path) -> dict:
               f"skipped {skipped} (only the missing tooth, loss_fraction=1.0, is run)")
     t0 = time.perf_counter()
     results: list[CellResult] = []
+    sources: set[str] = set()  # what located the TSA's angle (tachometer, stored_speed)
     with tempfile.TemporaryDirectory(dir=out_dir, prefix=".sim-") as tmp:
         bar = tqdm(plan, desc="detectability", unit="severity", disable=not bool(st.get("progress", True)))
         for fault, spec, value, params in bar:
             bar.set_postfix_str(f"{fault} {spec['param']}={value:g}")
-            x, y, runs, hz = simulate_cell(cfg, {"healthy": {}, fault: params}, int(cfg.data.segments_per_class),
-                                           pathlib.Path(tmp))
-            splits = grouped_splits(y, runs, int(st.repeats), int(st.n_folds), seed)
+            x, y, runs, units, angle = simulate_cell(cfg, {"healthy": {}, fault: params},
+                                                     int(cfg.data.segments_per_class), pathlib.Path(tmp))
+            sources.add(angle.source)
+            groups, what = split_groups(cfg, runs, units)
+            splits = grouped_splits(y, groups, int(st.repeats), int(st.n_folds), seed, what)
             for j, snr in enumerate(snrs):
                 xn = add_measurement_noise(x, y == 0, snr, seed=seed * 1000 + j)
-                F_all = features_all(xn, fs, hz, gear)
+                F_all = features_all(xn, fs, angle, gear)
                 for fset in sets:
                     cols, names = set_columns(fset)
                     F = F_all[:, cols]
@@ -245,6 +270,7 @@ def run_study(cfg: DictConfig, out_dir: pathlib.Path) -> dict:
     minimal = min_severity(results, float(st.detect_threshold))
     write_outputs(out_dir, results, minimal, diagnosis, faults, snrs, sets, float(st.detect_threshold))
     summary = {"wall_s": wall, "cells": len(results), "skipped": skipped, "out_dir": str(out_dir),
+               "speed_source": sorted(sources), "segment_s": float(cfg.data.segment_s),
                "min_severity": minimal, "diagnosis": [dataclasses.asdict(d) for d in diagnosis]}
     _atomic_write(out_dir / "summary.json", json.dumps(summary, indent=2, default=float))
     print((out_dir / "min_severity.md").read_text())
@@ -268,12 +294,13 @@ def _diagnosis(cfg: DictConfig, classifier, gear, workdir: pathlib.Path) -> list
     """Six-class diagnosis at ``study.diagnosis.snr_db``, every set on the same splits and noise."""
     d = cfg.study.diagnosis
     classes = OmegaConf.to_container(cfg.data.classes, resolve=True)
-    x, y, runs, hz = simulate_cell(cfg, {k: dict(v or {}) for k, v in classes.items()},
-                                   int(d.segments_per_class), workdir)
+    x, y, runs, units, angle = simulate_cell(cfg, {k: dict(v or {}) for k, v in classes.items()},
+                                             int(d.segments_per_class), workdir)
     snr = None if d.snr_db is None else float(d.snr_db)
     xn = add_measurement_noise(x, y == 0, snr, seed=int(cfg.seed) * 1000 + 999)
-    F_all = features_all(xn, float(cfg.data.fs_hz), hz, gear)
-    splits = grouped_splits(y, runs, int(cfg.study.repeats), int(cfg.study.n_folds), int(cfg.seed))
+    F_all = features_all(xn, float(cfg.data.fs_hz), angle, gear)
+    groups, what = split_groups(cfg, runs, units)
+    splits = grouped_splits(y, groups, int(cfg.study.repeats), int(cfg.study.n_folds), int(cfg.seed), what)
     out = []
     for fset in d.feature_sets:
         cols, names = set_columns(str(fset))

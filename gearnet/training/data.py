@@ -26,7 +26,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from gearnet.features.standardize import training_feature_stats
 from gearnet.store import SignalStore
-from gearnet.training.splits import Split, make_split, validation_split
+from gearnet.training.splits import GROUP_FIELD, Split, make_split, split_groups, validation_split
 from gearnet.training.tasks import task_labels
 
 log = logging.getLogger("gearnet.train")
@@ -57,7 +57,7 @@ class PreparedData:
     ranking_figure: Any = None
     n_dropped: int = 0
     seed: int = 0                # seed of this repeat's split and model
-    groups_train: np.ndarray | None = None  # run_id of every training segment (inner CV groups)
+    groups_train: np.ndarray | None = None  # group of every training segment (inner CV): unit_id under protocol=unit, else run_id
 
 
 def ensure_store(cfg: DictConfig) -> pathlib.Path:
@@ -160,6 +160,15 @@ def _loads(store: SignalStore) -> np.ndarray | None:
     return None
 
 
+def _units(store: SignalStore) -> np.ndarray | None:
+    """The store's ``unit_id`` column, or None where it has none (or none is known)."""
+    try:
+        units = store.meta("unit_id").astype(np.int64)
+    except KeyError:
+        return None
+    return None if units.size and (units < 0).all() else units
+
+
 def prepare_data(cfg: DictConfig, out: pathlib.Path, seed: int | None = None) -> PreparedData:
     """Store -> labels -> split -> indicators -> Fisher selection -> scaling, for one repeat.
 
@@ -198,7 +207,7 @@ def prepare_data(cfg: DictConfig, out: pathlib.Path, seed: int | None = None) ->
     channels = [store.channel_names[i] for i in channel_idx]
     from gearnet.features import feature_sets
 
-    feature_set, gear, shaft_hz = feature_sets.from_config(feat_cfg, store, cfg.data.get("shaft_hz"))
+    feature_set, gear, angle_ref = feature_sets.from_config(feat_cfg, store, cfg.data.get("shaft_hz"))
     set_names = feature_sets.feature_names(feature_set)
     n_per = len(set_names)
     n_candidates = len(channels) * n_per
@@ -215,7 +224,10 @@ def prepare_data(cfg: DictConfig, out: pathlib.Path, seed: int | None = None) ->
         store, None, settings, batch_size=int(feat_cfg.get("batch_size", 256)),
         on_invalid=feat_cfg.get("on_invalid", "raise"),
         cache=bool(feat_cfg.get("cache", True)), return_kept=True,
-        feature_set=feature_set, gear=gear, shaft_hz=shaft_hz,
+        feature_set=feature_set, gear=gear,
+        shaft_hz=None if angle_ref is None or angle_ref.pulses is not None else angle_ref.shaft_hz,
+        pulses=None if angle_ref is None else angle_ref.pulses,
+        pulses_per_rev=1 if angle_ref is None else angle_ref.pulses_per_rev,
     )
     F_all = F_all[:, channel_idx, :]
     n_dropped = len(store) - kept.size
@@ -224,14 +236,18 @@ def prepare_data(cfg: DictConfig, out: pathlib.Path, seed: int | None = None) ->
 
     protocol = cfg.data.get("protocol", "stratified")
     loads = _loads(store)
+    units = _units(store)
+    units = None if units is None else units[kept]
     split_local = make_split(
         protocol, y_valid, runs, None if loads is None else loads[kept],
         test_fraction=float(cfg.data.get("test_fraction", 0.2)), seed=seed,
         test_loads=OmegaConf.to_container(cfg.data.test_loads) if cfg.data.get("test_loads") else None,
-        load_threshold=cfg.data.get("load_threshold"),
+        load_threshold=cfg.data.get("load_threshold"), units=units,
+        strata=np.asarray(store.labels)[kept],  # the store's classes: a gear set per fault
     )
+    groups = split_groups(protocol, runs, units)  # validation carve-out and tuning folds
     fit_local, val_local = validation_split(
-        y_valid, runs, split_local.train, float(cfg.data.get("val_fraction", 0.0)), seed
+        y_valid, groups, split_local.train, float(cfg.data.get("val_fraction", 0.0)), seed
     )
     split = Split(kept[split_local.train], kept[split_local.test], split_local.protocol)
     from gearnet.training.console import thin_test_split
@@ -242,7 +258,11 @@ def prepare_data(cfg: DictConfig, out: pathlib.Path, seed: int | None = None) ->
 
         print(thin, file=sys.stderr)
     split_json = {**split.as_dict(), "validation": kept[val_local].tolist(),
-                  "group_field": "run_id", "seed": seed, "store": str(store_path)}
+                  "group_field": GROUP_FIELD.get(protocol, "run_id"), "seed": seed,
+                  "store": str(store_path)}
+    if units is not None:
+        split_json["units"] = {side: sorted({int(u) for u in units[getattr(split_local, side)]})
+                               for side in ("train", "test")}
     (out / "split.json").write_text(json.dumps(split_json))
 
     # Fisher ranking and selection on the training split only.
@@ -267,7 +287,7 @@ def prepare_data(cfg: DictConfig, out: pathlib.Path, seed: int | None = None) ->
         cfg, store, class_names=class_names, channels=channels, channel_idx=channel_idx,
         settings=settings, selection=selection, scaler=scaler, protocol=split.protocol, n_per=n_per,
     )
-    metadata.update(feature_sets.checkpoint_entries(feature_set, gear, shaft_hz, kept[split_local.train]))
+    metadata.update(feature_sets.checkpoint_entries(feature_set, gear, angle_ref, kept[split_local.train]))
     metadata["feature_stats"] = training_feature_stats(X["train"])  # for predict's domain guard
     # content hashes of the recordings behind the training split: predict --labels warns when it
     # is given one of them (its score would not be a test score)
@@ -292,7 +312,7 @@ def prepare_data(cfg: DictConfig, out: pathlib.Path, seed: int | None = None) ->
         ranking_figure=plot_ranking(ranking),
         n_dropped=n_dropped,
         seed=seed,
-        groups_train=runs[split_local.train],
+        groups_train=groups[split_local.train],
     )
 
 
