@@ -124,3 +124,21 @@ def test_report_pairs_repeats_by_split(tmp_path, small_store):
     s = mean_ci(accs)
     cell = f"{s['mean']:.3f} ± {(s['ci'][1] - s['ci'][0]) / 2:.3f}"
     assert cell in md
+
+
+def test_report_keeps_feature_sets_apart(tmp_path):
+    """A sweep over features.set=paper,all: one row per set (they were pooled into one cell)."""
+    from gearnet.training.report import write_report
+
+    for i, (fset, acc) in enumerate((("paper", 0.5), ("all", 0.9))):
+        d = tmp_path / "sweep" / str(i)
+        d.mkdir(parents=True)
+        reps = [{"seed": s, "test_split_sha1": str(s), "accuracy": acc + 0.01 * s, "balanced_accuracy": acc,
+                 "macro_f1": acc} for s in range(3)]
+        (d / "metrics.json").write_text(json.dumps({
+            "task": "detection", "model": "knn", "feature_set": fset, "selected_features": [{"name": "x"}],
+            "train_time_s": 0.1,
+            "test": reps[0], "repeats": reps}))
+    md = write_report(tmp_path / "sweep")["markdown"]
+    assert "| model | k | feature_set |" in md
+    assert "| knn | 1 | all | 0.910 ± " in md and "| knn | 1 | paper | 0.510 ± " in md

@@ -24,8 +24,8 @@ import numpy as np
 
 from gearnet.training.summary import mean_ci, paired_difference
 
-KEY_FIELDS = ("task", "model", "k", "protocol", "data", "segment_samples", "channels", "scaling",
-              "tuned", "class_weight")
+KEY_FIELDS = ("task", "model", "k", "feature_set", "protocol", "data", "segment_samples", "channels",
+              "scaling", "tuned", "class_weight")
 VALUE_FIELDS = ("accuracy", "balanced_accuracy", "macro_f1")
 
 
@@ -83,6 +83,7 @@ def collect_runs(sweep_dir: str | pathlib.Path) -> list[dict]:
             "task": m.get("task"),
             "model": m.get("model"),
             "k": len(m.get("selected_features", [])),
+            "feature_set": m.get("feature_set", "paper"),  # runs before features.set existed: paper
             "protocol": m.get("protocol"),
             "data": m.get("data"),
             "segment_samples": m.get("segment_samples"),
