@@ -61,7 +61,9 @@ study:
     chipped: {param: height_m, values: [1.0e-3, 2.0e-3, 3.0e-3, 4.0e-3], fixed: {width_m: 8.0e-3}}
     pitting: {param: count, values: [1, 2, 4, 8], fixed: {}}
     wear:    {param: depth_m, values: [0.05e-3, 0.1e-3, 0.2e-3, 0.4e-3], fixed: {}}
-    broken:  {param: loss_fraction, values: [0.05, 0.1, 0.25, 1.0], fixed: {loss_mode: height}}
+    # 0.1: inside the relieved band, invisible at 11 N m; 0.2: the default broken class, the
+    # smallest break that reaches the loaded flank (docs/physics.md, "Partial breakage")
+    broken:  {param: loss_fraction, values: [0.1, 0.2, 0.25, 1.0], fixed: {loss_mode: height}}
   # Six-class diagnosis (data.classes of configs/data/simulated.yaml) at one SNR, two sets.
   diagnosis:
     enabled: true
