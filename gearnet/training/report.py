@@ -84,7 +84,7 @@ def collect_runs(sweep_dir: str | pathlib.Path) -> list[dict]:
             "task": m.get("task"),
             "model": m.get("model"),
             "k": len(m.get("selected_features", [])),
-            "feature_set": m.get("feature_set", "paper"),
+            "feature_set": m.get("feature_set", "paper"),  # runs before features.set existed: paper
             "protocol": m.get("protocol"),
             "data": m.get("data"),
             "segment_samples": m.get("segment_samples"),
