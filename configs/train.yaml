@@ -6,9 +6,9 @@ defaults:
   - physics: default
   - data: simulated
   - features: default
-  - model: anfis
   - evaluation: default
   - trainer: default
+  - model: anfis
   - logger: tensorboard
   - paths: default
   - hydra: default

@@ -81,3 +81,43 @@ def check_config(cfg: DictConfig) -> None:
         ridge = _get(cfg, "model.ridge")
         if ridge is not None and not (_is_number(ridge) and ridge >= 0):
             raise _fail("model.ridge", ridge, "a number >= 0 or null (the classifier default)")
+    if _get(cfg, "model.kind") == "signal":
+        _check_signal(cfg)
+
+
+def _check_signal(cfg: DictConfig) -> None:
+    """``model=cnn_anfis`` / ``model=cnn`` settings."""
+    from gearnet.features.signal_inputs import INPUT_KINDS
+
+    kind = _get(cfg, "model.input")
+    if kind not in INPUT_KINDS:
+        raise _fail("model.input", kind, f"one of {list(INPUT_KINDS)}")
+    for key in ("model.lr",):
+        v = _get(cfg, key)
+        if not (_is_number(v) and v > 0):
+            raise _fail(key, v, "a number > 0")
+    for key in ("model.weight_decay", "model.dropout"):
+        v = _get(cfg, key)
+        if v is not None and not (_is_number(v) and v >= 0):
+            raise _fail(key, v, "a number >= 0")
+    dropout = _get(cfg, "model.dropout")
+    if dropout is not None and not dropout < 1:
+        raise _fail("model.dropout", dropout, "a number in [0, 1)")
+    for key in ("model.batch_size", "model.n_features", "model.hidden"):
+        v = _get(cfg, key)
+        if v is not None and not (_is_int(v) and v >= 1):
+            raise _fail(key, v, "an integer >= 1")
+    hybrid = _get(cfg, "model.hybrid")
+    if hybrid is not None and not isinstance(hybrid, bool):
+        raise _fail("model.hybrid", hybrid, "true or false")
+    if hybrid and _get(cfg, "model.name") != "cnn_anfis":
+        raise _fail("model.hybrid", hybrid, "false: the least-squares step needs the ANFIS head of model=cnn_anfis")
+    if _get(cfg, "model.name") == "cnn_anfis":
+        n_mfs = _get(cfg, "model.n_mfs")
+        ok = (_is_int(n_mfs) and n_mfs >= 1) or (
+            isinstance(n_mfs, list) and n_mfs and all(_is_int(m) and m >= 1 for m in n_mfs))
+        if not ok:
+            raise _fail("model.n_mfs", n_mfs, "an integer >= 1 (MFs per learned feature) or a list of them")
+        ridge = _get(cfg, "model.ridge")
+        if ridge is not None and not (_is_number(ridge) and ridge >= 0):
+            raise _fail("model.ridge", ridge, "a number >= 0 or null (0.1)")

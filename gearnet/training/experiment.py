@@ -23,7 +23,7 @@ from gearnet.training.fit_result import FitResult
 
 log = logging.getLogger("gearnet.train")
 
-MODEL_KINDS = ("anfis", "sklearn")
+MODEL_KINDS = ("anfis", "sklearn", "signal")
 
 
 def _check_model_config(cfg: DictConfig) -> None:
@@ -39,9 +39,9 @@ def _check_model_config(cfg: DictConfig) -> None:
         valid = sorted(n for n, k in options.items() if k == kind)
         raise ValueError(f"model.name {name!r} is not a model option of kind {kind!r}; valid: {valid} "
                          f"(switch models with model=NAME, e.g. model=svm)")
-    if kind == "anfis" and cfg.model.get("class_weight") is not None:
-        raise ValueError(f"model.class_weight={cfg.model.class_weight!r}: ANFIS takes no class weights "
-                         "(its least-squares step is unweighted); svm and rf do")
+    if kind in ("anfis", "signal") and cfg.model.get("class_weight") is not None:
+        raise ValueError(f"model.class_weight={cfg.model.class_weight!r}: {cfg.model.name} takes no class weights "
+                         "(ANFIS's least-squares step is unweighted); svm and rf do")
     if kind == "anfis":
         mode = cfg.task.get("output_mode", "classification")
         if mode not in ("classification", "regression"):
@@ -108,6 +108,12 @@ def fit_model(cfg: DictConfig, data: PreparedData, out: pathlib.Path, logger) ->
     from gearnet.training import tuning
 
     record = None
+    if cfg.model.kind == "signal":  # cnn_anfis, cnn: windows in, tuned inside (docs/deep.md)
+        from gearnet.training.log_noise import quiet_lightning
+        from gearnet.training.signal_runner import fit_signal
+
+        with quiet_lightning():
+            return fit_signal(cfg, data, out, logger)
     if cfg.model.kind == "anfis":
         from gearnet.training.anfis_runner import fit_anfis
         from gearnet.training.log_noise import quiet_lightning
@@ -162,7 +168,7 @@ def repeat_record(r: int, data: PreparedData, metrics: dict) -> dict:
         "balanced_accuracy": test["balanced_accuracy"],
         "macro_f1": test["macro_f1"],
         "confusion_matrix": test["confusion_matrix"],
-        "selected_features": list(data.selected_names),
+        "selected_features": [f["name"] for f in metrics["selected_features"]],
     }
     if "best_params" in metrics:
         record["best_params"] = metrics["best_params"]
@@ -194,7 +200,7 @@ def evaluate(cfg: DictConfig, data: PreparedData, result: FitResult) -> dict:
         "channels": data.channels,
         "segment_samples": data.segment_samples,
         "fs_hz": data.fs_hz,
-        "selected_features": [
+        "selected_features": [] if cfg.model.kind == "signal" else [  # signal models learn theirs
             {"name": n, "jn_percent": jn, "j": j} for n, jn, j in zip(data.selected_names, data.selected_jn, data.selected_j, strict=True)
         ],
         "n_train": int(data.y_train.shape[0]),
@@ -213,7 +219,8 @@ def evaluate(cfg: DictConfig, data: PreparedData, result: FitResult) -> dict:
         "scaling": str(cfg.features.get("scaling", "standard")),
         "tuned": bool(cfg.model.get("tune", False)),
         "class_weight": cfg.model.get("class_weight"),
-        **{k: v for k, v in result.extra.items() if k in ("best_checkpoint", "epochs_run", "val", "best_params", "tuning")},
+        **{k: v for k, v in result.extra.items() if k in ("best_checkpoint", "epochs_run", "val", "best_params", "tuning",
+                                                          "input", "learned_features", "feature_naming")},
     }
 
 
@@ -246,7 +253,7 @@ def write_outputs(cfg, data: PreparedData, result: FitResult, metrics: dict, out
     if logger is not None:
         writer = logger.experiment
         writer.add_figure("test/confusion_matrix", fig_cm, global_step=0)
-        if data.ranking_figure is not None:
+        if data.ranking_figure is not None and cfg.model.kind != "signal":
             writer.add_figure("features/fisher_ranking", data.ranking_figure, global_step=0)
         writer.add_scalar("test/acc", metrics["test"]["accuracy"], 0)
         writer.add_scalar("test/f1", metrics["test"]["macro_f1"], 0)
@@ -255,7 +262,7 @@ def write_outputs(cfg, data: PreparedData, result: FitResult, metrics: dict, out
         hparams = {
             "task": cfg.task.name,
             "model": cfg.model.name,
-            "k": len(data.selected_names),
+            "k": len(metrics.get("learned_features") or []) if cfg.model.kind == "signal" else len(data.selected_names),
             "criterion": str(cfg.features.get("criterion", "pairwise")),
             "protocol": data.split.protocol,
             "seed": int(cfg.seed),
@@ -263,6 +270,9 @@ def write_outputs(cfg, data: PreparedData, result: FitResult, metrics: dict, out
         if cfg.model.kind == "anfis":
             hparams.update({"n_mfs": int(cfg.model.n_mfs), "rules": str(cfg.model.rules),
                             "learning": str(cfg.model.learning), "epochs": int(cfg.trainer.max_epochs)})
+        if cfg.model.kind == "signal":
+            hparams.update({"input": str(cfg.model.input), "lr": float(cfg.model.lr),
+                            "hybrid": bool(cfg.model.get("hybrid", False)), "epochs": int(cfg.trainer.max_epochs)})
         logger.log_hyperparams(hparams, {"hp/test_acc": metrics["test"]["accuracy"],
                                          "hp/test_f1": metrics["test"]["macro_f1"]})
         logger.finalize("success")
@@ -270,7 +280,7 @@ def write_outputs(cfg, data: PreparedData, result: FitResult, metrics: dict, out
     log.info("test accuracy %.4f, macro-F1 %.4f; run directory %s",
              metrics["test"]["accuracy"], metrics["test"]["macro_f1"], out)
     print(f"[gearnet] {cfg.task.name}/{cfg.model.name}: test accuracy {metrics['test']['accuracy']:.4f}, "
-          f"macro-F1 {metrics['test']['macro_f1']:.4f}, features {data.selected_names} -> {out}")
+          f"macro-F1 {metrics['test']['macro_f1']:.4f}, features {_shown_features(cfg, data, metrics)} -> {out}")
     summary = metrics.get("summary") or {}
     tag = f"ci{round(summary.get('ci_level', 0.95) * 100):d}"
     if summary.get(f"accuracy_{tag}"):
@@ -278,3 +288,11 @@ def write_outputs(cfg, data: PreparedData, result: FitResult, metrics: dict, out
         print(f"[gearnet] {summary['repeats']} repeats: accuracy {summary['accuracy_mean']:.4f} "
               f"({tag[2:]} % CI {lo:.4f}..{hi:.4f}), balanced accuracy {summary['balanced_accuracy_mean']:.4f}, "
               f"macro-F1 {summary['macro_f1_mean']:.4f}")
+
+
+def _shown_features(cfg, data: PreparedData, metrics: dict) -> list[str]:
+    """The features the model saw: the Fisher selection, or what the learned features track."""
+    if cfg.model.kind != "signal":
+        return list(data.selected_names)
+    return [f"{e['feature']} ~ {e['tracks']}" for e in metrics.get("learned_features") or []] or [
+        f"learned from model.input={cfg.model.input}"]
