@@ -6,7 +6,8 @@ import argparse
 
 DESCRIPTION = """\
 Write raw window -> 13 indicators -> Fisher mask -> scaling -> model -> class probabilities
-as one deployable file. ANFIS checkpoints export to TorchScript or ONNX; SVM, k-NN and random
+as one deployable file. ANFIS checkpoints export to TorchScript or ONNX, and so do the
+signal models (cnn_anfis, cnn: raw window -> model input -> network -> probabilities); SVM, k-NN and random
 forest checkpoints to ONNX only (the estimator converted by skl2onnx; TorchScript is refused). Input: float64 [batch, channels, segment_samples] raw
 windows (the checkpoint's channels, in order); output: float64 [batch, classes] probabilities.
 The class names, channels, window length and sampling rate are stored in the file
@@ -36,12 +37,15 @@ def run(args) -> int:
 
     check_checkpoint_file(args.checkpoint)  # before torch is imported: a wrong path fails at once
     from gearnet.deploy.export import export_pipeline
-    from gearnet.deploy.pipeline import GearnetPipeline
+    from gearnet.deploy.signal_pipeline import SignalPipeline, export_signal_pipeline, load_pipeline
 
     out = check_output(pathlib.Path(args.out), inputs=[args.checkpoint], overwrite=args.overwrite, what="--out")
     remove_stale_temporaries(out)
-    pipeline = GearnetPipeline.from_checkpoint(args.checkpoint)
-    export_pipeline(pipeline, out, args.format)
+    pipeline = load_pipeline(args.checkpoint)
+    if isinstance(pipeline, SignalPipeline):  # model=cnn_anfis / cnn
+        export_signal_pipeline(pipeline, out, args.format)
+    else:
+        export_pipeline(pipeline, out, args.format)
     print(
         f"wrote {out} ({args.format}): input [batch, {len(pipeline.channels)}, "
         f"{pipeline.segment_samples}] channels {pipeline.channels}, output probabilities of "

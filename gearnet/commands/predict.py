@@ -157,13 +157,13 @@ def run(args) -> int:
     if not args.files and not args.labels:
         raise ValueError("no recordings given: name them (FILE ...) or give --labels MANIFEST to use its files")
     check_checkpoint_file(args.checkpoint)  # before torch is imported: a wrong path fails at once
-    from gearnet.deploy.pipeline import GearnetPipeline
     from gearnet.deploy.scoring import LabelScorer
+    from gearnet.deploy.signal_pipeline import load_pipeline
 
     inputs = [*args.files, args.checkpoint] + ([args.labels] if args.labels else [])
     if args.out:  # refuse a bad --out before any work
         check_output(args.out, inputs=inputs, overwrite=args.overwrite, what="--out")
-    pipeline = GearnetPipeline.from_checkpoint(args.checkpoint)
+    pipeline = load_pipeline(args.checkpoint)  # indicator models, or model=cnn_anfis / cnn
     scorer = LabelScorer.from_manifest(args.labels, pipeline.class_names) if args.labels else None
     files = args.files or scorer.files
     for f in files if scorer is not None else ():

@@ -155,6 +155,11 @@ REQUIRED_KEYS = (  # plus one model entry of MODEL_KEYS
 )
 #: the model entry of a payload: an ANFIS layer dict, or a skops-serialised scikit-learn model
 MODEL_KEYS = ("anfis", "sklearn")
+#: the model entry of a signal model's payload (model=cnn_anfis / cnn: windows in, no indicator
+#: selection; gearnet.deploy.signal_pipeline), and the keys its inference needs instead of REQUIRED_KEYS
+SIGNAL_MODEL_KEY = "signal_model"
+SIGNAL_REQUIRED_KEYS = ("channels", "class_names", "fs_hz", "segment_samples", SIGNAL_MODEL_KEY, "input",
+                        "input_mean", "input_scale")
 
 
 def load_checkpoint_payload(path: str | os.PathLike) -> dict[str, Any]:
@@ -170,7 +175,8 @@ def load_checkpoint_payload(path: str | os.PathLike) -> dict[str, Any]:
             f"checkpoint {path} has no 'gearnet' entry (expected an ANFIS checkpoint written by train.py)"
         )
     payload = dict(ckpt["gearnet"])
-    missing = [k for k in REQUIRED_KEYS if k not in payload]
+    required = SIGNAL_REQUIRED_KEYS if SIGNAL_MODEL_KEY in payload else REQUIRED_KEYS
+    missing = [k for k in required if k not in payload]
     if missing:
         raise ValueError(f"checkpoint {path}: 'gearnet' entry lacks {missing}")
     return payload

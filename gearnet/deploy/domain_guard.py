@@ -75,7 +75,7 @@ class DomainGuard:
 
     @classmethod
     def for_pipeline(cls, pipeline, margin: float = Z_MARGIN) -> DomainGuard:
-        n = int(pipeline.feature_mean.shape[0])
+        n = int(getattr(pipeline, "n_features", None) or pipeline.feature_mean.shape[0])  # signal pipelines: n_features
         names = list(pipeline.feature_names) if len(pipeline.feature_names) == n else [f"feature {i}" for i in range(n)]
         return cls(names, getattr(pipeline, "feature_stats", None), margin)
 

@@ -170,7 +170,7 @@ def fit_signal(cfg: DictConfig, data: PreparedData, out: pathlib.Path, logger) -
     finish = finish_model(cfg, module, inputs)
     extra.update(finish)
     if best:
-        update_checkpoint(pathlib.Path(best), {k: finish[k] for k in ("feature_names", "learned_features", "feature_stats")
+        update_checkpoint(pathlib.Path(best), {k: finish[k] for k in ("feature_names", "learned_features", "feature_stats", "feature_naming")
                                                if k in finish})
     if writer is not None:
         _log_after(writer, cfg, module, inputs, finish, out, int(trainer.current_epoch))

@@ -1,0 +1,220 @@
+"""Raw windows -> class probabilities for the signal models (``model=cnn_anfis``, ``model=cnn``).
+
+:class:`SignalPipeline` is the counterpart of :class:`gearnet.deploy.pipeline.GearnetPipeline`
+for a checkpoint whose payload holds a ``signal_model`` (:mod:`gearnet.models.cnn`) instead of an
+indicator model.  It has the same interface (``channels``, ``class_names``, ``fs_hz``,
+``segment_samples``, ``check_windows``, ``predict_proba``, ``predict_with_features``,
+``set_shaft_hz``, ``metadata_json``), so ``gearnet predict`` and its domain guard use either.
+Its forward pass, all of it traceable:
+
+1. ``model.input`` at one shaft speed (:class:`gearnet.features.signal_inputs.InputTransform`):
+   the raw window, its angle-domain resampling or its TSA residual, float64;
+   the speed is the median training speed stored in the checkpoint, or ``--shaft-hz``;
+2. per-channel normalisation with the training split's ``input_mean`` / ``input_scale``;
+3. the network's features (float32 trunk): ``cnn_anfis`` the normalised learned features (the
+   ANFIS inputs), ``cnn`` its hidden layer -- what the domain guard checks against
+   ``feature_stats``;
+4. the head: the ANFIS layer's class scores or WDCNN's logits -> softmax, float64.
+
+:func:`load_pipeline` reads any gearnet checkpoint and returns the right pipeline;
+:func:`export_signal_pipeline` writes one as TorchScript or ONNX (input ``windows``, output
+``probabilities``, dynamic batch, metadata as for the indicator pipelines).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import pathlib
+import warnings
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+from gearnet.deploy.checkpoints import SIGNAL_MODEL_KEY, load_checkpoint_payload, rate_known
+
+
+class SignalPipeline(nn.Module):
+    """Raw windows ``[B, len(channels), segment_samples]`` -> probabilities ``[B, n_classes]``."""
+
+    def __init__(self, payload: dict[str, Any], source: str = "checkpoint") -> None:
+        super().__init__()
+        from gearnet.features.gear_metrics import GearSettings
+        from gearnet.models.cnn import network_from_dict
+
+        self.source = source
+        self.net = network_from_dict(payload[SIGNAL_MODEL_KEY], source)
+        self.model_name = str(payload[SIGNAL_MODEL_KEY]["arch"])
+        cfg = self.net.config()
+        self.channels: list[str] = list(payload["channels"])
+        self.store_channels = list(payload["store_channels"]) if payload.get("store_channels") else None
+        self.channel_indices = ([int(i) for i in payload["channel_indices"]]
+                                if payload.get("channel_indices") is not None else None)
+        self.class_names: list[str] = list(payload["class_names"])
+        self.fs_hz = float(payload["fs_hz"])
+        self.fs_hz_known = rate_known(payload)
+        self.segment_samples = int(payload["segment_samples"])
+        if cfg["n_classes"] != len(self.class_names):
+            raise ValueError(f"{source}: the {self.model_name} network has {cfg['n_classes']} outputs for "
+                             f"{len(self.class_names)} classes {self.class_names}")
+        if cfg["in_channels"] != len(self.channels):
+            raise ValueError(f"{source}: the network takes {cfg['in_channels']} channels, the checkpoint names "
+                             f"{len(self.channels)} {self.channels}")
+        spec = dict(payload["input"])
+        self.input_kind = str(spec.get("kind"))
+        self.n_revs = spec.get("n_revs")
+        self.gear_settings = GearSettings.from_mapping(spec.get("gear_settings"))
+        hz = spec.get("shaft_hz")
+        self.shaft_hz: float | None = None if hz is None else float(hz)
+        self.output_mode = "classification"
+        self.feature_names = list(payload.get("feature_names") or [])
+        self.feature_stats = payload.get("feature_stats")
+        self.learned_features = payload.get("learned_features")
+        mean = np.asarray(payload["input_mean"], dtype=np.float64)
+        scale = np.asarray(payload["input_scale"], dtype=np.float64)
+        if mean.shape != (len(self.channels),) or scale.shape != mean.shape or not (scale > 0).all():
+            raise ValueError(f"{source}: input_mean / input_scale must hold one value per channel "
+                             f"({len(self.channels)}), the scales > 0")
+        self.register_buffer("input_mean", torch.as_tensor(mean).reshape(1, -1, 1))
+        self.register_buffer("input_scale", torch.as_tensor(scale).reshape(1, -1, 1))
+        self._build_transform()
+        if self.transform.length != cfg["n_samples"]:
+            raise ValueError(f"{source}: model.input={self.input_kind} gives {self.transform.length} samples, "
+                             f"the network was built for {cfg['n_samples']}")
+        self.n_features = int(self.net.n_features)
+        if self.feature_names and len(self.feature_names) != self.n_features:
+            raise ValueError(f"{source}: {len(self.feature_names)} feature names for {self.n_features} features")
+        self.eval()
+
+    def _build_transform(self) -> None:
+        from gearnet.features.signal_inputs import InputTransform
+
+        if self.input_kind != "raw" and self.shaft_hz is None:
+            raise ValueError(f"this checkpoint uses model.input={self.input_kind}, which needs the shaft speed: "
+                             "give it with --shaft-hz (Hz)")
+        self.transform = InputTransform(self.input_kind, self.segment_samples, fs_hz=self.fs_hz,
+                                        shaft_hz=self.shaft_hz, gear=self.gear_settings, n_revs=self.n_revs).to(
+            self.input_mean.device)
+
+    @property
+    def metadata(self) -> dict[str, Any]:
+        return {
+            "class_names": self.class_names, "channels": self.channels, "store_channels": self.store_channels,
+            "channel_indices": self.channel_indices, "segment_samples": self.segment_samples,
+            "fs_hz": self.fs_hz, "fs_hz_known": self.fs_hz_known, "output_mode": self.output_mode,
+            "model": self.model_name, "model_input": self.input_kind, "n_revs": self.n_revs,
+            "gear_settings": self.gear_settings.to_dict(), "shaft_hz": self.shaft_hz,
+            "feature_names": self.feature_names, "learned_features": self.learned_features,
+            "input": f"float [batch, {len(self.channels)}, {self.segment_samples}] raw windows, channels {self.channels}",
+            "output": f"float64 [batch, {len(self.class_names)}] class probabilities, columns {self.class_names}",
+        }
+
+    @classmethod
+    def from_checkpoint(cls, path: str | os.PathLike) -> SignalPipeline:
+        return cls(load_checkpoint_payload(path), source=f"checkpoint {path}")
+
+    def set_shaft_hz(self, shaft_hz: float | None) -> None:
+        """Shaft speed (Hz) of the angle-domain input (``gearnet predict --shaft-hz``); None keeps the checkpoint's."""
+        if shaft_hz is None:
+            return
+        if not (float(shaft_hz) > 0 and math.isfinite(float(shaft_hz))):
+            raise ValueError(f"--shaft-hz must be a positive number of Hz, got {shaft_hz!r}")
+        self.shaft_hz = float(shaft_hz)
+        if self.input_kind != "raw":
+            self._build_transform()
+
+    # -- forward ---------------------------------------------------------------------------------
+    def features(self, x: torch.Tensor) -> torch.Tensor:
+        """The head's inputs ``[B, n_features]`` (float64) for raw windows ``x``."""
+        z = (self.transform(x.to(torch.float64)) - self.input_mean) / self.input_scale
+        return self.net.features(z.to(torch.float32)).to(torch.float64)
+
+    def head(self, z: torch.Tensor) -> torch.Tensor:
+        """Probabilities ``[B, n_classes]`` for the head's inputs ``z`` (the output of :meth:`features`)."""
+        if self.model_name == "cnn_anfis":
+            return torch.softmax(self.net.head(z), dim=1)
+        return torch.softmax(self.net.head(z.to(torch.float32)).to(torch.float64), dim=1)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.head(self.features(x))
+
+    def check_windows(self, x: torch.Tensor | np.ndarray) -> None:
+        """Raise unless ``x`` is ``[B, len(channels), segment_samples]``."""
+        shape = tuple(x.shape)
+        if len(shape) != 3 or shape[1:] != (len(self.channels), self.segment_samples):
+            raise ValueError(f"windows must be [batch, {len(self.channels)}, {self.segment_samples}] "
+                             f"(channels {self.channels}), got {list(shape)}")
+
+    @torch.no_grad()
+    def predict_proba(self, x: np.ndarray | torch.Tensor, batch_size: int = 256) -> np.ndarray:
+        return self.predict_with_features(x, batch_size)[0]
+
+    @torch.no_grad()
+    def predict_with_features(self, x: np.ndarray | torch.Tensor, batch_size: int = 256) -> tuple[np.ndarray, np.ndarray]:
+        """``(probabilities [B, n_classes], head inputs [B, n_features])`` for windows ``x``."""
+        self.check_windows(x)
+        x = torch.as_tensor(np.asarray(x) if not torch.is_tensor(x) else x)
+        probs, feats = [], []
+        for i in range(0, x.shape[0], batch_size):
+            z = self.features(x[i : i + batch_size])
+            feats.append(z.cpu().numpy())
+            probs.append(self.head(z).cpu().numpy())
+        if not probs:
+            return np.empty((0, len(self.class_names))), np.empty((0, self.n_features))
+        return np.concatenate(probs), np.concatenate(feats)
+
+    def metadata_json(self) -> str:
+        return json.dumps(self.metadata)
+
+
+def load_pipeline(path: str | os.PathLike):
+    """The inference pipeline of any gearnet checkpoint: :class:`SignalPipeline` for a signal
+    model, else :class:`gearnet.deploy.pipeline.GearnetPipeline`."""
+    payload = load_checkpoint_payload(path)
+    if SIGNAL_MODEL_KEY in payload:
+        return SignalPipeline(payload, source=f"checkpoint {path}")
+    from gearnet.deploy.pipeline import GearnetPipeline
+
+    return GearnetPipeline(payload, source=f"checkpoint {path}")
+
+
+def export_signal_pipeline(pipeline: SignalPipeline, out: str | os.PathLike, fmt: str = "torchscript",
+                           *, opset: int = 17) -> pathlib.Path:
+    """Write ``pipeline`` as TorchScript (traced; metadata in the extra file ``gearnet.json``) or
+    ONNX (legacy exporter, dynamic batch axis; metadata in ``metadata_props["gearnet"]``)."""
+    if fmt not in ("torchscript", "onnx"):
+        raise ValueError(f"format must be one of ['torchscript', 'onnx'], got {fmt!r}")
+    out = pathlib.Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    pipeline = pipeline.eval()
+    example = torch.randn(2, len(pipeline.channels), pipeline.segment_samples, dtype=torch.float64,
+                          generator=torch.Generator().manual_seed(0))
+    tmp = out.with_name(f"{out.name}.tmp-{os.getpid()}")
+    try:
+        with warnings.catch_warnings():
+            # benign here: tracer notes on the fixed window length and shape checks, exporter notices
+            warnings.simplefilter("ignore", torch.jit.TracerWarning)
+            warnings.simplefilter("ignore", DeprecationWarning)
+            warnings.filterwarnings("ignore", message="Exporting aten::index operator")
+            warnings.filterwarnings("ignore", message="Constant folding - Only steps=1")  # the reflect padding
+            if fmt == "torchscript":
+                with torch.no_grad():
+                    traced = torch.jit.trace(pipeline, (example,), check_trace=False)
+                torch.jit.save(traced, str(tmp), _extra_files={"gearnet.json": pipeline.metadata_json()})
+            else:
+                import onnx
+
+                torch.onnx.export(pipeline, (example,), str(tmp), dynamo=False, opset_version=opset,
+                                  input_names=["windows"], output_names=["probabilities"],
+                                  dynamic_axes={"windows": {0: "batch"}, "probabilities": {0: "batch"}})
+                model = onnx.load(str(tmp))
+                entry = model.metadata_props.add()
+                entry.key, entry.value = "gearnet", pipeline.metadata_json()
+                onnx.save(model, str(tmp))
+        os.replace(tmp, out)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return out
