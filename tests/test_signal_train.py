@@ -197,3 +197,24 @@ def test_accelerator_auto_trains_on_whatever_device_there_is(tmp_path, store):
                           "trainer.accelerator=auto"])
     metrics = run(cfg, tmp_path)
     assert 0.0 <= metrics["test"]["accuracy"] <= 1.0
+
+
+def test_report_pairs_the_signal_models_with_the_indicator_models(tmp_path, store):
+    from gearnet.training.report import format_difference, write_report
+    from gearnet.training.summary import paired_difference
+
+    for model in ("anfis", "cnn_anfis", "knn"):
+        out = tmp_path / "sweep" / model
+        cfg = _cfg(out, [f"model={model}", "data=store", f"data.path={store}", "evaluation.repeats=2",
+                         "trainer.max_epochs=2"])
+        run(cfg, out)
+    md = write_report(tmp_path / "sweep")["markdown"]
+    # one row (k = 3 of the indicator models) holds all three models
+    assert "| k | anfis | cnn_anfis | knn |" in md
+    reps = {m: json.loads((tmp_path / "sweep" / m / "metrics.json").read_text())["repeats"] for m in ("anfis", "cnn_anfis", "knn")}
+    assert [r["test_split_sha1"] for r in reps["anfis"]] == [r["test_split_sha1"] for r in reps["cnn_anfis"]]
+    acc = {m: [r["accuracy"] for r in v] for m, v in reps.items()}
+    assert "cnn_anfis minus each other model, accuracy" in md
+    assert format_difference(paired_difference(acc["cnn_anfis"], acc["anfis"]), "cnn_anfis") in md
+    assert format_difference(paired_difference(acc["anfis"], acc["cnn_anfis"])) in md
+    assert "| cnn_anfis | — |" in md  # All runs: the signal model has no k

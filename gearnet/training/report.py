@@ -10,7 +10,12 @@ For a sweep over models, :func:`pivot_by_model` gives one row per setting and on
 model, and :func:`paired_by_model` the paired comparison of ANFIS with each baseline: the
 per-repeat difference (ANFIS minus baseline) on identical test splits (same seed and same test
 indices, checked by the split fingerprint of each repeat), its mean and CI, and **tie** where
-the CI contains 0.
+the CI contains 0.  When the sweep holds ``cnn_anfis`` (docs/deep.md), the same comparison is
+repeated with it as the reference: ``cnn_anfis`` minus every other model.
+
+Signal models (``model=cnn_anfis``, ``model=cnn``) select no indicators: their ``k`` is shown as
+``—`` and their cells join every row of the same other settings, so they sit beside the indicator
+models of any ``features.k``.
 """
 
 from __future__ import annotations
@@ -78,11 +83,13 @@ def collect_runs(sweep_dir: str | pathlib.Path) -> list[dict]:
             raise ValueError(f"{path} is not valid JSON: {exc}") from exc
         if "test" not in m:
             raise ValueError(f"{path} has no 'test' entry: not a gearnet run's metrics.json")
+        learned = m.get("input") is not None  # a signal model: windows in, no Fisher selection
         rec = {
             "run": str(path.parent.relative_to(sweep_dir)) or ".",
             "task": m.get("task"),
             "model": m.get("model"),
-            "k": len(m.get("selected_features", [])),
+            "k": None if learned else len(m.get("selected_features", [])),
+            "learned": learned,
             "protocol": m.get("protocol"),
             "data": m.get("data"),
             "segment_samples": m.get("segment_samples"),
@@ -122,6 +129,7 @@ def summarise(records: list[dict], level: float = 0.95) -> tuple[list[str], list
             row[f + "_ci_low"], row[f + "_ci_high"] = s["ci"] if s["ci"] else (None, None)
         row["repeats"] = len(reps)
         row["runs"] = len(members)
+        row["learned"] = any(m.get("learned") for m in members)
         row["best_params"] = _most_common_params(reps)
         row["train_time_s"] = float(np.nanmean([m["train_time_s"] for m in members]))
         feats = {m["features"] for m in members}
@@ -142,11 +150,11 @@ def format_cell(row: dict, value: str = "accuracy") -> str:
     return f"{mean:.3f} ± {(hi - lo) / 2:.3f}"
 
 
-def format_difference(d: dict) -> str:
+def format_difference(d: dict, reference: str = "ANFIS") -> str:
     """``+0.012 [-0.010, +0.034] tie`` (paired mean difference, its CI, tie if the CI holds 0)."""
     if d["ci"] is None:
         return f"{d['mean']:+.3f} (1 pair, no CI)"
-    verdict = "tie" if d["tie"] else ("ANFIS better" if d["mean"] > 0 else "ANFIS worse")
+    verdict = "tie" if d["tie"] else (f"{reference} better" if d["mean"] > 0 else f"{reference} worse")
     return f"{d['mean']:+.3f} [{d['ci'][0]:+.3f}, {d['ci'][1]:+.3f}] {verdict}"
 
 
@@ -163,6 +171,8 @@ def to_markdown(keys: list[str], rows: list[dict]) -> str:
                 cells.append(format_cell(r, c))
             elif c == "train_time_s":
                 cells.append(f"{r[c]:.2f}")
+            elif c == "k" and r[c] is None:
+                cells.append("—")
             else:
                 cells.append(str(r[c]))
         lines.append("| " + " | ".join(cells) + " |")
@@ -174,31 +184,37 @@ def _models(rows: list[dict]) -> list[str]:
 
 
 def pivot_by_model(keys: list[str], rows: list[dict], value: str = "accuracy") -> tuple[list[str], list[dict]]:
-    """One row per setting (every key but ``model``), one cell ``mean ± CI`` per model."""
+    """One row per setting (every key but ``model``), one cell ``mean ± CI`` per model; a signal
+    model's cell joins every row of its other settings (it has no ``k``)."""
     setting_keys = [k for k in keys if k != "model"]
+    other = [k for k in setting_keys if k != "k"]
     table: dict[tuple, dict] = {}
-    for r in rows:
+    for r in sorted(rows, key=lambda r: bool(r.get("learned"))):  # indicator models first
         key = tuple(r[k] for k in setting_keys)
-        entry = table.setdefault(key, dict(zip(setting_keys, key, strict=True)))
-        entry[str(r["model"])] = format_cell(r, value)
-        entry["_" + str(r["model"])] = r
+        targets = [e for e in table.values() if all(e[k] == r[k] for k in other)] if r.get("learned") else []
+        if not targets:
+            targets = [table.setdefault(key, dict(zip(setting_keys, key, strict=True)))]
+        for entry in targets:
+            entry[str(r["model"])] = format_cell(r, value)
+            entry["_" + str(r["model"])] = r
     out = [table[k] for k in sorted(table, key=_sort_key)]
     return setting_keys + _models(rows), out
 
 
 def paired_by_model(keys: list[str], rows: list[dict], value: str = "accuracy",
-                    level: float = 0.95) -> tuple[list[str], list[dict]]:
-    """Per setting, ANFIS minus each baseline, paired over repeats with identical test splits.
+                    level: float = 0.95, reference: str = "anfis") -> tuple[list[str], list[dict]]:
+    """Per setting, ``reference`` (ANFIS) minus each other model, paired over repeats with
+    identical test splits.
 
     Each cell holds the result dict of :func:`paired_difference` (``mean``, ``ci``, ``tie``,
     ``n`` pairs) or is missing where no repeat pairs up.
     """
     cols, pivot = pivot_by_model(keys, rows, value)
     setting_keys = [k for k in keys if k != "model"]
-    baselines = [m for m in _models(rows) if m != "anfis"]
+    baselines = [m for m in _models(rows) if m != reference]
     out = []
     for entry in pivot:
-        anfis = entry.get("_anfis")
+        anfis = entry.get("_" + reference)
         if anfis is None:
             continue
         row = {k: entry[k] for k in setting_keys}
@@ -216,13 +232,14 @@ def paired_by_model(keys: list[str], rows: list[dict], value: str = "accuracy",
     return setting_keys + baselines, out
 
 
-def _markdown_grid(cols: list[str], rows: list[dict]) -> str:
+def _markdown_grid(cols: list[str], rows: list[dict], reference: str = "ANFIS") -> str:
     lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
     for r in rows:
         cells = []
         for c in cols:
             v = r.get(c, "")
-            cells.append(format_difference(v) if isinstance(v, dict) else f"{v:.4f}" if isinstance(v, float) else str(v))
+            cells.append(format_difference(v, reference) if isinstance(v, dict) else f"{v:.4f}" if isinstance(v, float)
+                         else "—" if v is None else str(v))
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
@@ -255,6 +272,12 @@ def write_report(sweep_dir: str | pathlib.Path, out_dir: str | pathlib.Path | No
                 parts.append(f"ANFIS minus each baseline, {value.replace('_', ' ')}, paired over repeats on identical "
                              f"test splits (mean [{pct} CI]; tie where the CI contains 0):\n\n"
                              + _markdown_grid(dcols, drows))
+            if "cnn_anfis" in {str(r["model"]) for r in rows}:
+                dcols, drows = paired_by_model(keys, rows, value, level, reference="cnn_anfis")
+                if drows and any(isinstance(r.get(c), dict) for r in drows for c in dcols):
+                    parts.append(f"cnn_anfis minus each other model, {value.replace('_', ' ')}, paired over repeats on "
+                                 f"identical test splits (mean [{pct} CI]; tie where the CI contains 0):\n\n"
+                                 + _markdown_grid(dcols, drows, "cnn_anfis"))
         md = "\n".join(parts) + "\nAll runs:\n\n" + md
     from gearnet.utils.atomic import atomic_text, save_figure, write_text
 
@@ -270,7 +293,10 @@ def write_report(sweep_dir: str | pathlib.Path, out_dir: str | pathlib.Path | No
     series_keys = [k for k in keys if k != "k"]
     for r in rows:
         r["series"] = " / ".join(str(r[k]) for k in series_keys)
-    fig = plot_accuracy_vs(rows, x="k", series="series", title=str(sweep_dir.name))
+    # a signal model (no k) is drawn flat over the feature counts of the indicator models
+    ks = sorted({r["k"] for r in rows if r["k"] is not None}) or [0]
+    plot_rows = [r for r in rows if r["k"] is not None] + [dict(r, k=k) for r in rows if r["k"] is None for k in ks]
+    fig = plot_accuracy_vs(plot_rows, x="k", series="series", title=str(sweep_dir.name))
     save_figure(fig, out_dir / "report.png")
     import matplotlib.pyplot as plt
 
