@@ -64,6 +64,14 @@ study:
     feature_sets: [paper, all]
     k: 6
     segments_per_class: 40
+  # study.feature_sets (and study.diagnosis.feature_sets) may also name cnn_anfis: the learned set,
+  # model=cnn_anfis trained on each split's raw training windows (docs/deep.md), with these
+  # settings; about 3 s per fit on one core here, i.e. ~35 min more for the default grid.
+  learned:
+    epochs: 60
+    batch_size: 16
+    lr: 3.0e-3
+    n_features: 4
   # Angle-domain settings of the gear metrics (as features.gear of train.py).
   gear:
     teeth: 19

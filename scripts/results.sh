@@ -3,7 +3,7 @@
 # (logs/results/<block>/report.md: mean ± 95 % CI over the outer repeats in every cell, and the
 # paired ANFIS-minus-baseline differences with ties).
 # Usage: make results  (or: bash scripts/results.sh [OUT_DIR]).
-# Budget: about 20-25 min on 2 cores; blocks run in two lanes (one core each) and each prints the
+# Budget: about 45 min on 2 cores (the signal models add about 20 min); blocks run in two lanes (one core each) and each prints the
 # time it took.  Set LANES=1 to run them one after another.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -20,6 +20,22 @@ SQ_WINDOWS=${SQ_WINDOWS:-1024,2048}  # SpectraQuest window lengths (samples)
 # the untuned SVM 0.15 when testing on loads above the training loads; robust scaling does not
 # clip (docs/evaluation.md, "Scaling").
 SQ_SCALINGS=${SQ_SCALINGS:-quantile,robust}
+# The signal models (docs/deep.md: cnn_anfis = WDCNN trunk -> learned features -> ANFIS, cnn = WDCNN)
+# on the same stores and splits as the blocks they join.  SIGNAL_TUNE=true tunes them too (their
+# 4-candidate grids x 3 inner folds: 13 trainings per repeat instead of 1, about 5 h more on this
+# machine for the default dataset); false trains them at their documented defaults.
+SIGNAL_TUNE=${SIGNAL_TUNE:-false}
+# The cnn_anfis ablation (model.input raw/angle/residual x hybrid learning on/off, six-class
+# diagnosis on the default dataset, about 30 min on one core); false skips it.
+SIGNAL_ABLATION=${SIGNAL_ABLATION:-false}
+# A cnn_anfis column in the detectability study (block 5): cnn_anfis trained on the raw windows of
+# every cell's splits (640 fits of about 5 s of one core each, plus the diagnosis: about 55 min
+# more in lane 2); false leaves the study as it is.
+DETECT_SIGNAL=${DETECT_SIGNAL:-false}
+detect_sets=()
+if [ "$DETECT_SIGNAL" = true ]; then
+  detect_sets=("study.feature_sets=[paper,gear,cnn_anfis]" "study.diagnosis.feature_sets=[paper,all,cnn_anfis]")
+fi
 # ----------------------------------------------------------------------------------------------
 
 PY=${PY:-.venv/bin/python}
@@ -42,12 +58,31 @@ sweep() {  # name, overrides...
   echo "== $name: $((SECONDS - t0)) s -> $OUT/$name/report.md"
 }
 
+sweep_into() {  # block, sub-folder, overrides...: a second sweep inside a block, then the block's report again
+  local name=$1 sub=$2; shift 2
+  local t0=$SECONDS
+  rm -rf "${OUT:?}/$name/$sub"
+  if ! "$PY" train.py -m "$@" "${common[@]}" hydra.sweep.dir="$OUT/$name/$sub" > "$OUT/$name.$sub.log" 2>&1; then
+    echo "== $name/$sub FAILED after $((SECONDS - t0)) s: see $OUT/$name.$sub.log"; return 1
+  fi
+  "$PY" -m gearnet.cli report "$OUT/$name" > /dev/null
+  echo "== $name/$sub: $((SECONDS - t0)) s -> $OUT/$name/report.md"
+}
+
 lane1() {
   # 1. The paper's setup, every model tuned on its training split (inner grouped CV).
   sweep paper "data=$PAPER_DATA" "data.path=$PAPER_STORE" task=detection,diagnosis model=anfis,svm,knn,rf model.tune=true
   # 2. The default dataset: one-way contact physics, 0.72 mm tip breakage, run-to-run variability
   #    (speed, load, start angle, eccentricity) and 20 dB measurement noise, tuned.
   sweep default data=simulated "data.path=$DEFAULT_STORE" task=detection,diagnosis model=anfis,svm,knn,rf model.tune=true
+  # 2b. The signal models on the same store and splits (their cells join the table above, paired
+  #     against ANFIS and the tuned baselines, and cnn_anfis against every other model).
+  sweep_into default signal data=simulated "data.path=$DEFAULT_STORE" task=detection,diagnosis model=cnn_anfis,cnn \
+    "model.tune=$SIGNAL_TUNE"
+  if [ "$SIGNAL_ABLATION" = true ]; then
+    sweep signal_ablation data=simulated "data.path=$DEFAULT_STORE" task=diagnosis model=cnn_anfis \
+      model.input=raw,angle,residual model.hybrid=false,true
+  fi
   # 3. Feature count, diagnosis, tuned (k = 3 is block 1).
   sweep features_k "data=$PAPER_DATA" "data.path=$PAPER_STORE" task=diagnosis model=anfis,svm,knn,rf model.tune=true \
     "features.k=$K_VALUES"
@@ -67,12 +102,17 @@ lane2() {
       "data.window_samples=$SQ_WINDOWS" 'data.channels=[a1]' \
       data.protocol=stratified,leave_loads_out,train_low_test_high 'data.test_loads=[20,60]' \
       data.load_threshold=50 "features.scaling=$SQ_SCALINGS" model=anfis,svm,knn,rf model.tune=true
+    # 4b. The signal models on the same windows and protocols (scaling does not apply to them).
+    sweep_into spectraquest signal task=detection data=spectraquest data.root="$SQ_ROOT" \
+      "data.window_samples=$SQ_WINDOWS" 'data.channels=[a1]' \
+      data.protocol=stratified,leave_loads_out,train_low_test_high 'data.test_loads=[20,60]' \
+      data.load_threshold=50 model=cnn_anfis,cnn "model.tune=$SIGNAL_TUNE"
   else
     echo "skipping the SpectraQuest sweep: $SQ_ROOT not found (set SQ_ROOT=...)"
   fi
   # 5. Fault-size detectability (TSA gear metrics vs the paper's 13) and six-class diagnosis at
   #    20 dB, paper vs all, on the same splits (configs/detectability.yaml).
-  study detectability
+  study detectability ${detect_sets[@]+"${detect_sets[@]}"}
 }
 
 study() {  # name, overrides of configs/detectability.yaml...

@@ -106,3 +106,36 @@ def test_tiny_study_end_to_end(tmp_path):
     assert summary["cells"] == 4
     # the output folder is never overwritten
     assert main(["detectability", "--no-progress", "--out", str(out)]) == 2
+
+
+def test_learned_set_trains_cnn_anfis_on_the_windows_of_each_split():
+    from gearnet.studies.learned import fit_score_learned
+
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=(40, 1, 1024)) * 0.3 + np.sin(2 * np.pi * np.arange(1024) / 32.0)
+    y = np.repeat([0, 1], 20)
+    x[y == 1, 0, ::128] += 4.0  # an impulse train: the fault
+    test = np.r_[0:5, 20:25]
+    train = np.setdiff1d(np.arange(40), test)
+    a = fit_score_learned(x, y, train, test, {"epochs": 15}, seed=1)
+    assert a == 1.0
+    assert fit_score_learned(x, y, train, test, {"epochs": 3}, seed=2) == fit_score_learned(x, y, train, test, {"epochs": 3}, seed=2)
+    with pytest.raises(ValueError, match="study.learned: unknown key"):
+        fit_score_learned(x, y, train, test, {"epoch": 3})
+
+
+@pytest.mark.slow
+def test_tiny_study_with_the_learned_set(tmp_path):
+    from gearnet.cli import main
+
+    out = tmp_path / "study"
+    assert main(["detectability", "--no-progress", "--out", str(out), "study.repeats=2", "study.n_folds=2",
+                 "data.segments_per_class=10", "data.run_s=0.4", "study.snr_db=[null]",
+                 "~study.faults.chipped", "~study.faults.pitting", "~study.faults.wear", "~study.faults.broken",
+                 "study.faults.crack.values=[3.5e-3]", "study.diagnosis.segments_per_class=10",
+                 "study.feature_sets=[paper,cnn_anfis]", "study.diagnosis.feature_sets=[paper,cnn_anfis]",
+                 "study.learned.epochs=5", "study.classifier.n_estimators=10"]) == 0
+    rows = list(csv.DictReader((out / "detectability.csv").open()))
+    assert {r["feature_set"] for r in rows} == {"paper", "cnn_anfis"}
+    assert "| paper | cnn_anfis |" in (out / "min_severity.md").read_text()  # the table's cnn_anfis column
+    assert [d["feature_set"] for d in csv.DictReader((out / "diagnosis.csv").open())] == ["paper", "cnn_anfis"]

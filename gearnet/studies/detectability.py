@@ -205,7 +205,10 @@ def run_study(cfg: DictConfig, out_dir: pathlib.Path) -> dict:
     _atomic_write(out_dir / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
     gear = GearSettings.from_mapping(OmegaConf.to_container(st.gear, resolve=True))
     snrs = [None if s is None else float(s) for s in st.snr_db]
-    sets = [check_feature_set(s) for s in st.feature_sets]
+    from gearnet.studies.learned import LEARNED_SETS, fit_score_learned
+
+    sets = [s if s in LEARNED_SETS else check_feature_set(s) for s in st.feature_sets]
+    learned = OmegaConf.to_container(st.learned, resolve=True) if st.get("learned") is not None else None
     faults = OmegaConf.to_container(st.faults, resolve=True)
     classifier = OmegaConf.to_container(st.classifier, resolve=True)
     seed = int(cfg.seed)
@@ -236,6 +239,10 @@ def run_study(cfg: DictConfig, out_dir: pathlib.Path) -> dict:
                 xn = add_measurement_noise(x, y == 0, snr, seed=seed * 1000 + j)
                 F_all = features_all(xn, fs, hz, gear)
                 for fset in sets:
+                    if fset in LEARNED_SETS:  # trained on the windows themselves (docs/deep.md)
+                        accs = [fit_score_learned(xn, y, tr, te, learned, seed + r) for r, (tr, te) in enumerate(splits)]
+                        results.append(CellResult(fault, str(spec["param"]), float(value), snr, fset, accs))
+                        continue
                     cols, names = set_columns(fset)
                     F = F_all[:, cols]
                     accs = [fit_score(F, y, tr, te, names, int(st.k), classifier) for tr, te in splits]
@@ -275,9 +282,15 @@ def _diagnosis(cfg: DictConfig, classifier, gear, workdir: pathlib.Path) -> list
     F_all = features_all(xn, float(cfg.data.fs_hz), hz, gear)
     splits = grouped_splits(y, runs, int(cfg.study.repeats), int(cfg.study.n_folds), int(cfg.seed))
     out = []
+    from gearnet.studies.learned import LEARNED_SETS, fit_score_learned
+
+    learned = OmegaConf.to_container(cfg.study.learned, resolve=True) if cfg.study.get("learned") is not None else None
     for fset in d.feature_sets:
-        cols, names = set_columns(str(fset))
-        accs = [fit_score(F_all[:, cols], y, tr, te, names, int(d.k), classifier) for tr, te in splits]
+        if str(fset) in LEARNED_SETS:
+            accs = [fit_score_learned(xn, y, tr, te, learned, int(cfg.seed) + r) for r, (tr, te) in enumerate(splits)]
+        else:
+            cols, names = set_columns(str(fset))
+            accs = [fit_score(F_all[:, cols], y, tr, te, names, int(d.k), classifier) for tr, te in splits]
         m, lo, hi = mean_ci(accs, bounds=(0.0, 1.0))
         out.append(DiagnosisResult(str(fset), snr, accs, m, lo, hi))
     return out

@@ -216,11 +216,11 @@ def evaluate(cfg: DictConfig, data: PreparedData, result: FitResult) -> dict:
         "train_time_s": float(result.train_time_s),
         "seed": int(cfg.seed),
         "repeat_seed": int(data.seed),
-        "scaling": str(cfg.features.get("scaling", "standard")),
+        "scaling": "input z-score" if cfg.model.kind == "signal" else str(cfg.features.get("scaling", "standard")),
         "tuned": bool(cfg.model.get("tune", False)),
         "class_weight": cfg.model.get("class_weight"),
         **{k: v for k, v in result.extra.items() if k in ("best_checkpoint", "epochs_run", "val", "best_params", "tuning",
-                                                          "input", "learned_features", "feature_naming")},
+                                                          "input", "hybrid", "learned_features", "feature_naming")},
     }
 
 

@@ -30,7 +30,10 @@ import numpy as np
 from gearnet.training.summary import mean_ci, paired_difference
 
 KEY_FIELDS = ("task", "model", "k", "protocol", "data", "segment_samples", "channels", "scaling",
-              "tuned", "class_weight")
+              "tuned", "class_weight", "input", "hybrid")
+#: key fields of the signal models only (None for the indicator models): keys where they vary
+#: among the signal runs
+SIGNAL_FIELDS = ("input", "hybrid")
 VALUE_FIELDS = ("accuracy", "balanced_accuracy", "macro_f1")
 
 
@@ -90,6 +93,8 @@ def collect_runs(sweep_dir: str | pathlib.Path) -> list[dict]:
             "model": m.get("model"),
             "k": None if learned else len(m.get("selected_features", [])),
             "learned": learned,
+            "input": m.get("input"),
+            "hybrid": m.get("hybrid"),
             "protocol": m.get("protocol"),
             "data": m.get("data"),
             "segment_samples": m.get("segment_samples"),
@@ -111,7 +116,14 @@ def collect_runs(sweep_dir: str | pathlib.Path) -> list[dict]:
 
 def summarise(records: list[dict], level: float = 0.95) -> tuple[list[str], list[dict]]:
     """Group by the key fields that vary (model and k always); pool the repeats of each group."""
-    keys = [f for f in KEY_FIELDS if f in ("model", "k") or len({str(r[f]) for r in records}) > 1]
+    signal = [r for r in records if r.get("learned")]
+    indicator = [r for r in records if not r.get("learned")] or records
+
+    def varies(f: str) -> bool:  # the signal fields among the signal runs, scaling among the others
+        pool = signal if f in SIGNAL_FIELDS else indicator if f == "scaling" else records
+        return len({str(r[f]) for r in pool}) > 1
+
+    keys = [f for f in KEY_FIELDS if f in ("model", "k") or varies(f)]
     groups: dict[tuple, list[dict]] = defaultdict(list)
     for r in records:
         groups[tuple(r[f] for f in keys)].append(r)
@@ -187,13 +199,16 @@ def pivot_by_model(keys: list[str], rows: list[dict], value: str = "accuracy") -
     """One row per setting (every key but ``model``), one cell ``mean ± CI`` per model; a signal
     model's cell joins every row of its other settings (it has no ``k``)."""
     setting_keys = [k for k in keys if k != "model"]
-    other = [k for k in setting_keys if k != "k"]
+    other = [k for k in setting_keys if k not in ("k", "scaling", *SIGNAL_FIELDS)]  # not the indicator models' keys
     table: dict[tuple, dict] = {}
+    indicator_entries: list[dict] = []
     for r in sorted(rows, key=lambda r: bool(r.get("learned"))):  # indicator models first
         key = tuple(r[k] for k in setting_keys)
-        targets = [e for e in table.values() if all(e[k] == r[k] for k in other)] if r.get("learned") else []
+        targets = [e for e in indicator_entries if all(e[k] == r[k] for k in other)] if r.get("learned") else []
         if not targets:
             targets = [table.setdefault(key, dict(zip(setting_keys, key, strict=True)))]
+            if not r.get("learned") and targets[0] not in indicator_entries:
+                indicator_entries.append(targets[0])
         for entry in targets:
             entry[str(r["model"])] = format_cell(r, value)
             entry["_" + str(r["model"])] = r

@@ -166,6 +166,7 @@ def fit_signal(cfg: DictConfig, data: PreparedData, out: pathlib.Path, logger) -
     y_pred = module.predict_classes(inputs.x_test).numpy()
     extra: dict[str, Any] = {"best_checkpoint": str(pathlib.Path(best).relative_to(out)) if best else None,
                              "epochs_run": int(trainer.current_epoch), "input": inputs.kind,
+                             "hybrid": bool(cfg.model.get("hybrid", False)) if cfg.model.name == "cnn_anfis" else None,
                              "train_windows_per_s": float(inputs.x_fit.shape[0] * max(1, trainer.current_epoch) / train_time)}
     finish = finish_model(cfg, module, inputs)
     extra.update(finish)
