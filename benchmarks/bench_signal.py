@@ -146,9 +146,6 @@ def _inference(pipe, export, W: np.ndarray) -> dict[str, float]:
 
 
 def main() -> None:
-    from gearnet.deploy.export import export_pipeline
-    from gearnet.deploy.pipeline import GearnetPipeline
-    from gearnet.deploy.signal_pipeline import SignalPipeline, export_signal_pipeline
 
     from gearnet.training.log_noise import quiet_lightning
 
