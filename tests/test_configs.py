@@ -13,7 +13,7 @@ GROUPS = {
     "task": ["detection", "diagnosis"],
     "data": ["simulated", "simulated_ideal", "simulated_noisy", "spectraquest", "store"],
     "physics": ["default", "paper", "recalled"],
-    "model": ["anfis", "svm", "knn", "rf"],
+    "model": ["anfis", "svm", "knn", "rf", "cnn_anfis", "cnn"],
 }
 
 
@@ -25,6 +25,8 @@ def test_every_readme_group_option_exists():
 @pytest.mark.parametrize("debug", [None, "fast"])
 def test_all_combinations_compose_and_resolve(tmp_path, debug):
     for combo in itertools.product(*GROUPS.values()):
+        if combo[3] in ("cnn_anfis", "cnn") and combo[2] != "default":
+            continue  # the physics options compose the same way with every model: once is enough
         overrides = [f"{g}={o}" for g, o in zip(GROUPS, combo, strict=True)]
         if debug:
             overrides.append(f"debug={debug}")
@@ -41,10 +43,13 @@ def test_all_combinations_compose_and_resolve(tmp_path, debug):
         assert resolved["task"]["name"] == combo[0]
         assert resolved["model"]["name"] == combo[3]
         assert resolved["features"]["k"] == 3  # the paper's setup is the default
+        if combo[3] in ("cnn_anfis", "cnn"):  # the signal models select trainer=signal (40 epochs)
+            assert resolved["model"]["kind"] == "signal" and resolved["model"]["input"] == "raw"
+            assert resolved["trainer"]["max_epochs"] == (5 if debug else 40)
+        else:
+            assert resolved["trainer"]["max_epochs"] == (5 if debug else 200)
         if combo[3] == "anfis":
             assert resolved["model"]["n_mfs"] == 2 and resolved["model"]["learning"] == "hybrid"
-        if debug is None:
-            assert resolved["trainer"]["max_epochs"] == 200
 
 
 def test_paper_defaults():
