@@ -203,14 +203,15 @@ def test_report_pairs_the_signal_models_with_the_indicator_models(tmp_path, stor
     from gearnet.training.report import format_difference, write_report
     from gearnet.training.summary import paired_difference
 
-    for model in ("anfis", "cnn_anfis", "knn"):
+    for model in ("anfis", "cnn_anfis", "cnn", "knn"):
         out = tmp_path / "sweep" / model
         cfg = _cfg(out, [f"model={model}", "data=store", f"data.path={store}", "evaluation.repeats=2",
                          "trainer.max_epochs=2"])
         run(cfg, out)
     md = write_report(tmp_path / "sweep")["markdown"]
-    # one row (k = 3 of the indicator models) holds all three models
-    assert "| k | anfis | cnn_anfis | knn |" in md
+    # one row (k = 3 of the indicator models) holds all four models, and no column of settings
+    # that only the signal models have (hybrid is cnn_anfis's alone)
+    assert "| k | anfis | cnn | cnn_anfis | knn |" in md
     reps = {m: json.loads((tmp_path / "sweep" / m / "metrics.json").read_text())["repeats"] for m in ("anfis", "cnn_anfis", "knn")}
     assert [r["test_split_sha1"] for r in reps["anfis"]] == [r["test_split_sha1"] for r in reps["cnn_anfis"]]
     acc = {m: [r["accuracy"] for r in v] for m, v in reps.items()}

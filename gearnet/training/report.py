@@ -119,9 +119,10 @@ def summarise(records: list[dict], level: float = 0.95) -> tuple[list[str], list
     signal = [r for r in records if r.get("learned")]
     indicator = [r for r in records if not r.get("learned")] or records
 
-    def varies(f: str) -> bool:  # the signal fields among the signal runs, scaling among the others
-        pool = signal if f in SIGNAL_FIELDS else indicator if f == "scaling" else records
-        return len({str(r[f]) for r in pool}) > 1
+    def varies(f: str) -> bool:  # the signal fields among the signal runs that have them, scaling among the others
+        if f in SIGNAL_FIELDS:
+            return len({str(r[f]) for r in signal if r[f] is not None}) > 1
+        return len({str(r[f]) for r in (indicator if f == "scaling" else records)}) > 1
 
     keys = [f for f in KEY_FIELDS if f in ("model", "k") or varies(f)]
     groups: dict[tuple, list[dict]] = defaultdict(list)
