@@ -257,8 +257,9 @@ def write_outputs(cfg, data: PreparedData, result: FitResult, metrics: dict, out
             writer.add_figure("features/fisher_ranking", data.ranking_figure, global_step=0)
         writer.add_scalar("test/acc", metrics["test"]["accuracy"], 0)
         writer.add_scalar("test/f1", metrics["test"]["macro_f1"], 0)
-        writer.add_text("features/selected", ", ".join(
-            f"{f['name']} ({f['jn_percent']:.2f} %)" for f in metrics["selected_features"]))
+        if metrics["selected_features"]:  # the signal models select none
+            writer.add_text("features/selected", ", ".join(
+                f"{f['name']} ({f['jn_percent']:.2f} %)" for f in metrics["selected_features"]))
         hparams = {
             "task": cfg.task.name,
             "model": cfg.model.name,
