@@ -219,3 +219,34 @@ def test_report_pairs_the_signal_models_with_the_indicator_models(tmp_path, stor
     assert format_difference(paired_difference(acc["cnn_anfis"], acc["anfis"]), "cnn_anfis") in md
     assert format_difference(paired_difference(acc["anfis"], acc["cnn_anfis"])) in md
     assert "| cnn_anfis | — |" in md  # All runs: the signal model has no k
+
+
+def test_untuned_signal_models_sit_beside_tuned_indicator_models_of_any_scaling(tmp_path):
+    from gearnet.training.report import write_report
+
+    def fake(folder, model, tuned, scaling, accs, learned=False):
+        reps = [{"repeat": r, "seed": 42 + r, "test_split_sha1": f"s{r}", "accuracy": a, "balanced_accuracy": a,
+                 "macro_f1": a} for r, a in enumerate(accs)]
+        m = {"task": "detection", "model": model, "protocol": "stratified", "data": "d", "segment_samples": 2048,
+             "channels": ["a1"], "scaling": scaling, "tuned": tuned, "class_weight": None, "train_time_s": 1.0,
+             "selected_features": [] if learned else [{"name": n} for n in ("rms", "kurtosis", "std")],
+             "test": {"accuracy": accs[0], "balanced_accuracy": accs[0], "macro_f1": accs[0]}, "repeats": reps}
+        if learned:
+            m |= {"input": "raw", "hybrid": False}
+        (tmp_path / folder).mkdir(parents=True)
+        (tmp_path / folder / "metrics.json").write_text(json.dumps(m))
+
+    fake("a", "anfis", True, "quantile", [0.9, 0.8, 0.85])
+    fake("b", "anfis", True, "robust", [0.7, 0.8, 0.75])
+    fake("c", "cnn_anfis", False, "input z-score", [1.0, 0.9, 0.95], learned=True)
+    md = write_report(tmp_path)["markdown"]
+    table = md.split("Test accuracy by model")[1].split("\n\n")[1]
+    assert table.splitlines()[0] == "| k | scaling | anfis | cnn_anfis |"
+    assert len(table.splitlines()) == 4  # quantile and robust rows, each with the cnn_anfis cell
+    assert all("0.950 ±" in line for line in table.splitlines()[2:])
+    from gearnet.training.report import format_difference
+    from gearnet.training.summary import paired_difference
+
+    for ref in ([0.9, 0.8, 0.85], [0.7, 0.8, 0.75]):  # the pairs of either scaling's row
+        d = paired_difference([1.0, 0.9, 0.95], ref)
+        assert f"| {format_difference(d, 'cnn_anfis')} |" in md

@@ -14,8 +14,8 @@ the CI contains 0.  When the sweep holds ``cnn_anfis`` (docs/deep.md), the same 
 repeated with it as the reference: ``cnn_anfis`` minus every other model.
 
 Signal models (``model=cnn_anfis``, ``model=cnn``) select no indicators: their ``k`` is shown as
-``—`` and their cells join every row of the same other settings, so they sit beside the indicator
-models of any ``features.k``.
+``—`` and their cells join every row of the same other settings (``scaling`` and ``tuned`` aside,
+see :data:`INDICATOR_ONLY`), so they sit beside the indicator models of any ``features.k``.
 """
 
 from __future__ import annotations
@@ -34,6 +34,10 @@ KEY_FIELDS = ("task", "model", "k", "protocol", "data", "segment_samples", "chan
 #: key fields of the signal models only (None for the indicator models): keys where they vary
 #: among the signal runs
 SIGNAL_FIELDS = ("input", "hybrid")
+#: key fields a signal model's cell ignores when it joins the rows of the indicator models (it has
+#: no feature scaling; untuned by default, it sits beside the tuned indicator models,
+#: scripts/results.sh SIGNAL_TUNE)
+INDICATOR_ONLY = ("scaling", "tuned")
 VALUE_FIELDS = ("accuracy", "balanced_accuracy", "macro_f1")
 
 
@@ -122,7 +126,7 @@ def summarise(records: list[dict], level: float = 0.95) -> tuple[list[str], list
     def varies(f: str) -> bool:  # the signal fields among the signal runs that have them, scaling among the others
         if f in SIGNAL_FIELDS:
             return len({str(r[f]) for r in signal if r[f] is not None}) > 1
-        return len({str(r[f]) for r in (indicator if f == "scaling" else records)}) > 1
+        return len({str(r[f]) for r in (indicator if f in INDICATOR_ONLY else records)}) > 1
 
     keys = [f for f in KEY_FIELDS if f in ("model", "k") or varies(f)]
     groups: dict[tuple, list[dict]] = defaultdict(list)
@@ -200,7 +204,7 @@ def pivot_by_model(keys: list[str], rows: list[dict], value: str = "accuracy") -
     """One row per setting (every key but ``model``), one cell ``mean ± CI`` per model; a signal
     model's cell joins every row of its other settings (it has no ``k``)."""
     setting_keys = [k for k in keys if k != "model"]
-    other = [k for k in setting_keys if k not in ("k", "scaling", *SIGNAL_FIELDS)]  # not the indicator models' keys
+    other = [k for k in setting_keys if k not in ("k", *INDICATOR_ONLY, *SIGNAL_FIELDS)]  # not the indicator models' keys
     table: dict[tuple, dict] = {}
     indicator_entries: list[dict] = []
     for r in sorted(rows, key=lambda r: bool(r.get("learned"))):  # indicator models first
