@@ -28,6 +28,11 @@ def run(args) -> int:
     # weights_only with an allow-list (never runs code from the file), then the metadata checked
     # as for predict and export
     payload = load_checkpoint_payload(path, RULES_KEYS)
+    if "signal_model" in payload:  # model=cnn_anfis: named learned features, then the rules
+        from gearnet.models.feature_naming import format_signal_rules
+
+        print(format_signal_rules(payload, max_rules=args.max_rules))
+        return 0
     if "anfis" not in payload:
         model = (payload.get("sklearn") or {}).get("class", "non-ANFIS")
         raise ValueError(f"checkpoint: {path} holds a {model} model; rules exist for ANFIS checkpoints only")

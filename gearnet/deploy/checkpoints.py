@@ -176,6 +176,11 @@ REQUIRED_KEYS = (  # plus one model entry of MODEL_KEYS
 MODEL_KEYS = ("anfis", "sklearn")
 #: what ``gearnet rules`` needs: the layer (names, scaling and classes are used where present)
 RULES_KEYS: tuple[str, ...] = ()
+#: the model entry of a signal model's payload (model=cnn_anfis / cnn: windows in, no indicator
+#: selection; gearnet.deploy.signal_pipeline), and the keys its inference needs instead of REQUIRED_KEYS
+SIGNAL_MODEL_KEY = "signal_model"
+SIGNAL_REQUIRED_KEYS = ("channels", "class_names", "fs_hz", "segment_samples", SIGNAL_MODEL_KEY, "input",
+                        "input_mean", "input_scale")
 
 
 def load_checkpoint_payload(path: str | os.PathLike, required: tuple[str, ...] = REQUIRED_KEYS) -> dict[str, Any]:
@@ -191,7 +196,13 @@ def load_checkpoint_payload(path: str | os.PathLike, required: tuple[str, ...] =
         raise ValueError(
             f"checkpoint {path} has no 'gearnet' entry (expected an ANFIS checkpoint written by train.py)"
         )
-    return validate_payload(ckpt["gearnet"], f"checkpoint {path}", required)
+    payload = ckpt["gearnet"]
+    if isinstance(payload, dict) and SIGNAL_MODEL_KEY in payload:  # model=cnn_anfis / cnn
+        missing = [k for k in SIGNAL_REQUIRED_KEYS if k not in payload]
+        if missing:
+            raise ValueError(f"checkpoint {path}: 'gearnet' entry lacks {missing}")
+        return dict(payload)  # checked field by field by gearnet.deploy.signal_pipeline
+    return validate_payload(payload, f"checkpoint {path}", required)
 
 
 # -- validation: every field inference reads, checked once, here (predict, export, rules) -----------
