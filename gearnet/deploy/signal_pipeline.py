@@ -35,6 +35,7 @@ import torch
 from torch import nn
 
 from gearnet.deploy.checkpoints import SIGNAL_MODEL_KEY, load_checkpoint_payload, rate_known
+from gearnet.deploy.pipeline import WindowPredictions
 
 
 class SignalPipeline(nn.Module):
@@ -70,6 +71,10 @@ class SignalPipeline(nn.Module):
         hz = spec.get("shaft_hz")
         self.shaft_hz: float | None = None if hz is None else float(hz)
         self.output_mode = "classification"
+        # no TSA gear metrics: the angle-domain inputs resample at one shaft speed per window
+        self.feature_set: str | None = None
+        self.speed_source: str | None = None
+        self.tacho_pulses_per_rev: int | None = None
         self.feature_names = list(payload.get("feature_names") or [])
         self.feature_stats = payload.get("feature_stats")
         self.learned_features = payload.get("learned_features")
@@ -155,16 +160,39 @@ class SignalPipeline(nn.Module):
     @torch.no_grad()
     def predict_with_features(self, x: np.ndarray | torch.Tensor, batch_size: int = 256) -> tuple[np.ndarray, np.ndarray]:
         """``(probabilities [B, n_classes], head inputs [B, n_features])`` for windows ``x``."""
+        out = self.predict_windows(x, batch_size)
+        return out.proba, out.inputs
+
+    @torch.no_grad()
+    def predict_windows(self, x: np.ndarray | torch.Tensor, batch_size: int = 256, timer=None, *,
+                        pulses=None, pulses_per_rev: int = 1) -> WindowPredictions:
+        """Probabilities, head inputs and flat-channel flags of windows ``x``, batch by batch (as
+        :meth:`gearnet.deploy.pipeline.GearnetPipeline.predict_windows`; ``timer`` gets the stages
+        ``model`` and ``flat check``).  ``pulses``: tachometer pulses are not used by these models
+        (``model.input=raw`` needs no angle; ``angle`` / ``residual`` resample at the shaft speed),
+        so they are refused for the angle-domain inputs rather than silently ignored."""
+        from gearnet.deploy.domain_guard import flat_from_range
+        from gearnet.utils.timing import stage
+
+        if pulses is not None and self.input_kind != "raw":
+            raise ValueError(f"this {self.model_name} checkpoint (model.input={self.input_kind}) resamples each "
+                             "window at one shaft speed, not at tachometer pulses: drop --tacho-column and give "
+                             "--shaft-hz")
         self.check_windows(x)
         x = torch.as_tensor(np.asarray(x) if not torch.is_tensor(x) else x)
-        probs, feats = [], []
-        for i in range(0, x.shape[0], batch_size):
-            z = self.features(x[i : i + batch_size])
-            feats.append(z.cpu().numpy())
-            probs.append(self.head(z).cpu().numpy())
-        if not probs:
-            return np.empty((0, len(self.class_names))), np.empty((0, self.n_features))
-        return np.concatenate(probs), np.concatenate(feats)
+        n = x.shape[0]
+        proba = np.empty((n, len(self.class_names)))
+        inputs = np.empty((n, self.n_features))
+        flat = np.empty((n, len(self.channels)), dtype=bool)
+        for i in range(0, n, int(batch_size)):
+            xb = x[i : i + int(batch_size)].to(torch.float64)
+            with stage(timer, "model"):
+                z = self.features(xb)
+                proba[i : i + xb.shape[0]] = self.head(z).cpu().numpy()
+            inputs[i : i + xb.shape[0]] = z.cpu().numpy()
+            with stage(timer, "flat check"):
+                flat[i : i + xb.shape[0]] = flat_from_range(xb.amax(-1).cpu().numpy(), xb.amin(-1).cpu().numpy())
+        return WindowPredictions(proba, inputs, flat)
 
     def metadata_json(self) -> str:
         return json.dumps(self.metadata)
