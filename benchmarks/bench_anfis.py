@@ -45,6 +45,7 @@ PEER_PYTHON = ROOT / ".venv-bench" / "bin" / "python"
 HARNESS = ROOT / "benchmarks" / "peers" / "harness.py"
 PEERS = ["torchanfis", "sanfis", "anfis-toolbox", "xanfis"]
 SPANS = (20, 80)
+PEER_REPEATS = 3  # fits per span and peer; the median is taken (benchmarks/peers/harness.py)
 WARMUP = 3  # epochs of a discarded first fit (imports, allocator, lazy init)
 # ANFIS_PEERS.md §2, single-process [q] medians (other machine; shown when peers are absent)
 REFERENCE_FASTEST = {"sinc": ("torchanfis", 276.2), "mg": ("pyanfis", 74.1),
@@ -168,8 +169,9 @@ def run_peers(tasks: dict, full: bool) -> dict:
             for name, t in tasks.items():
                 spans = [WARMUP, *SPANS] + ([t["epochs"]] if full else [])
                 specs.append(f"{name}:{','.join(str(s) for s in spans)}")
+            # PEER_REPEATS: each span fit timed as the median of 3 fits, as gearnet's are (median of 5)
             env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1",
-                       OPENBLAS_NUM_THREADS="1")
+                       OPENBLAS_NUM_THREADS="1", PEER_REPEATS=str(PEER_REPEATS))
             try:
                 proc = subprocess.run([str(PEER_PYTHON), str(HARNESS), str(path), peer, *specs],
                                       capture_output=True, text=True, env=env, timeout=1800)

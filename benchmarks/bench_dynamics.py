@@ -112,17 +112,30 @@ def accuracy(gen, span_s: float = 0.02, substeps: int | None = None,
     return worst
 
 
+#: solves of the naive baseline per measurement; the median CPU time is used (one solve varied by
+#: +-50 % between runs on the shared machine, while the fast path's figure is a median of 3 too)
+NAIVE_REPEATS = 3
+
+
+def _naive_cpu(cm, baseline_s: float, **kw) -> float:
+    """CPU s per simulated second of the naive reference (solve_ivp BDF), median of NAIVE_REPEATS."""
+    cpu = []
+    for _ in range(NAIVE_REPEATS):
+        c0 = time.process_time()
+        simulate_contact_reference(cm, speed_rpm=1200.0, load_nm=11.0, fs_hz=FS_INT, naive=True, **kw)
+        cpu.append(time.process_time() - c0)
+    return float(np.median(cpu)) / baseline_s
+
+
 def speed(gen, baseline_s: float = 0.004, substeps: int | None = None) -> None:
     cm = gen.contact_models()[1]  # broken: the hardest for the naive baseline too
     phase = 6.0
     x0 = cm.static_state(phase, 11.0)
     n = int(baseline_s * FS_INT)
-    c0 = time.process_time()
-    simulate_contact_reference(cm, speed_rpm=1200.0, load_nm=11.0, phase_rad=phase, n_samples=n,
-                               fs_hz=FS_INT, naive=True, x0=x0)
-    base = (time.process_time() - c0) / baseline_s
+    base = _naive_cpu(cm, baseline_s, phase_rad=phase, n_samples=n, x0=x0)
     print(f"naive baseline (solve_ivp BDF, default tolerances, Python RHS, one signal, "
-          f"{baseline_s * 1e3:.0f} ms span): {base:.1f} CPU s per simulated second", flush=True)
+          f"{baseline_s * 1e3:.0f} ms span, median of {NAIVE_REPEATS}): {base:.1f} CPU s per simulated second",
+          flush=True)
     n_runs, dur = 41, 1.3
     rng = np.random.default_rng(0)
     phases = rng.uniform(0, 2 * np.pi, n_runs)
@@ -160,10 +173,8 @@ def speed(gen, baseline_s: float = 0.004, substeps: int | None = None) -> None:
     # fast path over 41 runs of that set, each its own gear tooth alignment and the set's runout
     cm, ecc = unit_model(gen, 1)
     x0 = cm.static_state(phase, 11.0, GEAR_OFFSET, ecc)
-    c0 = time.process_time()
-    simulate_contact_reference(cm, speed_rpm=1200.0, load_nm=11.0, phase_rad=phase, n_samples=n,
-                               fs_hz=FS_INT, naive=True, x0=x0, ecc=ecc, gear_offset=GEAR_OFFSET)
-    base_dev = (time.process_time() - c0) / baseline_s
+    base_dev = _naive_cpu(cm, baseline_s, phase_rad=phase, n_samples=n, x0=x0, ecc=ecc,
+                          gear_offset=GEAR_OFFSET)
     offsets = rng.integers(0, 48, n_runs)
     eccs = [(ecc[0], ecc[1], ecc[2], float(np.mod(ecc[3] + 2 * np.pi * (g - GEAR_OFFSET) / 48, 2 * np.pi)))
             for g in offsets]
@@ -178,8 +189,8 @@ def speed(gen, baseline_s: float = 0.004, substeps: int | None = None) -> None:
         cpu.append(time.process_time() - c0)
     fast = float(np.median(cpu)) / (n_runs * dur)
     ratio = base_dev / fast
-    print(f"naive baseline on a grade-{gen.iso_grade} gear set (broken, set 0): {base_dev:.1f} CPU s per "
-          f"simulated second", flush=True)
+    print(f"naive baseline on a grade-{gen.iso_grade} gear set (broken, set 0, median of {NAIVE_REPEATS}): "
+          f"{base_dev:.1f} CPU s per simulated second", flush=True)
     print(f"fast path, contact_substeps={default}, grade-{gen.iso_grade} gear set with its deviations "
           f"({n_runs} runs x {dur} s, median of 3): {fast * 1e3:.1f} CPU ms per simulated second; "
           f"speed-up vs naive on the same gears {ratio:.0f}x CPU (target >= 1000x: "

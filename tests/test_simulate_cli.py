@@ -54,7 +54,7 @@ def test_the_default_store_name_follows_the_settings_that_make_it():
 
     base = path()
     assert path("data.segments_per_class=20") != base
-    for changed in ("seed=1", "physics.backlash_um=5", "data.noise_snr_db=10", "data.classes.broken.loss_fraction=0.2"):
+    for changed in ("seed=1", "physics.backlash_um=5", "data.noise_snr_db=10", "data.classes.broken.loss_fraction=0.3"):
         assert path(changed) != base, changed
     for same in ("data.n_jobs=1", "data.batch_runs=8", "data.test_fraction=0.3", "data.val_fraction=0.2",
                  "data.generate_if_missing=false", "features.k=2", "model=svm"):
@@ -90,7 +90,7 @@ def test_first_use_says_that_the_contact_solver_compiles(tmp_path, monkeypatch, 
 
     monkeypatch.setattr(contact_fast, "solver_is_compiled", lambda: False)
     monkeypatch.setattr(generator, "noise_level", stop)  # the first simulation: stop right there
-    cfg = compose(["data.segments_per_class=2", "data.n_jobs=1"])
+    cfg = compose(["data.segments_per_class=52", "data.n_jobs=1"])  # one run of each of the 4 gear sets
     with pytest.raises(Stop):
         generator.generate_from_config(cfg, tmp_path / "x.h5", progress=False)
     assert "[gearnet] compiling the contact solver once, about a minute" in capsys.readouterr().err

@@ -105,6 +105,8 @@ def run_xanfis(Xtr, ytr, Xte, m, epochs, kind):
 PEERS = {"torchanfis": run_torchanfis, "sanfis": run_sanfis,
          "anfis-toolbox": run_anfis_toolbox, "xanfis": run_xanfis}
 NATIVE_CLASSIFIER = {"xanfis"}
+#: fits of at most this many epochs (the timing spans) are repeated PEER_REPEATS times
+SHORT_EPOCHS = 100
 
 
 def run_one(d, peer, task, epochs):
@@ -132,11 +134,18 @@ def main(argv):
         print(json.dumps({"peer": peer, "error": f"unknown peer (known: {sorted(PEERS)})"}))
         return 2
     d = np.load(path)
+    repeats = max(1, int(os.environ.get("PEER_REPEATS", "1")))
     for spec in argv[2:]:
         task, spans = spec.split(":")
         for epochs in spans.split(","):
             try:
-                res = run_one(d, peer, task, int(epochs))
+                # the span fits (short) `repeats` times, their median time: one fit per span let a
+                # single disturbed fit on a shared machine halve or double a peer's rate
+                runs = [run_one(d, peer, task, int(epochs))
+                        for _ in range(repeats if int(epochs) <= SHORT_EPOCHS else 1)]
+                res = runs[-1]
+                res["fit_s"] = float(np.median([r["fit_s"] for r in runs]))
+                res["fits"] = len(runs)
             except Exception as exc:  # report and go on: a peer failing is a result too
                 res = {"peer": peer, "task": task, "epochs": int(epochs), "error": repr(exc)}
             print(json.dumps(res), flush=True)
