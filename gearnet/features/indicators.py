@@ -202,13 +202,13 @@ class IndicatorWorkspace:
         self._bufs: dict[tuple, torch.Tensor] = {}
 
     def buffer(self, name: str, rows: int, cols: int, dtype: torch.dtype, device: torch.device) -> torch.Tensor:
+        """A contiguous ``[rows, cols]`` view of the buffer ``name`` (grown when too small)."""
         key = (name, dtype, device)
         buf = self._bufs.get(key)
-        if buf is None or buf.shape[0] < rows or buf.shape[1] < cols:
-            buf = torch.empty(max(rows, 0 if buf is None else buf.shape[0]), max(cols, 0 if buf is None else buf.shape[1]),
-                              dtype=dtype, device=device)
+        if buf is None or buf.numel() < rows * cols:
+            buf = torch.empty(rows * cols, dtype=dtype, device=device)
             self._bufs[key] = buf
-        return buf[:rows, :cols]
+        return buf[: rows * cols].view(rows, cols)
 
 
 class _Scratch:
@@ -255,16 +255,21 @@ def _unary(name: str, t: torch.Tensor, out: torch.Tensor | None) -> torch.Tensor
 def _row_scale(x: torch.Tensor, extremes: tuple[torch.Tensor, torch.Tensor] | None = None) -> dict[str, torch.Tensor]:
     """Peak and power-of-two scale of every row of ``x [R, n]``: float64 ``[R]`` each
     (``extremes``: each row's max and min, if the caller has them)."""
-    f64 = torch.float64
     hi, lo = (x.amax(-1), x.amin(-1)) if extremes is None else (extremes[0].to(x.dtype), extremes[1].to(x.dtype))
-    p = torch.maximum(hi, -lo).to(f64)  # max|x|, exact; NaN propagates
-    lim = _MAX_EXP[x.dtype]
+    return _scale_of(torch.maximum(hi, -lo), hi, x.dtype)  # max|x|, exact; NaN propagates
+
+
+def _scale_of(peak: torch.Tensor, hi: torch.Tensor, dtype: torch.dtype) -> dict[str, torch.Tensor]:
+    """:func:`_row_scale` from each row's ``peak`` = max|x| and ``hi`` = max x (input dtype)."""
+    f64 = torch.float64
+    p = peak.to(f64)
+    lim = _MAX_EXP[dtype]
     k = torch.floor(torch.log2(torch.where(p > 0.0, p, torch.ones_like(p)))).clamp(-lim, lim)
     # rows whose peak is within 2^+-SAFE_EXP are left as they are (no pass over them in eager use)
-    k = torch.where(k.abs() <= SAFE_EXP[x.dtype], torch.zeros_like(k), k)
+    k = torch.where(k.abs() <= SAFE_EXP[dtype], torch.zeros_like(k), k)
     scale = torch.pow(2.0, -k)  # an exact power of two (exp2 has no ONNX operator)
     ps = p * scale  # max|x_s|: in [1, 2), or within 2^+-SAFE_EXP, or 0
-    return {"scale": scale, "ps": ps, "hi": hi.to(f64) * scale}
+    return {"scale": scale, "ps": ps, "hi": hi.to(f64)}
 
 
 _WORK_SUMS = ("abs", "sqrt", "w")  # the sums formed in the input precision
@@ -290,24 +295,34 @@ def _row_sums(x: torch.Tensor, rs: dict[str, torch.Tensor], plan: _Plan, st: Ind
     def total(name: str, t: torch.Tensor) -> None:  # row sums of t, in t's precision
         out[name] = t.sum(-1) if sums is None else torch.sum(t, -1, out=sums[name])
 
-    if rs.get("unscaled", False):  # eager, every row in the safe range: no scaling pass
-        xs = x
-    else:
-        xs = _op(torch.mul, x, rs["scale"].to(x.dtype)[:, None], out=s("xs", n))  # exact
+    def norm2(name: str, t: torch.Tensor) -> None:  # row sums of t^2 (one read, nothing written)
+        r = torch.linalg.vector_norm(t, dim=-1)
+        out[name] = r * r if sums is None else torch.mul(r, r, out=sums[name])
+
+    unscaled = rs.get("unscaled", False)  # eager, every row in the safe range: no scaling pass
+    xs = x if unscaled else _op(torch.mul, x, rs["scale"].to(x.dtype)[:, None], out=s("xs", n))  # exact
     if plan.need_abs or plan.need_sqrt or plan.need_log:
-        a = _op(torch.abs, xs, out=s("a", n))
+        if "abs" in rs:  # eager: |x| found with the peak (scaled in place: exact)
+            a = rs["abs"] if unscaled else rs["abs"].mul_(rs["scale"].to(x.dtype)[:, None])
+        else:
+            a = _op(torch.abs, xs, out=s("a", n))
         if plan.need_abs:
             total("abs", a)
         if plan.need_sqrt:
             total("sqrt", _unary("sqrt", a, s("t", n)))
         if plan.need_log:  # sum x_s^2 ln(|x_s|/P_s): the division makes the peak's term exactly 0
-            ps = rs["ps"]
-            ps_safe = torch.where(ps > 0.0, ps, torch.ones_like(ps)).to(x.dtype)[:, None]
-            t = _op(torch.div, a, ps_safe, out=s("t", n))
-            t = _inplace(torch.clamp_min, t, torch.finfo(x.dtype).tiny, eager=eager)  # 0 ln 0 -> 0
-            t = _unary("log", t, t) if eager else t.log_()
+            ps_safe = rs["ps_safe"] if "ps_safe" in rs else _safe_peak(rs["ps"], x.dtype)
+            t = _op(torch.div, a, ps_safe[:, None], out=s("t", n))
             a2 = _inplace(torch.mul, a, a, eager=eager)
-            total("w", _inplace(torch.mul, t, a2, eager=eager))
+            if eager:  # a zero sample's term 0 * ln 0 is NaN here, left out of the sum (a NaN
+                # sample makes the energy, and with it the entropy, NaN all the same)
+                with np.errstate(divide="ignore"):
+                    t = _unary("log", t, t)
+                torch.nansum(_inplace(torch.mul, t, a2, eager=eager), -1, out=sums["w"])
+                out["w"] = sums["w"]
+            else:  # 0 ln 0 -> 0 through the clamp
+                t = t.clamp_min_(torch.finfo(x.dtype).tiny).log_()
+                total("w", t.mul_(a2))
     if plan.order == 0 and not plan.need_tkeo:
         return out
     d = xs if xs.dtype == f64 else (xs.to(f64) if not eager else s("d", n, True).copy_(xs))
@@ -316,11 +331,15 @@ def _row_sums(x: torch.Tensor, rs: dict[str, torch.Tensor], plan: _Plan, st: Ind
         mid = d[:, 1:-1]
         psi = _op(torch.mul, mid, mid, out=s("e", n - 2, True))
         psi = _inplace(torch.addcmul, psi, d[:, :-2], d[:, 2:], value=-1.0, eager=eager)
-        if st.eop == "kurtosis":
-            e = _inplace(torch.sub, psi, psi.mean(-1, keepdim=True), eager=eager)
-            e2 = _op(torch.mul, e, e, out=s("g", n - 2, True))
+        if st.eop == "kurtosis":  # (psi - mean)^2 in one pass (as sub then square, rounded alike)
+            c = psi.mean(-1, keepdim=True)
+            if eager:
+                e2 = torch._C._nn.mse_loss(psi, c.expand_as(psi), 0, out=s("g", n - 2, True))
+            else:
+                e = psi.sub_(c)
+                e2 = e * e
             total("t2", e2)
-            total("t4", _inplace(torch.mul, e2, e2, eager=eager))
+            norm2("t4", e2)
         else:
             total("t1", psi)
     if plan.order:
@@ -336,8 +355,13 @@ def _row_sums(x: torch.Tensor, rs: dict[str, torch.Tensor], plan: _Plan, st: Ind
             if plan.order >= 3:
                 total("m3", _op(torch.mul, d2, dev, out=s("e", n, True)))
             if plan.order >= 4:
-                total("m4", _inplace(torch.mul, d2, d2, eager=eager))
+                norm2("m4", d2)
     return out
+
+
+def _safe_peak(ps: torch.Tensor, dtype: torch.dtype) -> torch.Tensor:
+    """``P_s`` per row in ``dtype``, 1 for the all-zero row."""
+    return torch.where(ps > 0.0, ps, torch.ones_like(ps)).to(dtype)
 
 
 def _ratio_or(num: torch.Tensor, den: torch.Tensor, value: float) -> torch.Tensor:
@@ -377,7 +401,7 @@ def _finalize(v: dict[str, torch.Tensor], n: int, st: IndicatorSettings, plan: _
             corrected = ((n + 1.0) * (kurt - 3.0) + 6.0) * (n - 1.0) / ((n - 2.0) * (n - 3.0)) + 3.0
             kurt = torch.where(constant, kurt, corrected)
         cols["kurtosis"] = kurt - 3.0 if st.kurtosis_excess else kurt
-    peak = ps if st.peak == "abs" else v["hi"]  # the ratios below are scale-free
+    peak = ps if st.peak == "abs" else v["hi"] * scale  # the ratios below are scale-free
     if "crest_factor" in need:
         cols["crest_factor"] = _ratio_or(peak, rms, 1.0)
     if plan.need_abs:
@@ -515,15 +539,18 @@ def compute_indicators(
 
 def _run(rows: torch.Tensor, plan: _Plan, st: IndicatorSettings, chunk_size: int | None,
          workspace: IndicatorWorkspace | None, extremes: tuple[torch.Tensor, torch.Tensor] | None) -> torch.Tensor:
-    """Eager: the scale of every row at once, the sums chunk by chunk into one table, then the
-    indicators of every row at once (the per-row arithmetic is a few small ops per call, not per chunk)."""
+    """Eager, chunk by chunk: |x| and the peak of its rows (one pass over the chunk while it is in
+    the cache, not a pass of its own over the whole batch), their scale and their sums into one
+    table; then the indicators of every row at once (a few small ops per call, not per chunk)."""
     r_all, n = rows.shape
     ws = workspace if workspace is not None else IndicatorWorkspace()
-    rs = _row_scale(rows, extremes)
-    unscaled = bool((rs["scale"] == 1.0).all())
-    sums = {k: torch.empty(r_all, dtype=rows.dtype if k in _WORK_SUMS else torch.float64, device=rows.device)
-            for k in _sum_keys(plan, st)}
-    hist = torch.empty(r_all, dtype=torch.float64, device=rows.device) if plan.need_hist else None
+    keys = _sum_keys(plan, st)
+    f64 = torch.float64
+    sums = {k: torch.empty(r_all, dtype=rows.dtype if k in _WORK_SUMS else f64, device=rows.device) for k in keys}
+    tables = {k: torch.empty(r_all, dtype=f64, device=rows.device) for k in ("scale", "ps", "hi")}
+    tables["scale"].fill_(1.0)
+    safe_lo, safe_hi = 2.0 ** -SAFE_EXP[rows.dtype], 2.0 ** (SAFE_EXP[rows.dtype] + 1)
+    hist = torch.empty(r_all, dtype=f64, device=rows.device) if plan.need_hist else None
     step = int(chunk_size) if chunk_size is not None else max(1, CHUNK_SAMPLES // n)
     scratch: dict[int, _Scratch] = {}
     for i in range(0, r_all, step):
@@ -531,8 +558,27 @@ def _run(rows: torch.Tensor, plan: _Plan, st: IndicatorSettings, chunk_size: int
         r = chunk.shape[0]
         if r not in scratch:
             scratch[r] = _Scratch(ws, r, rows.dtype, rows.device)
-        part = {"scale": rs["scale"][i : i + r], "ps": rs["ps"][i : i + r], "unscaled": unscaled}
-        _row_sums(chunk, part, plan, st, scratch[r], {k: t[i : i + r] for k, t in sums.items()})
+        if extremes is None:
+            a = torch.abs(chunk, out=scratch[r]("a", n))
+            peak, hi = a.amax(-1), (chunk.amax(-1) if st.peak == "max" else None)
+        else:
+            hi, lo = (e[i : i + r].to(rows.dtype) for e in extremes)
+            peak, a = torch.maximum(hi, -lo), None
+        ps = tables["ps"][i : i + r].copy_(peak)
+        if safe_lo <= float(ps.min()) and float(ps.max()) < safe_hi:  # every row as it is (NaN: no)
+            rs = {"scale": tables["scale"][i : i + r], "ps": ps, "unscaled": True}
+            if hi is not None:
+                tables["hi"][i : i + r] = hi
+        else:
+            rs = _scale_of(peak, peak if hi is None else hi, rows.dtype)
+            for k, t in tables.items():
+                t[i : i + r] = rs[k]
+            rs["unscaled"] = False
+        if a is not None:
+            rs["abs"] = a
+        if plan.need_log:
+            rs["ps_safe"] = peak if rs["unscaled"] else _safe_peak(rs["ps"], rows.dtype)
+        _row_sums(chunk, rs, plan, st, scratch[r], {k: sums[k][i : i + r] for k in keys})
         if hist is not None:
             hist[i : i + step] = _histogram_entropy(chunk, st.entropy_bins)
-    return _finalize({**rs, **sums}, n, st, plan, hist)
+    return _finalize({**tables, **sums}, n, st, plan, hist)
