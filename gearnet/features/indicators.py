@@ -153,9 +153,13 @@ def _check_choice(name: str, value: Any, valid: tuple[str, ...]) -> None:
 # exact in float64) by two passes (mean, then the powers of x - mean: no cancellation); |x|,
 # sqrt|x| and x^2 ln(|x|/P) are formed in the input's precision and summed by torch's cascade sum.
 # In eager use every operation writes into scratch buffers that live for the whole call (fresh
-# pages for each intermediate cost more than the arithmetic), and sqrt and log run through NumPy's
-# SIMD kernels on CPU; traced for export, the same sequence of operations is recorded as plain
-# allocating torch ops.  There is no compiled variant: nothing to wait for on first use.
+# pages for each intermediate cost more than the arithmetic), sqrt and log run through NumPy's
+# SIMD kernels on CPU, and the passes are cut to the fewest torch offers: |x| and the peak in one
+# pass over each chunk while it is in the cache, (psi - mean)^2 in one op, the fourth-power sums
+# as squared L2 norms (nothing written), the 0 ln 0 terms of zero samples (NaN) left out by a
+# nansum instead of a clamp pass.  Traced for export, the same quantities are recorded as plain
+# allocating torch ops (square and sum, the clamp).  There is no compiled variant: nothing to
+# wait for on first use.
 # ------------------------------------------------------------------------------------------------
 
 #: central-moment order each indicator needs (1: mean, 2: variance, 3: third, 4: fourth)
@@ -295,9 +299,12 @@ def _row_sums(x: torch.Tensor, rs: dict[str, torch.Tensor], plan: _Plan, st: Ind
     def total(name: str, t: torch.Tensor) -> None:  # row sums of t, in t's precision
         out[name] = t.sum(-1) if sums is None else torch.sum(t, -1, out=sums[name])
 
-    def norm2(name: str, t: torch.Tensor) -> None:  # row sums of t^2 (one read, nothing written)
-        r = torch.linalg.vector_norm(t, dim=-1)
-        out[name] = r * r if sums is None else torch.mul(r, r, out=sums[name])
+    def norm2(name: str, t: torch.Tensor) -> None:  # row sums of t^2, overwriting t when traced
+        if sums is None:  # (the exported graphs keep their square-and-sum)
+            out[name] = t.mul_(t).sum(-1)
+        else:  # eager: a squared L2 norm, one read and nothing written
+            r = torch.linalg.vector_norm(t, dim=-1)
+            out[name] = torch.mul(r, r, out=sums[name])
 
     unscaled = rs.get("unscaled", False)  # eager, every row in the safe range: no scaling pass
     xs = x if unscaled else _op(torch.mul, x, rs["scale"].to(x.dtype)[:, None], out=s("xs", n))  # exact
