@@ -10,7 +10,10 @@ threads (default 1), on ``GEARNET_BENCH_DEVICE`` (default ``cpu``; e.g. ``cuda``
 - the default path, :func:`gearnet.features.compute_indicators` (the one training, predict and
   export use), and one plain pass over the same chunks, ``x.square().sum(-1)``, interleaved
   ``REPEATS`` times per chunk (medians per chunk, summed over the chunks) -> rate ratio (target
-  >= 0.5);
+  >= 0.5).  The plain pass's 42 MB temporary is larger than glibc's largest mmap threshold
+  (32 MB), so it lands in fresh pages every call (mapped and zeroed on first touch: the issue's
+  definition of the pass); the same pass into a buffer kept between calls is printed beside it
+  (the arithmetic and memory traffic alone, for reference; the target is against the first);
 - a per-segment numpy/scipy.stats loop on a subset, scaled to the full count -> speed-up ratio
   (target >= 20x);
 - the 8 TSA gear metrics (``features.set=gear``, :func:`gearnet.features.compute_gear_metrics`) on
@@ -114,7 +117,8 @@ def main() -> None:
 
     # per chunk: the plain pass and the default path REPEATS times, interleaved on the same
     # tensor (the machine is shared: medians per chunk, and the ratio of each interleaved pair)
-    t_plain = t_ind = 0.0
+    t_plain = t_ind = t_kept = 0.0
+    kept = torch.empty(CHUNK, 1, SAMPLES, device=device)
     pair_ratios = []
     check = None
     for i, n in enumerate(sizes):
@@ -131,6 +135,10 @@ def main() -> None:
             _sync(device)
             tc.append(time.perf_counter() - t)
             pair_ratios.append(tp[-1] / tc[-1])
+        t = time.perf_counter()
+        torch.square(x, out=kept[:n]).sum(-1)
+        _sync(device)
+        t_kept += time.perf_counter() - t
         t_plain += float(np.median(tp))
         t_ind += float(np.median(tc))
         if i == 0:
@@ -142,7 +150,8 @@ def main() -> None:
     err = np.max(np.abs(check[1][:n_loop] - ref) / np.maximum(np.abs(ref), 1e-12))
 
     ns = n_seg * SAMPLES
-    for name, tt in (("plain pass x.square().sum(-1)", t_plain), ("indicators (the default path)", t_ind),
+    for name, tt in (("plain pass x.square().sum(-1)", t_plain), ("  the same into a kept buffer", t_kept),
+                     ("indicators (the default path)", t_ind),
                      ("numpy/scipy loop (scaled)", t_loop)):
         print(f"  {name:34s} {tt:9.2f} s  {n_seg / tt:12.0f} segments/s  {tt / ns * 1e9:7.2f} ns/sample")
     print(f"max relative deviation of the default path from the numpy/scipy loop: {err:.2e}")

@@ -10,10 +10,18 @@ for the ``gearnet predict`` process), so the figures are windows per second per 
 Printed, all measured in this run (modes interleaved round by round, median of the rounds: the
 machine is shared):
 
-- the bound: one plain read of the windows, ``x.square().sum(-1)``;
+- the bound: one plain pass over the windows, ``x.square().sum(-1)``, measured two ways, because
+  its 16 MB temporary decides its speed: written into fresh pages every call (the kernel maps and
+  zeroes each page on first touch: what a new large tensor costs whenever the allocator returns
+  it to the system; the issue's "4.9 ns per sample, about 25 000 windows/s", to which its "0.4 of
+  one plain pass" = 10 000 windows/s refers), and written into a buffer kept between calls (the
+  arithmetic and memory traffic alone; several times faster).  Plain ``x.square().sum(-1)`` gets
+  either, depending on the allocator's state (glibc's mmap threshold), so neither is left to chance;
 - a per-window NumPy loop computing the same six features, the same quantile map
   (``FeatureScaler.transform``) and the same ANFIS (the baseline; checked to agree);
-- the eager pipeline and the exported TorchScript and ONNX graphs at batch 1, 32 and 256
+- the eager pipeline and the exported TorchScript and ONNX graphs at batch 1, 32 and 256, every
+  batch size over the same 256 windows (calls of 1, 32 or 256 windows; no mode re-reads a small
+  subset that stays in the cache)
   (targets: exported >= 10 000 windows/s/core at its best batch and no slower at 256 than at 32;
   eager >= 5000);
 - the stages of the exported graphs (indicators; + scaling; + model), from graphs exported up
@@ -27,6 +35,7 @@ machine is shared):
 from __future__ import annotations
 
 import argparse
+import mmap
 import os
 import pathlib
 import subprocess
@@ -125,9 +134,17 @@ def _interleaved(fns: dict, rounds: int = ROUNDS, round_s: float = ROUND_S) -> d
 
 
 def _chunks(W, bs: int):
-    """The batch as calls of ``bs`` windows, at least 64 windows in all."""
-    parts = [W[i : i + bs] for i in range(0, len(W), bs)][: max(1, 64 // bs)]
+    """All of ``W`` as calls of ``bs`` windows (every batch size reads the same windows)."""
+    parts = [W[i : i + bs] for i in range(0, len(W), bs)]
     return parts, sum(len(p) for p in parts)
+
+
+def _plain_pass_fresh_pages(x: torch.Tensor) -> torch.Tensor:
+    """``x.square().sum(-1)`` with the square written into a new anonymous mapping (fresh pages:
+    mapped and zeroed by the kernel on first touch), whatever the allocator would have done."""
+    mm = mmap.mmap(-1, x.numel() * x.element_size())
+    buf = torch.frombuffer(mm, dtype=x.dtype).view(x.shape)
+    return torch.square(x, out=buf).sum(-1)
 
 
 def _ort_session(path):
@@ -270,7 +287,10 @@ def main() -> None:
     print(f"pipeline: {C} channels x {S} samples, {len(MASK)} features, quantile scaling, {L.n_rules} rules; 1 thread")
     print(f"numpy baseline vs pipeline: max |dp| = {np.abs(base - ref[:n_base]).max():.1e}")
 
-    fns = {"bound: one plain read x.square().sum(-1)": (lambda: Wt.square().sum(-1), B),
+    kept = torch.empty_like(Wt)
+    fresh_name, kept_name = "plain pass, fresh pages (the issue's bound)", "plain pass into a kept buffer"
+    fns = {fresh_name: (lambda: _plain_pass_fresh_pages(Wt), B),
+           kept_name: (lambda: torch.square(Wt, out=kept).sum(-1), B),
            "numpy per-window loop (baseline)": (lambda: [_numpy_window(w, nparams) for w in W[:n_base]], n_base)}
     for bs in BATCHES:
         parts, n = _chunks(Wt, bs)
@@ -297,16 +317,20 @@ def main() -> None:
               + (f", ONNX max |dp| = {diff_onnx:.1e}" if diff_onnx is not None else " (onnxruntime not installed)"))
         with torch.no_grad():
             rates = _interleaved(fns)
-        bound = rates["bound: one plain read x.square().sum(-1)"]
+        bound, bound_kept = rates[fresh_name], rates[kept_name]
         b = rates["numpy per-window loop (baseline)"]
+        print(f"the bound: x.square().sum(-1) over {B} windows of {C} x {S} float64: {1e9 / (bound * C * S):.2f} ns/sample "
+              f"with fresh pages, {1e9 / (bound_kept * C * S):.2f} ns/sample into a kept buffer")
         for name, r in rates.items():
-            print(f"  {name:44s} {r:9.0f} windows/s/core   x{r / b:6.1f} vs baseline   {r / bound:5.2f} of the bound")
+            print(f"  {name:44s} {r:9.0f} windows/s/core   x{r / b:6.1f} vs baseline   {r / bound:5.2f} of the bound "
+                  f"({r / bound_kept:4.2f} of the kept-buffer pass)")
         for fmt in ("TorchScript", "ONNX (onnxruntime)"):
             got = {bs: rates.get(f"exported {fmt}, batch {bs}") for bs in BATCHES}
             if None in got.values():
                 continue
             best = max(got.values())
             print(f"RATIO exported {fmt}: best {best:.0f} windows/s/core = {best / bound:.2f} of the bound "
+                  f"(fresh pages; {best / bound_kept:.2f} of the kept-buffer pass) "
                   f"(target >= 10000: {'met' if best >= 10_000 else 'NOT met'}); batch 256 / batch 32 = "
                   f"{got[256] / got[32]:.2f} (target >= 1: {'met' if got[256] >= got[32] else 'NOT met'})")
         eager = max(rates[f"eager pipeline, batch {bs}"] for bs in BATCHES)
