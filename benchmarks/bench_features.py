@@ -118,7 +118,7 @@ def main() -> None:
     # per chunk: the plain pass and the default path REPEATS times, interleaved on the same
     # tensor (the machine is shared: medians per chunk, and the ratio of each interleaved pair)
     t_plain = t_ind = t_kept = 0.0
-    kept = torch.empty(CHUNK, 1, SAMPLES, device=device)
+    kept = torch.zeros(CHUNK, 1, SAMPLES, device=device)  # pages touched once, here
     pair_ratios = []
     check = None
     for i, n in enumerate(sizes):
