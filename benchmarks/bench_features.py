@@ -16,6 +16,9 @@ threads (default 1), on ``GEARNET_BENCH_DEVICE`` (default ``cpu``; e.g. ``cuda``
   (the arithmetic and memory traffic alone, for reference; the target is against the first);
 - a per-segment numpy/scipy.stats loop on a subset, scaled to the full count -> speed-up ratio
   (target >= 20x);
+- what each indicator costs: the default path on one chunk asked for subsets of the indicators
+  (``indicators=``: only the terms they need are formed), CPU time of this thread, median of
+  ``BREAKDOWN_REPEATS``, beside the plain pass on the same chunk;
 - the 8 TSA gear metrics (``features.set=gear``, :func:`gearnet.features.compute_gear_metrics`) on
   ``GEARNET_BENCH_GEAR_SEGMENTS`` (default 4000) windows of 0.1 s at 25.6 kHz, once at one shaft
   speed (20 Hz) and once with 16 runs of different speeds (20 to 20.8 Hz), against the per-window
@@ -37,7 +40,7 @@ import scipy.stats
 import torch
 
 from gearnet.features import compute_indicators
-from gearnet.features.indicators import IndicatorWorkspace
+from gearnet.features.indicators import INDICATORS, IndicatorWorkspace
 
 SAMPLES = 2560
 CHUNK = 4096
@@ -159,7 +162,40 @@ def main() -> None:
     print(f"RATIO rate vs one plain pass: {t_plain / t_ind:.2f} (target >= 0.50; median of the "
           f"{len(pair_ratios)} interleaved pairs {np.median(pair_ratios):.2f}, range "
           f"{min(pair_ratios):.2f}-{max(pair_ratios):.2f})")
+    breakdown(_chunk(0, min(CHUNK, n_seg), device), device)
     gear_main()
+
+
+BREAKDOWN_REPEATS = 7
+_SUBSETS = {
+    "all 13": None, "mean": ["mean"], "moments to order 2 (std, rms)": ["std"],
+    "moments to order 3 (skewness)": ["skewness"], "moments to order 4 (kurtosis)": ["kurtosis"],
+    "|x| (s_alpha)": ["s_alpha"], "sqrt|x| (sr)": ["sr"], "entropy (with order 2)": ["entropy"],
+    "TKEO kurtosis (operator_energy)": ["operator_energy"],
+    "all but operator_energy": [nm for nm in INDICATORS if nm != "operator_energy"],
+}
+
+
+def breakdown(x: torch.Tensor, device: str) -> None:
+    """ns/sample (thread CPU time) of the default path asked for subsets of the indicators."""
+    n = x.numel()
+    spaces = {k: IndicatorWorkspace() for k in _SUBSETS}
+    times: dict[str, list[float]] = {k: [] for k in ["plain pass x.square().sum(-1)", *_SUBSETS]}
+    for k, names in _SUBSETS.items():
+        compute_indicators(x, workspace=spaces[k], indicators=names)  # buffers allocated
+    for _ in range(BREAKDOWN_REPEATS):
+        t = time.thread_time()
+        x.square().sum(-1)
+        _sync(device)
+        times["plain pass x.square().sum(-1)"].append(time.thread_time() - t)
+        for k, names in _SUBSETS.items():
+            t = time.thread_time()
+            compute_indicators(x, workspace=spaces[k], indicators=names)
+            _sync(device)
+            times[k].append(time.thread_time() - t)
+    print(f"what each part costs ({x.shape[0]} segments, thread CPU time, median of {BREAKDOWN_REPEATS}):")
+    for k, ts in times.items():
+        print(f"  {k:34s} {np.median(ts) / n * 1e9:6.2f} ns/sample")
 
 
 def gear_main() -> None:
