@@ -352,6 +352,25 @@ def test_chunks_and_a_reused_workspace_give_the_same_values():
     torch.testing.assert_close(given, one, rtol=0, atol=0)
 
 
+def test_chunks_mixing_scaled_and_plain_rows_and_zero_samples():
+    """The row scale is found chunk by chunk: a chunk with rows far outside the float32 safe range
+    beside ordinary ones, exact zero samples (their 0 ln 0 entropy terms) and an all-zero row give
+    each row the values it has alone, and the reference's."""
+    rng = np.random.default_rng(11)
+    base = rng.standard_normal((6, 512))
+    base[2, ::7] = 0.0  # exact zeros among ordinary samples
+    base[3] = 0.0  # the all-zero row
+    x = (base * np.array([1.0, 1e-33, 1.0, 1.0, 1e33, 3.0])[:, None]).astype(np.float32)[:, None, :]
+    alone = np.concatenate([compute_indicators(torch.from_numpy(x[i : i + 1])).numpy() for i in range(6)])
+    for chunk in (1, 2, 4, 6):
+        got = compute_indicators(torch.from_numpy(x), chunk_size=chunk).numpy()
+        np.testing.assert_array_equal(got, alone)
+    for b in (0, 1, 2, 4, 5):
+        _assert_close(alone[b, 0], reference(x[b, 0]), x[b, 0])
+    np.testing.assert_allclose(alone[3, 0, [COL["crest_factor"], COL["impulse_factor"], COL["entropy"]]],
+                               [1.0, 1.0, np.log(512)], rtol=1e-12)
+
+
 @pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
 def test_traced_graph_matches_eager(dtype):
     """The export traces the same operations as plain torch ops (torch's sqrt/log instead of
