@@ -10,9 +10,15 @@ threads (default 1), on ``GEARNET_BENCH_DEVICE`` (default ``cpu``; e.g. ``cuda``
 - the default path, :func:`gearnet.features.compute_indicators` (the one training, predict and
   export use), and one plain pass over the same chunks, ``x.square().sum(-1)``, interleaved
   ``REPEATS`` times per chunk (medians per chunk, summed over the chunks) -> rate ratio (target
-  >= 0.5);
+  >= 0.5).  The plain pass's 42 MB temporary is larger than glibc's largest mmap threshold
+  (32 MB), so it lands in fresh pages every call (mapped and zeroed on first touch: the issue's
+  definition of the pass); the same pass into a buffer kept between calls is printed beside it
+  (the arithmetic and memory traffic alone, for reference; the target is against the first);
 - a per-segment numpy/scipy.stats loop on a subset, scaled to the full count -> speed-up ratio
   (target >= 20x);
+- what each indicator costs: the default path on one chunk asked for subsets of the indicators
+  (``indicators=``: only the terms they need are formed), CPU time of this thread, median of
+  ``BREAKDOWN_REPEATS``, beside the plain pass on the same chunk;
 - the 8 TSA gear metrics (``features.set=gear``, :func:`gearnet.features.compute_gear_metrics`) on
   ``GEARNET_BENCH_GEAR_SEGMENTS`` (default 4000) windows of 0.1 s at 25.6 kHz, once at one shaft
   speed (20 Hz) and once with 16 runs of different speeds (20 to 20.8 Hz), against the per-window
@@ -34,7 +40,7 @@ import scipy.stats
 import torch
 
 from gearnet.features import compute_indicators
-from gearnet.features.indicators import IndicatorWorkspace
+from gearnet.features.indicators import INDICATORS, IndicatorWorkspace
 
 SAMPLES = 2560
 CHUNK = 4096
@@ -114,7 +120,8 @@ def main() -> None:
 
     # per chunk: the plain pass and the default path REPEATS times, interleaved on the same
     # tensor (the machine is shared: medians per chunk, and the ratio of each interleaved pair)
-    t_plain = t_ind = 0.0
+    t_plain = t_ind = t_kept = 0.0
+    kept = torch.zeros(CHUNK, 1, SAMPLES, device=device)  # pages touched once, here
     pair_ratios = []
     check = None
     for i, n in enumerate(sizes):
@@ -131,6 +138,10 @@ def main() -> None:
             _sync(device)
             tc.append(time.perf_counter() - t)
             pair_ratios.append(tp[-1] / tc[-1])
+        t = time.perf_counter()
+        torch.square(x, out=kept[:n]).sum(-1)
+        _sync(device)
+        t_kept += time.perf_counter() - t
         t_plain += float(np.median(tp))
         t_ind += float(np.median(tc))
         if i == 0:
@@ -142,7 +153,8 @@ def main() -> None:
     err = np.max(np.abs(check[1][:n_loop] - ref) / np.maximum(np.abs(ref), 1e-12))
 
     ns = n_seg * SAMPLES
-    for name, tt in (("plain pass x.square().sum(-1)", t_plain), ("indicators (the default path)", t_ind),
+    for name, tt in (("plain pass x.square().sum(-1)", t_plain), ("  the same into a kept buffer", t_kept),
+                     ("indicators (the default path)", t_ind),
                      ("numpy/scipy loop (scaled)", t_loop)):
         print(f"  {name:34s} {tt:9.2f} s  {n_seg / tt:12.0f} segments/s  {tt / ns * 1e9:7.2f} ns/sample")
     print(f"max relative deviation of the default path from the numpy/scipy loop: {err:.2e}")
@@ -150,7 +162,40 @@ def main() -> None:
     print(f"RATIO rate vs one plain pass: {t_plain / t_ind:.2f} (target >= 0.50; median of the "
           f"{len(pair_ratios)} interleaved pairs {np.median(pair_ratios):.2f}, range "
           f"{min(pair_ratios):.2f}-{max(pair_ratios):.2f})")
+    breakdown(_chunk(0, min(CHUNK, n_seg), device), device)
     gear_main()
+
+
+BREAKDOWN_REPEATS = 7
+_SUBSETS = {
+    "all 13": None, "mean": ["mean"], "moments to order 2 (std, rms)": ["std"],
+    "moments to order 3 (skewness)": ["skewness"], "moments to order 4 (kurtosis)": ["kurtosis"],
+    "|x| (s_alpha)": ["s_alpha"], "sqrt|x| (sr)": ["sr"], "entropy (with order 2)": ["entropy"],
+    "TKEO kurtosis (operator_energy)": ["operator_energy"],
+    "all but operator_energy": [nm for nm in INDICATORS if nm != "operator_energy"],
+}
+
+
+def breakdown(x: torch.Tensor, device: str) -> None:
+    """ns/sample (thread CPU time) of the default path asked for subsets of the indicators."""
+    n = x.numel()
+    spaces = {k: IndicatorWorkspace() for k in _SUBSETS}
+    times: dict[str, list[float]] = {k: [] for k in ["plain pass x.square().sum(-1)", *_SUBSETS]}
+    for k, names in _SUBSETS.items():
+        compute_indicators(x, workspace=spaces[k], indicators=names)  # buffers allocated
+    for _ in range(BREAKDOWN_REPEATS):
+        t = time.thread_time()
+        x.square().sum(-1)
+        _sync(device)
+        times["plain pass x.square().sum(-1)"].append(time.thread_time() - t)
+        for k, names in _SUBSETS.items():
+            t = time.thread_time()
+            compute_indicators(x, workspace=spaces[k], indicators=names)
+            _sync(device)
+            times[k].append(time.thread_time() - t)
+    print(f"what each part costs ({x.shape[0]} segments, thread CPU time, median of {BREAKDOWN_REPEATS}):")
+    for k, ts in times.items():
+        print(f"  {k:34s} {np.median(ts) / n * 1e9:6.2f} ns/sample")
 
 
 def gear_main() -> None:
