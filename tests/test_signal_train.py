@@ -159,6 +159,24 @@ def test_predict_on_an_angle_checkpoint_takes_another_shaft_speed(angle_run, sto
         pipeline.set_shaft_hz(9.0)  # a window then holds less than the checkpoint's 2 revolutions
 
 
+def test_predict_windows_of_a_signal_checkpoint_flags_flat_channels_and_refuses_pulses(angle_run, store):
+    """The predict command's batched path on a signal checkpoint: the probabilities of
+    predict_proba, a constant channel flagged as flat, and tachometer pulses refused for an
+    angle-domain input (it resamples at one shaft speed; ignoring the pulses would be silent)."""
+    from gearnet.deploy.signal_pipeline import load_pipeline
+
+    _, out, _ = angle_run
+    pipeline = load_pipeline(out / "checkpoints" / "best.ckpt")
+    x = SignalStore(store).read(np.arange(4)).astype(np.float64)
+    x[1, 0] = 0.25  # a dead sensor in window 1
+    res = pipeline.predict_windows(x, batch_size=3)
+    # float32 network: another batch size changes the last bits only
+    np.testing.assert_allclose(res.proba, pipeline.predict_proba(x), rtol=0, atol=1e-6)
+    assert res.flat[:, 0].tolist() == [False, True, False, False]
+    with pytest.raises(ValueError, match="not at tachometer pulses"):
+        pipeline.predict_windows(x, pulses=[np.array([0.0, 0.05])] * 4)
+
+
 def test_tuning_searches_the_grid_on_the_training_split(tmp_path, store):
     cfg = _cfg(tmp_path, ["model=cnn", "data=store", f"data.path={store}", "trainer.max_epochs=2", "model.tune=true",
                           "model.tune_grid.lr=[0.001,0.003]", "model.tune_grid.dropout=[0.0]"])
