@@ -90,9 +90,10 @@ lane1() {
   # 3. Feature count, diagnosis, tuned (k = 3 is block 1).
   sweep features_k "data=$PAPER_DATA" "data.path=$PAPER_STORE" task=diagnosis model=anfis,svm,knn,rf model.tune=true \
     "features.k=$K_VALUES"
-  # 5c. The 10-revolution study on perfect gears (data.iso_grade=null: no pitch, profile or runout
-  #     deviation): how much real gears hide the mild faults (beside 5b, the same with them).
+  # 5c. The 10-revolution and the 0.1 s studies on perfect gears (data.iso_grade=null: no pitch,
+  #     profile or runout deviation): how much real gears hide the mild faults (beside 5 and 5b).
   study detectability_perfect data.iso_grade=null data.segment_s=0.5 data.run_s=1.0
+  study detectability_perfect_2rev data.iso_grade=null
 }
 
 lane2() {
