@@ -20,15 +20,11 @@ import numpy as np
 import pytorch_lightning as pl
 import torch
 import torch.nn.functional as F
-from torchmetrics.classification import (
-    MulticlassAccuracy,
-    MulticlassConfusionMatrix,
-    MulticlassF1Score,
-)
 
 from gearnet.models import targets as tgt
 from gearnet.models.anfis import DEFAULT_MAX_RULES, ANFISLayer
 from gearnet.models.estimators import CLASSIFIER_RIDGE
+from gearnet.models.eval_metrics import EvalMetricsMixin
 from gearnet.models.hybrid import HybridTrainer
 
 
@@ -43,7 +39,7 @@ def _tensorboard(logger) -> Any | None:
     return None
 
 
-class ANFISModule(pl.LightningModule):
+class ANFISModule(EvalMetricsMixin, pl.LightningModule):
     """ANFIS classifier for Lightning.
 
     Parameters
@@ -107,12 +103,7 @@ class ANFISModule(pl.LightningModule):
             cluster_method=cluster_method, max_rules=max_rules, random_state=random_state,
         )
         self._hybrid: HybridTrainer | None = None
-        self.train_acc = MulticlassAccuracy(self.n_classes, average="micro")
-        self.val_acc = MulticlassAccuracy(self.n_classes, average="micro")
-        self.val_f1 = MulticlassF1Score(self.n_classes, average="macro")
-        self.test_acc = MulticlassAccuracy(self.n_classes, average="micro")
-        self.test_f1 = MulticlassF1Score(self.n_classes, average="macro")
-        self.test_cm = MulticlassConfusionMatrix(self.n_classes)
+        self._init_eval_metrics(self.n_classes)  # train/val/test accuracy and F1, test confusion
         #: test confusion matrix [true, predicted] as a NumPy int array, set after ``test``
         self.test_confusion_matrix: np.ndarray | None = None
         self.test_metrics: dict[str, float] = {}
@@ -231,26 +222,8 @@ class ANFISModule(pl.LightningModule):
         out = self.layer(x.to(self.layer.centres.dtype))
         loss = self._loss(out, y)
         preds = tgt.decode(out, self.output_mode, self.class_codes)
-        bs = x.shape[0]
-        self.log(f"{stage}/loss", loss, on_step=False, on_epoch=True, prog_bar=True,
-                 batch_size=bs)
-        acc, f1 = (self.val_acc, self.val_f1) if stage == "val" else (self.test_acc, self.test_f1)
-        acc(preds, y)
-        f1(preds, y)
-        self.log(f"{stage}/acc", acc, on_step=False, on_epoch=True, prog_bar=True)
-        self.log(f"{stage}/f1", f1, on_step=False, on_epoch=True)
-        if stage == "test":
-            self.test_cm.update(preds, y)
+        self._log_eval(stage, loss, preds, y, x.shape[0])
         return loss
-
-    def validation_step(self, batch, batch_idx):
-        return self._shared_eval(batch, "val")
-
-    def test_step(self, batch, batch_idx):
-        return self._shared_eval(batch, "test")
-
-    def on_test_epoch_start(self) -> None:
-        self.test_cm.reset()
 
     def on_test_epoch_end(self) -> None:
         cm = self.test_cm.compute().cpu().numpy().astype(np.int64)

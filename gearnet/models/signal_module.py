@@ -30,21 +30,17 @@ import numpy as np
 import pytorch_lightning as pl
 import torch
 import torch.nn.functional as F
-from torchmetrics.classification import (
-    MulticlassAccuracy,
-    MulticlassConfusionMatrix,
-    MulticlassF1Score,
-)
 
 from gearnet.models.cnn import CNNANFIS, build_network, network_to_dict
 from gearnet.models.estimators import CLASSIFIER_RIDGE
+from gearnet.models.eval_metrics import EvalMetricsMixin
 from gearnet.models.hybrid import HybridTrainer
 
 #: windows per forward pass when the module runs over a whole split itself
 CHUNK = 512
 
 
-class SignalModule(pl.LightningModule):
+class SignalModule(EvalMetricsMixin, pl.LightningModule):
     """``arch`` = ``"cnn"`` or ``"cnn_anfis"``; ``net_config`` = the network's arguments
     (:func:`gearnet.models.cnn.build_network`)."""
 
@@ -65,12 +61,7 @@ class SignalModule(pl.LightningModule):
         self._train_x: torch.Tensor | None = None
         self._train_y: torch.Tensor | None = None
         self._lse: HybridTrainer | None = None
-        self.train_acc = MulticlassAccuracy(self.n_classes, average="micro")
-        self.val_acc = MulticlassAccuracy(self.n_classes, average="micro")
-        self.val_f1 = MulticlassF1Score(self.n_classes, average="macro")
-        self.test_acc = MulticlassAccuracy(self.n_classes, average="micro")
-        self.test_f1 = MulticlassF1Score(self.n_classes, average="macro")
-        self.test_cm = MulticlassConfusionMatrix(self.n_classes)
+        self._init_eval_metrics(self.n_classes)  # train/val/test accuracy and F1, test confusion
         self.test_confusion_matrix: np.ndarray | None = None
 
     # ------------------------------------------------------------------------------------
@@ -155,24 +146,8 @@ class SignalModule(pl.LightningModule):
         out = self.net(x)
         loss = self._loss(out, y)
         preds = out.argmax(1)
-        self.log(f"{stage}/loss", loss, on_step=False, on_epoch=True, prog_bar=True, batch_size=x.shape[0])
-        acc, f1 = (self.val_acc, self.val_f1) if stage == "val" else (self.test_acc, self.test_f1)
-        acc(preds, y)
-        f1(preds, y)
-        self.log(f"{stage}/acc", acc, on_step=False, on_epoch=True, prog_bar=True)
-        self.log(f"{stage}/f1", f1, on_step=False, on_epoch=True)
-        if stage == "test":
-            self.test_cm.update(preds, y)
+        self._log_eval(stage, loss, preds, y, x.shape[0])
         return loss
-
-    def validation_step(self, batch, batch_idx):
-        return self._shared_eval(batch, "val")
-
-    def test_step(self, batch, batch_idx):
-        return self._shared_eval(batch, "test")
-
-    def on_test_epoch_start(self) -> None:
-        self.test_cm.reset()
 
     def on_test_epoch_end(self) -> None:
         self.test_confusion_matrix = self.test_cm.compute().cpu().numpy().astype(np.int64)
