@@ -127,6 +127,18 @@ def _naive_cpu(cm, baseline_s: float, **kw) -> float:
     return float(np.median(cpu)) / baseline_s
 
 
+def _fast_cpu(cm, n_runs: int, dur: float, kw: dict) -> float:
+    """CPU s per simulated second of the fast path over ``n_runs`` runs of ``dur`` s, median of 3
+    (after a short call that compiles the kernel or loads it from the cache)."""
+    simulate_contact_batch(cm, n_steps=100, **kw)
+    cpu = []
+    for _ in range(3):
+        c0 = time.process_time()
+        simulate_contact_batch(cm, n_steps=int(dur * FS_INT), **kw)
+        cpu.append(time.process_time() - c0)
+    return float(np.median(cpu)) / (n_runs * dur)
+
+
 def speed(gen, baseline_s: float = 0.004, substeps: int | None = None) -> None:
     cm = gen.contact_models()[1]  # broken: the hardest for the naive baseline too
     phase = 6.0
@@ -145,13 +157,7 @@ def speed(gen, baseline_s: float = 0.004, substeps: int | None = None) -> None:
         kw = dict(speed_rpm=1200.0 * (1 + 0.02 * rng.uniform(-1, 1, n_runs)), load_nm=11.0,
                   phase_rad=phases, fs_hz=FS_INT, x0=x0s, substeps=subs,
                   ecc=None if ecc is None else [ecc])
-        simulate_contact_batch(cm, n_steps=100, **kw)  # compile / load the cache
-        cpu = []
-        for _ in range(3):
-            c0 = time.process_time()
-            simulate_contact_batch(cm, n_steps=int(dur * FS_INT), **kw)
-            cpu.append(time.process_time() - c0)
-        fast = float(np.median(cpu)) / (n_runs * dur)
+        fast = _fast_cpu(cm, n_runs, dur, kw)
         ratio = base / fast
         what = "no runout" if ecc is None else f"grade-6 runout {ecc}, as the default dataset"
         verdict = (f"target >= 1000x: {'met' if ratio >= 1000 else 'NOT met'}" if subs == default
@@ -181,13 +187,7 @@ def speed(gen, baseline_s: float = 0.004, substeps: int | None = None) -> None:
     x0s = np.stack([cm.static_state(p, 11.0, int(g), e) for p, g, e in zip(phases, offsets, eccs, strict=True)])
     kw = dict(speed_rpm=1200.0 * (1 + 0.02 * rng.uniform(-1, 1, n_runs)), load_nm=11.0,
               phase_rad=phases, fs_hz=FS_INT, x0=x0s, substeps=default, ecc=eccs, gear_offset=offsets)
-    simulate_contact_batch(cm, n_steps=100, **kw)
-    cpu = []
-    for _ in range(3):
-        c0 = time.process_time()
-        simulate_contact_batch(cm, n_steps=int(dur * FS_INT), **kw)
-        cpu.append(time.process_time() - c0)
-    fast = float(np.median(cpu)) / (n_runs * dur)
+    fast = _fast_cpu(cm, n_runs, dur, kw)
     ratio = base_dev / fast
     print(f"naive baseline on a grade-{gen.iso_grade} gear set (broken, set 0, median of {NAIVE_REPEATS}): "
           f"{base_dev:.1f} CPU s per simulated second", flush=True)
