@@ -249,14 +249,16 @@ class SignalStore:
         """One per-segment metadata column (cached): label, fault, severity, run_id, ..."""
         if name not in META_FIELDS:
             raise KeyError(f"unknown metadata field {name!r}; valid: {sorted(META_FIELDS)}")
+        return self._cached_column(name, lambda arr: arr if arr.dtype != object else np.array(
+            [v.decode() if isinstance(v, bytes) else v for v in arr], dtype=object))
+
+    def _cached_column(self, name: str, convert):
+        """The whole per-segment dataset ``name``, read once (checked) and ``convert``-ed."""
         if name not in self._meta_cache:
             f = self._open()
             if name not in f:
                 raise KeyError(f"{self.path} has no per-segment field {name!r}")
-            arr = self._checked_read(f[name], slice(None))
-            if arr.dtype == object:
-                arr = np.array([v.decode() if isinstance(v, bytes) else v for v in arr], dtype=object)
-            self._meta_cache[name] = arr
+            self._meta_cache[name] = convert(self._checked_read(f[name], slice(None)))
         return self._meta_cache[name]
 
     def has_field(self, name: str) -> bool:
@@ -268,13 +270,7 @@ class SignalStore:
         segment ``indices`` (default all)."""
         if name not in RAGGED_FIELDS:
             raise KeyError(f"unknown ragged field {name!r}; valid: {list(RAGGED_FIELDS)}")
-        if name not in self._meta_cache:
-            f = self._open()
-            if name not in f:
-                raise KeyError(f"{self.path} has no per-segment field {name!r}")
-            arr = self._checked_read(f[name], slice(None))
-            self._meta_cache[name] = [np.asarray(v, dtype=np.float64) for v in arr]
-        rows = self._meta_cache[name]
+        rows = self._cached_column(name, lambda arr: [np.asarray(v, dtype=np.float64) for v in arr])
         return list(rows) if indices is None else [rows[int(i)] for i in np.asarray(indices).reshape(-1)]
 
     @property
