@@ -173,7 +173,7 @@ _MAX_EXP = {torch.float32: 126, torch.float64: 1022}
 #: float32 down to 2^-24 of the peak, and x^8 (psi^4) in float64 down to 2^-53 of the peak
 SAFE_EXP = {torch.float32: 30, torch.float64: 64}
 #: default chunk: about this many samples per scratch buffer (they stay in L2/L3)
-CHUNK_SAMPLES = 1 << 18
+CHUNK_SAMPLES = 1 << 19
 
 
 @dataclasses.dataclass(frozen=True)
@@ -216,12 +216,18 @@ class IndicatorWorkspace:
 
 
 class _Scratch:
-    """Named output buffers of the chunks of one size (eager; the views are made once), or
-    ``None`` for each (traced: allocating ops)."""
+    """Named output buffers of the chunks of one size (eager; every view, NumPy view and sum row
+    is made once per chunk size, not per chunk), or ``None`` for each (traced: allocating ops)."""
 
-    def __init__(self, ws: IndicatorWorkspace | None, rows: int, work: torch.dtype, device: torch.device) -> None:
+    def __init__(self, ws: IndicatorWorkspace | None, rows: int, work: torch.dtype, device: torch.device,
+                 keys: tuple[list[str], list[str]] = ([], [])) -> None:
         self.ws, self.rows, self.work, self.device = ws, rows, work, device
-        self._views: dict[tuple, torch.Tensor] = {}
+        self._views: dict[tuple, Any] = {}
+        self.plain: dict[str, torch.Tensor] = {}
+        if ws is not None:  # the chunk's sums: [k, rows] tables (input dtype, float64), one row per key
+            self.tables = [ws.buffer(f"sums{j}", max(1, len(ks)), rows, dt, device)
+                           for j, (ks, dt) in enumerate(zip(keys, (work, torch.float64), strict=True))]
+            self.sums = {k: self.tables[j][i] for j, ks in enumerate(keys) for i, k in enumerate(ks)}
 
     def __call__(self, name: str, cols: int, f64: bool = False) -> torch.Tensor | None:
         if self.ws is None:
@@ -229,9 +235,21 @@ class _Scratch:
         key = (name, cols, f64)
         view = self._views.get(key)
         if view is None:
-            view = self.ws.buffer(name, self.rows, cols, torch.float64 if f64 else self.work, self.device)
+            if name in ("a", "t") and self.work == torch.float32:  # float32 |x| and its terms share
+                # the bytes of the float64 copy "d" (dead before it is written): half the cache
+                half = self.ws.buffer("d", self.rows, cols, torch.float64, self.device).view(-1).view(torch.float32)
+                view = half.view(2, self.rows, cols)[int(name == "t")]
+            else:
+                view = self.ws.buffer(name, self.rows, cols, torch.float64 if f64 else self.work, self.device)
             self._views[key] = view
         return view
+
+    def keep(self, key: tuple, make) -> Any:
+        """``make()`` once per chunk size (a view of the buffers, or its NumPy array)."""
+        v = self._views.get(key)
+        if v is None:
+            v = self._views[key] = make()
+        return v
 
 
 def _op(fn, *args, out: torch.Tensor | None, **kw) -> torch.Tensor:
@@ -247,13 +265,15 @@ def _inplace(fn, t: torch.Tensor, *args, eager: bool, **kw) -> torch.Tensor:
     return fn(t, *args, out=t, **kw) if eager else getattr(t, fn.__name__ + "_")(*args, **kw)
 
 
-def _unary(name: str, t: torch.Tensor, out: torch.Tensor | None) -> torch.Tensor:
-    """``sqrt`` or ``log`` of ``t``: NumPy's SIMD kernels on CPU in eager use (several times faster
-    than torch's CPU kernels for these two), torch's own op when traced or on another device."""
-    if out is not None and t.device.type == "cpu":
-        getattr(np, name)(t.numpy(), out=out.numpy())
-        return out
-    return _op(getattr(torch, name), t, out=out)
+def _unary(name: str, s: _Scratch, src: str, dst: str, n: int) -> torch.Tensor:
+    """``sqrt`` or ``log`` of the scratch buffer ``src`` into ``dst`` (eager): NumPy's SIMD
+    kernels on CPU (several times faster than torch's CPU kernels for these two), torch's own op
+    on another device."""
+    if s.device.type == "cpu":
+        getattr(np, name)(s.keep(("np", src, n), lambda: s(src, n).numpy()),
+                          out=s.keep(("np", dst, n), lambda: s(dst, n).numpy()))
+        return s(dst, n)
+    return getattr(torch, name)(s(src, n), out=s(dst, n))
 
 
 def _row_scale(x: torch.Tensor, extremes: tuple[torch.Tensor, torch.Tensor] | None = None) -> dict[str, torch.Tensor]:
@@ -290,7 +310,8 @@ def _sum_keys(plan: _Plan, st: IndicatorSettings) -> list[str]:
 def _row_sums(x: torch.Tensor, rs: dict[str, torch.Tensor], plan: _Plan, st: IndicatorSettings, s: _Scratch,
               sums: dict[str, torch.Tensor] | None) -> dict[str, torch.Tensor]:
     """Row sums of rows ``x [r, n]`` (float32 or float64) scaled by ``rs["scale"]`` (its rows):
-    into the rows of ``sums`` (eager) or as new tensors (traced).  See :func:`_finalize`."""
+    into the rows of ``sums`` (eager: the chunk's tables) or as new tensors (traced).  See
+    :func:`_finalize`."""
     n = int(x.shape[-1])
     f64 = torch.float64
     eager = s.ws is not None
@@ -299,12 +320,29 @@ def _row_sums(x: torch.Tensor, rs: dict[str, torch.Tensor], plan: _Plan, st: Ind
     def total(name: str, t: torch.Tensor) -> None:  # row sums of t, in t's precision
         out[name] = t.sum(-1) if sums is None else torch.sum(t, -1, out=sums[name])
 
+    def dot(name: str, u: torch.Tensor, v: torch.Tensor) -> None:  # eager: row sums of u * v, nothing
+        if x.device.type == "cpu":  # else written: one BLAS dot per row (NumPy's stacked matmul)
+            np.matmul(s.keep(("np", u.data_ptr(), u.dtype, u.shape, 0), lambda: u.numpy()[:, None, :]),
+                      s.keep(("np", v.data_ptr(), v.dtype, v.shape, 1), lambda: v.numpy()[:, :, None]),
+                      out=s.keep(("np", name), lambda: sums[name].numpy().reshape(-1, 1, 1)))
+        elif u is v:  # the squared L2 norm
+            torch.linalg.vector_norm(u, dim=-1, out=sums[name]).square_()
+        else:  # v is the kernel's own
+            torch.sum(torch.mul(u, v, out=v), -1, out=sums[name])
+        out[name] = sums[name]
+
     def norm2(name: str, t: torch.Tensor) -> None:  # row sums of t^2, overwriting t when traced
         if sums is None:  # (the exported graphs keep their square-and-sum)
             out[name] = t.mul_(t).sum(-1)
-        else:  # eager: a squared L2 norm, one read and nothing written
-            r = torch.linalg.vector_norm(t, dim=-1)
-            out[name] = torch.mul(r, r, out=sums[name])
+        else:
+            dot(name, t, t)
+
+    def mean_col(name: str, t: torch.Tensor, cols: int) -> torch.Tensor:  # [r, 1] row means of t
+        if sums is None:
+            return t.mean(-1, keepdim=True)
+        c, count = s.keep(("col", name), lambda: ((sums[name] if name in sums else s(name, 1, True)).view(-1, 1),
+                                                  torch.tensor(float(cols), dtype=f64, device=t.device)))
+        return torch.sum(t, -1, keepdim=True, out=c).div_(count)  # = torch.mean, bit for bit
 
     unscaled = rs.get("unscaled", False)  # eager, every row in the safe range: no scaling pass
     xs = x if unscaled else _op(torch.mul, x, rs["scale"].to(x.dtype)[:, None], out=s("xs", n))  # exact
@@ -316,16 +354,15 @@ def _row_sums(x: torch.Tensor, rs: dict[str, torch.Tensor], plan: _Plan, st: Ind
         if plan.need_abs:
             total("abs", a)
         if plan.need_sqrt:
-            total("sqrt", _unary("sqrt", a, s("t", n)))
+            total("sqrt", _unary("sqrt", s, "a", "t", n) if eager else torch.sqrt(a))
         if plan.need_log:  # sum x_s^2 ln(|x_s|/P_s): the division makes the peak's term exactly 0
-            ps_safe = rs["ps_safe"] if "ps_safe" in rs else _safe_peak(rs["ps"], x.dtype)
-            t = _op(torch.div, a, ps_safe[:, None], out=s("t", n))
+            ps_safe = rs["ps_col"] if "ps_col" in rs else _safe_peak(rs["ps"], x.dtype)[:, None]
+            t = _op(torch.div, a, ps_safe, out=s("t", n))
             a2 = _inplace(torch.mul, a, a, eager=eager)
-            if eager:  # a zero sample's term 0 * ln 0 is NaN here, left out of the sum (a NaN
-                # sample makes the energy, and with it the entropy, NaN all the same)
-                with np.errstate(divide="ignore"):
-                    t = _unary("log", t, t)
-                torch.nansum(_inplace(torch.mul, t, a2, eager=eager), -1, out=sums["w"])
+            if eager:  # a zero sample's term 0 * ln 0 is NaN here (no warning: _run), left out of
+                # the sum (a NaN sample makes the energy, and with it the entropy, NaN all the same)
+                t = _unary("log", s, "t", "t", n)
+                torch.nansum(torch.mul(t, a2, out=t), -1, out=sums["w"])
                 out["w"] = sums["w"]
             else:  # 0 ln 0 -> 0 through the clamp
                 t = t.clamp_min_(torch.finfo(x.dtype).tiny).log_()
@@ -335,13 +372,14 @@ def _row_sums(x: torch.Tensor, rs: dict[str, torch.Tensor], plan: _Plan, st: Ind
     d = xs if xs.dtype == f64 else (xs.to(f64) if not eager else s("d", n, True).copy_(xs))
     own = eager and d is not x  # d is a scratch buffer: the moments may overwrite it
     if plan.need_tkeo:  # psi_n = x_n^2 - x_{n-1} x_{n+1}, n = 1..N-2 (exact products for float32 input)
-        mid = d[:, 1:-1]
-        psi = _op(torch.mul, mid, mid, out=s("e", n - 2, True))
-        psi = _inplace(torch.addcmul, psi, d[:, :-2], d[:, 2:], value=-1.0, eager=eager)
+        ends = (s.keep(("ends", xs.dtype), lambda: (d[:, 1:-1], d[:, :-2], d[:, 2:])) if own  # d: "d" or "xs"
+                else (d[:, 1:-1], d[:, :-2], d[:, 2:]))
+        psi = _op(torch.mul, ends[0], ends[0], out=s("e", n - 2, True))
+        psi = _inplace(torch.addcmul, psi, ends[1], ends[2], value=-1.0, eager=eager)
         if st.eop == "kurtosis":  # (psi - mean)^2 in one pass (as sub then square, rounded alike)
-            c = psi.mean(-1, keepdim=True)
-            if eager:
-                e2 = torch._C._nn.mse_loss(psi, c.expand_as(psi), 0, out=s("g", n - 2, True))
+            c = mean_col("pc", psi, n - 2)
+            if eager:  # over psi
+                e2 = torch._C._nn.mse_loss(psi, s.keep(("pcx",), lambda: c.expand_as(psi)), 0, out=psi)
             else:
                 e = psi.sub_(c)
                 e2 = e * e
@@ -350,17 +388,21 @@ def _row_sums(x: torch.Tensor, rs: dict[str, torch.Tensor], plan: _Plan, st: Ind
         else:
             total("t1", psi)
     if plan.order:
-        c = d.mean(-1, keepdim=True)
-        out["mu"] = c[:, 0] if sums is None else sums["mu"].copy_(c[:, 0])
+        c = mean_col("mu", d, n)
+        out["mu"] = c[:, 0]
         if plan.order >= 2:  # central moments from x - mean (the mean is exact to float64 rounding)
-            if eager:
-                dev = torch.sub(d, c, out=d if own else s("dev", n, True))
+            if eager:  # (x - mean)^2 in one pass, then x - mean over d for the third moment
+                d2 = torch._C._nn.mse_loss(d, s.keep(("mux",), lambda: c.expand_as(d)), 0, out=s("e", n, True))
+                dev = torch.sub(d, c, out=d if own else s("dev", n, True)) if plan.order >= 3 else None
             else:  # traced: d is the kernel's own tensor unless the input needed no scaling pass
                 dev = d.sub_(c) if d is not x else d - c
-            d2 = _op(torch.mul, dev, dev, out=s("g", n, True))
+                d2 = dev * dev
             total("m2", d2)
             if plan.order >= 3:
-                total("m3", _op(torch.mul, d2, dev, out=s("e", n, True)))
+                if eager:
+                    dot("m3", d2, dev)
+                else:
+                    total("m3", d2 * dev)
             if plan.order >= 4:
                 norm2("m4", d2)
     return out
@@ -547,45 +589,56 @@ def compute_indicators(
 def _run(rows: torch.Tensor, plan: _Plan, st: IndicatorSettings, chunk_size: int | None,
          workspace: IndicatorWorkspace | None, extremes: tuple[torch.Tensor, torch.Tensor] | None) -> torch.Tensor:
     """Eager, chunk by chunk: |x| and the peak of its rows (one pass over the chunk while it is in
-    the cache, not a pass of its own over the whole batch), their scale and their sums into one
-    table; then the indicators of every row at once (a few small ops per call, not per chunk)."""
+    the cache, not a pass of its own over the whole batch), their scale and their sums into the
+    chunk's tables, copied into the call's; then the indicators of every row at once (a few small
+    ops per call, not per chunk)."""
     r_all, n = rows.shape
     ws = workspace if workspace is not None else IndicatorWorkspace()
-    keys = _sum_keys(plan, st)
+    sum_keys = _sum_keys(plan, st)
+    # the input-dtype table holds the peak (exact in it, as is its power-of-two scaling) and max x
+    keys = (["ps"] + (["hi"] if st.peak == "max" else []) + [k for k in sum_keys if k in _WORK_SUMS],
+            [k for k in sum_keys if k not in _WORK_SUMS])
     f64 = torch.float64
-    sums = {k: torch.empty(r_all, dtype=rows.dtype if k in _WORK_SUMS else f64, device=rows.device) for k in keys}
-    tables = {k: torch.empty(r_all, dtype=f64, device=rows.device) for k in ("scale", "ps", "hi")}
-    tables["scale"].fill_(1.0)
+    calls = [torch.empty(max(1, len(ks)), r_all, dtype=dt, device=rows.device)
+             for ks, dt in zip(keys, (rows.dtype, f64), strict=True)]
+    table = {k: calls[j][i] for j, ks in enumerate(keys) for i, k in enumerate(ks)}
+    scale = torch.ones(r_all, dtype=f64, device=rows.device)
     safe_lo, safe_hi = 2.0 ** -SAFE_EXP[rows.dtype], 2.0 ** (SAFE_EXP[rows.dtype] + 1)
     hist = torch.empty(r_all, dtype=f64, device=rows.device) if plan.need_hist else None
     step = int(chunk_size) if chunk_size is not None else max(1, CHUNK_SAMPLES // n)
     scratch: dict[int, _Scratch] = {}
-    for i in range(0, r_all, step):
-        chunk = rows[i : i + step]
-        r = chunk.shape[0]
-        if r not in scratch:
-            scratch[r] = _Scratch(ws, r, rows.dtype, rows.device)
-        if extremes is None:
-            a = torch.abs(chunk, out=scratch[r]("a", n))
-            peak, hi = a.amax(-1), (chunk.amax(-1) if st.peak == "max" else None)
-        else:
-            hi, lo = (e[i : i + r].to(rows.dtype) for e in extremes)
-            peak, a = torch.maximum(hi, -lo), None
-        ps = tables["ps"][i : i + r].copy_(peak)
-        if safe_lo <= float(ps.min()) and float(ps.max()) < safe_hi:  # every row as it is (NaN: no)
-            rs = {"scale": tables["scale"][i : i + r], "ps": ps, "unscaled": True}
-            if hi is not None:
-                tables["hi"][i : i + r] = hi
-        else:
-            rs = _scale_of(peak, peak if hi is None else hi, rows.dtype)
-            for k, t in tables.items():
-                t[i : i + r] = rs[k]
-            rs["unscaled"] = False
-        if a is not None:
-            rs["abs"] = a
-        if plan.need_log:
-            rs["ps_safe"] = peak if rs["unscaled"] else _safe_peak(rs["ps"], rows.dtype)
-        _row_sums(chunk, rs, plan, st, scratch[r], {k: sums[k][i : i + r] for k in keys})
-        if hist is not None:
-            hist[i : i + step] = _histogram_entropy(chunk, st.entropy_bins)
-    return _finalize({**tables, **sums}, n, st, plan, hist)
+    with np.errstate(divide="ignore", invalid="ignore"):  # ln 0 of a zero sample (left out of its sum)
+        for i in range(0, r_all, step):
+            chunk = rows[i : i + step]
+            r = chunk.shape[0]
+            sc = scratch.get(r)
+            if sc is None:
+                sc = scratch[r] = _Scratch(ws, r, rows.dtype, rows.device, keys)
+                ps = sc.sums["ps"]  # what _row_sums reads of a chunk with every row as it is
+                sc.plain = {"unscaled": True, "ps": ps, "ps_col": ps[:, None],
+                            **({"abs": sc("a", n)} if extremes is None else {})}
+            if extremes is None:
+                a = torch.abs(chunk, out=sc("a", n))
+                peak = torch.amax(a, -1, out=sc.sums["ps"])
+                hi = torch.amax(chunk, -1, out=sc.sums["hi"]) if st.peak == "max" else None
+            else:
+                hi, lo = (e[i : i + r].to(rows.dtype) for e in extremes)
+                peak, a = torch.maximum(hi, -lo, out=sc.sums["ps"]), None
+                if st.peak == "max":
+                    sc.sums["hi"].copy_(hi)
+            lo_hi = torch.aminmax(peak)
+            if safe_lo <= lo_hi.min.item() and lo_hi.max.item() < safe_hi:  # every row as it is (NaN: no)
+                rs = sc.plain
+            else:
+                rs = _scale_of(peak, peak if hi is None else hi, rows.dtype)
+                scale[i : i + r] = rs["scale"]
+                peak.copy_(rs["ps"])  # P * 2^-k: exact in the input dtype
+                rs["unscaled"] = False
+                if a is not None:
+                    rs["abs"] = a
+            _row_sums(chunk, rs, plan, st, sc, sc.sums)
+            for j, t in enumerate(sc.tables):
+                calls[j][:, i : i + r] = t
+            if hist is not None:
+                hist[i : i + step] = _histogram_entropy(chunk, st.entropy_bins)
+    return _finalize({"scale": scale, **table}, n, st, plan, hist)
