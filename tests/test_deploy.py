@@ -96,22 +96,27 @@ def test_unreadable_sklearn_model_is_a_one_line_error(tmp_path, svm_run, capsys)
 
 
 @pytest.mark.parametrize("model", ["svm", "knn", "rf"])
-def test_onnx_export_of_sklearn_checkpoints_matches_the_eager_pipeline(tmp_path, small_store, model, capsys):  # noqa: F811
+def test_onnx_export_of_sklearn_checkpoints_matches_the_eager_pipeline(tmp_path, small_store, model, capsys,  # noqa: F811
+                                                                      monkeypatch):
     pytest.importorskip("skl2onnx")
     ort = pytest.importorskip("onnxruntime")
+    import gearnet.deploy.export as export
     from gearnet.deploy.pipeline import GearnetPipeline
 
     cfg = _cfg(tmp_path, [f"model={model}", "data=store", f"data.path={small_store}", "features.scaling=robust"])
     run(cfg, tmp_path)
     ckpt = tmp_path / "checkpoints" / "best.ckpt"
     out = tmp_path / "m.onnx"
-    assert main(["export", "--checkpoint", str(ckpt), "--format", "onnx", "--out", str(out)]) == 0
     pipe = GearnetPipeline.from_checkpoint(ckpt)
+    # slices of 5 windows: the 15 below run as a Scan over 3 slices, 7 through the Loop
+    monkeypatch.setattr(export, "EXPORT_CHUNK_SAMPLES", 5 * len(pipe.channels) * pipe.segment_samples)
+    assert main(["export", "--checkpoint", str(ckpt), "--format", "onnx", "--out", str(out)]) == 0
     W = SignalStore(small_store).read(np.arange(0, 72, 5))
     sess = ort.InferenceSession(str(out), providers=["CPUExecutionProvider"])
-    got = sess.run(["probabilities"], {"windows": W.astype(np.float64)})[0]
-    np.testing.assert_allclose(got, pipe.predict_proba(W), atol=1e-6)
-    np.testing.assert_array_equal(got.argmax(1), pipe.predict_proba(W).argmax(1))
+    for part in (W, W[:7]):
+        got = sess.run(["probabilities"], {"windows": part.astype(np.float64)})[0]
+        np.testing.assert_allclose(got, pipe.predict_proba(part), atol=1e-6)
+        np.testing.assert_array_equal(got.argmax(1), pipe.predict_proba(part).argmax(1))
     # TorchScript cannot hold a scikit-learn model: refused by name
     capsys.readouterr()
     assert main(["export", "--checkpoint", str(ckpt), "--format", "torchscript", "--out", str(tmp_path / "m.pt")]) == 2

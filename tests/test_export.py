@@ -76,11 +76,17 @@ def test_onnx_matches_eager(tmp_path, pipe_and_ckpt, monkeypatch):
     model = onnx.load(str(path))
     meta = {p.key: p.value for p in model.metadata_props}
     assert json.loads(meta["gearnet"])["class_names"] == ["healthy", "broken"]
-    assert "Loop" in _op_types(model.graph)  # the slicing is part of the graph (inside an If)
+    assert {"Loop", "Scan"} <= _op_types(model.graph)  # the slicing is part of the graph (inside Ifs)
+    scan = next(n for n in model.graph.node if n.op_type == "If").attribute
+    body = next(n for a in scan for n in a.g.node if n.op_type == "Scan").attribute[0].g
+    assert [d.dim_value for d in body.input[0].type.tensor_type.shape.dim] == [4, 2, S]  # static slices
     sess = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
-    for W in (_windows(9, 6), _windows(2, 1), windows_of(synth(S, True, 3))):  # 15, 3 and 1 windows
+    # 15 and 3 windows (the Loop, a short last slice; one slice), 1; 12 and 8: a Scan over the
+    # slices of a batch that 4 divides
+    for W in (_windows(9, 6), _windows(2, 1), windows_of(synth(S, True, 3)), _windows(7, 5), _windows(4, 4)):
         got = sess.run(["probabilities"], {"windows": W.astype(np.float64)})[0]
         np.testing.assert_allclose(got, pipe.predict_proba(W), rtol=0, atol=1e-6)
+        assert got.shape == (len(W), 2)
 
 
 def test_export_cli(tmp_path, pipe_and_ckpt, capsys):

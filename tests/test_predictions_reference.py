@@ -129,3 +129,5 @@ def test_exported_graphs_of_every_indicator_match_eager(tmp_path, data, case, mo
     sess = ort.InferenceSession(str(export.export_pipeline(pipe, tmp_path / "m.onnx", "onnx")),
                                 providers=["CPUExecutionProvider"])
     np.testing.assert_allclose(sess.run(None, {"windows": test})[0], want, rtol=0, atol=1e-9)
+    # 12 windows: a Scan over three slices of 4 (a batch the slice divides)
+    np.testing.assert_allclose(sess.run(None, {"windows": test[1:]})[0], want[1:], rtol=0, atol=1e-9)

@@ -67,6 +67,71 @@ def chunked_graph(module: nn.Module, example: torch.Tensor, chunk: int) -> torch
     return torch.jit.script(BatchChunks(traced, chunk))
 
 
+def export_onnx_chunked(module: nn.Module, example: torch.Tensor, path: pathlib.Path, chunk: int, opset: int,
+                        output: str) -> None:
+    """``module`` as an ONNX graph at ``path`` (input ``windows`` [batch, C, S], output ``output``
+    [batch, k]) that runs the batch in slices of ``chunk`` windows.
+
+    A batch of more than ``chunk`` windows that ``chunk`` divides runs as an ONNX ``Scan`` over
+    the batch reshaped to ``[batch / chunk, chunk, C, S]``: ONNX Runtime hands each slice to the
+    body as a view of the input and writes each body's output into the output in place, and the
+    body's shapes are static.  Any other batch runs through :class:`BatchChunks` (the whole batch
+    at once when it is at most ``chunk``; else an ONNX ``Loop``, whose ``Slice`` copies every
+    slice and whose outputs are gathered in a sequence: about a tenth slower per window in ONNX
+    Runtime, measured with ``make bench BENCH=inference``)."""
+    import onnx
+    from onnx import TensorProto, compose, helper
+
+    with torch.no_grad():
+        traced = torch.jit.trace(module, (example,), check_trace=False)
+    axes = {"windows": {0: "batch"}, output: {0: "batch"}}
+    _register_onnx_symbolics(opset)
+    kw = {"dynamo": False, "opset_version": opset, "input_names": ["windows"], "output_names": [output],
+          "dynamic_axes": axes}
+    torch.onnx.export(torch.jit.script(BatchChunks(traced, chunk)), (example,), str(path), **kw)
+    loop = onnx.load(str(path))
+    torch.onnx.export(traced, (example,), str(path), **kw)
+    body = compose.add_prefix_graph(onnx.load(str(path)).graph, "scan_")
+    c, s = (int(d.dim_value) for d in loop.graph.input[0].type.tensor_type.shape.dim[1:])
+    elem = loop.graph.input[0].type.tensor_type.elem_type
+    body.input[0].type.tensor_type.shape.dim[0].ClearField("dim_param")
+    body.input[0].type.tensor_type.shape.dim[0].dim_value = chunk  # static shapes in the body
+    other = loop.graph  # the else branch: the loop graph, its output renamed (the If's is ``output``)
+    for node in other.node:
+        node.output[:] = ["loop_" + o if o == output else o for o in node.output]
+    other.output[0].name = "loop_" + output
+    other = helper.make_graph(list(other.node), "loop_branch", [], list(other.output), list(other.initializer))
+
+    def const(name: str, values: list[int]):
+        return helper.make_node("Constant", [], [name], value=helper.make_tensor(name, TensorProto.INT64, [len(values)], values))
+
+    scan = helper.make_graph([
+        const("scan_shape", [-1, chunk, c, s]),
+        helper.make_node("Reshape", ["windows", "scan_shape"], ["scan_windows"]),  # a view: no copy
+        helper.make_node("Scan", ["scan_windows"], ["scan_out"], body=body, num_scan_inputs=1),
+        helper.make_node("Flatten", ["scan_out"], ["scan_flat"], axis=2),
+    ], "scan_branch", [], [helper.make_tensor_value_info("scan_flat", loop.graph.output[0].type.tensor_type.elem_type,
+                                                         None)])
+    main = helper.make_graph([
+        helper.make_node("Shape", ["windows"], ["gearnet_batch"], start=0, end=1),
+        const("gearnet_chunk", [chunk]),
+        const("gearnet_zero", [0]),
+        helper.make_node("Mod", ["gearnet_batch", "gearnet_chunk"], ["gearnet_rem"]),
+        helper.make_node("Equal", ["gearnet_rem", "gearnet_zero"], ["gearnet_divides"]),
+        helper.make_node("Greater", ["gearnet_batch", "gearnet_chunk"], ["gearnet_several"]),
+        helper.make_node("And", ["gearnet_divides", "gearnet_several"], ["gearnet_scan_1"]),
+        helper.make_node("Squeeze", ["gearnet_scan_1"], ["gearnet_scan"]),
+        helper.make_node("If", ["gearnet_scan"], [output], then_branch=scan, else_branch=other),
+    ], "gearnet", [helper.make_tensor_value_info("windows", elem, ["batch", c, s])],
+        [helper.make_tensor_value_info(output, loop.graph.output[0].type.tensor_type.elem_type,
+                                       ["batch"] + [d.dim_value or d.dim_param for d in
+                                                    loop.graph.output[0].type.tensor_type.shape.dim[1:]])])
+    model = helper.make_model(main, opset_imports=loop.opset_import, ir_version=loop.ir_version,
+                              producer_name=loop.producer_name, producer_version=loop.producer_version)
+    onnx.checker.check_model(model)
+    onnx.save(model, str(path))
+
+
 def export_pipeline(
     pipeline: GearnetPipeline, out: str | os.PathLike, fmt: str = "torchscript", *, opset: int = 17,
     overwrite: bool = True,
@@ -123,12 +188,7 @@ def export_pipeline(
 def _export_onnx(pipeline: GearnetPipeline, example: torch.Tensor, path: pathlib.Path, opset: int) -> None:
     import onnx
 
-    _register_onnx_symbolics(opset)
-    torch.onnx.export(
-        chunked_graph(pipeline, example, export_chunk(pipeline)), (example,), str(path), dynamo=False, opset_version=opset,
-        input_names=["windows"], output_names=["probabilities"],
-        dynamic_axes={"windows": {0: "batch"}, "probabilities": {0: "batch"}},
-    )
+    export_onnx_chunked(pipeline, example, path, export_chunk(pipeline), opset, "probabilities")
     model = onnx.load(str(path))
     entry = model.metadata_props.add()
     entry.key, entry.value = "gearnet", pipeline.metadata_json()
@@ -184,13 +244,7 @@ def export_sklearn_onnx(pipeline, example: torch.Tensor, path: pathlib.Path, ops
         first = (str(exc).strip().splitlines() or [""])[0]
         raise ValueError(f"skl2onnx cannot convert the {pipeline.model_name} model ({type(exc).__name__}: {first})") from None
 
-    _register_onnx_symbolics(opset)
-    torch.onnx.export(
-        chunked_graph(_FeatureGraph(pipeline), example, export_chunk(pipeline)), (example,), str(path),
-        dynamo=False, opset_version=opset,
-        input_names=["windows"], output_names=["features"],
-        dynamic_axes={"windows": {0: "batch"}, "features": {0: "batch"}},
-    )
+    export_onnx_chunked(_FeatureGraph(pipeline), example, path, export_chunk(pipeline), opset, "features")
     features = onnx.load(str(path))
     model = compose.add_prefix(model, "model_")
     # one opset per domain: the default domain at the features graph's version (skl2onnx picks
