@@ -173,7 +173,7 @@ class _Upto(torch.nn.Module):
 
 def _exported_stages(pipe, W, tmp: pathlib.Path) -> dict[str, dict[str, float]]:
     """Windows/s of the TorchScript and ONNX graphs exported up to each stage (batch of W)."""
-    from gearnet.deploy.export import _register_onnx_symbolics, chunked_graph, export_chunk
+    from gearnet.deploy.export import chunked_graph, export_chunk, export_onnx_chunked
 
     example = torch.as_tensor(W[:2])
     Wt = torch.as_tensor(W)
@@ -181,12 +181,9 @@ def _exported_stages(pipe, W, tmp: pathlib.Path) -> dict[str, dict[str, float]]:
     for upto in ("indicators", "scaling", "model"):
         graph = chunked_graph(_Upto(pipe, upto), example, export_chunk(pipe))
         fns[("TorchScript", upto)] = (lambda g=graph: g(Wt), len(W))
-        try:
-            _register_onnx_symbolics(17)
+        try:  # the graph export_pipeline writes (a Scan over the slices of this batch)
             path = tmp / f"upto_{upto}.onnx"
-            torch.onnx.export(graph, (example,), str(path), dynamo=False, opset_version=17,
-                              input_names=["windows"], output_names=["out"],
-                              dynamic_axes={"windows": {0: "batch"}, "out": {0: "batch"}})
+            export_onnx_chunked(_Upto(pipe, upto), example, path, export_chunk(pipe), 17, "out")
             sess = _ort_session(path)
             fns[("ONNX", upto)] = (lambda s=sess: s.run(None, {"windows": W}), len(W))
         except ImportError:

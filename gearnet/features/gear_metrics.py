@@ -54,7 +54,7 @@ from gearnet.features.angle import (
     revolutions_in_window,
     synchronous_average,
 )
-from gearnet.features.indicators import settings_from_mapping
+from gearnet.features.indicator_settings import settings_from_mapping
 
 GEAR_METRICS: tuple[str, ...] = ("fm0", "fm4", "na4", "nb4", "m6a", "m8a", "er", "slf")
 N_GEAR_METRICS = len(GEAR_METRICS)

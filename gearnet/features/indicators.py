@@ -41,11 +41,18 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 import torch
+
+from gearnet.features.indicator_settings import (  # re-exported (defined here before)
+    ENTROPY_VARIANTS as ENTROPY_VARIANTS,
+)
+from gearnet.features.indicator_settings import EOP_VARIANTS as EOP_VARIANTS
+from gearnet.features.indicator_settings import PEAK_VARIANTS as PEAK_VARIANTS
+from gearnet.features.indicator_settings import IndicatorSettings as IndicatorSettings
+from gearnet.features.indicator_settings import settings_from_mapping as settings_from_mapping
 
 INDICATORS: tuple[str, ...] = (
     "mean",
@@ -67,82 +74,6 @@ N_INDICATORS = len(INDICATORS)
 CONSTANT_RTOL = 1e-10
 MIN_SAMPLES = 4  # TKEO needs 3 samples, the bias-corrected kurtosis needs N > 3
 
-ENTROPY_VARIANTS = ("energy", "histogram", "wentropy")
-EOP_VARIANTS = ("kurtosis", "mean")
-PEAK_VARIANTS = ("abs", "max")
-
-
-
-def settings_from_mapping(cls, values: Mapping[str, Any] | None, what: str):
-    """``cls(**values)`` for a settings dataclass, ``cls()`` for None; unknown keys are a
-    ValueError naming them (as ``what``) and the valid ones."""
-    if values is None:
-        return cls()
-    values = dict(values)
-    valid = [f.name for f in dataclasses.fields(cls)]
-    unknown = sorted(set(values) - set(valid))
-    if unknown:
-        raise ValueError(f"unknown {what} {unknown}; valid: {valid}")
-    return cls(**values)
-
-
-@dataclasses.dataclass(frozen=True)
-class IndicatorSettings:
-    """Variant choices of the indicators (frozen and hashable: usable in cache keys/checkpoints).
-
-    Parameters
-    ----------
-    entropy : ``"energy"`` (default) normalised-energy Shannon entropy ``-sum p ln p``,
-        ``p_n = x_n^2 / sum x^2``; ``"histogram"`` Shannon entropy (nats) of the amplitude
-        histogram with ``entropy_bins`` equal bins over ``[min x, max x]``; ``"wentropy"`` legacy
-        MATLAB ``wentropy(x, 'shannon') = -sum x^2 ln x^2`` (amplitude-dependent).
-    entropy_bins : number of histogram bins (``entropy="histogram"`` only).
-    std_ddof : divisor ``N - std_ddof`` of the standard deviation; 1 (MATLAB ``std``) or 0.
-    bias_corrected : skewness and kurtosis with the sample-size correction (scipy ``bias=False``,
-        MATLAB flag 0) instead of the biased moment ratios.
-    kurtosis_excess : subtract 3 from the kurtosis (Gaussian = 0); the default is non-excess.
-        Does not affect ``operator_energy`` (always non-excess kurtosis of the TKEO).
-    eop : ``"kurtosis"`` (default) non-excess kurtosis of the TKEO sequence, or ``"mean"`` its mean.
-    peak : peak ``P`` used by CF, FJ and IF: ``"abs"`` = max|x| (default) or ``"max"`` = max x.
-    """
-
-    entropy: str = "energy"
-    entropy_bins: int = 64
-    std_ddof: int = 1
-    bias_corrected: bool = False
-    kurtosis_excess: bool = False
-    eop: str = "kurtosis"
-    peak: str = "abs"
-
-    def __post_init__(self) -> None:
-        _check_choice("entropy", self.entropy, ENTROPY_VARIANTS)
-        _check_choice("eop", self.eop, EOP_VARIANTS)
-        _check_choice("peak", self.peak, PEAK_VARIANTS)
-        if isinstance(self.std_ddof, bool) or self.std_ddof not in (0, 1):
-            raise ValueError(f"std_ddof must be 0 or 1, got {self.std_ddof!r}")
-        if isinstance(self.entropy_bins, bool) or not isinstance(self.entropy_bins, (int, np.integer)) or self.entropy_bins < 2:
-            raise ValueError(f"entropy_bins must be an integer >= 2, got {self.entropy_bins!r}")
-        for name in ("bias_corrected", "kurtosis_excess"):
-            if not isinstance(getattr(self, name), (bool, np.bool_)):
-                raise ValueError(f"{name} must be true or false, got {getattr(self, name)!r}")
-
-    @classmethod
-    def from_mapping(cls, values: Mapping[str, Any] | None) -> IndicatorSettings:
-        """Build from a config mapping (e.g. ``cfg.features.variants``); unknown keys are errors."""
-        return settings_from_mapping(cls, values, "indicator variant(s)")
-
-    def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
-
-    def replace(self, **changes: Any) -> IndicatorSettings:
-        return self.from_mapping({**self.to_dict(), **changes})
-
-
-def _check_choice(name: str, value: Any, valid: tuple[str, ...]) -> None:
-    if value not in valid:
-        raise ValueError(f"{name} must be one of {list(valid)}, got {value!r}")
-
-
 # ------------------------------------------------------------------------------------------------
 # The kernel.  Everything below works on rows: x is [R, N] (R = batch * channels), in chunks of
 # rows.  A row whose peak P = max|x| lies outside [2^-30, 2^30] (float32; [2^-64, 2^64] float64) is
@@ -155,11 +86,15 @@ def _check_choice(name: str, value: Any, valid: tuple[str, ...]) -> None:
 # In eager use every operation writes into scratch buffers that live for the whole call (fresh
 # pages for each intermediate cost more than the arithmetic), sqrt and log run through NumPy's
 # SIMD kernels on CPU, and the passes are cut to the fewest torch offers: |x| and the peak in one
-# pass over each chunk while it is in the cache, (psi - mean)^2 in one op, the fourth-power sums
-# as squared L2 norms (nothing written), the 0 ln 0 terms of zero samples (NaN) left out by a
-# nansum instead of a clamp pass.  Traced for export, the same quantities are recorded as plain
-# allocating torch ops (square and sum, the clamp).  There is no compiled variant: nothing to
-# wait for on first use.
+# pass over each chunk while it is in the cache, (x - mean)^2 and (psi - mean)^2 in one op each
+# (psi's over psi), the third moment and the fourth-power sums as one BLAS dot per row on CPU
+# (NumPy's stacked matmul: one read, nothing written; torch's vector_norm costs 2.5x a sum), the
+# 0 ln 0 terms of zero samples (NaN) left out by a nansum instead of a clamp pass.  The float32
+# |x| and its sqrt/log terms live in the bytes of the float64 copy, written after them: 16 bytes
+# of scratch per sample, so a chunk of CHUNK_SAMPLES stays in the cache; every view, NumPy view
+# and sum row is made once per chunk size (each torch op costs ~2-6 us to dispatch here).
+# Traced for export, the same quantities are recorded as plain allocating torch ops (square and
+# sum, the clamp).  There is no compiled variant: nothing to wait for on first use.
 # ------------------------------------------------------------------------------------------------
 
 #: central-moment order each indicator needs (1: mean, 2: variance, 3: third, 4: fourth)
@@ -172,7 +107,9 @@ _MAX_EXP = {torch.float32: 126, torch.float64: 1022}
 #: a row whose peak lies in [2^-e, 2^e] is used as it is (e per working dtype): x^2 stays normal in
 #: float32 down to 2^-24 of the peak, and x^8 (psi^4) in float64 down to 2^-53 of the peak
 SAFE_EXP = {torch.float32: 30, torch.float64: 64}
-#: default chunk: about this many samples per scratch buffer (they stay in L2/L3)
+#: default chunk: about this many samples per scratch buffer (8 MB of scratch, in L3; the best of
+#: 2^17..2^20 on 2560-sample float32 segments, one thread: 2^18 2-4 % slower per sample, from the
+#: per-op dispatch, 2^20 20-40 % slower, from cache misses)
 CHUNK_SAMPLES = 1 << 19
 
 
