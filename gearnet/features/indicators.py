@@ -41,11 +41,18 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 import torch
+
+from gearnet.features.indicator_settings import (  # re-exported (defined here before)
+    ENTROPY_VARIANTS as ENTROPY_VARIANTS,
+)
+from gearnet.features.indicator_settings import EOP_VARIANTS as EOP_VARIANTS
+from gearnet.features.indicator_settings import PEAK_VARIANTS as PEAK_VARIANTS
+from gearnet.features.indicator_settings import IndicatorSettings as IndicatorSettings
+from gearnet.features.indicator_settings import settings_from_mapping as settings_from_mapping
 
 INDICATORS: tuple[str, ...] = (
     "mean",
@@ -67,82 +74,6 @@ N_INDICATORS = len(INDICATORS)
 CONSTANT_RTOL = 1e-10
 MIN_SAMPLES = 4  # TKEO needs 3 samples, the bias-corrected kurtosis needs N > 3
 
-ENTROPY_VARIANTS = ("energy", "histogram", "wentropy")
-EOP_VARIANTS = ("kurtosis", "mean")
-PEAK_VARIANTS = ("abs", "max")
-
-
-
-def settings_from_mapping(cls, values: Mapping[str, Any] | None, what: str):
-    """``cls(**values)`` for a settings dataclass, ``cls()`` for None; unknown keys are a
-    ValueError naming them (as ``what``) and the valid ones."""
-    if values is None:
-        return cls()
-    values = dict(values)
-    valid = [f.name for f in dataclasses.fields(cls)]
-    unknown = sorted(set(values) - set(valid))
-    if unknown:
-        raise ValueError(f"unknown {what} {unknown}; valid: {valid}")
-    return cls(**values)
-
-
-@dataclasses.dataclass(frozen=True)
-class IndicatorSettings:
-    """Variant choices of the indicators (frozen and hashable: usable in cache keys/checkpoints).
-
-    Parameters
-    ----------
-    entropy : ``"energy"`` (default) normalised-energy Shannon entropy ``-sum p ln p``,
-        ``p_n = x_n^2 / sum x^2``; ``"histogram"`` Shannon entropy (nats) of the amplitude
-        histogram with ``entropy_bins`` equal bins over ``[min x, max x]``; ``"wentropy"`` legacy
-        MATLAB ``wentropy(x, 'shannon') = -sum x^2 ln x^2`` (amplitude-dependent).
-    entropy_bins : number of histogram bins (``entropy="histogram"`` only).
-    std_ddof : divisor ``N - std_ddof`` of the standard deviation; 1 (MATLAB ``std``) or 0.
-    bias_corrected : skewness and kurtosis with the sample-size correction (scipy ``bias=False``,
-        MATLAB flag 0) instead of the biased moment ratios.
-    kurtosis_excess : subtract 3 from the kurtosis (Gaussian = 0); the default is non-excess.
-        Does not affect ``operator_energy`` (always non-excess kurtosis of the TKEO).
-    eop : ``"kurtosis"`` (default) non-excess kurtosis of the TKEO sequence, or ``"mean"`` its mean.
-    peak : peak ``P`` used by CF, FJ and IF: ``"abs"`` = max|x| (default) or ``"max"`` = max x.
-    """
-
-    entropy: str = "energy"
-    entropy_bins: int = 64
-    std_ddof: int = 1
-    bias_corrected: bool = False
-    kurtosis_excess: bool = False
-    eop: str = "kurtosis"
-    peak: str = "abs"
-
-    def __post_init__(self) -> None:
-        _check_choice("entropy", self.entropy, ENTROPY_VARIANTS)
-        _check_choice("eop", self.eop, EOP_VARIANTS)
-        _check_choice("peak", self.peak, PEAK_VARIANTS)
-        if isinstance(self.std_ddof, bool) or self.std_ddof not in (0, 1):
-            raise ValueError(f"std_ddof must be 0 or 1, got {self.std_ddof!r}")
-        if isinstance(self.entropy_bins, bool) or not isinstance(self.entropy_bins, (int, np.integer)) or self.entropy_bins < 2:
-            raise ValueError(f"entropy_bins must be an integer >= 2, got {self.entropy_bins!r}")
-        for name in ("bias_corrected", "kurtosis_excess"):
-            if not isinstance(getattr(self, name), (bool, np.bool_)):
-                raise ValueError(f"{name} must be true or false, got {getattr(self, name)!r}")
-
-    @classmethod
-    def from_mapping(cls, values: Mapping[str, Any] | None) -> IndicatorSettings:
-        """Build from a config mapping (e.g. ``cfg.features.variants``); unknown keys are errors."""
-        return settings_from_mapping(cls, values, "indicator variant(s)")
-
-    def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
-
-    def replace(self, **changes: Any) -> IndicatorSettings:
-        return self.from_mapping({**self.to_dict(), **changes})
-
-
-def _check_choice(name: str, value: Any, valid: tuple[str, ...]) -> None:
-    if value not in valid:
-        raise ValueError(f"{name} must be one of {list(valid)}, got {value!r}")
-
-
 # ------------------------------------------------------------------------------------------------
 # The kernel.  Everything below works on rows: x is [R, N] (R = batch * channels), in chunks of
 # rows.  A row whose peak P = max|x| lies outside [2^-30, 2^30] (float32; [2^-64, 2^64] float64) is
@@ -155,11 +86,15 @@ def _check_choice(name: str, value: Any, valid: tuple[str, ...]) -> None:
 # In eager use every operation writes into scratch buffers that live for the whole call (fresh
 # pages for each intermediate cost more than the arithmetic), sqrt and log run through NumPy's
 # SIMD kernels on CPU, and the passes are cut to the fewest torch offers: |x| and the peak in one
-# pass over each chunk while it is in the cache, (psi - mean)^2 in one op, the fourth-power sums
-# as squared L2 norms (nothing written), the 0 ln 0 terms of zero samples (NaN) left out by a
-# nansum instead of a clamp pass.  Traced for export, the same quantities are recorded as plain
-# allocating torch ops (square and sum, the clamp).  There is no compiled variant: nothing to
-# wait for on first use.
+# pass over each chunk while it is in the cache, (x - mean)^2 and (psi - mean)^2 in one op each
+# (psi's over psi), the third moment and the fourth-power sums as one BLAS dot per row on CPU
+# (NumPy's stacked matmul: one read, nothing written; torch's vector_norm costs 2.5x a sum), the
+# 0 ln 0 terms of zero samples (NaN) left out by a nansum instead of a clamp pass.  The float32
+# |x| and its sqrt/log terms live in the bytes of the float64 copy, written after them: 16 bytes
+# of scratch per sample, so a chunk of CHUNK_SAMPLES stays in the cache; every view, NumPy view
+# and sum row is made once per chunk size (each torch op costs ~2-6 us to dispatch here).
+# Traced for export, the same quantities are recorded as plain allocating torch ops (square and
+# sum, the clamp).  There is no compiled variant: nothing to wait for on first use.
 # ------------------------------------------------------------------------------------------------
 
 #: central-moment order each indicator needs (1: mean, 2: variance, 3: third, 4: fourth)
@@ -172,8 +107,10 @@ _MAX_EXP = {torch.float32: 126, torch.float64: 1022}
 #: a row whose peak lies in [2^-e, 2^e] is used as it is (e per working dtype): x^2 stays normal in
 #: float32 down to 2^-24 of the peak, and x^8 (psi^4) in float64 down to 2^-53 of the peak
 SAFE_EXP = {torch.float32: 30, torch.float64: 64}
-#: default chunk: about this many samples per scratch buffer (they stay in L2/L3)
-CHUNK_SAMPLES = 1 << 18
+#: default chunk: about this many samples per scratch buffer (8 MB of scratch, in L3; the best of
+#: 2^17..2^20 on 2560-sample float32 segments, one thread: 2^18 2-4 % slower per sample, from the
+#: per-op dispatch, 2^20 20-40 % slower, from cache misses)
+CHUNK_SAMPLES = 1 << 19
 
 
 @dataclasses.dataclass(frozen=True)
@@ -216,12 +153,18 @@ class IndicatorWorkspace:
 
 
 class _Scratch:
-    """Named output buffers of the chunks of one size (eager; the views are made once), or
-    ``None`` for each (traced: allocating ops)."""
+    """Named output buffers of the chunks of one size (eager; every view, NumPy view and sum row
+    is made once per chunk size, not per chunk), or ``None`` for each (traced: allocating ops)."""
 
-    def __init__(self, ws: IndicatorWorkspace | None, rows: int, work: torch.dtype, device: torch.device) -> None:
+    def __init__(self, ws: IndicatorWorkspace | None, rows: int, work: torch.dtype, device: torch.device,
+                 keys: tuple[list[str], list[str]] = ([], [])) -> None:
         self.ws, self.rows, self.work, self.device = ws, rows, work, device
-        self._views: dict[tuple, torch.Tensor] = {}
+        self._views: dict[tuple, Any] = {}
+        self.plain: dict[str, torch.Tensor] = {}
+        if ws is not None:  # the chunk's sums: [k, rows] tables (input dtype, float64), one row per key
+            self.tables = [ws.buffer(f"sums{j}", max(1, len(ks)), rows, dt, device)
+                           for j, (ks, dt) in enumerate(zip(keys, (work, torch.float64), strict=True))]
+            self.sums = {k: self.tables[j][i] for j, ks in enumerate(keys) for i, k in enumerate(ks)}
 
     def __call__(self, name: str, cols: int, f64: bool = False) -> torch.Tensor | None:
         if self.ws is None:
@@ -229,9 +172,21 @@ class _Scratch:
         key = (name, cols, f64)
         view = self._views.get(key)
         if view is None:
-            view = self.ws.buffer(name, self.rows, cols, torch.float64 if f64 else self.work, self.device)
+            if name in ("a", "t") and self.work == torch.float32:  # float32 |x| and its terms share
+                # the bytes of the float64 copy "d" (dead before it is written): half the cache
+                half = self.ws.buffer("d", self.rows, cols, torch.float64, self.device).view(-1).view(torch.float32)
+                view = half.view(2, self.rows, cols)[int(name == "t")]
+            else:
+                view = self.ws.buffer(name, self.rows, cols, torch.float64 if f64 else self.work, self.device)
             self._views[key] = view
         return view
+
+    def keep(self, key: tuple, make) -> Any:
+        """``make()`` once per chunk size (a view of the buffers, or its NumPy array)."""
+        v = self._views.get(key)
+        if v is None:
+            v = self._views[key] = make()
+        return v
 
 
 def _op(fn, *args, out: torch.Tensor | None, **kw) -> torch.Tensor:
@@ -247,13 +202,15 @@ def _inplace(fn, t: torch.Tensor, *args, eager: bool, **kw) -> torch.Tensor:
     return fn(t, *args, out=t, **kw) if eager else getattr(t, fn.__name__ + "_")(*args, **kw)
 
 
-def _unary(name: str, t: torch.Tensor, out: torch.Tensor | None) -> torch.Tensor:
-    """``sqrt`` or ``log`` of ``t``: NumPy's SIMD kernels on CPU in eager use (several times faster
-    than torch's CPU kernels for these two), torch's own op when traced or on another device."""
-    if out is not None and t.device.type == "cpu":
-        getattr(np, name)(t.numpy(), out=out.numpy())
-        return out
-    return _op(getattr(torch, name), t, out=out)
+def _unary(name: str, s: _Scratch, src: str, dst: str, n: int) -> torch.Tensor:
+    """``sqrt`` or ``log`` of the scratch buffer ``src`` into ``dst`` (eager): NumPy's SIMD
+    kernels on CPU (several times faster than torch's CPU kernels for these two), torch's own op
+    on another device."""
+    if s.device.type == "cpu":
+        getattr(np, name)(s.keep(("np", src, n), lambda: s(src, n).numpy()),
+                          out=s.keep(("np", dst, n), lambda: s(dst, n).numpy()))
+        return s(dst, n)
+    return getattr(torch, name)(s(src, n), out=s(dst, n))
 
 
 def _row_scale(x: torch.Tensor, extremes: tuple[torch.Tensor, torch.Tensor] | None = None) -> dict[str, torch.Tensor]:
@@ -290,7 +247,8 @@ def _sum_keys(plan: _Plan, st: IndicatorSettings) -> list[str]:
 def _row_sums(x: torch.Tensor, rs: dict[str, torch.Tensor], plan: _Plan, st: IndicatorSettings, s: _Scratch,
               sums: dict[str, torch.Tensor] | None) -> dict[str, torch.Tensor]:
     """Row sums of rows ``x [r, n]`` (float32 or float64) scaled by ``rs["scale"]`` (its rows):
-    into the rows of ``sums`` (eager) or as new tensors (traced).  See :func:`_finalize`."""
+    into the rows of ``sums`` (eager: the chunk's tables) or as new tensors (traced).  See
+    :func:`_finalize`."""
     n = int(x.shape[-1])
     f64 = torch.float64
     eager = s.ws is not None
@@ -299,12 +257,29 @@ def _row_sums(x: torch.Tensor, rs: dict[str, torch.Tensor], plan: _Plan, st: Ind
     def total(name: str, t: torch.Tensor) -> None:  # row sums of t, in t's precision
         out[name] = t.sum(-1) if sums is None else torch.sum(t, -1, out=sums[name])
 
+    def dot(name: str, u: torch.Tensor, v: torch.Tensor) -> None:  # eager: row sums of u * v, nothing
+        if x.device.type == "cpu":  # else written: one BLAS dot per row (NumPy's stacked matmul)
+            np.matmul(s.keep(("np", u.data_ptr(), u.dtype, u.shape, 0), lambda: u.numpy()[:, None, :]),
+                      s.keep(("np", v.data_ptr(), v.dtype, v.shape, 1), lambda: v.numpy()[:, :, None]),
+                      out=s.keep(("np", name), lambda: sums[name].numpy().reshape(-1, 1, 1)))
+        elif u is v:  # the squared L2 norm
+            torch.linalg.vector_norm(u, dim=-1, out=sums[name]).square_()
+        else:  # v is the kernel's own
+            torch.sum(torch.mul(u, v, out=v), -1, out=sums[name])
+        out[name] = sums[name]
+
     def norm2(name: str, t: torch.Tensor) -> None:  # row sums of t^2, overwriting t when traced
         if sums is None:  # (the exported graphs keep their square-and-sum)
             out[name] = t.mul_(t).sum(-1)
-        else:  # eager: a squared L2 norm, one read and nothing written
-            r = torch.linalg.vector_norm(t, dim=-1)
-            out[name] = torch.mul(r, r, out=sums[name])
+        else:
+            dot(name, t, t)
+
+    def mean_col(name: str, t: torch.Tensor, cols: int) -> torch.Tensor:  # [r, 1] row means of t
+        if sums is None:
+            return t.mean(-1, keepdim=True)
+        c, count = s.keep(("col", name), lambda: ((sums[name] if name in sums else s(name, 1, True)).view(-1, 1),
+                                                  torch.tensor(float(cols), dtype=f64, device=t.device)))
+        return torch.sum(t, -1, keepdim=True, out=c).div_(count)  # = torch.mean, bit for bit
 
     unscaled = rs.get("unscaled", False)  # eager, every row in the safe range: no scaling pass
     xs = x if unscaled else _op(torch.mul, x, rs["scale"].to(x.dtype)[:, None], out=s("xs", n))  # exact
@@ -316,16 +291,15 @@ def _row_sums(x: torch.Tensor, rs: dict[str, torch.Tensor], plan: _Plan, st: Ind
         if plan.need_abs:
             total("abs", a)
         if plan.need_sqrt:
-            total("sqrt", _unary("sqrt", a, s("t", n)))
+            total("sqrt", _unary("sqrt", s, "a", "t", n) if eager else torch.sqrt(a))
         if plan.need_log:  # sum x_s^2 ln(|x_s|/P_s): the division makes the peak's term exactly 0
-            ps_safe = rs["ps_safe"] if "ps_safe" in rs else _safe_peak(rs["ps"], x.dtype)
-            t = _op(torch.div, a, ps_safe[:, None], out=s("t", n))
+            ps_safe = rs["ps_col"] if "ps_col" in rs else _safe_peak(rs["ps"], x.dtype)[:, None]
+            t = _op(torch.div, a, ps_safe, out=s("t", n))
             a2 = _inplace(torch.mul, a, a, eager=eager)
-            if eager:  # a zero sample's term 0 * ln 0 is NaN here, left out of the sum (a NaN
-                # sample makes the energy, and with it the entropy, NaN all the same)
-                with np.errstate(divide="ignore"):
-                    t = _unary("log", t, t)
-                torch.nansum(_inplace(torch.mul, t, a2, eager=eager), -1, out=sums["w"])
+            if eager:  # a zero sample's term 0 * ln 0 is NaN here (no warning: _run), left out of
+                # the sum (a NaN sample makes the energy, and with it the entropy, NaN all the same)
+                t = _unary("log", s, "t", "t", n)
+                torch.nansum(torch.mul(t, a2, out=t), -1, out=sums["w"])
                 out["w"] = sums["w"]
             else:  # 0 ln 0 -> 0 through the clamp
                 t = t.clamp_min_(torch.finfo(x.dtype).tiny).log_()
@@ -335,13 +309,14 @@ def _row_sums(x: torch.Tensor, rs: dict[str, torch.Tensor], plan: _Plan, st: Ind
     d = xs if xs.dtype == f64 else (xs.to(f64) if not eager else s("d", n, True).copy_(xs))
     own = eager and d is not x  # d is a scratch buffer: the moments may overwrite it
     if plan.need_tkeo:  # psi_n = x_n^2 - x_{n-1} x_{n+1}, n = 1..N-2 (exact products for float32 input)
-        mid = d[:, 1:-1]
-        psi = _op(torch.mul, mid, mid, out=s("e", n - 2, True))
-        psi = _inplace(torch.addcmul, psi, d[:, :-2], d[:, 2:], value=-1.0, eager=eager)
+        ends = (s.keep(("ends", xs.dtype), lambda: (d[:, 1:-1], d[:, :-2], d[:, 2:])) if own  # d: "d" or "xs"
+                else (d[:, 1:-1], d[:, :-2], d[:, 2:]))
+        psi = _op(torch.mul, ends[0], ends[0], out=s("e", n - 2, True))
+        psi = _inplace(torch.addcmul, psi, ends[1], ends[2], value=-1.0, eager=eager)
         if st.eop == "kurtosis":  # (psi - mean)^2 in one pass (as sub then square, rounded alike)
-            c = psi.mean(-1, keepdim=True)
-            if eager:
-                e2 = torch._C._nn.mse_loss(psi, c.expand_as(psi), 0, out=s("g", n - 2, True))
+            c = mean_col("pc", psi, n - 2)
+            if eager:  # over psi
+                e2 = torch._C._nn.mse_loss(psi, s.keep(("pcx",), lambda: c.expand_as(psi)), 0, out=psi)
             else:
                 e = psi.sub_(c)
                 e2 = e * e
@@ -350,17 +325,21 @@ def _row_sums(x: torch.Tensor, rs: dict[str, torch.Tensor], plan: _Plan, st: Ind
         else:
             total("t1", psi)
     if plan.order:
-        c = d.mean(-1, keepdim=True)
-        out["mu"] = c[:, 0] if sums is None else sums["mu"].copy_(c[:, 0])
+        c = mean_col("mu", d, n)
+        out["mu"] = c[:, 0]
         if plan.order >= 2:  # central moments from x - mean (the mean is exact to float64 rounding)
-            if eager:
-                dev = torch.sub(d, c, out=d if own else s("dev", n, True))
+            if eager:  # (x - mean)^2 in one pass, then x - mean over d for the third moment
+                d2 = torch._C._nn.mse_loss(d, s.keep(("mux",), lambda: c.expand_as(d)), 0, out=s("e", n, True))
+                dev = torch.sub(d, c, out=d if own else s("dev", n, True)) if plan.order >= 3 else None
             else:  # traced: d is the kernel's own tensor unless the input needed no scaling pass
                 dev = d.sub_(c) if d is not x else d - c
-            d2 = _op(torch.mul, dev, dev, out=s("g", n, True))
+                d2 = dev * dev
             total("m2", d2)
             if plan.order >= 3:
-                total("m3", _op(torch.mul, d2, dev, out=s("e", n, True)))
+                if eager:
+                    dot("m3", d2, dev)
+                else:
+                    total("m3", d2 * dev)
             if plan.order >= 4:
                 norm2("m4", d2)
     return out
@@ -547,45 +526,56 @@ def compute_indicators(
 def _run(rows: torch.Tensor, plan: _Plan, st: IndicatorSettings, chunk_size: int | None,
          workspace: IndicatorWorkspace | None, extremes: tuple[torch.Tensor, torch.Tensor] | None) -> torch.Tensor:
     """Eager, chunk by chunk: |x| and the peak of its rows (one pass over the chunk while it is in
-    the cache, not a pass of its own over the whole batch), their scale and their sums into one
-    table; then the indicators of every row at once (a few small ops per call, not per chunk)."""
+    the cache, not a pass of its own over the whole batch), their scale and their sums into the
+    chunk's tables, copied into the call's; then the indicators of every row at once (a few small
+    ops per call, not per chunk)."""
     r_all, n = rows.shape
     ws = workspace if workspace is not None else IndicatorWorkspace()
-    keys = _sum_keys(plan, st)
+    sum_keys = _sum_keys(plan, st)
+    # the input-dtype table holds the peak (exact in it, as is its power-of-two scaling) and max x
+    keys = (["ps"] + (["hi"] if st.peak == "max" else []) + [k for k in sum_keys if k in _WORK_SUMS],
+            [k for k in sum_keys if k not in _WORK_SUMS])
     f64 = torch.float64
-    sums = {k: torch.empty(r_all, dtype=rows.dtype if k in _WORK_SUMS else f64, device=rows.device) for k in keys}
-    tables = {k: torch.empty(r_all, dtype=f64, device=rows.device) for k in ("scale", "ps", "hi")}
-    tables["scale"].fill_(1.0)
+    calls = [torch.empty(max(1, len(ks)), r_all, dtype=dt, device=rows.device)
+             for ks, dt in zip(keys, (rows.dtype, f64), strict=True)]
+    table = {k: calls[j][i] for j, ks in enumerate(keys) for i, k in enumerate(ks)}
+    scale = torch.ones(r_all, dtype=f64, device=rows.device)
     safe_lo, safe_hi = 2.0 ** -SAFE_EXP[rows.dtype], 2.0 ** (SAFE_EXP[rows.dtype] + 1)
     hist = torch.empty(r_all, dtype=f64, device=rows.device) if plan.need_hist else None
     step = int(chunk_size) if chunk_size is not None else max(1, CHUNK_SAMPLES // n)
     scratch: dict[int, _Scratch] = {}
-    for i in range(0, r_all, step):
-        chunk = rows[i : i + step]
-        r = chunk.shape[0]
-        if r not in scratch:
-            scratch[r] = _Scratch(ws, r, rows.dtype, rows.device)
-        if extremes is None:
-            a = torch.abs(chunk, out=scratch[r]("a", n))
-            peak, hi = a.amax(-1), (chunk.amax(-1) if st.peak == "max" else None)
-        else:
-            hi, lo = (e[i : i + r].to(rows.dtype) for e in extremes)
-            peak, a = torch.maximum(hi, -lo), None
-        ps = tables["ps"][i : i + r].copy_(peak)
-        if safe_lo <= float(ps.min()) and float(ps.max()) < safe_hi:  # every row as it is (NaN: no)
-            rs = {"scale": tables["scale"][i : i + r], "ps": ps, "unscaled": True}
-            if hi is not None:
-                tables["hi"][i : i + r] = hi
-        else:
-            rs = _scale_of(peak, peak if hi is None else hi, rows.dtype)
-            for k, t in tables.items():
-                t[i : i + r] = rs[k]
-            rs["unscaled"] = False
-        if a is not None:
-            rs["abs"] = a
-        if plan.need_log:
-            rs["ps_safe"] = peak if rs["unscaled"] else _safe_peak(rs["ps"], rows.dtype)
-        _row_sums(chunk, rs, plan, st, scratch[r], {k: sums[k][i : i + r] for k in keys})
-        if hist is not None:
-            hist[i : i + step] = _histogram_entropy(chunk, st.entropy_bins)
-    return _finalize({**tables, **sums}, n, st, plan, hist)
+    with np.errstate(divide="ignore", invalid="ignore"):  # ln 0 of a zero sample (left out of its sum)
+        for i in range(0, r_all, step):
+            chunk = rows[i : i + step]
+            r = chunk.shape[0]
+            sc = scratch.get(r)
+            if sc is None:
+                sc = scratch[r] = _Scratch(ws, r, rows.dtype, rows.device, keys)
+                ps = sc.sums["ps"]  # what _row_sums reads of a chunk with every row as it is
+                sc.plain = {"unscaled": True, "ps": ps, "ps_col": ps[:, None],
+                            **({"abs": sc("a", n)} if extremes is None else {})}
+            if extremes is None:
+                a = torch.abs(chunk, out=sc("a", n))
+                peak = torch.amax(a, -1, out=sc.sums["ps"])
+                hi = torch.amax(chunk, -1, out=sc.sums["hi"]) if st.peak == "max" else None
+            else:
+                hi, lo = (e[i : i + r].to(rows.dtype) for e in extremes)
+                peak, a = torch.maximum(hi, -lo, out=sc.sums["ps"]), None
+                if st.peak == "max":
+                    sc.sums["hi"].copy_(hi)
+            lo_hi = torch.aminmax(peak)
+            if safe_lo <= lo_hi.min.item() and lo_hi.max.item() < safe_hi:  # every row as it is (NaN: no)
+                rs = sc.plain
+            else:
+                rs = _scale_of(peak, peak if hi is None else hi, rows.dtype)
+                scale[i : i + r] = rs["scale"]
+                peak.copy_(rs["ps"])  # P * 2^-k: exact in the input dtype
+                rs["unscaled"] = False
+                if a is not None:
+                    rs["abs"] = a
+            _row_sums(chunk, rs, plan, st, sc, sc.sums)
+            for j, t in enumerate(sc.tables):
+                calls[j][:, i : i + r] = t
+            if hist is not None:
+                hist[i : i + step] = _histogram_entropy(chunk, st.entropy_bins)
+    return _finalize({"scale": scale, **table}, n, st, plan, hist)
