@@ -12,7 +12,7 @@ In one run (``make bench BENCH=dynamics``):
    with its deviations, each run its own gear tooth alignment) against the naive
    baseline, ``solve_ivp`` BDF at scipy's default tolerances, Python right-hand side,
    one signal, on the same nonlinear model (a short span, scaled to CPU seconds per simulated
-   second);
+   second), timed in ``PAIRS`` back-to-back pairs, the speed-up being the median of their ratios;
 3. the paper-size dataset (6 classes x 533 segments x 0.1 s, the default ``data=simulated``)
    through ``generate`` with 2 processes;
 4. opt-in (``GEARNET_BENCH_STREAM=1``): 100 000 segments streamed to disk, peak memory beside a
@@ -112,59 +112,70 @@ def accuracy(gen, span_s: float = 0.02, substeps: int | None = None,
     return worst
 
 
-#: solves of the naive baseline per measurement; the median CPU time is used (one solve varied by
-#: +-50 % between runs on the shared machine, while the fast path's figure is a median of 3 too)
-NAIVE_REPEATS = 3
+#: measurement pairs per speed-up: each pair times the naive baseline and then the fast path back
+#: to back, and the speed-up is the median of the pairs' ratios.  On this shared machine either
+#: side moves by +-25 % from minute to minute (the other core's load); timing the two sides of a
+#: ratio minutes apart, as this bench did before, let that drift decide the ratio (652-1705x over
+#: four runs of one kernel), while a pair sees one load
+PAIRS = 3
 
 
-def _naive_cpu(cm, baseline_s: float, **kw) -> float:
-    """CPU s per simulated second of the naive reference (solve_ivp BDF), median of NAIVE_REPEATS."""
-    cpu = []
-    for _ in range(NAIVE_REPEATS):
-        c0 = time.process_time()
-        simulate_contact_reference(cm, speed_rpm=1200.0, load_nm=11.0, fs_hz=FS_INT, naive=True, **kw)
-        cpu.append(time.process_time() - c0)
-    return float(np.median(cpu)) / baseline_s
+def _naive_once(cm, baseline_s: float, **kw) -> float:
+    """CPU s per simulated second of one naive solve (solve_ivp BDF, Python RHS)."""
+    c0 = time.process_time()
+    simulate_contact_reference(cm, speed_rpm=1200.0, load_nm=11.0, fs_hz=FS_INT, naive=True, **kw)
+    return (time.process_time() - c0) / baseline_s
 
 
-def _fast_cpu(cm, n_runs: int, dur: float, kw: dict) -> float:
-    """CPU s per simulated second of the fast path over ``n_runs`` runs of ``dur`` s, median of 3
-    (after a short call that compiles the kernel or loads it from the cache)."""
-    simulate_contact_batch(cm, n_steps=100, **kw)
-    cpu = []
-    for _ in range(3):
-        c0 = time.process_time()
-        simulate_contact_batch(cm, n_steps=int(dur * FS_INT), **kw)
-        cpu.append(time.process_time() - c0)
-    return float(np.median(cpu)) / (n_runs * dur)
+def _fast_once(cm, n_runs: int, dur: float, kw: dict) -> float:
+    """CPU s per simulated second of one fast-path call over ``n_runs`` runs of ``dur`` s."""
+    c0 = time.process_time()
+    simulate_contact_batch(cm, n_steps=int(dur * FS_INT), **kw)
+    return (time.process_time() - c0) / (n_runs * dur)
+
+
+def _paired(cm, naive_kw: dict, baseline_s: float, n_runs: int, dur: float, fast_kw: dict):
+    """``PAIRS`` back-to-back (naive, fast) timings on one model: the medians of each side (CPU s
+    per simulated second) and the median of the pairs' ratios (after a short call that compiles
+    the fast path or loads it from the cache)."""
+    simulate_contact_batch(cm, n_steps=100, **fast_kw)
+    naive, fast = [], []
+    for _ in range(PAIRS):
+        naive.append(_naive_once(cm, baseline_s, **naive_kw))
+        fast.append(_fast_once(cm, n_runs, dur, fast_kw))
+    ratios = np.asarray(naive) / np.asarray(fast)
+    return float(np.median(naive)), float(np.median(fast)), float(np.median(ratios)), ratios
+
+
+def _speed_line(label: str, naive: float, fast: float, ratio: float, ratios, target: bool) -> None:
+    verdict = (f"target >= 1000x: {'met' if ratio >= 1000 else 'NOT met'}" if target
+               else "the accuracy setting, not the default")
+    print(f"{label}: naive {naive:.1f} CPU s, fast path {fast * 1e3:.1f} CPU ms per simulated second "
+          f"(medians of {PAIRS} back-to-back pairs); speed-up {ratio:.0f}x CPU, median of the pairs "
+          f"({', '.join(f'{r:.0f}' for r in ratios)}) ({verdict})", flush=True)
 
 
 def speed(gen, baseline_s: float = 0.004, substeps: int | None = None) -> None:
+    """The fast path against the naive baseline on the same model, in back-to-back pairs."""
     cm = gen.contact_models()[1]  # broken: the hardest for the naive baseline too
     phase = 6.0
     x0 = cm.static_state(phase, 11.0)
     n = int(baseline_s * FS_INT)
-    base = _naive_cpu(cm, baseline_s, phase_rad=phase, n_samples=n, x0=x0)
-    print(f"naive baseline (solve_ivp BDF, default tolerances, Python RHS, one signal, "
-          f"{baseline_s * 1e3:.0f} ms span, median of {NAIVE_REPEATS}): {base:.1f} CPU s per simulated second",
-          flush=True)
     n_runs, dur = 41, 1.3
+    print(f"speed: naive = solve_ivp BDF, default tolerances, Python RHS, one signal, {baseline_s * 1e3:.0f} ms "
+          f"span; fast path = {n_runs} runs x {dur} s of one class, as the generator batches them", flush=True)
     rng = np.random.default_rng(0)
     phases = rng.uniform(0, 2 * np.pi, n_runs)
     x0s = np.stack([cm.static_state(p, 11.0) for p in phases])
     default = gen.contact.contact_substeps if substeps is None else substeps
+    naive_kw = dict(phase_rad=phase, n_samples=n, x0=x0)
     for subs, ecc in ((default, None), (2, None), (default, ECC)):
         kw = dict(speed_rpm=1200.0 * (1 + 0.02 * rng.uniform(-1, 1, n_runs)), load_nm=11.0,
                   phase_rad=phases, fs_hz=FS_INT, x0=x0s, substeps=subs,
                   ecc=None if ecc is None else [ecc])
-        fast = _fast_cpu(cm, n_runs, dur, kw)
-        ratio = base / fast
-        what = "no runout" if ecc is None else f"grade-6 runout {ecc}, as the default dataset"
-        verdict = (f"target >= 1000x: {'met' if ratio >= 1000 else 'NOT met'}" if subs == default
-                   else "the accuracy setting, not the default")
-        print(f"fast path, contact_substeps={subs}, {what} ({n_runs} runs x {dur} s, median of 3): "
-              f"{fast * 1e3:.1f} CPU ms per simulated second; speed-up vs naive {ratio:.0f}x CPU "
-              f"({verdict})", flush=True)
+        what = "perfect gears, no runout" if ecc is None else f"grade-6 runout {ecc}, as the default dataset"
+        _speed_line(f"fast path, contact_substeps={subs}, {what}",
+                    *_paired(cm, naive_kw, baseline_s, n_runs, dur, kw), target=subs == default)
     if os.environ.get("GEARNET_BENCH_ABLATION") == "1":  # what the lanes and the halving give
         for label, extra in (("one run at a time (lanes=1)", {"lanes": 1}),
                              ("no halving at contact changes (event_depth=0)", {"event_depth": 0}),
@@ -175,26 +186,20 @@ def speed(gen, baseline_s: float = 0.004, substeps: int | None = None) -> None:
             simulate_contact_batch(cm, **kw)
             cpu = (time.process_time() - c0) / (n_runs * 0.3)
             print(f"ablation, {label}: {cpu * 1e3:.1f} CPU ms per simulated second", flush=True)
-    # a grade-6 gear set of the default dataset: the naive baseline on the same model, then the
+    # a grade-6 gear set of the default dataset: the naive baseline on the same model, and the
     # fast path over 41 runs of that set, each its own gear tooth alignment and the set's runout
     cm, ecc = unit_model(gen, 1)
     x0 = cm.static_state(phase, 11.0, GEAR_OFFSET, ecc)
-    base_dev = _naive_cpu(cm, baseline_s, phase_rad=phase, n_samples=n, x0=x0, ecc=ecc,
-                          gear_offset=GEAR_OFFSET)
     offsets = rng.integers(0, 48, n_runs)
     eccs = [(ecc[0], ecc[1], ecc[2], float(np.mod(ecc[3] + 2 * np.pi * (g - GEAR_OFFSET) / 48, 2 * np.pi)))
             for g in offsets]
     x0s = np.stack([cm.static_state(p, 11.0, int(g), e) for p, g, e in zip(phases, offsets, eccs, strict=True)])
     kw = dict(speed_rpm=1200.0 * (1 + 0.02 * rng.uniform(-1, 1, n_runs)), load_nm=11.0,
               phase_rad=phases, fs_hz=FS_INT, x0=x0s, substeps=default, ecc=eccs, gear_offset=offsets)
-    fast = _fast_cpu(cm, n_runs, dur, kw)
-    ratio = base_dev / fast
-    print(f"naive baseline on a grade-{gen.iso_grade} gear set (broken, set 0, median of {NAIVE_REPEATS}): "
-          f"{base_dev:.1f} CPU s per simulated second", flush=True)
-    print(f"fast path, contact_substeps={default}, grade-{gen.iso_grade} gear set with its deviations "
-          f"({n_runs} runs x {dur} s, median of 3): {fast * 1e3:.1f} CPU ms per simulated second; "
-          f"speed-up vs naive on the same gears {ratio:.0f}x CPU (target >= 1000x: "
-          f"{'met' if ratio >= 1000 else 'NOT met'})", flush=True)
+    _speed_line(f"fast path, contact_substeps={default}, grade-{gen.iso_grade} gear set with its deviations "
+                f"(broken, set 0; naive on the same gears)",
+                *_paired(cm, dict(phase_rad=phase, n_samples=n, x0=x0, ecc=ecc, gear_offset=GEAR_OFFSET),
+                         baseline_s, n_runs, dur, kw), target=True)
 
 
 def paper_size(gen_overrides=("data.n_jobs=2",)) -> None:

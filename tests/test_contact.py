@@ -281,5 +281,7 @@ def test_fast_path_lanes_do_not_change_the_result():
         np.testing.assert_array_equal(simulate_contact_batch(cm, lanes=lanes, **args)["pinion_y"], ref)
     with pytest.raises(ValueError, match="lanes"):
         simulate_contact_batch(cm, lanes=0, **args)
+    with pytest.raises(ValueError, match="lanes = 9: expected at most 8"):
+        simulate_contact_batch(cm, lanes=9, **args)
     with pytest.raises(ValueError, match="event_depth"):
         simulate_contact_batch(cm, event_depth=-1, **args)
