@@ -117,7 +117,7 @@ def accuracy(gen, span_s: float = 0.02, substeps: int | None = None,
 #: side moves by +-25 % from minute to minute (the other core's load); timing the two sides of a
 #: ratio minutes apart, as this bench did before, let that drift decide the ratio (652-1705x over
 #: four runs of one kernel), while a pair sees one load
-PAIRS = 3
+PAIRS = 5
 
 
 def _naive_once(cm, baseline_s: float, **kw) -> float:

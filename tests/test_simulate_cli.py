@@ -93,7 +93,7 @@ def test_first_use_says_that_the_contact_solver_compiles(tmp_path, monkeypatch, 
     cfg = compose(["data.segments_per_class=52", "data.n_jobs=1"])  # one run of each of the 4 gear sets
     with pytest.raises(Stop):
         generator.generate_from_config(cfg, tmp_path / "x.h5", progress=False)
-    assert "[gearnet] compiling the contact solver once, about a minute" in capsys.readouterr().err
+    assert "[gearnet] compiling the contact solver once, about two minutes" in capsys.readouterr().err
     monkeypatch.setattr(contact_fast, "solver_is_compiled", lambda: True)
     with pytest.raises(Stop):
         generator.generate_from_config(cfg, tmp_path / "x.h5", progress=False)

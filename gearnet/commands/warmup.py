@@ -1,6 +1,6 @@
 """``gearnet warmup``: compile the numba kernels once, so that no later run waits for them.
 
-The contact solver (:mod:`gearnet.physics.contact_fast`, about a minute to compile) and the
+The contact solver (:mod:`gearnet.physics.contact_fast`, about two minutes to compile) and the
 hybrid ANFIS epoch on grid rule bases (:mod:`gearnet.models._kernels`) are numba functions with
 ``cache=True``: the first call compiles them and writes the machine code next to their sources
 (``__pycache__``, or ``NUMBA_CACHE_DIR``), later processes load it in about a second.  ``make

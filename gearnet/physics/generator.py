@@ -438,7 +438,7 @@ def generate(cfg: GeneratorConfig, out_path: str | os.PathLike, *, overwrite: bo
         from .contact_fast import solver_is_compiled
 
         if not solver_is_compiled():  # the first simulation compiles it here, in this process
-            print("[gearnet] compiling the contact solver once, about a minute (6 on a busy machine); "
+            print("[gearnet] compiling the contact solver once, about two minutes (more on a busy machine); "
                   "later runs reuse it", file=sys.stderr, flush=True)
     if cfg.sensors is None:
         noise, noise_ref = noise_level(cfg, plan)
