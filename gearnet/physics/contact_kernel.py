@@ -41,6 +41,10 @@ _RESYNC = 64  # steps between exact re-synchronisations of the runout rotations
 #: ``a * _LW + ln``, a compile-time stride, so the lane loops have affine, provably disjoint
 #: accesses and LLVM vectorises them (unsigned lane indices, see :func:`_ix`)
 _LW = 8
+#: per-candidate work rows of CW, candidate c's row k at ``(c * _N_CW + k) * _LW``: whether the
+#: pair lies inside the tables (1.0 / 0.0), the pinion and gear spline pieces and offsets
+_CW_OK, _CW_I, _CW_F, _CW_IG, _CW_FG = range(5)
+_N_CW = 5
 
 
 @njit(cache=True, fastmath=False, error_model="numpy", inline="always")
@@ -52,7 +56,13 @@ def _ix(a, ln):
 
 
 @njit(cache=True, fastmath=False, error_model="numpy", inline="always")
-def _rhs(t, X, OUT, SIG, FC, TC, rec, lo, hi, omega, torque, phase, ecc, SC, W, rows, P, tp, tg):
+def _cx(k, c, ln):
+    """Flat index of row ``k`` of candidate ``c`` of lane ``ln`` (uint64) in ``CW``."""
+    return uint64((c * _N_CW + k) * _LW) + ln
+
+
+@njit(cache=True, fastmath=False, error_model="numpy", inline="always")
+def _rhs(t, X, OUT, SIG, FC, TC, rec, lo, hi, omega, torque, phase, ecc, SC, W, CW, rows, P, tp, tg):
     """Right-hand side of :meth:`ContactModel.rhs` for lanes ``lo..hi-1`` at time ``t``.
 
     Every per-lane array is flat with rows ``_LW`` apart (:func:`_ix`).  ``X``, ``OUT`` [14]:
@@ -107,9 +117,24 @@ def _rhs(t, X, OUT, SIG, FC, TC, rec, lo, hi, omega, torque, phase, ecc, SC, W, 
         W[_ix(_W_T0, ln)] = jm - fz1 * np.floor(jm / fz1)  # its tooth (exact: jm is an integer < 2^53)
         jg = jm + ecc[_ix(4, ln)]
         W[_ix(_W_G0, ln)] = jg - fz2 * np.floor(jg / fz2)  # the gear tooth it meets
+    n_last_f = float(n_last)
+    for c in range(nj):  # each candidate pair j = jm - c: where it lies in the tables, all lanes
+        for i_ in range(nl):
+            ln = uint64(lo + i_)
+            psi1 = W[_ix(_W_TH1, ln)] - (W[_ix(_W_JM, ln)] - c) * pitch
+            psig = psi1 + W[_ix(_W_DTH, ln)]
+            inside = (psi1 < psi_end) & (psig > psi0) & (psig < psi_end)
+            CW[_cx(_CW_OK, c, ln)] = 1.0 if inside else 0.0
+            u = (psi1 - psi0) * idpsi
+            iu = min(np.trunc(u), n_last_f)  # = min(int(u), n_last): u >= 0 where inside
+            CW[_cx(_CW_I, c, ln)] = iu
+            CW[_cx(_CW_F, c, ln)] = (u - iu) * dpsi
+            ug = (psig - psi0) * idpsi
+            igu = min(np.trunc(ug), n_last_f)
+            CW[_cx(_CW_IG, c, ln)] = igu
+            CW[_cx(_CW_FG, c, ln)] = (ug - igu) * dpsi
     for i_ in range(nl):  # candidate pairs j = jm - c of each lane
         ln = uint64(lo + i_)
-        th1, jmf, dth = W[_ix(_W_TH1, ln)], W[_ix(_W_JM, ln)], W[_ix(_W_DTH, ln)]
         base, dd0 = W[_ix(_W_BASE, ln)], W[_ix(_W_DD0, ln)]
         w1, wg = W[_ix(_W_W1, ln)], W[_ix(_W_WG, ln)]
         de1, de2 = W[_ix(_W_DE1, ln)], W[_ix(_W_DE2, ln)]
@@ -117,8 +142,6 @@ def _rhs(t, X, OUT, SIG, FC, TC, rec, lo, hi, omega, torque, phase, ecc, SC, W, 
         ft, tq1, tq2 = 0.0, 0.0, 0.0
         sig = 0
         for c in range(nj):
-            psi1 = th1 - (jmf - c) * pitch
-            psig = psi1 + dth
             tooth = t0 - c
             if tooth < 0:
                 tooth += z1
@@ -128,16 +151,14 @@ def _rhs(t, X, OUT, SIG, FC, TC, rec, lo, hi, omega, torque, phase, ecc, SC, W, 
             if rec:
                 FC[_ix(c, ln)] = 0.0
                 TC[_ix(c, ln)] = tooth
-            if psi1 >= psi_end or psig <= psi0 or psig >= psi_end:
+            if CW[_cx(_CW_OK, c, ln)] == 0.0:
                 continue
             r = uint64(rows[uint64(tooth)])
             rg = uint64(rows[uint64(z1 + gtooth)])
-            u = (psi1 - psi0) * idpsi
-            i = uint64(min(int(u), n_last))  # u >= 0 here
-            f = (u - i) * dpsi
-            ug = (psig - psi0) * idpsi
-            ig = uint64(min(int(ug), n_last))
-            fg = (ug - ig) * dpsi
+            i = uint64(CW[_cx(_CW_I, c, ln)])
+            f = CW[_cx(_CW_F, c, ln)]
+            ig = uint64(CW[_cx(_CW_IG, c, ln)])
+            fg = CW[_cx(_CW_FG, c, ln)]
             if base <= tp[r, i, 8] + tg[rg, ig, 4]:
                 continue  # below the pieces' lower bounds: cannot touch (exact)
             gp = ((tp[r, i, 0] * f + tp[r, i, 1]) * f + tp[r, i, 2]) * f + tp[r, i, 3]
@@ -229,26 +250,26 @@ def _stage(XT, X, H, K, s, b0, b1, b2, b3, b4, lo, hi):
 
 
 @njit(cache=True, fastmath=False, error_model="numpy", inline="always")
-def _dp5_step(t, H, X, K, XT, XO, SIG, FC, TC, lo, hi, omega, torque, phase, ecc, SCS, W, rows, P,
+def _dp5_step(t, H, X, K, XT, XO, SIG, FC, TC, lo, hi, omega, torque, phase, ecc, SCS, W, CW, rows, P,
               tp, tg):
     """One Dormand-Prince step of lanes ``lo..hi-1`` from ``(t, X)`` with ``K[0] = f(t, X)``:
     ``XO`` the fifth-order solution at ``t + H``, ``K[6] = f(t + H, XO)``, ``SIG`` its signature.
     ``SCS`` [6, 4 * _LW]: the runout sines/cosines at the 6 stage times."""
     _stage(XT, X, H, K, 1, _A21, 0.0, 0.0, 0.0, 0.0, lo, hi)
     _rhs(t + _C2 * H, XT, K[1], SIG, FC, TC, False, lo, hi, omega, torque, phase, ecc,
-         SCS[1], W, rows, P, tp, tg)
+         SCS[1], W, CW, rows, P, tp, tg)
     _stage(XT, X, H, K, 2, _A31, _A32, 0.0, 0.0, 0.0, lo, hi)
     _rhs(t + _C3 * H, XT, K[2], SIG, FC, TC, False, lo, hi, omega, torque, phase, ecc,
-         SCS[2], W, rows, P, tp, tg)
+         SCS[2], W, CW, rows, P, tp, tg)
     _stage(XT, X, H, K, 3, _A41, _A42, _A43, 0.0, 0.0, lo, hi)
     _rhs(t + _C4 * H, XT, K[3], SIG, FC, TC, False, lo, hi, omega, torque, phase, ecc,
-         SCS[3], W, rows, P, tp, tg)
+         SCS[3], W, CW, rows, P, tp, tg)
     _stage(XT, X, H, K, 4, _A51, _A52, _A53, _A54, 0.0, lo, hi)
     _rhs(t + _C5 * H, XT, K[4], SIG, FC, TC, False, lo, hi, omega, torque, phase, ecc,
-         SCS[4], W, rows, P, tp, tg)
+         SCS[4], W, CW, rows, P, tp, tg)
     _stage(XT, X, H, K, 5, _A61, _A62, _A63, _A64, _A65, lo, hi)
     _rhs(t + H, XT, K[5], SIG, FC, TC, False, lo, hi, omega, torque, phase, ecc,
-         SCS[5], W, rows, P, tp, tg)
+         SCS[5], W, CW, rows, P, tp, tg)
     nl = hi - lo
     for a in range(_NS):
         for i_ in range(nl):
@@ -256,7 +277,7 @@ def _dp5_step(t, H, X, K, XT, XO, SIG, FC, TC, lo, hi, omega, torque, phase, ecc
             XO[j] = X[j] + H * (_B1 * K[0, j] + _B3 * K[2, j] + _B4 * K[3, j] + _B5 * K[4, j]
                                 + _B6 * K[5, j])
     _rhs(t + H, XO, K[6], SIG, FC, TC, False, lo, hi, omega, torque, phase, ecc,
-         SCS[5], W, rows, P, tp, tg)
+         SCS[5], W, CW, rows, P, tp, tg)
 
 
 @njit(cache=True, fastmath=False, error_model="numpy", inline="always")
@@ -303,6 +324,7 @@ def _integrate(x0, omega, torque, phase, ecc, rows, P, tp, tg, h, n_sub, n_steps
     FC = np.zeros(nj * _LW)
     TC = np.zeros(nj * _LW, dtype=np.int64)
     W = np.zeros(_N_W * _LW)
+    CW = np.zeros(_N_CW * nj * _LW)  # each candidate pair's piece indices and offsets
     ECC = np.zeros(5 * _LW)
     OM = np.zeros(_LW)
     TQ = np.zeros(_LW)
@@ -336,7 +358,7 @@ def _integrate(x0, omega, torque, phase, ecc, rows, P, tp, tg, h, n_sub, n_steps
                     ROT[lv, s, _ix(2, ln)] = math.cos(ratio * adv)
                     ROT[lv, s, _ix(3, ln)] = math.sin(ratio * adv)
             _exact_sc(0.0, ln, BASE, OM, PH, ECC, ratio)
-        _rhs(0.0, X, K[0], SIG0, FC, TC, False, 0, nl, OM, TQ, PH, ECC, BASE, W, rows, P, tp, tg)
+        _rhs(0.0, X, K[0], SIG0, FC, TC, False, 0, nl, OM, TQ, PH, ECC, BASE, W, CW, rows, P, tp, tg)
         for n in range(n_steps):
             if n >= angle_from and (n - angle_from) % angle_every == 0:
                 i_a = (n - angle_from) // angle_every
@@ -355,7 +377,7 @@ def _integrate(x0, omega, torque, phase, ecc, rows, P, tp, tg, h, n_sub, n_steps
                         for a in range(_NS):
                             out_states[r0 + i_, o, a] = X[_ix(a, ln)]
                 if want_forces:
-                    _rhs(n * h, X, KF, SIG, FC, TC, True, 0, nl, OM, TQ, PH, ECC, BASE, W, rows, P,
+                    _rhs(n * h, X, KF, SIG, FC, TC, True, 0, nl, OM, TQ, PH, ECC, BASE, W, CW, rows, P,
                          tp, tg)
                     for i_ in range(nl):
                         for a in range(z1):
@@ -371,7 +393,7 @@ def _integrate(x0, omega, torque, phase, ecc, rows, P, tp, tg, h, n_sub, n_steps
                 for q in range(6):
                     for i_ in range(nl):
                         _rotate_sc(BASE, uint64(i_), ROT[0, q], SCS[q])
-                _dp5_step(t, H, X, K, XT, XO, SIG, FC, TC, 0, nl, OM, TQ, PH, ECC, SCS, W, rows, P,
+                _dp5_step(t, H, X, K, XT, XO, SIG, FC, TC, 0, nl, OM, TQ, PH, ECC, SCS, W, CW, rows, P,
                           tp, tg)
                 n_changed = 0
                 for i_ in range(nl):  # accept the step where the contact status is unchanged
@@ -401,7 +423,7 @@ def _integrate(x0, omega, torque, phase, ecc, rows, P, tp, tg, h, n_sub, n_steps
                         for q in range(1, 6):
                             _rotate_sc(SCS[0], ln, ROT[lv, q], SCS[q])
                         _dp5_step(ta, ha, X, K, XT, XO, SIG, FC, TC, i_, i_ + 1, OM, TQ, PH, ECC,
-                                  SCS, W, rows, P, tp, tg)
+                                  SCS, W, CW, rows, P, tp, tg)
                         if SIG[i_] == SIG0[i_] or lv >= depth:
                             for a in range(_NS):
                                 j = _ix(a, ln)
