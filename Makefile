@@ -25,7 +25,7 @@ $(STAMP): pyproject.toml
 	$(call pip_step,2/5,pip (upgrade),--upgrade pip)
 	$(call pip_step,3/5,torch==2.13.0 (CPU build; takes a minute),torch==2.13.0)
 	$(call pip_step,4/5,gearnet and its dev tools (editable install),-e '.[dev]')
-	@echo "[setup 5/5] compiling the contact solver and the ANFIS kernels once (numba cache; about a minute)"
+	@echo "[setup 5/5] compiling the contact solver and the ANFIS kernels once (numba cache; about two minutes)"
 	@$(VENV)/bin/gearnet warmup >>$(SETUP_LOG) 2>&1 || { tail -n 40 $(SETUP_LOG); echo "error: setup step 'gearnet warmup' failed; full log: $(SETUP_LOG)"; exit 1; }
 	@touch $(STAMP)
 	@echo "[setup] done: $(VENV) (pip log: $(SETUP_LOG))"
