@@ -13,6 +13,10 @@ import sys
 import time
 
 HERE = pathlib.Path(__file__).resolve().parent
+# benchmark this checkout's gearnet, whatever the environment's editable install points at (with
+# several worktrees sharing one virtual environment, a `make setup` in another one re-points it,
+# and a bench run from here then timed that tree's code: four dynamics runs of this release did)
+sys.path.insert(0, str(HERE.parent))
 
 
 def main(argv: list[str]) -> int:
