@@ -64,8 +64,9 @@ __all__ = ["simulate_contact_batch", "solver_is_compiled"]
 
 
 def _params(cm: ContactModel) -> np.ndarray:
-    """The kernel's parameter vector (indices ``_RB1`` ...): geometry, reciprocal masses and
-    inertias (1/kg, 1/(kg m^2)), structural stiffness/damping, table grid (rad), back flank."""
+    """The kernel's parameter vector, in the order of the indices ``_RB1`` ... of
+    :mod:`.contact_kernel` (which reads it): geometry, reciprocal masses and inertias (1/kg,
+    1/(kg m^2)), structural stiffness/damping, table grid (rad), back flank."""
     p, tb = cm.model.params, cm.tables
     pitch = 2.0 * math.pi / tb.z1
     return np.array([cm.rb1, cm.rb2, cm.ratio, p.mesh_damping_s, 1.0 / p.mass_pinion_kg,
