@@ -99,7 +99,7 @@ def build_tasks() -> dict:
 
 def warm_up_kernels() -> None:
     """One short fit: loads numba's cached kernels (or compiles them) before any timing."""
-    from gearnet.models import hybrid
+    from gearnet.models.anfis import hybrid
 
     if hybrid._nbk is None:
         print("numba not installed: the NumPy epoch runs")

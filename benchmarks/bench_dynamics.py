@@ -36,13 +36,13 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
-from gearnet.physics.acquisition import (  # noqa: E402
+from gearnet.physics.contact.fast import simulate_contact_batch  # noqa: E402
+from gearnet.physics.contact.model import simulate_contact_reference  # noqa: E402
+from gearnet.physics.sensing.acquisition import (  # noqa: E402
     antialias_decimate,
     design_antialias_fir,
     triangle_average,
 )
-from gearnet.physics.contact import simulate_contact_reference  # noqa: E402
-from gearnet.physics.contact_fast import simulate_contact_batch  # noqa: E402
 
 FS_INT = 102400.0
 REPO = pathlib.Path(__file__).resolve().parents[1]
@@ -52,7 +52,7 @@ def _generator_config(overrides=()):
     from omegaconf import OmegaConf
 
     from gearnet.config import compose
-    from gearnet.physics.generator import GeneratorConfig
+    from gearnet.physics.dataset.generator import GeneratorConfig
 
     cfg = compose(list(overrides))
     return GeneratorConfig.from_config(OmegaConf.to_container(cfg.data, resolve=True),
@@ -72,7 +72,7 @@ GEAR_OFFSET = 17  # the gear tooth that meets pinion tooth 0 at mesh 0 (deviatio
 def unit_model(gen, label: int, unit: int = 0):
     """Class ``label`` on gear set ``unit`` of the default dataset: its contact model and the
     runout of the run whose gear tooth ``GEAR_OFFSET`` meets pinion tooth 0 (as build_plan)."""
-    from gearnet.physics.contact import ContactModel, with_deviations
+    from gearnet.physics.contact.model import ContactModel, with_deviations
 
     cm = gen.contact_models()[label]
     dev = gen.unit_deviations(label, unit)
@@ -203,7 +203,7 @@ def speed(gen, baseline_s: float = 0.004, substeps: int | None = None) -> None:
 
 
 def paper_size(gen_overrides=("data.n_jobs=2",)) -> None:
-    from gearnet.physics.generator import generate
+    from gearnet.physics.dataset.generator import generate
 
     gen = _generator_config(gen_overrides)
     with tempfile.TemporaryDirectory() as d:
@@ -244,10 +244,10 @@ def stream(n_segments: int) -> tuple[float, float]:
 
 def ablation_accuracy_and_compile(gen) -> None:
     """What the halving and the table size do to the accuracy, and the first-call compile time."""
-    from gearnet.physics.contact import ContactModel, ContactSettings, contact_tables
-    from gearnet.physics.dynamics import GearboxModel
-    from gearnet.physics.faults import make_fault
-    from gearnet.physics.geometry import GearPair
+    from gearnet.physics.contact.model import ContactModel, ContactSettings, contact_tables
+    from gearnet.physics.dynamics.model import GearboxModel
+    from gearnet.physics.mesh.faults import make_fault
+    from gearnet.physics.mesh.geometry import GearPair
 
     taps = design_antialias_fir(4, triangle=True)
     phase = 6.0
@@ -277,10 +277,10 @@ def ablation_accuracy_and_compile(gen) -> None:
         e1, e2 = error(cm, int(0.02 * FS_INT), variants=[{"substeps": 1}, {"substeps": 2}])
         print(f"ablation, healthy, 20 ms, {points}-point tables (reference on the same tables): "
               f"{e1:.2e} / {e2:.2e} at 1 / 2 steps per sample", flush=True)
-    code = ("import resource; from gearnet.physics.contact import ContactModel, ContactSettings, "
-            "contact_tables; from gearnet.physics.contact_fast import simulate_contact_batch; "
-            "from gearnet.physics.dynamics import GearboxModel; from gearnet.physics.faults import "
-            "make_fault; from gearnet.physics.geometry import GearPair; "
+    code = ("import resource; from gearnet.physics.contact.model import ContactModel, ContactSettings, "
+            "contact_tables; from gearnet.physics.contact.fast import simulate_contact_batch; "
+            "from gearnet.physics.dynamics.model import GearboxModel; from gearnet.physics.mesh.faults import "
+            "make_fault; from gearnet.physics.mesh.geometry import GearPair; "
             "cm = ContactModel(GearboxModel(), contact_tables(make_fault('healthy'), GearPair(), "
             "ContactSettings())); r0 = resource.getrusage(resource.RUSAGE_SELF).ru_utime; "
             "simulate_contact_batch(cm, speed_rpm=1200.0, load_nm=11.0, phase_rad=[1.0], "

@@ -67,7 +67,7 @@ def _signals(n: int, broken: bool, seed: int) -> np.ndarray:
 def _payload() -> dict:
     from gearnet.features.indicators import INDICATORS, compute_indicators
     from gearnet.features.standardize import FeatureScaler, training_feature_stats
-    from gearnet.models.anfis import ANFISLayer
+    from gearnet.models.anfis.layer import ANFISLayer
 
     W = np.concatenate([_signals(200, False, 1), _signals(200, True, 2)])
     y = np.repeat([0, 1], 200)

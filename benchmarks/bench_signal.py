@@ -101,7 +101,7 @@ def _signal(arch: str, x: np.ndarray, y: np.ndarray):
     """Train ``arch``; ``(epoch windows/s, module, input mean, scale)``."""
     import pytorch_lightning as pl
 
-    from gearnet.models.signal_module import SignalModule
+    from gearnet.models.deep.lightning_module import SignalModule
 
     pl.seed_everything(0, verbose=False)
     mean, scale = float(x.mean()), float(x.std())
@@ -118,7 +118,7 @@ def _signal(arch: str, x: np.ndarray, y: np.ndarray):
 
 
 def _signal_payload(module, mean: float, scale: float) -> dict:
-    from gearnet.models.cnn import network_to_dict
+    from gearnet.models.deep.cnn import network_to_dict
 
     return {"signal_model": network_to_dict(module.net), "channels": ["y1"], "channel_indices": [0],
             "class_names": [f"c{i}" for i in range(CLASSES)], "fs_hz": 25600.0, "segment_samples": N,

@@ -16,7 +16,7 @@ import numpy as np
 from scipy.integrate import quad
 
 from gearnet.physics import FAULT_NAMES, GearPair, mesh_stiffness
-from gearnet.physics import stiffness as _stiff
+from gearnet.physics.mesh import stiffness as _stiff
 
 POINTS = 3600
 SUBSET = 40  # contact points timed for the naive baseline

@@ -10,7 +10,7 @@ import pytest
 import torch
 
 from gearnet.models import ANFISClassifier, ANFISLayer, ANFISRegressor, HybridTrainer
-from gearnet.models.hybrid import MatlabStepSize
+from gearnet.models.anfis.hybrid import MatlabStepSize
 
 
 def numpy_forward(X, centres, sigma, rule_mf, consequents):

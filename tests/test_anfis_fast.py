@@ -1,4 +1,4 @@
-"""The fast path of HybridTrainer (gearnet.models.hybrid_fast): the NumPy workspace (FastEpoch,
+"""The fast path of HybridTrainer (gearnet.models.anfis.hybrid_fast): the NumPy workspace (FastEpoch,
 any rule base) and the compiled grid epoch (NumbaGridEpoch), each against direct references: the
 Gram matrix of the explicit design matrix, rank-revealing least squares (gelsd) after every
 epoch, autograd for the premise gradient, and the torch implementation of HybridTrainer."""
@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 import torch
 
-from gearnet.models import ANFISLayer, HybridTrainer, hybrid
-from gearnet.models.hybrid_fast import FastEpoch, NumbaGridEpoch
+from gearnet.models import ANFISLayer, HybridTrainer
+from gearnet.models.anfis import hybrid
+from gearnet.models.anfis.hybrid_fast import FastEpoch, NumbaGridEpoch
 
 
 def _layer(n_inputs, n_outputs, seed, jitter=0.2, **kw):

@@ -11,7 +11,7 @@ pl = pytest.importorskip("pytorch_lightning")
 
 from gearnet.cli import main as cli_main  # noqa: E402
 from gearnet.models import ANFISLayer, ANFISModule  # noqa: E402
-from gearnet.models.rules_text import format_rules  # noqa: E402
+from gearnet.models.anfis.rules_text import format_rules  # noqa: E402
 
 
 def _data(seed, n=200):

@@ -7,7 +7,11 @@ import is still a dependency), so the test needs no import of gearnet itself.  C
 * no module imports a package on its own floor or above (its own package excepted);
 * no import circle between modules;
 * at most 5 modules loose at the root of ``gearnet/``;
-* no module over 600 lines unless its docstring says why it must stay whole.
+* no module over 600 lines unless its docstring says why it must stay whole;
+* inside a package with sub-packages (the tables under '## Inside a package'), every sub-package
+  and loose module stands on one floor, and none imports a unit of its package on its own floor or
+  above, or the package's ``__init__``;
+* no folder of ``gearnet/`` holds more than 12 modules directly (``__init__`` not counted).
 """
 
 from __future__ import annotations
@@ -23,6 +27,7 @@ PKG = ROOT / "gearnet"
 DOC = ROOT / "docs" / "architecture.md"
 MAX_LINES = 600
 MAX_LOOSE = 5
+MAX_PER_FOLDER = 12
 
 
 def read_floors(text: str) -> dict[str, int]:
@@ -36,6 +41,17 @@ def read_floors(text: str) -> dict[str, int]:
             for name in re.findall(r"`([a-z_]+)`", m.group(2)):
                 floors[name] = int(m.group(1))
     return floors
+
+
+def read_inner_floors(text: str) -> dict[str, dict[str, int]]:
+    """``{package: {unit: floor}}`` from the tables under '### `pkg`' of the section
+    '## Inside a package' of docs/architecture.md (a unit: a sub-package or a loose module)."""
+    section = text.split("## Inside a package", 1)[1].split("\n## ", 1)[0]
+    out: dict[str, dict[str, int]] = {}
+    for block in section.split("\n### ")[1:]:
+        package = re.match(r"`([a-z_]+)`", block).group(1)
+        out[package] = read_floors("## Layers\n" + block)
+    return out
 
 
 def module_name(path: pathlib.Path, root: pathlib.Path = ROOT) -> str:
@@ -183,3 +199,77 @@ def test_no_module_over_the_size_limit_without_a_reason():
         if n > MAX_LINES and "must stay whole" not in doc:
             long.append(f"{p.relative_to(ROOT)}: {n} lines")
     assert not long, "modules over 600 lines whose docstring does not say why they must stay whole: " + ", ".join(long)
+
+
+def test_inner_floor_tables_parse_a_hand_written_case():
+    text = ("## Inside a package\n\nintro\n\n### `physics`\n\ntext\n\n| floor | units | owns |\n|---|---|---|\n"
+            "| 0 | `checks` | x |\n| 1 | `mesh`, `sensing` | y |\n\n### `models`\n\n| 1 | `anfis` | z |\n\n## Next\n| 9 | `no` |")
+    assert read_inner_floors(text) == {"physics": {"checks": 0, "mesh": 1, "sensing": 1}, "models": {"anfis": 1}}
+
+
+def inner_unit(module: str, package: str) -> str | None:
+    """The unit of ``module`` inside ``gearnet.<package>`` (its sub-package or loose module), ``""``
+    for the package's ``__init__``, None for a module outside the package."""
+    prefix = f"gearnet.{package}"
+    if module == prefix:
+        return ""
+    if not module.startswith(prefix + "."):
+        return None
+    return module[len(prefix) + 1:].split(".")[0]
+
+
+def inner_violations(graph: dict[str, set[str]], package: str, floors: dict[str, int]) -> list[str]:
+    bad = []
+    for src, targets in graph.items():
+        su = inner_unit(src, package)
+        if not su:  # outside the package, or its __init__ (the public API may import every unit)
+            continue
+        for t in targets:
+            tu = inner_unit(t, package)
+            if tu is None or tu == su:
+                continue
+            if tu == "":
+                bad.append(f"{src} imports the package's __init__ gearnet.{package}")
+            elif floors[tu] >= floors[su]:
+                bad.append(f"{src} (floor {floors[su]}) imports {t} (floor {floors[tu]})")
+    return bad
+
+
+def test_inner_floor_check_on_a_hand_written_graph():
+    graph = {"gearnet.physics": {"gearnet.physics.mesh.geometry"},
+             "gearnet.physics.mesh.geometry": {"gearnet.physics.checks"},
+             "gearnet.physics.contact.model": {"gearnet.physics.mesh.geometry", "gearnet.store"},
+             "gearnet.physics.mesh.faults": {"gearnet.physics.contact.model", "gearnet.physics"}}
+    floors = {"checks": 0, "mesh": 1, "contact": 3}
+    assert inner_violations(graph, "physics", floors) == [
+        "gearnet.physics.mesh.faults (floor 1) imports gearnet.physics.contact.model (floor 3)",
+        "gearnet.physics.mesh.faults imports the package's __init__ gearnet.physics"]
+
+
+@pytest.fixture(scope="module")
+def inner_floors() -> dict[str, dict[str, int]]:
+    return read_inner_floors(DOC.read_text())
+
+
+def test_every_package_with_sub_packages_has_inner_floors(inner_floors):
+    nested = sorted({p.parent.parent.name for p in PKG.glob("*/*/__init__.py")})
+    assert sorted(inner_floors) == nested, "packages with sub-packages vs the tables of '## Inside a package'"
+    for package, floors in inner_floors.items():
+        units = {p.stem for p in (PKG / package).glob("*.py") if p.name != "__init__.py"}
+        units |= {p.parent.name for p in (PKG / package).glob("*/__init__.py")}
+        assert sorted(units - set(floors)) == [], f"units of gearnet/{package} not placed in docs/architecture.md"
+        assert sorted(set(floors) - units) == [], f"docs/architecture.md places units gearnet/{package} lacks"
+
+
+def test_no_import_runs_up_or_sideways_inside_a_package(graph, inner_floors):
+    bad = [v for package, floors in inner_floors.items() for v in inner_violations(graph, package, floors)]
+    assert not bad, "imports against the floors inside a package (docs/architecture.md):\n" + "\n".join(bad)
+
+
+def test_no_folder_holds_more_than_twelve_modules():
+    crowded = []
+    for folder in sorted({p.parent for p in PKG.rglob("*.py")}):
+        n = len([p for p in folder.glob("*.py") if p.name != "__init__.py"])
+        if n > MAX_PER_FOLDER:
+            crowded.append(f"{folder.relative_to(ROOT)}: {n} modules")
+    assert not crowded, "folders with more than 12 modules: " + ", ".join(crowded)

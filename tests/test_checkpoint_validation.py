@@ -228,15 +228,15 @@ def test_torch_load_errors_keep_whole_sentences_without_torchs_advice():
            "to `False` will likely succeed, but it can result in arbitrary code execution. Do it only if you "
            "got the file from a trusted source.\n\nPlease file an issue with the following so that we can "
            "make `weights_only=True` compatible with your use case: WeightsUnpickler error: Unsupported "
-           "global: GLOBAL gearnet.models.anfis.ANFISLayer was not an allowed global by default. Please use "
-           "`torch.serialization.add_safe_globals([gearnet.models.anfis.ANFISLayer])` or the "
-           "`torch.serialization.safe_globals([gearnet.models.anfis.ANFISLayer])` context manager to "
+           "global: GLOBAL gearnet.models.anfis.layer.ANFISLayer was not an allowed global by default. Please use "
+           "`torch.serialization.add_safe_globals([gearnet.models.anfis.layer.ANFISLayer])` or the "
+           "`torch.serialization.safe_globals([gearnet.models.anfis.layer.ANFISLayer])` context manager to "
            "allowlist this global if you trust this class/function.\n\nCheck the documentation of torch.load "
            "to learn more about types accepted by default with weights_only "
            "https://pytorch.org/docs/stable/generated/torch.load.html.")
     text = _reason(RuntimeError(msg))
     assert text == ("not a pickle the restricted loader can read: Unsupported global: GLOBAL "
-                    "gearnet.models.anfis.ANFISLayer was not an allowed global by default.")
+                    "gearnet.models.anfis.layer.ANFISLayer was not an allowed global by default.")
 
 
 def test_a_legacy_checkpoint_naming_an_unsafe_global_is_refused_by_name(tmp_path):

@@ -1,4 +1,4 @@
-"""The signal networks (gearnet.models.cnn): shapes, gradients, determinism, the ANFIS head, the
+"""The signal networks (gearnet.models.deep.cnn): shapes, gradients, determinism, the ANFIS head, the
 least-squares step, feature naming and the angle occlusion map."""
 
 from __future__ import annotations
@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 import torch
 
-from gearnet.models.anfis import ANFISLayer
-from gearnet.models.cnn import (
+from gearnet.models.anfis.layer import ANFISLayer
+from gearnet.models.deep.cnn import (
     CNNANFIS,
     CNNClassifier,
     WDCNNTrunk,
@@ -98,7 +98,7 @@ def _tiny_inputs(n_per=12, n=1024, seed=0):
 def _train(arch, hybrid=False, seed=5, epochs=3):
     import pytorch_lightning as pl
 
-    from gearnet.models.signal_module import SignalModule
+    from gearnet.models.deep.lightning_module import SignalModule
 
     x, y = _tiny_inputs()
     pl.seed_everything(seed, verbose=False)
@@ -141,7 +141,7 @@ def test_hybrid_step_solves_the_ridge_least_squares_problem_of_the_consequents()
 
 
 def test_hybrid_needs_the_anfis_head():
-    from gearnet.models.signal_module import SignalModule
+    from gearnet.models.deep.lightning_module import SignalModule
 
     with pytest.raises(ValueError, match="model.hybrid=true needs model=cnn_anfis"):
         SignalModule("cnn", {"in_channels": 1, "n_samples": 1024, "n_classes": 2}, hybrid=True)
@@ -149,7 +149,7 @@ def test_hybrid_needs_the_anfis_head():
 
 # -- feature naming ------------------------------------------------------------------------------------
 def test_feature_naming_picks_the_most_correlated_candidate_with_pearson_r():
-    from gearnet.models.feature_naming import describe, name_features
+    from gearnet.models.deep.feature_naming import describe, name_features
 
     rng = np.random.default_rng(0)
     n = 200
@@ -184,7 +184,7 @@ class _Window(torch.nn.Module):
 
 
 def test_occlusion_map_responds_exactly_where_the_feature_looks():
-    from gearnet.training.saliency import angle_occlusion
+    from gearnet.training.deep.saliency import angle_occlusion
 
     spr, teeth = 256, 8  # half a tooth pitch = 16 samples, stride 8
     x = torch.randn(4, 1, 2 * spr, generator=torch.Generator().manual_seed(0)) + 1.0

@@ -1,4 +1,4 @@
-"""The simulated-vs-rig table (gearnet.physics.compare): the healthy statistics beside the rig's,
+"""The simulated-vs-rig table (gearnet.physics.twin.compare): the healthy statistics beside the rig's,
 against numpy/scipy on a small store of known signals."""
 
 from __future__ import annotations
@@ -6,7 +6,12 @@ from __future__ import annotations
 import numpy as np
 import scipy.stats
 
-from gearnet.physics.compare import SQ_DEFAULT, format_table, simulated_table, spectraquest_ratios
+from gearnet.physics.twin.compare import (
+    SQ_DEFAULT,
+    format_table,
+    simulated_table,
+    spectraquest_ratios,
+)
 from gearnet.store import SignalStoreWriter
 
 

@@ -1,4 +1,4 @@
-"""One-way pair contact (gearnet.physics.contact, contact_fast): geometry against CONTACT_FACTS,
+"""One-way pair contact (gearnet.physics.contact.model, contact_fast): geometry against CONTACT_FACTS,
 no tensile force, statics, energy balance, extended contact of a missing tooth's neighbours,
 fast path against solve_ivp, determinism, bad input."""
 
@@ -9,7 +9,8 @@ import math
 import numpy as np
 import pytest
 
-from gearnet.physics.contact import (
+from gearnet.physics.contact.fast import _piece_minima, simulate_contact_batch
+from gearnet.physics.contact.model import (
     ContactModel,
     ContactSettings,
     contact_tables,
@@ -17,11 +18,10 @@ from gearnet.physics.contact import (
     iso1328_runout_um,
     simulate_contact_reference,
 )
-from gearnet.physics.contact_fast import _piece_minima, simulate_contact_batch
-from gearnet.physics.dynamics import GearboxModel
-from gearnet.physics.faults import make_fault
-from gearnet.physics.geometry import GearPair
-from gearnet.physics.stiffness import tooth_pair_stiffness
+from gearnet.physics.dynamics.model import GearboxModel
+from gearnet.physics.mesh.faults import make_fault
+from gearnet.physics.mesh.geometry import GearPair
+from gearnet.physics.mesh.stiffness import tooth_pair_stiffness
 
 PAIR = GearPair()
 FS = 102400.0
@@ -50,7 +50,7 @@ def test_corner_gap_of_a_low_break_is_continuous_and_never_negative():
     involute parameter wraps by 2 pi.  The gap must grow continuously (no 2 pi R_b2 jump, whose
     C2 spline would ring ~100 µm below zero: a spurious deep penetration) and its spline must
     stay >= 0 everywhere."""
-    from gearnet.physics.contact import GAP_CAP_M, _spline
+    from gearnet.physics.contact.model import GAP_CAP_M, _spline
 
     for loss in (0.5, 0.6):
         tb = contact_tables(make_fault("broken", loss_fraction=loss), PAIR, ContactSettings())

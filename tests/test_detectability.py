@@ -89,7 +89,7 @@ def test_severity_grid_points_are_checked_against_the_physics():
         "width_m": 4e-3, "height_m": 1e-3}
     with pytest.raises(ValueError, match="study.faults.crack"):
         severity_params("crack", {"param": "depth_m"}, 1.0)  # deeper than the tooth
-    from gearnet.physics.faults import make_fault
+    from gearnet.physics.mesh.faults import make_fault
 
     try:
         make_fault("broken", loss_fraction=0.5)

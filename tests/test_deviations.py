@@ -1,4 +1,4 @@
-"""ISO 1328 manufacturing deviations per physical gear (gearnet.physics.deviations): the
+"""ISO 1328 manufacturing deviations per physical gear (gearnet.physics.mesh.deviations): the
 tolerances against CONTACT_FACTS section 5 and the standard's formulas, every draw within its
 grade, the documented distributions, closure of the pitches, reproducibility, bad grades."""
 
@@ -9,14 +9,14 @@ import math
 import numpy as np
 import pytest
 
-from gearnet.physics.contact import iso1328_runout_um
-from gearnet.physics.deviations import (
+from gearnet.physics.contact.model import iso1328_runout_um
+from gearnet.physics.mesh.deviations import (
     MemberDeviations,
     draw_member_deviations,
     draw_unit_deviations,
     iso1328_tolerances,
 )
-from gearnet.physics.geometry import GearPair
+from gearnet.physics.mesh.geometry import GearPair
 
 PAIR = GearPair()
 COS_A = math.cos(PAIR.pressure_angle_rad)

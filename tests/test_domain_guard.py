@@ -113,7 +113,7 @@ def test_flat_sensor_is_a_sensor_fault(tmp_path, capsys):
 def test_real_broken_gear_recording_times_9_81(tmp_path, capsys):
     """The issue's case on the real rig: b30hz50 (broken tooth) scaled by 9.81."""
     from gearnet.io.readers import read_recording
-    from gearnet.models.anfis import ANFISLayer
+    from gearnet.models.anfis.layer import ANFISLayer
 
     rec = {p: read_recording(SQ_REAL / f"{p}30hz50.csv.gz").signals for p in "hb"}
     half = {p: x.shape[0] // 2 for p, x in rec.items()}

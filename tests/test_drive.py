@@ -1,4 +1,4 @@
-"""The speed-controlled drive (gearnet.physics.drive) in the contact model: tuning against the
+"""The speed-controlled drive (gearnet.physics.dynamics.drive) in the contact model: tuning against the
 closed form of the symmetric optimum, the mean speed held over a 2 s run (the constant-torque
 model coasts down), the torque limit in the compiled path and the reference alike, and the
 energy balance with the drive's torque as a state."""
@@ -10,17 +10,17 @@ import math
 import numpy as np
 import pytest
 
-from gearnet.physics.contact import (
+from gearnet.physics.contact.fast import simulate_contact_batch
+from gearnet.physics.contact.model import (
     ContactModel,
     ContactSettings,
     contact_tables,
     simulate_contact_reference,
 )
-from gearnet.physics.contact_fast import simulate_contact_batch
-from gearnet.physics.drive import TM, DriveSettings, drive_gains, drive_state_matrix
-from gearnet.physics.dynamics import GearboxModel
-from gearnet.physics.faults import make_fault
-from gearnet.physics.geometry import GearPair
+from gearnet.physics.dynamics.drive import TM, DriveSettings, drive_gains, drive_state_matrix
+from gearnet.physics.dynamics.model import GearboxModel
+from gearnet.physics.mesh.faults import make_fault
+from gearnet.physics.mesh.geometry import GearPair
 
 PAIR = GearPair()
 FS = 102400.0

@@ -9,15 +9,19 @@ import scipy.linalg
 import scipy.signal
 
 from gearnet.physics import FAULT_NAMES, GearPair, mesh_stiffness
-from gearnet.physics.acquisition import antialias_decimate, design_antialias_fir, triangle_average
-from gearnet.physics.dynamics import (
+from gearnet.physics.dynamics.fast import FastSolver, prefix_products
+from gearnet.physics.dynamics.model import (
     GearboxModel,
     GearboxParams,
     StiffnessTable,
     quantize_phase,
     simulate_reference,
 )
-from gearnet.physics.dynamics_fast import FastSolver, prefix_products
+from gearnet.physics.sensing.acquisition import (
+    antialias_decimate,
+    design_antialias_fir,
+    triangle_average,
+)
 
 FS_INT = 102400.0
 RECALLED = GearboxParams(bearing_damping_n_s_per_m=1.8e5, coupling_damping_n_m_s_per_rad=5e5)

@@ -10,7 +10,7 @@ from test_train import _cfg
 
 from gearnet.store import SignalStore, SignalStoreWriter
 from gearnet.training.experiment import run
-from gearnet.training.summary import mean_ci, paired_difference, summarise_repeats
+from gearnet.training.reports.intervals import mean_ci, paired_difference, summarise_repeats
 
 CLASSES = ["healthy", "broken", "crack"]
 
@@ -103,7 +103,7 @@ def test_repeats_are_grouped_and_summarised(tmp_path, small_store):
 
 
 def test_report_pairs_repeats_by_split(tmp_path, small_store):
-    from gearnet.training.report import write_report
+    from gearnet.training.reports.sweep import write_report
 
     for model in ("anfis", "knn"):
         out = tmp_path / "sweep" / model
@@ -117,7 +117,7 @@ def test_report_pairs_repeats_by_split(tmp_path, small_store):
     b = json.loads((tmp_path / "sweep" / "knn" / "metrics.json").read_text())["repeats"]
     assert [r["test_split_sha1"] for r in a] == [r["test_split_sha1"] for r in b]  # same splits
     d = paired_difference([r["accuracy"] for r in a], [r["accuracy"] for r in b])
-    from gearnet.training.report import format_difference
+    from gearnet.training.reports.sweep import format_difference
 
     assert format_difference(d) in md
     accs = [r["accuracy"] for r in a]
@@ -129,7 +129,7 @@ def test_report_pairs_repeats_by_split(tmp_path, small_store):
 def test_report_keeps_feature_sets_and_protocols_apart(tmp_path):
     """Runs that differ in features.set or data.protocol are rows of their own, not pooled
     (the default results block sweeps both, and protocol unit beside run is the point)."""
-    from gearnet.training.report import collect_runs, summarise
+    from gearnet.training.reports.sweep import collect_runs, summarise
 
     accs = {("paper", "unit"): 0.5, ("all", "unit"): 0.7, ("paper", "run"): 0.9, ("all", "run"): 1.0}
     for i, ((fset, protocol), acc) in enumerate(accs.items()):
@@ -147,7 +147,7 @@ def test_report_keeps_feature_sets_and_protocols_apart(tmp_path):
 
 def test_report_keeps_feature_sets_apart(tmp_path):
     """A sweep over features.set=paper,all: one row per set (they were pooled into one cell)."""
-    from gearnet.training.report import write_report
+    from gearnet.training.reports.sweep import write_report
 
     for i, (fset, acc) in enumerate((("paper", 0.5), ("all", 0.9))):
         d = tmp_path / "sweep" / str(i)

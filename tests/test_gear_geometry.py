@@ -11,18 +11,18 @@ import math
 import numpy as np
 import pytest
 
-from gearnet.physics.contact import (
+from gearnet.physics.contact.fast import simulate_contact_batch
+from gearnet.physics.contact.model import (
     ContactModel,
     ContactSettings,
     contact_tables,
     simulate_contact_reference,
 )
-from gearnet.physics.contact_fast import simulate_contact_batch
-from gearnet.physics.deviations import MemberDeviations, UnitDeviations, draw_unit_deviations
-from gearnet.physics.dynamics import GearboxModel
-from gearnet.physics.faults import make_fault
-from gearnet.physics.geometry import GearPair, contact_height
-from gearnet.physics.stiffness import tooth_pair_stiffness
+from gearnet.physics.dynamics.model import GearboxModel
+from gearnet.physics.mesh.deviations import MemberDeviations, UnitDeviations, draw_unit_deviations
+from gearnet.physics.mesh.faults import make_fault
+from gearnet.physics.mesh.geometry import GearPair, contact_height
+from gearnet.physics.mesh.stiffness import tooth_pair_stiffness
 
 PAIR = GearPair()
 SPAN = PAIR.engagement_span_rad

@@ -7,8 +7,8 @@ import json
 import numpy as np
 import pytest
 
-from gearnet.physics import generator as gen
-from gearnet.physics.generator import GeneratorConfig, build_plan, generate
+from gearnet.physics.dataset import generator as gen
+from gearnet.physics.dataset.generator import GeneratorConfig, build_plan, generate
 from gearnet.store import SignalStore
 
 DATA = {
@@ -160,8 +160,8 @@ def test_envelope_at_shaft_frequency_vs_noise_floor():
 
 def test_faults_depart_only_around_faulty_tooth():
     from gearnet.physics import FAULT_NAMES, mesh_stiffness
-    from gearnet.physics.dynamics import GearboxModel, StiffnessTable
-    from gearnet.physics.dynamics_fast import FastSolver
+    from gearnet.physics.dynamics.fast import FastSolver
+    from gearnet.physics.dynamics.model import GearboxModel, StiffnessTable
 
     model = GearboxModel()
     fs_int = 102400.0
@@ -242,7 +242,7 @@ def test_jittered_speeds_snap_to_whole_steps_per_revolution():
     # the nominal speed is not snapped (1100 rpm: 5585.45 steps per revolution)
     assert {r.speed_rpm for r in build_plan(make({"speed_rpm": 1100.0}))} == {1100.0}
     # and the snapped runs take the periodic path: same signal as forced lock-step
-    from gearnet.physics.dynamics_fast import FastSolver
+    from gearnet.physics.dynamics.fast import FastSolver
 
     run = plan[0]
     solver = FastSolver(cfg.model(), cfg.fs_internal_hz, 1.2e9)

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 import scipy.stats
 
-from gearnet.physics import generator as gen
-from gearnet.physics.generator import GeneratorConfig, build_plan, generate
+from gearnet.physics.dataset import generator as gen
+from gearnet.physics.dataset.generator import GeneratorConfig, build_plan, generate
 from gearnet.store import SignalStore
 
 DATA = {
@@ -42,7 +42,7 @@ def test_stored_speed_and_tachometer_are_the_simulated_rotation(store):
     """Per segment the store keeps the realised mean pinion speed over that segment and the
     pinion's once-per-revolution pulse times, both from the simulated angle: re-derived here from
     the states of the same run at the internal rate (``u1`` at every step)."""
-    from gearnet.physics.contact_fast import simulate_contact_batch
+    from gearnet.physics.contact.fast import simulate_contact_batch
 
     cfg = make()
     plan = build_plan(cfg)

@@ -62,7 +62,7 @@ def windows_of(x: np.ndarray, channels=(0, 1)) -> np.ndarray:
 
 def make_payload(output_mode: str = "classification") -> dict:
     """Fit a 3-input ANFIS (grid, 2 MFs) on synthetic windows by one least-squares step."""
-    from gearnet.models.anfis import ANFISLayer
+    from gearnet.models.anfis.layer import ANFISLayer
 
     W = np.concatenate([windows_of(synth(40 * S, b, seed=10 + b)) for b in (0, 1)])
     y = np.repeat([0, 1], 40)

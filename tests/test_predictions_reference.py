@@ -45,7 +45,7 @@ def _ref_features(W: np.ndarray, mask, st: IndicatorSettings) -> np.ndarray:
 
 
 def _payload(train, y, mask, scaling: str, st: IndicatorSettings, model: str):
-    from gearnet.models.anfis import ANFISLayer
+    from gearnet.models.anfis.layer import ANFISLayer
 
     F = _ref_features(train, mask, st)
     names = [f"{CHANNELS[c]}:{INDICATORS[i]}" for c, i in mask]

@@ -21,8 +21,8 @@ from gearnet.features.standardize import (
     feature_units,
     training_feature_stats,
 )
-from gearnet.models.anfis import ANFISLayer
-from gearnet.models.rules_text import format_rules
+from gearnet.models.anfis.layer import ANFISLayer
+from gearnet.models.anfis.rules_text import format_rules
 
 
 def _raw(seed=0, n=400):

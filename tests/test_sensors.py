@@ -18,9 +18,19 @@ import numpy as np
 import pytest
 import scipy.signal
 
-from gearnet.physics.acquisition import antialias_decimate, design_antialias_fir, path_response
-from gearnet.physics.generator import GeneratorConfig, _timing, build_plan, generate, simulate_runs
-from gearnet.physics.sensors import BEARING_DOFS, bearing_forces
+from gearnet.physics.dataset.generator import (
+    GeneratorConfig,
+    _timing,
+    build_plan,
+    generate,
+    simulate_runs,
+)
+from gearnet.physics.sensing.acquisition import (
+    antialias_decimate,
+    design_antialias_fir,
+    path_response,
+)
+from gearnet.physics.sensing.sensors import BEARING_DOFS, bearing_forces
 from gearnet.store import SignalStore
 
 DATA = {
@@ -98,7 +108,7 @@ def test_pinion_channel_is_kept_and_housing_channels_are_the_path_of_the_bearing
     xs, xp = seen.read(np.arange(len(seen))), plain.read(np.arange(len(plain)))
     np.testing.assert_array_equal(xs[:, 0], xp[:, 0])
     # the housing channels from the fast path's own states, through the path, by hand
-    from gearnet.physics.contact_fast import simulate_contact_batch
+    from gearnet.physics.contact.fast import simulate_contact_batch
     run = build_plan(cfg)[0]
     n_settle, _ = _timing(cfg)
     q, seg = cfg.oversample, cfg.segment_samples

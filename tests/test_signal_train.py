@@ -218,8 +218,8 @@ def test_accelerator_auto_trains_on_whatever_device_there_is(tmp_path, store):
 
 
 def test_report_pairs_the_signal_models_with_the_indicator_models(tmp_path, store):
-    from gearnet.training.report import format_difference, write_report
-    from gearnet.training.summary import paired_difference
+    from gearnet.training.reports.intervals import paired_difference
+    from gearnet.training.reports.sweep import format_difference, write_report
 
     for model in ("anfis", "cnn_anfis", "cnn", "knn"):
         out = tmp_path / "sweep" / model
@@ -240,7 +240,7 @@ def test_report_pairs_the_signal_models_with_the_indicator_models(tmp_path, stor
 
 
 def test_untuned_signal_models_sit_beside_tuned_indicator_models_of_any_scaling(tmp_path):
-    from gearnet.training.report import write_report
+    from gearnet.training.reports.sweep import write_report
 
     def fake(folder, model, tuned, scaling, accs, learned=False):
         reps = [{"repeat": r, "seed": 42 + r, "test_split_sha1": f"s{r}", "accuracy": a, "balanced_accuracy": a,
@@ -262,8 +262,8 @@ def test_untuned_signal_models_sit_beside_tuned_indicator_models_of_any_scaling(
     assert table.splitlines()[0] == "| k | scaling | anfis | cnn_anfis |"
     assert len(table.splitlines()) == 4  # quantile and robust rows, each with the cnn_anfis cell
     assert all("0.950 ±" in line for line in table.splitlines()[2:])
-    from gearnet.training.report import format_difference
-    from gearnet.training.summary import paired_difference
+    from gearnet.training.reports.intervals import paired_difference
+    from gearnet.training.reports.sweep import format_difference
 
     for ref in ([0.9, 0.8, 0.85], [0.7, 0.8, 0.75]):  # the pairs of either scaling's row
         d = paired_difference([1.0, 0.9, 0.95], ref)

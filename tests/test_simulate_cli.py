@@ -75,10 +75,11 @@ def test_first_use_says_that_the_contact_solver_compiles(tmp_path, monkeypatch, 
     from tests_support import ROOT
 
     from gearnet.config import compose
-    from gearnet.physics import contact_fast, generator
+    from gearnet.physics.contact import fast as contact_fast
+    from gearnet.physics.dataset import generator
 
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba"), "PYTHONPATH": str(ROOT)}
-    probe = subprocess.run([sys.executable, "-c", "from gearnet.physics.contact_fast import solver_is_compiled; "
+    probe = subprocess.run([sys.executable, "-c", "from gearnet.physics.contact.fast import solver_is_compiled; "
                             "print(solver_is_compiled())"], env=env, capture_output=True, text=True, timeout=120)
     assert probe.stdout.strip() == "False", probe.stderr
 

@@ -17,7 +17,7 @@ from gearnet.cli import main
 def test_report_plot_has_integer_k_ticks_and_says_what_it_shows():
     """`gearnet report`'s plot had fractional k ticks and only a timestamp as title."""
     from gearnet.training.plots import plot_accuracy_vs
-    from gearnet.training.report import plot_title
+    from gearnet.training.reports.sweep import plot_title
 
     rows = [{"k": k, "series": m, "accuracy": a, "accuracy_ci_low": a - 0.05, "accuracy_ci_high": a + 0.05,
              "repeats": 5} for m, base in (("anfis", 0.6), ("svm", 0.7)) for k, a in ((1, base), (2, base + 0.1),

@@ -60,7 +60,7 @@ def test_contact_ratio_from_closed_form():
 
 def test_lowest_contact_point_height():
     # PHYSICS_FACTS 7.6: the lowest pinion contact lies 0.08 mm above the base-circle line.
-    from gearnet.physics.geometry import contact_height
+    from gearnet.physics.mesh.geometry import contact_height
 
     a2 = PAIR.half_base_angle_rad("pinion")
     d = contact_height(PAIR.roll_start_rad - a2, a2, PAIR.base_radius_pinion_m)
@@ -203,7 +203,7 @@ def test_pitted_tooth_bending_matches_quad_over_section():
         m = rb * (1 + math.cos(a1) * ((a2 - a) * math.sin(a) - math.cos(a)))
         return m * m / (E * inertia) * rb * (a2 - a) * math.cos(a)
 
-    from gearnet.physics.geometry import alpha_at_height
+    from gearnet.physics.mesh.geometry import alpha_at_height
 
     edges = sorted({-a1, a2, *(alpha_at_height(hh, a2, rb, -(PAIR.roll_end_rad - a2))
                                for hh in (0.0, 0.7e-3, 1.7e-3)) })

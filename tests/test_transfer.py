@@ -1,5 +1,5 @@
 """`gearnet transfer` (train on a simulated store only, test on recordings) and the per-channel
-twin-vs-rig table of `python -m gearnet.physics.compare --twin`, on tiny made-up data.
+twin-vs-rig table of `python -m gearnet.physics.twin.compare --twin`, on tiny made-up data.
 
 A fake "simulated" store and a fake recording folder (SpectraQuest names) are built from the same
 two signal families, healthy = a tone, broken = the tone plus one impulse per revolution: the
@@ -104,7 +104,7 @@ def test_transfer_refuses_bad_input(data, tmp_path):
 
 
 def test_twin_table_per_channel_against_the_rig(data, capsys):
-    from gearnet.physics import compare_twin as ct
+    from gearnet.physics.twin import compare_twin as ct
 
     twin, facts = ct.twin_stats(data / "sim.h5")
     assert set(twin) == {"a1", "a2"} and facts["teeth"] == 32 and facts["runs"] == 4

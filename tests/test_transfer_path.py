@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 import scipy.signal
 
-from gearnet.physics.acquisition import (
+from gearnet.physics.sensing.acquisition import (
     MIN_INTERNAL_RATE_HZ,
     PathRanges,
     StructuralPath,
@@ -27,7 +27,7 @@ from gearnet.physics.acquisition import (
     path_accelerance,
     path_response,
 )
-from gearnet.physics.background import (
+from gearnet.physics.sensing.background import (
     BackgroundSettings,
     ShaftLine,
     broadband,
@@ -177,7 +177,7 @@ def test_broadband_level_set_and_measured_and_its_spectrum_is_the_paths():
 
 
 def test_impact_broadband_has_the_shot_noise_kurtosis_and_the_level_set():
-    from gearnet.physics.background import shot_noise_kurtosis
+    from gearnet.physics.sensing.background import shot_noise_kurtosis
 
     path = draw_path(np.random.default_rng(7), PathRanges(n_modes=4, freq_hz=(1500.0, 5000.0)), 2)
     fs, n = 12_906.0, 1 << 21

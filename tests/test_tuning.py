@@ -95,7 +95,7 @@ def test_tuned_run_with_repeats_writes_best_params_and_ci(tmp_path, small_store,
 def test_report_lists_the_most_chosen_params(tmp_path, small_store):  # noqa: F811
     from collections import Counter
 
-    from gearnet.training.report import write_report
+    from gearnet.training.reports.sweep import write_report
 
     cfg = _cfg(tmp_path / "run", ["model=knn", "model.tune=true", "evaluation.repeats=3", "data=store",
                                   f"data.path={small_store}", "model.tune_grid={n_neighbors:[1,5],weights:[uniform]}"])

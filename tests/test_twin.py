@@ -19,16 +19,16 @@ import numpy as np
 import pytest
 import yaml
 
-from gearnet.physics.acquisition import StructuralPath
-from gearnet.physics.background import broadband
-from gearnet.physics.healthy_stats import mesh_share, window_indicators
-from gearnet.physics.twin import (
+from gearnet.physics.sensing.acquisition import StructuralPath
+from gearnet.physics.sensing.background import broadband
+from gearnet.physics.twin.calibration import (
     estimate_speed,
     fit_envelope,
     line_levels,
     repeat_revolutions,
     solve_levels,
 )
+from gearnet.physics.twin.healthy_stats import mesh_share, window_indicators
 
 P, Z, Z2 = 517.3, 27, 63
 FS = 25_000.0  # what the synthetic "recorder" ran at: only the tests know it

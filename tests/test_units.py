@@ -11,7 +11,7 @@ import pytest
 import torch
 
 from gearnet.features.tacho import _angle, pulse_tsa
-from gearnet.physics.generator import GeneratorConfig, build_plan, generate
+from gearnet.physics.dataset.generator import GeneratorConfig, build_plan, generate
 from gearnet.store import SignalStore
 
 DATA = {

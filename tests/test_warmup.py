@@ -6,8 +6,8 @@ from gearnet.cli import main
 
 
 def test_warmup_compiles_the_contact_solver_and_the_anfis_kernels(capsys):
-    from gearnet.models import _kernels
-    from gearnet.physics import contact_fast
+    from gearnet.models.anfis import _kernels
+    from gearnet.physics.contact import fast as contact_fast
 
     assert main(["warmup"]) == 0
     out = capsys.readouterr().out

@@ -53,7 +53,7 @@ load_jitter: 0.1
 # perfect gears): per tooth of pinion and gear the single pitch, profile slope and profile form
 # deviation, per gear its runout, drawn once per physical gear within the grade's tolerances
 # (grade 6: f_pt 8.3/9.1 µm, f_fa 8.6/9.7 µm, f_Ha 7.1/8.0 µm, F_r 21/28 µm pinion/gear;
-# docs/physics.md, gearnet/physics/deviations.py).  Replaces runout_iso_grade.
+# docs/physics.md, gearnet/physics/mesh/deviations.py).  Replaces runout_iso_grade.
 iso_grade: 6
 # The former key (runout only), kept so that setting it names its replacement: non-null is an error.
 runout_iso_grade: null

@@ -21,7 +21,7 @@ stiffness_points_per_rev: 7600
 substeps: 1
 # GearPair overrides (gearnet.physics.GearPair fields, SI); {} = the paper's 19/48 pair.
 gear: {}
-# ---- tooth contact (gearnet.physics.contact, docs/physics.md) ----
+# ---- tooth contact (gearnet.physics.contact.model, docs/physics.md) ----
 # contact: one-way pair-by-pair contact at the true angles, extended/corner contact, backlash
 # (default); linear: the paper's linear parametric mesh k_t(theta_nominal) (delta + mu delta').
 mesh: contact
@@ -41,7 +41,7 @@ tip_relief_length: 0.39
 # Dormand-Prince 5 steps of the compiled contact solver per internal sample (a step across which
 # a pair touches or unloads is redone by halving, down to 1/256 of the step).
 contact_substeps: 1
-# ---- the drive (gearnet.physics.drive, docs/physics.md "The drive"): contact mesh only ----
+# ---- the drive (gearnet.physics.dynamics.drive, docs/physics.md "The drive"): contact mesh only ----
 # speed_pi: a speed-controlled DC/servo drive, PI speed loop tuned by the symmetric optimum
 # around a first-order torque loop, with a torque limit; the brake holds the load torque
 # M2 = M1 R_b2 / R_b1.  constant_torque: the former balanced constant torques (the gearbox then

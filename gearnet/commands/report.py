@@ -19,7 +19,7 @@ def add_parser(subparsers) -> None:
 
 
 def run(args) -> int:
-    from gearnet.training.report import write_report
+    from gearnet.training.reports.sweep import write_report
 
     result = write_report(args.sweep_dir, args.out, level=args.ci_level)
     print(result["markdown"], end="")

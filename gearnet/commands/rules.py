@@ -20,7 +20,7 @@ def add_parser(subparsers) -> None:
 
 def run(args) -> int:
     from gearnet.deploy.checkpoints import RULES_KEYS, load_checkpoint_payload
-    from gearnet.models.rules_text import format_rules
+    from gearnet.models.anfis.rules_text import format_rules
 
     if args.max_rules is not None and args.max_rules < 1:
         raise ValueError(f"--max-rules: got {args.max_rules}; expected >= 1")
@@ -29,7 +29,7 @@ def run(args) -> int:
     # as for predict and export
     payload = load_checkpoint_payload(path, RULES_KEYS)
     if "signal_model" in payload:  # model=cnn_anfis: named learned features, then the rules
-        from gearnet.models.feature_naming import format_signal_rules
+        from gearnet.models.deep.feature_naming import format_signal_rules
 
         print(format_signal_rules(payload, max_rules=args.max_rules))
         return 0

@@ -36,7 +36,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 def run(args) -> int:
 
     from gearnet.config import compose, compose_with_file
-    from gearnet.physics.generator import generate_from_config
+    from gearnet.physics.dataset.generator import generate_from_config
 
     try:
         cfg = (compose(list(args.overrides)) if getattr(args, "config", None) is None

@@ -52,7 +52,7 @@ def run(args) -> int:
         if args.config is None:
             raise FileNotFoundError(f"--sim {args.sim} does not exist; give --config to simulate it")
         from gearnet.config import compose_with_file
-        from gearnet.physics.generator import generate_from_config
+        from gearnet.physics.dataset.generator import generate_from_config
 
         cfg = compose_with_file(args.config, list(args.overrides))
         args.sim.parent.mkdir(parents=True, exist_ok=True)

@@ -55,7 +55,7 @@ def run(args) -> int:
     import yaml
 
     from gearnet.io.readers import read_recording, select_channels
-    from gearnet.physics.twin import calibrate
+    from gearnet.physics.twin.calibration import calibrate
     from gearnet.utils.atomic import write_text
 
     _positive("--shaft-hz", args.shaft_hz)

@@ -1,7 +1,7 @@
 """``gearnet warmup``: compile the numba kernels once, so that no later run waits for them.
 
-The contact solver (:mod:`gearnet.physics.contact_fast`, about two minutes to compile) and the
-hybrid ANFIS epoch on grid rule bases (:mod:`gearnet.models._kernels`) are numba functions with
+The contact solver (:mod:`gearnet.physics.contact.fast`, about two minutes to compile) and the
+hybrid ANFIS epoch on grid rule bases (:mod:`gearnet.models.anfis._kernels`) are numba functions with
 ``cache=True``: the first call compiles them and writes the machine code next to their sources
 (``__pycache__``, or ``NUMBA_CACHE_DIR``), later processes load it in about a second.  ``make
 setup`` runs this command as its own step, so the first ``make train`` (which simulates the
@@ -26,11 +26,11 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 def warm_contact() -> None:
     """One short contact simulation: compiles (or loads) the contact solver."""
-    from gearnet.physics.contact import ContactModel, ContactSettings, contact_tables
-    from gearnet.physics.contact_fast import simulate_contact_batch
-    from gearnet.physics.dynamics import GearboxModel
-    from gearnet.physics.faults import make_fault
-    from gearnet.physics.geometry import GearPair
+    from gearnet.physics.contact.fast import simulate_contact_batch
+    from gearnet.physics.contact.model import ContactModel, ContactSettings, contact_tables
+    from gearnet.physics.dynamics.model import GearboxModel
+    from gearnet.physics.mesh.faults import make_fault
+    from gearnet.physics.mesh.geometry import GearPair
 
     cm = ContactModel(GearboxModel(), contact_tables(make_fault("healthy"), GearPair(), ContactSettings()))
     simulate_contact_batch(cm, speed_rpm=1200.0, load_nm=11.0, phase_rad=[0.0], fs_hz=102_400.0, n_steps=4)
@@ -40,8 +40,8 @@ def warm_anfis() -> None:
     """Two hybrid epochs of a 3-input grid ANFIS, with each step rule: compiles the epoch kernels."""
     import torch
 
-    from gearnet.models.anfis import ANFISLayer
-    from gearnet.models.hybrid import HybridTrainer
+    from gearnet.models.anfis.hybrid import HybridTrainer
+    from gearnet.models.anfis.layer import ANFISLayer
 
     g = torch.Generator().manual_seed(0)
     X = torch.randn(64, 3, generator=g, dtype=torch.float64)

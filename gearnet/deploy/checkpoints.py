@@ -410,7 +410,7 @@ def _check_settings(source: str, payload: dict, feature_set: str, fs_hz: float |
 def _check_anfis(source: str, entry: Any, n_in: int | None, n_out: int | None) -> int:
     """The ANFIS entry rebuilds into a layer of the right size with finite parameters; returns
     its input count."""
-    from gearnet.models.anfis import ANFISLayer
+    from gearnet.models.anfis.layer import ANFISLayer
 
     if not isinstance(entry, dict) or not isinstance(entry.get("config"), dict) or not isinstance(entry.get("state"), dict):
         raise ValueError(f"{source}: the 'anfis' entry is not a layer written by ANFISLayer.to_dict() (expected "

@@ -67,7 +67,7 @@ class GearnetPipeline(nn.Module):
         super().__init__()
         from gearnet.features.indicators import IndicatorSettings
         from gearnet.features.standardize import ScalingModule
-        from gearnet.models.anfis import ANFISLayer
+        from gearnet.models.anfis.layer import ANFISLayer
         from gearnet.models.targets import check_codes
 
         payload = validate_payload(payload, source)  # types, ranges, lengths: deploy/checkpoints.py

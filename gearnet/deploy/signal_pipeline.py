@@ -1,7 +1,7 @@
 """Raw windows -> class probabilities for the signal models (``model=cnn_anfis``, ``model=cnn``).
 
 :class:`SignalPipeline` is the counterpart of :class:`gearnet.deploy.pipeline.GearnetPipeline`
-for a checkpoint whose payload holds a ``signal_model`` (:mod:`gearnet.models.cnn`) instead of an
+for a checkpoint whose payload holds a ``signal_model`` (:mod:`gearnet.models.deep.cnn`) instead of an
 indicator model.  It has the same interface (``channels``, ``class_names``, ``fs_hz``,
 ``segment_samples``, ``check_windows``, ``predict_proba``, ``predict_with_features``,
 ``set_shaft_hz``, ``metadata_json``), so ``gearnet predict`` and its domain guard use either.
@@ -44,7 +44,7 @@ class SignalPipeline(nn.Module):
     def __init__(self, payload: dict[str, Any], source: str = "checkpoint") -> None:
         super().__init__()
         from gearnet.features.gear_metrics import GearSettings
-        from gearnet.models.cnn import network_from_dict
+        from gearnet.models.deep.cnn import network_from_dict
 
         self.source = source
         self.net = network_from_dict(payload[SIGNAL_MODEL_KEY], source)

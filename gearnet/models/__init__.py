@@ -1,8 +1,8 @@
 """ANFIS models: the layer, hybrid learning, scikit-learn estimators and the Lightning module."""
 
-from gearnet.models.anfis import ANFISLayer
+from gearnet.models.anfis.hybrid import GradientTrainer, HybridTrainer, MatlabStepSize
+from gearnet.models.anfis.layer import ANFISLayer
 from gearnet.models.estimators import ANFISClassifier, ANFISRegressor
-from gearnet.models.hybrid import GradientTrainer, HybridTrainer, MatlabStepSize
 
 __all__ = [
     "ANFISLayer",

@@ -17,8 +17,8 @@ from sklearn.utils.multiclass import check_classification_targets
 from sklearn.utils.validation import check_is_fitted
 
 from gearnet.models import targets as tgt
-from gearnet.models.anfis import DEFAULT_MAX_RULES, ANFISLayer
-from gearnet.models.hybrid import DEFAULT_RIDGE, GradientTrainer, HybridTrainer
+from gearnet.models.anfis.hybrid import DEFAULT_RIDGE, GradientTrainer, HybridTrainer
+from gearnet.models.anfis.layer import DEFAULT_MAX_RULES, ANFISLayer
 
 #: ridge used by the classifiers when ``ridge=None``.  One-hot / class-code targets on a few
 #: hundred samples over-fit with 16-27 rules: with the numerical ridge 1e-10, iris reaches only

@@ -1,6 +1,6 @@
 """The classification metrics both Lightning modules log (ANFIS on indicators,
 :class:`gearnet.models.lightning_module.ANFISModule`, and the signal models,
-:class:`gearnet.models.signal_module.SignalModule`): torchmetrics accuracy and macro-F1 for
+:class:`gearnet.models.deep.lightning_module.SignalModule`): torchmetrics accuracy and macro-F1 for
 train, validation and test, and the test confusion matrix, logged under ``{stage}/loss``,
 ``{stage}/acc`` and ``{stage}/f1`` per epoch."""
 

@@ -22,10 +22,10 @@ import torch
 import torch.nn.functional as F
 
 from gearnet.models import targets as tgt
-from gearnet.models.anfis import DEFAULT_MAX_RULES, ANFISLayer
+from gearnet.models.anfis.hybrid import HybridTrainer
+from gearnet.models.anfis.layer import DEFAULT_MAX_RULES, ANFISLayer
 from gearnet.models.estimators import CLASSIFIER_RIDGE
 from gearnet.models.eval_metrics import EvalMetricsMixin
-from gearnet.models.hybrid import HybridTrainer
 
 
 def _tensorboard(logger) -> Any | None:
@@ -167,7 +167,7 @@ class ANFISModule(EvalMetricsMixin, pl.LightningModule):
         self._log_figures("after", epoch, f"membership functions after training ({which})")
         writer = _tensorboard(self.logger)
         if writer is not None:
-            from gearnet.models.rules_text import format_rules
+            from gearnet.models.anfis.rules_text import format_rules
 
             text = format_rules(self.checkpoint_payload(), to_units=self.to_units, train_range=self.train_range)
             writer.add_text("anfis/rules", f"{which}\n\n```\n" + text + "\n```", epoch)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
-from gearnet.models.rules_text import mf_labels
+from gearnet.models.anfis.rules_text import mf_labels
 
 
 def plot_membership_functions(layer, feature_names=None, feature_mean=None, feature_scale=None,

@@ -9,7 +9,7 @@ Public API::
 See ``docs/stiffness.md`` for the formulas and the readings of the paper's equations.
 """
 
-from .faults import (
+from .mesh.faults import (
     FAULT_NAMES,
     BrokenTooth,
     ChippedTooth,
@@ -20,8 +20,8 @@ from .faults import (
     SurfaceWear,
     make_fault,
 )
-from .geometry import GearPair
-from .stiffness import MeshStiffness, ToothPairStiffness, mesh_stiffness, tooth_pair_stiffness
+from .mesh.geometry import GearPair
+from .mesh.stiffness import MeshStiffness, ToothPairStiffness, mesh_stiffness, tooth_pair_stiffness
 
 __all__ = [
     "FAULT_NAMES",

@@ -117,7 +117,7 @@ def severity_params(fault: str, spec: Mapping[str, Any], value) -> dict | None:
     """``make_fault`` parameters of one grid point (checked against the physics); None when the
     physics' fault has no such parameter -- ``broken.loss_fraction`` before partial breakage
     exists, where only 1.0 (the missing tooth, the default) maps to ``{}``."""
-    from gearnet.physics.faults import make_fault
+    from gearnet.physics.mesh.faults import make_fault
 
     param = str(spec["param"])
     params = {**dict(spec.get("fixed") or {}), param: value}
@@ -144,7 +144,7 @@ def simulate_cell(cfg: DictConfig, classes: Mapping[str, dict], segments_per_cla
     ``angle`` the :class:`~gearnet.features.feature_sets.AngleReference` of the segments: the
     simulated tachometer with ``study.tacho`` (default), else the stored (realised) speed."""
     from gearnet.features.feature_sets import angle_reference
-    from gearnet.physics.generator import generate_from_config
+    from gearnet.physics.dataset.generator import generate_from_config
     from gearnet.store import SignalStore
 
     cell = OmegaConf.create({"data": OmegaConf.to_container(cfg.data, resolve=True),

@@ -26,7 +26,7 @@ def fit_score_learned(x: np.ndarray, y: np.ndarray, train: np.ndarray, test: np.
     import pytorch_lightning as pl
     import torch
 
-    from gearnet.models.signal_module import SignalModule
+    from gearnet.models.deep.lightning_module import SignalModule
 
     s = {**DEFAULTS, **dict(settings or {})}
     unknown = sorted(set(s) - set(DEFAULTS))

@@ -5,7 +5,7 @@
 1. **Test set**: every recording of a folder laid out as the SpectraQuest set (``h30hzL`` healthy,
    ``b30hzL`` broken, ``L`` the load in %), cut into non-overlapping windows of the simulated
    store's segment length, each window's mean removed; its shaft speed per recording from the
-   recording itself (:func:`gearnet.physics.twin.estimate_speed`, the rate being the simulated
+   recording itself (:func:`gearnet.physics.twin.calibration.estimate_speed`, the rate being the simulated
    store's, i.e. the calibrated twin's).  Nothing of the recording is used for training.
 2. **Twin-trained**: per channel (the simulated store's channel of the same name) and model, the
    project's own chain on the simulated store only: the features of ``feature_set`` -> the Fisher
@@ -66,7 +66,7 @@ def load_recordings(root: str | pathlib.Path, window: int, fs_hz: float, teeth: 
                     channels: Sequence[str] | None = None) -> WindowSet:
     """The windows of every SpectraQuest-named recording in ``root`` (module docstring)."""
     from gearnet.io.readers import read_recording, select_channels
-    from gearnet.physics.twin import estimate_speed
+    from gearnet.physics.twin.calibration import estimate_speed
 
     root = pathlib.Path(root)
     if not root.is_dir():

@@ -71,7 +71,7 @@ def ensure_store(cfg: DictConfig) -> pathlib.Path:
         command = f"gearnet simulate --out {path}" + "".join(f" {o}" for o in _data_overrides(cfg))
         if not cfg.data.get("generate_if_missing", True):
             raise FileNotFoundError(f"data.path {path} does not exist; generate it with:\n  {command}")
-        from gearnet.physics.generator import generate_from_config
+        from gearnet.physics.dataset.generator import generate_from_config
 
         log.info("data.path %s does not exist: generating it", path)
         print(f"[gearnet] {path} does not exist: generating the simulated dataset (same as `{command}`)")
@@ -111,7 +111,7 @@ def _check_simulated_store_matches(cfg: DictConfig, path: pathlib.Path, named: b
     """
     import yaml
 
-    from gearnet.physics.generator import GeneratorConfig
+    from gearnet.physics.dataset.generator import GeneratorConfig
 
     data = OmegaConf.to_container(cfg.data, resolve=True)
     physics = OmegaConf.to_container(cfg.physics, resolve=True)

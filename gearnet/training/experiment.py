@@ -57,7 +57,7 @@ def run(cfg: DictConfig, output_dir: str | pathlib.Path) -> dict:
     ``fisher_ranking.csv`` under ``repeats/<r>/``.  ``metrics.json`` keeps repeat 0's fields at
     the top level, every repeat's test metrics under ``repeats`` and their ``summary``.
     """
-    from gearnet.training.summary import summarise_repeats
+    from gearnet.training.reports.intervals import summarise_repeats
 
     out = pathlib.Path(output_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -109,8 +109,8 @@ def fit_model(cfg: DictConfig, data: PreparedData, out: pathlib.Path, logger) ->
 
     record = None
     if cfg.model.kind == "signal":  # cnn_anfis, cnn: windows in, tuned inside (docs/deep.md)
+        from gearnet.training.deep.runner import fit_signal
         from gearnet.training.log_noise import quiet_lightning
-        from gearnet.training.signal_runner import fit_signal
 
         with quiet_lightning():
             return fit_signal(cfg, data, out, logger)

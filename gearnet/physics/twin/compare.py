@@ -1,0 +1,218 @@
+"""The simulated-vs-rig comparison table of docs/physics.md (one command).
+
+``python -m gearnet.physics.twin.compare [--write docs/physics.md] [--store PATH] [overrides ...]``
+
+Per class of a simulated dataset (default: the default ``data=simulated`` dataset, generated into
+a temporary file; ``--store`` reads an existing store instead): RMS, kurtosis and crest factor of
+each segment, relative to the healthy class mean, as class mean ± within-class standard
+deviation, and the absolute kurtosis.  Beside them the SpectraQuest GFD broken/healthy ratios
+(``--sq-root``, default ``../shared/data/spectraquest-gfd`` next to the repository): the same
+indicators on 2048-sample windows of every load x channel, the range over the 32 cases.  Then the
+healthy class's own kurtosis and crest factor (a real gearbox's healthy statistics): the
+simulated segments' mean, 5-95 % range and extremes beside the rig's healthy windows (the range
+of the 16 load x channel means and the 5-95 % range of every window).  Without the recording
+only the simulated part is printed.  ``--write FILE`` replaces the text between
+``<!-- physics-table:start -->`` and ``<!-- physics-table:end -->`` in FILE (atomic).
+"""
+
+from __future__ import annotations
+
+import argparse
+import pathlib
+import sys
+import tempfile
+
+import numpy as np
+import scipy.stats
+
+REPO = pathlib.Path(__file__).resolve().parents[2]
+START, END = "<!-- physics-table:start -->", "<!-- physics-table:end -->"
+SQ_DEFAULT = REPO.parent / "shared" / "data" / "spectraquest-gfd"
+SQ_WINDOW = 2048
+
+
+def indicators(x: np.ndarray) -> dict[str, np.ndarray]:
+    """RMS, kurtosis (Pearson, scipy.stats) and crest factor of each row of ``x``."""
+    x = np.asarray(x, dtype=float)
+    rms = np.sqrt(np.mean(x**2, axis=-1))
+    return {"rms": rms, "kurtosis": scipy.stats.kurtosis(x, axis=-1, fisher=False),
+            "crest": np.max(np.abs(x), axis=-1) / rms}
+
+
+def simulated_table(store_path) -> tuple[list[dict], dict]:
+    from gearnet.store import SignalStore
+
+    s = SignalStore(store_path)
+    x = s.read(slice(0, len(s)))[:, 0]
+    ind = indicators(x)
+    labels = s.labels
+    h = labels == s.class_names.index("healthy")
+    rows = []
+    for i, name in enumerate(s.class_names):
+        m = labels == i
+        row = {"class": name, "n": int(m.sum())}
+        for key, v in ind.items():
+            rel = v[m] / v[h].mean()
+            row[key] = (float(rel.mean()), float(rel.std(ddof=1)) if m.sum() > 1 else 0.0)
+        row["kurtosis_abs"] = (float(ind["kurtosis"][m].mean()), float(ind["kurtosis"][m].std(ddof=1)))
+        row["rms_abs"] = float(ind["rms"][m].mean())
+        if name == "healthy":
+            row["values"] = {k: ind[k][m] for k in ("kurtosis", "crest")}
+        rows.append(row)
+    return rows, dict(s.attrs)
+
+
+def spectraquest_ratios(root: pathlib.Path) -> dict | None:
+    """Broken/healthy ratios of the window means, per load x channel, from the recording."""
+    from gearnet.io.readers import read_recording
+
+    root = pathlib.Path(root)
+    if not root.is_dir():
+        return None
+    ratios = {"rms": [], "kurtosis": [], "crest": []}
+    kurt = {"healthy": [], "broken": []}
+    healthy = {"kurtosis": [], "crest": [], "kurtosis_means": [], "crest_means": []}
+    for hf in sorted(root.glob("h30hz*.csv.gz")):
+        bf = root / ("b" + hf.name[1:])
+        if not bf.exists():
+            continue
+        means = {}
+        for tag, f in (("healthy", hf), ("broken", bf)):
+            rec = read_recording(f)
+            sig = np.asarray(rec.signals, dtype=float).T  # [channels, samples]
+            n = sig.shape[-1] // SQ_WINDOW
+            win = sig[:, : n * SQ_WINDOW].reshape(sig.shape[0], n, SQ_WINDOW)
+            win = win - win.mean(axis=-1, keepdims=True)
+            ind = indicators(win)
+            means[tag] = {k: v.mean(axis=-1) for k, v in ind.items()}
+            kurt[tag].extend(means[tag]["kurtosis"].tolist())
+            if tag == "healthy":
+                for k in ("kurtosis", "crest"):
+                    healthy[k].extend(ind[k].ravel().tolist())
+                    healthy[k + "_means"].extend(means[tag][k].tolist())
+        for k in ratios:
+            ratios[k].extend((means["broken"][k] / means["healthy"][k]).tolist())
+    if not ratios["rms"]:
+        return None
+    out = {k: (float(np.min(v)), float(np.max(v))) for k, v in ratios.items()}
+    out["kurtosis_abs"] = {k: (float(np.min(v)), float(np.max(v))) for k, v in kurt.items()}
+    out["cases"] = len(ratios["rms"])
+    out["healthy"] = {k: {"means": (float(np.min(healthy[k + "_means"])), float(np.max(healthy[k + "_means"]))),
+                          "p5_p95": tuple(float(q) for q in np.percentile(healthy[k], [5, 95])),
+                          "windows": len(healthy[k])} for k in ("kurtosis", "crest")}
+    return out
+
+
+def healthy_table(values: dict, sq: dict | None) -> list[str]:
+    """The healthy class's kurtosis and crest factor beside the rig's healthy windows."""
+    lines = ["Healthy statistics (absolute): the simulated healthy segments against the rig's healthy "
+             "windows.", "",
+             "| healthy indicator | simulated mean | simulated 5-95 % | simulated min-max | "
+             "rig: load x channel means | rig: windows 5-95 % |", "|---|---|---|---|---|---|"]
+    for key, name in (("kurtosis", "kurtosis"), ("crest", "crest factor")):
+        v = np.asarray(values[key], dtype=float)
+        p5, p95 = np.percentile(v, [5, 95])
+        rig = ("", "") if sq is None else (
+            f"{sq['healthy'][key]['means'][0]:.2f}-{sq['healthy'][key]['means'][1]:.2f}",
+            f"{sq['healthy'][key]['p5_p95'][0]:.2f}-{sq['healthy'][key]['p5_p95'][1]:.2f}")
+        lines.append(f"| {name} | {v.mean():.2f} | {p5:.2f}-{p95:.2f} | {v.min():.2f}-{v.max():.2f} | "
+                     f"{rig[0]} | {rig[1]} |")
+    return lines
+
+
+def format_table(rows: list[dict], attrs: dict, sq: dict | None, command: str) -> str:
+    f = lambda t: f"{t[0]:.3f} ± {t[1]:.3f}"  # noqa: E731
+    lines = [f"Produced by `{command}`; mean ± within-class standard deviation over the segments,",
+             "relative to the healthy class mean (kurtosis also absolute).", "",
+             "| class | segments | RMS / healthy | kurtosis / healthy | crest factor / healthy | kurtosis |",
+             "|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['class']} | {r['n']} | {f(r['rms'])} | {f(r['kurtosis'])} | "
+                     f"{f(r['crest'])} | {r['kurtosis_abs'][0]:.2f} ± {r['kurtosis_abs'][1]:.2f} |")
+    h = next(r for r in rows if r["class"] == "healthy")
+    noise = attrs.get("noise_rms_m_per_s2")
+    lines.append("")
+    lines.append(f"Healthy RMS {h['rms_abs']:.2f} m/s²; measurement noise "
+                 + (f"{noise:.3f} m/s² rms (one level for every class)." if noise else "off."))
+    if sq is None:
+        lines += ["", "SpectraQuest GFD recording not found: rig ratios not computed."]
+    else:
+        lines += ["", f"SpectraQuest GFD, broken/healthy over {sq['cases']} load x channel cases "
+                  f"(2048-sample windows, range min-max):", "",
+                  "| indicator | broken / healthy (rig) | kurtosis healthy | kurtosis broken |",
+                  "|---|---|---|---|",
+                  f"| RMS | {sq['rms'][0]:.2f}-{sq['rms'][1]:.2f} | | |",
+                  f"| kurtosis | {sq['kurtosis'][0]:.2f}-{sq['kurtosis'][1]:.2f} | "
+                  f"{sq['kurtosis_abs']['healthy'][0]:.2f}-{sq['kurtosis_abs']['healthy'][1]:.2f} | "
+                  f"{sq['kurtosis_abs']['broken'][0]:.2f}-{sq['kurtosis_abs']['broken'][1]:.2f} |",
+                  f"| crest factor | {sq['crest'][0]:.2f}-{sq['crest'][1]:.2f} | | |"]
+    if "values" in h:
+        lines += [""] + healthy_table(h["values"], sq)
+    return "\n".join(lines)
+
+
+def write_between_markers(path: pathlib.Path, text: str) -> None:
+    path = pathlib.Path(path)
+    doc = path.read_text()
+    if START not in doc or END not in doc:
+        raise ValueError(f"{path}: markers {START} / {END} not found; add them where the table goes")
+    head, rest = doc.split(START, 1)
+    _, tail = rest.split(END, 1)
+    new = f"{head}{START}\n{text}\n{END}{tail}"
+    from gearnet.utils.atomic import write_text
+
+    write_text(path, new, overwrite=True)  # the document is rewritten in place, on purpose
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m gearnet.physics.twin.compare", description=__doc__.split("\n")[0])
+    ap.add_argument("--store", help="read this simulated store instead of generating the dataset")
+    ap.add_argument("--sq-root", default=str(SQ_DEFAULT), help="SpectraQuest GFD folder")
+    ap.add_argument("--write", help="Markdown file whose marked table block is replaced")
+    ap.add_argument("--twin", help="a twin store (e.g. gearnet simulate --config twin.yaml): its "
+                                   "healthy statistics per channel beside the rig's, instead of "
+                                   "the class table (gearnet.physics.twin.compare_twin; markers "
+                                   "<!-- twin-table:start/end -->)")
+    ap.add_argument("overrides", nargs="*", help="Hydra overrides of the dataset (e.g. data=simulated_ideal)")
+    args = ap.parse_args(argv)
+    command = "python -m gearnet.physics.twin.compare" + "".join(f" {o}" for o in args.overrides)
+    if args.twin:
+        return _twin_main(args, command + f" --twin {args.twin}")
+    if args.write:
+        command += f" --write {args.write}"
+    with tempfile.TemporaryDirectory() as tmp:
+        store = args.store
+        if store is None:
+            from gearnet.config import compose
+            from gearnet.physics.dataset.generator import generate_from_config
+
+            cfg = compose(list(args.overrides))
+            store = pathlib.Path(tmp) / "compare.h5"
+            generate_from_config(cfg, store, progress=False)
+        rows, attrs = simulated_table(store)
+    sq = spectraquest_ratios(pathlib.Path(args.sq_root))
+    text = format_table(rows, attrs, sq, command)
+    print(text)
+    if args.write:
+        write_between_markers(pathlib.Path(args.write), text)
+    return 0
+
+
+def _twin_main(args, command: str) -> int:
+    from gearnet.physics.twin import compare_twin as ct
+
+    if args.write:
+        command += f" --write {args.write}"
+    twin, facts = ct.twin_stats(args.twin)
+    rig = ct.rig_stats(pathlib.Path(args.sq_root), facts["fs_hz"], facts["teeth"])
+    text = ct.format_twin_table(twin, facts, rig, command)
+    print(text)
+    if args.write:
+        global START, END
+        START, END = ct.TWIN_START, ct.TWIN_END
+        write_between_markers(pathlib.Path(args.write), text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,143 @@
+"""Noise-free single runs that docs/physics.md quotes, one command each.
+
+``python -m gearnet.physics.twin.probes speed`` -- the speed a run holds and how periodic it is:
+for each drive (``physics.drive=speed_pi``, the default, and ``constant_torque``, the former
+balanced torques), a 2 s healthy run on perfect gears (no runout, noise or jitter) at the default
+1200 rpm and 11 N m: the mean pinion speed over successive half-seconds (from the simulated
+tachometer), the stored speed, and the share of variance a synchronous average keeps at the
+stored speed and with the tachometer pulses; then the same with the default speed and load
+jitter on (one run, its own set speed and load).
+
+``python -m gearnet.physics.twin.probes broken 0.1,0.2,...`` -- a tooth broken from the tip: broken
+over healthy RMS, kurtosis and crest factor of one 0.5 s run each, noise-, jitter- and runout-free,
+at the default operating point, per height-loss fraction.
+
+Extra Hydra overrides follow the subcommand's arguments (e.g. ``data.load_nm=50``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import pathlib
+import sys
+import tempfile
+
+import numpy as np
+
+_QUIET = ["data.iso_grade=null", "data.units_per_class=1", "data.protocol=run", "data.noise_snr_db=null", "data.speed_jitter=0.0", "data.load_jitter=0.0",
+          "data.n_jobs=1"]
+
+
+def _simulate(overrides: list[str], tmp: str, name: str):
+    from gearnet.config import compose
+    from gearnet.physics.dataset.generator import generate_from_config
+    from gearnet.store import SignalStore
+
+    path = pathlib.Path(tmp) / f"{name}.h5"
+    generate_from_config(compose(overrides), path, progress=False)
+    return SignalStore(path)
+
+
+def kept_share(x_angle: np.ndarray, samples_per_rev: int) -> float:
+    """Share of the variance of an angle-domain signal that its synchronous average keeps."""
+    rev = np.asarray(x_angle, dtype=np.float64).reshape(-1, samples_per_rev)
+    return float(1.0 - (rev - rev.mean(0)).var() / rev.var())
+
+
+def _shares(store, i: int, samples_per_rev: int = 2048) -> tuple[float, float]:
+    import torch
+
+    from gearnet.features.angle import resample_to_angle, revolutions_in_window
+    from gearnet.features.tacho import (
+        pulse_angle_positions,
+        resample_at_positions,
+        window_revolutions,
+    )
+
+    x = torch.from_numpy(store.read([i]).astype(np.float64))
+    n = x.shape[-1]
+    hz = float(store.meta("speed_rpm")[i]) / 60.0
+    revs = revolutions_in_window(n, store.fs_hz, hz)
+    stored = kept_share(resample_to_angle(x, store.fs_hz, hz, samples_per_rev, revs).numpy(), samples_per_rev)
+    pulses = store.ragged("tacho_s", [i])[0]
+    revs = window_revolutions(pulses, n, store.fs_hz)
+    pos = torch.from_numpy(pulse_angle_positions(pulses, store.fs_hz, 1, samples_per_rev, revs))[None]
+    tacho = kept_share(resample_at_positions(x, pos).numpy(), samples_per_rev)
+    return stored, tacho
+
+
+def speed(extra: list[str]) -> str:
+    from omegaconf import OmegaConf
+
+    from gearnet.config import compose
+    from gearnet.physics.dataset.generator import GeneratorConfig, build_plan
+
+    base = ["~data.classes", "+data.classes={healthy:{}}", "data.segments_per_class=1", "data.segment_s=2.0", "data.run_s=2.0"]
+    lines = ["| drive | jitter | set speed (rpm) | mean speed in successive 0.5 s, relative to it | stored speed (rpm) | "
+             "TSA keeps, at the stored speed | TSA keeps, with the tachometer |", "|---|---|---|---|---|---|---|"]
+    with tempfile.TemporaryDirectory() as tmp:
+        for drive, jitter in (("speed_pi", False), ("constant_torque", False), ("speed_pi", True)):
+            ov = base + [o for o in _QUIET if not (jitter and "jitter" in o)] + [f"physics.drive={drive}", *extra]
+            s = _simulate(ov, tmp, f"{drive}{int(jitter)}")
+            c = compose(ov)  # the run's set speed, from the plan
+            gen = GeneratorConfig.from_config(OmegaConf.to_container(c.data, resolve=True),
+                                              OmegaConf.to_container(c.physics, resolve=True), c.seed)
+            set_rpm = build_plan(gen)[0].speed_rpm
+            p = s.ragged("tacho_s", [0])[0]
+            inside = p[(p >= 0) & (p <= 2.0)]
+            halves = []
+            for a in (0.0, 0.5, 1.0, 1.5):
+                q = inside[(inside >= a) & (inside < a + 0.5)]
+                halves.append((q.size - 1) / (q[-1] - q[0]) * 60.0 / set_rpm - 1.0)
+            stored, tacho = _shares(s, 0)
+            lines.append(f"| {drive} | {'on' if jitter else 'off'} | {set_rpm:.3f} | "
+                         + ", ".join(f"{h:+.2e}" for h in halves)
+                         + f" | {float(s.meta('speed_rpm')[0]):.3f} | {stored:.4f} | {tacho:.4f} |")
+            s.close()
+    return "\n".join(lines)
+
+
+def broken(fractions: list[float], extra: list[str]) -> str:
+    import scipy.stats
+
+    base = ["data.segments_per_class=1", "data.segment_s=0.5", "data.run_s=0.5", *_QUIET, *extra]
+    rows = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for f in [None, *fractions]:
+            cls = "{healthy:{}}" if f is None else f"{{broken:{{loss_fraction:{f},loss_mode:height}}}}"
+            s = _simulate([*base, "~data.classes", f"+data.classes={cls}"], tmp, f"b{f}")
+            x = s.read(0)[0].astype(np.float64)
+            rms = float(np.sqrt(np.mean(x**2)))
+            rows[f] = (rms, float(scipy.stats.kurtosis(x, fisher=False)), float(np.abs(x).max()) / rms)
+            s.close()
+    from gearnet.physics.mesh.faults import make_fault
+    from gearnet.physics.mesh.geometry import GearPair
+
+    pair, h = GearPair(), rows[None]
+    lines = ["| height loss | mm off the tip | RMS / healthy | kurtosis / healthy | crest factor / healthy | kurtosis |",
+             "|---|---|---|---|---|---|", f"| 0 (healthy) | 0 | 1 | 1 | 1 | {h[1]:.2f} |"]
+    for f in fractions:
+        r = rows[f]
+        mm = make_fault("broken", loss_fraction=f, loss_mode="height").height_loss_m(pair) * 1e3
+        lines.append(f"| {f:g} | {mm:.2f} | {r[0] / h[0]:.3f} | {r[1] / h[1]:.3f} | {r[2] / h[2]:.3f} | {r[1]:.2f} |")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m gearnet.physics.twin.probes", description=__doc__.split("\n")[0])
+    sub = ap.add_subparsers(dest="probe", required=True)
+    sp = sub.add_parser("speed", help="the speed held by each drive over a 2 s run, and its periodicity")
+    sp.add_argument("overrides", nargs="*")
+    bp = sub.add_parser("broken", help="broken/healthy indicators per height-loss fraction")
+    bp.add_argument("fractions", help="comma-separated loss fractions, e.g. 0.1,0.2,0.3")
+    bp.add_argument("overrides", nargs="*")
+    args = ap.parse_args(argv)
+    if args.probe == "speed":
+        print(speed(list(args.overrides)))
+    else:
+        print(broken([float(v) for v in args.fractions.split(",")], list(args.overrides)))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
