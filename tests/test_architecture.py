@@ -220,11 +220,11 @@ def inner_unit(module: str, package: str) -> str | None:
 
 def inner_violations(graph: dict[str, set[str]], package: str, floors: dict[str, int]) -> list[str]:
     bad = []
-    for src, targets in graph.items():
+    for src, targets in sorted(graph.items()):
         su = inner_unit(src, package)
         if not su:  # outside the package, or its __init__ (the public API may import every unit)
             continue
-        for t in targets:
+        for t in sorted(targets):
             tu = inner_unit(t, package)
             if tu is None or tu == su:
                 continue
@@ -242,8 +242,8 @@ def test_inner_floor_check_on_a_hand_written_graph():
              "gearnet.physics.mesh.faults": {"gearnet.physics.contact.model", "gearnet.physics"}}
     floors = {"checks": 0, "mesh": 1, "contact": 3}
     assert inner_violations(graph, "physics", floors) == [
-        "gearnet.physics.mesh.faults (floor 1) imports gearnet.physics.contact.model (floor 3)",
-        "gearnet.physics.mesh.faults imports the package's __init__ gearnet.physics"]
+        "gearnet.physics.mesh.faults imports the package's __init__ gearnet.physics",
+        "gearnet.physics.mesh.faults (floor 1) imports gearnet.physics.contact.model (floor 3)"]
 
 
 @pytest.fixture(scope="module")

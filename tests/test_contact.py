@@ -180,11 +180,11 @@ def test_energy_balance(missing):
     x = out["states"][0]
     t = np.arange(n) / fs
     terms = [missing.energy_terms(ti, xi, 2 * np.pi * 20.0, 11.0, 0.05) for ti, xi in zip(t, x, strict=True)]
-    e = np.array([d["energy"] for d in terms])
-    p_net = np.array([d["p_in"] - d["p_diss"] for d in terms])
+    e = np.array([d.energy for d in terms])
+    p_net = np.array([d.p_in - d.p_diss for d in terms])
     work = np.concatenate([[0.0], np.cumsum(0.5 * (p_net[1:] + p_net[:-1]) / fs)])
-    diss = np.sum(0.5 * (np.array([d["p_diss"] for d in terms])[1:] +
-                         np.array([d["p_diss"] for d in terms])[:-1]) / fs)
+    diss = np.sum(0.5 * (np.array([d.p_diss for d in terms])[1:] +
+                         np.array([d.p_diss for d in terms])[:-1]) / fs)
     resid = (e - e[0]) - work
     assert diss > 0
     assert np.abs(resid).max() < 1e-2 * diss

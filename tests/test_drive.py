@@ -106,9 +106,9 @@ def test_energy_balance_with_the_drive_acting():
     x = out["states"][0]
     t = np.arange(n) / fs
     terms = [cm.energy_terms(ti, xi, 2 * np.pi * 20.0, 11.0, phase) for ti, xi in zip(t, x, strict=True)]
-    e = np.array([d["energy"] for d in terms])
-    p_in = np.array([d["p_in"] for d in terms])
-    p_diss = np.array([d["p_diss"] for d in terms])
+    e = np.array([d.energy for d in terms])
+    p_in = np.array([d.p_in for d in terms])
+    p_diss = np.array([d.p_diss for d in terms])
     trap = lambda p: np.concatenate([[0.0], np.cumsum(0.5 * (p[1:] + p[:-1]) / fs)])  # noqa: E731
     resid = (e - e[0]) - trap(p_in - p_diss)
     assert np.ptp(x[:, TM]) > 1.0  # the drive acts (N m; K_p x 2 rad/s = 1.4 N m)

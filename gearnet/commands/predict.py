@@ -4,13 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
-import pathlib
 import sys
-from collections import Counter
-from typing import Any
-
-import numpy as np
 
 DESCRIPTION = """\
 Read recordings (CSV, gzipped CSV, .mat, .npy, WAV), cut them into windows of the checkpoint's
@@ -84,137 +78,16 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 EXIT_SKIPPED = 3  # --skip-bad skipped at least one file (the others were predicted)
 
 
-def match_channels(signals: np.ndarray, names: list[str], pipeline, path) -> np.ndarray:
-    """The columns of a recording that feed the model, in the checkpoint's channel order."""
-    want = pipeline.channels
-    store = pipeline.store_channels or want
-    known = set(want) | set(store)
-    if all(c in names for c in want):
-        return signals[:, [names.index(c) for c in want]]
-    if not known.intersection(names):  # no usable names (headerless CSV, .npy, WAV): by position
-        if len(names) == len(want):
-            return signals
-        if pipeline.channel_indices is not None and len(names) == len(store):
-            return signals[:, pipeline.channel_indices]
-    from gearnet.io.readers import transposed_hint
-
-    expect = f"{len(want)} channels {want}"
-    if store != want:
-        expect += f" (or {len(store)} columns {store} as in the training store)"
-    shown = names if len(names) <= 8 else [*names[:6], f"... {len(names) - 6} more"]
-    raise ValueError(f"{path}: {len(names)} columns {shown}; the checkpoint expects {expect}"
-                     + transposed_hint(signals))
-
-
-def predict_recording(pipeline, path, *, fs_hz: float | None = None, overlap: float = 0.0,
-                      variable: str | None = None, strict: bool = False,
-                      timer=None, tacho: dict[str, Any] | None = None) -> tuple[list[dict[str, Any]], dict[str, Any]]:
-    """Per-window records and the per-file summary for one recording (``strict``: refuse windows
-    the domain guard flags, see :mod:`gearnet.deploy.domain_guard`; ``tacho``: ``column``,
-    ``pulses_per_rev``, ``threshold``, ``max_jump`` of a tachometer column).  ``timer``: a
-    :class:`gearnet.utils.timing.StageTimer` that gets the seconds of each stage (read, windowing,
-    indicators, scaling, model, flat check, guard, records)."""
-    from gearnet.deploy.domain_guard import guard_recording, summary_counts
-    from gearnet.io.readers import check_finite, read_recording
-    from gearnet.io.windowing import extract_windows, window_starts
-    from gearnet.utils.timing import stage
-
-    path = pathlib.Path(path)
-    with stage(timer, "read"):
-        rec = read_recording(path, variable=variable)
-    if rec.fs_hz is not None and fs_hz is not None and not math.isclose(rec.fs_hz, fs_hz, rel_tol=1e-9):
-        raise ValueError(f"{path}: the file's sampling rate is {rec.fs_hz:g} Hz but --fs-hz {fs_hz:g} was given")
-    fs = rec.fs_hz if rec.fs_hz is not None else fs_hz
-    rate_known = getattr(pipeline, "fs_hz_known", True)
-    if fs is None and rate_known:
-        raise ValueError(
-            f"{path}: the file stores no sampling rate; give it with --fs-hz (the checkpoint was "
-            f"trained at {pipeline.fs_hz:g} Hz)"
-        )
-    # a checkpoint trained on a store of unknown rate: windows are counted in samples, any rate fits
-    if rate_known and not math.isclose(fs, pipeline.fs_hz, rel_tol=1e-9):
-        raise ValueError(
-            f"{path}: sampling rate {fs:g} Hz does not fit the checkpoint, trained at {pipeline.fs_hz:g} Hz "
-            f"(windows of {pipeline.segment_samples} samples); resample the recording first"
-        )
-    with stage(timer, "windowing"):
-        tacho_signal = None
-        if tacho is not None:
-            from gearnet.io.tacho import tacho_index
-
-            names = list(rec.channel_names)
-            i = tacho_index(names, tacho["column"], path)
-            tacho_signal = np.asarray(rec.signals[:, i], dtype=np.float64)
-            keep = [j for j in range(len(names)) if j != i]
-            rec = rec._replace(signals=rec.signals[:, keep], channel_names=[names[j] for j in keep])
-        x = match_channels(rec.signals, list(rec.channel_names), pipeline, path)
-        check_finite(x, pipeline.channels, path)
-        S = pipeline.segment_samples
-        if x.shape[0] < S:
-            raise ValueError(f"{path}: {x.shape[0]} samples, shorter than one window of the checkpoint ({S} samples)")
-        starts = window_starts(x.shape[0], S, overlap)
-        windows = extract_windows(x, starts, S).astype(np.float64)
-        pulses = None
-        if tacho_signal is not None:
-            from gearnet.io.tacho import window_tacho_pulses
-            from gearnet.utils.pulses import MAX_PULSE_JUMP
-
-            check_finite(tacho_signal[:, None], [str(tacho["column"])], path)
-            jump = MAX_PULSE_JUMP if tacho.get("max_jump") is None else float(tacho["max_jump"])
-            pulses = window_tacho_pulses(tacho_signal, float(fs if fs is not None else pipeline.fs_hz), starts, S,
-                                         path, threshold=tacho.get("threshold"), max_jump=jump)
-    # features once, for the model and the guard (with each channel's flat flag)
-    out = pipeline.predict_windows(windows, timer=timer, pulses=pulses,
-                                   pulses_per_rev=int((tacho or {}).get("pulses_per_rev") or 1))
-    proba = out.proba
-    with stage(timer, "guard"):  # out-of-range / flat windows
-        checks = guard_recording(pipeline, None, out.inputs, path, strict=strict, flat=out.flat)
-    with stage(timer, "records"):
-        classes = pipeline.class_names
-        pred = proba.argmax(axis=1).tolist()
-        rows = proba.tolist()
-        name = str(path)
-        records = [
-            {
-                "file": name,
-                "window": k,
-                "start_sample": s,
-                "prediction": classes[pred[k]],
-                "probabilities": dict(zip(classes, rows[k], strict=True)),
-                **checks[k].as_json(),
-            }
-            for k, s in enumerate(starts.tolist())
-        ]
-    counts = Counter(classes[int(i)] for i in pred)
-    majority, n_major = max(counts.items(), key=lambda kv: (kv[1], -classes.index(kv[0])))
-    summary = {
-        "file": str(path),
-        "summary": {
-            "windows": len(records),
-            "majority": majority,
-            "share": n_major / len(records),
-            "counts": {c: counts.get(c, 0) for c in classes},
-            **summary_counts(checks),
-        },
-    }
-    return records, summary
-
-
-def _in_training(path, trained_on: set[str]) -> bool:
-    """Whether the recording's bytes are those of one the checkpoint was trained on."""
-    if not trained_on:
-        return False
-    from gearnet.io.importer import file_sha256
-
-    try:
-        return file_sha256(pathlib.Path(path)) in trained_on
-    except OSError:
-        return False
+def _warn(message: str) -> None:
+    """A domain-guard warning of :func:`gearnet.deploy.recording.predict_recording`, on stderr."""
+    print(f"gearnet predict: warning: {message}", file=sys.stderr)
 
 
 def run(args, timer=None) -> int:
-    """The command; ``timer`` (a :class:`gearnet.utils.timing.StageTimer`, used by ``make bench``)
-    gets the seconds of each stage of :func:`predict_recording` and of ``output`` (JSON lines out)."""
+    """The command: arguments checked, the pipeline loaded, then each file through
+    :func:`gearnet.deploy.recording.predict_recording` and its lines written; ``timer`` (a
+    :class:`gearnet.utils.timing.StageTimer`, used by ``make bench``) gets the seconds of each stage
+    and of ``output`` (JSON lines out)."""
     from gearnet.deploy.checkpoints import check_checkpoint_file
     from gearnet.utils.atomic import check_output, output_stream
     from gearnet.utils.timing import stage
@@ -222,6 +95,7 @@ def run(args, timer=None) -> int:
     if not args.files and not args.labels:
         raise ValueError("no recordings given: name them (FILE ...) or give --labels MANIFEST to use its files")
     check_checkpoint_file(args.checkpoint)  # before torch is imported: a wrong path fails at once
+    from gearnet.deploy.recording import TachoOptions, in_training_data, predict_recording
     from gearnet.deploy.scoring import LabelScorer
     from gearnet.deploy.signal_pipeline import load_pipeline
 
@@ -234,14 +108,10 @@ def run(args, timer=None) -> int:
     for f in files if scorer is not None else ():
         scorer.label_of(f)  # every file has a label, checked before anything is written
     pipeline.set_shaft_hz(args.shaft_hz)
-    trained_on = set(getattr(pipeline, "training_sha256", None) or [])
     tacho = None
     if args.tacho_column is not None:
-        ppr = args.pulses_per_rev or pipeline.tacho_pulses_per_rev or 1
-        if int(ppr) < 1:
-            raise ValueError(f"--pulses-per-rev must be an integer >= 1, got {ppr!r}")
-        tacho = {"column": args.tacho_column, "pulses_per_rev": int(ppr), "threshold": args.tacho_threshold,
-                 "max_jump": args.max_pulse_jump}
+        tacho = TachoOptions.for_pipeline(args.tacho_column, pipeline, pulses_per_rev=args.pulses_per_rev,
+                                          threshold=args.tacho_threshold, max_jump=args.max_pulse_jump)
     elif pipeline.speed_source == "tachometer" and pipeline.feature_set != "paper":
         print(f"gearnet predict: this checkpoint's TSA was trained on tachometer pulses; without --tacho-column "
               f"the gear metrics use the shaft speed {pipeline.shaft_hz:g} Hz", file=sys.stderr)
@@ -251,7 +121,7 @@ def run(args, timer=None) -> int:
             try:
                 records, summary = predict_recording(
                     pipeline, f, fs_hz=args.fs_hz, overlap=args.overlap, variable=args.variable,
-                    strict=args.strict, timer=timer, tacho=tacho,
+                    strict=args.strict, timer=timer, tacho=tacho, warn=_warn,
                 )
             except (ValueError, FileNotFoundError, OSError) as exc:
                 if not args.skip_bad:
@@ -263,7 +133,7 @@ def run(args, timer=None) -> int:
                 out.write("".join(json.dumps(r) + "\n" for r in records))
             if scorer is not None:
                 scorer.add(f, records, summary)
-                if _in_training(f, trained_on):  # a score on training data is no test score
+                if in_training_data(f, pipeline.training_sha256):  # a score on training data is no test score
                     summary["summary"]["in_training_data"] = True
                     print(f"gearnet predict: warning: {f} is one of the recordings this checkpoint was "
                           "trained on (same SHA-256): its accuracy is not a test accuracy", file=sys.stderr)

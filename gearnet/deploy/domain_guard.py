@@ -20,7 +20,7 @@ and refuses flagged windows with ``--strict``.
 
 from __future__ import annotations
 
-import sys
+import logging
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -130,16 +130,15 @@ def problems(path, checks: list[WindowCheck], guard: DomainGuard) -> list[str]:
     return out
 
 
-def _to_stderr(message: str) -> None:
-    print(f"gearnet predict: warning: {message}", file=sys.stderr)
+_log = logging.getLogger(__name__)
 
 
 def guard_recording(pipeline, windows: np.ndarray | None, z: np.ndarray, path, *, strict: bool = False,
-                    warn: Callable[[str], None] = _to_stderr, flat: np.ndarray | None = None) -> list[WindowCheck]:
+                    warn: Callable[[str], None] = _log.warning, flat: np.ndarray | None = None) -> list[WindowCheck]:
     """Check one recording's windows and their scaled model inputs ``z`` (from
     :meth:`GearnetPipeline.predict_windows`, with its ``flat`` flags or the windows themselves);
     each problem is passed to ``warn`` (one line
-    per kind), or, with ``strict``, raised as a ValueError naming the file."""
+    per kind; default: the ``gearnet.deploy.domain_guard`` logger), or, with ``strict``, raised as a ValueError naming the file."""
     guard = DomainGuard.for_pipeline(pipeline)
     checks = guard.check(z, windows, list(pipeline.channels), flat)
     for message in problems(path, checks, guard):

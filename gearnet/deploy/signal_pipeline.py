@@ -75,6 +75,7 @@ class SignalPipeline(nn.Module):
         self.feature_set: str | None = None
         self.speed_source: str | None = None
         self.tacho_pulses_per_rev: int | None = None
+        self.training_sha256: list[str] = list(payload.get("training_sha256") or [])  # the training recordings
         self.feature_names = list(payload.get("feature_names") or [])
         self.feature_stats = payload.get("feature_stats")
         self.learned_features = payload.get("learned_features")

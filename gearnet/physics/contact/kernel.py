@@ -62,7 +62,7 @@ def _cx(k, c, ln):
 
 
 @njit(cache=True, fastmath=False, error_model="numpy", inline="always")
-def _rhs(t, X, OUT, SIG, FC, TC, rec, lo, hi, omega, torque, phase, ecc, SC, W, CW, rows, P, tp, tg):
+def _rhs(t, X, OUT, SIG, FC, TC, rec, lo, hi, omega, load_nm, phase, ecc, SC, W, CW, rows, P, tp, tg):
     """Right-hand side of :meth:`ContactModel.rhs` for lanes ``lo..hi-1`` at time ``t``.
 
     Every per-lane array is flat with rows ``_LW`` apart (:func:`_ix`).  ``X``, ``OUT`` [14]:
@@ -71,7 +71,7 @@ def _rhs(t, X, OUT, SIG, FC, TC, rec, lo, hi, omega, torque, phase, ecc, SC, W, 
     mesh 0.  ``rows``: the table row of each pinion tooth, then of each gear tooth;
     ``tg`` [gear rows, n-1, 5].  ``SIG`` [L] (int): the contact status, one bit per pinion tooth
     whose pair carries force (bit 62: back flank, bit 61: the drive at its torque limit).
-    ``torque`` is M1: the brake holds M1 / ratio.  ``FC``, ``TC`` [NJ]: each candidate pair's
+    ``load_nm`` is M1 [N m]: the brake holds M1 / ratio.  ``FC``, ``TC`` [NJ]: each candidate pair's
     force (N) and pinion tooth (written when ``rec``).  ``W`` [_N_W]: work space.
     """
     rb1, rb2, ratio, mu = P[_RB1], P[_RB2], P[_RATIO], P[_MU]
@@ -213,7 +213,7 @@ def _rhs(t, X, OUT, SIG, FC, TC, rec, lo, hi, omega, torque, phase, ecc, SC, W, 
         OUT[_ix(8, ln)] = (-W[_ix(_W_TQ1, ln)] + fb * rb1 - kc * (u1 - um) - cc * (w1r - wm)) * ii1
         OUT[_ix(9, ln)] = (-W[_ix(_W_TQ2, ln)] - fb * rb2 - kc * (u2 - ub) - cc * (w2r - wb)) * ii2
         OUT[_ix(10, ln)] = (X[_ix(13, ln)] - kc * (um - u1) - cc * (wm - w1r)) * iim
-        OUT[_ix(11, ln)] = (-torque[ln] * iratio - kc * (ub - u2) - cc * (wb - w2r)) * iib
+        OUT[_ix(11, ln)] = (-load_nm[ln] * iratio - kc * (ub - u2) - cc * (wb - w2r)) * iib
         # the drive: PI on the speed error -wm, torque limit with conditional integration,
         # first-order torque loop (gearnet.physics.dynamics.drive.drive_derivatives)
         err = -wm
@@ -250,25 +250,25 @@ def _stage(XT, X, H, K, s, b0, b1, b2, b3, b4, lo, hi):
 
 
 @njit(cache=True, fastmath=False, error_model="numpy", inline="always")
-def _dp5_step(t, H, X, K, XT, XO, SIG, FC, TC, lo, hi, omega, torque, phase, ecc, SCS, W, CW, rows, P,
+def _dp5_step(t, H, X, K, XT, XO, SIG, FC, TC, lo, hi, omega, load_nm, phase, ecc, SCS, W, CW, rows, P,
               tp, tg):
     """One Dormand-Prince step of lanes ``lo..hi-1`` from ``(t, X)`` with ``K[0] = f(t, X)``:
     ``XO`` the fifth-order solution at ``t + H``, ``K[6] = f(t + H, XO)``, ``SIG`` its signature.
     ``SCS`` [6, 4 * _LW]: the runout sines/cosines at the 6 stage times."""
     _stage(XT, X, H, K, 1, _A21, 0.0, 0.0, 0.0, 0.0, lo, hi)
-    _rhs(t + _C2 * H, XT, K[1], SIG, FC, TC, False, lo, hi, omega, torque, phase, ecc,
+    _rhs(t + _C2 * H, XT, K[1], SIG, FC, TC, False, lo, hi, omega, load_nm, phase, ecc,
          SCS[1], W, CW, rows, P, tp, tg)
     _stage(XT, X, H, K, 2, _A31, _A32, 0.0, 0.0, 0.0, lo, hi)
-    _rhs(t + _C3 * H, XT, K[2], SIG, FC, TC, False, lo, hi, omega, torque, phase, ecc,
+    _rhs(t + _C3 * H, XT, K[2], SIG, FC, TC, False, lo, hi, omega, load_nm, phase, ecc,
          SCS[2], W, CW, rows, P, tp, tg)
     _stage(XT, X, H, K, 3, _A41, _A42, _A43, 0.0, 0.0, lo, hi)
-    _rhs(t + _C4 * H, XT, K[3], SIG, FC, TC, False, lo, hi, omega, torque, phase, ecc,
+    _rhs(t + _C4 * H, XT, K[3], SIG, FC, TC, False, lo, hi, omega, load_nm, phase, ecc,
          SCS[3], W, CW, rows, P, tp, tg)
     _stage(XT, X, H, K, 4, _A51, _A52, _A53, _A54, 0.0, lo, hi)
-    _rhs(t + _C5 * H, XT, K[4], SIG, FC, TC, False, lo, hi, omega, torque, phase, ecc,
+    _rhs(t + _C5 * H, XT, K[4], SIG, FC, TC, False, lo, hi, omega, load_nm, phase, ecc,
          SCS[4], W, CW, rows, P, tp, tg)
     _stage(XT, X, H, K, 5, _A61, _A62, _A63, _A64, _A65, lo, hi)
-    _rhs(t + H, XT, K[5], SIG, FC, TC, False, lo, hi, omega, torque, phase, ecc,
+    _rhs(t + H, XT, K[5], SIG, FC, TC, False, lo, hi, omega, load_nm, phase, ecc,
          SCS[5], W, CW, rows, P, tp, tg)
     nl = hi - lo
     for a in range(_NS):
@@ -276,7 +276,7 @@ def _dp5_step(t, H, X, K, XT, XO, SIG, FC, TC, lo, hi, omega, torque, phase, ecc
             j = _ix(a, uint64(lo + i_))
             XO[j] = X[j] + H * (_B1 * K[0, j] + _B3 * K[2, j] + _B4 * K[3, j] + _B5 * K[4, j]
                                 + _B6 * K[5, j])
-    _rhs(t + H, XO, K[6], SIG, FC, TC, False, lo, hi, omega, torque, phase, ecc,
+    _rhs(t + H, XO, K[6], SIG, FC, TC, False, lo, hi, omega, load_nm, phase, ecc,
          SCS[5], W, CW, rows, P, tp, tg)
 
 
@@ -302,7 +302,7 @@ def _rotate_sc(base, ln, rot, out):
 
 
 @njit(cache=True, fastmath=False, error_model="numpy")
-def _integrate(x0, omega, torque, phase, ecc, rows, P, tp, tg, h, n_sub, n_steps, record_from,
+def _integrate(x0, omega, load_nm, phase, ecc, rows, P, tp, tg, h, n_sub, n_steps, record_from,
                out_y1, out_states, out_forces, depth, n_lanes, angle_from, angle_every, out_angles,
                dofs, out_dofs):
     """Integrate every run, ``n_lanes`` (<= _LW) runs side by side; a run whose contact status
@@ -349,7 +349,7 @@ def _integrate(x0, omega, torque, phase, ecc, rows, P, tp, tg, h, n_sub, n_steps
                 X[_ix(a, ln)] = x0[r, a]
             for a in range(5):
                 ECC[_ix(a, ln)] = ecc[r, a]
-            OM[ln], TQ[ln], PH[ln] = omega[r], torque[r], phase[r]
+            OM[ln], TQ[ln], PH[ln] = omega[r], load_nm[r], phase[r]
             for lv in range(depth + 1):
                 for s in range(6):
                     adv = OM[ln] * _NODES[s] * H / 2.0**lv

@@ -50,6 +50,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -70,8 +71,8 @@ from ..mesh.geometry import GearPair
 from ..mesh.stiffness import tooth_pair_stiffness
 from .geometry import corner_gaps_m
 
-__all__ = ["ContactSettings", "ContactTables", "ContactModel", "contact_tables", "with_deviations",
-           "corner_gaps_m",
+__all__ = ["ContactSettings", "ContactTables", "ContactModel", "PairKinematics", "EnergyTerms",
+           "contact_tables", "with_deviations", "corner_gaps_m",
            "simulate_contact_reference", "iso1328_runout_um", "RELIEF_KINDS", "MESH_KINDS"]
 
 RELIEF_KINDS = ("none", "linear", "parabolic")
@@ -172,10 +173,10 @@ class ContactTables:
     backlash_m: float
     span_rad: float
     z1: int
-    row_of_gear_tooth: np.ndarray = None  # default: every gear tooth on row 0
-    kc: np.ndarray = None  # C2 cubic-spline coefficients [rows, n-1, 4] of k, gp, gg
-    gpc: np.ndarray = None
-    ggc: np.ndarray = None
+    row_of_gear_tooth: np.ndarray | None = None  # None: every gear tooth on row 0
+    kc: np.ndarray | None = None  # C2 cubic-spline coefficients [rows, n-1, 4] of k, gp, gg (None: computed)
+    gpc: np.ndarray | None = None
+    ggc: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         if self.gg.ndim == 1:
@@ -323,16 +324,56 @@ def _spline(coef: np.ndarray, rows, psi0: float, dpsi: float, psi):
 # ------------------------------------------------------------------------------------------
 # The model (Python reference implementation)
 # ------------------------------------------------------------------------------------------
+class PairKinematics(NamedTuple):
+    """The state of every pinion tooth's pair at one instant (:meth:`ContactModel.pairs`); arrays
+    of one entry per pinion tooth ``j`` unless noted."""
+
+    d: np.ndarray
+    """Penetration along the line of action [m]; ``-inf`` for a tooth outside the tables."""
+    dd: np.ndarray
+    """Rate of the penetration [m/s]."""
+    k: np.ndarray
+    """Pair stiffness [N/m]."""
+    dk: np.ndarray
+    """Derivative of the pair stiffness along the pair angle [N/(m rad)]."""
+    arm1: np.ndarray
+    """``d(d)/d(u1)``: the pinion-side lever arm [m]."""
+    arm2: np.ndarray
+    """``d(d)/d(u2)``: the gear-side lever arm [m] (negative)."""
+    psi1: np.ndarray
+    """Pair angle since the nominal start, pinion side [rad]."""
+    delta_e: float
+    """Mesh deflection less the runout term, ``delta - e`` [m] (scalar: the back flank's)."""
+    ddelta: float
+    """Rate of the mesh deflection [m/s] (scalar)."""
+    gear_tooth: np.ndarray
+    """The gear tooth each pinion tooth meets (integers)."""
+
+
+class EnergyTerms(NamedTuple):
+    """Mechanical energy and powers at one instant (:meth:`ContactModel.energy_terms`)."""
+
+    energy: float
+    """Kinetic plus strain energy, absolute speeds [J]."""
+    p_in: float
+    """Power put in by the motor and the brake [W]."""
+    p_diss: float
+    """Power dissipated by bearings, couplings and mesh [W]."""
+    p_mesh_diss: float
+    """The mesh's share of ``p_diss`` [W]."""
+
+
 class ContactModel:
     """The 6-DOF gearbox with one-way pair contact; the Python (reference) implementation.
 
-    ``run`` parameters: ``omega`` (the set pinion speed, rad/s), ``torque`` (M1, N m: the brake
-    holds ``M1 R_b2 / R_b1``), ``phase`` (initial pinion angle, rad; 0 = tooth 0 at its nominal
-    start), ``ecc`` = (e1 m, phi1 rad, e2 m, phi2 rad), ``gear_offset`` (the gear tooth that
-    meets pinion tooth 0 at mesh 0; it matters only where the gear teeth differ, i.e. with
-    manufacturing deviations).  The state has 14 entries: the 12
-    mechanical ones and the drive's integrator and motor torque (:mod:`gearnet.physics.dynamics.drive`;
-    ``drive`` settings or gains, default the speed-controlled drive).
+    The arguments its methods share: ``t`` (time, s), ``x`` (the state, 14 entries: the 12
+    mechanical ones, then the drive's integrator and motor torque, :mod:`gearnet.physics.dynamics.drive`),
+    ``omega`` (the set pinion speed, rad/s), ``load_nm`` (M1, the pinion-shaft load torque, N m:
+    the brake holds ``M1 R_b2 / R_b1``), ``phase`` (initial pinion angle, rad; 0 = tooth 0 at its
+    nominal start), ``ecc`` = (e1 m, phi1 rad, e2 m, phi2 rad), ``gear_offset`` (the gear tooth
+    that meets pinion tooth 0 at mesh 0; it matters only where the gear teeth differ, i.e. with
+    manufacturing deviations).  ``drive``: settings or gains, default the speed-controlled drive.
+    :func:`simulate_contact_reference` integrates it.
     """
 
     def __init__(self, model: GearboxModel, tables: ContactTables,
@@ -350,7 +391,7 @@ class ContactModel:
 
     # -- pair kinematics -----------------------------------------------------------------------
     def pairs(self, t: float, x: np.ndarray, omega: float, phase: float, ecc=(0.0, 0.0, 0.0, 0.0),
-              gear_offset: int = 0):
+              gear_offset: int = 0) -> PairKinematics:
         """Per pinion tooth j: penetration d, its rate, stiffness k, dk/dpsi and the gradient of
         d along (u1, u2); entries of teeth outside the table are d = -inf.  ``gear_tooth``: the
         gear tooth each pinion tooth meets, ``(J + gear_offset) mod z2`` with ``J`` the unwrapped
@@ -383,50 +424,50 @@ class ContactModel:
         d = np.where(inside, d, -np.inf)
         arm1 = self.rb1 - dgp - de1  # d(d)/d(u1)
         arm2 = -self.rb2 - dgg / self.ratio - de2  # d(d)/d(u2)
-        return {"d": d, "dd": dd, "k": k, "dk": dk, "arm1": arm1, "arm2": arm2, "psi1": psi1,
-                "delta_e": delta - ecc_d, "ddelta": ddelta, "gear_tooth": gear_tooth}
+        return PairKinematics(d=d, dd=dd, k=k, dk=dk, arm1=arm1, arm2=arm2, psi1=psi1,
+                              delta_e=delta - ecc_d, ddelta=ddelta, gear_tooth=gear_tooth)
 
     def pair_forces(self, t, x, omega, phase, ecc=(0.0, 0.0, 0.0, 0.0), gear_offset: int = 0):
         """``F_j`` (N, >= 0) of every pinion tooth's pair and the back-flank force (N, >= 0)."""
         pr = self.pairs(t, x, omega, phase, ecc, gear_offset)
-        pos = pr["d"] > 0
-        f = np.where(pos, pr["k"] * np.where(pos, pr["d"], 0.0) + self.mu * pr["k"] * pr["dd"], 0.0)
+        pos = pr.d > 0
+        f = np.where(pos, pr.k * np.where(pos, pr.d, 0.0) + self.mu * pr.k * pr.dd, 0.0)
         f = np.maximum(f, 0.0)
         tb = self.tables
-        db = -pr["delta_e"] - tb.backlash_m
-        fb = max(0.0, tb.k_back * db - self.mu * tb.k_back * pr["ddelta"]) if db > 0 else 0.0
+        db = -pr.delta_e - tb.backlash_m
+        fb = max(0.0, tb.k_back * db - self.mu * tb.k_back * pr.ddelta) if db > 0 else 0.0
         return f, fb, pr
 
-    def generalized_force(self, t, x, omega, torque, phase, ecc=(0.0, 0.0, 0.0, 0.0),
+    def generalized_force(self, t, x, omega, load_nm, phase, ecc=(0.0, 0.0, 0.0, 0.0),
                           gear_offset: int = 0):
         m = self.model
         q, v = x[:N_DOF], x[N_DOF:N_STATE]
         f, fb, pr = self.pair_forces(t, x, omega, phase, ecc, gear_offset)
-        pos = pr["d"] > 0
-        dsafe = np.where(pos, pr["d"], 0.0)
-        load = m.force_vector(torque)  # the brake's torque on the load shaft
+        pos = pr.d > 0
+        dsafe = np.where(pos, pr.d, 0.0)
+        load = m.force_vector(load_nm)  # the brake's torque on the load shaft
         load[4] = x[TM]  # the motor's torque: a state of the drive
         gen = -(m.k0 @ q) - (m.c0 @ v) + load
         ftot = float(np.sum(f))
         gen[0] += ftot - fb
         gen[1] -= ftot - fb
-        gen[2] -= float(np.sum(f * pr["arm1"] + 0.5 * pr["dk"] * dsafe**2)) - fb * self.rb1
-        gen[3] -= float(np.sum(f * pr["arm2"])) + fb * self.rb2
+        gen[2] -= float(np.sum(f * pr.arm1 + 0.5 * pr.dk * dsafe**2)) - fb * self.rb1
+        gen[3] -= float(np.sum(f * pr.arm2)) + fb * self.rb2
         return gen, f, fb
 
-    def rhs(self, t, x, omega, torque, phase, ecc=(0.0, 0.0, 0.0, 0.0), gear_offset: int = 0):
-        gen, _, _ = self.generalized_force(t, x, omega, torque, phase, ecc, gear_offset)
+    def rhs(self, t, x, omega, load_nm, phase, ecc=(0.0, 0.0, 0.0, 0.0), gear_offset: int = 0):
+        gen, _, _ = self.generalized_force(t, x, omega, load_nm, phase, ecc, gear_offset)
         dz, dtm, _ = drive_derivatives(self.drive, x)
         return np.concatenate([x[N_DOF:N_STATE], gen * self.minv, [dz, dtm]])
 
-    def pinion_accel(self, t, x, omega, torque, phase, ecc=(0.0, 0.0, 0.0, 0.0),
+    def pinion_accel(self, t, x, omega, load_nm, phase, ecc=(0.0, 0.0, 0.0, 0.0),
                      gear_offset: int = 0) -> float:
-        gen, _, _ = self.generalized_force(t, x, omega, torque, phase, ecc, gear_offset)
+        gen, _, _ = self.generalized_force(t, x, omega, load_nm, phase, ecc, gear_offset)
         return float(gen[0] * self.minv[0])
 
     # -- energies ------------------------------------------------------------------------------
-    def energy_terms(self, t, x, omega, torque, phase, ecc=(0.0, 0.0, 0.0, 0.0),
-                     gear_offset: int = 0):
+    def energy_terms(self, t, x, omega, load_nm, phase, ecc=(0.0, 0.0, 0.0, 0.0),
+                     gear_offset: int = 0) -> EnergyTerms:
         """Mechanical energy (J, absolute speeds), and the powers (W): input by the motor (its
         torque is the drive's state) and the brake, dissipated by bearings, couplings and mesh."""
         m = self.model
@@ -434,24 +475,24 @@ class ContactModel:
         speeds = np.array([0.0, 0.0, omega, self.ratio * omega, omega, self.ratio * omega]) + v
         kin = 0.5 * float(np.sum(np.diag(m.mass) * speeds**2))
         f, fb, pr = self.pair_forces(t, x, omega, phase, ecc, gear_offset)
-        pos = pr["d"] > 0
-        dsafe = np.where(pos, pr["d"], 0.0)
-        u_mesh = 0.5 * float(np.sum(np.where(pos, pr["k"] * dsafe**2, 0.0)))
+        pos = pr.d > 0
+        dsafe = np.where(pos, pr.d, 0.0)
+        u_mesh = 0.5 * float(np.sum(np.where(pos, pr.k * dsafe**2, 0.0)))
         tb = self.tables
-        db = -pr["delta_e"] - tb.backlash_m
+        db = -pr.delta_e - tb.backlash_m
         u_back = 0.5 * tb.k_back * db * db if db > 0 else 0.0
         u_struct = 0.5 * float(q @ m.k0 @ q)
-        p_in = float(x[TM]) * speeds[4] - torque / self.ratio * speeds[5]
+        p_in = float(x[TM]) * speeds[4] - load_nm / self.ratio * speeds[5]
         p_struct = float(v @ m.c0 @ v)
-        damp = np.where(pos, f - pr["k"] * dsafe, 0.0)
-        p_mesh = float(np.sum(damp * pr["dd"]))
+        damp = np.where(pos, f - pr.k * dsafe, 0.0)
+        p_mesh = float(np.sum(damp * pr.dd))
         if db > 0:
-            p_mesh += (fb - tb.k_back * db) * (-pr["ddelta"])
-        return {"energy": kin + u_mesh + u_back + u_struct, "p_in": p_in,
-                "p_diss": p_struct + p_mesh, "p_mesh_diss": p_mesh}
+            p_mesh += (fb - tb.k_back * db) * (-pr.ddelta)
+        return EnergyTerms(energy=kin + u_mesh + u_back + u_struct, p_in=p_in,
+                           p_diss=p_struct + p_mesh, p_mesh_diss=p_mesh)
 
     # -- statics -------------------------------------------------------------------------------
-    def static_deflection(self, theta1_rad: float, torque_nm: float, gear_offset: int = 0,
+    def static_deflection(self, theta1_rad: float, load_nm: float, gear_offset: int = 0,
                           ecc=(0.0, 0.0, 0.0, 0.0)) -> float:
         """Mesh deflection ``delta`` (m) of the static equilibrium with the pinion at ``theta1``.
 
@@ -476,44 +517,44 @@ class ContactModel:
         def delta_of(s_rot):
             def res(delta):
                 pr = pairs_at(s_rot, delta)
-                ds = np.where(pr["d"] > 0, pr["d"], 0.0)
-                return s_rot - delta - 2.0 * float(np.sum(pr["k"] * ds)) / kr
+                ds = np.where(pr.d > 0, pr.d, 0.0)
+                return s_rot - delta - 2.0 * float(np.sum(pr.k * ds)) / kr
             return brentq(res, s_rot - 1e-2, s_rot, xtol=1e-18, rtol=1e-15)
 
-        def torque_of(s_rot):
+        def torque_balance(s_rot):
             delta = delta_of(s_rot)
             pr = pairs_at(s_rot, delta)
-            ds = np.where(pr["d"] > 0, pr["d"], 0.0)
-            return float(np.sum(pr["k"] * ds * pr["arm1"] + 0.5 * pr["dk"] * ds**2)) - torque_nm
+            ds = np.where(pr.d > 0, pr.d, 0.0)
+            return float(np.sum(pr.k * ds * pr.arm1 + 0.5 * pr.dk * ds**2)) - load_nm
 
         hi = 1e-6
-        while torque_of(hi) < 0:
+        while torque_balance(hi) < 0:
             hi *= 2.0
             if hi > 1e-2:
                 raise RuntimeError("static_deflection: no equilibrium within 10 mm")
         lo = 0.0
-        while torque_of(lo) >= 0:  # gaps below 0 (manufacturing deviations): contact at s = 0
+        while torque_balance(lo) >= 0:  # gaps below 0 (manufacturing deviations): contact at s = 0
             lo = 2.0 * lo - 1e-6
             if lo < -1e-2:
                 raise RuntimeError("static_deflection: no equilibrium within 10 mm")
-        return delta_of(brentq(torque_of, lo, hi, xtol=1e-18, rtol=1e-14))
+        return delta_of(brentq(torque_balance, lo, hi, xtol=1e-18, rtol=1e-14))
 
-    def static_state(self, theta1_rad: float, torque_nm: float, gear_offset: int = 0,
+    def static_state(self, theta1_rad: float, load_nm: float, gear_offset: int = 0,
                      ecc=(0.0, 0.0, 0.0, 0.0)) -> np.ndarray:
         """A static state ``[q, 0, z, T_m]`` (14) with the pinion at ``theta1_rad`` (``u1 = 0``):
         the contact model's static deflection, bearings and couplings in equilibrium with
         ``M1 / R_b1``, the drive in equilibrium at ``T_m = M1``."""
-        delta = self.static_deflection(theta1_rad, torque_nm, gear_offset, ecc)
+        delta = self.static_deflection(theta1_rad, load_nm, gear_offset, ecc)
         # the linear model's equilibrium carries the same mesh force M1 / R_b1; the gear and the
         # load shaft then turn together (couplings unchanged) until the mesh deflection is the
         # contact model's (which may be < 0: a tooth that stands proud by its deviation)
         k = 1e9
-        x = self.model.static_state(k, torque_nm)
+        x = self.model.static_state(k, load_nm)
         shift = (delta - float(x[:N_DOF] @ self.model.w)) / self.rb2
         x[3] -= shift
         x[5] -= shift
         return np.concatenate([x,
-                               drive_initial_states(self.drive, torque_nm)])
+                               drive_initial_states(self.drive, load_nm)])
 
 
 def simulate_contact_reference(cm: ContactModel, *, speed_rpm: float, load_nm: float,

@@ -120,9 +120,9 @@ def drive_derivatives(g: DriveGains, x: np.ndarray) -> tuple[float, float, bool]
     return dz, (cmd - float(x[TM])) * g.inv_tau, sat
 
 
-def drive_initial_states(g: DriveGains, torque_nm: float) -> np.ndarray:
-    """``[z, T_m]`` of a run in equilibrium at motor torque ``torque_nm``."""
-    return np.array([torque_nm / g.ki if g.ki > 0 else 0.0, float(torque_nm)])
+def drive_initial_states(g: DriveGains, load_nm: float) -> np.ndarray:
+    """``[z, T_m]`` of a run in equilibrium at motor torque ``load_nm``."""
+    return np.array([load_nm / g.ki if g.ki > 0 else 0.0, float(load_nm)])
 
 
 def drive_state_matrix(model: GearboxModel, k_n_per_m: float, g: DriveGains) -> np.ndarray:

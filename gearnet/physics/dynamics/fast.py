@@ -150,9 +150,10 @@ class FastSolver:
 
     # -- simulation ----------------------------------------------------------------------------
     def step_matrices(self, table: StiffnessTable, theta0_rad: np.ndarray, dtheta_rad: float,
-                      omega_rad_s: float) -> np.ndarray:
+                      omega: float) -> np.ndarray:
         """Augmented step matrices ``Phi_n`` (``x_{n+1} = Phi_n x_n``) for the steps starting at
-        nominal pinion angles ``theta0_rad`` (one step = ``dtheta_rad`` = ``Omega h``).
+        nominal pinion angles ``theta0_rad`` (one step = ``dtheta_rad`` = ``omega h``; ``omega``: the
+        pinion speed [rad/s]).
 
         A step that contains a kink of k_t (tooth-pair entry or exit, :meth:`StiffnessTable.kinks_in`)
         is the product of ``kink_substeps`` Magnus steps of ``h / kink_substeps``: the Magnus
@@ -161,7 +162,7 @@ class FastSolver:
         """
         theta0 = np.asarray(theta0_rad, dtype=float)
         kbar, j2 = table.step_stats(theta0, dtheta_rad)
-        phis = self.step_matrix(kbar, j2 / omega_rad_s**2)
+        phis = self.step_matrix(kbar, j2 / omega**2)
         s = self.kink_substeps
         if s > 1:
             sel = np.flatnonzero(table.kinks_in(theta0, dtheta_rad) > 0)
@@ -169,7 +170,7 @@ class FastSolver:
                 sub = self._sub_solver()
                 th = theta0[sel][:, None] + (dtheta_rad / s) * np.arange(s)
                 kb, jj = table.step_stats(th.ravel(), dtheta_rad / s)
-                m = sub.step_matrix(kb, jj / omega_rad_s**2).reshape(sel.size, s, N_STATE + 1,
+                m = sub.step_matrix(kb, jj / omega**2).reshape(sel.size, s, N_STATE + 1,
                                                                      N_STATE + 1)
                 prod = m[:, 0]
                 for i in range(1, s):

@@ -137,9 +137,9 @@ class GearboxModel:
     def damping_matrix(self, k_n_per_m: float) -> np.ndarray:
         return self.c0 + self.params.mesh_damping_s * k_n_per_m * self.ww
 
-    def force_vector(self, torque_nm: float) -> np.ndarray:
-        """Generalised force for motor torque M1 = ``torque_nm`` and balancing load torque M2."""
-        return np.array([0.0, 0.0, 0.0, 0.0, torque_nm, -torque_nm / self.ratio])
+    def force_vector(self, load_nm: float) -> np.ndarray:
+        """Generalised force for motor torque M1 = ``load_nm`` and balancing load torque M2."""
+        return np.array([0.0, 0.0, 0.0, 0.0, load_nm, -load_nm / self.ratio])
 
     def state_matrix(self, k_n_per_m) -> np.ndarray:
         """``A(k)`` of ``x' = A x + b`` for ``x = [q, q']``; ``k`` scalar or array -> [..., 12, 12]."""
@@ -150,9 +150,9 @@ class GearboxModel:
         a[..., N_DOF:, N_DOF:] = -self._minv @ (self.c0 + self.params.mesh_damping_s * k * self.ww)
         return a
 
-    def input_vector(self, torque_nm: float = 1.0) -> np.ndarray:
+    def input_vector(self, load_nm: float = 1.0) -> np.ndarray:
         b = np.zeros(N_STATE)
-        b[N_DOF:] = self._minv @ self.force_vector(torque_nm)
+        b[N_DOF:] = self._minv @ self.force_vector(load_nm)
         return b
 
     # -- linear analysis -----------------------------------------------------------------------
@@ -178,7 +178,7 @@ class GearboxModel:
         rate = float(np.min(np.abs(lam.real)))
         return time_constants / rate
 
-    def static_state(self, k_n_per_m: float, torque_nm: float = 1.0) -> np.ndarray:
+    def static_state(self, k_n_per_m: float, load_nm: float = 1.0) -> np.ndarray:
         """Static equilibrium ``[q, 0]`` at stiffness ``k`` with the pinion at its nominal angle
         (``u1 = 0``; the rigid-body coordinate is free, the mesh and coupling deflections are not)."""
         if not (math.isfinite(k_n_per_m) and k_n_per_m > 0):
@@ -191,7 +191,7 @@ class GearboxModel:
         aug[:N_DOF, :N_DOF] = kk
         aug[:N_DOF, N_DOF] = e1
         aug[N_DOF, :N_DOF] = e1
-        rhs = np.concatenate([self.force_vector(torque_nm), [0.0]])
+        rhs = np.concatenate([self.force_vector(load_nm), [0.0]])
         q = np.linalg.solve(aug, rhs)[:N_DOF]
         return np.concatenate([q, np.zeros(N_DOF)])
 
@@ -200,7 +200,7 @@ class GearboxModel:
         return ANALYSER_FACTOR * float(self.natural_frequencies_hz(k_n_per_m)[-1])
 
     # -- outputs -------------------------------------------------------------------------------
-    def pinion_accel(self, x: np.ndarray, k_n_per_m, torque_nm=1.0) -> np.ndarray:
+    def pinion_accel(self, x: np.ndarray, k_n_per_m, load_nm=1.0) -> np.ndarray:
         """``y1''`` (m/s^2) from states ``x [..., 12]`` and the stiffness at the same instants."""
         p = self.params
         q, v = x[..., :N_DOF], x[..., N_DOF:]
