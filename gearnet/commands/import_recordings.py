@@ -1,4 +1,4 @@
-"""``gearnet import``: recordings (CSV, gzipped CSV, .mat, .npy, WAV) -> a signal store."""
+"""``gearnet import``: recordings (CSV, .txt, gzipped, a .zip of one text file, .mat, .npy, WAV) -> a signal store."""
 
 from __future__ import annotations
 

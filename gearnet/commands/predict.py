@@ -7,7 +7,7 @@ import json
 import sys
 
 DESCRIPTION = """\
-Read recordings (CSV, gzipped CSV, .mat, .npy, WAV), cut them into windows of the checkpoint's
+Read recordings (CSV, .txt, gzipped, a .zip of one text file, .mat, .npy, WAV), cut them into windows of the checkpoint's
 length (non-overlapping by default) and write one JSON line per window
   {"file", "window", "start_sample", "prediction", "probabilities": {class: p},
    "out_of_range", "sensor_fault"}

@@ -203,7 +203,7 @@ def predict_recording(pipeline: Pipeline, path, *, fs_hz: float | None = None, o
     pipeline : Pipeline
         A loaded pipeline (:func:`gearnet.deploy.signal_pipeline.load_pipeline`).
     path : str or path-like
-        The recording (CSV, gzipped CSV, .mat, .npy, WAV).
+        The recording (CSV or whitespace text, gzipped, or a .zip of one text file; .mat, .npy, WAV).
     fs_hz : float or None
         Its sampling rate [Hz], for a file that stores none; must equal the file's where it does.
     overlap : float

@@ -10,8 +10,9 @@ Every reader returns a :class:`Recording` ``(signals, channel_names, fs_hz)``:
   A missing sampling rate is never guessed: the importer requires it from the user.
 
 Supported formats (chosen from the file name): ``.csv``/``.txt`` and their gzipped forms
-(``.csv.gz``), MATLAB ``.mat`` (v4/v5 through :func:`scipy.io.loadmat`, v7.3 through h5py),
-``.npy`` and ``.wav``.  Every error names the file, and for text files the line.
+(``.csv.gz``), a ``.zip`` holding one such text file (as the PHM 2009 gearbox data is published:
+whitespace-separated, no header), MATLAB ``.mat`` (v4/v5 through :func:`scipy.io.loadmat`, v7.3
+through h5py), ``.npy`` and ``.wav``.  Every error names the file, and for text files the line.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ import math
 import os
 import pathlib
 import re
+import zipfile
 import zlib
 from typing import NamedTuple
 
@@ -43,17 +45,57 @@ class Recording(NamedTuple):
 
 
 def detect_format(path: str | os.PathLike) -> str:
-    """The reader for ``path`` from its suffix: ``csv``, ``mat``, ``npy`` or ``wav``."""
+    """The reader for ``path`` from its suffix: ``csv``, ``mat``, ``npy`` or ``wav``; a ``.zip``
+    is read as the text file it holds (``csv``: :func:`zip_member` checks it when it is read)."""
     name = pathlib.Path(path).name.lower()
     if name.endswith(".gz"):
         name = name[:-3]
-    for suffix, fmt in ((".csv", "csv"), (".txt", "csv"), (".mat", "mat"), (".npy", "npy"), (".wav", "wav")):
+    for suffix, fmt in ((".csv", "csv"), (".txt", "csv"), (".zip", "csv"), (".mat", "mat"), (".npy", "npy"),
+                        (".wav", "wav")):
         if name.endswith(suffix):
             return fmt
     raise ValueError(
-        f"{path}: unknown recording format (expected a file ending in .csv, .csv.gz, .txt, .mat, "
+        f"{path}: unknown recording format (expected a file ending in .csv, .csv.gz, .txt, .zip, .mat, "
         ".npy or .wav)"
     )
+
+
+def zip_member(path: str | os.PathLike) -> tuple[str, bytes]:
+    """The name and bytes of the one text file (``.txt`` or ``.csv``) a ``.zip`` holds.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The archive.
+
+    Returns
+    -------
+    tuple of (str, bytes)
+        The member's name and its uncompressed bytes.
+
+    Raises
+    ------
+    ValueError
+        Not a zip archive, a corrupt one, no member or several (folders do not count), or a member
+        that is not a ``.txt``/``.csv`` text file; the message names the archive and its members.
+    """
+    path = pathlib.Path(path)
+    try:
+        with zipfile.ZipFile(path) as zf:
+            members = [m for m in zf.infolist() if not m.is_dir()]
+            if len(members) != 1:
+                names = [m.filename for m in members]
+                shown = names if len(names) <= 6 else [*names[:5], f"... {len(names) - 5} more"]
+                raise ValueError(f"{path}: a zip with {len(members)} members {shown}; expected exactly one "
+                                 "recording (a .txt or .csv file) per archive")
+            member = members[0]
+            if not member.filename.lower().endswith((".txt", ".csv")):
+                raise ValueError(f"{path}: the zip holds {member.filename!r}; expected a .txt or .csv text file")
+            return member.filename, zf.read(member)
+    except zipfile.BadZipFile as exc:
+        raise ValueError(f"{path}: not a readable zip archive ({exc})") from exc
+    except (EOFError, zlib.error) as exc:
+        raise ValueError(f"{path}: truncated or corrupt zip archive ({exc})") from exc
 
 
 def read_recording(
@@ -88,9 +130,13 @@ def read_recording(
 
 # -- CSV ------------------------------------------------------------------------------------------
 def _open_text(path: pathlib.Path) -> str:
-    """The whole text of a (possibly gzipped) file; truncated or corrupt archives raise."""
+    """The whole text of a (possibly gzipped, or zipped as one member) file; truncated or corrupt
+    archives raise."""
+    name = path.name.lower()
     try:
-        if path.name.lower().endswith(".gz"):
+        if name.endswith(".zip"):
+            raw = zip_member(path)[1]
+        elif name.endswith(".gz"):
             with gzip.open(path, "rb") as fh:
                 raw = fh.read()
         else:
