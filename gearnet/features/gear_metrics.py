@@ -81,6 +81,10 @@ class GearSettings:
         difference signal (1 = the first-order sidebands, as in FM4's definition).
     envelope_half_band : half width (orders) of the band about the mesh order whose envelope
         gives NB4; ``None`` = ``floor((teeth - 1) / 2)``.
+    other_teeth : teeth of the other gears on the same shaft (an idler carries two): their mesh
+        harmonics and sidebands are regular meshing too, so they leave the residual and difference
+        signals, and FM0 divides by the harmonics of every mesh; SLF and NB4 stay about the
+        monitored gear's mesh ``teeth``.  ``()`` (the default): one gear on the shaft.
     """
 
     teeth: int = 19
@@ -89,8 +93,16 @@ class GearSettings:
     shaft_harmonics: int = 2
     sidebands: int = 1
     envelope_half_band: int | None = None
+    other_teeth: tuple[int, ...] = ()
 
     def __post_init__(self) -> None:
+        others = self.other_teeth
+        if isinstance(others, (str, bytes)) or not isinstance(others, (tuple, list)):
+            raise ValueError(f"features.gear.other_teeth must be a list of tooth counts, got {others!r}")
+        for v in others:
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
+                raise ValueError(f"features.gear.other_teeth must hold integers >= 1, got {others!r}")
+        object.__setattr__(self, "other_teeth", tuple(int(v) for v in others))
         for name in ("teeth", "samples_per_rev", "min_revolutions"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
@@ -99,15 +111,24 @@ class GearSettings:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0:
                 raise ValueError(f"features.gear.{name} must be an integer >= 0, got {v!r}")
-        if self.samples_per_rev % 2 or self.samples_per_rev < 4 * self.teeth:
-            raise ValueError(f"features.gear.samples_per_rev must be even and >= 4 x teeth = {4 * self.teeth}, "
+        most = max(self.all_teeth)
+        if self.samples_per_rev % 2 or self.samples_per_rev < 4 * most:
+            what = "teeth" if most == self.teeth else "the most teeth on the shaft"
+            raise ValueError(f"features.gear.samples_per_rev must be even and >= 4 x {what} = {4 * most}, "
                              f"got {self.samples_per_rev!r}")
-        if self.sidebands >= self.teeth / 2:
-            raise ValueError(f"features.gear.sidebands must be < teeth / 2 = {self.teeth / 2:g}, got {self.sidebands!r}")
+        fewest = min(self.all_teeth)
+        if self.sidebands >= fewest / 2:
+            what = "teeth" if fewest == self.teeth else "the fewest teeth on the shaft"
+            raise ValueError(f"features.gear.sidebands must be < {what} / 2 = {fewest / 2:g}, got {self.sidebands!r}")
         w = self.half_band
         if isinstance(w, bool) or not isinstance(w, (int, np.integer)) or not 0 <= w < self.teeth:
             raise ValueError(f"features.gear.envelope_half_band must be an integer in [0, teeth - 1 = {self.teeth - 1}] "
                              f"or null, got {self.envelope_half_band!r}")
+
+    @property
+    def all_teeth(self) -> tuple[int, ...]:
+        """Teeth of every gear on the shaft, the monitored one first."""
+        return (self.teeth, *self.other_teeth)
 
     @property
     def half_band(self) -> int:
@@ -119,12 +140,17 @@ class GearSettings:
         return settings_from_mapping(cls, values, "features.gear key(s)")
 
     def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
+        """The settings as a plain mapping (``other_teeth`` as a list), for checkpoints and stores;
+        :meth:`from_mapping` reads it back."""
+        out = dataclasses.asdict(self)
+        out["other_teeth"] = list(self.other_teeth)
+        return out
 
     # -- order sets (positive orders 1..L/2) ------------------------------------------------------
     def mesh_orders(self) -> list[int]:
+        """Every mesh harmonic ``h z`` up to ``L / 2``, of every gear on the shaft."""
         top = self.samples_per_rev // 2
-        return list(range(self.teeth, top + 1, self.teeth))
+        return sorted({k for z in self.all_teeth for k in range(z, top + 1, z)})
 
     def regular_orders(self) -> list[int]:
         top = self.samples_per_rev // 2
@@ -150,11 +176,12 @@ def check_angle_grid(fs_hz: float, shaft_hz, settings: GearSettings) -> None:
     ``2 (teeth + sidebands)`` time samples per revolution."""
     hz = np.asarray(shaft_hz, dtype=np.float64)
     fastest = float(np.max(hz))
-    top = settings.teeth + settings.sidebands
+    most = max(settings.all_teeth)
+    top = most + settings.sidebands
     if not fastest * top < float(fs_hz) / 2:
         raise ValueError(
             f"shaft speed {fastest:g} Hz at {fs_hz:g} Hz gives {float(fs_hz) / fastest:.3g} samples per "
-            f"revolution: the gear mesh (order {settings.teeth}, sidebands +-{settings.sidebands}) would lie "
+            f"revolution: the gear mesh (order {most}, sidebands +-{settings.sidebands}) would lie "
             f"above the Nyquist frequency, and the gear metrics would read aliases; expected a shaft speed "
             f"below {float(fs_hz) / (2 * top):.4g} Hz (more than {2 * top} samples per revolution)"
         )

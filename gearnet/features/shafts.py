@@ -1,0 +1,207 @@
+"""Gear metrics of every shaft of a gear train, from one tachometer.
+
+A gearbox with several stages has one shaft per stage boundary: on the PHM 2009 spur gearbox the
+input shaft carries a 32T pinion, the idler a 96T and a 48T gear, the output an 80T gear, and the
+tachometer sits on the input shaft.  Each shaft turns at a fixed ratio of the tachometer shaft's
+speed, so each has its own time-synchronous average (TSA): the vibration resampled to *that*
+shaft's angle and averaged over its revolutions, in which the gears on it stand out and the others
+average away (they do when the ratio is not a whole number; with a whole ratio, as 32/96, an event
+of the slower shaft recurs at one angle of the faster one every few revolutions, and its TSA
+keeps it at the ratio's share of its amplitude).
+
+* :class:`ShaftSpec` - a shaft: its name, its speed as a ratio of the tachometer shaft's, the
+  teeth of the gears on it (the monitored gear first), its TSA grid.
+* :func:`shaft_pulses` - the once-per-revolution marks of a shaft, interpolated from the
+  tachometer shaft's pulses (the same piecewise-linear angle between pulses that the TSA assumes,
+  :mod:`gearnet.features.tacho`).
+* :func:`compute_shaft_metrics` - the 8 gear metrics of :mod:`gearnet.features.gear_metrics` per
+  shaft, named ``"<shaft>:<metric>"`` (:func:`shaft_metric_names`).
+
+A shaft's gear metrics are those of :func:`gearnet.features.gear_metrics.compute_gear_metrics` with
+``teeth`` the monitored gear, ``other_teeth`` the other gears on the shaft and the shaft's own
+pulses or speed; the tests hold them to it at a constant speed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+
+import numpy as np
+import torch
+
+from gearnet.features.gear_metrics import GEAR_METRICS, GearSettings, compute_gear_metrics
+
+__all__ = ["ShaftSpec", "compute_shaft_metrics", "shaft_metric_names", "shaft_pulses", "shaft_settings"]
+
+
+@dataclasses.dataclass(frozen=True)
+class ShaftSpec:
+    """One shaft of a gear train.
+
+    Parameters
+    ----------
+    name : str
+        The shaft's name, the prefix of its metrics (``"input"``, ``"idler"``, ``"output"``).
+    ratio : float
+        Its speed divided by the tachometer shaft's speed [-] (the input shaft: 1; the idler of a
+        32/96 stage: 1/3).
+    teeth : tuple of int
+        Teeth of the gears on it, the monitored gear first (the idler: ``(48, 96)`` monitors the
+        48T, whose mesh feeds the next stage, and counts the 96T's mesh as regular).
+    samples_per_rev : int or None
+        Angle samples per revolution of its TSA (even); None: the base settings' value.
+
+    Raises
+    ------
+    ValueError
+        An empty or non-identifier name, a ratio that is not a positive finite number, no teeth.
+
+    Examples
+    --------
+    >>> ShaftSpec("idler", 32 / 96, (48, 96)).teeth
+    (48, 96)
+    """
+
+    name: str
+    ratio: float
+    teeth: tuple[int, ...]
+    samples_per_rev: int | None = None
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name.isidentifier():
+            raise ValueError(f"features.gear.shafts: a shaft name must be a plain word (letters, digits, _), "
+                             f"got {self.name!r}")
+        r = self.ratio
+        if isinstance(r, bool) or not isinstance(r, (int, float)) or not math.isfinite(r) or r <= 0:
+            raise ValueError(f"features.gear.shafts[{self.name}].ratio must be a number > 0 (its speed over the "
+                             f"tachometer shaft's), got {r!r}")
+        teeth = self.teeth
+        if isinstance(teeth, (int, np.integer)):
+            teeth = (teeth,)
+        if not isinstance(teeth, (tuple, list)) or not teeth:
+            raise ValueError(f"features.gear.shafts[{self.name}].teeth must list the teeth of each gear on the "
+                             f"shaft (at least one), got {self.teeth!r}")
+        object.__setattr__(self, "ratio", float(r))
+        object.__setattr__(self, "teeth", tuple(teeth))
+
+
+def shaft_settings(base: GearSettings, shaft: ShaftSpec) -> GearSettings:
+    """``base`` for ``shaft``: its monitored gear's teeth, the other gears on it, its TSA grid.
+
+    Raises
+    ------
+    ValueError
+        Settings the shaft's gears do not fit (e.g. an angle grid under 4 x its most teeth); the
+        message names the setting.
+    """
+    spr = shaft.samples_per_rev if shaft.samples_per_rev is not None else base.samples_per_rev
+    try:
+        return dataclasses.replace(base, teeth=shaft.teeth[0], other_teeth=shaft.teeth[1:], samples_per_rev=spr)
+    except ValueError as exc:
+        raise ValueError(f"features.gear.shafts[{shaft.name}]: {exc}") from None
+
+
+def shaft_pulses(times_s: np.ndarray, pulses_per_rev: int, ratio: float) -> np.ndarray:
+    """Marks of a shaft turning at ``ratio`` times the tachometer shaft, ``pulses_per_rev`` per
+    revolution of it, from the tachometer's pulse times.
+
+    The tachometer shaft's angle is taken as linear in time between its pulses (as the TSA takes
+    it); the shaft's angle is ``ratio`` times it, counted from the first pulse, and its marks are
+    the times at which it passes ``j / pulses_per_rev`` revolutions, for every such angle between
+    the first and the last pulse.  Where ``pulses_per_rev / ratio`` is a whole number ``m`` the
+    marks are every ``m``-th pulse, exactly.
+
+    Parameters
+    ----------
+    times_s : numpy.ndarray
+        The tachometer pulse times [s], increasing.
+    pulses_per_rev : int
+        Tachometer pulses per revolution of its shaft, and marks per revolution of the shaft.
+    ratio : float
+        The shaft's speed over the tachometer shaft's [-].
+
+    Returns
+    -------
+    numpy.ndarray
+        The shaft's mark times [s].
+
+    Examples
+    --------
+    >>> shaft_pulses(np.arange(7) * 0.01, 2, 0.5)  # 2 per rev at 50 Hz -> 2 per rev at 25 Hz
+    array([0.  , 0.02, 0.04, 0.06])
+    """
+    t = np.asarray(times_s, dtype=np.float64).reshape(-1)
+    if t.size < 2:
+        return t.copy()
+    theta = np.arange(t.size) / float(pulses_per_rev)  # tachometer shaft, revolutions since the first pulse
+    top = theta[-1] * ratio  # the shaft's revolutions over the pulses
+    marks = np.arange(int(math.floor(top * pulses_per_rev * (1 + 1e-12))) + 1) / float(pulses_per_rev)
+    return np.interp(marks / ratio, theta, t)
+
+
+def shaft_metric_names(shafts: Sequence[ShaftSpec]) -> list[str]:
+    """``["<shaft>:fm0", ..., "<shaft>:slf", ...]`` in the column order of :func:`compute_shaft_metrics`."""
+    return [f"{s.name}:{m}" for s in shafts for m in GEAR_METRICS]
+
+
+def compute_shaft_metrics(x: torch.Tensor | np.ndarray, fs_hz: float, shafts: Sequence[ShaftSpec],
+                          settings: GearSettings | None = None, *,
+                          shaft_hz: float | np.ndarray | None = None,
+                          pulses: Sequence[np.ndarray | None] | None = None,
+                          pulses_per_rev: int = 1) -> torch.Tensor | np.ndarray:
+    """The 8 gear metrics of every shaft for every (window, channel): ``[B, C, N] -> [B, C, 8 S]``.
+
+    Parameters
+    ----------
+    x : torch.Tensor or numpy.ndarray
+        Windows ``[batch, channels, samples]``.
+    fs_hz : float
+        Sampling rate [Hz].
+    shafts : sequence of ShaftSpec
+        The shafts, in the order of the output's blocks of 8 columns.
+    settings : GearSettings or None
+        The base settings (``teeth`` and ``other_teeth`` are set per shaft).
+    shaft_hz : float, array or None
+        The tachometer shaft's speed [Hz] (one, or one per window), for windows without pulses.
+    pulses : sequence of numpy.ndarray or None
+        Per window, the tachometer pulse times [s from the window's first sample] (None: a window
+        without pulses, which uses ``shaft_hz``).
+    pulses_per_rev : int
+        Tachometer pulses per revolution of the tachometer shaft.
+
+    Returns
+    -------
+    torch.Tensor or numpy.ndarray
+        ``[batch, channels, 8 x len(shafts)]`` float64, columns named by :func:`shaft_metric_names`;
+        numpy for a numpy input.
+
+    Raises
+    ------
+    ValueError
+        Too few revolutions of a shaft in a window (the message names the shaft), an angle grid
+        a shaft's gears or speed do not fit, or the errors of
+        :func:`~gearnet.features.gear_metrics.compute_gear_metrics`.
+    """
+    if not shafts:
+        raise ValueError("compute_shaft_metrics: no shafts given (features.gear.shafts is empty)")
+    names = [s.name for s in shafts]
+    if len(set(names)) != len(names):
+        raise ValueError(f"features.gear.shafts: shaft names must differ, got {names}")
+    base = settings if settings is not None else GearSettings()
+    as_numpy = isinstance(x, np.ndarray)
+    parts = []
+    for shaft in shafts:
+        st = shaft_settings(base, shaft)
+        hz = None if shaft_hz is None else np.asarray(shaft_hz, dtype=np.float64) * shaft.ratio
+        own = None
+        if pulses is not None:
+            own = [None if p is None else shaft_pulses(p, pulses_per_rev, shaft.ratio) for p in pulses]
+        try:
+            m = compute_gear_metrics(x, fs_hz, hz, st, pulses=own, pulses_per_rev=pulses_per_rev)
+        except ValueError as exc:
+            raise ValueError(f"shaft {shaft.name!r} (ratio {shaft.ratio:.6g}, teeth {list(shaft.teeth)}): {exc}") from None
+        parts.append(torch.from_numpy(m) if as_numpy else m)
+    out = torch.cat(parts, dim=-1)
+    return out.numpy() if as_numpy else out
