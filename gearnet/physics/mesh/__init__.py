@@ -7,7 +7,8 @@
 * :mod:`.faults` - the paper's pinion faults (broken tooth, root crack, chipped tooth, pitting,
   surface wear) as changes of the tooth's geometry and stiffness;
 * :mod:`.deviations` - ISO 1328 manufacturing deviations per tooth and per gear (pitch, profile,
-  runout), drawn for each physical gear set.
+  runout), drawn for each physical gear set;
+* :mod:`.rating` - ISO 6336-style contact and root stress, and the torque the pair is rated for.
 
 Floor 1 of :mod:`gearnet.physics` (docs/architecture.md): imports nothing of the other physics
 sub-packages.
