@@ -49,7 +49,7 @@ bench: $(STAMP)
 
 results: $(STAMP)
 	bash scripts/results.sh
-	$(PY) scripts/readme_results.py logs/results README.md
+	$(PY) scripts/readme_results.py logs/results docs/results.md README.md
 
 tensorboard: $(STAMP)
 	$(VENV)/bin/tensorboard --logdir logs

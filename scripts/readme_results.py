@@ -41,10 +41,10 @@ cell has been found.
 
 from __future__ import annotations
 
-import dataclasses
 import pathlib
 import re
 import sys
+from typing import NamedTuple
 
 MARKER = re.compile(r"<!-- results: (?P<spec>.+?) -->\n(?P<body>.*?)<!-- /results -->", re.S)
 SUMMARY_OPEN, SUMMARY_CLOSE = "<!-- results-summary -->", "<!-- /results-summary -->"
@@ -54,8 +54,7 @@ USAGE = ("usage: readme_results.py [RESULTS_DIR] [DOCS] [README] [--only BLOCK]\
          "       readme_results.py --from-docs [DOCS] [README]")
 
 
-@dataclasses.dataclass(frozen=True)
-class Figure:
+class Figure(NamedTuple):
     """One headline figure: ``columns`` of the one row of table ``spec`` (a marker spec of
     docs/results.md) whose cells equal ``where``; shown as ``label: value`` (one column) or
     ``label: column value, column value`` (several)."""
@@ -66,8 +65,7 @@ class Figure:
     columns: tuple[str, ...]
 
 
-@dataclasses.dataclass(frozen=True)
-class Row:
+class Row(NamedTuple):
     """One row of the README summary: the block's id (the start of its heading in
     docs/results.md, e.g. ``1a``), what was tested, under which conditions, and its figures."""
 
@@ -86,7 +84,7 @@ _MIN_SEV = ("fault (severity)", "SNR (dB)")
 
 
 def _min_severity(block: str, label: str, fault: str, columns: tuple[str, ...]) -> Figure:
-    return Figure(label, f"{block} | min_severity.md", dict(zip(_MIN_SEV, (fault, "20"))), columns)
+    return Figure(label, f"{block} | min_severity.md", dict(zip(_MIN_SEV, (fault, "20"), strict=True)), columns)
 
 
 def _six_class(block: str, feature_set: str) -> Figure:
@@ -289,12 +287,12 @@ def anchor(docs_text: str, block: str, name: str = "docs/results.md") -> str:
     return slug(titles[0])
 
 
-def render_summary(pasted, docs_text: str, rows: tuple[Row, ...] = SUMMARY,
-                   docs_link: str = "docs/results.md") -> str:
-    """The README summary table; ``pasted(spec)`` gives the text between a marker pair, from the
-    reports (``render``) or from docs/results.md (``docs_tables``)."""
+def render_summary(pasted, docs_text: str, rows: tuple[Row, ...] | None = None,
+                   docs_link: str = "docs/results.md", docs_name: str = "docs/results.md") -> str:
+    """The README summary table of ``rows`` (default ``SUMMARY``); ``pasted(spec)`` gives the text
+    between a marker pair, from the reports (``from_reports``) or from docs/results.md (``from_docs``)."""
     out = ["| block | what was tested | headline figures (95 % CI) |", "|---|---|---|"]
-    for row in rows:
+    for row in SUMMARY if rows is None else rows:
         shown = []
         for fig in row.figures:
             where = f"README summary row {row.block}, table '{fig.spec}'"
@@ -302,8 +300,8 @@ def render_summary(pasted, docs_text: str, rows: tuple[Row, ...] = SUMMARY,
             if len(values) == 1:
                 shown.append(f"{fig.label}: {values[0]}")
             else:
-                shown.append(f"{fig.label}: " + ", ".join(f"{c} {v}" for c, v in zip(fig.columns, values)))
-        link = f"[{row.block}]({docs_link}#{anchor(docs_text, row.block)})"
+                shown.append(f"{fig.label}: " + ", ".join(f"{c} {v}" for c, v in zip(fig.columns, values, strict=True)))
+        link = f"[{row.block}]({docs_link}#{anchor(docs_text, row.block, docs_name)})"
         out.append(f"| {link} | {row.tested} | {'; '.join(shown)} |")
     return "\n".join(out) + "\n"
 
@@ -341,14 +339,15 @@ def summary_of(readme_text: str, name: str = "README.md") -> str:
 
 
 def update_all(results: pathlib.Path | None, docs: pathlib.Path, readme: pathlib.Path,
-               only: str | None = None) -> int:
+               only: str | None = None, rows: tuple[Row, ...] | None = None) -> int:
     """Paste into ``docs`` from ``results`` (None: paste nothing) and render the README summary;
     nothing is written unless every table and cell was found.  Returns the tables pasted."""
     docs_text, n = docs.read_text(), 0
     if results is not None:
         docs_text, n = paste(docs_text, results, only, name=str(docs))
     pasted = from_reports(results) if results is not None and only is None else from_docs(docs_text, str(docs))
-    readme_text = put_summary(readme.read_text(), render_summary(pasted, docs_text), name=str(readme))
+    readme_text = put_summary(readme.read_text(), render_summary(pasted, docs_text, rows, docs_name=str(docs)),
+                              name=str(readme))
     if results is not None:
         write_atomic(docs, docs_text)
     write_atomic(readme, readme_text)

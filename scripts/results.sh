@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Reproduce the README's "Results" section: each block is one Hydra sweep and one `gearnet report`
+# Reproduce docs/results.md (the README's results summary and its blocks): each block is one Hydra sweep and one `gearnet report`
 # (logs/results/<block>/report.md: mean ± 95 % CI over the outer repeats in every cell, and the
 # paired ANFIS-minus-baseline differences with ties).
 # Usage: make results  (or: bash scripts/results.sh [OUT_DIR]).
