@@ -113,7 +113,7 @@ SUMMARY: tuple[Row, ...] = (
         (_min_severity("detectability", "smallest crack, 20 dB", "crack (depth_m)", ("paper", "gear")),
          _six_class("detectability", "all"))),
     Row("3b", "3a on 0.5 s segments (10 revolutions)",
-        (_min_severity("detectability_10rev", "smallest break, 20 dB", "broken (loss_fraction)", ("paper", "gear")),
+        (_min_severity("detectability_10rev", "smallest break (height lost), 20 dB", "broken (loss_fraction)", ("paper", "gear")),
          _six_class("detectability_10rev", "all"))),
     Row("3c", "3b on perfect gears (`data.iso_grade=null`)",
         (_min_severity("detectability_perfect", "smallest crack, 20 dB", "crack (depth_m)", ("paper", "gear")),
@@ -127,7 +127,7 @@ SUMMARY: tuple[Row, ...] = (
                 {"protocol": "train_low_test_high", "segment_samples": "2048", "scaling": "quantile"},
                 ("anfis", "svm", "cnn_anfis")),)),
     Row("6", "detectors trained on a twin calibrated from the rig's healthy files alone, tested on "
-             "every load of the rig; the 13 indicators, untuned, one fit (no CI)",
+             "every load of the rig (0–90 %), 2048-sample windows; the 13 indicators, untuned, one fit (no CI)",
         (Figure("mean balanced accuracy, SVM on a1, trained on the twin", _TRANSFER,
                 {"trained on": "twin", "model": "svm", "channel": "a1"}, ("mean",)),
          Figure("on the rig's other loads", _TRANSFER,
