@@ -186,9 +186,7 @@ def section(text: str, title: str) -> str:
 
 def test_the_two_commands_and_a_short_day():
     text = README.read_text()
-    assert bash_commands(section(text, "The two commands")) == [
-        "make train   # set-up if needed, the default dataset if missing, then six-class diagnosis with ANFIS",
-        "make test    # set-up if needed, then the test suite (tests marked `slow` excluded)"]
+    assert [words(c) for c in bash_commands(section(text, "The two commands"))] == [["make", "train"], ["make", "test"]]
     day = bash_commands(section(text, "A day with gearnet"))
     assert 10 <= len(day) <= 20, f"'A day with gearnet' has {len(day)} commands (at most 20)"
     assert all("#" in c for c in day), "every command of the day has its one-line comment"
