@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The README's "Sim-to-real" block: a twin calibrated from the SpectraQuest recording's HEALTHY
+# docs/results.md's "Sim-to-real" block (§6): a twin calibrated from the SpectraQuest recording's HEALTHY
 # files only, simulated, compared with the rig channel by channel, and detectors trained on the
 # twin alone tested on every load of the recording (beside the same chain trained on the
 # recording's other loads).  Called by scripts/results.sh (lane 2); alone:

@@ -188,7 +188,7 @@ def test_recording_without_rate_is_refused_and_runs_once_rate_and_speed_are_give
 
 
 def test_readme_gear_and_all_commands_run_on_the_default_simulated_data(tmp_path):
-    """README: `python train.py features=gear` and `features=all` on the default simulated data
+    """`python train.py features=gear` and `features=all` (docs/features.md) on the default simulated data
     (0.1 s segments, +-2 % speed: 1.96-2.04 revolutions per segment; they used to stop at the
     first segment below the nominal speed).  The TSA follows the simulated tachometer."""
     from gearnet.training.experiment import run
