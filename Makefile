@@ -55,7 +55,7 @@ tensorboard: $(STAMP)
 	$(VENV)/bin/tensorboard --logdir logs
 
 lint: $(STAMP)
-	$(VENV)/bin/ruff check gearnet tests train.py benchmarks
+	$(VENV)/bin/ruff check gearnet tests train.py benchmarks scripts
 
 clean:
 	rm -rf $(VENV) .pytest_cache

@@ -12,10 +12,11 @@ Everything runs on one thread (torch and BLAS).
 gearnet is timed at the full budget (median of 5 fits, fixed set-up cost included) and, for
 the same protocol as the peers, by the 20/80-epoch difference (median of 5 fits each).  Before
 the first task, one short fit loads (or, on a machine without numba's on-disk cache, compiles)
-the compiled kernels of the grid epoch; its time is printed and kept out of the figures.  Peers run in the separate environment
-``.venv-bench`` (``benchmarks/peers/setup_env.sh``) through ``benchmarks/peers/harness.py``; their
+the compiled kernels of the grid epoch; its time is printed and kept out of the figures.  Peers run in the separate
+environment ``.venv-bench`` (``benchmarks/peers/setup_env.sh``) through ``benchmarks/peers/harness.py``; their
 epochs/s is measured as (E2 - E1) / (t(E2) - t(E1)) from two short fits (E1 = 20, E2 = 80) after a
-discarded 3-epoch warm-up fit, which removes fixed set-up cost; with ``--full`` they also run the full budget once for their accuracy.
+discarded 3-epoch warm-up fit, which removes fixed set-up cost; with ``--full`` they also run the full budget once for
+their accuracy.
 Without the peer environment the reference figures of ANFIS_PEERS.md (another machine) are shown.
 """
 

@@ -316,7 +316,8 @@ def main() -> None:
             rates = _interleaved(fns)
         bound, bound_kept = rates[fresh_name], rates[kept_name]
         b = rates["numpy per-window loop (baseline)"]
-        print(f"the bound: x.square().sum(-1) over {B} windows of {C} x {S} float64: {1e9 / (bound * C * S):.2f} ns/sample "
+        print(f"the bound: x.square().sum(-1) over {B} windows of {C} x {S} float64: "
+              f"{1e9 / (bound * C * S):.2f} ns/sample "
               f"with fresh pages, {1e9 / (bound_kept * C * S):.2f} ns/sample into a kept buffer")
         for name, r in rates.items():
             print(f"  {name:44s} {r:9.0f} windows/s/core   x{r / b:6.1f} vs baseline   {r / bound:5.2f} of the bound "

@@ -113,7 +113,8 @@ def floors() -> dict[str, int]:
 
 
 def test_floor_table_parses_a_hand_written_case():
-    text = "## Layers\n\n| floor | packages |\n|---|---|\n| 1 | `utils`, `config` | x |\n| 2 | `store` | y |\n\n## Next\n| 9 | `nope` |"
+    text = ("## Layers\n\n| floor | packages |\n|---|---|\n| 1 | `utils`, `config` | x |\n| 2 | `store` | y |\n\n"
+            "## Next\n| 9 | `nope` |")
     assert read_floors(text) == {"utils": 1, "config": 1, "store": 2}
 
 
@@ -203,7 +204,8 @@ def test_no_module_over_the_size_limit_without_a_reason():
 
 def test_inner_floor_tables_parse_a_hand_written_case():
     text = ("## Inside a package\n\nintro\n\n### `physics`\n\ntext\n\n| floor | units | owns |\n|---|---|---|\n"
-            "| 0 | `checks` | x |\n| 1 | `mesh`, `sensing` | y |\n\n### `models`\n\n| 1 | `anfis` | z |\n\n## Next\n| 9 | `no` |")
+            "| 0 | `checks` | x |\n| 1 | `mesh`, `sensing` | y |\n\n### `models`\n\n| 1 | `anfis` | z |\n\n"
+            "## Next\n| 9 | `no` |")
     assert read_inner_floors(text) == {"physics": {"checks": 0, "mesh": 1, "sensing": 1}, "models": {"anfis": 1}}
 
 

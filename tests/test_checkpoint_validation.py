@@ -210,7 +210,8 @@ def test_a_skops_model_of_another_trusted_type_is_one_line(tmp_path, capsys, rec
     ckpt = _save(tmp_path, p)
     results = _all_commands(capsys, ckpt, recording, tmp_path, ("predict",))
     _assert_refused(results, ckpt, "KNeighborsClassifier")
-    assert ("does not work as stored (AttributeError" if relabel else "the checkpoint says sklearn.svm") in results["predict"][1]
+    expected = "does not work as stored (AttributeError" if relabel else "the checkpoint says sklearn.svm"
+    assert expected in results["predict"][1]
 
 
 def test_the_untouched_svm_payload_predicts(tmp_path, capsys, recording):

@@ -115,7 +115,8 @@ def test_tiny_study_end_to_end(tmp_path):
                  "diagnosis.csv", "diagnosis.md", "config.yaml", "summary.json"):
         assert (out / name).is_file(), name
     rows = list(csv.DictReader((out / "detectability.csv").open()))
-    assert {(r["snr_db"], r["feature_set"]) for r in rows} == {("inf", "paper"), ("inf", "gear"), ("10", "paper"), ("10", "gear")}
+    assert {(r["snr_db"], r["feature_set"]) for r in rows} == {("inf", "paper"), ("inf", "gear"),
+                                                               ("10", "paper"), ("10", "gear")}
     for r in rows:
         assert 0.0 <= float(r["mean_accuracy"]) <= 1.0 and int(r["repeats"]) == 2
     diag = list(csv.DictReader((out / "diagnosis.csv").open()))
@@ -138,7 +139,8 @@ def test_learned_set_trains_cnn_anfis_on_the_windows_of_each_split():
     train = np.setdiff1d(np.arange(40), test)
     a = fit_score_learned(x, y, train, test, {"epochs": 15}, seed=1)
     assert a == 1.0
-    assert fit_score_learned(x, y, train, test, {"epochs": 3}, seed=2) == fit_score_learned(x, y, train, test, {"epochs": 3}, seed=2)
+    first = fit_score_learned(x, y, train, test, {"epochs": 3}, seed=2)
+    assert first == fit_score_learned(x, y, train, test, {"epochs": 3}, seed=2)
     with pytest.raises(ValueError, match="study.learned: unknown key"):
         fit_score_learned(x, y, train, test, {"epoch": 3})
 

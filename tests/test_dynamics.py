@@ -104,8 +104,9 @@ def test_stiffness_table_integrals_vs_quad(tables):
     d = 1.23e-3
     kbar, j2 = t.step_stats(a, d)
     for ai, kb, jj in zip(a, kbar, j2, strict=True):
+        wrapped = t.angle + 2 * np.pi
         pts = np.sort(np.concatenate([t.angle[(t.angle > ai) & (t.angle < ai + d)],
-                                      t.angle[(t.angle + 2 * np.pi > ai) & (t.angle + 2 * np.pi < ai + d)] + 2 * np.pi]))
+                                      wrapped[(wrapped > ai) & (wrapped < ai + d)]]))
         ref = scipy.integrate.quad(f, ai, ai + d, points=pts if pts.size else None, epsabs=0, epsrel=1e-12)[0] / d
         assert kb == pytest.approx(ref, rel=1e-9)
         # j2 = 1/2 int int_{s2 < s1} (k(s2) - k(s1))

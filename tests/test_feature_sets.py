@@ -148,7 +148,8 @@ def test_training_checkpoint_predict_and_export_with_the_all_set(tmp_path, store
     rec = tmp_path / "rec.npy"
     np.save(rec, np.concatenate([x[3, 0], x[4, 0]])[:, None])
     out = tmp_path / "pred.jsonl"
-    assert main(["predict", "--checkpoint", str(ckpt), "--fs-hz", str(FS), "--shaft-hz", "20", "--out", str(out), str(rec)]) == 0
+    assert main(["predict", "--checkpoint", str(ckpt), "--fs-hz", str(FS), "--shaft-hz", "20",
+                 "--out", str(out), str(rec)]) == 0
     lines = [json.loads(s) for s in out.read_text().splitlines()]
     assert lines[-1]["summary"]["windows"] == 2
     assert main(["predict", "--checkpoint", str(ckpt), "--fs-hz", str(FS), "--shaft-hz", "-3", str(rec)]) == 2

@@ -223,5 +223,6 @@ def test_gear_settings_reject_bad_values():
 
 
 def test_an_angle_grid_coarser_than_the_time_grid_is_refused():
-    with pytest.raises(ValueError, match=r"samples_per_rev = 1024 is below the 1280.0 samples of one revolution.*>= 1280"):
+    with pytest.raises(ValueError,
+                       match=r"samples_per_rev = 1024 is below the 1280.0 samples of one revolution.*>= 1280"):
         compute_gear_metrics(np.zeros((1, 1, 2560)), FS, 20.0, GearSettings(samples_per_rev=1024))

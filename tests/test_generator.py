@@ -45,7 +45,8 @@ def test_store_layout_and_plan(small_store):
     runs = s.run_ids
     assert len(np.unique(runs)) == 12
     np.testing.assert_array_equal(s.meta("start_sample"), np.tile([0, 2560], 12))
-    assert json.loads(s.meta("severity")[s.labels.tolist().index(2)]) == {"depth_m": 0.00234, "angle_rad": pytest.approx(np.pi / 4)}
+    severity = json.loads(s.meta("severity")[s.labels.tolist().index(2)])
+    assert severity == {"depth_m": 0.00234, "angle_rad": pytest.approx(np.pi / 4)}
     assert set(s.meta("speed_rpm")) == {1200.0} and set(s.meta("load_nm")) == {11.0}
     # consecutive segments of a run join continuously (no gap): last/first samples close
     x = s.read(slice(0, 2))[:, 0]

@@ -125,7 +125,8 @@ def test_noise_one_absolute_level_from_healthy(store):
     ({"units_per_class": 0}, None, "data.units_per_class = 0: expected an integer >= 1"),
     (None, {"mesh": "linear", "tip_relief_kind": "none"}, "data.iso_grade = 6 needs physics.mesh=contact"),
     ({"classes": {"healthy": {}, "wear": {"depth_m": 0.6e-3}}}, None,
-     r"data.classes.wear.depth_m = 0.0006 m is deeper than the pinion's hardened case \(physics.case_depth_m = 0.00048 m\)"),
+     r"data.classes.wear.depth_m = 0.0006 m is deeper than the pinion's hardened case "
+     r"\(physics.case_depth_m = 0.00048 m\)"),
     ({"classes": {"healthy": {}, "chipped": {"height_m": 6e-3}}}, None,
      r"data.classes.chipped: ChippedTooth.height_m = 0.006 m: expected a value in \[0, 0.00515"),
 ])

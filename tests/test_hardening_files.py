@@ -207,7 +207,8 @@ def test_import_refuses_the_same_recording_twice(tmp_path):
         import_recordings([rec, copy], tmp_path / "a.h5", label="healthy", **kw)
     manifest = tmp_path / "m.csv"
     manifest.write_text("file,label\nh.csv.gz,healthy\n./h.csv.gz,broken\n")
-    with pytest.raises(ValueError, match=r"listed twice with conflicting labels 'healthy' and 'broken'.*line 2.*line 3"):
+    with pytest.raises(ValueError,
+                       match=r"listed twice with conflicting labels 'healthy' and 'broken'.*line 2.*line 3"):
         import_recordings(None, tmp_path / "a.h5", manifest=manifest, **kw)
     manifest.write_text("file,label\nh.csv.gz,healthy\ncopy.csv.gz,broken\n")
     with pytest.raises(ValueError, match="identical contents.*labelled 'healthy' and 'broken'"):

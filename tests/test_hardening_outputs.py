@@ -286,7 +286,8 @@ def test_free_space_counts_the_file_size_limit(tmp_path):
     proc = subprocess.run([sys.executable, "-c", script, str(tmp_path / "x.h5")], env=ENV,
                           capture_output=True, text=True, timeout=60)
     out = proc.stdout.splitlines()
-    assert out[0] == "1000000 True" and out[1].startswith(f"refused: output {tmp_path / 'x.h5'} needs about 900 kB more")
+    assert out[0] == "1000000 True"
+    assert out[1].startswith(f"refused: output {tmp_path / 'x.h5'} needs about 900 kB more")
 
 
 # -- items 11, 13, 14: recordings that were not described well ------------------------------------------
@@ -334,7 +335,8 @@ def test_utf16_csv_fifo_and_link_loop_are_named_for_what_they_are(tmp_path):
         read_recording(loop)
     dangling = tmp_path / "gone.csv"
     os.symlink(tmp_path / "nowhere.csv", dangling)
-    with pytest.raises(FileNotFoundError, match=r"gone\.csv is a symbolic link to .*nowhere\.csv, which does not exist"):
+    with pytest.raises(FileNotFoundError,
+                       match=r"gone\.csv is a symbolic link to .*nowhere\.csv, which does not exist"):
         read_recording(dangling)
 
 

@@ -22,7 +22,8 @@ def test_detection_reports_balanced_accuracy_and_macro_f1(tmp_path, small_store)
     cm = np.array(t["confusion_matrix"], dtype=float)
     recall = np.diag(cm) / cm.sum(1)
     precision = np.diag(cm) / np.where(cm.sum(0) > 0, cm.sum(0), 1)
-    f1 = np.where(precision + recall > 0, 2 * precision * recall / np.where(precision + recall > 0, precision + recall, 1), 0)
+    both = precision + recall
+    f1 = np.where(both > 0, 2 * precision * recall / np.where(both > 0, both, 1), 0)
     assert t["balanced_accuracy"] == pytest.approx(recall.mean())  # mean per-class recall
     assert t["macro_f1"] == pytest.approx(f1.mean())
     assert t["majority_rate"] == pytest.approx(cm.sum(1).max() / cm.sum())

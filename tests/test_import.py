@@ -95,7 +95,8 @@ def test_manifest_labels_loads_and_unknown_label(tmp_path, sq_dir):
     assert set(by_src["b30hz0.csv.gz"]) == {25.0} and by_src["h30hz0.csv.gz"].size == 1100 // 200
     assert np.all(store.meta("speed_rpm") == 1500.0)
     m.write_text("file,label\nsq/h30hz0.csv.gz,healthy\nsq/b30hz0.csv.gz,crakced\n")
-    with pytest.raises(ValueError, match=r"m\.csv line 3: unknown label 'crakced' for file .*b30hz0.*expected one of \['healthy', 'broken'\]"):
+    with pytest.raises(ValueError, match=r"m\.csv line 3: unknown label 'crakced' for file .*b30hz0.*"
+                                         r"expected one of \['healthy', 'broken'\]"):
         import_recordings(manifest=m, out=tmp_path / "m2.h5", fs_hz=500, segment_samples=200,
                           class_names=["healthy", "broken"])
     m.write_text("file,lable\nsq/h30hz0.csv.gz,healthy\n")

@@ -251,7 +251,8 @@ def test_constant_and_zero_segments_give_documented_values():
     assert compute_indicators(z, eop="mean")[0, 0, COL["operator_energy"]] == 0.0
     assert compute_indicators(z, peak="max")[0, 0, COL["crest_factor"]] == 1.0
     c = torch.full((1, 1, n), -3.0, dtype=torch.float64)
-    assert compute_indicators(c, entropy="wentropy")[0, 0, COL["entropy"]] == pytest.approx(-n * 9 * math.log(9), rel=1e-12)
+    value = compute_indicators(c, entropy="wentropy")[0, 0, COL["entropy"]]
+    assert value == pytest.approx(-n * 9 * math.log(9), rel=1e-12)
     assert compute_indicators(c, entropy="histogram")[0, 0, COL["entropy"]] == 0.0
 
 

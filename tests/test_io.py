@@ -159,7 +159,8 @@ def test_nan_run_names_channel_and_samples():
     x = np.zeros((20, 2))
     x[5:8, 1] = np.nan
     x[12, 0] = np.inf
-    with pytest.raises(ValueError, match=r"rec\.csv: non-finite .* channel 'b' at samples 5\.\.7 \(3 samples\); 4 samples"):
+    with pytest.raises(ValueError,
+                       match=r"rec\.csv: non-finite .* channel 'b' at samples 5\.\.7 \(3 samples\); 4 samples"):
         check_finite(x, ["a", "b"], "rec.csv")
     check_finite(np.ones((3, 2)), ["a", "b"], "ok.csv")  # no error
 

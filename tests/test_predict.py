@@ -73,7 +73,10 @@ def make_payload(output_mode: str = "classification") -> dict:
     layer = ANFISLayer(3, n_out, n_mfs=2).init_from_data(X)
     Xt = torch.as_tensor(X)
     Phi = layer.design_matrix(Xt)
-    T = torch.nn.functional.one_hot(torch.as_tensor(y), 2).double() if n_out == 2 else torch.as_tensor([[2.0], [10.0]], dtype=torch.float64)[y]
+    if n_out == 2:
+        T = torch.nn.functional.one_hot(torch.as_tensor(y), 2).double()
+    else:
+        T = torch.as_tensor([[2.0], [10.0]], dtype=torch.float64)[y]
     theta = torch.linalg.lstsq(Phi, T, driver="gelsd").solution  # [R*(n+1), O]
     with torch.no_grad():
         layer.consequents.copy_(theta.T.reshape(n_out, layer.n_rules, 4))
@@ -174,16 +177,19 @@ def test_predict_refuses_misfits(tmp_path, ckpt, rate_ckpt, capsys):
     f = write_csv_gz(tmp_path / "r.csv.gz", x)
     at_rate = lambda *a: main(["predict", "--checkpoint", str(rate_ckpt), *map(str, a)])  # noqa: E731
     assert at_rate(f) == 2
-    assert "stores no sampling rate; give it with --fs-hz (the checkpoint was trained at 1000 Hz)" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "stores no sampling rate; give it with --fs-hz (the checkpoint was trained at 1000 Hz)" in err
     assert at_rate("--fs-hz", "2000", f) == 2
     assert "sampling rate 2000 Hz does not fit the checkpoint, trained at 1000 Hz" in capsys.readouterr().err
     run = lambda *a: main(["predict", "--checkpoint", str(ckpt), *map(str, a)])  # noqa: E731
     short = write_csv_gz(tmp_path / "short.csv.gz", x[: S - 1])
     assert run("--fs-hz", "1", short) == 2
-    assert "short.csv.gz: 255 samples, shorter than one window of the checkpoint (256 samples)" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "short.csv.gz: 255 samples, shorter than one window of the checkpoint (256 samples)" in err
     three = write_csv_gz(tmp_path / "xyz.csv.gz", x[:, :3], header=["x", "y", "z"])
     assert run("--fs-hz", "1", three) == 2
-    assert "xyz.csv.gz: 3 columns ['x', 'y', 'z']; the checkpoint expects 2 channels ['a1', 'a2']" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "xyz.csv.gz: 3 columns ['x', 'y', 'z']; the checkpoint expects 2 channels ['a1', 'a2']" in err
     xn = x.copy()
     xn[300, 1] = np.nan
     nan = write_csv_gz(tmp_path / "nan.csv.gz", xn)

@@ -62,7 +62,8 @@ def test_detection_checkpoint_merges_fault_labels(tmp_path, capsys):
     ckpt, xs = _setup(tmp_path, ("healthy", "faulty"))
     (tmp_path / "m.csv").write_text("file,label\nh.csv.gz,healthy\nb.csv.gz,broken\n")
     files = [str(tmp_path / "h.csv.gz"), str(tmp_path / "b.csv.gz")]
-    assert main(["predict", "--checkpoint", str(ckpt), "--fs-hz", "1", "--labels", str(tmp_path / "m.csv"), *files]) == 0
+    assert main(["predict", "--checkpoint", str(ckpt), "--fs-hz", "1",
+                 "--labels", str(tmp_path / "m.csv"), *files]) == 0
     score = json.loads(capsys.readouterr().out.splitlines()[-1])
     cm = _reference(ckpt, xs, {"h.csv.gz": "healthy", "b.csv.gz": "faulty"}, ["healthy", "faulty"])
     assert score["score"]["confusion_matrix"] == cm.tolist()

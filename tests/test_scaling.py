@@ -60,7 +60,8 @@ def test_torch_path_equals_numpy_path_and_round_trips(features, kind):
 
 
 def test_bad_scaling_is_named():
-    with pytest.raises(ValueError, match=r"features.scaling 'minmax' is not supported; valid: \['standard', 'robust', 'quantile', 'log'\]"):
+    with pytest.raises(ValueError, match=r"features.scaling 'minmax' is not supported; "
+                                         r"valid: \['standard', 'robust', 'quantile', 'log'\]"):
         FeatureScaler("minmax")
 
 

@@ -27,7 +27,8 @@ def store(tmp_path_factory):
     with SignalStoreWriter(path, fs_hz=25600.0, class_names=CLASSES, channel_names=["y1"], segment_samples=N) as w:
         for c in range(3):
             for r in range(6):
-                x = (1 + 0.2 * c) * np.sin(2 * np.pi * 380 * t)[None, None, :] + rng.standard_normal((4, 1, N)) * 0.1 * (1 + c)
+                x = ((1 + 0.2 * c) * np.sin(2 * np.pi * 380 * t)[None, None, :]
+                     + rng.standard_normal((4, 1, N)) * 0.1 * (1 + c))
                 if c == 1:
                     x[:, :, 300::1280] += 4.0
                 w.append(x, label=c, fault=CLASSES[c], run_id=c * 6 + r, speed_rpm=1200.0, load_nm=11.0)
@@ -199,8 +200,8 @@ def test_bad_settings_are_one_line_errors_naming_the_key(tmp_path, store, overri
 
 def test_angle_input_on_a_store_of_unknown_rate_is_refused(tmp_path):
     path = tmp_path / "norate.h5"
-    with SignalStoreWriter(path, fs_hz=1.0, class_names=["healthy", "broken"], channel_names=["a1"], segment_samples=1024,
-                           attrs={"fs_hz_known": 0}) as w:
+    with SignalStoreWriter(path, fs_hz=1.0, class_names=["healthy", "broken"], channel_names=["a1"],
+                           segment_samples=1024, attrs={"fs_hz_known": 0}) as w:
         for c in range(2):
             for r in range(3):
                 w.append(np.random.default_rng(r).normal(size=(2, 1, 1024)), label=c, fault=["healthy", "broken"][c],
@@ -230,7 +231,8 @@ def test_report_pairs_the_signal_models_with_the_indicator_models(tmp_path, stor
     # one row (k = 3 of the indicator models) holds all four models, and no column of settings
     # that only the signal models have (hybrid is cnn_anfis's alone)
     assert "| k | anfis | cnn | cnn_anfis | knn |" in md
-    reps = {m: json.loads((tmp_path / "sweep" / m / "metrics.json").read_text())["repeats"] for m in ("anfis", "cnn_anfis", "knn")}
+    reps = {m: json.loads((tmp_path / "sweep" / m / "metrics.json").read_text())["repeats"]
+            for m in ("anfis", "cnn_anfis", "knn")}
     assert [r["test_split_sha1"] for r in reps["anfis"]] == [r["test_split_sha1"] for r in reps["cnn_anfis"]]
     acc = {m: [r["accuracy"] for r in v] for m, v in reps.items()}
     assert "cnn_anfis minus each other model, accuracy" in md

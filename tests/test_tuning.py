@@ -86,7 +86,10 @@ def test_tuned_run_with_repeats_writes_best_params_and_ci(tmp_path, small_store,
     saved = json.loads((tmp_path / "metrics.json").read_text())
     lo, hi = saved["summary"]["accuracy_ci95"]
     assert lo <= saved["summary"]["accuracy_mean"] <= hi
-    grid = {"C": [1.0, 100.0], "gamma": [0.1, 1.0]} if model == "svm" else {"n_mfs": [2], "ridge": [0.001, 0.1], "rules": ["grid"]}
+    if model == "svm":
+        grid = {"C": [1.0, 100.0], "gamma": [0.1, 1.0]}
+    else:
+        grid = {"n_mfs": [2], "ridge": [0.001, 0.1], "rules": ["grid"]}
     for rep in [saved, *saved["repeats"]]:
         assert set(rep["best_params"]) == set(grid)
         assert all(rep["best_params"][k] in v for k, v in grid.items())

@@ -8,8 +8,9 @@ DESCRIPTION = """\
 Write raw window -> 13 indicators -> Fisher mask -> scaling -> model -> class probabilities
 as one deployable file. ANFIS checkpoints export to TorchScript or ONNX, and so do the
 signal models (cnn_anfis, cnn: raw window -> model input -> network -> probabilities); SVM, k-NN and random
-forest checkpoints to ONNX only (the estimator converted by skl2onnx; TorchScript is refused). Input: float64 [batch, channels, segment_samples] raw
-windows (the checkpoint's channels, in order); output: float64 [batch, classes] probabilities.
+forest checkpoints to ONNX only (the estimator converted by skl2onnx; TorchScript is refused).
+Input: float64 [batch, channels, segment_samples] raw windows (the checkpoint's channels, in
+order); output: float64 [batch, classes] probabilities.
 The class names, channels, window length and sampling rate are stored in the file
 (TorchScript: extra file gearnet.json; ONNX: metadata_props "gearnet").
 

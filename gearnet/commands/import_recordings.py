@@ -28,7 +28,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("files", nargs="*", metavar="FILE", help="recordings (all manifest files if omitted)")
     p.add_argument("--out", required=True, help="destination store (.h5)")
     p.add_argument("--fs-hz", type=float, default=None, help="sampling rate in Hz (required unless the files store it)")
-    p.add_argument("--channels", default=None, help="comma-separated channel names or 0-based column indices (default: all)")
+    p.add_argument("--channels", default=None,
+                   help="comma-separated channel names or 0-based column indices (default: all)")
     p.add_argument("--segment-samples", type=int, required=True, help="window length in samples")
     p.add_argument("--overlap", type=float, default=0.0, help="window overlap fraction in [0, 1) (default 0)")
     p.add_argument("--block-samples", type=int, default=None,
@@ -36,7 +37,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     labels = p.add_mutually_exclusive_group(required=True)
     labels.add_argument("--manifest", default=None, help="CSV with columns file,label[,load_pct,load_nm,speed_rpm]")
     labels.add_argument("--label-pattern", default=None,
-                        help="regex on file names; group 'label' (or the first group) is the label; optional groups load_pct, load_nm, speed_rpm, speed_hz")
+                        help="regex on file names; group 'label' (or the first group) is the label; "
+                             "optional groups load_pct, load_nm, speed_rpm, speed_hz")
     labels.add_argument("--label", default=None, help="one label for every file")
     p.add_argument("--label-map", default=None, help="token=class pairs for --label-pattern, e.g. h=healthy,b=broken")
     p.add_argument("--class-names", default=None, help="comma-separated class order; other labels are errors")

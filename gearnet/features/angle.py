@@ -42,7 +42,8 @@ def samples_needed(n_revs: int, fs_hz: float, shaft_hz: float) -> int:
     return int(math.ceil(n_revs * float(fs_hz) / float(shaft_hz) - _REV_SLACK))
 
 
-def check_revolutions(n_samples: int, fs_hz: float, shaft_hz, min_revolutions: int, *, what: str = "the gear metrics") -> int:
+def check_revolutions(n_samples: int, fs_hz: float, shaft_hz, min_revolutions: int, *,
+                      what: str = "the gear metrics") -> int:
     """The number of whole revolutions every window holds (the smallest over ``shaft_hz``).
 
     Raises ``ValueError`` naming ``min_revolutions`` and the window length needed when a window
@@ -133,7 +134,8 @@ def resample_to_angle(
     return out
 
 
-def _interpolation_operator(n: int, fs_hz: float, speed: torch.Tensor, samples_per_rev: int, m: int, dtype) -> torch.Tensor:
+def _interpolation_operator(n: int, fs_hz: float, speed: torch.Tensor, samples_per_rev: int, m: int,
+                            dtype) -> torch.Tensor:
     """Sparse CSR ``[m, n + 2a]``: row ``k`` holds the 2a kernel weights of output sample ``k`` over
     the window padded by ``a`` mirrored samples at each end (unit DC gain)."""
     a = SINC_HALF_TAPS
@@ -199,7 +201,8 @@ def estimate_shaft_hz(
     if a.ndim == 1:
         a = a[None]
     if a.ndim != 2 or a.shape[1] < 16:
-        raise ValueError(f"estimate_shaft_hz needs a signal [samples] or windows [n, samples] with >= 16 samples, got shape {a.shape}")
+        raise ValueError("estimate_shaft_hz needs a signal [samples] or windows [n, samples] with >= 16 samples, "
+                         f"got shape {a.shape}")
     if not (0 < min_hz < max_hz):
         raise ValueError(f"need 0 < min_hz < max_hz, got min_hz={min_hz!r}, max_hz={max_hz!r}")
     if teeth < 1:

@@ -98,7 +98,8 @@ def _check_indices(store: SignalStore, indices) -> np.ndarray:
         raise ValueError(f"indices must be a 1-D sequence of integers, got dtype {idx.dtype} shape {idx.shape}")
     idx = idx.astype(np.int64)
     if idx.size and (idx.min() < 0 or idx.max() >= store.n_segments):
-        raise ValueError(f"indices must be in [0, {store.n_segments - 1}] for {store.path}, got range [{idx.min()}, {idx.max()}]")
+        raise ValueError(f"indices must be in [0, {store.n_segments - 1}] for {store.path}, "
+                         f"got range [{idx.min()}, {idx.max()}]")
     return idx
 
 
@@ -111,7 +112,8 @@ def _store_key(store: SignalStore) -> tuple:
 def _invalid_message(store: SignalStore, seg: int, ch: int, x: np.ndarray) -> str:
     name = store.channel_names[ch] if ch < len(store.channel_names) else str(ch)
     what = "contains NaN or inf" if not np.isfinite(x).all() else "gives non-finite indicators (overflow)"
-    return f"{store.path}: segment {seg}, channel {ch} ({name!r}) {what}; set features.on_invalid=drop to skip such segments"
+    return (f"{store.path}: segment {seg}, channel {ch} ({name!r}) {what}; "
+            "set features.on_invalid=drop to skip such segments")
 
 
 def _check_on_invalid(on_invalid: str) -> None:
@@ -154,7 +156,8 @@ def _shaft_per_segment(store: SignalStore, feature_set: str, shaft_hz, gear: Gea
     if hz.ndim == 0:
         return segment_shaft_hz(store, shaft_hz=float(hz))
     if hz.shape != (store.n_segments,):
-        raise ValueError(f"shaft_hz must be one value or one per store segment ({store.n_segments}), got shape {hz.shape}")
+        raise ValueError(f"shaft_hz must be one value or one per store segment ({store.n_segments}), "
+                         f"got shape {hz.shape}")
     if not (np.isfinite(hz).all() and (hz > 0).all()):
         raise ValueError("shaft_hz must be positive finite numbers of Hz")
     return hz
@@ -306,13 +309,15 @@ class IndicatorDataset(torch.utils.data.Dataset):
             if nf == n_cand and (nf != self.select.size):
                 self._scale_before = True
             elif nf != self.select.size:
-                raise ValueError(f"scaler was fitted on {nf} features; expected {n_cand} (all candidates) or {self.select.size} (selected)")
+                raise ValueError(f"scaler was fitted on {nf} features; expected {n_cand} (all candidates) "
+                                 f"or {self.select.size} (selected)")
         if labels is None:
             self.labels = np.asarray(self.store.labels, dtype=np.int64)
         else:
             self.labels = np.asarray(labels, dtype=np.int64)
             if self.labels.shape != (self.store.n_segments,):
-                raise ValueError(f"labels must have one entry per store segment ({self.store.n_segments}), got shape {self.labels.shape}")
+                raise ValueError(f"labels must have one entry per store segment ({self.store.n_segments}), "
+                                 f"got shape {self.labels.shape}")
         self.indices = _check_indices(self.store, indices)
         if on_invalid == "drop":
             self.indices = self._drop_invalid(self.indices, scan_batch_size)

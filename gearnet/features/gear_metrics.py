@@ -103,11 +103,12 @@ class GearSettings:
             raise ValueError(f"features.gear.samples_per_rev must be even and >= 4 x teeth = {4 * self.teeth}, "
                              f"got {self.samples_per_rev!r}")
         if self.sidebands >= self.teeth / 2:
-            raise ValueError(f"features.gear.sidebands must be < teeth / 2 = {self.teeth / 2:g}, got {self.sidebands!r}")
+            raise ValueError(f"features.gear.sidebands must be < teeth / 2 = {self.teeth / 2:g}, "
+                             f"got {self.sidebands!r}")
         w = self.half_band
         if isinstance(w, bool) or not isinstance(w, (int, np.integer)) or not 0 <= w < self.teeth:
-            raise ValueError(f"features.gear.envelope_half_band must be an integer in [0, teeth - 1 = {self.teeth - 1}] "
-                             f"or null, got {self.envelope_half_band!r}")
+            raise ValueError(f"features.gear.envelope_half_band must be an integer in "
+                             f"[0, teeth - 1 = {self.teeth - 1}] or null, got {self.envelope_half_band!r}")
 
     @property
     def half_band(self) -> int:
@@ -280,7 +281,8 @@ def compute_gear_metrics(
     if not tach.all():
         if shaft_hz is None:
             raise ValueError("compute_gear_metrics: windows without tachometer pulses need shaft_hz")
-        given = np.asarray(shaft_hz.detach().cpu() if torch.is_tensor(shaft_hz) else shaft_hz, dtype=np.float64).reshape(-1)
+        given = shaft_hz.detach().cpu() if torch.is_tensor(shaft_hz) else shaft_hz
+        given = np.asarray(given, dtype=np.float64).reshape(-1)
         if given.size not in (1, b):
             raise ValueError(f"shaft_hz must be one value or one per window ({b}), got {given.size}")
         hz = np.broadcast_to(given, (b,)).copy()
@@ -317,7 +319,8 @@ def compute_gear_metrics(
     return out.numpy() if as_numpy else out
 
 
-def gear_metrics_one_speed(x: torch.Tensor, fs_hz: float, shaft_hz: float, settings: GearSettings | None = None) -> torch.Tensor:
+def gear_metrics_one_speed(x: torch.Tensor, fs_hz: float, shaft_hz: float,
+                           settings: GearSettings | None = None) -> torch.Tensor:
     """:func:`compute_gear_metrics` for one speed shared by every window, in one pass with no
     Python loop over the batch (traceable: the batch size stays dynamic in TorchScript/ONNX)."""
     st = settings if settings is not None else GearSettings()
@@ -364,7 +367,8 @@ def tsa_reference(window: np.ndarray, fs_hz: float, shaft_hz: float, settings: G
     return values.reshape(n_revs, L).mean(0)
 
 
-def gear_metrics_reference(window: np.ndarray, fs_hz: float, shaft_hz: float, settings: GearSettings | None = None) -> np.ndarray:
+def gear_metrics_reference(window: np.ndarray, fs_hz: float, shaft_hz: float,
+                           settings: GearSettings | None = None) -> np.ndarray:
     """The 8 metrics of one 1-D window with numpy/scipy (reference of :func:`compute_gear_metrics`)."""
     from scipy.signal import hilbert
 

@@ -63,7 +63,8 @@ class IndicatorSettings:
         _check_choice("peak", self.peak, PEAK_VARIANTS)
         if isinstance(self.std_ddof, bool) or self.std_ddof not in (0, 1):
             raise ValueError(f"std_ddof must be 0 or 1, got {self.std_ddof!r}")
-        if isinstance(self.entropy_bins, bool) or not isinstance(self.entropy_bins, (int, np.integer)) or self.entropy_bins < 2:
+        bins = self.entropy_bins
+        if isinstance(bins, bool) or not isinstance(bins, (int, np.integer)) or bins < 2:
             raise ValueError(f"entropy_bins must be an integer >= 2, got {self.entropy_bins!r}")
         for name in ("bias_corrected", "kurtosis_excess"):
             if not isinstance(getattr(self, name), (bool, np.bool_)):

@@ -56,7 +56,8 @@ class FeatureSelection:
         elif len(shape) == 2 and shape[1] == n_cand:
             flat = F
         else:
-            raise ValueError(f"features have shape {shape}; expected [n, {self.mask.shape[0]}, {self.mask.shape[1]}] or [n, {n_cand}]")
+            raise ValueError(f"features have shape {shape}; expected [n, {self.mask.shape[0]}, {self.mask.shape[1]}] "
+                             f"or [n, {n_cand}]")
         return flat[:, self.indices]
 
     def to_dict(self) -> dict:
@@ -74,7 +75,8 @@ def resolve_channels(channels, channel_names: Sequence[str]) -> list[int]:
     for c in channels:
         if isinstance(c, (int, np.integer)) and not isinstance(c, bool):
             if not 0 <= c < len(channel_names):
-                raise ValueError(f"channel {c} does not exist; valid channels: {list(channel_names)} (or positions 0..{len(channel_names) - 1})")
+                raise ValueError(f"channel {c} does not exist; valid channels: {list(channel_names)} "
+                                 f"(or positions 0..{len(channel_names) - 1})")
             out.append(int(c))
         elif c in channel_names:
             out.append(list(channel_names).index(c))
@@ -118,11 +120,13 @@ def select_features(
         for item in names:
             ch_part, _, ind = str(item).rpartition(":")
             if ind not in indicator_names:
-                raise ValueError(f"unknown indicator name {ind!r} in features.names; valid names: {list(indicator_names)}")
+                raise ValueError(f"unknown indicator name {ind!r} in features.names; "
+                                 f"valid names: {list(indicator_names)}")
             j = indicator_names.index(ind)
             if ch_part:
                 if ch_part not in allowed_names:
-                    raise ValueError(f"channel {ch_part!r} in features.names item {item!r} does not exist or is not selected; valid channels: {allowed_names}")
+                    raise ValueError(f"channel {ch_part!r} in features.names item {item!r} does not exist "
+                                     f"or is not selected; valid channels: {allowed_names}")
                 mask[channel_names.index(ch_part), j] = True
             else:
                 mask[allowed_ch, j] = True
@@ -131,7 +135,8 @@ def select_features(
     if k is None:
         raise ValueError("features.k is required when features.names is null")
     if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or not 1 <= k <= n_allowed:
-        raise ValueError(f"features.k must be an integer in [1, {n_allowed}] (the number of candidates: {len(allowed_ch)} channel(s) x {n_ind} indicators), got {k!r}")
+        raise ValueError(f"features.k must be an integer in [1, {n_allowed}] (the number of candidates: "
+                         f"{len(allowed_ch)} channel(s) x {n_ind} indicators), got {k!r}")
     if ranking is None:
         raise ValueError("features.k needs a FisherRanking (fit on the training split)")
     taken = 0

@@ -140,8 +140,8 @@ class InputTransform(nn.Module):
         check_revolutions(self.segment_samples, float(fs_hz), float(shaft_hz), int(n_revs), what=f"model.input={kind}")
         check_angle_grid(float(fs_hz), float(shaft_hz), st)
         m = st.samples_per_rev * int(n_revs)
-        op = _interpolation_operator(self.segment_samples, float(fs_hz), torch.tensor(float(shaft_hz), dtype=torch.float64),
-                                     st.samples_per_rev, m, torch.float64)
+        speed = torch.tensor(float(shaft_hz), dtype=torch.float64)
+        op = _interpolation_operator(self.segment_samples, float(fs_hz), speed, st.samples_per_rev, m, torch.float64)
         taps = 2 * SINC_HALF_TAPS  # every row of the CSR operator holds exactly these many weights
         cols = op.col_indices().reshape(m, taps)
         self.register_buffer("tap_index", cols.T.contiguous())          # [taps, m] into the padded window

@@ -37,7 +37,8 @@ class Standardizer:
         if self.mean_ is None:
             raise ValueError("Standardizer is not fitted; call fit(training_features) first")
         if tuple(shape) != self.mean_.shape:
-            raise ValueError(f"features have per-sample shape {tuple(shape)}, the Standardizer was fitted on {self.mean_.shape}")
+            raise ValueError(f"features have per-sample shape {tuple(shape)}, "
+                             f"the Standardizer was fitted on {self.mean_.shape}")
 
     def transform(self, F):
         """Standardise ``F`` [n, ...] (or a single sample of the fitted shape)."""
@@ -278,8 +279,8 @@ class ScalingModule(torch.nn.Module):
 
 def training_feature_stats(X_train: np.ndarray) -> dict[str, list[float]]:
     """The training range of the model inputs, kept in a checkpoint for predict's domain guard
-    (:mod:`gearnet.deploy.domain_guard`): per-feature ``min``, ``max``, ``mean`` and ``std`` (population) of the standardised
-    training features ``X_train [n_samples, n_features]``, as plain lists (checkpoint metadata)."""
+    (:mod:`gearnet.deploy.domain_guard`): per-feature ``min``, ``max``, ``mean`` and ``std`` (population) of the
+    standardised training features ``X_train [n_samples, n_features]``, as plain lists (checkpoint metadata)."""
     X = np.asarray(X_train, dtype=np.float64)
     if X.ndim != 2 or X.shape[0] == 0:
         raise ValueError(f"training features must be [n_samples >= 1, n_features], got {list(X.shape)}")

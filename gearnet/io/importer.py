@@ -91,7 +91,8 @@ def read_manifest(manifest: str | os.PathLike) -> list[FileSpec]:
         try:
             header = [h.strip() for h in next(reader)]
         except StopIteration:
-            raise ValueError(f"manifest {manifest} is empty; expected a header 'file,label[,load_pct,speed_rpm,load_nm]'") from None
+            raise ValueError(f"manifest {manifest} is empty; "
+                             "expected a header 'file,label[,load_pct,speed_rpm,load_nm]'") from None
         unknown = [h for h in header if h not in MANIFEST_COLUMNS]
         if unknown:
             raise ValueError(
@@ -130,7 +131,8 @@ def read_manifest(manifest: str | os.PathLike) -> list[FileSpec]:
     for spec in specs:
         first = seen.setdefault(os.path.realpath(spec.path), spec)
         if first is not spec:
-            conflict = f" with conflicting labels {first.label!r} and {spec.label!r}" if first.label != spec.label else ""
+            conflict = (f" with conflicting labels {first.label!r} and {spec.label!r}"
+                        if first.label != spec.label else "")
             raise ValueError(f"manifest {manifest}: {spec.path} is listed twice{conflict} "
                              f"({first.where} and {spec.where}); list each recording once")
     return specs

@@ -109,7 +109,8 @@ class CNNClassifier(nn.Module):
         self._config = {"in_channels": int(in_channels), "n_samples": int(n_samples), "n_classes": int(n_classes),
                         "hidden": int(hidden), "dropout": float(dropout)}
         self.trunk = WDCNNTrunk(in_channels, n_samples)
-        self.hidden = nn.Sequential(nn.Linear(self.trunk.out_features, int(hidden)), nn.ReLU(), nn.Dropout(float(dropout)))
+        self.hidden = nn.Sequential(nn.Linear(self.trunk.out_features, int(hidden)), nn.ReLU(),
+                                    nn.Dropout(float(dropout)))
         self.out = nn.Linear(int(hidden), int(n_classes))
         self.n_features = int(hidden)
 

@@ -95,7 +95,8 @@ def format_signal_rules(payload: dict[str, Any], max_rules: int | None = None) -
 
     net = payload.get("signal_model") or {}
     if net.get("arch") != "cnn_anfis":
-        raise ValueError(f"rules exist for ANFIS heads only; this checkpoint holds a {net.get('arch', 'non-ANFIS')!r} model")
+        raise ValueError("rules exist for ANFIS heads only; "
+                         f"this checkpoint holds a {net.get('arch', 'non-ANFIS')!r} model")
     state = net["state"]
     head = {"config": {**{k: net["config"][k] for k in ("rules",)},
                        "n_inputs": int(net["config"]["n_features"]),

@@ -26,8 +26,8 @@ mesh stiffness ``k_t(t)``, parametric excitation), which makes the model linear 
 
 * :func:`simulate_reference` - ``scipy.integrate.solve_ivp`` (LSODA/BDF/Radau) at tight
   tolerance, the accuracy reference (optionally with the true angle ``theta1 = Omega t + u1``).
-* :class:`~gearnet.physics.dynamics.fast.FastSolver` - the production path (its own module): an exponential (Magnus) integrator whose step
-  matrices depend only on time and class, so all runs of a batch share them.  With a whole
+* :class:`~gearnet.physics.dynamics.fast.FastSolver` - the production path (its own module): an exponential (Magnus)
+  integrator whose step matrices depend only on time and class, so all runs of a batch share them.  With a whole
   number of steps per revolution the runs advance a revolution at a time with the composed
   one-revolution map and every sample is a linear read-out of the revolution-start states (one
   matrix product for all runs and revolutions); otherwise all runs step together in lock-step.
