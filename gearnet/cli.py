@@ -13,6 +13,8 @@ import argparse
 import importlib
 import sys
 
+__all__ = ["SUBCOMMANDS", "build_parser", "main"]
+
 # name -> (module under gearnet.commands, one-line help for `gearnet --help`); a plain module
 # name (no help) works too.  Registering a subcommand is one entry here.
 SUBCOMMANDS: dict[str, tuple[str, str] | str] = {

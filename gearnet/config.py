@@ -7,6 +7,8 @@ from collections.abc import Sequence
 
 from omegaconf import DictConfig, OmegaConf
 
+__all__ = ["PROJECT_ROOT", "CONFIG_DIR", "VERSION_BASE", "settings_tag", "compose", "compose_with_file"]
+
 PROJECT_ROOT = pathlib.Path(__file__).resolve().parents[1]
 CONFIG_DIR = PROJECT_ROOT / "configs"
 VERSION_BASE = "1.3"

@@ -1,7 +1,8 @@
 """The import structure of ``gearnet/`` against the layers written in docs/architecture.md.
 
-Imports are read with :mod:`ast` from every module (those inside functions too, since a lazy
-import is still a dependency), so the test needs no import of gearnet itself.  Checked:
+Imports are read with :mod:`ast` from every module (those inside functions and a package's lazy
+exports ``_LAZY`` too, since a lazy import is still a dependency), so the test needs no import of
+gearnet itself.  Checked:
 
 * every package and root module of ``gearnet/`` stands on one floor of the table;
 * no module imports a package on its own floor or above (its own package excepted);
@@ -75,6 +76,10 @@ def imports_of(path: pathlib.Path, modules: dict[str, pathlib.Path], root: pathl
     for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
         if isinstance(node, ast.Import):
             targets = [a.name for a in node.names]
+        elif (isinstance(node, ast.Assign) and isinstance(node.value, ast.Dict)
+              and any(isinstance(t, ast.Name) and t.id == "_LAZY" for t in node.targets)):
+            # a package's lazy exports (gearnet.utils.lazy): {name: module} imported on first use
+            targets = [v.value for v in node.value.values if isinstance(v, ast.Constant)]
         elif isinstance(node, ast.ImportFrom):
             if node.level:
                 base = ".".join(here[: len(here) - (node.level - 1)] + ([node.module] if node.module else []))
@@ -124,12 +129,14 @@ def test_import_resolution_on_a_hand_written_case(tmp_path):
     pkg.mkdir()
     for f, text in {"__init__.py": "", "a/__init__.py": "", "b/z.py": "",
                     "a/x.py": "from . import y\nfrom .y import f\ndef g():\n    import gearnet.b.z\n",
-                    "a/y.py": "from gearnet.a import x\n"}.items():
+                    "a/y.py": "from gearnet.a import x\n",
+                    "b/__init__.py": "_LAZY = {'f': 'gearnet.a.y'}\n"}.items():
         (tmp_path / "gearnet" / f).write_text(text)
     mods = {module_name(p, tmp_path): p for p in sorted((tmp_path / "gearnet").rglob("*.py"))}
     graph = {m: imports_of(p, mods, tmp_path) for m, p in mods.items()}
     assert graph["gearnet.a.x"] == {"gearnet.a.y", "gearnet.b.z"}
     assert graph["gearnet.a.y"] == {"gearnet.a.x"}
+    assert graph["gearnet.b"] == {"gearnet.a.y"}  # a lazy export is an import too
     assert find_cycle(graph) == ["gearnet.a.x", "gearnet.a.y", "gearnet.a.x"]
     del graph["gearnet.a.y"]
     assert find_cycle(graph) is None
@@ -226,7 +233,7 @@ def inner_violations(graph: dict[str, set[str]], package: str, floors: dict[str,
         su = inner_unit(src, package)
         if not su:  # outside the package, or its __init__ (the public API may import every unit)
             continue
-        for t in targets:
+        for t in sorted(targets):
             tu = inner_unit(t, package)
             if tu is None or tu == su:
                 continue
@@ -243,9 +250,9 @@ def test_inner_floor_check_on_a_hand_written_graph():
              "gearnet.physics.contact.model": {"gearnet.physics.mesh.geometry", "gearnet.store"},
              "gearnet.physics.mesh.faults": {"gearnet.physics.contact.model", "gearnet.physics"}}
     floors = {"checks": 0, "mesh": 1, "contact": 3}
-    assert inner_violations(graph, "physics", floors) == [
-        "gearnet.physics.mesh.faults (floor 1) imports gearnet.physics.contact.model (floor 3)",
-        "gearnet.physics.mesh.faults imports the package's __init__ gearnet.physics"]
+    assert inner_violations(graph, "physics", floors) == [  # in the order of the imported names
+        "gearnet.physics.mesh.faults imports the package's __init__ gearnet.physics",
+        "gearnet.physics.mesh.faults (floor 1) imports gearnet.physics.contact.model (floor 3)"]
 
 
 @pytest.fixture(scope="module")

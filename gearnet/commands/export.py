@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+__all__ = ["add_parser", "run"]
+
 DESCRIPTION = """\
 Write raw window -> 13 indicators -> Fisher mask -> scaling -> model -> class probabilities
 as one deployable file. ANFIS checkpoints export to TorchScript or ONNX, and so do the

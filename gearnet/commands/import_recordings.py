@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+__all__ = ["add_parser", "run"]
+
 DESCRIPTION = """\
 Import accelerometer recordings into a gearnet HDF5 signal store. Each file is cut into
 contiguous blocks and windows; every window of a block shares a run_id, so splits grouped on it

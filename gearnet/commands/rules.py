@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import pathlib
 
+__all__ = ["add_parser", "run"]
+
 
 def add_parser(subparsers) -> None:
     p = subparsers.add_parser(

@@ -15,6 +15,8 @@ import numpy as np
 
 from gearnet.physics import FAULT_NAMES, GearPair, mesh_stiffness
 
+__all__ = ["add_parser", "compute", "plot", "run"]
+
 TITLES = {
     "healthy": "healthy",
     "broken": "broken tooth",

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+__all__ = ["add_parser", "run"]
+
 DESCRIPTION = """\
 Read every dataset of each store and compare it with the SHA-256 content hashes written with it
 (attribute content_sha256); HDF5's Fletcher-32 filter checks each chunk as it is read. Opening a

@@ -16,6 +16,8 @@ from __future__ import annotations
 import argparse
 import time
 
+__all__ = ["add_parser", "warm_contact", "warm_anfis", "run"]
+
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     return subparsers.add_parser(

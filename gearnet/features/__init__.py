@@ -21,42 +21,48 @@ Typical use (what ``train.py`` does)::
 See ``docs/features.md`` for every formula and policy.
 """
 
-from gearnet.features.dataset import (
-    FeatureCache,
-    IndicatorDataset,
-    InvalidSegmentError,
-    compute_split_features,
-)
-from gearnet.features.feature_sets import FEATURE_SETS, compute_feature_set, feature_names
-from gearnet.features.fisher import FisherRanking, fisher_scores, plot_ranking, rank_features
-from gearnet.features.gear_metrics import GEAR_METRICS, GearSettings, compute_gear_metrics
-from gearnet.features.indicators import (
-    INDICATORS,
-    IndicatorSettings,
-    compute_indicators,
-)
-from gearnet.features.selection import FeatureSelection, select_features
-from gearnet.features.standardize import Standardizer
+from gearnet.utils.lazy import lazy_exports
+
+# name -> the module that defines it, imported on first use (PEP 562)
+_LAZY = {
+    "FeatureCache": "gearnet.features.dataset",
+    "IndicatorDataset": "gearnet.features.dataset",
+    "InvalidSegmentError": "gearnet.features.dataset",
+    "compute_split_features": "gearnet.features.dataset",
+    "FEATURE_SETS": "gearnet.features.feature_sets",
+    "compute_feature_set": "gearnet.features.feature_sets",
+    "feature_names": "gearnet.features.feature_sets",
+    "FisherRanking": "gearnet.features.fisher",
+    "fisher_scores": "gearnet.features.fisher",
+    "plot_ranking": "gearnet.features.fisher",
+    "rank_features": "gearnet.features.fisher",
+    "GEAR_METRICS": "gearnet.features.gear_metrics",
+    "GearSettings": "gearnet.features.gear_metrics",
+    "compute_gear_metrics": "gearnet.features.gear_metrics",
+    "INDICATORS": "gearnet.features.indicators",
+    "compute_indicators": "gearnet.features.indicators",
+    "IndicatorSettings": "gearnet.features.indicator_settings",
+    "FeatureSelection": "gearnet.features.selection",
+    "select_features": "gearnet.features.selection",
+    "Standardizer": "gearnet.features.standardize",
+    "FeatureScaler": "gearnet.features.standardize",
+    "training_feature_stats": "gearnet.features.standardize",
+    "resample_to_angle": "gearnet.features.angle",
+    "synchronous_average": "gearnet.features.angle",
+    "estimate_shaft_hz": "gearnet.features.angle",
+    "pulse_tsa": "gearnet.features.tacho",
+    "INPUT_KINDS": "gearnet.features.signal_inputs",
+    "compute_inputs": "gearnet.features.signal_inputs",
+    "InputTransform": "gearnet.features.signal_inputs",
+}
 
 __all__ = [
-    "FEATURE_SETS",
-    "GEAR_METRICS",
-    "INDICATORS",
-    "GearSettings",
-    "compute_feature_set",
-    "compute_gear_metrics",
-    "feature_names",
-    "FeatureCache",
-    "FeatureSelection",
-    "FisherRanking",
-    "IndicatorDataset",
-    "IndicatorSettings",
-    "InvalidSegmentError",
-    "Standardizer",
-    "compute_indicators",
-    "compute_split_features",
-    "fisher_scores",
-    "plot_ranking",
-    "rank_features",
-    "select_features",
+    "FeatureCache", "IndicatorDataset", "InvalidSegmentError", "compute_split_features", "FEATURE_SETS",
+    "compute_feature_set", "feature_names", "FisherRanking", "fisher_scores", "plot_ranking", "rank_features",
+    "GEAR_METRICS", "GearSettings", "compute_gear_metrics", "INDICATORS", "compute_indicators",
+    "IndicatorSettings", "FeatureSelection", "select_features", "Standardizer", "FeatureScaler",
+    "training_feature_stats", "resample_to_angle", "synchronous_average", "estimate_shaft_hz", "pulse_tsa",
+    "INPUT_KINDS", "compute_inputs", "InputTransform",
 ]
+
+__getattr__, __dir__ = lazy_exports(__name__, _LAZY)

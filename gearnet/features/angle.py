@@ -27,6 +27,11 @@ import warnings
 import numpy as np
 import torch
 
+__all__ = [
+    "revolutions_in_window", "samples_needed", "check_revolutions", "SINC_HALF_TAPS", "KAISER_BETA",
+    "sinc_weights", "resample_to_angle", "synchronous_average", "estimate_shaft_hz",
+]
+
 #: Small slack so that a window of exactly ``n`` revolutions (up to float rounding) counts as ``n``.
 _REV_SLACK = 1e-9
 

@@ -40,6 +40,8 @@ from gearnet.features.selection import FeatureSelection
 from gearnet.features.standardize import Standardizer
 from gearnet.store import SignalStore
 
+__all__ = ["InvalidSegmentError", "FeatureCache", "compute_split_features", "IndicatorDataset"]
+
 log = logging.getLogger(__name__)
 
 ON_INVALID = ("raise", "drop")

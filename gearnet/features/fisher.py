@@ -33,6 +33,8 @@ import numpy as np
 
 from gearnet.features.indicators import INDICATORS
 
+__all__ = ["fisher_scores", "FisherRow", "FisherRanking", "rank_features", "plot_ranking"]
+
 log = logging.getLogger(__name__)
 
 CRITERIA = ("pairwise", "fisher_score")

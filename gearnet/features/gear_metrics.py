@@ -56,6 +56,11 @@ from gearnet.features.angle import (
 )
 from gearnet.features.indicator_settings import settings_from_mapping
 
+__all__ = [
+    "GEAR_METRICS", "GearSettings", "check_angle_grid", "metrics_from_tsa", "compute_gear_metrics",
+    "gear_metrics_one_speed", "tsa_reference", "gear_metrics_reference",
+]
+
 GEAR_METRICS: tuple[str, ...] = ("fm0", "fm4", "na4", "nb4", "m6a", "m8a", "er", "slf")
 N_GEAR_METRICS = len(GEAR_METRICS)
 CONSTANT_RTOL = 1e-10

@@ -10,6 +10,8 @@ from typing import Any
 
 import numpy as np
 
+__all__ = ["ENTROPY_VARIANTS", "EOP_VARIANTS", "PEAK_VARIANTS", "settings_from_mapping", "IndicatorSettings"]
+
 ENTROPY_VARIANTS = ("energy", "histogram", "wentropy")
 EOP_VARIANTS = ("kurtosis", "mean")
 PEAK_VARIANTS = ("abs", "max")

@@ -54,6 +54,9 @@ from gearnet.features.indicator_settings import PEAK_VARIANTS as PEAK_VARIANTS
 from gearnet.features.indicator_settings import IndicatorSettings as IndicatorSettings
 from gearnet.features.indicator_settings import settings_from_mapping as settings_from_mapping
 
+__all__ = ["INDICATORS", "N_INDICATORS", "IndicatorWorkspace", "check_indicator_names", "compute_indicators",
+           "IndicatorSettings", "settings_from_mapping", "ENTROPY_VARIANTS", "EOP_VARIANTS", "PEAK_VARIANTS"]
+
 INDICATORS: tuple[str, ...] = (
     "mean",
     "std",

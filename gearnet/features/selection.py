@@ -23,6 +23,8 @@ import numpy as np
 from gearnet.features.fisher import FisherRanking
 from gearnet.features.indicators import INDICATORS
 
+__all__ = ["FeatureSelection", "resolve_channels", "select_features"]
+
 
 @dataclasses.dataclass(frozen=True)
 class FeatureSelection:

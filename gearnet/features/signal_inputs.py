@@ -45,6 +45,11 @@ from gearnet.features.angle import (
 )
 from gearnet.features.gear_metrics import GearSettings, check_angle_grid
 
+__all__ = [
+    "INPUT_KINDS", "check_input_kind", "input_length", "whole_revolutions", "regular_basis", "tsa_residual",
+    "compute_inputs", "InputTransform",
+]
+
 INPUT_KINDS: tuple[str, ...] = ("raw", "angle", "residual")
 
 

@@ -8,6 +8,8 @@ from typing import Any
 import numpy as np
 import torch
 
+__all__ = ["Standardizer", "SCALINGS", "FeatureScaler", "ScalingModule", "training_feature_stats", "feature_units"]
+
 
 class Standardizer:
     """Per-feature z-score with population std (ddof 0), fitted on training features only.

@@ -57,6 +57,11 @@ from gearnet.store import SignalStoreWriter
 from gearnet.utils.atomic import check_output
 from gearnet.utils.inputs import check_input_file
 
+__all__ = [
+    "FileSpec", "read_manifest", "label_from_pattern", "file_sha256", "refuse_duplicates", "load_signals",
+    "import_recordings",
+]
+
 MANIFEST_COLUMNS = {
     "file": "file",
     "label": "label",

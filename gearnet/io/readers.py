@@ -30,6 +30,12 @@ import numpy as np
 
 from gearnet.utils.inputs import check_input_file
 
+__all__ = [
+    "FORMATS", "Recording", "detect_format", "read_recording", "read_csv", "read_mat", "read_npy",
+    "transposed_hint", "read_wav", "check_finite", "FLAT_REL_TOL", "flat_channels", "flat_from_range",
+    "select_channels",
+]
+
 FORMATS = ("csv", "mat", "npy", "wav")
 _NUMBER = re.compile(r"^[+-]?(\d+\.?\d*([eE][+-]?\d+)?|\.\d+([eE][+-]?\d+)?|nan|inf|infinity)$", re.I)
 

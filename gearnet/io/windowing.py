@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import numpy as np
 
+__all__ = ["hop_samples", "resolve_block_samples", "window_starts", "block_windows", "extract_windows"]
+
 DEFAULT_BLOCK_WINDOWS = 8
 
 

@@ -19,6 +19,8 @@ import pathlib
 
 import numpy as np
 
+__all__ = ["sinc_grid", "mackey_glass", "mackey_glass_pairs", "gearbox_windows"]
+
 
 def sinc_grid(n: int = 11, half_range: float = 10.0) -> tuple[np.ndarray, np.ndarray]:
     """X [n*n, 2] and z [n*n] of Jang's two-input sinc (sin(0)/0 taken as 1)."""

@@ -20,6 +20,8 @@ from gearnet.models import targets as tgt
 from gearnet.models.anfis.hybrid import DEFAULT_RIDGE, GradientTrainer, HybridTrainer
 from gearnet.models.anfis.layer import DEFAULT_MAX_RULES, ANFISLayer
 
+__all__ = ["CLASSIFIER_RIDGE", "resolve_rules", "default_cluster_rules", "ANFISClassifier", "ANFISRegressor"]
+
 #: ridge used by the classifiers when ``ridge=None``.  One-hot / class-code targets on a few
 #: hundred samples over-fit with 16-27 rules: with the numerical ridge 1e-10, iris reaches only
 #: 0.77-0.90 test accuracy.  1e-1 was picked from the benchmark tasks themselves (iris 0.967,

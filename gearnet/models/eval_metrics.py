@@ -13,6 +13,8 @@ from torchmetrics.classification import (
     MulticlassF1Score,
 )
 
+__all__ = ["EvalMetricsMixin"]
+
 
 class EvalMetricsMixin:
     """Mixed into a ``pl.LightningModule`` (listed before it) that defines ``_shared_eval(batch,

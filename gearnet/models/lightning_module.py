@@ -27,6 +27,8 @@ from gearnet.models.anfis.layer import DEFAULT_MAX_RULES, ANFISLayer
 from gearnet.models.estimators import CLASSIFIER_RIDGE
 from gearnet.models.eval_metrics import EvalMetricsMixin
 
+__all__ = ["ANFISModule"]
+
 
 def _tensorboard(logger) -> Any | None:
     """The SummaryWriter of a TensorBoardLogger, else None."""

@@ -12,6 +12,8 @@ from __future__ import annotations
 
 from typing import Any
 
+__all__ = ["class_path", "dump_sklearn", "load_sklearn", "write_sklearn_checkpoint"]
+
 FORMAT = "skops"
 
 #: types beyond skops' defaults that the gearnet baselines contain (random-forest trees, k-NN

@@ -7,6 +7,8 @@ from matplotlib.figure import Figure
 
 from gearnet.models.anfis.rules_text import mf_labels
 
+__all__ = ["plot_membership_functions", "plot_confusion_matrix"]
+
 
 def plot_membership_functions(layer, feature_names=None, feature_mean=None, feature_scale=None,
                               title: str | None = None, n_points: int = 400, to_units=None,

@@ -13,6 +13,8 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+__all__ = ["default_codes", "check_codes", "n_outputs_for", "encode", "decode", "probabilities"]
+
 OUTPUT_MODES = ("classification", "regression")
 
 

@@ -7,6 +7,8 @@ from typing import Any
 
 import numpy as np
 
+__all__ = ["check_number"]
+
 
 def check_number(section: str, key: str, value: Any, *, lo: float | None = None, lo_open: bool = False,
                  hi: float | None = None, hi_open: bool = False, integer: bool = False,

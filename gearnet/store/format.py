@@ -11,6 +11,11 @@ from typing import Any
 import h5py
 import numpy as np
 
+__all__ = [
+    "META_FIELDS", "RAGGED_FIELDS", "REQUIRED_ATTRS", "HASH_ATTR", "ATTRS_HASH_ATTR", "VERIFY_ON_OPEN_BYTES",
+    "StoreError",
+]
+
 _STR = h5py.string_dtype(encoding="utf-8")
 META_FIELDS: dict[str, Any] = {
     "label": np.int64,

@@ -32,6 +32,8 @@ from gearnet.store.format import (
 )
 from gearnet.utils.inputs import check_input_file
 
+__all__ = ["SignalStore"]
+
 
 class SignalStore:
     """Lazy, process-safe reader of a signal store.

@@ -36,6 +36,8 @@ from gearnet.utils.atomic import (
 )
 from gearnet.utils.interrupts import raise_if_terminated
 
+__all__ = ["SignalStoreWriter"]
+
 
 class SignalStoreWriter:
     """Streams segments into a new store; use as a context manager.

@@ -46,6 +46,12 @@ import sys
 from collections.abc import Iterable, Iterator
 from typing import IO
 
+__all__ = [
+    "temporary_path", "same_file", "check_output", "pid_running", "remove_stale_temporaries",
+    "OutputExistsError", "commit", "OutOfSpaceError", "free_bytes", "check_free_space", "write_failure",
+    "discard_h5", "atomic_path", "atomic_text", "output_stream", "save_figure", "write_text",
+]
+
 log = logging.getLogger("gearnet.io")
 
 TMP_SUFFIX = ".tmp-"

@@ -13,6 +13,8 @@ import os
 import pathlib
 import stat
 
+__all__ = ["check_input_file"]
+
 
 def check_input_file(path: str | os.PathLike, what: str = "file") -> pathlib.Path:
     """``path`` if it names a readable regular file (through links), else an error naming it.

@@ -23,6 +23,8 @@ import signal
 import threading
 from collections.abc import Iterator
 
+__all__ = ["Terminated", "exit_on_termination", "raise_if_terminated", "quiet_pool", "quiet_worker"]
+
 HANDLED_SIGNALS = tuple(s for s in (getattr(signal, "SIGTERM", None), getattr(signal, "SIGHUP", None)) if s)
 # The signal received inside an exit_on_termination() block, until the block ends.
 _received: list[int] = []

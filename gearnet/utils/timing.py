@@ -16,6 +16,8 @@ import contextlib
 import time
 from collections.abc import Iterator
 
+__all__ = ["StageTimer", "stage"]
+
 
 class StageTimer:
     """Seconds spent in each stage (summed over repeated entries), in first-entry order."""

@@ -7,3 +7,27 @@
   numba kernels on grid rule bases);
 * :mod:`.rules_text` - the rules in words.
 """
+
+from gearnet.utils.lazy import lazy_exports
+
+# name -> the module that defines it, imported on first use (PEP 562)
+_LAZY = {
+    "ANFISLayer": "gearnet.models.anfis.layer",
+    "grid_init": "gearnet.models.anfis.rulebase",
+    "cluster_init": "gearnet.models.anfis.rulebase",
+    "fuzzy_cmeans": "gearnet.models.anfis.rulebase",
+    "HybridTrainer": "gearnet.models.anfis.hybrid",
+    "GradientTrainer": "gearnet.models.anfis.hybrid",
+    "MatlabStepSize": "gearnet.models.anfis.hybrid",
+    "FastEpoch": "gearnet.models.anfis.hybrid_fast",
+    "NumbaGridEpoch": "gearnet.models.anfis.hybrid_fast",
+    "format_rules": "gearnet.models.anfis.rules_text",
+    "mf_labels": "gearnet.models.anfis.rules_text",
+}
+
+__all__ = [
+    "ANFISLayer", "grid_init", "cluster_init", "fuzzy_cmeans", "HybridTrainer", "GradientTrainer",
+    "MatlabStepSize", "FastEpoch", "NumbaGridEpoch", "format_rules", "mf_labels",
+]
+
+__getattr__, __dir__ = lazy_exports(__name__, _LAZY)

@@ -32,6 +32,11 @@ import math
 import numpy as np
 from numba import njit
 
+__all__ = [
+    "premise_update_adam", "premise_update_normalised", "membership_args", "grid_forward", "assemble_gram",
+    "outputs_and_gradient", "solve_and_outputs",
+]
+
 _REDUCE = {"reassoc", "contract"}
 
 

@@ -49,6 +49,8 @@ from scipy.linalg.lapack import dposv as _dposv
 from gearnet.models.anfis.hybrid_fast import FastEpoch, NumbaGridEpoch, _is_full_grid, _nbk
 from gearnet.models.anfis.layer import ANFISLayer
 
+__all__ = ["DEFAULT_RIDGE", "MatlabStepSize", "HybridTrainer", "gradient_loss", "GradientTrainer"]
+
 DEFAULT_RIDGE = 1e-10  # lambda_j = ridge * (Phi^T Phi)_jj
 
 

@@ -40,6 +40,8 @@ from scipy.linalg.lapack import dpotrs as _dpotrs
 
 from gearnet.models.anfis.layer import ANFISLayer
 
+__all__ = ["FastEpoch", "NumbaGridEpoch"]
+
 try:  # compiled kernels of the grid epoch (numba); without numba FastEpoch runs
     from gearnet.models.anfis import _kernels as _nbk
 except ImportError:  # pragma: no cover - numba is a dependency, but stay usable without it

@@ -28,6 +28,8 @@ from torch import nn
 
 from gearnet.models.anfis.rulebase import cluster_init, grid_init
 
+__all__ = ["DEFAULT_MAX_RULES", "ANFISLayer"]
+
 DEFAULT_MAX_RULES = 512
 _CROSS_HALF = 2.0 * math.sqrt(2.0 * math.log(2.0))  # 2.3548: neighbours cross at mu = 0.5
 

@@ -8,6 +8,8 @@ import math
 
 import numpy as np
 
+__all__ = ["grid_init", "fuzzy_cmeans", "cluster_init"]
+
 _CROSS_HALF = 2.0 * math.sqrt(2.0 * math.log(2.0))  # sigma = spacing / 2.3548 -> cross at 0.5
 
 

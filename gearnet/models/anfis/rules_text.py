@@ -23,6 +23,8 @@ from typing import Any
 
 import numpy as np
 
+__all__ = ["mf_labels", "format_rules"]
+
 _LABELS = {
     1: ["any"],
     2: ["low", "high"],

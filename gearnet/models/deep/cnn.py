@@ -33,6 +33,11 @@ from torch import nn
 
 from gearnet.models.anfis.layer import ANFISLayer
 
+__all__ = [
+    "trunk_out_length", "min_window_samples", "WDCNNTrunk", "CNNClassifier", "CNNANFIS", "build_network",
+    "network_to_dict", "network_from_dict",
+]
+
 ARCHS = ("cnn", "cnn_anfis")
 
 #: WDCNN layer widths (filters) and the wide first kernel (Zhang et al. 2017, Table 1)

@@ -17,6 +17,11 @@ from typing import Any
 
 import numpy as np
 
+__all__ = [
+    "correlation_matrix", "name_features", "describe", "short_names", "format_feature_names",
+    "format_signal_rules",
+]
+
 #: candidates listed per feature after the best one
 TOP = 3
 #: relative spread below which a column counts as constant

@@ -36,6 +36,8 @@ from gearnet.models.deep.cnn import CNNANFIS, build_network, network_to_dict
 from gearnet.models.estimators import CLASSIFIER_RIDGE
 from gearnet.models.eval_metrics import EvalMetricsMixin
 
+__all__ = ["SignalModule"]
+
 #: windows per forward pass when the module runs over a whole split itself
 CHUNK = 512
 

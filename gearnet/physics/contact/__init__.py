@@ -9,3 +9,24 @@
 
 Floor 3 of :mod:`gearnet.physics`: imports :mod:`..mesh`, :mod:`..sensing` and :mod:`..dynamics`.
 """
+
+from gearnet.utils.lazy import lazy_exports
+
+# name -> the module that defines it, imported on first use (PEP 562)
+_LAZY = {
+    "ContactModel": "gearnet.physics.contact.model",
+    "ContactSettings": "gearnet.physics.contact.model",
+    "ContactTables": "gearnet.physics.contact.model",
+    "contact_tables": "gearnet.physics.contact.model",
+    "simulate_contact_reference": "gearnet.physics.contact.model",
+    "simulate_contact_batch": "gearnet.physics.contact.fast",
+    "solver_is_compiled": "gearnet.physics.contact.fast",
+    "corner_gaps_m": "gearnet.physics.contact.geometry",
+}
+
+__all__ = [
+    "ContactModel", "ContactSettings", "ContactTables", "contact_tables", "simulate_contact_reference",
+    "simulate_contact_batch", "solver_is_compiled", "corner_gaps_m",
+]
+
+__getattr__, __dir__ = lazy_exports(__name__, _LAZY)

@@ -14,6 +14,8 @@ import math
 import numpy as np
 from numba import njit, uint64
 
+__all__ = []
+
 # parameter vector P (float64): see _params
 _RB1, _RB2, _RATIO, _MU, _IM1, _IM2, _II1, _II2, _IIM, _IIB, _KR, _CR, _KC, _CC = range(14)
 _PSI0, _PSIEND, _IDPSI, _DPSI, _PITCH, _IRATIO, _KBACK, _BACKLASH, _NJ, _IPITCH = range(14, 24)

@@ -8,3 +8,22 @@
 
 Floor 4 of :mod:`gearnet.physics`: imports every sub-package below it, never :mod:`..twin`.
 """
+
+from gearnet.utils.lazy import lazy_exports
+
+# name -> the module that defines it, imported on first use (PEP 562)
+_LAZY = {
+    "GeneratorConfig": "gearnet.physics.dataset.settings",
+    "CHANNEL_NAMES": "gearnet.physics.dataset.settings",
+    "RunSpec": "gearnet.physics.dataset.plan",
+    "UnitModels": "gearnet.physics.dataset.plan",
+    "build_plan": "gearnet.physics.dataset.plan",
+    "generate": "gearnet.physics.dataset.generator",
+    "simulate_runs": "gearnet.physics.dataset.generator",
+}
+
+__all__ = [
+    "GeneratorConfig", "CHANNEL_NAMES", "RunSpec", "UnitModels", "build_plan", "generate", "simulate_runs",
+]
+
+__getattr__, __dir__ = lazy_exports(__name__, _LAZY)

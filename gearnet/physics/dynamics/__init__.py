@@ -8,3 +8,24 @@
 
 Floor 2 of :mod:`gearnet.physics`: imports :mod:`..mesh` and :mod:`..sensing` only.
 """
+
+from gearnet.utils.lazy import lazy_exports
+
+# name -> the module that defines it, imported on first use (PEP 562)
+_LAZY = {
+    "GearboxParams": "gearnet.physics.dynamics.model",
+    "GearboxModel": "gearnet.physics.dynamics.model",
+    "StiffnessTable": "gearnet.physics.dynamics.model",
+    "simulate_reference": "gearnet.physics.dynamics.model",
+    "FastSolver": "gearnet.physics.dynamics.fast",
+    "DriveSettings": "gearnet.physics.dynamics.drive",
+    "DriveGains": "gearnet.physics.dynamics.drive",
+    "drive_gains": "gearnet.physics.dynamics.drive",
+}
+
+__all__ = [
+    "GearboxParams", "GearboxModel", "StiffnessTable", "simulate_reference", "FastSolver", "DriveSettings",
+    "DriveGains", "drive_gains",
+]
+
+__getattr__, __dir__ = lazy_exports(__name__, _LAZY)

@@ -9,3 +9,19 @@
 
 Floor 5 of :mod:`gearnet.physics`, the top: may import every other sub-package.
 """
+
+from gearnet.utils.lazy import lazy_exports
+
+# name -> the module that defines it, imported on first use (PEP 562)
+_LAZY = {
+    "calibrate": "gearnet.physics.twin.calibration",
+    "twin_stats": "gearnet.physics.twin.compare_twin",
+    "rig_stats": "gearnet.physics.twin.compare_twin",
+    "format_twin_table": "gearnet.physics.twin.compare_twin",
+}
+
+__all__ = [
+    "calibrate", "twin_stats", "rig_stats", "format_twin_table",
+]
+
+__getattr__, __dir__ = lazy_exports(__name__, _LAZY)
