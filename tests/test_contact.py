@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from gearnet.physics.contact.fast import _piece_minima, simulate_contact_batch
+from gearnet.physics.contact.fast import piece_minima, simulate_contact_batch
 from gearnet.physics.contact.model import (
     ContactModel,
     ContactSettings,
@@ -234,13 +234,13 @@ def test_piece_minima_bound_every_cubic_piece():
     """The kernel's skip test uses a lower bound of each spline piece: the hand-worked minimum of
     x^3 - x on [0, 1] (at 1/sqrt(3)), and no piece of a real table dips below its bound."""
     c = np.array([[1.0, 0.0, -1.0, 0.0], [0.0, 0.0, 2.0, 1.0], [0.0, -1.0, 0.0, 0.0]])
-    np.testing.assert_allclose(_piece_minima(c, 1.0), [-2.0 / (3.0 * math.sqrt(3.0)), 1.0, -1.0],
+    np.testing.assert_allclose(piece_minima(c, 1.0), [-2.0 / (3.0 * math.sqrt(3.0)), 1.0, -1.0],
                                atol=2e-15)
     tb = _model("chipped").tables
     x = np.linspace(0.0, tb.dpsi, 65)
     for coef in (tb.gpc, tb.ggc):
         v = ((coef[..., 0, None] * x + coef[..., 1, None]) * x + coef[..., 2, None]) * x + coef[..., 3, None]
-        bound = _piece_minima(coef, tb.dpsi)
+        bound = piece_minima(coef, tb.dpsi)
         assert np.all(v.min(axis=-1) >= bound)
         assert np.all(v.min(axis=-1) - bound < 1e-12 + 1e-9 * np.abs(v).max(axis=-1))
 

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import torch
 
-from gearnet.features.tacho import _angle, pulse_tsa
+from gearnet.features.tacho import pulse_tsa, shaft_angle
 from gearnet.physics.dataset.generator import GeneratorConfig, build_plan, generate
 from gearnet.store import SignalStore
 
@@ -63,7 +63,7 @@ def _sideband_tsa(store: SignalStore, rows, revs: int, spr: int = 1024) -> np.nd
     n = np.arange(spr // 2 + 1)
     keep = (n >= 20) & (n < 200) & (n % 19 != 0)
     for k, p in enumerate(pulses):
-        phi0 = _angle(np.asarray(p), 2 * math.pi, np.array([0.0]))[0]  # first sample's angle
+        phi0 = shaft_angle(np.asarray(p), 2 * math.pi, np.array([0.0]))[0]  # first sample's angle
         spec = np.fft.rfft(tsa[k]) * np.exp(-1j * n * phi0)
         out.append(np.fft.irfft(np.where(keep, spec, 0.0), spr))
     return np.array(out)

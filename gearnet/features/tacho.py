@@ -32,15 +32,36 @@ from gearnet.features.angle import SINC_HALF_TAPS, sinc_weights
 from gearnet.utils.pulses import MAX_PULSE_JUMP, check_pulses, pulse_speed_hz, pulses_from_signal
 
 __all__ = ["MAX_PULSE_JUMP", "check_pulses", "pulse_speed_hz", "pulses_from_signal", "window_revolutions",
-           "pulse_angle_positions", "resample_at_positions", "pulse_tsa"]
+           "pulse_angle_positions", "resample_at_positions", "pulse_tsa", "shaft_angle"]
 
 _SLACK = 1e-9
 _GATHER_ELEMENTS = 1 << 23  # elements of one interpolation gather (x 8 bytes)
 
 
-def _angle(times: np.ndarray, per: float, t: np.ndarray) -> np.ndarray:
-    """Shaft angle (rad, 0 at the first pulse) at times ``t``, piecewise linear through the
-    pulses and extended at the end intervals' speeds."""
+def shaft_angle(times: np.ndarray, per: float, t: np.ndarray) -> np.ndarray:
+    """Shaft angle at times ``t`` from tachometer pulses: piecewise linear through the pulses and
+    extended at the end intervals' speeds.
+
+    Parameters
+    ----------
+    times : numpy.ndarray
+        Pulse times [s], increasing, at least 2.
+    per : float
+        Shaft angle between two pulses [rad] (``2 pi / pulses_per_rev``).
+    t : numpy.ndarray
+        Times to read the angle at [s].
+
+    Returns
+    -------
+    numpy.ndarray
+        Shaft angle [rad] at ``t``, 0 at the first pulse.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> shaft_angle(np.array([0.1, 0.2, 0.3]), 2 * np.pi, np.array([0.0, 0.15, 0.35])) / np.pi
+    array([-2.,  1.,  5.])
+    """
     phi = per * np.arange(times.size)
     out = np.interp(t, times, phi)
     lo, hi = t < times[0], t > times[-1]
@@ -50,7 +71,7 @@ def _angle(times: np.ndarray, per: float, t: np.ndarray) -> np.ndarray:
 
 
 def _time(times: np.ndarray, per: float, phi: np.ndarray) -> np.ndarray:
-    """Inverse of :func:`_angle`: times (s) at shaft angles ``phi``."""
+    """Inverse of :func:`shaft_angle`: times (s) at shaft angles ``phi``."""
     ang = per * np.arange(times.size)
     out = np.interp(phi, ang, times)
     lo, hi = phi < 0.0, phi > ang[-1]
@@ -63,7 +84,7 @@ def window_revolutions(times_s: np.ndarray, n_samples: int, fs_hz: float, pulses
     """Whole revolutions between the window's first sample and ``n_samples / fs_hz`` (as
     :func:`~gearnet.features.angle.revolutions_in_window` does with a constant speed)."""
     t = np.asarray(times_s, dtype=np.float64)
-    span = _angle(t, 2 * math.pi / pulses_per_rev, np.array([0.0, n_samples / fs_hz]))
+    span = shaft_angle(t, 2 * math.pi / pulses_per_rev, np.array([0.0, n_samples / fs_hz]))
     return int(math.floor((span[1] - span[0]) / (2 * math.pi) + _SLACK))
 
 
@@ -73,7 +94,7 @@ def pulse_angle_positions(times_s: np.ndarray, fs_hz: float, pulses_per_rev: int
     at ``samples_per_rev`` equally spaced angles, starting at the angle of the first sample."""
     t = np.asarray(times_s, dtype=np.float64)
     per = 2 * math.pi / pulses_per_rev
-    phi0 = _angle(t, per, np.array([0.0]))[0]
+    phi0 = shaft_angle(t, per, np.array([0.0]))[0]
     phi = phi0 + 2 * math.pi * np.arange(int(n_revs) * int(samples_per_rev)) / samples_per_rev
     return _time(t, per, phi) * fs_hz
 

@@ -40,12 +40,27 @@ from scipy.linalg.lapack import dpotrs as _dpotrs
 
 from gearnet.models.anfis.layer import ANFISLayer
 
-__all__ = ["FastEpoch", "NumbaGridEpoch"]
+__all__ = ["FastEpoch", "NumbaGridEpoch", "compiled_kernels"]
 
 try:  # compiled kernels of the grid epoch (numba); without numba FastEpoch runs
     from gearnet.models.anfis import _kernels as _nbk
 except ImportError:  # pragma: no cover - numba is a dependency, but stay usable without it
     _nbk = None
+
+
+def compiled_kernels() -> list[str]:
+    """The numba kernels of the grid epoch compiled (or loaded from numba's cache) in this process.
+
+    Returns
+    -------
+    list of str
+        Names of the kernels of :mod:`gearnet.models.anfis._kernels` holding a compiled
+        signature, sorted; empty before the first grid epoch (or ``gearnet warmup``) and without
+        numba.
+    """
+    if _nbk is None:
+        return []
+    return sorted(name for name, f in vars(_nbk).items() if getattr(f, "signatures", None))
 
 
 def _is_full_grid(L: ANFISLayer) -> bool:

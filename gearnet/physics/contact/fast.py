@@ -60,7 +60,7 @@ import numpy as np
 from .kernel import _LW, _NS, _integrate
 from .model import ContactModel
 
-__all__ = ["simulate_contact_batch", "solver_is_compiled"]
+__all__ = ["simulate_contact_batch", "solver_is_compiled", "kernel_signatures", "piece_minima"]
 
 
 def _params(cm: ContactModel) -> np.ndarray:
@@ -79,9 +79,28 @@ def _params(cm: ContactModel) -> np.ndarray:
                      1.0 / pitch, *cm.drive.as_array(), float(tb.z1), float(cm.z2)])
 
 
-def _piece_minima(c: np.ndarray, h: float) -> np.ndarray:
-    """Lower bound (m) of each cubic piece ``c [..., 4]`` (highest power first) over ``[0, h]``:
-    its minimum at the ends and at the roots of its derivative, less 1e-15 m."""
+def piece_minima(c: np.ndarray, h: float) -> np.ndarray:
+    """Lower bound of each cubic spline piece over ``[0, h]``: the kernel's test to skip a pair.
+
+    Parameters
+    ----------
+    c : numpy.ndarray
+        Cubic pieces ``[..., 4]``, highest power first (a gap table's pieces are in m).
+    h : float
+        Length of every piece (the table's step, e.g. ``dpsi`` [rad]).
+
+    Returns
+    -------
+    numpy.ndarray
+        ``[...]``: the minimum of each piece at its ends and at the roots of its derivative,
+        less 1e-15 (in the unit of ``c``).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> float(piece_minima(np.array([1.0, 0.0, -1.0, 0.0]), 1.0))  # x^3 - x on [0, 1]
+    -0.3849001794597515
+    """
     x = [np.zeros(c.shape[:-1]), np.full(c.shape[:-1], h)]
     a, b, cc = 3.0 * c[..., 0], 2.0 * c[..., 1], c[..., 2]
     disc = np.sqrt(np.maximum(b * b - 4.0 * a * cc, 0.0))
@@ -96,9 +115,21 @@ def _kernel_tables(tb) -> tuple[np.ndarray, np.ndarray]:
     """The spline pieces as the kernel reads them: ``tp [rows, n-1, 9]`` = gp, k (pinion side,
     per tooth row) and a lower bound of gp over the piece, ``tg [gear rows, n-1, 5]`` = gg and
     its bound."""
-    tp = np.concatenate([tb.gpc, tb.kc, _piece_minima(tb.gpc, tb.dpsi)[..., None]], axis=2)
-    tg = np.concatenate([tb.ggc, _piece_minima(tb.ggc, tb.dpsi)[..., None]], axis=2)
+    tp = np.concatenate([tb.gpc, tb.kc, piece_minima(tb.gpc, tb.dpsi)[..., None]], axis=2)
+    tg = np.concatenate([tb.ggc, piece_minima(tb.ggc, tb.dpsi)[..., None]], axis=2)
     return np.ascontiguousarray(tp), np.ascontiguousarray(tg)
+
+
+def kernel_signatures() -> list:
+    """The argument types the solver kernel is compiled for in this process.
+
+    Returns
+    -------
+    list
+        numba's signatures of the integration kernel: empty until the first simulation (or
+        ``gearnet warmup``) compiles it or loads it from numba's on-disk cache.
+    """
+    return list(_integrate.signatures)
 
 
 def solver_is_compiled() -> bool:
