@@ -72,6 +72,19 @@ def build_parser(argv: list[str] | None = None) -> tuple[argparse.ArgumentParser
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run the ``gearnet`` command line.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments after ``gearnet`` (default: ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        The subcommand's exit status; 2 (and the help) without a subcommand, 0 when the reader of
+        the output went away (``gearnet predict ... | head``).
+    """
     argv = sys.argv[1:] if argv is None else list(argv)
     parser, modules = build_parser(argv)
     args = parser.parse_args(argv)

@@ -21,6 +21,13 @@ example: gearnet export --checkpoint logs/run/checkpoints/best.ckpt --format onn
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Register ``gearnet export`` and its arguments.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The subcommand parsers of :func:`gearnet.cli.build_parser`.
+    """
     p = subparsers.add_parser(
         "export", help="export the inference pipeline (TorchScript or ONNX)",
         description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -33,6 +40,19 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def run(args) -> int:
+    """Run ``gearnet export``: a checkpoint's pipeline written as one TorchScript or ONNX file, and
+    one line saying its input and output.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments of :func:`add_parser`.
+
+    Returns
+    -------
+    int
+        The exit status (0 on success).
+    """
     import pathlib
 
     from gearnet.deploy.checkpoints import check_checkpoint_file

@@ -21,6 +21,13 @@ example: gearnet import rec/*.csv.gz --out datasets/mine.h5 --fs-hz 5000 --chann
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Register ``gearnet import`` and its arguments.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The subcommand parsers of :func:`gearnet.cli.build_parser`.
+    """
     p = subparsers.add_parser(
         "import",
         help="import recordings into a signal store",
@@ -73,6 +80,19 @@ def _parse_map(text: str | None) -> dict[str, str] | None:
 
 
 def run(args) -> int:
+    """Run ``gearnet import``: recordings windowed into a signal store; a file that
+    cannot be read is skipped with a message on stderr.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments of :func:`add_parser`.
+
+    Returns
+    -------
+    int
+        The exit status (0 on success).
+    """
     from gearnet.io.importer import import_recordings
     from gearnet.store import SignalStore
 

@@ -8,6 +8,13 @@ __all__ = ["add_parser", "run"]
 
 
 def add_parser(subparsers) -> None:
+    """Register ``gearnet rules`` and its arguments.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The subcommand parsers of :func:`gearnet.cli.build_parser`.
+    """
     p = subparsers.add_parser(
         "rules",
         help="print the fuzzy rules of a trained ANFIS checkpoint",
@@ -21,6 +28,24 @@ def add_parser(subparsers) -> None:
 
 
 def run(args) -> int:
+    """Run ``gearnet rules``: the rules of an ANFIS checkpoint in words, printed (for
+    ``cnn_anfis``, the learned features named first).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments of :func:`add_parser`.
+
+    Returns
+    -------
+    int
+        The exit status (0 on success).
+
+    Raises
+    ------
+    ValueError
+        For ``--max-rules`` below 1, or a checkpoint that holds no ANFIS model.
+    """
     from gearnet.deploy.checkpoints import RULES_KEYS, load_checkpoint_payload
     from gearnet.models.anfis.rules_text import format_rules
 

@@ -28,6 +28,13 @@ TITLES = {
 
 
 def add_parser(subparsers) -> None:
+    """Register ``gearnet stiffness`` and its arguments.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The subcommand parsers of :func:`gearnet.cli.build_parser`.
+    """
     p = subparsers.add_parser(
         "stiffness",
         help="mesh stiffness k_t over one pinion revolution (healthy + five faults)",
@@ -49,12 +56,43 @@ def add_parser(subparsers) -> None:
 
 
 def compute(points_per_rev: int = 3600, foundation: bool = False) -> dict:
+    """The mesh stiffness of every fault condition on the default gear pair.
+
+    Parameters
+    ----------
+    points_per_rev : int, default 3600
+        Pinion angles per revolution.
+    foundation : bool, default False
+        Whether to add the Sainsot fillet-foundation compliance.
+
+    Returns
+    -------
+    dict
+        Fault name (:data:`~gearnet.physics.mesh.faults.FAULT_NAMES`) ->
+        :class:`~gearnet.physics.mesh.stiffness.MeshStiffness`.
+    """
     pair = GearPair()
     return {name: mesh_stiffness(name, pair=pair, points_per_rev=points_per_rev, foundation=foundation)
             for name in FAULT_NAMES}
 
 
 def plot(curves: dict, path: pathlib.Path) -> None:
+    """Write the stiffness curves of :func:`compute` as one PNG figure (a panel per condition).
+
+    Parameters
+    ----------
+    curves : dict
+        The result of :func:`compute`.
+    path : pathlib.Path
+        The figure's file, ending in ``.png``.
+
+    Raises
+    ------
+    ValueError
+        If ``path`` does not end in ``.png``.
+    FileNotFoundError
+        If the folder of ``path`` does not exist.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -102,6 +140,19 @@ def plot(curves: dict, path: pathlib.Path) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run ``gearnet stiffness``: the mesh stiffness of every fault condition, as a table (or
+    JSON) and optionally a figure.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments of :func:`add_parser`.
+
+    Returns
+    -------
+    int
+        The exit status (0 on success).
+    """
     curves = compute(args.points_per_rev, args.foundation)
     stats = {name: curve.stats() for name, curve in curves.items()}
     if args.plot is not None:

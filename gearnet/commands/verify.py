@@ -20,6 +20,13 @@ example: gearnet verify datasets/simulated/default-b46db6f9.h5
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Register ``gearnet verify`` and its arguments.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The subcommand parsers of :func:`gearnet.cli.build_parser`.
+    """
     p = subparsers.add_parser(
         "verify", help="check signal stores for damage (checksums, content hashes)",
         description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -29,6 +36,18 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def run(args) -> int:
+    """Run ``gearnet verify``: each store checked against its checksums and content hashes.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments of :func:`add_parser`.
+
+    Returns
+    -------
+    int
+        0 when every store matched; 3 when a store has no content hashes to check.
+    """
     from gearnet.store import SignalStore
 
     status = 0

@@ -20,6 +20,13 @@ __all__ = ["add_parser", "warm_contact", "warm_anfis", "run"]
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Register ``gearnet warmup`` and its arguments.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The subcommand parsers of :func:`gearnet.cli.build_parser`.
+    """
     return subparsers.add_parser(
         "warmup", help="compile the numba kernels once (contact solver, ANFIS epoch) and cache them",
         description=__doc__.split("\n\n", 1)[1], formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -54,6 +61,19 @@ def warm_anfis() -> None:
 
 
 def run(args) -> int:
+    """Run ``gearnet warmup``: the contact solver and the ANFIS epoch kernels compiled (or
+    loaded from numba's cache), one line each.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments of :func:`add_parser`.
+
+    Returns
+    -------
+    int
+        The exit status (0 on success).
+    """
     for name, fn in (("contact solver", warm_contact), ("ANFIS epoch kernels", warm_anfis)):
         t0 = time.perf_counter()
         fn()

@@ -97,6 +97,10 @@ def fisher_scores(F: np.ndarray, y: np.ndarray, criterion: str = "pairwise") -> 
 
 @dataclasses.dataclass(frozen=True)
 class FisherRow:
+    """One row of a Fisher ranking: ``rank`` (1 = best), indicator ``name``, ``channel``, the
+    score ``J``, its share ``JN`` [%] of the total, and ``index``, the candidate's position
+    (channel-major: ``channel * n_indicators + indicator``).
+    """
     rank: int
     name: str
     channel: str
@@ -118,6 +122,13 @@ class FisherRanking:
 
     @property
     def table(self) -> list[FisherRow]:
+        """Every candidate as a :class:`FisherRow`, best first.
+
+        Returns
+        -------
+        list of FisherRow
+            One row per candidate, in ranking order.
+        """
         k = len(self.names)
         return [
             FisherRow(rank=r + 1, name=self.names[i % k], channel=self.channels[i // k],

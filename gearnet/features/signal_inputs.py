@@ -54,6 +54,28 @@ INPUT_KINDS: tuple[str, ...] = ("raw", "angle", "residual")
 
 
 def check_input_kind(kind: str) -> str:
+    """``kind`` if it is one of :data:`INPUT_KINDS` (a signal model's ``model.input``).
+
+    Parameters
+    ----------
+    kind : str
+        The input kind.
+
+    Returns
+    -------
+    str
+        ``kind``.
+
+    Raises
+    ------
+    ValueError
+        If ``kind`` is not one of :data:`INPUT_KINDS`.
+
+    Examples
+    --------
+    >>> check_input_kind("raw")
+    'raw'
+    """
     if kind not in INPUT_KINDS:
         raise ValueError(f"model.input must be one of {list(INPUT_KINDS)}, got {kind!r}")
     return kind

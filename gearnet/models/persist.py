@@ -30,6 +30,23 @@ TRUSTED_TYPES = frozenset({
 
 
 def class_path(obj: Any) -> str:
+    """The full name ``module.QualName`` of the class of ``obj``.
+
+    Parameters
+    ----------
+    obj : object
+        Any object.
+
+    Returns
+    -------
+    str
+        The module and qualified name of ``type(obj)``.
+
+    Examples
+    --------
+    >>> class_path(1.5)
+    'builtins.float'
+    """
     return f"{type(obj).__module__}.{type(obj).__qualname__}"
 
 

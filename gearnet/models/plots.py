@@ -58,6 +58,20 @@ def plot_membership_functions(layer, feature_names=None, feature_mean=None, feat
 
 
 def plot_confusion_matrix(cm, class_names=None) -> Figure:
+    """A confusion matrix as a figure, each cell labelled with its count.
+
+    Parameters
+    ----------
+    cm : array_like
+        ``[k, k]`` counts, rows the true and columns the predicted class.
+    class_names : sequence of str, optional
+        The ``k`` class names (default: ``0 .. k-1``).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (not shown and not saved).
+    """
     cm = np.asarray(cm)
     k = cm.shape[0]
     names = list(class_names) if class_names is not None else [str(i) for i in range(k)]

@@ -24,6 +24,32 @@ def default_codes(n_classes: int) -> list[float]:
 
 
 def check_codes(class_codes, n_classes: int) -> list[float]:
+    """The least-squares class codes of the regression output mode, checked.
+
+    Parameters
+    ----------
+    class_codes : sequence of float or None
+        One code per class; None for :func:`default_codes`.
+    n_classes : int
+        The number of classes.
+
+    Returns
+    -------
+    list of float
+        The codes.
+
+    Raises
+    ------
+    ValueError
+        If there is not one code per class, or the codes are not distinct finite numbers.
+
+    Examples
+    --------
+    >>> check_codes(None, 2)
+    [2.0, 10.0]
+    >>> check_codes([1, 2, 3], 3)
+    [1.0, 2.0, 3.0]
+    """
     if class_codes is None:
         return default_codes(n_classes)
     codes = [float(c) for c in class_codes]
@@ -38,6 +64,30 @@ def check_codes(class_codes, n_classes: int) -> list[float]:
 
 
 def n_outputs_for(output_mode: str, n_classes: int) -> int:
+    """The number of model outputs of an output mode.
+
+    Parameters
+    ----------
+    output_mode : str
+        ``"classification"`` or ``"regression"``.
+    n_classes : int
+        The number of classes.
+
+    Returns
+    -------
+    int
+        ``n_classes`` for classification, 1 for regression.
+
+    Raises
+    ------
+    ValueError
+        For another output mode.
+
+    Examples
+    --------
+    >>> n_outputs_for("classification", 3), n_outputs_for("regression", 3)
+    (3, 1)
+    """
     if output_mode not in OUTPUT_MODES:
         raise ValueError(
             f"output_mode: got {output_mode!r}; expected 'classification' or 'regression'"
@@ -64,6 +114,24 @@ def decode(out: torch.Tensor, output_mode: str, codes: list[float] | None) -> to
 
 
 def probabilities(out: torch.Tensor, output_mode: str, codes: list[float] | None) -> torch.Tensor:
+    """Class probabilities from model outputs.
+
+    Parameters
+    ----------
+    out : torch.Tensor
+        ``[B, n_outputs]`` model outputs.
+    output_mode : str
+        ``"classification"``: a softmax over the outputs; ``"regression"``: a softmax over minus
+        the squared distance of the one output to each class code, scaled by half the smallest gap
+        between codes.
+    codes : list of float or None
+        The class codes (regression only).
+
+    Returns
+    -------
+    torch.Tensor
+        ``[B, n_classes]`` probabilities, rows summing to 1.
+    """
     if output_mode == "classification":
         return torch.softmax(out, dim=1)
     table = torch.tensor(codes, dtype=out.dtype, device=out.device)

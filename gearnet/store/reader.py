@@ -206,6 +206,7 @@ class SignalStore:
         return state
 
     def close(self) -> None:
+        """Close the HDF5 file if this process opened it; the next read opens it again."""
         if self._file is not None and self._pid == os.getpid():
             self._file.close()
         self._file = None
@@ -222,6 +223,7 @@ class SignalStore:
 
     @property
     def n_channels(self) -> int:
+        """Number of channels per segment."""
         return len(self.channel_names)
 
     def read(self, index: int | slice | Sequence[int] | np.ndarray) -> np.ndarray:
@@ -277,10 +279,12 @@ class SignalStore:
 
     @property
     def labels(self) -> np.ndarray:
+        """Class index of every segment, ``int64 [N]`` (the ``label`` column)."""
         return self.meta("label")
 
     @property
     def run_ids(self) -> np.ndarray:
+        """Realisation (simulated run or recording block) of every segment, ``int64 [N]``."""
         return self.meta("run_id")
 
     def __repr__(self) -> str:

@@ -34,6 +34,13 @@ class StageTimer:
             self.seconds[name] = self.seconds.get(name, 0.0) + time.perf_counter() - t0
 
     def total(self) -> float:
+        """Seconds over all stages timed so far.
+
+        Returns
+        -------
+        float
+            The sum of :attr:`seconds` [s].
+        """
         return sum(self.seconds.values())
 
 

@@ -149,38 +149,53 @@ class GearPair:
     # ---- radii -------------------------------------------------------------------------------
     @property
     def pitch_radius_pinion_m(self) -> float:
+        """Pitch radius of the pinion, ``m z1 / 2`` [m]."""
         return self.module_m * self.teeth_pinion / 2.0
 
     @property
     def pitch_radius_gear_m(self) -> float:
+        """Pitch radius of the gear, ``m z2 / 2`` [m]."""
         return self.module_m * self.teeth_gear / 2.0
 
     @property
     def base_radius_pinion_m(self) -> float:
+        """Base radius of the pinion, pitch radius x ``cos(alpha0)`` [m]."""
         return self.pitch_radius_pinion_m * math.cos(self.pressure_angle_rad)
 
     @property
     def base_radius_gear_m(self) -> float:
+        """Base radius of the gear, pitch radius x ``cos(alpha0)`` [m]."""
         return self.pitch_radius_gear_m * math.cos(self.pressure_angle_rad)
 
     @property
     def tip_radius_pinion_m(self) -> float:
+        """Tip (addendum) radius of the pinion, pitch radius + addendum [m]."""
         return self.pitch_radius_pinion_m + self.addendum_coef * self.module_m
 
     @property
     def tip_radius_gear_m(self) -> float:
+        """Tip (addendum) radius of the gear, pitch radius + addendum [m]."""
         return self.pitch_radius_gear_m + self.addendum_coef * self.module_m
 
     @property
     def root_radius_pinion_m(self) -> float:
+        """Root (dedendum) radius of the pinion, pitch radius - dedendum [m]."""
         return self.pitch_radius_pinion_m - self.dedendum_coef * self.module_m
 
     @property
     def root_radius_gear_m(self) -> float:
+        """Root (dedendum) radius of the gear, pitch radius - dedendum [m]."""
         return self.pitch_radius_gear_m - self.dedendum_coef * self.module_m
 
     @property
     def center_distance_m(self) -> float:
+        """Centre distance, the sum of the pitch radii [m].
+
+        Examples
+        --------
+        >>> round(GearPair().center_distance_m, 6)
+        0.1072
+        """
         return self.pitch_radius_pinion_m + self.pitch_radius_gear_m
 
     # ---- per-gear helpers ----------------------------------------------------------------------
@@ -192,18 +207,103 @@ class GearPair:
         raise ValueError(f"which = {which!r}: expected 'pinion' or 'gear'")
 
     def base_radius_m(self, which: str) -> float:
+        """Base radius of one member.
+
+        Parameters
+        ----------
+        which : {"pinion", "gear"}
+            The member.
+
+        Returns
+        -------
+        float
+            Base radius [m].
+
+        Raises
+        ------
+        ValueError
+            For another ``which``.
+        """
         return self._pick(which, self.base_radius_pinion_m, self.base_radius_gear_m)
 
     def teeth(self, which: str) -> int:
+        """Number of teeth of one member.
+
+        Parameters
+        ----------
+        which : {"pinion", "gear"}
+            The member.
+
+        Returns
+        -------
+        int
+            The number of teeth.
+
+        Raises
+        ------
+        ValueError
+            For another ``which``.
+        """
         return self._pick(which, self.teeth_pinion, self.teeth_gear)
 
     def root_radius_m(self, which: str) -> float:
+        """Root radius of one member.
+
+        Parameters
+        ----------
+        which : {"pinion", "gear"}
+            The member.
+
+        Returns
+        -------
+        float
+            Root radius [m].
+
+        Raises
+        ------
+        ValueError
+            For another ``which``.
+        """
         return self._pick(which, self.root_radius_pinion_m, self.root_radius_gear_m)
 
     def bore_radius_m(self, which: str) -> float:
+        """Bore (shaft hole) radius of one member.
+
+        Parameters
+        ----------
+        which : {"pinion", "gear"}
+            The member.
+
+        Returns
+        -------
+        float
+            Bore radius [m].
+
+        Raises
+        ------
+        ValueError
+            For another ``which``.
+        """
         return self._pick(which, self.bore_radius_pinion_m, self.bore_radius_gear_m)
 
     def tip_radius_m(self, which: str) -> float:
+        """Tip radius of one member.
+
+        Parameters
+        ----------
+        which : {"pinion", "gear"}
+            The member.
+
+        Returns
+        -------
+        float
+            Tip radius [m].
+
+        Raises
+        ------
+        ValueError
+            For another ``which``.
+        """
         return self._pick(which, self.tip_radius_pinion_m, self.tip_radius_gear_m)
 
     def half_base_angle_rad(self, which: str) -> float:
@@ -216,6 +316,23 @@ class GearPair:
         return math.sqrt(ra * ra - rb * rb) / rb
 
     def tip_half_thickness_m(self, which: str) -> float:
+        """Half the tooth thickness at the tip corner of one member.
+
+        Parameters
+        ----------
+        which : {"pinion", "gear"}
+            The member.
+
+        Returns
+        -------
+        float
+            Half thickness at the tip [m].
+
+        Raises
+        ------
+        ValueError
+            For another ``which``.
+        """
         a2 = self.half_base_angle_rad(which)
         return float(contact_half_thickness(self.tip_roll_rad(which) - a2, a2, self.base_radius_m(which)))
 
