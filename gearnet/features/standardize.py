@@ -23,6 +23,32 @@ class Standardizer:
         self.scale_: np.ndarray | None = None
 
     def fit(self, F: np.ndarray) -> Standardizer:
+        """Fit the per-feature mean and population std on training features.
+
+        Parameters
+        ----------
+        F : numpy.ndarray
+            Training features ``[n, ...]`` (statistics over axis 0), finite.
+
+        Returns
+        -------
+        Standardizer
+            ``self``, fitted.
+
+        Raises
+        ------
+        ValueError
+            Without a sample, or for features holding NaN or inf.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> s = Standardizer().fit(np.array([[1.0, 5.0], [3.0, 5.0]]))
+        >>> s.mean_.tolist(), s.scale_.tolist()
+        ([2.0, 5.0], [1.0, 1.0])
+        >>> s.transform(np.array([[3.0, 5.0]])).tolist()
+        [[1.0, 0.0]]
+        """
         F = np.asarray(F, dtype=np.float64)
         if F.ndim < 1 or F.shape[0] < 1:
             raise ValueError(f"Standardizer.fit needs at least one sample, got shape {F.shape}")
@@ -56,21 +82,69 @@ class Standardizer:
         return (F - self.mean_) / self.scale_
 
     def fit_transform(self, F):
+        """:meth:`fit` on ``F``, then ``F`` standardised.
+
+        Parameters
+        ----------
+        F : numpy.ndarray
+            Training features ``[n, ...]``.
+
+        Returns
+        -------
+        numpy.ndarray
+            The standardised features, of the shape of ``F``.
+        """
         return self.fit(F).transform(F)
 
     @property
     def n_features(self) -> int:
+        """Number of features per sample (all axes after the first).
+
+        Raises
+        ------
+        ValueError
+            If the standardizer is not fitted.
+        """
         if self.mean_ is None:
             raise ValueError("Standardizer is not fitted")
         return int(self.mean_.size)
 
     def state_dict(self) -> dict[str, Any]:
+        """The fitted statistics as plain lists (checkpoint metadata).
+
+        Returns
+        -------
+        dict
+            ``{"mean": [...], "scale": [...]}``.
+
+        Raises
+        ------
+        ValueError
+            If the standardizer is not fitted.
+        """
         if self.mean_ is None:
             raise ValueError("Standardizer is not fitted")
         return {"mean": self.mean_.tolist(), "scale": self.scale_.tolist()}
 
     @classmethod
     def from_state_dict(cls, state: dict[str, Any]) -> Standardizer:
+        """A fitted standardizer from :meth:`state_dict`'s output.
+
+        Parameters
+        ----------
+        state : dict
+            ``{"mean": ..., "scale": ...}``.
+
+        Returns
+        -------
+        Standardizer
+            The standardizer.
+
+        Raises
+        ------
+        ValueError
+            If mean and scale differ in shape or a scale is not > 0.
+        """
         s = cls()
         s.mean_ = np.asarray(state["mean"], dtype=np.float64)
         s.scale_ = np.asarray(state["scale"], dtype=np.float64)
@@ -132,6 +206,26 @@ class FeatureScaler:
         return G
 
     def fit(self, F: np.ndarray, feature_names: list[str] | None = None) -> FeatureScaler:
+        """Fit the scaling on training features.
+
+        Parameters
+        ----------
+        F : numpy.ndarray
+            Training features ``[n, k]``, finite.
+        feature_names : list of str, optional
+            The ``k`` feature names (``channel:indicator``); for ``log``, they say which features
+            are amplitude-like (:data:`AMPLITUDE_INDICATORS`).
+
+        Returns
+        -------
+        FeatureScaler
+            ``self``, fitted.
+
+        Raises
+        ------
+        ValueError
+            For features not ``[n >= 1, k]``, holding NaN or inf, or a name count other than ``k``.
+        """
         F = np.asarray(F, dtype=np.float64)
         if F.ndim != 2 or F.shape[0] < 1:
             raise ValueError(f"FeatureScaler.fit needs features [n >= 1, k], got shape {F.shape}")
@@ -159,6 +253,23 @@ class FeatureScaler:
         return self
 
     def transform(self, F: np.ndarray) -> np.ndarray:
+        """Scale features with the fitted statistics (the numpy reference of :class:`ScalingModule`).
+
+        Parameters
+        ----------
+        F : numpy.ndarray
+            Features ``[n, k]``.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``[n, k]`` float64.
+
+        Raises
+        ------
+        ValueError
+            If the scaler is not fitted or ``F`` does not have ``k`` columns.
+        """
         if self.center_ is None:
             raise ValueError("FeatureScaler is not fitted; call fit(training_features) first")
         F = np.asarray(F, dtype=np.float64)
@@ -167,6 +278,20 @@ class FeatureScaler:
         return (self._premap(F) - self.center_) / self.scale_
 
     def fit_transform(self, F, feature_names=None) -> np.ndarray:
+        """:meth:`fit`, then :meth:`transform` of the same features.
+
+        Parameters
+        ----------
+        F : numpy.ndarray
+            Training features ``[n, k]``.
+        feature_names : list of str, optional
+            As for :meth:`fit`.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``[n, k]`` scaled features.
+        """
         return self.fit(F, feature_names).transform(F)
 
     @property
@@ -200,9 +325,23 @@ class FeatureScaler:
     # persistence (plain lists: checkpoints load with weights_only=True) ---------------------------
     @property
     def mean_(self) -> np.ndarray:  # the affine part, under the names checkpoints use
+        """The centre of the affine part (``center_``), under the name checkpoints use."""
         return self.center_
 
     def state_dict(self) -> dict[str, Any]:
+        """The fitted scaling as plain values (checkpoint metadata).
+
+        Returns
+        -------
+        dict
+            ``kind``, ``log_features``, ``quantiles`` (None unless ``quantile``), ``center`` and
+            ``scale``.
+
+        Raises
+        ------
+        ValueError
+            If the scaler is not fitted.
+        """
         if self.center_ is None:
             raise ValueError("FeatureScaler is not fitted")
         return {"kind": self.kind, "log_features": list(self.log_features),
@@ -211,6 +350,23 @@ class FeatureScaler:
 
     @classmethod
     def from_state_dict(cls, state: dict[str, Any]) -> FeatureScaler:
+        """A fitted scaler from :meth:`state_dict`'s output.
+
+        Parameters
+        ----------
+        state : dict
+            As :meth:`state_dict` returns it (``kind`` defaults to ``standard``).
+
+        Returns
+        -------
+        FeatureScaler
+            The scaler.
+
+        Raises
+        ------
+        ValueError
+            If the values do not fit together (lengths, ``scale > 0``, quantiles of ``quantile``).
+        """
         s = cls(str(state.get("kind", "standard")))
         s.center_ = np.asarray(state["center"], dtype=np.float64)
         s.scale_ = np.asarray(state["scale"], dtype=np.float64)
@@ -259,6 +415,18 @@ class ScalingModule(torch.nn.Module):
         self.register_buffer("lane", torch.arange(g))
 
     def forward(self, f: torch.Tensor) -> torch.Tensor:
+        """Scale features ``f [B, n]`` as :meth:`FeatureScaler.transform` does.
+
+        Parameters
+        ----------
+        f : torch.Tensor
+            Features ``[B, n]``.
+
+        Returns
+        -------
+        torch.Tensor
+            ``[B, n]`` scaled features.
+        """
         if self.kind == "log":
             f = torch.where(self.log_mask, torch.log(torch.clamp(f, min=LOG_FLOOR)), f)
         elif self.kind == "quantile":
