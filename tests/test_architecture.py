@@ -1,7 +1,8 @@
 """The import structure of ``gearnet/`` against the layers written in docs/architecture.md.
 
-Imports are read with :mod:`ast` from every module (those inside functions too, since a lazy
-import is still a dependency), so the test needs no import of gearnet itself.  Checked:
+Imports are read with :mod:`ast` from every module (those inside functions and a package's lazy
+exports ``_LAZY`` too, since a lazy import is still a dependency), so the test needs no import of
+gearnet itself.  Checked:
 
 * every package and root module of ``gearnet/`` stands on one floor of the table;
 * no module imports a package on its own floor or above (its own package excepted);
@@ -75,6 +76,10 @@ def imports_of(path: pathlib.Path, modules: dict[str, pathlib.Path], root: pathl
     for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
         if isinstance(node, ast.Import):
             targets = [a.name for a in node.names]
+        elif (isinstance(node, ast.Assign) and isinstance(node.value, ast.Dict)
+              and any(isinstance(t, ast.Name) and t.id == "_LAZY" for t in node.targets)):
+            # a package's lazy exports (gearnet.utils.lazy): {name: module} imported on first use
+            targets = [v.value for v in node.value.values if isinstance(v, ast.Constant)]
         elif isinstance(node, ast.ImportFrom):
             if node.level:
                 base = ".".join(here[: len(here) - (node.level - 1)] + ([node.module] if node.module else []))
@@ -113,7 +118,8 @@ def floors() -> dict[str, int]:
 
 
 def test_floor_table_parses_a_hand_written_case():
-    text = "## Layers\n\n| floor | packages |\n|---|---|\n| 1 | `utils`, `config` | x |\n| 2 | `store` | y |\n\n## Next\n| 9 | `nope` |"
+    text = ("## Layers\n\n| floor | packages |\n|---|---|\n| 1 | `utils`, `config` | x |\n| 2 | `store` | y |\n\n"
+            "## Next\n| 9 | `nope` |")
     assert read_floors(text) == {"utils": 1, "config": 1, "store": 2}
 
 
@@ -123,12 +129,14 @@ def test_import_resolution_on_a_hand_written_case(tmp_path):
     pkg.mkdir()
     for f, text in {"__init__.py": "", "a/__init__.py": "", "b/z.py": "",
                     "a/x.py": "from . import y\nfrom .y import f\ndef g():\n    import gearnet.b.z\n",
-                    "a/y.py": "from gearnet.a import x\n"}.items():
+                    "a/y.py": "from gearnet.a import x\n",
+                    "b/__init__.py": "_LAZY = {'f': 'gearnet.a.y'}\n"}.items():
         (tmp_path / "gearnet" / f).write_text(text)
     mods = {module_name(p, tmp_path): p for p in sorted((tmp_path / "gearnet").rglob("*.py"))}
     graph = {m: imports_of(p, mods, tmp_path) for m, p in mods.items()}
     assert graph["gearnet.a.x"] == {"gearnet.a.y", "gearnet.b.z"}
     assert graph["gearnet.a.y"] == {"gearnet.a.x"}
+    assert graph["gearnet.b"] == {"gearnet.a.y"}  # a lazy export is an import too
     assert find_cycle(graph) == ["gearnet.a.x", "gearnet.a.y", "gearnet.a.x"]
     del graph["gearnet.a.y"]
     assert find_cycle(graph) is None
@@ -203,7 +211,8 @@ def test_no_module_over_the_size_limit_without_a_reason():
 
 def test_inner_floor_tables_parse_a_hand_written_case():
     text = ("## Inside a package\n\nintro\n\n### `physics`\n\ntext\n\n| floor | units | owns |\n|---|---|---|\n"
-            "| 0 | `checks` | x |\n| 1 | `mesh`, `sensing` | y |\n\n### `models`\n\n| 1 | `anfis` | z |\n\n## Next\n| 9 | `no` |")
+            "| 0 | `checks` | x |\n| 1 | `mesh`, `sensing` | y |\n\n### `models`\n\n| 1 | `anfis` | z |\n\n"
+            "## Next\n| 9 | `no` |")
     assert read_inner_floors(text) == {"physics": {"checks": 0, "mesh": 1, "sensing": 1}, "models": {"anfis": 1}}
 
 
@@ -241,7 +250,7 @@ def test_inner_floor_check_on_a_hand_written_graph():
              "gearnet.physics.contact.model": {"gearnet.physics.mesh.geometry", "gearnet.store"},
              "gearnet.physics.mesh.faults": {"gearnet.physics.contact.model", "gearnet.physics"}}
     floors = {"checks": 0, "mesh": 1, "contact": 3}
-    assert inner_violations(graph, "physics", floors) == [
+    assert inner_violations(graph, "physics", floors) == [  # in the order of the imported names
         "gearnet.physics.mesh.faults imports the package's __init__ gearnet.physics",
         "gearnet.physics.mesh.faults (floor 1) imports gearnet.physics.contact.model (floor 3)"]
 

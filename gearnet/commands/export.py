@@ -4,12 +4,15 @@ from __future__ import annotations
 
 import argparse
 
+__all__ = ["add_parser", "run"]
+
 DESCRIPTION = """\
 Write raw window -> 13 indicators -> Fisher mask -> scaling -> model -> class probabilities
 as one deployable file. ANFIS checkpoints export to TorchScript or ONNX, and so do the
 signal models (cnn_anfis, cnn: raw window -> model input -> network -> probabilities); SVM, k-NN and random
-forest checkpoints to ONNX only (the estimator converted by skl2onnx; TorchScript is refused). Input: float64 [batch, channels, segment_samples] raw
-windows (the checkpoint's channels, in order); output: float64 [batch, classes] probabilities.
+forest checkpoints to ONNX only (the estimator converted by skl2onnx; TorchScript is refused).
+Input: float64 [batch, channels, segment_samples] raw windows (the checkpoint's channels, in
+order); output: float64 [batch, classes] probabilities.
 The class names, channels, window length and sampling rate are stored in the file
 (TorchScript: extra file gearnet.json; ONNX: metadata_props "gearnet").
 
@@ -18,6 +21,13 @@ example: gearnet export --checkpoint logs/run/checkpoints/best.ckpt --format onn
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Register ``gearnet export`` and its arguments.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The subcommand parsers of :func:`gearnet.cli.build_parser`.
+    """
     p = subparsers.add_parser(
         "export", help="export the inference pipeline (TorchScript or ONNX)",
         description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -30,6 +40,19 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def run(args) -> int:
+    """Run ``gearnet export``: a checkpoint's pipeline written as one TorchScript or ONNX file, and
+    one line saying its input and output.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments of :func:`add_parser`.
+
+    Returns
+    -------
+    int
+        The exit status (0 on success).
+    """
     import pathlib
 
     from gearnet.deploy.checkpoints import check_checkpoint_file

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+__all__ = ["add_parser", "run"]
+
 DESCRIPTION = """\
 Import accelerometer recordings into a gearnet HDF5 signal store. Each file is cut into
 contiguous blocks and windows; every window of a block shares a run_id, so splits grouped on it
@@ -19,6 +21,13 @@ example: gearnet import rec/*.csv.gz --out datasets/mine.h5 --fs-hz 5000 --chann
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Register ``gearnet import`` and its arguments.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The subcommand parsers of :func:`gearnet.cli.build_parser`.
+    """
     p = subparsers.add_parser(
         "import",
         help="import recordings into a signal store",
@@ -28,7 +37,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("files", nargs="*", metavar="FILE", help="recordings (all manifest files if omitted)")
     p.add_argument("--out", required=True, help="destination store (.h5)")
     p.add_argument("--fs-hz", type=float, default=None, help="sampling rate in Hz (required unless the files store it)")
-    p.add_argument("--channels", default=None, help="comma-separated channel names or 0-based column indices (default: all)")
+    p.add_argument("--channels", default=None,
+                   help="comma-separated channel names or 0-based column indices (default: all)")
     p.add_argument("--segment-samples", type=int, required=True, help="window length in samples")
     p.add_argument("--overlap", type=float, default=0.0, help="window overlap fraction in [0, 1) (default 0)")
     p.add_argument("--block-samples", type=int, default=None,
@@ -36,7 +46,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     labels = p.add_mutually_exclusive_group(required=True)
     labels.add_argument("--manifest", default=None, help="CSV with columns file,label[,load_pct,load_nm,speed_rpm]")
     labels.add_argument("--label-pattern", default=None,
-                        help="regex on file names; group 'label' (or the first group) is the label; optional groups load_pct, load_nm, speed_rpm, speed_hz")
+                        help="regex on file names; group 'label' (or the first group) is the label; "
+                             "optional groups load_pct, load_nm, speed_rpm, speed_hz")
     labels.add_argument("--label", default=None, help="one label for every file")
     p.add_argument("--label-map", default=None, help="token=class pairs for --label-pattern, e.g. h=healthy,b=broken")
     p.add_argument("--class-names", default=None, help="comma-separated class order; other labels are errors")
@@ -69,6 +80,19 @@ def _parse_map(text: str | None) -> dict[str, str] | None:
 
 
 def run(args) -> int:
+    """Run ``gearnet import``: recordings windowed into a signal store; a file that
+    cannot be read is skipped with a message on stderr.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments of :func:`add_parser`.
+
+    Returns
+    -------
+    int
+        The exit status (0 on success).
+    """
     from gearnet.io.importer import import_recordings
     from gearnet.store import SignalStore
 

@@ -45,10 +45,37 @@ from gearnet.features.angle import (
 )
 from gearnet.features.gear_metrics import GearSettings, check_angle_grid
 
+__all__ = [
+    "INPUT_KINDS", "check_input_kind", "input_length", "whole_revolutions", "regular_basis", "tsa_residual",
+    "compute_inputs", "InputTransform",
+]
+
 INPUT_KINDS: tuple[str, ...] = ("raw", "angle", "residual")
 
 
 def check_input_kind(kind: str) -> str:
+    """``kind`` if it is one of :data:`INPUT_KINDS` (a signal model's ``model.input``).
+
+    Parameters
+    ----------
+    kind : str
+        The input kind.
+
+    Returns
+    -------
+    str
+        ``kind``.
+
+    Raises
+    ------
+    ValueError
+        If ``kind`` is not one of :data:`INPUT_KINDS`.
+
+    Examples
+    --------
+    >>> check_input_kind("raw")
+    'raw'
+    """
     if kind not in INPUT_KINDS:
         raise ValueError(f"model.input must be one of {list(INPUT_KINDS)}, got {kind!r}")
     return kind
@@ -140,8 +167,8 @@ class InputTransform(nn.Module):
         check_revolutions(self.segment_samples, float(fs_hz), float(shaft_hz), int(n_revs), what=f"model.input={kind}")
         check_angle_grid(float(fs_hz), float(shaft_hz), st)
         m = st.samples_per_rev * int(n_revs)
-        op = _interpolation_operator(self.segment_samples, float(fs_hz), torch.tensor(float(shaft_hz), dtype=torch.float64),
-                                     st.samples_per_rev, m, torch.float64)
+        speed = torch.tensor(float(shaft_hz), dtype=torch.float64)
+        op = _interpolation_operator(self.segment_samples, float(fs_hz), speed, st.samples_per_rev, m, torch.float64)
         taps = 2 * SINC_HALF_TAPS  # every row of the CSR operator holds exactly these many weights
         cols = op.col_indices().reshape(m, taps)
         self.register_buffer("tap_index", cols.T.contiguous())          # [taps, m] into the padded window

@@ -57,6 +57,11 @@ from gearnet.store import SignalStoreWriter
 from gearnet.utils.atomic import check_output
 from gearnet.utils.inputs import check_input_file
 
+__all__ = [
+    "FileSpec", "read_manifest", "label_from_pattern", "file_sha256", "refuse_duplicates", "load_signals",
+    "import_recordings",
+]
+
 MANIFEST_COLUMNS = {
     "file": "file",
     "label": "label",
@@ -91,7 +96,8 @@ def read_manifest(manifest: str | os.PathLike) -> list[FileSpec]:
         try:
             header = [h.strip() for h in next(reader)]
         except StopIteration:
-            raise ValueError(f"manifest {manifest} is empty; expected a header 'file,label[,load_pct,speed_rpm,load_nm]'") from None
+            raise ValueError(f"manifest {manifest} is empty; "
+                             "expected a header 'file,label[,load_pct,speed_rpm,load_nm]'") from None
         unknown = [h for h in header if h not in MANIFEST_COLUMNS]
         if unknown:
             raise ValueError(
@@ -130,7 +136,8 @@ def read_manifest(manifest: str | os.PathLike) -> list[FileSpec]:
     for spec in specs:
         first = seen.setdefault(os.path.realpath(spec.path), spec)
         if first is not spec:
-            conflict = f" with conflicting labels {first.label!r} and {spec.label!r}" if first.label != spec.label else ""
+            conflict = (f" with conflicting labels {first.label!r} and {spec.label!r}"
+                        if first.label != spec.label else "")
             raise ValueError(f"manifest {manifest}: {spec.path} is listed twice{conflict} "
                              f"({first.where} and {spec.where}); list each recording once")
     return specs

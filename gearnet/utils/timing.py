@@ -16,6 +16,8 @@ import contextlib
 import time
 from collections.abc import Iterator
 
+__all__ = ["StageTimer", "stage"]
+
 
 class StageTimer:
     """Seconds spent in each stage (summed over repeated entries), in first-entry order."""
@@ -32,6 +34,13 @@ class StageTimer:
             self.seconds[name] = self.seconds.get(name, 0.0) + time.perf_counter() - t0
 
     def total(self) -> float:
+        """Seconds over all stages timed so far.
+
+        Returns
+        -------
+        float
+            The sum of :attr:`seconds` [s].
+        """
         return sum(self.seconds.values())
 
 

@@ -33,6 +33,11 @@ from torch import nn
 
 from gearnet.models.anfis.layer import ANFISLayer
 
+__all__ = [
+    "trunk_out_length", "min_window_samples", "WDCNNTrunk", "CNNClassifier", "CNNANFIS", "build_network",
+    "network_to_dict", "network_from_dict",
+]
+
 ARCHS = ("cnn", "cnn_anfis")
 
 #: WDCNN layer widths (filters) and the wide first kernel (Zhang et al. 2017, Table 1)
@@ -109,7 +114,8 @@ class CNNClassifier(nn.Module):
         self._config = {"in_channels": int(in_channels), "n_samples": int(n_samples), "n_classes": int(n_classes),
                         "hidden": int(hidden), "dropout": float(dropout)}
         self.trunk = WDCNNTrunk(in_channels, n_samples)
-        self.hidden = nn.Sequential(nn.Linear(self.trunk.out_features, int(hidden)), nn.ReLU(), nn.Dropout(float(dropout)))
+        self.hidden = nn.Sequential(nn.Linear(self.trunk.out_features, int(hidden)), nn.ReLU(),
+                                    nn.Dropout(float(dropout)))
         self.out = nn.Linear(int(hidden), int(n_classes))
         self.n_features = int(hidden)
 
