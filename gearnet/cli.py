@@ -26,7 +26,7 @@ SUBCOMMANDS: dict[str, tuple[str, str] | str] = {
     "detectability": ("detectability", "fault-size detectability study: accuracy vs severity per SNR and feature set"),
     "verify": ("verify", "check a signal store's checksums and content hashes"),
     "warmup": ("warmup", "compile the numba kernels once (contact solver, ANFIS epoch) and cache them"),
-    "twin": ("twin", "a simulated twin of a gearbox from its healthy recordings (twin calibrate)"),
+    "twin": ("twin", "a simulated twin of a gearbox (twin calibrate), simulated-vs-rig tables (twin compare), probes"),
     "transfer": ("transfer", "train on a simulated store only, test on real recordings"),
 }
 
@@ -69,8 +69,46 @@ def build_parser(argv: list[str] | None = None) -> tuple[argparse.ArgumentParser
     return parser, modules
 
 
+def _stderr_handler():
+    import logging
+
+    class StderrHandler(logging.StreamHandler):
+        """``[gearnet] message`` on the ``sys.stderr`` of the moment (a test's capture too), for
+        warnings, and only while nothing else handles the records (Hydra, a command's own
+        ``logging.basicConfig``, pytest): no message is shown twice."""
+
+        _gearnet_cli = True
+
+        def __init__(self):
+            super().__init__()
+            self.setLevel(logging.WARNING)
+            self.setFormatter(logging.Formatter("[gearnet] %(message)s"))
+            self.addFilter(lambda record: not logging.getLogger().handlers)
+
+        @property
+        def stream(self):
+            return sys.stderr
+
+        @stream.setter
+        def stream(self, value):
+            pass
+
+    return StderrHandler()
+
+
+def log_to_stderr() -> None:
+    """Show the library's warnings (``logging.getLogger("gearnet")`` and its children) on stderr as
+    ``[gearnet] message``; informational records stay quiet unless a command asks for them."""
+    import logging
+
+    logger = logging.getLogger("gearnet")
+    if not any(getattr(h, "_gearnet_cli", False) for h in logger.handlers):
+        logger.addHandler(_stderr_handler())
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
+    log_to_stderr()
     parser, modules = build_parser(argv)
     args = parser.parse_args(argv)
     if args.command is None:

@@ -1,11 +1,21 @@
-"""Locating and composing the project's Hydra configs without relying on the working directory."""
+"""Locating and composing the project's Hydra configs without relying on the working directory.
+
+The one module below the experiment that knows Hydra and OmegaConf: the anchors (``train.py``,
+the commands, the studies' entries) compose here and hand plain values on
+(:func:`simulation_settings`, :func:`plain`); nothing in ``physics``, ``io``, ``features``,
+``models`` or ``store`` takes a config tree (``tests/test_api_rules.py``).
+"""
 
 from __future__ import annotations
 
 import pathlib
 from collections.abc import Sequence
+from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
+
+__all__ = ["PROJECT_ROOT", "CONFIG_DIR", "VERSION_BASE", "NOT_SIGNAL_KEYS", "settings_tag", "compose",
+           "compose_with_file", "plain", "simulation_settings"]
 
 PROJECT_ROOT = pathlib.Path(__file__).resolve().parents[1]
 CONFIG_DIR = PROJECT_ROOT / "configs"
@@ -90,3 +100,39 @@ def compose_with_file(path, overrides: Sequence[str] = ()) -> DictConfig:
     if keys:
         cfg = OmegaConf.merge(cfg, OmegaConf.from_dotlist([k.lstrip("+") for k in keys]))
     return cfg
+
+
+def plain(node: Any) -> Any:
+    """A config node as plain Python values (dicts, lists, scalars), interpolations resolved;
+    anything that is no config node is returned as it is.
+
+    Parameters
+    ----------
+    node : DictConfig, ListConfig or any
+        A node of a composed config, or a plain value.
+
+    Returns
+    -------
+    dict, list or any
+        The resolved container, or ``node`` itself.
+    """
+    return OmegaConf.to_container(node, resolve=True) if OmegaConf.is_config(node) else node
+
+
+def simulation_settings(cfg: DictConfig) -> tuple[dict[str, Any], dict[str, Any], Any]:
+    """``(data, physics, seed)`` of a composed config, plain and resolved: what
+    :func:`gearnet.physics.dataset.generator.generate_from_settings` and
+    :meth:`gearnet.physics.dataset.settings.GeneratorConfig.from_config` take.
+
+    Parameters
+    ----------
+    cfg : DictConfig
+        A composed config with ``data`` and (optionally) ``physics`` and ``seed``.
+
+    Returns
+    -------
+    tuple
+        ``(data, physics, seed)``; ``physics`` is ``{}`` where the config has none.
+    """
+    physics = plain(cfg.physics) if "physics" in cfg else {}
+    return plain(cfg.data), physics, cfg.get("seed")

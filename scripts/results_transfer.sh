@@ -21,7 +21,7 @@ mkdir -p "$OUT"
   > "$OUT/calibrate.log" 2>&1
 "$PY" -m gearnet.cli simulate --config "$OUT/twin.yaml" --out "$OUT/twin.h5" --no-progress \
   > "$OUT/simulate.log" 2>&1
-"$PY" -m gearnet.physics.twin.compare --twin "$OUT/twin.h5" --sq-root "$SQ_ROOT" > "$OUT/twin_vs_rig.md" 2> "$OUT/compare.log"
+"$PY" -m gearnet.cli twin compare --twin "$OUT/twin.h5" --sq-root "$SQ_ROOT" > "$OUT/twin_vs_rig.md" 2> "$OUT/compare.log"
 for set in ${TRANSFER_SETS//,/ }; do
   "$PY" -m gearnet.cli transfer --sim "$OUT/twin.h5" --real "$SQ_ROOT" --out "$OUT/$set" --features "$set" \
     > "$OUT/transfer_$set.log" 2>&1

@@ -45,17 +45,16 @@ def test_grouped_splits_never_share_a_run_and_keep_both_classes():
 
 
 def test_study_splits_keep_units_whole_under_protocol_unit():
-    from omegaconf import OmegaConf
 
     y = np.repeat([0, 1], 40)
     runs = np.repeat(np.arange(16), 5)
     units = np.repeat(np.arange(8), 10)  # 4 units per class, 2 runs each
-    groups, what = split_groups(OmegaConf.create({"data": {"protocol": "unit"}}), runs, units)
+    groups, what = split_groups("unit", runs, units)
     assert what == "units"
     for tr, te in grouped_splits(y, groups, 6, 4, seed=1, what=what):
         assert not set(units[tr]) & set(units[te])  # test gears never seen in training
         assert [np.unique(units[te][y[te] == c]).size for c in (0, 1)] == [1, 1]
-    groups, what = split_groups(OmegaConf.create({"data": {"protocol": "run"}}), runs, units)
+    groups, what = split_groups("run", runs, units)
     assert what == "runs" and groups is runs
     with pytest.raises(ValueError, match="at least 5 units per class, got 4: raise data.units_per_class"):
         grouped_splits(y, units, 1, 5, seed=0, what="units")

@@ -11,7 +11,7 @@ from test_train import _cfg
 
 from gearnet.features import compute_split_features
 from gearnet.features.dataset import IndicatorDataset
-from gearnet.features.feature_sets import feature_names, from_config, segment_shaft_hz
+from gearnet.features.feature_sets import feature_names, segment_shaft_hz, setup_feature_set
 from gearnet.features.gear_metrics import GEAR_METRICS, GearSettings, compute_gear_metrics
 from gearnet.features.indicators import INDICATORS, compute_indicators
 from gearnet.store import SignalStore, SignalStoreWriter
@@ -106,7 +106,7 @@ def test_speed_estimated_per_recording_from_the_spectrum(tmp_path):
     hz = segment_shaft_hz(store, estimate=est)
     # 3 segments of 0.1 s per recording: resolution fs / (3 N teeth) = 0.18 Hz
     np.testing.assert_allclose(hz, 20.0, atol=0.1)
-    feature_set, gear, ref = from_config({"set": "gear", "speed_estimate": est}, store)
+    feature_set, gear, ref = setup_feature_set("gear", store, speed_estimate=est)
     assert feature_set == "gear" and gear == GearSettings()
     assert ref.source == "spectrum_estimate" and ref.pulses is None
     np.testing.assert_array_equal(ref.shaft_hz, hz)

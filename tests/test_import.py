@@ -197,10 +197,11 @@ def test_spectraquest_yaml_defaults_and_interpolation(sq_dir, tmp_path):
     assert cfg.data.kind == "spectraquest" and cfg.data.root is None and cfg.data.window_samples == 2048
     assert list(cfg.data.channels) == ["a1", "a2", "a3", "a4"] and cfg.data.overlap == 0
     with pytest.raises(ValueError, match="data.root is required"):
-        ensure_store(cfg.data)
+        ensure_store(OmegaConf.to_container(cfg.data, resolve=True))
     cfg.data.root = str(sq_dir)
     cfg.data.window_samples = 256
-    path = ensure_store(cfg.data)  # cache_dir: ${paths.data_dir}/spectraquest resolves from the root
+    # cache_dir: ${paths.data_dir}/spectraquest resolves from the root (the caller resolves)
+    path = ensure_store(OmegaConf.to_container(cfg.data, resolve=True))
     assert path.parent == tmp_path / "ds" / "spectraquest" and SignalStore(path).segment_samples == 256
 
 

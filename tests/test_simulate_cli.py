@@ -6,6 +6,7 @@ import pathlib
 import re
 
 import numpy as np
+import pytest
 
 from gearnet.cli import main
 from gearnet.store import SignalStore
@@ -62,7 +63,7 @@ def test_the_default_store_name_follows_the_settings_that_make_it():
     assert path("data.segments_per_class=20", "features.k=1") == path("data.segments_per_class=20", "features.k=2")
 
 
-def test_first_use_says_that_the_contact_solver_compiles(tmp_path, monkeypatch, capsys):
+def test_first_use_says_that_the_contact_solver_compiles(tmp_path, monkeypatch, caplog):
     """Issue 23 item 16: after "generating the simulated dataset" nothing was printed for about a
     minute (six on a loaded machine) while numba compiled the contact solver."""
     import os
@@ -74,7 +75,7 @@ def test_first_use_says_that_the_contact_solver_compiles(tmp_path, monkeypatch, 
     # a fresh cache folder: nothing compiled there yet
     from tests_support import ROOT
 
-    from gearnet.config import compose
+    from gearnet.config import compose, simulation_settings
     from gearnet.physics.contact import fast as contact_fast
     from gearnet.physics.dataset import generator
 
@@ -92,10 +93,33 @@ def test_first_use_says_that_the_contact_solver_compiles(tmp_path, monkeypatch, 
     monkeypatch.setattr(contact_fast, "solver_is_compiled", lambda: False)
     monkeypatch.setattr(generator, "noise_level", stop)  # the first simulation: stop right there
     cfg = compose(["data.segments_per_class=52", "data.n_jobs=1"])  # one run of each of the 4 gear sets
-    with pytest.raises(Stop):
-        generator.generate_from_config(cfg, tmp_path / "x.h5", progress=False)
-    assert "[gearnet] compiling the contact solver once, about two minutes" in capsys.readouterr().err
+    with caplog.at_level("WARNING", logger="gearnet"), pytest.raises(Stop):  # the logger says it
+        generator.generate_from_settings(*simulation_settings(cfg), tmp_path / "x.h5", progress=False)
+    assert "compiling the contact solver once, about two minutes" in caplog.text
+    caplog.clear()
     monkeypatch.setattr(contact_fast, "solver_is_compiled", lambda: True)
-    with pytest.raises(Stop):
-        generator.generate_from_config(cfg, tmp_path / "x.h5", progress=False)
-    assert "compiling" not in capsys.readouterr().err
+    with caplog.at_level("WARNING", logger="gearnet"), pytest.raises(Stop):
+        generator.generate_from_settings(*simulation_settings(cfg), tmp_path / "x.h5", progress=False)
+    assert "compiling" not in caplog.text
+
+
+@pytest.mark.parametrize("overrides, name", [([], "train"), (["data=spectraquest_twin"], "train"),
+                                             (["physics.drive=constant_torque", "seed=7"], "train"),
+                                             ([], "detectability")])
+def test_store_records_are_written_as_omegaconf_wrote_them(overrides, name):
+    """The store's config_yaml (and the study's config.yaml) are written without OmegaConf now
+    (physics takes plain settings): byte for byte what ``OmegaConf.to_yaml`` wrote before."""
+    from omegaconf import OmegaConf
+
+    from gearnet.config import compose, plain, simulation_settings
+    from gearnet.physics.dataset.generator import GeneratorConfig, settings_yaml
+
+    cfg = compose(overrides, config_name=name)
+    if name == "detectability":  # the study's config.yaml: the whole config
+        assert settings_yaml(plain(cfg)) == OmegaConf.to_yaml(cfg, resolve=True)
+    data, physics, seed = simulation_settings(cfg)
+    record = {"data": data, "physics": physics, "seed": seed,
+              "generator": GeneratorConfig.from_config(data, physics, seed).resolved()}
+    assert settings_yaml(record) == OmegaConf.to_yaml(OmegaConf.create(record))
+    assert settings_yaml({"s": ["1.5", "yes", "x", "007", "1e3"], "t": (1, 2.5)}) == OmegaConf.to_yaml(
+        OmegaConf.create({"s": ["1.5", "yes", "x", "007", "1e3"], "t": [1, 2.5]}))

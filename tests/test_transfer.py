@@ -1,5 +1,5 @@
 """`gearnet transfer` (train on a simulated store only, test on recordings) and the per-channel
-twin-vs-rig table of `python -m gearnet.physics.twin.compare --twin`, on tiny made-up data.
+twin-vs-rig table of `gearnet twin compare --twin`, on tiny made-up data.
 
 A fake "simulated" store and a fake recording folder (SpectraQuest names) are built from the same
 two signal families, healthy = a tone, broken = the tone plus one impulse per revolution: the

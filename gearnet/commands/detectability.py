@@ -34,8 +34,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 def run(args) -> int:
     from omegaconf import open_dict
 
-    from gearnet.config import compose
-    from gearnet.studies.detectability import run_study
+    from gearnet.config import compose, plain
+    from gearnet.studies.detectability import DetectabilitySettings, run_study
 
     try:
         cfg = compose(list(args.overrides), config_name="detectability")
@@ -52,5 +52,10 @@ def run(args) -> int:
         out = pathlib.Path(cfg.study.out_dir) / stamp
     if out.exists() and any(out.iterdir()):
         raise FileExistsError(f"{out} exists and is not empty; choose another --out")
-    run_study(cfg, out)
+    settings = DetectabilitySettings.from_mapping(plain(cfg))  # validated once, before any simulation
+    summary = run_study(settings, out)
+    print((out / "min_severity.md").read_text())
+    if summary["diagnosis"]:
+        print((out / "diagnosis.md").read_text())
+    print(f"[gearnet] detectability: {summary['cells']} cells in {summary['wall_s']:.0f} s -> {out}")
     return 0

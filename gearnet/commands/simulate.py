@@ -35,8 +35,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 def run(args) -> int:
 
-    from gearnet.config import compose, compose_with_file
-    from gearnet.physics.dataset.generator import generate_from_config
+    from gearnet.config import compose, compose_with_file, simulation_settings
+    from gearnet.physics.dataset.generator import generate_from_settings
 
     try:
         cfg = (compose(list(args.overrides)) if getattr(args, "config", None) is None
@@ -58,7 +58,8 @@ def run(args) -> int:
     t0 = time.perf_counter()
     try:
         with exit_on_termination():  # SIGTERM unwinds: temporary file removed, workers stopped
-            generate_from_config(cfg, out, overwrite=args.overwrite, progress=not args.no_progress)
+            generate_from_settings(*simulation_settings(cfg), out, overwrite=args.overwrite,
+                                   progress=not args.no_progress)
     except (KeyboardInterrupt, Terminated) as exc:
         why = exc.signal_name if isinstance(exc, Terminated) else "Ctrl-C"
         print(f"gearnet simulate: stopped by {why}; nothing written to {out}", file=sys.stderr)

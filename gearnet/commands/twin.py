@@ -1,4 +1,9 @@
-"""``gearnet twin calibrate``: a simulated twin of a gearbox from its healthy recordings."""
+"""``gearnet twin calibrate``: a simulated twin of a gearbox from its healthy recordings;
+``gearnet twin compare``: the simulated-vs-rig (or twin-vs-rig) tables of docs/physics.md and
+docs/twin.md; ``gearnet twin probe speed|broken``: the physics probes docs/physics.md quotes.
+
+The command composes the Hydra configs; :mod:`gearnet.physics.twin` gets plain settings.
+"""
 
 from __future__ import annotations
 
@@ -42,7 +47,101 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     c.add_argument("--reference-runs", type=int, default=4,
                    help="healthy runs of the twin simulated to set the levels (default 4)")
     c.add_argument("--overwrite", action="store_true", help="replace an existing file")
+    _add_compare(sub)
+    _add_probe(sub)
     return p
+
+
+def _add_compare(sub) -> None:
+    ap = sub.add_parser("compare", help="the simulated-vs-rig indicator table (docs/physics.md)",
+                        description="The simulated-vs-rig comparison table of docs/physics.md: per class of a "
+                                    "simulated dataset, RMS, kurtosis and crest factor relative to healthy, beside "
+                                    "the SpectraQuest broken/healthy ratios.")
+    ap.add_argument("--store", help="read this simulated store instead of generating the dataset")
+    ap.add_argument("--sq-root", default=None,
+                    help="SpectraQuest GFD folder (default: shared/data/spectraquest-gfd beside the repository)")
+    ap.add_argument("--write", help="Markdown file whose marked table block is replaced")
+    ap.add_argument("--twin", help="a twin store (e.g. gearnet simulate --config twin.yaml): its "
+                                   "healthy statistics per channel beside the rig's, instead of "
+                                   "the class table (gearnet.physics.twin.compare_twin; markers "
+                                   "<!-- twin-table:start/end -->)")
+    ap.add_argument("overrides", nargs="*", help="Hydra overrides of the dataset (e.g. data=simulated_ideal)")
+
+
+def _add_probe(sub) -> None:
+    ap = sub.add_parser("probe", help="noise-free single runs that docs/physics.md quotes",
+                        description="Noise-free single runs that docs/physics.md quotes (gearnet.physics.twin.probes).")
+    probes = ap.add_subparsers(dest="probe", metavar="PROBE", required=True)
+    sp = probes.add_parser("speed", help="the speed held by each drive over a 2 s run, and its periodicity")
+    sp.add_argument("overrides", nargs="*")
+    bp = probes.add_parser("broken", help="broken/healthy indicators per height-loss fraction")
+    bp.add_argument("fractions", help="comma-separated loss fractions, e.g. 0.1,0.2,0.3")
+    bp.add_argument("overrides", nargs="*")
+
+
+def _settings(overrides) -> tuple[dict, dict, object]:
+    """Hydra overrides -> the plain ``(data, physics, seed)`` of that composition."""
+    from gearnet.config import compose, simulation_settings
+
+    try:
+        return simulation_settings(compose(list(overrides)))
+    except Exception as exc:  # Hydra override/compose errors -> one-line message
+        if exc.__class__.__module__.startswith(("hydra", "omegaconf")):
+            raise ValueError(f"bad override(s) {list(overrides)}: {exc}") from None
+        raise
+
+
+def _compare(args) -> int:
+    import tempfile
+
+    from gearnet.physics.twin import compare
+
+    command = "gearnet twin compare" + "".join(f" {o}" for o in args.overrides)
+    if args.sq_root is None:
+        args.sq_root = str(compare.SQ_DEFAULT)
+    if args.twin:
+        from gearnet.physics.twin import compare_twin as ct
+
+        command += f" --twin {args.twin}"
+        if args.write:
+            command += f" --write {args.write}"
+        twin, facts = ct.twin_stats(args.twin)
+        rig = ct.rig_stats(pathlib.Path(args.sq_root), facts["fs_hz"], facts["teeth"])
+        text = ct.format_twin_table(twin, facts, rig, command)
+        print(text)
+        if args.write:
+            compare.write_between_markers(pathlib.Path(args.write), text, ct.TWIN_START, ct.TWIN_END)
+        return 0
+    if args.write:
+        command += f" --write {args.write}"
+    with tempfile.TemporaryDirectory() as tmp:
+        store = args.store
+        if store is None:
+            from gearnet.physics.dataset.generator import generate_from_settings
+
+            store = pathlib.Path(tmp) / "compare.h5"
+            generate_from_settings(*_settings(args.overrides), store, progress=False)
+        rows, attrs = compare.simulated_table(store)
+    sq = compare.spectraquest_ratios(pathlib.Path(args.sq_root))
+    text = compare.format_table(rows, attrs, sq, command)
+    print(text)
+    if args.write:
+        compare.write_between_markers(pathlib.Path(args.write), text)
+    return 0
+
+
+def _probe(args) -> int:
+    from gearnet.physics.twin import probes
+
+    if args.probe == "speed":
+        print(probes.speed(list(args.overrides), _settings))
+    else:
+        try:
+            fractions = [float(v) for v in args.fractions.split(",")]
+        except ValueError:
+            raise ValueError(f"fractions {args.fractions!r}: expected comma-separated numbers, e.g. 0.1,0.2") from None
+        print(probes.broken(fractions, list(args.overrides), _settings))
+    return 0
 
 
 def _positive(name, value):
@@ -51,6 +150,14 @@ def _positive(name, value):
 
 
 def run(args) -> int:
+    if args.twin_command == "compare":
+        return _compare(args)
+    if args.twin_command == "probe":
+        return _probe(args)
+    return _calibrate(args)
+
+
+def _calibrate(args) -> int:
     import numpy as np
     import yaml
 
@@ -81,8 +188,10 @@ def run(args) -> int:
         recs.append((pathlib.Path(f).name, np.asarray(sig, dtype=float).T))
         print(f"[twin] read {f}: {recs[-1][1].shape[1]} samples x {len(names)} channel(s)", file=sys.stderr)
     base = args.base or ["data=spectraquest_twin"]
+    base_data, base_physics, _ = _settings(base)
     out = calibrate(recs, names, shaft_hz=args.shaft_hz, fs_hz=args.fs_hz, teeth=args.teeth,
-                    mate_teeth=args.mate_teeth, n_modes=args.modes, base=base, seed=args.seed,
+                    mate_teeth=args.mate_teeth, n_modes=args.modes, base_data=base_data,
+                    base_physics=base_physics, base=base, seed=args.seed,
                     reference_runs=args.reference_runs)
     out["data"]["name"] = args.name or args.out.stem
     cal = out["calibration"]

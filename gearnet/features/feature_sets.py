@@ -227,18 +227,48 @@ def _sources(store) -> np.ndarray:
         return np.asarray([f"run {r}" for r in store.run_ids])
 
 
-def from_config(features_cfg: Mapping[str, Any], store, data_shaft_hz: float | None = None):
-    """``(feature_set, GearSettings, AngleReference or None)`` from ``cfg.features`` (keys ``set``,
-    ``gear``, ``tacho``, ``speed_estimate``) and ``data.shaft_hz``, checked against ``store``
-    (``None`` for the ``paper`` set, which needs no angle)."""
-    feature_set = check_feature_set(str(features_cfg.get("set", "paper") or "paper"))
-    gear = GearSettings.from_mapping(features_cfg.get("gear"))
+def setup_feature_set(feature_set: str | None, store, *, gear: Mapping[str, Any] | None = None,
+                      shaft_hz: float | None = None, speed_estimate: Mapping[str, Any] | None = None,
+                      tacho: bool = True) -> tuple[str, GearSettings, AngleReference | None]:
+    """The feature set, its gear settings and the angle reference of ``store``'s segments,
+    checked against the store.
+
+    Parameters
+    ----------
+    feature_set : str or None
+        ``paper``, ``gear`` or ``all`` (None: ``paper``); ``features.set``.
+    store : SignalStore
+        The store the features are computed from.
+    gear : mapping, optional
+        :class:`~gearnet.features.gear_metrics.GearSettings` overrides (``features.gear``).
+    shaft_hz : float, optional
+        The shaft speed of every segment [Hz] when the store gives none (``data.shaft_hz``).
+    speed_estimate : mapping, optional
+        The spectrum estimate of the speed where the store has no tachometer or stored speed
+        (``features.speed_estimate``: ``enabled`` and its settings).
+    tacho : bool
+        Use the store's tachometer pulses where it has them (``features.tacho``).
+
+    Returns
+    -------
+    tuple
+        ``(feature_set, GearSettings, AngleReference or None)``; None for the ``paper`` set,
+        which needs no angle.
+
+    Raises
+    ------
+    ValueError
+        An unknown set, a set that needs a known sampling rate on a store without one, or bad
+        tachometer pulses (naming the store and the segment).
+    """
+    feature_set = check_feature_set(str(feature_set or "paper"))
+    gear_settings = GearSettings.from_mapping(gear)
     if not needs_speed(feature_set):
-        return feature_set, gear, None
+        return feature_set, gear_settings, None
     check_rate_known(store, feature_set)
-    ref = angle_reference(store, shaft_hz=data_shaft_hz, estimate=features_cfg.get("speed_estimate"),
-                          teeth=gear.teeth, tacho=bool(features_cfg.get("tacho", True)))
-    return feature_set, gear, ref
+    ref = angle_reference(store, shaft_hz=shaft_hz, estimate=speed_estimate, teeth=gear_settings.teeth,
+                          tacho=bool(tacho))
+    return feature_set, gear_settings, ref
 
 
 def checkpoint_entries(feature_set: str, gear: GearSettings, ref: AngleReference | np.ndarray | None,

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import io
 import logging
 import os
 from collections.abc import Sequence
@@ -130,13 +131,34 @@ class FisherRanking:
             raise ValueError(f"k must be an integer in [1, {n}] (the number of candidates), got {k!r}")
         return self.table[:k]
 
+    def csv_text(self) -> str:
+        """The ranking as CSV text: ``rank,channel,name,J,JN_percent,candidate_index`` (``inf``
+        for infinite J; the csv module's ``\\r\\n`` line ends).
+
+        Returns
+        -------
+        str
+            The header and one row per candidate, best first.
+        """
+        buf = io.StringIO(newline="")
+        w = csv.writer(buf)
+        w.writerow(["rank", "channel", "name", "J", "JN_percent", "candidate_index"])
+        for row in self.table:
+            w.writerow([row.rank, row.channel, row.name, repr(row.J), repr(row.JN), row.index])
+        return buf.getvalue()
+
     def to_csv(self, path: str | os.PathLike) -> None:
-        """Write ``rank,channel,name,J,JN_percent,candidate_index`` (``inf`` for infinite J)."""
-        with open(path, "w", newline="") as fh:
-            w = csv.writer(fh)
-            w.writerow(["rank", "channel", "name", "J", "JN_percent", "candidate_index"])
-            for row in self.table:
-                w.writerow([row.rank, row.channel, row.name, repr(row.J), repr(row.JN), row.index])
+        """Write :meth:`csv_text` to ``path`` (atomic: a temporary file, then a rename).
+
+        Parameters
+        ----------
+        path : path
+            The CSV file.
+        """
+        from gearnet.utils.atomic import atomic_text
+
+        with atomic_text(path, overwrite=True, newline="") as fh:
+            fh.write(self.csv_text())
 
 
 def _jn_percent(J: np.ndarray) -> np.ndarray:

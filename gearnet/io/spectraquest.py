@@ -57,22 +57,17 @@ DEFAULTS: dict[str, Any] = {
 }
 
 
-def _plain(cfg: Any) -> dict[str, Any]:
+def _plain(cfg: Mapping[str, Any] | None) -> dict[str, Any]:
+    """The ``data`` settings as a dict (plain values: the caller resolves a config tree, e.g.
+    :func:`gearnet.config.plain`)."""
     if cfg is None:
         return {}
-    try:
-        from omegaconf import DictConfig, OmegaConf
-
-        if isinstance(cfg, DictConfig):
-            return OmegaConf.to_container(cfg, resolve=True)  # type: ignore[return-value]
-    except ImportError:  # pragma: no cover
-        pass
     if not isinstance(cfg, Mapping):
         raise ValueError(f"data config must be a mapping, got {type(cfg).__name__}")
     return dict(cfg)
 
 
-def resolve_config(data_cfg: Any) -> dict[str, Any]:
+def resolve_config(data_cfg: Mapping[str, Any] | None) -> dict[str, Any]:
     """Validate a SpectraQuest data config and fill in defaults; errors name the ``data.`` key."""
     cfg = {**DEFAULTS, **_plain(data_cfg)}
     # Keys other than DEFAULTS' (e.g. the data module's batch size) are left to their users.
@@ -160,7 +155,7 @@ def _fingerprint(cfg: dict[str, Any], files: list[pathlib.Path]) -> str:
     return hashlib.sha256(blob.encode()).hexdigest()[:10]
 
 
-def store_path(data_cfg: Any) -> pathlib.Path:
+def store_path(data_cfg: Mapping[str, Any] | None) -> pathlib.Path:
     """Where the store for this config lives (``data.path`` if set, else a settings-derived name)."""
     cfg = resolve_config(data_cfg)
     return _store_path(cfg, list_files(cfg["root"]))
@@ -183,7 +178,7 @@ def _store_path(cfg: dict[str, Any], files: list[pathlib.Path]) -> pathlib.Path:
     return cache / name
 
 
-def ensure_store(data_cfg: Any) -> pathlib.Path:
+def ensure_store(data_cfg: Mapping[str, Any] | None) -> pathlib.Path:
     """Path of the signal store for a SpectraQuest data config, importing it if it is missing.
 
     An explicit ``data.path`` that already holds a store built with other settings is refused

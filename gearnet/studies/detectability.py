@@ -34,11 +34,142 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
-from omegaconf import DictConfig, OmegaConf
+
+__all__ = ["CI_LEVEL", "DetectabilitySettings", "CellResult", "DiagnosisResult", "mean_ci", "grouped_splits",
+           "add_measurement_noise", "fit_score", "severity_params", "split_groups", "simulate_cell", "features_all",
+           "set_columns", "run_study", "min_severity", "write_outputs"]
 
 log = logging.getLogger("gearnet.detectability")
 
 CI_LEVEL = 0.95
+
+
+def _need(key: str, value: Any, ok: bool, expected: str) -> None:
+    if not ok:
+        raise ValueError(f"{key}={value!r}: expected {expected}")
+
+
+def _int(key: str, value: Any, lo: int = 1) -> int:
+    _need(key, value, isinstance(value, int) and not isinstance(value, bool) and value >= lo, f"an integer >= {lo}")
+    return int(value)
+
+
+def _snrs(key: str, values: Any) -> tuple[float | None, ...]:
+    _need(key, values, isinstance(values, (list, tuple)) and len(values) > 0,
+          "a list of SNRs in dB (null: noise-free), e.g. [null, 20]")
+    for v in values:
+        _need(key, values, v is None or (isinstance(v, (int, float)) and not isinstance(v, bool)),
+              "numbers (dB) or null only")
+    return tuple(None if v is None else float(v) for v in values)
+
+
+@dataclasses.dataclass(frozen=True)
+class DetectabilitySettings:
+    """The study's settings (``configs/detectability.yaml``), validated once.
+
+    Parameters
+    ----------
+    data, physics : dict
+        The plain ``data`` and ``physics`` groups of every cell's simulation.
+    seed : int
+        Seed of the simulations, the noise and the splits.
+    snr_db : tuple of float or None
+        SNR levels [dB]; None: noise-free.
+    feature_sets : tuple of str
+        Sets compared (``paper``, ``gear``, ``all``, ``cnn_anfis``).
+    tacho : bool
+        The TSA's angle from the simulated tachometer (else the stored speed).
+    k : int
+        Fisher top-k of each set.
+    classifier : dict
+        The classifier, as a Hydra ``_target_`` mapping.
+    repeats, n_folds : int
+        Repeated grouped splits, and the folds of each (the first is the test).
+    detect_threshold : float
+        Mean accuracy at which a severity counts as detected [-].
+    faults : dict
+        Severity grids: ``{fault: {param, values, fixed}}`` (values in SI units).
+    gear : dict or None
+        Gear-metric settings.
+    diagnosis : dict
+        The six-class diagnosis (``enabled``, ``snr_db``, ``feature_sets``, ``k``,
+        ``segments_per_class``).
+    learned : dict or None
+        Settings of the learned set (``cnn_anfis``).
+    progress : bool
+        Show a progress bar.
+    record : dict
+        The whole resolved config (``config.yaml``: the study is reproducible from it).
+    """
+
+    data: dict[str, Any]
+    physics: dict[str, Any]
+    seed: int
+    snr_db: tuple[float | None, ...]
+    feature_sets: tuple[str, ...]
+    tacho: bool
+    k: int
+    classifier: dict[str, Any]
+    repeats: int
+    n_folds: int
+    detect_threshold: float
+    faults: dict[str, Any]
+    gear: dict[str, Any] | None
+    diagnosis: dict[str, Any]
+    learned: dict[str, Any] | None
+    progress: bool
+    record: dict[str, Any]
+
+    @classmethod
+    def from_mapping(cls, cfg: Mapping[str, Any]) -> DetectabilitySettings:
+        """Validate the plain, resolved study config (``gearnet.config.plain(cfg)``).
+
+        Parameters
+        ----------
+        cfg : mapping
+            With ``data``, ``physics``, ``seed`` and ``study``.
+
+        Returns
+        -------
+        DetectabilitySettings
+
+        Raises
+        ------
+        ValueError
+            A setting of the wrong type or out of range, naming the key.
+        """
+        st = dict(cfg.get("study") or {})
+        faults = st.get("faults")
+        _need("study.faults", faults, isinstance(faults, Mapping) and len(faults) > 0,
+              "a mapping fault -> {param, values, fixed}")
+        for fault, spec in faults.items():
+            _need(f"study.faults.{fault}", spec, isinstance(spec, Mapping) and "param" in spec
+                  and isinstance(spec.get("values"), (list, tuple)), "a mapping with 'param' and a list 'values'")
+        threshold = st.get("detect_threshold", 0.9)
+        _need("study.detect_threshold", threshold, isinstance(threshold, (int, float)) and not isinstance(threshold, bool)
+              and 0 < threshold <= 1, "a number in (0, 1]")
+        diagnosis = dict(st.get("diagnosis") or {})
+        if diagnosis.get("enabled", True):
+            diagnosis["snr_db"] = _snrs("study.diagnosis.snr_db", [diagnosis.get("snr_db")])[0]
+            diagnosis["k"] = _int("study.diagnosis.k", diagnosis.get("k"))
+            diagnosis["segments_per_class"] = _int("study.diagnosis.segments_per_class",
+                                                   diagnosis.get("segments_per_class"))
+            diagnosis["feature_sets"] = [str(v) for v in diagnosis.get("feature_sets") or []]
+        classifier = st.get("classifier")
+        _need("study.classifier", classifier, isinstance(classifier, Mapping) and "_target_" in classifier,
+              "a mapping with a _target_ (e.g. sklearn.ensemble.RandomForestClassifier)")
+        data = dict(cfg.get("data") or {})
+        _need("data.fs_hz", data.get("fs_hz"), isinstance(data.get("fs_hz"), (int, float)), "a rate in Hz")
+        return cls(data=data, physics=dict(cfg.get("physics") or {}), seed=_int("seed", cfg.get("seed"), lo=0),
+                   snr_db=_snrs("study.snr_db", st.get("snr_db")),
+                   feature_sets=tuple(str(v) for v in st.get("feature_sets") or ()),
+                   tacho=bool(st.get("tacho", True)), k=_int("study.k", st.get("k")),
+                   classifier=dict(classifier), repeats=_int("study.repeats", st.get("repeats")),
+                   n_folds=_int("study.n_folds", st.get("n_folds"), lo=2), detect_threshold=float(threshold),
+                   faults={str(k): dict(v) for k, v in faults.items()},
+                   gear=None if st.get("gear") is None else dict(st["gear"]), diagnosis=diagnosis,
+                   learned=None if st.get("learned") is None else dict(st["learned"]),
+                   progress=bool(st.get("progress", True)), record=dict(cfg))
 
 
 # -- statistics ----------------------------------------------------------------------------------
@@ -132,37 +263,48 @@ def severity_params(fault: str, spec: Mapping[str, Any], value) -> dict | None:
     return params
 
 
-def split_groups(cfg: DictConfig, runs: np.ndarray, units: np.ndarray) -> tuple[np.ndarray, str]:
-    """The groups the study's folds keep whole: units under ``data.protocol=unit``, else runs."""
-    if cfg.data.get("protocol") == "unit":
+def split_groups(protocol: str | None, runs: np.ndarray, units: np.ndarray) -> tuple[np.ndarray, str]:
+    """The groups the study's folds keep whole: units under ``data.protocol=unit``, else runs.
+
+    Parameters
+    ----------
+    protocol : str or None
+        ``data.protocol``.
+    runs, units : ndarray
+        Every segment's run and unit.
+
+    Returns
+    -------
+    tuple
+        ``(groups, "units" or "runs")``.
+    """
+    if protocol == "unit":
         return units, "units"
     return runs, "runs"
 
 
-def simulate_cell(cfg: DictConfig, classes: Mapping[str, dict], segments_per_class: int, workdir: pathlib.Path):
+def simulate_cell(cfg: DetectabilitySettings, classes: Mapping[str, dict], segments_per_class: int,
+                  workdir: pathlib.Path):
     """Noise-free signals of ``classes`` (``data`` settings): ``(x, y, runs, units, angle)``,
     ``angle`` the :class:`~gearnet.features.feature_sets.AngleReference` of the segments: the
     simulated tachometer with ``study.tacho`` (default), else the stored (realised) speed."""
     from gearnet.features.feature_sets import angle_reference
-    from gearnet.physics.dataset.generator import generate_from_config
+    from gearnet.physics.dataset.generator import generate_from_settings
     from gearnet.store import SignalStore
 
-    cell = OmegaConf.create({"data": OmegaConf.to_container(cfg.data, resolve=True),
-                             "physics": OmegaConf.to_container(cfg.physics, resolve=True), "seed": int(cfg.seed)})
-    cell.data.classes = {k: dict(v) for k, v in classes.items()}
-    cell.data.segments_per_class = int(segments_per_class)
-    cell.data.noise_snr_db = None
+    data = {**cfg.data, "classes": {k: dict(v) for k, v in classes.items()},
+            "segments_per_class": int(segments_per_class), "noise_snr_db": None}
     fd, name = tempfile.mkstemp(suffix=".h5", dir=workdir)
     os.close(fd)
     path = pathlib.Path(name)
     try:
-        generate_from_config(cell, path, overwrite=True, progress=False)
+        generate_from_settings(data, cfg.physics, cfg.seed, path, overwrite=True, progress=False)
         store = SignalStore(path)
         x = store.read(np.arange(store.n_segments)).astype(np.float64)
         y = np.asarray(store.labels, dtype=np.int64)
         runs = np.asarray(store.run_ids, dtype=np.int64)
         units = np.asarray(store.meta("unit_id"), dtype=np.int64)
-        angle = angle_reference(store, tacho=bool(cfg.study.get("tacho", True)))
+        angle = angle_reference(store, tacho=cfg.tacho)
         store.close()
     finally:
         path.unlink(missing_ok=True)
@@ -214,27 +356,46 @@ def _display(param: str, value: float) -> str:
     return f"{value * 1e3:g} mm" if param.endswith("_m") else f"{value:g}"
 
 
-def run_study(cfg: DictConfig, out_dir: pathlib.Path) -> dict:
-    """Run the whole study described by ``cfg`` (``configs/detectability.yaml``); write its outputs."""
+def run_study(cfg: DetectabilitySettings, out_dir: pathlib.Path) -> dict:
+    """Run the whole study described by ``cfg`` and write its outputs (module docstring).
+
+    Parameters
+    ----------
+    cfg : DetectabilitySettings
+        The study's settings (``DetectabilitySettings.from_mapping(plain(cfg))``).
+    out_dir : pathlib.Path
+        The output folder.
+
+    Returns
+    -------
+    dict
+        The summary (``summary.json``): cells, skipped grid points, the smallest severities, the
+        diagnosis, the wall time [s].
+
+    Raises
+    ------
+    ValueError
+        A setting the physics or the data cannot satisfy, naming the key.
+    """
     from tqdm import tqdm
 
     from gearnet.features.feature_sets import check_feature_set
     from gearnet.features.gear_metrics import GearSettings
+    from gearnet.physics.dataset.generator import settings_yaml
 
-    st = cfg.study
     out_dir = pathlib.Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    _atomic_write(out_dir / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
-    gear = GearSettings.from_mapping(OmegaConf.to_container(st.gear, resolve=True))
-    snrs = [None if s is None else float(s) for s in st.snr_db]
+    _atomic_write(out_dir / "config.yaml", settings_yaml(cfg.record))
+    gear = GearSettings.from_mapping(cfg.gear)
+    snrs = list(cfg.snr_db)
     from gearnet.studies.learned import LEARNED_SETS, fit_score_learned
 
-    sets = [s if s in LEARNED_SETS else check_feature_set(s) for s in st.feature_sets]
-    learned = OmegaConf.to_container(st.learned, resolve=True) if st.get("learned") is not None else None
-    faults = OmegaConf.to_container(st.faults, resolve=True)
-    classifier = OmegaConf.to_container(st.classifier, resolve=True)
-    seed = int(cfg.seed)
-    fs = float(cfg.data.fs_hz)
+    sets = [s if s in LEARNED_SETS else check_feature_set(s) for s in cfg.feature_sets]
+    learned = cfg.learned
+    faults = cfg.faults
+    classifier = cfg.classifier
+    seed = cfg.seed
+    fs = float(cfg.data["fs_hz"])
     plan, skipped = [], []
     for fault, spec in faults.items():
         if fault == "healthy":
@@ -246,20 +407,20 @@ def run_study(cfg: DictConfig, out_dir: pathlib.Path) -> dict:
             else:
                 plan.append((fault, spec, value, params))
     if skipped:
-        print(f"[gearnet] detectability: the physics has no {', '.join(sorted({s.split('=')[0] for s in skipped}))}; "
-              f"skipped {skipped} (only the missing tooth, loss_fraction=1.0, is run)")
+        log.warning("detectability: the physics has no %s; skipped %s (only the missing tooth, loss_fraction=1.0, "
+                    "is run)", ", ".join(sorted({s.split("=")[0] for s in skipped})), skipped)
     t0 = time.perf_counter()
     results: list[CellResult] = []
     sources: set[str] = set()  # what located the TSA's angle (tachometer, stored_speed)
     with tempfile.TemporaryDirectory(dir=out_dir, prefix=".sim-") as tmp:
-        bar = tqdm(plan, desc="detectability", unit="severity", disable=not bool(st.get("progress", True)))
+        bar = tqdm(plan, desc="detectability", unit="severity", disable=not cfg.progress)
         for fault, spec, value, params in bar:
             bar.set_postfix_str(f"{fault} {spec['param']}={value:g}")
             x, y, runs, units, angle = simulate_cell(cfg, {"healthy": {}, fault: params},
-                                                     int(cfg.data.segments_per_class), pathlib.Path(tmp))
+                                                     int(cfg.data["segments_per_class"]), pathlib.Path(tmp))
             sources.add(angle.source)
-            groups, what = split_groups(cfg, runs, units)
-            splits = grouped_splits(y, groups, int(st.repeats), int(st.n_folds), seed, what)
+            groups, what = split_groups(cfg.data.get("protocol"), runs, units)
+            splits = grouped_splits(y, groups, cfg.repeats, cfg.n_folds, seed, what)
             for j, snr in enumerate(snrs):
                 xn = add_measurement_noise(x, y == 0, snr, seed=seed * 1000 + j)
                 F_all = features_all(xn, fs, angle, gear)
@@ -270,20 +431,16 @@ def run_study(cfg: DictConfig, out_dir: pathlib.Path) -> dict:
                         continue
                     cols, names = set_columns(fset)
                     F = F_all[:, cols]
-                    accs = [fit_score(F, y, tr, te, names, int(st.k), classifier) for tr, te in splits]
+                    accs = [fit_score(F, y, tr, te, names, cfg.k, classifier) for tr, te in splits]
                     results.append(CellResult(fault, str(spec["param"]), float(value), snr, fset, accs))
-        diagnosis = _diagnosis(cfg, classifier, gear, pathlib.Path(tmp)) if st.diagnosis.get("enabled", True) else []
+        diagnosis = _diagnosis(cfg, classifier, gear, pathlib.Path(tmp)) if cfg.diagnosis.get("enabled", True) else []
     wall = time.perf_counter() - t0
-    minimal = min_severity(results, float(st.detect_threshold))
-    write_outputs(out_dir, results, minimal, diagnosis, faults, snrs, sets, float(st.detect_threshold))
+    minimal = min_severity(results, cfg.detect_threshold)
+    write_outputs(out_dir, results, minimal, diagnosis, faults, snrs, sets, cfg.detect_threshold)
     summary = {"wall_s": wall, "cells": len(results), "skipped": skipped, "out_dir": str(out_dir),
-               "speed_source": sorted(sources), "segment_s": float(cfg.data.segment_s),
+               "speed_source": sorted(sources), "segment_s": float(cfg.data["segment_s"]),
                "min_severity": minimal, "diagnosis": [dataclasses.asdict(d) for d in diagnosis]}
     _atomic_write(out_dir / "summary.json", json.dumps(summary, indent=2, default=float))
-    print((out_dir / "min_severity.md").read_text())
-    if diagnosis:
-        print((out_dir / "diagnosis.md").read_text())
-    print(f"[gearnet] detectability: {len(results)} cells in {wall:.0f} s -> {out_dir}")
     return summary
 
 
@@ -297,27 +454,27 @@ class DiagnosisResult:
     ci_high: float
 
 
-def _diagnosis(cfg: DictConfig, classifier, gear, workdir: pathlib.Path) -> list[DiagnosisResult]:
+def _diagnosis(cfg: DetectabilitySettings, classifier, gear, workdir: pathlib.Path) -> list[DiagnosisResult]:
     """Six-class diagnosis at ``study.diagnosis.snr_db``, every set on the same splits and noise."""
-    d = cfg.study.diagnosis
-    classes = OmegaConf.to_container(cfg.data.classes, resolve=True)
+    d = cfg.diagnosis
+    classes = cfg.data.get("classes") or {}
     x, y, runs, units, angle = simulate_cell(cfg, {k: dict(v or {}) for k, v in classes.items()},
-                                             int(d.segments_per_class), workdir)
-    snr = None if d.snr_db is None else float(d.snr_db)
-    xn = add_measurement_noise(x, y == 0, snr, seed=int(cfg.seed) * 1000 + 999)
-    F_all = features_all(xn, float(cfg.data.fs_hz), angle, gear)
-    groups, what = split_groups(cfg, runs, units)
-    splits = grouped_splits(y, groups, int(cfg.study.repeats), int(cfg.study.n_folds), int(cfg.seed), what)
+                                             d["segments_per_class"], workdir)
+    snr = d["snr_db"]
+    xn = add_measurement_noise(x, y == 0, snr, seed=cfg.seed * 1000 + 999)
+    F_all = features_all(xn, float(cfg.data["fs_hz"]), angle, gear)
+    groups, what = split_groups(cfg.data.get("protocol"), runs, units)
+    splits = grouped_splits(y, groups, cfg.repeats, cfg.n_folds, cfg.seed, what)
     out = []
     from gearnet.studies.learned import LEARNED_SETS, fit_score_learned
 
-    learned = OmegaConf.to_container(cfg.study.learned, resolve=True) if cfg.study.get("learned") is not None else None
-    for fset in d.feature_sets:
+    learned = cfg.learned
+    for fset in d["feature_sets"]:
         if str(fset) in LEARNED_SETS:
-            accs = [fit_score_learned(xn, y, tr, te, learned, int(cfg.seed) + r) for r, (tr, te) in enumerate(splits)]
+            accs = [fit_score_learned(xn, y, tr, te, learned, cfg.seed + r) for r, (tr, te) in enumerate(splits)]
         else:
             cols, names = set_columns(str(fset))
-            accs = [fit_score(F_all[:, cols], y, tr, te, names, int(d.k), classifier) for tr, te in splits]
+            accs = [fit_score(F_all[:, cols], y, tr, te, names, d["k"], classifier) for tr, te in splits]
         m, lo, hi = mean_ci(accs, bounds=(0.0, 1.0))
         out.append(DiagnosisResult(str(fset), snr, accs, m, lo, hi))
     return out

@@ -24,12 +24,14 @@ memory does not grow with the dataset.  See ``docs/physics.md``.
 from __future__ import annotations
 
 import json
+import logging
 import math
 import multiprocessing
 import os
 import pathlib
-import sys
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -56,8 +58,10 @@ from ..sensing.sensors import (
 from .plan import RunSpec, UnitModels, _tasks, build_plan, snap_speed_rpm  # noqa: F401
 from .settings import CHANNEL_NAMES, SAMPLES_PER_MODE, UNIT_KEY, GeneratorConfig  # noqa: F401
 
-__all__ = ["GeneratorConfig", "RunSpec", "RunRecord", "build_plan", "generate", "simulate_runs",
-           "snap_speed_rpm", "CHANNEL_NAMES", "UNIT_KEY"]
+__all__ = ["GeneratorConfig", "RunSpec", "RunRecord", "build_plan", "generate", "generate_from_settings",
+           "settings_yaml", "simulate_runs", "snap_speed_rpm", "CHANNEL_NAMES", "UNIT_KEY"]
+
+log = logging.getLogger("gearnet.physics")
 
 
 
@@ -402,21 +406,92 @@ def sensor_levels(cfg: GeneratorConfig, plan: list[RunSpec]) -> tuple[SensorLeve
     return SensorLevels(tuple(float(v) for v in np.asarray(noise) * gain_all), bb, lines), ref
 
 
-def generate_from_config(cfg, out_path: str | os.PathLike, *, overwrite: bool = False,
-                         progress: bool = True) -> pathlib.Path:
-    """Generate the dataset described by a composed Hydra config (``cfg.data``, ``cfg.physics``,
-    ``cfg.seed``); the store's ``config_yaml`` attribute holds all three, resolved, plus the
-    generator's own resolved settings.  Used by ``gearnet simulate`` and ``train.py``."""
-    from omegaconf import OmegaConf
+def generate_from_settings(data: Mapping[str, Any], physics: Mapping[str, Any], seed: Any,
+                           out_path: str | os.PathLike, *, overwrite: bool = False,
+                           progress: bool = True) -> pathlib.Path:
+    """Generate the dataset of plain ``data`` / ``physics`` settings and ``seed`` (the resolved
+    groups of a composed config: :func:`gearnet.config.simulation_settings`).
 
-    data = OmegaConf.to_container(cfg.data, resolve=True)
-    physics = OmegaConf.to_container(cfg.physics, resolve=True)
+    Parameters
+    ----------
+    data, physics : mapping
+        The ``data`` and ``physics`` settings, plain and resolved (no interpolations left).
+    seed : int
+        The dataset's seed.
+    out_path : path
+        The store to write (atomic; see docs/store.md).
+    overwrite : bool
+        Replace an existing file.
+    progress : bool
+        Show a progress bar.
+
+    Returns
+    -------
+    pathlib.Path
+        ``out_path``.  The store's ``config_yaml`` attribute holds ``data``, ``physics``,
+        ``seed`` and the generator's resolved settings (:func:`settings_yaml`).
+
+    Raises
+    ------
+    ValueError
+        ``data.kind`` is not ``simulated``, or a setting is out of range (naming the key).
+    """
+    data, physics = dict(data), dict(physics)
     if data.get("kind") != "simulated":
         raise ValueError(f"data.kind = {data.get('kind')!r}: simulation needs data=simulated")
-    gen = GeneratorConfig.from_config(data, physics, cfg.seed)
-    config_yaml = OmegaConf.to_yaml(OmegaConf.create(
-        {"data": data, "physics": physics, "seed": cfg.seed, "generator": gen.resolved()}))
+    gen = GeneratorConfig.from_config(data, physics, seed)
+    config_yaml = settings_yaml({"data": data, "physics": physics, "seed": seed, "generator": gen.resolved()})
     return generate(gen, out_path, overwrite=overwrite, progress=progress, config_yaml=config_yaml)
+
+
+def _yaml_plain(value: Any) -> Any:
+    if isinstance(value, Mapping):
+        return {k: _yaml_plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_yaml_plain(v) for v in value]
+    return value
+
+
+def settings_yaml(record: Mapping[str, Any]) -> str:
+    """``record`` as YAML, byte for byte as ``OmegaConf.to_yaml`` writes it (the format of every
+    store's ``config_yaml`` so far): block style, keys in order, tuples as lists, strings that
+    read as a number or a boolean quoted.
+
+    Parameters
+    ----------
+    record : mapping
+        Plain values (str, int, float, bool, None, lists, tuples, mappings).
+
+    Returns
+    -------
+    str
+        The YAML text.
+    """
+    import yaml
+
+    class _Dumper(yaml.Dumper):
+        pass
+
+    def _str(dumper, text):
+        quoted = text in _YAML_BOOLS or _reads_as_number(text)
+        return dumper.represent_scalar("tag:yaml.org,2002:str", text, style="'" if quoted else None)
+
+    _Dumper.add_representer(str, _str)
+    return yaml.dump(_yaml_plain(record), default_flow_style=False, allow_unicode=True, sort_keys=False,
+                     Dumper=_Dumper)
+
+
+_YAML_BOOLS = frozenset("y Y yes Yes YES n N no No NO true True TRUE false False FALSE on On ON off Off OFF".split())
+
+
+def _reads_as_number(text: str) -> bool:
+    for kind in (int, float):
+        try:
+            kind(text)
+            return True
+        except ValueError:
+            pass
+    return False
 
 
 def generate(cfg: GeneratorConfig, out_path: str | os.PathLike, *, overwrite: bool = False,
@@ -438,8 +513,8 @@ def generate(cfg: GeneratorConfig, out_path: str | os.PathLike, *, overwrite: bo
         from ..contact.fast import solver_is_compiled
 
         if not solver_is_compiled():  # the first simulation compiles it here, in this process
-            print("[gearnet] compiling the contact solver once, about two minutes (more on a busy machine); "
-                  "later runs reuse it", file=sys.stderr, flush=True)
+            log.warning("compiling the contact solver once, about two minutes (more on a busy machine); "
+                        "later runs reuse it")
     if cfg.sensors is None:
         noise, noise_ref = noise_level(cfg, plan)
     else:  # per channel: SensorLevels travels to the workers as the "noise" of a task

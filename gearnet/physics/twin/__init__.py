@@ -2,9 +2,9 @@
 
 * :mod:`.calibration` - ``gearnet twin calibrate``: a twin's settings from healthy recordings;
 * :mod:`.healthy_stats` - the healthy statistics both sides are compared by;
-* :mod:`.compare` - ``python -m gearnet.physics.twin.compare``: the simulated-vs-rig indicator table;
+* :mod:`.compare` - ``gearnet twin compare``: the simulated-vs-rig indicator table;
 * :mod:`.compare_twin` - the twin-vs-rig table per channel;
-* :mod:`.probes` - ``python -m gearnet.physics.twin.probes``: short probes of the physics (the
+* :mod:`.probes` - ``gearnet twin probe``: short probes of the physics (the
   speed the drive holds, broken-tooth indicators per height loss).
 
 Floor 5 of :mod:`gearnet.physics`, the top: may import every other sub-package.

@@ -29,8 +29,9 @@ takes (on top of ``data=spectraquest_twin``'s defaults).
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import scipy.ndimage
@@ -418,19 +419,43 @@ def _impact_rate(path, fs_hz: float, gear: np.ndarray, bb_rms: float, target_kur
 
 def calibrate(recordings: Sequence[tuple[str, np.ndarray]], channel_names: Sequence[str], *,
               shaft_hz: float | None = None, fs_hz: float | None = None, teeth: int | None = None,
-              mate_teeth: int | None = None, n_modes: int = 8, base: Sequence[str] = ("data=spectraquest_twin",),
+              mate_teeth: int | None = None, n_modes: int = 8, base_data: Mapping[str, Any],
+              base_physics: Mapping[str, Any], base: Sequence[str] = ("data=spectraquest_twin",),
               seed: int = 0, reference_runs: int = 4) -> dict:
     """A twin's ``data`` and ``physics`` settings from healthy recordings ``[(name, x [C, N])]``.
 
-    Exactly one of ``shaft_hz`` (the monitored shaft's speed at the lightest load, e.g. from the
-    file names: the rate follows from the shortest shaft period) and ``fs_hz`` (the speed
-    follows) must be given.  ``base``: the Hydra composition the twin sits on (geometry beyond
-    the teeth, physics, classes).  Returns ``{"base", "data", "physics", "calibration"}``; the
-    last holds every estimate and the recording's statistics (docs/twin.md)."""
-    import scipy.signal
-    from omegaconf import OmegaConf
+    Exactly one of ``shaft_hz`` (e.g. from the file names: the rate follows from the shortest
+    shaft period) and ``fs_hz`` (the speed follows) must be given.
 
-    from gearnet.config import compose
+    Parameters
+    ----------
+    recordings, channel_names : sequence
+        Healthy recordings ``(name, x [C, N])`` in recording units; the ``C`` channel names.
+    shaft_hz, fs_hz : float, optional
+        The monitored shaft's speed at the lightest load [Hz]; the sampling rate [Hz].
+    teeth, mate_teeth, n_modes : int, optional
+        Teeth of the monitored gear and of its mate (default: estimated); modes per channel.
+    base_data, base_physics : mapping
+        The plain, resolved ``data`` and ``physics`` of the composition ``base`` the twin sits on
+        (the caller composes it: :func:`gearnet.config.simulation_settings`).
+    base : sequence of str
+        That composition's group overrides, recorded in the result.
+    seed, reference_runs : int
+        Seed and number of the healthy reference runs that set the levels.
+
+    Returns
+    -------
+    dict
+        ``{"base", "data", "physics", "calibration"}`` (the estimates, the recordings' statistics).
+
+    Raises
+    ------
+    ValueError
+        Neither or both of ``shaft_hz`` and ``fs_hz``, no recording, or recordings that disagree.
+    """
+    import copy
+
+    import scipy.signal
 
     from ..dataset.generator import GeneratorConfig, build_plan, simulate_runs
     from ..sensing.acquisition import StructuralPath
@@ -493,9 +518,8 @@ def calibrate(recordings: Sequence[tuple[str, np.ndarray]], channel_names: Seque
         "segment_s": seg_s, "run_s": 8 * seg_s,
     }
     physics_over = {"gear": {"teeth_pinion": int(z), "teeth_gear": int(z2)}}
-    cfg = compose(list(base))
-    data = OmegaConf.to_container(cfg.data, resolve=True)
-    physics = OmegaConf.to_container(cfg.physics, resolve=True)
+    data = copy.deepcopy(dict(base_data))
+    physics = copy.deepcopy(dict(base_physics))
     data.update(data_over)
     physics["gear"] = {**(physics.get("gear") or {}), **physics_over["gear"]}
     sensors = dict(data.get("sensors") or {})

@@ -1,6 +1,6 @@
-"""The simulated-vs-rig comparison table of docs/physics.md (one command).
+"""The simulated-vs-rig comparison table of docs/physics.md (``gearnet twin compare``).
 
-``python -m gearnet.physics.twin.compare [--write docs/physics.md] [--store PATH] [overrides ...]``
+``gearnet twin compare [--write docs/physics.md] [--store PATH] [overrides ...]``
 
 Per class of a simulated dataset (default: the default ``data=simulated`` dataset, generated into
 a temporary file; ``--store`` reads an existing store instead): RMS, kurtosis and crest factor of
@@ -17,13 +17,13 @@ only the simulated part is printed.  ``--write FILE`` replaces the text between
 
 from __future__ import annotations
 
-import argparse
 import pathlib
-import sys
-import tempfile
 
 import numpy as np
 import scipy.stats
+
+__all__ = ["START", "END", "SQ_DEFAULT", "SQ_WINDOW", "indicators", "simulated_table", "spectraquest_ratios",
+           "healthy_table", "format_table", "write_between_markers"]
 
 REPO = pathlib.Path(__file__).resolve().parents[2]
 START, END = "<!-- physics-table:start -->", "<!-- physics-table:end -->"
@@ -151,68 +151,32 @@ def format_table(rows: list[dict], attrs: dict, sq: dict | None, command: str) -
     return "\n".join(lines)
 
 
-def write_between_markers(path: pathlib.Path, text: str) -> None:
+def write_between_markers(path: pathlib.Path, text: str, start: str = START, end: str = END) -> None:
+    """Replace the text between the markers ``start`` and ``end`` of the document ``path`` by
+    ``text`` (atomic; the document is rewritten in place, on purpose).
+
+    Parameters
+    ----------
+    path : path
+        A Markdown document holding both markers.
+    text : str
+        The new block.
+    start, end : str
+        The markers (default: the physics table's; the twin table has
+        :data:`~gearnet.physics.twin.compare_twin.TWIN_START` / ``TWIN_END``).
+
+    Raises
+    ------
+    ValueError
+        A marker is missing.
+    """
     path = pathlib.Path(path)
     doc = path.read_text()
-    if START not in doc or END not in doc:
-        raise ValueError(f"{path}: markers {START} / {END} not found; add them where the table goes")
-    head, rest = doc.split(START, 1)
-    _, tail = rest.split(END, 1)
-    new = f"{head}{START}\n{text}\n{END}{tail}"
+    if start not in doc or end not in doc:
+        raise ValueError(f"{path}: markers {start} / {end} not found; add them where the table goes")
+    head, rest = doc.split(start, 1)
+    _, tail = rest.split(end, 1)
+    new = f"{head}{start}\n{text}\n{end}{tail}"
     from gearnet.utils.atomic import write_text
 
-    write_text(path, new, overwrite=True)  # the document is rewritten in place, on purpose
-
-
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m gearnet.physics.twin.compare", description=__doc__.split("\n")[0])
-    ap.add_argument("--store", help="read this simulated store instead of generating the dataset")
-    ap.add_argument("--sq-root", default=str(SQ_DEFAULT), help="SpectraQuest GFD folder")
-    ap.add_argument("--write", help="Markdown file whose marked table block is replaced")
-    ap.add_argument("--twin", help="a twin store (e.g. gearnet simulate --config twin.yaml): its "
-                                   "healthy statistics per channel beside the rig's, instead of "
-                                   "the class table (gearnet.physics.twin.compare_twin; markers "
-                                   "<!-- twin-table:start/end -->)")
-    ap.add_argument("overrides", nargs="*", help="Hydra overrides of the dataset (e.g. data=simulated_ideal)")
-    args = ap.parse_args(argv)
-    command = "python -m gearnet.physics.twin.compare" + "".join(f" {o}" for o in args.overrides)
-    if args.twin:
-        return _twin_main(args, command + f" --twin {args.twin}")
-    if args.write:
-        command += f" --write {args.write}"
-    with tempfile.TemporaryDirectory() as tmp:
-        store = args.store
-        if store is None:
-            from gearnet.config import compose
-            from gearnet.physics.dataset.generator import generate_from_config
-
-            cfg = compose(list(args.overrides))
-            store = pathlib.Path(tmp) / "compare.h5"
-            generate_from_config(cfg, store, progress=False)
-        rows, attrs = simulated_table(store)
-    sq = spectraquest_ratios(pathlib.Path(args.sq_root))
-    text = format_table(rows, attrs, sq, command)
-    print(text)
-    if args.write:
-        write_between_markers(pathlib.Path(args.write), text)
-    return 0
-
-
-def _twin_main(args, command: str) -> int:
-    from gearnet.physics.twin import compare_twin as ct
-
-    if args.write:
-        command += f" --write {args.write}"
-    twin, facts = ct.twin_stats(args.twin)
-    rig = ct.rig_stats(pathlib.Path(args.sq_root), facts["fs_hz"], facts["teeth"])
-    text = ct.format_twin_table(twin, facts, rig, command)
-    print(text)
-    if args.write:
-        global START, END
-        START, END = ct.TWIN_START, ct.TWIN_END
-        write_between_markers(pathlib.Path(args.write), text)
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+    write_text(path, new, overwrite=True)

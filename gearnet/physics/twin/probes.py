@@ -1,6 +1,6 @@
 """Noise-free single runs that docs/physics.md quotes, one command each.
 
-``python -m gearnet.physics.twin.probes speed`` -- the speed a run holds and how periodic it is:
+``gearnet twin probe speed`` -- the speed a run holds and how periodic it is:
 for each drive (``physics.drive=speed_pi``, the default, and ``constant_torque``, the former
 balanced torques), a 2 s healthy run on perfect gears (no runout, noise or jitter) at the default
 1200 rpm and 11 N m: the mean pinion speed over successive half-seconds (from the simulated
@@ -8,33 +8,39 @@ tachometer), the stored speed, and the share of variance a synchronous average k
 stored speed and with the tachometer pulses; then the same with the default speed and load
 jitter on (one run, its own set speed and load).
 
-``python -m gearnet.physics.twin.probes broken 0.1,0.2,...`` -- a tooth broken from the tip: broken
+``gearnet twin probe broken 0.1,0.2,...`` -- a tooth broken from the tip: broken
 over healthy RMS, kurtosis and crest factor of one 0.5 s run each, noise-, jitter- and runout-free,
 at the default operating point, per height-loss fraction.
 
-Extra Hydra overrides follow the subcommand's arguments (e.g. ``data.load_nm=50``).
+Extra Hydra overrides follow the subcommand's arguments (e.g. ``data.load_nm=50``).  The probes
+compose nothing themselves: they name their runs as override lists and ask ``settings`` (the
+command's composition: overrides -> plain ``(data, physics, seed)``) for the settings.
 """
 
 from __future__ import annotations
 
-import argparse
 import pathlib
-import sys
 import tempfile
+from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
+
+__all__ = ["Settings", "kept_share", "speed", "broken"]
+
+#: overrides -> the plain, resolved ``(data, physics, seed)`` of that composition
+Settings = Callable[[Sequence[str]], tuple[dict[str, Any], dict[str, Any], Any]]
 
 _QUIET = ["data.iso_grade=null", "data.units_per_class=1", "data.protocol=run", "data.noise_snr_db=null", "data.speed_jitter=0.0", "data.load_jitter=0.0",
           "data.n_jobs=1"]
 
 
-def _simulate(overrides: list[str], tmp: str, name: str):
-    from gearnet.config import compose
-    from gearnet.physics.dataset.generator import generate_from_config
+def _simulate(settings: Settings, overrides: list[str], tmp: str, name: str):
+    from gearnet.physics.dataset.generator import generate_from_settings
     from gearnet.store import SignalStore
 
     path = pathlib.Path(tmp) / f"{name}.h5"
-    generate_from_config(compose(overrides), path, progress=False)
+    generate_from_settings(*settings(overrides), path, progress=False)
     return SignalStore(path)
 
 
@@ -66,10 +72,21 @@ def _shares(store, i: int, samples_per_rev: int = 2048) -> tuple[float, float]:
     return stored, tacho
 
 
-def speed(extra: list[str]) -> str:
-    from omegaconf import OmegaConf
+def speed(extra: Sequence[str], settings: Settings) -> str:
+    """The table of the ``speed`` probe (module docstring).
 
-    from gearnet.config import compose
+    Parameters
+    ----------
+    extra : sequence of str
+        Hydra overrides added to every run.
+    settings : callable
+        Overrides -> plain ``(data, physics, seed)`` (:data:`Settings`).
+
+    Returns
+    -------
+    str
+        A Markdown table.
+    """
     from gearnet.physics.dataset.generator import GeneratorConfig, build_plan
 
     base = ["~data.classes", "+data.classes={healthy:{}}", "data.segments_per_class=1", "data.segment_s=2.0", "data.run_s=2.0"]
@@ -78,10 +95,8 @@ def speed(extra: list[str]) -> str:
     with tempfile.TemporaryDirectory() as tmp:
         for drive, jitter in (("speed_pi", False), ("constant_torque", False), ("speed_pi", True)):
             ov = base + [o for o in _QUIET if not (jitter and "jitter" in o)] + [f"physics.drive={drive}", *extra]
-            s = _simulate(ov, tmp, f"{drive}{int(jitter)}")
-            c = compose(ov)  # the run's set speed, from the plan
-            gen = GeneratorConfig.from_config(OmegaConf.to_container(c.data, resolve=True),
-                                              OmegaConf.to_container(c.physics, resolve=True), c.seed)
+            s = _simulate(settings, ov, tmp, f"{drive}{int(jitter)}")
+            gen = GeneratorConfig.from_config(*settings(ov))  # the run's set speed, from the plan
             set_rpm = build_plan(gen)[0].speed_rpm
             p = s.ragged("tacho_s", [0])[0]
             inside = p[(p >= 0) & (p <= 2.0)]
@@ -97,7 +112,23 @@ def speed(extra: list[str]) -> str:
     return "\n".join(lines)
 
 
-def broken(fractions: list[float], extra: list[str]) -> str:
+def broken(fractions: Sequence[float], extra: Sequence[str], settings: Settings) -> str:
+    """The table of the ``broken`` probe (module docstring).
+
+    Parameters
+    ----------
+    fractions : sequence of float
+        Height-loss fractions of the broken tooth [-].
+    extra : sequence of str
+        Hydra overrides added to every run.
+    settings : callable
+        Overrides -> plain ``(data, physics, seed)`` (:data:`Settings`).
+
+    Returns
+    -------
+    str
+        A Markdown table.
+    """
     import scipy.stats
 
     base = ["data.segments_per_class=1", "data.segment_s=0.5", "data.run_s=0.5", *_QUIET, *extra]
@@ -105,7 +136,7 @@ def broken(fractions: list[float], extra: list[str]) -> str:
     with tempfile.TemporaryDirectory() as tmp:
         for f in [None, *fractions]:
             cls = "{healthy:{}}" if f is None else f"{{broken:{{loss_fraction:{f},loss_mode:height}}}}"
-            s = _simulate([*base, "~data.classes", f"+data.classes={cls}"], tmp, f"b{f}")
+            s = _simulate(settings, [*base, "~data.classes", f"+data.classes={cls}"], tmp, f"b{f}")
             x = s.read(0)[0].astype(np.float64)
             rms = float(np.sqrt(np.mean(x**2)))
             rows[f] = (rms, float(scipy.stats.kurtosis(x, fisher=False)), float(np.abs(x).max()) / rms)
@@ -121,23 +152,3 @@ def broken(fractions: list[float], extra: list[str]) -> str:
         mm = make_fault("broken", loss_fraction=f, loss_mode="height").height_loss_m(pair) * 1e3
         lines.append(f"| {f:g} | {mm:.2f} | {r[0] / h[0]:.3f} | {r[1] / h[1]:.3f} | {r[2] / h[2]:.3f} | {r[1]:.2f} |")
     return "\n".join(lines)
-
-
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m gearnet.physics.twin.probes", description=__doc__.split("\n")[0])
-    sub = ap.add_subparsers(dest="probe", required=True)
-    sp = sub.add_parser("speed", help="the speed held by each drive over a 2 s run, and its periodicity")
-    sp.add_argument("overrides", nargs="*")
-    bp = sub.add_parser("broken", help="broken/healthy indicators per height-loss fraction")
-    bp.add_argument("fractions", help="comma-separated loss fractions, e.g. 0.1,0.2,0.3")
-    bp.add_argument("overrides", nargs="*")
-    args = ap.parse_args(argv)
-    if args.probe == "speed":
-        print(speed(list(args.overrides)))
-    else:
-        print(broken([float(v) for v in args.fractions.split(",")], list(args.overrides)))
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
