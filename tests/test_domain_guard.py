@@ -149,9 +149,10 @@ def test_training_writes_the_feature_range_into_the_metadata(tmp_path, synthetic
     from test_train import _cfg
 
     from gearnet.training.data import prepare_data
+    from gearnet.training.experiment import prepare_settings
 
     cfg = _cfg(tmp_path, ["data=store", f"data.path={synthetic_store}", "model=knn"])
-    data = prepare_data(cfg, tmp_path)
+    data = prepare_data(prepare_settings(cfg))
     st = data.metadata["feature_stats"]
     X = data.X_train
     np.testing.assert_allclose(st["min"], X.min(0), rtol=0, atol=0)

@@ -1,5 +1,8 @@
 """What ``train.py`` prints after a run: the test metrics in one short block, and plain warnings.
 
+The one module of :mod:`gearnet.training` that prints (:func:`emit`); the others return text or
+log to ``logging.getLogger("gearnet.train")``.
+
 Accuracy alone misleads on unbalanced test sets: the detection task's test split is 5/6 faulty,
 so a model that calls everything "faulty" scores 0.83 while recognising no healthy gear.  The
 block therefore puts next to the accuracy the balanced accuracy (mean recall), the macro-F1, the
@@ -10,9 +13,27 @@ warns when the model does not beat the majority rate or never recognises a class
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import sys
+from collections.abc import Iterable, Sequence
 
 import numpy as np
+
+__all__ = ["emit", "summarise_test", "result_block", "warnings_for", "thin_test_split"]
+
+
+def emit(lines: str | Iterable[str], *, err: bool = False) -> None:
+    """Print ``lines`` (one string or several) to stdout, or to stderr with ``err``.
+
+    Parameters
+    ----------
+    lines : str or iterable of str
+        The text, one line per item.
+    err : bool
+        Write to stderr (warnings, errors) instead of stdout.
+    """
+    stream = sys.stderr if err else sys.stdout
+    for line in [lines] if isinstance(lines, str) else lines:
+        print(line, file=stream)
 
 
 def summarise_test(cm: np.ndarray, class_names: Sequence[str]) -> dict:

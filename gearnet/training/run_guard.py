@@ -18,7 +18,6 @@ from __future__ import annotations
 import os
 import pathlib
 import shutil
-import sys
 from collections.abc import Callable
 from typing import TypeVar
 
@@ -73,5 +72,7 @@ def run_guarded(task: Callable[[], T], output_dir: str | os.PathLike, sweep_dir:
             remove_failed_run(folder, pathlib.Path(sweep_dir) if sweep_dir else None)
         if os.environ.get("HYDRA_FULL_ERROR") == "1":
             raise
-        print(f"{prog}: error: {one_line(exc)} (HYDRA_FULL_ERROR=1 shows the traceback)", file=sys.stderr)
+        from gearnet.training.console import emit
+
+        emit(f"{prog}: error: {one_line(exc)} (HYDRA_FULL_ERROR=1 shows the traceback)", err=True)
         raise SystemExit(2) from None

@@ -201,7 +201,9 @@ def finish_model(cfg: DictConfig, module, inputs: SignalInputs) -> dict[str, Any
         out["learned_features"] = entries
         out["feature_names"] = short_names(entries)
         out["feature_naming"] = inputs.candidate_note
-        print(format_feature_names(entries, f" ({inputs.candidate_note}, training split)"))
+        from gearnet.training.console import emit
+
+        emit(format_feature_names(entries, f" ({inputs.candidate_note}, training split)"))
     else:
         out["feature_names"] = [f"hidden {j + 1}" for j in range(z.shape[1])]
     return out

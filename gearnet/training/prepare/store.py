@@ -1,0 +1,129 @@
+"""The store step: the signal store an experiment trains on, made first where it is missing.
+
+A simulated store named by ``data.path`` is generated when missing and never replaced by
+something else silently: one made with other settings is refused where the path was derived
+from the config (the file was about to be generated), and used as it is, with a warning, where
+the user named it.  A SpectraQuest store is imported on first use.  Messages go to the
+``gearnet.train`` logger; nothing here prints.
+"""
+
+from __future__ import annotations
+
+import logging
+import pathlib
+
+from gearnet.store import SignalStore
+
+from .settings import DataSettings
+
+__all__ = ["open_store", "check_simulated_store", "simulate_command"]
+
+log = logging.getLogger("gearnet.train")
+
+#: generator settings that do not change the signals (same seed => bit-identical for any n_jobs)
+_NOT_SIGNAL_SETTINGS = ("n_jobs", "batch_runs")
+
+
+def simulate_command(data: DataSettings) -> str:
+    """The ``gearnet simulate`` command that makes ``data``'s store.
+
+    Parameters
+    ----------
+    data : DataSettings
+
+    Returns
+    -------
+    str
+    """
+    return f"gearnet simulate --out {data.path}" + "".join(f" {o}" for o in data.overrides)
+
+
+def open_store(data: DataSettings) -> pathlib.Path:
+    """The path of ``data``'s store, generating (``simulated``) or importing (``spectraquest``)
+    it first when it is missing.
+
+    Parameters
+    ----------
+    data : DataSettings
+
+    Returns
+    -------
+    pathlib.Path
+
+    Raises
+    ------
+    FileNotFoundError
+        A missing store that is not to be made (``data.kind=store``, ``generate_if_missing=false``).
+    ValueError
+        A simulated store made with other settings (:func:`check_simulated_store`).
+    """
+    if data.kind == "simulated":
+        path = pathlib.Path(str(data.path))
+        if path.exists():
+            check_simulated_store(data, path)
+            return path
+        command = simulate_command(data)
+        if not data.generate_if_missing:
+            raise FileNotFoundError(f"data.path {path} does not exist; generate it with:\n  {command}")
+        from gearnet.physics.dataset.generator import generate_from_settings
+        from gearnet.utils.interrupts import exit_on_termination
+
+        log.info("data.path %s does not exist: generating the simulated dataset (same as `%s`)", path, command)
+        with exit_on_termination():  # SIGTERM: the partial file is removed, workers stopped
+            generate_from_settings(data.group, data.physics, data.seed, path, progress=True)
+        return path
+    if data.kind == "spectraquest":
+        from gearnet.io.spectraquest import ensure_store
+
+        return pathlib.Path(ensure_store(data.group))
+    path = pathlib.Path(str(data.path))
+    if not path.exists():
+        raise FileNotFoundError(f"data.path {path} does not exist (data.kind=store never generates)")
+    return path
+
+
+def check_simulated_store(data: DataSettings, path: pathlib.Path) -> None:
+    """Refuse an existing simulated store made with other settings than ``data`` asks for.
+
+    With ``data.path_named`` (the user named the file) it is used as it is, with a warning; its
+    own settings are recorded in the run folder (``store_config.yaml``).  Refused only when the
+    path was derived from the config, i.e. the file was about to be generated.
+
+    Parameters
+    ----------
+    data : DataSettings
+    path : pathlib.Path
+        The existing store.
+
+    Raises
+    ------
+    ValueError
+        The store holds no generator settings, or other ones, and its path was not named.
+    """
+    import yaml
+
+    from gearnet.physics.dataset.generator import GeneratorConfig
+
+    wanted = yaml.safe_load(yaml.safe_dump(GeneratorConfig.from_config(data.group, data.physics, data.seed).resolved()))
+    attrs = SignalStore(path, verify=False).attrs  # attributes only; prepare_data verifies
+    stored = (yaml.safe_load(attrs.get("config_yaml", "")) or {}).get("generator")
+    named = data.path_named
+    if stored is None and named:
+        return
+    if stored is None:
+        raise ValueError(f"data.path {path} holds no generator settings (config_yaml); it was not "
+                         "written by gearnet simulate: use data=store data.path=... to train on it as is")
+    differ = sorted(k for k in set(wanted) | set(stored)
+                    if k not in _NOT_SIGNAL_SETTINGS and wanted.get(k) != stored.get(k))
+    if not differ:
+        return
+    details = "; ".join(f"{k}: file {stored.get(k)!r}, config {wanted.get(k)!r}" for k in differ[:6])
+    if named:
+        log.warning("data.path %s was generated with other settings than this run's config (%s); training on "
+                    "it as it is (its settings: store_config.yaml in the run folder)", path, details)
+        return
+    raise ValueError(
+        f"data.path {path} was generated with other settings than this run asks for ({details}); "
+        f"choose another file (e.g. data.name=...), regenerate it with `gearnet simulate --overwrite "
+        f"--out {path} ...`, or train on it as is with data=store data.path={path}"
+    )
