@@ -24,10 +24,6 @@ from test_architecture import DOC, PKG, ROOT, read_floors
 CONFIG_MODULES = {"gearnet/config.py"}
 #: modules allowed to print: the command line, its subcommands and what train.py prints
 PRINTERS = ("gearnet/commands/", "gearnet/cli.py", "gearnet/training/console.py")
-#: prints still to move, each with the reason; owned by a parallel change (issue 36 item 3:
-#: predict_recording and the domain guard's warnings move into deploy/ on branch i36-deploy)
-PENDING_PRINTS = {"gearnet/deploy/domain_guard.py": "warnings printed by default; the i36-deploy change "
-                                                    "passes them to the predict command"}
 CONFIG_TYPES = {"DictConfig", "ListConfig", "Container"}
 
 
@@ -153,14 +149,8 @@ def test_no_print_outside_the_console_modules():
     bad = []
     for p in sorted(PKG.rglob("*.py")):
         rel = str(p.relative_to(ROOT))
-        if rel.startswith(PRINTERS) or rel in PENDING_PRINTS:
+        if rel.startswith(PRINTERS):
             continue
         bad += [f"{rel} {hit}" for hit in print_calls(ast.parse(p.read_text(), filename=str(p)))]
     assert not bad, ("print() outside gearnet/commands/, gearnet/cli.py and gearnet/training/console.py "
                      "(return the text, or log to logging.getLogger('gearnet')):\n" + "\n".join(bad))
-
-
-def test_the_pending_prints_are_still_there():
-    """An entry of PENDING_PRINTS whose module prints no more is removed from the list."""
-    stale = [rel for rel in PENDING_PRINTS if not print_calls(ast.parse((ROOT / rel).read_text()))]
-    assert not stale, f"PENDING_PRINTS lists modules that print no more: {stale}"
