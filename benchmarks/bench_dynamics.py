@@ -99,7 +99,7 @@ def accuracy(gen, span_s: float = 0.02, substeps: int | None = None,
         x0 = cm.static_state(phase, 11.0, offset, ecc)
         fast = simulate_contact_batch(cm, speed_rpm=1200.0, load_nm=11.0, phase_rad=[phase],
                                       fs_hz=FS_INT, n_steps=n, x0=x0[None], gear_offset=offset,
-                                      substeps=substeps, ecc=[ecc])["pinion_y"][0]
+                                      substeps=substeps, ecc=[ecc]).pinion_y[0]
         ref = simulate_contact_reference(cm, speed_rpm=1200.0, load_nm=11.0, phase_rad=phase,
                                          n_samples=n, fs_hz=FS_INT, method="LSODA", rtol=1e-10,
                                          x0=x0, ecc=ecc, gear_offset=offset)[:, 0]
@@ -261,7 +261,7 @@ def ablation_accuracy_and_compile(gen) -> None:
         for extra in kw.pop("variants"):
             y = simulate_contact_batch(cm, speed_rpm=1200.0, load_nm=11.0, phase_rad=[phase],
                                        fs_hz=FS_INT, n_steps=n, x0=x0[None], ecc=[ecc],
-                                       **extra)["pinion_y"][0]
+                                       **extra).pinion_y[0]
             a, r = _readout(y, taps), _readout(ref, taps)
             out.append(float(np.sqrt(np.mean((a - r) ** 2) / np.mean(r**2))))
         return out

@@ -141,12 +141,12 @@ def test_no_tensile_force_and_neighbour_touches_early(missing):
     n = int(0.12 * FS)
     out = simulate_contact_batch(missing, speed_rpm=1200.0, load_nm=11.0, phase_rad=[0.05],
                                  fs_hz=FS, n_steps=n, states=True, forces=True)
-    f = out["pair_forces"][0]
+    f = out.pair_forces[0]
     assert f.min() >= 0.0
     assert f.sum(axis=1).max() > 385.0  # the impact exceeds the tooth load
     assert f[:, 0].max() == 0.0  # the missing tooth never touches
     t = np.arange(n) / FS
-    theta1 = 0.05 + 2 * np.pi * 20.0 * t + out["states"][0][:, 2]
+    theta1 = 0.05 + 2 * np.pi * 20.0 * t + out.states[0][:, 2]
     psi_1 = np.mod(theta1 - 2 * np.pi / 19, 2 * np.pi)  # tooth 1 since its nominal start
     early = (psi_1 > 2 * np.pi - np.radians(6.0))
     assert f[early, 1].max() > 0.05 * 385.0  # loaded before its nominal start
@@ -162,7 +162,7 @@ def test_low_speed_te_equals_static_solution():
     n = int(0.9 * fs)
     out = simulate_contact_batch(cm, speed_rpm=speed, load_nm=11.0, phase_rad=[phase], fs_hz=fs,
                                  n_steps=n, states=True, substeps=2)
-    x = out["states"][0]
+    x = out.states[0]
     w = cm.model.w
     t = np.arange(n) / fs
     idx = np.linspace(int(0.5 * fs), n - 1, 25).astype(int)
@@ -177,7 +177,7 @@ def test_energy_balance(missing):
     fs, n = 4 * FS, int(0.03 * 4 * FS)
     out = simulate_contact_batch(missing, speed_rpm=1200.0, load_nm=11.0, phase_rad=[0.05],
                                  fs_hz=fs, n_steps=n, states=True, substeps=1)
-    x = out["states"][0]
+    x = out.states[0]
     t = np.arange(n) / fs
     terms = [missing.energy_terms(ti, xi, 2 * np.pi * 20.0, 11.0, 0.05) for ti, xi in zip(t, x, strict=True)]
     e = np.array([d.energy for d in terms])
@@ -197,7 +197,7 @@ def test_fast_path_matches_solve_ivp(fault):
     ref = simulate_contact_reference(cm, speed_rpm=1200.0, load_nm=11.0, phase_rad=0.2,
                                      n_samples=n, fs_hz=FS, method="LSODA", rtol=1e-10)
     fast = simulate_contact_batch(cm, speed_rpm=1200.0, load_nm=11.0, phase_rad=[0.2], fs_hz=FS,
-                                  n_steps=n, substeps=2, states=True)["states"][0]
+                                  n_steps=n, substeps=2, states=True).states[0]
     scale = np.abs(ref[:, :6]).max(axis=0)
     assert np.all(np.abs(fast[:, :6] - ref[:, :6]).max(axis=0) <= 2e-3 * scale)
     acc_f, acc_r = (np.diff(s[:, 0], 2) * FS**2 for s in (fast, ref))
@@ -224,7 +224,7 @@ def test_fast_path_with_runout_and_halving_at_contact_changes():
     for depth in (0, 8):
         y = simulate_contact_batch(cm, speed_rpm=1200.0, load_nm=11.0, phase_rad=[phase],
                                    fs_hz=FS, n_steps=n, x0=x0[None], ecc=[ecc],
-                                   event_depth=depth)["pinion_y"][0]
+                                   event_depth=depth).pinion_y[0]
         err[depth] = _accel_error(y, ref)
     assert err[8] < 1e-3
     assert err[0] > 10.0 * err[8]
@@ -250,9 +250,9 @@ def test_batch_is_bit_identical_to_single_runs():
     args = dict(fs_hz=FS, n_steps=2000, substeps=2)
     both = simulate_contact_batch(cm, speed_rpm=[1200.0, 1180.0], load_nm=[11.0, 10.0],
                                   phase_rad=[0.1, 2.0], ecc=[(1e-5, 0.3, 0, 0), (0, 0, 1e-5, 1.0)],
-                                  **args)["pinion_y"]
+                                  **args).pinion_y
     one = simulate_contact_batch(cm, speed_rpm=1180.0, load_nm=10.0, phase_rad=[2.0],
-                                 ecc=[(0, 0, 1e-5, 1.0)], **args)["pinion_y"]
+                                 ecc=[(0, 0, 1e-5, 1.0)], **args).pinion_y
     np.testing.assert_array_equal(both[1], one[0])
     assert not np.array_equal(both[0], both[1])
 
@@ -276,9 +276,9 @@ def test_fast_path_lanes_do_not_change_the_result():
     cm = _model()
     args = dict(speed_rpm=[1200.0, 1190.0, 1180.0], load_nm=11.0, phase_rad=[0.1, 1.0, 2.0],
                 fs_hz=FS, n_steps=1500, ecc=[(1e-5, 0.3, 0, 0), (0, 0, 0, 0), (0, 0, 1e-5, 1.0)])
-    ref = simulate_contact_batch(cm, lanes=1, **args)["pinion_y"]
+    ref = simulate_contact_batch(cm, lanes=1, **args).pinion_y
     for lanes in (2, 3, 8):
-        np.testing.assert_array_equal(simulate_contact_batch(cm, lanes=lanes, **args)["pinion_y"], ref)
+        np.testing.assert_array_equal(simulate_contact_batch(cm, lanes=lanes, **args).pinion_y, ref)
     with pytest.raises(ValueError, match="lanes"):
         simulate_contact_batch(cm, lanes=0, **args)
     with pytest.raises(ValueError, match="lanes = 9: expected at most 8"):

@@ -65,7 +65,7 @@ def test_mean_speed_over_a_2s_run(drive):
     n = int(2.2 * FS)
     out = simulate_contact_batch(cm, speed_rpm=1200.0, load_nm=11.0, phase_rad=[0.3], fs_hz=FS,
                                  n_steps=n, angles=(0, 256, n // 256))
-    u1 = out["angles"][0, :, 0]
+    u1 = out.angles[0, :, 0]
     i0, i1 = int(0.2 * FS) // 256, int(2.2 * FS) // 256 - 1
     omega = 2 * math.pi * 20.0
     rel = (u1[i1] - u1[i0]) / ((i1 - i0) * 256 / FS) / omega  # (mean speed - set speed) / set speed
@@ -84,7 +84,7 @@ def test_torque_limit_in_the_fast_path_and_the_reference():
     ref = simulate_contact_reference(cm, speed_rpm=1200.0, load_nm=11.0, phase_rad=0.2,
                                      n_samples=n, fs_hz=FS, method="LSODA", rtol=1e-10)
     fast = simulate_contact_batch(cm, speed_rpm=1200.0, load_nm=11.0, phase_rad=[0.2], fs_hz=FS,
-                                  n_steps=n, substeps=2, states=True)["states"][0]
+                                  n_steps=n, substeps=2, states=True).states[0]
     tau = cm.drive.tau_s
     t = np.arange(n) / FS
     np.testing.assert_allclose(ref[:, TM], 5.0 + 6.0 * np.exp(-t / tau), rtol=1e-6)
@@ -103,7 +103,7 @@ def test_energy_balance_with_the_drive_acting():
     x0[6 + 2:6 + 6] += 2.0 * np.array([1.0, cm.ratio, 1.0, cm.ratio])  # all shafts faster
     out = simulate_contact_batch(cm, speed_rpm=1200.0, load_nm=11.0, phase_rad=[phase], fs_hz=fs,
                                  n_steps=n, states=True, x0=x0[None])
-    x = out["states"][0]
+    x = out.states[0]
     t = np.arange(n) / fs
     terms = [cm.energy_terms(ti, xi, 2 * np.pi * 20.0, 11.0, phase) for ti, xi in zip(t, x, strict=True)]
     e = np.array([d.energy for d in terms])

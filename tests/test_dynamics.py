@@ -150,8 +150,8 @@ def _compare(model, solver, table, phase, dur_s, rtol=1e-10, solvers=()):
     for s in (solver, *solvers):
         o = s.simulate(table, speed_rpm=1200.0, load_nm=11.0, phase_rad=[ph], n_steps=n + 1,
                        outputs=("accel", "pinion_y"))
-        fast = o["accel"][0]
-        tri = antialias_decimate(triangle_average(o["pinion_y"][0], 1 / FS_INT), 4, taps)[e]
+        fast = o.accel[0]
+        tri = antialias_decimate(triangle_average(o.pinion_y[0], 1 / FS_INT), 4, taps)[e]
         out.append((rel_rms(antialias_decimate(fast, 4)[e], antialias_decimate(ref, 4)[e]),
                     rel_rms(fast, ref), rel_rms(tri, tri_ref)))
     return out if solvers else out[0]
@@ -205,17 +205,19 @@ def test_periodic_path_equals_lockstep(solver, tables, n_steps, record_from):
     step = solver.simulate(t, method="lockstep", **kw)
     auto = solver.simulate(t, **kw)
     for name in outs:
-        scale = np.abs(step[name]).max(axis=1, keepdims=True)
-        assert np.all(np.abs(per[name] - step[name]) <= 1e-9 * scale), name
-        np.testing.assert_array_equal(auto[name], per[name])
+        p, s, a = getattr(per, name), getattr(step, name), getattr(auto, name)
+        scale = np.abs(s).max(axis=1, keepdims=True)
+        assert np.all(np.abs(p - s) <= 1e-9 * scale), name
+        np.testing.assert_array_equal(a, p)
+    assert per.bearing_states is None  # not asked for
 
 
 def test_non_integer_period_falls_back_to_lockstep(solver, tables):
     kw = dict(speed_rpm=1234.5, load_nm=11.0, phase_rad=[0.3, 4.0], n_steps=2000)
     with pytest.raises(ValueError, match="whole number of steps per revolution"):
         solver.simulate(tables["healthy"], method="periodic", **kw)
-    np.testing.assert_array_equal(solver.simulate(tables["healthy"], **kw)["accel"],
-                                  solver.simulate(tables["healthy"], method="lockstep", **kw)["accel"])
+    np.testing.assert_array_equal(solver.simulate(tables["healthy"], **kw).accel,
+                                  solver.simulate(tables["healthy"], method="lockstep", **kw).accel)
     with pytest.raises(ValueError, match="method = 'rk4'"):
         solver.simulate(tables["healthy"], method="rk4", **kw)
 
@@ -232,10 +234,10 @@ def test_broken_start_out_of_mesh_settles(model, solver, tables):
     n_rev = int(FS_INT / 20)
     out = solver.simulate(t, speed_rpm=1200.0, load_nm=11.0, phase_rad=[phase, 1.5],
                           n_steps=6 * n_rev, record_from=4 * n_rev, outputs=("accel", "states"))
-    assert np.all(np.isfinite(out["states"]))
+    assert np.all(np.isfinite(out.states))
     # the mean pinion speed stays nominal (the impact itself swings it by ~1 % of Omega)
-    assert np.abs(out["states"][:, -n_rev:, 8].mean(axis=1)).max() < 1e-5 * 2 * np.pi * 20
-    a = out["accel"]
+    assert np.abs(out.states[:, -n_rev:, 8].mean(axis=1)).max() < 1e-5 * 2 * np.pi * 20
+    a = out.accel
     assert rel_rms(a[0, n_rev:], a[0, :n_rev]) < 1e-4  # periodic steady state
     # the two runs are the same periodic response shifted by their phase difference
     shift = int(round((1.5 - quantize_phase(phase, 1200.0, FS_INT)) / (2 * np.pi) * n_rev))
@@ -277,8 +279,8 @@ def test_healthy_output_has_only_mesh_harmonics(model, solver, tables):
                           n_steps=rec0 + 3 * n_rev + 1, record_from=rec0 - 1,
                           outputs=("accel", "pinion_y"))
     taps_p, taps_t = design_antialias_fir(4), design_antialias_fir(4, triangle=True)
-    point = antialias_decimate(out["accel"][0, 1:-1], 4, taps_p)
-    tri = antialias_decimate(triangle_average(out["pinion_y"][0], 1 / FS_INT), 4, taps_t)
+    point = antialias_decimate(out.accel[0, 1:-1], 4, taps_p)
+    tri = antialias_decimate(triangle_average(out.pinion_y[0], 1 / FS_INT), 4, taps_t)
     f = np.fft.rfftfreq(1280, 1 / 25600.0)
     mesh = np.abs(f / 380.0 - np.round(f / 380.0)) < 1e-9
     low, band = (f > 0) & (f <= 2000.0), (f > 0) & (f <= 10000.0)
@@ -304,8 +306,8 @@ def test_lockstep_batch_equals_single_runs(solver, tables):
     for i, (p, ld) in enumerate(zip(phases, loads, strict=True)):
         one = solver.simulate(t, speed_rpm=1200.0, load_nm=ld, phase_rad=[p], n_steps=3000,
                               record_from=100, outputs=("accel", "deflection"))
-        np.testing.assert_allclose(batch["accel"][i], one["accel"][0], rtol=1e-10, atol=1e-9)
-        np.testing.assert_allclose(batch["deflection"][i], one["deflection"][0], rtol=1e-10)
+        np.testing.assert_allclose(batch.accel[i], one.accel[0], rtol=1e-10, atol=1e-9)
+        np.testing.assert_allclose(batch.deflection[i], one.deflection[0], rtol=1e-10)
 
 
 def test_steady_state_speed_and_static_deflection(model, solver, tables):
@@ -315,16 +317,16 @@ def test_steady_state_speed_and_static_deflection(model, solver, tables):
     rec0 = int(np.ceil(settle * FS_INT / n_rev)) * n_rev
     out = solver.simulate(t, speed_rpm=1200.0, load_nm=11.0, phase_rad=[0.0], n_steps=rec0 + 2 * n_rev,
                           record_from=rec0, outputs=("accel", "deflection", "states"))
-    a = out["accel"][0]
+    a = out.accel[0]
     # steady state: the second revolution repeats the first
     assert rel_rms(a[n_rev:], a[:n_rev]) < 1e-4
     # the mean speeds stay nominal: pinion speed deviation averages to ~0 over a revolution
     omega = 2 * np.pi * 20
-    assert abs(np.mean(out["states"][0, :n_rev, 8])) < 1e-7 * omega
+    assert abs(np.mean(out.states[0, :n_rev, 8])) < 1e-7 * omega
     # mean dynamic mesh deflection vs static deflection load / (R_b1 mean k_t)
     force = 11.0 / GearPair().base_radius_pinion_m
     static = force / t.k_mean
-    mean_delta = np.mean(out["deflection"][0])
+    mean_delta = np.mean(out.deflection[0])
     # quasi-static prediction: delta(t) = F / k_t(t), so its mean is F mean(1/k_t) (Jensen)
     assert mean_delta == pytest.approx(force * np.mean(1.0 / t.k[:-1]), rel=0.01)
     # against load / (R_b1 mean k_t) the difference is that Jensen gap, 5.6 % for this k_t

@@ -199,13 +199,13 @@ def test_fast_path_matches_solve_ivp_with_deviations_and_fault_geometry():
                                          ecc=ecc, gear_offset=17)[:, 0]
         fast = simulate_contact_batch(cm, speed_rpm=1200.0, load_nm=TORQUE, phase_rad=[phase],
                                       fs_hz=fs, n_steps=n, x0=x0[None], ecc=[ecc],
-                                      gear_offset=17)["pinion_y"][0]
+                                      gear_offset=17).pinion_y[0]
         acc_f, acc_r = (np.diff(y, 2) * fs**2 for y in (fast, ref))
         err = float(np.sqrt(np.mean((acc_f - acc_r) ** 2) / np.mean(acc_r**2)))
         assert err < 1e-3, (fault.name, err)
         other = simulate_contact_batch(cm, speed_rpm=1200.0, load_nm=TORQUE, phase_rad=[phase],
                                        fs_hz=fs, n_steps=n, x0=x0[None], ecc=[ecc],
-                                       gear_offset=18)["pinion_y"][0]
+                                       gear_offset=18).pinion_y[0]
         assert np.abs(other - fast).max() > 1e-3 * np.abs(fast).max()  # another gear tooth meets
 
 

@@ -174,7 +174,7 @@ def test_faults_depart_only_around_faulty_tooth():
     for f in FAULT_NAMES:
         t = StiffnessTable.from_curve(mesh_stiffness(f, points_per_rev=7600))
         sig[f] = solver.simulate(t, speed_rpm=1200.0, load_nm=11.0, phase_rad=[0.0],
-                                 n_steps=rec0 + n_rev, record_from=rec0)["accel"][0]
+                                 n_steps=rec0 + n_rev, record_from=rec0).accel[0]
     rms = {}
     for f in FAULT_NAMES[1:]:
         d = sig[f] - sig["healthy"]
@@ -248,6 +248,6 @@ def test_jittered_speeds_snap_to_whole_steps_per_revolution():
     run = plan[0]
     solver = FastSolver(cfg.model(), cfg.fs_internal_hz, 1.2e9)
     kw = dict(speed_rpm=run.speed_rpm, load_nm=11.0, phase_rad=[run.phase_rad], n_steps=12000)
-    a = solver.simulate(cfg.tables()[0], method="periodic", **kw)["accel"]
-    b = solver.simulate(cfg.tables()[0], method="lockstep", **kw)["accel"]
+    a = solver.simulate(cfg.tables()[0], method="periodic", **kw).accel
+    b = solver.simulate(cfg.tables()[0], method="lockstep", **kw).accel
     assert np.abs(a - b).max() < 1e-9 * np.abs(b).max()

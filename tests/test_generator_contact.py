@@ -54,7 +54,7 @@ def test_stored_speed_and_tachometer_are_the_simulated_rotation(store):
     x = simulate_contact_batch(model, speed_rpm=run.speed_rpm,
                                load_nm=run.load_nm, phase_rad=[run.phase_rad], fs_hz=cfg.fs_internal_hz,
                                n_steps=n, ecc=[run.ecc], gear_offset=[run.gear_offset],
-                               states=True)["states"][0]
+                               states=True).states[0]
     t = np.arange(n) / cfg.fs_internal_hz
     theta = run.phase_rad + 2 * np.pi * run.speed_rpm / 60 * t + x[:, 2]
     rows = np.flatnonzero(store.meta("run_id") == run.run_id)

@@ -117,7 +117,7 @@ def test_pinion_channel_is_kept_and_housing_channels_are_the_path_of_the_bearing
                                  load_nm=[run.load_nm], phase_rad=[run.phase_rad],
                                  fs_hz=cfg.fs_internal_hz, n_steps=n_settle + q * n_out + 400,
                                  ecc=[run.ecc], states=True)
-    states = sim["states"][0][:, list(BEARING_DOFS)]
+    states = sim.states[0][:, list(BEARING_DOFS)]
     forces = bearing_forces(states, cfg.physics.bearing_stiffness_n_per_m,
                             cfg.physics.bearing_damping_n_s_per_m)
     np.testing.assert_allclose(forces[0, :10], cfg.physics.bearing_stiffness_n_per_m * states[:10, 0]

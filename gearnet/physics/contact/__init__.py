@@ -20,13 +20,14 @@ _LAZY = {
     "contact_tables": "gearnet.physics.contact.model",
     "simulate_contact_reference": "gearnet.physics.contact.model",
     "simulate_contact_batch": "gearnet.physics.contact.fast",
+    "ContactRun": "gearnet.physics.contact.fast",
     "solver_is_compiled": "gearnet.physics.contact.fast",
     "corner_gaps_m": "gearnet.physics.contact.geometry",
 }
 
 __all__ = [
     "ContactModel", "ContactSettings", "ContactTables", "contact_tables", "simulate_contact_reference",
-    "simulate_contact_batch", "solver_is_compiled", "corner_gaps_m",
+    "simulate_contact_batch", "ContactRun", "solver_is_compiled", "corner_gaps_m",
 ]
 
 __getattr__, __dir__ = lazy_exports(__name__, _LAZY)

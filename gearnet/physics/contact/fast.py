@@ -54,13 +54,30 @@ samples (instrumented runs, tests).
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
 from .kernel import _LW, _NS, _integrate
 from .model import ContactModel
 
-__all__ = ["simulate_contact_batch", "solver_is_compiled", "kernel_signatures", "piece_minima"]
+
+class ContactRun(NamedTuple):
+    """What :func:`simulate_contact_batch` returns; the outputs not asked for are None."""
+
+    pinion_y: np.ndarray
+    """The pinion's vertical displacement [m], ``[R, n]``."""
+    states: np.ndarray | None
+    """The 14 states at every recorded step, ``[R, n, 14]`` (``states=True``)."""
+    pair_forces: np.ndarray | None
+    """Each pinion tooth's pair force [N], ``[R, n, z1]`` (``forces=True``)."""
+    angles: np.ndarray | None
+    """``u1, u2`` [rad] at the steps ``angles`` names, ``[R, count, 2]``."""
+    dofs: np.ndarray | None
+    """The states ``dofs`` names at every recorded step, ``[R, n, len(dofs)]``."""
+
+
+__all__ = ["ContactRun", "simulate_contact_batch", "solver_is_compiled", "kernel_signatures", "piece_minima"]
 
 
 def _params(cm: ContactModel) -> np.ndarray:
@@ -153,20 +170,20 @@ def simulate_contact_batch(cm: ContactModel, *, speed_rpm, load_nm, phase_rad, f
                            x0: np.ndarray | None = None, states: bool = False,
                            forces: bool = False, event_depth: int = 8, lanes: int = 8,
                            angles: tuple[int, int, int] | None = None,
-                           dofs: tuple[int, ...] = (), gear_offset=0) -> dict[str, np.ndarray]:
+                           dofs: tuple[int, ...] = (), gear_offset=0) -> ContactRun:
     """Simulate R runs of one class for ``n_steps`` samples at ``fs_hz`` (Dormand-Prince,
     ``substeps`` steps per sample); each run from its own static state unless ``x0 [R, 14]`` is
     given (``[R, 12]``: mechanical states, the drive starting in equilibrium at ``load_nm``).
 
     ``speed_rpm`` (the drive's set speed), ``load_nm`` (M1), ``phase_rad``: per run (broadcast);
     ``ecc [R, 4]`` = (e1 m, phi1, e2 m, phi2); ``gear_offset`` (per run, broadcast): the gear
-    tooth that meets pinion tooth 0 at mesh 0 (:class:`ContactModel`).  Returns
-    ``{"pinion_y": [R, n]}`` (m, ``n = n_steps - record_from``) and on request ``"states"``
-    [R, n, 14], ``"pair_forces"`` [R, n, z1] (N, per pinion tooth) and, with ``angles = (first,
-    every, count)``, ``"angles"`` [R, count, 2]: ``u1, u2`` (rad, from the nominal rotation) at
-    steps ``first + i every`` (the tachometer and the realised speed); with ``dofs`` (state
-    indices), ``"dofs"`` [R, n, len(dofs)]: those states at every recorded step (e.g.
-    ``(0, 1, 6, 7)``, the bearing deflections and their rates, which give the forces on the
+    tooth that meets pinion tooth 0 at mesh 0 (:class:`ContactModel`).  Returns a
+    :class:`ContactRun`: ``pinion_y [R, n]`` (m, ``n = n_steps - record_from``) and, on request
+    (else None), ``states`` [R, n, 14], ``pair_forces`` [R, n, z1] (N, per pinion tooth) and,
+    with ``angles = (first, every, count)``, ``angles`` [R, count, 2]: ``u1, u2`` (rad, from the
+    nominal rotation) at steps ``first + i every`` (the tachometer and the realised speed); with
+    ``dofs`` (state indices), ``dofs`` [R, n, len(dofs)]: those states at every recorded step
+    (e.g. ``(0, 1, 6, 7)``, the bearing deflections and their rates, which give the forces on the
     housing).
     ``event_depth``: halvings of a step across which the contact status changes (0: none);
     ``lanes``: runs integrated side by side, 1 to 8 (the result does not depend on it).
@@ -222,16 +239,10 @@ def simulate_contact_batch(cm: ContactModel, *, speed_rpm, load_nm, phase_rad, f
                int(substeps), int(n_steps), int(record_from),
                out_y1, out_states, out_forces, int(event_depth), int(lanes), a_first, a_every,
                out_angles, dof_idx if dof_idx.size else np.zeros(1, np.int64), out_dofs)
-    res = {"pinion_y": out_y1}
-    if states:
-        res["states"] = out_states
-    if forces:
-        res["pair_forces"] = out_forces
-    if angles is not None:
-        res["angles"] = out_angles
-    if dof_idx.size:
-        res["dofs"] = out_dofs
-    return res
+    return ContactRun(pinion_y=out_y1, states=out_states if states else None,
+                      pair_forces=out_forces if forces else None,
+                      angles=out_angles if angles is not None else None,
+                      dofs=out_dofs if dof_idx.size else None)
 
 
 def full_state(cm: ContactModel, x0, load_nm) -> np.ndarray:

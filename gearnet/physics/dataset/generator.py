@@ -150,7 +150,7 @@ def _simulate_group(cfg: GeneratorConfig, runs: list[RunSpec],
                               phase_rad=[r.phase_rad for r in runs],
                               n_steps=(n_steps + 1) * subs, record_from=(n_settle - pad - 1) * subs,
                               outputs=("pinion_y",))
-        y1 = out["pinion_y"][:, ::subs]
+        y1 = out.pinion_y[:, ::subs]
     else:
         from ..contact.fast import simulate_contact_batch
 
@@ -168,8 +168,8 @@ def _simulate_group(cfg: GeneratorConfig, runs: list[RunSpec],
                                      ecc=[r.ecc for r in runs],
                                      angles=(a_first, q, (n_total - 1 - a_first) // q + 1),
                                      gear_offset=[r.gear_offset for r in runs])
-        y1 = out["pinion_y"][:, : n_rec + 2 * pad + 2]
-        t_out = (a_first, out["angles"])
+        y1 = out.pinion_y[:, : n_rec + 2 * pad + 2]
+        t_out = (a_first, out.angles)
     dec = record_acceleration(y1, fs_int, q, taps, pad // q, n_seg * seg)
     if noise_rms_m_per_s2 is None:
         noise_rms_m_per_s2 = cfg.noise_rms_m_per_s2
@@ -218,8 +218,8 @@ def _simulate_sensor_runs(cfg: GeneratorConfig, runs: list[RunSpec], levels: Sen
                                   phase_rad=[r.phase_rad for r in chunk],
                                   n_steps=n_steps * cfg.substeps, record_from=0,
                                   outputs=("pinion_y", "bearing_states"))
-            y1_all = sim["pinion_y"][:, ::cfg.substeps]
-            dofs = sim["bearing_states"][:, ::cfg.substeps]
+            y1_all = sim.pinion_y[:, ::cfg.substeps]
+            dofs = sim.bearing_states[:, ::cfg.substeps]
         else:
             from ..contact.fast import simulate_contact_batch
 
@@ -234,8 +234,8 @@ def _simulate_sensor_runs(cfg: GeneratorConfig, runs: list[RunSpec], levels: Sen
                                          ecc=[r.ecc for r in chunk],
                                          angles=(0, q, (n_total - 1) // q + 1), dofs=BEARING_DOFS,
                                          gear_offset=[r.gear_offset for r in chunk])
-            y1_all, dofs = sim["pinion_y"], sim["dofs"]
-            t_out = (0, sim["angles"])
+            y1_all, dofs = sim.pinion_y, sim.dofs
+            t_out = (0, sim.angles)
         y1 = y1_all[:, n_settle - pad - 1: n_settle + n_rec + pad + 1]
         pinion = record_acceleration(y1, fs_int, q, taps, pad // q, n_out)
         forces = bearing_forces(dofs, p.bearing_stiffness_n_per_m, p.bearing_damping_n_s_per_m)

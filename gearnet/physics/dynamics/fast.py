@@ -8,13 +8,30 @@ solver it is tested against, ``tests/test_dynamics.py``).
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 import scipy.linalg
 
 from .model import N_DOF, N_STATE, GearboxModel, StiffnessTable
 
-__all__ = ["FastSolver", "prefix_products"]
+__all__ = ["FastSolver", "LinearRun", "prefix_products"]
+
+
+class LinearRun(NamedTuple):
+    """What :meth:`FastSolver.simulate` returns: the outputs asked for, ``[R, n]`` (``[R, n, k]``
+    for the state outputs); those not asked for are None."""
+
+    accel: np.ndarray | None
+    """The pinion's vertical acceleration ``y1''`` [m/s^2]."""
+    deflection: np.ndarray | None
+    """The mesh deflection [m]."""
+    pinion_y: np.ndarray | None
+    """The pinion's vertical displacement ``y1`` [m]."""
+    states: np.ndarray | None
+    """The 12 mechanical states, ``[R, n, 12]``."""
+    bearing_states: np.ndarray | None
+    """``y1, y2, y1', y2'`` (the bearings' forces on the housing), ``[R, n, 4]``."""
 
 
 # ------------------------------------------------------------------------------------------
@@ -233,16 +250,17 @@ class FastSolver:
 
     def simulate(self, table: StiffnessTable, *, speed_rpm: float, load_nm, phase_rad,
                  n_steps: int, record_from: int = 0, outputs=("accel",), method: str = "auto",
-                 block_steps: int = 1024, dtype=np.float64) -> dict[str, np.ndarray]:
+                 block_steps: int = 1024, dtype=np.float64) -> LinearRun:
         """Simulate R runs that share ``table`` and ``speed_rpm`` for ``n_steps`` steps each.
 
         Each run starts from its static equilibrium at its own initial pinion angle
         ``phase_rad[r]`` (rounded to whole steps, :func:`quantize_phase`) with nominal speeds;
         the response is linear in the torque, so runs are computed for 1 N m and scaled by
         ``load_nm[r]``.  Run r starts at global step ``phase_r / (Omega h)`` so that all runs see
-        the same step matrix at every global step.  Returns ``{"accel": [R, n]}`` (``y1''`` in
-        m/s^2 at ``t = (record_from + i) h``) and on request ``"deflection"`` (mesh deflection,
-        m), ``"pinion_y"`` (``y1``, m) and ``"states"`` ([R, n, 12]), ``n = n_steps - record_from``.
+        the same step matrix at every global step.  Returns a :class:`LinearRun` holding the
+        ``outputs`` asked for (default ``accel``, ``y1''`` in m/s^2 at ``t = (record_from + i) h``;
+        ``deflection``, m; ``pinion_y``, ``y1``, m; ``states`` [R, n, 12]; ``bearing_states``
+        [R, n, 4]), ``n = n_steps - record_from``; the others are None.
 
         ``method``: ``"periodic"`` needs a whole number P of steps per revolution
         (``fs_internal_hz * 60 / speed_rpm``); the step matrices then repeat every P steps and the
@@ -291,7 +309,7 @@ class FastSolver:
         for name in outputs:
             v = vals[:, :, where[name]]
             res[name] = (v if name in ("states", "bearing_states") else v[:, :, 0]).astype(dtype, copy=False)
-        return res
+        return LinearRun(**{name: res.get(name) for name in LinearRun._fields})
 
     def _lockstep(self, table, omega, dtheta, start, x0, n_steps, record_from, r0, r1, g_end,
                   block_steps, phis_of=None, period=None):
