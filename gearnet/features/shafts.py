@@ -11,6 +11,7 @@ keeps it at the ratio's share of its amplitude).
 
 * :class:`ShaftSpec` - a shaft: its name, its speed as a ratio of the tachometer shaft's, the
   teeth of the gears on it (the monitored gear first), its TSA grid.
+* :func:`gear_train_shafts` - the shafts of a train of stages in series from their tooth counts;
 * :func:`shaft_pulses` - the once-per-revolution marks of a shaft, interpolated from the
   tachometer shaft's pulses (the same piecewise-linear angle between pulses that the TSA assumes,
   :mod:`gearnet.features.tacho`).
@@ -33,7 +34,8 @@ import torch
 
 from gearnet.features.gear_metrics import GEAR_METRICS, GearSettings, compute_gear_metrics
 
-__all__ = ["ShaftSpec", "compute_shaft_metrics", "shaft_metric_names", "shaft_pulses", "shaft_settings"]
+__all__ = ["ShaftSpec", "compute_shaft_metrics", "gear_train_shafts", "shaft_metric_names", "shaft_pulses",
+           "shaft_settings"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -85,6 +87,60 @@ class ShaftSpec:
                              f"shaft (at least one), got {self.teeth!r}")
         object.__setattr__(self, "ratio", float(r))
         object.__setattr__(self, "teeth", tuple(teeth))
+
+
+def gear_train_shafts(stages: Sequence[tuple[int, int]], names: Sequence[str], slowest_input_hz: float,
+                      fs_hz: float) -> list[ShaftSpec]:
+    """The shafts of a train of stages in series, the tachometer on the input shaft.
+
+    Stage ``i`` is ``(driving teeth, driven teeth)``; shaft ``i`` carries the driven gear of stage
+    ``i - 1`` and the driving pinion of stage ``i``.  Each shaft monitors its pinion (the gear that
+    drives the next stage; the output shaft its gear) and counts its other gear's mesh as regular.
+
+    Parameters
+    ----------
+    stages : sequence of (int, int)
+        ``(driving, driven)`` teeth of each stage, input first.
+    names : sequence of str
+        One name per shaft (``len(stages) + 1``), input first.
+    slowest_input_hz : float
+        The slowest input-shaft speed the metrics will see [Hz]: each shaft's TSA grid is the power
+        of two at or above the time samples of one of its revolutions there and 4 x its most teeth
+        (a real drive runs a little below its nominal speed: 29.87 Hz for the PHM 2009 rig's
+        "30 Hz"; a power of two leaves room for that and keeps the FFT fast).
+    fs_hz : float
+        Sampling rate [Hz].
+
+    Returns
+    -------
+    list of ShaftSpec
+
+    Raises
+    ------
+    ValueError
+        A name count that does not match the stages, or a stage that is not two tooth counts >= 1.
+
+    Examples
+    --------
+    >>> shafts = gear_train_shafts([(32, 96), (48, 80)], ["input", "idler", "output"], 30.0, 200e3 / 3)
+    >>> [(s.name, round(s.ratio, 4), s.teeth, s.samples_per_rev) for s in shafts]
+    [('input', 1.0, (32,), 4096), ('idler', 0.3333, (48, 96), 8192), ('output', 0.2, (80,), 16384)]
+    """
+    stages = [tuple(st) for st in stages]
+    if len(names) != len(stages) + 1:
+        raise ValueError(f"features.gear.shafts: {len(stages)} stages need {len(stages) + 1} shaft names, "
+                         f"got {list(names)}")
+    for st in stages:
+        if len(st) != 2 or any(isinstance(z, bool) or not isinstance(z, (int, np.integer)) or z < 1 for z in st):
+            raise ValueError(f"features.gear.shafts: a stage is (driving teeth, driven teeth), got {st!r}")
+    out, ratio = [], 1.0
+    for i, name in enumerate(names):
+        if i > 0:
+            ratio *= stages[i - 1][0] / stages[i - 1][1]
+        teeth = ((stages[i][0],) if i < len(stages) else ()) + ((stages[i - 1][1],) if i > 0 else ())
+        need = max(fs_hz / (ratio * slowest_input_hz), 4.0 * max(teeth))
+        out.append(ShaftSpec(name, ratio, teeth, 1 << int(math.ceil(math.log2(need)))))
+    return out
 
 
 def shaft_settings(base: GearSettings, shaft: ShaftSpec) -> GearSettings:
@@ -201,7 +257,8 @@ def compute_shaft_metrics(x: torch.Tensor | np.ndarray, fs_hz: float, shafts: Se
         try:
             m = compute_gear_metrics(x, fs_hz, hz, st, pulses=own, pulses_per_rev=pulses_per_rev)
         except ValueError as exc:
-            raise ValueError(f"shaft {shaft.name!r} (ratio {shaft.ratio:.6g}, teeth {list(shaft.teeth)}): {exc}") from None
+            raise ValueError(f"shaft {shaft.name!r} (ratio {shaft.ratio:.6g}, teeth {list(shaft.teeth)}): "
+                             f"{exc}") from None
         parts.append(torch.from_numpy(m) if as_numpy else m)
     out = torch.cat(parts, dim=-1)
     return out.numpy() if as_numpy else out

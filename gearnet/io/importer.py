@@ -309,8 +309,13 @@ def load_signals(
     fs_variable: str | None = None,
     expect_channels: Sequence[str] | None = None,
     tacho_column: str | int | None = None,
+    column_names: Sequence[str] | None = None,
 ):
     """Read, select channels, check rate/columns/finite values/length; ``[samples, C]``, names, fs.
+
+    ``column_names``: names for the columns of a file that names none (a text file without a
+    header row, ``.npy``, WAV: ``ch0``, ``ch1``, ... otherwise), one per column, before the
+    tachometer column and ``channels`` are picked (by these names or by position).
 
     ``expect_channels``: the channel names every file must yield (the first file's), so a file
     with a different column count or layout is refused with a message naming it.
@@ -318,6 +323,16 @@ def load_signals(
     the others); the result is then ``(signals, names, fs, tacho [samples])``.
     """
     rec = read_recording(path, variable=variable, fs_variable=fs_variable)
+    if column_names is not None:
+        given = [str(c) for c in column_names]
+        unnamed = [f"ch{i}" for i in range(len(rec.channel_names))]
+        if list(rec.channel_names) != unnamed:
+            raise ValueError(f"{path}: the file names its columns {list(rec.channel_names)}; column_names "
+                             f"{given} are for files without a header")
+        if len(given) != len(unnamed) or len(set(given)) != len(given):
+            raise ValueError(f"{path}: {len(unnamed)} columns, but column_names gives {len(given)} names "
+                             f"{given}; expected {len(unnamed)} distinct names")
+        rec = rec._replace(channel_names=given)
     tacho = None
     if tacho_column is not None:
         from gearnet.io.tacho import tacho_index
@@ -381,6 +396,7 @@ def import_recordings(
     pulses_per_rev: int = 1,
     tacho_threshold: float | None = None,
     max_pulse_jump: float | None = None,
+    column_names: Sequence[str] | None = None,
 ) -> pathlib.Path:
     """Import recordings into the signal store ``out``; returns its path.
 
@@ -406,6 +422,9 @@ def import_recordings(
         window (``tacho_s``) with ``pulses_per_rev`` marks per revolution, found at
         ``tacho_threshold`` (default: mid-range), checked against ``max_pulse_jump``
         (:mod:`gearnet.io.tacho`).
+    column_names : names for the columns of files that name none (no header row; ``.npy``, WAV),
+        one per column, the tachometer's included; ``channels`` and ``tacho_column`` may then use
+        them.
     """
     if out is None:
         raise ValueError("out: the destination store path is required")
@@ -461,6 +480,8 @@ def import_recordings(
         "fs_variable": fs_variable,
         "skip_bad": bool(skip_bad),
     }
+    if column_names is not None:
+        settings["column_names"] = [str(c) for c in column_names]
     if tacho_column is not None:
         from gearnet.utils.pulses import MAX_PULSE_JUMP
 
@@ -490,6 +511,7 @@ def import_recordings(
                     fs_variable=fs_variable,
                     expect_channels=store_channels,
                     tacho_column=tacho_column,
+                    column_names=column_names,
                 )
                 signals, ch_names, fs = loaded[:3]
                 starts, blocks = block_windows(signals.shape[0], segment_samples, overlap, block)
