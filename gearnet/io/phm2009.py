@@ -9,12 +9,12 @@ tachometer of 10 pulses per revolution of the input shaft, at 200 kHz / 3 = 66 6
 The published facts are constants here (:data:`FS_HZ`, :data:`PULSES_PER_REV`, :data:`CASES`,
 :data:`GEARBOXES`: the teeth of each stage, from which
 :func:`gearnet.features.shafts.gear_train_shafts` gives the shafts for the per-shaft TSA).
-:func:`ensure_store` imports one gearbox's files into a signal store (built on first use under ``datasets/phm2009/``, named by its settings and the folder's files): the two
-accelerometers as channels ``input`` and ``output``, the tachometer as pulse times per window,
-each file one run (so that a split never puts windows of one file on both sides), the file's
-case as its label and its speed as the segments' ``speed_rpm``.  The load (``High``/``Low``, no
-numbers published) and the acquisition are read back from each segment's source file name with
-:func:`parse_name`.
+:func:`ensure_store` imports one gearbox's files into a signal store (built on first use under
+``datasets/phm2009/``, named by its settings and the folder's files): the two accelerometers as
+channels ``input`` and ``output``, the tachometer as pulse times per window, each file one run (so
+that a split never puts windows of one file on both sides), the file's case as its label and its
+speed as the segments' ``speed_rpm``. The load (``High``/``Low``, no numbers published) and the
+acquisition are read back from each segment's source file name with :func:`parse_name`.
 """
 
 from __future__ import annotations
