@@ -165,6 +165,12 @@ class GeneratorConfig:
         subs = _num("physics", "substeps", p.get("substeps", 1), lo=1, integer=True)
         contact = ContactSettings.from_mapping(p)
         drive = DriveSettings.from_mapping(p)
+        held = drive.drive_torque_limit_nm
+        if contact.mesh == "contact" and drive.drive == "speed_pi" and not load * (1 + lj) < held:
+            raise ValueError(f"data.load_nm = {load:g} N m (up to {load * (1 + lj):g} N m with data.load_jitter = "
+                             f"{lj:g}) is more than the drive can hold: its torque limit is "
+                             f"physics.drive_torque_limit_nm = {held:g} N m; lower "
+                             f"data.load_nm or raise physics.drive_torque_limit_nm")
         if grade is not None and contact.mesh != "contact":
             raise ValueError(f"data.iso_grade = {grade!r} needs physics.mesh=contact: the linear "
                              f"mesh has no tooth pairs to carry manufacturing deviations; expected "
