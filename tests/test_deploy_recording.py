@@ -98,7 +98,8 @@ def test_rate_and_length_errors_name_the_file(tmp_path):
     path = write_csv(tmp_path / "rec.csv", a, b)
     with pytest.raises(ValueError, match=r"rec\.csv: the file stores no sampling rate; give it with --fs-hz"):
         predict_recording(StubPipeline(), path)
-    with pytest.raises(ValueError, match=r"rec\.csv: sampling rate 2000 Hz does not fit the checkpoint, trained at 1000"):
+    with pytest.raises(ValueError,
+                       match=r"rec\.csv: sampling rate 2000 Hz does not fit the checkpoint, trained at 1000"):
         predict_recording(StubPipeline(), path, fs_hz=2000.0)
     short = write_csv(tmp_path / "short.csv", a[:50], b[:50])
     with pytest.raises(ValueError, match=r"short\.csv: 50 samples, shorter than one window"):

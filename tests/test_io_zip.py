@@ -47,7 +47,8 @@ def test_plain_txt_reads_the_same(tmp_path):
 
 def test_zip_with_several_members_is_refused(tmp_path):
     path = make_zip(tmp_path / "two.zip", {"a.txt": phm_text(), "b.txt": phm_text()})
-    with pytest.raises(ValueError, match=r"two\.zip: a zip with 2 members \['a\.txt', 'b\.txt'\]; expected exactly one"):
+    with pytest.raises(ValueError,
+                       match=r"two\.zip: a zip with 2 members \['a\.txt', 'b\.txt'\]; expected exactly one"):
         read_recording(path)
     empty = make_zip(tmp_path / "none.zip", {})
     with pytest.raises(ValueError, match=r"none\.zip: a zip with 0 members"):

@@ -39,7 +39,8 @@ def test_contact_stress_grows_as_the_root_of_the_torque():
     """MONITORING_FACTS section 2: sigma_H (pinion) = 98.7 sqrt(T1) MPa (327 MPa at 11 N m)."""
     assert contact_stress_pa(PAIR, 1.0, NOMINAL) / 1e6 == pytest.approx(98.7, abs=0.15)
     assert contact_stress_pa(PAIR, 11.0, NOMINAL) / 1e6 == pytest.approx(327.0, abs=0.5)
-    assert contact_stress_pa(PAIR, 44.0, NOMINAL) == pytest.approx(2 * contact_stress_pa(PAIR, 11.0, NOMINAL), rel=1e-12)
+    assert contact_stress_pa(PAIR, 44.0, NOMINAL) == pytest.approx(2 * contact_stress_pa(PAIR, 11.0, NOMINAL),
+                                                                   rel=1e-12)
     # the design factors scale it by sqrt(K_A K_v K_beta K_alpha)
     assert contact_stress_pa(PAIR, 1.0) == pytest.approx(contact_stress_pa(PAIR, 1.0, NOMINAL) * math.sqrt(1.155),
                                                           rel=1e-12)

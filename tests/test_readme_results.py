@@ -50,7 +50,8 @@ All runs:
 |---|---|---|---|
 | detection | anfis | 0.834 ± 0.005 | rms std |
 """
-STUDY = "Smallest severity:\n\n| fault | SNR (dB) | gear |\n|---|---|---|\n| crack | 20 | 1.17 mm |\n| crack | 10 | — |\n"
+STUDY = ("Smallest severity:\n\n| fault | SNR (dB) | gear |\n|---|---|---|\n| crack | 20 | 1.17 mm |\n"
+         "| crack | 10 | — |\n")
 
 DOCS_TEXT = """# Results
 

@@ -7,7 +7,8 @@ import json
 import sys
 
 DESCRIPTION = """\
-Read recordings (CSV, .txt, gzipped, a .zip of one text file, .mat, .npy, WAV), cut them into windows of the checkpoint's
+Read recordings (CSV, .txt, gzipped, a .zip of one text file, .mat, .npy, WAV), cut them into windows of the \
+checkpoint's
 length (non-overlapping by default) and write one JSON line per window
   {"file", "window", "start_sample", "prediction", "probabilities": {class: p},
    "out_of_range", "sensor_fault"}
@@ -49,12 +50,15 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         "predict", help="predict classes of new recordings with a checkpoint",
         description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("files", nargs="*", metavar="FILE", help="recordings (with --labels and no FILE: every file the manifest lists)")
+    p.add_argument("files", nargs="*", metavar="FILE",
+                   help="recordings (with --labels and no FILE: every file the manifest lists)")
     p.add_argument("--checkpoint", required=True, help="training checkpoint (.ckpt)")
     p.add_argument("--fs-hz", type=float, default=None,
-                   help="sampling rate of the recordings in Hz (required unless a file stores it); must equal the checkpoint's")
+                   help="sampling rate of the recordings in Hz (required unless a file stores it); "
+                        "must equal the checkpoint's")
     p.add_argument("--shaft-hz", type=float, default=None,
-                   help="shaft speed in Hz for checkpoints with features.set=gear|all (default: the checkpoint's training speed)")
+                   help="shaft speed in Hz for checkpoints with features.set=gear|all "
+                        "(default: the checkpoint's training speed)")
     p.add_argument("--tacho-column", default=None, metavar="NAME",
                    help="tachometer (pulse) column, name or 0-based index: the gear metrics' TSA uses its pulses")
     p.add_argument("--pulses-per-rev", type=int, default=None,
@@ -67,7 +71,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--variable", default=None, help="MATLAB variable holding the signals")
     p.add_argument("--skip-bad", action="store_true", help="report and skip files that cannot be used")
     p.add_argument("--labels", default=None, metavar="MANIFEST",
-                   help="CSV with columns file,label (as for gearnet import): score the predictions (accuracy, confusion matrix)")
+                   help="CSV with columns file,label (as for gearnet import): "
+                        "score the predictions (accuracy, confusion matrix)")
     p.add_argument("--strict", action="store_true",
                    help="refuse a file with windows outside the training distribution or with a flat (dead) channel")
     p.add_argument("--out", default=None, help="write the JSON lines to this file instead of stdout")

@@ -412,7 +412,8 @@ def _check_anfis(source: str, entry: Any, n_in: int | None, n_out: int | None) -
     its input count."""
     from gearnet.models.anfis.layer import ANFISLayer
 
-    if not isinstance(entry, dict) or not isinstance(entry.get("config"), dict) or not isinstance(entry.get("state"), dict):
+    if (not isinstance(entry, dict) or not isinstance(entry.get("config"), dict)
+            or not isinstance(entry.get("state"), dict)):
         raise ValueError(f"{source}: the 'anfis' entry is not a layer written by ANFISLayer.to_dict() (expected "
                          "a dict with 'config' and 'state')")
     needed = ("centres", "log_sigma", "consequents", "rule_mf")

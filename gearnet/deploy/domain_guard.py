@@ -137,8 +137,9 @@ def guard_recording(pipeline, windows: np.ndarray | None, z: np.ndarray, path, *
                     warn: Callable[[str], None] = _log.warning, flat: np.ndarray | None = None) -> list[WindowCheck]:
     """Check one recording's windows and their scaled model inputs ``z`` (from
     :meth:`GearnetPipeline.predict_windows`, with its ``flat`` flags or the windows themselves);
-    each problem is passed to ``warn`` (one line
-    per kind; default: the ``gearnet.deploy.domain_guard`` logger), or, with ``strict``, raised as a ValueError naming the file."""
+    each problem is passed to ``warn`` (one line per kind; default: the
+    ``gearnet.deploy.domain_guard`` logger), or, with ``strict``, raised as a ValueError naming
+    the file."""
     guard = DomainGuard.for_pipeline(pipeline)
     checks = guard.check(z, windows, list(pipeline.channels), flat)
     for message in problems(path, checks, guard):

@@ -103,7 +103,8 @@ def export_onnx_chunked(module: nn.Module, example: torch.Tensor, path: pathlib.
     other = helper.make_graph(list(other.node), "loop_branch", [], list(other.output), list(other.initializer))
 
     def const(name: str, values: list[int]):
-        return helper.make_node("Constant", [], [name], value=helper.make_tensor(name, TensorProto.INT64, [len(values)], values))
+        return helper.make_node("Constant", [], [name],
+                                value=helper.make_tensor(name, TensorProto.INT64, [len(values)], values))
 
     scan = helper.make_graph([
         const("scan_shape", [-1, chunk, c, s]),
@@ -242,7 +243,8 @@ def export_sklearn_onnx(pipeline, example: torch.Tensor, path: pathlib.Path, ops
                                     target_opset={"": opset, "ai.onnx.ml": 3})
     except Exception as exc:
         first = (str(exc).strip().splitlines() or [""])[0]
-        raise ValueError(f"skl2onnx cannot convert the {pipeline.model_name} model ({type(exc).__name__}: {first})") from None
+        raise ValueError(f"skl2onnx cannot convert the {pipeline.model_name} model "
+                         f"({type(exc).__name__}: {first})") from None
 
     export_onnx_chunked(_FeatureGraph(pipeline), example, path, export_chunk(pipeline), opset, "features")
     features = onnx.load(str(path))

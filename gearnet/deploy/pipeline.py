@@ -9,7 +9,8 @@ order):
    order.  For ``feature_set = "paper"`` only what they need is computed: one pass of
    :func:`gearnet.features.compute_indicators` over the channels the mask reads, for the
    indicators it names, forming just the terms those need (float64, the checkpoint's
-   ``indicator_settings``; the same values as in the full set of 13).  For ``gear`` and ``all`` every candidate of the set is computed
+   ``indicator_settings``; the same values as in the full set of 13).  For ``gear`` and ``all``
+   every candidate of the set is computed
    (:meth:`GearnetPipeline.set_features`: the 13 indicators, the 8 TSA gear metrics at the
    checkpoint's ``shaft_hz`` or ``--shaft-hz``, or both -> ``[B, C, m]``) and the mask picks the
    inputs;
@@ -108,7 +109,8 @@ class GearnetPipeline(nn.Module):
         mask = np.asarray(payload["mask"], dtype=np.int64).reshape(-1, 2)
         n_in = mask.shape[0]
         if n_in != n_model_inputs:
-            raise ValueError(f"checkpoint: mask has {n_in} features but the model ({self.model_name}) takes {n_model_inputs}")
+            raise ValueError(f"checkpoint: mask has {n_in} features but the model ({self.model_name}) "
+                             f"takes {n_model_inputs}")
         if mask[:, 0].min() < 0 or mask[:, 0].max() >= len(self.channels):
             raise ValueError(f"checkpoint: mask channel index out of range for channels {self.channels}")
         mean = np.asarray(payload["feature_mean"], dtype=np.float64)
@@ -164,7 +166,8 @@ class GearnetPipeline(nn.Module):
             "gear_settings": self.gear_settings.to_dict(),
             "shaft_hz": self.shaft_hz,
             "speed_source": self.speed_source,
-            "input": f"float [batch, {len(self.channels)}, {self.segment_samples}] raw windows, channels {self.channels}",
+            "input": (f"float [batch, {len(self.channels)}, {self.segment_samples}] raw windows, "
+                      f"channels {self.channels}"),
             "output": f"float64 [batch, {len(self.class_names)}] class probabilities, columns {self.class_names}",
         }
 

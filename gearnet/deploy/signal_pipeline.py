@@ -114,7 +114,8 @@ class SignalPipeline(nn.Module):
             "model": self.model_name, "model_input": self.input_kind, "n_revs": self.n_revs,
             "gear_settings": self.gear_settings.to_dict(), "shaft_hz": self.shaft_hz,
             "feature_names": self.feature_names, "learned_features": self.learned_features,
-            "input": f"float [batch, {len(self.channels)}, {self.segment_samples}] raw windows, channels {self.channels}",
+            "input": (f"float [batch, {len(self.channels)}, {self.segment_samples}] raw windows, "
+                      f"channels {self.channels}"),
             "output": f"float64 [batch, {len(self.class_names)}] class probabilities, columns {self.class_names}",
         }
 
@@ -159,7 +160,8 @@ class SignalPipeline(nn.Module):
         return self.predict_with_features(x, batch_size)[0]
 
     @torch.no_grad()
-    def predict_with_features(self, x: np.ndarray | torch.Tensor, batch_size: int = 256) -> tuple[np.ndarray, np.ndarray]:
+    def predict_with_features(self, x: np.ndarray | torch.Tensor,
+                              batch_size: int = 256) -> tuple[np.ndarray, np.ndarray]:
         """``(probabilities [B, n_classes], head inputs [B, n_features])`` for windows ``x``."""
         out = self.predict_windows(x, batch_size)
         return out.proba, out.inputs

@@ -201,7 +201,8 @@ def compute_shaft_metrics(x: torch.Tensor | np.ndarray, fs_hz: float, shafts: Se
         try:
             m = compute_gear_metrics(x, fs_hz, hz, st, pulses=own, pulses_per_rev=pulses_per_rev)
         except ValueError as exc:
-            raise ValueError(f"shaft {shaft.name!r} (ratio {shaft.ratio:.6g}, teeth {list(shaft.teeth)}): {exc}") from None
+            raise ValueError(f"shaft {shaft.name!r} (ratio {shaft.ratio:.6g}, teeth {list(shaft.teeth)}): "
+                             f"{exc}") from None
         parts.append(torch.from_numpy(m) if as_numpy else m)
     out = torch.cat(parts, dim=-1)
     return out.numpy() if as_numpy else out

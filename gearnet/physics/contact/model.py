@@ -127,9 +127,9 @@ class ContactSettings:
                 what=" (fraction of the active profile; longer than the profile is impossible)")
         for key in ("contact_substeps", "table_points"):
             v = getattr(self, key)
-            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < (1 if key == "contact_substeps" else 64):
-                raise ValueError(f"physics.{key} = {v!r}: expected an integer >= "
-                                 f"{1 if key == 'contact_substeps' else 64}")
+            low = 1 if key == "contact_substeps" else 64
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < low:
+                raise ValueError(f"physics.{key} = {v!r}: expected an integer >= {low}")
         _finite("extension_deg", self.extension_deg, lo=0.5, hi=9.0)
 
     @classmethod
