@@ -102,7 +102,7 @@ def warm_up_kernels() -> None:
     """One short fit: loads numba's cached kernels (or compiles them) before any timing."""
     from gearnet.models.anfis import hybrid
 
-    if hybrid._nbk is None:
+    if hybrid.numba_kernels is None:
         print("numba not installed: the NumPy epoch runs")
         return
     rng = np.random.default_rng(0)

@@ -49,7 +49,7 @@ def test_gram_matches_explicit_design_matrix(kw, numba, monkeypatch):
     layer, X, Y = _layer(kw.pop("n_inputs"), 2, seed=1, **kw)
     tr = HybridTrainer(layer)
     ws = tr._fast_for(X, Y)
-    kron = numba and hybrid._nbk is not None and layer.rules == "grid"
+    kron = numba and hybrid.numba_kernels is not None and layer.rules == "grid"
     assert type(ws) is (NumbaGridEpoch if kron else FastEpoch)
     assert ws.grid == kron
     ws.forward()
@@ -217,7 +217,7 @@ def _assert_same_fit(tr_a, l_a, tr_b, l_b):
         np.testing.assert_allclose(l_a(X).numpy(), l_b(X).numpy(), rtol=0, atol=1e-8)
 
 
-@pytest.mark.skipif(hybrid._nbk is None, reason="numba not installed")
+@pytest.mark.skipif(hybrid.numba_kernels is None, reason="numba not installed")
 @pytest.mark.parametrize("rule", ["adam", "matlab"])
 @pytest.mark.parametrize("kw", GRIDS)
 def test_numba_epoch_follows_the_torch_implementation(kw, rule, monkeypatch):
@@ -227,11 +227,11 @@ def test_numba_epoch_follows_the_torch_implementation(kw, rule, monkeypatch):
     _assert_same_fit(tr_nb, l_nb, tr_t, l_t)
 
 
-@pytest.mark.skipif(hybrid._nbk is None, reason="numba not installed")
+@pytest.mark.skipif(hybrid.numba_kernels is None, reason="numba not installed")
 def test_numba_epoch_with_scipy_blas_follows_the_torch_implementation(monkeypatch):
     """Without MKL (torch builds that do not export it), the kernels call SciPy's BLAS with
     32-bit integers: same trajectory as the torch code."""
-    nbk = hybrid._nbk
+    nbk = hybrid.numba_kernels
     fn, int_type, local = nbk._find_dgemm(prefer_mkl=False)
     assert int_type is np.int32 and local is None
     kw = dict(n_inputs=3, n_mfs=[2, 3, 2])
@@ -244,7 +244,7 @@ def test_numba_epoch_with_scipy_blas_follows_the_torch_implementation(monkeypatc
     _assert_same_fit(tr_nb, l_nb, tr_t, l_t)
 
 
-@pytest.mark.skipif(hybrid._nbk is None, reason="numba not installed")
+@pytest.mark.skipif(hybrid.numba_kernels is None, reason="numba not installed")
 @pytest.mark.parametrize("kw", GRIDS)
 def test_numba_gradient_matches_autograd(kw):
     kw = dict(kw)
@@ -259,7 +259,7 @@ def test_numba_gradient_matches_autograd(kw):
     np.testing.assert_allclose(gl.numpy(), rl, rtol=1e-9, atol=1e-13)
 
 
-@pytest.mark.skipif(hybrid._nbk is None, reason="numba not installed")
+@pytest.mark.skipif(hybrid.numba_kernels is None, reason="numba not installed")
 def test_numba_epoch_is_bit_reproducible_and_one_step_matches_hand_written_adam():
     """Two fits give bit-identical histories; one premise step equals Adam's first step
     written out here (m = (1-b1) g, v = (1-b2) g^2, step = lr m_hat / (sqrt(v_hat) + eps))."""
@@ -287,7 +287,7 @@ def test_numba_epoch_is_bit_reproducible_and_one_step_matches_hand_written_adam(
 def test_numpy_epoch_runs_when_numba_is_unavailable(monkeypatch):
     """Without the compiled kernels (numba not importable) grid rule bases use the general
     NumPy workspace, which still gives the least-squares optimum."""
-    monkeypatch.setattr(hybrid, "_nbk", None)
+    monkeypatch.setattr(hybrid, "numba_kernels", None)
     layer, X, Y = _layer(3, 2, seed=10, n_mfs=2)
     tr = HybridTrainer(layer, step_rule="adam", lr=0.1, ridge=1e-3)
     for _ in range(3):

@@ -17,7 +17,7 @@ import torch
 from test_predict import S, make_payload, synth, write_csv_gz
 
 from gearnet.cli import main
-from gearnet.deploy.checkpoints import _reason, validate_payload
+from gearnet.deploy.checkpoints import describe_load_error, validate_payload
 
 
 @pytest.fixture(scope="module")
@@ -235,7 +235,7 @@ def test_torch_load_errors_keep_whole_sentences_without_torchs_advice():
            "allowlist this global if you trust this class/function.\n\nCheck the documentation of torch.load "
            "to learn more about types accepted by default with weights_only "
            "https://pytorch.org/docs/stable/generated/torch.load.html.")
-    text = _reason(RuntimeError(msg))
+    text = describe_load_error(RuntimeError(msg))
     assert text == ("not a pickle the restricted loader can read: Unsupported global: GLOBAL "
                     "gearnet.models.anfis.layer.ANFISLayer was not an allowed global by default.")
 

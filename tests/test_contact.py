@@ -50,7 +50,8 @@ def test_corner_gap_of_a_low_break_is_continuous_and_never_negative():
     involute parameter wraps by 2 pi.  The gap must grow continuously (no 2 pi R_b2 jump, whose
     C2 spline would ring ~100 µm below zero: a spurious deep penetration) and its spline must
     stay >= 0 everywhere."""
-    from gearnet.physics.contact.model import GAP_CAP_M, _spline
+    from gearnet.physics.contact.model import GAP_CAP_M
+    from gearnet.physics.contact.splines import spline_value
 
     for loss in (0.5, 0.6):
         tb = contact_tables(make_fault("broken", loss_fraction=loss), PAIR, ContactSettings())
@@ -59,7 +60,7 @@ def test_corner_gap_of_a_low_break_is_continuous_and_never_negative():
         assert np.all(np.diff(gp) >= 0.0)
         assert np.diff(gp)[below[1:]].max() < 2e-5  # < 20 µm per 0.04 deg step below the cap
         psi = np.linspace(tb.psi0, tb.psi_end, 100001)
-        val, _ = _spline(tb.gpc, np.ones(psi.size, dtype=np.int64), tb.psi0, tb.dpsi, psi)
+        val, _ = spline_value(tb.gpc, np.ones(psi.size, dtype=np.int64), tb.psi0, tb.dpsi, psi)
         assert val.min() > -1e-9
     # the wrap leaves the small-angle gaps alone: the 2 deg gap after the end is the
     # closed-form-matched CONTACT_FACTS value for the full tooth (21.7 µm)

@@ -6,6 +6,8 @@ import argparse
 import json
 import sys
 
+__all__ = ["DESCRIPTION", "EXIT_SKIPPED", "add_parser", "run"]
+
 DESCRIPTION = """\
 Read recordings (CSV, .txt, gzipped, a .zip of one text file, .mat, .npy, WAV), cut them into windows of the \
 checkpoint's

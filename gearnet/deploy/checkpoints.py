@@ -27,6 +27,10 @@ import numpy as np
 
 from gearnet.utils.inputs import check_input_file
 
+__all__ = ["EXPECTED", "REQUIRED_KEYS", "MODEL_KEYS", "RULES_KEYS", "SIGNAL_MODEL_KEY", "SIGNAL_REQUIRED_KEYS",
+           "numpy_safe_globals", "check_checkpoint_file", "safe_load_checkpoint", "describe_load_error",
+           "load_checkpoint_payload", "validate_payload", "rate_known"]
+
 EXPECTED = "expected a PyTorch checkpoint (.ckpt) written by gearnet's train.py"
 
 _HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
@@ -122,7 +126,7 @@ def safe_load_checkpoint(path: str | os.PathLike) -> Any:
                 f"({', '.join(unsafe[:5])}); refused, because loading it would run code from the "
                 f"file; {EXPECTED}"
             ) from None
-        raise ValueError(f"checkpoint {path}: unreadable ({_reason(exc)}); {EXPECTED}") from None
+        raise ValueError(f"checkpoint {path}: unreadable ({describe_load_error(exc)}); {EXPECTED}") from None
 
 
 def _unsafe_globals(path: pathlib.Path) -> list[str]:
@@ -136,10 +140,29 @@ def _unsafe_globals(path: pathlib.Path) -> list[str]:
         return []
 
 
-def _reason(exc: BaseException) -> str:
+def describe_load_error(exc: BaseException) -> str:
     """One line out of torch's (often multi-paragraph) load error: the error itself, in whole
     sentences, without torch's advice to allow-list globals or to load with ``weights_only=False``
-    (which would run code from the file)."""
+    (which would run code from the file).
+
+    Parameters
+    ----------
+    exc : BaseException
+        What ``torch.load`` raised.
+
+    Returns
+    -------
+    str
+        The part after torch's ``WeightsUnpickler error:`` marker, or else the error's type and
+        its first paragraph; in whole sentences, at most about 400 characters.
+
+    Examples
+    --------
+    >>> describe_load_error(RuntimeError("Weights only load failed. Check the documentation of torch.load."))
+    'RuntimeError: Weights only load failed.'
+    >>> describe_load_error(EOFError())
+    'EOFError'
+    """
     text = str(exc).strip()
     marker = "WeightsUnpickler error:"
     if marker in text:  # the useful part follows this marker, after a paragraph of advice

@@ -27,7 +27,10 @@ from typing import Any
 
 import numpy as np
 
-from gearnet.io.readers import FLAT_REL_TOL, flat_channels, flat_from_range  # noqa: F401 - shared with import
+from gearnet.io.readers import FLAT_REL_TOL, flat_channels, flat_from_range  # re-exported for the pipelines
+
+__all__ = ["Z_MARGIN", "FALLBACK_Z_LIMIT", "FLAT_REL_TOL", "WindowCheck", "DomainGuard", "summary_counts", "problems",
+           "guard_recording", "flat_channels", "flat_from_range"]
 
 #: out-of-range margin beyond the training extremes, in training standard deviations
 Z_MARGIN = 3.0

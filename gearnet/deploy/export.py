@@ -29,6 +29,9 @@ from torch import nn
 from gearnet.deploy.pipeline import GearnetPipeline
 from gearnet.utils.atomic import atomic_path
 
+__all__ = ["EXPORT_FORMATS", "EXPORT_CHUNK_SAMPLES", "BatchChunks", "export_chunk", "chunked_graph",
+           "export_onnx_chunked", "export_pipeline", "export_sklearn_onnx"]
+
 EXPORT_FORMATS = ("torchscript", "onnx")
 #: the exported graph runs the batch in slices of about this many samples (windows x channels x
 #: window length): its intermediates then stay in cache whatever the batch size, so a large

@@ -49,6 +49,8 @@ from gearnet.deploy.checkpoints import (
 )
 from gearnet.utils.timing import StageTimer, stage
 
+__all__ = ["PREDICT_BATCH", "WindowPredictions", "GearnetPipeline"]
+
 #: windows per batch of :meth:`GearnetPipeline.predict_windows`
 PREDICT_BATCH = 256
 

@@ -22,6 +22,8 @@ from typing import Any
 
 import numpy as np
 
+__all__ = ["DETECTION_CLASSES", "task_label", "LabelScorer"]
+
 DETECTION_CLASSES = ["healthy", "faulty"]
 
 

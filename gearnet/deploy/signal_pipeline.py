@@ -37,6 +37,8 @@ from torch import nn
 from gearnet.deploy.checkpoints import SIGNAL_MODEL_KEY, load_checkpoint_payload, rate_known
 from gearnet.deploy.pipeline import WindowPredictions
 
+__all__ = ["SignalPipeline", "load_pipeline", "export_signal_pipeline"]
+
 
 class SignalPipeline(nn.Module):
     """Raw windows ``[B, len(channels), segment_samples]`` -> probabilities ``[B, n_classes]``."""

@@ -44,12 +44,15 @@ import torch.nn.functional as F
 from scipy.linalg.blas import dsyrk as _dsyrk
 from scipy.linalg.lapack import dposv as _dposv
 
-# _nbk: the compiled kernels (gearnet.models.anfis._kernels), None where numba does not import; the
-# workspace is picked by its value here (tests and benchmarks read or patch hybrid._nbk)
 from gearnet.models.anfis.hybrid_fast import FastEpoch, NumbaGridEpoch, _is_full_grid, _nbk
 from gearnet.models.anfis.layer import ANFISLayer
 
-__all__ = ["DEFAULT_RIDGE", "MatlabStepSize", "HybridTrainer", "gradient_loss", "GradientTrainer"]
+__all__ = ["DEFAULT_RIDGE", "numba_kernels", "MatlabStepSize", "HybridTrainer", "gradient_loss", "GradientTrainer"]
+
+#: the compiled kernels of the grid epoch (the module :mod:`gearnet.models.anfis._kernels`), None
+#: where numba does not import.  :class:`HybridTrainer` builds the numba workspace for a full grid
+#: rule base only while this is not None: set it to None (tests, benchmarks) for the NumPy one.
+numba_kernels = _nbk
 
 DEFAULT_RIDGE = 1e-10  # lambda_j = ridge * (Phi^T Phi)_jj
 
@@ -211,7 +214,7 @@ class HybridTrainer:
         return ws
 
     def _new_workspace(self, L: ANFISLayer, X: torch.Tensor, Y: torch.Tensor) -> FastEpoch:
-        if self._numba_enabled and _nbk is not None and _is_full_grid(L):
+        if self._numba_enabled and numba_kernels is not None and _is_full_grid(L):
             return NumbaGridEpoch(L, X, Y, self._effective_ridge())
         return FastEpoch(L, X, Y, self._effective_ridge())
 

@@ -4,6 +4,7 @@
   extended/corner contact, tip relief, backlash, partial breakage, deviations) and its reference
   solver (``solve_ivp``);
 * :mod:`.geometry` - corner-contact gaps of a tooth pair;
+* :mod:`.splines` - the C2 cubic splines of the tables (coefficients, value and slope);
 * :mod:`.fast` - the fast path's entry point and tables (numba, Dormand-Prince 5, up to 8 lanes);
 * :mod:`.kernel` - the compiled kernel of the fast path.
 

@@ -70,13 +70,14 @@ from ..mesh.faults import BrokenTooth, Fault, Healthy
 from ..mesh.geometry import GearPair
 from ..mesh.stiffness import tooth_pair_stiffness
 from .geometry import corner_gaps_m
+from .splines import spline_coefficients, spline_value
 
 __all__ = ["ContactSettings", "ContactTables", "ContactModel", "PairKinematics", "EnergyTerms",
            "contact_tables", "with_deviations", "corner_gaps_m",
-           "simulate_contact_reference", "iso1328_runout_um", "RELIEF_KINDS", "MESH_KINDS"]
+           "simulate_contact_reference", "iso1328_runout_um", "RELIEF_KINDS", "GAP_CAP_M", "MESH_KINDS"]
 
 RELIEF_KINDS = ("none", "linear", "parabolic")
-GAP_CAP_M = 1e-3  # gaps beyond any deflection are capped here (tables stay finite and smooth)
+GAP_CAP_M = 1e-3  #: gaps beyond any deflection are capped here [m] (tables stay finite and smooth)
 MESH_KINDS = ("contact", "linear")
 
 
@@ -299,28 +300,6 @@ def with_deviations(tables: ContactTables, deviations: UnitDeviations) -> Contac
                          tb.z1, np.arange(z2, dtype=np.int64))
 
 
-def spline_coefficients(y: np.ndarray, h: float) -> np.ndarray:
-    """Per row of ``y [rows, n]`` on a uniform grid of step ``h``: the not-a-knot C2 cubic spline
-    (``scipy.interpolate.CubicSpline``) as coefficients ``[rows, n-1, 4]``, highest power first
-    in the local coordinate ``x = psi - psi_i``."""
-    from scipy.interpolate import CubicSpline
-
-    x = h * np.arange(y.shape[-1])
-    return np.ascontiguousarray(np.stack([CubicSpline(x, row).c.T for row in np.atleast_2d(y)]))
-
-
-def _spline(coef: np.ndarray, rows, psi0: float, dpsi: float, psi):
-    """Value and derivative of the spline rows ``coef[rows]`` at ``psi`` (clamped to the table)."""
-    n = coef.shape[1] + 1
-    u = (np.clip(psi, psi0, psi0 + dpsi * (n - 1)) - psi0) / dpsi
-    i = np.clip(np.floor(u).astype(np.int64), 0, n - 2)
-    x = (u - i) * dpsi
-    c = coef[rows, i] if rows is not None else coef[0, i]
-    val = ((c[..., 0] * x + c[..., 1]) * x + c[..., 2]) * x + c[..., 3]
-    der = (3.0 * c[..., 0] * x + 2.0 * c[..., 1]) * x + c[..., 2]
-    return val, der
-
-
 # ------------------------------------------------------------------------------------------
 # The model (Python reference implementation)
 # ------------------------------------------------------------------------------------------
@@ -406,11 +385,11 @@ class ContactModel:
         psig = psi1 + (thg - th1)
         inside = (psi1 < tb.psi_end) & (psig < tb.psi_end) & (psig > tb.psi0)
         rows = tb.row_of_tooth
-        k, dk = _spline(tb.kc, rows, tb.psi0, tb.dpsi, psi1)
-        gp, dgp = _spline(tb.gpc, rows, tb.psi0, tb.dpsi, psi1)
+        k, dk = spline_value(tb.kc, rows, tb.psi0, tb.dpsi, psi1)
+        gp, dgp = spline_value(tb.gpc, rows, tb.psi0, tb.dpsi, psi1)
         mesh = np.rint((th1 - psi1) / self.pitch).astype(np.int64)  # J: psi1 = theta1 - J p
         gear_tooth = np.mod(mesh + int(gear_offset), self.z2)
-        gg, dgg = _spline(tb.ggc, tb.row_of_gear_tooth[np.mod(gear_tooth, tb.z2)], tb.psi0,
+        gg, dgg = spline_value(tb.ggc, tb.row_of_gear_tooth[np.mod(gear_tooth, tb.z2)], tb.psi0,
                           tb.dpsi, psig)
         e1, p1, e2, p2 = ecc
         ecc_d = e1 * math.sin(th1 + p1) + e2 * math.sin(th2 + p2)
