@@ -48,6 +48,18 @@ example: gearnet predict --checkpoint best.ckpt --fs-hz 25600 new/h30hz70.csv.gz
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Register ``gearnet predict`` and its arguments.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The subcommand parsers of :func:`gearnet.cli.build_parser`.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        The ``predict`` parser.
+    """
     p = subparsers.add_parser(
         "predict", help="predict classes of new recordings with a checkpoint",
         description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -94,7 +106,26 @@ def run(args, timer=None) -> int:
     """The command: arguments checked, the pipeline loaded, then each file through
     :func:`gearnet.deploy.recording.predict_recording` and its lines written; ``timer`` (a
     :class:`gearnet.utils.timing.StageTimer`, used by ``make bench``) gets the seconds of each stage
-    and of ``output`` (JSON lines out)."""
+    and of ``output`` (JSON lines out).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments of :func:`add_parser`.
+    timer : gearnet.utils.timing.StageTimer, optional
+        Collects the seconds per stage.
+
+    Returns
+    -------
+    int
+        The exit status: 0, or :data:`EXIT_SKIPPED` when ``--skip-bad`` skipped a file.
+
+    Raises
+    ------
+    ValueError
+        No recordings, a bad checkpoint or ``--out``, a file that does not fit the checkpoint
+        (without ``--skip-bad``), or no file usable at all.
+    """
     from gearnet.deploy.checkpoints import check_checkpoint_file
     from gearnet.utils.atomic import check_output, output_stream
     from gearnet.utils.timing import stage

@@ -49,6 +49,19 @@ class WindowCheck:
     flat_channels: list[str] = field(default_factory=list)
 
     def as_json(self) -> dict[str, Any]:
+        """The verdict as the keys of a window's JSON line of ``gearnet predict``.
+
+        Returns
+        -------
+        dict
+            ``out_of_range`` and ``sensor_fault`` (bool), plus ``out_of_range_features``
+            (feature -> z-score) and ``flat_channels`` where they are not empty.
+
+        Examples
+        --------
+        >>> WindowCheck(flat_channels=["acc"]).as_json()
+        {'out_of_range': False, 'sensor_fault': True, 'flat_channels': ['acc']}
+        """
         out: dict[str, Any] = {"out_of_range": bool(self.out_of_range)}
         if self.out_of_range:
             out["out_of_range_features"] = dict(self.out_of_range)
@@ -78,6 +91,26 @@ class DomainGuard:
 
     @classmethod
     def for_pipeline(cls, pipeline, margin: float = Z_MARGIN) -> DomainGuard:
+        """The guard of a loaded pipeline: its model inputs, their names and training statistics.
+
+        Parameters
+        ----------
+        pipeline : GearnetPipeline or SignalPipeline
+            Its ``n_features`` (signal pipelines) or the length of ``feature_mean`` gives the
+            number of inputs; ``feature_names`` names them where it has one name per input (else
+            ``feature 0``, ``feature 1``, ...); ``feature_stats`` (None: the fallback limit).
+        margin : float
+            Widening of the training range on each side [training standard deviations], >= 0.
+
+        Returns
+        -------
+        DomainGuard
+
+        Raises
+        ------
+        ValueError
+            ``margin`` negative, or statistics of the wrong length.
+        """
         n = int(getattr(pipeline, "n_features", None) or pipeline.feature_mean.shape[0])  # signal pipelines: n_features
         names = list(pipeline.feature_names) if len(pipeline.feature_names) == n else [f"feature {i}" for i in range(n)]
         return cls(names, getattr(pipeline, "feature_stats", None), margin)
@@ -98,6 +131,13 @@ class DomainGuard:
         return checks
 
     def describe(self, j: int) -> str:
+        """The accepted interval of model input ``j`` as text, e.g. ``[-4.1, 5.3]`` (z-scores).
+
+        Examples
+        --------
+        >>> DomainGuard(["rms"], None).describe(0)
+        '[-6, 6]'
+        """
         return f"[{self.low[j]:.3g}, {self.high[j]:.3g}]"
 
 

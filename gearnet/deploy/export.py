@@ -50,6 +50,8 @@ class BatchChunks(nn.Module):
         self.chunk = int(chunk)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """The inner graph's output for windows ``x [batch, ...]``: in one call for at most
+        ``chunk`` windows, else slice by slice, concatenated along the batch."""
         if x.shape[0] <= self.chunk:
             return self.inner(x)
         outs: list[torch.Tensor] = []

@@ -175,6 +175,27 @@ class GearnetPipeline(nn.Module):
 
     @classmethod
     def from_checkpoint(cls, path: str | os.PathLike) -> GearnetPipeline:
+        """The pipeline of an indicator-model checkpoint (ANFIS or scikit-learn).
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            A ``.ckpt`` written by ``train.py``, read by
+            :func:`gearnet.deploy.checkpoints.load_checkpoint_payload` (never fully unpickled).
+
+        Returns
+        -------
+        GearnetPipeline
+
+        Raises
+        ------
+        FileNotFoundError
+            No such file.
+        ValueError
+            Not a gearnet checkpoint, or a payload that fails validation (one line naming the
+            file and the key).  A signal model's checkpoint needs
+            :func:`gearnet.deploy.signal_pipeline.load_pipeline`.
+        """
         return cls(load_checkpoint_payload(path), source=f"checkpoint {path}")
 
     def _init_model_inputs(self, mask: np.ndarray) -> None:
@@ -292,6 +313,8 @@ class GearnetPipeline(nn.Module):
         return parts[0] if len(parts) == 1 else torch.cat(parts, dim=-1)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """Probabilities ``[B, n_classes]`` (float64) for raw windows ``x [B, C, S]``: :meth:`head`
+        of :meth:`features` (the graph the export traces; the shape is not checked here)."""
         return self.head(self.features(x))
 
     def head(self, z: torch.Tensor) -> torch.Tensor:
@@ -365,4 +388,6 @@ class GearnetPipeline(nn.Module):
         return WindowPredictions(proba, inputs, flat)
 
     def metadata_json(self) -> str:
+        """:attr:`metadata` (class names, channels, window, rate, model, features, input and
+        output) as the JSON text stored in exported files."""
         return json.dumps(self.metadata)

@@ -49,6 +49,25 @@ class LabelScorer:
 
     @classmethod
     def from_manifest(cls, manifest: str | os.PathLike, class_names: list[str]) -> LabelScorer:
+        """A scorer for the files and labels of a manifest (:func:`gearnet.io.importer.read_manifest`).
+
+        Parameters
+        ----------
+        manifest : str or os.PathLike
+            CSV with the columns ``file`` and ``label`` (relative paths: from its folder).
+        class_names : list of str
+            The checkpoint's classes; each label becomes one of them (:func:`task_label`).
+
+        Returns
+        -------
+        LabelScorer
+
+        Raises
+        ------
+        ValueError
+            A label that is no class of the checkpoint, a file listed twice with two labels, or
+            a manifest :func:`~gearnet.io.importer.read_manifest` refuses.
+        """
         from gearnet.io.importer import read_manifest
 
         labels: dict[pathlib.Path, str] = {}
@@ -63,9 +82,31 @@ class LabelScorer:
 
     @property
     def files(self) -> list[str]:
+        """The manifest's files (resolved paths), in its order."""
         return [str(p) for p in self.labels]
 
     def label_of(self, path: str | os.PathLike) -> str:
+        """The checkpoint class of a recording.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            A recording; matched to the manifest by its resolved path.
+
+        Returns
+        -------
+        str
+
+        Raises
+        ------
+        ValueError
+            ``path`` is not in the manifest.
+
+        Examples
+        --------
+        >>> LabelScorer({pathlib.Path("a.csv").resolve(): "healthy"}, ["healthy", "faulty"]).label_of("a.csv")
+        'healthy'
+        """
         key = pathlib.Path(path).resolve()
         if key not in self.labels:
             raise ValueError(f"{path}: not listed in the labels manifest {self.source}")

@@ -109,6 +109,8 @@ class SignalPipeline(nn.Module):
 
     @property
     def metadata(self) -> dict[str, Any]:
+        """What an exported file stores about the pipeline: class names, channels, window length,
+        rate, model and its input kind, speed, feature names, input and output shapes."""
         return {
             "class_names": self.class_names, "channels": self.channels, "store_channels": self.store_channels,
             "channel_indices": self.channel_indices, "segment_samples": self.segment_samples,
@@ -123,6 +125,26 @@ class SignalPipeline(nn.Module):
 
     @classmethod
     def from_checkpoint(cls, path: str | os.PathLike) -> SignalPipeline:
+        """The pipeline of a signal-model checkpoint (``model=cnn_anfis`` or ``cnn``).
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            A ``.ckpt`` written by ``train.py``, read by
+            :func:`gearnet.deploy.checkpoints.load_checkpoint_payload` (never fully unpickled).
+
+        Returns
+        -------
+        SignalPipeline
+
+        Raises
+        ------
+        FileNotFoundError
+            No such file.
+        ValueError
+            Not a gearnet checkpoint, or a payload whose network, channels, classes or input
+            normalisation do not fit together.
+        """
         return cls(load_checkpoint_payload(path), source=f"checkpoint {path}")
 
     def set_shaft_hz(self, shaft_hz: float | None) -> None:
@@ -148,6 +170,8 @@ class SignalPipeline(nn.Module):
         return torch.softmax(self.net.head(z.to(torch.float32)).to(torch.float64), dim=1)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """Probabilities ``[B, n_classes]`` (float64) for raw windows ``x [B, C, S]``: :meth:`head`
+        of :meth:`features` (the graph the export traces)."""
         return self.head(self.features(x))
 
     def check_windows(self, x: torch.Tensor | np.ndarray) -> None:
@@ -159,6 +183,8 @@ class SignalPipeline(nn.Module):
 
     @torch.no_grad()
     def predict_proba(self, x: np.ndarray | torch.Tensor, batch_size: int = 256) -> np.ndarray:
+        """Probabilities ``[B, n_classes]`` for windows ``x [B, C, S]`` as a NumPy array, evaluated
+        ``batch_size`` windows at a time (raises ``ValueError`` for windows of the wrong shape)."""
         return self.predict_with_features(x, batch_size)[0]
 
     @torch.no_grad()
@@ -200,6 +226,7 @@ class SignalPipeline(nn.Module):
         return WindowPredictions(proba, inputs, flat)
 
     def metadata_json(self) -> str:
+        """:attr:`metadata` as the JSON text stored in exported files."""
         return json.dumps(self.metadata)
 
 
