@@ -63,6 +63,15 @@ class FeatureCache:
         self.misses = 0
 
     def get(self, key):
+        """The cached value of ``key`` (marked most recently used, a hit), else None (a miss).
+
+        Examples
+        --------
+        >>> cache = FeatureCache(max_entries=1)
+        >>> cache.put("a", 1); cache.put("b", 2)
+        >>> cache.get("a"), cache.get("b"), (cache.hits, cache.misses)
+        (None, 2, (1, 1))
+        """
         if key in self._data:
             self._data.move_to_end(key)
             self.hits += 1
@@ -71,12 +80,15 @@ class FeatureCache:
         return None
 
     def put(self, key, value) -> None:
+        """Store ``value`` under ``key`` as the most recently used entry; beyond ``max_entries``
+        the least recently used entries are dropped."""
         self._data[key] = value
         self._data.move_to_end(key)
         while len(self._data) > self.max_entries:
             self._data.popitem(last=False)
 
     def clear(self) -> None:
+        """Drop every entry and reset the hit and miss counters."""
         self._data.clear()
         self.hits = self.misses = 0
 
@@ -337,6 +349,7 @@ class IndicatorDataset(torch.utils.data.Dataset):
 
     @property
     def n_features(self) -> int:
+        """Model inputs per segment: the features the mask selects (all candidates without one)."""
         return int(self.select.size)
 
     def __len__(self) -> int:

@@ -138,6 +138,8 @@ class GearSettings:
 
     @property
     def half_band(self) -> int:
+        """Half width of NB4's envelope band about the mesh order [orders]:
+        ``envelope_half_band``, or ``(teeth - 1) // 2`` where that is None."""
         return (self.teeth - 1) // 2 if self.envelope_half_band is None else self.envelope_half_band
 
     @classmethod
@@ -159,11 +161,27 @@ class GearSettings:
         return sorted({k for z in self.all_teeth for k in range(z, top + 1, z)})
 
     def regular_orders(self) -> list[int]:
+        """The orders removed as regular meshing: every mesh harmonic (:meth:`mesh_orders`) and
+        the shaft orders ``1..shaft_harmonics``, up to ``samples_per_rev / 2``, sorted.
+
+        Examples
+        --------
+        >>> GearSettings(teeth=5, samples_per_rev=40, shaft_harmonics=1).regular_orders()
+        [1, 5, 10, 15, 20]
+        """
         top = self.samples_per_rev // 2
         shaft = [k for k in range(1, self.shaft_harmonics + 1) if k <= top]
         return sorted(set(self.mesh_orders()) | set(shaft))
 
     def sideband_orders(self) -> list[int]:
+        """The sideband orders ``h z +- 1..sidebands`` of every mesh harmonic, in ``1..samples_per_rev / 2``
+        and not regular (:meth:`regular_orders`), sorted: what the difference signal also removes.
+
+        Examples
+        --------
+        >>> GearSettings(teeth=5, samples_per_rev=40, shaft_harmonics=1).sideband_orders()
+        [4, 6, 9, 11, 14, 16, 19]
+        """
         top = self.samples_per_rev // 2
         out = set()
         for m in self.mesh_orders():
@@ -172,6 +190,13 @@ class GearSettings:
         return sorted(out - set(self.regular_orders()))
 
     def envelope_orders(self) -> list[int]:
+        """The band of NB4's envelope: orders ``teeth - half_band .. teeth + half_band``.
+
+        Examples
+        --------
+        >>> GearSettings(teeth=5, samples_per_rev=40).envelope_orders()
+        [3, 4, 5, 6, 7]
+        """
         return list(range(self.teeth - self.half_band, self.teeth + self.half_band + 1))
 
 

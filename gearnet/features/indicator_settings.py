@@ -78,9 +78,22 @@ class IndicatorSettings:
         return settings_from_mapping(cls, values, "indicator variant(s)")
 
     def to_dict(self) -> dict[str, Any]:
+        """The settings as a plain dict (for checkpoints and stores; :meth:`from_mapping` reads it)."""
         return dataclasses.asdict(self)
 
     def replace(self, **changes: Any) -> IndicatorSettings:
+        """A copy with ``changes`` applied, checked as :meth:`from_mapping` checks a mapping.
+
+        Raises
+        ------
+        ValueError
+            An unknown key or a value out of its choices.
+
+        Examples
+        --------
+        >>> IndicatorSettings().replace(std_ddof=0).std_ddof
+        0
+        """
         return self.from_mapping({**self.to_dict(), **changes})
 
 

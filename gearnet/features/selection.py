@@ -41,6 +41,15 @@ class FeatureSelection:
 
     @property
     def labels(self) -> list[str]:
+        """Names of the selected candidates in model-input order: ``channel:feature`` with more
+        than one channel, else the feature names.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> FeatureSelection(np.array([[True, False], [False, True]]), ("a", "b"), ("rms", "kurtosis")).labels
+        ['a:rms', 'b:kurtosis']
+        """
         k = len(self.names)
         multi = len(self.channels) > 1
         return [f"{self.channels[i // k]}:{self.names[i % k]}" if multi else self.names[i % k]
@@ -63,6 +72,8 @@ class FeatureSelection:
         return flat[:, self.indices]
 
     def to_dict(self) -> dict:
+        """``channels``, candidate ``names``, the ``selected`` :attr:`labels` and their flat
+        ``indices`` (channel-major), as plain lists for JSON."""
         return {"channels": list(self.channels), "names": list(self.names), "selected": self.labels,
                 "indices": self.indices.tolist()}
 

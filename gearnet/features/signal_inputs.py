@@ -177,6 +177,10 @@ class InputTransform(nn.Module):
             self.register_buffer("basis", regular_basis(st))
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """Model inputs ``[B, C, L]`` of windows ``x [B, C, segment_samples]`` (float64): ``raw``
+        the windows themselves, ``angle`` their resampling to ``samples_per_rev`` points a
+        revolution (windowed-sinc taps, reflect-padded ends), ``residual`` the TSA of that with
+        its mean and the regular meshing orders removed (:func:`tsa_residual`)."""
         if self.kind == "raw":
             return x
         a = SINC_HALF_TAPS
