@@ -205,6 +205,34 @@ class ANFISClassifier(ClassifierMixin, _ANFISBase):
         self.random_state = random_state
 
     def fit(self, X, y):
+        """Fit the layer: standardise ``X`` (with ``standardize``), place the MFs on it, train.
+
+        Parameters
+        ----------
+        X : array-like
+            Features ``[n_samples, n_features]`` (finite).
+        y : array-like
+            Class labels ``[n_samples]``, at least two classes (any sortable labels; ``classes_``).
+
+        Returns
+        -------
+        ANFISClassifier
+            ``self``, fitted (``layer_``, ``classes_``, ``loss_curve_``, ``rules_``, ...).
+
+        Raises
+        ------
+        ValueError
+            One class only, NaN or inf in ``X``, a bad setting, or (``ridge=0``) an
+            under-determined least-squares step.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> X = np.array([[0.0], [0.1], [0.2], [1.0], [1.1], [1.2]])
+        >>> clf = ANFISClassifier(epochs=5).fit(X, ["a", "a", "a", "b", "b", "b"])
+        >>> clf.predict([[0.05], [1.15]]).tolist()
+        ['a', 'b']
+        """
         self._check_params()
         X, y = _validate_data(self, X, y, dtype=np.float64)
         check_classification_targets(y)
@@ -228,14 +256,20 @@ class ANFISClassifier(ClassifierMixin, _ANFISBase):
         return self
 
     def decision_function(self, X) -> np.ndarray:
+        """The layer's outputs for ``X [n, n_features]``: with two outputs the difference
+        ``out[:, 1] - out[:, 0]`` (``[n]``, > 0 favours ``classes_[1]``), else ``[n, n_outputs]``."""
         out = self._raw(X).numpy()
         return out[:, 1] - out[:, 0] if out.shape[1] == 2 else out
 
     def predict(self, X) -> np.ndarray:
+        """Class labels ``[n]`` of ``X [n, n_features]``: the largest output, or in regression
+        mode the nearest class code, mapped to ``classes_``."""
         out = self._raw(X)
         return self.classes_[tgt.decode(out, self.output, self.codes_).numpy()]
 
     def predict_proba(self, X) -> np.ndarray:
+        """Class probabilities ``[n, n_classes]`` of ``X`` (columns in ``classes_`` order;
+        :func:`gearnet.models.targets.probabilities`)."""
         return tgt.probabilities(self._raw(X), self.output, self.codes_).numpy()
 
 
@@ -279,6 +313,32 @@ class ANFISRegressor(RegressorMixin, _ANFISBase):
         self.random_state = random_state
 
     def fit(self, X, y):
+        """Fit the layer to targets ``y`` (``[n]`` or ``[n, n_targets]``, one output each).
+
+        Parameters
+        ----------
+        X : array-like
+            Features ``[n_samples, n_features]`` (finite).
+        y : array-like
+            Numeric targets ``[n_samples]`` or ``[n_samples, n_targets]`` (not rescaled).
+
+        Returns
+        -------
+        ANFISRegressor
+            ``self``, fitted.
+
+        Raises
+        ------
+        ValueError
+            NaN or inf in the data, a bad setting, or (``ridge=0``) an under-determined step.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> x = np.linspace(0.0, 1.0, 20)[:, None]
+        >>> ANFISRegressor(epochs=5).fit(x, 2 * x[:, 0] + 1).predict([[0.5]]).round(3)
+        array([2.])
+        """
         self._check_params()
         X, y = _validate_data(self, X, y, dtype=np.float64, multi_output=True, y_numeric=True)
         self._y_1d = y.ndim == 1
@@ -289,6 +349,8 @@ class ANFISRegressor(RegressorMixin, _ANFISBase):
         return self
 
     def predict(self, X) -> np.ndarray:
+        """Predictions for ``X [n, n_features]``: ``[n]`` for a 1-D ``y`` in :meth:`fit`, else
+        ``[n, n_targets]``."""
         out = self._raw(X).numpy()
         return out[:, 0] if self._y_1d else out
 

@@ -42,10 +42,15 @@ class EvalMetricsMixin:
             self.test_cm.update(preds, y)
 
     def validation_step(self, batch, batch_idx):
+        """Lightning hook: the module's ``_shared_eval`` on a validation batch (logs ``val/*``);
+        returns its loss."""
         return self._shared_eval(batch, "val")
 
     def test_step(self, batch, batch_idx):
+        """Lightning hook: the module's ``_shared_eval`` on a test batch (logs ``test/*`` and
+        updates the confusion matrix); returns its loss."""
         return self._shared_eval(batch, "test")
 
     def on_test_epoch_start(self) -> None:
+        """Lightning hook: empty the test confusion matrix before a test run."""
         self.test_cm.reset()

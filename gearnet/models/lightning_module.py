@@ -125,15 +125,24 @@ class ANFISModule(EvalMetricsMixin, pl.LightningModule):
 
     # ------------------------------------------------------------------------------------
     def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """The ANFIS layer's outputs ``[B, n_outputs]`` for scaled features ``x [B, n_inputs]``
+        (class scores, or the regressed class code)."""
         return self.layer(x)
 
     def predict_classes(self, x: torch.Tensor) -> torch.Tensor:
+        """Class indices ``[B]`` of features ``x``: the largest score, or the nearest class code
+        in regression (:func:`gearnet.models.targets.decode`)."""
         return tgt.decode(self.layer(x), self.output_mode, self.class_codes)
 
     def predict_proba(self, x: torch.Tensor) -> torch.Tensor:
+        """Class probabilities ``[B, n_classes]`` of features ``x``
+        (:func:`gearnet.models.targets.probabilities`: a softmax of the scores or of the code
+        distances)."""
         return tgt.probabilities(self.layer(x), self.output_mode, self.class_codes)
 
     def init_from_data(self, X) -> ANFISModule:
+        """Place the layer's membership functions on training inputs ``X [n, n_inputs]``
+        (:meth:`ANFISLayer.init_from_data`); returns the module."""
         self.layer.init_from_data(X)
         return self
 
@@ -148,6 +157,8 @@ class ANFISModule(EvalMetricsMixin, pl.LightningModule):
 
     # ------------------------------------------------------------------------------------
     def on_train_start(self) -> None:
+        """Lightning hook: place the MFs on the training data unless already placed, create the
+        :class:`HybridTrainer` for ``learning="hybrid"`` and log the MF figure before training."""
         if not bool(self.layer.initialised):
             xs = [b[0] for b in self.trainer.train_dataloader]
             self.layer.init_from_data(torch.cat(xs).detach().cpu().numpy())
@@ -160,6 +171,8 @@ class ANFISModule(EvalMetricsMixin, pl.LightningModule):
         self._log_figures("before")
 
     def on_train_end(self) -> None:
+        """Lightning hook: log the "after training" figure and rules of the last epoch, unless
+        the training script logs them from the best checkpoint (``final_from_checkpoint``)."""
         if not self.final_from_checkpoint:
             self.log_final(self.current_epoch, "last epoch")
 
@@ -190,6 +203,14 @@ class ANFISModule(EvalMetricsMixin, pl.LightningModule):
         writer.add_figure(f"anfis/membership_functions_{tag}", fig, self.current_epoch if step is None else step)
 
     def training_step(self, batch, batch_idx):
+        """Lightning hook (manual optimisation): one hybrid step on the full training batch, or one
+        Adam step for ``learning="gradient"``; logs ``train/loss`` and ``train/acc``.
+
+        Raises
+        ------
+        ValueError
+            Hybrid learning given more than one batch per epoch (it is full batch).
+        """
         x, y = batch
         x = x.to(self.layer.centres.dtype)
         if self.learning == "hybrid":
@@ -228,6 +249,9 @@ class ANFISModule(EvalMetricsMixin, pl.LightningModule):
         return loss
 
     def on_test_epoch_end(self) -> None:
+        """Lightning hook: keep the test confusion matrix and accuracy (``test_confusion_matrix``,
+        ``test_metrics``), and log the matrix figure and the hyperparameters with ``hp/test_acc``
+        to TensorBoard where it is the logger."""
         cm = self.test_cm.compute().cpu().numpy().astype(np.int64)
         self.test_confusion_matrix = cm
         total = cm.sum()
@@ -245,6 +269,8 @@ class ANFISModule(EvalMetricsMixin, pl.LightningModule):
                 self.logger.log_hyperparams(hp, {"hp/test_acc": acc})
 
     def configure_optimizers(self):
+        """Lightning hook: Adam (``lr``) for ``learning="gradient"``; for ``hybrid`` a no-op SGD
+        (lr 0), stepped once per epoch so that ``global_step`` advances."""
         if self.learning == "gradient":
             return torch.optim.Adam(self.layer.parameters(), lr=self.hparams.lr)
         # hybrid: HybridTrainer updates the parameters itself.  A no-op optimizer (no gradients
@@ -263,10 +289,14 @@ class ANFISModule(EvalMetricsMixin, pl.LightningModule):
         }
 
     def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
+        """Lightning hook: add :meth:`checkpoint_payload` as ``"gearnet"`` and remember the
+        epoch saved (``saved_epoch``)."""
         checkpoint["gearnet"] = self.checkpoint_payload()
         self.saved_epoch = int(checkpoint.get("epoch", self.current_epoch))
 
     def on_load_checkpoint(self, checkpoint: dict[str, Any]) -> None:
+        """Lightning hook: restore the metadata from ``checkpoint["gearnet"]`` (the layer's
+        weights come from the state dict)."""
         payload = checkpoint.get("gearnet")
         if payload:
             self.metadata = {k: v for k, v in payload.items()

@@ -542,6 +542,22 @@ class GradientTrainer:
         self.history: list[float] = []
 
     def epoch(self, X: torch.Tensor, T: torch.Tensor) -> float:
+        """One pass over ``X [B, n_inputs]`` in shuffled mini-batches, one Adam step each.
+
+        Parameters
+        ----------
+        X : torch.Tensor
+            Inputs ``[B, n_inputs]``.
+        T : torch.Tensor
+            Targets: ``[B, n_outputs]`` floats (``mse``) or ``[B]`` class indices
+            (``cross_entropy``).
+
+        Returns
+        -------
+        float
+            The epoch's loss, the mean over samples of the mini-batch losses (also appended to
+            ``history``).
+        """
         n = X.shape[0]
         bs = n if self.batch_size is None else min(int(self.batch_size), n)
         order = torch.randperm(n, generator=self.generator)
@@ -557,6 +573,18 @@ class GradientTrainer:
         return self.history[-1]
 
     def fit(self, X: torch.Tensor, T: torch.Tensor, epochs: int) -> list[float]:
+        """Run ``epochs`` calls of :meth:`epoch` (``X``, ``T`` as there).
+
+        Returns
+        -------
+        list of float
+            ``history``: the loss of every epoch so far.
+
+        Raises
+        ------
+        ValueError
+            ``X`` holds NaN or inf.
+        """
         _check_finite("X", X)
         for _ in range(int(epochs)):
             self.epoch(X, T)

@@ -461,12 +461,19 @@ class NumbaGridEpoch(FastEpoch):
                 local(prev)
 
     def forward(self) -> None:
+        """Memberships, firing strengths and the Kronecker-factored Gram matrix with the ridge
+        (into ``G``) and ``Phi^T Y`` for the current premises, in the compiled kernels."""
         self._one_thread(self._forward)
 
     def solve(self) -> float | None:
+        """Least-squares consequents (LAPACK ``dposv``, after :meth:`forward`) written into the
+        layer, with the outputs and the premise gradient.  Returns the training RMSE, or None
+        when Cholesky fails or the fit is not finite (the caller then solves rank-revealing)."""
         return self._one_thread(self._solve)
 
     def forward_solve(self) -> float | None:
+        """:meth:`forward` then :meth:`solve` under one single-thread MKL setting (one epoch's
+        least-squares step)."""
         local = _nbk.MKL_SET_LOCAL_THREADS  # written out: this is the per-epoch call
         prev = local(1) if local is not None else None
         try:
@@ -477,6 +484,8 @@ class NumbaGridEpoch(FastEpoch):
                 local(prev)
 
     def gram(self) -> np.ndarray:
+        """The full ``Phi^T Phi`` (no ridge) assembled into ``G`` from the factors of
+        :meth:`forward` (for the tests; :meth:`solve` needs a fresh :meth:`forward` after it)."""
         _nbk.assemble_gram(self.H, self.gidx, self.G, 1.0, 0.0, True)
         return self.G
 
@@ -487,11 +496,16 @@ class NumbaGridEpoch(FastEpoch):
             *self.oblas)
 
     def outputs(self, refresh: bool = True) -> float:
+        """Outputs ``y``, residual ``err`` and the premise gradient for the current consequents
+        (after :meth:`forward`); returns the RMSE.  ``refresh`` is accepted for the interface of
+        :meth:`FastEpoch.outputs` and not used."""
         sse = self._one_thread(self._outputs)
         self.grad_valid = True
         return math.sqrt(sse / self.err.size)
 
     def gradient(self) -> np.ndarray:
+        """``[d MSE / d centres, d MSE / d log_sigma]`` (flat; a view of a buffer) for the current
+        state, from :meth:`outputs` when the last step did not leave it."""
         if not self.grad_valid:
             self.outputs()
         return self.grad

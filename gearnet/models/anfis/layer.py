@@ -158,6 +158,13 @@ class ANFISLayer(nn.Module):
         return self.n_rules * (self.n_inputs + 1)
 
     def extra_repr(self) -> str:
+        """The sizes and the rule base, shown by ``repr(layer)``.
+
+        Examples
+        --------
+        >>> ANFISLayer(2, 1, n_mfs=2)
+        ANFISLayer(n_inputs=2, n_outputs=1, rules='grid', n_mfs=[2, 2], n_rules=4)
+        """
         return (
             f"n_inputs={self.n_inputs}, n_outputs={self.n_outputs}, rules={self.rules!r}, "
             f"n_mfs={self.n_mfs if self.rules == 'grid' else None}, n_rules={self.n_rules}"
@@ -227,6 +234,23 @@ class ANFISLayer(nn.Module):
         return x.to(self.centres.dtype)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """The layer's outputs: the firing-weighted sum of the rules' linear consequents.
+
+        Parameters
+        ----------
+        x : torch.Tensor
+            Inputs ``[batch, n_inputs]`` (cast to the layer's dtype).
+
+        Returns
+        -------
+        torch.Tensor
+            ``y [batch, n_outputs]``, ``y[b, o] = sum_r wbar[b, r] (consequents[o, r] . [x_b, 1])``.
+
+        Raises
+        ------
+        ValueError
+            ``x`` is not ``[batch, n_inputs]``.
+        """
         x = self._check_input(x)
         wbar = torch.softmax(self.log_firing(x), dim=-1)  # [B, R]
         xt = torch.cat([x, torch.ones_like(x[:, :1])], dim=1)  # [B, n+1]
@@ -238,6 +262,14 @@ class ANFISLayer(nn.Module):
 
     # ----------------------------------------------------------------------------------------
     def config(self) -> dict[str, Any]:
+        """The constructor arguments that rebuild a layer of this shape (``ANFISLayer(**config)``;
+        ``dtype`` as a name); the parameters are in :meth:`to_dict`.
+
+        Examples
+        --------
+        >>> ANFISLayer(2, 1, n_mfs=2).config()["n_mfs"]
+        [2, 2]
+        """
         return {
             "n_inputs": self.n_inputs,
             "n_outputs": self.n_outputs,

@@ -98,6 +98,13 @@ class WDCNNTrunk(nn.Module):
         self.out_features = widths[-1] * self.out_length
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """The flattened trunk output ``[B, out_features]`` of windows ``x [B, C, N]``.
+
+        Examples
+        --------
+        >>> WDCNNTrunk(1, 2048)(torch.zeros(2, 1, 2048)).shape  # 64 filters x 3 steps
+        torch.Size([2, 192])
+        """
         return torch.flatten(self.layers(x), 1)
 
 
@@ -120,6 +127,13 @@ class CNNClassifier(nn.Module):
         self.n_features = int(hidden)
 
     def config(self) -> dict[str, Any]:
+        """The constructor arguments (``CNNClassifier(**config)`` rebuilds the network).
+
+        Examples
+        --------
+        >>> CNNClassifier(1, 1024, 3).config()
+        {'in_channels': 1, 'n_samples': 1024, 'n_classes': 3, 'hidden': 100, 'dropout': 0.0}
+        """
         return dict(self._config)
 
     def features(self, x: torch.Tensor) -> torch.Tensor:
@@ -127,9 +141,11 @@ class CNNClassifier(nn.Module):
         return self.hidden(self.trunk(x))
 
     def head(self, z: torch.Tensor) -> torch.Tensor:
+        """Logits ``[B, n_classes]`` of the hidden layer's output ``z [B, hidden]``."""
         return self.out(z)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """Logits ``[B, n_classes]`` of windows ``x [B, C, N]``: :meth:`head` of :meth:`features`."""
         return self.head(self.features(x))
 
 
@@ -164,6 +180,7 @@ class CNNANFIS(nn.Module):
                         "random_state": random_state}
 
     def config(self) -> dict[str, Any]:
+        """The constructor arguments (``CNNANFIS(**config)`` rebuilds the network)."""
         return dict(self._config)
 
     def raw_features(self, x: torch.Tensor) -> torch.Tensor:
@@ -175,6 +192,8 @@ class CNNANFIS(nn.Module):
         return self.norm(self.raw_features(x)).to(self.head.centres.dtype)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """Class scores ``[B, n_classes]`` (float64) of windows ``x [B, C, N]``: the ANFIS layer
+        on :meth:`features`."""
         return self.head(self.features(x))
 
 

@@ -68,6 +68,8 @@ class SignalModule(EvalMetricsMixin, pl.LightningModule):
 
     # ------------------------------------------------------------------------------------
     def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """The network's outputs ``[B, n_classes]`` for model inputs ``x [B, C, L]``: WDCNN logits or
+        the CNN-ANFIS class scores (float64)."""
         return self.net(x)
 
     @torch.no_grad()
@@ -84,6 +86,8 @@ class SignalModule(EvalMetricsMixin, pl.LightningModule):
         return torch.cat(parts) if parts else torch.empty(0)
 
     def predict_classes(self, x: torch.Tensor) -> torch.Tensor:
+        """Class indices ``[B]`` (CPU) of model inputs ``x [B, C, L]``: the largest output, in
+        eval mode and in chunks (:meth:`run_eval`)."""
         return self.run_eval(x).argmax(1)
 
     def _targets(self, y: torch.Tensor) -> torch.Tensor:
@@ -130,11 +134,15 @@ class SignalModule(EvalMetricsMixin, pl.LightningModule):
         return self._lse.solve_consequents(z, self._targets(self._train_y).to(self.device))
 
     def on_train_epoch_start(self) -> None:
+        """Lightning hook: with ``hybrid``, the least-squares consequents for this epoch
+        (:meth:`solve_consequents`); nothing otherwise."""
         if self.hybrid:
             self.solve_consequents()
 
     # -- steps ----------------------------------------------------------------------------
     def training_step(self, batch, batch_idx):
+        """Lightning hook: the loss of one batch ``(x, y)`` (cross-entropy, or with ``hybrid``
+        the squared error to one-hot targets), logging ``train/loss`` and ``train/acc``."""
         x, y = batch
         out = self.net(x)
         loss = self._loss(out, y)
@@ -152,20 +160,29 @@ class SignalModule(EvalMetricsMixin, pl.LightningModule):
         return loss
 
     def on_test_epoch_end(self) -> None:
+        """Lightning hook: keep the test confusion matrix as ``test_confusion_matrix`` (int64,
+        rows true class, columns predicted)."""
         self.test_confusion_matrix = self.test_cm.compute().cpu().numpy().astype(np.int64)
 
     def configure_optimizers(self):
+        """Lightning hook: Adam (``lr``, ``weight_decay``) on every trainable parameter (without
+        the consequents under ``hybrid``, which the least-squares step sets)."""
         params = [p for p in self.net.parameters() if p.requires_grad]
         return torch.optim.Adam(params, lr=float(self.hparams.lr), weight_decay=float(self.hparams.weight_decay))
 
     # -- checkpoints ----------------------------------------------------------------------
     def checkpoint_payload(self) -> dict[str, Any]:
+        """``checkpoint["gearnet"]``: the network as plain values and tensors (``signal_model``,
+        :func:`~gearnet.models.deep.cnn.network_to_dict`) and the inference metadata."""
         return {"signal_model": network_to_dict(self.net), **self.metadata}
 
     def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
+        """Lightning hook: add :meth:`checkpoint_payload` to the checkpoint as ``"gearnet"``."""
         checkpoint["gearnet"] = self.checkpoint_payload()
 
     def on_load_checkpoint(self, checkpoint: dict[str, Any]) -> None:
+        """Lightning hook: restore the inference metadata from ``checkpoint["gearnet"]`` (the
+        weights come from the state dict)."""
         payload = checkpoint.get("gearnet")
         if payload:
             self.metadata = {k: v for k, v in payload.items() if k != "signal_model"}
