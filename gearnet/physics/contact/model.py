@@ -135,11 +135,14 @@ class ContactSettings:
 
     @classmethod
     def from_mapping(cls, cfg: Mapping) -> ContactSettings:
+        """The settings of a ``physics`` mapping: its :attr:`KEYS` (absent or null keys keep the
+        defaults; other keys are ignored).  Raises ``ValueError`` for a value out of range."""
         kw = {k: cfg[k] for k in cls.KEYS if k in cfg and cfg[k] is not None}
         return cls(**kw)
 
     @property
     def relief_m(self) -> float:
+        """Tip relief at the tip [m]: ``tip_relief_um * 1e-6``, 0 for ``tip_relief_kind="none"``."""
         return 0.0 if self.tip_relief_kind == "none" else self.tip_relief_um * 1e-6
 
 
@@ -195,10 +198,12 @@ class ContactTables:
 
     @property
     def psi(self) -> np.ndarray:
+        """The table's pair angles ``psi0 + i dpsi`` [rad], ``[n]``."""
         return self.psi0 + self.dpsi * np.arange(self.k.shape[1])
 
     @property
     def psi_end(self) -> float:
+        """The table's last pair angle [rad]."""
         return self.psi0 + self.dpsi * (self.k.shape[1] - 1)
 
 
@@ -419,6 +424,9 @@ class ContactModel:
 
     def generalized_force(self, t, x, omega, load_nm, phase, ecc=(0.0, 0.0, 0.0, 0.0),
                           gear_offset: int = 0):
+        """``(gen [6], F [z1], F_back)``: generalised forces on ``q`` (couplings, bearings, the brake's
+        and the motor's torques, pair and back-flank contact; N, N m) and the pair and back-flank
+        forces [N] (:meth:`pair_forces`).  Arguments as in the class docstring."""
         m = self.model
         q, v = x[:N_DOF], x[N_DOF:N_STATE]
         f, fb, pr = self.pair_forces(t, x, omega, phase, ecc, gear_offset)
@@ -435,12 +443,15 @@ class ContactModel:
         return gen, f, fb
 
     def rhs(self, t, x, omega, load_nm, phase, ecc=(0.0, 0.0, 0.0, 0.0), gear_offset: int = 0):
+        """``dx/dt [14]`` (what ``solve_ivp`` integrates): the velocities, ``M^-1`` times
+        :meth:`generalized_force`, then the drive's integrator and motor-torque rates."""
         gen, _, _ = self.generalized_force(t, x, omega, load_nm, phase, ecc, gear_offset)
         dz, dtm, _ = drive_derivatives(self.drive, x)
         return np.concatenate([x[N_DOF:N_STATE], gen * self.minv, [dz, dtm]])
 
     def pinion_accel(self, t, x, omega, load_nm, phase, ecc=(0.0, 0.0, 0.0, 0.0),
                      gear_offset: int = 0) -> float:
+        """The pinion's line-of-action acceleration ``y1''`` [m/s^2] (what the sensor measures)."""
         gen, _, _ = self.generalized_force(t, x, omega, load_nm, phase, ecc, gear_offset)
         return float(gen[0] * self.minv[0])
 

@@ -89,6 +89,32 @@ class GeneratorConfig:
 
     @classmethod
     def from_config(cls, data: Mapping, physics: Mapping, seed: Any) -> GeneratorConfig:
+        """The validated settings of the ``data`` and ``physics`` config sections.
+
+        Parameters
+        ----------
+        data : Mapping
+            The ``data`` keys: ``classes`` (fault name -> severity overrides), segment and run
+            lengths [s], ``fs_hz`` [Hz], speed [rpm], load [N m], jitter, noise, ``iso_grade``,
+            units per class, sensors, jobs and batch size.
+        physics : Mapping
+            The ``physics`` keys: :class:`~gearnet.physics.dynamics.model.GearboxParams`, the gear
+            geometry, the contact and drive settings, table sizes, the case depth [m].
+        seed : int
+            The dataset's seed, >= 0.
+
+        Returns
+        -------
+        GeneratorConfig
+            With ``oversample`` null: the smallest whole factor giving an internal rate of at
+            least 102.4 kHz and :data:`SAMPLES_PER_MODE` samples per period of the highest mode.
+
+        Raises
+        ------
+        ValueError
+            One line naming the first key that is missing, unknown, out of range or
+            inconsistent with another.
+        """
         d = dict(data)
         classes = d.get("classes")
         if not isinstance(classes, Mapping) or not classes:
@@ -194,14 +220,17 @@ class GeneratorConfig:
     # -- derived -------------------------------------------------------------------------------
     @property
     def segment_samples(self) -> int:
+        """Samples per segment at ``fs_hz`` (``round(segment_s fs_hz)``, at least 1)."""
         return max(1, int(round(self.segment_s * self.fs_hz)))
 
     @property
     def segments_per_run(self) -> int:
+        """Whole segments per simulated run (``floor(run_s / segment_s)``, at least 1)."""
         return max(1, int(math.floor(self.run_s / self.segment_s + 1e-9)))
 
     @property
     def fs_internal_hz(self) -> float:
+        """The simulator's internal rate [Hz]: ``fs_hz * oversample``."""
         return self.fs_hz * self.oversample
 
     @property
@@ -214,6 +243,7 @@ class GeneratorConfig:
         return None if self.sensors is None else self.sensors.installation(self.seed)
 
     def pair(self) -> GearPair:
+        """The gear pair of ``physics.gear``; ``ValueError`` for an unknown geometry key."""
         try:
             return GearPair(**self.gear)
         except TypeError as exc:
@@ -227,6 +257,15 @@ class GeneratorConfig:
         return CASE_DEPTH_PER_MODULE * self.pair().module_m
 
     def faults(self):
+        """One fault per class (:func:`~gearnet.physics.mesh.faults.make_fault` with the class's
+        severity overrides), in class order.
+
+        Raises
+        ------
+        ValueError
+            A severity out of range (naming ``data.classes.<name>``), or wear deeper than the
+            pinion's hardened case.
+        """
         pair = self.pair()
         out = []
         for name, over in zip(self.class_names, self.class_params, strict=True):
@@ -243,12 +282,15 @@ class GeneratorConfig:
         return out
 
     def tables(self) -> list[StiffnessTable]:
+        """The linear mesh's stiffness over one revolution, one table per class
+        (``stiffness_points_per_rev`` points)."""
         pair = self.pair()
         return [StiffnessTable.from_curve(mesh_stiffness(f, pair=pair,
                                                          points_per_rev=self.stiffness_points_per_rev))
                 for f in self.faults()]
 
     def model(self) -> GearboxModel:
+        """The 6-DOF model of ``physics`` and :meth:`pair`."""
         return GearboxModel(self.physics, self.pair())
 
     def contact_models(self) -> list[ContactModel]:

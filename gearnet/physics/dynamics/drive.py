@@ -71,6 +71,19 @@ class DriveSettings:
 
     @classmethod
     def from_mapping(cls, cfg: Mapping) -> DriveSettings:
+        """The settings of a ``physics`` mapping: its :attr:`KEYS` (absent or null keys keep the
+        defaults; other keys are ignored).
+
+        Raises
+        ------
+        ValueError
+            An unknown drive kind, or a bandwidth or torque limit out of range.
+
+        Examples
+        --------
+        >>> DriveSettings.from_mapping({"drive": "constant_torque", "drive_bandwidth_hz": None, "mass": 1})
+        DriveSettings(drive='constant_torque', drive_bandwidth_hz=20.0, drive_torque_limit_nm=50.0)
+        """
         return cls(**{k: cfg[k] for k in cls.KEYS if k in cfg and cfg[k] is not None})
 
 
@@ -89,6 +102,8 @@ class DriveGains:
 
     @property
     def tau_s(self) -> float:
+        """Time constant of the torque's approach to the controller's demand [s] (``1 / inv_tau``;
+        infinite where the torque is held)."""
         return math.inf if self.inv_tau == 0 else 1.0 / self.inv_tau
 
     def as_array(self) -> np.ndarray:

@@ -132,9 +132,12 @@ class GearboxModel:
 
     # -- matrices ------------------------------------------------------------------------------
     def stiffness_matrix(self, k_n_per_m: float) -> np.ndarray:
+        """``K(k) = K0 + k w w^T`` ``[6, 6]`` for mesh stiffness ``k_n_per_m`` [N/m]."""
         return self.k0 + k_n_per_m * self.ww
 
     def damping_matrix(self, k_n_per_m: float) -> np.ndarray:
+        """``C(k) = C0 + mu k w w^T`` ``[6, 6]`` (``mu = mesh_damping_s`` [s]) at mesh stiffness
+        ``k_n_per_m`` [N/m]."""
         return self.c0 + self.params.mesh_damping_s * k_n_per_m * self.ww
 
     def force_vector(self, load_nm: float) -> np.ndarray:
@@ -151,6 +154,8 @@ class GearboxModel:
         return a
 
     def input_vector(self, load_nm: float = 1.0) -> np.ndarray:
+        """``b [12]`` of ``x' = A x + b``: 0 for the displacements, ``M^-1 f`` for the velocities,
+        ``f`` the generalised force of :meth:`force_vector` at torque ``load_nm`` [N m]."""
         b = np.zeros(N_STATE)
         b[N_DOF:] = self._minv @ self.force_vector(load_nm)
         return b
@@ -260,6 +265,8 @@ class StiffnessTable:
 
     @classmethod
     def from_curve(cls, curve) -> StiffnessTable:
+        """The table of a mesh-stiffness curve (``angle_rad`` [rad], ``k_n_per_m`` [N/m]), e.g.
+        :func:`gearnet.physics.mesh.stiffness.mesh_stiffness`'s result."""
         return cls(curve.angle_rad, curve.k_n_per_m)
 
     def start_stiffness(self, theta_rad: float) -> float:

@@ -156,6 +156,7 @@ class MemberDeviations:
 
     @property
     def teeth(self) -> int:
+        """The gear's tooth count (one deviation of each kind per tooth)."""
         return int(self.pitch_m.size)
 
     @property
@@ -179,12 +180,21 @@ class MemberDeviations:
 
     @classmethod
     def perfect(cls, member: str, teeth: int) -> MemberDeviations:
+        """A gear of ``teeth`` teeth without deviations (``member``: ``"pinion"`` or ``"gear"``).
+
+        Examples
+        --------
+        >>> d = MemberDeviations.perfect("pinion", 19)
+        >>> d.teeth, d.is_perfect
+        (19, True)
+        """
         z = np.zeros(int(teeth))
         return cls(member, z, z.copy(), z.copy(), np.zeros((int(teeth), len(_FORM_DEGREES))), 0.0,
                    0.0, None)
 
     @property
     def is_perfect(self) -> bool:
+        """Whether every pitch, slope and form deviation and the runout are 0."""
         return (self.runout_m == 0.0 and not self.pitch_m.any() and not self.slope_m.any()
                 and not self.form_m.any())
 
@@ -198,10 +208,12 @@ class UnitDeviations:
 
     @property
     def is_perfect(self) -> bool:
+        """Whether both gears are perfect (the contact tables then need no row per tooth)."""
         return self.pinion.is_perfect and self.gear.is_perfect
 
     @classmethod
     def perfect(cls, pair: GearPair) -> UnitDeviations:
+        """The gearbox of ``pair`` with perfect gears (``data.iso_grade=null``)."""
         return cls(MemberDeviations.perfect("pinion", pair.teeth_pinion),
                    MemberDeviations.perfect("gear", pair.teeth_gear))
 
