@@ -77,21 +77,27 @@ class Fault:
 
     @property
     def wear_m(self) -> float:
+        """The largest wear depth per flank [m] (0 but for :class:`SurfaceWear`)."""
         return 0.0
 
     def validate(self, pair: GearPair) -> None:  # noqa: B027 - healthy has nothing to check
         """Raise ``ValueError`` if the severity does not fit ``pair``'s pinion tooth."""
 
     def height_breaks(self, pair: GearPair) -> tuple[float, ...]:
+        """Heights above the base-circle line [m] where the tooth's section changes abruptly (the
+        stiffness integral splits its quadrature there); none for a healthy tooth."""
         return ()
 
     def section(self, pair: GearPair, x, h):
-        """Healthy rectangular section 2h x L: ``I = 2 h^3 L / 3``, ``A = 2 h L``."""
+        """``(I [m^4], shear area [m^2], axial area [m^2])`` of the section at height ``x`` [m] of
+        half thickness ``h`` [m]; healthy: the rectangle 2h x L, ``I = 2 h^3 L / 3``, ``A = 2 h L``."""
         L = pair.face_width_m
         area = 2.0 * h * L
         return 2.0 * h**3 * L / 3.0, area, area
 
     def contact_width(self, pair: GearPair, d):
+        """Face width in Hertzian contact [m] at contact heights ``d`` [m] (healthy: the face
+        width ``L``)."""
         return np.full(np.shape(d), pair.face_width_m)
 
     def wear_at_height(self, pair: GearPair, x):
@@ -207,13 +213,17 @@ class RootCrack(Fault):
         return self.depth_m * math.cos(self.angle_rad)
 
     def validate(self, pair: GearPair) -> None:
+        """Refuse a crack whose tip passes the centreline: ``q < R_b1 sin(alpha2) / sin(mu)``."""
         q_max = self._root_half_thickness(pair) / math.sin(self.angle_rad)
         _check_number("RootCrack", "depth_m", self.depth_m, 0.0, q_max, "m", hi_open=True)
 
     def height_breaks(self, pair: GearPair) -> tuple[float, ...]:
+        """The crack tip's height ``g_c`` [m]."""
         return (self.crack_tip_height_m(pair),)
 
     def section(self, pair: GearPair, x, h):
+        """Below the crack tip the part between the far flank and the crack line,
+        ``I = (h + h_c)^3 L / 12`` and shear area ``(h + h_c) L``; the axial area stays healthy."""
         L = pair.face_width_m
         i_ok, a_ok, _ = super().section(pair, x, h)
         hc = self.crack_tip_offset_m(pair)
@@ -247,10 +257,13 @@ class ChippedTooth(Fault):
         _check_number("ChippedTooth", "width_m", self.width_m, 0.0, math.inf, "m", hi_open=True)
 
     def validate(self, pair: GearPair) -> None:
+        """Refuse a chip taller than the tooth or at least as wide as the face."""
         _check_number("ChippedTooth", "height_m", self.height_m, 0.0, pair.tooth_height_m("pinion"), "m")
         _check_number("ChippedTooth", "width_m", self.width_m, 0.0, pair.face_width_m, "m", hi_open=True)
 
     def contact_width(self, pair: GearPair, d):
+        """``L`` below the chip, the hyperbolic chip edge of Eq. (16) above ``d_h - b`` (``L - z``
+        at the tip) [m]."""
         L, b, z = pair.face_width_m, self.height_m, self.width_m
         d = np.asarray(d, dtype=float)
         if b == 0.0 or z == 0.0:
@@ -325,6 +338,8 @@ class Pitting(Fault):
         return tuple(out)
 
     def validate(self, pair: GearPair) -> None:
+        """Refuse a layout that does not fit: more pits per row than the face holds, rows above the
+        tip corner, a pit below the root circle, or pits not shallower than the half thickness."""
         if self.count == 0:
             return
         cap = self.row_capacity(pair)
@@ -353,6 +368,7 @@ class Pitting(Fault):
                              f"tooth's half thickness at the top of the pitted band")
 
     def height_breaks(self, pair: GearPair) -> tuple[float, ...]:
+        """Bottom, centre and top of every pit row [m]."""
         br = []
         for u, _ in self.rows(pair):
             br.extend((u - self.radius_m, u, u + self.radius_m))
@@ -368,6 +384,8 @@ class Pitting(Fault):
         return lost
 
     def section(self, pair: GearPair, x, h):
+        """The healthy section less the pits' strips (``w`` wide, ``depth_m`` deep) at height ``x``:
+        reduced areas, ``I`` about the shifted centroid (parallel-axis theorem)."""
         i_full, a_full, _ = super().section(pair, x, h)
         if self.count == 0:
             return i_full, a_full, a_full
@@ -381,6 +399,7 @@ class Pitting(Fault):
         return i_centre - area * e**2, area, area
 
     def contact_width(self, pair: GearPair, d):
+        """``L`` less the width the pits take at contact height ``d`` [m]."""
         return pair.face_width_m - self._lost_width(pair, d)
 
 
@@ -452,6 +471,7 @@ class SurfaceWear(Fault):
         return float(self.depth_m)
 
     def validate(self, pair: GearPair) -> None:
+        """Refuse wear not thinner than the pinion's tip half thickness."""
         _check_number("SurfaceWear", "depth_m", self.depth_m, 0.0, pair.tip_half_thickness_m("pinion"),
                       "m", hi_open=True)
 
@@ -471,6 +491,7 @@ class SurfaceWear(Fault):
         return float(contact_height(pair.roll_start_rad - a2, a2, pair.base_radius_pinion_m))
 
     def height_breaks(self, pair: GearPair) -> tuple[float, ...]:
+        """None for ``uniform`` wear; for ``archard`` the first contact point's height [m]."""
         if self.distribution == "uniform":
             return ()
         return (self.first_contact_height_m(pair),)

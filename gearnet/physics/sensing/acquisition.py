@@ -182,6 +182,7 @@ class StructuralPath:
 
     @property
     def n_channels(self) -> int:
+        """The number of sensors ``C``."""
         return len(self.sensor_freq_hz)
 
     def arrays(self):
@@ -192,11 +193,27 @@ class StructuralPath:
                 np.asarray(self.sensor_freq_hz), np.asarray(self.sensor_damping))
 
     def to_dict(self) -> dict:
+        """The path as plain lists (YAML, the store's attributes); :meth:`from_mapping` reads it back."""
         return {k: [list(r) for r in v] if k in ("participation", "shapes") else list(v)
                 for k, v in dataclasses.asdict(self).items()}
 
     @classmethod
     def from_mapping(cls, m) -> StructuralPath:
+        """The path of a mapping of its fields (``data.sensors.path``, or :meth:`to_dict`'s output).
+
+        Raises
+        ------
+        ValueError
+            An unknown key, arrays of inconsistent shapes, a frequency <= 0 Hz or a damping
+            ratio outside (0, 1).
+
+        Examples
+        --------
+        >>> p = StructuralPath.from_mapping({"freq_hz": [3000.0], "damping": [0.02], "participation": [[1.0, 0.5]],
+        ...                                  "shapes": [[1.0]], "sensor_freq_hz": [25000.0], "sensor_damping": [0.05]})
+        >>> p.n_channels, StructuralPath.from_mapping(p.to_dict()) == p
+        (1, True)
+        """
         keys = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(m) - keys)
         if unknown:

@@ -63,6 +63,18 @@ class ShaftLine:
 
     @classmethod
     def from_mapping(cls, m: Mapping) -> ShaftLine:
+        """The line of a ``data.sensors.background.lines`` entry (``shaft``, ``order``, ``rms``).
+
+        Raises
+        ------
+        ValueError
+            An unknown key or shaft, an order <= 0 or a negative RMS.
+
+        Examples
+        --------
+        >>> ShaftLine.from_mapping({"shaft": "pinion", "order": 1, "rms": [0.1, 0.2]})
+        ShaftLine(shaft='pinion', order=1.0, rms=(0.1, 0.2))
+        """
         unknown = sorted(set(m) - {"shaft", "order", "rms"})
         if unknown:
             raise ValueError(f"data.sensors.background.lines: unknown key(s) {unknown}: expected "
@@ -103,6 +115,8 @@ class BackgroundSettings:
             object.__setattr__(self, "impact_rate_hz", rates[0] if len(rates) == 1 else rates)
 
     def check_channels(self, n_channels: int) -> None:
+        """Refuse (``ValueError``) per-sensor levels or impact rates whose count is not ``n_channels``
+        (one impact rate for all sensors is allowed)."""
         rates = () if self.impact_rate_hz is None else np.atleast_1d(self.impact_rate_hz)
         if len(rates) > 1 and len(rates) != n_channels:
             raise ValueError(f"data.sensors.background.impact_rate_hz: {len(rates)} values for "

@@ -83,6 +83,24 @@ class SensorSettings:
 
     @classmethod
     def from_mapping(cls, m: Mapping | None) -> SensorSettings | None:
+        """The validated ``data.sensors`` mapping; None for None (the pinion channel alone).
+
+        Parameters
+        ----------
+        m : Mapping or None
+            ``names`` (distinct housing channels) and optionally ``keep_pinion``, ``path``,
+            ``ranges``, ``installation_seed``, ``remount``, ``background``, ``gain``, ``units``.
+
+        Returns
+        -------
+        SensorSettings or None
+
+        Raises
+        ------
+        ValueError
+            Not a mapping, an unknown key, missing or repeated names, a path of another sensor
+            count, or a value out of range (each naming its ``data.sensors`` key).
+        """
         if m is None:
             return None
         if not isinstance(m, Mapping):
@@ -157,6 +175,7 @@ class SensorSettings:
 
     @property
     def channel_names(self) -> tuple[str, ...]:
+        """The store's channels: the pinion channel (with ``keep_pinion``), then the sensors."""
         return ((PINION_CHANNEL,) if self.keep_pinion else ()) + self.names
 
     def installation(self, dataset_seed: int) -> StructuralPath:
@@ -199,6 +218,7 @@ class SensorLevels:
     line_rms: tuple  # [L][C]
 
     def to_dict(self) -> dict:
+        """The levels as plain lists (the store's attributes)."""
         return {"noise_rms": list(self.noise_rms), "broadband_rms": list(self.broadband_rms),
                 "line_rms": [list(r) for r in self.line_rms]}
 

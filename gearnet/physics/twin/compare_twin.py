@@ -86,6 +86,22 @@ def rig_stats(root, fs_hz: float, teeth: int) -> dict[str, dict[str, list[float]
 
 
 def format_twin_table(twin: dict, facts: dict, rig: dict | None, command: str) -> str:
+    """The Markdown table of the twin's healthy statistics beside the rig's, with its caption.
+
+    Parameters
+    ----------
+    twin, facts : dict
+        What :func:`twin_stats` returns (the facts: ``runs``, ``store``, ``fs_hz`` [Hz]).
+    rig : dict or None
+        What :func:`rig_stats` returns; None leaves the rig's columns empty, with a note.
+    command : str
+        The command that produced the table, named in its caption.
+
+    Returns
+    -------
+    str
+        Caption and table (one row per channel and statistic), lines joined by newlines.
+    """
     lines = [f"Produced by `{command}`: healthy statistics per channel, one method on both sides "
              f"(gearnet.physics.twin.healthy_stats: 2048-sample windows; mesh share within +-0.5 shaft "
              f"orders of the mesh harmonics up to fs/2.56). Twin: {facts['runs']} healthy runs of "
