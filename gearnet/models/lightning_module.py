@@ -250,8 +250,8 @@ class ANFISModule(EvalMetricsMixin, pl.LightningModule):
 
     def on_test_epoch_end(self) -> None:
         """Lightning hook: keep the test confusion matrix and accuracy (``test_confusion_matrix``,
-        ``test_metrics``), and log the matrix figure and the hyperparameters with ``hp/test_acc``
-        to TensorBoard where it is the logger."""
+        ``test_metrics``); with a TensorBoard logger, log the matrix figure and (with
+        ``log_hparams_at_test``) the hyperparameters with ``hp/test_acc``."""
         cm = self.test_cm.compute().cpu().numpy().astype(np.int64)
         self.test_confusion_matrix = cm
         total = cm.sum()
