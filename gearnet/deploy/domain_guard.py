@@ -27,7 +27,10 @@ from typing import Any
 
 import numpy as np
 
-from gearnet.io.readers import FLAT_REL_TOL, flat_channels, flat_from_range  # noqa: F401 - shared with import
+from gearnet.io.readers import FLAT_REL_TOL, flat_channels, flat_from_range  # re-exported for the pipelines
+
+__all__ = ["Z_MARGIN", "FALLBACK_Z_LIMIT", "FLAT_REL_TOL", "WindowCheck", "DomainGuard", "summary_counts", "problems",
+           "guard_recording", "flat_channels", "flat_from_range"]
 
 #: out-of-range margin beyond the training extremes, in training standard deviations
 Z_MARGIN = 3.0
@@ -46,6 +49,19 @@ class WindowCheck:
     flat_channels: list[str] = field(default_factory=list)
 
     def as_json(self) -> dict[str, Any]:
+        """The verdict as the keys of a window's JSON line of ``gearnet predict``.
+
+        Returns
+        -------
+        dict
+            ``out_of_range`` and ``sensor_fault`` (bool), plus ``out_of_range_features``
+            (feature -> z-score) and ``flat_channels`` where they are not empty.
+
+        Examples
+        --------
+        >>> WindowCheck(flat_channels=["acc"]).as_json()
+        {'out_of_range': False, 'sensor_fault': True, 'flat_channels': ['acc']}
+        """
         out: dict[str, Any] = {"out_of_range": bool(self.out_of_range)}
         if self.out_of_range:
             out["out_of_range_features"] = dict(self.out_of_range)
@@ -75,6 +91,26 @@ class DomainGuard:
 
     @classmethod
     def for_pipeline(cls, pipeline, margin: float = Z_MARGIN) -> DomainGuard:
+        """The guard of a loaded pipeline: its model inputs, their names and training statistics.
+
+        Parameters
+        ----------
+        pipeline : GearnetPipeline or SignalPipeline
+            Its ``n_features`` (signal pipelines) or the length of ``feature_mean`` gives the
+            number of inputs; ``feature_names`` names them where it has one name per input (else
+            ``feature 0``, ``feature 1``, ...); ``feature_stats`` (None: the fallback limit).
+        margin : float
+            Widening of the training range on each side [training standard deviations], >= 0.
+
+        Returns
+        -------
+        DomainGuard
+
+        Raises
+        ------
+        ValueError
+            ``margin`` negative, or statistics of the wrong length.
+        """
         n = int(getattr(pipeline, "n_features", None) or pipeline.feature_mean.shape[0])  # signal pipelines: n_features
         names = list(pipeline.feature_names) if len(pipeline.feature_names) == n else [f"feature {i}" for i in range(n)]
         return cls(names, getattr(pipeline, "feature_stats", None), margin)
@@ -95,6 +131,13 @@ class DomainGuard:
         return checks
 
     def describe(self, j: int) -> str:
+        """The accepted interval of model input ``j`` as text, e.g. ``[-4.1, 5.3]`` (z-scores).
+
+        Examples
+        --------
+        >>> DomainGuard(["rms"], None).describe(0)
+        '[-6, 6]'
+        """
         return f"[{self.low[j]:.3g}, {self.high[j]:.3g}]"
 
 
@@ -137,8 +180,9 @@ def guard_recording(pipeline, windows: np.ndarray | None, z: np.ndarray, path, *
                     warn: Callable[[str], None] = _log.warning, flat: np.ndarray | None = None) -> list[WindowCheck]:
     """Check one recording's windows and their scaled model inputs ``z`` (from
     :meth:`GearnetPipeline.predict_windows`, with its ``flat`` flags or the windows themselves);
-    each problem is passed to ``warn`` (one line
-    per kind; default: the ``gearnet.deploy.domain_guard`` logger), or, with ``strict``, raised as a ValueError naming the file."""
+    each problem is passed to ``warn`` (one line per kind; default: the
+    ``gearnet.deploy.domain_guard`` logger), or, with ``strict``, raised as a ValueError naming
+    the file."""
     guard = DomainGuard.for_pipeline(pipeline)
     checks = guard.check(z, windows, list(pipeline.channels), flat)
     for message in problems(path, checks, guard):

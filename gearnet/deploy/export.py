@@ -29,6 +29,9 @@ from torch import nn
 from gearnet.deploy.pipeline import GearnetPipeline
 from gearnet.utils.atomic import atomic_path
 
+__all__ = ["EXPORT_FORMATS", "EXPORT_CHUNK_SAMPLES", "BatchChunks", "export_chunk", "chunked_graph",
+           "export_onnx_chunked", "export_pipeline", "export_sklearn_onnx"]
+
 EXPORT_FORMATS = ("torchscript", "onnx")
 #: the exported graph runs the batch in slices of about this many samples (windows x channels x
 #: window length): its intermediates then stay in cache whatever the batch size, so a large
@@ -47,6 +50,8 @@ class BatchChunks(nn.Module):
         self.chunk = int(chunk)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """The inner graph's output for windows ``x [batch, ...]``: in one call for at most
+        ``chunk`` windows, else slice by slice, concatenated along the batch."""
         if x.shape[0] <= self.chunk:
             return self.inner(x)
         outs: list[torch.Tensor] = []
@@ -103,7 +108,8 @@ def export_onnx_chunked(module: nn.Module, example: torch.Tensor, path: pathlib.
     other = helper.make_graph(list(other.node), "loop_branch", [], list(other.output), list(other.initializer))
 
     def const(name: str, values: list[int]):
-        return helper.make_node("Constant", [], [name], value=helper.make_tensor(name, TensorProto.INT64, [len(values)], values))
+        return helper.make_node("Constant", [], [name],
+                                value=helper.make_tensor(name, TensorProto.INT64, [len(values)], values))
 
     scan = helper.make_graph([
         const("scan_shape", [-1, chunk, c, s]),
@@ -242,7 +248,8 @@ def export_sklearn_onnx(pipeline, example: torch.Tensor, path: pathlib.Path, ops
                                     target_opset={"": opset, "ai.onnx.ml": 3})
     except Exception as exc:
         first = (str(exc).strip().splitlines() or [""])[0]
-        raise ValueError(f"skl2onnx cannot convert the {pipeline.model_name} model ({type(exc).__name__}: {first})") from None
+        raise ValueError(f"skl2onnx cannot convert the {pipeline.model_name} model "
+                         f"({type(exc).__name__}: {first})") from None
 
     export_onnx_chunked(_FeatureGraph(pipeline), example, path, export_chunk(pipeline), opset, "features")
     features = onnx.load(str(path))

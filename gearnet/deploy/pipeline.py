@@ -9,7 +9,8 @@ order):
    order.  For ``feature_set = "paper"`` only what they need is computed: one pass of
    :func:`gearnet.features.compute_indicators` over the channels the mask reads, for the
    indicators it names, forming just the terms those need (float64, the checkpoint's
-   ``indicator_settings``; the same values as in the full set of 13).  For ``gear`` and ``all`` every candidate of the set is computed
+   ``indicator_settings``; the same values as in the full set of 13).  For ``gear`` and ``all``
+   every candidate of the set is computed
    (:meth:`GearnetPipeline.set_features`: the 13 indicators, the 8 TSA gear metrics at the
    checkpoint's ``shaft_hz`` or ``--shaft-hz``, or both -> ``[B, C, m]``) and the mask picks the
    inputs;
@@ -47,6 +48,8 @@ from gearnet.deploy.checkpoints import (
     validate_payload,
 )
 from gearnet.utils.timing import StageTimer, stage
+
+__all__ = ["PREDICT_BATCH", "WindowPredictions", "GearnetPipeline"]
 
 #: windows per batch of :meth:`GearnetPipeline.predict_windows`
 PREDICT_BATCH = 256
@@ -108,7 +111,8 @@ class GearnetPipeline(nn.Module):
         mask = np.asarray(payload["mask"], dtype=np.int64).reshape(-1, 2)
         n_in = mask.shape[0]
         if n_in != n_model_inputs:
-            raise ValueError(f"checkpoint: mask has {n_in} features but the model ({self.model_name}) takes {n_model_inputs}")
+            raise ValueError(f"checkpoint: mask has {n_in} features but the model ({self.model_name}) "
+                             f"takes {n_model_inputs}")
         if mask[:, 0].min() < 0 or mask[:, 0].max() >= len(self.channels):
             raise ValueError(f"checkpoint: mask channel index out of range for channels {self.channels}")
         mean = np.asarray(payload["feature_mean"], dtype=np.float64)
@@ -164,12 +168,34 @@ class GearnetPipeline(nn.Module):
             "gear_settings": self.gear_settings.to_dict(),
             "shaft_hz": self.shaft_hz,
             "speed_source": self.speed_source,
-            "input": f"float [batch, {len(self.channels)}, {self.segment_samples}] raw windows, channels {self.channels}",
+            "input": (f"float [batch, {len(self.channels)}, {self.segment_samples}] raw windows, "
+                      f"channels {self.channels}"),
             "output": f"float64 [batch, {len(self.class_names)}] class probabilities, columns {self.class_names}",
         }
 
     @classmethod
     def from_checkpoint(cls, path: str | os.PathLike) -> GearnetPipeline:
+        """The pipeline of an indicator-model checkpoint (ANFIS or scikit-learn).
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            A ``.ckpt`` written by ``train.py``, read by
+            :func:`gearnet.deploy.checkpoints.load_checkpoint_payload` (never fully unpickled).
+
+        Returns
+        -------
+        GearnetPipeline
+
+        Raises
+        ------
+        FileNotFoundError
+            No such file.
+        ValueError
+            Not a gearnet checkpoint, or a payload that fails validation (one line naming the
+            file and the key).  A signal model's checkpoint needs
+            :func:`gearnet.deploy.signal_pipeline.load_pipeline`.
+        """
         return cls(load_checkpoint_payload(path), source=f"checkpoint {path}")
 
     def _init_model_inputs(self, mask: np.ndarray) -> None:
@@ -287,6 +313,8 @@ class GearnetPipeline(nn.Module):
         return parts[0] if len(parts) == 1 else torch.cat(parts, dim=-1)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """Probabilities ``[B, n_classes]`` (float64) for raw windows ``x [B, C, S]``: :meth:`head`
+        of :meth:`features` (the graph the export traces; the shape is not checked here)."""
         return self.head(self.features(x))
 
     def head(self, z: torch.Tensor) -> torch.Tensor:
@@ -360,4 +388,6 @@ class GearnetPipeline(nn.Module):
         return WindowPredictions(proba, inputs, flat)
 
     def metadata_json(self) -> str:
+        """:attr:`metadata` (class names, channels, window, rate, model, features, input and
+        output) as the JSON text stored in exported files."""
         return json.dumps(self.metadata)

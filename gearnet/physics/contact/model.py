@@ -70,13 +70,14 @@ from ..mesh.faults import BrokenTooth, Fault, Healthy
 from ..mesh.geometry import GearPair
 from ..mesh.stiffness import tooth_pair_stiffness
 from .geometry import corner_gaps_m
+from .splines import spline_coefficients, spline_value
 
 __all__ = ["ContactSettings", "ContactTables", "ContactModel", "PairKinematics", "EnergyTerms",
            "contact_tables", "with_deviations", "corner_gaps_m",
-           "simulate_contact_reference", "iso1328_runout_um", "RELIEF_KINDS", "MESH_KINDS"]
+           "simulate_contact_reference", "iso1328_runout_um", "RELIEF_KINDS", "GAP_CAP_M", "MESH_KINDS"]
 
 RELIEF_KINDS = ("none", "linear", "parabolic")
-GAP_CAP_M = 1e-3  # gaps beyond any deflection are capped here (tables stay finite and smooth)
+GAP_CAP_M = 1e-3  #: gaps beyond any deflection are capped here [m] (tables stay finite and smooth)
 MESH_KINDS = ("contact", "linear")
 
 
@@ -127,18 +128,21 @@ class ContactSettings:
                 what=" (fraction of the active profile; longer than the profile is impossible)")
         for key in ("contact_substeps", "table_points"):
             v = getattr(self, key)
-            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < (1 if key == "contact_substeps" else 64):
-                raise ValueError(f"physics.{key} = {v!r}: expected an integer >= "
-                                 f"{1 if key == 'contact_substeps' else 64}")
+            low = 1 if key == "contact_substeps" else 64
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < low:
+                raise ValueError(f"physics.{key} = {v!r}: expected an integer >= {low}")
         _finite("extension_deg", self.extension_deg, lo=0.5, hi=9.0)
 
     @classmethod
     def from_mapping(cls, cfg: Mapping) -> ContactSettings:
+        """The settings of a ``physics`` mapping: its :attr:`KEYS` (absent or null keys keep the
+        defaults; other keys are ignored).  Raises ``ValueError`` for a value out of range."""
         kw = {k: cfg[k] for k in cls.KEYS if k in cfg and cfg[k] is not None}
         return cls(**kw)
 
     @property
     def relief_m(self) -> float:
+        """Tip relief at the tip [m]: ``tip_relief_um * 1e-6``, 0 for ``tip_relief_kind="none"``."""
         return 0.0 if self.tip_relief_kind == "none" else self.tip_relief_um * 1e-6
 
 
@@ -194,10 +198,12 @@ class ContactTables:
 
     @property
     def psi(self) -> np.ndarray:
+        """The table's pair angles ``psi0 + i dpsi`` [rad], ``[n]``."""
         return self.psi0 + self.dpsi * np.arange(self.k.shape[1])
 
     @property
     def psi_end(self) -> float:
+        """The table's last pair angle [rad]."""
         return self.psi0 + self.dpsi * (self.k.shape[1] - 1)
 
 
@@ -299,28 +305,6 @@ def with_deviations(tables: ContactTables, deviations: UnitDeviations) -> Contac
                          tb.z1, np.arange(z2, dtype=np.int64))
 
 
-def spline_coefficients(y: np.ndarray, h: float) -> np.ndarray:
-    """Per row of ``y [rows, n]`` on a uniform grid of step ``h``: the not-a-knot C2 cubic spline
-    (``scipy.interpolate.CubicSpline``) as coefficients ``[rows, n-1, 4]``, highest power first
-    in the local coordinate ``x = psi - psi_i``."""
-    from scipy.interpolate import CubicSpline
-
-    x = h * np.arange(y.shape[-1])
-    return np.ascontiguousarray(np.stack([CubicSpline(x, row).c.T for row in np.atleast_2d(y)]))
-
-
-def _spline(coef: np.ndarray, rows, psi0: float, dpsi: float, psi):
-    """Value and derivative of the spline rows ``coef[rows]`` at ``psi`` (clamped to the table)."""
-    n = coef.shape[1] + 1
-    u = (np.clip(psi, psi0, psi0 + dpsi * (n - 1)) - psi0) / dpsi
-    i = np.clip(np.floor(u).astype(np.int64), 0, n - 2)
-    x = (u - i) * dpsi
-    c = coef[rows, i] if rows is not None else coef[0, i]
-    val = ((c[..., 0] * x + c[..., 1]) * x + c[..., 2]) * x + c[..., 3]
-    der = (3.0 * c[..., 0] * x + 2.0 * c[..., 1]) * x + c[..., 2]
-    return val, der
-
-
 # ------------------------------------------------------------------------------------------
 # The model (Python reference implementation)
 # ------------------------------------------------------------------------------------------
@@ -406,11 +390,11 @@ class ContactModel:
         psig = psi1 + (thg - th1)
         inside = (psi1 < tb.psi_end) & (psig < tb.psi_end) & (psig > tb.psi0)
         rows = tb.row_of_tooth
-        k, dk = _spline(tb.kc, rows, tb.psi0, tb.dpsi, psi1)
-        gp, dgp = _spline(tb.gpc, rows, tb.psi0, tb.dpsi, psi1)
+        k, dk = spline_value(tb.kc, rows, tb.psi0, tb.dpsi, psi1)
+        gp, dgp = spline_value(tb.gpc, rows, tb.psi0, tb.dpsi, psi1)
         mesh = np.rint((th1 - psi1) / self.pitch).astype(np.int64)  # J: psi1 = theta1 - J p
         gear_tooth = np.mod(mesh + int(gear_offset), self.z2)
-        gg, dgg = _spline(tb.ggc, tb.row_of_gear_tooth[np.mod(gear_tooth, tb.z2)], tb.psi0,
+        gg, dgg = spline_value(tb.ggc, tb.row_of_gear_tooth[np.mod(gear_tooth, tb.z2)], tb.psi0,
                           tb.dpsi, psig)
         e1, p1, e2, p2 = ecc
         ecc_d = e1 * math.sin(th1 + p1) + e2 * math.sin(th2 + p2)
@@ -440,6 +424,9 @@ class ContactModel:
 
     def generalized_force(self, t, x, omega, load_nm, phase, ecc=(0.0, 0.0, 0.0, 0.0),
                           gear_offset: int = 0):
+        """``(gen [6], F [z1], F_back)``: generalised forces on ``q`` (couplings, bearings, the brake's
+        and the motor's torques, pair and back-flank contact; N, N m) and the pair and back-flank
+        forces [N] (:meth:`pair_forces`).  Arguments as in the class docstring."""
         m = self.model
         q, v = x[:N_DOF], x[N_DOF:N_STATE]
         f, fb, pr = self.pair_forces(t, x, omega, phase, ecc, gear_offset)
@@ -456,12 +443,15 @@ class ContactModel:
         return gen, f, fb
 
     def rhs(self, t, x, omega, load_nm, phase, ecc=(0.0, 0.0, 0.0, 0.0), gear_offset: int = 0):
+        """``dx/dt [14]`` (what ``solve_ivp`` integrates): the velocities, ``M^-1`` times
+        :meth:`generalized_force`, then the drive's integrator and motor-torque rates."""
         gen, _, _ = self.generalized_force(t, x, omega, load_nm, phase, ecc, gear_offset)
         dz, dtm, _ = drive_derivatives(self.drive, x)
         return np.concatenate([x[N_DOF:N_STATE], gen * self.minv, [dz, dtm]])
 
     def pinion_accel(self, t, x, omega, load_nm, phase, ecc=(0.0, 0.0, 0.0, 0.0),
                      gear_offset: int = 0) -> float:
+        """The pinion's line-of-action acceleration ``y1''`` [m/s^2] (what the sensor measures)."""
         gen, _, _ = self.generalized_force(t, x, omega, load_nm, phase, ecc, gear_offset)
         return float(gen[0] * self.minv[0])
 
