@@ -8,6 +8,7 @@ import pytest
 import scipy.stats
 
 from gearnet.physics.dataset import generator as gen
+from gearnet.physics.dataset.context import run_timing, simulation_context
 from gearnet.physics.dataset.generator import GeneratorConfig, build_plan, generate
 from gearnet.store import SignalStore
 
@@ -47,10 +48,10 @@ def test_stored_speed_and_tachometer_are_the_simulated_rotation(store):
     cfg = make()
     plan = build_plan(cfg)
     run = plan[2]  # a broken run
-    n_settle, pad = gen._timing(cfg)
+    n_settle, pad = run_timing(cfg)
     q, seg = cfg.oversample, cfg.segment_samples
     n = n_settle + 2 * q * seg + 6000
-    model = gen._context(cfg)[1](run.label, run.unit)  # the class on this run's gear set
+    model = simulation_context(cfg).solver(run.label, run.unit)  # the class on this run's gear set
     x = simulate_contact_batch(model, speed_rpm=run.speed_rpm,
                                load_nm=run.load_nm, phase_rad=[run.phase_rad], fs_hz=cfg.fs_internal_hz,
                                n_steps=n, ecc=[run.ecc], gear_offset=[run.gear_offset],

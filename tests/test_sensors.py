@@ -18,9 +18,9 @@ import numpy as np
 import pytest
 import scipy.signal
 
+from gearnet.physics.dataset.context import run_timing
 from gearnet.physics.dataset.generator import (
     GeneratorConfig,
-    _timing,
     build_plan,
     generate,
     simulate_runs,
@@ -57,7 +57,7 @@ def test_any_output_rate_is_the_same_band_of_the_same_dynamics():
     x12 = simulate_runs(slow, runs)[0].reshape(-1).astype(float)
     assert x12.size * 2 == x25.size
     # both start at their own settle step (a multiple of their factor): align on the 25.6 kHz grid
-    shift = (_timing(slow)[0] - _timing(fast)[0]) // 4
+    shift = (run_timing(slow)[0] - run_timing(fast)[0]) // 4
     ref = scipy.signal.resample_poly(x25, 1, 2)  # scipy's own anti-alias filter, not gearnet's
     cut = 64  # the FIR transients at the ends of the 25.6 kHz record
     ref = ref[cut + shift // 2: ref.size - cut]
@@ -110,7 +110,7 @@ def test_pinion_channel_is_kept_and_housing_channels_are_the_path_of_the_bearing
     # the housing channels from the fast path's own states, through the path, by hand
     from gearnet.physics.contact.fast import simulate_contact_batch
     run = build_plan(cfg)[0]
-    n_settle, _ = _timing(cfg)
+    n_settle, _ = run_timing(cfg)
     q, seg = cfg.oversample, cfg.segment_samples
     n_out = run.n_segments * seg
     sim = simulate_contact_batch(cfg.contact_models()[0], speed_rpm=[run.speed_rpm],

@@ -7,8 +7,22 @@ import pathlib
 import sys
 import time
 
+__all__ = ["add_parser", "plot_classes", "rate_text", "run"]
+
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Register ``gearnet simulate`` and its arguments on ``subparsers``.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The ``gearnet`` command's sub-parsers.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        The sub-command's parser.
+    """
     p = subparsers.add_parser(
         "simulate",
         help="simulate the gearbox and write a segmented signal store (HDF5)",
@@ -34,7 +48,24 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def run(args) -> int:
+    """Compose the settings (``--config`` file, overrides), generate the store and report it.
 
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments of :func:`add_parser`.
+
+    Returns
+    -------
+    int
+        0, or 130 / the signal's exit code when stopped (nothing is then written).
+
+    Raises
+    ------
+    ValueError
+        A bad override, a data group other than ``simulated``, an output that exists (without
+        ``--overwrite``) or cannot be written.
+    """
     from gearnet.config import compose, compose_with_file, simulation_settings
     from gearnet.physics.dataset.generator import generate_from_settings
 

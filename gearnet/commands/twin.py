@@ -11,6 +11,8 @@ import argparse
 import pathlib
 import sys
 
+__all__ = ["DESCRIPTION", "add_parser", "run"]
+
 DESCRIPTION = """\
 Calibrate a simulated twin of a gearbox from healthy recordings only (the usual case in
 industry): the shaft period and the mesh order from the recordings' tonal comb (the sampling
@@ -25,6 +27,19 @@ example: gearnet twin calibrate ../shared/data/spectraquest-gfd/h30hz*.csv.gz --
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Register ``gearnet twin`` and its actions (``calibrate``, ``compare``, ``probe``) on
+    ``subparsers``.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The ``gearnet`` command's sub-parsers.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        The ``twin`` parser.
+    """
     p = subparsers.add_parser("twin", help="a simulated twin of a gearbox from its healthy recordings",
                               description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="twin_command", metavar="ACTION", required=True)
@@ -150,6 +165,19 @@ def _positive(name, value):
 
 
 def run(args) -> int:
+    """Run the chosen action: ``compare`` (the comparison tables), ``probe`` (a physics probe)
+    or ``calibrate`` (a twin's settings file from healthy recordings).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments of :func:`add_parser`.
+
+    Returns
+    -------
+    int
+        The action's exit status (0 on success).
+    """
     if args.twin_command == "compare":
         return _compare(args)
     if args.twin_command == "probe":

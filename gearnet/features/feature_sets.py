@@ -49,11 +49,27 @@ from gearnet.features.indicators import (
     compute_indicators,
 )
 
+__all__ = ["FEATURE_SETS", "SPEED_SOURCES", "AngleReference", "angle_reference", "check_feature_set",
+           "check_rate_known", "checkpoint_entries", "compute_feature_set", "feature_names", "needs_speed",
+           "segment_shaft_hz", "setup_feature_set"]
+
 FEATURE_SETS: tuple[str, ...] = ("paper", "gear", "all")
 SPEED_SOURCES: tuple[str, ...] = ("tachometer", "given", "stored_speed", "spectrum_estimate")
 
 
 def check_feature_set(feature_set: str) -> str:
+    """``feature_set`` if it is one of :data:`FEATURE_SETS` (``paper``, ``gear``, ``all``).
+
+    Raises
+    ------
+    ValueError
+        Another value, naming ``features.set`` and the valid ones.
+
+    Examples
+    --------
+    >>> check_feature_set("gear")
+    'gear'
+    """
     if feature_set not in FEATURE_SETS:
         raise ValueError(f"features.set must be one of {list(FEATURE_SETS)}, got {feature_set!r}")
     return feature_set

@@ -30,6 +30,9 @@ from typing import Any
 from gearnet.io.importer import import_recordings
 from gearnet.io.windowing import resolve_block_samples
 
+__all__ = ["BUILD_KEYS", "CHANNELS", "CLASS_NAMES", "DEFAULTS", "FILE_PATTERN", "LABEL_MAP", "PROTOCOLS",
+           "available_loads", "ensure_store", "list_files", "resolve_config", "store_path"]
+
 CLASS_NAMES = ["healthy", "broken"]
 LABEL_MAP = {"h": "healthy", "b": "broken"}
 CHANNELS = ["a1", "a2", "a3", "a4"]

@@ -3,6 +3,8 @@
 * :mod:`.settings` - :class:`~.settings.GeneratorConfig`, the typed, validated settings of a
   dataset (built once from the configuration);
 * :mod:`.plan` - which gear set, fault, speed, load and start angle each run gets;
+* :mod:`.context` - what the runs share (tables, solver, settling time, anti-alias filter) and
+  where a run's segments start;
 * :mod:`.generator` - simulation of the planned runs (in worker processes) and streaming of the
   segments into an HDF5 signal store.
 

@@ -37,7 +37,6 @@ import numpy as np
 
 from gearnet.utils.pulses import window_pulses
 
-from ..dynamics.fast import FastSolver
 from ..dynamics.model import GearboxModel, quantize_phase
 from ..sensing.acquisition import (
     add_measurement_noise,
@@ -55,6 +54,7 @@ from ..sensing.sensors import (
 
 # the plan (runs, their units, tasks) lives in plan.py, the settings in settings.py; both
 # re-exported here, where they always were
+from .context import run_timing, simulation_context
 from .plan import RunSpec, UnitModels, _tasks, build_plan, snap_speed_rpm  # noqa: F401
 from .settings import CHANNEL_NAMES, SAMPLES_PER_MODE, UNIT_KEY, GeneratorConfig  # noqa: F401
 
@@ -63,29 +63,6 @@ __all__ = ["GeneratorConfig", "RunSpec", "RunRecord", "build_plan", "generate", 
 
 log = logging.getLogger("gearnet.physics")
 
-
-
-_WORKER_CACHE: dict = {}
-
-
-def _context(cfg: GeneratorConfig):
-    key = (cfg.physics, tuple(sorted(cfg.gear.items())), cfg.class_names,
-           tuple(json.dumps(p, sort_keys=True) for p in cfg.class_params),
-           cfg.stiffness_points_per_rev, cfg.fs_internal_hz, cfg.substeps,
-           cfg.settle_time_constants, cfg.contact, cfg.drive, cfg.seed, cfg.iso_grade,
-           cfg.units_per_class, cfg.sensors, cfg.oversample)
-    if key not in _WORKER_CACHE:
-        tables = cfg.tables()
-        if cfg.contact.mesh == "linear":
-            model = cfg.model()
-            k_max = 1.05 * max(t.k_max for t in tables)
-            solver = FastSolver(model, cfg.fs_internal_hz * cfg.substeps, k_max)
-        else:
-            solver = UnitModels(cfg, cfg.contact_models())
-        _WORKER_CACHE.clear()
-        _WORKER_CACHE[key] = (tables, solver, cfg.settle_s(tables),
-                              design_antialias_fir(cfg.oversample, triangle=True))
-    return _WORKER_CACHE[key]
 
 
 @dataclass
@@ -132,10 +109,10 @@ def _simulate_group(cfg: GeneratorConfig, runs: list[RunSpec],
     speed); with ``data.sensors``, :func:`_simulate_sensor_runs`."""
     if cfg.sensors is not None:
         return _simulate_sensor_runs(cfg, runs, noise_rms_m_per_s2, records)
-    tables, solver, settle_s, taps = _context(cfg)
+    tables, solver, settle_s, taps = simulation_context(cfg)
     q = cfg.oversample
     seg = cfg.segment_samples
-    n_settle, pad = _timing(cfg)
+    n_settle, pad = run_timing(cfg)
     n_seg = max(r.n_segments for r in runs)
     n_rec = n_seg * seg * q
     n_steps = n_settle + n_rec + pad
@@ -197,12 +174,12 @@ def _simulate_sensor_runs(cfg: GeneratorConfig, runs: list[RunSpec], levels: Sen
     installation's path (remounted per run), the background and the measurement noise per
     channel (``levels``; None: none of them).  Every run is simulated from its static start, so
     the path settles with the mechanics (:meth:`GeneratorConfig.settle_s`)."""
-    tables, solver, _, taps = _context(cfg)
+    tables, solver, _, taps = simulation_context(cfg)
     st = cfg.sensors
     path = cfg.installation()
     taps_plain = _plain_taps(cfg.oversample)
     q, seg, fs_int = cfg.oversample, cfg.segment_samples, cfg.fs_internal_hz
-    n_settle, pad = _timing(cfg)
+    n_settle, pad = run_timing(cfg)
     n_seg = max(r.n_segments for r in runs)
     n_out = n_seg * seg
     n_rec = n_out * q
@@ -273,16 +250,6 @@ def _shaft_angles(cfg: GeneratorConfig, run: RunSpec, t_out, i: int, n_settle: i
     nominal = run.phase_rad + omega * t
     u = t_out[1][i, n_settle // q: n_settle // q + n_out]
     return {"pinion": nominal + u[:, 0], "gear": ratio * nominal + u[:, 1]}
-
-
-def _timing(cfg: GeneratorConfig) -> tuple[int, int]:
-    """``(n_settle, pad)`` in internal steps: segment j of a run starts at step
-    ``n_settle + oversample * segment_samples * j`` (time 0 = the run's static start); ``pad``
-    is the FIR support simulated on each side."""
-    _, _, settle_s, taps = _context(cfg)
-    q = cfg.oversample
-    pad = -(-len(taps) // q) * q  # FIR support on each side, whole output samples
-    return max(pad + q, -(-int(math.ceil(settle_s * cfg.fs_internal_hz)) // q) * q), pad
 
 
 def _record(cfg: GeneratorConfig, run: RunSpec, sig: np.ndarray, n_settle: int, t_out, i: int) -> RunRecord:

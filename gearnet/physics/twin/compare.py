@@ -40,15 +40,32 @@ def indicators(x: np.ndarray) -> dict[str, np.ndarray]:
 
 
 def simulated_table(store_path) -> tuple[list[dict], dict]:
+    """Per class of a simulated store: RMS, kurtosis and crest factor of its first channel
+    relative to the healthy class mean (mean and within-class standard deviation over the
+    segments), the absolute kurtosis, and the healthy segments' own kurtosis and crest factor.
+
+    Parameters
+    ----------
+    store_path : str or path-like
+        A simulated store with a ``healthy`` class.
+
+    Returns
+    -------
+    tuple of (list of dict, dict)
+        One row per class (``class``, ``n``, ``rms``, ``kurtosis``, ``crest``: ``(mean, std)``;
+        ``kurtosis_abs``, ``rms_abs`` [m/s^2]) and the store's attributes.
+    """
     from gearnet.store import SignalStore
 
-    s = SignalStore(store_path)
-    x = s.read(slice(0, len(s)))[:, 0]
+    with SignalStore(store_path) as s:
+        x = s.read(slice(0, len(s)))[:, 0]
+        labels = s.labels
+        class_names = list(s.class_names)
+        attrs = dict(s.attrs)
     ind = indicators(x)
-    labels = s.labels
-    h = labels == s.class_names.index("healthy")
+    h = labels == class_names.index("healthy")
     rows = []
-    for i, name in enumerate(s.class_names):
+    for i, name in enumerate(class_names):
         m = labels == i
         row = {"class": name, "n": int(m.sum())}
         for key, v in ind.items():
@@ -59,7 +76,7 @@ def simulated_table(store_path) -> tuple[list[dict], dict]:
         if name == "healthy":
             row["values"] = {k: ind[k][m] for k in ("kurtosis", "crest")}
         rows.append(row)
-    return rows, dict(s.attrs)
+    return rows, attrs
 
 
 def spectraquest_ratios(root: pathlib.Path) -> dict | None:
@@ -121,6 +138,10 @@ def healthy_table(values: dict, sq: dict | None) -> list[str]:
 
 
 def format_table(rows: list[dict], attrs: dict, sq: dict | None, command: str) -> str:
+    """The markdown of the simulated-vs-rig comparison (docs/physics.md): the rows of
+    :func:`simulated_table`, the healthy RMS and noise level, the rig's broken/healthy ratios
+    ``sq`` (:func:`spectraquest_ratios`; None: a line saying the recording was not found) and the
+    healthy statistics beside the rig's, under a first line naming ``command``."""
     f = lambda t: f"{t[0]:.3f} ± {t[1]:.3f}"  # noqa: E731
     lines = [f"Produced by `{command}`; mean ± within-class standard deviation over the segments,",
              "relative to the healthy class mean (kurtosis also absolute).", "",

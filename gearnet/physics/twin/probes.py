@@ -31,8 +31,8 @@ __all__ = ["Settings", "kept_share", "speed", "broken"]
 #: overrides -> the plain, resolved ``(data, physics, seed)`` of that composition
 Settings = Callable[[Sequence[str]], tuple[dict[str, Any], dict[str, Any], Any]]
 
-_QUIET = ["data.iso_grade=null", "data.units_per_class=1", "data.protocol=run", "data.noise_snr_db=null", "data.speed_jitter=0.0", "data.load_jitter=0.0",
-          "data.n_jobs=1"]
+_QUIET = ["data.iso_grade=null", "data.units_per_class=1", "data.protocol=run", "data.noise_snr_db=null",
+          "data.speed_jitter=0.0", "data.load_jitter=0.0", "data.n_jobs=1"]
 
 
 def _simulate(settings: Settings, overrides: list[str], tmp: str, name: str):
@@ -89,9 +89,11 @@ def speed(extra: Sequence[str], settings: Settings) -> str:
     """
     from gearnet.physics.dataset.generator import GeneratorConfig, build_plan
 
-    base = ["~data.classes", "+data.classes={healthy:{}}", "data.segments_per_class=1", "data.segment_s=2.0", "data.run_s=2.0"]
-    lines = ["| drive | jitter | set speed (rpm) | mean speed in successive 0.5 s, relative to it | stored speed (rpm) | "
-             "TSA keeps, at the stored speed | TSA keeps, with the tachometer |", "|---|---|---|---|---|---|---|"]
+    base = ["~data.classes", "+data.classes={healthy:{}}", "data.segments_per_class=1", "data.segment_s=2.0",
+            "data.run_s=2.0"]
+    lines = ["| drive | jitter | set speed (rpm) | mean speed in successive 0.5 s, relative to it | "
+             "stored speed (rpm) | TSA keeps, at the stored speed | TSA keeps, with the tachometer |",
+             "|---|---|---|---|---|---|---|"]
     with tempfile.TemporaryDirectory() as tmp:
         for drive, jitter in (("speed_pi", False), ("constant_torque", False), ("speed_pi", True)):
             ov = base + [o for o in _QUIET if not (jitter and "jitter" in o)] + [f"physics.drive={drive}", *extra]
@@ -145,7 +147,8 @@ def broken(fractions: Sequence[float], extra: Sequence[str], settings: Settings)
     from gearnet.physics.mesh.geometry import GearPair
 
     pair, h = GearPair(), rows[None]
-    lines = ["| height loss | mm off the tip | RMS / healthy | kurtosis / healthy | crest factor / healthy | kurtosis |",
+    lines = ["| height loss | mm off the tip | RMS / healthy | kurtosis / healthy | crest factor / healthy "
+             "| kurtosis |",
              "|---|---|---|---|---|---|", f"| 0 (healthy) | 0 | 1 | 1 | 1 | {h[1]:.2f} |"]
     for f in fractions:
         r = rows[f]
