@@ -43,3 +43,11 @@ def test_rig_healthy_ranges_when_the_recording_is_there():
     kurt = sq["healthy"]["kurtosis"]
     assert kurt["means"] == pytest.approx(sq["kurtosis_abs"]["healthy"], rel=1e-12)
     assert kurt["p5_p95"][0] < kurt["means"][0] and kurt["p5_p95"][1] > 3.0
+
+
+def test_the_default_recording_path_is_beside_the_checkout():
+    """SQ_DEFAULT is ../shared/data/spectraquest-gfd from the project root (it pointed inside the
+    package once the module moved a folder down, and the rig tests skipped as if it were absent)."""
+    from gearnet.config import PROJECT_ROOT
+
+    assert SQ_DEFAULT == PROJECT_ROOT.parent / "shared" / "data" / "spectraquest-gfd"

@@ -25,7 +25,7 @@ import scipy.stats
 __all__ = ["START", "END", "SQ_DEFAULT", "SQ_WINDOW", "indicators", "simulated_table", "spectraquest_ratios",
            "healthy_table", "format_table", "write_between_markers"]
 
-REPO = pathlib.Path(__file__).resolve().parents[2]
+REPO = pathlib.Path(__file__).resolve().parents[3]  # gearnet/physics/twin/compare.py -> the checkout
 START, END = "<!-- physics-table:start -->", "<!-- physics-table:end -->"
 SQ_DEFAULT = REPO.parent / "shared" / "data" / "spectraquest-gfd"
 SQ_WINDOW = 2048
