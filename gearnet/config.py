@@ -84,22 +84,134 @@ def compose_with_file(path, overrides: Sequence[str] = ()) -> DictConfig:
     p = pathlib.Path(path)
     if not p.is_file():
         raise FileNotFoundError(f"--config {p}: no such file")
-    try:
-        doc = OmegaConf.load(p)
-    except Exception as exc:  # YAML errors
-        raise ValueError(f"--config {p}: not a YAML settings file ({exc})") from None
-    if not isinstance(doc, DictConfig) or not ({"data", "physics"} & set(doc.keys())):
-        raise ValueError(f"--config {p}: expected a mapping with 'base', 'data' and/or 'physics' "
-                         f"(as gearnet twin calibrate writes)")
-    base = [str(b) for b in (doc.get("base") or [])]
+    doc = load_settings_file(p)
+    base = doc.get("base") or []
+    if isinstance(base, str) or not isinstance(base, (list, tuple)):
+        raise ValueError(f"--config {p}: base = {base!r}: expected a list of group=option entries")
+    base = [str(b) for b in base]
     keys = [o for o in overrides if "." in o.split("=", 1)[0].lstrip("+~")]
     groups = [o for o in overrides if o not in keys]
     cfg = compose(base + groups)
+    for group in ("data", "physics"):
+        if group in doc:
+            _check_known_keys(cfg[group], doc[group], f"--config {p}: {group}")
     OmegaConf.set_struct(cfg, False)
     cfg = OmegaConf.merge(cfg, {k: doc[k] for k in ("data", "physics") if k in doc})
-    if keys:
-        cfg = OmegaConf.merge(cfg, OmegaConf.from_dotlist([k.lstrip("+") for k in keys]))
+    for key in keys:
+        _apply_override(cfg, key)
     return cfg
+
+
+#: The most YAML elements a settings file may expand to (aliases counted where they expand).
+MAX_SETTINGS_ELEMENTS = 100_000
+
+
+def load_settings_file(path) -> dict[str, Any]:
+    """A ``--config`` settings file as plain values, refused quickly when it is no settings file.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The YAML file.
+
+    Returns
+    -------
+    dict
+        Its top-level mapping, with ``data`` and/or ``physics`` mappings (and optionally ``base``).
+
+    Raises
+    ------
+    ValueError
+        Not YAML; more than :data:`MAX_SETTINGS_ELEMENTS` elements once its aliases are expanded
+        (an "alias bomb": refused from the node graph, before anything is expanded); not a mapping
+        with ``data`` and/or ``physics`` mappings.  The message names the file.
+    """
+    import pathlib
+
+    import yaml
+
+    p = pathlib.Path(path)
+    try:
+        root = yaml.compose(p.read_text(), Loader=yaml.SafeLoader)
+    except (yaml.YAMLError, UnicodeDecodeError) as exc:
+        raise ValueError(f"--config {p}: not a YAML settings file ({exc})") from None
+    sizes: dict[int, int] = {}
+
+    def expanded(node) -> int:  # elements once every alias is expanded; each node counted once
+        key = id(node)
+        if key not in sizes:
+            sizes[key] = 0  # a recursive alias expands without end
+            if isinstance(node, yaml.MappingNode):
+                total = 1 + sum(expanded(k) + expanded(v) for k, v in node.value)
+            elif isinstance(node, yaml.SequenceNode):
+                total = 1 + sum(expanded(v) for v in node.value)
+            else:
+                total = 1
+            sizes[key] = min(total, MAX_SETTINGS_ELEMENTS + 1)
+        elif sizes[key] == 0:
+            return MAX_SETTINGS_ELEMENTS + 1
+        return sizes[key]
+
+    if root is not None and expanded(root) > MAX_SETTINGS_ELEMENTS:
+        raise ValueError(f"--config {p}: expands to more than {MAX_SETTINGS_ELEMENTS} YAML elements (nested "
+                         "aliases?); a settings file is a few hundred; refused")
+    doc = yaml.safe_load(p.read_text())
+    if not isinstance(doc, dict) or not ({"data", "physics"} & set(doc)):
+        raise ValueError(f"--config {p}: expected a mapping with 'base', 'data' and/or 'physics' "
+                         f"(as gearnet twin calibrate writes)")
+    for group in ("data", "physics"):
+        if group in doc and not isinstance(doc[group], dict):
+            raise ValueError(f"--config {p}: {group} = {doc[group]!r}: expected a mapping of settings")
+    return doc
+
+
+def _nearest(key: str, known) -> str:
+    import difflib
+
+    near = difflib.get_close_matches(key, [str(k) for k in known], n=1)
+    return f" (did you mean {near[0]!r}?)" if near else ""
+
+
+def _check_known_keys(node: Any, values: Any, where: str) -> None:
+    """Refuse a key of ``values`` that the composed ``node`` does not have (recursively, where
+    both sides are mappings), naming it and its nearest known key.  Open mappings of the configs
+    (``data.classes``, ``physics.gear``, ``data.sensors``: their keys are the user's) are not
+    checked below their own level."""
+    if not isinstance(values, dict) or not isinstance(node, DictConfig):
+        return
+    open_nodes = {"classes", "gear", "sensors", "background", "path", "ranges", "calibration"}
+    for k, v in values.items():
+        if k not in node:
+            raise ValueError(f"{where}.{k}: no such key{_nearest(str(k), node.keys())}")
+        if str(k) not in open_nodes:
+            _check_known_keys(node[k], v, f"{where}.{k}")
+
+
+def _apply_override(cfg: DictConfig, override: str) -> None:
+    """One key override of :func:`compose_with_file`: ``a.b=v`` (an existing key), ``+a.b=v``
+    (a new one), ``~a.b`` (delete it); an unknown key is refused naming its nearest known one."""
+    text = override.strip()
+    if text.startswith("~"):
+        key = text[1:].split("=", 1)[0]
+        parent, _, leaf = key.rpartition(".")
+        node = OmegaConf.select(cfg, parent) if parent else cfg
+        if not isinstance(node, DictConfig) or leaf not in node:
+            known = node.keys() if isinstance(node, DictConfig) else []
+            raise ValueError(f"override {override!r}: no key {key!r} to delete{_nearest(leaf, known)}")
+        del node[leaf]
+        return
+    if "=" not in text:
+        raise ValueError(f"override {override!r}: expected key=value, +key=value or ~key")
+    add = text.startswith("+")
+    key, value = text.lstrip("+").split("=", 1)
+    parent, _, leaf = key.rpartition(".")
+    node = OmegaConf.select(cfg, parent) if parent else cfg
+    if not isinstance(node, DictConfig):
+        raise ValueError(f"override {override!r}: {parent!r} is no group of settings")
+    if not add and leaf not in node:
+        raise ValueError(f"override {override!r}: no key {key!r}{_nearest(leaf, node.keys())}; "
+                         f"a new key takes +{key}=...")
+    cfg.merge_with(OmegaConf.from_dotlist([f"{key}={value}"]))
 
 
 def plain(node: Any) -> Any:

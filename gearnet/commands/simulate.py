@@ -83,8 +83,9 @@ def run(args) -> int:
 
     # exists (without --overwrite), a folder, unwritable: refused before any work; the store is
     # committed exclusively at the end, so a second writer started meanwhile cannot replace it
-    out = check_output(args.out if args.out is not None else cfg.data.path, overwrite=args.overwrite,
-                       what="--out")
+    settings_file = [args.config] if getattr(args, "config", None) is not None else []
+    out = check_output(args.out if args.out is not None else cfg.data.path, inputs=settings_file,
+                       overwrite=args.overwrite, what="--out")
 
     t0 = time.perf_counter()
     try:

@@ -203,8 +203,10 @@ def _calibrate(args) -> int:
         raise ValueError(f"--modes = {args.modes}: expected an integer >= 1")
     if args.reference_runs < 1:
         raise ValueError(f"--reference-runs = {args.reference_runs}: expected an integer >= 1")
-    if args.out.exists() and not args.overwrite:
-        raise FileExistsError(f"{args.out} already exists; pass --overwrite to replace it")
+    from gearnet.utils.atomic import check_output
+
+    # an output that is one of the recordings would replace it with YAML: refused, as by import
+    check_output(args.out, inputs=args.files, overwrite=args.overwrite, what="--out")
     channels = [c.strip() for c in args.channels.split(",")] if args.channels else None
     recs, names = [], None
     for f in args.files:

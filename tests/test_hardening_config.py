@@ -1,0 +1,90 @@
+"""Issue 34 (hardening round 4): outputs that are inputs, ``--config`` files that bypassed the key
+checks, a YAML alias bomb, a settings file that is no mapping.
+
+Each test names the item of issue 34 it covers; each failed on the code before the fix.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from gearnet.cli import main
+from gearnet.config import MAX_SETTINGS_ELEMENTS, compose_with_file, load_settings_file
+
+BASE_FILE = "base: [data=simulated]\ndata:\n  segments_per_class: 12\n  segment_s: 0.05\n"
+
+
+def test_twin_calibrate_refuses_to_write_over_a_recording(tmp_path, capsys):
+    """Item 1: `twin calibrate victim.csv --out victim.csv --overwrite` turned the recording into YAML."""
+    victim = tmp_path / "victim.csv"
+    x = np.random.default_rng(0).standard_normal((4000, 2))
+    victim.write_text("a1,a2\n" + "\n".join(f"{a:.6f},{b:.6f}" for a, b in x) + "\n")
+    before = victim.read_bytes()
+    assert main(["twin", "calibrate", str(victim), "--shaft-hz", "30", "--out", str(victim), "--overwrite"]) == 2
+    assert "is also an input" in capsys.readouterr().err
+    assert victim.read_bytes() == before
+
+
+def test_simulate_refuses_to_write_over_its_settings_file(tmp_path, capsys):
+    """Item 1: `simulate --config t.yaml --out t.yaml --overwrite` turned the settings file into a store."""
+    settings = tmp_path / "t.yaml"
+    settings.write_text(BASE_FILE)
+    before = settings.read_bytes()
+    assert main(["simulate", "--config", str(settings), "--out", str(settings), "--overwrite",
+                 "--no-progress"]) == 2
+    assert "is also an input" in capsys.readouterr().err
+    assert settings.read_bytes() == before
+
+
+def test_config_files_get_the_key_checks_of_the_command_line(tmp_path):
+    """Item 4: unknown keys in a --config file or in the overrides after it were accepted and
+    ignored, and `~data.classes.broken` was ignored."""
+    settings = tmp_path / "t.yaml"
+    settings.write_text(BASE_FILE)
+    with pytest.raises(ValueError, match=r"no key 'data\.fs_hzz' \(did you mean 'fs_hz'\?\)"):
+        compose_with_file(settings, ["data.fs_hzz=25600"])
+    with pytest.raises(ValueError, match=r"no key 'data\.segment_S' \(did you mean 'segment_s'\?\)"):
+        compose_with_file(settings, ["data.segment_S=0.05"])
+    typo = tmp_path / "typo.yaml"
+    typo.write_text("base: [data=simulated]\ndata:\n  segments_per_clas: 12\n")
+    with pytest.raises(ValueError, match=r"typo\.yaml: data\.segments_per_clas: no such key "
+                                         r"\(did you mean 'segments_per_class'\?\)"):
+        compose_with_file(typo)
+    cfg = compose_with_file(settings, ["~data.classes.broken", "data.fs_hz=12800", "+data.note=x"])
+    assert "broken" not in cfg.data.classes and "healthy" in cfg.data.classes
+    assert cfg.data.fs_hz == 12800 and cfg.data.note == "x" and cfg.data.segments_per_class == 12
+    with pytest.raises(ValueError, match=r"no key 'data\.classes\.brokn' to delete \(did you mean 'broken'\?\)"):
+        compose_with_file(settings, ["~data.classes.brokn"])
+
+
+def test_an_alias_bomb_is_refused_from_its_node_graph(tmp_path):
+    """Item 5: a 577-byte file of nested aliases hung for minutes while it expanded."""
+    levels = ["a0: &a0 [x, x, x, x, x, x, x, x, x, x]"]
+    levels += [f"a{i}: &a{i} [" + ", ".join([f"*a{i - 1}"] * 10) + "]" for i in range(1, 9)]
+    bomb = tmp_path / "bomb.yaml"
+    bomb.write_text("\n".join(levels) + "\ndata: {classes: *a8}\n")  # 10^9 elements expanded
+    assert bomb.stat().st_size < 800
+    with pytest.raises(ValueError, match=rf"bomb\.yaml: expands to more than {MAX_SETTINGS_ELEMENTS} YAML elements"):
+        load_settings_file(bomb)
+    loop = tmp_path / "loop.yaml"
+    loop.write_text("data: &d {again: *d}\n")
+    with pytest.raises(ValueError, match=r"loop\.yaml: (expands to more than|not a YAML settings file)"):
+        load_settings_file(loop)
+    # a file of a few shared anchors is fine: each alias counts where it expands
+    ok = tmp_path / "ok.yaml"
+    ok.write_text("common: &c {speed_rpm: 1200.0}\ndata: *c\n")
+    assert load_settings_file(ok)["data"] == {"speed_rpm": 1200.0}
+
+
+def test_a_settings_file_whose_group_is_no_mapping_is_one_line(tmp_path, capsys):
+    """Item 8: `data: 5` in a --config file raised an AttributeError traceback."""
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("data: 5\n")
+    assert main(["simulate", "--config", str(bad), "--out", str(tmp_path / "x.h5"), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert "bad.yaml: data = 5: expected a mapping of settings" in err and "Traceback" not in err
+    base = tmp_path / "base.yaml"
+    base.write_text("base: data=simulated\ndata: {}\n")
+    with pytest.raises(ValueError, match=r"base = 'data=simulated': expected a list of group=option entries"):
+        compose_with_file(base)
