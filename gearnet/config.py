@@ -15,7 +15,7 @@ from typing import Any
 from omegaconf import DictConfig, OmegaConf
 
 __all__ = ["PROJECT_ROOT", "CONFIG_DIR", "VERSION_BASE", "NOT_SIGNAL_KEYS", "settings_tag", "compose",
-           "compose_with_file", "plain", "simulation_settings"]
+           "compose_with_file", "load_settings_file", "MAX_SETTINGS_ELEMENTS", "plain", "simulation_settings"]
 
 PROJECT_ROOT = pathlib.Path(__file__).resolve().parents[1]
 CONFIG_DIR = PROJECT_ROOT / "configs"
