@@ -88,3 +88,26 @@ def test_a_settings_file_whose_group_is_no_mapping_is_one_line(tmp_path, capsys)
     base.write_text("base: data=simulated\ndata: {}\n")
     with pytest.raises(ValueError, match=r"base = 'data=simulated': expected a list of group=option entries"):
         compose_with_file(base)
+
+
+def test_twin_calibrate_takes_the_rate_a_file_stores(tmp_path, capsys):
+    """Item 3: `twin calibrate` ignored the rate stored in a WAV file (a 25 kHz file came out at the
+    rate implied by --shaft-hz), and a conflicting --fs-hz silently won."""
+    import scipy.io.wavfile
+    import yaml
+    from test_twin import FS, P, Z, synthetic
+
+    wav = tmp_path / "h.wav"
+    scipy.io.wavfile.write(wav, int(FS), synthetic(n=60_000, seed=3)[0][:2].T.astype(np.float32))
+    out = tmp_path / "twin.yaml"
+    args = ["twin", "calibrate", str(wav), "--out", str(out), "--modes", "3", "--reference-runs", "1",
+            "--base", "data=spectraquest_twin", "--base", "data.units_per_class=1", "--base", "data.protocol=run",
+            "--base", "data.iso_grade=null"]
+    assert main(args + ["--fs-hz", "12906"]) == 2
+    assert "h.wav: the file's sampling rate is 25000 Hz but --fs-hz 12906 was given" in capsys.readouterr().err
+    assert not out.exists()
+    assert main(args + ["--shaft-hz", "20"]) == 0  # 20 Hz would imply 20 x 517.3 = 10 346 Hz
+    assert "the recordings store their rate (25000 Hz)" in capsys.readouterr().err
+    cal = yaml.safe_load(out.read_text())["calibration"]
+    assert cal["fs_hz"] == FS and cal["mesh_order"] == Z
+    assert FS / min(r["period_samples"] for r in cal["recordings"]) == pytest.approx(FS / P, rel=1e-3)

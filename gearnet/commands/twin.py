@@ -8,6 +8,7 @@ The command composes the Hydra configs; :mod:`gearnet.physics.twin` gets plain s
 from __future__ import annotations
 
 import argparse
+import math
 import pathlib
 import sys
 
@@ -208,30 +209,50 @@ def _calibrate(args) -> int:
     # an output that is one of the recordings would replace it with YAML: refused, as by import
     check_output(args.out, inputs=args.files, overwrite=args.overwrite, what="--out")
     channels = [c.strip() for c in args.channels.split(",")] if args.channels else None
-    recs, names = [], None
+    recs, names, rates = [], None, {}
     for f in args.files:
-        sig, chans = select_channels(read_recording(f), channels, f)
+        rec = read_recording(f)
+        if rec.fs_hz is not None:  # a file that stores its rate (WAV): that rate, and no other
+            if args.fs_hz is not None and not math.isclose(rec.fs_hz, args.fs_hz, rel_tol=1e-9):
+                raise ValueError(f"{f}: the file's sampling rate is {rec.fs_hz:g} Hz but --fs-hz {args.fs_hz:g} "
+                                 "was given")
+            first = next(iter(rates.items()), None)
+            if first is not None and not math.isclose(rec.fs_hz, first[1], rel_tol=1e-9):
+                raise ValueError(f"{f}: sampling rate {rec.fs_hz:g} Hz, but {first[0]} stores {first[1]:g} Hz")
+            rates[f] = rec.fs_hz
+        sig, chans = select_channels(rec, channels, f)
         if names is None:
             names = list(chans)
         elif list(chans) != names:
             raise ValueError(f"{f}: channels {list(chans)} differ from the first file's {names}")
         recs.append((pathlib.Path(f).name, np.asarray(sig, dtype=float).T))
         print(f"[twin] read {f}: {recs[-1][1].shape[1]} samples x {len(names)} channel(s)", file=sys.stderr)
+    shaft_hz, fs_hz = args.shaft_hz, args.fs_hz
+    if rates:
+        if len(rates) != len(args.files):
+            raise ValueError(f"{len(rates)} of {len(args.files)} recordings store a sampling rate "
+                             f"({', '.join(map(str, rates))}): give files of one kind")
+        fs_hz, shaft_hz = next(iter(rates.values())), None
+        if args.shaft_hz is not None:
+            print(f"[twin] the recordings store their rate ({fs_hz:g} Hz): the speed follows from it, "
+                  f"not from --shaft-hz {args.shaft_hz:g}", file=sys.stderr)
     base = args.base or ["data=spectraquest_twin"]
     base_data, base_physics, _ = _settings(base)
-    out = calibrate(recs, names, shaft_hz=args.shaft_hz, fs_hz=args.fs_hz, teeth=args.teeth,
+    out = calibrate(recs, names, shaft_hz=shaft_hz, fs_hz=fs_hz, teeth=args.teeth,
                     mate_teeth=args.mate_teeth, n_modes=args.modes, base_data=base_data,
                     base_physics=base_physics, base=base, seed=args.seed,
                     reference_runs=args.reference_runs)
     out["data"]["name"] = args.name or args.out.stem
     cal = out["calibration"]
+    rate_source = ("from --shaft-hz x the shortest period" if fs_hz is None
+                   else "stored in the files" if rates else "given")
     head = [
         "# A gearbox twin calibrated by `gearnet twin calibrate` from healthy recordings:",
         "#   " + " ".join(pathlib.Path(f).name for f in args.files),
         f"# shaft period {min(r['period_samples'] for r in cal['recordings']):.2f}-"
         f"{max(r['period_samples'] for r in cal['recordings']):.2f} samples, mesh order "
         f"{cal['mesh_order']}, mate {cal['mate_teeth']} teeth, rate {cal['fs_hz']:.1f} Hz "
-        f"({'from --shaft-hz x the shortest period' if args.fs_hz is None else 'given'}).",
+        f"({rate_source}).",
         "# Simulate it: gearnet simulate --config THIS_FILE (base, then data/physics here, then overrides).",
         "# 'calibration' is what was measured; gearnet simulate does not read it.",
     ]
