@@ -111,3 +111,26 @@ def test_twin_calibrate_takes_the_rate_a_file_stores(tmp_path, capsys):
     cal = yaml.safe_load(out.read_text())["calibration"]
     assert cal["fs_hz"] == FS and cal["mesh_order"] == Z
     assert FS / min(r["period_samples"] for r in cal["recordings"]) == pytest.approx(FS / P, rel=1e-3)
+
+
+def test_rates_and_sizes_are_bounded_before_anything_is_allocated(tmp_path, capsys):
+    """Item 8: `--shaft-hz 1e9` (a MemoryError after minutes, 359 GiB), `--shaft-hz inf`
+    (ZeroDivisionError) and `data.sensors.ranges.n_modes=100000` (86 s, then MemoryError)."""
+    from test_twin import _write_csv, synthetic
+
+    from gearnet.physics.sensing.acquisition import MAX_PATH_MODES, PathRanges
+
+    rec = tmp_path / "h.csv.gz"
+    _write_csv(rec, synthetic(n=30_000, seed=4)[0][:1])
+    base = ["twin", "calibrate", str(rec), "--out", str(tmp_path / "t.yaml")]
+    assert main(base + ["--shaft-hz", "1e9"]) == 2
+    err = capsys.readouterr().err
+    assert "a sampling rate of 5.174e+11 Hz (--shaft-hz 1e+09 Hz x the shortest shaft period, 517.4 samples)" in err
+    assert "expected 100 to 2e+06 Hz" in err
+    for bad in ("inf", "nan", "0.001"):
+        assert main(base + ["--shaft-hz", bad]) == 2
+        assert ("expected a finite number > 0" in capsys.readouterr().err) or bad == "0.001"
+    assert not (tmp_path / "t.yaml").exists()
+    with pytest.raises(ValueError, match=rf"data\.sensors\.ranges\.n_modes = 100000: expected an integer in "
+                                         rf"1\.\.{MAX_PATH_MODES}"):
+        PathRanges(n_modes=100000)

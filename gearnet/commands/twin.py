@@ -161,8 +161,8 @@ def _probe(args) -> int:
 
 
 def _positive(name, value):
-    if value is not None and not value > 0:
-        raise ValueError(f"{name} = {value!r}: expected a number > 0")
+    if value is not None and not (math.isfinite(value) and value > 0):
+        raise ValueError(f"{name} = {value!r}: expected a finite number > 0")
 
 
 def run(args) -> int:

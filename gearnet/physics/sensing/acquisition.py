@@ -46,7 +46,10 @@ import scipy.signal
 __all__ = ["ANALYSER_FACTOR", "triangle_average", "design_antialias_fir", "antialias_decimate",
            "record_acceleration", "add_measurement_noise", "tachometer_pulses",
            "StructuralPath", "PathRanges", "draw_path", "path_response", "path_accelerance",
-           "mode_biquad", "internal_factor", "MIN_INTERNAL_RATE_HZ"]
+           "mode_biquad", "internal_factor", "MIN_INTERNAL_RATE_HZ", "MAX_PATH_MODES"]
+
+#: The most housing modes a drawn transmission path may have (a calibration fits 8 per channel).
+MAX_PATH_MODES = 64
 
 # Analyser convention: usable band = fs / 2.56 (PHYSICS_FACTS §5).
 ANALYSER_FACTOR = 2.56
@@ -250,8 +253,9 @@ class PathRanges:
 
     def __post_init__(self) -> None:
         n = self.n_modes
-        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
-            raise ValueError(f"data.sensors.ranges.n_modes = {n!r}: expected an integer >= 1")
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or not 1 <= n <= MAX_PATH_MODES:
+            raise ValueError(f"data.sensors.ranges.n_modes = {n!r}: expected an integer in 1..{MAX_PATH_MODES} "
+                             "(housing modes of the transmission path)")
         for name in ("freq_hz", "damping", "modal_mass_kg", "sensor_freq_hz", "sensor_damping"):
             v = tuple(float(x) for x in getattr(self, name))
             if len(v) != 2 or not (0 < v[0] <= v[1]) or not all(map(math.isfinite, v)):

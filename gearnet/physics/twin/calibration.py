@@ -37,8 +37,11 @@ import numpy as np
 import scipy.ndimage
 import scipy.optimize
 
-__all__ = ["SpeedEstimate", "estimate_speed", "repeat_revolutions", "mate_from_repeat",
-           "fit_envelope", "line_levels", "solve_levels"]
+__all__ = ["MAX_RATE_HZ", "MIN_RATE_HZ", "SpeedEstimate", "calibrate", "estimate_speed", "fit_envelope",
+           "line_levels", "mate_from_repeat", "measure_recording", "repeat_revolutions", "solve_levels"]
+
+#: The sampling rates a calibration accepts [Hz]: an analyser's range (beyond, a wrong --shaft-hz).
+MIN_RATE_HZ, MAX_RATE_HZ = 100.0, 2.0e6
 
 LINE_DB = 6.0          # a harmonic counts as a line this far above its local median
 N_HARMONICS = 100      # harmonics scored per candidate fundamental
@@ -483,6 +486,11 @@ def calibrate(recordings: Sequence[tuple[str, np.ndarray]], channel_names: Seque
     periods = np.array([s.period_samples for s in stats])
     if fs_hz is None:
         fs_hz = float(shaft_hz * periods.min())  # the lightest-loaded (fastest) recording
+    if not (math.isfinite(fs_hz) and MIN_RATE_HZ <= fs_hz <= MAX_RATE_HZ):
+        how = ("given" if shaft_hz is None else
+               f"--shaft-hz {shaft_hz:g} Hz x the shortest shaft period, {periods.min():.1f} samples")
+        raise ValueError(f"twin calibrate: a sampling rate of {fs_hz:.4g} Hz ({how}): expected {MIN_RATE_HZ:g} to "
+                         f"{MAX_RATE_HZ:g} Hz; check --shaft-hz (the monitored shaft's speed) or --fs-hz")
     speeds_hz = fs_hz / periods
     # the transfer-path envelope per channel: the mean Welch spectrum, mesh and shaft lines out
     f, psd = None, []
