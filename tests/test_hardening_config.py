@@ -134,3 +134,27 @@ def test_rates_and_sizes_are_bounded_before_anything_is_allocated(tmp_path, caps
     with pytest.raises(ValueError, match=rf"data\.sensors\.ranges\.n_modes = 100000: expected an integer in "
                                          rf"1\.\.{MAX_PATH_MODES}"):
         PathRanges(n_modes=100000)
+
+
+def test_a_vibration_channel_named_as_the_tachometer_is_refused(tmp_path):
+    """Item 2: `--tacho-column` on a column that holds vibration gave pulses at the vibration's
+    dominant frequency (380 Hz against a 20 Hz shaft), 20/20 windows "faulty" and exit 0."""
+    from gearnet.io.importer import import_recordings
+    from gearnet.io.tacho import MIN_LEVEL_SHARE, level_share
+
+    fs, n = 5000.0, 20_000
+    t = np.arange(n) / fs
+    rng = np.random.default_rng(5)
+    vib = np.sin(2 * np.pi * 380 * t) * (1 + 0.5 * rng.standard_normal(n)) + rng.standard_normal(n)
+    tacho = (np.mod(20 * t, 1.0) < 0.1).astype(float) * 5.0  # 20 Hz, once per revolution
+    assert level_share(vib) < MIN_LEVEL_SHARE < level_share(tacho)
+    rec = tmp_path / "rec.csv"
+    rec.write_text("a1,vib,tacho\n" + "\n".join(f"{a:.5f},{v:.5f},{p:.1f}"
+                                                for a, v, p in zip(rng.standard_normal(n), vib, tacho, strict=True)))
+    common = dict(segment_samples=1000, fs_hz=fs, channels=["a1"], label="healthy")
+    with pytest.raises(ValueError, match=r"rec\.csv: the tachometer channel is no pulse train: \d+ % of its "
+                                         r"samples lie near its two levels"):
+        import_recordings([rec], tmp_path / "bad.h5", tacho_column="vib", **common)
+    assert not (tmp_path / "bad.h5").exists()
+    path = import_recordings([rec], tmp_path / "ok.h5", tacho_column="tacho", **common)
+    assert path.exists()

@@ -8,7 +8,11 @@ threshold crossing (:func:`gearnet.utils.pulses.pulses_from_signal`; threshold d
 between the channel's 1st and 99th percentiles), and each window keeps its pulses and the nearest
 one on either side (s from the window's first sample), checked: fewer than two, or an interval
 that jumps by more than the stated ratio (``--max-pulse-jump``, default 1.5) against its
-neighbour, is an error naming the file and the window.
+neighbour, is an error naming the file and the window.  A channel that is no pulse train (a
+vibration channel named by mistake) is refused first: a tachometer's samples sit near its two
+levels (:func:`level_share`: 99.8 % for the PHM 2009 tachometer, about 60 % even for a sine-like
+magnetic pickup), a vibration channel's do not (11 % for a PHM 2009 accelerometer, 16 % for
+Gaussian noise); below :data:`MIN_LEVEL_SHARE` the file is refused, naming it and the share.
 """
 
 from __future__ import annotations
@@ -17,7 +21,29 @@ import numpy as np
 
 from gearnet.utils.pulses import MAX_PULSE_JUMP, check_pulses, pulses_from_signal, window_pulses
 
-__all__ = ["tacho_index", "window_tacho_pulses"]
+__all__ = ["MIN_LEVEL_SHARE", "level_share", "tacho_index", "window_tacho_pulses"]
+
+#: The least share of a tachometer channel's samples near its two levels.
+MIN_LEVEL_SHARE = 0.5
+
+
+def level_share(x: np.ndarray) -> float:
+    """The share of the samples of ``x`` within 20 % of its spread (1st to 99th percentile) of
+    either end: near 1 for a pulse train, ``2 arccos(0.6) / pi = 0.59`` for a sine, 0.16 for
+    Gaussian noise.
+
+    Examples
+    --------
+    >>> t = np.arange(10_000) / 10_000
+    >>> round(level_share((np.mod(10 * t, 1.0) < 0.3).astype(float)), 2)
+    1.0
+    >>> round(level_share(np.sin(2 * np.pi * 10 * t)), 2)
+    0.6
+    """
+    x = np.asarray(x, dtype=np.float64).reshape(-1)
+    lo, hi = np.percentile(x, [1.0, 99.0])
+    band = 0.2 * (hi - lo)
+    return float(np.mean((x <= lo + band) | (x >= hi - band)))
 
 
 def tacho_index(names: list[str], tacho_column, path) -> int:
@@ -39,6 +65,11 @@ def window_tacho_pulses(tacho: np.ndarray, fs_hz: float, starts: np.ndarray, seg
     x = np.asarray(tacho, dtype=np.float64).reshape(-1)
     if np.ptp(x) == 0.0:
         raise ValueError(f"{path}: the tachometer channel is constant: no pulses to find")
+    share = level_share(x)
+    if share < MIN_LEVEL_SHARE:
+        raise ValueError(f"{path}: the tachometer channel is no pulse train: {100 * share:.0f} % of its samples lie "
+                         f"near its two levels, a tachometer has more than {100 * MIN_LEVEL_SHARE:.0f} % there (a "
+                         "vibration channel named as --tacho-column?)")
     pulses = pulses_from_signal(x, fs_hz, threshold=threshold)
     out = window_pulses(pulses, np.asarray(starts) / fs_hz, segment_samples / fs_hz)
     for k, (s, p) in enumerate(zip(starts, out, strict=True)):
