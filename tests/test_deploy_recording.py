@@ -146,6 +146,8 @@ def test_tacho_options_are_checked_once():
         TachoOptions("t", pulses_per_rev=1.5)
     with pytest.raises(ValueError, match="--max-pulse-jump must be a number > 1, got 0.5"):
         TachoOptions("t", max_jump=0.5)
+    with pytest.raises(ValueError, match="--tacho-threshold must be a finite number .*, got nan"):
+        TachoOptions("t", threshold=float("nan"))
 
 
 def test_in_training_data_by_sha256(tmp_path):

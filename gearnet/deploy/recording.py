@@ -81,7 +81,8 @@ class TachoOptions:
     Raises
     ------
     ValueError
-        ``pulses_per_rev`` not an integer >= 1, or ``max_jump`` not a number > 1.
+        ``pulses_per_rev`` not an integer >= 1, ``max_jump`` not a number > 1, or ``threshold`` not
+        finite.
 
     Examples
     --------
@@ -105,6 +106,9 @@ class TachoOptions:
         jump = self.max_jump
         if isinstance(jump, bool) or not isinstance(jump, (int, float)) or not math.isfinite(jump) or jump <= 1:
             raise ValueError(f"--max-pulse-jump must be a number > 1, got {jump!r}")
+        thr = self.threshold
+        if thr is not None and (isinstance(thr, bool) or not isinstance(thr, (int, float)) or not math.isfinite(thr)):
+            raise ValueError(f"--tacho-threshold must be a finite number (the pulse channel's units), got {thr!r}")
         object.__setattr__(self, "pulses_per_rev", int(ppr))
         object.__setattr__(self, "max_jump", float(jump))
 

@@ -487,6 +487,9 @@ def import_recordings(
 
         if isinstance(pulses_per_rev, bool) or not isinstance(pulses_per_rev, (int, np.integer)) or pulses_per_rev < 1:
             raise ValueError(f"pulses_per_rev (--pulses-per-rev) = {pulses_per_rev!r}: expected an integer >= 1")
+        if tacho_threshold is not None and not math.isfinite(float(tacho_threshold)):
+            raise ValueError(f"tacho_threshold (--tacho-threshold) = {tacho_threshold!r}: expected a finite number "
+                             "(the pulse channel's units)")
         max_pulse_jump = MAX_PULSE_JUMP if max_pulse_jump is None else float(max_pulse_jump)
         if not max_pulse_jump > 1.0:
             raise ValueError(f"max_pulse_jump (--max-pulse-jump) = {max_pulse_jump!r}: expected a ratio > 1")
