@@ -158,3 +158,18 @@ def test_a_vibration_channel_named_as_the_tachometer_is_refused(tmp_path):
     assert not (tmp_path / "bad.h5").exists()
     path = import_recordings([rec], tmp_path / "ok.h5", tacho_column="tacho", **common)
     assert path.exists()
+
+
+def test_a_rate_whose_band_holds_no_mesh_is_refused():
+    """Item 7: a twin whose mesh frequency lies above its recorded band (`fs_hz: 2000` with a 32T
+    gear at 30 Hz: the mesh at 960 Hz, the band 781 Hz) was simulated as if nothing were wrong."""
+    from gearnet.config import compose, simulation_settings
+    from gearnet.physics.dataset.settings import GeneratorConfig
+
+    def config(*overrides):
+        return GeneratorConfig.from_config(*simulation_settings(compose(["data=spectraquest_twin", *overrides])))
+
+    with pytest.raises(ValueError, match=r"data\.fs_hz = 2000 Hz records up to 781\.25 Hz \(fs / 2\.56\), below the "
+                                         r"gear mesh at [\d.]+ Hz \(32 teeth x"):
+        config("data.fs_hz=2000")
+    assert config().fs_hz > 2.56 * 32 * 30

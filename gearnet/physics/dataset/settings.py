@@ -31,7 +31,7 @@ from ..mesh.deviations import (
 from ..mesh.faults import FAULT_NAMES, make_fault
 from ..mesh.geometry import STEEL_DENSITY_KG_PER_M3, GearPair
 from ..mesh.stiffness import mesh_stiffness
-from ..sensing.acquisition import MIN_INTERNAL_RATE_HZ, internal_factor
+from ..sensing.acquisition import ANALYSER_FACTOR, MIN_INTERNAL_RATE_HZ, internal_factor
 from ..sensing.sensors import SensorSettings
 
 __all__ = ["GeneratorConfig", "CHANNEL_NAMES", "UNIT_KEY", "SAMPLES_PER_MODE", "CASE_DEPTH_PER_MODULE"]
@@ -327,10 +327,18 @@ class GeneratorConfig:
         return float(self.model().natural_frequencies_hz(k_mean)[-1])
 
     def check_physics(self) -> None:
-        """Refuse an internal rate that cannot resolve the model's highest natural frequency
-        (:data:`SAMPLES_PER_MODE` samples per period).  The output rate itself may be any: it is
-        the analyser's, whose anti-alias filter keeps ``fs / 2.56`` of whatever the dynamics and
-        the transmission path produce."""
+        """Refuse an output rate whose band (``fs / 2.56``, the analyser's anti-alias filter) lies
+        below the gear mesh (the recording would hold no mesh: a twin calibrated at a wrong rate),
+        and an internal rate that cannot resolve the model's highest natural frequency
+        (:data:`SAMPLES_PER_MODE` samples per period).  Otherwise the output rate may be any: the
+        analyser keeps ``fs / 2.56`` of whatever the dynamics and the transmission path produce."""
+        band_hz = self.fs_hz / ANALYSER_FACTOR
+        mesh_hz = self.pair().teeth_pinion * self.speed_rpm * (1 + self.speed_jitter) / 60.0
+        if mesh_hz >= band_hz:
+            raise ValueError(f"data.fs_hz = {self.fs_hz:g} Hz records up to {band_hz:g} Hz (fs / {ANALYSER_FACTOR:g}), "
+                             f"below the gear mesh at {mesh_hz:g} Hz ({self.pair().teeth_pinion} teeth x "
+                             f"{self.speed_rpm * (1 + self.speed_jitter) / 60.0:g} Hz): the signal would hold no mesh; "
+                             f"expected data.fs_hz > {ANALYSER_FACTOR * mesh_hz:g} Hz")
         k_mean = max(t.k_mean for t in self.tables())
         f_max = self.highest_mode_hz()
         need = SAMPLES_PER_MODE * f_max
