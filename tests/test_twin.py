@@ -23,11 +23,11 @@ from gearnet.physics.sensing.acquisition import StructuralPath
 from gearnet.physics.sensing.background import broadband
 from gearnet.physics.twin.calibration import (
     estimate_speed,
-    fit_envelope,
     line_levels,
     repeat_revolutions,
     solve_levels,
 )
+from gearnet.physics.twin.envelope import fit_envelope
 from gearnet.physics.twin.healthy_stats import mesh_share, window_indicators
 
 P, Z, Z2 = 517.3, 27, 63

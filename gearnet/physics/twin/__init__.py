@@ -1,6 +1,7 @@
 """A simulated twin of a real gearbox, and the comparisons of simulation with recordings.
 
 * :mod:`.calibration` - ``gearnet twin calibrate``: a twin's settings from healthy recordings;
+* :mod:`.envelope` - the transfer-path envelope of a recording (housing modes fitted to its spectrum);
 * :mod:`.healthy_stats` - the healthy statistics both sides are compared by;
 * :mod:`.compare` - ``gearnet twin compare``: the simulated-vs-rig indicator table;
 * :mod:`.compare_twin` - the twin-vs-rig table per channel;

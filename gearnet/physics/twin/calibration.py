@@ -14,9 +14,8 @@ of a simulated dataset of the same gearbox (docs/twin.md):
    order ``>= 8`` whose shaft lines below it stand, on average, at least 0.8 as high above the
    floor as the best order's; the mate's teeth from the signal's repeat in revolutions (the
    hunting period ``z2 / gcd(z, z2)``, :func:`repeat_revolutions`) and the line of its shaft.
-2. **Transfer-path envelope** (:func:`fit_envelope`): per channel, ``n_modes`` housing modes
-   whose summed power response ``sum_k A_k w^4 / ((w_k^2 - w^2)^2 + (2 z_k w_k w)^2)`` fits the
-   log of the Welch spectrum (``scipy.optimize.least_squares``), started from its largest peaks.
+2. **Transfer-path envelope** (:func:`gearnet.physics.twin.envelope.fit_envelope`): per channel,
+   ``n_modes`` housing modes whose summed power response fits the log of its Welch spectrum.
 3. **Background spectrum and levels**: the RMS of the shaft-order lines of both shafts (orders
    up to ``z / 4`` of the monitored shaft, up to 3 of the mate's), the mesh-harmonic share and
    the kurtosis of each channel (:mod:`gearnet.physics.twin.healthy_stats`); the simulated gear
@@ -37,8 +36,8 @@ import numpy as np
 import scipy.ndimage
 import scipy.optimize
 
-__all__ = ["MAX_RATE_HZ", "MIN_RATE_HZ", "SpeedEstimate", "calibrate", "estimate_speed", "fit_envelope",
-           "line_levels", "mate_from_repeat", "measure_recording", "repeat_revolutions", "solve_levels"]
+__all__ = ["MAX_RATE_HZ", "MIN_RATE_HZ", "SpeedEstimate", "calibrate", "estimate_speed", "line_levels",
+           "mate_from_repeat", "measure_recording", "repeat_revolutions", "solve_levels"]
 
 #: The sampling rates a calibration accepts [Hz]: an analyser's range (beyond, a wrong --shaft-hz).
 MIN_RATE_HZ, MAX_RATE_HZ = 100.0, 2.0e6
@@ -234,54 +233,6 @@ def mate_from_repeat(x: np.ndarray, period_samples: float, z: int, n_rep: int,
 
 
 # ------------------------------------------------------------------------------------------
-# Transfer-path envelope
-# ------------------------------------------------------------------------------------------
-def _mode_power(f, fk, zk, ak):
-    w, wk = 2 * np.pi * f[None, :], 2 * np.pi * np.asarray(fk)[:, None]
-    zk = np.asarray(zk)[:, None]
-    return np.asarray(ak)[:, None] * w**4 / ((wk * wk - w * w) ** 2 + (2 * zk * wk * w) ** 2)
-
-
-def fit_envelope(f_hz: np.ndarray, psd: np.ndarray, n_modes: int, band_hz: tuple[float, float],
-                 damping_range: tuple[float, float] = (0.005, 0.3)) -> dict[str, list[float]]:
-    """Modes ``{freq_hz, damping, amplitude}`` whose summed power response fits ``log psd``
-    over ``band_hz`` (module docstring), amplitudes in the PSD's units per (rad/s)^4 ... (the
-    level is set later; only the shape matters).  Started from the ``n_modes`` largest peaks of
-    the spectrum smoothed over 1/12 octave."""
-    f_hz, psd = np.asarray(f_hz, float), np.asarray(psd, float)
-    m = (f_hz >= band_hz[0]) & (f_hz <= band_hz[1]) & (psd > 0)
-    f, y = f_hz[m], np.log(psd[m])
-    if f.size < 4 * n_modes:
-        raise ValueError(f"the band {band_hz} Hz holds {f.size} spectral lines: too few for "
-                         f"{n_modes} modes")
-    sm = scipy.ndimage.uniform_filter1d(y, size=max(3, f.size // 60))
-    pk = np.flatnonzero((sm[1:-1] > sm[:-2]) & (sm[1:-1] >= sm[2:])) + 1
-    pk = pk[np.argsort(sm[pk])[::-1]][:n_modes]
-    while pk.size < n_modes:  # fewer peaks than modes: spread the rest over the band
-        pk = np.append(pk, int(f.size * (pk.size + 0.5) / (n_modes + 1)))
-    f0 = np.sort(f[pk])
-    z0 = np.full(n_modes, 0.05)
-    a0 = np.exp(np.interp(f0, f, sm)) * (2 * 0.05) ** 2  # peak of one mode = a / (2 z)^2
-
-    def resid(v):
-        fk, zk, la = v[:n_modes], v[n_modes:2 * n_modes], v[2 * n_modes:]
-        model = _mode_power(f, fk, zk, np.exp(la)).sum(axis=0)
-        return np.log(np.maximum(model, 1e-300)) - y
-
-    lo = np.concatenate([np.full(n_modes, band_hz[0]), np.full(n_modes, damping_range[0]),
-                         np.full(n_modes, -np.inf)])
-    hi = np.concatenate([np.full(n_modes, band_hz[1] * 1.2), np.full(n_modes, damping_range[1]),
-                         np.full(n_modes, np.inf)])
-    v0 = np.clip(np.concatenate([f0, z0, np.log(a0)]), lo + 1e-9, hi - 1e-9)
-    sol = scipy.optimize.least_squares(resid, v0, bounds=(lo, hi), x_scale="jac", max_nfev=4000)
-    fk, zk, ak = sol.x[:n_modes], sol.x[n_modes:2 * n_modes], np.exp(sol.x[2 * n_modes:])
-    order = np.argsort(fk)
-    rms_db = float(np.sqrt(np.mean(sol.fun**2)) * 10 / math.log(10))
-    return {"freq_hz": [float(v) for v in fk[order]], "damping": [float(v) for v in zk[order]],
-            "amplitude": [float(v) for v in ak[order]], "fit_rms_db": rms_db}
-
-
-# ------------------------------------------------------------------------------------------
 # Levels
 # ------------------------------------------------------------------------------------------
 def line_levels(x: np.ndarray, period_samples: float, orders: Sequence[float]) -> np.ndarray:
@@ -463,6 +414,7 @@ def calibrate(recordings: Sequence[tuple[str, np.ndarray]], channel_names: Seque
     from ..dataset.generator import GeneratorConfig, build_plan, simulate_runs
     from ..sensing.acquisition import StructuralPath
     from ..sensing.background import broadband
+    from .envelope import fit_envelope
     from .healthy_stats import mesh_share, window_indicators
 
     if (shaft_hz is None) == (fs_hz is None):
