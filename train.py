@@ -16,15 +16,19 @@ import gearnet.config  # noqa: F401  (registers the ${gearnet_root:} resolver)
 
 @hydra.main(version_base=gearnet.config.VERSION_BASE, config_path="configs", config_name="train")
 def main(cfg: DictConfig) -> float:
+    from hydra.errors import InstantiationException
     from hydra.types import RunMode
+    from omegaconf.errors import OmegaConfBaseException
 
     from gearnet.training.experiment import run
-    from gearnet.training.run_guard import run_guarded
+    from gearnet.training.run_guard import CONFIG_ERRORS, run_guarded
 
     hc = HydraConfig.get()
     sweep_dir = hc.sweep.dir if hc.mode == RunMode.MULTIRUN else None
     # configuration errors: one line, exit 2, and no run folder left when training never started
-    metrics = run_guarded(lambda: run(cfg, output_dir=hc.runtime.output_dir), hc.runtime.output_dir, sweep_dir)
+    errors = (*CONFIG_ERRORS, OmegaConfBaseException, InstantiationException)
+    metrics = run_guarded(lambda: run(cfg, output_dir=hc.runtime.output_dir), hc.runtime.output_dir, sweep_dir,
+                          errors=errors)
     # The return value is what Hydra sweepers optimise.
     return float(metrics["test"]["accuracy"])
 

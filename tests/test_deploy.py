@@ -13,7 +13,7 @@ from test_train import _cfg
 from gearnet.cli import main
 from gearnet.store import SignalStore
 from gearnet.training.data import prepare_data
-from gearnet.training.experiment import make_estimator, prepare_settings, run
+from gearnet.training.experiment import experiment_settings, make_estimator, prepare_settings, run
 
 
 @pytest.fixture(scope="module")
@@ -42,7 +42,7 @@ def test_predict_from_svm_checkpoint_equals_the_in_process_svm(tmp_path, svm_run
     cfg, out = svm_run
     # the in-process SVM: same data preparation and seed as the run, fitted here again
     data = prepare_data(prepare_settings(cfg), seed=int(cfg.seed))
-    svm = make_estimator(cfg, data.seed).fit(data.X_train, data.y_train)
+    svm = make_estimator(experiment_settings(cfg).model, data.seed).fit(data.X_train, data.y_train)
     expected = svm.predict(data.X_test)
     store = SignalStore(small_store)
     windows = store.read(np.asarray(data.split.test))  # [n, C, S], the same windows, in order
@@ -65,7 +65,7 @@ def test_knn_and_rf_checkpoints_predict_like_their_estimator(tmp_path, small_sto
     run(cfg, tmp_path)
     pipe = GearnetPipeline.from_checkpoint(tmp_path / "checkpoints" / "best.ckpt")
     data = prepare_data(prepare_settings(cfg), seed=int(cfg.seed))
-    est = make_estimator(cfg, data.seed).fit(data.X_train, data.y_train)
+    est = make_estimator(experiment_settings(cfg).model, data.seed).fit(data.X_train, data.y_train)
     W = SignalStore(small_store).read(np.asarray(data.split.test))
     proba = pipe.predict_proba(W)
     np.testing.assert_allclose(proba, est.predict_proba(data.X_test), atol=1e-12)

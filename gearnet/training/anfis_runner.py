@@ -1,5 +1,10 @@
 """ANFIS under Lightning for one experiment: full-batch hybrid (or mini-batch gradient) training,
-best checkpoint kept, test on the best checkpoint."""
+best checkpoint kept, test on the best checkpoint.
+
+:func:`fit_anfis` is what the ``anfis`` runner (:data:`gearnet.training.runners.RUNNERS`) calls,
+with the (tuned) :class:`~gearnet.training.model_settings.AnfisSettings`, the trainer's settings,
+the task's output encoding and one repeat's data.
+"""
 
 from __future__ import annotations
 
@@ -8,12 +13,13 @@ import time
 
 import numpy as np
 import torch
-from omegaconf import DictConfig, OmegaConf
 from torch.utils.data import DataLoader, TensorDataset
 
 from gearnet.training.data import PreparedData
-from gearnet.training.fit_result import FitResult
 from gearnet.training.log_noise import progress_bar_enabled
+from gearnet.training.model_settings import AnfisSettings, FitResult, TrainerSettings
+
+__all__ = ["build_module", "fit_anfis"]
 
 
 def _loader(X: np.ndarray, y: np.ndarray, batch_size: int, shuffle: bool = False, seed: int = 0):
@@ -28,61 +34,118 @@ def _loader(X: np.ndarray, y: np.ndarray, batch_size: int, shuffle: bool = False
     return DataLoader(ds, batch_size=max(1, int(batch_size)), shuffle=shuffle, generator=gen)
 
 
-def build_module(cfg: DictConfig, data: PreparedData):
+def build_module(anfis: AnfisSettings, epochs: int, output_mode: str, class_codes: list | None,
+                 data: PreparedData):
+    """The ANFIS LightningModule of one repeat (not yet initialised from the data).
+
+    Parameters
+    ----------
+    anfis : AnfisSettings
+        The (tuned) hyper-parameters.
+    epochs : int
+        Training epochs (``trainer.max_epochs``) [epochs].
+    output_mode : str
+        ``classification`` or ``regression`` (``task.output_mode``).
+    class_codes : list or None
+        Codes per class of ``output_mode=regression``.
+    data : PreparedData
+        The repeat's data (inputs, classes, checkpoint metadata, seed).
+
+    Returns
+    -------
+    gearnet.models.ANFISModule
+
+    Raises
+    ------
+    ValueError
+        Settings the layer cannot take (a grid rule base too large, codes that do not fit the
+        classes, ...).
+    """
     from gearnet.models import ANFISModule
 
-    m = cfg.model
-    codes = cfg.task.get("class_codes")
     return ANFISModule(
         n_inputs=data.X_fit.shape[1],
         n_classes=len(data.class_names),
-        output_mode=cfg.task.get("output_mode", "classification"),
-        class_codes=OmegaConf.to_container(codes) if codes is not None else None,
-        learning=m.learning,
-        epochs=int(cfg.trainer.max_epochs),
-        step_rule=m.step_rule,
-        step_size=float(m.initial_step),
-        lr=float(m.lr),
-        ridge=None if m.get("ridge") is None else float(m.ridge),
-        n_mfs=OmegaConf.to_container(m.n_mfs) if OmegaConf.is_list(m.n_mfs) else int(m.n_mfs),
-        rules=m.rules,
-        n_rules=m.get("n_rules"),
+        output_mode=output_mode,
+        class_codes=None if class_codes is None else list(class_codes),
+        learning=anfis.learning,
+        epochs=int(epochs),
+        step_rule=anfis.step_rule,
+        step_size=anfis.initial_step,
+        lr=anfis.lr,
+        ridge=anfis.ridge,
+        n_mfs=anfis.n_mfs if isinstance(anfis.n_mfs, int) else list(anfis.n_mfs),
+        rules=anfis.rules,
+        n_rules=anfis.n_rules,
         random_state=int(data.seed),
         metadata=data.metadata,
     )
 
 
-def fit_anfis(cfg: DictConfig, data: PreparedData, out: pathlib.Path, logger) -> FitResult:
+def fit_anfis(anfis: AnfisSettings, trainer_settings: TrainerSettings, output_mode: str, class_codes: list | None,
+              data: PreparedData, out: pathlib.Path, logger) -> FitResult:
+    """Train ANFIS on one repeat's fit split, keep the best epoch (validation loss, else training
+    loss) as ``checkpoints/best.ckpt`` and predict the test split with it.
+
+    Parameters
+    ----------
+    anfis : AnfisSettings
+        The (tuned) hyper-parameters.
+    trainer_settings : TrainerSettings
+        Lightning's settings (epochs, accelerator, ...).
+    output_mode : str
+        ``classification`` or ``regression`` (``task.output_mode``).
+    class_codes : list or None
+        Codes per class of ``output_mode=regression``.
+    data : PreparedData
+        The repeat's data.
+    out : pathlib.Path
+        The repeat's folder (``checkpoints/``).
+    logger : TensorBoardLogger or None
+        Repeat 0's logger.
+
+    Returns
+    -------
+    FitResult
+        Test predictions, training time, ``best_checkpoint`` (relative to ``out``) and
+        ``epochs_run``.
+
+    Raises
+    ------
+    ValueError
+        Settings the layer cannot take (:func:`build_module`).
+    """
     import pytorch_lightning as pl
     from pytorch_lightning.callbacks import ModelCheckpoint
 
     from gearnet.features.standardize import feature_units
 
-    module = build_module(cfg, data)  # errors (rule limit, codes, ...) before any training
+    # errors (rule limit, codes, ...) before any training
+    module = build_module(anfis, trainer_settings.max_epochs, output_mode, class_codes, data)
     module.init_from_data(data.X_fit)
     module.log_hparams_at_test = False  # experiment.write_outputs logs one run-level hparams entry
     # figures and rules in the features' own units (the scaling's inverse), training range drawn;
     # the "after training" ones from the checkpoint that is kept, logged below
     module.to_units, module.train_range = feature_units(data.metadata)
     module.final_from_checkpoint = True
-    hybrid = cfg.model.learning == "hybrid"
+    hybrid = anfis.learning == "hybrid"
     train_loader = _loader(data.X_fit, data.y_fit,
-                           batch_size=len(data.y_fit) if hybrid else cfg.model.batch_size,
+                           batch_size=len(data.y_fit) if hybrid else anfis.batch_size,
                            shuffle=not hybrid, seed=int(data.seed))
     has_val = data.X_val.shape[0] > 0
     val_loader = _loader(data.X_val, data.y_val, batch_size=max(1, len(data.y_val))) if has_val else None
     monitor = "val/loss" if has_val else "train/loss"
     checkpoint = ModelCheckpoint(dirpath=str(out / "checkpoints"), filename="best", monitor=monitor,
                                  mode="min", save_top_k=1, save_last=False, auto_insert_metric_name=False)
-    t = cfg.trainer
+    t = trainer_settings
     trainer = pl.Trainer(
-        max_epochs=int(t.max_epochs),
-        accelerator=t.get("accelerator", "cpu"),
-        devices=t.get("devices", 1),
-        deterministic=bool(t.get("deterministic", True)),
-        enable_progress_bar=progress_bar_enabled(t.get("enable_progress_bar")),  # null: only on a terminal
-        enable_model_summary=bool(t.get("enable_model_summary", False)),
-        log_every_n_steps=int(t.get("log_every_n_steps", 1)),
+        max_epochs=t.max_epochs,
+        accelerator=t.accelerator,
+        devices=t.devices,
+        deterministic=t.deterministic,
+        enable_progress_bar=progress_bar_enabled(t.enable_progress_bar),  # null: only on a terminal
+        enable_model_summary=t.enable_model_summary,
+        log_every_n_steps=t.log_every_n_steps,
         logger=logger if logger is not None else False,
         callbacks=[checkpoint],
         default_root_dir=str(out),
@@ -96,7 +159,7 @@ def fit_anfis(cfg: DictConfig, data: PreparedData, out: pathlib.Path, logger) ->
     trainer.test(module, dataloaders=test_loader, ckpt_path=best or None, verbose=False)
     # the module now holds the best checkpoint's weights (or the last epoch's without one)
     epoch = module.saved_epoch if best and module.saved_epoch is not None else int(trainer.current_epoch)
-    which = (f"best checkpoint {pathlib.Path(best).name}, epoch {epoch + 1} of {int(cfg.trainer.max_epochs)}"
+    which = (f"best checkpoint {pathlib.Path(best).name}, epoch {epoch + 1} of {t.max_epochs}"
              if best else "last epoch")
     module.log_final(epoch, which)
     with torch.no_grad():

@@ -66,7 +66,8 @@ class PreparedData:
     ranking_figure: Any = None
     n_dropped: int = 0
     seed: int = 0                # seed of this repeat's split and model
-    groups_train: np.ndarray | None = None  # group of every training segment (inner CV): unit_id under protocol=unit, else run_id
+    # group of every training segment (inner CV): unit_id under protocol=unit, else run_id
+    groups_train: np.ndarray | None = None
     split_record: dict[str, Any] = field(default_factory=dict)  # split.json
     ranking: Any = None          # the Fisher ranking of every candidate (fisher_ranking.csv)
     store_config_yaml: str | None = None  # the store's own settings (store_config.yaml)

@@ -1,7 +1,8 @@
 """What ``train.py`` does when a run fails: one line for configuration errors, no empty run folders.
 
 A configuration error (a bad value, a missing file: ``ValueError``, ``KeyError``, ``OSError``,
-OmegaConf's and Hydra's instantiation errors) is printed as one line,
+and the types the caller adds: ``train.py`` adds OmegaConf's and Hydra's errors, which this
+module does not import) is printed as one line,
 ``train.py: error: <message naming the key and what was expected>``, and the process exits with
 status 2; Hydra's traceback appears only with ``HYDRA_FULL_ERROR=1``.  Any other exception is a
 bug and keeps its traceback.
@@ -21,6 +22,9 @@ import shutil
 from collections.abc import Callable
 from typing import TypeVar
 
+__all__ = ["HYDRA_OWN", "TRAINING_OUTPUT", "CONFIG_ERRORS", "only_hydra_files", "one_line", "remove_failed_run",
+           "run_guarded"]
+
 T = TypeVar("T")
 
 #: what Hydra puts into a run folder before the task function starts
@@ -29,11 +33,8 @@ HYDRA_OWN = (".hydra",)
 TRAINING_OUTPUT = ("checkpoints", "tensorboard", "metrics.json")
 
 
-def config_error_types() -> tuple[type[BaseException], ...]:
-    from hydra.errors import InstantiationException
-    from omegaconf.errors import OmegaConfBaseException
-
-    return (ValueError, KeyError, OSError, OmegaConfBaseException, InstantiationException)
+#: the exceptions that are configuration errors (the caller may add more)
+CONFIG_ERRORS: tuple[type[BaseException], ...] = (ValueError, KeyError, OSError)
 
 
 def only_hydra_files(folder: pathlib.Path) -> bool:
@@ -44,6 +45,18 @@ def only_hydra_files(folder: pathlib.Path) -> bool:
 
 
 def one_line(exc: BaseException) -> str:
+    """The message of ``exc`` on one line (a KeyError's own text, not its repr).
+
+    Parameters
+    ----------
+    exc : BaseException
+        The error.
+
+    Returns
+    -------
+    str
+        Its message with every run of white space made one space (its type's name if empty).
+    """
     text = exc.args[0] if isinstance(exc, KeyError) and exc.args else str(exc)
     return " ".join(str(text).split()) or type(exc).__name__
 
@@ -61,13 +74,37 @@ def remove_failed_run(folder: pathlib.Path, sweep_dir: pathlib.Path | None = Non
 
 
 def run_guarded(task: Callable[[], T], output_dir: str | os.PathLike, sweep_dir: str | os.PathLike | None = None,
-                prog: str = "train.py") -> T:
-    """Call ``task()``; on a configuration error clean up (see the module docstring) and exit 2."""
+                prog: str = "train.py", errors: tuple[type[BaseException], ...] = CONFIG_ERRORS) -> T:
+    """Call ``task()``; on a configuration error clean up (see the module docstring) and exit 2.
+
+    Parameters
+    ----------
+    task : callable
+        The run, without arguments.
+    output_dir : str or os.PathLike
+        The run folder Hydra made.
+    sweep_dir : str, os.PathLike or None
+        The sweep folder of a multirun.
+    prog : str
+        The program named in the message.
+    errors : tuple of exception types
+        What counts as a configuration error (:data:`CONFIG_ERRORS` and the caller's).
+
+    Returns
+    -------
+    object
+        What ``task`` returns.
+
+    Raises
+    ------
+    SystemExit
+        Status 2 after a configuration error (unless ``HYDRA_FULL_ERROR=1``, which re-raises it).
+    """
     folder = pathlib.Path(output_dir)
     fresh = only_hydra_files(folder)
     try:
         return task()
-    except config_error_types() as exc:
+    except errors as exc:
         if fresh:
             remove_failed_run(folder, pathlib.Path(sweep_dir) if sweep_dir else None)
         if os.environ.get("HYDRA_FULL_ERROR") == "1":

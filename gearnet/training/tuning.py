@@ -23,9 +23,14 @@ from __future__ import annotations
 import logging
 import time
 import warnings
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
-from omegaconf import DictConfig, OmegaConf
+
+from gearnet.training.model_settings import AnfisSettings, EvaluationSettings, ModelSettings
+
+__all__ = ["ANFIS_TUNABLE", "inner_cv", "grids", "anfis_estimator", "tune"]
 
 log = logging.getLogger("gearnet.train")
 
@@ -34,8 +39,30 @@ ANFIS_TUNABLE = {"n_mfs": "n_mfs", "rules": "rules", "n_rules": "n_rules", "ridg
                  "step_rule": "step_rule", "initial_step": "step_size", "lr": "lr"}
 
 
-def inner_cv(y: np.ndarray, groups: np.ndarray, folds: int, seed: int):
-    """The inner splitter and its folds: StratifiedGroupKFold over ``groups`` (run_id)."""
+def inner_cv(y: np.ndarray, groups: np.ndarray, folds: int, seed: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The inner folds of the training split: StratifiedGroupKFold over ``groups`` (run_id).
+
+    Parameters
+    ----------
+    y : numpy.ndarray
+        Training labels [n].
+    groups : numpy.ndarray
+        The group of each row (run_id) [n].
+    folds : int
+        Folds wanted (``evaluation.tune_folds``), at most one per group.
+    seed : int
+        Shuffle seed.
+
+    Returns
+    -------
+    list of (numpy.ndarray, numpy.ndarray)
+        ``(fit_rows, validation_rows)`` per fold.
+
+    Raises
+    ------
+    ValueError
+        ``folds`` below 2, or fewer than 2 groups.
+    """
     from sklearn.model_selection import StratifiedGroupKFold
 
     n_groups = np.unique(groups).size
@@ -51,54 +78,104 @@ def inner_cv(y: np.ndarray, groups: np.ndarray, folds: int, seed: int):
         return list(cv.split(np.zeros((len(y), 1)), y, groups))
 
 
-def _grid(cfg: DictConfig):
-    grid = cfg.model.get("tune_grid")
-    if grid is None:
-        raise ValueError(f"model.tune=true but model {cfg.model.name!r} has no tune_grid")
-    grid = OmegaConf.to_container(grid, resolve=True)
-    grids = grid if isinstance(grid, list) else [grid]
-    for g in grids:
-        if not isinstance(g, dict) or not g:
-            raise ValueError(f"model.tune_grid must be a mapping of parameter -> list of values (or a list of them), got {g!r}")
-        for k, v in g.items():
-            if not isinstance(v, list) or not v:
-                raise ValueError(f"model.tune_grid.{k} must be a non-empty list, got {v!r}")
-    return grids
+def grids(model: ModelSettings) -> list[dict[str, list]]:
+    """The grids of ``model.tune_grid`` (validated with the settings) as GridSearchCV takes them.
+
+    Parameters
+    ----------
+    model : ModelSettings
+        The ``model`` group.
+
+    Returns
+    -------
+    list of dict
+        One grid per entry: parameter -> list of values.
+
+    Raises
+    ------
+    ValueError
+        The model has no ``tune_grid``.
+    """
+    if model.tune_grid is None:
+        raise ValueError(f"model.tune=true but model {model.name!r} has no tune_grid")
+    return [{k: list(v) for k, v in g.items()} for g in model.tune_grid]
 
 
-def anfis_estimator(cfg: DictConfig, seed: int):
-    """The scikit-learn ANFIS that mirrors the Lightning run of ``cfg`` (for tuning)."""
+def anfis_estimator(anfis: AnfisSettings, epochs: int, output_mode: str, class_codes: Sequence | None,
+                    seed: int) -> Any:
+    """The scikit-learn ANFIS that mirrors the Lightning run of these settings (for tuning).
+
+    Parameters
+    ----------
+    anfis : AnfisSettings
+        The hyper-parameters.
+    epochs : int
+        Training epochs (``trainer.max_epochs``) [epochs].
+    output_mode : str
+        ``classification`` or ``regression`` (``task.output_mode``).
+    class_codes : sequence or None
+        Codes per class of ``output_mode=regression``.
+    seed : int
+        The repeat's seed.
+
+    Returns
+    -------
+    gearnet.models.ANFISClassifier
+        Unfitted, on standardised inputs as given (``standardize=False``).
+    """
     from gearnet.models import ANFISClassifier
 
-    m = cfg.model
-    codes = cfg.task.get("class_codes")
     return ANFISClassifier(
-        n_mfs=OmegaConf.to_container(m.n_mfs) if OmegaConf.is_list(m.n_mfs) else int(m.n_mfs),
-        rules=m.rules, n_rules=m.get("n_rules"), epochs=int(cfg.trainer.max_epochs),
-        learning=m.learning, output=cfg.task.get("output_mode", "classification"),
-        class_codes=OmegaConf.to_container(codes) if codes is not None else None,
-        step_rule=m.step_rule, step_size=float(m.initial_step), lr=float(m.lr),
-        ridge=None if m.get("ridge") is None else float(m.ridge), batch_size=int(m.batch_size),
+        n_mfs=anfis.n_mfs if isinstance(anfis.n_mfs, int) else list(anfis.n_mfs),
+        rules=anfis.rules, n_rules=anfis.n_rules, epochs=int(epochs),
+        learning=anfis.learning, output=output_mode,
+        class_codes=None if class_codes is None else list(class_codes),
+        step_rule=anfis.step_rule, step_size=anfis.initial_step, lr=anfis.lr,
+        ridge=anfis.ridge, batch_size=anfis.batch_size,
         standardize=False, random_state=int(seed),
     )
 
 
-def tune(cfg: DictConfig, estimator, X_train: np.ndarray, y_train: np.ndarray,
-         groups_train: np.ndarray, seed: int) -> dict:
-    """Grid search of ``cfg.model.tune_grid`` on the training split; returns the tuning record
-    ``{"best_params", "best_cv_score", "scoring", "folds", "candidates", "tune_time_s"}``."""
+def tune(model: ModelSettings, evaluation: EvaluationSettings, estimator, X_train: np.ndarray,
+         y_train: np.ndarray, groups_train: np.ndarray, seed: int) -> dict:
+    """Grid search of ``model.tune_grid`` on the training split only.
+
+    Parameters
+    ----------
+    model : ModelSettings
+        The ``model`` group (its grid; ANFIS's names are mapped to ANFISClassifier's).
+    evaluation : EvaluationSettings
+        The inner folds and the scorer (``evaluation.tune_folds``, ``evaluation.tune_scoring``).
+    estimator : sklearn estimator
+        The model to tune (:func:`anfis_estimator` for ANFIS).
+    X_train, y_train, groups_train : numpy.ndarray
+        The training split's features [n, k], labels [n] and runs [n].
+    seed : int
+        The repeat's seed (the inner folds).
+
+    Returns
+    -------
+    dict
+        ``{"best_params", "best_cv_score", "scoring", "folds", "candidates", "failed_candidates",
+        "tune_time_s"}`` (``best_params`` by the ``model`` keys; ``tune_time_s`` in s).
+
+    Raises
+    ------
+    ValueError
+        A grid naming what ANFIS cannot tune, too few runs for the folds, every candidate failed.
+    """
     from sklearn.model_selection import GridSearchCV
 
-    grids = _grid(cfg)
-    if cfg.model.kind == "anfis":
-        unknown = sorted({k for g in grids for k in g} - set(ANFIS_TUNABLE))
+    candidates = grids(model)
+    if model.kind == "anfis":
+        unknown = sorted({k for g in candidates for k in g} - set(ANFIS_TUNABLE))
         if unknown:
-            raise ValueError(f"model.tune_grid: {unknown} cannot be tuned for ANFIS; tunable: {sorted(ANFIS_TUNABLE)}")
-        grids = [{ANFIS_TUNABLE[k]: v for k, v in g.items()} for g in grids]
-    evaluation = cfg.get("evaluation") or {}
-    scoring = str(evaluation.get("tune_scoring", "balanced_accuracy"))
-    folds = inner_cv(y_train, groups_train, int(evaluation.get("tune_folds", 3)), seed)
-    search = GridSearchCV(estimator, grids, scoring=scoring, cv=folds, refit=False, n_jobs=1,
+            raise ValueError(f"model.tune_grid: {unknown} cannot be tuned for ANFIS; "
+                             f"tunable: {sorted(ANFIS_TUNABLE)}")
+        candidates = [{ANFIS_TUNABLE[k]: v for k, v in g.items()} for g in candidates]
+    scoring = evaluation.tune_scoring
+    folds = inner_cv(y_train, groups_train, evaluation.tune_folds, seed)
+    search = GridSearchCV(estimator, candidates, scoring=scoring, cv=folds, refit=False, n_jobs=1,
                           error_score=np.nan)
     t0 = time.perf_counter()
     with warnings.catch_warnings():
@@ -106,9 +183,9 @@ def tune(cfg: DictConfig, estimator, X_train: np.ndarray, y_train: np.ndarray,
         search.fit(X_train, y_train)
     scores = np.asarray(search.cv_results_["mean_test_score"], dtype=float)
     if not np.isfinite(scores).any():
-        raise ValueError(f"model.tune_grid: every candidate failed to fit for model {cfg.model.name!r}")
+        raise ValueError(f"model.tune_grid: every candidate failed to fit for model {model.name!r}")
     best = dict(search.best_params_)
-    if cfg.model.kind == "anfis":
+    if model.kind == "anfis":
         back = {v: k for k, v in ANFIS_TUNABLE.items()}
         best = {back[k]: v for k, v in best.items()}
     record = {
@@ -120,11 +197,6 @@ def tune(cfg: DictConfig, estimator, X_train: np.ndarray, y_train: np.ndarray,
         "failed_candidates": int((~np.isfinite(scores)).sum()),
         "tune_time_s": time.perf_counter() - t0,
     }
-    log.info("tuned %s: %s (inner CV %s %.4f over %d candidates x %d folds)", cfg.model.name,
+    log.info("tuned %s: %s (inner CV %s %.4f over %d candidates x %d folds)", model.name,
              record["best_params"], scoring, record["best_cv_score"], record["candidates"], record["folds"])
     return record
-
-
-def with_params(cfg: DictConfig, params: dict) -> DictConfig:
-    """A copy of ``cfg`` whose ``model`` node holds the tuned ``params`` (ANFIS)."""
-    return OmegaConf.merge(cfg, {"model": params})

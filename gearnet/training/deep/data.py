@@ -23,16 +23,43 @@ from typing import Any
 
 import numpy as np
 import torch
-from omegaconf import DictConfig, OmegaConf
 
 from gearnet.store import SignalStore
 from gearnet.training.data import PreparedData
+from gearnet.training.model_settings import SignalSettings
+from gearnet.training.prepare import FeatureSettings
+
+__all__ = ["SignalInputs", "segment_speeds", "build_inputs"]
 
 log = logging.getLogger("gearnet.train")
 
 
 @dataclass
 class SignalInputs:
+    """A signal model's inputs for every side of one repeat's split, normalised, float32.
+
+    Parameters
+    ----------
+    kind : str
+        ``model.input``: ``raw``, ``angle`` or ``residual``.
+    x_train, y_train : torch.Tensor
+        The whole training split's inputs [n, C, L] and labels [n].
+    x_fit, y_fit : torch.Tensor
+        The training split minus the validation carve-out.
+    x_val, y_val : torch.Tensor
+        The validation carve-out.
+    x_test, y_test : torch.Tensor
+        The test split.
+    metadata : dict
+        The checkpoint's inference metadata (the input's kind, length, normalisation).
+    candidates : numpy.ndarray or None
+        Known features of the training windows [n_train, m] (for naming the learned ones).
+    candidate_names : list of str
+        Their names.
+    candidate_note : str
+        Which known features they are.
+    """
+
     kind: str
     x_train: torch.Tensor        # normalised model inputs of the whole training split [n, C, L]
     y_train: torch.Tensor
@@ -49,28 +76,48 @@ class SignalInputs:
 
     @property
     def in_channels(self) -> int:
+        """Input channels ``C``."""
         return int(self.x_train.shape[1])
 
     @property
     def length(self) -> int:
+        """Input length ``L`` [samples]."""
         return int(self.x_train.shape[2])
 
 
-def _gear_settings(cfg: DictConfig):
+def _gear_settings(features: FeatureSettings):
     from gearnet.features.gear_metrics import GearSettings
 
-    gear = cfg.features.get("gear")
-    return GearSettings.from_mapping(OmegaConf.to_container(gear, resolve=True) if gear is not None else None)
+    return GearSettings.from_mapping(features.gear)
 
 
-def segment_speeds(cfg: DictConfig, store: SignalStore, gear) -> np.ndarray:
-    """Shaft speed (Hz) of every store segment, from the speed source of the gear metrics."""
+def segment_speeds(features: FeatureSettings, shaft_hz: float | None, store: SignalStore, gear) -> np.ndarray:
+    """Shaft speed of every store segment, from the speed source of the gear metrics.
+
+    Parameters
+    ----------
+    features : FeatureSettings
+        The ``features`` group (``features.speed_estimate``).
+    shaft_hz : float or None
+        ``data.shaft_hz``: the shaft speed where the store gives none [Hz].
+    store : SignalStore
+        The run's store.
+    gear : GearSettings
+        The gear metrics' settings (the monitored gear's teeth).
+
+    Returns
+    -------
+    numpy.ndarray
+        Shaft speed per segment [Hz].
+
+    Raises
+    ------
+    ValueError
+        No speed source (:func:`gearnet.features.feature_sets.segment_shaft_hz`).
+    """
     from gearnet.features.feature_sets import segment_shaft_hz
 
-    est = cfg.features.get("speed_estimate")
-    return segment_shaft_hz(store, shaft_hz=cfg.data.get("shaft_hz"),
-                            estimate=OmegaConf.to_container(est, resolve=True) if est is not None else None,
-                            teeth=gear.teeth)
+    return segment_shaft_hz(store, shaft_hz=shaft_hz, estimate=features.speed_estimate, teeth=gear.teeth)
 
 
 def _check_rate(store: SignalStore, kind: str) -> None:
@@ -82,22 +129,46 @@ def _check_rate(store: SignalStore, kind: str) -> None:
         )
 
 
-def build_inputs(cfg: DictConfig, data: PreparedData) -> SignalInputs:
-    """Model inputs of every side of this repeat's split (see the module docstring)."""
+def build_inputs(signal: SignalSettings, features: FeatureSettings, shaft_hz: float | None,
+                 data: PreparedData) -> SignalInputs:
+    """Model inputs of every side of this repeat's split (see the module docstring).
+
+    Parameters
+    ----------
+    signal : SignalSettings
+        The model's settings (``model.input``, ``model.input_revolutions``).
+    features : FeatureSettings
+        The ``features`` group (gear metrics, speed estimate).
+    shaft_hz : float or None
+        ``data.shaft_hz`` [Hz].
+    data : PreparedData
+        The repeat's data (store, split, channels).
+
+    Returns
+    -------
+    SignalInputs
+
+    Raises
+    ------
+    ValueError
+        An angle-domain input on a store of unknown rate, ``model.input_revolutions`` beyond the
+        windows, a constant training channel.
+    """
     from gearnet.features.signal_inputs import check_input_kind, compute_inputs, whole_revolutions
 
-    kind = check_input_kind(str(cfg.model.get("input", "raw")))
+    kind = check_input_kind(signal.input)
     store = SignalStore(data.store_path)
     channel_idx = [int(i) for i in data.metadata["channel_indices"]]
-    gear = _gear_settings(cfg)
+    gear = _gear_settings(features)
     fs = float(store.fs_hz)
     speeds = None
     n_revs = None
     if kind != "raw":
         _check_rate(store, kind)
-        speeds = segment_speeds(cfg, store, gear)
-        wanted = cfg.model.get("input_revolutions")
-        n_revs = whole_revolutions(store.segment_samples, fs, speeds[np.concatenate([data.split.train, data.split.test])])
+        speeds = segment_speeds(features, shaft_hz, store, gear)
+        wanted = signal.input_revolutions
+        n_revs = whole_revolutions(store.segment_samples, fs,
+                                   speeds[np.concatenate([data.split.train, data.split.test])])
         if wanted is not None:
             if not (isinstance(wanted, int) and not isinstance(wanted, bool) and 1 <= wanted <= n_revs):
                 raise ValueError(f"model.input_revolutions={wanted!r}: expected an integer in [1, {n_revs}] "
@@ -140,12 +211,13 @@ def build_inputs(cfg: DictConfig, data: PreparedData) -> SignalInputs:
         x_test=norm(inputs(data.split.test)), y_test=yt["test"],
         metadata=metadata,
     )
-    _add_candidates(out, cfg, store, data, channel_idx, gear, speeds)
+    _add_candidates(out, lambda: segment_speeds(features, shaft_hz, store, gear), store, data, channel_idx, gear,
+                    speeds)
     store.close()
     return out
 
 
-def _add_candidates(out: SignalInputs, cfg: DictConfig, store: SignalStore, data: PreparedData,
+def _add_candidates(out: SignalInputs, speeds_of, store: SignalStore, data: PreparedData,
                     channel_idx: list[int], gear, speeds: np.ndarray | None) -> None:
     """The 13 indicators (and the gear metrics where possible) of the raw training windows."""
     import dataclasses
@@ -163,7 +235,7 @@ def _add_candidates(out: SignalInputs, cfg: DictConfig, store: SignalStore, data
         note += " (no gear metrics: the sampling rate is unknown)"
     else:
         try:
-            hz = speeds if speeds is not None else segment_speeds(cfg, store, gear)
+            hz = speeds if speeds is not None else speeds_of()
             hz = hz[data.split.train]
             from gearnet.features.signal_inputs import whole_revolutions
 

@@ -28,12 +28,21 @@ from typing import Any
 
 import numpy as np
 import torch
-from omegaconf import DictConfig, OmegaConf
 from torch.utils.data import DataLoader, TensorDataset
 
 from gearnet.training.data import PreparedData
 from gearnet.training.deep.data import SignalInputs, build_inputs
-from gearnet.training.fit_result import FitResult
+from gearnet.training.model_settings import (
+    EvaluationSettings,
+    FitResult,
+    ModelSettings,
+    SignalSettings,
+    TrainerSettings,
+)
+from gearnet.training.prepare import FeatureSettings
+
+__all__ = ["SIGNAL_TUNABLE", "net_config", "build_module", "train_once", "tune_signal", "fit_signal",
+           "finish_model", "update_checkpoint"]
 
 log = logging.getLogger("gearnet.train")
 
@@ -42,141 +51,266 @@ SIGNAL_TUNABLE = ("lr", "weight_decay", "batch_size", "n_features", "n_mfs", "ru
                   "dropout", "hybrid", "ridge")
 
 
-def _loader(x: torch.Tensor, y: torch.Tensor, batch_size: int, shuffle: bool = False, seed: int = 0) -> DataLoader:
+def _loader(x: torch.Tensor, y: torch.Tensor, batch_size: int, shuffle: bool = False,
+            seed: int = 0) -> DataLoader:
     gen = torch.Generator().manual_seed(int(seed)) if shuffle else None
     return DataLoader(TensorDataset(x, y), batch_size=max(1, int(batch_size)), shuffle=shuffle, generator=gen)
 
 
-def net_config(cfg: DictConfig, n_classes: int, in_channels: int, length: int, seed: int) -> dict[str, Any]:
-    m = cfg.model
-    if m.name == "cnn":
+def net_config(model: ModelSettings, n_classes: int, in_channels: int, length: int, seed: int) -> dict[str, Any]:
+    """The network's arguments (:func:`gearnet.models.deep.cnn.build_network`) of ``model``.
+
+    Parameters
+    ----------
+    model : ModelSettings
+        ``model=cnn`` or ``model=cnn_anfis`` (its :class:`SignalSettings`).
+    n_classes : int
+        Classes of the task.
+    in_channels : int
+        Input channels.
+    length : int
+        Input length [samples].
+    seed : int
+        The repeat's seed (the ANFIS head's initialisation).
+
+    Returns
+    -------
+    dict
+    """
+    m: SignalSettings = model.params
+    if model.name == "cnn":
         return {"in_channels": in_channels, "n_samples": length, "n_classes": n_classes,
-                "hidden": int(m.get("hidden", 100)), "dropout": float(m.get("dropout", 0.0))}
-    n_mfs = OmegaConf.to_container(m.n_mfs) if OmegaConf.is_list(m.get("n_mfs")) else int(m.get("n_mfs", 2))
+                "hidden": m.hidden, "dropout": m.dropout}
+    n_mfs = m.n_mfs if isinstance(m.n_mfs, int) else list(m.n_mfs)
     return {"in_channels": in_channels, "n_samples": length, "n_classes": n_classes,
-            "n_features": int(m.n_features), "n_mfs": n_mfs, "rules": str(m.get("rules", "grid")),
-            "n_rules": m.get("n_rules"), "random_state": int(seed)}
+            "n_features": m.n_features, "n_mfs": n_mfs, "rules": m.rules,
+            "n_rules": m.n_rules, "random_state": int(seed)}
 
 
-def build_module(cfg: DictConfig, inputs: SignalInputs, n_classes: int, seed: int, metadata: dict | None = None):
+def build_module(model: ModelSettings, inputs: SignalInputs, n_classes: int, seed: int,
+                 metadata: dict | None = None):
+    """The signal model's LightningModule.
+
+    Parameters
+    ----------
+    model : ModelSettings
+        ``model=cnn`` or ``model=cnn_anfis``.
+    inputs : SignalInputs
+        The repeat's inputs (their channels and length).
+    n_classes : int
+        Classes of the task.
+    seed : int
+        The repeat's seed.
+    metadata : dict or None
+        The checkpoint's inference metadata.
+
+    Returns
+    -------
+    gearnet.models.deep.lightning_module.SignalModule
+    """
     from gearnet.models.deep.lightning_module import SignalModule
 
-    m = cfg.model
-    ridge = m.get("ridge")
-    return SignalModule(m.name, net_config(cfg, n_classes, inputs.in_channels, inputs.length, seed),
-                        lr=float(m.lr), weight_decay=float(m.get("weight_decay", 0.0)), hybrid=bool(m.get("hybrid", False)),
-                        ridge=None if ridge is None else float(ridge), metadata=metadata)
+    m: SignalSettings = model.params
+    return SignalModule(model.name, net_config(model, n_classes, inputs.in_channels, inputs.length, seed),
+                        lr=m.lr, weight_decay=m.weight_decay, hybrid=m.hybrid, ridge=m.ridge, metadata=metadata)
 
 
-def _trainer(cfg: DictConfig, logger=None, callbacks=(), out: pathlib.Path | None = None, quiet: bool = False):
+def _trainer(t: TrainerSettings, logger=None, callbacks=(), out: pathlib.Path | None = None, quiet: bool = False):
     import pytorch_lightning as pl
 
     from gearnet.training.log_noise import progress_bar_enabled
 
-    t = cfg.trainer
     return pl.Trainer(
-        max_epochs=int(t.max_epochs), accelerator=t.get("accelerator", "cpu"), devices=t.get("devices", 1),
-        deterministic=bool(t.get("deterministic", True)),
-        enable_progress_bar=False if quiet else progress_bar_enabled(t.get("enable_progress_bar")),
-        enable_model_summary=bool(t.get("enable_model_summary", False)) and not quiet,
-        log_every_n_steps=int(t.get("log_every_n_steps", 1)), logger=logger if logger is not None else False,
+        max_epochs=t.max_epochs, accelerator=t.accelerator, devices=t.devices,
+        deterministic=t.deterministic,
+        enable_progress_bar=False if quiet else progress_bar_enabled(t.enable_progress_bar),
+        enable_model_summary=t.enable_model_summary and not quiet,
+        log_every_n_steps=t.log_every_n_steps, logger=logger if logger is not None else False,
         callbacks=list(callbacks), enable_checkpointing=bool(callbacks), default_root_dir=str(out) if out else None,
         num_sanity_val_steps=0,
     )
 
 
-def train_once(cfg: DictConfig, x_fit, y_fit, n_classes: int, inputs: SignalInputs, seed: int):
+def train_once(model: ModelSettings, trainer: TrainerSettings, x_fit, y_fit, n_classes: int,
+               inputs: SignalInputs, seed: int):
     """A module fitted on ``(x_fit, y_fit)`` for ``trainer.max_epochs`` epochs, no validation
-    (tuning's inner folds)."""
+    (tuning's inner folds).
+
+    Parameters
+    ----------
+    model : ModelSettings
+        The candidate's settings.
+    trainer : TrainerSettings
+        Lightning's settings.
+    x_fit, y_fit : torch.Tensor
+        Inputs [n, C, L] and labels [n].
+    n_classes : int
+        Classes of the task.
+    inputs : SignalInputs
+        The repeat's inputs (their shape).
+    seed : int
+        The repeat's seed.
+
+    Returns
+    -------
+    SignalModule
+        The fitted module.
+    """
     import pytorch_lightning as pl
 
     pl.seed_everything(int(seed), workers=True, verbose=False)
-    module = build_module(cfg, inputs, n_classes, seed)
-    bs = int(cfg.model.batch_size)
+    module = build_module(model, inputs, n_classes, seed)
+    bs = model.params.batch_size
     module.prepare(x_fit, y_fit, bs)
-    _trainer(cfg, quiet=True).fit(module, train_dataloaders=_loader(x_fit, y_fit, bs, shuffle=True, seed=seed))
+    _trainer(trainer, quiet=True).fit(module, train_dataloaders=_loader(x_fit, y_fit, bs, shuffle=True, seed=seed))
     return module
 
 
-def tune_signal(cfg: DictConfig, inputs: SignalInputs, data: PreparedData, n_classes: int) -> dict:
-    """Grid search of ``model.tune_grid`` by grouped inner CV on the training split only."""
+def tune_signal(model: ModelSettings, trainer: TrainerSettings, evaluation: EvaluationSettings,
+                inputs: SignalInputs, data: PreparedData, n_classes: int) -> dict:
+    """Grid search of ``model.tune_grid`` by grouped inner CV on the training split only.
+
+    Parameters
+    ----------
+    model : ModelSettings
+        The ``model`` group and its grid.
+    trainer : TrainerSettings
+        Lightning's settings (each candidate trains ``trainer.max_epochs``).
+    evaluation : EvaluationSettings
+        The inner folds and the scorer.
+    inputs : SignalInputs
+        The repeat's inputs.
+    data : PreparedData
+        The repeat's data (the training split's runs, the seed).
+    n_classes : int
+        Classes of the task.
+
+    Returns
+    -------
+    dict
+        The tuning record, as :func:`gearnet.training.tuning.tune`'s.
+
+    Raises
+    ------
+    ValueError
+        A grid naming what the signal models cannot tune; too few runs for the folds.
+    """
     from sklearn.metrics import get_scorer
 
-    from gearnet.training.tuning import _grid, inner_cv
+    from gearnet.training.tuning import grids, inner_cv
 
-    grids = _grid(cfg)
-    unknown = sorted({k for g in grids for k in g} - set(SIGNAL_TUNABLE))
+    grid = grids(model)
+    unknown = sorted({k for g in grid for k in g} - set(SIGNAL_TUNABLE))
     if unknown:
-        raise ValueError(f"model.tune_grid: {unknown} cannot be tuned for {cfg.model.name}; tunable: {sorted(SIGNAL_TUNABLE)}")
+        raise ValueError(f"model.tune_grid: {unknown} cannot be tuned for {model.name}; "
+                         f"tunable: {sorted(SIGNAL_TUNABLE)}")
     from sklearn.model_selection import ParameterGrid
 
-    candidates = list(ParameterGrid(grids))
-    evaluation = cfg.get("evaluation") or {}
-    scoring = str(evaluation.get("tune_scoring", "balanced_accuracy"))
+    candidates = list(ParameterGrid(grid))
+    scoring = evaluation.tune_scoring
     scorer = get_scorer(scoring)._score_func
-    folds = inner_cv(data.y_train, data.groups_train, int(evaluation.get("tune_folds", 3)), data.seed)
+    folds = inner_cv(data.y_train, data.groups_train, evaluation.tune_folds, data.seed)
     t0 = time.perf_counter()
     scores = []
     for params in candidates:
-        c = OmegaConf.merge(cfg, {"model": params})
+        c = model.tuned(params)
         fold_scores = []
         for fit_rows, val_rows in folds:
-            module = train_once(c, inputs.x_train[fit_rows], inputs.y_train[fit_rows], n_classes, inputs, data.seed)
+            module = train_once(c, trainer, inputs.x_train[fit_rows], inputs.y_train[fit_rows], n_classes, inputs,
+                                data.seed)
             pred = module.predict_classes(inputs.x_train[val_rows]).numpy()
             fold_scores.append(float(scorer(inputs.y_train[val_rows].numpy(), pred)))
         scores.append(float(np.mean(fold_scores)))
-        log.info("tuning %s %s: inner %s %.4f", cfg.model.name, params, scoring, scores[-1])
+        log.info("tuning %s %s: inner %s %.4f", model.name, params, scoring, scores[-1])
     best = int(np.argmax(scores))
-    record = {"best_params": {k: (v.item() if isinstance(v, np.generic) else v) for k, v in candidates[best].items()},
+    record = {"best_params": {k: (v.item() if isinstance(v, np.generic) else v)
+                              for k, v in candidates[best].items()},
               "best_cv_score": scores[best], "scoring": scoring, "folds": len(folds), "candidates": len(candidates),
               "failed_candidates": 0, "tune_time_s": time.perf_counter() - t0}
-    log.info("tuned %s: %s (inner CV %s %.4f over %d candidates x %d folds)", cfg.model.name, record["best_params"],
+    log.info("tuned %s: %s (inner CV %s %.4f over %d candidates x %d folds)", model.name, record["best_params"],
              scoring, record["best_cv_score"], record["candidates"], record["folds"])
     return record
 
 
-def fit_signal(cfg: DictConfig, data: PreparedData, out: pathlib.Path, logger) -> FitResult:
-    """Fit, test and finish the checkpoint of one repeat (see the module docstring)."""
+def fit_signal(model: ModelSettings, trainer_settings: TrainerSettings, evaluation: EvaluationSettings,
+               features: FeatureSettings, shaft_hz: float | None, data: PreparedData, out: pathlib.Path,
+               logger) -> FitResult:
+    """Fit, test and finish the checkpoint of one repeat (see the module docstring).
+
+    Parameters
+    ----------
+    model : ModelSettings
+        ``model=cnn_anfis`` or ``model=cnn`` (tuned here with ``model.tune``).
+    trainer_settings : TrainerSettings
+        Lightning's settings.
+    evaluation : EvaluationSettings
+        The inner folds and the scorer of the tuning.
+    features : FeatureSettings
+        The ``features`` group (the gear metrics and speed source of angle inputs).
+    shaft_hz : float or None
+        ``data.shaft_hz`` [Hz].
+    data : PreparedData
+        The repeat's data.
+    out : pathlib.Path
+        The repeat's folder (``checkpoints/``, ``feature_angle_map.png``).
+    logger : TensorBoardLogger or None
+        Repeat 0's logger.
+
+    Returns
+    -------
+    FitResult
+        Test predictions, training time and the signal model's extras (best checkpoint, epochs,
+        input, hybrid, learned features, tuning).
+
+    Raises
+    ------
+    ValueError
+        Inputs the store cannot give (:func:`gearnet.training.deep.data.build_inputs`), a bad grid.
+    """
     import pytorch_lightning as pl
     from pytorch_lightning.callbacks import ModelCheckpoint
 
     n_classes = len(data.class_names)
-    inputs = build_inputs(cfg, data)
+    inputs = build_inputs(model.params, features, shaft_hz, data)
     record = None
-    if cfg.model.get("tune"):
-        record = tune_signal(cfg, inputs, data, n_classes)
-        cfg = OmegaConf.merge(cfg, {"model": record["best_params"]})
+    if model.tune:
+        record = tune_signal(model, trainer_settings, evaluation, inputs, data, n_classes)
+        model = model.tuned(record["best_params"])
     pl.seed_everything(int(data.seed), workers=True, verbose=False)
-    module = build_module(cfg, inputs, n_classes, data.seed, metadata=inputs.metadata)
-    bs = int(cfg.model.batch_size)
+    module = build_module(model, inputs, n_classes, data.seed, metadata=inputs.metadata)
+    bs = model.params.batch_size
     module.prepare(inputs.x_fit, inputs.y_fit, bs)
     writer = _writer(logger)
-    if writer is not None and cfg.model.name == "cnn_anfis":
+    if writer is not None and model.name == "cnn_anfis":
         _log_mfs(writer, module, None, "before", 0)
     has_val = inputs.x_val.shape[0] > 0
-    checkpoint = ModelCheckpoint(dirpath=str(out / "checkpoints"), filename="best", monitor="val/loss" if has_val else "train/loss",
+    checkpoint = ModelCheckpoint(dirpath=str(out / "checkpoints"), filename="best",
+                                 monitor="val/loss" if has_val else "train/loss",
                                  mode="min", save_top_k=1, save_last=False, auto_insert_metric_name=False)
-    trainer = _trainer(cfg, logger, [checkpoint], out)
+    trainer = _trainer(trainer_settings, logger, [checkpoint], out)
     t0 = time.perf_counter()
     trainer.fit(module, train_dataloaders=_loader(inputs.x_fit, inputs.y_fit, bs, shuffle=True, seed=data.seed),
                 val_dataloaders=_loader(inputs.x_val, inputs.y_val, 256) if has_val else None)
     train_time = time.perf_counter() - t0
     best = checkpoint.best_model_path
-    trainer.test(module, dataloaders=_loader(inputs.x_test, inputs.y_test, 256), ckpt_path=best or None, verbose=False)
+    trainer.test(module, dataloaders=_loader(inputs.x_test, inputs.y_test, 256), ckpt_path=best or None,
+                 verbose=False)
     y_pred = module.predict_classes(inputs.x_test).numpy()
     extra: dict[str, Any] = {"best_checkpoint": str(pathlib.Path(best).relative_to(out)) if best else None,
                              "epochs_run": int(trainer.current_epoch), "input": inputs.kind,
-                             "hybrid": bool(cfg.model.get("hybrid", False)) if cfg.model.name == "cnn_anfis" else None,
-                             "train_windows_per_s": float(inputs.x_fit.shape[0] * max(1, trainer.current_epoch) / train_time)}
-    finish = finish_model(cfg, module, inputs)
+                             "hybrid": model.params.hybrid if model.name == "cnn_anfis" else None,
+                             "train_windows_per_s": float(inputs.x_fit.shape[0] * max(1, trainer.current_epoch)
+                                                          / train_time)}
+    finish = finish_model(model.name, module, inputs)
     extra.update(finish)
     if best:
-        update_checkpoint(pathlib.Path(best), {k: finish[k] for k in ("feature_names", "learned_features", "feature_stats", "feature_naming")
+        update_checkpoint(pathlib.Path(best), {k: finish[k] for k in ("feature_names", "learned_features",
+                                                                      "feature_stats", "feature_naming")
                                                if k in finish})
     if writer is not None:
-        _log_after(writer, cfg, module, inputs, finish, out, int(trainer.current_epoch))
-    elif cfg.model.name == "cnn_anfis" and inputs.kind == "angle":
-        _angle_map(cfg, module, inputs, finish, out)
+        _log_after(writer, model.name, module, inputs, finish, out, int(trainer.current_epoch))
+    elif model.name == "cnn_anfis" and inputs.kind == "angle":
+        _angle_map(module, inputs, finish, out)
     extra.pop("feature_stats", None)
     if record is not None:
         extra["best_params"] = record["best_params"]
@@ -184,13 +318,29 @@ def fit_signal(cfg: DictConfig, data: PreparedData, out: pathlib.Path, logger) -
     return FitResult(y_pred=y_pred, train_time_s=train_time, extra=extra)
 
 
-def finish_model(cfg: DictConfig, module, inputs: SignalInputs) -> dict[str, Any]:
-    """Names of the learned features and the training range of the head's inputs, best weights."""
+def finish_model(name: str, module, inputs: SignalInputs) -> dict[str, Any]:
+    """Names of the learned features and the training range of the head's inputs, best weights.
+
+    Parameters
+    ----------
+    name : str
+        ``cnn_anfis`` (its learned features named by the known features they track) or ``cnn``.
+    module : SignalModule
+        The fitted module, best weights loaded.
+    inputs : SignalInputs
+        The repeat's inputs.
+
+    Returns
+    -------
+    dict
+        ``feature_stats``, ``feature_names`` and, for ``cnn_anfis``, ``learned_features`` and
+        ``feature_naming``.
+    """
     from gearnet.features.standardize import training_feature_stats
 
     z = module.run_eval(inputs.x_train, "features").double().numpy()
     out: dict[str, Any] = {"feature_stats": training_feature_stats(z)}
-    if cfg.model.name == "cnn_anfis":
+    if name == "cnn_anfis":
         from gearnet.models.deep.feature_naming import (
             format_feature_names,
             name_features,
@@ -210,7 +360,15 @@ def finish_model(cfg: DictConfig, module, inputs: SignalInputs) -> dict[str, Any
 
 
 def update_checkpoint(path: pathlib.Path, entries: dict[str, Any]) -> None:
-    """Add ``entries`` to ``checkpoint["gearnet"]`` of ``path`` (temporary file, then rename)."""
+    """Add ``entries`` to ``checkpoint["gearnet"]`` of ``path`` (temporary file, then rename).
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        A checkpoint Lightning has just written.
+    entries : dict
+        Plain values and tensors to add.
+    """
     # our own file, just written by Lightning: plain values and tensors only (weights_only holds)
     ckpt = torch.load(path, map_location="cpu", weights_only=True)
     ckpt["gearnet"].update(entries)
@@ -238,21 +396,23 @@ def _log_mfs(writer, module, names, tag: str, step: int) -> None:
     writer.add_figure(f"cnn_anfis/membership_functions_{tag}", fig, step)
 
 
-def _log_after(writer, cfg, module, inputs: SignalInputs, finish: dict, out: pathlib.Path, step: int) -> None:
-    if cfg.model.name != "cnn_anfis":
+def _log_after(writer, name: str, module, inputs: SignalInputs, finish: dict, out: pathlib.Path,
+               step: int) -> None:
+    if name != "cnn_anfis":
         return
     from gearnet.models.deep.feature_naming import format_signal_rules
 
     _log_mfs(writer, module, finish["feature_names"], "after", step)
-    text = format_signal_rules(module.checkpoint_payload() | {k: finish[k] for k in ("feature_names", "learned_features")})
+    text = format_signal_rules(module.checkpoint_payload()
+                               | {k: finish[k] for k in ("feature_names", "learned_features")})
     writer.add_text("cnn_anfis/rules", "```\n" + text + "\n```", step)
     writer.add_text("cnn_anfis/learned_features", json.dumps(finish["learned_features"], indent=1), step)
     if inputs.kind == "angle":
-        fig = _angle_map(cfg, module, inputs, finish, out)
+        fig = _angle_map(module, inputs, finish, out)
         writer.add_figure("cnn_anfis/feature_angle_map", fig, step)
 
 
-def _angle_map(cfg, module, inputs: SignalInputs, finish: dict, out: pathlib.Path):
+def _angle_map(module, inputs: SignalInputs, finish: dict, out: pathlib.Path):
     from gearnet.training.deep.saliency import angle_occlusion, plot_angle_saliency
     from gearnet.utils.atomic import save_figure
 
