@@ -43,7 +43,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 def run(args) -> int:
     import logging
 
-    from gearnet.studies.transfer import run_transfer
+    from gearnet.config import compose, plain
+    from gearnet.studies.transfer import TransferModel, check_models, run_transfer
 
     logging.basicConfig(level=logging.INFO, format="[transfer] %(message)s", stream=sys.stderr)
     if args.k < 1:
@@ -60,7 +61,12 @@ def run(args) -> int:
         generate_from_settings(*simulation_settings(cfg), args.sim, progress=False)
     elif args.overrides:
         raise ValueError(f"overrides {args.overrides} apply only when --sim is simulated from --config")
-    models = [m.strip() for m in args.models.split(",") if m.strip()]
+    names = check_models([m.strip() for m in args.models.split(",") if m.strip()])
+    # each model as its configs/model option sets it (untuned): composed here, plain values below
+    models = []
+    for name in names:
+        cfg = compose([f"model={name}"])
+        models.append(TransferModel.from_mapping({"model": plain(cfg.model), "trainer": plain(cfg.trainer)}))
     channels = [c.strip() for c in args.channels.split(",")] if args.channels else None
     res = run_transfer(args.sim, args.real, args.out, feature_set=args.features, k=args.k,
                        scaling=args.scaling, models=models, channels=channels, teeth=args.teeth,

@@ -35,6 +35,8 @@ from typing import Any
 
 import numpy as np
 
+from gearnet.studies.detectability_outputs import write_outputs, write_text
+
 __all__ = ["CI_LEVEL", "DetectabilitySettings", "CellResult", "DiagnosisResult", "mean_ci", "grouped_splits",
            "add_measurement_noise", "fit_score", "severity_params", "split_groups", "simulate_cell", "features_all",
            "set_columns", "run_study", "min_severity", "write_outputs"]
@@ -146,8 +148,9 @@ class DetectabilitySettings:
             _need(f"study.faults.{fault}", spec, isinstance(spec, Mapping) and "param" in spec
                   and isinstance(spec.get("values"), (list, tuple)), "a mapping with 'param' and a list 'values'")
         threshold = st.get("detect_threshold", 0.9)
-        _need("study.detect_threshold", threshold, isinstance(threshold, (int, float)) and not isinstance(threshold, bool)
-              and 0 < threshold <= 1, "a number in (0, 1]")
+        _need("study.detect_threshold", threshold,
+              isinstance(threshold, (int, float)) and not isinstance(threshold, bool) and 0 < threshold <= 1,
+              "a number in (0, 1]")
         diagnosis = dict(st.get("diagnosis") or {})
         if diagnosis.get("enabled", True):
             diagnosis["snr_db"] = _snrs("study.diagnosis.snr_db", [diagnosis.get("snr_db")])[0]
@@ -230,14 +233,13 @@ def add_measurement_noise(x: np.ndarray, reference: np.ndarray, snr_db: float | 
 def fit_score(F: np.ndarray, y: np.ndarray, train: np.ndarray, test: np.ndarray, names: Sequence[str],
               k: int, classifier: Mapping[str, Any]) -> float:
     """Fisher top-k on the training rows -> standardisation -> classifier; test accuracy."""
-    from hydra.utils import instantiate
-
     from gearnet.features import Standardizer, rank_features, select_features
+    from gearnet.studies.estimators import build_estimator
 
     ranking = rank_features(F[train], y[train], names=names, channels=["y"])
     sel = select_features(ranking, k=min(int(k), len(names)))
     scaler = Standardizer().fit(sel.apply(F[train]))
-    model = instantiate(dict(classifier))
+    model = build_estimator(classifier, "study.classifier")
     model.fit(scaler.transform(sel.apply(F[train])), y[train])
     pred = model.predict(scaler.transform(sel.apply(F[test])))
     return float(np.mean(pred == y[test]))
@@ -326,6 +328,20 @@ def features_all(x: np.ndarray, fs_hz: float, angle, gear) -> np.ndarray:
 
 
 def set_columns(feature_set: str) -> tuple[list[int], tuple[str, ...]]:
+    """The columns of one feature set within the ``all`` set's features.
+
+    Parameters
+    ----------
+    feature_set : str
+        ``paper``, ``gear`` or ``all``.
+
+    Returns
+    -------
+    list of int
+        Its columns in :func:`features_all`'s output.
+    tuple of str
+        Its feature names.
+    """
     from gearnet.features.feature_sets import feature_names
 
     names = feature_names(feature_set)
@@ -336,6 +352,24 @@ def set_columns(feature_set: str) -> tuple[list[int], tuple[str, ...]]:
 # -- the study -------------------------------------------------------------------------------------
 @dataclasses.dataclass
 class CellResult:
+    """The accuracies of one cell of the study.
+
+    Parameters
+    ----------
+    fault : str
+        The fault.
+    param : str
+        Its severity parameter (``*_m``: a length [m]).
+    value : float
+        The severity [SI units].
+    snr_db : float or None
+        The SNR [dB]; None: noise-free.
+    feature_set : str
+        The feature set.
+    accuracies : list of float
+        Test accuracy per repeat [-].
+    """
+
     fault: str
     param: str
     value: float
@@ -345,15 +379,8 @@ class CellResult:
 
     @property
     def summary(self) -> tuple[float, float, float]:
+        """Mean accuracy and its 95 % t-interval over repeats, clipped to [0, 1] [-]."""
         return mean_ci(self.accuracies, bounds=(0.0, 1.0))
-
-
-def _snr_label(snr) -> str:
-    return "inf" if snr is None else f"{float(snr):g}"
-
-
-def _display(param: str, value: float) -> str:
-    return f"{value * 1e3:g} mm" if param.endswith("_m") else f"{value:g}"
 
 
 def run_study(cfg: DetectabilitySettings, out_dir: pathlib.Path) -> dict:
@@ -385,7 +412,7 @@ def run_study(cfg: DetectabilitySettings, out_dir: pathlib.Path) -> dict:
 
     out_dir = pathlib.Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    _atomic_write(out_dir / "config.yaml", settings_yaml(cfg.record))
+    write_text(out_dir / "config.yaml", settings_yaml(cfg.record))
     gear = GearSettings.from_mapping(cfg.gear)
     snrs = list(cfg.snr_db)
     from gearnet.studies.learned import LEARNED_SETS, fit_score_learned
@@ -426,7 +453,8 @@ def run_study(cfg: DetectabilitySettings, out_dir: pathlib.Path) -> dict:
                 F_all = features_all(xn, fs, angle, gear)
                 for fset in sets:
                     if fset in LEARNED_SETS:  # trained on the windows themselves (docs/deep.md)
-                        accs = [fit_score_learned(xn, y, tr, te, learned, seed + r) for r, (tr, te) in enumerate(splits)]
+                        accs = [fit_score_learned(xn, y, tr, te, learned, seed + r)
+                                for r, (tr, te) in enumerate(splits)]
                         results.append(CellResult(fault, str(spec["param"]), float(value), snr, fset, accs))
                         continue
                     cols, names = set_columns(fset)
@@ -440,12 +468,26 @@ def run_study(cfg: DetectabilitySettings, out_dir: pathlib.Path) -> dict:
     summary = {"wall_s": wall, "cells": len(results), "skipped": skipped, "out_dir": str(out_dir),
                "speed_source": sorted(sources), "segment_s": float(cfg.data["segment_s"]),
                "min_severity": minimal, "diagnosis": [dataclasses.asdict(d) for d in diagnosis]}
-    _atomic_write(out_dir / "summary.json", json.dumps(summary, indent=2, default=float))
+    write_text(out_dir / "summary.json", json.dumps(summary, indent=2, default=float))
     return summary
 
 
 @dataclasses.dataclass
 class DiagnosisResult:
+    """The six-class diagnosis of one feature set.
+
+    Parameters
+    ----------
+    feature_set : str
+        The feature set.
+    snr_db : float or None
+        The SNR [dB]; None: noise-free.
+    accuracies : list of float
+        Test accuracy per split [-].
+    mean, ci_low, ci_high : float
+        Their mean and 95 % t-interval [-].
+    """
+
     feature_set: str
     snr_db: float | None
     accuracies: list[float]
@@ -497,94 +539,3 @@ def min_severity(results: Sequence[CellResult], threshold: float) -> list[dict]:
                     "min_severity": None if hit is None else hit.value,
                     "accuracy": None if hit is None else hit.summary[0]})
     return out
-
-
-# -- outputs ---------------------------------------------------------------------------------------
-def _atomic_write(path: pathlib.Path, text: str) -> None:
-    from gearnet.utils.atomic import write_text
-
-    write_text(path, text, overwrite=True)  # the study's own output folder: rewritten each run
-
-
-def _atomic_savefig(fig, path: pathlib.Path) -> None:
-    from gearnet.utils.atomic import save_figure
-
-    save_figure(fig, path, dpi=110)
-
-
-def write_outputs(out_dir, results, minimal, diagnosis, faults, snrs, sets, threshold) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-
-    rows = ["fault,param,value,snr_db,feature_set,mean_accuracy,ci95_low,ci95_high,repeats"]
-    md = ["| fault | severity | SNR (dB) | set | accuracy (mean, 95 % CI) |", "|---|---|---|---|---|"]
-    for r in results:
-        m, lo, hi = r.summary
-        rows.append(f"{r.fault},{r.param},{r.value:g},{_snr_label(r.snr_db)},{r.feature_set},{m:.4f},{lo:.4f},{hi:.4f},{len(r.accuracies)}")
-        md.append(f"| {r.fault} | {r.param} = {_display(r.param, r.value)} | {_snr_label(r.snr_db)} | {r.feature_set} | "
-                  f"{m:.3f} [{lo:.3f}, {hi:.3f}] |")
-    _atomic_write(out_dir / "detectability.csv", "\n".join(rows) + "\n")
-    _atomic_write(out_dir / "detectability.md", "\n".join(md) + "\n")
-
-    rows = ["fault,param,snr_db,feature_set,min_severity,accuracy"]
-    fault_names = list(dict.fromkeys(m["fault"] for m in minimal))
-    header = "| fault (severity) | SNR (dB) | " + " | ".join(sets) + " |"
-    md = [f"Smallest severity detected at >= {threshold:.0%} mean accuracy (— = none of the grid):", "",
-          header, "|---|---|" + "---|" * len(sets)]
-    for m in minimal:
-        rows.append(f"{m['fault']},{m['param']},{_snr_label(m['snr_db'])},{m['feature_set']},"
-                    f"{'' if m['min_severity'] is None else format(m['min_severity'], 'g')},"
-                    f"{'' if m['accuracy'] is None else format(m['accuracy'], '.4f')}")
-    for fault in fault_names:
-        for snr in snrs:
-            cells = {m["feature_set"]: m for m in minimal if m["fault"] == fault and m["snr_db"] == snr}
-            if not cells:
-                continue
-            param = next(iter(cells.values()))["param"]
-            vals = [("—" if cells[s]["min_severity"] is None else _display(param, cells[s]["min_severity"]))
-                    if s in cells else "" for s in sets]
-            md.append(f"| {fault} ({param}) | {_snr_label(snr)} | " + " | ".join(vals) + " |")
-    _atomic_write(out_dir / "min_severity.csv", "\n".join(rows) + "\n")
-    _atomic_write(out_dir / "min_severity.md", "\n".join(md) + "\n")
-
-    if diagnosis:
-        rows = ["feature_set,snr_db,mean_accuracy,ci95_low,ci95_high,accuracies"]
-        md = ["| set | SNR (dB) | six-class accuracy (mean, 95 % CI) | per split |", "|---|---|---|---|"]
-        for d in diagnosis:
-            rows.append(f"{d.feature_set},{_snr_label(d.snr_db)},{d.mean:.4f},{d.ci_low:.4f},{d.ci_high:.4f},"
-                        + " ".join(f"{a:.4f}" for a in d.accuracies))
-            md.append(f"| {d.feature_set} | {_snr_label(d.snr_db)} | {d.mean:.3f} [{d.ci_low:.3f}, {d.ci_high:.3f}] | "
-                      + ", ".join(f"{a:.3f}" for a in d.accuracies) + " |")
-        _atomic_write(out_dir / "diagnosis.csv", "\n".join(rows) + "\n")
-        _atomic_write(out_dir / "diagnosis.md", "\n".join(md) + "\n")
-
-    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    styles = ["-", "--", ":", "-."]
-    for fault in fault_names:
-        fig, ax = plt.subplots(figsize=(6.4, 4.2))
-        param = None
-        for i, snr in enumerate(snrs):
-            for j, fset in enumerate(sets):
-                cells = sorted((r for r in results if r.fault == fault and r.snr_db == snr and r.feature_set == fset),
-                               key=lambda r: r.value)
-                if not cells:
-                    continue
-                param = cells[0].param
-                scale = 1e3 if param.endswith("_m") else 1.0
-                xs = [c.value * scale for c in cells]
-                s = np.array([c.summary for c in cells])
-                ax.errorbar(xs, s[:, 0], yerr=[s[:, 0] - s[:, 1], s[:, 2] - s[:, 0]], color=colors[i % len(colors)],
-                            linestyle=styles[j % len(styles)], marker="o", ms=3, capsize=2,
-                            label=f"SNR {_snr_label(snr)} dB, {fset}")
-        ax.axhline(threshold, color="grey", lw=0.8)
-        unit = " (mm)" if param and param.endswith("_m") else ""
-        ax.set_xlabel(f"{fault}: {param}{unit}")
-        ax.set_ylabel("detection accuracy (healthy vs fault)")
-        ax.set_ylim(0.4, 1.02)
-        ax.set_title(f"{fault}: mean and 95 % CI over repeated grouped splits")
-        ax.legend(fontsize=7, ncol=2)
-        fig.tight_layout()
-        _atomic_savefig(fig, out_dir / f"{fault}.png")
-        plt.close(fig)

@@ -16,13 +16,39 @@ from typing import Any
 
 import numpy as np
 
+__all__ = ["LEARNED_SETS", "DEFAULTS", "fit_score_learned"]
+
 LEARNED_SETS: tuple[str, ...] = ("cnn_anfis",)
 DEFAULTS: dict[str, Any] = {"epochs": 60, "batch_size": 16, "lr": 3.0e-3, "n_features": 4}
 
 
 def fit_score_learned(x: np.ndarray, y: np.ndarray, train: np.ndarray, test: np.ndarray,
                       settings: Mapping[str, Any] | None = None, seed: int = 0) -> float:
-    """Test accuracy of a cnn_anfis trained on the raw windows ``x[train]`` (``[n, C, N]``)."""
+    """Test accuracy of a cnn_anfis trained on the raw windows ``x[train]``.
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        Raw windows [n, C, N].
+    y : numpy.ndarray
+        Labels [n].
+    train, test : numpy.ndarray
+        Row indices of the training and test windows.
+    settings : mapping or None
+        ``study.learned``: ``epochs``, ``batch_size``, ``lr``, ``n_features`` (:data:`DEFAULTS`).
+    seed : int
+        Seed of the fit.
+
+    Returns
+    -------
+    float
+        Test accuracy [-].
+
+    Raises
+    ------
+    ValueError
+        An unknown key in ``settings``.
+    """
     import pytorch_lightning as pl
     import torch
 

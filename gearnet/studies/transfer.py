@@ -10,7 +10,8 @@
 2. **Twin-trained**: per channel (the simulated store's channel of the same name) and model, the
    project's own chain on the simulated store only: the features of ``feature_set`` -> the Fisher
    top ``k`` -> scaling (``scaling``) -> the model (``anfis``, ``svm``, ``knn``, ``rf`` as
-   configured in ``configs/model``, untuned), then tested on every load of the recording.
+   configured in ``configs/model``, untuned: :class:`TransferModel`, which the command builds from
+   its composition of ``model=NAME``), then tested on every load of the recording.
 3. **Real-trained** (the ceiling): the same chain trained on the recording's other loads
    (leave one load out) and tested on that load.
 
@@ -32,10 +33,15 @@ import json
 import logging
 import pathlib
 import re
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
+
+__all__ = ["FILE_PATTERN", "LABELS", "MODELS", "SESSION_NOTE", "WindowSet", "TransferModel", "check_models",
+           "load_recordings", "features_of", "make_model", "fit_predict", "scores", "run_transfer",
+           "format_directions", "format_tables"]
 
 log = logging.getLogger("gearnet.transfer")
 
@@ -108,32 +114,153 @@ def features_of(x: np.ndarray, feature_set: str, fs_hz: float, shaft_hz: np.ndar
     return np.concatenate(out)
 
 
-def make_model(name: str, seed: int):
-    """An untuned model as ``configs/model/NAME.yaml`` sets it (ANFIS: its scikit-learn form)."""
-    from hydra.utils import instantiate
+@dataclass(frozen=True)
+class TransferModel:
+    """One model of the evaluation, untuned, as its ``configs/model`` option sets it.
 
-    from gearnet.config import compose
+    Parameters
+    ----------
+    name : str
+        The model option (one of :data:`MODELS`).
+    kind : str
+        ``anfis`` (its scikit-learn form, :class:`gearnet.models.ANFISClassifier`) or ``sklearn``.
+    params : dict
+        ``anfis``: the classifier's arguments (but the seed); ``sklearn``: the estimator's
+        ``_target_`` mapping.
+    """
 
-    cfg = compose([f"model={name}"])
-    m = cfg.model
-    if m.kind == "anfis":
+    name: str
+    kind: str
+    params: dict[str, Any] = field(default_factory=dict)
+
+    @classmethod
+    def from_mapping(cls, cfg: Mapping[str, Any]) -> TransferModel:
+        """The model of a plain composed ``train`` config (its ``model`` and ``trainer`` groups).
+
+        Parameters
+        ----------
+        cfg : mapping
+            ``{"model": plain(cfg.model), "trainer": plain(cfg.trainer)}`` of a composition of
+            ``model=NAME`` (what ``gearnet transfer`` passes), or any mapping with a ``model``
+            group (and ``trainer.max_epochs`` for ANFIS, default 200).
+
+        Returns
+        -------
+        TransferModel
+
+        Raises
+        ------
+        ValueError
+            A model of another kind, or a setting of the wrong type, naming the key.
+        """
+        m = dict(cfg.get("model") or {})
+        name, kind = str(m.get("name")), m.get("kind")
+        if kind == "sklearn":
+            est = m.get("estimator")
+            if not (isinstance(est, Mapping) and "_target_" in est):
+                raise ValueError(f"model.estimator={est!r}: expected a mapping with a _target_")
+            return cls(name=name, kind="sklearn", params=dict(est))
+        if kind != "anfis":
+            raise ValueError(f"model.kind {kind!r}: the sim-to-real evaluation runs anfis and sklearn models")
+        epochs = (cfg.get("trainer") or {}).get("max_epochs", 200)
+        try:
+            params = dict(n_mfs=int(m["n_mfs"]), rules=str(m["rules"]), n_rules=m.get("n_rules"),
+                          epochs=int(epochs), learning=str(m["learning"]), step_rule=str(m["step_rule"]),
+                          step_size=float(m["initial_step"]), lr=float(m["lr"]),
+                          ridge=None if m.get("ridge") is None else float(m["ridge"]),
+                          batch_size=int(m["batch_size"]))
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ValueError(f"model={name}: an ANFIS setting is missing or not a number ({exc})") from None
+        return cls(name=name, kind="anfis", params=params)
+
+
+def check_models(names: Sequence[str]) -> list[str]:
+    """The model names of ``--models``, checked against :data:`MODELS`.
+
+    Parameters
+    ----------
+    names : sequence of str
+        Model options.
+
+    Returns
+    -------
+    list of str
+
+    Raises
+    ------
+    ValueError
+        A name that is not one of :data:`MODELS`.
+    """
+    for m in names:
+        if m not in MODELS:
+            raise ValueError(f"--models: {m!r} is not one of {', '.join(MODELS)}")
+    return list(names)
+
+
+def make_model(model: TransferModel, seed: int):
+    """An untuned model as its ``configs/model`` option sets it (ANFIS: its scikit-learn form).
+
+    Parameters
+    ----------
+    model : TransferModel
+        The model's settings.
+    seed : int
+        Its seed (``random_state`` where it takes one).
+
+    Returns
+    -------
+    sklearn estimator
+        Unfitted.
+
+    Raises
+    ------
+    ValueError
+        An estimator that cannot be built.
+    """
+    if model.kind == "anfis":
         from gearnet.models import ANFISClassifier
 
-        return ANFISClassifier(n_mfs=int(m.n_mfs), rules=m.rules, n_rules=m.get("n_rules"),
-                               epochs=int(cfg.trainer.max_epochs), learning=m.learning,
-                               step_rule=m.step_rule, step_size=float(m.initial_step),
-                               lr=float(m.lr), ridge=None if m.get("ridge") is None else float(m.ridge),
-                               batch_size=int(m.batch_size), standardize=False, random_state=int(seed))
-    est = instantiate(m.estimator)
+        return ANFISClassifier(**model.params, standardize=False, random_state=int(seed))
+    from gearnet.studies.estimators import build_estimator
+
+    est = build_estimator(model.params, f"model={model.name}: estimator")
     if "random_state" in est.get_params():
         est.set_params(random_state=int(seed))
     return est
 
 
 def fit_predict(F_train: np.ndarray, y_train: np.ndarray, F_test: np.ndarray, names: Sequence[str],
-                channel: str, k: int, scaling: str, model: str, seed: int) -> tuple[np.ndarray, list[str]]:
-    """Fisher top ``k`` of one channel's features on the training rows -> scaling -> model;
-    the test predictions and the selected features."""
+                channel: str, k: int, scaling: str, model: TransferModel, seed: int) -> tuple[np.ndarray, list[str]]:
+    """Fisher top ``k`` of one channel's features on the training rows -> scaling -> model.
+
+    Parameters
+    ----------
+    F_train : numpy.ndarray
+        Training features of one channel [n_train, F].
+    y_train : numpy.ndarray
+        Training labels [n_train].
+    F_test : numpy.ndarray
+        Test features [n_test, F].
+    names : sequence of str
+        The feature names [F].
+    channel : str
+        The channel's name.
+    k : int
+        Features selected (at most ``F``).
+    scaling : str
+        ``standard``, ``robust``, ``quantile`` or ``log``.
+    model : TransferModel
+        The model.
+    seed : int
+        Its seed.
+
+    Returns
+    -------
+    numpy.ndarray
+        Test predictions [n_test].
+    list of str
+        The selected features.
+    """
     from gearnet.features import rank_features, select_features
     from gearnet.features.standardize import FeatureScaler
 
@@ -146,6 +273,21 @@ def fit_predict(F_train: np.ndarray, y_train: np.ndarray, F_test: np.ndarray, na
 
 
 def scores(y_true: np.ndarray, y_pred: np.ndarray, n_classes: int) -> dict:
+    """Accuracy, balanced accuracy, majority rate and confusion matrix of one test set.
+
+    Parameters
+    ----------
+    y_true, y_pred : numpy.ndarray
+        True and predicted labels [n].
+    n_classes : int
+        Classes (the confusion matrix's size).
+
+    Returns
+    -------
+    dict
+        ``accuracy``, ``balanced_accuracy``, ``majority_rate`` (the share of the largest class)
+        [-], ``confusion_matrix`` and ``n``.
+    """
     from sklearn.metrics import accuracy_score, balanced_accuracy_score, confusion_matrix
 
     return {"accuracy": float(accuracy_score(y_true, y_pred)),
@@ -156,19 +298,56 @@ def scores(y_true: np.ndarray, y_pred: np.ndarray, n_classes: int) -> dict:
 
 
 def run_transfer(sim_store: str | pathlib.Path, real_root: str | pathlib.Path, out: str | pathlib.Path, *,
-                 feature_set: str = "paper", k: int = 3, scaling: str = "quantile",
-                 models: Sequence[str] = MODELS, channels: Sequence[str] | None = None,
+                 models: Sequence[TransferModel], feature_set: str = "paper", k: int = 3,
+                 scaling: str = "quantile", channels: Sequence[str] | None = None,
                  teeth: int | None = None, seed: int = 42, real_trained: bool = True) -> dict:
-    """The whole evaluation (module docstring); writes ``out`` and returns the metrics."""
+    """The whole evaluation (module docstring); writes ``out`` and returns the metrics.
+
+    Parameters
+    ----------
+    sim_store : str or pathlib.Path
+        The simulated store to train on (classes healthy and broken).
+    real_root : str or pathlib.Path
+        The folder of the recordings (SpectraQuest names).
+    out : str or pathlib.Path
+        The output folder.
+    models : sequence of TransferModel
+        The models (:meth:`TransferModel.from_mapping` of each ``model=NAME`` composition).
+    feature_set : str
+        ``paper``, ``gear`` or ``all``.
+    k : int
+        Fisher top ``k`` per channel.
+    scaling : str
+        ``standard``, ``robust``, ``quantile`` or ``log``.
+    channels : sequence of str or None
+        Channels used (None: all in both).
+    teeth : int or None
+        Teeth of the monitored gear (None: the store's pinion, else 19).
+    seed : int
+        The models' seed.
+    real_trained : bool
+        Also train on the recording's other loads (the ceiling).
+
+    Returns
+    -------
+    dict
+        What ``metrics.json`` holds.
+
+    Raises
+    ------
+    ValueError
+        A model not in :data:`MODELS`, a store that is not a simulated healthy/broken one, no
+        channel in both.
+    FileNotFoundError
+        No recordings in ``real_root``.
+    """
     from gearnet.features.feature_sets import check_feature_set, feature_names, segment_shaft_hz
     from gearnet.features.gear_metrics import GearSettings
     from gearnet.store import SignalStore
     from gearnet.utils.atomic import write_text
 
     check_feature_set(feature_set)
-    for m in models:
-        if m not in MODELS:
-            raise ValueError(f"--models: {m!r} is not one of {', '.join(MODELS)}")
+    check_models([m.name for m in models])
     out = pathlib.Path(out)
     sim = SignalStore(sim_store)
     if sim.attrs.get("kind") != "simulated":
@@ -210,12 +389,12 @@ def run_transfer(sim_store: str | pathlib.Path, real_root: str | pathlib.Path, o
         for model in models:
             pred, sel = fit_predict(F_sim[:, ch_i], y_sim, F_real[:, ch_i], names, ch, k, scaling, model, seed)
             per = {f"{L:g}": scores(y_real[real.loads == L], pred[real.loads == L], len(classes)) for L in loads}
-            result["twin"][f"{model}/{ch}"] = {"selected": sel, "per_load": per,
+            result["twin"][f"{model.name}/{ch}"] = {"selected": sel, "per_load": per,
                                                "all": scores(y_real, pred, len(classes)),
                                                "mean_balanced_accuracy": float(np.mean(
                                                    [v["balanced_accuracy"] for v in per.values()]))}
-            log.info("twin-trained %s on %s: mean balanced accuracy %.3f", model, ch,
-                     result["twin"][f"{model}/{ch}"]["mean_balanced_accuracy"])
+            log.info("twin-trained %s on %s: mean balanced accuracy %.3f", model.name, ch,
+                     result["twin"][f"{model.name}/{ch}"]["mean_balanced_accuracy"])
             if not real_trained:
                 continue
             per_r, sels = {}, {}
@@ -225,7 +404,7 @@ def run_transfer(sim_store: str | pathlib.Path, real_root: str | pathlib.Path, o
                                        scaling, model, seed)
                 per_r[f"{L:g}"] = scores(y_real[te], p_r, len(classes))
                 sels[f"{L:g}"] = s_r
-            result["real"][f"{model}/{ch}"] = {"selected": sels, "per_load": per_r,
+            result["real"][f"{model.name}/{ch}"] = {"selected": sels, "per_load": per_r,
                                                "mean_balanced_accuracy": float(np.mean(
                                                    [v["balanced_accuracy"] for v in per_r.values()]))}
     result["directions"] = {ch: {"twin": _cohen_d(F_sim[:, i], y_sim).tolist(),
