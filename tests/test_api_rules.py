@@ -6,6 +6,14 @@
   the config tree stops at the anchors (``train.py``, the commands, the studies' entries), which
   hand plain values or settings objects down.  ``gearnet.config``, on floor 1, is the one module
   that composes Hydra configs and is exempt (it is where the anchors compose).
+* Inside ``gearnet/training/`` and ``gearnet/studies/`` the config tree stops at the top of the
+  experiment: no function takes a parameter annotated ``DictConfig`` / ``ListConfig`` and none
+  has an un-annotated parameter named ``cfg``, except the anchors of :data:`CONFIG_ANCHORS`
+  (``training.experiment.run`` and the conversion it calls first); no module imports ``hydra`` or
+  ``omegaconf`` except the anchors' modules (:data:`HYDRA_ANCHOR_MODULES`).  The studies' entry
+  functions take settings objects or plain values (their commands compose and convert), so no
+  study is an anchor.  Everything below takes the settings objects of
+  ``gearnet.training.model_settings`` / ``gearnet.training.prepare`` or plain arguments.
 * No ``print(`` outside ``gearnet/commands/``, ``gearnet/cli.py`` and
   ``gearnet/training/console.py``: the library returns results and logs to
   ``logging.getLogger("gearnet")`` (or its children).
@@ -25,6 +33,21 @@ CONFIG_MODULES = {"gearnet/config.py"}
 #: modules allowed to print: the command line, its subcommands and what train.py prints
 PRINTERS = ("gearnet/commands/", "gearnet/cli.py", "gearnet/training/console.py")
 CONFIG_TYPES = {"DictConfig", "ListConfig", "Container"}
+#: the packages of the experiment and the studies, where the config tree stops at the anchors
+UPPER_PACKAGES = ("gearnet/training/", "gearnet/studies/")
+#: functions of training/ and studies/ that take the composed config, (module, function) -> why
+CONFIG_ANCHORS = {
+    ("gearnet/training/experiment.py", "run"): "train.py's task function hands it the composed config",
+    ("gearnet/training/experiment.py", "experiment_settings"):
+        "run's one conversion of the config tree into settings objects, before anything else",
+    ("gearnet/training/experiment.py", "prepare_settings"):
+        "the data side of that conversion (tests and scripts that prepare data call it too)",
+}
+#: modules of training/ and studies/ that may import hydra / omegaconf -> why
+HYDRA_ANCHOR_MODULES = {
+    "gearnet/training/experiment.py": "the anchors' module: OmegaConf.to_yaml of the resolved config, "
+                                      "Hydra's command-line overrides, the model options of configs/model",
+}
 
 
 def hydra_imports(tree: ast.AST) -> list[str]:
@@ -70,6 +93,39 @@ def config_parameters(tree: ast.AST) -> list[str]:
             if _annotation_names(arg.annotation) & CONFIG_TYPES:
                 found.append(f"line {node.lineno}: {node.name}({arg.arg}: {ast.unparse(arg.annotation)})")
     return found
+
+
+def cfg_parameters(tree: ast.AST) -> list[str]:
+    """Un-annotated parameters named ``cfg`` (a config tree passed without saying so), lambdas too."""
+    found = []
+    for node in ast.walk(tree):
+        if not isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda)):
+            continue
+        a = node.args
+        name = getattr(node, "name", "<lambda>")
+        for arg in [*a.posonlyargs, *a.args, *a.kwonlyargs, *filter(None, (a.vararg, a.kwarg))]:
+            if arg.arg == "cfg" and arg.annotation is None:
+                found.append(f"line {node.lineno}: {name}(cfg)")
+    return found
+
+
+def _function_of(hit: str) -> str:
+    """``run`` of ``"line 3: run(cfg: DictConfig)"``."""
+    return hit.split(": ", 1)[1].split("(", 1)[0]
+
+
+def tree_violations(rel: str, tree: ast.AST) -> list[str]:
+    """What a module of training/ or studies/ does with the config tree beyond its anchors."""
+    hits = [h for h in config_parameters(tree) + cfg_parameters(tree)
+            if (rel, _function_of(h)) not in CONFIG_ANCHORS]
+    if rel not in HYDRA_ANCHOR_MODULES:
+        hits += hydra_imports(tree)
+    return [f"{rel} {h}" for h in hits]
+
+
+def upper_modules() -> list[pathlib.Path]:
+    """Modules of ``gearnet/training/`` and ``gearnet/studies/``."""
+    return [p for p in sorted(PKG.rglob("*.py")) if str(p.relative_to(ROOT)).startswith(UPPER_PACKAGES)]
 
 
 def print_calls(tree: ast.AST) -> list[str]:
@@ -120,6 +176,40 @@ def test_the_config_parameter_check_flags_a_hand_written_module():
                                        "line 5: m(cfg: Optional[DictConfig])"]
 
 
+def test_the_cfg_parameter_check_flags_a_hand_written_module():
+    tree = _parse("def a(cfg, n): ...\n"
+                  "def b(x, *, cfg=None): ...\n"
+                  "class K:\n    def m(self, /, cfg): ...\n"
+                  "f = lambda cfg: cfg.model\n"
+                  "def ok(cfg: ModelSettings, config, settings): ...\n")
+    assert cfg_parameters(tree) == ["line 1: a(cfg)", "line 2: b(cfg)", "line 4: m(cfg)", "line 5: <lambda>(cfg)"]
+
+
+def test_only_the_named_anchors_may_take_the_config_tree():
+    text = ("from omegaconf import DictConfig\n"
+            "def run(cfg: DictConfig, output_dir): ...\n"
+            "def helper(cfg: DictConfig): ...\n"
+            "def fit(cfg, data): ...\n")
+    anchor = "gearnet/training/experiment.py"
+    assert tree_violations(anchor, _parse(text)) == [f"{anchor} line 3: helper(cfg: DictConfig)",
+                                                     f"{anchor} line 4: fit(cfg)"]
+    other = "gearnet/studies/transfer.py"  # the same code elsewhere: the anchor's name exempts nothing
+    assert tree_violations(other, _parse(text)) == [f"{other} line 2: run(cfg: DictConfig)",
+                                                    f"{other} line 3: helper(cfg: DictConfig)",
+                                                    f"{other} line 4: fit(cfg)",
+                                                    f"{other} line 1: import omegaconf"]
+
+
+def test_the_anchors_exist_and_take_the_config_tree():
+    """The exemptions stay true: each names a function that is there and takes a DictConfig."""
+    for (rel, name), why in CONFIG_ANCHORS.items():
+        assert why and rel in HYDRA_ANCHOR_MODULES
+        hits = [h for h in config_parameters(ast.parse((ROOT / rel).read_text())) if _function_of(h) == name]
+        assert hits, f"{rel}: {name} is listed as an anchor but takes no DictConfig (drop it from CONFIG_ANCHORS)"
+    for rel in HYDRA_ANCHOR_MODULES:
+        assert hydra_imports(ast.parse((ROOT / rel).read_text())), f"{rel} imports no Hydra: drop its exemption"
+
+
 def test_the_print_check_flags_a_hand_written_module():
     tree = _parse("import builtins, sys\nprint('a')\ndef f(log):\n    log.print('not the builtin')\n"
                   "    builtins.print('b', file=sys.stderr)\n    pprint('c')\n")
@@ -143,6 +233,15 @@ def test_no_config_tree_parameter_below_the_experiment():
     bad = [f"{p.relative_to(ROOT)} {hit}" for p in lower_modules()
            for hit in config_parameters(ast.parse(p.read_text(), filename=str(p)))]
     assert not bad, "functions below training/ and studies/ take a DictConfig:\n" + "\n".join(bad)
+
+
+def test_no_config_tree_below_the_experiment_and_the_studies_entries():
+    modules = upper_modules()
+    assert {p.relative_to(PKG).parts[0] for p in modules} == {"training", "studies"}
+    bad = [hit for p in modules
+           for hit in tree_violations(str(p.relative_to(ROOT)), ast.parse(p.read_text(), filename=str(p)))]
+    assert not bad, ("training/ and studies/ pass the config tree below their anchors (take settings objects "
+                     "or plain values; anchors: tests/test_api_rules.py CONFIG_ANCHORS):\n" + "\n".join(bad))
 
 
 def test_no_print_outside_the_console_modules():
