@@ -24,6 +24,9 @@ import warnings
 from collections.abc import Iterator
 from typing import IO
 
+__all__ = ["SILENCED_WARNINGS", "SILENCED_LOG_MESSAGES", "LIGHTNING_LOGGERS", "progress_bar_enabled",
+           "quiet_lightning"]
+
 #: messages (regular expressions matched at the start, as ``warnings.filterwarnings`` does)
 SILENCED_WARNINGS = (
     r"You defined a `validation_step` but have no `val_dataloader`",

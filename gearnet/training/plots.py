@@ -10,6 +10,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+__all__ = ["plot_confusion", "plot_accuracy_vs"]
+
 
 def plot_confusion(cm: np.ndarray, class_names: Sequence[str], title: str = "Confusion matrix (test)"):
     """Counts with row-normalised shading (rows: true class, columns: predicted class)."""

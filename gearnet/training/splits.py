@@ -31,6 +31,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+__all__ = ["PROTOCOLS", "GROUP_FIELD", "Split", "stratified_group_split", "unit_split", "run_split", "load_split",
+           "make_split", "split_groups", "validation_split"]
+
 PROTOCOLS = ("unit", "run", "stratified", "leave_loads_out", "train_low_test_high")
 #: the per-segment field each protocol groups on
 GROUP_FIELD = {"unit": "unit_id"}
@@ -45,6 +48,7 @@ class Split:
     protocol: str
 
     def as_dict(self) -> dict:
+        """The split as ``split.json`` records it: ``{"protocol", "train", "test"}`` (index lists)."""
         return {"protocol": self.protocol, "train": self.train.tolist(), "test": self.test.tolist()}
 
 

@@ -6,6 +6,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+__all__ = ["TASKS", "task_labels"]
+
 TASKS = ("detection", "diagnosis")
 
 

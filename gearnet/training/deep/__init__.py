@@ -4,3 +4,5 @@
 * :mod:`.runner` - training and evaluation under Lightning;
 * :mod:`.saliency` - occlusion maps of the learned features over the shaft angle.
 """
+
+__all__: list[str] = []

@@ -20,6 +20,8 @@ import numpy as np
 import torch
 from matplotlib.figure import Figure
 
+__all__ = ["angle_occlusion", "plot_angle_saliency"]
+
 
 @torch.no_grad()
 def angle_occlusion(net, x: torch.Tensor, y: torch.Tensor, samples_per_rev: int, teeth: int,

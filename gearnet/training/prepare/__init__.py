@@ -23,6 +23,6 @@ from .steps import (
 )
 from .store import check_simulated_store, open_store, simulate_command
 
-__all__ = ["DataSettings", "FeatureSettings", "TaskSettings", "PrepareSettings", "PreparedArrays", "Selected", "SplitResult",
-           "prepare_arrays", "select_and_scale", "split_data", "open_store", "check_simulated_store",
+__all__ = ["DataSettings", "FeatureSettings", "TaskSettings", "PrepareSettings", "PreparedArrays", "Selected",
+           "SplitResult", "prepare_arrays", "select_and_scale", "split_data", "open_store", "check_simulated_store",
            "simulate_command"]

@@ -18,6 +18,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+__all__ = ["SUMMARY_METRICS", "mean_ci", "summarise_repeats", "paired_difference"]
+
 #: metrics summarised over repeats (keys of each repeat's test metrics)
 SUMMARY_METRICS = ("accuracy", "balanced_accuracy", "macro_f1")
 

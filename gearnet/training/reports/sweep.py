@@ -29,6 +29,10 @@ import numpy as np
 
 from gearnet.training.reports.intervals import mean_ci, paired_difference
 
+__all__ = ["KEY_FIELDS", "SIGNAL_FIELDS", "INDICATOR_ONLY", "VALUE_FIELDS", "collect_runs", "summarise",
+           "format_cell", "format_difference", "to_markdown", "pivot_by_model", "paired_by_model", "plot_title",
+           "write_report"]
+
 KEY_FIELDS = ("task", "model", "k", "feature_set", "protocol", "data", "segment_samples", "channels", "scaling",
               "tuned", "class_weight", "input", "hybrid")
 #: key fields of the signal models only (None for the indicator models): keys where they vary
@@ -177,6 +181,19 @@ def format_difference(d: dict, reference: str = "ANFIS") -> str:
 
 
 def to_markdown(keys: list[str], rows: list[dict]) -> str:
+    """The summary table of a sweep in markdown: one row per setting, its metrics and features.
+
+    Parameters
+    ----------
+    keys : list of str
+        The fields that vary (:func:`summarise`).
+    rows : list of dict
+        The summary rows.
+
+    Returns
+    -------
+    str
+    """
     cols = keys + ["accuracy", "balanced_accuracy", "macro_f1", "repeats", "train_time_s", "features"]
     if any(r.get("best_params") for r in rows):
         cols.append("best_params")
@@ -205,7 +222,8 @@ def pivot_by_model(keys: list[str], rows: list[dict], value: str = "accuracy") -
     """One row per setting (every key but ``model``), one cell ``mean ± CI`` per model; a signal
     model's cell joins every row of its other settings (it has no ``k``)."""
     setting_keys = [k for k in keys if k != "model"]
-    other = [k for k in setting_keys if k not in ("k", *INDICATOR_ONLY, *SIGNAL_FIELDS)]  # not the indicator models' keys
+    # not the indicator models' keys
+    other = [k for k in setting_keys if k not in ("k", *INDICATOR_ONLY, *SIGNAL_FIELDS)]
     table: dict[tuple, dict] = {}
     indicator_entries: list[dict] = []
     for r in sorted(rows, key=lambda r: bool(r.get("learned"))):  # indicator models first
@@ -298,8 +316,8 @@ def write_report(sweep_dir: str | pathlib.Path, out_dir: str | pathlib.Path | No
         parts = []
         for value in ("accuracy", "balanced_accuracy"):
             pcols, prows = pivot_by_model(keys, rows, value)
-            parts.append(f"Test {value.replace('_', ' ')} by model (mean ± half-width of the {pct} CI over repeats):\n\n"
-                         + _markdown_grid(pcols, prows))
+            parts.append(f"Test {value.replace('_', ' ')} by model (mean ± half-width of the {pct} CI over "
+                         f"repeats):\n\n" + _markdown_grid(pcols, prows))
             dcols, drows = paired_by_model(keys, rows, value, level)
             if drows and any(isinstance(r.get(c), dict) for r in drows for c in dcols):
                 parts.append(f"ANFIS minus each baseline, {value.replace('_', ' ')}, paired over repeats on identical "
