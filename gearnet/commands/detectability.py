@@ -6,6 +6,8 @@ import argparse
 import datetime
 import pathlib
 
+__all__ = ["DESCRIPTION", "add_parser", "run"]
+
 DESCRIPTION = """\
 For every fault a severity grid (configs/detectability.yaml, study.faults) crossed with SNR levels
 (study.snr_db) and feature sets (study.feature_sets: paper = the 13 indicators, gear = the 8 TSA
@@ -21,6 +23,18 @@ examples:
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Register ``gearnet detectability`` and its arguments on ``subparsers``.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The ``gearnet`` command's sub-parsers.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        The sub-command's parser.
+    """
     p = subparsers.add_parser(
         "detectability", help="fault-size detectability curves (severity x SNR x feature set)",
         description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -32,6 +46,26 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def run(args) -> int:
+    """Compose configs/detectability.yaml with the overrides, validate it once, run the study into
+    ``--out`` (default ``study.out_dir/<date_time>``) and print its tables.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments of :func:`add_parser`.
+
+    Returns
+    -------
+    int
+        0.
+
+    Raises
+    ------
+    ValueError
+        A bad override or setting (the message names the key).
+    FileExistsError
+        An ``--out`` folder that exists and is not empty.
+    """
     from omegaconf import open_dict
 
     from gearnet.config import compose, plain

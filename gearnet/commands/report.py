@@ -2,8 +2,17 @@
 
 from __future__ import annotations
 
+__all__ = ["add_parser", "run"]
+
 
 def add_parser(subparsers) -> None:
+    """Register ``gearnet report`` and its arguments on ``subparsers``.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The ``gearnet`` command's sub-parsers.
+    """
     p = subparsers.add_parser(
         "report",
         help="summarise a sweep: mean ± CI tables, paired ANFIS-vs-baseline differences, plot",
@@ -19,6 +28,18 @@ def add_parser(subparsers) -> None:
 
 
 def run(args) -> int:
+    """Write the sweep's report (``report.md``, ``report.csv``, ``report.png``) and print it.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments of :func:`add_parser`.
+
+    Returns
+    -------
+    int
+        0.
+    """
     from gearnet.training.reports.sweep import write_report
 
     result = write_report(args.sweep_dir, args.out, level=args.ci_level)

@@ -6,6 +6,8 @@ import argparse
 import pathlib
 import sys
 
+__all__ = ["DESCRIPTION", "add_parser", "run"]
+
 DESCRIPTION = """\
 Sim-to-real evaluation. A detector is trained on a simulated store only (--sim, or simulated
 first from a settings file --config such as `gearnet twin calibrate` writes) and tested on every
@@ -20,6 +22,18 @@ example: gearnet transfer --config twin.yaml --sim datasets/twin.h5 \\
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Register ``gearnet transfer`` and its arguments on ``subparsers``.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The ``gearnet`` command's sub-parsers.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        The sub-command's parser.
+    """
     p = subparsers.add_parser("transfer", help="train on a simulated store only, test on real recordings",
                               description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--sim", required=True, type=pathlib.Path,
@@ -41,6 +55,26 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def run(args) -> int:
+    """Simulate ``--sim`` from ``--config`` where it is missing, compose each model's settings,
+    train on the simulated store, test on every load of ``--real`` and print the table.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed arguments of :func:`add_parser`.
+
+    Returns
+    -------
+    int
+        0.
+
+    Raises
+    ------
+    ValueError
+        ``--k`` below 1, overrides without ``--config``, an unknown model.
+    FileNotFoundError
+        A missing ``--sim`` without ``--config``.
+    """
     import logging
 
     from gearnet.config import compose, plain
