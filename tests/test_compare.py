@@ -51,3 +51,14 @@ def test_the_default_recording_path_is_beside_the_checkout():
     from gearnet.config import PROJECT_ROOT
 
     assert SQ_DEFAULT == PROJECT_ROOT.parent / "shared" / "data" / "spectraquest-gfd"
+
+
+def test_the_broken_tooth_probe_runs_and_names_the_height_lost(capsys):
+    """`gearnet twin probe broken 0.2` (docs/physics.md quotes it): a 20 % height loss of the
+    2.25 m = 7.2 mm tooth is 1.44 mm off the tip; the healthy row is the reference (ratios 1)."""
+    from gearnet.cli import main
+
+    assert main(["twin", "probe", "broken", "0.2"]) == 0
+    out = capsys.readouterr().out
+    assert "| 0 (healthy) | 0 | 1 | 1 | 1 |" in out
+    assert "| 0.2 | 1.44 |" in out
