@@ -101,6 +101,25 @@ def test_transfer_refuses_bad_input(data, tmp_path):
     assert main(base + ["--sim", str(data / "sim.h5"), "--channels", "a7"]) == 2
     assert main(["transfer", "--sim", str(data / "sim.h5"), "--real", str(tmp_path), "--out",
                  str(tmp_path / "o")]) == 2  # no recordings there
+    assert main(base + ["--sim", str(data / "sim.h5"), "--teeth", "3"]) == 2
+    assert not (tmp_path / "o").exists()  # a refused run leaves no folder
+
+
+def test_transfer_keeps_an_existing_output_unless_told(data, tmp_path, capsys):
+    """Issue 34 item 1: `transfer --out DIR` silently replaced an existing folder's transfer.md and
+    metrics.json, and had no --overwrite."""
+    from gearnet.cli import main
+
+    out = tmp_path / "done"
+    out.mkdir()
+    (out / "metrics.json").write_text("earlier results\n")
+    args = ["transfer", "--sim", str(data / "sim.h5"), "--real", str(data / "real"), "--out", str(out),
+            "--models", "knn", "--no-real-trained"]
+    assert main(args) == 2
+    assert "exists and holds ['metrics.json']; pass --overwrite" in capsys.readouterr().err
+    assert (out / "metrics.json").read_text() == "earlier results\n"
+    assert main(args + ["--overwrite"]) == 0
+    assert json.loads((out / "metrics.json").read_text())["twin"]["knn/a1"]["mean_balanced_accuracy"] == 1.0
 
 
 def test_twin_table_per_channel_against_the_rig(data, capsys):

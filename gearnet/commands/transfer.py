@@ -50,6 +50,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--teeth", type=int, default=None, help="teeth of the monitored gear (default: the store's)")
     p.add_argument("--seed", type=int, default=42, help="model seed (default 42)")
     p.add_argument("--no-real-trained", action="store_true", help="skip the leave-one-load-out ceiling")
+    p.add_argument("--overwrite", action="store_true", help="replace the files of an existing, non-empty --out")
     p.add_argument("overrides", nargs="*", help="overrides of --config's composition when simulating")
     return p
 
@@ -83,6 +84,13 @@ def run(args) -> int:
     logging.basicConfig(level=logging.INFO, format="[transfer] %(message)s", stream=sys.stderr)
     if args.k < 1:
         raise ValueError(f"--k = {args.k}: expected an integer >= 1")
+    if args.teeth is not None and args.teeth < 5:
+        raise ValueError(f"--teeth = {args.teeth}: expected an integer >= 5 (teeth of the monitored gear)")
+    if args.out.exists() and not args.out.is_dir():
+        raise NotADirectoryError(f"--out {args.out} is a file: expected a folder")
+    if args.out.is_dir() and any(args.out.iterdir()) and not args.overwrite:
+        held = sorted(p.name for p in args.out.iterdir())
+        raise FileExistsError(f"--out {args.out} exists and holds {held[:6]}; pass --overwrite to replace its files")
     if not args.sim.exists():
         if args.config is None:
             raise FileNotFoundError(f"--sim {args.sim} does not exist; give --config to simulate it")
