@@ -134,3 +134,27 @@ def test_twin_table_per_channel_against_the_rig(data, capsys):
     assert "| a2 | kurtosis |" in text
     # the healthy runs are tones in noise: kurtosis near that of a sine plus noise (< 3)
     assert np.mean(twin["a1"]["kurtosis"]) < 3.0 and np.mean(twin["a1"]["mesh_share"]) > 0.5
+
+
+def test_transfer_reports_what_it_used_and_refuses_a_one_class_test(data, tmp_path, capsys):
+    """Issue 34 item 6: `--k 1000` was printed as "Fisher top 1000" while the 13 indicators were
+    used, and a folder of healthy recordings only printed a "balanced accuracy" that was healthy recall."""
+    import shutil
+
+    from gearnet.cli import main
+
+    out = tmp_path / "k"
+    assert main(["transfer", "--sim", str(data / "sim.h5"), "--real", str(data / "real"), "--out", str(out),
+                 "--models", "knn", "--no-real-trained", "--k", "1000"]) == 0
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["k"] == 13 == len(m["feature_names"])  # the paper's 13 indicators: all of them
+    assert "Fisher top 13" in (out / "transfer.md").read_text()
+    healthy = tmp_path / "healthy_only"
+    healthy.mkdir()
+    for f in (data / "real").glob("h*.csv.gz"):
+        shutil.copy(f, healthy / f.name)
+    capsys.readouterr()
+    assert main(["transfer", "--sim", str(data / "sim.h5"), "--real", str(healthy), "--out", str(tmp_path / "h"),
+                 "--models", "knn", "--no-real-trained"]) == 2
+    assert "the recordings hold only ['healthy']; a detection test needs both" in capsys.readouterr().err
+    assert not (tmp_path / "h").exists()

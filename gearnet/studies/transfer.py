@@ -316,7 +316,7 @@ def run_transfer(sim_store: str | pathlib.Path, real_root: str | pathlib.Path, o
     feature_set : str
         ``paper``, ``gear`` or ``all``.
     k : int
-        Fisher top ``k`` per channel.
+        Fisher top ``k`` per channel (at most the features there are: the ``k`` used is recorded).
     scaling : str
         ``standard``, ``robust``, ``quantile`` or ``log``.
     channels : sequence of str or None
@@ -337,7 +337,7 @@ def run_transfer(sim_store: str | pathlib.Path, real_root: str | pathlib.Path, o
     ------
     ValueError
         A model not in :data:`MODELS`, a store that is not a simulated healthy/broken one, no
-        channel in both.
+        channel in both, recordings of one class only.
     FileNotFoundError
         No recordings in ``real_root``.
     """
@@ -377,6 +377,11 @@ def run_transfer(sim_store: str | pathlib.Path, real_root: str | pathlib.Path, o
     F_real = features_of(real.x[:, ri], feature_set, real.fs_hz, real.shaft_hz, gear)
     y_sim = np.asarray(sim.labels)
     y_real = np.array([classes.index(v) for v in real.labels])
+    present = sorted({classes[i] for i in y_real.tolist()})
+    if len(present) < len(classes):  # a one-class test set: its "balanced accuracy" is that class's recall
+        raise ValueError(f"--real {real_root}: the recordings hold only {present}; a detection test needs both "
+                         f"{classes} (a balanced accuracy of one class would be its recall)")
+    k = min(int(k), len(names))  # the Fisher top k of the features there are (recorded as used)
     loads = sorted(set(real.loads.tolist()))
     result = {"sim_store": str(sim_store), "real_root": str(real_root), "feature_set": feature_set,
               "k": int(k), "scaling": scaling, "seed": int(seed), "class_names": classes,
