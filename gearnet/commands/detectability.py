@@ -75,7 +75,8 @@ def run(args) -> int:
         cfg = compose(list(args.overrides), config_name="detectability")
     except Exception as exc:  # Hydra override/compose errors -> one-line message
         if exc.__class__.__module__.startswith(("hydra", "omegaconf")):
-            raise ValueError(f"bad override(s) {list(args.overrides)}: {exc}") from None
+            raise ValueError(f"bad override(s) {list(args.overrides)}: {exc}" if args.overrides else
+                             f"the configuration does not compose: {exc}") from None
         raise
     if args.no_progress:
         with open_dict(cfg):

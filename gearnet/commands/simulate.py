@@ -74,7 +74,8 @@ def run(args) -> int:
                else compose_with_file(args.config, list(args.overrides)))
     except Exception as exc:  # Hydra override/compose errors -> one-line message
         if exc.__class__.__module__.startswith(("hydra", "omegaconf")):
-            raise ValueError(f"bad override(s) {list(args.overrides)}: {exc}") from None
+            raise ValueError(f"bad override(s) {list(args.overrides)}: {exc}" if args.overrides else
+                             f"the configuration does not compose: {exc}") from None
         raise
     if cfg.data.get("kind") != "simulated":
         raise ValueError(f"data.kind = {cfg.data.get('kind')!r}: gearnet simulate needs data=simulated")
@@ -85,7 +86,7 @@ def run(args) -> int:
     # committed exclusively at the end, so a second writer started meanwhile cannot replace it
     settings_file = [args.config] if getattr(args, "config", None) is not None else []
     out = check_output(args.out if args.out is not None else cfg.data.path, inputs=settings_file,
-                       overwrite=args.overwrite, what="--out")
+                       overwrite=args.overwrite, what="--out" if args.out is not None else "data.path")
 
     t0 = time.perf_counter()
     try:

@@ -103,7 +103,8 @@ def _settings(overrides) -> tuple[dict, dict, object]:
         return simulation_settings(compose(list(overrides)))
     except Exception as exc:  # Hydra override/compose errors -> one-line message
         if exc.__class__.__module__.startswith(("hydra", "omegaconf")):
-            raise ValueError(f"bad override(s) {list(overrides)}: {exc}") from None
+            raise ValueError(f"bad override(s) {list(overrides)}: {exc}" if overrides else
+                             f"the configuration does not compose: {exc}") from None
         raise
 
 

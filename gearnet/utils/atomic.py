@@ -94,7 +94,7 @@ def check_output(
     if path.is_dir():
         raise IsADirectoryError(f"{what} {path} is a folder: expected a file path")
     if path.exists() and not overwrite:
-        raise FileExistsError(f"{what} {path} already exists; pass --overwrite (overwrite=True) to replace it")
+        raise FileExistsError(f"{what} {path} already exists; pass --overwrite to replace it")
     probe = path.parent
     while not probe.exists() and probe != probe.parent:
         probe = probe.parent
