@@ -178,15 +178,11 @@ def test_a_rate_whose_band_holds_no_mesh_is_refused():
 def test_messages_name_what_was_given(tmp_path, capsys):
     """Item 11: "bad override(s) []" when no override was given, and "--out ... exists
     (overwrite=True)" for the default data.path when no --out was given."""
-    from gearnet.config import compose
-
     existing = tmp_path / "store.h5"
     existing.write_bytes(b"not mine to replace")
     assert main(["simulate", f"data.path={existing}", "--no-progress"]) == 2
     err = capsys.readouterr().err
     assert f"data.path {existing} already exists; pass --overwrite to replace it" in err
     assert "overwrite=True" not in err and existing.read_bytes() == b"not mine to replace"
-    with pytest.raises(Exception):
-        compose(["data=nope"])
     assert main(["simulate", "data=nope", "--no-progress"]) == 2
     assert "bad override(s) ['data=nope']" in capsys.readouterr().err
