@@ -150,7 +150,7 @@ def test_tiny_study_with_the_learned_set(tmp_path):
 
     out = tmp_path / "study"
     assert main(["detectability", "--no-progress", "--out", str(out), "study.repeats=2", "study.n_folds=2",
-                 "data.segments_per_class=10", "data.run_s=0.4", "study.snr_db=[null]",
+                 "data.segments_per_class=10", "data.run_s=0.4", "data.units_per_class=2", "study.snr_db=[null]",
                  "~study.faults.chipped", "~study.faults.pitting", "~study.faults.wear", "~study.faults.broken",
                  "study.faults.crack.values=[3.5e-3]", "study.diagnosis.segments_per_class=10",
                  "study.feature_sets=[paper,cnn_anfis]", "study.diagnosis.feature_sets=[paper,cnn_anfis]",
