@@ -14,7 +14,6 @@ from gearnet.training.model_settings import (
     SignalSettings,
     SklearnSettings,
     TrainerSettings,
-    build_estimator,
 )
 
 ANFIS = {"name": "anfis", "kind": "anfis", "n_mfs": 2, "rules": "grid", "n_rules": None, "learning": "hybrid",
@@ -83,9 +82,9 @@ def test_trainer_and_evaluation_settings():
 
 
 def test_estimators_are_built_from_target_mappings_without_hydra():
-    from gearnet.studies.estimators import build_estimator as study_build
+    from gearnet.utils.targets import build_from_target
 
-    for build in (build_estimator, study_build):
+    for build in (build_from_target,):
         est = build({"_target_": "sklearn.ensemble.RandomForestClassifier", "n_estimators": 7, "random_state": 3})
         assert type(est).__name__ == "RandomForestClassifier" and est.n_estimators == 7
         with pytest.raises(ValueError, match="cannot be imported"):

@@ -234,12 +234,12 @@ def fit_score(F: np.ndarray, y: np.ndarray, train: np.ndarray, test: np.ndarray,
               k: int, classifier: Mapping[str, Any]) -> float:
     """Fisher top-k on the training rows -> standardisation -> classifier; test accuracy."""
     from gearnet.features import Standardizer, rank_features, select_features
-    from gearnet.studies.estimators import build_estimator
+    from gearnet.utils.targets import build_from_target
 
     ranking = rank_features(F[train], y[train], names=names, channels=["y"])
     sel = select_features(ranking, k=min(int(k), len(names)))
     scaler = Standardizer().fit(sel.apply(F[train]))
-    model = build_estimator(classifier, "study.classifier")
+    model = build_from_target(classifier, "study.classifier")
     model.fit(scaler.transform(sel.apply(F[train])), y[train])
     pred = model.predict(scaler.transform(sel.apply(F[test])))
     return float(np.mean(pred == y[test]))

@@ -221,9 +221,9 @@ def make_model(model: TransferModel, seed: int):
         from gearnet.models import ANFISClassifier
 
         return ANFISClassifier(**model.params, standardize=False, random_state=int(seed))
-    from gearnet.studies.estimators import build_estimator
+    from gearnet.utils.targets import build_from_target
 
-    est = build_estimator(model.params, f"model={model.name}: estimator")
+    est = build_from_target(model.params, f"model={model.name}: estimator")
     if "random_state" in est.get_params():
         est.set_params(random_state=int(seed))
     return est

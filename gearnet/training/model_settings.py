@@ -18,7 +18,6 @@ what was expected (``model.n_mfs='abc': expected an integer >= 1 ...``) instead 
 message deep in the training.  Checks that need the data (``model.input_revolutions`` against the
 windows, ``features.k`` against the candidates) stay where the data is known.
 
-:func:`build_estimator` makes the scikit-learn estimator of a ``_target_`` mapping (no Hydra), and
 :class:`FitResult` is what fitting one model on one split hands back to the experiment (it lives
 here, below both the experiment that evaluates it and the runners that produce it).
 """
@@ -26,14 +25,13 @@ here, below both the experiment that evaluates it and the runners that produce i
 from __future__ import annotations
 
 import dataclasses
-import importlib
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 __all__ = ["AnfisSettings", "SklearnSettings", "SignalSettings", "MODEL_PARAMS", "ModelSettings",
-           "TrainerSettings", "EvaluationSettings", "build_estimator", "FitResult"]
+           "TrainerSettings", "EvaluationSettings", "FitResult"]
 
 
 def _fail(key: str, value: Any, expected: str) -> ValueError:
@@ -156,7 +154,7 @@ class SklearnSettings:
     ----------
     estimator : dict
         The estimator as a ``_target_`` mapping: the class's import path under ``_target_``, its
-        constructor's arguments beside it (:func:`build_estimator`).
+        constructor's arguments beside it (:func:`gearnet.utils.targets.build_from_target`).
     """
 
     estimator: dict[str, Any]
@@ -510,62 +508,6 @@ class EvaluationSettings:
             raise _fail("evaluation.ci_level", level, "a number in (0, 1), e.g. 0.95")
         return cls(repeats=int(repeats), ci_level=float(level), tune_folds=int(folds),
                    tune_scoring=str(e.get("tune_scoring", "balanced_accuracy")))
-
-
-def _locate(path: str) -> Any:
-    """The object at a dotted import path (``sklearn.svm.SVC``)."""
-    parts = path.split(".")
-    for i in range(len(parts) - 1, 0, -1):
-        try:
-            obj = importlib.import_module(".".join(parts[:i]))
-        except ImportError:
-            continue
-        for attr in parts[i:]:
-            obj = getattr(obj, attr)
-        return obj
-    raise ImportError(f"no module in {path!r}")
-
-
-def build_estimator(spec: Mapping[str, Any], key: str = "model.estimator") -> Any:
-    """The object a ``_target_`` mapping describes: ``_target_`` called with the other entries
-    (nested ``_target_`` mappings built first), as Hydra's ``instantiate`` would, without Hydra.
-
-    Parameters
-    ----------
-    spec : mapping
-        ``{"_target_": "sklearn.svm.SVC", "C": 1.0, ...}``.
-    key : str
-        The config key ``spec`` came from (for the error message).
-
-    Returns
-    -------
-    object
-        The constructed estimator.
-
-    Raises
-    ------
-    ValueError
-        The target cannot be imported, or refuses the arguments.
-
-    Examples
-    --------
-    >>> build_estimator({"_target_": "sklearn.svm.SVC", "C": 10.0})
-    SVC(C=10.0)
-    """
-    spec = dict(spec)
-    target = spec.pop("_target_", None)
-    if not isinstance(target, str):
-        raise _fail(key, spec, "a mapping with a _target_ (e.g. sklearn.svm.SVC)")
-    kwargs = {k: build_estimator(v, f"{key}.{k}") if isinstance(v, Mapping) and "_target_" in v else v
-              for k, v in spec.items()}
-    try:
-        cls = _locate(target)
-    except (ImportError, AttributeError) as exc:
-        raise ValueError(f"{key}._target_={target!r}: cannot be imported ({exc})") from None
-    try:
-        return cls(**kwargs)
-    except TypeError as exc:
-        raise ValueError(f"{key}: {target} refuses its arguments {sorted(kwargs)} ({exc})") from None
 
 
 @dataclass

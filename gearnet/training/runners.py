@@ -28,9 +28,9 @@ from gearnet.training.model_settings import (
     ModelSettings,
     SignalSettings,
     TrainerSettings,
-    build_estimator,
 )
 from gearnet.training.prepare import PrepareSettings
+from gearnet.utils.targets import build_from_target
 
 __all__ = ["ExperimentSettings", "Runner", "RUNNERS", "MODEL_KINDS", "runner_of", "fit_model", "make_estimator",
            "fit_sklearn"]
@@ -237,7 +237,7 @@ def make_estimator(model: ModelSettings, seed: int):
     ValueError
         Class weights for an estimator that takes none; an estimator that cannot be built.
     """
-    estimator = build_estimator(model.params.estimator)
+    estimator = build_from_target(model.params.estimator, "model.estimator")
     params = estimator.get_params()
     if "random_state" in params:
         estimator.set_params(random_state=int(seed))
