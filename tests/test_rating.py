@@ -74,7 +74,10 @@ def test_ratings_of_the_worked_estimate(factors, material, contact, bending):
 
 
 def test_bad_factors_and_limits_are_named():
-    with pytest.raises(ValueError, match=r"physics\.rating\.dynamic = 0\.9: expected a factor >= 1"):
+    with pytest.raises(ValueError,
+                       match=r"physics\.rating\.dynamic = 0\.9: expected a finite number >= 1 "
+                             r"\(a load or safety factor\)"):
         DesignFactors(dynamic=0.9)
-    with pytest.raises(ValueError, match=r"physics\.rating\.sigma_hlim_pa = -1: expected a stress > 0 in Pa"):
+    with pytest.raises(ValueError,
+                       match=r"physics\.rating\.sigma_hlim_pa = -1: expected a finite number > 0 \(a stress in Pa\)"):
         GearMaterial(sigma_hlim_pa=-1)

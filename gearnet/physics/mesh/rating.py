@@ -32,6 +32,7 @@ import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
+from ..checks import check_number
 from .geometry import GearPair, involute
 
 __all__ = ["DesignFactors", "GearMaterial", "PairRating", "RACK_DEDENDUM_COEF", "RACK_TIP_RADIUS_COEF",
@@ -61,9 +62,7 @@ class GearMaterial:
 
     def __post_init__(self) -> None:
         for name in ("sigma_hlim_pa", "sigma_flim_pa"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
-                raise ValueError(f"physics.rating.{name} = {v!r}: expected a stress > 0 in Pa")
+            check_number("physics.rating", name, getattr(self, name), lo=0.0, lo_open=True, what=" (a stress in Pa)")
 
 
 @dataclass(frozen=True)
@@ -103,9 +102,7 @@ class DesignFactors:
     def __post_init__(self) -> None:
         for name in ("application", "dynamic", "face_load", "transverse_load", "min_safety_contact",
                      "min_safety_bending"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 1:
-                raise ValueError(f"physics.rating.{name} = {v!r}: expected a factor >= 1")
+            check_number("physics.rating", name, getattr(self, name), lo=1.0, what=" (a load or safety factor)")
 
     @classmethod
     def nominal(cls) -> DesignFactors:
