@@ -257,17 +257,11 @@ def ensure_store(settings: PHM2009Settings) -> pathlib.Path:
     files = list_recordings(settings.root, settings.gearbox, settings.speeds_hz)
     path = store_path(settings, files)
     fingerprint = _fingerprint(settings, files)
-    if path.exists():
-        from gearnet.store import SignalStore
-
-        with SignalStore(path) as store:
-            found = store.attrs.get("phm2009_fingerprint")
-        if found != fingerprint:
-            raise ValueError(f"data.path={str(path)!r} holds a store built from other settings or files "
-                             f"(fingerprint {found!r}, expected {fingerprint!r}); delete it or choose another "
-                             "data.path")
-        return path
     from gearnet.io.importer import import_recordings
+    from gearnet.store import store_is_built
+
+    if store_is_built(path, "phm2009_fingerprint", fingerprint):
+        return path
 
     slowest = min(r.speed_hz for r in files)
     labels = [c.label for c in CASES.values() if c.gearbox == settings.gearbox]

@@ -29,6 +29,7 @@ from typing import Any
 
 from gearnet.io.importer import import_recordings
 from gearnet.io.windowing import resolve_block_samples
+from gearnet.store import store_is_built
 
 __all__ = ["BUILD_KEYS", "CHANNELS", "CLASS_NAMES", "DEFAULTS", "FILE_PATTERN", "LABEL_MAP", "PROTOCOLS",
            "available_loads", "ensure_store", "list_files", "resolve_config", "store_path"]
@@ -191,16 +192,7 @@ def ensure_store(data_cfg: Mapping[str, Any] | None) -> pathlib.Path:
     files = list_files(cfg["root"])
     path = _store_path(cfg, files)
     fingerprint = _fingerprint(cfg, files)
-    if path.exists():
-        from gearnet.store import SignalStore
-
-        with SignalStore(path) as store:
-            found = store.attrs.get("spectraquest_fingerprint")
-        if found != fingerprint:
-            raise ValueError(
-                f"data.path={str(path)!r} holds a store built from other settings or files "
-                f"(fingerprint {found!r}, expected {fingerprint!r}); delete it or choose another data.path"
-            )
+    if store_is_built(path, "spectraquest_fingerprint", fingerprint):
         return path
     path.parent.mkdir(parents=True, exist_ok=True)
     import_recordings(

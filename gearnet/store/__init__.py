@@ -59,10 +59,11 @@ from gearnet.store.format import (
     VERIFY_ON_OPEN_BYTES,
     StoreError,
 )
-from gearnet.store.reader import SignalStore
+from gearnet.store.reader import SignalStore, store_is_built
 from gearnet.store.writer import SignalStoreWriter
 
 __all__ = [
+    "store_is_built",
     "ATTRS_HASH_ATTR",
     "HASH_ATTR",
     "META_FIELDS",

@@ -32,7 +32,7 @@ from gearnet.store.format import (
 )
 from gearnet.utils.inputs import check_input_file
 
-__all__ = ["SignalStore"]
+__all__ = ["SignalStore", "store_is_built"]
 
 
 class SignalStore:
@@ -293,3 +293,35 @@ class SignalStore:
             f"channels={self.channel_names}, samples={self.segment_samples}, fs_hz={self.fs_hz:g}, "
             f"classes={self.class_names})"
         )
+
+
+def store_is_built(path: pathlib.Path, attr: str, fingerprint: str) -> bool:
+    """Whether the store a data set's settings name already exists, built from those settings.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The store's path.
+    attr : str
+        The store attribute that holds the fingerprint of its settings and files.
+    fingerprint : str
+        The fingerprint of the settings and files asked for.
+
+    Returns
+    -------
+    bool
+        True for an existing store of that fingerprint, False where ``path`` does not exist.
+
+    Raises
+    ------
+    ValueError
+        An existing store built from other settings or files (it is never silently reused).
+    """
+    if not path.exists():
+        return False
+    with SignalStore(path) as store:
+        found = store.attrs.get(attr)
+    if found != fingerprint:
+        raise ValueError(f"data.path={str(path)!r} holds a store built from other settings or files "
+                         f"(fingerprint {found!r}, expected {fingerprint!r}); delete it or choose another data.path")
+    return True
