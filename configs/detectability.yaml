@@ -36,6 +36,10 @@ study:
   # SNR levels in dB; null = noise-free (infinite SNR).  White noise of one absolute level for both
   # classes, sigma^2 = P_healthy / 10^(SNR/10) (as the generator's dataset-level data.noise_snr_db).
   snr_db: [null, 30, 20, 10]
+  # Load axis (N m of pinion torque): null = data.load_nm only; a list runs the whole study at each
+  # load into <out>/load_<T>nm/ and writes min_severity_by_load.md (gearnet.studies.detectability_loads).
+  # `make results` runs [11, 69.6, 139.2]: the paper's rig load, half and all of the design load.
+  loads_nm: null
   feature_sets: [paper, gear]
   # TSA angle reference: true = the simulated tachometer (each revolution between its pulses, as a
   # rig's encoder gives it); false = the stored speed (the realised mean speed of each segment).
@@ -62,9 +66,9 @@ study:
     chipped: {param: height_m, values: [1.0e-3, 2.0e-3, 3.0e-3, 4.0e-3], fixed: {width_m: 8.0e-3}}
     pitting: {param: count, values: [1, 2, 4, 8], fixed: {}}
     wear:    {param: depth_m, values: [0.01e-3, 0.02e-3, 0.05e-3, 0.2e-3], fixed: {distribution: archard}}
-    # 0.1: inside the relieved band, invisible at 11 N m; 0.2: the default broken class, the
-    # smallest break that reaches the loaded flank (docs/physics.md, "Partial breakage")
-    broken:  {param: loss_fraction, values: [0.1, 0.2, 0.25, 1.0], fixed: {loss_mode: height}}
+    # broken from the root over a share of the face width (the default class: 0.25); 1.0 is the
+    # paper's missing tooth (docs/physics.md, "Partial breakage")
+    broken:  {param: loss_fraction, values: [0.1, 0.25, 0.5, 1.0], fixed: {loss_mode: width}}
   # Six-class diagnosis (data.classes of configs/data/simulated.yaml) at one SNR, two sets.
   diagnosis:
     enabled: true

@@ -32,6 +32,9 @@ SIGNAL_ABLATION=${SIGNAL_ABLATION:-false}
 # every cell's splits (640 fits of about 5 s of one core each, plus the diagnosis: about 55 min
 # more in lane 2); false leaves the study as it is.
 DETECT_SIGNAL=${DETECT_SIGNAL:-false}
+# The load axis of the 0.1 s detectability studies (N m of pinion torque): the paper's rig load,
+# half and all of the pair's 139.2 N m design load (configs/physics/default.yaml).
+DETECT_LOADS=${DETECT_LOADS:-[11,69.6,139.2]}
 detect_sets=()
 if [ "$DETECT_SIGNAL" = true ]; then
   detect_sets=("study.feature_sets=[paper,gear,cnn_anfis]" "study.diagnosis.feature_sets=[paper,all,cnn_anfis]")
@@ -72,8 +75,8 @@ sweep_into() {  # block, sub-folder, overrides...: a second sweep inside a block
 lane1() {
   # 1. The paper's setup, every model tuned on its training split (inner grouped CV).
   sweep paper "data=$PAPER_DATA" "data.path=$PAPER_STORE" task=detection,diagnosis model=anfis,svm,knn,rf model.tune=true
-  # 2. The default dataset: one-way contact physics turned by a speed-controlled drive, 1.44 mm tip
-  #    breakage, run-to-run variability (speed, load, start angle, eccentricity) and 20 dB
+  # 2. The default dataset: one-way contact physics turned by a speed-controlled drive at half the
+  #    design load, a quarter of the face broken from the root, run-to-run variability (speed, load, start angle, eccentricity) and 20 dB
   #    measurement noise, tuned; the paper's 13 and the 13 + 8 TSA gear metrics (tachometer TSA).
   #    Under protocol unit the test gear sets are never seen in training; under run, one gear set
   #    per class is split by run (the paper's rig): side by side for every model.
@@ -91,9 +94,10 @@ lane1() {
   sweep features_k "data=$PAPER_DATA" "data.path=$PAPER_STORE" task=diagnosis model=anfis,svm,knn,rf model.tune=true \
     "features.k=$K_VALUES"
   # 5c. The 10-revolution and the 0.1 s studies on perfect gears (data.iso_grade=null: no pitch,
-  #     profile or runout deviation): how much real gears hide the mild faults (beside 5 and 5b).
+  #     profile or runout deviation): how much real gears hide the mild faults (beside 5 and 5b);
+  #     the 0.1 s one at the three loads, as 5.
   study detectability_perfect data.iso_grade=null data.segment_s=0.5 data.run_s=1.0
-  study detectability_perfect_2rev data.iso_grade=null
+  study detectability_perfect_2rev data.iso_grade=null "study.loads_nm=$DETECT_LOADS"
 }
 
 lane2() {
@@ -118,7 +122,9 @@ lane2() {
   # 5. Fault-size detectability (tachometer-TSA gear metrics vs the paper's 13) and six-class
   #    diagnosis at 20 dB, paper vs all, on the same splits (configs/detectability.yaml): the
   #    paper's 0.1 s segments (2 revolutions), then 0.5 s (10 revolutions, what a TSA is made for).
-  study detectability ${detect_sets[@]+"${detect_sets[@]}"}
+  #    The 0.1 s study at three loads (study.loads_nm): the paper's rig load, half the design load
+  #    (the default) and the design load; the 0.5 s one at the default load.
+  study detectability "study.loads_nm=$DETECT_LOADS" ${detect_sets[@]+"${detect_sets[@]}"}
   study detectability_10rev data.segment_s=0.5 data.run_s=1.0
   # 6. Sim-to-real: a twin calibrated from the recording's healthy files, detectors trained on it
   #    alone tested on every real load (scripts/results_transfer.sh).

@@ -11,7 +11,8 @@ from gearnet.config import CONFIG_DIR, compose
 
 GROUPS = {
     "task": ["detection", "diagnosis"],
-    "data": ["simulated", "simulated_ideal", "simulated_noisy", "simulated_sensors", "spectraquest",
+    "data": ["simulated", "simulated_ideal", "simulated_noisy", "simulated_rig_load", "simulated_sensors",
+             "spectraquest",
              "spectraquest_twin", "store"],
     "physics": ["default", "paper", "recalled"],
     "model": ["anfis", "svm", "knn", "rf", "cnn_anfis", "cnn"],

@@ -109,7 +109,7 @@ def test_tip_relief_is_kept_below_a_break():
     10 % height loss (5 µm linear relief over 0.39 of the 31.18 deg path, 12.16 deg; the break
     takes the last 2.83 deg, CONTACT_FACTS section 4): 5 * (12.16 - 2.83) / 12.16 = 3.84 µm, and
     past it the sharp break corner's gap rises from that value."""
-    settings = ContactSettings(tip_relief_um=5.0)
+    settings = ContactSettings(tip_relief_um=5.0, tip_relief_length=0.39)
     tip = make_fault("broken", loss_fraction=0.1, loss_mode="height")
     tb = contact_tables(tip, PAIR, settings)
     healthy, broken = tb.gp[0], tb.gp[1]
@@ -131,7 +131,7 @@ def test_tip_relief_is_kept_below_a_break():
     np.testing.assert_allclose(broken[after][:40], at_break + g_corner[:40], rtol=1e-9, atol=1e-15)
     # below the break the relief is what carries the load at 11 N m (static deflection ~0.6 µm
     # against 3.84 µm of relief at the break line): the broken tooth's static TE is the healthy one's
-    cm_h, cm_b = _model("healthy", tip_relief_um=5.0), ContactModel(GearboxModel(), tb)
+    cm_h, cm_b = _model("healthy", tip_relief_um=5.0, tip_relief_length=0.39), ContactModel(GearboxModel(), tb)
     for theta in np.radians([2.0, 8.0, 15.0, 29.5]):
         assert cm_b.static_deflection(theta, 11.0) == pytest.approx(cm_h.static_deflection(theta, 11.0), rel=1e-6)
 

@@ -159,3 +159,49 @@ def test_tiny_study_with_the_learned_set(tmp_path):
     assert {r["feature_set"] for r in rows} == {"paper", "cnn_anfis"}
     assert "| paper | cnn_anfis |" in (out / "min_severity.md").read_text()  # the table's cnn_anfis column
     assert [d["feature_set"] for d in csv.DictReader((out / "diagnosis.csv").open())] == ["paper", "cnn_anfis"]
+
+
+def test_the_load_axis_runs_the_study_at_each_load_and_tabulates_them(tmp_path, monkeypatch):
+    """study.loads_nm: one whole study per load (data.load_nm replaced, everything else the same),
+    each into its own folder, and the smallest severity per fault, SNR, load and set side by
+    side; the table's cells are the per-load studies' own (hand-made summaries here)."""
+    from gearnet.studies import detectability_loads as dl
+    from gearnet.studies.detectability import DetectabilitySettings
+
+    seen = []
+
+    def fake_study(cfg, out_dir):
+        seen.append((cfg.data["load_nm"], cfg.data["segment_s"], out_dir.name))
+        small = 1e-3 if cfg.data["load_nm"] > 50 else None
+        return {"wall_s": 1.0, "diagnosis": [{"feature_set": "paper", "snr_db": 20.0, "mean": 0.5, "ci_low": 0.4,
+                                              "ci_high": 0.6}],
+                "min_severity": [{"fault": "crack", "param": "depth_m", "snr_db": 20.0, "feature_set": s,
+                                  "min_severity": small if s == "gear" else None} for s in ("paper", "gear")]}
+
+    monkeypatch.setattr(dl, "run_study", fake_study)
+    cfg = DetectabilitySettings(data={"load_nm": 69.6, "segment_s": 0.1, "fs_hz": 25600}, physics={}, seed=1,
+                                snr_db=(20.0,), feature_sets=("paper", "gear"), tacho=True, k=3, classifier={},
+                                repeats=2, n_folds=2, detect_threshold=0.9, faults={}, gear=None, diagnosis={},
+                                learned=None, progress=False, record={"seed": 1})
+    summary = dl.run_load_study(cfg, tmp_path, [11.0, 69.6])
+    assert seen == [(11.0, 0.1, "load_11nm"), (69.6, 0.1, "load_69.6nm")]
+    assert summary["loads_nm"] == [11.0, 69.6] and summary["wall_s"] == 2.0
+    md = (tmp_path / "min_severity_by_load.md").read_text()
+    assert "| fault (severity) | SNR (dB) | 11 N·m paper | 11 N·m gear | 69.6 N·m paper | 69.6 N·m gear |" in md
+    assert "| crack (depth_m) | 20 | — | — | — | 1 mm |" in md
+    csv_rows = list(csv.DictReader((tmp_path / "min_severity_by_load.csv").open()))
+    assert [(r["load_nm"], r["feature_set"], r["min_severity"]) for r in csv_rows] == [
+        ("11", "paper", ""), ("11", "gear", ""), ("69.6", "paper", ""), ("69.6", "gear", "0.001")]
+    assert "| 69.6 | paper | 20 | 0.500 [0.400, 0.600] |" in (tmp_path / "diagnosis_by_load.md").read_text()
+    with pytest.raises(ValueError, match=r"study.loads_nm = \[11.0, 11.0\]: expected distinct"):
+        dl.run_load_study(cfg, tmp_path / "again", [11.0, 11.0])
+
+
+@pytest.mark.parametrize("loads", ["[0]", "[]", "[fast]"])
+def test_a_bad_load_axis_names_the_key(loads):
+    from gearnet.config import compose, plain
+    from gearnet.studies.detectability import DetectabilitySettings
+
+    cfg = plain(compose([f"study.loads_nm={loads}"], config_name="detectability"))
+    with pytest.raises(ValueError, match="study.loads_nm"):
+        DetectabilitySettings.from_mapping(cfg)

@@ -8,9 +8,11 @@ import math
 
 import numpy as np
 import pytest
+import scipy.stats
 
 from gearnet.physics.contact.model import iso1328_runout_um
 from gearnet.physics.mesh.deviations import (
+    SYSTEMATIC_SHARE,
     MemberDeviations,
     draw_member_deviations,
     draw_unit_deviations,
@@ -20,6 +22,11 @@ from gearnet.physics.mesh.geometry import GearPair
 
 PAIR = GearPair()
 COS_A = math.cos(PAIR.pressure_angle_rad)
+
+
+def _basis(x):
+    """Legendre polynomials of degree 2, 3, 4 at 2x - 1 (the form shapes' basis), by numpy."""
+    return np.stack([np.polynomial.legendre.Legendre.basis(n)(2 * np.asarray(x) - 1) for n in (2, 3, 4)])
 
 
 def test_tolerances_match_contact_facts_table():
@@ -67,32 +74,66 @@ def test_every_draw_is_within_its_grade(member, grade):
         prof = dev.profile_m(x)
         form = prof - dev.slope_m[:, None] * (x - 0.5)
         assert np.all(np.ptp(form, axis=1) <= tol.profile_form_um * 1e-6 * (1 + 1e-3))
-        np.testing.assert_allclose(np.ptp(form, axis=1), dev.form_m, rtol=2e-3, atol=1e-15)
+        # the tooth's own shape and the gear's shape, each of its drawn peak-to-valley
+        own = dev.form_m[:, None] * (dev.form_coef @ _basis(x))
+        np.testing.assert_allclose(np.ptp(own, axis=1), dev.form_m, rtol=2e-3, atol=1e-15)
+        common = dev.systematic_form_m * (dev.systematic_form_coef @ _basis(x))
+        assert np.ptp(common) == pytest.approx(dev.systematic_form_m, rel=2e-3, abs=1e-15)
+        np.testing.assert_allclose(form, own + common[None, :], atol=1e-18)
         assert 0.0 <= dev.runout_m <= 0.5 * tol.runout_um * 1e-6
         assert 0.0 <= dev.runout_phase_rad < 2 * math.pi
 
 
 def test_distributions_are_the_documented_ones():
-    """sd tol/4 (Cp 4/3), truncated at 4 sd: the sample sd of the slopes (and of the single
-    pitches, whose closure shrinks them by sqrt((z - 1) / z)) over many gears matches
-    0.99946 tol / 4."""
+    """sd tol/4 (Cp 4/3), truncated at 4 sd, of the share drawn: the gears' systematic slopes
+    have the sample sd of ``s tol / 4`` and the teeth's scatter about them that of
+    ``(1 - s) tol / 4`` (s = 0.75), each times the truncated normal's sd 0.99946
+    (scipy.stats.truncnorm); the single pitches, whose closure shrinks them by sqrt((z - 1) / z),
+    ``tol / 4``."""
     tol = iso1328_tolerances(PAIR.module_m, 2 * PAIR.pitch_radius_pinion_m, 6)
     rng = np.random.default_rng(11)
     devs = [draw_member_deviations(PAIR, "pinion", 6, rng) for _ in range(1500)]
-    # variance of N(0, 1) truncated at +-c: 1 - 2 c phi(c) / erf(c / sqrt 2), c = 4
-    trunc = math.sqrt(1.0 - 8.0 * math.exp(-8.0) / math.sqrt(2 * math.pi) / math.erf(4 / math.sqrt(2)))
-    slope = np.concatenate([d.slope_m for d in devs])
-    assert slope.std() == pytest.approx(trunc * tol.profile_slope_um * 1e-6 / 4, rel=0.03)
-    assert abs(slope.mean()) < 0.05 * slope.std()
+    trunc = scipy.stats.truncnorm(-4, 4).std()
+    s = SYSTEMATIC_SHARE
+    t_ha = tol.profile_slope_um * 1e-6
+    systematic = np.array([d.systematic_slope_m for d in devs])
+    assert systematic.std() == pytest.approx(trunc * s * t_ha / 4, rel=0.04)
+    scatter = np.concatenate([d.slope_m - d.systematic_slope_m for d in devs])
+    assert scatter.std() == pytest.approx(trunc * (1 - s) * t_ha / 4, rel=0.03)
+    assert abs(scatter.mean()) < 0.05 * scatter.std() and abs(systematic.mean()) < 0.08 * systematic.std()
     pitch = np.concatenate([d.pitch_m for d in devs])
     z = PAIR.teeth_pinion
     assert pitch.std() == pytest.approx(trunc * tol.single_pitch_um * 1e-6 * COS_A / 4 * math.sqrt((z - 1) / z),
                                         rel=0.03)
-    # form amplitude: half-normal, mean sd sqrt(2/pi); runout: half-normal of F_r / 8
+    # form amplitudes: half-normal of the share's tol / 4 (mean sd sqrt(2/pi)); runout: of F_r / 8
+    half = scipy.stats.truncnorm(0, 4).mean()
+    t_fa = tol.profile_form_um * 1e-6
     form = np.concatenate([d.form_m for d in devs])
-    assert form.mean() == pytest.approx(math.sqrt(2 / math.pi) * tol.profile_form_um * 1e-6 / 4, rel=0.04)
+    assert form.mean() == pytest.approx(half * (1 - s) * t_fa / 4, rel=0.04)
+    common = np.array([d.systematic_form_m for d in devs])
+    assert common.mean() == pytest.approx(half * s * t_fa / 4, rel=0.06)
     runout = np.array([d.runout_m for d in devs])
     assert runout.mean() == pytest.approx(math.sqrt(2 / math.pi) * tol.runout_um * 1e-6 / 8, rel=0.08)
+
+
+def test_two_gear_sets_differ_by_their_systematic_slopes():
+    """The mean slope of a gear is its systematic slope plus the mean of its teeth's scatter,
+    whose sd is (1 - s) f_Ha / 4 / sqrt(z): two gear sets' mean slopes differ by their drawn
+    systematic values, to within 4 such standard errors (and by far more than that when the
+    whole tolerance is drawn per tooth, as before issue 29, the gears' means differ only by the
+    teeth's scatter)."""
+    tol = iso1328_tolerances(PAIR.module_m, 2 * PAIR.pitch_radius_pinion_m, 6)
+    z = PAIR.teeth_pinion
+    se = (1 - SYSTEMATIC_SHARE) * tol.profile_slope_um * 1e-6 / 4 / math.sqrt(z)
+    a, b = (draw_unit_deviations(PAIR, 6, np.random.default_rng(seed)).pinion for seed in (21, 22))
+    assert a.systematic_slope_m != b.systematic_slope_m
+    difference = a.slope_m.mean() - b.slope_m.mean()
+    assert difference == pytest.approx(a.systematic_slope_m - b.systematic_slope_m, abs=4 * math.sqrt(2) * se)
+    assert abs(a.systematic_slope_m - b.systematic_slope_m) > 8 * math.sqrt(2) * se  # these two seeds
+    per_tooth = draw_member_deviations(PAIR, "pinion", 6, np.random.default_rng(21), systematic_share=0.0)
+    assert per_tooth.systematic_slope_m == 0.0 and per_tooth.systematic_form_m == 0.0
+    with pytest.raises(ValueError, match="data.profile_systematic_share"):
+        draw_member_deviations(PAIR, "pinion", 6, np.random.default_rng(1), systematic_share=1.5)
 
 
 def test_a_gear_is_its_generator_state_and_perfect_is_zero():

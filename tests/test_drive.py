@@ -126,19 +126,22 @@ def test_bad_drive_settings():
 
 
 def test_a_load_the_drive_cannot_hold_is_refused_before_simulating():
-    """data.load_nm = 60 with the 50 N m torque limit used to fail deep in the tachometer code
-    ("the angle must increase"); it is one line naming both keys, before anything runs."""
+    """A load above the drive's torque limit (210 N m: 1.5 x the 139.2 N m design load) used to
+    fail deep in the tachometer code ("the angle must increase"); it is one line naming both keys,
+    before anything runs.  The default load (half the design load) and the design load itself,
+    each with +-10 % jitter, are held."""
     from gearnet.config import compose, simulation_settings
     from gearnet.physics.dataset.settings import GeneratorConfig
 
     def config(*overrides):
         return GeneratorConfig.from_config(*simulation_settings(compose(list(overrides))))
 
-    with pytest.raises(ValueError, match=r"^data\.load_nm = 60 N m \(up to 66 N m with data\.load_jitter = 0\.1\) "
+    with pytest.raises(ValueError, match=r"^data\.load_nm = 200 N m \(up to 220 N m with data\.load_jitter = 0\.1\) "
                                          r"is more than the drive can hold: its torque limit is "
-                                         r"physics\.drive_torque_limit_nm = 50 N m"):
-        config("data.load_nm=60")
+                                         r"physics\.drive_torque_limit_nm = 210 N m"):
+        config("data.load_nm=200")
     with pytest.raises(ValueError, match=r"up to 50 N m with data\.load_jitter = 0\)"):
-        config("data.load_nm=50", "data.load_jitter=0")  # at the limit: the loop has no headroom left
-    assert config("data.load_nm=60", "physics.drive_torque_limit_nm=80").load_nm == 60.0
-    assert config("data.load_nm=60", "physics.drive=constant_torque").load_nm == 60.0  # no torque limit
+        config("data.load_nm=50", "data.load_jitter=0", "physics.drive_torque_limit_nm=50")  # no headroom left
+    assert config("data.load_nm=200", "physics.drive_torque_limit_nm=250").load_nm == 200.0
+    assert config().load_nm == 69.6 and config("data.load_nm=139.2").load_nm == 139.2
+    assert config("data.load_nm=250", "physics.drive=constant_torque").load_nm == 250.0  # no torque limit

@@ -80,8 +80,9 @@ def test_variability_and_stored_speed(store):
     plan = build_plan(make())
     speeds = store.meta("speed_rpm")
     # the store's speed_rpm is the realised pinion speed of each segment (2 segments per run):
-    # the run's set speed, held by the drive, up to the within-run fluctuation (runout at 1x)
-    np.testing.assert_allclose(speeds, np.repeat([r.speed_rpm for r in plan], 2), rtol=1e-4)
+    # the run's set speed, held by the drive, up to the within-run fluctuation (runout at 1x;
+    # 1.06e-4 at most with the 16.65 µm relief at 11 N m, the drive's 20 Hz loop correcting it)
+    np.testing.assert_allclose(speeds, np.repeat([r.speed_rpm for r in plan], 2), rtol=2e-4)
     assert len(set(speeds)) == 8 and np.all(np.abs(speeds / 1200 - 1) <= 0.0201)
     # segments are not a whole number of revolutions
     revs = speeds / 60 * 0.05

@@ -70,20 +70,27 @@ def _sideband_tsa(store: SignalStore, rows, revs: int, spr: int = 1024) -> np.nd
 
 
 def test_two_units_differ_in_their_healthy_tsa_two_runs_of_one_unit_do_not(tmp_path):
-    """Healthy, 2 units x 3 runs, each run its own speed (+-2 %), load (+-10 %), start angle and
-    gear tooth alignment, 48 pinion revolutions (19 x 48 meshes: every pinion tooth meets every
-    gear tooth once, so the gear averages out of the pinion's TSA).  The TSAs' tooth-to-tooth
-    part correlates >= 0.8 between runs of one unit and within +-0.3 between units."""
+    """Healthy, 2 units x 3 runs at the default load (69.6 N m, half the design load), each run
+    its own speed (+-2 %), load (+-10 %), start angle and gear tooth alignment, 48 pinion
+    revolutions (19 x 48 meshes: every pinion tooth meets every gear tooth once, so the gear
+    averages out of the pinion's TSA).  The TSAs' tooth-to-tooth part correlates >= 0.6 between
+    runs of one unit and within +-0.3 between units.  Measured (seed 5): 0.71-0.99 within a unit,
+    at most 0.15 between.  Before issue 29 (11 N m, every profile deviation per tooth) the
+    within-unit figure was 0.88-0.98.  The cause of the drop is the load: +-10 % of the load
+    moves each tooth's deflection by 10 % of it, 0.06 µm at 11 N m but 0.4 µm at 69.6 N m,
+    against a fixed pattern of manufacturing deviations of the same order (development runs of
+    this test: 0.23-0.98 at 69.6 N m and 0.88-1.00 at 11 N m with the whole profile tolerance
+    drawn per tooth, on other gear draws).  Runs of one gear compare best at one load."""
     dur = 49.5 / 20.0
     path = tmp_path / "t.h5"
     generate(make({"classes": {"healthy": {}}, "segments_per_class": 6, "segment_s": dur,
-                   "run_s": dur, "units_per_class": 2}), path, progress=False)
+                   "run_s": dur, "units_per_class": 2, "load_nm": 69.6}), path, progress=False)
     s = SignalStore(path)
     units = s.meta("unit_id")
     r = np.corrcoef(_sideband_tsa(s, np.arange(6), 48))
     same = units[:, None] == units[None, :]
     off = ~np.eye(6, dtype=bool)
-    assert r[same & off].min() >= 0.8
+    assert r[same & off].min() >= 0.6
     assert np.abs(r[~same]).max() <= 0.3
     assert np.unique(s.meta("speed_rpm")).size == 6  # the runs did differ
 

@@ -15,13 +15,14 @@ path: ${paths.data_dir}/simulated/${data.name}-${gearnet_settings_tag:}.h5
 # ({} = the paper's Table 1 severities: crack 2.34 mm at 45 deg, chip 2.5 x 8 mm, one 1 mm pit,
 # 0.2 mm wear).  wear: Archard's depth along the profile (sliding, zero at the pitch point), 0.2 mm
 # at its deepest, instead of the paper's uniform thinning (docs/physics.md "Faults as geometry").
-# broken: a partial breakage, 20 % of the tooth depth (1.44 mm) lost from the tip:
-# the smallest break that reaches the loaded flank at 11 N m with 5 µm of relief and perfect gears
-# (up to 17.5 % it removes only relieved flank that carries no load: invisible); docs/physics.md
-# explains the choice.  loss_fraction: 1.0 is the paper's missing tooth.
+# broken: the bending-fatigue failure, a tooth broken off from the root over a quarter of its face
+# width (4 mm of 16 mm, the whole height: a corner breakage; docs/physics.md "Partial breakage"):
+# it changes the loaded geometry at every load.  Every default class changes the static TE at
+# the default load (`gearnet twin probe static-te`, tests/test_relief.py); loss_fraction: 1.0 is
+# the paper's missing tooth.
 classes:
   healthy: {}
-  broken: {loss_fraction: 0.2, loss_mode: height}
+  broken: {loss_fraction: 0.25, loss_mode: width}
   crack: {}
   chipped: {}
   pitting: {}
@@ -38,9 +39,12 @@ fs_hz: 25600
 # Internal rate = oversample x fs_hz; the acceleration is FIR low-passed and decimated to fs_hz.
 oversample: 4
 # Operating point: pinion (input) speed, held by the drive (physics.drive), and the torque M1 on
-# the pinion shaft; the brake holds the load torque M2 = M1 R_b2 / R_b1.
+# the pinion shaft; the brake holds the load torque M2 = M1 R_b2 / R_b1.  69.6 N m is half the
+# pair's design load (physics.design_load_nm = 139.2 N m): a gearbox in service runs at part load,
+# below the rating it was designed and relieved for (docs/physics.md "Operating load").  The
+# paper's rig load, 11 N m (8 % of the rating), is data=simulated_rig_load.
 speed_rpm: 1200.0
-load_nm: 11.0
+load_nm: 69.6
 # Uniform jitter between runs, as a fraction: speed x (1 + speed_jitter U(-1, 1)), same for load.
 # Both act through the drive (the set speed of the speed-controlled motor, the brake's torque)
 # and the nonlinear contact dynamics.  The stored per-segment speed_rpm is the realised mean

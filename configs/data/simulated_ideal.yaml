@@ -17,6 +17,7 @@ data:
     chipped: {}
     pitting: {}
     wear: {}
+  load_nm: 11.0    # the paper's rig load (the default dataset runs at half the design load)
   speed_jitter: 0.0
   load_jitter: 0.0
   iso_grade: null

@@ -92,3 +92,13 @@ physics:
   stiffness_points_per_rev: 12800   # 400 per mesh period, as the 19/48 default
   # ISO/TR 10064-2 minimum (2/3)(0.06 + 0.0005 a + 0.03 m) mm at a = 84 mm, m = 1.5 mm
   backlash_um: 98.0
+  # The 32/80 pair's own rating (gearnet.physics.mesh.rating.rate_pair, contact-limited).  The
+  # relief stays the 13 µm over 0.39 of the profile this twin was calibrated and its transfer
+  # results (docs/results.md block 6) were measured with, and the drive the rig's small motor;
+  # the relief rule for this pair (gearnet.physics.contact.relief.design_tip_relief) gives
+  # 16.74 µm over 0.4275 at 78.9 N m: moving the twin onto it needs block 6 rerun (issue 29 note).
+  design_load_nm: 78.9
+  tip_relief_kind: linear
+  tip_relief_um: 13.0
+  tip_relief_length: 0.39
+  drive_torque_limit_nm: 50.0

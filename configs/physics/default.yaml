@@ -27,17 +27,20 @@ gear: {}
 mesh: contact
 # Normal backlash j_bn (µm): ISO/TR 10064-2 minimum (2/3)(0.06 + 0.0005 a + 0.03 m) mm = 0.14 mm.
 backlash_um: 140.0
+# Design load (N m of pinion torque): the pair's rating in the manner of ISO 6336 at stated
+# material limits and factors (case-carburised MQ steel, grade-6 industrial design factors;
+# gearnet.physics.mesh.rating.rate_pair: contact-limited at 139.2 N m; docs/physics.md "Design
+# load").  The tip relief below is designed for it; data.load_nm is the load a run works at.
+design_load_nm: 139.2
 # Tip relief on both members: none | linear | parabolic; amount at the tip (µm); length as a
-# fraction of the active profile (0.39 = "long" relief, tip to the HPSTC/LPSTC, (eps-1)/eps).
-# 13 µm long linear relief: the classic design (amount = single-pair deflection at the design load,
-# Walker 1938 / Sigg 1965: 5.2 µm for a ~100 N m rating, CONTACT_FACTS §3; the rig runs at 11 % of
-# it) plus the base pitch deviation the gears are made to (f_pe ~ f_pt cos(alpha) = 8 µm at ISO
-# grade 6), so that a tooth that is "high" by its pitch error still enters on the relieved flank,
-# not on its corner (the relief rule with manufacturing errors, C_a = delta + f_pe).
-# docs/physics.md explains the choice; tip_relief_kind: none is the ideal involute.
+# fraction of the active profile.  Designed for the design load (gearnet.physics.contact.relief,
+# docs/physics.md "Tip relief"; tests/test_relief.py checks these values against the rule):
+# amount C_a = delta_1 + f_pe = 8.10 µm (the single-pair deflection at 139.2 N m as this model
+# computes it) + 8.55 µm (f_pt cos(alpha) of the grade-6 gear) = 16.65 µm; long relief, from the
+# tip to the highest point of single-pair contact: (eps_a - 1) / eps_a = 0.3923 of the profile.
 tip_relief_kind: linear
-tip_relief_um: 13.0
-tip_relief_length: 0.39
+tip_relief_um: 16.65
+tip_relief_length: 0.3923
 # Dormand-Prince 5 steps of the compiled contact solver per internal sample (a step across which
 # a pair touches or unloads is redone by halving, down to 1/256 of the step).
 contact_substeps: 1
@@ -51,5 +54,6 @@ drive: speed_pi
 # Speed-loop crossover (Hz): an industrial DC or vector drive with encoder feedback; far below the
 # first torsional mode (376 Hz).  Torque-loop time constant 1 / (2 x 2 pi x bandwidth) = 4 ms.
 drive_bandwidth_hz: 20.0
-# Torque limit of the motor (N m): a 5.5 kW four-pole motor (35 N m rated) at 150 % current.
-drive_torque_limit_nm: 50.0
+# Torque limit of the motor (N m): a drive sized for the pair, 1.5 x the design load (its peak
+# torque at 150 % current), so that it holds any load up to the design load with +-10 % jitter.
+drive_torque_limit_nm: 210.0

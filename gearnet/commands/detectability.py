@@ -19,6 +19,7 @@ resolved config into study.out_dir/<date_time>/ (or --out).
 examples:
   gearnet detectability                                  # the default study (~10 min on 2 cores)
   gearnet detectability study.repeats=3 'study.snr_db=[null,20]' data.segments_per_class=20
+  gearnet detectability 'study.loads_nm=[11,69.6,139.2]'  # the load axis: the study at each load
 """
 
 
@@ -88,6 +89,15 @@ def run(args) -> int:
     if out.exists() and any(out.iterdir()):
         raise FileExistsError(f"{out} exists and is not empty; choose another --out")
     settings = DetectabilitySettings.from_mapping(plain(cfg))  # validated once, before any simulation
+    if settings.loads_nm is not None:
+        from gearnet.studies.detectability_loads import run_load_study
+
+        summary = run_load_study(settings, out, settings.loads_nm)
+        print((out / "min_severity_by_load.md").read_text())
+        if (out / "diagnosis_by_load.md").exists():
+            print((out / "diagnosis_by_load.md").read_text())
+        print(f"[gearnet] detectability at {len(settings.loads_nm)} loads in {summary['wall_s']:.0f} s -> {out}")
+        return 0
     summary = run_study(settings, out)
     print((out / "min_severity.md").read_text())
     if summary["diagnosis"]:

@@ -1,6 +1,6 @@
 """``gearnet twin calibrate``: a simulated twin of a gearbox from its healthy recordings;
 ``gearnet twin compare``: the simulated-vs-rig (or twin-vs-rig) tables of docs/physics.md and
-docs/twin.md; ``gearnet twin probe speed|broken``: the physics probes docs/physics.md quotes.
+docs/twin.md; ``gearnet twin probe speed|broken|static-te``: the physics probes docs/physics.md quotes.
 
 The command composes the Hydra configs; :mod:`gearnet.physics.twin` gets plain settings.
 """
@@ -93,6 +93,10 @@ def _add_probe(sub) -> None:
     bp = probes.add_parser("broken", help="broken/healthy indicators per height-loss fraction")
     bp.add_argument("fractions", help="comma-separated loss fractions, e.g. 0.1,0.2,0.3")
     bp.add_argument("overrides", nargs="*")
+    tp = probes.add_parser("static-te", help="each class's static TE change at the default, rig and design loads")
+    tp.add_argument("--loads", default=None, help="comma-separated pinion torques in N m (default: data.load_nm, "
+                    "11 and physics.design_load_nm)")
+    tp.add_argument("overrides", nargs="*")
 
 
 def _settings(overrides) -> tuple[dict, dict, object]:
@@ -152,6 +156,17 @@ def _probe(args) -> int:
 
     if args.probe == "speed":
         print(probes.speed(list(args.overrides), _settings))
+    elif args.probe == "static-te":
+        loads = None
+        if args.loads is not None:
+            try:
+                loads = [float(v) for v in args.loads.split(",")]
+            except ValueError:
+                raise ValueError(f"--loads {args.loads!r}: expected comma-separated torques in N m, "
+                                 f"e.g. 11,69.6") from None
+            for v in loads:
+                _positive("--loads", v)
+        print(probes.static_te(loads, list(args.overrides), _settings))
     else:
         try:
             fractions = [float(v) for v in args.fractions.split(",")]

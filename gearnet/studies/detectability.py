@@ -102,6 +102,9 @@ class DetectabilitySettings:
         Show a progress bar.
     record : dict
         The whole resolved config (``config.yaml``: the study is reproducible from it).
+    loads_nm : tuple of float or None
+        The load axis (``study.loads_nm``, pinion torques [N m]): the whole study at each
+        (:mod:`gearnet.studies.detectability_loads`); None: at ``data.load_nm`` only.
     """
 
     data: dict[str, Any]
@@ -121,6 +124,7 @@ class DetectabilitySettings:
     learned: dict[str, Any] | None
     progress: bool
     record: dict[str, Any]
+    loads_nm: tuple[float, ...] | None = None
 
     @classmethod
     def from_mapping(cls, cfg: Mapping[str, Any]) -> DetectabilitySettings:
@@ -161,6 +165,10 @@ class DetectabilitySettings:
         classifier = st.get("classifier")
         _need("study.classifier", classifier, isinstance(classifier, Mapping) and "_target_" in classifier,
               "a mapping with a _target_ (e.g. sklearn.ensemble.RandomForestClassifier)")
+        loads = st.get("loads_nm")
+        _need("study.loads_nm", loads, loads is None or (isinstance(loads, (list, tuple)) and len(loads) > 0 and all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) and v > 0 for v in loads)),
+            "null or a list of pinion torques > 0 in N m")
         data = dict(cfg.get("data") or {})
         _need("data.fs_hz", data.get("fs_hz"), isinstance(data.get("fs_hz"), (int, float)), "a rate in Hz")
         return cls(data=data, physics=dict(cfg.get("physics") or {}), seed=_int("seed", cfg.get("seed"), lo=0),
@@ -172,7 +180,8 @@ class DetectabilitySettings:
                    faults={str(k): dict(v) for k, v in faults.items()},
                    gear=None if st.get("gear") is None else dict(st["gear"]), diagnosis=diagnosis,
                    learned=None if st.get("learned") is None else dict(st["learned"]),
-                   progress=bool(st.get("progress", True)), record=dict(cfg))
+                   progress=bool(st.get("progress", True)), record=dict(cfg),
+                   loads_nm=None if loads is None else tuple(float(v) for v in loads))
 
 
 # -- statistics ----------------------------------------------------------------------------------

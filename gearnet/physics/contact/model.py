@@ -94,9 +94,9 @@ class ContactSettings:
     ``(2/3)(0.06 + 0.0005 a + 0.03 m)`` mm for the 19/48 pair.  ``tip_relief_kind`` (``none``,
     ``linear``, ``parabolic``), ``tip_relief_um`` (amount at the tip, µm, >= 0) and
     ``tip_relief_length`` (fraction of the active profile, in (0, 1]) apply to the tips of both
-    members; the default is long linear relief of 13 µm over 0.39 of the profile: the
-    single-pair deflection at a ~100 N m design load (5 µm) plus the grade-6 base pitch deviation
-    (8 µm), docs/physics.md.
+    members; the default is long linear relief of 16.65 µm over 0.3923 of the profile: the
+    single-pair deflection at the 139.2 N m design load (8.10 µm) plus the grade-6 base pitch
+    deviation (8.55 µm), :mod:`gearnet.physics.contact.relief`.
     ``contact_substeps``: Dormand-Prince steps of the fast path per internal sample (default 1:
     below 3e-4 relative RMS error against the reference for every class).  ``table_points``:
     samples of each pair table over ``[-extension_deg, Psi + extension_deg]``; 1024 (0.041 deg)
@@ -107,8 +107,8 @@ class ContactSettings:
     mesh: str = "contact"
     backlash_um: float = 140.0
     tip_relief_kind: str = "linear"
-    tip_relief_um: float = 13.0
-    tip_relief_length: float = 0.39
+    tip_relief_um: float = 16.65
+    tip_relief_length: float = 0.3923
     contact_substeps: int = 1
     extension_deg: float = 6.0
     table_points: int = 1024
@@ -484,7 +484,18 @@ class ContactModel:
     # -- statics -------------------------------------------------------------------------------
     def static_deflection(self, theta1_rad: float, load_nm: float, gear_offset: int = 0,
                           ecc=(0.0, 0.0, 0.0, 0.0)) -> float:
-        """Mesh deflection ``delta`` (m) of the static equilibrium with the pinion at ``theta1``.
+        """Mesh deflection ``delta`` (m) of the static equilibrium with the pinion at ``theta1``
+        (:meth:`static_pairs` gives its pairs)."""
+        return self._static_solution(theta1_rad, load_nm, gear_offset, ecc)[0]
+
+    def static_pairs(self, theta1_rad: float, load_nm: float, gear_offset: int = 0,
+                     ecc=(0.0, 0.0, 0.0, 0.0)) -> PairKinematics:
+        """The pairs of the static equilibrium of :meth:`static_deflection` (pair ``j`` is pinion
+        tooth ``j``; it carries load where ``d > 0``)."""
+        return self._static_solution(theta1_rad, load_nm, gear_offset, ecc)[1]
+
+    def _static_solution(self, theta1_rad, load_nm, gear_offset, ecc):
+        """``(delta, pairs)`` of the static equilibrium with the pinion at ``theta1``.
 
         Independent of the dynamics: with ``s = R_b1 u1 - R_b2 u2`` (the rotational part, which
         sets the gear angle ``theta_g = theta1 - s / R_b1``) the bearings give
@@ -527,7 +538,9 @@ class ContactModel:
             lo = 2.0 * lo - 1e-6
             if lo < -1e-2:
                 raise RuntimeError("static_deflection: no equilibrium within 10 mm")
-        return delta_of(brentq(torque_balance, lo, hi, xtol=1e-18, rtol=1e-14))
+        s_rot = brentq(torque_balance, lo, hi, xtol=1e-18, rtol=1e-14)
+        delta = delta_of(s_rot)
+        return delta, pairs_at(s_rot, delta)
 
     def static_state(self, theta1_rad: float, load_nm: float, gear_offset: int = 0,
                      ecc=(0.0, 0.0, 0.0, 0.0)) -> np.ndarray:

@@ -23,6 +23,7 @@ from ..contact.model import ContactModel, ContactSettings, contact_tables
 from ..dynamics.drive import DriveSettings, drive_gains, settling_time_s
 from ..dynamics.model import GearboxModel, GearboxParams, StiffnessTable
 from ..mesh.deviations import (
+    SYSTEMATIC_SHARE,
     UnitDeviations,
     check_iso_grade,
     draw_unit_deviations,
@@ -38,7 +39,7 @@ __all__ = ["GeneratorConfig", "CHANNEL_NAMES", "UNIT_KEY", "SAMPLES_PER_MODE", "
 
 CHANNEL_NAMES = ("pinion_accel_y_m_per_s2",)
 _PHYSICS_EXTRA = (("name", "gear", "stiffness_points_per_rev", "substeps", "case_depth_m",
-                   "density_kg_per_m3") + ContactSettings.KEYS + DriveSettings.KEYS)
+                   "density_kg_per_m3", "design_load_nm") + ContactSettings.KEYS + DriveSettings.KEYS)
 #: first spawn key of the units' seed sequences (never produced by ``SeedSequence.spawn``)
 UNIT_KEY = 0x554E4954
 #: effective case depth of the case-hardened pinion (m) when physics.case_depth_m is not given:
@@ -86,6 +87,8 @@ class GeneratorConfig:
     units_per_class: int = 1
     case_depth_m: float | None = None
     sensors: SensorSettings | None = None
+    design_load_nm: float | None = None
+    profile_systematic_share: float = SYSTEMATIC_SHARE
 
     @classmethod
     def from_config(cls, data: Mapping, physics: Mapping, seed: Any) -> GeneratorConfig:
@@ -208,9 +211,15 @@ class GeneratorConfig:
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
             raise ValueError(f"seed = {seed!r}: expected an integer >= 0")
         sensors = SensorSettings.from_mapping(d.get("sensors"))
+        design = p.get("design_load_nm")
+        if design is not None:
+            design = _num("physics", "design_load_nm", design, lo=0, lo_open=True,
+                          what=" (N m, the pinion torque the pair is rated for)")
+        share = _num("data", "profile_systematic_share", d.get("profile_systematic_share", SYSTEMATIC_SHARE),
+                     lo=0, hi=1, what=" (the share of the profile tolerances drawn once per gear)")
         cfg = cls(tuple(names), tuple(params), spc, seg, run, fs, ovs, speed, load, sj, lj, snr,
                   noise_rms, n_ref, grade, settle, n_jobs, batch, gparams, gear, ppr, subs,
-                  int(seed), contact, drive, units, case, sensors)
+                  int(seed), contact, drive, units, case, sensors, design, share)
         runs_per_class = -(-spc // cfg.segments_per_run)
         if units > runs_per_class:
             raise ValueError(f"data.units_per_class = {units}: a class has only {runs_per_class} "
@@ -310,7 +319,8 @@ class GeneratorConfig:
         """The manufacturing deviations of unit ``unit`` of class ``label`` (perfect gears when
         ``data.iso_grade`` is null)."""
         ss = np.random.SeedSequence(self.seed, spawn_key=(UNIT_KEY, int(label), int(unit)))
-        return draw_unit_deviations(self.pair(), self.iso_grade, np.random.default_rng(ss))
+        return draw_unit_deviations(self.pair(), self.iso_grade, np.random.default_rng(ss),
+                                    systematic_share=self.profile_systematic_share)
 
     def iso_tolerances_um(self) -> dict | None:
         """ISO 1328 tolerances (µm) of pinion and gear at ``data.iso_grade`` (None when off)."""

@@ -52,12 +52,12 @@ _WM = N_DOF + 4  # motor speed (relative) in the state
 class DriveSettings:
     """``physics.drive`` (``speed_pi`` | ``constant_torque``), ``physics.drive_bandwidth_hz``
     (speed-loop crossover, Hz; 20 = an industrial DC or vector drive with encoder feedback, far
-    below the first torsional mode, 376 Hz) and ``physics.drive_torque_limit_nm`` (50 N m: a
-    5.5 kW four-pole motor, 35 N m rated, at the usual 150 % current limit)."""
+    below the first torsional mode, 376 Hz) and ``physics.drive_torque_limit_nm`` (210 N m: a drive
+    sized for the pair, 1.5 x its 139.2 N m design load, the usual 150 % current limit)."""
 
     drive: str = "speed_pi"
     drive_bandwidth_hz: float = 20.0
-    drive_torque_limit_nm: float = 50.0
+    drive_torque_limit_nm: float = 210.0
 
     KEYS = ("drive", "drive_bandwidth_hz", "drive_torque_limit_nm")
 
@@ -82,7 +82,7 @@ class DriveSettings:
         Examples
         --------
         >>> DriveSettings.from_mapping({"drive": "constant_torque", "drive_bandwidth_hz": None, "mass": 1})
-        DriveSettings(drive='constant_torque', drive_bandwidth_hz=20.0, drive_torque_limit_nm=50.0)
+        DriveSettings(drive='constant_torque', drive_bandwidth_hz=20.0, drive_torque_limit_nm=210.0)
         """
         return cls(**{k: cfg[k] for k in cls.KEYS if k in cfg and cfg[k] is not None})
 

@@ -26,15 +26,26 @@ material is missing from the loaded flank (the pair's gap grows, the transmissio
   up to a revolution) and, if the closure pushed one over ``f_pt`` or the cumulative pitch range
   over ``F_p``, scaled down to fit.  The tooth's position deviation is the running sum
   (cumulative pitch deviation) less its mean (a common rotation of all teeth is no deviation);
-* per tooth, the profile slope deviation ``f_Ha,i``: normal, sd ``f_Ha / 4``, truncated at
-  ``+-f_Ha``; it adds ``f_Ha,i (x - 1/2)`` at the profile position ``x`` (0 at the start of the
-  active profile, 1 at its end), i.e. a straight mean profile line tilted by ``f_Ha,i`` over the
-  active profile.  (ISO counts the slope positive when material is *added* toward the tip: our
-  positive value is the ISO negative one; the distribution is symmetric);
-* per tooth, the profile form deviation: a random smooth shape, ``sum_n c_n P_n(2x - 1)`` over the
-  Legendre polynomials of degree 2 to 4 (orthogonal to the mean profile line, as ISO's form
-  deviation is the profile less its mean line) with ``c_n`` standard normal, scaled to the
-  peak-to-valley amplitude ``|N(0, f_fa / 4)|`` truncated at ``f_fa``;
+* the profile slope deviation, **systematic per gear plus scatter per tooth**: the gear's slope
+  ``S`` is normal with sd ``s f_Ha / 4`` truncated at ``+-s f_Ha`` (``s`` the systematic share,
+  :data:`SYSTEMATIC_SHARE`, ``data.profile_systematic_share``), and each tooth adds its own
+  scatter, sd ``(1 - s) f_Ha / 4`` truncated at ``+-(1 - s) f_Ha``, so that every tooth stays
+  within ``+-f_Ha``.  A tooth's slope adds ``f_Ha,i (x - 1/2)`` at the profile position ``x``
+  (0 at the start of the active profile, 1 at its end), i.e. a straight mean profile line
+  tilted by ``f_Ha,i`` over the active profile.  (ISO counts the slope positive when material is
+  *added* toward the tip: our positive value is the ISO negative one; the distribution is
+  symmetric);
+* the profile form deviation, likewise a shape per gear plus one per tooth: each is a random
+  smooth shape ``sum_n c_n P_n(2x - 1)`` over the Legendre polynomials of degree 2 to 4
+  (orthogonal to the mean profile line, as ISO's form deviation is the profile less its mean
+  line) with ``c_n`` standard normal, scaled to the peak-to-valley amplitude ``|N(0, t / 4)|``
+  truncated at ``t``, with ``t = s f_fa`` for the gear's shape and ``(1 - s) f_fa`` for a tooth's,
+  so that a tooth's form stays within ``f_fa``.  Why systematic: the slope and form of a ground
+  or hobbed flank are set by the machine and the tool (the generating motion, the tool's pressure
+  angle and its form), the same on every tooth; what varies from tooth to tooth is smaller
+  (ISO/TR 10064-1 on the origins of profile deviations; ISO 1328-1:2013 evaluates the slope as
+  ``f_Halpha_m``, the mean over at least three teeth; both recalled, not re-read here).  No
+  source at hand gives the share: 0.75 is this project's choice, a stated parameter;
 * per gear, the runout: an eccentricity of amplitude ``|N(0, F_r / 8)|`` truncated at ``F_r / 2``
   (the radial runout reading of an eccentric gear is twice its eccentricity) at a phase U(0, 2 pi)
   from tooth 0; it enters the model as ``e sin(theta + phi)`` along the LOA.
@@ -56,7 +67,8 @@ import numpy as np
 
 from .geometry import GearPair
 
-__all__ = ["ISO_GRADES", "Iso1328Tolerances", "iso1328_tolerances", "MemberDeviations",
+__all__ = ["ISO_GRADES", "SYSTEMATIC_SHARE", "CAPABILITY", "Iso1328Tolerances", "iso1328_tolerances",
+           "MemberDeviations",
            "UnitDeviations", "draw_member_deviations", "draw_unit_deviations", "check_iso_grade"]
 
 #: ISO 1328-1:1995 accuracy grades (0 finest, 12 coarsest)
@@ -68,6 +80,9 @@ _FORM_DEGREES = (2, 3, 4)
 #: process capability of the manufacturing: sd = tolerance / (3 Cp); 4/3 is the usual minimum a
 #: gear maker's process must show (Cp >= 1.33), so 99.994 % of the values lie inside the grade
 CAPABILITY = 4.0 / 3.0
+#: share of the profile slope and form tolerances drawn once per gear (the rest per tooth):
+#: ``data.profile_systematic_share`` (the module docstring says why)
+SYSTEMATIC_SHARE = 0.75
 
 
 def check_iso_grade(grade, key: str = "data.iso_grade") -> int | None:
@@ -143,6 +158,10 @@ class MemberDeviations:
     ``form_m [z]``: profile form peak-to-valley; ``form_coef [z, 3]``: the shape's Legendre
     coefficients (degrees 2-4, scaled so that the shape's peak-to-valley is 1 on [0, 1]);
     ``runout_m``, ``runout_phase_rad``: the eccentricity and its phase from tooth 0.
+    ``slope_m`` holds each tooth's whole slope (the gear's systematic slope
+    ``systematic_slope_m`` plus the tooth's scatter); the form is the tooth's own shape
+    (``form_m``, ``form_coef``) plus the gear's shape (``systematic_form_m``,
+    ``systematic_form_coef [3]``), common to every tooth.
     """
 
     member: str
@@ -153,6 +172,9 @@ class MemberDeviations:
     runout_m: float
     runout_phase_rad: float
     grade: int | None = None
+    systematic_slope_m: float = 0.0
+    systematic_form_m: float = 0.0
+    systematic_form_coef: np.ndarray | None = None
 
     @property
     def teeth(self) -> int:
@@ -171,8 +193,11 @@ class MemberDeviations:
         active profile, 1 = its end; clamped to [0, 1]: beyond the active profile, at the tip
         corner or below the first contact point, the deviation of the profile's end holds)."""
         xc = np.clip(np.atleast_1d(np.asarray(x, dtype=float)), 0.0, 1.0)
-        shape = self.form_coef @ _form_basis(xc)
-        return self.slope_m[:, None] * (xc[None, :] - 0.5) + self.form_m[:, None] * shape
+        basis = _form_basis(xc)
+        out = self.slope_m[:, None] * (xc[None, :] - 0.5) + self.form_m[:, None] * (self.form_coef @ basis)
+        if self.systematic_form_m and self.systematic_form_coef is not None:
+            out = out + self.systematic_form_m * (self.systematic_form_coef @ basis)[None, :]
+        return out
 
     def gap_m(self, x) -> np.ndarray:
         """The tooth's whole deviation ``[z, len(x)]``: position + slope + form."""
@@ -196,7 +221,7 @@ class MemberDeviations:
     def is_perfect(self) -> bool:
         """Whether every pitch, slope and form deviation and the runout are 0."""
         return (self.runout_m == 0.0 and not self.pitch_m.any() and not self.slope_m.any()
-                and not self.form_m.any())
+                and not self.form_m.any() and not self.systematic_form_m)
 
 
 @dataclass(frozen=True, eq=False)
@@ -229,13 +254,29 @@ def _truncated_normal(rng: np.random.Generator, tol: float, size: int) -> np.nda
     return tol / lim * x
 
 
+def _form_shapes(rng: np.random.Generator, tol: float, count: int) -> tuple[np.ndarray, np.ndarray]:
+    """``count`` form shapes: peak-to-valley amplitudes ``|N(0, tol / 4)|`` truncated at ``tol``
+    and Legendre coefficients ``[count, 3]`` scaled to a peak-to-valley of 1 on [0, 1]."""
+    form = np.abs(_truncated_normal(rng, tol, count))
+    coef = rng.standard_normal((count, len(_FORM_DEGREES)))
+    shape = coef @ _FORM_GRID_BASIS
+    return form, coef / np.maximum(shape.max(axis=1) - shape.min(axis=1), 1e-300)[:, None]
+
+
 def draw_member_deviations(pair: GearPair, member: str, grade: int | None,
-                           rng: np.random.Generator, key: str = "data.iso_grade") -> MemberDeviations:
+                           rng: np.random.Generator, key: str = "data.iso_grade",
+                           systematic_share: float = SYSTEMATIC_SHARE) -> MemberDeviations:
     """Draw the deviations of one ``member`` (``"pinion"`` or ``"gear"``) of ``pair`` at ISO
-    1328 ``grade`` (None: a perfect gear) from ``rng`` (distributions in the module docstring).
-    The draw consumes ``rng`` in a fixed order, so one generator state gives one gear."""
+    1328 ``grade`` (None: a perfect gear) from ``rng`` (distributions in the module docstring;
+    ``systematic_share`` of the profile slope and form tolerances is drawn once for the gear).
+    The draw consumes ``rng`` in a fixed order, so one generator state gives one gear; the
+    gear's systematic slope and form are :attr:`MemberDeviations.systematic_slope_m` and
+    :attr:`MemberDeviations.systematic_form_m`."""
     z = pair.teeth(member)
     grade = check_iso_grade(grade, key)
+    share = float(systematic_share)
+    if not 0.0 <= share <= 1.0:
+        raise ValueError(f"data.profile_systematic_share = {systematic_share!r}: expected a share in [0, 1]")
     if grade is None:
         return MemberDeviations.perfect(member, z)
     radius = pair.pitch_radius_pinion_m if member == "pinion" else pair.pitch_radius_gear_m
@@ -250,19 +291,19 @@ def draw_member_deviations(pair: GearPair, member: str, grade: int | None,
                 t_p / max(float(cum.max() - cum.min()), 1e-300))
     pitch *= scale
     t_ha = tol.profile_slope_um * 1e-6
-    slope = _truncated_normal(rng, t_ha, z)
     t_fa = tol.profile_form_um * 1e-6
-    form = np.abs(_truncated_normal(rng, t_fa, z))
-    coef = rng.standard_normal((z, len(_FORM_DEGREES)))
-    shape = coef @ _FORM_GRID_BASIS
-    coef = coef / np.maximum(shape.max(axis=1) - shape.min(axis=1), 1e-300)[:, None]
+    sys_slope = float(_truncated_normal(rng, share * t_ha, 1)[0])
+    slope = sys_slope + _truncated_normal(rng, (1.0 - share) * t_ha, z)
+    sys_form, sys_coef = _form_shapes(rng, share * t_fa, 1)
+    form, coef = _form_shapes(rng, (1.0 - share) * t_fa, z)
     runout = float(np.abs(_truncated_normal(rng, 0.5 * tol.runout_um * 1e-6, 1))[0])
     phase = float(rng.uniform(0.0, 2.0 * math.pi))
-    return MemberDeviations(member, pitch, slope, form, coef, runout, phase, grade)
+    return MemberDeviations(member, pitch, slope, form, coef, runout, phase, grade,
+                            sys_slope, float(sys_form[0]), sys_coef[0])
 
 
 def draw_unit_deviations(pair: GearPair, grade: int | None, rng: np.random.Generator,
-                         key: str = "data.iso_grade") -> UnitDeviations:
+                         key: str = "data.iso_grade", systematic_share: float = SYSTEMATIC_SHARE) -> UnitDeviations:
     """A pinion and a gear, drawn in that order from ``rng``."""
-    return UnitDeviations(draw_member_deviations(pair, "pinion", grade, rng, key),
-                          draw_member_deviations(pair, "gear", grade, rng, key))
+    return UnitDeviations(draw_member_deviations(pair, "pinion", grade, rng, key, systematic_share),
+                          draw_member_deviations(pair, "gear", grade, rng, key, systematic_share))

@@ -12,6 +12,12 @@ jitter on (one run, its own set speed and load).
 over healthy RMS, kurtosis and crest factor of one 0.5 s run each, noise-, jitter- and runout-free,
 at the default operating point, per height-loss fraction.
 
+``gearnet twin probe static-te [LOADS]`` -- what each class of ``data.classes`` does to the
+loaded geometry: the largest change of the static transmission error against the healthy gear
+(perfect gears, pinion tooth 0 faulty, 190 pinion angles per revolution) at the default load, at
+the paper's 11 N m and at the design load (or at the comma-separated ``LOADS`` in N m), and the
+band of the flank that carries load.  No dynamics: seconds, not minutes.
+
 Extra Hydra overrides follow the subcommand's arguments (e.g. ``data.load_nm=50``).  The probes
 compose nothing themselves: they name their runs as override lists and ask ``settings`` (the
 command's composition: overrides -> plain ``(data, physics, seed)``) for the settings.
@@ -26,7 +32,10 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["Settings", "kept_share", "speed", "broken"]
+__all__ = ["Settings", "kept_share", "speed", "broken", "static_te", "RIG_LOAD_NM"]
+
+#: the paper's rig load (N m of pinion torque), data=simulated_rig_load
+RIG_LOAD_NM = 11.0
 
 #: overrides -> the plain, resolved ``(data, physics, seed)`` of that composition
 Settings = Callable[[Sequence[str]], tuple[dict[str, Any], dict[str, Any], Any]]
@@ -154,4 +163,72 @@ def broken(fractions: Sequence[float], extra: Sequence[str], settings: Settings)
         r = rows[f]
         mm = make_fault("broken", loss_fraction=f, loss_mode="height").height_loss_m(pair) * 1e3
         lines.append(f"| {f:g} | {mm:.2f} | {r[0] / h[0]:.3f} | {r[1] / h[1]:.3f} | {r[2] / h[2]:.3f} | {r[1]:.2f} |")
+    return "\n".join(lines)
+
+
+def static_te(loads: Sequence[float] | None, extra: Sequence[str], settings: Settings) -> str:
+    """The table of the ``static-te`` probe (module docstring).
+
+    Parameters
+    ----------
+    loads : sequence of float or None
+        Pinion torques [N m]; None: ``data.load_nm``, :data:`RIG_LOAD_NM` and
+        ``physics.design_load_nm`` (when set).
+    extra : sequence of str
+        Hydra overrides.
+    settings : callable
+        Overrides -> plain ``(data, physics, seed)`` (:data:`Settings`).
+
+    Returns
+    -------
+    str
+        A Markdown table: per class and load the static TE change [µm] and the solver's
+        tolerance, then the loaded band of the healthy tooth per load.
+    """
+    from gearnet.physics.contact.static import (
+        SOLVER_TOLERANCE_M,
+        engagement_angles_rad,
+        loaded_band_m,
+        static_te_change_m,
+    )
+    from gearnet.physics.dataset.generator import GeneratorConfig
+
+    cfg = GeneratorConfig.from_config(*settings(list(extra)))
+    if cfg.contact.mesh != "contact":
+        raise ValueError(f"physics.mesh = {cfg.contact.mesh!r}: the static TE probe needs physics.mesh=contact")
+    if loads is None:
+        loads = [cfg.load_nm, RIG_LOAD_NM] + ([cfg.design_load_nm] if cfg.design_load_nm else [])
+        loads = list(dict.fromkeys(float(v) for v in loads))
+    models = dict(zip(cfg.class_names, cfg.contact_models(), strict=True))
+    healthy = models.get("healthy")
+    if healthy is None:
+        from gearnet.physics.contact.model import ContactModel, contact_tables
+        from gearnet.physics.mesh.faults import make_fault
+
+        healthy = ContactModel(cfg.model(), contact_tables(make_fault("healthy"), cfg.pair(), cfg.contact), cfg.drive)
+    angles = engagement_angles_rad(healthy)
+    design = cfg.design_load_nm
+
+    def head(load):
+        share = f" ({load / design:.0%} of design)" if design else ""
+        return f"{load:g} N m{share}"
+
+    lines = [f"Static TE change against the healthy gear [µm] (perfect gears, {cfg.contact.tip_relief_kind} relief "
+             f"{cfg.contact.tip_relief_um:g} µm over {cfg.contact.tip_relief_length:g} of the profile; "
+             f"solver tolerance {SOLVER_TOLERANCE_M * 1e6:.0e} µm):", "",
+             "| class | severity | " + " | ".join(head(v) for v in loads) + " |",
+             "|---|---|" + "---|" * len(loads)]
+    for (name, cm), fault in zip(models.items(), cfg.faults(), strict=True):
+        if name == "healthy":
+            continue
+        cells = [f"{static_te_change_m(cm, healthy, v, angles) * 1e6:.3f}" for v in loads]
+        sev = ", ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}" for k, v in fault.severity().items())
+        lines.append(f"| {name} | {sev} | " + " | ".join(cells) + " |")
+    pair = cfg.pair()
+    lines += ["", "Loaded band of the healthy pinion tooth (contact height above the base-circle line, mm; "
+              f"tooth height {pair.tooth_height_m('pinion') * 1e3:.2f} mm):", "",
+              "| load | lowest | highest |", "|---|---|---|"]
+    for v in loads:
+        lo, hi = loaded_band_m(healthy, pair, v)
+        lines.append(f"| {head(v)} | {lo * 1e3:.2f} | {hi * 1e3:.2f} |")
     return "\n".join(lines)
