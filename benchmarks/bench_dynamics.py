@@ -45,6 +45,9 @@ from gearnet.physics.sensing.acquisition import (  # noqa: E402
 )
 
 FS_INT = 102400.0
+#: the pinion torque every run of this bench works at [N m]: the default dataset's data.load_nm
+#: (half the design load), set by main()
+LOAD_NM = 69.6
 REPO = pathlib.Path(__file__).resolve().parents[1]
 
 
@@ -96,11 +99,11 @@ def accuracy(gen, span_s: float = 0.02, substeps: int | None = None,
             offset = GEAR_OFFSET
         n = int(span_s * FS_INT)
         phase = 6.0  # tooth 0 (the faulty one) meshes inside the window
-        x0 = cm.static_state(phase, 11.0, offset, ecc)
-        fast = simulate_contact_batch(cm, speed_rpm=1200.0, load_nm=11.0, phase_rad=[phase],
+        x0 = cm.static_state(phase, LOAD_NM, offset, ecc)
+        fast = simulate_contact_batch(cm, speed_rpm=1200.0, load_nm=LOAD_NM, phase_rad=[phase],
                                       fs_hz=FS_INT, n_steps=n, x0=x0[None], gear_offset=offset,
                                       substeps=substeps, ecc=[ecc]).pinion_y[0]
-        ref = simulate_contact_reference(cm, speed_rpm=1200.0, load_nm=11.0, phase_rad=phase,
+        ref = simulate_contact_reference(cm, speed_rpm=1200.0, load_nm=LOAD_NM, phase_rad=phase,
                                          n_samples=n, fs_hz=FS_INT, method="LSODA", rtol=1e-10,
                                          x0=x0, ecc=ecc, gear_offset=offset)[:, 0]
         a, r = _readout(fast, taps), _readout(ref, taps)
@@ -123,7 +126,7 @@ PAIRS = 5
 def _naive_once(cm, baseline_s: float, **kw) -> float:
     """CPU s per simulated second of one naive solve (solve_ivp BDF, Python RHS)."""
     c0 = time.process_time()
-    simulate_contact_reference(cm, speed_rpm=1200.0, load_nm=11.0, fs_hz=FS_INT, naive=True, **kw)
+    simulate_contact_reference(cm, speed_rpm=1200.0, load_nm=LOAD_NM, fs_hz=FS_INT, naive=True, **kw)
     return (time.process_time() - c0) / baseline_s
 
 
@@ -159,18 +162,18 @@ def speed(gen, baseline_s: float = 0.004, substeps: int | None = None) -> None:
     """The fast path against the naive baseline on the same model, in back-to-back pairs."""
     cm = gen.contact_models()[1]  # broken: the hardest for the naive baseline too
     phase = 6.0
-    x0 = cm.static_state(phase, 11.0)
+    x0 = cm.static_state(phase, LOAD_NM)
     n = int(baseline_s * FS_INT)
     n_runs, dur = 41, 1.3
     print(f"speed: naive = solve_ivp BDF, default tolerances, Python RHS, one signal, {baseline_s * 1e3:.0f} ms "
           f"span; fast path = {n_runs} runs x {dur} s of one class, as the generator batches them", flush=True)
     rng = np.random.default_rng(0)
     phases = rng.uniform(0, 2 * np.pi, n_runs)
-    x0s = np.stack([cm.static_state(p, 11.0) for p in phases])
+    x0s = np.stack([cm.static_state(p, LOAD_NM) for p in phases])
     default = gen.contact.contact_substeps if substeps is None else substeps
     naive_kw = dict(phase_rad=phase, n_samples=n, x0=x0)
     for subs, ecc in ((default, None), (2, None), (default, ECC)):
-        kw = dict(speed_rpm=1200.0 * (1 + 0.02 * rng.uniform(-1, 1, n_runs)), load_nm=11.0,
+        kw = dict(speed_rpm=1200.0 * (1 + 0.02 * rng.uniform(-1, 1, n_runs)), load_nm=LOAD_NM,
                   phase_rad=phases, fs_hz=FS_INT, x0=x0s, substeps=subs,
                   ecc=None if ecc is None else [ecc])
         what = "perfect gears, no runout" if ecc is None else f"grade-6 runout {ecc}, as the default dataset"
@@ -180,7 +183,7 @@ def speed(gen, baseline_s: float = 0.004, substeps: int | None = None) -> None:
         for label, extra in (("one run at a time (lanes=1)", {"lanes": 1}),
                              ("no halving at contact changes (event_depth=0)", {"event_depth": 0}),
                              ("both", {"lanes": 1, "event_depth": 0})):
-            kw = dict(speed_rpm=1200.0, load_nm=11.0, phase_rad=phases, fs_hz=FS_INT, x0=x0s,
+            kw = dict(speed_rpm=1200.0, load_nm=LOAD_NM, phase_rad=phases, fs_hz=FS_INT, x0=x0s,
                       n_steps=int(0.3 * FS_INT), **extra)
             c0 = time.process_time()
             simulate_contact_batch(cm, **kw)
@@ -189,12 +192,12 @@ def speed(gen, baseline_s: float = 0.004, substeps: int | None = None) -> None:
     # a grade-6 gear set of the default dataset: the naive baseline on the same model, and the
     # fast path over 41 runs of that set, each its own gear tooth alignment and the set's runout
     cm, ecc = unit_model(gen, 1)
-    x0 = cm.static_state(phase, 11.0, GEAR_OFFSET, ecc)
+    x0 = cm.static_state(phase, LOAD_NM, GEAR_OFFSET, ecc)
     offsets = rng.integers(0, 48, n_runs)
     eccs = [(ecc[0], ecc[1], ecc[2], float(np.mod(ecc[3] + 2 * np.pi * (g - GEAR_OFFSET) / 48, 2 * np.pi)))
             for g in offsets]
-    x0s = np.stack([cm.static_state(p, 11.0, int(g), e) for p, g, e in zip(phases, offsets, eccs, strict=True)])
-    kw = dict(speed_rpm=1200.0 * (1 + 0.02 * rng.uniform(-1, 1, n_runs)), load_nm=11.0,
+    x0s = np.stack([cm.static_state(p, LOAD_NM, int(g), e) for p, g, e in zip(phases, offsets, eccs, strict=True)])
+    kw = dict(speed_rpm=1200.0 * (1 + 0.02 * rng.uniform(-1, 1, n_runs)), load_nm=LOAD_NM,
               phase_rad=phases, fs_hz=FS_INT, x0=x0s, substeps=default, ecc=eccs, gear_offset=offsets)
     _speed_line(f"fast path, contact_substeps={default}, grade-{gen.iso_grade} gear set with its deviations "
                 f"(broken, set 0; naive on the same gears)",
@@ -253,13 +256,13 @@ def ablation_accuracy_and_compile(gen) -> None:
     phase = 6.0
 
     def error(cm, n, ecc=(0.0, 0.0, 0.0, 0.0), **kw):
-        x0 = cm.static_state(phase, 11.0)
-        ref = simulate_contact_reference(cm, speed_rpm=1200.0, load_nm=11.0, phase_rad=phase,
+        x0 = cm.static_state(phase, LOAD_NM)
+        ref = simulate_contact_reference(cm, speed_rpm=1200.0, load_nm=LOAD_NM, phase_rad=phase,
                                          n_samples=n, fs_hz=FS_INT, method="LSODA", rtol=1e-10,
                                          x0=x0, ecc=ecc)[:, 0]
         out = []
         for extra in kw.pop("variants"):
-            y = simulate_contact_batch(cm, speed_rpm=1200.0, load_nm=11.0, phase_rad=[phase],
+            y = simulate_contact_batch(cm, speed_rpm=1200.0, load_nm=LOAD_NM, phase_rad=[phase],
                                        fs_hz=FS_INT, n_steps=n, x0=x0[None], ecc=[ecc],
                                        **extra).pinion_y[0]
             a, r = _readout(y, taps), _readout(ref, taps)
@@ -297,7 +300,10 @@ def ablation_accuracy_and_compile(gen) -> None:
 
 
 def main() -> None:
+    global LOAD_NM
     gen = _generator_config()
+    LOAD_NM = float(gen.load_nm)
+    print(f"dynamics bench at the default operating point: 1200 rpm, {LOAD_NM:g} N m (data.load_nm)", flush=True)
     accuracy(gen)
     accuracy(gen, ecc=ECC)  # the default dataset has runout: the hardest case found for events
     accuracy(gen, deviations=True)  # the default dataset's gear sets: pitch, profile and runout

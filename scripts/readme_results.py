@@ -92,6 +92,19 @@ def _six_class(block: str, feature_set: str) -> Figure:
                   {"set": feature_set}, (_DIAG6,))
 
 
+_LOADS = ("11", "69.6", "139.2")
+
+
+def _min_severity_by_load(block: str, label: str, fault: str, feature_set: str) -> Figure:
+    return Figure(label, f"{block} | min_severity_by_load.md", dict(zip(_MIN_SEV, (fault, "20"), strict=True)),
+                  tuple(f"{load} N·m {feature_set}" for load in _LOADS))
+
+
+def _six_class_at(block: str, feature_set: str, load: str) -> Figure:
+    return Figure(f"six-class accuracy, `{feature_set}`, 20 dB, {load} N·m", f"{block} | diagnosis_by_load.md",
+                  {"load (N·m)": load, "set": feature_set}, (_DIAG6,))
+
+
 SUMMARY: tuple[Row, ...] = (
     Row("1a", "the paper's setup (linear mesh, missing tooth, no noise or jitter), 11 N·m, 0.1 s "
               "segments, `stratified`, every model tuned",
@@ -102,26 +115,28 @@ SUMMARY: tuple[Row, ...] = (
          Figure("`quantile`", _UNTUNED_ACC, {"task": "diagnosis", "scaling": "quantile"}, ("anfis", "svm")))),
     Row("1c", "1a with one feature instead of three, diagnosis, tuned",
         (Figure("k = 1, accuracy", "features_k | Test accuracy by model", {"k": "1"}, ("anfis", "svm")),)),
-    Row("2", "the default dataset: contact physics, grade-6 gears (4 sets per class), 11 N·m ± 10 %, "
-             "20 dB, 0.1 s segments, test gear sets unseen (`unit`), tuned, the 13 indicators",
+    Row("2", "the default dataset: contact physics, grade-6 gears (4 sets per class), 69.6 N·m ± 10 % (half the "
+             "design load), 20 dB, 0.1 s segments, test gear sets unseen (`unit`), tuned, the 13 indicators",
         (Figure("balanced accuracy, detection", _DEFAULT_BAL,
                 {"task": "detection", "feature_set": "paper", "protocol": "unit"}, ("anfis", "svm", "cnn_anfis")),
          Figure("diagnosis", _DEFAULT_BAL,
                 {"task": "diagnosis", "feature_set": "paper", "protocol": "unit"}, ("anfis", "svm", "cnn_anfis")))),
     Row("3a", "smallest fault detected at ≥ 90 % (healthy vs one fault; RF, 8 grouped splits by gear "
-              "set), real gears, 11 N·m ± 10 %, 0.1 s segments (2 revolutions)",
-        (_min_severity("detectability", "smallest crack, 20 dB", "crack (depth_m)", ("paper", "gear")),
-         _six_class("detectability", "all"))),
-    Row("3b", "3a on 0.5 s segments (10 revolutions)",
-        (_min_severity("detectability_10rev", "smallest break (height lost), 20 dB", "broken (loss_fraction)",
-                       ("paper", "gear")),
+              "set), real gears, 0.1 s segments (2 revolutions), at 11, 69.6 and 139.2 N·m (± 10 %)",
+        (_min_severity_by_load("detectability", "smallest crack, 20 dB, `gear`", "crack (depth_m)", "gear"),
+         _min_severity_by_load("detectability", "smallest break (face width lost), 20 dB, `paper`",
+                               "broken (loss_fraction)", "paper"),
+         _six_class_at("detectability", "all", "69.6"))),
+    Row("3b", "3a on 0.5 s segments (10 revolutions), at the default 69.6 N·m only",
+        (_min_severity("detectability_10rev", "smallest crack, 20 dB", "crack (depth_m)", ("paper", "gear")),
          _six_class("detectability_10rev", "all"))),
     Row("3c", "3b on perfect gears (`data.iso_grade=null`)",
         (_min_severity("detectability_perfect", "smallest crack, 20 dB", "crack (depth_m)", ("paper", "gear")),
          _six_class("detectability_perfect", "all"), _six_class("detectability_perfect", "paper"))),
-    Row("3d", "3a on perfect gears (0.1 s segments)",
-        (_min_severity("detectability_perfect_2rev", "smallest crack, 20 dB", "crack (depth_m)", ("paper", "gear")),
-         _six_class("detectability_perfect_2rev", "all"))),
+    Row("3d", "3a on perfect gears (0.1 s segments, three loads)",
+        (_min_severity_by_load("detectability_perfect_2rev", "smallest crack, 20 dB, `gear`", "crack (depth_m)",
+                               "gear"),
+         _six_class_at("detectability_perfect_2rev", "all", "69.6"))),
     Row("4", "the SpectraQuest recording (healthy vs one broken tooth), channel a1, 2048-sample windows, "
              "trained on loads ≤ 50 %, tested on 60–90 %, tuned",
         (Figure("accuracy", _SQ_ACC,
