@@ -119,6 +119,8 @@ def test_noise_one_absolute_level_from_healthy(store):
     (None, {"backlash_um": -1.0}, "physics.backlash_um"),
     (None, {"tip_relief_um": -0.5}, "physics.tip_relief_um"),
     (None, {"tip_relief_length": 1.5}, "physics.tip_relief_length"),
+    (None, {"design_load_nm": -5.0}, r"physics.design_load_nm = -5.*the pinion torque the pair is rated for"),
+    ({"profile_systematic_share": 1.5}, None, r"data.profile_systematic_share = 1.5.*drawn once per gear"),
     ({"iso_grade": 20}, None, r"data.iso_grade = 20: expected an ISO 1328-1 accuracy grade, an integer 0..12"),
     ({"runout_iso_grade": 6}, None, "data.runout_iso_grade = 6: replaced by data.iso_grade"),
     ({"units_per_class": 3}, None, r"data.units_per_class = 3: a class has only 2 run\(s\)"),
