@@ -12,7 +12,7 @@ from gearnet.config import CONFIG_DIR, compose
 GROUPS = {
     "task": ["detection", "diagnosis"],
     "data": ["simulated", "simulated_ideal", "simulated_noisy", "simulated_sensors", "spectraquest",
-             "spectraquest_twin", "store"],
+             "spectraquest_twin", "phm2009", "store"],
     "physics": ["default", "paper", "recalled"],
     "model": ["anfis", "svm", "knn", "rf", "cnn_anfis", "cnn"],
 }

@@ -140,3 +140,25 @@ def test_column_names_are_for_files_without_a_header(tmp_path):
         load_signals(bare, fs_hz=1.0, column_names=["x", "y", "z"])
     signals, names, _ = load_signals(bare, fs_hz=1.0, column_names=["x", "y"], channels=["y"])
     assert names == ["y"] and signals[:, 0].tolist() == [2.0, 4.0]
+
+
+def test_leave_speeds_out_through_the_store_keeps_every_file_on_one_side(folder, tmp_path):
+    from gearnet.training.data import prepare_data, segment_conditions
+    from gearnet.training.prepare import PrepareSettings
+
+    data = {"kind": "phm2009", "root": str(folder), "window_revolutions": 1, "cache_dir": str(tmp_path),
+            "protocol": "leave_speeds_out", "val_fraction": 0.0}
+    with SignalStore(ensure_store(PHM2009Settings.from_mapping(data))) as st:
+        cond = segment_conditions(st)
+        names = [parse_name(s) for s in st.meta("source")]
+        np.testing.assert_array_equal(cond["speed_hz"], [r.speed_hz for r in names])
+        assert cond["load"].tolist() == [r.load for r in names] and set(cond["acquisition"]) == {1}
+        sources = np.asarray(st.meta("source"))
+    for seed, held in ((0, 30.0), (1, 40.0)):
+        cfg = {"data": data, "features": {"set": "paper", "k": 1, "cache": False},
+               "task": {"name": "detection", "healthy_class": "healthy"}, "seed": seed}
+        prep = prepare_data(PrepareSettings.from_mapping(cfg))
+        train, test = set(sources[prep.split.train]), set(sources[prep.split.test])
+        assert not train & test and len(train | test) == 4
+        assert {parse_name(s).speed_hz for s in test} == {held}
+        assert prep.split_record["conditions"]["test"]["speed_hz"] == [held]

@@ -165,3 +165,60 @@ def test_gear_protocols_draw_gears_per_fault_class_in_detection():
         u = make_split("unit", detection, groups, units=units, strata=store_labels, seed=seed)
         assert set(store_labels[u.test]) == set(range(6))
         assert np.intersect1d(units[u.train], units[u.test]).size == 0
+
+
+def _recordings(per_file=5):
+    """Files of 2 cases x 3 speeds x 2 loads x 2 acquisitions, ``per_file`` windows each."""
+    rows = [(case, speed, load, acq) for case in (0, 1) for speed in (30.0, 40.0, 50.0)
+            for load in ("High", "Low") for acq in (1, 2)]
+    files = np.repeat(np.arange(len(rows)), per_file)
+    case, speed, load, acq = (np.asarray([r[i] for r in rows])[files] for i in range(4))
+    return case.astype(int), files, {"speed_hz": speed.astype(float), "load": load, "acquisition": acq.astype(int)}
+
+
+@pytest.mark.parametrize("protocol,what,values", [("leave_speeds_out", "speed_hz", [30.0, 40.0, 50.0]),
+                                                  ("leave_load_out", "load", ["High", "Low"]),
+                                                  ("leave_acquisition_out", "acquisition", [1, 2])])
+def test_leave_a_condition_out_never_shows_the_test_condition_in_training(protocol, what, values):
+    labels, files, cond = _recordings()
+    held = []
+    for seed in range(len(values)):
+        sp = make_split(protocol, labels, files, seed=seed, conditions=cond)
+        train, test = set(cond[what][sp.train].tolist()), set(cond[what][sp.test].tolist())
+        assert not train & test and train | test == set(values)
+        assert not set(files[sp.train]) & set(files[sp.test])  # a file's windows on one side
+        assert sp.train.size + sp.test.size == files.size
+        held.append(sorted(test))
+    # no held-out value given: seeds 0..n-1 hold out each value once, in sorted order
+    assert held == [[v] for v in sorted(values)]
+
+
+def test_leave_speeds_out_given_speeds_and_bad_ones():
+    labels, files, cond = _recordings()
+    sp = make_split("leave_speeds_out", labels, files, conditions=cond, held_out={"speed_hz": [30.0, 50.0]})
+    assert sorted(set(cond["speed_hz"][sp.test])) == [30.0, 50.0] and set(cond["speed_hz"][sp.train]) == {40.0}
+    assert sp.test.size == 2 * files.size // 3
+    with pytest.raises(ValueError, match=r"data\.test_speeds_hz=\[35\.0\]: expected values among those in the data, "
+                                         r"\[30\.0, 40\.0, 50\.0\]"):
+        make_split("leave_speeds_out", labels, files, conditions=cond, held_out={"speed_hz": [35.0]})
+    with pytest.raises(ValueError, match="holds out every speed_hz"):
+        make_split("leave_speeds_out", labels, files, conditions=cond, held_out={"speed_hz": [30, 40, 50]})
+    one = {k: v[cond["acquisition"] == 1] for k, v in cond.items()}
+    keep = cond["acquisition"] == 1
+    with pytest.raises(ValueError, match=r"leave_acquisition_out needs segments of at least two acquisition values"
+                                         r" to hold one out; the data has only \[1\]"):
+        make_split("leave_acquisition_out", labels[keep], files[keep], conditions=one)
+    with pytest.raises(ValueError, match="needs the speed_hz of every segment"):
+        make_split("leave_speeds_out", labels, files)
+
+
+def test_held_out_settings_are_checked():
+    from gearnet.training.prepare import DataSettings
+
+    d = DataSettings.from_mapping({"kind": "phm2009", "test_speeds_hz": [40], "test_load": "High"})
+    assert d.held_out == {"speed_hz": (40.0,), "load": ("High",)}
+    assert DataSettings.from_mapping({"kind": "phm2009"}).held_out == {}
+    with pytest.raises(ValueError, match=r"data\.test_acquisitions=\[1\.5\]: expected acquisition numbers"):
+        DataSettings.from_mapping({"kind": "phm2009", "test_acquisitions": [1.5]})
+    with pytest.raises(ValueError, match=r"data\.test_speeds_hz=\[\]: expected a list of speeds in Hz"):
+        DataSettings.from_mapping({"kind": "phm2009", "test_speeds_hz": []})

@@ -31,10 +31,10 @@ import numpy as np
 from gearnet.features.standardize import training_feature_stats
 from gearnet.store import SignalStore
 from gearnet.training.prepare import PrepareSettings, open_store, prepare_arrays
-from gearnet.training.splits import GROUP_FIELD, Split
+from gearnet.training.splits import GROUP_FIELD, LEAVE_OUT, Split
 from gearnet.training.tasks import task_labels
 
-__all__ = ["PreparedData", "prepare_data", "training_recordings_sha256", "inference_metadata"]
+__all__ = ["PreparedData", "prepare_data", "segment_conditions", "training_recordings_sha256", "inference_metadata"]
 
 
 @dataclass
@@ -92,6 +92,35 @@ def _units(store: SignalStore) -> np.ndarray | None:
     except KeyError:
         return None
     return None if units.size and (units < 0).all() else units
+
+
+def segment_conditions(store: SignalStore) -> dict[str, np.ndarray]:
+    """Every segment's input speed [Hz] (``speed_rpm / 60``), and, for recordings named as the
+    PHM 2009 files are (``spur 1_30hz_High_1.zip``), its load name and acquisition number; a
+    condition the store does not give is left out.
+
+    Examples
+    --------
+    The PHM 2009 names (:func:`gearnet.io.phm2009.parse_name`) give all three.
+    """
+    out: dict[str, np.ndarray] = {}
+    try:
+        out["speed_hz"] = np.round(store.meta("speed_rpm").astype(float) / 60.0, 6)
+    except KeyError:
+        pass
+    try:
+        sources = [str(v) for v in store.meta("source").tolist()]
+    except KeyError:
+        return out
+    from gearnet.io.phm2009 import parse_name
+
+    try:
+        named = [parse_name(pathlib.Path(src).name) for src in sources]
+    except ValueError:
+        return out
+    out["load"] = np.asarray([r.load for r in named])
+    out["acquisition"] = np.asarray([r.acquisition for r in named], dtype=np.int64)
+    return out
 
 
 def prepare_data(settings: PrepareSettings, seed: int | None = None) -> PreparedData:
@@ -165,18 +194,25 @@ def prepare_data(settings: PrepareSettings, seed: int | None = None) -> Prepared
     loads = _loads(store)
     units = _units(store)
     units = None if units is None else units[kept]
+    conditions = None
+    if data.protocol in LEAVE_OUT:
+        conditions = {k: v[kept] for k, v in segment_conditions(store).items()}
     arrays = prepare_arrays(
         F_all, y_all[kept], runs, names=set_names, channels=channels, class_names=class_names, k=k,
         chosen=feat.names, criterion=feat.criterion, scaling=feat.scaling, protocol=data.protocol,
         test_fraction=data.test_fraction, val_fraction=data.val_fraction, seed=seed,
         loads=None if loads is None else loads[kept], units=units,
         strata=np.asarray(store.labels)[kept],  # the store's classes: a gear set per fault
-        test_loads=data.test_loads, load_threshold=data.load_threshold,
+        test_loads=data.test_loads, load_threshold=data.load_threshold, conditions=conditions,
+        held_out=data.held_out,
     )
     sp, sel = arrays.split, arrays.selected
     split = Split(kept[sp.split.train], kept[sp.split.test], sp.split.protocol)
     record = arrays.split_record(kept, group_field=GROUP_FIELD.get(data.protocol, "run_id"), seed=seed,
                                  store=str(store_path))
+    if conditions:  # what each side holds: the test side's speeds, loads, acquisitions
+        record["conditions"] = {side: {k: sorted({v.item() for v in c[getattr(sp.split, side)]})
+                                       for k, c in conditions.items()} for side in ("train", "test")}
     if units is not None:
         record["units"] = {side: sorted({int(u) for u in units[getattr(sp.split, side)]})
                            for side in ("train", "test")}

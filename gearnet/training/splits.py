@@ -23,6 +23,14 @@ Protocols
     Segments whose load is in ``test_loads`` form the test set, the rest train.
 ``train_low_test_high``
     Loads ``<= load_threshold`` train, loads above it test.
+``leave_speeds_out``, ``leave_acquisition_out``, ``leave_load_out`` (recordings named by their
+conditions, e.g. the PHM 2009 gearbox)
+    Segments whose input speed [Hz] (``data.test_speeds_hz``), acquisition
+    (``data.test_acquisitions``) or named load (``data.test_load``) is among the held-out values
+    form the test set, the rest train: the test side's condition is never seen in training.
+    Without held-out values the repeat's seed picks one: value ``seed mod n`` of the ``n``
+    sorted values present, so ``n`` repeats hold out each value once.  The condition is one per
+    recording, so the windows of a file are always on one side.
 """
 
 from __future__ import annotations
@@ -32,9 +40,14 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = ["PROTOCOLS", "GROUP_FIELD", "Split", "stratified_group_split", "unit_split", "run_split", "load_split",
-           "make_split", "split_groups", "validation_split"]
+           "LEAVE_OUT", "condition_split", "make_split", "split_groups", "validation_split"]
 
-PROTOCOLS = ("unit", "run", "stratified", "leave_loads_out", "train_low_test_high")
+PROTOCOLS = ("unit", "run", "stratified", "leave_loads_out", "train_low_test_high", "leave_speeds_out",
+             "leave_acquisition_out", "leave_load_out")
+#: the leave-a-condition-out protocols: the condition each holds out and its ``data.`` key
+LEAVE_OUT = {"leave_speeds_out": ("speed_hz", "data.test_speeds_hz"),
+             "leave_acquisition_out": ("acquisition", "data.test_acquisitions"),
+             "leave_load_out": ("load", "data.test_load")}
 #: the per-segment field each protocol groups on
 GROUP_FIELD = {"unit": "unit_id"}
 
@@ -155,6 +168,50 @@ def load_split(loads: np.ndarray, *, test_loads=None, load_threshold=None, proto
     return Split(idx[~test_mask], idx[test_mask], protocol)
 
 
+def _same(a, b) -> bool:
+    if isinstance(a, str) or isinstance(b, str):
+        return str(a) == str(b)
+    return bool(np.isclose(float(a), float(b), rtol=1e-9, atol=1e-9))
+
+
+def condition_split(values: np.ndarray, held_out=None, *, seed: int = 0, protocol: str) -> Split:
+    """Protocols of :data:`LEAVE_OUT`: segments whose condition (``values``: one per segment, a
+    speed [Hz], an acquisition number or a load name) is in ``held_out`` test, the others train;
+    ``held_out`` None: the value ``seed mod n`` of the ``n`` sorted values present.
+
+    Raises
+    ------
+    ValueError
+        Fewer than two values present, or a held-out value that is not among them (the message
+        names the key and the values available).
+
+    Examples
+    --------
+    >>> condition_split(np.array([30.0, 30.0, 40.0, 50.0]), seed=1, protocol="leave_speeds_out").test
+    array([2])
+    """
+    what, key = LEAVE_OUT[protocol]
+    values = np.asarray(values)
+    if values.dtype.kind == "f" and np.isnan(values).any():
+        raise ValueError(f"protocol {protocol!r} needs the {what} of every segment; some are unknown")
+    available = sorted(set(values.tolist()))
+    if len(available) < 2:
+        raise ValueError(f"data.protocol={protocol} needs segments of at least two {what} values to hold one out; "
+                         f"the data has only {available}")
+    if held_out is None:
+        held = [available[int(seed) % len(available)]]
+    else:
+        held = list(held_out)
+        unknown = [v for v in held if not any(_same(v, a) for a in available)]
+        if unknown or not held:
+            raise ValueError(f"{key}={held!r}: expected values among those in the data, {available}")
+    test_mask = np.array([any(_same(v, h) for h in held) for v in values.tolist()], dtype=bool)
+    if test_mask.all():
+        raise ValueError(f"{key}={held!r} holds out every {what} {available}: nothing is left to train on")
+    idx = np.arange(values.shape[0])
+    return Split(idx[~test_mask], idx[test_mask], protocol)
+
+
 def make_split(
     protocol: str,
     labels: np.ndarray,
@@ -167,6 +224,8 @@ def make_split(
     load_threshold=None,
     units: np.ndarray | None = None,
     strata: np.ndarray | None = None,
+    conditions: dict[str, np.ndarray] | None = None,
+    held_out: dict[str, list] | None = None,
 ) -> Split:
     """Dispatch on ``protocol`` (one of :data:`PROTOCOLS`) and check no class is empty.
     ``groups``: the run of every segment; ``units``: its unit (protocols ``unit``, ``run``);
@@ -188,6 +247,12 @@ def make_split(
         if loads is None:
             raise ValueError(f"protocol {protocol!r} needs per-segment loads")
         split = load_split(loads, test_loads=test_loads, load_threshold=load_threshold, protocol=protocol)
+    elif protocol in LEAVE_OUT:
+        what = LEAVE_OUT[protocol][0]
+        if conditions is None or conditions.get(what) is None:
+            raise ValueError(f"data.protocol={protocol} needs the {what} of every segment, and this store has none "
+                             "(recordings named by their conditions, e.g. data=phm2009)")
+        split = condition_split(conditions[what], (held_out or {}).get(what), seed=seed, protocol=protocol)
     else:
         raise ValueError(f"unknown data.protocol {protocol!r}; valid: {list(PROTOCOLS)}")
     for side in ("train", "test"):
@@ -196,7 +261,7 @@ def make_split(
         if missing:
             raise ValueError(f"the {side} split of protocol {protocol!r} has no segment of class(es) {missing}")
     overlap = np.intersect1d(np.asarray(groups)[split.train], np.asarray(groups)[split.test])
-    if overlap.size and protocol in ("stratified", "unit", "run"):
+    if overlap.size and (protocol in ("stratified", "unit", "run") or protocol in LEAVE_OUT):
         raise AssertionError(f"groups {overlap[:5]} on both sides")  # guarded by construction
     if protocol == "unit":
         shared = np.intersect1d(np.asarray(units)[split.train], np.asarray(units)[split.test])

@@ -15,7 +15,7 @@ from typing import Any
 __all__ = ["DATA_KINDS", "DataSettings", "FeatureSettings", "TaskSettings", "PrepareSettings"]
 
 #: the values of ``data.kind``
-DATA_KINDS = ("simulated", "spectraquest", "store")
+DATA_KINDS = ("simulated", "spectraquest", "phm2009", "store")
 
 
 def _fail(key: str, value: Any, expected: str) -> ValueError:
@@ -76,6 +76,31 @@ def _channels(value: Any) -> tuple[str | int, ...] | None:
     return tuple(value)
 
 
+def _held_out(d: Mapping[str, Any]) -> dict[str, tuple]:
+    """``data.test_speeds_hz``, ``data.test_acquisitions``, ``data.test_load`` (null: chosen per
+    repeat), checked, by the condition they hold out."""
+    out: dict[str, tuple] = {}
+    keys = (("test_speeds_hz", "speed_hz", "speeds in Hz, e.g. 'data.test_speeds_hz=[40]'"),
+            ("test_acquisitions", "acquisition", "acquisition numbers, e.g. 'data.test_acquisitions=[2]'"),
+            ("test_load", "load", "load names, e.g. data.test_load=High"))
+    for key, what, kind in keys:
+        v = d.get(key)
+        if v is None:
+            continue
+        values = (v,) if isinstance(v, (str, int, float)) and not isinstance(v, bool) else v
+        if not isinstance(values, Sequence) or isinstance(values, str) or not values:
+            raise _fail(f"data.{key}", v, f"a list of {kind}, or null (one chosen per repeat)")
+        if what == "load":
+            out[what] = tuple(str(x) for x in values)
+            continue
+        ok = all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) and x > 0
+                 for x in values)
+        if not ok or (what == "acquisition" and not all(float(x).is_integer() for x in values)):
+            raise _fail(f"data.{key}", list(values), f"{kind} (> 0), or null (one chosen per repeat)")
+        out[what] = tuple(float(x) if what == "speed_hz" else int(x) for x in values)
+    return out
+
+
 @dataclass(frozen=True)
 class DataSettings:
     """The ``data`` group as an experiment uses it.
@@ -83,9 +108,10 @@ class DataSettings:
     Parameters
     ----------
     kind : str
-        ``simulated`` (generated when missing), ``spectraquest`` (imported) or ``store`` (as is).
+        ``simulated`` (generated when missing), ``spectraquest`` or ``phm2009`` (imported) or
+        ``store`` (as is).
     path : str or None
-        The store (``data.path``; for ``spectraquest`` a settings-derived name when None).
+        The store (``data.path``; for ``spectraquest`` and ``phm2009`` a settings-derived name when None).
     protocol : str
         The split protocol (:func:`gearnet.training.splits.make_split`).
     test_fraction, val_fraction : float
@@ -94,6 +120,11 @@ class DataSettings:
         Loads held out under ``leave_loads_out`` [the store's load unit].
     load_threshold : float or None
         Loads above it test under ``train_low_test_high`` [the store's load unit].
+    held_out : dict
+        The held-out conditions of ``leave_speeds_out`` (``speed_hz``: ``data.test_speeds_hz``
+        [Hz]), ``leave_acquisition_out`` (``acquisition``: ``data.test_acquisitions``) and
+        ``leave_load_out`` (``load``: ``data.test_load``, load names); an absent one is chosen by
+        the repeat's seed (:func:`gearnet.training.splits.condition_split`).
     shaft_hz : float or None
         The shaft speed for the angle-domain sets where the store gives none [Hz].
     name : str or None
@@ -121,6 +152,7 @@ class DataSettings:
     val_fraction: float = 0.0
     test_loads: tuple[float, ...] | None = None
     load_threshold: float | None = None
+    held_out: dict[str, tuple] = field(default_factory=dict)
     shaft_hz: float | None = None
     name: str | None = None
     generate_if_missing: bool = True
@@ -169,6 +201,7 @@ class DataSettings:
             loads = tuple(loads) or None
         return cls(
             kind=str(kind),
+            held_out=_held_out(d),
             path=None if d.get("path") is None else str(d["path"]),
             protocol=str(d.get("protocol", "stratified")),
             test_fraction=_number("data.test_fraction", d.get("test_fraction", 0.2), lo=0, hi=1, lo_open=True,

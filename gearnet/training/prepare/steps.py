@@ -50,7 +50,8 @@ def split_data(labels: np.ndarray, runs: np.ndarray, *, class_names: Sequence[st
                test_fraction: float = 0.2, val_fraction: float = 0.0, seed: int = 0,
                loads: np.ndarray | None = None, units: np.ndarray | None = None,
                strata: np.ndarray | None = None, test_loads: Sequence[float] | None = None,
-               load_threshold: float | None = None) -> SplitResult:
+               load_threshold: float | None = None, conditions: dict[str, np.ndarray] | None = None,
+               held_out: dict[str, Any] | None = None) -> SplitResult:
     """The test split (grouped by ``protocol``) and the validation carve-out of the training split.
 
     Parameters
@@ -69,6 +70,9 @@ def split_data(labels: np.ndarray, runs: np.ndarray, *, class_names: Sequence[st
         Every segment's load [the store's load unit], unit (gear set) and store class.
     test_loads, load_threshold : optional
         The load protocols' settings [the store's load unit].
+    conditions, held_out : dict, optional
+        Every segment's ``speed_hz`` [Hz], ``acquisition`` and ``load`` (name), and the held-out
+        values of the leave-a-condition-out protocols (:func:`gearnet.training.splits.condition_split`).
 
     Returns
     -------
@@ -81,7 +85,8 @@ def split_data(labels: np.ndarray, runs: np.ndarray, *, class_names: Sequence[st
     """
     split = make_split(protocol, labels, runs, loads, test_fraction=float(test_fraction), seed=seed,
                        test_loads=None if test_loads is None else list(test_loads),
-                       load_threshold=load_threshold, units=units, strata=strata)
+                       load_threshold=load_threshold, units=units, strata=strata, conditions=conditions,
+                       held_out=held_out)
     groups = split_groups(protocol, runs, units)
     fit, val = validation_split(labels, groups, split.train, float(val_fraction), seed)
     return SplitResult(split, fit, val, groups, thin_test_split(labels, runs, split.test, class_names))
@@ -195,7 +200,8 @@ def prepare_arrays(F: np.ndarray, labels: np.ndarray, runs: np.ndarray, *, names
                    protocol: str = "stratified", test_fraction: float = 0.2, val_fraction: float = 0.0,
                    seed: int = 0, loads: np.ndarray | None = None, units: np.ndarray | None = None,
                    strata: np.ndarray | None = None, test_loads: Sequence[float] | None = None,
-                   load_threshold: float | None = None) -> PreparedArrays:
+                   load_threshold: float | None = None, conditions: dict[str, np.ndarray] | None = None,
+                   held_out: dict[str, Any] | None = None) -> PreparedArrays:
     """Split -> Fisher ranking and selection on the training split -> scaling, on arrays.
 
     Parameters
@@ -209,6 +215,7 @@ def prepare_arrays(F: np.ndarray, labels: np.ndarray, runs: np.ndarray, *, names
     k, chosen, criterion, scaling
         As :func:`select_and_scale`.
     protocol, test_fraction, val_fraction, seed, loads, units, strata, test_loads, load_threshold
+    conditions, held_out
         As :func:`split_data`.
 
     Returns
@@ -234,7 +241,8 @@ def prepare_arrays(F: np.ndarray, labels: np.ndarray, runs: np.ndarray, *, names
     labels = np.asarray(labels, dtype=np.int64)
     split = split_data(labels, np.asarray(runs), class_names=class_names, protocol=protocol,
                        test_fraction=test_fraction, val_fraction=val_fraction, seed=seed, loads=loads,
-                       units=units, strata=strata, test_loads=test_loads, load_threshold=load_threshold)
+                       units=units, strata=strata, test_loads=test_loads, load_threshold=load_threshold,
+                       conditions=conditions, held_out=held_out)
     train = split.split.train
     selected = select_and_scale(F[train], labels[train], names=names, channels=channels, k=k, chosen=chosen,
                                 criterion=criterion, scaling=scaling)

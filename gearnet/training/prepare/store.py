@@ -3,7 +3,7 @@
 A simulated store named by ``data.path`` is generated when missing and never replaced by
 something else silently: one made with other settings is refused where the path was derived
 from the config (the file was about to be generated), and used as it is, with a warning, where
-the user named it.  A SpectraQuest store is imported on first use.  Messages go to the
+the user named it.  A SpectraQuest or PHM 2009 store is imported on first use.  Messages go to the
 ``gearnet.train`` logger; nothing here prints.
 """
 
@@ -39,8 +39,8 @@ def simulate_command(data: DataSettings) -> str:
 
 
 def open_store(data: DataSettings) -> pathlib.Path:
-    """The path of ``data``'s store, generating (``simulated``) or importing (``spectraquest``)
-    it first when it is missing.
+    """The path of ``data``'s store, generating (``simulated``) or importing (``spectraquest``,
+    ``phm2009``) it first when it is missing.
 
     Parameters
     ----------
@@ -76,6 +76,10 @@ def open_store(data: DataSettings) -> pathlib.Path:
         from gearnet.io.spectraquest import ensure_store
 
         return pathlib.Path(ensure_store(data.group))
+    if data.kind == "phm2009":
+        from gearnet.io import phm2009
+
+        return pathlib.Path(phm2009.ensure_store(phm2009.PHM2009Settings.from_mapping(data.group)))
     path = pathlib.Path(str(data.path))
     if not path.exists():
         raise FileNotFoundError(f"data.path {path} does not exist (data.kind=store never generates)")
