@@ -107,3 +107,39 @@ def test_bad_shafts_are_named():
         compute_shaft_metrics(np.zeros((1, 1, 4000)), FS, [SHAFTS[0], SHAFTS[0]], BASE, shaft_hz=F_IN)
     with pytest.raises(ValueError, match=r"shaft 'output' .*whole revolutions"):
         compute_shaft_metrics(np.zeros((1, 1, 4000)), FS, [SHAFTS[2]], BASE, shaft_hz=F_IN)
+
+
+def input_fault(fault: float, seconds: float = 1.3, seed: int = 2) -> np.ndarray:
+    """As :func:`two_stage` without the idler's fault, with one of the input 31T's teeth raising
+    its mesh by ``2 fault`` (once per input revolution)."""
+    t = np.arange(int(seconds * FS)) / FS
+    phi_in = F_IN * t
+    bump = np.exp(-0.5 * ((np.mod(phi_in, 1.0) - 0.6) / (0.5 / Z_IN)) ** 2)
+    mesh1 = (1.0 + 2.0 * fault * bump) * np.sin(2 * np.pi * Z_IN * phi_in)
+    mesh2 = np.sin(2 * np.pi * Z_IDLER_OUT * R_IDLER * phi_in)
+    return mesh1 + mesh2 + 0.05 * np.random.default_rng(seed).standard_normal(t.size)
+
+
+def test_the_gear_set_with_shafts_moves_only_the_faulty_pinions_shaft():
+    """``features.gear.shafts`` (mappings, as in a config) through the feature set: a chipped
+    input pinion raises the input shaft's NA4 and FM4, not the idler's or the output's."""
+    from gearnet.features.feature_sets import compute_feature_set, feature_names
+
+    gear = GearSettings.from_mapping({"min_revolutions": 2, "shafts": [
+        {"name": s.name, "ratio": s.ratio, "teeth": list(s.teeth), "samples_per_rev": s.samples_per_rev}
+        for s in SHAFTS]})
+    assert gear.shafts == tuple(SHAFTS) and GearSettings.from_mapping(gear.to_dict()) == gear
+    names = list(feature_names("all", gear))
+    assert names[13:] == shaft_metric_names(SHAFTS) and names[13 + 2] == "input:na4" and len(names) == 13 + 24
+    x = np.stack([input_fault(0.0), input_fault(1.0)])[:, None, :]
+    m = compute_feature_set(x, "all", None, gear, fs_hz=FS, pulses=[input_pulses()] * 2, pulses_per_rev=PPR)
+    ratio = {n: m[1, 0, names.index(n)] / m[0, 0, names.index(n)] for n in names[13:] if n.endswith(("na4", "fm4"))}
+    assert ratio["input:na4"] > 8 and ratio["input:fm4"] > 5  # a development run: 11.5x and 9.9x
+    # the other shafts average the input tooth away: the idler over 10 of its revolutions, the
+    # output over 6, less completely (a development run: idler 1.0x, output NA4 1.28x)
+    for n, top in (("idler:na4", 1.25), ("idler:fm4", 1.25), ("output:na4", 1.5), ("output:fm4", 1.5)):
+        assert 0.8 < ratio[n] < top, (n, ratio[n])
+    with pytest.raises(ValueError, match=r"features\.gear\.shafts: a shaft has keys name, ratio, teeth"):
+        GearSettings.from_mapping({"shafts": [{"name": "input", "teeth": [32]}]})
+    with pytest.raises(ValueError, match="shaft names must differ"):
+        GearSettings(shafts=(SHAFTS[0], SHAFTS[0]))

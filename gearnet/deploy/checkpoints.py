@@ -298,6 +298,16 @@ def _finite_state(source: str, entry: str, state: dict) -> None:
                              "(NaN/inf): the model cannot predict; retrain or use another checkpoint")
 
 
+def _gear(source: str, payload: dict[str, Any]):
+    """The payload's gear settings (their shafts name the gear metrics), checked."""
+    from gearnet.features.gear_metrics import GearSettings
+
+    try:
+        return GearSettings.from_mapping(payload.get("gear_settings"))
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{source}: 'gear_settings' {exc}") from None
+
+
 def validate_payload(payload: Any, source: str = "checkpoint",
                      required: tuple[str, ...] = REQUIRED_KEYS) -> dict[str, Any]:
     """Check the ``"gearnet"`` entry of a checkpoint against itself before anything uses it.
@@ -338,7 +348,7 @@ def validate_payload(payload: Any, source: str = "checkpoint",
     if has("mask"):
         if channels is None:
             raise ValueError(f"{source}: 'gearnet' entry has a mask but no 'channels'")
-        per = feature_names(feature_set)
+        per = feature_names(feature_set, _gear(source, payload))
         mask = _mask(source, payload, len(channels), len(per), feature_set)
         n_in = len(mask)
         want = [f"{channels[c]}:{per[j]}" if len(channels) > 1 else per[j] for c, j in mask]

@@ -282,10 +282,14 @@ class GearnetPipeline(nn.Module):
         if shaft_hz is not None:
             if not (float(shaft_hz) > 0 and math.isfinite(float(shaft_hz))):
                 raise ValueError(f"--shaft-hz must be a positive number of Hz, got {shaft_hz!r}")
-            if self.feature_set != "paper":  # the mesh must be resolved at this speed
+            if self.feature_set != "paper":  # the mesh must be resolved at this speed (on every shaft)
                 from gearnet.features.gear_metrics import check_angle_grid
+                from gearnet.features.shafts import shaft_settings
 
-                check_angle_grid(self.fs_hz, float(shaft_hz), self.gear_settings)
+                for sh in self.gear_settings.shafts:
+                    check_angle_grid(self.fs_hz, float(shaft_hz) * sh.ratio, shaft_settings(self.gear_settings, sh))
+                if not self.gear_settings.shafts:
+                    check_angle_grid(self.fs_hz, float(shaft_hz), self.gear_settings)
             self.shaft_hz = float(shaft_hz)
             if hasattr(self, "metadata"):
                 self.metadata["shaft_hz"] = self.shaft_hz
@@ -300,7 +304,18 @@ class GearnetPipeline(nn.Module):
         parts = []
         if self.feature_set in ("paper", "all"):
             parts.append(compute_indicators(x, self.settings, workspace=self.workspace))
-        if self.feature_set in ("gear", "all") and pulses is not None:
+        if self.feature_set in ("gear", "all") and self.gear_settings.shafts:  # per shaft of a gear train
+            from gearnet.features.shafts import compute_shaft_metrics
+
+            if pulses is None and self.shaft_hz is None:
+                raise ValueError(f"this checkpoint uses features.set={self.feature_set}, which needs the shaft "
+                                 "speed: give it with --shaft-hz (Hz) or a tachometer with --tacho-column")
+            parts.append(compute_shaft_metrics(
+                x, self.fs_hz, self.gear_settings.shafts, self.gear_settings,
+                shaft_hz=self.shaft_hz if pulses is None else None,
+                pulses=None if pulses is None else list(pulses[0]),
+                pulses_per_rev=1 if pulses is None else int(pulses[1])))
+        elif self.feature_set in ("gear", "all") and pulses is not None:
             from gearnet.features.gear_metrics import compute_gear_metrics
 
             parts.append(compute_gear_metrics(x, self.fs_hz, None, self.gear_settings, pulses=list(pulses[0]),

@@ -227,7 +227,7 @@ def compute_split_features(
             feats, kept = hit
             return (feats.copy(), kept.copy()) if return_kept else feats.copy()
     n_ch = store.n_channels
-    out = np.empty((idx.size, n_ch, len(feature_names(feature_set))), dtype=np.float64)
+    out = np.empty((idx.size, n_ch, len(feature_names(feature_set, gear))), dtype=np.float64)
     ok = np.ones(idx.size, dtype=bool)
     bs = int(batch_size)
     workspace = IndicatorWorkspace()  # scratch buffers reused batch after batch
@@ -304,7 +304,7 @@ class IndicatorDataset(torch.utils.data.Dataset):
         self.pulses = _pulses_per_segment(self.store, feature_set, pulses)
         self.pulses_per_rev = int(pulses_per_rev)
         self.shaft_hz = _shaft_per_segment(self.store, feature_set, shaft_hz, self.gear, self.pulses)
-        n_per = len(feature_names(feature_set))
+        n_per = len(feature_names(feature_set, self.gear))
         n_cand = self.store.n_channels * n_per
         if mask is None:
             self.select = np.arange(n_cand)

@@ -49,7 +49,8 @@ from gearnet.features.indicators import (
     compute_indicators,
 )
 
-__all__ = ["FEATURE_SETS", "SPEED_SOURCES", "AngleReference", "angle_reference", "check_feature_set",
+__all__ = ["FEATURE_SETS", "GEAR_TRAIN_ATTR", "SPEED_SOURCES", "AngleReference", "gear_names", "store_shafts",
+            "angle_reference", "check_feature_set",
            "check_rate_known", "checkpoint_entries", "compute_feature_set", "feature_names", "needs_speed",
            "segment_shaft_hz", "setup_feature_set"]
 
@@ -75,14 +76,25 @@ def check_feature_set(feature_set: str) -> str:
     return feature_set
 
 
-def feature_names(feature_set: str = "paper") -> tuple[str, ...]:
-    """Per-channel feature names of a set, in candidate order."""
+def gear_names(gear: GearSettings | None = None) -> tuple[str, ...]:
+    """The gear metrics' names: :data:`GEAR_METRICS`, or ``"<shaft>:<metric>"`` for every shaft of
+    ``gear.shafts`` (:func:`gearnet.features.shafts.shaft_metric_names`)."""
+    if gear is None or not gear.shafts:
+        return GEAR_METRICS
+    from gearnet.features.shafts import shaft_metric_names
+
+    return tuple(shaft_metric_names(gear.shafts))
+
+
+def feature_names(feature_set: str = "paper", gear: GearSettings | None = None) -> tuple[str, ...]:
+    """Per-channel feature names of a set, in candidate order (the gear metrics per shaft of
+    ``gear.shafts`` where it lists shafts)."""
     check_feature_set(feature_set)
     if feature_set == "paper":
         return INDICATORS
     if feature_set == "gear":
-        return GEAR_METRICS
-    return INDICATORS + GEAR_METRICS
+        return gear_names(gear)
+    return INDICATORS + gear_names(gear)
 
 
 def needs_speed(feature_set: str) -> bool:
@@ -104,7 +116,8 @@ def compute_feature_set(
 ) -> torch.Tensor | np.ndarray:
     """Features of the set for windows ``[B, C, N]`` -> float64 ``[B, C, len(feature_names(set))]``
     (``workspace``: the indicators' scratch buffers, to reuse batch after batch); the gear metrics
-    use each window's tachometer ``pulses`` where given, else ``shaft_hz``."""
+    use each window's tachometer ``pulses`` where given, else ``shaft_hz`` (with ``gear.shafts``:
+    those of the tachometer shaft, and the metrics per shaft)."""
     check_feature_set(feature_set)
     parts = []
     if feature_set in ("paper", "all"):
@@ -113,8 +126,14 @@ def compute_feature_set(
         if fs_hz is None or (shaft_hz is None and pulses is None):
             raise ValueError(f"features.set={feature_set} needs the sampling rate and the shaft speed "
                              f"or tachometer pulses (got fs_hz={fs_hz!r}, shaft_hz={shaft_hz!r})")
-        parts.append(compute_gear_metrics(x, fs_hz, shaft_hz, gear, pulses=pulses,
-                                          pulses_per_rev=pulses_per_rev))
+        if gear is not None and gear.shafts:
+            from gearnet.features.shafts import compute_shaft_metrics
+
+            parts.append(compute_shaft_metrics(x, fs_hz, gear.shafts, gear, shaft_hz=shaft_hz, pulses=pulses,
+                                               pulses_per_rev=pulses_per_rev))
+        else:
+            parts.append(compute_gear_metrics(x, fs_hz, shaft_hz, gear, pulses=pulses,
+                                              pulses_per_rev=pulses_per_rev))
     if len(parts) == 1:
         return parts[0]
     if isinstance(parts[0], np.ndarray):
@@ -243,6 +262,34 @@ def _sources(store) -> np.ndarray:
         return np.asarray([f"run {r}" for r in store.run_ids])
 
 
+#: the store attribute of a recorded gear train: JSON ``{"stages": [[driving, driven], ...],
+#: "names": [shaft, ...], "slowest_input_hz": f}`` (teeth of each stage, input first; the
+#: tachometer on the input shaft)
+GEAR_TRAIN_ATTR = "gear_train_json"
+
+
+def store_shafts(store) -> list[dict[str, Any]]:
+    """The shafts of the gear train a store records (attribute :data:`GEAR_TRAIN_ATTR`, written
+    by :func:`gearnet.io.phm2009.ensure_store`), from its teeth by
+    :func:`gearnet.features.shafts.gear_train_shafts` at its rate, as mappings; ``[]`` where it
+    records none (simulated stores: one shaft)."""
+    import json
+
+    from gearnet.features.shafts import gear_train_shafts
+
+    raw = store.attrs.get(GEAR_TRAIN_ATTR)
+    if not raw:
+        return []
+    try:
+        train = json.loads(raw)
+        shafts = gear_train_shafts([tuple(st) for st in train["stages"]], list(train["names"]),
+                                   float(train["slowest_input_hz"]), float(store.fs_hz))
+    except (TypeError, ValueError, KeyError) as exc:
+        raise ValueError(f"{store.path}: attribute {GEAR_TRAIN_ATTR} is not a gear train "
+                         f"(stages, names, slowest_input_hz): {exc}") from None
+    return [dataclasses.asdict(sh) for sh in shafts]
+
+
 def setup_feature_set(feature_set: str | None, store, *, gear: Mapping[str, Any] | None = None,
                       shaft_hz: float | None = None, speed_estimate: Mapping[str, Any] | None = None,
                       tacho: bool = True) -> tuple[str, GearSettings, AngleReference | None]:
@@ -256,7 +303,9 @@ def setup_feature_set(feature_set: str | None, store, *, gear: Mapping[str, Any]
     store : SignalStore
         The store the features are computed from.
     gear : mapping, optional
-        :class:`~gearnet.features.gear_metrics.GearSettings` overrides (``features.gear``).
+        :class:`~gearnet.features.gear_metrics.GearSettings` overrides (``features.gear``); without
+        ``shafts`` (or with ``shafts: null``) the store's own gear train (:func:`store_shafts`:
+        the PHM 2009 stores'), and ``shafts: []`` one shaft.
     shaft_hz : float, optional
         The shaft speed of every segment [Hz] when the store gives none (``data.shaft_hz``).
     speed_estimate : mapping, optional
@@ -278,6 +327,9 @@ def setup_feature_set(feature_set: str | None, store, *, gear: Mapping[str, Any]
         tachometer pulses (naming the store and the segment).
     """
     feature_set = check_feature_set(str(feature_set or "paper"))
+    gear = dict(gear or {})
+    if gear.get("shafts") is None:  # not given: the store's gear train, if it records one
+        gear["shafts"] = store_shafts(store)
     gear_settings = GearSettings.from_mapping(gear)
     if not needs_speed(feature_set):
         return feature_set, gear_settings, None

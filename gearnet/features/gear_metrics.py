@@ -57,7 +57,7 @@ from gearnet.features.angle import (
 from gearnet.features.indicator_settings import settings_from_mapping
 
 __all__ = [
-    "GEAR_METRICS", "GearSettings", "check_angle_grid", "metrics_from_tsa", "compute_gear_metrics",
+    "GEAR_METRICS", "GearSettings", "ShaftSpec", "check_angle_grid", "metrics_from_tsa", "compute_gear_metrics",
     "gear_metrics_one_speed", "tsa_reference", "gear_metrics_reference",
 ]
 
@@ -65,6 +65,58 @@ GEAR_METRICS: tuple[str, ...] = ("fm0", "fm4", "na4", "nb4", "m6a", "m8a", "er",
 N_GEAR_METRICS = len(GEAR_METRICS)
 CONSTANT_RTOL = 1e-10
 CHUNK_ROWS = 256  # (window x channel) rows per pass: keeps the [rows, 3, L] intermediates small
+
+
+@dataclasses.dataclass(frozen=True)
+class ShaftSpec:
+    """One shaft of a gear train.
+
+    Parameters
+    ----------
+    name : str
+        The shaft's name, the prefix of its metrics (``"input"``, ``"idler"``, ``"output"``).
+    ratio : float
+        Its speed divided by the tachometer shaft's speed [-] (the input shaft: 1; the idler of a
+        32/96 stage: 1/3).
+    teeth : tuple of int
+        Teeth of the gears on it, the monitored gear first (the idler: ``(48, 96)`` monitors the
+        48T, whose mesh feeds the next stage, and counts the 96T's mesh as regular).
+    samples_per_rev : int or None
+        Angle samples per revolution of its TSA (even); None: the base settings' value.
+
+    Raises
+    ------
+    ValueError
+        An empty or non-identifier name, a ratio that is not a positive finite number, no teeth.
+
+    Examples
+    --------
+    >>> ShaftSpec("idler", 32 / 96, (48, 96)).teeth
+    (48, 96)
+    """
+
+    name: str
+    ratio: float
+    teeth: tuple[int, ...]
+    samples_per_rev: int | None = None
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name.isidentifier():
+            raise ValueError(f"features.gear.shafts: a shaft name must be a plain word (letters, digits, _), "
+                             f"got {self.name!r}")
+        r = self.ratio
+        if isinstance(r, bool) or not isinstance(r, (int, float)) or not math.isfinite(r) or r <= 0:
+            raise ValueError(f"features.gear.shafts[{self.name}].ratio must be a number > 0 (its speed over the "
+                             f"tachometer shaft's), got {r!r}")
+        teeth = self.teeth
+        if isinstance(teeth, (int, np.integer)):
+            teeth = (teeth,)
+        if not isinstance(teeth, (tuple, list)) or not teeth:
+            raise ValueError(f"features.gear.shafts[{self.name}].teeth must list the teeth of each gear on the "
+                             f"shaft (at least one), got {self.teeth!r}")
+        object.__setattr__(self, "ratio", float(r))
+        object.__setattr__(self, "teeth", tuple(teeth))
+
 
 
 @dataclasses.dataclass(frozen=True)
@@ -90,6 +142,12 @@ class GearSettings:
         harmonics and sidebands are regular meshing too, so they leave the residual and difference
         signals, and FM0 divides by the harmonics of every mesh; SLF and NB4 stay about the
         monitored gear's mesh ``teeth``.  ``()`` (the default): one gear on the shaft.
+    shafts : the shafts of a gear train (:class:`ShaftSpec`, or mappings with its fields ``name``,
+        ``ratio``, ``teeth``, ``samples_per_rev``; ``features.gear.shafts``): the 8 metrics are then
+        computed per shaft (:func:`gearnet.features.shafts.compute_shaft_metrics`, named
+        ``"<shaft>:<metric>"``), each with its own teeth and grid in place of ``teeth``,
+        ``other_teeth`` and ``samples_per_rev``.  ``()`` (the default): one shaft, the one whose
+        speed or pulses are given.
     """
 
     teeth: int = 19
@@ -99,8 +157,27 @@ class GearSettings:
     sidebands: int = 1
     envelope_half_band: int | None = None
     other_teeth: tuple[int, ...] = ()
+    shafts: tuple[ShaftSpec, ...] = ()
 
     def __post_init__(self) -> None:
+        shafts = self.shafts
+        if isinstance(shafts, (str, bytes, Mapping)) or not isinstance(shafts, (tuple, list)):
+            raise ValueError(f"features.gear.shafts must be a list of shafts (name, ratio, teeth), got {shafts!r}")
+        specs = []
+        for v in shafts:
+            if isinstance(v, Mapping):
+                unknown = sorted(set(v) - {"name", "ratio", "teeth", "samples_per_rev"})
+                if unknown or not {"name", "ratio", "teeth"} <= set(v):
+                    raise ValueError(f"features.gear.shafts: a shaft has keys name, ratio, teeth (and "
+                                     f"samples_per_rev), got {dict(v)!r}")
+                v = ShaftSpec(v["name"], v["ratio"], v["teeth"], v.get("samples_per_rev"))
+            if not isinstance(v, ShaftSpec):
+                raise ValueError(f"features.gear.shafts: a shaft is a mapping (name, ratio, teeth), got {v!r}")
+            specs.append(v)
+        names = [s.name for s in specs]
+        if len(set(names)) != len(names):
+            raise ValueError(f"features.gear.shafts: shaft names must differ, got {names}")
+        object.__setattr__(self, "shafts", tuple(specs))
         others = self.other_teeth
         if isinstance(others, (str, bytes)) or not isinstance(others, (tuple, list)):
             raise ValueError(f"features.gear.other_teeth must be a list of tooth counts, got {others!r}")
@@ -148,10 +225,12 @@ class GearSettings:
         return settings_from_mapping(cls, values, "features.gear key(s)")
 
     def to_dict(self) -> dict[str, Any]:
-        """The settings as a plain mapping (``other_teeth`` as a list), for checkpoints and stores;
+        """The settings as a plain mapping (``other_teeth`` as a list, ``shafts`` as mappings), for
+        checkpoints and stores;
         :meth:`from_mapping` reads it back."""
         out = dataclasses.asdict(self)
         out["other_teeth"] = list(self.other_teeth)
+        out["shafts"] = [{**dataclasses.asdict(s), "teeth": list(s.teeth)} for s in self.shafts]
         return out
 
     # -- order sets (positive orders 1..L/2) ------------------------------------------------------

@@ -9,7 +9,8 @@ average away (they do when the ratio is not a whole number; with a whole ratio, 
 of the slower shaft recurs at one angle of the faster one every few revolutions, and its TSA
 keeps it at the ratio's share of its amplitude).
 
-* :class:`ShaftSpec` - a shaft: its name, its speed as a ratio of the tachometer shaft's, the
+* :class:`ShaftSpec` (defined beside :class:`~gearnet.features.gear_metrics.GearSettings`, whose
+  ``shafts`` list it makes up) - a shaft: its name, its speed as a ratio of the tachometer shaft's, the
   teeth of the gears on it (the monitored gear first), its TSA grid.
 * :func:`gear_train_shafts` - the shafts of a train of stages in series from their tooth counts;
 * :func:`shaft_pulses` - the once-per-revolution marks of a shaft, interpolated from the
@@ -32,61 +33,10 @@ from collections.abc import Sequence
 import numpy as np
 import torch
 
-from gearnet.features.gear_metrics import GEAR_METRICS, GearSettings, compute_gear_metrics
+from gearnet.features.gear_metrics import GEAR_METRICS, GearSettings, ShaftSpec, compute_gear_metrics
 
 __all__ = ["ShaftSpec", "compute_shaft_metrics", "gear_train_shafts", "shaft_metric_names", "shaft_pulses",
            "shaft_settings"]
-
-
-@dataclasses.dataclass(frozen=True)
-class ShaftSpec:
-    """One shaft of a gear train.
-
-    Parameters
-    ----------
-    name : str
-        The shaft's name, the prefix of its metrics (``"input"``, ``"idler"``, ``"output"``).
-    ratio : float
-        Its speed divided by the tachometer shaft's speed [-] (the input shaft: 1; the idler of a
-        32/96 stage: 1/3).
-    teeth : tuple of int
-        Teeth of the gears on it, the monitored gear first (the idler: ``(48, 96)`` monitors the
-        48T, whose mesh feeds the next stage, and counts the 96T's mesh as regular).
-    samples_per_rev : int or None
-        Angle samples per revolution of its TSA (even); None: the base settings' value.
-
-    Raises
-    ------
-    ValueError
-        An empty or non-identifier name, a ratio that is not a positive finite number, no teeth.
-
-    Examples
-    --------
-    >>> ShaftSpec("idler", 32 / 96, (48, 96)).teeth
-    (48, 96)
-    """
-
-    name: str
-    ratio: float
-    teeth: tuple[int, ...]
-    samples_per_rev: int | None = None
-
-    def __post_init__(self) -> None:
-        if not isinstance(self.name, str) or not self.name.isidentifier():
-            raise ValueError(f"features.gear.shafts: a shaft name must be a plain word (letters, digits, _), "
-                             f"got {self.name!r}")
-        r = self.ratio
-        if isinstance(r, bool) or not isinstance(r, (int, float)) or not math.isfinite(r) or r <= 0:
-            raise ValueError(f"features.gear.shafts[{self.name}].ratio must be a number > 0 (its speed over the "
-                             f"tachometer shaft's), got {r!r}")
-        teeth = self.teeth
-        if isinstance(teeth, (int, np.integer)):
-            teeth = (teeth,)
-        if not isinstance(teeth, (tuple, list)) or not teeth:
-            raise ValueError(f"features.gear.shafts[{self.name}].teeth must list the teeth of each gear on the "
-                             f"shaft (at least one), got {self.teeth!r}")
-        object.__setattr__(self, "ratio", float(r))
-        object.__setattr__(self, "teeth", tuple(teeth))
 
 
 def gear_train_shafts(stages: Sequence[tuple[int, int]], names: Sequence[str], slowest_input_hz: float,

@@ -218,7 +218,7 @@ def window_samples(window_revolutions: float, slowest_input_hz: float, fs_hz: fl
 
 def _fingerprint(settings: PHM2009Settings, files: list[Recording]) -> str:
     build = {"gearbox": settings.gearbox, "window_revolutions": settings.window_revolutions,
-             "overlap": settings.overlap, "speeds_hz": settings.speeds_hz}
+             "overlap": settings.overlap, "speeds_hz": settings.speeds_hz, "gear_train": 1}
     stats = [(r.path.name, r.path.stat().st_size, int(r.path.stat().st_mtime)) for r in files]
     return hashlib.sha256(json.dumps({"settings": build, "files": stats}, sort_keys=True).encode()).hexdigest()[:10]
 
@@ -246,7 +246,8 @@ def ensure_store(settings: PHM2009Settings) -> pathlib.Path:
     pathlib.Path
         The store: channels ``input``, ``output`` (volts, 10 mV/g), tachometer pulses per window
         (10 per input revolution), one run per file, class = case (:data:`CASES`), ``speed_rpm`` =
-        60 x the file's input speed, ``source`` = the file name.
+        60 x the file's input speed, ``source`` = the file name; attribute ``gear_train_json``: the
+        teeth of each stage (:data:`GEARBOXES`), the shaft names and the slowest input speed.
 
     Raises
     ------
@@ -275,5 +276,8 @@ def ensure_store(settings: PHM2009Settings) -> pathlib.Path:
         tacho_column="tacho", pulses_per_rev=PULSES_PER_REV,
         extra_config={"dataset": "phm2009", "gearbox": settings.gearbox,
                       "window_revolutions": settings.window_revolutions, "phm2009_fingerprint": fingerprint},
-        extra_attrs={"phm2009_fingerprint": fingerprint, "gearbox": settings.gearbox, "fs_hz_known": 1},
+        extra_attrs={"phm2009_fingerprint": fingerprint, "gearbox": settings.gearbox, "fs_hz_known": 1,
+                     # the teeth, from which features.feature_sets.store_shafts gives the shafts' TSA
+                     "gear_train_json": json.dumps({"stages": [list(st) for st in GEARBOXES[settings.gearbox]],
+                                                    "names": list(SHAFT_NAMES), "slowest_input_hz": slowest})},
     )

@@ -170,7 +170,7 @@ def prepare_data(settings: PrepareSettings, seed: int | None = None) -> Prepared
     feature_set, gear, angle_ref = feature_sets.setup_feature_set(
         feat.set, store, gear=feat.gear, shaft_hz=data.shaft_hz, speed_estimate=feat.speed_estimate,
         tacho=feat.tacho)
-    set_names = feature_sets.feature_names(feature_set)
+    set_names = feature_sets.feature_names(feature_set, gear)
     n_per = len(set_names)
     n_candidates = len(channels) * n_per
     k = feat.k
