@@ -162,3 +162,13 @@ def test_leave_speeds_out_through_the_store_keeps_every_file_on_one_side(folder,
         assert not train & test and len(train | test) == 4
         assert {parse_name(s).speed_hz for s in test} == {held}
         assert prep.split_record["conditions"]["test"]["speed_hz"] == [held]
+
+
+def test_cases_pick_the_classes(folder, tmp_path):
+    path = ensure_store(PHM2009Settings.from_mapping({"root": str(folder), "window_revolutions": 1,
+                                                      "cache_dir": str(tmp_path), "cases": ["spur 1", "spur 2"]}))
+    with SignalStore(path) as st:
+        assert st.class_names == ["healthy", "chipped_eccentric"] and len(st) == 8
+    with pytest.raises(ValueError, match=r"data\.cases=\['spur 2', 'helical 1'\]: expected two or more distinct "
+                                         r"cases of the spur gearbox"):
+        PHM2009Settings(root=".", cases=("spur 2", "helical 1"))

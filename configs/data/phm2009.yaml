@@ -35,3 +35,6 @@ val_fraction: 0.1
 cache_dir: ${paths.data_dir}/phm2009
 # Explicit store path (overrides cache_dir and the derived name).
 path: null
+# The cases to import (null: every case of the gearbox). '["spur 2","spur 3"]' with task=diagnosis
+# compares the chipped 32T + eccentric 48T against the eccentric 48T alone: the chip in isolation.
+cases: null

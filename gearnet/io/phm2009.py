@@ -134,6 +134,9 @@ class PHM2009Settings:
         Window overlap in [0, 1).
     speeds_hz : tuple of float or None
         The input speeds to import (None: every speed in the folder).
+    cases : tuple of str or None
+        The cases to import (``("spur 2", "spur 3")``: the chipped 32T against the eccentric 48T
+        alone; None: every case of the gearbox); the store's classes are theirs.
     path : str or None
         The store (None: a name derived from the settings under ``cache_dir``).
     cache_dir : str or None
@@ -150,6 +153,7 @@ class PHM2009Settings:
     window_revolutions: float = 10.0
     overlap: float = 0.0
     speeds_hz: tuple[float, ...] | None = None
+    cases: tuple[str, ...] | None = None
     path: str | None = None
     cache_dir: str | None = None
 
@@ -166,23 +170,32 @@ class PHM2009Settings:
             if not speeds or any(not (math.isfinite(v) and v > 0) for v in speeds):
                 raise ValueError(f"data.speeds_hz={list(self.speeds_hz)!r}: expected input speeds > 0 in Hz, or null")
             object.__setattr__(self, "speeds_hz", speeds)
+        if self.cases is not None:
+            cases = (self.cases,) if isinstance(self.cases, str) else tuple(str(c) for c in self.cases)
+            own = [c for c, v in CASES.items() if v.gearbox == self.gearbox]
+            if len(cases) < 2 or len(set(cases)) != len(cases) or not set(cases) <= set(own):
+                raise ValueError(f"data.cases={list(cases)!r}: expected two or more distinct cases of the "
+                                 f"{self.gearbox} gearbox {own}, or null (all)")
+            object.__setattr__(self, "cases", cases)
 
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any]) -> PHM2009Settings:
         """From the plain ``data`` group (keys ``root``, ``gearbox``, ``window_revolutions``,
-        ``overlap``, ``speeds_hz``, ``path``, ``cache_dir``; others are left to their users)."""
+        ``overlap``, ``speeds_hz``, ``cases``, ``path``, ``cache_dir``; others are left to their users)."""
         root = data.get("root")
         if root in (None, "", "???"):
             raise ValueError("data.root is required: the folder of the PHM 2009 files "
                              "(e.g. data.root=../shared/data/phm2009-gearbox)")
-        kw = {k: data[k] for k in ("gearbox", "window_revolutions", "overlap", "speeds_hz", "path", "cache_dir")
+        kw = {k: data[k] for k in ("gearbox", "window_revolutions", "overlap", "speeds_hz", "cases", "path",
+                                   "cache_dir")
               if data.get(k) is not None}
         return cls(root=str(root), **kw)
 
 
-def list_recordings(root: str | os.PathLike, gearbox: str,
-                    speeds_hz: Sequence[float] | None = None) -> list[Recording]:
-    """The published files of ``gearbox`` in ``root`` (at ``speeds_hz`` only, if given), sorted.
+def list_recordings(root: str | os.PathLike, gearbox: str, speeds_hz: Sequence[float] | None = None,
+                    cases: Sequence[str] | None = None) -> list[Recording]:
+    """The published files of ``gearbox`` in ``root`` (at ``speeds_hz`` and of ``cases`` only, if
+    given), sorted.
 
     Raises
     ------
@@ -196,10 +209,12 @@ def list_recordings(root: str | os.PathLike, gearbox: str,
     for p in sorted(folder.iterdir()):
         if p.is_file() and re.match(FILE_PATTERN, p.name):
             rec = parse_name(p)
-            if CASES[rec.case].gearbox == gearbox and (speeds_hz is None or rec.speed_hz in speeds_hz):
+            if CASES[rec.case].gearbox == gearbox and (speeds_hz is None or rec.speed_hz in speeds_hz) and (
+                    cases is None or rec.case in cases):
                 found.append(rec)
     if not found:
         at = "" if speeds_hz is None else f" at {list(speeds_hz)} Hz"
+        at += "" if cases is None else f" of {list(cases)}"
         raise FileNotFoundError(f"data.root={str(root)!r} holds no PHM 2009 {gearbox} file{at} (files named like "
                                 f"'{gearbox} 1_30hz_High_1.zip')")
     return found
@@ -219,6 +234,8 @@ def window_samples(window_revolutions: float, slowest_input_hz: float, fs_hz: fl
 def _fingerprint(settings: PHM2009Settings, files: list[Recording]) -> str:
     build = {"gearbox": settings.gearbox, "window_revolutions": settings.window_revolutions,
              "overlap": settings.overlap, "speeds_hz": settings.speeds_hz, "gear_train": 1}
+    if settings.cases is not None:
+        build["cases"] = list(settings.cases)
     stats = [(r.path.name, r.path.stat().st_size, int(r.path.stat().st_mtime)) for r in files]
     return hashlib.sha256(json.dumps({"settings": build, "files": stats}, sort_keys=True).encode()).hexdigest()[:10]
 
@@ -227,14 +244,16 @@ def store_path(settings: PHM2009Settings, files: list[Recording] | None = None) 
     """Where the store of ``settings`` lives (``path`` if given, else a settings-derived name)."""
     if settings.path:
         return pathlib.Path(settings.path).expanduser()
-    files = list_recordings(settings.root, settings.gearbox, settings.speeds_hz) if files is None else files
+    if files is None:
+        files = list_recordings(settings.root, settings.gearbox, settings.speeds_hz, settings.cases)
     if settings.cache_dir:
         cache = pathlib.Path(settings.cache_dir).expanduser()
     else:
         from gearnet.config import PROJECT_ROOT
 
         cache = PROJECT_ROOT / "datasets" / "phm2009"
-    return cache / (f"phm2009_{settings.gearbox}_r{settings.window_revolutions:g}_ov{settings.overlap:g}"
+    which = "" if settings.cases is None else "_" + "-".join(c.replace(" ", "") for c in settings.cases)
+    return cache / (f"phm2009_{settings.gearbox}{which}_r{settings.window_revolutions:g}_ov{settings.overlap:g}"
                     f"_{_fingerprint(settings, files)}.h5")
 
 
@@ -255,7 +274,7 @@ def ensure_store(settings: PHM2009Settings) -> pathlib.Path:
         An existing store at ``settings.path`` built from other settings or files, or a file that
         does not read as three columns (the reader's message names it).
     """
-    files = list_recordings(settings.root, settings.gearbox, settings.speeds_hz)
+    files = list_recordings(settings.root, settings.gearbox, settings.speeds_hz, settings.cases)
     path = store_path(settings, files)
     fingerprint = _fingerprint(settings, files)
     from gearnet.io.importer import import_recordings
@@ -265,7 +284,8 @@ def ensure_store(settings: PHM2009Settings) -> pathlib.Path:
         return path
 
     slowest = min(r.speed_hz for r in files)
-    labels = [c.label for c in CASES.values() if c.gearbox == settings.gearbox]
+    labels = [c.label for k, c in CASES.items() if c.gearbox == settings.gearbox
+              and (settings.cases is None or k in settings.cases)]
     path.parent.mkdir(parents=True, exist_ok=True)
     return import_recordings(
         [r.path for r in files], path,
