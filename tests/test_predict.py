@@ -235,3 +235,55 @@ def test_bad_checkpoint(tmp_path):
     torch.save({"gearnet": payload}, tmp_path / "y.ckpt")
     with pytest.raises(ValueError, match=r"lacks \['mask'\]"):
         load_checkpoint_payload(tmp_path / "y.ckpt")
+
+
+def _published_txt(path: pathlib.Path, x: np.ndarray, speed_hz: float, fs_hz: float = 1000.0) -> pathlib.Path:
+    """A headerless whitespace file of ``x``'s columns and a 10-per-revolution tachometer at ``speed_hz``."""
+    t = np.arange(x.shape[0]) / fs_hz
+    tacho = np.where(np.mod(t * speed_hz * 10, 1.0) < 0.3, 5.0, 0.0)
+    np.savetxt(path, np.column_stack([x, tacho]), fmt="%.17g")
+    return path
+
+
+def test_predict_reads_files_as_the_checkpoint_was_trained_without_flags(tmp_path, capsys):
+    """The checkpoint's ``recording`` (column names, tachometer, rate) replaces every flag; a flag
+    overrides it; a file that does not fit is refused in one line; a speed outside the training
+    speeds is flagged per window and warned about."""
+    from gearnet.deploy.pipeline import GearnetPipeline
+
+    rec = {"column_names": [*STORE_CHANNELS, "tacho"], "tacho_column": "tacho", "pulses_per_rev": 10,
+           "fs_hz": 1000.0}
+    ck = write_checkpoint(tmp_path / "rec.ckpt", fs_hz=1000.0, fs_hz_known=True, recording=rec,
+                          training_speeds_hz=[5.0], tacho_pulses_per_rev=10)
+    x = synth(6 * S, False, seed=7)
+    seen = _published_txt(tmp_path / "seen.txt", x, 5.0)
+    other = _published_txt(tmp_path / "other.txt", x, 8.0)
+    assert main(["predict", "--checkpoint", str(ck), str(seen), str(other)]) == 0
+    out = capsys.readouterr()
+    lines = [json.loads(s) for s in out.out.splitlines()]
+    rows = [r for r in lines if "window" in r]
+    assert [(r["file"], r["window"]) for r in rows] == [(str(f), k) for f in (seen, other) for k in range(6)]
+    ref = GearnetPipeline.from_checkpoint(ck).predict_proba(windows_of(x))  # the a1, a2 columns by name
+    for r in rows:
+        np.testing.assert_allclose(list(r["probabilities"].values()), ref[r["window"]], atol=1e-12)
+        assert r["prediction"] == ["healthy", "broken"][int(ref[r["window"]].argmax())]
+    np.testing.assert_allclose([r["speed_hz"] for r in rows], [5.0] * 6 + [8.0] * 6, rtol=0.01)
+    assert [r["speed_unseen"] for r in rows] == [False] * 6 + [True] * 6
+    warned = [s for s in out.err.splitlines() if "never saw this speed" in s]
+    assert len(warned) == 1 and "other.txt: 6 of 6 windows at an input speed of 8 Hz" in warned[0]
+    assert "training speeds [5] Hz" in warned[0]
+    # a flag overrides the stored value: the tachometer by position
+    assert main(["predict", "--checkpoint", str(ck), "--tacho-column", "4", str(seen)]) == 0
+    assert [json.loads(s).get("speed_unseen") for s in capsys.readouterr().out.splitlines()][:6] == [False] * 6
+    # what does not fit, in one line naming the file (exit status 2)
+    four = tmp_path / "four.txt"
+    np.savetxt(four, x, fmt="%.17g")
+    errors = []
+    for argv in ([str(four)], ["--fs-hz", "500", str(seen)], ["--strict", str(other)]):
+        assert main(["predict", "--checkpoint", str(ck), *argv]) == 2
+        errors.append(capsys.readouterr().err.strip().splitlines())
+    assert errors[0] == [f"gearnet predict: error: {four}: 4 columns, but the checkpoint was trained on files of 5 "
+                         "columns ['a1', 'a2', 'a3', 'a4', 'tacho']"]
+    assert len(errors[1]) == 1 and "seen.txt: sampling rate 500 Hz does not fit the checkpoint, trained at 1000 Hz" \
+        in errors[1][0]
+    assert len(errors[2]) == 1 and "other.txt: 6 of 6 windows at an input speed of 8 Hz" in errors[2][0]

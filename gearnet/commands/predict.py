@@ -39,7 +39,15 @@ revolution between its pulses (--pulses-per-rev, default the checkpoint's or 1),
 fewer than two pulses in and around it, or a pulse interval that jumps by more than
 --max-pulse-jump (1.5) against its neighbour, is an error naming the file and window.
 
---fs-hz is needed for files that store no rate, unless the checkpoint's own rate is unknown
+A checkpoint trained on imported files (data=phm2009, gearnet import) carries how they were read:
+their column names (for files without a header), tachometer column, pulses per revolution and,
+for a published data set, the rate: `gearnet predict --checkpoint CKPT "spur 1_30hz_High_1.zip"`
+needs no other flag; a flag given overrides the stored value, and a file that does not fit (a
+column count, a rate) is refused in one line naming it.  With a tachometer, each window's record
+holds its input speed ("speed_hz") and "speed_unseen": true where it is within 5 % of no training
+speed (a speed the model never saw: warned about on stderr, refused with --strict).
+
+--fs-hz is needed for files that store no rate, unless the checkpoint carries it or its own rate is unknown
 (trained on a store with fs_hz_known = 0, e.g. data=spectraquest): then windows are counted in
 samples and no rate is checked.
 
@@ -146,11 +154,10 @@ def run(args, timer=None) -> int:
     for f in files if scorer is not None else ():
         scorer.label_of(f)  # every file has a label, checked before anything is written
     pipeline.set_shaft_hz(args.shaft_hz)
-    tacho = None
-    if args.tacho_column is not None:
-        tacho = TachoOptions.for_pipeline(args.tacho_column, pipeline, pulses_per_rev=args.pulses_per_rev,
-                                          threshold=args.tacho_threshold, max_jump=args.max_pulse_jump)
-    elif pipeline.speed_source == "tachometer" and pipeline.feature_set != "paper":
+    # the training files' tachometer (the checkpoint's), each flag given overriding its value
+    tacho = TachoOptions.from_checkpoint(pipeline, column=args.tacho_column, pulses_per_rev=args.pulses_per_rev,
+                                         threshold=args.tacho_threshold, max_jump=args.max_pulse_jump)
+    if tacho is None and pipeline.speed_source == "tachometer" and pipeline.feature_set != "paper":
         print(f"gearnet predict: this checkpoint's TSA was trained on tachometer pulses; without --tacho-column "
               f"the gear metrics use the shaft speed {pipeline.shaft_hz:g} Hz", file=sys.stderr)
     n_ok, skipped = 0, []

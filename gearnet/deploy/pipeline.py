@@ -276,6 +276,9 @@ class GearnetPipeline(nn.Module):
         self.shaft_hz: float | None = None if hz is None else float(hz)
         self.speed_source = payload.get("speed_source")  # what located the TSA's angle in training
         self.tacho_pulses_per_rev = payload.get("tacho_pulses_per_rev")
+        # how the training files were read (columns, tachometer, rate) and the training speeds [Hz]
+        self.recording: dict[str, Any] = dict(payload.get("recording") or {})
+        self.training_speeds_hz = payload.get("training_speeds_hz")
 
     def set_shaft_hz(self, shaft_hz: float | None) -> None:
         """Shaft speed (Hz) the gear metrics use (``gearnet predict --shaft-hz``); None keeps the checkpoint's."""

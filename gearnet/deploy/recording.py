@@ -26,8 +26,8 @@ from gearnet.utils.pulses import MAX_PULSE_JUMP
 
 from .pipeline import WindowPredictions
 
-__all__ = ["Pipeline", "RecordingPrediction", "TachoOptions", "in_training_data", "match_channels",
-           "predict_recording"]
+__all__ = ["SPEED_TOLERANCE", "Pipeline", "RecordingPrediction", "TachoOptions", "in_training_data",
+           "match_channels", "predict_recording", "unseen_speeds"]
 
 log = logging.getLogger(__name__)
 
@@ -55,6 +55,11 @@ class Pipeline(Protocol):
     """Samples per window."""
     tacho_pulses_per_rev: int | None
     """Tachometer marks per revolution of the training store (None: no tachometer)."""
+    recording: dict[str, Any]
+    """How the training files were read: ``column_names``, ``tacho_column``, ``pulses_per_rev``,
+    ``tacho_threshold``, ``max_pulse_jump``, ``fs_hz`` (each where known)."""
+    training_speeds_hz: list[float] | None
+    """The distinct input speeds of the training segments [Hz] (None: unknown)."""
 
     def predict_windows(self, x: np.ndarray, batch_size: int = ..., timer: Any = None, *,
                         pulses: list[np.ndarray] | None = None,
@@ -120,6 +125,21 @@ class TachoOptions:
         ppr = pulses_per_rev if pulses_per_rev is not None else (pipeline.tacho_pulses_per_rev or 1)
         return cls(column, ppr, threshold, MAX_PULSE_JUMP if max_jump is None else max_jump)
 
+    @classmethod
+    def from_checkpoint(cls, pipeline: Pipeline, *, column: str | int | None = None,
+                        pulses_per_rev: int | None = None, threshold: float | None = None,
+                        max_jump: float | None = None) -> TachoOptions | None:
+        """The tachometer of the training files (the checkpoint's ``recording``), each value
+        given here overriding the stored one; None where neither names a column."""
+        rec = getattr(pipeline, "recording", None) or {}
+        column = column if column is not None else rec.get("tacho_column")
+        if column is None:
+            return None
+        ppr = pulses_per_rev if pulses_per_rev is not None else (rec.get("pulses_per_rev")
+                                                                  or pipeline.tacho_pulses_per_rev or 1)
+        return cls(column, int(ppr), threshold if threshold is not None else rec.get("tacho_threshold"),
+                   max_jump if max_jump is not None else (rec.get("max_pulse_jump") or MAX_PULSE_JUMP))
+
 
 class RecordingPrediction(NamedTuple):
     """What :func:`predict_recording` returns for one file (JSON-ready)."""
@@ -182,6 +202,8 @@ def _rate(rec_fs_hz: float | None, fs_hz: float | None, pipeline: Pipeline, path
     if rec_fs_hz is not None and fs_hz is not None and not math.isclose(rec_fs_hz, fs_hz, rel_tol=1e-9):
         raise ValueError(f"{path}: the file's sampling rate is {rec_fs_hz:g} Hz but --fs-hz {fs_hz:g} was given")
     fs = rec_fs_hz if rec_fs_hz is not None else fs_hz
+    if fs is None:  # a published data set's files store no rate: the checkpoint carries it
+        fs = (getattr(pipeline, "recording", None) or {}).get("fs_hz")
     if fs is None and pipeline.fs_hz_known:
         raise ValueError(
             f"{path}: the file stores no sampling rate; give it with --fs-hz (the checkpoint was "
@@ -194,6 +216,39 @@ def _rate(rec_fs_hz: float | None, fs_hz: float | None, pipeline: Pipeline, path
             f"(windows of {pipeline.segment_samples} samples); resample the recording first"
         )
     return fs
+
+
+#: a window's input speed within this share of a training speed counts as one seen in training
+SPEED_TOLERANCE = 0.05
+
+
+def _name_columns(rec, pipeline: Pipeline, path):
+    """A file without column names read as the training files were (the checkpoint's
+    ``recording.column_names``), its count checked."""
+    names = (getattr(pipeline, "recording", None) or {}).get("column_names")
+    unnamed = [f"ch{i}" for i in range(len(rec.channel_names))]
+    if not names or list(rec.channel_names) != unnamed:
+        return rec
+    if len(names) != len(unnamed):
+        raise ValueError(f"{path}: {len(unnamed)} columns, but the checkpoint was trained on files of "
+                         f"{len(names)} columns {list(names)}")
+    return rec._replace(channel_names=list(names))
+
+
+def unseen_speeds(speeds_hz: np.ndarray, training_speeds_hz, tolerance: float = SPEED_TOLERANCE) -> np.ndarray:
+    """Which window speeds [Hz] are within ``tolerance`` of no training speed (all False where
+    the training speeds are unknown).
+
+    Examples
+    --------
+    >>> unseen_speeds(np.array([29.9, 40.0, 50.2]), [30.0, 50.0]).tolist()
+    [False, True, False]
+    """
+    s = np.asarray(speeds_hz, dtype=np.float64).reshape(-1)
+    if not training_speeds_hz:
+        return np.zeros(s.size, dtype=bool)
+    t = np.asarray(training_speeds_hz, dtype=np.float64)
+    return ~(np.abs(s[:, None] - t[None, :]) <= tolerance * t[None, :]).any(axis=1)
 
 
 def predict_recording(pipeline: Pipeline, path, *, fs_hz: float | None = None, overlap: float = 0.0,
@@ -244,6 +299,7 @@ def predict_recording(pipeline: Pipeline, path, *, fs_hz: float | None = None, o
     path = pathlib.Path(path)
     with stage(timer, "read"):
         rec = read_recording(path, variable=variable)
+        rec = _name_columns(rec, pipeline, path)
     fs = _rate(rec.fs_hz, fs_hz, pipeline, path)
     with stage(timer, "windowing"):
         tacho_signal = None
@@ -269,6 +325,20 @@ def predict_recording(pipeline: Pipeline, path, *, fs_hz: float | None = None, o
             check_finite(tacho_signal[:, None], [str(tacho.column)], path)
             pulses = window_tacho_pulses(tacho_signal, float(fs if fs is not None else pipeline.fs_hz), starts, S,
                                          path, threshold=tacho.threshold, max_jump=tacho.max_jump)
+    speeds = None
+    if pulses is not None:  # the input speed of every window, against the training speeds
+        from gearnet.utils.pulses import pulse_speed_hz
+
+        speeds = np.array([pulse_speed_hz(p, tacho.pulses_per_rev) for p in pulses])
+        unseen = unseen_speeds(speeds, getattr(pipeline, "training_speeds_hz", None))
+        if unseen.any():
+            trained = ", ".join(f"{v:g}" for v in pipeline.training_speeds_hz)
+            message = (f"{path}: {int(unseen.sum())} of {unseen.size} windows at an input speed of "
+                       f"{np.median(speeds[unseen]):.3g} Hz (tachometer), none of the training speeds [{trained}] Hz "
+                       f"(within {100 * SPEED_TOLERANCE:g} %): the model never saw this speed")
+            if strict:
+                raise ValueError(message)
+            (warn if warn is not None else log.warning)(message)
     # features once, for the model and the guard (with each channel's flat flag)
     out = pipeline.predict_windows(windows, timer=timer, pulses=pulses,
                                    pulses_per_rev=tacho.pulses_per_rev if tacho is not None else 1)
@@ -289,6 +359,7 @@ def predict_recording(pipeline: Pipeline, path, *, fs_hz: float | None = None, o
                 "prediction": classes[pred[k]],
                 "probabilities": dict(zip(classes, rows[k], strict=True)),
                 **checks[k].as_json(),
+                **({} if speeds is None else {"speed_hz": float(speeds[k]), "speed_unseen": bool(unseen[k])}),
             }
             for k, s in enumerate(starts.tolist())
         ]

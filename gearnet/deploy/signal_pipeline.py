@@ -77,6 +77,8 @@ class SignalPipeline(nn.Module):
         self.feature_set: str | None = None
         self.speed_source: str | None = None
         self.tacho_pulses_per_rev: int | None = None
+        self.recording: dict[str, Any] = dict(payload.get("recording") or {})
+        self.training_speeds_hz = payload.get("training_speeds_hz")
         self.training_sha256: list[str] = list(payload.get("training_sha256") or [])  # the training recordings
         self.feature_names = list(payload.get("feature_names") or [])
         self.feature_stats = payload.get("feature_stats")

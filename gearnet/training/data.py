@@ -228,6 +228,7 @@ def prepare_data(settings: PrepareSettings, seed: int | None = None) -> Prepared
     # content hashes of the recordings behind the training split: predict --labels warns when it
     # is given one of them (its score would not be a test score)
     metadata["training_sha256"] = training_recordings_sha256(store, train_idx)
+    metadata.update(recording_entries(store, train_idx))  # predict needs no flag for files like these
     flat = sel.selection.indices
     return PreparedData(
         store_path=store_path,
@@ -255,6 +256,37 @@ def prepare_data(settings: PrepareSettings, seed: int | None = None) -> Prepared
         store_config_yaml=store.attrs.get("config_yaml") or None,
         warnings=[sp.thin_warning] if sp.thin_warning else [],
     )
+
+
+def recording_entries(store: SignalStore, train_idx: np.ndarray) -> dict[str, Any]:
+    """What ``gearnet predict`` reads new files of the training store's kind with, without flags:
+    ``recording`` (the import's ``column_names`` for files without a header, its tachometer column,
+    pulses per revolution, threshold and pulse-jump limit, and for a published data set such as
+    PHM 2009 its rate ``fs_hz``; empty for simulated stores) and
+    ``training_speeds_hz`` (the distinct speeds of the training segments [Hz], from ``speed_rpm``:
+    the domain guard's speeds; None where the store has none)."""
+    import yaml
+
+    try:
+        imported = (yaml.safe_load(store.attrs.get("config_yaml") or "") or {})
+    except yaml.YAMLError:
+        imported = {}
+    rec = {k: imported[k] for k in ("column_names", "tacho_column", "pulses_per_rev", "tacho_threshold",
+                                    "max_pulse_jump") if isinstance(imported, dict) and imported.get(k) is not None}
+    if "column_names" in rec:
+        rec["column_names"] = [str(c) for c in rec["column_names"]]
+    if "tacho_column" in rec:
+        rec["tacho_column"] = str(rec["tacho_column"])
+    if isinstance(imported, dict) and imported.get("dataset") and bool(store.attrs.get("fs_hz_known", 1)):
+        rec["fs_hz"] = float(store.fs_hz)  # a published data set's rate: its files store none
+    speeds = None
+    try:
+        hz = store.meta("speed_rpm").astype(float)[np.asarray(train_idx, dtype=np.int64)] / 60.0
+        if hz.size and np.isfinite(hz).all() and (hz > 0).all():
+            speeds = sorted({round(float(v), 6) for v in hz})
+    except KeyError:
+        pass
+    return {"recording": rec, "training_speeds_hz": speeds}
 
 
 def training_recordings_sha256(store: SignalStore, train_idx: np.ndarray) -> list[str]:
