@@ -133,6 +133,12 @@ SUMMARY: tuple[Row, ...] = (
                 {"trained on": "twin", "model": "svm", "channel": "a1"}, ("mean",)),
          Figure("on the rig's other loads", _TRANSFER,
                 {"trained on": "real", "model": "svm", "channel": "a1"}, ("mean",)))),
+    Row("7", "the PHM 2009 spur gearbox, detection (spur 1 vs 2–4), tested on input speeds never seen in "
+             "training, 16-revolution windows, both channels, untuned",
+        (Figure("balanced accuracy, per-shaft gear metrics", "phm2009 | Test balanced accuracy by model",
+                {"feature_set": "gear"}, ("anfis", "svm", "rf")),
+         Figure("the 13 indicators", "phm2009 | Test balanced accuracy by model",
+                {"feature_set": "paper"}, ("anfis", "svm", "rf")))),
 )
 
 

@@ -41,6 +41,7 @@ fi
 PY=${PY:-.venv/bin/python}
 OUT=${1:-logs/results}
 SQ_ROOT=${SQ_ROOT:-../shared/data/spectraquest-gfd}
+PHM_ROOT=${PHM_ROOT:-../shared/data/phm2009-gearbox}
 mkdir -p "$OUT"
 PAPER_STORE="$OUT/_data/paper.h5"      # data=$PAPER_DATA
 DEFAULT_STORE="$OUT/_data/default.h5"  # data=simulated
@@ -123,6 +124,14 @@ lane2() {
   # 6. Sim-to-real: a twin calibrated from the recording's healthy files, detectors trained on it
   #    alone tested on every real load (scripts/results_transfer.sh).
   PY="$PY" bash scripts/results_transfer.sh "$OUT"
+  # 7. The PHM 2009 gearbox (skipped where ../shared/data/phm2009-gearbox is absent): every
+  #    indicator model x paper/gear/all, detection and diagnosis, unseen speeds and loads, and
+  #    spur 2 vs spur 3 (the chipped 32T) (scripts/results_phm2009.sh).
+  if [ -d "$PHM_ROOT" ]; then
+    PY="$PY" REPEATS="$REPEATS" PHM_ROOT="$PHM_ROOT" bash scripts/results_phm2009.sh "$OUT"
+  else
+    echo "skipping the PHM 2009 sweep: $PHM_ROOT not found (set PHM_ROOT=...)"
+  fi
 }
 
 study() {  # name, overrides of configs/detectability.yaml...

@@ -35,6 +35,7 @@ MARKER_SET = {
     "spectraquest | Test accuracy by model", "spectraquest | ANFIS minus each baseline, accuracy",
     "spectraquest | cnn_anfis minus each other model, accuracy",
     "transfer | twin_vs_rig.md", "transfer | paper/transfer.md", "transfer | gear/transfer.md",
+    "phm2009 | Test balanced accuracy by model",
 }
 
 REPORT = """Test accuracy by model (mean ± half-width of the 95 % CI over repeats):
