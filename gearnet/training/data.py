@@ -31,10 +31,10 @@ import numpy as np
 from gearnet.features.standardize import training_feature_stats
 from gearnet.store import SignalStore
 from gearnet.training.prepare import PrepareSettings, open_store, prepare_arrays
-from gearnet.training.splits import GROUP_FIELD, Split
+from gearnet.training.splits import GROUP_FIELD, LEAVE_OUT, Split
 from gearnet.training.tasks import task_labels
 
-__all__ = ["PreparedData", "prepare_data", "training_recordings_sha256", "inference_metadata"]
+__all__ = ["PreparedData", "prepare_data", "segment_conditions", "training_recordings_sha256", "inference_metadata"]
 
 
 @dataclass
@@ -94,6 +94,35 @@ def _units(store: SignalStore) -> np.ndarray | None:
     return None if units.size and (units < 0).all() else units
 
 
+def segment_conditions(store: SignalStore) -> dict[str, np.ndarray]:
+    """Every segment's input speed [Hz] (``speed_rpm / 60``), and, for recordings named as the
+    PHM 2009 files are (``spur 1_30hz_High_1.zip``), its load name and acquisition number; a
+    condition the store does not give is left out.
+
+    Examples
+    --------
+    The PHM 2009 names (:func:`gearnet.io.phm2009.parse_name`) give all three.
+    """
+    out: dict[str, np.ndarray] = {}
+    try:
+        out["speed_hz"] = np.round(store.meta("speed_rpm").astype(float) / 60.0, 6)
+    except KeyError:
+        pass
+    try:
+        sources = [str(v) for v in store.meta("source").tolist()]
+    except KeyError:
+        return out
+    from gearnet.io.phm2009 import parse_name
+
+    try:
+        named = [parse_name(pathlib.Path(src).name) for src in sources]
+    except ValueError:
+        return out
+    out["load"] = np.asarray([r.load for r in named])
+    out["acquisition"] = np.asarray([r.acquisition for r in named], dtype=np.int64)
+    return out
+
+
 def prepare_data(settings: PrepareSettings, seed: int | None = None) -> PreparedData:
     """Store -> labels -> indicators -> split -> Fisher selection -> scaling, for one repeat.
 
@@ -141,7 +170,7 @@ def prepare_data(settings: PrepareSettings, seed: int | None = None) -> Prepared
     feature_set, gear, angle_ref = feature_sets.setup_feature_set(
         feat.set, store, gear=feat.gear, shaft_hz=data.shaft_hz, speed_estimate=feat.speed_estimate,
         tacho=feat.tacho)
-    set_names = feature_sets.feature_names(feature_set)
+    set_names = feature_sets.feature_names(feature_set, gear)
     n_per = len(set_names)
     n_candidates = len(channels) * n_per
     k = feat.k
@@ -165,18 +194,25 @@ def prepare_data(settings: PrepareSettings, seed: int | None = None) -> Prepared
     loads = _loads(store)
     units = _units(store)
     units = None if units is None else units[kept]
+    conditions = None
+    if data.protocol in LEAVE_OUT:
+        conditions = {k: v[kept] for k, v in segment_conditions(store).items()}
     arrays = prepare_arrays(
         F_all, y_all[kept], runs, names=set_names, channels=channels, class_names=class_names, k=k,
         chosen=feat.names, criterion=feat.criterion, scaling=feat.scaling, protocol=data.protocol,
         test_fraction=data.test_fraction, val_fraction=data.val_fraction, seed=seed,
         loads=None if loads is None else loads[kept], units=units,
         strata=np.asarray(store.labels)[kept],  # the store's classes: a gear set per fault
-        test_loads=data.test_loads, load_threshold=data.load_threshold,
+        test_loads=data.test_loads, load_threshold=data.load_threshold, conditions=conditions,
+        held_out=data.held_out,
     )
     sp, sel = arrays.split, arrays.selected
     split = Split(kept[sp.split.train], kept[sp.split.test], sp.split.protocol)
     record = arrays.split_record(kept, group_field=GROUP_FIELD.get(data.protocol, "run_id"), seed=seed,
                                  store=str(store_path))
+    if conditions:  # what each side holds: the test side's speeds, loads, acquisitions
+        record["conditions"] = {side: {k: sorted({v.item() for v in c[getattr(sp.split, side)]})
+                                       for k, c in conditions.items()} for side in ("train", "test")}
     if units is not None:
         record["units"] = {side: sorted({int(u) for u in units[getattr(sp.split, side)]})
                            for side in ("train", "test")}
@@ -192,6 +228,7 @@ def prepare_data(settings: PrepareSettings, seed: int | None = None) -> Prepared
     # content hashes of the recordings behind the training split: predict --labels warns when it
     # is given one of them (its score would not be a test score)
     metadata["training_sha256"] = training_recordings_sha256(store, train_idx)
+    metadata.update(recording_entries(store, train_idx))  # predict needs no flag for files like these
     flat = sel.selection.indices
     return PreparedData(
         store_path=store_path,
@@ -219,6 +256,37 @@ def prepare_data(settings: PrepareSettings, seed: int | None = None) -> Prepared
         store_config_yaml=store.attrs.get("config_yaml") or None,
         warnings=[sp.thin_warning] if sp.thin_warning else [],
     )
+
+
+def recording_entries(store: SignalStore, train_idx: np.ndarray) -> dict[str, Any]:
+    """What ``gearnet predict`` reads new files of the training store's kind with, without flags:
+    ``recording`` (the import's ``column_names`` for files without a header, its tachometer column,
+    pulses per revolution, threshold and pulse-jump limit, and for a published data set such as
+    PHM 2009 its rate ``fs_hz``; empty for simulated stores) and
+    ``training_speeds_hz`` (the distinct speeds of the training segments [Hz], from ``speed_rpm``:
+    the domain guard's speeds; None where the store has none)."""
+    import yaml
+
+    try:
+        imported = (yaml.safe_load(store.attrs.get("config_yaml") or "") or {})
+    except yaml.YAMLError:
+        imported = {}
+    rec = {k: imported[k] for k in ("column_names", "tacho_column", "pulses_per_rev", "tacho_threshold",
+                                    "max_pulse_jump") if isinstance(imported, dict) and imported.get(k) is not None}
+    if "column_names" in rec:
+        rec["column_names"] = [str(c) for c in rec["column_names"]]
+    if "tacho_column" in rec:
+        rec["tacho_column"] = str(rec["tacho_column"])
+    if isinstance(imported, dict) and imported.get("dataset") and bool(store.attrs.get("fs_hz_known", 1)):
+        rec["fs_hz"] = float(store.fs_hz)  # a published data set's rate: its files store none
+    speeds = None
+    try:
+        hz = store.meta("speed_rpm").astype(float)[np.asarray(train_idx, dtype=np.int64)] / 60.0
+        if hz.size and np.isfinite(hz).all() and (hz > 0).all():
+            speeds = sorted({round(float(v), 6) for v in hz})
+    except KeyError:
+        pass
+    return {"recording": rec, "training_speeds_hz": speeds}
 
 
 def training_recordings_sha256(store: SignalStore, train_idx: np.ndarray) -> list[str]:
