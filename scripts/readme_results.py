@@ -33,7 +33,8 @@ Usage::
 
 The first form (``make results``) pastes every marked table of ``DOCS`` (default docs/results.md)
 from ``RESULTS_DIR`` (default logs/results) and renders the README summary from the same reports;
-``--only BLOCK`` pastes one block's tables, after that block was rerun on its own, and renders the
+``--only BLOCK`` pastes one block's tables (``--only A,B``: several blocks'), after that block was
+rerun on its own, and renders the
 summary from the updated ``DOCS``.  The second form renders only the README summary, from ``DOCS``.
 Both files are written through a temporary file renamed into place, and only once every table and
 cell has been found.
@@ -217,12 +218,14 @@ def block_of(spec: str) -> str:
 
 
 def paste(text: str, results: pathlib.Path, only: str | None = None, name: str = "docs") -> tuple[str, int]:
-    """``text`` with every marked table (``only``: those of one block) pasted from ``results``."""
+    """``text`` with every marked table (``only``: those of one block, or of several blocks named
+    with commas) pasted from ``results``."""
     n = 0
+    chosen = None if only is None else set(only.split(","))
 
     def fill(m: re.Match) -> str:
         nonlocal n
-        if only is not None and block_of(m["spec"]) != only:
+        if chosen is not None and block_of(m["spec"]) not in chosen:
             return m.group(0)
         n += 1
         return f"<!-- results: {m['spec']} -->\n{render(m['spec'], results)}<!-- /results -->"
