@@ -4,8 +4,10 @@ defaults:
   - _self_
   - task: diagnosis
   - physics: default
-  - data: simulated
+  # features before data: a data config of the _global_ package (data=simulated_ideal) may set
+  # features.* for its setup (the paper's plain top k); the command line still wins
   - features: default
+  - data: simulated
   - evaluation: default
   - trainer: default
   - model: anfis

@@ -11,6 +11,9 @@ cd "$(dirname "$0")/.."
 # --- switches for the lead --------------------------------------------------------------------
 # Data config of the paper-comparison blocks: the paper's noise-free, jitter-free linear-mesh setup.
 PAPER_DATA=${PAPER_DATA:-simulated_ideal}
+# The paper's selection (its plain Fisher top k, no redundancy guard: docs/features.md) for every
+# paper-comparison block, whatever PAPER_DATA sets; the default-data blocks keep the guard.
+PAPER_SELECTION=(features.redundancy=none)
 # Outer repeats (grouped splits, seeds 42..42+R-1) of every run.
 REPEATS=${REPEATS:-5}
 LANES=${LANES:-2}
@@ -71,7 +74,7 @@ sweep_into() {  # block, sub-folder, overrides...: a second sweep inside a block
 
 lane1() {
   # 1. The paper's setup, every model tuned on its training split (inner grouped CV).
-  sweep paper "data=$PAPER_DATA" "data.path=$PAPER_STORE" task=detection,diagnosis model=anfis,svm,knn,rf model.tune=true
+  sweep paper "data=$PAPER_DATA" "data.path=$PAPER_STORE" "${PAPER_SELECTION[@]}" task=detection,diagnosis model=anfis,svm,knn,rf model.tune=true
   # 2. The default dataset: one-way contact physics turned by a speed-controlled drive, 1.44 mm tip
   #    breakage, run-to-run variability (speed, load, start angle, eccentricity) and 20 dB
   #    measurement noise, tuned; the paper's 13 and the 13 + 8 TSA gear metrics (tachometer TSA).
@@ -88,7 +91,7 @@ lane1() {
       model.input=raw,angle,residual model.hybrid=false,true
   fi
   # 3. Feature count, diagnosis, tuned (k = 3 is block 1).
-  sweep features_k "data=$PAPER_DATA" "data.path=$PAPER_STORE" task=diagnosis model=anfis,svm,knn,rf model.tune=true \
+  sweep features_k "data=$PAPER_DATA" "data.path=$PAPER_STORE" "${PAPER_SELECTION[@]}" task=diagnosis model=anfis,svm,knn,rf model.tune=true \
     "features.k=$K_VALUES"
   # 5c. The 10-revolution and the 0.1 s studies on perfect gears (data.iso_grade=null: no pitch,
   #     profile or runout deviation): how much real gears hide the mild faults (beside 5 and 5b).
@@ -99,7 +102,7 @@ lane1() {
 lane2() {
   # 1b. Every model at its default hyperparameters (ANFIS = the paper's 2-MF, 8-rule setup), with
   #     plain z-scoring and with the default quantile scaling: the effect of tuning and of scaling.
-  sweep paper_untuned "data=$PAPER_DATA" "data.path=$PAPER_STORE" task=detection,diagnosis model=anfis,svm,knn,rf \
+  sweep paper_untuned "data=$PAPER_DATA" "data.path=$PAPER_STORE" "${PAPER_SELECTION[@]}" task=detection,diagnosis model=anfis,svm,knn,rf \
     features.scaling=standard,quantile
   # 4. The SpectraQuest test-bench recording (healthy vs broken tooth), channel a1, tuned.
   if [ -d "$SQ_ROOT" ]; then
@@ -139,7 +142,7 @@ t_all=$SECONDS
 # the two simulated datasets, generated afresh on the current physics, once, before the lanes
 # (both would otherwise try to generate them)
 rm -rf "${OUT:?}/_data"
-"$PY" train.py "data=$PAPER_DATA" "data.path=$PAPER_STORE" "${common[@]}" model=knn evaluation.repeats=1 \
+"$PY" train.py "data=$PAPER_DATA" "data.path=$PAPER_STORE" "${PAPER_SELECTION[@]}" "${common[@]}" model=knn evaluation.repeats=1 \
   hydra.run.dir="$OUT/_dataset_check" > "$OUT/_dataset_check.log" 2>&1
 "$PY" train.py data=simulated "data.path=$DEFAULT_STORE" "${common[@]}" model=knn evaluation.repeats=1 \
   hydra.run.dir="$OUT/_dataset_check_default" > "$OUT/_dataset_check_default.log" 2>&1

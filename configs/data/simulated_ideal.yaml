@@ -23,3 +23,7 @@ data:
   units_per_class: 1
   protocol: stratified
   noise_snr_db: null
+
+# The paper's selection: the plain Fisher top k, no redundancy guard (docs/features.md).
+features:
+  redundancy: none

@@ -3,6 +3,13 @@
 k: 3
 # pairwise = paper Eq. 48 summed over class pairs i<j; fisher_score = between/within scatter.
 criterion: pairwise
+# Redundancy guard of the selection (docs/features.md "Redundant candidates"): correlation = walking
+# down the Fisher ranking, skip a candidate whose |Pearson r| with an already selected feature on
+# the training split exceeds max_correlation (std and rms of a zero-mean signal: r = 0.99999);
+# fisher_ranking.csv says which were skipped and why.  none = the paper's plain top k
+# (data=simulated_ideal sets it).
+redundancy: correlation
+max_correlation: 0.95
 # Scaling of the selected features, fitted on the training split and stored in every checkpoint
 # (gearnet.features.standardize.FeatureScaler; docs/evaluation.md gives the evidence for the default;
 # untuned models testing beyond the training range, e.g. train_low_test_high, do better with robust):

@@ -144,9 +144,17 @@ class FisherRanking:
             raise ValueError(f"k must be an integer in [1, {n}] (the number of candidates), got {k!r}")
         return self.table[:k]
 
-    def csv_text(self) -> str:
+    def csv_text(self, selection=None) -> str:
         """The ranking as CSV text: ``rank,channel,name,J,JN_percent,candidate_index`` (``inf``
-        for infinite J; the csv module's ``\\r\\n`` line ends).
+        for infinite J; the csv module's ``\\r\\n`` line ends).  With a ``selection``
+        (:class:`gearnet.features.FeatureSelection` made from this ranking) two columns more:
+        ``selected`` (1 or 0) and ``note``, which says why a candidate ranked above the cut was
+        skipped (``redundancy=correlation``: its ``|r|`` with the selected feature it duplicates).
+
+        Parameters
+        ----------
+        selection : FeatureSelection, optional
+            The selection made from this ranking.
 
         Returns
         -------
@@ -155,23 +163,34 @@ class FisherRanking:
         """
         buf = io.StringIO(newline="")
         w = csv.writer(buf)
-        w.writerow(["rank", "channel", "name", "J", "JN_percent", "candidate_index"])
+        header = ["rank", "channel", "name", "J", "JN_percent", "candidate_index"]
+        chosen = notes = None
+        if selection is not None:
+            chosen = set(int(i) for i in selection.indices)
+            notes = selection.notes()
+            header += ["selected", "note"]
+        w.writerow(header)
         for row in self.table:
-            w.writerow([row.rank, row.channel, row.name, repr(row.J), repr(row.JN), row.index])
+            cells = [row.rank, row.channel, row.name, repr(row.J), repr(row.JN), row.index]
+            if chosen is not None:
+                cells += [int(row.index in chosen), notes.get(row.index, "")]
+            w.writerow(cells)
         return buf.getvalue()
 
-    def to_csv(self, path: str | os.PathLike) -> None:
+    def to_csv(self, path: str | os.PathLike, selection=None) -> None:
         """Write :meth:`csv_text` to ``path`` (atomic: a temporary file, then a rename).
 
         Parameters
         ----------
         path : path
             The CSV file.
+        selection : FeatureSelection, optional
+            As for :meth:`csv_text`.
         """
         from gearnet.utils.atomic import atomic_text
 
         with atomic_text(path, overwrite=True, newline="") as fh:
-            fh.write(self.csv_text())
+            fh.write(self.csv_text(selection))
 
 
 def _jn_percent(J: np.ndarray) -> np.ndarray:

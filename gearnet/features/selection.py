@@ -8,6 +8,13 @@ Candidates are channel x indicator pairs, channel-major (``index = channel * 13 
   that indicator on every allowed channel) or ``"<channel>:<indicator>"`` (one candidate).
 - ``k``: keep the ``k`` best-ranked allowed candidates (needs a :class:`FisherRanking`);
   ``1 <= k <= number of allowed candidates``.
+- ``redundancy``: ``none`` (the paper's plain top ``k``) or ``correlation``: walking down the
+  ranking, a candidate whose absolute Pearson correlation with an already selected one exceeds
+  ``max_correlation`` (on the training features given as ``features``) is skipped and the walk
+  goes on, so the ``k`` kept are pairwise at most ``max_correlation`` apart.  A skipped candidate
+  is recorded in :attr:`FeatureSelection.skipped` with the selected one it duplicates and their
+  ``r``.  A constant column has no correlation (``numpy.corrcoef`` gives NaN): it counts as
+  uncorrelated.  ``names`` chosen by hand are taken as they are (no redundancy check).
 
 The selected candidates are always returned in candidate order (``indices`` increasing), so a
 mask and its index list describe the same feature vector.
@@ -23,7 +30,10 @@ import numpy as np
 from gearnet.features.fisher import FisherRanking
 from gearnet.features.indicators import INDICATORS
 
-__all__ = ["FeatureSelection", "resolve_channels", "select_features"]
+__all__ = ["REDUNDANCY", "FeatureSelection", "max_abs_correlation", "resolve_channels", "select_features"]
+
+#: ``features.redundancy``: ``none`` (plain top k) or ``correlation`` (skip near-duplicates).
+REDUNDANCY = ("none", "correlation")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -33,6 +43,11 @@ class FeatureSelection:
     mask: np.ndarray  # bool [channels, indicators]
     channels: tuple[str, ...]
     names: tuple[str, ...]
+    #: candidates skipped as redundant: ``(candidate index, index of the selected candidate it
+    #: correlates with, Pearson r)``, in ranking order
+    skipped: tuple[tuple[int, int, float], ...] = ()
+    #: ``features.max_correlation`` of a ``redundancy=correlation`` selection (None: no check)
+    max_correlation: float | None = None
 
     @property
     def indices(self) -> np.ndarray:
@@ -71,11 +86,28 @@ class FeatureSelection:
                              f"or [n, {n_cand}]")
         return flat[:, self.indices]
 
+    def label_of(self, index: int) -> str:
+        """The name of candidate ``index`` (channel-major) as :attr:`labels` writes it."""
+        k = len(self.names)
+        if len(self.channels) > 1:
+            return f"{self.channels[index // k]}:{self.names[index % k]}"
+        return self.names[index % k]
+
+    def notes(self) -> dict[int, str]:
+        """Why each candidate that is not plainly selected or below the cut was skipped:
+        candidate index -> ``"skipped: |r| = ... with <name> (selected) > features.max_correlation = ..."``."""
+        return {int(i): (f"skipped: |r| = {abs(r):.6f} with {self.label_of(j)} (selected) > "
+                         f"features.max_correlation = {self.max_correlation:g}")
+                for i, j, r in self.skipped}
+
     def to_dict(self) -> dict:
         """``channels``, candidate ``names``, the ``selected`` :attr:`labels` and their flat
-        ``indices`` (channel-major), as plain lists for JSON."""
+        ``indices`` (channel-major), and the candidates ``skipped`` as redundant, as plain lists
+        for JSON."""
         return {"channels": list(self.channels), "names": list(self.names), "selected": self.labels,
-                "indices": self.indices.tolist()}
+                "indices": self.indices.tolist(),
+                "skipped": [{"name": self.label_of(i), "correlates_with": self.label_of(j), "r": float(r)}
+                            for i, j, r in self.skipped]}
 
 
 def resolve_channels(channels, channel_names: Sequence[str]) -> list[int]:
@@ -100,6 +132,45 @@ def resolve_channels(channels, channel_names: Sequence[str]) -> list[int]:
     return sorted(set(out))
 
 
+def _flat(features, n_candidates: int) -> np.ndarray:
+    F = np.asarray(features, dtype=np.float64)
+    if F.ndim == 3:
+        F = F.reshape(F.shape[0], -1)
+    if F.ndim != 2 or F.shape[1] != n_candidates:
+        raise ValueError(f"features have shape {list(np.shape(features))}; expected the training candidates "
+                         f"[n, channels, indicators] or [n, {n_candidates}]")
+    return F
+
+
+def max_abs_correlation(X: np.ndarray) -> float:
+    """The largest absolute Pearson correlation between two different columns of ``X [n, k]``
+    (``numpy.corrcoef``; a constant column counts as uncorrelated; 0 for one column).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> x = np.arange(5.0)
+    >>> round(max_abs_correlation(np.c_[x, -2 * x + 1, x ** 2]), 6)
+    1.0
+    """
+    X = np.asarray(X, dtype=np.float64)
+    if X.ndim != 2 or X.shape[1] < 2:
+        return 0.0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        R = np.corrcoef(X, rowvar=False)
+    R = np.nan_to_num(np.abs(R), nan=0.0)
+    np.fill_diagonal(R, 0.0)
+    return float(R.max())
+
+
+def _check_max_correlation(value) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)) \
+            or not 0.0 < float(value) <= 1.0:
+        raise ValueError(f"features.max_correlation: got {value!r}; expected a number in (0, 1] "
+                         "(the largest |Pearson r| allowed between two selected features, e.g. 0.95)")
+    return float(value)
+
+
 def select_features(
     ranking: FisherRanking | None = None,
     *,
@@ -108,9 +179,20 @@ def select_features(
     channels: Sequence[str | int] | str | None = None,
     channel_names: Sequence[str] | None = None,
     indicator_names: Sequence[str] | None = None,
+    redundancy: str = "none",
+    max_correlation: float = 0.95,
+    features: np.ndarray | None = None,
 ) -> FeatureSelection:
     """Build the selection mask (see module docstring).  ``channel_names``/``indicator_names``
-    default to the ranking's (``indicator_names`` to :data:`INDICATORS` without a ranking)."""
+    default to the ranking's (``indicator_names`` to :data:`INDICATORS` without a ranking).
+
+    ``redundancy="correlation"`` needs ``features``: the training split's candidates
+    ``[n, channels, indicators]`` (or ``[n, channels * indicators]``), the ones the ranking was
+    fitted on.  It raises when fewer than ``k`` candidates are left once the redundant ones are
+    skipped."""
+    if redundancy not in REDUNDANCY:
+        raise ValueError(f"features.redundancy: got {redundancy!r}; expected one of {list(REDUNDANCY)}")
+    max_correlation = _check_max_correlation(max_correlation)
     if ranking is not None:
         channel_names = tuple(ranking.channels) if channel_names is None else tuple(channel_names)
         indicator_names = tuple(ranking.names) if indicator_names is None else tuple(indicator_names)
@@ -152,12 +234,39 @@ def select_features(
                          f"{len(allowed_ch)} channel(s) x {n_ind} indicators), got {k!r}")
     if ranking is None:
         raise ValueError("features.k needs a FisherRanking (fit on the training split)")
-    taken = 0
-    for i in ranking.order:
-        c, j = divmod(int(i), n_ind)
-        if c in allowed_ch:
-            mask[c, j] = True
-            taken += 1
-            if taken == k:
-                break
-    return FeatureSelection(mask=mask, channels=channel_names, names=indicator_names)
+    if redundancy == "none":
+        taken = 0
+        for i in ranking.order:
+            c, j = divmod(int(i), n_ind)
+            if c in allowed_ch:
+                mask[c, j] = True
+                taken += 1
+                if taken == k:
+                    break
+        return FeatureSelection(mask=mask, channels=channel_names, names=indicator_names)
+    if features is None:
+        raise ValueError("features.redundancy=correlation needs the training features (features=...)")
+    F = _flat(features, mask.size)
+    chosen: list[int] = []
+    skipped: list[tuple[int, int, float]] = []
+    for i in (int(i) for i in ranking.order):
+        if i // n_ind not in allowed_ch:
+            continue
+        if chosen:
+            with np.errstate(divide="ignore", invalid="ignore"):
+                r = np.corrcoef(F[:, [i, *chosen]], rowvar=False)[0, 1:]
+            r = np.nan_to_num(r, nan=0.0)
+            worst = int(np.argmax(np.abs(r)))
+            if abs(r[worst]) > max_correlation:
+                skipped.append((i, chosen[worst], float(r[worst])))
+                continue
+        chosen.append(i)
+        if len(chosen) == k:
+            break
+    if len(chosen) < k:
+        raise ValueError(f"features.k={k}: only {len(chosen)} candidate(s) are left once those with |r| > "
+                         f"features.max_correlation={max_correlation:g} to a better-ranked one are skipped; "
+                         "lower features.k or raise features.max_correlation")
+    mask.reshape(-1)[chosen] = True
+    return FeatureSelection(mask=mask, channels=channel_names, names=indicator_names, skipped=tuple(skipped),
+                            max_correlation=max_correlation)

@@ -70,6 +70,9 @@ class PreparedData:
     groups_train: np.ndarray | None = None
     split_record: dict[str, Any] = field(default_factory=dict)  # split.json
     ranking: Any = None          # the Fisher ranking of every candidate (fisher_ranking.csv)
+    selection: Any = None        # the FeatureSelection made from it (its skipped candidates)
+    # largest |Pearson r| between two selected features on the training split (unscaled)
+    max_abs_correlation: float | None = None
     store_config_yaml: str | None = None  # the store's own settings (store_config.yaml)
     warnings: list[str] = field(default_factory=list)  # for the console (a thin test split)
 
@@ -125,7 +128,7 @@ def prepare_data(settings: PrepareSettings, seed: int | None = None) -> Prepared
         feature_sets,
         plot_ranking,
     )
-    from gearnet.features.selection import resolve_channels
+    from gearnet.features.selection import max_abs_correlation, resolve_channels
 
     data, feat, task = settings.data, settings.features, settings.task
     seed = int(settings.seed) if seed is None else int(seed)
@@ -167,7 +170,8 @@ def prepare_data(settings: PrepareSettings, seed: int | None = None) -> Prepared
     units = None if units is None else units[kept]
     arrays = prepare_arrays(
         F_all, y_all[kept], runs, names=set_names, channels=channels, class_names=class_names, k=k,
-        chosen=feat.names, criterion=feat.criterion, scaling=feat.scaling, protocol=data.protocol,
+        chosen=feat.names, criterion=feat.criterion, scaling=feat.scaling, redundancy=feat.redundancy,
+        max_correlation=feat.max_correlation, protocol=data.protocol,
         test_fraction=data.test_fraction, val_fraction=data.val_fraction, seed=seed,
         loads=None if loads is None else loads[kept], units=units,
         strata=np.asarray(store.labels)[kept],  # the store's classes: a gear set per fault
@@ -216,6 +220,8 @@ def prepare_data(settings: PrepareSettings, seed: int | None = None) -> Prepared
         groups_train=sp.groups[sp.split.train],
         split_record=record,
         ranking=sel.ranking,
+        selection=sel.selection,
+        max_abs_correlation=max_abs_correlation(sel.selection.apply(F_all[sp.split.train])),
         store_config_yaml=store.attrs.get("config_yaml") or None,
         warnings=[sp.thin_warning] if sp.thin_warning else [],
     )

@@ -37,6 +37,12 @@ def _number(key: str, value: Any, *, lo: float | None = None, hi: float | None =
     return float(value)
 
 
+def _choice(key: str, value: Any, allowed: tuple[str, ...]) -> str:
+    if not isinstance(value, str) or value not in allowed:
+        raise _fail(key, value, f"one of {list(allowed)}")
+    return value
+
+
 def _checked(value: Any, _: Any) -> Any:
     """``value`` as given, once its check (the second argument) has passed."""
     return value
@@ -205,6 +211,11 @@ class FeatureSettings:
         The store's channels used, by name or position (None: all).
     criterion : str
         The Fisher criterion (``pairwise``, ...).
+    redundancy : str
+        ``none`` (the paper's plain top ``k``) or ``correlation`` (skip a candidate whose
+        ``|Pearson r|`` with a selected one exceeds ``max_correlation`` on the training split).
+    max_correlation : float
+        That bound, in (0, 1] [-].
     scaling : str
         ``standard``, ``robust``, ``quantile`` or ``log``.
     variants : dict
@@ -228,6 +239,8 @@ class FeatureSettings:
     names: tuple[str, ...] | None = None
     channels: tuple[str | int, ...] | None = None
     criterion: str = "pairwise"
+    redundancy: str = "correlation"
+    max_correlation: float = 0.95
     scaling: str = "standard"
     variants: dict[str, Any] = field(default_factory=dict)
     gear: dict[str, Any] | None = None
@@ -264,6 +277,10 @@ class FeatureSettings:
             names=_names("features.names", f.get("names")),
             channels=_channels(f.get("channels")),
             criterion=str(f.get("criterion", "pairwise")),
+            redundancy=_choice("features.redundancy", f.get("redundancy", "correlation"), ("none", "correlation")),
+            max_correlation=_number("features.max_correlation", f.get("max_correlation", 0.95), lo=0, hi=1,
+                                    lo_open=True, expected="a number in (0, 1]: the largest |Pearson r| allowed "
+                                    "between two selected features, e.g. 0.95"),
             scaling=str(f.get("scaling", "standard")),
             variants=_mapping("features.variants", f.get("variants")) or {},
             gear=_mapping("features.gear", f.get("gear")),

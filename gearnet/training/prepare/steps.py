@@ -108,7 +108,7 @@ class Selected:
 
 def select_and_scale(F_train: np.ndarray, y_train: np.ndarray, *, names: Sequence[str], channels: Sequence[str],
                      k: int | None = None, chosen: Sequence[str] | None = None, criterion: str = "pairwise",
-                     scaling: str = "standard") -> Selected:
+                     scaling: str = "standard", redundancy: str = "none", max_correlation: float = 0.95) -> Selected:
     """Fisher ranking of the training features, the top ``k`` (or the ``chosen`` names), and a
     scaler fitted on them.
 
@@ -128,6 +128,10 @@ def select_and_scale(F_train: np.ndarray, y_train: np.ndarray, *, names: Sequenc
         The Fisher criterion.
     scaling : str
         ``standard``, ``robust``, ``quantile`` or ``log``.
+    redundancy : str
+        ``none`` (plain top ``k``) or ``correlation`` (:func:`gearnet.features.select_features`).
+    max_correlation : float
+        The largest ``|Pearson r|`` on the training split between two selected features [-].
 
     Returns
     -------
@@ -143,7 +147,8 @@ def select_and_scale(F_train: np.ndarray, y_train: np.ndarray, *, names: Sequenc
 
     ranking = rank_features(F_train, y_train, names=list(names), channels=list(channels), criterion=criterion)
     selection = select_features(ranking, k=None if chosen is not None else int(k),
-                                names=None if chosen is None else list(chosen))
+                                names=None if chosen is None else list(chosen), redundancy=redundancy,
+                                max_correlation=max_correlation, features=F_train)
     scaler = FeatureScaler(str(scaling)).fit(selection.apply(F_train), selection.labels)
     return Selected(ranking, selection, scaler)
 
@@ -195,7 +200,8 @@ def prepare_arrays(F: np.ndarray, labels: np.ndarray, runs: np.ndarray, *, names
                    protocol: str = "stratified", test_fraction: float = 0.2, val_fraction: float = 0.0,
                    seed: int = 0, loads: np.ndarray | None = None, units: np.ndarray | None = None,
                    strata: np.ndarray | None = None, test_loads: Sequence[float] | None = None,
-                   load_threshold: float | None = None) -> PreparedArrays:
+                   load_threshold: float | None = None, redundancy: str = "none",
+                   max_correlation: float = 0.95) -> PreparedArrays:
     """Split -> Fisher ranking and selection on the training split -> scaling, on arrays.
 
     Parameters
@@ -206,7 +212,7 @@ def prepare_arrays(F: np.ndarray, labels: np.ndarray, runs: np.ndarray, *, names
         The task's label [-] and the run of every segment.
     names, channels, class_names : sequence of str
         The ``P`` feature names, the ``C`` channel names, the task's classes.
-    k, chosen, criterion, scaling
+    k, chosen, criterion, scaling, redundancy, max_correlation
         As :func:`select_and_scale`.
     protocol, test_fraction, val_fraction, seed, loads, units, strata, test_loads, load_threshold
         As :func:`split_data`.
@@ -237,7 +243,8 @@ def prepare_arrays(F: np.ndarray, labels: np.ndarray, runs: np.ndarray, *, names
                        units=units, strata=strata, test_loads=test_loads, load_threshold=load_threshold)
     train = split.split.train
     selected = select_and_scale(F[train], labels[train], names=names, channels=channels, k=k, chosen=chosen,
-                                criterion=criterion, scaling=scaling)
+                                criterion=criterion, scaling=scaling, redundancy=redundancy,
+                                max_correlation=max_correlation)
     sides = {"train": train, "fit": split.fit, "val": split.val, "test": split.split.test}
     X = {side: selected.scaler.transform(selected.selection.apply(F[idx])) for side, idx in sides.items()}
     return PreparedArrays(split, selected, X, {side: labels[idx] for side, idx in sides.items()})
