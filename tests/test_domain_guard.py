@@ -48,8 +48,10 @@ def _predict(capsys, ckpt, *files, extra=()):
 def test_training_feature_stats_are_numpys():
     X = np.random.default_rng(0).normal(size=(50, 3)) * [1.0, 2.0, 0.5]
     st = training_feature_stats(X)
-    assert st == {"min": list(X.min(0)), "max": list(X.max(0)), "mean": list(X.mean(0)), "std": list(X.std(0))}
-    assert all(isinstance(v, float) for vals in st.values() for v in vals)  # plain, JSON-able
+    assert st == {"min": list(X.min(0)), "max": list(X.max(0)), "mean": list(X.mean(0)), "std": list(X.std(0)),
+                  "percentiles": [list(np.percentile(X, q, axis=0)) for q in range(101)]}
+    assert all(isinstance(v, float) for k, vals in st.items() if k != "percentiles" for v in vals)  # plain, JSON-able
+    assert all(isinstance(v, float) for row in st["percentiles"] for v in row)
 
 
 @pytest.mark.parametrize("with_stats", [True, False])

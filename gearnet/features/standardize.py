@@ -450,7 +450,9 @@ class ScalingModule(torch.nn.Module):
 def training_feature_stats(X_train: np.ndarray) -> dict[str, list[float]]:
     """The training range of the model inputs, kept in a checkpoint for predict's domain guard
     (:mod:`gearnet.deploy.domain_guard`): per-feature ``min``, ``max``, ``mean`` and ``std`` (population) of the
-    standardised training features ``X_train [n_samples, n_features]``, as plain lists (checkpoint metadata)."""
+    standardised training features ``X_train [n_samples, n_features]``, and ``percentiles``
+    (``[101, n_features]``: the 0th, 1st, ..., 100th, ``numpy.percentile``), with which ``gearnet rules``
+    says which quantiles of the training data a membership set covers; as plain lists (checkpoint metadata)."""
     X = np.asarray(X_train, dtype=np.float64)
     if X.ndim != 2 or X.shape[0] == 0:
         raise ValueError(f"training features must be [n_samples >= 1, n_features], got {list(X.shape)}")
@@ -459,6 +461,7 @@ def training_feature_stats(X_train: np.ndarray) -> dict[str, list[float]]:
         "max": X.max(axis=0).tolist(),
         "mean": X.mean(axis=0).tolist(),
         "std": X.std(axis=0).tolist(),
+        "percentiles": np.percentile(X, np.arange(101), axis=0).tolist(),
     }
 
 

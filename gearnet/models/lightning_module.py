@@ -159,9 +159,11 @@ class ANFISModule(EvalMetricsMixin, pl.LightningModule):
     def on_train_start(self) -> None:
         """Lightning hook: place the MFs on the training data unless already placed, create the
         :class:`HybridTrainer` for ``learning="hybrid"`` and log the MF figure before training."""
+        xs = [b[0] for b in self.trainer.train_dataloader]
+        #: the training inputs (z units), for the rules' variance shares stored with each checkpoint
+        self.train_inputs = torch.cat(xs).detach().cpu().numpy()
         if not bool(self.layer.initialised):
-            xs = [b[0] for b in self.trainer.train_dataloader]
-            self.layer.init_from_data(torch.cat(xs).detach().cpu().numpy())
+            self.layer.init_from_data(self.train_inputs)
         if self.learning == "hybrid":
             hp = self.hparams
             self._hybrid = HybridTrainer(
@@ -198,6 +200,7 @@ class ANFISModule(EvalMetricsMixin, pl.LightningModule):
             feature_mean=self.metadata.get("feature_mean"),
             feature_scale=self.metadata.get("feature_scale"),
             title=title or f"membership functions {tag} training", to_units=self.to_units,
+            percentiles=(self.metadata.get("feature_stats") or {}).get("percentiles"),
             train_range=self.train_range,
         )
         writer.add_figure(f"anfis/membership_functions_{tag}", fig, self.current_epoch if step is None else step)
@@ -280,13 +283,21 @@ class ANFISModule(EvalMetricsMixin, pl.LightningModule):
 
     # ------------------------------------------------------------------------------------
     def checkpoint_payload(self) -> dict[str, Any]:
-        """What ``checkpoint["gearnet"]`` holds: the layer plus the training script's metadata."""
-        return {
+        """What ``checkpoint["gearnet"]`` holds: the layer plus the training script's metadata,
+        and, once training has started, ``rule_inputs``: each rule's firing-weighted input mean
+        and covariance on the training inputs (:func:`gearnet.models.anfis.diagnostics.rule_input_moments`,
+        for the variance shares that ``gearnet rules`` prints)."""
+        payload = {
             "anfis": self.layer.to_dict(),
             "output_mode": self.output_mode,
             "class_codes": self.class_codes,
             **self.metadata,
         }
+        if getattr(self, "train_inputs", None) is not None and bool(self.layer.initialised):
+            from gearnet.models.anfis.diagnostics import rule_input_moments
+
+            payload["rule_inputs"] = rule_input_moments(self.layer, self.train_inputs)
+        return payload
 
     def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
         """Lightning hook: add :meth:`checkpoint_payload` as ``"gearnet"`` and remember the
@@ -300,4 +311,4 @@ class ANFISModule(EvalMetricsMixin, pl.LightningModule):
         payload = checkpoint.get("gearnet")
         if payload:
             self.metadata = {k: v for k, v in payload.items()
-                             if k not in ("anfis", "output_mode", "class_codes")}
+                             if k not in ("anfis", "output_mode", "class_codes", "rule_inputs")}

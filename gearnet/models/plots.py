@@ -5,19 +5,23 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
-from gearnet.models.anfis.rules_text import mf_labels
+from gearnet.models.anfis.rules_text import collapsed_sets, mf_labels
 
 __all__ = ["plot_membership_functions", "plot_confusion_matrix"]
 
 
 def plot_membership_functions(layer, feature_names=None, feature_mean=None, feature_scale=None,
                               title: str | None = None, n_points: int = 400, to_units=None,
-                              train_range=None) -> Figure:
+                              train_range=None, percentiles=None) -> Figure:
     """One panel per input with every Gaussian MF of that input, drawn in the features' own units:
     through ``to_units`` (the inverse of the feature scaling, model inputs ``[n, k]`` -> units;
     monotone, so a Gaussian of a non-linear scaling is drawn as the curve it really is), or else
     the affine ``feature_mean``/``feature_scale``.  ``train_range = (min, max)`` per input (in its
-    units) is shaded, so the MFs can be read against the training data."""
+    units) is shaded, so the MFs can be read against the training data.  With ``train_range``, a
+    set collapsed in feature units (:func:`gearnet.models.anfis.rules_text.collapsed_sets`; with
+    ``percentiles``, the training percentiles of the inputs ``[101, n]`` in z units, also one
+    covering < 1 % of the data) is drawn dashed in red, "COLLAPSED" in its legend and the panel's
+    title."""
     n = layer.n_inputs
     c = layer.centres.detach().cpu().double().numpy()
     s = np.exp(layer.log_sigma.detach().cpu().double().numpy())
@@ -40,13 +44,31 @@ def plot_membership_functions(layer, feature_names=None, feature_mean=None, feat
         else:
             x = grid * scale[i] + mean[i]
         labels = mf_labels(ci) if layer.rules == "grid" else [f"R{j + 1}" for j in range(m)]
+        bad = np.zeros(m, dtype=bool)
+        if train_range is not None:
+            band = np.zeros((2 * m, n))
+            band[:, i] = np.r_[ci - si, ci + si]
+            ends = np.asarray(to_units(band), dtype=np.float64)[:, i] if to_units is not None \
+                else band[:, i] * scale[i] + mean[i]
+            cover = None
+            if percentiles is not None:
+                p = np.asarray(percentiles, dtype=np.float64)[:, i]
+                levels = np.linspace(0.0, 1.0, 101)
+                cover = (np.interp(ci + si, p, levels) - np.interp(ci - si, p, levels))[None, :]
+            rng_i = (np.asarray([train_range[0][i]], float), np.asarray([train_range[1][i]], float))
+            bad = collapsed_sets(ends[None, :m], ends[None, m:], rng_i, cover)[0]
         if train_range is not None:
             ax.axvspan(float(train_range[0][i]), float(train_range[1][i]), color="0.85", zorder=0,
                        label="training range")
         for j in range(m):
             mu = np.exp(-0.5 * ((grid - ci[j]) / si[j]) ** 2)
-            ax.plot(x, mu, label=labels[j])
+            if bad[j]:
+                ax.plot(x, mu, "r--", label=f"{labels[j]} (COLLAPSED)")
+            else:
+                ax.plot(x, mu, label=labels[j])
         ax.set_xlabel(names[i])
+        if bad.any():
+            ax.set_title(f"COLLAPSED: {', '.join(labels[j] for j in np.flatnonzero(bad))}", fontsize=8, color="red")
         ax.set_ylim(0, 1.05)
         if i % cols == 0:
             ax.set_ylabel("membership")

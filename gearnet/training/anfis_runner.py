@@ -164,9 +164,14 @@ def fit_anfis(anfis: AnfisSettings, trainer_settings: TrainerSettings, output_mo
     module.log_final(epoch, which)
     with torch.no_grad():
         y_pred = module.predict_classes(torch.as_tensor(data.X_test, dtype=torch.float64)).cpu().numpy()
-    return FitResult(
-        y_pred=y_pred,
-        train_time_s=train_time,
-        extra={"best_checkpoint": str(pathlib.Path(best).relative_to(out)) if best else None,
-               "epochs_run": int(trainer.current_epoch)},
-    )
+    extra = {"best_checkpoint": str(pathlib.Path(best).relative_to(out)) if best else None,
+             "epochs_run": int(trainer.current_epoch)}
+    if hybrid:
+        from gearnet.models.anfis.diagnostics import consequent_conditioning
+        from gearnet.models.estimators import CLASSIFIER_RIDGE
+
+        # the kept model's least-squares step on the fit split: condition numbers, rank, largest |a|
+        # (ridge None is the module's default, CLASSIFIER_RIDGE)
+        ridge = CLASSIFIER_RIDGE if anfis.ridge is None else float(anfis.ridge)
+        extra["consequents"] = consequent_conditioning(module.layer, data.X_fit, ridge)
+    return FitResult(y_pred=y_pred, train_time_s=train_time, extra=extra)

@@ -248,6 +248,10 @@ def repeat_record(r: int, data: PreparedData, metrics: dict) -> dict:
     }
     if "best_params" in metrics:
         record["best_params"] = metrics["best_params"]
+    if "consequents" in metrics:  # ANFIS: the conditioning of this repeat's least-squares fit
+        record["consequents"] = metrics["consequents"]
+    if metrics.get("redundancy"):
+        record["max_abs_r_selected"] = metrics["redundancy"]["max_abs_r_selected"]
     return record
 
 
@@ -295,6 +299,14 @@ def evaluate(settings: ExperimentSettings, data: PreparedData, result: FitResult
             {"name": n, "jn_percent": jn, "j": j}
             for n, jn, j in zip(data.selected_names, data.selected_jn, data.selected_j, strict=True)
         ],
+        # features.redundancy, its bound, the largest |Pearson r| between two selected features on
+        # the training split and the candidates skipped as redundant (fisher_ranking.csv says why)
+        "redundancy": None if learns else {
+            "method": prep.features.redundancy,
+            "max_correlation": prep.features.max_correlation if prep.features.redundancy != "none" else None,
+            "max_abs_r_selected": data.max_abs_correlation,
+            "skipped": [] if data.selection is None else data.selection.to_dict()["skipped"],
+        },
         "n_train": int(data.y_train.shape[0]),
         "n_test": int(data.y_test.shape[0]),
         "n_dropped_invalid": int(data.n_dropped),
@@ -322,7 +334,7 @@ def evaluate(settings: ExperimentSettings, data: PreparedData, result: FitResult
 
 #: the entries of ``FitResult.extra`` that go into ``metrics.json``
 _EXTRA_METRICS = ("best_checkpoint", "epochs_run", "val", "best_params", "tuning", "input", "hybrid",
-                  "learned_features", "feature_naming")
+                  "learned_features", "feature_naming", "consequents")
 
 
 def _make_logger(tensorboard: dict[str, Any] | None, out: pathlib.Path):
@@ -352,7 +364,7 @@ def write_repeat_files(data: PreparedData, out: pathlib.Path) -> None:
         write_text(out / "store_config.yaml", data.store_config_yaml)
     write_text(out / "split.json", json.dumps(data.split_record))
     with atomic_text(out / "fisher_ranking.csv", overwrite=True, newline="") as fh:
-        fh.write(data.ranking.csv_text())
+        fh.write(data.ranking.csv_text(data.selection))
 
 
 def write_outputs(settings: ExperimentSettings, data: PreparedData, result: FitResult, metrics: dict,

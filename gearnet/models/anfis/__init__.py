@@ -5,7 +5,9 @@
 * :mod:`.hybrid` - Jang's hybrid learning and pure gradient training (the torch reference);
 * :mod:`.hybrid_fast` and :mod:`._kernels` - the fast path of the hybrid epoch (NumPy/LAPACK,
   numba kernels on grid rule bases);
-* :mod:`.rules_text` - the rules in words.
+* :mod:`.rules_text` - the rules in words;
+* :mod:`.diagnostics` - the consequents' conditioning and each term's share of its rule's output
+  variance on the training data.
 """
 
 from gearnet.utils.lazy import lazy_exports
@@ -23,11 +25,15 @@ _LAZY = {
     "NumbaGridEpoch": "gearnet.models.anfis.hybrid_fast",
     "format_rules": "gearnet.models.anfis.rules_text",
     "mf_labels": "gearnet.models.anfis.rules_text",
+    "consequent_conditioning": "gearnet.models.anfis.diagnostics",
+    "rule_input_moments": "gearnet.models.anfis.diagnostics",
+    "variance_shares": "gearnet.models.anfis.diagnostics",
 }
 
 __all__ = [
     "ANFISLayer", "grid_init", "cluster_init", "fuzzy_cmeans", "HybridTrainer", "GradientTrainer",
-    "MatlabStepSize", "FastEpoch", "NumbaGridEpoch", "format_rules", "mf_labels",
+    "MatlabStepSize", "FastEpoch", "NumbaGridEpoch", "format_rules", "mf_labels", "consequent_conditioning",
+    "rule_input_moments", "variance_shares",
 ]
 
 __getattr__, __dir__ = lazy_exports(__name__, _LAZY)
