@@ -9,7 +9,11 @@ learning: hybrid             # hybrid | gradient
 step_rule: matlab            # matlab (Jang's step-size rule, initial 0.01) | adam
 initial_step: 0.01
 lr: 0.01                     # for step_rule=adam / learning=gradient
-ridge: 1.0e-8
+# Relative ridge of the least-squares step (lambda_j = ridge (Phi^T Phi)_jj).  1e-2 on the evidence of
+# docs/anfis.md "Rules a person can read": on the default data the same balanced accuracy as 1e-8
+# (0.4071 vs 0.4075, 3 repeats) with the largest |consequent coefficient| 2.9 instead of 55, on the
+# paper's setup 1.000 either way (largest |coefficient| 4.2 instead of 30); 1e-1 costs 0.012.
+ridge: 1.0e-2
 batch_size: 64               # for learning=gradient (hybrid is full-batch)
 # model.tune=true: grid searched by inner grouped CV on the training split (docs/evaluation.md),
 # through gearnet.models.ANFISClassifier with the same epochs and output encoding; the final model

@@ -114,7 +114,7 @@ class AnfisSettings:
     step_rule: str = "matlab"
     initial_step: float = 0.01
     lr: float = 0.01
-    ridge: float | None = 1e-8
+    ridge: float | None = 1e-2
     batch_size: int = 64
 
     @classmethod
