@@ -182,8 +182,12 @@ def test_recording_without_rate_is_refused_and_runs_once_rate_and_speed_are_give
             "data.channels=[a1]", "features.set=gear", f"data.cache_dir={tmp_path / 'cache'}"]
     with pytest.raises(ValueError, match="sampling rate of this store is unknown.*data.fs_hz"):
         run(_cfg(tmp_path / "a", base), tmp_path / "a")
+    # the plain top 3 (fm4, na4, er): on two tight classes every good separator has a pooled |r| > 0.95
+    # with fm4, so features.redundancy=correlation would keep fm4 with two weak ones (k-NN 5/6);
+    # within_class keeps the three (tests/test_redundancy.py)
     metrics = run(_cfg(tmp_path / "b", [*base, "data.fs_hz=6000", "data.shaft_hz=30",
-                                        "features.gear.samples_per_rev=256"]), tmp_path / "b")
+                                        "features.gear.samples_per_rev=256", "features.redundancy=none"]),
+                  tmp_path / "b")
     assert {f["name"] for f in metrics["selected_features"]} <= set(GEAR_METRICS)
     assert metrics["test"]["accuracy"] == 1.0  # one impulse per revolution: FM4 separates at once
 

@@ -77,6 +77,28 @@ def test_prepare_arrays_keeps_the_selected_features_below_the_bound_on_the_train
     assert np.abs(R[np.triu_indices(3, 1)]).max() <= 0.95
 
 
+def test_within_class_keeps_two_separators_of_tight_classes_and_still_drops_a_copy():
+    """Two classes, u = label + e1 and v = label + e2 with independent noise: pooled r is high
+    (both track the label), the within-class r (numpy.corrcoef of the residuals about the class
+    means) is about 0; the copy w = 2 u - 1 is redundant under both."""
+    rng = np.random.default_rng(7)
+    y = np.repeat([0, 1], 200)
+    u = 12.0 * y + rng.normal(size=y.size)  # pooled r(u, v) = 36 / 37 in expectation
+    v = 12.0 * y + rng.normal(size=y.size) * 1.05
+    F = np.stack([u, 2.0 * u - 1.0, v], axis=1)
+    res = F - np.stack([F[y == c].mean(0) for c in (0, 1)])[y]
+    assert abs(np.corrcoef(u, v)[0, 1]) > 0.95 and abs(np.corrcoef(res[:, 0], res[:, 2])[0, 1]) < 0.2
+    ranking = rank_features(F, y, names=["u", "w", "v"], channels=["c"])
+    within = select_features(ranking, k=2, redundancy="within_class", features=F, labels=y, max_correlation=0.95)
+    first = ["u", "w", "v"][ranking.order[0]]
+    assert first in ("u", "w")  # the copies tie; v separates a little less
+    with pytest.raises(ValueError, match="only 1 candidate"):  # pooled: v is skipped as well
+        select_features(ranking, k=2, redundancy="correlation", features=F, max_correlation=0.95)
+    assert sorted(within.labels) == sorted([first, "v"])
+    with pytest.raises(ValueError, match="within_class needs the 400 training labels"):
+        select_features(ranking, k=2, redundancy="within_class", features=F)
+
+
 def test_too_few_candidates_left_is_a_clear_error():
     F, y, names = _duplicated()
     ranking = rank_features(F, y, names=names, channels=["x"])
@@ -88,7 +110,7 @@ def test_too_few_candidates_left_is_a_clear_error():
     ("max_correlation", 0.0, r"features.max_correlation=0.0: expected a number in \(0, 1\]"),
     ("max_correlation", 1.5, r"features.max_correlation=1.5: expected a number in \(0, 1\]"),
     ("max_correlation", "high", r"features.max_correlation='high': expected a number in \(0, 1\]"),
-    ("redundancy", "mrmr", r"features.redundancy='mrmr': expected one of \['none', 'correlation'\]"),
+    ("redundancy", "mrmr", r"features.redundancy='mrmr': expected one of \['none', 'correlation', 'within_class'\]"),
 ])
 def test_bad_settings_name_the_key_and_what_was_expected(key, value, match):
     with pytest.raises(ValueError, match=match):
@@ -139,3 +161,32 @@ def test_a_run_on_a_store_where_std_equals_rms_selects_only_one(tmp_path):
     assert rows[twin]["note"].endswith(f"with {kept} (selected) > features.max_correlation = 0.95")
     assert {s["name"] for s in red["skipped"]} >= {twin}
     assert json.loads((out / "metrics.json").read_text())["redundancy"] == red
+
+
+@pytest.mark.slow
+def test_on_the_default_physics_no_two_selected_features_correlate_above_the_bound(tmp_path):
+    """data=simulated (the default physics, debug=fast: 26 segments per class), k = 3: without the
+    guard the top 3 hold a pair with |r| > 0.95 (std and rms); with it none, by numpy.corrcoef on
+    the training split's indicators recomputed from split.json."""
+    from gearnet.features import IndicatorSettings, compute_split_features
+    from gearnet.features.indicators import INDICATORS
+    from gearnet.store import SignalStore
+    from gearnet.training.experiment import run
+    from tests.test_train import _cfg
+
+    base = [f"paths.data_dir={tmp_path / 'datasets'}", "model=knn", "~logger"]
+    plain = run(_cfg(tmp_path / "none", [*base, "features.redundancy=none"]), tmp_path / "none")
+    guarded = run(_cfg(tmp_path / "corr", base), tmp_path / "corr")
+    store = SignalStore(guarded["store"])
+    split = json.loads((tmp_path / "corr" / "split.json").read_text())
+    F = compute_split_features(store, np.asarray(split["train"]), IndicatorSettings(), cache=False)[:, 0, :]
+
+    def max_r(names):
+        R = np.corrcoef(F[:, [INDICATORS.index(n) for n in names]], rowvar=False)
+        return np.abs(R[np.triu_indices(len(names), 1)]).max()
+
+    names_plain = [f["name"] for f in plain["selected_features"]]
+    names_guarded = [f["name"] for f in guarded["selected_features"]]
+    assert max_r(names_plain) > 0.95  # the guard has something to do on this data
+    assert max_r(names_guarded) <= 0.95
+    assert guarded["redundancy"]["max_abs_r_selected"] == pytest.approx(max_r(names_guarded), rel=1e-9)

@@ -15,6 +15,10 @@ Candidates are channel x indicator pairs, channel-major (``index = channel * 13 
   is recorded in :attr:`FeatureSelection.skipped` with the selected one it duplicates and their
   ``r``.  A constant column has no correlation (``numpy.corrcoef`` gives NaN): it counts as
   uncorrelated.  ``names`` chosen by hand are taken as they are (no redundancy check).
+  ``within_class``: the same walk on the pooled within-class correlation (each feature minus its
+  class mean, ``labels`` needed), a conditional criterion: two features that both track the class
+  (every good separator of two tight classes) are not redundant for it, two copies of one number
+  (``std`` and ``rms``) still are.
 
 The selected candidates are always returned in candidate order (``indices`` increasing), so a
 mask and its index list describe the same feature vector.
@@ -33,7 +37,7 @@ from gearnet.features.indicators import INDICATORS
 __all__ = ["REDUNDANCY", "FeatureSelection", "max_abs_correlation", "resolve_channels", "select_features"]
 
 #: ``features.redundancy``: ``none`` (plain top k) or ``correlation`` (skip near-duplicates).
-REDUNDANCY = ("none", "correlation")
+REDUNDANCY = ("none", "correlation", "within_class")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -182,14 +186,15 @@ def select_features(
     redundancy: str = "none",
     max_correlation: float = 0.95,
     features: np.ndarray | None = None,
+    labels: np.ndarray | None = None,
 ) -> FeatureSelection:
     """Build the selection mask (see module docstring).  ``channel_names``/``indicator_names``
     default to the ranking's (``indicator_names`` to :data:`INDICATORS` without a ranking).
 
     ``redundancy="correlation"`` needs ``features``: the training split's candidates
     ``[n, channels, indicators]`` (or ``[n, channels * indicators]``), the ones the ranking was
-    fitted on.  It raises when fewer than ``k`` candidates are left once the redundant ones are
-    skipped."""
+    fitted on; ``within_class`` also their ``labels`` [n].  It raises when fewer than ``k``
+    candidates are left once the redundant ones are skipped."""
     if redundancy not in REDUNDANCY:
         raise ValueError(f"features.redundancy: got {redundancy!r}; expected one of {list(REDUNDANCY)}")
     max_correlation = _check_max_correlation(max_correlation)
@@ -245,8 +250,15 @@ def select_features(
                     break
         return FeatureSelection(mask=mask, channels=channel_names, names=indicator_names)
     if features is None:
-        raise ValueError("features.redundancy=correlation needs the training features (features=...)")
+        raise ValueError(f"features.redundancy={redundancy} needs the training features (features=...)")
     F = _flat(features, mask.size)
+    if redundancy == "within_class":
+        if labels is None or np.shape(labels) != (F.shape[0],):
+            raise ValueError(f"features.redundancy=within_class needs the {F.shape[0]} training labels (labels=...)")
+        y = np.asarray(labels)
+        F = F.copy()
+        for c in np.unique(y):
+            F[y == c] -= F[y == c].mean(axis=0)
     chosen: list[int] = []
     skipped: list[tuple[int, int, float]] = []
     for i in (int(i) for i in ranking.order):

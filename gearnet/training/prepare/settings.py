@@ -212,8 +212,9 @@ class FeatureSettings:
     criterion : str
         The Fisher criterion (``pairwise``, ...).
     redundancy : str
-        ``none`` (the paper's plain top ``k``) or ``correlation`` (skip a candidate whose
-        ``|Pearson r|`` with a selected one exceeds ``max_correlation`` on the training split).
+        ``none`` (the paper's plain top ``k``), ``correlation`` (skip a candidate whose
+        ``|Pearson r|`` with a selected one exceeds ``max_correlation`` on the training split) or
+        ``within_class`` (the same on the pooled within-class correlation).
     max_correlation : float
         That bound, in (0, 1] [-].
     scaling : str
@@ -277,7 +278,8 @@ class FeatureSettings:
             names=_names("features.names", f.get("names")),
             channels=_channels(f.get("channels")),
             criterion=str(f.get("criterion", "pairwise")),
-            redundancy=_choice("features.redundancy", f.get("redundancy", "correlation"), ("none", "correlation")),
+            redundancy=_choice("features.redundancy", f.get("redundancy", "correlation"),
+                               ("none", "correlation", "within_class")),
             max_correlation=_number("features.max_correlation", f.get("max_correlation", 0.95), lo=0, hi=1,
                                     lo_open=True, expected="a number in (0, 1]: the largest |Pearson r| allowed "
                                     "between two selected features, e.g. 0.95"),

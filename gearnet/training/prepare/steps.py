@@ -129,7 +129,7 @@ def select_and_scale(F_train: np.ndarray, y_train: np.ndarray, *, names: Sequenc
     scaling : str
         ``standard``, ``robust``, ``quantile`` or ``log``.
     redundancy : str
-        ``none`` (plain top ``k``) or ``correlation`` (:func:`gearnet.features.select_features`).
+        ``none`` (plain top ``k``), ``correlation`` or ``within_class`` (:func:`gearnet.features.select_features`).
     max_correlation : float
         The largest ``|Pearson r|`` on the training split between two selected features [-].
 
@@ -148,7 +148,7 @@ def select_and_scale(F_train: np.ndarray, y_train: np.ndarray, *, names: Sequenc
     ranking = rank_features(F_train, y_train, names=list(names), channels=list(channels), criterion=criterion)
     selection = select_features(ranking, k=None if chosen is not None else int(k),
                                 names=None if chosen is None else list(chosen), redundancy=redundancy,
-                                max_correlation=max_correlation, features=F_train)
+                                max_correlation=max_correlation, features=F_train, labels=y_train)
     scaler = FeatureScaler(str(scaling)).fit(selection.apply(F_train), selection.labels)
     return Selected(ranking, selection, scaler)
 
