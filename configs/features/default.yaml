@@ -6,8 +6,9 @@ criterion: pairwise
 # Redundancy guard of the selection (docs/features.md "Redundant candidates"): correlation = walking
 # down the Fisher ranking, skip a candidate whose |Pearson r| with an already selected feature on
 # the training split exceeds max_correlation (std and rms of a zero-mean signal: r = 0.99999);
-# fisher_ranking.csv says which were skipped and why.  none = the paper's plain top k
-# (data=simulated_ideal sets it).
+# fisher_ranking.csv says which were skipped and why.  within_class = the same on the pooled
+# within-class correlation (residuals about the class means: separators of tight classes are kept).
+# none = the paper's plain top k (data=simulated_ideal sets it).
 redundancy: correlation
 max_correlation: 0.95
 # Scaling of the selected features, fitted on the training split and stored in every checkpoint
