@@ -99,8 +99,10 @@ def test_training_uses_the_tachometer_and_predict_uses_the_pulse_column(tmp_path
     from gearnet.training.experiment import run
 
     out, _, root, manifest = tacho_store
+    # the plain top 3: on these two tight classes every gear metric that separates them has a pooled
+    # |r| > 0.95 with the best, so features.redundancy=correlation would leave one (docs/features.md)
     cfg = _cfg(tmp_path, ["task=detection", "model=knn", "data=store", f"data.path={out}", "features=gear",
-                          "features.gear.samples_per_rev=512"])
+                          "features.gear.samples_per_rev=512", "features.redundancy=none"])
     metrics = run(cfg, tmp_path)
     assert metrics["speed_source"] == "tachometer" and metrics["feature_set"] == "gear"
     saved = json.loads((tmp_path / "metrics.json").read_text())
@@ -116,5 +118,6 @@ def test_training_uses_the_tachometer_and_predict_uses_the_pulse_column(tmp_path
     assert lines[-1]["score"]["accuracy"] >= 0.9  # the fault sits at one shaft angle: the TSA finds it
     # with the tachometer features, from_checkpoint's windows match the store's by position
     cfg2 = _cfg(tmp_path / "nt", ["task=detection", "model=knn", "data=store", f"data.path={out}", "features=gear",
-                                  "features.gear.samples_per_rev=512", "features.tacho=false", "data.shaft_hz=20.4"])
+                                  "features.gear.samples_per_rev=512", "features.tacho=false", "data.shaft_hz=20.4",
+                                  "features.redundancy=none"])
     assert run(cfg2, tmp_path / "nt")["speed_source"] == "given"

@@ -97,7 +97,9 @@ def test_detection_needs_a_healthy_class(tmp_path, synthetic_store):
 
 
 def test_grid_rule_explosion_is_reported_before_training(tmp_path, synthetic_store):
-    cfg = _cfg(tmp_path, ["data=store", f"data.path={synthetic_store}", "features.k=13", "model.n_mfs=3"])
+    # every one of the 13 candidates (the plain top k: the redundancy guard would leave fewer than 13)
+    cfg = _cfg(tmp_path, ["data=store", f"data.path={synthetic_store}", "features.k=13", "model.n_mfs=3",
+                          "features.redundancy=none"])
     with pytest.raises(ValueError, match="rules='cluster'"):
         run(cfg, tmp_path)
     assert not (tmp_path / "metrics.json").exists()
