@@ -48,6 +48,8 @@ PY=${PY:-.venv/bin/python}
 OUT=${1:-logs/results}
 SQ_ROOT=${SQ_ROOT:-../shared/data/spectraquest-gfd}
 PHM_ROOT=${PHM_ROOT:-../shared/data/phm2009-gearbox}
+# Outer repeats of the PHM 2009 block: 3, one per held-out input speed (about 40 min on one core)
+PHM_REPEATS=${PHM_REPEATS:-3}
 mkdir -p "$OUT"
 PAPER_STORE="$OUT/_data/paper.h5"      # data=$PAPER_DATA
 DEFAULT_STORE="$OUT/_data/default.h5"  # data=simulated
@@ -111,7 +113,8 @@ lane2() {
     features.scaling=standard,quantile
   # 4. The SpectraQuest test-bench recording (healthy vs broken tooth), channel a1, tuned.
   if [ -d "$SQ_ROOT" ]; then
-    sweep spectraquest task=detection data=spectraquest data.root="$SQ_ROOT" \
+    # (the plain Fisher top k, as the table was measured before the redundancy guard of issue 35)
+    sweep spectraquest task=detection data=spectraquest data.root="$SQ_ROOT" "${PAPER_SELECTION[@]}" \
       "data.window_samples=$SQ_WINDOWS" 'data.channels=[a1]' \
       data.protocol=stratified,leave_loads_out,train_low_test_high 'data.test_loads=[20,60]' \
       data.load_threshold=50 "features.scaling=$SQ_SCALINGS" model=anfis,svm,knn,rf model.tune=true
@@ -137,7 +140,7 @@ lane2() {
   #    indicator model x paper/gear/all, detection and diagnosis, unseen speeds and loads, and
   #    spur 2 vs spur 3 (the chipped 32T) (scripts/results_phm2009.sh).
   if [ -d "$PHM_ROOT" ]; then
-    PY="$PY" REPEATS="$REPEATS" PHM_ROOT="$PHM_ROOT" bash scripts/results_phm2009.sh "$OUT"
+    PY="$PY" REPEATS="$PHM_REPEATS" PHM_ROOT="$PHM_ROOT" bash scripts/results_phm2009.sh "$OUT"
   else
     echo "skipping the PHM 2009 sweep: $PHM_ROOT not found (set PHM_ROOT=...)"
   fi
