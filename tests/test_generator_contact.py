@@ -215,3 +215,26 @@ def test_the_drive_setting_reaches_the_simulation():
     rb = gen.simulate_runs(b, build_plan(b)[:1], 0.0, True)[0]
     assert not np.array_equal(ra.signals, rb.signals)
     assert ra.speed_rpm[0] != rb.speed_rpm[0]
+
+
+def test_default_healthy_statistics_lie_in_the_targets(tmp_path):
+    """The default dataset's healthy class at the default load (69.6 N m, the designed relief,
+    grade-6 gear sets, 20 dB): mean kurtosis within 2.5-6 and mean crest factor within 3-6 of the
+    0.1 s segments (scipy.stats.kurtosis, Pearson's), over two gear sets of one run each.  The
+    full default dataset gives 4.15 and 3.71 (docs/physics.md, "Comparison with the rig")."""
+    from gearnet.config import compose, simulation_settings
+
+    data, physics, seed = simulation_settings(compose(["~data.classes", "+data.classes={healthy:{}}",
+                                                       "data.segments_per_class=26", "data.units_per_class=2",
+                                                       "data.noise_reference_runs=2", "data.n_jobs=1"]))
+    cfg = GeneratorConfig.from_config(data, physics, seed)
+    assert cfg.load_nm == 69.6 and cfg.contact.tip_relief_um == 16.65
+    path = tmp_path / "h.h5"
+    generate(cfg, path, progress=False)
+    s = SignalStore(path)
+    x = s.read(slice(0, len(s)))[:, 0].astype(float)
+    kurt = scipy.stats.kurtosis(x, axis=1, fisher=False)
+    crest = np.abs(x).max(axis=1) / np.sqrt(np.mean(x**2, axis=1))
+    assert np.unique(s.meta("unit_id")).size == 2
+    assert 2.5 <= kurt.mean() <= 6.0, kurt.mean()
+    assert 3.0 <= crest.mean() <= 6.0, crest.mean()
