@@ -152,9 +152,12 @@ SUMMARY: tuple[Row, ...] = (
     Row("7", "the PHM 2009 spur gearbox, detection (spur 1 vs 2–4), tested on input speeds never seen in "
              "training, 16-revolution windows, both channels, untuned",
         (Figure("balanced accuracy, per-shaft gear metrics", "phm2009 | Test balanced accuracy by model",
-                {"feature_set": "gear"}, ("anfis", "svm", "rf")),
+                {"task": "detection", "feature_set": "gear", "protocol": "leave_speeds_out"}, ("anfis", "svm", "rf")),
          Figure("the 13 indicators", "phm2009 | Test balanced accuracy by model",
-                {"feature_set": "paper"}, ("anfis", "svm", "rf")))),
+                {"task": "detection", "feature_set": "paper", "protocol": "leave_speeds_out"},
+                ("anfis", "svm", "rf")),
+         Figure("spur 2 vs spur 3 (the chipped 32T), `gear`", "phm2009_chip | Test balanced accuracy by model",
+                {"feature_set": "gear"}, ("anfis", "svm", "rf")))),
 )
 
 
