@@ -13,6 +13,8 @@ lr: 0.01                     # for step_rule=adam / learning=gradient
 # docs/anfis.md "Rules a person can read": on the default data the same balanced accuracy as 1e-8
 # (0.4071 vs 0.4075, 3 repeats) with the largest |consequent coefficient| 2.9 instead of 55, on the
 # paper's setup 1.000 either way (largest |coefficient| 4.2 instead of 30); 1e-1 costs 0.012.
+# Under features.scaling=standard it costs: the paper's setup, untuned diagnosis, 0.846 at 1e-8 against
+# 0.642 at 1e-2 (docs/results.md block 1b); set model.ridge=1e-8 with that scaling, or tune.
 ridge: 1.0e-2
 batch_size: 64               # for learning=gradient (hybrid is full-batch)
 # model.tune=true: grid searched by inner grouped CV on the training split (docs/evaluation.md),
