@@ -155,9 +155,13 @@ SUMMARY: tuple[Row, ...] = (
                 {"task": "detection", "feature_set": "gear", "protocol": "leave_speeds_out"}, ("anfis", "svm", "rf")),
          Figure("the 13 indicators", "phm2009 | Test balanced accuracy by model",
                 {"task": "detection", "feature_set": "paper", "protocol": "leave_speeds_out"},
-                ("anfis", "svm", "rf")),
-         Figure("spur 2 vs spur 3 (the chipped 32T), `gear`", "phm2009_chip | Test balanced accuracy by model",
-                {"feature_set": "gear"}, ("anfis", "svm", "rf")))),
+                ("anfis", "svm", "rf")))),
+    Row("7b", "PHM 2009 spur 2 against spur 3 (the chipped 32T alone, both with the eccentric 48T), "
+              "unseen input speeds, as 7",
+        (Figure("balanced accuracy, per-shaft gear metrics", "phm2009_chip | Test balanced accuracy by model",
+                {"feature_set": "gear"}, ("anfis", "svm", "rf")),
+         Figure("the 13 indicators", "phm2009_chip | Test balanced accuracy by model",
+                {"feature_set": "paper"}, ("anfis", "svm", "rf")))),
 )
 
 

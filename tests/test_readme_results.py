@@ -28,14 +28,14 @@ MARKER_SET = {
     "default | Test accuracy by model", "default | Test balanced accuracy by model",
     "default | ANFIS minus each baseline, balanced accuracy", "default | cnn_anfis minus each other model, accuracy",
     "default | All runs | task,model,feature_set,protocol,features,best_params",
-    "detectability | min_severity.md", "detectability | diagnosis.md",
+    "detectability | min_severity_by_load.md", "detectability | diagnosis_by_load.md",
     "detectability_10rev | min_severity.md", "detectability_10rev | diagnosis.md",
     "detectability_perfect | min_severity.md", "detectability_perfect | diagnosis.md",
-    "detectability_perfect_2rev | min_severity.md", "detectability_perfect_2rev | diagnosis.md",
+    "detectability_perfect_2rev | min_severity_by_load.md", "detectability_perfect_2rev | diagnosis_by_load.md",
     "spectraquest | Test accuracy by model", "spectraquest | ANFIS minus each baseline, accuracy",
     "spectraquest | cnn_anfis minus each other model, accuracy",
     "transfer | twin_vs_rig.md", "transfer | paper/transfer.md", "transfer | gear/transfer.md",
-    "phm2009 | Test balanced accuracy by model",
+    "phm2009 | Test balanced accuracy by model", "phm2009_chip | Test balanced accuracy by model",
 }
 
 REPORT = """Test accuracy by model (mean ± half-width of the 95 % CI over repeats):
