@@ -155,7 +155,10 @@ SUMMARY: tuple[Row, ...] = (
                 {"task": "detection", "feature_set": "gear", "protocol": "leave_speeds_out"}, ("anfis", "svm", "rf")),
          Figure("the 13 indicators", "phm2009 | Test balanced accuracy by model",
                 {"task": "detection", "feature_set": "paper", "protocol": "leave_speeds_out"},
-                ("anfis", "svm", "rf")))),
+                ("anfis", "svm", "rf")),
+         Figure("raw windows", "phm2009 | Test balanced accuracy by model",
+                {"task": "detection", "feature_set": "paper", "protocol": "leave_speeds_out"},
+                ("cnn_anfis", "cnn")))),
     Row("7b", "PHM 2009 spur 2 against spur 3 (the chipped 32T alone, both with the eccentric 48T), "
               "unseen input speeds, as 7",
         (Figure("balanced accuracy, per-shaft gear metrics", "phm2009_chip | Test balanced accuracy by model",

@@ -7,7 +7,7 @@
 # under leave_speeds_out.  Untuned (documented defaults), 16-input-revolution windows, both
 # accelerometers, features.k=3.  Called by scripts/results.sh (lane 2); alone:
 #   bash scripts/results_phm2009.sh [OUT_DIR]     (writes OUT_DIR/phm2009*/; REPEATS=3: ~40 min on 1 core)
-# The signal models (cnn_anfis, WDCNN) are not in this block (PHM_SIGNAL=true adds them).
+# The signal models (cnn_anfis, WDCNN) on unseen speeds too (PHM_SIGNAL=false leaves them out, about 10 min).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PY:-.venv/bin/python}
@@ -15,7 +15,7 @@ OUT=${1:-logs/results}
 PHM_ROOT=${PHM_ROOT:-../shared/data/phm2009-gearbox}
 REPEATS=${REPEATS:-5}
 PHM_MODELS=${PHM_MODELS:-anfis,svm,knn,rf}
-PHM_SIGNAL=${PHM_SIGNAL:-false}
+PHM_SIGNAL=${PHM_SIGNAL:-true}
 export OMP_NUM_THREADS=1
 if [ ! -d "$PHM_ROOT" ]; then
   echo "skipping the PHM 2009 block: $PHM_ROOT not found (set PHM_ROOT=...)"; exit 0
