@@ -9,9 +9,10 @@ Usage::
 
 It runs the study's own steps (:func:`gearnet.studies.detectability.simulate_cell`, the noise of
 ``study.diagnosis.snr_db``, :func:`~gearnet.studies.detectability.features_all`, the grouped
-splits, Fisher top ``study.diagnosis.k`` of ``all``, standardisation and ``study.classifier``), so
-its accuracy equals the study's for the same settings, and prints the summed confusion matrix
-(rows: true class, columns: predicted) and the feature sets chosen, with their counts.
+splits and :func:`~gearnet.studies.detectability.fit_predict` on the Fisher top
+``study.diagnosis.k`` of ``all``), so its accuracy equals the study's for the same settings, and
+prints the summed confusion matrix (rows: true class, columns: predicted) and the feature sets
+chosen, with their counts.
 """
 
 from __future__ import annotations
@@ -31,16 +32,13 @@ def main(argv: list[str]) -> int:
     from sklearn.metrics import confusion_matrix
 
     from gearnet.config import compose, plain
-    from gearnet.features import Standardizer, rank_features, select_features
     from gearnet.features.gear_metrics import GearSettings
     from gearnet.studies import detectability as study
-    from gearnet.utils.targets import build_from_target
 
     load = float(argv[0])
     overrides = [f"data.load_nm={load}", "study.progress=false", *argv[1:]]
     cfg = study.DetectabilitySettings.from_mapping(plain(compose(overrides, config_name="detectability")))
-    classes = dict(plain(compose(overrides, config_name="detectability"))["data"]["classes"])
-    classes = {k: dict(v or {}) for k, v in classes.items()}
+    classes = {k: dict(v or {}) for k, v in cfg.data["classes"].items()}
     diag = cfg.diagnosis
     with tempfile.TemporaryDirectory() as tmp:
         x, y, runs, units, angle = study.simulate_cell(cfg, classes, int(diag["segments_per_class"]),
@@ -48,18 +46,14 @@ def main(argv: list[str]) -> int:
     xn = study.add_measurement_noise(x, y == 0, diag["snr_db"], seed=cfg.seed * 1000 + 999)
     features = study.features_all(xn, float(cfg.data["fs_hz"]), angle, GearSettings.from_mapping(cfg.gear))
     cols, names = study.set_columns("all")
-    F = features[:, cols]
     groups, what = study.split_groups(cfg.data.get("protocol"), runs, units)
     n = len(classes)
     total = np.zeros((n, n), dtype=int)
     chosen: collections.Counter = collections.Counter()
     for train, test in study.grouped_splits(y, groups, cfg.repeats, cfg.n_folds, cfg.seed, what):
-        sel = select_features(rank_features(F[train], y[train], names=names, channels=["y"]), k=int(diag["k"]))
-        chosen[", ".join(np.asarray(names)[sel.indices])] += 1
-        scaler = Standardizer().fit(sel.apply(F[train]))
-        model = build_from_target(cfg.classifier, "study.classifier")
-        model.fit(scaler.transform(sel.apply(F[train])), y[train])
-        total += confusion_matrix(y[test], model.predict(scaler.transform(sel.apply(F[test]))), labels=range(n))
+        pred, selected = study.fit_predict(features[:, cols], y, train, test, names, int(diag["k"]), cfg.classifier)
+        chosen[", ".join(selected)] += 1
+        total += confusion_matrix(y[test], pred, labels=range(n))
     print(f"{load:g} N m, {' '.join(argv[1:]) or 'default gears'}: six-class accuracy "
           f"{np.trace(total) / total.sum():.4f} over {cfg.repeats} splits ({diag['snr_db']} dB, `all`, "
           f"Fisher top {diag['k']})")

@@ -151,3 +151,16 @@ def test_chip_and_pit_lie_in_the_loaded_band(default):
     chip, pit = faults["chipped"], faults["pitting"]
     assert PAIR.tooth_height_m("pinion") - chip.height_m < hi
     assert pit.height_m - pit.radius_m < hi and pit.height_m + pit.radius_m > lo
+
+
+def test_the_twin_preset_relief_is_the_rule_for_its_own_pair():
+    """data=spectraquest_twin (the 32/80, m 1.5 mm pair): its design load is that pair's rating and
+    its relief the rule's at that load, as for the default pair (no value carried over from
+    another pair or tuned to a statistic)."""
+    twin = GeneratorConfig.from_config(*simulation_settings(compose(["data=spectraquest_twin"])))
+    pair = twin.pair()
+    assert (pair.teeth_pinion, pair.teeth_gear) == (32, 80)
+    assert twin.design_load_nm == pytest.approx(rate_pair(pair).rated_nm, abs=0.05)
+    rule = design_tip_relief(pair, twin.design_load_nm, twin.iso_grade)
+    assert twin.contact.tip_relief_um == pytest.approx(rule.amount_um, abs=0.01)
+    assert twin.contact.tip_relief_length == pytest.approx(rule.length_fraction, abs=1e-4)

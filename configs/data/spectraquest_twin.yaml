@@ -92,13 +92,12 @@ physics:
   stiffness_points_per_rev: 12800   # 400 per mesh period, as the 19/48 default
   # ISO/TR 10064-2 minimum (2/3)(0.06 + 0.0005 a + 0.03 m) mm at a = 84 mm, m = 1.5 mm
   backlash_um: 98.0
-  # The 32/80 pair's own rating (gearnet.physics.mesh.rating.rate_pair, contact-limited).  The
-  # relief stays the 13 µm over 0.39 of the profile this twin was calibrated and its transfer
-  # results (docs/results.md block 6) were measured with, and the drive the rig's small motor;
-  # the relief rule for this pair (gearnet.physics.contact.relief.design_tip_relief) gives
-  # 16.74 µm over 0.4275 at 78.9 N m: moving the twin onto it needs block 6 rerun (issue 29 note).
+  # The 32/80 pair's own rating (gearnet.physics.mesh.rating.rate_pair, contact-limited) and the tip
+  # relief designed for it by the rule of gearnet.physics.contact.relief (delta_1 at the design load,
+  # 9.60 µm, + f_pe of the grade-6 gear, 7.13 µm; long relief (eps - 1) / eps), as the default pair's
+  # (tests/test_relief.py checks both); the drive is the rig's small motor.
   design_load_nm: 78.9
   tip_relief_kind: linear
-  tip_relief_um: 13.0
-  tip_relief_length: 0.39
+  tip_relief_um: 16.74
+  tip_relief_length: 0.4275
   drive_torque_limit_nm: 50.0

@@ -38,8 +38,8 @@ import numpy as np
 from gearnet.studies.detectability_outputs import write_outputs, write_text
 
 __all__ = ["CI_LEVEL", "DetectabilitySettings", "CellResult", "DiagnosisResult", "mean_ci", "grouped_splits",
-           "add_measurement_noise", "fit_score", "severity_params", "split_groups", "simulate_cell", "features_all",
-           "set_columns", "run_study", "min_severity", "write_outputs"]
+           "add_measurement_noise", "fit_predict", "fit_score", "severity_params", "split_groups", "simulate_cell",
+           "features_all", "set_columns", "run_study", "min_severity", "write_outputs"]
 
 log = logging.getLogger("gearnet.detectability")
 
@@ -239,9 +239,10 @@ def add_measurement_noise(x: np.ndarray, reference: np.ndarray, snr_db: float | 
     return out
 
 
-def fit_score(F: np.ndarray, y: np.ndarray, train: np.ndarray, test: np.ndarray, names: Sequence[str],
-              k: int, classifier: Mapping[str, Any]) -> float:
-    """Fisher top-k on the training rows -> standardisation -> classifier; test accuracy."""
+def fit_predict(F: np.ndarray, y: np.ndarray, train: np.ndarray, test: np.ndarray, names: Sequence[str],
+                k: int, classifier: Mapping[str, Any]) -> tuple[np.ndarray, tuple[str, ...]]:
+    """Fisher top-k on the training rows -> standardisation -> classifier: the test rows'
+    predicted labels and the names of the features selected."""
     from gearnet.features import Standardizer, rank_features, select_features
     from gearnet.utils.targets import build_from_target
 
@@ -250,7 +251,13 @@ def fit_score(F: np.ndarray, y: np.ndarray, train: np.ndarray, test: np.ndarray,
     scaler = Standardizer().fit(sel.apply(F[train]))
     model = build_from_target(classifier, "study.classifier")
     model.fit(scaler.transform(sel.apply(F[train])), y[train])
-    pred = model.predict(scaler.transform(sel.apply(F[test])))
+    return model.predict(scaler.transform(sel.apply(F[test]))), tuple(np.asarray(names)[sel.indices])
+
+
+def fit_score(F: np.ndarray, y: np.ndarray, train: np.ndarray, test: np.ndarray, names: Sequence[str],
+              k: int, classifier: Mapping[str, Any]) -> float:
+    """Test accuracy of :func:`fit_predict`."""
+    pred, _ = fit_predict(F, y, train, test, names, k, classifier)
     return float(np.mean(pred == y[test]))
 
 

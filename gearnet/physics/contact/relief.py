@@ -29,6 +29,7 @@ from ..dynamics.model import GearboxModel
 from ..mesh.deviations import iso1328_tolerances
 from ..mesh.faults import make_fault
 from ..mesh.geometry import GearPair
+from ..mesh.rating import rate_pair
 from .model import ContactModel, ContactSettings, contact_tables
 from .static import static_te_m
 
@@ -96,8 +97,6 @@ def design_tip_relief(pair: GearPair | None = None, design_load_nm: float | None
     """The relief of ``pair`` (default: the paper's 19/48) for ``design_load_nm`` [N m] (default:
     the pair's rated torque, :func:`~gearnet.physics.mesh.rating.rate_pair`) at ISO 1328
     ``grade``."""
-    from ..mesh.rating import rate_pair
-
     pair = GearPair() if pair is None else pair
     load = rate_pair(pair).rated_nm if design_load_nm is None else float(design_load_nm)
     if not (math.isfinite(load) and load > 0.0):
