@@ -143,7 +143,7 @@ def test_min_scores():
     (lambda: HotellingT2().fit(np.ones((10, 3))), "rank 0 < 3"),
     (lambda: HotellingT2().fit(np.ones(10)), "2-D"),
     (lambda: HotellingT2().fit(np.random.default_rng(0).normal(size=(3, 5))), "rank 2 < 5"),
-    (lambda: HotellingT2().fit(_healthy(5, 4)).phase2_limit(0.01), "n=5 .* p=4"),
+    (lambda: HotellingT2("ledoit_wolf").fit(_healthy(4, 6)).phase2_limit(0.01), "n=4 .* p=6"),
     (lambda: HotellingT2().fit(_healthy(30, 2)).score(np.ones((2, 3))), "3 features, .* fitted on 2"),
     (lambda: HotellingT2().score(np.ones((2, 3))), "not fitted"),
     (lambda: HotellingT2.from_dict({"kind": "hotelling", "mean": [0, 0], "precision": [[1]], "n": 5}), "shapes"),
