@@ -75,6 +75,7 @@ def run(args) -> int:
     print(
         f"wrote {out} ({args.format}): input 'windows' {dtype} [batch, {len(pipeline.channels)}, "
         f"{pipeline.segment_samples}] raw windows, channels {pipeline.channels} in that order; output "
-        f"float64 probabilities [batch, {len(pipeline.class_names)}] of {pipeline.class_names}"
+        + (f"float64 probabilities [batch, {len(pipeline.class_names)}] of {pipeline.class_names}"
+           if getattr(pipeline, "threshold", None) is None else f"'score' {pipeline.metadata['output']}")
     )
     return 0

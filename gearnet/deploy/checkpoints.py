@@ -195,8 +195,9 @@ REQUIRED_KEYS = (  # plus one model entry of MODEL_KEYS
     "fs_hz",
     "segment_samples",
 )
-#: the model entry of a payload: an ANFIS layer dict, or a skops-serialised scikit-learn model
-MODEL_KEYS = ("anfis", "sklearn")
+#: the model entry of a payload: an ANFIS layer dict, a skops-serialised scikit-learn model, or a
+#: one-class model (task=novelty: ``HotellingT2.to_dict()``, with the alarm ``threshold``)
+MODEL_KEYS = ("anfis", "sklearn", "oneclass")
 #: what ``gearnet rules`` needs: the layer (names, scaling and classes are used where present)
 RULES_KEYS: tuple[str, ...] = ()
 #: the model entry of a signal model's payload (model=cnn_anfis / cnn: windows in, no indicator
@@ -358,6 +359,8 @@ def validate_payload(payload: Any, source: str = "checkpoint",
     if "anfis" in payload:
         n_out = None if classes is None else len(classes) if mode == "classification" else 1
         n_in = _check_anfis(source, payload["anfis"], n_in, n_out)
+    if "oneclass" in payload:
+        n_in = _check_oneclass(source, payload, n_in)
     _check_features(source, payload, n_in)
     _check_settings(source, payload, feature_set, fs_hz)
     if mode == "regression" and classes is not None:
@@ -438,6 +441,23 @@ def _check_settings(source: str, payload: dict, feature_set: str, fs_hz: float |
             check_angle_grid(fs_hz, shaft, gear)
         except ValueError as exc:
             raise ValueError(f"{source}: 'shaft_hz' = {shaft:g}: {exc}") from None
+
+
+def _check_oneclass(source: str, payload: dict, n_in: int | None) -> int:
+    """The one-class entry rebuilds into a T^2 model of ``n_in`` inputs and the threshold is a
+    finite number >= 0; returns its input count."""
+    from gearnet.monitoring.oneclass import HotellingT2
+
+    try:
+        model = HotellingT2.from_dict(payload["oneclass"], f"{source}: 'oneclass'")
+    except ValueError as exc:
+        raise ValueError(str(exc)) from None
+    if n_in is not None and model.n_features != n_in:
+        raise ValueError(f"{source}: the one-class model takes {model.n_features} inputs, but the mask has {n_in}")
+    thr = payload.get("threshold")
+    if isinstance(thr, bool) or not isinstance(thr, (int, float)) or not math.isfinite(float(thr)) or thr < 0:
+        raise _fail(source, "threshold", thr, "the alarm threshold of the one-class score, a finite number >= 0")
+    return model.n_features
 
 
 def _check_anfis(source: str, entry: Any, n_in: int | None, n_out: int | None) -> int:

@@ -194,7 +194,8 @@ def export_pipeline(
 def _export_onnx(pipeline: GearnetPipeline, example: torch.Tensor, path: pathlib.Path, opset: int) -> None:
     import onnx
 
-    export_onnx_chunked(pipeline, example, path, export_chunk(pipeline), opset, "probabilities")
+    output = "probabilities" if getattr(pipeline, "threshold", None) is None else "score"  # task=novelty: T^2
+    export_onnx_chunked(pipeline, example, path, export_chunk(pipeline), opset, output)
     model = onnx.load(str(path))
     entry = model.metadata_props.add()
     entry.key, entry.value = "gearnet", pipeline.metadata_json()

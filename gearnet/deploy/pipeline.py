@@ -58,9 +58,10 @@ PREDICT_BATCH = 256
 class WindowPredictions(NamedTuple):
     """What :meth:`GearnetPipeline.predict_windows` returns for ``B`` windows."""
 
-    proba: np.ndarray  #: [B, n_classes] class probabilities
+    proba: np.ndarray  #: [B, n_classes] class probabilities (one-class: the one-hot of the alarm)
     inputs: np.ndarray  #: [B, n_features] scaled model inputs (for the domain guard)
     flat: np.ndarray  #: [B, channels] bool: the channel is constant in the window (sensor fault)
+    score: np.ndarray | None = None  #: [B] the one-class score (task=novelty), else None
 
 
 class GearnetPipeline(nn.Module):
@@ -77,7 +78,17 @@ class GearnetPipeline(nn.Module):
         self.source = source
         self.layer: ANFISLayer | None = None
         self.sklearn_model = None
-        if "anfis" in payload:
+        self.threshold: float | None = None
+        if "oneclass" in payload:  # task=novelty: the T^2 of the scaled inputs, alarm above the threshold
+            from gearnet.monitoring.oneclass import HotellingT2
+
+            oneclass = HotellingT2.from_dict(payload["oneclass"], f"{source}: 'oneclass'")
+            self.model_name = "hotelling"
+            n_model_inputs, dtype = oneclass.n_features, torch.float64
+            self.register_buffer("oneclass_mean", torch.as_tensor(oneclass.mean_, dtype=dtype))
+            self.register_buffer("oneclass_precision", torch.as_tensor(oneclass.precision_, dtype=dtype))
+            self.threshold = float(payload["threshold"])
+        elif "anfis" in payload:
             self.layer = ANFISLayer.from_dict(payload["anfis"])
             self.layer.eval()
             self.model_name = "anfis"
@@ -172,6 +183,12 @@ class GearnetPipeline(nn.Module):
                       f"channels {self.channels}"),
             "output": f"float64 [batch, {len(self.class_names)}] class probabilities, columns {self.class_names}",
         }
+        if self.threshold is not None:
+            self.metadata.update(
+                threshold=self.threshold, threshold_rule=payload.get("threshold_rule"),
+                target_false_alarm_rate=payload.get("target_false_alarm_rate"),
+                output=f"float64 [batch, 1] Hotelling T^2 score; anomalous where score > threshold "
+                       f"({self.threshold:.6g}), else healthy")
 
     @classmethod
     def from_checkpoint(cls, path: str | os.PathLike) -> GearnetPipeline:
@@ -336,13 +353,21 @@ class GearnetPipeline(nn.Module):
         return self.head(self.features(x))
 
     def head(self, z: torch.Tensor) -> torch.Tensor:
-        """Probabilities ``[B, n_classes]`` for scaled model inputs ``z`` (the output of :meth:`features`)."""
+        """Probabilities ``[B, n_classes]`` for scaled model inputs ``z`` (the output of :meth:`features`);
+        for a one-class checkpoint the score ``[B, 1]`` (:meth:`oneclass_score`)."""
+        if self.threshold is not None:
+            return self.oneclass_score(z)
         if self.sklearn_model is not None:
             return self.sklearn_proba(z)
         out = self.layer(z)
         if self._regression:
             return torch.softmax(-((out - self.class_codes) ** 2) * self.code_inv_2s2, dim=1)
         return torch.softmax(out, dim=1)
+
+    def oneclass_score(self, z: torch.Tensor) -> torch.Tensor:
+        """The Hotelling T^2 ``[B, 1]`` of scaled model inputs ``z``: ``(z - mean)^T S^-1 (z - mean)``."""
+        d = z - self.oneclass_mean
+        return ((d @ self.oneclass_precision) * d).sum(dim=1, keepdim=True)
 
     def check_windows(self, x: torch.Tensor | np.ndarray) -> None:
         """Raise unless ``x`` is ``[B, len(channels), segment_samples]``."""
@@ -384,6 +409,7 @@ class GearnetPipeline(nn.Module):
         proba = np.empty((n, len(self.class_names)))
         inputs = np.empty((n, int(self.feature_mean.shape[0])))
         flat = np.empty((n, len(self.channels)), dtype=bool)
+        score = None if self.threshold is None else np.empty(n)
         for i in range(0, n, int(batch_size)):
             xb = x[i : i + int(batch_size)]
             with stage(timer, "indicators"):
@@ -392,7 +418,12 @@ class GearnetPipeline(nn.Module):
             with stage(timer, "scaling"):
                 z = self.scaling(f)
             with stage(timer, "model"):
-                proba[i : i + xb.shape[0]] = self.head(z).cpu().numpy()
+                if score is None:
+                    proba[i : i + xb.shape[0]] = self.head(z).cpu().numpy()
+                else:  # one-class: the score, and the one-hot of [healthy, anomalous]
+                    s = self.oneclass_score(z)[:, 0].cpu().numpy()
+                    score[i : i + xb.shape[0]] = s
+                    proba[i : i + xb.shape[0]] = np.stack([s <= self.threshold, s > self.threshold], axis=1)
             inputs[i : i + xb.shape[0]] = z.cpu().numpy()
             with stage(timer, "flat check"):  # from the extremes the indicators used
                 flat[i : i + xb.shape[0]] = flat_from_range(hi.cpu().numpy(), lo.cpu().numpy())
@@ -403,7 +434,7 @@ class GearnetPipeline(nn.Module):
                      else f"the {self.model_name} model gave non-finite outputs")
             raise ValueError(f"{self.source}: {int(bad.sum())} of {len(bad)} windows got non-finite "
                              f"probabilities (first: window {k}: {cause}); no prediction is made from them")
-        return WindowPredictions(proba, inputs, flat)
+        return WindowPredictions(proba, inputs, flat, score)
 
     def metadata_json(self) -> str:
         """:attr:`metadata` (class names, channels, window, rate, model, features, input and

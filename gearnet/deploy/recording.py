@@ -357,7 +357,8 @@ def predict_recording(pipeline: Pipeline, path, *, fs_hz: float | None = None, o
                 "window": k,
                 "start_sample": s,
                 "prediction": classes[pred[k]],
-                "probabilities": dict(zip(classes, rows[k], strict=True)),
+                **({"probabilities": dict(zip(classes, rows[k], strict=True))} if out.score is None else
+                   {"score": float(out.score[k]), "threshold": float(pipeline.threshold)}),
                 **checks[k].as_json(),
                 **({} if speeds is None else {"speed_hz": float(speeds[k]), "speed_unseen": bool(unseen[k])}),
             }

@@ -33,6 +33,8 @@ def task_label(label: str, class_names: list[str], where: str) -> str:
         return label
     if list(class_names) == DETECTION_CLASSES:
         return "faulty"  # label != "healthy" here
+    if list(class_names) == ["healthy", "anomalous"]:  # a novelty checkpoint (task=novelty)
+        return "anomalous"
     raise ValueError(f"{where}: label {label!r} is not a class of the checkpoint; expected one of {class_names}")
 
 

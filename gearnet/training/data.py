@@ -126,7 +126,7 @@ def segment_conditions(store: SignalStore) -> dict[str, np.ndarray]:
     return out
 
 
-def prepare_data(settings: PrepareSettings, seed: int | None = None) -> PreparedData:
+def prepare_data(settings: PrepareSettings, seed: int | None = None, *, all_features: bool = False) -> PreparedData:
     """Store -> labels -> indicators -> split -> Fisher selection -> scaling, for one repeat.
 
     Parameters
@@ -136,6 +136,11 @@ def prepare_data(settings: PrepareSettings, seed: int | None = None) -> Prepared
     seed : int, optional
         Draws the split and the validation carve-out (default ``settings.seed``); the outer
         repeats of :mod:`gearnet.training.experiment` pass ``seed + repeat``.
+    all_features : bool
+        Keep every candidate (channel x feature of ``features.set``) in a fixed-by-ranking order,
+        plainly z-scored on the training split, instead of the top ``features.k`` /
+        ``features.names`` with ``features.redundancy`` and ``features.scaling``: the one-class
+        task (``task=novelty``), for which no class ranking may choose.
 
     Returns
     -------
@@ -177,6 +182,11 @@ def prepare_data(settings: PrepareSettings, seed: int | None = None) -> Prepared
     n_per = len(set_names)
     n_candidates = len(channels) * n_per
     k = feat.k
+    if all_features:
+        from dataclasses import replace
+
+        k = n_candidates
+        feat = replace(feat, k=k, names=None, redundancy="none", scaling="standard")
     if feat.names is None and (k is None or not 1 <= int(k) <= n_candidates):
         raise ValueError(
             f"features.k={k!r} is out of range: {len(channels)} channel(s) x {n_per} features "

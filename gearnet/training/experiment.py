@@ -134,7 +134,8 @@ def run(cfg: DictConfig, output_dir: str | pathlib.Path) -> dict:
     """Run the experiment described by ``cfg``; returns the metrics written to ``metrics.json``.
 
     Writes ``config_resolved.yaml``, turns ``cfg`` into :class:`ExperimentSettings` (every check
-    before any data is touched) and hands them to :func:`run_experiment`.
+    before any data is touched) and hands them to :func:`run_experiment`; ``task=novelty`` goes to
+    :func:`gearnet.training.monitor.novelty.run_novelty` with its plain settings instead.
 
     Parameters
     ----------
@@ -158,6 +159,13 @@ def run(cfg: DictConfig, output_dir: str | pathlib.Path) -> dict:
     out = pathlib.Path(output_dir)
     out.mkdir(parents=True, exist_ok=True)
     write_text(out / "config_resolved.yaml", OmegaConf.to_yaml(cfg, resolve=True))
+    if cfg.get("task") is not None and cfg.task.get("name") == "novelty":  # one-class: no classifier
+        from gearnet.config import plain
+        from gearnet.training.monitor.novelty import NoveltySettings, run_novelty
+
+        novelty = NoveltySettings.from_mapping(plain(cfg.task).get("novelty"))  # checked before any data
+        trainer = TrainerSettings.from_mapping(plain(cfg.get("trainer")) or {})
+        return run_novelty(prepare_settings(cfg), novelty, out, num_threads=trainer.num_threads)
     return run_experiment(experiment_settings(cfg), out)
 
 
