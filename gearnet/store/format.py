@@ -12,7 +12,8 @@ import h5py
 import numpy as np
 
 __all__ = [
-    "META_FIELDS", "RAGGED_FIELDS", "REQUIRED_ATTRS", "HASH_ATTR", "ATTRS_HASH_ATTR", "VERIFY_ON_OPEN_BYTES",
+    "META_FIELDS", "RAGGED_FIELDS", "HISTORY_FIELDS", "REQUIRED_ATTRS", "HASH_ATTR", "ATTRS_HASH_ATTR",
+    "VERIFY_ON_OPEN_BYTES",
     "StoreError",
 ]
 
@@ -32,6 +33,18 @@ META_FIELDS: dict[str, Any] = {
 #: Optional per-segment columns of any length (HDF5 variable-length float64): tachometer pulse
 #: times, s from the segment's first sample (docs/store.md, "Tachometer").
 RAGGED_FIELDS = ("tacho_s", "tacho_gear_s")
+#: Optional per-segment numeric columns of a degradation-history store (``data=histories``, docs/store.md
+#: "Histories"): the inspection's index within its unit and its time of operation [h], the true
+#: severity (0 healthy .. 1 at failure), the true remaining life and failure time [h] (NaN for a
+#: unit that never fails) and whether the unit's failure lies beyond its observation (1) or not (0).
+HISTORY_FIELDS: dict[str, Any] = {
+    "inspection": np.int64,
+    "time_h": np.float64,
+    "true_severity": np.float64,
+    "rul_h": np.float64,
+    "failure_h": np.float64,
+    "censored": np.int64,
+}
 _RAGGED = h5py.vlen_dtype(np.float64)
 REQUIRED_ATTRS = ("fs_hz", "class_names", "channel_names", "segment_samples")
 HASH_ATTR = "content_sha256"

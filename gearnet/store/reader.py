@@ -19,6 +19,7 @@ from gearnet.store.format import (
     _STR,
     ATTRS_HASH_ATTR,
     HASH_ATTR,
+    HISTORY_FIELDS,
     META_FIELDS,
     RAGGED_FIELDS,
     REQUIRED_ATTRS,
@@ -129,7 +130,7 @@ class SignalStore:
         if shape[2] != self.segment_samples:
             raise StoreError(f"{where}: segments of {shape[2]} samples, but attribute segment_samples "
                              f"says {self.segment_samples}")
-        for name in META_FIELDS:
+        for name in (*META_FIELDS, *HISTORY_FIELDS):
             if name in f and f[name].shape != (shape[0],):
                 raise StoreError(f"{where}: column {name!r} has shape {list(f[name].shape)}; expected "
                                  f"[{shape[0]}] (one value per segment)")
@@ -250,9 +251,11 @@ class SignalStore:
         return block[inverse]
 
     def meta(self, name: str) -> np.ndarray:
-        """One per-segment metadata column (cached): label, fault, severity, run_id, ..."""
-        if name not in META_FIELDS:
-            raise KeyError(f"unknown metadata field {name!r}; valid: {sorted(META_FIELDS)}")
+        """One per-segment metadata column (cached): label, fault, severity, run_id, ... (a
+        history store's :data:`~gearnet.store.format.HISTORY_FIELDS` too)."""
+        if name not in META_FIELDS and name not in HISTORY_FIELDS:
+            raise KeyError(f"unknown metadata field {name!r}; valid: {sorted(META_FIELDS)} (and in a "
+                           f"history store {list(HISTORY_FIELDS)})")
         return self._cached_column(name, lambda arr: arr if arr.dtype != object else np.array(
             [v.decode() if isinstance(v, bytes) else v for v in arr], dtype=object))
 

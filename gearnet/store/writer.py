@@ -19,6 +19,7 @@ from gearnet.store.format import (
     _STR,
     ATTRS_HASH_ATTR,
     HASH_ATTR,
+    HISTORY_FIELDS,
     META_FIELDS,
     RAGGED_FIELDS,
     _attr_digests,
@@ -53,6 +54,9 @@ class SignalStoreWriter:
     overwrite : replace an existing file (only once the new one is complete).
     ragged_fields : optional per-segment columns of :data:`RAGGED_FIELDS` this store has (every
         :meth:`append` then gives them, one float64 array per segment).
+    history : the store holds degradation histories: every :meth:`append` then gives each
+        column of :data:`HISTORY_FIELDS` (inspection, time_h, true_severity, rul_h, failure_h,
+        censored) as a keyword argument.
     """
 
     def __init__(
@@ -67,7 +71,9 @@ class SignalStoreWriter:
         overwrite: bool = False,
         chunk_segments: int = 64,
         ragged_fields: Sequence[str] = (),
+        history: bool = False,
     ) -> None:
+        self.history_fields = tuple(HISTORY_FIELDS) if history else ()
         unknown = sorted(set(ragged_fields) - set(RAGGED_FIELDS))
         if unknown:
             raise ValueError(f"ragged_fields {unknown}: expected a subset of {list(RAGGED_FIELDS)}")
@@ -120,11 +126,14 @@ class SignalStoreWriter:
             # HDF5 refuses filters on variable-length strings; the content hash covers them
             self._ds[name] = f.create_dataset(name, shape=(0,), maxshape=(None,), dtype=dtype,
                                               chunks=(4096,), fletcher32=dtype is not _STR)
+        for name in self.history_fields:
+            self._ds[name] = f.create_dataset(name, shape=(0,), maxshape=(None,), dtype=HISTORY_FIELDS[name],
+                                              chunks=(4096,), fletcher32=True)
         for name in self.ragged_fields:  # variable length: no filter either; the hash covers them
             self._ds[name] = f.create_dataset(name, shape=(0,), maxshape=(None,), dtype=_RAGGED,
                                               chunks=(1024,))
         self._hashes = {name: hashlib.sha256()
-                        for name in ("signals", *META_FIELDS, *self.ragged_fields)}
+                        for name in ("signals", *META_FIELDS, *self.history_fields, *self.ragged_fields)}
         self.n_segments = 0
 
     def set_attrs(self, **attrs: Any) -> None:
@@ -150,10 +159,11 @@ class SignalStoreWriter:
         load_pct: float | np.ndarray = float("nan"),
         start_sample: int | np.ndarray | None = None,
         source: str | Sequence[str] = "",
-        **ragged: Sequence[np.ndarray],
+        **extra: Any,
     ) -> None:
         """Append ``signals`` [n, channels, samples]; scalar metadata is broadcast to all n; the
-        store's ``ragged_fields`` (keyword arguments) give one float64 array per segment."""
+        store's ``ragged_fields`` (keyword arguments) give one float64 array per segment, and a
+        history store's :data:`HISTORY_FIELDS` one value (or one per segment) each."""
         raise_if_terminated()
         x = np.asarray(signals)
         if x.ndim != 3 or x.shape[1:] != (self.n_channels, self.segment_samples):
@@ -179,6 +189,12 @@ class SignalStoreWriter:
             "start_sample": start_sample,
             "source": source,
         }
+        ragged = {k: v for k, v in extra.items() if k not in HISTORY_FIELDS}
+        hist = {k: v for k, v in extra.items() if k in HISTORY_FIELDS}
+        if set(hist) != set(self.history_fields):
+            raise ValueError(f"{self.path}: append needs exactly the store's history fields "
+                             f"{list(self.history_fields)}, got {sorted(hist)}")
+        columns.update(hist)
         if set(ragged) != set(self.ragged_fields):
             raise ValueError(f"{self.path}: append needs exactly the store's ragged fields "
                              f"{list(self.ragged_fields)}, got {sorted(ragged)}")
@@ -200,7 +216,7 @@ class SignalStoreWriter:
             ds["signals"][start:] = x32
             self._hashes["signals"].update(np.ascontiguousarray(x32, dtype="<f4").tobytes())
             for name, value in columns.items():
-                dtype = META_FIELDS[name]
+                dtype = META_FIELDS[name] if name in META_FIELDS else HISTORY_FIELDS[name]
                 arr = np.asarray(value, dtype=object if dtype is _STR else dtype)
                 arr = np.broadcast_to(arr, (n,))
                 ds[name].resize(start + n, axis=0)
