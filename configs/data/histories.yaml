@@ -14,15 +14,21 @@ modes: [crack, pitting, wear]
 censored_fraction: 0.25
 # Hours of operation between inspections, and the end of observation.  At half the design load a
 # crack grows from 1 mm to its critical 3.08 mm in about 1.1 h (0.87-1.37 h over the +-10 % load
-# jitter), a spall to 4 % of the flank in about 1.6 h, wear through the case in about 1.2 h: 0.05 h
-# gives 20-30 inspections of a growing fault (docs/physics.md "Degradation histories").
-inspection_h: 0.05
-horizon_h: 4.0
-# Recorded length of one inspection (s): 12 pinion revolutions at 1200 rpm, for the TSA.
-inspection_s: 0.6
-# No initiation before min_h (the baseline period); then Weibull(shape, scale_h) hours later.
+# jitter), a spall to 4 % of the flank in about 1.6 h, wear through the case in about 1.2 h: 0.1 h
+# gives 9-16 inspections of a growing fault (docs/physics.md "Degradation histories").
+inspection_h: 0.1
+horizon_h: 4.5
+# Recorded length of one inspection (s): 50 pinion revolutions at 1200 rpm (49 at -2 % speed), at
+# least one hunting-tooth period of the 19/48 pair (48 pinion revolutions, in which every pinion
+# tooth meets every gear tooth once): the monitor's TSA averages whole periods, so the mating
+# gear's own deviations average out of the pinion's TSA instead of changing with the gear's
+# alignment from one recording to the next (docs/monitoring.md, "Why an inspection spans the
+# hunting-tooth period").
+inspection_s: 2.5
+# No initiation before min_h (the baseline period: 10 inspections); then Weibull(shape, scale_h)
+# hours later.
 initiation:
-  min_h: 0.5
+  min_h: 1.0
   weibull_shape: 2.0
   weibull_scale_h: 1.5
 # Damage laws (gearnet/physics/life/growth.py; sources in docs/physics.md): {} = the defaults.

@@ -77,8 +77,10 @@ def run(args) -> int:
             raise ValueError(f"bad override(s) {list(args.overrides)}: {exc}" if args.overrides else
                              f"the configuration does not compose: {exc}") from None
         raise
-    if cfg.data.get("kind") != "simulated":
-        raise ValueError(f"data.kind = {cfg.data.get('kind')!r}: gearnet simulate needs data=simulated")
+    kind = cfg.data.get("kind")
+    if kind not in ("simulated", "histories"):
+        raise ValueError(f"data.kind = {kind!r}: gearnet simulate needs data=simulated (or one of its variants) "
+                         f"or data=histories")
     from gearnet.utils.atomic import check_output
     from gearnet.utils.interrupts import Terminated, exit_on_termination
 
@@ -91,8 +93,14 @@ def run(args) -> int:
     t0 = time.perf_counter()
     try:
         with exit_on_termination():  # SIGTERM unwinds: temporary file removed, workers stopped
-            generate_from_settings(*simulation_settings(cfg), out, overwrite=args.overwrite,
+            if kind == "histories":
+                from gearnet.physics.life.generator import generate_histories
+
+                generate_histories(*simulation_settings(cfg), out, overwrite=args.overwrite,
                                    progress=not args.no_progress)
+            else:
+                generate_from_settings(*simulation_settings(cfg), out, overwrite=args.overwrite,
+                                       progress=not args.no_progress)
     except (KeyboardInterrupt, Terminated) as exc:
         why = exc.signal_name if isinstance(exc, Terminated) else "Ctrl-C"
         print(f"gearnet simulate: stopped by {why}; nothing written to {out}", file=sys.stderr)

@@ -57,7 +57,7 @@ from gearnet.features.angle import (
 from gearnet.features.indicator_settings import settings_from_mapping
 
 __all__ = [
-    "GEAR_METRICS", "GearSettings", "ShaftSpec", "check_angle_grid", "metrics_from_tsa", "compute_gear_metrics",
+    "GEAR_METRICS", "GearSettings", "ShaftSpec", "check_angle_grid", "metrics_from_tsa", "tsa_components", "compute_gear_metrics",
     "gear_metrics_one_speed", "tsa_reference", "gear_metrics_reference",
 ]
 
@@ -345,6 +345,20 @@ def _moment_ratios(s: torch.Tensor, powers: tuple[int, ...], floor: torch.Tensor
 def _ratio_or_zero(num: torch.Tensor, den: torch.Tensor, floor: torch.Tensor) -> torch.Tensor:
     bad = den <= floor
     return torch.where(bad, torch.zeros_like(num), num / torch.where(bad, torch.ones_like(den), den))
+
+
+def tsa_components(tsa: torch.Tensor, settings: GearSettings) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """The regular, residual and difference signals of TSA rows ``[R, L]`` (float64), each
+    ``[R, L]``, exactly as :func:`metrics_from_tsa` forms them (Lebold et al. 2000): regular =
+    the mesh harmonics and shaft orders ``1..shaft_harmonics``; residual = TSA - mean - regular;
+    difference = residual without the first ``sidebands`` sidebands of every mesh harmonic."""
+    L = settings.samples_per_rev
+    if tsa.shape[-1] != L:
+        raise ValueError(f"TSA rows have {tsa.shape[-1]} samples, expected samples_per_rev = {L}")
+    masks, _ = _masks(settings, tsa.dtype, tsa.device)
+    T = torch.view_as_real(torch.fft.rfft(tsa, dim=-1))
+    sig = torch.fft.irfft(torch.view_as_complex((T[:, None] * masks[:3]).contiguous()), n=L, dim=-1)
+    return sig[:, 0], sig[:, 1], sig[:, 2]
 
 
 def metrics_from_tsa(tsa: torch.Tensor, settings: GearSettings) -> torch.Tensor:

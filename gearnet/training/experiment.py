@@ -166,6 +166,20 @@ def run(cfg: DictConfig, output_dir: str | pathlib.Path) -> dict:
         novelty = NoveltySettings.from_mapping(plain(cfg.task).get("novelty"))  # checked before any data
         trainer = TrainerSettings.from_mapping(plain(cfg.get("trainer")) or {})
         return run_novelty(prepare_settings(cfg), novelty, out, num_threads=trainer.num_threads)
+    if cfg.get("task") is not None and cfg.task.get("name") == "monitor":  # each unit against its baseline
+        from gearnet.config import plain
+        from gearnet.training.monitor.histories import MonitorSettings, run_monitor
+        from gearnet.training.prepare.store import open_store
+
+        monitor = MonitorSettings.from_mapping(plain(cfg.task).get("monitor"))  # checked before any data
+        prep = prepare_settings(cfg)
+        if prep.data.kind != "histories":
+            raise ValueError(f"task=monitor needs data=histories (a store of degradation histories), got "
+                             f"data.kind={prep.data.kind!r}")
+        trainer = TrainerSettings.from_mapping(plain(cfg.get("trainer")) or {})
+        torch.set_num_threads(trainer.num_threads)
+        return run_monitor(open_store(prep.data), monitor, float(prep.data.group.get("test_fraction", 0.5)),
+                           int(cfg.seed), out)
     return run_experiment(experiment_settings(cfg), out)
 
 

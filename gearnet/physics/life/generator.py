@@ -78,7 +78,8 @@ def inspection_runs(cfg: GeneratorConfig, histories: list[UnitHistory]) -> list[
     for h in histories:
         dv = cfg.unit_deviations(0, h.unit)
         for insp in h.inspections:
-            rng = np.random.default_rng(np.random.SeedSequence(cfg.seed, spawn_key=(HISTORY_KEY, 2, h.unit, insp.index)))
+            key = (HISTORY_KEY, 2, h.unit, insp.index)
+            rng = np.random.default_rng(np.random.SeedSequence(cfg.seed, spawn_key=key))
             phase = float(rng.uniform(0.0, 2 * np.pi))
             noise_seed = int(rng.integers(0, 2**63 - 1))
             gear_offset = int(rng.integers(0, z2))

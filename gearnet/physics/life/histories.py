@@ -95,9 +95,9 @@ class HistorySettings:
     units: int = 24
     modes: tuple[str, ...] = HISTORY_MODES
     censored_fraction: float = 0.25
-    inspection_h: float = 0.05
-    horizon_h: float = 4.0
-    initiation_min_h: float = 0.5
+    inspection_h: float = 0.1
+    horizon_h: float = 4.5
+    initiation_min_h: float = 1.0
     initiation_shape: float = 2.0
     initiation_scale_h: float = 1.5
     load_nm: float = 69.6
@@ -144,7 +144,7 @@ class HistorySettings:
             laws[key] = law(**given)
         out = cls(units=units, modes=modes, censored_fraction=float(cens), inspection_h=float(insp),
                   horizon_h=float(horizon),
-                  initiation_min_h=float(check_number("data.initiation", "min_h", ini.get("min_h", 0.5), lo=0.0)),
+                  initiation_min_h=float(check_number("data.initiation", "min_h", ini.get("min_h", 1.0), lo=0.0)),
                   initiation_shape=float(check_number("data.initiation", "weibull_shape",
                                                       ini.get("weibull_shape", 2.0), lo=0.0, lo_open=True)),
                   initiation_scale_h=float(check_number("data.initiation", "weibull_scale_h",
@@ -265,7 +265,8 @@ class _Growth:
             return a, used / (speed_rpm * 60.0)
         if self.mode == "pitting":
             sp = self.st.spall
-            rate = sp.rate_per_cycle * (pinion_contact_stress_pa(self.pair, load_nm) / self.sigma_ref) ** sp.stress_exponent
+            ratio = pinion_contact_stress_pa(self.pair, load_nm) / self.sigma_ref
+            rate = sp.rate_per_cycle * ratio**sp.stress_exponent
             need = math.log(fail / size) / rate
         else:
             rate = archard_root_wear_m_per_cycle(self.pair, load_nm, speed_rpm, self.st.wear)

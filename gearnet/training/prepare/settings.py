@@ -15,7 +15,7 @@ from typing import Any
 __all__ = ["DATA_KINDS", "DataSettings", "FeatureSettings", "TaskSettings", "PrepareSettings"]
 
 #: the values of ``data.kind``
-DATA_KINDS = ("simulated", "spectraquest", "phm2009", "store")
+DATA_KINDS = ("simulated", "histories", "spectraquest", "phm2009", "store")
 
 
 def _fail(key: str, value: Any, expected: str) -> ValueError:

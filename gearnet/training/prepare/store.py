@@ -72,6 +72,20 @@ def open_store(data: DataSettings) -> pathlib.Path:
         with exit_on_termination():  # SIGTERM: the partial file is removed, workers stopped
             generate_from_settings(data.group, data.physics, data.seed, path, progress=True)
         return path
+    if data.kind == "histories":
+        path = pathlib.Path(str(data.path))
+        if path.exists():
+            return path
+        if not data.generate_if_missing:
+            raise FileNotFoundError(f"data.path {path} does not exist; generate it with:\n  {simulate_command(data)}")
+        from gearnet.physics.life.generator import generate_histories
+        from gearnet.utils.interrupts import exit_on_termination
+
+        log.info("data.path %s does not exist: simulating the degradation histories (same as `%s`)", path,
+                 simulate_command(data))
+        with exit_on_termination():
+            generate_histories(data.group, data.physics, data.seed, path, progress=True)
+        return path
     if data.kind == "spectraquest":
         from gearnet.io.spectraquest import ensure_store
 
