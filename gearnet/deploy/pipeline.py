@@ -324,7 +324,14 @@ class GearnetPipeline(nn.Module):
         parts = []
         if self.feature_set in ("paper", "all"):
             parts.append(compute_indicators(x, self.settings, workspace=self.workspace))
-        if self.feature_set in ("gear", "all") and self.gear_settings.shafts:  # per shaft of a gear train
+        kind = "orders" if self.feature_set == "orders" else "gear"
+        from_tsa, n_cols = None, None
+        if kind == "orders":
+            from gearnet.features.shafts import ORDER_FEATURES, orders_from_tsa
+
+            from_tsa, n_cols = orders_from_tsa, len(ORDER_FEATURES)
+        angle = {} if from_tsa is None else {"from_tsa": from_tsa, "n_columns": n_cols}
+        if self.feature_set in ("gear", "all", "orders") and self.gear_settings.shafts:  # per shaft of a gear train
             from gearnet.features.shafts import compute_shaft_metrics
 
             if pulses is None and self.shaft_hz is None:
@@ -334,17 +341,17 @@ class GearnetPipeline(nn.Module):
                 x, self.fs_hz, self.gear_settings.shafts, self.gear_settings,
                 shaft_hz=self.shaft_hz if pulses is None else None,
                 pulses=None if pulses is None else list(pulses[0]),
-                pulses_per_rev=1 if pulses is None else int(pulses[1])))
-        elif self.feature_set in ("gear", "all") and pulses is not None:
+                pulses_per_rev=1 if pulses is None else int(pulses[1]), kind=kind))
+        elif self.feature_set in ("gear", "all", "orders") and pulses is not None:
             from gearnet.features.gear_metrics import compute_gear_metrics
 
             parts.append(compute_gear_metrics(x, self.fs_hz, None, self.gear_settings, pulses=list(pulses[0]),
-                                              pulses_per_rev=int(pulses[1])))
-        elif self.feature_set in ("gear", "all"):
+                                              pulses_per_rev=int(pulses[1]), **angle))
+        elif self.feature_set in ("gear", "all", "orders"):
             if self.shaft_hz is None:
                 raise ValueError(f"this checkpoint uses features.set={self.feature_set}, which needs the shaft "
                                  "speed: give it with --shaft-hz (Hz)")
-            parts.append(gear_metrics_one_speed(x, self.fs_hz, self.shaft_hz, self.gear_settings))
+            parts.append(gear_metrics_one_speed(x, self.fs_hz, self.shaft_hz, self.gear_settings, **angle))
         return parts[0] if len(parts) == 1 else torch.cat(parts, dim=-1)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:

@@ -2,7 +2,10 @@
 
 - ``paper``: the 13 time-domain indicators of the paper (:data:`~gearnet.features.indicators.INDICATORS`);
 - ``gear``: the 8 TSA-based gear metrics (:data:`~gearnet.features.gear_metrics.GEAR_METRICS`);
-- ``all``: the 13 followed by the 8 (21 per channel).
+- ``all``: the 13 followed by the 8 (21 per channel);
+- ``orders``: the 8 dimensionless order ratios of each shaft's TSA
+  (:data:`~gearnet.features.shafts.ORDER_FEATURES`: shaft orders 1-3 and the first sidebands of
+  mesh harmonics 1-3, each over its mesh amplitude, in log; NA4, FM4), on the same TSA as ``gear``.
 
 Candidates are channel x feature pairs, channel-major, in the order of :func:`feature_names`.
 
@@ -41,7 +44,7 @@ import numpy as np
 import torch
 
 from gearnet.features.angle import estimate_shaft_hz
-from gearnet.features.gear_metrics import GEAR_METRICS, GearSettings, compute_gear_metrics
+from gearnet.features.gear_metrics import GearSettings, compute_gear_metrics
 from gearnet.features.indicators import (
     INDICATORS,
     IndicatorSettings,
@@ -54,12 +57,12 @@ __all__ = ["FEATURE_SETS", "GEAR_TRAIN_ATTR", "SPEED_SOURCES", "AngleReference",
            "check_rate_known", "checkpoint_entries", "compute_feature_set", "feature_names", "needs_speed",
            "segment_shaft_hz", "setup_feature_set"]
 
-FEATURE_SETS: tuple[str, ...] = ("paper", "gear", "all")
+FEATURE_SETS: tuple[str, ...] = ("paper", "gear", "all", "orders")
 SPEED_SOURCES: tuple[str, ...] = ("tachometer", "given", "stored_speed", "spectrum_estimate")
 
 
 def check_feature_set(feature_set: str) -> str:
-    """``feature_set`` if it is one of :data:`FEATURE_SETS` (``paper``, ``gear``, ``all``).
+    """``feature_set`` if it is one of :data:`FEATURE_SETS` (``paper``, ``gear``, ``all``, ``orders``).
 
     Raises
     ------
@@ -76,14 +79,15 @@ def check_feature_set(feature_set: str) -> str:
     return feature_set
 
 
-def gear_names(gear: GearSettings | None = None) -> tuple[str, ...]:
+def gear_names(gear: GearSettings | None = None, kind: str = "gear") -> tuple[str, ...]:
     """The gear metrics' names: :data:`GEAR_METRICS`, or ``"<shaft>:<metric>"`` for every shaft of
-    ``gear.shafts`` (:func:`gearnet.features.shafts.shaft_metric_names`)."""
-    if gear is None or not gear.shafts:
-        return GEAR_METRICS
-    from gearnet.features.shafts import shaft_metric_names
+    ``gear.shafts`` (:func:`gearnet.features.shafts.shaft_metric_names`); ``kind="orders"``: those
+    of the order ratios (:data:`~gearnet.features.shafts.ORDER_FEATURES`)."""
+    from gearnet.features.shafts import kind_columns, shaft_metric_names
 
-    return tuple(shaft_metric_names(gear.shafts))
+    if gear is None or not gear.shafts:
+        return kind_columns(kind)
+    return tuple(shaft_metric_names(gear.shafts, kind))
 
 
 def feature_names(feature_set: str = "paper", gear: GearSettings | None = None) -> tuple[str, ...]:
@@ -92,8 +96,8 @@ def feature_names(feature_set: str = "paper", gear: GearSettings | None = None) 
     check_feature_set(feature_set)
     if feature_set == "paper":
         return INDICATORS
-    if feature_set == "gear":
-        return gear_names(gear)
+    if feature_set in ("gear", "orders"):
+        return gear_names(gear, feature_set)
     return INDICATORS + gear_names(gear)
 
 
@@ -122,7 +126,8 @@ def compute_feature_set(
     parts = []
     if feature_set in ("paper", "all"):
         parts.append(compute_indicators(x, settings, workspace=workspace))
-    if feature_set in ("gear", "all"):
+    if feature_set in ("gear", "all", "orders"):
+        kind = "orders" if feature_set == "orders" else "gear"
         if fs_hz is None or (shaft_hz is None and pulses is None):
             raise ValueError(f"features.set={feature_set} needs the sampling rate and the shaft speed "
                              f"or tachometer pulses (got fs_hz={fs_hz!r}, shaft_hz={shaft_hz!r})")
@@ -130,10 +135,13 @@ def compute_feature_set(
             from gearnet.features.shafts import compute_shaft_metrics
 
             parts.append(compute_shaft_metrics(x, fs_hz, gear.shafts, gear, shaft_hz=shaft_hz, pulses=pulses,
-                                               pulses_per_rev=pulses_per_rev))
+                                               pulses_per_rev=pulses_per_rev, kind=kind))
         else:
-            parts.append(compute_gear_metrics(x, fs_hz, shaft_hz, gear, pulses=pulses,
-                                              pulses_per_rev=pulses_per_rev))
+            from gearnet.features.shafts import kind_columns, orders_from_tsa
+
+            parts.append(compute_gear_metrics(x, fs_hz, shaft_hz, gear, pulses=pulses, pulses_per_rev=pulses_per_rev,
+                                              from_tsa=orders_from_tsa if kind == "orders" else None,
+                                              n_columns=len(kind_columns(kind))))
     if len(parts) == 1:
         return parts[0]
     if isinstance(parts[0], np.ndarray):

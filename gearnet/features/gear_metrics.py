@@ -42,7 +42,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -387,8 +387,14 @@ def compute_gear_metrics(
     chunk_rows: int = CHUNK_ROWS,
     pulses: Sequence[np.ndarray | None] | None = None,
     pulses_per_rev: int = 1,
+    from_tsa: Callable[[torch.Tensor, GearSettings], torch.Tensor] | None = None,
+    n_columns: int = N_GEAR_METRICS,
 ) -> torch.Tensor | np.ndarray:
     """The 8 gear metrics of every (window, channel): ``[B, C, N] -> [B, C, 8]`` (float64).
+
+    ``from_tsa`` (with its ``n_columns``) replaces :func:`metrics_from_tsa` as the map of TSA
+    rows ``[R, L]`` to features ``[R, n_columns]`` (the order ratios of
+    :func:`gearnet.features.shafts.orders_from_tsa`); the TSA is the same.
 
     ``shaft_hz`` is the speed of the shaft carrying the monitored gear: one value, or one per
     window.  ``pulses``: optionally, per window, the tachometer pulse times of that shaft (s from
@@ -410,7 +416,8 @@ def compute_gear_metrics(
     if pulses is not None and len(pulses) != b:
         raise ValueError(f"pulses must be one entry per window ({b}), got {len(pulses)}")
     tach = np.array([pulses is not None and pulses[i] is not None for i in range(b)], dtype=bool)
-    out = torch.empty(b, c, N_GEAR_METRICS, dtype=torch.float64, device=xt.device)
+    fn = metrics_from_tsa if from_tsa is None else from_tsa
+    out = torch.empty(b, c, int(n_columns), dtype=torch.float64, device=xt.device)
     if b == 0:
         return out.numpy() if as_numpy else out
     hz = np.full(b, np.nan)
@@ -451,21 +458,25 @@ def compute_gear_metrics(
                     xa = resample_to_angle(xt[sel], fs_hz, torch.as_tensor(hz[part], device=xt.device),
                                            st.samples_per_rev, int(r), operators=operators)
                     tsa = synchronous_average(xa, st.samples_per_rev)
-                out[sel] = metrics_from_tsa(tsa.reshape(-1, st.samples_per_rev), st).reshape(-1, c, N_GEAR_METRICS)
+                out[sel] = fn(tsa.reshape(-1, st.samples_per_rev), st).reshape(-1, c, int(n_columns))
     return out.numpy() if as_numpy else out
 
 
 def gear_metrics_one_speed(x: torch.Tensor, fs_hz: float, shaft_hz: float,
-                           settings: GearSettings | None = None) -> torch.Tensor:
+                           settings: GearSettings | None = None,
+                           from_tsa: Callable[[torch.Tensor, GearSettings], torch.Tensor] | None = None,
+                           n_columns: int = N_GEAR_METRICS) -> torch.Tensor:
     """:func:`compute_gear_metrics` for one speed shared by every window, in one pass with no
-    Python loop over the batch (traceable: the batch size stays dynamic in TorchScript/ONNX)."""
+    Python loop over the batch (traceable: the batch size stays dynamic in TorchScript/ONNX);
+    ``from_tsa``, ``n_columns`` as there."""
     st = settings if settings is not None else GearSettings()
     b, c, n = x.shape
     revs = check_revolutions(int(n), fs_hz, float(shaft_hz), st.min_revolutions)
     check_angle_grid(fs_hz, float(shaft_hz), st)
     xa = resample_to_angle(x.to(torch.float64), fs_hz, float(shaft_hz), st.samples_per_rev, revs)
     tsa = synchronous_average(xa, st.samples_per_rev)
-    return metrics_from_tsa(tsa.reshape(-1, st.samples_per_rev), st).reshape(b, c, N_GEAR_METRICS)
+    fn = metrics_from_tsa if from_tsa is None else from_tsa
+    return fn(tsa.reshape(-1, st.samples_per_rev), st).reshape(b, c, int(n_columns))
 
 
 # -- numpy/scipy reference (one window at a time) ------------------------------------------------

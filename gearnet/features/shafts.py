@@ -17,7 +17,24 @@ keeps it at the ratio's share of its amplitude).
   tachometer shaft's pulses (the same piecewise-linear angle between pulses that the TSA assumes,
   :mod:`gearnet.features.tacho`).
 * :func:`compute_shaft_metrics` - the 8 gear metrics of :mod:`gearnet.features.gear_metrics` per
-  shaft, named ``"<shaft>:<metric>"`` (:func:`shaft_metric_names`).
+  shaft, named ``"<shaft>:<metric>"`` (:func:`shaft_metric_names`), or (``kind="orders"``) the
+  order ratios of :func:`orders_from_tsa` (:data:`ORDER_FEATURES`, the ``features.set=orders``).
+
+Order ratios (:data:`ORDER_FEATURES`; ``A_k`` the one-sided amplitude ``2 |T[k]| / L`` of order
+``k`` of the shaft's TSA, ``z`` the monitored gear's teeth):
+
+=======  =====================================================================
+o1..o3   ``log(A_k / A_z)``, ``k = 1, 2, 3``: the shaft orders over the mesh order
+sb1..3   ``log((A_{hz-1} + A_{hz+1}) / A_{hz})``, ``h = 1, 2, 3``: each mesh harmonic's
+         first sidebands over that harmonic (0 where ``hz + 1`` is above the TSA's Nyquist order)
+na4      NA4 of :mod:`gearnet.features.gear_metrics` (the residual's kurtosis)
+fm4      FM4 (the difference signal's kurtosis)
+=======  =====================================================================
+
+All are dimensionless: a gain common to the orders of a shaft (the sensor, much of the transfer
+path at the mesh frequency) cancels, and the kurtosis-type metrics have none.  Each amplitude is
+raised by ``CONSTANT_RTOL x max|t|`` before the ratio, so a missing order gives a large negative
+finite value and a constant window 0 in every column.
 
 A shaft's gear metrics are those of :func:`gearnet.features.gear_metrics.compute_gear_metrics` with
 ``teeth`` the monitored gear, ``other_teeth`` the other gears on the shaft and the shaft's own
@@ -33,10 +50,72 @@ from collections.abc import Sequence
 import numpy as np
 import torch
 
-from gearnet.features.gear_metrics import GEAR_METRICS, GearSettings, ShaftSpec, compute_gear_metrics
+from gearnet.features.gear_metrics import (
+    CONSTANT_RTOL,
+    GEAR_METRICS,
+    GearSettings,
+    ShaftSpec,
+    compute_gear_metrics,
+    metrics_from_tsa,
+)
 
-__all__ = ["ShaftSpec", "compute_shaft_metrics", "gear_train_shafts", "shaft_metric_names", "shaft_pulses",
-           "shaft_settings"]
+__all__ = ["ORDER_FEATURES", "SHAFT_FEATURE_KINDS", "ShaftSpec", "compute_shaft_metrics", "gear_train_shafts",
+           "kind_columns", "orders_from_tsa", "shaft_metric_names", "shaft_pulses", "shaft_settings"]
+
+#: the order ratios of :func:`orders_from_tsa`, in column order
+ORDER_FEATURES: tuple[str, ...] = ("o1", "o2", "o3", "sb1", "sb2", "sb3", "na4", "fm4")
+#: what :func:`compute_shaft_metrics` computes per shaft: the gear metrics or the order ratios
+SHAFT_FEATURE_KINDS: tuple[str, ...] = ("gear", "orders")
+_ORDERS = (1, 2, 3)  # shaft orders of o1..o3
+_HARMONICS = (1, 2, 3)  # mesh harmonics of sb1..sb3
+
+
+def orders_from_tsa(tsa: torch.Tensor, settings: GearSettings) -> torch.Tensor:
+    """The order ratios (:data:`ORDER_FEATURES`, module docstring) of TSA rows ``[R, L]`` -> ``[R, 8]``.
+
+    Examples
+    --------
+    >>> L, z = 256, 20
+    >>> th = 2 * math.pi * torch.arange(L, dtype=torch.float64) / L
+    >>> t = 0.1 * torch.cos(th) + torch.cos(z * th) + 0.5 * torch.cos((z + 1) * th)
+    >>> f = orders_from_tsa(t[None], GearSettings(teeth=z, samples_per_rev=L))
+    >>> [round(v, 4) for v in f[0, [0, 3]].tolist()]  # log(0.1), log(0.5)
+    [-2.3026, -0.6931]
+    """
+    L = settings.samples_per_rev
+    if tsa.shape[-1] != L:
+        raise ValueError(f"TSA rows have {tsa.shape[-1]} samples, expected samples_per_rev = {L}")
+    z, top = settings.teeth, L // 2
+    amp = torch.fft.rfft(tsa, dim=-1).abs() * (2.0 / L)
+    if L % 2 == 0:
+        amp[..., top] *= 0.5  # the Nyquist bin is not doubled
+    floor = (CONSTANT_RTOL * tsa.abs().amax(-1)).clamp_min(torch.finfo(tsa.dtype).tiny)
+    cols = [torch.log((amp[..., k] + floor) / (amp[..., z] + floor)) for k in _ORDERS]
+    for h in _HARMONICS:
+        if h * z + 1 > top:
+            cols.append(torch.zeros_like(floor))
+            continue
+        sb = amp[..., h * z - 1] + amp[..., h * z + 1]
+        cols.append(torch.log((sb + floor) / (amp[..., h * z] + floor)))
+    gear = metrics_from_tsa(tsa, settings)
+    cols += [gear[..., GEAR_METRICS.index("na4")], gear[..., GEAR_METRICS.index("fm4")]]
+    return torch.stack(cols, dim=-1)
+
+
+def kind_columns(kind: str) -> tuple[str, ...]:
+    """The per-shaft column names of a :data:`SHAFT_FEATURE_KINDS` entry (``gear``: :data:`GEAR_METRICS`,
+    ``orders``: :data:`ORDER_FEATURES`).
+
+    Raises
+    ------
+    ValueError
+        Another kind.
+    """
+    if kind == "gear":
+        return GEAR_METRICS
+    if kind == "orders":
+        return ORDER_FEATURES
+    raise ValueError(f"shaft feature kind must be one of {list(SHAFT_FEATURE_KINDS)}, got {kind!r}")
 
 
 def gear_train_shafts(stages: Sequence[tuple[int, int]], names: Sequence[str], slowest_input_hz: float,
@@ -147,17 +226,20 @@ def shaft_pulses(times_s: np.ndarray, pulses_per_rev: int, ratio: float) -> np.n
     return np.interp(marks / ratio, theta, t)
 
 
-def shaft_metric_names(shafts: Sequence[ShaftSpec]) -> list[str]:
-    """``["<shaft>:fm0", ..., "<shaft>:slf", ...]`` in the column order of :func:`compute_shaft_metrics`."""
-    return [f"{s.name}:{m}" for s in shafts for m in GEAR_METRICS]
+def shaft_metric_names(shafts: Sequence[ShaftSpec], kind: str = "gear") -> list[str]:
+    """``["<shaft>:fm0", ..., "<shaft>:slf", ...]`` in the column order of :func:`compute_shaft_metrics`
+    (``kind="orders"``: ``"<shaft>:o1"`` ... ``"<shaft>:fm4"``)."""
+    cols = kind_columns(kind)
+    return [f"{s.name}:{m}" for s in shafts for m in cols]
 
 
 def compute_shaft_metrics(x: torch.Tensor | np.ndarray, fs_hz: float, shafts: Sequence[ShaftSpec],
                           settings: GearSettings | None = None, *,
                           shaft_hz: float | np.ndarray | None = None,
                           pulses: Sequence[np.ndarray | None] | None = None,
-                          pulses_per_rev: int = 1) -> torch.Tensor | np.ndarray:
-    """The 8 gear metrics of every shaft for every (window, channel): ``[B, C, N] -> [B, C, 8 S]``.
+                          pulses_per_rev: int = 1, kind: str = "gear") -> torch.Tensor | np.ndarray:
+    """The 8 gear metrics of every shaft for every (window, channel): ``[B, C, N] -> [B, C, 8 S]``
+    (``kind="orders"``: the 8 order ratios of :func:`orders_from_tsa` instead).
 
     Parameters
     ----------
@@ -176,6 +258,8 @@ def compute_shaft_metrics(x: torch.Tensor | np.ndarray, fs_hz: float, shafts: Se
         without pulses, which uses ``shaft_hz``).
     pulses_per_rev : int
         Tachometer pulses per revolution of the tachometer shaft.
+    kind : str
+        ``gear`` (the gear metrics) or ``orders`` (the order ratios), :data:`SHAFT_FEATURE_KINDS`.
 
     Returns
     -------
@@ -196,6 +280,8 @@ def compute_shaft_metrics(x: torch.Tensor | np.ndarray, fs_hz: float, shafts: Se
     if len(set(names)) != len(names):
         raise ValueError(f"features.gear.shafts: shaft names must differ, got {names}")
     base = settings if settings is not None else GearSettings()
+    cols = kind_columns(kind)
+    from_tsa = orders_from_tsa if kind == "orders" else None
     as_numpy = isinstance(x, np.ndarray)
     parts = []
     for shaft in shafts:
@@ -205,7 +291,8 @@ def compute_shaft_metrics(x: torch.Tensor | np.ndarray, fs_hz: float, shafts: Se
         if pulses is not None:
             own = [None if p is None else shaft_pulses(p, pulses_per_rev, shaft.ratio) for p in pulses]
         try:
-            m = compute_gear_metrics(x, fs_hz, hz, st, pulses=own, pulses_per_rev=pulses_per_rev)
+            m = compute_gear_metrics(x, fs_hz, hz, st, pulses=own, pulses_per_rev=pulses_per_rev, from_tsa=from_tsa,
+                                     n_columns=len(cols))
         except ValueError as exc:
             raise ValueError(f"shaft {shaft.name!r} (ratio {shaft.ratio:.6g}, teeth {list(shaft.teeth)}): "
                              f"{exc}") from None
