@@ -37,8 +37,10 @@ cache: true
 # Segments read from the store and computed per batch (one indicator path: no backend to choose).
 batch_size: 256
 # Feature set (docs/features.md): paper = the 13 indicators (the paper's pipeline, default),
-# gear = the 8 TSA gear metrics (FM0, FM4, NA4, NB4, M6A, M8A, ER, SLF), all = the 13 then the 8.
-# gear/all need the sampling rate and the shaft speed of each segment: the store's speed_rpm
+# gear = the 8 TSA gear metrics (FM0, FM4, NA4, NB4, M6A, M8A, ER, SLF), all = the 13 then the 8,
+# orders = the 8 dimensionless order ratios of the TSA (log shaft orders 1-3 and log first sidebands
+# of mesh harmonics 1-3, each over its mesh amplitude; NA4, FM4; docs/features.md "Order ratios").
+# gear/all/orders need the sampling rate and the shaft speed of each segment: the store's speed_rpm
 # (simulated data), data.shaft_hz (recordings), or the spectrum estimate below.
 set: paper
 # Angle-domain settings of the gear metrics (gearnet.features.GearSettings).
