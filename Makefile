@@ -3,6 +3,10 @@ PYTHON ?= python3.11
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
+# `make train`: monitoring each unit of the degradation histories against its own baseline
+# (docs/monitoring.md); `make train TRAIN_ARGS=` runs train.py's own default, the paper's six-class
+# diagnosis, and any overrides go here too (`make train TRAIN_ARGS="task=detection model=svm"`).
+TRAIN_ARGS ?= task=monitor data=histories
 
 .PHONY: setup train test test-full bench data results tensorboard lint clean
 
@@ -36,7 +40,7 @@ data: $(STAMP)
 	if [ -f "$$DATA" ]; then echo "$$DATA exists"; else $(VENV)/bin/gearnet simulate --out "$$DATA"; fi
 
 train: $(STAMP)
-	$(PY) train.py
+	$(PY) train.py $(TRAIN_ARGS)
 
 test: $(STAMP)
 	$(PY) -m pytest -q -m "not slow"

@@ -30,6 +30,7 @@ SUBCOMMANDS: dict[str, tuple[str, str] | str] = {
     "warmup": ("warmup", "compile the numba kernels once (contact solver, ANFIS epoch) and cache them"),
     "twin": ("twin", "a simulated twin of a gearbox (twin calibrate), simulated-vs-rig tables (twin compare), probes"),
     "transfer": ("transfer", "train on a simulated store only, test on real recordings"),
+    "monitor": ("monitoring.monitor", "trend one gearbox's recordings against its own healthy baseline"),
 }
 
 

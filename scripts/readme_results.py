@@ -82,6 +82,9 @@ _SQ_ACC = "spectraquest | Test accuracy by model"
 _TRANSFER = "transfer | paper/transfer.md"
 _DIAG6 = "six-class accuracy (mean, 95 % CI)"
 _MIN_SEV = ("fault (severity)", "SNR (dB)")
+_MONITOR = "monitor | monitor.md"
+_MONITOR_COLS = ("failed units alarmed before failure", "false alarms per healthy inspection", "severity R²",
+                 "α-λ (α 0.2, λ 0.5)")
 
 
 def _min_severity(block: str, label: str, fault: str, columns: tuple[str, ...]) -> Figure:
@@ -165,6 +168,11 @@ SUMMARY: tuple[Row, ...] = (
                 {"feature_set": "gear"}, ("anfis", "svm", "rf")),
          Figure("the 13 indicators", "phm2009_chip | Test balanced accuracy by model",
                 {"feature_set": "paper"}, ("anfis", "svm", "rf")))),
+    Row("8", "degradation histories: 24 grade-6 units (crack, spall, wear; 6 never failing), 69.6 N·m ± 10 %, "
+             "20 dB, 2.5 s inspections every 0.1 h, test units unseen; each unit against its own baseline "
+             "beside the population classifier, one split (no CI)",
+        (Figure("monitor", _MONITOR, {"approach": "each unit against its own baseline"}, _MONITOR_COLS),
+         Figure("population classifier", _MONITOR, {"approach": "population classifier"}, _MONITOR_COLS))),
 )
 
 

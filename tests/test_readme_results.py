@@ -36,6 +36,7 @@ MARKER_SET = {
     "spectraquest | cnn_anfis minus each other model, accuracy",
     "transfer | twin_vs_rig.md", "transfer | paper/transfer.md", "transfer | gear/transfer.md",
     "phm2009 | Test balanced accuracy by model", "phm2009_chip | Test balanced accuracy by model",
+    "monitor | monitor.md",
 }
 
 REPORT = """Test accuracy by model (mean ± half-width of the 95 % CI over repeats):

@@ -37,10 +37,14 @@ life:
   spall: {}
   wear: {}
 # The operating profile: half the pair's design load (139.2 N m), 1200 rpm, uniform jitter per
-# inspection interval.
+# inspection interval.  Inspections are taken at one speed set point (+-0.5 %), as monitoring
+# acquires at a standard operating condition: with the default dataset's +-2 % some inspections
+# fall outside the speed range of their unit's baseline, where high mesh harmonics pass a
+# resonance and a healthy unit's TSA changes by 6x its baseline's change (docs/monitoring.md).
+# The load varies +-10 % and the baseline is conditioned on it.
 speed_rpm: 1200.0
 load_nm: 69.6
-speed_jitter: 0.02
+speed_jitter: 0.005
 load_jitter: 0.1
 fs_hz: 25600
 oversample: 4

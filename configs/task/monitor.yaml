@@ -11,12 +11,15 @@ monitor:
   baseline_inspections: 10
   # target alarms per healthy inspection (the threshold is set on the training units)
   false_alarm_rate: 0.01
-  # severity regressor reported as severity_*: anfis, svr, knn or rf (all are in metrics.json)
-  severity_model: anfis
+  # referenced features of the health indicator's T^2: the most separating on the training units (Fisher)
+  hi_features: 6
+  # severity regressor reported as severity_*: anfis, svr, knn, rf, or auto (the best R^2 out of fold
+  # on the training units, 3 folds by unit); every model's test scores are in metrics.json
+  severity_model: auto
   # inputs of the ANFIS regressor (the referenced features most correlated with severity in training)
   anfis_inputs: 4
-  # remaining-life estimator reported as rul_*: bayes (exponential degradation, Bayesian update) or
-  # learned (random forest); both are in metrics.json["monitor"]["rul_by_method"]
+  # remaining-life estimator reported as rul_*: bayes (exponential degradation of the estimated
+  # severity to 1, Bayesian update) or learned (random forest); both in metrics.json["monitor"]["rul_by_method"]
   rul_method: bayes
   # the population reference's classifier: anfis (Fisher top anfis_inputs), rf, svm or knn
   population_model: anfis

@@ -91,6 +91,7 @@ def run(args) -> int:
                        overwrite=args.overwrite, what="--out" if args.out is not None else "data.path")
 
     t0 = time.perf_counter()
+    cpu0 = _cpu_seconds()
     try:
         with exit_on_termination():  # SIGTERM unwinds: temporary file removed, workers stopped
             if kind == "histories":
@@ -106,6 +107,7 @@ def run(args) -> int:
         print(f"gearnet simulate: stopped by {why}; nothing written to {out}", file=sys.stderr)
         return exc.code if isinstance(exc, Terminated) else 130
     wall = time.perf_counter() - t0
+    cpu = _cpu_seconds() - cpu0
     from gearnet.store import SignalStore
 
     with SignalStore(out) as store:
@@ -113,10 +115,21 @@ def run(args) -> int:
         print(f"wrote {out}: {n} segments x {store.segment_samples} samples at "
               f"{store.fs_hz:g} Hz, classes {store.class_names} "
               f"({rate_text(n, wall)})", file=sys.stderr)
+        if kind == "histories":
+            print(f"{n} inspections in {wall:.1f} s wall, {cpu:.1f} s of CPU (this process and its workers): "
+                  f"{n / max(cpu, 1e-9):.3g} inspections per CPU second", file=sys.stderr)
         if args.plot is not None:
             plot_classes(store, args.plot)
             print(f"wrote {args.plot}", file=sys.stderr)
     return 0
+
+
+def _cpu_seconds() -> float:
+    """User + system CPU time of this process and of its finished children (the workers) [s]."""
+    import resource
+
+    own, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
 
 
 def rate_text(n_segments: int, wall_s: float) -> str:

@@ -57,7 +57,8 @@ from gearnet.features.angle import (
 from gearnet.features.indicator_settings import settings_from_mapping
 
 __all__ = [
-    "GEAR_METRICS", "GearSettings", "ShaftSpec", "check_angle_grid", "metrics_from_tsa", "tsa_components", "compute_gear_metrics",
+    "GEAR_METRICS", "GearSettings", "ShaftSpec", "check_angle_grid", "metrics_from_tsa", "tsa_components",
+    "compute_gear_metrics",
     "gear_metrics_one_speed", "tsa_reference", "gear_metrics_reference",
 ]
 

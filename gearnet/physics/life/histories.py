@@ -103,7 +103,7 @@ class HistorySettings:
     load_nm: float = 69.6
     load_jitter: float = 0.1
     speed_rpm: float = 1200.0
-    speed_jitter: float = 0.02
+    speed_jitter: float = 0.005
     crack: ParisLaw = ParisLaw()
     spall: SpallGrowth = SpallGrowth()
     wear: ArchardWear = ArchardWear()

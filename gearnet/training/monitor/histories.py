@@ -66,8 +66,12 @@ class MonitorSettings:
         A unit's first inspections taken as its healthy baseline (>= 3).
     false_alarm_rate : float
         Target alarms per healthy inspection, in (0, 1).
+    hi_features : int
+        Referenced features of the health indicator's T^2: those that best separate the training
+        units' healthy from their faulty inspections (Fisher score), at most this many.
     severity_model : str
-        The severity regressor reported as ``severity_*`` (of :data:`SEVERITY_MODELS`).
+        The severity regressor reported as ``severity_*`` (of :data:`SEVERITY_MODELS`), or
+        ``auto``: the one with the best R^2 out of fold on the training units (3 folds by unit).
     anfis_inputs : int
         Inputs of the ANFIS severity regressor (the referenced features most correlated with
         severity on the training units).
@@ -81,7 +85,8 @@ class MonitorSettings:
 
     baseline_inspections: int = 10
     false_alarm_rate: float = 0.01
-    severity_model: str = "anfis"
+    hi_features: int = 6
+    severity_model: str = "auto"
     anfis_inputs: int = 4
     rul_method: str = "bayes"
     population_model: str = "anfis"
@@ -101,14 +106,14 @@ class MonitorSettings:
         def bad(key, expected):
             return ValueError(f"task.monitor.{key}={getattr(out, key)!r}: expected {expected}")
 
-        for key, lo in (("baseline_inspections", 3), ("anfis_inputs", 1), ("rul_draws", 10)):
+        for key, lo in (("baseline_inspections", 5), ("anfis_inputs", 1), ("rul_draws", 10), ("hi_features", 1)):
             v = getattr(out, key)
             if isinstance(v, bool) or not isinstance(v, int) or v < lo:
                 raise bad(key, f"an integer >= {lo}")
         r = out.false_alarm_rate
         if isinstance(r, bool) or not isinstance(r, (int, float)) or not 0 < r < 1:
             raise bad("false_alarm_rate", "a rate in (0, 1), e.g. 0.01")
-        for key, options in (("severity_model", SEVERITY_MODELS), ("rul_method", RUL_METHODS),
+        for key, options in (("severity_model", ("auto", *SEVERITY_MODELS)), ("rul_method", RUL_METHODS),
                              ("population_model", POPULATION_MODELS)):
             if getattr(out, key) not in options:
                 raise bad(key, f"one of {list(options)}")
@@ -252,9 +257,11 @@ def _top_correlated(x: np.ndarray, y: np.ndarray, k: int) -> np.ndarray:
     return np.argsort(-r, kind="stable")[: min(k, x.shape[1])]
 
 
-def fit_severity(x_tr: np.ndarray, y_tr: np.ndarray, x_te: np.ndarray, st: MonitorSettings, seed: int) -> dict:
+def fit_severity(x_tr: np.ndarray, y_tr: np.ndarray, x_te: np.ndarray, st: MonitorSettings, seed: int,
+                 fitted: dict | None = None) -> dict:
     """Severity predictions on ``x_te`` of every model of :data:`SEVERITY_MODELS` (clipped to the
-    severity's range [0, 1]), each fitted on ``(x_tr, y_tr)``."""
+    severity's range [0, 1]), each fitted on ``(x_tr, y_tr)``; the fitted scikit-learn models go
+    into ``fitted`` when given."""
     from gearnet.models.estimators import ANFISRegressor
 
     out = {}
@@ -263,7 +270,51 @@ def fit_severity(x_tr: np.ndarray, y_tr: np.ndarray, x_te: np.ndarray, st: Monit
     out["anfis"] = np.clip(anfis.predict(x_te[:, cols]).reshape(-1), 0.0, 1.0)
     for name, model in _severity_models(seed).items():
         out[name] = np.clip(model.fit(x_tr, y_tr).predict(x_te), 0.0, 1.0)
+        if fitted is not None:
+            fitted[name] = model
     return out
+
+
+#: the exponential model's intercept on the estimated severity is -SEVERITY_OFFSET, so that an
+#: estimate of 0 still has ``S - phi > 0`` (a stated choice, small against the failure level 1)
+SEVERITY_OFFSET = 0.05
+
+
+def _hi_columns(R, d, tr_rows, healthy, k, fisher_scores) -> np.ndarray:
+    """The health indicator's columns: for each fault mode of the training units, the referenced
+    features that best separate their healthy inspections from that mode's faulty ones (Fisher
+    score), ``ceil(k / modes)`` per mode, their union (a pooled ranking would serve only the mode
+    whose change is largest)."""
+    modes = sorted({m for u, m in d.modes.items() if m is not None and u in set(d.unit[tr_rows].tolist())})
+    per = -(-k // max(len(modes), 1))
+    h = tr_rows[healthy[tr_rows]]
+    cols: list[int] = []
+    for mode in modes:
+        units = [u for u, m in d.modes.items() if m == mode]
+        f = tr_rows[~healthy[tr_rows] & np.isin(d.unit[tr_rows], units)]
+        rows = np.concatenate([h, f])
+        y = np.concatenate([np.zeros(h.size, int), np.ones(f.size, int)])
+        order = np.argsort(-np.nan_to_num(fisher_scores(R[rows], y), nan=-1.0), kind="stable")
+        cols += [int(c) for c in order if int(c) not in cols][:per]
+    return np.array(sorted(cols[:k]) if cols else range(min(k, R.shape[1])))
+
+
+def _choose_severity(x: np.ndarray, d: HistoryData, tr_rows: np.ndarray, st: MonitorSettings,
+                     seed: int) -> tuple[str, dict]:
+    """``(model name, out-of-fold predictions per model on tr_rows)``: 3 folds by training unit;
+    the name is ``st.severity_model`` unless it is ``auto`` (then the best out-of-fold R^2)."""
+    from sklearn.metrics import r2_score
+    from sklearn.model_selection import GroupKFold
+
+    y = d.true_severity[tr_rows]
+    oof = {m: np.empty(tr_rows.size) for m in SEVERITY_MODELS}
+    for fit_i, val_i in GroupKFold(n_splits=3).split(tr_rows, y, d.unit[tr_rows]):
+        pred = fit_severity(x[tr_rows[fit_i]], y[fit_i], x[tr_rows[val_i]], st, seed)
+        for m in SEVERITY_MODELS:
+            oof[m][val_i] = pred[m]
+    if st.severity_model != "auto":
+        return st.severity_model, oof
+    return max(SEVERITY_MODELS, key=lambda m: r2_score(y, oof[m])), oof
 
 
 def _regression_scores(y: np.ndarray, pred: np.ndarray) -> dict:
@@ -334,8 +385,10 @@ def _detections(d: HistoryData, rows: np.ndarray, tracks: list[UnitTrack]) -> di
     return out
 
 
-def _bayes_rul(d, hi, train_rows, test_rows, det_train, det_test, st, seed, phi):
-    """Exponential-degradation RUL draws per test prediction row (module docstring, (a))."""
+def _bayes_rul(d, hi, train_rows, test_rows, det_train, det_test, st, seed, phi, level=None):
+    """Exponential-degradation RUL draws per test prediction row (module docstring, (a)) on the
+    indicator ``hi`` (the estimated severity), to ``level`` (None: its median at the training
+    units' failures)."""
     hist, fails = [], []
     for u, j in det_train.items():
         i = train_rows[(d.unit[train_rows] == u) & (np.arange(train_rows.size) >= np.flatnonzero(train_rows == j)[0])]
@@ -346,9 +399,9 @@ def _bayes_rul(d, hi, train_rows, test_rows, det_train, det_test, st, seed, phi)
         if last.size:
             fails.append(float(hi[last[0]]))
     if len(hist) < 2 or not fails:
-        return None
+        return None, None
     prior = ExponentialDegradation.fit_prior(hist, phi=phi)
-    level = float(np.median(fails))
+    level = float(np.median(fails)) if level is None else float(level)
     rng = np.random.default_rng(seed)
     draws = {}
     for u, j in det_test.items():
@@ -358,9 +411,13 @@ def _bayes_rul(d, hi, train_rows, test_rows, det_train, det_test, st, seed, phi)
             seen = i[: m + 1]
             ok = hi[seen] > phi
             model = prior.update(d.time_h[seen][ok] - d.time_h[j], hi[seen][ok]) if ok.any() else prior
+            # capped at the longest life after an alarm among the training units (None: unknown):
+            # a falling estimate gives beta <= 0, whose crossing would be never
             draws[int(row)] = model.predict_rul_draws(float(d.time_h[row] - d.time_h[j]), level, n_draws=st.rul_draws,
-                                                      rng=rng)
-    return draws
+                                                      rng=rng, horizon_h=prior.max_life_h)
+    state = {"phi": float(prior.phi), "mean": prior.posterior_mean.tolist(), "cov": prior.posterior_cov.tolist(),
+             "noise_var": float(prior.noise_var), "max_life_h": prior.max_life_h, "level": level}
+    return draws, state
 
 
 def _predictions(d: HistoryData, draws: dict, test_units: list[int]) -> list[UnitPrediction]:
@@ -383,7 +440,10 @@ def _side_metrics(d, test_rows, alarm, sev_pred, rul_draws, test_units) -> dict:
     out = alarm_summary(_tracks(d, test_rows, alarm))
     sc = _regression_scores(d.true_severity[test_rows], sev_pred)
     out.update(severity_r2=sc["r2"], severity_rmse=sc["rmse"])
-    prog = prognostic_summary(_predictions(d, rul_draws or {}, test_units)) if rul_draws is not None else {}
+    preds = _predictions(d, rul_draws or {}, test_units)
+    prog = prognostic_summary(preds) if rul_draws is not None else {}
+    if prog:
+        prog["n_units_predicted"] = sum(int(p.times_h.size > 0) for p in preds)
     out.update(rul_rmse_h=prog.get("rul_rmse_h"), alpha_lambda=prog.get("alpha_lambda"),
                phm08_score=prog.get("phm08_score"), prognostic_horizon_h=prog.get("prognostic_horizon_h"),
                rul_detail=prog)
@@ -409,36 +469,52 @@ def evaluate_histories(d: HistoryData, st: MonitorSettings, gear: GearSettings, 
     healthy = d.true_severity == 0
     in_tr, in_te = np.isin(d.unit, train_u), np.isin(d.unit, test_u)
     tr_rows, te_rows = np.flatnonzero(in_tr & ~base), np.flatnonzero(in_te & ~base)
-    # health indicator: T^2 of the training units' baselines; threshold on their later healthy records
-    oc = fit_oneclass(R[in_tr & base], "ledoit_wolf")
-    hi = oc.score(R)
+    # health indicator: T^2 on the referenced features that best separate the training units'
+    # healthy from their faulty inspections, fitted on the training units' baselines (healthy alone);
+    # the threshold from their later healthy inspections
+    from gearnet.features.fisher import fisher_scores
+
+    y_tr = (~healthy[tr_rows]).astype(int)
+    hi_cols = _hi_columns(R, d, tr_rows, healthy, st.hi_features, fisher_scores)
+    oc = fit_oneclass(R[in_tr & base][:, hi_cols], "ledoit_wolf")
+    hi = oc.score(R[:, hi_cols])
     threshold = threshold_at_rate(hi[in_tr & ~base & healthy], st.false_alarm_rate)
     alarm = hi > threshold
     det_tr = _detections(d, tr_rows, _tracks(d, tr_rows, alarm[tr_rows]))
     det_te = _detections(d, te_rows, _tracks(d, te_rows, alarm[te_rows]))
-    # severity on the referenced features (monitor) and the plain ones (population)
-    sev_mon = fit_severity(R[tr_rows], d.true_severity[tr_rows], R[te_rows], st, seed)
+    # severity on the referenced features (monitor) and the plain ones (population); the model
+    # chosen out of fold on the training units, whose out-of-fold estimates feed the RUL prior
+    fitted: dict = {}
+    sev_model, oof = _choose_severity(R, d, tr_rows, st, seed)
+    sev_mon = fit_severity(R[tr_rows], d.true_severity[tr_rows], R[te_rows], st, seed, fitted)
+    pop_model, _ = _choose_severity(d.features, d, tr_rows, st, seed)
     sev_pop = fit_severity(d.features[tr_rows], d.true_severity[tr_rows], d.features[te_rows], st, seed)
-    # remaining life
-    phi = float(np.median(hi[in_tr & ~base & healthy]))
-    bayes = _bayes_rul(d, hi, tr_rows, te_rows, det_tr, det_te, st, seed, phi)
+    # remaining life: (a) the exponential model on the estimated severity (1 at failure), (b) learned
+    sev_all = np.full(d.unit.size, np.nan)
+    sev_all[tr_rows] = oof[sev_model]
+    sev_all[te_rows] = sev_mon[sev_model]
+    phi = -SEVERITY_OFFSET
+    bayes, rul_state = _bayes_rul(d, sev_all, tr_rows, te_rows, det_tr, det_te, st, seed, phi, level=1.0)
     learned = _learned_draws(d, R, tr_rows, te_rows, det_tr, det_te, seed)
     by_method = {"bayes": bayes, "learned": learned}
-    monitor = _side_metrics(d, te_rows, alarm[te_rows], sev_mon[st.severity_model], by_method[st.rul_method], test_u)
-    monitor["rul_by_method"] = {m: (_side_metrics(d, te_rows, alarm[te_rows], sev_mon[st.severity_model], v,
+    monitor = _side_metrics(d, te_rows, alarm[te_rows], sev_mon[sev_model], by_method[st.rul_method], test_u)
+    monitor["rul_by_method"] = {m: (_side_metrics(d, te_rows, alarm[te_rows], sev_mon[sev_model], v,
                                                   test_u)["rul_detail"] if v is not None else None)
                                 for m, v in by_method.items()}
+    monitor["severity_model"] = sev_model
+    monitor["rul_method"] = st.rul_method
+    monitor["health_indicator_features"] = [names[i] for i in hi_cols]
     monitor["severity_by_model"] = {m: _regression_scores(d.true_severity[te_rows], p) for m, p in sev_mon.items()}
     monitor["threshold"] = float(threshold)
     monitor["health_indicator"] = "hotelling_t2"
     # population reference: classifier alarm, plain-feature severity and learned RUL
-    y_tr = (~healthy[tr_rows]).astype(int)
     pop_alarm_te = _population_alarm(d.features[tr_rows], y_tr, d.features[te_rows], st, seed)
     pop_alarm_tr = _population_alarm(d.features[tr_rows], y_tr, d.features[tr_rows], st, seed)
     pdet_tr = _detections(d, tr_rows, _tracks(d, tr_rows, pop_alarm_tr))
     pdet_te = _detections(d, te_rows, _tracks(d, te_rows, pop_alarm_te))
     pop_learned = _learned_draws(d, d.features, tr_rows, te_rows, pdet_tr, pdet_te, seed)
-    population = _side_metrics(d, te_rows, pop_alarm_te, sev_pop[st.severity_model], pop_learned, test_u)
+    population = _side_metrics(d, te_rows, pop_alarm_te, sev_pop[pop_model], pop_learned, test_u)
+    population["severity_model"] = pop_model
     population["severity_by_model"] = {m: _regression_scores(d.true_severity[te_rows], p) for m, p in sev_pop.items()}
     population["classifier"] = st.population_model
     metrics = {"monitor": monitor, "population": population,
@@ -448,7 +524,8 @@ def evaluate_histories(d: HistoryData, st: MonitorSettings, gear: GearSettings, 
                "features": names}
     art = {"R": R, "names": names, "hi": hi, "threshold": threshold, "oneclass": oc, "test_rows": te_rows,
            "train_units": train_u, "test_units": test_u, "detections": det_te,
-           "rul_draws": by_method[st.rul_method], "phi": phi}
+           "rul_draws": by_method[st.rul_method], "phi": phi, "severity_rf": fitted.get("rf"),
+           "rul_state": rul_state}
     return metrics, art
 
 

@@ -15,7 +15,7 @@ import numpy as np
 
 from gearnet.training.console import emit
 
-__all__ = ["MONITOR_CHECKPOINT_KIND", "write_monitor_outputs", "monitor_console_lines"]
+__all__ = ["MONITOR_CHECKPOINT_KIND", "write_monitor_outputs", "monitor_console_lines", "monitor_table"]
 
 MONITOR_CHECKPOINT_KIND = "gearnet-monitor"
 
@@ -36,6 +36,32 @@ def monitor_console_lines(metrics: dict) -> list[str]:
         f"alarmed at {_fmt(p['false_alarm_rate'], '.4f')} false alarms, severity R2 {_fmt(p['severity_r2'])}, "
         f"RUL alpha-lambda {_fmt(p['alpha_lambda'], '.2f')}",
     ]
+
+
+def monitor_table(metrics: dict) -> str:
+    """The results block's table (markdown): the monitor (its reported RUL method, then the other
+    one) and the population reference, on the same test units."""
+    head = ("| approach | false alarms per healthy inspection | failed units alarmed before failure | median lead (h) "
+            "| severity at first alarm (median) | severity R² | severity RMSE | RUL method | units with a RUL "
+            "| RUL RMSE (h) | α-λ (α 0.2, λ 0.5) | PHM08 score (mean) | prognostic horizon (h) |")
+    rows = [head, "|" + "---|" * 13]
+    mon = metrics["monitor"]
+    reported = mon.get("rul_method", "bayes")
+    sides = [("each unit against its own baseline", mon, reported, mon["rul_detail"])]
+    for method, detail in sorted((mon.get("rul_by_method") or {}).items()):
+        if method != reported and detail:
+            sides.append((f"each unit against its own baseline, {method} RUL", mon, method, detail))
+    sides.append(("population classifier", metrics["population"], "learned", metrics["population"]["rul_detail"]))
+    for label, m, method, rul in sides:
+        sev = ", ".join(f"{k} {v:.2f}" for k, v in m["severity_at_alarm"].items()) or "n/a"
+        with_rul = rul.get("n_units_predicted", "n/a") if rul else "n/a"
+        cells = [label, f"{_fmt(m['false_alarm_rate'], '.4f')} ({m['false_alarms']}/{m['healthy_inspections']})",
+                 f"{m['units_alarmed_before_failure']}/{m['units_failed']}", _fmt(m["detection_lead_h"], ".2f"), sev,
+                 _fmt(m["severity_r2"]), _fmt(m["severity_rmse"]), method, f"{with_rul}",
+                 _fmt((rul or {}).get("rul_rmse_h"), ".2f"), _fmt((rul or {}).get("alpha_lambda"), ".2f"),
+                 _fmt((rul or {}).get("phm08_score"), ".3f"), _fmt((rul or {}).get("prognostic_horizon_h"), ".2f")]
+        rows.append("| " + " | ".join(cells) + " |")
+    return "\n".join(rows) + "\n"
 
 
 def _trend_units(d, art, baseline_inspections: int) -> list[dict]:
@@ -76,6 +102,7 @@ def write_monitor_outputs(out: pathlib.Path, d, metrics: dict, art: dict, baseli
     out.mkdir(parents=True, exist_ok=True)
     write_text(out / "metrics.json", json.dumps(metrics, indent=2, default=float))
     write_text(out / "split.json", json.dumps(metrics["split"], indent=2))
+    write_text(out / "monitor.md", monitor_table(metrics))
     rows = ["unit,mode,initiation_h,detection_h,failure_h,lead_h"]
     trend = _trend_units(d, art, baseline_inspections)
     for t in trend:
@@ -109,7 +136,12 @@ def write_monitor_outputs(out: pathlib.Path, d, metrics: dict, art: dict, baseli
     payload = {"kind": MONITOR_CHECKPOINT_KIND, "feature_names": list(art["names"]),
                "baseline_inspections": int(baseline_inspections), "gear": gear_dict,
                "center": oc.center.tolist(), "scale": oc.scale.tolist(), "hotelling": oc.model.to_dict(),
-               "threshold": float(art["threshold"]), "phi": float(art["phi"])}
+               "threshold": float(art["threshold"]), "phi": float(art["phi"]), "rul": art.get("rul_state"),
+               "severity_model": None}
+    if art.get("severity_rf") is not None:  # the random forest: scikit-learn types skops trusts
+        from gearnet.models.persist import dump_sklearn
+
+        payload["severity_model"] = dump_sklearn(art["severity_rf"])
     buf = io.BytesIO()
     torch.save(payload, buf)
     (out / "checkpoints").mkdir(exist_ok=True)
