@@ -104,6 +104,9 @@ lane1() {
   #     the 0.1 s one at the three loads, as 5.
   study detectability_perfect data.iso_grade=null data.segment_s=0.5 data.run_s=1.0
   study detectability_perfect_2rev data.iso_grade=null "study.loads_nm=$DETECT_LOADS"
+  # 8. A gear's life: each unit of the default history set against its own baseline, beside the
+  #    population classifier (scripts/results_monitor.sh, about 10 min).
+  PY="$PY" bash scripts/results_monitor.sh "$OUT"
 }
 
 lane2() {

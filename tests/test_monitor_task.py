@@ -71,7 +71,7 @@ def test_monitor_task_end_to_end(small_store, tmp_path):
     assert m["units_alarmed_before_failure"] >= 1
 
 
-def test_gearnet_monitor_command(small_store, tmp_path):
+def test_gearnet_monitor_command(small_store, tmp_path, capsys):
     from gearnet.cli import main
     from gearnet.store import SignalStore
 
@@ -93,5 +93,6 @@ def test_gearnet_monitor_command(small_store, tmp_path):
     assert all(math.isfinite(x["health_indicator"]) for x in lines)
     assert lines[-1]["alarm"]  # the last record is the failure (wear through the case)
     assert (tmp_path / "trend.png").is_file()
-    with pytest.raises(ValueError, match="--unit"):
-        main(["monitor", str(path), "--unit", "999"])
+    capsys.readouterr()
+    assert main(["monitor", str(path), "--unit", "999"]) == 2  # one line naming the option
+    assert "--unit 999" in capsys.readouterr().err

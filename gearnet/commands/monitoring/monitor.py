@@ -48,6 +48,9 @@ def add_parser(subparsers) -> None:
     p.add_argument("--checkpoint", default=None, help="a task=monitor run's checkpoints/monitor.ckpt")
     p.add_argument("--false-alarm-rate", type=float, default=0.01,
                    help="alarms per healthy recording without a checkpoint (phase-II F limit)")
+    p.add_argument("--period-revolutions", type=int, default=None,
+                   help="average the TSA over whole periods of this many revolutions: the pair's hunting-tooth "
+                        "period z2/gcd(z1, z2) (default: from a simulated store's pair, else 1)")
     p.add_argument("--out", default=None, help="JSON lines file (default: standard output)")
     p.add_argument("--plot", default=None, help="write the trend plot here (PNG)")
 
@@ -114,7 +117,11 @@ def run(args) -> int:
         x = store.read(rows)[:, :1]
         pulses = store.ragged("tacho_s", rows)
         period = 1
-        if "generator_yaml" in store.attrs:
+        if args.period_revolutions is not None:
+            if args.period_revolutions < 1:
+                raise ValueError(f"--period-revolutions {args.period_revolutions}: expected a whole number >= 1")
+            period = int(args.period_revolutions)
+        elif "generator_yaml" in store.attrs:
             from gearnet.training.monitor.histories import hunting_revolutions
 
             period = hunting_revolutions(store)
