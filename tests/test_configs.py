@@ -10,12 +10,15 @@ from omegaconf import OmegaConf, open_dict
 from gearnet.config import CONFIG_DIR, compose
 
 GROUPS = {
-    "task": ["detection", "diagnosis"],
-    "data": ["simulated", "simulated_ideal", "simulated_noisy", "simulated_rig_load", "simulated_sensors",
+    "task": ["detection", "diagnosis", "monitor", "novelty"],
+    "data": ["histories", "simulated", "simulated_ideal", "simulated_noisy", "simulated_rig_load", "simulated_sensors",
              "spectraquest", "spectraquest_twin", "phm2009", "store"],
     "physics": ["default", "paper", "recalled"],
     "model": ["anfis", "svm", "knn", "rf", "cnn_anfis", "cnn"],
 }
+#: the classifier tasks and data composed with every option of the other groups; the one-class
+#: tasks and the histories data are composed on their own below (the full product takes minutes)
+PRODUCT = {**GROUPS, "task": ["detection", "diagnosis"], "data": [d for d in GROUPS["data"] if d != "histories"]}
 
 
 def test_every_readme_group_option_exists():
@@ -25,10 +28,10 @@ def test_every_readme_group_option_exists():
 
 @pytest.mark.parametrize("debug", [None, "fast"])
 def test_all_combinations_compose_and_resolve(tmp_path, debug):
-    for combo in itertools.product(*GROUPS.values()):
+    for combo in itertools.product(*PRODUCT.values()):
         if combo[3] in ("cnn_anfis", "cnn") and combo[2] != "default":
             continue  # the physics options compose the same way with every model: once is enough
-        overrides = [f"{g}={o}" for g, o in zip(GROUPS, combo, strict=True)]
+        overrides = [f"{g}={o}" for g, o in zip(PRODUCT, combo, strict=True)]
         if debug:
             overrides.append(f"debug={debug}")
         if "data=spectraquest" in overrides:
@@ -51,6 +54,22 @@ def test_all_combinations_compose_and_resolve(tmp_path, debug):
             assert resolved["trainer"]["max_epochs"] == (5 if debug else 200)
         if combo[3] == "anfis":
             assert resolved["model"]["n_mfs"] == 2 and resolved["model"]["learning"] == "hybrid"
+
+
+@pytest.mark.parametrize("task,data", [("monitor", "histories"), ("novelty", "simulated"), ("novelty", "phm2009"),
+                                       ("novelty", "spectraquest"), ("diagnosis", "histories")])
+def test_the_one_class_tasks_and_histories_compose(task, data, tmp_path):
+    overrides = [f"task={task}", f"data={data}"] + ([f"data.root={tmp_path}"] if data == "spectraquest" else [])
+    cfg = compose(overrides, return_hydra_config=True)
+    with open_dict(cfg):
+        cfg.hydra.runtime.output_dir = str(tmp_path)
+        del cfg["hydra"]
+        cfg.paths.output_dir = str(tmp_path)
+    resolved = OmegaConf.to_container(cfg, resolve=True, throw_on_missing=True)
+    assert resolved["task"]["name"] == task and resolved["data"]["kind"] == data
+    if task == "monitor":
+        assert resolved["task"]["monitor"]["false_alarm_rate"] == 0.01
+        assert resolved["data"]["units"] >= 24 and resolved["data"]["inspection_s"] * 1200 / 60 >= 48
 
 
 def test_paper_defaults():
