@@ -117,6 +117,10 @@ def test_onnx_export_of_sklearn_checkpoints_matches_the_eager_pipeline(tmp_path,
         got = sess.run(["probabilities"], {"windows": part.astype(np.float64)})[0]
         np.testing.assert_allclose(got, pipe.predict_proba(part), atol=1e-6)
         np.testing.assert_array_equal(got.argmax(1), pipe.predict_proba(part).argmax(1))
+    bad = W[:7].astype(np.float64)
+    bad[2, 0, 5] = np.nan  # a random forest or an SVM's label would give a finite "class" for it
+    got = sess.run(["probabilities"], {"windows": bad})[0]
+    assert np.isnan(got[2]).all() and np.isfinite(np.delete(got, 2, axis=0)).all()
     # TorchScript cannot hold a scikit-learn model: refused by name
     capsys.readouterr()
     assert main(["export", "--checkpoint", str(ckpt), "--format", "torchscript", "--out", str(tmp_path / "m.pt")]) == 2

@@ -99,3 +99,30 @@ def test_export_cli(tmp_path, pipe_and_ckpt, capsys):
     assert "already exists" in capsys.readouterr().err
     assert main(["export", "--checkpoint", str(tmp_path / "none.ckpt"), "--out", str(tmp_path / "x.pt")]) == 2
     assert "does not exist" in capsys.readouterr().err
+
+
+@pytest.mark.filterwarnings("ignore:`torch.jit.load` is deprecated:DeprecationWarning")
+def test_a_nan_window_is_no_class_and_a_wrong_length_is_refused_in_both_exports(tmp_path, pipe_and_ckpt):
+    ort = pytest.importorskip("onnxruntime")
+    import gearnet.deploy.export as export
+
+    pipe, _ = pipe_and_ckpt
+    W = _windows(2, 2)
+    W[1, 0, 17] = np.nan  # one NaN sample
+    W[2, 1, 3] = np.inf
+    ts = torch.jit.load(str(export.export_pipeline(pipe, tmp_path / "m.pt", "torchscript")))
+    sess = ort.InferenceSession(str(export.export_pipeline(pipe, tmp_path / "m.onnx", "onnx")),
+                                providers=["CPUExecutionProvider"])
+    with torch.no_grad():
+        got_ts = ts(torch.as_tensor(W)).numpy()
+    got_onnx = sess.run(["probabilities"], {"windows": W})[0]
+    for got in (got_ts, got_onnx):
+        # the contract: every probability of a non-finite window is NaN, so no class can be read from it
+        assert np.isnan(got[1:3]).all()
+        assert np.isfinite(got[[0, 3]]).all()
+        np.testing.assert_allclose(got[[0, 3]], pipe.predict_proba(W[[0, 3]]), atol=1e-6)
+    longer = np.zeros((1, 2, S + 7))
+    with pytest.raises(torch.jit.Error, match=rf"windows must be \[batch, 2, {S}\].*got \[1, 2, {S + 7}\]"):
+        ts(torch.as_tensor(longer))
+    with pytest.raises(Exception, match=rf"index: 2 Got: {S + 7} Expected: {S}"):
+        sess.run(["probabilities"], {"windows": longer})

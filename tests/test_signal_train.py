@@ -127,6 +127,23 @@ def test_torchscript_and_onnx_exports_equal_predict(which, request, store, tmp_p
         # float32 trunk: ONNX Runtime's convolutions round differently from torch's
         np.testing.assert_allclose(got, expected, atol=1e-5, rtol=0)
         np.testing.assert_array_equal(got.argmax(1), expected.argmax(1))
+        # one NaN sample: every probability of that window is NaN (no class), the others unchanged
+        bad = x[:3].copy()
+        bad[1, 0, 100] = np.nan
+        longer = np.zeros((1, 1, N + 440))  # 3000 samples for a 2560-sample checkpoint
+        if fmt == "onnx":
+            sess = ort.InferenceSession(str(path))
+            p = sess.run(None, {"windows": bad})[0]
+            with pytest.raises(Exception, match=f"index: 2 Got: {N + 440} Expected: {N}"):
+                sess.run(None, {"windows": longer})
+        else:
+            module = torch.jit.load(str(path))
+            with torch.no_grad():
+                p = module(torch.as_tensor(bad)).numpy()
+            with pytest.raises(torch.jit.Error, match=rf"windows must be \[batch, 1, {N}\].*got \[1, 1, {N + 440}\]"):
+                module(torch.as_tensor(longer))
+        assert np.isnan(p[1]).all() and np.isfinite(p[[0, 2]]).all()
+        np.testing.assert_allclose(p[[0, 2]], expected[:3][[0, 2]], atol=1e-5, rtol=0)
     assert "wrote" in capsys.readouterr().out
 
 

@@ -12,7 +12,9 @@ as one deployable file. ANFIS checkpoints export to TorchScript or ONNX, and so 
 signal models (cnn_anfis, cnn: raw window -> model input -> network -> probabilities); SVM, k-NN and random
 forest checkpoints to ONNX only (the estimator converted by skl2onnx; TorchScript is refused).
 Input: float64 [batch, channels, segment_samples] raw windows (the checkpoint's channels, in
-order); output: float64 [batch, classes] probabilities.
+order); output: float64 [batch, classes] probabilities. A window holding a NaN or an infinity
+gets NaN in every column: read a class only from a row whose probabilities are all finite. A
+window of another length is refused (TorchScript raises; ONNX Runtime refuses the shape).
 The class names, channels, window length and sampling rate are stored in the file
 (TorchScript: extra file gearnet.json; ONNX: metadata_props "gearnet").
 

@@ -29,7 +29,7 @@ from torch import nn
 from gearnet.deploy.pipeline import GearnetPipeline
 from gearnet.utils.atomic import atomic_path
 
-__all__ = ["EXPORT_FORMATS", "EXPORT_CHUNK_SAMPLES", "BatchChunks", "export_chunk", "chunked_graph",
+__all__ = ["EXPORT_FORMATS", "EXPORT_CHUNK_SAMPLES", "BatchChunks", "WindowCheck", "export_chunk", "chunked_graph",
            "export_onnx_chunked", "export_pipeline", "export_sklearn_onnx"]
 
 EXPORT_FORMATS = ("torchscript", "onnx")
@@ -58,6 +58,28 @@ class BatchChunks(nn.Module):
         for i in range(0, x.shape[0], self.chunk):
             outs.append(self.inner(x[i : i + self.chunk]))
         return torch.cat(outs, 0)
+
+
+class WindowCheck(nn.Module):
+    """Refuses windows that are not ``[batch, channels, samples]`` before running ``inner`` (scripted
+    into the TorchScript exports: a traced graph takes windows of any length without a word, and an
+    angle-domain or convolutional input would give probabilities for them; ONNX refuses them through
+    the graph's fixed input shape)."""
+
+    def __init__(self, inner: nn.Module, channels: int, samples: int) -> None:
+        super().__init__()
+        self.inner = inner
+        self.channels = int(channels)
+        self.samples = int(samples)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """``inner(x)``; raises (``torch.jit.Error`` carrying a ``ValueError``) naming the expected and
+        the given shape unless ``x`` is ``[batch, channels, samples]``."""
+        if x.dim() != 3 or x.shape[1] != self.channels or x.shape[2] != self.samples:
+            raise ValueError("windows must be [batch, " + str(self.channels) + ", " + str(self.samples)
+                             + "] (the checkpoint's channels and window length of " + str(self.samples)
+                             + " samples), got " + str(x.shape))
+        return self.inner(x)
 
 
 def export_chunk(pipeline: GearnetPipeline) -> int:
@@ -183,6 +205,7 @@ def export_pipeline(
         warnings.filterwarnings("ignore", message="Exporting aten::index operator")
         if fmt == "torchscript":
             graph = chunked_graph(pipeline, example, export_chunk(pipeline))
+            graph = torch.jit.script(WindowCheck(graph, len(pipeline.channels), pipeline.segment_samples))
             torch.jit.save(graph, str(tmp), _extra_files={"gearnet.json": pipeline.metadata_json()})
         elif pipeline.sklearn_model is not None:
             export_sklearn_onnx(pipeline, example, tmp, opset)
@@ -278,6 +301,14 @@ def export_sklearn_onnx(pipeline, example: torch.Tensor, path: pathlib.Path, ops
             helper.make_node("Equal", ["onehot_label", "onehot_classes"], ["onehot_bool"]),
             helper.make_node("Cast", ["onehot_bool"], ["probabilities"], to=TensorProto.DOUBLE),
         ]
+    head[-1].output[0] = "model_head_probabilities"
+    graph.initializer.append(helper.make_tensor("finite_axes", TensorProto.INT64, [2], [1, 2]))
+    head += [  # + sum(windows - windows) over each window: 0, or NaN for a non-finite one (as the torch graphs)
+        helper.make_node("Sub", ["windows", "windows"], ["finite_zero"]),
+        helper.make_node("ReduceSum", ["finite_zero", "finite_axes"], ["finite_nan"], keepdims=1),
+        helper.make_node("Flatten", ["finite_nan"], ["finite_nan_2d"], axis=1),
+        helper.make_node("Add", ["model_head_probabilities", "finite_nan_2d"], ["probabilities"]),
+    ]
     graph.node.extend(head)
     del graph.output[:]
     graph.output.append(helper.make_tensor_value_info("probabilities", TensorProto.DOUBLE, ["batch", n_classes]))

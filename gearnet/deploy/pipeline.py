@@ -49,7 +49,7 @@ from gearnet.deploy.checkpoints import (
 )
 from gearnet.utils.timing import StageTimer, stage
 
-__all__ = ["PREDICT_BATCH", "WindowPredictions", "GearnetPipeline"]
+__all__ = ["PREDICT_BATCH", "WindowPredictions", "GearnetPipeline", "nan_where_not_finite"]
 
 #: windows per batch of :meth:`GearnetPipeline.predict_windows`
 PREDICT_BATCH = 256
@@ -356,8 +356,9 @@ class GearnetPipeline(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """Probabilities ``[B, n_classes]`` (float64) for raw windows ``x [B, C, S]``: :meth:`head`
-        of :meth:`features` (the graph the export traces; the shape is not checked here)."""
-        return self.head(self.features(x))
+        of :meth:`features` (the graph the export traces; the shape is not checked here).  Every
+        output of a window holding a NaN or an infinity is NaN (:func:`nan_where_not_finite`)."""
+        return self.head(self.features(x)) + nan_where_not_finite(x)
 
     def head(self, z: torch.Tensor) -> torch.Tensor:
         """Probabilities ``[B, n_classes]`` for scaled model inputs ``z`` (the output of :meth:`features`);
@@ -447,3 +448,14 @@ class GearnetPipeline(nn.Module):
         """:attr:`metadata` (class names, channels, window, rate, model, features, input and
         output) as the JSON text stored in exported files."""
         return json.dumps(self.metadata)
+
+
+def nan_where_not_finite(x: torch.Tensor) -> torch.Tensor:
+    """``[B, 1]`` float64: 0 for a window of ``x [B, ...]`` whose samples are all finite, NaN for one
+    holding a NaN or an infinity (``(x - x)`` summed over the window: exactly 0, or NaN).
+
+    Added to a pipeline's outputs, it makes every probability (or score) of a non-finite window
+    NaN in the eager pipeline and in both exports alike (one operator set: ``Sub``, ``ReduceSum``,
+    ``Add``), whatever the model would have made of it; a consumer reads no class from a row that
+    is not finite (the exports' contract, docs/recordings.md)."""
+    return (x.to(torch.float64) - x.to(torch.float64)).flatten(1).sum(dim=1, keepdim=True)

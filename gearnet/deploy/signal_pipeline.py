@@ -35,7 +35,7 @@ import torch
 from torch import nn
 
 from gearnet.deploy.checkpoints import SIGNAL_MODEL_KEY, load_checkpoint_payload, rate_known
-from gearnet.deploy.pipeline import WindowPredictions
+from gearnet.deploy.pipeline import WindowPredictions, nan_where_not_finite
 
 __all__ = ["SignalPipeline", "load_pipeline", "export_signal_pipeline"]
 
@@ -173,8 +173,9 @@ class SignalPipeline(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """Probabilities ``[B, n_classes]`` (float64) for raw windows ``x [B, C, S]``: :meth:`head`
-        of :meth:`features` (the graph the export traces)."""
-        return self.head(self.features(x))
+        of :meth:`features` (the graph the export traces); every probability of a window holding a NaN
+        or an infinity is NaN (:func:`gearnet.deploy.pipeline.nan_where_not_finite`)."""
+        return self.head(self.features(x)) + nan_where_not_finite(x)
 
     def check_windows(self, x: torch.Tensor | np.ndarray) -> None:
         """Raise unless ``x`` is ``[B, len(channels), segment_samples]``."""
@@ -249,6 +250,7 @@ def export_signal_pipeline(pipeline: SignalPipeline, out: str | os.PathLike, fmt
     ONNX (legacy exporter, dynamic batch axis; metadata in ``metadata_props["gearnet"]``), through
     :func:`gearnet.utils.atomic.atomic_path` (without ``overwrite`` an output that exists by the
     end, another writer's, is kept and this one refused)."""
+    from gearnet.deploy.export import WindowCheck
     from gearnet.utils.atomic import atomic_path
 
     if fmt not in ("torchscript", "onnx"):
@@ -266,7 +268,8 @@ def export_signal_pipeline(pipeline: SignalPipeline, out: str | os.PathLike, fmt
         if fmt == "torchscript":
             with torch.no_grad():
                 traced = torch.jit.trace(pipeline, (example,), check_trace=False)
-            torch.jit.save(traced, str(tmp), _extra_files={"gearnet.json": pipeline.metadata_json()})
+            checked = torch.jit.script(WindowCheck(traced, len(pipeline.channels), pipeline.segment_samples))
+            torch.jit.save(checked, str(tmp), _extra_files={"gearnet.json": pipeline.metadata_json()})
         else:
             import onnx
 
