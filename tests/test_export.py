@@ -40,7 +40,7 @@ def test_torchscript_matches_eager(tmp_path, mode, monkeypatch):
     extra = {"gearnet.json": ""}
     loaded = torch.jit.load(str(path), _extra_files=extra)
     meta = json.loads(extra["gearnet.json"])
-    assert "prim::Loop" in str(loaded.graph)  # the slicing is part of the exported graph
+    assert "prim::Loop" in str(loaded.inner.graph)  # the slicing is part of the exported graph (in the check)
     assert meta["class_names"] == ["healthy", "broken"] and meta["segment_samples"] == S
     assert meta["channels"] == ["a1", "a2"]
     for n_h, n_b in ((5, 2), (1, 0), (40, 33)):  # batch sizes other than the trace's

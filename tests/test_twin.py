@@ -179,3 +179,32 @@ def test_real_recording_rate_and_tooth_order_within_half_a_percent():
         est = estimate_speed(x)
         assert est.mesh_order == 32
         assert 30.0 * est.period_samples == pytest.approx(30.0 * period, rel=5e-3)
+
+
+def test_a_calibration_whose_twin_holds_no_mesh_tone_fails_and_a_missed_channel_warns(tmp_path, capsys):
+    """Issue 34 item 7: `--shaft-hz 3000` (a rate of 1.55 MHz: the twin's mesh at 81 kHz, where its
+    path carries nothing) exited 0 with the success line and `mesh_share_target: none` on every
+    channel; a twin that misses one channel's mesh share said nothing."""
+    from gearnet.cli import main
+    from gearnet.physics.twin.calibration import MESH_MISS_FACTOR, check_mesh_share
+
+    _write_csv(tmp_path / "h.csv.gz", synthetic(n=30_000, seed=3)[0][:2])
+    out = tmp_path / "t.yaml"
+    args = ["twin", "calibrate", str(tmp_path / "h.csv.gz"), "--out", str(out), "--modes", "2",
+            "--reference-runs", "1"]
+    assert main(args + ["--shaft-hz", "3000"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("gearnet twin: error: twin calibrate: no mesh tone matched on any channel ['a1', 'a2'] "
+                              "(shaft 3000 Hz x 27 teeth = mesh 8.1e+04 Hz, mate 63 teeth")
+    assert "[twin] rate" not in "\n".join(err) and not out.exists()
+    assert main(args + ["--shaft-hz", str(FS / P)]) == 0  # the right speed: matched, no warning
+    assert "warning" not in capsys.readouterr().err
+    # one channel missed by more than the factor: one line naming it; the other matched
+    notes = check_mesh_share(["a1", "a2"], [0.2, 0.2], [0.2, 0.2 / (MESH_MISS_FACTOR * 1.5)], f_shaft=30.0,
+                             teeth=32, mate_teeth=80, fs_hz=12800.0)
+    assert len(notes) == 1 and notes[0].startswith("twin calibrate: warning: channel 'a2': the twin's mesh share "
+                                                   "6.67 % misses the recorded 20 % by more than a factor 2")
+    with pytest.raises(ValueError, match=r"no mesh tone matched on any channel \['a1'\] \(shaft 30 Hz x 32 teeth = "
+                                         r"mesh 960 Hz, mate 80 teeth, rate 1.28e\+04 Hz\): mesh share recorded vs "
+                                         r"twin a1 0 % vs 1.5 %"):
+        check_mesh_share(["a1"], [0.0], [0.015], f_shaft=30.0, teeth=32, mate_teeth=80, fs_hz=12800.0)

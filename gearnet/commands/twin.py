@@ -274,6 +274,8 @@ def _calibrate(args) -> int:
     ]
     text = "\n".join(head) + "\n" + yaml.safe_dump(out, sort_keys=False)
     write_text(args.out, text)
+    for note in cal.get("warnings") or []:
+        print(note, file=sys.stderr)
     print(f"[twin] rate {cal['fs_hz']:.2f} Hz, mesh order {cal['mesh_order']}, mate {cal['mate_teeth']} "
           f"teeth; wrote {args.out}", file=sys.stderr)
     return 0

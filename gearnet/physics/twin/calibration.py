@@ -36,7 +36,8 @@ import numpy as np
 import scipy.ndimage
 import scipy.optimize
 
-__all__ = ["MAX_RATE_HZ", "MIN_RATE_HZ", "SpeedEstimate", "calibrate", "estimate_speed", "line_levels",
+__all__ = ["MAX_RATE_HZ", "MESH_MISS_FACTOR", "MIN_RATE_HZ", "SpeedEstimate", "calibrate", "check_mesh_share",
+           "estimate_speed", "line_levels",
            "mate_from_repeat", "measure_recording", "repeat_revolutions", "solve_levels"]
 
 #: The sampling rates a calibration accepts [Hz]: an analyser's range (beyond, a wrong --shaft-hz).
@@ -50,6 +51,9 @@ TEETH_SHARE = 0.8      # z: the largest whose shaft lines reach this share of th
 WELCH_SAMPLES = 8192   # segment of the comb search
 WELCH_FINE = 32768     # segment of the teeth search (at most a third of the record)
 REPEAT_GAIN = 0.01     # a repeat over several revolutions must keep 1 % of what one leaves
+#: a twin whose mesh share (mixture) differs from a channel's measured one by more than this factor
+#: misses it: a warning naming the channel, an error when it misses on every channel
+MESH_MISS_FACTOR = 2.0
 
 
 @dataclass(frozen=True)
@@ -371,6 +375,33 @@ def _impact_rate(path, fs_hz: float, gear: np.ndarray, bb_rms: float, target_kur
     return float(math.exp(0.5 * (lo + hi)))
 
 
+def check_mesh_share(channels: Sequence[str], measured: Sequence[float], twin: Sequence[float], *, f_shaft: float,
+                     teeth: int, mate_teeth: int, fs_hz: float) -> list[str]:
+    """Compare the twin's mesh share (its gear signal and broadband mixed at the solved levels) with
+    each channel's measured one; return a one-line warning per channel that misses it by more than
+    :data:`MESH_MISS_FACTOR` (either way).  Raises ``ValueError`` naming the channels, the shaft
+    speed, the teeth and the mesh frequency when every channel misses (no mesh tone matched: a
+    wrong ``--shaft-hz`` puts the twin's mesh where its path carries nothing, a recording without
+    a mesh tone has nothing to match).  (A mesh above the recorded band is refused before, by
+    :meth:`gearnet.physics.dataset.settings.GeneratorConfig.check_physics`.)"""
+    mesh_hz = teeth * f_shaft
+    where = (f"shaft {f_shaft:.4g} Hz x {teeth} teeth = mesh {mesh_hz:.4g} Hz, mate {mate_teeth} teeth, "
+             f"rate {fs_hz:.4g} Hz")
+
+    def miss(m: float, t: float) -> bool:
+        return not (t > 0 and m > 0 and 1 / MESH_MISS_FACTOR <= t / m <= MESH_MISS_FACTOR)
+
+    missed = [i for i, (m, t) in enumerate(zip(measured, twin, strict=True)) if miss(m, t)]
+    shares = ", ".join(f"{channels[i]} {100 * measured[i]:.3g} % vs {100 * twin[i]:.3g} %" for i in missed)
+    if missed and len(missed) == len(channels):
+        raise ValueError(f"twin calibrate: no mesh tone matched on any channel {list(channels)} ({where}): "
+                         f"mesh share recorded vs twin {shares}, expected within a factor {MESH_MISS_FACTOR:g}; "
+                         "check --shaft-hz (or --fs-hz), --teeth and --mate-teeth")
+    return [f"twin calibrate: warning: channel {channels[i]!r}: the twin's mesh share {100 * twin[i]:.3g} % misses "
+            f"the recorded {100 * measured[i]:.3g} % by more than a factor {MESH_MISS_FACTOR:g} ({where})"
+            for i in missed]
+
+
 def calibrate(recordings: Sequence[tuple[str, np.ndarray]], channel_names: Sequence[str], *,
               shaft_hz: float | None = None, fs_hz: float | None = None, teeth: int | None = None,
               mate_teeth: int | None = None, n_modes: int = 8, base_data: Mapping[str, Any],
@@ -510,7 +541,7 @@ def calibrate(recordings: Sequence[tuple[str, np.ndarray]], channel_names: Seque
     kurt = np.mean([s.kurtosis for s in stats], axis=0)
     line_ms = np.mean([s.line_rms**2 for s in stats], axis=0)  # [L, C]
     share_min = np.min([s.mesh_share for s in stats], axis=0)
-    gain, bb_rel, line_rel, rates, feasible = [], [], [], [], []
+    gain, bb_rel, line_rel, rates, feasible, levels = [], [], [], [], [], []
     for ch in range(c):
         args = (float(power[ch]), float(line_ms[:, ch].sum()))
         xg, yb, ok = solve_levels(*args, float(share[ch]), float(sim_share[ch]), float(bb_share[ch]))
@@ -521,6 +552,11 @@ def calibrate(recordings: Sequence[tuple[str, np.ndarray]], channel_names: Seque
                                       float(bb_share[ch]))
             target = "lowest" if ok else "none"
         feasible.append(target)
+        levels.append((xg, yb))
+    twin_share = [(sim_share[ch] * xg + bb_share[ch] * yb) / power[ch] for ch, (xg, yb) in enumerate(levels)]
+    notes = check_mesh_share(channel_names, [float(v) for v in share], twin_share, f_shaft=f_shaft, teeth=z,
+                             mate_teeth=z2, fs_hz=fs_hz)
+    for ch, (xg, yb) in enumerate(levels):
         gain.append(math.sqrt(xg) / ref[ch])
         bb_rel.append(math.sqrt(yb / xg))
         line_rel.append(np.sqrt(line_ms[:, ch] / xg))
@@ -556,5 +592,7 @@ def calibrate(recordings: Sequence[tuple[str, np.ndarray]], channel_names: Seque
         "broadband_mesh_share": [float(v) for v in bb_share],
         "mesh_share_target": feasible,  # mean: the recordings' mean share; lowest: their
         # lowest (the twin's gear signal is less tonal than their mean); none: no broadband
+        "twin_mesh_share": [float(v) for v in twin_share],  # the twin's mixture (gear signal + broadband)
+        "warnings": notes,
     }
     return {"base": list(base), "data": out_data, "physics": physics_over, "calibration": calib}
