@@ -52,7 +52,7 @@ def test_monitor_task_end_to_end(small_store, tmp_path):
 
     path, _ = small_store
     st = MonitorSettings.from_mapping({"baseline_inspections": 5, "rul_draws": 50})
-    metrics = run_monitor(path, st, 0.5, 42, tmp_path, tensorboard=False)
+    metrics = run_monitor(path, st, 0.5, 42, tmp_path, tensorboard=False, progress=False)
     m, p = metrics["monitor"], metrics["population"]
     for side in (m, p):  # the names the issue asks for
         for key in ("false_alarm_rate", "units_failed", "units_alarmed_before_failure", "detection_lead_h",

@@ -163,7 +163,7 @@ def hunting_revolutions(store) -> int:
 
 
 def load_history_features(path: str | pathlib.Path, gear: GearSettings | None = None,
-                          min_revolutions: int = 10, batch: int = 16) -> HistoryData:
+                          min_revolutions: int = 10, batch: int = 16, progress: bool = False) -> HistoryData:
     """Read a history store and compute every inspection's plain features and its TSA over whole
     hunting-tooth periods (:func:`hunting_revolutions`).
 
@@ -185,6 +185,9 @@ def load_history_features(path: str | pathlib.Path, gear: GearSettings | None = 
         period = hunting_revolutions(store)
         feats = np.empty((n, len(names)))
         tsa = np.empty((n, gear.samples_per_rev))
+        from tqdm import tqdm
+
+        bar = tqdm(total=n, unit="insp", desc="features (TSA over hunting periods)", disable=not progress)
         for s in range(0, n, batch):
             idx = np.arange(s, min(n, s + batch))
             x = store.read(idx)[:, :1]
@@ -194,6 +197,8 @@ def load_history_features(path: str | pathlib.Path, gear: GearSettings | None = 
             # the 13 indicators of the recording, the 8 gear metrics of the same TSA (computed once)
             feats[idx, :n_ind] = np.asarray(compute_feature_set(x, "paper"))[:, 0]
             feats[idx, n_ind:] = metrics_from_tsa(torch.from_numpy(tsa[idx]), gear).numpy()
+            bar.update(idx.size)
+        bar.close()
         modes = {int(u["unit"]): u["mode"] for u in json.loads(store.attrs["histories_json"])}
         return HistoryData(feats, names, tsa, store.meta("unit_id").astype(int), store.meta("time_h"),
                            store.meta("true_severity"), store.meta("rul_h"), store.meta("failure_h"),
@@ -404,7 +409,8 @@ def evaluate_histories(d: HistoryData, st: MonitorSettings, gear: GearSettings, 
 
 
 def run_monitor(store_path: str | pathlib.Path, st: MonitorSettings, test_fraction: float, seed: int,
-                output_dir: str | pathlib.Path, gear: GearSettings | None = None, tensorboard: bool = True) -> dict:
+                output_dir: str | pathlib.Path, gear: GearSettings | None = None, tensorboard: bool = True,
+                progress: bool = True) -> dict:
     """``task=monitor`` end to end on a history store: features, fit, evaluation, run folder.
 
     Parameters
@@ -423,6 +429,8 @@ def run_monitor(store_path: str | pathlib.Path, st: MonitorSettings, test_fracti
         The TSA's settings (default: the pinion, 19 teeth, 2048 samples per revolution).
     tensorboard : bool
         Also write the figures and scalars to ``output_dir/tensorboard``.
+    progress : bool
+        Show a progress bar over the inspections' features (a few minutes for the default set).
 
     Returns
     -------
@@ -436,7 +444,7 @@ def run_monitor(store_path: str | pathlib.Path, st: MonitorSettings, test_fracti
 
     gear = GearSettings() if gear is None else gear
     out = pathlib.Path(output_dir)
-    d = load_history_features(store_path, gear)
+    d = load_history_features(store_path, gear, progress=progress)
     metrics, art = evaluate_histories(d, st, gear, test_fraction, seed)
     m = metrics["monitor"]
     metrics = {"task": "monitor", "store": str(store_path), **metrics,
