@@ -48,6 +48,10 @@ def test_the_store_holds_the_plan(small_store):
 
 
 def test_monitor_task_end_to_end(small_store, tmp_path):
+    from gearnet.deploy.checkpoints import safe_load_checkpoint
+    from gearnet.features.gear_metrics import GearSettings
+    from gearnet.monitoring.oneclass import HotellingT2
+    from gearnet.store import SignalStore
     from gearnet.training.monitor.histories import MonitorSettings, run_monitor
 
     path, _ = small_store
@@ -69,6 +73,29 @@ def test_monitor_task_end_to_end(small_store, tmp_path):
     assert json.loads((tmp_path / "metrics.json").read_text())["monitor"]["threshold"] == pytest.approx(m["threshold"])
     # the wear grows through the case: its first alarm comes before the failure on every wear unit
     assert m["units_alarmed_before_failure"] >= 1
+    # the run's checkpoint drives `gearnet monitor`: its health indicator equals the run's on a test unit
+    from gearnet.cli import main
+
+    unit = int(metrics["split"]["test_units"][0])
+    out = tmp_path / "unit.jsonl"
+    assert main(["monitor", str(path), "--unit", str(unit), "--checkpoint", str(tmp_path / "checkpoints/monitor.ckpt"),
+                 "--out", str(out)]) == 0
+    lines = [json.loads(x) for x in out.read_text().splitlines()]
+    assert all("severity" in x and 0.0 <= x["severity"] <= 1.0 for x in lines)
+    assert lines[0]["threshold"] == pytest.approx(m["threshold"])
+    with SignalStore(path) as s:
+        rows = np.flatnonzero(s.meta("unit_id") == unit)
+    from gearnet.training.monitor.histories import load_history_features, referenced_features
+
+    d = load_history_features(path)
+    ref, names = referenced_features(d, 5, GearSettings())
+    ckpt = safe_load_checkpoint(tmp_path / "checkpoints/monitor.ckpt")
+    cols = [names.index(c) for c in ckpt["hi_columns"]]
+    expect = HotellingT2.from_dict(ckpt["hotelling"]).score((ref[rows][:, cols] - ckpt["center"]) / ckpt["scale"])
+    assert np.allclose([x["health_indicator"] for x in lines], expect, rtol=1e-9)
+    if any(x["alarm"] for x in lines[5:]) and any("rul_h" in x for x in lines):
+        first = next(i for i, x in enumerate(lines) if "rul_h" in x)
+        assert first >= 5 and lines[first]["alarm"]
 
 
 def test_gearnet_monitor_command(small_store, tmp_path, capsys):

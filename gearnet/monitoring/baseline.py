@@ -36,7 +36,7 @@ import torch
 from gearnet.features.gear_metrics import GearSettings, tsa_components
 from gearnet.features.tacho import pulse_tsa, shaft_angle, window_revolutions
 
-__all__ = ["TSA_CHANGE_NAMES", "referenced_names", "inspection_tsa", "baseline_referenced"]
+__all__ = ["TSA_CHANGE_NAMES", "referenced_names", "inspection_tsa", "inspection_features", "baseline_referenced"]
 
 TSA_CHANGE_NAMES = ("tsa_change", "tsa_change_kurt", "tsa_change_peak", "na4_star", "fm4_star")
 
@@ -92,6 +92,22 @@ def inspection_tsa(x: np.ndarray, fs_hz: float, pulses: Sequence[np.ndarray], sa
     spec = np.fft.rfft(out, axis=1)
     k = np.arange(spec.shape[1])
     return np.fft.irfft(spec * np.exp(-1j * np.outer(phi0, k)), n=int(samples_per_rev), axis=1)
+
+
+def inspection_features(x: np.ndarray, fs_hz: float, pulses: Sequence[np.ndarray], gear: GearSettings,
+                        min_revolutions: int = 10, period_revolutions: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """The plain features and the TSA of inspections ``x [n, samples]`` (one channel):
+    ``(features [n, 21], tsa [n, L])``, the 13 indicators of the recording and the 8 gear metrics
+    of its TSA (:func:`inspection_tsa`, computed once for both), in the order of
+    ``feature_names("all")``."""
+    from gearnet.features.feature_sets import compute_feature_set
+    from gearnet.features.gear_metrics import metrics_from_tsa
+
+    x = np.asarray(x)
+    tsa = inspection_tsa(x, fs_hz, pulses, gear.samples_per_rev, min_revolutions, period_revolutions=period_revolutions)
+    feats = np.concatenate([np.asarray(compute_feature_set(x[:, None], "paper"))[:, 0],
+                            metrics_from_tsa(torch.from_numpy(tsa), gear).numpy()], axis=1)
+    return feats, tsa
 
 
 def _moment(s: np.ndarray, p: int) -> np.ndarray:

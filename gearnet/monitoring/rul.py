@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["NOISE_VAR_FLOOR", "ExponentialDegradation"]
+__all__ = ["NOISE_VAR_FLOOR", "ExponentialDegradation", "track_rul_draws"]
 
 #: Smallest noise variance (of ``ln(S - phi)``) :meth:`ExponentialDegradation.fit_prior` returns:
 #: noise-free training histories pool to a residual variance of ~0, which the update divides by.
@@ -246,3 +246,32 @@ class ExponentialDegradation:
         top = np.log(d - self.phi) + 0.5 * self.noise_var
         rul[rising] = (top - log_theta[rising]) / beta[rising] - t_now
         return np.clip(rul, 0.0, horizon)
+
+
+def track_rul_draws(prior: ExponentialDegradation, t_h: Any, s: Any, threshold: float, *, n_draws: int = 1000,
+                    rng: np.random.Generator | int | None = None) -> list[np.ndarray]:
+    """RUL draws at every point of one unit's track ``(t_h [n], s [n])`` (hours on the prior's
+    clock, e.g. since the alarm; the indicator), each from the prior updated with the points so
+    far that lie above ``phi`` (the prior alone while none does), capped at the prior's
+    ``max_life_h`` (the longest training history: a falling indicator gives ``beta <= 0``, whose
+    crossing would be never; :meth:`ExponentialDegradation.predict_rul_draws`'s default where it is
+    unknown).
+
+    Returns
+    -------
+    list of ndarray
+        ``n`` arrays of ``n_draws`` RUL draws (h), in the order of the points.
+    """
+    t = np.asarray(t_h, dtype=np.float64).reshape(-1)
+    v = np.asarray(s, dtype=np.float64).reshape(-1)
+    if t.shape != v.shape:
+        raise ValueError(f"t_h and s must have one value per point; got {t.shape} and {v.shape}")
+    if not isinstance(rng, np.random.Generator):
+        rng = np.random.default_rng(0 if rng is None else int(rng))
+    out = []
+    for m in range(t.size):
+        ok = v[: m + 1] > prior.phi
+        model = prior.update(t[: m + 1][ok], v[: m + 1][ok]) if ok.any() else prior
+        out.append(model.predict_rul_draws(float(t[m]), threshold, n_draws=n_draws, rng=rng,
+                                           horizon_h=prior.max_life_h))
+    return out

@@ -8,8 +8,8 @@ recording is referenced to it (:func:`gearnet.monitoring.baseline.baseline_refer
 conditioned on the store's load and speed where it has them).
 
 * With ``--checkpoint RUN/checkpoints/monitor.ckpt`` (``task=monitor``): the run's health
-  indicator (its T^2 on every referenced feature), alarm threshold, severity regressor and RUL
-  model.
+  indicator (its T^2 on the referenced features), alarm threshold, severity regressor and RUL
+  model (the exponential degradation of the estimated severity to 1, from the first alarm on).
 * Without: a T^2 on three TSA-change metrics (energy, kurtosis and peak of the change against the
   baseline) fitted on this gearbox's own baseline alone, its threshold the phase-II F limit at
   ``--false-alarm-rate`` (Tracy, Young & Mason 1992: no other gearbox needed; it needs a
@@ -23,7 +23,6 @@ first alarm on, ``rul_h`` (median) with ``rul_h_p10`` / ``rul_h_p90``.
 from __future__ import annotations
 
 import json
-import math
 import pathlib
 import sys
 
@@ -87,12 +86,11 @@ def run(args) -> int:
         A store without a tachometer, too few recordings for the baseline, an unknown unit, a
         checkpoint that is not a monitor checkpoint or whose features differ.
     """
-    import torch
 
     from gearnet.deploy.checkpoints import safe_load_checkpoint
-    from gearnet.features.feature_sets import compute_feature_set, feature_names
-    from gearnet.features.gear_metrics import GearSettings, metrics_from_tsa
-    from gearnet.monitoring.baseline import baseline_referenced, inspection_tsa, referenced_names
+    from gearnet.features.feature_sets import feature_names
+    from gearnet.features.gear_metrics import GearSettings
+    from gearnet.monitoring.baseline import baseline_referenced, inspection_features, referenced_names
     from gearnet.monitoring.oneclass import HotellingT2
     from gearnet.store import SignalStore
     from gearnet.utils.atomic import save_figure, write_text
@@ -114,20 +112,17 @@ def run(args) -> int:
         rows = _rows(store, args.unit)
         if rows.size <= n_base:
             raise ValueError(f"{args.store}: {rows.size} recording(s); a baseline of {n_base} leaves none to monitor")
-        x = store.read(rows)[:, :1]
-        pulses = store.ragged("tacho_s", rows)
         period = 1
         if args.period_revolutions is not None:
             if args.period_revolutions < 1:
                 raise ValueError(f"--period-revolutions {args.period_revolutions}: expected a whole number >= 1")
             period = int(args.period_revolutions)
         elif "generator_yaml" in store.attrs:
-            from gearnet.training.monitor.histories import hunting_revolutions
+            from gearnet.physics.life.generator import store_hunting_revolutions
 
-            period = hunting_revolutions(store)
-        tsa = inspection_tsa(x[:, 0], store.fs_hz, pulses, gear.samples_per_rev, 10, period_revolutions=period)
-        feats = np.concatenate([np.asarray(compute_feature_set(x, "paper"))[:, 0],
-                                metrics_from_tsa(torch.from_numpy(tsa), gear).numpy()], axis=1)
+            period = store_hunting_revolutions(store)
+        feats, tsa = inspection_features(store.read(rows)[:, 0], store.fs_hz, store.ragged("tacho_s", rows), gear,
+                                         period_revolutions=period)
         cov = [store.meta(c)[rows] for c in ("load_nm", "speed_rpm") if np.isfinite(store.meta(c)[rows]).all()]
         source = store.meta("source")[rows]
         time_h = store.meta("time_h")[rows] if store.has_field("time_h") else None
@@ -138,7 +133,8 @@ def run(args) -> int:
             raise ValueError(f"{args.checkpoint}: its features {ckpt['feature_names'][:3]}... differ from this "
                              f"store's {names[:3]}...")
         model = HotellingT2.from_dict(ckpt["hotelling"])
-        hi = model.score((ref - np.asarray(ckpt["center"])) / np.asarray(ckpt["scale"]))
+        cols = [names.index(c) for c in ckpt["hi_columns"]]  # the health indicator's features
+        hi = model.score((ref[:, cols] - np.asarray(ckpt["center"])) / np.asarray(ckpt["scale"]))
         threshold = float(ckpt["threshold"])
     else:
         k = 3  # tsa_change, tsa_change_kurt, tsa_change_peak
@@ -155,8 +151,8 @@ def run(args) -> int:
         from gearnet.models.persist import load_sklearn
 
         severity = np.clip(load_sklearn(ckpt["severity_model"], str(args.checkpoint)).predict(ref), 0.0, 1.0)
-    if ckpt is not None and ckpt.get("rul") is not None and time_h is not None:
-        rul = _rul(ckpt["rul"], time_h, hi, alarm, n_base)
+    if severity is not None and ckpt.get("rul") is not None and time_h is not None:
+        rul = _rul(ckpt["rul"], time_h, severity, alarm, n_base)
     lines = []
     for i in range(rows.size):
         rec = {"index": int(rows[i]), "source": str(source[i]), "baseline": bool(i < n_base),
@@ -190,9 +186,10 @@ def run(args) -> int:
     return 0
 
 
-def _rul(state: dict, time_h: np.ndarray, hi: np.ndarray, alarm: np.ndarray, n_base: int) -> dict:
-    """RUL quantiles per recording from the first alarm on (the run's exponential model)."""
-    from gearnet.monitoring.rul import ExponentialDegradation
+def _rul(state: dict, time_h: np.ndarray, severity: np.ndarray, alarm: np.ndarray, n_base: int) -> dict:
+    """RUL quantiles per recording from the first alarm on: the run's exponential model of the
+    estimated severity, updated on this gearbox's points since its alarm."""
+    from gearnet.monitoring.rul import ExponentialDegradation, track_rul_draws
 
     first = np.flatnonzero(alarm[n_base:])
     if not first.size:
@@ -200,15 +197,10 @@ def _rul(state: dict, time_h: np.ndarray, hi: np.ndarray, alarm: np.ndarray, n_b
     j = n_base + int(first[0])
     prior = ExponentialDegradation(state["phi"], state["mean"], state["cov"], state["noise_var"],
                                    state.get("max_life_h"))
-    out, rng = {}, np.random.default_rng(0)
-    for i in range(j, time_h.size):
-        seen = np.arange(j, i + 1)
-        ok = hi[seen] > prior.phi
-        model = prior.update(time_h[seen][ok] - time_h[j], hi[seen][ok]) if ok.any() else prior
-        d = model.predict_rul_draws(float(time_h[i] - time_h[j]), float(state["level"]), rng=rng,
-                                    horizon_h=prior.max_life_h)
+    out = {}
+    draws = track_rul_draws(prior, time_h[j:] - time_h[j], severity[j:], float(state["level"]), rng=0)
+    for i, d in zip(range(j, time_h.size), draws, strict=True):
         q = np.quantile(d, [0.1, 0.5, 0.9])
-        out[i] = {"rul_h": float(q[1]), "rul_h_p10": float(q[0]), "rul_h_p90": float(q[2])}
-        if not math.isfinite(out[i]["rul_h"]):
-            out[i] = {"rul_h": None, "rul_h_p10": None, "rul_h_p90": None}
+        out[i] = ({"rul_h": float(q[1]), "rul_h_p10": float(q[0]), "rul_h_p90": float(q[2])}
+                  if np.isfinite(q).all() else {"rul_h": None, "rul_h_p10": None, "rul_h_p90": None})
     return out

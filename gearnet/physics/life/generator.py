@@ -37,7 +37,7 @@ from ..dataset.settings import GeneratorConfig
 from .histories import HISTORY_CLASSES, HISTORY_KEY, HistorySettings, Inspection, UnitHistory, plan_histories
 
 __all__ = ["HISTORY_GENERATOR_KEYS", "history_generator_config", "history_settings", "generate_histories",
-           "inspection_runs"]
+           "inspection_runs", "store_hunting_revolutions"]
 
 log = logging.getLogger("gearnet.physics")
 
@@ -51,17 +51,17 @@ def history_generator_config(data: Mapping[str, Any], physics: Mapping[str, Any]
     """The dataset generator's settings shared by every inspection: one class (healthy; each
     inspection replaces it with its own fault), ``data.units`` units, one segment of
     ``data.inspection_s`` per run."""
+    from ..checks import check_number
+
     d = dict(data)
-    units = d.get("units")
+    # the two keys the generator would name by its own names (segments_per_class, segment_s)
+    units = int(check_number("data", "units", d.get("units"), lo=2, integer=True, what=" (gear sets)"))
+    seg = check_number("data", "inspection_s", d.get("inspection_s"), lo=0.0, lo_open=True,
+                       what=" (s, the recorded length of one inspection)")
     gen = {k: d[k] for k in HISTORY_GENERATOR_KEYS if k in d}
-    seg = d.get("inspection_s")
     gen.update(classes={"healthy": {}}, segments_per_class=units, segment_s=seg, run_s=seg,
                units_per_class=units, protocol="run")
-    try:
-        return GeneratorConfig.from_config(gen, physics, seed)
-    except ValueError as exc:
-        msg = str(exc).replace("data.segment_s", "data.inspection_s").replace("data.segments_per_class", "data.units")
-        raise ValueError(msg.replace("data.units_per_class", "data.units")) from None
+    return GeneratorConfig.from_config(gen, physics, seed)
 
 
 def history_settings(data: Mapping[str, Any], physics: Mapping[str, Any], seed: Any) -> HistorySettings:
@@ -88,6 +88,17 @@ def inspection_runs(cfg: GeneratorConfig, histories: list[UnitHistory]) -> list[
             out.append((insp, RunSpec(len(out), 0, insp.speed_rpm, insp.load_nm, phase, noise_seed, 1, ecc,
                                       h.unit, h.unit, gear_offset)))
     return out
+
+
+def store_hunting_revolutions(store) -> int:
+    """The hunting-tooth period (pinion revolutions) of the pair a simulated store was made with
+    (its ``generator_yaml``; the default pair where the store has none)."""
+    import yaml
+
+    from ..mesh.geometry import GearPair
+
+    gear = (yaml.safe_load(store.attrs.get("generator_yaml") or "{}") or {}).get("gear") or {}
+    return GearPair(**gear).hunting_period_revolutions
 
 
 def _tasks(cfg: GeneratorConfig, pairs: list[tuple[Inspection, RunSpec]]) -> list[tuple[GeneratorConfig, list]]:

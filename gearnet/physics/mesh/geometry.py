@@ -226,6 +226,13 @@ class GearPair:
         """
         return self._pick(which, self.base_radius_pinion_m, self.base_radius_gear_m)
 
+    @property
+    def hunting_period_revolutions(self) -> int:
+        """Pinion revolutions after which the same pinion and gear teeth meet again,
+        ``z_gear / gcd(z_pinion, z_gear)`` (48 for 19/48): in one such period every pinion tooth
+        meets every gear tooth it ever meets, once."""
+        return self.teeth_gear // math.gcd(self.teeth_pinion, self.teeth_gear)
+
     def teeth(self, which: str) -> int:
         """Number of teeth of one member.
 

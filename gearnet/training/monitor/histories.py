@@ -38,14 +38,14 @@ from dataclasses import dataclass, fields, replace
 from typing import Any
 
 import numpy as np
-import torch
 
-from gearnet.features.feature_sets import compute_feature_set, feature_names
-from gearnet.features.gear_metrics import GearSettings, metrics_from_tsa
+from gearnet.features.feature_sets import feature_names
+from gearnet.features.gear_metrics import GearSettings
 from gearnet.monitoring.alarms import UnitTrack, alarm_summary, first_detection
-from gearnet.monitoring.baseline import baseline_referenced, inspection_tsa, referenced_names
+from gearnet.monitoring.baseline import baseline_referenced, inspection_features, referenced_names
 from gearnet.monitoring.oneclass import min_scores_for_rate, threshold_at_rate, threshold_wilson_hilferty
 from gearnet.monitoring.prognostics import UnitPrediction, prognostic_summary
+from gearnet.physics.life.generator import store_hunting_revolutions
 from gearnet.training.monitor.models import (
     SEVERITY_MODELS,
     SEVERITY_OFFSET,
@@ -150,22 +150,10 @@ class HistoryData:
     inspection_h: float
 
 
-def hunting_revolutions(store) -> int:
-    """The hunting-tooth period of a store's pair in pinion revolutions, ``z2 / gcd(z1, z2)`` (48
-    for the default 19/48 pair), from its generator settings."""
-    import yaml
-
-    from gearnet.physics import GearPair
-
-    gear = (yaml.safe_load(store.attrs.get("generator_yaml") or "{}") or {}).get("gear") or {}
-    pair = GearPair(**gear)
-    return pair.teeth_gear // math.gcd(pair.teeth_pinion, pair.teeth_gear)
-
-
 def load_history_features(path: str | pathlib.Path, gear: GearSettings | None = None,
                           min_revolutions: int = 10, batch: int = 16, progress: bool = False) -> HistoryData:
     """Read a history store and compute every inspection's plain features and its TSA over whole
-    hunting-tooth periods (:func:`hunting_revolutions`).
+    hunting-tooth periods (:func:`~gearnet.physics.life.generator.store_hunting_revolutions`).
 
     Raises
     ------
@@ -181,8 +169,7 @@ def load_history_features(path: str | pathlib.Path, gear: GearSettings | None = 
                              f"task=monitor needs data=histories (`gearnet simulate data=histories`)")
         n = len(store)
         names = list(feature_names("all", gear))
-        n_ind = len(feature_names("paper"))
-        period = hunting_revolutions(store)
+        period = store_hunting_revolutions(store)
         feats = np.empty((n, len(names)))
         tsa = np.empty((n, gear.samples_per_rev))
         from tqdm import tqdm
@@ -190,13 +177,8 @@ def load_history_features(path: str | pathlib.Path, gear: GearSettings | None = 
         bar = tqdm(total=n, unit="insp", desc="features (TSA over hunting periods)", disable=not progress)
         for s in range(0, n, batch):
             idx = np.arange(s, min(n, s + batch))
-            x = store.read(idx)[:, :1]
-            pulses = store.ragged("tacho_s", idx)
-            tsa[idx] = inspection_tsa(x[:, 0], store.fs_hz, pulses, gear.samples_per_rev, min_revolutions,
-                                      period_revolutions=period)
-            # the 13 indicators of the recording, the 8 gear metrics of the same TSA (computed once)
-            feats[idx, :n_ind] = np.asarray(compute_feature_set(x, "paper"))[:, 0]
-            feats[idx, n_ind:] = metrics_from_tsa(torch.from_numpy(tsa[idx]), gear).numpy()
+            feats[idx], tsa[idx] = inspection_features(store.read(idx)[:, 0], store.fs_hz, store.ragged("tacho_s", idx),
+                                                       gear, min_revolutions, period)
             bar.update(idx.size)
         bar.close()
         modes = {int(u["unit"]): u["mode"] for u in json.loads(store.attrs["histories_json"])}
@@ -302,15 +284,20 @@ def _predictions(d: HistoryData, draws: dict, test_units: list[int]) -> list[Uni
     return out
 
 
+def _rul_summary(d, rul_draws, test_units) -> dict | None:
+    """The prognostic metrics of one RUL method's draws on the failed test units (None: no method)."""
+    if rul_draws is None:
+        return None
+    preds = _predictions(d, rul_draws, test_units)
+    return {**prognostic_summary(preds), "n_units_predicted": sum(int(p.times_h.size > 0) for p in preds)}
+
+
 def _side_metrics(d, test_rows, alarm, sev_pred, rul_draws, test_units) -> dict:
     """One approach's ``metrics.json`` block on the test units."""
     out = alarm_summary(_tracks(d, test_rows, alarm))
     sc = _regression_scores(d.true_severity[test_rows], sev_pred)
     out.update(severity_r2=sc["r2"], severity_rmse=sc["rmse"])
-    preds = _predictions(d, rul_draws or {}, test_units)
-    prog = prognostic_summary(preds) if rul_draws is not None else {}
-    if prog:
-        prog["n_units_predicted"] = sum(int(p.times_h.size > 0) for p in preds)
+    prog = _rul_summary(d, rul_draws, test_units) or {}
     out.update(rul_rmse_h=prog.get("rul_rmse_h"), alpha_lambda=prog.get("alpha_lambda"),
                phm08_score=prog.get("phm08_score"), prognostic_horizon_h=prog.get("prognostic_horizon_h"),
                rul_detail=prog)
@@ -375,9 +362,7 @@ def evaluate_histories(d: HistoryData, st: MonitorSettings, gear: GearSettings, 
     learned = learned_draws(d, R, tr_rows, te_rows, det_tr, det_te, seed)
     by_method = {"bayes": bayes, "learned": learned}
     monitor = _side_metrics(d, te_rows, alarm[te_rows], sev_mon[sev_model], by_method[st.rul_method], test_u)
-    monitor["rul_by_method"] = {m: (_side_metrics(d, te_rows, alarm[te_rows], sev_mon[sev_model], v,
-                                                  test_u)["rul_detail"] if v is not None else None)
-                                for m, v in by_method.items()}
+    monitor["rul_by_method"] = {m: _rul_summary(d, v, test_u) for m, v in by_method.items()}
     monitor["severity_model"] = sev_model
     monitor["rul_method"] = st.rul_method
     monitor["health_indicator_features"] = [names[i] for i in hi_cols]
@@ -387,8 +372,8 @@ def evaluate_histories(d: HistoryData, st: MonitorSettings, gear: GearSettings, 
     monitor["threshold_scores"] = int(held.size)
     monitor["health_indicator"] = "hotelling_t2"
     # population reference: classifier alarm, plain-feature severity and learned RUL
-    pop_alarm_te = population_alarm(d.features[tr_rows], y_tr, d.features[te_rows], st, seed)
-    pop_alarm_tr = population_alarm(d.features[tr_rows], y_tr, d.features[tr_rows], st, seed)
+    pop_alarm_te, pop_alarm_tr = population_alarm(d.features[tr_rows], y_tr, [d.features[te_rows], d.features[tr_rows]],
+                                                  st, seed)
     pdet_tr = _detections(d, tr_rows, _tracks(d, tr_rows, pop_alarm_tr))
     pdet_te = _detections(d, te_rows, _tracks(d, te_rows, pop_alarm_te))
     pop_learned = learned_draws(d, d.features, tr_rows, te_rows, pdet_tr, pdet_te, seed)
@@ -401,10 +386,10 @@ def evaluate_histories(d: HistoryData, st: MonitorSettings, gear: GearSettings, 
                          "baseline_inspections": st.baseline_inspections,
                          "test_inspections_monitored": int(te_rows.size)},
                "features": names}
-    art = {"R": R, "names": names, "hi": hi, "threshold": threshold, "oneclass": oc, "test_rows": te_rows,
-           "train_units": train_u, "test_units": test_u, "detections": det_te,
-           "rul_draws": by_method[st.rul_method], "phi": phi, "severity_rf": fitted.get("rf"),
-           "rul_state": rul_state}
+    art = {"R": R, "names": names, "hi_columns": [names[i] for i in hi_cols], "hi": hi, "threshold": threshold,
+           "oneclass": oc, "test_rows": te_rows, "train_units": train_u, "test_units": test_u, "detections": det_te,
+           "rul_draws": by_method[st.rul_method], "phi": phi, "rul_state": rul_state,
+           "severity_estimator": fitted.get(sev_model, fitted.get("rf"))}
     return metrics, art
 
 

@@ -7,11 +7,12 @@ data (:class:`~gearnet.training.monitor.histories.HistoryData`, read by attribut
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
-from gearnet.monitoring.rul import ExponentialDegradation
+from gearnet.monitoring.rul import ExponentialDegradation, track_rul_draws
 
 __all__ = ["SEVERITY_MODELS", "SEVERITY_OFFSET", "fit_severity", "choose_severity", "hi_columns", "population_alarm",
            "bayes_rul", "learned_draws"]
@@ -104,9 +105,10 @@ def choose_severity(x: np.ndarray, d: HistoryData, tr_rows: np.ndarray, st: Moni
     return max(SEVERITY_MODELS, key=lambda m: r2_score(y, oof[m])), oof
 
 
-def population_alarm(x_tr, y_tr, x_te, st: MonitorSettings, seed: int) -> np.ndarray:
+def population_alarm(x_tr, y_tr, x_te: Sequence[np.ndarray], st: MonitorSettings, seed: int) -> list[np.ndarray]:
     """Today's population classifier: healthy (0) vs faulty (1) on the plain features (its Fisher
-    top ``anfis_inputs`` for ANFIS), fitted on the training units; True where it says faulty."""
+    top ``anfis_inputs`` for ANFIS), fitted once on the training units; per array of ``x_te``,
+    True where it says faulty."""
     from sklearn.ensemble import RandomForestClassifier
     from sklearn.neighbors import KNeighborsClassifier
     from sklearn.pipeline import make_pipeline
@@ -120,11 +122,12 @@ def population_alarm(x_tr, y_tr, x_te, st: MonitorSettings, seed: int) -> np.nda
 
         cols = np.argsort(-np.nan_to_num(fisher_scores(x_tr, y_tr)), kind="stable")[: st.anfis_inputs]
         model = ANFISClassifier(epochs=100, random_state=seed).fit(x_tr[:, cols], y_tr)
-        return model.predict(x_te[:, cols]).astype(bool)
+        return [model.predict(x[:, cols]).astype(bool) for x in x_te]
     models = {"rf": RandomForestClassifier(n_estimators=200, random_state=seed, n_jobs=1),
               "svm": make_pipeline(StandardScaler(), SVC()),
               "knn": make_pipeline(StandardScaler(), KNeighborsClassifier(5))}
-    return models[st.population_model].fit(x_tr, y_tr).predict(x_te).astype(bool)
+    model = models[st.population_model].fit(x_tr, y_tr)
+    return [model.predict(x).astype(bool) for x in x_te]
 
 
 def _learned_rul(x_tr, y_tr, x_te, seed: int) -> np.ndarray:
@@ -157,14 +160,10 @@ def bayes_rul(d, hi, train_rows, test_rows, det_train, det_test, st, seed, phi, 
     for u, j in det_test.items():
         i = test_rows[(d.unit[test_rows] == u) & (d.time_h[test_rows] >= d.time_h[j])
                       & (d.rul_h[test_rows] > 0)]
-        for m, row in enumerate(i):
-            seen = i[: m + 1]
-            ok = hi[seen] > phi
-            model = prior.update(d.time_h[seen][ok] - d.time_h[j], hi[seen][ok]) if ok.any() else prior
-            # capped at the longest life after an alarm among the training units (None: unknown):
-            # a falling estimate gives beta <= 0, whose crossing would be never
-            draws[int(row)] = model.predict_rul_draws(float(d.time_h[row] - d.time_h[j]), level, n_draws=st.rul_draws,
-                                                      rng=rng, horizon_h=prior.max_life_h)
+        # from the alarm on, capped at the longest post-alarm life among the training units
+        for row, dr in zip(i, track_rul_draws(prior, d.time_h[i] - d.time_h[j], hi[i], level, n_draws=st.rul_draws,
+                                              rng=rng), strict=True):
+            draws[int(row)] = dr
     state = {"phi": float(prior.phi), "mean": prior.posterior_mean.tolist(), "cov": prior.posterior_cov.tolist(),
              "noise_var": float(prior.noise_var), "max_life_h": prior.max_life_h, "level": level}
     return draws, state

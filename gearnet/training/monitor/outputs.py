@@ -135,13 +135,14 @@ def write_monitor_outputs(out: pathlib.Path, d, metrics: dict, art: dict, baseli
     oc = art["oneclass"]
     payload = {"kind": MONITOR_CHECKPOINT_KIND, "feature_names": list(art["names"]),
                "baseline_inspections": int(baseline_inspections), "gear": gear_dict,
-               "center": oc.center.tolist(), "scale": oc.scale.tolist(), "hotelling": oc.model.to_dict(),
+               "hi_columns": list(art["hi_columns"]), "center": oc.center.tolist(), "scale": oc.scale.tolist(),
+               "hotelling": oc.model.to_dict(),
                "threshold": float(art["threshold"]), "phi": float(art["phi"]), "rul": art.get("rul_state"),
                "severity_model": None}
-    if art.get("severity_rf") is not None:  # the random forest: scikit-learn types skops trusts
+    if art.get("severity_estimator") is not None:  # the reported scikit-learn model (ANFIS reported: the forest)
         from gearnet.models.persist import dump_sklearn
 
-        payload["severity_model"] = dump_sklearn(art["severity_rf"])
+        payload["severity_model"] = dump_sklearn(art["severity_estimator"])
     buf = io.BytesIO()
     torch.save(payload, buf)
     (out / "checkpoints").mkdir(exist_ok=True)
