@@ -11,6 +11,13 @@ default history set at 69.6 N m and 1200 rpm:
 
 Every figure is an energy over the healthy TSA's energy (non-mesh orders > 2 unless said).
 Usage: ``python scripts/monitor_signatures.py`` (about 2 minutes on one core).
+
+``--store STORE --unit U`` instead prints, for one unit of a history store, its baseline's speed
+range and the TSA change (``tsa_change``, against its load- and speed-conditioned baseline) of
+every later healthy inspection, with its speed: how a healthy unit reads outside the speed range
+its baseline covered.  The ±2 % case of docs/monitoring.md:
+``gearnet simulate data=histories data.speed_jitter=0.02 --out /tmp/h2.h5`` then
+``python scripts/monitor_signatures.py --store /tmp/h2.h5 --unit 8``.
 """
 
 from __future__ import annotations
@@ -61,6 +68,27 @@ def change(t: np.ndarray, mask=None) -> float:
     return float(d.sum(1).mean() / (np.abs(f[0]) ** 2).sum())
 
 
+def speed_range(store_path: str, unit: int, n_baseline: int = 10) -> None:
+    from gearnet.features.gear_metrics import GearSettings
+    from gearnet.monitoring.baseline import baseline_referenced, inspection_features
+    from gearnet.physics.life.generator import store_hunting_revolutions
+    from gearnet.store import SignalStore
+
+    gear = GearSettings()
+    with SignalStore(store_path) as s:
+        rows = np.flatnonzero(s.meta("unit_id") == unit)
+        feats, tsa = inspection_features(s.read(rows)[:, 0], s.fs_hz, s.ragged("tacho_s", rows), gear,
+                                         period_revolutions=store_hunting_revolutions(s))
+        speed, load, sev = s.meta("speed_rpm")[rows], s.meta("load_nm")[rows], s.meta("true_severity")[rows]
+    ref = baseline_referenced(feats, tsa, n_baseline, gear, np.column_stack([load, speed]))
+    base = speed[:n_baseline]
+    print(f"unit {unit}: baseline speeds {base.min():.0f}-{base.max():.0f} rpm")
+    for k in range(n_baseline, rows.size):
+        if sev[k] == 0:
+            out = "outside" if not base.min() <= speed[k] <= base.max() else "inside"
+            print(f"   inspection {k}: {speed[k]:.0f} rpm ({out}), tsa_change {ref[k, 0]:.2f}")
+
+
 def main() -> None:
     cfg, dv = setup(0.6)
     phases = [run(dv, 5, 0.3), run(dv, 5, 1.7), run(dv, 5, 4.0)]
@@ -78,4 +106,10 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    import argparse
+
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--store", default=None)
+    ap.add_argument("--unit", type=int, default=8)
+    a = ap.parse_args()
+    speed_range(a.store, a.unit) if a.store else main()
