@@ -138,3 +138,15 @@ def test_history_settings_errors_name_the_key():
         HS.from_mapping({**base, "life": {"crack": {"c": 1}}}, case_depth_m=4.8e-4, seed=0)
     with pytest.raises(ValueError, match="data.horizon_h"):
         HS.from_mapping({**base, "horizon_h": 0.01}, case_depth_m=4.8e-4, seed=0)
+
+
+def test_histories_need_the_contact_mesh():
+    # the units' ISO 1328 deviations live on tooth pairs, which only the contact mesh has: the
+    # linear mesh (physics=paper) is refused, naming the key
+    from gearnet.config import compose, simulation_settings
+    from gearnet.physics.life.generator import history_settings
+
+    with pytest.raises(ValueError, match="physics.mesh=contact"):
+        history_settings(*simulation_settings(compose(["data=histories", "physics=paper"])))
+    st = history_settings(*simulation_settings(compose(["data=histories"])))
+    assert st.units == 24 and st.n_censored == 6
