@@ -39,8 +39,8 @@ life:
 # The operating profile: half the pair's design load (139.2 N m), 1200 rpm, uniform jitter per
 # inspection interval.  Inspections are taken at one speed set point (+-0.5 %), as monitoring
 # acquires at a standard operating condition: with the default dataset's +-2 % some inspections
-# fall outside the speed range of their unit's baseline, where high mesh harmonics pass a
-# resonance and a healthy unit's TSA changes by 6x its baseline's change (docs/monitoring.md).
+# fall outside the speed range of their unit's baseline, where a healthy unit's TSA change reads
+# up to 9.2 against at most 1.7 inside it (unit 8; docs/monitoring.md).
 # The load varies +-10 % and the baseline is conditioned on it.
 speed_rpm: 1200.0
 load_nm: 69.6
