@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import gzip
 import json
+import re
 
 import numpy as np
 import pytest
@@ -21,11 +22,14 @@ from gearnet.store import SignalStoreWriter
 FS, W, SHAFT = 12_800.0, 1024, 25.0
 
 
-def signal(kind: str, n: int, rng) -> np.ndarray:
-    t = np.arange(n) / FS
-    x = np.sin(2 * np.pi * 32 * SHAFT * t) + 0.3 * rng.standard_normal(n)
+def signal(kind: str, n: int, rng, fs: float = FS, shaft: float = SHAFT) -> np.ndarray:
+    t = np.arange(n) / fs
+    # mesh order 32 and its harmonics, weak shaft lines: what transfer's speed estimate reads (a lone
+    # tone has no shaft speed to find, and the recordings' speeds are checked against the twin's)
+    x = sum(a * np.sin(2 * np.pi * h * 32 * shaft * t) for h, a in ((1, 1.0), (2, 0.5), (3, 0.3), (4, 0.2)))
+    x += 0.1 * np.sin(2 * np.pi * shaft * t) + 0.05 * np.sin(4 * np.pi * shaft * t) + 0.3 * rng.standard_normal(n)
     if kind == "broken":
-        x[(np.arange(n) % int(FS / SHAFT)) == 7] += 12.0  # an impact per revolution
+        x[(np.arange(n) % int(fs / shaft)) == 7] += 12.0  # an impact per revolution
     return x
 
 
@@ -43,13 +47,15 @@ def make_store(path, swap=False, seed=0):
                      start_sample=np.arange(4) * W, source=f"run{run}")
 
 
-def make_recordings(root, seed=1):
+def make_recordings(root, seed=1, fs=FS, shaft=SHAFT):
+    """Recordings named like SpectraQuest's (h25hz0: healthy, 25 Hz, load 0 %), sampled at ``fs``."""
     rng = np.random.default_rng(seed)
     root.mkdir()
     for tag, kind in (("h", "healthy"), ("b", "broken")):
         for load, n_win in ((0, 6), (50, 9)):
-            x = np.stack([signal(kind, n_win * W, rng), signal(kind, n_win * W, rng)])
-            with gzip.open(root / f"{tag}30hz{load}.csv.gz", "wt") as fh:
+            n = int(n_win * W * fs / FS)
+            x = np.stack([signal(kind, n, rng, fs, shaft), signal(kind, n, rng, fs, shaft)])
+            with gzip.open(root / f"{tag}{shaft:g}hz{load}.csv.gz", "wt") as fh:
                 fh.write("a1,a2\n")
                 np.savetxt(fh, x.T, fmt="%.5g", delimiter=",")
 
@@ -158,3 +164,41 @@ def test_transfer_reports_what_it_used_and_refuses_a_one_class_test(data, tmp_pa
                  "--models", "knn", "--no-real-trained"]) == 2
     assert "the recordings hold only ['healthy']; a detection test needs both" in capsys.readouterr().err
     assert not (tmp_path / "h").exists()
+
+
+def test_transfer_checks_the_recordings_speed_and_rate_against_the_twin(data, tmp_path, capsys):
+    """Issue 34 item 6: recordings at twice the twin's rate came out "at 15 Hz" and a store of
+    another rate at 4.65 Hz, with accuracies printed and no warning."""
+    from gearnet.cli import main
+
+    args = ["--sim", str(data / "sim.h5"), "--models", "knn", "--no-real-trained"]
+    make_recordings(tmp_path / "fast", fs=2 * FS)  # the same gearbox sampled at 25.6 kHz
+    capsys.readouterr()
+    assert main(["transfer", *args, "--real", str(tmp_path / "fast"), "--out", str(tmp_path / "o1")]) == 2
+    err = capsys.readouterr().err
+    assert "b25hz0.csv.gz: its shaft turns at 12.5 Hz when read at the twin's rate 12800 Hz" in err
+    assert "name says 25 Hz" in err and re.search(r"the file's rate is 25(599\.\d|600) Hz, not the twin's", err)
+    make_recordings(tmp_path / "other", shaft=35.0)  # another speed than the twin's
+    assert main(["transfer", *args, "--real", str(tmp_path / "other"), "--out", str(tmp_path / "o2")]) == 2
+    assert "b35hz0.csv.gz runs at 35 Hz but the twin (--sim) at 25 Hz" in capsys.readouterr().err
+    assert not (tmp_path / "o1").exists() and not (tmp_path / "o2").exists()
+
+
+def test_transfer_refuses_a_store_the_settings_file_did_not_make(data, tmp_path, capsys):
+    """Issue 34 item 6: with --sim present, --config was ignored (a 12 906 Hz store used against a
+    config asking for other settings, unchecked)."""
+    from gearnet.cli import main
+
+    cfg = tmp_path / "twin.yaml"
+    cfg.write_text("base: [data=spectraquest_twin]\n"
+                   "data: {segments_per_class: 16, units_per_class: 1, protocol: run, n_jobs: 1}\n")
+    sim = tmp_path / "twin.h5"
+    base = ["transfer", "--config", str(cfg), "--sim", str(sim), "--real", str(data / "real"), "--models", "knn",
+            "--no-real-trained"]
+    assert main([*base, "--out", str(tmp_path / "o1")]) == 2  # simulated; then the 25 Hz recordings are refused
+    assert sim.is_file() and "runs at 25 Hz but the twin (--sim) at 30" in capsys.readouterr().err
+    assert main([*base, "--out", str(tmp_path / "o2")]) == 2  # the same settings: the store is accepted
+    assert "runs at 25 Hz" in capsys.readouterr().err
+    assert main([*base, "--out", str(tmp_path / "o3"), "data.load_nm=3.0"]) == 2
+    err = capsys.readouterr().err
+    assert f"--sim {sim} was not made from --config {cfg} (load_nm: file 5.0, config 3.0)" in err

@@ -78,6 +78,12 @@ data:
     gain: null
     units: m/s^2
 
+# The Fisher ranking's candidates: the rig's own four channels.  The pinion channel stays in the store
+# for comparison (docs/twin.md), but the real rig has no such sensor: a detector that read it could not
+# predict the real files (features.channels=null ranks it too).
+features:
+  channels: [a1, a2, a3, a4]
+
 physics:
   gear:
     teeth_pinion: 32

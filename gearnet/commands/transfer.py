@@ -101,6 +101,16 @@ def run(args) -> int:
         args.sim.parent.mkdir(parents=True, exist_ok=True)
         print(f"[transfer] simulating {args.sim} from {args.config}", file=sys.stderr)
         generate_from_settings(*simulation_settings(cfg), args.sim, progress=False)
+    elif args.config is not None:  # both given: the store must be the one the settings file makes
+        from gearnet.config import compose_with_file, simulation_settings
+        from gearnet.training.prepare.store import store_setting_differences
+
+        differ = store_setting_differences(*simulation_settings(compose_with_file(args.config, list(args.overrides))),
+                                           args.sim)
+        if differ is None or differ:
+            raise ValueError(f"--sim {args.sim} was not made from --config {args.config} ("
+                             + (differ or "the store records no generator settings")
+                             + "); give a new --sim path to simulate it, or leave out --config to use the store as is")
     elif args.overrides:
         raise ValueError(f"overrides {args.overrides} apply only when --sim is simulated from --config")
     names = check_models([m.strip() for m in args.models.split(",") if m.strip()])

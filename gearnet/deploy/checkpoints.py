@@ -353,8 +353,10 @@ def validate_payload(payload: Any, source: str = "checkpoint",
         mask = _mask(source, payload, len(channels), len(per), feature_set)
         n_in = len(mask)
         want = [f"{channels[c]}:{per[j]}" if len(channels) > 1 else per[j] for c, j in mask]
+        # one channel kept of several candidates: the names say which ("a1:rms")
+        named = [f"{channels[c]}:{per[j]}" for c, j in mask]
         names = payload.get("feature_names")
-        if names and list(names) != want:  # an empty list: names unknown (older checkpoints)
+        if names and list(names) != want and list(names) != named:  # empty: names unknown (older checkpoints)
             raise _fail(source, "feature_names", names, f"the {n_in} names of the mask's features {want}")
     if "anfis" in payload:
         n_out = None if classes is None else len(classes) if mode == "classification" else 1

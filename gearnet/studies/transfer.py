@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 
 __all__ = ["FILE_PATTERN", "LABELS", "MODELS", "SESSION_NOTE", "WindowSet", "TransferModel", "check_models",
-           "load_recordings", "features_of", "make_model", "fit_predict", "scores", "run_transfer",
+           "load_recordings", "SPEED_TOLERANCE", "check_speeds", "features_of", "make_model", "fit_predict", "scores", "run_transfer",
            "format_directions", "format_tables"]
 
 log = logging.getLogger("gearnet.transfer")
@@ -66,6 +66,7 @@ class WindowSet:
     files: list[str]
     channels: list[str]
     fs_hz: float
+    named_hz: list[float] = field(default_factory=list)  #: each file's speed as its name gives it (Hz)
 
 
 def load_recordings(root: str | pathlib.Path, window: int, fs_hz: float, teeth: int,
@@ -80,7 +81,7 @@ def load_recordings(root: str | pathlib.Path, window: int, fs_hz: float, teeth: 
     files = sorted(p for p in root.iterdir() if FILE_PATTERN.match(p.name))
     if not files:
         raise FileNotFoundError(f"--real {root}: no recordings named like h30hz0.csv.gz / b30hz90.csv.gz")
-    xs, labels, loads, fidx, shaft = [], [], [], [], []
+    xs, labels, loads, fidx, shaft, named = [], [], [], [], [], []
     names = None
     for i, f in enumerate(files):
         m = FILE_PATTERN.match(f.name)
@@ -95,8 +96,52 @@ def load_recordings(root: str | pathlib.Path, window: int, fs_hz: float, teeth: 
         loads += [float(m["load"])] * n
         fidx += [i] * n
         shaft += [fs_hz / period] * n
+        named.append(float(m["speed"]))
     return WindowSet(np.concatenate(xs), np.array(labels), np.array(loads), np.array(fidx),
-                     np.array(shaft), [f.name for f in files], names, float(fs_hz))
+                     np.array(shaft), [f.name for f in files], names, float(fs_hz), named)
+
+
+#: a recording's shaft speed within this share of the twin's (and of its file name's) fits the twin
+SPEED_TOLERANCE = 0.05
+
+
+def check_speeds(real: WindowSet, twin_hz: float, root, tolerance: float = SPEED_TOLERANCE) -> None:
+    """Refuse recordings whose shaft does not turn as the twin's does.
+
+    The recordings store no rate: they are read at the twin's (``real.fs_hz``).  A shaft speed
+    estimated at that rate that differs from the file name's speed says the file's rate is
+    another; a name's speed that differs from the twin's says the twin was made for another
+    speed.  Either way every accuracy would compare other orders (shaft, mesh) than the twin's.
+
+    Parameters
+    ----------
+    real : WindowSet
+        The recordings, with :attr:`WindowSet.named_hz`.
+    twin_hz : float
+        The twin's median shaft speed [Hz] (its store's ``speed_rpm`` / 60).
+    root : path-like
+        The folder, for the message.
+    tolerance : float
+        The relative difference accepted.
+
+    Raises
+    ------
+    ValueError
+        One line naming the first file that does not fit, both speeds and the rate they imply.
+    """
+    for i, f in enumerate(real.files):
+        est = float(real.shaft_hz[real.file_idx == i][0])
+        name_hz = real.named_hz[i]
+        if abs(est / name_hz - 1.0) > tolerance:
+            raise ValueError(
+                f"--real {root}: {f}: its shaft turns at {est:.4g} Hz when read at the twin's rate "
+                f"{real.fs_hz:g} Hz, but its name says {name_hz:g} Hz: the file's rate is "
+                f"{real.fs_hz * name_hz / est:.6g} Hz, not the twin's (simulate the twin at the recordings' rate), "
+                f"unless its spectrum holds no mesh harmonics and shaft lines to estimate the speed from")
+        if abs(name_hz / twin_hz - 1.0) > tolerance:
+            raise ValueError(
+                f"--real {root}: {f} runs at {name_hz:g} Hz but the twin (--sim) at {twin_hz:.4g} Hz "
+                f"(more than {100 * tolerance:g} % apart): calibrate and simulate a twin at the recordings' speed")
 
 
 def features_of(x: np.ndarray, feature_set: str, fs_hz: float, shaft_hz: np.ndarray,
@@ -361,6 +406,7 @@ def run_transfer(sim_store: str | pathlib.Path, real_root: str | pathlib.Path, o
     z = int(teeth or (gen.get("gear") or {}).get("teeth_pinion") or 19)
     common = [c for c in sim.channel_names if channels is None or c in channels]
     real = load_recordings(real_root, sim.segment_samples, sim.fs_hz, z)
+    check_speeds(real, float(np.median(segment_shaft_hz(sim))), real_root)
     common = [c for c in common if c in real.channels]
     if not common:
         raise ValueError(f"no channel in both the simulated store {sim.channel_names} and the "

@@ -338,7 +338,8 @@ def inference_metadata(store: SignalStore, *, task: str, class_names, channels, 
     task : str
         The task's name.
     class_names, channels, channel_idx
-        The task's classes; the channels used, by name and by store index.
+        The task's classes; the candidate channels, by name and by store index (the checkpoint
+        keeps those the selected features read).
     settings : IndicatorSettings
         The indicators' variants.
     selection, scaler
@@ -357,7 +358,12 @@ def inference_metadata(store: SignalStore, *, task: str, class_names, channels, 
     dict
     """
     # (channel, feature) pairs; n_per = candidates per channel (13 paper, 8 gear, 21 all)
-    mask = [[int(i // n_per), int(i % n_per)] for i in selection.indices]
+    pairs = [(int(i // n_per), int(i % n_per)) for i in selection.indices]
+    # only the channels the selected features read: predict then needs no other column (the
+    # candidates' other channels, e.g. a twin's pinion signal, need not exist on the real machine)
+    used = sorted({c for c, _ in pairs})
+    mask = [[used.index(c), j] for c, j in pairs]
+    channels, channel_idx = [list(channels)[u] for u in used], [list(channel_idx)[u] for u in used]
     return {
         "task": task,
         "class_names": list(class_names),

@@ -158,7 +158,7 @@ def build_inputs(signal: SignalSettings, features: FeatureSettings, shaft_hz: fl
 
     kind = check_input_kind(signal.input)
     store = SignalStore(data.store_path)
-    channel_idx = [int(i) for i in data.metadata["channel_indices"]]
+    channel_idx = [store.channel_names.index(c) for c in data.channels]  # every training channel
     gear = _gear_settings(features)
     fs = float(store.fs_hz)
     speeds = None
@@ -196,6 +196,8 @@ def build_inputs(signal: SignalSettings, features: FeatureSettings, shaft_hz: fl
                 "feature_set", "gear_settings", "shaft_hz"):
         metadata.pop(key, None)  # the indicator pipeline's selection: not this model's inputs
     metadata.update({
+        "channels": list(data.channels),  # a signal model reads every channel it was trained on
+        "channel_indices": channel_idx,
         "input": {"kind": kind, "length": int(raw_train.shape[2]), "samples_per_rev": gear.samples_per_rev,
                   "n_revs": n_revs, "gear_settings": gear.to_dict(),
                   "shaft_hz": None if speeds is None else float(np.median(speeds[data.split.train]))},

@@ -16,7 +16,7 @@ from gearnet.store import SignalStore
 
 from .settings import DataSettings
 
-__all__ = ["open_store", "check_simulated_store", "simulate_command"]
+__all__ = ["open_store", "check_simulated_store", "simulate_command", "store_setting_differences"]
 
 log = logging.getLogger("gearnet.train")
 
@@ -118,24 +118,15 @@ def check_simulated_store(data: DataSettings, path: pathlib.Path) -> None:
     ValueError
         The store holds no generator settings, or other ones, and its path was not named.
     """
-    import yaml
-
-    from gearnet.physics.dataset.generator import GeneratorConfig
-
-    wanted = yaml.safe_load(yaml.safe_dump(GeneratorConfig.from_config(data.group, data.physics, data.seed).resolved()))
-    attrs = SignalStore(path, verify=False).attrs  # attributes only; prepare_data verifies
-    stored = (yaml.safe_load(attrs.get("config_yaml", "")) or {}).get("generator")
     named = data.path_named
-    if stored is None and named:
+    details = store_setting_differences(data.group, data.physics, data.seed, path)
+    if details is None and named:
         return
-    if stored is None:
+    if details is None:
         raise ValueError(f"data.path {path} holds no generator settings (config_yaml); it was not "
                          "written by gearnet simulate: use data=store data.path=... to train on it as is")
-    differ = sorted(k for k in set(wanted) | set(stored)
-                    if k not in _NOT_SIGNAL_SETTINGS and wanted.get(k) != stored.get(k))
-    if not differ:
+    if not details:
         return
-    details = "; ".join(f"{k}: file {stored.get(k)!r}, config {wanted.get(k)!r}" for k in differ[:6])
     if named:
         log.warning("data.path %s was generated with other settings than this run's config (%s); training on "
                     "it as it is (its settings: store_config.yaml in the run folder)", path, details)
@@ -145,3 +136,35 @@ def check_simulated_store(data: DataSettings, path: pathlib.Path) -> None:
         f"choose another file (e.g. data.name=...), regenerate it with `gearnet simulate --overwrite "
         f"--out {path} ...`, or train on it as is with data=store data.path={path}"
     )
+
+
+def store_setting_differences(data: dict, physics: dict, seed, path: pathlib.Path) -> str | None:
+    """How the simulated store at ``path`` was made otherwise than ``(data, physics, seed)`` asks.
+
+    Parameters
+    ----------
+    data, physics : dict
+        Plain ``data`` and ``physics`` groups (:func:`gearnet.config.simulation_settings`).
+    seed : int or None
+        The dataset's seed.
+    path : pathlib.Path
+        The existing store.
+
+    Returns
+    -------
+    str or None
+        ``""`` where the settings that shape the signals agree; ``"key: file X, config Y; ..."``
+        (at most six keys) where they do not; None where the store records no generator settings.
+    """
+    import yaml
+
+    from gearnet.physics.dataset.generator import GeneratorConfig
+
+    wanted = yaml.safe_load(yaml.safe_dump(GeneratorConfig.from_config(data, physics, seed).resolved()))
+    attrs = SignalStore(path, verify=False).attrs  # attributes only; a reader verifies
+    stored = (yaml.safe_load(attrs.get("config_yaml", "")) or {}).get("generator")
+    if stored is None:
+        return None
+    differ = sorted(k for k in set(wanted) | set(stored)
+                    if k not in _NOT_SIGNAL_SETTINGS and wanted.get(k) != stored.get(k))
+    return "; ".join(f"{k}: file {stored.get(k)!r}, config {wanted.get(k)!r}" for k in differ[:6])
