@@ -105,7 +105,7 @@ def test_a_signal_model_keeps_every_training_channel(tmp_path):
         tmp_path / "f")
     feat = torch.load(tmp_path / "f" / "checkpoints" / "best.ckpt", map_location="cpu", weights_only=False)["gearnet"]
     assert feat["channels"] == ["a1"] and feat["channel_indices"] == [1]  # p's features are not selected
-    run(_cfg(tmp_path / "c", ["task=detection", "model=cnn", "data=store", f"data.path={path}", "trainer.max_epochs=1"]),
-        tmp_path / "c")
+    cnn = ["task=detection", "model=cnn", "data=store", f"data.path={path}", "trainer.max_epochs=1"]
+    run(_cfg(tmp_path / "c", cnn), tmp_path / "c")
     sig = torch.load(tmp_path / "c" / "checkpoints" / "best.ckpt", map_location="cpu", weights_only=False)["gearnet"]
     assert sig["channels"] == ["p", "a1"] and sig["channel_indices"] == [0, 1]

@@ -40,8 +40,8 @@ from typing import Any
 import numpy as np
 
 __all__ = ["FILE_PATTERN", "LABELS", "MODELS", "SESSION_NOTE", "WindowSet", "TransferModel", "check_models",
-           "load_recordings", "SPEED_TOLERANCE", "check_speeds", "features_of", "make_model", "fit_predict", "scores", "run_transfer",
-           "format_directions", "format_tables"]
+           "load_recordings", "SPEED_TOLERANCE", "check_speeds", "features_of", "make_model", "fit_predict",
+           "scores", "run_transfer", "format_directions", "format_tables"]
 
 log = logging.getLogger("gearnet.transfer")
 
