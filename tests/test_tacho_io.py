@@ -5,6 +5,7 @@ and `gearnet predict --tacho-column` uses the pulses."""
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -121,3 +122,50 @@ def test_training_uses_the_tachometer_and_predict_uses_the_pulse_column(tmp_path
                                   "features.gear.samples_per_rev=512", "features.tacho=false", "data.shaft_hz=20.4",
                                   "features.redundancy=none"])
     assert run(cfg2, tmp_path / "nt")["speed_source"] == "given"
+
+
+def test_a_tachometer_read_with_the_wrong_pulse_count_is_reported(tmp_path, tacho_store, capsys):
+    """Issue 34 item 2: with 2 pulses per revolution where 1 is assumed (or the reverse), predict
+    gave every window a class at twice (half) the speed, out_of_range 0, and no word of it.  The
+    import now records each window's pulse speed, so the checkpoint knows its training speeds; the
+    mesh line of the 19-tooth gear says which count fits."""
+    import torch
+
+    from gearnet.training.experiment import run
+
+    out, _, root, _ = tacho_store
+    assert np.allclose(SignalStore(out).meta("speed_rpm") / 60.0, 20.4, rtol=0.03)  # 20-20.8 Hz sweep
+    cfg = _cfg(tmp_path, ["task=detection", "model=knn", "data=store", f"data.path={out}", "features=gear",
+                          "features.gear.samples_per_rev=512", "features.redundancy=none"])
+    run(cfg, tmp_path)
+    ckpt = tmp_path / "checkpoints" / "best.ckpt"
+    trained = torch.load(ckpt, map_location="cpu", weights_only=False)["gearnet"]["training_speeds_hz"]
+    assert min(trained) > 19.5 and max(trained) < 21.2
+    rec = root / "healthy_3.csv"
+    pred = tmp_path / "p.jsonl"
+    args = ["predict", "--checkpoint", str(ckpt), "--fs-hz", str(FS), "--tacho-column", "tacho", "--out", str(pred),
+            "--overwrite"]
+    capsys.readouterr()
+    assert main([*args, "--pulses-per-rev", "1", str(rec)]) == 0
+    summary = json.loads(pred.read_text().splitlines()[-1])["summary"]
+    assert summary["windows"] == 7 and summary["speed_unseen"] == 0
+    err = capsys.readouterr().err
+    assert "mesh line" not in err and "never saw this speed" not in err
+    # 2 pulses per revolution assumed: the pulses give ~10.2 Hz; the mesh line 19 x 20.4 Hz is where
+    # 1 pulse per revolution puts it.  The TSA grid (512 angle samples) cannot hold a 10 Hz
+    # revolution (627 samples): refused in words for predict, naming the file and the pulse count
+    assert main([*args, "--pulses-per-rev", "2", str(rec)]) == 2
+    err = capsys.readouterr().err
+    assert re.search(r"healthy_3.csv: the tachometer.s pulses give 10\.\d+ Hz at --pulses-per-rev 2", err), err
+    assert "is it --pulses-per-rev 1?" in err
+    assert "7 of 7 windows at an input speed of 10.2 Hz" in err and "the model never saw" in err
+    assert "healthy_3.csv (tachometer, --pulses-per-rev 2): a shaft speed of" in err
+    assert "more than the checkpoint's TSA grid of 512 angle samples resolves" in err
+    # a checkpoint whose grid holds the slow revolution predicts, and counts the unseen windows
+    cfg = _cfg(tmp_path / "g", ["task=detection", "model=knn", "data=store", f"data.path={out}", "features=gear",
+                                "features.gear.samples_per_rev=1024", "features.redundancy=none"])
+    run(cfg, tmp_path / "g")
+    args[2] = str(tmp_path / "g" / "checkpoints" / "best.ckpt")
+    assert main([*args, "--pulses-per-rev", "2", str(rec)]) == 0
+    assert json.loads(pred.read_text().splitlines()[-1])["summary"]["speed_unseen"] == 7
+    assert "is it --pulses-per-rev 1?" in capsys.readouterr().err

@@ -49,7 +49,7 @@ from gearnet.deploy.checkpoints import (
 )
 from gearnet.utils.timing import StageTimer, stage
 
-__all__ = ["PREDICT_BATCH", "WindowPredictions", "GearnetPipeline", "nan_where_not_finite"]
+__all__ = ["PREDICT_BATCH", "WindowPredictions", "GearnetPipeline", "nan_where_not_finite", "check_speed_fits_grid"]
 
 #: windows per batch of :meth:`GearnetPipeline.predict_windows`
 PREDICT_BATCH = 256
@@ -306,6 +306,7 @@ class GearnetPipeline(nn.Module):
                 from gearnet.features.gear_metrics import check_angle_grid
                 from gearnet.features.shafts import shaft_settings
 
+                check_speed_fits_grid(self, [float(shaft_hz)], self.fs_hz, f"--shaft-hz {float(shaft_hz):g}")
                 for sh in self.gear_settings.shafts:
                     check_angle_grid(self.fs_hz, float(shaft_hz) * sh.ratio, shaft_settings(self.gear_settings, sh))
                 if not self.gear_settings.shafts:
@@ -448,6 +449,33 @@ class GearnetPipeline(nn.Module):
         """:attr:`metadata` (class names, channels, window, rate, model, features, input and
         output) as the JSON text stored in exported files."""
         return json.dumps(self.metadata)
+
+
+def check_speed_fits_grid(pipeline, speeds_hz, fs_hz: float, where: str) -> None:
+    """Refuse shaft speeds slower than the checkpoint's TSA angle grid resolves (its
+    ``samples_per_rev`` below the time samples of one revolution, on any shaft), in words for
+    inference: the grid is the checkpoint's, fixed at training; ``where`` names what gave the speed.
+
+    Raises
+    ------
+    ValueError
+        One line naming ``where``, the speed, the samples per revolution, the checkpoint's grid.
+    """
+    if pipeline.feature_set == "paper" or len(speeds_hz) == 0:
+        return
+    from gearnet.features.shafts import shaft_settings
+
+    gear = pipeline.gear_settings
+    slowest = float(np.min(np.asarray(speeds_hz, dtype=np.float64)))
+    for name, ratio, st in ([(f"shaft '{sh.name}'", sh.ratio, shaft_settings(gear, sh)) for sh in gear.shafts]
+                            or [("the monitored shaft", 1.0, gear)]):
+        per_rev = float(fs_hz) / (slowest * ratio)
+        if st.samples_per_rev < per_rev * (1 - 1e-9):
+            raise ValueError(
+                f"{where}: a shaft speed of {slowest:.4g} Hz gives {per_rev:.1f} samples per revolution of {name} "
+                f"at {float(fs_hz):g} Hz, more than the checkpoint's TSA grid of {st.samples_per_rev} angle "
+                f"samples resolves: it was trained for faster shafts (is the speed right? else retrain with "
+                f"features.gear.samples_per_rev >= {int(math.ceil(per_rev))})")
 
 
 def nan_where_not_finite(x: torch.Tensor) -> torch.Tensor:

@@ -332,13 +332,21 @@ def predict_recording(pipeline: Pipeline, path, *, fs_hz: float | None = None, o
         speeds = np.array([pulse_speed_hz(p, tacho.pulses_per_rev) for p in pulses])
         unseen = unseen_speeds(speeds, getattr(pipeline, "training_speeds_hz", None))
         if unseen.any():
-            trained = ", ".join(f"{v:g}" for v in pipeline.training_speeds_hz)
+            t = sorted(pipeline.training_speeds_hz)
+            trained = (f"[{', '.join(f'{v:g}' for v in t)}]" if len(t) <= 4 else
+                       f"{len(t)} speeds in [{t[0]:.4g}, {t[-1]:.4g}]")
             message = (f"{path}: {int(unseen.sum())} of {unseen.size} windows at an input speed of "
-                       f"{np.median(speeds[unseen]):.3g} Hz (tachometer), none of the training speeds [{trained}] Hz "
+                       f"{np.median(speeds[unseen]):.3g} Hz (tachometer), none of the training speeds {trained} Hz "
                        f"(within {100 * SPEED_TOLERANCE:g} %): the model never saw this speed")
             if strict:
                 raise ValueError(message)
             (warn if warn is not None else log.warning)(message)
+        _check_pulses_against_spectrum(windows, fs if fs is not None else pipeline.fs_hz, speeds, pipeline, tacho,
+                                       path, warn)
+        from .pipeline import check_speed_fits_grid
+
+        check_speed_fits_grid(pipeline, speeds, fs if fs is not None else pipeline.fs_hz,
+                              f"{path} (tachometer, --pulses-per-rev {tacho.pulses_per_rev})")
     # features once, for the model and the guard (with each channel's flat flag)
     out = pipeline.predict_windows(windows, timer=timer, pulses=pulses,
                                    pulses_per_rev=tacho.pulses_per_rev if tacho is not None else 1)
@@ -374,9 +382,38 @@ def predict_recording(pipeline: Pipeline, path, *, fs_hz: float | None = None, o
             "share": n_major / len(records),
             "counts": {c: counts.get(c, 0) for c in classes},
             **summary_counts(checks),
+            **({} if speeds is None else {"speed_unseen": int(unseen.sum())}),
         },
     }
     return RecordingPrediction(records, summary)
+
+
+def _check_pulses_against_spectrum(windows: np.ndarray, fs_hz: float, speeds: np.ndarray, pipeline, tacho, path,
+                                   warn) -> None:
+    """Warn where the mesh line of the checkpoint's gear sits where another pulses-per-revolution
+    count puts it, more than :data:`gearnet.io.tacho.MESH_LINE_RATIO` stronger than where the
+    given count does (a wrong ``--pulses-per-rev``), naming the file, both speeds and the count."""
+    from gearnet.io.tacho import MESH_LINE_RATIO, pulses_per_rev_from_spectrum
+
+    # the teeth are the machine's only where the gear metrics read them (a paper-set checkpoint
+    # carries the config default, 19, whatever the gearbox)
+    gear = getattr(pipeline, "gear_settings", None)
+    # not on a gear train: there the other stages' lines outdo the first mesh line of the
+    # tachometer's shaft at other speeds (PHM 2009 spur files at the right 10 pulses per
+    # revolution: lines 3.7-4.0 x stronger at 6 or 4); the pulse-jump and domain checks remain
+    if gear is None or getattr(pipeline, "feature_set", "paper") == "paper" or gear.shafts:
+        return
+    teeth = int(gear.teeth or 0)
+    if teeth < 1:
+        return
+    pulse_hz, ppr = float(np.median(speeds)), int(tacho.pulses_per_rev)
+    best, ratio = pulses_per_rev_from_spectrum(windows[:, 0, :], float(fs_hz), teeth, pulse_hz, ppr)
+    if best == ppr or ratio < MESH_LINE_RATIO:
+        return
+    (warn if warn is not None else log.warning)(
+        f"{path}: the tachometer's pulses give {pulse_hz:.4g} Hz at --pulses-per-rev {ppr}, but the mesh line of "
+        f"the checkpoint's {teeth}-tooth gear is {ratio:.3g} x stronger at {pulse_hz * ppr / best:.4g} Hz, the "
+        f"speed of --pulses-per-rev {best}: is it --pulses-per-rev {best}?")
 
 
 def in_training_data(path, training_sha256: list[str] | set[str]) -> bool:

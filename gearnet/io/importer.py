@@ -553,7 +553,7 @@ def import_recordings(
                 run_id=next_run + blocks,
                 load_pct=spec.load_pct,
                 load_nm=spec.load_nm,
-                speed_rpm=spec.speed_rpm,
+                speed_rpm=_speed_rpm(spec.speed_rpm, tacho.get("tacho_s"), pulses_per_rev),
                 start_sample=starts,
                 source=spec.path.name,
                 **tacho,
@@ -579,3 +579,14 @@ def import_recordings(
             writer.abort()
         raise
     return writer.close()
+
+
+def _speed_rpm(given: float, pulses, pulses_per_rev: int):
+    """A window's shaft speed [rpm]: the manifest's, else (a tachometer column) its pulses'
+    mean speed, else NaN.  With it a checkpoint knows its training speeds (``gearnet predict``
+    flags windows at none of them)."""
+    from gearnet.utils.pulses import pulse_speed_hz
+
+    if np.isfinite(given) or pulses is None:
+        return given
+    return np.array([60.0 * pulse_speed_hz(p, pulses_per_rev) for p in pulses])

@@ -21,10 +21,16 @@ import numpy as np
 
 from gearnet.utils.pulses import MAX_PULSE_JUMP, check_pulses, pulses_from_signal, window_pulses
 
-__all__ = ["MIN_LEVEL_SHARE", "level_share", "tacho_index", "window_tacho_pulses"]
+__all__ = ["MIN_LEVEL_SHARE", "MESH_LINE_RATIO", "level_share", "pulses_per_rev_from_spectrum", "tacho_index",
+           "window_tacho_pulses"]
 
 #: The least share of a tachometer channel's samples near its two levels.
 MIN_LEVEL_SHARE = 0.5
+
+#: How much stronger (magnitude) the mesh line of another pulses-per-revolution count must be to be
+#: reported (20 dB; a gearbox's other lines reach 4 x at the wrong counts, see
+#: :func:`pulses_per_rev_from_spectrum`).
+MESH_LINE_RATIO = 10.0
 
 
 def level_share(x: np.ndarray) -> float:
@@ -76,3 +82,64 @@ def window_tacho_pulses(tacho: np.ndarray, fs_hz: float, starts: np.ndarray, seg
         check_pulses(p, max_jump=max_jump,
                      where=f"{path}: window {k} (samples {int(s)}..{int(s) + segment_samples - 1})")
     return out
+
+
+
+def pulses_per_rev_from_spectrum(windows: np.ndarray, fs_hz: float, teeth: int, pulse_hz: float,
+                                 pulses_per_rev: int, max_pulses_per_rev: int = 8) -> tuple[int, float]:
+    """The pulses per revolution that put the gear's mesh line where the vibration has it.
+
+    A tachometer read with the wrong pulses per revolution ``P`` (true ``J``) gives the speed
+    ``pulse_hz = J / P x`` the true one; the mesh line stays at ``teeth x`` the true speed.  Each
+    ``J = 1 .. max_pulses_per_rev`` predicts the line at ``teeth x pulse_hz x P / J``; the one
+    whose line is strongest wins (the first mesh harmonic only: a comb of harmonics also scores
+    the subharmonics of the speed).
+
+    Parameters
+    ----------
+    windows : numpy.ndarray
+        ``[n, samples]`` windows of one vibration channel (their Hann-windowed magnitude spectra
+        averaged).
+    fs_hz : float
+        The sampling rate [Hz].
+    teeth : int
+        The teeth of the gear on the tachometer's shaft.
+    pulse_hz : float
+        The speed the pulses give at ``pulses_per_rev`` [Hz].
+    pulses_per_rev : int
+        The pulses per revolution assumed.
+    max_pulses_per_rev : int
+        The largest count tried.
+
+    Returns
+    -------
+    (int, float)
+        The best count and how much stronger its line is than the assumed count's (1.0 where the
+        assumed count is the best, or no other count's line lies below Nyquist).
+
+    Examples
+    --------
+    >>> t = np.arange(4096) / 4096.0
+    >>> x = np.sin(2 * np.pi * 19 * 20 * t)[None]  # a 19-tooth mesh at a 20 Hz shaft
+    >>> pulses_per_rev_from_spectrum(x, 4096.0, 19, 40.0, 1)[0]  # pulses at 2 per revolution read as 1
+    2
+    """
+    a = np.atleast_2d(np.asarray(windows, dtype=np.float64))
+    n = a.shape[1]
+    spec = np.abs(np.fft.rfft((a - a.mean(axis=1, keepdims=True)) * np.hanning(n), axis=1)).mean(axis=0)
+    f = np.fft.rfftfreq(n, 1.0 / fs_hz)
+    half = max(0.02, 1.5 * fs_hz / n / max(teeth * pulse_hz, 1e-12))  # the line's band: +-2 %, at least 1.5 bins
+
+    def line(j: int) -> float | None:
+        mesh = teeth * pulse_hz * pulses_per_rev / j
+        if mesh * (1 + half) >= fs_hz / 2.0:
+            return None
+        band = (f >= mesh * (1 - half)) & (f <= mesh * (1 + half))
+        return float(spec[band].max()) if band.any() else None
+
+    own = line(int(pulses_per_rev))
+    lines = {j: v for j in range(1, int(max_pulses_per_rev) + 1) if (v := line(j)) is not None}
+    if own is None or not lines or own <= 0:
+        return int(pulses_per_rev), 1.0
+    best = max(lines, key=lines.get)
+    return (int(pulses_per_rev), 1.0) if best == pulses_per_rev else (int(best), lines[best] / own)
