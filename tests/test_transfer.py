@@ -202,3 +202,22 @@ def test_transfer_refuses_a_store_the_settings_file_did_not_make(data, tmp_path,
     assert main([*base, "--out", str(tmp_path / "o3"), "data.load_nm=3.0"]) == 2
     err = capsys.readouterr().err
     assert f"--sim {sim} was not made from --config {cfg} (load_nm: file 5.0, config 3.0)" in err
+
+
+def test_transfer_with_one_load_says_what_the_ceiling_needs(data, tmp_path, capsys):
+    """Issue 34 item 11: one load in --real gave numpy's `cannot reshape array of size 0`."""
+    import shutil
+
+    from gearnet.cli import main
+
+    one = tmp_path / "one"
+    one.mkdir()
+    for f in (data / "real").glob("*hz0.csv.gz"):
+        shutil.copy(f, one / f.name)
+    base = ["transfer", "--sim", str(data / "sim.h5"), "--real", str(one), "--models", "knn"]
+    capsys.readouterr()
+    assert main([*base, "--out", str(tmp_path / "o1")]) == 2
+    assert "the recordings hold one load (0 %); the real-trained ceiling trains on the other loads" in \
+        capsys.readouterr().err
+    assert main([*base, "--out", str(tmp_path / "o2"), "--no-real-trained"]) == 0  # the twin-trained rows alone
+    assert json.loads((tmp_path / "o2" / "metrics.json").read_text())["loads"] == [0.0]

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 
 __all__ = ["DESCRIPTION", "EXIT_SKIPPED", "add_parser", "run"]
@@ -140,6 +141,9 @@ def run(args, timer=None) -> int:
 
     if not args.files and not args.labels:
         raise ValueError("no recordings given: name them (FILE ...) or give --labels MANIFEST to use its files")
+    for flag, value in (("--fs-hz", args.fs_hz), ("--shaft-hz", getattr(args, "shaft_hz", None))):
+        if value is not None and not (math.isfinite(value) and value > 0):
+            raise ValueError(f"{flag} = {value:g}: expected a finite number > 0 (Hz)")
     check_checkpoint_file(args.checkpoint)  # before torch is imported: a wrong path fails at once
     from gearnet.deploy.recording import TachoOptions, in_training_data, predict_recording
     from gearnet.deploy.scoring import LabelScorer

@@ -202,6 +202,24 @@ def run(args) -> int:
     return _calibrate(args)
 
 
+def _check_signal(sig, chans: list[str], path) -> None:
+    """One line naming the file for what a calibration cannot read: NaN/inf samples, fewer than
+    :data:`gearnet.physics.twin.calibration.MIN_SAMPLES`, a constant channel."""
+    import numpy as np
+
+    from gearnet.io.readers import check_finite
+    from gearnet.physics.twin.calibration import MIN_SAMPLES
+
+    check_finite(sig, chans, path)
+    if sig.shape[0] < MIN_SAMPLES:
+        raise ValueError(f"{path}: {sig.shape[0]} samples; a calibration needs at least {MIN_SAMPLES} (four "
+                         "spectrum windows) to find the speed and the mesh")
+    flat = [c for c, v in zip(chans, np.ptp(sig, axis=0), strict=True) if v == 0]
+    if flat:
+        raise ValueError(f"{path}: channel(s) {flat} constant: no vibration to calibrate from (a dead sensor?); "
+                         "leave them out with --channels")
+
+
 def _calibrate(args) -> int:
     import numpy as np
     import yaml
@@ -237,6 +255,7 @@ def _calibrate(args) -> int:
                 raise ValueError(f"{f}: sampling rate {rec.fs_hz:g} Hz, but {first[0]} stores {first[1]:g} Hz")
             rates[f] = rec.fs_hz
         sig, chans = select_channels(rec, channels, f)
+        _check_signal(np.asarray(sig, dtype=float), list(chans), f)
         if names is None:
             names = list(chans)
         elif list(chans) != names:

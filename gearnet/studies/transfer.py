@@ -88,7 +88,10 @@ def load_recordings(root: str | pathlib.Path, window: int, fs_hz: float, teeth: 
         sig, chans = select_channels(read_recording(f), list(channels) if channels else None, f)
         names = list(chans) if names is None else names
         x = np.asarray(sig, dtype=float).T
-        period = estimate_speed(x, mesh_order=teeth).period_samples
+        try:
+            period = estimate_speed(x, mesh_order=teeth).period_samples
+        except ValueError as exc:  # the estimate knows no file: name it
+            raise ValueError(f"--real {root}: {f.name}: {exc}") from None
         n = x.shape[1] // window
         w = x[:, : n * window].reshape(x.shape[0], n, window).transpose(1, 0, 2)
         xs.append(w - w.mean(axis=-1, keepdims=True))
@@ -429,6 +432,10 @@ def run_transfer(sim_store: str | pathlib.Path, real_root: str | pathlib.Path, o
                          f"{classes} (a balanced accuracy of one class would be its recall)")
     k = min(int(k), len(names))  # the Fisher top k of the features there are (recorded as used)
     loads = sorted(set(real.loads.tolist()))
+    if real_trained and len(loads) < 2:  # leave one load out needs another load to train on
+        raise ValueError(f"--real {real_root}: the recordings hold one load ({loads[0]:g} %); the real-trained "
+                         "ceiling trains on the other loads: give recordings of two or more loads, or pass "
+                         "--no-real-trained")
     result = {"sim_store": str(sim_store), "real_root": str(real_root), "feature_set": feature_set,
               "k": int(k), "scaling": scaling, "seed": int(seed), "class_names": classes,
               "channels": common, "loads": loads, "fs_hz": real.fs_hz, "teeth": z,

@@ -36,7 +36,7 @@ import numpy as np
 import scipy.ndimage
 import scipy.optimize
 
-__all__ = ["MAX_RATE_HZ", "MESH_MISS_FACTOR", "MIN_RATE_HZ", "SpeedEstimate", "calibrate", "check_mesh_share",
+__all__ = ["MAX_RATE_HZ", "MESH_MISS_FACTOR", "MIN_RATE_HZ", "MIN_SAMPLES", "SpeedEstimate", "calibrate", "check_mesh_share",
            "estimate_speed", "line_levels",
            "mate_from_repeat", "measure_recording", "repeat_revolutions", "solve_levels"]
 
@@ -170,6 +170,10 @@ def estimate_speed(x: np.ndarray, mesh_order: int | None = None,
     f0 = f_mesh / z
     sc = float(np.mean(ton[np.round(f0 * np.arange(1, min(N_HARMONICS, int(top_f / f0)) + 1)
                                     / df).astype(int)] > LINE_DB))
+    if sc == 0.0:  # a lone tone (a pure sine): nothing says which shaft it belongs to
+        raise ValueError(f"no shaft line beside the mesh line at {f_mesh:.4g} cycles/sample (a pure tone?): the "
+                         f"shaft speed cannot be told from it (expected shaft orders or mesh sidebands at least "
+                         f"{LINE_DB:g} dB above the floor)")
     # 3. refine: least squares of the strongest harmonics' peak frequencies on h f0
     f, p = _power_spectrum(x)
     h = np.arange(1, int(top_f / f0) + 1)
@@ -275,6 +279,8 @@ def solve_levels(total_power: float, line_power: float, share: float, sim_share:
 # ------------------------------------------------------------------------------------------
 #: the calibration's own figures (the rig's windows, the envelope, the lines)
 WINDOW = 2048
+#: the fewest samples of a recording a calibration reads (four windows)
+MIN_SAMPLES = 4 * WINDOW
 ENVELOPE_NPERSEG = 1024
 SENSOR_RESONANCE = (25_000.0, 0.02)  # not seen below fs / 2.56: a stud-mounted IEPE's (assumed)
 
@@ -313,7 +319,10 @@ def measure_recording(name: str, x: np.ndarray, teeth: int | None, z2: int | Non
 
     x = np.atleast_2d(np.asarray(x, dtype=float))
     x = x - x.mean(axis=-1, keepdims=True)
-    est = estimate_speed(x, mesh_order=teeth)
+    try:
+        est = estimate_speed(x, mesh_order=teeth)
+    except ValueError as exc:  # the estimate knows no file: name it
+        raise ValueError(f"{name}: {exc}") from None
     z = est.mesh_order
     ind = window_indicators(x, WINDOW)
     share = mesh_share(x, 1.0, 1.0 / est.period_samples, z, WINDOW)
