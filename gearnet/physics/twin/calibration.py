@@ -36,8 +36,8 @@ import numpy as np
 import scipy.ndimage
 import scipy.optimize
 
-__all__ = ["MAX_RATE_HZ", "MESH_MISS_FACTOR", "MIN_RATE_HZ", "MIN_SAMPLES", "SpeedEstimate", "calibrate", "check_mesh_share",
-           "estimate_speed", "line_levels",
+__all__ = ["MAX_RATE_HZ", "MESH_MISS_FACTOR", "MIN_RATE_HZ", "MIN_SAMPLES", "SpeedEstimate", "calibrate",
+           "check_mesh_share", "estimate_speed", "line_levels",
            "mate_from_repeat", "measure_recording", "repeat_revolutions", "solve_levels"]
 
 #: The sampling rates a calibration accepts [Hz]: an analyser's range (beyond, a wrong --shaft-hz).
