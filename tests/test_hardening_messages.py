@@ -74,3 +74,18 @@ def test_predict_refuses_a_rate_or_speed_that_is_no_number(tmp_path, capsys):
         for value in ("nan", "inf", "-5"):
             assert main(["predict", "--checkpoint", str(ckpt), flag, value, str(f)]) == 2
             assert f"{flag} = {float(value):g}: expected a finite number > 0 (Hz)" in capsys.readouterr().err
+
+
+def test_a_speed_estimate_error_names_the_recording(tmp_path):
+    from gearnet.features.feature_sets import segment_shaft_hz
+    from gearnet.store import SignalStore, SignalStoreWriter
+
+    path = tmp_path / "s.h5"
+    with SignalStoreWriter(path, fs_hz=1000.0, class_names=["healthy", "broken"], channel_names=["a1"],
+                           segment_samples=256) as w:
+        w.append(np.random.default_rng(0).standard_normal((2, 1, 256)), label=0, fault="healthy", run_id=0,
+                 source="bench_07.csv")
+    # 19 teeth x 30 Hz = 570 Hz: above the 500 Hz Nyquist frequency of this store
+    with pytest.raises(ValueError, match=r"features.speed_estimate: recording 'bench_07.csv' of .*s\.h5: the mesh "
+                                         r"frequency 19 x 30 Hz is above Nyquist"):
+        segment_shaft_hz(SignalStore(path), estimate={"enabled": True, "min_hz": 30.0, "max_hz": 40.0})

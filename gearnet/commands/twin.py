@@ -202,13 +202,16 @@ def run(args) -> int:
     return _calibrate(args)
 
 
+#: the fewest samples of a recording a calibration reads (four of its 2048-sample spectrum windows)
+MIN_SAMPLES = 4 * 2048
+
+
 def _check_signal(sig, chans: list[str], path) -> None:
     """One line naming the file for what a calibration cannot read: NaN/inf samples, fewer than
-    :data:`gearnet.physics.twin.calibration.MIN_SAMPLES`, a constant channel."""
+    :data:`MIN_SAMPLES`, a constant channel."""
     import numpy as np
 
     from gearnet.io.readers import check_finite
-    from gearnet.physics.twin.calibration import MIN_SAMPLES
 
     check_finite(sig, chans, path)
     if sig.shape[0] < MIN_SAMPLES:

@@ -221,8 +221,11 @@ def _estimate_per_source(store, idx: np.ndarray, teeth: int, est: Mapping[str, A
         members = np.flatnonzero(sources == src)
         members = members[np.argsort(starts[members], kind="stable")][: int(est.get("max_segments", 64))]
         signal = store.read(members)[:, channel, :].reshape(-1)
-        hz = estimate_shaft_hz(signal, store.fs_hz, teeth, min_hz=float(lo), max_hz=float(hi),
-                               n_harmonics=int(est.get("n_harmonics", 3)))
+        try:
+            hz = estimate_shaft_hz(signal, store.fs_hz, teeth, min_hz=float(lo), max_hz=float(hi),
+                                   n_harmonics=int(est.get("n_harmonics", 3)))
+        except ValueError as exc:  # the estimate knows no recording: name it
+            raise ValueError(f"features.speed_estimate: recording {str(src)!r} of {store.path}: {exc}") from None
         out[sources[idx] == src] = hz
     return out
 

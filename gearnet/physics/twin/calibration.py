@@ -36,9 +36,9 @@ import numpy as np
 import scipy.ndimage
 import scipy.optimize
 
-__all__ = ["MAX_RATE_HZ", "MESH_MISS_FACTOR", "MIN_RATE_HZ", "MIN_SAMPLES", "SpeedEstimate", "calibrate",
-           "check_mesh_share", "estimate_speed", "line_levels",
-           "mate_from_repeat", "measure_recording", "repeat_revolutions", "solve_levels"]
+__all__ = ["MAX_RATE_HZ", "MESH_MISS_FACTOR", "MIN_RATE_HZ", "SpeedEstimate", "calibrate", "check_mesh_share",
+           "estimate_speed", "line_levels", "mate_from_repeat", "measure_recording", "repeat_revolutions",
+           "solve_levels"]
 
 #: The sampling rates a calibration accepts [Hz]: an analyser's range (beyond, a wrong --shaft-hz).
 MIN_RATE_HZ, MAX_RATE_HZ = 100.0, 2.0e6
@@ -112,8 +112,7 @@ def _peak_frequency(f: np.ndarray, p: np.ndarray, f_guess: float, tol: float) ->
     return float(f[i] + d * (f[1] - f[0])), float(p[i])
 
 
-def estimate_speed(x: np.ndarray, mesh_order: int | None = None,
-                   max_order: int = 400) -> SpeedEstimate:
+def estimate_speed(x: np.ndarray, mesh_order: int | None = None, max_order: int = 400) -> SpeedEstimate:
     """Shaft period (samples), mesh order and mate of a recording ``x [C, N]`` (module docstring).
 
     ``mesh_order``: the monitored gear's teeth when known (skips that search); ``max_order``:
@@ -171,9 +170,8 @@ def estimate_speed(x: np.ndarray, mesh_order: int | None = None,
     sc = float(np.mean(ton[np.round(f0 * np.arange(1, min(N_HARMONICS, int(top_f / f0)) + 1)
                                     / df).astype(int)] > LINE_DB))
     if sc == 0.0:  # a lone tone (a pure sine): nothing says which shaft it belongs to
-        raise ValueError(f"no shaft line beside the mesh line at {f_mesh:.4g} cycles/sample (a pure tone?): the "
-                         f"shaft speed cannot be told from it (expected shaft orders or mesh sidebands at least "
-                         f"{LINE_DB:g} dB above the floor)")
+        raise ValueError(f"no shaft line beside the mesh line at {f_mesh:.4g} cycles/sample (a pure tone?): the shaft "
+                         f"speed cannot be told (expected shaft orders or sidebands {LINE_DB:g} dB above the floor)")
     # 3. refine: least squares of the strongest harmonics' peak frequencies on h f0
     f, p = _power_spectrum(x)
     h = np.arange(1, int(top_f / f0) + 1)
@@ -219,8 +217,7 @@ def repeat_revolutions(x: np.ndarray, period_samples: float, max_revs: int = 12,
     return int(np.flatnonzero(gain >= 0.8 * gain.max())[0]) + 1, kept
 
 
-def mate_from_repeat(x: np.ndarray, period_samples: float, z: int, n_rep: int,
-                     max_ratio: int = 8) -> int | None:
+def mate_from_repeat(x: np.ndarray, period_samples: float, z: int, n_rep: int, max_ratio: int = 8) -> int | None:
     """Teeth of the mate: among ``z2`` in ``(z, max_ratio z]`` with ``z2 / gcd(z, z2) = n_rep``,
     the fewest whose shaft line (order ``z / z2``) stands within 3 dB of the highest above the
     spectrum's floor; None when the signal repeats every revolution (no hunting period seen)."""
@@ -279,8 +276,6 @@ def solve_levels(total_power: float, line_power: float, share: float, sim_share:
 # ------------------------------------------------------------------------------------------
 #: the calibration's own figures (the rig's windows, the envelope, the lines)
 WINDOW = 2048
-#: the fewest samples of a recording a calibration reads (four windows)
-MIN_SAMPLES = 4 * WINDOW
 ENVELOPE_NPERSEG = 1024
 SENSOR_RESONANCE = (25_000.0, 0.02)  # not seen below fs / 2.56: a stud-mounted IEPE's (assumed)
 
@@ -319,9 +314,9 @@ def measure_recording(name: str, x: np.ndarray, teeth: int | None, z2: int | Non
 
     x = np.atleast_2d(np.asarray(x, dtype=float))
     x = x - x.mean(axis=-1, keepdims=True)
-    try:
+    try:  # the estimate knows no file: name it
         est = estimate_speed(x, mesh_order=teeth)
-    except ValueError as exc:  # the estimate knows no file: name it
+    except ValueError as exc:
         raise ValueError(f"{name}: {exc}") from None
     z = est.mesh_order
     ind = window_indicators(x, WINDOW)
@@ -512,11 +507,8 @@ def calibrate(recordings: Sequence[tuple[str, np.ndarray]], channel_names: Seque
     path = StructuralPath(freq, damp, part, shapes, [SENSOR_RESONANCE[0]] * c, [SENSOR_RESONANCE[1]] * c)
     # the twin without background: its gear signal at each sensor, in m/s^2
     seg_s = WINDOW / fs_hz
-    data_over = {
-        "fs_hz": fs_hz, "speed_rpm": 60.0 * float(speeds_hz.max()),
-        "speed_jitter": float((speeds_hz.max() - speeds_hz.min()) / (speeds_hz.max() + speeds_hz.min())),
-        "segment_s": seg_s, "run_s": 8 * seg_s,
-    }
+    data_over = {"fs_hz": fs_hz, "speed_rpm": 60.0 * float(speeds_hz.max()), "segment_s": seg_s, "run_s": 8 * seg_s,
+                 "speed_jitter": float((speeds_hz.max() - speeds_hz.min()) / (speeds_hz.max() + speeds_hz.min()))}
     physics_over = {"gear": {"teeth_pinion": int(z), "teeth_gear": int(z2)}}
     data = copy.deepcopy(dict(base_data))
     physics = copy.deepcopy(dict(base_physics))
@@ -557,8 +549,7 @@ def calibrate(recordings: Sequence[tuple[str, np.ndarray]], channel_names: Seque
         target = "mean"
         if not ok:  # the twin's gear signal alone is less tonal than the recordings on average:
             # as much broadband as keeps the share at the least tonal recording's
-            xg, yb, ok = solve_levels(*args, float(share_min[ch]), float(sim_share[ch]),
-                                      float(bb_share[ch]))
+            xg, yb, ok = solve_levels(*args, float(share_min[ch]), float(sim_share[ch]), float(bb_share[ch]))
             target = "lowest" if ok else "none"
         feasible.append(target)
         levels.append((xg, yb))

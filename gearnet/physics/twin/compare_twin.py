@@ -76,7 +76,10 @@ def rig_stats(root, fs_hz: float, teeth: int) -> dict[str, dict[str, list[float]
     for f in files:
         rec = read_recording(f)
         x = np.asarray(rec.signals, dtype=float).T
-        shaft = fs_hz / estimate_speed(x, mesh_order=teeth).period_samples
+        try:
+            shaft = fs_hz / estimate_speed(x, mesh_order=teeth).period_samples
+        except ValueError as exc:  # the estimate knows no file: name it
+            raise ValueError(f"{f}: {exc}") from None
         for ci, ch in enumerate(rec.channel_names):
             st = _stats(x[ci], fs_hz, shaft, teeth)
             per = out.setdefault(ch, {k: [] for k, _, _ in STATS})
