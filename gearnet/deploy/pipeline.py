@@ -461,7 +461,7 @@ def check_speed_fits_grid(pipeline, speeds_hz, fs_hz: float, where: str) -> None
     ValueError
         One line naming ``where``, the speed, the samples per revolution, the checkpoint's grid.
     """
-    if pipeline.feature_set == "paper" or len(speeds_hz) == 0:
+    if getattr(pipeline, "feature_set", "paper") == "paper" or len(speeds_hz) == 0:
         return
     from gearnet.features.shafts import shaft_settings
 
