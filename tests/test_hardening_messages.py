@@ -89,3 +89,20 @@ def test_a_speed_estimate_error_names_the_recording(tmp_path):
     with pytest.raises(ValueError, match=r"features.speed_estimate: recording 'bench_07.csv' of .*s\.h5: the mesh "
                                          r"frequency 19 x 30 Hz is above Nyquist"):
         segment_shaft_hz(SignalStore(path), estimate={"enabled": True, "min_hz": 30.0, "max_hz": 40.0})
+
+
+def test_an_existing_file_as_output_is_named_with_its_flag(tmp_path, capsys):
+    """`gearnet report --out FILE` said `[Errno 17] File exists: 'e.csv'`; `gearnet import` called
+    its flag `out`."""
+    f = tmp_path / "e.csv"
+    f.write_text("kept\n")
+    assert main(["report", "--out", str(f), str(tmp_path)]) == 2
+    assert f"--out {f} is a file: expected a folder for report.csv and report.png" in capsys.readouterr().err
+    assert f.read_text() == "kept\n"
+    rec = _csv(tmp_path / "r.csv", _gearbox(4096))
+    store = tmp_path / "s.h5"
+    store.write_bytes(b"old")
+    assert main(["import", str(rec), "--label", "healthy", "--fs-hz", str(FS), "--segment-samples", "1024",
+                 "--out", str(store)]) == 2
+    assert f"--out {store} already exists; pass --overwrite to replace it" in capsys.readouterr().err
+    assert store.read_bytes() == b"old"

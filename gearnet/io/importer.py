@@ -430,7 +430,7 @@ def import_recordings(
         raise ValueError("out: the destination store path is required")
     out = pathlib.Path(out)
     listed = [pathlib.Path(f) for f in (files or [])] + ([pathlib.Path(manifest)] if manifest is not None else [])
-    check_output(out, inputs=listed, overwrite=overwrite, what="out")
+    check_output(out, inputs=listed, overwrite=overwrite, what="--out")
     hop = hop_samples(segment_samples, overlap)
     block = resolve_block_samples(segment_samples, overlap, block_samples)
     if isinstance(channels, str):
@@ -453,7 +453,7 @@ def import_recordings(
 
     planned = _plan(files, manifest, label_pattern, label_map, label)
     check_output(out, inputs=[p.path if isinstance(p, FileSpec) else p[0] for p in planned],
-                 overwrite=overwrite, what="out")
+                 overwrite=overwrite, what="--out")
     file_sha256 = refuse_duplicates(planned)
     specs: list[FileSpec] = []
     for item in planned:

@@ -307,6 +307,8 @@ def write_report(sweep_dir: str | pathlib.Path, out_dir: str | pathlib.Path | No
 
     sweep_dir = pathlib.Path(sweep_dir)
     out_dir = pathlib.Path(out_dir) if out_dir else sweep_dir
+    if out_dir.exists() and not out_dir.is_dir():  # was: "[Errno 17] File exists"
+        raise NotADirectoryError(f"--out {out_dir} is a file: expected a folder for report.csv and report.png")
     out_dir.mkdir(parents=True, exist_ok=True)
     records = collect_runs(sweep_dir)
     keys, rows = summarise(records, level)
