@@ -106,3 +106,14 @@ def test_an_existing_file_as_output_is_named_with_its_flag(tmp_path, capsys):
                  "--out", str(store)]) == 2
     assert f"--out {store} already exists; pass --overwrite to replace it" in capsys.readouterr().err
     assert store.read_bytes() == b"old"
+
+
+def test_values_in_messages_read_as_written_not_as_numpy_reprs():
+    """`np.float64(nan)` appeared in messages where a numpy value reached a check."""
+    from gearnet.physics.checks import check_number
+    from gearnet.utils.inputs import shown
+
+    assert shown(np.float64("nan")) == "nan" and shown(np.int32(7)) == "7" and shown(np.array([1.0])) == "[1.0]"
+    assert shown(float("inf")) == "inf" and shown("x") == "'x'" and shown(None) == "None"
+    with pytest.raises(ValueError, match=r"^data\.load_nm = nan: expected a finite number > 0$"):
+        check_number("data", "load_nm", np.float64("nan"), lo=0.0, lo_open=True)

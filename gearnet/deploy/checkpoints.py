@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from gearnet.utils.inputs import check_input_file
+from gearnet.utils.inputs import check_input_file, shown
 
 __all__ = ["EXPECTED", "REQUIRED_KEYS", "MODEL_KEYS", "RULES_KEYS", "SIGNAL_MODEL_KEY", "SIGNAL_REQUIRED_KEYS",
            "numpy_safe_globals", "check_checkpoint_file", "safe_load_checkpoint", "describe_load_error",
@@ -231,7 +231,7 @@ def load_checkpoint_payload(path: str | os.PathLike, required: tuple[str, ...] =
 
 # -- validation: every field inference reads, checked once, here (predict, export, rules) -----------
 def _fail(source: str, key: str, value: Any, expected: str) -> ValueError:
-    text = repr(value)
+    text = shown(value)
     return ValueError(f"{source}: '{key}' = {text[:80] + ('...' if len(text) > 80 else '')}; expected {expected}")
 
 

@@ -7,6 +7,8 @@ from typing import Any
 
 import numpy as np
 
+from gearnet.utils.inputs import shown
+
 __all__ = ["check_number"]
 
 
@@ -31,6 +33,6 @@ def check_number(section: str, key: str, value: Any, *, lo: float | None = None,
         if hi is not None:
             rng.append(f"{'<' if hi_open else '<='} {hi:g}")
         kind = "an integer" if integer else "a finite number"
-        raise ValueError(f"{section}.{key} = {value!r}: expected {kind}" +
+        raise ValueError(f"{section}.{key} = {shown(value)}: expected {kind}" +
                          (f" {' and '.join(rng)}" if rng else "") + what)
     return int(value) if integer else float(value)

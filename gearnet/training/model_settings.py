@@ -30,12 +30,14 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from gearnet.utils.inputs import shown
+
 __all__ = ["AnfisSettings", "SklearnSettings", "SignalSettings", "MODEL_PARAMS", "ModelSettings",
            "TrainerSettings", "EvaluationSettings", "FitResult"]
 
 
 def _fail(key: str, value: Any, expected: str) -> ValueError:
-    return ValueError(f"{key}={value!r}: expected {expected}")
+    return ValueError(f"{key}={shown(value)}: expected {expected}")
 
 
 def _is_int(v: Any) -> bool:

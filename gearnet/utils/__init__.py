@@ -27,13 +27,14 @@ _LAZY = {
     "StageTimer": "gearnet.utils.timing",
     "stage": "gearnet.utils.timing",
     "lazy_exports": "gearnet.utils.lazy",
+    "shown": "gearnet.utils.inputs",
 }
 
 __all__ = [
     "atomic_path", "atomic_text", "output_stream", "write_text", "save_figure", "check_output",
     "remove_stale_temporaries", "check_free_space", "OutputExistsError", "OutOfSpaceError",
     "check_input_file", "Terminated", "exit_on_termination", "raise_if_terminated", "pulses_from_signal",
-    "check_pulses", "window_pulses", "pulse_speed_hz", "StageTimer", "stage", "lazy_exports",
+    "check_pulses", "window_pulses", "pulse_speed_hz", "StageTimer", "stage", "lazy_exports", "shown",
 ]
 
 __getattr__, __dir__ = lazy_exports(__name__, _LAZY)

@@ -1,4 +1,5 @@
-"""Input files: one clear line for a path that cannot be read as a file.
+"""Input files and values: one clear line for a path that cannot be read as a file, and values
+shown in messages as the user wrote them (:func:`shown`: ``nan``, not ``np.float64(nan)``).
 
 ``pathlib.Path.exists()`` is False for a missing file, for a broken symbolic link and for a
 symbolic-link loop alike, and a pipe or a device (``/dev/stdin``) looks like an empty file
@@ -13,7 +14,21 @@ import os
 import pathlib
 import stat
 
-__all__ = ["check_input_file"]
+__all__ = ["check_input_file", "shown"]
+
+
+def shown(value) -> str:
+    """``repr(value)`` with numpy scalars and arrays as the plain Python values they hold.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> shown(np.float64("nan")), shown(np.int64(3)), shown(np.array([1.5, 2.0])), shown("a")
+    ('nan', '3', '[1.5, 2.0]', "'a'")
+    """
+    if hasattr(value, "tolist") and type(value).__module__ == "numpy":
+        value = value.tolist()
+    return repr(value)
 
 
 def check_input_file(path: str | os.PathLike, what: str = "file") -> pathlib.Path:

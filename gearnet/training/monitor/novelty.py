@@ -43,6 +43,7 @@ from gearnet.monitoring.oneclass import (
     threshold_wilson_hilferty,
 )
 from gearnet.training.prepare import PrepareSettings
+from gearnet.utils.inputs import shown
 
 __all__ = ["NOVELTY_MODELS", "NOVELTY_CLASSES", "NoveltySettings", "OneClassFit", "fit_oneclass",
            "group_held_out_scores", "run_novelty"]
@@ -54,7 +55,7 @@ NOVELTY_CLASSES = ["healthy", "anomalous"]
 
 
 def _fail(key: str, value: Any, expected: str) -> ValueError:
-    return ValueError(f"task.novelty.{key}={value!r}: expected {expected}")
+    return ValueError(f"task.novelty.{key}={shown(value)}: expected {expected}")
 
 
 @dataclass(frozen=True)

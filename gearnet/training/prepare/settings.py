@@ -12,6 +12,8 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from gearnet.utils.inputs import shown
+
 __all__ = ["DATA_KINDS", "DataSettings", "FeatureSettings", "TaskSettings", "PrepareSettings"]
 
 #: the values of ``data.kind``
@@ -19,7 +21,7 @@ DATA_KINDS = ("simulated", "histories", "spectraquest", "phm2009", "store")
 
 
 def _fail(key: str, value: Any, expected: str) -> ValueError:
-    return ValueError(f"{key}={value!r}: expected {expected}")
+    return ValueError(f"{key}={shown(value)}: expected {expected}")
 
 
 def _number(key: str, value: Any, *, lo: float | None = None, hi: float | None = None,
