@@ -25,5 +25,8 @@ mkdir -p "$OUT"
 for set in ${TRANSFER_SETS//,/ }; do
   "$PY" -m gearnet.cli transfer --sim "$OUT/twin.h5" --real "$SQ_ROOT" --out "$OUT/$set" --features "$set" \
     > "$OUT/transfer_$set.log" 2>&1
+  # the same, every feature referred to each side's healthy baseline (docs/twin.md)
+  "$PY" -m gearnet.cli transfer --sim "$OUT/twin.h5" --real "$SQ_ROOT" --out "$OUT/${set}_baseline" \
+    --features "$set" --baseline healthy > "$OUT/transfer_${set}_baseline.log" 2>&1
 done
 echo "== transfer: $((SECONDS - t0)) s -> $OUT/"

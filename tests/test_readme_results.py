@@ -35,6 +35,7 @@ MARKER_SET = {
     "spectraquest | Test accuracy by model", "spectraquest | ANFIS minus each baseline, accuracy",
     "spectraquest | cnn_anfis minus each other model, accuracy",
     "transfer | twin_vs_rig.md", "transfer | paper/transfer.md", "transfer | gear/transfer.md",
+    "transfer | paper_baseline/transfer.md", "transfer | gear_baseline/transfer.md",
     "phm2009 | Test balanced accuracy by model", "phm2009_chip | Test balanced accuracy by model",
     "monitor | monitor.md",
 }

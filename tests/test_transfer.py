@@ -221,3 +221,32 @@ def test_transfer_with_one_load_says_what_the_ceiling_needs(data, tmp_path, caps
         capsys.readouterr().err
     assert main([*base, "--out", str(tmp_path / "o2"), "--no-real-trained"]) == 0  # the twin-trained rows alone
     assert json.loads((tmp_path / "o2" / "metrics.json").read_text())["loads"] == [0.0]
+
+
+def test_a_healthy_baseline_refers_both_sides_and_scores_no_reference_window(data, tmp_path):
+    """Issue 32 item 4/5: features referred to each side's healthy baseline (per load on the
+    recording: the first quarter of each healthy recording, left out of every test)."""
+    from gearnet.cli import main
+    from gearnet.studies.baseline import healthy_reference, refer_to
+
+    out = tmp_path / "b"
+    assert main(["transfer", "--sim", str(data / "sim.h5"), "--real", str(data / "real"), "--out", str(out),
+                 "--models", "knn", "--k", "2", "--baseline", "healthy"]) == 0
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["baseline"] == "healthy" and m["baseline_fraction"] == 0.25
+    # 6 + 9 healthy windows per file at loads 0 and 50: ceil(0.25 x 6) = 2 and ceil(0.25 x 9) = 3 are the reference
+    assert m["n_real"] == 30 and m["n_test"] == 30 - 2 - 3
+    cm0 = np.array(m["twin"]["knn/a1"]["per_load"]["0"]["confusion_matrix"])
+    cm50 = np.array(m["twin"]["knn/a1"]["per_load"]["50"]["confusion_matrix"])
+    assert cm0.sum(axis=1).tolist() == [4, 6] and cm50.sum(axis=1).tolist() == [6, 9]  # healthy rows shrink
+    assert m["twin"]["knn/a1"]["mean_balanced_accuracy"] == 1.0  # the impact still separates the classes
+    assert "referred to its side's healthy baseline" in (out / "transfer.md").read_text()
+    # the reference by hand: a z-score against the group's reference windows
+    F = np.arange(12.0).reshape(6, 2) ** 2
+    ref = healthy_reference(np.array([1, 1, 1, 1, 0, 0], bool), np.array([0, 0, 1, 1, 2, 2]), 0.5)
+    assert ref.tolist() == [True, False, True, False, False, False]
+    z = refer_to(F, ref, np.zeros(6))
+    mu, sd = F[[0, 2]].mean(axis=0), F[[0, 2]].std(axis=0)
+    np.testing.assert_allclose(z, (F - mu) / sd)
+    with pytest.raises(ValueError, match="--baseline-fraction = 1.0: expected a number in"):
+        healthy_reference(np.ones(4, bool), np.zeros(4), 1.0)

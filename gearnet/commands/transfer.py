@@ -50,6 +50,11 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--teeth", type=int, default=None, help="teeth of the monitored gear (default: the store's)")
     p.add_argument("--seed", type=int, default=42, help="model seed (default 42)")
     p.add_argument("--no-real-trained", action="store_true", help="skip the leave-one-load-out ceiling")
+    p.add_argument("--baseline", default="none", choices=["none", "healthy"],
+                   help="healthy: refer every feature to its side's healthy baseline (the recording's per load: "
+                        "the first --baseline-fraction of each healthy recording, not scored); default none")
+    p.add_argument("--baseline-fraction", type=float, default=0.25,
+                   help="share of each healthy recording's windows in its load's baseline (default 0.25)")
     p.add_argument("--overwrite", action="store_true", help="replace the files of an existing, non-empty --out")
     p.add_argument("overrides", nargs="*", help="overrides of --config's composition when simulating")
     return p
@@ -122,7 +127,8 @@ def run(args) -> int:
     channels = [c.strip() for c in args.channels.split(",")] if args.channels else None
     res = run_transfer(args.sim, args.real, args.out, feature_set=args.features, k=args.k,
                        scaling=args.scaling, models=models, channels=channels, teeth=args.teeth,
-                       seed=args.seed, real_trained=not args.no_real_trained)
+                       seed=args.seed, real_trained=not args.no_real_trained, baseline=args.baseline,
+                       baseline_fraction=args.baseline_fraction)
     print((args.out / "transfer.md").read_text())
     best = max(res["twin"].items(), key=lambda kv: kv[1]["mean_balanced_accuracy"])
     print(f"[transfer] best twin-trained: {best[0]} mean balanced accuracy "

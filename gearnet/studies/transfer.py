@@ -39,6 +39,8 @@ from typing import Any
 
 import numpy as np
 
+from .baseline import BASELINES, healthy_reference, refer_to
+
 __all__ = ["FILE_PATTERN", "LABELS", "MODELS", "SESSION_NOTE", "WindowSet", "TransferModel", "check_models",
            "load_recordings", "SPEED_TOLERANCE", "check_speeds", "features_of", "make_model", "fit_predict",
            "scores", "run_transfer", "format_directions", "format_tables"]
@@ -348,7 +350,8 @@ def scores(y_true: np.ndarray, y_pred: np.ndarray, n_classes: int) -> dict:
 def run_transfer(sim_store: str | pathlib.Path, real_root: str | pathlib.Path, out: str | pathlib.Path, *,
                  models: Sequence[TransferModel], feature_set: str = "paper", k: int = 3,
                  scaling: str = "quantile", channels: Sequence[str] | None = None,
-                 teeth: int | None = None, seed: int = 42, real_trained: bool = True) -> dict:
+                 teeth: int | None = None, seed: int = 42, real_trained: bool = True,
+                 baseline: str = "none", baseline_fraction: float = 0.25) -> dict:
     """The whole evaluation (module docstring); writes ``out`` and returns the metrics.
 
     Parameters
@@ -375,6 +378,12 @@ def run_transfer(sim_store: str | pathlib.Path, real_root: str | pathlib.Path, o
         The models' seed.
     real_trained : bool
         Also train on the recording's other loads (the ceiling).
+    baseline : str
+        ``none``, or ``healthy``: every feature referred to its side's healthy baseline
+        (:mod:`gearnet.studies.baseline`; the recording's per load, its first
+        ``baseline_fraction`` of each healthy recording's windows, which no test then scores).
+    baseline_fraction : float
+        The share of each healthy recording's windows that form its load's baseline.
 
     Returns
     -------
@@ -432,6 +441,14 @@ def run_transfer(sim_store: str | pathlib.Path, real_root: str | pathlib.Path, o
                          f"{classes} (a balanced accuracy of one class would be its recall)")
     k = min(int(k), len(names))  # the Fisher top k of the features there are (recorded as used)
     loads = sorted(set(real.loads.tolist()))
+    test = np.ones(y_real.size, dtype=bool)  # the windows scored
+    if baseline not in BASELINES:
+        raise ValueError(f"--baseline = {baseline!r}: expected one of {list(BASELINES)}")
+    if baseline == "healthy":  # each side referred to its own healthy state; no reference window scored
+        ref = healthy_reference(y_real == classes.index("healthy"), real.file_idx, baseline_fraction)
+        F_real = refer_to(F_real, ref, real.loads)
+        F_sim = refer_to(F_sim, y_sim == classes.index("healthy"), np.zeros(y_sim.size))
+        test = ~ref
     if real_trained and len(loads) < 2:  # leave one load out needs another load to train on
         raise ValueError(f"--real {real_root}: the recordings hold one load ({loads[0]:g} %); the real-trained "
                          "ceiling trains on the other loads: give recordings of two or more loads, or pass "
@@ -442,13 +459,15 @@ def run_transfer(sim_store: str | pathlib.Path, real_root: str | pathlib.Path, o
               "window": int(sim.segment_samples), "n_sim": int(len(sim)), "n_real": int(y_real.size),
               "real_shaft_hz": {f: float(real.shaft_hz[real.file_idx == i][0])
                                 for i, f in enumerate(real.files)},
-              "note": SESSION_NOTE, "twin": {}, "real": {}}
+              "baseline": baseline, "baseline_fraction": float(baseline_fraction) if baseline != "none" else None,
+              "n_test": int(test.sum()), "note": SESSION_NOTE, "twin": {}, "real": {}}
     for ch_i, ch in enumerate(common):
         for model in models:
             pred, sel = fit_predict(F_sim[:, ch_i], y_sim, F_real[:, ch_i], names, ch, k, scaling, model, seed)
-            per = {f"{L:g}": scores(y_real[real.loads == L], pred[real.loads == L], len(classes)) for L in loads}
+            at = {L: (real.loads == L) & test for L in loads}  # the load's scored windows
+            per = {f"{L:g}": scores(y_real[at[L]], pred[at[L]], len(classes)) for L in loads}
             result["twin"][f"{model.name}/{ch}"] = {"selected": sel, "per_load": per,
-                                               "all": scores(y_real, pred, len(classes)),
+                                               "all": scores(y_real[test], pred[test], len(classes)),
                                                "mean_balanced_accuracy": float(np.mean(
                                                    [v["balanced_accuracy"] for v in per.values()]))}
             log.info("twin-trained %s on %s: mean balanced accuracy %.3f", model.name, ch,
@@ -457,7 +476,7 @@ def run_transfer(sim_store: str | pathlib.Path, real_root: str | pathlib.Path, o
                 continue
             per_r, sels = {}, {}
             for L in loads:
-                tr, te = real.loads != L, real.loads == L
+                tr, te = real.loads != L, (real.loads == L) & test
                 p_r, s_r = fit_predict(F_real[tr, ch_i], y_real[tr], F_real[te, ch_i], names, ch, k,
                                        scaling, model, seed)
                 per_r[f"{L:g}"] = scores(y_real[te], p_r, len(classes))
@@ -506,9 +525,13 @@ def format_tables(result: dict) -> tuple[str, str]:
     """``(markdown, csv)``: balanced accuracy per load and mean, twin- and real-trained."""
     loads = [f"{v:g}" for v in result["loads"]]
     head = "| trained on | model | channel | features (twin) | " + " | ".join(f"{L} %" for L in loads) + " | mean |"
+    referred = ("" if result.get("baseline", "none") == "none" else
+                f" Every feature referred to its side's healthy baseline: the recording's per load, the first "
+                f"{100 * result['baseline_fraction']:g} % of each healthy recording's windows (not scored); the "
+                f"twin's, its healthy windows.")
     lines = [f"Balanced accuracy per load (features.set={result['feature_set']}, Fisher top "
              f"{result['k']}, {result['scaling']} scaling, untuned): twin = trained on the simulated "
-             f"store only; real = trained on the recording's other loads (leave one load out).",
+             f"store only; real = trained on the recording's other loads (leave one load out).{referred}",
              "", head, "|" + "---|" * (5 + len(loads))]
     rows = ["trained_on,model,channel," + ",".join(f"ba_{L}" for L in loads) + ",mean"]
     for key in sorted(result["twin"]):
