@@ -8,6 +8,7 @@ defaults:
   - data: simulated
   - physics: default
   - paths: default
+  - cluster: default
   - _self_
 
 seed: 42

@@ -13,6 +13,7 @@ defaults:
   - model: anfis
   - logger: tensorboard
   - paths: default
+  - cluster: default
   - hydra: default
   - debug: null
 

@@ -15,7 +15,8 @@ from typing import Any
 from omegaconf import DictConfig, OmegaConf
 
 __all__ = ["PROJECT_ROOT", "CONFIG_DIR", "VERSION_BASE", "NOT_SIGNAL_KEYS", "settings_tag", "compose",
-           "compose_with_file", "load_settings_file", "MAX_SETTINGS_ELEMENTS", "plain", "simulation_settings"]
+           "compose_with_file", "load_settings_file", "MAX_SETTINGS_ELEMENTS", "plain", "simulation_settings",
+           "cluster_settings"]
 
 PROJECT_ROOT = pathlib.Path(__file__).resolve().parents[1]
 CONFIG_DIR = PROJECT_ROOT / "configs"
@@ -248,3 +249,19 @@ def simulation_settings(cfg: DictConfig) -> tuple[dict[str, Any], dict[str, Any]
     """
     physics = plain(cfg.physics) if "physics" in cfg else {}
     return plain(cfg.data), physics, cfg.get("seed")
+
+
+def cluster_settings(cfg: DictConfig) -> dict[str, Any] | None:
+    """The ``cluster`` group of a composed config, plain (None where it has none): where long
+    work runs (:class:`gearnet.utils.cluster.ClusterSettings`, docs/cluster.md).
+
+    Parameters
+    ----------
+    cfg : DictConfig
+        A composed config.
+
+    Returns
+    -------
+    dict or None
+    """
+    return plain(cfg.cluster) if "cluster" in cfg else None

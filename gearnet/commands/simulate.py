@@ -66,7 +66,7 @@ def run(args) -> int:
         A bad override, a data group other than ``simulated``, an output that exists (without
         ``--overwrite``) or cannot be written.
     """
-    from gearnet.config import compose, compose_with_file, simulation_settings
+    from gearnet.config import cluster_settings, compose, compose_with_file, simulation_settings
     from gearnet.physics.dataset.generator import generate_from_settings
 
     try:
@@ -98,10 +98,10 @@ def run(args) -> int:
                 from gearnet.physics.life.generator import generate_histories
 
                 generate_histories(*simulation_settings(cfg), out, overwrite=args.overwrite,
-                                   progress=not args.no_progress)
+                                   progress=not args.no_progress, cluster=cluster_settings(cfg))
             else:
                 generate_from_settings(*simulation_settings(cfg), out, overwrite=args.overwrite,
-                                       progress=not args.no_progress)
+                                       progress=not args.no_progress, cluster=cluster_settings(cfg))
     except (KeyboardInterrupt, Terminated) as exc:
         why = exc.signal_name if isinstance(exc, Terminated) else "Ctrl-C"
         print(f"gearnet simulate: stopped by {why}; nothing written to {out}", file=sys.stderr)

@@ -94,13 +94,13 @@ def run(args) -> int:
     if not args.sim.exists():
         if args.config is None:
             raise FileNotFoundError(f"--sim {args.sim} does not exist; give --config to simulate it")
-        from gearnet.config import compose_with_file, simulation_settings
+        from gearnet.config import cluster_settings, compose_with_file, simulation_settings
         from gearnet.physics.dataset.generator import generate_from_settings
 
         cfg = compose_with_file(args.config, list(args.overrides))
         args.sim.parent.mkdir(parents=True, exist_ok=True)
         print(f"[transfer] simulating {args.sim} from {args.config}", file=sys.stderr)
-        generate_from_settings(*simulation_settings(cfg), args.sim, progress=False)
+        generate_from_settings(*simulation_settings(cfg), args.sim, progress=False, cluster=cluster_settings(cfg))
     elif args.overrides:
         raise ValueError(f"overrides {args.overrides} apply only when --sim is simulated from --config")
     names = check_models([m.strip() for m in args.models.split(",") if m.strip()])

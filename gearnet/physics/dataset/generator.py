@@ -17,8 +17,9 @@ steps per revolution); tasks of at most ``batch_runs`` runs are fixed by the pla
 not depend on ``n_jobs``.  The recorded signal is the triangle-weighted mean of ``y1''`` around each
 internal sample (:func:`~gearnet.physics.sensing.acquisition.triangle_average`, anti-aliased), low-passed and
 decimated to ``fs_hz``.  Tasks run in
-``n_jobs`` processes and their segments are written to the store in plan order as they arrive, so
-memory does not grow with the dataset.  See ``docs/physics.md``.
+``n_jobs`` processes, or on a Dask cluster (``cluster.address``, :mod:`gearnet.utils.cluster`),
+and their segments are written to the store in plan order as they arrive, so memory does not grow
+with the dataset and the store is the same wherever the tasks ran.  See ``docs/physics.md``.
 """
 
 from __future__ import annotations
@@ -26,7 +27,6 @@ from __future__ import annotations
 import json
 import logging
 import math
-import multiprocessing
 import os
 import pathlib
 from collections.abc import Mapping
@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from gearnet.utils.cluster import ClusterSettings, task_executor
 from gearnet.utils.pulses import window_pulses
 
 from ..dynamics.model import GearboxModel, quantize_phase
@@ -375,7 +376,7 @@ def sensor_levels(cfg: GeneratorConfig, plan: list[RunSpec]) -> tuple[SensorLeve
 
 def generate_from_settings(data: Mapping[str, Any], physics: Mapping[str, Any], seed: Any,
                            out_path: str | os.PathLike, *, overwrite: bool = False,
-                           progress: bool = True) -> pathlib.Path:
+                           progress: bool = True, cluster: Mapping[str, Any] | None = None) -> pathlib.Path:
     """Generate the dataset of plain ``data`` / ``physics`` settings and ``seed`` (the resolved
     groups of a composed config: :func:`gearnet.config.simulation_settings`).
 
@@ -391,6 +392,9 @@ def generate_from_settings(data: Mapping[str, Any], physics: Mapping[str, Any], 
         Replace an existing file.
     progress : bool
         Show a progress bar.
+    cluster : mapping, optional
+        The ``cluster`` settings (``address``: null, ``local:N`` or ``tcp://host:port``; see
+        docs/cluster.md); None: the ``data.n_jobs`` processes of this machine.
 
     Returns
     -------
@@ -404,11 +408,12 @@ def generate_from_settings(data: Mapping[str, Any], physics: Mapping[str, Any], 
         ``data.kind`` is not ``simulated``, or a setting is out of range (naming the key).
     """
     data, physics = dict(data), dict(physics)
+    where = ClusterSettings.from_mapping(cluster)
     if data.get("kind") != "simulated":
         raise ValueError(f"data.kind = {data.get('kind')!r}: simulation needs data=simulated")
     gen = GeneratorConfig.from_config(data, physics, seed)
     config_yaml = settings_yaml({"data": data, "physics": physics, "seed": seed, "generator": gen.resolved()})
-    return generate(gen, out_path, overwrite=overwrite, progress=progress, config_yaml=config_yaml)
+    return generate(gen, out_path, overwrite=overwrite, progress=progress, config_yaml=config_yaml, cluster=where)
 
 
 def _yaml_plain(value: Any) -> Any:
@@ -462,17 +467,29 @@ def _reads_as_number(text: str) -> bool:
 
 
 def generate(cfg: GeneratorConfig, out_path: str | os.PathLike, *, overwrite: bool = False,
-             progress: bool = True, config_yaml: str | None = None) -> pathlib.Path:
-    """Simulate the dataset ``cfg`` and write it to ``out_path`` (atomic; see docs/store.md)."""
+             progress: bool = True, config_yaml: str | None = None,
+             cluster: ClusterSettings | None = None) -> pathlib.Path:
+    """Simulate the dataset ``cfg`` and write it to ``out_path`` (atomic; see docs/store.md).
+
+    ``cluster``: where the tasks run (:func:`gearnet.utils.cluster.task_executor`; None: the
+    ``n_jobs`` processes of this machine); the store is the same, bit for bit, either way."""
+    out_path = pathlib.Path(out_path)
+    check_store_size(cfg, out_path)  # before any work: a plan of 10^9 segments takes hours to draw
+    plan = build_plan(cfg)
+    tasks = _tasks(cfg, plan)
+    # the cluster is reached (or refused, in one line) before any work starts
+    with task_executor(cluster, cfg.n_jobs, len(tasks), initializer=_worker_init,
+                       serial_threads_one=True) as executor:
+        return _generate(cfg, out_path, plan, tasks, executor, overwrite, progress, config_yaml)
+
+
+def _generate(cfg: GeneratorConfig, out_path: pathlib.Path, plan: list[RunSpec], tasks: list, executor,
+              overwrite: bool, progress: bool, config_yaml: str | None) -> pathlib.Path:
     import yaml
     from tqdm import tqdm
 
     from gearnet.store import SignalStoreWriter
 
-    out_path = pathlib.Path(out_path)
-    check_store_size(cfg, out_path)  # before any work: a plan of 10^9 segments takes hours to draw
-    plan = build_plan(cfg)
-    tasks = _tasks(cfg, plan)
     faults = cfg.faults()
     severities = [json.dumps(f.severity(), sort_keys=True) for f in faults]
     resolved = cfg.resolved()
@@ -515,28 +532,10 @@ def generate(cfg: GeneratorConfig, out_path: str | os.PathLike, *, overwrite: bo
                            attrs=attrs, overwrite=overwrite,
                            ragged_fields=("tacho_s", "tacho_gear_s")) as writer, \
             tqdm(total=total, unit="seg", desc="simulate", disable=not progress) as bar:
-        if cfg.n_jobs > 1 and len(tasks) > 1:
-            ctx = multiprocessing.get_context("spawn")
-            from gearnet.utils.interrupts import quiet_pool  # Ctrl-C/SIGTERM: no worker tracebacks
-
-            with quiet_pool(ctx, min(cfg.n_jobs, len(tasks)), initializer=_worker_init) as pool:
-                for runs, sigs in zip(tasks, pool.imap(_worker, [(cfg, t, noise) for t in tasks]),
-                                      strict=True):
-                    _write(writer, cfg, runs, sigs, faults, severities)
-                    bar.update(sum(r.n_segments for r in runs))
-        else:
-            try:
-                from threadpoolctl import threadpool_limits
-            except ImportError:  # pragma: no cover
-                threadpool_limits = None
-            limit = threadpool_limits(1) if threadpool_limits else None
-            try:
-                for runs in tasks:
-                    _write(writer, cfg, runs, simulate_runs(cfg, runs, noise, True), faults, severities)
-                    bar.update(sum(r.n_segments for r in runs))
-            finally:
-                if limit is not None:
-                    limit.unregister()
+        results = executor.map(_worker, [(cfg, t, noise) for t in tasks])
+        for runs, records in zip(tasks, results, strict=True):
+            _write(writer, cfg, runs, records, faults, severities)
+            bar.update(sum(r.n_segments for r in runs))
     return out_path
 
 

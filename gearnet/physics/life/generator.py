@@ -14,8 +14,9 @@ inspection of the first ``data.noise_reference_runs`` units (healthy, noise-free
 
 The store holds, besides the generator's columns, :data:`~gearnet.store.format.HISTORY_FIELDS`
 per inspection and the attribute ``histories_json`` (per unit: mode, initiation, failure,
-censored).  Inspections are simulated in ``data.n_jobs`` processes and written in unit and time
-order as they arrive.
+censored).  Inspections are simulated in ``data.n_jobs`` processes, or on a Dask cluster
+(``cluster.address``, :mod:`gearnet.utils.cluster`), and written in unit and time order as they
+arrive: the same store wherever they ran.
 """
 
 from __future__ import annotations
@@ -24,13 +25,14 @@ import dataclasses
 import json
 import logging
 import math
-import multiprocessing
 import os
 import pathlib
 from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
+
+from gearnet.utils.cluster import ClusterSettings, task_executor
 
 from ..dataset.generator import RunSpec, simulate_runs
 from ..dataset.settings import GeneratorConfig
@@ -147,7 +149,7 @@ def _noise_level(cfg: GeneratorConfig, pairs: list) -> tuple[float | None, float
 
 def generate_histories(data: Mapping[str, Any], physics: Mapping[str, Any], seed: Any,
                        out_path: str | os.PathLike, *, overwrite: bool = False, progress: bool = True,
-                       config_yaml: str | None = None) -> pathlib.Path:
+                       config_yaml: str | None = None, cluster: Mapping[str, Any] | None = None) -> pathlib.Path:
     """Simulate the history set of ``data`` (kind ``histories``) and write it to ``out_path``.
 
     Parameters
@@ -164,11 +166,27 @@ def generate_histories(data: Mapping[str, Any], physics: Mapping[str, Any], seed
         Show a progress bar over the inspections.
     config_yaml : str, optional
         The composed config to keep in the store's ``config_yaml`` attribute.
+    cluster : mapping, optional
+        The ``cluster`` settings (docs/cluster.md); None: the ``data.n_jobs`` processes here.
 
     Returns
     -------
     pathlib.Path
     """
+    where = ClusterSettings.from_mapping(cluster)
+    cfg = history_generator_config(data, physics, seed)
+    st = HistorySettings.from_mapping(data, case_depth_m=cfg.case_depth, seed=cfg.seed)
+    histories = plan_histories(st, cfg.pair())
+    pairs = inspection_runs(cfg, histories)
+    tasks = _tasks(cfg, pairs)
+    # the cluster is reached (or refused, in one line) before any work starts
+    with task_executor(where, cfg.n_jobs, len(tasks), initializer=_worker_init) as executor:
+        return _generate(cfg, st, histories, pairs, tasks, executor, data, physics, out_path, overwrite,
+                         progress, config_yaml)
+
+
+def _generate(cfg, st, histories, pairs, tasks, executor, data, physics, out_path, overwrite, progress,
+              config_yaml) -> pathlib.Path:
     import yaml
     from tqdm import tqdm
 
@@ -176,11 +194,6 @@ def generate_histories(data: Mapping[str, Any], physics: Mapping[str, Any], seed
 
     from ..dataset.generator import settings_yaml
 
-    cfg = history_generator_config(data, physics, seed)
-    st = HistorySettings.from_mapping(data, case_depth_m=cfg.case_depth, seed=cfg.seed)
-    histories = plan_histories(st, cfg.pair())
-    pairs = inspection_runs(cfg, histories)
-    tasks = _tasks(cfg, pairs)
     if cfg.contact.mesh == "contact":
         from ..contact.fast import solver_is_compiled
 
@@ -221,14 +234,6 @@ def generate_histories(data: Mapping[str, Any], physics: Mapping[str, Any], seed
                               failure_h=insp.failure_h, censored=int(insp.censored))
             bar.update(len(group))
 
-        if cfg.n_jobs > 1 and len(tasks) > 1:
-            from gearnet.utils.interrupts import quiet_pool
-
-            ctx = multiprocessing.get_context("spawn")
-            with quiet_pool(ctx, min(cfg.n_jobs, len(tasks)), initializer=_worker_init) as pool:
-                for (_, group), records in zip(tasks, pool.imap(_simulate, args), strict=True):
-                    write(group, records)
-        else:
-            for (_, group), a in zip(tasks, args, strict=True):
-                write(group, _simulate(a))
+        for (_, group), records in zip(tasks, executor.map(_simulate, args), strict=True):
+            write(group, records)
     return pathlib.Path(out_path)
