@@ -15,6 +15,7 @@ GROUPS = {
              "spectraquest", "spectraquest_twin", "phm2009", "store"],
     "physics": ["default", "paper", "recalled"],
     "model": ["anfis", "svm", "knn", "rf", "cnn_anfis", "cnn"],
+    "cluster": ["default"],
 }
 #: the classifier tasks and data composed with every option of the other groups; the one-class
 #: tasks and the histories data are composed on their own below (the full product takes minutes)

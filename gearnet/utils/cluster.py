@@ -26,6 +26,7 @@ imported only here and only for a cluster address: a user without a cluster inst
 from __future__ import annotations
 
 import contextlib
+import logging
 import re
 import sys
 from collections import deque
@@ -33,7 +34,9 @@ from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["ClusterSettings", "TaskExecutor", "task_executor", "single_threaded", "ClusterError"]
+__all__ = ["ClusterSettings", "TaskExecutor", "task_executor", "single_threaded", "show_line", "ClusterError"]
+
+log = logging.getLogger("gearnet.cluster")
 
 _LOCAL = re.compile(r"^local:(\d+)$")
 _TCP = re.compile(r"^(tcp|tls)://[^\s:/]+:\d+$")
@@ -123,6 +126,12 @@ class TaskExecutor:
                  serial_threads_one: bool = False) -> None:
         self.kind, self.workers, self.description = kind, workers, description
         self._pool, self._client, self._one = pool, client, serial_threads_one
+        self._open: list = []
+
+    def close(self) -> None:
+        """Stop every :meth:`map` not read to its end (its queued tasks cancelled)."""
+        while self._open:
+            self._open.pop().close()
 
     def map(self, fn: Callable[[Any], Any], args: Iterable[Any]) -> Iterator[Any]:
         """``fn(arg)`` for every ``arg``, yielded in the order of ``args``.
@@ -142,7 +151,9 @@ class TaskExecutor:
         if self.kind == "pool":
             yield from self._pool.imap(fn, args)
         elif self.kind == "dask":
-            yield from self._dask_map(fn, args)
+            inner = self._dask_map(fn, args)
+            self._open.append(inner)
+            yield from inner
         else:
             with single_threaded() if self._one else contextlib.nullcontext():
                 for a in args:
@@ -178,14 +189,17 @@ def _probe() -> tuple[str, str]:
     return gearnet.__version__, str(gearnet.__file__)
 
 
-def _announce(line: str) -> None:
-    print(line, file=sys.stderr, flush=True)
+def show_line(line: str) -> None:
+    """Write a line above the progress bars on stderr (the first line of a cluster's work)."""
+    from tqdm import tqdm
+
+    tqdm.write(line, file=sys.stderr)
 
 
 @contextlib.contextmanager
 def task_executor(settings: ClusterSettings | None, n_jobs: int = 1, n_tasks: int | None = None, *,
                   initializer: Callable[[], None] | None = None, serial_threads_one: bool = False,
-                  announce: Callable[[str], None] | None = _announce) -> Iterator[TaskExecutor]:
+                  announce: Callable[[str], None] | None = None) -> Iterator[TaskExecutor]:
     """The executor of ``settings`` (see the module docstring), closed when the block ends.
 
     Parameters
@@ -201,7 +215,8 @@ def task_executor(settings: ClusterSettings | None, n_jobs: int = 1, n_tasks: in
     serial_threads_one : bool
         In this process, limit BLAS/OpenMP to one thread while the tasks run (as the workers do).
     announce : callable, optional
-        Receives the line naming a Dask cluster before any work starts (default: stderr).
+        Receives the line naming a Dask cluster before any work starts (:func:`show_line` where
+        progress is shown); None: the line goes to the ``gearnet.cluster`` logger (info).
 
     Raises
     ------
@@ -218,7 +233,8 @@ def task_executor(settings: ClusterSettings | None, n_jobs: int = 1, n_tasks: in
             from gearnet.utils.interrupts import quiet_pool
 
             with quiet_pool(multiprocessing.get_context("spawn"), jobs, initializer=initializer) as pool:
-                yield TaskExecutor("pool", jobs, f"{jobs} local processes", pool=pool)
+                ex = TaskExecutor("pool", jobs, f"{jobs} local processes", pool=pool)
+                yield ex
         else:
             yield TaskExecutor("serial", 1, "this process", serial_threads_one=serial_threads_one)
         return
@@ -230,8 +246,6 @@ def task_executor(settings: ClusterSettings | None, n_jobs: int = 1, n_tasks: in
     with contextlib.ExitStack() as stack:
         n_local = settings.local_workers
         if n_local is not None:
-            import logging
-
             cluster = stack.enter_context(distributed.LocalCluster(
                 n_workers=n_local, threads_per_worker=1, processes=True, dashboard_address=":0",
                 silence_logs=logging.ERROR))
@@ -253,9 +267,13 @@ def task_executor(settings: ClusterSettings | None, n_jobs: int = 1, n_tasks: in
                                f"`dask worker {client.scheduler.address}`") from None
         _check_workers(client, address)
         n = len(client.scheduler_info(n_workers=-1)["workers"])
-        if announce is not None:
-            announce(f"{where}: {n} workers")
-        yield TaskExecutor("dask", n, f"{where}: {n} workers", client=client)
+        line = f"{where}: {n} worker{'s' if n != 1 else ''}"
+        (announce or log.info)(line)
+        ex = TaskExecutor("dask", n, line, client=client)
+        try:
+            yield ex
+        finally:  # before the client closes: the tasks not yet read are cancelled
+            ex.close()
 
 
 def _check_workers(client, address: str) -> None:

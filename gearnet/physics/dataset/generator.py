@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from gearnet.utils.cluster import ClusterSettings, task_executor
+from gearnet.utils.cluster import ClusterSettings, show_line, task_executor
 from gearnet.utils.pulses import window_pulses
 
 from ..dynamics.model import GearboxModel, quantize_phase
@@ -478,8 +478,8 @@ def generate(cfg: GeneratorConfig, out_path: str | os.PathLike, *, overwrite: bo
     plan = build_plan(cfg)
     tasks = _tasks(cfg, plan)
     # the cluster is reached (or refused, in one line) before any work starts
-    with task_executor(cluster, cfg.n_jobs, len(tasks), initializer=_worker_init,
-                       serial_threads_one=True) as executor:
+    with task_executor(cluster, cfg.n_jobs, len(tasks), initializer=_worker_init, serial_threads_one=True,
+                       announce=show_line if progress else None) as executor:
         return _generate(cfg, out_path, plan, tasks, executor, overwrite, progress, config_yaml)
 
 

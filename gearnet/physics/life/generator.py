@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from gearnet.utils.cluster import ClusterSettings, task_executor
+from gearnet.utils.cluster import ClusterSettings, show_line, task_executor
 
 from ..dataset.generator import RunSpec, simulate_runs
 from ..dataset.settings import GeneratorConfig
@@ -180,7 +180,8 @@ def generate_histories(data: Mapping[str, Any], physics: Mapping[str, Any], seed
     pairs = inspection_runs(cfg, histories)
     tasks = _tasks(cfg, pairs)
     # the cluster is reached (or refused, in one line) before any work starts
-    with task_executor(where, cfg.n_jobs, len(tasks), initializer=_worker_init) as executor:
+    with task_executor(where, cfg.n_jobs, len(tasks), initializer=_worker_init,
+                       announce=show_line if progress else None) as executor:
         return _generate(cfg, st, histories, pairs, tasks, executor, data, physics, out_path, overwrite,
                          progress, config_yaml)
 
