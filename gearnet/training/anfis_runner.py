@@ -138,6 +138,9 @@ def fit_anfis(anfis: AnfisSettings, trainer_settings: TrainerSettings, output_mo
     checkpoint = ModelCheckpoint(dirpath=str(out / "checkpoints"), filename="best", monitor=monitor,
                                  mode="min", save_top_k=1, save_last=False, auto_insert_metric_name=False)
     t = trainer_settings
+    if t.strategy != "auto":
+        raise ValueError(f"trainer.strategy={t.strategy!r}: only the signal models (model=cnn_anfis, model=cnn) "
+                         f"train on several processes; the ANFIS trains in one (trainer.strategy=auto)")
     trainer = pl.Trainer(
         max_epochs=t.max_epochs,
         accelerator=t.accelerator,

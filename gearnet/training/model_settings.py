@@ -403,6 +403,9 @@ class TrainerSettings:
         Lightning's accelerator (``cpu``, ``gpu``, ``auto``).
     devices : int, str or list
         Lightning's devices, as given.
+    strategy : str
+        ``auto`` (one process) or ``ddp``: the signal models' fit data-parallel on ``devices``
+        processes (started for the fit; gloo on CPU, nccl on GPUs; docs/cluster.md).
     deterministic : bool
         Deterministic algorithms only.
     enable_progress_bar : bool, str or None
@@ -418,6 +421,7 @@ class TrainerSettings:
     max_epochs: int = 200
     accelerator: str = "cpu"
     devices: Any = 1
+    strategy: str = "auto"
     deterministic: bool = True
     enable_progress_bar: bool | str | None = None
     enable_model_summary: bool = False
@@ -448,8 +452,13 @@ class TrainerSettings:
         if not (bar is None or isinstance(bar, bool) or (isinstance(bar, str) and bar.lower() == "auto")):
             raise ValueError(f"trainer.enable_progress_bar={bar!r}: expected true, false or null "
                              f"(auto: on for a terminal)")
+        strategy = str(t.get("strategy", d.strategy))
+        if strategy not in ("auto", "ddp"):
+            raise ValueError(f"trainer.strategy={strategy!r}: expected auto (one process) or ddp (data-parallel "
+                             f"on trainer.devices processes)")
         return cls(max_epochs=_integer("trainer.max_epochs", t.get("max_epochs"), d.max_epochs),
                    accelerator=str(t.get("accelerator", d.accelerator)), devices=t.get("devices", d.devices),
+                   strategy=strategy,
                    deterministic=bool(t.get("deterministic", d.deterministic)), enable_progress_bar=bar,
                    enable_model_summary=bool(t.get("enable_model_summary", d.enable_model_summary)),
                    log_every_n_steps=_integer("trainer.log_every_n_steps", t.get("log_every_n_steps"),

@@ -19,6 +19,8 @@ then, with the best weights:
 
 from __future__ import annotations
 
+import contextlib
+import dataclasses
 import json
 import logging
 import os
@@ -115,13 +117,41 @@ def build_module(model: ModelSettings, inputs: SignalInputs, n_classes: int, see
                         lr=m.lr, weight_decay=m.weight_decay, hybrid=m.hybrid, ridge=m.ridge, metadata=metadata)
 
 
+def _strategy(t: TrainerSettings):
+    """Lightning's strategy of ``trainer.strategy``: ``ddp`` as DDP whose processes are started for
+    the fit (``spawn``), so that the experiment around it (splits, repeats, the run folder) runs
+    once, in this process; gloo on CPU, nccl on GPUs."""
+    if t.strategy == "auto":
+        return "auto"
+    from pytorch_lightning.strategies import DDPStrategy
+
+    return DDPStrategy(start_method="spawn", process_group_backend="gloo" if t.accelerator == "cpu" else None)
+
+
+@contextlib.contextmanager
+def _shared_tensors_by_file(on: bool):
+    """Tensors handed to the fit's processes through shared-memory files instead of passed file
+    descriptors (which fail to map in some containers: "unable to resize file"), for the block."""
+    if not on:
+        yield
+        return
+    import torch.multiprocessing as tmp
+
+    before = tmp.get_sharing_strategy()
+    tmp.set_sharing_strategy("file_system")
+    try:
+        yield
+    finally:
+        tmp.set_sharing_strategy(before)
+
+
 def _trainer(t: TrainerSettings, logger=None, callbacks=(), out: pathlib.Path | None = None, quiet: bool = False):
     import pytorch_lightning as pl
 
     from gearnet.training.log_noise import progress_bar_enabled
 
     return pl.Trainer(
-        max_epochs=t.max_epochs, accelerator=t.accelerator, devices=t.devices,
+        max_epochs=t.max_epochs, accelerator=t.accelerator, devices=t.devices, strategy=_strategy(t),
         deterministic=t.deterministic,
         enable_progress_bar=False if quiet else progress_bar_enabled(t.enable_progress_bar),
         enable_model_summary=t.enable_model_summary and not quiet,
@@ -289,18 +319,27 @@ def fit_signal(model: ModelSettings, trainer_settings: TrainerSettings, evaluati
                                  mode="min", save_top_k=1, save_last=False, auto_insert_metric_name=False)
     trainer = _trainer(trainer_settings, logger, [checkpoint], out)
     t0 = time.perf_counter()
-    trainer.fit(module, train_dataloaders=_loader(inputs.x_fit, inputs.y_fit, bs, shuffle=True, seed=data.seed),
-                val_dataloaders=_loader(inputs.x_val, inputs.y_val, 256) if has_val else None)
+    with _shared_tensors_by_file(trainer_settings.strategy != "auto"):
+        trainer.fit(module, train_dataloaders=_loader(inputs.x_fit, inputs.y_fit, bs, shuffle=True, seed=data.seed),
+                    val_dataloaders=_loader(inputs.x_val, inputs.y_val, 256) if has_val else None)
     train_time = time.perf_counter() - t0
     best = checkpoint.best_model_path
+    epochs = int(trainer.current_epoch)
+    if trainer_settings.strategy != "auto":  # the fit's processes are gone: test here, in one
+        epochs = trainer_settings.max_epochs  # no early stop: every epoch runs
+        trainer = _trainer(dataclasses.replace(trainer_settings, strategy="auto", devices=1), logger, [], out,
+                           quiet=True)
     trainer.test(module, dataloaders=_loader(inputs.x_test, inputs.y_test, 256), ckpt_path=best or None,
                  verbose=False)
     y_pred = module.predict_classes(inputs.x_test).numpy()
     extra: dict[str, Any] = {"best_checkpoint": str(pathlib.Path(best).relative_to(out)) if best else None,
-                             "epochs_run": int(trainer.current_epoch), "input": inputs.kind,
+                             "epochs_run": epochs, "input": inputs.kind,
                              "hybrid": model.params.hybrid if model.name == "cnn_anfis" else None,
-                             "train_windows_per_s": float(inputs.x_fit.shape[0] * max(1, trainer.current_epoch)
+                             "train_windows_per_s": float(inputs.x_fit.shape[0] * max(1, epochs)
                                                           / train_time)}
+    if trainer_settings.strategy != "auto":
+        extra["strategy"] = {"strategy": trainer_settings.strategy, "devices": trainer_settings.devices,
+                             "epoch_s": train_time / max(1, trainer_settings.max_epochs)}
     finish = finish_model(model.name, module, inputs)
     extra.update(finish)
     if best:
@@ -308,7 +347,7 @@ def fit_signal(model: ModelSettings, trainer_settings: TrainerSettings, evaluati
                                                                       "feature_stats", "feature_naming")
                                                if k in finish})
     if writer is not None:
-        _log_after(writer, model.name, module, inputs, finish, out, int(trainer.current_epoch))
+        _log_after(writer, model.name, module, inputs, finish, out, epochs)
     elif model.name == "cnn_anfis" and inputs.kind == "angle":
         _angle_map(module, inputs, finish, out)
     extra.pop("feature_stats", None)
