@@ -15,6 +15,10 @@ In one run (``make bench BENCH=dynamics``):
    second), timed in ``PAIRS`` back-to-back pairs, the speed-up being the median of their ratios;
 3. the paper-size dataset (6 classes x 533 segments x 0.1 s, the default ``data=simulated``)
    through ``generate`` with 2 processes;
+3b. where the tasks run (docs/cluster.md): one dataset (6 x ``CLUSTER_SEGMENTS`` segments of the
+   default settings) in one process, with ``data.n_jobs=2`` and on ``cluster.address=local:2``
+   (two Dask workers), the three stores equal; and what moving a task's arrays back to the one
+   writer costs beside computing them (pickle out and in, as Dask sends them);
 4. opt-in (``GEARNET_BENCH_STREAM=1``): 100 000 segments streamed to disk, peak memory beside a
    10 000-segment run (flat memory: the two peaks are alike);
 5. opt-in (``GEARNET_BENCH_ABLATION=1``): the fast path one run at a time and without the halving
@@ -221,6 +225,76 @@ def paper_size(gen_overrides=("data.n_jobs=2",)) -> None:
           f"{'met' if wall <= 60 else 'NOT met'})")
 
 
+#: segments per class of the cluster line (600 segments, about 6 MB)
+CLUSTER_SEGMENTS = 100
+
+
+def cluster_line(per_class: int = CLUSTER_SEGMENTS) -> None:
+    import hashlib
+    import pickle
+
+    from gearnet.physics.dataset.generator import build_plan, generate, simulate_runs
+    from gearnet.physics.dataset.plan import _tasks
+    from gearnet.utils.cluster import ClusterSettings
+
+    def digest(path):
+        import h5py
+
+        with h5py.File(path, "r") as f:
+            return f.attrs["content_sha256"], hashlib.sha256(f["signals"][()].tobytes()).hexdigest()
+
+    walls, digests = {}, {}
+    with tempfile.TemporaryDirectory() as d:
+        for name, jobs, cluster in (("one process", 1, None), ("n_jobs=2", 2, None),
+                                    ("local:2", 1, ClusterSettings("local:2"))):
+            gen = _generator_config([f"data.segments_per_class={per_class}", f"data.n_jobs={jobs}"])
+            out = pathlib.Path(d) / f"{jobs}-{cluster is not None}.h5"
+            w0 = time.perf_counter()
+            generate(gen, out, progress=False, cluster=cluster)  # local:2: its start and stop counted
+            walls[name] = time.perf_counter() - w0
+            digests[name] = digest(out)
+            size = out.stat().st_size
+    same = len(set(digests.values())) == 1
+    n = 6 * per_class
+    print(f"one dataset ({n} segments, {size / 1e6:.1f} MB) in one process {walls['one process']:.1f} s, "
+          f"n_jobs=2 {walls['n_jobs=2']:.1f} s, cluster local:2 {walls['local:2']:.1f} s "
+          f"({walls['one process'] / walls['local:2']:.2f}x one process, {walls['n_jobs=2'] / walls['local:2']:.2f}x "
+          f"n_jobs=2); stores {'identical (content hash and signals)' if same else 'DIFFERENT'}", flush=True)
+    gen = _generator_config([f"data.segments_per_class={per_class}", "data.n_jobs=1"])
+    task = _tasks(gen, build_plan(gen))[0]
+    c0 = time.perf_counter()
+    records = simulate_runs(gen, task, None, True)
+    compute = time.perf_counter() - c0
+    c0 = time.perf_counter()
+    blob = pickle.dumps(records, protocol=5)
+    pickle.loads(blob)
+    move = time.perf_counter() - c0
+    n_seg = sum(r.n_segments for r in task)
+    print(f"one task ({len(task)} runs, {n_seg} segments): computed in {compute:.2f} s, its result "
+          f"({len(blob) / 1e6:.2f} MB) pickled out and in in {move * 1e3:.1f} ms ({move / compute:.2%} of the "
+          f"compute): returning arrays to the one writer costs little beside making them", flush=True)
+    writer_rate()
+
+
+def writer_rate(n_segments: int = 4000, samples: int = 2560) -> float:
+    """The one writer's own rate: segments appended (hashes, Fletcher-32, the commit) [MB/s]."""
+    from gearnet.store import SignalStoreWriter
+
+    x = np.random.default_rng(0).standard_normal((40, 1, samples)).astype(np.float32)
+    with tempfile.TemporaryDirectory() as d:
+        w0 = time.perf_counter()
+        with SignalStoreWriter(pathlib.Path(d) / "w.h5", fs_hz=25600.0, class_names=["a"], channel_names=["y1"],
+                               segment_samples=samples, ragged_fields=("tacho_s",)) as w:
+            for i in range(n_segments // 40):
+                w.append(x, label=0, fault="a", run_id=i, speed_rpm=1200.0, load_nm=11.0,
+                         tacho_s=[np.arange(3.0)] * 40)
+        wall = time.perf_counter() - w0
+    mb = n_segments * samples * 4 / 1e6
+    print(f"the one writer: {n_segments} segments ({mb:.0f} MB) in {wall:.2f} s, {mb / wall:.0f} MB/s, "
+          f"{n_segments / wall:.0f} segments/s (hashes and checksums included)", flush=True)
+    return mb / wall
+
+
 def stream(n_segments: int) -> tuple[float, float]:
     """Generate ``n_segments`` with ``gearnet simulate`` in a child process; wall s, peak MiB."""
     per_class = -(-n_segments // 6)
@@ -312,6 +386,7 @@ def main() -> None:
     if os.environ.get("GEARNET_BENCH_ABLATION") == "1":
         ablation_accuracy_and_compile(gen)
     paper_size()
+    cluster_line()
     if os.environ.get("GEARNET_BENCH_STREAM") == "1":
         _, small = stream(10_000)
         _, big = stream(100_000)

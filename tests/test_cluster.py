@@ -275,3 +275,25 @@ def test_missing_dask_is_one_line(monkeypatch):
                                            r"gearnet\[cluster\]"):
         with task_executor(ClusterSettings("local:2")):
             pass
+
+
+@pytest.mark.slow
+def test_detectability_cells_on_the_cluster_equal_one_machine(dask_cluster, tmp_path):
+    import dataclasses
+
+    from gearnet.config import compose, plain
+    from gearnet.studies.detectability import DetectabilitySettings, run_study
+
+    cfg = plain(compose(["study.repeats=2", "study.n_folds=2", "data.segments_per_class=10", "data.run_s=0.4",
+                         "data.units_per_class=2", "study.snr_db=[null,10]", "~study.faults.chipped",
+                         "~study.faults.pitting", "~study.faults.wear", "~study.faults.broken",
+                         "study.faults.crack.values=[2.34e-3,3.5e-3]", "study.diagnosis.enabled=false",
+                         "study.classifier.n_estimators=10", "study.progress=false", "physics=paper",
+                         "data.iso_grade=null"], config_name="detectability"))
+    one = DetectabilitySettings.from_mapping(cfg)
+    assert one.cluster == {"address": None, "connect_timeout_s": 10, "worker_timeout_s": 60}
+    two = dataclasses.replace(one, cluster={"address": dask_cluster.address})
+    a, b = run_study(one, tmp_path / "one"), run_study(two, tmp_path / "two")
+    assert a["cells"] == b["cells"] == 2 * 2 * 2  # severities x SNRs x feature sets
+    assert a["min_severity"] == b["min_severity"]
+    assert (tmp_path / "one" / "detectability.csv").read_text() == (tmp_path / "two" / "detectability.csv").read_text()

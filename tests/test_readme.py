@@ -12,6 +12,8 @@ pipe cut off):
 - ``python -m MODULE``: :func:`importlib.util.find_spec` finds the module;
 - ``make TARGET``: a target of the Makefile (``VAR=value`` arguments aside);
 - ``bash SCRIPT``: the script exists;
+- ``dask scheduler|worker ARGS``: Dask distributed's command of that name imports (the
+  ``cluster`` extra);
 - ``source`` and ``cd`` lines are skipped.
 
 Placeholders: ``<date_time>``-style words and ``CKPT`` are plain strings to the parsers; in a
@@ -34,7 +36,7 @@ README = ROOT / "README.md"
 MAKEFILE = ROOT / "Makefile"
 BASH_BLOCK = re.compile(r"^```bash\n(?P<body>.*?)^```", re.S | re.M)
 PLACEHOLDER = re.compile(r"<[A-Za-z_][A-Za-z0-9_]*>")
-SHELL_CUT = {">", ">>", "2>", "2>&1", "|", "&&", ";", "<"}
+SHELL_CUT = {">", ">>", "2>", "2>&1", "|", "&&", ";", "<", "&"}
 # gearnet subcommands whose positional overrides compose a config: subcommand -> config name
 COMPOSED = {"simulate": "train", "detectability": "detectability"}
 
@@ -137,6 +139,13 @@ def check(command: str, makefile: pathlib.Path = MAKEFILE) -> str:
         if not args or not (ROOT / args[0]).is_file():
             raise CommandError(f"{command!r}: script {args[:1]} not found under {ROOT}")
         return "bash script exists"
+    if head == "dask":
+        if args[:1] not in (["scheduler"], ["worker"]):
+            raise CommandError(f"{command!r}: dask {args[:1]}: this test checks dask scheduler and dask worker")
+        module = f"distributed.cli.dask_{args[0]}"
+        if importlib.util.find_spec("distributed") is None or importlib.util.find_spec(module) is None:
+            raise CommandError(f"{command!r}: {module} not found (pip install 'gearnet[cluster]')")
+        return "dask command found"
     if head == "python" and args[:1] == ["-m"]:
         if len(args) < 2:
             raise CommandError(f"{command!r}: python -m without a module")

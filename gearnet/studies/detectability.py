@@ -13,6 +13,9 @@ Each cell reports the mean and the t-based 95 % confidence interval of the mean 
 the test gears, each class's physical gear sets with their own manufacturing deviations, are
 never seen in training), else by run.
 
+The cells (one severity of one fault each) are tasks: with ``cluster.address`` they run on a
+Dask cluster (:mod:`gearnet.utils.cluster`, docs/cluster.md), with results equal to those run here.
+
 Outputs (``study.out_dir``): ``detectability.csv`` / ``.md`` (every cell), ``min_severity.csv`` /
 ``.md`` (smallest severity whose mean accuracy reaches ``detect_threshold``, per fault, SNR and
 set), one ``<fault>.png`` per fault, ``diagnosis.csv`` / ``.md`` (six-class diagnosis, paired
@@ -102,6 +105,8 @@ class DetectabilitySettings:
         Show a progress bar.
     record : dict
         The whole resolved config (``config.yaml``: the study is reproducible from it).
+    cluster : dict or None
+        The ``cluster`` group: where the cells run (docs/cluster.md); None: here, one by one.
     loads_nm : tuple of float or None
         The load axis (``study.loads_nm``, pinion torques [N m]): the whole study at each
         (:mod:`gearnet.studies.detectability_loads`); None: at ``data.load_nm`` only.
@@ -125,6 +130,7 @@ class DetectabilitySettings:
     progress: bool
     record: dict[str, Any]
     loads_nm: tuple[float, ...] | None = None
+    cluster: dict[str, Any] | None = None
 
     @classmethod
     def from_mapping(cls, cfg: Mapping[str, Any]) -> DetectabilitySettings:
@@ -181,10 +187,19 @@ class DetectabilitySettings:
                    gear=None if st.get("gear") is None else dict(st["gear"]), diagnosis=diagnosis,
                    learned=None if st.get("learned") is None else dict(st["learned"]),
                    progress=bool(st.get("progress", True)), record=dict(cfg),
-                   loads_nm=None if loads is None else tuple(float(v) for v in loads))
+                   loads_nm=None if loads is None else tuple(float(v) for v in loads),
+                   cluster=_cluster(cfg.get("cluster")))
 
 
 # -- statistics ----------------------------------------------------------------------------------
+def _cluster(cluster: Any) -> dict[str, Any] | None:
+    """The ``cluster`` group, checked (:class:`gearnet.utils.cluster.ClusterSettings`)."""
+    from gearnet.utils.cluster import ClusterSettings
+
+    ClusterSettings.from_mapping(cluster)
+    return None if cluster is None else dict(cluster)
+
+
 def mean_ci(values: Sequence[float], level: float = CI_LEVEL,
             bounds: tuple[float, float] | None = None) -> tuple[float, float, float]:
     """Mean and the two-sided t confidence interval of the mean (``(mean, low, high)``);
@@ -431,14 +446,11 @@ def run_study(cfg: DetectabilitySettings, out_dir: pathlib.Path) -> dict:
     write_text(out_dir / "config.yaml", settings_yaml(cfg.record))
     gear = GearSettings.from_mapping(cfg.gear)
     snrs = list(cfg.snr_db)
-    from gearnet.studies.learned import LEARNED_SETS, fit_score_learned
+    from gearnet.studies.learned import LEARNED_SETS
 
     sets = [s if s in LEARNED_SETS else check_feature_set(s) for s in cfg.feature_sets]
-    learned = cfg.learned
     faults = cfg.faults
     classifier = cfg.classifier
-    seed = cfg.seed
-    fs = float(cfg.data["fs_hz"])
     plan, skipped = [], []
     for fault, spec in faults.items():
         if fault == "healthy":
@@ -455,28 +467,22 @@ def run_study(cfg: DetectabilitySettings, out_dir: pathlib.Path) -> dict:
     t0 = time.perf_counter()
     results: list[CellResult] = []
     sources: set[str] = set()  # what located the TSA's angle (tachometer, stored_speed)
-    with tempfile.TemporaryDirectory(dir=out_dir, prefix=".sim-") as tmp:
-        bar = tqdm(plan, desc="detectability", unit="severity", disable=not cfg.progress)
-        for fault, spec, value, params in bar:
+    from gearnet.utils.cluster import ClusterSettings, show_line, task_executor
+
+    where = ClusterSettings.from_mapping(cfg.cluster)
+    with tempfile.TemporaryDirectory(dir=out_dir, prefix=".sim-") as tmp, \
+            task_executor(where, 1, len(plan), announce=show_line if cfg.progress else None) as executor:
+        # a worker elsewhere simulates in a temporary folder of its own
+        workdir = tmp if executor.kind == "serial" else None
+        bar = tqdm(total=len(plan), desc="detectability", unit="severity", disable=not cfg.progress)
+        cells = executor.map(_cell, [(cfg, fault, spec, value, params, sets, gear, workdir)
+                                     for fault, spec, value, params in plan])
+        for (fault, spec, value, _), (cell_results, source) in zip(plan, cells, strict=True):
             bar.set_postfix_str(f"{fault} {spec['param']}={value:g}")
-            x, y, runs, units, angle = simulate_cell(cfg, {"healthy": {}, fault: params},
-                                                     int(cfg.data["segments_per_class"]), pathlib.Path(tmp))
-            sources.add(angle.source)
-            groups, what = split_groups(cfg.data.get("protocol"), runs, units)
-            splits = grouped_splits(y, groups, cfg.repeats, cfg.n_folds, seed, what)
-            for j, snr in enumerate(snrs):
-                xn = add_measurement_noise(x, y == 0, snr, seed=seed * 1000 + j)
-                F_all = features_all(xn, fs, angle, gear)
-                for fset in sets:
-                    if fset in LEARNED_SETS:  # trained on the windows themselves (docs/deep.md)
-                        accs = [fit_score_learned(xn, y, tr, te, learned, seed + r)
-                                for r, (tr, te) in enumerate(splits)]
-                        results.append(CellResult(fault, str(spec["param"]), float(value), snr, fset, accs))
-                        continue
-                    cols, names = set_columns(fset)
-                    F = F_all[:, cols]
-                    accs = [fit_score(F, y, tr, te, names, cfg.k, classifier) for tr, te in splits]
-                    results.append(CellResult(fault, str(spec["param"]), float(value), snr, fset, accs))
+            bar.update(1)
+            sources.add(source)
+            results.extend(cell_results)
+        bar.close()
         diagnosis = _diagnosis(cfg, classifier, gear, pathlib.Path(tmp)) if cfg.diagnosis.get("enabled", True) else []
     wall = time.perf_counter() - t0
     minimal = min_severity(results, cfg.detect_threshold)
@@ -486,6 +492,32 @@ def run_study(cfg: DetectabilitySettings, out_dir: pathlib.Path) -> dict:
                "min_severity": minimal, "diagnosis": [dataclasses.asdict(d) for d in diagnosis]}
     write_text(out_dir / "summary.json", json.dumps(summary, indent=2, default=float))
     return summary
+
+
+def _cell(args) -> tuple[list[CellResult], str]:
+    """One severity of one fault (a task: here, or on a cluster's worker): its store simulated,
+    then every SNR and feature set over the same splits; ``(results, angle source)``."""
+    from gearnet.studies.learned import LEARNED_SETS, fit_score_learned
+
+    cfg, fault, spec, value, params, sets, gear, workdir = args
+    seed, fs = cfg.seed, float(cfg.data["fs_hz"])
+    with tempfile.TemporaryDirectory(dir=workdir, prefix=".cell-") as tmp:
+        x, y, runs, units, angle = simulate_cell(cfg, {"healthy": {}, fault: params},
+                                                 int(cfg.data["segments_per_class"]), pathlib.Path(tmp))
+    groups, what = split_groups(cfg.data.get("protocol"), runs, units)
+    splits = grouped_splits(y, groups, cfg.repeats, cfg.n_folds, seed, what)
+    results = []
+    for j, snr in enumerate(cfg.snr_db):
+        xn = add_measurement_noise(x, y == 0, snr, seed=seed * 1000 + j)
+        F_all = features_all(xn, fs, angle, gear)
+        for fset in sets:
+            if fset in LEARNED_SETS:  # trained on the windows themselves (docs/deep.md)
+                accs = [fit_score_learned(xn, y, tr, te, cfg.learned, seed + r) for r, (tr, te) in enumerate(splits)]
+            else:
+                cols, names = set_columns(fset)
+                accs = [fit_score(F_all[:, cols], y, tr, te, names, cfg.k, cfg.classifier) for tr, te in splits]
+            results.append(CellResult(fault, str(spec["param"]), float(value), snr, fset, accs))
+    return results, angle.source
 
 
 @dataclasses.dataclass

@@ -356,7 +356,7 @@ def evaluate(settings: ExperimentSettings, data: PreparedData, result: FitResult
 
 #: the entries of ``FitResult.extra`` that go into ``metrics.json``
 _EXTRA_METRICS = ("best_checkpoint", "epochs_run", "val", "best_params", "tuning", "input", "hybrid",
-                  "learned_features", "feature_naming", "consequents")
+                  "learned_features", "feature_naming", "consequents", "epoch_s", "strategy")
 
 
 def _make_logger(tensorboard: dict[str, Any] | None, out: pathlib.Path):

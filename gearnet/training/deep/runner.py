@@ -29,6 +29,7 @@ import time
 from typing import Any
 
 import numpy as np
+import pytorch_lightning as pl
 import torch
 from torch.utils.data import DataLoader, TensorDataset
 
@@ -43,7 +44,7 @@ from gearnet.training.model_settings import (
 )
 from gearnet.training.prepare import FeatureSettings
 
-__all__ = ["SIGNAL_TUNABLE", "net_config", "build_module", "train_once", "tune_signal", "fit_signal",
+__all__ = ["SIGNAL_TUNABLE", "EpochTimer", "net_config", "build_module", "train_once", "tune_signal", "fit_signal",
            "finish_model", "update_checkpoint"]
 
 log = logging.getLogger("gearnet.train")
@@ -126,6 +127,17 @@ def _strategy(t: TrainerSettings):
     from pytorch_lightning.strategies import DDPStrategy
 
     return DDPStrategy(start_method="spawn", process_group_backend="gloo" if t.accelerator == "cpu" else None)
+
+
+class EpochTimer(pl.Callback):
+    """Logs each training epoch's wall time as ``time/epoch_s`` (in the fit's processes too:
+    Lightning hands the last value back to this process as a callback metric)."""
+
+    def on_train_epoch_start(self, trainer, pl_module) -> None:
+        self.t0 = time.perf_counter()
+
+    def on_train_epoch_end(self, trainer, pl_module) -> None:
+        pl_module.log("time/epoch_s", time.perf_counter() - self.t0, on_epoch=True, on_step=False)
 
 
 @contextlib.contextmanager
@@ -317,7 +329,7 @@ def fit_signal(model: ModelSettings, trainer_settings: TrainerSettings, evaluati
     checkpoint = ModelCheckpoint(dirpath=str(out / "checkpoints"), filename="best",
                                  monitor="val/loss" if has_val else "train/loss",
                                  mode="min", save_top_k=1, save_last=False, auto_insert_metric_name=False)
-    trainer = _trainer(trainer_settings, logger, [checkpoint], out)
+    trainer = _trainer(trainer_settings, logger, [checkpoint, EpochTimer()], out)
     t0 = time.perf_counter()
     with _shared_tensors_by_file(trainer_settings.strategy != "auto"):
         trainer.fit(module, train_dataloaders=_loader(inputs.x_fit, inputs.y_fit, bs, shuffle=True, seed=data.seed),
@@ -325,6 +337,7 @@ def fit_signal(model: ModelSettings, trainer_settings: TrainerSettings, evaluati
     train_time = time.perf_counter() - t0
     best = checkpoint.best_model_path
     epochs = int(trainer.current_epoch)
+    epoch_s = trainer.callback_metrics.get("time/epoch_s")  # the last epoch's (none without an epoch)
     if trainer_settings.strategy != "auto":  # the fit's processes are gone: test here, in one
         epochs = trainer_settings.max_epochs  # no early stop: every epoch runs
         trainer = _trainer(dataclasses.replace(trainer_settings, strategy="auto", devices=1), logger, [], out,
@@ -337,9 +350,8 @@ def fit_signal(model: ModelSettings, trainer_settings: TrainerSettings, evaluati
                              "hybrid": model.params.hybrid if model.name == "cnn_anfis" else None,
                              "train_windows_per_s": float(inputs.x_fit.shape[0] * max(1, epochs)
                                                           / train_time)}
-    if trainer_settings.strategy != "auto":
-        extra["strategy"] = {"strategy": trainer_settings.strategy, "devices": trainer_settings.devices,
-                             "epoch_s": train_time / max(1, trainer_settings.max_epochs)}
+    extra["epoch_s"] = float(epoch_s) if epoch_s is not None else None
+    extra["strategy"] = {"strategy": trainer_settings.strategy, "devices": trainer_settings.devices}
     finish = finish_model(model.name, module, inputs)
     extra.update(finish)
     if best:
