@@ -5,8 +5,8 @@ processes").
 
     python scripts/ddp_compare.py --out /tmp/ddp --devices 2 --repeats 3 --epochs 40
 
-The store: 3 classes (amplitude, a once-per-revolution impulse, noise level) x ``--runs`` runs x
-4 windows of 2560 samples (0.1 s at 25.6 kHz).  One process uses ``trainer.num_threads`` = 1;
+The store: 3 classes (amplitude, a once-per-revolution impulse, noise level ``--noise x (1 +
+class)``) x ``--runs`` runs x 4 windows of 2560 samples (0.1 s at 25.6 kHz).  One process uses ``trainer.num_threads`` = 1;
 each DDP process one thread too, so ``N`` processes use ``N`` cores.
 """
 
@@ -26,7 +26,7 @@ CLASSES = ["healthy", "broken", "crack"]
 N = 2560
 
 
-def make_store(path: pathlib.Path, runs: int) -> pathlib.Path:
+def make_store(path: pathlib.Path, runs: int, noise: float) -> pathlib.Path:
     from gearnet.store import SignalStoreWriter
 
     rng = np.random.default_rng(3)
@@ -36,7 +36,7 @@ def make_store(path: pathlib.Path, runs: int) -> pathlib.Path:
         for c in range(3):
             for r in range(runs):
                 x = ((1 + 0.2 * c) * np.sin(2 * np.pi * 380 * t)[None, None, :]
-                     + rng.standard_normal((4, 1, N)) * 0.1 * (1 + c))
+                     + rng.standard_normal((4, 1, N)) * noise * (1 + c))
                 if c == 1:
                     x[:, :, 300::1280] += 4.0
                 w.append(x, label=c, fault=CLASSES[c], run_id=c * runs + r, speed_rpm=1200.0, load_nm=11.0)
@@ -78,9 +78,10 @@ def main(argv=None) -> int:
     p.add_argument("--epochs", type=int, default=40)
     p.add_argument("--runs", type=int, default=12, help="runs per class")
     p.add_argument("--models", default="cnn_anfis,cnn")
+    p.add_argument("--noise", type=float, default=0.1, help="noise RMS of the healthy class (x (1 + class))")
     args = p.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
-    store = make_store(args.out / "store.h5", args.runs)
+    store = make_store(args.out / "store.h5", args.runs, args.noise)
     rows = {}
     for model in args.models.split(","):
         for label, extra in (("1 process", []),
