@@ -6,8 +6,8 @@ processes").
     python scripts/ddp_compare.py --out /tmp/ddp --devices 2 --repeats 3 --epochs 40
 
 The store: 3 classes (amplitude, a once-per-revolution impulse, noise level ``--noise x (1 +
-class)``) x ``--runs`` runs x 4 windows of 2560 samples (0.1 s at 25.6 kHz).  One process uses ``trainer.num_threads`` = 1;
-each DDP process one thread too, so ``N`` processes use ``N`` cores.
+class)``) x ``--runs`` runs x 4 windows of 2560 samples (0.1 s at 25.6 kHz).  One process uses
+``trainer.num_threads`` = 1; each DDP process one thread too, so ``N`` processes use ``N`` cores.
 """
 
 from __future__ import annotations
