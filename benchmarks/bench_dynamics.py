@@ -225,8 +225,8 @@ def paper_size(gen_overrides=("data.n_jobs=2",)) -> None:
           f"{'met' if wall <= 60 else 'NOT met'})")
 
 
-#: segments per class of the cluster line (600 segments, about 6 MB)
-CLUSTER_SEGMENTS = 100
+#: segments per class of the cluster line (1800 segments, about 22 MB)
+CLUSTER_SEGMENTS = 300
 
 
 def cluster_line(per_class: int = CLUSTER_SEGMENTS) -> None:
@@ -235,7 +235,7 @@ def cluster_line(per_class: int = CLUSTER_SEGMENTS) -> None:
 
     from gearnet.physics.dataset.generator import build_plan, generate, simulate_runs
     from gearnet.physics.dataset.plan import _tasks
-    from gearnet.utils.cluster import ClusterSettings
+    from gearnet.utils.cluster import ClusterSettings, task_executor
 
     def digest(path):
         import h5py
@@ -256,10 +256,15 @@ def cluster_line(per_class: int = CLUSTER_SEGMENTS) -> None:
             size = out.stat().st_size
     same = len(set(digests.values())) == 1
     n = 6 * per_class
+    w0 = time.perf_counter()
+    with task_executor(ClusterSettings("local:2"), announce=lambda line: None):
+        pass
+    start = time.perf_counter() - w0
     print(f"one dataset ({n} segments, {size / 1e6:.1f} MB) in one process {walls['one process']:.1f} s, "
           f"n_jobs=2 {walls['n_jobs=2']:.1f} s, cluster local:2 {walls['local:2']:.1f} s "
           f"({walls['one process'] / walls['local:2']:.2f}x one process, {walls['n_jobs=2'] / walls['local:2']:.2f}x "
-          f"n_jobs=2); stores {'identical (content hash and signals)' if same else 'DIFFERENT'}", flush=True)
+          f"n_jobs=2; {start:.1f} s of it starting and stopping the 2 workers); stores "
+          f"{'identical (content hash and signals)' if same else 'DIFFERENT'}", flush=True)
     gen = _generator_config([f"data.segments_per_class={per_class}", "data.n_jobs=1"])
     task = _tasks(gen, build_plan(gen))[0]
     c0 = time.perf_counter()
