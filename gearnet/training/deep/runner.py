@@ -134,9 +134,11 @@ class EpochTimer(pl.Callback):
     Lightning hands the last value back to this process as a callback metric)."""
 
     def on_train_epoch_start(self, trainer, pl_module) -> None:
+        """The epoch's start time."""
         self.t0 = time.perf_counter()
 
     def on_train_epoch_end(self, trainer, pl_module) -> None:
+        """Log the epoch's wall time [s]."""
         pl_module.log("time/epoch_s", time.perf_counter() - self.t0, on_epoch=True, on_step=False)
 
 
