@@ -15,8 +15,9 @@ file and its content hash are the same for every executor).
   SLURM/PBS).  The scheduler is reached, a worker awaited and the workers' gearnet checked before
   any work starts; one line names the address and what was tried when that fails.
 
-On Dask at most ``2 x workers`` tasks are in flight, so the results waiting for the writer do
-not pile up (memory per worker and at the writer stays flat).  A worker lost mid-task has its
+On Dask at most ``8 x workers`` tasks are submitted and not yet handed on, so the results waiting
+for the writer do not pile up (memory per worker and at the writer stays flat), while a slow task
+at the head of the order does not leave the other workers idle.  A worker lost mid-task has its
 task re-run elsewhere by the scheduler (tasks are pure functions of their arguments).  Leaving
 the block early (an error, Ctrl-C, SIGTERM) cancels the tasks still queued.  Dask distributed is
 imported only here and only for a cluster address: a user without a cluster installs nothing
@@ -127,6 +128,9 @@ class TaskExecutor:
         self.kind, self.workers, self.description = kind, workers, description
         self._pool, self._client, self._one = pool, client, serial_threads_one
         self._open: list = []
+        #: Dask: tasks submitted and not yet handed to the caller (their results wait on the
+        #: workers); wide enough that a slow task at the head of the order does not idle the rest
+        self.window = max(16, 8 * workers)
 
     def close(self) -> None:
         """Stop every :meth:`map` not read to its end (its queued tasks cancelled)."""
@@ -161,7 +165,7 @@ class TaskExecutor:
 
     def _dask_map(self, fn, args) -> Iterator[Any]:
         client = self._client
-        window = max(2, 2 * self.workers)
+        window = self.window
         pending: deque = deque()
         it = iter(args)
         try:
