@@ -297,3 +297,27 @@ def test_detectability_cells_on_the_cluster_equal_one_machine(dask_cluster, tmp_
     assert a["cells"] == b["cells"] == 2 * 2 * 2  # severities x SNRs x feature sets
     assert a["min_severity"] == b["min_severity"]
     assert (tmp_path / "one" / "detectability.csv").read_text() == (tmp_path / "two" / "detectability.csv").read_text()
+
+
+def test_ctrl_c_of_gearnet_simulate_on_the_cluster_writes_nothing(dask_cluster, tmp_path):
+    out = tmp_path / "x.h5"
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    p = subprocess.Popen([sys.executable, "-m", "gearnet.cli", "simulate", "--out", str(out), *SMALL,
+                          "data.segments_per_class=40", f"cluster.address={dask_cluster.address}"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not any(dask_cluster.client.processing().values()):
+        time.sleep(0.02)  # until the cluster works on its tasks
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 130, err[-2000:]
+    assert f"stopped by Ctrl-C; nothing written to {out}" in err and "Traceback" not in err
+    assert leftovers(tmp_path, set()) == []
+
+    def n_tasks(dask_scheduler):
+        return len(dask_scheduler.tasks)
+
+    deadline = time.monotonic() + 20
+    while dask_cluster.client.run_on_scheduler(n_tasks) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert dask_cluster.client.run_on_scheduler(n_tasks) == 0  # its tasks were stopped on the cluster
