@@ -38,6 +38,9 @@ DETECT_SIGNAL=${DETECT_SIGNAL:-false}
 # The load axis of the 0.1 s detectability studies (N m of pinion torque): the paper's rig load,
 # half and all of the pair's 139.2 N m design load (configs/physics/default.yaml).
 DETECT_LOADS=${DETECT_LOADS:-[11,69.6,139.2]}
+# A Dask cluster for the detectability studies' cells (cluster.address: local:N or tcp://host:port,
+# docs/cluster.md; results equal to one machine's); empty: each study's cells run one by one here.
+CLUSTER=${CLUSTER:-}
 detect_sets=()
 if [ "$DETECT_SIGNAL" = true ]; then
   detect_sets=("study.feature_sets=[paper,gear,cnn_anfis]" "study.diagnosis.feature_sets=[paper,all,cnn_anfis]")
@@ -153,7 +156,10 @@ study() {  # name, overrides of configs/detectability.yaml...
   local name=$1; shift
   local t0=$SECONDS
   rm -rf "${OUT:?}/$name"
-  if ! "$PY" -m gearnet.cli detectability --no-progress --out "$OUT/$name" "$@" > "$OUT/$name.log" 2>&1; then
+  local where=()
+  if [ -n "$CLUSTER" ]; then where=("cluster.address=$CLUSTER"); fi
+  if ! "$PY" -m gearnet.cli detectability --no-progress --out "$OUT/$name" "$@" ${where[@]+"${where[@]}"} \
+      > "$OUT/$name.log" 2>&1; then
     echo "== $name FAILED after $((SECONDS - t0)) s: see $OUT/$name.log"; return 1
   fi
   echo "== $name: $((SECONDS - t0)) s -> $OUT/$name/"
