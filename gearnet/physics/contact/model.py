@@ -38,11 +38,9 @@ with the mean pair stiffness.  The motor torque is a state of the drive
 (:mod:`gearnet.physics.dynamics.drive`: a speed-controlled motor against a constant-torque brake; the state
 has 14 entries).  See docs/physics.md.
 
-* :class:`ContactSettings` - validated settings (mesh kind, backlash, tip relief, table size).
-* :func:`contact_tables` - per-tooth tables of ``k``, ``gp`` and ``gg`` over the pair angle.
-* :class:`ContactModel` - the model: the Python right-hand side (the reference), the
-  independent static solution, energies; :func:`simulate_contact_reference` runs ``solve_ivp``.
-* :mod:`gearnet.physics.contact.fast` - the compiled, batched fast path of the same model.
+:class:`ContactSettings` (validated settings), :func:`contact_tables` (per-tooth tables of ``k``, ``gp``,
+``gg``), :class:`ContactModel` (the Python right-hand side, the reference; the independent static solution;
+energies), :func:`simulate_contact_reference` (``solve_ivp``); :mod:`gearnet.physics.contact.fast`: the fast path.
 """
 
 from __future__ import annotations
@@ -72,17 +70,16 @@ from ..mesh.stiffness import tooth_pair_stiffness
 from .geometry import corner_gaps_m
 from .splines import spline_coefficients, spline_value
 
-__all__ = ["ContactSettings", "ContactTables", "ContactModel", "PairKinematics", "EnergyTerms",
-           "contact_tables", "with_deviations", "corner_gaps_m",
-           "simulate_contact_reference", "iso1328_runout_um", "RELIEF_KINDS", "GAP_CAP_M", "MESH_KINDS"]
+__all__ = ["ContactSettings", "ContactTables", "ContactModel", "PairKinematics", "EnergyTerms", "contact_tables",
+           "with_deviations", "corner_gaps_m", "simulate_contact_reference", "iso1328_runout_um", "RELIEF_KINDS",
+           "GAP_CAP_M", "MESH_KINDS"]
 
 RELIEF_KINDS = ("none", "linear", "parabolic")
 GAP_CAP_M = 1e-3  #: gaps beyond any deflection are capped here [m] (tables stay finite and smooth)
 MESH_KINDS = ("contact", "linear")
 
 
-def _finite(key: str, value, lo: float | None = None, lo_open: bool = False,
-            hi: float | None = None, what: str = "") -> float:
+def _finite(key: str, value, lo: float | None = None, lo_open: bool = False, hi: float | None = None, what: str = ""):
     return check_number("physics", key, value, lo=lo, lo_open=lo_open, hi=hi, what=what)
 
 
@@ -419,8 +416,7 @@ class ContactModel:
         f = np.maximum(f, 0.0)
         tb = self.tables
         db = -pr.delta_e - tb.backlash_m
-        fb = max(0.0, tb.k_back * db - self.mu * tb.k_back * pr.ddelta) if db > 0 else 0.0
-        return f, fb, pr
+        return f, max(0.0, tb.k_back * db - self.mu * tb.k_back * pr.ddelta) if db > 0 else 0.0, pr
 
     def generalized_force(self, t, x, omega, load_nm, phase, ecc=(0.0, 0.0, 0.0, 0.0),
                           gear_offset: int = 0):
@@ -429,18 +425,24 @@ class ContactModel:
         forces [N] (:meth:`pair_forces`).  Arguments as in the class docstring."""
         m = self.model
         q, v = x[:N_DOF], x[N_DOF:N_STATE]
-        f, fb, pr = self.pair_forces(t, x, omega, phase, ecc, gear_offset)
-        pos = pr.d > 0
-        dsafe = np.where(pos, pr.d, 0.0)
+        mesh, f, fb = self.mesh_forces(t, x, omega, phase, ecc, gear_offset)
         load = m.force_vector(load_nm)  # the brake's torque on the load shaft
         load[4] = x[TM]  # the motor's torque: a state of the drive
         gen = -(m.k0 @ q) - (m.c0 @ v) + load
-        ftot = float(np.sum(f))
-        gen[0] += ftot - fb
-        gen[1] -= ftot - fb
-        gen[2] -= float(np.sum(f * pr.arm1 + 0.5 * pr.dk * dsafe**2)) - fb * self.rb1
-        gen[3] -= float(np.sum(f * pr.arm2)) + fb * self.rb2
+        gen[:4] += mesh
         return gen, f, fb
+
+    def mesh_forces(self, t, x, omega, phase, ecc=(0.0, 0.0, 0.0, 0.0), gear_offset: int = 0):
+        """``(g [4], F [z1], F_back)``: the mesh's own generalised forces on ``(y1, y2, u1, u2)``
+        (pair and back-flank contact, N and N m; what :meth:`generalized_force` adds to the
+        structure's, and a gear train adds per mesh) and the forces of :meth:`pair_forces`."""
+        f, fb, pr = self.pair_forces(t, x, omega, phase, ecc, gear_offset)
+        dsafe = np.where(pr.d > 0, pr.d, 0.0)
+        ftot = float(np.sum(f))
+        g = np.array([ftot - fb, -(ftot - fb),
+                      fb * self.rb1 - float(np.sum(f * pr.arm1 + 0.5 * pr.dk * dsafe**2)),
+                      -(float(np.sum(f * pr.arm2)) + fb * self.rb2)])
+        return g, f, fb
 
     def rhs(self, t, x, omega, load_nm, phase, ecc=(0.0, 0.0, 0.0, 0.0), gear_offset: int = 0):
         """``dx/dt [14]`` (what ``solve_ivp`` integrates): the velocities, ``M^-1`` times
@@ -556,8 +558,7 @@ class ContactModel:
         shift = (delta - float(x[:N_DOF] @ self.model.w)) / self.rb2
         x[3] -= shift
         x[5] -= shift
-        return np.concatenate([x,
-                               drive_initial_states(self.drive, load_nm)])
+        return np.concatenate([x, drive_initial_states(self.drive, load_nm)])
 
 
 def simulate_contact_reference(cm: ContactModel, *, speed_rpm: float, load_nm: float,

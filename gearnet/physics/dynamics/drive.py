@@ -38,7 +38,7 @@ from ..checks import check_number
 from .model import N_DOF, N_STATE, GearboxModel
 
 __all__ = ["DriveSettings", "DriveGains", "DRIVE_KINDS", "N_STATE_DRIVE", "Z", "TM",
-           "drive_gains", "drive_derivatives", "drive_state_matrix", "drive_initial_states"]
+           "drive_gains", "rigid_drive_gains", "drive_derivatives", "drive_state_matrix", "drive_initial_states"]
 
 DRIVE_KINDS = ("speed_pi", "constant_torque")
 #: Symmetric-optimum ratio: crossover at 1/(a T_sigma), controller zero at w_c / a.
@@ -116,6 +116,12 @@ def drive_gains(settings: DriveSettings, model: GearboxModel) -> DriveGains:
     p = model.params
     j = (p.inertia_motor_kg_m2 + p.inertia_pinion_kg_m2
          + (p.inertia_gear_kg_m2 + p.inertia_load_kg_m2) * model.ratio**2)
+    return rigid_drive_gains(settings, j)
+
+
+def rigid_drive_gains(settings: DriveSettings, j: float) -> DriveGains:
+    """Controller gains of the symmetric optimum for a drivetrain of rigid inertia ``j``
+    [kg m^2] seen at the motor (a gear train's, :mod:`gearnet.physics.train`)."""
     if settings.drive == "constant_torque":
         return DriveGains("constant_torque", 0.0, 0.0, 0.0, math.inf, 0.0, j)
     wc = 2.0 * math.pi * settings.drive_bandwidth_hz
@@ -124,15 +130,18 @@ def drive_gains(settings: DriveSettings, model: GearboxModel) -> DriveGains:
                       settings.drive_torque_limit_nm, 1.0, j)
 
 
-def drive_derivatives(g: DriveGains, x: np.ndarray) -> tuple[float, float, bool]:
-    """``(z', T_m', saturated)`` of state ``x`` (reference implementation of the kernel's)."""
-    e = -float(x[_WM])
-    cmd = g.kp * e + g.ki * float(x[Z])
+def drive_derivatives(g: DriveGains, x: np.ndarray, at: tuple[int, int, int] = (_WM, Z, TM)
+                      ) -> tuple[float, float, bool]:
+    """``(z', T_m', saturated)`` of state ``x`` (reference implementation of the kernel's);
+    ``at``: the indices of the motor speed, the integrator and the motor torque in ``x``."""
+    wm, iz, itm = at
+    e = -float(x[wm])
+    cmd = g.kp * e + g.ki * float(x[iz])
     sat = abs(cmd) > g.limit_nm
     if sat:
         cmd = math.copysign(g.limit_nm, cmd)
     dz = 0.0 if (sat and e * cmd > 0.0) else g.integrate * e  # conditional integration
-    return dz, (cmd - float(x[TM])) * g.inv_tau, sat
+    return dz, (cmd - float(x[itm])) * g.inv_tau, sat
 
 
 def drive_initial_states(g: DriveGains, load_nm: float) -> np.ndarray:
