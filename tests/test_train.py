@@ -139,3 +139,74 @@ def test_train_settings_from_a_mapping():
     assert s.n_stages == 2 and len(s.shafts) == 3 and s.ratio == pytest.approx(32 / 96 * 48 / 80)
     assert s.contact.tip_relief_kind == "none" and s.drive.drive == "constant_torque"
     assert math.isclose(TrainModel.from_settings(s).speeds[-1], s.ratio, rel_tol=1e-12)
+
+
+# -- the fast path --------------------------------------------------------------------------------
+FS = 102400.0
+
+
+def test_one_stage_train_fast_path_is_the_pair_fast_path():
+    """The train's kernel on a one-stage train reproduces the single pair's kernel (runout, a gear
+    tooth alignment, a missing tooth's impacts) to rounding: the same equations, the same steps."""
+    from gearnet.physics.contact.fast import simulate_contact_batch
+    from gearnet.physics.train.fast import simulate_train_batch
+
+    cm = _pair_model("broken")
+    tm = TrainModel.from_contact(cm)
+    ecc = (1e-5, 0.2, 2e-5, 0.4)
+    x0 = cm.static_state(0.3, 69.6, 5, ecc)[None]
+    kw = dict(speed_rpm=1200.0, load_nm=69.6, phase_rad=[0.3], fs_hz=FS, n_steps=3000, x0=x0)
+    a = simulate_contact_batch(cm, ecc=[ecc], gear_offset=5, **kw).pinion_y[0]
+    b = simulate_train_batch(tm, ecc=[[ecc]], gear_offset=[5], **kw).pinion_y[0]
+    assert np.max(np.abs(a - b)) <= 1e-12 * np.max(np.abs(a))
+
+
+def _rel_rms(a, b):
+    return float(np.sqrt(np.mean((a - b) ** 2)) / np.std(b))
+
+
+def test_two_stage_fast_path_against_solve_ivp():
+    """A broken tooth on the input pinion and a runout on the output gear: every bearing DOF and
+    shaft of the fast path within 1e-3 (relative RMS) of LSODA at rtol 1e-10 over 8 ms."""
+    from gearnet.physics.train.fast import simulate_train_batch
+    from gearnet.physics.train.model import simulate_train_reference
+
+    st = (StageSpec(19, 48, fault="broken"), StageSpec(23, 41, runout_gear_um=15.0, runout_phase_gear_rad=1.0))
+    tm = TrainModel.from_settings(TrainSettings(stages=st))
+    phase, n = 0.2, 820
+    x0 = tm.static_state(phase, LOAD_NM)
+    fast = simulate_train_batch(tm, speed_rpm=1200.0, load_nm=LOAD_NM, phase_rad=[phase], fs_hz=FS, n_steps=n,
+                                x0=x0[None], states=True).states[0]
+    ref = simulate_train_reference(tm, speed_rpm=1200.0, load_nm=LOAD_NM, phase_rad=phase, n_samples=n, fs_hz=FS,
+                                   x0=x0, method="LSODA", rtol=1e-10)
+    errs = [_rel_rms(fast[:, i], ref[:, i]) for i in range(tm.n_dof - 2)]  # motor and brake barely move
+    assert max(errs) < 1e-3, errs
+
+
+def test_healthy_two_stage_spectrum_has_its_shaft_and_mesh_orders():
+    """Healthy gears with their runout (as real gears have): the input pinion's bearing force (what
+    an accelerometer on the input plate picks up) shows, on the input shaft's order axis, the input
+    shaft's order 1, the intermediate shaft's z1/z2, the output's z1 z3/(z2 z4), stage 1's mesh
+    order z1 and stage 2's z3 z1/z2, each a peak in its own bin.  (The plain sum of every
+    bearing's force would not do: each mesh pushes its two bearings equally and oppositely.)"""
+    from gearnet.physics.train.fast import simulate_train_batch
+
+    z1, z2, z3, z4 = 19, 48, 23, 41
+    st = (StageSpec(z1, z2, runout_pinion_um=8.0, runout_gear_um=10.0, runout_phase_gear_rad=2.0),
+          StageSpec(z3, z4, runout_pinion_um=9.0, runout_phase_pinion_rad=4.0, runout_gear_um=11.0))
+    tm = TrainModel.from_settings(TrainSettings(stages=st))
+    f_in = 20.0  # 1200 rpm
+    revs = 48  # whole input revolutions recorded (the intermediate shaft turns 19)
+    settle = int(0.25 * FS)
+    n = int(round(revs / f_in * FS))
+    run = simulate_train_batch(tm, speed_rpm=60 * f_in, load_nm=LOAD_NM, phase_rad=[0.0], fs_hz=FS,
+                               n_steps=settle + n, record_from=settle, states=True)
+    plate = tm.bearing_forces(run.states[0])[:, 0]
+    spec = np.abs(np.fft.rfft((plate - plate.mean()) * np.hanning(n)))
+    orders = np.fft.rfftfreq(n, 1.0 / FS) / f_in  # bins 1/revs orders apart
+    for order in (1.0, z1 / z2, z1 * z3 / (z2 * z4), z1, z3 * z1 / z2):
+        near = np.abs(orders - order) < 1.5 / revs
+        peak = orders[near][np.argmax(spec[near])]
+        assert abs(peak - order) <= 0.5 / revs, (order, peak)
+        ring = (np.abs(orders - order) > 4.0 / revs) & (np.abs(orders - order) < 0.08 * order + 0.15)
+        assert spec[near].max() > 10.0 * np.median(spec[ring]), order

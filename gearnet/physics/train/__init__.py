@@ -3,6 +3,8 @@
 * :mod:`.settings` - the stages, shafts and train settings (``physics.train``), validated once;
 * :mod:`.model` - the train's equations of motion: the Python right-hand side (the reference; each
   mesh the single pair's one-way contact model), statics, the ``solve_ivp`` run;
+* :mod:`.fast` - the fast path's entry point (numba, Dormand-Prince 5, up to 8 runs side by side);
+* :mod:`.kernel` - the compiled kernel of the fast path.
 
 Floor 4 of :mod:`gearnet.physics`: imports :mod:`..mesh`, :mod:`..dynamics` and :mod:`..contact`.
 See docs/physics.md, "Gear trains".
@@ -17,8 +19,11 @@ _LAZY = {
     "TrainSettings": "gearnet.physics.train.settings",
     "TrainModel": "gearnet.physics.train.model",
     "simulate_train_reference": "gearnet.physics.train.model",
+    "simulate_train_batch": "gearnet.physics.train.fast",
+    "TrainRun": "gearnet.physics.train.fast",
 }
 
-__all__ = ["StageSpec", "TrainShaft", "TrainSettings", "TrainModel", "simulate_train_reference"]
+__all__ = ["StageSpec", "TrainShaft", "TrainSettings", "TrainModel", "simulate_train_reference",
+           "simulate_train_batch", "TrainRun"]
 
 __getattr__, __dir__ = lazy_exports(__name__, _LAZY)
