@@ -43,6 +43,17 @@ def test_one_stage_train_has_the_pair_equations_to_the_bit(fault):
                                       cm.rhs(t, x, 125.6, 69.6, 0.3, ecc, g))
 
 
+def test_one_stage_train_has_the_pair_modes_and_the_two_stage_train_its_steps():
+    cm = _pair_model()
+    tm = TrainModel.from_contact(cm)
+    np.testing.assert_allclose(tm.natural_frequencies_hz()[1:], cm.model.natural_frequencies_hz(cm.tables.k_back)[1:],
+                               rtol=1e-10)
+    assert tm.substeps_for(102400.0) == 1  # the pair's 9.7 kHz mode: 10.6 steps per period
+    two = TrainModel.from_settings(TWO)  # solid-disc gears: a lighter input pinion, a higher mode
+    f_max = two.natural_frequencies_hz()[-1]
+    assert two.substeps_for(102400.0) == math.ceil(10 * f_max / 102400.0) >= 2
+
+
 def test_one_stage_static_state_has_the_pair_static_deflection():
     cm = _pair_model("broken")
     tm = TrainModel.from_contact(cm)

@@ -41,8 +41,8 @@ _TAB = np.array([[_ck._A21, 0.0, 0.0, 0.0, 0.0, 0.0],
                  [_ck._B1, 0.0, _ck._B3, _ck._B4, _ck._B5, _ck._B6]])
 _NODE = np.array([_ck._C2, _ck._C3, _ck._C4, _ck._C5, 1.0, 1.0])
 # per-lane work rows of W in the right-hand side (one mesh at a time)
-_W_TH1, _W_DTH, _W_BASE, _W_DD0, _W_W1, _W_WG, _W_DE1, _W_DE2, _W_JM, _W_T0, _W_G0 = range(11)
-_N_W = 11
+_W_TH1, _W_DTH, _W_BASE, _W_DD0, _W_W1, _W_WG, _W_DE1, _W_DE2, _W_JM, _W_T0, _W_G0, _W_EC = range(12)
+_N_W = 12
 _CW_OK, _CW_I, _CW_F, _CW_IG, _CW_FG = range(5)
 _N_CW = 5
 
@@ -66,20 +66,25 @@ def _rhs(t, X, OUT, SIG, lo, hi, OMK, PHK, ECC, GOFF, load_nm, W, CW, ACC, rows,
     nm, nd = int(P[_NMESH]), int(P[_NDOF])
     nl = hi - lo
     n2 = 2 * nm
-    for i_ in range(nl):  # the structure: bearings, couplings, motor and brake
+    for a in range(n2):  # the structure: bearings, couplings, motor and brake
+        ka, ca = kr[a], cr[a]
+        for i_ in range(nl):
+            ln = uint64(lo + i_)
+            ACC[_ix(a, ln)] = -ka * X[_ix(a, ln)] - ca * X[_ix(nd + a, ln)]
+    for a in range(n2, nd):
+        for i_ in range(nl):
+            ACC[_ix(a, uint64(lo + i_))] = 0.0
+    kc, cc = P[_KC], P[_CC]
+    u0, un, um, ub = n2, 3 * nm, nd - 2, nd - 1
+    ibrake = P[_IBRAKE]
+    for i_ in range(nl):
         ln = uint64(lo + i_)
-        for a in range(n2):
-            ACC[_ix(a, ln)] = -kr[a] * X[_ix(a, ln)] - cr[a] * X[_ix(nd + a, ln)]
-        for a in range(n2, nd):
-            ACC[_ix(a, ln)] = 0.0
-        kc, cc = P[_KC], P[_CC]
-        u0, un, um, ub = n2, 3 * nm, nd - 2, nd - 1
         tw_in = kc * (X[_ix(um, ln)] - X[_ix(u0, ln)]) + cc * (X[_ix(nd + um, ln)] - X[_ix(nd + u0, ln)])
         tw_out = kc * (X[_ix(ub, ln)] - X[_ix(un, ln)]) + cc * (X[_ix(nd + ub, ln)] - X[_ix(nd + un, ln)])
         ACC[_ix(u0, ln)] += tw_in
         ACC[_ix(um, ln)] += X[_ix(2 * nd + 1, ln)] - tw_in
         ACC[_ix(un, ln)] += tw_out
-        ACC[_ix(ub, ln)] += -load_nm[ln] * P[_IBRAKE] - tw_out
+        ACC[_ix(ub, ln)] += -load_nm[ln] * ibrake - tw_out
     for k in range(nm):
         rb1, rb2, ratio, iratio, mu = MP[k, _RB1], MP[k, _RB2], MP[k, _RATIO], MP[k, _IRATIO], MP[k, _MU]
         psi0, psi_end, idpsi, dpsi = MP[k, _PSI0], MP[k, _PSIEND], MP[k, _IDPSI], MP[k, _DPSI]
@@ -90,6 +95,15 @@ def _rhs(t, X, OUT, SIG, lo, hi, OMK, PHK, ECC, GOFF, load_nm, W, CW, ACC, rows,
         r0 = int(MP[k, _ROWS0])
         has_ecc = MP[k, _HASECC] != 0.0
         iyp, iyg, iup, iug = 2 * k, 2 * k + 1, n2 + k, n2 + k + 1
+        for i_ in range(nl if has_ecc else 0):  # runout of mesh k (sines only where it has some)
+            ln = uint64(lo + i_)
+            ot = PHK[_ix(k, ln)] + OMK[_ix(k, ln)] * t
+            e1, e2 = ECC[_ix(4 * k, ln)], ECC[_ix(4 * k + 2, ln)]
+            a1 = ot + X[_ix(iup, ln)] + ECC[_ix(4 * k + 1, ln)]
+            a2 = ratio * ot + X[_ix(iug, ln)] + ECC[_ix(4 * k + 3, ln)]
+            W[_ix(_W_EC, ln)] = e1 * math.sin(a1) + e2 * math.sin(a2)
+            W[_ix(_W_DE1, ln)] = e1 * math.cos(a1)
+            W[_ix(_W_DE2, ln)] = e2 * math.cos(a2)
         for i_ in range(nl):  # kinematics of mesh k
             ln = uint64(lo + i_)
             u1, u2 = X[_ix(iup, ln)], X[_ix(iug, ln)]
@@ -99,11 +113,7 @@ def _rhs(t, X, OUT, SIG, lo, hi, OMK, PHK, ECC, GOFF, load_nm, W, CW, ACC, rows,
             w1r, w2r = X[_ix(nd + iup, ln)], X[_ix(nd + iug, ln)]
             ecc_d, de1, de2 = 0.0, 0.0, 0.0
             if has_ecc:
-                e1, e2 = ECC[_ix(4 * k, ln)], ECC[_ix(4 * k + 2, ln)]
-                a1 = th1 + ECC[_ix(4 * k + 1, ln)]
-                a2 = ratio * ot + u2 + ECC[_ix(4 * k + 3, ln)]
-                ecc_d = e1 * math.sin(a1) + e2 * math.sin(a2)
-                de1, de2 = e1 * math.cos(a1), e2 * math.cos(a2)
+                ecc_d, de1, de2 = W[_ix(_W_EC, ln)], W[_ix(_W_DE1, ln)], W[_ix(_W_DE2, ln)]
             delta = rb1 * u1 - rb2 * u2 - X[_ix(iyp, ln)] + X[_ix(iyg, ln)]
             ddelta = rb1 * w1r - rb2 * w2r - X[_ix(nd + iyp, ln)] + X[_ix(nd + iyg, ln)]
             w1 = om + w1r
@@ -154,8 +164,8 @@ def _rhs(t, X, OUT, SIG, lo, hi, OMK, PHK, ECC, GOFF, load_nm, W, CW, ACC, rows,
                 gtooth = g0 - c
                 if gtooth < 0:
                     gtooth += z2
-                r = uint64(rows[r0 + tooth])
-                rg = uint64(rows[r0 + z1 + gtooth])
+                r = uint64(rows[uint64(r0 + tooth)])
+                rg = uint64(rows[uint64(r0 + z1 + gtooth)])
                 i = uint64(CW[_cx(_CW_I, c, ln)])
                 f = CW[_cx(_CW_F, c, ln)]
                 ig = uint64(CW[_cx(_CW_IG, c, ln)])
@@ -192,11 +202,14 @@ def _rhs(t, X, OUT, SIG, lo, hi, OMK, PHK, ECC, GOFF, load_nm, W, CW, ACC, rows,
             ACC[_ix(iup, ln)] += fb * rb1 - tq1
             ACC[_ix(iug, ln)] += -(tq2 + fb * rb2)
     dkp, dki, ditau, dlim, dint = P[_DKP], P[_DKI], P[_DITAU], P[_DLIM], P[_DINT]
-    for i_ in range(nl):  # velocities, accelerations, the drive
-        ln = uint64(lo + i_)
-        for a in range(nd):
+    for a in range(nd):  # velocities, accelerations, the drive
+        ia = minv[a]
+        for i_ in range(nl):
+            ln = uint64(lo + i_)
             OUT[_ix(a, ln)] = X[_ix(nd + a, ln)]
-            OUT[_ix(nd + a, ln)] = ACC[_ix(a, ln)] * minv[a]
+            OUT[_ix(nd + a, ln)] = ACC[_ix(a, ln)] * ia
+    for i_ in range(nl):
+        ln = uint64(lo + i_)
         err = -X[_ix(2 * nd - 2, ln)]  # the motor's relative speed
         cmd = dkp * err + dki * X[_ix(2 * nd, ln)]
         dz = dint * err
@@ -219,13 +232,21 @@ def _step(t, H, X, K, XT, XO, SIG, lo, hi, OMK, PHK, ECC, GOFF, load_nm, W, CW, 
     ns = X.shape[0] // _LW
     nl = hi - lo
     for s in range(6):
+        w0 = _TAB[s, 0]
         for a in range(ns):
             for i_ in range(nl):
                 j = _ix(a, uint64(lo + i_))
-                acc = _TAB[s, 0] * K[0, j]
-                for m in range(1, s + 1):
-                    acc = acc + _TAB[s, m] * K[m, j]
-                XT[j] = X[j] + H * acc
+                XT[j] = w0 * K[0, j]
+        for m in range(1, s + 1):  # the weights in order: the sum is the same as term by term
+            wm = _TAB[s, m]
+            for a in range(ns):
+                for i_ in range(nl):
+                    j = _ix(a, uint64(lo + i_))
+                    XT[j] = XT[j] + wm * K[m, j]
+        for a in range(ns):
+            for i_ in range(nl):
+                j = _ix(a, uint64(lo + i_))
+                XT[j] = X[j] + H * XT[j]
         _rhs(t + _NODE[s] * H, XT, K[s + 1], SIG, lo, hi, OMK, PHK, ECC, GOFF, load_nm, W, CW, ACC, rows, P, MP,
              minv, kr, cr, tp, tg)
     for a in range(ns):

@@ -217,6 +217,27 @@ class TrainModel:
             out.append(cm.rb1 * x[..., up] - cm.rb2 * x[..., ug] - x[..., yp] + x[..., yg])
         return np.stack(out, axis=-1)
 
+    # -- linear analysis -----------------------------------------------------------------------
+    def natural_frequencies_hz(self) -> np.ndarray:
+        """Undamped natural frequencies (Hz, ascending; the first the rigid-body 0) of the train
+        linearised at each mesh's mean stiffness (its back-flank stiffness, the mean pair
+        stiffness times the contact ratio)."""
+        import scipy.linalg
+
+        k = self.k0.copy()
+        for m, cm in enumerate(self.meshes):
+            w = np.zeros(self.n_dof)
+            w[self.mesh_dofs(m)] = [-1.0, 1.0, cm.rb1, -cm.rb2]
+            k += cm.tables.k_back * np.outer(w, w)
+        lam = scipy.linalg.eigh(k, np.diag(self.mass), eigvals_only=True)
+        return np.sqrt(np.clip(lam, 0.0, None)) / (2.0 * math.pi)
+
+    def substeps_for(self, fs_hz: float, samples_per_mode: float = 10.0) -> int:
+        """Fast-path steps per sample at ``fs_hz`` that hold ``samples_per_mode`` steps per period
+        of the highest natural frequency (the single pair's rule: its 102.4 kHz holds 10.6 of its
+        9.7 kHz mode; light gears on a train's input shaft raise it, docs/physics.md)."""
+        return max(1, math.ceil(samples_per_mode * float(self.natural_frequencies_hz()[-1]) / fs_hz - 1e-9))
+
     # -- statics -------------------------------------------------------------------------------
     def static_state(self, phase_rad: float, load_nm: float, gear_offset=None, ecc=None,
                      start: np.ndarray | None = None) -> np.ndarray:
