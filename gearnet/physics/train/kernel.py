@@ -45,6 +45,7 @@ _W_TH1, _W_DTH, _W_BASE, _W_DD0, _W_W1, _W_WG, _W_DE1, _W_DE2, _W_JM, _W_T0, _W_
 _N_W = 12
 _CW_OK, _CW_I, _CW_F, _CW_IG, _CW_FG = range(5)
 _N_CW = 5
+_RESYNC = 64  # steps between exact re-synchronisations of the runout rotations
 
 
 @njit(cache=True, fastmath=False, error_model="numpy", inline="always")
@@ -54,11 +55,13 @@ def _cx(k, c, ln):
 
 
 @njit(cache=True, fastmath=False, error_model="numpy", inline="always")
-def _rhs(t, X, OUT, SIG, lo, hi, OMK, PHK, ECC, GOFF, load_nm, W, CW, ACC, rows, P, MP, minv, kr, cr, tp, tg):
+def _rhs(t, X, OUT, SIG, lo, hi, OMK, PHK, ECC, GOFF, load_nm, W, CW, ACC, rows, P, MP, minv, kr, cr, tp, tg, SC):
     """Right-hand side of :meth:`TrainModel.rhs` for lanes ``lo..hi-1`` at time ``t``.
 
     ``X``, ``OUT`` [n_state]: states in, derivatives out.  ``OMK``, ``PHK`` [meshes]: each mesh's
-    pinion speed and phase; ``ECC`` [meshes * 4]: each mesh's runout, ``GOFF`` [meshes] its gear
+    pinion speed and phase; ``ECC`` [meshes * 4]: each mesh's runout, ``SC`` [meshes * 4] the sine
+    and cosine of its pinion's ``PHK + OMK t + phi1`` and its gear's ``ratio (PHK + OMK t) + phi2``
+    (:func:`_exact_sc`, :func:`_rotate_sc`), ``GOFF`` [meshes] its gear
     tooth at mesh 0.  ``SIG`` [meshes + 1] (int): per mesh one bit per pinion tooth whose pair
     carries force (bit 62: its back flank); the last row bit 61: the drive at its torque limit.
     ``rows``: per mesh its z1 pinion rows, then its z2 gear rows (offsets into ``tp``, ``tg``).
@@ -95,15 +98,22 @@ def _rhs(t, X, OUT, SIG, lo, hi, OMK, PHK, ECC, GOFF, load_nm, W, CW, ACC, rows,
         r0 = int(MP[k, _ROWS0])
         has_ecc = MP[k, _HASECC] != 0.0
         iyp, iyg, iup, iug = 2 * k, 2 * k + 1, n2 + k, n2 + k + 1
-        for i_ in range(nl if has_ecc else 0):  # runout of mesh k (sines only where it has some)
+        for i_ in range(nl if has_ecc else 0):  # runout of mesh k (only where it has some)
             ln = uint64(lo + i_)
-            ot = PHK[_ix(k, ln)] + OMK[_ix(k, ln)] * t
+            # sin/cos of (nominal + u): the nominal's from SC, the small u's by their series
+            u1, u2 = X[_ix(iup, ln)], X[_ix(iug, ln)]
+            q1 = u1 * u1
+            su1 = u1 * (1.0 - q1 * (1.0 / 6.0 - q1 * (1.0 / 120.0 - q1 * (1.0 / 5040.0))))
+            cu1 = 1.0 - q1 * (0.5 - q1 * (1.0 / 24.0 - q1 * (1.0 / 720.0)))
+            q2 = u2 * u2
+            su2 = u2 * (1.0 - q2 * (1.0 / 6.0 - q2 * (1.0 / 120.0 - q2 * (1.0 / 5040.0))))
+            cu2 = 1.0 - q2 * (0.5 - q2 * (1.0 / 24.0 - q2 * (1.0 / 720.0)))
             e1, e2 = ECC[_ix(4 * k, ln)], ECC[_ix(4 * k + 2, ln)]
-            a1 = ot + X[_ix(iup, ln)] + ECC[_ix(4 * k + 1, ln)]
-            a2 = ratio * ot + X[_ix(iug, ln)] + ECC[_ix(4 * k + 3, ln)]
-            W[_ix(_W_EC, ln)] = e1 * math.sin(a1) + e2 * math.sin(a2)
-            W[_ix(_W_DE1, ln)] = e1 * math.cos(a1)
-            W[_ix(_W_DE2, ln)] = e2 * math.cos(a2)
+            s1, c1 = SC[_ix(4 * k, ln)], SC[_ix(4 * k + 1, ln)]
+            s2, c2 = SC[_ix(4 * k + 2, ln)], SC[_ix(4 * k + 3, ln)]
+            W[_ix(_W_EC, ln)] = e1 * (s1 * cu1 + c1 * su1) + e2 * (s2 * cu2 + c2 * su2)
+            W[_ix(_W_DE1, ln)] = e1 * (c1 * cu1 - s1 * su1)
+            W[_ix(_W_DE2, ln)] = e2 * (c2 * cu2 - s2 * su2)
         for i_ in range(nl):  # kinematics of mesh k
             ln = uint64(lo + i_)
             u1, u2 = X[_ix(iup, ln)], X[_ix(iug, ln)]
@@ -226,33 +236,61 @@ def _rhs(t, X, OUT, SIG, lo, hi, OMK, PHK, ECC, GOFF, load_nm, W, CW, ACC, rows,
 
 @njit(cache=True, fastmath=False, error_model="numpy", inline="always")
 def _step(t, H, X, K, XT, XO, SIG, lo, hi, OMK, PHK, ECC, GOFF, load_nm, W, CW, ACC, rows, P, MP, minv,
-          kr, cr, tp, tg):
+          kr, cr, tp, tg, SCS):
     """One Dormand-Prince step of lanes ``lo..hi-1`` from ``(t, X)`` with ``K[0] = f(t, X)``:
-    ``XO`` the fifth-order solution at ``t + H``, ``K[6] = f(t + H, XO)``, ``SIG`` its status."""
+    ``XO`` the fifth-order solution at ``t + H``, ``K[6] = f(t + H, XO)``, ``SIG`` its status;
+    ``SCS [6, meshes * 4]``: the runout sines and cosines at the 6 stage times."""
     ns = X.shape[0] // _LW
     nl = hi - lo
     for s in range(6):
-        w0 = _TAB[s, 0]
+        XS = XO if s == 5 else XT  # the last stage is the fifth-order solution
+        b0, b1, b2, b3, b4, b5 = _TAB[s, 0], _TAB[s, 1], _TAB[s, 2], _TAB[s, 3], _TAB[s, 4], _TAB[s, 5]
         for a in range(ns):
             for i_ in range(nl):
                 j = _ix(a, uint64(lo + i_))
-                XT[j] = w0 * K[0, j]
-        for m in range(1, s + 1):  # the weights in order: the sum is the same as term by term
-            wm = _TAB[s, m]
-            for a in range(ns):
-                for i_ in range(nl):
-                    j = _ix(a, uint64(lo + i_))
-                    XT[j] = XT[j] + wm * K[m, j]
-        for a in range(ns):
-            for i_ in range(nl):
-                j = _ix(a, uint64(lo + i_))
-                XT[j] = X[j] + H * XT[j]
-        _rhs(t + _NODE[s] * H, XT, K[s + 1], SIG, lo, hi, OMK, PHK, ECC, GOFF, load_nm, W, CW, ACC, rows, P, MP,
-             minv, kr, cr, tp, tg)
-    for a in range(ns):
-        for i_ in range(nl):
-            j = _ix(a, uint64(lo + i_))
-            XO[j] = XT[j]
+                acc = b0 * K[0, j]
+                if s > 0:
+                    acc = acc + b1 * K[1, j]
+                if s > 1:
+                    acc = acc + b2 * K[2, j]
+                if s > 2:
+                    acc = acc + b3 * K[3, j]
+                if s > 3:
+                    acc = acc + b4 * K[4, j]
+                if s > 4:
+                    acc = acc + b5 * K[5, j]
+                XS[j] = X[j] + H * acc
+        _rhs(t + _NODE[s] * H, XS, K[s + 1], SIG, lo, hi, OMK, PHK, ECC, GOFF, load_nm, W, CW, ACC, rows, P, MP,
+             minv, kr, cr, tp, tg, SCS[s])
+
+
+@njit(cache=True, fastmath=False, error_model="numpy", inline="always")
+def _exact_sc(t, ln, SC, OMK, PHK, ECC, MP, nm):
+    """Runout sines and cosines of lane ``ln`` (uint64) at time ``t`` for every mesh with runout."""
+    for k in range(nm):
+        if MP[k, _HASECC] != 0.0:
+            ot = PHK[_ix(k, ln)] + OMK[_ix(k, ln)] * t
+            a1 = ot + ECC[_ix(4 * k + 1, ln)]
+            a2 = MP[k, _RATIO] * ot + ECC[_ix(4 * k + 3, ln)]
+            SC[_ix(4 * k, ln)] = math.sin(a1)
+            SC[_ix(4 * k + 1, ln)] = math.cos(a1)
+            SC[_ix(4 * k + 2, ln)] = math.sin(a2)
+            SC[_ix(4 * k + 3, ln)] = math.cos(a2)
+
+
+@njit(cache=True, fastmath=False, error_model="numpy", inline="always")
+def _rotate_sc(base, ln, rot, out, nm):
+    """``out`` of lane ``ln`` = the angles of ``base`` advanced by the rotations ``rot`` (cos, sin of
+    each mesh's pinion advance, then of its gear's), all [meshes * 4]."""
+    for k in range(nm):
+        s1, c1 = base[_ix(4 * k, ln)], base[_ix(4 * k + 1, ln)]
+        s2, c2 = base[_ix(4 * k + 2, ln)], base[_ix(4 * k + 3, ln)]
+        r1c, r1s = rot[_ix(4 * k, ln)], rot[_ix(4 * k + 1, ln)]
+        r2c, r2s = rot[_ix(4 * k + 2, ln)], rot[_ix(4 * k + 3, ln)]
+        out[_ix(4 * k, ln)] = s1 * r1c + c1 * r1s
+        out[_ix(4 * k + 1, ln)] = c1 * r1c - s1 * r1s
+        out[_ix(4 * k + 2, ln)] = s2 * r2c + c2 * r2s
+        out[_ix(4 * k + 3, ln)] = c2 * r2c - s2 * r2s
 
 
 @njit(cache=True, fastmath=False, error_model="numpy", inline="always")
@@ -293,6 +331,13 @@ def _integrate(x0, omk, phk, ecc, goff, load_nm, rows, P, MP, minv, kr, cr, tp, 
     ECC = np.zeros(4 * nm * _LW)
     GOFF = np.zeros(nm * _LW)
     TQ = np.zeros(_LW)
+    any_ecc = False
+    for k in range(nm):
+        any_ecc = any_ecc or MP[k, _HASECC] != 0.0
+    BASE = np.zeros(4 * nm * _LW)  # runout sines and cosines at the step's start
+    HB = np.zeros(4 * nm * _LW)  # at a halving sub-step's start
+    SCS = np.zeros((6, 4 * nm * _LW))  # at its 6 stage times
+    ROT = np.zeros((depth + 1, 6, 4 * nm * _LW))  # the advance of each stage time, per halving level
     st_t = np.empty(depth + 1)
     st_h = np.empty(depth + 1)
     st_l = np.empty(depth + 1, dtype=np.int64)
@@ -315,7 +360,17 @@ def _integrate(x0, omk, phk, ecc, goff, load_nm, rows, P, MP, minv, kr, cr, tp, 
                 for e in range(4):
                     ECC[_ix(4 * k + e, ln)] = ecc[r, 4 * k + e]
             TQ[ln] = load_nm[r]
-        _rhs(0.0, X, K[0], SIG0, 0, nl, OMK, PHK, ECC, GOFF, TQ, W, CW, ACC, rows, P, MP, minv, kr, cr, tp, tg)
+            for lv in range(depth + 1):
+                for s in range(6):
+                    for k in range(nm):
+                        adv = OMK[_ix(k, ln)] * _NODE[s] * H / 2.0**lv
+                        ROT[lv, s, _ix(4 * k, ln)] = math.cos(adv)
+                        ROT[lv, s, _ix(4 * k + 1, ln)] = math.sin(adv)
+                        ROT[lv, s, _ix(4 * k + 2, ln)] = math.cos(MP[k, _RATIO] * adv)
+                        ROT[lv, s, _ix(4 * k + 3, ln)] = math.sin(MP[k, _RATIO] * adv)
+            _exact_sc(0.0, ln, BASE, OMK, PHK, ECC, MP, nm)
+        _rhs(0.0, X, K[0], SIG0, 0, nl, OMK, PHK, ECC, GOFF, TQ, W, CW, ACC, rows, P, MP, minv, kr, cr, tp, tg,
+             BASE)
         for n in range(n_steps):
             if n >= angle_from and (n - angle_from) % angle_every == 0:
                 i_a = (n - angle_from) // angle_every
@@ -335,8 +390,14 @@ def _integrate(x0, omk, phk, ecc, goff, load_nm, rows, P, MP, minv, kr, cr, tp, 
                             out_states[g0 + i_, o, a] = X[_ix(a, ln)]
             for s in range(n_sub):
                 t = n * h + s * H
+                if any_ecc:  # the nominal angles rotated on, exact every _RESYNC steps
+                    for i_ in range(nl):
+                        if (n * n_sub + s) % _RESYNC == 0:
+                            _exact_sc(t, uint64(i_), BASE, OMK, PHK, ECC, MP, nm)
+                        for q in range(6):
+                            _rotate_sc(BASE, uint64(i_), ROT[0, q], SCS[q], nm)
                 _step(t, H, X, K, XT, XO, SIG, 0, nl, OMK, PHK, ECC, GOFF, TQ, W, CW, ACC, rows, P, MP, minv,
-                      kr, cr, tp, tg)
+                      kr, cr, tp, tg, SCS)
                 n_changed = 0
                 for i_ in range(nl):  # accept the step where the contact status is unchanged
                     ln = uint64(i_)
@@ -362,8 +423,12 @@ def _integrate(x0, omk, phk, ecc, goff, load_nm, rows, P, MP, minv, kr, cr, tp, 
                     while top >= 0:
                         ta, ha, lv = st_t[top], st_h[top], st_l[top]
                         top -= 1
+                        if any_ecc:
+                            _exact_sc(ta, ln, HB, OMK, PHK, ECC, MP, nm)
+                            for q in range(6):
+                                _rotate_sc(HB, ln, ROT[lv, q], SCS[q], nm)
                         _step(ta, ha, X, K, XT, XO, SIG, i_, i_ + 1, OMK, PHK, ECC, GOFF, TQ, W, CW, ACC, rows, P,
-                              MP, minv, kr, cr, tp, tg)
+                              MP, minv, kr, cr, tp, tg, SCS)
                         if lv >= depth or not _changed(SIG, SIG0, ln, nm):
                             for a in range(ns):
                                 j = _ix(a, ln)
@@ -376,3 +441,5 @@ def _integrate(x0, omk, phk, ecc, goff, load_nm, rows, P, MP, minv, kr, cr, tp, 
                             st_t[top], st_h[top], st_l[top] = ta + 0.5 * ha, 0.5 * ha, lv + 1
                             top += 1
                             st_t[top], st_h[top], st_l[top] = ta, 0.5 * ha, lv + 1
+                for i_ in range(nl if any_ecc else 0):  # the step's end
+                    _rotate_sc(BASE, uint64(i_), ROT[0, 5], BASE, nm)
