@@ -221,3 +221,84 @@ def test_healthy_two_stage_spectrum_has_its_shaft_and_mesh_orders():
         assert abs(peak - order) <= 0.5 / revs, (order, peak)
         ring = (np.abs(orders - order) > 4.0 / revs) & (np.abs(orders - order) < 0.08 * order + 0.15)
         assert spec[near].max() > 10.0 * np.median(spec[ring]), order
+
+
+# -- sensors on a train (item 2) ------------------------------------------------------------------
+def _path(tm, weights, seed=0):
+    """A one-sensor housing whose modes see each bearing by ``weights`` (N -> modal force)."""
+    from gearnet.physics.sensing.acquisition import StructuralPath
+    from gearnet.physics.train.record import bearing_inputs
+
+    rng = np.random.default_rng(seed)
+    k = 3
+    part = (rng.uniform(0.5, 1.0, (k, 1)) * np.asarray(weights, float)[None, :]) / 2.0
+    return StructuralPath(freq_hz=(2500.0, 4200.0, 6100.0), damping=(0.03, 0.04, 0.05), participation=part,
+                          shapes=((1.0, -0.7, 0.5),), sensor_freq_hz=(25000.0,), sensor_damping=(0.05,),
+                          inputs=bearing_inputs(tm))
+
+
+def test_a_tachometer_on_any_shaft_at_any_pulse_count():
+    from gearnet.physics.train.record import record_train
+
+    tm = TrainModel.from_settings(TWO)
+    fs = 25600.0
+    rec = record_train(tm, _path(tm, [1, 1, 1, 1]), speed_rpm=1200.0, load_nm=LOAD_NM, fs_hz=fs, n_samples=12800,
+                       tacho_shaft=1, pulses_per_rev=10)
+    f_idler = 20.0 * 19 / 48
+    # each interval within the shaft's torsional vibration (~1e-4 rad), their mean the set speed's
+    np.testing.assert_allclose(np.diff(rec.tacho_s), 1.0 / (10 * f_idler), rtol=2e-3)
+    assert (rec.tacho_s[-1] - rec.tacho_s[0]) / (rec.tacho_s.size - 1) == pytest.approx(1.0 / (10 * f_idler), rel=2e-5)
+    assert rec.tacho_s[0] < 0.0 < rec.tacho_s[1] and rec.tacho_s[-2] < (12800 - 1) / fs < rec.tacho_s[-1]
+    np.testing.assert_allclose(rec.shaft_hz, [20.0, f_idler, f_idler * 23 / 41])
+    with pytest.raises(ValueError, match="tacho_shaft"):
+        record_train(tm, _path(tm, [1, 1, 1, 1]), speed_rpm=1200.0, load_nm=LOAD_NM, fs_hz=fs, n_samples=100,
+                     tacho_shaft=3)
+
+
+def test_the_path_takes_every_bearing_force():
+    """The recorded channel is the path's response to all four bearings' forces, composed here from
+    the fast path's states (the train's bearing forces, the path, the anti-alias decimation), and
+    each bearing's share of it is its own: a housing that sees only stage 2's bearings records
+    another signal, not zero."""
+    from gearnet.physics.sensing.acquisition import antialias_decimate, path_response
+    from gearnet.physics.train.fast import simulate_train_batch
+    from gearnet.physics.train.record import record_train
+
+    tm = TrainModel.from_settings(TWO)
+    fs, n, factor = 25600.0, 4096, 4
+    recs = {}
+    for name, w in (("all", [1, 1, 1, 1]), ("stage2", [0, 0, 1, 1])):
+        path = _path(tm, w)
+        rec = record_train(tm, path, speed_rpm=1200.0, load_nm=LOAD_NM, fs_hz=fs, n_samples=n, settle_s=0.05)
+        recs[name] = rec.channels[0]
+    pad = int(math.ceil(fs / 20.0)) + 1
+    first = int(math.ceil(0.05 * fs)) + pad
+    steps = (first + n + pad) * factor
+    st = simulate_train_batch(tm, speed_rpm=1200.0, load_nm=LOAD_NM, phase_rad=[0.0], fs_hz=fs * factor,
+                              n_steps=steps, substeps=tm.substeps_for(fs * factor), states=True).states[0]
+    mine = antialias_decimate(path_response(tm.bearing_forces(st).T, _path(tm, [1, 1, 1, 1]), fs * factor),
+                              factor)[0, first:first + n]
+    np.testing.assert_allclose(recs["all"], mine, rtol=0, atol=1e-12 * np.abs(mine).max())
+    assert 0.05 < np.std(recs["stage2"]) / np.std(recs["all"]) and _rel_rms(recs["stage2"], recs["all"]) > 0.1
+
+
+def test_gear_metrics_per_shaft_on_a_simulated_train():
+    """The TSA and gear metrics per shaft run on a simulated train as on the PHM 2009 recording
+    (the tachometer on the input, 10 pulses per revolution): a broken tooth on stage 2's pinion (on
+    the intermediate shaft) raises that shaft's FM4 far above the healthy train's, not the input
+    shaft's."""
+    from gearnet.features.shafts import compute_shaft_metrics, gear_train_shafts, shaft_metric_names
+    from gearnet.physics.train.record import record_train
+
+    fs, n = 25600.0, 2 * 25600
+    shafts = gear_train_shafts([(19, 48), (23, 41)], ["input", "idler", "output"], 20.0, fs)
+    names = shaft_metric_names(shafts)
+    out = {}
+    for label, stage2 in (("healthy", StageSpec(23, 41)), ("broken", StageSpec(23, 41, fault="broken"))):
+        tm = TrainModel.from_settings(TrainSettings(stages=(TWO.stages[0], stage2)))
+        rec = record_train(tm, _path(tm, [1, 1, 1, 1]), speed_rpm=1200.0, load_nm=LOAD_NM, fs_hz=fs, n_samples=n,
+                           pulses_per_rev=10)
+        m = compute_shaft_metrics(rec.channels[None], fs, shafts, pulses=[rec.tacho_s], pulses_per_rev=10)
+        out[label] = dict(zip(names, m[0, 0], strict=True))
+    assert out["broken"]["idler:fm4"] > 5.0 * out["healthy"]["idler:fm4"]  # measured 72.0 against 3.65
+    assert out["broken"]["idler:fm4"] > 3.0 * out["broken"]["input:fm4"]  # against 11.6
