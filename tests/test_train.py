@@ -194,6 +194,25 @@ def test_two_stage_fast_path_against_solve_ivp():
     assert max(errs) < 1e-3, errs
 
 
+def test_two_stage_energy_balance_over_impacts():
+    """E(t) - E(0) = the motor's and the brake's work - the dissipation, over a missing tooth's
+    impacts on stage 2's pinion (the intermediate shaft passes the power between the meshes)."""
+    from gearnet.physics.train.fast import simulate_train_batch
+
+    st = (StageSpec(19, 48, runout_gear_um=10.0), StageSpec(23, 41, fault="broken"))
+    tm = TrainModel.from_settings(TrainSettings(stages=st))
+    fs, n = 4 * FS, int(0.03 * 4 * FS)
+    x = simulate_train_batch(tm, speed_rpm=1200.0, load_nm=LOAD_NM, phase_rad=[0.05], fs_hz=fs, n_steps=n,
+                             states=True).states[0]
+    t = np.arange(n) / fs
+    terms = np.array([tm.energy_terms(ti, xi, 2 * np.pi * 20.0, LOAD_NM, 0.05) for ti, xi in zip(t, x, strict=True)])
+    e, p_net, p_diss = terms[:, 0], terms[:, 1] - terms[:, 2], terms[:, 2]
+    work = np.concatenate([[0.0], np.cumsum(0.5 * (p_net[1:] + p_net[:-1]) / fs)])
+    diss = np.sum(0.5 * (p_diss[1:] + p_diss[:-1]) / fs)
+    assert diss > 0
+    assert np.abs((e - e[0]) - work).max() < 1e-2 * diss
+
+
 def test_healthy_two_stage_spectrum_has_its_shaft_and_mesh_orders():
     """Healthy gears with their runout (as real gears have): the input pinion's bearing force (what
     an accelerometer on the input plate picks up) shows, on the input shaft's order axis, the input

@@ -217,6 +217,34 @@ class TrainModel:
             out.append(cm.rb1 * x[..., up] - cm.rb2 * x[..., ug] - x[..., yp] + x[..., yg])
         return np.stack(out, axis=-1)
 
+    def energy_terms(self, t, x, omega, load_nm, phase, ecc=None, gear_offset=None):
+        """``(energy J, p_in W, p_diss W)``: kinetic (absolute speeds) plus strain energy of the
+        bearings, couplings, every mesh's pairs and back flank; the power of the motor and the
+        brake; the power dissipated by bearings, couplings and mesh damping (the generalised
+        forces derive from this energy: tests/test_train.py holds the balance)."""
+        nd = self.n_dof
+        ecc, goff = self._runs(ecc, gear_offset)
+        q, v = x[:nd], x[nd:2 * nd]
+        nominal = np.zeros(nd)
+        nominal[2 * self.n_stages:3 * self.n_stages + 1] = self.speeds
+        nominal[self.um], nominal[self.ub] = 1.0, self.speeds[-1]
+        speeds = omega * nominal + v
+        energy = 0.5 * float(np.sum(self.mass * speeds**2)) + 0.5 * float(q @ self.k0 @ q)
+        p_in = float(x[self.tm]) * speeds[self.um] - load_nm / self.speeds[-1] * speeds[self.ub]
+        p_diss = float(v @ self.c0 @ v)
+        for k, cm in enumerate(self.meshes):
+            f, fb, pr = cm.pair_forces(t, self._local(x, k), omega * self.speeds[k],
+                                       phase * self.speeds[k] + self.mesh_phase[k], tuple(ecc[k]), int(goff[k]))
+            pos = pr.d > 0
+            ds = np.where(pos, pr.d, 0.0)
+            energy += 0.5 * float(np.sum(np.where(pos, pr.k * ds**2, 0.0)))
+            p_diss += float(np.sum(np.where(pos, f - pr.k * ds, 0.0) * pr.dd))
+            db = -pr.delta_e - cm.tables.backlash_m
+            if db > 0:
+                energy += 0.5 * cm.tables.k_back * db * db
+                p_diss += (fb - cm.tables.k_back * db) * (-pr.ddelta)
+        return energy, p_in, p_diss
+
     # -- linear analysis -----------------------------------------------------------------------
     def natural_frequencies_hz(self) -> np.ndarray:
         """Undamped natural frequencies (Hz, ascending; the first the rigid-body 0) of the train
