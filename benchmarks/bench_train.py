@@ -17,7 +17,8 @@ input shaft (stage 2's pinion then carries 50.5 N m).  In one run:
    (``solve_ivp`` BDF at scipy's default tolerances, Python right-hand side, one signal, 4 ms) on
    the same model, timed in ``PAIRS`` back-to-back pairs, the speed-up the median of their ratios;
 4. the one-stage train (the default 19/48 pair through the train's API) against the single
-   pair's fast path: the largest difference of the pinion displacement.
+   pair's fast path: the largest difference of the pinion displacement, and the two kernels'
+   cost on the pair (16 runs x 0.3 s, 3 back-to-back pairs).
 """
 
 from __future__ import annotations
@@ -152,6 +153,23 @@ def one_stage() -> None:
         worst = max(worst, float(np.max(np.abs(a - b)) / np.max(np.abs(a))))
     print(f"one-stage train vs the single pair's fast path (healthy and broken, grade-6 runout, 50 ms, 69.6 N m): "
           f"largest difference {worst:.1e} of the largest displacement", flush=True)
+    # the cost per mesh: the train's kernel on the pair against the pair's own, back to back
+    cm = ContactModel(GearboxModel(), contact_tables(make_fault("healthy"), GearPair(), ContactSettings()))
+    tm = TrainModel.from_contact(cm)
+    rng = np.random.default_rng(0)
+    phases = rng.uniform(0, 2 * np.pi, 16)
+    x0 = np.stack([cm.static_state(p, 69.6) for p in phases])
+    kw = dict(speed_rpm=SPEED_RPM, load_nm=69.6, phase_rad=phases, fs_hz=FS_INT, n_steps=int(0.3 * FS_INT), x0=x0)
+    times = {"pair": [], "train": []}
+    for _ in range(3):
+        for name, run in (("pair", lambda: simulate_contact_batch(cm, **kw)),
+                          ("train", lambda: simulate_train_batch(tm, **kw))):
+            c0 = time.process_time()
+            run()
+            times[name].append((time.process_time() - c0) / (16 * 0.3) * 1e3)
+    print(f"the single pair, 16 runs x 0.3 s, healthy, 69.6 N m: the pair's kernel {np.median(times['pair']):.1f}, "
+          f"the train's {np.median(times['train']):.1f} CPU ms per simulated second (medians of 3 back-to-back)",
+          flush=True)
 
 
 def main() -> None:

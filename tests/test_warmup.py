@@ -11,9 +11,12 @@ def test_warmup_compiles_the_contact_solver_and_the_anfis_kernels(capsys):
 
     assert main(["warmup"]) == 0
     out = capsys.readouterr().out
-    assert "contact solver ready" in out and "ANFIS epoch kernels ready" in out
+    assert "contact solver ready" in out and "ANFIS epoch kernels ready" in out and "gear-train solver ready" in out
     # the dispatchers hold a compiled (or cache-loaded) signature: later calls compile nothing
     assert kernel_signatures()
+    from gearnet.physics.train.fast import train_kernel_signatures
+
+    assert train_kernel_signatures()
     assert compiled_kernels(), "no ANFIS kernel was compiled"
 
 

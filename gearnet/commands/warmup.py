@@ -1,7 +1,8 @@
 """``gearnet warmup``: compile the numba kernels once, so that no later run waits for them.
 
-The contact solver (:mod:`gearnet.physics.contact.fast`, about two minutes to compile) and the
-hybrid ANFIS epoch on grid rule bases (:mod:`gearnet.models.anfis._kernels`) are numba functions with
+The contact solver (:mod:`gearnet.physics.contact.fast`, about two minutes to compile), the
+gear-train solver (:mod:`gearnet.physics.train.fast`, about half a minute) and the hybrid ANFIS
+epoch on grid rule bases (:mod:`gearnet.models.anfis._kernels`) are numba functions with
 ``cache=True``: the first call compiles them and writes the machine code next to their sources
 (``__pycache__``, or ``NUMBA_CACHE_DIR``), later processes load it in about a second.  ``make
 setup`` runs this command as its own step, so the first ``make train`` (which simulates the
@@ -16,7 +17,7 @@ from __future__ import annotations
 import argparse
 import time
 
-__all__ = ["add_parser", "warm_contact", "warm_anfis", "run"]
+__all__ = ["add_parser", "warm_contact", "warm_train", "warm_anfis", "run"]
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -43,6 +44,17 @@ def warm_contact() -> None:
 
     cm = ContactModel(GearboxModel(), contact_tables(make_fault("healthy"), GearPair(), ContactSettings()))
     simulate_contact_batch(cm, speed_rpm=1200.0, load_nm=11.0, phase_rad=[0.0], fs_hz=102_400.0, n_steps=4)
+
+
+def warm_train() -> None:
+    """One short two-stage train simulation with runout: compiles (or loads) the gear-train solver
+    (:mod:`gearnet.physics.train.kernel`, about half a minute)."""
+    from gearnet.physics.train.fast import simulate_train_batch
+    from gearnet.physics.train.model import TrainModel
+    from gearnet.physics.train.settings import StageSpec, TrainSettings
+
+    tm = TrainModel.from_settings(TrainSettings(stages=(StageSpec(19, 48, runout_gear_um=5.0), StageSpec(23, 41))))
+    simulate_train_batch(tm, speed_rpm=1200.0, load_nm=11.0, phase_rad=[0.0], fs_hz=102_400.0, n_steps=4)
 
 
 def warm_anfis() -> None:
@@ -74,7 +86,8 @@ def run(args) -> int:
     int
         The exit status (0 on success).
     """
-    for name, fn in (("contact solver", warm_contact), ("ANFIS epoch kernels", warm_anfis)):
+    for name, fn in (("contact solver", warm_contact), ("gear-train solver", warm_train),
+                     ("ANFIS epoch kernels", warm_anfis)):
         t0 = time.perf_counter()
         fn()
         print(f"gearnet warmup: {name} ready ({time.perf_counter() - t0:.1f} s)", flush=True)
