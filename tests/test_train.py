@@ -49,9 +49,11 @@ def test_one_stage_train_has_the_pair_modes_and_the_two_stage_train_its_steps():
     np.testing.assert_allclose(tm.natural_frequencies_hz()[1:], cm.model.natural_frequencies_hz(cm.tables.k_back)[1:],
                                rtol=1e-10)
     assert tm.substeps_for(102400.0) == 1  # the pair's 9.7 kHz mode: 10.6 steps per period
+    assert tm.internal_factor_for(25600.0) == 4  # the default dataset's 25.6 kHz x 4
     two = TrainModel.from_settings(TWO)  # solid-disc gears: a lighter input pinion, a higher mode
     f_max = two.natural_frequencies_hz()[-1]
     assert two.substeps_for(102400.0) == math.ceil(10 * f_max / 102400.0) >= 2
+    assert two.internal_factor_for(25600.0) == math.ceil(10 * f_max / 25600.0) > 4
 
 
 def test_one_stage_static_state_has_the_pair_static_deflection():

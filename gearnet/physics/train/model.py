@@ -266,6 +266,13 @@ class TrainModel:
         9.7 kHz mode; light gears on a train's input shaft raise it, docs/physics.md)."""
         return max(1, math.ceil(samples_per_mode * float(self.natural_frequencies_hz()[-1]) / fs_hz - 1e-9))
 
+    def internal_factor_for(self, fs_out_hz: float, samples_per_mode: float = 10.0) -> int:
+        """The least internal rate, as a whole multiple of an output rate ``fs_out_hz``, that holds
+        ``samples_per_mode`` steps per period of the highest natural frequency at one step per
+        sample (the generator's ``fs_internal = oversample x fs``; at least 2)."""
+        need = samples_per_mode * float(self.natural_frequencies_hz()[-1]) / fs_out_hz
+        return max(2, math.ceil(need - 1e-9))
+
     # -- statics -------------------------------------------------------------------------------
     def static_state(self, phase_rad: float, load_nm: float, gear_offset=None, ecc=None,
                      start: np.ndarray | None = None) -> np.ndarray:
