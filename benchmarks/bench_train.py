@@ -21,7 +21,7 @@ input shaft (stage 2's pinion then carries 50.5 N m).  In one run:
 4. the one-stage train (the default 19/48 pair through the train's API) against the single
    pair's fast path: the largest difference of the pinion displacement, and the two kernels'
    cost on the pair (16 runs x 0.3 s, 3 back-to-back pairs);
-5. the figures tests/test_train.py holds to bounds: the energy balance's residual, the FM4 per
+5. the figures tests/test_gear_train.py holds to bounds: the energy balance's residual, the FM4 per
    shaft of a simulated train with and without a broken tooth on stage 2's pinion.
 """
 
@@ -202,7 +202,7 @@ def checks() -> None:
     shafts = gear_train_shafts([(19, 48), (23, 41)], ["input", "idler", "output"], SPEED_RPM / 60, fs_out)
     names = shaft_metric_names(shafts)
     rng = np.random.default_rng(0)
-    part = rng.uniform(0.5, 1.0, (3, 1)) * np.ones((1, 4)) / 2.0  # tests/test_train.py's _path(tm, [1, 1, 1, 1])
+    part = rng.uniform(0.5, 1.0, (3, 1)) * np.ones((1, 4)) / 2.0  # tests/test_gear_train.py's _path(tm, [1, 1, 1, 1])
     for label, stage2 in (("healthy", StageSpec(23, 41)), ("broken stage-2 pinion", StageSpec(23, 41, fault="broken"))):
         tm = _train((STAGES[0], stage2))
         path = StructuralPath((2500.0, 4200.0, 6100.0), (0.03, 0.04, 0.05), part, ((1.0, -0.7, 0.5),), (25000.0,),

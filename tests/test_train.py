@@ -1,325 +1,290 @@
-"""Gear trains (gearnet.physics.train): the one-stage train against the single pair's contact
-model, the two-stage train's static TE per mesh against each mesh alone (the other rigid), the
-fast path against solve_ivp, the healthy spectrum's shaft and mesh orders, bad settings."""
+"""train.py end to end on the real configs, shrunk (lightning-hydra-template style)."""
 
 from __future__ import annotations
 
-import math
+import json
+import pathlib
+import subprocess
+import sys
 
 import numpy as np
 import pytest
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import open_dict
 
-from gearnet.physics.contact.model import ContactModel, ContactSettings, contact_tables
-from gearnet.physics.dynamics.model import GearboxModel
-from gearnet.physics.mesh.faults import make_fault
-from gearnet.physics.mesh.geometry import GearPair
-from gearnet.physics.train.model import TrainModel
-from gearnet.physics.train.settings import StageSpec, TrainSettings
+from gearnet.config import compose
+from gearnet.store import SignalStoreWriter
+from gearnet.training.experiment import run
 
-LOAD_NM = 20.0
-TWO = TrainSettings(stages=(StageSpec(19, 48), StageSpec(23, 41)))
+CLASSES = ["healthy", "broken", "crack", "chipped", "pitting", "wear"]
 
 
-def _pair_model(fault="healthy") -> ContactModel:
-    return ContactModel(GearboxModel(), contact_tables(make_fault(fault), GearPair(), ContactSettings()))
+@pytest.fixture(scope="module")
+def synthetic_store(tmp_path_factory):
+    """Six classes whose amplitude, impulsiveness and noise differ; 6 runs x 5 segments each."""
+    path = tmp_path_factory.mktemp("store") / "syn.h5"
+    rng = np.random.default_rng(0)
+    t = np.arange(512) / 25600.0
+    with SignalStoreWriter(path, fs_hz=25600.0, class_names=CLASSES, channel_names=["y1"],
+                           segment_samples=512) as w:
+        for c in range(6):
+            for run_i in range(6):
+                x = (1 + 0.15 * c) * np.sin(2 * np.pi * 380 * t)[None, None, :]
+                x = x + rng.standard_normal((5, 1, 512)) * 0.05 * (1 + c)
+                if c == 1:
+                    x[:, :, ::128] += 4.0
+                w.append(x, label=c, fault=CLASSES[c], run_id=c * 6 + run_i, speed_rpm=1200.0,
+                         load_nm=11.0 + run_i % 3)
+    return path
 
 
-@pytest.mark.parametrize("fault", ["healthy", "broken"])
-def test_one_stage_train_has_the_pair_equations_to_the_bit(fault):
-    """The train built from a single pair's contact model evaluates the same right-hand side
-    (every state, runout and gear-tooth alignment): the one-stage train is the 6-DOF model."""
-    cm = _pair_model(fault)
-    tm = TrainModel.from_contact(cm)
-    assert tm.n_state == 14
-    rng = np.random.default_rng(3)
-    x0 = cm.static_state(0.3, 69.6)
-    scale = np.abs(x0).max() * 1e-3 * np.r_[np.full(6, 1e-3), np.ones(8)]
-    for _ in range(30):
-        x = x0 + rng.normal(size=14) * scale
-        t = rng.uniform(0.0, 0.01)
-        ecc = (rng.uniform(0, 2e-5), rng.uniform(0, 6), rng.uniform(0, 2e-5), rng.uniform(0, 6))
-        g = int(rng.integers(0, 48))
-        np.testing.assert_array_equal(tm.rhs(t, x, 125.6, 69.6, 0.3, [ecc], [g]),
-                                      cm.rhs(t, x, 125.6, 69.6, 0.3, ecc, g))
+def _cfg(tmp_path, overrides):
+    cfg = compose(["debug=fast", *overrides], return_hydra_config=True)
+    with open_dict(cfg):
+        cfg.paths.output_dir = str(tmp_path)
+        cfg.hydra.runtime.output_dir = str(tmp_path)
+    HydraConfig.instance().set_config(cfg)
+    with open_dict(cfg):  # as in a real run, the task function sees no `hydra` node
+        del cfg["hydra"]
+    return cfg
 
 
-def test_one_stage_train_has_the_pair_modes_and_the_two_stage_train_its_steps():
-    cm = _pair_model()
-    tm = TrainModel.from_contact(cm)
-    np.testing.assert_allclose(tm.natural_frequencies_hz()[1:], cm.model.natural_frequencies_hz(cm.tables.k_back)[1:],
-                               rtol=1e-10)
-    assert tm.substeps_for(102400.0) == 1  # the pair's 9.7 kHz mode: 10.6 steps per period
-    assert tm.internal_factor_for(25600.0) == 4  # the default dataset's 25.6 kHz x 4
-    two = TrainModel.from_settings(TWO)  # solid-disc gears: a lighter input pinion, a higher mode
-    f_max = two.natural_frequencies_hz()[-1]
-    assert two.substeps_for(102400.0) == math.ceil(10 * f_max / 102400.0) >= 2
-    assert two.internal_factor_for(25600.0) == math.ceil(10 * f_max / 25600.0) > 4
+@pytest.mark.parametrize("task", ["detection", "diagnosis"])
+@pytest.mark.parametrize("model", ["anfis", "svm", "knn", "rf"])
+def test_every_task_and_model_runs_and_writes_its_run_directory(tmp_path, synthetic_store, task, model):
+    cfg = _cfg(tmp_path, [f"task={task}", f"model={model}", "data=store", f"data.path={synthetic_store}"])
+    metrics = run(cfg, tmp_path)
+    for name in ("config_resolved.yaml", "metrics.json", "fisher_ranking.csv", "confusion_matrix.csv",
+                 "confusion_matrix.png", "split.json"):
+        assert (tmp_path / name).is_file(), name
+    assert list((tmp_path / "tensorboard").glob("events.out.tfevents.*"))
+    saved = json.loads((tmp_path / "metrics.json").read_text())
+    assert saved == json.loads(json.dumps(metrics))
+    n_classes = 2 if task == "detection" else 6
+    cm = np.array(saved["test"]["confusion_matrix"])
+    assert cm.shape == (n_classes, n_classes) and cm.sum() == saved["n_test"]
+    assert saved["test"]["accuracy"] == pytest.approx(np.trace(cm) / cm.sum())
+    assert len(saved["selected_features"]) == 3
+    # The split is grouped by run and saved.
+    split = json.loads((tmp_path / "split.json").read_text())
+    from gearnet.store import SignalStore
+
+    runs = SignalStore(synthetic_store).run_ids
+    assert not set(runs[split["train"]]) & set(runs[split["test"]])
+    if model == "anfis":
+        from gearnet.deploy.checkpoints import safe_load_checkpoint
+
+        # what Lightning writes passes the restricted loader's allow-list
+        ckpt = safe_load_checkpoint(tmp_path / "checkpoints" / "best.ckpt")
+        meta = ckpt["gearnet"]
+        for key in ("feature_names", "channels", "mask", "feature_mean", "feature_scale", "class_names",
+                    "fs_hz", "segment_samples", "indicator_settings", "anfis"):
+            assert key in meta, key
+        assert meta["class_names"] == saved["class_names"]
 
 
-def test_one_stage_static_state_has_the_pair_static_deflection():
-    cm = _pair_model("broken")
-    tm = TrainModel.from_contact(cm)
-    for theta in (0.3, 1.7, 4.0):
-        x = tm.static_state(theta, 69.6)
-        assert tm.mesh_deflections(x)[0] == pytest.approx(cm.static_deflection(theta, 69.6), rel=1e-9)
-        assert np.all(x[6:12] == 0.0) and x[13] == 69.6
+def test_features_k_out_of_range_fails_before_training(tmp_path, synthetic_store):
+    cfg = _cfg(tmp_path, ["data=store", f"data.path={synthetic_store}", "features.k=14"])
+    with pytest.raises(ValueError, match=r"features.k=14 is out of range.*\[1, 13\]"):
+        run(cfg, tmp_path)
+    assert not (tmp_path / "metrics.json").exists()
 
 
-def _linear_start(tm: TrainModel, load_nm: float) -> np.ndarray:
-    """A first Newton iterate that knows nothing of the contact solution: each mesh's nominal
-    force over its mean mesh stiffness, the bearings and couplings linear."""
-    n = tm.n_stages
-    q = np.zeros(tm.n_dof)
-    for k, cm in enumerate(tm.meshes):
-        f = load_nm / tm.speeds[k] / cm.rb1
-        q[2 * k], q[2 * k + 1] = f / tm.kr[2 * k], -f / tm.kr[2 * k + 1]
-        delta = f / cm.tables.k_back
-        q[2 * n + k + 1] = (cm.rb1 * q[2 * n + k] - q[2 * k] + q[2 * k + 1] - delta) / cm.rb2
-    q[tm.um] = load_nm / tm.kc
-    q[tm.ub] = q[3 * n] - load_nm / tm.speeds[-1] / tm.kc
-    return q
+def test_detection_needs_a_healthy_class(tmp_path, synthetic_store):
+    cfg = _cfg(tmp_path, ["task=detection", "task.healthy_class=normal", "data=store", f"data.path={synthetic_store}"])
+    with pytest.raises(ValueError, match="needs the healthy class"):
+        run(cfg, tmp_path)
 
 
-def test_two_stage_static_te_per_mesh_is_each_mesh_alone_with_the_other_rigid():
-    """Hand-worked case: at rest the input torque M1 loads stage 1; the intermediate shaft passes
-    it on, so stage 2 carries M1 z2/z1 (unmodified involutes, angles inside the zones: every
-    lever arm is the base radius; the angle-dependent stiffness's 1/2 k' d^2 torque is ~1e-5 of
-    it).  Each mesh's static deflection must be the single pair's at that torque, its pinion at
-    its own angle; the train solves all its shafts at once from a start that knows neither."""
-    plain = TrainSettings(stages=TWO.stages, contact=ContactSettings(tip_relief_kind="none"))
-    tm = TrainModel.from_settings(plain)
-    z1, z2 = plain.stages[0].teeth_pinion, plain.stages[0].teeth_gear
-    for theta in (0.05, 0.2, 0.31):
-        x = tm.static_state(theta, LOAD_NM, start=_linear_start(tm, LOAD_NM))
-        te = tm.mesh_deflections(x)
-        th2 = tm.shaft_angles(0.0, x, 0.0, theta)[1]  # the intermediate shaft's angle at rest
-        want = [tm.meshes[0].static_deflection(theta, LOAD_NM),
-                tm.meshes[1].static_deflection(th2, LOAD_NM * z2 / z1)]
-        np.testing.assert_allclose(te, want, rtol=1e-4)
-        # the torque on stage 2 matters: at M1 its deflection would be well under half
-        assert tm.meshes[1].static_deflection(th2, LOAD_NM) < 0.5 * te[1]
-        gen, _ = tm.generalized_force(0.0, x, 0.0, LOAD_NM, theta)
-        assert np.max(np.abs(np.delete(gen, tm.ub))) < 1e-6 * LOAD_NM
+def test_grid_rule_explosion_is_reported_before_training(tmp_path, synthetic_store):
+    # every one of the 13 candidates (the plain top k: the redundancy guard would leave fewer than 13)
+    cfg = _cfg(tmp_path, ["data=store", f"data.path={synthetic_store}", "features.k=13", "model.n_mfs=3",
+                          "features.redundancy=none"])
+    with pytest.raises(ValueError, match="rules='cluster'"):
+        run(cfg, tmp_path)
+    assert not (tmp_path / "metrics.json").exists()
 
 
-def test_train_masses_and_inertias_come_from_the_geometry():
-    tm = TrainModel.from_settings(TWO)
-    p1, p2 = TWO.stages[0].pair(), TWO.stages[1].pair()
-    np.testing.assert_allclose(tm.masses_kg, [p1.disc_mass_kg("pinion"), p1.disc_mass_kg("gear"),
-                                             p2.disc_mass_kg("pinion"), p2.disc_mass_kg("gear")])
-    # the intermediate shaft carries stage 1's gear and stage 2's pinion
-    assert tm.shaft_inertias_kg_m2[1] == pytest.approx(p1.disc_inertia_kg_m2("gear") + p2.disc_inertia_kg_m2("pinion"))
-    np.testing.assert_allclose(tm.speeds, [1.0, 19 / 48, 19 / 48 * 23 / 41])
-    assert TWO.ratio == pytest.approx(19 / 48 * 23 / 41)
-    # a stage's own keys: runout as the eccentricity fault, relief per stage
-    st = StageSpec(23, 41, fault="eccentricity", fault_params={"runout_um": 30.0, "member": "gear"},
-                   contact={"tip_relief_um": 5.0})
-    s = TrainSettings(stages=(TWO.stages[0], st))
-    assert s.stage_contact(1).tip_relief_um == 5.0 and s.stage_contact(0).tip_relief_um == 16.65
-    assert TrainModel.from_settings(s).ecc[1, 2] == pytest.approx(30e-6)
+def test_cli_sweep_and_report(tmp_path, synthetic_store, repo_root):
+    sweep = tmp_path / "sweep"
+    cmd = [sys.executable, str(repo_root / "train.py"), "-m", "debug=fast", "data=store",
+           f"data.path={synthetic_store}", "model=anfis,knn", "features.k=1,2", f"hydra.sweep.dir={sweep}",
+           "trainer.max_epochs=2"]
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr[-3000:]
+    runs = sorted(sweep.glob("*/metrics.json"))
+    assert len(runs) == 4
+    rep = subprocess.run([sys.executable, "-m", "gearnet.cli", "report", str(sweep)], capture_output=True,
+                         text=True, timeout=300)
+    assert rep.returncode == 0, rep.stderr
+    pivot_md, runs_md = (sweep / "report.md").read_text().split("All runs:")
+    pivot = [ln for ln in pivot_md.split("ANFIS minus")[0].splitlines() if ln.startswith("| ")]
+    assert pivot[0].startswith("| k | anfis | knn |")
+    assert len(pivot) == 1 + 2  # header + one row per k
+    lines = [ln for ln in runs_md.splitlines() if ln.startswith("| ")]
+    assert len(lines) == 1 + 4  # header + model x k
+    assert (sweep / "report.png").stat().st_size > 0
+    import csv
+
+    rows = list(csv.DictReader(open(sweep / "report.csv")))
+    accs = {(r["model"], int(r["k"])): float(r["accuracy"]) for r in rows}
+    for path in runs:
+        m = json.loads(path.read_text())
+        assert accs[(m["model"], len(m["selected_features"]))] == pytest.approx(m["test"]["accuracy"])
 
 
-@pytest.mark.parametrize("cfg, key", [
-    ({"stages": []}, "physics.train.stages"),
-    ({"stages": [{"teeth_pinion": 19}]}, "physics.train.stages[0].teeth_gear"),
-    ({"stages": [{"teeth_pinion": 19, "teeth_gear": 3}]}, "physics.train.stages[0].teeth_gear"),
-    ({"stages": [{"teeth_pinion": 19, "teeth_gear": 48}, {"teeth_pinion": 20, "teeth_gear": 40,
-                                                          "module_m": -1}]}, "physics.train.stages[1].module_m"),
-    ({"stages": [{"teeth_pinion": 19, "teeth_gear": 48, "fault": "dent"}]}, "physics.train.stages[0].fault"),
-    ({"stages": [{"teeth_pinion": 19, "teeth_gear": 48, "fault": "eccentricity"}]},
-     "physics.train.stages[0].fault_params.runout_um"),
-    ({"stages": [{"teeth_pinion": 19, "teeth_gear": 48, "contact": {"table_points": 8}}]},
-     "physics.train.stages[0].contact.table_points"),
-    ({"stages": [{"teeth_pinion": 19, "teeth_gear": 48}], "shafts": [{}]}, "physics.train.shafts"),
-    ({"stages": [{"teeth_pinion": 19, "teeth_gear": 48}], "shafts": [{}, {"bearing_stiffness_n_per_m": 0}]},
-     "physics.train.shafts[1].bearing_stiffness_n_per_m"),
-    ({"stages": [{"teeth_pinion": 19, "teeth_gear": 48}], "gears": 2}, "physics.train.gears"),
-    ({"stages": [{"teeth_pinion": 19, "teeth_gear": 48}], "mesh_damping_s": -1.0},
-     "physics.train.mesh_damping_s"),
-    ({"stages": [{"teeth_pinion": 19, "teeth_gear": 48, "teeth": 3}]}, "physics.train.stages[0].teeth"),
-])
-def test_bad_train_settings_are_one_line_errors_naming_the_key(cfg, key):
-    with pytest.raises(ValueError) as err:
-        TrainSettings.from_mapping(cfg)
-    msg = str(err.value)
-    assert msg.startswith(key) and "\n" not in msg, msg
+def test_unknown_group_option_is_hydras_error(repo_root):
+    res = subprocess.run([sys.executable, str(repo_root / "train.py"), "task=diagnosys"],
+                         capture_output=True, text=True, timeout=120)
+    assert res.returncode != 0
+    assert "diagnosys" in res.stderr and "diagnosis" in res.stderr
 
 
-def test_train_settings_from_a_mapping():
-    s = TrainSettings.from_mapping({"stages": [{"teeth_pinion": 32, "teeth_gear": 96, "module_m": 2e-3},
-                                               {"teeth_pinion": 48, "teeth_gear": 80, "module_m": 2e-3}],
-                                    "contact": {"tip_relief_kind": "none"}, "drive": {"drive": "constant_torque"}})
-    assert s.n_stages == 2 and len(s.shafts) == 3 and s.ratio == pytest.approx(32 / 96 * 48 / 80)
-    assert s.contact.tip_relief_kind == "none" and s.drive.drive == "constant_torque"
-    assert math.isclose(TrainModel.from_settings(s).speeds[-1], s.ratio, rel_tol=1e-12)
+def _sq_folder(tmp_path_factory):
+    """The real SpectraQuest folder where it exists (CI, sessions), else a small file set in its format."""
+    from tests_support import SQ_REAL
+
+    if SQ_REAL.is_dir():
+        return SQ_REAL
+    import gzip
+
+    root = tmp_path_factory.mktemp("sq")
+    rng = np.random.default_rng(2)
+    for prefix in ("h", "b"):
+        for load in (0, 50, 90):
+            x = rng.normal(size=(8 * 2048, 4)) * (1.0 + 0.01 * load)
+            if prefix == "b":  # one impact per 512 samples on a1
+                x[::512, 0] += 8.0
+            with gzip.open(root / f"{prefix}30hz{load}.csv.gz", "wt") as fh:
+                fh.write("a1,a2,a3,a4\n")
+                np.savetxt(fh, x, delimiter=",", fmt="%.5g")
+    return root
 
 
-# -- the fast path --------------------------------------------------------------------------------
-FS = 102400.0
+@pytest.fixture(scope="module")
+def sq_root(tmp_path_factory):
+    return _sq_folder(tmp_path_factory)
 
 
-def test_one_stage_train_fast_path_is_the_pair_fast_path():
-    """The train's kernel on a one-stage train reproduces the single pair's kernel (runout, a gear
-    tooth alignment, a missing tooth's impacts) to rounding: the same equations, the same steps."""
-    from gearnet.physics.contact.fast import simulate_contact_batch
-    from gearnet.physics.train.fast import simulate_train_batch
+@pytest.mark.parametrize(
+    "protocol, extra",
+    [("stratified", []), ("leave_loads_out", ["data.test_loads=[50]"]),
+     ("train_low_test_high", ["data.load_threshold=50"])],
+)
+@pytest.mark.parametrize("model", ["anfis", "knn"])
+def test_spectraquest_detection_protocols(tmp_path, sq_root, protocol, extra, model):
+    cfg = _cfg(tmp_path, ["task=detection", "data=spectraquest", f"data.root={sq_root}", f"model={model}",
+                          "data.channels=[a1,a2]", f"data.cache_dir={tmp_path / 'cache'}",
+                          f"data.protocol={protocol}", *extra])
+    metrics = run(cfg, tmp_path)
+    assert metrics["protocol"] == protocol
+    assert metrics["class_names"] == ["healthy", "faulty"]
+    assert metrics["channels"] == ["a1", "a2"]
+    # two channels give channel x indicator candidates
+    import csv
 
-    cm = _pair_model("broken")
-    tm = TrainModel.from_contact(cm)
-    ecc = (1e-5, 0.2, 2e-5, 0.4)
-    x0 = cm.static_state(0.3, 69.6, 5, ecc)[None]
-    kw = dict(speed_rpm=1200.0, load_nm=69.6, phase_rad=[0.3], fs_hz=FS, n_steps=3000, x0=x0)
-    a = simulate_contact_batch(cm, ecc=[ecc], gear_offset=5, **kw).pinion_y[0]
-    b = simulate_train_batch(tm, ecc=[[ecc]], gear_offset=[5], **kw).pinion_y[0]
-    assert np.max(np.abs(a - b)) <= 1e-12 * np.max(np.abs(a))
+    rows = list(csv.DictReader(open(tmp_path / "fisher_ranking.csv")))
+    assert len(rows) == 26 and {r["channel"] for r in rows} == {"a1", "a2"}
+    from gearnet.store import SignalStore
 
-
-def _rel_rms(a, b):
-    return float(np.sqrt(np.mean((a - b) ** 2)) / np.std(b))
-
-
-def test_two_stage_fast_path_against_solve_ivp():
-    """A broken tooth on the input pinion and a runout on the output gear: every bearing DOF and
-    shaft of the fast path within 1e-3 (relative RMS) of LSODA at rtol 1e-10 over 8 ms."""
-    from gearnet.physics.train.fast import simulate_train_batch
-    from gearnet.physics.train.model import simulate_train_reference
-
-    st = (StageSpec(19, 48, fault="broken"), StageSpec(23, 41, runout_gear_um=15.0, runout_phase_gear_rad=1.0))
-    tm = TrainModel.from_settings(TrainSettings(stages=st))
-    phase, n = 0.2, 820
-    x0 = tm.static_state(phase, LOAD_NM)
-    fast = simulate_train_batch(tm, speed_rpm=1200.0, load_nm=LOAD_NM, phase_rad=[phase], fs_hz=FS, n_steps=n,
-                                x0=x0[None], states=True).states[0]
-    ref = simulate_train_reference(tm, speed_rpm=1200.0, load_nm=LOAD_NM, phase_rad=phase, n_samples=n, fs_hz=FS,
-                                   x0=x0, method="LSODA", rtol=1e-10)
-    errs = [_rel_rms(fast[:, i], ref[:, i]) for i in range(tm.n_dof - 2)]  # motor and brake barely move
-    assert max(errs) < 1e-3, errs
+    store = SignalStore(metrics["store"])
+    split = json.loads((tmp_path / "split.json").read_text())
+    loads = store.meta("load_pct")
+    if protocol == "leave_loads_out":
+        assert set(loads[split["test"]]) == {50.0} and 50.0 not in set(loads[split["train"]])
+    if protocol == "train_low_test_high":
+        assert loads[split["train"]].max() <= 50 < loads[split["test"]].min()
+    assert not set(store.run_ids[split["train"]]) & set(store.run_ids[split["test"]])
 
 
-def test_two_stage_energy_balance_over_impacts():
-    """E(t) - E(0) = the motor's and the brake's work - the dissipation, over a missing tooth's
-    impacts on stage 2's pinion (the intermediate shaft passes the power between the meshes)."""
-    from gearnet.physics.train.fast import simulate_train_batch
-
-    st = (StageSpec(19, 48, runout_gear_um=10.0), StageSpec(23, 41, fault="broken"))
-    tm = TrainModel.from_settings(TrainSettings(stages=st))
-    fs, n = 4 * FS, int(0.03 * 4 * FS)
-    x = simulate_train_batch(tm, speed_rpm=1200.0, load_nm=LOAD_NM, phase_rad=[0.05], fs_hz=fs, n_steps=n,
-                             states=True).states[0]
-    t = np.arange(n) / fs
-    terms = np.array([tm.energy_terms(ti, xi, 2 * np.pi * 20.0, LOAD_NM, 0.05) for ti, xi in zip(t, x, strict=True)])
-    e, p_net, p_diss = terms[:, 0], terms[:, 1] - terms[:, 2], terms[:, 2]
-    work = np.concatenate([[0.0], np.cumsum(0.5 * (p_net[1:] + p_net[:-1]) / fs)])
-    diss = np.sum(0.5 * (p_diss[1:] + p_diss[:-1]) / fs)
-    assert diss > 0
-    assert np.abs((e - e[0]) - work).max() < 1e-2 * diss
+def test_model_that_cannot_train_on_the_task_fails_before_training(tmp_path, synthetic_store):
+    # The paper's regression encoding with two codes cannot represent six classes.
+    cfg = _cfg(tmp_path, ["task=diagnosis", "task.output_mode=regression", "task.class_codes=[2,10]",
+                          "data=store", f"data.path={synthetic_store}"])
+    with pytest.raises(ValueError, match="class_codes"):
+        run(cfg, tmp_path)
+    assert not (tmp_path / "metrics.json").exists()
 
 
-def test_healthy_two_stage_spectrum_has_its_shaft_and_mesh_orders():
-    """Healthy gears with their runout (as real gears have): the input pinion's bearing force (what
-    an accelerometer on the input plate picks up) shows, on the input shaft's order axis, the input
-    shaft's order 1, the intermediate shaft's z1/z2, the output's z1 z3/(z2 z4), stage 1's mesh
-    order z1 and stage 2's z3 z1/z2, each a peak in its own bin.  (The plain sum of every
-    bearing's force would not do: each mesh pushes its two bearings equally and oppositely.)"""
-    from gearnet.physics.train.fast import simulate_train_batch
-
-    z1, z2, z3, z4 = 19, 48, 23, 41
-    st = (StageSpec(z1, z2, runout_pinion_um=8.0, runout_gear_um=10.0, runout_phase_gear_rad=2.0),
-          StageSpec(z3, z4, runout_pinion_um=9.0, runout_phase_pinion_rad=4.0, runout_gear_um=11.0))
-    tm = TrainModel.from_settings(TrainSettings(stages=st))
-    f_in = 20.0  # 1200 rpm
-    revs = 48  # whole input revolutions recorded (the intermediate shaft turns 19)
-    settle = int(0.25 * FS)
-    n = int(round(revs / f_in * FS))
-    run = simulate_train_batch(tm, speed_rpm=60 * f_in, load_nm=LOAD_NM, phase_rad=[0.0], fs_hz=FS,
-                               n_steps=settle + n, record_from=settle, states=True)
-    plate = tm.bearing_forces(run.states[0])[:, 0]
-    spec = np.abs(np.fft.rfft((plate - plate.mean()) * np.hanning(n)))
-    orders = np.fft.rfftfreq(n, 1.0 / FS) / f_in  # bins 1/revs orders apart
-    for order in (1.0, z1 / z2, z1 * z3 / (z2 * z4), z1, z3 * z1 / z2):
-        near = np.abs(orders - order) < 1.5 / revs
-        peak = orders[near][np.argmax(spec[near])]
-        assert abs(peak - order) <= 0.5 / revs, (order, peak)
-        ring = (np.abs(orders - order) > 4.0 / revs) & (np.abs(orders - order) < 0.08 * order + 0.15)
-        assert spec[near].max() > 10.0 * np.median(spec[ring]), order
+def test_missing_dataset_without_generation_prints_the_command(tmp_path):
+    missing = tmp_path / "none.h5"
+    cfg = _cfg(tmp_path, [f"data.path={missing}", "data.generate_if_missing=false"])
+    with pytest.raises(FileNotFoundError, match=r"gearnet simulate --out .*none\.h5"):
+        run(cfg, tmp_path)
 
 
-# -- sensors on a train (item 2) ------------------------------------------------------------------
-def _path(tm, weights, seed=0):
-    """A one-sensor housing whose modes see each bearing by ``weights`` (N -> modal force)."""
-    from gearnet.physics.sensing.acquisition import StructuralPath
-    from gearnet.physics.train.record import bearing_inputs
+def test_simulated_store_made_with_other_settings(tmp_path):
+    """Issue 13 item 13: a store at the path derived from data.name that was made with other
+    settings is refused (the run was about to generate that file); a store named with
+    data.path=X is used as it is, and its own settings are recorded in the run folder."""
+    import shutil
 
-    rng = np.random.default_rng(seed)
-    k = 3
-    part = (rng.uniform(0.5, 1.0, (k, 1)) * np.asarray(weights, float)[None, :]) / 2.0
-    return StructuralPath(freq_hz=(2500.0, 4200.0, 6100.0), damping=(0.03, 0.04, 0.05), participation=part,
-                          shapes=((1.0, -0.7, 0.5),), sensor_freq_hz=(25000.0,), sensor_damping=(0.05,),
-                          inputs=bearing_inputs(tm))
+    derived = [f"paths.data_dir={tmp_path / 'datasets'}", "data.name=sim"]
+    first = _cfg(tmp_path, derived)
+    path = pathlib.Path(first.data.path)
+    metrics = run(first, tmp_path / "run1")  # debug=fast: 26 per class, generated
+    assert path.exists() and metrics["n_train"] + metrics["n_test"] == 6 * 26
+    # other settings derive another file name (issue 23 item 18); a file put at that name by
+    # hand, made with other settings, is still refused
+    for override, message in (("data.segments_per_class=39", r"segments_per_class: file 26, config 39"),
+                              ("seed=7", r"seed: file 42, config 7")):
+        other = _cfg(tmp_path, [*derived, override])
+        assert other.data.path != str(path)
+        shutil.copy(path, other.data.path)
+        with pytest.raises(ValueError, match=message):
+            run(other, tmp_path / f"run-{override}")
+    named = _cfg(tmp_path, [f"data.path={path}", "data.segments_per_class=39"])
+    metrics = run(named, tmp_path / "run4")
+    assert metrics["n_train"] + metrics["n_test"] == 6 * 26  # the file's 26 per class, not 39
+    assert "segments_per_class: 26" in (tmp_path / "run4" / "store_config.yaml").read_text()
 
-
-def test_a_tachometer_on_any_shaft_at_any_pulse_count():
-    from gearnet.physics.train.record import record_train
-
-    tm = TrainModel.from_settings(TWO)
-    fs = 25600.0
-    rec = record_train(tm, _path(tm, [1, 1, 1, 1]), speed_rpm=1200.0, load_nm=LOAD_NM, fs_hz=fs, n_samples=12800,
-                       tacho_shaft=1, pulses_per_rev=10)
-    f_idler = 20.0 * 19 / 48
-    # each interval within the shaft's torsional vibration (~1e-4 rad), their mean the set speed's
-    np.testing.assert_allclose(np.diff(rec.tacho_s), 1.0 / (10 * f_idler), rtol=2e-3)
-    assert (rec.tacho_s[-1] - rec.tacho_s[0]) / (rec.tacho_s.size - 1) == pytest.approx(1.0 / (10 * f_idler), rel=2e-5)
-    assert rec.tacho_s[0] < 0.0 < rec.tacho_s[1] and rec.tacho_s[-2] < (12800 - 1) / fs < rec.tacho_s[-1]
-    np.testing.assert_allclose(rec.shaft_hz, [20.0, f_idler, f_idler * 23 / 41])
-    with pytest.raises(ValueError, match="tacho_shaft"):
-        record_train(tm, _path(tm, [1, 1, 1, 1]), speed_rpm=1200.0, load_nm=LOAD_NM, fs_hz=fs, n_samples=100,
-                     tacho_shaft=3)
-
-
-def test_the_path_takes_every_bearing_force():
-    """The recorded channel is the path's response to all four bearings' forces, composed here from
-    the fast path's states (the train's bearing forces, the path, the anti-alias decimation), and
-    each bearing's share of it is its own: a housing that sees only stage 2's bearings records
-    another signal, not zero."""
-    from gearnet.physics.sensing.acquisition import antialias_decimate, path_response
-    from gearnet.physics.train.fast import simulate_train_batch
-    from gearnet.physics.train.record import record_train
-
-    tm = TrainModel.from_settings(TWO)
-    fs, n, factor = 25600.0, 4096, 4
-    recs = {}
-    for name, w in (("all", [1, 1, 1, 1]), ("stage2", [0, 0, 1, 1])):
-        path = _path(tm, w)
-        rec = record_train(tm, path, speed_rpm=1200.0, load_nm=LOAD_NM, fs_hz=fs, n_samples=n, settle_s=0.05)
-        recs[name] = rec.channels[0]
-    pad = int(math.ceil(fs / 20.0)) + 1
-    first = int(math.ceil(0.05 * fs)) + pad
-    steps = (first + n + pad) * factor
-    st = simulate_train_batch(tm, speed_rpm=1200.0, load_nm=LOAD_NM, phase_rad=[0.0], fs_hz=fs * factor,
-                              n_steps=steps, substeps=tm.substeps_for(fs * factor), states=True).states[0]
-    mine = antialias_decimate(path_response(tm.bearing_forces(st).T, _path(tm, [1, 1, 1, 1]), fs * factor),
-                              factor)[0, first:first + n]
-    np.testing.assert_allclose(recs["all"], mine, rtol=0, atol=1e-12 * np.abs(mine).max())
-    assert 0.05 < np.std(recs["stage2"]) / np.std(recs["all"]) and _rel_rms(recs["stage2"], recs["all"]) > 0.1
+def test_unknown_model_name_is_refused(tmp_path, synthetic_store):
+    """Issue 13 item 11: model.name=foo trained ANFIS and labelled the run "foo"."""
+    cfg = _cfg(tmp_path, ["model.name=foo", "data=store", f"data.path={synthetic_store}"])
+    with pytest.raises(ValueError, match=r"model.name 'foo' is not a model option of kind 'anfis'; valid: \['anfis'\]"):
+        run(cfg, tmp_path)
+    assert not (tmp_path / "metrics.json").exists()
 
 
-def test_gear_metrics_per_shaft_on_a_simulated_train():
-    """The TSA and gear metrics per shaft run on a simulated train as on the PHM 2009 recording
-    (the tachometer on the input, 10 pulses per revolution): a broken tooth on stage 2's pinion (on
-    the intermediate shaft) raises that shaft's FM4 far above the healthy train's, not the input
-    shaft's."""
-    from gearnet.features.shafts import compute_shaft_metrics, gear_train_shafts, shaft_metric_names
-    from gearnet.physics.train.record import record_train
+def test_console_block_shows_the_baselines_and_warns_at_the_majority_rate():
+    """Issue 23 item 15: `python train.py task=detection` printed `test accuracy 0.8336`, below the
+    majority rate 0.8367, with not one healthy gear recognised (confusion [[0,104],[2,531]])."""
+    from gearnet.training.console import result_block
 
-    fs, n = 25600.0, 2 * 25600
-    shafts = gear_train_shafts([(19, 48), (23, 41)], ["input", "idler", "output"], 20.0, fs)
-    names = shaft_metric_names(shafts)
-    out = {}
-    for label, stage2 in (("healthy", StageSpec(23, 41)), ("broken", StageSpec(23, 41, fault="broken"))):
-        tm = TrainModel.from_settings(TrainSettings(stages=(TWO.stages[0], stage2)))
-        rec = record_train(tm, _path(tm, [1, 1, 1, 1]), speed_rpm=1200.0, load_nm=LOAD_NM, fs_hz=fs, n_samples=n,
-                           pulses_per_rev=10)
-        m = compute_shaft_metrics(rec.channels[None], fs, shafts, pulses=[rec.tacho_s], pulses_per_rev=10)
-        out[label] = dict(zip(names, m[0, 0], strict=True))
-    assert out["broken"]["idler:fm4"] > 5.0 * out["healthy"]["idler:fm4"]  # measured 72.0 against 3.65
-    assert out["broken"]["idler:fm4"] > 3.0 * out["broken"]["input:fm4"]  # against 11.6
+    cm = np.array([[0, 104], [2, 531]])
+    test = {"accuracy": 531 / 637, "balanced_accuracy": (0 + 531 / 533) / 2, "macro_f1": 0.4545}
+    lines = result_block("detection/anfis", test, ["healthy", "faulty"], cm)
+    text = "\n".join(lines)
+    assert "accuracy 0.8336 | balanced accuracy 0.4981 | macro-F1 0.4545" in text
+    assert 'majority rate 0.8367 (always "faulty") | chance level 0.5000 (1/2)' in text
+    assert "recall per class: healthy 0.000 (0/104), faulty 0.996 (531/533)" in text
+    assert 'warning: the model is no better than always answering "faulty"' in text
+    assert "class(es) ['healthy'] never recognised" in text
+    # a model above the majority rate that recognises every class: no warning
+    good = result_block("diagnosis/svm", {"accuracy": 0.9, "balanced_accuracy": 0.9, "macro_f1": 0.9},
+                        ["a", "b"], np.array([[45, 5], [5, 45]]))
+    assert not any("warning" in line for line in good) and len(good) == 4
+
+
+def test_a_run_prints_balanced_accuracy_majority_rate_and_recalls(tmp_path, synthetic_store, capsys):
+    """Issue 23 item 15 (what it must show): a detection run prints the balanced accuracy and the
+    majority rate next to the accuracy, and metrics.json holds the chance level and recalls."""
+    cfg = _cfg(tmp_path, ["task=detection", "model=knn", "data=store", f"data.path={synthetic_store}"])
+    metrics = run(cfg, tmp_path)
+    out = capsys.readouterr().out
+    assert "balanced accuracy" in out and "majority rate" in out and "chance level 0.5000" in out
+    assert "recall per class: healthy" in out
+    t = metrics["test"]
+    cm = np.array(t["confusion_matrix"])
+    assert t["chance_level"] == 0.5 and t["majority_class"] == "faulty"
+    assert t["recall"]["healthy"] == pytest.approx(cm[0, 0] / cm[0].sum())
+    assert t["majority_rate"] == pytest.approx(cm[1].sum() / cm.sum())
+
+
+def test_a_test_split_of_one_run_per_class_is_reported(tmp_path, synthetic_store, capsys):
+    """Issue 23 item 18: a split that leaves one run per class in the test set went unmentioned."""
+    cfg = _cfg(tmp_path, ["model=knn", "data=store", f"data.path={synthetic_store}", "data.test_fraction=0.1"])
+    run(cfg, tmp_path)
+    err = capsys.readouterr().err
+    assert "warning: the test split holds one run of class(es) ['healthy', 'broken', 'crack'" in err
+    assert "runs per class: {'healthy': 1," in err

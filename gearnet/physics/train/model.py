@@ -96,7 +96,7 @@ class TrainModel:
     @classmethod
     def from_contact(cm_cls, cm: ContactModel) -> TrainModel:
         """The one-stage train of a single pair's contact model (its masses, inertias, bearings,
-        couplings and drive): the same equations as ``cm`` (tests/test_train.py)."""
+        couplings and drive): the same equations as ``cm`` (tests/test_gear_train.py)."""
         p = cm.model.params
         return cm_cls([cm], masses_kg=[p.mass_pinion_kg, p.mass_gear_kg],
                       shaft_inertias_kg_m2=[p.inertia_pinion_kg_m2, p.inertia_gear_kg_m2],
@@ -221,7 +221,7 @@ class TrainModel:
         """``(energy J, p_in W, p_diss W)``: kinetic (absolute speeds) plus strain energy of the
         bearings, couplings, every mesh's pairs and back flank; the power of the motor and the
         brake; the power dissipated by bearings, couplings and mesh damping (the generalised
-        forces derive from this energy: tests/test_train.py holds the balance)."""
+        forces derive from this energy: tests/test_gear_train.py holds the balance)."""
         nd = self.n_dof
         ecc, goff = self._runs(ecc, gear_offset)
         q, v = x[:nd], x[nd:2 * nd]

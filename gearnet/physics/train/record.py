@@ -9,7 +9,7 @@ filtered and decimated to ``fs_hz``; a tachometer on shaft ``tacho_shaft`` gives
 ``pulses_per_rev`` marks per revolution (:func:`~gearnet.physics.sensing.acquisition.tachometer_pulses`
 on the shaft's true angle).  The channels and pulses are what the TSA and the gear metrics per shaft
 (:func:`gearnet.features.shafts.compute_shaft_metrics`) read from a recording
-(tests/test_train.py).
+(tests/test_gear_train.py).
 """
 
 from __future__ import annotations
