@@ -196,6 +196,29 @@ def test_two_stage_fast_path_against_solve_ivp():
     assert max(errs) < 1e-3, errs
 
 
+def test_two_stage_fast_path_on_gear_sets_with_their_deviations():
+    """ISO grade-6 deviations on every gear (each tooth its own table row, the stacked rows of two
+    meshes in the kernel) and each stage's own gear tooth at mesh 0: the fast path within 1e-3 of
+    LSODA on every bearing DOF and shaft over 6 ms."""
+    from gearnet.physics.train.fast import simulate_train_batch
+    from gearnet.physics.train.model import simulate_train_reference
+
+    tm = TrainModel.from_settings(TrainSettings(stages=TWO.stages, iso_grade=6), rng=np.random.default_rng(5))
+    assert [cm.tables.row_of_gear_tooth.size for cm in tm.meshes] == [48, 41]
+    phase, n, goff = 1.1, 615, [17, 30]
+    x0 = tm.static_state(phase, LOAD_NM, goff)
+    fast = simulate_train_batch(tm, speed_rpm=1200.0, load_nm=LOAD_NM, phase_rad=[phase], fs_hz=FS, n_steps=n,
+                                x0=x0[None], states=True, gear_offset=[goff]).states[0]
+    ref = simulate_train_reference(tm, speed_rpm=1200.0, load_nm=LOAD_NM, phase_rad=phase, n_samples=n, fs_hz=FS,
+                                   x0=x0, method="LSODA", rtol=1e-10, gear_offset=goff)
+    errs = [_rel_rms(fast[:, i], ref[:, i]) for i in range(tm.n_dof - 2)]
+    assert max(errs) < 1e-3, errs
+    # another alignment is another signal: the offsets reach the kernel
+    other = simulate_train_batch(tm, speed_rpm=1200.0, load_nm=LOAD_NM, phase_rad=[phase], fs_hz=FS, n_steps=n,
+                                 x0=x0[None], gear_offset=[[17, 31]]).pinion_y[0]
+    assert _rel_rms(other, fast[:, 0]) > 1e-3
+
+
 def test_two_stage_energy_balance_over_impacts():
     """E(t) - E(0) = the motor's and the brake's work - the dissipation, over a missing tooth's
     impacts on stage 2's pinion (the intermediate shaft passes the power between the meshes)."""
