@@ -38,8 +38,9 @@ DETECT_SIGNAL=${DETECT_SIGNAL:-false}
 # The load axis of the 0.1 s detectability studies (N m of pinion torque): the paper's rig load,
 # half and all of the pair's 139.2 N m design load (configs/physics/default.yaml).
 DETECT_LOADS=${DETECT_LOADS:-[11,69.6,139.2]}
-# A Dask cluster for the detectability studies' cells (cluster.address: local:N or tcp://host:port,
-# docs/cluster.md; results equal to one machine's); empty: each study's cells run one by one here.
+# A Dask cluster (cluster.address: tcp://host:port, or local:N, docs/cluster.md; results equal to one
+# machine's): every block (each train.py sweep, each block script) runs as a task on it, and the
+# detectability studies send their cells to it; empty: everything runs here.
 CLUSTER=${CLUSTER:-}
 detect_sets=()
 if [ "$DETECT_SIGNAL" = true ]; then
@@ -59,11 +60,17 @@ DEFAULT_STORE="$OUT/_data/default.h5"  # data=simulated
 export OMP_NUM_THREADS=1
 common=(trainer.enable_progress_bar=false "evaluation.repeats=$REPEATS" "~logger")
 
+# A block's command here or, with CLUSTER set, as a task on that Dask cluster (scripts/cluster_task.py:
+# the command unchanged, run on a worker in this checkout, which the workers must see at the same path)
+on_cluster() {
+  if [ -n "$CLUSTER" ]; then "$PY" scripts/cluster_task.py "$CLUSTER" -- "$@"; else "$@"; fi
+}
+
 sweep() {  # name, overrides...
   local name=$1; shift
   local t0=$SECONDS
   rm -rf "${OUT:?}/$name"
-  if ! "$PY" train.py -m "$@" "${common[@]}" hydra.sweep.dir="$OUT/$name" > "$OUT/$name.log" 2>&1; then
+  if ! on_cluster "$PY" train.py -m "$@" "${common[@]}" hydra.sweep.dir="$OUT/$name" > "$OUT/$name.log" 2>&1; then
     echo "== $name FAILED after $((SECONDS - t0)) s: see $OUT/$name.log"; return 1
   fi
   "$PY" -m gearnet.cli report "$OUT/$name" > /dev/null
@@ -74,7 +81,8 @@ sweep_into() {  # block, sub-folder, overrides...: a second sweep inside a block
   local name=$1 sub=$2; shift 2
   local t0=$SECONDS
   rm -rf "${OUT:?}/$name/$sub"
-  if ! "$PY" train.py -m "$@" "${common[@]}" hydra.sweep.dir="$OUT/$name/$sub" > "$OUT/$name.$sub.log" 2>&1; then
+  if ! on_cluster "$PY" train.py -m "$@" "${common[@]}" hydra.sweep.dir="$OUT/$name/$sub" > "$OUT/$name.$sub.log" \
+      2>&1; then
     echo "== $name/$sub FAILED after $((SECONDS - t0)) s: see $OUT/$name.$sub.log"; return 1
   fi
   "$PY" -m gearnet.cli report "$OUT/$name" > /dev/null
@@ -109,7 +117,7 @@ lane1() {
   study detectability_perfect_2rev data.iso_grade=null "study.loads_nm=$DETECT_LOADS"
   # 8. A gear's life: each unit of the default history set against its own baseline, beside the
   #    population classifier (scripts/results_monitor.sh, about 10 min).
-  PY="$PY" bash scripts/results_monitor.sh "$OUT"
+  on_cluster env PY="$PY" bash scripts/results_monitor.sh "$OUT"
 }
 
 lane2() {
@@ -141,12 +149,12 @@ lane2() {
   study detectability_10rev data.segment_s=0.5 data.run_s=1.0
   # 6. Sim-to-real: a twin calibrated from the recording's healthy files, detectors trained on it
   #    alone tested on every real load (scripts/results_transfer.sh).
-  PY="$PY" bash scripts/results_transfer.sh "$OUT"
+  on_cluster env PY="$PY" bash scripts/results_transfer.sh "$OUT"
   # 7. The PHM 2009 gearbox (skipped where ../shared/data/phm2009-gearbox is absent): every
   #    indicator model x paper/gear/all, detection and diagnosis, unseen speeds and loads, and
   #    spur 2 vs spur 3 (the chipped 32T) (scripts/results_phm2009.sh).
   if [ -d "$PHM_ROOT" ]; then
-    PY="$PY" REPEATS="$PHM_REPEATS" PHM_ROOT="$PHM_ROOT" bash scripts/results_phm2009.sh "$OUT"
+    on_cluster env PY="$PY" REPEATS="$PHM_REPEATS" PHM_ROOT="$PHM_ROOT" bash scripts/results_phm2009.sh "$OUT"
   else
     echo "skipping the PHM 2009 sweep: $PHM_ROOT not found (set PHM_ROOT=...)"
   fi

@@ -321,3 +321,43 @@ def test_ctrl_c_of_gearnet_simulate_on_the_cluster_writes_nothing(dask_cluster, 
     while dask_cluster.client.run_on_scheduler(n_tasks) and time.monotonic() < deadline:
         time.sleep(0.2)
     assert dask_cluster.client.run_on_scheduler(n_tasks) == 0  # its tasks were stopped on the cluster
+
+
+def test_a_results_block_as_a_cluster_task_equals_one_machine(dask_cluster, tmp_path):
+    """`CLUSTER=tcp://... make results` runs each block's command as a task (scripts/cluster_task.py):
+    a two-job `train.py -m` sweep run there writes the metrics of the same sweep run here."""
+    import json
+
+    from gearnet.store import SignalStoreWriter
+
+    store = tmp_path / "s.h5"
+    rng = np.random.default_rng(0)
+    t = np.arange(512) / 25600.0
+    with SignalStoreWriter(store, fs_hz=25600.0, class_names=["healthy", "broken"], channel_names=["y1"],
+                           segment_samples=512) as w:
+        for r in range(12):
+            x = np.sin(2 * np.pi * 380 * t)[None, None, :] + rng.standard_normal((5, 1, 512)) * 0.1
+            if r % 2:
+                x[:, :, ::128] += 3.0
+            w.append(x, label=r % 2, fault=["healthy", "broken"][r % 2], run_id=r, speed_rpm=1200.0, load_nm=11.0)
+    sweep = [sys.executable, "train.py", "-m", "task=detection", "model=knn,svm", "data=store", f"data.path={store}",
+             "trainer.enable_progress_bar=false", "~logger"]
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    here = subprocess.run([*sweep, f"hydra.sweep.dir={tmp_path / 'here'}"], cwd=ROOT, env=env,
+                          capture_output=True, text=True)
+    assert here.returncode == 0, here.stderr[-2000:]
+    there = subprocess.run([sys.executable, "scripts/cluster_task.py", dask_cluster.address, "--", *sweep,
+                            f"hydra.sweep.dir={tmp_path / 'there'}"], cwd=ROOT, env=env, capture_output=True,
+                           text=True)
+    assert there.returncode == 0, there.stderr[-2000:]
+    assert f"cluster {dask_cluster.address}: 2 workers" in there.stderr.splitlines()[0]
+    for job in ("0", "1"):
+        a = json.loads((tmp_path / "here" / job / "metrics.json").read_text())
+        b = json.loads((tmp_path / "there" / job / "metrics.json").read_text())
+        for key in ("model", "selected_features", "n_train", "n_test", "test", "seed"):
+            assert a[key] == b[key], (job, key)
+    # an unreachable scheduler: one line, exit 2, nothing run
+    script = str(ROOT / "scripts" / "cluster_task.py")
+    gone = subprocess.run([sys.executable, script, f"tcp://127.0.0.1:{free_port()}", "--", sys.executable, "-c",
+                           "open('ran', 'w')"], cwd=tmp_path, env=env, capture_output=True, text=True)
+    assert gone.returncode == 2 and "no Dask scheduler answered" in gone.stderr and not (tmp_path / "ran").exists()
