@@ -279,6 +279,45 @@ def cluster_line(per_class: int = CLUSTER_SEGMENTS) -> None:
           f"({len(blob) / 1e6:.2f} MB) pickled out and in in {move * 1e3:.1f} ms ({move / compute:.2%} of the "
           f"compute): returning arrays to the one writer costs little beside making them", flush=True)
     writer_rate()
+    cluster_memory()
+
+
+def cluster_memory(sizes=(CLUSTER_SEGMENTS, 2 * CLUSTER_SEGMENTS)) -> dict[int, float]:
+    """Peak resident memory of each ``local:2`` worker process while a dataset is generated, for
+    two dataset sizes: flat when it does not grow with the dataset (the bounded task window)."""
+    import threading
+
+    import psutil
+
+    from gearnet.physics.dataset.generator import generate
+    from gearnet.utils.cluster import ClusterSettings
+
+    peaks = {}
+    with tempfile.TemporaryDirectory() as d:
+        for per_class in sizes:
+            gen = _generator_config([f"data.segments_per_class={per_class}", "data.n_jobs=1"])
+            seen: dict[int, float] = {}
+            stop = threading.Event()
+
+            def sample():
+                while not stop.is_set():
+                    for c in psutil.Process().children(recursive=True):
+                        try:
+                            if "worker" in " ".join(c.cmdline()) or c.name().startswith("python"):
+                                seen[c.pid] = max(seen.get(c.pid, 0.0), c.memory_info().rss / 2**20)
+                        except psutil.Error:
+                            pass
+                    stop.wait(0.2)
+
+            t = threading.Thread(target=sample, daemon=True)
+            t.start()
+            generate(gen, pathlib.Path(d) / f"m{per_class}.h5", progress=False, cluster=ClusterSettings("local:2"))
+            stop.set()
+            t.join()
+            peaks[per_class] = max(seen.values()) if seen else float("nan")
+    print("cluster local:2, peak resident memory of the largest worker process: " + ", ".join(
+        f"{6 * n} segments {peaks[n]:.0f} MiB" for n in sizes), flush=True)
+    return peaks
 
 
 def writer_rate(n_segments: int = 4000, samples: int = 2560) -> float:
