@@ -299,7 +299,7 @@ def cluster_memory(sizes=(CLUSTER_SEGMENTS, 2 * CLUSTER_SEGMENTS)) -> dict[int, 
             seen: dict[int, float] = {}
             stop = threading.Event()
 
-            def sample():
+            def sample(seen=seen, stop=stop):
                 while not stop.is_set():
                     for c in psutil.Process().children(recursive=True):
                         try:
