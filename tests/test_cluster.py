@@ -323,6 +323,7 @@ def test_ctrl_c_of_gearnet_simulate_on_the_cluster_writes_nothing(dask_cluster, 
     assert dask_cluster.client.run_on_scheduler(n_tasks) == 0  # its tasks were stopped on the cluster
 
 
+@pytest.mark.slow  # two train.py sweeps and a 10 s connect timeout: about 35 s
 def test_a_results_block_as_a_cluster_task_equals_one_machine(dask_cluster, tmp_path):
     """`CLUSTER=tcp://... make results` runs each block's command as a task (scripts/cluster_task.py):
     a two-job `train.py -m` sweep run there writes the metrics of the same sweep run here."""
