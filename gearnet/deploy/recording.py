@@ -333,10 +333,10 @@ def predict_recording(pipeline: Pipeline, path, *, fs_hz: float | None = None, o
         unseen = unseen_speeds(speeds, getattr(pipeline, "training_speeds_hz", None))
         if unseen.any():
             t = sorted(pipeline.training_speeds_hz)
-            trained = (f"[{', '.join(f'{v:g}' for v in t)}]" if len(t) <= 4 else
-                       f"{len(t)} speeds in [{t[0]:.4g}, {t[-1]:.4g}]")
+            trained = (f"the training speeds [{', '.join(f'{v:g}' for v in t)}]" if len(t) <= 4 else
+                       f"the {len(t)} training speeds in [{t[0]:.4g}, {t[-1]:.4g}]")
             message = (f"{path}: {int(unseen.sum())} of {unseen.size} windows at an input speed of "
-                       f"{np.median(speeds[unseen]):.3g} Hz (tachometer), none of the training speeds {trained} Hz "
+                       f"{np.median(speeds[unseen]):.3g} Hz (tachometer), none of {trained} Hz "
                        f"(within {100 * SPEED_TOLERANCE:g} %): the model never saw this speed")
             if strict:
                 raise ValueError(message)
