@@ -302,15 +302,8 @@ class GearnetPipeline(nn.Module):
         if shaft_hz is not None:
             if not (float(shaft_hz) > 0 and math.isfinite(float(shaft_hz))):
                 raise ValueError(f"--shaft-hz must be a positive number of Hz, got {shaft_hz!r}")
-            if self.feature_set != "paper":  # the mesh must be resolved at this speed (on every shaft)
-                from gearnet.features.gear_metrics import check_angle_grid
-                from gearnet.features.shafts import shaft_settings
-
-                check_speed_fits_grid(self, [float(shaft_hz)], self.fs_hz, f"--shaft-hz {float(shaft_hz):g}")
-                for sh in self.gear_settings.shafts:
-                    check_angle_grid(self.fs_hz, float(shaft_hz) * sh.ratio, shaft_settings(self.gear_settings, sh))
-                if not self.gear_settings.shafts:
-                    check_angle_grid(self.fs_hz, float(shaft_hz), self.gear_settings)
+            # the mesh must be resolved at this speed, and the trained grid fine enough (every shaft)
+            check_speed_fits_grid(self, [float(shaft_hz)], self.fs_hz, f"--shaft-hz {float(shaft_hz):g}")
             self.shaft_hz = float(shaft_hz)
             if hasattr(self, "metadata"):
                 self.metadata["shaft_hz"] = self.shaft_hz
@@ -452,9 +445,9 @@ class GearnetPipeline(nn.Module):
 
 
 def check_speed_fits_grid(pipeline, speeds_hz, fs_hz: float, where: str) -> None:
-    """Refuse shaft speeds slower than the checkpoint's TSA angle grid resolves (its
-    ``samples_per_rev`` below the time samples of one revolution, on any shaft), in words for
-    inference: the grid is the checkpoint's, fixed at training; ``where`` names what gave the speed.
+    """:func:`gearnet.features.gear_metrics.check_angle_grid` of the checkpoint's gear settings on
+    every shaft at the slowest of ``speeds_hz``: the mesh below Nyquist and the trained TSA grid
+    fine enough, in words for inference (``where`` names what gave the speed).
 
     Raises
     ------
@@ -463,19 +456,13 @@ def check_speed_fits_grid(pipeline, speeds_hz, fs_hz: float, where: str) -> None
     """
     if getattr(pipeline, "feature_set", "paper") == "paper" or len(speeds_hz) == 0:
         return
+    from gearnet.features.gear_metrics import check_angle_grid
     from gearnet.features.shafts import shaft_settings
 
     gear = pipeline.gear_settings
     slowest = float(np.min(np.asarray(speeds_hz, dtype=np.float64)))
-    for name, ratio, st in ([(f"shaft '{sh.name}'", sh.ratio, shaft_settings(gear, sh)) for sh in gear.shafts]
-                            or [("the monitored shaft", 1.0, gear)]):
-        per_rev = float(fs_hz) / (slowest * ratio)
-        if st.samples_per_rev < per_rev * (1 - 1e-9):
-            raise ValueError(
-                f"{where}: a shaft speed of {slowest:.4g} Hz gives {per_rev:.1f} samples per revolution of {name} "
-                f"at {float(fs_hz):g} Hz, more than the checkpoint's TSA grid of {st.samples_per_rev} angle "
-                f"samples resolves: it was trained for faster shafts (is the speed right? else retrain with "
-                f"features.gear.samples_per_rev >= {int(math.ceil(per_rev))})")
+    for ratio, st in [(sh.ratio, shaft_settings(gear, sh)) for sh in gear.shafts] or [(1.0, gear)]:
+        check_angle_grid(float(fs_hz), slowest * ratio, st, fixed_by=where)
 
 
 def nan_where_not_finite(x: torch.Tensor) -> torch.Tensor:

@@ -280,11 +280,13 @@ class GearSettings:
         return list(range(self.teeth - self.half_band, self.teeth + self.half_band + 1))
 
 
-def check_angle_grid(fs_hz: float, shaft_hz, settings: GearSettings) -> None:
+def check_angle_grid(fs_hz: float, shaft_hz, settings: GearSettings, fixed_by: str | None = None) -> None:
     """Refuse an angle grid coarser than the time grid (it would alias; see :class:`GearSettings`),
     and a shaft speed at which the recording cannot hold the gear mesh: the mesh order ``teeth``
     and its ``sidebands`` must lie below the Nyquist frequency, i.e. more than
-    ``2 (teeth + sidebands)`` time samples per revolution."""
+    ``2 (teeth + sidebands)`` time samples per revolution.  ``fixed_by``: the grid is a trained
+    checkpoint's and this names what gave the speed (``gearnet predict``): the message then asks
+    whether the speed is right rather than to set a training key."""
     hz = np.asarray(shaft_hz, dtype=np.float64)
     fastest = float(np.max(hz))
     most = max(settings.all_teeth)
@@ -298,6 +300,12 @@ def check_angle_grid(fs_hz: float, shaft_hz, settings: GearSettings) -> None:
         )
     slowest = float(np.min(hz))
     per_rev = float(fs_hz) / slowest
+    if settings.samples_per_rev < per_rev * (1 - 1e-9) and fixed_by is not None:
+        raise ValueError(
+            f"{fixed_by}: a shaft speed of {slowest:.4g} Hz gives {per_rev:.1f} samples per revolution at "
+            f"{float(fs_hz):g} Hz, more than the checkpoint's TSA grid of {settings.samples_per_rev} angle samples "
+            f"resolves: it was trained for faster shafts (is the speed right? else retrain with "
+            f"features.gear.samples_per_rev >= {int(math.ceil(per_rev))})")
     if settings.samples_per_rev < per_rev * (1 - 1e-9):
         need = 1 << int(math.ceil(math.log2(per_rev)))
         raise ValueError(
