@@ -346,3 +346,21 @@ def test_gear_metrics_per_shaft_on_a_simulated_train():
         out[label] = dict(zip(names, m[0, 0], strict=True))
     assert out["broken"]["idler:fm4"] > 5.0 * out["healthy"]["idler:fm4"]  # measured 72.0 against 3.65
     assert out["broken"]["idler:fm4"] > 3.0 * out["broken"]["input:fm4"]  # against 11.6
+
+
+def test_the_drive_holds_every_shaft_of_a_two_stage_train_at_its_speed():
+    """The speed-held drive on a train (docs/physics.md, "The drive"; the pair's
+    `test_mean_speed_over_a_2s_run`): after settling, each shaft's mean speed over 1 s equals the
+    set speed times its own ratio r_i within 1e-5 relative, at 20 N m on the input."""
+    from gearnet.physics.train.fast import simulate_train_batch
+
+    tm = TrainModel.from_settings(TWO)
+    every, n = 256, int(1.2 * FS)
+    out = simulate_train_batch(tm, speed_rpm=1200.0, load_nm=LOAD_NM, phase_rad=[0.3], fs_hz=FS, n_steps=n,
+                               angles=(0, every, n // every))
+    u = out.angles[0]  # [count, shafts]: each shaft's angle from its nominal rotation r_i (phase + Omega t)
+    i0, i1 = int(0.2 * FS) // every, n // every - 1
+    omega = 2 * math.pi * 20.0
+    for i, r in enumerate(tm.speeds):
+        rel = (u[i1, i] - u[i0, i]) / ((i1 - i0) * every / FS) / (r * omega)
+        assert abs(rel) < 1e-5, (i, rel)
